@@ -1,0 +1,182 @@
+"""Command line: ``hiac-design <command> [CONFIG] [--json]`` (DESIGN.md section 4).
+
+Exit codes: 0 success, 1 a sign-off check failed, 2 invalid input (one line on stderr that
+names the key and the fix, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any, NoReturn
+
+import numpy as np
+
+from ._json import to_jsonable
+from .config import Config, load_config
+from .exceptions import HiacError, ParameterError
+
+__all__ = ["main"]
+
+EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        raise SystemExit(EXIT_INVALID)
+
+
+def parse_range(text: str, *, name: str, integer_count: bool = True) -> np.ndarray:
+    """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point)."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            return np.array([float(parts[0])])
+        if len(parts) == 3:
+            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
+            if num < 1:
+                raise ValueError
+            return np.linspace(lo, hi, num)
+    except ValueError:
+        pass
+    raise ParameterError(f"expected START:STOP:POINTS (e.g. 0:1:21) or one number, got "
+                         f"{text!r}", parameter=name)
+
+
+def parse_interval(text: str, *, name: str) -> tuple[float, float]:
+    """``K0:K1`` → (K0, K1) with K0 <= K1."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 2:
+            lo, hi = float(parts[0]), float(parts[1])
+            if np.isfinite(lo) and np.isfinite(hi) and lo <= hi:
+                return lo, hi
+    except ValueError:
+        pass
+    raise ParameterError(f"expected LOW:HIGH with LOW <= HIGH (e.g. 20:1000), got {text!r}",
+                         parameter=name)
+
+
+def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
+    if args.json:
+        sys.stdout.write(json.dumps(to_jsonable(payload)) + "\n")
+    else:
+        sys.stdout.write(text.rstrip() + "\n")
+
+
+def _fmt(a: np.ndarray) -> str:
+    return np.array2string(np.asarray(a), precision=6, suppress_small=False)
+
+
+# --- commands -------------------------------------------------------------------------------
+
+def cmd_lqr(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage1.lqr import lqr_target
+
+    res = lqr_target(cfg.environment, cfg.adaptation)
+    t = res.target
+    payload = {
+        "K": res.K, "Y": res.Y, "target": t.to_dict(),
+        "are_residual": res.are.residual, "are_relative_residual": res.are.relative_residual,
+        "newton_steps": res.are.newton_steps, "crosscheck_error": res.are.crosscheck_error,
+        "closed_loop_poles": res.are.closed_loop_poles,
+    }
+    text = (f"LQR-optimal target impedance (27)\n  K = {_fmt(res.K)}\n"
+            f"  H_d = {_fmt(t.inertia)}\n  C_d = {_fmt(t.damping)}\n  K_d = {_fmt(t.stiffness)}\n"
+            f"  K'_d = K3 (VᵀV)⁻¹Vᵀ = {_fmt(t.reference_stiffness)}   "
+            f"(K3 = {_fmt(t.K3)}: the x0 coefficient the paper's tables print)\n"
+            f"  ARE residual {res.are.residual:.3e} (relative {res.are.relative_residual:.3e})")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
+def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage1.stiffness import desired_stiffness, environment_stiffness
+
+    if cfg.n != 1 and (args.Q2 is None or args.R is None):
+        raise ParameterError("the scalar formula (61) is 1-DOF; give --Q2 and --R",
+                             parameter="stiffness")
+    Q2 = args.Q2 if args.Q2 is not None else float(cfg.adaptation.Q2[0, 0])
+    R = args.R if args.R is not None else float(cfg.adaptation.R[0, 0])
+    if args.desired is not None:
+        kd = args.desired
+        ke = environment_stiffness(kd, Q2=Q2, R=R)
+    else:
+        ke = args.environment
+        kd = desired_stiffness(ke, Q2=Q2, R=R)
+    payload = {"environment_stiffness": ke, "desired_stiffness": kd, "Q2": Q2, "R": R}
+    text = f"k_d* = {kd:.10g}  <->  k_e = {ke:.10g}   (61), Q2 = {Q2:g}, R = {R:g}"
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
+def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
+    from .signoff import run_signoff
+
+    report = run_signoff(cfg, progress=not args.json and sys.stderr.isatty())
+    pj, ph = report.write(args.output)
+    payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
+    lines = [f"{c.status.upper():8s} {c.name}: "
+             f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})"
+             for c in report.checks]
+    text = "\n".join([*lines, f"sign-off {'PASSED' if report.passed else 'NOT PASSED'}; "
+                       f"wrote {pj} and {ph}"])
+    _emit(args, payload, text)
+    return EXIT_OK if report.passed else EXIT_FAILED
+
+
+Command = Callable[[argparse.Namespace, Config], int]
+_COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
+                                 "signoff": cmd_signoff}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hiac-design",
+                     description="Design and verify hybrid impedance and admittance control.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("config", nargs="?", default=None,
+                       help="TOML configuration (default: the embedded Section 4 setup)")
+        p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+        return p
+
+    add("lqr", "LQR-optimal target impedance (11), (12), (27)")
+    p = add("stiffness", "environment <-> desired stiffness by (61)")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")
+    g.add_argument("--environment", type=float, help="environment stiffness k_e (gives k_d*)")
+    p.add_argument("--Q2", type=float, default=None, help="weight Q2 (default: config)")
+    p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
+    p = add("signoff", "gain sign-off report (report.html, report.json)")
+    p.add_argument("-o", "--output", default="signoff-report",
+                   help="output directory (default: ./signoff-report)")
+    for extra in _EXTRA_PARSERS:
+        extra(add)
+    return parser
+
+
+# Later modules register sub-commands here: (name, parser builder, handler).
+_EXTRA_PARSERS: list[Callable[[Callable[[str, str], argparse.ArgumentParser]], None]] = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        cfg = load_config(args.config)
+        return _COMMANDS[args.command](args, cfg)
+    except HiacError as exc:
+        msg = " ".join(str(exc).split())
+        sys.stderr.write(f"hiac-design {args.command}: error: {msg}\n")
+        return EXIT_INVALID
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

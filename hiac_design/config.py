@@ -1,0 +1,244 @@
+"""TOML configuration (DESIGN.md section 3): load, validate, write, hash.
+
+Sections map one-to-one to the parameter objects of :mod:`hiac_design.params`. Unknown
+sections and keys are errors that give the key's dotted name. A section that is left out is
+taken from the embedded default (the paper's Section 4 simulation), and so is a key left out
+of a section, with one exception: ``[target]`` is optional, and without it the target is the
+LQR-optimal one (27); when it is given, all four of its keys are required.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from .exceptions import ConfigError, ParameterError, ShapeError
+from .params import (
+    Adaptation,
+    Cost,
+    DutyMapSettings,
+    Environment,
+    Exploration,
+    Implementation,
+    InnerLoop,
+    Reference,
+    Signoff,
+    Switching,
+    Target,
+)
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Config", "default_config", "load_config", "parse_config"]
+
+_SECTIONS: dict[str, type] = {
+    "environment": Environment,
+    "adaptation": Adaptation,
+    "target": Target,
+    "inner_loop": InnerLoop,
+    "switching": Switching,
+    "implementation": Implementation,
+    "reference": Reference,
+    "cost": Cost,
+    "duty_map": DutyMapSettings,
+    "signoff": Signoff,
+}
+
+# Relative tolerance for "δ is a multiple of the sample time": the ratio of two decimal
+# literals such as 0.02 / 1e-3 is an integer only to a few ulps.
+_MULTIPLE_RTOL = 1e-9
+
+
+def samples_per(duration: float, sample_time: float, *, name: str) -> int:
+    """Return duration / sample_time as an integer, or raise naming ``name``."""
+    ratio = duration / sample_time
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > _MULTIPLE_RTOL * max(1.0, ratio):
+        raise ParameterError(
+            f"= {duration:g} s must be a whole multiple of implementation.sample_time = "
+            f"{sample_time:g} s (it is {ratio:.6g} samples); choose a multiple",
+            parameter=name)
+    return int(k)
+
+
+@dataclass(frozen=True, eq=False)
+class Config:
+    """A complete, validated HIAC configuration.
+
+    ``target`` is ``None`` when the LQR-optimal target (27) is to be used.
+    """
+
+    environment: Environment
+    adaptation: Adaptation
+    target: Target | None
+    inner_loop: InnerLoop
+    switching: Switching
+    implementation: Implementation
+    reference: Reference
+    cost: Cost
+    duty_map: DutyMapSettings
+    signoff: Signoff
+
+    def __post_init__(self) -> None:
+        n = self.environment.n
+        for name in ("adaptation", "target", "inner_loop", "reference"):
+            sec = getattr(self, name)
+            if sec is not None and sec.n != n:
+                raise ShapeError(
+                    f"is {sec.n}-DOF but [environment] is {n}-DOF; give every section the "
+                    "same number of degrees of freedom", parameter=name)
+        Ht = self.environment.inertia + self.adaptation.virtual_inertia
+        if np.linalg.eigvalsh(0.5 * (Ht + Ht.T)).min() <= 0:
+            raise ParameterError(
+                "H_t = H_m + H_d must be positive definite (19); increase the virtual inertia",
+                parameter="adaptation.virtual_inertia")
+        ts = self.implementation.sample_time
+        samples_per(self.switching.period, ts, name="switching.period")
+        samples_per(self.cost.horizon, ts, name="cost.horizon")
+
+    @property
+    def n(self) -> int:
+        return self.environment.n
+
+    @property
+    def samples_per_period(self) -> int:
+        """N = δ / t_s."""
+        return samples_per(self.switching.period, self.implementation.sample_time,
+                           name="switching.period")
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            sec = getattr(self, f.name)
+            if sec is not None:
+                out[f.name] = sec.to_dict()
+        return out
+
+    def to_toml(self) -> str:
+        """The configuration as TOML text that :func:`parse_config` reads back."""
+        return tomli_w.dumps(self.to_dict())
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical TOML, for reports that must be reproducible."""
+        return hashlib.sha256(self.to_toml().encode()).hexdigest()
+
+    def replace(self, **sections: Any) -> Config:
+        """A copy with some sections replaced (validated again)."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        kw.update(sections)
+        return Config(**kw)
+
+
+def _build_section(name: str, data: Any) -> Any:
+    cls = _SECTIONS[name]
+    if not isinstance(data, dict):
+        raise ConfigError(f"must be a table [{name}], got {type(data).__name__}",
+                          parameter=name)
+    data = dict(data)
+    if name == "duty_map":
+        ds = data.pop("desired_stiffness", {})
+        for key in data:
+            raise ConfigError("is not a known key; the section takes desired_stiffness",
+                              parameter=f"duty_map.{key}")
+        if not isinstance(ds, dict):
+            raise ConfigError("must be a table {start, stop, points}",
+                              parameter="duty_map.desired_stiffness")
+        allowed = {"start", "stop", "points"}
+        for key in ds:
+            if key not in allowed:
+                raise ConfigError("is not a known key; use start, stop, points",
+                                  parameter=f"duty_map.desired_stiffness.{key}")
+        return cls(**ds)
+    allowed = {f.name for f in fields(cls)}
+    for key in data:
+        if key not in allowed:
+            raise ConfigError(
+                f"is not a known key of [{name}]; known keys: {', '.join(sorted(allowed))}",
+                parameter=f"{name}.{key}")
+    if name == "adaptation" and "exploration" in data:
+        ex = data["exploration"]
+        if not isinstance(ex, dict):
+            raise ConfigError("must be a table {amplitudes, frequencies}",
+                              parameter="adaptation.exploration")
+        for key in ex:
+            if key not in ("amplitudes", "frequencies"):
+                raise ConfigError("is not a known key; use amplitudes, frequencies",
+                                  parameter=f"adaptation.exploration.{key}")
+        try:
+            data["exploration"] = Exploration(**ex)
+        except TypeError as exc:
+            raise ConfigError("needs both amplitudes and frequencies",
+                              parameter="adaptation.exploration") from exc
+    try:
+        return cls(**data)
+    except TypeError as exc:
+        missing = [f.name for f in fields(cls) if f.name not in data]
+        raise ConfigError(f"is missing key(s): {', '.join(missing)}", parameter=name) from exc
+
+
+def _default_dict() -> dict[str, Any]:
+    text = resources.files("hiac_design").joinpath("data/default.toml").read_text()
+    return tomllib.loads(text)
+
+
+def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Config:
+    """Build a :class:`Config` from a parsed TOML mapping.
+
+    Sections and keys left out are filled from the embedded default, except ``[target]``.
+    """
+    for name in data:
+        if name not in _SECTIONS:
+            raise ConfigError(
+                f"is not a known section; known sections: {', '.join(_SECTIONS)}",
+                parameter=name)
+    default = _default_dict() if fill_defaults else {}
+    sections: dict[str, Any] = {}
+    for name in _SECTIONS:
+        given = data.get(name)
+        if name == "target":
+            sections[name] = None if given is None else _build_section(name, given)
+            continue
+        merged = dict(default.get(name, {}))
+        if given is not None:
+            if not isinstance(given, dict):
+                raise ConfigError(f"must be a table [{name}]", parameter=name)
+            merged.update(given)
+        sections[name] = _build_section(name, merged)
+    return Config(**sections)
+
+
+def parse_config(text: str) -> Config:
+    """Parse and validate TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"is not valid TOML: {exc}", parameter="config") from exc
+    return config_from_dict(data)
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load a TOML file; ``None`` gives the embedded default."""
+    if path is None:
+        return default_config()
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read {p}: {exc.strerror}; give an existing TOML file",
+                          parameter="config") from exc
+    return parse_config(text)
+
+
+def default_config() -> Config:
+    """The embedded default: the paper's Section 4 simulation (medium environment)."""
+    return config_from_dict(_default_dict(), fill_defaults=False)

@@ -1,0 +1,401 @@
+"""Parameter objects of the HIAC method: frozen, validated on construction.
+
+Each class mirrors one section of the TOML configuration (DESIGN.md section 3) and names its
+fields by the configuration keys, so an error message can give the dotted key
+(``adaptation.R``) the user has to fix. Matrices are n x n for an n-DOF robot; a scalar is the
+1-DOF case. Arrays are stored read-only.
+
+Cross-section conditions (matching dimensions, H_t = H_m + H_d positive definite, δ a multiple
+of the sample time) are checked by :class:`hiac_design.config.Config`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import ClassVar
+
+import numpy as np
+
+from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
+from .exceptions import ParameterError, ShapeError
+
+__all__ = [
+    "Adaptation",
+    "Cost",
+    "DutyMapSettings",
+    "Environment",
+    "Exploration",
+    "Implementation",
+    "InnerLoop",
+    "Reference",
+    "Signoff",
+    "Switching",
+    "Target",
+]
+
+
+def _set(obj: object, name: str, value: object) -> None:
+    object.__setattr__(obj, name, value)
+
+
+class _Section:
+    """Mixin: the configuration section a parameter object stands for."""
+
+    section: ClassVar[str] = ""
+
+    def key(self, name: str) -> str:
+        return f"{self.section}.{name}" if self.section else name
+
+    def to_dict(self) -> dict[str, object]:
+        """The section as plain Python values (matrices as nested lists), TOML-ready."""
+        out: dict[str, object] = {}
+        for f in fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if isinstance(v, _Section):
+                out[f.name] = v.to_dict()
+            elif isinstance(v, np.ndarray):
+                # A 1 x 1 matrix is written as the scalar it came from (1-DOF).
+                out[f.name] = float(v[0, 0]) if v.shape == (1, 1) else v.tolist()
+            elif v is not None:
+                out[f.name] = v
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Environment(_Section):
+    """Mass–spring–damper environment (6): H_m ẍ + C_m ẋ + G_m x = −F_e.
+
+    Parameters
+    ----------
+    inertia : H_m, symmetric positive semidefinite (an axis may be massless, as in (64)).
+    damping : C_m, n x n.
+    stiffness : G_m, n x n.
+    """
+
+    section: ClassVar[str] = "environment"
+    inertia: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+
+    def __post_init__(self) -> None:
+        H = as_matrix(self.inertia, name=self.key("inertia"), definite="psd")
+        n = H.shape[0]
+        _set(self, "inertia", H)
+        _set(self, "damping", as_matrix(self.damping, name=self.key("damping"), shape=(n, n)))
+        _set(self, "stiffness",
+             as_matrix(self.stiffness, name=self.key("stiffness"), shape=(n, n)))
+
+    @property
+    def n(self) -> int:
+        """Degrees of freedom."""
+        return self.inertia.shape[0]
+
+    def with_stiffness(self, stiffness: object) -> Environment:
+        """The same environment with another stiffness G_m."""
+        return Environment(self.inertia, self.damping, stiffness)
+
+
+@dataclass(frozen=True, eq=False)
+class Exploration(_Section):
+    """Exploration signal v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i] t) of Algorithm 1.
+
+    A 1-D list is one input channel (1-DOF).
+    """
+
+    section: ClassVar[str] = "adaptation.exploration"
+    amplitudes: np.ndarray
+    frequencies: np.ndarray
+
+    def __post_init__(self) -> None:
+        # A 1-D list is one input channel: make it a 1 x q row.
+        amps = [self.amplitudes] if np.ndim(self.amplitudes) == 1 else self.amplitudes
+        freqs = [self.frequencies] if np.ndim(self.frequencies) == 1 else self.frequencies
+        a = as_matrix(amps, name=self.key("amplitudes"))
+        w = as_matrix(freqs, name=self.key("frequencies"), shape=a.shape)
+        if np.any(w <= 0):
+            raise ParameterError("must be strictly positive (rad/s)",
+                                 parameter=self.key("frequencies"))
+        _set(self, "amplitudes", a)
+        _set(self, "frequencies", w)
+
+    def to_dict(self) -> dict[str, object]:
+        squeeze = self.amplitudes.shape[0] == 1
+        return {
+            "amplitudes": (self.amplitudes[0] if squeeze else self.amplitudes).tolist(),
+            "frequencies": (self.frequencies[0] if squeeze else self.frequencies).tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class Adaptation(_Section):
+    """Stage-1 weights and reference generator, (13)–(24), and Algorithm 1's settings.
+
+    Parameters
+    ----------
+    virtual_inertia : H_d of (18), symmetric positive definite.
+    Q1, Q2 : weights of (23), symmetric positive semidefinite.
+    R : weight of F_ev in (23), symmetric positive definite.
+    U, V : the reference generator (21), ż = U z, x0 = V z; U is p x p, V is n x p with VᵀV
+        invertible (needed by K'_d = K3 (VᵀV)⁻¹Vᵀ of (27)).
+    K0 : initial stabilising gain of Algorithm 1, n x m with m = 2n + p.
+    Y0 : initial Y (a scalar means Y0·I).
+    threshold : ε of Algorithm 1.
+    transition_time : T_s of (17).
+    interval : t_j − t_(j−1) of (13).
+    intervals : l, the number of intervals of (13).
+    exploration : the exploration signal v.
+    """
+
+    section: ClassVar[str] = "adaptation"
+    virtual_inertia: np.ndarray
+    Q1: np.ndarray
+    Q2: np.ndarray
+    R: np.ndarray
+    U: np.ndarray
+    V: np.ndarray
+    K0: np.ndarray | None = None
+    Y0: np.ndarray | float = 10.0
+    threshold: float = 1e-3
+    transition_time: float = 2.0
+    interval: float = 0.01
+    intervals: int = 200
+    exploration: Exploration | None = None
+
+    def __post_init__(self) -> None:
+        k = self.key
+        Hd = as_matrix(self.virtual_inertia, name=k("virtual_inertia"), definite="pd")
+        n = Hd.shape[0]
+        _set(self, "virtual_inertia", Hd)
+        _set(self, "Q1", as_matrix(self.Q1, name=k("Q1"), shape=(n, n), definite="psd"))
+        _set(self, "Q2", as_matrix(self.Q2, name=k("Q2"), shape=(n, n), definite="psd"))
+        _set(self, "R", as_matrix(self.R, name=k("R"), shape=(n, n), definite="pd"))
+        U = as_matrix(self.U, name=k("U"), square=True)
+        p = U.shape[0]
+        _set(self, "U", U)
+        V = as_matrix(self.V, name=k("V"), shape=(n, p))
+        if np.linalg.matrix_rank(V.T @ V) < p:
+            raise ParameterError(
+                f"VᵀV must be invertible for K'_d = K3 (VᵀV)⁻¹Vᵀ of (27), but V ({n}x{p}) has "
+                f"rank {np.linalg.matrix_rank(V)} < p = {p}; use a reference generator with "
+                "p <= n independent columns", parameter=k("V"))
+        _set(self, "V", V)
+        m = 2 * n + p
+        if self.K0 is not None:
+            _set(self, "K0", as_matrix(self.K0, name=k("K0"), shape=(n, m)))
+        Y0 = np.asarray(self.Y0, dtype=float) if not isinstance(self.Y0, bool) else self.Y0
+        if np.ndim(Y0) == 0:
+            _set(self, "Y0", as_scalar(self.Y0, name=k("Y0")) * np.eye(m))
+            _set(self, "Y0", freeze(self.Y0))
+        else:
+            _set(self, "Y0", as_matrix(self.Y0, name=k("Y0"), shape=(m, m), symmetric=True))
+        _set(self, "threshold",
+             as_scalar(self.threshold, name=k("threshold"), low=0.0, low_open=True))
+        _set(self, "transition_time",
+             as_scalar(self.transition_time, name=k("transition_time"), low=0.0,
+                       low_open=True))
+        _set(self, "interval",
+             as_scalar(self.interval, name=k("interval"), low=0.0, low_open=True))
+        _set(self, "intervals", as_count(self.intervals, name=k("intervals"), low=1))
+        if self.exploration is not None and not isinstance(self.exploration, Exploration):
+            raise ParameterError("must be an Exploration", parameter=k("exploration"))
+        if self.exploration is not None and self.exploration.amplitudes.shape[0] != n:
+            raise ShapeError(
+                f"has {self.exploration.amplitudes.shape[0]} channel(s) but the input F_ev has "
+                f"n = {n}; give one row of amplitudes per input", parameter=k("exploration"))
+
+    @property
+    def n(self) -> int:
+        return self.virtual_inertia.shape[0]
+
+    @property
+    def p(self) -> int:
+        """Dimension of the reference generator state z (21)."""
+        return self.U.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Dimension of ξ = [ẋ, x, z]: m = 2n + p."""
+        return 2 * self.n + self.p
+
+    def to_dict(self) -> dict[str, object]:
+        out = super().to_dict()
+        Y0 = np.asarray(self.Y0)
+        if np.allclose(Y0, Y0[0, 0] * np.eye(Y0.shape[0])):
+            out["Y0"] = float(Y0[0, 0])
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class Target(_Section):
+    """Second-order target impedance (27): F_e = H_d ẍ + C_d ẋ + K_d x − K'_d x0."""
+
+    section: ClassVar[str] = "target"
+    inertia: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    reference_stiffness: np.ndarray
+
+    def __post_init__(self) -> None:
+        H = as_matrix(self.inertia, name=self.key("inertia"), definite="pd")
+        n = H.shape[0]
+        _set(self, "inertia", H)
+        for name in ("damping", "stiffness", "reference_stiffness"):
+            _set(self, name, as_matrix(getattr(self, name), name=self.key(name), shape=(n, n)))
+
+    @property
+    def n(self) -> int:
+        return self.inertia.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class InnerLoop(_Section):
+    """Admittance inner-loop gains L_p, L_v of (33), symmetric positive definite."""
+
+    section: ClassVar[str] = "inner_loop"
+    Lp: np.ndarray
+    Lv: np.ndarray
+
+    def __post_init__(self) -> None:
+        Lp = as_matrix(self.Lp, name=self.key("Lp"), definite="pd")
+        n = Lp.shape[0]
+        _set(self, "Lp", Lp)
+        _set(self, "Lv", as_matrix(self.Lv, name=self.key("Lv"), shape=(n, n), definite="pd"))
+
+    @property
+    def n(self) -> int:
+        return self.Lp.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class Switching(_Section):
+    """Switching period δ and duty cycle α of (35); α may be ``"optimal"`` (from the map)."""
+
+    section: ClassVar[str] = "switching"
+    period: float = 0.02
+    duty_cycle: float | str = 0.5
+
+    def __post_init__(self) -> None:
+        _set(self, "period",
+             as_scalar(self.period, name=self.key("period"), low=0.0, low_open=True))
+        if isinstance(self.duty_cycle, str):
+            if self.duty_cycle != "optimal":
+                raise ParameterError(
+                    f"must be a number in [0, 1] or \"optimal\", got {self.duty_cycle!r}",
+                    parameter=self.key("duty_cycle"))
+        else:
+            _set(self, "duty_cycle",
+                 as_scalar(self.duty_cycle, name=self.key("duty_cycle"), low=0.0, high=1.0))
+
+
+INTEGRATORS = ("semi-implicit-euler", "explicit-euler")
+
+
+@dataclass(frozen=True, eq=False)
+class Implementation(_Section):
+    """The sampled-data implementation model of DESIGN.md 2.3 (per axis)."""
+
+    section: ClassVar[str] = "implementation"
+    sample_time: float = 1e-3
+    force_delay_samples: int = 6
+    robot_inertia: float = 1.0
+    inertia_estimate: float = 0.95
+    viscous_friction: float = 0.4
+    coulomb_friction: float = 0.1
+    force_noise_std: float = 0.1
+    desired_integrator: str = "semi-implicit-euler"
+    x_init: float = 0.0
+
+    def __post_init__(self) -> None:
+        k = self.key
+        _set(self, "sample_time",
+             as_scalar(self.sample_time, name=k("sample_time"), low=0.0, low_open=True))
+        _set(self, "force_delay_samples",
+             as_count(self.force_delay_samples, name=k("force_delay_samples"), low=0))
+        _set(self, "robot_inertia",
+             as_scalar(self.robot_inertia, name=k("robot_inertia"), low=0.0, low_open=True))
+        _set(self, "inertia_estimate",
+             as_scalar(self.inertia_estimate, name=k("inertia_estimate"), low=0.0,
+                       low_open=True))
+        for name in ("viscous_friction", "coulomb_friction", "force_noise_std"):
+            _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0))
+        if self.desired_integrator not in INTEGRATORS:
+            raise ParameterError(
+                f"must be one of {', '.join(INTEGRATORS)}; got {self.desired_integrator!r}",
+                parameter=k("desired_integrator"))
+        _set(self, "x_init", as_scalar(self.x_init, name=k("x_init")))
+
+
+@dataclass(frozen=True, eq=False)
+class Reference(_Section):
+    """Stage-2 reference x0(t) = V z(t), ż = U z, z(0) = z0 (an exosystem, like (21))."""
+
+    section: ClassVar[str] = "reference"
+    U: np.ndarray = field(default_factory=lambda: np.array(
+        [[0.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, -8.0, 0.0]]))
+    V: np.ndarray = field(default_factory=lambda: np.array([[1.0, 1.0, 0.0]]))
+    z0: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 1.0]))
+
+    def __post_init__(self) -> None:
+        U = as_matrix(self.U, name=self.key("U"), square=True)
+        q = U.shape[0]
+        _set(self, "U", U)
+        _set(self, "V", as_matrix(self.V, name=self.key("V"), shape=(None, q)))
+        _set(self, "z0", as_vector(self.z0, name=self.key("z0"), size=q))
+
+    @property
+    def n(self) -> int:
+        return self.V.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class Cost(_Section):
+    """Horizon t_f − t_u of the implementation cost (60)."""
+
+    section: ClassVar[str] = "cost"
+    horizon: float = 2.0
+
+    def __post_init__(self) -> None:
+        _set(self, "horizon",
+             as_scalar(self.horizon, name=self.key("horizon"), low=0.0, low_open=True))
+
+
+@dataclass(frozen=True, eq=False)
+class DutyMapSettings(_Section):
+    """Grid of desired stiffness k_d* for the duty-cycle map (Section 3.5)."""
+
+    section: ClassVar[str] = "duty_map"
+    start: float = 10.0
+    stop: float = 170.0
+    points: int = 161
+
+    def __post_init__(self) -> None:
+        k = "duty_map.desired_stiffness"
+        _set(self, "start", as_scalar(self.start, name=f"{k}.start", low=0.0, low_open=True))
+        _set(self, "stop", as_scalar(self.stop, name=f"{k}.stop", low=self.start))
+        _set(self, "points", as_count(self.points, name=f"{k}.points", low=1))
+
+    @property
+    def desired_stiffness(self) -> np.ndarray:
+        return np.linspace(self.start, self.stop, self.points)
+
+    def to_dict(self) -> dict[str, object]:
+        return {"desired_stiffness": {"start": self.start, "stop": self.stop,
+                                      "points": self.points}}
+
+
+@dataclass(frozen=True, eq=False)
+class Signoff(_Section):
+    """The environment stiffness range [k_min, k_max] the gains must be certified for."""
+
+    section: ClassVar[str] = "signoff"
+    environment_stiffness: tuple[float, float] = (20.0, 1000.0)
+
+    def __post_init__(self) -> None:
+        k = self.key("environment_stiffness")
+        v = as_vector(self.environment_stiffness, name=k, size=2)
+        lo = as_scalar(float(v[0]), name=k, low=0.0)
+        hi = as_scalar(float(v[1]), name=k, low=lo)
+        _set(self, "environment_stiffness", (lo, hi))
+
+    def to_dict(self) -> dict[str, object]:
+        return {"environment_stiffness": list(self.environment_stiffness)}

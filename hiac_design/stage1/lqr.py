@@ -1,0 +1,239 @@
+"""LQR-optimal target impedance: the ARE (11), the gain (12) and the target (27).
+
+The ARE is solved by scipy's Schur method, checked by its residual, refined by
+Newton–Kleinman steps when that residual is poor, and cross-checked against python-control.
+
+Note on the paper's tables (FINDINGS F1)
+----------------------------------------
+(26)–(27) define the auxiliary stiffness as K'_d = K3 (VᵀV)⁻¹Vᵀ. Tables II and III of the
+paper print K3 itself as the coefficient of x0 (Table II, soft: 48.95 = K3, whereas
+K3 / V = 163.16). This module implements (27) as written and reports K3 beside it in
+:class:`TargetImpedance`, so a reader can compare either with the tables.
+
+References
+----------
+.. [1] D. Ye, C. Yang, Y. Jiang, H. Zhang, "Hybrid impedance and admittance control for optimal
+   robot–environment interaction", Robotica, 2023, eqs. (11), (12), (22)–(27).
+.. [2] D. Kleinman, "On an iterative technique for Riccati equation computations",
+   IEEE Trans. Automatic Control 13(1), 1968.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validate import as_matrix, freeze
+from ..exceptions import ParameterError, SolverError
+from ..params import Adaptation, Environment, Target
+from .model import Stage1Model, stage1_model
+
+__all__ = [
+    "AreSolution",
+    "LqrResult",
+    "TargetImpedance",
+    "are_residual",
+    "kleinman_step",
+    "lqr_target",
+    "solve_are",
+    "target_from_gain",
+]
+
+# Relative ARE residual above which Newton–Kleinman refinement is tried. scipy's Schur
+# solver typically reaches 1e-15..1e-13 on well-scaled problems; Q2 = 3e4 against R = 1
+# spreads the scale over eight decades, where a few Newton steps recover accuracy.
+REFINE_RTOL = 1e-12
+# A relative residual above this after refinement means the solution cannot be trusted.
+ACCEPT_RTOL = 1e-8
+
+
+@dataclass(frozen=True, eq=False)
+class AreSolution:
+    """Stabilising solution of YA + AᵀY + Q − Y B R⁻¹ Bᵀ Y = 0 (11) and K = R⁻¹BᵀY (12).
+
+    Attributes
+    ----------
+    Y, K : the solution and the gain.
+    residual : Frobenius norm of the ARE residual.
+    relative_residual : residual / (‖Q‖ + 2‖A‖‖Y‖ + ‖Y‖²‖B R⁻¹ Bᵀ‖), a backward-error measure.
+    closed_loop_poles : eigenvalues of A − BK (all in the open left half-plane).
+    newton_steps : Newton–Kleinman refinement steps taken.
+    crosscheck_error : ‖K − K_control‖/‖K‖ against python-control's ``lqr`` (nan if skipped).
+    """
+
+    Y: np.ndarray
+    K: np.ndarray
+    residual: float
+    relative_residual: float
+    closed_loop_poles: np.ndarray
+    newton_steps: int
+    crosscheck_error: float
+
+
+@dataclass(frozen=True, eq=False)
+class TargetImpedance:
+    """Target impedance (27) F_e = H_d ẍ + C_d ẋ + K_d x − K'_d x0 from K = [K1, K2, K3].
+
+    C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ. ``K3`` is kept because the paper's tables
+    print it as the x0 coefficient (FINDINGS F1).
+    """
+
+    inertia: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+    reference_stiffness: np.ndarray
+    K3: np.ndarray
+
+    def as_target(self) -> Target:
+        return Target(self.inertia, self.damping, self.stiffness, self.reference_stiffness)
+
+    def to_dict(self) -> dict[str, object]:
+        def out(a: np.ndarray) -> object:
+            return float(a[0, 0]) if a.shape == (1, 1) else a.tolist()
+
+        return {"inertia": out(self.inertia), "damping": out(self.damping),
+                "stiffness": out(self.stiffness),
+                "reference_stiffness": out(self.reference_stiffness), "K3": out(self.K3)}
+
+
+@dataclass(frozen=True, eq=False)
+class LqrResult:
+    """The LQR solution of the stage-1 model and the optimal target impedance (27)."""
+
+    model: Stage1Model
+    are: AreSolution
+    target: TargetImpedance
+
+    @property
+    def K(self) -> np.ndarray:
+        return self.are.K
+
+    @property
+    def Y(self) -> np.ndarray:
+        return self.are.Y
+
+
+def are_residual(A, B, Q, R, Y) -> tuple[float, float]:
+    """Absolute and relative Frobenius residual of the ARE (11) at Y."""
+    G = B @ np.linalg.solve(R, B.T)
+    res = Y @ A + A.T @ Y + Q - Y @ G @ Y
+    scale = (np.linalg.norm(Q) + 2 * np.linalg.norm(A) * np.linalg.norm(Y)
+             + np.linalg.norm(Y) ** 2 * np.linalg.norm(G))
+    r = float(np.linalg.norm(res))
+    return r, r / max(scale, np.finfo(float).tiny)
+
+
+def kleinman_step(A, B, Q, R, K) -> tuple[np.ndarray, np.ndarray]:
+    """One Newton–Kleinman step: solve (A−BK)ᵀY + Y(A−BK) + Q + KᵀRK = 0, return (Y, R⁻¹BᵀY).
+
+    This is the model-based counterpart of the ADP iteration (15)–(16).
+    """
+    Ac = A - B @ K
+    Y = sla.solve_continuous_lyapunov(Ac.T, -(Q + K.T @ R @ K))
+    Y = 0.5 * (Y + Y.T)
+    return Y, np.linalg.solve(R, B.T @ Y)
+
+
+def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> AreSolution:
+    """Solve the ARE (11) for its stabilising solution and verify it.
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        System (8) and weights (10); Q symmetric positive semidefinite, R positive definite.
+    crosscheck : bool
+        Compare K with python-control's ``lqr``.
+    name : str
+        Used in error messages.
+
+    Raises
+    ------
+    SolverError
+        No stabilising solution, or one whose residual does not verify.
+    """
+    A = as_matrix(A, name=f"{name}.A", square=True)
+    m = A.shape[0]
+    B = as_matrix(B, name=f"{name}.B", shape=(m, None))
+    Q = as_matrix(Q, name=f"{name}.Q", shape=(m, m), definite="psd")
+    R = as_matrix(R, name=f"{name}.R", shape=(B.shape[1], B.shape[1]), definite="pd")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            Y = sla.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"the ARE (11) has no stabilising solution ({exc}); check that "
+                          "(A, B) is stabilisable", parameter=name) from exc
+    Y = 0.5 * (Y + Y.T)
+    _, rel = are_residual(A, B, Q, R, Y)
+    steps = 0
+    while rel > REFINE_RTOL and steps < 8:
+        K = np.linalg.solve(R, B.T @ Y)
+        if np.max(np.linalg.eigvals(A - B @ K).real) >= 0:
+            break
+        Y_new, _ = kleinman_step(A, B, Q, R, K)
+        _, rel_new = are_residual(A, B, Q, R, Y_new)
+        if not rel_new < rel:
+            break
+        Y, rel = Y_new, rel_new
+        steps += 1
+    res, rel = are_residual(A, B, Q, R, Y)
+    K = np.linalg.solve(R, B.T @ Y)
+    poles = np.linalg.eigvals(A - B @ K)
+    if rel > ACCEPT_RTOL:
+        raise SolverError(f"the ARE solution does not verify: relative residual {rel:.3g} > "
+                          f"{ACCEPT_RTOL:g}; the problem is badly scaled", parameter=name)
+    if np.max(poles.real) >= 0:
+        raise SolverError("the ARE solution is not stabilising: A − BK has an eigenvalue "
+                          f"with real part {np.max(poles.real):.3g} >= 0", parameter=name)
+    xerr = float("nan")
+    if crosscheck:
+        import control
+
+        Kc, _, _ = control.lqr(A, B, Q, R)
+        xerr = float(np.linalg.norm(np.asarray(Kc) - K) / max(np.linalg.norm(K), 1e-300))
+    return AreSolution(freeze(Y), freeze(K), res, rel, poles, steps, xerr)
+
+
+def target_from_gain(K, *, virtual_inertia, V) -> TargetImpedance:
+    """The target impedance (27) of a stage-1 gain K = [K1, K2, K3] (any K, LQR or ADP).
+
+    C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ.
+    """
+    Hd = as_matrix(virtual_inertia, name="adaptation.virtual_inertia", definite="pd")
+    n = Hd.shape[0]
+    V = as_matrix(V, name="adaptation.V", shape=(n, None))
+    p = V.shape[1]
+    K = as_matrix(K, name="K", shape=(n, 2 * n + p))
+    K1, K2, K3 = K[:, :n], K[:, n:2 * n], K[:, 2 * n:]
+    Kd_ref = K3 @ np.linalg.solve(V.T @ V, V.T)
+    return TargetImpedance(Hd, freeze(-K1), freeze(-K2), freeze(Kd_ref), freeze(K3))
+
+
+def lqr_target(environment: Environment, adaptation: Adaptation, *,
+               crosscheck: bool = True) -> LqrResult:
+    """The LQR-optimal target impedance (27) for a known environment.
+
+    Solves (11)–(12) on the stage-1 model (22), (24) and maps K to (27).
+
+    Raises
+    ------
+    ParameterError
+        ``adaptation.U`` is not Hurwitz: z of (21) is not controllable by F_ev, so (A, B) is
+        stabilisable only if ż = Uz is stable.
+    SolverError
+        The ARE has no verified stabilising solution.
+    """
+    eig_u = np.linalg.eigvals(adaptation.U)
+    if np.max(eig_u.real) >= 0:
+        raise ParameterError(
+            "must be Hurwitz for the LQR: the reference state z of (21) is not controllable "
+            f"by F_ev, so ż = Uz must decay (max Re λ(U) = {np.max(eig_u.real):.3g}); "
+            "choose U with eigenvalues in the open left half-plane", parameter="adaptation.U")
+    model = stage1_model(environment, adaptation)
+    are = solve_are(model.A, model.B, model.Q, model.R, crosscheck=crosscheck, name="stage1")
+    target = target_from_gain(are.K, virtual_inertia=adaptation.virtual_inertia,
+                              V=adaptation.V)
+    return LqrResult(model, are, target)

@@ -1,0 +1,58 @@
+"""Shared fixtures and hypothesis strategies.
+
+Every random draw is seeded: hypothesis runs derandomised (profile "ci"), numpy generators
+take explicit seeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+
+from hiac_design import Adaptation, Environment, default_config
+
+settings.register_profile(
+    "ci", derandomize=True, deadline=None, max_examples=40,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile("ci")
+
+# Section 4.1 of the paper: the three environments of (64), X-direction.
+PAPER_STIFFNESS = {"soft": 20.0, "medium": 150.0, "stiff": 1000.0}
+
+
+@pytest.fixture
+def cfg():
+    return default_config()
+
+
+def spd(rng: np.random.Generator, n: int, *, low: float, high: float) -> np.ndarray:
+    """A random symmetric positive definite matrix with eigenvalues in [low, high]."""
+    Qm, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return Qm @ np.diag(rng.uniform(low, high, n)) @ Qm.T
+
+
+@st.composite
+def coupled_systems(draw, *, n_max: int = 3, p_max: int = 2):
+    """A random coupled n-DOF environment and stage-1 settings (n = 1..3, p = 1..min(2, n)).
+
+    p <= n because (27) needs VᵀV invertible (n = 1, p = 2 is refused on construction).
+    """
+    n = draw(st.integers(1, n_max))
+    p = draw(st.integers(1, min(p_max, n)))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    Hm = spd(rng, n, low=0.01, high=1.0)
+    Cm = spd(rng, n, low=0.1, high=5.0) + 0.3 * rng.standard_normal((n, n))
+    Gm = spd(rng, n, low=1.0, high=1500.0)
+    env = Environment(Hm, Cm, Gm)
+    Hd = spd(rng, n, low=0.5, high=2.0)
+    U = -spd(rng, p, low=0.1, high=2.0) + 0.5 * (lambda S: S - S.T)(rng.standard_normal((p, p)))
+    V = rng.standard_normal((n, p)) + np.eye(n, p)
+    ad = Adaptation(
+        virtual_inertia=Hd, Q1=spd(rng, n, low=0.1, high=10.0),
+        Q2=spd(rng, n, low=10.0, high=3e4), R=spd(rng, n, low=0.01, high=10.0), U=U, V=V,
+    )
+    return env, ad

@@ -1,0 +1,95 @@
+"""TOML configuration contract (DESIGN.md section 3)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hiac_design import default_config, load_config, parse_config
+from hiac_design.cli import main
+
+
+def test_default_is_the_paper_section_4_setup(cfg):
+    # Section 4.1 and 4.2 of the paper, and Table I.
+    assert cfg.environment.inertia[0, 0] == 0.1
+    assert cfg.environment.damping[0, 0] == 1.0
+    assert cfg.adaptation.Q2[0, 0] == 30000.0
+    assert cfg.adaptation.U[0, 0] == -0.5
+    np.testing.assert_array_equal(cfg.adaptation.K0, [[-1.0, -1500.0, 1500.0]])
+    assert cfg.inner_loop.Lp[0, 0] == 1e6
+    assert cfg.inner_loop.Lv[0, 0] == 500.0
+    assert cfg.switching.period == 0.02
+    assert cfg.samples_per_period == 20
+    assert cfg.implementation.force_delay_samples == 6
+    assert cfg.implementation.inertia_estimate == 0.95
+    np.testing.assert_array_equal(cfg.adaptation.exploration.amplitudes,
+                                  [[-180.0, -90.0, -60.0, -45.0]])
+
+
+def test_toml_round_trip_is_exact(cfg):
+    again = parse_config(cfg.to_toml())
+    assert again.to_dict() == cfg.to_dict()
+    assert again.digest() == cfg.digest()
+
+
+def test_omitted_sections_and_keys_come_from_default():
+    cfg = parse_config("[environment]\nstiffness = 1000.0\n")
+    d = default_config()
+    assert cfg.environment.stiffness[0, 0] == 1000.0
+    assert cfg.environment.inertia[0, 0] == d.environment.inertia[0, 0]
+    assert cfg.inner_loop.Lp[0, 0] == 1e6
+    # [target] is optional: absent means the LQR-optimal target.
+    assert cfg.target is None
+
+
+def test_two_dof_configuration(tmp_path):
+    text = """
+[environment]
+inertia = [[0.1, 0.0], [0.0, 0.0]]
+damping = [[1.0, 0.0], [0.0, 0.0]]
+stiffness = [[150.0, 0.0], [0.0, 0.0]]
+[adaptation]
+virtual_inertia = [[1.0, 0.0], [0.0, 1.0]]
+Q1 = [[1.0, 0.0], [0.0, 1.0]]
+Q2 = [[30000.0, 0.0], [0.0, 30000.0]]
+R = [[1.0, 0.0], [0.0, 1.0]]
+U = [[-0.5, 0.0], [0.0, -0.5]]
+V = [[0.3, 0.0], [0.0, 0.3]]
+K0 = [[-1.0, 0.0, -1500.0, 0.0, 1500.0, 0.0], [0.0, -1.0, 0.0, -1500.0, 0.0, 1500.0]]
+[adaptation.exploration]
+amplitudes = [[-180.0, -90.0], [-60.0, -45.0]]
+frequencies = [[1.0, 2.0], [3.0, 4.0]]
+[inner_loop]
+Lp = [[1e6, 0.0], [0.0, 1e6]]
+Lv = [[500.0, 0.0], [0.0, 500.0]]
+[reference]
+V = [[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]
+"""
+    path = tmp_path / "two.toml"
+    path.write_text(text)
+    cfg = load_config(path)
+    assert cfg.n == 2
+    assert cfg.adaptation.m == 6
+
+
+def test_dimension_mismatch_between_sections():
+    with pytest.raises(ValueError, match="inner_loop"):
+        parse_config("[inner_loop]\nLp = [[1.0, 0.0], [0.0, 1.0]]\nLv = [[1.0, 0.0], [0.0, 1.0]]\n")
+
+
+def test_cli_lqr_json_keys(capsys):
+    assert main(["lqr", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"K", "Y", "target", "are_residual"} <= out.keys()
+    assert set(out["target"]) >= {"inertia", "damping", "stiffness", "reference_stiffness"}
+    assert np.asarray(out["K"]).shape == (1, 3)
+
+
+def test_cli_stiffness_json_keys(capsys):
+    assert main(["stiffness", "--environment", "20", "--Q2", "30000", "--R", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # Table II soft LQR stiffness (154.36) from k_e = 20 through the inverse of (61).
+    assert round(out["desired_stiffness"], 2) == 154.36
+    assert out["environment_stiffness"] == 20.0
