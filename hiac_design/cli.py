@@ -130,9 +130,43 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if report.passed else EXIT_FAILED
 
 
+def stage2_target(cfg: Config):
+    """The configured fixed target, or the LQR-optimal one (27) when [target] is absent."""
+    if cfg.target is not None:
+        return cfg.target
+    from .stage1.lqr import lqr_target
+
+    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+
+
+def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
+    alpha = parse_range(args.alpha, name="--alpha")
+    delta = parse_range(args.delta, name="--delta")
+    if args.model == "implementation":
+        from .stage2 import implementation
+
+        res = implementation.sweep_implementation(cfg, grids={"alpha": alpha, "delta": delta})
+    else:
+        from .stage2.regions import sweep_nominal
+
+        res = sweep_nominal(stage2_target(cfg), cfg.environment, cfg.inner_loop,
+                            grids={"alpha": alpha, "delta": delta})
+    ds = res.dataset
+    payload = {"model": args.model, "alpha": ds["alpha"].values, "delta": ds["delta"].values,
+               "spectral_radius": ds["spectral_radius"].values, "stable": ds["stable"].values,
+               "verdict": ds["verdict"].values, "margin": ds["margin"].values,
+               "method": ds.attrs.get("method")}
+    n_st = int(ds["stable"].sum())
+    text = (f"{args.model} model: {n_st} of {ds['stable'].size} (α, δ) points stable; "
+            f"ρ in [{float(ds['spectral_radius'].min()):.6g}, "
+            f"{float(ds['spectral_radius'].max()):.6g}]")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
-                                 "signoff": cmd_signoff}
+                                 "signoff": cmd_signoff, "region": cmd_region}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -154,6 +188,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--environment", type=float, help="environment stiffness k_e (gives k_d*)")
     p.add_argument("--Q2", type=float, default=None, help="weight Q2 (default: config)")
     p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
+    p = add("region", "stability region over (α, δ): spectral radius of the period map")
+    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
+    p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
+    p.add_argument("--delta", default="0.002:0.2:21", help="D0:D1:ND (default 0.002:0.2:21)")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")
@@ -168,7 +206,10 @@ _EXTRA_PARSERS: list[Callable[[Callable[[str, str], argparse.ArgumentParser]], N
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (2) and --help (0) return instead of exiting
+        return int(exc.code or 0)
     try:
         cfg = load_config(args.config)
         return _COMMANDS[args.command](args, cfg)
