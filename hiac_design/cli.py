@@ -164,9 +164,45 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
+def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.implementation import evaluate
+
+    target = stage2_target(cfg)
+    alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
+    if alpha == "optimal":
+        from .stage2.duty_map import duty_map
+
+        dm = duty_map(cfg, desired_stiffness=[float(target.stiffness[0, 0])])
+        alpha = float(dm.alpha_opt[0])
+    a, J2, rho, verdict = evaluate(cfg, target, float(alpha))
+    payload = {"alpha": a, "alpha_requested": float(alpha), "J2": J2,
+               "spectral_radius": rho, "verdict": verdict.name.lower(),
+               "stable": verdict.name == "STABLE"}
+    snapped = "" if abs(a - float(alpha)) < 1e-12 else f" (snapped from {float(alpha):g})"
+    text = (f"α = {a:g}{snapped}: J2 = {'diverges (null)' if J2 is None else format(J2, '.6g')}"
+            f", ρ = {rho:.6g} ({verdict.name.lower()})")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
+def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.duty_map import duty_map
+
+    dm = duty_map(cfg)
+    J2 = [[None if not np.isfinite(v) else float(v) for v in row] for row in dm.J2]
+    payload = {"desired_stiffness": dm.desired_stiffness,
+               "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
+               "J2": J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}
+    lines = [f"k_d* = {kd:8.3f}  k_e = {ke:9.3f}  α* = {a:.3g}" for kd, ke, a in
+             zip(dm.desired_stiffness, dm.environment_stiffness, dm.alpha_opt, strict=True)]
+    _emit(args, payload, "\n".join(lines))
+    return EXIT_OK
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
-                                 "signoff": cmd_signoff, "region": cmd_region}
+                                 "signoff": cmd_signoff, "region": cmd_region,
+                                 "cost": cmd_cost, "duty-map": cmd_duty_map}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -192,6 +228,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
     p.add_argument("--delta", default="0.002:0.2:21", help="D0:D1:ND (default 0.002:0.2:21)")
+    p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")
+    add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

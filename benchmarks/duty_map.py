@@ -1,0 +1,59 @@
+"""Benchmark: the full duty-cycle map of Section 4.3 by the fast exact evaluator against the
+sample-by-sample loop, in the same run.
+
+Map: k_d* ∈ [10, 170] (161 points), α on j/20, horizon 2 s at 1 kHz: 3381 evaluations. The
+loop is timed on a seeded random subset of the (k_d*, α) cells and scaled to the full map
+(it would take about a minute in full); the largest relative J2 error is taken over that
+subset. Final JSON line: ``{"speedup": …, "max_rel_error": …, "seconds": …}``.
+``--quick`` times the loop on fewer cells.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from hiac_design import default_config, lqr_target
+from hiac_design.stage2.duty_map import duty_map
+from hiac_design.stage2.implementation import axis_models, simulate_loop
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    cfg = default_config()
+    t0 = time.perf_counter()
+    dm = duty_map(cfg)
+    fast_s = time.perf_counter() - t0
+    cells = dm.J2.size
+
+    rng = np.random.default_rng(20231130)
+    n_sub = 20 if args.quick else 100
+    picks = rng.choice(cells, n_sub, replace=False)
+    t0 = time.perf_counter()
+    errs = []
+    for flat in picks:
+        i, j = np.unravel_index(flat, dm.J2.shape)
+        ke = dm.environment_stiffness[i]
+        env = cfg.environment.with_stiffness(ke)
+        target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
+        axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+        ref = simulate_loop(axis, dm.alpha[j], cfg.cost.horizon)
+        if np.isfinite(dm.J2[i, j]):
+            errs.append(abs(dm.J2[i, j] - ref.J2) / abs(ref.J2))
+    loop_per_cell = (time.perf_counter() - t0) / n_sub
+    loop_s = loop_per_cell * cells
+    print(f"fast map : {fast_s:.3f} s for {cells} cells ({fast_s / cells * 1e6:.1f} µs/cell)")
+    print(f"loop     : {loop_per_cell * 1e3:.2f} ms/cell on {n_sub} sampled cells, "
+          f"scaled to {loop_s:.1f} s for the map")
+    print(json.dumps({"speedup": loop_s / fast_s, "max_rel_error": float(max(errs)),
+                      "seconds": fast_s, "loop_seconds_scaled": loop_s, "cells": int(cells),
+                      "loop_cells_timed": n_sub}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,104 @@
+"""Mapping of the optimal duty cycle (Section 3.5), on the implementation model.
+
+For each desired stiffness k_d* on a grid: the environment stiffness k_e from (61), the
+LQR-optimal target (27) for that environment, J2 (60) of the implementation model for every α
+on the grid j/N, and α* = argmin J2 over the *stable* α only (marginal and unstable duty
+cycles are never chosen). This is Fig. 11(a) of the paper, computed on the linear
+sampled-data model of DESIGN.md 2.3 (see FINDINGS F5 for why the nominal model cannot do it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config
+from ..exceptions import ParameterError
+from ..stage1.lqr import lqr_target
+from ..stage1.stiffness import environment_stiffness
+from .implementation import axis_models, evaluate_batch
+from .switched import DEFAULT_TOL, Verdict
+
+__all__ = ["DutyMap", "duty_map"]
+
+
+@dataclass(frozen=True, eq=False)
+class DutyMap:
+    """J2 over (k_d*, α), its verdicts, and α* per k_d* (NaN where no α is stable)."""
+
+    desired_stiffness: np.ndarray
+    environment_stiffness: np.ndarray
+    alpha: np.ndarray
+    J2: np.ndarray               # NaN where unstable
+    spectral_radius: np.ndarray
+    verdict: np.ndarray
+    alpha_opt: np.ndarray
+
+    def alpha_for(self, desired_stiffness: float) -> float:
+        """α* at the grid point nearest to a desired stiffness."""
+        i = int(np.argmin(np.abs(self.desired_stiffness - desired_stiffness)))
+        return float(self.alpha_opt[i])
+
+    def plot(self, *, axes=None, paper_points: dict[str, tuple[float, float]] | None = None):
+        """Left: α* over k_d* (like Fig. 11(a)); right: log10 J2 with unstable cells marked."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            _, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+        ax1, ax2 = axes
+        ax1.step(self.desired_stiffness, self.alpha_opt, where="mid", label="α* (this model)")
+        if paper_points:
+            for name, (kd, a) in paper_points.items():
+                ax1.plot(kd, a, "o", label=f"paper, {name}")
+        ax1.set_xlabel("desired stiffness k_d* [N/m]")
+        ax1.set_ylabel("optimal duty cycle α* [1]")
+        ax1.set_ylim(-0.05, 1.05)
+        ax1.legend(fontsize=8)
+        ax1.set_title("mapping of the optimal duty cycle", fontsize=9)
+        with np.errstate(divide="ignore"):
+            logJ = np.log10(self.J2)
+        mesh = ax2.pcolormesh(self.alpha, self.desired_stiffness, logJ, shading="auto")
+        ax2.figure.colorbar(mesh, ax=ax2, label="log10 J2 [m²·s]")
+        unstable = self.verdict != Verdict.STABLE
+        if unstable.any():
+            ax2.contourf(self.alpha, self.desired_stiffness, unstable.astype(float),
+                         levels=[0.5, 1.5], colors="none", hatches=["xx"])
+        ax2.plot(self.alpha_opt, self.desired_stiffness, "w.", ms=3)
+        ax2.set_xlabel("duty cycle α [1]")
+        ax2.set_ylabel("desired stiffness k_d* [N/m]")
+        ax2.set_title("J2 (60); hatched: not stable (marginal or unstable)", fontsize=9)
+        return axes
+
+
+def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
+             tol: float = DEFAULT_TOL) -> DutyMap:
+    """Compute the duty-cycle map (1-DOF: the X axis of the configuration).
+
+    Parameters
+    ----------
+    desired_stiffness : array_like, optional
+        Grid of k_d* (default: ``[duty_map]`` of the configuration).
+    alphas : array_like, optional
+        Duty cycles (default: every j/N); others are snapped to j/N.
+    """
+    if cfg.n != 1:
+        raise ParameterError("the duty-cycle map is per axis; give a 1-DOF configuration",
+                             parameter="environment")
+    kd = (cfg.duty_map.desired_stiffness if desired_stiffness is None
+          else np.atleast_1d(np.asarray(desired_stiffness, dtype=float)))
+    N = cfg.samples_per_period
+    alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
+    Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
+    ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
+    axes = []
+    for k in ke:
+        env = cfg.environment.with_stiffness(k)
+        target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
+        axes.extend(axis_models(cfg, target, environment_stiffness=k))
+    ev = evaluate_batch(axes, alphas, cfg.cost.horizon, tol=tol)
+    stable = ev.verdict == Verdict.STABLE
+    masked = np.where(stable, ev.J2, np.inf)
+    best = np.argmin(masked, axis=1)
+    alpha_opt = np.where(stable.any(axis=1), ev.alpha[best], np.nan)
+    return DutyMap(kd, ke, ev.alpha, ev.J2, ev.spectral_radius, ev.verdict, alpha_opt)

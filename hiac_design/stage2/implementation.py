@@ -1,0 +1,633 @@
+"""The sampled-data implementation model (DESIGN.md 2.3): where the duty cycle matters.
+
+Per axis, the controller runs at t_k = k t_s on a plant discretised exactly under a
+zero-order hold:
+
+- plant (m + H_m) ẍ = F_c − (C_m + b) ẋ − G_m x; F_e = −(H_m ẍ + C_m ẋ + G_m x) measured at
+  t_k⁻ (state at t_k, input of the previous interval) and used d samples late;
+- impedance phase (first N_i = round((1 − α)N) samples of each period, N = δ/t_s):
+  v = H_d⁻¹(F̂ − C_d ẋ − K_d x + K'_d x0), F_c = m̂ v − F̂, a = v + L_v(ẋ − ẋd) + L_p(x − xd);
+- admittance phase: a = H_d⁻¹(F̂ − C_d ẋd − K_d xd + K'_d x0) (31),
+  v = a − L_v(ẋ − ẋd) − L_p(x − xd) (33), F_c = m̂ v − F̂;
+- desired trajectory by semi-implicit Euler: ẋd⁺ = ẋd + t_s a, xd⁺ = xd + t_s ẋd⁺;
+- reference x0 = V_r z, ż = U_r z, sampled exactly; ideal x_ref the exact solution of (38).
+
+The closed loop is linear and N-periodic. With the augmented state
+X = [x, ẋ, xd, ẋd, F_c,k−1, F_e,k−1 … F_e,k−d, z, x_ref, ẋ_ref] it is X_{k+1} = G_k X_k with
+G_k ∈ {G_imp, G_adm}. Two evaluators compute the same numbers:
+
+- :func:`simulate_loop`, a plain sample-by-sample loop written like controller code (the
+  reference);
+- :func:`evaluate`, exact and fast: the per-sample maps, one period map Ψ, prefix sums of the
+  per-sample cost matrices and a doubling sum over periods,
+  J2 = ½ t_s X_0ᵀ (Σ_{p<P} Ψ^{pᵀ} W Ψ^p + Ψ^{Pᵀ} W_r Ψ^P) X_0 (no ODE solver).
+
+Stability of the implementation is ρ of the N-step period map of the homogeneous loop (the
+[x, ẋ, xd, ẋd, F_c, F_e-history] block of Ψ), with the verdict of
+:func:`hiac_design.stage2.switched.classify`. J2 of an unstable loop is reported as None.
+
+n-DOF: with diagonal matrices the axes are independent; J2 sums and ρ is the maximum over axes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validate import as_scalar
+from ..config import Config, samples_per
+from ..exceptions import ParameterError
+from ..params import Target
+from .switched import DEFAULT_TOL, Verdict, classify
+
+__all__ = [
+    "IMPLEMENTATION_SWEEPABLE",
+    "AxisModel",
+    "Evaluation",
+    "LoopResult",
+    "axis_models",
+    "evaluate",
+    "evaluate_batch",
+    "loop_period_map",
+    "period_map_homogeneous",
+    "simulate_loop",
+    "snap_alpha",
+    "spectral_radius_batch",
+    "sweep_implementation",
+]
+
+
+@dataclass(frozen=True)
+class AxisModel:
+    """One axis of the implementation model: every number DESIGN.md 2.3 needs."""
+
+    m: float          # robot inertia
+    mhat: float       # inertia estimate m̂
+    b: float          # viscous friction
+    Hm: float
+    Cm: float
+    Gm: float
+    Hd: float
+    Cd: float
+    Kd: float
+    Kd_ref: float     # K'_d
+    Lp: float
+    Lv: float
+    ts: float
+    d: int            # force delay in samples
+    N: int            # samples per switching period
+    Ur: np.ndarray
+    Vr: np.ndarray    # this axis' row of V_r
+    z0: np.ndarray
+    x_init: float = 0.0
+    integrator: str = "semi-implicit-euler"
+
+    def __post_init__(self) -> None:
+        if self.m + self.Hm <= 0:
+            raise ParameterError("m + H_m must be > 0", parameter="implementation.robot_inertia")
+        if self.Hd <= 0:
+            raise ParameterError("must be > 0", parameter="target.inertia")
+        if self.d < 0:
+            raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+        if self.mhat <= 0:
+            raise ParameterError("must be > 0", parameter="implementation.inertia_estimate")
+
+    @property
+    def state_dim(self) -> int:
+        """Dimension of the homogeneous loop state [x, ẋ, xd, ẋd, F_c,k−1, d force samples]."""
+        return 5 + self.d
+
+    def with_(self, **changes) -> AxisModel:
+        return replace(self, **changes)
+
+
+def _diag_axis(a: np.ndarray, i: int, name: str) -> float:
+    off = a - np.diag(np.diag(a))
+    if np.any(off != 0):
+        raise ParameterError("must be diagonal for the per-axis implementation model",
+                             parameter=name)
+    return float(a[i, i])
+
+
+def axis_models(cfg: Config, target: Target, *, environment_stiffness: float | None = None
+                ) -> list[AxisModel]:
+    """The implementation model of every axis from a configuration and a target (27)."""
+    im, env, il, ref = cfg.implementation, cfg.environment, cfg.inner_loop, cfg.reference
+    N = samples_per(cfg.switching.period, im.sample_time, name="switching.period")
+    out = []
+    for i in range(cfg.n):
+        Gm = (_diag_axis(env.stiffness, i, "environment.stiffness")
+              if environment_stiffness is None else float(environment_stiffness))
+        out.append(AxisModel(
+            m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
+            Hm=_diag_axis(env.inertia, i, "environment.inertia"),
+            Cm=_diag_axis(env.damping, i, "environment.damping"), Gm=Gm,
+            Hd=_diag_axis(target.inertia, i, "target.inertia"),
+            Cd=_diag_axis(target.damping, i, "target.damping"),
+            Kd=_diag_axis(target.stiffness, i, "target.stiffness"),
+            Kd_ref=_diag_axis(target.reference_stiffness, i, "target.reference_stiffness"),
+            Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
+            ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.V[i],
+            z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator))
+    return out
+
+
+def snap_alpha(alpha: float, N: int) -> tuple[float, int]:
+    """Snap α to the grid j/N; return (snapped α, N_i = number of impedance samples)."""
+    a = as_scalar(alpha, name="switching.duty_cycle", low=0.0, high=1.0)
+    j = round(a * N)
+    return j / N, N - j
+
+
+# --- the reference: a plain sample-by-sample loop ----------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class LoopResult:
+    t: np.ndarray
+    x: np.ndarray
+    x_ref: np.ndarray
+    J2: float
+    alpha: float
+
+
+@dataclass
+class _LoopState:
+    """What the controller and the plant hold between samples."""
+
+    x: float
+    xdot: float
+    xd: float
+    xd_dot: float
+    Fc_prev: float
+    history: list[float]  # F_e,k−1 … F_e,k−d (newest first)
+
+
+class _Loop:
+    """The controller of DESIGN.md 2.3 written as it runs on a robot, one sample at a time."""
+
+    def __init__(self, axis: AxisModel, *, coulomb: float = 0.0, noise_std: float = 0.0,
+                 seed: int = 0, substeps: int = 20) -> None:
+        self.axis, self.coulomb, self.noise_std = axis, coulomb, noise_std
+        self.substeps = substeps
+        self.rng = np.random.default_rng(seed)
+        M = axis.m + axis.Hm
+        aug = np.zeros((3, 3))
+        aug[0, 1] = 1.0
+        aug[1, 0], aug[1, 1], aug[1, 2] = -axis.Gm / M, -(axis.Cm + axis.b) / M, 1.0 / M
+        E = sla.expm(aug * axis.ts)  # exact zero-order-hold map of the plant
+        self.Ad, self.Bd = E[:2, :2], E[:2, 2]
+
+    def measure_force(self, st: _LoopState) -> float:
+        """F_e(t_k⁻): the state at t_k with the acceleration of the interval that ended."""
+        a = self.axis
+        acc = (st.Fc_prev - (a.Cm + a.b) * st.xdot - a.Gm * st.x
+               - self.coulomb * np.sign(st.xdot)) / (a.m + a.Hm)
+        Fe = -(a.Hm * acc + a.Cm * st.xdot + a.Gm * st.x)
+        if self.noise_std:
+            Fe += self.noise_std * self.rng.standard_normal()
+        return Fe
+
+    def step(self, st: _LoopState, Fe: float, x0: float, impedance: bool) -> _LoopState:
+        """One controller sample and one plant interval."""
+        a = self.axis
+        F_hat = st.history[-1] if a.d else Fe  # F_e,k−d
+        if impedance:  # impedance control (28)-(30); desired trajectory follows by (37)
+            v = (F_hat - a.Cd * st.xdot - a.Kd * st.x + a.Kd_ref * x0) / a.Hd
+            acc_d = v + a.Lv * (st.xdot - st.xd_dot) + a.Lp * (st.x - st.xd)
+        else:  # admittance control: outer loop (31), inner loop (33)
+            acc_d = (F_hat - a.Cd * st.xd_dot - a.Kd * st.xd + a.Kd_ref * x0) / a.Hd
+            v = acc_d - a.Lv * (st.xdot - st.xd_dot) - a.Lp * (st.x - st.xd)
+        Fc = a.mhat * v - F_hat  # computed-torque law, gravity and Coriolis cancelled per axis
+        if self.coulomb:
+            x, xdot = _rk4_plant(st.x, st.xdot, Fc, a, self.coulomb, self.substeps)
+        else:
+            x, xdot = self.Ad @ np.array([st.x, st.xdot]) + self.Bd * Fc
+        if a.integrator == "semi-implicit-euler":
+            xd_dot = st.xd_dot + a.ts * acc_d
+            xd = st.xd + a.ts * xd_dot
+        else:
+            xd, xd_dot = st.xd + a.ts * st.xd_dot, st.xd_dot + a.ts * acc_d
+        history = ([Fe, *st.history[:-1]]) if a.d else []
+        return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history)
+
+
+def _reference_map(axis: AxisModel) -> np.ndarray:
+    """Exact one-sample map of [x_ref, ẋ_ref, z]: (38) driven by the exosystem."""
+    q = axis.Ur.shape[0]
+    Ht = axis.Hd + axis.Hm
+    ref = np.zeros((2 + q, 2 + q))
+    ref[0, 1] = 1.0
+    ref[1, 0], ref[1, 1] = -(axis.Kd + axis.Gm) / Ht, -(axis.Cd + axis.Cm) / Ht
+    ref[1, 2:] = axis.Kd_ref * axis.Vr / Ht
+    ref[2:, 2:] = axis.Ur
+    return sla.expm(ref * axis.ts)
+
+
+def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
+                  coulomb: float = 0.0, noise_std: float = 0.0, seed: int = 0,
+                  substeps: int = 20) -> LoopResult:
+    """Run the controller sample by sample, the way it runs on the robot (the reference).
+
+    With ``coulomb == 0`` the plant is advanced by its exact zero-order-hold map; with Coulomb
+    friction f_c·sign(ẋ) (DESIGN.md 2.4) by ``substeps`` RK4 steps per sample.
+    ``noise_std`` adds seeded Gaussian noise to the measured force.
+    """
+    alpha, Ni = snap_alpha(alpha, axis.N)
+    K = samples_per(horizon, axis.ts, name="cost.horizon")
+    loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, substeps=substeps)
+    Eref = _reference_map(axis)
+    st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [])
+    refstate = np.concatenate([[axis.x_init, 0.0], axis.z0])
+    xs, xrefs = np.empty(K), np.empty(K)
+    J2 = 0.0
+    for k in range(K):
+        Fe = loop.measure_force(st)
+        if k == 0:  # force samples before k = 0 equal F_e,0
+            st.history = [Fe] * axis.d
+        x0 = float(axis.Vr @ refstate[2:])
+        xs[k], xrefs[k] = st.x, refstate[0]
+        J2 += 0.5 * axis.ts * (st.x - refstate[0]) ** 2  # cost (60) on samples
+        st = loop.step(st, Fe, x0, impedance=k % axis.N < Ni)
+        refstate = Eref @ refstate
+    return LoopResult(np.arange(K) * axis.ts, xs, xrefs, J2, alpha)
+
+
+def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
+    """The homogeneous N-step period map, column by column, from the sample-by-sample loop.
+
+    Column j is the state after one period started from the j-th unit state with x0 = 0;
+    the map is linear, so this is exact (a brute-force reference for the fast evaluator).
+    """
+    _, Ni = snap_alpha(alpha, axis.N)
+    loop = _Loop(axis)
+    S = axis.state_dim
+    cols = []
+    for j in range(S):
+        u = np.eye(S)[j]
+        st = _LoopState(u[0], u[1], u[2], u[3], u[4], list(u[5:]))
+        for k in range(axis.N):
+            st = loop.step(st, loop.measure_force(st), 0.0, impedance=k < Ni)
+        cols.append([st.x, st.xdot, st.xd, st.xd_dot, st.Fc_prev, *st.history])
+    return np.array(cols).T
+
+
+def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, substeps: int):
+    M = axis.m + axis.Hm
+    h = axis.ts / substeps
+
+    def f(p, v):
+        return v, (Fc - (axis.Cm + axis.b) * v - axis.Gm * p - coulomb * np.sign(v)) / M
+
+    for _ in range(substeps):
+        k1 = f(x, xdot)
+        k2 = f(x + 0.5 * h * k1[0], xdot + 0.5 * h * k1[1])
+        k3 = f(x + 0.5 * h * k2[0], xdot + 0.5 * h * k2[1])
+        k4 = f(x + h * k3[0], xdot + h * k3[1])
+        x += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        xdot += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+    return x, xdot
+
+
+# --- the fast exact evaluator ---------------------------------------------------------------
+
+
+def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
+    return np.array([getattr(a, name) for a in axes], dtype=float)
+
+
+def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per-sample maps G_imp, G_adm (B, D, D) of the augmented state, and the loop size S.
+
+    All axes must share d, N, t_s and the reference dimension.
+    """
+    a0 = axes[0]
+    d, q, ts = a0.d, a0.Ur.shape[0], a0.ts
+    for a in axes:
+        if (a.d, a.N, a.ts, a.Ur.shape[0], a.integrator) != (d, a0.N, ts, q, a0.integrator):
+            raise ParameterError("a batch must share d, N, t_s and the reference",
+                                 parameter="batch")
+    B = len(axes)
+    S = 5 + d
+    D = S + q + 2
+    iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
+    g = {k: _stack(axes, k) for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd", "Kd",
+                                      "Kd_ref", "Lp", "Lv")}
+    M = g["m"] + g["Hm"]
+    # Exact ZOH of the plant, batched.
+    aug = np.zeros((B, 3, 3))
+    aug[:, 0, 1] = 1.0
+    aug[:, 1, 0] = -g["Gm"] / M
+    aug[:, 1, 1] = -(g["Cm"] + g["b"]) / M
+    aug[:, 1, 2] = 1.0 / M
+    E = sla.expm(aug * ts)
+    Ad, Bd = E[:, :2, :2], E[:, :2, 2]
+    # Exact map of [x_ref, ẋ_ref, z] (38) and of z.
+    Ht = g["Hd"] + g["Hm"]
+    R = np.zeros((B, 2 + q, 2 + q))
+    R[:, 0, 1] = 1.0
+    R[:, 1, 0] = -(g["Kd"] + g["Gm"]) / Ht
+    R[:, 1, 1] = -(g["Cd"] + g["Cm"]) / Ht
+    R[:, 1, 2:] = (g["Kd_ref"] / Ht)[:, None] * np.stack([a.Vr for a in axes])
+    R[:, 2:, 2:] = np.stack([a.Ur for a in axes])
+    Eref = sla.expm(R * ts)
+
+    def row() -> np.ndarray:
+        return np.zeros((B, D))
+
+    X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
+    # F_e,k as a row over X.
+    fe = row()
+    fe[:, X] = -g["Gm"] + g["Hm"] * g["Gm"] / M
+    fe[:, XD] = -g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / M
+    fe[:, FC] = -g["Hm"] / M
+    fhat = fe.copy() if d == 0 else row()
+    if d:
+        fhat[:, 5 + d - 1] = 1.0  # F_e,k−d is the oldest history entry
+    x0 = row()
+    x0[:, iz:iz + q] = np.stack([a.Vr for a in axes])
+
+    def unit(j: int) -> np.ndarray:
+        r = row()
+        r[:, j] = 1.0
+        return r
+
+    col = lambda v: v[:, None]  # noqa: E731
+    ex, exd, exdd, exddot = unit(X), unit(XD), unit(XDD), unit(XDDOT)
+
+    def build(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        G = np.zeros((B, D, D))
+        fc = col(g["mhat"]) * v - fhat
+        # plant
+        G[:, X] = Ad[:, 0, 0, None] * ex + Ad[:, 0, 1, None] * exd + Bd[:, 0, None] * fc
+        G[:, XD] = Ad[:, 1, 0, None] * ex + Ad[:, 1, 1, None] * exd + Bd[:, 1, None] * fc
+        # desired trajectory
+        xddot_next = exddot + ts * a
+        G[:, XDDOT] = xddot_next
+        if a0.integrator == "semi-implicit-euler":
+            G[:, XDD] = exdd + ts * xddot_next
+        else:
+            G[:, XDD] = exdd + ts * exddot
+        G[:, FC] = fc
+        if d:  # history shifts: newest F_e,k first
+            G[:, 5] = fe
+            for j in range(1, d):
+                G[:, 5 + j, 5 + j - 1] = 1.0
+        G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
+        G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
+        G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
+        return G
+
+    Hd = col(g["Hd"])
+    v_imp = (fhat - col(g["Cd"]) * exd - col(g["Kd"]) * ex + col(g["Kd_ref"]) * x0) / Hd
+    a_imp = v_imp + col(g["Lv"]) * (exd - exddot) + col(g["Lp"]) * (ex - exdd)
+    a_adm = (fhat - col(g["Cd"]) * exddot - col(g["Kd"]) * exdd + col(g["Kd_ref"]) * x0) / Hd
+    v_adm = a_adm - col(g["Lv"]) * (exd - exddot) - col(g["Lp"]) * (ex - exdd)
+    return build(v_imp, a_imp), build(v_adm, a_adm), S
+
+
+def initial_state(axes: list[AxisModel]) -> np.ndarray:
+    """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, z0, x_ref = x."""
+    rows = []
+    for a in axes:
+        M = a.m + a.Hm
+        fe0 = -(a.Gm - a.Hm * a.Gm / M) * a.x_init
+        rows.append(np.concatenate([[a.x_init, 0.0, a.x_init, 0.0, 0.0], [fe0] * a.d, a.z0,
+                                    [a.x_init, 0.0]]))
+    return np.array(rows)
+
+
+def _powers_and_sums(G: np.ndarray, C: np.ndarray, upto: int):
+    """G^j and Σ_{i<j} G^iᵀ C G^i for j = 0..upto (batched)."""
+    B, D, _ = G.shape
+    P = np.empty((upto + 1, B, D, D))
+    Ssum = np.empty((upto + 1, B, D, D))
+    P[0] = np.eye(D)
+    Ssum[0] = 0.0
+    for j in range(upto):
+        Ssum[j + 1] = Ssum[j] + np.swapaxes(P[j], 1, 2) @ C @ P[j]
+        P[j + 1] = G @ P[j]
+    return P, Ssum
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """J2 (60) and ρ of the implementation model over a batch of axes x duty cycles.
+
+    ``J2[b, j]`` is None-equivalent (NaN) where the loop is unstable; ``alpha`` is snapped.
+    """
+
+    alpha: np.ndarray
+    J2: np.ndarray
+    spectral_radius: np.ndarray
+    verdict: np.ndarray
+    J2_raw: np.ndarray  # the finite-horizon sum even where unstable (for diagnostics)
+
+
+def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
+                   tol: float = DEFAULT_TOL) -> Evaluation:
+    """Exact J2 and ρ for every axis in ``axes`` and every α in ``alphas`` (fast evaluator)."""
+    a0 = axes[0]
+    N = a0.N
+    K = samples_per(horizon, a0.ts, name="cost.horizon")
+    snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
+    G_imp, G_adm, S = sample_maps(axes)
+    B, D, _ = G_imp.shape
+    # Error coordinates: replace [x_ref, ẋ_ref] by ε = [x − x_ref, ẋ − ẋ_ref]. x and x_ref
+    # are O(1) while ε is small; forming the quadratic form in the original coordinates
+    # cancels catastrophically (relative error ~1e-7 on J2), in these it does not.
+    ir = S + a0.Ur.shape[0]
+    T = np.eye(D)
+    T[ir, 0], T[ir + 1, 1] = -1.0, -1.0
+    T[ir:ir + 2] *= -1.0  # rows ε = x − x_ref, ε̇ = ẋ − ẋ_ref
+    Tinv = np.linalg.inv(T)
+    G_imp, G_adm = T @ G_imp @ Tinv, T @ G_adm @ Tinv
+    c = np.zeros(D)
+    c[ir] = 1.0
+    C = np.outer(c, c)
+    P_imp, S_imp = _powers_and_sums(G_imp, C, N)
+    P_adm, S_adm = _powers_and_sums(G_adm, C, N)
+    X0 = initial_state(axes) @ T.T
+    periods, rem = divmod(K, N)
+    J2 = np.empty((B, len(snapped)))
+    rho = np.empty((B, len(snapped)))
+    for j, (_, Ni) in enumerate(snapped):
+        Na = N - Ni
+        Pi = P_imp[Ni]
+        Psi = P_adm[Na] @ Pi
+        PiT = np.swapaxes(Pi, 1, 2)
+        W = S_imp[Ni] + PiT @ S_adm[Na] @ Pi
+        # First `rem` samples of a period (for a horizon not a multiple of δ).
+        ri = min(Ni, rem)
+        W_r = S_imp[ri] + (PiT @ S_adm[rem - Ni] @ Pi if rem > Ni else 0.0)
+        # Doubling: Σ_{p<P} Ψ^pᵀ W Ψ^p and Ψ^P by binary expansion of P.
+        total = np.zeros((B, D, D))
+        acc_pow = np.broadcast_to(np.eye(D), (B, D, D)).copy()  # Ψ^(periods done)
+        blk_sum, blk_pow, p = W, Psi, periods
+        while p:
+            if p & 1:
+                total = total + np.swapaxes(acc_pow, 1, 2) @ blk_sum @ acc_pow
+                acc_pow = blk_pow @ acc_pow
+            p >>= 1
+            if p:
+                blk_sum = blk_sum + np.swapaxes(blk_pow, 1, 2) @ blk_sum @ blk_pow
+                blk_pow = blk_pow @ blk_pow
+        total = total + np.swapaxes(acc_pow, 1, 2) @ W_r @ acc_pow
+        J2[:, j] = 0.5 * a0.ts * np.einsum("bi,bij,bj->b", X0, total, X0)
+        rho[:, j] = np.abs(np.linalg.eigvals(Psi[:, :S, :S])).max(axis=1)
+    verdict = classify(rho, tol=tol)
+    J2_ok = np.where(verdict == Verdict.UNSTABLE, np.nan, J2)
+    return Evaluation(np.array([s[0] for s in snapped]), J2_ok, rho, verdict, J2)
+
+
+def evaluate(cfg: Config, target: Target, alpha: float, *, environment_stiffness=None,
+             tol: float = DEFAULT_TOL) -> tuple[float, float | None, float, Verdict]:
+    """(snapped α, J2 or None if unstable, ρ, verdict) of the configured implementation."""
+    axes = axis_models(cfg, target, environment_stiffness=environment_stiffness)
+    ev = evaluate_batch(axes, [alpha], cfg.cost.horizon, tol=tol)
+    rho = float(ev.spectral_radius.max())
+    verdict = classify(rho, tol=tol)
+    J2 = None if verdict is Verdict.UNSTABLE else float(np.sum(ev.J2_raw))
+    return float(ev.alpha[0]), J2, rho, verdict
+
+
+def period_map_homogeneous(axis: AxisModel, alpha: float) -> np.ndarray:
+    """The N-step period map of the homogeneous loop (for certificates and inspection)."""
+    _, Ni = snap_alpha(alpha, axis.N)
+    G_imp, G_adm, S = sample_maps([axis])
+    Gi, Ga = G_imp[0, :S, :S], G_adm[0, :S, :S]
+    return np.linalg.matrix_power(Ga, axis.N - Ni) @ np.linalg.matrix_power(Gi, Ni)
+
+
+def spectral_radius_batch(axes: list[AxisModel], alphas) -> np.ndarray:
+    """ρ of the homogeneous period map for each axis x α (no cost computed)."""
+    N = axes[0].N
+    G_imp, G_adm, S = sample_maps(axes)
+    Gi, Ga = G_imp[:, :S, :S], G_adm[:, :S, :S]
+    out = np.empty((len(axes), len(np.atleast_1d(alphas))))
+    for j, a in enumerate(np.atleast_1d(alphas)):
+        _, Ni = snap_alpha(a, N)
+        Psi = _mpow(Ga, N - Ni) @ _mpow(Gi, Ni)
+        out[:, j] = np.abs(np.linalg.eigvals(Psi)).max(axis=1)
+    return out
+
+
+def _mpow(G: np.ndarray, k: int) -> np.ndarray:
+    return np.linalg.matrix_power(G, k) if k else np.broadcast_to(np.eye(G.shape[-1]), G.shape)
+
+
+
+IMPLEMENTATION_SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "ke", "d", "mhat_ratio")
+
+
+def sweep_implementation(cfg: Config, *, grids, target: Target | None = None,
+                         tol: float = DEFAULT_TOL):
+    """ρ of the implementation model's period map on the product of ``grids`` (1-DOF).
+
+    Sweepable: α, δ (a multiple of t_s), L_p, L_v, k_e (environment stiffness), d (force delay)
+    and m̂/m. Returns a :class:`~hiac_design.stage2.regions.RegionResult`.
+    """
+    import itertools
+
+    import xarray as xr
+
+    from .regions import LABELS, UNITS, RegionResult
+
+    if cfg.n != 1:
+        raise ParameterError("the implementation sweep is per axis; give a 1-DOF "
+                             "configuration", parameter="environment")
+    for k in grids:
+        if k not in IMPLEMENTATION_SWEEPABLE:
+            raise ParameterError(f"cannot be swept; sweepable: "
+                                 f"{', '.join(IMPLEMENTATION_SWEEPABLE)}", parameter=k)
+    if target is None:
+        target = cfg.target or lqr_target_for(cfg)
+    base = axis_models(cfg, target)[0]
+    dims = tuple(grids)
+    coords = {k: np.atleast_1d(np.asarray(grids[k], dtype=float)) for k in dims}
+    for k, v in coords.items():
+        if not np.all(np.isfinite(v)):
+            raise ParameterError("values must be finite", parameter=k)
+    if "alpha" in coords and (coords["alpha"].min() < 0 or coords["alpha"].max() > 1):
+        raise ParameterError("values must lie in [0, 1]", parameter="alpha")
+    if "d" in coords and (coords["d"].min() < 0 or np.any(coords["d"] % 1)):
+        raise ParameterError("values must be integers >= 0", parameter="d")
+    for k in ("Lp", "Lv", "mhat_ratio"):
+        if k in coords and coords[k].min() <= 0:
+            raise ParameterError("values must be > 0", parameter=k)
+    Ns = {}
+    if "delta" in coords:
+        for dl in coords["delta"]:
+            if dl <= 0:
+                raise ParameterError("values must be > 0 s", parameter="delta")
+            Ns[float(dl)] = samples_per(float(dl), base.ts, name="delta")
+    shape = tuple(len(coords[k]) for k in dims)
+    rho = np.empty(shape)
+    alpha_snapped = {}
+    outer = [k for k in dims if k in ("delta", "d")]
+    inner = [k for k in dims if k not in ("delta", "d", "alpha")]
+    alphas = coords.get("alpha", np.array([cfg.switching.duty_cycle
+                                           if not isinstance(cfg.switching.duty_cycle, str)
+                                           else 0.5]))
+    for okey in itertools.product(*[range(len(coords[k])) for k in outer]):
+        ov = {k: coords[k][i] for k, i in zip(outer, okey, strict=True)}
+        changes = {}
+        if "delta" in ov:
+            changes["N"] = Ns[float(ov["delta"])]
+        if "d" in ov:
+            changes["d"] = int(ov["d"])
+        ikeys = list(itertools.product(*[range(len(coords[k])) for k in inner]))
+        axes = []
+        for ikey in ikeys:
+            ch = dict(changes)
+            for k, i in zip(inner, ikey, strict=True):
+                val = float(coords[k][i])
+                if k == "ke":
+                    ch["Gm"] = val
+                elif k == "mhat_ratio":
+                    ch["mhat"] = val * base.m
+                else:
+                    ch[k] = val
+            axes.append(base.with_(**ch))
+        r = spectral_radius_batch(axes, alphas)  # (len(ikeys), len(alphas))
+        N = axes[0].N
+        for a in alphas:
+            alpha_snapped[(float(a), N)] = snap_alpha(a, N)[0]
+        for row, ikey in zip(r, ikeys, strict=True):
+            for j, _ in enumerate(alphas):
+                idx = []
+                for k in dims:
+                    if k in outer:
+                        idx.append(okey[outer.index(k)])
+                    elif k == "alpha":
+                        idx.append(j)
+                    else:
+                        idx.append(ikey[inner.index(k)])
+                rho[tuple(idx)] = row[j]
+    verdict = classify(rho, tol=tol)
+    verdict = np.asarray(verdict, dtype=np.int8)
+    ds = xr.Dataset(
+        {"spectral_radius": (dims, rho, {"long_name": "spectral radius of the N-step "
+                                         "period map (implementation model)"}),
+         "margin": (dims, 1.0 - rho),
+         "verdict": (dims, verdict, {"flag_values": [-1, 0, 1],
+                                     "flag_meanings": "unstable marginal stable"}),
+         "stable": (dims, verdict == Verdict.STABLE)},
+        coords={k: (k, coords[k], {"units": UNITS.get(k, ""), "long_name": LABELS.get(k, k)})
+                for k in dims},
+        attrs={"model": "implementation", "method": "period map", "tol": tol,
+               "fixed_ts": base.ts, "fixed_d": base.d, "fixed_ke": base.Gm,
+               "fixed_Lp": base.Lp, "fixed_Lv": base.Lv, "fixed_mhat": base.mhat,
+               **({"fixed_delta": base.N * base.ts} if "delta" not in dims else {})},
+    )
+    if "alpha" in dims and any(abs(k[0] - v) > 1e-12 for k, v in alpha_snapped.items()):
+        ds.attrs["alpha_snapped"] = "alpha values were snapped to the grid j/N"
+    return RegionResult(ds)
+
+
+def lqr_target_for(cfg: Config) -> Target:
+    from ..stage1.lqr import lqr_target
+
+    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()

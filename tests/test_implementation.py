@@ -1,0 +1,231 @@
+"""Implementation model (DESIGN.md 2.3): the fast exact evaluator against the plain
+sample-by-sample loop, the duty-cycle map, and bad input.
+
+Independent references: :func:`simulate_loop` (controller code, sample by sample) for J2;
+the period map assembled column by column from that loop for ρ; the closed-form ZOH
+determinant of FINDINGS F4 derived here from scratch.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hiac_design import ParameterError, lqr_target, parse_config
+from hiac_design.cli import main
+from hiac_design.stage2.duty_map import duty_map
+from hiac_design.stage2.implementation import (
+    AxisModel,
+    axis_models,
+    evaluate_batch,
+    loop_period_map,
+    simulate_loop,
+    snap_alpha,
+    sweep_implementation,
+)
+
+from .conftest import PAPER_STIFFNESS
+
+
+def _loop_rho(axis, alpha):
+    return float(np.max(np.abs(np.linalg.eigvals(loop_period_map(axis, alpha)))))
+
+
+@pytest.mark.parametrize("ke", sorted(PAPER_STIFFNESS.values()))
+@pytest.mark.parametrize("d", [0, 6])
+@pytest.mark.parametrize("target_kind", ["section 4.2", "lqr"])
+def test_fast_equals_loop_paper_environments(cfg, ke, d, target_kind):
+    env = cfg.environment.with_stiffness(ke)
+    target = (cfg.target if target_kind == "section 4.2"
+              else lqr_target(env, cfg.adaptation).target.as_target())
+    axis = axis_models(cfg, target, environment_stiffness=ke)[0].with_(d=d)
+    alphas = [0.0, 0.3, 0.55, 0.85, 1.0]
+    ev = evaluate_batch([axis], alphas, 2.0)
+    for j, a in enumerate(alphas):
+        ref = simulate_loop(axis, a, 2.0)
+        assert ev.J2_raw[0, j] == pytest.approx(ref.J2, rel=1e-9)
+        assert ev.spectral_radius[0, j] == pytest.approx(_loop_rho(axis, a), rel=1e-9)
+
+
+@st.composite
+def random_axes(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    N = draw(st.sampled_from([4, 10, 20]))
+    Ur = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, -8.0, 0.0]])
+    return AxisModel(
+        m=rng.uniform(0.5, 2.0), mhat=rng.uniform(0.5, 2.0), b=rng.uniform(0.0, 1.0),
+        Hm=rng.uniform(0.0, 0.5), Cm=rng.uniform(0.0, 5.0), Gm=rng.uniform(0.0, 1500.0),
+        Hd=rng.uniform(0.5, 2.0), Cd=rng.uniform(1.0, 40.0), Kd=rng.uniform(5.0, 600.0),
+        Kd_ref=rng.uniform(0.0, 500.0), Lp=10 ** rng.uniform(2, 6), Lv=rng.uniform(10.0, 600.0),
+        ts=1e-3, d=draw(st.integers(0, 6)), N=N, Ur=Ur, Vr=np.array([1.0, 1.0, 0.0]),
+        z0=np.array([1.0, 0.0, 1.0]), x_init=rng.uniform(-0.1, 0.1),
+        integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])))
+
+
+@given(random_axes(), st.integers(0, 20))
+def test_fast_equals_loop_random(axis, j):
+    alpha = min(j, axis.N) / axis.N  # on the grid, 0 and 1 included
+    horizon = 0.2
+    ev = evaluate_batch([axis], [alpha], horizon)
+    ref = simulate_loop(axis, alpha, horizon)
+    assert ev.J2_raw[0, 0] == pytest.approx(ref.J2, rel=1e-9)
+    assert ev.spectral_radius[0, 0] == pytest.approx(_loop_rho(axis, alpha), rel=1e-9)
+
+
+def test_horizon_not_a_multiple_of_the_period(cfg):
+    axis = axis_models(cfg, cfg.target)[0]
+    ev = evaluate_batch([axis], [0.35], 0.257)
+    assert ev.J2_raw[0, 0] == pytest.approx(simulate_loop(axis, 0.35, 0.257).J2, rel=1e-9)
+
+
+def test_F4_zoh_pd_determinant():
+    """F4 from scratch: PD loop on a double integrator under ZOH, r = m̂/m."""
+    ts = 1e-3
+    for Lp, Lv in [(1e6, 500.0), (2000.0, 1.4 * np.sqrt(2000.0)), (3e5, 100.0)]:
+        for r in (0.5, 0.95, 1.0, 1.3):
+            Phi = np.array([[1.0, ts], [0.0, 1.0]])
+            Gam = np.array([ts**2 / 2, ts])
+            cl = Phi - r * np.outer(Gam, [Lp, Lv])
+            assert np.linalg.det(cl) == pytest.approx(1 - r * ts * Lv + r * ts**2 * Lp / 2,
+                                                      rel=1e-12)
+    # the paper's gains: det = 1 for every r (both eigenvalues on the unit circle)
+    for r in (0.5, 0.95, 1.0, 1.3):
+        cl = np.array([[1.0, ts], [0.0, 1.0]]) - r * np.outer([ts**2 / 2, ts], [1e6, 500.0])
+        assert np.linalg.det(cl) == pytest.approx(1.0, abs=1e-12)
+        assert np.abs(np.linalg.eigvals(cl)).max() == pytest.approx(1.0, abs=1e-6)
+
+
+def test_admittance_is_not_stable_with_paper_gains(cfg):
+    """F4/F5: at 1 kHz with the paper's L_p, L_v, admittance-heavy duty cycles fail."""
+    axis = axis_models(cfg, cfg.target)[0]
+    ev = evaluate_batch([axis], [0.0, 1.0], 2.0)
+    assert ev.verdict[0, 0] == 1
+    assert ev.verdict[0, 1] != 1
+    assert np.isnan(ev.J2[0, 1])  # divergent J2 is not a number passed off as a cost
+
+
+def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
+    dm = duty_map(cfg)
+    order = np.argsort(dm.environment_stiffness)
+    a = dm.alpha_opt[order]
+    assert np.all(np.isfinite(a))
+    assert np.all(np.diff(a) <= 1e-12)
+    # α* is always a stable duty cycle and minimises J2 among the stable ones.
+    for i in range(0, len(dm.desired_stiffness), 20):
+        j = int(np.where(np.isclose(dm.alpha, dm.alpha_opt[i]))[0][0])
+        assert dm.verdict[i, j] == 1
+        stable = dm.verdict[i] == 1
+        assert dm.J2[i, j] == pytest.approx(np.min(dm.J2[i][stable]))
+
+
+def test_duty_map_entries_equal_the_loop(cfg):
+    dm = duty_map(cfg, desired_stiffness=[60.0])
+    ke = dm.environment_stiffness[0]
+    env = cfg.environment.with_stiffness(ke)
+    target = lqr_target(env, cfg.adaptation).target.as_target()
+    axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+    for j in (0, 7, 15):
+        assert dm.J2[0, j] == pytest.approx(simulate_loop(axis, dm.alpha[j], 2.0).J2, rel=1e-9)
+
+
+def test_implementation_sweep_matches_loop(cfg):
+    res = sweep_implementation(cfg, grids={"alpha": [0.0, 0.5, 1.0], "delta": [0.01, 0.02]},
+                               target=cfg.target)
+    axis = axis_models(cfg, cfg.target)[0]
+    for i, a in enumerate([0.0, 0.5, 1.0]):
+        for j, N in enumerate([10, 20]):
+            ref = _loop_rho(axis.with_(N=N), a)
+            assert float(res.spectral_radius[i, j]) == pytest.approx(ref, rel=1e-9)
+
+
+def test_implementation_sweep_over_gains_delay_inertia(cfg):
+    grids = {"Lp": [1e4, 1e6], "Lv": [100.0, 500.0], "ke": [20.0, 1000.0], "d": [0, 6],
+             "mhat_ratio": [0.9, 1.1], "alpha": [0.5]}
+    res = sweep_implementation(cfg, grids=grids, target=cfg.target)
+    axis = axis_models(cfg, cfg.target)[0]
+    pick = {"Lp": 0, "Lv": 1, "ke": 1, "d": 0, "mhat_ratio": 1, "alpha": 0}
+    ref = _loop_rho(axis.with_(Lp=1e4, Lv=500.0, Gm=1000.0, d=0, mhat=1.1), 0.5)
+    assert float(res.spectral_radius.isel(pick)) == pytest.approx(ref, rel=1e-9)
+
+
+def test_alpha_snapping():
+    assert snap_alpha(0.33, 20) == (0.35, 13)
+    assert snap_alpha(1.0, 20) == (1.0, 0)
+    with pytest.raises(ParameterError, match="duty_cycle"):
+        snap_alpha(1.2, 20)
+
+
+def test_cli_cost_reports_snapped_alpha(capsys):
+    assert main(["cost", "--alpha", "0.33", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["alpha"] == 0.35
+    assert out["alpha_requested"] == 0.33
+    assert out["J2"] > 0
+
+
+def test_cli_cost_divergent_is_null(capsys):
+    assert main(["cost", "--alpha", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["J2"] is None
+    assert out["spectral_radius"] > 1
+
+
+def test_cli_duty_map_keys(capsys):
+    assert main(["duty-map", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"desired_stiffness", "environment_stiffness", "alpha", "J2", "alpha_opt"} <= set(out)
+    assert np.asarray(out["J2"], dtype=float).shape == (161, 21)
+    assert any(v is None for row in out["J2"] for v in row)  # α near 1 diverges
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("[switching]\nperiod = 0.0205\n", "switching.period"),
+    ("[implementation]\nforce_delay_samples = -1\n", "implementation.force_delay_samples"),
+    ("[implementation]\ninertia_estimate = -0.95\n", "implementation.inertia_estimate"),
+    ("[implementation]\nsample_time = 0.003\n", "switching.period"),
+])
+def test_bad_implementation_input(capsys, tmp_path, text, key):
+    with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
+        parse_config(text)
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    assert main(["cost", str(p), "--alpha", "0.5"]) == 2
+    assert key in capsys.readouterr().err
+
+
+def test_sweep_bad_delta(cfg):
+    with pytest.raises(ParameterError, match="delta"):
+        sweep_implementation(cfg, grids={"delta": [0.0205]}, target=cfg.target)
+    with pytest.raises(ParameterError, match="d"):
+        sweep_implementation(cfg, grids={"d": [-1]}, target=cfg.target)
+
+
+def test_nonlinear_loop_reduces_to_linear(cfg):
+    """DESIGN.md 2.4: with f_c = 0 and no noise the loop is the linear model; with them it
+    differs, and the seeded noise is reproducible."""
+    axis = axis_models(cfg, cfg.target)[0]
+    lin = simulate_loop(axis, 0.5, 0.4)
+    ev = evaluate_batch([axis], [0.5], 0.4)
+    assert pytest.approx(ev.J2_raw[0, 0], rel=1e-9) == lin.J2
+    nl1 = simulate_loop(axis, 0.5, 0.4, coulomb=0.1, noise_std=0.1, seed=7)
+    nl2 = simulate_loop(axis, 0.5, 0.4, coulomb=0.1, noise_std=0.1, seed=7)
+    assert nl1.J2 == nl2.J2
+    assert pytest.approx(lin.J2, rel=1e-3) != nl1.J2
+
+
+def test_rk4_plant_matches_zoh_without_friction(cfg):
+    """The RK4 path of the nonlinear loop against the exact ZOH map (f_c → 0 limit)."""
+    axis = axis_models(cfg, cfg.target)[0]
+    tiny = simulate_loop(axis, 0.5, 0.2, coulomb=1e-300, substeps=40)
+    exact = simulate_loop(axis, 0.5, 0.2)
+    np.testing.assert_allclose(tiny.x, exact.x, rtol=1e-6, atol=1e-10)
+    # and the ZOH map itself is the matrix exponential of the augmented plant
+    M = axis.m + axis.Hm
+    aug = np.array([[0, 1, 0], [-axis.Gm / M, -(axis.Cm + axis.b) / M, 1 / M], [0, 0, 0]])
+    assert sla.expm(aug * axis.ts)[0, 2] > 0
+
