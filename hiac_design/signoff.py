@@ -131,8 +131,61 @@ def _stage1_checks(cfg: Config) -> list[Check]:
     return checks
 
 
+def _target(cfg: Config):
+    if cfg.target is not None:
+        return cfg.target
+    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+
+
+# Stiffness grid points over the [signoff] range: the verdicts below hold on this grid;
+# between grid points they are an interpolation, not a proof (see the LMI certificate issue).
+GRID_POINTS = 60
+
+
+def _alpha(cfg: Config) -> float:
+    a = cfg.switching.duty_cycle
+    return 0.5 if isinstance(a, str) else float(a)
+
+
+def _stage2_checks(cfg: Config) -> list[Check]:
+    from .stage2.implementation import sweep_implementation
+    from .stage2.regions import sweep_nominal
+    from .stage2.switched import Verdict
+
+    _STATUS = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
+
+    lo, hi = cfg.signoff.environment_stiffness
+    ks = np.unique(np.geomspace(max(lo, 1e-9), hi, GRID_POINTS)) if lo > 0 else \
+        np.linspace(lo, hi, GRID_POINTS)
+    target, alpha = _target(cfg), _alpha(cfg)
+    out = []
+    nom = sweep_nominal(target, cfg.environment, cfg.inner_loop, grids={"Gm": ks},
+                        alpha=alpha, delta=cfg.switching.period)
+    rho = float(nom.spectral_radius.max())
+    v = Verdict(int(nom.verdict.min()))
+    out.append(Check(
+        "nominal switched stability (52)", v is Verdict.STABLE, 1.0 - rho,
+        "margin 1 − max ρ(Φ) > √eps over the stiffness range",
+        "Both modes A_i (49), A_a (50) and the switched system must be stable; by F3 this "
+        "does not depend on α.", status=_STATUS[v],
+        detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)"))
+    if cfg.n == 1:
+        imp = sweep_implementation(cfg, grids={"ke": ks, "alpha": [alpha]}, target=target)
+        rho = float(imp.spectral_radius.max())
+        v = Verdict(int(imp.verdict.min()))
+        worst = float(imp.dataset["ke"][int(imp.spectral_radius.argmax("ke").values[0])])
+        out.append(Check(
+            "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
+            "margin 1 − max ρ > √eps (marginal is not pass)",
+            "The controller runs at 1 kHz with a delayed force and an inertia estimate "
+            "(DESIGN.md 2.3); this is where α decides stability (F4, F5).",
+            status=_STATUS[v],
+            detail=f"α = {alpha:g}, max ρ = {rho:.6g} at k_e = {worst:.4g} N/m"))
+    return out
+
+
 # Checks from later stages register here; each takes the config and returns checks.
-CHECK_PROVIDERS: list[Callable[[Config], list[Check]]] = [_stage1_checks]
+CHECK_PROVIDERS: list[Callable[[Config], list[Check]]] = [_stage1_checks, _stage2_checks]
 
 
 def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:

@@ -18,9 +18,11 @@ G_k ∈ {G_imp, G_adm}. Two evaluators compute the same numbers:
 
 - :func:`simulate_loop`, a plain sample-by-sample loop written like controller code (the
   reference);
-- :func:`evaluate`, exact and fast: the per-sample maps, one period map Ψ, prefix sums of the
-  per-sample cost matrices and a doubling sum over periods,
-  J2 = ½ t_s X_0ᵀ (Σ_{p<P} Ψ^{pᵀ} W Ψ^p + Ψ^{Pᵀ} W_r Ψ^P) X_0 (no ODE solver).
+- :func:`evaluate_batch`, exact and fast: the per-sample maps, one period map Ψ and the N
+  error rows cᵀ Π_j of a period (Π_j the partial products), batched over environments and
+  duty cycles; J2 = ½ t_s Σ_p Σ_j (cᵀ Π_j Ψ^p X_0)² in error coordinates ε = x − x_ref
+  (no ODE solver). A closed Lyapunov/doubling sum X_0ᵀ S X_0 is faster still but loses
+  ~1e-7 relative accuracy to cancellation on the paper's gains, so it is not used.
 
 Stability of the implementation is ρ of the N-step period map of the homogeneous loop (the
 [x, ẋ, xd, ẋd, F_c, F_e-history] block of Ψ), with the verdict of
@@ -399,17 +401,14 @@ def initial_state(axes: list[AxisModel]) -> np.ndarray:
     return np.array(rows)
 
 
-def _powers_and_sums(G: np.ndarray, C: np.ndarray, upto: int):
-    """G^j and Σ_{i<j} G^iᵀ C G^i for j = 0..upto (batched)."""
+def _powers(G: np.ndarray, upto: int) -> np.ndarray:
+    """G^j for j = 0..upto (batched)."""
     B, D, _ = G.shape
     P = np.empty((upto + 1, B, D, D))
-    Ssum = np.empty((upto + 1, B, D, D))
     P[0] = np.eye(D)
-    Ssum[0] = 0.0
     for j in range(upto):
-        Ssum[j + 1] = Ssum[j] + np.swapaxes(P[j], 1, 2) @ C @ P[j]
         P[j + 1] = G @ P[j]
-    return P, Ssum
+    return P
 
 
 @dataclass(frozen=True, eq=False)
@@ -446,37 +445,34 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
     G_imp, G_adm = T @ G_imp @ Tinv, T @ G_adm @ Tinv
     c = np.zeros(D)
     c[ir] = 1.0
-    C = np.outer(c, c)
-    P_imp, S_imp = _powers_and_sums(G_imp, C, N)
-    P_adm, S_adm = _powers_and_sums(G_adm, C, N)
+    P_imp = _powers(G_imp, N)
+    P_adm = _powers(G_adm, N)
+    C_imp = np.einsum("d,jbde->jbe", c, P_imp)  # rows cᵀ G_imp^j
+    C_adm = np.einsum("d,jbde->jbe", c, P_adm)
     X0 = initial_state(axes) @ T.T
     periods, rem = divmod(K, N)
-    J2 = np.empty((B, len(snapped)))
-    rho = np.empty((B, len(snapped)))
+    A = len(snapped)
+    Psi = np.empty((A, B, D, D))
+    Rows = np.empty((A, B, N, D))  # row k of period: e_k = Rows[k] · y_p
     for j, (_, Ni) in enumerate(snapped):
         Na = N - Ni
-        Pi = P_imp[Ni]
-        Psi = P_adm[Na] @ Pi
-        PiT = np.swapaxes(Pi, 1, 2)
-        W = S_imp[Ni] + PiT @ S_adm[Na] @ Pi
-        # First `rem` samples of a period (for a horizon not a multiple of δ).
-        ri = min(Ni, rem)
-        W_r = S_imp[ri] + (PiT @ S_adm[rem - Ni] @ Pi if rem > Ni else 0.0)
-        # Doubling: Σ_{p<P} Ψ^pᵀ W Ψ^p and Ψ^P by binary expansion of P.
-        total = np.zeros((B, D, D))
-        acc_pow = np.broadcast_to(np.eye(D), (B, D, D)).copy()  # Ψ^(periods done)
-        blk_sum, blk_pow, p = W, Psi, periods
-        while p:
-            if p & 1:
-                total = total + np.swapaxes(acc_pow, 1, 2) @ blk_sum @ acc_pow
-                acc_pow = blk_pow @ acc_pow
-            p >>= 1
-            if p:
-                blk_sum = blk_sum + np.swapaxes(blk_pow, 1, 2) @ blk_sum @ blk_pow
-                blk_pow = blk_pow @ blk_pow
-        total = total + np.swapaxes(acc_pow, 1, 2) @ W_r @ acc_pow
-        J2[:, j] = 0.5 * a0.ts * np.einsum("bi,bij,bj->b", X0, total, X0)
-        rho[:, j] = np.abs(np.linalg.eigvals(Psi[:, :S, :S])).max(axis=1)
+        Psi[j] = P_adm[Na] @ P_imp[Ni]
+        Rows[j, :, :Ni] = np.swapaxes(C_imp[:Ni], 0, 1)
+        Rows[j, :, Ni:] = np.swapaxes(C_adm[:Na], 0, 1) @ P_imp[Ni]
+    # Propagate the period-start state and sum the squared sample errors. Summing a
+    # Lyapunov/doubling matrix first and forming X0ᵀ S X0 afterwards loses ~1e-7 relative
+    # accuracy to cancellation here (x and x_ref are O(1), their difference small).
+    y = np.broadcast_to(X0, (A, B, D)).copy()
+    J = np.zeros((A, B))
+    for _ in range(periods):
+        e = np.einsum("abkd,abd->abk", Rows, y)
+        J += np.einsum("abk,abk->ab", e, e)
+        y = np.einsum("abde,abe->abd", Psi, y)
+    if rem:
+        e = np.einsum("abkd,abd->abk", Rows[:, :, :rem], y)
+        J += np.einsum("abk,abk->ab", e, e)
+    J2 = (0.5 * a0.ts * J).T
+    rho = np.abs(np.linalg.eigvals(Psi[:, :, :S, :S])).max(axis=-1).T
     verdict = classify(rho, tol=tol)
     J2_ok = np.where(verdict == Verdict.UNSTABLE, np.nan, J2)
     return Evaluation(np.array([s[0] for s in snapped]), J2_ok, rho, verdict, J2)
