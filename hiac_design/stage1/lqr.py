@@ -39,6 +39,7 @@ __all__ = [
     "kleinman_step",
     "lqr_target",
     "solve_are",
+    "solve_are_batch",
     "target_from_gain",
 ]
 
@@ -195,6 +196,49 @@ def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> Ar
         Kc, _, _ = control.lqr(A, B, Q, R)
         xerr = float(np.linalg.norm(np.asarray(Kc) - K) / max(np.linalg.norm(K), 1e-300))
     return AreSolution(freeze(Y), freeze(K), res, rel, poles, steps, xerr)
+
+
+def solve_are_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ARE (11) for a stack of problems (P, m, m): (Y, K, relative residual).
+
+    Stable invariant subspace of the Hamiltonian [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]] by batched
+    eigenvectors, then two batched Newton–Kleinman steps (Lyapunov equations by their
+    Kronecker form). Any problem whose relative residual stays above :data:`REFINE_RTOL`, or
+    whose closed loop is not Hurwitz, is solved again by :func:`solve_are`; so every returned
+    solution is verified.
+    """
+    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
+    P, m, _ = A.shape
+    Rinv_Bt = np.linalg.solve(R, np.swapaxes(B, 1, 2))
+    G = B @ Rinv_Bt
+    H = np.block([[A, -G], [-Q, -np.swapaxes(A, 1, 2)]])
+    lam, vec = np.linalg.eig(H)
+    order = np.argsort(lam.real, axis=1)[:, :m]
+    U = np.take_along_axis(vec, order[:, None, :], axis=2)
+    Y = np.real(U[:, m:, :] @ np.linalg.inv(U[:, :m, :]))
+    Y = 0.5 * (Y + np.swapaxes(Y, 1, 2))
+    eye = np.eye(m)
+    for _ in range(2):  # Newton–Kleinman refinement, batched
+        K = Rinv_Bt @ Y
+        Ac = A - B @ K
+        AcT = np.swapaxes(Ac, 1, 2)
+        L = np.einsum("ij,pkl->pikjl", eye, AcT).reshape(P, m * m, m * m) + \
+            np.einsum("pij,kl->pikjl", AcT, eye).reshape(P, m * m, m * m)
+        rhs = -(Q + np.swapaxes(K, 1, 2) @ R @ K).reshape(P, m * m, 1)
+        Y = np.linalg.solve(L, rhs).reshape(P, m, m)
+        Y = 0.5 * (Y + np.swapaxes(Y, 1, 2))
+    K = Rinv_Bt @ Y
+    res = Y @ A + np.swapaxes(A, 1, 2) @ Y + Q - Y @ G @ Y
+    scale = (np.linalg.norm(Q, axis=(1, 2)) + 2 * np.linalg.norm(A, axis=(1, 2))
+             * np.linalg.norm(Y, axis=(1, 2)) + np.linalg.norm(Y, axis=(1, 2)) ** 2
+             * np.linalg.norm(G, axis=(1, 2)))
+    rel = np.linalg.norm(res, axis=(1, 2)) / scale
+    hurwitz = np.linalg.eigvals(A - B @ K).real.max(axis=1) < 0
+    for i in np.nonzero((rel > REFINE_RTOL) | ~hurwitz | ~np.isfinite(rel))[0]:
+        sol = solve_are(A[i], B[i], Q[i], R[i], crosscheck=False)
+        Y[i], K[i], rel[i] = sol.Y, sol.K, sol.relative_residual
+    return Y, K, rel
 
 
 def target_from_gain(K, *, virtual_inertia, V) -> TargetImpedance:

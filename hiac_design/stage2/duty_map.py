@@ -15,7 +15,9 @@ import numpy as np
 
 from ..config import Config
 from ..exceptions import ParameterError
-from ..stage1.lqr import lqr_target
+from ..params import Target
+from ..stage1.lqr import solve_are_batch, target_from_gain
+from ..stage1.model import stage1_model
 from ..stage1.stiffness import environment_stiffness
 from .implementation import axis_models, evaluate_batch
 from .switched import DEFAULT_TOL, Verdict
@@ -91,11 +93,19 @@ def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
     alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
     Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
+    # One batched, verified ARE solve for every environment of the map.
+    models = [stage1_model(cfg.environment.with_stiffness(k), cfg.adaptation) for k in ke]
+    _, K, _ = solve_are_batch(*(np.stack([getattr(mo, f) for mo in models])
+                                for f in ("A", "B", "Q", "R")))
+    base = axis_models(cfg, cfg.target or Target(1.0, 1.0, 1.0, 1.0))[0]
+    Hd = float(cfg.adaptation.virtual_inertia[0, 0])
+    Vinv = float(1.0 / cfg.adaptation.V[0, 0]) if cfg.adaptation.p == 1 else None
     axes = []
-    for k in ke:
-        env = cfg.environment.with_stiffness(k)
-        target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
-        axes.extend(axis_models(cfg, target, environment_stiffness=k))
+    for k, Kk in zip(ke, K, strict=True):
+        t = target_from_gain(Kk, virtual_inertia=Hd, V=cfg.adaptation.V) if Vinv is None \
+            else None
+        Kd_ref = float(t.reference_stiffness[0, 0]) if t is not None else Kk[0, 2] * Vinv
+        axes.append(base.with_(Gm=float(k), Hd=Hd, Cd=-Kk[0, 0], Kd=-Kk[0, 1], Kd_ref=Kd_ref))
     ev = evaluate_batch(axes, alphas, cfg.cost.horizon, tol=tol)
     stable = ev.verdict == Verdict.STABLE
     masked = np.where(stable, ev.J2, np.inf)

@@ -33,11 +33,13 @@ n-DOF: with diagonal matrices the axes are independent; J2 sums and ρ is the ma
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
 
+from .._linalg import expm_batch
 from .._validate import as_scalar
 from ..config import Config, samples_per
 from ..exceptions import ParameterError
@@ -324,7 +326,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     aug[:, 1, 0] = -g["Gm"] / M
     aug[:, 1, 1] = -(g["Cm"] + g["b"]) / M
     aug[:, 1, 2] = 1.0 / M
-    E = sla.expm(aug * ts)
+    E = expm_batch(aug * ts)
     Ad, Bd = E[:, :2, :2], E[:, :2, 2]
     # Exact map of [x_ref, ẋ_ref, z] (38) and of z.
     Ht = g["Hd"] + g["Hm"]
@@ -334,7 +336,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     R[:, 1, 1] = -(g["Cd"] + g["Cm"]) / Ht
     R[:, 1, 2:] = (g["Kd_ref"] / Ht)[:, None] * np.stack([a.Vr for a in axes])
     R[:, 2:, 2:] = np.stack([a.Ur for a in axes])
-    Eref = sla.expm(R * ts)
+    Eref = expm_batch(R * ts)
 
     def row() -> np.ndarray:
         return np.zeros((B, D))
@@ -401,6 +403,21 @@ def initial_state(axes: list[AxisModel]) -> np.ndarray:
     return np.array(rows)
 
 
+def _map_chunks(work, size: int, *, min_chunk: int = 256) -> None:
+    """Run ``work(lo, hi)`` over [0, size) in one chunk per core, on threads."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    cores = max(1, min(os.cpu_count() or 1, size // min_chunk))
+    if cores == 1:
+        work(0, size)
+        return
+    edges = np.linspace(0, size, cores + 1).astype(int)
+    with ThreadPoolExecutor(cores) as ex:
+        for f in [ex.submit(work, lo, hi) for lo, hi in itertools.pairwise(edges)]:
+            f.result()
+
+
 def _powers(G: np.ndarray, upto: int) -> np.ndarray:
     """G^j for j = 0..upto (batched)."""
     B, D, _ = G.shape
@@ -461,18 +478,30 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
         Rows[j, :, Ni:] = np.swapaxes(C_adm[:Na], 0, 1) @ P_imp[Ni]
     # Propagate the period-start state and sum the squared sample errors. Summing a
     # Lyapunov/doubling matrix first and forming X0ᵀ S X0 afterwards loses ~1e-7 relative
-    # accuracy to cancellation here (x and x_ref are O(1), their difference small).
-    y = np.broadcast_to(X0, (A, B, D)).copy()
-    J = np.zeros((A, B))
-    for _ in range(periods):
-        e = np.einsum("abkd,abd->abk", Rows, y)
-        J += np.einsum("abk,abk->ab", e, e)
-        y = np.einsum("abde,abe->abd", Psi, y)
-    if rem:
-        e = np.einsum("abkd,abd->abk", Rows[:, :, :rem], y)
-        J += np.einsum("abk,abk->ab", e, e)
-    J2 = (0.5 * a0.ts * J).T
-    rho = np.abs(np.linalg.eigvals(Psi[:, :, :S, :S])).max(axis=-1).T
+    # accuracy to cancellation here (x and x_ref are O(1), their difference small), so the
+    # errors themselves are formed, period by period, in chunks run on threads (numpy and
+    # LAPACK release the GIL).
+    Mstack = np.concatenate([Rows, Psi], axis=2).reshape(A * B, N + D, D)
+    y0 = np.broadcast_to(X0, (A, B, D)).reshape(A * B, D)
+    rho_flat = np.empty(A * B)
+    J_flat = np.empty(A * B)
+
+    def work(lo: int, hi: int) -> None:
+        Mc, y = Mstack[lo:hi], y0[lo:hi].copy()
+        J = np.zeros(hi - lo)
+        for _ in range(periods):
+            out = np.einsum("cnd,cd->cn", Mc, y)
+            J += np.einsum("cn,cn->c", out[:, :N], out[:, :N])
+            y = out[:, N:]
+        if rem:
+            e = np.einsum("cnd,cd->cn", Mc[:, :rem], y)
+            J += np.einsum("cn,cn->c", e, e)
+        J_flat[lo:hi] = J
+        rho_flat[lo:hi] = np.abs(np.linalg.eigvals(Mc[:, N:N + S, :S])).max(axis=-1)
+
+    _map_chunks(work, A * B)
+    J2 = (0.5 * a0.ts * J_flat.reshape(A, B)).T
+    rho = rho_flat.reshape(A, B).T
     verdict = classify(rho, tol=tol)
     J2_ok = np.where(verdict == Verdict.UNSTABLE, np.nan, J2)
     return Evaluation(np.array([s[0] for s in snapped]), J2_ok, rho, verdict, J2)
