@@ -199,10 +199,35 @@ def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
+def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.implementation import axis_models, simulate_loop
+
+    if cfg.n != 1:
+        raise ParameterError("simulate runs one axis; give a 1-DOF configuration",
+                             parameter="environment")
+    target = stage2_target(cfg)
+    alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
+    if alpha == "optimal":
+        raise ParameterError("give --alpha (or a numeric [switching] duty_cycle)",
+                             parameter="switching.duty_cycle")
+    im = cfg.implementation
+    axis = axis_models(cfg, target)[0]
+    res = simulate_loop(axis, float(alpha), cfg.cost.horizon, coulomb=im.coulomb_friction,
+                        noise_std=im.force_noise_std, seed=args.seed)
+    payload = {"alpha": res.alpha, "J2": res.J2 if np.isfinite(res.J2) else None,
+               "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
+               "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std}
+    text = (f"nonlinear loop (DESIGN.md 2.4), α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
+            f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {res.J2:.6g}")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
-                                 "cost": cmd_cost, "duty-map": cmd_duty_map}
+                                 "cost": cmd_cost, "duty-map": cmd_duty_map,
+                                 "simulate": cmd_simulate}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -232,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha", type=float, default=None,
                    help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")
     add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
+    p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
+    p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

@@ -22,7 +22,7 @@ from ..stage1.stiffness import environment_stiffness
 from .implementation import axis_models, evaluate_batch
 from .switched import DEFAULT_TOL, Verdict
 
-__all__ = ["DutyMap", "duty_map"]
+__all__ = ["DutyMap", "NonlinearDutyCycles", "duty_map", "nonlinear_duty_cycles"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,3 +112,46 @@ def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
     best = np.argmin(masked, axis=1)
     alpha_opt = np.where(stable.any(axis=1), ev.alpha[best], np.nan)
     return DutyMap(kd, ke, ev.alpha, ev.J2, ev.spectral_radius, ev.verdict, alpha_opt)
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearDutyCycles:
+    """α* from the nonlinear loop (DESIGN.md 2.4) beside the linear map's α*."""
+
+    desired_stiffness: np.ndarray
+    environment_stiffness: np.ndarray
+    alpha: np.ndarray
+    J2_mean: np.ndarray           # mean over seeds; NaN where the linear model is not stable
+    alpha_opt_nonlinear: np.ndarray
+    alpha_opt_linear: np.ndarray
+    seeds: tuple[int, ...]
+
+
+def nonlinear_duty_cycles(cfg: Config, desired_stiffness, *, seeds=(0, 1, 2),
+                          alphas=None) -> NonlinearDutyCycles:
+    """α* with Coulomb friction and seeded force noise, averaged over ``seeds``.
+
+    Only duty cycles the linear model finds stable are candidates (the nonlinear loop adds
+    disturbances, not stability).
+    """
+    from .implementation import simulate_loop
+
+    lin = duty_map(cfg, desired_stiffness=desired_stiffness, alphas=alphas)
+    im = cfg.implementation
+    J = np.full(lin.J2.shape, np.nan)
+    for i, ke in enumerate(lin.environment_stiffness):
+        env = cfg.environment.with_stiffness(ke)
+        from ..stage1.lqr import lqr_target
+
+        target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
+        axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+        for j, a in enumerate(lin.alpha):
+            if lin.verdict[i, j] != Verdict.STABLE:
+                continue
+            J[i, j] = np.mean([simulate_loop(axis, a, cfg.cost.horizon,
+                                             coulomb=im.coulomb_friction,
+                                             noise_std=im.force_noise_std, seed=s).J2
+                               for s in seeds])
+    best = np.nanargmin(np.where(np.isnan(J), np.inf, J), axis=1)
+    return NonlinearDutyCycles(lin.desired_stiffness, lin.environment_stiffness, lin.alpha, J,
+                               lin.alpha[best], lin.alpha_opt, tuple(seeds))

@@ -1,0 +1,37 @@
+site_name: hiac_design
+site_description: Design and verification of hybrid impedance and admittance control (HIAC)
+docs_dir: docs
+strict: true
+nav:
+  - Home: index.md
+  - User guide: user-guide.md
+  - Theory: theory.md
+  - Findings about the paper: findings.md
+  - Duty-cycle map: duty-map.md
+  - Benchmarks: benchmarks.md
+  - Reference:
+      - Configuration: reference/configuration.md
+      - Command line: reference/cli.md
+      - API: reference/api.md
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - admonition
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+exclude_docs: |
+  figures/*.py
