@@ -223,11 +223,28 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
+def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage1.adp import adapt_impedance
+
+    res = adapt_impedance(cfg)
+    payload = {"K": res.result.K, "K_lqr": res.K_lqr, "relative_error": res.relative_error,
+               "iterations": list(res.result.iterations), "rank": res.result.rank,
+               "target": res.target.to_dict(), "kleinman_error": res.kleinman_error,
+               "transition_hurwitz": res.transition_hurwitz,
+               "theta_condition": res.result.theta_condition}
+    text = (f"ADP (Algorithm 1): {len(res.result.iterations) - 1} iterations, rank "
+            f"{res.result.rank}\n  K     = {_fmt(res.result.K)}\n  K_lqr = {_fmt(res.K_lqr)}\n"
+            f"  ‖K − K*‖/‖K*‖ = {res.relative_error:.3e}; transition Hurwitz: "
+            f"{res.transition_hurwitz}")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
-                                 "simulate": cmd_simulate}
+                                 "simulate": cmd_simulate, "adp": cmd_adp}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -243,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
+    add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")

@@ -144,6 +144,7 @@ class Adaptation(_Section):
     interval : t_j − t_(j−1) of (13).
     intervals : l, the number of intervals of (13).
     exploration : the exploration signal v.
+    z0 : z(0) of (21) during the adaptation experiment (default 1 in every component).
     """
 
     section: ClassVar[str] = "adaptation"
@@ -160,6 +161,7 @@ class Adaptation(_Section):
     interval: float = 0.01
     intervals: int = 200
     exploration: Exploration | None = None
+    z0: np.ndarray | float | None = None
 
     def __post_init__(self) -> None:
         k = self.key
@@ -196,6 +198,15 @@ class Adaptation(_Section):
         _set(self, "interval",
              as_scalar(self.interval, name=k("interval"), low=0.0, low_open=True))
         _set(self, "intervals", as_count(self.intervals, name=k("intervals"), low=1))
+        # z(0) of (21) during the adaptation experiment: z ≡ 0 would leave the z-directions
+        # unexcited and the rank condition (14) unmet, so the default is z(0) = 1.
+        if self.z0 is None:
+            z0 = freeze(np.ones(p))
+        elif np.ndim(self.z0) == 0:
+            z0 = freeze(np.full(p, as_scalar(self.z0, name=k("z0"))))
+        else:
+            z0 = as_vector(self.z0, name=k("z0"), size=p)
+        _set(self, "z0", z0)
         if self.exploration is not None and not isinstance(self.exploration, Exploration):
             raise ParameterError("must be an Exploration", parameter=k("exploration"))
         if self.exploration is not None and self.exploration.amplitudes.shape[0] != n:
