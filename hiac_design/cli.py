@@ -240,11 +240,34 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
+def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.certify import certify_implementation, certify_nominal
+
+    k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
+         if args.environment_stiffness else cfg.signoff.environment_stiffness)
+    target = stage2_target(cfg)
+    if args.model == "nominal":
+        cert = certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=k)
+    else:
+        alpha = cfg.switching.duty_cycle
+        if isinstance(alpha, str):
+            raise ParameterError("certify --model implementation needs a numeric duty cycle",
+                                 parameter="switching.duty_cycle")
+        cert = certify_implementation(cfg, target, alpha=float(alpha), stiffness=k)
+    payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model}
+    text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
+            f"G_m ∈ [{k[0]:g}, {k[1]:g}] N/m: {cert.reason}\n  proves: {cert.proves}\n"
+            f"  does not prove: {cert.does_not_prove}")
+    _emit(args, payload, text)
+    return EXIT_OK if cert.certified else EXIT_FAILED
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
-                                 "simulate": cmd_simulate, "adp": cmd_adp}
+                                 "simulate": cmd_simulate, "adp": cmd_adp,
+                                 "certify": cmd_certify}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -278,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
     p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
     p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
+    p = add("certify", "LMI stability certificate (nominal or implementation model)")
+    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
+    p.add_argument("--environment-stiffness", default=None,
+                   help="K0:K1 (default: [signoff] environment_stiffness)")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

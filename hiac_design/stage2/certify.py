@@ -1,0 +1,338 @@
+"""LMI stability certificates (cvxpy), each verified a posteriori outside the solver.
+
+Three certificates, each saying what it proves and what it does not:
+
+:func:`certify_nominal`
+    Robust stability of the nominal switched system (48) over an environment box, for
+    *arbitrary switching* between A_i (49) and A_a (50). A_i and A_a are affine in G_m and
+    C_m, so an affine parameter-dependent Lyapunov function P(θ) = P0 + Σ θ_k P_k with
+
+    - A_m(θ_v)ᵀ P(θ_v) + P(θ_v) A_m(θ_v) ≺ 0 and P(θ_v) ≻ 0 at every vertex θ_v, both modes,
+    - A_{m,k}ᵀ P_k + P_k A_{m,k} ⪰ 0 (multi-convexity, Gahinet–Apkarian–Chilali 1996),
+
+    proves stability for every constant (G_m, C_m) in the box. With a single point it is a
+    common quadratic Lyapunov function. H_m enters through H_t⁻¹, so the matrices are *not*
+    affine in it: an H_m interval is gridded and the certificate holds at the grid values only.
+    It proves nothing about sampling, delay or inertia error (see the next one).
+:func:`certify_implementation`
+    The sampled-data implementation model (DESIGN.md 2.3) at a given α: a common discrete
+    Lyapunov function ΨᵀPΨ − P ≺ 0 of the period maps Ψ(k_e) on a stiffness grid (or, when no
+    common one exists, one per grid point). It proves stability at the grid points; between
+    them it is evaluated on a 4x denser grid, which is evidence, not proof.
+
+Verification: every certificate is re-checked with numpy on matrices rebuilt from the model
+(eigenvalues of P and of each Lyapunov expression) and accepted only if the relative margin
+exceeds :data:`VERIFY_RTOL`, well above the solver's tolerance.
+
+References
+----------
+.. [1] P. Gahinet, P. Apkarian, M. Chilali, "Affine parameter-dependent Lyapunov functions and
+   real parametric uncertainty", IEEE Trans. Automatic Control 41(3), 1996.
+.. [2] S. Boyd, L. El Ghaoui, E. Feron, V. Balakrishnan, Linear Matrix Inequalities in System
+   and Control Theory, SIAM, 1994.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..exceptions import ParameterError
+from ..params import Environment, InnerLoop, Target
+from .switched import switched_system
+
+__all__ = ["Certificate", "certify_implementation", "certify_nominal"]
+
+# A posteriori acceptance: λ_min(−L) >= VERIFY_RTOL · ‖L‖ for every Lyapunov expression L
+# and λ_min(P) >= VERIFY_RTOL · ‖P‖ (Clarabel's tolerances are ~1e-8).
+VERIFY_RTOL = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """Outcome of a certificate. ``P`` is in the model's own coordinates."""
+
+    certified: bool
+    method: str
+    P: list[np.ndarray]
+    margin: float | None
+    reason: str
+    proves: str
+    does_not_prove: str
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {"certified": self.certified, "method": self.method, "P": self.P,
+                "margin": self.margin, "reason": self.reason, "proves": self.proves,
+                "does_not_prove": self.does_not_prove, **self.details}
+
+
+def _w_scaling(mats: list[np.ndarray], n: int, Lp: np.ndarray, e_freq: float) -> np.ndarray:
+    """Coordinates [w, ẇ/ω_w, e, ė/ω_e] (w = e − e_d) with the w block weighted so that the
+    admittance coupling is of the size of the diagonal blocks: a well-posed SDP."""
+    I, Z = np.eye(n), np.zeros((n, n))
+    T = np.block([[I, Z, -I, Z], [Z, I, Z, -I], [I, Z, Z, Z], [Z, I, Z, Z]])
+    ww = np.sqrt(np.max(np.linalg.eigvalsh(0.5 * (Lp + Lp.T))))
+    S0 = np.diag(np.concatenate([np.ones(n), np.full(n, 1 / ww), np.ones(n),
+                                 np.full(n, 1 / e_freq)])) @ T
+    S0inv = np.linalg.inv(S0)
+    k = 2 * n
+    sc = [S0 @ M @ S0inv for M in mats]
+    beta = max(np.linalg.norm(M[k:, :k]) for M in sc) / max(
+        max(np.linalg.norm(M[k:, k:]) for M in sc), 1.0)
+    return np.diag(np.concatenate([np.full(k, max(beta, 1.0)), np.ones(k)])) @ S0
+
+
+# Condition-number bound on P (P ⪰ I, P ⪯ P_BOUND·I) in the scaled coordinates.
+P_BOUND = 1e4
+
+
+def _sym(expr):
+    """Symmetrise an affine matrix expression (cvxpy wants PSD constraints symmetric)."""
+    return 0.5 * (expr + expr.T)
+
+
+def _solve_quietly(prob) -> None:
+    """Clarabel, then SCS; the solver's own accuracy warnings are irrelevant because every
+    certificate is verified a posteriori."""
+    import warnings
+
+    import cvxpy as cp
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            prob.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            with contextlib.suppress(cp.error.SolverError):
+                prob.solve(solver=cp.SCS, eps=1e-9, max_iters=20_000)
+
+
+def _min_eig(M: np.ndarray) -> float:
+    return float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
+
+
+def certify_nominal(target: Target, environment: Environment, inner_loop: InnerLoop, *,
+                    stiffness: tuple[float, float] | None = None,
+                    damping: tuple[float, float] | None = None,
+                    inertia: tuple[float, float] | None = None,
+                    inertia_points: int = 5) -> Certificate:
+    """Certify the nominal switched system over G_m (and optionally C_m, H_m) intervals.
+
+    Intervals are of scalars s meaning s·I (n-DOF). ``None`` keeps the environment's value.
+    """
+    import cvxpy as cp
+
+    n = environment.n
+    proves = ("stability of the nominal switched system (48) under arbitrary switching "
+              "between A_i and A_a, for every constant environment in the box")
+    not_proves = ("anything about sampling, force delay, inertia error or friction (the "
+                  "implementation model); time-varying environments")
+    boxes = {}
+    if stiffness is not None:
+        boxes["Gm"] = tuple(float(v) for v in stiffness)
+    if damping is not None:
+        boxes["Cm"] = tuple(float(v) for v in damping)
+    for k, (lo, hi) in boxes.items():
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+            raise ParameterError("needs LOW <= HIGH, finite", parameter=k)
+    Hm_values = ([float(environment.inertia[0, 0])] if inertia is None
+                 else list(np.linspace(inertia[0], inertia[1], inertia_points)))
+    if inertia is not None and n != 1:
+        raise ParameterError("an H_m interval is supported for 1-DOF", parameter="inertia")
+    names = list(boxes)
+    I_n = np.eye(n)
+
+    def env_at(theta: dict, Hm: float | None) -> Environment:
+        return Environment(environment.inertia if Hm is None else Hm * I_n,
+                           theta.get("Cm", 1.0) * I_n if "Cm" in theta else environment.damping,
+                           theta.get("Gm", 1.0) * I_n if "Gm" in theta else environment.stiffness)
+
+    P_all, margins = [], []
+    for Hm in Hm_values:
+        Hm_arg = None if inertia is None else Hm
+        vertices = list(itertools.product(*[boxes[k] for k in names])) or [()]
+        systems = {}
+        for v in vertices:
+            th = dict(zip(names, v, strict=True))
+            s = switched_system(target, env_at(th, Hm_arg), inner_loop)
+            for mode, A in (("A_i1", s.A_i1), ("A_i2", s.A_i2)):
+                lam = np.linalg.eigvals(A)
+                if lam.real.max() >= 0:
+                    return Certificate(
+                        False, "affine parameter-dependent Lyapunov function (LMI)", [], None,
+                        f"{mode} is not Hurwitz at {th or 'the environment'} "
+                        f"(max Re λ = {lam.real.max():.4g}): check C_d + C_m > 0, "
+                        "K_d + G_m > 0, L_p, L_v ≻ 0; no Lyapunov function exists",
+                        proves, not_proves)
+            systems[v] = s
+        # Slopes: A(θ) = A(θ_lo) + Σ θ_k ΔA_k, θ_k ∈ [0, 1] (A is affine in G_m and C_m).
+        lo_v = tuple(boxes[k][0] for k in names)
+        base = systems[lo_v] if names else systems[()]
+        slopes = {}
+        for j, k in enumerate(names):
+            hv = list(lo_v)
+            hv[j] = boxes[k][1]
+            sh = systems[tuple(hv)]
+            slopes[k] = (sh.A_i - base.A_i, sh.A_a - base.A_a)
+        mats = [M for s in systems.values() for M in (s.A_i, s.A_a)]
+        e_freq = float(np.sqrt(np.mean([np.abs(s.A_i1[n:, :n]).max() for s in systems.values()])))
+        S = _w_scaling(mats, n, inner_loop.Lp, max(e_freq, 1e-6))
+        Sinv = np.linalg.inv(S)
+        # A positive time scaling leaves AᵀP + PA ≺ 0 unchanged; unit norm helps the solver.
+        tnorm = max(np.linalg.norm(S @ M @ Sinv, 2) for M in mats)
+
+        def sc(M, S=S, Sinv=Sinv, tnorm=tnorm):
+            return S @ M @ Sinv / tnorm
+
+        m4 = 4 * n
+        P0 = cp.Variable((m4, m4), symmetric=True)
+        Pk = {k: cp.Variable((m4, m4), symmetric=True) for k in names}
+        t = cp.Variable()
+        cons = []
+        for v in vertices:
+            theta01 = [0.0 if v[j] == boxes[k][0] else 1.0 for j, k in enumerate(names)]
+            Pv = P0 + sum((th * Pk[k] for th, k in zip(theta01, names, strict=True)),
+                          start=0 * P0)
+            cons += [Pv >> np.eye(m4), Pv << P_BOUND * np.eye(m4)]
+            for A in (systems[v].A_i, systems[v].A_a):
+                As = sc(A)
+                cons.append(-_sym(As.T @ Pv + Pv @ As) >> t * np.eye(m4))
+        for k in names:
+            for dA in slopes[k]:
+                dAs = sc(dA)
+                cons.append(_sym(dAs.T @ Pk[k] + Pk[k] @ dAs) >> 0)  # multi-convexity
+        prob = cp.Problem(cp.Maximize(t), cons)
+        _solve_quietly(prob)
+        if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
+                or t.value <= 0:
+            return Certificate(False, "affine parameter-dependent Lyapunov function (LMI)", [],
+                               None, f"the LMI is infeasible (status {prob.status}, "
+                               f"t = {t.value}): no affine P(θ) found for this box",
+                               proves, not_proves)
+        # --- a posteriori verification with numpy, on matrices rebuilt from the model ------
+        P0v = 0.5 * (P0.value + P0.value.T)
+        Pkv = {k: 0.5 * (Pk[k].value + Pk[k].value.T) for k in names}
+        worst = np.inf
+        for v in vertices:
+            theta01 = [0.0 if v[j] == boxes[k][0] else 1.0 for j, k in enumerate(names)]
+            Pv = P0v + sum((th * Pkv[k] for th, k in zip(theta01, names, strict=True)),
+                           start=np.zeros_like(P0v))
+            if _min_eig(Pv) < VERIFY_RTOL * np.linalg.norm(Pv, 2):
+                return Certificate(False, "affine parameter-dependent Lyapunov function (LMI)",
+                                   [], None, "P(θ) fails the a posteriori positivity check",
+                                   proves, not_proves)
+            th = dict(zip(names, v, strict=True))
+            s = switched_system(target, env_at(th, Hm_arg), inner_loop)  # rebuilt
+            for A in (s.A_i, s.A_a):
+                As = sc(A)
+                L = As.T @ Pv + Pv @ As
+                rel = _min_eig(-L) / np.linalg.norm(L, 2)
+                worst = min(worst, _min_eig(-L) / np.linalg.norm(Pv, 2))
+                if rel < VERIFY_RTOL:
+                    return Certificate(False, "affine parameter-dependent Lyapunov function "
+                                       "(LMI)", [], None, "a Lyapunov inequality fails the a "
+                                       f"posteriori check (relative margin {rel:.3g})",
+                                       proves, not_proves)
+            P_all.append(S.T @ Pv @ S)  # back to the model's coordinates E
+        for k in names:
+            for dA in slopes[k]:
+                dAs = sc(dA)
+                Lk = dAs.T @ Pkv[k] + Pkv[k] @ dAs
+                if _min_eig(Lk) < -VERIFY_RTOL * max(np.linalg.norm(Lk, 2), 1.0):
+                    return Certificate(False, "affine parameter-dependent Lyapunov function "
+                                       "(LMI)", [], None, "the multi-convexity condition fails "
+                                       "the a posteriori check", proves, not_proves)
+        margins.append(worst)
+    method = ("common quadratic Lyapunov function (LMI)" if not names else
+              "affine parameter-dependent Lyapunov function with multi-convexity (LMI)")
+    reason = "all LMIs verified a posteriori"
+    if inertia is not None:
+        reason += (f"; H_m enters through H_t⁻¹ (not affine), so it is certified at "
+                   f"{len(Hm_values)} grid values of H_m only")
+    return Certificate(True, method, P_all, float(min(margins)), reason, proves, not_proves,
+                       {"decay_rate_bound": float(min(margins)) / 2, "parameters": names,
+                        "box": boxes})
+
+
+def certify_implementation(cfg, target: Target, *, alpha: float,
+                           stiffness: tuple[float, float], points: int = 41) -> Certificate:
+    """Discrete Lyapunov certificate of the implementation model's period map at α.
+
+    The stiffness interval is gridded geometrically with ``points`` points (linearly if it
+    starts at 0). A common P with Ψ_kᵀ P Ψ_k − P ≺ 0 is sought; if none exists, one P per
+    grid point. Verified a posteriori by ‖P^{1/2} Ψ P^{−1/2}‖₂ < 1 at every grid point; a 4x
+    denser grid is then evaluated the same way (evidence between grid points, not proof).
+    """
+    import cvxpy as cp
+
+    from .implementation import axis_models, period_map_homogeneous
+
+    lo, hi = (float(v) for v in stiffness)
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
+        raise ParameterError("needs 0 <= LOW <= HIGH", parameter="environment_stiffness")
+    grid = (np.geomspace(lo, hi, points) if lo > 0 else np.linspace(lo, hi, points)) \
+        if hi > lo else np.array([lo])
+    base = axis_models(cfg, target)[0]
+    Psis = [period_map_homogeneous(base.with_(Gm=float(k)), alpha) for k in grid]
+    proves = (f"stability of the sampled-data implementation model at α = {alpha:g} for the "
+              f"{len(grid)} grid stiffnesses")
+    not_proves = ("stability between grid points (checked on a 4x denser grid only); "
+                  "Coulomb friction, noise, configuration-dependent inertia")
+    rhos = [float(np.max(np.abs(np.linalg.eigvals(P)))) for P in Psis]
+    if max(rhos) >= 1:
+        k_bad = float(grid[int(np.argmax(rhos))])
+        return Certificate(False, "discrete Lyapunov (LMI)", [], 1 - max(rhos),
+                           f"the period map is not Schur at k_e = {k_bad:.4g} N/m "
+                           f"(ρ = {max(rhos):.6g}); no Lyapunov function exists",
+                           proves, not_proves)
+    _, (scale, _) = sla.matrix_balance(sum(np.abs(P) for P in Psis), permute=False,
+                                       separate=True)
+    D, Dinv = np.diag(scale), np.diag(1 / scale)
+    sc = [Dinv @ P @ D for P in Psis]
+    m = sc[0].shape[0]
+
+    def verify(P: np.ndarray, Ms: list[np.ndarray]) -> float:
+        R = np.linalg.cholesky(0.5 * (P + P.T)).T  # P = RᵀR
+        Rinv = np.linalg.inv(R)
+        return max(float(np.linalg.norm(R @ M @ Rinv, 2)) for M in Ms)
+
+    def solve(Ms):
+        P = cp.Variable((m, m), symmetric=True)
+        t = cp.Variable()
+        cons = [P >> np.eye(m), P << 1e8 * np.eye(m)]
+        cons += [-_sym(M.T @ P @ M - P) >> t * np.eye(m) for M in Ms]
+        prob = cp.Problem(cp.Maximize(t), cons)
+        _solve_quietly(prob)
+        if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
+                or t.value <= 0:
+            return None
+        return 0.5 * (P.value + P.value.T)
+
+    P = solve(sc)
+    method = "common discrete Lyapunov function on a stiffness grid (LMI)"
+    Ps = [P] * len(sc) if P is not None else [solve([M]) for M in sc]
+    if P is None:
+        method = "one discrete Lyapunov function per grid point (LMI)"
+    if any(p is None for p in Ps):
+        return Certificate(False, method, [], None, "an LMI is infeasible", proves, not_proves)
+    contraction = max(verify(p, [M]) for p, M in zip(Ps, sc, strict=True))
+    if not contraction < 1 - VERIFY_RTOL:
+        return Certificate(False, method, [], None, "the a posteriori contraction check "
+                           f"failed (‖P^½ΨP^-½‖ = {contraction:.8g})", proves, not_proves)
+    # evidence between grid points
+    fine = (np.geomspace(max(lo, 1e-9), hi, 4 * points) if lo > 0
+            else np.linspace(lo, hi, 4 * points)) if hi > lo else grid
+    fine_rho = max(float(np.max(np.abs(np.linalg.eigvals(
+        period_map_homogeneous(base.with_(Gm=float(k)), alpha))))) for k in fine)
+    # x̂ = D⁻¹x, so V = x̂ᵀP̂x̂ = xᵀ D⁻ᵀ P̂ D⁻¹ x in the model's coordinates.
+    P_out = [Dinv.T @ p @ Dinv for p in (Ps[:1] if P is not None else Ps)]
+    return Certificate(True, method, P_out, 1 - contraction,
+                       "verified a posteriori at every grid point; on a 4x denser grid "
+                       f"max ρ = {fine_rho:.6g}", proves, not_proves,
+                       {"grid": grid, "max_rho_grid": max(rhos), "max_rho_dense": fine_rho,
+                        "contraction": contraction})
