@@ -8,6 +8,7 @@ nav:
   - Theory: theory.md
   - Findings about the paper: findings.md
   - Duty-cycle map: duty-map.md
+  - Tuning: tuning.md
   - Benchmarks: benchmarks.md
   - Reference:
       - Configuration: reference/configuration.md

@@ -262,12 +262,31 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if cert.certified else EXIT_FAILED
 
 
+def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.tune import tune_inner_loop
+
+    k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
+         if args.environment_stiffness else cfg.signoff.environment_stiffness)
+    r = tune_inner_loop(cfg, stiffness=k, design_points=args.design_points,
+                        check_points=args.check_points, coarse=args.coarse)
+    payload = {"Lp": r.Lp, "Lv": r.Lv, "environment_stiffness": r.environment_stiffness,
+               "alpha": r.alpha, "worst_J2": r.worst_J2, "baseline_worst_J2": r.baseline_worst_J2,
+               "baseline_alpha": r.baseline_alpha, "J2": r.J2, "baseline_J2": r.baseline_J2,
+               "spectral_radius": r.spectral_radius, "all_stable": r.all_stable,
+               "improvement": r.improvement, "ipopt_status": r.ipopt_status}
+    text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} (IPOPT: {r.ipopt_status}); worst-case J2 "
+            f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
+            f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,
-                                 "certify": cmd_certify}
+                                 "certify": cmd_certify, "tune": cmd_tune}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -305,6 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--environment-stiffness", default=None,
                    help="K0:K1 (default: [signoff] environment_stiffness)")
+    p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
+    p.add_argument("--environment-stiffness", default=None,
+                   help="K0:K1 (default: [signoff] environment_stiffness)")
+    p.add_argument("--design-points", type=int, default=5, help="environments IPOPT sees")
+    p.add_argument("--check-points", type=int, default=25,
+                   help="environments the result is judged on")
+    p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

@@ -1,0 +1,223 @@
+"""Gain tuning with casadi/IPOPT: inner-loop gains (L_p, L_v) that minimise the worst-case
+implementation cost J2 (60) over an environment-stiffness range.
+
+For every environment k_e of a design grid the target is the LQR-optimal one (27) and α is
+that environment's α* from its duty-cycle map (recomputed at the current gains between IPOPT
+rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT solves
+
+    min t  over (log10 L_p, log10 L_v, t)
+    s.t.   log J2_e(L_p, L_v) <= t                              for every environment e,
+           2^-K log ‖Ψ_e^(2^K)‖_F <= log(1 − margin)            (a smooth sufficient
+                                                                 condition for ρ(Ψ_e) < 1)
+
+with exact first derivatives: the per-sample maps are affine in (L_p, L_v)
+(G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), J2 is built from them
+symbolically in casadi exactly as :func:`~hiac_design.stage2.implementation.evaluate_batch`
+computes it, and casadi differentiates it. The result is re-evaluated by the exact evaluator
+(eigenvalues for ρ, not the surrogate) on a denser stiffness grid, against the paper's
+L_p = 1e6, L_v = 500 at their own best α.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Config, samples_per
+from ..exceptions import ParameterError, SolverError
+from ..stage1.lqr import lqr_target
+from .implementation import axis_models, evaluate_batch, initial_state, sample_maps
+from .switched import Verdict
+
+__all__ = ["TuneResult", "tune_inner_loop", "worst_case"]
+
+_SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
+
+
+@dataclass(frozen=True, eq=False)
+class TuneResult:
+    Lp: float
+    Lv: float
+    environment_stiffness: np.ndarray     # the dense evaluation grid
+    alpha: np.ndarray                     # α* per environment at the tuned gains
+    J2: np.ndarray                        # J2 at α* per environment (tuned)
+    worst_J2: float
+    baseline_alpha: np.ndarray
+    baseline_J2: np.ndarray
+    baseline_worst_J2: float
+    spectral_radius: np.ndarray           # ρ at α* per environment (tuned)
+    all_stable: bool
+    ipopt_status: str
+    rounds: int
+
+    @property
+    def improvement(self) -> float:
+        """baseline_worst_J2 / worst_J2 (> 1: the tuned gains are better)."""
+        return self.baseline_worst_J2 / self.worst_J2
+
+
+def _axes(cfg: Config, ks) -> list:
+    out = []
+    for k in ks:
+        env = cfg.environment.with_stiffness(float(k))
+        t = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
+        out.append(axis_models(cfg, t, environment_stiffness=float(k))[0])
+    return out
+
+
+def worst_case(cfg: Config, ks, *, Lp: float, Lv: float):
+    """(α*, J2 at α*, ρ at α*) per environment by the exact evaluator, for gains (L_p, L_v)."""
+    axes = [a.with_(Lp=Lp, Lv=Lv) for a in _axes(cfg, ks)]
+    N = axes[0].N
+    ev = evaluate_batch(axes, np.arange(N + 1) / N, cfg.cost.horizon)
+    stable = ev.verdict == Verdict.STABLE
+    J = np.where(stable, ev.J2, np.inf)
+    j = np.argmin(J, axis=1)
+    rows = np.arange(len(axes))
+    ok = stable.any(axis=1)
+    return (np.where(ok, ev.alpha[j], np.nan), np.where(ok, ev.J2[rows, j], np.inf),
+            ev.spectral_radius[rows, j])
+
+
+def _affine(axis):
+    """G0, G_p, G_v of the per-sample maps (exactly affine in L_p, L_v), both phases."""
+    g00 = sample_maps([axis.with_(Lp=0.0, Lv=0.0)])
+    g10 = sample_maps([axis.with_(Lp=1.0, Lv=0.0)])
+    g01 = sample_maps([axis.with_(Lp=0.0, Lv=1.0)])
+    S = g00[2]
+    out = {}
+    for ph, idx in (("imp", 0), ("adm", 1)):
+        G0 = g00[idx][0]
+        out[ph] = (G0, g10[idx][0] - G0, g01[idx][0] - G0)
+    return out, S
+
+
+def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
+    """Symbolic log J2 and the stability surrogate for one environment."""
+    maps, S = _affine(axis)
+    N = axis.N
+    K = samples_per(horizon, axis.ts, name="cost.horizon")
+    Ni = N - round(alpha * N)
+    D = maps["imp"][0].shape[0]
+    q = axis.Ur.shape[0]
+    ir = S + q
+    T = np.eye(D)
+    T[ir, 0], T[ir + 1, 1] = 1.0, 1.0
+    T[ir, ir], T[ir + 1, ir + 1] = -1.0, -1.0  # ε = x − x_ref (as in evaluate_batch)
+    Tinv = np.linalg.inv(T)
+    Lp, Lv = 10 ** p, 10 ** v
+    G = {ph: ca.DM(T @ m[0] @ Tinv) + Lp * ca.DM(T @ m[1] @ Tinv) + Lv * ca.DM(T @ m[2] @ Tinv)
+         for ph, m in maps.items()}
+    c = np.zeros(D)
+    c[ir] = 1.0
+    rows, P = [], ca.DM.eye(D)
+    row = ca.DM(c).T
+    for _ in range(Ni):
+        rows.append(row)
+        row = row @ G["imp"]
+        P = G["imp"] @ P
+    Pi = P
+    row = ca.DM(c).T
+    for _ in range(N - Ni):
+        rows.append(row @ Pi)
+        row = row @ G["adm"]
+        P = G["adm"] @ P
+    Psi, R = P, ca.vertcat(*rows)
+    y = ca.DM(initial_state([axis])[0] @ T.T)
+    periods, rem = divmod(K, N)
+    J = 0
+    for _ in range(periods):
+        e = R @ y
+        J += ca.dot(e, e)
+        y = Psi @ y
+    if rem:
+        e = R[:rem, :] @ y
+        J += ca.dot(e, e)
+    logJ = ca.log(0.5 * axis.ts * J)
+    M = Psi[:S, :S]
+    nrm = ca.norm_fro(M)
+    logn = ca.log(nrm)
+    M = M / nrm
+    for _ in range(_SQUARINGS):
+        M = M @ M
+        nrm = ca.norm_fro(M)
+        logn = 2 * logn + ca.log(nrm)
+        M = M / nrm
+    return logJ, logn / 2**_SQUARINGS
+
+
+def _ipopt_round(ca, cfg, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
+    """One IPOPT solve with the duty cycles fixed; returns (log10 gains, status)."""
+    p, v, t = ca.SX.sym("p"), ca.SX.sym("v"), ca.SX.sym("t")
+    g, ubg, logJs = [], [], []
+    for a, al in zip(axes, alphas, strict=True):
+        logJ, logrho = _casadi_env(ca, a, float(al), cfg.cost.horizon, p, v)
+        logJs.append(logJ)
+        g += [logJ - t, logrho]
+        ubg += [0.0, float(np.log(1 - margin))]
+    nlp = {"x": ca.vertcat(p, v, t), "f": t, "g": ca.vertcat(*g)}
+    solver = ca.nlpsol("tune", "ipopt", nlp, {
+        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
+        "ipopt.tol": 1e-8})
+    f0 = ca.Function("f0", [p, v], [ca.vertcat(*logJs)])
+    t0 = float(np.max(np.array(f0(x[0], x[1])))) + 1e-3
+    sol = solver(x0=[x[0], x[1], t0],
+                 lbx=[np.log10(Lp_bounds[0]), np.log10(Lv_bounds[0]), -ca.inf],
+                 ubx=[np.log10(Lp_bounds[1]), np.log10(Lv_bounds[1]), ca.inf],
+                 lbg=[-ca.inf] * len(g), ubg=ubg)
+    return np.array(sol["x"]).ravel()[:2], solver.stats()["return_status"]
+
+
+def tune_inner_loop(cfg: Config, *, stiffness: tuple[float, float] = (20.0, 1000.0),
+                    design_points: int = 5, check_points: int = 25, margin: float = 2e-3,
+                    rounds: int = 3, Lp_bounds=(1e2, 1e7), Lv_bounds=(1.0, 2000.0),
+                    baseline=(1e6, 500.0), coarse: int = 7) -> TuneResult:
+    """Tune (L_p, L_v) for the worst-case J2 over the stiffness range (1-DOF).
+
+    The problem is not convex, so IPOPT starts from the best point of a coarse log-spaced
+    ``coarse`` x ``coarse`` grid of (L_p, L_v) (evaluated exactly), or from ``baseline``
+    (the paper's gains) if that is better.
+    """
+    import casadi as ca
+
+    if cfg.n != 1:
+        raise ParameterError("tuning is per axis; give a 1-DOF configuration",
+                             parameter="environment")
+    lo, hi = (float(v) for v in stiffness)
+    if not (0 < lo <= hi and np.isfinite(hi)):
+        raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")
+    design = list(np.geomspace(lo, hi, design_points))
+    check = np.geomspace(lo, hi, check_points)
+    best, x = np.inf, np.log10(np.array(baseline, dtype=float))
+    candidates = [tuple(baseline)] + [
+        (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
+    for Lp0, Lv0 in candidates:  # coarse start, judged on the check grid
+        worst = float(np.max(worst_case(cfg, check, Lp=Lp0, Lv=Lv0)[1]))
+        if worst < best:
+            best, x = worst, np.log10([Lp0, Lv0])
+    status, done = "not run", 0
+    # Exchange method for the semi-infinite minimax: optimise on the design environments,
+    # then add the worst environment of the check grid if it is worse than the design set.
+    for done in range(1, rounds + 1):  # noqa: B007
+        alphas, _, _ = worst_case(cfg, design, Lp=10 ** x[0], Lv=10 ** x[1])
+        if np.any(~np.isfinite(alphas)):
+            raise SolverError("no stable duty cycle for some design environment at the "
+                              "starting gains; start from stabilising gains", parameter="tune")
+        x_new, status = _ipopt_round(ca, cfg, _axes(cfg, design), alphas, x, margin,
+                                     Lp_bounds, Lv_bounds)
+        _, J_check, _ = worst_case(cfg, check, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
+        worst_check = float(np.max(J_check))
+        if worst_check < best:  # keep the best gains seen, judged on the check grid
+            best, x = worst_check, x_new
+        _, J_design, _ = worst_case(cfg, design, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
+        k_worst = float(check[int(np.argmax(J_check))])
+        if worst_check <= 1.01 * float(np.max(J_design)) or k_worst in design:
+            break
+        design.append(k_worst)
+    Lp, Lv = float(10 ** x[0]), float(10 ** x[1])
+    a_t, J_t, r_t = worst_case(cfg, check, Lp=Lp, Lv=Lv)
+    a_b, J_b, _ = worst_case(cfg, check, Lp=float(baseline[0]), Lv=float(baseline[1]))
+    return TuneResult(Lp, Lv, check, a_t, J_t, float(np.max(J_t)), a_b, J_b,
+                      float(np.max(J_b)), r_t, bool(np.all(np.isfinite(J_t))), status, done)
