@@ -1,9 +1,17 @@
 """Controller-gain sign-off: every check a reviewer needs before gains go onto a robot.
 
-Each :class:`Check` carries its value, its limit and why it matters. A check within tolerance
-of a stability boundary is *marginal*, and marginal is not a pass. The report is written as
-``report.json`` (``passed``, ``checks``) and ``report.html`` (a Jinja2 template) and echoes
-the inputs, the package versions and a hash of the configuration so it can be reproduced.
+Each :class:`Check` carries its value, its limit, its status and why it matters. A check
+within tolerance of a stability boundary is *marginal*, and marginal is not a pass. The
+report is written as ``report.json`` (``passed``, ``checks``) and ``report.html`` (a Jinja2
+template, figures beside it) and echoes the inputs, the package versions and a hash of the
+configuration, so it can be reproduced; two runs give the same JSON.
+
+Checks, in order: the ARE residual and its cross-check (11); the consistency of k_e from
+(61); the optimality of a fixed target (cost gap to the LQR target); ADP against the LQR and
+the Hurwitz transition (17); nominal stability of both modes and of the switched system over
+the ``[signoff]`` stiffness range; the LMI certificate of the nominal model over that range;
+the sampled implementation model's stability margin at the chosen α over the range; its
+discrete Lyapunov certificate; the chosen α against the duty-cycle map's α*.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg as sla
 from jinja2 import Environment as JinjaEnvironment
 from jinja2 import PackageLoader, select_autoescape
 
@@ -26,16 +35,25 @@ from .stage1.stiffness import environment_stiffness
 
 __all__ = ["Check", "SignoffReport", "run_signoff"]
 
-# ARE relative residual accepted by the sign-off (the solver itself accepts up to 1e-8,
-# but a sign-off asks for what a well-posed problem reaches: near machine precision).
+# ARE relative residual accepted (the solver accepts up to 1e-8; a sign-off asks for what a
+# well-posed problem reaches: near machine precision).
 ARE_LIMIT = 1e-10
 # (61) is exact; its round trip through the LQR agrees to near machine precision.
 STIFFNESS_LIMIT = 1e-8
+# A fixed target may cost at most this much more than the LQR target (relative, J1 of (24)).
+TARGET_GAP_LIMIT = 0.10
+# ADP with exact data must reproduce the LQR gain (FINDINGS F6 reaches ~1e-11).
+ADP_LIMIT = 1e-6
+# J2 at the chosen α may exceed the duty-cycle map's optimum by at most this (relative).
+ALPHA_J2_LIMIT = 0.10
+# Stiffness grid over the [signoff] range: grid verdicts hold at these points; the LMI
+# certificate of the nominal model covers the whole interval.
+GRID_POINTS = 60
 
 
 @dataclass(frozen=True)
 class Check:
-    """One sign-off check: ``passed`` means value satisfies limit (marginal is not passed)."""
+    """One sign-off check: ``passed`` means the value meets the limit (marginal is not)."""
 
     name: str
     passed: bool
@@ -51,15 +69,15 @@ class Check:
             object.__setattr__(self, "status", "pass" if self.passed else "fail")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SignoffReport:
-    """All checks and what is needed to reproduce them."""
+    """All checks, their figures and what is needed to reproduce them."""
 
     checks: list[Check]
     inputs: dict
     versions: dict[str, str]
     config_sha256: str
-    figures: list[str] = field(default_factory=list)
+    figures: list[tuple[str, str, object]] = field(default_factory=list)  # (file, caption, fig)
 
     @property
     def passed(self) -> bool:
@@ -71,6 +89,7 @@ class SignoffReport:
             "checks": [{"name": c.name, "passed": c.passed, "value": _num(c.value),
                         "limit": c.limit, "status": c.status, "why": c.why,
                         "detail": c.detail} for c in self.checks],
+            "figures": [f for f, _, _ in self.figures],
             "config_sha256": self.config_sha256,
             "versions": self.versions,
             "inputs": self.inputs,
@@ -79,12 +98,15 @@ class SignoffReport:
     def write(self, directory: str | Path) -> tuple[Path, Path]:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
+        for fname, _, fig in self.figures:
+            fig.savefig(d / fname, dpi=100, metadata={"Software": None})
         pj = d / "report.json"
         pj.write_text(json.dumps(to_jsonable(self.to_json()), indent=2, sort_keys=True) + "\n")
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
                                autoescape=select_autoescape())
         html = env.get_template("report.html.j2").render(
-            report=self, checks=[asdict(c) for c in self.checks])
+            report=self, checks=[asdict(c) for c in self.checks],
+            figures=[(f, cap) for f, cap, _ in self.figures])
         ph = d / "report.html"
         ph.write_text(html)
         return pj, ph
@@ -108,7 +130,36 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _stage1_checks(cfg: Config) -> list[Check]:
+def _target(cfg: Config):
+    if cfg.target is not None:
+        return cfg.target
+    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+
+
+def _alpha(cfg: Config) -> float:
+    a = cfg.switching.duty_cycle
+    if isinstance(a, str):  # "optimal": α* of the configured target and environment
+        from .stage2.implementation import axis_models, evaluate_batch
+
+        axis = axis_models(cfg, _target(cfg))[0]
+        N = axis.N
+        ev = evaluate_batch([axis], np.arange(N + 1) / N, cfg.cost.horizon)
+        J = np.where(ev.verdict[0] == 1, ev.J2[0], np.inf)
+        return float(ev.alpha[int(np.argmin(J))])
+    return float(a)
+
+
+def _grid(cfg: Config) -> np.ndarray:
+    lo, hi = cfg.signoff.environment_stiffness
+    if hi == lo:
+        return np.array([lo])
+    return np.geomspace(lo, hi, GRID_POINTS) if lo > 0 else np.linspace(lo, hi, GRID_POINTS)
+
+
+_Provider = Callable[[Config, list], list[Check]]
+
+
+def _stage1_checks(cfg: Config, figures: list) -> list[Check]:
     lqr = lqr_target(cfg.environment, cfg.adaptation)
     checks = [
         Check("ARE residual (11)", lqr.are.relative_residual <= ARE_LIMIT,
@@ -128,35 +179,70 @@ def _stage1_checks(cfg: Config) -> list[Check]:
             f"|k_e(61) − k_e| / max(|k_e|, 1) <= {STIFFNESS_LIMIT:g}",
             "The duty-cycle map reads the environment off the desired stiffness by (61).",
             detail=f"k_e(61) = {ke61:.10g}, k_e = {ke:.10g}"))
+    if cfg.target is not None:
+        m, t, ad = lqr.model, cfg.target, cfg.adaptation
+        # (27) inverted: K = [−C_d, −K_d, K'_d V]; J1 from ξ(0) = [0, 0, z0] by a Lyapunov
+        # solve, against ξ(0)ᵀ Y ξ(0) of the LQR.
+        K = np.hstack([-t.damping, -t.stiffness, t.reference_stiffness @ ad.V])
+        Ac = m.A - m.B @ K
+        x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
+        if np.max(np.linalg.eigvals(Ac).real) >= 0:
+            gap, detail = float("inf"), "the fixed target does not stabilise the stage-1 model"
+        else:
+            P = sla.solve_continuous_lyapunov(Ac.T, -(m.Q + K.T @ m.R @ K))
+            J, Jstar = float(x0 @ P @ x0), float(x0 @ lqr.Y @ x0)
+            gap = J / Jstar - 1
+            detail = (f"J1 = {J:.6g} for the fixed target against {Jstar:.6g} for the LQR "
+                      f"target (C_d = {lqr.target.damping[0, 0]:.4g}, K_d = "
+                      f"{lqr.target.stiffness[0, 0]:.4g}) from ξ(0) = [0, 0, z0]")
+        checks.append(Check(
+            "target optimality (cost gap to the LQR target)", gap <= TARGET_GAP_LIMIT, gap,
+            f"J1(fixed)/J1(LQR) − 1 <= {TARGET_GAP_LIMIT:g}",
+            "A fixed target that costs much more than the optimum (24) gives away the "
+            "trade-off between tracking and force that stage 1 exists to find.",
+            detail=detail))
     return checks
 
 
-def _target(cfg: Config):
-    if cfg.target is not None:
-        return cfg.target
-    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+def _adp_checks(cfg: Config, figures: list) -> list[Check]:
+    ad = cfg.adaptation
+    if ad.K0 is None or ad.exploration is None:
+        return []
+    from .exceptions import HiacError
+    from .stage1.adp import adapt_impedance
+
+    try:
+        res = adapt_impedance(cfg)
+    except HiacError as exc:
+        return [Check("ADP against LQR (Algorithm 1)", False, None, f"<= {ADP_LIMIT:g}",
+                      "The adaptation must find the optimal target without the model.",
+                      detail=str(exc))]
+    ax = res.plot_convergence()
+    figures.append(("adp_convergence.png", "ADP iterations against the ARE (like Fig. 16)",
+                    ax.figure))
+    return [
+        Check("ADP against LQR (Algorithm 1)", res.relative_error <= ADP_LIMIT,
+              res.relative_error, f"‖K_ADP − K*‖/‖K*‖ <= {ADP_LIMIT:g} (exact data)",
+              "With exact data Algorithm 1 must reproduce the ARE; on a robot, noise widens "
+              "the gap (see the ADP noise study).",
+              detail=f"{len(res.result.iterations) - 1} iterations, rank {res.result.rank}, "
+                     f"Kleinman agreement {res.kleinman_error:.2e}"),
+        Check("transition (17) stays Hurwitz", res.transition_hurwitz,
+              1.0 if res.transition_hurwitz else 0.0, "A − B K'(t) Hurwitz for all t",
+              "The gain moves from K0 to K_k online; the loop must stay stable all the way.",
+              detail="exact test: Kronecker-sum pencil crossings on the gain segment"),
+    ]
 
 
-# Stiffness grid points over the [signoff] range: the verdicts below hold on this grid;
-# between grid points they are an interpolation, not a proof (see the LMI certificate issue).
-GRID_POINTS = 60
-
-
-def _alpha(cfg: Config) -> float:
-    a = cfg.switching.duty_cycle
-    return 0.5 if isinstance(a, str) else float(a)
-
-
-def _stage2_checks(cfg: Config) -> list[Check]:
+def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
+    from .stage2.certify import certify_implementation, certify_nominal
     from .stage2.implementation import sweep_implementation
     from .stage2.regions import sweep_nominal
     from .stage2.switched import Verdict
 
-    _STATUS = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
-
+    status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
+    ks = _grid(cfg)
     lo, hi = cfg.signoff.environment_stiffness
-    ks = np.unique(np.geomspace(max(lo, 1e-9), hi, GRID_POINTS)) if lo > 0 else \
-        np.linspace(lo, hi, GRID_POINTS)
     target, alpha = _target(cfg), _alpha(cfg)
     out = []
     nom = sweep_nominal(target, cfg.environment, cfg.inner_loop, grids={"Gm": ks},
@@ -164,11 +250,22 @@ def _stage2_checks(cfg: Config) -> list[Check]:
     rho = float(nom.spectral_radius.max())
     v = Verdict(int(nom.verdict.min()))
     out.append(Check(
-        "nominal switched stability (52)", v is Verdict.STABLE, 1.0 - rho,
-        "margin 1 − max ρ(Φ) > √eps over the stiffness range",
-        "Both modes A_i (49), A_a (50) and the switched system must be stable; by F3 this "
-        "does not depend on α.", status=_STATUS[v],
+        "nominal stability: both modes and the switched system (52)", v is Verdict.STABLE,
+        1.0 - rho, "margin 1 − max ρ(Φ) > √eps over the stiffness range",
+        "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; by F3 this does not depend on "
+        "α.", status=status[v],
         detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)"))
+    cert = certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=(lo, hi))
+    out.append(Check(
+        "LMI certificate, nominal model", cert.certified, cert.margin,
+        "a verified parameter-dependent Lyapunov function over the whole range",
+        "Covers every stiffness in the interval (not only grid points) and arbitrary "
+        "switching; it does not cover sampling or delay.", detail=cert.reason))
+    nd = sweep_nominal(target, cfg.environment, cfg.inner_loop,
+                       grids={"alpha": np.linspace(0, 1, 21),
+                              "delta": np.linspace(0.002, 0.1, 25)})
+    ax = nd.plot(x="delta", y="alpha")
+    figures.append(("region_nominal.png", "nominal model: ρ(Φ) over (α, δ)", ax.figure))
     if cfg.n == 1:
         imp = sweep_implementation(cfg, grids={"ke": ks, "alpha": [alpha]}, target=target)
         rho = float(imp.spectral_radius.max())
@@ -179,21 +276,80 @@ def _stage2_checks(cfg: Config) -> list[Check]:
             "margin 1 − max ρ > √eps (marginal is not pass)",
             "The controller runs at 1 kHz with a delayed force and an inertia estimate "
             "(DESIGN.md 2.3); this is where α decides stability (F4, F5).",
-            status=_STATUS[v],
+            status=status[v],
             detail=f"α = {alpha:g}, max ρ = {rho:.6g} at k_e = {worst:.4g} N/m"))
+        icert = certify_implementation(cfg, target, alpha=alpha, stiffness=(lo, hi),
+                                       points=21)
+        out.append(Check(
+            "discrete Lyapunov certificate, implementation model", icert.certified,
+            icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
+            "An independent certificate of the sampled loop at the chosen α; it holds at "
+            "the grid points (a denser grid is evaluated too).", detail=icert.reason))
+        reg = sweep_implementation(cfg, grids={"alpha": np.linspace(0, 1, 21),
+                                               "delta": np.arange(2, 41) * 1e-3},
+                                   target=target)
+        ax = reg.plot(x="delta", y="alpha")
+        ax.plot([cfg.switching.period], [alpha], "r*", ms=12, label="chosen (δ, α)")
+        ax.legend(loc="lower right", fontsize=8)
+        figures.append(("region_implementation.png",
+                        "implementation model: ρ over (α, δ); red: ρ = 1", ax.figure))
+        out.append(_alpha_check(cfg, target, alpha, figures))
     return out
 
 
-# Checks from later stages register here; each takes the config and returns checks.
-CHECK_PROVIDERS: list[Callable[[Config], list[Check]]] = [_stage1_checks, _stage2_checks]
+def _alpha_check(cfg: Config, target, alpha: float, figures: list) -> Check:
+    import matplotlib.pyplot as plt
+
+    from .stage2.implementation import axis_models, evaluate_batch, snap_alpha
+
+    axis = axis_models(cfg, target)[0]
+    N = axis.N
+    grid = np.arange(N + 1) / N
+    ev = evaluate_batch([axis], grid, cfg.cost.horizon)
+    stable = ev.verdict[0] == 1
+    J = np.where(stable, ev.J2[0], np.inf)
+    j_opt = int(np.argmin(J))
+    a_snap, _ = snap_alpha(alpha, N)
+    j = round(a_snap * N)
+    gap = float(J[j] / J[j_opt] - 1) if np.isfinite(J[j]) else float("inf")
+    fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
+    ax.semilogy(grid[stable], ev.J2[0][stable], "o-", label="stable α")
+    for k, a in enumerate(grid[~stable]):  # no cost is drawn for an unstable loop
+        ax.axvspan(a - 0.5 / N, a + 0.5 / N, color="0.85",
+                   label="not stable (no J2)" if k == 0 else None)
+    ax.axvline(a_snap, color="r", ls="--", label=f"chosen α = {a_snap:g}")
+    ax.axvline(grid[j_opt], color="g", ls=":", label=f"α* = {grid[j_opt]:g}")
+    ax.set_xlabel("duty cycle α [1]")
+    ax.set_ylabel("J2 (60) [m²·s]")
+    ke = float(cfg.environment.stiffness[0, 0])
+    ax.set_title(f"J2 over α, k_e = {ke:g} N/m, δ = {cfg.switching.period:g} s", fontsize=9)
+    ax.legend(fontsize=8)
+    figures.append(("duty_cycle.png", "J2 over α for the configured environment", fig))
+    return Check(
+        "chosen α against the duty-cycle map's α*", gap <= ALPHA_J2_LIMIT, gap,
+        f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
+        "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
+        detail=f"α = {a_snap:g}, α* = {grid[j_opt]:g} (stable α only), J2(α) = "
+               f"{ev.J2_raw[0][j]:.4g}, J2(α*) = {J[j_opt]:.4g}")
+
+
+CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]
 
 
 def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
-    """Run every registered check on ``cfg``."""
+    """Run every check on ``cfg`` and collect the figures (written by ``write``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
     from tqdm import tqdm
 
     checks: list[Check] = []
-    for provider in tqdm(CHECK_PROVIDERS, desc="sign-off", disable=not progress, leave=False):
-        checks.extend(provider(cfg))
+    figures: list = []
+    names = ("stage 1", "adaptation", "stage 2")
+    bar = tqdm(list(zip(names, CHECK_PROVIDERS, strict=True)), desc="sign-off",
+               disable=not progress, leave=False)
+    for name, provider in bar:
+        bar.set_postfix_str(name)
+        checks.extend(provider(cfg, figures))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
-                         config_sha256=cfg.digest())
+                         config_sha256=cfg.digest(), figures=figures)

@@ -96,9 +96,9 @@ def _sym(expr):
     return 0.5 * (expr + expr.T)
 
 
-def _solve_quietly(prob) -> None:
-    """Clarabel, then SCS; the solver's own accuracy warnings are irrelevant because every
-    certificate is verified a posteriori."""
+def _solve_quietly(prob, *, fallback: bool = True) -> None:
+    """Clarabel, then (if ``fallback``) SCS; the solvers' accuracy warnings are irrelevant
+    because every certificate is verified a posteriori."""
     import warnings
 
     import cvxpy as cp
@@ -108,8 +108,9 @@ def _solve_quietly(prob) -> None:
         try:
             prob.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
-            with contextlib.suppress(cp.error.SolverError):
-                prob.solve(solver=cp.SCS, eps=1e-9, max_iters=20_000)
+            if fallback:
+                with contextlib.suppress(cp.error.SolverError):
+                    prob.solve(solver=cp.SCS, eps=1e-9, max_iters=20_000)
 
 
 def _min_eig(M: np.ndarray) -> float:
@@ -301,19 +302,19 @@ def certify_implementation(cfg, target: Target, *, alpha: float,
         Rinv = np.linalg.inv(R)
         return max(float(np.linalg.norm(R @ M @ Rinv, 2)) for M in Ms)
 
-    def solve(Ms):
+    def solve(Ms, fallback=True):
         P = cp.Variable((m, m), symmetric=True)
         t = cp.Variable()
         cons = [P >> np.eye(m), P << 1e8 * np.eye(m)]
         cons += [-_sym(M.T @ P @ M - P) >> t * np.eye(m) for M in Ms]
         prob = cp.Problem(cp.Maximize(t), cons)
-        _solve_quietly(prob)
+        _solve_quietly(prob, fallback=fallback)
         if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
                 or t.value <= 0:
             return None
         return 0.5 * (P.value + P.value.T)
 
-    P = solve(sc)
+    P = solve(sc, fallback=False)  # a common P is a bonus: no slow fallback solver for it
     method = "common discrete Lyapunov function on a stiffness grid (LMI)"
     Ps = [P] * len(sc) if P is not None else [solve([M]) for M in sc]
     if P is None:
