@@ -9,6 +9,7 @@ nav:
   - Findings about the paper: findings.md
   - Duty-cycle map: duty-map.md
   - Tuning: tuning.md
+  - ADP: adp.md
   - Benchmarks: benchmarks.md
   - Reference:
       - Configuration: reference/configuration.md

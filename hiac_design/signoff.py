@@ -77,7 +77,7 @@ class SignoffReport:
     inputs: dict
     versions: dict[str, str]
     config_sha256: str
-    figures: list[tuple[str, str, object]] = field(default_factory=list)  # (file, caption, fig)
+    figures: list[tuple[str, str, bytes]] = field(default_factory=list)  # (file, caption, PNG)
 
     @property
     def passed(self) -> bool:
@@ -98,8 +98,8 @@ class SignoffReport:
     def write(self, directory: str | Path) -> tuple[Path, Path]:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        for fname, _, fig in self.figures:
-            fig.savefig(d / fname, dpi=100, metadata={"Software": None})
+        for fname, _, png in self.figures:
+            (d / fname).write_bytes(png)
         pj = d / "report.json"
         pj.write_text(json.dumps(to_jsonable(self.to_json()), indent=2, sort_keys=True) + "\n")
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
@@ -352,4 +352,17 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
         bar.set_postfix_str(name)
         checks.extend(provider(cfg, figures))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
-                         config_sha256=cfg.digest(), figures=figures)
+                         config_sha256=cfg.digest(), figures=[_png(f) for f in figures])
+
+
+def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:
+    """Render a figure to PNG bytes and close it (figures are not kept open)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    name, caption, fig = item
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    return name, caption, buf.getvalue()

@@ -39,3 +39,21 @@ def test_duty_map_table_matches_the_computation(cfg):
         cells = [c.strip() for c in rows[name].split("|")]
         assert cells[3] == f"{kd:.2f}"
         assert cells[4] == f"{a:.2f}"
+
+
+def test_adp_table_matches_the_study(cfg):
+    """docs/adp.md's table is what adp_error_study computes (seeded)."""
+    import numpy as np
+
+    from hiac_design.adp import adp_error_study
+
+    rows = [r for r in (DOCS / "adp.md").read_text().splitlines() if r.startswith("| 1 kHz")
+            or r.startswith("| 2 kHz") or r.startswith("| 500 Hz")]
+    rate = {"1 kHz": 1e-3, "2 kHz": 5e-4, "500 Hz": 2e-3}
+    for row in rows:
+        c = [x.strip() for x in row.split("|")[1:-1]]
+        err = adp_error_study(cfg, sample_times=(rate[c[0]],), force_noise=(float(c[1]),),
+                              velocity_noise=(float(c[2]),), intervals=(60, 200),
+                              seeds=(0, 1, 2)).median("seed").values.ravel()
+        for cell, value in zip(c[3:], err, strict=True):
+            assert cell == ("—" if np.isnan(value) else f"{value:.1e}")
