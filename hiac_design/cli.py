@@ -170,10 +170,9 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     target = stage2_target(cfg)
     alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
     if alpha == "optimal":
-        from .stage2.duty_map import duty_map
+        from .stage2.duty_map import optimal_alpha
 
-        dm = duty_map(cfg, desired_stiffness=[float(target.stiffness[0, 0])])
-        alpha = float(dm.alpha_opt[0])
+        alpha = optimal_alpha(cfg, target)[0]
     a, J2, rho, verdict = evaluate(cfg, target, float(alpha))
     payload = {"alpha": a, "alpha_requested": float(alpha), "J2": J2,
                "spectral_radius": rho, "verdict": verdict.name.lower(),
@@ -189,10 +188,9 @@ def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.duty_map import duty_map
 
     dm = duty_map(cfg)
-    J2 = [[None if not np.isfinite(v) else float(v) for v in row] for row in dm.J2]
-    payload = {"desired_stiffness": dm.desired_stiffness,
+    payload = {"desired_stiffness": dm.desired_stiffness,  # NaN J2 (unstable) become null
                "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
-               "J2": J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}
+               "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}
     lines = [f"k_d* = {kd:8.3f}  k_e = {ke:9.3f}  α* = {a:.3g}" for kd, ke, a in
              zip(dm.desired_stiffness, dm.environment_stiffness, dm.alpha_opt, strict=True)]
     _emit(args, payload, "\n".join(lines))

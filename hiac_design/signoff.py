@@ -139,13 +139,9 @@ def _target(cfg: Config):
 def _alpha(cfg: Config) -> float:
     a = cfg.switching.duty_cycle
     if isinstance(a, str):  # "optimal": α* of the configured target and environment
-        from .stage2.implementation import axis_models, evaluate_batch
+        from .stage2.duty_map import optimal_alpha
 
-        axis = axis_models(cfg, _target(cfg))[0]
-        N = axis.N
-        ev = evaluate_batch([axis], np.arange(N + 1) / N, cfg.cost.horizon)
-        J = np.where(ev.verdict[0] == 1, ev.J2[0], np.inf)
-        return float(ev.alpha[int(np.argmin(J))])
+        return optimal_alpha(cfg, _target(cfg))[0]
     return float(a)
 
 
@@ -300,25 +296,22 @@ def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
 def _alpha_check(cfg: Config, target, alpha: float, figures: list) -> Check:
     import matplotlib.pyplot as plt
 
-    from .stage2.implementation import axis_models, evaluate_batch, snap_alpha
+    from .stage2.duty_map import optimal_alpha
+    from .stage2.implementation import snap_alpha
 
-    axis = axis_models(cfg, target)[0]
-    N = axis.N
-    grid = np.arange(N + 1) / N
-    ev = evaluate_batch([axis], grid, cfg.cost.horizon)
-    stable = ev.verdict[0] == 1
-    J = np.where(stable, ev.J2[0], np.inf)
-    j_opt = int(np.argmin(J))
+    a_opt, grid, J2, verdict = optimal_alpha(cfg, target)
+    N = len(grid) - 1
+    stable = verdict == 1
     a_snap, _ = snap_alpha(alpha, N)
-    j = round(a_snap * N)
-    gap = float(J[j] / J[j_opt] - 1) if np.isfinite(J[j]) else float("inf")
+    j, j_opt = round(a_snap * N), round(a_opt * N)
+    gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else float("inf")
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
-    ax.semilogy(grid[stable], ev.J2[0][stable], "o-", label="stable α")
+    ax.semilogy(grid[stable], J2[stable], "o-", label="stable α")
     for k, a in enumerate(grid[~stable]):  # no cost is drawn for an unstable loop
         ax.axvspan(a - 0.5 / N, a + 0.5 / N, color="0.85",
                    label="not stable (no J2)" if k == 0 else None)
     ax.axvline(a_snap, color="r", ls="--", label=f"chosen α = {a_snap:g}")
-    ax.axvline(grid[j_opt], color="g", ls=":", label=f"α* = {grid[j_opt]:g}")
+    ax.axvline(a_opt, color="g", ls=":", label=f"α* = {a_opt:g}")
     ax.set_xlabel("duty cycle α [1]")
     ax.set_ylabel("J2 (60) [m²·s]")
     ke = float(cfg.environment.stiffness[0, 0])
@@ -329,8 +322,8 @@ def _alpha_check(cfg: Config, target, alpha: float, figures: list) -> Check:
         "chosen α against the duty-cycle map's α*", gap <= ALPHA_J2_LIMIT, gap,
         f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
         "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
-        detail=f"α = {a_snap:g}, α* = {grid[j_opt]:g} (stable α only), J2(α) = "
-               f"{ev.J2_raw[0][j]:.4g}, J2(α*) = {J[j_opt]:.4g}")
+        detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {J2[j]:.4g}, "
+               f"J2(α*) = {J2[j_opt]:.4g}")
 
 
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]

@@ -21,6 +21,11 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
     assert out["passed"] == report["passed"]
     names = [c["name"] for c in report["checks"]]
     assert "sampled implementation stability margin" in names
+    assert len(report["checks"]) >= 8
+    assert len(report["figures"]) >= 3
+    for f in report["figures"]:
+        assert (tmp_path / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f in (tmp_path / "report.html").read_text()
     for c in report["checks"]:
         assert {"name", "passed", "value", "limit"} <= set(c)
     assert len(report["config_sha256"]) == 64

@@ -22,7 +22,8 @@ from ..stage1.stiffness import environment_stiffness
 from .implementation import axis_models, evaluate_batch
 from .switched import DEFAULT_TOL, Verdict
 
-__all__ = ["DutyMap", "NonlinearDutyCycles", "duty_map", "nonlinear_duty_cycles"]
+__all__ = ["DutyMap", "NonlinearDutyCycles", "duty_map", "nonlinear_duty_cycles",
+           "optimal_alpha"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,3 +156,21 @@ def nonlinear_duty_cycles(cfg: Config, desired_stiffness, *, seeds=(0, 1, 2),
     best = np.nanargmin(np.where(np.isnan(J), np.inf, J), axis=1)
     return NonlinearDutyCycles(lin.desired_stiffness, lin.environment_stiffness, lin.alpha, J,
                                lin.alpha[best], lin.alpha_opt, tuple(seeds))
+
+
+def optimal_alpha(cfg: Config, target: Target, *, tol: float = DEFAULT_TOL):
+    """α* for the configured environment and a given target: (α*, α grid, J2, verdicts).
+
+    J2 (60) over every α = j/N by the exact evaluator; α* minimises it over the stable α only.
+    Raises :class:`~hiac_design.exceptions.ParameterError` when no α is stable.
+    """
+    axis = axis_models(cfg, target)[0]
+    N = axis.N
+    grid = np.arange(N + 1) / N
+    ev = evaluate_batch([axis], grid, cfg.cost.horizon, tol=tol)
+    stable = ev.verdict[0] == Verdict.STABLE
+    if not stable.any():
+        raise ParameterError("no duty cycle is stable for this target and environment",
+                             parameter="switching.duty_cycle")
+    J = np.where(stable, ev.J2[0], np.inf)
+    return float(grid[int(np.argmin(J))]), grid, ev.J2_raw[0], ev.verdict[0]
