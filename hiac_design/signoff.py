@@ -262,18 +262,19 @@ def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
                               "delta": np.linspace(0.002, 0.1, 25)})
     ax = nd.plot(x="delta", y="alpha")
     figures.append(("region_nominal.png", "nominal model: ρ(Φ) over (α, δ)", ax.figure))
+    # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
+    imp = sweep_implementation(cfg, grids={"ke": ks, "alpha": [alpha]}, target=target)
+    rho = float(imp.spectral_radius.max())
+    v = Verdict(int(imp.verdict.min()))
+    worst = float(imp.dataset["ke"][int(imp.spectral_radius.argmax("ke").values[0])])
+    out.append(Check(
+        "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
+        "margin 1 − max ρ > √eps (marginal is not pass)",
+        "The controller runs at 1 kHz with a delayed force and an inertia estimate "
+        "(DESIGN.md 2.3); this is where α decides stability (F4, F5).",
+        status=status[v],
+        detail=f"α = {alpha:g}, max ρ = {rho:.6g} at k_e = {worst:.4g} N/m"))
     if cfg.n == 1:
-        imp = sweep_implementation(cfg, grids={"ke": ks, "alpha": [alpha]}, target=target)
-        rho = float(imp.spectral_radius.max())
-        v = Verdict(int(imp.verdict.min()))
-        worst = float(imp.dataset["ke"][int(imp.spectral_radius.argmax("ke").values[0])])
-        out.append(Check(
-            "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
-            "margin 1 − max ρ > √eps (marginal is not pass)",
-            "The controller runs at 1 kHz with a delayed force and an inertia estimate "
-            "(DESIGN.md 2.3); this is where α decides stability (F4, F5).",
-            status=status[v],
-            detail=f"α = {alpha:g}, max ρ = {rho:.6g} at k_e = {worst:.4g} N/m"))
         icert = certify_implementation(cfg, target, alpha=alpha, stiffness=(lo, hi),
                                        points=21)
         out.append(Check(

@@ -229,3 +229,49 @@ def test_rk4_plant_matches_zoh_without_friction(cfg):
     aug = np.array([[0, 1, 0], [-axis.Gm / M, -(axis.Cm + axis.b) / M, 1 / M], [0, 0, 0]])
     assert sla.expm(aug * axis.ts)[0, 2] > 0
 
+
+
+def test_two_dof_implementation_is_the_worst_axis(tmp_path):
+    """n-DOF with diagonal matrices: independent axes, ρ the maximum over them, J2 the sum."""
+    from hiac_design import load_config
+    from hiac_design.stage2.implementation import evaluate
+
+    text = """
+[environment]
+inertia = [[0.1, 0.0], [0.0, 0.1]]
+damping = [[1.0, 0.0], [0.0, 2.0]]
+stiffness = [[150.0, 0.0], [0.0, 1000.0]]
+[adaptation]
+virtual_inertia = [[1.0, 0.0], [0.0, 1.0]]
+Q1 = [[1.0, 0.0], [0.0, 1.0]]
+Q2 = [[30000.0, 0.0], [0.0, 30000.0]]
+R = [[1.0, 0.0], [0.0, 1.0]]
+U = [[-0.5, 0.0], [0.0, -0.5]]
+V = [[0.3, 0.0], [0.0, 0.3]]
+K0 = [[-1.0, 0.0, -1500.0, 0.0, 1500.0, 0.0], [0.0, -1.0, 0.0, -1500.0, 0.0, 1500.0]]
+[adaptation.exploration]
+amplitudes = [[-180.0, -90.0], [-60.0, -45.0]]
+frequencies = [[1.0, 2.0], [3.0, 4.0]]
+[target]
+inertia = [[1.0, 0.0], [0.0, 1.0]]
+damping = [[4.0, 0.0], [0.0, 4.0]]
+stiffness = [[10.0, 0.0], [0.0, 10.0]]
+reference_stiffness = [[5.0, 0.0], [0.0, 5.0]]
+[inner_loop]
+Lp = [[1e6, 0.0], [0.0, 1e6]]
+Lv = [[500.0, 0.0], [0.0, 500.0]]
+[reference]
+V = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]
+"""
+    p = tmp_path / "two.toml"
+    p.write_text(text)
+    cfg2 = load_config(p)
+    res = sweep_implementation(cfg2, grids={"alpha": [0.0, 0.5, 0.85]})
+    axes = axis_models(cfg2, cfg2.target)
+    for j, a in enumerate([0.0, 0.5, 0.85]):
+        ref = max(_loop_rho(ax, a) for ax in axes)
+        assert float(res.spectral_radius[j]) == pytest.approx(ref, rel=1e-9)
+    _, j2_fast, rho, _ = evaluate(cfg2, cfg2.target, 0.5)
+    j2_loop = sum(simulate_loop(ax, 0.5, 2.0).J2 for ax in axes)
+    assert j2_fast == pytest.approx(j2_loop, rel=1e-9)
+    assert rho == pytest.approx(max(_loop_rho(ax, 0.5) for ax in axes), rel=1e-9)

@@ -548,28 +548,53 @@ IMPLEMENTATION_SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "ke", "d", "mhat_ratio
 
 
 def sweep_implementation(cfg: Config, *, grids, target: Target | None = None,
-                         tol: float = DEFAULT_TOL):
-    """ρ of the implementation model's period map on the product of ``grids`` (1-DOF).
+                         tol: float = DEFAULT_TOL, axes: list[int] | None = None):
+    """ρ of the implementation model's period map on the product of ``grids``.
 
     Sweepable: α, δ (a multiple of t_s), L_p, L_v, k_e (environment stiffness), d (force delay)
-    and m̂/m. Returns a :class:`~hiac_design.stage2.regions.RegionResult`.
+    and m̂/m; a swept value applies to every axis. For an n-DOF configuration (diagonal
+    matrices, independent axes) ρ is the maximum over ``axes`` (default: all). Returns a
+    :class:`~hiac_design.stage2.regions.RegionResult`.
     """
-    import itertools
-
-    import xarray as xr
-
-    from .regions import LABELS, UNITS, RegionResult
-
-    if cfg.n != 1:
-        raise ParameterError("the implementation sweep is per axis; give a 1-DOF "
-                             "configuration", parameter="environment")
     for k in grids:
         if k not in IMPLEMENTATION_SWEEPABLE:
             raise ParameterError(f"cannot be swept; sweepable: "
                                  f"{', '.join(IMPLEMENTATION_SWEEPABLE)}", parameter=k)
     if target is None:
         target = cfg.target or lqr_target_for(cfg)
-    base = axis_models(cfg, target)[0]
+    all_axes = axis_models(cfg, target)
+    chosen = list(range(len(all_axes))) if axes is None else list(axes)
+    for i in chosen:
+        if not 0 <= i < len(all_axes):
+            raise ParameterError(f"axis {i} does not exist (the configuration has "
+                                 f"{len(all_axes)})", parameter="axes")
+    a0 = cfg.switching.duty_cycle
+    if isinstance(a0, str):  # "optimal": α* of the configured target and environment
+        from .duty_map import optimal_alpha
+
+        a0 = optimal_alpha(cfg, target)[0]
+    results = [_sweep_axis(all_axes[i], grids, tol, float(a0)) for i in chosen]
+    res = results[0]
+    if len(results) > 1:
+        rho = np.max([r.spectral_radius.values for r in results], axis=0)
+        verdict = np.asarray(classify(rho, tol=tol), dtype=np.int8)
+        ds = res.dataset.copy()
+        ds["spectral_radius"].values = rho
+        ds["margin"].values = 1.0 - rho
+        ds["verdict"].values = verdict
+        ds["stable"].values = verdict == Verdict.STABLE
+        ds.attrs["axes"] = f"maximum over axes {chosen}"
+        res = type(res)(ds)
+    return res
+
+
+def _sweep_axis(base: AxisModel, grids, tol: float, alpha_default: float):
+    import itertools
+
+    import xarray as xr
+
+    from .regions import LABELS, UNITS, RegionResult
+
     dims = tuple(grids)
     coords = {k: np.atleast_1d(np.asarray(grids[k], dtype=float)) for k in dims}
     for k, v in coords.items():
@@ -593,9 +618,7 @@ def sweep_implementation(cfg: Config, *, grids, target: Target | None = None,
     alpha_snapped = {}
     outer = [k for k in dims if k in ("delta", "d")]
     inner = [k for k in dims if k not in ("delta", "d", "alpha")]
-    alphas = coords.get("alpha", np.array([cfg.switching.duty_cycle
-                                           if not isinstance(cfg.switching.duty_cycle, str)
-                                           else 0.5]))
+    alphas = coords.get("alpha", np.array([alpha_default]))
     for okey in itertools.product(*[range(len(coords[k])) for k in outer]):
         ov = {k: coords[k][i] for k, i in zip(outer, okey, strict=True)}
         changes = {}
