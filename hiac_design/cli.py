@@ -164,15 +164,21 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
-def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.implementation import evaluate
-
-    target = stage2_target(cfg)
+def _duty_cycle(args: argparse.Namespace, cfg: Config, target) -> float:
+    """--alpha, else [switching] duty_cycle; "optimal" means α* for this target (duty map)."""
     alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
     if alpha == "optimal":
         from .stage2.duty_map import optimal_alpha
 
-        alpha = optimal_alpha(cfg, target)[0]
+        return optimal_alpha(cfg, target)[0]
+    return float(alpha)
+
+
+def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
+    from .stage2.implementation import evaluate
+
+    target = stage2_target(cfg)
+    alpha = _duty_cycle(args, cfg, target)
     a, J2, rho, verdict = evaluate(cfg, target, float(alpha))
     payload = {"alpha": a, "alpha_requested": float(alpha), "J2": J2,
                "spectral_radius": rho, "verdict": verdict.name.lower(),
@@ -204,10 +210,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
         raise ParameterError("simulate runs one axis; give a 1-DOF configuration",
                              parameter="environment")
     target = stage2_target(cfg)
-    alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
-    if alpha == "optimal":
-        raise ParameterError("give --alpha (or a numeric [switching] duty_cycle)",
-                             parameter="switching.duty_cycle")
+    alpha = _duty_cycle(args, cfg, target)
     im = cfg.implementation
     axis = axis_models(cfg, target)[0]
     res = simulate_loop(axis, float(alpha), cfg.cost.horizon, coulomb=im.coulomb_friction,

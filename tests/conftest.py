@@ -23,6 +23,35 @@ settings.load_profile("ci")
 PAPER_STIFFNESS = {"soft": 20.0, "medium": 150.0, "stiff": 1000.0}
 
 
+# A 2-DOF configuration with diagonal (independent-axis) matrices and a fixed target.
+TWO_DOF_TOML = """[environment]
+inertia = [[0.1, 0.0], [0.0, 0.1]]
+damping = [[1.0, 0.0], [0.0, 2.0]]
+stiffness = [[150.0, 0.0], [0.0, 1000.0]]
+[adaptation]
+virtual_inertia = [[1.0, 0.0], [0.0, 1.0]]
+Q1 = [[1.0, 0.0], [0.0, 1.0]]
+Q2 = [[30000.0, 0.0], [0.0, 30000.0]]
+R = [[1.0, 0.0], [0.0, 1.0]]
+U = [[-0.5, 0.0], [0.0, -0.5]]
+V = [[0.3, 0.0], [0.0, 0.3]]
+K0 = [[-1.0, 0.0, -1500.0, 0.0, 1500.0, 0.0], [0.0, -1.0, 0.0, -1500.0, 0.0, 1500.0]]
+[adaptation.exploration]
+amplitudes = [[-180.0, -90.0], [-60.0, -45.0]]
+frequencies = [[1.0, 2.0], [3.0, 4.0]]
+[target]
+inertia = [[1.0, 0.0], [0.0, 1.0]]
+damping = [[4.0, 0.0], [0.0, 4.0]]
+stiffness = [[10.0, 0.0], [0.0, 10.0]]
+reference_stiffness = [[5.0, 0.0], [0.0, 5.0]]
+[inner_loop]
+Lp = [[1e6, 0.0], [0.0, 1e6]]
+Lv = [[500.0, 0.0], [0.0, 500.0]]
+[reference]
+V = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]
+"""
+
+
 @pytest.fixture
 def cfg():
     return default_config()

@@ -10,6 +10,8 @@ import pytest
 from hiac_design import default_config, load_config, parse_config
 from hiac_design.cli import main
 
+from .conftest import TWO_DOF_TOML
+
 
 def test_default_is_the_paper_section_4_setup(cfg):
     # Section 4.1 and 4.2 of the paper, and Table I.
@@ -45,33 +47,11 @@ def test_omitted_sections_and_keys_come_from_default():
 
 
 def test_two_dof_configuration(tmp_path):
-    text = """
-[environment]
-inertia = [[0.1, 0.0], [0.0, 0.0]]
-damping = [[1.0, 0.0], [0.0, 0.0]]
-stiffness = [[150.0, 0.0], [0.0, 0.0]]
-[adaptation]
-virtual_inertia = [[1.0, 0.0], [0.0, 1.0]]
-Q1 = [[1.0, 0.0], [0.0, 1.0]]
-Q2 = [[30000.0, 0.0], [0.0, 30000.0]]
-R = [[1.0, 0.0], [0.0, 1.0]]
-U = [[-0.5, 0.0], [0.0, -0.5]]
-V = [[0.3, 0.0], [0.0, 0.3]]
-K0 = [[-1.0, 0.0, -1500.0, 0.0, 1500.0, 0.0], [0.0, -1.0, 0.0, -1500.0, 0.0, 1500.0]]
-[adaptation.exploration]
-amplitudes = [[-180.0, -90.0], [-60.0, -45.0]]
-frequencies = [[1.0, 2.0], [3.0, 4.0]]
-[inner_loop]
-Lp = [[1e6, 0.0], [0.0, 1e6]]
-Lv = [[500.0, 0.0], [0.0, 500.0]]
-[reference]
-V = [[1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]
-"""
     path = tmp_path / "two.toml"
-    path.write_text(text)
+    path.write_text(TWO_DOF_TOML)
     cfg = load_config(path)
-    assert cfg.n == 2
-    assert cfg.adaptation.m == 6
+    assert cfg.n == 2 and cfg.adaptation.m == 6
+    assert parse_config(cfg.to_toml()).to_dict() == cfg.to_dict()
 
 
 def test_dimension_mismatch_between_sections():

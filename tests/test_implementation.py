@@ -29,7 +29,7 @@ from hiac_design.stage2.implementation import (
     sweep_implementation,
 )
 
-from .conftest import PAPER_STIFFNESS
+from .conftest import PAPER_STIFFNESS, TWO_DOF_TOML
 
 
 def _loop_rho(axis, alpha):
@@ -236,35 +236,8 @@ def test_two_dof_implementation_is_the_worst_axis(tmp_path):
     from hiac_design import load_config
     from hiac_design.stage2.implementation import evaluate
 
-    text = """
-[environment]
-inertia = [[0.1, 0.0], [0.0, 0.1]]
-damping = [[1.0, 0.0], [0.0, 2.0]]
-stiffness = [[150.0, 0.0], [0.0, 1000.0]]
-[adaptation]
-virtual_inertia = [[1.0, 0.0], [0.0, 1.0]]
-Q1 = [[1.0, 0.0], [0.0, 1.0]]
-Q2 = [[30000.0, 0.0], [0.0, 30000.0]]
-R = [[1.0, 0.0], [0.0, 1.0]]
-U = [[-0.5, 0.0], [0.0, -0.5]]
-V = [[0.3, 0.0], [0.0, 0.3]]
-K0 = [[-1.0, 0.0, -1500.0, 0.0, 1500.0, 0.0], [0.0, -1.0, 0.0, -1500.0, 0.0, 1500.0]]
-[adaptation.exploration]
-amplitudes = [[-180.0, -90.0], [-60.0, -45.0]]
-frequencies = [[1.0, 2.0], [3.0, 4.0]]
-[target]
-inertia = [[1.0, 0.0], [0.0, 1.0]]
-damping = [[4.0, 0.0], [0.0, 4.0]]
-stiffness = [[10.0, 0.0], [0.0, 10.0]]
-reference_stiffness = [[5.0, 0.0], [0.0, 5.0]]
-[inner_loop]
-Lp = [[1e6, 0.0], [0.0, 1e6]]
-Lv = [[500.0, 0.0], [0.0, 500.0]]
-[reference]
-V = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]
-"""
     p = tmp_path / "two.toml"
-    p.write_text(text)
+    p.write_text(TWO_DOF_TOML)
     cfg2 = load_config(p)
     res = sweep_implementation(cfg2, grids={"alpha": [0.0, 0.5, 0.85]})
     axes = axis_models(cfg2, cfg2.target)

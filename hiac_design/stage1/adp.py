@@ -92,6 +92,8 @@ class AdpData:
         """Numerical rank of [I_ξξ, I_ξu] (14)."""
         M = np.hstack([self.I_xx, self.I_xu])
         s = np.linalg.svd(M, compute_uv=False)
+        # numpy's default rank tolerance (σ_max · max(shape) · eps) times 1e3: the data are
+        # integrals of a simulation or of quadrature, accurate to ~1e-13 relative, not eps.
         return int(np.sum(s > s[0] * max(M.shape) * np.finfo(float).eps * 1e3)) if s.size else 0
 
 
