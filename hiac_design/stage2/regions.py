@@ -90,8 +90,8 @@ class _Grid:
         if name not in self.dims:
             return None
         axis = self.dims.index(name)
-        idx = np.unravel_index(flat, self.shape)[axis]
-        return self.coords[axis][idx]
+        stride = math.prod(self.shape[axis + 1:])
+        return self.coords[axis][(flat // stride) % self.shape[axis]]
 
     def matrices(self, name: str, flat: np.ndarray) -> np.ndarray:
         """(P, n, n) stack of a matrix parameter at flat indices."""
@@ -132,7 +132,9 @@ def _max_real_companion(K: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 
 def _rho_structure(grid: _Grid, flat: np.ndarray) -> np.ndarray:
-    g = {k: grid.matrices(k, flat) for k in _MATRIX_PARAMS}
+    # With no matrix parameter swept, the mode spectra are the same at every point.
+    pts = flat if any(k in grid.dims for k in _MATRIX_PARAMS) else flat[:1]
+    g = {k: grid.matrices(k, pts) for k in _MATRIX_PARAMS}
     Hinv = np.linalg.inv(g["Hd"] + g["Hm"])
     s1 = _max_real_companion(Hinv @ (g["Kd"] + g["Gm"]), Hinv @ (g["Cd"] + g["Cm"]))
     s2 = _max_real_companion(g["Lp"], g["Lv"])
