@@ -252,8 +252,9 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
     else:
         alpha = cfg.switching.duty_cycle
         if isinstance(alpha, str):
-            raise ParameterError("certify --model implementation needs a numeric duty cycle",
-                                 parameter="switching.duty_cycle")
+            from .stage2.duty_map import optimal_alpha
+
+            alpha = optimal_alpha(cfg, target)[0]
         cert = certify_implementation(cfg, target, alpha=float(alpha), stiffness=k)
     payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model}
     text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
