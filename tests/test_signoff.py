@@ -50,3 +50,20 @@ def test_admittance_only_fails_signoff(tmp_path, capsys):
     bad = {c["name"]: c for c in report["checks"]}["sampled implementation stability margin"]
     assert bad["passed"] is False
     assert bad["status"] in ("fail", "marginal")
+
+
+def test_readme_account_of_the_default_signoff(tmp_path, capsys):
+    """README: on the default exactly the target-optimality and α checks fail, the target
+    costs about twice the optimum and α = 0.5 is 71 % above α* = 0.4."""
+    from pathlib import Path
+
+    main(["signoff", "-o", str(tmp_path)])
+    capsys.readouterr()
+    checks = {c["name"]: c for c in json.loads((tmp_path / "report.json").read_text())["checks"]}
+    failed = {n for n, c in checks.items() if not c["passed"]}
+    assert failed == {"target optimality (cost gap to the LQR target)",
+                      "chosen α against the duty-cycle map's α*"}
+    assert 0.9 < checks["target optimality (cost gap to the LQR target)"]["value"] < 1.1
+    assert round(100 * checks["chosen α against the duty-cycle map's α*"]["value"]) == 71
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "71 %" in readme and "α* = 0.4" in readme
