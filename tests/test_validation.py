@@ -29,6 +29,8 @@ from hiac_design import (
 )
 from hiac_design.cli import main
 
+from .conftest import TWO_DOF_TOML
+
 GOOD_AD = {"virtual_inertia": 1.0, "Q1": 1.0, "Q2": 3e4, "R": 1.0, "U": -0.5, "V": 0.3}
 
 # (constructor, kwargs, exception type, key named in the message)
@@ -112,6 +114,15 @@ BAD_TOML = [
     ("[environment\n", "config"),
     ("[adaptation]\nvirtual_inertia = 0.05\n[environment]\ninertia = -0.06\n",
      "environment.inertia"),
+    ("[adaptation]\nvirtual_inertia = -1.0\n", "adaptation.virtual_inertia"),
+    ("[adaptation]\nU = [[-0.5, 0.0], [0.0, -0.5]]\nV = [[0.3, 0.3]]\n", "adaptation.V"),
+    ("[adaptation]\nK0 = [[1.0, 2.0]]\n", "adaptation.K0"),
+    ("[inner_loop]\nLv = -500.0\n", "inner_loop.Lv"),
+    ("[target]\ninertia = 0.0\ndamping = 4.0\nstiffness = 10.0\nreference_stiffness = 5.0\n",
+     "target.inertia"),
+    ("[environment]\ninertia = true\n", "environment.inertia"),
+    (TWO_DOF_TOML.replace("Q1 = [[1.0, 0.0], [0.0, 1.0]]", "Q1 = [[1.0, 2.0], [0.0, 1.0]]"),
+     "adaptation.Q1"),
 ]
 
 
