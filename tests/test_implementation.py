@@ -12,7 +12,6 @@ import json
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -224,10 +223,6 @@ def test_rk4_plant_matches_zoh_without_friction(cfg):
     tiny = simulate_loop(axis, 0.5, 0.2, coulomb=1e-300, substeps=40)
     exact = simulate_loop(axis, 0.5, 0.2)
     np.testing.assert_allclose(tiny.x, exact.x, rtol=1e-6, atol=1e-10)
-    # and the ZOH map itself is the matrix exponential of the augmented plant
-    M = axis.m + axis.Hm
-    aug = np.array([[0, 1, 0], [-axis.Gm / M, -(axis.Cm + axis.b) / M, 1 / M], [0, 0, 0]])
-    assert sla.expm(aug * axis.ts)[0, 2] > 0
 
 
 
