@@ -152,6 +152,20 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
         res = sweep_nominal(stage2_target(cfg), cfg.environment, cfg.inner_loop,
                             grids={"alpha": alpha, "delta": delta})
     ds = res.dataset
+    if args.netcdf:
+        res.to_netcdf(args.netcdf)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = res.plot(x="delta", y="alpha") if len(alpha) > 1 and len(delta) > 1 else None
+        if ax is None:
+            raise ParameterError("--plot needs at least two values of α and of δ",
+                                 parameter="--plot")
+        ax.figure.savefig(args.plot, dpi=110)
+        plt.close(ax.figure)
     payload = {"model": args.model, "alpha": ds["alpha"].values, "delta": ds["delta"].values,
                "spectral_radius": ds["spectral_radius"].values, "stable": ds["stable"].values,
                "verdict": ds["verdict"].values, "margin": ds["margin"].values,
@@ -315,6 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
     p.add_argument("--delta", default="0.002:0.2:21", help="D0:D1:ND (default 0.002:0.2:21)")
+    p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")
+    p.add_argument("--plot", default=None, help="also save ρ over (α, δ) as a PNG")
     p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
     p.add_argument("--alpha", type=float, default=None,
                    help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")

@@ -269,6 +269,17 @@ def test_cli_region_json(capsys):
     assert len(out["alpha"]) == 5 and len(out["delta"]) == 3
 
 
+def test_cli_region_saves_netcdf_and_plot(tmp_path, capsys):
+    nc, png = tmp_path / "r.nc", tmp_path / "r.png"
+    assert main(["region", "--model", "implementation", "--alpha", "0:1:5", "--delta",
+                 "0.01:0.02:2", "--netcdf", str(nc), "--plot", str(png)]) == 0
+    capsys.readouterr()
+    back = RegionResult.from_netcdf(nc)
+    assert back.dataset.attrs["model"] == "implementation"
+    assert back.spectral_radius.shape == (5, 2)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
 @pytest.mark.parametrize("argv", [
     ["region", "--alpha", "0:1.5:3"], ["region", "--delta=-1:0.2:3"],
     ["region", "--model", "exact"],
