@@ -110,6 +110,8 @@ def test_admittance_is_not_stable_with_paper_gains(cfg):
 
 def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
     dm = duty_map(cfg)
+    # F5: every admittance-heavy duty cycle (α >= 0.9) is unstable across the whole map.
+    assert np.all(dm.verdict[:, dm.alpha >= 0.9 - 1e-12] == -1)
     order = np.argsort(dm.environment_stiffness)
     a = dm.alpha_opt[order]
     assert np.all(np.isfinite(a))
