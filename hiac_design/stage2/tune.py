@@ -10,7 +10,7 @@ rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT
            2^-K log ‖Ψ_e^(2^K)‖_F <= log(1 − margin)            (a smooth sufficient
                                                                  condition for ρ(Ψ_e) < 1)
 
-with exact first derivatives: the per-sample maps are affine in (L_p, L_v)
+with exact first and second derivatives: the per-sample maps are affine in (L_p, L_v)
 (G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), J2 is built from them
 symbolically in casadi exactly as :func:`~hiac_design.stage2.implementation.evaluate_batch`
 computes it, and casadi differentiates it. The result is re-evaluated by the exact evaluator
@@ -33,6 +33,7 @@ from .switched import Verdict
 __all__ = ["TuneResult", "tune_inner_loop", "worst_case"]
 
 _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
+HESSIAN = "exact"  # casadi differentiates the whole model twice
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,7 +160,7 @@ def _ipopt_round(ca, cfg, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
     nlp = {"x": ca.vertcat(p, v, t), "f": t, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("tune", "ipopt", nlp, {
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
+        "ipopt.hessian_approximation": HESSIAN, "ipopt.max_iter": 200,
         "ipopt.tol": 1e-8})
     f0 = ca.Function("f0", [p, v], [ca.vertcat(*logJs)])
     t0 = float(np.max(np.array(f0(x[0], x[1])))) + 1e-3
