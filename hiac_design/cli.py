@@ -141,7 +141,15 @@ def stage2_target(cfg: Config):
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     alpha = parse_range(args.alpha, name="--alpha")
-    delta = parse_range(args.delta, name="--delta")
+    # Default δ grid: for the implementation model δ must be a multiple of t_s, so the default
+    # there is 2 t_s … 40 t_s in steps of 2 t_s.
+    ts = cfg.implementation.sample_time
+    default_delta = ("0.002:0.2:21" if args.model == "nominal"
+                     else f"{2 * ts!r}:{40 * ts!r}:20")
+    delta = parse_range(args.delta or default_delta, name="--delta")
+    if args.model == "implementation":  # snap float noise of START:STOP:N onto k·t_s
+        k = np.round(delta / ts)
+        delta = np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
     if args.model == "implementation":
         from .stage2 import implementation
 
@@ -328,7 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("region", "stability region over (α, δ): spectral radius of the period map")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
-    p.add_argument("--delta", default="0.002:0.2:21", help="D0:D1:ND (default 0.002:0.2:21)")
+    p.add_argument("--delta", default=None,
+                   help="D0:D1:ND (default 0.002:0.2:21; implementation: 2 t_s … 40 t_s)")
     p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")
     p.add_argument("--plot", default=None, help="also save ρ over (α, δ) as a PNG")
     p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")

@@ -269,6 +269,15 @@ def test_cli_region_json(capsys):
     assert len(out["alpha"]) == 5 and len(out["delta"]) == 3
 
 
+def test_cli_region_implementation_default_grid(capsys):
+    import json
+
+    assert main(["region", "--model", "implementation", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["delta"], np.arange(2, 42, 2) * 1e-3, rtol=1e-12)
+    assert np.asarray(out["spectral_radius"]).shape == (21, 20)
+
+
 def test_cli_region_saves_netcdf_and_plot(tmp_path, capsys):
     nc, png = tmp_path / "r.nc", tmp_path / "r.png"
     assert main(["region", "--model", "implementation", "--alpha", "0:1:5", "--delta",
