@@ -291,14 +291,27 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else cfg.signoff.environment_stiffness)
-    r = tune_inner_loop(cfg, stiffness=k, design_points=args.design_points,
-                        check_points=args.check_points, coarse=args.coarse)
+    kw = {"stiffness": k, "design_points": args.design_points,
+          "check_points": args.check_points, "coarse": args.coarse}
+    if args.periods:
+        from .stage2.tune import tune_with_period
+
+        try:
+            periods = [float(v) for v in args.periods.split(",")]
+        except ValueError as exc:
+            raise ParameterError("expected comma-separated periods, e.g. 0.01,0.02,0.04",
+                                 parameter="--periods") from exc
+        r = tune_with_period(cfg, periods=periods, **kw)
+    else:
+        r = tune_inner_loop(cfg, **kw)
     payload = {"Lp": r.Lp, "Lv": r.Lv, "environment_stiffness": r.environment_stiffness,
                "alpha": r.alpha, "worst_J2": r.worst_J2, "baseline_worst_J2": r.baseline_worst_J2,
                "baseline_alpha": r.baseline_alpha, "J2": r.J2, "baseline_J2": r.baseline_J2,
                "spectral_radius": r.spectral_radius, "all_stable": r.all_stable,
-               "improvement": r.improvement, "ipopt_status": r.ipopt_status}
-    text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} (IPOPT: {r.ipopt_status}); worst-case J2 "
+               "improvement": r.improvement, "ipopt_status": r.ipopt_status,
+               "period": r.period}
+    text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (IPOPT: "
+            f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
     _emit(args, payload, text)
@@ -358,6 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check-points", type=int, default=25,
                    help="environments the result is judged on")
     p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
+    p.add_argument("--periods", default=None,
+                   help="also choose δ among these comma-separated periods (multiples of t_s)")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

@@ -78,6 +78,17 @@ def test_documented_factor(tuned):
     assert f"L_v = {r.Lv:.3g}" in text
 
 
+def test_cli_tune_over_periods(capsys):
+    """δ chosen among candidates; the baseline stays the paper's gains at the configured δ."""
+    assert main(["tune", "--periods", "0.01,0.02", "--design-points", "3", "--check-points",
+                 "5", "--coarse", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["period"] in (0.01, 0.02)
+    assert out["worst_J2"] < out["baseline_worst_J2"]
+    assert main(["tune", "--periods", "0.0105"]) == 2
+    assert "switching.period" in capsys.readouterr().err
+
+
 def test_cli_tune_bad_range(capsys):
     assert main(["tune", "--environment-stiffness", "0:1000"]) == 2
     assert "environment_stiffness" in capsys.readouterr().err

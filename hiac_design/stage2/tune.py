@@ -30,7 +30,7 @@ from ..stage1.lqr import lqr_target
 from .implementation import axis_models, evaluate_batch, initial_state, sample_maps
 from .switched import Verdict
 
-__all__ = ["TuneResult", "tune_inner_loop", "worst_case"]
+__all__ = ["TuneResult", "tune_inner_loop", "tune_with_period", "worst_case"]
 
 _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
 HESSIAN = "exact"  # casadi differentiates the whole model twice
@@ -51,6 +51,7 @@ class TuneResult:
     all_stable: bool
     ipopt_status: str
     rounds: int
+    period: float = float("nan")          # the switching period δ the gains are tuned for
 
     @property
     def improvement(self) -> float:
@@ -199,6 +200,7 @@ def tune_inner_loop(cfg: Config, *, stiffness: tuple[float, float] = (20.0, 1000
         if worst < best:
             best, x = worst, np.log10([Lp0, Lv0])
     status, done = "not run", 0
+    best_status = "coarse grid (IPOPT did not improve on it)"
     # Exchange method for the semi-infinite minimax: optimise on the design environments,
     # then add the worst environment of the check grid if it is worse than the design set.
     for done in range(1, rounds + 1):  # noqa: B007
@@ -211,7 +213,7 @@ def tune_inner_loop(cfg: Config, *, stiffness: tuple[float, float] = (20.0, 1000
         _, J_check, _ = worst_case(cfg, check, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
         worst_check = float(np.max(J_check))
         if worst_check < best:  # keep the best gains seen, judged on the check grid
-            best, x = worst_check, x_new
+            best, x, best_status = worst_check, x_new, status
         _, J_design, _ = worst_case(cfg, design, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
         k_worst = float(check[int(np.argmax(J_check))])
         if worst_check <= 1.01 * float(np.max(J_design)) or k_worst in design:
@@ -221,4 +223,30 @@ def tune_inner_loop(cfg: Config, *, stiffness: tuple[float, float] = (20.0, 1000
     a_t, J_t, r_t = worst_case(cfg, check, Lp=Lp, Lv=Lv)
     a_b, J_b, _ = worst_case(cfg, check, Lp=float(baseline[0]), Lv=float(baseline[1]))
     return TuneResult(Lp, Lv, check, a_t, J_t, float(np.max(J_t)), a_b, J_b,
-                      float(np.max(J_b)), r_t, bool(np.all(np.isfinite(J_t))), status, done)
+                      float(np.max(J_b)), r_t, bool(np.all(np.isfinite(J_t))), best_status, done,
+                      cfg.switching.period)
+
+
+def tune_with_period(cfg: Config, *, periods, **kwargs) -> TuneResult:
+    """Tune (L_p, L_v) for each switching period δ in ``periods`` and keep the best.
+
+    δ changes the model's dimension (N = δ/t_s), so it is searched over the given candidates
+    (each a multiple of t_s) rather than by IPOPT. The baseline is the paper's gains at the
+    *configured* δ, each environment at its own best α.
+    """
+    from dataclasses import replace as dc_replace
+
+    from ..params import Switching
+
+    if not len(periods):
+        raise ParameterError("give at least one switching period", parameter="periods")
+    results = []
+    for dl in periods:
+        c = cfg.replace(switching=Switching(float(dl), cfg.switching.duty_cycle))
+        results.append(tune_inner_loop(c, **kwargs))
+    best = min(results, key=lambda r: r.worst_J2)
+    base = kwargs.get("baseline", (1e6, 500.0))
+    a_b, J_b, _ = worst_case(cfg, best.environment_stiffness, Lp=float(base[0]),
+                             Lv=float(base[1]))
+    return dc_replace(best, baseline_alpha=a_b, baseline_J2=J_b,
+                      baseline_worst_J2=float(np.max(J_b)))
