@@ -17,6 +17,8 @@ import numpy as np
 from ._json import to_jsonable
 from .config import Config, load_config
 from .exceptions import HiacError, ParameterError
+from .stage1.lqr import configured_target
+from .stage2.duty_map import configured_alpha
 
 __all__ = ["main"]
 
@@ -130,15 +132,6 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if report.passed else EXIT_FAILED
 
 
-def stage2_target(cfg: Config):
-    """The configured fixed target, or the LQR-optimal one (27) when [target] is absent."""
-    if cfg.target is not None:
-        return cfg.target
-    from .stage1.lqr import lqr_target
-
-    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
-
-
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     alpha = parse_range(args.alpha, name="--alpha")
     # Default δ grid: for the implementation model δ must be a multiple of t_s, so the default
@@ -157,7 +150,7 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     else:
         from .stage2.regions import sweep_nominal
 
-        res = sweep_nominal(stage2_target(cfg), cfg.environment, cfg.inner_loop,
+        res = sweep_nominal(configured_target(cfg), cfg.environment, cfg.inner_loop,
                             grids={"alpha": alpha, "delta": delta})
     ds = res.dataset
     if args.netcdf:
@@ -186,21 +179,11 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
-def _duty_cycle(args: argparse.Namespace, cfg: Config, target) -> float:
-    """--alpha, else [switching] duty_cycle; "optimal" means α* for this target (duty map)."""
-    alpha = args.alpha if args.alpha is not None else cfg.switching.duty_cycle
-    if alpha == "optimal":
-        from .stage2.duty_map import optimal_alpha
-
-        return optimal_alpha(cfg, target)[0]
-    return float(alpha)
-
-
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.implementation import evaluate
 
-    target = stage2_target(cfg)
-    alpha = _duty_cycle(args, cfg, target)
+    target = configured_target(cfg)
+    alpha = configured_alpha(cfg, target, args.alpha)
     a, J2, rho, verdict = evaluate(cfg, target, float(alpha))
     payload = {"alpha": a, "alpha_requested": float(alpha), "J2": J2,
                "spectral_radius": rho, "verdict": verdict.name.lower(),
@@ -231,13 +214,13 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     if cfg.n != 1:
         raise ParameterError("simulate runs one axis; give a 1-DOF configuration",
                              parameter="environment")
-    target = stage2_target(cfg)
-    alpha = _duty_cycle(args, cfg, target)
+    target = configured_target(cfg)
+    alpha = configured_alpha(cfg, target, args.alpha)
     im = cfg.implementation
     axis = axis_models(cfg, target)[0]
     res = simulate_loop(axis, float(alpha), cfg.cost.horizon, coulomb=im.coulomb_friction,
                         noise_std=im.force_noise_std, seed=args.seed)
-    payload = {"alpha": res.alpha, "J2": res.J2 if np.isfinite(res.J2) else None,
+    payload = {"alpha": res.alpha, "J2": res.J2,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
                "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std}
     text = (f"nonlinear loop (DESIGN.md 2.4), α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
@@ -268,16 +251,12 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else cfg.signoff.environment_stiffness)
-    target = stage2_target(cfg)
+    target = configured_target(cfg)
     if args.model == "nominal":
         cert = certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=k)
     else:
-        alpha = cfg.switching.duty_cycle
-        if isinstance(alpha, str):
-            from .stage2.duty_map import optimal_alpha
-
-            alpha = optimal_alpha(cfg, target)[0]
-        cert = certify_implementation(cfg, target, alpha=float(alpha), stiffness=k)
+        cert = certify_implementation(cfg, target, alpha=configured_alpha(cfg, target),
+                                      stiffness=k)
     payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model}
     text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
             f"G_m ∈ [{k[0]:g}, {k[1]:g}] N/m: {cert.reason}\n  proves: {cert.proves}\n"

@@ -30,8 +30,9 @@ from jinja2 import PackageLoader, select_autoescape
 
 from ._json import to_jsonable
 from .config import Config
-from .stage1.lqr import lqr_target
+from .stage1.lqr import configured_target, lqr_target
 from .stage1.stiffness import environment_stiffness
+from .stage2.duty_map import configured_alpha
 
 __all__ = ["Check", "SignoffReport", "run_signoff"]
 
@@ -130,21 +131,6 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _target(cfg: Config):
-    if cfg.target is not None:
-        return cfg.target
-    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
-
-
-def _alpha(cfg: Config) -> float:
-    a = cfg.switching.duty_cycle
-    if isinstance(a, str):  # "optimal": α* of the configured target and environment
-        from .stage2.duty_map import optimal_alpha
-
-        return optimal_alpha(cfg, _target(cfg))[0]
-    return float(a)
-
-
 def _grid(cfg: Config) -> np.ndarray:
     lo, hi = cfg.signoff.environment_stiffness
     if hi == lo:
@@ -239,7 +225,8 @@ def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     ks = _grid(cfg)
     lo, hi = cfg.signoff.environment_stiffness
-    target, alpha = _target(cfg), _alpha(cfg)
+    target = configured_target(cfg)
+    alpha = configured_alpha(cfg, target)
     out = []
     nom = sweep_nominal(target, cfg.environment, cfg.inner_loop, grids={"Gm": ks},
                         alpha=alpha, delta=cfg.switching.period)

@@ -5,6 +5,7 @@ symbolic forms on random values (hypothesis)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -20,17 +21,11 @@ def _zero(M) -> bool:
     return sp.simplify(sp.Matrix(M)) == sp.zeros(*sp.Matrix(M).shape)
 
 
-def test_symbolic_stage1_1dof_equals_printed_22_24():
-    A, B, Q = sy.derive_stage1(1, 1)
-    A2, B2, Q2 = sy.printed_stage1(1, 1)
-    assert _zero(A - A2)
-    assert _zero(B - B2)
-    assert _zero(Q - Q2)
-
-
-def test_symbolic_stage1_2dof_equals_printed_22_24():
-    A, B, Q = sy.derive_stage1(2, 1)
-    A2, B2, Q2 = sy.printed_stage1(2, 1)
+@pytest.mark.parametrize("n", [1, 2])
+def test_symbolic_stage1_equals_printed_22_24(n):
+    """n = 2 with full (non-commuting) symbolic matrices."""
+    A, B, Q = sy.derive_stage1(n, 1)
+    A2, B2, Q2 = sy.printed_stage1(n, 1)
     assert _zero(A - A2)
     assert _zero(B - B2)
     assert _zero(Q - Q2)

@@ -16,14 +16,14 @@ import numpy as np
 from ..config import Config
 from ..exceptions import ParameterError
 from ..params import Target
-from ..stage1.lqr import solve_are_batch, target_from_gain
+from ..stage1.lqr import lqr_target, solve_are_batch, target_from_gain
 from ..stage1.model import stage1_model
 from ..stage1.stiffness import environment_stiffness
 from .implementation import axis_models, evaluate_batch
 from .switched import DEFAULT_TOL, Verdict
 
-__all__ = ["DutyMap", "NonlinearDutyCycles", "duty_map", "nonlinear_duty_cycles",
-           "optimal_alpha"]
+__all__ = ["DutyMap", "NonlinearDutyCycles", "configured_alpha", "duty_map",
+           "nonlinear_duty_cycles", "optimal_alpha"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,8 +142,6 @@ def nonlinear_duty_cycles(cfg: Config, desired_stiffness, *, seeds=(0, 1, 2),
     J = np.full(lin.J2.shape, np.nan)
     for i, ke in enumerate(lin.environment_stiffness):
         env = cfg.environment.with_stiffness(ke)
-        from ..stage1.lqr import lqr_target
-
         target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
         axis = axis_models(cfg, target, environment_stiffness=ke)[0]
         for j, a in enumerate(lin.alpha):
@@ -174,3 +172,10 @@ def optimal_alpha(cfg: Config, target: Target, *, tol: float = DEFAULT_TOL):
                              parameter="switching.duty_cycle")
     J = np.where(stable, ev.J2[0], np.inf)
     return float(grid[int(np.argmin(J))]), grid, ev.J2_raw[0], ev.verdict[0]
+
+
+def configured_alpha(cfg: Config, target: Target, alpha: float | str | None = None) -> float:
+    """The duty cycle to evaluate: ``alpha`` if given, else ``[switching] duty_cycle``;
+    ``"optimal"`` means α* for this target and the configured environment."""
+    a = cfg.switching.duty_cycle if alpha is None else alpha
+    return optimal_alpha(cfg, target)[0] if a == "optimal" else float(a)

@@ -560,20 +560,19 @@ def sweep_implementation(cfg: Config, *, grids, target: Target | None = None,
         if k not in IMPLEMENTATION_SWEEPABLE:
             raise ParameterError(f"cannot be swept; sweepable: "
                                  f"{', '.join(IMPLEMENTATION_SWEEPABLE)}", parameter=k)
+    from ..stage1.lqr import configured_target
+    from .duty_map import configured_alpha  # (duty_map imports this module)
+
     if target is None:
-        target = cfg.target or lqr_target_for(cfg)
+        target = configured_target(cfg)
     all_axes = axis_models(cfg, target)
     chosen = list(range(len(all_axes))) if axes is None else list(axes)
     for i in chosen:
         if not 0 <= i < len(all_axes):
             raise ParameterError(f"axis {i} does not exist (the configuration has "
                                  f"{len(all_axes)})", parameter="axes")
-    a0 = cfg.switching.duty_cycle
-    if isinstance(a0, str):  # "optimal": α* of the configured target and environment
-        from .duty_map import optimal_alpha
-
-        a0 = optimal_alpha(cfg, target)[0]
-    results = [_sweep_axis(all_axes[i], grids, tol, float(a0)) for i in chosen]
+    a0 = configured_alpha(cfg, target)
+    results = [_sweep_axis(all_axes[i], grids, tol, a0) for i in chosen]
     res = results[0]
     if len(results) > 1:
         rho = np.max([r.spectral_radius.values for r in results], axis=0)
@@ -674,8 +673,3 @@ def _sweep_axis(base: AxisModel, grids, tol: float, alpha_default: float):
         ds.attrs["alpha_snapped"] = "alpha values were snapped to the grid j/N"
     return RegionResult(ds)
 
-
-def lqr_target_for(cfg: Config) -> Target:
-    from ..stage1.lqr import lqr_target
-
-    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
