@@ -27,6 +27,7 @@ from hiac_design.stage2.implementation import (
     snap_alpha,
     sweep_implementation,
 )
+from hiac_design.stage2.switched import classify
 
 from .conftest import PAPER_STIFFNESS, TWO_DOF_TOML
 
@@ -66,14 +67,102 @@ def random_axes(draw):
         integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])))
 
 
-@given(random_axes(), st.integers(0, 20))
-def test_fast_equals_loop_random(axis, j):
+@given(random_axes(), st.integers(0, 20), st.sampled_from([0.003, 0.2, 0.257, 0.29]))
+def test_fast_equals_loop_random(axis, j, horizon):
+    """Horizons with no whole period, whole groups of four periods, and leftovers of both."""
     alpha = min(j, axis.N) / axis.N  # on the grid, 0 and 1 included
-    horizon = 0.2
     ev = evaluate_batch([axis], [alpha], horizon)
     ref = simulate_loop(axis, alpha, horizon)
     assert ev.J2_raw[0, 0] == pytest.approx(ref.J2, rel=1e-9)
     assert ev.spectral_radius[0, 0] == pytest.approx(_loop_rho(axis, alpha), rel=1e-9)
+    # the certified verdict is the one the exact ρ gives
+    assert ev.verdict[0, 0] == classify(ev.spectral_radius[0, 0])
+
+
+def _mp_cost(G_imp, G_adm, X0, Ni, N, K, ts, ie):
+    """J2 of the per-sample maps propagated sample by sample in 40-digit arithmetic."""
+    import mpmath
+
+    with mpmath.workdps(40):
+        Gi, Ga = mpmath.matrix(G_imp.tolist()), mpmath.matrix(G_adm.tolist())
+        y = mpmath.matrix(X0.tolist())
+        J = mpmath.mpf(0)
+        for k in range(K):
+            J += (y[0] - y[ie]) ** 2
+            y = (Gi if k % N < Ni else Ga) * y
+        return float(J * ts / 2)
+
+
+@pytest.mark.parametrize(("ke", "alpha"), [(150.0, 0.4), (1000.0, 0.15)])
+def test_fast_evaluator_against_extended_precision(cfg, ke, alpha):
+    """The loop agrees with the fast evaluator to ~1e-10 because both round (the loop
+    forms x − x_ref of O(1) numbers). Against the same per-sample maps propagated in 40
+    digits the fast evaluator is exact to ~1e-13: tracking coordinates, the doubling and
+    the four-period quadratic forms lose nothing."""
+    from hiac_design.stage2.implementation import initial_state, sample_maps
+
+    env = cfg.environment.with_stiffness(ke)
+    target = lqr_target(env, cfg.adaptation).target.as_target()
+    axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+    G_imp, G_adm, S = sample_maps([axis])
+    _, Ni = snap_alpha(alpha, axis.N)
+    ref = _mp_cost(G_imp[0], G_adm[0], initial_state([axis])[0], Ni, axis.N, 2000,
+                   axis.ts, S + 3)
+    got = evaluate_batch([axis], [alpha], 2.0).J2_raw[0, 0]
+    assert got == pytest.approx(ref, rel=1e-11)
+
+
+def _cancellation(G_imp, G_adm, X0, Ni, N, periods, ie):
+    """Σ_p |y_p|ᵀ|W||y_p| / Σ_p y_pᵀ W y_p for the period Gram matrix W: how much the
+    quadratic form of the per-period errors cancels in these coordinates."""
+    P_i = np.linalg.matrix_power(G_imp, Ni)
+    rows = [np.linalg.matrix_power(G_imp, k)[ie] for k in range(Ni)]
+    rows += [(np.linalg.matrix_power(G_adm, k) @ P_i)[ie] for k in range(N - Ni)]
+    R = np.array(rows)
+    W, Psi = R.T @ R, np.linalg.matrix_power(G_adm, N - Ni) @ P_i
+    y, num, den = X0.copy(), 0.0, 0.0
+    for _ in range(periods):
+        num += np.abs(y) @ np.abs(W) @ np.abs(y)
+        den += y @ W @ y
+        y = Psi @ y
+    return num / den
+
+
+def test_tracking_coordinates_remove_the_cancellation(cfg):
+    """The module's claim: in the original coordinates (with ε = x − x_ref as an output) the
+    per-period quadratic form cancels by orders of magnitude; in tracking coordinates it
+    does not, which is what lets the fast evaluator sum it by doubling."""
+    from hiac_design._linalg import similarity_unimodular
+    from hiac_design.stage2.implementation import (
+        initial_state,
+        sample_maps,
+        tracking_transform,
+    )
+
+    env = cfg.environment.with_stiffness(150.0)
+    target = lqr_target(env, cfg.adaptation).target.as_target()
+    axis = axis_models(cfg, target, environment_stiffness=150.0)[0]
+    G_imp, G_adm, S = sample_maps([axis])
+    X0 = initial_state([axis])[0]
+    ie = S + 3
+    T = tracking_transform(axis.d, 3)
+    Ti, Ta = similarity_unimodular(G_imp, T)[0], similarity_unimodular(G_adm, T)[0]
+    # original coordinates: append the output row ε = x − x_ref as an extra state
+    D = G_imp.shape[1]
+
+    def with_error_state(G):
+        E = np.zeros((D + 1, D + 1))
+        E[:D, :D] = G[0]
+        E[D, :D] = G[0][0] - G[0][ie]
+        return E
+
+    Xe = np.append(X0, 0.0)
+    for Ni in (12, 16):
+        orig = _cancellation(with_error_state(G_imp), with_error_state(G_adm), Xe, Ni,
+                             axis.N, 100, D)
+        track = _cancellation(Ti, Ta, T @ X0, Ni, axis.N, 100, ie)
+        assert track < 10
+        assert orig > 1e4
 
 
 def test_horizon_not_a_multiple_of_the_period(cfg):
@@ -110,6 +199,9 @@ def test_admittance_is_not_stable_with_paper_gains(cfg):
 
 def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
     dm = duty_map(cfg)
+    # the certified verdicts (most cells decided without eigenvalues) equal the verdicts of
+    # the exact spectral radii on the whole map
+    assert np.array_equal(dm.verdict, classify(dm.spectral_radius))
     # F5: every admittance-heavy duty cycle (α >= 0.9) is unstable across the whole map.
     assert np.all(dm.verdict[:, dm.alpha >= 0.9 - 1e-12] == -1)
     order = np.argsort(dm.environment_stiffness)

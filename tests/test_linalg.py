@@ -38,3 +38,42 @@ def test_solve_are_batch_matches_solve_are(systems):
             ref = solve_are(mo.A, mo.B, mo.Q, mo.R, crosscheck=False)
             assert np.linalg.norm(K[i] - ref.K) <= 1e-8 * np.linalg.norm(ref.K)
             assert rel[i] <= 1e-10
+
+
+def _tracking_like(n: int) -> np.ndarray:
+    """An integer involution like the tracking transform: rows 2 = x0 − x2, n−1 = x1 − x_{n−1}."""
+    T = np.eye(n)
+    T[2, 0], T[2, 2] = 1.0, -1.0
+    T[n - 1, 1], T[n - 1, n - 1] = 1.0, -1.0
+    return T
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_similarity_unimodular_is_correctly_rounded(seed):
+    """Against exact rational arithmetic: every entry within one ulp of the exact T G T⁻¹,
+    also where the coordinate change cancels (rows and columns nearly equal)."""
+    from fractions import Fraction
+
+    from hiac_design._linalg import similarity_unimodular
+
+    rng = np.random.default_rng(seed)
+    n = 6
+    G = rng.standard_normal((2, n, n)) * 10.0 ** rng.uniform(-3, 3, (2, n, n))
+    G[:, 2] = G[:, 0] * (1 + 1e-9 * rng.standard_normal(n))  # x − x2 cancels in T G
+    G[:, :, 2] = -G[:, :, 0] + 1e-7 * rng.standard_normal((2, n))  # and in (T G) T⁻¹
+    T = _tracking_like(n)
+    Tinv = np.rint(np.linalg.inv(T))
+    got = similarity_unimodular(G, T)
+    for b in range(2):
+        exact = [[float(sum(Fraction(T[i, k]) * Fraction(G[b, k, l]) * Fraction(Tinv[l, j])
+                            for k in range(n) for l in range(n)))
+                  for j in range(n)] for i in range(n)]
+        exact = np.array(exact)
+        assert np.all(np.abs(got[b] - exact) <= np.spacing(np.abs(exact)))
+
+
+def test_similarity_unimodular_refuses_non_integer_inverse():
+    from hiac_design._linalg import similarity_unimodular
+
+    with np.testing.assert_raises(ValueError):
+        similarity_unimodular(np.eye(3)[None], np.diag([1.0, 2.0, 1.0]))

@@ -9,7 +9,8 @@ sampled-data model of DESIGN.md 2.3 (see FINDINGS F5 for why the nominal model c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from ..params import Target
 from ..stage1.lqr import lqr_target, solve_are_batch, target_from_gain
 from ..stage1.model import stage1_model
 from ..stage1.stiffness import environment_stiffness
-from .implementation import axis_models, evaluate_batch
+from .implementation import Evaluation, axis_models, evaluate_batch
 from .switched import DEFAULT_TOL, Verdict
 
 __all__ = ["DutyMap", "NonlinearDutyCycles", "configured_alpha", "duty_map",
@@ -28,15 +29,24 @@ __all__ = ["DutyMap", "NonlinearDutyCycles", "configured_alpha", "duty_map",
 
 @dataclass(frozen=True, eq=False)
 class DutyMap:
-    """J2 over (k_d*, α), its verdicts, and α* per k_d* (NaN where no α is stable)."""
+    """J2 over (k_d*, α), its verdicts, and α* per k_d* (NaN where no α is stable).
+
+    ``spectral_radius`` is exact (eigenvalues of the period maps) and computed on first access;
+    the verdicts are already decided (see
+    :func:`~hiac_design.stage2.implementation.evaluate_batch`).
+    """
 
     desired_stiffness: np.ndarray
     environment_stiffness: np.ndarray
     alpha: np.ndarray
     J2: np.ndarray               # NaN where unstable
-    spectral_radius: np.ndarray
     verdict: np.ndarray
     alpha_opt: np.ndarray
+    evaluation: Evaluation = field(repr=False)
+
+    @cached_property
+    def spectral_radius(self) -> np.ndarray:
+        return self.evaluation.spectral_radius
 
     def alpha_for(self, desired_stiffness: float) -> float:
         """α* at the grid point nearest to a desired stiffness."""
@@ -94,10 +104,13 @@ def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
     alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
     Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
-    # One batched, verified ARE solve for every environment of the map.
-    models = [stage1_model(cfg.environment.with_stiffness(k), cfg.adaptation) for k in ke]
-    _, K, _ = solve_are_batch(*(np.stack([getattr(mo, f) for mo in models])
-                                for f in ("A", "B", "Q", "R")))
+    # One batched, verified ARE solve for every environment of the map. (22) is affine in
+    # G_m, A(k) = A(0) + k (A(1) − A(0)), and that is exact in floating point here: the
+    # difference has the single entry −H_t⁻¹.
+    m0, m1 = (stage1_model(cfg.environment.with_stiffness(k), cfg.adaptation) for k in (0, 1))
+    A = m0.A + ke[:, None, None] * (m1.A - m0.A)
+    rep = (len(ke), 1, 1)
+    _, K, _ = solve_are_batch(A, np.tile(m0.B, rep), np.tile(m0.Q, rep), np.tile(m0.R, rep))
     base = axis_models(cfg, cfg.target or Target(1.0, 1.0, 1.0, 1.0))[0]
     Hd = float(cfg.adaptation.virtual_inertia[0, 0])
     Vinv = float(1.0 / cfg.adaptation.V[0, 0]) if cfg.adaptation.p == 1 else None
@@ -112,7 +125,7 @@ def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
     masked = np.where(stable, ev.J2, np.inf)
     best = np.argmin(masked, axis=1)
     alpha_opt = np.where(stable.any(axis=1), ev.alpha[best], np.nan)
-    return DutyMap(kd, ke, ev.alpha, ev.J2, ev.spectral_radius, ev.verdict, alpha_opt)
+    return DutyMap(kd, ke, ev.alpha, ev.J2, ev.verdict, alpha_opt, ev)
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,14 +19,21 @@ G_k ∈ {G_imp, G_adm}. Two evaluators compute the same numbers:
 - :func:`simulate_loop`, a plain sample-by-sample loop written like controller code (the
   reference);
 - :func:`evaluate_batch`, exact and fast: the per-sample maps, one period map Ψ and the N
-  error rows cᵀ Π_j of a period (Π_j the partial products), batched over environments and
-  duty cycles; J2 = ½ t_s Σ_p Σ_j (cᵀ Π_j Ψ^p X_0)² in error coordinates ε = x − x_ref
-  (no ODE solver). A closed Lyapunov/doubling sum X_0ᵀ S X_0 is faster still but loses
-  ~1e-7 relative accuracy to cancellation on the paper's gains, so it is not used.
+  error rows of a period, batched over environments and duty cycles; J2 = ½ t_s Σ_p y_pᵀ W y_p
+  with y_p = Ψ^p X_0 and W the Gram matrix of the error rows (no ODE solver). All of it runs
+  in *tracking coordinates* (x − xd and x − x_ref as states, :func:`tracking_transform`). In
+  the original coordinates the inner-loop term L_p (x − xd), L_p = 10⁶, and the error
+  x − x_ref are differences of O(1) numbers: powers of Ψ and quadratic forms cancel there
+  (Σ|y|ᵀ|W||y| is ~10⁵ times yᵀWy on the paper's gains; squaring Ψ puts J2 off by ~1e-9).
+  In tracking coordinates the ratio is below 2 (both tested), so the evaluator may sum four
+  periods per quadratic form and build the states by doubling (batched matrix–matrix
+  products); it agrees with a 40-digit propagation to ~1e-13 (tested).
 
 Stability of the implementation is ρ of the N-step period map of the homogeneous loop (the
 [x, ẋ, xd, ẋd, F_c, F_e-history] block of Ψ), with the verdict of
-:func:`hiac_design.stage2.switched.classify`. J2 of an unstable loop is reported as None.
+:func:`hiac_design.stage2.switched.classify`; the fast evaluator certifies most verdicts from
+Ψ^m, a by-product of the doubling, and computes eigenvalues only where that is not decisive.
+J2 of an unstable loop is reported as None.
 
 n-DOF: with diagonal matrices the axes are independent; J2 sums and ρ is the maximum over axes.
 """
@@ -34,12 +41,13 @@ n-DOF: with diagonal matrices the axes are independent; J2 sums and ρ is the ma
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
 
-from .._linalg import expm_batch
+from .._linalg import expm_batch, similarity_unimodular
 from .._validate import as_scalar
 from ..config import Config, samples_per
 from ..exceptions import ParameterError
@@ -394,13 +402,13 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
 
 def initial_state(axes: list[AxisModel]) -> np.ndarray:
     """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, z0, x_ref = x."""
-    rows = []
-    for a in axes:
-        M = a.m + a.Hm
-        fe0 = -(a.Gm - a.Hm * a.Gm / M) * a.x_init
-        rows.append(np.concatenate([[a.x_init, 0.0, a.x_init, 0.0, 0.0], [fe0] * a.d, a.z0,
-                                    [a.x_init, 0.0]]))
-    return np.array(rows)
+    a0 = axes[0]
+    g = {k: _stack(axes, k) for k in ("m", "Hm", "Gm", "x_init")}
+    x = g["x_init"]
+    fe0 = -(g["Gm"] - g["Hm"] * g["Gm"] / (g["m"] + g["Hm"])) * x
+    z0 = np.stack([a.z0 for a in axes])
+    zero = np.zeros_like(x)
+    return np.column_stack([x, zero, x, zero, zero, *([fe0] * a0.d), z0, x, zero])
 
 
 def _map_chunks(work, size: int, *, min_chunk: int = 256) -> None:
@@ -424,87 +432,213 @@ def _powers(G: np.ndarray, upto: int) -> np.ndarray:
     P = np.empty((upto + 1, B, D, D))
     P[0] = np.eye(D)
     for j in range(upto):
-        P[j + 1] = G @ P[j]
+        np.matmul(G, P[j], out=P[j + 1])
     return P
+
+
+def tracking_transform(d: int, q: int) -> np.ndarray:
+    """T from the augmented state of :func:`sample_maps` to the *tracking coordinates*.
+
+    [x, ẋ, xd, ẋd, F_c,k−1, F_e history, z, x_ref, ẋ_ref] becomes
+    [x, ẋ, x − xd, ẋ − ẋd, F_c,k−1, F_e history, z, x − x_ref, ẋ − ẋ_ref]. The inner-loop gain
+    L_p (10⁶ by default) multiplies x − xd, and J2 sums (x − x_ref)²; in the original
+    coordinates both are differences of O(1) numbers, and products of the period map
+    (Ψ², Ψ⁴, …) commit those cancellations again (~1e-9 relative on J2). In these coordinates
+    the small quantities are states of their own. T is integer and an involution (T² = I).
+    """
+    S = 5 + d
+    D = S + q + 2
+    T = np.eye(D)
+    T[2, 0] = T[3, 1] = 1.0
+    T[2, 2] = T[3, 3] = -1.0
+    ie = S + q
+    T[ie, 0] = T[ie + 1, 1] = 1.0
+    T[ie, ie] = T[ie + 1, ie + 1] = -1.0
+    return T
+
+
+# Cheap certificates on Ψ_S^m (m = 2^s >= 256) that decide most verdicts without eigenvalues:
+# ρ^m <= ‖Ψ_S^m‖_F, and |tr Ψ_S^m| = |Σ λ^m| <= S ρ^m. A factor of 2 either way keeps the
+# certified cells far from the boundary, where rounding in Ψ^m cannot matter.
+_UNDECIDED = 2
+_CERTIFICATE_POWER = 256
+_SUPER_PERIOD = 4  # periods summed by one quadratic form (see _period_sums)
+
+
+def _certify(Pm: np.ndarray, m: int, tol: float) -> np.ndarray:
+    S = Pm.shape[-1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        fro = np.sqrt(np.einsum("cij,cij->c", Pm, Pm))
+        tr = np.abs(np.trace(Pm, axis1=1, axis2=2))
+        out = np.full(len(Pm), _UNDECIDED, dtype=np.int8)
+        out[fro <= 0.5 * (1 - tol) ** m] = Verdict.STABLE      # ρ <= 0.5^(1/m) (1 − tol)
+        out[tr >= 2 * S * (1 + tol) ** m] = Verdict.UNSTABLE   # ρ >= 2^(1/m) (1 + tol)
+    return out
+
+
+def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: int, rem: int,
+                 S: int, tol: float, Yt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ_k e_k² over the horizon, and the certified verdicts (or _UNDECIDED), for a chunk.
+
+    In tracking coordinates a period's squared errors are a well-conditioned quadratic form,
+    Σ_k e_{p,k}² = y_pᵀ W y_p with W = Rowsᵀ Rows (Σ |y|ᵀ|W||y| stays below 2 yᵀ W y on the
+    paper's gains; in the original coordinates it is ~10⁵ times, see the module notes). So
+    four periods are summed at once, W₄ = Σ_{i<4} (Ψ^i)ᵀ W Ψ^i, and only every fourth
+    period-start state y_{4q} = Ψ^{4q} y_0 is formed, by doubling
+    (Yᵀ[k:2k] = Yᵀ[:k] (Ψ^{4k})ᵀ): every product is a batched matrix–matrix product.
+    Works on transposes (``PsiT`` = Ψᵀ, ``RowsT`` = Rowsᵀ) so that states are contiguous
+    rows; ``Yt`` is a work buffer of at least (c, P + 1, D), reused across chunks.
+    """
+    c = len(PsiT)
+    Yt = Yt[:c]
+    # (Transposed operands are copied: BLAS is several times faster on contiguous ones.)
+    W = RowsT @ np.ascontiguousarray(np.swapaxes(RowsT, 1, 2))
+    Wm, Pm, m = W, PsiT, 1  # Wm = Σ_{i<m} (Ψ^i)ᵀ W Ψ^i, Pm = (Ψ^m)ᵀ
+    with np.errstate(over="ignore", invalid="ignore"):
+        while m < _SUPER_PERIOD and 2 * m <= periods:
+            Wm = Wm + (Pm @ Wm) @ np.ascontiguousarray(np.swapaxes(Pm, 1, 2))
+            Pm, m = Pm @ Pm, 2 * m
+        Q, r = divmod(periods, m)
+        need = Q + (1 if (r or rem) else 0)  # y_0, y_m, …, and y_{Qm} if anything follows
+        Yt[:, 0] = y0
+        Pk, mk, k = Pm, m, 1  # Pk = (Ψ^mk)ᵀ
+        while k < need:
+            n = min(k, need - k)
+            np.matmul(Yt[:, :n], Pk, out=Yt[:, k:k + n])
+            k += n
+            if k < need:
+                Pk, mk = Pk @ Pk, 2 * mk
+        Y = Yt[:, :Q]
+        J = np.einsum("cqd,cqd->c", Y @ Wm, Y)
+        if r or rem:
+            y = Yt[:, Q]
+            for _ in range(r):  # the periods after the last full group of m
+                J += np.einsum("cd,cde,ce->c", y, W, y)
+                y = np.einsum("cd,cde->ce", y, PsiT)
+            if rem:  # the samples of the last, partial period
+                e = np.einsum("cd,cdn->cn", y, RowsT[:, :, :rem])
+                J += np.einsum("cn,cn->c", e, e)
+        P_S = Pk[:, :S, :S]
+        while mk < _CERTIFICATE_POWER:
+            P_S, mk = P_S @ P_S, 2 * mk
+    return J, _certify(P_S, mk, tol)
+
+
+def _spectral_radii(M: np.ndarray) -> np.ndarray:
+    """max |eig| of a stack, on threads (LAPACK releases the GIL)."""
+    out = np.empty(len(M))
+
+    def work(lo: int, hi: int) -> None:
+        out[lo:hi] = np.abs(np.linalg.eigvals(M[lo:hi])).max(axis=-1)
+
+    _map_chunks(work, len(M))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
 class Evaluation:
-    """J2 (60) and ρ of the implementation model over a batch of axes x duty cycles.
+    """J2 (60) and the stability verdict of the implementation model over axes x duty cycles.
 
-    ``J2[b, j]`` is None-equivalent (NaN) where the loop is unstable; ``alpha`` is snapped.
+    ``J2[b, j]`` is NaN where the loop is unstable (``J2_raw`` keeps the finite-horizon sum
+    for diagnostics); ``alpha`` is snapped. ``spectral_radius`` (exact, by eigenvalues of
+    ``period_maps``) is computed on first access: the verdicts do not need it (see
+    :func:`evaluate_batch`).
     """
 
     alpha: np.ndarray
     J2: np.ndarray
-    spectral_radius: np.ndarray
     verdict: np.ndarray
-    J2_raw: np.ndarray  # the finite-horizon sum even where unstable (for diagnostics)
+    J2_raw: np.ndarray
+    period_maps: np.ndarray = field(repr=False)  # (axes, alphas, S, S), tracking coordinates
+
+    @cached_property
+    def spectral_radius(self) -> np.ndarray:
+        B, A, S, _ = self.period_maps.shape
+        return _spectral_radii(self.period_maps.reshape(B * A, S, S)).reshape(B, A)
 
 
 def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
-                   tol: float = DEFAULT_TOL) -> Evaluation:
-    """Exact J2 and ρ for every axis in ``axes`` and every α in ``alphas`` (fast evaluator)."""
+                   tol: float = DEFAULT_TOL, envs_per_chunk: int = 12,
+                   cells_per_kernel: int = 64) -> Evaluation:
+    """Exact J2 and verdicts for every axis in ``axes`` and every α in ``alphas`` (fast).
+
+    Per-sample maps G_imp, G_adm in tracking coordinates (:func:`tracking_transform`,
+    changed without rounding by :func:`~hiac_design._linalg.similarity_unimodular`); per α the
+    period map Ψ = G_adm^{N_a} G_imp^{N_i} and the N error rows of a period (row ε of G_imp^k
+    for k < N_i, of G_adm^{k−N_i} G_imp^{N_i} after); then J2 = ½ t_s Σ_p ‖Rows Ψ^p y_0‖²
+    (:func:`_period_sums`). Environments go ``envs_per_chunk`` at a time (x every α) and the
+    sums ``cells_per_kernel`` cells at a time, so the work stays in cache; one thread (many
+    small BLAS products do not scale over threads). Everything is built transposed (powers of
+    Gᵀ are the transposed powers) so that states are contiguous. Against an
+    extended-precision propagation of the same per-sample maps the sums agree to ~1e-13
+    relative (tested).
+
+    Parameters
+    ----------
+    axes : list of AxisModel
+        Axes sharing d, N, t_s and the reference (e.g. one per environment of a map).
+    alphas : array_like
+        Duty cycles; snapped to j/N (the snapped values are returned).
+    horizon : float
+        Cost horizon; a multiple of t_s.
+    tol : float
+        Verdict tolerance (>= √eps).
+
+    Verdicts: Ψ_S^m (m >= 256, a by-product of the doubling) certifies ρ <= 0.5^{1/m}(1 − tol)
+    or ρ >= 2^{1/m}(1 + tol) for most cells; the rest are classified from the eigenvalues of
+    Ψ_S. Both imply the verdict :func:`~hiac_design.stage2.switched.classify` gives from the
+    exact ρ (tested on whole maps).
+    """
     a0 = axes[0]
     N = a0.N
     K = samples_per(horizon, a0.ts, name="cost.horizon")
+    classify(0.0, tol=tol)  # validates tol before any work
     snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
     G_imp, G_adm, S = sample_maps(axes)
     B, D, _ = G_imp.shape
-    # Error coordinates: replace [x_ref, ẋ_ref] by ε = [x − x_ref, ẋ − ẋ_ref]. x and x_ref
-    # are O(1) while ε is small; forming the quadratic form in the original coordinates
-    # cancels catastrophically (relative error ~1e-7 on J2), in these it does not.
-    ir = S + a0.Ur.shape[0]
-    T = np.eye(D)
-    T[ir, 0], T[ir + 1, 1] = -1.0, -1.0
-    T[ir:ir + 2] *= -1.0  # rows ε = x − x_ref, ε̇ = ẋ − ẋ_ref
-    Tinv = np.linalg.inv(T)
-    G_imp, G_adm = T @ G_imp @ Tinv, T @ G_adm @ Tinv
-    c = np.zeros(D)
-    c[ir] = 1.0
-    P_imp = _powers(G_imp, N)
-    P_adm = _powers(G_adm, N)
-    C_imp = np.einsum("d,jbde->jbe", c, P_imp)  # rows cᵀ G_imp^j
-    C_adm = np.einsum("d,jbde->jbe", c, P_adm)
-    X0 = initial_state(axes) @ T.T
-    periods, rem = divmod(K, N)
     A = len(snapped)
-    Psi = np.empty((A, B, D, D))
-    Rows = np.empty((A, B, N, D))  # row k of period: e_k = Rows[k] · y_p
-    for j, (_, Ni) in enumerate(snapped):
-        Na = N - Ni
-        Psi[j] = P_adm[Na] @ P_imp[Ni]
-        Rows[j, :, :Ni] = np.swapaxes(C_imp[:Ni], 0, 1)
-        Rows[j, :, Ni:] = np.swapaxes(C_adm[:Na], 0, 1) @ P_imp[Ni]
-    # Propagate the period-start state and sum the squared sample errors. Summing a
-    # Lyapunov/doubling matrix first and forming X0ᵀ S X0 afterwards loses ~1e-7 relative
-    # accuracy to cancellation here (x and x_ref are O(1), their difference small), so the
-    # errors themselves are formed, period by period, in chunks run on threads (numpy and
-    # LAPACK release the GIL).
-    Mstack = np.concatenate([Rows, Psi], axis=2).reshape(A * B, N + D, D)
-    y0 = np.broadcast_to(X0, (A, B, D)).reshape(A * B, D)
-    rho_flat = np.empty(A * B)
-    J_flat = np.empty(A * B)
-
-    def work(lo: int, hi: int) -> None:
-        Mc, y = Mstack[lo:hi], y0[lo:hi].copy()
-        J = np.zeros(hi - lo)
-        for _ in range(periods):
-            out = np.einsum("cnd,cd->cn", Mc, y)
-            J += np.einsum("cn,cn->c", out[:, :N], out[:, :N])
-            y = out[:, N:]
-        if rem:
-            e = np.einsum("cnd,cd->cn", Mc[:, :rem], y)
-            J += np.einsum("cn,cn->c", e, e)
-        J_flat[lo:hi] = J
-        rho_flat[lo:hi] = np.abs(np.linalg.eigvals(Mc[:, N:N + S, :S])).max(axis=-1)
-
-    _map_chunks(work, A * B)
-    J2 = (0.5 * a0.ts * J_flat.reshape(A, B)).T
-    rho = rho_flat.reshape(A, B).T
-    verdict = classify(rho, tol=tol)
+    q = a0.Ur.shape[0]
+    T = tracking_transform(a0.d, q)
+    ie = S + q  # ε = x − x_ref
+    # (BLAS is several times faster on contiguous operands; the copies keep every product so.)
+    GT_imp = np.swapaxes(similarity_unimodular(G_imp, T), 1, 2).copy()
+    GT_adm = np.swapaxes(similarity_unimodular(G_adm, T), 1, 2).copy()
+    y0 = initial_state(axes) @ T.T
+    periods, rem = divmod(K, N)
+    J = np.empty((A, B))
+    hint = np.empty((A, B), dtype=np.int8)
+    maps = np.empty((A, B, S, S))
+    # Work buffers, reused by every chunk (fresh pages cost more than the arithmetic here).
+    nb_max = min(envs_per_chunk, B)
+    Yt = np.empty((cells_per_kernel, periods + 1, D))
+    PsiT, RowsT = np.empty((A, nb_max, D, D)), np.empty((A, nb_max, D, N))
+    for b0 in range(0, B, envs_per_chunk):  # chunks of environments x every α, in cache
+        b1 = min(b0 + envs_per_chunk, B)
+        nb = b1 - b0
+        PT_imp, PT_adm = _powers(GT_imp[b0:b1], N), _powers(GT_adm[b0:b1], N)  # (G^j)ᵀ
+        C_imp = np.ascontiguousarray(np.moveaxis(PT_imp[:N, :, :, ie], 0, -1))  # row ε of G^k
+        C_adm = np.ascontiguousarray(np.moveaxis(PT_adm[:N, :, :, ie], 0, -1))
+        Ps, Rs = PsiT[:, :nb], RowsT[:, :nb]
+        for j, (_, ni) in enumerate(snapped):
+            np.matmul(PT_imp[ni], PT_adm[N - ni], out=Ps[j])
+            Rs[j, :, :, :ni] = C_imp[:, :, :ni]
+            Rs[j, :, :, ni:] = PT_imp[ni] @ C_adm[:, :, :N - ni]
+        Ps2, Rs2 = Ps.reshape(A * nb, D, D), Rs.reshape(A * nb, D, N)
+        y2 = np.tile(y0[b0:b1], (A, 1))
+        Jc, hc = np.empty(A * nb), np.empty(A * nb, dtype=np.int8)
+        for c0 in range(0, A * nb, cells_per_kernel):
+            c1 = min(c0 + cells_per_kernel, A * nb)
+            Jc[c0:c1], hc[c0:c1] = _period_sums(Ps2[c0:c1], Rs2[c0:c1], y2[c0:c1],
+                                                periods, rem, S, tol, Yt)
+        J[:, b0:b1], hint[:, b0:b1] = Jc.reshape(A, nb), hc.reshape(A, nb)
+        maps[:, b0:b1] = np.swapaxes(Ps[:, :, :S, :S], 2, 3)
+    todo = hint == _UNDECIDED
+    if todo.any():
+        hint[todo] = classify(_spectral_radii(maps[todo]), tol=tol)
+    verdict, maps = hint.T, np.swapaxes(maps, 0, 1)
+    J2 = 0.5 * a0.ts * J.T
     J2_ok = np.where(verdict == Verdict.UNSTABLE, np.nan, J2)
-    return Evaluation(np.array([s[0] for s in snapped]), J2_ok, rho, verdict, J2)
+    return Evaluation(np.array([s[0] for s in snapped]), J2_ok, verdict, J2, maps)
 
 
 def evaluate(cfg: Config, target: Target, alpha: float, *, environment_stiffness=None,
