@@ -197,6 +197,17 @@ def test_admittance_is_not_stable_with_paper_gains(cfg):
     assert np.isnan(ev.J2[0, 1])  # divergent J2 is not a number passed off as a cost
 
 
+def test_overflowing_loops_are_classified_by_eigenvalues(cfg):
+    """L_p = 10⁸ at 1 kHz: ρ ~ 10³⁰ per period, so Ψ^256 overflows and proves nothing; the
+    verdict then comes from the eigenvalues (no warning, no number passed off as a cost)."""
+    axis = axis_models(cfg, cfg.target)[0].with_(Lp=1e8)
+    ev = evaluate_batch([axis], [0.0, 0.5, 1.0], 2.0)
+    assert np.all(ev.verdict == -1)
+    assert np.array_equal(ev.verdict, classify(ev.spectral_radius))
+    assert ev.spectral_radius.min() > 1e20
+    assert np.all(np.isnan(ev.J2))
+
+
 def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
     dm = duty_map(cfg)
     # the certified verdicts (most cells decided without eigenvalues) equal the verdicts of

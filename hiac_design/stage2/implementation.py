@@ -472,7 +472,8 @@ def _certify(Pm: np.ndarray, m: int, tol: float) -> np.ndarray:
         tr = np.abs(np.trace(Pm, axis1=1, axis2=2))
         out = np.full(len(Pm), _UNDECIDED, dtype=np.int8)
         out[fro <= 0.5 * (1 - tol) ** m] = Verdict.STABLE      # ρ <= 0.5^(1/m) (1 − tol)
-        out[tr >= 2 * S * (1 + tol) ** m] = Verdict.UNSTABLE   # ρ >= 2^(1/m) (1 + tol)
+        # ρ >= 2^(1/m) (1 + tol); an overflowed power proves nothing and goes to eigenvalues
+        out[np.isfinite(Pm).all(axis=(1, 2)) & (tr >= 2 * S * (1 + tol) ** m)] = Verdict.UNSTABLE
     return out
 
 
@@ -573,6 +574,11 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
     extended-precision propagation of the same per-sample maps the sums agree to ~1e-13
     relative (tested).
 
+    Verdicts: Ψ_S^m (m >= 256, a by-product of the doubling) certifies ρ <= 0.5^{1/m}(1 − tol)
+    or ρ >= 2^{1/m}(1 + tol) for most cells; the rest are classified from the eigenvalues of
+    Ψ_S. Both imply the verdict :func:`~hiac_design.stage2.switched.classify` gives from the
+    exact ρ (tested on whole maps).
+
     Parameters
     ----------
     axes : list of AxisModel
@@ -583,11 +589,10 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
         Cost horizon; a multiple of t_s.
     tol : float
         Verdict tolerance (>= √eps).
-
-    Verdicts: Ψ_S^m (m >= 256, a by-product of the doubling) certifies ρ <= 0.5^{1/m}(1 − tol)
-    or ρ >= 2^{1/m}(1 + tol) for most cells; the rest are classified from the eigenvalues of
-    Ψ_S. Both imply the verdict :func:`~hiac_design.stage2.switched.classify` gives from the
-    exact ρ (tested on whole maps).
+    envs_per_chunk : int
+        Axes handled together (times every α).
+    cells_per_kernel : int
+        Cells summed together by :func:`_period_sums`.
     """
     a0 = axes[0]
     N = a0.N

@@ -12,8 +12,9 @@ rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT
 
 with exact first and second derivatives: the per-sample maps are affine in (L_p, L_v)
 (G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), J2 is built from them
-symbolically in casadi exactly as :func:`~hiac_design.stage2.implementation.evaluate_batch`
-computes it, and casadi differentiates it. The result is re-evaluated by the exact evaluator
+symbolically in casadi from the same period map and error rows as
+:func:`~hiac_design.stage2.implementation.evaluate_batch` (period by period, with ε = x − x_ref
+as a state), and casadi differentiates it. The result is re-evaluated by the exact evaluator
 (eigenvalues for ρ, not the surrogate) on a denser stiffness grid, against the paper's
 L_p = 1e6, L_v = 500 at their own best α.
 """
@@ -106,7 +107,7 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
     ir = S + q
     T = np.eye(D)
     T[ir, 0], T[ir + 1, 1] = 1.0, 1.0
-    T[ir, ir], T[ir + 1, ir + 1] = -1.0, -1.0  # ε = x − x_ref (as in evaluate_batch)
+    T[ir, ir], T[ir + 1, ir + 1] = -1.0, -1.0  # ε = x − x_ref
     Tinv = np.linalg.inv(T)
     Lp, Lv = 10 ** p, 10 ** v
     G = {ph: ca.DM(T @ m[0] @ Tinv) + Lp * ca.DM(T @ m[1] @ Tinv) + Lv * ca.DM(T @ m[2] @ Tinv)
