@@ -465,6 +465,14 @@ _CERTIFICATE_POWER = 256
 _SUPER_PERIOD = 4  # periods summed by one quadratic form (see _period_sums)
 
 
+def _super_period(periods: int) -> int:
+    """m, the periods one quadratic form sums: _SUPER_PERIOD, or less for short horizons."""
+    m = 1
+    while m < _SUPER_PERIOD and 2 * m <= periods:
+        m *= 2
+    return m
+
+
 def _certify(Pm: np.ndarray, m: int, tol: float) -> np.ndarray:
     S = Pm.shape[-1]
     with np.errstate(over="ignore", invalid="ignore"):
@@ -488,7 +496,7 @@ def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: i
     period-start state y_{4q} = Ψ^{4q} y_0 is formed, by doubling
     (Yᵀ[k:2k] = Yᵀ[:k] (Ψ^{4k})ᵀ): every product is a batched matrix–matrix product.
     Works on transposes (``PsiT`` = Ψᵀ, ``RowsT`` = Rowsᵀ) so that states are contiguous
-    rows; ``Yt`` is a work buffer of at least (c, P + 1, D), reused across chunks.
+    rows; ``Yt`` is a work buffer of at least (c, P // m + 1, D), reused across chunks.
     """
     c = len(PsiT)
     Yt = Yt[:c]
@@ -496,7 +504,7 @@ def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: i
     W = RowsT @ np.ascontiguousarray(np.swapaxes(RowsT, 1, 2))
     Wm, Pm, m = W, PsiT, 1  # Wm = Σ_{i<m} (Ψ^i)ᵀ W Ψ^i, Pm = (Ψ^m)ᵀ
     with np.errstate(over="ignore", invalid="ignore"):
-        while m < _SUPER_PERIOD and 2 * m <= periods:
+        while m < _super_period(periods):
             Wm = Wm + (Pm @ Wm) @ np.ascontiguousarray(np.swapaxes(Pm, 1, 2))
             Pm, m = Pm @ Pm, 2 * m
         Q, r = divmod(periods, m)
@@ -615,7 +623,7 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
     maps = np.empty((A, B, S, S))
     # Work buffers, reused by every chunk (fresh pages cost more than the arithmetic here).
     nb_max = min(envs_per_chunk, B)
-    Yt = np.empty((cells_per_kernel, periods + 1, D))
+    Yt = np.empty((cells_per_kernel, periods // _super_period(periods) + 1, D))
     PsiT, RowsT = np.empty((A, nb_max, D, D)), np.empty((A, nb_max, D, N))
     for b0 in range(0, B, envs_per_chunk):  # chunks of environments x every α, in cache
         b1 = min(b0 + envs_per_chunk, B)
