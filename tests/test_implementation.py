@@ -348,3 +348,18 @@ def test_two_dof_implementation_is_the_worst_axis(tmp_path):
     j2_loop = sum(simulate_loop(ax, 0.5, 2.0).J2 for ax in axes)
     assert j2_fast == pytest.approx(j2_loop, rel=1e-9)
     assert rho == pytest.approx(max(_loop_rho(ax, 0.5) for ax in axes), rel=1e-9)
+
+
+@pytest.mark.parametrize(("envs", "cells"), [(1, 1), (5, 7), (200, 1000)])
+def test_chunking_does_not_change_the_numbers(cfg, envs, cells):
+    """The cache chunking is bookkeeping only: any chunk sizes give the same map."""
+    axes = [axis_models(cfg, lqr_target(cfg.environment.with_stiffness(k), cfg.adaptation,
+                                        crosscheck=False).target.as_target(),
+                        environment_stiffness=k)[0] for k in np.linspace(20.0, 1000.0, 7)]
+    alphas = np.arange(21) / 20
+    ref = evaluate_batch(axes, alphas, 2.0)
+    ev = evaluate_batch(axes, alphas, 2.0, envs_per_chunk=envs, cells_per_kernel=cells)
+    np.testing.assert_allclose(ev.J2_raw, ref.J2_raw, rtol=1e-13)
+    assert np.array_equal(ev.verdict, ref.verdict)
+    with pytest.raises(ParameterError, match="cells_per_kernel"):
+        evaluate_batch(axes, alphas, 2.0, cells_per_kernel=0)

@@ -48,7 +48,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._linalg import expm_batch, similarity_unimodular
-from .._validate import as_scalar
+from .._validate import as_count, as_scalar
 from ..config import Config, samples_per
 from ..exceptions import ParameterError
 from ..params import Target
@@ -606,6 +606,8 @@ def evaluate_batch(axes: list[AxisModel], alphas, horizon: float, *,
     N = a0.N
     K = samples_per(horizon, a0.ts, name="cost.horizon")
     classify(0.0, tol=tol)  # validates tol before any work
+    envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
+    cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
     snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
     G_imp, G_adm, S = sample_maps(axes)
     B, D, _ = G_imp.shape
