@@ -10,7 +10,6 @@ sampled-data model of DESIGN.md 2.3 (see FINDINGS F5 for why the nominal model c
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -44,9 +43,9 @@ class DutyMap:
     alpha_opt: np.ndarray
     evaluation: Evaluation = field(repr=False)
 
-    @cached_property
+    @property
     def spectral_radius(self) -> np.ndarray:
-        return self.evaluation.spectral_radius
+        return self.evaluation.spectral_radius  # cached there
 
     def alpha_for(self, desired_stiffness: float) -> float:
         """α* at the grid point nearest to a desired stiffness."""

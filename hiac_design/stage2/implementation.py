@@ -504,7 +504,7 @@ def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: i
     W = RowsT @ np.ascontiguousarray(np.swapaxes(RowsT, 1, 2))
     Wm, Pm, m = W, PsiT, 1  # Wm = Σ_{i<m} (Ψ^i)ᵀ W Ψ^i, Pm = (Ψ^m)ᵀ
     with np.errstate(over="ignore", invalid="ignore"):
-        while m < _super_period(periods):
+        for _ in range(_super_period(periods).bit_length() - 1):
             Wm = Wm + (Pm @ Wm) @ np.ascontiguousarray(np.swapaxes(Pm, 1, 2))
             Pm, m = Pm @ Pm, 2 * m
         Q, r = divmod(periods, m)
