@@ -25,9 +25,9 @@ G_k ∈ {G_imp, G_adm}. Two evaluators compute the same numbers:
   the original coordinates the inner-loop term L_p (x − xd), L_p = 10⁶, and the error
   x − x_ref are differences of O(1) numbers: powers of Ψ and quadratic forms cancel there
   (Σ|y|ᵀ|W||y| is ~10⁵ times yᵀWy on the paper's gains; squaring Ψ puts J2 off by ~1e-9).
-  In tracking coordinates the ratio is below 2 (both tested), so the evaluator may sum four
-  periods per quadratic form and build the states by doubling (batched matrix–matrix
-  products); it agrees with a 40-digit propagation to ~1e-13 (tested).
+  In tracking coordinates it is at most ~3 over the default map (both tested), so the
+  evaluator may sum four periods per quadratic form and build the states by doubling
+  (batched matrix–matrix products); it agrees with a 40-digit propagation to ~1e-13 (tested).
 
 Stability of the implementation is ρ of the N-step period map of the homogeneous loop (the
 [x, ẋ, xd, ẋd, F_c, F_e-history] block of Ψ), with the verdict of
@@ -490,7 +490,7 @@ def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: i
     """Σ_k e_k² over the horizon, and the certified verdicts (or _UNDECIDED), for a chunk.
 
     In tracking coordinates a period's squared errors are a well-conditioned quadratic form,
-    Σ_k e_{p,k}² = y_pᵀ W y_p with W = Rowsᵀ Rows (Σ |y|ᵀ|W||y| stays below 2 yᵀ W y on the
+    Σ_k e_{p,k}² = y_pᵀ W y_p with W = Rowsᵀ Rows (Σ |y|ᵀ|W||y| stays within ~3 yᵀ W y on the
     paper's gains; in the original coordinates it is ~10⁵ times, see the module notes). So
     four periods are summed at once, W₄ = Σ_{i<4} (Ψ^i)ᵀ W Ψ^i, and only every fourth
     period-start state y_{4q} = Ψ^{4q} y_0 is formed, by doubling
