@@ -15,7 +15,7 @@ import numpy as np
 
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["as_count", "as_matrix", "as_scalar", "as_vector", "freeze"]
+__all__ = ["as_count", "as_matrix", "as_scalar", "as_vector", "freeze", "samples_per"]
 
 Definiteness = Literal["pd", "psd", None]
 
@@ -182,3 +182,20 @@ def as_count(value: object, *, name: str, low: int = 0) -> int:
     if k < low:
         raise ParameterError(f"must be an integer >= {low}, got {k}", parameter=name)
     return k
+
+
+# Relative tolerance for "a duration is a multiple of the sample time": the ratio of two
+# decimal literals such as 0.02 / 1e-3 is an integer only to a few ulps.
+_MULTIPLE_RTOL = 1e-9
+
+
+def samples_per(duration: float, sample_time: float, *, name: str) -> int:
+    """Return duration / sample_time as a whole number of samples, or raise naming ``name``."""
+    ratio = duration / sample_time
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > _MULTIPLE_RTOL * max(1.0, ratio):
+        raise ParameterError(
+            f"= {duration:g} s must be a whole multiple of implementation.sample_time = "
+            f"{sample_time:g} s (it is {ratio:.6g} samples); choose a multiple",
+            parameter=name)
+    return int(k)

@@ -17,8 +17,6 @@ import numpy as np
 from ._json import to_jsonable
 from .config import Config, load_config
 from .exceptions import HiacError, ParameterError
-from .stage1.lqr import configured_target
-from .stage2.duty_map import configured_alpha
 
 __all__ = ["main"]
 
@@ -33,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_INVALID)
 
 
-def parse_range(text: str, *, name: str, integer_count: bool = True) -> np.ndarray:
+def parse_range(text: str, *, name: str) -> np.ndarray:
     """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point)."""
     parts = text.split(":")
     try:
@@ -75,12 +73,19 @@ def _fmt(a: np.ndarray) -> str:
     return np.array2string(np.asarray(a), precision=6, suppress_small=False)
 
 
+def _design(cfg: Config, **overrides):
+    """The one resolved design of a command (:func:`hiac_design.design.resolve`)."""
+    from .design import resolve
+
+    return resolve(cfg, **overrides)
+
+
 # --- commands -------------------------------------------------------------------------------
 
 def cmd_lqr(args: argparse.Namespace, cfg: Config) -> int:
     from .stage1.lqr import lqr_target
 
-    res = lqr_target(cfg.environment, cfg.adaptation)
+    res = lqr_target(cfg.environment, cfg.adaptation)  # no design needed: stage 1 only
     t = res.target
     payload = {
         "K": res.K, "Y": res.Y, "target": t.to_dict(),
@@ -143,14 +148,15 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     if args.model == "implementation":  # snap float noise of START:STOP:N onto k·t_s
         k = np.round(delta / ts)
         delta = np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
+    design = _design(cfg)
     if args.model == "implementation":
-        from .stage2 import implementation
+        from .stage2.implementation import sweep_implementation
 
-        res = implementation.sweep_implementation(cfg, grids={"alpha": alpha, "delta": delta})
+        res = sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
     else:
         from .stage2.regions import sweep_nominal
 
-        res = sweep_nominal(configured_target(cfg), cfg.environment, cfg.inner_loop,
+        res = sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
                             grids={"alpha": alpha, "delta": delta})
     ds = res.dataset
     if args.netcdf:
@@ -182,23 +188,37 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.implementation import evaluate
 
-    target = configured_target(cfg)
-    alpha = configured_alpha(cfg, target, args.alpha)
-    a, J2, rho, verdict = evaluate(cfg, target, float(alpha))
-    payload = {"alpha": a, "alpha_requested": float(alpha), "J2": J2,
-               "spectral_radius": rho, "verdict": verdict.name.lower(),
-               "stable": verdict.name == "STABLE"}
-    snapped = "" if abs(a - float(alpha)) < 1e-12 else f" (snapped from {float(alpha):g})"
-    text = (f"α = {a:g}{snapped}: J2 = {'diverges (null)' if J2 is None else format(J2, '.6g')}"
-            f", ρ = {rho:.6g} ({verdict.name.lower()})")
+    design = _design(cfg, alpha=args.alpha)
+    r = evaluate(design.axes, design.alpha, horizon=design.horizon)
+    payload = {"alpha": r.alpha, "alpha_requested": r.alpha_requested, "J2": r.J2,
+               "spectral_radius": r.spectral_radius, "verdict": r.verdict.name.lower(),
+               "stable": r.stable, **_alpha_choice_keys(design)}
+    if design.n > 1:
+        payload |= {"J2_per_axis": r.J2_per_axis,
+                    "spectral_radius_per_axis": r.spectral_radius_per_axis}
+    snapped = "" if abs(r.alpha - r.alpha_requested) < 1e-12 else \
+        f" (snapped from {r.alpha_requested:g})"
+    J2 = "diverges (null)" if np.isnan(r.J2) else format(r.J2, ".6g")
+    text = (f"α = {r.alpha:g}{snapped}: J2 = {J2}, ρ = {r.spectral_radius:.6g} "
+            f"({r.verdict.name.lower()})")
     _emit(args, payload, text)
     return EXIT_OK
+
+
+def _alpha_choice_keys(design) -> dict[str, Any]:
+    """When α is "optimal": the common α* and every axis' α* (the n-DOF policy)."""
+    if not design.alpha_is_optimal:
+        return {}
+    return {"alpha_opt": design.alpha_choice.alpha_opt,
+            "alpha_opt_per_axis": design.alpha_choice.alpha_opt_per_axis}
 
 
 def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.duty_map import duty_map
 
-    dm = duty_map(cfg)
+    design = _design(cfg)
+    dm = duty_map(cfg.environment, cfg.adaptation, design.one_axis("the duty-cycle map"),
+                  desired_stiffness=design.desired_stiffness, horizon=design.horizon)
     payload = {"desired_stiffness": dm.desired_stiffness,  # NaN J2 (unstable) become null
                "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
                "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}
@@ -209,21 +229,17 @@ def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.implementation import axis_models, simulate_loop
+    from .stage2.implementation import simulate_loop
 
-    if cfg.n != 1:
-        raise ParameterError("simulate runs one axis; give a 1-DOF configuration",
-                             parameter="environment")
-    target = configured_target(cfg)
-    alpha = configured_alpha(cfg, target, args.alpha)
+    design = _design(cfg, alpha=args.alpha)
+    axis = design.one_axis("simulate")
     im = cfg.implementation
-    axis = axis_models(cfg, target)[0]
-    res = simulate_loop(axis, float(alpha), cfg.cost.horizon, coulomb=im.coulomb_friction,
+    res = simulate_loop(axis, design.alpha, design.horizon, coulomb=im.coulomb_friction,
                         noise_std=im.force_noise_std, seed=args.seed)
     payload = {"alpha": res.alpha, "J2": res.J2,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
                "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std}
-    text = (f"nonlinear loop (DESIGN.md 2.4), α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
+    text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
             f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {res.J2:.6g}")
     _emit(args, payload, text)
     return EXIT_OK
@@ -232,7 +248,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     from .stage1.adp import adapt_impedance
 
-    res = adapt_impedance(cfg)
+    res = adapt_impedance(cfg.environment, cfg.adaptation)
     payload = {"K": res.result.K, "K_lqr": res.K_lqr, "relative_error": res.relative_error,
                "iterations": list(res.result.iterations), "rank": res.result.rank,
                "target": res.target.to_dict(), "kleinman_error": res.kleinman_error,
@@ -250,14 +266,16 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.certify import certify_implementation, certify_nominal
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
-         if args.environment_stiffness else cfg.signoff.environment_stiffness)
-    target = configured_target(cfg)
+         if args.environment_stiffness else None)
+    design = _design(cfg, stiffness=k)
+    k = design.stiffness_range
     if args.model == "nominal":
-        cert = certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=k)
+        cert = certify_nominal(design.target, cfg.environment, cfg.inner_loop, stiffness=k)
+        extra = {}
     else:
-        cert = certify_implementation(cfg, target, alpha=configured_alpha(cfg, target),
-                                      stiffness=k)
-    payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model}
+        cert = certify_implementation(design.axes, alpha=design.alpha, stiffness=k)
+        extra = {"alpha": design.alpha, **_alpha_choice_keys(design)}
+    payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model, **extra}
     text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
             f"G_m ∈ [{k[0]:g}, {k[1]:g}] N/m: {cert.reason}\n  proves: {cert.proves}\n"
             f"  does not prove: {cert.does_not_prove}")
@@ -269,9 +287,13 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.tune import tune_inner_loop
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
-         if args.environment_stiffness else cfg.signoff.environment_stiffness)
+         if args.environment_stiffness else None)
+    design = _design(cfg, stiffness=k)
+    k = design.stiffness_range
+    axis = design.one_axis("tuning")
     kw = {"stiffness": k, "design_points": args.design_points,
-          "check_points": args.check_points, "coarse": args.coarse}
+          "check_points": args.check_points, "coarse": args.coarse,
+          "horizon": design.horizon}
     if args.periods:
         from .stage2.tune import tune_with_period
 
@@ -280,9 +302,9 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
         except ValueError as exc:
             raise ParameterError("expected comma-separated periods, e.g. 0.01,0.02,0.04",
                                  parameter="--periods") from exc
-        r = tune_with_period(cfg, periods=periods, **kw)
+        r = tune_with_period(cfg.environment, cfg.adaptation, axis, periods=periods, **kw)
     else:
-        r = tune_inner_loop(cfg, **kw)
+        r = tune_inner_loop(cfg.environment, cfg.adaptation, axis, **kw)
     payload = {"Lp": r.Lp, "Lv": r.Lv, "environment_stiffness": r.environment_stiffness,
                "alpha": r.alpha, "worst_J2": r.worst_J2, "baseline_worst_J2": r.baseline_worst_J2,
                "baseline_alpha": r.baseline_alpha, "J2": r.J2, "baseline_J2": r.baseline_J2,
@@ -355,13 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")
-    for extra in _EXTRA_PARSERS:
-        extra(add)
     return parser
-
-
-# Later modules register sub-commands here: (name, parser builder, handler).
-_EXTRA_PARSERS: list[Callable[[Callable[[str, str], argparse.ArgumentParser]], None]] = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
+from ._validate import samples_per
 from .exceptions import ConfigError, ParameterError, ShapeError
 from .params import (
     Adaptation,
@@ -53,23 +54,6 @@ _SECTIONS: dict[str, type] = {
     "duty_map": DutyMapSettings,
     "signoff": Signoff,
 }
-
-# Relative tolerance for "δ is a multiple of the sample time": the ratio of two decimal
-# literals such as 0.02 / 1e-3 is an integer only to a few ulps.
-_MULTIPLE_RTOL = 1e-9
-
-
-def samples_per(duration: float, sample_time: float, *, name: str) -> int:
-    """Return duration / sample_time as an integer, or raise naming ``name``."""
-    ratio = duration / sample_time
-    k = round(ratio)
-    if k < 1 or abs(ratio - k) > _MULTIPLE_RTOL * max(1.0, ratio):
-        raise ParameterError(
-            f"= {duration:g} s must be a whole multiple of implementation.sample_time = "
-            f"{sample_time:g} s (it is {ratio:.6g} samples); choose a multiple",
-            parameter=name)
-    return int(k)
-
 
 @dataclass(frozen=True, eq=False)
 class Config:

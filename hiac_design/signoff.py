@@ -30,9 +30,8 @@ from jinja2 import PackageLoader, select_autoescape
 
 from ._json import to_jsonable
 from .config import Config
-from .stage1.lqr import configured_target, lqr_target
+from .design import Design, resolve
 from .stage1.stiffness import environment_stiffness
-from .stage2.duty_map import configured_alpha
 
 __all__ = ["Check", "SignoffReport", "run_signoff"]
 
@@ -85,16 +84,17 @@ class SignoffReport:
         return all(c.passed for c in self.checks)
 
     def to_json(self) -> dict:
-        return {
+        """The report as JSON-ready data (non-finite numbers become null)."""
+        return to_jsonable({
             "passed": self.passed,
-            "checks": [{"name": c.name, "passed": c.passed, "value": _num(c.value),
+            "checks": [{"name": c.name, "passed": c.passed, "value": c.value,
                         "limit": c.limit, "status": c.status, "why": c.why,
                         "detail": c.detail} for c in self.checks],
             "figures": [f for f, _, _ in self.figures],
             "config_sha256": self.config_sha256,
             "versions": self.versions,
             "inputs": self.inputs,
-        }
+        })
 
     def write(self, directory: str | Path) -> tuple[Path, Path]:
         d = Path(directory)
@@ -113,13 +113,6 @@ class SignoffReport:
         return pj, ph
 
 
-def _num(v: float | None) -> float | None:
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("hiac-design", "numpy", "scipy", "control", "sympy", "cvxpy", "casadi",
@@ -131,18 +124,12 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def _grid(cfg: Config) -> np.ndarray:
-    lo, hi = cfg.signoff.environment_stiffness
-    if hi == lo:
-        return np.array([lo])
-    return np.geomspace(lo, hi, GRID_POINTS) if lo > 0 else np.linspace(lo, hi, GRID_POINTS)
+_Provider = Callable[[Design, list], list[Check]]
 
 
-_Provider = Callable[[Config, list], list[Check]]
-
-
-def _stage1_checks(cfg: Config, figures: list) -> list[Check]:
-    lqr = lqr_target(cfg.environment, cfg.adaptation)
+def _stage1_checks(design: Design, figures: list) -> list[Check]:
+    cfg = design.config
+    lqr = design.lqr
     checks = [
         Check("ARE residual (11)", lqr.are.relative_residual <= ARE_LIMIT,
               lqr.are.relative_residual, f"relative residual <= {ARE_LIMIT:g}",
@@ -186,15 +173,15 @@ def _stage1_checks(cfg: Config, figures: list) -> list[Check]:
     return checks
 
 
-def _adp_checks(cfg: Config, figures: list) -> list[Check]:
-    ad = cfg.adaptation
+def _adp_checks(design: Design, figures: list) -> list[Check]:
+    ad = design.adaptation
     if ad.K0 is None or ad.exploration is None:
         return []
     from .exceptions import HiacError
     from .stage1.adp import adapt_impedance
 
     try:
-        res = adapt_impedance(cfg)
+        res = adapt_impedance(design.environment, ad)
     except HiacError as exc:
         return [Check("ADP against LQR (Algorithm 1)", False, None, f"<= {ADP_LIMIT:g}",
                       "The adaptation must find the optimal target without the model.",
@@ -216,20 +203,19 @@ def _adp_checks(cfg: Config, figures: list) -> list[Check]:
     ]
 
 
-def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
+def _stage2_checks(design: Design, figures: list) -> list[Check]:
     from .stage2.certify import certify_implementation, certify_nominal
     from .stage2.implementation import sweep_implementation
     from .stage2.regions import sweep_nominal
     from .stage2.switched import Verdict
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
-    ks = _grid(cfg)
-    lo, hi = cfg.signoff.environment_stiffness
-    target = configured_target(cfg)
-    alpha = configured_alpha(cfg, target)
+    ks = design.stiffness_grid(GRID_POINTS)
+    lo, hi = design.stiffness_range
+    target, env, il = design.target, design.environment, design.inner_loop
+    alpha = design.alpha
     out = []
-    nom = sweep_nominal(target, cfg.environment, cfg.inner_loop, grids={"Gm": ks},
-                        alpha=alpha, delta=cfg.switching.period)
+    nom = sweep_nominal(target, env, il, grids={"Gm": ks}, alpha=alpha, delta=design.period)
     rho = float(nom.spectral_radius.max())
     v = Verdict(int(nom.verdict.min()))
     out.append(Check(
@@ -238,59 +224,56 @@ def _stage2_checks(cfg: Config, figures: list) -> list[Check]:
         "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; by F3 this does not depend on "
         "α.", status=status[v],
         detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)"))
-    cert = certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=(lo, hi))
+    cert = certify_nominal(target, env, il, stiffness=(lo, hi))
     out.append(Check(
         "LMI certificate, nominal model", cert.certified, cert.margin,
         "a verified parameter-dependent Lyapunov function over the whole range",
         "Covers every stiffness in the interval (not only grid points) and arbitrary "
         "switching; it does not cover sampling or delay.", detail=cert.reason))
-    nd = sweep_nominal(target, cfg.environment, cfg.inner_loop,
-                       grids={"alpha": np.linspace(0, 1, 21),
-                              "delta": np.linspace(0.002, 0.1, 25)})
+    nd = sweep_nominal(target, env, il, grids={"alpha": np.linspace(0, 1, 21),
+                                               "delta": np.linspace(0.002, 0.1, 25)})
     ax = nd.plot(x="delta", y="alpha")
     figures.append(("region_nominal.png", "nominal model: ρ(Φ) over (α, δ)", ax.figure))
     # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
-    imp = sweep_implementation(cfg, grids={"ke": ks, "alpha": [alpha]}, target=target)
+    imp = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": [alpha]})
     rho = float(imp.spectral_radius.max())
     v = Verdict(int(imp.verdict.min()))
-    worst = float(imp.dataset["ke"][int(imp.spectral_radius.argmax("ke").values[0])])
+    worst = float(imp.dataset["Gm"][int(imp.spectral_radius.argmax("Gm").values[0])])
     out.append(Check(
         "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
         "margin 1 − max ρ > √eps (marginal is not pass)",
         "The controller runs at 1 kHz with a delayed force and an inertia estimate "
-        "(DESIGN.md 2.3); this is where α decides stability (F4, F5).",
+        "(the implementation model); this is where α decides stability (F4, F5).",
         status=status[v],
-        detail=f"α = {alpha:g}, max ρ = {rho:.6g} at k_e = {worst:.4g} N/m"))
-    if cfg.n == 1:
-        icert = certify_implementation(cfg, target, alpha=alpha, stiffness=(lo, hi),
-                                       points=21)
-        out.append(Check(
-            "discrete Lyapunov certificate, implementation model", icert.certified,
-            icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
-            "An independent certificate of the sampled loop at the chosen α; it holds at "
-            "the grid points (a denser grid is evaluated too).", detail=icert.reason))
-        reg = sweep_implementation(cfg, grids={"alpha": np.linspace(0, 1, 21),
-                                               "delta": np.arange(2, 41) * 1e-3},
-                                   target=target)
-        ax = reg.plot(x="delta", y="alpha")
-        ax.plot([cfg.switching.period], [alpha], "r*", ms=12, label="chosen (δ, α)")
-        ax.legend(loc="lower right", fontsize=8)
-        figures.append(("region_implementation.png",
-                        "implementation model: ρ over (α, δ); red: ρ = 1", ax.figure))
-        out.append(_alpha_check(cfg, target, alpha, figures))
+        detail=f"α = {alpha:g}, max ρ = {rho:.6g} at G_m = {worst:.4g} N/m"
+               + (" (worst axis)" if design.n > 1 else "")))
+    icert = certify_implementation(design.axes, alpha=alpha, stiffness=(lo, hi), points=21)
+    out.append(Check(
+        "discrete Lyapunov certificate, implementation model", icert.certified,
+        icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
+        "An independent certificate of the sampled loop at the chosen α; it holds at "
+        "the grid points (a denser grid is evaluated too).", detail=icert.reason))
+    reg = sweep_implementation(design.axes, grids={"alpha": np.linspace(0, 1, 21),
+                                                   "delta": np.arange(2, 41) * 1e-3})
+    ax = reg.plot(x="delta", y="alpha")
+    ax.plot([design.period], [alpha], "r*", ms=12, label="chosen (δ, α)")
+    ax.legend(loc="lower right", fontsize=8)
+    figures.append(("region_implementation.png",
+                    "implementation model: ρ over (α, δ); red: ρ = 1"
+                    + (" (worst axis)" if design.n > 1 else ""), ax.figure))
+    out.append(_alpha_check(design, figures))
     return out
 
 
-def _alpha_check(cfg: Config, target, alpha: float, figures: list) -> Check:
+def _alpha_check(design: Design, figures: list) -> Check:
     import matplotlib.pyplot as plt
 
-    from .stage2.duty_map import optimal_alpha
-    from .stage2.implementation import snap_alpha
-
-    a_opt, grid, J2, verdict = optimal_alpha(cfg, target)
+    choice = design.alpha_choice  # resolved once per design
+    grid, a_opt = choice.alpha, choice.alpha_opt
+    J2 = choice.J2_raw.sum(axis=0)  # the axes share one schedule: their total cost decides
+    stable = choice.stable
     N = len(grid) - 1
-    stable = verdict == 1
-    a_snap, _ = snap_alpha(alpha, N)
+    a_snap = design.alpha_snapped
     j, j_opt = round(a_snap * N), round(a_opt * N)
     gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else float("inf")
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
@@ -301,17 +284,20 @@ def _alpha_check(cfg: Config, target, alpha: float, figures: list) -> Check:
     ax.axvline(a_snap, color="r", ls="--", label=f"chosen α = {a_snap:g}")
     ax.axvline(a_opt, color="g", ls=":", label=f"α* = {a_opt:g}")
     ax.set_xlabel("duty cycle α [1]")
-    ax.set_ylabel("J2 (60) [m²·s]")
-    ke = float(cfg.environment.stiffness[0, 0])
-    ax.set_title(f"J2 over α, k_e = {ke:g} N/m, δ = {cfg.switching.period:g} s", fontsize=9)
+    ax.set_ylabel("J2 (60) [m²·s]" + (", sum over axes" if design.n > 1 else ""))
+    ke = ", ".join(f"{k:g}" for k in np.diag(design.environment.stiffness))
+    ax.set_title(f"J2 over α, G_m = {ke} N/m, δ = {design.period:g} s", fontsize=9)
     ax.legend(fontsize=8)
     figures.append(("duty_cycle.png", "J2 over α for the configured environment", fig))
+    per_axis = ("" if design.n == 1 else "; per axis α* = " + ", ".join(
+        f"{a:g}" for a in choice.alpha_opt_per_axis) + " (the axes share one schedule: "
+        "α* is the α stable on every axis with the least total J2)")
     return Check(
         "chosen α against the duty-cycle map's α*", gap <= ALPHA_J2_LIMIT, gap,
         f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
         "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
         detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {J2[j]:.4g}, "
-               f"J2(α*) = {J2[j_opt]:.4g}")
+               f"J2(α*) = {J2[j_opt]:.4g}{per_axis}")
 
 
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]
@@ -329,9 +315,10 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
     names = ("stage 1", "adaptation", "stage 2")
     bar = tqdm(list(zip(names, CHECK_PROVIDERS, strict=True)), desc="sign-off",
                disable=not progress, leave=False)
+    design = resolve(cfg)  # every decision of the report is taken here, once
     for name, provider in bar:
         bar.set_postfix_str(name)
-        checks.extend(provider(cfg, figures))
+        checks.extend(provider(design, figures))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures])
 

@@ -36,6 +36,7 @@ import scipy.linalg as sla
 
 from .._validate import as_count, as_matrix, as_scalar, as_vector
 from ..exceptions import ConvergenceError, NotStabilizingError, ParameterError, RankConditionError
+from ..params import Adaptation, Environment
 
 __all__ = [
     "AdpData",
@@ -394,8 +395,9 @@ class ImpedanceAdaptation:
         return ax
 
 
-def adapt_impedance(cfg, *, data: AdpData | None = None) -> ImpedanceAdaptation:
-    """Run Algorithm 1 on the configured environment and check it against the ARE.
+def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
+                    data: AdpData | None = None) -> ImpedanceAdaptation:
+    """Run Algorithm 1 on an environment and check it against the ARE.
 
     With ``data`` None, the experiment of (13) is simulated exactly from ξ(0) = [0, 0, z0]
     with the configured K0, exploration, interval and number of intervals.
@@ -403,11 +405,11 @@ def adapt_impedance(cfg, *, data: AdpData | None = None) -> ImpedanceAdaptation:
     from .lqr import kleinman_step, lqr_target, target_from_gain
     from .model import stage1_model
 
-    ad = cfg.adaptation
+    ad = adaptation
     if ad.K0 is None or ad.exploration is None:
         raise ParameterError("Algorithm 1 needs K0 and an exploration signal",
                              parameter="adaptation.K0")
-    model = stage1_model(cfg.environment, ad)
+    model = stage1_model(environment, ad)
     if np.max(np.linalg.eigvals(model.A - model.B @ ad.K0).real) >= 0:
         raise NotStabilizingError("does not stabilise the stage-1 system (22): A − B K0 has "
                                   "an eigenvalue in the closed right half-plane; choose a "
@@ -420,7 +422,7 @@ def adapt_impedance(cfg, *, data: AdpData | None = None) -> ImpedanceAdaptation:
                              interval=ad.interval, intervals=ad.intervals)
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="adaptation.exploration")
-    lqr = lqr_target(cfg.environment, ad)
+    lqr = lqr_target(environment, ad)
     rel = float(np.linalg.norm(res.K - lqr.K) / np.linalg.norm(lqr.K))
     K, kerr = ad.K0, 0.0
     for Kk in res.iterations[1:]:
@@ -431,7 +433,7 @@ def adapt_impedance(cfg, *, data: AdpData | None = None) -> ImpedanceAdaptation:
     return ImpedanceAdaptation(res, lqr.K, rel, kerr, target, ok, data)
 
 
-def adp_error_study(cfg, *, sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
+def adp_error_study(environment: Environment, adaptation: Adaptation, *, sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
                     velocity_noise=(0.0, 1e-4, 1e-3), intervals=(60, 200), seeds=(0, 1, 2),
                     method: str = "simpson"):
     """‖K − K*‖/‖K*‖ of Algorithm 1 on logged data, over sample time, noise and intervals.
@@ -448,9 +450,9 @@ def adp_error_study(cfg, *, sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
     from .lqr import lqr_target
     from .model import stage1_model
 
-    ad = cfg.adaptation
-    model = stage1_model(cfg.environment, ad)
-    K_star = lqr_target(cfg.environment, ad).K
+    ad = adaptation
+    model = stage1_model(environment, ad)
+    K_star = lqr_target(environment, ad).K
     x0 = np.concatenate([np.zeros(2 * model.n), ad.z0])
     shape = (len(sample_times), len(force_noise), len(velocity_noise), len(intervals),
              len(seeds))

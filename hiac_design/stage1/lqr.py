@@ -36,7 +36,6 @@ __all__ = [
     "LqrResult",
     "TargetImpedance",
     "are_residual",
-    "configured_target",
     "kleinman_step",
     "lqr_target",
     "solve_are",
@@ -255,13 +254,6 @@ def target_from_gain(K, *, virtual_inertia, V) -> TargetImpedance:
     K1, K2, K3 = K[:, :n], K[:, n:2 * n], K[:, 2 * n:]
     Kd_ref = K3 @ np.linalg.solve(V.T @ V, V.T)
     return TargetImpedance(Hd, freeze(-K1), freeze(-K2), freeze(Kd_ref), freeze(K3))
-
-
-def configured_target(cfg) -> Target:
-    """The target stage 2 implements: ``[target]`` if given, else the LQR-optimal one (27)."""
-    if cfg.target is not None:
-        return cfg.target
-    return lqr_target(cfg.environment, cfg.adaptation).target.as_target()
 
 
 def lqr_target(environment: Environment, adaptation: Adaptation, *,

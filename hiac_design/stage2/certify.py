@@ -15,7 +15,7 @@ Three certificates, each saying what it proves and what it does not:
     affine in it: an H_m interval is gridded and the certificate holds at the grid values only.
     It proves nothing about sampling, delay or inertia error (see the next one).
 :func:`certify_implementation`
-    The sampled-data implementation model (DESIGN.md 2.3) at a given α: a common discrete
+    The sampled-data implementation model (docs/models.md) at a given α: a common discrete
     Lyapunov function ΨᵀPΨ − P ≺ 0 of the period maps Ψ(k_e) on a stiffness grid (or, when no
     common one exists, one per grid point). It proves stability at the grid points; between
     them it is evaluated on a 4x denser grid, which is evidence, not proof.
@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,8 @@ import scipy.linalg as sla
 
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
+from .implementation import AxisModel, period_map_homogeneous
+from .sweeps import stiffness_grid
 from .switched import switched_system
 
 __all__ = ["Certificate", "certify_implementation", "certify_nominal"]
@@ -260,25 +263,50 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
                         "box": boxes})
 
 
-def certify_implementation(cfg, target: Target, *, alpha: float,
+def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: float,
                            stiffness: tuple[float, float], points: int = 41) -> Certificate:
     """Discrete Lyapunov certificate of the implementation model's period map at α.
 
-    The stiffness interval is gridded geometrically with ``points`` points (linearly if it
-    starts at 0). A common P with Ψ_kᵀ P Ψ_k − P ≺ 0 is sought; if none exists, one P per
-    grid point. Verified a posteriori by ‖P^{1/2} Ψ P^{−1/2}‖₂ < 1 at every grid point; a 4x
-    denser grid is then evaluated the same way (evidence between grid points, not proof).
+    The stiffness interval is gridded by :func:`~hiac_design.stage2.sweeps.stiffness_grid`
+    with ``points`` points. A common P with Ψ_kᵀ P Ψ_k − P ≺ 0 is sought; if none exists, one
+    P per grid point. Verified a posteriori by ‖P^{1/2} Ψ P^{−1/2}‖₂ < 1 at every grid point;
+    a 4x denser grid is then evaluated the same way (evidence between grid points, not proof).
+
+    n-DOF (independent axes): every axis is certified over the same stiffness range and the
+    certificate holds only if every axis' does; ``P`` lists each axis' matrices in turn and
+    ``axes`` in the details says which axis each result belongs to.
     """
+    axes = [axes] if isinstance(axes, AxisModel) else list(axes)
+    if not axes:
+        raise ParameterError("give at least one axis", parameter="axes")
+    certs = [_certify_axis(a, alpha=alpha, stiffness=stiffness, points=points) for a in axes]
+    if len(certs) == 1:
+        return certs[0]
+    failed = [i for i, c in enumerate(certs) if not c.certified]
+    if failed:
+        c = certs[failed[0]]
+        return Certificate(False, c.method, [], c.margin, f"axis {failed[0]}: {c.reason}",
+                           c.proves + " (every axis)", c.does_not_prove,
+                           {"axes": [{"axis": i, "certified": x.certified, "reason": x.reason}
+                                     for i, x in enumerate(certs)]})
+    margins = [c.margin for c in certs]
+    return Certificate(True, "; ".join(sorted({c.method for c in certs})),
+                       [P for c in certs for P in c.P], float(min(margins)),
+                       "every axis verified a posteriori: " + "; ".join(
+                           f"axis {i}: {c.reason}" for i, c in enumerate(certs)),
+                       certs[0].proves + " on every axis", certs[0].does_not_prove,
+                       {"axes": [{"axis": i, "certified": True, "margin": c.margin,
+                                      "max_rho_dense": c.details.get("max_rho_dense")}
+                                 for i, c in enumerate(certs)]})
+
+
+def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, float],
+                  points: int) -> Certificate:
+    """The certificate of one axis (see :func:`certify_implementation`)."""
     import cvxpy as cp
 
-    from .implementation import axis_models, period_map_homogeneous
-
     lo, hi = (float(v) for v in stiffness)
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-        raise ParameterError("needs 0 <= LOW <= HIGH", parameter="environment_stiffness")
-    grid = (np.geomspace(lo, hi, points) if lo > 0 else np.linspace(lo, hi, points)) \
-        if hi > lo else np.array([lo])
-    base = axis_models(cfg, target)[0]
+    grid = stiffness_grid(lo, hi, points)
     Psis = [period_map_homogeneous(base.with_(Gm=float(k)), alpha) for k in grid]
     proves = (f"stability of the sampled-data implementation model at α = {alpha:g} for the "
               f"{len(grid)} grid stiffnesses")
@@ -326,8 +354,7 @@ def certify_implementation(cfg, target: Target, *, alpha: float,
         return Certificate(False, method, [], None, "the a posteriori contraction check "
                            f"failed (‖P^½ΨP^-½‖ = {contraction:.8g})", proves, not_proves)
     # evidence between grid points
-    fine = (np.geomspace(max(lo, 1e-9), hi, 4 * points) if lo > 0
-            else np.linspace(lo, hi, 4 * points)) if hi > lo else grid
+    fine = stiffness_grid(lo, hi, 4 * points)
     fine_rho = max(float(np.max(np.abs(np.linalg.eigvals(
         period_map_homogeneous(base.with_(Gm=float(k)), alpha))))) for k in fine)
     # x̂ = D⁻¹x, so V = x̂ᵀP̂x̂ = xᵀ D⁻ᵀ P̂ D⁻¹ x in the model's coordinates.

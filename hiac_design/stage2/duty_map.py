@@ -1,29 +1,116 @@
 """Mapping of the optimal duty cycle (Section 3.5), on the implementation model.
 
-For each desired stiffness k_d* on a grid: the environment stiffness k_e from (61), the
+For each desired stiffness k_d* on a grid: the environment stiffness G_m from (61), the
 LQR-optimal target (27) for that environment, J2 (60) of the implementation model for every α
 on the grid j/N, and α* = argmin J2 over the *stable* α only (marginal and unstable duty
 cycles are never chosen). This is Fig. 11(a) of the paper, computed on the linear
-sampled-data model of DESIGN.md 2.3 (see FINDINGS F5 for why the nominal model cannot do it).
+sampled-data implementation model (docs/models.md; the nominal model cannot do it, F5).
+
+:func:`optimal_alpha` is the same choice for given axes and one target; for independent axes
+it reports every axis' α* and the common α* (the α stable on every axis with the least total
+J2), since the axes share one switching schedule.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Config
 from ..exceptions import ParameterError
-from ..params import Target
-from ..stage1.lqr import lqr_target, solve_are_batch, target_from_gain
+from ..params import Adaptation, Environment
+from ..stage1.lqr import solve_are_batch, target_from_gain
 from ..stage1.model import stage1_model
 from ..stage1.stiffness import environment_stiffness
-from .implementation import Evaluation, axis_models, evaluate_batch
+from .implementation import AxisModel, Evaluation, evaluate_batch, simulate_loop
 from .switched import DEFAULT_TOL, Verdict
 
-__all__ = ["DutyMap", "NonlinearDutyCycles", "configured_alpha", "duty_map",
+__all__ = ["DutyCycleChoice", "DutyMap", "NonlinearDutyCycles", "duty_map", "lqr_axes",
            "nonlinear_duty_cycles", "optimal_alpha"]
+
+
+def _one_dof(environment: Environment, adaptation: Adaptation, what: str) -> None:
+    if environment.n != 1 or adaptation.n != 1:
+        raise ParameterError(f"{what} is per axis; give a 1-DOF configuration",
+                             parameter="environment")
+
+
+def lqr_axes(environment: Environment, adaptation: Adaptation, axis: AxisModel,
+             stiffness) -> list[AxisModel]:
+    """``axis`` at each environment stiffness G_m, with that environment's LQR target (27).
+
+    One batched, verified ARE solve for all of them (1-DOF). (22) is affine in G_m,
+    A(k) = A(0) + k (A(1) − A(0)), and that is exact in floating point here: the difference
+    has the single entry −H_t⁻¹.
+    """
+    _one_dof(environment, adaptation, "the LQR target per environment")
+    ke = np.atleast_1d(np.asarray(stiffness, dtype=float))
+    m0, m1 = (stage1_model(environment.with_stiffness(k), adaptation) for k in (0, 1))
+    A = m0.A + ke[:, None, None] * (m1.A - m0.A)
+    rep = (len(ke), 1, 1)
+    _, K, _ = solve_are_batch(A, np.tile(m0.B, rep), np.tile(m0.Q, rep), np.tile(m0.R, rep))
+    Hd = float(adaptation.virtual_inertia[0, 0])
+    Vinv = float(1.0 / adaptation.V[0, 0]) if adaptation.p == 1 else None
+    out = []
+    for k, Kk in zip(ke, K, strict=True):
+        if Vinv is None:
+            Kd_ref = float(target_from_gain(Kk, virtual_inertia=Hd,
+                                            V=adaptation.V).reference_stiffness[0, 0])
+        else:
+            Kd_ref = Kk[0, 2] * Vinv
+        out.append(axis.with_(Gm=float(k), Hd=Hd, Cd=-Kk[0, 0], Kd=-Kk[0, 1], Kd_ref=Kd_ref))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class DutyCycleChoice:
+    """α* for given axes and target: J2 (60) over every α = j/N, stable α only.
+
+    ``J2[i, j]`` is NaN where axis i is unstable at α_j (the cost does not exist);
+    ``alpha_opt_per_axis[i]`` is NaN where no α is stable on axis i. ``alpha_opt`` is the
+    common choice: the α stable on every axis with the least total J2.
+    """
+
+    alpha: np.ndarray                      # the grid j/N
+    J2: np.ndarray                         # (axes, alphas)
+    J2_raw: np.ndarray                     # finite-horizon sums, also where unstable
+    verdict: np.ndarray                    # (axes, alphas), int8
+    alpha_opt: float
+    alpha_opt_per_axis: tuple[float, ...]
+
+    @property
+    def J2_total(self) -> np.ndarray:
+        """Σ over axes (NaN where any axis is unstable)."""
+        return self.J2.sum(axis=0)
+
+    @property
+    def stable(self) -> np.ndarray:
+        """α stable on every axis."""
+        return np.all(self.verdict == Verdict.STABLE, axis=0)
+
+
+def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
+                  tol: float = DEFAULT_TOL) -> DutyCycleChoice:
+    """α* over the grid j/N for the given axes (one target), by the exact evaluator.
+
+    Raises :class:`~hiac_design.exceptions.ParameterError` when no α is stable on every axis.
+    """
+    axes = [axes] if isinstance(axes, AxisModel) else list(axes)
+    N = axes[0].N
+    grid = np.arange(N + 1) / N
+    ev = evaluate_batch(axes, grid, horizon, tol=tol)
+    stable = ev.verdict == Verdict.STABLE
+    per_axis = tuple(float(grid[int(np.argmin(np.where(s, J, np.inf)))]) if s.any()
+                     else float("nan") for s, J in zip(stable, ev.J2, strict=True))
+    common = stable.all(axis=0)
+    if not common.any():
+        raise ParameterError("no duty cycle is stable for this target and environment"
+                             + (" on every axis" if len(axes) > 1 else ""),
+                             parameter="switching.duty_cycle")
+    total = np.where(common, ev.J2_raw.sum(axis=0), np.inf)
+    return DutyCycleChoice(grid, ev.J2, ev.J2_raw, ev.verdict,
+                           float(grid[int(np.argmin(total))]), per_axis)
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,43 +170,33 @@ class DutyMap:
         return axes
 
 
-def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
+def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
+             desired_stiffness, horizon: float, alphas=None,
              tol: float = DEFAULT_TOL) -> DutyMap:
-    """Compute the duty-cycle map (1-DOF: the X axis of the configuration).
+    """Compute the duty-cycle map (1-DOF).
 
     Parameters
     ----------
-    desired_stiffness : array_like, optional
-        Grid of k_d* (default: ``[duty_map]`` of the configuration).
+    environment, adaptation :
+        The stage-1 setting: (61) and the LQR target of each environment use its weights.
+    axis : AxisModel
+        The implementation model; its environment stiffness and target are replaced per
+        grid point.
+    desired_stiffness : array_like
+        Grid of k_d*.
+    horizon : float
+        Cost horizon of (60), a multiple of t_s.
     alphas : array_like, optional
         Duty cycles (default: every j/N); others are snapped to j/N.
     """
-    if cfg.n != 1:
-        raise ParameterError("the duty-cycle map is per axis; give a 1-DOF configuration",
-                             parameter="environment")
-    kd = (cfg.duty_map.desired_stiffness if desired_stiffness is None
-          else np.atleast_1d(np.asarray(desired_stiffness, dtype=float)))
-    N = cfg.samples_per_period
+    _one_dof(environment, adaptation, "the duty-cycle map")
+    kd = np.atleast_1d(np.asarray(desired_stiffness, dtype=float))
+    N = axis.N
     alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
-    Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
+    Q2, R = float(adaptation.Q2[0, 0]), float(adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
-    # One batched, verified ARE solve for every environment of the map. (22) is affine in
-    # G_m, A(k) = A(0) + k (A(1) − A(0)), and that is exact in floating point here: the
-    # difference has the single entry −H_t⁻¹.
-    m0, m1 = (stage1_model(cfg.environment.with_stiffness(k), cfg.adaptation) for k in (0, 1))
-    A = m0.A + ke[:, None, None] * (m1.A - m0.A)
-    rep = (len(ke), 1, 1)
-    _, K, _ = solve_are_batch(A, np.tile(m0.B, rep), np.tile(m0.Q, rep), np.tile(m0.R, rep))
-    base = axis_models(cfg, cfg.target or Target(1.0, 1.0, 1.0, 1.0))[0]
-    Hd = float(cfg.adaptation.virtual_inertia[0, 0])
-    Vinv = float(1.0 / cfg.adaptation.V[0, 0]) if cfg.adaptation.p == 1 else None
-    axes = []
-    for k, Kk in zip(ke, K, strict=True):
-        t = target_from_gain(Kk, virtual_inertia=Hd, V=cfg.adaptation.V) if Vinv is None \
-            else None
-        Kd_ref = float(t.reference_stiffness[0, 0]) if t is not None else Kk[0, 2] * Vinv
-        axes.append(base.with_(Gm=float(k), Hd=Hd, Cd=-Kk[0, 0], Kd=-Kk[0, 1], Kd_ref=Kd_ref))
-    ev = evaluate_batch(axes, alphas, cfg.cost.horizon, tol=tol)
+    axes = lqr_axes(environment, adaptation, axis, ke)
+    ev = evaluate_batch(axes, alphas, horizon, tol=tol)
     stable = ev.verdict == Verdict.STABLE
     masked = np.where(stable, ev.J2, np.inf)
     best = np.argmin(masked, axis=1)
@@ -129,7 +206,7 @@ def duty_map(cfg: Config, *, desired_stiffness=None, alphas=None,
 
 @dataclass(frozen=True, eq=False)
 class NonlinearDutyCycles:
-    """α* from the nonlinear loop (DESIGN.md 2.4) beside the linear map's α*."""
+    """α* from the nonlinear loop (the cross-check of docs/models.md) beside the linear α*."""
 
     desired_stiffness: np.ndarray
     environment_stiffness: np.ndarray
@@ -140,54 +217,25 @@ class NonlinearDutyCycles:
     seeds: tuple[int, ...]
 
 
-def nonlinear_duty_cycles(cfg: Config, desired_stiffness, *, seeds=(0, 1, 2),
+def nonlinear_duty_cycles(environment: Environment, adaptation: Adaptation, axis: AxisModel,
+                          *, desired_stiffness, horizon: float, coulomb_friction: float,
+                          force_noise_std: float, seeds=(0, 1, 2),
                           alphas=None) -> NonlinearDutyCycles:
     """α* with Coulomb friction and seeded force noise, averaged over ``seeds``.
 
     Only duty cycles the linear model finds stable are candidates (the nonlinear loop adds
     disturbances, not stability).
     """
-    from .implementation import simulate_loop
-
-    lin = duty_map(cfg, desired_stiffness=desired_stiffness, alphas=alphas)
-    im = cfg.implementation
+    lin = duty_map(environment, adaptation, axis, desired_stiffness=desired_stiffness,
+                   horizon=horizon, alphas=alphas)
     J = np.full(lin.J2.shape, np.nan)
-    for i, ke in enumerate(lin.environment_stiffness):
-        env = cfg.environment.with_stiffness(ke)
-        target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
-        axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+    for i, ax in enumerate(lqr_axes(environment, adaptation, axis, lin.environment_stiffness)):
         for j, a in enumerate(lin.alpha):
             if lin.verdict[i, j] != Verdict.STABLE:
                 continue
-            J[i, j] = np.mean([simulate_loop(axis, a, cfg.cost.horizon,
-                                             coulomb=im.coulomb_friction,
-                                             noise_std=im.force_noise_std, seed=s).J2
+            J[i, j] = np.mean([simulate_loop(ax, a, horizon, coulomb=coulomb_friction,
+                                             noise_std=force_noise_std, seed=s).J2
                                for s in seeds])
     best = np.nanargmin(np.where(np.isnan(J), np.inf, J), axis=1)
     return NonlinearDutyCycles(lin.desired_stiffness, lin.environment_stiffness, lin.alpha, J,
                                lin.alpha[best], lin.alpha_opt, tuple(seeds))
-
-
-def optimal_alpha(cfg: Config, target: Target, *, tol: float = DEFAULT_TOL):
-    """α* for the configured environment and a given target: (α*, α grid, J2, verdicts).
-
-    J2 (60) over every α = j/N by the exact evaluator; α* minimises it over the stable α only.
-    Raises :class:`~hiac_design.exceptions.ParameterError` when no α is stable.
-    """
-    axis = axis_models(cfg, target)[0]
-    N = axis.N
-    grid = np.arange(N + 1) / N
-    ev = evaluate_batch([axis], grid, cfg.cost.horizon, tol=tol)
-    stable = ev.verdict[0] == Verdict.STABLE
-    if not stable.any():
-        raise ParameterError("no duty cycle is stable for this target and environment",
-                             parameter="switching.duty_cycle")
-    J = np.where(stable, ev.J2[0], np.inf)
-    return float(grid[int(np.argmin(J))]), grid, ev.J2_raw[0], ev.verdict[0]
-
-
-def configured_alpha(cfg: Config, target: Target, alpha: float | str | None = None) -> float:
-    """The duty cycle to evaluate: ``alpha`` if given, else ``[switching] duty_cycle``;
-    ``"optimal"`` means α* for this target and the configured environment."""
-    a = cfg.switching.duty_cycle if alpha is None else alpha
-    return optimal_alpha(cfg, target)[0] if a == "optimal" else float(a)

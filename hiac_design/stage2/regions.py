@@ -35,30 +35,19 @@ import math
 from collections.abc import Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
-import xarray as xr
 
-from .._validate import as_vector
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
-from .switched import DEFAULT_TOL, Verdict, classify, switched_system
+from .sweeps import LABELS, UNITS, RegionResult, SweepResult, grid_values, sweep_dataset
+from .switched import DEFAULT_TOL, switched_system
 
-__all__ = ["SWEEPABLE", "UNITS", "RegionResult", "sweep_nominal"]
+__all__ = ["LABELS", "SWEEPABLE", "UNITS", "RegionResult", "SweepResult", "sweep_nominal"]
 
 SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
-UNITS = {"alpha": "1", "delta": "s", "Lp": "1/s²", "Lv": "1/s", "Cd": "N·s/m", "Kd": "N/m",
-         "Hd": "kg", "Hm": "kg", "Cm": "N·s/m", "Gm": "N/m", "Kd_ref": "N/m", "ke": "N/m",
-         "d": "samples", "mhat_ratio": "1"}
-LABELS = {"alpha": "duty cycle α", "delta": "switching period δ", "Lp": "inner-loop L_p",
-          "Lv": "inner-loop L_v", "Cd": "target damping C_d", "Kd": "target stiffness K_d",
-          "Hd": "target inertia H_d", "Hm": "environment inertia H_m",
-          "Cm": "environment damping C_m", "Gm": "environment stiffness G_m",
-          "ke": "environment stiffness k_e", "d": "force delay d",
-          "mhat_ratio": "inertia estimate m̂/m"}
 _MATRIX_PARAMS = ("Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
 # Block-triangularity residual accepted by the "structure" evaluator (relative to ‖A‖).
 _STRUCTURE_RTOL = 1e-12
@@ -209,87 +198,6 @@ def _eval_chunk(grid: _Grid, method: str, start: int, stop: int) -> np.ndarray:
     return _EVALUATORS[method](grid, np.arange(start, stop))
 
 
-@dataclass(frozen=True, eq=False)
-class RegionResult:
-    """A stability sweep: ``dataset`` has ``spectral_radius``, ``margin``, ``verdict``
-    (int8: 1 stable, 0 marginal, −1 unstable) and ``stable`` over the swept dimensions."""
-
-    dataset: xr.Dataset
-
-    @property
-    def spectral_radius(self) -> xr.DataArray:
-        return self.dataset["spectral_radius"]
-
-    @property
-    def stable(self) -> xr.DataArray:
-        return self.dataset["stable"]
-
-    @property
-    def verdict(self) -> xr.DataArray:
-        return self.dataset["verdict"]
-
-    @property
-    def margin(self) -> xr.DataArray:
-        return self.dataset["margin"]
-
-    def to_netcdf(self, path: str | Path) -> None:
-        self.dataset.to_netcdf(path, engine="netcdf4")
-
-    @classmethod
-    def from_netcdf(cls, path: str | Path) -> RegionResult:
-        with xr.open_dataset(path, engine="netcdf4") as ds:
-            return cls(ds.load())
-
-    def plot(self, *, x: str | None = None, y: str | None = None, ax=None):
-        """ρ over two swept dimensions with the stability boundary ρ = 1 as a contour.
-
-        Other swept dimensions must have length 1. Returns the matplotlib Axes.
-        """
-        import matplotlib.pyplot as plt
-
-        rho = self.spectral_radius.squeeze()
-        dims = list(rho.dims)
-        if len(dims) != 2:
-            raise ParameterError(f"plot needs exactly two swept dimensions of length > 1, got "
-                                 f"{dims}; select the others first", parameter="dims")
-        y = y or dims[0]
-        x = x or (dims[1] if dims[1] != y else dims[0])
-        rho = rho.transpose(y, x)
-        if ax is None:
-            _, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-        X, Y = rho[x].values, rho[y].values
-        mesh = ax.pcolormesh(X, Y, rho.values, shading="auto", cmap="viridis")
-        ax.figure.colorbar(mesh, ax=ax, label="spectral radius ρ")
-        if np.nanmin(rho.values) < 1 < np.nanmax(rho.values):
-            ax.contour(X, Y, rho.values, levels=[1.0], colors="red", linewidths=1.5)
-        marg = self.verdict.squeeze().transpose(y, x).values == Verdict.MARGINAL
-        if marg.any():
-            yy, xx = np.nonzero(marg)
-            ax.scatter(X[xx], Y[yy], s=4, c="orange", label="marginal")
-            ax.legend(loc="upper right")
-        ax.set_xlabel(f"{LABELS.get(x, x)} [{UNITS.get(x, '')}]")
-        ax.set_ylabel(f"{LABELS.get(y, y)} [{UNITS.get(y, '')}]")
-        fixed = {k: v for k, v in self.dataset.attrs.items() if k.startswith("fixed_")}
-        title = self.dataset.attrs.get("model", "") + " model; red: ρ = 1"
-        if fixed:
-            title += "\n" + ", ".join(f"{k[6:]}={v:.4g}" for k, v in fixed.items())
-        ax.set_title(title, fontsize=9)
-        return ax
-
-
-def _grid_values(name: str, value: Any) -> np.ndarray:
-    v = as_vector(value, name=name)
-    if name == "alpha" and (v.min() < 0 or v.max() > 1):
-        raise ParameterError("values must lie in [0, 1]", parameter="alpha")
-    if name == "delta" and v.min() <= 0:
-        raise ParameterError("values must be > 0 s", parameter="delta")
-    if name in ("Lp", "Lv", "Hd") and v.min() <= 0:
-        raise ParameterError("values must be > 0", parameter=name)
-    if name == "Hm" and v.min() < 0:
-        raise ParameterError("values must be >= 0", parameter=name)
-    return v
-
-
 def sweep_nominal(
     target: Target,
     environment: Environment,
@@ -303,7 +211,7 @@ def sweep_nominal(
     chunk_size: int = 1 << 18,
     executor: Executor | None = None,
     progress: bool | None = None,
-) -> RegionResult:
+) -> SweepResult:
     """ρ(Φ(α, δ)) of the nominal switched system on the product of ``grids``.
 
     Parameters
@@ -335,9 +243,9 @@ def sweep_nominal(
             raise ParameterError(f"cannot be swept; sweepable: {', '.join(SWEEPABLE)}",
                                  parameter=name)
     dims = tuple(grids)
-    coords = tuple(_grid_values(k, grids[k]) for k in dims)
-    a0 = float(_grid_values("alpha", alpha)[0])
-    d0 = float(_grid_values("delta", delta)[0])
+    coords = tuple(grid_values(k, grids[k]) for k in dims)
+    a0 = float(grid_values("alpha", alpha)[0])
+    d0 = float(grid_values("delta", delta)[0])
     switched_system(target, environment, inner_loop)  # validates dimensions
     base = {"Lp": inner_loop.Lp, "Lv": inner_loop.Lv, "Cd": target.damping,
             "Kd": target.stiffness, "Hd": target.inertia, "Hm": environment.inertia,
@@ -363,20 +271,11 @@ def sweep_nominal(
             bar.update(e - s)
     bar.close()
     rho = rho.reshape(grid.shape)
-    verdict = classify(rho, tol=tol) if rho.ndim else np.array(classify(rho, tol=tol))
-    ds = xr.Dataset(
-        {"spectral_radius": (dims, rho, {"long_name": "spectral radius of Φ(α, δ) (52)"}),
-         "margin": (dims, 1.0 - rho, {"long_name": "stability margin 1 − ρ"}),
-         "verdict": (dims, np.asarray(verdict, dtype=np.int8),
-                     {"flag_values": [-1, 0, 1],
-                      "flag_meanings": "unstable marginal stable"}),
-         "stable": (dims, np.asarray(verdict) == Verdict.STABLE)},
-        coords={k: (k, c, {"units": UNITS[k], "long_name": LABELS[k]})
-                for k, c in zip(dims, coords, strict=True)},
-        attrs={"model": "nominal", "method": used, "tol": tol,
+    ds = sweep_dataset(
+        dims, coords, rho, tol=tol, long_name="spectral radius of Φ(α, δ) (52)",
+        attrs={"model": "nominal", "method": used,
                **{f"fixed_{k}": float(v[0, 0]) for k, v in base.items()
                   if k not in dims and v.shape == (1, 1)},
                **({"fixed_alpha": a0} if "alpha" not in dims else {}),
-               **({"fixed_delta": d0} if "delta" not in dims else {})},
-    )
-    return RegionResult(ds)
+               **({"fixed_delta": d0} if "delta" not in dims else {})})
+    return SweepResult(ds)

@@ -1,7 +1,7 @@
 """Gain tuning with casadi/IPOPT: inner-loop gains (L_p, L_v) that minimise the worst-case
 implementation cost J2 (60) over an environment-stiffness range.
 
-For every environment k_e of a design grid the target is the LQR-optimal one (27) and α is
+For every environment stiffness G_m of a design grid the target is the LQR-optimal one (27) and α is
 that environment's α* from its duty-cycle map (recomputed at the current gains between IPOPT
 rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT solves
 
@@ -12,11 +12,10 @@ rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT
 
 with exact first and second derivatives: the per-sample maps are affine in (L_p, L_v)
 (G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), J2 is built from them
-symbolically in casadi from the same period map and error rows as
-:func:`~hiac_design.stage2.implementation.evaluate_batch` (period by period, with ε = x − x_ref
-as a state), and casadi differentiates it. The result is re-evaluated by the exact evaluator
-(eigenvalues for ρ, not the surrogate) on a denser stiffness grid, against the paper's
-L_p = 1e6, L_v = 500 at their own best α.
+symbolically in casadi from the same period map and error rows as the exact evaluator
+(period by period, with ε = x − x_ref as a state), and casadi differentiates it. The result
+is re-evaluated by the exact evaluator (eigenvalues for ρ, not the surrogate) on a denser
+stiffness grid, against the paper's L_p = 1e6, L_v = 500 at their own best α.
 """
 
 from __future__ import annotations
@@ -25,16 +24,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Config, samples_per
+from .._validate import samples_per
 from ..exceptions import ParameterError, SolverError
-from ..stage1.lqr import lqr_target
-from .implementation import axis_models, evaluate_batch, initial_state, sample_maps
+from ..params import Adaptation, Environment
+from .duty_map import lqr_axes
+from .implementation import AxisModel, evaluate_batch, initial_state, sample_maps, snap_alpha
+from .sweeps import stiffness_grid
 from .switched import Verdict
 
 __all__ = ["TuneResult", "tune_inner_loop", "tune_with_period", "worst_case"]
 
 _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
-HESSIAN = "exact"  # casadi differentiates the whole model twice
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,27 +60,27 @@ class TuneResult:
         return self.baseline_worst_J2 / self.worst_J2
 
 
-def _axes(cfg: Config, ks) -> list:
-    out = []
-    for k in ks:
-        env = cfg.environment.with_stiffness(float(k))
-        t = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
-        out.append(axis_models(cfg, t, environment_stiffness=float(k))[0])
-    return out
+def worst_case(environment: Environment, adaptation: Adaptation, axis: AxisModel, stiffness,
+               *, Lp: float, Lv: float, horizon: float):
+    """(α*, J2 at α*, ρ at α*) per environment by the exact evaluator, for gains (L_p, L_v).
 
-
-def worst_case(cfg: Config, ks, *, Lp: float, Lv: float):
-    """(α*, J2 at α*, ρ at α*) per environment by the exact evaluator, for gains (L_p, L_v)."""
-    axes = [a.with_(Lp=Lp, Lv=Lv) for a in _axes(cfg, ks)]
+    Each environment has its LQR target (27); α* and J2 are NaN where no α is stable.
+    """
+    axes = [a.with_(Lp=Lp, Lv=Lv) for a in lqr_axes(environment, adaptation, axis, stiffness)]
     N = axes[0].N
-    ev = evaluate_batch(axes, np.arange(N + 1) / N, cfg.cost.horizon)
+    ev = evaluate_batch(axes, np.arange(N + 1) / N, horizon)
     stable = ev.verdict == Verdict.STABLE
     J = np.where(stable, ev.J2, np.inf)
     j = np.argmin(J, axis=1)
     rows = np.arange(len(axes))
     ok = stable.any(axis=1)
-    return (np.where(ok, ev.alpha[j], np.nan), np.where(ok, ev.J2[rows, j], np.inf),
+    return (np.where(ok, ev.alpha[j], np.nan), np.where(ok, ev.J2[rows, j], np.nan),
             ev.spectral_radius[rows, j])
+
+
+def _worst(J: np.ndarray) -> float:
+    """The worst cost of a set; inf when one of them does not exist (for comparisons)."""
+    return float(np.max(J)) if np.all(np.isfinite(J)) else float("inf")
 
 
 def _affine(axis):
@@ -101,7 +101,7 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
     maps, S = _affine(axis)
     N = axis.N
     K = samples_per(horizon, axis.ts, name="cost.horizon")
-    Ni = N - round(alpha * N)
+    _, Ni = snap_alpha(alpha, N)
     D = maps["imp"][0].shape[0]
     q = axis.Ur.shape[0]
     ir = S + q
@@ -150,19 +150,19 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
     return logJ, logn / 2**_SQUARINGS
 
 
-def _ipopt_round(ca, cfg, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
+def _ipopt_round(ca, horizon, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
     """One IPOPT solve with the duty cycles fixed; returns (log10 gains, status)."""
     p, v, t = ca.SX.sym("p"), ca.SX.sym("v"), ca.SX.sym("t")
     g, ubg, logJs = [], [], []
     for a, al in zip(axes, alphas, strict=True):
-        logJ, logrho = _casadi_env(ca, a, float(al), cfg.cost.horizon, p, v)
+        logJ, logrho = _casadi_env(ca, a, float(al), horizon, p, v)
         logJs.append(logJ)
         g += [logJ - t, logrho]
         ubg += [0.0, float(np.log(1 - margin))]
     nlp = {"x": ca.vertcat(p, v, t), "f": t, "g": ca.vertcat(*g)}
     solver = ca.nlpsol("tune", "ipopt", nlp, {
         "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-        "ipopt.hessian_approximation": HESSIAN, "ipopt.max_iter": 200,
+        "ipopt.hessian_approximation": "exact", "ipopt.max_iter": 200,
         "ipopt.tol": 1e-8})
     f0 = ca.Function("f0", [p, v], [ca.vertcat(*logJs)])
     t0 = float(np.max(np.array(f0(x[0], x[1])))) + 1e-3
@@ -173,81 +173,86 @@ def _ipopt_round(ca, cfg, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
     return np.array(sol["x"]).ravel()[:2], solver.stats()["return_status"]
 
 
-def tune_inner_loop(cfg: Config, *, stiffness: tuple[float, float] = (20.0, 1000.0),
+def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
+                    horizon: float, stiffness: tuple[float, float] = (20.0, 1000.0),
                     design_points: int = 5, check_points: int = 25, margin: float = 2e-3,
                     rounds: int = 3, Lp_bounds=(1e2, 1e7), Lv_bounds=(1.0, 2000.0),
                     baseline=(1e6, 500.0), coarse: int = 7) -> TuneResult:
     """Tune (L_p, L_v) for the worst-case J2 over the stiffness range (1-DOF).
 
-    The problem is not convex, so IPOPT starts from the best point of a coarse log-spaced
+    Every environment G_m of the range has its LQR target (27) and its own α*; ``axis``
+    gives the rest of the implementation model (its gains are the ones replaced). The
+    problem is not convex, so IPOPT starts from the best point of a coarse log-spaced
     ``coarse`` x ``coarse`` grid of (L_p, L_v) (evaluated exactly), or from ``baseline``
     (the paper's gains) if that is better.
     """
     import casadi as ca
 
-    if cfg.n != 1:
+    if environment.n != 1:
         raise ParameterError("tuning is per axis; give a 1-DOF configuration",
                              parameter="environment")
     lo, hi = (float(v) for v in stiffness)
     if not (0 < lo <= hi and np.isfinite(hi)):
         raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")
-    design = list(np.geomspace(lo, hi, design_points))
-    check = np.geomspace(lo, hi, check_points)
+    design = list(stiffness_grid(lo, hi, design_points))
+    check = stiffness_grid(lo, hi, check_points)
+
+    def worst(ks, Lp, Lv):
+        return worst_case(environment, adaptation, axis, ks, Lp=Lp, Lv=Lv, horizon=horizon)
+
     best, x = np.inf, np.log10(np.array(baseline, dtype=float))
     candidates = [tuple(baseline)] + [
         (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
     for Lp0, Lv0 in candidates:  # coarse start, judged on the check grid
-        worst = float(np.max(worst_case(cfg, check, Lp=Lp0, Lv=Lv0)[1]))
-        if worst < best:
-            best, x = worst, np.log10([Lp0, Lv0])
+        w = _worst(worst(check, Lp0, Lv0)[1])
+        if w < best:
+            best, x = w, np.log10([Lp0, Lv0])
     status, done = "not run", 0
     best_status = "coarse grid (IPOPT did not improve on it)"
     # Exchange method for the semi-infinite minimax: optimise on the design environments,
     # then add the worst environment of the check grid if it is worse than the design set.
     for done in range(1, rounds + 1):  # noqa: B007
-        alphas, _, _ = worst_case(cfg, design, Lp=10 ** x[0], Lv=10 ** x[1])
+        alphas, _, _ = worst(design, 10 ** x[0], 10 ** x[1])
         if np.any(~np.isfinite(alphas)):
             raise SolverError("no stable duty cycle for some design environment at the "
                               "starting gains; start from stabilising gains", parameter="tune")
-        x_new, status = _ipopt_round(ca, cfg, _axes(cfg, design), alphas, x, margin,
-                                     Lp_bounds, Lv_bounds)
-        _, J_check, _ = worst_case(cfg, check, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
-        worst_check = float(np.max(J_check))
+        x_new, status = _ipopt_round(ca, horizon, lqr_axes(environment, adaptation, axis, design),
+                                     alphas, x, margin, Lp_bounds, Lv_bounds)
+        _, J_check, _ = worst(check, 10 ** x_new[0], 10 ** x_new[1])
+        worst_check = _worst(J_check)
         if worst_check < best:  # keep the best gains seen, judged on the check grid
             best, x, best_status = worst_check, x_new, status
-        _, J_design, _ = worst_case(cfg, design, Lp=10 ** x_new[0], Lv=10 ** x_new[1])
-        k_worst = float(check[int(np.argmax(J_check))])
-        if worst_check <= 1.01 * float(np.max(J_design)) or k_worst in design:
+        _, J_design, _ = worst(design, 10 ** x_new[0], 10 ** x_new[1])
+        k_worst = float(check[int(np.argmax(np.where(np.isfinite(J_check), J_check, np.inf)))])
+        if worst_check <= 1.01 * _worst(J_design) or k_worst in design:
             break
         design.append(k_worst)
     Lp, Lv = float(10 ** x[0]), float(10 ** x[1])
-    a_t, J_t, r_t = worst_case(cfg, check, Lp=Lp, Lv=Lv)
-    a_b, J_b, _ = worst_case(cfg, check, Lp=float(baseline[0]), Lv=float(baseline[1]))
+    a_t, J_t, r_t = worst(check, Lp, Lv)
+    a_b, J_b, _ = worst(check, float(baseline[0]), float(baseline[1]))
     return TuneResult(Lp, Lv, check, a_t, J_t, float(np.max(J_t)), a_b, J_b,
                       float(np.max(J_b)), r_t, bool(np.all(np.isfinite(J_t))), best_status, done,
-                      cfg.switching.period)
+                      axis.N * axis.ts)
 
 
-def tune_with_period(cfg: Config, *, periods, **kwargs) -> TuneResult:
+def tune_with_period(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
+                     periods, horizon: float, **kwargs) -> TuneResult:
     """Tune (L_p, L_v) for each switching period δ in ``periods`` and keep the best.
 
     δ changes the model's dimension (N = δ/t_s), so it is searched over the given candidates
     (each a multiple of t_s) rather than by IPOPT. The baseline is the paper's gains at the
-    *configured* δ, each environment at its own best α.
+    period of ``axis``, each environment at its own best α.
     """
     from dataclasses import replace as dc_replace
 
-    from ..params import Switching
-
     if not len(periods):
         raise ParameterError("give at least one switching period", parameter="periods")
-    results = []
-    for dl in periods:
-        c = cfg.replace(switching=Switching(float(dl), cfg.switching.duty_cycle))
-        results.append(tune_inner_loop(c, **kwargs))
-    best = min(results, key=lambda r: r.worst_J2)
+    results = [tune_inner_loop(environment, adaptation,
+                               axis.with_(N=samples_per(float(dl), axis.ts, name="--periods")),
+                               horizon=horizon, **kwargs) for dl in periods]
+    best = min(results, key=lambda r: _worst(np.atleast_1d(r.worst_J2)))
     base = kwargs.get("baseline", (1e6, 500.0))
-    a_b, J_b, _ = worst_case(cfg, best.environment_stiffness, Lp=float(base[0]),
-                             Lv=float(base[1]))
+    a_b, J_b, _ = worst_case(environment, adaptation, axis, best.environment_stiffness,
+                             Lp=float(base[0]), Lv=float(base[1]), horizon=horizon)
     return dc_replace(best, baseline_alpha=a_b, baseline_J2=J_b,
                       baseline_worst_J2=float(np.max(J_b)))

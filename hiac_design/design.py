@@ -1,0 +1,194 @@
+"""One resolved design: the only place a configuration becomes the objects the engines take.
+
+Data flows one way: TOML → :class:`~hiac_design.config.Config` → :func:`resolve` →
+:class:`Design` → engines (stage 1, stage 2, certificates, tuning) → results → CLI output or
+sign-off report. Below the CLI and the sign-off no module reads a configuration; every
+decision that several commands share is taken here, once:
+
+- the target stage 2 implements: ``[target]`` if given, else the LQR-optimal one (27);
+- the per-axis implementation models (:class:`~hiac_design.stage2.implementation.AxisModel`);
+- the duty cycle: ``[switching] duty_cycle`` (or the ``alpha`` a command was given), where
+  ``"optimal"`` means α* of the duty-cycle choice, computed once per design
+  (:attr:`Design.alpha_choice`);
+- the environment-stiffness range and its grid;
+- the n-DOF policy. The axes of an n-DOF configuration must be independent (diagonal
+  matrices). Stability is the worst axis'; J2 is the sum over axes; α* is reported per axis,
+  and because the axes share one switching schedule the α used is the one stable on every
+  axis with the least total J2. Engines that are per axis by nature (the duty-cycle map, the
+  tuning, the nonlinear loop) refuse n > 1 with that reason, through :meth:`Design.one_axis`.
+
+Everything is computed lazily and cached: ``hiac-design lqr`` never builds a period map, and
+one sign-off resolves α* once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .config import Config
+from .exceptions import ParameterError
+from .params import Target
+from .stage1.lqr import LqrResult, lqr_target
+from .stage2 import duty_map as _duty_map
+from .stage2.implementation import AxisModel, snap_alpha
+from .stage2.sweeps import stiffness_grid
+
+__all__ = ["Design", "axis_models", "resolve"]
+
+
+def _diag_axis(a: np.ndarray, i: int, name: str) -> float:
+    off = a - np.diag(np.diag(a))
+    if np.any(off != 0):
+        raise ParameterError("must be diagonal for the per-axis implementation model "
+                             "(independent axes)", parameter=name)
+    return float(a[i, i])
+
+
+def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
+    """The implementation model of every axis of a configuration, for a target (27)."""
+    im, env, il, ref = config.implementation, config.environment, config.inner_loop, \
+        config.reference
+    N = config.samples_per_period
+    return tuple(AxisModel(
+        m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
+        Hm=_diag_axis(env.inertia, i, "environment.inertia"),
+        Cm=_diag_axis(env.damping, i, "environment.damping"),
+        Gm=_diag_axis(env.stiffness, i, "environment.stiffness"),
+        Hd=_diag_axis(target.inertia, i, "target.inertia"),
+        Cd=_diag_axis(target.damping, i, "target.damping"),
+        Kd=_diag_axis(target.stiffness, i, "target.stiffness"),
+        Kd_ref=_diag_axis(target.reference_stiffness, i, "target.reference_stiffness"),
+        Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
+        ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.V[i],
+        z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator)
+        for i in range(config.n))
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A configuration resolved into what the engines take (see the module notes).
+
+    Construct with :func:`resolve`. Properties are computed on first use and kept.
+    """
+
+    config: Config
+    alpha_requested: float | str          # a number or "optimal"
+    stiffness_range: tuple[float, float]  # [signoff] environment_stiffness unless overridden
+
+    # --- the configuration's sections, typed ------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.config.n
+
+    @property
+    def environment(self):
+        return self.config.environment
+
+    @property
+    def adaptation(self):
+        return self.config.adaptation
+
+    @property
+    def inner_loop(self):
+        return self.config.inner_loop
+
+    @property
+    def implementation(self):
+        return self.config.implementation
+
+    @property
+    def horizon(self) -> float:
+        """Cost horizon of (60)."""
+        return self.config.cost.horizon
+
+    @property
+    def period(self) -> float:
+        """Switching period δ."""
+        return self.config.switching.period
+
+    @property
+    def samples_per_period(self) -> int:
+        """N = δ / t_s."""
+        return self.config.samples_per_period
+
+    @property
+    def desired_stiffness(self) -> np.ndarray:
+        """The duty-cycle map's grid of k_d*."""
+        return self.config.duty_map.desired_stiffness
+
+    # --- decisions, each taken once ---------------------------------------------------------
+    @cached_property
+    def lqr(self) -> LqrResult:
+        """The LQR solution (11)–(12) and target (27) of the configured environment."""
+        return lqr_target(self.environment, self.adaptation)
+
+    @cached_property
+    def target(self) -> Target:
+        """The target stage 2 implements: ``[target]`` if given, else the LQR-optimal one."""
+        if self.config.target is not None:
+            return self.config.target
+        return self.lqr.target.as_target()
+
+    @property
+    def target_source(self) -> str:
+        return "configured [target]" if self.config.target is not None else "LQR-optimal (27)"
+
+    @cached_property
+    def axes(self) -> tuple[AxisModel, ...]:
+        """The implementation model of every axis, for :attr:`target`."""
+        return axis_models(self.config, self.target)
+
+    def one_axis(self, what: str) -> AxisModel:
+        """The single axis of a 1-DOF design; for n > 1 a clear refusal naming ``what``."""
+        if self.n != 1:
+            raise ParameterError(f"{what} is per axis; give a 1-DOF configuration "
+                                 f"(this one has {self.n} axes)", parameter="environment")
+        return self.axes[0]
+
+    @cached_property
+    def alpha_choice(self) -> _duty_map.DutyCycleChoice:
+        """α* over j/N for the configured environment and target (every axis), once."""
+        return _duty_map.optimal_alpha(self.axes, horizon=self.horizon)
+
+    @cached_property
+    def alpha(self) -> float:
+        """The duty cycle to evaluate (not yet snapped; see :attr:`alpha_snapped`)."""
+        if self.alpha_requested == "optimal":
+            return self.alpha_choice.alpha_opt
+        return float(self.alpha_requested)
+
+    @property
+    def alpha_snapped(self) -> float:
+        """:attr:`alpha` on the grid j/N."""
+        return snap_alpha(self.alpha, self.samples_per_period)[0]
+
+    @property
+    def alpha_is_optimal(self) -> bool:
+        return self.alpha_requested == "optimal"
+
+    def stiffness_grid(self, points: int) -> np.ndarray:
+        """The environment-stiffness range gridded with ``points`` points."""
+        return stiffness_grid(*self.stiffness_range, points)
+
+
+def resolve(config: Config, *, alpha: float | str | None = None,
+            stiffness: tuple[float, float] | None = None) -> Design:
+    """Resolve a configuration into a :class:`Design`.
+
+    Parameters
+    ----------
+    config : Config
+        A validated configuration.
+    alpha : float or "optimal", optional
+        Overrides ``[switching] duty_cycle`` (a command's ``--alpha``).
+    stiffness : (float, float), optional
+        Overrides ``[signoff] environment_stiffness`` (a command's ``--environment-stiffness``).
+    """
+    a = config.switching.duty_cycle if alpha is None else alpha
+    if a != "optimal":
+        a = float(a)
+    k = config.signoff.environment_stiffness if stiffness is None else stiffness
+    return Design(config, a, (float(k[0]), float(k[1])))

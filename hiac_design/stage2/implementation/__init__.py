@@ -1,0 +1,39 @@
+"""The implementation model (docs/models.md): the sampled-data loop where the duty cycle matters.
+
+- :mod:`.model` — one axis (:class:`AxisModel`), the schedule (:func:`snap_alpha`) and the
+  per-sample maps;
+- :mod:`.loop` — the reference: the controller run sample by sample;
+- :mod:`.evaluator` — the fast exact evaluator: period maps, J2 (60) and ρ;
+- :mod:`.sweep` — stability sweeps over α, δ, gains, stiffness, delay and inertia estimate.
+
+Every function here takes axis models, never a configuration: a configuration becomes axis
+models in :func:`hiac_design.design.resolve`.
+"""
+
+from .evaluator import (
+    CostResult,
+    Evaluation,
+    evaluate,
+    evaluate_batch,
+    period_map_homogeneous,
+    period_maps,
+    spectral_radii,
+    spectral_radius_batch,
+)
+from .loop import LoopResult, loop_period_map, simulate_loop
+from .model import (
+    AxisModel,
+    initial_state,
+    reference_map,
+    sample_maps,
+    snap_alpha,
+    tracking_transform,
+)
+from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
+
+__all__ = [
+    "IMPLEMENTATION_SWEEPABLE", "AxisModel", "CostResult", "Evaluation", "LoopResult",
+    "evaluate", "evaluate_batch", "initial_state", "loop_period_map", "period_map_homogeneous",
+    "period_maps", "reference_map", "sample_maps", "simulate_loop", "snap_alpha",
+    "spectral_radii", "spectral_radius_batch", "sweep_implementation", "tracking_transform",
+]

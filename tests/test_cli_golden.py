@@ -1,0 +1,119 @@
+"""Every number the command line printed before the one-design refactor is printed unchanged.
+
+Reference: ``tests/data/cli_golden/*.json``, the ``--json`` output of each sub-command on the
+embedded default (and the sign-off of ``examples/optimal.toml``), recorded from main at commit
+a792c2c, before the configuration was resolved in one place (``hiac_design.design``). Numbers
+must agree to 1e-9 relative to the size of their key's values; booleans, verdicts, names and
+the set of keys must be equal. Prose (``why``, ``detail``, ``reason``, …) may be reworded, and
+keys may be added.
+"""
+
+from __future__ import annotations
+
+import json
+from numbers import Number
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiac_design.cli import main
+
+GOLDEN = Path(__file__).parent / "data" / "cli_golden"
+ROOT = Path(__file__).parent.parent
+PROSE = {"why", "detail", "reason", "proves", "does_not_prove", "limit", "report_json",
+         "report_html", "versions", "figures"}
+RTOL = 1e-9
+
+COMMANDS = {
+    "lqr": ["lqr"],
+    "stiffness_desired": ["stiffness", "--desired", "154.36", "--Q2", "30000", "--R", "1"],
+    "stiffness_environment": ["stiffness", "--environment", "20"],
+    "adp": ["adp"],
+    "region_nominal": ["region"],
+    "region_implementation": ["region", "--model", "implementation"],
+    "cost": ["cost"],
+    "cost_alpha": ["cost", "--alpha", "0.35"],
+    "duty_map": ["duty-map"],
+    "simulate": ["simulate", "--alpha", "0.4"],
+    "certify_nominal": ["certify"],
+    "certify_implementation": ["certify", "--model", "implementation"],
+    "tune": ["tune", "--design-points", "3", "--check-points", "5", "--coarse", "3"],
+    "signoff": ["signoff"],
+    "signoff_optimal": ["signoff", str(ROOT / "examples" / "optimal.toml")],
+}
+EXIT = {"signoff": 1}  # the default sign-off fails two checks on purpose (README)
+# The recorded tune ran IPOPT to its iteration limit (ipopt_status
+# "Maximum_Iterations_Exceeded"): its gains were wherever IPOPT stopped. Since the LQR target
+# of each environment comes from the one batched ARE solve (targets change by ~1e-15), IPOPT
+# converges ("Solve_Succeeded") to gains with a lower worst-case J2. The numbers that do not
+# depend on where IPOPT stopped (the stiffness grid, the baseline at the paper's gains, α*
+# per environment) must still be unchanged; the tuned result must be no worse.
+TUNED = {"Lp", "Lv", "worst_J2", "J2", "spectral_radius", "improvement", "ipopt_status"}
+
+
+def _numbers(obj) -> list[float]:
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return []
+    if isinstance(obj, Number):
+        return [float(obj)]
+    if isinstance(obj, dict):
+        return [x for v in obj.values() for x in _numbers(v)]
+    if isinstance(obj, list):
+        return [x for v in obj for x in _numbers(v)]
+    return []
+
+
+def _compare(new, ref, path: str, scale: float) -> None:  # noqa: C901
+    if isinstance(ref, dict):
+        assert isinstance(new, dict), path
+        missing = set(ref) - set(new)
+        assert not missing, f"{path}: keys {sorted(missing)} are no longer printed"
+        for k, v in ref.items():
+            if k in PROSE:
+                continue
+            sub = max((abs(x) for x in _numbers(v)), default=0.0)
+            _compare(new[k], v, f"{path}.{k}", sub)
+    elif isinstance(ref, list):
+        assert isinstance(new, list) and len(new) == len(ref), f"{path}: length changed"
+        for i, (a, b) in enumerate(zip(new, ref, strict=True)):
+            _compare(a, b, f"{path}[{i}]", scale)
+    elif isinstance(ref, bool) or ref is None or isinstance(ref, str):
+        assert new == ref, f"{path}: {new!r} != {ref!r}"
+    else:
+        assert isinstance(new, Number) and not isinstance(new, bool), f"{path}: {new!r}"
+        assert abs(new - ref) <= RTOL * max(abs(ref), scale, 1e-300), \
+            f"{path}: {new!r} != {ref!r}"
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_cli_numbers_unchanged(name, capsys, tmp_path):
+    argv = list(COMMANDS[name])
+    if argv[0] == "signoff":
+        argv += ["-o", str(tmp_path / "out")]
+    code = main([*argv, "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == EXIT.get(name, 0)
+    ref = json.loads((GOLDEN / f"{name}.json").read_text())
+    if name == "tune":
+        assert ref["ipopt_status"] == "Maximum_Iterations_Exceeded"
+        assert out["ipopt_status"] == "Solve_Succeeded"
+        assert out["worst_J2"] <= ref["worst_J2"]
+        assert out["all_stable"]
+        ref = {k: v for k, v in ref.items() if k not in TUNED}
+    _compare(out, ref, "", 0.0)
+    if argv[0] == "signoff":  # the written report carries the same checks
+        written = json.loads((tmp_path / "out" / "report.json").read_text())
+        _compare({"checks": written["checks"]}, {"checks": ref["checks"]}, "", 0.0)
+
+
+def test_golden_comparison_can_fail():
+    """The comparison is not vacuous: a change in the 10th digit, a missing key or a flipped
+    verdict are each caught."""
+    ref = json.loads((GOLDEN / "cost.json").read_text())
+    for bad in ({**ref, "J2": ref["J2"] * (1 + 1e-8)}, {k: v for k, v in ref.items()
+                                                       if k != "J2"},
+                {**ref, "stable": not ref["stable"]}):
+        with pytest.raises(AssertionError):
+            _compare(bad, ref, "", 0.0)
+    assert np.isfinite(ref["J2"])
