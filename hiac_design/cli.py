@@ -214,11 +214,7 @@ def _alpha_choice_keys(design) -> dict[str, Any]:
 
 
 def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.duty_map import duty_map
-
-    design = _design(cfg)
-    dm = duty_map(cfg.environment, cfg.adaptation, design.one_axis("the duty-cycle map"),
-                  desired_stiffness=design.desired_stiffness, horizon=design.horizon)
+    dm = _design(cfg).duty_map()
     payload = {"desired_stiffness": dm.desired_stiffness,  # NaN J2 (unstable) become null
                "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
                "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}

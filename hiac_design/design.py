@@ -169,6 +169,13 @@ class Design:
     def alpha_is_optimal(self) -> bool:
         return self.alpha_requested == "optimal"
 
+    def duty_map(self, *, desired_stiffness=None, alphas=None):
+        """The duty-cycle map of this design (1-DOF): ``[duty_map]`` grid unless given."""
+        kd = self.desired_stiffness if desired_stiffness is None else desired_stiffness
+        return _duty_map.duty_map(self.environment, self.adaptation,
+                                  self.one_axis("the duty-cycle map"), desired_stiffness=kd,
+                                  horizon=self.horizon, alphas=alphas)
+
     def stiffness_grid(self, points: int) -> np.ndarray:
         """The environment-stiffness range gridded with ``points`` points."""
         return stiffness_grid(*self.stiffness_range, points)

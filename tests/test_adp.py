@@ -36,7 +36,7 @@ JJ_X0 = [10, 2, 10, 2, -1, -2]
 @pytest.mark.parametrize("ke", sorted(PAPER_STIFFNESS.values()))
 def test_paper_environments_match_are_and_kleinman(cfg, ke):
     """Noise-free, exact integrals, the paper's K0 and exploration (Section 4.1)."""
-    res = adp.adapt_impedance(cfg.replace(environment=cfg.environment.with_stiffness(ke)))
+    res = adp.adapt_impedance(cfg.environment.with_stiffness(ke), cfg.adaptation)
     assert res.relative_error <= 1e-8
     assert res.kleinman_error <= 1e-8
     assert res.transition_hurwitz
@@ -46,7 +46,7 @@ def test_paper_environments_match_are_and_kleinman(cfg, ke):
 def test_iterates_equal_kleinman_step_by_step(cfg):
     env = cfg.environment.with_stiffness(20.0)
     model = stage1_model(env, cfg.adaptation)
-    res = adp.adapt_impedance(cfg.replace(environment=env))
+    res = adp.adapt_impedance(env, cfg.adaptation)
     K = cfg.adaptation.K0
     for Kk in res.result.iterations[1:]:
         _, K = kleinman_step(model.A, model.B, model.Q, model.R, K)
@@ -114,17 +114,20 @@ def test_missing_excitation_is_refused(cfg, capsys, tmp_path, text):
     assert "rank" in err and "< 9" in err and "adaptation.exploration" in err
     from hiac_design import parse_config
 
+    bad = parse_config(text)
     with pytest.raises(RankConditionError, match="miss"):
-        adp.adapt_impedance(parse_config(text))
+        adp.adapt_impedance(bad.environment, bad.adaptation)
 
 
 def test_logged_data_quadrature_1khz(cfg):
     """Logged 1 kHz samples by Simpson and trapezoid quadrature, noise-free and with noise."""
-    err = adp.adp_error_study(cfg, force_noise=(0.0, 0.1), velocity_noise=(0.0,),
+    err = adp.adp_error_study(cfg.environment, cfg.adaptation, force_noise=(0.0, 0.1),
+                              velocity_noise=(0.0,),
                               intervals=(200,), seeds=(0,))
     assert float(err.sel(force_noise=0.0).max()) < 1e-5
     assert 1e-5 < float(err.sel(force_noise=0.1).max()) < 0.05
-    trap = adp.adp_error_study(cfg, force_noise=(0.0,), velocity_noise=(0.0,),
+    trap = adp.adp_error_study(cfg.environment, cfg.adaptation, force_noise=(0.0,),
+                               velocity_noise=(0.0,),
                                intervals=(200,), seeds=(0,), method="trapezoid")
     assert float(trap.max()) > float(err.sel(force_noise=0.0).max())  # Simpson is better
 

@@ -13,10 +13,10 @@ import json
 import numpy as np
 import pytest
 
-from hiac_design import Target
+from hiac_design import Target, axis_models
 from hiac_design.cli import main
 from hiac_design.stage2.certify import certify_implementation, certify_nominal
-from hiac_design.stage2.implementation import axis_models, loop_period_map
+from hiac_design.stage2.implementation import loop_period_map
 from hiac_design.stage2.switched import switched_system
 
 
@@ -59,7 +59,7 @@ def test_common_quadratic_lyapunov_single_environment(cfg):
 
 
 def test_implementation_certificate_verifies_against_the_loop(cfg):
-    cert = certify_implementation(cfg, cfg.target, alpha=0.5, stiffness=(20.0, 1000.0),
+    cert = certify_implementation(axis_models(cfg, cfg.target), alpha=0.5, stiffness=(20.0, 1000.0),
                                   points=7)
     assert cert.certified, cert.reason
     grid = cert.details["grid"]
@@ -73,7 +73,7 @@ def test_implementation_certificate_verifies_against_the_loop(cfg):
 
 
 def test_implementation_admittance_is_refused(cfg):
-    cert = certify_implementation(cfg, cfg.target, alpha=1.0, stiffness=(20.0, 1000.0),
+    cert = certify_implementation(axis_models(cfg, cfg.target), alpha=1.0, stiffness=(20.0, 1000.0),
                                   points=5)
     assert not cert.certified
     assert "not Schur" in cert.reason

@@ -64,7 +64,7 @@ def _numbers(obj) -> list[float]:
     return []
 
 
-def _compare(new, ref, path: str, scale: float) -> None:  # noqa: C901
+def _compare(new, ref, path: str, scale: float) -> None:
     if isinstance(ref, dict):
         assert isinstance(new, dict), path
         missing = set(ref) - set(new)

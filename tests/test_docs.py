@@ -28,14 +28,13 @@ def test_duty_map_page_compares_with_the_paper():
 
 def test_duty_map_table_matches_the_computation(cfg):
     """The α* printed in docs/duty-map.md are what duty_map computes (linear model)."""
-    from hiac_design.stage1.stiffness import desired_stiffness
-    from hiac_design.stage2.duty_map import duty_map
+    from hiac_design import desired_stiffness, resolve
 
     rows = {r.split("|")[1].strip(): r for r in (DOCS / "duty-map.md").read_text().splitlines()
             if r.startswith("| soft") or r.startswith("| medium") or r.startswith("| stiff")}
     for name, ke in (("soft", 20.0), ("medium", 150.0), ("stiff", 1000.0)):
         kd = desired_stiffness(ke, Q2=30000.0, R=1.0)
-        a = float(duty_map(cfg, desired_stiffness=[kd]).alpha_opt[0])
+        a = float(resolve(cfg).duty_map(desired_stiffness=[kd]).alpha_opt[0])
         cells = [c.strip() for c in rows[name].split("|")]
         assert cells[3] == f"{kd:.2f}"
         assert cells[4] == f"{a:.2f}"
@@ -45,14 +44,15 @@ def test_adp_table_matches_the_study(cfg):
     """docs/adp.md's table is what adp_error_study computes (seeded)."""
     import numpy as np
 
-    from hiac_design.adp import adp_error_study
+    from hiac_design import adp_error_study
 
     rows = [r for r in (DOCS / "adp.md").read_text().splitlines() if r.startswith("| 1 kHz")
             or r.startswith("| 2 kHz") or r.startswith("| 500 Hz")]
     rate = {"1 kHz": 1e-3, "2 kHz": 5e-4, "500 Hz": 2e-3}
     for row in rows:
         c = [x.strip() for x in row.split("|")[1:-1]]
-        err = adp_error_study(cfg, sample_times=(rate[c[0]],), force_noise=(float(c[1]),),
+        err = adp_error_study(cfg.environment, cfg.adaptation, sample_times=(rate[c[0]],),
+                              force_noise=(float(c[1]),),
                               velocity_noise=(float(c[2]),), intervals=(60, 200),
                               seeds=(0, 1, 2)).median("seed").values.ravel()
         for cell, value in zip(c[3:], err, strict=True):

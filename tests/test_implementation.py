@@ -15,12 +15,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hiac_design import ParameterError, lqr_target, parse_config
+from hiac_design import ParameterError, axis_models, lqr_target, parse_config, resolve
 from hiac_design.cli import main
-from hiac_design.stage2.duty_map import duty_map
 from hiac_design.stage2.implementation import (
     AxisModel,
-    axis_models,
     evaluate_batch,
     loop_period_map,
     simulate_loop,
@@ -43,7 +41,7 @@ def test_fast_equals_loop_paper_environments(cfg, ke, d, target_kind):
     env = cfg.environment.with_stiffness(ke)
     target = (cfg.target if target_kind == "section 4.2"
               else lqr_target(env, cfg.adaptation).target.as_target())
-    axis = axis_models(cfg, target, environment_stiffness=ke)[0].with_(d=d)
+    axis = axis_models(cfg, target)[0].with_(Gm=ke).with_(d=d)
     alphas = [0.0, 0.3, 0.55, 0.85, 1.0]
     ev = evaluate_batch([axis], alphas, 2.0)
     for j, a in enumerate(alphas):
@@ -103,7 +101,7 @@ def test_fast_evaluator_against_extended_precision(cfg, ke, alpha):
 
     env = cfg.environment.with_stiffness(ke)
     target = lqr_target(env, cfg.adaptation).target.as_target()
-    axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+    axis = axis_models(cfg, target)[0].with_(Gm=ke)
     G_imp, G_adm, S = sample_maps([axis])
     _, Ni = snap_alpha(alpha, axis.N)
     ref = _mp_cost(G_imp[0], G_adm[0], initial_state([axis])[0], Ni, axis.N, 2000,
@@ -141,7 +139,7 @@ def test_tracking_coordinates_remove_the_cancellation(cfg):
 
     env = cfg.environment.with_stiffness(150.0)
     target = lqr_target(env, cfg.adaptation).target.as_target()
-    axis = axis_models(cfg, target, environment_stiffness=150.0)[0]
+    axis = axis_models(cfg, target)[0].with_(Gm=150.0)
     G_imp, G_adm, S = sample_maps([axis])
     X0 = initial_state([axis])[0]
     ie = S + 3
@@ -209,7 +207,7 @@ def test_overflowing_loops_are_classified_by_eigenvalues(cfg):
 
 
 def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
-    dm = duty_map(cfg)
+    dm = resolve(cfg).duty_map()
     # the certified verdicts (most cells decided without eigenvalues) equal the verdicts of
     # the exact spectral radii on the whole map
     assert np.array_equal(dm.verdict, classify(dm.spectral_radius))
@@ -228,18 +226,18 @@ def test_duty_map_alpha_star_does_not_increase_with_ke(cfg):
 
 
 def test_duty_map_entries_equal_the_loop(cfg):
-    dm = duty_map(cfg, desired_stiffness=[60.0])
+    dm = resolve(cfg).duty_map(desired_stiffness=[60.0])
     ke = dm.environment_stiffness[0]
     env = cfg.environment.with_stiffness(ke)
     target = lqr_target(env, cfg.adaptation).target.as_target()
-    axis = axis_models(cfg, target, environment_stiffness=ke)[0]
+    axis = axis_models(cfg, target)[0].with_(Gm=ke)
     for j in (0, 7, 15):
         assert dm.J2[0, j] == pytest.approx(simulate_loop(axis, dm.alpha[j], 2.0).J2, rel=1e-9)
 
 
 def test_implementation_sweep_matches_loop(cfg):
-    res = sweep_implementation(cfg, grids={"alpha": [0.0, 0.5, 1.0], "delta": [0.01, 0.02]},
-                               target=cfg.target)
+    res = sweep_implementation(axis_models(cfg, cfg.target),
+                               grids={"alpha": [0.0, 0.5, 1.0], "delta": [0.01, 0.02]})
     axis = axis_models(cfg, cfg.target)[0]
     for i, a in enumerate([0.0, 0.5, 1.0]):
         for j, N in enumerate([10, 20]):
@@ -248,11 +246,11 @@ def test_implementation_sweep_matches_loop(cfg):
 
 
 def test_implementation_sweep_over_gains_delay_inertia(cfg):
-    grids = {"Lp": [1e4, 1e6], "Lv": [100.0, 500.0], "ke": [20.0, 1000.0], "d": [0, 6],
+    grids = {"Lp": [1e4, 1e6], "Lv": [100.0, 500.0], "Gm": [20.0, 1000.0], "d": [0, 6],
              "mhat_ratio": [0.9, 1.1], "alpha": [0.5]}
-    res = sweep_implementation(cfg, grids=grids, target=cfg.target)
+    res = sweep_implementation(axis_models(cfg, cfg.target), grids=grids)
     axis = axis_models(cfg, cfg.target)[0]
-    pick = {"Lp": 0, "Lv": 1, "ke": 1, "d": 0, "mhat_ratio": 1, "alpha": 0}
+    pick = {"Lp": 0, "Lv": 1, "Gm": 1, "d": 0, "mhat_ratio": 1, "alpha": 0}
     ref = _loop_rho(axis.with_(Lp=1e4, Lv=500.0, Gm=1000.0, d=0, mhat=1.1), 0.5)
     assert float(res.spectral_radius.isel(pick)) == pytest.approx(ref, rel=1e-9)
 
@@ -304,9 +302,9 @@ def test_bad_implementation_input(capsys, tmp_path, text, key):
 
 def test_sweep_bad_delta(cfg):
     with pytest.raises(ParameterError, match="delta"):
-        sweep_implementation(cfg, grids={"delta": [0.0205]}, target=cfg.target)
+        sweep_implementation(axis_models(cfg, cfg.target), grids={"delta": [0.0205]}, alpha=0.5)
     with pytest.raises(ParameterError, match="d"):
-        sweep_implementation(cfg, grids={"d": [-1]}, target=cfg.target)
+        sweep_implementation(axis_models(cfg, cfg.target), grids={"d": [-1]}, alpha=0.5)
 
 
 def test_nonlinear_loop_reduces_to_linear(cfg):
@@ -333,18 +331,18 @@ def test_rk4_plant_matches_zoh_without_friction(cfg):
 
 def test_two_dof_implementation_is_the_worst_axis(tmp_path):
     """n-DOF with diagonal matrices: independent axes, ρ the maximum over them, J2 the sum."""
-    from hiac_design import load_config
-    from hiac_design.stage2.implementation import evaluate
+    from hiac_design import evaluate, load_config
 
     p = tmp_path / "two.toml"
     p.write_text(TWO_DOF_TOML)
     cfg2 = load_config(p)
-    res = sweep_implementation(cfg2, grids={"alpha": [0.0, 0.5, 0.85]})
+    res = sweep_implementation(axis_models(cfg2, cfg2.target), grids={"alpha": [0.0, 0.5, 0.85]})
     axes = axis_models(cfg2, cfg2.target)
     for j, a in enumerate([0.0, 0.5, 0.85]):
         ref = max(_loop_rho(ax, a) for ax in axes)
         assert float(res.spectral_radius[j]) == pytest.approx(ref, rel=1e-9)
-    _, j2_fast, rho, _ = evaluate(cfg2, cfg2.target, 0.5)
+    r = evaluate(axes, 0.5, horizon=2.0)
+    j2_fast, rho = r.J2, r.spectral_radius
     j2_loop = sum(simulate_loop(ax, 0.5, 2.0).J2 for ax in axes)
     assert j2_fast == pytest.approx(j2_loop, rel=1e-9)
     assert rho == pytest.approx(max(_loop_rho(ax, 0.5) for ax in axes), rel=1e-9)
@@ -354,8 +352,8 @@ def test_two_dof_implementation_is_the_worst_axis(tmp_path):
 def test_chunking_does_not_change_the_numbers(cfg, envs, cells):
     """The cache chunking is bookkeeping only: any chunk sizes give the same map."""
     axes = [axis_models(cfg, lqr_target(cfg.environment.with_stiffness(k), cfg.adaptation,
-                                        crosscheck=False).target.as_target(),
-                        environment_stiffness=k)[0] for k in np.linspace(20.0, 1000.0, 7)]
+                                        crosscheck=False).target.as_target())[0].with_(Gm=k)
+            for k in np.linspace(20.0, 1000.0, 7)]
     alphas = np.arange(21) / 20
     ref = evaluate_batch(axes, alphas, 2.0)
     ev = evaluate_batch(axes, alphas, 2.0, envs_per_chunk=envs, cells_per_kernel=cells)

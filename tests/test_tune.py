@@ -7,23 +7,25 @@ import json
 import numpy as np
 import pytest
 
-from hiac_design import lqr_target
+from hiac_design import axis_models, lqr_target
 from hiac_design.cli import main
-from hiac_design.stage2.implementation import axis_models, loop_period_map, simulate_loop
+from hiac_design.stage2.implementation import loop_period_map, simulate_loop
 from hiac_design.stage2.tune import _affine, tune_inner_loop
 
 
 @pytest.fixture(scope="module")
 def tuned():
-    from hiac_design import default_config
+    from hiac_design import default_config, resolve
 
-    return default_config(), tune_inner_loop(default_config())  # the documented run
+    d = resolve(default_config())
+    return d.config, tune_inner_loop(d.environment, d.adaptation, d.one_axis("tuning"),
+                                     horizon=d.horizon)  # the documented run
 
 
 def _axis(cfg, ke, Lp, Lv):
     env = cfg.environment.with_stiffness(ke)
     t = lqr_target(env, cfg.adaptation).target.as_target()
-    return axis_models(cfg, t, environment_stiffness=ke)[0].with_(Lp=Lp, Lv=Lv)
+    return axis_models(cfg, t)[0].with_(Gm=ke, Lp=Lp, Lv=Lv)
 
 
 def test_tuned_gains_beat_the_paper_and_stay_stable(tuned):
@@ -86,7 +88,7 @@ def test_cli_tune_over_periods(capsys):
     assert out["period"] in (0.01, 0.02)
     assert out["worst_J2"] < out["baseline_worst_J2"]
     assert main(["tune", "--periods", "0.0105"]) == 2
-    assert "switching.period" in capsys.readouterr().err
+    assert "--periods" in capsys.readouterr().err  # the flag the user typed
 
 
 def test_cli_tune_bad_range(capsys):
