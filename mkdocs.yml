@@ -11,6 +11,7 @@ nav:
   - Tuning: tuning.md
   - ADP: adp.md
   - Benchmarks: benchmarks.md
+  - Models: models.md
   - Code organisation: architecture.md
   - Reference:
       - Configuration: reference/configuration.md

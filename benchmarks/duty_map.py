@@ -23,9 +23,7 @@ import time
 
 import numpy as np
 
-from hiac_design import default_config, lqr_target
-from hiac_design.stage2.duty_map import duty_map
-from hiac_design.stage2.implementation import axis_models, simulate_loop
+from hiac_design import default_config, duty_map, lqr_target, resolve, simulate_loop
 
 
 def main() -> None:
@@ -34,11 +32,18 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
     cfg = default_config()
-    duty_map(cfg)  # warm-up: imports, first-touch memory
+    design = resolve(cfg)
+    axis = design.one_axis("the duty-cycle map")
+
+    def run():
+        return duty_map(cfg.environment, cfg.adaptation, axis,
+                        desired_stiffness=design.desired_stiffness, horizon=design.horizon)
+
+    run()  # warm-up: imports, first-touch memory
     runs = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        dm = duty_map(cfg)
+        dm = run()
         runs.append(time.perf_counter() - t0)
     fast_s = statistics.median(runs)
     t0 = time.perf_counter()
@@ -56,8 +61,9 @@ def main() -> None:
         ke = dm.environment_stiffness[i]
         env = cfg.environment.with_stiffness(ke)
         target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
-        axis = axis_models(cfg, target, environment_stiffness=ke)[0]
-        ref = simulate_loop(axis, dm.alpha[j], cfg.cost.horizon)
+        cell = axis.with_(Gm=ke, Hd=target.inertia[0, 0], Cd=target.damping[0, 0],
+                          Kd=target.stiffness[0, 0], Kd_ref=target.reference_stiffness[0, 0])
+        ref = simulate_loop(cell, dm.alpha[j], cfg.cost.horizon)
         if np.isfinite(dm.J2[i, j]):
             errs.append(abs(dm.J2[i, j] - ref.J2) / abs(ref.J2))
     loop_per_cell = (time.perf_counter() - t0) / n_sub

@@ -1,4 +1,4 @@
-"""Command line: ``hiac-design <command> [CONFIG] [--json]`` (DESIGN.md section 4).
+"""Command line: ``hiac-design <command> [CONFIG] [--json]`` (docs/reference/cli.md).
 
 Exit codes: 0 success, 1 a sign-off check failed, 2 invalid input (one line on stderr that
 names the key and the fix, no traceback).

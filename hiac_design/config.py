@@ -1,4 +1,4 @@
-"""TOML configuration (DESIGN.md section 3): load, validate, write, hash.
+"""TOML configuration (docs/reference/configuration.md): load, validate, write, hash.
 
 Sections map one-to-one to the parameter objects of :mod:`hiac_design.params`. Unknown
 sections and keys are errors that give the key's dotted name. A section that is left out is

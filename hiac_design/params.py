@@ -1,7 +1,7 @@
 """Parameter objects of the HIAC method: frozen, validated on construction.
 
-Each class mirrors one section of the TOML configuration (DESIGN.md section 3) and names its
-fields by the configuration keys, so an error message can give the dotted key
+Each class mirrors one section of the TOML configuration (docs/reference/configuration.md)
+and names its fields by the configuration keys, so an error message can give the dotted key
 (``adaptation.R``) the user has to fix. Matrices are n x n for an n-DOF robot; a scalar is the
 1-DOF case. Arrays are stored read-only.
 
@@ -303,7 +303,7 @@ INTEGRATORS = ("semi-implicit-euler", "explicit-euler")
 
 @dataclass(frozen=True, eq=False)
 class Implementation(_Section):
-    """The sampled-data implementation model of DESIGN.md 2.3 (per axis)."""
+    """The sampled-data implementation model (docs/models.md), per axis."""
 
     section: ClassVar[str] = "implementation"
     sample_time: float = 1e-3

@@ -1,4 +1,4 @@
-"""TOML configuration contract (DESIGN.md section 3)."""
+"""TOML configuration contract (docs/reference/configuration.md)."""
 
 from __future__ import annotations
 

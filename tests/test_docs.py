@@ -57,3 +57,21 @@ def test_adp_table_matches_the_study(cfg):
                               seeds=(0, 1, 2)).median("seed").values.ravel()
         for cell, value in zip(c[3:], err, strict=True):
             assert cell == ("—" if np.isnan(value) else f"{value:.1e}")
+
+
+def test_user_guide_code_runs():
+    """Every Python block of docs/user-guide.md runs, in order, on the public API."""
+    import re
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    text = (DOCS / "user-guide.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 6
+    scope: dict = {}
+    for block in blocks:
+        exec(compile(block, "user-guide.md", "exec"), scope)
+    plt.close("all")

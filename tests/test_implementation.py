@@ -1,4 +1,4 @@
-"""Implementation model (DESIGN.md 2.3): the fast exact evaluator against the plain
+"""Implementation model (docs/models.md): the fast exact evaluator against the plain
 sample-by-sample loop, the duty-cycle map, and bad input.
 
 Independent references: :func:`simulate_loop` (controller code, sample by sample) for J2;
@@ -308,8 +308,8 @@ def test_sweep_bad_delta(cfg):
 
 
 def test_nonlinear_loop_reduces_to_linear(cfg):
-    """DESIGN.md 2.4: with f_c = 0 and no noise the loop is the linear model; with them it
-    differs, and the seeded noise is reproducible."""
+    """The nonlinear cross-check: with f_c = 0 and no noise the loop is the linear model;
+    with them it differs, and the seeded noise is reproducible."""
     axis = axis_models(cfg, cfg.target)[0]
     lin = simulate_loop(axis, 0.5, 0.4)
     ev = evaluate_batch([axis], [0.5], 0.4)

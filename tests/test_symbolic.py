@@ -142,3 +142,12 @@ def test_symbolic_lambdified_matches_numeric_switched(n, seed):
         f = sp.lambdify(list(vals), sym, "numpy")
         got = np.array(f(*vals.values()), dtype=float)
         np.testing.assert_allclose(got, num, rtol=1e-9, atol=1e-9 * np.abs(num).max())
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_numeric_w_transform_is_the_symbolic_one(n):
+    """The one numeric copy of the F3 transform (used by the sweeps and the certificates)
+    equals the symbolic one the proofs use."""
+    from hiac_design.stage2.switched import w_transform
+
+    np.testing.assert_array_equal(np.array(sy.similarity_w(n), dtype=float), w_transform(n))

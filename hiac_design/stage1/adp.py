@@ -433,7 +433,8 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
     return ImpedanceAdaptation(res, lqr.K, rel, kerr, target, ok, data)
 
 
-def adp_error_study(environment: Environment, adaptation: Adaptation, *, sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
+def adp_error_study(environment: Environment, adaptation: Adaptation, *,
+                    sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
                     velocity_noise=(0.0, 1e-4, 1e-3), intervals=(60, 200), seeds=(0, 1, 2),
                     method: str = "simpson"):
     """‖K − K*‖/‖K*‖ of Algorithm 1 on logged data, over sample time, noise and intervals.

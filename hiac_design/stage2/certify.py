@@ -46,7 +46,7 @@ from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
 from .implementation import AxisModel, period_map_homogeneous
 from .sweeps import stiffness_grid
-from .switched import switched_system
+from .switched import switched_system, w_transform
 
 __all__ = ["Certificate", "certify_implementation", "certify_nominal"]
 
@@ -77,8 +77,7 @@ class Certificate:
 def _w_scaling(mats: list[np.ndarray], n: int, Lp: np.ndarray, e_freq: float) -> np.ndarray:
     """Coordinates [w, ẇ/ω_w, e, ė/ω_e] (w = e − e_d) with the w block weighted so that the
     admittance coupling is of the size of the diagonal blocks: a well-posed SDP."""
-    I, Z = np.eye(n), np.zeros((n, n))
-    T = np.block([[I, Z, -I, Z], [Z, I, Z, -I], [I, Z, Z, Z], [Z, I, Z, Z]])
+    T = w_transform(n)
     ww = np.sqrt(np.max(np.linalg.eigvalsh(0.5 * (Lp + Lp.T))))
     S0 = np.diag(np.concatenate([np.ones(n), np.full(n, 1 / ww), np.ones(n),
                                  np.full(n, 1 / e_freq)])) @ T

@@ -43,7 +43,7 @@ import scipy.linalg as sla
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
 from .sweeps import LABELS, UNITS, RegionResult, SweepResult, grid_values, sweep_dataset
-from .switched import DEFAULT_TOL, switched_system
+from .switched import DEFAULT_TOL, switched_system, w_transform
 
 __all__ = ["LABELS", "SWEEPABLE", "UNITS", "RegionResult", "SweepResult", "sweep_nominal"]
 
@@ -138,10 +138,7 @@ def _structure_holds(grid: _Grid) -> bool:
         flat = int(np.ravel_multi_index(corner, grid.shape)) if grid.dims else 0
         sysm = grid.system(flat)
         n = grid.n
-        I = np.eye(n)
-        Z = np.zeros((n, n))
-        # [w, ẇ, e, ė] = T [e, ė, e_d, ė_d], w = e − e_d
-        T = np.block([[I, Z, -I, Z], [Z, I, Z, -I], [I, Z, Z, Z], [Z, I, Z, Z]])
+        T = w_transform(n)
         Tinv = np.linalg.inv(T)
         for A in (sysm.A_i, sysm.A_a):
             At = T @ A @ Tinv

@@ -51,6 +51,7 @@ __all__ = [
     "period_map",
     "spectral_radius",
     "switched_system",
+    "w_transform",
 ]
 
 DEFAULT_TOL = math.sqrt(np.finfo(float).eps)
@@ -89,9 +90,16 @@ class SwitchedSystem:
     A_i2: np.ndarray
     n: int
 
-    def modes_hurwitz(self) -> bool:
-        return bool(np.linalg.eigvals(self.A_i).real.max() < 0
-                    and np.linalg.eigvals(self.A_a).real.max() < 0)
+
+
+def w_transform(n: int) -> np.ndarray:
+    """T with T [e, ė, e_d, ė_d] = [w, ẇ, e, ė], w = e − e_d (the coordinates of F3).
+
+    In them A_i and A_a are block lower-triangular with diagonal blocks A_i2 (w) and A_i1 (e)
+    (proved in :mod:`hiac_design.symbolic`). The one numeric copy of this transform.
+    """
+    I, Z = np.eye(n), np.zeros((n, n))
+    return np.block([[I, Z, -I, Z], [Z, I, Z, -I], [I, Z, Z, Z], [Z, I, Z, Z]])
 
 
 def switched_system(target: Target, environment: Environment,
