@@ -91,6 +91,7 @@ def cmd_lqr(args: argparse.Namespace, cfg: Config) -> int:
         "K": res.K, "Y": res.Y, "target": t.to_dict(),
         "are_residual": res.are.residual, "are_relative_residual": res.are.relative_residual,
         "newton_steps": res.are.newton_steps, "crosscheck_error": res.are.crosscheck_error,
+        "crosscheck_method": res.are.crosscheck_method,
         "closed_loop_poles": res.are.closed_loop_poles,
     }
     text = (f"LQR-optimal target impedance (27)\n  K = {_fmt(res.K)}\n"

@@ -134,9 +134,11 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
         Check("ARE residual (11)", lqr.are.relative_residual <= ARE_LIMIT,
               lqr.are.relative_residual, f"relative residual <= {ARE_LIMIT:g}",
               "The optimal target (27) is only as good as the Riccati solution behind it."),
-        Check("ARE cross-check (python-control)", lqr.are.crosscheck_error <= 1e-8,
-              lqr.are.crosscheck_error, "‖K − K_control‖/‖K‖ <= 1e-8",
-              "A second solver must agree before a gain is trusted."),
+        Check("ARE cross-check (independent second algorithm)",
+              lqr.are.crosscheck_error <= 1e-8, lqr.are.crosscheck_error,
+              "‖K − K₂‖/‖K‖ <= 1e-8",
+              "A second, independent algorithm must agree before a gain is trusted.",
+              detail=f"K₂ by {lqr.are.crosscheck_method}; K by scipy's Schur method"),
     ]
     if cfg.n == 1:
         Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])

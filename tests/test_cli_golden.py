@@ -50,6 +50,34 @@ EXIT = {"signoff": 1}  # the default sign-off fails two checks on purpose (READM
 # depend on where IPOPT stopped (the stiffness grid, the baseline at the paper's gains, α*
 # per environment) must still be unchanged; the tuned result must be no worse.
 TUNED = {"Lp", "Lv", "worst_J2", "J2", "spectral_radius", "improvement", "ipopt_status"}
+# The recorded ARE cross-check compared scipy's solver with python-control's lqr, which without
+# slycot *is* scipy's solver: the difference was exactly 0.0 (FINDINGS F10). The second
+# algorithm is now independent (the Hamiltonian's stable subspace), so the difference is a
+# rounding-level number, > 0 and far below the 1e-8 limit; its check is renamed accordingly.
+OLD_CROSSCHECK = "ARE cross-check (python-control)"
+NEW_CROSSCHECK = "ARE cross-check (independent second algorithm)"
+
+
+def _independent_crosscheck(value: float) -> None:
+    assert 0.0 < value <= 1e-12
+
+
+def _amend_crosscheck(out: dict, ref: dict) -> dict:
+    """Check the new cross-check (above) and return ``ref`` without the recorded one."""
+    ref = json.loads(json.dumps(ref))
+    if "crosscheck_error" in ref:
+        assert ref["crosscheck_error"] == 0.0
+        _independent_crosscheck(out["crosscheck_error"])
+        assert out["crosscheck_method"].startswith("Hamiltonian")
+        del ref["crosscheck_error"]
+    if "checks" in ref:
+        old = next(c for c in ref["checks"] if c["name"] == OLD_CROSSCHECK)
+        new = next(c for c in out["checks"] if c["name"] == NEW_CROSSCHECK)
+        assert old["value"] == 0.0 and new["passed"] and new["status"] == "pass"
+        _independent_crosscheck(new["value"])
+        i = ref["checks"].index(old)
+        ref["checks"][i] = {**old, "name": NEW_CROSSCHECK, "value": new["value"]}
+    return ref
 
 
 def _numbers(obj) -> list[float]:
@@ -98,9 +126,10 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
     if name == "tune":
         assert ref["ipopt_status"] == "Maximum_Iterations_Exceeded"
         assert out["ipopt_status"] == "Solve_Succeeded"
-        assert out["worst_J2"] <= ref["worst_J2"]
+        assert out["worst_J2"] <= ref["worst_J2"] <= out["baseline_worst_J2"]
         assert out["all_stable"]
         ref = {k: v for k, v in ref.items() if k not in TUNED}
+    ref = _amend_crosscheck(out, ref)
     _compare(out, ref, "", 0.0)
     if argv[0] == "signoff":  # the written report carries the same checks
         written = json.loads((tmp_path / "out" / "report.json").read_text())

@@ -1,8 +1,9 @@
 """LQR-optimal target impedance (11), (12), (27): paper tables and property tests.
 
 Independent references: the paper's Tables II and III (printed to two decimals), a
-Newton–Kleinman iteration started from an independent stabilising gain, and
-python-control's ``lqr``.
+Newton–Kleinman iteration started from an independent stabilising gain, and the toolbox's own
+cross-check (the Hamiltonian's stable subspace, a different algorithm from scipy's Schur
+method). python-control's ``lqr`` is *not* independent without slycot (it calls scipy: F10).
 """
 
 from __future__ import annotations
@@ -84,8 +85,30 @@ def test_are_properties_random_coupled(system):
     # Second implementation: Kleinman iteration from an independent stabilising gain.
     _Yk, Kk = _kleinman_from_scratch(env, ad)
     assert np.linalg.norm(Kk - res.K) <= 1e-7 * np.linalg.norm(res.K)
-    # Third: python-control.
+    # Third: the built-in cross-check, an independent algorithm.
     assert res.are.crosscheck_error <= 1e-8
+    assert res.are.crosscheck_method.startswith("Hamiltonian")
+
+
+def test_crosscheck_is_independent_on_a_badly_scaled_case():
+    """F10: python-control's lqr agrees with scipy to exactly 0.0 (it is scipy's solver);
+    the cross-check's second algorithm differs at rounding level, so its difference is
+    non-zero and small, and the method is named."""
+    import control
+
+    # Badly scaled: weights over ten decades, a stiff environment, R small.
+    env = Environment(0.1, 1.0, 1e4)
+    ad = Adaptation(virtual_inertia=1.0, Q1=1.0, Q2=3e6, R=1e-4, U=-0.5, V=0.3)
+    res = lqr_target(env, ad)
+    m = res.model
+    Kc, _, _ = control.lqr(m.A, m.B, m.Q, m.R)
+    same_algorithm = float(np.linalg.norm(np.asarray(Kc) - res.K) / np.linalg.norm(res.K))
+    assert same_algorithm == 0.0 or res.are.newton_steps > 0
+    assert 0.0 < res.are.crosscheck_error < 1e-8
+    assert "Hamiltonian" in res.are.crosscheck_method
+    # and on the paper's default
+    assert 0.0 < lqr_target(Environment(0.1, 1.0, 150.0), Adaptation(
+        virtual_inertia=1.0, Q1=1.0, Q2=3e4, R=1.0, U=-0.5, V=0.3)).are.crosscheck_error < 1e-12
 
 
 def test_statespace_interop(cfg):

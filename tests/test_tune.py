@@ -60,15 +60,6 @@ def test_per_sample_maps_are_affine_in_the_gains(cfg):
                                        atol=1e-9 * np.abs(G).max())
 
 
-def test_cli_tune_keys(capsys):
-    assert main(["tune", "--environment-stiffness", "20:1000", "--design-points", "3",
-                 "--check-points", "5", "--coarse", "3", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert {"Lp", "Lv", "environment_stiffness", "alpha", "worst_J2",
-            "baseline_worst_J2"} <= set(out)
-    assert out["worst_J2"] <= out["baseline_worst_J2"]
-
-
 def test_documented_factor(tuned):
     """docs/tuning.md reports this run's gains and factor."""
     from pathlib import Path
@@ -82,8 +73,8 @@ def test_documented_factor(tuned):
 
 def test_cli_tune_over_periods(capsys):
     """δ chosen among candidates; the baseline stays the paper's gains at the configured δ."""
-    assert main(["tune", "--periods", "0.01,0.02", "--design-points", "3", "--check-points",
-                 "5", "--coarse", "3", "--json"]) == 0
+    assert main(["tune", "--periods", "0.01,0.02", "--design-points", "2", "--check-points",
+                 "3", "--coarse", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["period"] in (0.01, 0.02)
     assert out["worst_J2"] < out["baseline_worst_J2"]

@@ -1,7 +1,8 @@
 """LQR-optimal target impedance: the ARE (11), the gain (12) and the target (27).
 
 The ARE is solved by scipy's Schur method, checked by its residual, refined by
-Newton–Kleinman steps when that residual is poor, and cross-checked against python-control.
+Newton–Kleinman steps when that residual is poor, and cross-checked against an independent
+second algorithm (the Hamiltonian's stable invariant subspace).
 
 Note on the paper's tables (FINDINGS F1)
 ----------------------------------------
@@ -62,7 +63,8 @@ class AreSolution:
     relative_residual : residual / (‖Q‖ + 2‖A‖‖Y‖ + ‖Y‖²‖B R⁻¹ Bᵀ‖), a backward-error measure.
     closed_loop_poles : eigenvalues of A − BK (all in the open left half-plane).
     newton_steps : Newton–Kleinman refinement steps taken.
-    crosscheck_error : ‖K − K_control‖/‖K‖ against python-control's ``lqr`` (nan if skipped).
+    crosscheck_error : ‖K − K_2‖/‖K‖ against a second, independent algorithm (nan if skipped).
+    crosscheck_method : what the second algorithm is (:data:`CROSSCHECK_METHOD`).
     """
 
     Y: np.ndarray
@@ -72,6 +74,7 @@ class AreSolution:
     closed_loop_poles: np.ndarray
     newton_steps: int
     crosscheck_error: float
+    crosscheck_method: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,7 +149,10 @@ def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> Ar
     A, B, Q, R : array_like
         System (8) and weights (10); Q symmetric positive semidefinite, R positive definite.
     crosscheck : bool
-        Compare K with python-control's ``lqr``.
+        Compare K with a second, independent algorithm (:func:`_hamiltonian_are`: the
+        stable invariant subspace of the Hamiltonian by eigenvectors, then Newton–Kleinman
+        steps), not with another wrapper of the same Schur method (python-control's ``lqr``
+        without slycot calls scipy's solver: FINDINGS F10).
     name : str
         Used in error messages.
 
@@ -189,26 +195,27 @@ def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> Ar
     if np.max(poles.real) >= 0:
         raise SolverError("the ARE solution is not stabilising: A − BK has an eigenvalue "
                           f"with real part {np.max(poles.real):.3g} >= 0", parameter=name)
-    xerr = float("nan")
+    xerr, method = float("nan"), ""
     if crosscheck:
-        import control
+        _, K2, _ = _hamiltonian_are(A[None], B[None], Q[None], R[None])
+        xerr = float(np.linalg.norm(K2[0] - K) / max(np.linalg.norm(K), 1e-300))
+        method = CROSSCHECK_METHOD
+    return AreSolution(freeze(Y), freeze(K), res, rel, poles, steps, xerr, method)
 
-        Kc, _, _ = control.lqr(A, B, Q, R)
-        xerr = float(np.linalg.norm(np.asarray(Kc) - K) / max(np.linalg.norm(K), 1e-300))
-    return AreSolution(freeze(Y), freeze(K), res, rel, poles, steps, xerr)
+
+# The second ARE algorithm of every cross-check (named in the JSON and the report).
+CROSSCHECK_METHOD = ("Hamiltonian stable invariant subspace (eigenvectors) + 2 Newton–Kleinman "
+                     "steps")
 
 
-def solve_are_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The ARE (11) for a stack of problems (P, m, m): (Y, K, relative residual).
+def _hamiltonian_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ARE (11) for a stack (P, m, m) by a method independent of scipy's: (Y, K, rel).
 
     Stable invariant subspace of the Hamiltonian [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]] by batched
-    eigenvectors, then two batched Newton–Kleinman steps (Lyapunov equations by their
-    Kronecker form). Any problem whose relative residual stays above :data:`REFINE_RTOL`, or
-    whose closed loop is not Hurwitz, is solved again by :func:`solve_are`; so every returned
-    solution is verified.
+    eigenvectors, Y = U₂U₁⁻¹, then two batched Newton–Kleinman steps (Lyapunov equations by
+    their Kronecker form). No fallback: a poor result shows as a poor residual.
     """
-    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
     P, m, _ = A.shape
     Rinv_Bt = np.linalg.solve(R, np.swapaxes(B, 1, 2))
     G = B @ Rinv_Bt
@@ -233,7 +240,19 @@ def solve_are_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
     scale = (np.linalg.norm(Q, axis=(1, 2)) + 2 * np.linalg.norm(A, axis=(1, 2))
              * np.linalg.norm(Y, axis=(1, 2)) + np.linalg.norm(Y, axis=(1, 2)) ** 2
              * np.linalg.norm(G, axis=(1, 2)))
-    rel = np.linalg.norm(res, axis=(1, 2)) / scale
+    return Y, K, np.linalg.norm(res, axis=(1, 2)) / scale
+
+
+def solve_are_batch(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ARE (11) for a stack of problems (P, m, m): (Y, K, relative residual).
+
+    :func:`_hamiltonian_are` for all of them at once. Any problem whose relative residual
+    stays above :data:`REFINE_RTOL`, or whose closed loop is not Hurwitz, is solved again by
+    :func:`solve_are`; so every returned solution is verified.
+    """
+    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
+    Y, K, rel = _hamiltonian_are(A, B, Q, R)
     hurwitz = np.linalg.eigvals(A - B @ K).real.max(axis=1) < 0
     for i in np.nonzero((rel > REFINE_RTOL) | ~hurwitz | ~np.isfinite(rel))[0]:
         sol = solve_are(A[i], B[i], Q[i], R[i], crosscheck=False)
