@@ -40,50 +40,106 @@ class _LoopState:
 
 
 class _Loop:
-    """The controller of the implementation model as it runs on a robot, one sample at a time."""
+    """The controller of the implementation model as it runs on a robot, one sample at a time.
+
+    Conventions (docs/models.md): ``axis.force_sampling`` (is F_e,k read before or after the
+    command of t_k takes effect), ``axis.substeps`` (M: controller, desired trajectory and
+    hold every h = t_s/M; the force is read and delayed on the t_s grid) and ``axis.plant``
+    (exact hold, semi-implicit Euler, or the whole loop by RK4 with step h).
+    """
 
     def __init__(self, axis: AxisModel, *, coulomb: float = 0.0, noise_std: float = 0.0,
                  seed: int = 0, substeps: int = 20) -> None:
         self.axis, self.coulomb, self.noise_std = axis, coulomb, noise_std
-        self.substeps = substeps
+        self.substeps = substeps  # RK4 steps of the plant per h (with Coulomb friction only)
         self.rng = np.random.default_rng(seed)
-        M = axis.m + axis.Hm
+        self.M = int(axis.substeps)
+        self.h = axis.ts / self.M
+        Mt = axis.m + axis.Hm
         aug = np.zeros((3, 3))
         aug[0, 1] = 1.0
-        aug[1, 0], aug[1, 1], aug[1, 2] = -axis.Gm / M, -(axis.Cm + axis.b) / M, 1.0 / M
-        E = sla.expm(aug * axis.ts)  # exact zero-order-hold map of the plant
+        aug[1, 0], aug[1, 1], aug[1, 2] = -axis.Gm / Mt, -(axis.Cm + axis.b) / Mt, 1.0 / Mt
+        E = sla.expm(aug * self.h)  # exact zero-order-hold map of the plant over h
         self.Ad, self.Bd = E[:2, :2], E[:2, 2]
+        self._Ez: dict[float, np.ndarray] = {}
 
-    def measure_force(self, st: _LoopState) -> float:
-        """F_e(t_k⁻): the state at t_k with the acceleration of the interval that ended."""
+    def x0(self, z: np.ndarray, tau: float) -> float:
+        """x0(t_k + τ) = V_r e^{U_r τ} z_k."""
+        if tau == 0.0:
+            return float(self.axis.Vr @ z)
+        if tau not in self._Ez:
+            self._Ez[tau] = sla.expm(self.axis.Ur * tau)
+        return float(self.axis.Vr @ (self._Ez[tau] @ z))
+
+    def measure_force(self, x: float, xdot: float, Fc: float) -> float:
+        """F_e with the state (x, ẋ) and the acceleration the input Fc gives."""
         a = self.axis
-        acc = (st.Fc_prev - (a.Cm + a.b) * st.xdot - a.Gm * st.x
-               - self.coulomb * np.sign(st.xdot)) / (a.m + a.Hm)
-        Fe = -(a.Hm * acc + a.Cm * st.xdot + a.Gm * st.x)
+        acc = (Fc - (a.Cm + a.b) * xdot - a.Gm * x
+               - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
+        Fe = -(a.Hm * acc + a.Cm * xdot + a.Gm * x)
         if self.noise_std:
             Fe += self.noise_std * self.rng.standard_normal()
         return Fe
 
-    def step(self, st: _LoopState, Fe: float, x0: float, impedance: bool) -> _LoopState:
-        """One controller sample and one plant interval."""
+    def law(self, x, xdot, xd, xd_dot, F_hat, x0, impedance: bool) -> tuple[float, float]:
+        """(F_c, desired acceleration) of the active control law."""
         a = self.axis
-        F_hat = st.history[-1] if a.d else Fe  # F_e,k−d
         if impedance:  # impedance control (28)-(30); desired trajectory follows by (37)
-            v = (F_hat - a.Cd * st.xdot - a.Kd * st.x + a.Kd_ref * x0) / a.Hd
-            acc_d = v + a.Lv * (st.xdot - st.xd_dot) + a.Lp * (st.x - st.xd)
+            v = (F_hat - a.Cd * xdot - a.Kd * x + a.Kd_ref * x0) / a.Hd
+            acc_d = v + a.Lv * (xdot - xd_dot) + a.Lp * (x - xd)
         else:  # admittance control: outer loop (31), inner loop (33)
-            acc_d = (F_hat - a.Cd * st.xd_dot - a.Kd * st.xd + a.Kd_ref * x0) / a.Hd
-            v = acc_d - a.Lv * (st.xdot - st.xd_dot) - a.Lp * (st.x - st.xd)
-        Fc = a.mhat * v - F_hat  # computed-torque law, gravity and Coriolis cancelled per axis
-        if self.coulomb:
-            x, xdot = _rk4_plant(st.x, st.xdot, Fc, a, self.coulomb, self.substeps)
-        else:
-            x, xdot = self.Ad @ np.array([st.x, st.xdot]) + self.Bd * Fc
-        if a.integrator == "semi-implicit-euler":
-            xd_dot = st.xd_dot + a.ts * acc_d
-            xd = st.xd + a.ts * xd_dot
-        else:
-            xd, xd_dot = st.xd + a.ts * st.xd_dot, st.xd_dot + a.ts * acc_d
+            acc_d = (F_hat - a.Cd * xd_dot - a.Kd * xd + a.Kd_ref * x0) / a.Hd
+            v = acc_d - a.Lv * (xdot - xd_dot) - a.Lp * (x - xd)
+        return a.mhat * v - F_hat, acc_d  # computed torque; gravity, Coriolis cancelled
+
+    def step(self, st: _LoopState, Fe: float | None, z: np.ndarray,
+             impedance: bool) -> _LoopState:
+        """One controller sample (M controller evaluations) and one plant interval t_s.
+
+        ``Fe`` is F_e,k when it was read before the command ("before-command"); with
+        "after-command" it is None and read here, after the command of t_k.
+        """
+        a, h = self.axis, self.h
+        F_hat = st.history[-1] if a.d else Fe  # F_e,k−d
+        x, xdot, xd, xd_dot = st.x, st.xdot, st.xd, st.xd_dot
+        Fc_first = Fc = 0.0
+        for s in range(self.M):
+            t = s * h
+            if a.plant == "rk4":
+                def f(y, tau, F_hat=F_hat):
+                    fc, acc_d = self.law(*y, F_hat, self.x0(z, tau), impedance)
+                    acc = (fc - (a.Cm + a.b) * y[1] - a.Gm * y[0]
+                           - self.coulomb * np.sign(y[1])) / (a.m + a.Hm)
+                    return np.array([y[1], acc, y[3], acc_d])
+
+                y = np.array([x, xdot, xd, xd_dot])
+                k1 = f(y, t)
+                k2 = f(y + 0.5 * h * k1, t + h / 2)
+                k3 = f(y + 0.5 * h * k2, t + h / 2)
+                k4 = f(y + h * k3, t + h)
+                if s == 0:
+                    Fc_first = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)[0]
+                x, xdot, xd, xd_dot = (float(v) for v in y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+                Fc = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t + h), impedance)[0]
+                continue
+            Fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)
+            if s == 0:
+                Fc_first = Fc
+            if a.plant == "semi-implicit-euler":
+                xdot = xdot + h * (Fc - (a.Cm + a.b) * xdot - a.Gm * x
+                                   - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
+                x = x + h * xdot
+            elif self.coulomb:
+                x, xdot = _rk4_plant(x, xdot, Fc, a, self.coulomb, self.substeps, h)
+            else:
+                x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * Fc
+            if a.integrator == "semi-implicit-euler":
+                xd_dot = xd_dot + h * acc_d
+                xd = xd + h * xd_dot
+            else:
+                xd, xd_dot = xd + h * xd_dot, xd_dot + h * acc_d
+        if a.force_sampling == "after-command":
+            Fe = self.measure_force(st.x, st.xdot, Fc_first)  # state at t_k, command of t_k
         history = ([Fe, *st.history[:-1]]) if a.d else []
         return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history)
 
@@ -93,26 +149,29 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
                   substeps: int = 20) -> LoopResult:
     """Run the controller sample by sample, the way it runs on the robot (the reference).
 
-    With ``coulomb == 0`` the plant is advanced by its exact zero-order-hold map; with Coulomb
-    friction f_c·sign(ẋ) (the nonlinear cross-check) by ``substeps`` RK4 steps per sample.
-    ``noise_std`` adds seeded Gaussian noise to the measured force.
+    The conventions are the axis'. With ``coulomb == 0`` an exact-hold plant is advanced by
+    its exact map; with Coulomb friction f_c·sign(ẋ) (the nonlinear cross-check) by
+    ``substeps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
+    to the measured force. Force samples before k = 0 equal the force at rest before the
+    first command, F_e(0⁻) with F_c = 0.
     """
     alpha, Ni = snap_alpha(alpha, axis.N)
     K = samples_per(horizon, axis.ts, name="cost.horizon")
     loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, substeps=substeps)
     Eref = reference_map(axis)
+    before = axis.force_sampling == "before-command"
     st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [])
     refstate = np.concatenate([[axis.x_init, 0.0], axis.z0])
     xs, xrefs = np.empty(K), np.empty(K)
     J2 = 0.0
     for k in range(K):
-        Fe = loop.measure_force(st)
-        if k == 0:  # force samples before k = 0 equal F_e,0
+        Fe = loop.measure_force(st.x, st.xdot, st.Fc_prev) if before or k == 0 else None
+        if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
-        x0 = float(axis.Vr @ refstate[2:])
+            Fe = Fe if before else None
         xs[k], xrefs[k] = st.x, refstate[0]
         J2 += 0.5 * axis.ts * (st.x - refstate[0]) ** 2  # cost (60) on samples
-        st = loop.step(st, Fe, x0, impedance=k % axis.N < Ni)
+        st = loop.step(st, Fe, refstate[2:], impedance=k % axis.N < Ni)
         refstate = Eref @ refstate
     return LoopResult(np.arange(K) * axis.ts, xs, xrefs, J2, alpha)
 
@@ -126,19 +185,22 @@ def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
     _, Ni = snap_alpha(alpha, axis.N)
     loop = _Loop(axis)
     S = axis.state_dim
+    z = np.zeros(axis.Ur.shape[0])
+    before = axis.force_sampling == "before-command"
     cols = []
     for j in range(S):
         u = np.eye(S)[j]
         st = _LoopState(u[0], u[1], u[2], u[3], u[4], list(u[5:]))
         for k in range(axis.N):
-            st = loop.step(st, loop.measure_force(st), 0.0, impedance=k < Ni)
+            Fe = loop.measure_force(st.x, st.xdot, st.Fc_prev) if before else None
+            st = loop.step(st, Fe, z, impedance=k < Ni)
         cols.append([st.x, st.xdot, st.xd, st.xd_dot, st.Fc_prev, *st.history])
     return np.array(cols).T
 
 
-def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, substeps: int):
+def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, substeps: int, interval: float):
     M = axis.m + axis.Hm
-    h = axis.ts / substeps
+    h = interval / substeps
 
     def f(p, v):
         return v, (Fc - (axis.Cm + axis.b) * v - axis.Gm * p - coulomb * np.sign(v)) / M

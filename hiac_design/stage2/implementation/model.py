@@ -30,8 +30,15 @@ from ..._linalg import expm_batch
 from ..._validate import as_scalar
 from ...exceptions import ParameterError
 
-__all__ = ["AxisModel", "initial_state", "reference_map", "sample_maps", "snap_alpha",
-           "tracking_transform"]
+__all__ = ["CONVENTIONS", "AxisModel", "initial_state", "reference_map", "sample_maps",
+           "snap_alpha", "tracking_transform"]
+
+# The implementation conventions (docs/models.md), first value the default.
+CONVENTIONS = {
+    "force_sampling": ("before-command", "after-command"),
+    "plant": ("zoh", "semi-implicit-euler", "rk4"),
+    "desired_integrator": ("semi-implicit-euler", "explicit-euler"),
+}
 
 
 @dataclass(frozen=True)
@@ -61,9 +68,26 @@ class AxisModel:
     Vr: np.ndarray    # this axis' row of V_r
     z0: np.ndarray
     x_init: float = 0.0
-    integrator: str = "semi-implicit-euler"
+    integrator: str = "semi-implicit-euler"   # the desired trajectory's (zoh/Euler plants)
+    force_sampling: str = "before-command"    # conventions: see CONVENTIONS
+    substeps: int = 1                          # M: controller runs every t_s / M
+    plant: str = "zoh"
 
     def __post_init__(self) -> None:
+        for key, value in (("force_sampling", self.force_sampling), ("plant", self.plant),
+                           ("desired_integrator", self.integrator)):
+            if value not in CONVENTIONS[key]:
+                raise ParameterError(f"must be one of {', '.join(CONVENTIONS[key])}, got "
+                                     f"{value!r}", parameter=f"implementation.{key}")
+        if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps \
+                or self.substeps < 1:
+            raise ParameterError("must be a whole number >= 1",
+                                 parameter="implementation.controller_substeps")
+        if self.force_sampling == "after-command" and self.d == 0:
+            raise ParameterError(
+                '= "after-command" needs force_delay_samples >= 1: with no delay the force '
+                "sampled after the command is an input of that same command (an algebraic "
+                'loop); use "before-command" or a delay', parameter="implementation.force_sampling")
         if self.m + self.Hm <= 0:
             raise ParameterError("m + H_m must be > 0", parameter="implementation.robot_inertia")
         if self.Hd <= 0:
@@ -108,78 +132,132 @@ def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
 def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     """Per-sample maps G_imp, G_adm (B, D, D) of the augmented state, and the loop size S.
 
-    All axes must share d, N, t_s and the reference dimension.
+    One sample t_k → t_{k+1} of the controller under the axes' conventions (docs/models.md):
+    the force measured before or after the command of t_k, the controller run M times per
+    sample (every h = t_s/M, with x0 at the substep times and F̂ held), and the plant
+    advanced exactly (``"zoh"``), by semi-implicit Euler, or — the whole loop — by RK4 with
+    step h. Each quantity is a row over X_k (the state at t_k), so a sample is built by
+    row operations on batched (B, D) arrays; the result is exact for every convention (all
+    are linear). All axes must share d, N, t_s, the reference dimension and the conventions.
     """
     a0 = axes[0]
-    d, q, ts = a0.d, a0.Ur.shape[0], a0.ts
+    d, q, ts, M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
+    shared = (a0.d, a0.N, a0.ts, q, a0.integrator, a0.force_sampling, a0.substeps, a0.plant)
     for a in axes:
-        if (a.d, a.N, a.ts, a.Ur.shape[0], a.integrator) != (d, a0.N, ts, q, a0.integrator):
-            raise ParameterError("a batch must share d, N, t_s and the reference",
-                                 parameter="batch")
+        if (a.d, a.N, a.ts, a.Ur.shape[0], a.integrator, a.force_sampling, a.substeps,
+                a.plant) != shared:
+            raise ParameterError("a batch must share d, N, t_s, the reference and the "
+                                 "conventions", parameter="batch")
     B = len(axes)
     S = 5 + d
     D = S + q + 2
     iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
-    g = {k: _stack(axes, k) for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd", "Kd",
-                                      "Kd_ref", "Lp", "Lv")}
-    M = g["m"] + g["Hm"]
-    # Exact ZOH of the plant, batched.
-    aug = np.zeros((B, 3, 3))
-    aug[:, 0, 1] = 1.0
-    aug[:, 1, 0] = -g["Gm"] / M
-    aug[:, 1, 1] = -(g["Cm"] + g["b"]) / M
-    aug[:, 1, 2] = 1.0 / M
-    E = expm_batch(aug * ts)
-    Ad, Bd = E[:, :2, :2], E[:, :2, 2]
-    # Exact map of [x_ref, ẋ_ref, z] (38) and of z.
-    Ht = g["Hd"] + g["Hm"]
+    h = ts / M
+    g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",
+                                               "Kd", "Kd_ref", "Lp", "Lv")}
+    Mt = g["m"] + g["Hm"]
+    Ur = np.stack([a.Ur for a in axes])
+    Vr = np.stack([a.Vr for a in axes])
+    # Exact map of [x_ref, ẋ_ref, z] (38) over t_s.
+    Ht = (g["Hd"] + g["Hm"])[:, 0]
     R = np.zeros((B, 2 + q, 2 + q))
     R[:, 0, 1] = 1.0
-    R[:, 1, 0] = -(g["Kd"] + g["Gm"]) / Ht
-    R[:, 1, 1] = -(g["Cd"] + g["Cm"]) / Ht
-    R[:, 1, 2:] = (g["Kd_ref"] / Ht)[:, None] * np.stack([a.Vr for a in axes])
-    R[:, 2:, 2:] = np.stack([a.Ur for a in axes])
+    R[:, 1, 0] = -(g["Kd"] + g["Gm"])[:, 0] / Ht
+    R[:, 1, 1] = -(g["Cd"] + g["Cm"])[:, 0] / Ht
+    R[:, 1, 2:] = (g["Kd_ref"][:, 0] / Ht)[:, None] * Vr
+    R[:, 2:, 2:] = Ur
     Eref = expm_batch(R * ts)
 
-    def row() -> np.ndarray:
-        return np.zeros((B, D))
-
-    X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
-    # F_e,k as a row over X.
-    fe = row()
-    fe[:, X] = -g["Gm"] + g["Hm"] * g["Gm"] / M
-    fe[:, XD] = -g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / M
-    fe[:, FC] = -g["Hm"] / M
-    fhat = fe.copy() if d == 0 else row()
-    if d:
-        fhat[:, 5 + d - 1] = 1.0  # F_e,k−d is the oldest history entry
-    x0 = row()
-    x0[:, iz:iz + q] = np.stack([a.Vr for a in axes])
-
     def unit(j: int) -> np.ndarray:
-        r = row()
+        r = np.zeros((B, D))
         r[:, j] = 1.0
         return r
 
-    col = lambda v: v[:, None]  # noqa: E731
-    ex, exd, exdd, exddot = unit(X), unit(XD), unit(XDD), unit(XDDOT)
+    X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
+    x_rows = [unit(X), unit(XD), unit(XDD), unit(XDDOT)]  # x, ẋ, xd, ẋd as rows over X_k
+    x0_cache: dict[float, np.ndarray] = {}
 
-    def build(v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    def x0_at(tau: float) -> np.ndarray:
+        """x0(t_k + τ) = V_r e^{U_r τ} z_k as a row over X_k (exact)."""
+        if tau not in x0_cache:
+            r = np.zeros((B, D))
+            Ez = Eref[:, 2:, 2:] if tau == ts else expm_batch(Ur * tau)
+            r[:, iz:iz + q] = np.einsum("bq,bqr->br", Vr, Ez)
+            x0_cache[tau] = r
+        return x0_cache[tau]
+
+    def force(x: np.ndarray, xv: np.ndarray, fc: np.ndarray) -> np.ndarray:
+        """F_e = −(H_m ẍ + C_m ẋ + G_m x) with ẍ from the plant under input fc."""
+        return ((-g["Gm"] + g["Hm"] * g["Gm"] / Mt) * x
+                + (-g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / Mt) * xv - g["Hm"] / Mt * fc)
+
+    f_before = force(x_rows[0], x_rows[1], unit(FC))  # state at t_k, input of t_{k−1}
+    # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
+    fhat = f_before if d == 0 else unit(5 + d - 1)
+
+    def law(x, xv, p, pv, x0, impedance: bool):
+        """The controller at one evaluation: (F_c, desired acceleration a)."""
+        if impedance:  # (28)-(30), desired trajectory by (36)-(37)
+            v = (fhat - g["Cd"] * xv - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]
+            acc = v + g["Lv"] * (xv - pv) + g["Lp"] * (x - p)
+        else:  # admittance: outer loop (31), inner loop (33)
+            acc = (fhat - g["Cd"] * pv - g["Kd"] * p + g["Kd_ref"] * x0) / g["Hd"]
+            v = acc - g["Lv"] * (xv - pv) - g["Lp"] * (x - p)
+        return g["mhat"] * v - fhat, acc
+
+    if a0.plant == "zoh":  # exact ZOH of the plant over h, batched
+        aug = np.zeros((B, 3, 3))
+        aug[:, 0, 1] = 1.0
+        aug[:, 1, 0] = -g["Gm"][:, 0] / Mt[:, 0]
+        aug[:, 1, 1] = -(g["Cm"] + g["b"])[:, 0] / Mt[:, 0]
+        aug[:, 1, 2] = 1.0 / Mt[:, 0]
+        E = expm_batch(aug * h)
+        Ad, Bd = E[:, :2, :2, None], E[:, :2, 2, None]
+
+    def build(impedance: bool) -> np.ndarray:
+        x, xv, p, pv = x_rows
+        fc_first = fc_last = None
+        for s in range(M):
+            t = s * h
+            if a0.plant == "rk4":  # the whole loop, state [x, ẋ, xd, ẋd], classical RK4
+
+                def f(y, tau):
+                    fc, acc = law(*y, x0_at(tau), impedance)
+                    return (y[1], (fc - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
+                            y[3], acc)
+
+                y = (x, xv, p, pv)
+                k1 = f(y, t)
+                k2 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True)), t + h / 2)
+                k3 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True)), t + h / 2)
+                k4 = f(tuple(a + h * k for a, k in zip(y, k3, strict=True)), t + h)
+                if s == 0:
+                    fc_first = law(x, xv, p, pv, x0_at(t), impedance)[0]
+                x, xv, p, pv = (a + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4) for a, c1, c2, c3, c4
+                                in zip(y, k1, k2, k3, k4, strict=True))
+                # the input held for the next force sample: the law at the end of the step
+                fc_last = law(x, xv, p, pv, x0_at(t + h), impedance)[0]
+                continue
+            fc, acc = law(x, xv, p, pv, x0_at(t), impedance)
+            if s == 0:
+                fc_first = fc
+            fc_last = fc
+            if a0.plant == "zoh":
+                x, xv = (Ad[:, 0, 0] * x + Ad[:, 0, 1] * xv + Bd[:, 0] * fc,
+                         Ad[:, 1, 0] * x + Ad[:, 1, 1] * xv + Bd[:, 1] * fc)
+            else:  # semi-implicit Euler of the plant
+                xv = xv + h * (fc - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
+                x = x + h * xv
+            if a0.integrator == "semi-implicit-euler":
+                pv = pv + h * acc
+                p = p + h * pv
+            else:
+                p, pv = p + h * pv, pv + h * acc
         G = np.zeros((B, D, D))
-        fc = col(g["mhat"]) * v - fhat
-        # plant
-        G[:, X] = Ad[:, 0, 0, None] * ex + Ad[:, 0, 1, None] * exd + Bd[:, 0, None] * fc
-        G[:, XD] = Ad[:, 1, 0, None] * ex + Ad[:, 1, 1, None] * exd + Bd[:, 1, None] * fc
-        # desired trajectory
-        xddot_next = exddot + ts * a
-        G[:, XDDOT] = xddot_next
-        if a0.integrator == "semi-implicit-euler":
-            G[:, XDD] = exdd + ts * xddot_next
-        else:
-            G[:, XDD] = exdd + ts * exddot
-        G[:, FC] = fc
+        G[:, X], G[:, XD], G[:, XDD], G[:, XDDOT], G[:, FC] = x, xv, p, pv, fc_last
         if d:  # history shifts: newest F_e,k first
-            G[:, 5] = fe
+            G[:, 5] = (f_before if a0.force_sampling == "before-command"
+                       else force(x_rows[0], x_rows[1], fc_first))  # after the command of t_k
             for j in range(1, d):
                 G[:, 5 + j, 5 + j - 1] = 1.0
         G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
@@ -187,12 +265,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
         G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
         return G
 
-    Hd = col(g["Hd"])
-    v_imp = (fhat - col(g["Cd"]) * exd - col(g["Kd"]) * ex + col(g["Kd_ref"]) * x0) / Hd
-    a_imp = v_imp + col(g["Lv"]) * (exd - exddot) + col(g["Lp"]) * (ex - exdd)
-    a_adm = (fhat - col(g["Cd"]) * exddot - col(g["Kd"]) * exdd + col(g["Kd_ref"]) * x0) / Hd
-    v_adm = a_adm - col(g["Lv"]) * (exd - exddot) - col(g["Lp"]) * (ex - exdd)
-    return build(v_imp, a_imp), build(v_adm, a_adm), S
+    return build(True), build(False), S
 
 
 def initial_state(axes: list[AxisModel]) -> np.ndarray:
