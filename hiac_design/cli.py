@@ -177,7 +177,9 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     payload = {"model": args.model, "alpha": ds["alpha"].values, "delta": ds["delta"].values,
                "spectral_radius": ds["spectral_radius"].values, "stable": ds["stable"].values,
                "verdict": ds["verdict"].values, "margin": ds["margin"].values,
-               "method": ds.attrs.get("method")}
+               "method": ds.attrs.get("method"),
+               **({"conventions": design.conventions} if args.model == "implementation"
+                  else {})}
     n_st = int(ds["stable"].sum())
     text = (f"{args.model} model: {n_st} of {ds['stable'].size} (α, δ) points stable; "
             f"ρ in [{float(ds['spectral_radius'].min()):.6g}, "
@@ -193,7 +195,8 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     r = evaluate(design.axes, design.alpha, horizon=design.horizon)
     payload = {"alpha": r.alpha, "alpha_requested": r.alpha_requested, "J2": r.J2,
                "spectral_radius": r.spectral_radius, "verdict": r.verdict.name.lower(),
-               "stable": r.stable, **_alpha_choice_keys(design)}
+               "stable": r.stable, **_alpha_choice_keys(design),
+               "conventions": design.conventions}
     if design.n > 1:
         payload |= {"J2_per_axis": r.J2_per_axis,
                     "spectral_radius_per_axis": r.spectral_radius_per_axis}
@@ -215,10 +218,12 @@ def _alpha_choice_keys(design) -> dict[str, Any]:
 
 
 def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
-    dm = _design(cfg).duty_map()
+    design = _design(cfg)
+    dm = design.duty_map()
     payload = {"desired_stiffness": dm.desired_stiffness,  # NaN J2 (unstable) become null
                "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
-               "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius}
+               "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius,
+               "conventions": design.conventions}
     lines = [f"k_d* = {kd:8.3f}  k_e = {ke:9.3f}  α* = {a:.3g}" for kd, ke, a in
              zip(dm.desired_stiffness, dm.environment_stiffness, dm.alpha_opt, strict=True)]
     _emit(args, payload, "\n".join(lines))
@@ -235,7 +240,8 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
                         noise_std=im.force_noise_std, seed=args.seed)
     payload = {"alpha": res.alpha, "J2": res.J2,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
-               "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std}
+               "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std,
+               "conventions": design.conventions}
     text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
             f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {res.J2:.6g}")
     _emit(args, payload, text)
@@ -271,7 +277,8 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
         extra = {}
     else:
         cert = certify_implementation(design.axes, alpha=design.alpha, stiffness=k)
-        extra = {"alpha": design.alpha, **_alpha_choice_keys(design)}
+        extra = {"alpha": design.alpha, **_alpha_choice_keys(design),
+                 "conventions": design.conventions}
     payload = {**cert.to_dict(), "environment_stiffness": list(k), "model": args.model, **extra}
     text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
             f"G_m ∈ [{k[0]:g}, {k[1]:g}] N/m: {cert.reason}\n  proves: {cert.proves}\n"
@@ -307,7 +314,7 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
                "baseline_alpha": r.baseline_alpha, "J2": r.J2, "baseline_J2": r.baseline_J2,
                "spectral_radius": r.spectral_radius, "all_stable": r.all_stable,
                "improvement": r.improvement, "ipopt_status": r.ipopt_status,
-               "period": r.period}
+               "period": r.period, "conventions": design.conventions}
     text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (IPOPT: "
             f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "

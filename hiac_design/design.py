@@ -63,7 +63,8 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         Kd_ref=_diag_axis(target.reference_stiffness, i, "target.reference_stiffness"),
         Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
         ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.V[i],
-        z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator)
+        z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
+        force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant)
         for i in range(config.n))
 
 
@@ -98,6 +99,11 @@ class Design:
     @property
     def implementation(self):
         return self.config.implementation
+
+    @property
+    def conventions(self) -> dict[str, object]:
+        """The implementation conventions (docs/models.md), echoed by every output."""
+        return self.implementation.conventions
 
     @property
     def horizon(self) -> float:

@@ -299,6 +299,9 @@ class Switching(_Section):
 
 
 INTEGRATORS = ("semi-implicit-euler", "explicit-euler")
+# Implementation conventions (docs/models.md), the first value of each the default.
+FORCE_SAMPLING = ("before-command", "after-command")
+PLANTS = ("zoh", "semi-implicit-euler", "rk4")
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,6 +318,9 @@ class Implementation(_Section):
     force_noise_std: float = 0.1
     desired_integrator: str = "semi-implicit-euler"
     x_init: float = 0.0
+    plant: str = "zoh"
+    force_sampling: str = "before-command"
+    controller_substeps: int = 1
 
     def __post_init__(self) -> None:
         k = self.key
@@ -334,6 +340,24 @@ class Implementation(_Section):
                 f"must be one of {', '.join(INTEGRATORS)}; got {self.desired_integrator!r}",
                 parameter=k("desired_integrator"))
         _set(self, "x_init", as_scalar(self.x_init, name=k("x_init")))
+        for name, allowed in (("plant", PLANTS), ("force_sampling", FORCE_SAMPLING)):
+            if getattr(self, name) not in allowed:
+                raise ParameterError(f"must be one of {', '.join(allowed)}; got "
+                                     f"{getattr(self, name)!r}", parameter=k(name))
+        _set(self, "controller_substeps",
+             as_count(self.controller_substeps, name=k("controller_substeps"), low=1))
+        if self.force_sampling == "after-command" and self.force_delay_samples == 0:
+            raise ParameterError(
+                '= "after-command" needs force_delay_samples >= 1: with no delay the force '
+                "sampled after the command is an input of that same command (an algebraic "
+                'loop); use "before-command" or a delay', parameter=k("force_sampling"))
+
+    @property
+    def conventions(self) -> dict[str, object]:
+        """The conventions every implementation-model number depends on (echoed in outputs)."""
+        return {"force_sampling": self.force_sampling,
+                "controller_substeps": self.controller_substeps, "plant": self.plant,
+                "desired_integrator": self.desired_integrator}
 
 
 @dataclass(frozen=True, eq=False)

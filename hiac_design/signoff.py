@@ -78,6 +78,7 @@ class SignoffReport:
     versions: dict[str, str]
     config_sha256: str
     figures: list[tuple[str, str, bytes]] = field(default_factory=list)  # (file, caption, PNG)
+    conventions: dict = field(default_factory=dict)  # of the implementation model
 
     @property
     def passed(self) -> bool:
@@ -94,6 +95,7 @@ class SignoffReport:
             "config_sha256": self.config_sha256,
             "versions": self.versions,
             "inputs": self.inputs,
+            "conventions": self.conventions,
         })
 
     def write(self, directory: str | Path) -> tuple[Path, Path]:
@@ -322,7 +324,8 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
-                         config_sha256=cfg.digest(), figures=[_png(f) for f in figures])
+                         config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
+                         conventions=design.conventions)
 
 
 def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:

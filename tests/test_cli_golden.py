@@ -58,6 +58,54 @@ OLD_CROSSCHECK = "ARE cross-check (python-control)"
 NEW_CROSSCHECK = "ARE cross-check (independent second algorithm)"
 
 
+# The configuration now states the implementation conventions (three keys of
+# [implementation], at their defaults), and the digest covers them: the recorded digest must be
+# the digest of today's configuration without those keys.
+CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps")
+# The schedule is N_i = round((1 − α)N) with halves rounded up; the recorded numbers used
+# Python's round (halves to even) on αN. They differ exactly where (1 − α)N is a half-integer
+# (odd N·(1 − α)·2), e.g. α = 0.05 at δ = 30 t_s; those cells are checked against the
+# sample-by-sample loop under the new rule instead.
+
+
+def _amend_digest(out: dict, ref: dict, config) -> dict:
+    import hashlib
+
+    import tomli_w
+
+    if "config_sha256" not in ref:
+        return ref
+    data = config.to_dict()
+    assert all(k in data["implementation"] for k in CONVENTION_KEYS)
+    for k in CONVENTION_KEYS:
+        del data["implementation"][k]
+    assert hashlib.sha256(tomli_w.dumps(data).encode()).hexdigest() == ref["config_sha256"]
+    assert out["config_sha256"] == config.digest()
+    return {k: v for k, v in ref.items() if k != "config_sha256"}
+
+
+def _amend_half_cells(out: dict, ref: dict) -> dict:
+    """region --model implementation: the cells where the schedule rule changed."""
+    from hiac_design import default_config, resolve
+    from hiac_design.stage2.implementation import loop_period_map
+
+    axis = resolve(default_config()).axes[0]
+    ref = json.loads(json.dumps(ref))
+    changed = 0
+    for i, a in enumerate(ref["alpha"]):
+        for j, dl in enumerate(ref["delta"]):
+            N = round(dl / axis.ts)
+            twice = round(2 * (1 - a) * N, 9)
+            if twice % 2 == 1:  # a half-integer (1 − α)N
+                rho = np.max(np.abs(np.linalg.eigvals(loop_period_map(axis.with_(N=N), a))))
+                assert abs(out["spectral_radius"][i][j] - rho) <= 1e-9 * rho
+                for key in ("spectral_radius", "margin", "verdict", "stable"):
+                    ref[key][i][j] = out[key][i][j]
+                changed += 1
+    assert changed > 0
+    return ref
+
+
 def _independent_crosscheck(value: float) -> None:
     assert 0.0 < value <= 1e-12
 
@@ -130,6 +178,13 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
         assert out["all_stable"]
         ref = {k: v for k, v in ref.items() if k not in TUNED}
     ref = _amend_crosscheck(out, ref)
+    if argv[0] == "signoff":
+        from hiac_design import load_config
+
+        ref = _amend_digest(out, ref, load_config(argv[1] if len(argv) > 1 and
+                                                  argv[1].endswith(".toml") else None))
+    if name == "region_implementation":
+        ref = _amend_half_cells(out, ref)
     _compare(out, ref, "", 0.0)
     if argv[0] == "signoff":  # the written report carries the same checks
         written = json.loads((tmp_path / "out" / "report.json").read_text())

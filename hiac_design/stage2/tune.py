@@ -191,6 +191,15 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     if environment.n != 1:
         raise ParameterError("tuning is per axis; give a 1-DOF configuration",
                              parameter="environment")
+    if axis.substeps != 1 or axis.plant == "rk4":
+        # The casadi model rests on per-sample maps affine in (L_p, L_v); M controller
+        # evaluations per sample, or RK4's nested ones, make them polynomial.
+        raise ParameterError(
+            "tuning needs per-sample maps affine in L_p, L_v, which holds for "
+            "controller_substeps = 1 and plant = zoh or semi-implicit-euler only; tune under "
+            "one of those and check the result with cost or signoff under yours",
+            parameter="implementation.plant" if axis.plant == "rk4"
+            else "implementation.controller_substeps")
     lo, hi = (float(v) for v in stiffness)
     if not (0 < lo <= hi and np.isfinite(hi)):
         raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")

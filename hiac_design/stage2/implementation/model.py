@@ -106,11 +106,24 @@ class AxisModel:
         return replace(self, **changes)
 
 
+# Relative slack for "(1 − α)N is a half-integer": α typed as a decimal (0.35) times N is a
+# whole or half number only to a few ulps.
+_HALF_RTOL = 1e-9
+
+
 def snap_alpha(alpha: float, N: int) -> tuple[float, int]:
-    """Snap α to the grid j/N; return (snapped α, N_i = number of impedance samples)."""
+    """The schedule: N_i = round((1 − α)N), halves rounded up, impedance samples per period.
+
+    Returns (snapped α = (N − N_i)/N, N_i). "Halves rounded up" is the schedule's rule (the
+    impedance phase gets the odd sample): N = 7, α = 0.5 gives N_i = 4 and α = 3/7. Python's
+    ``round`` (halves to even) is not that rule. Values within a few ulps of a half count as
+    the half.
+    """
     a = as_scalar(alpha, name="switching.duty_cycle", low=0.0, high=1.0)
-    j = round(a * N)
-    return j / N, N - j
+    n_imp = (1.0 - a) * N
+    Ni = int(np.floor(n_imp + 0.5 + _HALF_RTOL * max(1.0, n_imp)))
+    Ni = min(max(Ni, 0), N)
+    return (N - Ni) / N, Ni
 
 
 def reference_map(axis: AxisModel) -> np.ndarray:
