@@ -67,9 +67,9 @@ class _Loop:
         """x0(t_k + τ) = V_r e^{U_r τ} z_k."""
         if tau == 0.0:
             return float(self.axis.Vr @ z)
-        if tau not in self._Ez:
-            self._Ez[tau] = sla.expm(self.axis.Ur * tau)
-        return float(self.axis.Vr @ (self._Ez[tau] @ z))
+        if tau not in self._Ez:  # the row V_r e^{U_r τ}, once per offset
+            self._Ez[tau] = self.axis.Vr @ sla.expm(self.axis.Ur * tau)
+        return float(self._Ez[tau] @ z)
 
     def measure_force(self, x: float, xdot: float, Fc: float) -> float:
         """F_e with the state (x, ẋ) and the acceleration the input Fc gives."""
@@ -106,20 +106,22 @@ class _Loop:
         for s in range(self.M):
             t = s * h
             if a.plant == "rk4":
-                def f(y, tau, F_hat=F_hat):
-                    fc, acc_d = self.law(*y, F_hat, self.x0(z, tau), impedance)
-                    acc = (fc - (a.Cm + a.b) * y[1] - a.Gm * y[0]
-                           - self.coulomb * np.sign(y[1])) / (a.m + a.Hm)
-                    return np.array([y[1], acc, y[3], acc_d])
+                def f(x, xdot, xd, xd_dot, tau, F_hat=F_hat):
+                    fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, tau), impedance)
+                    acc = (fc - (a.Cm + a.b) * xdot - a.Gm * x
+                           - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
+                    return xdot, acc, xd_dot, acc_d
 
-                y = np.array([x, xdot, xd, xd_dot])
-                k1 = f(y, t)
-                k2 = f(y + 0.5 * h * k1, t + h / 2)
-                k3 = f(y + 0.5 * h * k2, t + h / 2)
-                k4 = f(y + h * k3, t + h)
+                y = (x, xdot, xd, xd_dot)
+                k1 = f(*y, t)
+                k2 = f(*(u + 0.5 * h * k for u, k in zip(y, k1, strict=True)), t + h / 2)
+                k3 = f(*(u + 0.5 * h * k for u, k in zip(y, k2, strict=True)), t + h / 2)
+                k4 = f(*(u + h * k for u, k in zip(y, k3, strict=True)), t + h)
                 if s == 0:
                     Fc_first = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)[0]
-                x, xdot, xd, xd_dot = (float(v) for v in y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+                x, xdot, xd, xd_dot = (float(u + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4))
+                                       for u, c1, c2, c3, c4 in zip(y, k1, k2, k3, k4,
+                                                                    strict=True))
                 Fc = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t + h), impedance)[0]
                 continue
             Fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)

@@ -4,6 +4,13 @@ Sweepable (names of :mod:`hiac_design.stage2.sweeps`): α, δ (a multiple of t_s
 G_m (the environment stiffness), d (force delay) and m̂/m. A swept value applies to every
 axis; for independent axes ρ is the worst axis'. The result is the shared
 :class:`~hiac_design.stage2.sweeps.SweepResult`.
+
+How it is fast: the per-sample maps do not depend on δ or α, only on the other quantities.
+So for every value of the force delay (which changes the loop's size) the maps of all other
+grid points are built at once, their powers G^k up to the longest period once, and every
+(δ, α) is one product Ψ = G_adm^{N−N_i} G_imp^{N_i} of two table entries; the spectral radii
+of all period maps are computed in batches (``benchmarks/regions.py`` measures it against
+the per-point loop).
 """
 
 from __future__ import annotations
@@ -18,8 +25,8 @@ from ..._validate import samples_per
 from ...exceptions import ParameterError
 from ..sweeps import SweepResult, grid_values, sweep_dataset
 from ..switched import DEFAULT_TOL
-from .evaluator import spectral_radius_batch
-from .model import AxisModel, snap_alpha
+from .evaluator import _powers, spectral_radii
+from .model import AxisModel, sample_maps, snap_alpha
 
 __all__ = ["IMPLEMENTATION_SWEEPABLE", "sweep_implementation"]
 
@@ -28,8 +35,17 @@ IMPLEMENTATION_SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Gm", "d", "mhat_ratio
 _ALIASES = {"ke": "Gm"}
 
 
+# Memory a sweep may use for its tables of matrix powers and period maps (bytes); above it
+# the sweep is refused with the estimate, not started.
+MEMORY_LIMIT = 4 * 2**30
+# Rough cost per period map on this kind of machine (one small product and a share of a
+# batched eigenvalue problem), for the up-front time estimate.
+_SECONDS_PER_POINT = 4e-6
+
+
 def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mapping[str, Any],
-                         alpha: float | None = None, tol: float = DEFAULT_TOL) -> SweepResult:
+                         alpha: float | None = None, tol: float = DEFAULT_TOL,
+                         progress: bool | None = None) -> SweepResult:
     """ρ of the implementation model's period map on the product of ``grids``.
 
     Parameters
@@ -44,6 +60,12 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
         The duty cycle when α is not swept (required then).
     tol : float
         Marginal band |ρ − 1| <= tol.
+    progress : bool, optional
+        Show a progress bar and the up-front estimate of time and memory (default: for
+        sweeps above 10⁵ points per axis).
+
+    The estimate (``estimate_seconds``, ``estimate_bytes`` in the attributes) is made before
+    any work; a sweep whose tables would exceed :data:`MEMORY_LIMIT` is refused with it.
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     if not axes:
@@ -62,13 +84,29 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
     Ns = ({float(dl): samples_per(float(dl), axes[0].ts, name="delta")
            for dl in coords["delta"]} if "delta" in coords else {})
     alphas = coords.get("alpha", np.array([alpha], dtype=float))
-    rho = np.max([_sweep_axis(a, dims, coords, Ns, alphas) for a in axes], axis=0)
+    seconds, nbytes = _estimate(axes[0], dims, coords, Ns, alphas)
+    seconds *= len(axes)
+    if nbytes > MEMORY_LIMIT:
+        raise ParameterError(
+            f"needs about {nbytes / 2**30:.1f} GiB for its tables (limit "
+            f"{MEMORY_LIMIT / 2**30:.0f} GiB); sweep fewer values of the quantities other than "
+            "α and δ at a time", parameter="grids")
+    points = int(np.prod([len(c) for c in coords.values()]))
+    show = progress if progress is not None else points > 100_000
+    if show:
+        import sys
+
+        sys.stderr.write(f"sweep: {points} points x {len(axes)} axes, about {seconds:.1f} s "
+                         f"and {nbytes / 2**20:.0f} MiB\n")
+    rho = np.max([_sweep_axis(a, dims, coords, Ns, alphas, show) for a in axes], axis=0)
     base = axes[0]
     attrs = {"model": "implementation", "method": "period map",
              "fixed_ts": base.ts, "fixed_d": base.d, "fixed_Gm": base.Gm,
              "fixed_Lp": base.Lp, "fixed_Lv": base.Lv, "fixed_mhat": base.mhat,
              **({"fixed_delta": base.N * base.ts} if "delta" not in dims else {}),
-             **({"fixed_alpha": float(alpha)} if "alpha" not in dims else {})}
+             **({"fixed_alpha": float(alpha)} if "alpha" not in dims else {}),
+             "estimate_seconds": seconds, "estimate_bytes": nbytes,
+             **{k: str(v) for k, v in _conventions(base).items()}}
     if len(axes) > 1:
         attrs["axes"] = f"maximum over axes {list(range(len(axes)))}"
     if "alpha" in dims:
@@ -81,24 +119,43 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
     return SweepResult(ds)
 
 
-def _sweep_axis(base: AxisModel, dims, coords, Ns, alphas) -> np.ndarray:
-    """ρ of one axis over the grid: δ and d change the loop's size, so they are the outer
-    loops; the other quantities are batched, every α at once."""
-    shape = tuple(len(coords[k]) for k in dims)
-    rho = np.empty(shape)
-    outer = [k for k in dims if k in ("delta", "d")]
-    inner = [k for k in dims if k not in ("delta", "d", "alpha")]
-    for okey in itertools.product(*[range(len(coords[k])) for k in outer]):
-        changes: dict[str, Any] = {}
-        for k, i in zip(outer, okey, strict=True):
-            if k == "delta":
-                changes["N"] = Ns[float(coords[k][i])]
-            else:
-                changes["d"] = int(coords[k][i])
-        ikeys = list(itertools.product(*[range(len(coords[k])) for k in inner]))
+def _conventions(axis: AxisModel) -> dict[str, object]:
+    return {"force_sampling": axis.force_sampling, "controller_substeps": axis.substeps,
+            "plant": axis.plant, "desired_integrator": axis.integrator}
+
+
+def _inner(dims) -> list[str]:
+    return [k for k in dims if k not in ("delta", "d", "alpha")]
+
+
+def _estimate(base: AxisModel, dims, coords, Ns, alphas) -> tuple[float, int]:
+    """(seconds, bytes) of one axis' sweep, before any work."""
+    inner = int(np.prod([len(coords[k]) for k in _inner(dims)]))
+    delays = [int(v) for v in coords["d"]] if "d" in coords else [base.d]
+    periods = sorted(set(Ns.values())) or [base.N]
+    S = 5 + max(delays)
+    tables = 2 * (max(periods) + 1) * inner * S * S * 8
+    maps = inner * len(alphas) * S * S * 8 * 2  # one period's maps and their eigen-work
+    points = inner * len(alphas) * len(periods) * len(delays)
+    return points * _SECONDS_PER_POINT, tables + maps
+
+
+def _sweep_axis(base: AxisModel, dims, coords, Ns, alphas, progress: bool) -> np.ndarray:
+    """ρ of one axis over the grid (see the module notes)."""
+    from tqdm import tqdm
+
+    inner = _inner(dims)
+    delays = list(range(len(coords["d"]))) if "d" in coords else [None]
+    periods = sorted(set(Ns.values())) if Ns else [base.N]
+    ikeys = list(itertools.product(*[range(len(coords[k])) for k in inner]))
+    # ρ in a canonical order (delay, period, α, inner points), rearranged to ``dims`` at the end
+    R = np.empty((len(delays), len(periods), len(alphas), len(ikeys)))
+    bar = tqdm(total=len(delays) * len(periods), disable=not progress, unit="table",
+               desc="implementation sweep", leave=False)
+    for n_d, di in enumerate(delays):
         batch = []
         for ikey in ikeys:
-            ch = dict(changes)
+            ch: dict[str, Any] = {} if di is None else {"d": int(coords["d"][di])}
             for k, i in zip(inner, ikey, strict=True):
                 val = float(coords[k][i])
                 if k == "mhat_ratio":
@@ -106,16 +163,23 @@ def _sweep_axis(base: AxisModel, dims, coords, Ns, alphas) -> np.ndarray:
                 else:
                     ch[k] = val
             batch.append(base.with_(**ch))
-        r = spectral_radius_batch(batch, alphas)  # (len(ikeys), len(alphas))
-        for row, ikey in zip(r, ikeys, strict=True):
-            for j in range(len(alphas)):
-                idx = []
-                for k in dims:
-                    if k in outer:
-                        idx.append(okey[outer.index(k)])
-                    elif k == "alpha":
-                        idx.append(j)
-                    else:
-                        idx.append(ikey[inner.index(k)])
-                rho[tuple(idx)] = row[j]
-    return rho
+        Gi, Ga, S = sample_maps(batch)  # independent of δ and α
+        top = max(periods)
+        Pi = _powers(np.ascontiguousarray(Gi[:, :S, :S]), top)
+        Pa = _powers(np.ascontiguousarray(Ga[:, :S, :S]), top)
+        for n_p, N in enumerate(periods):
+            Psi = np.empty((len(alphas), len(batch), S, S))
+            for j, a in enumerate(alphas):
+                _, Ni = snap_alpha(a, N)
+                np.matmul(Pa[N - Ni], Pi[Ni], out=Psi[j])
+            R[n_d, n_p] = spectral_radii(Psi.reshape(-1, S, S)).reshape(len(alphas),
+                                                                         len(batch))
+            bar.update(1)
+    bar.close()
+    R = R.reshape(R.shape[:3] + tuple(len(coords[k]) for k in inner))
+    if "delta" in dims:  # each δ reads the table of its period
+        R = R[:, [periods.index(Ns[float(dl)]) for dl in coords["delta"]]]
+    order = ["d", "delta", "alpha", *inner]
+    keep = [i for i, k in enumerate(order) if k in dims]
+    R = R.reshape([R.shape[i] for i in keep])
+    return np.transpose(R, [[order[i] for i in keep].index(k) for k in dims])
