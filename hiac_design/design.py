@@ -182,6 +182,14 @@ class Design:
                                   self.one_axis("the duty-cycle map"), desired_stiffness=kd,
                                   horizon=self.horizon, alphas=alphas)
 
+    @property
+    def box(self):
+        """The ``[signoff]`` uncertainty box (:class:`~hiac_design.stage2.robust.UncertaintyBox`;
+        empty when none is given)."""
+        from .stage2.robust import UncertaintyBox
+
+        return UncertaintyBox(**self.config.signoff.box)
+
     def stiffness_grid(self, points: int) -> np.ndarray:
         """The environment-stiffness range gridded with ``points`` points."""
         return stiffness_grid(*self.stiffness_range, points)

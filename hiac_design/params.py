@@ -418,12 +418,27 @@ class DutyMapSettings(_Section):
                                       "points": self.points}}
 
 
+# The optional uncertainty box of [signoff]: key -> (low bound, whole numbers?)
+_BOX_RANGES = {"force_delay_samples": (0.0, True), "inertia_estimate_ratio": (None, False),
+               "robot_inertia": (None, False), "viscous_friction": (0.0, False),
+               "environment_inertia": (0.0, False), "environment_damping": (0.0, False)}
+
+
 @dataclass(frozen=True, eq=False)
 class Signoff(_Section):
-    """The environment stiffness range [k_min, k_max] the gains must be certified for."""
+    """What the gains must be certified for: the environment stiffness range [k_min, k_max]
+    and, optionally, an uncertainty box of the implementation model (each [min, max]; the
+    force-sampling conventions as a list). ``None``: that quantity is not uncertain."""
 
     section: ClassVar[str] = "signoff"
     environment_stiffness: tuple[float, float] = (20.0, 1000.0)
+    force_delay_samples: tuple[int, int] | None = None
+    inertia_estimate_ratio: tuple[float, float] | None = None
+    robot_inertia: tuple[float, float] | None = None
+    viscous_friction: tuple[float, float] | None = None
+    environment_inertia: tuple[float, float] | None = None
+    environment_damping: tuple[float, float] | None = None
+    force_sampling: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         k = self.key("environment_stiffness")
@@ -431,6 +446,36 @@ class Signoff(_Section):
         lo = as_scalar(float(v[0]), name=k, low=0.0)
         hi = as_scalar(float(v[1]), name=k, low=lo)
         _set(self, "environment_stiffness", (lo, hi))
+        for name, (low, whole) in _BOX_RANGES.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            key = self.key(name)
+            r = as_vector(value, name=key, size=2)
+            a = as_scalar(float(r[0]), name=key, low=low, low_open=low is None)
+            b = as_scalar(float(r[1]), name=key, low=a)
+            if low is None and a <= 0:
+                raise ParameterError("must be > 0 (an interval [min, max])", parameter=key)
+            if whole:
+                if a != int(a) or b != int(b):
+                    raise ParameterError("must be whole numbers of samples [min, max]",
+                                         parameter=key)
+                a, b = int(a), int(b)
+            _set(self, name, (a, b))
+        if self.force_sampling is not None:
+            key = self.key("force_sampling")
+            fs = self.force_sampling
+            if isinstance(fs, str) or not len(fs) or any(f not in FORCE_SAMPLING for f in fs):
+                raise ParameterError(f"must be a non-empty list of {', '.join(FORCE_SAMPLING)}",
+                                     parameter=key)
+            _set(self, "force_sampling", tuple(dict.fromkeys(fs)))
+
+    @property
+    def box(self) -> dict[str, tuple]:
+        """The uncertainty box: the quantities that were given."""
+        return {n: getattr(self, n) for n in (*_BOX_RANGES, "force_sampling")
+                if getattr(self, n) is not None}
 
     def to_dict(self) -> dict[str, object]:
-        return {"environment_stiffness": list(self.environment_stiffness)}
+        return {"environment_stiffness": list(self.environment_stiffness),
+                **{k: list(v) for k, v in self.box.items()}}

@@ -79,6 +79,7 @@ class SignoffReport:
     config_sha256: str
     figures: list[tuple[str, str, bytes]] = field(default_factory=list)  # (file, caption, PNG)
     conventions: dict = field(default_factory=dict)  # of the implementation model
+    tables: list[dict] = field(default_factory=list)  # {"title", "columns", "rows"}
 
     @property
     def passed(self) -> bool:
@@ -96,6 +97,7 @@ class SignoffReport:
             "versions": self.versions,
             "inputs": self.inputs,
             "conventions": self.conventions,
+            "tables": self.tables,
         })
 
     def write(self, directory: str | Path) -> tuple[Path, Path]:
@@ -108,7 +110,7 @@ class SignoffReport:
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
                                autoescape=select_autoescape())
         html = env.get_template("report.html.j2").render(
-            report=self, checks=[asdict(c) for c in self.checks],
+            report=self, checks=[asdict(c) for c in self.checks], tables=self.tables,
             figures=[(f, cap) for f, cap, _ in self.figures])
         ph = d / "report.html"
         ph.write_text(html)
@@ -304,6 +306,108 @@ def _alpha_check(design: Design, figures: list) -> Check:
                f"J2(α*) = {J2[j_opt]:.4g}{per_axis}")
 
 
+# Corners above which the box's LMI certificate is not attempted (one SDP per corner and
+# stiffness; the stability check still evaluates every corner).
+BOX_LMI_CORNERS = 16
+
+
+def _box_checks(design: Design, figures: list, tables: list) -> list[Check]:
+    """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
+    certificate at its corners, and the sensitivity of α*."""
+    box = design.box
+    if box.empty:
+        return []
+    from .stage2.certify import certify_implementation
+    from .stage2.robust import apply_point, box_sensitivity, box_stability
+    from .stage2.switched import Verdict, classify
+
+    status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
+    lo, hi = design.stiffness_range
+    st = box_stability(design.axes, box, alpha=design.alpha, stiffness=(lo, hi))
+    worst = max(st.worst_rho, st.interior_worst_rho)
+    v = classify(worst)
+
+    def where(p: dict) -> str:
+        return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
+                         for k, val in p.items())
+
+    out = [Check(
+        "sampled stability over the uncertainty box", v is Verdict.STABLE, 1.0 - worst,
+        "margin 1 − max ρ > √eps at every corner and grid point",
+        "The per-axis model's delay, inertia, friction and force-sampling convention are not "
+        "known exactly on a robot; the gains must hold over the whole box.", status=status[v],
+        detail=f"α = {design.alpha:g}; worst corner ρ = {st.worst_rho:.6g} at "
+               f"{where(st.worst_corner)} ({len(st.corners)} corners x stiffness ends); inside "
+               f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
+               f" ({st.interior_points} grid points: evidence between the corners, not proof)")]
+    corners = box.corners()
+    if len(corners) <= BOX_LMI_CORNERS:
+        models = [apply_point(a, c) for a in design.axes for c in corners]
+        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi), points=5)
+        out.append(Check(
+            "discrete Lyapunov certificate over the box's corners", cert.certified,
+            cert.margin, "‖P^½ Ψ P^-½‖ < 1 at every corner x stiffness grid point, verified",
+            "A certificate at each corner of the box (5 stiffnesses each); between corners it "
+            "is evidence only.", detail=cert.reason))
+    sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
+    worst_pen = max(s.worst_penalty for s in sens)
+    rows = []
+    for i, s in enumerate(sens):
+        for c, a, pen in zip(s.corners, s.alpha_opt, s.penalty, strict=True):
+            rows.append({"axis": i, **c, "alpha_opt": a,
+                         "J2_penalty_of_nominal_alpha": pen if np.isfinite(pen) else None,
+                         "nominal_alpha_stable": bool(np.isfinite(pen))})
+    tables.append({"title": "Sensitivity of α* over the uncertainty box: α* at each corner "
+                            "and the J2 penalty of keeping the nominal α* there "
+                            "(none: the nominal α* is not stable at that corner)",
+                   "columns": list(rows[0]), "rows": rows})
+    tables.append({"title": "dα*/d(quantity) across the box (others nominal)",
+                   "columns": ["axis", "quantity", "alpha_opt_low", "alpha_opt_high",
+                               "d_alpha_opt_per_unit"],
+                   "rows": [{"axis": i, "quantity": k, "alpha_opt_low": s.ends[k][0],
+                             "alpha_opt_high": s.ends[k][1],
+                             "d_alpha_opt_per_unit": s.derivative[k]}
+                            for i, s in enumerate(sens) for k in s.derivative]})
+    figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
+                    "the J2 penalty of keeping the nominal α*", _sensitivity_figure(sens)))
+    out.append(Check(
+        "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
+        f"J2(nominal α*)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
+        "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
+        "(or stability) on the real robot: is α* robust or fragile here?",
+        detail="nominal α* = " + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
+               + "; corner α* from " + ", ".join(
+                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}" for s in sens)
+               + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
+                                  for k, val in s.derivative.items())))
+    return out
+
+
+def _sensitivity_figure(sens):
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    for i, s in enumerate(sens):
+        idx = np.arange(len(s.corners))
+        ax1.plot(idx, s.alpha_opt, "o", label=f"axis {i}: corner α*")
+        ax1.axhline(s.alpha_nominal, ls="--", color=f"C{i}", label=f"axis {i}: nominal α*")
+        pen = np.where(np.isfinite(s.penalty), s.penalty, np.nan)
+        ax2.bar(idx + 0.4 * i, pen, width=0.4, label=f"axis {i}")
+        bad = ~np.isfinite(s.penalty)
+        if bad.any():
+            ax2.plot(idx[bad] + 0.4 * i, np.zeros(bad.sum()), "rx", ms=9,
+                     label="nominal α* not stable")
+    ax2.axhline(ALPHA_J2_LIMIT, color="r", ls=":", label=f"limit {ALPHA_J2_LIMIT:g}")
+    ax1.set_xlabel("corner of the box")
+    ax1.set_ylabel("α* [1]")
+    ax1.set_ylim(-0.05, 1.05)
+    ax2.set_xlabel("corner of the box")
+    ax2.set_ylabel("J2(nominal α*)/J2(α*) − 1")
+    for ax in (ax1, ax2):
+        ax.legend(fontsize=7)
+    return fig
+
+
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]
 
 
@@ -320,12 +424,14 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
     bar = tqdm(list(zip(names, CHECK_PROVIDERS, strict=True)), desc="sign-off",
                disable=not progress, leave=False)
     design = resolve(cfg)  # every decision of the report is taken here, once
+    tables: list[dict] = []
     for name, provider in bar:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
+    checks.extend(_box_checks(design, figures, tables))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
-                         conventions=design.conventions)
+                         conventions=design.conventions, tables=tables)
 
 
 def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:

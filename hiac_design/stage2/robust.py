@@ -1,0 +1,234 @@
+"""Robustness of a design over an uncertainty box of the implementation model.
+
+The per-axis model has parameters nobody knows exactly on a robot: the force delay, the
+inertia and its estimate, the friction, the environment's inertia and damping, even when in
+the control cycle the force is read. An :class:`UncertaintyBox` gives an interval for each
+(or a list of conventions); :func:`box_stability` evaluates the sampled stability at every
+corner of the box times the ends of the stiffness range, and on a grid inside it, and
+:func:`box_sensitivity` asks whether α* is robust or fragile there: dα*/d(parameter) at the
+box's faces, and the J2 penalty of keeping the nominal α* at each corner.
+
+Corners are not a proof for the interior (ρ need not be monotone in the parameters): the
+interior grid is evidence, and the reports say so.
+
+Semantics of a box point: the robot inertia m takes the ``robot_inertia`` value and the
+controller's estimate is m̂ = ``inertia_estimate_ratio`` x m; ``viscous_friction`` is b,
+``environment_inertia`` H_m, ``environment_damping`` C_m, ``force_delay_samples`` d (whole
+numbers), ``force_sampling`` the convention. A quantity left out keeps its nominal value.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from .implementation import AxisModel, evaluate_batch, spectral_radius_batch
+from .switched import DEFAULT_TOL, Verdict, classify
+
+__all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "UncertaintyBox", "box_sensitivity",
+           "box_stability"]
+
+# box key -> (AxisModel field it sets, unit)
+BOX_KEYS = {"force_delay_samples": ("d", "samples"), "inertia_estimate_ratio": ("mhat", "1"),
+            "robot_inertia": ("m", "kg"), "viscous_friction": ("b", "N·s/m"),
+            "environment_inertia": ("Hm", "kg"), "environment_damping": ("Cm", "N·s/m"),
+            "force_sampling": ("force_sampling", "")}
+
+
+@dataclass(frozen=True)
+class UncertaintyBox:
+    """Intervals (low, high) of the per-axis model's uncertain quantities; ``force_sampling``
+    a tuple of conventions. ``None`` keeps the nominal value."""
+
+    force_delay_samples: tuple[int, int] | None = None
+    inertia_estimate_ratio: tuple[float, float] | None = None
+    robot_inertia: tuple[float, float] | None = None
+    viscous_friction: tuple[float, float] | None = None
+    environment_inertia: tuple[float, float] | None = None
+    environment_damping: tuple[float, float] | None = None
+    force_sampling: tuple[str, ...] | None = None
+
+    @property
+    def ranges(self) -> dict[str, tuple]:
+        return {k: getattr(self, k) for k in BOX_KEYS if getattr(self, k) is not None}
+
+    @property
+    def empty(self) -> bool:
+        return not self.ranges
+
+    def levels(self, key: str, interior: int) -> list:
+        """The values of one quantity on the grid: both ends, ``interior`` points between."""
+        r = self.ranges[key]
+        if key == "force_sampling":
+            return list(r)
+        if key == "force_delay_samples":
+            lo, hi = int(r[0]), int(r[1])
+            return list(range(lo, hi + 1)) if hi - lo <= interior + 1 else \
+                sorted({round(v) for v in np.linspace(lo, hi, interior + 2)})
+        return list(np.linspace(r[0], r[1], interior + 2)) if r[1] > r[0] else [r[0]]
+
+    def corners(self) -> list[dict]:
+        keys = list(self.ranges)
+        ends = [list(self.ranges[k]) if k == "force_sampling" else sorted(set(self.ranges[k]))
+                for k in keys]
+        return [dict(zip(keys, c, strict=True)) for c in itertools.product(*ends)]
+
+    def grid(self, interior: int) -> list[dict]:
+        keys = list(self.ranges)
+        return [dict(zip(keys, c, strict=True))
+                for c in itertools.product(*[self.levels(k, interior) for k in keys])]
+
+
+def apply_point(axis: AxisModel, point: dict) -> AxisModel:
+    """The axis at one point of the box (see the module notes for the semantics)."""
+    ch: dict = {}
+    m = float(point.get("robot_inertia", axis.m))
+    if "robot_inertia" in point:
+        ch["m"] = m
+    ratio = point.get("inertia_estimate_ratio", axis.mhat / axis.m)
+    if "inertia_estimate_ratio" in point or "robot_inertia" in point:
+        ch["mhat"] = float(ratio) * m
+    for key in ("viscous_friction", "environment_inertia", "environment_damping"):
+        if key in point:
+            ch[BOX_KEYS[key][0]] = float(point[key])
+    if "force_delay_samples" in point:
+        ch["d"] = int(point["force_delay_samples"])
+    if "force_sampling" in point:
+        ch["force_sampling"] = point["force_sampling"]
+    try:
+        return axis.with_(**ch)
+    except ParameterError as exc:
+        raise ParameterError(f"the box point {point} is not a valid model: {exc}",
+                             parameter="signoff") from exc
+
+
+def _rho(axes: list[AxisModel], alpha: float) -> np.ndarray:
+    """ρ of many axes, batched by what a batch must share (delay and conventions)."""
+    out = np.empty(len(axes))
+    groups: dict[tuple, list[int]] = {}
+    for i, a in enumerate(axes):
+        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.N), []).append(i)
+    for idx in groups.values():
+        out[idx] = spectral_radius_batch([axes[i] for i in idx], [alpha])[:, 0]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BoxStability:
+    """Sampled stability over the box: every corner (x the stiffness range's ends, x every
+    axis) and a grid inside. ``worst_corner`` names the corner of ``worst_rho``."""
+
+    alpha: float
+    corners: list[dict]          # each with its "environment_stiffness" and "axis"
+    corner_rho: np.ndarray
+    worst_rho: float
+    worst_corner: dict
+    verdict: Verdict             # of the worst corner
+    interior_points: int
+    interior_worst_rho: float
+    interior_worst_point: dict
+    tol: float = DEFAULT_TOL
+
+    @property
+    def interior_verdict(self) -> Verdict:
+        return classify(self.interior_worst_rho, tol=self.tol)
+
+
+def box_stability(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
+                  alpha: float, stiffness: tuple[float, float], interior: int = 1,
+                  stiffness_points: int = 5, tol: float = DEFAULT_TOL) -> BoxStability:
+    """ρ at every corner of ``box`` x the ends of ``stiffness`` (every axis), and on a grid
+    with ``interior`` points between the ends of each quantity and ``stiffness_points``
+    stiffnesses (geometric) in the range."""
+    from .sweeps import stiffness_grid
+
+    axes = [axes] if isinstance(axes, AxisModel) else list(axes)
+    lo, hi = stiffness
+    corners, models = [], []
+    for i, ax in enumerate(axes):
+        for c in box.corners() or [{}]:
+            for k in sorted({lo, hi}):
+                corners.append({**c, "environment_stiffness": k, "axis": i})
+                models.append(apply_point(ax, c).with_(Gm=float(k)))
+    rho = _rho(models, alpha)
+    w = int(np.argmax(rho))
+    pts, inner = [], []
+    ks = stiffness_grid(lo, hi, stiffness_points)
+    for i, ax in enumerate(axes):
+        for p in box.grid(interior) or [{}]:
+            for k in ks:
+                pts.append({**p, "environment_stiffness": float(k), "axis": i})
+                inner.append(apply_point(ax, p).with_(Gm=float(k)))
+    rho_in = _rho(inner, alpha)
+    wi = int(np.argmax(rho_in))
+    return BoxStability(alpha, corners, rho, float(rho[w]), corners[w],
+                        classify(float(rho[w]), tol=tol), len(pts), float(rho_in[wi]), pts[wi],
+                        tol)
+
+
+@dataclass(frozen=True, eq=False)
+class BoxSensitivity:
+    """Is α* robust here? α* at each corner of the box (nominal environment), the J2 penalty
+    of keeping the nominal α* there, and dα*/d(quantity) across each face of the box."""
+
+    alpha_nominal: float
+    corners: list[dict]
+    alpha_opt: np.ndarray         # per corner (NaN: no stable α)
+    penalty: np.ndarray           # J2(α*_nominal)/J2(α*_corner) − 1 (inf: α*_nominal unstable)
+    derivative: dict[str, float] = field(default_factory=dict)  # dα*/d(quantity), per unit
+    ends: dict[str, tuple[float, float]] = field(default_factory=dict)  # α* at low, high
+
+    @property
+    def worst_penalty(self) -> float:
+        return float(np.max(self.penalty)) if len(self.penalty) else 0.0
+
+
+def _alpha_star(models: list[AxisModel], horizon: float, tol: float):
+    """(α* per model, J2 rows, verdict rows) over the grid j/N, batched by shared settings."""
+    N = models[0].N
+    grid = np.arange(N + 1) / N
+    J = np.empty((len(models), N + 1))
+    V = np.empty((len(models), N + 1), dtype=np.int8)
+    groups: dict[tuple, list[int]] = {}
+    for i, a in enumerate(models):
+        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps), []).append(i)
+    for idx in groups.values():
+        ev = evaluate_batch([models[i] for i in idx], grid, horizon, tol=tol)
+        J[idx], V[idx] = ev.J2, ev.verdict
+    stable = V == Verdict.STABLE
+    best = np.argmin(np.where(stable, J, np.inf), axis=1)
+    a_opt = np.where(stable.any(axis=1), grid[best], np.nan)
+    return grid, a_opt, J, stable
+
+
+def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
+                    tol: float = DEFAULT_TOL) -> BoxSensitivity:
+    """α* of one axis (its own environment) at the nominal point, the box's corners and the
+    middle of each face; see :class:`BoxSensitivity`."""
+    corners = box.corners()
+    grid, a_corner, J, stable = _alpha_star([axis] + [apply_point(axis, c) for c in corners],
+                                            horizon, tol)
+    a_nom = float(a_corner[0])
+    j_nom = round(a_nom * (len(grid) - 1)) if np.isfinite(a_nom) else None
+    penalty = np.empty(len(corners))
+    for i in range(len(corners)):
+        r = i + 1
+        if j_nom is None or not np.isfinite(a_corner[r]) or not stable[r, j_nom]:
+            penalty[i] = np.inf
+        else:
+            j = round(a_corner[r] * (len(grid) - 1))
+            penalty[i] = J[r, j_nom] / J[r, j] - 1
+    deriv, ends = {}, {}
+    for key, r in box.ranges.items():
+        if key == "force_sampling":
+            continue
+        lo, hi = float(r[0]), float(r[1])
+        _, a_ends, _, _ = _alpha_star([apply_point(axis, {key: lo}),
+                                       apply_point(axis, {key: hi})], horizon, tol)
+        ends[key] = (float(a_ends[0]), float(a_ends[1]))
+        deriv[key] = float((a_ends[1] - a_ends[0]) / (hi - lo)) if hi > lo else 0.0
+    return BoxSensitivity(a_nom, corners, a_corner[1:], penalty, deriv, ends)
