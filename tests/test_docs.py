@@ -75,3 +75,33 @@ def test_user_guide_code_runs():
     for block in blocks:
         exec(compile(block, "user-guide.md", "exec"), scope)
     plt.close("all")
+
+
+def test_duty_map_page_tables_are_generated():
+    """Every generated table of docs/duty-map.md is what hiac_design.stage2.studies computes
+    now (the page is rewritten by docs/figures/make_duty_map_tables.py)."""
+    import importlib.util
+    import re
+
+    spec = importlib.util.spec_from_file_location(
+        "make_duty_map_tables", DOCS / "figures" / "make_duty_map_tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    text = (DOCS / "duty-map.md").read_text()
+    tables = mod.generated_tables()
+    assert set(tables) == {"conventions", "parameters", "targets"}
+    for name, table in tables.items():
+        m = re.search(rf"<!-- generated: {name} -->\n(.*?)\n<!-- end: {name} -->", text, re.S)
+        assert m, name
+        assert m.group(1) == table, name
+    # the claims the page makes in words, against the same numbers
+    conv = {r.split("|")[1].strip(): r for r in tables["conventions"].splitlines()[2:]}
+    default = [float(c) for c in conv["before-command, M = 1, plant = zoh"].split("|")[5:8]]
+    assert min(default) > 1.5  # pure admittance diverges in all three environments
+    for label in ("after-command, M = 1, plant = zoh", "before-command, M = 10, plant = zoh",
+                  "before-command, M = 1, plant = semi-implicit-euler",
+                  "before-command, M = 1, plant = rk4"):
+        rho = [float(c) for c in conv[label].split("|")[5:8]]
+        assert rho[0] < 0.9 and rho[1] < 0.9 and abs(rho[2] - 1) < 0.01
+    targets = [r.split("|")[2:5] for r in tables["targets"].splitlines()[2:]]
+    assert targets[0] == targets[1] == targets[2]  # K'_d and the ADP targets do not move α*
