@@ -64,6 +64,8 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
         Show a progress bar and the up-front estimate of time and memory (default: for
         sweeps above 10⁵ points per axis).
 
+    Notes
+    -----
     The estimate (``estimate_seconds``, ``estimate_bytes`` in the attributes) is made before
     any work; a sweep whose tables would exceed :data:`MEMORY_LIMIT` is refused with it.
     """
