@@ -3,10 +3,16 @@
     python benchmarks/implementation_regions.py [--quick]
 
 Grid: α in [0, 1] (101 values, snapped to j/N per δ) x δ = 2 t_s … 80 t_s (40 values) on the
-embedded default axis, and the same grid for 4 values of L_p (16 160 period maps). The
-per-point loop is the obvious route: for each point, the per-sample maps, two matrix powers
-and one eigenvalue problem (``period_map_homogeneous`` + ``eigvals``), timed on a seeded
-random subset and scaled. Accuracy: max |Δρ| over the subset. The sweep is timed as the
+embedded default axis, and the same grid for 4 values of L_p (16 160 period maps). Two
+baselines, each timed on a seeded random subset and scaled:
+
+- the per-point loop: the period map built column by column by the sample-by-sample
+  reference loop (``loop_period_map``), then ``eigvals`` — as the duty-map benchmark times
+  the sample-by-sample loop per cell (``speedup``);
+- the per-point matrix route of the first release: per point the per-sample maps, two
+  matrix powers and one eigenvalue problem (``speedup_matrix_route``).
+
+Accuracy: max |Δρ| against both over their subsets. The sweep is timed as the
 median of repeated warm runs (imports and first-touch memory excluded); its cold first call
 is reported separately. Final line: one JSON object.
 """
@@ -21,7 +27,7 @@ import time
 import numpy as np
 
 from hiac_design import default_config, resolve, sweep_implementation
-from hiac_design.stage2.implementation import period_map_homogeneous
+from hiac_design.stage2.implementation import loop_period_map, period_map_homogeneous
 
 
 def main() -> None:
@@ -57,15 +63,28 @@ def main() -> None:
         ax = axis.with_(N=N, Lp=grids["Lp"][k])
         r = float(np.max(np.abs(np.linalg.eigvals(period_map_homogeneous(ax, alphas[i])))))
         err = max(err, abs(r - rho[i, j, k]))
-    loop_per_point = (time.perf_counter() - t0) / n_sub
+    matrix_per_point = (time.perf_counter() - t0) / n_sub
+    matrix = matrix_per_point * points
+    n_loop = n_sub // 4
+    t0 = time.perf_counter()
+    for f in flat[:n_loop]:
+        i, j, k = np.unravel_index(f, rho.shape)
+        ax = axis.with_(N=round(deltas[j] / axis.ts), Lp=grids["Lp"][k])
+        r = float(np.max(np.abs(np.linalg.eigvals(loop_period_map(ax, alphas[i])))))
+        err = max(err, abs(r - rho[i, j, k]))
+    loop_per_point = (time.perf_counter() - t0) / n_loop
     loop = loop_per_point * points
     print(f"sweep : {fast * 1e3:.1f} ms median of {args.repeats} warm runs for {points} points "
           f"({fast / points * 1e6:.2f} µs/point); cold first call {cold * 1e3:.1f} ms")
-    print(f"loop  : {loop_per_point * 1e6:.1f} µs/point on {n_sub} sampled points, scaled to "
-          f"{loop:.2f} s")
-    print(json.dumps({"speedup": loop / fast, "max_abs_error": err, "points": int(points),
+    print(f"loop  : {loop_per_point * 1e6:.1f} µs/point (sample-by-sample loop) on {n_loop} "
+          f"points, scaled to {loop:.2f} s")
+    print(f"matrix: {matrix_per_point * 1e6:.1f} µs/point (per-point maps and powers) on "
+          f"{n_sub} points, scaled to {matrix:.2f} s")
+    print(json.dumps({"speedup": loop / fast, "speedup_matrix_route": matrix / fast,
+                      "max_abs_error": err, "points": int(points),
                       "seconds": fast, "cold_seconds": cold,
                       "loop_us_per_point": loop_per_point * 1e6,
+                      "matrix_route_us_per_point": matrix_per_point * 1e6,
                       "estimate_seconds": float(res.dataset.attrs["estimate_seconds"]),
                       "estimate_bytes": int(res.dataset.attrs["estimate_bytes"])}))
 

@@ -240,3 +240,39 @@ def test_every_stable_verdict_has_rho_below_one_minus_tol(axis, j):
         assert rho < 1 - DEFAULT_TOL
     if rho < 1 - 2 * DEFAULT_TOL:
         assert ev.verdict[0, 0] == Verdict.STABLE
+
+
+NONDEFAULT = """[implementation]
+force_sampling = "after-command"
+controller_substeps = 2
+plant = "semi-implicit-euler"
+"""
+
+
+def test_every_command_echoes_the_conventions(tmp_path, capsys):
+    """cost, duty-map, region, certify and simulate run under the configured conventions and
+    say so; their numbers are those of the configured model (cost against the loop)."""
+    import json
+
+    from hiac_design.cli import main
+
+    p = tmp_path / "conv.toml"
+    p.write_text(NONDEFAULT)
+    want = {"force_sampling": "after-command", "controller_substeps": 2,
+            "plant": "semi-implicit-euler", "desired_integrator": "semi-implicit-euler"}
+    for argv in (["cost", "--alpha", "0.5"], ["duty-map"],
+                 ["region", "--model", "implementation", "--alpha", "0:1:3",
+                  "--delta", "0.01:0.02:2"],
+                 ["certify", "--model", "implementation", "--environment-stiffness", "20:150"],
+                 ["simulate", "--alpha", "0.5"]):
+        code = main([argv[0], str(p), *argv[1:], "--json"])
+        out = json.loads(capsys.readouterr().out)
+        assert code in (0, 1), argv
+        assert out["conventions"] == want, argv
+        if argv[0] == "cost":
+            axis = resolve(parse_config(NONDEFAULT)).axes[0]
+            assert out["J2"] == pytest.approx(simulate_loop(axis, 0.5, 2.0).J2, rel=1e-9)
+    # tuning needs maps affine in the gains: refused under RK4 or M > 1, with the reason
+    assert main(["tune", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "affine" in err and "controller_substeps" in err

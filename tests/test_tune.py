@@ -73,10 +73,10 @@ def test_documented_factor(tuned):
 
 def test_cli_tune_over_periods(capsys):
     """δ chosen among candidates; the baseline stays the paper's gains at the configured δ."""
-    assert main(["tune", "--periods", "0.01,0.02", "--design-points", "2", "--check-points",
+    assert main(["tune", "--periods", "0.02,0.04", "--design-points", "2", "--check-points",
                  "3", "--coarse", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["period"] in (0.01, 0.02)
+    assert out["period"] in (0.02, 0.04)
     assert out["worst_J2"] < out["baseline_worst_J2"]
     assert main(["tune", "--periods", "0.0105"]) == 2
     assert "--periods" in capsys.readouterr().err  # the flag the user typed

@@ -40,7 +40,7 @@ _ALIASES = {"ke": "Gm"}
 MEMORY_LIMIT = 4 * 2**30
 # Rough cost per period map on this kind of machine (one small product and a share of a
 # batched eigenvalue problem), for the up-front time estimate.
-_SECONDS_PER_POINT = 4e-6
+_SECONDS_PER_POINT = 1.4e-5
 
 
 def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mapping[str, Any],
