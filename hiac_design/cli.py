@@ -127,7 +127,7 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     from .signoff import run_signoff
 
     report = run_signoff(cfg, progress=not args.json and sys.stderr.isatty())
-    pj, ph = report.write(args.output)
+    pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     lines = [f"{c.status.upper():8s} {c.name}: "
              f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})"
@@ -381,6 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")
+    p.add_argument("--ros-node", default="hiac_controller",
+                   help="node name of the ROS 2 parameter file gains.yaml")
     return parser
 
 

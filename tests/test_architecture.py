@@ -94,9 +94,9 @@ def test_the_import_graph_is_read_and_cycles_are_found():
     """Not vacuous: the reader sees relative imports (also inside functions), and the search
     finds a cycle where there is one."""
     g = _graph()
-    assert "hiac_design.design" in g["hiac_design.signoff"]
+    assert "hiac_design.design" in g["hiac_design.signoff.checks"]
     assert "hiac_design.stage2.implementation" in g["hiac_design.stage2.duty_map"]
-    assert "hiac_design.stage2.certify" in g["hiac_design.signoff"]  # a function-level import
+    assert "hiac_design.stage2.certify" in g["hiac_design.signoff.checks"]  # in a function
     assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _find_cycle({"a": {"a.x"}, "a.x": set()}) is None
 

@@ -185,10 +185,17 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
                                                   argv[1].endswith(".toml") else None))
     if name == "region_implementation":
         ref = _amend_half_cells(out, ref)
+    if argv[0] == "signoff":  # checks that do not apply are now listed too (not applicable)
+        known = {c["name"] for c in ref["checks"]}
+        listed = [c for c in out["checks"] if c["name"] in known]
+        assert all(c["status"] == "not applicable" for c in out["checks"]
+                   if c["name"] not in known)
+        out = {**out, "checks": listed}
     _compare(out, ref, "", 0.0)
     if argv[0] == "signoff":  # the written report carries the same checks
         written = json.loads((tmp_path / "out" / "report.json").read_text())
-        _compare({"checks": written["checks"]}, {"checks": ref["checks"]}, "", 0.0)
+        _compare({"checks": out["checks"]}, {"checks": ref["checks"]}, "", 0.0)
+        assert [c for c in written["checks"] if c["name"] in known] == out["checks"]
 
 
 def test_golden_comparison_can_fail():

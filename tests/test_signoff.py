@@ -60,10 +60,72 @@ def test_readme_account_of_the_default_signoff(tmp_path, capsys):
     main(["signoff", "-o", str(tmp_path)])
     capsys.readouterr()
     checks = {c["name"]: c for c in json.loads((tmp_path / "report.json").read_text())["checks"]}
-    failed = {n for n, c in checks.items() if not c["passed"]}
+    failed = {n for n, c in checks.items() if c["passed"] is False}
     assert failed == {"target optimality (cost gap to the LQR target)",
                       "chosen α against the duty-cycle map's α*"}
     assert 0.9 < checks["target optimality (cost gap to the LQR target)"]["value"] < 1.1
     assert round(100 * checks["chosen α against the duty-cycle map's α*"]["value"]) == 71
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert "71 %" in readme and "α* = 0.4" in readme
+
+
+def test_gains_are_signed_exported_and_reproduce_the_report(tmp_path, capsys):
+    """report.json's gains are the LQR target (27) and the inner loop, to 1e-9; the report
+    shows them; gains.json and gains.yaml (ROS 2) parse to the same numbers; and the exported
+    config.toml reproduces the report's checks."""
+    from pathlib import Path
+
+    import yaml
+
+    from hiac_design import load_config, lqr_target, resolve
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "optimal.toml"
+    out_dir = tmp_path / "out"
+    assert main(["signoff", str(example), "-o", str(out_dir), "--ros-node", "arm_hiac",
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    cfg = load_config(example)
+    lqr = lqr_target(cfg.environment, cfg.adaptation).target  # independent of the design
+    g = report["gains"]
+    for key, want in (("inertia", lqr.inertia), ("damping", lqr.damping),
+                      ("stiffness", lqr.stiffness),
+                      ("reference_stiffness", lqr.reference_stiffness),
+                      ("Lp", cfg.inner_loop.Lp), ("Lv", cfg.inner_loop.Lv)):
+        assert abs(g[key] - float(want[0, 0])) <= 1e-9 * abs(float(want[0, 0])), key
+    # "optimal" is signed as the number that runs: α* of this target and environment
+    assert g["duty_cycle_configured"] == "optimal"
+    assert g["duty_cycle"] == resolve(cfg).alpha_choice.alpha_opt
+    assert (g["period"], g["sample_time"]) == (0.02, 1e-3)
+    assert g["config_sha256"] == report["config_sha256"]
+    html = (out_dir / "report.html").read_text()
+    assert 'id="gains-table"' in html
+    for key in ("damping", "stiffness", "reference_stiffness", "duty_cycle"):
+        assert f"{g[key]:.6g}" in html
+    assert html.index("gains-table") < html.index("<h2>Checks</h2>")  # the gains come first
+    exported = json.loads((out_dir / "gains.json").read_text())
+    assert exported == g
+    ros = yaml.safe_load((out_dir / "gains.yaml").read_text())
+    params = ros["arm_hiac"]["ros__parameters"]
+    assert {k: params[k] for k in ("damping", "stiffness", "Lp", "duty_cycle")} == \
+        {k: g[k] for k in ("damping", "stiffness", "Lp", "duty_cycle")}
+    # the complete configuration reproduces the report
+    assert main(["signoff", str(out_dir / "config.toml"), "-o", str(tmp_path / "again"),
+                 "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["checks"] == report["checks"]
+    assert again["config_sha256"] == report["config_sha256"]
+
+
+def test_checks_that_do_not_apply_are_listed(tmp_path, capsys):
+    """With the LQR target and no [adaptation] exploration, the target-optimality and ADP
+    checks are listed as not applicable, with the reason, and do not count."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n')
+    main(["signoff", str(cfg), "-o", str(tmp_path / "r"), "--json"])
+    report = json.loads(capsys.readouterr().out)
+    na = {c["name"]: c for c in report["checks"] if c["status"] == "not applicable"}
+    assert "target optimality (cost gap to the LQR target)" in na
+    assert "sampled stability over the uncertainty box" in na
+    for c in na.values():
+        assert c["passed"] is None and c["detail"]
+    assert report["passed"] is True

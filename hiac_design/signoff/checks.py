@@ -1,39 +1,54 @@
-"""Controller-gain sign-off: every check a reviewer needs before gains go onto a robot.
+"""The sign-off's checks: each with its value, its limit, its status and why it matters.
 
-Each :class:`Check` carries its value, its limit, its status and why it matters. A check
-within tolerance of a stability boundary is *marginal*, and marginal is not a pass. The
-report is written as ``report.json`` (``passed``, ``checks``) and ``report.html`` (a Jinja2
-template, figures beside it) and echoes the inputs, the package versions and a hash of the
-configuration, so it can be reproduced; two runs give the same JSON.
-
-Checks, in order: the ARE residual and its cross-check (11); the consistency of k_e from
-(61); the optimality of a fixed target (cost gap to the LQR target); ADP against the LQR and
-the Hurwitz transition (17); nominal stability of both modes and of the switched system over
-the ``[signoff]`` stiffness range; the LMI certificate of the nominal model over that range;
-the sampled implementation model's stability margin at the chosen α over the range; its
-discrete Lyapunov certificate; the chosen α against the duty-cycle map's α*.
+Checks, in order: the ARE residual and its independent cross-check (11); the consistency of
+k_e from (61); the optimality of a fixed target (cost gap to the LQR target); ADP against the
+LQR and the Hurwitz transition (17); nominal stability of both modes and of the switched
+system over the ``[signoff]`` stiffness range; the LMI certificate of the nominal model over
+that range; the sampled implementation model's stability margin at the chosen α over the
+range; its discrete Lyapunov certificate; the chosen α against α*; and, with an uncertainty
+box, stability over the box, its certificate and the sensitivity of α*. A check that does
+not apply to a configuration is listed as *not applicable*, with the reason.
 """
 
 from __future__ import annotations
 
-import json
-import platform
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from importlib import metadata
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from jinja2 import Environment as JinjaEnvironment
-from jinja2 import PackageLoader, select_autoescape
 
-from ._json import to_jsonable
-from .config import Config
-from .design import Design, resolve
-from .stage1.stiffness import environment_stiffness
+from ..design import Design
+from ..stage1.stiffness import environment_stiffness
 
-__all__ = ["Check", "SignoffReport", "run_signoff"]
+__all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "CHECK_PROVIDERS", "GRID_POINTS",
+           "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "box_checks", "not_applicable"]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One sign-off check: ``passed`` means the value meets the limit (marginal is not)."""
+
+    name: str
+    passed: bool
+    value: float | None
+    limit: str
+    why: str
+    status: str = ""  # "pass", "fail", "marginal" or "not applicable"
+    detail: str = ""
+    applicable: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "passed", bool(self.passed) and self.applicable)
+        if not self.applicable:
+            object.__setattr__(self, "status", "not applicable")
+        elif not self.status:
+            object.__setattr__(self, "status", "pass" if self.passed else "fail")
+
+
+def not_applicable(name: str, why: str, reason: str) -> Check:
+    """A check listed, with the reason it does not apply to this configuration."""
+    return Check(name, False, None, "—", why, detail=reason, applicable=False)
 
 # ARE relative residual accepted (the solver accepts up to 1e-8; a sign-off asks for what a
 # well-posed problem reaches: near machine precision).
@@ -51,81 +66,6 @@ ALPHA_J2_LIMIT = 0.10
 GRID_POINTS = 60
 
 
-@dataclass(frozen=True)
-class Check:
-    """One sign-off check: ``passed`` means the value meets the limit (marginal is not)."""
-
-    name: str
-    passed: bool
-    value: float | None
-    limit: str
-    why: str
-    status: str = ""  # "pass", "fail" or "marginal"
-    detail: str = ""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "passed", bool(self.passed))
-        if not self.status:
-            object.__setattr__(self, "status", "pass" if self.passed else "fail")
-
-
-@dataclass(frozen=True, eq=False)
-class SignoffReport:
-    """All checks, their figures and what is needed to reproduce them."""
-
-    checks: list[Check]
-    inputs: dict
-    versions: dict[str, str]
-    config_sha256: str
-    figures: list[tuple[str, str, bytes]] = field(default_factory=list)  # (file, caption, PNG)
-    conventions: dict = field(default_factory=dict)  # of the implementation model
-    tables: list[dict] = field(default_factory=list)  # {"title", "columns", "rows"}
-
-    @property
-    def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
-
-    def to_json(self) -> dict:
-        """The report as JSON-ready data (non-finite numbers become null)."""
-        return to_jsonable({
-            "passed": self.passed,
-            "checks": [{"name": c.name, "passed": c.passed, "value": c.value,
-                        "limit": c.limit, "status": c.status, "why": c.why,
-                        "detail": c.detail} for c in self.checks],
-            "figures": [f for f, _, _ in self.figures],
-            "config_sha256": self.config_sha256,
-            "versions": self.versions,
-            "inputs": self.inputs,
-            "conventions": self.conventions,
-            "tables": self.tables,
-        })
-
-    def write(self, directory: str | Path) -> tuple[Path, Path]:
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
-        for fname, _, png in self.figures:
-            (d / fname).write_bytes(png)
-        pj = d / "report.json"
-        pj.write_text(json.dumps(to_jsonable(self.to_json()), indent=2, sort_keys=True) + "\n")
-        env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
-                               autoescape=select_autoescape())
-        html = env.get_template("report.html.j2").render(
-            report=self, checks=[asdict(c) for c in self.checks], tables=self.tables,
-            figures=[(f, cap) for f, cap, _ in self.figures])
-        ph = d / "report.html"
-        ph.write_text(html)
-        return pj, ph
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for pkg in ("hiac-design", "numpy", "scipy", "control", "sympy", "cvxpy", "casadi",
-                "matplotlib"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:  # pragma: no cover
-            out[pkg] = "not installed"
-    return out
 
 
 _Provider = Callable[[Design, list], list[Check]]
@@ -144,7 +84,12 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
               "A second, independent algorithm must agree before a gain is trusted.",
               detail=f"K₂ by {lqr.are.crosscheck_method}; K by scipy's Schur method"),
     ]
-    if cfg.n == 1:
+    if cfg.n != 1:
+        checks.append(not_applicable(
+            "k_e from (61)", "The duty-cycle map reads the environment off the desired "
+            "stiffness by (61).", f"(61) is the 1-DOF formula and this configuration has "
+            f"{cfg.n} axes; its n-DOF matrix form (F2) is checked in the tests"))
+    else:
         Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
         ke = float(cfg.environment.stiffness[0, 0])
         ke61 = environment_stiffness(float(lqr.target.stiffness[0, 0]), Q2=Q2, R=R)
@@ -154,7 +99,12 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
             f"|k_e(61) − k_e| / max(|k_e|, 1) <= {STIFFNESS_LIMIT:g}",
             "The duty-cycle map reads the environment off the desired stiffness by (61).",
             detail=f"k_e(61) = {ke61:.10g}, k_e = {ke:.10g}"))
-    if cfg.target is not None:
+    if cfg.target is None:
+        checks.append(not_applicable(
+            "target optimality (cost gap to the LQR target)", "A fixed target that costs "
+            "much more than the optimum (24) gives away the trade-off stage 1 exists to find.",
+            "the target is the LQR-optimal one (27): there is no gap to measure"))
+    else:
         m, t, ad = lqr.model, cfg.target, cfg.adaptation
         # (27) inverted: K = [−C_d, −K_d, K'_d V]; J1 from ξ(0) = [0, 0, z0] by a Lyapunov
         # solve, against ξ(0)ᵀ Y ξ(0) of the LQR.
@@ -182,9 +132,12 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
 def _adp_checks(design: Design, figures: list) -> list[Check]:
     ad = design.adaptation
     if ad.K0 is None or ad.exploration is None:
-        return []
-    from .exceptions import HiacError
-    from .stage1.adp import adapt_impedance
+        why = "The adaptation must find the optimal target without the model."
+        reason = "[adaptation] gives no K0 and exploration signal: Algorithm 1 is not run"
+        return [not_applicable("ADP against LQR (Algorithm 1)", why, reason),
+                not_applicable("transition (17) stays Hurwitz", why, reason)]
+    from ..exceptions import HiacError
+    from ..stage1.adp import adapt_impedance
 
     try:
         res = adapt_impedance(design.environment, ad)
@@ -210,10 +163,10 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
 
 
 def _stage2_checks(design: Design, figures: list) -> list[Check]:
-    from .stage2.certify import certify_implementation, certify_nominal
-    from .stage2.implementation import sweep_implementation
-    from .stage2.regions import sweep_nominal
-    from .stage2.switched import Verdict
+    from ..stage2.certify import certify_implementation, certify_nominal
+    from ..stage2.implementation import sweep_implementation
+    from ..stage2.regions import sweep_nominal
+    from ..stage2.switched import Verdict
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     ks = design.stiffness_grid(GRID_POINTS)
@@ -311,15 +264,18 @@ def _alpha_check(design: Design, figures: list) -> Check:
 BOX_LMI_CORNERS = 16
 
 
-def _box_checks(design: Design, figures: list, tables: list) -> list[Check]:
+def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
     certificate at its corners, and the sensitivity of α*."""
     box = design.box
     if box.empty:
-        return []
-    from .stage2.certify import certify_implementation
-    from .stage2.robust import apply_point, box_sensitivity, box_stability
-    from .stage2.switched import Verdict, classify
+        why = "The per-axis model is not known exactly on a robot; the gains must hold over it."
+        reason = "[signoff] gives no uncertainty box"
+        return [not_applicable("sampled stability over the uncertainty box", why, reason),
+                not_applicable("α* robust over the uncertainty box", why, reason)]
+    from ..stage2.certify import certify_implementation
+    from ..stage2.robust import apply_point, box_sensitivity, box_stability
+    from ..stage2.switched import Verdict, classify
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     lo, hi = design.stiffness_range
@@ -341,7 +297,12 @@ def _box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
                f" ({st.interior_points} grid points: evidence between the corners, not proof)")]
     corners = box.corners()
-    if len(corners) <= BOX_LMI_CORNERS:
+    if len(corners) > BOX_LMI_CORNERS:
+        out.append(not_applicable(
+            "discrete Lyapunov certificate over the box's corners", "A certificate at each "
+            "corner of the box.", f"{len(corners)} corners > {BOX_LMI_CORNERS}: not attempted "
+            "(one SDP per corner and stiffness); the stability check evaluates every corner"))
+    else:
         models = [apply_point(a, c) for a in design.axes for c in corners]
         cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi), points=5)
         out.append(Check(
@@ -409,39 +370,3 @@ def _sensitivity_figure(sens):
 
 
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]
-
-
-def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
-    """Run every check on ``cfg`` and collect the figures (written by ``write``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from tqdm import tqdm
-
-    checks: list[Check] = []
-    figures: list = []
-    names = ("stage 1", "adaptation", "stage 2")
-    bar = tqdm(list(zip(names, CHECK_PROVIDERS, strict=True)), desc="sign-off",
-               disable=not progress, leave=False)
-    design = resolve(cfg)  # every decision of the report is taken here, once
-    tables: list[dict] = []
-    for name, provider in bar:
-        bar.set_postfix_str(name)
-        checks.extend(provider(design, figures))
-    checks.extend(_box_checks(design, figures, tables))
-    return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
-                         config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
-                         conventions=design.conventions, tables=tables)
-
-
-def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:
-    """Render a figure to PNG bytes and close it (figures are not kept open)."""
-    import io
-
-    import matplotlib.pyplot as plt
-
-    name, caption, fig = item
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
-    plt.close(fig)
-    return name, caption, buf.getvalue()

@@ -1,0 +1,73 @@
+"""The signed gains, and their export as a ROS 2 parameter file.
+
+:func:`gains` is what a sign-off signs: the target impedance (27) (H_d, C_d, K_d, K'_d), the
+inner-loop gains L_p, L_v, the duty cycle as it runs (resolved and snapped, also when the
+configuration says "optimal"), the switching period and the sample time — with what they
+were signed for (the environment-stiffness range, the uncertainty box, the conventions), the
+tool version and the configuration digest. :func:`ros2_parameters` writes them as a ROS 2
+parameter file (``<node>: ros__parameters: …``) by PyYAML.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import Design
+
+__all__ = ["gains", "ros2_parameters"]
+
+GAIN_KEYS = ("inertia", "damping", "stiffness", "reference_stiffness", "Lp", "Lv",
+             "duty_cycle", "period", "sample_time")
+
+
+def _value(a) -> float | list:
+    a = np.asarray(a, dtype=float)
+    return float(a.reshape(-1)[0]) if a.size == 1 else a.tolist()
+
+
+def gains(design: Design) -> dict:
+    """The signed gains of a design (1-DOF: numbers; n-DOF: n x n nested lists)."""
+    from .. import __version__
+
+    t, il = design.target, design.inner_loop
+    return {
+        "inertia": _value(t.inertia), "damping": _value(t.damping),
+        "stiffness": _value(t.stiffness), "reference_stiffness": _value(t.reference_stiffness),
+        "Lp": _value(il.Lp), "Lv": _value(il.Lv),
+        "duty_cycle": design.alpha_snapped,
+        "duty_cycle_configured": design.config.switching.duty_cycle,
+        "period": design.period, "sample_time": design.implementation.sample_time,
+        "target": design.target_source,
+        "environment_stiffness_range": list(design.stiffness_range),
+        "uncertainty_box": {k: list(v) for k, v in design.config.signoff.box.items()},
+        "conventions": design.conventions,
+        "tool_version": __version__, "config_sha256": design.config.digest(),
+    }
+
+
+def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
+    """A ROS 2 parameter file of the signed gains for node ``node_name``.
+
+    Matrices are flattened row-major with their dimension (``<name>_rows``) beside them, since
+    ROS 2 parameters are scalars or flat arrays; the digest and version are strings.
+    """
+    import yaml
+
+    if not node_name or any(c in node_name for c in " :/\n"):
+        from ..exceptions import ParameterError
+
+        raise ParameterError(f"must be a ROS 2 node name (no spaces, ':' or '/'), got "
+                             f"{node_name!r}", parameter="--ros-node")
+    params: dict = {}
+    for k in GAIN_KEYS:
+        v = signed[k]
+        if isinstance(v, list):
+            params[k] = [float(x) for x in np.asarray(v, dtype=float).ravel()]
+            params[f"{k}_rows"] = len(v)
+        else:
+            params[k] = float(v)
+    params["config_sha256"] = signed["config_sha256"]
+    params["tool_version"] = signed["tool_version"]
+    header = (f"# HIAC gains signed off by hiac-design {signed['tool_version']}\n"
+              f"# configuration SHA-256 {signed['config_sha256']}\n")
+    return header + yaml.safe_dump({node_name: {"ros__parameters": params}}, sort_keys=False)
