@@ -175,17 +175,67 @@ def _default_dict() -> dict[str, Any]:
     return tomllib.loads(text)
 
 
+# n-DOF defaults. The embedded default is 1-DOF; for an n-DOF configuration a default that is
+# a multiple of the identity extends to s·I_n, the 1-DOF adaptation experiment (K0, the
+# exploration signal) is left out (Algorithm 1 is then not run), and a default that has no
+# n-DOF meaning (the n x p reference maps) must be given.
+_SQUARE_KEYS = {"environment": ("inertia", "damping", "stiffness"),
+                "adaptation": ("virtual_inertia", "Q1", "Q2", "R"),
+                "inner_loop": ("Lp", "Lv")}
+_ONE_DOF_ONLY = {"adaptation": ("K0", "exploration")}
+_NEEDS_ROWS = {"adaptation": ("V",), "reference": ("V",)}
+
+
+def _dof(data: dict[str, Any]) -> int:
+    """The number of axes of a parsed configuration: its environment's (1 if not given)."""
+    env = data.get("environment")
+    if not isinstance(env, dict):
+        return 1
+    for key in ("inertia", "stiffness", "damping"):
+        if key in env:
+            a = np.asarray(env[key], dtype=object)
+            return int(a.shape[0]) if a.ndim == 2 else 1
+    return 1
+
+
+def _defaults_for(default: dict[str, Any], data: dict[str, Any], n: int) -> dict[str, Any]:
+    """The embedded default, made fit for an n-DOF configuration (see above)."""
+    if n == 1:
+        return default
+    out = {name: dict(sec) for name, sec in default.items()}
+    eye = np.eye(n)
+    for name, keys in _SQUARE_KEYS.items():
+        for key in keys:
+            if key in out.get(name, {}) and np.ndim(out[name][key]) == 0:
+                out[name][key] = (float(out[name][key]) * eye).tolist()
+    for name, keys in _ONE_DOF_ONLY.items():
+        for key in keys:
+            out.get(name, {}).pop(key, None)
+    for name, keys in _NEEDS_ROWS.items():
+        for key in keys:
+            out.get(name, {}).pop(key, None)
+            given = data.get(name, {})
+            if (name in data or name in out) and key not in given:
+                raise ConfigError(f"must be given for a {n}-DOF configuration (the embedded "
+                                  "default is 1-DOF and has no n-DOF meaning); give an "
+                                  f"{n}-row matrix", parameter=f"{name}.{key}")
+    return out
+
+
 def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Config:
     """Build a :class:`Config` from a parsed TOML mapping.
 
-    Sections and keys left out are filled from the embedded default, except ``[target]``.
+    Sections and keys left out are filled from the embedded default, except ``[target]``;
+    for an n-DOF configuration the default is made n-DOF first (multiples of the identity
+    extend, the 1-DOF adaptation experiment is left out, the n x p reference maps must be
+    given), so no 1-DOF value leaks into it.
     """
     for name in data:
         if name not in _SECTIONS:
             raise ConfigError(
                 f"is not a known section; known sections: {', '.join(_SECTIONS)}",
                 parameter=name)
-    default = _default_dict() if fill_defaults else {}
+    default = _defaults_for(_default_dict(), data, _dof(data)) if fill_defaults else {}
     sections: dict[str, Any] = {}
     for name in _SECTIONS:
         given = data.get(name)

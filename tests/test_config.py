@@ -73,3 +73,35 @@ def test_cli_stiffness_json_keys(capsys):
     # Table II soft LQR stiffness (154.36) from k_e = 20 through the inverse of (61).
     assert round(out["desired_stiffness"], 2) == 154.36
     assert out["environment_stiffness"] == 20.0
+
+
+def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
+    """No 1-DOF default leaks into an n-DOF configuration: multiples of the identity extend,
+    the 1-DOF ADP experiment is left out (its checks are not applicable), the n x p reference
+    maps must be given; lqr, region and signoff run on examples/two_dof.toml (no K0)."""
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from hiac_design import ConfigError
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "two_dof.toml"
+    cfg = load_config(example)
+    assert cfg.adaptation.K0 is None and cfg.adaptation.exploration is None
+    np.testing.assert_array_equal(cfg.adaptation.Q2, 30000.0 * np.eye(2))
+    np.testing.assert_array_equal(cfg.inner_loop.Lp, 1e6 * np.eye(2))
+    assert "K0" not in example.read_text()
+    for argv in (["lqr"], ["region"]):
+        assert main([*argv, str(example), "--json"]) == 0
+        capsys.readouterr()
+    assert main(["signoff", str(example), "-o", str(tmp_path / "r"), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    status = {c["name"]: c["status"] for c in report["checks"]}
+    assert status["ADP against LQR (Algorithm 1)"] == "not applicable"
+    assert status["sampled implementation stability margin"] == "pass"
+    # a 2-DOF environment without its reference maps: the key to give is named
+    with pytest.raises(ConfigError, match=r"adaptation\.V"):
+        parse_config("[environment]\ninertia = [[0.1, 0.0], [0.0, 0.1]]\n"
+                     "damping = [[1.0, 0.0], [0.0, 1.0]]\n"
+                     "stiffness = [[150.0, 0.0], [0.0, 150.0]]\n")
