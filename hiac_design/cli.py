@@ -126,6 +126,15 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     from .signoff import run_signoff
 
+    if args.samples:  # the paper's pipeline: learn the target, read k_e by (61), α*, sign
+        from .params import Switching, Target
+
+        lg = _learned(args, cfg)
+        t = lg.target
+        cfg = cfg.replace(target=Target(t.inertia, t.damping, t.stiffness,
+                                        t.reference_stiffness),
+                          environment=cfg.environment.with_stiffness(lg.environment_stiffness),
+                          switching=Switching(cfg.switching.period, "optimal"))
     report = run_signoff(cfg, progress=not args.json and sys.stderr.isatty())
     pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
@@ -248,8 +257,44 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
+def _learned(args: argparse.Namespace, cfg: Config):
+    from .stage1.from_log import learn_from_log
+
+    return learn_from_log(cfg.environment, cfg.adaptation, args.samples)
+
+
+def _log_payload(lg) -> dict[str, Any]:
+    ke = lg.environment_stiffness
+    one = ke.shape == (1, 1)
+    return {"K": lg.result.K, "K_lqr": lg.K_lqr, "relative_error": lg.relative_error,
+            "iterations": list(lg.result.iterations), "rank": lg.result.rank,
+            "target": lg.target.to_dict(), "theta_condition": lg.result.theta_condition,
+            "environment_stiffness": float(ke[0, 0]) if one else ke,
+            "environment_stiffness_spread": (lg.environment_stiffness_spread[:, 0, 0] if one
+                                             else lg.environment_stiffness_spread),
+            "bootstrap_failures": lg.bootstrap_failures, "samples": lg.samples,
+            "sample_time": lg.sample_time}
+
+
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     from .stage1.adp import adapt_impedance
+
+    if args.samples:
+        lg = _learned(args, cfg)
+        payload = {**_log_payload(lg), "log": str(args.samples)}
+        ke = payload["environment_stiffness"]
+        lo, hi = payload["environment_stiffness_spread"] if np.ndim(ke) == 0 else (None, None)
+        text = (f"ADP (Algorithm 1) on {lg.samples} logged samples at {lg.sample_time:g} s: "
+                f"{len(lg.result.iterations) - 1} iterations, rank {lg.result.rank}\n"
+                f"  K     = {_fmt(lg.result.K)}\n  target (27): C_d = "
+                f"{_fmt(lg.target.damping)}, K_d = {_fmt(lg.target.stiffness)}, K'_d = "
+                f"{_fmt(lg.target.reference_stiffness)}\n  environment stiffness by (61): "
+                + (f"{ke:.6g} N/m (bootstrap 5–95 %: {lo:.6g} … {hi:.6g})" if lo is not None
+                   else _fmt(ke))
+                + f"\n  against the configured environment's LQR: ‖K − K*‖/‖K*‖ = "
+                  f"{lg.relative_error:.3e}")
+        _emit(args, payload, text)
+        return EXIT_OK
 
     res = adapt_impedance(cfg.environment, cfg.adaptation)
     payload = {"K": res.result.K, "K_lqr": res.K_lqr, "relative_error": res.relative_error,
@@ -344,7 +389,9 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
-    add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
+    p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
+    p.add_argument("--samples", default=None, metavar="LOG.csv",
+                   help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")
@@ -383,6 +430,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory (default: ./signoff-report)")
     p.add_argument("--ros-node", default="hiac_controller",
                    help="node name of the ROS 2 parameter file gains.yaml")
+    p.add_argument("--samples", default=None, metavar="LOG.csv",
+                   help="sign off the target learned from this log (k_e by (61), α = α*)")
     return parser
 
 

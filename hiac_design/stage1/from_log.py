@@ -1,0 +1,106 @@
+"""The paper's pipeline from a robot log: learn the target (Algorithm 1) from logged samples,
+read the environment stiffness off it by (61), and say how sure that reading is.
+
+A log is a CSV file with one header line and the columns ``t, xdot…, x…, z…, u…``: time,
+the stage-1 state ξ = [ẋ, x, z] (n + n + p columns) and the input F_ev (n columns), sampled
+uniformly while the robot runs u = −K0 ξ + v with the configured K0 and an exploration
+signal. :func:`learn_from_log` forms the data (13) by quadrature, runs the iteration
+(15)–(16), maps the learned K to the target (26)–(27), and applies (61) to the learned K_d
+(its matrix form F2 for n > 1). The spread of that estimate comes from a seeded bootstrap over
+the log's intervals (each resample learns K again). The comparison with the LQR target of the
+configured environment is reported too — meaningful when the configured environment is the
+one the robot touched.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._validate import as_count
+from ..exceptions import HiacError, ParameterError
+from ..params import Adaptation, Environment
+from .adp import AdpData, AdpResult, data_from_samples, learn, load_samples_csv
+from .lqr import TargetImpedance, lqr_target, target_from_gain
+from .model import stage1_model
+from .stiffness import environment_stiffness, environment_stiffness_matrix
+
+__all__ = ["LogLearning", "learn_from_log", "log_header"]
+
+
+def log_header(n: int, p: int) -> str:
+    """The header line of a log: ``t, xdot…, x…, z…, u…`` (one name per column)."""
+    names = (["t"] + [f"xdot{i + 1}" for i in range(n)] + [f"x{i + 1}" for i in range(n)]
+             + [f"z{i + 1}" for i in range(p)] + [f"u{i + 1}" for i in range(n)])
+    if n == 1:
+        names = [s[:-1] if s[-1] == "1" and s[0] != "z" else s for s in names]
+    return ", ".join(names)
+
+
+@dataclass(frozen=True, eq=False)
+class LogLearning:
+    """What a log teaches: the learned gain and target, the environment stiffness by (61)
+    with its bootstrap spread, and the comparison with the configured environment's LQR."""
+
+    result: AdpResult
+    target: TargetImpedance
+    environment_stiffness: np.ndarray          # (61) / F2 applied to the learned K_d
+    environment_stiffness_spread: np.ndarray   # 5 % and 95 % bootstrap quantiles, per entry
+    bootstrap_failures: int                    # resamples that could not be learned
+    K_lqr: np.ndarray
+    relative_error: float                      # ‖K − K_lqr‖/‖K_lqr‖ (configured environment)
+    samples: int
+    sample_time: float
+
+
+def _stiffness(Kd: np.ndarray, adaptation: Adaptation) -> np.ndarray:
+    if Kd.shape == (1, 1):
+        return np.array([[environment_stiffness(float(Kd[0, 0]), Q2=float(adaptation.Q2[0, 0]),
+                                                R=float(adaptation.R[0, 0]))]])
+    return environment_stiffness_matrix(Kd, Q2=adaptation.Q2, R=adaptation.R)
+
+
+def learn_from_log(environment: Environment, adaptation: Adaptation, path: str | Path, *,
+                   method: str = "simpson", bootstrap: int = 100,
+                   seed: int = 0) -> LogLearning:
+    """Algorithm 1 on a logged experiment, the target (27) and the stiffness by (61).
+
+    ``environment`` is used only for the comparison with its LQR target; the learning uses
+    the log, ``adaptation``'s weights, K0, interval and threshold.
+    """
+    ad = adaptation
+    if ad.K0 is None:
+        raise ParameterError("learning from a log needs the K0 the log was recorded with",
+                             parameter="adaptation.K0")
+    model = stage1_model(environment, ad)
+    m, r = model.m, model.n
+    t, xi, u = load_samples_csv(path, m=m, r=r)
+    if t.size < 3:
+        raise ParameterError(f"{path} holds {t.size} samples; a log needs many intervals",
+                             parameter="--samples")
+    data = data_from_samples(t, xi, u, interval=ad.interval, method=method)
+    res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
+                name="--samples")
+    target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
+    ke = _stiffness(-res.K[:, model.n:2 * model.n], ad)
+    rng = np.random.default_rng(seed)
+    draws, failures = [], 0
+    ell = data.I_xx.shape[0]
+    for _ in range(as_count(bootstrap, name="bootstrap", low=0)):
+        idx = rng.integers(0, ell, ell)
+        resample = AdpData(data.delta_xx[idx], data.I_xx[idx], data.I_xu[idx], data.t,
+                           data.m, data.r)
+        try:
+            Kb = learn(resample, model.Q, model.R, ad.K0, threshold=ad.threshold,
+                       Y0=ad.Y0).K
+            draws.append(_stiffness(-Kb[:, model.n:2 * model.n], ad))
+        except HiacError:
+            failures += 1
+    spread = (np.quantile(np.array(draws), [0.05, 0.95], axis=0) if draws
+              else np.full((2, *ke.shape), np.nan))
+    K_lqr = lqr_target(environment, ad).K
+    rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))
+    return LogLearning(res, target, ke, spread, failures, K_lqr, rel, int(t.size),
+                       float(t[1] - t[0]))
