@@ -59,3 +59,24 @@ def test_page_is_not_blank(report, tmp_path):
     nonwhite = np.mean(np.any(img < 0.95, axis=-1))
     assert nonwhite > 0.05
     assert img.std() > 0.05
+
+
+def test_gains_and_every_figure_are_in_the_first_screens(report, tmp_path):
+    """At a 1280 x 900 window the signed gains are on the first screen and every figure
+    within the first three (positions measured by the page itself once loaded), and a
+    screenshot of the first screen shows the gains table (dark text on the page)."""
+    import matplotlib.image as mpimg
+
+    dom = _chromium(tmp_path, "--window-size=1280,900", "--virtual-time-budget=10000",
+                    "--dump-dom", (report / "report.html").as_uri()).stdout
+    gains_bottom = int(re.search(r'data-gains-bottom="(\d+)"', dom).group(1))
+    figures_bottom = int(re.search(r'data-figures-bottom="(\d+)"', dom).group(1))
+    assert 0 < gains_bottom < 900
+    assert 0 < figures_bottom < 3 * 900
+    assert dom.index('id="gains-table"') < dom.index("<h2>Checks</h2>")
+    shot = tmp_path / "first.png"
+    _chromium(tmp_path, "--window-size=1280,900", f"--screenshot={shot}",
+              (report / "report.html").as_uri())
+    img = mpimg.imread(shot)[..., :3]
+    top = img[: gains_bottom]
+    assert np.mean(np.all(top < 0.3, axis=-1)) > 0.005  # text and the table's rules

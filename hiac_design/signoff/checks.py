@@ -189,10 +189,15 @@ def _stage2_checks(design: Design, figures: list) -> list[Check]:
         "a verified parameter-dependent Lyapunov function over the whole range",
         "Covers every stiffness in the interval (not only grid points) and arbitrary "
         "switching; it does not cover sampling or delay.", detail=cert.reason))
-    nd = sweep_nominal(target, env, il, grids={"alpha": np.linspace(0, 1, 21),
-                                               "delta": np.linspace(0.002, 0.1, 25)})
-    ax = nd.plot(x="delta", y="alpha")
-    figures.append(("region_nominal.png", "nominal model: ρ(Φ) over (α, δ)", ax.figure))
+    # the figure at the environment that decides the check: the worst of the range
+    k_nom = float(nom.dataset["Gm"][int(nom.spectral_radius.argmax("Gm"))])
+    nd = sweep_nominal(target, env.with_stiffness(k_nom * np.eye(design.n)), il,
+                       grids={"alpha": np.linspace(0, 1, 21),
+                              "delta": np.linspace(0.002, 0.1, 25)})
+    ax = nd.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
+                 mark_label="chosen (δ, α)")
+    figures.append(("region_nominal.png", f"nominal model: ρ(Φ) over (α, δ) at the worst "
+                    f"environment of the range, G_m = {k_nom:.4g} N/m", ax.figure))
     # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
     imp = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": [alpha]})
     rho = float(imp.spectral_radius.max())
@@ -212,16 +217,51 @@ def _stage2_checks(design: Design, figures: list) -> list[Check]:
         icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
         "An independent certificate of the sampled loop at the chosen α; it holds at "
         "the grid points (a denser grid is evaluated too).", detail=icert.reason))
-    reg = sweep_implementation(design.axes, grids={"alpha": np.linspace(0, 1, 21),
-                                                   "delta": np.arange(2, 41) * 1e-3})
-    ax = reg.plot(x="delta", y="alpha")
-    ax.plot([design.period], [alpha], "r*", ms=12, label="chosen (δ, α)")
-    ax.legend(loc="lower right", fontsize=8)
+    ts = design.implementation.sample_time
+    reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
+                               grids={"alpha": np.linspace(0, 1, 21),
+                                      "delta": np.arange(2, 41) * ts})
+    ax = reg.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
+                  mark_label="chosen (δ, α)")
     figures.append(("region_implementation.png",
-                    "implementation model: ρ over (α, δ); red: ρ = 1"
-                    + (" (worst axis)" if design.n > 1 else ""), ax.figure))
+                    f"implementation model: ρ over (α, δ) at the worst environment of the "
+                    f"range, G_m = {worst:.4g} N/m" + (" (worst axis)" if design.n > 1 else ""),
+                    ax.figure))
+    figures.append(("time_response.png", "x − x_ref of the implementation model over the "
+                    f"horizon at G_m = {worst:.4g} N/m: impedance (α = 0), admittance (α = 1) "
+                    "and the chosen α", _time_figure(design, worst)))
     out.append(_alpha_check(design, figures))
     return out
+
+
+def _time_figure(design: Design, stiffness: float):
+    """x − x_ref over the horizon for impedance, admittance and the chosen α (linear loop,
+    the worst axis' ρ decides which axis is drawn)."""
+    import matplotlib.pyplot as plt
+
+    from ..stage2.implementation import evaluate, simulate_loop
+
+    axis = max(design.axes, key=lambda a: evaluate(a.with_(Gm=stiffness), design.alpha,
+                                                   horizon=design.horizon).spectral_radius)
+    axis = axis.with_(Gm=stiffness)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+    ref_scale = None
+    for a, label in ((0.0, "impedance (α = 0)"), (1.0, "admittance (α = 1)"),
+                     (design.alpha, f"chosen α = {design.alpha_snapped:g}")):
+        r = simulate_loop(axis, a, design.horizon)
+        e = r.x - r.x_ref
+        stable = evaluate(axis, a, horizon=design.horizon).stable
+        if ref_scale is None:
+            ref_scale = max(float(np.max(np.abs(e))), 1e-12)
+        shown = np.clip(e, -5 * ref_scale, 5 * ref_scale)
+        ax.plot(r.t, shown, label=label + ("" if stable else " — diverges (clipped)"))
+    ax.set_ylim(-5.5 * ref_scale, 5.5 * ref_scale)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("x − x_ref [m]")
+    ax.set_title(f"tracking error, G_m = {stiffness:.4g} N/m (J2 compares duty cycles of one "
+                 "target, not different targets)", fontsize=8)
+    ax.legend(fontsize=8)
+    return fig
 
 
 def _alpha_check(design: Design, figures: list) -> Check:
@@ -247,7 +287,8 @@ def _alpha_check(design: Design, figures: list) -> Check:
     ke = ", ".join(f"{k:g}" for k in np.diag(design.environment.stiffness))
     ax.set_title(f"J2 over α, G_m = {ke} N/m, δ = {design.period:g} s", fontsize=9)
     ax.legend(fontsize=8)
-    figures.append(("duty_cycle.png", "J2 over α for the configured environment", fig))
+    figures.append(("duty_cycle.png", "J2 over α for the configured environment (J2 compares "
+                    "duty cycles of one target, not different targets)", fig))
     per_axis = ("" if design.n == 1 else "; per axis α* = " + ", ".join(
         f"{a:g}" for a in choice.alpha_opt_per_axis) + " (the axes share one schedule: "
         "α* is the α stable on every axis with the least total J2)")

@@ -115,12 +115,16 @@ class SweepResult:
         with xr.open_dataset(path, engine="netcdf4") as ds:
             return cls(ds.load())
 
-    def plot(self, *, x: str | None = None, y: str | None = None, ax=None):
-        """ρ over two swept dimensions with the stability boundary ρ = 1 as a contour.
+    def plot(self, *, x: str | None = None, y: str | None = None, ax=None,
+             mark: tuple[float, float] | None = None, mark_label: str = "chosen"):
+        """ρ over two swept dimensions, on a diverging colour scale centred on ρ = 1 (blue
+        stable, red unstable, white the boundary), with the contour ρ = 1 where there is one.
 
-        Other swept dimensions must have length 1. Returns the matplotlib Axes.
+        ``mark`` = (x, y) marks a point (the chosen design). Other swept dimensions must have
+        length 1. Returns the matplotlib Axes.
         """
         import matplotlib.pyplot as plt
+        from matplotlib.colors import TwoSlopeNorm
 
         rho = self.spectral_radius.squeeze()
         dims = list(rho.dims)
@@ -131,26 +135,39 @@ class SweepResult:
         x = x or (dims[1] if dims[1] != y else dims[0])
         rho = rho.transpose(y, x)
         if ax is None:
-            _, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
-        X, Y = rho[x].values, rho[y].values
-        mesh = ax.pcolormesh(X, Y, rho.values, shading="auto", cmap="viridis")
-        ax.figure.colorbar(mesh, ax=ax, label="spectral radius ρ")
-        if np.nanmin(rho.values) < 1 < np.nanmax(rho.values):
-            ax.contour(X, Y, rho.values, levels=[1.0], colors="red", linewidths=1.5)
+            _, ax = plt.subplots(figsize=(6.4, 4.6), layout="constrained")
+        X, Y, R = rho[x].values, rho[y].values, rho.values
+        lo, hi = float(np.nanmin(R)), float(np.nanmax(R))
+        # centred on 1 so that the margin is the colour's depth; log-compressed above 1, where
+        # unstable loops can reach ρ ~ 10³⁰
+        shown = np.where(R > 1, 1 + np.log10(np.maximum(R, 1)), R)
+        norm = TwoSlopeNorm(vcenter=1.0, vmin=min(lo, 1 - 1e-3),
+                            vmax=max(float(np.nanmax(shown)), 1 + 1e-3))
+        mesh = ax.pcolormesh(X, Y, shown, shading="auto", cmap="RdBu_r", norm=norm)
+        cb = ax.figure.colorbar(mesh, ax=ax)
+        cb.set_label("spectral radius ρ (above 1: 1 + log10 ρ)")
+        if lo < 1 < hi:
+            ax.contour(X, Y, R, levels=[1.0], colors="k", linewidths=1.5)
         marg = self.verdict.squeeze().transpose(y, x).values == Verdict.MARGINAL
         if marg.any():
             yy, xx = np.nonzero(marg)
             ax.scatter(X[xx], Y[yy], s=4, c="orange", label="marginal")
-            ax.legend(loc="upper right")
+        if mark is not None:
+            ax.plot([mark[0]], [mark[1]], marker="*", color="gold", mec="k", ms=14, ls="",
+                    label=mark_label)
+        if marg.any() or mark is not None:
+            ax.legend(loc="upper right", fontsize=8)
         ax.set_xlabel(f"{LABELS.get(x, x)} [{UNITS.get(x, '')}]")
         ax.set_ylabel(f"{LABELS.get(y, y)} [{UNITS.get(y, '')}]")
         fixed = {k: v for k, v in self.dataset.attrs.items() if k.startswith("fixed_")}
-        title = self.dataset.attrs.get("model", "") + " model; red: ρ = 1"
+        title = (self.dataset.attrs.get("model", "") + " model; max ρ = " + f"{hi:.4g}"
+                 + ("; black: ρ = 1" if lo < 1 < hi else
+                    ("; stable everywhere" if hi < 1 else "; unstable everywhere")))
         if fixed:
-            title += "\n" + ", ".join(f"{k[6:]}={v:.4g}" for k, v in fixed.items())
+            title += "\n" + ", ".join(f"{k[6:]}={v:.4g}" for k, v in fixed.items()
+                                      if isinstance(v, int | float))
         ax.set_title(title, fontsize=9)
         return ax
-
 
 
 RegionResult = SweepResult  # the name of the first release
