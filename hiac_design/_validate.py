@@ -15,7 +15,20 @@ import numpy as np
 
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["as_count", "as_matrix", "as_scalar", "as_vector", "freeze", "samples_per"]
+__all__ = ["MEMORY_LIMIT", "as_count", "as_matrix", "as_scalar", "as_vector", "check_memory",
+           "freeze", "samples_per"]
+
+# Memory one computation may ask for (bytes); above it the work is refused up front, with the
+# estimate, instead of failing inside numpy after minutes.
+MEMORY_LIMIT = 4 * 2**30
+
+
+def check_memory(nbytes: float, *, what: str, parameter: str) -> None:
+    """Refuse work that would need more than :data:`MEMORY_LIMIT` bytes."""
+    if nbytes > MEMORY_LIMIT:
+        raise ParameterError(
+            f"makes {what} need about {nbytes / 2**30:.3g} GiB (limit "
+            f"{MEMORY_LIMIT / 2**30:.0f} GiB); reduce it", parameter=parameter)
 
 Definiteness = Literal["pd", "psd", None]
 
@@ -31,12 +44,24 @@ def freeze(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _has_text(value: object) -> bool:
+    if isinstance(value, str | bytes):
+        return True
+    if isinstance(value, list | tuple):
+        return any(_has_text(v) for v in value)
+    return isinstance(value, np.ndarray) and value.dtype.kind in "USO" and any(
+        isinstance(v, str | bytes) for v in value.ravel())
+
+
 def _to_array(value: object, name: str) -> np.ndarray:
     if isinstance(value, bool) or (
         isinstance(value, np.ndarray) and value.dtype == bool
     ):
         raise ParameterError("expected a number or a matrix of numbers, got a boolean",
                              parameter=name)
+    if _has_text(value):  # TOML "150" is a string: a number typed as text is a mistake
+        raise ParameterError(f"expected a number, got the text {value!r}; write it without "
+                             "quotes", parameter=name)
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -1,7 +1,8 @@
 """Command line: ``hiac-design <command> [CONFIG] [--json]`` (docs/reference/cli.md).
 
-Exit codes: 0 success, 1 a sign-off check failed, 2 invalid input (one line on stderr that
-names the key and the fix, no traceback).
+Exit codes: 0 success; 1 a sign-off check failed or a result is not usable (unstable,
+diverged, not converged); 2 invalid input (one line on stderr that names the key or flag and
+the fix, no traceback); 3 an internal error (one line; the traceback with ``--debug``).
 """
 
 from __future__ import annotations
@@ -10,56 +11,20 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
+from ._cli_args import build_parser, parse_interval, parse_range
 from ._json import to_jsonable
 from .config import Config, load_config
-from .exceptions import HiacError, ParameterError
+from .exceptions import HiacError, ParameterError, SolverError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr and exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
-        raise SystemExit(EXIT_INVALID)
-
-
-def parse_range(text: str, *, name: str) -> np.ndarray:
-    """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point)."""
-    parts = text.split(":")
-    try:
-        if len(parts) == 1:
-            return np.array([float(parts[0])])
-        if len(parts) == 3:
-            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
-            if num < 1:
-                raise ValueError
-            return np.linspace(lo, hi, num)
-    except ValueError:
-        pass
-    raise ParameterError(f"expected START:STOP:POINTS (e.g. 0:1:21) or one number, got "
-                         f"{text!r}", parameter=name)
-
-
-def parse_interval(text: str, *, name: str) -> tuple[float, float]:
-    """``K0:K1`` → (K0, K1) with K0 <= K1."""
-    parts = text.split(":")
-    try:
-        if len(parts) == 2:
-            lo, hi = float(parts[0]), float(parts[1])
-            if np.isfinite(lo) and np.isfinite(hi) and lo <= hi:
-                return lo, hi
-    except ValueError:
-        pass
-    raise ParameterError(f"expected LOW:HIGH with LOW <= HIGH (e.g. 20:1000), got {text!r}",
-                         parameter=name)
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
+# Files a sign-off report writes besides its figures (checked before any work).
+REPORT_FILES = ("report.json", "report.html", "gains.json", "gains.yaml", "config.toml")
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
@@ -124,8 +89,10 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
+    from ._outputs import check_folder
     from .signoff import run_signoff
 
+    check_folder(args.output, flag="--output", files=REPORT_FILES)
     if args.samples:  # the paper's pipeline: learn the target, read k_e by (61), α*, sign
         from .params import Switching, Target
 
@@ -148,6 +115,11 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
+    from ._outputs import check_file
+
+    for flag, path in (("--netcdf", args.netcdf), ("--plot", args.plot)):
+        if path:
+            check_file(path, flag=flag)
     alpha = parse_range(args.alpha, name="--alpha")
     # Default δ grid: for the implementation model δ must be a multiple of t_s, so the default
     # there is 2 t_s … 40 t_s in steps of 2 t_s.
@@ -200,6 +172,7 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.implementation import evaluate
 
+    _check_alpha(args.alpha)
     design = _design(cfg, alpha=args.alpha)
     r = evaluate(design.axes, design.alpha, horizon=design.horizon)
     payload = {"alpha": r.alpha, "alpha_requested": r.alpha_requested, "J2": r.J2,
@@ -240,21 +213,30 @@ def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.implementation import simulate_loop
+    from .stage2.implementation import evaluate, simulate_loop
 
+    _check_alpha(args.alpha)
+    if args.seed < 0:
+        raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation
     res = simulate_loop(axis, design.alpha, design.horizon, coulomb=im.coulomb_friction,
                         noise_std=im.force_noise_std, seed=args.seed)
-    payload = {"alpha": res.alpha, "J2": res.J2,
+    # the loop's linear part decides stability; a run that diverges has no cost
+    lin = evaluate(axis, design.alpha, horizon=design.horizon)
+    stable = lin.stable and bool(np.all(np.isfinite(res.x)))
+    payload = {"alpha": res.alpha, "J2": res.J2 if stable else None,
+               "J2_raw": res.J2, "stable": stable, "verdict": lin.verdict.name.lower(),
+               "spectral_radius": lin.spectral_radius,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
                "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std,
                "conventions": design.conventions}
+    J2 = format(res.J2, ".6g") if stable else "diverges (the loop is not stable)"
     text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
-            f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {res.J2:.6g}")
+            f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {J2}")
     _emit(args, payload, text)
-    return EXIT_OK
+    return EXIT_OK if stable else EXIT_FAILED
 
 
 def _learned(args: argparse.Namespace, cfg: Config):
@@ -315,6 +297,9 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else None)
+    if k is not None and k[0] < 0:
+        raise ParameterError(f"needs 0 <= LOW <= HIGH (a physical environment), got {k[0]:g}",
+                             parameter="--environment-stiffness")
     design = _design(cfg, stiffness=k)
     k = design.stiffness_range
     if args.model == "nominal":
@@ -337,6 +322,10 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else None)
+    for flag, v, low in (("--design-points", args.design_points, 1),
+                         ("--check-points", args.check_points, 1), ("--coarse", args.coarse, 0)):
+        if v < low:
+            raise ParameterError(f"must be >= {low}, got {v}", parameter=flag)
     design = _design(cfg, stiffness=k)
     k = design.stiffness_range
     axis = design.one_axis("tuning")
@@ -365,7 +354,19 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
     _emit(args, payload, text)
-    return EXIT_OK
+    # gains from a solver run that did not succeed are not signed as tuned
+    ok = r.all_stable and (r.ipopt_status.startswith("coarse grid")
+                           or r.ipopt_status in ("Solve_Succeeded",
+                                                 "Solved_To_Acceptable_Level"))
+    if not ok:
+        sys.stderr.write(f"hiac-design tune: result not usable: IPOPT {r.ipopt_status}"
+                         f"{'' if r.all_stable else '; not every environment is stable'}\n")
+    return EXIT_OK if ok else EXIT_FAILED
+
+
+def _check_alpha(alpha: float | None) -> None:
+    if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
 
 
 Command = Callable[[argparse.Namespace, Config], int]
@@ -374,65 +375,6 @@ _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,
                                  "certify": cmd_certify, "tune": cmd_tune}
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hiac-design",
-                     description="Design and verify hybrid impedance and admittance control.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
-    def add(name: str, help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        p.add_argument("config", nargs="?", default=None,
-                       help="TOML configuration (default: the embedded Section 4 setup)")
-        p.add_argument("--json", action="store_true", help="one JSON object on stdout")
-        return p
-
-    add("lqr", "LQR-optimal target impedance (11), (12), (27)")
-    p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
-    p.add_argument("--samples", default=None, metavar="LOG.csv",
-                   help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
-    p = add("stiffness", "environment <-> desired stiffness by (61)")
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")
-    g.add_argument("--environment", type=float, help="environment stiffness k_e (gives k_d*)")
-    p.add_argument("--Q2", type=float, default=None, help="weight Q2 (default: config)")
-    p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
-    p = add("region", "stability region over (α, δ): spectral radius of the period map")
-    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
-    p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
-    p.add_argument("--delta", default=None,
-                   help="D0:D1:ND (default 0.002:0.2:21; implementation: 2 t_s … 40 t_s)")
-    p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")
-    p.add_argument("--plot", default=None, help="also save ρ over (α, δ) as a PNG")
-    p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
-    p.add_argument("--alpha", type=float, default=None,
-                   help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")
-    add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
-    p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
-    p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
-    p = add("certify", "LMI stability certificate (nominal or implementation model)")
-    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
-    p.add_argument("--environment-stiffness", default=None,
-                   help="K0:K1 (default: [signoff] environment_stiffness)")
-    p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
-    p.add_argument("--environment-stiffness", default=None,
-                   help="K0:K1 (default: [signoff] environment_stiffness)")
-    p.add_argument("--design-points", type=int, default=5, help="environments IPOPT sees")
-    p.add_argument("--check-points", type=int, default=25,
-                   help="environments the result is judged on")
-    p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
-    p.add_argument("--periods", default=None,
-                   help="also choose δ among these comma-separated periods (multiples of t_s)")
-    p = add("signoff", "gain sign-off report (report.html, report.json)")
-    p.add_argument("-o", "--output", default="signoff-report",
-                   help="output directory (default: ./signoff-report)")
-    p.add_argument("--ros-node", default="hiac_controller",
-                   help="node name of the ROS 2 parameter file gains.yaml")
-    p.add_argument("--samples", default=None, metavar="LOG.csv",
-                   help="sign off the target learned from this log (k_e by (61), α = α*)")
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -444,10 +386,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = load_config(args.config)
         return _COMMANDS[args.command](args, cfg)
+    except SolverError as exc:  # a result that does not exist: not usable, not bad input
+        sys.stderr.write(f"hiac-design {args.command}: result not usable: {_one_line(exc)}\n")
+        return EXIT_FAILED
     except HiacError as exc:
-        msg = " ".join(str(exc).split())
-        sys.stderr.write(f"hiac-design {args.command}: error: {msg}\n")
+        sys.stderr.write(f"hiac-design {args.command}: error: {_one_line(exc)}\n")
         return EXIT_INVALID
+    except Exception as exc:  # a bug: one line, the traceback only when asked for
+        if getattr(args, "debug", False):
+            import traceback
+
+            traceback.print_exc()
+        sys.stderr.write(f"hiac-design {args.command}: internal error: "
+                         f"{type(exc).__name__}: {_one_line(exc)} (rerun with --debug for the "
+                         "traceback, and please report it)\n")
+        return EXIT_INTERNAL
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -266,7 +266,10 @@ def load_config(path: str | Path | None = None) -> Config:
         return default_config()
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p} is not UTF-8 text (byte {exc.start}); save it as UTF-8 TOML",
+                          parameter="config") from exc
     except OSError as exc:
         raise ConfigError(f"cannot read {p}: {exc.strerror}; give an existing TOML file",
                           parameter="config") from exc

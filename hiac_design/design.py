@@ -29,14 +29,18 @@ from functools import cached_property
 import numpy as np
 
 from .config import Config
-from .exceptions import ParameterError
+from .exceptions import ParameterError, SolverError
 from .params import Target
 from .stage1.lqr import LqrResult, lqr_target
 from .stage2 import duty_map as _duty_map
 from .stage2.implementation import AxisModel, snap_alpha
 from .stage2.sweeps import stiffness_grid
 
-__all__ = ["Design", "axis_models", "resolve"]
+__all__ = ["Design", "NoStableDutyCycleError", "axis_models", "resolve"]
+
+
+class NoStableDutyCycleError(SolverError):
+    """No duty cycle is stable: α* does not exist (a result, not invalid input)."""
 
 
 def _diag_axis(a: np.ndarray, i: int, name: str) -> float:
@@ -163,7 +167,14 @@ class Design:
     def alpha(self) -> float:
         """The duty cycle to evaluate (not yet snapped; see :attr:`alpha_snapped`)."""
         if self.alpha_requested == "optimal":
-            return self.alpha_choice.alpha_opt
+            a = self.alpha_choice.alpha_opt
+            if not np.isfinite(a):
+                raise NoStableDutyCycleError(
+                    "no duty cycle is stable for this target and environment"
+                    + (" on every axis" if self.n > 1 else "") + ', so there is no α* for '
+                    'duty_cycle = "optimal"; the target or the inner loop must change',
+                    parameter="switching.duty_cycle")
+            return a
         return float(self.alpha_requested)
 
     @property

@@ -171,6 +171,12 @@ class Adaptation(_Section):
         _set(self, "Q1", as_matrix(self.Q1, name=k("Q1"), shape=(n, n), definite="psd"))
         _set(self, "Q2", as_matrix(self.Q2, name=k("Q2"), shape=(n, n), definite="psd"))
         _set(self, "R", as_matrix(self.R, name=k("R"), shape=(n, n), definite="pd"))
+        if not (np.any(self.Q1) or np.any(self.Q2)):
+            # Q = 0 in (24): the optimal target is K = 0 (no impedance at all) and Algorithm
+            # 1's Y_k are not positive definite. One rule, stated once, here.
+            raise ParameterError("and Q1 are both zero: the cost (24) then weighs nothing, "
+                                 "the optimal target is K = 0; give a positive weight",
+                                 parameter=k("Q2"))
         U = as_matrix(self.U, name=k("U"), square=True)
         p = U.shape[0]
         _set(self, "U", U)

@@ -163,6 +163,22 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
 
 
 def _stage2_checks(design: Design, figures: list) -> list[Check]:
+    from ..design import NoStableDutyCycleError
+
+    try:
+        design.alpha  # noqa: B018 (resolves "optimal"; there may be no stable α)
+    except NoStableDutyCycleError as exc:
+        why = "The controller runs at the chosen duty cycle; it must exist."
+        return [Check("a stable duty cycle exists", False, None, "some α = j/N stable", why,
+                      detail=str(exc)),
+                *[not_applicable(n, why, "no duty cycle to check: none is stable")
+                  for n in ("nominal stability: both modes and the switched system (52)",
+                            "sampled implementation stability margin",
+                            "chosen α against the duty-cycle map's α*")]]
+    return _stage2_at_alpha(design, figures)
+
+
+def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     from ..stage2.certify import certify_implementation, certify_nominal
     from ..stage2.implementation import sweep_implementation
     from ..stage2.regions import sweep_nominal
@@ -273,8 +289,18 @@ def _alpha_check(design: Design, figures: list) -> Check:
     stable = choice.stable
     N = len(grid) - 1
     a_snap = design.alpha_snapped
-    j, j_opt = round(a_snap * N), round(a_opt * N)
-    gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else float("inf")
+    j = round(a_snap * N)
+    if not np.isfinite(a_opt):
+        return Check("chosen α against the duty-cycle map's α*", False, None,
+                     f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
+                     "The duty cycle is the knob stage 2 optimises.",
+                     detail="no duty cycle is stable for this target and environment: "
+                            "there is no α* (and no cost: every J2 diverges)")
+    j_opt = round(a_opt * N)
+    gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else None
+
+    def cost(i: int) -> str:
+        return f"{J2[i]:.4g}" if stable[i] else "diverges (not stable)"
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     ax.semilogy(grid[stable], J2[stable], "o-", label="stable α")
     for k, a in enumerate(grid[~stable]):  # no cost is drawn for an unstable loop
@@ -293,11 +319,12 @@ def _alpha_check(design: Design, figures: list) -> Check:
         f"{a:g}" for a in choice.alpha_opt_per_axis) + " (the axes share one schedule: "
         "α* is the α stable on every axis with the least total J2)")
     return Check(
-        "chosen α against the duty-cycle map's α*", gap <= ALPHA_J2_LIMIT, gap,
+        "chosen α against the duty-cycle map's α*", gap is not None and gap <= ALPHA_J2_LIMIT,
+        gap,
         f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
         "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
-        detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {J2[j]:.4g}, "
-               f"J2(α*) = {J2[j_opt]:.4g}{per_axis}")
+        detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {cost(j)}, "
+               f"J2(α*) = {cost(j_opt)}{per_axis}")
 
 
 # Corners above which the box's LMI certificate is not attempted (one SDP per corner and

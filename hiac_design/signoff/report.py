@@ -63,31 +63,37 @@ class SignoffReport:
             "tables": self.tables,
         })
 
+    def files(self, *, node_name: str = "hiac_controller") -> dict[str, bytes]:
+        """Every file of the written report: name → content."""
+        from .export import ros2_parameters
+
+        out = {fname: png for fname, _, png in self.figures}
+        out["gains.json"] = (json.dumps(to_jsonable(self.gains), indent=2, sort_keys=True)
+                             + "\n").encode()
+        out["gains.yaml"] = ros2_parameters(self.gains, node_name=node_name).encode()
+        out["config.toml"] = self.config_toml.encode()
+        out["report.json"] = (json.dumps(to_jsonable(self.to_json()), indent=2,
+                                         sort_keys=True) + "\n").encode()
+        env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
+                               autoescape=select_autoescape())
+        out["report.html"] = env.get_template("report.html.j2").render(
+            report=self, checks=[asdict(c) for c in self.checks], tables=self.tables,
+            gains=self.gains, figures=[(f, cap) for f, cap, _ in self.figures]).encode()
+        return out
+
     def write(self, directory: str | Path, *, node_name: str = "hiac_controller"
               ) -> tuple[Path, Path]:
         """Write the report, its figures and the exports (gains.json, gains.yaml as a ROS 2
-        parameter file for node ``node_name``, config.toml) into ``directory``."""
-        from .export import ros2_parameters
+        parameter file for node ``node_name``, config.toml) as the folder ``directory``.
 
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
-        for fname, _, png in self.figures:
-            (d / fname).write_bytes(png)
-        (d / "gains.json").write_text(json.dumps(to_jsonable(self.gains), indent=2,
-                                                 sort_keys=True) + "\n")
-        (d / "gains.yaml").write_text(ros2_parameters(self.gains, node_name=node_name))
-        (d / "config.toml").write_text(self.config_toml)
-        pj = d / "report.json"
-        pj.write_text(json.dumps(to_jsonable(self.to_json()), indent=2, sort_keys=True) + "\n")
-        env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
-                               autoescape=select_autoescape())
-        html = env.get_template("report.html.j2").render(
-            report=self, checks=[asdict(c) for c in self.checks], tables=self.tables,
-            gains=self.gains,
-            figures=[(f, cap) for f, cap, _ in self.figures])
-        ph = d / "report.html"
-        ph.write_text(html)
-        return pj, ph
+        Atomic (:func:`hiac_design._outputs.write_folder`): an interrupted or failed write
+        leaves the previous report, never a mix; the user's own files in the folder stay,
+        files of a previous report that this one does not write are removed.
+        """
+        from .._outputs import write_folder
+
+        d = write_folder(directory, self.files(node_name=node_name))
+        return d / "report.json", d / "report.html"
 
 
 def _versions() -> dict[str, str]:

@@ -264,6 +264,11 @@ class AdpResult:
     residual_norm: list[float] = field(default_factory=list)
 
 
+# cond(Θ_0) above which the data count as not excited (the paper's experiment gives ~6e2;
+# logged noise with no exploration ~2e7).
+EXCITATION_COND_MAX = 1e6
+
+
 def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: int = 50,
           Y0=None, name: str = "exploration") -> AdpResult:
     """Iterate (15)–(16) from K0 on the data of (13) until ‖Y_k − Y_{k−1}‖ <= threshold.
@@ -304,6 +309,14 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         sol, _, _, sv = np.linalg.lstsq(Theta / scale, Xi, rcond=None)
         sol = sol / scale
         conds.append(float(sv[0] / sv[-1]))
+        if len(conds) == 1 and conds[0] > EXCITATION_COND_MAX:
+            # rank (14) can be met by noise alone: an equilibrated Θ this ill-conditioned
+            # means some directions are excited only at the noise level
+            raise RankConditionError(
+                f"the data meet the rank (14) only numerically: cond(Θ) = {conds[0]:.3g} > "
+                f"{EXCITATION_COND_MAX:g}, so some directions are excited at the noise level "
+                "only (an experiment with enough exploration gives ~1e3); add exploration "
+                "amplitude or frequencies", parameter=name)
         res.append(float(np.linalg.norm(Theta @ sol - Xi)))
         nb = m * (m + 1) // 2
         Y = _yhat_to_matrix(sol[:nb], m)

@@ -141,8 +141,9 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
     if damping is not None:
         boxes["Cm"] = tuple(float(v) for v in damping)
     for k, (lo, hi) in boxes.items():
-        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-            raise ParameterError("needs LOW <= HIGH, finite", parameter=k)
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
+            raise ParameterError("needs 0 <= LOW <= HIGH, finite (a physical environment)",
+                                 parameter=k)
     Hm_values = ([float(environment.inertia[0, 0])] if inertia is None
                  else list(np.linspace(inertia[0], inertia[1], inertia_points)))
     if inertia is not None and n != 1:

@@ -94,7 +94,8 @@ def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
                   tol: float = DEFAULT_TOL) -> DutyCycleChoice:
     """α* over the grid j/N for the given axes (one target), by the exact evaluator.
 
-    Raises :class:`~hiac_design.exceptions.ParameterError` when no α is stable on every axis.
+    When no α is stable on every axis, ``alpha_opt`` is NaN (there is no α*; the verdicts
+    say why).
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     N = axes[0].N
@@ -104,13 +105,9 @@ def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
     per_axis = tuple(float(grid[int(np.argmin(np.where(s, J, np.inf)))]) if s.any()
                      else float("nan") for s, J in zip(stable, ev.J2, strict=True))
     common = stable.all(axis=0)
-    if not common.any():
-        raise ParameterError("no duty cycle is stable for this target and environment"
-                             + (" on every axis" if len(axes) > 1 else ""),
-                             parameter="switching.duty_cycle")
     total = np.where(common, ev.J2_raw.sum(axis=0), np.inf)
-    return DutyCycleChoice(grid, ev.J2, ev.J2_raw, ev.verdict,
-                           float(grid[int(np.argmin(total))]), per_axis)
+    best = float(grid[int(np.argmin(total))]) if common.any() else float("nan")
+    return DutyCycleChoice(grid, ev.J2, ev.J2_raw, ev.verdict, best, per_axis)
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,7 +36,7 @@ from functools import cached_property
 import numpy as np
 
 from ..._linalg import similarity_unimodular
-from ..._validate import as_count, samples_per
+from ..._validate import as_count, check_memory, samples_per
 from ..switched import DEFAULT_TOL, Verdict, classify
 from .model import AxisModel, initial_state, sample_maps, snap_alpha, tracking_transform
 
@@ -221,6 +221,11 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
     cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
     snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
+    D_est, nb_est = 7 + a0.d + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
+    check_memory(8 * (cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est
+                      + 2 * (N + 1) * nb_est * D_est ** 2
+                      + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
+                 what="the cost sums", parameter="cost.horizon")
     G_imp, G_adm, S = sample_maps(axes)
     B, D, _ = G_imp.shape
     A = len(snapped)

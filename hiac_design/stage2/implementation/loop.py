@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..._validate import samples_per
+from ..._validate import check_memory, samples_per
+from ...exceptions import ParameterError
 from .model import AxisModel, reference_map, snap_alpha
 
 __all__ = ["LoopResult", "loop_period_map", "simulate_loop"]
@@ -159,6 +160,11 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
     """
     alpha, Ni = snap_alpha(alpha, axis.N)
     K = samples_per(horizon, axis.ts, name="cost.horizon")
+    check_memory(2 * 8 * K, what="the recorded trajectory", parameter="cost.horizon")
+    if K * max(1, axis.substeps) > 20_000_000:  # about an hour of a plain Python loop
+        raise ParameterError(f"= {horizon:g} s is {K} samples; the sample-by-sample loop "
+                             "runs about 10⁴ samples a second: shorten it",
+                             parameter="cost.horizon")
     loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, substeps=substeps)
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..._linalg import expm_batch
-from ..._validate import as_scalar
+from ..._validate import as_scalar, check_memory
 from ...exceptions import ParameterError
 
 __all__ = ["CONVENTIONS", "AxisModel", "initial_state", "reference_map", "sample_maps",
@@ -164,6 +164,8 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     B = len(axes)
     S = 5 + d
     D = S + q + 2
+    check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
+                 parameter="implementation.force_delay_samples")
     iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
     h = ts / M
     g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",

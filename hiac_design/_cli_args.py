@@ -1,0 +1,117 @@
+"""The command line's arguments: the parser of every sub-command and the range syntax."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import NoReturn
+
+import numpy as np
+
+from .exceptions import ParameterError
+
+__all__ = ["build_parser", "parse_interval", "parse_range"]
+
+EXIT_INVALID = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see --help)\n")
+        raise SystemExit(EXIT_INVALID)
+
+
+def parse_range(text: str, *, name: str) -> np.ndarray:
+    """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point)."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            return np.array([float(parts[0])])
+        if len(parts) == 3:
+            lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
+            if num < 1:
+                raise ValueError
+            return np.linspace(lo, hi, num)
+    except ValueError:
+        pass
+    raise ParameterError(f"expected START:STOP:POINTS (e.g. 0:1:21) or one number, got "
+                         f"{text!r}", parameter=name)
+
+
+def parse_interval(text: str, *, name: str) -> tuple[float, float]:
+    """``K0:K1`` → (K0, K1) with K0 <= K1."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 2:
+            lo, hi = float(parts[0]), float(parts[1])
+            if np.isfinite(lo) and np.isfinite(hi) and lo <= hi:
+                return lo, hi
+    except ValueError:
+        pass
+    raise ParameterError(f"expected LOW:HIGH with LOW <= HIGH (e.g. 20:1000), got {text!r}",
+                         parameter=name)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hiac-design",
+                     description="Design and verify hybrid impedance and admittance control.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def add(name: str, help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("config", nargs="?", default=None,
+                       help="TOML configuration (default: the embedded Section 4 setup)")
+        p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+        p.add_argument("--debug", action="store_true",
+                       help="print the traceback of an internal error")
+        return p
+
+    add("lqr", "LQR-optimal target impedance (11), (12), (27)")
+    p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
+    p.add_argument("--samples", default=None, metavar="LOG.csv",
+                   help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
+    p = add("stiffness", "environment <-> desired stiffness by (61)")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")
+    g.add_argument("--environment", type=float, help="environment stiffness k_e (gives k_d*)")
+    p.add_argument("--Q2", type=float, default=None, help="weight Q2 (default: config)")
+    p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
+    p = add("region", "stability region over (α, δ): spectral radius of the period map")
+    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
+    p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
+    p.add_argument("--delta", default=None,
+                   help="D0:D1:ND (default 0.002:0.2:21; implementation: 2 t_s … 40 t_s)")
+    p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")
+    p.add_argument("--plot", default=None, help="also save ρ over (α, δ) as a PNG")
+    p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")
+    add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
+    p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
+    p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
+    p = add("certify", "LMI stability certificate (nominal or implementation model)")
+    p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
+    p.add_argument("--environment-stiffness", default=None,
+                   help="K0:K1 (default: [signoff] environment_stiffness)")
+    p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
+    p.add_argument("--environment-stiffness", default=None,
+                   help="K0:K1 (default: [signoff] environment_stiffness)")
+    p.add_argument("--design-points", type=int, default=5, help="environments IPOPT sees")
+    p.add_argument("--check-points", type=int, default=25,
+                   help="environments the result is judged on")
+    p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
+    p.add_argument("--periods", default=None,
+                   help="also choose δ among these comma-separated periods (multiples of t_s)")
+    p = add("signoff", "gain sign-off report (report.html, report.json)")
+    p.add_argument("-o", "--output", default="signoff-report",
+                   help="output directory (default: ./signoff-report)")
+    p.add_argument("--ros-node", default="hiac_controller",
+                   help="node name of the ROS 2 parameter file gains.yaml")
+    p.add_argument("--samples", default=None, metavar="LOG.csv",
+                   help="sign off the target learned from this log (k_e by (61), α = α*)")
+    return parser
+
+
