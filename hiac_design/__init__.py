@@ -36,7 +36,8 @@ for _module, _names in {
     ".stage1.lqr": "AreSolution LqrResult TargetImpedance lqr_target solve_are "
                    "target_from_gain",
     ".stage1.stiffness": "desired_stiffness environment_stiffness environment_stiffness_matrix",
-    ".stage1.adp": "AdpData AdpResult ImpedanceAdaptation adapt_impedance adp_error_study "
+    ".stage1.adp_study": "adp_error_study",
+    ".stage1.adp": "AdpData AdpResult ImpedanceAdaptation adapt_impedance "
                    "data_from_samples learn load_samples_csv sample_experiment simulate_data "
                    "transition_is_hurwitz",
     ".stage2.switched": "DiscreteEquivalent SwitchedSystem Verdict classify "

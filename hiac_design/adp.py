@@ -9,7 +9,6 @@ from .stage1.adp import (
     AdpResult,
     ImpedanceAdaptation,
     adapt_impedance,
-    adp_error_study,
     data_from_samples,
     learn,
     load_samples_csv,
@@ -20,6 +19,7 @@ from .stage1.adp import (
     transition_is_hurwitz,
     transition_noise,
 )
+from .stage1.adp_study import adp_error_study
 
 __all__ = [
     "AdpData", "AdpResult", "ImpedanceAdaptation", "adapt_impedance", "adp_error_study",

@@ -54,9 +54,12 @@ def test_adp_table_matches_the_study(cfg):
         err = adp_error_study(cfg.environment, cfg.adaptation, sample_times=(rate[c[0]],),
                               force_noise=(float(c[1]),),
                               velocity_noise=(float(c[2]),), intervals=(60, 200),
-                              seeds=(0, 1, 2)).median("seed").values.ravel()
-        for cell, value in zip(c[3:], err, strict=True):
-            assert cell == ("—" if np.isnan(value) else f"{value:.1e}")
+                              seeds=(0, 1, 2))
+        for cell, values in zip(c[3:], err.values.reshape(2, 3), strict=True):
+            ok = values[np.isfinite(values)]  # a failed seed is NaN and is counted, not hidden
+            want = ("—" if not ok.size else f"{np.median(ok):.1e}"
+                    + ("" if ok.size == 3 else f" ({ok.size} of 3 seeds)"))
+            assert cell == want
 
 
 def test_user_guide_code_runs():

@@ -335,7 +335,13 @@ BOX_LMI_CORNERS = 16
 def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
     certificate at its corners, and the sensitivity of α*."""
+    from ..design import NoStableDutyCycleError
+
     box = design.box
+    try:
+        design.alpha  # noqa: B018
+    except NoStableDutyCycleError:
+        box = type(box)()  # nothing to evaluate over the box without a duty cycle
     if box.empty:
         why = "The per-axis model is not known exactly on a robot; the gains must hold over it."
         reason = "[signoff] gives no uncertainty box"

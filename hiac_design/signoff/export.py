@@ -25,6 +25,16 @@ def _value(a) -> float | list:
     return float(a.reshape(-1)[0]) if a.size == 1 else a.tolist()
 
 
+def _duty_cycle(design: Design) -> float | None:
+    """The duty cycle as it runs; None when there is none (no stable α for "optimal")."""
+    from ..design import NoStableDutyCycleError
+
+    try:
+        return design.alpha_snapped
+    except NoStableDutyCycleError:
+        return None
+
+
 def gains(design: Design) -> dict:
     """The signed gains of a design (1-DOF: numbers; n-DOF: n x n nested lists)."""
     from .. import __version__
@@ -34,7 +44,7 @@ def gains(design: Design) -> dict:
         "inertia": _value(t.inertia), "damping": _value(t.damping),
         "stiffness": _value(t.stiffness), "reference_stiffness": _value(t.reference_stiffness),
         "Lp": _value(il.Lp), "Lv": _value(il.Lv),
-        "duty_cycle": design.alpha_snapped,
+        "duty_cycle": _duty_cycle(design),
         "duty_cycle_configured": design.config.switching.duty_cycle,
         "period": design.period, "sample_time": design.implementation.sample_time,
         "target": design.target_source,
@@ -61,6 +71,8 @@ def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
     params: dict = {}
     for k in GAIN_KEYS:
         v = signed[k]
+        if v is None:
+            continue  # no such gain (e.g. no stable duty cycle): the file does not invent one
         if isinstance(v, list):
             params[k] = [float(x) for x in np.asarray(v, dtype=float).ravel()]
             params[f"{k}_rows"] = len(v)

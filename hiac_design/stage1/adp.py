@@ -43,7 +43,6 @@ __all__ = [
     "AdpResult",
     "ImpedanceAdaptation",
     "adapt_impedance",
-    "adp_error_study",
     "data_from_samples",
     "learn",
     "load_samples_csv",
@@ -264,9 +263,11 @@ class AdpResult:
     residual_norm: list[float] = field(default_factory=list)
 
 
-# cond(Θ_0) above which the data count as not excited (the paper's experiment gives ~6e2;
-# logged noise with no exploration ~2e7).
-EXCITATION_COND_MAX = 1e6
+# The share of the input's correlation with ξ that the exploration v = u + K0 ξ must carry.
+# The rank (14) can be met by sensor noise alone (u = −K0 ξ + noise); then Algorithm 1
+# returns K ≈ 0 without a word. The paper's experiment gives ~0.4, noise of 0.01–0.1 N with no
+# exploration 1e-5–1e-4.
+EXCITATION_MIN = 1e-3
 
 
 def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: int = 50,
@@ -294,6 +295,15 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
             f"{need - rank} independent direction(s); add exploration frequencies, more "
             f"intervals (have {data.I_xx.shape[0]}) or a richer initial state",
             parameter=name)
+    ell = data.I_xx.shape[0]
+    I_xv = data.I_xu + (data.I_xx.reshape(ell, m, m) @ K.T).reshape(ell, m * r)
+    share = float(np.linalg.norm(I_xv) / max(np.linalg.norm(data.I_xu), 1e-300))
+    if share < EXCITATION_MIN:
+        raise RankConditionError(
+            f"the data meet the rank (14) only through noise: the exploration v = u + K0 ξ "
+            f"carries {share:.2g} of the input's correlation with ξ (need >= "
+            f"{EXCITATION_MIN:g}); raise the exploration amplitude at least "
+            f"{EXCITATION_MIN / share:.0f}x", parameter=name)
     Y_prev = (np.asarray(Y0, dtype=float) * (np.eye(m) if np.ndim(Y0) == 0 else 1.0)
               if Y0 is not None else None)
     Ks, Ys, conds, res = [K.copy()], [], [], []
@@ -309,14 +319,6 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         sol, _, _, sv = np.linalg.lstsq(Theta / scale, Xi, rcond=None)
         sol = sol / scale
         conds.append(float(sv[0] / sv[-1]))
-        if len(conds) == 1 and conds[0] > EXCITATION_COND_MAX:
-            # rank (14) can be met by noise alone: an equilibrated Θ this ill-conditioned
-            # means some directions are excited only at the noise level
-            raise RankConditionError(
-                f"the data meet the rank (14) only numerically: cond(Θ) = {conds[0]:.3g} > "
-                f"{EXCITATION_COND_MAX:g}, so some directions are excited at the noise level "
-                "only (an experiment with enough exploration gives ~1e3); add exploration "
-                "amplitude or frequencies", parameter=name)
         res.append(float(np.linalg.norm(Theta @ sol - Xi)))
         nb = m * (m + 1) // 2
         Y = _yhat_to_matrix(sol[:nb], m)
@@ -444,62 +446,3 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
     ok, _ = transition_is_hurwitz(model.A, model.B, ad.K0, res.K)
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
     return ImpedanceAdaptation(res, lqr.K, rel, kerr, target, ok, data)
-
-
-def adp_error_study(environment: Environment, adaptation: Adaptation, *,
-                    sample_times=(1e-3,), force_noise=(0.0, 0.01, 0.1),
-                    velocity_noise=(0.0, 1e-4, 1e-3), intervals=(60, 200), seeds=(0, 1, 2),
-                    method: str = "simpson"):
-    """‖K − K*‖/‖K*‖ of Algorithm 1 on logged data, over sample time, noise and intervals.
-
-    The experiment is sampled exactly at each sample time; seeded Gaussian noise is added to
-    the logged force F_ev (standard deviation ``force_noise``, N; the paper's g_n has 0.1 N)
-    and velocity ẋ (``velocity_noise``, m/s); the data (13) are formed by quadrature.
-    Returns an :class:`xarray.DataArray` (sample_time, force_noise, velocity_noise,
-    intervals, seed); NaN where Algorithm 1 refused or failed (rank, convergence, Y ⊁ 0).
-    """
-    import xarray as xr
-
-    from ..exceptions import HiacError
-    from .lqr import lqr_target
-    from .model import stage1_model
-
-    ad = adaptation
-    model = stage1_model(environment, ad)
-    K_star = lqr_target(environment, ad).K
-    x0 = np.concatenate([np.zeros(2 * model.n), ad.z0])
-    shape = (len(sample_times), len(force_noise), len(velocity_noise), len(intervals),
-             len(seeds))
-    out = np.full(shape, np.nan)
-    n = model.n
-    for i, ts in enumerate(sample_times):
-        for k, ell in enumerate(intervals):
-            t, xi, u = sample_experiment(
-                model.A, model.B, ad.K0, x0, amplitudes=ad.exploration.amplitudes,
-                frequencies=ad.exploration.frequencies, duration=ell * ad.interval,
-                sample_time=ts)
-            for s_i, seed in enumerate(seeds):
-                rng = np.random.default_rng(seed)
-                e_v = rng.standard_normal(xi[:, :n].shape)
-                e_f = rng.standard_normal(u.shape)
-                for jf, sf in enumerate(force_noise):
-                    for jv, sv in enumerate(velocity_noise):
-                        xi_n = xi.copy()
-                        xi_n[:, :n] += sv * e_v
-                        try:
-                            d = data_from_samples(t, xi_n, u + sf * e_f, interval=ad.interval,
-                                                  method=method)
-                            K = learn(d, model.Q, model.R, ad.K0, threshold=ad.threshold,
-                                      Y0=ad.Y0, max_iterations=100).K
-                            out[i, jf, jv, k, s_i] = (np.linalg.norm(K - K_star)
-                                                      / np.linalg.norm(K_star))
-                        except HiacError:
-                            pass
-    return xr.DataArray(out, dims=("sample_time", "force_noise", "velocity_noise", "intervals",
-                                   "seed"),
-                        coords={"sample_time": list(sample_times),
-                                "force_noise": list(force_noise),
-                                "velocity_noise": list(velocity_noise),
-                                "intervals": list(intervals), "seed": list(seeds)},
-                        name="relative_error",
-                        attrs={"long_name": "‖K − K*‖/‖K*‖", "quadrature": method})

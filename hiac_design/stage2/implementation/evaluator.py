@@ -222,9 +222,10 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
     snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
     D_est, nb_est = 7 + a0.d + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
-    check_memory(8 * (cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est
-                      + 2 * (N + 1) * nb_est * D_est ** 2
+    check_memory(8 * (2 * (N + 1) * nb_est * D_est ** 2
                       + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
+                 what="the period maps", parameter="implementation.force_delay_samples")
+    check_memory(8 * cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est,
                  what="the cost sums", parameter="cost.horizon")
     G_imp, G_adm, S = sample_maps(axes)
     B, D, _ = G_imp.shape

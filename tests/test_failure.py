@@ -1,0 +1,254 @@
+"""Failure you can trust: exit codes, outputs checked before the work and written atomically,
+verdicts that say what happened.
+
+Exit codes (docs/reference/cli.md): 0 pass, 1 a check failed or a result is not usable,
+2 invalid input (one line naming the key or flag), 3 an internal error (one line; the
+traceback only with --debug).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from hiac_design.cli import main
+
+
+def _run(argv, capsys):
+    t0 = time.perf_counter()
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err, time.perf_counter() - t0
+
+
+def _one_line(err: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+@pytest.fixture
+def report_dir_is_a_folder(tmp_path):
+    d = tmp_path / "rep"
+    (d / "report.html").mkdir(parents=True)
+    return d
+
+
+@pytest.mark.parametrize("case", ["file", "proc", "report_html_dir"])
+def test_invalid_signoff_output_is_refused_before_the_work(case, tmp_path, capsys,
+                                                           report_dir_is_a_folder):
+    target = {"file": tmp_path / "afile", "proc": "/proc/hiac-x",
+              "report_html_dir": report_dir_is_a_folder}[case]
+    if case == "file":
+        target.write_text("mine")
+    code, _, err, seconds = _run(["signoff", "-o", str(target)], capsys)
+    assert code == 2
+    assert "--output" in _one_line(err)
+    assert seconds < 5  # found before the 30-50 s of checks, not after
+
+
+@pytest.mark.parametrize("flag", ["--plot", "--netcdf"])
+def test_region_output_into_a_missing_folder(flag, tmp_path, capsys):
+    code, _, err, seconds = _run(["region", flag, str(tmp_path / "missing" / "x.out")], capsys)
+    assert code == 2 and flag in _one_line(err) and "does not exist" in err
+    assert seconds < 5
+
+
+@pytest.mark.parametrize(("argv", "flag"), [
+    (["simulate", "--seed", "-1"], "--seed"),
+    (["tune", "--design-points", "0"], "--design-points"),
+    (["tune", "--check-points", "0"], "--check-points"),
+    (["cost", "--alpha", "1.2"], "--alpha"),
+    (["certify", "--environment-stiffness=-5:10"], "--environment-stiffness"),
+])
+def test_bad_flags_name_the_flag(argv, flag, capsys):
+    code, _, err, _ = _run(argv, capsys)
+    assert code == 2 and flag in _one_line(err)
+
+
+@pytest.mark.parametrize(("text", "key", "command"), [
+    ("[cost]\nhorizon = 1e6\n", "cost.horizon", "cost"),
+    ("[cost]\nhorizon = 1e6\n", "cost.horizon", "simulate"),
+    ("[implementation]\nforce_delay_samples = 100000\n",
+     "implementation.force_delay_samples", "cost"),
+    ('[environment]\nstiffness = "150"\n', "environment.stiffness", "lqr"),
+])
+def test_bad_configs_are_refused_with_the_key(text, key, command, tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    code, _, err, seconds = _run([command, str(p)], capsys)
+    assert code == 2 and key in _one_line(err)
+    assert seconds < 5  # the memory estimate comes before the allocation
+
+
+def test_a_huge_problem_names_the_memory_it_would_need(tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text("[implementation]\nforce_delay_samples = 100000\n")
+    _, _, err, _ = _run(["cost", str(p)], capsys)
+    assert "GiB" in err
+
+
+def test_a_non_utf8_config(tmp_path, capsys):
+    p = tmp_path / "latin1.toml"
+    p.write_bytes("[environment]\nstiffness = 150.0 # \xe9\n".encode("latin-1"))
+    code, _, err, _ = _run(["lqr", str(p)], capsys)
+    assert code == 2 and "UTF-8" in _one_line(err)
+
+
+@pytest.mark.parametrize("command", [["lqr"], ["adp"], ["signoff", "-o", "IGNORED"]])
+def test_a_zero_cost_is_one_rule_stated_once(command, tmp_path, capsys):
+    p = tmp_path / "c.toml"
+    p.write_text("[adaptation]\nQ1 = 0.0\nQ2 = 0.0\n")
+    argv = [command[0], str(p), *command[1:]]
+    if "IGNORED" in argv:
+        argv[argv.index("IGNORED")] = str(tmp_path / "r")
+    code, _, err, _ = _run(argv, capsys)
+    assert code == 2 and "adaptation.Q2" in _one_line(err) and "weighs nothing" in err
+
+
+def test_an_internal_error_is_exit_3_with_one_line_and_a_traceback_on_debug(monkeypatch,
+                                                                            capsys):
+    from hiac_design import cli
+
+    def broken(args, cfg):
+        raise RuntimeError("something the toolbox did not expect")
+
+    monkeypatch.setitem(cli._COMMANDS, "lqr", broken)
+    code, _, err, _ = _run(["lqr"], capsys)
+    assert code == 3
+    assert "internal error: RuntimeError" in _one_line(err) and "--debug" in err
+    code, _, err, _ = _run(["lqr", "--debug"], capsys)
+    assert code == 3 and "Traceback" in err
+
+
+def test_an_unstable_simulation_says_so(capsys):
+    code, out, _, _ = _run(["simulate", "--alpha", "1.0", "--json"], capsys)
+    res = json.loads(out)
+    assert code == 1
+    assert res["stable"] is False and res["J2"] is None and res["verdict"] == "unstable"
+    code, out, _, _ = _run(["simulate", "--alpha", "0.4", "--json"], capsys)
+    assert code == 0 and json.loads(out)["stable"] is True
+
+
+def test_a_target_with_no_stable_duty_cycle_is_a_failing_report(tmp_path, capsys):
+    """Negative target gains: no duty cycle is stable. That is a result (a failing sign-off,
+    exit 1), not invalid input; the report is written and says why."""
+    p = tmp_path / "neg.toml"
+    p.write_text("[target]\ninertia = 1.0\ndamping = -4.0\nstiffness = -10.0\n"
+                 "reference_stiffness = 5.0\n"
+                 '[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n')
+    code, out, _, _ = _run(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"], capsys)
+    report = json.loads(out)
+    assert code == 1 and report["passed"] is False
+    check = {c["name"]: c for c in report["checks"]}["a stable duty cycle exists"]
+    assert check["passed"] is False and "no duty cycle is stable" in check["detail"]
+    # and the commands that need α say the result does not exist (exit 1), not "bad input"
+    code, _, err, _ = _run(["cost", str(p)], capsys)
+    assert code == 1 and "result not usable" in _one_line(err)
+
+
+def test_a_diverging_cost_is_said_to_diverge(tmp_path, capsys):
+    """k_e = 1e9: the chosen α is not stable; the report says "diverges", never prints a
+    number like 1e211 as a cost."""
+    p = tmp_path / "stiff.toml"
+    p.write_text("[environment]\nstiffness = 1e9\n")
+    code, out, _, _ = _run(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"], capsys)
+    report = json.loads(out)
+    assert code == 1
+    check = {c["name"]: c for c in report["checks"]}["chosen α against the duty-cycle map's α*"]
+    assert check["passed"] is False
+    assert "diverges" in check["detail"] or "no duty cycle is stable" in check["detail"]
+    assert "e+2" not in check["detail"] and "inf" not in check["detail"]
+
+
+def test_tuning_that_did_not_converge_is_not_signed(capsys):
+    code, out, err, _ = _run(["tune", "--design-points", "2", "--check-points", "2",
+                              "--coarse", "0", "--json"], capsys)
+    res = json.loads(out)
+    if res["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or \
+            res["ipopt_status"].startswith("coarse grid"):
+        assert code == (0 if res["all_stable"] else 1)
+    else:
+        assert code == 1 and res["ipopt_status"] in err
+
+
+def test_adp_refuses_noise_as_excitation(tmp_path, capsys):
+    """A log with no exploration and 0.01 N of force noise meets the rank (14) numerically;
+    Algorithm 1 refuses it instead of returning K ≈ 0."""
+    from hiac_design import default_config, sample_experiment, stage1_model
+    from hiac_design.stage1.from_log import log_header
+
+    cfg = default_config()
+    ad = cfg.adaptation
+    model = stage1_model(cfg.environment, ad)
+    x0 = np.concatenate([np.zeros(2), ad.z0])
+    t, xi, u = sample_experiment(model.A, model.B, ad.K0, x0, amplitudes=[0.0],
+                                 frequencies=[1.0], duration=2.0, sample_time=1e-3,
+                                 u_noise=0.01, seed=0)
+    log = tmp_path / "noise.csv"
+    np.savetxt(log, np.column_stack([t, xi, u]), delimiter=",", header=log_header(1, 1),
+               comments="")
+    code, _, err, _ = _run(["adp", "--samples", str(log)], capsys)
+    assert code == 2 and "only through noise" in _one_line(err) and "amplitude" in err
+
+
+# --- the report is written atomically --------------------------------------------------------
+
+
+def test_a_failed_write_leaves_the_old_report_intact(tmp_path, capsys, monkeypatch):
+    import os
+
+    from hiac_design import _outputs
+
+    out = tmp_path / "r"
+    assert main(["signoff", "-o", str(out)]) == 1
+    capsys.readouterr()
+    (out / "my_notes.txt").write_text("mine")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    real = os.rename
+
+    def failing(src, dst):
+        if str(dst) == str(out) and ".tmp-" in str(src):  # the new report into place
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(_outputs.os, "rename", failing)
+    p = tmp_path / "other.toml"
+    p.write_text("[switching]\nperiod = 0.02\nduty_cycle = 0.4\n")
+    code = main(["signoff", str(p), "-o", str(out)])
+    capsys.readouterr()
+    assert code == 3  # an OSError while writing: not the user's input, not a check
+    after = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert after == before  # the old report, whole; no temporary folder left beside it
+    assert sorted(q.name for q in tmp_path.iterdir() if q.name.startswith(".")) == []
+
+
+def test_a_smaller_report_leaves_no_orphan_figure_and_keeps_user_files(tmp_path, capsys):
+    out = tmp_path / "r"
+    main(["signoff", "-o", str(out)])
+    assert (out / "adp_convergence.png").exists()
+    (out / "my_notes.txt").write_text("mine")
+    p = tmp_path / "no_adp.toml"  # the LQR target, no ADP experiment: no ADP figure
+    p.write_text('[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n'
+                 "[adaptation]\nintervals = 200\n")
+    text = p.read_text()
+    p.write_text(text)
+    from hiac_design import load_config
+
+    cfg = load_config(p)
+    from hiac_design import run_signoff
+
+    report = run_signoff(cfg.replace(adaptation=type(cfg.adaptation)(
+        **{**{f: getattr(cfg.adaptation, f) for f in cfg.adaptation.__dataclass_fields__
+              if f != "section"}, "K0": None, "exploration": None})))
+    report.write(out)
+    capsys.readouterr()
+    names = {q.name for q in out.iterdir()}
+    assert "adp_convergence.png" not in names
+    assert (out / "my_notes.txt").read_text() == "mine"
+    written = json.loads((out / "report.json").read_text())
+    assert set(written["figures"]) <= names
