@@ -93,3 +93,75 @@ def test_cli_certify_json(capsys):
 def test_cli_certify_bad_input(capsys, argv):
     assert main(argv) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_solver_failure_is_not_reported_as_infeasibility(cfg):
+    """α = 0.85 over [20, 1000] with 41 points: every period map is Schur, so a Lyapunov
+    function exists at each point; where the SDP fails the discrete Lyapunov equation is
+    used, and the result is re-checked here with numpy, independently of the certificate."""
+    import scipy.linalg as sla
+
+    from hiac_design import resolve, stiffness_grid
+    from hiac_design.stage2.implementation import period_map_homogeneous
+
+    axis = resolve(cfg).axes[0]
+    cert = certify_implementation(axis, alpha=0.85, stiffness=(20.0, 1000.0), points=41)
+    assert cert.certified, cert.reason
+    assert "infeasible" not in cert.reason
+    for k, P in zip(stiffness_grid(20.0, 1000.0, 41), cert.P, strict=True):
+        Psi = period_map_homogeneous(axis.with_(Gm=float(k)), 0.85)
+        L = Psi.T @ P @ Psi - P
+        # in P's own metric: the largest eigenvalue of P^{-1/2} Ψᵀ P Ψ P^{-1/2} is below 1
+        w = sla.eigh(Psi.T @ P @ Psi, P, eigvals_only=True)
+        assert w.max() < 1
+        assert np.linalg.eigvalsh(0.5 * (P + P.T)).min() > 0
+        assert np.isfinite(L).all()
+
+
+def test_nominal_certificate_in_well_conditioned_coordinates(cfg):
+    """P is also returned in the coordinates the LMI was solved in (condition <= 1e4) with
+    the transformation; a double-precision re-check there confirms the certificate, and the
+    decay-rate bound is the one that P implies."""
+    from hiac_design.stage2.certify import P_BOUND
+    from hiac_design.stage2.switched import switched_system
+
+    cert = certify_nominal(cfg.target, cfg.environment, cfg.inner_loop, stiffness=(20.0, 1000.0))
+    assert cert.certified
+    gammas = []
+    for Ps, S, k in zip(cert.details["P_scaled"], cert.details["transformation"],
+                        (20.0, 1000.0), strict=True):
+        assert np.linalg.cond(Ps) <= 1.01 * P_BOUND
+        s = switched_system(cfg.target, cfg.environment.with_stiffness(k), cfg.inner_loop)
+        for A in (s.A_i, s.A_a):
+            Ah = S @ A @ np.linalg.inv(S)
+            L = Ah.T @ Ps + Ps @ Ah
+            lmin = np.linalg.eigvalsh(-0.5 * (L + L.T)).min()
+            assert lmin > 1e-6 * np.linalg.norm(L, 2)  # a clear margin in double precision
+            gammas.append(lmin / (2 * np.linalg.eigvalsh(Ps).max()))
+    assert cert.details["decay_rate_bound"] == pytest.approx(min(gammas), rel=1e-6)
+    assert cert.details["decay_rate_bound"] > 0.01  # s⁻¹, not 1e-4
+
+
+def test_discrete_equivalent_negative_axis_and_marginal():
+    """Culver: a double negative eigenvalue with two Jordan blocks has a real logarithm (not
+    the principal one); one with an odd number of blocks has none. An exactly marginal
+    period map is not called Hurwitz."""
+    from hiac_design.stage2.switched import (
+        SwitchedSystem,
+        _negative_axis_reason,
+        discrete_equivalent,
+    )
+
+    assert "real logarithm exists" in _negative_axis_reason(-np.eye(2), np.array([-1.0, -1.0]),
+                                                              1.0)
+    assert "no real logarithm" in _negative_axis_reason(np.diag([-1.0, -2.0]),
+                                                        np.array([-1.0, -2.0]), 2.0)
+    delta = 0.02
+    w = np.pi / delta
+    rot = np.array([[-1.0, w], [-w, -1.0]])  # Φ = e^{−δ}(−I): two 1x1 blocks at −e^{−δ}
+    s = SwitchedSystem(rot, rot, rot, rot, 1)
+    de = discrete_equivalent(s, 0.0, delta)
+    assert de.A_eq is None and "Culver" in de.reason and "exists" in de.reason
+    osc = np.array([[0.0, 3.0], [-3.0, 0.0]])  # ρ(Φ) = 1 exactly
+    de = discrete_equivalent(SwitchedSystem(osc, osc, osc, osc, 1), 0.5, delta)
+    assert de.hurwitz is False and "marginal" in de.reason

@@ -185,6 +185,13 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
                                                   argv[1].endswith(".toml") else None))
     if name == "region_implementation":
         ref = _amend_half_cells(out, ref)
+    if name == "certify_nominal":
+        # The recorded decay-rate bound left out the time scaling the LMI is solved in (it
+        # was λ_min/(2‖P‖) in time scaled by ‖Â‖); the bound P implies in seconds is that
+        # times the scaling. tests/test_certify.py derives it again from P and the
+        # transformation; here: the same certificate, a bound in s⁻¹ that is larger.
+        assert out["decay_rate_bound"] > 100 * ref["decay_rate_bound"]
+        ref = {k: v for k, v in ref.items() if k != "decay_rate_bound"}
     if argv[0] == "signoff":  # checks that do not apply are now listed too (not applicable)
         known = {c["name"] for c in ref["checks"]}
         listed = [c for c in out["checks"] if c["name"] in known]

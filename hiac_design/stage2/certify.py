@@ -156,7 +156,7 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
                            theta.get("Cm", 1.0) * I_n if "Cm" in theta else environment.damping,
                            theta.get("Gm", 1.0) * I_n if "Gm" in theta else environment.stiffness)
 
-    P_all, margins = [], []
+    P_all, margins, P_scaled, transforms, decay = [], [], [], [], []
     for Hm in Hm_values:
         Hm_arg = None if inertia is None else Hm
         vertices = list(itertools.product(*[boxes[k] for k in names])) or [()]
@@ -237,12 +237,17 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
                 L = As.T @ Pv + Pv @ As
                 rel = _min_eig(-L) / np.linalg.norm(L, 2)
                 worst = min(worst, _min_eig(-L) / np.linalg.norm(Pv, 2))
+                # V = x̂ᵀPx̂ with x̂ = S E decays as e^{−2γt}, γ = λ_min(−(ÂᵀP + PÂ))/(2λ_max(P))
+                # for Â = S A S⁻¹ = tnorm · As (the LMI was posed in time scaled by tnorm)
+                decay.append(tnorm * _min_eig(-L) / (2 * np.linalg.norm(Pv, 2)))
                 if rel < VERIFY_RTOL:
                     return Certificate(False, "affine parameter-dependent Lyapunov function "
                                        "(LMI)", [], None, "a Lyapunov inequality fails the a "
                                        f"posteriori check (relative margin {rel:.3g})",
                                        proves, not_proves)
             P_all.append(S.T @ Pv @ S)  # back to the model's coordinates E
+            P_scaled.append(Pv)         # well conditioned (≤ P_BOUND), in x̂ = S E
+            transforms.append(S)
         for k in names:
             for dA in slopes[k]:
                 dAs = sc(dA)
@@ -259,7 +264,11 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
         reason += (f"; H_m enters through H_t⁻¹ (not affine), so it is certified at "
                    f"{len(Hm_values)} grid values of H_m only")
     return Certificate(True, method, P_all, float(min(margins)), reason, proves, not_proves,
-                       {"decay_rate_bound": float(min(margins)) / 2, "parameters": names,
+                       {"decay_rate_bound": float(min(decay)),
+                        "P_scaled": P_scaled, "transformation": transforms,
+                        "coordinates": "P is in the model's E; P_scaled (condition <= "
+                                       f"{P_BOUND:g}) in x̂ = S E with S = transformation",
+                        "parameters": names,
                         "box": boxes})
 
 
@@ -347,9 +356,25 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
     Ps = [P] * len(sc) if P is not None else [solve([M]) for M in sc]
     if P is None:
         method = "one discrete Lyapunov function per grid point (LMI)"
-    if any(p is None for p in Ps):
-        return Certificate(False, method, [], None, "an LMI is infeasible", proves, not_proves)
-    contraction = max(verify(p, [M]) for p, M in zip(Ps, sc, strict=True))
+    # (P, map, D⁻¹) in the coordinates each P lives in: x̂ = D⁻¹ x
+    items = [(p, M, Dinv) for p, M in zip(Ps, sc, strict=True)]
+    # Every map here is Schur (checked above), so a Lyapunov function exists at each point:
+    # an LMI that fails, or whose solution fails the a posteriori check, is the SDP solver
+    # failing, not infeasibility. There the discrete Lyapunov equation ΨᵀPΨ − P = −I (scipy)
+    # is solved in that map's own balanced coordinates, and verified like the rest.
+    failed = [i for i, (p, M, _) in enumerate(items)
+              if p is None or not verify(p, [M]) < 1 - VERIFY_RTOL]
+    for i in failed:
+        _, (s_i, _) = sla.matrix_balance(np.abs(Psis[i]), permute=False, separate=True)
+        Mi = np.diag(1 / s_i) @ Psis[i] @ np.diag(s_i)
+        Pi = sla.solve_discrete_lyapunov(Mi.T, np.eye(m))
+        items[i] = (0.5 * (Pi + Pi.T), Mi, np.diag(1 / s_i))
+    if failed:
+        if P is not None:  # the common P no longer serves every point
+            P, method = None, "one discrete Lyapunov function per grid point (LMI)"
+        method += (f"; the SDP solution failed (or failed its check) at {len(failed)} grid "
+                   "point(s), where the discrete Lyapunov equation (scipy) was used instead")
+    contraction = max(verify(p, [M]) for p, M, _ in items)
     if not contraction < 1 - VERIFY_RTOL:
         return Certificate(False, method, [], None, "the a posteriori contraction check "
                            f"failed (‖P^½ΨP^-½‖ = {contraction:.8g})", proves, not_proves)
@@ -358,7 +383,7 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
     fine_rho = max(float(np.max(np.abs(np.linalg.eigvals(
         period_map_homogeneous(base.with_(Gm=float(k)), alpha))))) for k in fine)
     # x̂ = D⁻¹x, so V = x̂ᵀP̂x̂ = xᵀ D⁻ᵀ P̂ D⁻¹ x in the model's coordinates.
-    P_out = [Dinv.T @ p @ Dinv for p in (Ps[:1] if P is not None else Ps)]
+    P_out = [Di.T @ p @ Di for p, _, Di in (items[:1] if P is not None else items)]
     return Certificate(True, method, P_out, 1 - contraction,
                        "verified a posteriori at every grid point; on a 4x denser grid "
                        f"max ρ = {fine_rho:.6g}", proves, not_proves,

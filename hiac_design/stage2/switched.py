@@ -203,8 +203,8 @@ def discrete_equivalent(system: SwitchedSystem, alpha: float, delta: float) -> D
     scale = max(rho, np.finfo(float).tiny)
     on_neg_axis = (np.abs(lam.imag) <= 1e-12 * scale) & (lam.real <= 1e-12 * scale)
     if np.any(on_neg_axis):
-        return DiscreteEquivalent(None, "Φ has an eigenvalue on the closed negative real axis: "
-                                  "no real logarithm", None, rho)
+        return DiscreteEquivalent(None, _negative_axis_reason(Phi, lam[on_neg_axis], scale),
+                                  None, rho)
     w_max = max(np.abs(np.linalg.eigvals(system.A_i).imag).max(),
                 np.abs(np.linalg.eigvals(system.A_a).imag).max())
     if w_max >= math.pi / d:
@@ -216,5 +216,40 @@ def discrete_equivalent(system: SwitchedSystem, alpha: float, delta: float) -> D
         if np.max(np.abs(A_eq.imag)) > 1e-9 * max(np.max(np.abs(A_eq.real)), 1.0):
             return DiscreteEquivalent(None, "the principal logarithm is not real", None, rho)
         A_eq = A_eq.real
-    hurwitz = bool(np.linalg.eigvals(A_eq).real.max() < 0)
-    return DiscreteEquivalent(freeze(A_eq), "", hurwitz, rho)
+    # A_eq is Hurwitz exactly when ρ(Φ) < 1; within the marginal band it is not called so
+    verdict = classify(rho)
+    hurwitz = bool(verdict is Verdict.STABLE and np.linalg.eigvals(A_eq).real.max() < 0)
+    return DiscreteEquivalent(freeze(A_eq), "" if verdict is not Verdict.MARGINAL else
+                              "marginal: |ρ(Φ) − 1| <= tol, so A_eq is not called Hurwitz",
+                              hurwitz, rho)
+
+
+def _negative_axis_reason(Phi: np.ndarray, neg: np.ndarray, scale: float) -> str:
+    """Why (53) is not reported when Φ has eigenvalues on the closed negative real axis.
+
+    A real logarithm exists iff Φ is nonsingular and every Jordan block of each negative
+    eigenvalue occurs an even number of times (Culver 1966); even then it is not the
+    principal logarithm, so (53) — the principal one — is not reported.
+    """
+    if np.any(np.abs(neg) <= 1e-12 * scale):
+        return "Φ is singular: no logarithm"
+    n = Phi.shape[0]
+    for lam in np.unique(np.round(neg.real / scale, 8)) * scale:
+        # Jordan structure from the ranks of (Φ − λI)^j: blocks of size >= j number
+        # r_{j−1} − r_j; blocks of size exactly j are the differences of those
+        tol = 1e-8 * max(scale, 1.0) * n
+        ranks = [n]
+        M = np.eye(n)
+        for _ in range(n):
+            M = M @ (Phi - lam * np.eye(n))
+            ranks.append(int(np.linalg.matrix_rank(M, tol=tol)))
+            if ranks[-1] == ranks[-2]:
+                break
+        at_least = [ranks[j - 1] - ranks[j] for j in range(1, len(ranks))] + [0]
+        exactly = [at_least[j] - at_least[j + 1] for j in range(len(at_least) - 1)]
+        if any(c % 2 for c in exactly):
+            return (f"Φ has the negative eigenvalue {lam:.4g} with a Jordan block that occurs "
+                    "an odd number of times: no real logarithm exists (Culver)")
+    return ("Φ has negative eigenvalues whose Jordan blocks all occur in pairs: a real "
+            "logarithm exists (Culver), but it is not the principal logarithm that (53) "
+            "takes, so A_eq is not reported; the verdict rests on ρ(Φ)")
