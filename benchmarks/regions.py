@@ -44,15 +44,22 @@ def main() -> None:
                          for i, j in zip(ia, idl, strict=True)])
     loop_per_point = (time.perf_counter() - t0) / subset
 
-    results = {}
+    results, cold = {}, {}
     for method in ("structure", "eig"):
         t0 = time.perf_counter()
-        res = sweep_nominal(target, env, inner, grids=grids, method=method)
-        elapsed = time.perf_counter() - t0
+        sweep_nominal(target, env, inner, grids=grids, method=method)  # cold: one-off set-up
+        cold[method] = time.perf_counter() - t0
+        runs = []
+        for _ in range(3):  # warm: what a sweep costs once the process is set up
+            t0 = time.perf_counter()
+            res = sweep_nominal(target, env, inner, grids=grids, method=method)
+            runs.append(time.perf_counter() - t0)
+        elapsed = sorted(runs)[1]
         rho = res.spectral_radius.values
         err = float(np.max(np.abs(rho[ia, idl] - loop_rho)))
         results[method] = (elapsed / side**2, err)
-        print(f"{method:9s}: {elapsed / side**2 * 1e6:9.4f} µs/point, max |Δρ| = {err:.2e}")
+        print(f"{method:9s}: {elapsed / side**2 * 1e6:9.4f} µs/point warm (median of 3), "
+              f"max |Δρ| = {err:.2e}; cold first call {cold[method]:.3f} s")
     print(f"loop     : {loop_per_point * 1e6:9.4f} µs/point ({subset} sampled points)")
 
     peak_mb = None
@@ -75,6 +82,7 @@ def main() -> None:
         "speedup_eig": loop_per_point / results["eig"][0],
         "max_abs_error_eig": results["eig"][1],
         "loop_us_per_point": loop_per_point * 1e6,
+        "cold_seconds": cold["structure"], "warm_seconds": per_point * side * side,
         "peak_mib_1e7_points": peak_mb,
     }))
 

@@ -1,10 +1,14 @@
 """Shared fixtures and hypothesis strategies.
 
-Every random draw is seeded: hypothesis runs derandomised (profile "ci"), numpy generators
-take explicit seeds.
+Every random draw is seeded. Hypothesis runs its "ci" profile: at least 200 examples per
+property, drawn from a seed that is printed in the test header and on every failure
+(``HIAC_HYPOTHESIS_SEED`` chooses it, default 2023; a failing example is also printed with
+the blob that reproduces it). numpy generators take explicit seeds.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import pytest
@@ -13,11 +17,22 @@ from hypothesis import strategies as st
 
 from hiac_design import Adaptation, Environment, default_config
 
+HYPOTHESIS_SEED = int(os.environ.get("HIAC_HYPOTHESIS_SEED", "2023"))
 settings.register_profile(
-    "ci", derandomize=True, deadline=None, max_examples=40,
+    "ci", deadline=None, max_examples=200, print_blob=True, database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("ci")
+
+
+def pytest_configure(config):
+    # one seed for every property of the run, so a failure names what reproduces it
+    config.option.hypothesis_seed = HYPOTHESIS_SEED
+
+
+def pytest_report_header(config):
+    return (f"hypothesis: profile 'ci', >= 200 examples per property, seed {HYPOTHESIS_SEED} "
+            "(set HIAC_HYPOTHESIS_SEED to draw others)")
 
 # Section 4.1 of the paper: the three environments of (64), X-direction.
 PAPER_STIFFNESS = {"soft": 20.0, "medium": 150.0, "stiff": 1000.0}

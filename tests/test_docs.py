@@ -21,9 +21,14 @@ def test_theory_page_cites_the_equations_and_F3():
 
 
 def test_duty_map_page_compares_with_the_paper():
-    text = (DOCS / "duty-map.md").read_text()
-    for value in ("0.85", "0.55", "0.30"):
-        assert value in text
+    """The page's α* table carries the paper's values of Section 4.3 in its paper column
+    (0.85 / 0.55 / 0.3 for soft / medium / stiff), row by row."""
+    rows = {r.split("|")[1].strip(): [c.strip() for c in r.split("|")]
+            for r in (DOCS / "duty-map.md").read_text().splitlines()
+            if r.startswith(("| soft", "| medium", "| stiff"))}
+    paper = {"soft": 0.85, "medium": 0.55, "stiff": 0.30}
+    for name, value in paper.items():
+        assert float(rows[name][-2]) == value
 
 
 def test_duty_map_table_matches_the_computation(cfg):

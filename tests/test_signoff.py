@@ -17,7 +17,8 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     report = json.loads((tmp_path / "report.json").read_text())
     assert (tmp_path / "report.html").read_text().startswith("<!DOCTYPE html>")
-    assert code == (0 if report["passed"] else 1)
+    # the default fails two checks on purpose (README): a failing report exits 1
+    assert report["passed"] is False and code == 1
     assert out["passed"] == report["passed"]
     names = [c["name"] for c in report["checks"]]
     assert "sampled implementation stability margin" in names
