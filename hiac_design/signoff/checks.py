@@ -151,7 +151,9 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
     return [
         Check("ADP against LQR (Algorithm 1)", res.relative_error <= ADP_LIMIT,
               res.relative_error, f"‖K_ADP − K*‖/‖K*‖ <= {ADP_LIMIT:g} (exact data)",
-              "With exact data Algorithm 1 must reproduce the ARE; on a robot, noise widens "
+              "With exact data Algorithm 1 must reproduce the ARE. The data are simulated from "
+              "the configured model, so this checks the algorithm, not the robot; on a "
+              "robot's log (signoff --samples) noise widens "
               "the gap (see the ADP noise study).",
               detail=f"{len(res.result.iterations) - 1} iterations, rank {res.result.rank}, "
                      f"Kleinman agreement {res.kleinman_error:.2e}"),
