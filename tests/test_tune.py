@@ -72,10 +72,13 @@ def test_documented_factor(tuned):
     assert f"L_v = {r.Lv:.3g}" in text
 
 
-def test_cli_tune_over_periods(capsys):
-    """δ chosen among candidates; the baseline stays the paper's gains at the configured δ."""
-    assert main(["tune", "--periods", "0.02,0.04", "--design-points", "2", "--check-points",
-                 "3", "--coarse", "2", "--json"]) == 0
+def test_cli_tune_over_periods(capsys, tmp_path):
+    """δ chosen among candidates; the baseline stays the paper's gains at the configured δ.
+    (A 0.5 s horizon keeps IPOPT's model small; the choice does not depend on it.)"""
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[cost]\nhorizon = 0.5\n")
+    assert main(["tune", str(cfg), "--periods", "0.02,0.04", "--design-points", "2",
+                 "--check-points", "3", "--coarse", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["period"] in (0.02, 0.04)
     assert out["worst_J2"] < out["baseline_worst_J2"]
