@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
     p.add_argument("--periods", default=None,
                    help="also choose δ among these comma-separated periods (multiples of t_s)")
+    p = add("axis", "the per-axis model of a robot: m, m̂, b along the task axis at q0")
+    p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
+                   help="the robot (default: [robot] kind, else the two-link arm of Table I)")
+    p.add_argument("--axis", default=None, help="task axis (default: [robot] axis, else X)")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

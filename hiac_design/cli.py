@@ -364,6 +364,27 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if ok else EXIT_FAILED
 
 
+def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
+    from .robots import axis_parameters
+    from .robots.settings import RobotSettings
+
+    settings = cfg.robot or RobotSettings()
+    if args.robot and args.robot != settings.kind:
+        settings = RobotSettings(kind=args.robot)
+    robot = settings.build()
+    q0 = settings.configuration(robot)
+    ax = axis_parameters(robot, q0, axis=args.axis or settings.task_axis)
+    payload = {"robot_inertia": ax.robot_inertia, "inertia_estimate": ax.inertia_estimate,
+               "viscous_friction": ax.viscous_friction, "q0": list(ax.q0),
+               "frame": "end effector (X, Y)", "axis": ax.axis, "robot": settings.kind,
+               "position": robot.position(q0), "implementation_toml": ax.implementation_toml()}
+    text = (f"{settings.kind} along {ax.axis} at q0 = {[round(v, 4) for v in ax.q0]} "
+            f"(end effector at {robot.position(q0).round(4).tolist()} m):\n"
+            + ax.implementation_toml())
+    _emit(args, payload, text)
+    return EXIT_OK
+
+
 def _check_alpha(alpha: float | None) -> None:
     if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
         raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
@@ -374,7 +395,7 @@ _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,
-                                 "certify": cmd_certify, "tune": cmd_tune}
+                                 "certify": cmd_certify, "tune": cmd_tune, "axis": cmd_axis}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -34,6 +34,7 @@ from .params import (
     Switching,
     Target,
 )
+from .robots.settings import RobotSettings
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -53,7 +54,9 @@ _SECTIONS: dict[str, type] = {
     "cost": Cost,
     "duty_map": DutyMapSettings,
     "signoff": Signoff,
+    "robot": RobotSettings,
 }
+_OPTIONAL = ("target", "robot")  # sections that are absent unless given
 
 @dataclass(frozen=True, eq=False)
 class Config:
@@ -72,6 +75,7 @@ class Config:
     cost: Cost
     duty_map: DutyMapSettings
     signoff: Signoff
+    robot: Any = None  # RobotSettings or None (no robot in the loop)
 
     def __post_init__(self) -> None:
         n = self.environment.n
@@ -239,7 +243,7 @@ def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Con
     sections: dict[str, Any] = {}
     for name in _SECTIONS:
         given = data.get(name)
-        if name == "target":
+        if name in _OPTIONAL:
             sections[name] = None if given is None else _build_section(name, given)
             continue
         merged = dict(default.get(name, {}))

@@ -1,0 +1,136 @@
+"""The two-link arm of Section 4 and the per-axis model taken from it.
+
+Independent references: the Lagrangian derived with sympy (against the printed (63) and the
+numeric dynamics), central differences of the forward kinematics (J, J̇q̇), and the task
+inertia and damping computed here by other linear algebra (Cholesky, least squares).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hiac_design import parse_config
+from hiac_design.cli import main
+from hiac_design.robots import TwoLinkArm, axis_parameters, derive_two_link, printed_63
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+
+@pytest.fixture(scope="module")
+def derived():
+    return derive_two_link()
+
+
+def test_the_lagrangian_arm_is_the_printed_63(derived):
+    H, Cqd, G, s = derived
+    Hp, Cp, Gp = printed_63(s)
+    q1, q2, qd1, qd2 = s[:4]
+    assert sp.simplify(H - Hp) == sp.zeros(2, 2)
+    assert sp.simplify(G - Gp) == sp.zeros(2, 1)
+    # C is not unique; the printed one gives the Lagrangian's Coriolis vector exactly …
+    assert sp.simplify(Cqd - Cp * sp.Matrix([qd1, qd2])) == sp.zeros(2, 1)
+    # … and is the factorisation with Ḣ − 2C skew-symmetric (passivity)
+    Hdot = H.diff(q1) * qd1 + H.diff(q2) * qd2
+    N = sp.simplify(Hdot - 2 * Cp)
+    assert sp.simplify(N + N.T) == sp.zeros(2, 2)
+
+
+@st.composite
+def arm_states(draw):
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    arm = TwoLinkArm(link_masses=tuple(rng.uniform(0.2, 3.0, 2)),
+                     estimated_link_masses=tuple(rng.uniform(0.2, 3.0, 2)),
+                     link_lengths=tuple(rng.uniform(0.2, 1.5, 2)))
+    return arm, rng.uniform(-np.pi, np.pi, 2), rng.uniform(-5.0, 5.0, 2)
+
+
+@settings(max_examples=200)
+@given(arm_states())
+def test_numeric_dynamics_equal_the_symbolic(derived, state):
+    H, Cqd, G, s = derived
+    arm, q, qd = state
+    m1, m2 = arm.link_masses
+    l1, l2 = arm.link_lengths
+    vals = dict(zip(s, [*q, *qd, m1, m2, l1, l2, arm.g], strict=True))
+    Hs = np.array(H.subs(vals).evalf(), dtype=float)
+    Cs = np.array(Cqd.subs(vals).evalf(), dtype=float).ravel()
+    Gs = np.array(G.subs(vals).evalf(), dtype=float).ravel()
+    np.testing.assert_allclose(arm.inertia(q), Hs, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(arm.coriolis(q, qd) @ qd, Cs, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(arm.gravity(q), Gs, rtol=1e-12, atol=1e-12)
+    # the estimated model is the same formula with the estimated masses
+    est = TwoLinkArm(link_masses=arm.estimated_link_masses, link_lengths=arm.link_lengths)
+    np.testing.assert_array_equal(arm.inertia(q, estimated=True), est.inertia(q))
+    # J and J̇q̇ against central differences of the forward kinematics
+    h = 1e-6
+    Jfd = np.column_stack([(arm.position(q + h * e) - arm.position(q - h * e)) / (2 * h)
+                           for e in np.eye(2)])
+    np.testing.assert_allclose(arm.jacobian(q), Jfd, rtol=1e-6, atol=1e-8)
+    dJ = (arm.jacobian(q + h * qd) - arm.jacobian(q - h * qd)) / (2 * h)
+    np.testing.assert_allclose(arm.jdot_qdot(q, qd), dJ @ qd, rtol=1e-5, atol=1e-6)
+    assert np.linalg.eigvalsh(arm.inertia(q)).min() > 0
+
+
+def test_inverse_kinematics_reaches_the_start_point():
+    arm = TwoLinkArm()
+    q = arm.inverse_kinematics([-0.9, 0.5])
+    np.testing.assert_allclose(arm.position(q), [-0.9, 0.5], atol=1e-12)
+    assert 0 <= q[1] <= np.pi
+    with pytest.raises(ValueError, match="workspace"):
+        arm.inverse_kinematics([2.0, 0.0])
+
+
+def test_axis_model_of_the_arm_is_not_a_1kg_axis():
+    """F9: along X at (−0.9, 0.5) m the arm is about 1.9 kg, its joint friction about
+    1.4 N·s/m — against Λ and B_x computed here by other means."""
+    arm = TwoLinkArm()
+    q0 = arm.inverse_kinematics([-0.9, 0.5])
+    ax = axis_parameters(arm, q0, axis="X")
+    J, H, Hh = arm.jacobian(q0), arm.inertia(q0), arm.inertia(q0, estimated=True)
+    for Hm, got in ((H, ax.robot_inertia), (Hh, ax.inertia_estimate)):
+        Lc = np.linalg.cholesky(Hm)
+        W = np.linalg.solve(Lc, J.T)  # J H⁻¹ Jᵀ = Wᵀ W
+        Lam = np.linalg.inv(W.T @ W)
+        assert got == pytest.approx(Lam[0, 0], rel=1e-12)
+    Jinv_x = np.linalg.lstsq(J.T, np.eye(2), rcond=None)[0]  # J⁻ᵀ
+    Bx = Jinv_x @ (0.4 * np.eye(2)) @ Jinv_x.T
+    assert ax.viscous_friction == pytest.approx(Bx[0, 0], rel=1e-10)
+    assert 1.85 < ax.robot_inertia < 1.95
+    assert 1.3 < ax.viscous_friction < 1.45
+    assert ax.inertia_estimate == pytest.approx(0.95 * ax.robot_inertia, rel=1e-12)
+
+
+def test_cli_axis_writes_a_section_the_user_can_paste(capsys):
+    assert main(["axis", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"robot_inertia", "inertia_estimate", "viscous_friction", "q0", "frame"} <= set(out)
+    section = tomllib.loads(out["implementation_toml"])["implementation"]
+    cfg = parse_config(out["implementation_toml"])
+    assert cfg.implementation.robot_inertia == pytest.approx(out["robot_inertia"], rel=1e-5)
+    assert section["viscous_friction"] == pytest.approx(out["viscous_friction"], rel=1e-5)
+    np.testing.assert_allclose(out["position"], [-0.9, 0.5], atol=1e-12)
+
+
+@pytest.mark.parametrize(("text", "key"), [
+    ('[robot]\nkind = "scara"\n', "robot.kind"),
+    ('[robot]\nlink_masses = [1.0, -1.0]\n', "robot.link_masses"),
+    ('[robot]\nstart = [2.0, 0.0]\n', "robot.start"),
+    ('[robot]\nkind = "two-link"\nmodel = "panda"\n', "robot.model"),
+    ('[robot]\nkind = "urdf"\nmodel = "panda"\n', "robot.kind"),
+])
+def test_bad_robots_are_refused(tmp_path, capsys, text, key):
+    p = tmp_path / "r.toml"
+    p.write_text(text)
+    assert main(["axis", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err
