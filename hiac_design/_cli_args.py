@@ -92,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
     p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
     p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
+    p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
+                   help="run stage 2 on this robot instead of the one-axis loop")
     p = add("certify", "LMI stability certificate (nominal or implementation model)")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--environment-stiffness", default=None,

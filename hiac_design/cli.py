@@ -218,6 +218,8 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     _check_alpha(args.alpha)
     if args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
+    if args.robot:
+        return _simulate_robot(args, cfg)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation
@@ -362,6 +364,38 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
         sys.stderr.write(f"hiac-design tune: result not usable: IPOPT {r.ipopt_status}"
                          f"{'' if r.all_stable else '; not every environment is stable'}\n")
     return EXIT_OK if ok else EXIT_FAILED
+
+
+def _simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
+    """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
+    from .robots.settings import RobotSettings
+    from .robots.simulate import simulate_two_link
+
+    settings = cfg.robot or RobotSettings()
+    if args.robot != settings.kind:
+        settings = RobotSettings(kind=args.robot)
+    robot = settings.build()
+    design = _design(cfg, alpha=args.alpha)
+    if design.n != 1:
+        raise ParameterError("the robot's environment (64) is along X: give a 1-DOF "
+                             "configuration for it", parameter="environment")
+    ax = design.axes[0]
+    im = cfg.implementation
+    runs = simulate_two_link(
+        robot, stiffness=[ax.Gm], alphas=[design.alpha], target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref),
+        Lp=ax.Lp, Lv=ax.Lv, environment_inertia=ax.Hm, environment_damping=ax.Cm,
+        sample_time=im.sample_time, period=design.period,
+        force_delay_samples=im.force_delay_samples, horizon=design.horizon, reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start,
+        noise_std=settings.noise_std, seed=args.seed or settings.seed)
+    stable = bool(runs.stable[0])
+    payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
+               "t": runs.t, "x": runs.x[0, :, 0], "x_ref": runs.x_ref[0],
+               "robot": settings.kind, "environment_stiffness": ax.Gm,
+               "noise_std": settings.noise_std, "seed": args.seed or settings.seed}
+    J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
+    _emit(args, payload, f"{settings.kind} arm, stage 2 at α = {runs.alpha[0]:g}, "
+                         f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
+    return EXIT_OK if stable else EXIT_FAILED
 
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:

@@ -134,3 +134,60 @@ def test_bad_robots_are_refused(tmp_path, capsys, text, key):
     assert main(["axis", str(p)]) == 2
     err = capsys.readouterr().err
     assert key in err and "Traceback" not in err
+
+
+def _stage2(arm, *, ks, alphas, horizon, noise=0.0):
+    from hiac_design import default_config
+    from hiac_design.robots.simulate import simulate_two_link
+
+    ref = default_config().reference
+    return simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+                             Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
+                             sample_time=1e-3, period=0.02, force_delay_samples=6,
+                             horizon=horizon, reference=(ref.U, ref.V[0], ref.z0),
+                             noise_std=noise)
+
+
+def test_arm_j2_against_a_second_integrator():
+    """Noise off: replaying the simulator's held torques through scipy's DOP853 on the same
+    equations gives the same trajectory and J2 to 1e-6 (without Coulomb friction, whose sign
+    discontinuity a fixed-step RK4 resolves only to ~3e-4)."""
+    from scipy.integrate import solve_ivp
+
+    from hiac_design.robots.simulate import _acceleration
+
+    arm = TwoLinkArm(joint_coulomb_friction=0.0)
+    r = _stage2(arm, ks=[150.0], alphas=[0.3], horizon=0.4)
+    assert r.stable[0]
+
+    def f(t, y, tau):
+        acc = _acceleration(arm, y[None, :2], y[None, 2:], tau[None], np.array([0.1]),
+                            np.array([1.0]), np.array([150.0]), -0.9)[0]
+        return np.concatenate([y[2:], acc])
+
+    y = np.concatenate([r.q[0, 0], r.qd[0, 0]])
+    X = []
+    for k in range(len(r.t)):
+        X.append(arm.position(y[:2])[0] + 0.9)
+        y = solve_ivp(f, (0.0, 1e-3), y, method="DOP853", rtol=1e-12, atol=1e-13,
+                      args=(r.torque[0, k],)).y[:, -1]
+    J2 = 0.5 * 1e-3 * np.sum((np.array(X) - r.x_ref[0]) ** 2)
+    assert abs(r.J2[0] - J2) <= 1e-6 * J2
+
+
+def test_arm_runs_in_a_batch_and_reports_divergence(capsys):
+    """Impedance is stable on the arm in the three environments, pure admittance at the
+    paper's gains diverges — reported as unstable with no cost, never as a huge J2; a batch
+    gives each run the numbers it gives alone."""
+    arm = TwoLinkArm()
+    ks, alphas = [20.0, 150.0, 1000.0, 150.0], [0.0, 0.0, 0.0, 1.0]
+    r = _stage2(arm, ks=ks, alphas=alphas, horizon=0.6)
+    assert list(r.stable) == [True, True, True, False]
+    assert np.isnan(r.J2[3]) and np.all(np.isfinite(r.J2[:3]))
+    alone = _stage2(arm, ks=[150.0], alphas=[0.0], horizon=0.6)
+    assert alone.J2[0] == pytest.approx(r.J2[1], rel=1e-12)
+    ds = r.to_dataset()
+    assert set(ds.data_vars) >= {"x", "x_ref", "force", "torque", "J2", "stable"}
+    assert main(["simulate", "--robot", "two-link", "--alpha", "1.0", "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["stable"] is False and out["J2"] is None

@@ -51,29 +51,33 @@ class TwoLinkArm:
     def _m(self, estimated: bool) -> tuple[float, float]:
         return self.estimated_link_masses if estimated else self.link_masses
 
+    # Every method takes one state (q of shape (2,)) or a batch (shape (..., 2)).
+
     def inertia(self, q, *, estimated: bool = False) -> np.ndarray:
         """H(q) of (63)."""
         m1, m2 = self._m(estimated)
         l1, l2 = self.link_lengths
-        c2 = np.cos(q[1])
+        c2 = np.cos(np.asarray(q)[..., 1])
         h11 = m2 * l2**2 + 2 * m2 * l1 * l2 * c2 + (m1 + m2) * l1**2
         h12 = m2 * l2**2 + m2 * l1 * l2 * c2
-        return np.array([[h11, h12], [h12, m2 * l2**2]])
+        return _mat(h11, h12, h12, m2 * l2**2)
 
     def coriolis(self, q, qd, *, estimated: bool = False) -> np.ndarray:
         """C(q, q̇) of (63)."""
         _, m2 = self._m(estimated)
         l1, l2 = self.link_lengths
-        h = m2 * l1 * l2 * np.sin(q[1])
-        return np.array([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]])
+        q, qd = np.asarray(q), np.asarray(qd)
+        h = m2 * l1 * l2 * np.sin(q[..., 1])
+        return _mat(-h * qd[..., 1], -h * (qd[..., 0] + qd[..., 1]), h * qd[..., 0], 0.0)
 
     def gravity(self, q, *, estimated: bool = False) -> np.ndarray:
         """G(q) of (63), gravity along −Y."""
         m1, m2 = self._m(estimated)
         l1, l2 = self.link_lengths
-        c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
-        return np.array([m2 * l2 * self.g * c12 + (m1 + m2) * l1 * self.g * c1,
-                         m2 * l2 * self.g * c12])
+        q = np.asarray(q)
+        c1, c12 = np.cos(q[..., 0]), np.cos(q[..., 0] + q[..., 1])
+        return np.stack([m2 * l2 * self.g * c12 + (m1 + m2) * l1 * self.g * c1,
+                         m2 * l2 * self.g * c12], axis=-1)
 
     def viscous_friction(self) -> np.ndarray:
         return self.joint_viscous_friction * np.eye(2)
@@ -85,22 +89,26 @@ class TwoLinkArm:
 
     def position(self, q) -> np.ndarray:
         l1, l2 = self.link_lengths
-        return np.array([l1 * np.cos(q[0]) + l2 * np.cos(q[0] + q[1]),
-                         l1 * np.sin(q[0]) + l2 * np.sin(q[0] + q[1])])
+        q = np.asarray(q)
+        return np.stack([l1 * np.cos(q[..., 0]) + l2 * np.cos(q[..., 0] + q[..., 1]),
+                         l1 * np.sin(q[..., 0]) + l2 * np.sin(q[..., 0] + q[..., 1])], axis=-1)
 
     def jacobian(self, q) -> np.ndarray:
         """J of (63) without the noise: ∂(X, Y)/∂q."""
         l1, l2 = self.link_lengths
-        s1, c1 = np.sin(q[0]), np.cos(q[0])
-        s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
-        return np.array([[-(l1 * s1 + l2 * s12), -l2 * s12], [l1 * c1 + l2 * c12, l2 * c12]])
+        q = np.asarray(q)
+        s1, c1 = np.sin(q[..., 0]), np.cos(q[..., 0])
+        s12, c12 = np.sin(q[..., 0] + q[..., 1]), np.cos(q[..., 0] + q[..., 1])
+        return _mat(-(l1 * s1 + l2 * s12), -l2 * s12, l1 * c1 + l2 * c12, l2 * c12)
 
     def jdot_qdot(self, q, qd) -> np.ndarray:
         """J̇ q̇, the task acceleration at q̈ = 0."""
         l1, l2 = self.link_lengths
-        w1, w12 = qd[0], qd[0] + qd[1]
-        return np.array([-l1 * np.cos(q[0]) * w1**2 - l2 * np.cos(q[0] + q[1]) * w12**2,
-                         -l1 * np.sin(q[0]) * w1**2 - l2 * np.sin(q[0] + q[1]) * w12**2])
+        q, qd = np.asarray(q), np.asarray(qd)
+        w1, w12 = qd[..., 0], qd[..., 0] + qd[..., 1]
+        a1, a12 = q[..., 0], q[..., 0] + q[..., 1]
+        return np.stack([-l1 * np.cos(a1) * w1**2 - l2 * np.cos(a12) * w12**2,
+                         -l1 * np.sin(a1) * w1**2 - l2 * np.sin(a12) * w12**2], axis=-1)
 
     def inverse_kinematics(self, position) -> np.ndarray:
         """q with the end effector at ``position`` (X, Y), elbow q2 ∈ [0, π]."""
@@ -113,6 +121,12 @@ class TwoLinkArm:
         q2 = float(np.arccos(c2))
         q1 = float(np.arctan2(Y, X) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2)))
         return np.array([q1, q2])
+
+
+def _mat(a, b, c, d) -> np.ndarray:
+    """[[a, b], [c, d]] for scalars or batches (the last two axes are the matrix)."""
+    a, b, c, d = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c, d)))
+    return np.stack([np.stack([a, b], axis=-1), np.stack([c, d], axis=-1)], axis=-2)
 
 
 def derive_two_link():
