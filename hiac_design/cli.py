@@ -385,8 +385,9 @@ def _simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         robot, stiffness=[ax.Gm], alphas=[design.alpha], target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref),
         Lp=ax.Lp, Lv=ax.Lv, environment_inertia=ax.Hm, environment_damping=ax.Cm,
         sample_time=im.sample_time, period=design.period,
-        force_delay_samples=im.force_delay_samples, horizon=design.horizon, reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start,
-        noise_std=settings.noise_std, seed=args.seed or settings.seed)
+        force_delay_samples=im.force_delay_samples, horizon=design.horizon,
+        reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
+        seed=args.seed or settings.seed)
     stable = bool(runs.stable[0])
     payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
                "t": runs.t, "x": runs.x[0, :, 0], "x_ref": runs.x_ref[0],
