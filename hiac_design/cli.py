@@ -399,6 +399,42 @@ def _simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if stable else EXIT_FAILED
 
 
+def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
+    from ._outputs import check_file
+    from .robots.settings import RobotSettings
+    from .robots.validate import validate_linear_model
+
+    if args.plot:
+        check_file(args.plot, flag="--plot")
+    settings = cfg.robot or RobotSettings()
+    if args.robot != settings.kind:
+        settings = RobotSettings(kind=args.robot)
+    robot = settings.build()
+    design = _design(cfg)
+    axis = design.one_axis("validate")
+    v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation,
+                              start=settings.start, horizon=design.horizon,
+                              target=cfg.target)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = v.plot()
+        ax.figure.savefig(args.plot, dpi=110)
+        plt.close(ax.figure)
+    payload = {"environments": v.environments(), "robot": settings.kind,
+               "robot_inertia": v.axis.robot_inertia, "inertia_estimate":
+               v.axis.inertia_estimate, "viscous_friction": v.axis.viscous_friction,
+               "conventions": design.conventions}
+    lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
+             f"arm {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']}"
+             for e in payload["environments"]]
+    _emit(args, payload, "\n".join(lines))
+    return EXIT_OK
+
+
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     from .robots import axis_parameters
     from .robots.settings import RobotSettings
@@ -430,7 +466,8 @@ _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,
-                                 "certify": cmd_certify, "tune": cmd_tune, "axis": cmd_axis}
+                                 "certify": cmd_certify, "tune": cmd_tune, "axis": cmd_axis,
+                                 "validate": cmd_validate}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -157,7 +157,7 @@ def test_arm_j2_against_a_second_integrator():
     from hiac_design.robots.simulate import _acceleration
 
     arm = TwoLinkArm(joint_coulomb_friction=0.0)
-    r = _stage2(arm, ks=[150.0], alphas=[0.3], horizon=0.4)
+    r = _stage2(arm, ks=[150.0], alphas=[0.3], horizon=1.0)
     assert r.stable[0]
 
     def f(t, y, tau):
@@ -181,13 +181,50 @@ def test_arm_runs_in_a_batch_and_reports_divergence(capsys):
     gives each run the numbers it gives alone."""
     arm = TwoLinkArm()
     ks, alphas = [20.0, 150.0, 1000.0, 150.0], [0.0, 0.0, 0.0, 1.0]
-    r = _stage2(arm, ks=ks, alphas=alphas, horizon=0.6)
+    r = _stage2(arm, ks=ks, alphas=alphas, horizon=1.0)
     assert list(r.stable) == [True, True, True, False]
     assert np.isnan(r.J2[3]) and np.all(np.isfinite(r.J2[:3]))
-    alone = _stage2(arm, ks=[150.0], alphas=[0.0], horizon=0.6)
+    alone = _stage2(arm, ks=[150.0], alphas=[0.0], horizon=1.0)
     assert alone.J2[0] == pytest.approx(r.J2[1], rel=1e-12)
     ds = r.to_dataset()
     assert set(ds.data_vars) >= {"x", "x_ref", "force", "torque", "J2", "stable"}
     assert main(["simulate", "--robot", "two-link", "--alpha", "1.0", "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["stable"] is False and out["J2"] is None
+
+
+def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
+    """The linear model with the arm's m, m̂ and b, and the arm in the time domain, on the same
+    environments, α grid, LQR targets and delay: both maps are reported, the linear J2 is the
+    implementation model's (against its own loop) and the arm's runs are the simulator's."""
+    from hiac_design import default_config, resolve
+    from hiac_design.robots.validate import validate_linear_model
+    from hiac_design.stage2.implementation import simulate_loop
+
+    cfg = default_config()
+    d = resolve(cfg)
+    # the Section 4.2 target: with the LQR target of (27) as written (K'_d = 163 in the soft
+    # environment) the arm would be asked to move ~1.9 m, beyond its 1.6 m reach
+    v = validate_linear_model(TwoLinkArm(), d.axes[0], cfg.environment, cfg.adaptation,
+                              stiffness=[20.0], alphas=[0.0, 0.5, 1.0], horizon=1.0,
+                              target=cfg.target)
+    assert v.J2_linear.shape == v.J2_robot.shape == (1, 3)
+    assert v.axis.robot_inertia == pytest.approx(1.8994, rel=1e-4)
+    # impedance is stable in both; pure admittance unstable in both (paper gains, 1 kHz)
+    assert v.stable_linear[0, 0] and v.stable_robot[0, 0]
+    assert not v.stable_linear[0, 2] and not v.stable_robot[0, 2]
+    assert np.isnan(v.J2_robot[0, 2]) and np.isnan(v.J2_linear[0, 2])
+    # the linear side is the implementation model of the arm's axis (its loop agrees)
+    ax = d.axes[0].with_(m=v.axis.robot_inertia, mhat=v.axis.inertia_estimate,
+                         b=v.axis.viscous_friction, Gm=20.0)
+    assert v.J2_linear[0, 0] == pytest.approx(simulate_loop(ax, 0.0, 1.0).J2, rel=1e-9)
+    env = v.environments()[0]
+    assert {"environment_stiffness", "alpha", "J2_linear", "J2_robot", "alpha_opt_linear",
+            "alpha_opt_robot", "stable_linear", "stable_robot"} <= set(env)
+    p = tmp_path / "short.toml"
+    p.write_text("[cost]\nhorizon = 1.0\n[switching]\nperiod = 0.004\nduty_cycle = 0.5\n")
+    assert main(["validate", str(p), "--json", "--plot", str(tmp_path / "v.png")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [e["environment_stiffness"] for e in out["environments"]] == [20.0, 150.0, 1000.0]
+    assert len(out["environments"][0]["alpha"]) == 5  # N = δ/t_s = 4
+    assert (tmp_path / "v.png").read_bytes()[:4] == b"\x89PNG"

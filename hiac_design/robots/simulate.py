@@ -21,7 +21,7 @@ anew every t_s) is seeded.
 
 Many runs (environments x duty cycles x seeds) advance together: every state is an array
 over runs. A run that diverges (a non-finite state, |x| > 1 m) or whose tracking error grows
-over the last 0.5 s (ten times the 0.5 s before; halves of a shorter run) is reported
+over the last 0.5 s (ten times the 0.5 s before; a horizon of at least 1 s) is reported
 unstable, with no cost (NaN), never as a huge J2.
 """
 
@@ -137,6 +137,11 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     ts = float(sample_time)
     N = samples_per(period, ts, name="switching.period")
     K = samples_per(horizon, ts, name="cost.horizon")
+    if horizon < 2 * _WINDOW - 1e-12:
+        raise ParameterError(f"= {horizon:g} s is too short to tell a growing oscillation from "
+                             f"a transient (the test compares the last {_WINDOW:g} s with the "
+                             f"{_WINDOW:g} s before); give at least {2 * _WINDOW:g} s",
+                             parameter="cost.horizon")
     d = int(force_delay_samples)
     if d < 0:
         raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
@@ -226,7 +231,7 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
             qd = np.where(alive[:, None], qd, 0.0)
     t = np.arange(K) * ts
     err = xs[:, :, 0] - xr
-    W = max(1, min(round(_WINDOW / ts), K // 2))  # the last 0.5 s (half of a shorter run)
+    W = round(_WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     growing = np.zeros(R, dtype=bool)
     if K >= 2 * W:
         with np.errstate(invalid="ignore"):  # a diverged run's windows are NaN: unstable

@@ -1,0 +1,127 @@
+"""The per-axis linear model held against the robot it stands for (docs/models.md).
+
+On the same environments (the paper's three unless given), the same duty-cycle grid, the same
+targets (the LQR-optimal target of each environment, unless a fixed target is given) and the
+same force delay: the duty-cycle choice of the linear implementation model — with m, m̂ and b
+taken from the robot at its start configuration — beside the same choice on the two-link arm
+in the time domain. Reported per environment: J2 of both over α (NaN where unstable), α* of
+both, and whether their stability verdicts agree.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import Adaptation, Environment, Target
+from ..stage2.duty_map import lqr_axes
+from ..stage2.implementation import AxisModel, evaluate_batch
+from ..stage2.switched import Verdict
+from .base import axis_parameters
+from .simulate import simulate_two_link
+from .two_link import TwoLinkArm
+
+__all__ = ["Validation", "validate_linear_model"]
+
+
+def _alpha_star(alpha: np.ndarray, J: np.ndarray, stable: np.ndarray) -> float:
+    if not stable.any():
+        return float("nan")
+    return float(alpha[int(np.argmin(np.where(stable, J, np.inf)))])
+
+
+@dataclass(frozen=True, eq=False)
+class Validation:
+    """The linear model's duty-cycle choice beside the robot's, per environment."""
+
+    environment_stiffness: np.ndarray
+    alpha: np.ndarray
+    J2_linear: np.ndarray          # (environments, alphas), NaN where unstable
+    J2_robot: np.ndarray
+    stable_linear: np.ndarray
+    stable_robot: np.ndarray
+    axis: object                   # AxisParameters of the robot
+
+    @property
+    def alpha_opt_linear(self) -> np.ndarray:
+        return np.array([_alpha_star(self.alpha, J, s) for J, s in
+                         zip(self.J2_linear, self.stable_linear, strict=True)])
+
+    @property
+    def alpha_opt_robot(self) -> np.ndarray:
+        return np.array([_alpha_star(self.alpha, J, s) for J, s in
+                         zip(self.J2_robot, self.stable_robot, strict=True)])
+
+    @property
+    def verdicts_agree(self) -> np.ndarray:
+        return self.stable_linear == self.stable_robot
+
+    def environments(self) -> list[dict]:
+        """Per environment, the keys of the ``validate`` command's JSON."""
+        out = []
+        for i, k in enumerate(self.environment_stiffness):
+            both = self.stable_linear[i] & self.stable_robot[i]
+            out.append({"environment_stiffness": float(k), "alpha": self.alpha,
+                        "J2_linear": self.J2_linear[i], "J2_robot": self.J2_robot[i],
+                        "J2_ratio": np.where(both, self.J2_linear[i] / self.J2_robot[i],
+                                             np.nan),
+                        "alpha_opt_linear": float(self.alpha_opt_linear[i]),
+                        "alpha_opt_robot": float(self.alpha_opt_robot[i]),
+                        "stable_linear": self.stable_linear[i],
+                        "stable_robot": self.stable_robot[i],
+                        "verdicts_agree": bool(self.verdicts_agree[i].all())})
+        return out
+
+    def plot(self, *, axes=None):
+        """J2 over α, linear (lines) and robot (markers), per environment."""
+        import matplotlib.pyplot as plt
+
+        if axes is None:
+            _, axes = plt.subplots(1, 1, figsize=(6.4, 4.2), layout="constrained")
+        ax = axes
+        for i, k in enumerate(self.environment_stiffness):
+            ax.semilogy(self.alpha, self.J2_linear[i], "-", color=f"C{i}",
+                        label=f"linear, k_e = {k:g} (α* = {self.alpha_opt_linear[i]:g})")
+            ax.semilogy(self.alpha, self.J2_robot[i], "o", color=f"C{i}", ms=4,
+                        label=f"arm, k_e = {k:g} (α* = {self.alpha_opt_robot[i]:g})")
+        ax.set_xlabel("duty cycle α [1]")
+        ax.set_ylabel("J2 (60) [m²·s] (no point: not stable)")
+        ax.legend(fontsize=7)
+        return ax
+
+
+def validate_linear_model(robot: TwoLinkArm, axis: AxisModel, environment: Environment,
+                          adaptation: Adaptation, *, start=(-0.9, 0.5),
+                          stiffness=(20.0, 150.0, 1000.0), alphas=None,
+                          horizon: float = 2.0, target: Target | None = None,
+                          substeps: int = 10) -> Validation:
+    """The duty-cycle choice of the linear model beside the arm's (see the module notes).
+
+    ``axis`` gives the implementation settings (t_s, δ, d, gains, the reference, the
+    environment's inertia and damping); its m, m̂ and b are replaced by the robot's.
+    """
+    q0 = robot.inverse_kinematics(start)
+    ap = axis_parameters(robot, q0, axis="X")
+    base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
+    ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
+    if target is None:
+        axes = lqr_axes(environment, adaptation, base, ks)
+    else:
+        axes = [base.with_(Gm=float(k), Hd=float(target.inertia[0, 0]),
+                           Cd=float(target.damping[0, 0]), Kd=float(target.stiffness[0, 0]),
+                           Kd_ref=float(target.reference_stiffness[0, 0])) for k in ks]
+    N = base.N
+    grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
+    ev = evaluate_batch(axes, grid, horizon)
+    J_rob = np.empty((len(ks), len(ev.alpha)))
+    s_rob = np.empty((len(ks), len(ev.alpha)), dtype=bool)
+    for i, ax in enumerate(axes):
+        runs = simulate_two_link(
+            robot, stiffness=np.full(len(ev.alpha), ax.Gm), alphas=ev.alpha,
+            target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref), Lp=ax.Lp, Lv=ax.Lv,
+            environment_inertia=ax.Hm, environment_damping=ax.Cm, sample_time=ax.ts,
+            period=ax.N * ax.ts, force_delay_samples=ax.d, horizon=horizon,
+            reference=(ax.Ur, ax.Vr, ax.z0), start=start, noise_std=0.0, substeps=substeps)
+        J_rob[i], s_rob[i] = runs.J2, runs.stable
+    return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap)
