@@ -228,3 +228,22 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
     assert [e["environment_stiffness"] for e in out["environments"]] == [20.0, 150.0, 1000.0]
     assert len(out["environments"][0]["alpha"]) == 5  # N = δ/t_s = 4
     assert (tmp_path / "v.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_signoff_with_a_robot_checks_the_linear_model_against_it(tmp_path, capsys):
+    """A [robot] section adds the check "linear model agrees with the robot" (α* within one
+    grid step, verdicts equal at every α, from runs of the arm) and the arm's response."""
+    p = tmp_path / "robot.toml"
+    p.write_text('[robot]\nkind = "two-link"\n[cost]\nhorizon = 1.0\n'
+                 '[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n')
+    main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
+    assert check["status"] in ("pass", "fail") and "α* linear" in check["detail"]
+    assert "robot_response.png" in out["figures"]
+    assert (tmp_path / "r" / "robot_response.png").exists()
+    # without a robot the check is listed as not applicable
+    main(["signoff", "-o", str(tmp_path / "n"), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert {c["name"]: c for c in out["checks"]}[
+        "linear model agrees with the robot"]["status"] == "not applicable"

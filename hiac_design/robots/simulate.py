@@ -20,7 +20,8 @@ plant integrated by classical RK4 with ``substeps`` steps per t_s. Noise (σ per
 anew every t_s) is seeded.
 
 Many runs (environments x duty cycles x seeds) advance together: every state is an array
-over runs. A run that diverges (a non-finite state, |x| > 1 m) or whose tracking error grows
+over runs. A run that diverges (a non-finite state, a tracking error above 1 m) or whose
+tracking error grows
 over the last 0.5 s (ten times the 0.5 s before; a horizon of at least 1 s) is reported
 unstable, with no cost (NaN), never as a huge J2.
 """
@@ -38,7 +39,7 @@ from .two_link import TwoLinkArm
 
 __all__ = ["RobotRuns", "simulate_two_link"]
 
-_BOUND = 1.0  # m: a task error this large is a divergence on a 1.6 m arm
+_BOUND = 1.0  # m: a tracking error this large is a divergence on a 1.6 m arm
 _WINDOW = 0.5  # s: the window of the growing-oscillation test
 _GROWTH = 10.0  # an envelope this much larger than the window before it is growing
 
@@ -221,7 +222,10 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
                 q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
                 qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
             ref = np.einsum("rij,rj->ri", Eref, ref)
-            bad = ~np.all(np.isfinite(q), axis=1) | (np.abs(pos).max(axis=1) > _BOUND)
+            # diverged: a non-finite state, or a tracking error (X against x_ref, Y against 0)
+            # beyond any motion the task asks for
+            err_now = np.abs(np.column_stack([pos[:, 0] - xr[:, step], pos[:, 1]]))
+            bad = ~np.all(np.isfinite(q), axis=1) | (err_now.max(axis=1) > _BOUND)
             alive &= ~bad
             if not alive.any():
                 xs[:, step + 1:], xr[:, step + 1:] = np.nan, np.nan

@@ -23,6 +23,7 @@ from jinja2 import PackageLoader, select_autoescape
 from .._json import to_jsonable
 from ..config import Config
 from .checks import CHECK_PROVIDERS, Check, box_checks, not_applicable
+from .robot import robot_checks
 
 __all__ = ["Check", "SignoffReport", "not_applicable", "run_signoff"]
 
@@ -128,6 +129,7 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
     checks.extend(box_checks(design, figures, tables))
+    checks.extend(robot_checks(design, figures))
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,

@@ -1,0 +1,67 @@
+"""The sign-off's robot check: does the linear model the verdicts rest on agree with the robot?
+
+With a ``[robot]`` section the sign-off runs the configured environment on the robot in the
+time domain over every duty cycle j/N (the target and α of the design) and puts it beside the
+linear per-axis model with the robot's m, m̂ and b: the check passes when α* of both are
+within one grid step and their stability verdicts are equal at every α. The robot's time
+response at the chosen α is a figure.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import Design
+from .checks import Check, not_applicable
+
+__all__ = ["robot_checks"]
+
+NAME = "linear model agrees with the robot"
+WHY = ("Every verdict rests on the one-axis linear model; it must match the robot it stands "
+       "for (α* within one grid step, the same stability verdict at every α).")
+
+
+def robot_checks(design: Design, figures: list) -> list[Check]:
+    settings = design.config.robot
+    if settings is None:
+        return [not_applicable(NAME, WHY, "the configuration has no [robot] section")]
+    if settings.kind != "two-link" or design.n != 1:
+        return [not_applicable(NAME, WHY, "only the two-link arm with a 1-DOF (X) "
+                               "configuration is in the loop in this release")]
+    from ..design import NoStableDutyCycleError
+    from ..robots.simulate import simulate_two_link
+    from ..robots.validate import validate_linear_model
+
+    try:
+        alpha = design.alpha_snapped
+    except NoStableDutyCycleError:
+        return [not_applicable(NAME, WHY, "no stable duty cycle to run the robot at")]
+    robot = settings.build()
+    axis = design.axes[0]
+    v = validate_linear_model(robot, axis, design.environment, design.adaptation,
+                              start=settings.start, stiffness=[axis.Gm],
+                              horizon=design.horizon, target=design.target)
+    a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
+    step = 1.0 / axis.N
+    agree = bool(np.all(v.verdicts_agree))
+    close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
+    runs = simulate_two_link(
+        robot, stiffness=[axis.Gm], alphas=[alpha],
+        target=(axis.Hd, axis.Cd, axis.Kd, axis.Kd_ref), Lp=axis.Lp, Lv=axis.Lv,
+        environment_inertia=axis.Hm, environment_damping=axis.Cm, sample_time=axis.ts,
+        period=design.period, force_delay_samples=axis.d, horizon=design.horizon,
+        reference=(axis.Ur, axis.Vr, axis.z0), start=settings.start,
+        noise_std=settings.noise_std, seed=settings.seed)
+    ax = runs.plot()
+    ax.set_title(f"the arm at α = {alpha:g}, k_e = {axis.Gm:g} N/m (noise σ = "
+                 f"{settings.noise_std:g}, seed {settings.seed})", fontsize=9)
+    figures.append(("robot_response.png", "X − x_ref of the two-link arm in the time domain "
+                    "at the chosen α", ax.figure))
+    bad = [f"{a:g}" for a, ok in zip(v.alpha, v.verdicts_agree[0], strict=True) if not ok]
+    return [Check(NAME, agree and close, abs(a_lin - a_rob) if close else None,
+                  "|α*_linear − α*_robot| <= one grid step and equal verdicts at every α", WHY,
+                  detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}); "
+                         f"the arm's axis: m = {v.axis.robot_inertia:.4g} kg, m̂ = "
+                         f"{v.axis.inertia_estimate:.4g} kg, b = {v.axis.viscous_friction:.4g} "
+                         "N·s/m" + (f"; verdicts differ at α = {', '.join(bad)}" if bad
+                                    else "; verdicts agree at every α"))]
