@@ -5,7 +5,8 @@ embedded default (and the sign-off of ``examples/optimal.toml``), recorded from 
 a792c2c, before the configuration was resolved in one place (``hiac_design.design``). Numbers
 must agree to 1e-9 relative to the size of their key's values; booleans, verdicts, names and
 the set of keys must be equal. Prose (``why``, ``detail``, ``reason``, …) may be reworded, and
-keys may be added.
+keys may be added. (One recorded "why" cited a design note outside the repository; that
+prose, which is not compared, now reads "the implementation model".)
 """
 
 from __future__ import annotations
