@@ -8,7 +8,6 @@ the fix, no traceback); 3 an internal error (one line; the traceback with ``--de
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -16,33 +15,14 @@ from typing import Any
 import numpy as np
 
 from ._cli_args import build_parser, parse_interval, parse_range
-from ._json import to_jsonable
+from ._cli_common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, _design, _emit, _fmt
 from .config import Config, load_config
 from .exceptions import HiacError, ParameterError, SolverError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
 # Files a sign-off report writes besides its figures (checked before any work).
 REPORT_FILES = ("report.json", "report.html", "gains.json", "gains.yaml", "config.toml")
-
-
-def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
-    if args.json:
-        sys.stdout.write(json.dumps(to_jsonable(payload)) + "\n")
-    else:
-        sys.stdout.write(text.rstrip() + "\n")
-
-
-def _fmt(a: np.ndarray) -> str:
-    return np.array2string(np.asarray(a), precision=6, suppress_small=False)
-
-
-def _design(cfg: Config, **overrides):
-    """The one resolved design of a command (:func:`hiac_design.design.resolve`)."""
-    from .design import resolve
-
-    return resolve(cfg, **overrides)
 
 
 # --- commands -------------------------------------------------------------------------------
@@ -219,7 +199,9 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     if args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     if args.robot:
-        return _simulate_robot(args, cfg)
+        from ._cli_robot import simulate_robot
+
+        return simulate_robot(args, cfg)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation
@@ -366,96 +348,6 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if ok else EXIT_FAILED
 
 
-def _simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
-    """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
-    from .robots.settings import RobotSettings
-    from .robots.simulate import simulate_two_link
-
-    settings = cfg.robot or RobotSettings()
-    if args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
-    design = _design(cfg, alpha=args.alpha)
-    if design.n != 1:
-        raise ParameterError("the robot's environment (64) is along X: give a 1-DOF "
-                             "configuration for it", parameter="environment")
-    ax = design.axes[0]
-    im = cfg.implementation
-    runs = simulate_two_link(
-        robot, stiffness=[ax.Gm], alphas=[design.alpha], target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref),
-        Lp=ax.Lp, Lv=ax.Lv, environment_inertia=ax.Hm, environment_damping=ax.Cm,
-        sample_time=im.sample_time, period=design.period,
-        force_delay_samples=im.force_delay_samples, horizon=design.horizon,
-        reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
-        seed=args.seed or settings.seed)
-    stable = bool(runs.stable[0])
-    payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
-               "t": runs.t, "x": runs.x[0, :, 0], "x_ref": runs.x_ref[0],
-               "robot": settings.kind, "environment_stiffness": ax.Gm,
-               "noise_std": settings.noise_std, "seed": args.seed or settings.seed}
-    J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
-    _emit(args, payload, f"{settings.kind} arm, stage 2 at α = {runs.alpha[0]:g}, "
-                         f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
-    return EXIT_OK if stable else EXIT_FAILED
-
-
-def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
-    from ._outputs import check_file
-    from .robots.settings import RobotSettings
-    from .robots.validate import validate_linear_model
-
-    if args.plot:
-        check_file(args.plot, flag="--plot")
-    settings = cfg.robot or RobotSettings()
-    if args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
-    design = _design(cfg)
-    axis = design.one_axis("validate")
-    v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation,
-                              start=settings.start, horizon=design.horizon,
-                              target=cfg.target)
-    if args.plot:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        ax = v.plot()
-        ax.figure.savefig(args.plot, dpi=110)
-        plt.close(ax.figure)
-    payload = {"environments": v.environments(), "robot": settings.kind,
-               "robot_inertia": v.axis.robot_inertia, "inertia_estimate":
-               v.axis.inertia_estimate, "viscous_friction": v.axis.viscous_friction,
-               "conventions": design.conventions}
-    lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
-             f"arm {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']}"
-             for e in payload["environments"]]
-    _emit(args, payload, "\n".join(lines))
-    return EXIT_OK
-
-
-def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
-    from .robots import axis_parameters
-    from .robots.settings import RobotSettings
-
-    settings = cfg.robot or RobotSettings()
-    if args.robot and args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
-    q0 = settings.configuration(robot)
-    ax = axis_parameters(robot, q0, axis=args.axis or settings.task_axis)
-    payload = {"robot_inertia": ax.robot_inertia, "inertia_estimate": ax.inertia_estimate,
-               "viscous_friction": ax.viscous_friction, "q0": list(ax.q0),
-               "frame": "end effector (X, Y)", "axis": ax.axis, "robot": settings.kind,
-               "position": robot.position(q0), "implementation_toml": ax.implementation_toml()}
-    text = (f"{settings.kind} along {ax.axis} at q0 = {[round(v, 4) for v in ax.q0]} "
-            f"(end effector at {robot.position(q0).round(4).tolist()} m):\n"
-            + ax.implementation_toml())
-    _emit(args, payload, text)
-    return EXIT_OK
-
-
 def _check_alpha(alpha: float | None) -> None:
     if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
         raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
@@ -466,8 +358,19 @@ _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,
-                                 "certify": cmd_certify, "tune": cmd_tune, "axis": cmd_axis,
-                                 "validate": cmd_validate}
+                                 "certify": cmd_certify, "tune": cmd_tune}
+
+
+def _robot_command(name: str) -> Command:
+    def run(args: argparse.Namespace, cfg: Config) -> int:
+        from . import _cli_robot
+
+        return getattr(_cli_robot, name)(args, cfg)
+
+    return run
+
+
+_COMMANDS |= {"axis": _robot_command("cmd_axis"), "validate": _robot_command("cmd_validate")}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

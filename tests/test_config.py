@@ -100,6 +100,17 @@ def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
     status = {c["name"]: c["status"] for c in report["checks"]}
     assert status["ADP against LQR (Algorithm 1)"] == "not applicable"
     assert status["sampled implementation stability margin"] == "pass"
+    # the α check names every axis' α* (the axes share one schedule)
+    from hiac_design import resolve
+
+    detail = {c["name"]: c for c in report["checks"]}[
+        "chosen α against the duty-cycle map's α*"]["detail"]
+    assert "per axis α*" in detail
+    for a in resolve(cfg).alpha_choice.alpha_opt_per_axis:
+        assert f"{a:g}" in detail
+    cert = {c["name"]: c for c in report["checks"]}[
+        "discrete Lyapunov certificate, implementation model"]
+    assert "axis 1" in cert["detail"] or cert["status"] != "pass"
     # a 2-DOF environment without its reference maps: the key to give is named
     with pytest.raises(ConfigError, match=r"adaptation\.V"):
         parse_config("[environment]\ninertia = [[0.1, 0.0], [0.0, 0.1]]\n"

@@ -125,13 +125,3 @@ def test_two_dof_cli_reports_every_axis(capsys, tmp_path, two_dof):
         assert main([*argv, str(p)]) == 2
         err = capsys.readouterr().err
         assert "per axis" in err and "2 axes" in err and "Traceback" not in err
-
-
-def test_two_dof_signoff_alpha_check_names_every_axis(two_dof):
-    report = run_signoff(two_dof.config)
-    check = next(c for c in report.checks if c.name.startswith("chosen α"))
-    assert "per axis α*" in check.detail
-    for a in two_dof.alpha_choice.alpha_opt_per_axis:
-        assert f"{a:g}" in check.detail
-    cert = next(c for c in report.checks if c.name.startswith("discrete Lyapunov"))
-    assert "axis 1" in cert.detail or not cert.passed

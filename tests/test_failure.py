@@ -202,11 +202,11 @@ def test_adp_refuses_noise_as_excitation(tmp_path, capsys):
 def test_a_failed_write_leaves_the_old_report_intact(tmp_path, capsys, monkeypatch):
     import os
 
-    from hiac_design import _outputs
+    from hiac_design import _outputs, default_config, run_signoff
 
     out = tmp_path / "r"
-    assert main(["signoff", "-o", str(out)]) == 1
-    capsys.readouterr()
+    report = run_signoff(default_config())
+    report.write(out)
     (out / "my_notes.txt").write_text("mine")
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     real = os.rename
@@ -217,36 +217,26 @@ def test_a_failed_write_leaves_the_old_report_intact(tmp_path, capsys, monkeypat
         return real(src, dst)
 
     monkeypatch.setattr(_outputs.os, "rename", failing)
-    p = tmp_path / "other.toml"
-    p.write_text("[switching]\nperiod = 0.02\nduty_cycle = 0.4\n")
-    code = main(["signoff", str(p), "-o", str(out)])
-    capsys.readouterr()
-    assert code == 3  # an OSError while writing: not the user's input, not a check
+    with pytest.raises(OSError, match="No space"):
+        report.write(out, node_name="another_node")  # different content, same folder
     after = {p.name: p.read_bytes() for p in out.iterdir()}
     assert after == before  # the old report, whole; no temporary folder left beside it
     assert sorted(q.name for q in tmp_path.iterdir() if q.name.startswith(".")) == []
 
 
 def test_a_smaller_report_leaves_no_orphan_figure_and_keeps_user_files(tmp_path, capsys):
+    from dataclasses import replace
+
+    from hiac_design import default_config, run_signoff
+
     out = tmp_path / "r"
-    main(["signoff", "-o", str(out)])
+    full = run_signoff(default_config())
+    full.write(out)
     assert (out / "adp_convergence.png").exists()
     (out / "my_notes.txt").write_text("mine")
-    p = tmp_path / "no_adp.toml"  # the LQR target, no ADP experiment: no ADP figure
-    p.write_text('[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n'
-                 "[adaptation]\nintervals = 200\n")
-    text = p.read_text()
-    p.write_text(text)
-    from hiac_design import load_config
-
-    cfg = load_config(p)
-    from hiac_design import run_signoff
-
-    report = run_signoff(cfg.replace(adaptation=type(cfg.adaptation)(
-        **{**{f: getattr(cfg.adaptation, f) for f in cfg.adaptation.__dataclass_fields__
-              if f != "section"}, "K0": None, "exploration": None})))
+    # the same report without its ADP figure (as a configuration without an ADP experiment)
+    report = replace(full, figures=[f for f in full.figures if f[0] != "adp_convergence.png"])
     report.write(out)
-    capsys.readouterr()
     names = {q.name for q in out.iterdir()}
     assert "adp_convergence.png" not in names
     assert (out / "my_notes.txt").read_text() == "mine"

@@ -16,7 +16,7 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hiac_design import parse_config
+from hiac_design import parse_config, resolve
 from hiac_design.cli import main
 from hiac_design.robots import TwoLinkArm, axis_parameters, derive_two_link, printed_63
 
@@ -175,7 +175,7 @@ def test_arm_j2_against_a_second_integrator():
     assert abs(r.J2[0] - J2) <= 1e-6 * J2
 
 
-def test_arm_runs_in_a_batch_and_reports_divergence(capsys):
+def test_arm_runs_in_a_batch_and_reports_divergence(capsys, tmp_path):
     """Impedance is stable on the arm in the three environments, pure admittance at the
     paper's gains diverges — reported as unstable with no cost, never as a huge J2; a batch
     gives each run the numbers it gives alone."""
@@ -188,7 +188,9 @@ def test_arm_runs_in_a_batch_and_reports_divergence(capsys):
     assert alone.J2[0] == pytest.approx(r.J2[1], rel=1e-12)
     ds = r.to_dataset()
     assert set(ds.data_vars) >= {"x", "x_ref", "force", "torque", "J2", "stable"}
-    assert main(["simulate", "--robot", "two-link", "--alpha", "1.0", "--json"]) == 1
+    p = tmp_path / "short.toml"
+    p.write_text("[cost]\nhorizon = 1.0\n")
+    assert main(["simulate", str(p), "--robot", "two-link", "--alpha", "1.0", "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["stable"] is False and out["J2"] is None
 
@@ -242,8 +244,8 @@ def test_signoff_with_a_robot_checks_the_linear_model_against_it(tmp_path, capsy
     assert check["status"] in ("pass", "fail") and "α* linear" in check["detail"]
     assert "robot_response.png" in out["figures"]
     assert (tmp_path / "r" / "robot_response.png").exists()
-    # without a robot the check is listed as not applicable
-    main(["signoff", "-o", str(tmp_path / "n"), "--json"])
-    out = json.loads(capsys.readouterr().out)
-    assert {c["name"]: c for c in out["checks"]}[
-        "linear model agrees with the robot"]["status"] == "not applicable"
+    # without a robot the check is listed as not applicable (the default sign-off's report
+    # in test_cli_golden lists it so)
+    from hiac_design.signoff.robot import robot_checks
+
+    assert robot_checks(resolve(parse_config("")), [])[0].status == "not applicable"

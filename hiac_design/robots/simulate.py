@@ -125,7 +125,8 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     stiffness, alphas : array_like
         One environment stiffness k_e and one duty cycle per run (broadcast together).
     target : (H_d, C_d, K_d, K'_d)
-        The target impedance (27) of each task axis.
+        The target impedance (27) of each task axis: numbers (every run), or arrays with
+        one value per run.
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
     """
@@ -146,7 +147,9 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     d = int(force_delay_samples)
     if d < 0:
         raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
-    Hd, Cd, Kd, Kdr = (float(v) for v in target)
+    # the target of each run (one for all, or one per run)
+    Hd, Cd, Kd, Kdr = (np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy()
+                       for v in target)
     Ni = np.array([snap_alpha(v, N)[1] for v in a])
     alpha = np.array([snap_alpha(v, N)[0] for v in a])
     Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in reference)
@@ -158,11 +161,11 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     qz = Ur.shape[0]
     Eref = np.empty((R, 2 + qz, 2 + qz))
     for i in range(R):
-        Ht = Hd + Hm[i]
+        Ht = Hd[i] + Hm[i]
         A = np.zeros((2 + qz, 2 + qz))
         A[0, 1] = 1.0
-        A[1, 0], A[1, 1] = -(Kd + k[i]) / Ht, -(Cd + Cm[i]) / Ht
-        A[1, 2:] = Kdr * Vr / Ht
+        A[1, 0], A[1, 1] = -(Kd[i] + k[i]) / Ht, -(Cd[i] + Cm[i]) / Ht
+        A[1, 2:] = Kdr[i] * Vr / Ht
         A[2:, 2:] = Ur
         Eref[i] = sla.expm(A * ts)
     ref = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
@@ -176,6 +179,7 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
                                  np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K, 2)))
     history = None
     alive = np.ones(R, dtype=bool)
+    hd, cd, kd, kdr = (v[:, None] for v in (Hd, Cd, Kd, Kdr))
     with np.errstate(all="ignore"):
         for step in range(K):
             pos = arm.position(q) - np.array([Xc, Yc])
@@ -195,9 +199,9 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
             qs[:, step], qds[:, step] = q, qd
             x0 = np.column_stack([ref[:, 2:] @ Vr, np.zeros(R)])
             imp = (step % N < Ni)[:, None]
-            v_i = (F_hat - Cd * xdot - Kd * pos + Kdr * x0) / Hd
+            v_i = (F_hat - cd * xdot - kd * pos + kdr * x0) / hd
             a_i = v_i + Lv * (xdot - pv) + Lp * (pos - p)
-            a_a = (F_hat - Cd * pv - Kd * p + Kdr * x0) / Hd
+            a_a = (F_hat - cd * pv - kd * p + kdr * x0) / hd
             v_a = a_a - Lv * (xdot - pv) - Lp * (pos - p)
             v, acc = np.where(imp, v_i, v_a), np.where(imp, a_i, a_a)
             Jn = J + noise_std * rng.standard_normal((R, 2, 2))

@@ -114,14 +114,15 @@ def validate_linear_model(robot: TwoLinkArm, axis: AxisModel, environment: Envir
     N = base.N
     grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
     ev = evaluate_batch(axes, grid, horizon)
-    J_rob = np.empty((len(ks), len(ev.alpha)))
-    s_rob = np.empty((len(ks), len(ev.alpha)), dtype=bool)
-    for i, ax in enumerate(axes):
-        runs = simulate_two_link(
-            robot, stiffness=np.full(len(ev.alpha), ax.Gm), alphas=ev.alpha,
-            target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref), Lp=ax.Lp, Lv=ax.Lv,
-            environment_inertia=ax.Hm, environment_damping=ax.Cm, sample_time=ax.ts,
-            period=ax.N * ax.ts, force_delay_samples=ax.d, horizon=horizon,
-            reference=(ax.Ur, ax.Vr, ax.z0), start=start, noise_std=0.0, substeps=substeps)
-        J_rob[i], s_rob[i] = runs.J2, runs.stable
+    A = len(ev.alpha)
+    per_run = {name: np.repeat([getattr(a, name) for a in axes], A)
+               for name in ("Gm", "Hd", "Cd", "Kd", "Kd_ref")}
+    runs = simulate_two_link(  # every environment x every α in one batch
+        robot, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
+        target=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
+        Lp=base.Lp, Lv=base.Lv, environment_inertia=base.Hm, environment_damping=base.Cm,
+        sample_time=base.ts, period=base.N * base.ts, force_delay_samples=base.d,
+        horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, noise_std=0.0,
+        substeps=substeps)
+    J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
     return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap)
