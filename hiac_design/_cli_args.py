@@ -94,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
     p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="run stage 2 on this robot instead of the one-axis loop")
+    p.add_argument("--netcdf", default=None, help="with --robot: save the run as netCDF")
+    p.add_argument("--csv", default=None,
+                   help="with --robot: save t, x_X, x_Y, x_ref, F_e, τ1, τ2 as CSV")
     p = add("certify", "LMI stability certificate (nominal or implementation model)")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--environment-stiffness", default=None,

@@ -13,9 +13,13 @@ __all__ = ["cmd_axis", "cmd_validate", "simulate_robot"]
 
 def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
+    from ._outputs import check_file
     from .robots.settings import RobotSettings
     from .robots.simulate import simulate_two_link
 
+    for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
+        if path:
+            check_file(path, flag=flag)
     settings = cfg.robot or RobotSettings()
     if args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
@@ -34,6 +38,15 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
         seed=args.seed or settings.seed)
     stable = bool(runs.stable[0])
+    if args.netcdf:
+        runs.to_dataset().to_netcdf(args.netcdf, engine="netcdf4")
+    if args.csv:
+        import numpy as np
+
+        cols = np.column_stack([runs.t, runs.x[0], runs.x_ref[0], runs.force[0],
+                                runs.torque[0]])
+        np.savetxt(args.csv, cols, delimiter=",", comments="",
+                   header="t, x_X, x_Y, x_ref, F_e, tau1, tau2")
     payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
                "t": runs.t, "x": runs.x[0, :, 0], "x_ref": runs.x_ref[0],
                "robot": settings.kind, "environment_stiffness": ax.Gm,

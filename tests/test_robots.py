@@ -190,9 +190,16 @@ def test_arm_runs_in_a_batch_and_reports_divergence(capsys, tmp_path):
     assert set(ds.data_vars) >= {"x", "x_ref", "force", "torque", "J2", "stable"}
     p = tmp_path / "short.toml"
     p.write_text("[cost]\nhorizon = 1.0\n")
-    assert main(["simulate", str(p), "--robot", "two-link", "--alpha", "1.0", "--json"]) == 1
+    assert main(["simulate", str(p), "--robot", "two-link", "--alpha", "1.0", "--json",
+                 "--netcdf", str(tmp_path / "run.nc"), "--csv", str(tmp_path / "run.csv")]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["stable"] is False and out["J2"] is None
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "run.nc", engine="netcdf4") as ds:
+        assert not bool(ds["stable"].values[0]) and ds["x"].shape[1] == 1000
+    logged = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert logged.shape == (1000, 7)
 
 
 def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):

@@ -1,0 +1,72 @@
+"""Benchmark: the duty-cycle map on the two-link arm, batched, against a per-run loop.
+
+    python benchmarks/robot_map.py [--quick] [--full]
+
+The map of the paper's three environments x 21 duty cycles (63 runs of 2 s, the Section 4.2
+target, noise off) is simulated as one batch (every run advances together) and, as the
+baseline in the same run, run by run (one ``simulate_two_link`` call per run, timed on a
+seeded subset and scaled). ``--full`` also times the 161 x 21 map of Fig. 11(a)'s
+stiffness grid in one batch. Final line: one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from hiac_design import default_config, desired_stiffness, environment_stiffness
+from hiac_design.robots import TwoLinkArm
+from hiac_design.robots.simulate import simulate_two_link
+
+
+def _runs(arm, ks, alphas, horizon, ref):
+    return simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+                             Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
+                             sample_time=1e-3, period=0.02, force_delay_samples=6,
+                             horizon=horizon, reference=(ref.U, ref.V[0], ref.z0))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="1 s runs")
+    ap.add_argument("--full", action="store_true", help="also the 161 x 21 map")
+    args = ap.parse_args()
+    horizon = 1.0 if args.quick else 2.0
+    ref = default_config().reference
+    arm = TwoLinkArm()
+    ks = np.repeat([20.0, 150.0, 1000.0], 21)
+    alphas = np.tile(np.arange(21) / 20, 3)
+    t0 = time.perf_counter()
+    batch = _runs(arm, ks, alphas, horizon, ref)
+    batch_s = time.perf_counter() - t0
+    rng = np.random.default_rng(20261215)
+    pick = rng.choice(len(ks), 4, replace=False)
+    t0 = time.perf_counter()
+    err = 0.0
+    for i in pick:
+        one = _runs(arm, [ks[i]], [alphas[i]], horizon, ref)
+        if batch.stable[i]:
+            err = max(err, abs(one.J2[0] - batch.J2[i]) / batch.J2[i])
+        assert bool(one.stable[0]) == bool(batch.stable[i])
+    loop_s = (time.perf_counter() - t0) / len(pick) * len(ks)
+    out = {"speedup": loop_s / batch_s, "seconds_63": batch_s, "loop_seconds_63_scaled": loop_s,
+           "max_rel_error": err, "horizon": horizon}
+    print(f"63-run map: {batch_s:.1f} s batched; run by run {loop_s:.1f} s (scaled from "
+          f"{len(pick)} runs); batch equals single runs to {err:.1e}")
+    if args.full:
+        Q2, R = 3e4, 1.0
+        kd = np.linspace(10.0, 170.0, 161)
+        ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
+        assert np.allclose([desired_stiffness(k, Q2=Q2, R=R) for k in ke], kd)
+        t0 = time.perf_counter()
+        _runs(arm, np.repeat(ke, 21), np.tile(np.arange(21) / 20, 161), horizon, ref)
+        out["seconds_161x21"] = time.perf_counter() - t0
+        print(f"161 x 21 map: {out['seconds_161x21']:.1f} s batched")
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
