@@ -130,3 +130,16 @@ def test_checks_that_do_not_apply_are_listed(tmp_path, capsys):
     for c in na.values():
         assert c["passed"] is None and c["detail"]
     assert report["passed"] is True
+
+
+def test_readme_counts_the_default_report(tmp_path, capsys):
+    """README: the default sign-off has eleven applicable checks and five figures."""
+    from pathlib import Path
+
+    main(["signoff", "-o", str(tmp_path), "--json"])
+    report = json.loads(capsys.readouterr().out)
+    applicable = [c for c in report["checks"] if c["status"] != "not applicable"]
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    words = {11: "eleven checks", 5: "five figures"}
+    assert len(applicable) == 11 and words[11] in readme
+    assert len(report["figures"]) == 5 and words[5] in readme
