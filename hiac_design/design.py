@@ -178,6 +178,11 @@ class Design:
         return float(self.alpha_requested)
 
     @property
+    def has_stable_alpha(self) -> bool:
+        """False only when the duty cycle is "optimal" and no α is stable (no α*)."""
+        return not (self.alpha_is_optimal and not np.isfinite(self.alpha_choice.alpha_opt))
+
+    @property
     def alpha_snapped(self) -> float:
         """:attr:`alpha` on the grid j/N."""
         return snap_alpha(self.alpha, self.samples_per_period)[0]

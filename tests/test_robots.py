@@ -218,7 +218,10 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
                               stiffness=[20.0], alphas=[0.0, 0.5, 1.0], horizon=1.0,
                               target=cfg.target)
     assert v.J2_linear.shape == v.J2_robot.shape == (1, 3)
-    assert v.axis.robot_inertia == pytest.approx(1.8994, rel=1e-4)
+    # the arm's axis is the one axis_parameters gives (checked independently, by Cholesky,
+    # in test_axis_model_of_the_arm_is_not_a_1kg_axis)
+    arm = TwoLinkArm()
+    assert v.axis == axis_parameters(arm, arm.inverse_kinematics([-0.9, 0.5]), axis="X")
     # impedance is stable in both; pure admittance unstable in both (paper gains, 1 kHz)
     assert v.stable_linear[0, 0] and v.stable_robot[0, 0]
     assert not v.stable_linear[0, 2] and not v.stable_robot[0, 2]

@@ -185,8 +185,9 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
             pos = arm.position(q) - np.array([Xc, Yc])
             J = arm.jacobian(q)
             xdot = np.einsum("rij,rj->ri", J, qd)
+            jdq = arm.jdot_qdot(q, qd)
             qdd = _acceleration(arm, q, qd, tau, Hm, Cm, k, Xc)
-            Xdd = np.einsum("ri,ri->r", J[:, 0], qdd) + arm.jdot_qdot(q, qd)[:, 0]
+            Xdd = np.einsum("ri,ri->r", J[:, 0], qdd) + jdq[:, 0]
             Fe = -(Hm * Xdd + Cm * xdot[:, 0] + k * pos[:, 0])  # F_e,X(t_k⁻)
             if history is None:
                 history = np.tile(Fe[:, None], (1, max(d, 1)))
@@ -208,7 +209,6 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
             Hh = arm.inertia(q, estimated=True)
             Ch = arm.coriolis(q, qd, estimated=True)
             Gh = arm.gravity(q, estimated=True)
-            jdq = arm.jdot_qdot(q, qd)
             tau = (np.einsum("rij,rj->ri", Hh, _solve2(Jn, v - jdq))
                    + np.einsum("rij,rj->ri", Ch, qd) + Gh
                    - np.einsum("rji,rj->ri", Jn, F_hat))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import Adaptation, Environment, Target
-from ..stage2.duty_map import lqr_axes
+from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .base import axis_parameters
@@ -23,12 +23,6 @@ from .simulate import simulate_two_link
 from .two_link import TwoLinkArm
 
 __all__ = ["Validation", "validate_linear_model"]
-
-
-def _alpha_star(alpha: np.ndarray, J: np.ndarray, stable: np.ndarray) -> float:
-    if not stable.any():
-        return float("nan")
-    return float(alpha[int(np.argmin(np.where(stable, J, np.inf)))])
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,13 +39,13 @@ class Validation:
 
     @property
     def alpha_opt_linear(self) -> np.ndarray:
-        return np.array([_alpha_star(self.alpha, J, s) for J, s in
-                         zip(self.J2_linear, self.stable_linear, strict=True)])
+        return stable_argmin(self.alpha, self.J2_linear,
+                             np.where(self.stable_linear, Verdict.STABLE, Verdict.UNSTABLE))
 
     @property
     def alpha_opt_robot(self) -> np.ndarray:
-        return np.array([_alpha_star(self.alpha, J, s) for J, s in
-                         zip(self.J2_robot, self.stable_robot, strict=True)])
+        return stable_argmin(self.alpha, self.J2_robot,
+                             np.where(self.stable_robot, Verdict.STABLE, Verdict.UNSTABLE))
 
     @property
     def verdicts_agree(self) -> np.ndarray:

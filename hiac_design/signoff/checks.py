@@ -168,7 +168,7 @@ def _stage2_checks(design: Design, figures: list) -> list[Check]:
     from ..design import NoStableDutyCycleError
 
     try:
-        design.alpha  # noqa: B018 (resolves "optimal"; there may be no stable α)
+        design.alpha  # noqa: B018 (resolves "optimal"; the error says why there is no α)
     except NoStableDutyCycleError as exc:
         why = "The controller runs at the chosen duty cycle; it must exist."
         return [Check("a stable duty cycle exists", False, None, "some α = j/N stable", why,
@@ -337,12 +337,8 @@ BOX_LMI_CORNERS = 16
 def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
     certificate at its corners, and the sensitivity of α*."""
-    from ..design import NoStableDutyCycleError
-
     box = design.box
-    try:
-        design.alpha  # noqa: B018
-    except NoStableDutyCycleError:
+    if not design.has_stable_alpha:
         box = type(box)()  # nothing to evaluate over the box without a duty cycle
     if box.empty:
         why = "The per-axis model is not known exactly on a robot; the gains must hold over it."

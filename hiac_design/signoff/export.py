@@ -27,12 +27,7 @@ def _value(a) -> float | list:
 
 def _duty_cycle(design: Design) -> float | None:
     """The duty cycle as it runs; None when there is none (no stable α for "optimal")."""
-    from ..design import NoStableDutyCycleError
-
-    try:
-        return design.alpha_snapped
-    except NoStableDutyCycleError:
-        return None
+    return design.alpha_snapped if design.has_stable_alpha else None
 
 
 def gains(design: Design) -> dict:

@@ -28,14 +28,12 @@ def robot_checks(design: Design, figures: list) -> list[Check]:
     if settings.kind != "two-link" or design.n != 1:
         return [not_applicable(NAME, WHY, "only the two-link arm with a 1-DOF (X) "
                                "configuration is in the loop in this release")]
-    from ..design import NoStableDutyCycleError
     from ..robots.simulate import simulate_two_link
     from ..robots.validate import validate_linear_model
 
-    try:
-        alpha = design.alpha_snapped
-    except NoStableDutyCycleError:
+    if not design.has_stable_alpha:
         return [not_applicable(NAME, WHY, "no stable duty cycle to run the robot at")]
+    alpha = design.alpha_snapped
     robot = settings.build()
     axis = design.axes[0]
     v = validate_linear_model(robot, axis, design.environment, design.adaptation,

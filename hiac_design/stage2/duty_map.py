@@ -27,7 +27,15 @@ from .implementation import AxisModel, Evaluation, evaluate_batch, simulate_loop
 from .switched import DEFAULT_TOL, Verdict
 
 __all__ = ["DutyCycleChoice", "DutyMap", "NonlinearDutyCycles", "duty_map", "lqr_axes",
-           "nonlinear_duty_cycles", "optimal_alpha"]
+           "nonlinear_duty_cycles", "optimal_alpha", "stable_argmin"]
+
+
+def stable_argmin(alpha: np.ndarray, J2: np.ndarray, verdict: np.ndarray) -> np.ndarray:
+    """α* per row of ``J2`` (rows x alphas): the least J2 over the *stable* α only; NaN
+    where no α of a row is stable. The one rule every α* of the toolbox uses."""
+    stable = np.asarray(verdict) == Verdict.STABLE
+    best = np.argmin(np.where(stable, J2, np.inf), axis=-1)
+    return np.where(stable.any(axis=-1), np.asarray(alpha)[best], np.nan)
 
 
 def _one_dof(environment: Environment, adaptation: Adaptation, what: str) -> None:
@@ -102,8 +110,7 @@ def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
     grid = np.arange(N + 1) / N
     ev = evaluate_batch(axes, grid, horizon, tol=tol)
     stable = ev.verdict == Verdict.STABLE
-    per_axis = tuple(float(grid[int(np.argmin(np.where(s, J, np.inf)))]) if s.any()
-                     else float("nan") for s, J in zip(stable, ev.J2, strict=True))
+    per_axis = tuple(float(a) for a in stable_argmin(grid, ev.J2, ev.verdict))
     common = stable.all(axis=0)
     total = np.where(common, ev.J2_raw.sum(axis=0), np.inf)
     best = float(grid[int(np.argmin(total))]) if common.any() else float("nan")
@@ -194,11 +201,8 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
     axes = lqr_axes(environment, adaptation, axis, ke)
     ev = evaluate_batch(axes, alphas, horizon, tol=tol)
-    stable = ev.verdict == Verdict.STABLE
-    masked = np.where(stable, ev.J2, np.inf)
-    best = np.argmin(masked, axis=1)
-    alpha_opt = np.where(stable.any(axis=1), ev.alpha[best], np.nan)
-    return DutyMap(kd, ke, ev.alpha, ev.J2, ev.verdict, alpha_opt, ev)
+    return DutyMap(kd, ke, ev.alpha, ev.J2, ev.verdict,
+                   stable_argmin(ev.alpha, ev.J2, ev.verdict), ev)
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import ParameterError
+from .duty_map import stable_argmin
 from .implementation import AxisModel, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
 
@@ -199,10 +200,7 @@ def _alpha_star(models: list[AxisModel], horizon: float, tol: float):
     for idx in groups.values():
         ev = evaluate_batch([models[i] for i in idx], grid, horizon, tol=tol)
         J[idx], V[idx] = ev.J2, ev.verdict
-    stable = V == Verdict.STABLE
-    best = np.argmin(np.where(stable, J, np.inf), axis=1)
-    a_opt = np.where(stable.any(axis=1), grid[best], np.nan)
-    return grid, a_opt, J, stable
+    return grid, stable_argmin(grid, J, V), J, V == Verdict.STABLE
 
 
 def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,

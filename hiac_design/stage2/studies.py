@@ -23,9 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..params import Adaptation, Environment
-from .duty_map import lqr_axes
+from .duty_map import lqr_axes, stable_argmin
 from .implementation import AxisModel, evaluate_batch
-from .switched import Verdict
 
 __all__ = ["PAPER_ADP_TARGETS", "PAPER_ENVIRONMENTS", "StudyRow", "convention_table",
            "parameter_table", "target_table"]
@@ -50,9 +49,7 @@ def _row(label: str, axes: list[AxisModel], horizon: float) -> StudyRow:
     N = axes[0].N
     grid = np.arange(N + 1) / N
     ev = evaluate_batch(axes, grid, horizon)
-    stable = ev.verdict == Verdict.STABLE
-    best = np.argmin(np.where(stable, ev.J2, np.inf), axis=1)
-    a = np.where(stable.any(axis=1), grid[best], np.nan)
+    a = stable_argmin(grid, ev.J2, ev.verdict)
     return StudyRow(label, tuple(float(v) for v in a),
                     tuple(float(v) for v in ev.spectral_radius[:, -1]))
 
