@@ -70,8 +70,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
     p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
-    p.add_argument("--samples", default=None, metavar="LOG.csv",
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--samples", default=None, metavar="LOG.csv",
                    help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
+    g.add_argument("--robot", choices=("two-link",), default=None,
+                   help="run Algorithm 1 online on the robot of [robot] (or the arm of "
+                        "Table I), beside the LQR gain on the same robot")
+    p.add_argument("--horizon", type=float, default=None,
+                   help="seconds of the robot run (default: exploration + transition + 2 s)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit
+from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 from .config import Config
 from .exceptions import ParameterError
 
-__all__ = ["cmd_axis", "cmd_validate", "simulate_robot"]
+__all__ = ["adapt_robot", "cmd_axis", "cmd_validate", "simulate_robot"]
 
 
 def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
@@ -55,6 +55,52 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     _emit(args, payload, f"{settings.kind} arm, stage 2 at α = {runs.alpha[0]:g}, "
                          f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
     return EXIT_OK if stable else EXIT_FAILED
+
+
+def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
+    """Algorithm 1 online on the arm in the configured environment (``adp --robot``)."""
+    from .robots.adaptation import adapt_on_two_link, exploration_time
+    from .robots.settings import RobotSettings
+
+    settings = cfg.robot or RobotSettings()
+    if args.robot != settings.kind:
+        settings = RobotSettings(kind=args.robot)
+    robot = settings.build()
+    env, ad, im = cfg.environment, cfg.adaptation, cfg.implementation
+    if env.stiffness.shape != (1, 1):
+        raise ParameterError("the robot's environment (64) is along X: give a 1-DOF "
+                             "configuration for it", parameter="environment")
+    horizon = (args.horizon if args.horizon is not None
+               else exploration_time(ad, im.sample_time) + ad.transition_time + 2.0)
+    r = adapt_on_two_link(robot, ad, stiffness=[float(env.stiffness[0, 0])],
+                          environment_inertia=float(env.inertia[0, 0]),
+                          environment_damping=float(env.damping[0, 0]),
+                          sample_time=im.sample_time,
+                          force_delay_samples=im.force_delay_samples, horizon=horizon,
+                          start=settings.start, noise_std=settings.noise_std,
+                          seed=settings.seed, controller_substeps=im.controller_substeps,
+                          force_sampling=im.force_sampling)
+    res = r.results[0]
+    payload = {"robot": settings.kind, "environment_stiffness": float(r.stiffness[0]),
+               "learned": res is not None, "reason": r.reasons[0] or None,
+               "K": res.K if res is not None else None, "K_lqr": r.K_lqr,
+               "relative_error": float(r.relative_error[0]) if res is not None else None,
+               "iterations": list(res.iterations) if res is not None else [],
+               "rank": res.rank if res is not None else None, "t_l": r.t_l[0],
+               "transition_time": r.transition_time, "horizon": horizon,
+               "max_excursion": float(abs(r.x[0]).max()),
+               "target": r.target(0), "noise_std": settings.noise_std,
+               "seed": settings.seed}
+    if res is None:
+        text = (f"Algorithm 1 on the {settings.kind} arm, k_e = {r.stiffness[0]:g} N/m: no "
+                f"result — {r.reasons[0]}")
+    else:
+        text = (f"Algorithm 1 on the {settings.kind} arm, k_e = {r.stiffness[0]:g} N/m: "
+                f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
+                f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
+                f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}")
+    _emit(args, payload, text)
+    return EXIT_OK if res is not None else EXIT_FAILED
 
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:

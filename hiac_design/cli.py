@@ -245,6 +245,10 @@ def _log_payload(lg) -> dict[str, Any]:
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     from .stage1.adp import adapt_impedance
 
+    if args.robot:
+        from ._cli_robot import adapt_robot
+
+        return adapt_robot(args, cfg)
     if args.samples:
         lg = _learned(args, cfg)
         payload = {**_log_payload(lg), "log": str(args.samples)}

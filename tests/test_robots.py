@@ -154,7 +154,7 @@ def test_arm_j2_against_a_second_integrator():
     discontinuity a fixed-step RK4 resolves only to ~3e-4)."""
     from scipy.integrate import solve_ivp
 
-    from hiac_design.robots.simulate import _acceleration
+    from hiac_design.robots.loop import acceleration as _acceleration
 
     arm = TwoLinkArm(joint_coulomb_friction=0.0)
     r = _stage2(arm, ks=[150.0], alphas=[0.3], horizon=1.0)

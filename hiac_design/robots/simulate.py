@@ -1,29 +1,16 @@
 """Stage 2 of HIAC on the two-link arm, in the time domain: switching impedance and admittance
 control at a duty cycle, with the robot, its friction and the environment in the loop.
 
-The robot and the environment (docs/models.md, section 4 and the paper's (62)–(64)): the
-environment is along X only, in permanent contact, its mass riding on the end effector:
+The arm, the sensor and the computed torque are :mod:`.loop`'s. The task controller applies the
+laws of the implementation model per task axis (docs/models.md, section 2): impedance in the
+first N_i samples of each period, admittance after (the phase changes on the t_s grid), the same
+target on X and Y, x0 = [V_r z, 0] sampled at the controller's times, and the desired
+trajectory integrated by semi-implicit Euler every h = t_s/M.
 
-    (H + H_m J_Xᵀ J_X) q̈ = τ + τ_f − C q̇ − G − J_Xᵀ (H_m J̇_X q̇ + C_m Ẋ + G_m (X − X_c)),
-
-F_e,X = −(H_m Ẍ + C_m Ẋ + G_m (X − X_c)), F_e,Y = 0, task coordinates x = [X − X_c, Y − Y_c]
-from the start point (X_c, Y_c) where the environment is at rest; q(0) by inverse
-kinematics, q̇(0) = 0, no torque before the first sample.
-
-The controller runs every t_s: it reads F̂_k = [F_e,X(t_{k−d}⁻) + n, n] (the force at t⁻ with
-the torque of the interval that ended; samples before k = 0 equal F_e,0), applies the laws of
-the implementation model per task axis (impedance in the first N_i samples of each period,
-admittance after; same target on X and Y, x0 = [V_r z, 0]), integrates the desired trajectory
-by semi-implicit Euler, and commands the computed torque of the estimated model with the noisy
-Jacobian Ĵ = J + N: τ = Ĥ Ĵ⁻¹ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂. The torque is held over t_s and the
-plant integrated by classical RK4 with ``substeps`` steps per t_s. Noise (σ per entry, drawn
-anew every t_s) is seeded.
-
-Many runs (environments x duty cycles x seeds) advance together: every state is an array
-over runs. A run that diverges (a non-finite state, a tracking error above 1 m) or whose
-tracking error grows
-over the last 0.5 s (ten times the 0.5 s before; a horizon of at least 1 s) is reported
-unstable, with no cost (NaN), never as a huge J2.
+J2 is (60) on X against the ideal trajectory x_ref of (38) with G_m = k_e. A run that diverged
+(see :mod:`.loop`) or whose tracking error grows over the last 0.5 s (ten times the 0.5 s
+before; a horizon of at least 1 s) is reported unstable, with no cost (NaN), never as a huge
+J2.
 """
 
 from __future__ import annotations
@@ -35,13 +22,14 @@ import scipy.linalg as sla
 
 from .._validate import samples_per
 from ..exceptions import ParameterError
+from .loop import run_arm
 from .two_link import TwoLinkArm
 
 __all__ = ["RobotRuns", "simulate_two_link"]
 
-_BOUND = 1.0  # m: a tracking error this large is a divergence on a 1.6 m arm
-_WINDOW = 0.5  # s: the window of the growing-oscillation test
-_GROWTH = 10.0  # an envelope this much larger than the window before it is growing
+WINDOW = 0.5  # s: the window of the growing-oscillation test
+GROWTH = 10.0  # an envelope this much larger than the window before it is growing
+
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,25 +79,33 @@ class RobotRuns:
         return ax
 
 
-def _solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Batched 2 x 2 solves A x = b (runs, 2, 2), (runs, 2)."""
-    return np.linalg.solve(A, b[..., None])[..., 0]
+class _Switching:
+    """Stage 2 per task axis (docs/models.md, section 2): impedance in the first N_i samples of
+    each period, admittance after; the desired trajectory by semi-implicit Euler every h."""
 
+    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h):
+        self.N, self.Ni, self.Lp, self.Lv, self.x0, self.h = N, Ni, Lp, Lv, x0, h
+        self.hd, self.cd, self.kd, self.kdr = (v[:, None] for v in target)
+        self.Eref, self.ref = Eref, ref0
+        self.p, self.pv = np.zeros((R, 2)), np.zeros((R, 2))  # x_d from the start point
 
-def _acceleration(arm: TwoLinkArm, q, qd, tau, Hm, Cm, Gm, Xc):
-    """q̈ of the arm with the environment mass riding on the end effector (batched)."""
-    H = arm.inertia(q)
-    C = arm.coriolis(q, qd)
-    G = arm.gravity(q)
-    J = arm.jacobian(q)
-    JX = J[:, 0, :]
-    jdq = arm.jdot_qdot(q, qd)[:, 0]
-    X = arm.position(q)[:, 0]
-    Xd = np.einsum("ri,ri->r", JX, qd)
-    M = H + Hm[:, None, None] * np.einsum("ri,rj->rij", JX, JX)
-    rhs = (tau + arm.friction(qd) - np.einsum("rij,rj->ri", C, qd) - G
-           - JX * (Hm * jdq + Cm * Xd + Gm * (X - Xc))[:, None])
-    return _solve2(M, rhs)
+    def expected(self, k):
+        xr = self.ref[:, 0].copy()  # the ideal trajectory (38) at t_k, then advance it
+        self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
+        return np.column_stack([xr, np.zeros_like(xr)])
+
+    def command(self, k, s, pos, xdot, F_hat):
+        x0 = self.x0(k, s)
+        imp = (k % self.N < self.Ni)[:, None]
+        p, pv, Lp, Lv = self.p, self.pv, self.Lp, self.Lv
+        v_i = (F_hat - self.cd * xdot - self.kd * pos + self.kdr * x0) / self.hd
+        a_i = v_i + Lv * (xdot - pv) + Lp * (pos - p)
+        a_a = (F_hat - self.cd * pv - self.kd * p + self.kdr * x0) / self.hd
+        v_a = a_a - Lv * (xdot - pv) - Lp * (pos - p)
+        acc = np.where(imp, a_i, a_a)
+        self.pv = pv + self.h * acc
+        self.p = p + self.h * self.pv
+        return np.where(imp, v_i, v_a)
 
 
 def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float, ...],
@@ -117,7 +113,9 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
                       environment_damping: float, sample_time: float, period: float,
                       force_delay_samples: int, horizon: float, reference,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      substeps: int = 10) -> RobotRuns:
+                      substeps: int = 10, controller_substeps: int = 1,
+                      force_sampling: str = "before-command", chunk_size: int | None = None,
+                      executor=None) -> RobotRuns:
     """Stage 2 on the arm for every (stiffness, α) pair (see the module notes).
 
     Parameters
@@ -129,8 +127,24 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
         one value per run.
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
+    controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
+    chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
+        Dask cluster's ``client.get_executor()``) the runs are split into chunks of
+        ``chunk_size`` (default 64) simulated in parallel, each
+        chunk batched; the result is the same as one batch (the noise is drawn per chunk, so
+        runs with noise differ from the unchunked ones but stay seeded).
     """
     from ..stage2.implementation import snap_alpha
+
+    if executor is not None:
+        return _chunked(executor, chunk_size, arm, stiffness=stiffness, alphas=alphas,
+                        target=target, Lp=Lp, Lv=Lv, environment_inertia=environment_inertia,
+                        environment_damping=environment_damping, sample_time=sample_time,
+                        period=period, force_delay_samples=force_delay_samples,
+                        horizon=horizon, reference=reference, start=start,
+                        noise_std=noise_std, seed=seed, substeps=substeps,
+                        controller_substeps=controller_substeps,
+                        force_sampling=force_sampling)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -139,24 +153,19 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     ts = float(sample_time)
     N = samples_per(period, ts, name="switching.period")
     K = samples_per(horizon, ts, name="cost.horizon")
-    if horizon < 2 * _WINDOW - 1e-12:
+    if horizon < 2 * WINDOW - 1e-12:
         raise ParameterError(f"= {horizon:g} s is too short to tell a growing oscillation from "
-                             f"a transient (the test compares the last {_WINDOW:g} s with the "
-                             f"{_WINDOW:g} s before); give at least {2 * _WINDOW:g} s",
+                             f"a transient (the test compares the last {WINDOW:g} s with the "
+                             f"{WINDOW:g} s before); give at least {2 * WINDOW:g} s",
                              parameter="cost.horizon")
-    d = int(force_delay_samples)
-    if d < 0:
-        raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+    M = int(controller_substeps)
     # the target of each run (one for all, or one per run)
     Hd, Cd, Kd, Kdr = (np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy()
                        for v in target)
     Ni = np.array([snap_alpha(v, N)[1] for v in a])
     alpha = np.array([snap_alpha(v, N)[0] for v in a])
     Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in reference)
-    rng = np.random.default_rng(seed)
-    Xc, Yc = (float(v) for v in start)
     Hm = np.full(R, float(environment_inertia))
-    Cm = np.full(R, float(environment_damping))
     # ideal trajectory (38) on X with G_m = k_e, exact per sample, and the exosystem
     qz = Ur.shape[0]
     Eref = np.empty((R, 2 + qz, 2 + qz))
@@ -164,91 +173,66 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
         Ht = Hd[i] + Hm[i]
         A = np.zeros((2 + qz, 2 + qz))
         A[0, 1] = 1.0
-        A[1, 0], A[1, 1] = -(Kd[i] + k[i]) / Ht, -(Cd[i] + Cm[i]) / Ht
+        A[1, 0], A[1, 1] = -(Kd[i] + k[i]) / Ht, -(Cd[i] + environment_damping) / Ht
         A[1, 2:] = Kdr[i] * Vr / Ht
         A[2:, 2:] = Ur
         Eref[i] = sla.expm(A * ts)
-    ref = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
-    q = np.tile(arm.inverse_kinematics([Xc, Yc]), (R, 1))
-    qd = np.zeros((R, 2))
-    p = np.zeros((R, 2))    # desired trajectory x_d (task, from the start point)
-    pv = np.zeros((R, 2))
-    tau = np.zeros((R, 2))  # no torque before the first sample
-    h = ts / substeps
-    xs, xr, fs, taus, qs, qds = (np.empty((R, K, 2)), np.empty((R, K)), np.empty((R, K)),
-                                 np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K, 2)))
-    history = None
-    alive = np.ones(R, dtype=bool)
-    hd, cd, kd, kdr = (v[:, None] for v in (Hd, Cd, Kd, Kdr))
-    with np.errstate(all="ignore"):
-        for step in range(K):
-            pos = arm.position(q) - np.array([Xc, Yc])
-            J = arm.jacobian(q)
-            xdot = np.einsum("rij,rj->ri", J, qd)
-            jdq = arm.jdot_qdot(q, qd)
-            qdd = _acceleration(arm, q, qd, tau, Hm, Cm, k, Xc)
-            Xdd = np.einsum("ri,ri->r", J[:, 0], qdd) + jdq[:, 0]
-            Fe = -(Hm * Xdd + Cm * xdot[:, 0] + k * pos[:, 0])  # F_e,X(t_k⁻)
-            if history is None:
-                history = np.tile(Fe[:, None], (1, max(d, 1)))
-            F_meas = history[:, -1] if d else Fe
-            F_hat = np.column_stack([F_meas + noise_std * rng.standard_normal(R),
-                                     noise_std * rng.standard_normal(R)])
-            if d:
-                history = np.column_stack([Fe, history[:, :-1]])
-            xs[:, step], xr[:, step], fs[:, step] = pos, ref[:, 0], Fe
-            qs[:, step], qds[:, step] = q, qd
-            x0 = np.column_stack([ref[:, 2:] @ Vr, np.zeros(R)])
-            imp = (step % N < Ni)[:, None]
-            v_i = (F_hat - cd * xdot - kd * pos + kdr * x0) / hd
-            a_i = v_i + Lv * (xdot - pv) + Lp * (pos - p)
-            a_a = (F_hat - cd * pv - kd * p + kdr * x0) / hd
-            v_a = a_a - Lv * (xdot - pv) - Lp * (pos - p)
-            v, acc = np.where(imp, v_i, v_a), np.where(imp, a_i, a_a)
-            Jn = J + noise_std * rng.standard_normal((R, 2, 2))
-            Hh = arm.inertia(q, estimated=True)
-            Ch = arm.coriolis(q, qd, estimated=True)
-            Gh = arm.gravity(q, estimated=True)
-            tau = (np.einsum("rij,rj->ri", Hh, _solve2(Jn, v - jdq))
-                   + np.einsum("rij,rj->ri", Ch, qd) + Gh
-                   - np.einsum("rji,rj->ri", Jn, F_hat))
-            taus[:, step] = tau
-            pv = pv + ts * acc
-            p = p + ts * pv
-            for _ in range(substeps):  # RK4, torque held
-                k1q, k1v = qd, _acceleration(arm, q, qd, tau, Hm, Cm, k, Xc)
-                k2q = qd + 0.5 * h * k1v
-                k2v = _acceleration(arm, q + 0.5 * h * k1q, k2q, tau, Hm, Cm, k, Xc)
-                k3q = qd + 0.5 * h * k2v
-                k3v = _acceleration(arm, q + 0.5 * h * k2q, k3q, tau, Hm, Cm, k, Xc)
-                k4q = qd + h * k3v
-                k4v = _acceleration(arm, q + h * k3q, k4q, tau, Hm, Cm, k, Xc)
-                q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-                qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            ref = np.einsum("rij,rj->ri", Eref, ref)
-            # diverged: a non-finite state, or a tracking error (X against x_ref, Y against 0)
-            # beyond any motion the task asks for
-            err_now = np.abs(np.column_stack([pos[:, 0] - xr[:, step], pos[:, 1]]))
-            bad = ~np.all(np.isfinite(q), axis=1) | (err_now.max(axis=1) > _BOUND)
-            alive &= ~bad
-            if not alive.any():
-                xs[:, step + 1:], xr[:, step + 1:] = np.nan, np.nan
-                break
-            # freeze diverged runs so they cannot overflow the batch
-            q = np.where(alive[:, None], q, qs[:, step])
-            qd = np.where(alive[:, None], qd, 0.0)
-    t = np.arange(K) * ts
+    ref0 = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
+    h = ts / M
+    Ez = [sla.expm(Ur * (s * h)) for s in range(M)]
+    E1 = sla.expm(Ur * ts)
+    Z = np.empty((K, qz))  # z(t_k), exact samples of the exosystem
+    Z[0] = z0
+    for j in range(1, K):
+        Z[j] = E1 @ Z[j - 1]
+
+    def x0(kk, s):  # x0 = [V_r z(t_k + s h), 0]
+        return np.array([Vr @ (Ez[s] @ Z[kk]), 0.0])[None, :]
+
+    ctrl = _Switching(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=Lp, Lv=Lv, x0=x0,
+                      Eref=Eref, ref0=ref0, h=h)
+    tr = run_arm(arm, ctrl, stiffness=k, environment_inertia=environment_inertia,
+                 environment_damping=environment_damping, sample_time=ts, samples=K,
+                 force_delay_samples=force_delay_samples, start=start, noise_std=noise_std,
+                 seed=seed, substeps=substeps, controller_substeps=M,
+                 force_sampling=force_sampling)
+    xs, xr, alive = tr.x, tr.expected[:, :, 0], tr.alive
+    W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, 0] - xr
-    W = round(_WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     growing = np.zeros(R, dtype=bool)
     if K >= 2 * W:
         with np.errstate(invalid="ignore"):  # a diverged run's windows are NaN: unstable
             last = np.max(np.abs(err[:, -W:]), axis=1)
             before = np.max(np.abs(err[:, -2 * W:-W]), axis=1)
-        growing = ~(last <= _GROWTH * before + 1e-9)
+        growing = ~(last <= GROWTH * before + 1e-9)
     stable = alive & ~growing & np.all(np.isfinite(err), axis=1)
     J2 = np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
-    return RobotRuns(k, alpha, J2, stable, t, xs, xr, fs, taus, qs, qds,
-                     {"sample_time": ts, "period": period, "force_delay_samples": d,
-                      "substeps": substeps, "noise_std": noise_std, "seed": seed,
-                      "start": (Xc, Yc)})
+    return RobotRuns(k, alpha, J2, stable, tr.t, xs, xr, tr.force, tr.torque, tr.q, tr.qd,
+                     {"sample_time": ts, "period": period,
+                      "force_delay_samples": int(force_delay_samples), "substeps": substeps,
+                      "controller_substeps": M, "force_sampling": force_sampling,
+                      "noise_std": noise_std, "seed": seed, "start": tuple(start)})
+
+
+def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw) -> RobotRuns:
+    """Split the runs into chunks, simulate each on ``executor``, and join them in order."""
+    k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
+                               np.asarray(alphas, dtype=float))
+    k, a = k.ravel(), a.ravel()
+    R = k.size
+    tg = [np.broadcast_to(np.asarray(v, dtype=float), (R,)) for v in target]
+    size = int(chunk_size) if chunk_size else 64
+    if size < 1:
+        raise ParameterError("must be >= 1", parameter="chunk_size")
+    futures = [executor.submit(simulate_two_link, arm, stiffness=k[i:i + size],
+                               alphas=a[i:i + size], target=tuple(v[i:i + size] for v in tg),
+                               seed=seed + j, **kw)
+               for j, i in enumerate(range(0, R, size))]
+    parts = [f.result() for f in futures]
+    cat = {name: np.concatenate([getattr(p, name) for p in parts])
+           for name in ("stiffness", "alpha", "J2", "stable", "x", "x_ref", "force", "torque",
+                        "q", "qd")}
+    details = dict(parts[0].details, seed=seed, chunk_size=size)
+    return RobotRuns(cat["stiffness"], cat["alpha"], cat["J2"], cat["stable"], parts[0].t,
+                     cat["x"], cat["x_ref"], cat["force"], cat["torque"], cat["q"], cat["qd"],
+                     details)

@@ -6,6 +6,11 @@ same force delay: the duty-cycle choice of the linear implementation model — w
 taken from the robot at its start configuration — beside the same choice on the two-link arm
 in the time domain. Reported per environment: J2 of both over α (NaN where unstable), α* of
 both, and whether their stability verdicts agree.
+
+A run of finite length sees a growing mode only when it grows enough: the arm's test (see
+:mod:`.simulate`) needs the envelope to grow tenfold over 0.5 s, i.e. ρ >= 10^(δ/0.5 s) per
+period (1.096 at δ = 20 ms). Where the linear model's ρ lies in [1, that), the run is too short
+to decide; those cells are reported (``decidable`` False) and left out of the agreement.
 """
 
 from __future__ import annotations
@@ -19,6 +24,8 @@ from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .base import axis_parameters
+from .simulate import GROWTH as GROWTH_VISIBLE
+from .simulate import WINDOW
 from .simulate import simulate_two_link
 from .two_link import TwoLinkArm
 
@@ -36,6 +43,17 @@ class Validation:
     stable_linear: np.ndarray
     stable_robot: np.ndarray
     axis: object                   # AxisParameters of the robot
+    spectral_radius_linear: np.ndarray | None = None
+    period: float = 0.02
+
+    @property
+    def decidable(self) -> np.ndarray:
+        """Cells whose linear verdict a run can confirm: ρ < 1, or growth it can see."""
+        if self.spectral_radius_linear is None:
+            return np.ones_like(self.stable_linear)
+        visible = GROWTH_VISIBLE ** (self.period / WINDOW)
+        rho = self.spectral_radius_linear
+        return self.stable_linear | (rho >= visible)
 
     @property
     def alpha_opt_linear(self) -> np.ndarray:
@@ -49,7 +67,8 @@ class Validation:
 
     @property
     def verdicts_agree(self) -> np.ndarray:
-        return self.stable_linear == self.stable_robot
+        """Equal verdicts on every decidable cell (True on the others)."""
+        return (self.stable_linear == self.stable_robot) | ~self.decidable
 
     def environments(self) -> list[dict]:
         """Per environment, the keys of the ``validate`` command's JSON."""
@@ -64,6 +83,9 @@ class Validation:
                         "alpha_opt_robot": float(self.alpha_opt_robot[i]),
                         "stable_linear": self.stable_linear[i],
                         "stable_robot": self.stable_robot[i],
+                        "decidable": self.decidable[i],
+                        "spectral_radius_linear": (None if self.spectral_radius_linear is None
+                                                   else self.spectral_radius_linear[i]),
                         "verdicts_agree": bool(self.verdicts_agree[i].all())})
         return out
 
@@ -117,6 +139,8 @@ def validate_linear_model(robot: TwoLinkArm, axis: AxisModel, environment: Envir
         Lp=base.Lp, Lv=base.Lv, environment_inertia=base.Hm, environment_damping=base.Cm,
         sample_time=base.ts, period=base.N * base.ts, force_delay_samples=base.d,
         horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, noise_std=0.0,
-        substeps=substeps)
+        substeps=substeps * base.substeps, controller_substeps=base.substeps,
+        force_sampling=base.force_sampling)
     J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
-    return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap)
+    return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
+                      ev.spectral_radius, N * base.ts)

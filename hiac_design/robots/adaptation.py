@@ -1,0 +1,359 @@
+"""Stage 1 of HIAC on the two-link arm, online: Algorithm 1 as it runs on the robot.
+
+On X the arm is driven by impedance control (Remark 2) realising the input of the stage-1
+model (20): with ξ = [Ẋ, X, z] (X from the start point, ż = U z, x0 = V z) the commanded
+task acceleration is v_X = H_d⁻¹ (F̂_X − u), so that F_ev = F_e − H_d Ẍ (18) is u whenever
+the computed torque cancels the arm. The input follows Algorithm 1 in time:
+
+1. exploration, 0 <= t <= t_l: u = −K0 ξ + v(t), v the configured sum of sines; the data (13)
+   come from the samples of ξ and u by Simpson's rule over the configured intervals. At
+   t_l = l · interval (l = ``intervals``) the rank condition (14) is checked; if it is not met
+   the exploration goes on, checking at every further interval;
+2. at t_l the iteration (15)–(16) runs on the data from K0 (:func:`~hiac_design.stage1.adp.learn`);
+3. transition (17) over T_s = ``transition_time``: u = −K'(t) ξ + v'(t);
+4. afterwards u = −K_k ξ.
+
+Y keeps the start point by the impedance of the gain in force (C_d = −K₁, K_d = −K₂, no
+reference, no exploration). Beside each adaptive run the arm runs the LQR gain K* of the
+configured environment from t = 0 (the comparison of Figs. 8–9). The arm, the sensor (delay,
+noise) and the computed torque are :mod:`.loop`'s. A run whose learning fails (rank never met,
+no convergence, a Y_k not positive definite) keeps K0 without exploration and says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validate import samples_per
+from ..exceptions import HiacError, ParameterError
+from ..params import Adaptation
+from ..stage1.adp import AdpData, AdpResult, learn, required_rank
+from .loop import run_arm
+from .two_link import TwoLinkArm
+
+__all__ = ["ArmAdaptation", "adapt_on_two_link", "exploration_time", "held_input_data"]
+
+
+def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
+    """t_l if the rank (14) holds at once: ``intervals`` intervals (never fewer than (14) needs)."""
+    step = samples_per(adaptation.interval, sample_time, name="adaptation.interval")
+    m = adaptation.K0.shape[1] if adaptation.K0 is not None else 0
+    return max(adaptation.intervals, required_rank(m, 1)) * step * float(sample_time)
+
+
+@dataclass(frozen=True, eq=False)
+class ArmAdaptation:
+    """Algorithm 1 on the arm, per environment, beside the LQR gain run on the arm."""
+
+    stiffness: np.ndarray          # (R,)
+    t: np.ndarray                  # (K,)
+    x0: np.ndarray                 # (K,) virtual equilibrium V z(t)
+    x: np.ndarray                  # (R, K) X of the adaptive run
+    x_lqr: np.ndarray              # (R, K) X with the LQR gain from t = 0
+    force: np.ndarray              # (R, K) F_e,X
+    torque: np.ndarray             # (R, K, 2)
+    gain: np.ndarray               # (R, K, m) the gain in force at each sample
+    t_l: np.ndarray                # (R,) end of exploration (NaN: the rank was never met)
+    transition_time: float
+    results: tuple                 # AdpResult per run, or None
+    reasons: tuple                 # why a run's learning failed ("" when it did not)
+    K_lqr: np.ndarray              # (R, m)
+    virtual_inertia: float
+    V: np.ndarray
+
+    @property
+    def learned(self) -> np.ndarray:
+        return np.array([r is not None for r in self.results])
+
+    @property
+    def K(self) -> np.ndarray:
+        """(R, m) learned gains (NaN where learning failed)."""
+        m = self.K_lqr.shape[1]
+        return np.array([r.K[0] if r is not None else np.full(m, np.nan) for r in self.results])
+
+    @property
+    def relative_error(self) -> np.ndarray:
+        return np.linalg.norm(self.K - self.K_lqr, axis=1) / np.linalg.norm(self.K_lqr, axis=1)
+
+    def impedance(self, gain: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """C_d, K_d, K'_d of (27) for a gain (…, m) (default: the gain in force over time)."""
+        G = self.gain if gain is None else np.asarray(gain, dtype=float)
+        V = self.V
+        return {"damping": -G[..., 0], "stiffness": -G[..., 1],
+                "reference_stiffness": G[..., 2:] @ np.linalg.pinv(V.reshape(1, -1))[:, 0]}
+
+    def target(self, i: int) -> dict | None:
+        """The learned target (27) of run i (None where learning failed)."""
+        from ..stage1.lqr import target_from_gain
+
+        r = self.results[i]
+        if r is None:
+            return None
+        return target_from_gain(r.K, virtual_inertia=np.array([[self.virtual_inertia]]),
+                                V=self.V.reshape(1, -1)).to_dict()
+
+    def to_dataset(self):
+        """The runs as a labelled :class:`xarray.Dataset`."""
+        import xarray as xr
+
+        imp = self.impedance()
+        return xr.Dataset(
+            {"x": (("run", "t"), self.x), "x_lqr": (("run", "t"), self.x_lqr),
+             "x0": ("t", self.x0), "force": (("run", "t"), self.force),
+             "torque": (("run", "t", "joint"), self.torque),
+             "damping": (("run", "t"), imp["damping"]),
+             "stiffness": (("run", "t"), imp["stiffness"]),
+             "reference_stiffness": (("run", "t"), imp["reference_stiffness"]),
+             "t_l": ("run", self.t_l)},
+            coords={"run": np.arange(len(self.stiffness)), "t": self.t, "joint": [1, 2],
+                    "environment_stiffness": ("run", self.stiffness)})
+
+    def _shade(self, ax, i):
+        tl = self.t_l[i]
+        if np.isfinite(tl):
+            ax.axvspan(0, tl, color="gold", alpha=0.15, lw=0)
+            ax.axvspan(tl, tl + self.transition_time, color="tab:blue", alpha=0.1, lw=0)
+            ax.axvspan(tl + self.transition_time, self.t[-1], color="tab:green", alpha=0.08,
+                       lw=0)
+
+    def plot_trajectories(self, *, axes=None):
+        """Fig. 8: x0, X of the adaptive run and of LQR, the three stages shaded."""
+        import matplotlib.pyplot as plt
+
+        R = len(self.stiffness)
+        if axes is None:
+            _, axes = plt.subplots(1, R, figsize=(4.2 * R, 3.4), layout="constrained",
+                                   squeeze=False)
+            axes = axes[0]
+        for i, ax in enumerate(np.atleast_1d(axes)):
+            self._shade(ax, i)
+            ax.plot(self.t, self.x0, "k:", lw=1, label="x0 (virtual equilibrium)")
+            ax.plot(self.t, self.x_lqr[i], "C0-", lw=1.2, label="LQR")
+            ax.plot(self.t, self.x[i], "C3-", lw=0.8, label="Algorithm 1 on the arm")
+            ax.set_title(f"k_e = {self.stiffness[i]:g} N/m", fontsize=9)
+            ax.set_xlabel("t [s]")
+        np.atleast_1d(axes)[0].set_ylabel("X − X_c [m]")
+        np.atleast_1d(axes)[0].legend(fontsize=7)
+        return axes
+
+    def plot_impedance(self, *, axes=None):
+        """Fig. 9: C_d, K_d, K'_d in force over time beside the LQR values."""
+        import matplotlib.pyplot as plt
+
+        names = ("damping", "stiffness", "reference_stiffness")
+        R = len(self.stiffness)
+        if axes is None:
+            _, axes = plt.subplots(3, R, figsize=(4.2 * R, 6.0), layout="constrained",
+                                   squeeze=False, sharex=True)
+        imp, star = self.impedance(), self.impedance(self.K_lqr)
+        for i in range(R):
+            for j, (name, sym) in enumerate(zip(names, ("C_d", "K_d", "K'_d"), strict=True)):
+                ax = axes[j][i]
+                self._shade(ax, i)
+                ax.plot(self.t, imp[name][i], "C3-", lw=1, label=sym)
+                ax.axhline(star[name][i], color="C0", ls="--", lw=1, label=sym + "* (LQR)")
+                ax.legend(fontsize=7)
+            axes[0][i].set_title(f"k_e = {self.stiffness[i]:g} N/m", fontsize=9)
+            axes[-1][i].set_xlabel("t [s]")
+        return axes
+
+    def plot_convergence(self, *, ax=None):
+        """Fig. 16: ‖K_k − K*‖ over the iterations of each run."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5.0, 3.6), layout="constrained")
+        for i, r in enumerate(self.results):
+            if r is None:
+                continue
+            err = [np.linalg.norm(Kk[0] - self.K_lqr[i]) for Kk in r.iterations]
+            ax.semilogy(range(len(err)), err, "o-", ms=3, label=f"k_e = {self.stiffness[i]:g}")
+        ax.set_xlabel("iteration k")
+        ax.set_ylabel("‖K_k − K*‖")
+        ax.legend(fontsize=7)
+        return ax
+
+
+def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> AdpData:
+    """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1).
+
+    ξ is smooth (trapezoid on the samples); u is piecewise constant, so
+    ∫ ξ ⊗ u dt = Σ_k u_k ∫ ξ dt over each hold, with ∫ ξ dt by the trapezoid — not
+    Simpson on the samples of u, which would smear each held value over two intervals.
+    """
+    from ..stage1.adp import _xbar
+
+    m, ell = xi.shape[1], (xi.shape[0] - 1) // step
+    xx = np.einsum("ki,kj->kij", xi, xi).reshape(len(xi), -1)
+    mid_xx = 0.5 * (xx[:-1] + xx[1:]) * ts          # ∫ ξ⊗ξ over each hold
+    mid_xu = 0.5 * (xi[:-1] + xi[1:]) * ts * u[:-1, None]  # ∫ ξ u over each hold (r = 1)
+    n = ell * step
+    Ixx = mid_xx[:n].reshape(ell, step, -1).sum(axis=1)
+    Ixu = mid_xu[:n].reshape(ell, step, -1).sum(axis=1)
+    idx = np.arange(ell + 1) * step
+    return AdpData(np.diff(_xbar(xi[idx]), axis=0), Ixx, Ixu, idx * ts, m, 1)
+
+
+class _Adaptive:
+    """The batched task controller of Algorithm 1 (see the module notes)."""
+
+    def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, ts, M, K):
+        ad = adaptation
+        self.ad, self.ts, self.h = ad, ts, ts / M
+        self.R, self.m = K_start.shape
+        self.Hd = float(ad.virtual_inertia[0, 0])
+        self.Q = Q  # the weights (24): Q depends on Q1, Q2 and V only, not on the plant
+        self.gain0 = K_start.copy()
+        self.K_now = K_start.copy()
+        self.adaptive = adaptive
+        self.k_e = stiffness
+        self.amp = ad.exploration.amplitudes[0] if ad.exploration is not None else np.zeros(1)
+        self.freq = ad.exploration.frequencies[0] if ad.exploration is not None else np.ones(1)
+        self.EU = [sla.expm(ad.U * (s * self.h)) for s in range(M)]
+        E1 = sla.expm(ad.U * ts)
+        self.Z = np.empty((K, ad.U.shape[0]))
+        self.Z[0] = ad.z0
+        for j in range(1, K):
+            self.Z[j] = E1 @ self.Z[j - 1]
+        self.xi = np.full((self.R, K, self.m), np.nan)
+        self.u = np.full((self.R, K), np.nan)
+        self.gain = np.full((self.R, K, self.m), np.nan)
+        self.step = samples_per(ad.interval, ts, name="adaptation.interval")
+        self.first = max(ad.intervals, required_rank(self.m, 1)) * self.step
+        self.t_l = np.full(self.R, np.nan)
+        self.v_tl = np.zeros(self.R)
+        self.Kk = [None] * self.R
+        self.results = [None] * self.R
+        self.reasons = [""] * self.R
+        self.stop = np.zeros(self.R, dtype=bool)  # exploration ended (learned or failed)
+
+    def _v(self, t):
+        return float(np.sum(self.amp * np.sin(self.freq * t)))
+
+    def _learn(self, i, k):
+        """At sample k (an interval boundary): check the rank (14), learn if it holds."""
+        ad = self.ad
+        data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
+                               step=self.step)
+        if data.rank < required_rank(self.m, 1):
+            return False
+        try:
+            res: AdpResult = learn(data, self.Q, ad.R, self.gain0[i:i + 1],
+                                   threshold=ad.threshold, Y0=ad.Y0,
+                                   name="adaptation.exploration")
+        except HiacError as exc:
+            self.reasons[i] = str(exc)
+            self.stop[i] = True
+            return True
+        self.results[i], self.Kk[i] = res, res.K[0]
+        self.t_l[i] = k * self.ts
+        self.stop[i] = True
+        return True
+
+    def expected(self, k):
+        # quasi-static equilibrium of the impedance in force on the true environment:
+        # (k_e − K₂) X = K₃ z − v  (the divergence test's centre)
+        K = self.K_now
+        z = self.Z[k]
+        num = K[:, 2:] @ z - self._v_now(k * self.ts)
+        return np.column_stack([num / (self.k_e - K[:, 1]), np.zeros(self.R)])
+
+    def _v_now(self, t):
+        v = np.zeros(self.R)
+        explore = self.adaptive & ~self.stop
+        v[explore] = self._v(t)
+        for i in np.flatnonzero(self.adaptive & np.isfinite(self.t_l)):
+            tau = np.clip((t - self.t_l[i]) / self.ad.transition_time, 0.0, 1.0)
+            v[i] = self.v_tl[i] * (0.5 - 0.5 * np.sin(-np.pi / 2 + tau * np.pi))
+        return v
+
+    def _gain_now(self, t):
+        K = self.gain0.copy()
+        for i in np.flatnonzero(self.adaptive & np.isfinite(self.t_l)):
+            tau = np.clip((t - self.t_l[i]) / self.ad.transition_time, 0.0, 1.0)
+            s = np.sin(-np.pi / 2 + tau * np.pi)
+            K[i] = (self.Kk[i] + self.gain0[i]) / 2 + (self.Kk[i] - self.gain0[i]) / 2 * s
+        return K
+
+    def command(self, k, s, pos, xdot, F_hat):
+        t = k * self.ts + s * self.h
+        z = self.EU[s] @ self.Z[k]
+        xi = np.column_stack([xdot[:, 0], pos[:, 0], np.tile(z, (self.R, 1))])
+        K = self._gain_now(t)
+        u = -np.einsum("rj,rj->r", K, xi) + self._v_now(t)
+        if s == 0:
+            self.xi[:, k], self.u[:, k], self.gain[:, k] = xi, u, K
+            if k % self.step == 0 and k >= self.first:
+                # data up to and including t_k; u is continuous at t_l (K'(t_l) = K0,
+                # v'(t_l) = v(t_l)), so the input just logged is the one applied
+                for i in np.flatnonzero(self.adaptive & ~self.stop):
+                    if self._learn(i, k) and np.isfinite(self.t_l[i]):
+                        self.v_tl[i] = self._v(t)
+        self.K_now = K
+        vX = (F_hat[:, 0] - u) / self.Hd
+        # Y keeps the start point with the impedance of the gain in force
+        vY = (F_hat[:, 1] + K[:, 0] * xdot[:, 1] + K[:, 1] * pos[:, 1]) / self.Hd
+        return np.column_stack([vX, vY])
+
+
+def adapt_on_two_link(arm: TwoLinkArm, adaptation: Adaptation, *, stiffness,
+                      environment_inertia: float, environment_damping: float,
+                      sample_time: float, force_delay_samples: int, horizon: float,
+                      start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
+                      substeps: int = 10, controller_substeps: int = 1,
+                      force_sampling: str = "before-command") -> ArmAdaptation:
+    """Algorithm 1 online on the arm in every environment, with the LQR run beside it."""
+    from ..params import Environment
+    from ..stage1.lqr import lqr_target
+    from ..stage1.model import stage1_model
+
+    ad = adaptation
+    if ad.virtual_inertia.shape != (1, 1):
+        raise ParameterError("the arm's environment (64) is along X: give a 1-DOF "
+                             "[adaptation]", parameter="adaptation.virtual_inertia")
+    if ad.K0 is None or ad.exploration is None:
+        raise ParameterError("Algorithm 1 on the arm needs K0 and an exploration signal",
+                             parameter="adaptation.K0")
+    ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
+    ts = float(sample_time)
+    Kn = samples_per(horizon, ts, name="horizon")
+    step = samples_per(ad.interval, ts, name="adaptation.interval")
+    need = max(ad.intervals, required_rank(ad.K0.shape[1], 1)) * step
+    if Kn * ts < need * ts + ad.transition_time:
+        raise ParameterError(f"= {horizon:g} s ends before the exploration ({need * ts:g} s) "
+                             f"and the transition ({ad.transition_time:g} s) are over",
+                             parameter="horizon")
+    R = ks.size
+    envs = [Environment(inertia=environment_inertia, damping=environment_damping,
+                        stiffness=float(k)) for k in ks]
+    K_lqr = np.array([lqr_target(env, ad).K[0] for env in envs])
+    K_start = np.concatenate([np.tile(ad.K0[0], (R, 1)), K_lqr])
+    adaptive = np.r_[np.ones(R, bool), np.zeros(R, bool)]
+    kk = np.concatenate([ks, ks])
+    ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
+                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn)
+    tr = run_arm(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
+                 environment_damping=environment_damping, sample_time=ts, samples=Kn,
+                 force_delay_samples=force_delay_samples, start=start, noise_std=noise_std,
+                 seed=seed, substeps=substeps, controller_substeps=controller_substeps,
+                 force_sampling=force_sampling)
+    reasons = list(ctrl.reasons[:R])
+    for i in range(R):
+        if reasons[i]:
+            reasons[i] += (f" (on the arm X moved up to {np.nanmax(np.abs(tr.x[i, :, 0])):.3g} m"
+                           f" from the start point; x0(0) = V z0 = "
+                           f"{float(ad.V[0] @ ad.z0):.3g} m)")
+        if not tr.alive[i]:
+            reasons[i] = "the arm diverged during the adaptation"
+        elif ctrl.results[i] is None and not reasons[i]:
+            reasons[i] = (f"the rank condition (14) was not met within {horizon:g} s; add "
+                          "exploration frequencies or amplitude")
+    results = tuple(r if tr.alive[i] else None for i, r in enumerate(ctrl.results[:R]))
+    x0 = ctrl.Z @ ad.V[0]
+    return ArmAdaptation(ks, tr.t, x0, tr.x[:R, :, 0], tr.x[R:, :, 0], tr.force[:R],
+                         tr.torque[:R], ctrl.gain[:R], ctrl.t_l[:R], float(ad.transition_time),
+                         results, tuple(reasons), K_lqr, float(ad.virtual_inertia[0, 0]),
+                         np.asarray(ad.V[0], dtype=float))

@@ -1,0 +1,238 @@
+"""The two-link arm in the loop: the plant, the force sensor and the computed-torque law that
+both stages of HIAC share on the robot (docs/models.md, section 4; the paper's (62)–(64)).
+
+The environment is along X only, in permanent contact, its mass riding on the end effector:
+
+    (H + H_m J_Xᵀ J_X) q̈ = τ + τ_f − C q̇ − G − J_Xᵀ (H_m J̇_X q̇ + C_m Ẋ + G_m (X − X_c)),
+
+F_e,X = −(H_m Ẍ + C_m Ẋ + G_m (X − X_c)), F_e,Y = 0, task coordinates x = [X − X_c, Y − Y_c]
+from the start point (X_c, Y_c) where the environment is at rest; q(0) by inverse kinematics,
+q̇(0) = 0, no torque before the first sample.
+
+Every t_s the sensor reads F_e,k (``force_sampling``: "before-command", at t_k⁻ with the torque
+of the interval that ended; "after-command", at t_k with the torque just commanded, which needs
+a delay d >= 1); the controller uses F̂_k = [F_e,X,k−d + n, n] (samples before k = 0 equal the
+force at rest before the first command). The controller runs M = ``controller_substeps`` times
+per t_s (every h = t_s/M, F̂ held): a task controller gives the commanded task acceleration v,
+and the computed torque of the estimated model with the noisy Jacobian Ĵ = J + N is
+
+    τ = Ĥ Ĵ⁻¹ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂,
+
+held over h while the plant is integrated by classical RK4 (``substeps`` steps per t_s). The
+noise (σ per entry, drawn anew every t_s) is seeded.
+
+Many runs advance together: every state is an array over runs. A run whose state stops being
+finite or whose position leaves the task's expected position by more than 1 m has diverged;
+it is frozen (so it cannot overflow the batch) and marked.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from .two_link import TwoLinkArm
+
+__all__ = ["ArmTrace", "TaskController", "acceleration", "run_arm"]
+
+BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
+FORCE_SAMPLING = ("before-command", "after-command")
+
+
+class TaskController(Protocol):
+    """A batched task-space controller: the commanded acceleration of every run."""
+
+    def expected(self, k: int) -> np.ndarray:
+        """(runs, 2) position the task asks for at sample k (the divergence test's centre)."""
+
+    def command(self, k: int, s: int, pos: np.ndarray, xdot: np.ndarray,
+                F_hat: np.ndarray) -> np.ndarray:
+        """(runs, 2) commanded acceleration at t_k + s h; advances the controller's state."""
+
+
+@dataclass(frozen=True, eq=False)
+class ArmTrace:
+    """What the arm did, per run and sample: positions, forces, torques, joint states."""
+
+    t: np.ndarray
+    x: np.ndarray          # (runs, K, 2) task position from the start point
+    expected: np.ndarray   # (runs, K, 2) what the controller asked for (divergence centre)
+    force: np.ndarray      # (runs, K) F_e,X as the sensor read it at t_k
+    torque: np.ndarray     # (runs, K, 2) torque of the first controller step of each sample
+    q: np.ndarray
+    qd: np.ndarray
+    alive: np.ndarray      # (runs,) False: diverged (non-finite or beyond BOUND)
+
+
+def _solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Batched 2 x 2 solves A x = b (runs, 2, 2), (runs, 2)."""
+    return np.linalg.solve(A, b[..., None])[..., 0]
+
+
+def acceleration(arm: TwoLinkArm, q, qd, tau, Hm, Cm, Gm, Xc):
+    """q̈ of the arm with the environment mass riding on the end effector (batched)."""
+    H = arm.inertia(q)
+    C = arm.coriolis(q, qd)
+    G = arm.gravity(q)
+    JX = arm.jacobian(q)[:, 0, :]
+    jdq = arm.jdot_qdot(q, qd)[:, 0]
+    X = arm.position(q)[:, 0]
+    Xd = np.einsum("ri,ri->r", JX, qd)
+    M = H + Hm[:, None, None] * np.einsum("ri,rj->rij", JX, JX)
+    rhs = (tau + arm.friction(qd) - np.einsum("rij,rj->ri", C, qd) - G
+           - JX * (Hm * jdq + Cm * Xd + Gm * (X - Xc))[:, None])
+    return _solve2(M, rhs)
+
+
+@functools.lru_cache(maxsize=32)
+def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int):
+    """The plant's RK4 steps over one hold interval and the force sensor, compiled by casadi
+    and mapped over the runs: one call per interval instead of 4·n_rk numpy passes.
+
+    The same equations as :func:`acceleration` (written again from (63) in casadi's algebra;
+    a test holds the two equal, and the numpy one against the sympy derivation).
+    """
+    import casadi as ca
+
+    m1, m2 = arm.link_masses
+    l1, l2 = arm.link_lengths
+    g, cv, tc = arm.g, arm.joint_viscous_friction, arm.joint_coulomb_friction
+    q, qd, tau, env = (ca.SX.sym(n, k) for n, k in (("q", 2), ("qd", 2), ("tau", 2), ("env", 4)))
+    Hm, Cm, Gm, Xc = env[0], env[1], env[2], env[3]
+
+    def parts(q, qd):
+        c1, s1, c2, s2 = ca.cos(q[0]), ca.sin(q[0]), ca.cos(q[1]), ca.sin(q[1])
+        c12, s12 = ca.cos(q[0] + q[1]), ca.sin(q[0] + q[1])
+        JX = ca.vertcat(-(l1 * s1 + l2 * s12), -l2 * s12)
+        jdqX = -l1 * c1 * qd[0] ** 2 - l2 * c12 * (qd[0] + qd[1]) ** 2
+        X, Xd = l1 * c1 + l2 * c12, ca.dot(JX, qd)
+        return c1, c2, s2, c12, JX, jdqX, X, Xd
+
+    def acc(q, qd):
+        c1, c2, s2, c12, JX, jdqX, X, Xd = parts(q, qd)
+        h11 = m2 * l2**2 + 2 * m2 * l1 * l2 * c2 + (m1 + m2) * l1**2
+        h12 = m2 * l2**2 + m2 * l1 * l2 * c2
+        h22 = m2 * l2**2
+        hc = m2 * l1 * l2 * s2
+        Cqd = ca.vertcat(-hc * qd[1] * qd[0] - hc * (qd[0] + qd[1]) * qd[1], hc * qd[0] ** 2)
+        G = ca.vertcat(m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12)
+        Mq = ca.vertcat(ca.horzcat(h11, h12), ca.horzcat(h12, h22)) + Hm * (JX @ JX.T)
+        rhs = (tau - (cv * qd + tc * ca.sign(qd)) - Cqd - G
+               - JX * (Hm * jdqX + Cm * Xd + Gm * (X - Xc)))
+        det = Mq[0, 0] * Mq[1, 1] - Mq[0, 1] * Mq[1, 0]
+        return ca.vertcat(Mq[1, 1] * rhs[0] - Mq[0, 1] * rhs[1],
+                          Mq[0, 0] * rhs[1] - Mq[1, 0] * rhs[0]) / det
+
+    qa, va = q, qd
+    for _ in range(n_rk):
+        k1q, k1v = va, acc(qa, va)
+        k2q = va + 0.5 * hr * k1v
+        k2v = acc(qa + 0.5 * hr * k1q, k2q)
+        k3q = va + 0.5 * hr * k2v
+        k3v = acc(qa + 0.5 * hr * k2q, k3q)
+        k4q = va + hr * k3v
+        k4v = acc(qa + hr * k3q, k4q)
+        qa = qa + hr / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        va = va + hr / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    _, _, _, _, JX, jdqX, X, Xd = parts(q, qd)
+    Fe = -(Hm * (ca.dot(JX, acc(q, qd)) + jdqX) + Cm * Xd + Gm * (X - Xc))
+    step = ca.Function("hold", [q, qd, tau, env], [qa, va]).map(runs)
+    sensor = ca.Function("sensor", [q, qd, tau, env], [Fe]).map(runs)
+    return step, sensor
+
+
+def run_arm(arm: TwoLinkArm, controller: TaskController, *, stiffness: np.ndarray,
+            environment_inertia: float, environment_damping: float, sample_time: float,
+            samples: int, force_delay_samples: int, start=(-0.9, 0.5),
+            noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
+            controller_substeps: int = 1,
+            force_sampling: str = "before-command") -> ArmTrace:
+    """Advance every run of ``controller`` on the arm for ``samples`` samples of t_s."""
+    k_e = np.asarray(stiffness, dtype=float)
+    R, K, ts = k_e.size, int(samples), float(sample_time)
+    d, M = int(force_delay_samples), int(controller_substeps)
+    if d < 0:
+        raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+    if force_sampling not in FORCE_SAMPLING:
+        raise ParameterError(f"must be one of {', '.join(FORCE_SAMPLING)}, got "
+                             f"{force_sampling!r}", parameter="implementation.force_sampling")
+    after = force_sampling == "after-command"
+    if after and d == 0:
+        raise ParameterError("= 0 with force_sampling = \"after-command\" is an algebraic loop "
+                             "(the force would be an input of the command it results from); "
+                             "give a delay of at least 1 sample",
+                             parameter="implementation.force_delay_samples")
+    if M < 1 or substeps < 1 or substeps % M:
+        raise ParameterError(f"the plant's {substeps} RK4 steps per t_s must be a multiple of "
+                             f"controller_substeps = {M}",
+                             parameter="implementation.controller_substeps")
+    rng = np.random.default_rng(seed)
+    Xc, Yc = (float(v) for v in start)
+    Hm = np.full(R, float(environment_inertia))
+    Cm = np.full(R, float(environment_damping))
+    q = np.tile(arm.inverse_kinematics([Xc, Yc]), (R, 1))
+    qd = np.zeros((R, 2))
+
+    def draw(*shape):  # seeded noise, one draw per run
+        return rng.standard_normal((R, *shape))
+
+    tau = np.zeros((R, 2))  # no torque before the first sample
+    h, n_rk = ts / M, substeps // M
+    hr = h / n_rk
+    xs, exp, fs = np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K))
+    taus, qs, qds = np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K, 2))
+    history = None
+    alive = np.ones(R, dtype=bool)
+
+    step, sensor = _casadi_plant(arm, n_rk, hr, R)
+    env = np.vstack([Hm, Cm, k_e, np.full(R, Xc)])
+
+    def force(q, qd, tau):  # F_e,X with the state (q, q̇) and the torque τ held
+        return np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
+
+    with np.errstate(all="ignore"):
+        for k in range(K):
+            qs[:, k], qds[:, k] = q, qd
+            Fe = force(q, qd, tau)  # before-command: at t_k⁻, the torque of the last interval
+            if history is None:  # samples before k = 0: the force at rest, no command yet
+                history = np.tile(Fe[:, None], (1, max(d, 1)))
+            F_meas = history[:, d - 1] if d else Fe
+            F_hat = np.column_stack([F_meas + noise_std * draw(), noise_std * draw()])
+            exp[:, k] = controller.expected(k)
+            Jn_noise = noise_std * draw(2, 2)
+            for s in range(M):
+                pos = arm.position(q) - np.array([Xc, Yc])
+                J = arm.jacobian(q)
+                xdot = np.einsum("rij,rj->ri", J, qd)
+                jdq = arm.jdot_qdot(q, qd)
+                if s == 0:
+                    xs[:, k] = pos
+                v = controller.command(k, s, pos, xdot, F_hat)
+                Jn = J + Jn_noise
+                tau = (np.einsum("rij,rj->ri", arm.inertia(q, estimated=True),
+                                 _solve2(Jn, v - jdq))
+                       + np.einsum("rij,rj->ri", arm.coriolis(q, qd, estimated=True), qd)
+                       + arm.gravity(q, estimated=True)
+                       - np.einsum("rji,rj->ri", Jn, F_hat))
+                if s == 0:
+                    taus[:, k] = tau
+                    if after:  # at t_k with the torque just commanded
+                        Fe = force(q, qd, tau)
+                qT, vT = step(q.T, qd.T, tau.T, env)  # n_rk RK4 steps, torque held
+                q, qd = np.asarray(qT).T, np.asarray(vT).T
+            fs[:, k] = Fe
+            if d:
+                history = np.column_stack([Fe, history[:, :-1]])
+            bad = ~np.all(np.isfinite(q), axis=1) | (
+                np.abs(xs[:, k] - exp[:, k]).max(axis=1) > BOUND)
+            alive &= ~bad
+            if not alive.any():
+                xs[:, k + 1:], exp[:, k + 1:] = np.nan, np.nan
+                break
+            q = np.where(alive[:, None], q, qs[:, k])
+            qd = np.where(alive[:, None], qd, 0.0)
+    return ArmTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive)
