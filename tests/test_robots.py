@@ -259,3 +259,137 @@ def test_signoff_with_a_robot_checks_the_linear_model_against_it(tmp_path, capsy
     from hiac_design.signoff.robot import robot_checks
 
     assert robot_checks(resolve(parse_config("")), [])[0].status == "not applicable"
+
+
+def test_linear_model_agrees_with_the_arm_under_its_plant_convention():
+    """Which convention makes the linear model agree with the arm (docs/models.md 4.3).
+
+    The arm's plant is a held torque integrated accurately: the linear model's
+    plant = "zoh". With it, on the arm without Coulomb friction (the one effect the linear
+    model has no term for), α* agree within one grid step in the three paper environments and
+    the verdicts agree on every cell a 2 s run can decide; plant = "semi-implicit-euler" (a
+    fixed-step simulator's convention) gives verdicts the arm contradicts. With Coulomb
+    friction the arm prefers more admittance in the medium environment than the linear
+    model (a finding, stated in the docs)."""
+    from hiac_design import default_config, resolve
+    from hiac_design.robots.validate import validate_linear_model
+
+    cfg = default_config()
+    base = resolve(cfg).axes[0]
+    step = 1.0 / base.N
+
+    def run(arm, axis):
+        return validate_linear_model(arm, axis, cfg.environment, cfg.adaptation, horizon=2.0,
+                                     target=cfg.target)
+
+    smooth = TwoLinkArm(joint_coulomb_friction=0.0)
+    v = run(smooth, base)
+    assert np.all(np.abs(v.alpha_opt_linear - v.alpha_opt_robot) <= step + 1e-12)
+    assert np.all(v.verdicts_agree)
+    # the undecided cells are exactly the slowly growing ones: 1 <= ρ < 10^(δ/0.5 s)
+    und = ~v.decidable
+    assert und.any() and np.all(v.spectral_radius_linear[und] >= 1.0)
+    assert np.all(v.spectral_radius_linear[und] < 10 ** (0.02 / 0.5))
+    sie = run(smooth, base.with_(plant="semi-implicit-euler"))
+    assert not np.all(sie.verdicts_agree)
+    after = run(smooth, base.with_(force_sampling="after-command"))
+    assert np.all(np.abs(after.alpha_opt_linear - after.alpha_opt_robot) <= step + 1e-12)
+    coulomb = run(TwoLinkArm(), base)
+    assert np.all(coulomb.verdicts_agree)
+    assert coulomb.alpha_opt_robot[1] - coulomb.alpha_opt_linear[1] > step + 1e-12
+
+
+def _ideal_arm():
+    return TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
+                      joint_coulomb_friction=0.0)
+
+
+def test_algorithm_1_online_on_the_arm_learns_the_lqr_gain():
+    """On an arm the computed torque cancels exactly (m̂ = m, no friction, no delay, no
+    noise), Algorithm 1 run online — exploration with K0 until the rank (14), the iteration,
+    the transition (17), the learned gain — learns the ARE's gain (solved independently by
+    the Hamiltonian cross-check of solve_are) to 2 % in the medium and stiff environments,
+    and the gain in force follows (17) exactly: K0 before t_l, K'(t) of transition_gain
+    over T_s, K_k afterwards."""
+    import dataclasses
+
+    from hiac_design import default_config
+    from hiac_design.robots.adaptation import adapt_on_two_link
+    from hiac_design.stage1.adp import transition_gain, transition_noise
+
+    ad = dataclasses.replace(default_config().adaptation, z0=0.1)
+    r = adapt_on_two_link(_ideal_arm(), ad, stiffness=[150.0, 1000.0],
+                          environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
+                          force_delay_samples=0, horizon=5.0)
+    assert r.learned.all() and np.all(r.t_l == 2.0)
+    assert np.all(r.relative_error < 0.02)
+    for i in range(2):
+        K = transition_gain(r.t, K0=ad.K0, Kk=r.results[i].K, t_l=2.0, T_s=2.0)[:, 0]
+        K[r.t < 2.0] = ad.K0[0]
+        np.testing.assert_allclose(r.gain[i], K, rtol=1e-12, atol=1e-9)
+    assert transition_noise(np.array([2.0, 4.0]), v_tl=1.0, t_l=2.0, T_s=2.0).ravel() \
+        == pytest.approx([1.0, 0.0])
+    # after the transition the arm converges to the motion of the LQR gain on it
+    gap = np.abs(r.x - r.x_lqr)
+    end, at = r.t > 4.9, (r.t > 4.0) & (r.t < 4.1)
+    assert np.all(gap[:, end].max(axis=1) < 0.2 * gap[:, at].max(axis=1))
+    assert gap[:, end].max() < 5e-3
+    ds = r.to_dataset()
+    assert {"x", "x_lqr", "x0", "damping", "stiffness", "reference_stiffness"} <= set(ds)
+
+
+def test_held_input_data_are_exact_for_a_held_input():
+    """For a linear system under a held input, the data (13) of held_input_data equal the
+    exact integrals (matrix exponentials of the augmented system, Van Loan) to the
+    trapezoid's accuracy, and Simpson's rule on the samples of u is visibly worse."""
+    import scipy.linalg as sla
+
+    from hiac_design.robots.adaptation import held_input_data
+    from hiac_design.stage1.adp import data_from_samples
+
+    A = np.array([[-1.0, -40.0], [1.0, 0.0]])
+    B = np.array([[1.0], [0.0]])
+    ts, n = 1e-3, 400
+    u = np.sin(30.0 * np.arange(n) * ts)
+    xi = np.zeros((n + 1, 2))
+    exact_xu = np.zeros(2)
+    for k in range(n):  # exact ZOH step and exact ∫ ξ dt over it
+        E = sla.expm(np.block([[A, B * u[k], np.zeros((2, 2))],
+                               [np.zeros((1, 5))],
+                               [np.eye(2), np.zeros((2, 3))]]) * ts)
+        y = E @ np.r_[xi[k], 1.0, 0.0, 0.0]
+        xi[k + 1], exact_xu = y[:2], exact_xu + y[3:] * u[k]
+    d = held_input_data(xi, np.r_[u, 0.0], ts=ts, step=n)
+    assert d.I_xu[0] == pytest.approx(exact_xu, rel=2e-4)
+    s = data_from_samples(np.arange(n + 1) * ts, xi, np.r_[u, 0.0][:, None], interval=n * ts)
+    assert np.max(np.abs(s.I_xu[0] - exact_xu)) > 10 * np.max(np.abs(d.I_xu[0] - exact_xu))
+
+
+def test_algorithm_1_on_the_paper_arm_reports_what_it_could_not_learn(capsys):
+    """On the arm of Table I with the paper's 6-sample force delay and noise, the command line
+    runs Algorithm 1 online; where the learning fails it says why (exit 1, no K), never a
+    number; the default z0 = 1 asks for 1.7 m of motion and says so."""
+    assert main(["adp", "--robot", "two-link", "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["learned"] is False and out["K"] is None and out["relative_error"] is None
+    assert "moved up to" in out["reason"] and out["max_excursion"] > 1.0
+
+
+def test_runs_chunked_on_an_executor_equal_one_batch():
+    from concurrent.futures import ThreadPoolExecutor
+
+    arm = TwoLinkArm()
+    ks, alphas = [20.0, 150.0, 1000.0], [0.5, 0.5, 0.2]
+    one = _stage2(arm, ks=ks, alphas=alphas, horizon=1.0)
+    from hiac_design import default_config
+    from hiac_design.robots.simulate import simulate_two_link
+
+    ref = default_config().reference
+    with ThreadPoolExecutor(2) as ex:
+        two = simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+                                Lp=1e6, Lv=500.0, environment_inertia=0.1,
+                                environment_damping=1.0, sample_time=1e-3, period=0.02,
+                                force_delay_samples=6, horizon=1.0,
+                                reference=(ref.U, ref.V[0], ref.z0), chunk_size=2, executor=ex)
+    np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
+    np.testing.assert_array_equal(two.stable, one.stable)

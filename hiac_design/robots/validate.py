@@ -25,8 +25,7 @@ from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .base import axis_parameters
 from .simulate import GROWTH as GROWTH_VISIBLE
-from .simulate import WINDOW
-from .simulate import simulate_two_link
+from .simulate import WINDOW, simulate_two_link
 from .two_link import TwoLinkArm
 
 __all__ = ["Validation", "validate_linear_model"]

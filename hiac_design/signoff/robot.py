@@ -3,8 +3,9 @@
 With a ``[robot]`` section the sign-off runs the configured environment on the robot in the
 time domain over every duty cycle j/N (the target and α of the design) and puts it beside the
 linear per-axis model with the robot's m, m̂ and b: the check passes when α* of both are
-within one grid step and their stability verdicts are equal at every α. The robot's time
-response at the chosen α is a figure.
+within one grid step and their stability verdicts are equal at every α a run of the horizon
+can decide (see :mod:`hiac_design.robots.validate`). The robot's time response at the chosen
+α is a figure.
 """
 
 from __future__ import annotations
@@ -56,10 +57,14 @@ def robot_checks(design: Design, figures: list) -> list[Check]:
     figures.append(("robot_response.png", "X − x_ref of the two-link arm in the time domain "
                     "at the chosen α", ax.figure))
     bad = [f"{a:g}" for a, ok in zip(v.alpha, v.verdicts_agree[0], strict=True) if not ok]
+    slow = [f"{a:g}" for a, ok in zip(v.alpha, v.decidable[0], strict=True) if not ok]
     return [Check(NAME, agree and close, abs(a_lin - a_rob) if close else None,
                   "|α*_linear − α*_robot| <= one grid step and equal verdicts at every α", WHY,
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}); "
                          f"the arm's axis: m = {v.axis.robot_inertia:.4g} kg, m̂ = "
                          f"{v.axis.inertia_estimate:.4g} kg, b = {v.axis.viscous_friction:.4g} "
                          "N·s/m" + (f"; verdicts differ at α = {', '.join(bad)}" if bad
-                                    else "; verdicts agree at every α"))]
+                                    else "; verdicts agree at every decidable α")
+                         + (f"; undecided by a {design.horizon:g} s run (linear ρ in [1, "
+                            f"10^(δ/0.5 s)), growth too slow to see): α = {', '.join(slow)}"
+                            if slow else ""))]
