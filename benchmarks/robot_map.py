@@ -5,7 +5,7 @@
 The map of the paper's three environments x 21 duty cycles (63 runs of 2 s, the Section 4.2
 target, noise off) is simulated as one batch (every run advances together) and, as the
 baseline in the same run, run by run (one ``simulate_two_link`` call per run, timed on a
-seeded subset and scaled). ``--full`` also times the 161 x 21 map of Fig. 11(a)'s
+seeded subset and scaled), and once more in two chunks on a 2-process pool. ``--full`` also times the 161 x 21 map of Fig. 11(a)'s
 stiffness grid in one batch. Final line: one JSON object.
 """
 
@@ -56,6 +56,20 @@ def main() -> None:
            "max_rel_error": err, "horizon": horizon}
     print(f"63-run map: {batch_s:.1f} s batched; run by run {loop_s:.1f} s (scaled from "
           f"{len(pick)} runs); batch equals single runs to {err:.1e}")
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2) as ex:
+        t0 = time.perf_counter()
+        par = simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+                                Lp=1e6, Lv=500.0, environment_inertia=0.1,
+                                environment_damping=1.0, sample_time=1e-3, period=0.02,
+                                force_delay_samples=6, horizon=horizon,
+                                reference=(ref.U, ref.V[0], ref.z0), chunk_size=32,
+                                executor=ex)
+        out["seconds_63_two_processes"] = time.perf_counter() - t0
+    assert np.array_equal(par.stable, batch.stable)
+    print(f"63-run map on 2 processes (chunks of 32): {out['seconds_63_two_processes']:.1f} s "
+          "(includes starting the workers)")
     if args.full:
         Q2, R = 3e4, 1.0
         kd = np.linspace(10.0, 170.0, 161)
