@@ -6,7 +6,8 @@ The map of the paper's three environments x 21 duty cycles (63 runs of 2 s, the 
 target, noise off) is simulated as one batch (every run advances together) and, as the
 baseline in the same run, run by run (one ``simulate_two_link`` call per run, timed on a
 seeded subset and scaled), and once more in two chunks on a 2-process pool. ``--full``
-also times the 161 x 21 map of Fig. 11(a)'s stiffness grid in one batch. Final line: one JSON object.
+also times the 161 x 21 map of Fig. 11(a)'s stiffness grid in one batch. Final line: one
+JSON object.
 """
 
 from __future__ import annotations
