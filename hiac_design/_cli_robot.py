@@ -15,7 +15,7 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
     from ._outputs import check_file
     from .robots.settings import RobotSettings
-    from .robots.simulate import simulate_two_link
+    from .robots.simulate import simulate_robot
 
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
@@ -26,17 +26,19 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     robot = settings.build()
     design = _design(cfg, alpha=args.alpha)
     if design.n != 1:
-        raise ParameterError("the robot's environment (64) is along X: give a 1-DOF "
+        raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
                              "configuration for it", parameter="environment")
     ax = design.axes[0]
     im = cfg.implementation
-    runs = simulate_two_link(
+    runs = simulate_robot(
         robot, stiffness=[ax.Gm], alphas=[design.alpha], target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref),
         Lp=ax.Lp, Lv=ax.Lv, environment_inertia=ax.Hm, environment_damping=ax.Cm,
         sample_time=im.sample_time, period=design.period,
         force_delay_samples=im.force_delay_samples, horizon=design.horizon,
         reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
-        seed=args.seed or settings.seed)
+        seed=args.seed or settings.seed, q0=settings.configuration(robot),
+        axis=settings.axis_index(robot), controller_substeps=im.controller_substeps,
+        force_sampling=im.force_sampling, substeps=_substeps(robot, im.controller_substeps))
     stable = bool(runs.stable[0])
     if args.netcdf:
         runs.to_dataset().to_netcdf(args.netcdf, engine="netcdf4")
@@ -45,16 +47,25 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
 
         cols = np.column_stack([runs.t, runs.x[0], runs.x_ref[0], runs.force[0],
                                 runs.torque[0]])
-        np.savetxt(args.csv, cols, delimiter=",", comments="",
-                   header="t, x_X, x_Y, x_ref, F_e, tau1, tau2")
+        header = (["t"] + [f"x_{a}" for a in runs.task_axes] + ["x_ref", "F_e"]
+                  + [f"tau{j + 1}" for j in range(runs.torque.shape[2])])
+        np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
     payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
-               "t": runs.t, "x": runs.x[0, :, 0], "x_ref": runs.x_ref[0],
+               "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
                "robot": settings.kind, "environment_stiffness": ax.Gm,
                "noise_std": settings.noise_std, "seed": args.seed or settings.seed}
     J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
-    _emit(args, payload, f"{settings.kind} arm, stage 2 at α = {runs.alpha[0]:g}, "
+    _emit(args, payload, f"{settings.kind} robot, stage 2 at α = {runs.alpha[0]:g}, "
                          f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
     return EXIT_OK if stable else EXIT_FAILED
+
+
+def _substeps(robot, M: int) -> int:
+    """RK4 steps per t_s: 10 for the arm; 2 per controller step for a URDF robot (its
+    plant runs in Python, run by run; a test holds that against DOP853)."""
+    from .robots.two_link import TwoLinkArm
+
+    return 10 if isinstance(robot, TwoLinkArm) else 2 * M
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
@@ -117,8 +128,10 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg)
     axis = design.one_axis("validate")
     v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation,
-                              start=settings.start, horizon=design.horizon,
-                              target=cfg.target)
+                              start=settings.start, q0=settings.configuration(robot),
+                              task_axis=settings.task_axis, horizon=design.horizon,
+                              target=cfg.target,
+                              substeps=_substeps(robot, 1))
     if args.plot:
         import matplotlib
 
@@ -151,7 +164,8 @@ def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     ax = axis_parameters(robot, q0, axis=args.axis or settings.task_axis)
     payload = {"robot_inertia": ax.robot_inertia, "inertia_estimate": ax.inertia_estimate,
                "viscous_friction": ax.viscous_friction, "q0": list(ax.q0),
-               "frame": "end effector (X, Y)", "axis": ax.axis, "robot": settings.kind,
+               "frame": getattr(robot, "frame", "end effector (X, Y)"), "axis": ax.axis,
+               "robot": settings.kind,
                "position": robot.position(q0), "implementation_toml": ax.implementation_toml()}
     text = (f"{settings.kind} along {ax.axis} at q0 = {[round(v, 4) for v in ax.q0]} "
             f"(end effector at {robot.position(q0).round(4).tolist()} m):\n"

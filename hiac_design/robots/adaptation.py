@@ -31,7 +31,7 @@ from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank
-from .loop import run_arm
+from .loop import run_robot
 from .two_link import TwoLinkArm
 
 __all__ = ["ArmAdaptation", "adapt_on_two_link", "exploration_time", "held_input_data"]
@@ -335,7 +335,7 @@ def adapt_on_two_link(arm: TwoLinkArm, adaptation: Adaptation, *, stiffness,
     kk = np.concatenate([ks, ks])
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
                      adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn)
-    tr = run_arm(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
+    tr = run_robot(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
                  environment_damping=environment_damping, sample_time=ts, samples=Kn,
                  force_delay_samples=force_delay_samples, start=start, noise_std=noise_std,
                  seed=seed, substeps=substeps, controller_substeps=controller_substeps,

@@ -37,7 +37,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from .two_link import TwoLinkArm
 
-__all__ = ["ArmTrace", "TaskController", "acceleration", "run_arm"]
+__all__ = ["ArmTrace", "TaskController", "acceleration", "run_robot"]
 
 BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
 FORCE_SAMPLING = ("before-command", "after-command")
@@ -145,13 +145,41 @@ def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int):
     return step, sensor
 
 
-def run_arm(arm: TwoLinkArm, controller: TaskController, *, stiffness: np.ndarray,
-            environment_inertia: float, environment_damping: float, sample_time: float,
-            samples: int, force_delay_samples: int, start=(-0.9, 0.5),
-            noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
-            controller_substeps: int = 1,
-            force_sampling: str = "before-command") -> ArmTrace:
-    """Advance every run of ``controller`` on the arm for ``samples`` samples of t_s."""
+def _plant(robot, n_rk: int, hr: float, runs: int, axis: int):
+    """(step, sensor) of the robot's plant, both on row-major batches (runs, n)."""
+    if isinstance(robot, TwoLinkArm):
+        if axis != 0:
+            raise ParameterError("the arm's environment (64) is along X",
+                                 parameter="robot.axis")
+        step, sensor = _casadi_plant(robot, n_rk, hr, runs)
+
+        def hold(q, qd, tau, env):
+            qT, vT = step(q.T, qd.T, tau.T, env)
+            return np.asarray(qT).T, np.asarray(vT).T
+
+        return hold, lambda q, qd, tau, env: np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
+    return robot.plant(steps=n_rk, h=hr, axis=axis)
+
+
+# the null space of a redundant robot's task holds q0 with this joint stiffness and damping
+# (per unit of estimated inertia: 5 rad/s, critically damped)
+NULL_STIFFNESS, NULL_DAMPING = 25.0, 10.0
+
+
+def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
+              environment_inertia: float, environment_damping: float, sample_time: float,
+              samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
+              axis: int = 0, noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
+              controller_substeps: int = 1,
+              force_sampling: str = "before-command") -> ArmTrace:
+    """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
+
+    ``q0`` is the start configuration (default for the arm: ``start`` by inverse
+    kinematics); the environment acts along task axis ``axis`` and is at rest at q0.
+    A redundant robot (J with fewer rows than joints) gets the operational-space form of the
+    computed torque, τ = Ĵᵀ Λ̂ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂ + (I − Ĵᵀ J̄ᵀ) Ĥ τ₀, with
+    J̄ = Ĥ⁻¹ Ĵᵀ Λ̂ and τ₀ = −NULL_STIFFNESS (q − q0) − NULL_DAMPING q̇ holding the null space.
+    """
     k_e = np.asarray(stiffness, dtype=float)
     R, K, ts = k_e.size, int(samples), float(sample_time)
     d, M = int(force_delay_samples), int(controller_substeps)
@@ -171,28 +199,51 @@ def run_arm(arm: TwoLinkArm, controller: TaskController, *, stiffness: np.ndarra
                              f"controller_substeps = {M}",
                              parameter="implementation.controller_substeps")
     rng = np.random.default_rng(seed)
-    Xc, Yc = (float(v) for v in start)
+    q_start = np.asarray(robot.inverse_kinematics(start) if q0 is None else q0, dtype=float)
+    n = robot.dof
+    if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
+        raise ParameterError(f"must be {n} finite joint angles", parameter="robot.q0")
+    p0 = np.asarray(robot.position(q_start), dtype=float)
+    nt = p0.size
     Hm = np.full(R, float(environment_inertia))
     Cm = np.full(R, float(environment_damping))
-    q = np.tile(arm.inverse_kinematics([Xc, Yc]), (R, 1))
-    qd = np.zeros((R, 2))
+    q = np.tile(q_start, (R, 1))
+    qd = np.zeros((R, n))
+    redundant = nt < n
 
     def draw(*shape):  # seeded noise, one draw per run
         return rng.standard_normal((R, *shape))
 
-    tau = np.zeros((R, 2))  # no torque before the first sample
+    tau = np.zeros((R, n))  # no torque before the first sample
     h, n_rk = ts / M, substeps // M
     hr = h / n_rk
-    xs, exp, fs = np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K))
-    taus, qs, qds = np.empty((R, K, 2)), np.empty((R, K, 2)), np.empty((R, K, 2))
+    xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
+    taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))
     history = None
     alive = np.ones(R, dtype=bool)
 
-    step, sensor = _casadi_plant(arm, n_rk, hr, R)
-    env = np.vstack([Hm, Cm, k_e, np.full(R, Xc)])
+    hold, sensor = _plant(robot, n_rk, hr, R, axis)
+    env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis])])
 
-    def force(q, qd, tau):  # F_e,X with the state (q, q̇) and the torque τ held
-        return np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
+    def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
+        return sensor(q, qd, tau, env)
+
+    def torque(q, qd, J, jdq, v, F_hat):
+        Hh = robot.inertia(q, estimated=True)
+        nle = (np.einsum("rij,rj->ri", robot.coriolis(q, qd, estimated=True), qd)
+               + robot.gravity(q, estimated=True))
+        if not redundant:
+            return (np.einsum("rij,rj->ri", Hh, np.linalg.solve(J, (v - jdq)[..., None])[..., 0])
+                    + nle - np.einsum("rji,rj->ri", J, F_hat))
+        HiJt = np.linalg.solve(Hh, np.swapaxes(J, 1, 2))          # Ĥ⁻¹ Ĵᵀ
+        Lam = np.linalg.inv(J @ HiJt)                              # Λ̂
+        Jbar = HiJt @ Lam                                          # J̄
+        tau0 = np.einsum("rij,rj->ri", Hh,
+                         -NULL_STIFFNESS * (q - q_start) - NULL_DAMPING * qd)
+        null = tau0 - np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri",
+                                                          np.swapaxes(Jbar, 1, 2), tau0))
+        return (np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri", Lam, v - jdq)
+                          - F_hat) + nle + null)
 
     with np.errstate(all="ignore"):
         for k in range(K):
@@ -201,29 +252,25 @@ def run_arm(arm: TwoLinkArm, controller: TaskController, *, stiffness: np.ndarra
             if history is None:  # samples before k = 0: the force at rest, no command yet
                 history = np.tile(Fe[:, None], (1, max(d, 1)))
             F_meas = history[:, d - 1] if d else Fe
-            F_hat = np.column_stack([F_meas + noise_std * draw(), noise_std * draw()])
+            F_hat = noise_std * draw(nt) if nt != 2 else np.column_stack(
+                [noise_std * draw(), noise_std * draw()])  # (the arm's draw order)
+            F_hat[:, axis] += F_meas
             exp[:, k] = controller.expected(k)
-            Jn_noise = noise_std * draw(2, 2)
+            Jn_noise = noise_std * draw(nt, n)
             for s in range(M):
-                pos = arm.position(q) - np.array([Xc, Yc])
-                J = arm.jacobian(q)
+                pos = robot.position(q) - p0
+                J = robot.jacobian(q)
                 xdot = np.einsum("rij,rj->ri", J, qd)
-                jdq = arm.jdot_qdot(q, qd)
+                jdq = robot.jdot_qdot(q, qd)
                 if s == 0:
                     xs[:, k] = pos
                 v = controller.command(k, s, pos, xdot, F_hat)
-                Jn = J + Jn_noise
-                tau = (np.einsum("rij,rj->ri", arm.inertia(q, estimated=True),
-                                 _solve2(Jn, v - jdq))
-                       + np.einsum("rij,rj->ri", arm.coriolis(q, qd, estimated=True), qd)
-                       + arm.gravity(q, estimated=True)
-                       - np.einsum("rji,rj->ri", Jn, F_hat))
+                tau = torque(q, qd, J + Jn_noise, jdq, v, F_hat)
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded
                         Fe = force(q, qd, tau)
-                qT, vT = step(q.T, qd.T, tau.T, env)  # n_rk RK4 steps, torque held
-                q, qd = np.asarray(qT).T, np.asarray(vT).T
+                q, qd = hold(q, qd, tau, env)  # n_rk RK4 steps, torque held
             fs[:, k] = Fe
             if d:
                 history = np.column_stack([Fe, history[:, :-1]])

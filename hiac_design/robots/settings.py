@@ -1,9 +1,12 @@
 """The ``[robot]`` section of a configuration: which robot is in the loop, and its parameters.
 
 ``kind = "two-link"``: the arm of Section 4 (Table I defaults for every key left out).
-``kind = "urdf"``: a robot from a URDF description (``model`` or ``path``, ``frame``, ``q0``,
-``axis``, ``task``) — read and validated here; the rigid-body library behind it is not part
-of this release, so commands that need it say so.
+``kind = "urdf"``: a robot from a URDF description through Pinocchio (:mod:`.urdf`):
+``model`` (a packaged robot: "panda") or ``path``, ``frame`` (default: the packaged robot's
+end-effector frame, for the Panda its hand), ``q0`` or ``position`` (the frame's position, by
+inverse kinematics from the ready pose; default: the ready pose), ``axis`` (default "z"),
+``task``, ``mass_scale`` of the estimated model (0.95) or ``estimated_path`` (a second URDF),
+and the joint friction (default: the URDF's damping, no Coulomb friction).
 """
 
 from __future__ import annotations
@@ -20,9 +23,8 @@ from ..params import _Section
 __all__ = ["KINDS", "RobotSettings"]
 
 KINDS = ("two-link", "urdf")
-_TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "joint_viscous_friction",
-             "joint_coulomb_friction", "start")
-_URDF = ("model", "path", "frame", "q0", "task")
+_TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start")
+_URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path")
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +47,9 @@ class RobotSettings(_Section):
     frame: str | None = None
     q0: tuple[float, ...] | None = None
     task: str = "position"
+    position: tuple[float, float, float] | None = None
+    mass_scale: float | None = None
+    estimated_path: str | None = None
 
     def __post_init__(self) -> None:
         k = self.key
@@ -58,6 +63,19 @@ class RobotSettings(_Section):
                 raise ParameterError(f"is a key of kind = "
                                      f"\"{'urdf' if self.kind == 'two-link' else 'two-link'}\""
                                      f", not of {self.kind!r}", parameter=k(name))
+        if self.kind == "urdf" and self.model is None and self.path is None:
+            object.__setattr__(self, "model", "panda")
+        if self.model is not None and self.path is not None:
+            raise ParameterError("give model or path, not both", parameter=k("path"))
+        if self.q0 is not None and self.position is not None:
+            raise ParameterError("give q0 or position, not both", parameter=k("position"))
+        if self.position is not None:
+            object.__setattr__(self, "position", tuple(float(x) for x in as_vector(
+                self.position, name=k("position"), size=3)))
+        if self.mass_scale is not None:
+            object.__setattr__(self, "mass_scale", as_scalar(self.mass_scale,
+                                                             name=k("mass_scale"), low=0.0,
+                                                             low_open=True))
         for name in ("link_masses", "estimated_link_masses", "link_lengths", "start"):
             v = getattr(self, name)
             if v is not None:
@@ -75,13 +93,25 @@ class RobotSettings(_Section):
                                                  as_vector(self.q0, name=k("q0"))))
 
     def build(self):
-        """The robot object (:class:`~hiac_design.robots.two_link.TwoLinkArm`)."""
+        """The robot object: a :class:`~.two_link.TwoLinkArm` or a :class:`~.urdf.UrdfRobot`."""
+        if self.kind == "urdf":
+            from .urdf import UrdfRobot
+
+            kw = {"task": self.task, "joint_coulomb_friction": self.joint_coulomb_friction or 0.0,
+                  "joint_viscous_friction": self.joint_viscous_friction,
+                  "estimated_path": self.estimated_path}
+            if self.mass_scale is not None:
+                kw["mass_scale"] = self.mass_scale
+            if self.frame is not None:
+                kw["frame"] = self.frame
+            if self.model is not None:
+                return UrdfRobot.packaged(self.model, **kw)
+            if self.frame is None:
+                raise ParameterError("names the end-effector frame of the URDF; give it",
+                                     parameter=self.key("frame"))
+            return UrdfRobot(path=self.path, **kw)
         from .two_link import TwoLinkArm
 
-        if self.kind == "urdf":
-            raise NotApplicableError(
-                "URDF robots need a rigid-body dynamics library that this release does not "
-                "ship yet; use kind = \"two-link\"", parameter="robot.kind")
         kw = {n: getattr(self, n) for n in ("link_masses", "estimated_link_masses",
                                            "link_lengths", "joint_viscous_friction",
                                            "joint_coulomb_friction")
@@ -89,10 +119,29 @@ class RobotSettings(_Section):
         return TwoLinkArm(**kw)
 
     def configuration(self, robot) -> np.ndarray:
-        """q0: the configured joint angles, or the start point by inverse kinematics."""
+        """q0: the configured joint angles, or the start point (the frame's position) by
+        inverse kinematics, or (URDF) the packaged robot's ready pose."""
         if self.q0 is not None:
-            return np.asarray(self.q0, dtype=float)
+            q = np.asarray(self.q0, dtype=float)
+            if q.shape != (robot.dof,):
+                raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
+                                     parameter=self.key("q0"))
+            return q
+        if self.kind == "urdf":
+            if self.position is not None:
+                return robot.inverse_kinematics(self.position)
+            if robot.q_ready is None:
+                raise ParameterError("give q0 or position for this URDF",
+                                     parameter=self.key("q0"))
+            return np.asarray(robot.q_ready, dtype=float)
         return robot.inverse_kinematics(self.start)
+
+    def axis_index(self, robot) -> int:
+        """The index of the task axis among the robot's task axes."""
+        if self.task_axis not in robot.task_axes:
+            raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got "
+                                 f"{self.task_axis!r}", parameter=self.key("axis"))
+        return robot.task_axes.index(self.task_axis)
 
     @property
     def task_axis(self) -> str:

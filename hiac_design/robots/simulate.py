@@ -22,10 +22,10 @@ import scipy.linalg as sla
 
 from .._validate import samples_per
 from ..exceptions import ParameterError
-from .loop import run_arm
+from .loop import run_robot
 from .two_link import TwoLinkArm
 
-__all__ = ["RobotRuns", "simulate_two_link"]
+__all__ = ["RobotRuns", "simulate_robot", "simulate_two_link"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -48,6 +48,8 @@ class RobotRuns:
     q: np.ndarray          # (runs, K, 2)
     qd: np.ndarray         # (runs, K, 2)
     details: dict = field(default_factory=dict)
+    axis: int = 0                     # the task axis the environment acts along
+    task_axes: tuple = ("X", "Y")
 
     def to_dataset(self):
         """The runs as a labelled :class:`xarray.Dataset` (netCDF- and CSV-ready)."""
@@ -57,8 +59,9 @@ class RobotRuns:
             {"x": (("run", "t", "task"), self.x), "x_ref": (("run", "t"), self.x_ref),
              "force": (("run", "t"), self.force), "torque": (("run", "t", "joint"), self.torque),
              "J2": ("run", self.J2), "stable": ("run", self.stable)},
-            coords={"run": np.arange(len(self.J2)), "t": self.t, "task": ["X", "Y"],
-                    "joint": [1, 2], "environment_stiffness": ("run", self.stiffness),
+            coords={"run": np.arange(len(self.J2)), "t": self.t, "task": list(self.task_axes),
+                    "joint": np.arange(1, self.q.shape[2] + 1),
+                    "environment_stiffness": ("run", self.stiffness),
                     "alpha": ("run", self.alpha)},
             attrs={k: str(v) for k, v in self.details.items()})
 
@@ -69,12 +72,12 @@ class RobotRuns:
         if ax is None:
             _, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
         for i in range(len(self.J2)):
-            e = self.x[i, :, 0] - self.x_ref[i]
+            e = self.x[i, :, self.axis] - self.x_ref[i]
             ax.plot(self.t, e, ls="-" if self.stable[i] else "--",
                     label=f"k_e = {self.stiffness[i]:g}, α = {self.alpha[i]:g}"
                           + ("" if self.stable[i] else " (unstable)"))
         ax.set_xlabel("t [s]")
-        ax.set_ylabel("X − x_ref [m]")
+        ax.set_ylabel(f"{self.task_axes[self.axis]} − x_ref [m]")
         ax.legend(fontsize=7)
         return ax
 
@@ -83,16 +86,18 @@ class _Switching:
     """Stage 2 per task axis (docs/models.md, section 2): impedance in the first N_i samples of
     each period, admittance after; the desired trajectory by semi-implicit Euler every h."""
 
-    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h):
+    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h, nt=2, axis=0):
         self.N, self.Ni, self.Lp, self.Lv, self.x0, self.h = N, Ni, Lp, Lv, x0, h
         self.hd, self.cd, self.kd, self.kdr = (v[:, None] for v in target)
-        self.Eref, self.ref = Eref, ref0
-        self.p, self.pv = np.zeros((R, 2)), np.zeros((R, 2))  # x_d from the start point
+        self.Eref, self.ref, self.nt, self.axis = Eref, ref0, nt, axis
+        self.p, self.pv = np.zeros((R, nt)), np.zeros((R, nt))  # x_d from the start point
 
     def expected(self, k):
         xr = self.ref[:, 0].copy()  # the ideal trajectory (38) at t_k, then advance it
         self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
-        return np.column_stack([xr, np.zeros_like(xr)])
+        out = np.zeros((len(xr), self.nt))
+        out[:, self.axis] = xr
+        return out
 
     def command(self, k, s, pos, xdot, F_hat):
         x0 = self.x0(k, s)
@@ -108,15 +113,19 @@ class _Switching:
         return np.where(imp, v_i, v_a)
 
 
-def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float, ...],
+def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       Lp: float, Lv: float, environment_inertia: float,
                       environment_damping: float, sample_time: float, period: float,
                       force_delay_samples: int, horizon: float, reference,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
-                      executor=None) -> RobotRuns:
-    """Stage 2 on the arm for every (stiffness, α) pair (see the module notes).
+                      executor=None, q0=None, axis: int = 0) -> RobotRuns:
+    """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
+
+    ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
+    start configuration (the arm's default: ``start`` by inverse kinematics) and ``axis`` the
+    index of the task axis the environment acts along (the arm: 0, X; the Panda's z: 2).
 
     Parameters
     ----------
@@ -144,7 +153,7 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
                         horizon=horizon, reference=reference, start=start,
                         noise_std=noise_std, seed=seed, substeps=substeps,
                         controller_substeps=controller_substeps,
-                        force_sampling=force_sampling)
+                        force_sampling=force_sampling, q0=q0, axis=axis)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -168,15 +177,13 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     Hm = np.full(R, float(environment_inertia))
     # ideal trajectory (38) on X with G_m = k_e, exact per sample, and the exosystem
     qz = Ur.shape[0]
-    Eref = np.empty((R, 2 + qz, 2 + qz))
-    for i in range(R):
-        Ht = Hd[i] + Hm[i]
-        A = np.zeros((2 + qz, 2 + qz))
-        A[0, 1] = 1.0
-        A[1, 0], A[1, 1] = -(Kd[i] + k[i]) / Ht, -(Cd[i] + environment_damping) / Ht
-        A[1, 2:] = Kdr[i] * Vr / Ht
-        A[2:, 2:] = Ur
-        Eref[i] = sla.expm(A * ts)
+    A = np.zeros((R, 2 + qz, 2 + qz))
+    Ht = Hd + Hm
+    A[:, 0, 1] = 1.0
+    A[:, 1, 0], A[:, 1, 1] = -(Kd + k) / Ht, -(Cd + environment_damping) / Ht
+    A[:, 1, 2:] = (Kdr / Ht)[:, None] * Vr
+    A[:, 2:, 2:] = Ur
+    Eref = sla.expm(A * ts)  # one batched call for every run
     ref0 = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
     h = ts / M
     Ez = [sla.expm(Ur * (s * h)) for s in range(M)]
@@ -186,19 +193,22 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
     for j in range(1, K):
         Z[j] = E1 @ Z[j - 1]
 
-    def x0(kk, s):  # x0 = [V_r z(t_k + s h), 0]
-        return np.array([Vr @ (Ez[s] @ Z[kk]), 0.0])[None, :]
+    nt = len(arm.task_axes)
+    e_axis = np.eye(nt)[axis]
+
+    def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
+        return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
 
     ctrl = _Switching(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=Lp, Lv=Lv, x0=x0,
-                      Eref=Eref, ref0=ref0, h=h)
-    tr = run_arm(arm, ctrl, stiffness=k, environment_inertia=environment_inertia,
-                 environment_damping=environment_damping, sample_time=ts, samples=K,
-                 force_delay_samples=force_delay_samples, start=start, noise_std=noise_std,
-                 seed=seed, substeps=substeps, controller_substeps=M,
-                 force_sampling=force_sampling)
-    xs, xr, alive = tr.x, tr.expected[:, :, 0], tr.alive
+                      Eref=Eref, ref0=ref0, h=h, nt=nt, axis=axis)
+    tr = run_robot(arm, ctrl, stiffness=k, environment_inertia=environment_inertia,
+                   environment_damping=environment_damping, sample_time=ts, samples=K,
+                   force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
+                   noise_std=noise_std, seed=seed, substeps=substeps, controller_substeps=M,
+                   force_sampling=force_sampling)
+    xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
-    err = xs[:, :, 0] - xr
+    err = xs[:, :, axis] - xr
     growing = np.zeros(R, dtype=bool)
     if K >= 2 * W:
         with np.errstate(invalid="ignore"):  # a diverged run's windows are NaN: unstable
@@ -211,7 +221,8 @@ def simulate_two_link(arm: TwoLinkArm, *, stiffness, alphas, target: tuple[float
                      {"sample_time": ts, "period": period,
                       "force_delay_samples": int(force_delay_samples), "substeps": substeps,
                       "controller_substeps": M, "force_sampling": force_sampling,
-                      "noise_std": noise_std, "seed": seed, "start": tuple(start)})
+                      "noise_std": noise_std, "seed": seed, "start": tuple(start)},
+                     axis, tuple(arm.task_axes))
 
 
 def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw) -> RobotRuns:
@@ -224,7 +235,7 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
     size = int(chunk_size) if chunk_size else 64
     if size < 1:
         raise ParameterError("must be >= 1", parameter="chunk_size")
-    futures = [executor.submit(simulate_two_link, arm, stiffness=k[i:i + size],
+    futures = [executor.submit(simulate_robot, arm, stiffness=k[i:i + size],
                                alphas=a[i:i + size], target=tuple(v[i:i + size] for v in tg),
                                seed=seed + j, **kw)
                for j, i in enumerate(range(0, R, size))]
@@ -235,4 +246,7 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
     details = dict(parts[0].details, seed=seed, chunk_size=size)
     return RobotRuns(cat["stiffness"], cat["alpha"], cat["J2"], cat["stable"], parts[0].t,
                      cat["x"], cat["x_ref"], cat["force"], cat["torque"], cat["q"], cat["qd"],
-                     details)
+                     details, parts[0].axis, parts[0].task_axes)
+
+
+simulate_two_link = simulate_robot  # the arm's name for it (the arm is the default robot)

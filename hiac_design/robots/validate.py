@@ -26,7 +26,6 @@ from ..stage2.switched import Verdict
 from .base import axis_parameters
 from .simulate import GROWTH as GROWTH_VISIBLE
 from .simulate import WINDOW, simulate_two_link
-from .two_link import TwoLinkArm
 
 __all__ = ["Validation", "validate_linear_model"]
 
@@ -106,18 +105,23 @@ class Validation:
         return ax
 
 
-def validate_linear_model(robot: TwoLinkArm, axis: AxisModel, environment: Environment,
-                          adaptation: Adaptation, *, start=(-0.9, 0.5),
+def validate_linear_model(robot, axis: AxisModel, environment: Environment,
+                          adaptation: Adaptation, *, start=(-0.9, 0.5), q0=None,
+                          task_axis: str | None = None,
                           stiffness=(20.0, 150.0, 1000.0), alphas=None,
                           horizon: float = 2.0, target: Target | None = None,
                           substeps: int = 10) -> Validation:
     """The duty-cycle choice of the linear model beside the arm's (see the module notes).
 
     ``axis`` gives the implementation settings (t_s, δ, d, gains, the reference, the
-    environment's inertia and damping); its m, m̂ and b are replaced by the robot's.
+    environment's inertia and damping); its m, m̂ and b are replaced by the robot's along
+    ``task_axis`` (default: the robot's first task axis) at ``q0`` (default: ``start`` by
+    inverse kinematics).
     """
-    q0 = robot.inverse_kinematics(start)
-    ap = axis_parameters(robot, q0, axis="X")
+    if q0 is None:
+        q0 = robot.inverse_kinematics(start)
+    task_axis = task_axis or robot.task_axes[0]
+    ap = axis_parameters(robot, q0, axis=task_axis)
     base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     if target is None:
@@ -137,7 +141,8 @@ def validate_linear_model(robot: TwoLinkArm, axis: AxisModel, environment: Envir
         target=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
         Lp=base.Lp, Lv=base.Lv, environment_inertia=base.Hm, environment_damping=base.Cm,
         sample_time=base.ts, period=base.N * base.ts, force_delay_samples=base.d,
-        horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, noise_std=0.0,
+        horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, q0=q0,
+        axis=robot.task_axes.index(task_axis), noise_std=0.0,
         substeps=substeps * base.substeps, controller_substeps=base.substeps,
         force_sampling=base.force_sampling)
     J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)

@@ -1,0 +1,304 @@
+"""URDF robots through Pinocchio: any serial robot behind the robot interface of :mod:`.base`.
+
+Why Pinocchio: it is the field's standard rigid-body dynamics library (CRBA, RNEA, ABA, frame
+Jacobians and their derivatives, all analytic), maintained, and on the package index as a wheel
+(``pin``) with no run-time download; the Franka Panda's description comes packaged too
+(``example-robot-data``). Nothing here fetches anything.
+
+The model: the URDF's joints (``locked`` ones — for the Panda its two finger joints — are
+fixed at their reference value), the joint friction τ_f = −(c_v q̇ + τ_c sign q̇) (c_v from
+the URDF's ``<dynamics damping>`` unless configured), and the estimated model of the
+controller: every link's mass and rotational inertia scaled by ``mass_scale`` (0.95 as the
+paper's m̂_i), or a second URDF. The task is the translation of ``frame`` in world-aligned
+axes (x, y, z): a position task, J the 3 x n translational frame Jacobian; ``task = "pose"``
+adds the rotation (6 x n, axes x, y, z, rx, ry, rz).
+
+References
+----------
+.. [1] J. Carpentier et al., "The Pinocchio C++ library", IEEE/SICE SII 2019.
+.. [2] O. Khatib, "A unified approach for motion and force control of robot manipulators:
+   the operational space formulation", IEEE J. Robotics and Automation 3(1), 1987.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import NotApplicableError, ParameterError
+
+__all__ = ["PACKAGED", "UrdfRobot", "packaged_urdf"]
+
+# packaged robots: (distribution, path inside it, end-effector frame, joints to lock, q0)
+PACKAGED = {
+    "panda": ("example-robot-data",
+              "share/example-robot-data/robots/panda_description/urdf/panda.urdf",
+              "panda_hand", ("panda_finger_joint1", "panda_finger_joint2"),
+              (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)),
+}
+
+
+def _pin():
+    try:
+        import pinocchio
+    except ImportError as exc:  # the robots extra is not installed
+        raise NotApplicableError(
+            "URDF robots need Pinocchio: pip install 'hiac-design[robots]'",
+            parameter="robot.kind") from exc
+    return pinocchio
+
+
+def packaged_urdf(name: str) -> Path:
+    """The path of a packaged robot's URDF (installed with its wheel, never downloaded)."""
+    if name not in PACKAGED:
+        raise ParameterError(f"must be one of {', '.join(PACKAGED)} (or give robot.path)",
+                             parameter="robot.model")
+    dist, rel = PACKAGED[name][:2]
+    try:
+        files = importlib.metadata.files(dist) or []
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise NotApplicableError(f"the {name} description comes with the {dist} package: "
+                                 "pip install 'hiac-design[robots]'",
+                                 parameter="robot.model") from exc
+    for f in files:
+        if str(f).endswith(rel):
+            return Path(f.locate())
+    raise NotApplicableError(f"{dist} is installed without {rel}", parameter="robot.model")
+
+
+@dataclass(frozen=True, eq=False)
+class UrdfRobot:
+    """A URDF robot (see the module notes); methods take one state or a batch (..., n)."""
+
+    path: str
+    frame: str
+    locked: tuple[str, ...] = ()
+    mass_scale: float = 0.95
+    estimated_path: str | None = None
+    joint_viscous_friction: float | None = None   # None: the URDF's damping
+    joint_coulomb_friction: float = 0.0
+    task: str = "position"
+    q_ready: tuple[float, ...] | None = None
+    _m: object = field(init=False, repr=False)
+
+    @classmethod
+    def packaged(cls, name: str = "panda", **kw) -> UrdfRobot:
+        _, _, frame, locked, q0 = PACKAGED[name] if name in PACKAGED else (None,) * 5
+        path = packaged_urdf(name)
+        kw.setdefault("frame", frame)
+        return cls(path=str(path), locked=locked, q_ready=q0, **kw)
+
+    def __post_init__(self) -> None:
+        pin = _pin()
+        if not Path(self.path).is_file():
+            raise ParameterError(f"{self.path!r} is not a file", parameter="robot.path")
+        if self.task not in ("position", "pose"):
+            raise ParameterError('must be "position" or "pose"', parameter="robot.task")
+        if not 0 < self.mass_scale:
+            raise ParameterError("must be > 0", parameter="robot.mass_scale")
+
+        def build(path):
+            full = pin.buildModelFromUrdf(str(path))
+            ids = []
+            for name in self.locked:
+                if not full.existJointName(name):
+                    raise ParameterError(f"{name!r} is not a joint of {path}",
+                                         parameter="robot.locked")
+                ids.append(full.getJointId(name))
+            return (pin.buildReducedModel(full, ids, pin.neutral(full)) if ids else full)
+
+        model = build(self.path)
+        if self.estimated_path is not None:
+            est = build(self.estimated_path)
+            if est.nv != model.nv:
+                raise ParameterError("the estimated model has another number of joints",
+                                     parameter="robot.estimated_path")
+        else:
+            est = model.copy()
+            for i in range(1, est.njoints):
+                I = est.inertias[i]
+                est.inertias[i] = pin.Inertia(I.mass * self.mass_scale, I.lever,
+                                              I.inertia * self.mass_scale)
+        if not model.existFrame(self.frame):
+            raise ParameterError(f"{self.frame!r} is not a frame of the model",
+                                 parameter="robot.frame")
+        cv = (np.asarray(model.damping, dtype=float) if self.joint_viscous_friction is None
+              else np.full(model.nv, float(self.joint_viscous_friction)))
+        object.__setattr__(self, "_m", {
+            "pin": pin, "model": model, "data": model.createData(), "est": est,
+            "est_data": est.createData(), "fid": model.getFrameId(self.frame), "cv": cv})
+
+    # --- the robot interface ---------------------------------------------------------------
+
+    @property
+    def dof(self) -> int:
+        return int(self._m["model"].nv)
+
+    @property
+    def task_axes(self) -> tuple[str, ...]:
+        return ("x", "y", "z") + (("rx", "ry", "rz") if self.task == "pose" else ())
+
+    def _each(self, fn, *arrays):
+        """Apply fn to one state, or to each state of a batch (leading axes)."""
+        a0 = np.asarray(arrays[0], dtype=float)
+        if a0.ndim == 1:
+            return fn(*(np.asarray(a, dtype=float) for a in arrays))
+        flat = [np.asarray(a, dtype=float).reshape(-1, a0.shape[-1]) for a in arrays]
+        out = np.array([fn(*row) for row in zip(*flat, strict=True)])
+        return out.reshape(*a0.shape[:-1], *out.shape[1:])
+
+    def _md(self, estimated: bool):
+        m = self._m
+        return (m["est"], m["est_data"]) if estimated else (m["model"], m["data"])
+
+    def inertia(self, q, *, estimated: bool = False) -> np.ndarray:
+        pin = self._m["pin"]
+        model, data = self._md(estimated)
+
+        def one(q):
+            M = pin.crba(model, data, q).copy()
+            return np.triu(M) + np.triu(M, 1).T  # the library fills the upper triangle
+        return self._each(one, q)
+
+    def coriolis(self, q, qd, *, estimated: bool = False) -> np.ndarray:
+        pin = self._m["pin"]
+        model, data = self._md(estimated)
+        return self._each(lambda q, v: pin.computeCoriolisMatrix(model, data, q, v).copy(),
+                          q, qd)
+
+    def gravity(self, q, *, estimated: bool = False) -> np.ndarray:
+        pin = self._m["pin"]
+        model, data = self._md(estimated)
+        return self._each(lambda q: pin.computeGeneralizedGravity(model, data, q).copy(), q)
+
+    def viscous_friction(self) -> np.ndarray:
+        return np.diag(self._m["cv"])
+
+    def friction(self, qd) -> np.ndarray:
+        qd = np.asarray(qd, dtype=float)
+        return -(self._m["cv"] * qd + self.joint_coulomb_friction * np.sign(qd))
+
+    def _placement(self, q):
+        pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[fid]
+
+    def position(self, q) -> np.ndarray:
+        def one(q):
+            M = self._placement(q)
+            if self.task == "position":
+                return M.translation.copy()
+            return np.r_[M.translation, self._m["pin"].log3(M.rotation)]
+        return self._each(one, q)
+
+    def jacobian(self, q) -> np.ndarray:
+        pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+        rows = 3 if self.task == "position" else 6
+
+        def one(q):
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            return J[:rows].copy()
+        return self._each(one, q)
+
+    def jdot_qdot(self, q, qd) -> np.ndarray:
+        """J̇ q̇: the frame's classical acceleration at q̈ = 0 (world-aligned)."""
+        pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+
+        def one(q, v):
+            pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+            a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            return a.linear.copy() if self.task == "position" else np.r_[a.linear, a.angular]
+        return self._each(one, q, qd)
+
+    # --- for the simulator -----------------------------------------------------------------
+
+    def nonlinear(self, q, qd) -> np.ndarray:
+        """C(q, q̇) q̇ + G(q) of the true model (RNEA at q̈ = 0)."""
+        pin, model, data = (self._m[k] for k in ("pin", "model", "data"))
+        return self._each(lambda q, v: pin.nonLinearEffects(model, data, q, v).copy(), q, qd)
+
+    def acceleration(self, q, qd, tau, env, axis: int) -> np.ndarray:
+        """q̈ of one state with the environment along task ``axis`` riding on the frame:
+        (H + H_m J_aᵀ J_a) q̈ = τ + τ_f − C q̇ − G − J_aᵀ (H_m J̇_a q̇ + C_m ȧ + G_m (a − a_c)),
+        env = (H_m, C_m, G_m, a_c)."""
+        pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+        Hm, Cm, Gm, ac = env
+        pin.computeAllTerms(model, data, q, qd)
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        Ja = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[axis]
+        pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
+        a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        jdq = (a.linear if axis < 3 else a.angular)[axis % 3]
+        pos = pin.updateFramePlacement(model, data, fid).translation[axis]
+        rhs = (tau + self.friction(qd) - data.nle
+               - Ja * (Hm * jdq + Cm * (Ja @ qd) + Gm * (pos - ac)))
+        return np.linalg.solve(M + Hm * np.outer(Ja, Ja), rhs), Ja, jdq, pos
+
+    def plant(self, *, steps: int, h: float, axis: int):
+        """(hold, sensor) for the simulator: ``steps`` RK4 steps of ``h`` with the torque held,
+        and the environment force along ``axis``; both on batches (runs, n), run by run."""
+        def f(q, v, tau, env):
+            return self.acceleration(q, v, tau, env, axis)[0]
+
+        def hold(Q, V, T, env):
+            Q, V = Q.copy(), V.copy()
+            for r in range(Q.shape[0]):
+                q, v, tau, e = Q[r], V[r], T[r], env[:, r]
+                if not np.all(np.isfinite(q)):
+                    continue
+                for _ in range(steps):
+                    k1q, k1v = v, f(q, v, tau, e)
+                    k2q = v + 0.5 * h * k1v
+                    k2v = f(q + 0.5 * h * k1q, k2q, tau, e)
+                    k3q = v + 0.5 * h * k2v
+                    k3v = f(q + 0.5 * h * k2q, k3q, tau, e)
+                    k4q = v + h * k3v
+                    k4v = f(q + h * k3q, k4q, tau, e)
+                    q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+                    v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+                Q[r], V[r] = q, v
+            return Q, V
+
+        def sensor(Q, V, T, env):
+            out = np.empty(Q.shape[0])
+            for r in range(Q.shape[0]):
+                e = env[:, r]
+                qdd, Ja, jdq, pos = self.acceleration(Q[r], V[r], T[r], e, axis)
+                out[r] = -(e[0] * (Ja @ qdd + jdq) + e[1] * (Ja @ V[r]) + e[2] * (pos - e[3]))
+            return out
+
+        return hold, sensor
+
+    def inverse_kinematics(self, position, *, q_start=None, iterations: int = 200,
+                           tol: float = 1e-10) -> np.ndarray:
+        """q with the frame at ``position`` (x, y, z) and the orientation it has at the start
+        configuration (the ready pose), by damped least squares on the 6-D pose error."""
+        pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+        target = np.asarray(position, dtype=float)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ParameterError("must be 3 finite coordinates (x, y, z) in metres",
+                                 parameter="robot.position")
+        q = np.asarray(q_start if q_start is not None else
+                       (self.q_ready if self.q_ready is not None else pin.neutral(model)),
+                       dtype=float).copy()
+        goal = pin.SE3(self._placement(q).rotation.copy(), target)
+        for _ in range(iterations):
+            iMd = self._placement(q).actInv(goal)
+            err = pin.log6(iMd).vector
+            if np.linalg.norm(err) < tol:
+                break
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+            J = -pin.Jlog6(iMd.inverse()) @ J
+            q = pin.integrate(model, q, -J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), err))
+        else:
+            raise ParameterError(f"{target.tolist()} m is not reached (pose error "
+                                 f"{np.linalg.norm(err):.2g}); give q0 instead",
+                                 parameter="robot.position")
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
+            raise ParameterError(f"{target.tolist()} m needs joint angles outside the limits; "
+                                 "give q0 instead", parameter="robot.position")
+        return q
