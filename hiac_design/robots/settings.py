@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from .._validate import as_count, as_scalar, as_vector
-from ..exceptions import NotApplicableError, ParameterError
+from ..exceptions import ParameterError
 from ..params import _Section
 
 __all__ = ["KINDS", "RobotSettings"]

@@ -23,7 +23,6 @@ import scipy.linalg as sla
 from .._validate import samples_per
 from ..exceptions import ParameterError
 from .loop import run_robot
-from .two_link import TwoLinkArm
 
 __all__ = ["RobotRuns", "simulate_robot", "simulate_two_link"]
 

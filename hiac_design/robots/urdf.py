@@ -86,8 +86,8 @@ class UrdfRobot:
 
     @classmethod
     def packaged(cls, name: str = "panda", **kw) -> UrdfRobot:
-        _, _, frame, locked, q0 = PACKAGED[name] if name in PACKAGED else (None,) * 5
-        path = packaged_urdf(name)
+        path = packaged_urdf(name)  # refuses an unknown name
+        _, _, frame, locked, q0 = PACKAGED[name]
         kw.setdefault("frame", frame)
         return cls(path=str(path), locked=locked, q_ready=q0, **kw)
 
@@ -97,7 +97,7 @@ class UrdfRobot:
             raise ParameterError(f"{self.path!r} is not a file", parameter="robot.path")
         if self.task not in ("position", "pose"):
             raise ParameterError('must be "position" or "pose"', parameter="robot.task")
-        if not 0 < self.mass_scale:
+        if not self.mass_scale > 0:
             raise ParameterError("must be > 0", parameter="robot.mass_scale")
 
         def build(path):
