@@ -121,7 +121,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the robot (default: [robot] kind, else the two-link arm of Table I)")
     p.add_argument("--axis", default=None, help="task axis (default: [robot] axis, else X)")
     p = add("validate", "the linear per-axis model against the robot: α* and J2 of both")
-    p.add_argument("--robot", choices=("two-link", "urdf"), default="two-link")
+    p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
+                   help="the robot (default: [robot] kind, else the two-link arm of Table I)")
+    p.add_argument("--environment-stiffness", default=None, metavar="K1,K2,...",
+                   help="environments to compare on (default: the paper's 20,150,1000 N/m "
+                        "for the arm, the configured environment for a URDF robot)")
     p.add_argument("--plot", default=None, help="also save J2 over α of both as a PNG")
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",

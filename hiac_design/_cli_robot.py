@@ -15,7 +15,7 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
     from ._outputs import check_file
     from .robots.settings import RobotSettings
-    from .robots.simulate import simulate_robot
+    from .robots.simulate import default_substeps, simulate_robot
 
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
@@ -38,7 +38,8 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
         seed=args.seed or settings.seed, q0=settings.configuration(robot),
         axis=settings.axis_index(robot), controller_substeps=im.controller_substeps,
-        force_sampling=im.force_sampling, substeps=_substeps(robot, im.controller_substeps))
+        force_sampling=im.force_sampling,
+        substeps=default_substeps(robot, im.controller_substeps))
     stable = bool(runs.stable[0])
     if args.netcdf:
         runs.to_dataset().to_netcdf(args.netcdf, engine="netcdf4")
@@ -58,14 +59,6 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     _emit(args, payload, f"{settings.kind} robot, stage 2 at α = {runs.alpha[0]:g}, "
                          f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
     return EXIT_OK if stable else EXIT_FAILED
-
-
-def _substeps(robot, M: int) -> int:
-    """RK4 steps per t_s: 10 for the arm; 2 per controller step for a URDF robot (its
-    plant runs in Python, run by run; a test holds that against DOP853)."""
-    from .robots.two_link import TwoLinkArm
-
-    return 10 if isinstance(robot, TwoLinkArm) else 2 * M
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
@@ -115,23 +108,37 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
+    import numpy as np
+
     from ._outputs import check_file
     from .robots.settings import RobotSettings
+    from .robots.simulate import default_substeps
     from .robots.validate import validate_linear_model
 
     if args.plot:
         check_file(args.plot, flag="--plot")
     settings = cfg.robot or RobotSettings()
-    if args.robot != settings.kind:
+    if args.robot and args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
     robot = settings.build()
     design = _design(cfg)
     axis = design.one_axis("validate")
-    v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation,
+    if args.environment_stiffness:
+        try:
+            ks = [float(v) for v in args.environment_stiffness.split(",")]
+        except ValueError:
+            raise ParameterError("must be comma-separated numbers (N/m), e.g. 500,1500",
+                                 parameter="--environment-stiffness") from None
+        if not all(np.isfinite(k) and k >= 0 for k in ks):
+            raise ParameterError("must be finite and >= 0 (N/m)",
+                                 parameter="--environment-stiffness")
+    else:
+        ks = [20.0, 150.0, 1000.0] if settings.kind == "two-link" else [axis.Gm]
+    v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation, stiffness=ks,
                               start=settings.start, q0=settings.configuration(robot),
                               task_axis=settings.task_axis, horizon=design.horizon,
                               target=cfg.target,
-                              substeps=_substeps(robot, 1))
+                              substeps=default_substeps(robot, 1))
     if args.plot:
         import matplotlib
 
@@ -160,6 +167,8 @@ def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     if args.robot and args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
     robot = settings.build()
+    if not args.axis:
+        settings.axis_index(robot)  # names robot.axis when the configured one is wrong
     q0 = settings.configuration(robot)
     ax = axis_parameters(robot, q0, axis=args.axis or settings.task_axis)
     payload = {"robot_inertia": ax.robot_inertia, "inertia_estimate": ax.inertia_estimate,

@@ -1,6 +1,6 @@
 """Stage 1 of HIAC on the two-link arm, online: Algorithm 1 as it runs on the robot.
 
-On X the arm is driven by impedance control (Remark 2) realising the input of the stage-1
+On the environment's task axis (X for the arm) the robot is driven by impedance control (Remark 2) realising the input of the stage-1
 model (20): with ξ = [Ẋ, X, z] (X from the start point, ż = U z, x0 = V z) the commanded
 task acceleration is v_X = H_d⁻¹ (F̂_X − u), so that F_ev = F_e − H_d Ẍ (18) is u whenever
 the computed torque cancels the arm. The input follows Algorithm 1 in time:
@@ -13,7 +13,7 @@ the computed torque cancels the arm. The input follows Algorithm 1 in time:
 3. transition (17) over T_s = ``transition_time``: u = −K'(t) ξ + v'(t);
 4. afterwards u = −K_k ξ.
 
-Y keeps the start point by the impedance of the gain in force (C_d = −K₁, K_d = −K₂, no
+The other task axes keep the start point by the impedance of the gain in force (C_d = −K₁, K_d = −K₂, no
 reference, no exploration). Beside each adaptive run the arm runs the LQR gain K* of the
 configured environment from t = 0 (the comparison of Figs. 8–9). The arm, the sensor (delay,
 noise) and the computed torque are :mod:`.loop`'s. A run whose learning fails (rank never met,
@@ -32,9 +32,9 @@ from ..exceptions import HiacError, ParameterError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank
 from .loop import run_robot
-from .two_link import TwoLinkArm
 
-__all__ = ["ArmAdaptation", "adapt_on_two_link", "exploration_time", "held_input_data"]
+__all__ = ["ArmAdaptation", "adapt_on_robot", "adapt_on_two_link", "exploration_time",
+           "held_input_data"]
 
 
 def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
@@ -200,8 +200,10 @@ def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> A
 class _Adaptive:
     """The batched task controller of Algorithm 1 (see the module notes)."""
 
-    def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, ts, M, K):
+    def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, ts, M, K,
+                 nt=2, axis=0):
         ad = adaptation
+        self.nt, self.axis = nt, axis
         self.ad, self.ts, self.h = ad, ts, ts / M
         self.R, self.m = K_start.shape
         self.Hd = float(ad.virtual_inertia[0, 0])
@@ -259,7 +261,9 @@ class _Adaptive:
         K = self.K_now
         z = self.Z[k]
         num = K[:, 2:] @ z - self._v_now(k * self.ts)
-        return np.column_stack([num / (self.k_e - K[:, 1]), np.zeros(self.R)])
+        out = np.zeros((self.R, self.nt))
+        out[:, self.axis] = num / (self.k_e - K[:, 1])
+        return out
 
     def _v_now(self, t):
         v = np.zeros(self.R)
@@ -281,7 +285,8 @@ class _Adaptive:
     def command(self, k, s, pos, xdot, F_hat):
         t = k * self.ts + s * self.h
         z = self.EU[s] @ self.Z[k]
-        xi = np.column_stack([xdot[:, 0], pos[:, 0], np.tile(z, (self.R, 1))])
+        a = self.axis
+        xi = np.column_stack([xdot[:, a], pos[:, a], np.tile(z, (self.R, 1))])
         K = self._gain_now(t)
         u = -np.einsum("rj,rj->r", K, xi) + self._v_now(t)
         if s == 0:
@@ -293,19 +298,24 @@ class _Adaptive:
                     if self._learn(i, k) and np.isfinite(self.t_l[i]):
                         self.v_tl[i] = self._v(t)
         self.K_now = K
-        vX = (F_hat[:, 0] - u) / self.Hd
-        # Y keeps the start point with the impedance of the gain in force
-        vY = (F_hat[:, 1] + K[:, 0] * xdot[:, 1] + K[:, 1] * pos[:, 1]) / self.Hd
-        return np.column_stack([vX, vY])
+        # the other task axes keep the start point with the impedance of the gain in force
+        v = (F_hat + K[:, :1] * xdot + K[:, 1:2] * pos) / self.Hd
+        v[:, a] = (F_hat[:, a] - u) / self.Hd
+        return v
 
 
-def adapt_on_two_link(arm: TwoLinkArm, adaptation: Adaptation, *, stiffness,
+def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       environment_inertia: float, environment_damping: float,
                       sample_time: float, force_delay_samples: int, horizon: float,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
                       substeps: int = 10, controller_substeps: int = 1,
-                      force_sampling: str = "before-command") -> ArmAdaptation:
-    """Algorithm 1 online on the arm in every environment, with the LQR run beside it."""
+                      force_sampling: str = "before-command", q0=None,
+                      axis: int = 0) -> ArmAdaptation:
+    """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
+
+    ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
+    default: ``start`` by inverse kinematics), ``axis`` the task axis of the environment.
+    """
     from ..params import Environment
     from ..stage1.lqr import lqr_target
     from ..stage1.model import stage1_model
@@ -334,16 +344,19 @@ def adapt_on_two_link(arm: TwoLinkArm, adaptation: Adaptation, *, stiffness,
     adaptive = np.r_[np.ones(R, bool), np.zeros(R, bool)]
     kk = np.concatenate([ks, ks])
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
-                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn)
+                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn,
+                     nt=len(arm.task_axes), axis=axis)
     tr = run_robot(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
                  environment_damping=environment_damping, sample_time=ts, samples=Kn,
-                 force_delay_samples=force_delay_samples, start=start, noise_std=noise_std,
+                 force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
+                 noise_std=noise_std,
                  seed=seed, substeps=substeps, controller_substeps=controller_substeps,
                  force_sampling=force_sampling)
     reasons = list(ctrl.reasons[:R])
     for i in range(R):
         if reasons[i]:
-            reasons[i] += (f" (on the arm X moved up to {np.nanmax(np.abs(tr.x[i, :, 0])):.3g} m"
+            reasons[i] += (f" (on the robot the task axis moved up to "
+                           f"{np.nanmax(np.abs(tr.x[i, :, axis])):.3g} m"
                            f" from the start point; x0(0) = V z0 = "
                            f"{float(ad.V[0] @ ad.z0):.3g} m)")
         if not tr.alive[i]:
@@ -353,7 +366,10 @@ def adapt_on_two_link(arm: TwoLinkArm, adaptation: Adaptation, *, stiffness,
                           "exploration frequencies or amplitude")
     results = tuple(r if tr.alive[i] else None for i, r in enumerate(ctrl.results[:R]))
     x0 = ctrl.Z @ ad.V[0]
-    return ArmAdaptation(ks, tr.t, x0, tr.x[:R, :, 0], tr.x[R:, :, 0], tr.force[:R],
+    return ArmAdaptation(ks, tr.t, x0, tr.x[:R, :, axis], tr.x[R:, :, axis], tr.force[:R],
                          tr.torque[:R], ctrl.gain[:R], ctrl.t_l[:R], float(ad.transition_time),
                          results, tuple(reasons), K_lqr, float(ad.virtual_inertia[0, 0]),
                          np.asarray(ad.V[0], dtype=float))
+
+
+adapt_on_two_link = adapt_on_robot  # the arm's name for it (the arm is the default robot)

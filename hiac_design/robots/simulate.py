@@ -23,8 +23,9 @@ import scipy.linalg as sla
 from .._validate import samples_per
 from ..exceptions import ParameterError
 from .loop import run_robot
+from .two_link import TwoLinkArm
 
-__all__ = ["RobotRuns", "simulate_robot", "simulate_two_link"]
+__all__ = ["RobotRuns", "default_substeps", "simulate_robot", "simulate_two_link"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -79,6 +80,12 @@ class RobotRuns:
         ax.set_ylabel(f"{self.task_axes[self.axis]} − x_ref [m]")
         ax.legend(fontsize=7)
         return ax
+
+
+def default_substeps(robot, controller_substeps: int = 1) -> int:
+    """RK4 steps per t_s: 10 for the arm (compiled); 2 per controller step for a URDF robot,
+    whose plant runs run by run through the library (a test holds that against DOP853)."""
+    return 10 if isinstance(robot, TwoLinkArm) else 2 * int(controller_substeps)
 
 
 class _Switching:

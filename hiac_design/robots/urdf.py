@@ -131,6 +131,13 @@ class UrdfRobot:
             "pin": pin, "model": model, "data": model.createData(), "est": est,
             "est_data": est.createData(), "fid": model.getFrameId(self.frame), "cv": cv})
 
+    def __reduce__(self):
+        # the library's model is rebuilt from the URDF in the receiving process (pickling for
+        # process pools and Dask workers)
+        return (UrdfRobot, (self.path, self.frame, self.locked, self.mass_scale,
+                            self.estimated_path, self.joint_viscous_friction,
+                            self.joint_coulomb_friction, self.task, self.q_ready))
+
     # --- the robot interface ---------------------------------------------------------------
 
     @property

@@ -110,7 +110,8 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                           task_axis: str | None = None,
                           stiffness=(20.0, 150.0, 1000.0), alphas=None,
                           horizon: float = 2.0, target: Target | None = None,
-                          substeps: int = 10) -> Validation:
+                          substeps: int = 10, executor=None,
+                          chunk_size: int | None = None) -> Validation:
     """The duty-cycle choice of the linear model beside the arm's (see the module notes).
 
     ``axis`` gives the implementation settings (t_s, δ, d, gains, the reference, the
@@ -144,7 +145,7 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
         horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, q0=q0,
         axis=robot.task_axes.index(task_axis), noise_std=0.0,
         substeps=substeps * base.substeps, controller_substeps=base.substeps,
-        force_sampling=base.force_sampling)
+        force_sampling=base.force_sampling, executor=executor, chunk_size=chunk_size)
     J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
     return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
                       ev.spectral_radius, N * base.ts)

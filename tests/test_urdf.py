@@ -1,0 +1,175 @@
+"""URDF robots through Pinocchio, on the packaged Franka Panda (Section 5 of the paper)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pin = pytest.importorskip("pinocchio")
+
+from hiac_design.cli import main  # noqa: E402
+from hiac_design.robots.base import axis_parameters  # noqa: E402
+from hiac_design.robots.urdf import UrdfRobot, packaged_urdf  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return UrdfRobot.packaged("panda")
+
+
+@pytest.fixture(scope="module")
+def library(panda):
+    """The library's own model of the same URDF, built here independently of UrdfRobot."""
+    full = pin.buildModelFromUrdf(str(packaged_urdf("panda")))
+    ids = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    model = pin.buildReducedModel(full, ids, pin.neutral(full))
+    return model, model.createData(), model.getFrameId("panda_hand")
+
+
+def _configuration(library, u):
+    model = library[0]
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    return lo + np.asarray(u) * (hi - lo)
+
+
+unit7 = st.lists(st.floats(0.0, 1.0), min_size=7, max_size=7)
+
+
+@settings(deadline=None)
+@given(u=unit7)
+def test_panda_mass_matrix_is_symmetric_positive_definite(panda, library, u):
+    q = _configuration(library, u)
+    for estimated in (False, True):
+        M = panda.inertia(q, estimated=estimated)
+        assert np.allclose(M, M.T, atol=1e-12)
+        assert np.linalg.eigvalsh(M).min() > 0.0
+    # the estimated model is the true one with every link scaled by 0.95 (the paper's m̂_i)
+    assert np.allclose(panda.inertia(q, estimated=True), 0.95 * panda.inertia(q), atol=1e-12)
+    # and the coriolis matrix makes Ṁ − 2C skew: checked on the library's RNEA instead
+    v = np.asarray(u) - 0.5
+    model, data, _ = library
+    nle = pin.rnea(model, data, q, v, np.zeros(7))
+    assert np.allclose(panda.coriolis(q, v) @ v + panda.gravity(q), nle, atol=1e-9)
+
+
+@settings(deadline=None, max_examples=50)
+@given(u=unit7)
+def test_axis_is_lambda_of_the_library(panda, library, u):
+    """``axis`` equals e_zᵀ Λ e_z with Λ = (J M⁻¹ Jᵀ)⁻¹ from the library's frame Jacobian and
+    CRBA, and b the dynamically consistent Λ J M⁻¹ c_v M⁻¹ Jᵀ Λ, both formed here."""
+    model, data, fid = library
+    q = _configuration(library, u)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    if np.linalg.svd(J, compute_uv=False).min() < 1e-2:
+        return  # near a singularity the task inertia does not exist (refused elsewhere)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    Mi = np.linalg.inv(M)
+    Lam = np.linalg.inv(J @ Mi @ J.T)
+    cv = np.diag(model.damping)
+    Bx = Lam @ J @ Mi @ cv @ Mi @ J.T @ Lam
+    ap = axis_parameters(panda, q, axis="z")
+    assert ap.robot_inertia == pytest.approx(Lam[2, 2], rel=1e-9)
+    assert ap.viscous_friction == pytest.approx(Bx[2, 2], rel=1e-9)
+
+
+def test_the_ready_pose_axis_is_not_1kg(panda):
+    ap = axis_parameters(panda, np.array(panda.q_ready), axis="z")
+    assert 4.0 < ap.robot_inertia < 4.7  # the Panda along z at its ready pose
+    assert ap.inertia_estimate == pytest.approx(0.95 * ap.robot_inertia, rel=1e-9)
+
+
+def test_inverse_kinematics_reaches_the_contact_pose(panda):
+    q = panda.inverse_kinematics([0.36, 0.0, 0.08])
+    assert np.allclose(panda.position(q), [0.36, 0.0, 0.08], atol=1e-9)
+    # the hand keeps the ready pose's orientation (pointing down)
+    R0 = panda._placement(np.array(panda.q_ready)).rotation.copy()
+    assert np.allclose(panda._placement(q).rotation, R0, atol=1e-8)
+
+
+def test_panda_run_against_an_independent_integration(panda, library):
+    """Noise off: replaying the held torques of a Panda run through scipy's DOP853 on q̈
+    formed here from the library's CRBA, RNEA and frame Jacobian (not the simulator's
+    computeAllTerms path) reproduces J2 to 1e-6."""
+    from scipy.integrate import solve_ivp
+
+    from hiac_design.robots.simulate import simulate_robot
+
+    model, data, fid = library
+    q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
+    U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
+    r = simulate_robot(panda, stiffness=[500.0], alphas=[0.5],
+                       target=(1.0, 46.62, 618.03, 529.70), Lp=2000.0, Lv=62.61,
+                       environment_inertia=0.1, environment_damping=2.0, sample_time=1e-3,
+                       period=0.02, force_delay_samples=1, horizon=1.0,
+                       reference=(U, V, z0), q0=q0, axis=2, substeps=2)
+    assert r.stable[0]
+    zc = panda.position(q0)[2]
+    cv = np.asarray(model.damping)
+
+    def f(t, y, tau):
+        q, v = y[:7], y[7:]
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        nle = pin.rnea(model, data, q, v, np.zeros(7))
+        Jz = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[2]
+        pin.forwardKinematics(model, data, q, v, np.zeros(7))
+        jdq = pin.getFrameClassicalAcceleration(model, data, fid,
+                                                pin.LOCAL_WORLD_ALIGNED).linear[2]
+        pin.updateFramePlacements(model, data)
+        z = data.oMf[fid].translation[2]
+        rhs = tau - cv * v - nle - Jz * (0.1 * jdq + 2.0 * (Jz @ v) + 500.0 * (z - zc))
+        return np.r_[v, np.linalg.solve(M + 0.1 * np.outer(Jz, Jz), rhs)]
+
+    y = np.r_[r.q[0, 0], r.qd[0, 0]]
+    zs = []
+    for k in range(len(r.t)):
+        pin.framesForwardKinematics(model, data, y[:7])
+        zs.append(data.oMf[fid].translation[2] - zc)
+        y = solve_ivp(f, (0.0, 1e-3), y, method="DOP853", rtol=1e-11, atol=1e-12,
+                      args=(r.torque[0, k],)).y[:, -1]
+    J2 = 0.5 * 1e-3 * np.sum((np.array(zs) - r.x_ref[0]) ** 2)
+    assert abs(r.J2[0] - J2) <= 1e-6 * J2
+
+
+def _short_panda(tmp_path, horizon=1.0):
+    text = (ROOT / "examples" / "panda.toml").read_text()
+    text = text.replace("horizon = 10.0", f"horizon = {horizon}")
+    p = tmp_path / "panda.toml"
+    p.write_text(text)
+    return p
+
+
+def test_cli_axis_simulate_and_validate_with_the_panda(tmp_path, capsys):
+    p = _short_panda(tmp_path)
+    assert main(["axis", str(p), "--robot", "urdf", "--json"]) == 0
+    ax = json.loads(capsys.readouterr().out)
+    assert ax["frame"] == "panda_hand" and ax["axis"] == "z" and len(ax["q0"]) == 7
+    assert ax["robot_inertia"] == pytest.approx(7.69, abs=0.01)  # the contact pose
+    assert main(["simulate", str(p), "--robot", "urdf", "--alpha", "0.5", "--json",
+                 "--csv", str(tmp_path / "run.csv")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["stable"] is True and out["J2"] > 0
+    logged = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert logged.shape == (1000, 1 + 3 + 2 + 7)
+
+
+def test_bad_urdf_settings_are_refused(tmp_path, capsys):
+    cases = [('[robot]\nkind = "urdf"\nmodel = "nao"\n', "robot.model"),
+             ('[robot]\nkind = "urdf"\nframe = "no_such_frame"\n', "robot.frame"),
+             ('[robot]\nkind = "urdf"\nq0 = [0.0, 1.0]\n', "robot.q0"),
+             ('[robot]\nkind = "urdf"\nposition = [3.0, 0.0, 0.0]\n', "robot.position"),
+             ('[robot]\nkind = "urdf"\naxis = "w"\n', "robot.axis")]
+    for text, key in cases:
+        p = tmp_path / "bad.toml"
+        p.write_text(text)
+        assert main(["axis", str(p), "--robot", "urdf"]) == 2
+        err = capsys.readouterr().err
+        assert key in err and "Traceback" not in err
