@@ -1,23 +1,25 @@
-"""Stage 1 of HIAC on the two-link arm, online: Algorithm 1 as it runs on the robot.
+"""Stage 1 of HIAC on a robot, online: Algorithm 1 as it runs on the robot.
 
-On the environment's task axis (X for the arm) the robot is driven by impedance control (Remark 2) realising the input of the stage-1
-model (20): with ξ = [Ẋ, X, z] (X from the start point, ż = U z, x0 = V z) the commanded
-task acceleration is v_X = H_d⁻¹ (F̂_X − u), so that F_ev = F_e − H_d Ẍ (18) is u whenever
-the computed torque cancels the arm. The input follows Algorithm 1 in time:
+On the environment's task axis a (X for the arm, z for the Panda) the robot is driven by
+impedance control (Remark 2) realising the input of the stage-1 model (20): with
+ξ = [ȧ, a, z] (a from the start point, ż = U z, x0 = V z) the commanded task acceleration is
+v_a = H_d⁻¹ (F̂_a − u), so that F_ev = F_e − H_d ä (18) is u whenever the computed torque
+cancels the robot. The input follows Algorithm 1 in time:
 
 1. exploration, 0 <= t <= t_l: u = −K0 ξ + v(t), v the configured sum of sines; the data (13)
-   come from the samples of ξ and u by Simpson's rule over the configured intervals. At
+   come from the samples of ξ and the held u (:func:`held_input_data`). At
    t_l = l · interval (l = ``intervals``) the rank condition (14) is checked; if it is not met
    the exploration goes on, checking at every further interval;
 2. at t_l the iteration (15)–(16) runs on the data from K0 (:func:`~hiac_design.stage1.adp.learn`);
 3. transition (17) over T_s = ``transition_time``: u = −K'(t) ξ + v'(t);
 4. afterwards u = −K_k ξ.
 
-The other task axes keep the start point by the impedance of the gain in force (C_d = −K₁, K_d = −K₂, no
-reference, no exploration). Beside each adaptive run the arm runs the LQR gain K* of the
-configured environment from t = 0 (the comparison of Figs. 8–9). The arm, the sensor (delay,
-noise) and the computed torque are :mod:`.loop`'s. A run whose learning fails (rank never met,
-no convergence, a Y_k not positive definite) keeps K0 without exploration and says why.
+The other task axes keep the start point by the impedance of the gain in force (C_d = −K₁,
+K_d = −K₂, no reference, no exploration). Beside each adaptive run the robot runs the LQR gain
+K* of the configured environment from t = 0 (the comparison of Figs. 8–9). The robot, the
+sensor (delay, noise) and the computed torque are :mod:`.loop`'s. A run whose learning fails
+(rank never met, no convergence, a Y_k not positive definite) keeps K0 without exploration
+and says why.
 """
 
 from __future__ import annotations
