@@ -5,7 +5,9 @@
 The map of the paper's three environments x 21 duty cycles (63 runs of 2 s, the Section 4.2
 target, noise off) is simulated as one batch (every run advances together) and, as the
 baseline in the same run, run by run (one ``simulate_two_link`` call per run, timed on a
-seeded subset and scaled), and once more in two chunks on a 2-process pool. ``--full``
+seeded subset and scaled; single runs are below the size where the plant is compiled), and
+once more in two chunks on a 2-process pool. The one-time compile of the batch's plant is
+timed apart and reported; ``speedup_with_compile`` includes it. ``--full``
 also times the 161 x 21 map of Fig. 11(a)'s stiffness grid in one batch. Final line: one
 JSON object.
 """
@@ -40,6 +42,12 @@ def main() -> None:
     arm = TwoLinkArm()
     ks = np.repeat([20.0, 150.0, 1000.0], 21)
     alphas = np.tile(np.arange(21) / 20, 3)
+    from hiac_design.robots.loop import _casadi_hold
+
+    # the batch compiles the plant (casadi's JIT, once per process): time it on its own
+    t0 = time.perf_counter()
+    _casadi_hold(arm, 10, 1e-4, True)
+    compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     batch = _runs(arm, ks, alphas, horizon, ref)
     batch_s = time.perf_counter() - t0
@@ -53,10 +61,12 @@ def main() -> None:
             err = max(err, abs(one.J2[0] - batch.J2[i]) / batch.J2[i])
         assert bool(one.stable[0]) == bool(batch.stable[i])
     loop_s = (time.perf_counter() - t0) / len(pick) * len(ks)
-    out = {"speedup": loop_s / batch_s, "seconds_63": batch_s, "loop_seconds_63_scaled": loop_s,
-           "max_rel_error": err, "horizon": horizon}
-    print(f"63-run map: {batch_s:.1f} s batched; run by run {loop_s:.1f} s (scaled from "
-          f"{len(pick)} runs); batch equals single runs to {err:.1e}")
+    out = {"speedup": loop_s / batch_s, "speedup_with_compile": loop_s / (batch_s + compile_s),
+           "seconds_63": batch_s, "compile_seconds": compile_s,
+           "loop_seconds_63_scaled": loop_s, "max_rel_error": err, "horizon": horizon}
+    print(f"63-run map: {batch_s:.1f} s batched (+ {compile_s:.1f} s compiling the plant once "
+          f"per process); run by run {loop_s:.1f} s (scaled from {len(pick)} runs); batch "
+          f"equals single runs to {err:.1e}")
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(2) as ex:

@@ -88,10 +88,37 @@ def acceleration(arm: TwoLinkArm, q, qd, tau, Hm, Cm, Gm, Xc):
     return _solve2(M, rhs)
 
 
+# run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
+# process) pays off against casadi's interpreter (about 2.5x slower per run-step)
+JIT_WORK = 100_000
+
+
 @functools.lru_cache(maxsize=32)
-def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int):
-    """The plant's RK4 steps over one hold interval and the force sensor, compiled by casadi
-    and mapped over the runs: one call per interval instead of 4·n_rk numpy passes.
+def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int, jit: bool):
+    """The plant's RK4 steps over one hold interval and the force sensor, mapped over the
+    runs: one call per interval instead of 4·n_rk numpy passes."""
+    step, sensor = _casadi_hold(arm, n_rk, hr, jit)
+    return step.map(runs), sensor.map(runs)
+
+
+def _jit(name, inputs, outputs, jit: bool):
+    """A casadi Function, compiled to machine code by the system's C compiler when asked and
+    there is one (several times faster than casadi's virtual machine), else interpreted."""
+    import casadi as ca
+
+    if not jit:
+        return ca.Function(name, inputs, outputs)
+    try:
+        return ca.Function(name, inputs, outputs,
+                           {"jit": True, "compiler": "shell",
+                            "jit_options": {"flags": ["-O1"], "verbose": False}})
+    except RuntimeError:  # no compiler on this machine: same numbers, slower
+        return ca.Function(name, inputs, outputs)
+
+
+@functools.lru_cache(maxsize=16)
+def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
+    """The plant's n_rk RK4 steps of hr with the torque held, and the force sensor (casadi).
 
     The same equations as :func:`acceleration` (written again from (63) in casadi's algebra;
     a test holds the two equal, and the numpy one against the sympy derivation).
@@ -140,18 +167,17 @@ def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int):
         va = va + hr / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
     _, _, _, _, JX, jdqX, X, Xd = parts(q, qd)
     Fe = -(Hm * (ca.dot(JX, acc(q, qd)) + jdqX) + Cm * Xd + Gm * (X - Xc))
-    step = ca.Function("hold", [q, qd, tau, env], [qa, va]).map(runs)
-    sensor = ca.Function("sensor", [q, qd, tau, env], [Fe]).map(runs)
-    return step, sensor
+    return (_jit("hold", [q, qd, tau, env], [qa, va], jit),
+            _jit("sensor", [q, qd, tau, env], [Fe], jit))
 
 
-def _plant(robot, n_rk: int, hr: float, runs: int, axis: int):
+def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
     """(step, sensor) of the robot's plant, both on row-major batches (runs, n)."""
     if isinstance(robot, TwoLinkArm):
         if axis != 0:
             raise ParameterError("the arm's environment (64) is along X",
                                  parameter="robot.axis")
-        step, sensor = _casadi_plant(robot, n_rk, hr, runs)
+        step, sensor = _casadi_plant(robot, n_rk, hr, runs, work >= JIT_WORK)
 
         def hold(q, qd, tau, env):
             qT, vT = step(q.T, qd.T, tau.T, env)
@@ -222,7 +248,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     history = None
     alive = np.ones(R, dtype=bool)
 
-    hold, sensor = _plant(robot, n_rk, hr, R, axis)
+    hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
     env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis])])
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
