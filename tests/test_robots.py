@@ -126,7 +126,7 @@ def test_cli_axis_writes_a_section_the_user_can_paste(capsys):
     ('[robot]\nlink_masses = [1.0, -1.0]\n', "robot.link_masses"),
     ('[robot]\nstart = [2.0, 0.0]\n', "robot.start"),
     ('[robot]\nkind = "two-link"\nmodel = "panda"\n', "robot.model"),
-    ('[robot]\nkind = "urdf"\nmodel = "panda"\n', "robot.kind"),
+    ('[robot]\nkind = "urdf"\nlink_masses = [1.0, 1.0]\n', "robot.link_masses"),
 ])
 def test_bad_robots_are_refused(tmp_path, capsys, text, key):
     p = tmp_path / "r.toml"
