@@ -173,3 +173,21 @@ def test_bad_urdf_settings_are_refused(tmp_path, capsys):
         assert main(["axis", str(p), "--robot", "urdf"]) == 2
         err = capsys.readouterr().err
         assert key in err and "Traceback" not in err
+
+
+def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
+    """A [robot] section naming the Panda puts the per-axis model beside the robot in the
+    sign-off: the check is reported with both α* (here they disagree: the controller's 95 %
+    masses leave a constant gravity force on the hand that the linear model has no term for)
+    and the robot's response is a figure."""
+    text = (ROOT / "examples" / "panda.toml").read_text()
+    text = text.replace("horizon = 10.0", "horizon = 1.0").replace("period = 0.02 ",
+                                                                    "period = 0.004 ")
+    p = tmp_path / "panda.toml"
+    p.write_text(text)
+    main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
+    assert check["status"] == "fail" and "α* linear 0, robot 1" in check["detail"]
+    assert "m = 7.69 kg" in check["detail"]
+    assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"
