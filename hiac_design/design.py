@@ -56,7 +56,7 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
     im, env, il, ref = config.implementation, config.environment, config.inner_loop, \
         config.reference
     N = config.samples_per_period
-    return tuple(AxisModel(
+    axes = tuple(AxisModel(
         m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
         Hm=_diag_axis(env.inertia, i, "environment.inertia"),
         Cm=_diag_axis(env.damping, i, "environment.damping"),
@@ -70,6 +70,9 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
         force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant)
         for i in range(config.n))
+    if im.disturbance_force:  # a constant force the controller does not compensate
+        axes = tuple(a.with_constant_force(im.disturbance_force) for a in axes)
+    return axes
 
 
 @dataclass(frozen=True, eq=False)

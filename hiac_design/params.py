@@ -327,9 +327,12 @@ class Implementation(_Section):
     plant: str = "zoh"
     force_sampling: str = "before-command"
     controller_substeps: int = 1
+    disturbance_force: float = 0.0   # N on the axis, not compensated (a robot's gravity error)
 
     def __post_init__(self) -> None:
         k = self.key
+        _set(self, "disturbance_force", as_scalar(self.disturbance_force,
+                                                  name=k("disturbance_force")))
         _set(self, "sample_time",
              as_scalar(self.sample_time, name=k("sample_time"), low=0.0, low_open=True))
         _set(self, "force_delay_samples",

@@ -60,9 +60,10 @@ NEW_CROSSCHECK = "ARE cross-check (independent second algorithm)"
 
 
 # The configuration now states the implementation conventions (three keys of
-# [implementation], at their defaults), and the digest covers them: the recorded digest must be
-# the digest of today's configuration without those keys.
-CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps")
+# [implementation], at their defaults) and the uncompensated disturbance force (0 by default),
+# and the digest covers them: the recorded digest must be the digest of today's configuration
+# without those keys.
+CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps", "disturbance_force")
 # The schedule is N_i = round((1 − α)N) with halves rounded up; the recorded numbers used
 # Python's round (halves to even) on αN. They differ exactly where (1 − α)N is a half-integer
 # (odd N·(1 − α)·2), e.g. α = 0.05 at δ = 30 t_s; those cells are checked against the

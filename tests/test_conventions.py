@@ -276,3 +276,31 @@ def test_every_command_echoes_the_conventions(tmp_path, capsys):
     assert main(["tune", str(p)]) == 2
     err = capsys.readouterr().err
     assert "affine" in err and "controller_substeps" in err
+
+
+@pytest.mark.parametrize(("force_sampling", "plant"), CONVENTIONS)
+@pytest.mark.parametrize("M", [1, 3])
+def test_a_constant_disturbance_force_equals_its_loop(force_sampling, plant, M):
+    """A constant force the controller does not compensate (a robot's gravity-estimate
+    error) is a constant state of the exosystem feeding the plant: the evaluator's J2 equals
+    the sample-by-sample loop's to 1e-9 under every convention, it leaves ρ unchanged (it
+    does not feed back), and it changes J2 (impedance control leaves it as an offset)."""
+    cfg = default_config()
+    base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant, substeps=M,
+                                      d=2)
+    alphas = np.array([0.0, 0.3, 0.7])
+    for k in (20.0, 1000.0):
+        plain = base.with_(Gm=k)
+        pushed = plain.with_constant_force(-0.7)
+        ev, ev0 = (evaluate_batch([a], alphas, 0.3) for a in (pushed, plain))
+        np.testing.assert_array_equal(ev.spectral_radius, ev0.spectral_radius)
+        for j, a in enumerate(alphas):
+            ref = simulate_loop(pushed, a, 0.3).J2
+            assert abs(ev.J2_raw[0, j] - ref) <= 1e-9 * ref
+        assert ev.J2_raw[0, 0] > 1.5 * ev0.J2_raw[0, 0]
+
+
+def test_a_disturbance_on_a_varying_reference_state_is_refused():
+    base = resolve(default_config()).axes[0]
+    with pytest.raises(ParameterError, match="disturbance_force"):
+        base.with_(Wz=np.array([0.0, 1.0, 0.0]))  # z2 oscillates: not held over a sample

@@ -108,6 +108,10 @@ def test_axis_model_of_the_arm_is_not_a_1kg_axis():
     assert 1.85 < ax.robot_inertia < 1.95
     assert 1.3 < ax.viscous_friction < 1.45
     assert ax.inertia_estimate == pytest.approx(0.95 * ax.robot_inertia, rel=1e-12)
+    # for a square J the force the estimated gravity leaves on the end effector is the
+    # static map J⁻ᵀ (Ĝ − G) of the joint-torque error
+    fd = Jinv_x @ (arm.gravity(q0, estimated=True) - arm.gravity(q0))
+    assert ax.disturbance_force == pytest.approx(fd[0], rel=1e-10)
 
 
 def test_cli_axis_writes_a_section_the_user_can_paste(capsys):
@@ -226,9 +230,11 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
     assert v.stable_linear[0, 0] and v.stable_robot[0, 0]
     assert not v.stable_linear[0, 2] and not v.stable_robot[0, 2]
     assert np.isnan(v.J2_robot[0, 2]) and np.isnan(v.J2_linear[0, 2])
-    # the linear side is the implementation model of the arm's axis (its loop agrees)
+    # the linear side is the implementation model of the arm's axis, with the gravity its
+    # estimated model leaves on the axis (its loop agrees)
     ax = d.axes[0].with_(m=v.axis.robot_inertia, mhat=v.axis.inertia_estimate,
-                         b=v.axis.viscous_friction, Gm=20.0)
+                         b=v.axis.viscous_friction, Gm=20.0).with_constant_force(
+                             v.axis.disturbance_force)
     assert v.J2_linear[0, 0] == pytest.approx(simulate_loop(ax, 0.0, 1.0).J2, rel=1e-9)
     env = v.environments()[0]
     assert {"environment_stiffness", "alpha", "J2_linear", "J2_robot", "alpha_opt_linear",

@@ -78,6 +78,10 @@ def test_axis_is_lambda_of_the_library(panda, library, u):
     ap = axis_parameters(panda, q, axis="z")
     assert ap.robot_inertia == pytest.approx(Lam[2, 2], rel=1e-9)
     assert ap.viscous_friction == pytest.approx(Bx[2, 2], rel=1e-9)
+    # the gravity the 95 % model leaves on the hand: Λ J M⁻¹ (0.95 g − g), g by RNEA at rest
+    g = pin.rnea(model, data, q, np.zeros(7), np.zeros(7))
+    fd = (Lam @ J @ Mi @ (-0.05 * g))[2]
+    assert ap.disturbance_force == pytest.approx(fd, rel=1e-9, abs=1e-12)
 
 
 def test_the_ready_pose_axis_is_not_1kg(panda):
@@ -175,11 +179,37 @@ def test_bad_urdf_settings_are_refused(tmp_path, capsys):
         assert key in err and "Traceback" not in err
 
 
+def test_the_disturbance_force_makes_the_model_agree_with_the_panda():
+    """The Panda's α* against the per-axis model's, with and without the constant force the
+    95 % model leaves on the hand: without it the model prefers impedance (α* = 0) where the
+    Panda prefers admittance (α* = 1) and its J2 is orders of magnitude too small; with it
+    both pick α* = 1 and J2 agrees within 30 % on every α."""
+    from hiac_design.config import load_config
+    from hiac_design.design import resolve
+    from hiac_design.robots.validate import validate_linear_model
+
+    cfg = load_config(ROOT / "examples" / "panda.toml")
+    base = resolve(cfg).one_axis("validate").with_(Wz=None, Ur=cfg.reference.U,
+                                                   Vr=cfg.reference.V[0], z0=cfg.reference.z0)
+    panda = UrdfRobot.packaged("panda")
+    q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
+    out = {}
+    for dist in (False, True):
+        out[dist] = validate_linear_model(panda, base, cfg.environment, cfg.adaptation, q0=q0,
+                                          task_axis="z", stiffness=[500.0],
+                                          alphas=[0.0, 0.5, 1.0], horizon=1.0, substeps=2,
+                                          disturbance=dist)
+    assert out[False].alpha_opt_linear[0] == 0.0 and out[False].alpha_opt_robot[0] == 1.0
+    assert np.all(out[False].J2_linear < 0.05 * out[False].J2_robot)
+    assert out[True].alpha_opt_linear[0] == out[True].alpha_opt_robot[0] == 1.0
+    ratio = out[True].J2_linear / out[True].J2_robot
+    assert np.all((ratio > 0.7) & (ratio < 1.3))
+
+
 def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     """A [robot] section naming the Panda puts the per-axis model beside the robot in the
-    sign-off: the check is reported with both α* (here they disagree: the controller's 95 %
-    masses leave a constant gravity force on the hand that the linear model has no term for)
-    and the robot's response is a figure."""
+    sign-off: the check is reported with both α* (they agree once examples/panda.toml's
+    disturbance_force is in the model) and the robot's response is a figure."""
     text = (ROOT / "examples" / "panda.toml").read_text()
     text = text.replace("horizon = 10.0", "horizon = 1.0").replace("period = 0.02 ",
                                                                     "period = 0.004 ")
@@ -188,6 +218,6 @@ def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
     out = json.loads(capsys.readouterr().out)
     check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
-    assert check["status"] == "fail" and "α* linear 0, robot 1" in check["detail"]
-    assert "m = 7.69 kg" in check["detail"]
+    assert "α* linear" in check["detail"] and "m = 7.69 kg" in check["detail"]
+    assert check["status"] == "pass", check["detail"]
     assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"

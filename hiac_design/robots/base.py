@@ -9,7 +9,9 @@ The per-axis implementation model of a robot (:func:`axis_parameters`, docs/mode
 section 3): along the task axis e at q0, m = eᵀ Λ e with the task-space inertia
 Λ = (J H⁻¹ Jᵀ)⁻¹, m̂ the same from the estimated model, and b = eᵀ B_x e with the Cartesian
 damping of the joint viscous friction, B_x = J⁻ᵀ c_v J⁻¹ for a square Jacobian and, for a
-redundant robot, its dynamically consistent form Λ J H⁻¹ c_v H⁻¹ Jᵀ Λ.
+redundant robot, its dynamically consistent form Λ J H⁻¹ c_v H⁻¹ Jᵀ Λ. The computed torque
+with the estimated gravity Ĝ leaves the constant force f_d = eᵀ Λ J H⁻¹ (Ĝ − G) on the axis
+at rest (``disturbance_force``).
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ class AxisParameters:
     viscous_friction: float
     q0: tuple[float, ...]
     axis: str
+    disturbance_force: float = 0.0
 
     def implementation_toml(self) -> str:
         """An ``[implementation]`` fragment the user can paste into a configuration."""
@@ -68,7 +71,9 @@ class AxisParameters:
                 f"{[round(v, 6) for v in self.q0]}\n"
                 f"robot_inertia = {self.robot_inertia:.6g}\n"
                 f"inertia_estimate = {self.inertia_estimate:.6g}\n"
-                f"viscous_friction = {self.viscous_friction:.6g}\n")
+                f"viscous_friction = {self.viscous_friction:.6g}\n"
+                f"disturbance_force = {self.disturbance_force:.6g}   # N: gravity the "
+                f"estimated model leaves uncompensated\n")
 
 
 def _task_inertia(H: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -98,5 +103,7 @@ def axis_parameters(robot: Robot, q0, *, axis: str) -> AxisParameters:
     else:  # redundant: the dynamically consistent form
         Hinv = np.linalg.inv(H)
         Bx = Lam @ J @ Hinv @ cv @ Hinv @ J.T @ Lam
+    # the force the computed torque leaves on the axis at rest: Λ J H⁻¹ (Ĝ − G)
+    fd = e @ Lam @ J @ np.linalg.solve(H, robot.gravity(q0, estimated=True) - robot.gravity(q0))
     return AxisParameters(float(e @ Lam @ e), float(e @ Lam_h @ e), float(e @ Bx @ e),
-                          tuple(float(v) for v in q0), axis)
+                          tuple(float(v) for v in q0), axis, float(fd))

@@ -111,19 +111,23 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                           stiffness=(20.0, 150.0, 1000.0), alphas=None,
                           horizon: float = 2.0, target: Target | None = None,
                           substeps: int = 10, executor=None,
-                          chunk_size: int | None = None) -> Validation:
+                          chunk_size: int | None = None,
+                          disturbance: bool = True) -> Validation:
     """The duty-cycle choice of the linear model beside the arm's (see the module notes).
 
     ``axis`` gives the implementation settings (t_s, δ, d, gains, the reference, the
     environment's inertia and damping); its m, m̂ and b are replaced by the robot's along
     ``task_axis`` (default: the robot's first task axis) at ``q0`` (default: ``start`` by
-    inverse kinematics).
+    inverse kinematics), and (``disturbance``) the gravity the estimated model leaves on the
+    axis enters the linear model as a constant force.
     """
     if q0 is None:
         q0 = robot.inverse_kinematics(start)
     task_axis = task_axis or robot.task_axes[0]
     ap = axis_parameters(robot, q0, axis=task_axis)
     base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
+    if disturbance and ap.disturbance_force and axis.Wz is None:
+        base = base.with_constant_force(ap.disturbance_force)
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     if target is None:
         axes = lqr_axes(environment, adaptation, base, ks)

@@ -200,6 +200,10 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
             "one of those and check the result with cost or signoff under yours",
             parameter="implementation.plant" if axis.plant == "rk4"
             else "implementation.controller_substeps")
+    if axis.Wz is not None and np.any(np.asarray(axis.Wz) != 0):
+        raise ParameterError("the tuner's model has no disturbance force; tune with "
+                             "disturbance_force = 0 and check the gains with cost or signoff "
+                             "under yours", parameter="implementation.disturbance_force")
     lo, hi = (float(v) for v in stiffness)
     if not (0 < lo <= hi and np.isfinite(hi)):
         raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")

@@ -72,6 +72,10 @@ class _Loop:
             self._Ez[tau] = self.axis.Vr @ sla.expm(self.axis.Ur * tau)
         return float(self._Ez[tau] @ z)
 
+    def dist(self, z: np.ndarray) -> float:
+        """The plant's input from the exosystem, W_z z (a force not compensated)."""
+        return 0.0 if self.axis.Wz is None else float(np.asarray(self.axis.Wz) @ z)
+
     def measure_force(self, x: float, xdot: float, Fc: float) -> float:
         """F_e with the state (x, ẋ) and the acceleration the input Fc gives."""
         a = self.axis
@@ -101,6 +105,7 @@ class _Loop:
         "after-command" it is None and read here, after the command of t_k.
         """
         a, h = self.axis, self.h
+        w = self.dist(z)  # held over the sample (constant states of z only)
         F_hat = st.history[-1] if a.d else Fe  # F_e,k−d
         x, xdot, xd, xd_dot = st.x, st.xdot, st.xd, st.xd_dot
         Fc_first = Fc = 0.0
@@ -109,7 +114,7 @@ class _Loop:
             if a.plant == "rk4":
                 def f(x, xdot, xd, xd_dot, tau, F_hat=F_hat):
                     fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, tau), impedance)
-                    acc = (fc - (a.Cm + a.b) * xdot - a.Gm * x
+                    acc = (fc + w - (a.Cm + a.b) * xdot - a.Gm * x
                            - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
                     return xdot, acc, xd_dot, acc_d
 
@@ -129,20 +134,20 @@ class _Loop:
             if s == 0:
                 Fc_first = Fc
             if a.plant == "semi-implicit-euler":
-                xdot = xdot + h * (Fc - (a.Cm + a.b) * xdot - a.Gm * x
+                xdot = xdot + h * (Fc + w - (a.Cm + a.b) * xdot - a.Gm * x
                                    - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
                 x = x + h * xdot
             elif self.coulomb:
-                x, xdot = _rk4_plant(x, xdot, Fc, a, self.coulomb, self.substeps, h)
+                x, xdot = _rk4_plant(x, xdot, Fc + w, a, self.coulomb, self.substeps, h)
             else:
-                x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * Fc
+                x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * (Fc + w)
             if a.integrator == "semi-implicit-euler":
                 xd_dot = xd_dot + h * acc_d
                 xd = xd + h * xd_dot
             else:
                 xd, xd_dot = xd + h * xd_dot, xd_dot + h * acc_d
         if a.force_sampling == "after-command":
-            Fe = self.measure_force(st.x, st.xdot, Fc_first)  # state at t_k, command of t_k
+            Fe = self.measure_force(st.x, st.xdot, Fc_first + w)  # state at t_k, command of t_k
         history = ([Fe, *st.history[:-1]]) if a.d else []
         return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history)
 
@@ -173,7 +178,8 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
     xs, xrefs = np.empty(K), np.empty(K)
     J2 = 0.0
     for k in range(K):
-        Fe = loop.measure_force(st.x, st.xdot, st.Fc_prev) if before or k == 0 else None
+        Fe = (loop.measure_force(st.x, st.xdot, st.Fc_prev + loop.dist(refstate[2:]))
+              if before or k == 0 else None)
         if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
             Fe = Fe if before else None

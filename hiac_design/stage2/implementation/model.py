@@ -72,8 +72,21 @@ class AxisModel:
     force_sampling: str = "before-command"    # conventions: see CONVENTIONS
     substeps: int = 1                          # M: controller runs every t_s / M
     plant: str = "zoh"
+    # plant input from the exosystem, F = F_c + W_z z: a force the controller does not
+    # compensate (a constant one is a constant state of z; see with_constant_force)
+    Wz: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.Wz is not None:
+            Wz = np.asarray(self.Wz, dtype=float)
+            if Wz.shape != (self.Ur.shape[0],) or not np.all(np.isfinite(Wz)):
+                raise ParameterError(f"needs one finite weight per reference state "
+                                     f"({self.Ur.shape[0]})",
+                                     parameter="implementation.disturbance_force")
+            if np.any(self.Ur[Wz != 0] != 0):
+                raise ParameterError("may only weight constant states of the reference (the "
+                                     "plant's input is held over each sample)",
+                                     parameter="implementation.disturbance_force")
         for key, value in (("force_sampling", self.force_sampling), ("plant", self.plant),
                            ("desired_integrator", self.integrator)):
             if value not in CONVENTIONS[key]:
@@ -104,6 +117,23 @@ class AxisModel:
 
     def with_(self, **changes) -> AxisModel:
         return replace(self, **changes)
+
+    def with_constant_force(self, force: float) -> AxisModel:
+        """This axis with a constant force on the plant that the controller does not
+        compensate (for a robot, the gravity-estimate error along the axis): a constant
+        state w = 1 appended to the reference's exosystem, entering the plant with weight
+        ``force`` (N). Exact in the fast evaluator (w is held like the input)."""
+        q = self.Ur.shape[0]
+        Ur = np.zeros((q + 1, q + 1))
+        Ur[:q, :q] = self.Ur
+        Wz = np.zeros(q) if self.Wz is None else np.asarray(self.Wz, dtype=float)
+        return replace(self, Ur=Ur, Vr=np.r_[self.Vr, 0.0], z0=np.r_[self.z0, 1.0],
+                       Wz=np.r_[Wz, float(force)])
+
+    @property
+    def disturbance(self) -> float:
+        """The constant force on the plant at t = 0 (W_z z0), N."""
+        return 0.0 if self.Wz is None else float(np.asarray(self.Wz) @ self.z0)
 
 
 # Relative slack for "(1 − α)N is a half-integer": α typed as a decimal (0.35) times N is a
@@ -201,8 +231,15 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             x0_cache[tau] = r
         return x0_cache[tau]
 
+    # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
+    wz = np.zeros((B, D))
+    for i, a in enumerate(axes):
+        if a.Wz is not None:
+            wz[i, iz:iz + q] = a.Wz
+
     def force(x: np.ndarray, xv: np.ndarray, fc: np.ndarray) -> np.ndarray:
-        """F_e = −(H_m ẍ + C_m ẋ + G_m x) with ẍ from the plant under input fc."""
+        """F_e = −(H_m ẍ + C_m ẋ + G_m x) with ẍ from the plant under input fc (+ W_z z)."""
+        fc = fc + wz
         return ((-g["Gm"] + g["Hm"] * g["Gm"] / Mt) * x
                 + (-g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / Mt) * xv - g["Hm"] / Mt * fc)
 
@@ -238,7 +275,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
 
                 def f(y, tau):
                     fc, acc = law(*y, x0_at(tau), impedance)
-                    return (y[1], (fc - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
+                    return (y[1], (fc + wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
                             y[3], acc)
 
                 y = (x, xv, p, pv)
@@ -258,10 +295,10 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
                 fc_first = fc
             fc_last = fc
             if a0.plant == "zoh":
-                x, xv = (Ad[:, 0, 0] * x + Ad[:, 0, 1] * xv + Bd[:, 0] * fc,
-                         Ad[:, 1, 0] * x + Ad[:, 1, 1] * xv + Bd[:, 1] * fc)
+                x, xv = (Ad[:, 0, 0] * x + Ad[:, 0, 1] * xv + Bd[:, 0] * (fc + wz),
+                         Ad[:, 1, 0] * x + Ad[:, 1, 1] * xv + Bd[:, 1] * (fc + wz))
             else:  # semi-implicit Euler of the plant
-                xv = xv + h * (fc - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
+                xv = xv + h * (fc + wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
                 x = x + h * xv
             if a0.integrator == "semi-implicit-euler":
                 pv = pv + h * acc
@@ -288,7 +325,9 @@ def initial_state(axes: list[AxisModel]) -> np.ndarray:
     a0 = axes[0]
     g = {k: _stack(axes, k) for k in ("m", "Hm", "Gm", "x_init")}
     x = g["x_init"]
-    fe0 = -(g["Gm"] - g["Hm"] * g["Gm"] / (g["m"] + g["Hm"])) * x
+    dist = np.array([a.disturbance for a in axes])  # the plant's input at rest, W_z z0
+    fe0 = (-(g["Gm"] - g["Hm"] * g["Gm"] / (g["m"] + g["Hm"])) * x
+           - g["Hm"] / (g["m"] + g["Hm"]) * dist)
     z0 = np.stack([a.z0 for a in axes])
     zero = np.zeros_like(x)
     return np.column_stack([x, zero, x, zero, zero, *([fe0] * a0.d), z0, x, zero])
