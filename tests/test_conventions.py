@@ -304,7 +304,7 @@ def test_a_disturbance_on_a_varying_reference_state_is_refused():
     base = resolve(default_config()).axes[0]
     with pytest.raises(ParameterError, match="disturbance_force"):
         base.with_(Wz=np.array([0.0, 1.0, 0.0]))  # z2 oscillates: not held over a sample
-    with pytest.raises(ParameterError, match="implementation.disturbance_force"):
+    with pytest.raises(ParameterError, match=r"implementation\.disturbance_force"):
         parse_config("[implementation]\ndisturbance_force = nan\n")
     # a configured force reaches every axis of the design, as a constant reference state
     ax = resolve(parse_config("[implementation]\ndisturbance_force = -0.5\n")).axes[0]
