@@ -221,3 +221,37 @@ def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     assert "α* linear" in check["detail"] and "m = 7.69 kg" in check["detail"]
     assert check["status"] == "pass", check["detail"]
     assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_second_urdf_is_the_estimated_model(panda):
+    """The estimated model from a second URDF: the same description gives m̂ = m; the default
+    (every link at 0.95) gives 0.95 m — the library's CRBA read through both."""
+    path = str(packaged_urdf("panda"))
+    same = UrdfRobot(path=path, frame="panda_hand", locked=panda.locked, estimated_path=path)
+    q = np.array(panda.q_ready)
+    np.testing.assert_allclose(same.inertia(q, estimated=True), same.inertia(q), atol=1e-12)
+    ap = axis_parameters(same, q, axis="z")
+    assert ap.inertia_estimate == pytest.approx(ap.robot_inertia, rel=1e-12)
+    assert ap.disturbance_force == pytest.approx(0.0, abs=1e-9)
+
+
+def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
+    """A Dask cluster's executor runs chunks of Panda runs (the robot pickles by its URDF
+    path and is rebuilt in the worker); the result equals one batch."""
+    distributed = pytest.importorskip("distributed")
+    from hiac_design.robots.simulate import simulate_robot
+
+    q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
+    U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
+    kw = {"stiffness": [500.0, 1500.0, 500.0], "alphas": [0.0, 0.5, 1.0],
+          "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
+          "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
+          "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
+          "q0": q0, "axis": 2, "substeps": 2}
+    one = simulate_robot(panda, **kw)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        two = simulate_robot(panda, chunk_size=2, executor=client.get_executor(), **kw)
+    np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
+    np.testing.assert_array_equal(two.stable, one.stable)
