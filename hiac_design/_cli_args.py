@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--samples", default=None, metavar="LOG.csv",
                    help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
-    g.add_argument("--robot", choices=("two-link",), default=None,
+    g.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="run Algorithm 1 online on the robot of [robot] (or the arm of "
                         "Table I), beside the LQR gain on the same robot")
     p.add_argument("--horizon", type=float, default=None,

@@ -62,9 +62,10 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
-    """Algorithm 1 online on the arm in the configured environment (``adp --robot``)."""
-    from .robots.adaptation import adapt_on_two_link, exploration_time
+    """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
+    from .robots.adaptation import adapt_on_robot, exploration_time
     from .robots.settings import RobotSettings
+    from .robots.simulate import default_substeps
 
     settings = cfg.robot or RobotSettings()
     if args.robot != settings.kind:
@@ -72,18 +73,20 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     robot = settings.build()
     env, ad, im = cfg.environment, cfg.adaptation, cfg.implementation
     if env.stiffness.shape != (1, 1):
-        raise ParameterError("the robot's environment (64) is along X: give a 1-DOF "
+        raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
                              "configuration for it", parameter="environment")
     horizon = (args.horizon if args.horizon is not None
                else exploration_time(ad, im.sample_time) + ad.transition_time + 2.0)
-    r = adapt_on_two_link(robot, ad, stiffness=[float(env.stiffness[0, 0])],
-                          environment_inertia=float(env.inertia[0, 0]),
-                          environment_damping=float(env.damping[0, 0]),
-                          sample_time=im.sample_time,
-                          force_delay_samples=im.force_delay_samples, horizon=horizon,
-                          start=settings.start, noise_std=settings.noise_std,
-                          seed=settings.seed, controller_substeps=im.controller_substeps,
-                          force_sampling=im.force_sampling)
+    r = adapt_on_robot(robot, ad, stiffness=[float(env.stiffness[0, 0])],
+                       environment_inertia=float(env.inertia[0, 0]),
+                       environment_damping=float(env.damping[0, 0]),
+                       sample_time=im.sample_time,
+                       force_delay_samples=im.force_delay_samples, horizon=horizon,
+                       start=settings.start, q0=settings.configuration(robot),
+                       axis=settings.axis_index(robot), noise_std=settings.noise_std,
+                       seed=settings.seed, controller_substeps=im.controller_substeps,
+                       force_sampling=im.force_sampling,
+                       substeps=default_substeps(robot, im.controller_substeps))
     res = r.results[0]
     payload = {"robot": settings.kind, "environment_stiffness": float(r.stiffness[0]),
                "learned": res is not None, "reason": r.reasons[0] or None,
@@ -96,10 +99,10 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                "target": r.target(0), "noise_std": settings.noise_std,
                "seed": settings.seed}
     if res is None:
-        text = (f"Algorithm 1 on the {settings.kind} arm, k_e = {r.stiffness[0]:g} N/m: no "
+        text = (f"Algorithm 1 on the {settings.kind} robot, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
     else:
-        text = (f"Algorithm 1 on the {settings.kind} arm, k_e = {r.stiffness[0]:g} N/m: "
+        text = (f"Algorithm 1 on the {settings.kind} robot, k_e = {r.stiffness[0]:g} N/m: "
                 f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
                 f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
                 f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}")

@@ -255,3 +255,23 @@ def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
         two = simulate_robot(panda, chunk_size=2, executor=client.get_executor(), **kw)
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
+
+
+def test_cli_adp_on_the_panda(capsys):
+    """``adp --robot urdf`` runs Algorithm 1 online on the Panda of examples/panda.toml: the
+    LQR gain beside it is the ``lqr`` command's, and the learned gain comes with its
+    distance from it (or no gain and the reason)."""
+    p = str(ROOT / "examples" / "panda.toml")
+    assert main(["lqr", p, "--json"]) == 0
+    lqr = json.loads(capsys.readouterr().out)
+    code = main(["adp", p, "--robot", "urdf", "--horizon", "4.5", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["K_lqr"], lqr["K"], rtol=1e-12)
+    assert out["t_l"] == 2.0 and out["robot"] == "urdf"
+    if out["learned"]:
+        assert code == 0
+        K, Ks = np.array(out["K"]), np.array(lqr["K"])
+        assert out["relative_error"] == pytest.approx(np.linalg.norm(K - Ks)
+                                                      / np.linalg.norm(Ks), rel=1e-12)
+    else:
+        assert code == 1 and out["K"] is None and out["reason"]
