@@ -85,6 +85,9 @@ def test_axis_is_lambda_of_the_library(panda, library, u):
 
 
 def test_the_ready_pose_axis_is_not_1kg(panda):
+    from hiac_design.robots import Robot
+
+    assert isinstance(panda, Robot)  # the interface the two-link arm implements
     ap = axis_parameters(panda, np.array(panda.q_ready), axis="z")
     assert 4.0 < ap.robot_inertia < 4.7  # the Panda along z at its ready pose
     assert ap.inertia_estimate == pytest.approx(0.95 * ap.robot_inertia, rel=1e-9)

@@ -1,8 +1,10 @@
-"""Robots in the loop: the robot interface, the two-link arm of Section 4, and the per-axis
-implementation model taken from a robot (docs/models.md)."""
+"""Robots in the loop: the robot interface, the two-link arm of Section 4, URDF robots through
+Pinocchio (the Franka Panda of Section 5), and the per-axis implementation model taken from a
+robot (docs/models.md, section 4)."""
 
 from .base import AxisParameters, Robot, axis_parameters
 from .two_link import TwoLinkArm, derive_two_link, printed_63
+from .urdf import UrdfRobot  # Pinocchio is imported when a URDF robot is built, not here
 
-__all__ = ["AxisParameters", "Robot", "TwoLinkArm", "axis_parameters", "derive_two_link",
-           "printed_63"]
+__all__ = ["AxisParameters", "Robot", "TwoLinkArm", "UrdfRobot", "axis_parameters",
+           "derive_two_link", "printed_63"]
