@@ -8,22 +8,29 @@ from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 from .config import Config
 from .exceptions import ParameterError
 
-__all__ = ["adapt_robot", "cmd_axis", "cmd_validate", "simulate_robot"]
+__all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate"]
 
 
-def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
+def _robot(args: argparse.Namespace, cfg: Config):
+    """The [robot] settings (the arm of Table I without one; ``--robot`` of another kind
+    takes that kind's defaults) and the robot they build."""
+    from .robots.settings import RobotSettings
+
+    settings = cfg.robot or RobotSettings()
+    if args.robot and args.robot != settings.kind:
+        settings = RobotSettings(kind=args.robot)
+    return settings, settings.build()
+
+
+def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
     from ._outputs import check_file
-    from .robots.settings import RobotSettings
     from .robots.simulate import default_substeps, simulate_robot
 
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
             check_file(path, flag=flag)
-    settings = cfg.robot or RobotSettings()
-    if args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
+    settings, robot = _robot(args, cfg)
     design = _design(cfg, alpha=args.alpha)
     if design.n != 1:
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
@@ -64,13 +71,9 @@ def simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
     from .robots.adaptation import adapt_on_robot, exploration_time
-    from .robots.settings import RobotSettings
     from .robots.simulate import default_substeps
 
-    settings = cfg.robot or RobotSettings()
-    if args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
+    settings, robot = _robot(args, cfg)
     env, ad, im = cfg.environment, cfg.adaptation, cfg.implementation
     if env.stiffness.shape != (1, 1):
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
@@ -114,16 +117,12 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     import numpy as np
 
     from ._outputs import check_file
-    from .robots.settings import RobotSettings
     from .robots.simulate import default_substeps
     from .robots.validate import validate_linear_model
 
     if args.plot:
         check_file(args.plot, flag="--plot")
-    settings = cfg.robot or RobotSettings()
-    if args.robot and args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
+    settings, robot = _robot(args, cfg)
     design = _design(cfg)
     axis = design.one_axis("validate")
     if args.environment_stiffness:
@@ -164,12 +163,8 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     from .robots import axis_parameters
-    from .robots.settings import RobotSettings
 
-    settings = cfg.robot or RobotSettings()
-    if args.robot and args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    robot = settings.build()
+    settings, robot = _robot(args, cfg)
     if not args.axis:
         settings.axis_index(robot)  # names robot.axis when the configured one is wrong
     q0 = settings.configuration(robot)

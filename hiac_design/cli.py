@@ -199,9 +199,9 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     if args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     if args.robot:
-        from ._cli_robot import simulate_robot
+        from ._cli_robot import cmd_simulate_robot
 
-        return simulate_robot(args, cfg)
+        return cmd_simulate_robot(args, cfg)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation

@@ -152,13 +152,24 @@ def _stage2(arm, *, ks, alphas, horizon, noise=0.0):
                              noise_std=noise)
 
 
+def _acceleration(arm, q, qd, tau, Hm, Cm, Gm, Xc):
+    """q̈ with the environment riding on the end effector, from the arm's numpy methods
+    (each proved equal to the sympy derivation above), batched."""
+    H, C, G, J = arm.inertia(q), arm.coriolis(q, qd), arm.gravity(q), arm.jacobian(q)
+    JX, jdq, X = J[:, 0, :], arm.jdot_qdot(q, qd)[:, 0], arm.position(q)[:, 0]
+    Xd = np.einsum("ri,ri->r", JX, qd)
+    M = H + Hm[:, None, None] * np.einsum("ri,rj->rij", JX, JX)
+    rhs = (tau + arm.friction(qd) - np.einsum("rij,rj->ri", C, qd) - G
+           - JX * (Hm * jdq + Cm * Xd + Gm * (X - Xc))[:, None])
+    return np.linalg.solve(M, rhs[..., None])[..., 0]
+
+
 def test_arm_j2_against_a_second_integrator():
     """Noise off: replaying the simulator's held torques through scipy's DOP853 on the same
     equations gives the same trajectory and J2 to 1e-6 (without Coulomb friction, whose sign
     discontinuity a fixed-step RK4 resolves only to ~3e-4)."""
     from scipy.integrate import solve_ivp
 
-    from hiac_design.robots.loop import acceleration as _acceleration
 
     arm = TwoLinkArm(joint_coulomb_friction=0.0)
     r = _stage2(arm, ks=[150.0], alphas=[0.3], horizon=1.0)

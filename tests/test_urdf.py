@@ -89,7 +89,8 @@ def test_the_ready_pose_axis_is_not_1kg(panda):
 
     assert isinstance(panda, Robot)  # the interface the two-link arm implements
     ap = axis_parameters(panda, np.array(panda.q_ready), axis="z")
-    assert 4.0 < ap.robot_inertia < 4.7  # the Panda along z at its ready pose
+    # issue 15's independent try: "about 4.3 kg" along z at the ready pose (not 1 kg)
+    assert 4.0 < ap.robot_inertia < 4.7
     assert ap.inertia_estimate == pytest.approx(0.95 * ap.robot_inertia, rel=1e-9)
 
 
@@ -154,12 +155,20 @@ def _short_panda(tmp_path, horizon=1.0):
     return p
 
 
-def test_cli_axis_simulate_and_validate_with_the_panda(tmp_path, capsys):
+def test_cli_axis_simulate_and_validate_with_the_panda(tmp_path, capsys, library):
     p = _short_panda(tmp_path)
     assert main(["axis", str(p), "--robot", "urdf", "--json"]) == 0
     ax = json.loads(capsys.readouterr().out)
     assert ax["frame"] == "panda_hand" and ax["axis"] == "z" and len(ax["q0"]) == 7
-    assert ax["robot_inertia"] == pytest.approx(7.69, abs=0.01)  # the contact pose
+    # the contact pose: Λ_zz from the library's Jacobian and CRBA at the q0 it reports
+    model, data, fid = library
+    q0 = np.array(ax["q0"])
+    J = pin.computeFrameJacobian(model, data, q0, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    M = pin.crba(model, data, q0)
+    M = np.triu(M) + np.triu(M, 1).T
+    assert ax["robot_inertia"] == pytest.approx(
+        np.linalg.inv(J @ np.linalg.solve(M, J.T))[2, 2], rel=1e-9)
+    assert np.allclose(ax["position"], [0.36, 0.0, 0.08], atol=1e-9)  # Section 5's pose
     assert main(["simulate", str(p), "--robot", "urdf", "--alpha", "0.5", "--json",
                  "--csv", str(tmp_path / "run.csv")]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -221,7 +230,9 @@ def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
     out = json.loads(capsys.readouterr().out)
     check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
-    assert "α* linear" in check["detail"] and "m = 7.69 kg" in check["detail"]
+    panda = UrdfRobot.packaged("panda")
+    ap = axis_parameters(panda, panda.inverse_kinematics([0.36, 0.0, 0.08]), axis="z")
+    assert "α* linear" in check["detail"] and f"m = {ap.robot_inertia:.4g} kg" in check["detail"]
     assert check["status"] == "pass", check["detail"]
     assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"
 

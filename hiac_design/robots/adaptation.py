@@ -32,18 +32,24 @@ import scipy.linalg as sla
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError
 from ..params import Adaptation
-from ..stage1.adp import AdpData, AdpResult, learn, required_rank
+from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
 
 __all__ = ["ArmAdaptation", "adapt_on_robot", "adapt_on_two_link", "exploration_time",
            "held_input_data"]
 
 
-def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
-    """t_l if the rank (14) holds at once: ``intervals`` intervals (never fewer than (14) needs)."""
+def _exploration_samples(adaptation: Adaptation, sample_time: float) -> tuple[int, int]:
+    """(samples per interval, samples before the first rank check (14)): ``intervals``
+    intervals, never fewer than (14) needs."""
     step = samples_per(adaptation.interval, sample_time, name="adaptation.interval")
     m = adaptation.K0.shape[1] if adaptation.K0 is not None else 0
-    return max(adaptation.intervals, required_rank(m, 1)) * step * float(sample_time)
+    return step, max(adaptation.intervals, required_rank(m, 1)) * step
+
+
+def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
+    """t_l if the rank (14) holds at once: ``intervals`` intervals (never fewer than (14) needs)."""
+    return _exploration_samples(adaptation, sample_time)[1] * float(sample_time)
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,11 +231,10 @@ class _Adaptive:
         self.xi = np.full((self.R, K, self.m), np.nan)
         self.u = np.full((self.R, K), np.nan)
         self.gain = np.full((self.R, K, self.m), np.nan)
-        self.step = samples_per(ad.interval, ts, name="adaptation.interval")
-        self.first = max(ad.intervals, required_rank(self.m, 1)) * self.step
+        self.step, self.first = _exploration_samples(ad, ts)
         self.t_l = np.full(self.R, np.nan)
         self.v_tl = np.zeros(self.R)
-        self.Kk = [None] * self.R
+        self.Kk = self.gain0.copy()  # the learned gain of each run (K0 until learned)
         self.results = [None] * self.R
         self.reasons = [""] * self.R
         self.stop = np.zeros(self.R, dtype=bool)  # exploration ended (learned or failed)
@@ -252,7 +257,8 @@ class _Adaptive:
             self.reasons[i] = str(exc)
             self.stop[i] = True
             return True
-        self.results[i], self.Kk[i] = res, res.K[0]
+        self.results[i] = res
+        self.Kk[i] = res.K[0]
         self.t_l[i] = k * self.ts
         self.stop[i] = True
         return True
@@ -268,20 +274,21 @@ class _Adaptive:
         return out
 
     def _v_now(self, t):
-        v = np.zeros(self.R)
-        explore = self.adaptive & ~self.stop
-        v[explore] = self._v(t)
-        for i in np.flatnonzero(self.adaptive & np.isfinite(self.t_l)):
-            tau = np.clip((t - self.t_l[i]) / self.ad.transition_time, 0.0, 1.0)
-            v[i] = self.v_tl[i] * (0.5 - 0.5 * np.sin(-np.pi / 2 + tau * np.pi))
+        """The exploration in force: v while exploring, v' of (17) after t_l, else 0."""
+        v = np.where(self.adaptive & ~self.stop, self._v(t), 0.0)
+        done = self.adaptive & np.isfinite(self.t_l)
+        if done.any():
+            fade = transition_noise(t, v_tl=1.0, t_l=self.t_l[done], T_s=self.ad.transition_time)
+            v[done] = self.v_tl[done] * fade
         return v
 
     def _gain_now(self, t):
+        """The gain in force: K0 until t_l, K'(t) of (17), then the learned K_k."""
         K = self.gain0.copy()
-        for i in np.flatnonzero(self.adaptive & np.isfinite(self.t_l)):
-            tau = np.clip((t - self.t_l[i]) / self.ad.transition_time, 0.0, 1.0)
-            s = np.sin(-np.pi / 2 + tau * np.pi)
-            K[i] = (self.Kk[i] + self.gain0[i]) / 2 + (self.Kk[i] - self.gain0[i]) / 2 * s
+        done = self.adaptive & np.isfinite(self.t_l)
+        if done.any():
+            K[done] = transition_gain(t, K0=self.gain0[done, None], Kk=self.Kk[done, None],
+                                      t_l=self.t_l[done], T_s=self.ad.transition_time)[:, 0]
         return K
 
     def command(self, k, s, pos, xdot, F_hat):
@@ -332,8 +339,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     ts = float(sample_time)
     Kn = samples_per(horizon, ts, name="horizon")
-    step = samples_per(ad.interval, ts, name="adaptation.interval")
-    need = max(ad.intervals, required_rank(ad.K0.shape[1], 1)) * step
+    need = _exploration_samples(ad, ts)[1]
     if Kn * ts < need * ts + ad.transition_time:
         raise ParameterError(f"= {horizon:g} s ends before the exploration ({need * ts:g} s) "
                              f"and the transition ({ad.transition_time:g} s) are over",

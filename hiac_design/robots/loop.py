@@ -37,7 +37,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from .two_link import TwoLinkArm
 
-__all__ = ["ArmTrace", "TaskController", "acceleration", "run_robot"]
+__all__ = ["ArmTrace", "TaskController", "run_robot"]
 
 BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
 FORCE_SAMPLING = ("before-command", "after-command")
@@ -66,26 +66,6 @@ class ArmTrace:
     q: np.ndarray
     qd: np.ndarray
     alive: np.ndarray      # (runs,) False: diverged (non-finite or beyond BOUND)
-
-
-def _solve2(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Batched 2 x 2 solves A x = b (runs, 2, 2), (runs, 2)."""
-    return np.linalg.solve(A, b[..., None])[..., 0]
-
-
-def acceleration(arm: TwoLinkArm, q, qd, tau, Hm, Cm, Gm, Xc):
-    """q̈ of the arm with the environment mass riding on the end effector (batched)."""
-    H = arm.inertia(q)
-    C = arm.coriolis(q, qd)
-    G = arm.gravity(q)
-    JX = arm.jacobian(q)[:, 0, :]
-    jdq = arm.jdot_qdot(q, qd)[:, 0]
-    X = arm.position(q)[:, 0]
-    Xd = np.einsum("ri,ri->r", JX, qd)
-    M = H + Hm[:, None, None] * np.einsum("ri,rj->rij", JX, JX)
-    rhs = (tau + arm.friction(qd) - np.einsum("rij,rj->ri", C, qd) - G
-           - JX * (Hm * jdq + Cm * Xd + Gm * (X - Xc))[:, None])
-    return _solve2(M, rhs)
 
 
 # run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
@@ -120,8 +100,9 @@ def _jit(name, inputs, outputs, jit: bool):
 def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
     """The plant's n_rk RK4 steps of hr with the torque held, and the force sensor (casadi).
 
-    The same equations as :func:`acceleration` (written again from (63) in casadi's algebra;
-    a test holds the two equal, and the numpy one against the sympy derivation).
+    The equations of the module notes, written from (63) in casadi's algebra; a test holds a
+    run against DOP853 on the same equations formed from the arm's numpy methods (themselves
+    proved equal to the sympy derivation).
     """
     import casadi as ca
 
@@ -278,8 +259,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
             if history is None:  # samples before k = 0: the force at rest, no command yet
                 history = np.tile(Fe[:, None], (1, max(d, 1)))
             F_meas = history[:, d - 1] if d else Fe
-            F_hat = noise_std * draw(nt) if nt != 2 else np.column_stack(
-                [noise_std * draw(), noise_std * draw()])  # (the arm's draw order)
+            F_hat = np.column_stack([noise_std * draw() for _ in range(nt)])  # axis by axis
             F_hat[:, axis] += F_meas
             exp[:, k] = controller.expected(k)
             Jn_noise = noise_std * draw(nt, n)

@@ -149,7 +149,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
         chunk batched; the result is the same as one batch (the noise is drawn per chunk, so
         runs with noise differ from the unchunked ones but stay seeded).
     """
-    from ..stage2.implementation import snap_alpha
+    from ..stage2.implementation import reference_generator, snap_alpha
 
     if executor is not None:
         return _chunked(executor, chunk_size, arm, stiffness=stiffness, alphas=alphas,
@@ -180,15 +180,10 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     Ni = np.array([snap_alpha(v, N)[1] for v in a])
     alpha = np.array([snap_alpha(v, N)[0] for v in a])
     Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in reference)
-    Hm = np.full(R, float(environment_inertia))
     # ideal trajectory (38) on X with G_m = k_e, exact per sample, and the exosystem
     qz = Ur.shape[0]
-    A = np.zeros((R, 2 + qz, 2 + qz))
-    Ht = Hd + Hm
-    A[:, 0, 1] = 1.0
-    A[:, 1, 0], A[:, 1, 1] = -(Kd + k) / Ht, -(Cd + environment_damping) / Ht
-    A[:, 1, 2:] = (Kdr / Ht)[:, None] * Vr
-    A[:, 2:, 2:] = Ur
+    A = reference_generator(Hd=Hd, Cd=Cd, Kd=Kd, Kd_ref=Kdr, Gm=k, Cm=environment_damping,
+                            Hm=environment_inertia, Ur=Ur, Vr=Vr)
     Eref = sla.expm(A * ts)  # one batched call for every run
     ref0 = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
     h = ts / M

@@ -3,9 +3,9 @@
 On the same environments (the paper's three unless given), the same duty-cycle grid, the same
 targets (the LQR-optimal target of each environment, unless a fixed target is given) and the
 same force delay: the duty-cycle choice of the linear implementation model — with m, m̂ and b
-taken from the robot at its start configuration — beside the same choice on the two-link arm
-in the time domain. Reported per environment: J2 of both over α (NaN where unstable), α* of
-both, and whether their stability verdicts agree.
+taken from the robot at its start configuration — beside the same choice on the robot (the
+two-link arm or a URDF robot) in the time domain. Reported per environment: J2 of both over α
+(NaN where unstable), α* of both, and whether their stability verdicts agree.
 
 A run of finite length sees a growing mode only when it grows enough: the arm's test (see
 :mod:`.simulate`) needs the envelope to grow tenfold over 0.5 s, i.e. ρ >= 10^(δ/0.5 s) per
@@ -41,17 +41,14 @@ class Validation:
     stable_linear: np.ndarray
     stable_robot: np.ndarray
     axis: object                   # AxisParameters of the robot
-    spectral_radius_linear: np.ndarray | None = None
-    period: float = 0.02
+    spectral_radius_linear: np.ndarray
+    period: float                  # δ, s
 
     @property
     def decidable(self) -> np.ndarray:
         """Cells whose linear verdict a run can confirm: ρ < 1, or growth it can see."""
-        if self.spectral_radius_linear is None:
-            return np.ones_like(self.stable_linear)
         visible = GROWTH_VISIBLE ** (self.period / WINDOW)
-        rho = self.spectral_radius_linear
-        return self.stable_linear | (rho >= visible)
+        return self.stable_linear | (self.spectral_radius_linear >= visible)
 
     @property
     def alpha_opt_linear(self) -> np.ndarray:
@@ -82,8 +79,7 @@ class Validation:
                         "stable_linear": self.stable_linear[i],
                         "stable_robot": self.stable_robot[i],
                         "decidable": self.decidable[i],
-                        "spectral_radius_linear": (None if self.spectral_radius_linear is None
-                                                   else self.spectral_radius_linear[i]),
+                        "spectral_radius_linear": self.spectral_radius_linear[i],
                         "verdicts_agree": bool(self.verdicts_agree[i].all())})
         return out
 

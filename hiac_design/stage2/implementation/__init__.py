@@ -24,6 +24,7 @@ from .loop import LoopResult, loop_period_map, simulate_loop
 from .model import (
     AxisModel,
     initial_state,
+    reference_generator,
     reference_map,
     sample_maps,
     snap_alpha,
@@ -34,6 +35,7 @@ from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
 __all__ = [
     "IMPLEMENTATION_SWEEPABLE", "AxisModel", "CostResult", "Evaluation", "LoopResult",
     "evaluate", "evaluate_batch", "initial_state", "loop_period_map", "period_map_homogeneous",
-    "period_maps", "reference_map", "sample_maps", "simulate_loop", "snap_alpha",
-    "spectral_radii", "spectral_radius_batch", "sweep_implementation", "tracking_transform",
+    "period_maps", "reference_generator", "reference_map", "sample_maps", "simulate_loop",
+    "snap_alpha", "spectral_radii", "spectral_radius_batch", "sweep_implementation",
+    "tracking_transform",
 ]

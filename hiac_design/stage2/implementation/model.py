@@ -30,8 +30,8 @@ from ..._linalg import expm_batch
 from ..._validate import as_scalar, check_memory
 from ...exceptions import ParameterError
 
-__all__ = ["CONVENTIONS", "AxisModel", "initial_state", "reference_map", "sample_maps",
-           "snap_alpha", "tracking_transform"]
+__all__ = ["CONVENTIONS", "AxisModel", "initial_state", "reference_generator", "reference_map",
+           "sample_maps", "snap_alpha", "tracking_transform"]
 
 # The implementation conventions (docs/models.md), first value the default.
 CONVENTIONS = {
@@ -156,16 +156,31 @@ def snap_alpha(alpha: float, N: int) -> tuple[float, int]:
     return (N - Ni) / N, Ni
 
 
+def reference_generator(*, Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm, Ur, Vr) -> np.ndarray:
+    """The continuous generator of [x_ref, ẋ_ref, z]: (38) with G_m, driven by the exosystem.
+
+    Batched: every target/environment argument is an array of B values (or a number), Ur is
+    (q, q) or (B, q, q), Vr (q,) or (B, q); returns (B, 2 + q, 2 + q).
+    """
+    Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm)))
+    B, q = Hd.size, np.shape(Ur)[-1]
+    Ht = Hd + Hm
+    A = np.zeros((B, 2 + q, 2 + q))
+    A[:, 0, 1] = 1.0
+    A[:, 1, 0] = -(Kd + Gm) / Ht
+    A[:, 1, 1] = -(Cd + Cm) / Ht
+    A[:, 1, 2:] = (Kd_ref / Ht)[:, None] * Vr
+    A[:, 2:, 2:] = Ur
+    return A
+
+
 def reference_map(axis: AxisModel) -> np.ndarray:
     """Exact one-sample map of [x_ref, ẋ_ref, z]: (38) driven by the exosystem."""
-    q = axis.Ur.shape[0]
-    Ht = axis.Hd + axis.Hm
-    ref = np.zeros((2 + q, 2 + q))
-    ref[0, 1] = 1.0
-    ref[1, 0], ref[1, 1] = -(axis.Kd + axis.Gm) / Ht, -(axis.Cd + axis.Cm) / Ht
-    ref[1, 2:] = axis.Kd_ref * axis.Vr / Ht
-    ref[2:, 2:] = axis.Ur
-    return sla.expm(ref * axis.ts)
+    a = axis
+    A = reference_generator(Hd=a.Hd, Cd=a.Cd, Kd=a.Kd, Kd_ref=a.Kd_ref, Gm=a.Gm, Cm=a.Cm,
+                            Hm=a.Hm, Ur=a.Ur, Vr=a.Vr)[0]
+    return sla.expm(A * a.ts)
 
 
 def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
@@ -204,13 +219,8 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     Ur = np.stack([a.Ur for a in axes])
     Vr = np.stack([a.Vr for a in axes])
     # Exact map of [x_ref, ẋ_ref, z] (38) over t_s.
-    Ht = (g["Hd"] + g["Hm"])[:, 0]
-    R = np.zeros((B, 2 + q, 2 + q))
-    R[:, 0, 1] = 1.0
-    R[:, 1, 0] = -(g["Kd"] + g["Gm"])[:, 0] / Ht
-    R[:, 1, 1] = -(g["Cd"] + g["Cm"])[:, 0] / Ht
-    R[:, 1, 2:] = (g["Kd_ref"][:, 0] / Ht)[:, None] * Vr
-    R[:, 2:, 2:] = Ur
+    R = reference_generator(**{k: g[k][:, 0] for k in ("Hd", "Cd", "Kd", "Kd_ref", "Gm", "Cm",
+                                                      "Hm")}, Ur=Ur, Vr=Vr)
     Eref = expm_batch(R * ts)
 
     def unit(j: int) -> np.ndarray:
