@@ -228,9 +228,9 @@ class UrdfRobot:
         return self._each(lambda q, v: pin.nonLinearEffects(model, data, q, v).copy(), q, qd)
 
     def acceleration(self, q, qd, tau, env, axis: int) -> np.ndarray:
-        """q̈ of one state with the environment along task ``axis`` riding on the frame:
-        (H + H_m J_aᵀ J_a) q̈ = τ + τ_f − C q̇ − G − J_aᵀ (H_m J̇_a q̇ + C_m ȧ + G_m (a − a_c)),
-        env = (H_m, C_m, G_m, a_c)."""
+        """(q̈, J_a, J̇_a q̇, a) of one state with the environment along the translational task
+        ``axis`` riding on the frame, env = (H_m, C_m, G_m, a_c):
+        (H + H_m J_aᵀ J_a) q̈ = τ + τ_f − C q̇ − G − J_aᵀ (H_m J̇_a q̇ + C_m ȧ + G_m (a − a_c))."""
         pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
         Hm, Cm, Gm, ac = env
         pin.computeAllTerms(model, data, q, qd)
@@ -238,7 +238,7 @@ class UrdfRobot:
         Ja = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[axis]
         pin.forwardKinematics(model, data, q, qd, np.zeros(model.nv))
         a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        jdq = (a.linear if axis < 3 else a.angular)[axis % 3]
+        jdq = a.linear[axis]
         pos = pin.updateFramePlacement(model, data, fid).translation[axis]
         rhs = (tau + self.friction(qd) - data.nle
                - Ja * (Hm * jdq + Cm * (Ja @ qd) + Gm * (pos - ac)))
@@ -247,6 +247,10 @@ class UrdfRobot:
     def plant(self, *, steps: int, h: float, axis: int):
         """(hold, sensor) for the simulator: ``steps`` RK4 steps of ``h`` with the torque held,
         and the environment force along ``axis``; both on batches (runs, n), run by run."""
+        if axis not in (0, 1, 2):
+            raise ParameterError("the environment acts along a translation (x, y or z)",
+                                 parameter="robot.axis")
+
         def f(q, v, tau, env):
             return self.acceleration(q, v, tau, env, axis)[0]
 
