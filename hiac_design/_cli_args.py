@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
     p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
     p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the force noise")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the force noise (default: [robot] seed with --robot, else 0)")
     p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="run stage 2 on this robot instead of the one-axis loop")
     p.add_argument("--netcdf", default=None, help="with --robot: save the run as netCDF")

@@ -1,4 +1,6 @@
-"""The robot commands of the command line: ``axis``, ``simulate --robot``, ``validate``."""
+"""The robot commands of the command line: ``axis``, ``simulate --robot``, ``validate``,
+``adp --robot``. Each builds one :class:`~hiac_design.robots.setup.RobotSetup` and runs it from
+the design's per-axis model, so every convention reaches every run."""
 
 from __future__ import annotations
 
@@ -8,48 +10,46 @@ from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 from .config import Config
 from .exceptions import ParameterError
 
-__all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate"]
+__all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
 
 
-def _robot(args: argparse.Namespace, cfg: Config):
-    """The [robot] settings (the arm of Table I without one; ``--robot`` of another kind
-    takes that kind's defaults) and the robot they build."""
+def robot_setup(args: argparse.Namespace, cfg: Config):
+    """The robot of [robot] (the arm of Table I without one; ``--robot`` of another kind
+    takes that kind's defaults), built once."""
     from .robots.settings import RobotSettings
+    from .robots.setup import RobotSetup
 
     settings = cfg.robot or RobotSettings()
-    if args.robot and args.robot != settings.kind:
+    if getattr(args, "robot", None) and args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
-    return settings, settings.build()
+    return RobotSetup.from_settings(settings)
+
+
+def _one_axis(design, what: str):
+    if design.n != 1:
+        raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
+                             f"configuration for {what}", parameter="environment")
+    return design.axes[0]
 
 
 def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
     from ._outputs import check_file
-    from .robots.simulate import default_substeps, simulate_robot
 
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
             check_file(path, flag=flag)
-    settings, robot = _robot(args, cfg)
+    setup = robot_setup(args, cfg)
     design = _design(cfg, alpha=args.alpha)
-    if design.n != 1:
-        raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
-                             "configuration for it", parameter="environment")
-    ax = design.axes[0]
-    im = cfg.implementation
-    runs = simulate_robot(
-        robot, stiffness=[ax.Gm], alphas=[design.alpha], target=(ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref),
-        Lp=ax.Lp, Lv=ax.Lv, environment_inertia=ax.Hm, environment_damping=ax.Cm,
-        sample_time=im.sample_time, period=design.period,
-        force_delay_samples=im.force_delay_samples, horizon=design.horizon,
-        reference=(ax.Ur, ax.Vr, ax.z0), start=settings.start, noise_std=settings.noise_std,
-        seed=args.seed or settings.seed, q0=settings.configuration(robot),
-        axis=settings.axis_index(robot), controller_substeps=im.controller_substeps,
-        force_sampling=im.force_sampling,
-        substeps=default_substeps(robot, im.controller_substeps))
+    ax = _one_axis(design, "simulate --robot")
+    seed = setup.seed if args.seed is None else args.seed
+    runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
+                          seed=seed, progress=f"{setup.name} run")
     stable = bool(runs.stable[0])
     if args.netcdf:
-        runs.to_dataset().to_netcdf(args.netcdf, engine="netcdf4")
+        ds = runs.to_dataset()
+        ds.attrs.update({k: str(v) for k, v in setup.describe().items()})
+        ds.to_netcdf(args.netcdf, engine="netcdf4")
     if args.csv:
         import numpy as np
 
@@ -60,38 +60,30 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
     payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
                "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
-               "robot": settings.kind, "environment_stiffness": ax.Gm,
-               "noise_std": settings.noise_std, "seed": args.seed or settings.seed}
+               **setup.describe(), "environment_stiffness": ax.Gm,
+               "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions}
     J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
-    _emit(args, payload, f"{settings.kind} robot, stage 2 at α = {runs.alpha[0]:g}, "
-                         f"k_e = {ax.Gm:g} N/m: J2 = {J2}")
+    _emit(args, payload, f"{setup.name}, {setup.frame} along {setup.task_axis}, stage 2 at "
+                         f"α = {runs.alpha[0]:g}, k_e = {ax.Gm:g} N/m: J2 = {J2}")
     return EXIT_OK if stable else EXIT_FAILED
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
-    from .robots.adaptation import adapt_on_robot, exploration_time
-    from .robots.simulate import default_substeps
+    from .robots.adaptation import exploration_time
 
-    settings, robot = _robot(args, cfg)
-    env, ad, im = cfg.environment, cfg.adaptation, cfg.implementation
+    setup = robot_setup(args, cfg)
+    env, ad = cfg.environment, cfg.adaptation
     if env.stiffness.shape != (1, 1):
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
                              "configuration for it", parameter="environment")
+    design = _design(cfg)
     horizon = (args.horizon if args.horizon is not None
-               else exploration_time(ad, im.sample_time) + ad.transition_time + 2.0)
-    r = adapt_on_robot(robot, ad, stiffness=[float(env.stiffness[0, 0])],
-                       environment_inertia=float(env.inertia[0, 0]),
-                       environment_damping=float(env.damping[0, 0]),
-                       sample_time=im.sample_time,
-                       force_delay_samples=im.force_delay_samples, horizon=horizon,
-                       start=settings.start, q0=settings.configuration(robot),
-                       axis=settings.axis_index(robot), noise_std=settings.noise_std,
-                       seed=settings.seed, controller_substeps=im.controller_substeps,
-                       force_sampling=im.force_sampling,
-                       substeps=default_substeps(robot, im.controller_substeps))
+               else exploration_time(ad, design.axes[0].ts) + ad.transition_time + 2.0)
+    r = setup.adapt(ad, env, design.axes[0], horizon=horizon,
+                    progress=f"Algorithm 1 on the {setup.name}")
     res = r.results[0]
-    payload = {"robot": settings.kind, "environment_stiffness": float(r.stiffness[0]),
+    payload = {**setup.describe(), "environment_stiffness": float(r.stiffness[0]),
                "learned": res is not None, "reason": r.reasons[0] or None,
                "K": res.K if res is not None else None, "K_lqr": r.K_lqr,
                "relative_error": float(r.relative_error[0]) if res is not None else None,
@@ -99,13 +91,12 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                "rank": res.rank if res is not None else None, "t_l": r.t_l[0],
                "transition_time": r.transition_time, "horizon": horizon,
                "max_excursion": float(abs(r.x[0]).max()),
-               "target": r.target(0), "noise_std": settings.noise_std,
-               "seed": settings.seed}
+               "target": r.target(0), "noise_std": setup.noise_std, "seed": setup.seed}
     if res is None:
-        text = (f"Algorithm 1 on the {settings.kind} robot, k_e = {r.stiffness[0]:g} N/m: no "
+        text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
     else:
-        text = (f"Algorithm 1 on the {settings.kind} robot, k_e = {r.stiffness[0]:g} N/m: "
+        text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: "
                 f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
                 f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
                 f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}")
@@ -114,15 +105,15 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
+    """The linear per-axis model against the robot; exit 1 where they disagree."""
     import numpy as np
 
     from ._outputs import check_file
-    from .robots.simulate import default_substeps
     from .robots.validate import validate_linear_model
 
     if args.plot:
         check_file(args.plot, flag="--plot")
-    settings, robot = _robot(args, cfg)
+    setup = robot_setup(args, cfg)
     design = _design(cfg)
     axis = design.one_axis("validate")
     if args.environment_stiffness:
@@ -135,12 +126,10 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
             raise ParameterError("must be finite and >= 0 (N/m)",
                                  parameter="--environment-stiffness")
     else:
-        ks = [20.0, 150.0, 1000.0] if settings.kind == "two-link" else [axis.Gm]
-    v = validate_linear_model(robot, axis, cfg.environment, cfg.adaptation, stiffness=ks,
-                              start=settings.start, q0=settings.configuration(robot),
-                              task_axis=settings.task_axis, horizon=design.horizon,
-                              target=cfg.target,
-                              substeps=default_substeps(robot, 1))
+        ks = [20.0, 150.0, 1000.0] if setup.kind == "two-link" else [axis.Gm]
+    v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
+                              horizon=design.horizon, target=cfg.target,
+                              progress=f"validate on the {setup.name}")
     if args.plot:
         import matplotlib
 
@@ -150,34 +139,47 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
         ax = v.plot()
         ax.figure.savefig(args.plot, dpi=110)
         plt.close(ax.figure)
-    payload = {"environments": v.environments(), "robot": settings.kind,
+    bad = v.disagreements()
+    payload = {"environments": v.environments(), **setup.describe(),
                "robot_inertia": v.axis.robot_inertia, "inertia_estimate":
                v.axis.inertia_estimate, "viscous_friction": v.axis.viscous_friction,
-               "conventions": design.conventions}
+               "disturbance_force": v.axis.disturbance_force, "agree": not bad,
+               "disagreements": bad, "conventions": design.conventions}
     lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
-             f"arm {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']}"
+             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']}"
              for e in payload["environments"]]
+    lines.append("the linear model agrees with the robot" if not bad else
+                 "DISAGREE: " + "; ".join(bad))
     _emit(args, payload, "\n".join(lines))
-    return EXIT_OK
+    return EXIT_OK if not bad else EXIT_FAILED
 
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
-    from .robots import axis_parameters
+    """The per-axis model at every pose of the task, and its ranges."""
+    from .robots.setup import RobotSetup
 
-    settings, robot = _robot(args, cfg)
-    if not args.axis:
-        settings.axis_index(robot)  # names robot.axis when the configured one is wrong
-    q0 = settings.configuration(robot)
-    ax = axis_parameters(robot, q0, axis=args.axis or settings.task_axis)
-    payload = {"robot_inertia": ax.robot_inertia, "inertia_estimate": ax.inertia_estimate,
-               "viscous_friction": ax.viscous_friction, "q0": list(ax.q0),
-               "frame": getattr(robot, "frame", "end effector (X, Y)"), "axis": ax.axis,
-               "robot": settings.kind,
-               "position": robot.position(q0), "implementation_toml": ax.implementation_toml()}
-    text = (f"{settings.kind} along {ax.axis} at q0 = {[round(v, 4) for v in ax.q0]} "
-            f"(end effector at {robot.position(q0).round(4).tolist()} m):\n"
-            + ax.implementation_toml())
+    setup = robot_setup(args, cfg)
+    if args.axis:
+        if args.axis not in setup.robot.task_axes:
+            raise ParameterError(f"must be one of {', '.join(setup.robot.task_axes)}, got "
+                                 f"{args.axis!r}", parameter="--axis")
+        setup = RobotSetup(setup.robot, setup.q0, setup.robot.task_axes.index(args.axis),
+                           setup.gravity, setup.noise_std, setup.seed, setup.branch,
+                           setup.settings)
+    ax = setup.axis_parameters()
+    design = _design(cfg) if cfg.environment.stiffness.shape == (1, 1) else None
+    poses = setup.poses(design.axes[0] if design is not None else None,
+                        horizon=design.horizon if design is not None else None)
+    payload = {**ax.to_dict(), **setup.describe(), "q0": list(ax.q0),
+               "poses": poses.to_dict(), "implementation_toml": ax.implementation_toml()}
+    r = poses.ranges
+    text = (f"{setup.name}, {setup.frame} along {ax.axis} at q0 = "
+            f"{[round(v, 4) for v in ax.q0]} (at {setup.start_position.round(4).tolist()} m; "
+            f"{setup.branch}; gravity compensated with the {setup.gravity} model):\n"
+            + ax.implementation_toml()
+            + f"over {len(poses.poses)} poses ({poses.source}):\n"
+            + "\n".join(f"  {k} in [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in r.items())
+            + (f"\n  nearest joint limit {poses.nearest_joint_limit:.3g} rad"
+               if poses.nearest_joint_limit is not None else ""))
     _emit(args, payload, text)
     return EXIT_OK
-
-

@@ -196,7 +196,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     from .stage2.implementation import evaluate, simulate_loop
 
     _check_alpha(args.alpha)
-    if args.seed < 0:
+    if args.seed is not None and args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     if args.robot:
         from ._cli_robot import cmd_simulate_robot
@@ -205,6 +205,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation
+    args.seed = 0 if args.seed is None else args.seed
     res = simulate_loop(axis, design.alpha, design.horizon, coulomb=im.coulomb_friction,
                         noise_std=im.force_noise_std, seed=args.seed)
     # the loop's linear part decides stability; a run that diverges has no cost

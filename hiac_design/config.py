@@ -147,7 +147,7 @@ def _build_section(name: str, data: Any) -> Any:
                 raise ConfigError("is not a known key; use start, stop, points",
                                   parameter=f"duty_map.desired_stiffness.{key}")
         return cls(**ds)
-    allowed = {f.name for f in fields(cls)}
+    allowed = {("box" if f.name == "box_source" else f.name) for f in fields(cls)}
     for key in data:
         if key not in allowed:
             raise ConfigError(
@@ -167,6 +167,8 @@ def _build_section(name: str, data: Any) -> Any:
         except TypeError as exc:
             raise ConfigError("needs both amplitudes and frequencies",
                               parameter="adaptation.exploration") from exc
+    if name == "signoff" and "box" in data:  # the TOML key of Signoff.box_source
+        data["box_source"] = data.pop("box")
     try:
         return cls(**data)
     except TypeError as exc:

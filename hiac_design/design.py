@@ -201,13 +201,59 @@ class Design:
                                   self.one_axis("the duty-cycle map"), desired_stiffness=kd,
                                   horizon=self.horizon, alphas=alphas)
 
+    @cached_property
+    def robot(self):
+        """The ``[robot]`` of the configuration, built once
+        (:class:`~hiac_design.robots.setup.RobotSetup`), or None."""
+        if self.config.robot is None:
+            return None
+        from .robots.setup import RobotSetup
+
+        return RobotSetup.from_settings(self.config.robot)
+
+    @cached_property
+    def robot_poses(self):
+        """The per-axis model at every pose of the task (``[robot] poses`` or the default
+        ones), or None without a robot."""
+        if self.robot is None:
+            return None
+        return self.robot.poses(self.one_axis("the robot's poses"), horizon=self.horizon)
+
+    @cached_property
+    def box_sources(self) -> dict[str, str]:
+        """Where each quantity of the uncertainty box comes from (key → source)."""
+        return {k: s for k, (_, s) in self._box_ranges.items()}
+
+    @cached_property
+    def _box_ranges(self) -> dict[str, tuple[tuple, str]]:
+        so = self.config.signoff
+        out: dict[str, tuple[tuple, str]] = {}
+        if so.box_source == "none":
+            return out
+        if so.box_source == "default":
+            a = self.one_axis("the default uncertainty box")
+            out = {"force_delay_samples": ((max(a.d - 1, 0), a.d + 1), "default"),
+                   "inertia_estimate_ratio": ((0.9, 1.1), "default"),
+                   "viscous_friction": ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
+                                        else (2.0 * a.b, 0.5 * a.b), "default")}
+        elif so.box_source == "robot":
+            if self.robot is None:
+                raise ParameterError('= "robot" needs a [robot] section to take the box from',
+                                     parameter="signoff.box")
+            src = f"robot poses ({self.robot_poses.source})"
+            out = {k: (r, src) for k, r in self.robot_poses.box().items()}
+        out.update({k: (v, "[signoff]") for k, v in so.box.items()})
+        return out
+
     @property
     def box(self):
-        """The ``[signoff]`` uncertainty box (:class:`~hiac_design.stage2.robust.UncertaintyBox`;
-        empty when none is given)."""
+        """The uncertainty box (:class:`~hiac_design.stage2.robust.UncertaintyBox`): the
+        ``[signoff]`` keys, over those of ``[signoff] box`` ("default": delay ±1 sample,
+        m̂/m in [0.9, 1.1], b x [0.5, 2]; "robot": m, m̂/m, b and f over the robot's poses;
+        "none": no box). Empty when there is none."""
         from .stage2.robust import UncertaintyBox
 
-        return UncertaintyBox(**self.config.signoff.box)
+        return UncertaintyBox(**{k: v for k, (v, _) in self._box_ranges.items()})
 
     def stiffness_grid(self, points: int) -> np.ndarray:
         """The environment-stiffness range gridded with ``points`` points."""

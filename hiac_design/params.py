@@ -342,7 +342,11 @@ class Implementation(_Section):
         _set(self, "inertia_estimate",
              as_scalar(self.inertia_estimate, name=k("inertia_estimate"), low=0.0,
                        low_open=True))
-        for name in ("viscous_friction", "coulomb_friction", "force_noise_std"):
+        # b may be slightly negative: along one axis of a redundant robot the projection of
+        # its joint friction, m eᵀ J H⁻¹ c_v J̄ e, need not be positive (docs/models.md 4.1)
+        _set(self, "viscous_friction", as_scalar(self.viscous_friction,
+                                                 name=k("viscous_friction")))
+        for name in ("coulomb_friction", "force_noise_std"):
             _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0))
         if self.desired_integrator not in INTEGRATORS:
             raise ParameterError(
@@ -427,10 +431,14 @@ class DutyMapSettings(_Section):
                                       "points": self.points}}
 
 
-# The optional uncertainty box of [signoff]: key -> (low bound, whole numbers?)
+# The optional uncertainty box of [signoff]: key -> (low bound, whole numbers?); a low bound
+# of None means > 0, of -inf any finite value
 _BOX_RANGES = {"force_delay_samples": (0.0, True), "inertia_estimate_ratio": (None, False),
                "robot_inertia": (None, False), "viscous_friction": (0.0, False),
-               "environment_inertia": (0.0, False), "environment_damping": (0.0, False)}
+               "environment_inertia": (0.0, False), "environment_damping": (0.0, False),
+               "disturbance_force": (-np.inf, False)}
+# [signoff] box: where the box comes from besides the keys given ("given": only those)
+BOX_SOURCES = ("given", "default", "robot", "none")
 
 
 @dataclass(frozen=True, eq=False)
@@ -448,8 +456,13 @@ class Signoff(_Section):
     environment_inertia: tuple[float, float] | None = None
     environment_damping: tuple[float, float] | None = None
     force_sampling: tuple[str, ...] | None = None
+    disturbance_force: tuple[float, float] | None = None
+    box_source: str = "given"
 
     def __post_init__(self) -> None:
+        if self.box_source not in BOX_SOURCES:
+            raise ParameterError(f"must be one of {', '.join(BOX_SOURCES[1:])}, got "
+                                 f"{self.box_source!r}", parameter=self.key("box"))
         k = self.key("environment_stiffness")
         v = as_vector(self.environment_stiffness, name=k, size=2)
         lo = as_scalar(float(v[0]), name=k, low=0.0)
@@ -461,7 +474,9 @@ class Signoff(_Section):
                 continue
             key = self.key(name)
             r = as_vector(value, name=key, size=2)
-            a = as_scalar(float(r[0]), name=key, low=low, low_open=low is None)
+            a = as_scalar(float(r[0]), name=key,
+                          low=None if low is None or np.isinf(low) else low,
+                          low_open=low is None)
             b = as_scalar(float(r[1]), name=key, low=a)
             if low is None and a <= 0:
                 raise ParameterError("must be > 0 (an interval [min, max])", parameter=key)
@@ -487,4 +502,5 @@ class Signoff(_Section):
 
     def to_dict(self) -> dict[str, object]:
         return {"environment_stiffness": list(self.environment_stiffness),
+                **({"box": self.box_source} if self.box_source != "given" else {}),
                 **{k: list(v) for k, v in self.box.items()}}

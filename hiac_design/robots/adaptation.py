@@ -116,7 +116,8 @@ class ArmAdaptation:
              "stiffness": (("run", "t"), imp["stiffness"]),
              "reference_stiffness": (("run", "t"), imp["reference_stiffness"]),
              "t_l": ("run", self.t_l)},
-            coords={"run": np.arange(len(self.stiffness)), "t": self.t, "joint": [1, 2],
+            coords={"run": np.arange(len(self.stiffness)), "t": self.t,
+                    "joint": np.arange(1, self.torque.shape[2] + 1),
                     "environment_stiffness": ("run", self.stiffness)})
 
     def _shade(self, ax, i):
@@ -319,7 +320,8 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
-                      axis: int = 0) -> ArmAdaptation:
+                      axis: int = 0, gravity: str = "estimated",
+                      progress: str | None = None) -> ArmAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
@@ -359,7 +361,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                  noise_std=noise_std,
                  seed=seed, substeps=substeps, controller_substeps=controller_substeps,
-                 force_sampling=force_sampling)
+                 force_sampling=force_sampling, gravity=gravity, progress=progress)
     reasons = list(ctrl.reasons[:R])
     for i in range(R):
         if reasons[i]:

@@ -1,17 +1,30 @@
-"""The robot interface: what the per-axis model and (later) the time-domain simulator need.
+"""The robot interface, and the per-axis model of a robot: the exact reduction of its closed loop.
 
 A robot gives its joint-space dynamics H(q) q̈ + C(q, q̇) q̇ + G(q) = τ + τ_f (true model), the
 same for the controller's estimated model, its joint friction τ_f(q̇), the task position and
 Jacobian J of its end effector along the task axes, and J̇ q̇. The two-link arm of Section 4
-(:mod:`.two_link`) implements it; URDF robots will implement it through a rigid-body library.
+(:mod:`.two_link`) and URDF robots (:mod:`.urdf`) implement it.
 
-The per-axis implementation model of a robot (:func:`axis_parameters`, docs/models.md
-section 3): along the task axis e at q0, m = eᵀ Λ e with the task-space inertia
-Λ = (J H⁻¹ Jᵀ)⁻¹, m̂ the same from the estimated model, and b = eᵀ B_x e with the Cartesian
-damping of the joint viscous friction, B_x = J⁻ᵀ c_v J⁻¹ for a square Jacobian and, for a
-redundant robot, its dynamically consistent form Λ J H⁻¹ c_v H⁻¹ Jᵀ Λ. The computed torque
-with the estimated gravity Ĝ leaves the constant force f_d = eᵀ Λ J H⁻¹ (Ĝ − G) on the axis
-at rest (``disturbance_force``).
+The per-axis model (docs/models.md, section 4.1). Under the toolbox's computed-torque law
+(:func:`hiac_design.robots.loop.computed_torque`),
+τ = Ĵᵀ Λ̂ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂ (+ a null-space term that does not reach the task),
+with Λ = (J H⁻¹ Jᵀ)⁻¹ and Λ̂ its estimate, the task acceleration of the robot is
+
+    ẍ = Λ⁻¹ Λ̂ v + Λ⁻¹ (F_e − F̂) + J H⁻¹ (τ_f + Ĝ − G) + (terms quadratic in q̇).
+
+Along the task axis e, multiplied by the **apparent mass** m = 1 / (eᵀ Λ⁻¹ e), this is the
+one-axis plant of the implementation model, m ẍ_e = m̂ v_e + (F_e − F̂_e) − b ẋ_e + f, with
+
+- m̂ = m eᵀ Λ⁻¹ Λ̂ e (= r m when Ĥ = r H);
+- b = m eᵀ J H⁻¹ c_v J̄ e, the joint viscous friction c_v for a motion along e, J̄ = H⁻¹ Jᵀ Λ
+  the dynamically consistent inverse of J (J⁻¹ for a square J);
+- f = m eᵀ J H⁻¹ (Ĝ − G), the gravity the controller leaves uncompensated (0 when the robot's
+  torque interface compensates gravity with its exact model, ``gravity = "exact"``).
+
+eᵀ Λ e is the mass with the other task axes locked; this law does not lock them, so it is not
+the mass the environment sees. What the one-axis model leaves out: the terms quadratic in q̇,
+Coulomb friction, the other axes' commands through the off-diagonal of Λ⁻¹ Λ̂ (zero when
+Ĥ = r H), and the change of all of these with the pose.
 """
 
 from __future__ import annotations
@@ -23,7 +36,11 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["AxisParameters", "Robot", "axis_parameters"]
+__all__ = ["GRAVITY_MODELS", "AxisParameters", "Robot", "axis_parameters", "joint_limit_distance"]
+
+# what the torque interface compensates gravity with: the controller's estimated model (the
+# paper's simulation) or the robot's exact one (a torque interface such as Franka's)
+GRAVITY_MODELS = ("estimated", "exact")
 
 
 @runtime_checkable
@@ -56,7 +73,12 @@ class Robot(Protocol):
 
 @dataclass(frozen=True)
 class AxisParameters:
-    """The per-axis model of a robot along one task axis at q0: m, m̂, b (docs/models.md)."""
+    """The per-axis model of a robot along one task axis at one pose (see the module notes).
+
+    ``robot_inertia`` is the apparent mass m = 1/(eᵀ Λ⁻¹ e), ``locked_inertia`` eᵀ Λ e (for
+    comparison only), ``disturbance_force`` f (N), ``joint_limit_distance`` the smallest
+    distance of q to a joint limit (rad; ``None`` for a robot without limits).
+    """
 
     robot_inertia: float
     inertia_estimate: float
@@ -64,24 +86,64 @@ class AxisParameters:
     q0: tuple[float, ...]
     axis: str
     disturbance_force: float = 0.0
+    locked_inertia: float = float("nan")
+    gravity: str = "estimated"
+    position: tuple[float, ...] = ()
+    frame: str = ""
+    joint_limit_distance: float | None = None
+
+    @property
+    def inertia_estimate_ratio(self) -> float:
+        return self.inertia_estimate / self.robot_inertia
+
+    def to_dict(self) -> dict[str, object]:
+        return {"robot_inertia": self.robot_inertia, "inertia_estimate": self.inertia_estimate,
+                "inertia_estimate_ratio": self.inertia_estimate_ratio,
+                "viscous_friction": self.viscous_friction,
+                "disturbance_force": self.disturbance_force,
+                "locked_inertia": self.locked_inertia, "gravity": self.gravity,
+                "q": list(self.q0), "position": list(self.position), "frame": self.frame,
+                "axis": self.axis, "joint_limit_distance": self.joint_limit_distance}
 
     def implementation_toml(self) -> str:
         """An ``[implementation]`` fragment the user can paste into a configuration."""
-        return (f"[implementation]   # from the robot along {self.axis} at q0 = "
+        where = (f"{self.frame} at {[round(v, 4) for v in self.position]} m"
+                 if self.position else "q0")
+        return (f"[implementation]   # the robot along {self.axis} with {where}, q0 = "
                 f"{[round(v, 6) for v in self.q0]}\n"
-                f"robot_inertia = {self.robot_inertia:.6g}\n"
+                f"robot_inertia = {self.robot_inertia:.6g}   # kg, apparent: 1/(e' Λ⁻¹ e)\n"
                 f"inertia_estimate = {self.inertia_estimate:.6g}\n"
                 f"viscous_friction = {self.viscous_friction:.6g}\n"
                 f"disturbance_force = {self.disturbance_force:.6g}   # N: gravity the "
-                f"estimated model leaves uncompensated\n")
+                f"controller leaves uncompensated (gravity = \"{self.gravity}\")\n")
 
 
-def _task_inertia(H: np.ndarray, J: np.ndarray) -> np.ndarray:
-    return np.linalg.inv(J @ np.linalg.solve(H, J.T))
+def joint_limit_distance(robot, q) -> float | None:
+    """The smallest distance (rad or m) of ``q`` to the robot's joint limits, if it has any."""
+    limits = getattr(robot, "joint_limits", None)
+    if limits is None:
+        return None
+    lo, hi = limits
+    q = np.asarray(q, dtype=float)
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    if not finite.any():
+        return None
+    return float(np.min(np.minimum(q - lo, hi - q)[finite]))
 
 
-def axis_parameters(robot: Robot, q0, *, axis: str) -> AxisParameters:
-    """m, m̂ and b of ``robot`` along the task ``axis`` at the configuration ``q0``."""
+def axis_parameters(robot: Robot, q0, *, axis: str, gravity: str = "estimated") -> AxisParameters:
+    """m, m̂, b and f of ``robot`` along the task ``axis`` at ``q0`` (see the module notes).
+
+    Parameters
+    ----------
+    robot : Robot
+    q0 : array_like, shape (dof,)
+        The pose (joint angles).
+    axis : str
+        One of ``robot.task_axes``.
+    gravity : {"estimated", "exact"}
+        The gravity model the torque interface compensates with; "exact" leaves f = 0.
+    """
     q0 = np.asarray(q0, dtype=float)
     if q0.shape != (robot.dof,) or not np.all(np.isfinite(q0)):
         raise ParameterError(f"must be {robot.dof} finite joint angles, got {q0.tolist()}",
@@ -89,21 +151,28 @@ def axis_parameters(robot: Robot, q0, *, axis: str) -> AxisParameters:
     if axis not in robot.task_axes:
         raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got {axis!r}",
                              parameter="axis")
+    if gravity not in GRAVITY_MODELS:
+        raise ParameterError(f"must be one of {', '.join(GRAVITY_MODELS)}, got {gravity!r}",
+                             parameter="robot.gravity")
     e = np.eye(len(robot.task_axes))[robot.task_axes.index(axis)]
     J = robot.jacobian(q0)
     if np.linalg.matrix_rank(J) < J.shape[0]:
         raise ParameterError(f"is a singular configuration (rank J < {J.shape[0]}): the task "
                              "inertia does not exist there; choose another", parameter="q0")
     H, Hh = robot.inertia(q0), robot.inertia(q0, estimated=True)
-    Lam, Lam_h = _task_inertia(H, J), _task_inertia(Hh, J)
-    cv = robot.viscous_friction()
-    if J.shape[0] == J.shape[1]:
-        Jinv = np.linalg.inv(J)
-        Bx = Jinv.T @ cv @ Jinv
-    else:  # redundant: the dynamically consistent form
-        Hinv = np.linalg.inv(H)
-        Bx = Lam @ J @ Hinv @ cv @ Hinv @ J.T @ Lam
-    # the force the computed torque leaves on the axis at rest: Λ J H⁻¹ (Ĝ − G)
-    fd = e @ Lam @ J @ np.linalg.solve(H, robot.gravity(q0, estimated=True) - robot.gravity(q0))
-    return AxisParameters(float(e @ Lam @ e), float(e @ Lam_h @ e), float(e @ Bx @ e),
-                          tuple(float(v) for v in q0), axis, float(fd))
+    HiJt = np.linalg.solve(H, J.T)                       # H⁻¹ Jᵀ
+    Lam_inv = J @ HiJt                                   # Λ⁻¹
+    Lam_h = np.linalg.inv(J @ np.linalg.solve(Hh, J.T))  # Λ̂
+    m = 1.0 / float(e @ Lam_inv @ e)                     # the apparent mass
+    mhat = m * float(e @ Lam_inv @ Lam_h @ e)
+    Jbar = HiJt @ np.linalg.inv(Lam_inv)                 # H⁻¹ Jᵀ Λ (J⁻¹ for a square J)
+    b = m * float(e @ HiJt.T @ robot.viscous_friction() @ Jbar @ e)
+    f = 0.0
+    if gravity == "estimated":
+        f = m * float(e @ HiJt.T @ (robot.gravity(q0, estimated=True) - robot.gravity(q0)))
+    return AxisParameters(m, mhat, b, tuple(float(v) for v in q0), axis, f,
+                          locked_inertia=float(e @ np.linalg.inv(Lam_inv) @ e),
+                          gravity=gravity,
+                          position=tuple(float(v) for v in np.ravel(robot.position(q0))),
+                          frame=str(getattr(robot, "frame", "end effector")),
+                          joint_limit_distance=joint_limit_distance(robot, q0))

@@ -173,25 +173,68 @@ def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
 NULL_STIFFNESS, NULL_DAMPING = 25.0, 10.0
 
 
+def _progress(steps, label: str | None):
+    """``steps``, with a progress bar on stderr when a label is given (tqdm)."""
+    if label is None:
+        return steps
+    from tqdm.auto import tqdm
+
+    return tqdm(steps, desc=label, unit="sample", leave=False, mininterval=1.0)
+
+
+def computed_torque(robot, q, qd, J, jdq, v, F_hat, *, q_null=None,
+                    gravity: str = "estimated") -> np.ndarray:
+    """The toolbox's computed-torque law on a batch of states (runs, n).
+
+    With the estimated model Ĥ, Ĉ, Ĝ (Ĝ → G for ``gravity = "exact"``, a torque interface that
+    compensates gravity with the robot's own model) and the controller's Jacobian ``J`` (Ĵ):
+
+        τ = Ĥ Ĵ⁻¹ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂                                    (square Ĵ)
+        τ = Ĵᵀ Λ̂ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂ + (I − Ĵᵀ J̄ᵀ) Ĥ τ₀                 (redundant)
+
+    with Λ̂ = (Ĵ Ĥ⁻¹ Ĵᵀ)⁻¹, J̄ = Ĥ⁻¹ Ĵᵀ Λ̂ and τ₀ = −NULL_STIFFNESS (q − q_null) − NULL_DAMPING q̇
+    holding the null space (it does not reach the task: Ĵ Ĥ⁻¹ (I − Ĵᵀ J̄ᵀ) = 0).
+    """
+    Hh = robot.inertia(q, estimated=True)
+    nle = (np.einsum("rij,rj->ri", robot.coriolis(q, qd, estimated=True), qd)
+           + robot.gravity(q, estimated=gravity != "exact"))
+    if J.shape[1] == J.shape[2]:
+        return (np.einsum("rij,rj->ri", Hh, np.linalg.solve(J, (v - jdq)[..., None])[..., 0])
+                + nle - np.einsum("rji,rj->ri", J, F_hat))
+    HiJt = np.linalg.solve(Hh, np.swapaxes(J, 1, 2))          # Ĥ⁻¹ Ĵᵀ
+    Lam = np.linalg.inv(J @ HiJt)                              # Λ̂
+    Jbar = HiJt @ Lam                                          # J̄
+    q_null = q[0] if q_null is None else q_null
+    tau0 = np.einsum("rij,rj->ri", Hh, -NULL_STIFFNESS * (q - q_null) - NULL_DAMPING * qd)
+    null = tau0 - np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri",
+                                                      np.swapaxes(Jbar, 1, 2), tau0))
+    return (np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri", Lam, v - jdq) - F_hat)
+            + nle + null)
+
+
 def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               environment_inertia: float, environment_damping: float, sample_time: float,
               samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
               axis: int = 0, noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
               controller_substeps: int = 1,
-              force_sampling: str = "before-command") -> ArmTrace:
+              force_sampling: str = "before-command", gravity: str = "estimated",
+              progress: str | None = None) -> ArmTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
     kinematics); the environment acts along task axis ``axis`` and is at rest at q0.
-    A redundant robot (J with fewer rows than joints) gets the operational-space form of the
-    computed torque, τ = Ĵᵀ Λ̂ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂ + (I − Ĵᵀ J̄ᵀ) Ĥ τ₀, with
-    J̄ = Ĥ⁻¹ Ĵᵀ Λ̂ and τ₀ = −NULL_STIFFNESS (q − q0) − NULL_DAMPING q̇ holding the null space.
+    The torque is :func:`computed_torque` (``gravity``: what it compensates gravity with; a
+    redundant robot gets the operational-space form, its null space held at q0).
+    ``progress``: a label for a progress bar on stderr (tqdm), or None for none.
     """
     k_e = np.asarray(stiffness, dtype=float)
     R, K, ts = k_e.size, int(samples), float(sample_time)
     d, M = int(force_delay_samples), int(controller_substeps)
     if d < 0:
         raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+    if gravity not in ("estimated", "exact"):
+        raise ParameterError(f"must be estimated or exact, got {gravity!r}",
+                             parameter="robot.gravity")
     if force_sampling not in FORCE_SAMPLING:
         raise ParameterError(f"must be one of {', '.join(FORCE_SAMPLING)}, got "
                              f"{force_sampling!r}", parameter="implementation.force_sampling")
@@ -216,7 +259,6 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     Cm = np.full(R, float(environment_damping))
     q = np.tile(q_start, (R, 1))
     qd = np.zeros((R, n))
-    redundant = nt < n
 
     def draw(*shape):  # seeded noise, one draw per run
         return rng.standard_normal((R, *shape))
@@ -235,25 +277,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
         return sensor(q, qd, tau, env)
 
-    def torque(q, qd, J, jdq, v, F_hat):
-        Hh = robot.inertia(q, estimated=True)
-        nle = (np.einsum("rij,rj->ri", robot.coriolis(q, qd, estimated=True), qd)
-               + robot.gravity(q, estimated=True))
-        if not redundant:
-            return (np.einsum("rij,rj->ri", Hh, np.linalg.solve(J, (v - jdq)[..., None])[..., 0])
-                    + nle - np.einsum("rji,rj->ri", J, F_hat))
-        HiJt = np.linalg.solve(Hh, np.swapaxes(J, 1, 2))          # Ĥ⁻¹ Ĵᵀ
-        Lam = np.linalg.inv(J @ HiJt)                              # Λ̂
-        Jbar = HiJt @ Lam                                          # J̄
-        tau0 = np.einsum("rij,rj->ri", Hh,
-                         -NULL_STIFFNESS * (q - q_start) - NULL_DAMPING * qd)
-        null = tau0 - np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri",
-                                                          np.swapaxes(Jbar, 1, 2), tau0))
-        return (np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri", Lam, v - jdq)
-                          - F_hat) + nle + null)
-
     with np.errstate(all="ignore"):
-        for k in range(K):
+        for k in _progress(range(K), progress):
             qs[:, k], qds[:, k] = q, qd
             Fe = force(q, qd, tau)  # before-command: at t_k⁻, the torque of the last interval
             if history is None:  # samples before k = 0: the force at rest, no command yet
@@ -271,7 +296,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                 if s == 0:
                     xs[:, k] = pos
                 v = controller.command(k, s, pos, xdot, F_hat)
-                tau = torque(q, qd, J + Jn_noise, jdq, v, F_hat)
+                tau = computed_torque(robot, q, qd, J + Jn_noise, jdq, v, F_hat,
+                                      q_null=q_start, gravity=gravity)
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded

@@ -3,10 +3,17 @@
 ``kind = "two-link"``: the arm of Section 4 (Table I defaults for every key left out).
 ``kind = "urdf"``: a robot from a URDF description through Pinocchio (:mod:`.urdf`):
 ``model`` (a packaged robot: "panda") or ``path``, ``frame`` (default: the packaged robot's
-end-effector frame, for the Panda its hand), ``q0`` or ``position`` (the frame's position, by
-inverse kinematics from the ready pose; default: the ready pose), ``axis`` (default "z"),
-``task``, ``mass_scale`` of the estimated model (0.95) or ``estimated_path`` (a second URDF),
-and the joint friction (default: the URDF's damping, no Coulomb friction).
+end-effector point, for the Panda the tool-centre point between the fingertips,
+``panda_hand_tcp``), ``q0`` or ``position`` (the frame's position, by inverse kinematics from
+the ready pose; default: the ready pose), ``axis`` (default "z"), ``task``, ``mass_scale`` of
+the estimated model (0.95) or ``estimated_path`` (a second URDF), and the joint friction
+(default: the URDF's damping, no Coulomb friction).
+
+Any robot: ``gravity`` — what the torque interface compensates gravity with: "estimated" (the
+controller's model, as the paper's simulation; the arm's default) or "exact" (the robot's own
+model, as Franka's torque interface; the URDF default); ``poses`` — where the per-axis model is
+taken along the task: a list of positions of the frame, or ``{ from, to, points }`` (default:
+the start pose and the poses the ideal trajectory of the configured reference visits).
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ __all__ = ["KINDS", "RobotSettings"]
 KINDS = ("two-link", "urdf")
 _TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start")
 _URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path")
+GRAVITY = ("estimated", "exact")
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +58,8 @@ class RobotSettings(_Section):
     position: tuple[float, float, float] | None = None
     mass_scale: float | None = None
     estimated_path: str | None = None
+    gravity: str | None = None
+    poses: object = None   # a tuple of positions, or {"from", "to", "points"}
 
     def __post_init__(self) -> None:
         k = self.key
@@ -67,8 +77,6 @@ class RobotSettings(_Section):
             object.__setattr__(self, "model", "panda")
         if self.model is not None and self.path is not None:
             raise ParameterError("give model or path, not both", parameter=k("path"))
-        if self.q0 is not None and self.position is not None:
-            raise ParameterError("give q0 or position, not both", parameter=k("position"))
         if self.position is not None:
             object.__setattr__(self, "position", tuple(float(x) for x in as_vector(
                 self.position, name=k("position"), size=3)))
@@ -91,6 +99,47 @@ class RobotSettings(_Section):
         if self.q0 is not None:
             object.__setattr__(self, "q0", tuple(float(x) for x in
                                                  as_vector(self.q0, name=k("q0"))))
+        if self.gravity is None:
+            object.__setattr__(self, "gravity", "estimated" if self.kind == "two-link"
+                               else "exact")
+        if self.gravity not in GRAVITY:
+            raise ParameterError(f"must be one of {', '.join(GRAVITY)} (what the torque "
+                                 f"interface compensates gravity with), got {self.gravity!r}",
+                                 parameter=k("gravity"))
+        if self.poses is not None:
+            object.__setattr__(self, "poses", self._parse_poses(self.poses))
+
+    @property
+    def position_size(self) -> int:
+        return 2 if self.kind == "two-link" else 3
+
+    def _parse_poses(self, poses) -> object:
+        """A tuple of positions, or a dict {from, to, points} with float tuples."""
+        k, n = self.key("poses"), self.position_size
+        if isinstance(poses, dict):
+            if set(poses) != {"from", "to", "points"}:
+                raise ParameterError("must be a list of positions or { from = [...], to = "
+                                     "[...], points = N }", parameter=k)
+            return {"from": tuple(float(x) for x in as_vector(poses["from"], name=f"{k}.from",
+                                                              size=n)),
+                    "to": tuple(float(x) for x in as_vector(poses["to"], name=f"{k}.to",
+                                                            size=n)),
+                    "points": as_count(poses["points"], name=f"{k}.points", low=1)}
+        if isinstance(poses, str) or not hasattr(poses, "__len__") or not len(poses):
+            raise ParameterError(f"must be a non-empty list of positions ({n} coordinates "
+                                 "each, m) or { from, to, points }", parameter=k)
+        return tuple(tuple(float(x) for x in as_vector(p, name=f"{k}[{i}]", size=n))
+                     for i, p in enumerate(poses))
+
+    def pose_positions(self) -> np.ndarray | None:
+        """The configured poses as an array (P, n), or None (the default poses)."""
+        if self.poses is None:
+            return None
+        if isinstance(self.poses, dict):
+            t = np.linspace(0.0, 1.0, self.poses["points"])[:, None]
+            a, b = np.asarray(self.poses["from"]), np.asarray(self.poses["to"])
+            return a + t * (b - a)
+        return np.asarray(self.poses, dtype=float)
 
     def build(self):
         """The robot object: a :class:`~.two_link.TwoLinkArm` or a :class:`~.urdf.UrdfRobot`."""
@@ -119,22 +168,27 @@ class RobotSettings(_Section):
         return TwoLinkArm(**kw)
 
     def configuration(self, robot) -> np.ndarray:
-        """q0: the configured joint angles, or the start point (the frame's position) by
-        inverse kinematics, or (URDF) the packaged robot's ready pose."""
+        """q0: the start point (the frame's ``position``) by inverse kinematics on the branch
+        of ``q0`` when both are given, else the configured joint angles, else (URDF) the
+        packaged robot's ready pose."""
+        if self.kind == "urdf" and self.position is not None:
+            seed = None if self.q0 is None else self._q0(robot)
+            return robot.inverse_kinematics(self.position, q_start=seed)
         if self.q0 is not None:
-            q = np.asarray(self.q0, dtype=float)
-            if q.shape != (robot.dof,):
-                raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
-                                     parameter=self.key("q0"))
-            return q
+            return self._q0(robot)
         if self.kind == "urdf":
-            if self.position is not None:
-                return robot.inverse_kinematics(self.position)
             if robot.q_ready is None:
                 raise ParameterError("give q0 or position for this URDF",
                                      parameter=self.key("q0"))
             return np.asarray(robot.q_ready, dtype=float)
         return robot.inverse_kinematics(self.start)
+
+    def _q0(self, robot) -> np.ndarray:
+        q = np.asarray(self.q0, dtype=float)
+        if q.shape != (robot.dof,):
+            raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
+                                 parameter=self.key("q0"))
+        return q
 
     def axis_index(self, robot) -> int:
         """The index of the task axis among the robot's task axes."""

@@ -83,9 +83,10 @@ class RobotRuns:
 
 
 def default_substeps(robot, controller_substeps: int = 1) -> int:
-    """RK4 steps per t_s: 10 for the arm (compiled); 2 per controller step for a URDF robot,
-    whose plant runs run by run through the library (a test holds that against DOP853)."""
-    return 10 if isinstance(robot, TwoLinkArm) else 2 * int(controller_substeps)
+    """RK4 steps per t_s, a multiple of the controller's M steps: at least 10 for the arm;
+    2 per controller step for a URDF robot (a test holds both against DOP853)."""
+    M = int(controller_substeps)
+    return M * -(-10 // M) if isinstance(robot, TwoLinkArm) else 2 * M
 
 
 class _Switching:
@@ -126,7 +127,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
-                      executor=None, q0=None, axis: int = 0) -> RobotRuns:
+                      executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
+                      progress: str | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
 
     ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
@@ -143,6 +145,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
     controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
+    gravity : "estimated" or "exact", what the computed torque compensates gravity with.
+    progress : a label for a progress bar on stderr, or None.
     chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
         Dask cluster's ``client.get_executor()``) the runs are split into chunks of
         ``chunk_size`` (default 64) simulated in parallel, each
@@ -159,7 +163,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                         horizon=horizon, reference=reference, start=start,
                         noise_std=noise_std, seed=seed, substeps=substeps,
                         controller_substeps=controller_substeps,
-                        force_sampling=force_sampling, q0=q0, axis=axis)
+                        force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -206,7 +210,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                    environment_damping=environment_damping, sample_time=ts, samples=K,
                    force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                    noise_std=noise_std, seed=seed, substeps=substeps, controller_substeps=M,
-                   force_sampling=force_sampling)
+                   force_sampling=force_sampling, gravity=gravity, progress=progress)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, axis] - xr
@@ -222,7 +226,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                      {"sample_time": ts, "period": period,
                       "force_delay_samples": int(force_delay_samples), "substeps": substeps,
                       "controller_substeps": M, "force_sampling": force_sampling,
-                      "noise_std": noise_std, "seed": seed, "start": tuple(start)},
+                      "noise_std": noise_std, "seed": seed, "start": tuple(start),
+                      "gravity": gravity},
                      axis, tuple(arm.task_axes))
 
 

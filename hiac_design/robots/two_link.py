@@ -47,6 +47,7 @@ class TwoLinkArm:
 
     dof = 2
     task_axes = ("X", "Y")
+    frame = "end effector (X, Y)"
 
     def _m(self, estimated: bool) -> tuple[float, float]:
         return self.estimated_link_masses if estimated else self.link_masses
@@ -110,8 +111,9 @@ class TwoLinkArm:
         return np.stack([-l1 * np.cos(a1) * w1**2 - l2 * np.cos(a12) * w12**2,
                          -l1 * np.sin(a1) * w1**2 - l2 * np.sin(a12) * w12**2], axis=-1)
 
-    def inverse_kinematics(self, position) -> np.ndarray:
-        """q with the end effector at ``position`` (X, Y), elbow q2 ∈ [0, π]."""
+    def inverse_kinematics(self, position, *, q_start=None) -> np.ndarray:
+        """q with the end effector at ``position`` (X, Y) on the elbow branch of ``q_start``:
+        q2 ∈ [0, π] (the default) or, when q_start has q2 < 0, q2 ∈ [−π, 0]."""
         X, Y = as_vector(position, name="robot.start", size=2)
         l1, l2 = self.link_lengths
         c2 = (X**2 + Y**2 - l1**2 - l2**2) / (2 * l1 * l2)
@@ -119,6 +121,8 @@ class TwoLinkArm:
             raise ParameterError(f"({X:g}, {Y:g}) m is outside the arm's workspace "
                                  f"(reach {l1 + l2:g} m)", parameter="robot.start")
         q2 = float(np.arccos(c2))
+        if q_start is not None and float(np.asarray(q_start, dtype=float)[1]) < 0:
+            q2 = -q2
         q1 = float(np.arctan2(Y, X) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2)))
         return np.array([q1, q2])
 

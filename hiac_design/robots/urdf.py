@@ -32,11 +32,13 @@ from ..exceptions import NotApplicableError, ParameterError
 
 __all__ = ["PACKAGED", "UrdfRobot", "packaged_urdf"]
 
-# packaged robots: (distribution, path inside it, end-effector frame, joints to lock, q0)
+# packaged robots: (distribution, path inside it, end-effector point, joints to lock, q0); the
+# Panda's point is the tool-centre point between the fingertips (FCI's end effector), 0.1034 m
+# beyond the flange panda_hand
 PACKAGED = {
     "panda": ("example-robot-data",
               "share/example-robot-data/robots/panda_description/urdf/panda.urdf",
-              "panda_hand", ("panda_finger_joint1", "panda_finger_joint2"),
+              "panda_hand_tcp", ("panda_finger_joint1", "panda_finger_joint2"),
               (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)),
 }
 
@@ -220,6 +222,13 @@ class UrdfRobot:
             return a.linear.copy() if self.task == "position" else np.r_[a.linear, a.angular]
         return self._each(one, q, qd)
 
+    @property
+    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position limits of the URDF."""
+        model = self._m["model"]
+        return (np.asarray(model.lowerPositionLimit, dtype=float).copy(),
+                np.asarray(model.upperPositionLimit, dtype=float).copy())
+
     # --- for the simulator -----------------------------------------------------------------
 
     def nonlinear(self, q, qd) -> np.ndarray:
@@ -283,33 +292,65 @@ class UrdfRobot:
 
         return hold, sensor
 
-    def inverse_kinematics(self, position, *, q_start=None, iterations: int = 200,
-                           tol: float = 1e-10) -> np.ndarray:
-        """q with the frame at ``position`` (x, y, z) and the orientation it has at the start
-        configuration (the ready pose), by damped least squares on the 6-D pose error."""
+    def _solve_ik(self, goal, q, iterations: int, tol: float):
+        """Damped least squares on the 6-D pose error from q; (q, error norm)."""
         pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
+        err = np.inf
+        for _ in range(iterations):
+            iMd = self._placement(q).actInv(goal)
+            e = pin.log6(iMd).vector
+            err = float(np.linalg.norm(e))
+            if err < tol:
+                break
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
+            J = -pin.Jlog6(iMd.inverse()) @ J
+            q = pin.integrate(model, q, -J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e))
+        return q, err
+
+    def inverse_kinematics(self, position, *, q_start=None, iterations: int = 300,
+                           tol: float = 1e-10, restarts: int = 200) -> np.ndarray:
+        """q with the frame at ``position`` (x, y, z) and the orientation it has at the ready
+        pose, within the joint limits, on the branch of ``q_start`` (default: the ready pose).
+
+        Damped least squares from ``q_start``; when that ends outside the joint limits or
+        does not converge, from ``restarts`` seeded random configurations within the limits,
+        keeping the solution nearest ``q_start`` (a redundant robot has many branches: the
+        Panda about 30 for one hand pose). :attr:`last_ik` says which was taken.
+        """
+        pin, model = self._m["pin"], self._m["model"]
         target = np.asarray(position, dtype=float)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
             raise ParameterError("must be 3 finite coordinates (x, y, z) in metres",
                                  parameter="robot.position")
-        q = np.asarray(q_start if q_start is not None else
-                       (self.q_ready if self.q_ready is not None else pin.neutral(model)),
-                       dtype=float).copy()
-        goal = pin.SE3(self._placement(q).rotation.copy(), target)
-        for _ in range(iterations):
-            iMd = self._placement(q).actInv(goal)
-            err = pin.log6(iMd).vector
-            if np.linalg.norm(err) < tol:
-                break
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
-            J = -pin.Jlog6(iMd.inverse()) @ J
-            q = pin.integrate(model, q, -J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(6), err))
-        else:
-            raise ParameterError(f"{target.tolist()} m is not reached (pose error "
-                                 f"{np.linalg.norm(err):.2g}); give q0 instead",
-                                 parameter="robot.position")
-        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-        if np.any(q < lo - 1e-9) or np.any(q > hi + 1e-9):
-            raise ParameterError(f"{target.tolist()} m needs joint angles outside the limits; "
-                                 "give q0 instead", parameter="robot.position")
-        return q
+        ready = np.asarray(self.q_ready if self.q_ready is not None else pin.neutral(model),
+                           dtype=float)
+        seed = ready if q_start is None else np.asarray(q_start, dtype=float)
+        goal = pin.SE3(self._placement(ready).rotation.copy(), target)
+        lo, hi = self.joint_limits
+
+        def inside(q):
+            return bool(np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9))
+
+        q, err = self._solve_ik(goal, seed.copy(), iterations, tol)
+        if err < tol and inside(q):
+            self._m["last_ik"] = "continued from the seed configuration"
+            return q
+        rng = np.random.default_rng(0)  # seeded: the same branch every time
+        found = []
+        for _ in range(restarts):
+            q, err = self._solve_ik(goal, rng.uniform(lo, hi), iterations, tol)
+            if err < tol and inside(q):
+                found.append(q)
+        if not found:
+            raise ParameterError(f"{target.tolist()} m is not reached within the joint limits "
+                                 f"from the seed nor from {restarts} seeded starts; give q0 "
+                                 "instead", parameter="robot.position")
+        best = min(found, key=lambda q: float(np.linalg.norm(q - seed)))
+        self._m["last_ik"] = (f"nearest the seed among {len(found)} solutions within the "
+                              f"joint limits from {restarts} seeded starts")
+        return best
+
+    @property
+    def last_ik(self) -> str:
+        """How the last inverse kinematics chose its branch."""
+        return self._m.get("last_ik", "")

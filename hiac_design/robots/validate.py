@@ -23,9 +23,8 @@ from ..params import Adaptation, Environment, Target
 from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
-from .base import axis_parameters
 from .simulate import GROWTH as GROWTH_VISIBLE
-from .simulate import WINDOW, simulate_two_link
+from .simulate import WINDOW
 
 __all__ = ["Validation", "validate_linear_model"]
 
@@ -65,6 +64,31 @@ class Validation:
         """Equal verdicts on every decidable cell (True on the others)."""
         return (self.stable_linear == self.stable_robot) | ~self.decidable
 
+    @property
+    def alpha_step(self) -> float:
+        return float(np.min(np.diff(self.alpha))) if len(self.alpha) > 1 else 1.0
+
+    def disagreements(self) -> list[str]:
+        """Where the two disagree: a different verdict on a decidable cell, or α* more than
+        one grid step apart (or one has a stable α and the other none). Empty: they agree."""
+        out = []
+        for i, k in enumerate(self.environment_stiffness):
+            bad = ~self.verdicts_agree[i]
+            for j in np.flatnonzero(bad):
+                out.append(f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: linear "
+                           f"{'stable' if self.stable_linear[i, j] else 'unstable'}, robot "
+                           f"{'stable' if self.stable_robot[i, j] else 'unstable'}")
+            a, b = float(self.alpha_opt_linear[i]), float(self.alpha_opt_robot[i])
+            if np.isfinite(a) != np.isfinite(b) or (
+                    np.isfinite(a) and abs(a - b) > self.alpha_step + 1e-12):
+                out.append(f"k_e = {k:g} N/m: α* linear {a:g}, robot {b:g} (more than one "
+                           f"grid step, {self.alpha_step:g}, apart)")
+        return out
+
+    @property
+    def agree(self) -> bool:
+        return not self.disagreements()
+
     def environments(self) -> list[dict]:
         """Per environment, the keys of the ``validate`` command's JSON."""
         out = []
@@ -80,7 +104,12 @@ class Validation:
                         "stable_robot": self.stable_robot[i],
                         "decidable": self.decidable[i],
                         "spectral_radius_linear": self.spectral_radius_linear[i],
-                        "verdicts_agree": bool(self.verdicts_agree[i].all())})
+                        "verdicts_agree": bool(self.verdicts_agree[i].all()),
+                        "alpha_opt_agree": bool(
+                            np.isfinite(self.alpha_opt_linear[i])
+                            == np.isfinite(self.alpha_opt_robot[i])
+                            and not abs(self.alpha_opt_linear[i] - self.alpha_opt_robot[i])
+                            > self.alpha_step + 1e-12)})
         return out
 
     def plot(self, *, axes=None):
@@ -94,7 +123,7 @@ class Validation:
             ax.semilogy(self.alpha, self.J2_linear[i], "-", color=f"C{i}",
                         label=f"linear, k_e = {k:g} (α* = {self.alpha_opt_linear[i]:g})")
             ax.semilogy(self.alpha, self.J2_robot[i], "o", color=f"C{i}", ms=4,
-                        label=f"arm, k_e = {k:g} (α* = {self.alpha_opt_robot[i]:g})")
+                        label=f"robot, k_e = {k:g} (α* = {self.alpha_opt_robot[i]:g})")
         ax.set_xlabel("duty cycle α [1]")
         ax.set_ylabel("J2 (60) [m²·s] (no point: not stable)")
         ax.legend(fontsize=7)
@@ -106,24 +135,27 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                           task_axis: str | None = None,
                           stiffness=(20.0, 150.0, 1000.0), alphas=None,
                           horizon: float = 2.0, target: Target | None = None,
-                          substeps: int = 10, executor=None,
-                          chunk_size: int | None = None,
-                          disturbance: bool = True) -> Validation:
-    """The duty-cycle choice of the linear model beside the arm's (see the module notes).
+                          executor=None, chunk_size: int | None = None,
+                          disturbance: bool = True, gravity: str = "estimated",
+                          progress: str | None = None) -> Validation:
+    """The duty-cycle choice of the linear model beside the robot's (see the module notes).
 
-    ``axis`` gives the implementation settings (t_s, δ, d, gains, the reference, the
-    environment's inertia and damping); its m, m̂ and b are replaced by the robot's along
-    ``task_axis`` (default: the robot's first task axis) at ``q0`` (default: ``start`` by
-    inverse kinematics), and (``disturbance``) the gravity the estimated model leaves on the
-    axis enters the linear model as a constant force.
+    ``robot`` is a :class:`~.setup.RobotSetup` (its q0, task axis and gravity), or a robot
+    object with ``q0`` (default: ``start`` by inverse kinematics), ``task_axis`` (default:
+    its first) and ``gravity``. ``axis`` gives the implementation settings (t_s, δ, d, gains,
+    the reference, the environment's inertia and damping, the conventions); its m, m̂ and b
+    are replaced by the robot's at q0 and (``disturbance``) the gravity the controller leaves
+    on the axis enters the linear model as a constant force. The robot runs through
+    :meth:`~.setup.RobotSetup.simulate`, noise off.
     """
-    if q0 is None:
-        q0 = robot.inverse_kinematics(start)
-    task_axis = task_axis or robot.task_axes[0]
-    ap = axis_parameters(robot, q0, axis=task_axis)
+    from .setup import RobotSetup
+
+    setup = robot if isinstance(robot, RobotSetup) else RobotSetup.of(
+        robot, q0=q0, start=start, task_axis=task_axis, gravity=gravity)
+    ap = setup.axis_parameters()
     base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
-    if disturbance and ap.disturbance_force and axis.Wz is None:
-        base = base.with_constant_force(ap.disturbance_force)
+    if disturbance and ap.disturbance_force:
+        base = base.with_disturbance(ap.disturbance_force)
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     if target is None:
         axes = lqr_axes(environment, adaptation, base, ks)
@@ -137,15 +169,10 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
     A = len(ev.alpha)
     per_run = {name: np.repeat([getattr(a, name) for a in axes], A)
                for name in ("Gm", "Hd", "Cd", "Kd", "Kd_ref")}
-    runs = simulate_two_link(  # every environment x every α in one batch
-        robot, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
-        target=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
-        Lp=base.Lp, Lv=base.Lv, environment_inertia=base.Hm, environment_damping=base.Cm,
-        sample_time=base.ts, period=base.N * base.ts, force_delay_samples=base.d,
-        horizon=horizon, reference=(base.Ur, base.Vr, base.z0), start=start, q0=q0,
-        axis=robot.task_axes.index(task_axis), noise_std=0.0,
-        substeps=substeps * base.substeps, controller_substeps=base.substeps,
-        force_sampling=base.force_sampling, executor=executor, chunk_size=chunk_size)
+    runs = setup.simulate(  # every environment x every α in one batch
+        base, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
+        targets=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
+        horizon=horizon, executor=executor, chunk_size=chunk_size, progress=progress)
     J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
     return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
                       ev.spectral_radius, N * base.ts)

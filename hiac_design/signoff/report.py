@@ -41,6 +41,8 @@ class SignoffReport:
     tables: list[dict] = field(default_factory=list)  # {"title", "columns", "rows"}
     gains: dict = field(default_factory=dict)  # what is signed (see export.gains)
     config_toml: str = ""  # the complete configuration, reproduces the report
+    robot: dict | None = None  # the robot in the loop and its per-axis model over the poses
+    uncertainty_box: dict = field(default_factory=dict)  # key → {range, source}
 
     @property
     def passed(self) -> bool:
@@ -62,6 +64,8 @@ class SignoffReport:
             "inputs": self.inputs,
             "conventions": self.conventions,
             "tables": self.tables,
+            "robot": self.robot,
+            "uncertainty_box": self.uncertainty_box,
         })
 
     def files(self, *, node_name: str = "hiac_controller") -> dict[str, bytes]:
@@ -129,8 +133,14 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
     checks.extend(box_checks(design, figures, tables))
-    checks.extend(robot_checks(design, figures))
+    checks.extend(robot_checks(design, figures, tables))
+    robot = None
+    if design.robot is not None:  # what the robot is, and its axis over the task's poses
+        robot = {**design.robot.describe(), "poses": design.robot_poses.to_dict()}
+    box = {k: {"range": list(design.box.ranges[k]), "source": src}
+           for k, src in design.box_sources.items()}
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
+                         robot=robot, uncertainty_box=box,
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
                          gains=gains(design), config_toml=cfg.to_toml())

@@ -1,11 +1,12 @@
 """The sign-off's robot check: does the linear model the verdicts rest on agree with the robot?
 
 With a ``[robot]`` section the sign-off runs the configured environment on the robot in the
-time domain over every duty cycle j/N (the target and α of the design) and puts it beside the
-linear per-axis model with the robot's m, m̂ and b: the check passes when α* of both are
-within one grid step and their stability verdicts are equal at every α a run of the horizon
-can decide (see :mod:`hiac_design.robots.validate`). The robot's time response at the chosen
-α is a figure.
+time domain over every duty cycle j/N (the target, conventions and α of the design, through
+the one robot entry point :class:`~hiac_design.robots.setup.RobotSetup`) and puts it beside
+the linear per-axis model with the robot's m, m̂, b and f: the check passes when α* of both
+are within one grid step and their stability verdicts are equal at every α a run of the
+horizon can decide (see :mod:`hiac_design.robots.validate`). The robot's time response at
+the chosen α is a figure; the per-axis model over the task's poses is a table.
 """
 
 from __future__ import annotations
@@ -15,59 +16,70 @@ import numpy as np
 from ..design import Design
 from .checks import Check, not_applicable
 
-__all__ = ["robot_checks"]
+__all__ = ["robot_checks", "robot_response"]
 
 NAME = "linear model agrees with the robot"
 WHY = ("Every verdict rests on the one-axis linear model; it must match the robot it stands "
        "for (α* within one grid step, the same stability verdict at every α).")
 
 
-def robot_checks(design: Design, figures: list) -> list[Check]:
-    settings = design.config.robot
-    if settings is None:
+def robot_response(design: Design):
+    """The robot's run at the design's α (with the configured noise and seed)."""
+    return design.robot.simulate(design.axes[0], alphas=[design.alpha_snapped],
+                                 horizon=design.horizon, noise=True)
+
+
+def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
+    setup = design.robot
+    if setup is None:
         return [not_applicable(NAME, WHY, "the configuration has no [robot] section")]
     if design.n != 1:
         return [not_applicable(NAME, WHY, "the robot's environment acts along one task axis: "
                                "a 1-DOF configuration is needed")]
-    from ..robots.simulate import default_substeps, simulate_robot
     from ..robots.validate import validate_linear_model
 
+    if tables is not None:
+        poses = design.robot_poses
+        tables.append({
+            "title": f"The per-axis model of the {setup.name} ({setup.frame} along "
+                     f"{setup.task_axis}, gravity compensated with the {setup.gravity} model) "
+                     f"at {len(poses.poses)} poses: {poses.source}",
+            "columns": ["position [m]", "m [kg]", "m̂/m", "b [N·s/m]", "f [N]",
+                        "nearest joint limit"],
+            "rows": [[", ".join(f"{v:.4g}" for v in p.position), f"{p.robot_inertia:.4g}",
+                      f"{p.inertia_estimate_ratio:.4g}", f"{p.viscous_friction:.4g}",
+                      f"{p.disturbance_force:.4g}",
+                      "—" if p.joint_limit_distance is None else f"{p.joint_limit_distance:.3g}"]
+                     for p in poses.poses]})
     if not design.has_stable_alpha:
         return [not_applicable(NAME, WHY, "no stable duty cycle to run the robot at")]
     alpha = design.alpha_snapped
-    robot = settings.build()
-    q0, task_axis = settings.configuration(robot), settings.task_axis
     axis = design.axes[0]
-    v = validate_linear_model(robot, axis, design.environment, design.adaptation,
-                              start=settings.start, q0=q0, task_axis=task_axis,
+    v = validate_linear_model(setup, axis, design.environment, design.adaptation,
                               stiffness=[axis.Gm], horizon=design.horizon,
-                              target=design.target, substeps=default_substeps(robot, 1))
+                              target=design.target, progress="sign-off: the robot check")
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
     agree = bool(np.all(v.verdicts_agree))
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
-    runs = simulate_robot(
-        robot, stiffness=[axis.Gm], alphas=[alpha], q0=q0,
-        axis=robot.task_axes.index(task_axis), substeps=default_substeps(robot, 1),
-        target=(axis.Hd, axis.Cd, axis.Kd, axis.Kd_ref), Lp=axis.Lp, Lv=axis.Lv,
-        environment_inertia=axis.Hm, environment_damping=axis.Cm, sample_time=axis.ts,
-        period=design.period, force_delay_samples=axis.d, horizon=design.horizon,
-        reference=(axis.Ur, axis.Vr, axis.z0), start=settings.start,
-        noise_std=settings.noise_std, seed=settings.seed)
+    runs = robot_response(design)
     ax = runs.plot()
-    ax.set_title(f"the {settings.kind} robot at α = {alpha:g}, k_e = {axis.Gm:g} N/m (noise σ = "
-                 f"{settings.noise_std:g}, seed {settings.seed})", fontsize=9)
-    figures.append(("robot_response.png", f"{task_axis} − x_ref of the {settings.kind} robot "
-                    "in the time domain at the chosen α", ax.figure))
+    ax.set_title(f"the {setup.name} at α = {alpha:g}, k_e = {axis.Gm:g} N/m (noise σ = "
+                 f"{setup.noise_std:g}, seed {setup.seed})", fontsize=9)
+    figures.append(("robot_response.png", f"{setup.task_axis} − x_ref of the {setup.name} "
+                    f"({setup.frame}) in the time domain at the chosen α", ax.figure))
     bad = [f"{a:g}" for a, ok in zip(v.alpha, v.verdicts_agree[0], strict=True) if not ok]
     slow = [f"{a:g}" for a, ok in zip(v.alpha, v.decidable[0], strict=True) if not ok]
     return [Check(NAME, agree and close, abs(a_lin - a_rob) if close else None,
                   "|α*_linear − α*_robot| <= one grid step and equal verdicts at every α", WHY,
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}); "
-                         f"the robot's axis: m = {v.axis.robot_inertia:.4g} kg, m̂ = "
-                         f"{v.axis.inertia_estimate:.4g} kg, b = {v.axis.viscous_friction:.4g} "
-                         "N·s/m" + (f"; verdicts differ at α = {', '.join(bad)}" if bad
-                                    else "; verdicts agree at every decidable α")
+                         f"the robot's axis ({setup.frame} along {setup.task_axis}, "
+                         f"{setup.branch}): m = {v.axis.robot_inertia:.4g} kg (apparent), m̂ "
+                         f"= {v.axis.inertia_estimate:.4g} kg, b = "
+                         f"{v.axis.viscous_friction:.4g} N·s/m, f = "
+                         f"{v.axis.disturbance_force:.4g} N (gravity: {setup.gravity})"
+                         + (f"; verdicts differ at α = {', '.join(bad)}" if bad
+                            else "; verdicts agree at every decidable α")
                          + (f"; undecided by a {design.horizon:g} s run (linear ρ in [1, "
                             f"10^(δ/0.5 s)), growth too slow to see): α = {', '.join(slow)}"
                             if slow else ""))]

@@ -14,7 +14,9 @@ interior grid is evidence, and the reports say so.
 Semantics of a box point: the robot inertia m takes the ``robot_inertia`` value and the
 controller's estimate is m̂ = ``inertia_estimate_ratio`` x m; ``viscous_friction`` is b,
 ``environment_inertia`` H_m, ``environment_damping`` C_m, ``force_delay_samples`` d (whole
-numbers), ``force_sampling`` the convention. A quantity left out keeps its nominal value.
+numbers), ``force_sampling`` the convention, ``disturbance_force`` the constant force the
+controller leaves uncompensated (it moves J2 and α*, never ρ). A quantity left out keeps its
+nominal value.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ __all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "UncertaintyBox", "box_
 BOX_KEYS = {"force_delay_samples": ("d", "samples"), "inertia_estimate_ratio": ("mhat", "1"),
             "robot_inertia": ("m", "kg"), "viscous_friction": ("b", "N·s/m"),
             "environment_inertia": ("Hm", "kg"), "environment_damping": ("Cm", "N·s/m"),
-            "force_sampling": ("force_sampling", "")}
+            "force_sampling": ("force_sampling", ""), "disturbance_force": ("Wz", "N")}
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,7 @@ class UncertaintyBox:
     environment_inertia: tuple[float, float] | None = None
     environment_damping: tuple[float, float] | None = None
     force_sampling: tuple[str, ...] | None = None
+    disturbance_force: tuple[float, float] | None = None
 
     @property
     def ranges(self) -> dict[str, tuple]:
@@ -101,7 +104,10 @@ def apply_point(axis: AxisModel, point: dict) -> AxisModel:
     if "force_sampling" in point:
         ch["force_sampling"] = point["force_sampling"]
     try:
-        return axis.with_(**ch)
+        out = axis.with_(**ch)
+        if "disturbance_force" in point:
+            out = out.with_disturbance(float(point["disturbance_force"]))
+        return out
     except ParameterError as exc:
         raise ParameterError(f"the box point {point} is not a valid model: {exc}",
                              parameter="signoff") from exc
@@ -112,7 +118,8 @@ def _rho(axes: list[AxisModel], alpha: float) -> np.ndarray:
     out = np.empty(len(axes))
     groups: dict[tuple, list[int]] = {}
     for i, a in enumerate(axes):
-        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.N), []).append(i)
+        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.N, a.Ur.shape[0]),
+                          []).append(i)
     for idx in groups.values():
         out[idx] = spectral_radius_batch([axes[i] for i in idx], [alpha])[:, 0]
     return out
@@ -196,7 +203,8 @@ def _alpha_star(models: list[AxisModel], horizon: float, tol: float):
     V = np.empty((len(models), N + 1), dtype=np.int8)
     groups: dict[tuple, list[int]] = {}
     for i, a in enumerate(models):
-        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps), []).append(i)
+        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.Ur.shape[0]),
+                          []).append(i)
     for idx in groups.values():
         ev = evaluate_batch([models[i] for i in idx], grid, horizon, tol=tol)
         J[idx], V[idx] = ev.J2, ev.verdict

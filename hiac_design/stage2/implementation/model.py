@@ -130,6 +130,20 @@ class AxisModel:
         return replace(self, Ur=Ur, Vr=np.r_[self.Vr, 0.0], z0=np.r_[self.z0, 1.0],
                        Wz=np.r_[Wz, float(force)])
 
+    def with_disturbance(self, force: float) -> AxisModel:
+        """This axis with the constant uncompensated force set to ``force`` (N): the weight
+        of the constant state :meth:`with_constant_force` appended, or a new one."""
+        if self.Wz is None:
+            return self.with_constant_force(force)
+        q = self.Ur.shape[0]
+        if not (self.z0[q - 1] == 1.0 and not np.any(self.Ur[q - 1]) and not np.any(
+                self.Ur[:, q - 1]) and self.Vr[q - 1] == 0.0):
+            return self.with_constant_force(force - self.disturbance)
+        Wz = np.asarray(self.Wz, dtype=float).copy()
+        Wz[-1] = 0.0
+        Wz[-1] = float(force) - float(Wz @ self.z0)
+        return replace(self, Wz=Wz)
+
     @property
     def disturbance(self) -> float:
         """The constant force on the plant at t = 0 (W_z z0), N."""

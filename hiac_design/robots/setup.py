@@ -1,0 +1,271 @@
+"""One entry point for a robot in the loop: the ``[robot]`` settings, built once, run from a design.
+
+:class:`RobotSetup` holds what every robot command needs — the robot, its start configuration
+q0, the task axis the environment acts along, the frame and what gravity is compensated with —
+and runs it from the per-axis implementation model of a design (:meth:`RobotSetup.simulate`,
+stage 2; :meth:`RobotSetup.adapt`, stage 1): the sample time, the switching period, the force
+delay, the inner loop, the reference and every convention come from that one
+:class:`~hiac_design.stage2.implementation.AxisModel`, so ``simulate --robot``, ``validate``,
+``adp --robot`` and the sign-off's robot check run the same loop.
+
+:meth:`RobotSetup.poses` takes the per-axis model at every pose of the task (docs/models.md,
+section 4.1): the configured ``[robot] poses``, or the start pose and the poses the ideal
+trajectory (38) of the configured reference visits along the axis; each by inverse kinematics
+continued from its neighbour (one branch), with its distance to the joint limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..exceptions import ParameterError
+from .base import AxisParameters, axis_parameters
+from .settings import RobotSettings
+from .simulate import RobotRuns, default_substeps, simulate_robot
+
+__all__ = ["DEFAULT_POSE_POINTS", "RobotPoses", "RobotSetup"]
+
+DEFAULT_POSE_POINTS = 5  # poses along the ideal trajectory's range (besides the start pose)
+# the per-axis quantities a pose changes, and the [signoff] box key each fills
+POSE_BOX = {"robot_inertia": "robot_inertia", "inertia_estimate_ratio": "inertia_estimate_ratio",
+            "viscous_friction": "viscous_friction", "disturbance_force": "disturbance_force"}
+# run-seconds of a URDF robot from which a progress bar is shown (below: silent)
+PROGRESS_WORK = 20.0
+
+
+@dataclass(frozen=True, eq=False)
+class RobotPoses:
+    """The per-axis model at every pose of the task; ``source`` says where the poses came from."""
+
+    poses: tuple[AxisParameters, ...]
+    source: str
+    branch: str
+
+    def values(self, key: str) -> np.ndarray:
+        return np.array([getattr(p, key) for p in self.poses], dtype=float)
+
+    @property
+    def ranges(self) -> dict[str, tuple[float, float]]:
+        """(min, max) over the poses of m, m̂/m, b and f."""
+        return {k: (float(self.values(k).min()), float(self.values(k).max())) for k in POSE_BOX}
+
+    def box(self) -> dict[str, tuple[float, float]]:
+        """The ``[signoff]`` box keys these ranges fill."""
+        return {POSE_BOX[k]: r for k, r in self.ranges.items()}
+
+    @property
+    def nearest_joint_limit(self) -> float | None:
+        d = [p.joint_limit_distance for p in self.poses if p.joint_limit_distance is not None]
+        return float(min(d)) if d else None
+
+    def to_dict(self) -> dict[str, object]:
+        return {"source": self.source, "branch": self.branch,
+                "poses": [p.to_dict() for p in self.poses],
+                "ranges": {k: list(v) for k, v in self.ranges.items()},
+                "nearest_joint_limit": self.nearest_joint_limit}
+
+
+@dataclass(frozen=True, eq=False)
+class RobotSetup:
+    """A configured robot: see the module notes. Build it with :meth:`from_settings`."""
+
+    robot: object
+    q0: np.ndarray
+    axis: int = 0                 # index of the task axis among robot.task_axes
+    gravity: str = "estimated"    # what the torque interface compensates gravity with
+    noise_std: float = 0.0        # force and Jacobian noise of runs with noise=True
+    seed: int = 0
+    branch: str = ""              # how q0 was chosen (the inverse-kinematics branch)
+    settings: RobotSettings | None = None
+
+    @classmethod
+    def of(cls, robot, *, q0=None, start=(-0.9, 0.5), task_axis: str | None = None,
+           gravity: str = "estimated", noise_std: float = 0.0, seed: int = 0) -> RobotSetup:
+        """A setup from a robot object (notebooks, tests): q0 default ``start`` by inverse
+        kinematics, the task axis default the robot's first."""
+        task_axis = task_axis or robot.task_axes[0]
+        if task_axis not in robot.task_axes:
+            raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got "
+                                 f"{task_axis!r}", parameter="robot.axis")
+        q = robot.inverse_kinematics(start) if q0 is None else q0
+        return cls(robot, np.asarray(q, dtype=float), robot.task_axes.index(task_axis),
+                   gravity, float(noise_std), int(seed),
+                   "q0 as given" if q0 is not None else f"inverse kinematics of {list(start)}")
+
+    @classmethod
+    def from_settings(cls, settings: RobotSettings | None = None) -> RobotSetup:
+        settings = settings or RobotSettings()
+        robot = settings.build()
+        axis = settings.axis_index(robot)
+        q0 = settings.configuration(robot)
+        if settings.kind == "two-link":
+            branch = ("elbow q2 < 0" if q0[1] < 0 else "elbow q2 >= 0") + (
+                " (q0 as configured)" if settings.q0 is not None else
+                f" (inverse kinematics of the start point {list(settings.start)})")
+        elif settings.position is not None:
+            branch = f"inverse kinematics of {list(settings.position)} m: {robot.last_ik}"
+        else:
+            branch = "q0 as configured" if settings.q0 is not None else "the ready pose"
+        return cls(robot, np.asarray(q0, dtype=float), axis, settings.gravity,
+                   float(settings.noise_std), int(settings.seed), branch, settings)
+
+    # --- what the robot is ---------------------------------------------------------------
+
+    @property
+    def kind(self) -> str:
+        from .two_link import TwoLinkArm
+
+        return "two-link" if isinstance(self.robot, TwoLinkArm) else "urdf"
+
+    @property
+    def name(self) -> str:
+        """A name for reports: "two-link arm", or the URDF's model name (e.g. "panda")."""
+        if self.kind == "two-link":
+            return "two-link arm"
+        model = self.settings.model if self.settings is not None else None
+        return model or "URDF robot"
+
+    @property
+    def task_axis(self) -> str:
+        return self.robot.task_axes[self.axis]
+
+    @property
+    def frame(self) -> str:
+        return str(getattr(self.robot, "frame", "end effector"))
+
+    @property
+    def start_position(self) -> np.ndarray:
+        return np.asarray(self.robot.position(self.q0), dtype=float)
+
+    def describe(self) -> dict[str, object]:
+        """What every output says about the robot."""
+        return {"robot": self.kind, "name": self.name, "frame": self.frame,
+                "axis": self.task_axis, "gravity": self.gravity, "q0": self.q0.tolist(),
+                "position": self.start_position.tolist(), "branch": self.branch}
+
+    # --- the per-axis model ----------------------------------------------------------------
+
+    def axis_parameters(self, q=None) -> AxisParameters:
+        """m, m̂, b and f along the task axis at q (default: q0)."""
+        return axis_parameters(self.robot, self.q0 if q is None else q, axis=self.task_axis,
+                               gravity=self.gravity)
+
+    def _ik(self, position, seed) -> np.ndarray:
+        if self.kind == "two-link":
+            return self.robot.inverse_kinematics(position, q_start=seed)
+        return self.robot.inverse_kinematics(position, q_start=seed, restarts=0) \
+            if _near(self.robot, seed, position) else \
+            self.robot.inverse_kinematics(position, q_start=seed)
+
+    def poses(self, axis_model=None, *, horizon: float | None = None,
+              points: int = DEFAULT_POSE_POINTS) -> RobotPoses:
+        """The per-axis model at every pose (see the module notes). Without ``[robot] poses``
+        the ideal trajectory of ``axis_model`` (its environment, target and reference) over
+        ``horizon`` gives the range of positions along the axis."""
+        p0 = self.start_position
+        configured = self.settings.pose_positions() if self.settings is not None else None
+        if configured is not None:
+            positions = configured
+            source = "[robot] poses"
+        elif axis_model is not None and horizon is not None:
+            lo, hi = ideal_range(axis_model, horizon)
+            offsets = np.unique(np.r_[0.0, np.linspace(lo, hi, points)])
+            positions = p0 + offsets[:, None] * np.eye(p0.size)[self.axis]
+            source = (f"the start pose and {points} poses over the range [{lo:.4g}, {hi:.4g}] m "
+                      f"the ideal trajectory (38) visits along {self.task_axis}")
+        else:
+            positions = p0[None, :]
+            source = "the start pose"
+        positions = np.atleast_2d(np.asarray(positions, dtype=float))
+        if positions.shape[1] != p0.size:
+            raise ParameterError(f"needs {p0.size} coordinates per position",
+                                 parameter="robot.poses")
+        # continuation: solve in order of distance from the start pose, each seeded by the
+        # solved pose nearest to it (one inverse-kinematics branch along the task)
+        order = np.argsort(np.linalg.norm(positions - p0, axis=1))
+        solved: list[tuple[np.ndarray, np.ndarray]] = [(p0, self.q0)]
+        qs: dict[int, np.ndarray] = {}
+        for i in order:
+            seed = min(solved, key=lambda s: float(np.linalg.norm(s[0] - positions[i])))[1]
+            try:
+                q = (self.q0 if np.allclose(positions[i], p0, atol=1e-12)
+                     else self._ik(positions[i], seed))
+            except ParameterError as exc:
+                raise ParameterError(f"the pose {positions[i].round(6).tolist()} m is not "
+                                     f"reachable ({exc}); give [robot] poses inside the "
+                                     "workspace", parameter="robot.poses") from None
+            qs[int(i)] = q
+            solved.append((positions[i], q))
+        params = tuple(self.axis_parameters(qs[i]) for i in range(len(positions)))
+        return RobotPoses(params, source, self.branch)
+
+    # --- running it ------------------------------------------------------------------------
+
+    def simulate(self, axis_model, *, stiffness=None, alphas, targets=None, horizon: float,
+                 noise: bool = False, seed: int | None = None, executor=None,
+                 chunk_size: int | None = None, progress: str | None = None) -> RobotRuns:
+        """Stage 2 on the robot with every setting of ``axis_model`` (docs/models.md, 2):
+        one run per (stiffness, α) pair (broadcast), at the axis' own target unless
+        ``targets`` = (H_d, C_d, K_d, K'_d) gives one per run. ``noise``: the configured
+        force and Jacobian noise (else none); ``seed`` (default: the configured one);
+        ``progress``: a label for a progress bar on stderr when the run is long."""
+        a = axis_model
+        k = [a.Gm] if stiffness is None else stiffness
+        target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
+        M = int(a.substeps)
+        runs = np.broadcast(np.asarray(k, dtype=float), np.asarray(alphas, dtype=float)).size
+        if progress is not None and executor is None and self.kind != "two-link" \
+                and runs * horizon < PROGRESS_WORK:
+            progress = None
+        return simulate_robot(
+            self.robot, stiffness=k, alphas=alphas, target=target, Lp=a.Lp, Lv=a.Lv,
+            environment_inertia=a.Hm, environment_damping=a.Cm, sample_time=a.ts,
+            period=a.N * a.ts, force_delay_samples=a.d, horizon=horizon,
+            reference=(a.Ur, a.Vr, a.z0), q0=self.q0, axis=self.axis,
+            noise_std=self.noise_std if noise else 0.0,
+            seed=self.seed if seed is None else int(seed),
+            substeps=default_substeps(self.robot, M), controller_substeps=M,
+            force_sampling=a.force_sampling, gravity=self.gravity, executor=executor,
+            chunk_size=chunk_size, progress=progress if executor is None else None)
+
+    def adapt(self, adaptation, environment, axis_model, *, horizon: float,
+              seed: int | None = None, progress: str | None = None):
+        """Algorithm 1 online on the robot (:func:`~.adaptation.adapt_on_robot`) with the
+        sample time, delay and conventions of ``axis_model``."""
+        from .adaptation import adapt_on_robot
+
+        a = axis_model
+        M = int(a.substeps)
+        return adapt_on_robot(
+            self.robot, adaptation, stiffness=[float(environment.stiffness[0, 0])],
+            environment_inertia=float(environment.inertia[0, 0]),
+            environment_damping=float(environment.damping[0, 0]), sample_time=a.ts,
+            force_delay_samples=a.d, horizon=horizon, q0=self.q0, axis=self.axis,
+            noise_std=self.noise_std, seed=self.seed if seed is None else int(seed),
+            controller_substeps=M, force_sampling=a.force_sampling,
+            substeps=default_substeps(self.robot, M), gravity=self.gravity, progress=progress)
+
+
+def _near(robot, seed, position, tol: float = 0.05) -> bool:
+    """Is the frame at ``seed`` within ``tol`` m of ``position`` (continuation, no restarts)?"""
+    return float(np.linalg.norm(np.asarray(robot.position(seed))[:3]
+                                - np.asarray(position, dtype=float))) < tol
+
+
+def ideal_range(axis_model, horizon: float, *, samples: int = 400) -> tuple[float, float]:
+    """(min, max) of the ideal trajectory x_ref of (38) over ``horizon`` (from x(0) = 0)."""
+    from ..stage2.implementation import reference_generator
+
+    a = axis_model
+    A = reference_generator(Hd=a.Hd, Cd=a.Cd, Kd=a.Kd, Kd_ref=a.Kd_ref, Gm=a.Gm, Cm=a.Cm,
+                            Hm=a.Hm, Ur=a.Ur, Vr=a.Vr)[0]
+    E = sla.expm(A * (horizon / samples))
+    s = np.r_[0.0, 0.0, np.asarray(a.z0, dtype=float)]
+    xs = [0.0]
+    for _ in range(samples):
+        s = E @ s
+        xs.append(float(s[0]))
+    return float(min(xs)), float(max(xs))
