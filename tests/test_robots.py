@@ -91,8 +91,9 @@ def test_inverse_kinematics_reaches_the_start_point():
 
 
 def test_axis_model_of_the_arm_is_not_a_1kg_axis():
-    """F9: along X at (−0.9, 0.5) m the arm is about 1.9 kg, its joint friction about
-    1.4 N·s/m — against Λ and B_x computed here by other means."""
+    """F9: along X at (−0.9, 0.5) m the environment sees the arm's apparent mass
+    1/(Λ⁻¹)_XX = 1.795 kg (not Λ_XX = 1.899 kg, the mass with Y locked), its joint friction
+    about 1.45 N·s/m — against Λ⁻¹ computed here by Cholesky, b through the same projection."""
     arm = TwoLinkArm()
     q0 = arm.inverse_kinematics([-0.9, 0.5])
     ax = axis_parameters(arm, q0, axis="X")
@@ -100,18 +101,20 @@ def test_axis_model_of_the_arm_is_not_a_1kg_axis():
     for Hm, got in ((H, ax.robot_inertia), (Hh, ax.inertia_estimate)):
         Lc = np.linalg.cholesky(Hm)
         W = np.linalg.solve(Lc, J.T)  # J H⁻¹ Jᵀ = Wᵀ W
-        Lam = np.linalg.inv(W.T @ W)
-        assert got == pytest.approx(Lam[0, 0], rel=1e-12)
-    Jinv_x = np.linalg.lstsq(J.T, np.eye(2), rcond=None)[0]  # J⁻ᵀ
-    Bx = Jinv_x @ (0.4 * np.eye(2)) @ Jinv_x.T
-    assert ax.viscous_friction == pytest.approx(Bx[0, 0], rel=1e-10)
-    assert 1.85 < ax.robot_inertia < 1.95
-    assert 1.3 < ax.viscous_friction < 1.45
+        assert got == pytest.approx(1.0 / (W.T @ W)[0, 0], rel=1e-12)
+    assert ax.locked_inertia == pytest.approx(1.899, abs=1e-3)
+    assert ax.robot_inertia == pytest.approx(1.795, abs=1e-3)
+    # b: the friction torque of a motion along X, q̇ = J⁻¹ e_X, seen through m e_Xᵀ J H⁻¹
+    qd = np.linalg.lstsq(J, np.array([1.0, 0.0]), rcond=None)[0]
+    b = ax.robot_inertia * (J @ np.linalg.solve(H, 0.4 * qd))[0]
+    assert ax.viscous_friction == pytest.approx(b, rel=1e-10)
+    assert ax.viscous_friction == pytest.approx(1.450, abs=1e-3)
     assert ax.inertia_estimate == pytest.approx(0.95 * ax.robot_inertia, rel=1e-12)
-    # for a square J the force the estimated gravity leaves on the end effector is the
-    # static map J⁻ᵀ (Ĝ − G) of the joint-torque error
-    fd = Jinv_x @ (arm.gravity(q0, estimated=True) - arm.gravity(q0))
-    assert ax.disturbance_force == pytest.approx(fd[0], rel=1e-10)
+    # the force the estimated gravity leaves on the axis, through the same projection
+    fd = ax.robot_inertia * (J @ np.linalg.solve(H, arm.gravity(q0, estimated=True)
+                                                 - arm.gravity(q0)))[0]
+    assert ax.disturbance_force == pytest.approx(fd, rel=1e-10)
+    assert ax.disturbance_force == pytest.approx(0.0704, abs=1e-3)
 
 
 def test_cli_axis_writes_a_section_the_user_can_paste(capsys):

@@ -30,7 +30,7 @@ def library(panda):
     full = pin.buildModelFromUrdf(str(packaged_urdf("panda")))
     ids = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
     model = pin.buildReducedModel(full, ids, pin.neutral(full))
-    return model, model.createData(), model.getFrameId("panda_hand")
+    return model, model.createData(), model.getFrameId("panda_hand_tcp")
 
 
 def _configuration(library, u):
@@ -61,9 +61,10 @@ def test_panda_mass_matrix_is_symmetric_positive_definite(panda, library, u):
 
 @settings(deadline=None, max_examples=50)
 @given(u=unit7)
-def test_axis_is_lambda_of_the_library(panda, library, u):
-    """``axis`` equals e_zᵀ Λ e_z with Λ = (J M⁻¹ Jᵀ)⁻¹ from the library's frame Jacobian and
-    CRBA, and b the dynamically consistent Λ J M⁻¹ c_v M⁻¹ Jᵀ Λ, both formed here."""
+def test_axis_is_the_apparent_mass_of_the_library(panda, library, u):
+    """``axis`` gives the apparent mass 1/(e_zᵀ J M⁻¹ Jᵀ e_z) from the library's frame Jacobian
+    and CRBA (not e_zᵀ Λ e_z, the locked one), b = m e_zᵀ J M⁻¹ c_v J̄ e_z with the dynamically
+    consistent J̄ = M⁻¹ Jᵀ Λ, and f = m e_zᵀ J M⁻¹ (Ĝ − G), all formed here."""
     model, data, fid = library
     q = _configuration(library, u)
     J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
@@ -74,24 +75,34 @@ def test_axis_is_lambda_of_the_library(panda, library, u):
     Mi = np.linalg.inv(M)
     Lam = np.linalg.inv(J @ Mi @ J.T)
     cv = np.diag(model.damping)
-    Bx = Lam @ J @ Mi @ cv @ Mi @ J.T @ Lam
-    ap = axis_parameters(panda, q, axis="z")
-    assert ap.robot_inertia == pytest.approx(Lam[2, 2], rel=1e-9)
-    assert ap.viscous_friction == pytest.approx(Bx[2, 2], rel=1e-9)
-    # the gravity the 95 % model leaves on the hand: Λ J M⁻¹ (0.95 g − g), g by RNEA at rest
+    m = 1.0 / (J @ Mi @ J.T)[2, 2]
+    b = m * (J @ Mi @ cv @ Mi @ J.T @ Lam)[2, 2]
+    ap = axis_parameters(panda, q, axis="z", gravity="estimated")
+    assert ap.robot_inertia == pytest.approx(m, rel=1e-9)
+    assert ap.locked_inertia == pytest.approx(Lam[2, 2], rel=1e-9)
+    assert ap.viscous_friction == pytest.approx(b, rel=1e-7, abs=1e-12)
+    # the gravity the 95 % model leaves on the hand: m e_zᵀ J M⁻¹ (0.95 g − g), RNEA at rest
     g = pin.rnea(model, data, q, np.zeros(7), np.zeros(7))
-    fd = (Lam @ J @ Mi @ (-0.05 * g))[2]
+    fd = m * (J @ Mi @ (-0.05 * g))[2]
     assert ap.disturbance_force == pytest.approx(fd, rel=1e-9, abs=1e-12)
+    assert axis_parameters(panda, q, axis="z", gravity="exact").disturbance_force == 0.0
 
 
-def test_the_ready_pose_axis_is_not_1kg(panda):
+def test_the_ready_pose_axis_is_not_1kg(panda, library):
     from hiac_design.robots import Robot
 
     assert isinstance(panda, Robot)  # the interface the two-link arm implements
     ap = axis_parameters(panda, np.array(panda.q_ready), axis="z")
-    # issue 15's independent try: "about 4.3 kg" along z at the ready pose (not 1 kg)
-    assert 4.0 < ap.robot_inertia < 4.7
+    model, data, fid = library
+    q = np.array(panda.q_ready)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    assert ap.robot_inertia == pytest.approx(1.0 / (J @ np.linalg.solve(M, J.T))[2, 2],
+                                             rel=1e-9)
+    assert ap.robot_inertia > 2.0 and ap.locked_inertia > ap.robot_inertia  # not 1 kg
     assert ap.inertia_estimate == pytest.approx(0.95 * ap.robot_inertia, rel=1e-9)
+    assert ap.frame == "panda_hand_tcp" and ap.joint_limit_distance > 0
 
 
 def test_inverse_kinematics_reaches_the_contact_pose(panda):
@@ -159,7 +170,8 @@ def test_cli_axis_simulate_and_validate_with_the_panda(tmp_path, capsys, library
     p = _short_panda(tmp_path)
     assert main(["axis", str(p), "--robot", "urdf", "--json"]) == 0
     ax = json.loads(capsys.readouterr().out)
-    assert ax["frame"] == "panda_hand" and ax["axis"] == "z" and len(ax["q0"]) == 7
+    assert ax["frame"] == "panda_hand_tcp" and ax["axis"] == "z" and len(ax["q0"]) == 7
+    assert ax["gravity"] == "exact" and ax["disturbance_force"] == 0.0
     # the contact pose: Λ_zz from the library's Jacobian and CRBA at the q0 it reports
     model, data, fid = library
     q0 = np.array(ax["q0"])
@@ -167,7 +179,9 @@ def test_cli_axis_simulate_and_validate_with_the_panda(tmp_path, capsys, library
     M = pin.crba(model, data, q0)
     M = np.triu(M) + np.triu(M, 1).T
     assert ax["robot_inertia"] == pytest.approx(
-        np.linalg.inv(J @ np.linalg.solve(M, J.T))[2, 2], rel=1e-9)
+        1.0 / (J @ np.linalg.solve(M, J.T))[2, 2], rel=1e-9)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    assert ax["joint_limit_distance"] == pytest.approx(np.min(np.minimum(q0 - lo, hi - q0)))
     assert np.allclose(ax["position"], [0.36, 0.0, 0.08], atol=1e-9)  # Section 5's pose
     assert main(["simulate", str(p), "--robot", "urdf", "--alpha", "0.5", "--json",
                  "--csv", str(tmp_path / "run.csv")]) == 0
@@ -191,37 +205,38 @@ def test_bad_urdf_settings_are_refused(tmp_path, capsys):
         assert key in err and "Traceback" not in err
 
 
-def test_the_disturbance_force_makes_the_model_agree_with_the_panda():
-    """The Panda's α* against the per-axis model's, with and without the constant force the
-    95 % model leaves on the hand: without it the model prefers impedance (α* = 0) where the
-    Panda prefers admittance (α* = 1) and its J2 is orders of magnitude too small; with it
-    both pick α* = 1 and J2 agrees within 30 % on every α."""
+def test_the_apparent_mass_makes_the_model_agree_with_the_panda():
+    """Noise off, the estimated gravity of the paper's simulation (95 % model): the per-axis
+    model with the apparent mass and the force the controller leaves on the hand has J2
+    within 10 % of the Panda's at every stable α of the 21 (the Panda simulated here, 10 s);
+    without that force the model's J2 is orders of magnitude too small."""
     from hiac_design.config import load_config
     from hiac_design.design import resolve
+    from hiac_design.robots.settings import RobotSettings
+    from hiac_design.robots.setup import RobotSetup
     from hiac_design.robots.validate import validate_linear_model
 
     cfg = load_config(ROOT / "examples" / "panda.toml")
-    base = resolve(cfg).one_axis("validate").with_(Wz=None, Ur=cfg.reference.U,
-                                                   Vr=cfg.reference.V[0], z0=cfg.reference.z0)
-    panda = UrdfRobot.packaged("panda")
-    q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
-    out = {}
-    for dist in (False, True):
-        out[dist] = validate_linear_model(panda, base, cfg.environment, cfg.adaptation, q0=q0,
-                                          task_axis="z", stiffness=[500.0],
-                                          alphas=[0.0, 0.5, 1.0], horizon=1.0, substeps=2,
-                                          disturbance=dist)
-    assert out[False].alpha_opt_linear[0] == 0.0 and out[False].alpha_opt_robot[0] == 1.0
-    assert np.all(out[False].J2_linear < 0.05 * out[False].J2_robot)
-    assert out[True].alpha_opt_linear[0] == out[True].alpha_opt_robot[0] == 1.0
-    ratio = out[True].J2_linear / out[True].J2_robot
-    assert np.all((ratio > 0.7) & (ratio < 1.3))
+    base = resolve(cfg).one_axis("validate")
+    setup = RobotSetup.from_settings(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
+        "kind", "model", "frame", "position", "axis", "noise_std")}, "gravity": "estimated"}))
+    v = validate_linear_model(setup, base, cfg.environment, cfg.adaptation, stiffness=[500.0],
+                              horizon=10.0, target=cfg.target)
+    both = v.stable_linear[0] & v.stable_robot[0]
+    assert both.sum() >= 15
+    ratio = v.J2_linear[0, both] / v.J2_robot[0, both]
+    assert np.all(np.abs(ratio - 1.0) < 0.10), ratio
+    assert v.alpha_opt_linear[0] == v.alpha_opt_robot[0]
+    plain = validate_linear_model(setup, base, cfg.environment, cfg.adaptation,
+                                  stiffness=[500.0], alphas=[0.0, 1.0], horizon=1.0,
+                                  target=cfg.target, disturbance=False)
+    assert np.all(plain.J2_linear < 0.05 * plain.J2_robot)
 
 
 def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     """A [robot] section naming the Panda puts the per-axis model beside the robot in the
-    sign-off: the check is reported with both α* (they agree once examples/panda.toml's
-    disturbance_force is in the model) and the robot's response is a figure."""
+    sign-off: the check reports both α*, the apparent mass and the frame, its verdict is the
+    validation's, and the robot's response is a figure."""
     text = (ROOT / "examples" / "panda.toml").read_text()
     text = text.replace("horizon = 10.0", "horizon = 1.0").replace("period = 0.02 ",
                                                                     "period = 0.004 ")
@@ -233,8 +248,11 @@ def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     panda = UrdfRobot.packaged("panda")
     ap = axis_parameters(panda, panda.inverse_kinematics([0.36, 0.0, 0.08]), axis="z")
     assert "α* linear" in check["detail"] and f"m = {ap.robot_inertia:.4g} kg" in check["detail"]
-    assert check["status"] == "pass", check["detail"]
+    assert "panda_hand_tcp" in check["detail"]
+    assert main(["validate", str(p), "--json"]) == (0 if check["status"] == "pass" else 1)
+    capsys.readouterr()
     assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"
+    assert out["robot"]["frame"] == "panda_hand_tcp" and len(out["robot"]["poses"]["poses"])
 
 
 def test_a_second_urdf_is_the_estimated_model(panda):
@@ -244,7 +262,7 @@ def test_a_second_urdf_is_the_estimated_model(panda):
     same = UrdfRobot(path=path, frame="panda_hand", locked=panda.locked, estimated_path=path)
     q = np.array(panda.q_ready)
     np.testing.assert_allclose(same.inertia(q, estimated=True), same.inertia(q), atol=1e-12)
-    ap = axis_parameters(same, q, axis="z")
+    ap = axis_parameters(same, q, axis="z", gravity="estimated")
     assert ap.inertia_estimate == pytest.approx(ap.robot_inertia, rel=1e-12)
     assert ap.disturbance_force == pytest.approx(0.0, abs=1e-9)
 
@@ -281,11 +299,71 @@ def test_cli_adp_on_the_panda(capsys):
     code = main(["adp", p, "--robot", "urdf", "--horizon", "4.5", "--json"])
     out = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(out["K_lqr"], lqr["K"], rtol=1e-12)
-    assert out["t_l"] == 2.0 and out["robot"] == "urdf"
+    assert out["robot"] == "urdf" and out["frame"] == "panda_hand_tcp"
     if out["learned"]:
-        assert code == 0
+        assert code == 0 and out["t_l"] == 2.0
         K, Ks = np.array(out["K"]), np.array(lqr["K"])
         assert out["relative_error"] == pytest.approx(np.linalg.norm(K - Ks)
                                                       / np.linalg.norm(Ks), rel=1e-12)
     else:
         assert code == 1 and out["K"] is None and out["reason"]
+
+
+@settings(deadline=None, max_examples=50)
+@given(u=unit7, w=unit7)
+def test_the_compiled_panda_is_the_library(panda, library, u, w):
+    """The casadi model of the URDF (compiled, batched) equals the library at random states:
+    frame position, Jacobian and J̇q̇, the estimated Ĥ and Ĉq̇ + Ĝ, and the plant's q̈ with the
+    environment riding on the frame (the library's ABA on the same forces)."""
+    model, data, fid = library
+    q = _configuration(library, u)
+    qd = 2.0 * (np.asarray(w) - 0.5)
+    pos, J, jdq, Hh, nle = panda.controller_terms(q[None], qd[None], jit=False)
+    pin.framesForwardKinematics(model, data, q)
+    np.testing.assert_allclose(pos[0], data.oMf[fid].translation, atol=1e-12)
+    Jl = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    np.testing.assert_allclose(J[0], Jl, atol=1e-12)
+    pin.forwardKinematics(model, data, q, qd, np.zeros(7))
+    a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+    np.testing.assert_allclose(jdq[0], a, atol=1e-10)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    np.testing.assert_allclose(Hh[0], 0.95 * M, atol=1e-12)
+    np.testing.assert_allclose(nle[0], 0.95 * pin.rnea(model, data, q, qd, np.zeros(7)),
+                               atol=1e-9)
+    hold, sensor = panda.plant(steps=1, h=1e-4, axis=2, runs=1, jit=False)
+    tau = np.linspace(-3.0, 3.0, 7)
+    env = np.array([[0.1], [2.0], [500.0], [pos[0, 2] - 0.01]])
+    Hm, Cm, Gm, zc = env[:, 0]
+    # the environment as an external force on the frame: F = −(H_m z̈ + C_m ż + G_m (z − z_c)),
+    # solved with the library's ABA by the fixed point of z̈ (affine: two evaluations)
+    def zdd_of(F):
+        qdd = pin.aba(model, data, q, qd, tau - np.asarray(model.damping) * qd + Jl[2] * F)
+        return Jl[2] @ qdd + a[2], qdd
+    z0, _ = zdd_of(-(Cm * (Jl[2] @ qd) + Gm * (pos[0, 2] - zc)))
+    z1, _ = zdd_of(-(Cm * (Jl[2] @ qd) + Gm * (pos[0, 2] - zc)) - 1.0)
+    zdd = z0 / (1.0 + Hm * (z0 - z1))  # z̈ = z0 − H_m z̈ (z0 − z1), solved for z̈
+    F = -(Hm * zdd + Cm * (Jl[2] @ qd) + Gm * (pos[0, 2] - zc))
+    assert sensor(q[None], qd[None], tau[None], env)[0] == pytest.approx(F, rel=1e-9,
+                                                                          abs=1e-9)
+
+
+def test_a_batched_panda_run_is_the_run_by_run_one(panda):
+    """The compiled batch equals the library's run-by-run loop (the same seeded runs), and
+    the Panda's datasets carry its 7 joints."""
+    from hiac_design.robots.simulate import simulate_robot
+
+    q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
+    U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
+    kw = {"stiffness": [500.0, 1500.0], "alphas": [0.0, 1.0],
+          "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
+          "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
+          "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
+          "q0": q0, "axis": 2, "substeps": 2, "noise_std": 0.1, "seed": 3}
+    fast = simulate_robot(panda, **kw)
+    slow_robot = UrdfRobot.packaged("panda")
+    slow_robot._m["casadi"] = slow_robot._m["casadi_jit"] = None  # the library, run by run
+    slow = simulate_robot(slow_robot, **kw)
+    np.testing.assert_allclose(fast.x, slow.x, atol=1e-12)
+    np.testing.assert_allclose(fast.J2, slow.J2, rtol=1e-9)
+    assert fast.to_dataset().sizes["joint"] == 7

@@ -165,7 +165,7 @@ def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
             return np.asarray(qT).T, np.asarray(vT).T
 
         return hold, lambda q, qd, tau, env: np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
-    return robot.plant(steps=n_rk, h=hr, axis=axis)
+    return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= JIT_WORK)
 
 
 # the null space of a redundant robot's task holds q0 with this joint stiffness and damping
@@ -180,6 +180,19 @@ def _progress(steps, label: str | None):
     from tqdm.auto import tqdm
 
     return tqdm(steps, desc=label, unit="sample", leave=False, mininterval=1.0)
+
+
+def _terms(robot, q, qd, gravity: str, jit: bool):
+    """(position, J, J̇ q̇, Ĥ, Ĉ q̇ + Ĝ) of a batch: one compiled call where the robot has one,
+    else the robot's methods."""
+    fast = getattr(robot, "controller_terms", None)
+    out = fast(q, qd, gravity=gravity, jit=jit) if fast is not None else None
+    if out is not None:
+        return out
+    Hh = robot.inertia(q, estimated=True)
+    nle = (np.einsum("rij,rj->ri", robot.coriolis(q, qd, estimated=True), qd)
+           + robot.gravity(q, estimated=gravity != "exact"))
+    return robot.position(q), robot.jacobian(q), robot.jdot_qdot(q, qd), Hh, nle
 
 
 def computed_torque(robot, q, qd, J, jdq, v, F_hat, *, q_null=None,
@@ -198,6 +211,11 @@ def computed_torque(robot, q, qd, J, jdq, v, F_hat, *, q_null=None,
     Hh = robot.inertia(q, estimated=True)
     nle = (np.einsum("rij,rj->ri", robot.coriolis(q, qd, estimated=True), qd)
            + robot.gravity(q, estimated=gravity != "exact"))
+    return _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null)
+
+
+def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
+    """:func:`computed_torque` from Ĥ and Ĉ q̇ + Ĝ of the batch."""
     if J.shape[1] == J.shape[2]:
         return (np.einsum("rij,rj->ri", Hh, np.linalg.solve(J, (v - jdq)[..., None])[..., 0])
                 + nle - np.einsum("rji,rj->ri", J, F_hat))
@@ -272,6 +290,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     alive = np.ones(R, dtype=bool)
 
     hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
+    jit = R * K * M >= JIT_WORK
     env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis])])
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
@@ -289,15 +308,13 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
             exp[:, k] = controller.expected(k)
             Jn_noise = noise_std * draw(nt, n)
             for s in range(M):
-                pos = robot.position(q) - p0
-                J = robot.jacobian(q)
+                pos, J, jdq, Hh, nle = _terms(robot, q, qd, gravity, jit)
+                pos = pos - p0
                 xdot = np.einsum("rij,rj->ri", J, qd)
-                jdq = robot.jdot_qdot(q, qd)
                 if s == 0:
                     xs[:, k] = pos
                 v = controller.command(k, s, pos, xdot, F_hat)
-                tau = computed_torque(robot, q, qd, J + Jn_noise, jdq, v, F_hat,
-                                      q_null=q_start, gravity=gravity)
+                tau = _torque(Hh, nle, q, qd, J + Jn_noise, jdq, v, F_hat, q_start)
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded

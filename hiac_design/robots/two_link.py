@@ -19,7 +19,7 @@ import numpy as np
 from .._validate import as_scalar, as_vector
 from ..exceptions import ParameterError
 
-__all__ = ["TwoLinkArm", "derive_two_link", "printed_63"]
+__all__ = ["TwoLinkArm", "derive_axis_reduction", "derive_two_link", "printed_63"]
 
 GRAVITY = 9.81
 
@@ -178,3 +178,41 @@ def printed_63(symbols):
                    [m2 * l1 * l2 * s2 * qd1, 0]])
     G = sp.Matrix([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12])
     return H, C, G
+
+
+def derive_axis_reduction():
+    """The per-axis model of the arm along X, derived with sympy from the closed loop.
+
+    The arm's joint dynamics (:func:`derive_two_link`, true masses m_i) under the computed
+    torque of the estimated masses m̂_i with the exact Jacobian,
+    τ = Ĥ J⁻¹ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Jᵀ F̂, and an environment force F_e along X give the task
+    acceleration ẍ = J q̈ + J̇ q̇. Along X: 1/m = ∂ẍ_X/∂F_e, m̂/m = ∂ẍ_X/∂v_X, −b/m the
+    derivative along the velocity q̇ = J⁻¹ e_X ẋ_X at q̇ = 0, and f/m its value at rest with
+    v = 0 and no force. Returns sympy expressions (m, m̂, b, f) and the symbols
+    (q1, q2, m1, m2, m̂1, m̂2, l1, l2, g, c_v).
+    """
+    import sympy as sp
+
+    H, Cqd, G, (q1, q2, qd1, qd2, m1, m2, l1, l2, g) = derive_two_link()
+    mh1, mh2, cv = sp.symbols("mh1 mh2 c_v", positive=True)
+    est = {m1: mh1, m2: mh2}
+    Hh, Cqdh, Gh = H.subs(est), Cqd.subs(est), G.subs(est)
+    v1, v2, Fe, F1, F2, s = sp.symbols("v1 v2 F_e Fh1 Fh2 s", real=True)
+    X = l1 * sp.cos(q1) + l2 * sp.cos(q1 + q2)
+    Y = l1 * sp.sin(q1) + l2 * sp.sin(q1 + q2)
+    qv = sp.Matrix([q1, q2])
+    J = sp.Matrix([X, Y]).jacobian(qv)
+    qd = sp.Matrix([qd1, qd2])
+    jdq = (J * qd).jacobian(qv) * qd
+    Jinv = J.inv()
+    tau = Hh * Jinv * (sp.Matrix([v1, v2]) - jdq) + Cqdh + Gh - J.T * sp.Matrix([F1, F2])
+    qdd = H.inv() * (tau - cv * qd - Cqd - G + J.T * sp.Matrix([Fe, 0]))
+    xdd = (J * qdd + jdq)[0]
+    rest = {qd1: 0, qd2: 0, v1: 0, v2: 0, Fe: 0, F1: 0, F2: 0}
+    inv_m = sp.diff(xdd, Fe).subs(rest)
+    m = 1 / inv_m
+    mhat = m * sp.diff(xdd, v1).subs(rest)
+    along = Jinv * sp.Matrix([s, 0])  # q̇ of a motion along X at speed s
+    b = -m * sp.diff(xdd.subs({qd1: along[0], qd2: along[1]}), s).subs({s: 0, **rest})
+    f = m * xdd.subs(rest)
+    return m, mhat, b, f, (q1, q2, m1, m2, mh1, mh2, l1, l2, g, cv)

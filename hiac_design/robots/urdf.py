@@ -253,12 +253,61 @@ class UrdfRobot:
                - Ja * (Hm * jdq + Cm * (Ja @ qd) + Gm * (pos - ac)))
         return np.linalg.solve(M + Hm * np.outer(Ja, Ja), rhs), Ja, jdq, pos
 
-    def plant(self, *, steps: int, h: float, axis: int):
+    def compiled(self, *, jit: bool = True):
+        """The model in casadi's algebra, compiled (:mod:`.urdf_casadi`), or None where it is
+        not written there (joints other than 1-DOF revolute/prismatic, or ``task = "pose"``)."""
+        from . import urdf_casadi
+
+        key = "casadi_jit" if jit else "casadi"
+        if key not in self._m:
+            m = self._m
+            ok = self.task == "position" and urdf_casadi.supported(m["model"]) \
+                and urdf_casadi.supported(m["est"])
+            self._m[key] = (urdf_casadi.UrdfCasadi(m["model"], m["est"], m["fid"], m["cv"],
+                                                   self.joint_coulomb_friction, jit=jit)
+                            if ok else None)
+        return self._m[key]
+
+    def controller_terms(self, q, qd, *, gravity: str = "estimated", jit: bool = True):
+        """(position, J, J̇ q̇, Ĥ, Ĉ q̇ + Ĝ) of a batch (runs, n) in one compiled call (Ĝ → G
+        for ``gravity = "exact"``), or None where the model is not compiled."""
+        c = self.compiled(jit=jit)
+        if c is None:
+            return None
+        R = q.shape[0]
+        key = ("terms", R, jit)
+        if key not in self._m:
+            self._m[key] = c.terms.map(R)
+        pos, J, jdq, Hh, nle_h, nle_g = self._m[key](q.T, qd.T)
+        n = self.dof
+        J = np.asarray(J).reshape(3, R, n).transpose(1, 0, 2)
+        Hh = np.asarray(Hh).reshape(n, R, n).transpose(1, 0, 2)
+        return (np.asarray(pos).T, J, np.asarray(jdq).T, Hh,
+                np.asarray(nle_g if gravity == "exact" else nle_h).T)
+
+    def plant(self, *, steps: int, h: float, axis: int, runs: int | None = None,
+              jit: bool = True):
         """(hold, sensor) for the simulator: ``steps`` RK4 steps of ``h`` with the torque held,
-        and the environment force along ``axis``; both on batches (runs, n), run by run."""
+        and the environment force along ``axis``; both on batches (runs, n): one compiled
+        call for the batch where the model is compiled (:meth:`compiled`), else run by run
+        through Pinocchio."""
         if axis not in (0, 1, 2):
             raise ParameterError("the environment acts along a translation (x, y or z)",
                                  parameter="robot.axis")
+        c = self.compiled(jit=jit) if runs is not None else None
+        if c is not None:
+            step, acc = c.hold(steps, h, runs)
+            sel = np.zeros((3, runs))
+            sel[axis] = 1.0
+
+            def hold_c(Q, V, T, env):
+                Qn, Vn = step(Q.T, V.T, T.T, env, sel)
+                return np.asarray(Qn).T, np.asarray(Vn).T
+
+            def sensor_c(Q, V, T, env):
+                return np.asarray(acc(Q.T, V.T, T.T, env, sel)[1]).ravel()
+
+            return hold_c, sensor_c
 
         def f(q, v, tau, env):
             return self.acceleration(q, v, tau, env, axis)[0]

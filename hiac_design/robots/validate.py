@@ -154,8 +154,9 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
         robot, q0=q0, start=start, task_axis=task_axis, gravity=gravity)
     ap = setup.axis_parameters()
     base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
-    if disturbance and ap.disturbance_force:
-        base = base.with_disturbance(ap.disturbance_force)
+    f = ap.disturbance_force if disturbance else 0.0
+    if f or base.Wz is not None:  # the robot's force replaces any configured one
+        base = base.with_disturbance(f)
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     if target is None:
         axes = lqr_axes(environment, adaptation, base, ks)
