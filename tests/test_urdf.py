@@ -331,7 +331,7 @@ def test_the_compiled_panda_is_the_library(panda, library, u, w):
     np.testing.assert_allclose(Hh[0], 0.95 * M, atol=1e-12)
     np.testing.assert_allclose(nle[0], 0.95 * pin.rnea(model, data, q, qd, np.zeros(7)),
                                atol=1e-9)
-    hold, sensor = panda.plant(steps=1, h=1e-4, axis=2, runs=1, jit=False)
+    _, sensor = panda.plant(steps=1, h=1e-4, axis=2, runs=1, jit=False)
     tau = np.linspace(-3.0, 3.0, 7)
     env = np.array([[0.1], [2.0], [500.0], [pos[0, 2] - 0.01]])
     Hm, Cm, Gm, zc = env[:, 0]
