@@ -3,10 +3,8 @@
 Each class mirrors one section of the TOML configuration (docs/reference/configuration.md)
 and names its fields by the configuration keys, so an error message can give the dotted key
 (``adaptation.R``) the user has to fix. Matrices are n x n for an n-DOF robot; a scalar is the
-1-DOF case. Arrays are stored read-only.
-
-Cross-section conditions (matching dimensions, H_t = H_m + H_d positive definite, δ a multiple
-of the sample time) are checked by :class:`hiac_design.config.Config`.
+1-DOF case. Arrays are stored read-only. Cross-section conditions (matching dimensions,
+H_t = H_m + H_d positive definite, δ a multiple of t_s) are checked by ``Config``.
 """
 
 from __future__ import annotations
@@ -342,10 +340,8 @@ class Implementation(_Section):
         _set(self, "inertia_estimate",
              as_scalar(self.inertia_estimate, name=k("inertia_estimate"), low=0.0,
                        low_open=True))
-        # b may be slightly negative: along one axis of a redundant robot the projection of
-        # its joint friction, m eᵀ J H⁻¹ c_v J̄ e, need not be positive (docs/models.md 4.1)
-        _set(self, "viscous_friction", as_scalar(self.viscous_friction,
-                                                 name=k("viscous_friction")))
+        # b: any sign (a redundant robot's friction projected on one axis; docs/models.md 4)
+        _set(self, "viscous_friction", as_scalar(self.viscous_friction, name=k("viscous_friction")))
         for name in ("coulomb_friction", "force_noise_std"):
             _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0))
         if self.desired_integrator not in INTEGRATORS:
@@ -431,8 +427,7 @@ class DutyMapSettings(_Section):
                                       "points": self.points}}
 
 
-# The optional uncertainty box of [signoff]: key -> (low bound, whole numbers?); a low bound
-# of None means > 0, of -inf any finite value
+# [signoff] box keys -> (low bound: None means > 0, -inf any; whole numbers?)
 _BOX_RANGES = {"force_delay_samples": (0.0, True), "inertia_estimate_ratio": (None, False),
                "robot_inertia": (None, False), "viscous_friction": (0.0, False),
                "environment_inertia": (0.0, False), "environment_damping": (0.0, False),
@@ -474,9 +469,8 @@ class Signoff(_Section):
                 continue
             key = self.key(name)
             r = as_vector(value, name=key, size=2)
-            a = as_scalar(float(r[0]), name=key,
-                          low=None if low is None or np.isinf(low) else low,
-                          low_open=low is None)
+            a = as_scalar(float(r[0]), name=key, low=None if low is None or np.isinf(low)
+                          else low, low_open=low is None)
             b = as_scalar(float(r[1]), name=key, low=a)
             if low is None and a <= 0:
                 raise ParameterError("must be > 0 (an interval [min, max])", parameter=key)
