@@ -71,6 +71,8 @@ class ArmTrace:
 # run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
 # process) pays off against casadi's interpreter (about 2.5x slower per run-step)
 JIT_WORK = 100_000
+# a URDF robot's compile (about 1 s) pays off far sooner: its interpreter is ~10x slower
+URDF_JIT_WORK = 5_000
 
 
 @functools.lru_cache(maxsize=32)
@@ -165,7 +167,7 @@ def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
             return np.asarray(qT).T, np.asarray(vT).T
 
         return hold, lambda q, qd, tau, env: np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
-    return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= JIT_WORK)
+    return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= URDF_JIT_WORK)
 
 
 # the null space of a redundant robot's task holds q0 with this joint stiffness and damping
@@ -290,7 +292,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     alive = np.ones(R, dtype=bool)
 
     hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
-    jit = R * K * M >= JIT_WORK
+    jit = R * K * M >= URDF_JIT_WORK
     env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis])])
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
