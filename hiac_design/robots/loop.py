@@ -98,6 +98,22 @@ def _jit(name, inputs, outputs, jit: bool):
         return ca.Function(name, inputs, outputs)
 
 
+def rk4_held(acc, q, v, h: float, steps: int):
+    """``steps`` classical RK4 steps of h on q̈ = acc(q, q̇), the input held (numbers, numpy or
+    casadi expressions alike)."""
+    for _ in range(steps):
+        k1q, k1v = v, acc(q, v)
+        k2q = v + 0.5 * h * k1v
+        k2v = acc(q + 0.5 * h * k1q, k2q)
+        k3q = v + 0.5 * h * k2v
+        k3v = acc(q + 0.5 * h * k2q, k3q)
+        k4q = v + h * k3v
+        k4v = acc(q + h * k3q, k4q)
+        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, v
+
+
 @functools.lru_cache(maxsize=16)
 def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
     """The plant's n_rk RK4 steps of hr with the torque held, and the force sensor (casadi).
@@ -137,17 +153,7 @@ def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
         return ca.vertcat(Mq[1, 1] * rhs[0] - Mq[0, 1] * rhs[1],
                           Mq[0, 0] * rhs[1] - Mq[1, 0] * rhs[0]) / det
 
-    qa, va = q, qd
-    for _ in range(n_rk):
-        k1q, k1v = va, acc(qa, va)
-        k2q = va + 0.5 * hr * k1v
-        k2v = acc(qa + 0.5 * hr * k1q, k2q)
-        k3q = va + 0.5 * hr * k2v
-        k3v = acc(qa + 0.5 * hr * k2q, k3q)
-        k4q = va + hr * k3v
-        k4v = acc(qa + hr * k3q, k4q)
-        qa = qa + hr / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        va = va + hr / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    qa, va = rk4_held(acc, q, qd, hr, n_rk)
     _, _, _, _, JX, jdqX, X, Xd = parts(q, qd)
     Fe = -(Hm * (ca.dot(JX, acc(q, qd)) + jdqX) + Cm * Xd + Gm * (X - Xc))
     return (_jit("hold", [q, qd, tau, env], [qa, va], jit),

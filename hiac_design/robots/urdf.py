@@ -312,22 +312,15 @@ class UrdfRobot:
         def f(q, v, tau, env):
             return self.acceleration(q, v, tau, env, axis)[0]
 
+        from .loop import rk4_held
+
         def hold(Q, V, T, env):
             Q, V = Q.copy(), V.copy()
             for r in range(Q.shape[0]):
                 q, v, tau, e = Q[r], V[r], T[r], env[:, r]
                 if not np.all(np.isfinite(q)):
                     continue
-                for _ in range(steps):
-                    k1q, k1v = v, f(q, v, tau, e)
-                    k2q = v + 0.5 * h * k1v
-                    k2v = f(q + 0.5 * h * k1q, k2q, tau, e)
-                    k3q = v + 0.5 * h * k2v
-                    k3v = f(q + 0.5 * h * k2q, k3q, tau, e)
-                    k4q = v + h * k3v
-                    k4v = f(q + h * k3q, k4q, tau, e)
-                    q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-                    v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+                q, v = rk4_held(lambda q, v, tau=tau, e=e: f(q, v, tau, e), q, v, h, steps)
                 Q[r], V[r] = q, v
             return Q, V
 

@@ -190,17 +190,9 @@ class UrdfCasadi:
             def f(q, v):
                 return self.acc(q, v, tau, env, sel)[0]
 
-            qa, va = q, qd
-            for _ in range(steps):
-                k1q, k1v = va, f(qa, va)
-                k2q = va + 0.5 * h * k1v
-                k2v = f(qa + 0.5 * h * k1q, k2q)
-                k3q = va + 0.5 * h * k2v
-                k3v = f(qa + 0.5 * h * k2q, k3q)
-                k4q = va + h * k3v
-                k4v = f(qa + h * k3q, k4q)
-                qa = qa + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-                va = va + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            from .loop import rk4_held
+
+            qa, va = rk4_held(f, q, qd, h, steps)
             step = ca.Function("hold", [q, qd, tau, env, sel], [qa, va])
             self._maps[key] = (step.map(runs), self.acc.map(runs))
         return self._maps[key]
