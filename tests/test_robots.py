@@ -16,7 +16,7 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hiac_design import parse_config, resolve
+from hiac_design import default_config, parse_config, resolve
 from hiac_design.cli import main
 from hiac_design.robots import TwoLinkArm, axis_parameters, derive_two_link, printed_63
 
@@ -191,6 +191,24 @@ def test_arm_j2_against_a_second_integrator():
                       args=(r.torque[0, k],)).y[:, -1]
     J2 = 0.5 * 1e-3 * np.sum((np.array(X) - r.x_ref[0]) ** 2)
     assert abs(r.J2[0] - J2) <= 1e-6 * J2
+
+
+def test_the_arm_at_rest_stays_at_rest():
+    """Equilibrium, independent of any simulator: a zero reference, no noise and gravity
+    compensated exactly leave the arm where it starts (τ = G(q0) is the only torque the law
+    can give there), so x, the force and J2 stay zero from the first sample on. A run that
+    started from a zero torque would measure the force of a falling arm at t_0⁻ and kick."""
+    from hiac_design.robots.simulate import simulate_robot
+
+    ref = default_config().reference
+    r = simulate_robot(TwoLinkArm(), stiffness=[150.0, 1500.0], alphas=[0.0, 1.0],
+                       target=(1.0, 4.0, 10.0, 5.0), Lp=1e6, Lv=500.0,
+                       environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
+                       period=0.02, force_delay_samples=6, horizon=1.0,
+                       reference=(ref.U, 0.0 * ref.V[0], ref.z0), gravity="exact")
+    assert np.all(r.stable)
+    assert np.abs(r.x).max() < 1e-12 and np.abs(r.force).max() < 1e-9
+    assert np.all(r.J2 < 1e-24)
 
 
 def test_arm_runs_in_a_batch_and_reports_divergence(capsys, tmp_path):

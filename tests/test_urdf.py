@@ -205,11 +205,13 @@ def test_bad_urdf_settings_are_refused(tmp_path, capsys):
         assert key in err and "Traceback" not in err
 
 
-def test_the_apparent_mass_makes_the_model_agree_with_the_panda():
-    """Noise off, the estimated gravity of the paper's simulation (95 % model): the per-axis
-    model with the apparent mass and the force the controller leaves on the hand has J2
-    within 10 % of the Panda's at every stable α of the 21 (the Panda simulated here, 10 s);
-    without that force the model's J2 is orders of magnitude too small."""
+@pytest.mark.parametrize("gravity", ["estimated", "exact"])
+def test_the_apparent_mass_makes_the_model_agree_with_the_panda(gravity):
+    """Noise off, the Panda simulated here for 10 s at the 21 α: the per-axis model with the
+    apparent mass (and, under the paper's 95 % gravity model, the force the controller leaves
+    on the hand) has J2 within 10 % of the Panda's at every stable α, and the same α* to one
+    grid step; without that force the estimated-gravity model's J2 is orders of magnitude too
+    small."""
     from hiac_design.config import load_config
     from hiac_design.design import resolve
     from hiac_design.robots.settings import RobotSettings
@@ -219,18 +221,20 @@ def test_the_apparent_mass_makes_the_model_agree_with_the_panda():
     cfg = load_config(ROOT / "examples" / "panda.toml")
     base = resolve(cfg).one_axis("validate")
     setup = RobotSetup.from_settings(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
-        "kind", "model", "frame", "position", "axis", "noise_std")}, "gravity": "estimated"}))
+        "kind", "model", "frame", "position", "axis", "noise_std")}, "gravity": gravity}))
     v = validate_linear_model(setup, base, cfg.environment, cfg.adaptation, stiffness=[500.0],
                               horizon=10.0, target=cfg.target)
     both = v.stable_linear[0] & v.stable_robot[0]
     assert both.sum() >= 15
     ratio = v.J2_linear[0, both] / v.J2_robot[0, both]
     assert np.all(np.abs(ratio - 1.0) < 0.10), ratio
-    assert v.alpha_opt_linear[0] == v.alpha_opt_robot[0]
-    plain = validate_linear_model(setup, base, cfg.environment, cfg.adaptation,
-                                  stiffness=[500.0], alphas=[0.0, 1.0], horizon=1.0,
-                                  target=cfg.target, disturbance=False)
-    assert np.all(plain.J2_linear < 0.05 * plain.J2_robot)
+    assert abs(v.alpha_opt_linear[0] - v.alpha_opt_robot[0]) <= v.alpha_step + 1e-12
+    assert v.agree, v.disagreements()
+    if gravity == "estimated":
+        plain = validate_linear_model(setup, base, cfg.environment, cfg.adaptation,
+                                      stiffness=[500.0], alphas=[0.0, 1.0], horizon=1.0,
+                                      target=cfg.target, disturbance=False)
+        assert np.all(plain.J2_linear < 0.05 * plain.J2_robot)
 
 
 def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):

@@ -289,7 +289,10 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     def draw(*shape):  # seeded noise, one draw per run
         return rng.standard_normal((R, *shape))
 
-    tau = np.zeros((R, n))  # no torque before the first sample
+    # held at rest before the first sample: the torque that balances gravity (a zero torque
+    # would let the robot fall, and the environment's force at t_0⁻ would kick the first
+    # samples' measurement, which the linear model starts at rest with)
+    tau = np.asarray(robot.gravity(q, estimated=False), dtype=float).reshape(R, n)
     h, n_rk = ts / M, substeps // M
     hr = h / n_rk
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
