@@ -57,6 +57,9 @@ def parse_interval(text: str, *, name: str) -> tuple[float, float]:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hiac-design",
                      description="Design and verify hybrid impedance and admittance control.")
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"hiac-design {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def add(name: str, help_text: str) -> argparse.ArgumentParser:
@@ -66,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="one JSON object on stdout")
         p.add_argument("--debug", action="store_true",
                        help="print the traceback of an internal error")
+        p.add_argument("--quiet", action="store_true", help="no progress bars on stderr")
         return p
 
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")

@@ -8,6 +8,7 @@ the fix, no traceback); 3 an internal error (one line; the traceback with ``--de
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -73,22 +74,19 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     from .signoff import run_signoff
 
     check_folder(args.output, flag="--output", files=REPORT_FILES)
-    if args.samples:  # the paper's pipeline: learn the target, read k_e by (61), α*, sign
-        from .params import Switching, Target
-
-        lg = _learned(args, cfg)
-        t = lg.target
-        cfg = cfg.replace(target=Target(t.inertia, t.damping, t.stiffness,
-                                        t.reference_stiffness),
-                          environment=cfg.environment.with_stiffness(lg.environment_stiffness),
-                          switching=Switching(cfg.switching.period, "optimal"))
-    report = run_signoff(cfg, progress=not args.json and sys.stderr.isatty())
+    # with a log: the paper's pipeline (learn the target, read k_e by (61), α*), in run_signoff
+    report = run_signoff(cfg, log=args.samples, progress=not args.json and sys.stderr.isatty())
     pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
-    lines = [f"{c.status.upper():8s} {c.name}: "
-             f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})"
-             for c in report.checks]
-    text = "\n".join([*lines, f"sign-off {'PASSED' if report.passed else 'NOT PASSED'}; "
+    lines = [report.headline]
+    for c in report.checks:
+        lines.append(f"{c.status.upper():8s} [{c.kind}] {c.name}: "
+                     f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})")
+        if c.applicable and not c.passed and c.remedy:
+            lines.append(f"         what to change: {c.remedy}")
+    v = report.verdict
+    text = "\n".join([*lines, f"sign-off {'PASSED' if report.passed else 'NOT PASSED'} "
+                       f"(stability {v['stability']}, performance {v['performance']}); "
                        f"wrote {pj} and {ph}"])
     _emit(args, payload, text)
     return EXIT_OK if report.passed else EXIT_FAILED
@@ -384,6 +382,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (2) and --help (0) return instead of exiting
         return int(exc.code or 0)
+    quiet = getattr(args, "quiet", False)
+    saved = os.environ.get("TQDM_DISABLE")
+    if quiet:  # every progress bar is tqdm's: one switch silences them all
+        os.environ["TQDM_DISABLE"] = "1"
     try:
         cfg = load_config(args.config)
         return _COMMANDS[args.command](args, cfg)
@@ -402,6 +404,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                          f"{type(exc).__name__}: {_one_line(exc)} (rerun with --debug for the "
                          "traceback, and please report it)\n")
         return EXIT_INTERNAL
+    finally:
+        if quiet:
+            if saved is None:
+                os.environ.pop("TQDM_DISABLE", None)
+            else:
+                os.environ["TQDM_DISABLE"] = saved
 
 
 def _one_line(exc: BaseException) -> str:

@@ -230,12 +230,15 @@ class Design:
         out: dict[str, tuple[tuple, str]] = {}
         if so.box_source == "none":
             return out
-        if so.box_source == "default":
-            a = self.one_axis("the default uncertainty box")
+        # without a box (no key, no source) the default one is assessed: a PASS on the
+        # nominal model alone reads stronger than it is
+        if so.box_source == "default" or (so.box_source == "given" and not so.box):
+            a = self.axes[0]
             out = {"force_delay_samples": ((max(a.d - 1, 0), a.d + 1), "default"),
-                   "inertia_estimate_ratio": ((0.9, 1.1), "default"),
-                   "viscous_friction": ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
-                                        else (2.0 * a.b, 0.5 * a.b), "default")}
+                   "inertia_estimate_ratio": ((0.9, 1.1), "default")}
+            if a.b != 0 and all(x.b == a.b for x in self.axes):  # one range for every axis
+                out["viscous_friction"] = ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
+                                           else (2.0 * a.b, 0.5 * a.b), "default")
         elif so.box_source == "robot":
             if self.robot is None:
                 raise ParameterError('= "robot" needs a [robot] section to take the box from',

@@ -17,19 +17,8 @@ import numpy as np
 from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
-__all__ = [
-    "Adaptation",
-    "Cost",
-    "DutyMapSettings",
-    "Environment",
-    "Exploration",
-    "Implementation",
-    "InnerLoop",
-    "Reference",
-    "Signoff",
-    "Switching",
-    "Target",
-]
+__all__ = ["Adaptation", "Cost", "DutyMapSettings", "Environment", "Exploration",
+           "Implementation", "InnerLoop", "Reference", "Signoff", "Switching", "Target"]
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -432,7 +421,8 @@ _BOX_RANGES = {"force_delay_samples": (0.0, True), "inertia_estimate_ratio": (No
                "robot_inertia": (None, False), "viscous_friction": (0.0, False),
                "environment_inertia": (0.0, False), "environment_damping": (0.0, False),
                "disturbance_force": (-np.inf, False)}
-# [signoff] box: where the box comes from besides the keys given ("given": only those)
+# [signoff] box: where the box comes from besides the keys given ("given": the keys given,
+# and the default box when none is)
 BOX_SOURCES = ("given", "default", "robot", "none")
 
 
@@ -453,8 +443,12 @@ class Signoff(_Section):
     force_sampling: tuple[str, ...] | None = None
     disturbance_force: tuple[float, float] | None = None
     box_source: str = "given"
+    min_decay_rate: float | None = None  # s⁻¹: the slowest decay −ln ρ/δ the user accepts
 
     def __post_init__(self) -> None:
+        if self.min_decay_rate is not None:
+            _set(self, "min_decay_rate", as_scalar(self.min_decay_rate,
+                                                   name=self.key("min_decay_rate"), low=0.0))
         if self.box_source not in BOX_SOURCES:
             raise ParameterError(f"must be one of {', '.join(BOX_SOURCES[1:])}, got "
                                  f"{self.box_source!r}", parameter=self.key("box"))
@@ -497,4 +491,6 @@ class Signoff(_Section):
     def to_dict(self) -> dict[str, object]:
         return {"environment_stiffness": list(self.environment_stiffness),
                 **({"box": self.box_source} if self.box_source != "given" else {}),
+                **({"min_decay_rate": self.min_decay_rate}
+                   if self.min_decay_rate is not None else {}),
                 **{k: list(v) for k, v in self.box.items()}}

@@ -1,4 +1,5 @@
-"""A real browser renders the sign-off report: every figure loads and the page is not blank.
+"""A real browser renders the sign-off report: every figure loads, the page is not blank, and
+the first screen holds the verdicts, the coverage and the gains with units.
 
 Headless Chromium (Debian's ``chromium``, installed by .ci/run). Outside CI the test is
 skipped when Chromium is missing; in CI a missing browser is a failure.
@@ -80,3 +81,27 @@ def test_gains_and_every_figure_are_in_the_first_screens(report, tmp_path):
     img = mpimg.imread(shot)[..., :3]
     top = img[: gains_bottom]
     assert np.mean(np.all(top < 0.3, axis=-1)) > 0.005  # text and the table's rules
+
+
+def test_verdicts_coverage_and_gains_with_units_on_the_first_screen(report, tmp_path):
+    """At 1280 x 900 the headline, both verdicts, what they cover and the gains (each with its
+    unit) end within the first screen (positions measured by the page once laid out), and
+    every failing row of the checks says what to change."""
+    import html as _html
+
+    dom = _chromium(tmp_path, "--window-size=1280,900", "--virtual-time-budget=10000",
+                    "--dump-dom", (report / "report.html").as_uri()).stdout
+    for attr in ("data-verdicts-bottom", "data-coverage-bottom", "data-gains-bottom"):
+        bottom = int(re.search(attr + r'="(\d+)"', dom).group(1))
+        assert 0 < bottom < 900, (attr, bottom)
+    text = _html.unescape(dom)
+    assert re.search(r'id="verdict-stability">pass<', text)
+    assert re.search(r'id="verdict-performance">fail<', text)
+    head = text[text.index('id="gains-table"'):]
+    head = head[:head.index("</tr>")]
+    for unit in ("[kg]", "[N·s/m]", "[N/m]", "[s⁻²]", "[s⁻¹]", "[1]", "[s]"):
+        assert unit in head, unit
+    assert "Gains assessed (not signed off)" in text
+    failing = int(re.search(r'data-failing-rows="(\d+)"', dom).group(1))
+    told = int(re.search(r'data-failing-with-remedy="(\d+)"', dom).group(1))
+    assert failing >= 3 and told == failing

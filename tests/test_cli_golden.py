@@ -12,6 +12,7 @@ prose, which is not compared, now reads "the implementation model".)
 from __future__ import annotations
 
 import json
+import sys
 from numbers import Number
 from pathlib import Path
 
@@ -40,9 +41,13 @@ COMMANDS = {
     "certify_nominal": ["certify"],
     "certify_implementation": ["certify", "--model", "implementation"],
     "tune": ["tune", "--design-points", "3", "--check-points", "5", "--coarse", "3"],
-    "signoff": ["signoff"],
+    "signoff": ["signoff", str(ROOT / "examples" / "default.toml")],
     "signoff_optimal": ["signoff", str(ROOT / "examples" / "optimal.toml")],
 }
+# The sign-off now assesses a default uncertainty box when [signoff] gives none; the recorded
+# reports had no box. They are reproduced on the same configurations with box = "none" (the
+# model they were computed on; the default box is tested in test_signoff.py), and the digest
+# is compared without that key.
 EXIT = {"signoff": 1}  # the default sign-off fails two checks on purpose (README)
 # The recorded tune ran IPOPT to its iteration limit (ipopt_status
 # "Maximum_Iterations_Exceeded"): its gains were wherever IPOPT stopped. Since the LQR target
@@ -64,6 +69,22 @@ NEW_CROSSCHECK = "ARE cross-check (independent second algorithm)"
 # and the digest covers them: the recorded digest must be the digest of today's configuration
 # without those keys.
 CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps", "disturbance_force")
+
+
+def _nominal_only(path: Path, tmp_path: Path) -> Path:
+    """``path`` with ``[signoff] box = "none"`` (the recorded reports assessed no box)."""
+    import tomli_w
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+
+    data = tomllib.loads(path.read_text())
+    data.setdefault("signoff", {})["box"] = "none"
+    out = tmp_path / f"nominal_{path.name}"
+    out.write_text(tomli_w.dumps(data))
+    return out
 # The schedule is N_i = round((1 − α)N) with halves rounded up; the recorded numbers used
 # Python's round (halves to even) on αN. They differ exactly where (1 − α)N is a half-integer
 # (odd N·(1 − α)·2), e.g. α = 0.05 at δ = 30 t_s; those cells are checked against the
@@ -81,6 +102,7 @@ def _amend_digest(out: dict, ref: dict, config) -> dict:
     assert all(k in data["implementation"] for k in CONVENTION_KEYS)
     for k in CONVENTION_KEYS:
         del data["implementation"][k]
+    assert data["signoff"].pop("box") == "none"
     assert hashlib.sha256(tomli_w.dumps(data).encode()).hexdigest() == ref["config_sha256"]
     assert out["config_sha256"] == config.digest()
     return {k: v for k, v in ref.items() if k != "config_sha256"}
@@ -168,6 +190,7 @@ def _compare(new, ref, path: str, scale: float) -> None:
 def test_cli_numbers_unchanged(name, capsys, tmp_path):
     argv = list(COMMANDS[name])
     if argv[0] == "signoff":
+        argv[1] = str(_nominal_only(Path(argv[1]), tmp_path))
         argv += ["-o", str(tmp_path / "out")]
     code = main([*argv, "--json"])
     out = json.loads(capsys.readouterr().out)
@@ -183,8 +206,7 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
     if argv[0] == "signoff":
         from hiac_design import load_config
 
-        ref = _amend_digest(out, ref, load_config(argv[1] if len(argv) > 1 and
-                                                  argv[1].endswith(".toml") else None))
+        ref = _amend_digest(out, ref, load_config(argv[1]))
     if name == "region_implementation":
         ref = _amend_half_cells(out, ref)
     if name == "certify_nominal":

@@ -95,8 +95,13 @@ def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
     for argv in (["lqr"], ["region"]):
         assert main([*argv, str(example), "--json"]) == 0
         capsys.readouterr()
-    assert main(["signoff", str(example), "-o", str(tmp_path / "r"), "--json"]) == 0
+    # over the default box every stability check passes; α* is not robust across it (the
+    # performance verdict), so the sign-off exits 1
+    assert main(["signoff", str(example), "-o", str(tmp_path / "r"), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
+    assert report["verdict"] == {"stability": "pass", "performance": "fail"}
+    assert {c["name"] for c in report["checks"] if c["passed"] is False} == {
+        "α* robust over the uncertainty box"}
     status = {c["name"]: c["status"] for c in report["checks"]}
     assert status["ADP against LQR (Algorithm 1)"] == "not applicable"
     assert status["sampled implementation stability margin"] == "pass"

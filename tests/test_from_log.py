@@ -64,9 +64,44 @@ def test_signoff_from_a_log_signs_the_learned_target_at_its_alpha_star(tmp_path,
     assert example.read_text().splitlines()[0].replace(" ", "").startswith("t,xdot,x,z")
     assert main(["adp", "--samples", str(example), "--json"]) == 0
     learned = json.loads(capsys.readouterr().out)
+    # performance fails on one check only: α* is not robust over the default box (as for
+    # examples/optimal.toml, whose model this log was recorded on)
     assert main(["signoff", "--samples", str(example), "-o", str(tmp_path / "r"),
-                 "--json"]) == 0
+                 "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
+    assert report["verdict"] == {"stability": "pass", "performance": "fail"}
+    assert {c["name"] for c in report["checks"] if c["passed"] is False} == {
+        "α* robust over the uncertainty box"}
+    # the report names the log: its bytes' SHA-256 (as sha256sum computes it), its span
+    import shutil
+    import subprocess
+
+    log = report["log"]
+    if shutil.which("sha256sum"):
+        want = subprocess.run(["sha256sum", str(example)], capture_output=True, text=True,
+                              check=True).stdout.split()[0]
+    else:  # pragma: no cover
+        import hashlib
+
+        want = hashlib.sha256(example.read_bytes()).hexdigest()
+    assert log["sha256"] == want and log["path"] == str(example)
+    rows = np.loadtxt(example, delimiter=",", skiprows=1)
+    assert log["span"] == [rows[0, 0], rows[-1, 0]] and log["samples"] == len(rows)
+    # k_e's bootstrap spread is the one adp --samples reports; K's spread is there too
+    assert log["environment_stiffness_spread"] == pytest.approx(
+        learned["environment_stiffness_spread"], rel=1e-12)
+    assert np.shape(log["K_spread"]) == (2, *np.shape(learned["K"]))
+    assert 0 < log["relative_spread"]["environment_stiffness"] < 0.05
+    cov = {c["item"]: c for c in report["coverage"]}
+    assert cov["log"]["assessed"] and want in cov["log"]["detail"]
+    # the ADP checks are on the log's data, not on data simulated from the configuration
+    names = {c["name"]: c for c in report["checks"]}
+    assert "ADP against LQR (Algorithm 1)" not in names
+    adp = names["ADP on the log against the LQR of the environment it implies"]
+    assert adp["passed"] is True and adp["value"] < 0.05
+    assert names["k_e and K from the log: bootstrap spread"]["passed"] is True
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert want in html and "learned from the log" in html
     g = report["gains"]
     for key in ("damping", "stiffness", "reference_stiffness"):
         assert g[key] == pytest.approx(learned["target"][key], rel=1e-12)

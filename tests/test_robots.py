@@ -281,22 +281,30 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
 
 
 def test_signoff_with_a_robot_checks_the_linear_model_against_it(tmp_path, capsys):
-    """A [robot] section adds the check "linear model agrees with the robot" (α* within one
-    grid step, verdicts equal at every α, from runs of the arm) and the arm's response."""
+    """A [robot] section adds the robot checks — the same stability verdicts at every α
+    (stability) and α* within one grid step (performance), from runs of the arm — the robot
+    and its poses in `coverage`, and the arm's response."""
     p = tmp_path / "robot.toml"
     p.write_text('[robot]\nkind = "two-link"\n[cost]\nhorizon = 1.0\n'
                  '[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n')
     main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
     out = json.loads(capsys.readouterr().out)
-    check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
-    assert check["status"] in ("pass", "fail") and "α* linear" in check["detail"]
+    checks = {c["name"]: c for c in out["checks"]}
+    verdicts = checks["robot: the linear model's stability verdicts hold on it"]
+    alpha = checks["robot: the linear model's α* holds on it"]
+    assert verdicts["kind"] == "stability" and alpha["kind"] == "performance"
+    assert verdicts["status"] in ("pass", "fail") and "apparent" in verdicts["detail"]
+    assert alpha["status"] in ("pass", "fail") and "α* linear" in alpha["detail"]
+    cov = {c["item"]: c for c in out["coverage"]}
+    assert cov["robot"]["assessed"] and "poses" in cov["robot"]["detail"]
     assert "robot_response.png" in out["figures"]
     assert (tmp_path / "r" / "robot_response.png").exists()
     # without a robot the check is listed as not applicable (the default sign-off's report
     # in test_cli_golden lists it so)
     from hiac_design.signoff.robot import robot_checks
 
-    assert robot_checks(resolve(parse_config("")), [])[0].status == "not applicable"
+    assert {c.status for c in robot_checks(resolve(parse_config("")), [])} == {
+        "not applicable"}
 
 
 def test_linear_model_agrees_with_the_arm_under_its_plant_convention():

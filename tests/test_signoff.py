@@ -13,23 +13,116 @@ from hiac_design.cli import main
 
 
 def test_default_signoff_writes_both_files(tmp_path, capsys):
+    """The default: stability passes, performance fails (the README's account: the fixed
+    target costs about twice the optimum, α = 0.5 is 71 % above α* = 0.4, and α* is not
+    robust over the default box), exit 1; every file says the gains are NOT signed off."""
+    import yaml
+
     code = main(["signoff", "-o", str(tmp_path), "--json"])
     out = json.loads(capsys.readouterr().out)
     report = json.loads((tmp_path / "report.json").read_text())
-    assert (tmp_path / "report.html").read_text().startswith("<!DOCTYPE html>")
-    # the default fails two checks on purpose (README): a failing report exits 1
+    html = (tmp_path / "report.html").read_text()
+    assert html.startswith("<!DOCTYPE html>")
+    assert report["verdict"] == {"stability": "pass", "performance": "fail"}
     assert report["passed"] is False and code == 1
-    assert out["passed"] == report["passed"]
+    assert out["passed"] == report["passed"] and out["verdict"] == report["verdict"]
     names = [c["name"] for c in report["checks"]]
     assert "sampled implementation stability margin" in names
-    assert len(report["checks"]) >= 8
-    assert len(report["figures"]) >= 3
     for f in report["figures"]:
         assert (tmp_path / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        assert f in (tmp_path / "report.html").read_text()
+        assert f in html
     for c in report["checks"]:
-        assert {"name", "passed", "value", "limit"} <= set(c)
+        assert {"name", "passed", "value", "limit", "kind", "remedy"} <= set(c)
+        assert c["kind"] in ("stability", "performance")
     assert len(report["config_sha256"]) == 64
+    # what failed, and what each says to change
+    checks = {c["name"]: c for c in report["checks"]}
+    failed = {n for n, c in checks.items() if c["passed"] is False}
+    assert failed == {"target optimality (cost gap to the LQR target)",
+                      "chosen α against the duty-cycle map's α*",
+                      "α* robust over the uncertainty box"}
+    assert all(checks[n]["kind"] == "performance" and len(checks[n]["remedy"]) > 20
+               for n in failed)
+    assert 0.9 < checks["target optimality (cost gap to the LQR target)"]["value"] < 1.1
+    assert round(100 * checks["chosen α against the duty-cycle map's α*"]["value"]) == 71
+    assert "duty_cycle = 0.4" in checks["chosen α against the duty-cycle map's α*"]["remedy"]
+    # the default box (force delay ±1 sample, m̂/m in [0.9, 1.1], b x [0.5, 2]) was assessed
+    cov = {c["item"]: c for c in report["coverage"]}
+    assert cov["uncertainty box"]["assessed"] and "default" in cov["uncertainty box"]["detail"]
+    assert not cov["passivity"]["assessed"] and not cov["robot"]["assessed"]
+    assert report["uncertainty_box"] == {
+        "force_delay_samples": {"range": [5, 7], "source": "default"},
+        "inertia_estimate_ratio": {"range": [0.9, 1.1], "source": "default"},
+        "viscous_friction": {"range": [0.2, 0.8], "source": "default"}}
+    assert report["headline"].startswith("assessed: nominal model")
+    # the gains are assessed, not signed: in every file
+    exported = json.loads((tmp_path / "gains.json").read_text())
+    assert exported["signed_off"] is False and exported["passed"] is False
+    assert exported["verdict"] == report["verdict"] and "NOT signed off" in exported["status"]
+    text = (tmp_path / "gains.yaml").read_text()
+    assert "NOT signed off" in text.splitlines()[0] and "signed off by" not in text
+    assert yaml.safe_load(text)["hiac_controller"]["ros__parameters"]["signed_off"] is False
+    assert "Gains assessed (not signed off)" in html and "Signed gains" not in html
+    assert html.index('id="headline"') < html.index("<h1>")
+
+
+def test_the_remedies_pass(capsys):
+    """What a failing check says to change makes it pass (independently re-evaluated): the
+    α the α check names costs within 10 % of α*; the duty cycle the admittance-only
+    implementation margin names is stable over the whole range by the sample-by-sample
+    period map; the LQR target the target check names is (27)."""
+    import numpy as np
+
+    from hiac_design import default_config, lqr_target, resolve
+    from hiac_design.signoff.checks import _alpha_check, _stage1_checks, _stage2_at_alpha
+    from hiac_design.stage2.implementation import loop_period_map
+
+    cfg = default_config()
+    fixed = _alpha_check(resolve(cfg, alpha=0.4), [])
+    assert fixed.passed and fixed.value == 0.0
+    adm = resolve(cfg, alpha=1.0)
+    margin = {c.name: c for c in _stage2_at_alpha(adm, [])}[
+        "sampled implementation stability margin"]
+    assert not margin.passed and "duty_cycle = " in margin.remedy
+    a = float(margin.remedy.split("duty_cycle = ")[1].split(",")[0])
+    assert a < 1.0
+    for k in adm.stiffness_grid(12):
+        ax = adm.axes[0].with_(Gm=float(k))
+        assert np.max(np.abs(np.linalg.eigvals(loop_period_map(ax, a)))) < 1 - 1e-8
+    t = lqr_target(cfg.environment, cfg.adaptation).target
+    target = {c.name: c for c in _stage1_checks(resolve(cfg), [])}[
+        "target optimality (cost gap to the LQR target)"]
+    assert f"K_d = {float(t.stiffness[0, 0]):.6g} N/m" in target.remedy
+
+
+def test_a_required_decay_rate(tmp_path, capsys):
+    """[signoff] min_decay_rate: the margin as a decay rate −ln ρ/δ (ρ from the sample-by-
+    sample period map, here), failing with the duty cycle that meets it, or saying none does."""
+    import numpy as np
+
+    from hiac_design import load_config, resolve
+    from hiac_design.stage2.implementation import loop_period_map
+
+    p = tmp_path / "c.toml"
+    p.write_text("[signoff]\nbox = \"none\"\nmin_decay_rate = 6.0\n")
+    cfg = load_config(p)
+    d = resolve(cfg)
+    rho = max(np.max(np.abs(np.linalg.eigvals(loop_period_map(d.axes[0].with_(Gm=float(k)),
+                                                                d.alpha_snapped))))
+              for k in d.stiffness_grid(60))
+    from hiac_design.signoff.checks import _stage2_at_alpha
+
+    c = {c.name: c for c in _stage2_at_alpha(d, [])}[
+        "decay rate at the chosen α ([signoff] min_decay_rate)"]
+    assert abs(c.value - (-np.log(rho) / 0.02)) <= 1e-9 * c.value
+    assert c.value < 6.0 and not c.passed and c.kind == "stability"
+    if "duty_cycle = " in c.remedy:
+        a = float(c.remedy.split("duty_cycle = ")[1].split(",")[0])
+        worst = max(np.max(np.abs(np.linalg.eigvals(loop_period_map(
+            d.axes[0].with_(Gm=float(k)), a)))) for k in d.stiffness_grid(60))
+        assert -np.log(worst) / 0.02 >= 6.0
+    else:
+        assert "no duty cycle" in c.remedy
 
 
 def test_signoff_is_deterministic(tmp_path, capsys):
@@ -53,21 +146,13 @@ def test_admittance_only_fails_signoff(tmp_path, capsys):
     assert bad["status"] in ("fail", "marginal")
 
 
-def test_readme_account_of_the_default_signoff(tmp_path, capsys):
-    """README: on the default exactly the target-optimality and α checks fail, the target
-    costs about twice the optimum and α = 0.5 is 71 % above α* = 0.4."""
+def test_readme_account_of_the_default_signoff():
+    """README states the default's figures: 71 %, α* = 0.4, and the checks that fail."""
     from pathlib import Path
 
-    main(["signoff", "-o", str(tmp_path)])
-    capsys.readouterr()
-    checks = {c["name"]: c for c in json.loads((tmp_path / "report.json").read_text())["checks"]}
-    failed = {n for n, c in checks.items() if c["passed"] is False}
-    assert failed == {"target optimality (cost gap to the LQR target)",
-                      "chosen α against the duty-cycle map's α*"}
-    assert 0.9 < checks["target optimality (cost gap to the LQR target)"]["value"] < 1.1
-    assert round(100 * checks["chosen α against the duty-cycle map's α*"]["value"]) == 71
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert "71 %" in readme and "α* = 0.4" in readme
+    assert "stability passes, performance fails" in readme
 
 
 def test_gains_are_signed_exported_and_reproduce_the_report(tmp_path, capsys):
@@ -80,7 +165,9 @@ def test_gains_are_signed_exported_and_reproduce_the_report(tmp_path, capsys):
 
     from hiac_design import load_config, lqr_target, resolve
 
-    example = Path(__file__).resolve().parents[1] / "examples" / "optimal.toml"
+    source = Path(__file__).resolve().parents[1] / "examples" / "optimal.toml"
+    example = tmp_path / "optimal_nominal.toml"  # the nominal model only: it passes
+    example.write_text(source.read_text() + '\n[signoff]\nbox = "none"\n')
     out_dir = tmp_path / "out"
     assert main(["signoff", str(example), "-o", str(out_dir), "--ros-node", "arm_hiac",
                  "--json"]) == 0
@@ -99,7 +186,11 @@ def test_gains_are_signed_exported_and_reproduce_the_report(tmp_path, capsys):
     assert (g["period"], g["sample_time"]) == (0.02, 1e-3)
     assert g["config_sha256"] == report["config_sha256"]
     html = (out_dir / "report.html").read_text()
-    assert 'id="gains-table"' in html
+    assert report["verdict"] == {"stability": "pass", "performance": "pass"}
+    assert report["headline"].startswith("nominal model only")
+    assert "<strong>nominal model only" in html.split("<h1>")[0]
+    assert g["signed_off"] is True and "signed off by" in (out_dir / "gains.yaml").read_text()
+    assert 'id="gains-table"' in html and "[N·s/m]" in html and "[s⁻²]" in html
     for key in ("damping", "stiffness", "reference_stiffness", "duty_cycle"):
         assert f"{g[key]:.6g}" in html
     assert html.index("gains-table") < html.index("<h2>Checks</h2>")  # the gains come first
@@ -118,28 +209,34 @@ def test_gains_are_signed_exported_and_reproduce_the_report(tmp_path, capsys):
 
 
 def test_checks_that_do_not_apply_are_listed(tmp_path, capsys):
-    """With the LQR target and no [adaptation] exploration, the target-optimality and ADP
-    checks are listed as not applicable, with the reason, and do not count."""
+    """With the LQR target, no [adaptation] exploration and box = "none", the target-
+    optimality, ADP and box checks are listed as not applicable, with the reason, and do not
+    count."""
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n')
+    cfg.write_text('[switching]\nperiod = 0.02\nduty_cycle = "optimal"\n[signoff]\n'
+                   'box = "none"\n')
     main(["signoff", str(cfg), "-o", str(tmp_path / "r"), "--json"])
     report = json.loads(capsys.readouterr().out)
     na = {c["name"]: c for c in report["checks"] if c["status"] == "not applicable"}
     assert "target optimality (cost gap to the LQR target)" in na
-    assert "sampled stability over the uncertainty box" in na
+    assert "box = \"none\"" in na["sampled stability over the uncertainty box"]["detail"]
     for c in na.values():
-        assert c["passed"] is None and c["detail"]
+        assert c["passed"] is None and c["detail"] and c["remedy"] is None
     assert report["passed"] is True
 
 
-def test_readme_counts_the_default_report(tmp_path, capsys):
-    """README: the default sign-off has eleven applicable checks and five figures."""
+def test_optimal_over_the_default_box(tmp_path, capsys):
+    """examples/optimal.toml without a box: the default box is assessed and in `coverage`;
+    every stability check passes over it, while α* is not robust across it (friction b x
+    [0.5, 2] moves α*): performance fails, naming the most robust α; exit 1."""
     from pathlib import Path
 
-    main(["signoff", "-o", str(tmp_path), "--json"])
+    example = Path(__file__).resolve().parents[1] / "examples" / "optimal.toml"
+    assert main(["signoff", str(example), "-o", str(tmp_path / "r"), "--json"]) == 1
     report = json.loads(capsys.readouterr().out)
-    applicable = [c for c in report["checks"] if c["status"] != "not applicable"]
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    words = {11: "eleven checks", 5: "five figures"}
-    assert len(applicable) == 11 and words[11] in readme
-    assert len(report["figures"]) == 5 and words[5] in readme
+    cov = {c["item"]: c for c in report["coverage"]}
+    assert cov["uncertainty box"]["assessed"] and "default" in cov["uncertainty box"]["detail"]
+    assert report["verdict"] == {"stability": "pass", "performance": "fail"}
+    robust = {c["name"]: c for c in report["checks"]}["α* robust over the uncertainty box"]
+    assert robust["passed"] is False and "the most robust α is" in robust["remedy"]
+    assert "NOT signed off" in (tmp_path / "r" / "gains.yaml").read_text().splitlines()[0]

@@ -248,12 +248,15 @@ def test_signoff_with_the_panda_checks_the_model_against_it(tmp_path, capsys):
     p.write_text(text)
     main(["signoff", str(p), "-o", str(tmp_path / "r"), "--json"])
     out = json.loads(capsys.readouterr().out)
-    check = {c["name"]: c for c in out["checks"]}["linear model agrees with the robot"]
+    checks = {c["name"]: c for c in out["checks"]}
+    check = checks["robot: the linear model's stability verdicts hold on it"]
+    alpha = checks["robot: the linear model's α* holds on it"]
     panda = UrdfRobot.packaged("panda")
     ap = axis_parameters(panda, panda.inverse_kinematics([0.36, 0.0, 0.08]), axis="z")
-    assert "α* linear" in check["detail"] and f"m = {ap.robot_inertia:.4g} kg" in check["detail"]
+    assert "α* linear" in alpha["detail"] and f"m = {ap.robot_inertia:.4g} kg" in check["detail"]
     assert "panda_hand_tcp" in check["detail"]
-    assert main(["validate", str(p), "--json"]) == (0 if check["status"] == "pass" else 1)
+    both = check["status"] == alpha["status"] == "pass"
+    assert main(["validate", str(p), "--json"]) == (0 if both else 1)
     capsys.readouterr()
     assert (tmp_path / "r" / "robot_response.png").read_bytes()[:4] == b"\x89PNG"
     assert out["robot"]["frame"] == "panda_hand_tcp" and len(out["robot"]["poses"]["poses"])

@@ -22,7 +22,12 @@ from ..design import Design
 from ..stage1.stiffness import environment_stiffness
 
 __all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "CHECK_PROVIDERS", "GRID_POINTS",
-           "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "box_checks", "not_applicable"]
+           "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "not_applicable"]
+
+
+# What each verdict covers: stability (the loop is safe to run: nominal, implementation, box,
+# robot) and performance (how good the gains are, and the numbers their optimality rests on).
+KINDS = ("stability", "performance")
 
 
 @dataclass(frozen=True)
@@ -37,8 +42,12 @@ class Check:
     status: str = ""  # "pass", "fail", "marginal" or "not applicable"
     detail: str = ""
     applicable: bool = True
+    kind: str = "stability"  # the verdict it counts for: "stability" or "performance"
+    remedy: str = ""  # what to change when it does not pass (computed where it can be)
 
     def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
         object.__setattr__(self, "passed", bool(self.passed) and self.applicable)
         if not self.applicable:
             object.__setattr__(self, "status", "not applicable")
@@ -46,9 +55,9 @@ class Check:
             object.__setattr__(self, "status", "pass" if self.passed else "fail")
 
 
-def not_applicable(name: str, why: str, reason: str) -> Check:
+def not_applicable(name: str, why: str, reason: str, *, kind: str = "stability") -> Check:
     """A check listed, with the reason it does not apply to this configuration."""
-    return Check(name, False, None, "—", why, detail=reason, applicable=False)
+    return Check(name, False, None, "—", why, detail=reason, applicable=False, kind=kind)
 
 # ARE relative residual accepted (the solver accepts up to 1e-8; a sign-off asks for what a
 # well-posed problem reaches: near machine precision).
@@ -77,18 +86,21 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
     checks = [
         Check("ARE residual (11)", lqr.are.relative_residual <= ARE_LIMIT,
               lqr.are.relative_residual, f"relative residual <= {ARE_LIMIT:g}",
-              "The optimal target (27) is only as good as the Riccati solution behind it."),
+              "The optimal target (27) is only as good as the Riccati solution behind it.",
+              kind="performance", remedy=RESCALE),
         Check("ARE cross-check (independent second algorithm)",
               lqr.are.crosscheck_error <= 1e-8, lqr.are.crosscheck_error,
               "‖K − K₂‖/‖K‖ <= 1e-8",
               "A second, independent algorithm must agree before a gain is trusted.",
-              detail=f"K₂ by {lqr.are.crosscheck_method}; K by scipy's Schur method"),
+              detail=f"K₂ by {lqr.are.crosscheck_method}; K by scipy's Schur method",
+              kind="performance", remedy=RESCALE),
     ]
     if cfg.n != 1:
         checks.append(not_applicable(
             "k_e from (61)", "The duty-cycle map reads the environment off the desired "
             "stiffness by (61).", f"(61) is the 1-DOF formula and this configuration has "
-            f"{cfg.n} axes; its n-DOF matrix form (F2) is checked in the tests"))
+            f"{cfg.n} axes; its n-DOF matrix form (F2) is checked in the tests",
+            kind="performance"))
     else:
         Q2, R = float(cfg.adaptation.Q2[0, 0]), float(cfg.adaptation.R[0, 0])
         ke = float(cfg.environment.stiffness[0, 0])
@@ -98,12 +110,15 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
             "k_e from (61)", err <= STIFFNESS_LIMIT, err,
             f"|k_e(61) − k_e| / max(|k_e|, 1) <= {STIFFNESS_LIMIT:g}",
             "The duty-cycle map reads the environment off the desired stiffness by (61).",
-            detail=f"k_e(61) = {ke61:.10g}, k_e = {ke:.10g}"))
+            detail=f"k_e(61) = {ke61:.10g}, k_e = {ke:.10g}", kind="performance",
+            remedy="(61) is exact, so this is a numerical failure: rescale [adaptation] Q2 "
+                   "and R toward one magnitude"))
     if cfg.target is None:
         checks.append(not_applicable(
             "target optimality (cost gap to the LQR target)", "A fixed target that costs "
             "much more than the optimum (24) gives away the trade-off stage 1 exists to find.",
-            "the target is the LQR-optimal one (27): there is no gap to measure"))
+            "the target is the LQR-optimal one (27): there is no gap to measure",
+            kind="performance"))
     else:
         m, t, ad = lqr.model, cfg.target, cfg.adaptation
         # (27) inverted: K = [−C_d, −K_d, K'_d V]; J1 from ξ(0) = [0, 0, z0] by a Lyapunov
@@ -125,7 +140,10 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
             f"J1(fixed)/J1(LQR) − 1 <= {TARGET_GAP_LIMIT:g}",
             "A fixed target that costs much more than the optimum (24) gives away the "
             "trade-off between tracking and force that stage 1 exists to find.",
-            detail=detail))
+            detail=detail, kind="performance",
+            remedy=f"remove [target] to run the LQR-optimal target (27): C_d = "
+                   f"{_fmt(lqr.target.damping)} N·s/m, K_d = {_fmt(lqr.target.stiffness)} "
+                   f"N/m, K'_d = {_fmt(lqr.target.reference_stiffness)} N/m"))
     return checks
 
 
@@ -134,7 +152,8 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
     if ad.K0 is None or ad.exploration is None:
         why = "The adaptation must find the optimal target without the model."
         reason = "[adaptation] gives no K0 and exploration signal: Algorithm 1 is not run"
-        return [not_applicable("ADP against LQR (Algorithm 1)", why, reason),
+        return [not_applicable("ADP against LQR (Algorithm 1)", why, reason,
+                               kind="performance"),
                 not_applicable("transition (17) stays Hurwitz", why, reason)]
     from ..exceptions import HiacError
     from ..stage1.adp import adapt_impedance
@@ -144,7 +163,7 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
     except HiacError as exc:
         return [Check("ADP against LQR (Algorithm 1)", False, None, f"<= {ADP_LIMIT:g}",
                       "The adaptation must find the optimal target without the model.",
-                      detail=str(exc))]
+                      detail=str(exc), kind="performance", remedy=ADP_REMEDY)]
     ax = res.plot_convergence()
     figures.append(("adp_convergence.png", "ADP iterations against the ARE (like Fig. 16)",
                     ax.figure))
@@ -156,11 +175,13 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
               "robot's log (signoff --samples) noise widens "
               "the gap (see the ADP noise study).",
               detail=f"{len(res.result.iterations) - 1} iterations, rank {res.result.rank}, "
-                     f"Kleinman agreement {res.kleinman_error:.2e}"),
+                     f"Kleinman agreement {res.kleinman_error:.2e}", kind="performance",
+              remedy=ADP_REMEDY),
         Check("transition (17) stays Hurwitz", res.transition_hurwitz,
               1.0 if res.transition_hurwitz else 0.0, "A − B K'(t) Hurwitz for all t",
               "The gain moves from K0 to K_k online; the loop must stay stable all the way.",
-              detail="exact test: Kronecker-sum pencil crossings on the gain segment"),
+              detail="exact test: Kronecker-sum pencil crossings on the gain segment",
+              remedy="start from a K0 nearer the learned gain, or a longer transition_time"),
     ]
 
 
@@ -171,13 +192,58 @@ def _stage2_checks(design: Design, figures: list) -> list[Check]:
         design.alpha  # noqa: B018 (resolves "optimal"; the error says why there is no α)
     except NoStableDutyCycleError as exc:
         why = "The controller runs at the chosen duty cycle; it must exist."
+        from .remedies import no_alpha_remedy
+
         return [Check("a stable duty cycle exists", False, None, "some α = j/N stable", why,
-                      detail=str(exc)),
+                      detail=str(exc), remedy=no_alpha_remedy(design)),
                 *[not_applicable(n, why, "no duty cycle to check: none is stable")
                   for n in ("nominal stability: both modes and the switched system (52)",
-                            "sampled implementation stability margin",
-                            "chosen α against the duty-cycle map's α*")]]
+                            "sampled implementation stability margin")],
+                not_applicable("chosen α against the duty-cycle map's α*", why,
+                               "no duty cycle to check: none is stable", kind="performance")]
     return _stage2_at_alpha(design, figures)
+
+
+def _fmt(a) -> str:
+    a = np.asarray(a, dtype=float)
+    return f"{float(a.reshape(-1)[0]):.6g}" if a.size == 1 else np.array2string(a, precision=6)
+
+
+RESCALE = ("rescale [adaptation] Q1, Q2 and R toward one magnitude: the Riccati problem is "
+           "ill-conditioned")
+ADP_REMEDY = ("give Algorithm 1 richer data: more [adaptation] intervals, or exploration "
+              "with more frequencies (the data matrix must have full rank)")
+CERT_REMEDY = ("a certificate is sufficient, not necessary: the grid check decides stability; "
+               "a narrower [signoff] environment_stiffness may admit one")
+
+
+def _nominal_remedy(nom, ks) -> str:
+    from .remedies import widest_range
+
+    ok = np.asarray(nom.dataset["stable"].values, dtype=bool).reshape(-1)
+    w = widest_range(ks, ok)
+    if w is None:
+        return ("both modes or the switched system are unstable over the whole range: change "
+                "the target or the inner-loop gains (hiac-design tune)")
+    return (f"the nominal model is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: sign [signoff] "
+            f"environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}] or change the gains")
+
+
+def _decay_check(design: Design, ks, sigma: float, worst: float) -> Check:
+    """The user's required decay rate ([signoff] min_decay_rate), when one is given."""
+    name = "decay rate at the chosen α ([signoff] min_decay_rate)"
+    why = ("ρ < 1 says the loop is stable, not how fast an error dies; a slow loop lets a "
+           "disturbance linger for seconds.")
+    need = design.config.signoff.min_decay_rate
+    if need is None:
+        return not_applicable(name, why, "[signoff] gives no min_decay_rate (s⁻¹)")
+    from .remedies import duty_cycle_remedy
+
+    ok = sigma >= need
+    return Check(name, ok, sigma, f"−ln(max ρ)/δ >= {need:g} s⁻¹", why,
+                 detail=f"slowest at G_m = {worst:.4g} N/m: time constant "
+                        + (f"{1 / sigma:.3g} s" if sigma > 0 else "infinite"),
+                 remedy="" if ok else duty_cycle_remedy(design, ks, min_decay=need))
 
 
 def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
@@ -185,6 +251,7 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     from ..stage2.implementation import sweep_implementation
     from ..stage2.regions import sweep_nominal
     from ..stage2.switched import Verdict
+    from .remedies import decay_rate, duty_cycle_remedy
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     ks = design.stiffness_grid(GRID_POINTS)
@@ -200,13 +267,15 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
         1.0 - rho, "margin 1 − max ρ(Φ) > √eps over the stiffness range",
         "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; by F3 this does not depend on "
         "α.", status=status[v],
-        detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)"))
+        detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)",
+        remedy="" if v is Verdict.STABLE else _nominal_remedy(nom, ks)))
     cert = certify_nominal(target, env, il, stiffness=(lo, hi))
     out.append(Check(
         "LMI certificate, nominal model", cert.certified, cert.margin,
         "a verified parameter-dependent Lyapunov function over the whole range",
         "Covers every stiffness in the interval (not only grid points) and arbitrary "
-        "switching; it does not cover sampling or delay.", detail=cert.reason))
+        "switching; it does not cover sampling or delay.", detail=cert.reason,
+        remedy=CERT_REMEDY))
     # the figure at the environment that decides the check: the worst of the range
     k_nom = float(nom.dataset["Gm"][int(nom.spectral_radius.argmax("Gm"))])
     nd = sweep_nominal(target, env.with_stiffness(k_nom * np.eye(design.n)), il,
@@ -221,20 +290,26 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     rho = float(imp.spectral_radius.max())
     v = Verdict(int(imp.verdict.min()))
     worst = float(imp.dataset["Gm"][int(imp.spectral_radius.argmax("Gm").values[0])])
+    sigma = decay_rate(rho, design.period)
+    slow = (f"decay rate −ln ρ/δ = {sigma:.3g} s⁻¹, a time constant of {1 / sigma:.3g} s"
+            if sigma > 0 else "no decay: ρ >= 1")
     out.append(Check(
         "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
         "margin 1 − max ρ > √eps (marginal is not pass)",
         "The controller runs at 1 kHz with a delayed force and an inertia estimate "
         "(the implementation model); this is where α decides stability (F4, F5).",
         status=status[v],
-        detail=f"α = {alpha:g}, max ρ = {rho:.6g} at G_m = {worst:.4g} N/m"
-               + (" (worst axis)" if design.n > 1 else "")))
+        detail=f"α = {alpha:g}, max ρ = {rho:.6g} per period at G_m = {worst:.4g} N/m"
+               + (" (worst axis)" if design.n > 1 else "") + f": {slow}",
+        remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks)))
+    out.append(_decay_check(design, ks, sigma, worst))
     icert = certify_implementation(design.axes, alpha=alpha, stiffness=(lo, hi), points=21)
     out.append(Check(
         "discrete Lyapunov certificate, implementation model", icert.certified,
         icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
         "An independent certificate of the sampled loop at the chosen α; it holds at "
-        "the grid points (a denser grid is evaluated too).", detail=icert.reason))
+        "the grid points (a denser grid is evaluated too).", detail=icert.reason,
+        remedy=CERT_REMEDY))
     ts = design.implementation.sample_time
     reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
                                grids={"alpha": np.linspace(0, 1, 21),
@@ -285,6 +360,8 @@ def _time_figure(design: Design, stiffness: float):
 def _alpha_check(design: Design, figures: list) -> Check:
     import matplotlib.pyplot as plt
 
+    from .remedies import no_alpha_remedy
+
     choice = design.alpha_choice  # resolved once per design
     grid, a_opt = choice.alpha, choice.alpha_opt
     J2 = choice.J2_raw.sum(axis=0)  # the axes share one schedule: their total cost decides
@@ -297,7 +374,8 @@ def _alpha_check(design: Design, figures: list) -> Check:
                      f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
                      "The duty cycle is the knob stage 2 optimises.",
                      detail="no duty cycle is stable for this target and environment: "
-                            "there is no α* (and no cost: every J2 diverges)")
+                            "there is no α* (and no cost: every J2 diverges)",
+                     kind="performance", remedy=no_alpha_remedy(design))
     j_opt = round(a_opt * N)
     gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else None
 
@@ -326,119 +404,9 @@ def _alpha_check(design: Design, figures: list) -> Check:
         f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
         "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
         detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {cost(j)}, "
-               f"J2(α*) = {cost(j_opt)}{per_axis}")
-
-
-# Corners above which the box's LMI certificate is not attempted (one SDP per corner and
-# stiffness; the stability check still evaluates every corner).
-BOX_LMI_CORNERS = 16
-
-
-def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
-    """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
-    certificate at its corners, and the sensitivity of α*."""
-    box = design.box
-    if not design.has_stable_alpha:
-        box = type(box)()  # nothing to evaluate over the box without a duty cycle
-    if box.empty:
-        why = "The per-axis model is not known exactly on a robot; the gains must hold over it."
-        reason = "[signoff] gives no uncertainty box"
-        return [not_applicable("sampled stability over the uncertainty box", why, reason),
-                not_applicable("α* robust over the uncertainty box", why, reason)]
-    from ..stage2.certify import certify_implementation
-    from ..stage2.robust import apply_point, box_sensitivity, box_stability
-    from ..stage2.switched import Verdict, classify
-
-    status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
-    lo, hi = design.stiffness_range
-    st = box_stability(design.axes, box, alpha=design.alpha, stiffness=(lo, hi))
-    worst = max(st.worst_rho, st.interior_worst_rho)
-    v = classify(worst)
-
-    def where(p: dict) -> str:
-        return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
-                         for k, val in p.items())
-
-    out = [Check(
-        "sampled stability over the uncertainty box", v is Verdict.STABLE, 1.0 - worst,
-        "margin 1 − max ρ > √eps at every corner and grid point",
-        "The per-axis model's delay, inertia, friction and force-sampling convention are not "
-        "known exactly on a robot; the gains must hold over the whole box.", status=status[v],
-        detail=f"α = {design.alpha:g}; worst corner ρ = {st.worst_rho:.6g} at "
-               f"{where(st.worst_corner)} ({len(st.corners)} corners x stiffness ends); inside "
-               f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
-               f" ({st.interior_points} grid points: evidence between the corners, not proof)")]
-    corners = box.corners()
-    if len(corners) > BOX_LMI_CORNERS:
-        out.append(not_applicable(
-            "discrete Lyapunov certificate over the box's corners", "A certificate at each "
-            "corner of the box.", f"{len(corners)} corners > {BOX_LMI_CORNERS}: not attempted "
-            "(one SDP per corner and stiffness); the stability check evaluates every corner"))
-    else:
-        models = [apply_point(a, c) for a in design.axes for c in corners]
-        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi), points=5)
-        out.append(Check(
-            "discrete Lyapunov certificate over the box's corners", cert.certified,
-            cert.margin, "‖P^½ Ψ P^-½‖ < 1 at every corner x stiffness grid point, verified",
-            "A certificate at each corner of the box (5 stiffnesses each); between corners it "
-            "is evidence only.", detail=cert.reason))
-    sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
-    worst_pen = max(s.worst_penalty for s in sens)
-    rows = []
-    for i, s in enumerate(sens):
-        for c, a, pen in zip(s.corners, s.alpha_opt, s.penalty, strict=True):
-            rows.append({"axis": i, **c, "alpha_opt": a,
-                         "J2_penalty_of_nominal_alpha": pen if np.isfinite(pen) else None,
-                         "nominal_alpha_stable": bool(np.isfinite(pen))})
-    tables.append({"title": "Sensitivity of α* over the uncertainty box: α* at each corner "
-                            "and the J2 penalty of keeping the nominal α* there "
-                            "(none: the nominal α* is not stable at that corner)",
-                   "columns": list(rows[0]), "rows": rows})
-    tables.append({"title": "dα*/d(quantity) across the box (others nominal)",
-                   "columns": ["axis", "quantity", "alpha_opt_low", "alpha_opt_high",
-                               "d_alpha_opt_per_unit"],
-                   "rows": [{"axis": i, "quantity": k, "alpha_opt_low": s.ends[k][0],
-                             "alpha_opt_high": s.ends[k][1],
-                             "d_alpha_opt_per_unit": s.derivative[k]}
-                            for i, s in enumerate(sens) for k in s.derivative]})
-    figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
-                    "the J2 penalty of keeping the nominal α*", _sensitivity_figure(sens)))
-    out.append(Check(
-        "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
-        f"J2(nominal α*)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
-        "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
-        "(or stability) on the real robot: is α* robust or fragile here?",
-        detail="nominal α* = " + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
-               + "; corner α* from " + ", ".join(
-                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}" for s in sens)
-               + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
-                                  for k, val in s.derivative.items())))
-    return out
-
-
-def _sensitivity_figure(sens):
-    import matplotlib.pyplot as plt
-
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
-    for i, s in enumerate(sens):
-        idx = np.arange(len(s.corners))
-        ax1.plot(idx, s.alpha_opt, "o", label=f"axis {i}: corner α*")
-        ax1.axhline(s.alpha_nominal, ls="--", color=f"C{i}", label=f"axis {i}: nominal α*")
-        pen = np.where(np.isfinite(s.penalty), s.penalty, np.nan)
-        ax2.bar(idx + 0.4 * i, pen, width=0.4, label=f"axis {i}")
-        bad = ~np.isfinite(s.penalty)
-        if bad.any():
-            ax2.plot(idx[bad] + 0.4 * i, np.zeros(bad.sum()), "rx", ms=9,
-                     label="nominal α* not stable")
-    ax2.axhline(ALPHA_J2_LIMIT, color="r", ls=":", label=f"limit {ALPHA_J2_LIMIT:g}")
-    ax1.set_xlabel("corner of the box")
-    ax1.set_ylabel("α* [1]")
-    ax1.set_ylim(-0.05, 1.05)
-    ax2.set_xlabel("corner of the box")
-    ax2.set_ylabel("J2(nominal α*)/J2(α*) − 1")
-    for ax in (ax1, ax2):
-        ax.legend(fontsize=7)
-    return fig
+               f"J2(α*) = {cost(j_opt)}{per_axis}", kind="performance",
+        remedy=f"set [switching] duty_cycle = {a_opt:g} (or \"optimal\"): J2 = {cost(j_opt)} "
+               f"against {cost(j)} m²·s")
 
 
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]

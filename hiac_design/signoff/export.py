@@ -14,7 +14,7 @@ import numpy as np
 
 from ..design import Design
 
-__all__ = ["gains", "ros2_parameters"]
+__all__ = ["gains", "ros2_parameters", "signed_line"]
 
 GAIN_KEYS = ("inertia", "damping", "stiffness", "reference_stiffness", "Lp", "Lv",
              "duty_cycle", "period", "sample_time")
@@ -44,10 +44,22 @@ def gains(design: Design) -> dict:
         "period": design.period, "sample_time": design.implementation.sample_time,
         "target": design.target_source,
         "environment_stiffness_range": list(design.stiffness_range),
-        "uncertainty_box": {k: list(v) for k, v in design.config.signoff.box.items()},
+        "uncertainty_box": {k: list(v) for k, v in design.box.ranges.items()},
         "conventions": design.conventions,
         "tool_version": __version__, "config_sha256": design.config.digest(),
     }
+
+
+def signed_line(signed: dict) -> str:
+    """One line saying whether these gains are signed off, and the verdicts behind it: a
+    file of gains that did not pass never says "signed"."""
+    v, tool = signed.get("verdict"), f"hiac-design {signed['tool_version']}"
+    if v is None:
+        return f"HIAC gains NOT signed off: no sign-off was run ({tool})"
+    verdicts = f"stability {v['stability']}, performance {v['performance']}"
+    if signed.get("signed_off"):
+        return f"HIAC gains signed off by {tool} ({verdicts})"
+    return f"HIAC gains assessed by {tool}, NOT signed off ({verdicts}; see report.json)"
 
 
 def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
@@ -75,6 +87,9 @@ def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
             params[k] = float(v)
     params["config_sha256"] = signed["config_sha256"]
     params["tool_version"] = signed["tool_version"]
-    header = (f"# HIAC gains signed off by hiac-design {signed['tool_version']}\n"
-              f"# configuration SHA-256 {signed['config_sha256']}\n")
+    params["signed_off"] = bool(signed.get("signed_off", False))
+    verdict = signed.get("verdict")
+    for k, v in (verdict or {}).items():
+        params[f"verdict_{k}"] = v
+    header = f"# {signed_line(signed)}\n# configuration SHA-256 {signed['config_sha256']}\n"
     return header + yaml.safe_dump({node_name: {"ros__parameters": params}}, sort_keys=False)

@@ -12,6 +12,7 @@ pass; a check that does not apply is listed as *not applicable* and does not cou
 from __future__ import annotations
 
 import json
+import math
 import platform
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
@@ -22,7 +23,8 @@ from jinja2 import PackageLoader, select_autoescape
 
 from .._json import to_jsonable
 from ..config import Config
-from .checks import CHECK_PROVIDERS, Check, box_checks, not_applicable
+from .box import box_checks
+from .checks import CHECK_PROVIDERS, KINDS, Check, not_applicable
 from .robot import robot_checks
 
 __all__ = ["Check", "SignoffReport", "not_applicable", "run_signoff"]
@@ -43,21 +45,61 @@ class SignoffReport:
     config_toml: str = ""  # the complete configuration, reproduces the report
     robot: dict | None = None  # the robot in the loop and its per-axis model over the poses
     uncertainty_box: dict = field(default_factory=dict)  # key → {range, source}
+    coverage: list[dict] = field(default_factory=list)  # {item, assessed, detail}
+    log: dict | None = None  # the log the target was learned from (path, SHA-256, span, …)
+
+    @property
+    def verdict(self) -> dict[str, str]:
+        """{"stability", "performance"}: each "pass", "fail", "marginal" (not a pass) or
+        "not assessed" (no check of that kind applies)."""
+        out = {}
+        for kind in KINDS:
+            st = [c.status for c in self.checks if c.applicable and c.kind == kind]
+            out[kind] = ("not assessed" if not st else "fail" if "fail" in st
+                         else "marginal" if "marginal" in st else "pass")
+        return out
 
     @property
     def passed(self) -> bool:
-        """Every applicable check passed (and at least one applies)."""
-        applicable = [c for c in self.checks if c.applicable]
-        return bool(applicable) and all(c.passed for c in applicable)
+        """Both verdicts pass: the gains are signed off."""
+        return all(v == "pass" for v in self.verdict.values())
+
+    @property
+    def headline(self) -> str:
+        """The report's first line: the verdicts and what they cover."""
+        v = self.verdict
+        assessed = [c["item"] for c in self.coverage if c["assessed"]]
+        missing = [c["item"] for c in self.coverage if not c["assessed"]]
+        scope = ("nominal model only (no uncertainty box, robot or log)"
+                 if not any(c["assessed"] for c in self.coverage
+                            if c["item"] in ("uncertainty box", "robot", "log"))
+                 else "assessed: " + ", ".join(assessed))
+        return (f"{scope} — stability {v['stability'].upper()}, performance "
+                f"{v['performance'].upper()}; not assessed: {', '.join(missing) or 'nothing'}")
+
+    @property
+    def signed_gains(self) -> dict:
+        """The gains with the verdicts they were assessed under (what every export holds)."""
+        from .export import signed_line
+
+        out = {**self.gains, "signed_off": self.passed, "passed": self.passed,
+               "verdict": self.verdict}
+        return {**out, "status": signed_line(out)}
 
     def to_json(self) -> dict:
         """The report as JSON-ready data (non-finite numbers become null)."""
         return to_jsonable({
             "passed": self.passed,
-            "gains": self.gains,
+            "verdict": self.verdict,
+            "coverage": self.coverage,
+            "headline": self.headline,
+            "log": self.log,
+            "gains": self.signed_gains,
             "checks": [{"name": c.name, "passed": c.passed if c.applicable else None,
                         "value": c.value, "limit": c.limit, "status": c.status, "why": c.why,
-                        "detail": c.detail} for c in self.checks],
+                        "detail": c.detail, "kind": c.kind,
+                        "remedy": c.remedy if c.applicable and not c.passed else None}
+                       for c in self.checks],
             "figures": [f for f, _, _ in self.figures],
             "config_sha256": self.config_sha256,
             "versions": self.versions,
@@ -73,17 +115,19 @@ class SignoffReport:
         from .export import ros2_parameters
 
         out = {fname: png for fname, _, png in self.figures}
-        out["gains.json"] = (json.dumps(to_jsonable(self.gains), indent=2, sort_keys=True)
+        signed = self.signed_gains
+        out["gains.json"] = (json.dumps(to_jsonable(signed), indent=2, sort_keys=True)
                              + "\n").encode()
-        out["gains.yaml"] = ros2_parameters(self.gains, node_name=node_name).encode()
+        out["gains.yaml"] = ros2_parameters(signed, node_name=node_name).encode()
         out["config.toml"] = self.config_toml.encode()
         out["report.json"] = (json.dumps(to_jsonable(self.to_json()), indent=2,
                                          sort_keys=True) + "\n").encode()
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
                                autoescape=select_autoescape())
         out["report.html"] = env.get_template("report.html.j2").render(
-            report=self, checks=[asdict(c) for c in self.checks], tables=self.tables,
-            gains=self.gains, figures=[(f, cap) for f, cap, _ in self.figures]).encode()
+            report=self, checks=[_finite(asdict(c)) for c in self.checks], tables=self.tables,
+            gains=signed, units=GAIN_UNITS,
+            figures=[(f, cap) for f, cap, _ in self.figures]).encode()
         return out
 
     def write(self, directory: str | Path, *, node_name: str = "hiac_controller"
@@ -101,6 +145,18 @@ class SignoffReport:
         return d / "report.json", d / "report.html"
 
 
+# the unit of every signed gain (1-DOF; n-DOF matrices carry the same units entry-wise)
+GAIN_UNITS = {"inertia": "kg", "damping": "N·s/m", "stiffness": "N/m",
+              "reference_stiffness": "N/m", "Lp": "s⁻²", "Lv": "s⁻¹", "duty_cycle": "1",
+              "period": "s", "sample_time": "s"}
+
+
+def _finite(check: dict) -> dict:
+    """A check for the HTML: a value that is not a number shows as "—", as in the JSON."""
+    v = check["value"]
+    return {**check, "value": v if v is None or math.isfinite(v) else None}
+
+
 def _versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("hiac-design", "numpy", "scipy", "control", "sympy", "cvxpy", "casadi",
@@ -112,8 +168,14 @@ def _versions() -> dict[str, str]:
     return out
 
 
-def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
-    """Run every check on ``cfg`` and collect the figures (written by ``write``)."""
+def run_signoff(cfg: Config, *, log: str | Path | None = None,
+                progress: bool = False) -> SignoffReport:
+    """Run every check on ``cfg`` and collect the figures (written by ``write``).
+
+    ``log``: a robot log (:mod:`.log`): the target is learned from it, the environment read
+    off it by (61), α chosen optimal, and the ADP checks run on its data. ``progress``: a
+    bar on stderr over the stages (the robot's runs have their own).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -124,26 +186,71 @@ def run_signoff(cfg: Config, *, progress: bool = False) -> SignoffReport:
 
     checks: list[Check] = []
     figures: list = []
-    names = ("stage 1", "adaptation", "stage 2")
-    bar = tqdm(list(zip(names, CHECK_PROVIDERS, strict=True)), desc="sign-off",
-               disable=not progress, leave=False)
-    design = resolve(cfg)  # every decision of the report is taken here, once
     tables: list[dict] = []
+    providers = list(zip(("stage 1", "adaptation", "stage 2"), CHECK_PROVIDERS, strict=True))
+    info = None
+    if log is not None:
+        from .log import log_checks, signoff_config_from_log
+
+        cfg, info, lg = signoff_config_from_log(cfg, log)
+        providers[1] = ("adaptation (the log)", lambda d, f: log_checks(cfg, lg))
+    design = resolve(cfg)  # every decision of the report is taken here, once
+    providers += [("uncertainty box", lambda d, f: box_checks(d, f, tables)),
+                  ("robot", lambda d, f: robot_checks(d, f, tables))]
+    bar = tqdm(providers, desc="sign-off", disable=not progress, leave=False)
     for name, provider in bar:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
-    checks.extend(box_checks(design, figures, tables))
-    checks.extend(robot_checks(design, figures, tables))
     robot = None
     if design.robot is not None:  # what the robot is, and its axis over the task's poses
         robot = {**design.robot.describe(), "poses": design.robot_poses.to_dict()}
     box = {k: {"range": list(design.box.ranges[k]), "source": src}
            for k, src in design.box_sources.items()}
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
-                         robot=robot, uncertainty_box=box,
+                         robot=robot, uncertainty_box=box, log=info,
+                         coverage=coverage(design, checks, info),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
                          gains=gains(design), config_toml=cfg.to_toml())
+
+
+def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
+    """What the verdicts cover, and what they do not: {item, assessed, detail} per item."""
+    lo, hi = design.stiffness_range
+    ran = {c.name for c in checks if c.applicable}
+    conv = ", ".join(f"{k} = {v}" for k, v in design.conventions.items())
+    a = design.axes[0]
+    box_ran = any(n.startswith("sampled stability over the uncertainty box") for n in ran)
+    so = design.config.signoff
+    box_why = ('[signoff] box = "none"' if so.box_source == "none"
+               else "no stable duty cycle to assess it at")
+    srcs = sorted(set(design.box_sources.values()))
+    items = [
+        ("nominal model", True, f"the switched model (52) over k_e in [{lo:g}, {hi:g}] N/m"),
+        ("sampled implementation model", design.has_stable_alpha,
+         f"t_s = {a.ts:g} s, force delay {a.d} samples, m = {a.m:g} kg, m̂ = {a.mhat:g} kg, "
+         f"b = {a.b:g} N·s/m ({conv})" if design.has_stable_alpha
+         else "no stable duty cycle"),
+        ("uncertainty box", box_ran,
+         (", ".join(f"{k} in {list(design.box.ranges[k])} ({s})"
+                    for k, s in design.box_sources.items()) + f"; source: {', '.join(srcs)}")
+         if box_ran else box_why),
+        ("robot", design.robot is not None and any(n.startswith("robot:") for n in ran),
+         (f"the {design.robot.name}, {design.robot.frame} along {design.robot.task_axis} "
+          f"(gravity: {design.robot.gravity}) at {len(design.robot_poses.poses)} poses: "
+          f"{design.robot_poses.source}") if design.robot is not None
+         else "no [robot] section: the per-axis model is not checked against a robot"),
+        ("log", log is not None,
+         f"{log['path']} (SHA-256 {log['sha256']}, {log['samples']} samples, "
+         f"{log['span'][0]:g}–{log['span'][1]:g} s)" if log is not None
+         else "the target is the configured one, not learned from a robot's log"),
+        ("minimum decay rate", so.min_decay_rate is not None,
+         f"{so.min_decay_rate:g} s⁻¹" if so.min_decay_rate is not None
+         else "[signoff] gives no min_decay_rate"),
+        ("passivity", False, "not checked: stability holds for the environment family "
+         "(mass, damper, spring of the stiffness range), not for every passive contact"),
+    ]
+    return [{"item": i, "assessed": bool(ok), "detail": d} for i, ok, d in items]
 
 
 def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:

@@ -18,9 +18,17 @@ from .checks import Check, not_applicable
 
 __all__ = ["robot_checks", "robot_response"]
 
-NAME = "linear model agrees with the robot"
-WHY = ("Every verdict rests on the one-axis linear model; it must match the robot it stands "
-       "for (α* within one grid step, the same stability verdict at every α).")
+NAME = "robot: the linear model's stability verdicts hold on it"
+NAME_ALPHA = "robot: the linear model's α* holds on it"
+WHY = ("Every stability verdict rests on the one-axis linear model; the robot it stands for "
+       "must be stable (or not) at the same duty cycles.")
+WHY_ALPHA = ("α* is chosen on the linear model; on the robot it must be within one grid step "
+             "of the robot's own.")
+
+
+def _na(reason: str) -> list[Check]:
+    return [not_applicable(NAME, WHY, reason),
+            not_applicable(NAME_ALPHA, WHY_ALPHA, reason, kind="performance")]
 
 
 def robot_response(design: Design):
@@ -32,10 +40,10 @@ def robot_response(design: Design):
 def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
     setup = design.robot
     if setup is None:
-        return [not_applicable(NAME, WHY, "the configuration has no [robot] section")]
+        return _na("the configuration has no [robot] section")
     if design.n != 1:
-        return [not_applicable(NAME, WHY, "the robot's environment acts along one task axis: "
-                               "a 1-DOF configuration is needed")]
+        return _na("the robot's environment acts along one task axis: a 1-DOF configuration "
+                   "is needed")
     from ..robots.validate import validate_linear_model
 
     if tables is not None:
@@ -52,7 +60,7 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
                       "—" if p.joint_limit_distance is None else f"{p.joint_limit_distance:.3g}"]
                      for p in poses.poses]})
     if not design.has_stable_alpha:
-        return [not_applicable(NAME, WHY, "no stable duty cycle to run the robot at")]
+        return _na("no stable duty cycle to run the robot at")
     alpha = design.alpha_snapped
     axis = design.axes[0]
     v = validate_linear_model(setup, axis, design.environment, design.adaptation,
@@ -70,16 +78,22 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
                     f"({setup.frame}) in the time domain at the chosen α", ax.figure))
     bad = [f"{a:g}" for a, ok in zip(v.alpha, v.verdicts_agree[0], strict=True) if not ok]
     slow = [f"{a:g}" for a, ok in zip(v.alpha, v.decidable[0], strict=True) if not ok]
-    return [Check(NAME, agree and close, abs(a_lin - a_rob) if close else None,
-                  "|α*_linear − α*_robot| <= one grid step and equal verdicts at every α", WHY,
-                  detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}); "
-                         f"the robot's axis ({setup.frame} along {setup.task_axis}, "
-                         f"{setup.branch}): m = {v.axis.robot_inertia:.4g} kg (apparent), m̂ "
-                         f"= {v.axis.inertia_estimate:.4g} kg, b = "
-                         f"{v.axis.viscous_friction:.4g} N·s/m, f = "
-                         f"{v.axis.disturbance_force:.4g} N (gravity: {setup.gravity})"
-                         + (f"; verdicts differ at α = {', '.join(bad)}" if bad
-                            else "; verdicts agree at every decidable α")
-                         + (f"; undecided by a {design.horizon:g} s run (linear ρ in [1, "
-                            f"10^(δ/0.5 s)), growth too slow to see): α = {', '.join(slow)}"
-                            if slow else ""))]
+    model = (f"the robot's axis ({setup.frame} along {setup.task_axis}, {setup.branch}): m "
+             f"= {v.axis.robot_inertia:.4g} kg (apparent), m̂ = {v.axis.inertia_estimate:.4g} "
+             f"kg, b = {v.axis.viscous_friction:.4g} N·s/m, f = "
+             f"{v.axis.disturbance_force:.4g} N (gravity: {setup.gravity})")
+    undecided = (f"; undecided by a {design.horizon:g} s run (linear ρ in [1, 10^(δ/0.5 s)), "
+                 f"growth too slow to see): α = {', '.join(slow)}" if slow else "")
+    refine = ("the per-axis model does not stand for this robot here: take [implementation] "
+              "from hiac-design axis, sign over the robot's poses (box = \"robot\"), and "
+              "compare with hiac-design validate")
+    rob = (f"set [switching] duty_cycle = {a_rob:g}, the robot's α*, if the robot's run is "
+           "trusted over the model" if np.isfinite(a_rob) else refine)
+    return [Check(NAME, agree, float(len(bad)), "equal verdicts at every decidable α", WHY,
+                  detail=(f"verdicts differ at α = {', '.join(bad)}" if bad
+                          else "verdicts agree at every decidable α") + undecided
+                         + f"; {model}", remedy=refine),
+            Check(NAME_ALPHA, close, abs(a_lin - a_rob) if close else None,
+                  "|α*_linear − α*_robot| <= one grid step", WHY_ALPHA, kind="performance",
+                  detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g})",
+                  remedy=rob)]

@@ -53,6 +53,19 @@ class LogLearning:
     relative_error: float                      # ‖K − K_lqr‖/‖K_lqr‖ (configured environment)
     samples: int
     sample_time: float
+    span: tuple[float, float] = (0.0, 0.0)     # first and last time stamp [s]
+    K_spread: np.ndarray | None = None         # 5 % and 95 % bootstrap quantiles of K
+
+    def spread(self) -> dict[str, float]:
+        """The bootstrap 5–95 % width relative to the estimate: of k_e (61) and of K (the
+        largest entry, relative to ‖K‖) — how far the log lets the reading be trusted."""
+        ke = np.abs(self.environment_stiffness)
+        w = self.environment_stiffness_spread[1] - self.environment_stiffness_spread[0]
+        out = {"environment_stiffness": float(np.max(w / np.maximum(ke, 1e-300)))}
+        if self.K_spread is not None:
+            out["K"] = float(np.max(self.K_spread[1] - self.K_spread[0])
+                             / np.linalg.norm(self.result.K))
+        return out
 
 
 def _stiffness(Kd: np.ndarray, adaptation: Adaptation) -> np.ndarray:
@@ -86,7 +99,7 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
     ke = _stiffness(-res.K[:, model.n:2 * model.n], ad)
     rng = np.random.default_rng(seed)
-    draws, failures = [], 0
+    draws, K_draws, failures = [], [], 0
     ell = data.I_xx.shape[0]
     for _ in range(as_count(bootstrap, name="bootstrap", low=0)):
         idx = rng.integers(0, ell, ell)
@@ -96,11 +109,14 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
             Kb = learn(resample, model.Q, model.R, ad.K0, threshold=ad.threshold,
                        Y0=ad.Y0).K
             draws.append(_stiffness(-Kb[:, model.n:2 * model.n], ad))
+            K_draws.append(Kb)
         except HiacError:
             failures += 1
     spread = (np.quantile(np.array(draws), [0.05, 0.95], axis=0) if draws
               else np.full((2, *ke.shape), np.nan))
+    K_spread = (np.quantile(np.array(K_draws), [0.05, 0.95], axis=0) if K_draws
+                else np.full((2, *res.K.shape), np.nan))
     K_lqr = lqr_target(environment, ad).K
     rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))
     return LogLearning(res, target, ke, spread, failures, K_lqr, rel, int(t.size),
-                       float(t[1] - t[0]))
+                       float(t[1] - t[0]), (float(t[0]), float(t[-1])), K_spread)

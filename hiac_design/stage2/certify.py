@@ -273,7 +273,8 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
 
 
 def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: float,
-                           stiffness: tuple[float, float], points: int = 41) -> Certificate:
+                           stiffness: tuple[float, float], points: int = 41,
+                           labels: Sequence[str] | None = None) -> Certificate:
     """Discrete Lyapunov certificate of the implementation model's period map at α.
 
     The stiffness interval is gridded by :func:`~hiac_design.stage2.sweeps.stiffness_grid`
@@ -283,18 +284,22 @@ def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: floa
 
     n-DOF (independent axes): every axis is certified over the same stiffness range and the
     certificate holds only if every axis' does; ``P`` lists each axis' matrices in turn and
-    ``axes`` in the details says which axis each result belongs to.
+    ``axes`` in the details says which axis each result belongs to; ``labels`` name the
+    models in the reason (default "axis i"; e.g. the corners of an uncertainty box).
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     if not axes:
         raise ParameterError("give at least one axis", parameter="axes")
+    names = [f"axis {i}" for i in range(len(axes))] if labels is None else list(labels)
+    if len(names) != len(axes):
+        raise ParameterError(f"give one label per model ({len(axes)})", parameter="labels")
     certs = [_certify_axis(a, alpha=alpha, stiffness=stiffness, points=points) for a in axes]
     if len(certs) == 1:
         return certs[0]
     failed = [i for i, c in enumerate(certs) if not c.certified]
     if failed:
         c = certs[failed[0]]
-        return Certificate(False, c.method, [], c.margin, f"axis {failed[0]}: {c.reason}",
+        return Certificate(False, c.method, [], c.margin, f"{names[failed[0]]}: {c.reason}",
                            c.proves + " (every axis)", c.does_not_prove,
                            {"axes": [{"axis": i, "certified": x.certified, "reason": x.reason}
                                      for i, x in enumerate(certs)]})
@@ -302,7 +307,7 @@ def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: floa
     return Certificate(True, "; ".join(sorted({c.method for c in certs})),
                        [P for c in certs for P in c.P], float(min(margins)),
                        "every axis verified a posteriori: " + "; ".join(
-                           f"axis {i}: {c.reason}" for i, c in enumerate(certs)),
+                           f"{names[i]}: {c.reason}" for i, c in enumerate(certs)),
                        certs[0].proves + " on every axis", certs[0].does_not_prove,
                        {"axes": [{"axis": i, "certified": True, "margin": c.margin,
                                       "max_rho_dense": c.details.get("max_rho_dense")}

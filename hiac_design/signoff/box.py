@@ -1,0 +1,178 @@
+"""The sign-off's checks over the uncertainty box: sampled stability at its corners and
+inside, the discrete Lyapunov certificate at its corners, and the sensitivity of α* (is the
+duty cycle chosen on the nominal model still near-optimal at every corner?).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import Design
+from .checks import ALPHA_J2_LIMIT, Check, not_applicable
+
+__all__ = ["BOX_LMI_CORNERS", "box_checks"]
+
+
+# Corners above which the box's LMI certificate is not attempted (one SDP per corner and
+# stiffness; the stability check still evaluates every corner).
+BOX_LMI_CORNERS = 16
+
+
+def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
+    """The uncertainty box of [signoff]: stability at its corners and inside, the LMI
+    certificate at its corners, and the sensitivity of α*."""
+    box = design.box
+    if not design.has_stable_alpha:
+        box = type(box)()  # nothing to evaluate over the box without a duty cycle
+    if box.empty:
+        why = "The per-axis model is not known exactly on a robot; the gains must hold over it."
+        reason = ('[signoff] box = "none": the nominal model only'
+                  if design.config.signoff.box_source == "none"
+                  else "no stable duty cycle to evaluate the box at")
+        return [not_applicable("sampled stability over the uncertainty box", why, reason),
+                not_applicable("α* robust over the uncertainty box", why, reason,
+                               kind="performance")]
+    from ..stage2.certify import certify_implementation
+    from ..stage2.robust import apply_point, box_sensitivity, box_stability
+    from ..stage2.switched import Verdict, classify
+
+    status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
+    lo, hi = design.stiffness_range
+    st = box_stability(design.axes, box, alpha=design.alpha, stiffness=(lo, hi))
+    worst = max(st.worst_rho, st.interior_worst_rho)
+    v = classify(worst)
+
+    def where(p: dict) -> str:
+        return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
+                         for k, val in p.items())
+
+    out = [Check(
+        "sampled stability over the uncertainty box", v is Verdict.STABLE, 1.0 - worst,
+        "margin 1 − max ρ > √eps at every corner and grid point",
+        "The per-axis model's delay, inertia, friction and force-sampling convention are not "
+        "known exactly on a robot; the gains must hold over the whole box.", status=status[v],
+        detail=f"α = {design.alpha:g}; worst corner ρ = {st.worst_rho:.6g} at "
+               f"{where(st.worst_corner)} ({len(st.corners)} corners x stiffness ends); inside "
+               f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
+               f" ({st.interior_points} grid points: evidence between the corners, not proof)",
+        remedy="" if v is Verdict.STABLE else _box_remedy(design, box, st, where))]
+    corners = box.corners()
+    if len(corners) > BOX_LMI_CORNERS:
+        out.append(not_applicable(
+            "discrete Lyapunov certificate over the box's corners", "A certificate at each "
+            "corner of the box.", f"{len(corners)} corners > {BOX_LMI_CORNERS}: not attempted "
+            "(one SDP per corner and stiffness); the stability check evaluates every corner"))
+    else:
+        models = [apply_point(a, c) for a in design.axes for c in corners]
+        labels = [(f"axis {i}, " if design.n > 1 else "") + f"corner {j + 1} ({where(c)})"
+                  for i in range(design.n) for j, c in enumerate(corners)]
+        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi), points=5,
+                                      labels=labels)
+        out.append(Check(
+            "discrete Lyapunov certificate over the box's corners", cert.certified,
+            cert.margin, "‖P^½ Ψ P^-½‖ < 1 at every corner x stiffness grid point, verified",
+            "A certificate at each corner of the box (5 stiffnesses each); between corners it "
+            "is evidence only.", detail=cert.reason,
+            remedy="a certificate is sufficient, not necessary: the corner and grid check "
+                   "decides stability; a narrower box or range may admit one"))
+    sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
+    a_run = design.alpha_snapped  # what runs is judged: the chosen α at every corner
+    worst_pen = max(s.penalty_at(a_run) for s in sens)
+    rows = []
+    for i, s in enumerate(sens):
+        for c, a, pen in zip(s.corners, s.alpha_opt, s.penalty, strict=True):
+            rows.append({"axis": i, **c, "alpha_opt": a,
+                         "J2_penalty_of_nominal_alpha": pen if np.isfinite(pen) else None,
+                         "nominal_alpha_stable": bool(np.isfinite(pen))})
+    tables.append({"title": "Sensitivity of α* over the uncertainty box: α* at each corner "
+                            "and the J2 penalty of keeping the nominal α* there "
+                            "(none: the nominal α* is not stable at that corner)",
+                   "columns": list(rows[0]), "rows": rows})
+    tables.append({"title": "dα*/d(quantity) across the box (others nominal)",
+                   "columns": ["axis", "quantity", "alpha_opt_low", "alpha_opt_high",
+                               "d_alpha_opt_per_unit"],
+                   "rows": [{"axis": i, "quantity": k, "alpha_opt_low": s.ends[k][0],
+                             "alpha_opt_high": s.ends[k][1],
+                             "d_alpha_opt_per_unit": s.derivative[k]}
+                            for i, s in enumerate(sens) for k in s.derivative]})
+    figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
+                    "the J2 penalty of keeping the nominal α*", _sensitivity_figure(sens)))
+    out.append(Check(
+        "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
+        f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
+        "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
+        "(or stability) on the real robot: is α* robust or fragile here?",
+        kind="performance", remedy=_robust_remedy(sens),
+        detail=f"chosen α = {a_run:g}; nominal α* = "
+               + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
+               + "; corner α* from " + ", ".join(
+                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}" for s in sens)
+               + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
+                                  for k, val in s.derivative.items())))
+    return out
+
+
+def _box_remedy(design: Design, box, st, where) -> str:
+    """The duty cycle nearest the chosen one that is stable at every corner and grid point of
+    the box; failing that, the worst corner, whose quantities to narrow."""
+    from ..stage2.robust import box_stability
+    from ..stage2.switched import Verdict, classify
+
+    N = design.axes[0].N
+    grid = np.arange(N + 1) / N
+    for a in sorted(grid, key=lambda a: (abs(a - design.alpha_snapped), a)):
+        if abs(a - design.alpha_snapped) < 0.5 / N:
+            continue  # the chosen α: it failed
+        s = box_stability(design.axes, box, alpha=float(a), stiffness=design.stiffness_range)
+        if classify(max(s.worst_rho, s.interior_worst_rho)) is Verdict.STABLE:
+            return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen "
+                    f"one stable over the whole box (worst ρ = "
+                    f"{max(s.worst_rho, s.interior_worst_rho):.6g})")
+    return (f"no duty cycle is stable over the whole box; its worst corner is "
+            f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the quantity) "
+            f"or retune the inner loop (hiac-design tune)")
+
+
+def _robust_remedy(sens) -> str:
+    """The duty cycle whose worst corner penalty (over every axis: they share one schedule)
+    is least, and whether it is within the limit."""
+    worst = np.max([s.worst_by_alpha for s in sens], axis=0)
+    grid = sens[0].alpha_grid
+    j = int(np.argmin(worst))
+    if not np.isfinite(worst[j]):
+        return ("no duty cycle is stable at every corner of the box: narrow the box (measure "
+                "its quantities) or retune the inner loop")
+    if worst[j] <= ALPHA_J2_LIMIT:
+        return (f"set [switching] duty_cycle = {grid[j]:g}: the most robust α, within "
+                f"{worst[j]:.3g} of every corner's α* cost")
+    k = max(((q, abs(v)) for s in sens for q, v in s.derivative.items()),
+            key=lambda t: t[1], default=(None, 0))[0]
+    return (f"the most robust α is {grid[j]:g} (worst corner penalty {worst[j]:.3g}), and no "
+            f"α is within {ALPHA_J2_LIMIT:g} of every corner: "
+            + (f"narrow {k}, the quantity α* is most sensitive to (measure it)" if k
+               else "narrow the box"))
+
+
+def _sensitivity_figure(sens):
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    for i, s in enumerate(sens):
+        idx = np.arange(len(s.corners))
+        ax1.plot(idx, s.alpha_opt, "o", label=f"axis {i}: α* at each corner")
+        ax1.axhline(s.alpha_nominal, ls="--", color=f"C{i}", label=f"axis {i}: nominal α*")
+        pen = np.where(np.isfinite(s.penalty), s.penalty, np.nan)
+        ax2.bar(idx + 0.4 * i, pen, width=0.4, label=f"axis {i}")
+        bad = ~np.isfinite(s.penalty)
+        if bad.any():
+            ax2.plot(idx[bad] + 0.4 * i, np.zeros(bad.sum()), "rx", ms=9,
+                     label="nominal α* not stable")
+    ax2.axhline(ALPHA_J2_LIMIT, color="r", ls=":", label=f"limit {ALPHA_J2_LIMIT:g}")
+    ax1.set_xlabel("corner of the box")
+    ax1.set_ylabel("α* [1]")
+    ax1.set_ylim(-0.05, 1.05)
+    ax2.set_xlabel("corner of the box")
+    ax2.set_ylabel("J2(nominal α*)/J2(α*) − 1")
+    for ax in (ax1, ax2):
+        ax.legend(fontsize=7)
+    return fig

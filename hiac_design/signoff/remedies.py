@@ -1,0 +1,120 @@
+"""What to change when a sign-off check fails: the nearest passing value of the deciding key.
+
+A failed check is only useful to a reviewer if it says what would make it pass. Each function
+here computes that from the implementation model — the duty cycle nearest the chosen one that
+is stable over the whole stiffness range, the widest range the chosen gains are stable over,
+the switching period nearest the configured one with a stable duty cycle, the decay rate the
+best duty cycle reaches — and returns it as one sentence naming the TOML key. Where no value
+of the deciding key passes, the sentence says so and names what would have to change instead.
+
+The stability margin of the sampled loop is ρ per switching period δ; as a decay rate it is
+σ = −ln ρ / δ (s⁻¹), a time constant 1/σ: ρ = 0.982 at δ = 0.02 s is σ = 0.91 s⁻¹, 1.1 s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..design import Design
+
+__all__ = ["decay_rate", "duty_cycle_remedy", "nearest", "no_alpha_remedy", "range_remedy",
+           "widest_range"]
+
+
+def decay_rate(rho: float, period: float) -> float:
+    """σ = −ln ρ / δ (s⁻¹): how fast the slowest mode of the sampled loop dies out (≤ 0 for
+    ρ ≥ 1: it does not)."""
+    return float(-np.log(rho) / period) if rho > 0 else float("inf")
+
+
+def nearest(grid: np.ndarray, ok: np.ndarray, value: float) -> float | None:
+    """The value of ``grid`` where ``ok`` nearest ``value`` (None when none is ok)."""
+    if not np.any(ok):
+        return None
+    cand = np.asarray(grid, dtype=float)[np.asarray(ok, dtype=bool)]
+    return float(cand[np.argmin(np.abs(cand - value))])
+
+
+def widest_range(ks: np.ndarray, ok: np.ndarray) -> tuple[float, float] | None:
+    """The widest contiguous run of grid stiffnesses where ``ok`` (None when none is)."""
+    best, start = None, None
+    for i, good in enumerate([*map(bool, ok), False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            lo, hi = float(ks[start]), float(ks[i - 1])
+            if best is None or hi - lo > best[1] - best[0]:
+                best = (lo, hi)
+            start = None
+    return best
+
+
+def _alpha_sweep(design: Design, ks: np.ndarray):
+    """ρ (worst stiffness of the range, worst axis) and stability at every duty cycle j/N."""
+    from ..stage2.implementation import sweep_implementation
+
+    N = design.axes[0].N
+    grid = np.arange(N + 1) / N
+    res = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": grid})
+    rho = np.asarray(res.spectral_radius.max("Gm").values, dtype=float)
+    stable = np.asarray(res.dataset["stable"].all("Gm").values, dtype=bool)
+    return grid, rho, stable
+
+
+def duty_cycle_remedy(design: Design, ks: np.ndarray, *, min_decay: float | None = None
+                      ) -> str:
+    """The duty cycle nearest the chosen one that is stable over the range (and, with
+    ``min_decay``, decays at least that fast); failing that, the widest stiffness range the
+    chosen α is stable over."""
+    grid, rho, stable = _alpha_sweep(design, ks)
+    delta = design.period
+    sigma = np.array([decay_rate(r, delta) for r in rho])
+    ok = stable if min_decay is None else stable & (sigma >= min_decay)
+    a = nearest(grid, ok, design.alpha_snapped)
+    if a is not None:
+        j = int(np.argmin(np.abs(grid - a)))
+        return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen one "
+                f"that passes over the whole range (max ρ = {rho[j]:.6g}, decay rate "
+                f"{sigma[j]:.3g} s⁻¹)")
+    if min_decay is not None and stable.any():
+        j = int(np.argmax(np.where(stable, sigma, -np.inf)))
+        return (f"no duty cycle at δ = {delta:g} s decays at {min_decay:g} s⁻¹ over the whole "
+                f"range; the fastest is α = {grid[j]:g} ({sigma[j]:.3g} s⁻¹): lower "
+                f"[signoff] min_decay_rate, shorten [switching] period or retune the inner "
+                f"loop (hiac-design tune)")
+    return range_remedy(design, ks)
+
+
+def range_remedy(design: Design, ks: np.ndarray) -> str:
+    """The widest part of the stiffness range the chosen α is stable over, as a key."""
+    from ..stage2.implementation import sweep_implementation
+
+    res = sweep_implementation(design.axes, grids={"Gm": ks}, alpha=design.alpha)
+    ok = np.asarray(res.dataset["stable"].values, dtype=bool).reshape(-1)
+    w = widest_range(ks, ok)
+    if w is None:
+        return (f"no duty cycle is stable over the range and α = {design.alpha_snapped:g} is "
+                f"stable nowhere in it: shorten [switching] period or retune the inner loop "
+                f"(hiac-design tune)")
+    return (f"no duty cycle at δ = {design.period:g} s is stable over the whole range; α = "
+            f"{design.alpha_snapped:g} is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: sign "
+            f"[signoff] environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}], or shorten "
+            f"[switching] period")
+
+
+def no_alpha_remedy(design: Design) -> str:
+    """The switching period nearest the configured one at which some duty cycle is stable at
+    the configured environment."""
+    from ..stage2.implementation import sweep_implementation
+
+    ts = design.implementation.sample_time
+    deltas = np.arange(2, 41) * ts
+    res = sweep_implementation(design.axes, grids={"delta": deltas,
+                                                   "alpha": np.linspace(0, 1, 21)})
+    ok = np.asarray(res.dataset["stable"].any("alpha").values, dtype=bool)
+    d = nearest(deltas, ok, design.period)
+    if d is None:
+        return (f"no duty cycle is stable at any δ from {deltas[0]:g} to {deltas[-1]:g} s: "
+                f"retune the inner loop (hiac-design tune) or change the target")
+    return (f"set [switching] period = {d:g}: the period nearest {design.period:g} s at which "
+            f"a duty cycle is stable at the configured environment")
