@@ -1,6 +1,9 @@
 site_name: hiac_design
 site_description: Design and verification of hybrid impedance and admittance control (HIAC)
 docs_dir: docs
+theme:
+  name: mkdocs
+  highlightjs: false   # the theme would load it from a CDN: the site must work offline
 strict: true
 nav:
   - Home: index.md
@@ -24,9 +27,8 @@ markdown_extensions:
   - admonition
   - pymdownx.arithmatex:
       generic: true
-extra_javascript:
-  - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+hooks:
+  - docs/hooks/mathml.py   # LaTeX to MathML at build time: the maths renders offline
 plugins:
   - search
   - mkdocstrings:
@@ -44,3 +46,4 @@ validation:
   unrecognized_links: warn
 exclude_docs: |
   figures/*.py
+  hooks/*.py

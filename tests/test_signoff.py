@@ -240,3 +240,29 @@ def test_optimal_over_the_default_box(tmp_path, capsys):
     robust = {c["name"]: c for c in report["checks"]}["α* robust over the uncertainty box"]
     assert robust["passed"] is False and "the most robust α is" in robust["remedy"]
     assert "NOT signed off" in (tmp_path / "r" / "gains.yaml").read_text().splitlines()[0]
+
+
+def test_the_time_response_shows_every_stable_trace():
+    """The time-response figure is scaled to the stable traces (a diverging one is drawn
+    until it leaves that scale and marked there), so no trace hides the others."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from hiac_design import default_config, resolve
+    from hiac_design.signoff.checks import _time_figure
+    from hiac_design.stage2.implementation import simulate_loop
+
+    d = resolve(default_config())
+    fig = _time_figure(d, 1000.0)
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    axis = d.axes[0].with_(Gm=1000.0)
+    peaks = [np.max(np.abs(r.x - r.x_ref)) for r in (simulate_loop(axis, a, d.horizon)
+                                                       for a in (0.0, d.alpha))]
+    assert max(peaks) <= hi <= 1.3 * max(peaks) and lo == -hi
+    labels = [ln.get_label() for ln in ax.get_lines()]
+    assert any("diverges" in s for s in labels) and any("leaves the scale" in s for s in labels)
+    plt.close(fig)

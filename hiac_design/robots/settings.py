@@ -46,7 +46,7 @@ class RobotSettings(_Section):
     link_lengths: tuple[float, float] | None = None
     joint_viscous_friction: float | None = None
     joint_coulomb_friction: float | None = None
-    start: tuple[float, float] = (-0.9, 0.5)
+    start: tuple[float, float] | None = None  # two-link: (−0.9, 0.5) when not given
     noise_std: float = 0.1
     seed: int = 0
     axis: str | None = None
@@ -68,11 +68,12 @@ class RobotSettings(_Section):
                                  parameter=k("kind"))
         other = _URDF if self.kind == "two-link" else _TWO_LINK
         for name in other:
-            if name != "start" and getattr(self, name) is not None and \
-                    getattr(self, name) != "position":
+            if getattr(self, name) is not None and getattr(self, name) != "position":
                 raise ParameterError(f"is a key of kind = "
                                      f"\"{'urdf' if self.kind == 'two-link' else 'two-link'}\""
                                      f", not of {self.kind!r}", parameter=k(name))
+        if self.kind == "two-link" and self.start is None:
+            object.__setattr__(self, "start", (-0.9, 0.5))
         if self.kind == "urdf" and self.model is None and self.path is None:
             object.__setattr__(self, "model", "panda")
         if self.model is not None and self.path is not None:
