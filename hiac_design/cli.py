@@ -75,7 +75,7 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
 
     check_folder(args.output, flag="--output", files=REPORT_FILES)
     # with a log: the paper's pipeline (learn the target, read k_e by (61), α*), in run_signoff
-    report = run_signoff(cfg, log=args.samples, progress=not args.json and sys.stderr.isatty())
+    report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
     pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     lines = [report.headline]
@@ -318,7 +318,7 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     axis = design.one_axis("tuning")
     kw = {"stiffness": k, "design_points": args.design_points,
           "check_points": args.check_points, "coarse": args.coarse,
-          "horizon": design.horizon}
+          "horizon": design.horizon, "progress": sys.stderr.isatty()}
     if args.periods:
         from .stage2.tune import tune_with_period
 

@@ -177,16 +177,19 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
                     horizon: float, stiffness: tuple[float, float] = (20.0, 1000.0),
                     design_points: int = 5, check_points: int = 25, margin: float = 2e-3,
                     rounds: int = 3, Lp_bounds=(1e2, 1e7), Lv_bounds=(1.0, 2000.0),
-                    baseline=(1e6, 500.0), coarse: int = 7) -> TuneResult:
+                    baseline=(1e6, 500.0), coarse: int = 7,
+                    progress: bool = False) -> TuneResult:
     """Tune (L_p, L_v) for the worst-case J2 over the stiffness range (1-DOF).
 
     Every environment G_m of the range has its LQR target (27) and its own α*; ``axis``
     gives the rest of the implementation model (its gains are the ones replaced). The
     problem is not convex, so IPOPT starts from the best point of a coarse log-spaced
     ``coarse`` x ``coarse`` grid of (L_p, L_v) (evaluated exactly), or from ``baseline``
-    (the paper's gains) if that is better.
+    (the paper's gains) if that is better. ``progress``: bars on stderr (tqdm) over the
+    coarse grid and the IPOPT rounds.
     """
     import casadi as ca
+    from tqdm.auto import tqdm
 
     if environment.n != 1:
         raise ParameterError("tuning is per axis; give a 1-DOF configuration",
@@ -216,7 +219,8 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     best, x = np.inf, np.log10(np.array(baseline, dtype=float))
     candidates = [tuple(baseline)] + [
         (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
-    for Lp0, Lv0 in candidates:  # coarse start, judged on the check grid
+    for Lp0, Lv0 in tqdm(candidates, desc="tune: coarse grid", disable=not progress,
+                         leave=False):  # coarse start, judged on the check grid
         w = _worst(worst(check, Lp0, Lv0)[1])
         if w < best:
             best, x = w, np.log10([Lp0, Lv0])
@@ -224,7 +228,8 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     best_status = "coarse grid (IPOPT did not improve on it)"
     # Exchange method for the semi-infinite minimax: optimise on the design environments,
     # then add the worst environment of the check grid if it is worse than the design set.
-    for done in range(1, rounds + 1):  # noqa: B007
+    for done in tqdm(range(1, rounds + 1), desc="tune: IPOPT rounds",  # noqa: B007
+                     disable=not progress, leave=False):
         alphas, _, _ = worst(design, 10 ** x[0], 10 ** x[1])
         if np.any(~np.isfinite(alphas)):
             raise SolverError("no stable duty cycle for some design environment at the "
