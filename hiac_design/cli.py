@@ -166,7 +166,7 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     text = (f"α = {r.alpha:g}{snapped}: J2 = {J2}, ρ = {r.spectral_radius:.6g} "
             f"({r.verdict.name.lower()})")
     _emit(args, payload, text)
-    return EXIT_OK
+    return EXIT_OK if r.stable else EXIT_FAILED  # an unstable loop's cost is not usable
 
 
 def _alpha_choice_keys(design) -> dict[str, Any]:
@@ -200,6 +200,10 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
         from ._cli_robot import cmd_simulate_robot
 
         return cmd_simulate_robot(args, cfg)
+    for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf)):
+        if path:  # the one-axis loop writes no file: say so rather than ignore the flag
+            raise ParameterError("saves a robot run: add --robot two-link or --robot urdf",
+                                 parameter=flag)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
     im = cfg.implementation

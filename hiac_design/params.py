@@ -55,8 +55,8 @@ class Environment(_Section):
     Parameters
     ----------
     inertia : H_m, symmetric positive semidefinite (an axis may be massless, as in (64)).
-    damping : C_m, n x n.
-    stiffness : G_m, n x n.
+    damping : C_m, symmetric positive semidefinite (a passive damper).
+    stiffness : G_m, symmetric positive semidefinite (a passive spring; 0 is free space).
     """
 
     section: ClassVar[str] = "environment"
@@ -68,9 +68,9 @@ class Environment(_Section):
         H = as_matrix(self.inertia, name=self.key("inertia"), definite="psd")
         n = H.shape[0]
         _set(self, "inertia", H)
-        _set(self, "damping", as_matrix(self.damping, name=self.key("damping"), shape=(n, n)))
-        _set(self, "stiffness",
-             as_matrix(self.stiffness, name=self.key("stiffness"), shape=(n, n)))
+        for name in ("damping", "stiffness"):  # a negative one is not a passive environment
+            _set(self, name, as_matrix(getattr(self, name), name=self.key(name), shape=(n, n),
+                                       definite="psd"))
 
     @property
     def n(self) -> int:

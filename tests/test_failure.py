@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -242,3 +243,89 @@ def test_a_smaller_report_leaves_no_orphan_figure_and_keeps_user_files(tmp_path,
     assert (out / "my_notes.txt").read_text() == "mine"
     written = json.loads((out / "report.json").read_text())
     assert set(written["figures"]) <= names
+
+
+# --- adversarial cases: wrong answers and crashes that are now clean refusals ----------------
+
+@pytest.mark.parametrize(("text", "key"), [
+    ("[environment]\nstiffness = -150\n", "environment.stiffness"),
+    ("[environment]\ndamping = -1\n", "environment.damping"),
+])
+def test_a_non_passive_environment_is_refused(text, key, tmp_path, capsys):
+    """A negative spring or damper is not an environment the method is for: exit 2 naming
+    the key (it used to answer "stable, J2 = 3.7e-05")."""
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    code, out, err, _ = _run(["cost", str(p)], capsys)
+    assert code == 2 and not out and key in _one_line(err)
+
+
+def test_stiffness_of_a_negative_environment_is_refused(capsys):
+    code, out, err, _ = _run(["stiffness", "--environment", "-150"], capsys)
+    assert code == 2 and not out and "environment_stiffness" in _one_line(err)
+
+
+def test_cost_of_an_unstable_loop_is_not_usable(tmp_path, capsys):
+    """cost exits 1 when the loop is unstable (J2 null), as simulate does: α = 1 at the
+    default is unstable (independently: the sample-by-sample period map's ρ > 1)."""
+    from hiac_design import default_config, resolve
+    from hiac_design.stage2.implementation import loop_period_map
+
+    axis = resolve(default_config()).axes[0]
+    assert np.max(np.abs(np.linalg.eigvals(loop_period_map(axis, 1.0)))) > 1
+    code, out, _, _ = _run(["cost", "--alpha", "1.0", "--json"], capsys)
+    assert code == 1 and json.loads(out)["J2"] is None
+    assert _run(["cost", "--alpha", "0.4"], capsys)[0] == 0
+
+
+@pytest.mark.parametrize("flag", ["--csv", "--netcdf"])
+def test_simulate_does_not_ignore_a_robot_file_flag(flag, tmp_path, capsys):
+    code, out, err, _ = _run(["simulate", flag, str(tmp_path / "x"), "--alpha", "0.4"], capsys)
+    assert code == 2 and not out and flag in _one_line(err) and "--robot" in err
+    assert not (tmp_path / "x").exists()
+
+
+def _log_rows(n: int = 50) -> list[list[float]]:
+    return [[i * 1e-3, 0.1, 0.2, 1.0, -3.0] for i in range(n)]
+
+
+@pytest.mark.parametrize(("header", "rows", "sep", "want"), [
+    (None, None, ",", "no such file"),
+    ("t, xdot, x, z1, u", 2, ",", "holds 2 samples"),
+    ("t; xdot; x; z1; u", 50, ";", "comma-separated"),
+    ("t, xdot, x, z1, u", 0, ",", "not a table of numbers"),
+    ("", 0, ",", "must name the columns"),
+    ("foo, bar, baz, qux, u", 50, ",", "unknown foo"),
+    ("t, xdot, x, z1, u, extra", 50, ",", "unknown extra"),
+])
+def test_bad_logs_are_refused_naming_the_flag(header, rows, sep, want, tmp_path, capsys):
+    """Logs that used to crash (exit 3) or be read by position: a missing file, 2 rows, ';' as
+    separator, a header-only or empty file, a header of other names. Each is exit 2 with one
+    line naming --samples (through adp and signoff)."""
+    log = tmp_path / "log.csv"
+    if header is not None:
+        body = [sep.join(str(v) for v in r) for r in _log_rows(rows)]
+        log.write_text("\n".join([header, *body]) + ("\n" if body or header else ""))
+    for argv in (["adp", "--samples", str(log)],
+                 ["signoff", "--samples", str(log), "-o", str(tmp_path / "r")]):
+        code, out, err, _ = _run(argv, capsys)
+        assert not out
+        line = _one_line(err)
+        assert code == 2 and "--samples" in line and want in line, line
+
+
+def test_a_log_is_read_by_its_header_not_by_position(tmp_path, capsys):
+    """The same log with its columns in another order (and the header saying so) learns the
+    same K; read by position it would learn something else."""
+    src = Path(__file__).resolve().parents[1] / "examples" / "medium_1khz.csv"
+    lines = src.read_text().splitlines()
+    names = [h.strip() for h in lines[0].split(",")]
+    perm = [4, 2, 0, 3, 1]
+    rows = [line.split(",") for line in lines[1:]]
+    out = tmp_path / "shuffled.csv"
+    out.write_text("\n".join([", ".join(names[i] for i in perm)]
+                             + [",".join(r[i] for i in perm) for r in rows]) + "\n")
+    code_a, a, _, _ = _run(["adp", "--samples", str(src), "--json"], capsys)
+    code_b, b, _, _ = _run(["adp", "--samples", str(out), "--json"], capsys)
+    assert code_a == code_b == 0
+    np.testing.assert_allclose(json.loads(b)["K"], json.loads(a)["K"], rtol=1e-12)

@@ -89,7 +89,8 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
                              parameter="adaptation.K0")
     model = stage1_model(environment, ad)
     m, r = model.m, model.n
-    t, xi, u = load_samples_csv(path, m=m, r=r)
+    t, xi, u = load_samples_csv(path, m=m, r=r,
+                                names=log_header(model.n, m - 2 * model.n).split(", "))
     if t.size < 3:
         raise ParameterError(f"{path} holds {t.size} samples; a log needs many intervals",
                              parameter="--samples")
