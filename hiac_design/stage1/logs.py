@@ -1,0 +1,80 @@
+"""Robot logs for stage 1: the CSV of an Algorithm-1 experiment, read by its header.
+
+A log has one header line and the columns ``t, ξ_1…ξ_m, u_1…u_r`` (time, the stage-1 state
+ξ = [ẋ, x, z] and the input F_ev). Everything that can be wrong with a file is refused here,
+before any number is computed, with the flag that named the file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+__all__ = ["load_samples_csv"]
+
+
+def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
+                     name: str = "--samples"):
+    """Read logged samples from CSV with columns t, ξ_1…ξ_m, u_1…u_r (one header line).
+
+    With ``names`` (the expected header, e.g. :func:`~hiac_design.stage1.from_log.log_header`)
+    the columns are taken by name, in any order; an unknown or missing name is refused with
+    the expected header. Refused with a :class:`ParameterError` naming ``name``: a missing
+    file, one too large for memory, a separator other than ",", text that is not numbers,
+    non-finite values, fewer than 3 samples.
+    """
+    import warnings
+
+    from .._validate import check_memory
+
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"{path}: no such file", parameter=name)
+    check_memory(3 * p.stat().st_size, what=f"the log {path}", parameter=name)
+    with p.open(encoding="utf-8", errors="replace") as f:
+        header = f.readline().strip()
+    for sep in (";", "\t", "|"):
+        if sep in header and "," not in header:
+            raise ParameterError(f"{path} is separated by {sep!r}; write it comma-separated "
+                                 f"(CSV)", parameter=name)
+    fields = [h.strip() for h in header.split(",")]
+    want = 1 + m + r
+    order = list(range(want))
+    if names is not None:
+        names = list(names)
+        # one column of its kind may drop or add the index ("z" for "z1", "x1" for "x")
+        fields = [f + "1" if f not in names and f + "1" in names else
+                  f[:-1] if f not in names and f.endswith("1") and f[:-1] in names else f
+                  for f in fields]
+        if sorted(fields) != sorted(names):
+            missing = [n for n in names if n not in fields]
+            unknown = [f for f in fields if f not in names]
+            raise ParameterError(
+                f"{path}: the header must name the columns {', '.join(names)} (any order); "
+                + (f"missing {', '.join(missing)}" if missing else "")
+                + ("; " if missing and unknown else "")
+                + (f"unknown {', '.join(unknown)}" if unknown else ""), parameter=name)
+        order = [fields.index(n) for n in names]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an empty or header-only file warns: refuse it
+        try:
+            arr = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+        except (ValueError, UserWarning) as exc:
+            raise ParameterError(f"{path} is not a table of numbers below its header "
+                                 f"({' '.join(str(exc).split())[:120]})",
+                                 parameter=name) from None
+    if arr.shape[1] != want:
+        raise ParameterError(f"expected {want} columns (t, ξ_1..ξ_{m}, u_1..u_{r}), got "
+                             f"{arr.shape[1]}", parameter="csv" if names is None else name)
+    if arr.shape[0] < 3:
+        raise ParameterError(f"{path} holds {arr.shape[0]} samples; a log needs many "
+                             f"intervals", parameter=name)
+    if not np.all(np.isfinite(arr)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0]) + 2
+        raise ParameterError(f"{path}: line {row} holds a value that is not finite",
+                             parameter=name)
+    arr = arr[:, order]
+    return arr[:, 0], arr[:, 1:1 + m], arr[:, 1 + m:]
