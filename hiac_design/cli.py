@@ -62,6 +62,9 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
         ke = environment_stiffness(kd, Q2=Q2, R=R)
     else:
         ke = args.environment
+        if not ke >= 0:  # a negative spring is not a passive environment
+            raise ParameterError(f"must be >= 0 N/m (a passive environment), got {ke:g}",
+                                 parameter="--environment")
         kd = desired_stiffness(ke, Q2=Q2, R=R)
     payload = {"environment_stiffness": ke, "desired_stiffness": kd, "Q2": Q2, "R": R}
     text = f"k_d* = {kd:.10g}  <->  k_e = {ke:.10g}   (61), Q2 = {Q2:g}, R = {R:g}"

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from ._validate import samples_per
+from ._validate import as_matrix, samples_per
 from .exceptions import ConfigError, ParameterError, ShapeError
 from .params import (
     Adaptation,
@@ -85,6 +85,9 @@ class Config:
                 raise ShapeError(
                     f"is {sec.n}-DOF but [environment] is {n}-DOF; give every section the "
                     "same number of degrees of freedom", parameter=name)
+        for name in ("damping", "stiffness"):  # a negative spring or damper is not passive
+            as_matrix(getattr(self.environment, name), name=f"environment.{name}",
+                      definite="psd")
         Ht = self.environment.inertia + self.adaptation.virtual_inertia
         if np.linalg.eigvalsh(0.5 * (Ht + Ht.T)).min() <= 0:
             raise ParameterError(

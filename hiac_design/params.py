@@ -55,8 +55,8 @@ class Environment(_Section):
     Parameters
     ----------
     inertia : H_m, symmetric positive semidefinite (an axis may be massless, as in (64)).
-    damping : C_m, symmetric positive semidefinite (a passive damper).
-    stiffness : G_m, symmetric positive semidefinite (a passive spring; 0 is free space).
+    damping : C_m, n x n.
+    stiffness : G_m, n x n (a configuration asks both to be passive: see ``Config``).
     """
 
     section: ClassVar[str] = "environment"
@@ -68,9 +68,8 @@ class Environment(_Section):
         H = as_matrix(self.inertia, name=self.key("inertia"), definite="psd")
         n = H.shape[0]
         _set(self, "inertia", H)
-        for name in ("damping", "stiffness"):  # a negative one is not a passive environment
-            _set(self, name, as_matrix(getattr(self, name), name=self.key(name), shape=(n, n),
-                                       definite="psd"))
+        for name in ("damping", "stiffness"):  # any matrix: the algebra holds for every one
+            _set(self, name, as_matrix(getattr(self, name), name=self.key(name), shape=(n, n)))
 
     @property
     def n(self) -> int:

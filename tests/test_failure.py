@@ -262,7 +262,7 @@ def test_a_non_passive_environment_is_refused(text, key, tmp_path, capsys):
 
 def test_stiffness_of_a_negative_environment_is_refused(capsys):
     code, out, err, _ = _run(["stiffness", "--environment", "-150"], capsys)
-    assert code == 2 and not out and "environment_stiffness" in _one_line(err)
+    assert code == 2 and not out and "--environment" in _one_line(err)
 
 
 def test_cost_of_an_unstable_loop_is_not_usable(tmp_path, capsys):

@@ -271,7 +271,7 @@ def test_cli_cost_reports_snapped_alpha(capsys):
 
 
 def test_cli_cost_divergent_is_null(capsys):
-    assert main(["cost", "--alpha", "1", "--json"]) == 0
+    assert main(["cost", "--alpha", "1", "--json"]) == 1  # not usable
     out = json.loads(capsys.readouterr().out)
     assert out["J2"] is None
     assert out["spectral_radius"] > 1

@@ -45,8 +45,7 @@ def desired_stiffness(environment: float, *, Q2: float, R: float) -> float:
 
     Written as (Q2/R) / (k_e + sqrt(k_e² + Q2/R)) for k_e > 0 to avoid cancellation.
     """
-    # a negative stiffness is not a passive environment: (61) has no meaning for it
-    ke = as_scalar(environment, name="environment_stiffness", low=0.0)
+    ke = as_scalar(environment, name="environment_stiffness")
     Q2 = as_scalar(Q2, name="adaptation.Q2", low=0.0, low_open=True)
     R = as_scalar(R, name="adaptation.R", low=0.0, low_open=True)
     c = Q2 / R
