@@ -329,3 +329,12 @@ def test_a_log_is_read_by_its_header_not_by_position(tmp_path, capsys):
     code_b, b, _, _ = _run(["adp", "--samples", str(out), "--json"], capsys)
     assert code_a == code_b == 0
     np.testing.assert_allclose(json.loads(b)["K"], json.loads(a)["K"], rtol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["a#b&*c{d}", "1-bad.name", "bad\rname", "", "a b"])
+def test_a_bad_ros_node_name_is_refused_before_the_work(name, tmp_path, capsys):
+    """--ros-node is checked against ROS 2's node-name rule before the sign-off runs: exit 2
+    naming the flag, and no report folder is made."""
+    code, out, err, _ = _run(["signoff", "--ros-node", name, "-o", str(tmp_path / "r")], capsys)
+    assert code == 2 and not out and "--ros-node" in _one_line(err)
+    assert not (tmp_path / "r").exists()

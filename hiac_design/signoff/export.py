@@ -10,11 +10,13 @@ parameter file (``<node>: ros__parameters: …``) by PyYAML.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from ..design import Design
 
-__all__ = ["gains", "ros2_parameters", "signed_line"]
+__all__ = ["check_node_name", "gains", "ros2_parameters", "signed_line"]
 
 GAIN_KEYS = ("inertia", "damping", "stiffness", "reference_stiffness", "Lp", "Lv",
              "duty_cycle", "period", "sample_time")
@@ -50,6 +52,19 @@ def gains(design: Design) -> dict:
     }
 
 
+# a ROS 2 node name (rcl's rule): letters, digits and underscores, not starting with a digit
+_NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_node_name(node_name: str) -> None:
+    """Refuse a name ROS 2 would not accept as a node name (before any work is done)."""
+    if not isinstance(node_name, str) or not _NODE_NAME.fullmatch(node_name):
+        from ..exceptions import ParameterError
+
+        raise ParameterError(f"must be a ROS 2 node name (letters, digits and '_', not starting "
+                             f"with a digit), got {node_name!r}", parameter="--ros-node")
+
+
 def signed_line(signed: dict) -> str:
     """One line saying whether these gains are signed off, and the verdicts behind it: a
     file of gains that did not pass never says "signed"."""
@@ -70,11 +85,7 @@ def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
     """
     import yaml
 
-    if not node_name or any(c in node_name for c in " :/\n"):
-        from ..exceptions import ParameterError
-
-        raise ParameterError(f"must be a ROS 2 node name (no spaces, ':' or '/'), got "
-                             f"{node_name!r}", parameter="--ros-node")
+    check_node_name(node_name)
     params: dict = {}
     for k in GAIN_KEYS:
         v = signed[k]
