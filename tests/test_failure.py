@@ -338,3 +338,32 @@ def test_a_bad_ros_node_name_is_refused_before_the_work(name, tmp_path, capsys):
     code, out, err, _ = _run(["signoff", "--ros-node", name, "-o", str(tmp_path / "r")], capsys)
     assert code == 2 and not out and "--ros-node" in _one_line(err)
     assert not (tmp_path / "r").exists()
+
+
+def test_the_report_escapes_every_value():
+    """Autoescape is on for the report template (its name ends in .j2): a string that reaches
+    the page as markup is shown as text."""
+    from hiac_design import default_config
+    from hiac_design.signoff import Check, SignoffReport
+
+    bad = "<script>alert(1)</script>"
+    rep = SignoffReport(checks=[Check(bad, False, None, bad, bad, detail=bad, remedy=bad)],
+                        inputs={}, versions={"x": bad}, config_sha256=bad,
+                        gains={"inertia": 1.0, "damping": 1.0, "stiffness": 1.0,
+                               "reference_stiffness": 1.0, "Lp": 1.0, "Lv": 1.0,
+                               "duty_cycle": 0.5, "duty_cycle_configured": bad, "period": 0.02,
+                               "sample_time": 1e-3, "target": bad,
+                               "environment_stiffness_range": [1.0, 2.0],
+                               "uncertainty_box": {}, "conventions": {}, "tool_version": bad,
+                               "config_sha256": bad},
+                        coverage=[{"item": bad, "assessed": False, "detail": bad}],
+                        config_toml=default_config().to_toml())
+    html = rep.files()["report.html"].decode()
+    assert bad not in html and "&lt;script&gt;" in html
+
+
+def test_a_two_link_key_under_a_urdf_robot_is_refused(capsys):
+    from hiac_design import ParameterError, parse_config
+
+    with pytest.raises(ParameterError, match=r"robot\.start"):
+        parse_config('[robot]\nkind = "urdf"\nstart = [0.1, 0.2]\n')

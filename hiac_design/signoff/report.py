@@ -19,7 +19,7 @@ from importlib import metadata
 from pathlib import Path
 
 from jinja2 import Environment as JinjaEnvironment
-from jinja2 import PackageLoader, select_autoescape
+from jinja2 import PackageLoader
 
 from .._json import to_jsonable
 from ..config import Config
@@ -123,7 +123,8 @@ class SignoffReport:
         out["report.json"] = (json.dumps(to_jsonable(self.to_json()), indent=2,
                                          sort_keys=True) + "\n").encode()
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
-                               autoescape=select_autoescape())
+                               autoescape=True)  # every value is escaped (the
+        # template's name ends in .j2, which select_autoescape would leave unescaped)
         out["report.html"] = env.get_template("report.html.j2").render(
             report=self, checks=[_finite(asdict(c)) for c in self.checks], tables=self.tables,
             gains=signed, units=GAIN_UNITS,
