@@ -17,8 +17,7 @@ import numpy as np
 
 from ..design import Design
 
-__all__ = ["decay_rate", "duty_cycle_remedy", "nearest", "no_alpha_remedy", "range_remedy",
-           "widest_range"]
+__all__ = ["decay_rate", "duty_cycle_remedy", "nearest", "no_alpha_remedy", "widest_range"]
 
 
 def decay_rate(rho: float, period: float) -> float:
@@ -50,14 +49,15 @@ def widest_range(ks: np.ndarray, ok: np.ndarray) -> tuple[float, float] | None:
 
 
 def _alpha_sweep(design: Design, ks: np.ndarray):
-    """ρ (worst stiffness of the range, worst axis) and stability at every duty cycle j/N."""
+    """ρ (worst stiffness of the range, worst axis) at every duty cycle j/N, and stability
+    per (stiffness, duty cycle): one sweep serves every remedy below."""
     from ..stage2.implementation import sweep_implementation
 
     N = design.axes[0].N
     grid = np.arange(N + 1) / N
     res = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": grid})
     rho = np.asarray(res.spectral_radius.max("Gm").values, dtype=float)
-    stable = np.asarray(res.dataset["stable"].all("Gm").values, dtype=bool)
+    stable = np.asarray(res.dataset["stable"].transpose("Gm", "alpha").values, dtype=bool)
     return grid, rho, stable
 
 
@@ -66,7 +66,8 @@ def duty_cycle_remedy(design: Design, ks: np.ndarray, *, min_decay: float | None
     """The duty cycle nearest the chosen one that is stable over the range (and, with
     ``min_decay``, decays at least that fast); failing that, the widest stiffness range the
     chosen α is stable over."""
-    grid, rho, stable = _alpha_sweep(design, ks)
+    grid, rho, stable_k = _alpha_sweep(design, ks)
+    stable = stable_k.all(axis=0)
     delta = design.period
     sigma = np.array([decay_rate(r, delta) for r in rho])
     ok = stable if min_decay is None else stable & (sigma >= min_decay)
@@ -82,16 +83,8 @@ def duty_cycle_remedy(design: Design, ks: np.ndarray, *, min_decay: float | None
                 f"range; the fastest is α = {grid[j]:g} ({sigma[j]:.3g} s⁻¹): lower "
                 f"[signoff] min_decay_rate, shorten [switching] period or retune the inner "
                 f"loop (hiac-design tune)")
-    return range_remedy(design, ks)
-
-
-def range_remedy(design: Design, ks: np.ndarray) -> str:
-    """The widest part of the stiffness range the chosen α is stable over, as a key."""
-    from ..stage2.implementation import sweep_implementation
-
-    res = sweep_implementation(design.axes, grids={"Gm": ks}, alpha=design.alpha)
-    ok = np.asarray(res.dataset["stable"].values, dtype=bool).reshape(-1)
-    w = widest_range(ks, ok)
+    # the chosen α's own column of the same sweep: where in the range it is stable
+    w = widest_range(ks, stable_k[:, int(np.argmin(np.abs(grid - design.alpha_snapped)))])
     if w is None:
         return (f"no duty cycle is stable over the range and α = {design.alpha_snapped:g} is "
                 f"stable nowhere in it: shorten [switching] period or retune the inner loop "

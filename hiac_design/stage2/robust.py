@@ -189,10 +189,6 @@ class BoxSensitivity:
     penalty: np.ndarray           # J2(α*_nominal)/J2(α*_corner) − 1 (inf: α*_nominal unstable)
     derivative: dict[str, float] = field(default_factory=dict)  # dα*/d(quantity), per unit
     ends: dict[str, tuple[float, float]] = field(default_factory=dict)  # α* at low, high
-    # the α of the grid whose worst corner penalty is least (NaN: none is stable at every
-    # corner), and that penalty: the duty cycle to choose when α* is not robust
-    alpha_minimax: float = float("nan")
-    minimax_penalty: float = float("inf")
     alpha_grid: np.ndarray = field(default_factory=lambda: np.zeros(0))
     worst_by_alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per α of grid
 
@@ -247,9 +243,6 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
         best = np.array([np.min(J[r, stable[r]]) if stable[r].any() else np.nan
                          for r in range(J.shape[0])])
         worst = np.where(stable.all(axis=0), np.max(J / best[:, None], axis=0) - 1, np.inf)
-    j_mm = int(np.argmin(worst))
-    a_mm, p_mm = (float(grid[j_mm]), float(worst[j_mm])) if np.isfinite(worst[j_mm]) \
-        else (float("nan"), float("inf"))
     deriv, ends = {}, {}
     for key, r in box.ranges.items():
         if key == "force_sampling":
@@ -260,5 +253,4 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
         ends[key] = (float(a_ends[0]), float(a_ends[1]))
         deriv[key] = float((a_ends[1] - a_ends[0]) / (hi - lo)) if hi > lo else 0.0
     return BoxSensitivity(a_nom, corners, a_corner[1:], penalty, deriv, ends,
-                          alpha_minimax=a_mm, minimax_penalty=p_mm, alpha_grid=grid,
-                          worst_by_alpha=worst)
+                          alpha_grid=grid, worst_by_alpha=worst)
