@@ -31,7 +31,8 @@ for _module, _names in {
                    "NotStabilizingError ParameterError RankConditionError ShapeError "
                    "SolverError",
     ".params": "Adaptation Cost DutyMapSettings Environment Exploration Implementation "
-               "InnerLoop Reference Signoff Switching Target",
+               "InnerLoop Reference Switching Target",
+    ".params_signoff": "Signoff",
     ".stage1.model": "Stage1Model stage1_model",
     ".stage1.lqr": "AreSolution LqrResult TargetImpedance lqr_target solve_are "
                    "target_from_gain",

@@ -30,10 +30,10 @@ from .params import (
     Implementation,
     InnerLoop,
     Reference,
-    Signoff,
     Switching,
     Target,
 )
+from .params_signoff import Signoff
 from .robots.settings import RobotSettings
 
 if sys.version_info >= (3, 11):

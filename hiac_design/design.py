@@ -68,7 +68,8 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
         ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.V[i],
         z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
-        force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant)
+        force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant,
+        force_filter=im.filter_coefficient)
         for i in range(config.n))
     if im.disturbance_force:  # a constant force the controller does not compensate
         axes = tuple(a.with_constant_force(im.disturbance_force) for a in axes)

@@ -246,6 +246,7 @@ NONDEFAULT = """[implementation]
 force_sampling = "after-command"
 controller_substeps = 2
 plant = "semi-implicit-euler"
+force_filter = 0.5
 """
 
 
@@ -259,7 +260,8 @@ def test_every_command_echoes_the_conventions(tmp_path, capsys):
     p = tmp_path / "conv.toml"
     p.write_text(NONDEFAULT)
     want = {"force_sampling": "after-command", "controller_substeps": 2,
-            "plant": "semi-implicit-euler", "desired_integrator": "semi-implicit-euler"}
+            "plant": "semi-implicit-euler", "desired_integrator": "semi-implicit-euler",
+            "force_filter": 0.5}
     for argv in (["cost", "--alpha", "0.5"], ["duty-map"],
                  ["region", "--model", "implementation", "--alpha", "0:1:3",
                   "--delta", "0.01:0.02:2"],

@@ -320,7 +320,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
-                      axis: int = 0, gravity: str = "estimated",
+                      axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
                       progress: str | None = None) -> ArmAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
@@ -361,7 +361,8 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                  noise_std=noise_std,
                  seed=seed, substeps=substeps, controller_substeps=controller_substeps,
-                 force_sampling=force_sampling, gravity=gravity, progress=progress)
+                 force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
+                 progress=progress)
     reasons = list(ctrl.reasons[:R])
     for i in range(R):
         if reasons[i]:

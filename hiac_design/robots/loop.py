@@ -244,13 +244,15 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               axis: int = 0, noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
               controller_substeps: int = 1,
               force_sampling: str = "before-command", gravity: str = "estimated",
-              progress: str | None = None) -> ArmTrace:
+              force_filter: float = 1.0, progress: str | None = None) -> ArmTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
     kinematics); the environment acts along task axis ``axis`` and is at rest at q0.
     The torque is :func:`computed_torque` (``gravity``: what it compensates gravity with; a
     redundant robot gets the operational-space form, its null space held at q0).
+    ``force_filter``: the coefficient a of the first-order filter y_k = a F̂_k + (1 − a) y_k−1
+    on the delayed, noisy force (1: none); its past output starts at the force at rest.
     ``progress``: a label for a progress bar on stderr (tqdm), or None for none.
     """
     k_e = np.asarray(stiffness, dtype=float)
@@ -270,6 +272,10 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                              "(the force would be an input of the command it results from); "
                              "give a delay of at least 1 sample",
                              parameter="implementation.force_delay_samples")
+    a_f = float(force_filter)
+    if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
+        raise ParameterError(f"must be in (0, 1] (1: no filter), got {force_filter!r}",
+                             parameter="implementation.force_filter")
     if M < 1 or substeps < 1 or substeps % M:
         raise ParameterError(f"the plant's {substeps} RK4 steps per t_s must be a multiple of "
                              f"controller_substeps = {M}",
@@ -297,7 +303,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     hr = h / n_rk
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
     taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))
-    history = None
+    history = filtered = None
     alive = np.ones(R, dtype=bool)
 
     hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
@@ -313,9 +319,13 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
             Fe = force(q, qd, tau)  # before-command: at t_k⁻, the torque of the last interval
             if history is None:  # samples before k = 0: the force at rest, no command yet
                 history = np.tile(Fe[:, None], (1, max(d, 1)))
+                filtered = np.zeros((R, nt))
+                filtered[:, axis] = Fe
             F_meas = history[:, d - 1] if d else Fe
             F_hat = np.column_stack([noise_std * draw() for _ in range(nt)])  # axis by axis
             F_hat[:, axis] += F_meas
+            if a_f < 1.0:  # the controller's force filter, every axis
+                F_hat = filtered = a_f * F_hat + (1.0 - a_f) * filtered
             exp[:, k] = controller.expected(k)
             Jn_noise = noise_std * draw(nt, n)
             for s in range(M):

@@ -228,7 +228,8 @@ class RobotSetup:
             noise_std=self.noise_std if noise else 0.0,
             seed=self.seed if seed is None else int(seed),
             substeps=default_substeps(self.robot, M), controller_substeps=M,
-            force_sampling=a.force_sampling, gravity=self.gravity, executor=executor,
+            force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
+            executor=executor,
             chunk_size=chunk_size, progress=progress if executor is None else None)
 
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
@@ -246,7 +247,8 @@ class RobotSetup:
             force_delay_samples=a.d, horizon=horizon, q0=self.q0, axis=self.axis,
             noise_std=self.noise_std, seed=self.seed if seed is None else int(seed),
             controller_substeps=M, force_sampling=a.force_sampling,
-            substeps=default_substeps(self.robot, M), gravity=self.gravity, progress=progress)
+            substeps=default_substeps(self.robot, M), gravity=self.gravity,
+            force_filter=a.force_filter, progress=progress)
 
 
 def _near(robot, seed, position, tol: float = 0.05) -> bool:

@@ -128,7 +128,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
                       executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
-                      progress: str | None = None) -> RobotRuns:
+                      force_filter: float = 1.0, progress: str | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
 
     ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
@@ -145,6 +145,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
     controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
+    force_filter : the coefficient a of the controller's force filter (1: none).
     gravity : "estimated" or "exact", what the computed torque compensates gravity with.
     progress : a label for a progress bar on stderr, or None.
     chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
@@ -163,7 +164,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                         horizon=horizon, reference=reference, start=start,
                         noise_std=noise_std, seed=seed, substeps=substeps,
                         controller_substeps=controller_substeps,
-                        force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity)
+                        force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity,
+                        force_filter=force_filter)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -210,7 +212,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                    environment_damping=environment_damping, sample_time=ts, samples=K,
                    force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                    noise_std=noise_std, seed=seed, substeps=substeps, controller_substeps=M,
-                   force_sampling=force_sampling, gravity=gravity, progress=progress)
+                   force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
+                   progress=progress)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, axis] - xr
@@ -227,7 +230,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       "force_delay_samples": int(force_delay_samples), "substeps": substeps,
                       "controller_substeps": M, "force_sampling": force_sampling,
                       "noise_std": noise_std, "seed": seed, "start": tuple(start),
-                      "gravity": gravity},
+                      "gravity": gravity, "force_filter": float(force_filter)},
                      axis, tuple(arm.task_axes))
 
 

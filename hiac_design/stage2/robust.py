@@ -118,8 +118,7 @@ def _rho(axes: list[AxisModel], alpha: float) -> np.ndarray:
     out = np.empty(len(axes))
     groups: dict[tuple, list[int]] = {}
     for i, a in enumerate(axes):
-        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.N, a.Ur.shape[0]),
-                          []).append(i)
+        groups.setdefault(a.batch_key, []).append(i)
     for idx in groups.values():
         out[idx] = spectral_radius_batch([axes[i] for i in idx], [alpha])[:, 0]
     return out
@@ -212,8 +211,7 @@ def _alpha_star(models: list[AxisModel], horizon: float, tol: float):
     V = np.empty((len(models), N + 1), dtype=np.int8)
     groups: dict[tuple, list[int]] = {}
     for i, a in enumerate(models):
-        groups.setdefault((a.d, a.force_sampling, a.plant, a.substeps, a.Ur.shape[0]),
-                          []).append(i)
+        groups.setdefault(a.batch_key, []).append(i)
     for idx in groups.values():
         ev = evaluate_batch([models[i] for i in idx], grid, horizon, tol=tol)
         J[idx], V[idx] = ev.J2, ev.verdict

@@ -221,7 +221,7 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
     cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
     snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
-    D_est, nb_est = 7 + a0.d + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
+    D_est, nb_est = 2 + a0.state_dim + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
     check_memory(8 * (2 * (N + 1) * nb_est * D_est ** 2
                       + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
                  what="the period maps", parameter="implementation.force_delay_samples")
@@ -231,7 +231,7 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     B, D, _ = G_imp.shape
     A = len(snapped)
     q = a0.Ur.shape[0]
-    T = tracking_transform(a0.d, q)
+    T = tracking_transform(a0.d, q, filter_states=a0.filter_states)
     ie = S + q  # ε = x − x_ref
     # (BLAS is several times faster on contiguous operands; the copies keep every product so.)
     GT_imp = np.swapaxes(similarity_unimodular(G_imp, T), 1, 2).copy()

@@ -38,6 +38,7 @@ class _LoopState:
     xd_dot: float
     Fc_prev: float
     history: list[float]  # F_e,k−1 … F_e,k−d (newest first)
+    filtered: float = 0.0  # the force filter's last output y_k−1 (used only with a filter)
 
 
 class _Loop:
@@ -107,6 +108,8 @@ class _Loop:
         a, h = self.axis, self.h
         w = self.dist(z)  # held over the sample (constant states of z only)
         F_hat = st.history[-1] if a.d else Fe  # F_e,k−d
+        if a.force_filter < 1.0:  # the first-order filter on the delayed force
+            F_hat = a.force_filter * F_hat + (1.0 - a.force_filter) * st.filtered
         x, xdot, xd, xd_dot = st.x, st.xdot, st.xd, st.xd_dot
         Fc_first = Fc = 0.0
         for s in range(self.M):
@@ -149,7 +152,7 @@ class _Loop:
         if a.force_sampling == "after-command":
             Fe = self.measure_force(st.x, st.xdot, Fc_first + w)  # state at t_k, command of t_k
         history = ([Fe, *st.history[:-1]]) if a.d else []
-        return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history)
+        return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history, float(F_hat))
 
 
 def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
@@ -161,7 +164,7 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
     its exact map; with Coulomb friction f_c·sign(ẋ) (the nonlinear cross-check) by
     ``substeps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
     to the measured force. Force samples before k = 0 equal the force at rest before the
-    first command, F_e(0⁻) with F_c = 0.
+    first command, F_e(0⁻) with F_c = 0, and so does the force filter's past output.
     """
     alpha, Ni = snap_alpha(alpha, axis.N)
     K = samples_per(horizon, axis.ts, name="cost.horizon")
@@ -182,6 +185,7 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
               if before or k == 0 else None)
         if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
+            st.filtered = Fe
             Fe = Fe if before else None
         xs[k], xrefs[k] = st.x, refstate[0]
         J2 += 0.5 * axis.ts * (st.x - refstate[0]) ** 2  # cost (60) on samples
@@ -204,11 +208,14 @@ def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
     cols = []
     for j in range(S):
         u = np.eye(S)[j]
-        st = _LoopState(u[0], u[1], u[2], u[3], u[4], list(u[5:]))
+        d = axis.d
+        st = _LoopState(u[0], u[1], u[2], u[3], u[4], list(u[5:5 + d]),
+                        float(u[5 + d]) if axis.filter_states else 0.0)
         for k in range(axis.N):
             Fe = loop.measure_force(st.x, st.xdot, st.Fc_prev) if before else None
             st = loop.step(st, Fe, z, impedance=k < Ni)
-        cols.append([st.x, st.xdot, st.xd, st.xd_dot, st.Fc_prev, *st.history])
+        cols.append([st.x, st.xdot, st.xd, st.xd_dot, st.Fc_prev, *st.history,
+                     *([st.filtered] if axis.filter_states else [])])
     return np.array(cols).T
 
 

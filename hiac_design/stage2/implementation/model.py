@@ -13,9 +13,10 @@ zero-order hold:
 - reference x0 = V_r z, ż = U_r z, sampled exactly; ideal x_ref the exact solution of (38).
 
 The closed loop is linear and N-periodic. With the augmented state
-X = [x, ẋ, xd, ẋd, F_c,k−1, F_e,k−1 … F_e,k−d, z, x_ref, ẋ_ref] it is X_{k+1} = G_k X_k with
-G_k ∈ {G_imp, G_adm} (:func:`sample_maps`); the first S = 5 + d entries are the homogeneous
-loop whose period map decides stability. :mod:`.loop` runs the same controller sample by
+X = [x, ẋ, xd, ẋd, F_c,k−1, F_e,k−1 … F_e,k−d, (y_k−1), z, x_ref, ẋ_ref] it is X_{k+1} = G_k X_k
+with G_k ∈ {G_imp, G_adm} (:func:`sample_maps`); y is the force filter's output where there is
+one (F̂ is then y_k = a F_e,k−d + (1 − a) y_k−1); the first S = 5 + d (+ 1) entries are the
+homogeneous loop whose period map decides stability. :mod:`.loop` runs the same controller sample by
 sample (the reference), :mod:`.evaluator` computes J2 and ρ from these maps (fast, exact).
 """
 
@@ -75,6 +76,9 @@ class AxisModel:
     # plant input from the exosystem, F = F_c + W_z z: a force the controller does not
     # compensate (a constant one is a constant state of z; see with_constant_force)
     Wz: np.ndarray | None = None
+    # first-order force filter y_k = a F̂_k + (1 − a) y_k−1 on the delayed force (a = 1: none;
+    # ros2_controllers' ft_sensor.filter_coefficient, libfranka's low-pass by its cutoff)
+    force_filter: float = 1.0
 
     def __post_init__(self) -> None:
         if self.Wz is not None:
@@ -109,11 +113,28 @@ class AxisModel:
             raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
         if self.mhat <= 0:
             raise ParameterError("must be > 0", parameter="implementation.inertia_estimate")
+        a = self.force_filter
+        if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
+            raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
+                                 parameter="implementation.force_filter")
+
+    @property
+    def filter_states(self) -> int:
+        """1 with a force filter (its output y_k−1 is a state of the loop), else 0."""
+        return int(self.force_filter < 1.0)
+
+    @property
+    def batch_key(self) -> tuple:
+        """What axes batched into one :func:`sample_maps` call must share: d, N, t_s, the
+        reference's dimension, the conventions and whether there is a force filter."""
+        return (self.d, self.N, self.ts, self.Ur.shape[0], self.integrator, self.force_sampling,
+                self.substeps, self.plant, self.filter_states)
 
     @property
     def state_dim(self) -> int:
-        """Dimension of the homogeneous loop state [x, ẋ, xd, ẋd, F_c,k−1, d force samples]."""
-        return 5 + self.d
+        """Dimension of the homogeneous loop state [x, ẋ, xd, ẋd, F_c,k−1, d force samples,
+        the filter's output y_k−1 where there is a filter]."""
+        return 5 + self.d + self.filter_states
 
     def with_(self, **changes) -> AxisModel:
         return replace(self, **changes)
@@ -214,21 +235,20 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     """
     a0 = axes[0]
     d, q, ts, M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
-    shared = (a0.d, a0.N, a0.ts, q, a0.integrator, a0.force_sampling, a0.substeps, a0.plant)
     for a in axes:
-        if (a.d, a.N, a.ts, a.Ur.shape[0], a.integrator, a.force_sampling, a.substeps,
-                a.plant) != shared:
+        if a.batch_key != a0.batch_key:
             raise ParameterError("a batch must share d, N, t_s, the reference and the "
-                                 "conventions", parameter="batch")
+                                 "conventions (a force filter or none)", parameter="batch")
     B = len(axes)
-    S = 5 + d
+    nf = a0.filter_states
+    S = 5 + d + nf
     D = S + q + 2
     check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
                  parameter="implementation.force_delay_samples")
     iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
     h = ts / M
     g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",
-                                               "Kd", "Kd_ref", "Lp", "Lv")}
+                                               "Kd", "Kd_ref", "Lp", "Lv", "force_filter")}
     Mt = g["m"] + g["Hm"]
     Ur = np.stack([a.Ur for a in axes])
     Vr = np.stack([a.Vr for a in axes])
@@ -270,6 +290,8 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     f_before = force(x_rows[0], x_rows[1], unit(FC))  # state at t_k, input of t_{k−1}
     # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
     fhat = f_before if d == 0 else unit(5 + d - 1)
+    if nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
+        fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(5 + d)
 
     def law(x, xv, p, pv, x0, impedance: bool):
         """The controller at one evaluation: (F_c, desired acceleration a)."""
@@ -336,6 +358,8 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
                        else force(x_rows[0], x_rows[1], fc_first))  # after the command of t_k
             for j in range(1, d):
                 G[:, 5 + j, 5 + j - 1] = 1.0
+        if nf:
+            G[:, 5 + d] = fhat
         G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
         G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
         G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
@@ -345,7 +369,8 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
 
 
 def initial_state(axes: list[AxisModel]) -> np.ndarray:
-    """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, z0, x_ref = x."""
+    """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, the filter's
+    y_−1 = F_e,0 (it has seen the force at rest), z0, x_ref = x."""
     a0 = axes[0]
     g = {k: _stack(axes, k) for k in ("m", "Hm", "Gm", "x_init")}
     x = g["x_init"]
@@ -354,10 +379,11 @@ def initial_state(axes: list[AxisModel]) -> np.ndarray:
            - g["Hm"] / (g["m"] + g["Hm"]) * dist)
     z0 = np.stack([a.z0 for a in axes])
     zero = np.zeros_like(x)
-    return np.column_stack([x, zero, x, zero, zero, *([fe0] * a0.d), z0, x, zero])
+    return np.column_stack([x, zero, x, zero, zero, *([fe0] * (a0.d + a0.filter_states)), z0,
+                            x, zero])
 
 
-def tracking_transform(d: int, q: int) -> np.ndarray:
+def tracking_transform(d: int, q: int, *, filter_states: int = 0) -> np.ndarray:
     """T from the augmented state of :func:`sample_maps` to the *tracking coordinates*.
 
     [x, ẋ, xd, ẋd, F_c,k−1, F_e history, z, x_ref, ẋ_ref] becomes
@@ -367,7 +393,7 @@ def tracking_transform(d: int, q: int) -> np.ndarray:
     (Ψ², Ψ⁴, …) commit those cancellations again (~1e-9 relative on J2). In these coordinates
     the small quantities are states of their own. T is integer and an involution (T² = I).
     """
-    S = 5 + d
+    S = 5 + d + filter_states
     D = S + q + 2
     T = np.eye(D)
     T[2, 0] = T[3, 1] = 1.0

@@ -123,7 +123,8 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
 
 def _conventions(axis: AxisModel) -> dict[str, object]:
     return {"force_sampling": axis.force_sampling, "controller_substeps": axis.substeps,
-            "plant": axis.plant, "desired_integrator": axis.integrator}
+            "plant": axis.plant, "desired_integrator": axis.integrator,
+            "force_filter": axis.force_filter}
 
 
 def _inner(dims) -> list[str]:
@@ -135,7 +136,7 @@ def _estimate(base: AxisModel, dims, coords, Ns, alphas) -> tuple[float, int]:
     inner = int(np.prod([len(coords[k]) for k in _inner(dims)]))
     delays = [int(v) for v in coords["d"]] if "d" in coords else [base.d]
     periods = sorted(set(Ns.values())) or [base.N]
-    S = 5 + max(delays)
+    S = base.state_dim - base.d + max(delays)
     tables = 2 * (max(periods) + 1) * inner * S * S * 8
     maps = inner * len(alphas) * S * S * 8 * 2  # one period's maps and their eigen-work
     points = inner * len(alphas) * len(periods) * len(delays)
