@@ -15,6 +15,7 @@ nav:
   - ADP: adp.md
   - Benchmarks: benchmarks.md
   - Models: models.md
+  - Your controller: controllers.md
   - Code organisation: architecture.md
   - Reference:
       - Configuration: reference/configuration.md

@@ -139,6 +139,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="node name of the ROS 2 parameter file gains.yaml")
     p.add_argument("--samples", default=None, metavar="LOG.csv",
                    help="sign off the target learned from this log (k_e by (61), α = α*)")
+    p = add("export", "sign off and write one controller's parameter file")
+    p.add_argument("--to", required=True,
+                   choices=("hiac", "ros2-admittance", "cartesian-impedance"),
+                   help="hiac (the toolbox's HIAC node), ros2-admittance (ros2_controllers' "
+                        "admittance_controller, the alpha = 1 loop) or cartesian-impedance "
+                        "(a Franka-style Cartesian impedance controller)")
+    p.add_argument("-o", "--output", required=True, help="the YAML file to write")
+    p.add_argument("--ros-node", default=None,
+                   help="node name in the file (default: the controller's own)")
+    p.add_argument("--samples", default=None, metavar="LOG.csv",
+                   help="sign off the target learned from this log (k_e by (61), α = α*)")
     return parser
 
 

@@ -18,7 +18,7 @@ import pytest
 from hiac_design.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = (ROOT / "README.md", ROOT / "docs" / "user-guide.md")
+SOURCES = (ROOT / "README.md", ROOT / "docs" / "user-guide.md", ROOT / "docs" / "controllers.md")
 
 
 def _commands() -> list[tuple[str, list[str]]]:

@@ -131,3 +131,28 @@ def test_a_filter_on_the_arm_agrees_with_the_linear_model():
                                   target=cfg.target)
     both = np.isfinite(v.J2_robot) & np.isfinite(plain.J2_robot)
     assert both.any() and np.max(np.abs(v.J2_robot[both] / plain.J2_robot[both] - 1)) > 0.05
+
+
+def test_the_docs_filter_table_matches_the_computation():
+    """docs/controllers.md's table of how the filter moves α* and ρ, recomputed: α* (the
+    stable minimum of J2 over 2 s), ρ at α = 1, and the largest stable α at k_e = 1000."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text()
+    rows = re.findall(r"^\| ([\d.]+)(?: \([^)]*\))? \| ([\d.]+), ([\d.]+) \| ([\d.]+), ([\d.]+) "
+                      r"\| ([\d.]+), ([\d.]+) \|$", text, flags=re.M)
+    assert len(rows) == 4
+    cfg = default_config()
+    base = resolve(cfg).axes[0]
+    alphas = np.arange(21) / 20
+    for row in rows:
+        a, (s1, r1, s2, r2, s3, top) = float(row[0]), map(float, row[1:])
+        axes = lqr_axes(cfg.environment, cfg.adaptation, base.with_(force_filter=a),
+                        [20.0, 150.0, 1000.0])
+        ev = evaluate_batch(axes, alphas, 2.0)
+        best = [alphas[int(np.nanargmin(ev.J2[i]))] for i in range(3)]
+        assert best == [s1, s2, s3], a
+        assert ev.spectral_radius[0, -1] == pytest.approx(r1, abs=5e-4)
+        assert ev.spectral_radius[1, -1] == pytest.approx(r2, abs=5e-4)
+        assert alphas[np.isfinite(ev.J2[2])].max() == top

@@ -137,6 +137,12 @@ class RobotSetup:
         return str(getattr(self.robot, "frame", "end effector"))
 
     @property
+    def base_frame(self) -> str | None:
+        """The URDF's root link (the controller's base frame); None for the two-link arm,
+        which has no description."""
+        return getattr(self.robot, "base_frame", None)
+
+    @property
     def start_position(self) -> np.ndarray:
         return np.asarray(self.robot.position(self.q0), dtype=float)
 

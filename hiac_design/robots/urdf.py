@@ -143,6 +143,15 @@ class UrdfRobot:
     # --- the robot interface ---------------------------------------------------------------
 
     @property
+    def base_frame(self) -> str:
+        """The robot's root link (the first body fixed to the world), e.g. ``panda_link0``."""
+        pin, model = self._m["pin"], self._m["model"]
+        for f in model.frames:
+            if f.parentJoint == 0 and f.type == pin.FrameType.BODY:
+                return str(f.name)
+        return "universe"
+
+    @property
     def dof(self) -> int:
         return int(self._m["model"].nv)
 

@@ -2,7 +2,9 @@
 
 - :mod:`.checks` — the checks (stage 1, ADP, stage 2, the uncertainty box);
 - :mod:`.report` — the report object, ``run_signoff`` and the written report;
-- :mod:`.export` — the signed gains and their exports (JSON, ROS 2 YAML).
+- :mod:`.export` — the signed gains;
+- :mod:`.controllers` — their files for the controllers people run (the toolbox's HIAC node,
+  ros2_controllers' admittance_controller, a Franka-style Cartesian impedance controller).
 """
 
 from .checks import (
@@ -14,9 +16,10 @@ from .checks import (
     Check,
     not_applicable,
 )
-from .export import gains, ros2_parameters
+from .controllers import export_file
+from .export import gains
 from .report import SignoffReport, run_signoff
 
 __all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "GRID_POINTS", "TARGET_GAP_LIMIT",
-           "Check", "SignoffReport", "gains", "not_applicable", "ros2_parameters",
+           "Check", "SignoffReport", "export_file", "gains", "not_applicable",
            "run_signoff"]

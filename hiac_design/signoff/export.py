@@ -1,11 +1,10 @@
-"""The signed gains, and their export as a ROS 2 parameter file.
+"""The signed gains (what a sign-off signs; :mod:`.controllers` writes them as files).
 
 :func:`gains` is what a sign-off signs: the target impedance (27) (H_d, C_d, K_d, K'_d), the
 inner-loop gains L_p, L_v, the duty cycle as it runs (resolved and snapped, also when the
 configuration says "optimal"), the switching period and the sample time — with what they
 were signed for (the environment-stiffness range, the uncertainty box, the conventions), the
-tool version and the configuration digest. :func:`ros2_parameters` writes them as a ROS 2
-parameter file (``<node>: ros__parameters: …``) by PyYAML.
+tool version and the configuration digest.
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ import numpy as np
 
 from ..design import Design
 
-__all__ = ["check_node_name", "gains", "ros2_parameters", "signed_line"]
+__all__ = ["check_node_name", "gains", "signed_line"]
 
 GAIN_KEYS = ("inertia", "damping", "stiffness", "reference_stiffness", "Lp", "Lv",
              "duty_cycle", "period", "sample_time")
@@ -75,32 +74,3 @@ def signed_line(signed: dict) -> str:
     if signed.get("signed_off"):
         return f"HIAC gains signed off by {tool} ({verdicts})"
     return f"HIAC gains assessed by {tool}, NOT signed off ({verdicts}; see report.json)"
-
-
-def ros2_parameters(signed: dict, *, node_name: str = "hiac_controller") -> str:
-    """A ROS 2 parameter file of the signed gains for node ``node_name``.
-
-    Matrices are flattened row-major with their dimension (``<name>_rows``) beside them, since
-    ROS 2 parameters are scalars or flat arrays; the digest and version are strings.
-    """
-    import yaml
-
-    check_node_name(node_name)
-    params: dict = {}
-    for k in GAIN_KEYS:
-        v = signed[k]
-        if v is None:
-            continue  # no such gain (e.g. no stable duty cycle): the file does not invent one
-        if isinstance(v, list):
-            params[k] = [float(x) for x in np.asarray(v, dtype=float).ravel()]
-            params[f"{k}_rows"] = len(v)
-        else:
-            params[k] = float(v)
-    params["config_sha256"] = signed["config_sha256"]
-    params["tool_version"] = signed["tool_version"]
-    params["signed_off"] = bool(signed.get("signed_off", False))
-    verdict = signed.get("verdict")
-    for k, v in (verdict or {}).items():
-        params[f"verdict_{k}"] = v
-    header = f"# {signed_line(signed)}\n# configuration SHA-256 {signed['config_sha256']}\n"
-    return header + yaml.safe_dump({node_name: {"ros__parameters": params}}, sort_keys=False)

@@ -47,6 +47,7 @@ class SignoffReport:
     uncertainty_box: dict = field(default_factory=dict)  # key → {range, source}
     coverage: list[dict] = field(default_factory=list)  # {item, assessed, detail}
     log: dict | None = None  # the log the target was learned from (path, SHA-256, span, …)
+    controller: dict = field(default_factory=dict)  # what the exports need (controllers.py)
 
     @property
     def verdict(self) -> dict[str, str]:
@@ -108,17 +109,30 @@ class SignoffReport:
             "tables": self.tables,
             "robot": self.robot,
             "uncertainty_box": self.uncertainty_box,
+            "controller": self.controller,
+            "exports": self.exports(),
         })
+
+    def exports(self, *, node_name: str | None = None) -> list[dict]:
+        """The controller files beside the report: {kind, file, written, reason}."""
+        from .controllers import export_files
+
+        return [{"kind": k, "file": f, "written": text is not None, "reason": why or None}
+                for k, (f, text, why) in export_files(self.signed_gains, self.controller,
+                                                       node_name=node_name).items()]
 
     def files(self, *, node_name: str = "hiac_controller") -> dict[str, bytes]:
         """Every file of the written report: name → content."""
-        from .export import ros2_parameters
+        from .controllers import export_files
 
         out = {fname: png for fname, _, png in self.figures}
         signed = self.signed_gains
         out["gains.json"] = (json.dumps(to_jsonable(signed), indent=2, sort_keys=True)
                              + "\n").encode()
-        out["gains.yaml"] = ros2_parameters(signed, node_name=node_name).encode()
+        for fname, text, _ in export_files(signed, self.controller,
+                                           node_name=node_name).values():
+            if text is not None:  # a controller that cannot carry the gains: see "exports"
+                out[fname] = text.encode()
         out["config.toml"] = self.config_toml.encode()
         out["report.json"] = (json.dumps(to_jsonable(self.to_json()), indent=2,
                                          sort_keys=True) + "\n").encode()
@@ -127,14 +141,16 @@ class SignoffReport:
         # template's name ends in .j2, which select_autoescape would leave unescaped)
         out["report.html"] = env.get_template("report.html.j2").render(
             report=self, checks=[_finite(asdict(c)) for c in self.checks], tables=self.tables,
-            gains=signed, units=GAIN_UNITS,
+            gains=signed, units=GAIN_UNITS, exports=self.exports(node_name=node_name),
+            controller=self.controller,
             figures=[(f, cap) for f, cap, _ in self.figures]).encode()
         return out
 
     def write(self, directory: str | Path, *, node_name: str = "hiac_controller"
               ) -> tuple[Path, Path]:
-        """Write the report, its figures and the exports (gains.json, gains.yaml as a ROS 2
-        parameter file for node ``node_name``, config.toml) as the folder ``directory``.
+        """Write the report, its figures and the exports (gains.json, config.toml and the
+        controller files of :mod:`.controllers`: gains.yaml for the HIAC node ``node_name``,
+        ros2_admittance.yaml, cartesian_impedance.yaml) as the folder ``directory``.
 
         Atomic (:func:`hiac_design._outputs.write_folder`): an interrupted or failed write
         leaves the previous report, never a mix; the user's own files in the folder stay,
@@ -183,6 +199,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     from tqdm import tqdm
 
     from ..design import resolve
+    from .controllers import controller_context
     from .export import gains
 
     checks: list[Check] = []
@@ -212,7 +229,8 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
                          coverage=coverage(design, checks, info),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
-                         gains=gains(design), config_toml=cfg.to_toml())
+                         gains=gains(design), config_toml=cfg.to_toml(),
+                         controller=controller_context(design))
 
 
 def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
