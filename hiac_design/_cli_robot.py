@@ -83,6 +83,7 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     r = setup.adapt(ad, env, design.axes[0], horizon=horizon,
                     progress=f"Algorithm 1 on the {setup.name}")
     res = r.results[0]
+    trust = r.trust(0)
     payload = {**setup.describe(), "environment_stiffness": float(r.stiffness[0]),
                "learned": res is not None, "reason": r.reasons[0] or None,
                "K": res.K if res is not None else None, "K_lqr": r.K_lqr,
@@ -91,17 +92,33 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                "rank": res.rank if res is not None else None, "t_l": r.t_l[0],
                "transition_time": r.transition_time, "horizon": horizon,
                "max_excursion": float(abs(r.x[0]).max()),
-               "target": r.target(0), "noise_std": setup.noise_std, "seed": setup.seed}
+               "target": r.target(0), "noise_std": setup.noise_std, "seed": setup.seed,
+               "trust": None if trust is None else trust.to_dict(), "effects": None}
     if res is None:
         text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
-    else:
-        text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: "
-                f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
-                f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
-                f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}")
+        _emit(args, payload, text)
+        return EXIT_FAILED
+    text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: "
+            f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
+            f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
+            f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}\n  {trust.verdict}")
+    if not trust.trustworthy:  # what breaks it, measured one effect at a time
+        from .robots.stage1_effects import effects_one_at_a_time, largest
+
+        effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon)
+        worst = largest(effects)
+        payload["effects"] = effects
+        payload["largest_contributor"] = worst["effect"]
+        rows = "\n".join(
+            f"    {e['effect']:45s} error "
+            + ("—" if e["relative_error"] is None else f"{e['relative_error']:.3g}")
+            + ", spread " + ("—" if e["spread"] is None else f"{e['spread']:.3g}")
+            for e in effects)
+        text += (f"\n  NOT TRUSTWORTHY; measured one effect at a time (error to K*, spread):"
+                 f"\n{rows}\n  largest contributor: {worst['effect']}")
     _emit(args, payload, text)
-    return EXIT_OK if res is not None else EXIT_FAILED
+    return EXIT_OK if trust.trustworthy else EXIT_FAILED
 
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:

@@ -291,7 +291,7 @@ def _log_payload(lg) -> dict[str, Any]:
             "environment_stiffness_spread": (lg.environment_stiffness_spread[:, 0, 0] if one
                                              else lg.environment_stiffness_spread),
             "bootstrap_failures": lg.bootstrap_failures, "samples": lg.samples,
-            "sample_time": lg.sample_time}
+            "sample_time": lg.sample_time, "trust": lg.trust.to_dict()}
 
 
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
@@ -314,12 +314,18 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
                 + (f"{ke:.6g} N/m (bootstrap 5–95 %: {lo:.6g} … {hi:.6g})" if lo is not None
                    else _fmt(ke))
                 + f"\n  against the configured environment's LQR: ‖K − K*‖/‖K*‖ = "
-                  f"{lg.relative_error:.3e}")
+                  f"{lg.relative_error:.3e}\n  {lg.trust.verdict}")
         _emit(args, payload, text)
-        return EXIT_OK
+        return EXIT_OK if lg.trust.trustworthy else EXIT_FAILED
+
+    from .stage1.model import stage1_model
+    from .stage1.trust import assess
 
     res = adapt_impedance(cfg.environment, cfg.adaptation)
+    trust = assess(res.data, res.result, cfg.adaptation,
+                   stage1_model(cfg.environment, cfg.adaptation).Q, n=cfg.n)
     payload = {"K": res.result.K, "K_lqr": res.K_lqr, "relative_error": res.relative_error,
+               "trust": trust.to_dict(),
                "iterations": list(res.result.iterations), "rank": res.result.rank,
                "target": res.target.to_dict(), "kleinman_error": res.kleinman_error,
                "transition_hurwitz": res.transition_hurwitz,
@@ -327,9 +333,9 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     text = (f"ADP (Algorithm 1): {len(res.result.iterations) - 1} iterations, rank "
             f"{res.result.rank}\n  K     = {_fmt(res.result.K)}\n  K_lqr = {_fmt(res.K_lqr)}\n"
             f"  ‖K − K*‖/‖K*‖ = {res.relative_error:.3e}; transition Hurwitz: "
-            f"{res.transition_hurwitz}")
+            f"{res.transition_hurwitz}\n  {trust.verdict}")
     _emit(args, payload, text)
-    return EXIT_OK
+    return EXIT_OK if trust.trustworthy else EXIT_FAILED
 
 
 def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:

@@ -99,7 +99,7 @@ def test_signoff_from_a_log_signs_the_learned_target_at_its_alpha_star(tmp_path,
     assert "ADP against LQR (Algorithm 1)" not in names
     adp = names["ADP on the log against the LQR of the environment it implies"]
     assert adp["passed"] is True and adp["value"] < 0.05
-    assert names["k_e and K from the log: bootstrap spread"]["passed"] is True
+    assert names["k_e and K from the log: spread (bootstrap, halves)"]["passed"] is True
     html = (tmp_path / "r" / "report.html").read_text()
     assert want in html and "learned from the log" in html
     g = report["gains"]

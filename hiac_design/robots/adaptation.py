@@ -71,6 +71,19 @@ class ArmAdaptation:
     K_lqr: np.ndarray              # (R, m)
     virtual_inertia: float
     V: np.ndarray
+    data: tuple = ()               # the data (13) each run learned from (None: not learned)
+    adaptation: Adaptation | None = None
+    Q: np.ndarray | None = None    # the weight (24) the runs learned with
+
+    def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
+        """How far run i's learned K can be trusted from its data alone
+        (:func:`~hiac_design.stage1.trust.assess`); None where it learned nothing."""
+        from ..stage1.trust import assess
+
+        if self.results[i] is None or not self.data or self.data[i] is None:
+            return None
+        return assess(self.data[i], self.results[i], self.adaptation, self.Q, n=1,
+                      bootstrap=bootstrap, seed=seed)
 
     @property
     def learned(self) -> np.ndarray:
@@ -237,6 +250,7 @@ class _Adaptive:
         self.v_tl = np.zeros(self.R)
         self.Kk = self.gain0.copy()  # the learned gain of each run (K0 until learned)
         self.results = [None] * self.R
+        self.data = [None] * self.R
         self.reasons = [""] * self.R
         self.stop = np.zeros(self.R, dtype=bool)  # exploration ended (learned or failed)
 
@@ -258,7 +272,7 @@ class _Adaptive:
             self.reasons[i] = str(exc)
             self.stop[i] = True
             return True
-        self.results[i] = res
+        self.results[i], self.data[i] = res, data
         self.Kk[i] = res.K[0]
         self.t_l[i] = k * self.ts
         self.stop[i] = True
@@ -380,7 +394,9 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     return ArmAdaptation(ks, tr.t, x0, tr.x[:R, :, axis], tr.x[R:, :, axis], tr.force[:R],
                          tr.torque[:R], ctrl.gain[:R], ctrl.t_l[:R], float(ad.transition_time),
                          results, tuple(reasons), K_lqr, float(ad.virtual_inertia[0, 0]),
-                         np.asarray(ad.V[0], dtype=float))
+                         np.asarray(ad.V[0], dtype=float),
+                         tuple(d if results[i] is not None else None
+                               for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q)
 
 
 adapt_on_two_link = adapt_on_robot  # the arm's name for it (the arm is the default robot)

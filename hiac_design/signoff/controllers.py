@@ -260,6 +260,9 @@ def export_files(signed: dict, ctx: dict, *, node_name: str | None = None
     """Every export beside a report: kind → (file name, text or None, why not written).
     ``node_name`` names the HIAC node only (the controllers keep their own)."""
     out = {}
+    if not ctx:  # a report built by hand, without run_signoff's controller context
+        return {k: (FILES[k], None, "no controller context (the report was not made by "
+                    "run_signoff)") for k in KINDS}
     for kind in KINDS:
         try:
             text = export_file(kind, signed, ctx,

@@ -8,7 +8,8 @@ of k_e and of K, and its ADP checks are on the log's data:
 
 - the learned K against the LQR gain of the environment (61) reads off it (the learned C_d
   and K'_d must be those the ARE gives for that k_e; K_d agrees by construction);
-- the bootstrap spread of k_e and of K: above :data:`SPREAD_LIMIT` the log does not pin the
+- the spread of k_e and of K (:mod:`hiac_design.stage1.trust`: the bootstrap, and K on the
+  even against the odd intervals): above :data:`SPREAD_LIMIT` the log does not pin the
   environment down and α* rests on a guess.
 """
 
@@ -21,12 +22,11 @@ import numpy as np
 
 from ..config import Config
 from ..params import Switching, Target
+from ..stage1.trust import SPREAD_LIMIT  # the one limit of stage 1's trust
 from .checks import Check
 
 __all__ = ["SPREAD_LIMIT", "log_checks", "signoff_config_from_log"]
 
-# the 5–95 % bootstrap width of k_e and of K (relative) above which the log is not trusted
-SPREAD_LIMIT = 0.05
 # the learned K against the LQR gain of the environment it implies (relative)
 LOG_ADP_LIMIT = 0.05
 
@@ -51,7 +51,7 @@ def signoff_config_from_log(cfg: Config, path: str | Path):
         "environment_stiffness_spread": lg.environment_stiffness_spread[:, 0, 0] if one
         else lg.environment_stiffness_spread,
         "K_spread": lg.K_spread, "relative_spread": lg.spread(),
-        "bootstrap_failures": lg.bootstrap_failures,
+        "bootstrap_failures": lg.bootstrap_failures, "trust": lg.trust.to_dict(),
     }
     return signed, info, lg
 
@@ -78,11 +78,13 @@ def log_checks(signed: Config, lg) -> list[Check]:
                      f"{lg.samples} samples; k_e = "
                      f"{float(np.asarray(lg.environment_stiffness).reshape(-1)[0]):.6g} N/m",
               remedy=more),
-        Check("k_e and K from the log: bootstrap spread", worst <= SPREAD_LIMIT, worst,
-              f"5–95 % width / estimate <= {SPREAD_LIMIT:g} (k_e and K)", why_spread,
-              kind="performance",
+        Check("k_e and K from the log: spread (bootstrap, halves)", worst <= SPREAD_LIMIT,
+              worst, f"5–95 % width / estimate and ‖K_even − K_odd‖/‖K‖ <= {SPREAD_LIMIT:g}",
+              why_spread, kind="performance",
               detail=", ".join(f"{k}: {v:.3g}" for k, v in spread.items())
-                     + f"; {lg.bootstrap_failures} of the resamples could not be learned",
+                     + f"; {lg.bootstrap_failures} of the resamples could not be learned; "
+                       f"least-squares residual {lg.trust.relative_residual:.3g}, regressor "
+                       f"condition {lg.trust.condition:.3g}",
               remedy=more),
     ]
 

@@ -252,6 +252,7 @@ class AdpResult:
     rank: int
     converged: bool
     residual_norm: list[float] = field(default_factory=list)
+    relative_residual: list[float] = field(default_factory=list)  # ‖Θ x − Ξ‖/‖Ξ‖ per iteration
 
 
 # The share of the input's correlation with ξ that the exploration v = u + K0 ξ must carry.
@@ -297,7 +298,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
             f"{EXCITATION_MIN / share:.0f}x", parameter=name)
     Y_prev = (np.asarray(Y0, dtype=float) * (np.eye(m) if np.ndim(Y0) == 0 else 1.0)
               if Y0 is not None else None)
-    Ks, Ys, conds, res = [K.copy()], [], [], []
+    Ks, Ys, conds, res, rel = [K.copy()], [], [], [], []
     Im = np.eye(m)
     for _ in range(max_iterations):
         Theta = np.hstack([data.delta_xx,
@@ -311,6 +312,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         sol = sol / scale
         conds.append(float(sv[0] / sv[-1]))
         res.append(float(np.linalg.norm(Theta @ sol - Xi)))
+        rel.append(res[-1] / max(float(np.linalg.norm(Xi)), 1e-300))
         nb = m * (m + 1) // 2
         Y = _yhat_to_matrix(sol[:nb], m)
         K = sol[nb:].reshape(r, m, order="F")
@@ -321,7 +323,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         Ys.append(Y)
         Ks.append(K.copy())
         if Y_prev is not None and np.linalg.norm(Y - Y_prev) <= eps:
-            return AdpResult(K, Y, Ks, Ys, conds, rank, True, res)
+            return AdpResult(K, Y, Ks, Ys, conds, rank, True, res, rel)
         Y_prev = Y
     raise ConvergenceError(f"no convergence to ‖Y_k − Y_k−1‖ <= {eps:g} in {max_iterations} "
                            "iterations", parameter="threshold")

@@ -6,10 +6,10 @@ the stage-1 state ξ = [ẋ, x, z] (n + n + p columns) and the input F_ev (n col
 uniformly while the robot runs u = −K0 ξ + v with the configured K0 and an exploration
 signal. :func:`learn_from_log` forms the data (13) by quadrature, runs the iteration
 (15)–(16), maps the learned K to the target (26)–(27), and applies (61) to the learned K_d
-(its matrix form F2 for n > 1). The spread of that estimate comes from a seeded bootstrap over
-the log's intervals (each resample learns K again). The comparison with the LQR target of the
-configured environment is reported too — meaningful when the configured environment is the
-one the robot touched.
+(its matrix form F2 for n > 1). How far the data let that be trusted is :mod:`.trust`'s
+assessment (residual, condition, the two halves, a seeded bootstrap over the intervals). The
+comparison with the LQR target of the configured environment is reported too — meaningful
+when the configured environment is the one the robot touched.
 """
 
 from __future__ import annotations
@@ -19,13 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validate import as_count
-from ..exceptions import HiacError, ParameterError
+from ..exceptions import ParameterError
 from ..params import Adaptation, Environment
-from .adp import AdpData, AdpResult, data_from_samples, learn, load_samples_csv
+from .adp import AdpResult, data_from_samples, learn, load_samples_csv
 from .lqr import TargetImpedance, lqr_target, target_from_gain
 from .model import stage1_model
-from .stiffness import environment_stiffness, environment_stiffness_matrix
+from .trust import Trust, assess
 
 __all__ = ["LogLearning", "learn_from_log", "log_header"]
 
@@ -41,38 +40,37 @@ def log_header(n: int, p: int) -> str:
 
 @dataclass(frozen=True, eq=False)
 class LogLearning:
-    """What a log teaches: the learned gain and target, the environment stiffness by (61)
-    with its bootstrap spread, and the comparison with the configured environment's LQR."""
+    """What a log teaches: the learned gain and target, the environment stiffness by (61),
+    how far the data let both be trusted (:class:`~.trust.Trust`), and the comparison with
+    the configured environment's LQR."""
 
     result: AdpResult
     target: TargetImpedance
     environment_stiffness: np.ndarray          # (61) / F2 applied to the learned K_d
-    environment_stiffness_spread: np.ndarray   # 5 % and 95 % bootstrap quantiles, per entry
-    bootstrap_failures: int                    # resamples that could not be learned
+    trust: Trust
     K_lqr: np.ndarray
     relative_error: float                      # ‖K − K_lqr‖/‖K_lqr‖ (configured environment)
     samples: int
     sample_time: float
     span: tuple[float, float] = (0.0, 0.0)     # first and last time stamp [s]
-    K_spread: np.ndarray | None = None         # 5 % and 95 % bootstrap quantiles of K
+
+    @property
+    def environment_stiffness_spread(self) -> np.ndarray:
+        """5 % and 95 % bootstrap quantiles of k_e, per entry."""
+        return self.trust.environment_stiffness_spread
+
+    @property
+    def K_spread(self) -> np.ndarray:
+        """5 % and 95 % bootstrap quantiles of K."""
+        return self.trust.K_spread
+
+    @property
+    def bootstrap_failures(self) -> int:
+        return self.trust.bootstrap_failures
 
     def spread(self) -> dict[str, float]:
-        """The bootstrap 5–95 % width relative to the estimate: of k_e (61) and of K (the
-        largest entry, relative to ‖K‖) — how far the log lets the reading be trusted."""
-        ke = np.abs(self.environment_stiffness)
-        w = self.environment_stiffness_spread[1] - self.environment_stiffness_spread[0]
-        out = {"environment_stiffness": float(np.max(w / np.maximum(ke, 1e-300)))}
-        if self.K_spread is not None:
-            out["K"] = float(np.max(self.K_spread[1] - self.K_spread[0])
-                             / np.linalg.norm(self.result.K))
-        return out
-
-
-def _stiffness(Kd: np.ndarray, adaptation: Adaptation) -> np.ndarray:
-    if Kd.shape == (1, 1):
-        return np.array([[environment_stiffness(float(Kd[0, 0]), Q2=float(adaptation.Q2[0, 0]),
-                                                R=float(adaptation.R[0, 0]))]])
-    return environment_stiffness_matrix(Kd, Q2=adaptation.Q2, R=adaptation.R)
+        """The spreads of :attr:`Trust.spread` (k_e, K and the two halves of the data)."""
+        return self.trust.spread
 
 
 def learn_from_log(environment: Environment, adaptation: Adaptation, path: str | Path, *,
@@ -98,26 +96,8 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="--samples")
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
-    ke = _stiffness(-res.K[:, model.n:2 * model.n], ad)
-    rng = np.random.default_rng(seed)
-    draws, K_draws, failures = [], [], 0
-    ell = data.I_xx.shape[0]
-    for _ in range(as_count(bootstrap, name="bootstrap", low=0)):
-        idx = rng.integers(0, ell, ell)
-        resample = AdpData(data.delta_xx[idx], data.I_xx[idx], data.I_xu[idx], data.t,
-                           data.m, data.r)
-        try:
-            Kb = learn(resample, model.Q, model.R, ad.K0, threshold=ad.threshold,
-                       Y0=ad.Y0).K
-            draws.append(_stiffness(-Kb[:, model.n:2 * model.n], ad))
-            K_draws.append(Kb)
-        except HiacError:
-            failures += 1
-    spread = (np.quantile(np.array(draws), [0.05, 0.95], axis=0) if draws
-              else np.full((2, *ke.shape), np.nan))
-    K_spread = (np.quantile(np.array(K_draws), [0.05, 0.95], axis=0) if K_draws
-                else np.full((2, *res.K.shape), np.nan))
+    trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed)
     K_lqr = lqr_target(environment, ad).K
     rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))
-    return LogLearning(res, target, ke, spread, failures, K_lqr, rel, int(t.size),
-                       float(t[1] - t[0]), (float(t[0]), float(t[-1])), K_spread)
+    return LogLearning(res, target, trust.environment_stiffness, trust, K_lqr, rel,
+                       int(t.size), float(t[1] - t[0]), (float(t[0]), float(t[-1])))
