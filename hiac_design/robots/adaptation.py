@@ -200,23 +200,14 @@ class ArmAdaptation:
 
 
 def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> AdpData:
-    """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1).
+    """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1)
+    (:func:`~hiac_design.stage1.adp.data_from_samples` with ``method="held"``)."""
+    from ..stage1.adp import data_from_samples
 
-    ξ is smooth (trapezoid on the samples); u is piecewise constant, so
-    ∫ ξ ⊗ u dt = Σ_k u_k ∫ ξ dt over each hold, with ∫ ξ dt by the trapezoid — not
-    Simpson on the samples of u, which would smear each held value over two intervals.
-    """
-    from ..stage1.adp import _xbar
-
-    m, ell = xi.shape[1], (xi.shape[0] - 1) // step
-    xx = np.einsum("ki,kj->kij", xi, xi).reshape(len(xi), -1)
-    mid_xx = 0.5 * (xx[:-1] + xx[1:]) * ts          # ∫ ξ⊗ξ over each hold
-    mid_xu = 0.5 * (xi[:-1] + xi[1:]) * ts * u[:-1, None]  # ∫ ξ u over each hold (r = 1)
-    n = ell * step
-    Ixx = mid_xx[:n].reshape(ell, step, -1).sum(axis=1)
-    Ixu = mid_xu[:n].reshape(ell, step, -1).sum(axis=1)
-    idx = np.arange(ell + 1) * step
-    return AdpData(np.diff(_xbar(xi[idx]), axis=0), Ixx, Ixu, idx * ts, m, 1)
+    ell = (xi.shape[0] - 1) // step
+    n = ell * step + 1  # whole intervals only
+    return data_from_samples(np.arange(n) * ts, xi[:n], np.asarray(u, dtype=float)[:n],
+                             interval=step * ts, method="held")
 
 
 class _Adaptive:
@@ -260,8 +251,13 @@ class _Adaptive:
     def _learn(self, i, k):
         """At sample k (an interval boundary): check the rank (14), learn if it holds."""
         ad = self.ad
-        data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
-                               step=self.step)
+        try:
+            data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
+                                   step=self.step)
+        except HiacError as exc:  # e.g. a run whose samples stopped being finite
+            self.reasons[i] = str(exc)
+            self.stop[i] = True
+            return True
         if data.rank < required_rank(self.m, 1):
             return False
         try:

@@ -202,7 +202,10 @@ def sample_experiment(A, B, K0, x0, *, amplitudes, frequencies, duration: float,
 
 
 def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> AdpData:
-    """The data (13) from logged samples by quadrature (``"trapezoid"`` or ``"simpson"``).
+    """The data (13) from logged samples by quadrature (``"trapezoid"``, ``"simpson"``, or
+    ``"held"``: u_k held over [t_k, t_k+1), as a controller commands it — then
+    ∫ ξ ⊗ u dt = Σ_k u_k ∫ ξ dt over each hold, ∫ ξ dt by the trapezoid; Simpson on the
+    samples of u would smear each held value over two intervals).
 
     The interval boundaries must fall on samples (interval a multiple of the sample step).
     """
@@ -217,8 +220,8 @@ def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> 
         raise ParameterError("t, xi and u need the same number of samples", parameter="xi")
     if not (np.all(np.isfinite(xi)) and np.all(np.isfinite(u))):
         raise ParameterError("contains non-finite samples", parameter="xi")
-    if method not in ("trapezoid", "simpson"):
-        raise ParameterError("must be 'trapezoid' or 'simpson'", parameter="method")
+    if method not in ("trapezoid", "simpson", "held"):
+        raise ParameterError("must be 'trapezoid', 'simpson' or 'held'", parameter="method")
     dt = np.diff(t)
     if np.any(dt <= 0) or np.ptp(dt) > 1e-9 * dt.mean():
         raise ParameterError("samples must be uniformly spaced in time", parameter="t")
@@ -228,15 +231,23 @@ def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> 
                              f"{dt[0]:g} s", parameter="interval")
     m, r = xi.shape[1], u.shape[1]
     ell = (t.size - 1) // step
-    quad = si.simpson if method == "simpson" else si.trapezoid
     xx = np.einsum("ki,kj->kij", xi, xi).reshape(t.size, -1)
+    idx = np.arange(ell + 1) * step
+    if method == "held":
+        n, h = ell * step, dt[:, None]
+        hold_xx = 0.5 * (xx[:-1] + xx[1:]) * h                       # ∫ ξ⊗ξ over each hold
+        hold_xu = np.einsum("ki,kj->kij", 0.5 * (xi[:-1] + xi[1:]) * h,
+                            u[:-1]).reshape(t.size - 1, -1)         # u_k ∫ ξ over each hold
+        Ixx = hold_xx[:n].reshape(ell, step, -1).sum(axis=1)
+        Ixu = hold_xu[:n].reshape(ell, step, -1).sum(axis=1)
+        return AdpData(np.diff(_xbar(xi[idx]), axis=0), Ixx, Ixu, t[idx], m, r)
+    quad = si.simpson if method == "simpson" else si.trapezoid
     xu = np.einsum("ki,kj->kij", xi, u).reshape(t.size, -1)
     Ixx, Ixu = [], []
     for j in range(ell):
         sl = slice(j * step, (j + 1) * step + 1)
         Ixx.append(quad(xx[sl], x=t[sl], axis=0))
         Ixu.append(quad(xu[sl], x=t[sl], axis=0))
-    idx = np.arange(ell + 1) * step
     return AdpData(np.diff(_xbar(xi[idx]), axis=0), np.array(Ixx), np.array(Ixu), t[idx], m, r)
 
 
