@@ -75,8 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
     p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--samples", default=None, metavar="LOG.csv",
-                   help="learn from a logged experiment (CSV: t, xdot…, x…, z…, u…)")
+    g.add_argument("--samples", default=None, metavar="LOG",
+                   help="learn from a logged experiment: the toolbox's CSV (t, xdot…, x…, "
+                        "z…, u…), a ROS 2 bag folder ([log] topics) or a libfranka "
+                        "logToCSV file (both through [robot]'s kinematics)")
     g.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="run Algorithm 1 online on the robot of [robot] (or the arm of "
                         "Table I), beside the LQR gain on the same robot")
@@ -137,8 +139,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output directory (default: ./signoff-report)")
     p.add_argument("--ros-node", default="hiac_controller",
                    help="node name of the ROS 2 parameter file gains.yaml")
-    p.add_argument("--samples", default=None, metavar="LOG.csv",
-                   help="sign off the target learned from this log (k_e by (61), α = α*)")
+    p.add_argument("--samples", default=None, metavar="LOG",
+                   help="sign off the target learned from this log (CSV, ROS 2 bag or "
+                        "libfranka; k_e by (61), α = α*)")
     p = add("export", "sign off and write one controller's parameter file")
     p.add_argument("--to", required=True,
                    choices=("hiac", "ros2-admittance", "cartesian-impedance"),
@@ -148,8 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="the YAML file to write")
     p.add_argument("--ros-node", default=None,
                    help="node name in the file (default: the controller's own)")
-    p.add_argument("--samples", default=None, metavar="LOG.csv",
-                   help="sign off the target learned from this log (k_e by (61), α = α*)")
+    p.add_argument("--samples", default=None, metavar="LOG",
+                   help="sign off the target learned from this log (CSV, ROS 2 bag or "
+                        "libfranka; k_e by (61), α = α*)")
     return parser
 
 

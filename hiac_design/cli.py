@@ -276,9 +276,9 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def _learned(args: argparse.Namespace, cfg: Config):
-    from .stage1.from_log import learn_from_log
+    from .signoff.log import learn_log
 
-    return learn_from_log(cfg.environment, cfg.adaptation, args.samples)
+    return learn_log(cfg, args.samples)
 
 
 def _log_payload(lg) -> dict[str, Any]:
@@ -302,8 +302,8 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
 
         return adapt_robot(args, cfg)
     if args.samples:
-        lg = _learned(args, cfg)
-        payload = {**_log_payload(lg), "log": str(args.samples)}
+        lg, src = _learned(args, cfg)
+        payload = {**_log_payload(lg), "log": str(args.samples), "log_source": src}
         ke = payload["environment_stiffness"]
         lo, hi = payload["environment_stiffness_spread"] if np.ndim(ke) == 0 else (None, None)
         text = (f"ADP (Algorithm 1) on {lg.samples} logged samples at {lg.sample_time:g} s: "

@@ -29,6 +29,7 @@ from .params import (
     Exploration,
     Implementation,
     InnerLoop,
+    LogSettings,
     Reference,
     Switching,
     Target,
@@ -55,8 +56,9 @@ _SECTIONS: dict[str, type] = {
     "duty_map": DutyMapSettings,
     "signoff": Signoff,
     "robot": RobotSettings,
+    "log": LogSettings,
 }
-_OPTIONAL = ("target", "robot")  # sections that are absent unless given
+_OPTIONAL = ("target", "robot", "log")  # sections that are absent unless given
 
 @dataclass(frozen=True, eq=False)
 class Config:
@@ -76,6 +78,7 @@ class Config:
     duty_map: DutyMapSettings
     signoff: Signoff
     robot: Any = None  # RobotSettings or None (no robot in the loop)
+    log: LogSettings | None = None  # the topics of a ROS 2 bag (None: no [log] section)
 
     def __post_init__(self) -> None:
         n = self.environment.n

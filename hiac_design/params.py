@@ -18,7 +18,7 @@ from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
 __all__ = ["Adaptation", "Cost", "DutyMapSettings", "Environment", "Exploration",
-           "Implementation", "InnerLoop", "Reference", "Switching", "Target"]
+           "Implementation", "InnerLoop", "LogSettings", "Reference", "Switching", "Target"]
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -435,3 +435,32 @@ class DutyMapSettings(_Section):
     def to_dict(self) -> dict[str, object]:
         return {"desired_stiffness": {"start": self.start, "stop": self.stop,
                                       "points": self.points}}
+
+
+@dataclass(frozen=True, eq=False)
+class LogSettings(_Section):
+    """``[log]``: the topics of a ROS 2 bag that ``--samples`` reads (docs/logs.md).
+
+    ``joint_states`` (sensor_msgs/JointState: x, ẋ on the task axis by the robot's forward
+    kinematics and Jacobian), ``wrench`` (geometry_msgs/WrenchStamped: the force on the task
+    axis) and ``command`` (stage 1's input u: a geometry_msgs/WrenchStamped task wrench, or
+    joint efforts as std_msgs/Float64MultiArray or a JointState's effort, mapped through
+    J⁻ᵀ); without ``command``, u comes from the wrench by (18), u = F_e − H_d ẍ.
+    """
+
+    section: ClassVar[str] = "log"
+    joint_states: str = "/joint_states"
+    wrench: str | None = None
+    command: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("joint_states", "wrench", "command"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if not isinstance(v, str) or not v.startswith("/") or any(c.isspace() for c in v):
+                raise ParameterError(f"must be a ROS 2 topic name such as \"/joint_states\", "
+                                     f"got {v!r}", parameter=self.key(name))
+        if self.wrench is None and self.command is None:
+            raise ParameterError("give the command topic (stage 1's u) or the wrench topic "
+                                 "(u by (18))", parameter=self.key("command"))

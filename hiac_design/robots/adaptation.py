@@ -74,6 +74,9 @@ class ArmAdaptation:
     data: tuple = ()               # the data (13) each run learned from (None: not learned)
     adaptation: Adaptation | None = None
     Q: np.ndarray | None = None    # the weight (24) the runs learned with
+    q: np.ndarray | None = None    # (R, K, n) joint positions of the adaptive runs
+    qd: np.ndarray | None = None   # (R, K, n) joint velocities
+    u: np.ndarray | None = None    # (R, K) stage 1's input u_k, held over [t_k, t_k+1)
 
     def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
         """How far run i's learned K can be trusted from its data alone
@@ -392,7 +395,8 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                          results, tuple(reasons), K_lqr, float(ad.virtual_inertia[0, 0]),
                          np.asarray(ad.V[0], dtype=float),
                          tuple(d if results[i] is not None else None
-                               for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q)
+                               for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q,
+                         tr.q[:R], tr.qd[:R], ctrl.u[:R])
 
 
 adapt_on_two_link = adapt_on_robot  # the arm's name for it (the arm is the default robot)

@@ -47,6 +47,7 @@ class TwoLinkArm:
 
     dof = 2
     task_axes = ("X", "Y")
+    joint_names = ("joint1", "joint2")  # as a log names them (shoulder, elbow)
     frame = "end effector (X, Y)"
 
     def _m(self, estimated: bool) -> tuple[float, float]:

@@ -156,6 +156,11 @@ class UrdfRobot:
         return int(self._m["model"].nv)
 
     @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The moving joints in the model's order (as a ROS JointState names them)."""
+        return tuple(str(n) for n in list(self._m["model"].names)[1:])
+
+    @property
     def task_axes(self) -> tuple[str, ...]:
         return ("x", "y", "z") + (("rx", "ry", "rz") if self.task == "pose" else ())
 

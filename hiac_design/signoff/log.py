@@ -21,30 +21,56 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Config
+from ..exceptions import ParameterError
 from ..params import Switching, Target
 from ..stage1.trust import SPREAD_LIMIT  # the one limit of stage 1's trust
 from .checks import Check
 
-__all__ = ["SPREAD_LIMIT", "log_checks", "signoff_config_from_log"]
+__all__ = ["SPREAD_LIMIT", "learn_log", "log_checks", "signoff_config_from_log"]
 
 # the learned K against the LQR gain of the environment it implies (relative)
 LOG_ADP_LIMIT = 0.05
 
 
+def learn_log(cfg: Config, path: str | Path):
+    """Algorithm 1 on any log ``--samples`` takes: the toolbox's CSV, a ROS 2 bag or a
+    libfranka log (:mod:`hiac_design.robots.logs`, through ``[robot]``'s kinematics and
+    ``[log]``'s topics). Returns the :class:`LogLearning` and what the log is (path, SHA-256,
+    kind, topics, span)."""
+    from ..robots.logs import log_kind, read_robot_log
+    from ..stage1.from_log import learn_from_log, learn_from_samples
+
+    kind = log_kind(path)
+    if kind is None:
+        lg = learn_from_log(cfg.environment, cfg.adaptation, path)
+        info = {"kind": "csv", "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest(),
+                "topics": None, "u_source": "the log's u column"}
+        return lg, info
+    if cfg.robot is None:
+        raise ParameterError(f"a {kind} log is mapped to the task axis by the robot's "
+                             "kinematics: give a [robot] section", parameter="robot")
+    from ..robots.setup import RobotSetup
+
+    rl = read_robot_log(path, setup=RobotSetup.from_settings(cfg.robot),
+                        adaptation=cfg.adaptation, log=cfg.log,
+                        sample_time=cfg.implementation.sample_time)
+    lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held")
+    return lg, rl.info()
+
+
 def signoff_config_from_log(cfg: Config, path: str | Path):
     """The configuration to sign (the learned target, the environment k_e of (61), α
     optimal), what the log is (a dict for the report) and its :class:`LogLearning`."""
-    from ..stage1.from_log import learn_from_log
-
-    lg = learn_from_log(cfg.environment, cfg.adaptation, path)
+    lg, src = learn_log(cfg, path)
     t = lg.target
     signed = cfg.replace(target=Target(t.inertia, t.damping, t.stiffness, t.reference_stiffness),
                          environment=cfg.environment.with_stiffness(lg.environment_stiffness),
                          switching=Switching(cfg.switching.period, "optimal"))
     one = lg.environment_stiffness.shape == (1, 1)
     info = {
-        "path": str(path), "sha256": hashlib.sha256(Path(path).read_bytes()).hexdigest(),
-        "span": list(lg.span), "samples": lg.samples, "sample_time": lg.sample_time,
+        **src, "path": str(path),
+        "span": list(src.get("span", lg.span)), "samples": lg.samples,
+        "sample_time": lg.sample_time,
         "learned_target": t.to_dict(), "K": lg.result.K,
         "environment_stiffness": float(lg.environment_stiffness[0, 0]) if one
         else lg.environment_stiffness,

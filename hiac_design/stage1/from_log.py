@@ -26,7 +26,7 @@ from .lqr import TargetImpedance, lqr_target, target_from_gain
 from .model import stage1_model
 from .trust import Trust, assess
 
-__all__ = ["LogLearning", "learn_from_log", "log_header"]
+__all__ = ["LogLearning", "learn_from_log", "learn_from_samples", "log_header"]
 
 
 def log_header(n: int, p: int) -> str:
@@ -91,6 +91,24 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
                                 names=log_header(model.n, m - 2 * model.n).split(", "))
     if t.size < 3:
         raise ParameterError(f"{path} holds {t.size} samples; a log needs many intervals",
+                             parameter="--samples")
+    return learn_from_samples(environment, ad, t, xi, u, method=method, bootstrap=bootstrap,
+                              seed=seed)
+
+
+def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, u, *,
+                       method: str = "simpson", bootstrap: int = 100,
+                       seed: int = 0) -> LogLearning:
+    """:func:`learn_from_log` on samples already read (a robot log's, by
+    :func:`~hiac_design.robots.logs.read_robot_log`; ``method="held"`` for a held command)."""
+    ad = adaptation
+    if ad.K0 is None:
+        raise ParameterError("learning from a log needs the K0 the log was recorded with",
+                             parameter="adaptation.K0")
+    model = stage1_model(environment, ad)
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        raise ParameterError(f"the log holds {t.size} samples; a log needs many intervals",
                              parameter="--samples")
     data = data_from_samples(t, xi, u, interval=ad.interval, method=method)
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,

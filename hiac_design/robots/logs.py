@@ -1,0 +1,350 @@
+"""Robot logs in: ROS 2 bags and libfranka's ``logToCSV`` files, as stage 1's samples.
+
+Stage 1 learns from samples of ξ = [ẋ, x, z] and of its input u (Algorithm 1, (13)). A robot
+logs joints, a wrench and a command; this module maps them to the task axis of the
+configured robot (``[robot]``):
+
+- x = p(q)_a − p(q_0)_a and ẋ = (J(q) q̇)_a by the robot's forward kinematics and frame
+  Jacobian (a the task axis, q_0 the first sample: the experiment starts at rest at the
+  environment's rest point, the origin of ξ);
+- z(t_k) = e^{U (t_k − t_0)} z0 from the configured exosystem, on the stamps;
+- u, stage 1's input F_ev: the command — a task wrench (its component along a), or joint
+  efforts τ mapped through J⁻ᵀ (the pseudo-inverse for a redundant robot) — held from one
+  command to the next; without a command, by (18) from the wrench, u_k = F_e,k − H_d ẍ_k
+  with ẍ_k = (ẋ_k+1 − ẋ_k)/t_s, the acceleration over the hold.
+
+**ROS 2 bags** (a bag folder with ``metadata.yaml``, sqlite3 or MCAP storage) are read by the
+``rosbags`` library, no ROS install: ``[log] joint_states`` (sensor_msgs/JointState: position
+and velocity, by joint name where the names are the robot's, else in order), ``wrench``
+(geometry_msgs/WrenchStamped, in the robot's base frame: its frame_id is recorded) and
+``command`` (geometry_msgs/WrenchStamped, std_msgs/Float64MultiArray or the effort of a
+sensor_msgs/JointState). The joint states' header stamps are the sample times; the other
+topics are taken at each of them as their latest message (zero-order hold). Where the stamps
+are irregular (a step further than 1e-6 of the median from it, beyond the stamps' nanosecond
+rounding) the samples are resampled onto the control grid (``implementation.sample_time``,
+which must be within 1 % of the median step; linear in q and q̇, held in the rest), and the
+log says so.
+
+**libfranka** ``logToCSV`` files (``time`` in ms, ``state.q[i]``, ``state.dq[i]``,
+``state.tau_ext_hat_filtered[i]``, …, ``cmd.tau_J_d[i]``): libfranka logs each robot state with
+the command that was last sent, i.e. computed from the *previous* state, so the command of
+row n+1 is the one computed at the state of row n; the reader pairs them so (u_k from row
+k+1) and drops the last state. u is ``cmd.tau_J_d`` through J⁻ᵀ.
+
+The mapping is exact for the run it came from: a bag written from a toolbox run gives back
+the run's own samples (tested).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..exceptions import ParameterError
+
+__all__ = ["RobotLog", "log_kind", "read_robot_log"]
+
+# stamps whose steps differ from their median by more than this (relative, or 2 ns of
+# rounding) are irregular and resampled; the median must be within 1 % of the control step
+UNIFORM, STEP_MATCH = 1e-6, 0.01
+_FRANKA_HEAD = "time,success_rate,state.q[0]"
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class RobotLog:
+    """Stage 1's samples from a robot log, and what the log was."""
+
+    t: np.ndarray      # (K,) uniform sample times from 0
+    xi: np.ndarray     # (K, 2 + p) [ẋ, x, z]
+    u: np.ndarray      # (K,) stage 1's input, held over [t_k, t_k+1)
+    kind: str          # "ros2-bag" or "libfranka"
+    path: str
+    sha256: dict = field(default_factory=dict)   # file name → SHA-256 of its bytes
+    topics: dict = field(default_factory=dict)   # role → topic (or column) it came from
+    u_source: str = ""
+    resampled: bool = False
+    span: tuple[float, float] = (0.0, 0.0)       # first and last stamp [s]
+    frames: dict = field(default_factory=dict)   # topic → frame_id
+
+    @property
+    def digest(self) -> str:
+        """One SHA-256 for the whole log: of ``name\\0digest\\n`` over its files, by name."""
+        h = hashlib.sha256()
+        for name in sorted(self.sha256):
+            h.update(f"{name}\0{self.sha256[name]}\n".encode())
+        return h.hexdigest()
+
+    def info(self) -> dict:
+        return {"kind": self.kind, "path": self.path, "sha256": self.digest,
+                "files": dict(self.sha256), "topics": dict(self.topics),
+                "u_source": self.u_source, "resampled": self.resampled,
+                "span": list(self.span), "samples": int(self.t.size),
+                "sample_time": float(self.t[1] - self.t[0]), "frames": dict(self.frames)}
+
+
+def log_kind(path: str | Path) -> str | None:
+    """"ros2-bag" (a folder with metadata.yaml), "libfranka" (a logToCSV file), or None (the
+    toolbox's own CSV, or not a log at all)."""
+    p = Path(path)
+    if p.is_dir():
+        return "ros2-bag" if (p / "metadata.yaml").is_file() else None
+    if p.suffix in (".db3", ".mcap") and (p.parent / "metadata.yaml").is_file():
+        return "ros2-bag"
+    if p.is_file():
+        with open(p, "rb") as fh:
+            head = fh.read(len(_FRANKA_HEAD))
+        if head == _FRANKA_HEAD.encode():
+            return "libfranka"
+    return None
+
+
+def _hashes(p: Path) -> dict[str, str]:
+    files = sorted(f for f in p.iterdir() if f.is_file()) if p.is_dir() else [p]
+    return {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
+
+
+def _axis_index(setup) -> int:
+    name = setup.task_axis.lower()
+    if name not in _AXIS_INDEX:
+        raise ParameterError(f"a log maps forces along x, y or z; the task axis is {name!r}",
+                             parameter="robot.axis")
+    return _AXIS_INDEX[name]
+
+
+def _task(setup, q, qd):
+    """x, ẋ along the task axis and the Jacobian (K, nt, n) of every sample."""
+    robot, a = setup.robot, setup.axis
+    pos = np.asarray(robot.position(q), dtype=float)
+    J = np.asarray(robot.jacobian(q), dtype=float)
+    xdot = np.einsum("kij,kj->ki", J, qd)[:, a]
+    return pos[:, a] - pos[0, a], xdot, J
+
+
+def _efforts_to_u(setup, J, tau) -> np.ndarray:
+    """Joint efforts through J⁻ᵀ (pseudo-inverse): the task wrench's component on the axis."""
+    F = np.einsum("kij,kj->ki", np.linalg.pinv(np.swapaxes(J, 1, 2)), tau)  # (Jᵀ)⁺ τ
+    return F[:, setup.axis]
+
+
+def _samples(setup, adaptation, t, q, qd, *, u=None, force=None):
+    """(t from 0, ξ, u) on the task axis; u by (18) from the force where no command."""
+    x, xdot, _ = _task(setup, q, qd)
+    t = t - t[0]
+    ts = float(np.median(np.diff(t)))
+    if u is None:
+        Hd = float(adaptation.virtual_inertia[0, 0])
+        u = force[:-1] - Hd * np.diff(xdot) / ts  # (18) with the acceleration over the hold
+        t, x, xdot = t[:-1], x[:-1], xdot[:-1]
+    E = sla.expm(adaptation.U * ts)
+    Z = np.empty((t.size, adaptation.U.shape[0]))
+    Z[0] = adaptation.z0
+    for k in range(1, t.size):
+        Z[k] = E @ Z[k - 1]
+    return t, np.column_stack([xdot, x, Z]), np.asarray(u, dtype=float)
+
+
+def _uniform(t, *series_lin, series_held=(), step: float | None = None):
+    """Resample onto the control grid (``step``, default the median step) where the stamps
+    are irregular (see the notes)."""
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        raise ParameterError("the joint states' stamps must increase", parameter="--samples")
+    med = float(np.median(dt))
+    if np.max(np.abs(dt - med)) <= max(UNIFORM * med, 2e-9):  # uniform up to stamp rounding
+        return t[0] + med * np.arange(t.size), series_lin, series_held, False
+    if step is not None and abs(med - step) > STEP_MATCH * step:
+        raise ParameterError(f"the log's median step is {med:.6g} s, the configuration's "
+                             f"sample time {step:g} s: set implementation.sample_time to the "
+                             "control rate the log was recorded at",
+                             parameter="implementation.sample_time")
+    med = med if step is None else float(step)
+    grid = t[0] + med * np.arange(int(np.floor((t[-1] - t[0]) / med + 1e-9)) + 1)
+    lin = tuple(np.stack([np.interp(grid, t, s[:, j]) for j in range(s.shape[1])], axis=1)
+                for s in series_lin)
+    idx = np.searchsorted(t, grid + 1e-12, side="right") - 1
+    held = tuple(s[idx] for s in series_held)
+    return grid, lin, held, True
+
+
+def _held_at(stamps, values, times, *, topic: str):
+    """The latest value at or before each time (zero-order hold)."""
+    if stamps.size == 0:
+        raise ParameterError(f"the bag has no message on {topic}", parameter="--samples")
+    idx = np.searchsorted(stamps, times + 1e-9, side="right") - 1
+    if idx[0] < 0:
+        raise ParameterError(f"{topic} starts {stamps[0] - times[0]:.3g} s after the joint "
+                             "states; log it from the start", parameter="--samples")
+    return values[idx]
+
+
+def _read_bag(path: Path, topics: dict[str, str]):
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    folder = path if path.is_dir() else path.parent
+    out: dict[str, tuple] = {}
+    frames: dict[str, str] = {}
+    try:
+        with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as rd:
+            have = {c.topic: c for c in rd.connections}
+            for role, topic in topics.items():
+                if topic not in have:
+                    raise ParameterError(f"has no topic {topic} ({role}); it has "
+                                         f"{', '.join(sorted(have)) or 'none'}",
+                                         parameter=f"log.{role}")
+            for role, topic in topics.items():
+                conn = have[topic]
+                stamps, rows, names = [], [], None
+                for c, _, raw in rd.messages(connections=[conn]):
+                    msg = rd.deserialize(raw, c.msgtype)
+                    hdr = getattr(msg, "header", None)
+                    stamps.append(int(hdr.stamp.sec) * 10**9 + int(hdr.stamp.nanosec)
+                                  if hdr is not None else _ns(c, raw, rd))
+                    rows.append(_fields(msg, conn.msgtype, role, topic))
+                    if hdr is not None:
+                        frames[topic] = str(hdr.frame_id)
+                    if conn.msgtype == "sensor_msgs/msg/JointState":
+                        names = list(msg.name)
+                out[role] = (np.asarray(stamps, dtype=np.int64), rows, names, conn.msgtype)
+    except ParameterError:
+        raise
+    except Exception as exc:  # rosbags' errors: a damaged or foreign folder
+        raise ParameterError(f"{path} cannot be read as a ROS 2 bag: {exc}",
+                             parameter="--samples") from exc
+    return out, frames
+
+
+def _ns(conn, raw, reader):  # pragma: no cover - messages without a header carry none
+    raise ParameterError(f"{conn.topic} ({conn.msgtype}) has no header stamp; log a stamped "
+                         "message", parameter="--samples")
+
+
+def _fields(msg, msgtype: str, role: str, topic: str):
+    if msgtype == "sensor_msgs/msg/JointState":
+        return (np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float),
+                np.asarray(msg.effort, dtype=float))
+    if msgtype == "geometry_msgs/msg/WrenchStamped":
+        f = msg.wrench.force
+        return np.array([f.x, f.y, f.z])
+    if msgtype == "std_msgs/msg/Float64MultiArray" and role == "command":
+        return np.asarray(msg.data, dtype=float)
+    raise ParameterError(f"{topic} is {msgtype}; {role} takes "
+                         + ("sensor_msgs/JointState" if role == "joint_states" else
+                            "geometry_msgs/WrenchStamped" if role == "wrench" else
+                            "geometry_msgs/WrenchStamped, std_msgs/Float64MultiArray or "
+                            "sensor_msgs/JointState"), parameter=f"log.{role}")
+
+
+def _order(names, robot_names, n: int) -> np.ndarray:
+    if names and set(names) >= set(robot_names):
+        return np.array([names.index(j) for j in robot_names])
+    if names is not None and len(names) == n:
+        return np.arange(n)  # names not the robot's: the logged order is the joint order
+    raise ParameterError(f"the joint states carry {len(names or [])} joints; the robot has {n}"
+                         f" ({', '.join(robot_names)})", parameter="log.joint_states")
+
+
+def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
+                   sample_time: float | None = None) -> RobotLog:
+    """Stage 1's samples from a ROS 2 bag or a libfranka log (see the module notes).
+
+    ``setup`` is the configured :class:`~hiac_design.robots.setup.RobotSetup` (the kinematics
+    and the task axis), ``adaptation`` gives the exosystem (U, z0) and H_d, ``log`` the
+    :class:`~hiac_design.params.LogSettings` (topics) of a bag, ``sample_time`` the control
+    grid irregular stamps are resampled onto (default: their median step).
+    """
+    p = Path(path)
+    kind = log_kind(p)
+    if kind is None:
+        raise ParameterError(f"{p} is neither a ROS 2 bag folder nor a libfranka log",
+                             parameter="--samples")
+    robot = setup.robot
+    n = robot.dof
+    names = tuple(getattr(robot, "joint_names", ()) or (f"joint{i + 1}" for i in range(n)))
+    if kind == "libfranka":
+        return _read_franka(p, setup, adaptation, n, sample_time)
+    if log is None:
+        raise ParameterError("a ROS 2 bag needs a [log] section naming its topics "
+                             "(joint_states, and command or wrench)", parameter="log")
+    ax = _axis_index(setup)
+    topics = {k: v for k, v in (("joint_states", log.joint_states), ("wrench", log.wrench),
+                                ("command", log.command)) if v is not None}
+    data, frames = _read_bag(p, topics)
+    st_ns, rows, jnames, _ = data["joint_states"]
+    if st_ns.size < 3:
+        raise ParameterError(f"{topics['joint_states']} holds {st_ns.size} messages; a log "
+                             "needs many intervals", parameter="--samples")
+    origin = int(st_ns[0])  # seconds from the first joint state (exact in int nanoseconds)
+    st = (st_ns - origin) * 1e-9
+    order = _order(jnames, list(names), n)
+    q = np.array([r[0][order] for r in rows])
+    qd = np.array([r[1][order] for r in rows])
+    if qd.shape != q.shape:
+        raise ParameterError("the joint states need a velocity for every joint",
+                             parameter="log.joint_states")
+    held = {}
+    for role in ("wrench", "command"):
+        if role in data:
+            ts_, rows_r, jn, mtype = data[role]
+            if mtype == "sensor_msgs/msg/JointState":
+                vals = np.array([r[2][_order(jn, list(names), n)] for r in rows_r])
+            else:
+                vals = np.array(rows_r)
+            held[role] = (_held_at((ts_ - origin) * 1e-9, vals, st, topic=topics[role]), mtype)
+    keys = list(held)
+    t, (q, qd), held_vals, resampled = _uniform(st, q, qd, step=sample_time,
+                                                series_held=[held[k][0] for k in keys])
+    held = {k: (v, held[k][1]) for k, v in zip(keys, held_vals, strict=True)}
+    if "command" in held:
+        vals, mtype = held["command"]
+        if mtype == "geometry_msgs/msg/WrenchStamped":
+            u, src = vals[:, ax], f"{topics['command']} (task wrench, {'xyz'[ax]})"
+        else:
+            _, _, J = _task(setup, q, qd)
+            u, src = _efforts_to_u(setup, J, vals), f"{topics['command']} (joint efforts, J⁻ᵀ)"
+        t0, xi, u = _samples(setup, adaptation, t, q, qd, u=u)
+    else:
+        force = held["wrench"][0][:, ax]
+        t0, xi, u = _samples(setup, adaptation, t, q, qd, force=force)
+        src = f"{topics['wrench']} by (18): F_e − H_d ẍ"
+    return RobotLog(t0, xi, u, "ros2-bag", str(p), _hashes(p if p.is_dir() else p.parent),
+                    topics, src, resampled, (origin * 1e-9, int(st_ns[-1]) * 1e-9), frames)
+
+
+def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
+    import csv
+
+    with open(p, newline="") as fh:
+        rows = list(csv.reader(fh))
+    head, body = rows[0], rows[1:]
+    try:
+        cols = {name: i for i, name in enumerate(head)}
+        need = ["time", *[f"state.q[{i}]" for i in range(n)],
+                *[f"state.dq[{i}]" for i in range(n)], *[f"cmd.tau_J_d[{i}]" for i in range(n)]]
+        missing = [c for c in need if c not in cols]
+        if missing:
+            raise ParameterError(f"lacks the columns {', '.join(missing[:3])}… for a "
+                                 f"{n}-joint robot", parameter="--samples")
+        A = np.array([[float(r[cols[c]]) for c in need] for r in body if r])
+    except ValueError as exc:
+        raise ParameterError(f"{p} has a value that is not a number: {exc}",
+                             parameter="--samples") from exc
+    if A.shape[0] < 3:
+        raise ParameterError(f"{p} holds {A.shape[0]} rows; a log needs many intervals",
+                             parameter="--samples")
+    t = A[:, 0] * 1e-3  # libfranka's time is in ms
+    q, qd, tau = A[:, 1:1 + n], A[:, 1 + n:1 + 2 * n], A[:, 1 + 2 * n:1 + 3 * n]
+    # row k+1's command was computed at row k's state: pair them, drop the last state
+    t, q, qd, tau = t[:-1], q[:-1], qd[:-1], tau[1:]
+    t, (q, qd), (tau,), resampled = _uniform(t, q, qd, series_held=[tau], step=sample_time)
+    _, _, J = _task(setup, q, qd)
+    t0, xi, u = _samples(setup, adaptation, t, q, qd, u=_efforts_to_u(setup, J, tau))
+    return RobotLog(t0, xi, u, "libfranka", str(p), _hashes(p),
+                    {"q": "state.q", "dq": "state.dq", "command": "cmd.tau_J_d"},
+                    "cmd.tau_J_d through J⁻ᵀ, paired with the previous state", resampled,
+                    (float(t[0]), float(t[-1])))

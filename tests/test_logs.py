@@ -1,0 +1,216 @@
+"""Robot logs in: ROS 2 bags (rosbags) and libfranka's logToCSV files (docs/logs.md).
+
+Independent references: bags written here by rosbags' own writer (sqlite3 and MCAP) and a
+logToCSV file written here in libfranka's column layout, from a seeded run of the two-link
+arm; the run's own samples and its online learning; the ARE's K*; SHA-256 by hashlib of
+each file's bytes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from hiac_design import load_config, resolve
+from hiac_design.config import config_from_dict
+from hiac_design.robots.adaptation import exploration_time
+from hiac_design.robots.setup import RobotSetup
+from hiac_design.robots.two_link import TwoLinkArm
+from hiac_design.stage1.lqr import lqr_target
+
+TS = 2e-4  # the arm's sampled force compensation errs by O(t_s) (docs/logs.md): 0.2 ms
+
+
+def _config(tmp_path, *, command: bool):
+    base = load_config("examples/two_link.toml").to_dict()
+    base["environment"]["inertia"] = 0.0  # massless: the ideally compensated loop is (20)
+    base["implementation"]["sample_time"] = TS
+    base["implementation"]["force_delay_samples"] = 0
+    base["robot"]["noise_std"] = 0.0
+    base["log"] = {"joint_states": "/joint_states", "wrench": "/ft_sensor/wrench",
+                   **({"command": "/hiac/command"} if command else {})}
+    cfg = config_from_dict(base)
+    path = tmp_path / ("cmd.toml" if command else "wrench.toml")
+    path.write_text(cfg.to_toml())
+    return cfg, path
+
+
+@pytest.fixture(scope="module")
+def arm_run(tmp_path_factory):
+    """Algorithm 1 online on the ideally compensated arm (the exact model, no friction,
+    noise or delay), its exploration cut at t_l as an experiment's log would be."""
+    tmp = tmp_path_factory.mktemp("run")
+    cfg, _ = _config(tmp, command=True)
+    ad = cfg.adaptation
+    arm = TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
+                     joint_coulomb_friction=0.0)
+    setup = RobotSetup.of(arm, start=(-0.9, 0.5))
+    ax = resolve(cfg).axes[0]
+    r = setup.adapt(ad, cfg.environment, ax,
+                    horizon=exploration_time(ad, TS) + ad.transition_time + 0.1)
+    k_l = int(round(r.t_l[0] / TS))
+    return {"cfg": cfg, "setup": setup, "run": r, "k": k_l + 1, "K_online": r.results[0].K}
+
+
+def _write_bag(path, run, k, *, storage="sqlite3", jitter=None):
+    """A bag of the run's first k samples by rosbags' writer: JointState, WrenchStamped
+    (F_e on x) and the command u as a WrenchStamped."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    r = run
+    t = r.t[:k].copy()
+    if jitter is not None:
+        t = t + jitter
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        cj = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        cw = w.add_connection("/ft_sensor/wrench", "geometry_msgs/msg/WrenchStamped",
+                              typestore=ts)
+        cc = w.add_connection("/hiac/command", "geometry_msgs/msg/WrenchStamped",
+                              typestore=ts)
+        for i in range(k):
+            ns = int(round(t[i] * 1e9)) + 1_000_000_000
+            hdr = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                frame_id="base")
+            js = T["sensor_msgs/msg/JointState"](
+                header=hdr, name=["joint1", "joint2"], position=r.q[0, i].copy(),
+                velocity=r.qd[0, i].copy(), effort=np.zeros(2))
+            w.write(cj, ns, ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+            for conn, fx in ((cw, r.force[0, i]), (cc, r.u[0, i])):
+                V3 = T["geometry_msgs/msg/Vector3"]
+                msg = T["geometry_msgs/msg/WrenchStamped"](
+                    header=hdr, wrench=T["geometry_msgs/msg/Wrench"](
+                        force=V3(x=float(fx), y=0.0, z=0.0), torque=V3(x=0.0, y=0.0, z=0.0)))
+                w.write(conn, ns, ts.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+
+
+def _adp(argv, capsys):
+    from hiac_design.cli import main
+
+    code = main([*argv, "--json", "--quiet"])
+    out, err = capsys.readouterr()
+    assert code in (0, 1), err
+    return code, json.loads(out)
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_a_bag_gives_back_the_runs_learning(arm_run, storage, tmp_path, capsys):
+    """adp --samples BAG: with the command topic the data are the run's own, so K equals the
+    online learning's to 1e-9, and the ARE's within 1e-3 (the ideally compensated arm)."""
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], arm_run["k"], storage=storage)
+    _, p = _config(tmp_path, command=True)
+    _, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    K = np.asarray(out["K"])
+    np.testing.assert_allclose(K, arm_run["K_online"], rtol=1e-9, atol=1e-9)
+    cfg = arm_run["cfg"]
+    K_star = lqr_target(cfg.environment, cfg.adaptation).K
+    assert np.linalg.norm(K - K_star) / np.linalg.norm(K_star) < 1e-3
+    src = out["log_source"]
+    assert src["kind"] == "ros2-bag" and src["resampled"] is False
+    assert src["topics"]["command"] == "/hiac/command" and src["frames"]["/hiac/command"] == "base"
+    for name, digest in src["files"].items():
+        assert digest == hashlib.sha256((bag / name).read_bytes()).hexdigest()
+
+
+def test_a_bag_without_a_command_uses_18(arm_run, tmp_path, capsys):
+    """JointState + WrenchStamped only: u by (18) from the force and the acceleration over
+    each hold; K within 1e-3 of the ARE."""
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], arm_run["k"])
+    _, p = _config(tmp_path, command=False)
+    _, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    cfg = arm_run["cfg"]
+    K_star = lqr_target(cfg.environment, cfg.adaptation).K
+    assert np.linalg.norm(np.asarray(out["K"]) - K_star) / np.linalg.norm(K_star) < 1e-3
+    assert "(18)" in out["log_source"]["u_source"]
+
+
+def test_irregular_stamps_are_resampled(arm_run, tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    k = arm_run["k"]
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], k, jitter=rng.uniform(-0.2, 0.2, k) * TS)
+    _, p = _config(tmp_path, command=True)
+    _, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    assert out["log_source"]["resampled"] is True
+    K = np.asarray(out["K"])
+    assert np.linalg.norm(K - arm_run["K_online"]) / np.linalg.norm(K) < 0.05
+
+
+def test_the_signoff_report_names_the_bag(arm_run, tmp_path, capsys):
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], arm_run["k"])
+    _, p = _config(tmp_path, command=True)
+    from hiac_design.cli import main
+
+    main(["signoff", str(p), "--samples", str(bag), "-o", str(tmp_path / "r"), "--quiet"])
+    capsys.readouterr()
+    log = json.loads((tmp_path / "r" / "report.json").read_text())["log"]
+    assert log["kind"] == "ros2-bag" and log["topics"]["joint_states"] == "/joint_states"
+    for name, digest in log["files"].items():
+        assert digest == hashlib.sha256((bag / name).read_bytes()).hexdigest()
+    assert len(log["sha256"]) == 64
+
+
+def test_a_libfranka_log_pairs_each_command_with_the_state_before(arm_run, tmp_path, capsys):
+    """A logToCSV file in libfranka's layout (time in ms, state.q, state.dq, …, cmd.tau_J_d)
+    for the arm's two joints, with each row's command the one computed at the previous
+    row's state, as libfranka logs it: u = J⁻ᵀ τ recovers the run's u and its K (1e-9)."""
+    r, k = arm_run["run"], arm_run["k"]
+    setup = arm_run["setup"]
+    J = setup.robot.jacobian(r.q[0, :k])
+    tau = np.einsum("kji,kj->ki", J, np.column_stack([r.u[0, :k], np.zeros(k)]))  # Jᵀ F
+    n = 2
+
+    def cols(name):
+        return [f"{name}[{i}]" for i in range(n)]
+
+    head = ["time", "success_rate", *cols("state.q"), *cols("state.q_d"), *cols("state.dq"),
+            *cols("state.dq_d"), *cols("state.tau_J"), *cols("state.tau_ext_hat_filtered"),
+            *cols("cmd.q_d"), *cols("cmd.dq_d"), *[f"cmd.O_T_EE_d[{i}]" for i in range(16)],
+            *[f"cmd.O_dP_EE_d[{i}]" for i in range(6)], *cols("cmd.tau_J_d")]
+    rows = []
+    for i in range(k + 1):
+        j = min(i, k - 1)
+        cmd = tau[i - 1] if i > 0 else np.zeros(n)  # the command sent after the last state
+        rows.append([r.t[j] * 1e3 if i < k else (r.t[k - 1] + TS) * 1e3, 1.0, *r.q[0, j],
+                     *r.q[0, j], *r.qd[0, j], *r.qd[0, j], *np.zeros(n), *np.zeros(n),
+                     *np.zeros(n), *np.zeros(n), *np.zeros(16), *np.zeros(6), *cmd])
+    path = tmp_path / "franka.csv"
+    path.write_text(",".join(head) + "\n"
+                    + "\n".join(",".join(repr(float(v)) for v in row) for row in rows) + "\n")
+    _, p = _config(tmp_path, command=True)
+    _, out = _adp(["adp", str(p), "--samples", str(path)], capsys)
+    assert out["log_source"]["kind"] == "libfranka"
+    np.testing.assert_allclose(np.asarray(out["K"]), arm_run["K_online"], rtol=1e-9,
+                               atol=1e-9)
+
+
+def test_bad_bags_are_refused_naming_the_key(arm_run, tmp_path, capsys):
+    from hiac_design.cli import main
+
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], 200)
+    text = load_config("examples/two_link.toml").to_dict()
+    text["log"] = {"joint_states": "/nope", "wrench": "/ft_sensor/wrench"}
+    p = tmp_path / "bad.toml"
+    p.write_text(config_from_dict(text).to_toml())
+    assert main(["adp", str(p), "--samples", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert "log.joint_states" in err and "/joint_states" in err and err.count("\n") == 1
+    text.pop("log")
+    p.write_text(config_from_dict(text).to_toml())
+    assert main(["adp", str(p), "--samples", str(bag)]) == 2
+    assert "[log]" in capsys.readouterr().err
+    text.pop("robot")
+    p.write_text(config_from_dict(text).to_toml())
+    assert main(["adp", str(p), "--samples", str(bag)]) == 2
+    assert "robot" in capsys.readouterr().err
