@@ -16,6 +16,7 @@ nav:
   - Benchmarks: benchmarks.md
   - Models: models.md
   - Your controller: controllers.md
+  - Robot logs and trust: logs.md
   - Code organisation: architecture.md
   - Reference:
       - Configuration: reference/configuration.md

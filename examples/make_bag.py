@@ -33,7 +33,7 @@ def main() -> None:
     setup = RobotSetup.from_settings(cfg.robot)
     r = setup.adapt(ad, cfg.environment, ax,
                     horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
-    k = int(round(r.t_l[0] / ax.ts)) + 1  # the exploration, up to and including t_l
+    k = round(r.t_l[0] / ax.ts) + 1  # the exploration, up to and including t_l
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
     if OUT.exists():
@@ -45,7 +45,7 @@ def main() -> None:
         cc = w.add_connection("/hiac/command", "geometry_msgs/msg/WrenchStamped", typestore=ts)
         V3 = T["geometry_msgs/msg/Vector3"]
         for i in range(k):
-            ns = int(round(r.t[i] * 1e9)) + 1_700_000_000 * 10**9  # a wall-clock epoch
+            ns = round(r.t[i] * 1e9) + 1_700_000_000 * 10**9  # a wall-clock epoch
             hdr = T["std_msgs/msg/Header"](
                 stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
                 frame_id="base")

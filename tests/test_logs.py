@@ -51,7 +51,7 @@ def arm_run(tmp_path_factory):
     ax = resolve(cfg).axes[0]
     r = setup.adapt(ad, cfg.environment, ax,
                     horizon=exploration_time(ad, TS) + ad.transition_time + 0.1)
-    k_l = int(round(r.t_l[0] / TS))
+    k_l = round(r.t_l[0] / TS)
     return {"cfg": cfg, "setup": setup, "run": r, "k": k_l + 1, "K_online": r.results[0].K}
 
 
@@ -75,7 +75,7 @@ def _write_bag(path, run, k, *, storage="sqlite3", jitter=None):
         cc = w.add_connection("/hiac/command", "geometry_msgs/msg/WrenchStamped",
                               typestore=ts)
         for i in range(k):
-            ns = int(round(t[i] * 1e9)) + 1_000_000_000
+            ns = round(t[i] * 1e9) + 1_000_000_000
             hdr = T["std_msgs/msg/Header"](
                 stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
                 frame_id="base")
@@ -214,3 +214,29 @@ def test_bad_bags_are_refused_naming_the_key(arm_run, tmp_path, capsys):
     p.write_text(config_from_dict(text).to_toml())
     assert main(["adp", str(p), "--samples", str(bag)]) == 2
     assert "robot" in capsys.readouterr().err
+
+
+def test_the_example_bag_gives_what_the_docs_say(capsys):
+    """docs/logs.md: from examples/two_link_bag, K 0.65 % from the ARE's, k_e = 149.3 N/m
+    with a bootstrap range 148.8–150.0 N/m, trustworthy."""
+    code, out = _adp(["adp", "examples/two_link_bag.toml", "--samples",
+                      "examples/two_link_bag"], capsys)
+    assert code == 0 and out["trust"]["trustworthy"] is True
+    assert round(out["relative_error"], 4) == 0.0065
+    assert round(out["environment_stiffness"], 1) == 149.3
+    lo, hi = out["environment_stiffness_spread"]
+    assert (round(lo, 1), round(hi, 1)) == (148.8, 150.0)
+
+
+def test_the_exact_arm_at_1_ms_errs_by_about_1_percent():
+    """docs/logs.md: the exact-model arm without friction, noise or delay, with the
+    environment's 0.1 kg, learns K about 1 % from the ARE's at 1 ms (the O(t_s) error of the
+    held force compensation), against below 1e-3 massless at 0.2 ms (the bag tests)."""
+    cfg = load_config("examples/two_link.toml")
+    ad = cfg.adaptation
+    arm = TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
+                     joint_coulomb_friction=0.0)
+    ax = resolve(cfg).axes[0].with_(d=0)
+    r = RobotSetup.of(arm, start=(-0.9, 0.5)).adapt(
+        ad, cfg.environment, ax, horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
+    assert 0.005 < r.relative_error[0] < 0.015

@@ -114,6 +114,15 @@ def test_adp_on_the_arm_is_not_trusted_and_names_what_breaks_it(capsys):
         return np.inf if e["relative_error"] is None else e["relative_error"]
 
     assert out["largest_contributor"] == max(out["effects"], key=bad)["effect"]
+    # the table of docs/logs.md
+    assert round(out["relative_error"], 3) == 0.186
+    assert round(ideal["relative_error"], 4) == 0.0065 and round(ideal["spread"], 3) == 0.021
+    assert round(eff["force noise"]["relative_error"], 3) == 0.146
+    assert eff["force noise"]["spread"] is None  # unbounded (null in JSON)
+    assert eff["joint friction"]["relative_error"] is None
+    assert "not positive definite" in eff["joint friction"]["reason"]
+    assert round(eff["force delay"]["relative_error"], 4) == 0.0146
+    assert out["largest_contributor"] == "joint friction"
 
 
 def test_the_arm_without_its_effects_is_trusted():
