@@ -154,7 +154,7 @@ def _uniform(t, *series_lin, series_held=(), step: float | None = None):
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise ParameterError("the joint states' stamps must increase", parameter="--samples")
-    med = float(np.median(dt))
+    med = round(float(np.median(dt)) * 1e9) / 1e9  # stamps are whole nanoseconds
     if np.max(np.abs(dt - med)) <= max(UNIFORM * med, 2e-9):  # uniform up to stamp rounding
         return t[0] + med * np.arange(t.size), series_lin, series_held, False
     if step is not None and abs(med - step) > STEP_MATCH * step:
