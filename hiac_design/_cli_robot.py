@@ -97,13 +97,16 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     if res is None:
         text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
-        _emit(args, payload, text)
-        return EXIT_FAILED
-    text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: "
-            f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
-            f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
-            f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}\n  {trust.verdict}")
-    if not trust.trustworthy:  # what breaks it, measured one effect at a time
+    else:
+        text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: "
+                f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
+                f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
+                f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}\n  "
+                f"{trust.verdict}")
+    # what breaks it, measured one effect at a time (not where the robot left its reach)
+    learning_failed = res is None and "diverged" not in r.reasons[0] and "rank" not in \
+        r.reasons[0]
+    if learning_failed or (res is not None and not trust.trustworthy):
         from .robots.stage1_effects import effects_one_at_a_time, largest
 
         effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon)
@@ -115,10 +118,11 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
             + ("—" if e["relative_error"] is None else f"{e['relative_error']:.3g}")
             + ", spread " + ("—" if e["spread"] is None else f"{e['spread']:.3g}")
             for e in effects)
-        text += (f"\n  NOT TRUSTWORTHY; measured one effect at a time (error to K*, spread):"
-                 f"\n{rows}\n  largest contributor: {worst['effect']}")
+        text += (f"\n  {'NO RESULT' if res is None else 'NOT TRUSTWORTHY'}; measured one "
+                 f"effect at a time (error to K*, spread):\n{rows}\n  largest contributor: "
+                 f"{worst['effect']}")
     _emit(args, payload, text)
-    return EXIT_OK if trust.trustworthy else EXIT_FAILED
+    return EXIT_OK if res is not None and trust.trustworthy else EXIT_FAILED
 
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
