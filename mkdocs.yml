@@ -17,6 +17,7 @@ nav:
   - Models: models.md
   - Your controller: controllers.md
   - Robot logs and trust: logs.md
+  - Passivity: passivity.md
   - Code organisation: architecture.md
   - Reference:
       - Configuration: reference/configuration.md

@@ -142,6 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", default=None, metavar="LOG",
                    help="sign off the target learned from this log (CSV, ROS 2 bag or "
                         "libfranka; k_e by (61), α = α*)")
+    p = add("passivity", "passivity of the port the environment sees (stable with every "
+                         "passive environment)")
+    p.add_argument("--alpha", type=float, default=None,
+                   help="duty cycle (default: [switching] duty_cycle, snapped to j/N)")
     p = add("export", "sign off and write one controller's parameter file")
     p.add_argument("--to", required=True,
                    choices=("hiac", "ros2-admittance", "cartesian-impedance"),

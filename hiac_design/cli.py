@@ -17,6 +17,7 @@ import numpy as np
 
 from ._cli_args import build_parser, parse_interval, parse_range
 from ._cli_common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, _design, _emit, _fmt
+from ._cli_stack import cmd_export, cmd_passivity
 from .config import Config, load_config
 from .exceptions import HiacError, ParameterError, SolverError
 
@@ -96,49 +97,6 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
                        f"wrote {pj} and {ph}"])
     _emit(args, payload, text)
     return EXIT_OK if report.passed else EXIT_FAILED
-
-
-def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
-    """Sign the configuration off and write the file of one controller (exit 1: written, but
-    the gains are not signed off for that controller's loop)."""
-    import tempfile
-
-    from ._outputs import check_file
-    from .signoff import run_signoff
-    from .signoff.controllers import KINDS, export_file
-    from .signoff.export import check_node_name
-
-    out = check_file(args.output, flag="--output")
-    if args.ros_node is not None:
-        check_node_name(args.ros_node)
-    if args.samples is None:  # what the controller cannot carry is known before the work
-        from .signoff.controllers import controller_context
-        from .signoff.export import gains
-
-        design = _design(cfg)
-        export_file(args.to, {**gains(design), "verdict": None, "signed_off": False},
-                    controller_context(design), node_name=args.ros_node)
-    report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
-    signed = report.signed_gains
-    text = export_file(args.to, signed, report.controller, node_name=args.ros_node)
-    import yaml
-
-    meta = yaml.safe_load(text).get("hiac_design_signoff", {}).get("ros__parameters", {})
-    signed_off = bool(meta["signed_off"]) if meta else report.passed
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
-    try:  # written beside the target, then renamed over it: never half a file
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, out)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    payload = {"to": args.to, "file": str(out), "signed_off": signed_off,
-               "verdict": report.verdict, "headline": report.headline,
-               "controller": report.controller, "kinds": list(KINDS)}
-    _emit(args, payload, f"{report.headline}\nwrote {out} ({args.to}): "
-                         f"{'signed off' if signed_off else 'NOT signed off'}")
-    return EXIT_OK if signed_off else EXIT_FAILED
 
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
@@ -418,6 +376,7 @@ def _check_alpha(alpha: float | None) -> None:
 Command = Callable[[argparse.Namespace, Config], int]
 _COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
                                  "signoff": cmd_signoff, "export": cmd_export,
+                                 "passivity": cmd_passivity,
                                  "region": cmd_region,
                                  "cost": cmd_cost, "duty-map": cmd_duty_map,
                                  "simulate": cmd_simulate, "adp": cmd_adp,

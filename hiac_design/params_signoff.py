@@ -45,8 +45,12 @@ class Signoff(_Section):
     disturbance_force: tuple[float, float] | None = None
     box_source: str = "given"
     min_decay_rate: float | None = None  # s⁻¹: the slowest decay −ln ρ/δ the user accepts
+    passivity: bool = False  # also ask the port to be passive (stable with every passive env.)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.passivity, bool):
+            raise ParameterError(f"must be true or false, got {self.passivity!r}",
+                                 parameter=self.key("passivity"))
         if self.min_decay_rate is not None:
             _set(self, "min_decay_rate", as_scalar(self.min_decay_rate,
                                                    name=self.key("min_decay_rate"), low=0.0))
@@ -94,4 +98,5 @@ class Signoff(_Section):
                 **({"box": self.box_source} if self.box_source != "given" else {}),
                 **({"min_decay_rate": self.min_decay_rate}
                    if self.min_decay_rate is not None else {}),
+                **({"passivity": True} if self.passivity else {}),
                 **{k: list(v) for k, v in self.box.items()}}

@@ -201,6 +201,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     from ..design import resolve
     from .controllers import controller_context
     from .export import gains
+    from .passivity import passivity_checks
 
     checks: list[Check] = []
     figures: list = []
@@ -214,7 +215,8 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
         providers[1] = ("adaptation (the log)", lambda d, f: log_checks(cfg, lg))
     design = resolve(cfg)  # every decision of the report is taken here, once
     providers += [("uncertainty box", lambda d, f: box_checks(d, f, tables)),
-                  ("robot", lambda d, f: robot_checks(d, f, tables))]
+                  ("robot", lambda d, f: robot_checks(d, f, tables)),
+                  ("passivity", passivity_checks)]
     bar = tqdm(providers, desc="sign-off", disable=not progress, leave=False)
     for name, provider in bar:
         bar.set_postfix_str(name)
@@ -266,8 +268,11 @@ def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
         ("minimum decay rate", so.min_decay_rate is not None,
          f"{so.min_decay_rate:g} s⁻¹" if so.min_decay_rate is not None
          else "[signoff] gives no min_decay_rate"),
-        ("passivity", False, "not checked: stability holds for the environment family "
-         "(mass, damper, spring of the stiffness range), not for every passive contact"),
+        ("passivity", any(n.startswith("passivity of the port") for n in ran),
+         "assessed ([signoff] passivity = true): see its check" if so.passivity else
+         "not checked ([signoff] passivity = false): stability holds for the environment "
+         "family (mass, damper, spring of the stiffness range), not for every passive "
+         "contact"),
     ]
     return [{"item": i, "assessed": bool(ok), "detail": d} for i, ok, d in items]
 

@@ -1,0 +1,71 @@
+"""The command line's commands for the control stack: ``export`` (the controllers' parameter
+files) and ``passivity`` (the port the environment sees)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit
+from .config import Config
+
+__all__ = ["cmd_export", "cmd_passivity"]
+
+
+def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
+    """Sign the configuration off and write the file of one controller (exit 1: written, but
+    the gains are not signed off for that controller's loop)."""
+    import tempfile
+
+    from ._outputs import check_file
+    from .signoff import run_signoff
+    from .signoff.controllers import KINDS, export_file
+    from .signoff.export import check_node_name
+
+    out = check_file(args.output, flag="--output")
+    if args.ros_node is not None:
+        check_node_name(args.ros_node)
+    if args.samples is None:  # what the controller cannot carry is known before the work
+        from .signoff.controllers import controller_context
+        from .signoff.export import gains
+
+        design = _design(cfg)
+        export_file(args.to, {**gains(design), "verdict": None, "signed_off": False},
+                    controller_context(design), node_name=args.ros_node)
+    report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+    signed = report.signed_gains
+    text = export_file(args.to, signed, report.controller, node_name=args.ros_node)
+    import yaml
+
+    meta = yaml.safe_load(text).get("hiac_design_signoff", {}).get("ros__parameters", {})
+    signed_off = bool(meta["signed_off"]) if meta else report.passed
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
+    try:  # written beside the target, then renamed over it: never half a file
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    payload = {"to": args.to, "file": str(out), "signed_off": signed_off,
+               "verdict": report.verdict, "headline": report.headline,
+               "controller": report.controller, "kinds": list(KINDS)}
+    _emit(args, payload, f"{report.headline}\nwrote {out} ({args.to}): "
+                         f"{'signed off' if signed_off else 'NOT signed off'}")
+    return EXIT_OK if signed_off else EXIT_FAILED
+
+
+def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
+    """Passivity of the implementation model's port at one duty cycle (exit 1: not passive)."""
+    from .stage2.passivity import implementation_port
+
+    design = _design(cfg)
+    alpha = design.alpha if args.alpha is None else args.alpha
+    results = [implementation_port(a, alpha=alpha) for a in design.axes]
+    worst = next((r for r in results if not r.passive), results[0])
+    payload = {**worst.to_dict(), "axes": [r.to_dict() for r in results],
+               "conventions": design.conventions}
+    _emit(args, payload, f"{worst.verdict.upper()} at α = {worst.extra['alpha']:g}: "
+                         f"{worst.reason}")
+    return EXIT_OK if all(r.passive for r in results) else EXIT_FAILED
