@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
 from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 from .config import Config
 from .exceptions import ParameterError
@@ -77,6 +79,9 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     if env.stiffness.shape != (1, 1):
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
                              "configuration for it", parameter="environment")
+    if args.horizon is not None and not (np.isfinite(args.horizon) and args.horizon > 0):
+        raise ParameterError(f"must be a finite number of seconds > 0, got {args.horizon!r}",
+                             parameter="--horizon")
     design = _design(cfg)
     horizon = (args.horizon if args.horizon is not None
                else exploration_time(ad, design.axes[0].ts) + ad.transition_time + 2.0)

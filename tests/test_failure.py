@@ -375,3 +375,37 @@ def test_a_two_link_key_under_a_urdf_robot_is_refused(capsys):
 
     with pytest.raises(ParameterError, match=r"robot\.start"):
         parse_config('[robot]\nkind = "urdf"\nstart = [0.1, 0.2]\n')
+
+
+@pytest.mark.parametrize(("line", "key", "says"), [
+    ("frame = 3", "robot.frame", "string"),
+    ("path = 3", "robot.path", "string"),
+    ('model = ["panda"]', "robot.model", "string"),
+    ('path = "TEXT"', "robot.path", "XML"),
+    ('path = "BAD"', "robot.path", "well-formed"),
+    ('path = "NOTURDF"', "robot.path", "not a URDF"),
+    ('estimated_path = "/nonexistent.urdf"', "robot.estimated_path", "not a file"),
+    ("q0 = [0, 100, 0, -1.5, 0, 1.5, 0.8]", "robot.q0", "limits"),
+])
+def test_robot_inputs_are_checked_before_the_library(line, key, says, tmp_path, capsys):
+    """A malformed URDF, a file that is not one, wrong types and a q0 beyond the joint limits:
+    exit 2 naming the key, and nothing from the URDF parser on stderr."""
+    bad = tmp_path / "bad.urdf"
+    bad.write_text('<robot name="x"><link name="a"></robot')
+    other = tmp_path / "other.urdf"
+    other.write_text("<sdf><model/></sdf>")
+    text = tmp_path / "notes.txt"
+    text.write_text("not & xml at all\n")
+    line = (line.replace('"BAD"', f'"{bad}"').replace('"NOTURDF"', f'"{other}"')
+            .replace('"TEXT"', f'"{text}"'))
+    p = tmp_path / "r.toml"
+    p.write_text(f'[robot]\nkind = "urdf"\n{line}\n')
+    code, _, err, _ = _run(["axis", str(p)], capsys)
+    assert code == 2 and key in err and says in err, err
+    assert err.count("\n") == 1
+
+
+def test_a_nan_horizon_is_refused(capsys):
+    code, _, err, _ = _run(["adp", "examples/two_link.toml", "--robot", "two-link",
+                            "--horizon", "nan"], capsys)
+    assert code == 2 and "--horizon" in err

@@ -170,10 +170,12 @@ def test_the_cli_and_the_signoff_say_not_passive(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["passive"] is False and out["margin"] is None and out["alpha"] == 0.5
     assert out["destabilising_stiffness"] > 0
+    from hiac_design.signoff.passivity import NAME, passivity_checks
+
     cfg = default_config()
-    default = {c.name: c for c in run_signoff(cfg).checks}
-    name = "passivity of the port (stable with every passive environment)"
-    assert not default[name].applicable and "not asked" in default[name].detail
+    (default,) = passivity_checks(resolve(cfg), [])
+    name = NAME
+    assert not default.applicable and "not asked" in default.detail
     on = cfg.replace(signoff=type(cfg.signoff)(**{**vars(cfg.signoff), "passivity": True}))
     rep = run_signoff(on)
     c = {c.name: c for c in rep.checks}[name]

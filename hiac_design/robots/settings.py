@@ -35,6 +35,28 @@ _URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "esti
 GRAVITY = ("estimated", "exact")
 
 
+def _check_urdf(path: str, key: str) -> None:
+    """A URDF file before the library sees it: it exists, is well-formed XML, and its root
+    is <robot> (the library would print its own parser errors and raise a bare ValueError)."""
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"{path!r} is not a file; give the path of a URDF", parameter=key)
+    try:
+        root = ET.parse(p).getroot()
+    except (ET.ParseError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{path!r} is not well-formed XML ({exc}); give a URDF",
+                             parameter=key) from None
+    except OSError as exc:
+        raise ParameterError(f"{path!r} cannot be read ({exc.strerror or exc})",
+                             parameter=key) from None
+    if root.tag != "robot" or root.find("link") is None:
+        raise ParameterError(f"{path!r} is not a URDF (its root is <{root.tag}>, not a "
+                             "<robot> with links)", parameter=key)
+
+
 @dataclass(frozen=True, eq=False)
 class RobotSettings(_Section):
     """``[robot]``: see the module notes. ``None`` means "the robot's default"."""
@@ -76,8 +98,15 @@ class RobotSettings(_Section):
             object.__setattr__(self, "start", (-0.9, 0.5))
         if self.kind == "urdf" and self.model is None and self.path is None:
             object.__setattr__(self, "model", "panda")
+        for name in ("model", "path", "frame", "axis", "estimated_path", "task"):
+            v = getattr(self, name)
+            if v is not None and not isinstance(v, str):
+                raise ParameterError(f"must be a string, got {v!r}", parameter=k(name))
         if self.model is not None and self.path is not None:
             raise ParameterError("give model or path, not both", parameter=k("path"))
+        for name in ("path", "estimated_path"):
+            if getattr(self, name) is not None:
+                _check_urdf(getattr(self, name), k(name))
         if self.position is not None:
             object.__setattr__(self, "position", tuple(float(x) for x in as_vector(
                 self.position, name=k("position"), size=3)))
@@ -189,6 +218,16 @@ class RobotSettings(_Section):
         if q.shape != (robot.dof,):
             raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
                                  parameter=self.key("q0"))
+        limits = getattr(robot, "joint_limits", None)  # a URDF's (the arm has none)
+        if callable(limits):
+            limits = limits()
+        if limits is not None:
+            lo, hi = (np.asarray(v, dtype=float) for v in limits)
+            out = np.flatnonzero((q < lo) | (q > hi))
+            if out.size:
+                i = int(out[0])
+                raise ParameterError(f"q0[{i}] = {q[i]:g} rad is beyond the joint's limits "
+                                     f"[{lo[i]:g}, {hi[i]:g}]", parameter=self.key("q0"))
         return q
 
     def axis_index(self, robot) -> int:
