@@ -75,15 +75,16 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
-    from ._outputs import check_folder
+    from ._outputs import check_folder, report_lock
     from .signoff import run_signoff
     from .signoff.export import check_node_name
 
     check_folder(args.output, flag="--output", files=REPORT_FILES)
     check_node_name(args.ros_node)  # before the work, not after it
-    # with a log: the paper's pipeline (learn the target, read k_e by (61), α*), in run_signoff
-    report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
-    pj, ph = report.write(args.output, node_name=args.ros_node)
+    with report_lock(args.output):  # a second run into the same folder refuses now
+        # with a log: the paper's pipeline (learn the target, k_e by (61), α*), in run_signoff
+        report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+        pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     lines = [report.headline]
     for c in report.checks:

@@ -13,6 +13,7 @@ __all__ = [
     "HiacError",
     "NotApplicableError",
     "NotStabilizingError",
+    "OutputError",
     "ParameterError",
     "RankConditionError",
     "ShapeError",
@@ -69,3 +70,8 @@ class SolverError(HiacError, ArithmeticError):
 
 class ConvergenceError(SolverError):
     """An iteration did not converge within its budget."""
+
+
+class OutputError(HiacError, OSError):
+    """An output could not be written (a full disk, a folder gone read-only); the previous
+    output, if any, is intact."""

@@ -9,6 +9,7 @@ traceback only with --debug).
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -201,15 +202,24 @@ def test_adp_refuses_noise_as_excitation(tmp_path, capsys):
 
 
 def test_a_failed_write_leaves_the_old_report_intact(tmp_path, capsys, monkeypatch):
-    import os
-
+    """A full disk at the swap (either way of swapping): an OutputError (an OSError, exit 2
+    at the command line) saying the old report is intact, the old report whole, and no
+    temporary folder left beside it."""
     from hiac_design import _outputs, default_config, run_signoff
+    from hiac_design.exceptions import OutputError
 
     out = tmp_path / "r"
     report = run_signoff(default_config())
     report.write(out)
     (out / "my_notes.txt").write_text("mine")
     before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def full(a, b):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(_outputs, "_exchange", full)
+    with pytest.raises(OutputError, match=r"No space.*intact"):
+        report.write(out, node_name="another_node")  # different content, same folder
     real = os.rename
 
     def failing(src, dst):
@@ -217,12 +227,91 @@ def test_a_failed_write_leaves_the_old_report_intact(tmp_path, capsys, monkeypat
             raise OSError(28, "No space left on device")
         return real(src, dst)
 
+    monkeypatch.setattr(_outputs, "_exchange", lambda a, b: False)  # two renames instead
     monkeypatch.setattr(_outputs.os, "rename", failing)
     with pytest.raises(OSError, match="No space"):
-        report.write(out, node_name="another_node")  # different content, same folder
+        report.write(out, node_name="another_node")
     after = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert after == before  # the old report, whole; no temporary folder left beside it
-    assert sorted(q.name for q in tmp_path.iterdir() if q.name.startswith(".")) == []
+    assert after == before
+    assert sorted(q.name for q in tmp_path.iterdir()
+                  if q.name.startswith(".") and not q.name.endswith(".lock")) == []
+
+
+def test_a_kill_between_the_two_renames_is_undone_by_the_next_run(tmp_path):
+    """Where the system has no atomic exchange: a kill -9 right after the old report was
+    moved aside (injected: the process exits there) leaves it under .r.old-PID; the next
+    write puts it back and then replaces it, leaving nothing behind."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "report.json").write_text("old")
+    (out / "mine.txt").write_text("mine")
+    code = f"""
+import os
+from hiac_design import _outputs
+_outputs._exchange = lambda a, b: False
+real = os.rename
+def kill_after_first(src, dst):
+    real(src, dst)
+    if ".old-" in str(dst):
+        os._exit(9)
+_outputs.os.rename = kill_after_first
+_outputs.write_folder({str(out)!r}, {{"report.json": b"new"}})
+"""
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 9
+    assert not out.exists() and len(list(tmp_path.glob(".r.old-*"))) == 1
+    from hiac_design._outputs import write_folder
+
+    write_folder(out, {"report.json": b"newer"})
+    assert (out / "report.json").read_text() == "newer"
+    assert (out / "mine.txt").read_text() == "mine"
+    assert not list(tmp_path.glob(".r.old-*")) and not list(tmp_path.glob(".r.tmp-*"))
+
+
+def test_a_second_run_into_the_same_folder_refuses_at_once(tmp_path, capsys):
+    from hiac_design._outputs import report_lock
+
+    out = tmp_path / "r"
+    with report_lock(out):  # a run that is writing there
+        code, _, err, seconds = _run(["signoff", "-o", str(out)], capsys)
+    assert code == 2 and "another run is writing" in err and seconds < 5
+    assert not out.exists()
+
+
+def test_the_report_keeps_the_folder_and_the_users_files_as_they_are(tmp_path):
+    """A symlinked folder is written through (the link stays a link); the folder's mode and
+    the user's files (same inode: owner, mode, hard links) are kept; a temporary folder a
+    killed run left is removed."""
+    from hiac_design._outputs import write_folder
+
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "big.bin").write_bytes(b"x" * 1000)
+    os.link(real / "big.bin", tmp_path / "elsewhere.bin")
+    (real / "sub").mkdir()
+    (real / "sub" / "a.txt").write_text("a")
+    os.chmod(real, 0o750)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    (tmp_path / ".real.tmp-left").mkdir()  # what a kill -9 during a copy leaves
+    ino = (real / "big.bin").stat().st_ino
+    write_folder(link, {"report.json": b"{}"})
+    assert link.is_symlink() and (link / "report.json").read_bytes() == b"{}"
+    assert (real / "big.bin").stat().st_ino == ino and (real / "big.bin").stat().st_nlink == 2
+    assert (real / "sub" / "a.txt").read_text() == "a"
+    assert oct(real.stat().st_mode & 0o777) == oct(0o750)
+    assert not list(tmp_path.glob(".real.tmp-*"))
+
+
+@pytest.mark.parametrize("where", [".", ".."])
+def test_the_folder_one_runs_in_is_refused(where, tmp_path, capsys, monkeypatch):
+    run_in = tmp_path / "work"
+    run_in.mkdir()
+    monkeypatch.chdir(run_in)
+    code, _, err, _ = _run(["signoff", "-o", where], capsys)
+    assert code == 2 and "runs in" in _one_line(err)
 
 
 def test_a_smaller_report_leaves_no_orphan_figure_and_keeps_user_files(tmp_path, capsys):
