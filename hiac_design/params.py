@@ -176,7 +176,8 @@ class Adaptation(_Section):
         m = 2 * n + p
         if self.K0 is not None:
             _set(self, "K0", as_matrix(self.K0, name=k("K0"), shape=(n, m)))
-        Y0 = np.asarray(self.Y0, dtype=float) if not isinstance(self.Y0, bool) else self.Y0
+        Y0 = self.Y0 if isinstance(self.Y0, bool | str | dict) else np.asarray(self.Y0,
+                                                                              dtype=object)
         if np.ndim(Y0) == 0:
             _set(self, "Y0", as_scalar(self.Y0, name=k("Y0")) * np.eye(m))
             _set(self, "Y0", freeze(self.Y0))

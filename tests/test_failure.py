@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hiac_design.cli import main
 
@@ -498,3 +500,68 @@ def test_a_nan_horizon_is_refused(capsys):
     code, _, err, _ = _run(["adp", "examples/two_link.toml", "--robot", "two-link",
                             "--horizon", "nan"], capsys)
     assert code == 2 and "--horizon" in err
+
+
+def _fields(d, pre=()):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _fields(v, (*pre, k))
+        else:
+            yield (*pre, k)
+
+
+_DEFAULT = None
+
+
+def _default_dict():
+    global _DEFAULT
+    if _DEFAULT is None:
+        from hiac_design import default_config
+
+        _DEFAULT = default_config().to_dict()
+    return _DEFAULT
+
+
+_BAD = [float("nan"), float("inf"), -float("inf"), "abc", {"x": 1}, ["a", "b"], True,
+        [[1.0] * 4] * 4, 1e300]
+
+
+@settings(max_examples=220, deadline=None, derandomize=True)
+@given(field=st.integers(0, 10_000), bad=st.sampled_from(_BAD))
+def test_a_random_field_with_a_random_bad_value_is_refused(field, bad):
+    """Every field of the default configuration, replaced by a value no field takes (NaN,
+    ±inf, a string, a table, a list of strings, a boolean, a 4 x 4 matrix, 1e300): never an
+    internal error (3), never an answer (0) — exit 2 naming the section; 1e300 may be a legal
+    value, then the answer is finite or said not to exist (exit 1)."""
+    import copy
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+    from tempfile import NamedTemporaryFile
+
+    import tomli_w
+
+    base = _default_dict()
+    paths = list(_fields(base))
+    path = paths[field % len(paths)]
+    d = copy.deepcopy(base)
+    cur = d
+    for k in path[:-1]:
+        cur = cur[k]
+    cur[path[-1]] = bad
+    with NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
+        fh.write(tomli_w.dumps(d))
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with redirect_stdout(out), redirect_stderr(err):
+            code = main(["lqr", fh.name, "--json"])
+    finally:
+        os.unlink(fh.name)
+    assert code != 3, (path, bad, err.getvalue())
+    if bad == 1e300 and code == 0:
+        payload = json.loads(out.getvalue())
+        assert all(np.isfinite(np.asarray(payload[k], dtype=float)).all() for k in ("K", "Y"))
+    elif bad == 1e300 and code == 1:  # a huge legal value whose result does not exist
+        assert "not usable" in _one_line(err.getvalue())
+    else:
+        assert code == 2, (path, bad, code)
+        assert err.getvalue().count("\n") == 1 and ".".join(path[:1]) in err.getvalue()
