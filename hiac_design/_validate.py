@@ -15,12 +15,28 @@ import numpy as np
 
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["MEMORY_LIMIT", "as_count", "as_matrix", "as_scalar", "as_vector", "check_memory",
-           "freeze", "samples_per"]
+__all__ = ["MEMORY_LIMIT", "TIME_LIMIT", "as_count", "as_matrix", "as_scalar", "as_vector",
+           "check_memory", "check_work", "freeze", "samples_per"]
 
 # Memory one computation may ask for (bytes); above it the work is refused up front, with the
 # estimate, instead of failing inside numpy after minutes.
 MEMORY_LIMIT = 4 * 2**30
+
+
+# Seconds one computation may be estimated to take; above it the work is refused up front
+# (a run of hours is a typo in a grid size far more often than an intent).
+TIME_LIMIT = 3600.0
+
+
+def check_work(*, nbytes: float = 0.0, seconds: float = 0.0, what: str,
+               parameter: str) -> None:
+    """The one estimator every engine calls before it allocates: refuse work above
+    :data:`MEMORY_LIMIT` bytes or :data:`TIME_LIMIT` seconds, naming the key that drives it."""
+    check_memory(nbytes, what=what, parameter=parameter)
+    if seconds > TIME_LIMIT:
+        raise ParameterError(
+            f"makes {what} take about {seconds / 3600:.3g} h (limit {TIME_LIMIT / 3600:g} h); "
+            "reduce it", parameter=parameter)
 
 
 def check_memory(nbytes: float, *, what: str, parameter: str) -> None:

@@ -116,6 +116,10 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     if args.model == "implementation":  # snap float noise of START:STOP:N onto k·t_s
         k = np.round(delta / ts)
         delta = np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
+    from ._validate import check_work
+
+    check_work(nbytes=24.0 * alpha.size * delta.size, seconds=3e-6 * alpha.size * delta.size,
+               what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
     design = _design(cfg)
     if args.model == "implementation":
         from .stage2.implementation import sweep_implementation

@@ -565,3 +565,25 @@ def test_a_random_field_with_a_random_bad_value_is_refused(field, bad):
     else:
         assert code == 2, (path, bad, code)
         assert err.getvalue().count("\n") == 1 and ".".join(path[:1]) in err.getvalue()
+
+
+@pytest.mark.parametrize(("argv", "toml", "key"), [
+    (["region", "--alpha", "0:1:100000", "--delta", "0.002:0.2:100000"], "", "--alpha/--delta"),
+    (["tune", "--check-points", "100000000"], "", "--check-points"),
+    (["tune", "--coarse", "100000"], "", "--coarse"),
+    (["duty-map"], "[duty_map.desired_stiffness]\nstart = 1\nstop = 1000\npoints = 10000000\n",
+     "duty_map.desired_stiffness.points"),
+    (["adp"], "[adaptation]\nintervals = 100000000\n", "adaptation.intervals"),
+    (["cost"], "[implementation]\nforce_delay_samples = 100000\n",
+     "implementation.force_delay_samples"),
+])
+def test_work_too_large_is_refused_up_front_naming_its_key(argv, toml, key, tmp_path, capsys):
+    """Memory and time are estimated before anything is allocated (one estimator,
+    _validate.check_work): exit 2 within seconds, one line naming the key or flag."""
+    cmd = list(argv)
+    if toml:
+        p = tmp_path / "c.toml"
+        p.write_text(toml)
+        cmd.insert(1, str(p))
+    code, _, err, seconds = _run([*cmd, "--quiet"], capsys)
+    assert code == 2 and key in _one_line(err) and seconds < 10, err

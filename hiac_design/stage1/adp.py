@@ -33,7 +33,7 @@ import numpy as np
 import scipy.integrate as si
 import scipy.linalg as sla
 
-from .._validate import as_count, as_matrix, as_scalar, as_vector
+from .._validate import as_count, as_matrix, as_scalar, as_vector, check_work
 from ..exceptions import ConvergenceError, NotStabilizingError, ParameterError, RankConditionError
 from ..params import Adaptation, Environment
 from .logs import load_samples_csv
@@ -156,6 +156,10 @@ def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
     """
     h = as_scalar(interval, name="interval", low=0.0, low_open=True)
     ell = as_count(intervals, name="intervals", low=1)
+    m0 = np.shape(A)[0]
+    # the data rows (ξ⊗ξ, ξ⊗u, ξ̄) and the experiment's states, ~30 µs an interval
+    check_work(nbytes=ell * 8 * 4 * (2 * m0 * m0 + 2 * m0), seconds=ell * 3e-5,
+               what=f"Algorithm 1's data of {ell} intervals", parameter="adaptation.intervals")
     F, L, X, m, r = _experiment(A, B, K0, x0, amplitudes, frequencies)
     D = F.shape[0]
     eFh = sla.expm(F * h)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import check_work, samples_per
 from ..exceptions import ParameterError
 from ..params import Adaptation, Environment
 from ..stage1.lqr import solve_are_batch, target_from_gain
@@ -197,6 +198,13 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     kd = np.atleast_1d(np.asarray(desired_stiffness, dtype=float))
     N = axis.N
     alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
+    cells = float(kd.size) * len(alphas)
+    # ~12 µs a cell (benchmarks/duty_map.py); the cost sums' and the maps' memory per cell
+    samples = samples_per(horizon, axis.ts, name="cost.horizon")
+    check_work(nbytes=cells * 8 * (4 + (axis.state_dim + 5) ** 2 / 8),
+               seconds=cells * 1.2e-5 * max(1.0, samples / 2000),
+               what=f"the duty-cycle map of {kd.size} x {len(alphas)} cells",
+               parameter="duty_map.desired_stiffness.points")
     Q2, R = float(adaptation.Q2[0, 0]), float(adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
     axes = lqr_axes(environment, adaptation, axis, ke)

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
+from .._validate import check_work
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
 from .sweeps import LABELS, UNITS, RegionResult, SweepResult, grid_values, sweep_dataset
@@ -247,6 +248,12 @@ def sweep_nominal(
     base = {"Lp": inner_loop.Lp, "Lv": inner_loop.Lv, "Cd": target.damping,
             "Kd": target.stiffness, "Hd": target.inertia, "Hm": environment.inertia,
             "Cm": environment.damping, "Gm": environment.stiffness}
+    points = float(np.prod([len(c) for c in coords]))
+    n = environment.n
+    # ρ, the verdict and the chunk's matrices; ~3 µs a point (benchmarks/regions.py)
+    check_work(nbytes=points * (8 * 3 + 16 * (4 * n) ** 2 / max(1, points // chunk_size + 1)),
+               seconds=points * 3e-6 * n ** 3, what=f"the sweep of {points:.3g} points",
+               parameter="grids")
     grid = _Grid(dims, coords, base, a0, d0, environment.n)
     used = method
     if method == "structure" and not _structure_holds(grid):

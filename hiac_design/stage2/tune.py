@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import samples_per
+from .._validate import as_count, check_work, samples_per
 from ..exceptions import ParameterError, SolverError
 from ..params import Adaptation, Environment
 from .duty_map import lqr_axes
@@ -210,6 +210,19 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     lo, hi = (float(v) for v in stiffness)
     if not (0 < lo <= hi and np.isfinite(hi)):
         raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")
+    coarse = as_count(coarse, name="coarse (--coarse)", low=0)
+    for name, v in (("check_points (--check-points)", check_points),
+                    ("design_points (--design-points)", design_points)):
+        as_count(v, name=name, low=1)
+    samples = samples_per(horizon, axis.ts, name="cost.horizon")
+    per_env = 4e-4 * max(1.0, samples / 2000)  # s to evaluate one environment, ~0.4 ms at 2 s
+    check_work(nbytes=8.0 * check_points * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4,
+               seconds=60 * check_points * per_env,
+               what=f"tuning judged on {check_points} environments",
+               parameter="check_points (--check-points)")
+    check_work(seconds=coarse ** 2 * check_points * per_env,
+               what=f"the coarse start grid of {coarse} x {coarse} gains",
+               parameter="coarse (--coarse)")
     design = list(stiffness_grid(lo, hi, design_points))
     check = stiffness_grid(lo, hi, check_points)
 
