@@ -218,6 +218,12 @@ def _defaults_for(default: dict[str, Any], data: dict[str, Any], n: int) -> dict
     eye = np.eye(n)
     for name, keys in _SQUARE_KEYS.items():
         for key in keys:
+            given = data.get(name, {}) if isinstance(data.get(name), dict) else {}
+            if key in given and np.ndim(given[key]) == 0 and not isinstance(given[key], str):
+                # a given scalar is the 1-DOF case: blame it, not the default beside it
+                raise ConfigError(f"is a scalar (1-DOF) but the configuration is {n}-DOF "
+                                  f"(from [environment]); give a matrix of {n} x {n}",
+                                  parameter=f"{name}.{key}")
             if key in out.get(name, {}) and np.ndim(out[name][key]) == 0:
                 out[name][key] = (float(out[name][key]) * eye).tolist()
     for name, keys in _ONE_DOF_ONLY.items():

@@ -587,3 +587,10 @@ def test_work_too_large_is_refused_up_front_naming_its_key(argv, toml, key, tmp_
         cmd.insert(1, str(p))
     code, _, err, seconds = _run([*cmd, "--quiet"], capsys)
     assert code == 2 and key in _one_line(err) and seconds < 10, err
+
+
+def test_a_scalar_gain_in_an_n_dof_configuration_is_blamed_itself(tmp_path, capsys):
+    p = tmp_path / "two.toml"
+    p.write_text(Path("examples/two_dof.toml").read_text() + "\n[inner_loop]\nLp = 1e6\n")
+    code, _, err, _ = _run(["lqr", str(p)], capsys)
+    assert code == 2 and "inner_loop.Lp" in _one_line(err) and "2-DOF" in err
