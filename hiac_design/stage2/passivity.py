@@ -60,7 +60,7 @@ from .switched import DEFAULT_TOL
 __all__ = ["PassivityResult", "implementation_port", "position_port", "virtual_wall",
            "zwidth_map"]
 
-THETA_MIN = 1e-4  # rad: b_req is continuous at ω → 0 (0/0); the grid starts just above
+THETA_MIN = 1e-7  # rad: b_req is continuous at ω → 0 (0/0 in the raw form); start just above
 
 
 @dataclass(frozen=True, eq=False)
