@@ -8,11 +8,10 @@ from typing import NoReturn
 
 import numpy as np
 
+from ._cli_common import EXIT_INVALID
 from .exceptions import ParameterError
 
 __all__ = ["build_parser", "parse_interval", "parse_range"]
-
-EXIT_INVALID = 2
 
 
 class _Parser(argparse.ArgumentParser):

@@ -47,6 +47,7 @@ __all__ = ["MANIFEST", "OutputError", "check_file", "check_folder", "report_lock
            "write_folder"]
 
 MANIFEST = ".hiac-report-files"  # the files a report wrote, one per line
+REPORT_SPACE = 16 * 2**20  # bytes free a report folder needs (its files ~2 MB, and the swap)
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _held: dict[Path, int] = {}  # folders this process holds the lock of (fd of the lock file)
 
@@ -100,6 +101,11 @@ def check_folder(path: str | os.PathLike, *, flag: str, files: Iterable[str] = (
     if not ancestor.is_dir():
         raise ParameterError(f"{ancestor} is not a folder; give a folder path", parameter=flag)
     _writable_dir(ancestor, flag)
+    free = shutil.disk_usage(ancestor).free
+    if free < REPORT_SPACE:  # known before the work: a report is a few MB, written twice over
+        raise ParameterError(f"the disk of {ancestor} has {free / 2**20:.1f} MiB free; a "
+                             f"report needs about {REPORT_SPACE / 2**20:.0f} MiB: free some "
+                             "space or give a folder on another disk", parameter=flag)
     return p
 
 

@@ -594,3 +594,17 @@ def test_a_scalar_gain_in_an_n_dof_configuration_is_blamed_itself(tmp_path, caps
     p.write_text(Path("examples/two_dof.toml").read_text() + "\n[inner_loop]\nLp = 1e6\n")
     code, _, err, _ = _run(["lqr", str(p)], capsys)
     assert code == 2 and "inner_loop.Lp" in _one_line(err) and "2-DOF" in err
+
+
+def test_a_full_disk_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
+    """Where the disk is known to be full, exit 2 up front (not after the sign-off's work);
+    where it fills during the write, the OutputError of the writer (tested above)."""
+    from collections import namedtuple
+
+    from hiac_design import _outputs
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(_outputs.shutil, "disk_usage", lambda p: usage(10**9, 10**9, 4096))
+    code, _, err, seconds = _run(["signoff", "-o", str(tmp_path / "r")], capsys)
+    assert code == 2 and "MiB free" in _one_line(err) and seconds < 5
+    assert not (tmp_path / "r").exists()
