@@ -20,7 +20,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
 
     from ._outputs import check_file
     from .signoff import run_signoff
-    from .signoff.controllers import KINDS, export_file
+    from .signoff.controllers import KINDS, export_file, signed_off
     from .signoff.export import check_node_name
 
     out = check_file(args.output, flag="--output")
@@ -36,10 +36,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
     signed = report.signed_gains
     text = export_file(args.to, signed, report.controller, node_name=args.ros_node)
-    import yaml
-
-    meta = yaml.safe_load(text).get("hiac_design_signoff", {}).get("ros__parameters", {})
-    signed_off = bool(meta["signed_off"]) if meta else report.passed
+    is_signed = signed_off(args.to, signed)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
     try:  # written beside the target, then renamed over it: never half a file
         with os.fdopen(fd, "w") as fh:
@@ -48,12 +45,12 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     except BaseException:
         os.unlink(tmp)
         raise
-    payload = {"to": args.to, "file": str(out), "signed_off": signed_off,
+    payload = {"to": args.to, "file": str(out), "signed_off": is_signed,
                "verdict": report.verdict, "headline": report.headline,
                "controller": report.controller, "kinds": list(KINDS)}
     _emit(args, payload, f"{report.headline}\nwrote {out} ({args.to}): "
-                         f"{'signed off' if signed_off else 'NOT signed off'}")
-    return EXIT_OK if signed_off else EXIT_FAILED
+                         f"{'signed off' if is_signed else 'NOT signed off'}")
+    return EXIT_OK if is_signed else EXIT_FAILED
 
 
 def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:

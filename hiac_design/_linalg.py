@@ -16,9 +16,23 @@ import math
 
 import numpy as np
 
-__all__ = ["expm_batch", "similarity_unimodular"]
+__all__ = ["exosystem_samples", "expm_batch", "similarity_unimodular"]
 
 _TAYLOR_DEGREE = 18
+
+
+def exosystem_samples(U, z0, step: float, samples: int) -> np.ndarray:
+    """z(k·step) = e^{U k step} z0 for k < ``samples`` (samples, q): exact samples of ż = U z,
+    by powers of the one-step map."""
+    import scipy.linalg as sla
+
+    U = np.asarray(U, dtype=float)
+    E = sla.expm(U * step)
+    Z = np.empty((int(samples), U.shape[0]))
+    Z[0] = z0
+    for k in range(1, Z.shape[0]):
+        Z[k] = E @ Z[k - 1]
+    return Z
 
 
 def expm_batch(M: np.ndarray) -> np.ndarray:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import functools
 import os
 import shutil
 import stat
@@ -133,13 +134,20 @@ def report_lock(path: str | os.PathLike, *, flag: str = "--output") -> Iterator[
         os.close(fd)  # closing releases the lock
 
 
+@functools.lru_cache(maxsize=1)
+def _renameat2():
+    """libc's renameat2, looked up once; None where the system has none."""
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6",
+                           use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return None
+
+
 def _exchange(a: Path, b: Path) -> bool:
     """Swap two paths atomically (Linux renameat2); False where the system cannot."""
-    name = ctypes.util.find_library("c")
-    try:
-        libc = ctypes.CDLL(name or "libc.so.6", use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
+    fn = _renameat2()
+    if fn is None:
         return False
     AT_FDCWD = -100
     if fn(AT_FDCWD, os.fsencode(a), AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError
 from ..params import Adaptation
@@ -231,11 +232,7 @@ class _Adaptive:
         self.amp = ad.exploration.amplitudes[0] if ad.exploration is not None else np.zeros(1)
         self.freq = ad.exploration.frequencies[0] if ad.exploration is not None else np.ones(1)
         self.EU = [sla.expm(ad.U * (s * self.h)) for s in range(M)]
-        E1 = sla.expm(ad.U * ts)
-        self.Z = np.empty((K, ad.U.shape[0]))
-        self.Z[0] = ad.z0
-        for j in range(1, K):
-            self.Z[j] = E1 @ self.Z[j - 1]
+        self.Z = exosystem_samples(ad.U, ad.z0, ts, K)
         self.xi = np.full((self.R, K, self.m), np.nan)
         self.u = np.full((self.R, K), np.nan)
         self.gain = np.full((self.R, K, self.m), np.nan)

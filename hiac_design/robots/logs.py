@@ -42,8 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sla
 
+from .._linalg import exosystem_samples
 from ..exceptions import ParameterError
 
 __all__ = ["RobotLog", "log_kind", "read_robot_log"]
@@ -131,20 +131,15 @@ def _efforts_to_u(setup, J, tau) -> np.ndarray:
     return F[:, setup.axis]
 
 
-def _samples(setup, adaptation, t, q, qd, *, u=None, force=None):
-    """(t from 0, ξ, u) on the task axis; u by (18) from the force where no command."""
-    x, xdot, _ = _task(setup, q, qd)
+def _samples(adaptation, t, x, xdot, *, u=None, force=None):
+    """(t from 0, ξ, u) from the task axis' x, ẋ; u by (18) from the force where no command."""
     t = t - t[0]
     ts = float(np.median(np.diff(t)))
     if u is None:
         Hd = float(adaptation.virtual_inertia[0, 0])
         u = force[:-1] - Hd * np.diff(xdot) / ts  # (18) with the acceleration over the hold
         t, x, xdot = t[:-1], x[:-1], xdot[:-1]
-    E = sla.expm(adaptation.U * ts)
-    Z = np.empty((t.size, adaptation.U.shape[0]))
-    Z[0] = adaptation.z0
-    for k in range(1, t.size):
-        Z[k] = E @ Z[k - 1]
+    Z = exosystem_samples(adaptation.U, adaptation.z0, ts, t.size)
     return t, np.column_stack([xdot, x, Z]), np.asarray(u, dtype=float)
 
 
@@ -300,17 +295,17 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
     t, (q, qd), held_vals, resampled = _uniform(st, q, qd, step=sample_time,
                                                 series_held=[held[k][0] for k in keys])
     held = {k: (v, held[k][1]) for k, v in zip(keys, held_vals, strict=True)}
+    x, xdot, J = _task(setup, q, qd)
     if "command" in held:
         vals, mtype = held["command"]
         if mtype == "geometry_msgs/msg/WrenchStamped":
             u, src = vals[:, ax], f"{topics['command']} (task wrench, {'xyz'[ax]})"
         else:
-            _, _, J = _task(setup, q, qd)
             u, src = _efforts_to_u(setup, J, vals), f"{topics['command']} (joint efforts, J⁻ᵀ)"
-        t0, xi, u = _samples(setup, adaptation, t, q, qd, u=u)
+        t0, xi, u = _samples(adaptation, t, x, xdot, u=u)
     else:
         force = held["wrench"][0][:, ax]
-        t0, xi, u = _samples(setup, adaptation, t, q, qd, force=force)
+        t0, xi, u = _samples(adaptation, t, x, xdot, force=force)
         src = f"{topics['wrench']} by (18): F_e − H_d ẍ"
     return RobotLog(t0, xi, u, "ros2-bag", str(p), _hashes(p if p.is_dir() else p.parent),
                     topics, src, resampled, (origin * 1e-9, int(st_ns[-1]) * 1e-9), frames)
@@ -342,8 +337,8 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
     # row k+1's command was computed at row k's state: pair them, drop the last state
     t, q, qd, tau = t[:-1], q[:-1], qd[:-1], tau[1:]
     t, (q, qd), (tau,), resampled = _uniform(t, q, qd, series_held=[tau], step=sample_time)
-    _, _, J = _task(setup, q, qd)
-    t0, xi, u = _samples(setup, adaptation, t, q, qd, u=_efforts_to_u(setup, J, tau))
+    x, xdot, J = _task(setup, q, qd)
+    t0, xi, u = _samples(adaptation, t, x, xdot, u=_efforts_to_u(setup, J, tau))
     return RobotLog(t0, xi, u, "libfranka", str(p), _hashes(p),
                     {"q": "state.q", "dq": "state.dq", "command": "cmd.tau_J_d"},
                     "cmd.tau_J_d through J⁻ᵀ, paired with the previous state", resampled,

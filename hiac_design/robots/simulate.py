@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
 from .loop import run_robot
@@ -187,18 +188,13 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     alpha = np.array([snap_alpha(v, N)[0] for v in a])
     Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in reference)
     # ideal trajectory (38) on X with G_m = k_e, exact per sample, and the exosystem
-    qz = Ur.shape[0]
     A = reference_generator(Hd=Hd, Cd=Cd, Kd=Kd, Kd_ref=Kdr, Gm=k, Cm=environment_damping,
                             Hm=environment_inertia, Ur=Ur, Vr=Vr)
     Eref = sla.expm(A * ts)  # one batched call for every run
     ref0 = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
     h = ts / M
     Ez = [sla.expm(Ur * (s * h)) for s in range(M)]
-    E1 = sla.expm(Ur * ts)
-    Z = np.empty((K, qz))  # z(t_k), exact samples of the exosystem
-    Z[0] = z0
-    for j in range(1, K):
-        Z[j] = E1 @ Z[j - 1]
+    Z = exosystem_samples(Ur, z0, ts, K)  # z(t_k), exact samples of the exosystem
 
     nt = len(arm.task_axes)
     e_axis = np.eye(nt)[axis]

@@ -33,7 +33,7 @@ from ..exceptions import ParameterError
 from .export import GAIN_KEYS, check_node_name, signed_line
 
 __all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
-           "export_file", "export_files", "hiac_file", "ros2_admittance_file"]
+           "export_file", "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
 
 KINDS = ("hiac", "ros2-admittance", "cartesian-impedance")
 FILES = {"hiac": "gains.yaml", "ros2-admittance": "ros2_admittance.yaml",
@@ -80,6 +80,16 @@ def controller_context(design) -> dict:
                       "max_spectral_radius": rho, "worst_stiffness": worst,
                       "stiffness_range": list(design.stiffness_range), "points": len(ks)},
     }
+
+
+def signed_off(kind: str, signed: dict) -> bool:
+    """Whether the file of ``kind`` is signed off for its controller's loop: the HIAC node's
+    when the sign-off passed, the admittance controller's only when it passed at α = 1, the
+    Cartesian impedance controller's never (its loop is not the HIAC loop)."""
+    passed = bool(signed.get("signed_off"))
+    if kind == "ros2-admittance":
+        return passed and signed.get("duty_cycle") == 1.0
+    return passed if kind == "hiac" else False
 
 
 def _diag(v, n: int, name: str) -> np.ndarray:
@@ -129,7 +139,7 @@ def hiac_file(signed: dict, ctx: dict, *, node_name: str = NODES["hiac"]) -> str
     params["conventions"] = dict(signed["conventions"])
     params["config_sha256"] = signed["config_sha256"]
     params["tool_version"] = signed["tool_version"]
-    params["signed_off"] = bool(signed.get("signed_off", False))
+    params["signed_off"] = signed_off("hiac", signed)
     for k, v in (signed.get("verdict") or {}).items():
         params[f"verdict_{k}"] = v
     header = [signed_line(signed), f"configuration SHA-256 {signed['config_sha256']}"]
@@ -177,7 +187,7 @@ def ros2_admittance_file(signed: dict, ctx: dict, *,
         p["fixed_world_frame"] = {"frame": {"id": ctx["base_frame"]}}
     a1 = ctx["alpha_one"]
     at_one = signed.get("duty_cycle") == 1.0
-    signed_here = bool(signed.get("signed_off")) and at_one
+    signed_here = signed_off("ros2-admittance", signed)
     meta = _meta(signed, ctx, signed_off=signed_here,
                  loop="alpha = 1 (pure admittance); the HIAC switching is not carried",
                  alpha_one_stability=a1["verdict"],
@@ -223,7 +233,7 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *,
     m = np.asarray(ctx["robot_inertia"], dtype=float)
     zeta_signed = C / (2.0 * np.sqrt(H * K))
     zeta_here = 1.0 / np.sqrt(m)  # D = 2√K on inertia m: ζ = 2√K / (2√(m K))
-    meta = _meta(signed, ctx, signed_off=False,
+    meta = _meta(signed, ctx, signed_off=signed_off("cartesian-impedance", signed),
                  loop="Cartesian impedance: no force feedback, inertia m, D = 2 sqrt(K)",
                  damping_ratio_signed=zeta_signed.tolist(),
                  damping_ratio_controller=zeta_here.tolist(), robot_inertia=m.tolist(),

@@ -46,13 +46,17 @@ class LogLearning:
 
     result: AdpResult
     target: TargetImpedance
-    environment_stiffness: np.ndarray          # (61) / F2 applied to the learned K_d
     trust: Trust
     K_lqr: np.ndarray
     relative_error: float                      # ‖K − K_lqr‖/‖K_lqr‖ (configured environment)
     samples: int
     sample_time: float
     span: tuple[float, float] = (0.0, 0.0)     # first and last time stamp [s]
+
+    @property
+    def environment_stiffness(self) -> np.ndarray:
+        """k_e by (61) (its matrix form F2) on the learned K_d."""
+        return self.trust.environment_stiffness
 
     @property
     def environment_stiffness_spread(self) -> np.ndarray:
@@ -117,5 +121,5 @@ def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, 
     trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed)
     K_lqr = lqr_target(environment, ad).K
     rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))
-    return LogLearning(res, target, trust.environment_stiffness, trust, K_lqr, rel,
+    return LogLearning(res, target, trust, K_lqr, rel,
                        int(t.size), float(t[1] - t[0]), (float(t[0]), float(t[-1])))

@@ -102,6 +102,12 @@ class PassivityResult:
         return ax
 
 
+def _weight(theta: np.ndarray, T: float) -> np.ndarray:
+    """w(θ) with b_req = Re{w H(e^{jθ})}: (T/2)(1 − e^{−jθ})/(1 − cos θ) written as
+    (T/2) j e^{−jθ/2} / sin(θ/2), which does not cancel near θ = 0."""
+    return (T / 2) * 1j * np.exp(-0.5j * theta) / np.sin(theta / 2)
+
+
 def _verdict(margin: float, scale: float, tol: float) -> str:
     if abs(margin) <= tol * max(scale, 1e-300):
         return "marginal"
@@ -126,9 +132,7 @@ def position_port(H: Callable[[np.ndarray], np.ndarray], *, damping: float,
     points = as_count(points, name="points", low=3)
 
     def req(theta):
-        z = np.exp(1j * theta)
-        # (1 − e^{−jθ})/(1 − cos θ) = j e^{−jθ/2} / sin(θ/2): no cancellation near θ = 0
-        return (T / 2) * np.real(1j * np.exp(-0.5j * theta) * H(z)) / np.sin(theta / 2)
+        return np.real(_weight(theta, T) * H(np.exp(1j * theta)))
 
     theta = np.linspace(THETA_MIN, np.pi, points)
     br = req(theta)
@@ -175,9 +179,9 @@ def zwidth_map(stiffness, damping, *, robot_damping: float, sample_time: float,
     d = as_count(delay, name="delay", low=0)
     theta = np.linspace(THETA_MIN, np.pi, as_count(points, name="points", low=3))
 
-    def parts(th):  # b_req is affine in (K, B): K Re{w} + B Re{w (1 − z⁻¹)/T}
+    def parts(th):  # b_req is affine in (K, B): K Re{w z⁻ᵈ} + B Re{w z⁻ᵈ (1 − z⁻¹)/T}
         z = np.exp(1j * th)
-        w = (T / 2) * 1j * np.exp(-0.5j * th) * z ** (-d) / np.sin(th / 2)
+        w = _weight(th, T) * z ** (-d)
         return np.real(w), np.real(w * (1 - 1 / z) / T)
 
     rk, rb = parts(theta)
