@@ -240,3 +240,37 @@ def test_the_exact_arm_at_1_ms_errs_by_about_1_percent():
     r = RobotSetup.of(arm, start=(-0.9, 0.5)).adapt(
         ad, cfg.environment, ax, horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
     assert 0.005 < r.relative_error[0] < 0.015
+
+
+def test_a_joint_effort_command_without_a_header(arm_run, tmp_path, capsys):
+    """The command as std_msgs/Float64MultiArray joint efforts τ = Jᵀ [u, 0] (no header: its
+    bag log time is its stamp): u = J⁻ᵀ τ recovers the run's u and its K (1e-9)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    r, k, setup = arm_run["run"], arm_run["k"], arm_run["setup"]
+    J = setup.robot.jacobian(r.q[0, :k])
+    tau = np.einsum("kji,kj->ki", J, np.column_stack([r.u[0, :k], np.zeros(k)]))
+    bag = tmp_path / "bag"
+    _write_bag(bag, r, k)
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    efforts = tmp_path / "efforts"
+    with AnyReader([bag], default_typestore=ts) as rd, Writer(efforts, version=9) as w:
+        conns = {c.topic: w.add_connection(c.topic, c.msgtype, typestore=ts)
+                 for c in rd.connections if c.topic != "/hiac/command"}
+        for c, stamp, raw in rd.messages():
+            if c.topic in conns:
+                w.write(conns[c.topic], stamp, raw)
+        cc = w.add_connection("/hiac/command", "std_msgs/msg/Float64MultiArray", typestore=ts)
+        layout = T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
+        for i in range(k):
+            ns = round(r.t[i] * 1e9) + 1_000_000_000  # the joint states' stamps (_write_bag)
+            msg = T["std_msgs/msg/Float64MultiArray"](layout=layout, data=tau[i].copy())
+            w.write(cc, ns, ts.serialize_cdr(msg, "std_msgs/msg/Float64MultiArray"))
+    _, p = _config(tmp_path, command=True)
+    _, out = _adp(["adp", str(p), "--samples", str(efforts)], capsys)
+    assert "joint efforts" in out["log_source"]["u_source"]
+    np.testing.assert_allclose(np.asarray(out["K"]), arm_run["K_online"], rtol=1e-9,
+                               atol=1e-9)

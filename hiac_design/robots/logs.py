@@ -19,11 +19,12 @@ and velocity, by joint name where the names are the robot's, else in order), ``w
 (geometry_msgs/WrenchStamped, in the robot's base frame: its frame_id is recorded) and
 ``command`` (geometry_msgs/WrenchStamped, std_msgs/Float64MultiArray or the effort of a
 sensor_msgs/JointState). The joint states' header stamps are the sample times; the other
-topics are taken at each of them as their latest message (zero-order hold). Where the stamps
-are irregular (a step further than 1e-6 of the median from it, beyond the stamps' nanosecond
-rounding) the samples are resampled onto the control grid (``implementation.sample_time``,
-which must be within 1 % of the median step; linear in q and q̇, held in the rest), and the
-log says so.
+topics are taken at each of them as their latest message (zero-order hold), by their header
+stamps, or by the bag's log time for a message without a header (Float64MultiArray). Where
+the stamps are irregular (a step further than 1e-6 of the median from it, beyond the
+stamps' nanosecond rounding) the samples are resampled onto the control grid
+(``implementation.sample_time``, which must be within 1 % of the median step; linear in q
+and q̇, held in the rest), and the log says so.
 
 **libfranka** ``logToCSV`` files (``time`` in ms, ``state.q[i]``, ``state.dq[i]``,
 ``state.tau_ext_hat_filtered[i]``, …, ``cmd.tau_J_d[i]``): libfranka logs each robot state with
@@ -195,11 +196,12 @@ def _read_bag(path: Path, topics: dict[str, str]):
             for role, topic in topics.items():
                 conn = have[topic]
                 stamps, rows, names = [], [], None
-                for c, _, raw in rd.messages(connections=[conn]):
+                for c, logged, raw in rd.messages(connections=[conn]):
                     msg = rd.deserialize(raw, c.msgtype)
                     hdr = getattr(msg, "header", None)
+                    # a message without a header (Float64MultiArray) has the bag's log time
                     stamps.append(int(hdr.stamp.sec) * 10**9 + int(hdr.stamp.nanosec)
-                                  if hdr is not None else _ns(c, raw, rd))
+                                  if hdr is not None else int(logged))
                     rows.append(_fields(msg, conn.msgtype, role, topic))
                     if hdr is not None:
                         frames[topic] = str(hdr.frame_id)
@@ -212,11 +214,6 @@ def _read_bag(path: Path, topics: dict[str, str]):
         raise ParameterError(f"{path} cannot be read as a ROS 2 bag: {exc}",
                              parameter="--samples") from exc
     return out, frames
-
-
-def _ns(conn, raw, reader):  # pragma: no cover - messages without a header carry none
-    raise ParameterError(f"{conn.topic} ({conn.msgtype}) has no header stamp; log a stamped "
-                         "message", parameter="--samples")
 
 
 def _fields(msg, msgtype: str, role: str, topic: str):
