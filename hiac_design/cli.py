@@ -59,15 +59,25 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
                              parameter="stiffness")
     Q2 = args.Q2 if args.Q2 is not None else float(cfg.adaptation.Q2[0, 0])
     R = args.R if args.R is not None else float(cfg.adaptation.R[0, 0])
-    if args.desired is not None:
-        kd = args.desired
-        ke = environment_stiffness(kd, Q2=Q2, R=R)
-    else:
-        ke = args.environment
-        if not ke >= 0:  # a negative spring is not a passive environment
-            raise ParameterError(f"must be >= 0 N/m (a passive environment), got {ke:g}",
-                                 parameter="--environment")
-        kd = desired_stiffness(ke, Q2=Q2, R=R)
+    # the formula names its arguments; a value given by a flag is blamed on the flag
+    flags = {"desired_stiffness": "--desired", "environment_stiffness": "--environment",
+             **({"adaptation.Q2": "--Q2"} if args.Q2 is not None else {}),
+             **({"adaptation.R": "--R"} if args.R is not None else {})}
+    try:
+        if args.desired is not None:
+            kd = args.desired
+            ke = environment_stiffness(kd, Q2=Q2, R=R)
+        else:
+            ke = args.environment
+            if not ke >= 0:  # a negative spring is not a passive environment
+                raise ParameterError(f"must be >= 0 N/m (a passive environment), got {ke:g}",
+                                     parameter="--environment")
+            kd = desired_stiffness(ke, Q2=Q2, R=R)
+    except HiacError as exc:
+        if exc.parameter not in flags:
+            raise
+        raise type(exc)(str(exc).removeprefix(f"{exc.parameter}: "),
+                        parameter=flags[exc.parameter]) from None
     payload = {"environment_stiffness": ke, "desired_stiffness": kd, "Q2": Q2, "R": R}
     text = f"k_d* = {kd:.10g}  <->  k_e = {ke:.10g}   (61), Q2 = {Q2:g}, R = {R:g}"
     _emit(args, payload, text)

@@ -84,7 +84,7 @@ class Config:
         n = self.environment.n
         for name in ("adaptation", "target", "inner_loop", "reference"):
             sec = getattr(self, name)
-            if sec is not None and sec.n != n:
+            if sec is not None and sec.n is not None and sec.n != n:
                 raise ShapeError(
                     f"is {sec.n}-DOF but [environment] is {n}-DOF; give every section the "
                     "same number of degrees of freedom", parameter=name)
@@ -190,7 +190,8 @@ def _default_dict() -> dict[str, Any]:
 # n-DOF defaults. The embedded default is 1-DOF; for an n-DOF configuration a default that is
 # a multiple of the identity extends to s·I_n, the 1-DOF adaptation experiment (K0, the
 # exploration signal) is left out (Algorithm 1 is then not run), and a default that has no
-# n-DOF meaning (the n x p reference maps) must be given.
+# n-DOF meaning (the n x p reference maps) is left unset (None): it must be given, but only
+# for the commands that use it (params._Section.required names it then).
 _SQUARE_KEYS = {"environment": ("inertia", "damping", "stiffness"),
                 "adaptation": ("virtual_inertia", "Q1", "Q2", "R"),
                 "inner_loop": ("Lp", "Lv")}
@@ -231,12 +232,7 @@ def _defaults_for(default: dict[str, Any], data: dict[str, Any], n: int) -> dict
             out.get(name, {}).pop(key, None)
     for name, keys in _NEEDS_ROWS.items():
         for key in keys:
-            out.get(name, {}).pop(key, None)
-            given = data.get(name, {})
-            if (name in data or name in out) and key not in given:
-                raise ConfigError(f"must be given for a {n}-DOF configuration (the embedded "
-                                  "default is 1-DOF and has no n-DOF meaning); give an "
-                                  f"{n}-row matrix", parameter=f"{name}.{key}")
+            out.setdefault(name, {})[key] = None
     return out
 
 

@@ -66,7 +66,7 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         Kd=_diag_axis(target.stiffness, i, "target.stiffness"),
         Kd_ref=_diag_axis(target.reference_stiffness, i, "target.reference_stiffness"),
         Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
-        ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.V[i],
+        ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.required("V")[i],
         z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
         force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant,
         force_filter=im.filter_coefficient)

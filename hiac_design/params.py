@@ -33,6 +33,16 @@ class _Section:
     def key(self, name: str) -> str:
         return f"{self.section}.{name}" if self.section else name
 
+    def required(self, name: str) -> np.ndarray:
+        """A field that an n-DOF configuration may leave out (``None``) until a command uses
+        it: its value, or a ParameterError naming the key for the command that needs it."""
+        v = getattr(self, name)
+        if v is None:
+            raise ParameterError(
+                "must be given: this command uses it and the embedded default is 1-DOF (it "
+                "has no n-DOF meaning); give an n-row matrix", parameter=self.key(name))
+        return v
+
     def to_dict(self) -> dict[str, object]:
         """The section as plain Python values (matrices as nested lists), TOML-ready."""
         out: dict[str, object] = {}
@@ -122,7 +132,8 @@ class Adaptation(_Section):
     Q1, Q2 : weights of (23), symmetric positive semidefinite.
     R : weight of F_ev in (23), symmetric positive definite.
     U, V : the reference generator (21), ż = U z, x0 = V z; U is p x p, V is n x p with VᵀV
-        invertible (needed by K'_d = K3 (VᵀV)⁻¹Vᵀ of (27)).
+        invertible (needed by K'_d = K3 (VᵀV)⁻¹Vᵀ of (27)). ``V = None``: not given (an
+        n-DOF configuration); the commands of stage 1 then refuse (:meth:`required`).
     K0 : initial stabilising gain of Algorithm 1, n x m with m = 2n + p.
     Y0 : initial Y (a scalar means Y0·I).
     threshold : ε of Algorithm 1.
@@ -139,7 +150,7 @@ class Adaptation(_Section):
     Q2: np.ndarray
     R: np.ndarray
     U: np.ndarray
-    V: np.ndarray
+    V: np.ndarray | None
     K0: np.ndarray | None = None
     Y0: np.ndarray | float = 10.0
     threshold: float = 1e-3
@@ -166,8 +177,8 @@ class Adaptation(_Section):
         U = as_matrix(self.U, name=k("U"), square=True)
         p = U.shape[0]
         _set(self, "U", U)
-        V = as_matrix(self.V, name=k("V"), shape=(n, p))
-        if np.linalg.matrix_rank(V.T @ V) < p:
+        V = None if self.V is None else as_matrix(self.V, name=k("V"), shape=(n, p))
+        if V is not None and np.linalg.matrix_rank(V) < p:  # VᵀV invertible ⇔ rank V = p
             raise ParameterError(
                 f"VᵀV must be invertible for K'_d = K3 (VᵀV)⁻¹Vᵀ of (27), but V ({n}x{p}) has "
                 f"rank {np.linalg.matrix_rank(V)} < p = {p}; use a reference generator with "
@@ -382,24 +393,30 @@ class Implementation(_Section):
 
 @dataclass(frozen=True, eq=False)
 class Reference(_Section):
-    """Stage-2 reference x0(t) = V z(t), ż = U z, z(0) = z0 (an exosystem, like (21))."""
+    """Stage-2 reference x0(t) = V z(t), ż = U z, z(0) = z0 (an exosystem, like (21)).
+
+    ``V = None``: not given (an n-DOF configuration); stage 2 then refuses
+    (:meth:`required`), stage 1 does not need it.
+    """
 
     section: ClassVar[str] = "reference"
     U: np.ndarray = field(default_factory=lambda: np.array(
         [[0.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, -8.0, 0.0]]))
-    V: np.ndarray = field(default_factory=lambda: np.array([[1.0, 1.0, 0.0]]))
+    V: np.ndarray | None = field(default_factory=lambda: np.array([[1.0, 1.0, 0.0]]))
     z0: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 1.0]))
 
     def __post_init__(self) -> None:
         U = as_matrix(self.U, name=self.key("U"), square=True)
         q = U.shape[0]
         _set(self, "U", U)
-        _set(self, "V", as_matrix(self.V, name=self.key("V"), shape=(None, q)))
+        if self.V is not None:
+            _set(self, "V", as_matrix(self.V, name=self.key("V"), shape=(None, q)))
         _set(self, "z0", as_vector(self.z0, name=self.key("z0"), size=q))
 
     @property
-    def n(self) -> int:
-        return self.V.shape[0]
+    def n(self) -> int | None:
+        """The number of axes V maps to (None when V is not given)."""
+        return None if self.V is None else self.V.shape[0]
 
 
 @dataclass(frozen=True, eq=False)

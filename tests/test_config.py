@@ -78,13 +78,14 @@ def test_cli_stiffness_json_keys(capsys):
 def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
     """No 1-DOF default leaks into an n-DOF configuration: multiples of the identity extend,
     the 1-DOF ADP experiment is left out (its checks are not applicable), the n x p reference
-    maps must be given; lqr, region and signoff run on examples/two_dof.toml (no K0)."""
+    maps must be given where they are used; lqr, region and signoff run on
+    examples/two_dof.toml (no K0)."""
     import json
     from pathlib import Path
 
     import numpy as np
 
-    from hiac_design import ConfigError
+    from hiac_design import ParameterError, lqr_target, resolve
 
     example = Path(__file__).resolve().parents[1] / "examples" / "two_dof.toml"
     cfg = load_config(example)
@@ -106,8 +107,6 @@ def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
     assert status["ADP against LQR (Algorithm 1)"] == "not applicable"
     assert status["sampled implementation stability margin"] == "pass"
     # the α check names every axis' α* (the axes share one schedule)
-    from hiac_design import resolve
-
     detail = {c["name"]: c for c in report["checks"]}[
         "chosen α against the duty-cycle map's α*"]["detail"]
     assert "per axis α*" in detail
@@ -116,8 +115,16 @@ def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
     cert = {c["name"]: c for c in report["checks"]}[
         "discrete Lyapunov certificate, implementation model"]
     assert "axis 1" in cert["detail"] or cert["status"] != "pass"
-    # a 2-DOF environment without its reference maps: the key to give is named
-    with pytest.raises(ConfigError, match=r"adaptation\.V"):
-        parse_config("[environment]\ninertia = [[0.1, 0.0], [0.0, 0.1]]\n"
-                     "damping = [[1.0, 0.0], [0.0, 1.0]]\n"
-                     "stiffness = [[150.0, 0.0], [0.0, 150.0]]\n")
+    # a 2-DOF environment without its reference maps: they are left unset, and the key to
+    # give is named by what uses it (stage 1's V by the LQR, stage 2's by the loop)
+    bare = parse_config("[environment]\ninertia = [[0.1, 0.0], [0.0, 0.1]]\n"
+                        "damping = [[1.0, 0.0], [0.0, 1.0]]\n"
+                        "stiffness = [[150.0, 0.0], [0.0, 150.0]]\n")
+    assert bare.adaptation.V is None and bare.reference.V is None
+    assert "V" not in bare.to_dict()["adaptation"]
+    with pytest.raises(ParameterError, match=r"adaptation\.V"):
+        lqr_target(bare.environment, bare.adaptation)
+    from hiac_design.design import axis_models
+
+    with pytest.raises(ParameterError, match=r"reference\.V"):
+        axis_models(bare, resolve(cfg).target)

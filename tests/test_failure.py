@@ -608,3 +608,139 @@ def test_a_full_disk_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
     code, _, err, seconds = _run(["signoff", "-o", str(tmp_path / "r")], capsys)
     assert code == 2 and "MiB free" in _one_line(err) and seconds < 5
     assert not (tmp_path / "r").exists()
+
+
+_TWO_DOF_ENV = ("[environment]\ninertia = [[0.1, 0.0], [0.0, 0.1]]\n"
+                "damping = [[1.0, 0.0], [0.0, 2.0]]\nstiffness = [[150.0, 0.0], [0.0, 1000.0]]\n")
+
+
+def test_a_section_is_required_only_by_the_commands_that_use_it(tmp_path, capsys):
+    """A 2-DOF configuration without stage 2's reference map: lqr (stage 1 only) answers, and
+    its K is the one of the same configuration with the reference given; stage 2 refuses,
+    naming reference.V. Without stage 1's V, a fixed target's nominal region answers."""
+    lqr_only = tmp_path / "lqr.toml"
+    lqr_only.write_text(_TWO_DOF_ENV + "[adaptation]\nV = [[0.3, 0.0], [0.0, 0.3]]\n"
+                        "U = [[-0.5, 0.0], [0.0, -0.5]]\n")
+    full = tmp_path / "full.toml"
+    full.write_text(lqr_only.read_text() + "[reference]\nV = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]\n")
+    code, out, _, _ = _run(["lqr", str(lqr_only), "--json"], capsys)
+    assert code == 0
+    code_f, out_f, _, _ = _run(["lqr", str(full), "--json"], capsys)
+    assert code_f == 0 and json.loads(out)["K"] == json.loads(out_f)["K"]
+    code, out, err, _ = _run(["cost", str(lqr_only)], capsys)
+    assert code == 2 and not out and "reference.V" in _one_line(err)
+
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text(_TWO_DOF_ENV + "[reference]\nV = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]\n"
+                     "[target]\ninertia = [[1.0, 0.0], [0.0, 1.0]]\n"
+                     "damping = [[40.0, 0.0], [0.0, 40.0]]\n"
+                     "stiffness = [[300.0, 0.0], [0.0, 300.0]]\n"
+                     "reference_stiffness = [[300.0, 0.0], [0.0, 300.0]]\n")
+    code, out, _, _ = _run(["region", str(fixed), "--model", "nominal", "--alpha", "0.5",
+                            "--delta", "0.02", "--json"], capsys)
+    assert code == 0 and json.loads(out)["stable"] == [[True]]
+    code, _, err, _ = _run(["lqr", str(fixed)], capsys)  # stage 1 needs it: named
+    assert code == 2 and "adaptation.V" in _one_line(err)
+
+
+def _log(tmp_path, rows, value="0.1"):
+    p = tmp_path / "log.csv"
+    p.write_text("t, xdot, x, z1, u\n" + "".join(
+        f"{i * 1e-3}, {value}, {value}, {value}, {value}\n" for i in range(rows)))
+    return p
+
+
+@pytest.mark.parametrize(("rows", "value", "want"), [
+    (3, "0.1", "less than one interval"),     # 3 samples: no interval of (13) at all
+    (50, "1e300", "overflow"),                # products of (13) overflow
+    (50, "1e200", "overflow"),
+])
+def test_a_log_too_short_or_too_large_is_refused(rows, value, want, tmp_path, capsys):
+    """Used to be exit 3 (3 rows) or numpy and LAPACK warnings on stderr (huge values)."""
+    log = _log(tmp_path, rows, value)
+    for argv in (["adp", "--samples", str(log)],
+                 ["signoff", "--samples", str(log), "-o", str(tmp_path / "r")]):
+        code, out, err, _ = _run(argv, capsys)
+        assert code == 2 and not out
+        line = _one_line(err)
+        assert "--samples" in line and want in line, line
+
+
+def test_a_binary_or_sparse_log_is_refused_from_its_first_line(tmp_path, capsys):
+    """A 1 GiB sparse file (NUL bytes) used to be read whole (4.3 GB RSS, 25 s) and echoed
+    into the error line; now its first 4 KiB decide, and the line stays short."""
+    log = tmp_path / "sparse.csv"
+    with open(log, "wb") as fh:
+        fh.truncate(2**30)
+    code, _, err, seconds = _run(["adp", "--samples", str(log)], capsys)
+    line = _one_line(err)
+    assert code == 2 and "not text" in line and len(line) < 300 and seconds < 5
+    long = tmp_path / "long.csv"
+    long.write_text("t," + "x" * 10_000 + "\n1,2\n")
+    code, _, err, _ = _run(["adp", "--samples", str(long)], capsys)
+    assert code == 2 and "not a header" in _one_line(err) and len(err) < 300
+
+
+def test_a_robot_that_cannot_do_the_task_is_refused(tmp_path, capsys):
+    """Another robot's URDF: one revolute joint cannot hold a 3-D position task (Pinocchio's
+    squeezed 6 x 1 Jacobian used to reach the inverse kinematics: exit 3)."""
+    urdf = tmp_path / "one.urdf"
+    urdf.write_text(
+        '<?xml version="1.0"?><robot name="one"><link name="base"/><link name="l1">'
+        '<inertial><mass value="1"/><origin xyz="0.5 0 0"/><inertia ixx="0.01" iyy="0.01" '
+        'izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="j1" '
+        'type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit '
+        'lower="-3" upper="3" effort="10" velocity="2"/></joint></robot>')
+    p = tmp_path / "r.toml"
+    p.write_text(f'[robot]\nkind = "urdf"\npath = "{urdf}"\nframe = "l1"\n'
+                 "position = [0.5, 0.0, 0.0]\n")
+    code, _, err, _ = _run(["axis", str(p)], capsys)
+    assert code == 2 and "robot.path" in _one_line(err) and "1 moving joint" in err
+
+
+def test_a_read_only_parent_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
+    """A folder the report cannot be written in (EROFS injected: the tests may run as root,
+    for whom a mode bit is no barrier) is exit 2 up front naming --output."""
+    import errno
+
+    from hiac_design import _outputs
+
+    def read_only(*a, **k):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    monkeypatch.setattr(_outputs.tempfile, "mkdtemp", read_only)
+    code, _, err, seconds = _run(["signoff", "-o", str(tmp_path / "r")], capsys)
+    line = _one_line(err)
+    assert code == 2 and "--output" in line and "Read-only" in line and seconds < 5
+    assert not (tmp_path / "r").exists()
+
+
+def test_no_report_says_inf(tmp_path, capsys):
+    """A fixed target that does not stabilise stage 1: its cost gap does not exist; the
+    terminal table shows "-", the JSON null, the page no "inf" (it used to print inf)."""
+    p = tmp_path / "neg.toml"
+    p.write_text("[target]\ninertia = 1.0\ndamping = -4.0\nstiffness = -10.0\n"
+                 "reference_stiffness = 5.0\n")
+    code, out, _, _ = _run(["signoff", str(p), "-o", str(tmp_path / "r")], capsys)
+    assert code == 1
+    import re
+
+    rows = [ln for ln in out.splitlines() if "(limit" in ln]
+    row = next(ln for ln in rows if "target optimality" in ln)
+    assert ": - (limit" in row and not any(re.search(r"\binf\b", ln) for ln in rows)
+    report = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert {c["name"]: c for c in report["checks"]}[
+        "target optimality (cost gap to the LQR target)"]["value"] is None
+    assert not re.search(r"\binf\b", (tmp_path / "r" / "report.html").read_text())
+
+
+@pytest.mark.parametrize(("argv", "flag"), [
+    (["stiffness", "--desired", "-1"], "--desired"),
+    (["stiffness", "--desired", "nan"], "--desired"),
+    (["stiffness", "--environment", "nan"], "--environment"),
+    (["stiffness", "--Q2", "-1", "--desired", "100"], "--Q2"),
+    (["stiffness", "--R", "0", "--environment", "100"], "--R"),
+])
+def test_a_bad_flag_of_the_formula_is_blamed_on_the_flag(argv, flag, capsys):
+    code, out, err, _ = _run(argv, capsys)
+    assert code == 2 and not out and _one_line(err).split(": error: ")[1].startswith(flag)

@@ -139,3 +139,48 @@ def test_newton_refinement_repairs_a_perturbed_solution(cfg):
     _, rel = are_residual(model.A, model.B, model.Q, model.R, Y)
     assert rel < 1e-3 * rel0
     np.testing.assert_allclose(Y, exact.Y, rtol=1e-9)
+
+
+def test_the_cross_check_of_a_large_problem_needs_no_kronecker_form(monkeypatch):
+    """Above KRONECKER_MAX_M states the cross-check's Lyapunov steps are solved one by one by
+    Bartels–Stewart (the m⁴ Kronecker form of a 300-DOF problem would need 972 GiB). On a
+    small problem both forms give the same Y; on a 30-DOF one (m = 61) the cross-check
+    agrees with scipy's Schur method."""
+    from hiac_design.stage1 import lqr as lqr_mod
+
+    rng = np.random.default_rng(3)
+    m, n = 7, 3
+    A = rng.standard_normal((2, m, m)) - 3 * np.eye(m)
+    B = rng.standard_normal((2, m, n))
+    Q = np.stack([np.eye(m)] * 2)
+    R = np.stack([np.eye(n)] * 2)
+    Yk, _, _ = lqr_mod._hamiltonian_are(A, B, Q, R)
+    monkeypatch.setattr(lqr_mod, "KRONECKER_MAX_M", 0)
+    Yb, _, rel = lqr_mod._hamiltonian_are(A, B, Q, R)
+    np.testing.assert_allclose(Yb, Yk, rtol=1e-10, atol=1e-12)
+    assert rel.max() < 1e-12
+    monkeypatch.undo()
+
+    n = 30
+    d = np.linspace(1.0, 2.0, n)
+    env = Environment(inertia=0.1 * np.eye(n), damping=np.diag(d),
+                      stiffness=np.diag(100.0 * d))
+    ad = Adaptation(virtual_inertia=np.eye(n), Q1=np.eye(n), Q2=3e4 * np.eye(n),
+                    R=np.eye(n), U=[[-0.5]], V=0.3 * np.ones((n, 1)))
+    res = lqr_target(env, ad)
+    assert 2 * n + 1 > lqr_mod.KRONECKER_MAX_M
+    assert res.are.crosscheck_error < 1e-9 and res.are.relative_residual < 1e-12
+
+
+def test_a_stage1_problem_too_large_is_refused_naming_its_key(monkeypatch):
+    """The one estimator (check_work) before the ARE: with its memory limit lowered below a
+    30-DOF problem's need, exit before any allocation, naming environment.inertia."""
+    from hiac_design import ParameterError, _validate
+
+    n = 30
+    env = Environment(inertia=0.1 * np.eye(n), damping=np.eye(n), stiffness=100 * np.eye(n))
+    ad = Adaptation(virtual_inertia=np.eye(n), Q1=np.eye(n), Q2=np.eye(n), R=np.eye(n),
+                    U=[[-0.5]], V=np.ones((n, 1)))
+    monkeypatch.setattr(_validate, "MEMORY_LIMIT", 2**20)
+    with pytest.raises(ParameterError, match=r"environment\.inertia.*GiB"):
+        lqr_target(env, ad)

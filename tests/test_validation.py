@@ -98,9 +98,6 @@ BAD_TOML = [
     ("[environment]\nstifness = 150.0\n", "environment.stifness"),
     ("[enviroment]\nstiffness = 150.0\n", "enviroment"),
     ("[environment]\nstiffness = nan\n", "environment.stiffness"),
-    # a 2 x 2 stiffness makes the configuration 2-DOF: the defaults that are multiples of the
-    # identity extend, and the reference map, which has no 2-DOF default, must be given
-    ("[environment]\nstiffness = [[1.0, 0.0], [0.0, 1.0]]\n", "adaptation.V"),
     ("[adaptation]\nR = 0.0\n", "adaptation.R"),
     ("[adaptation]\nQ2 = -5.0\n", "adaptation.Q2"),
     ("[adaptation]\nexploration = { amplitudes = [1.0], frequencies = [1.0], phase = [0] }\n",

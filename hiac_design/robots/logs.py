@@ -182,7 +182,12 @@ def _read_bag(path: Path, topics: dict[str, str]):
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
+    from .._validate import check_memory
+
     folder = path if path.is_dir() else path.parent
+    # each message becomes a few Python objects: about 10 times its serialized bytes
+    check_memory(10 * sum(f.stat().st_size for f in folder.iterdir() if f.is_file()),
+                 what=f"the bag {folder}", parameter="--samples")
     out: dict[str, tuple] = {}
     frames: dict[str, str] = {}
     try:
@@ -311,6 +316,11 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
 def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
     import csv
 
+    from .._validate import check_memory
+
+    # csv's rows of Python strings take about 6 times the text (measured), the floats
+    # made from them as much again: 20 times leaves room
+    check_memory(20 * p.stat().st_size, what=f"the log {p}", parameter="--samples")
     with open(p, newline="") as fh:
         rows = list(csv.reader(fh))
     head, body = rows[0], rows[1:]

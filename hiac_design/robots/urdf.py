@@ -127,6 +127,12 @@ class UrdfRobot:
         if not model.existFrame(self.frame):
             raise ParameterError(f"{self.frame!r} is not a frame of the model",
                                  parameter="robot.frame")
+        rows = 3 if self.task == "position" else 6
+        if model.nv < rows:  # J (rows x n) must have full row rank for the task-space law
+            raise ParameterError(
+                f"{self.path} has {model.nv} moving joint(s) after locking; the {self.task} "
+                f"task needs at least {rows} (J is {rows} x n); give a robot with {rows} or "
+                "more joints", parameter="robot.path")
         cv = (np.asarray(model.damping, dtype=float) if self.joint_viscous_friction is None
               else np.full(model.nv, float(self.joint_viscous_friction)))
         object.__setattr__(self, "_m", {

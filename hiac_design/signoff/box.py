@@ -106,7 +106,9 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         detail=f"chosen α = {a_run:g}; nominal α* = "
                + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
                + "; corner α* from " + ", ".join(
-                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}" for s in sens)
+                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}"
+                   if np.isfinite(s.alpha_opt).any() else "none (no corner has a stable α)"
+                   for s in sens)
                + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
                                   for k, val in s.derivative.items())))
     return out

@@ -12,6 +12,7 @@ not apply to a configuration is listed as *not applicable*, with the reason.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -48,6 +49,10 @@ class Check:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        if self.value is not None and not math.isfinite(self.value):
+            # a value that does not exist (an infinite gap, a cost that diverges) is None
+            # everywhere it is shown: the JSON's null, the table's "-", never "inf"
+            object.__setattr__(self, "value", None)
         object.__setattr__(self, "passed", bool(self.passed) and self.applicable)
         if not self.applicable:
             object.__setattr__(self, "status", "not applicable")
@@ -123,7 +128,7 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
         m, t, ad = lqr.model, cfg.target, cfg.adaptation
         # (27) inverted: K = [−C_d, −K_d, K'_d V]; J1 from ξ(0) = [0, 0, z0] by a Lyapunov
         # solve, against ξ(0)ᵀ Y ξ(0) of the LQR.
-        K = np.hstack([-t.damping, -t.stiffness, t.reference_stiffness @ ad.V])
+        K = np.hstack([-t.damping, -t.stiffness, t.reference_stiffness @ ad.required("V")])
         Ac = m.A - m.B @ K
         x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
         if np.max(np.linalg.eigvals(Ac).real) >= 0:

@@ -235,24 +235,34 @@ def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> 
                              f"{dt[0]:g} s", parameter="interval")
     m, r = xi.shape[1], u.shape[1]
     ell = (t.size - 1) // step
-    xx = np.einsum("ki,kj->kij", xi, xi).reshape(t.size, -1)
+    if ell < 1:
+        raise ParameterError(f"spans {t[-1] - t[0]:g} s, less than one interval of {interval:g} s "
+                             "of (13); give a longer log", parameter="t")
     idx = np.arange(ell + 1) * step
-    if method == "held":
-        n, h = ell * step, dt[:, None]
-        hold_xx = 0.5 * (xx[:-1] + xx[1:]) * h                       # ∫ ξ⊗ξ over each hold
-        hold_xu = np.einsum("ki,kj->kij", 0.5 * (xi[:-1] + xi[1:]) * h,
-                            u[:-1]).reshape(t.size - 1, -1)         # u_k ∫ ξ over each hold
-        Ixx = hold_xx[:n].reshape(ell, step, -1).sum(axis=1)
-        Ixu = hold_xu[:n].reshape(ell, step, -1).sum(axis=1)
-        return AdpData(np.diff(_xbar(xi[idx]), axis=0), Ixx, Ixu, t[idx], m, r)
-    quad = si.simpson if method == "simpson" else si.trapezoid
-    xu = np.einsum("ki,kj->kij", xi, u).reshape(t.size, -1)
-    Ixx, Ixu = [], []
-    for j in range(ell):
-        sl = slice(j * step, (j + 1) * step + 1)
-        Ixx.append(quad(xx[sl], x=t[sl], axis=0))
-        Ixu.append(quad(xu[sl], x=t[sl], axis=0))
-    return AdpData(np.diff(_xbar(xi[idx]), axis=0), np.array(Ixx), np.array(Ixu), t[idx], m, r)
+    # Values so large that their products overflow are refused below, not warned about.
+    with np.errstate(over="ignore", invalid="ignore"):
+        xx = np.einsum("ki,kj->kij", xi, xi).reshape(t.size, -1)
+        dxbar = np.diff(_xbar(xi[idx]), axis=0)
+        if method == "held":
+            n, h = ell * step, dt[:, None]
+            hold_xx = 0.5 * (xx[:-1] + xx[1:]) * h                       # ∫ ξ⊗ξ over each hold
+            hold_xu = np.einsum("ki,kj->kij", 0.5 * (xi[:-1] + xi[1:]) * h,
+                                u[:-1]).reshape(t.size - 1, -1)         # u_k ∫ ξ over each hold
+            Ixx = hold_xx[:n].reshape(ell, step, -1).sum(axis=1)
+            Ixu = hold_xu[:n].reshape(ell, step, -1).sum(axis=1)
+        else:
+            quad = si.simpson if method == "simpson" else si.trapezoid
+            xu = np.einsum("ki,kj->kij", xi, u).reshape(t.size, -1)
+            Ixx = np.array([quad(xx[j * step:(j + 1) * step + 1],
+                                 x=t[j * step:(j + 1) * step + 1], axis=0) for j in range(ell)])
+            Ixu = np.array([quad(xu[j * step:(j + 1) * step + 1],
+                                 x=t[j * step:(j + 1) * step + 1], axis=0) for j in range(ell)])
+    if not (np.isfinite(dxbar).all() and np.isfinite(Ixx).all() and np.isfinite(Ixu).all()):
+        big = float(max(np.abs(xi).max(), np.abs(u).max()))
+        raise ParameterError(f"reaches {big:.3g}: the products of (13) overflow; give the "
+                             "samples in SI units (a real log is many orders smaller)",
+                             parameter="xi")
+    return AdpData(dxbar, Ixx, Ixu, t[idx], m, r)
 
 
 @dataclass(frozen=True, eq=False)
@@ -452,5 +462,5 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
         _, K = kleinman_step(model.A, model.B, model.Q, model.R, K)
         kerr = max(kerr, float(np.linalg.norm(Kk - K) / np.linalg.norm(K)))
     ok, _ = transition_is_hurwitz(model.A, model.B, ad.K0, res.K)
-    target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
+    target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.required("V"))
     return ImpedanceAdaptation(res, lqr.K, rel, kerr, target, ok, data)

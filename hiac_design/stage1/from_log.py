@@ -114,10 +114,16 @@ def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, 
     if t.size < 3:
         raise ParameterError(f"the log holds {t.size} samples; a log needs many intervals",
                              parameter="--samples")
-    data = data_from_samples(t, xi, u, interval=ad.interval, method=method)
+    try:
+        data = data_from_samples(t, xi, u, interval=ad.interval, method=method)
+    except ParameterError as exc:  # the samples are the log's: name the log, not t or xi
+        msg = str(exc).split(": ", 1)[-1] if exc.parameter in ("t", "xi") else None
+        if msg is None:
+            raise
+        raise ParameterError(f"the log {msg}", parameter="--samples") from None
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="--samples")
-    target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.V)
+    target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.required("V"))
     trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed)
     K_lqr = lqr_target(environment, ad).K
     rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))

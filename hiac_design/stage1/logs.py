@@ -16,6 +16,9 @@ from ..exceptions import ParameterError
 __all__ = ["load_samples_csv"]
 
 
+_HEADER_MAX = 4096  # characters: a header names a few columns
+
+
 def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
                      name: str = "--samples"):
     """Read logged samples from CSV with columns t, ξ_1…ξ_m, u_1…u_r (one header line).
@@ -35,7 +38,15 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
         raise ParameterError(f"{path}: no such file", parameter=name)
     check_memory(3 * p.stat().st_size, what=f"the log {path}", parameter=name)
     with p.open(encoding="utf-8", errors="replace") as f:
-        header = f.readline().strip()
+        header = f.readline(_HEADER_MAX + 1)
+    if "\x00" in header or "\ufffd" in header:
+        raise ParameterError(f"{path} is not text (its first line holds NUL or non-UTF-8 "
+                             "bytes); give a CSV file", parameter=name)
+    if len(header) > _HEADER_MAX:
+        raise ParameterError(f"{path}: the first line is longer than {_HEADER_MAX} characters, "
+                             "not a header; give a CSV file whose first line names the columns",
+                             parameter=name)
+    header = header.strip()
     for sep in (";", "\t", "|"):
         if sep in header and "," not in header:
             raise ParameterError(f"{path} is separated by {sep!r}; write it comma-separated "
@@ -51,7 +62,7 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
                   for f in fields]
         if sorted(fields) != sorted(names):
             missing = [n for n in names if n not in fields]
-            unknown = [f for f in fields if f not in names]
+            unknown = [f if len(f) <= 40 else f[:37] + "..." for f in fields if f not in names]
             raise ParameterError(
                 f"{path}: the header must name the columns {', '.join(names)} (any order); "
                 + (f"missing {', '.join(missing)}" if missing else "")

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._validate import as_matrix, freeze
+from .._validate import as_matrix, check_work, freeze
 from ..exceptions import ParameterError, SolverError
 from ..params import Adaptation, Environment, Target
 from .model import Stage1Model, stage1_model
@@ -203,6 +203,10 @@ def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> Ar
     return AreSolution(freeze(Y), freeze(K), res, rel, poles, steps, xerr, method)
 
 
+# The batched Kronecker form of the Lyapunov equations takes (m²)² doubles per problem:
+# 0.3 MB at m = 14, 972 GiB at m = 601 (a 300-DOF axis set).
+KRONECKER_MAX_M = 14
+
 # The second ARE algorithm of every cross-check (named in the JSON and the report).
 CROSSCHECK_METHOD = ("Hamiltonian stable invariant subspace (eigenvectors) + 2 Newton–Kleinman "
                      "steps")
@@ -214,7 +218,9 @@ def _hamiltonian_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
 
     Stable invariant subspace of the Hamiltonian [[A, −BR⁻¹Bᵀ], [−Q, −Aᵀ]] by batched
     eigenvectors, Y = U₂U₁⁻¹, then two batched Newton–Kleinman steps (Lyapunov equations by
-    their Kronecker form). No fallback: a poor result shows as a poor residual.
+    their Kronecker form, m² x m²; above :data:`KRONECKER_MAX_M` states, whose m⁴ memory would
+    not fit, one by one by Bartels–Stewart). No fallback: a poor result shows as a poor
+    residual.
     """
     P, m, _ = A.shape
     Rinv_Bt = np.linalg.solve(R, np.swapaxes(B, 1, 2))
@@ -230,10 +236,13 @@ def _hamiltonian_are(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray
         K = Rinv_Bt @ Y
         Ac = A - B @ K
         AcT = np.swapaxes(Ac, 1, 2)
-        L = np.einsum("ij,pkl->pikjl", eye, AcT).reshape(P, m * m, m * m) + \
-            np.einsum("pij,kl->pikjl", AcT, eye).reshape(P, m * m, m * m)
-        rhs = -(Q + np.swapaxes(K, 1, 2) @ R @ K).reshape(P, m * m, 1)
-        Y = np.linalg.solve(L, rhs).reshape(P, m, m)
+        rhs = -(Q + np.swapaxes(K, 1, 2) @ R @ K)
+        if m <= KRONECKER_MAX_M:
+            L = np.einsum("ij,pkl->pikjl", eye, AcT).reshape(P, m * m, m * m) + \
+                np.einsum("pij,kl->pikjl", AcT, eye).reshape(P, m * m, m * m)
+            Y = np.linalg.solve(L, rhs.reshape(P, m * m, 1)).reshape(P, m, m)
+        else:
+            Y = np.stack([sla.solve_continuous_lyapunov(AcT[i], rhs[i]) for i in range(P)])
         Y = 0.5 * (Y + np.swapaxes(Y, 1, 2))
     K = Rinv_Bt @ Y
     res = Y @ A + np.swapaxes(A, 1, 2) @ Y + Q - Y @ G @ Y
@@ -295,8 +304,13 @@ def lqr_target(environment: Environment, adaptation: Adaptation, *,
             "must be Hurwitz for the LQR: the reference state z of (21) is not controllable "
             f"by F_ev, so ż = Uz must decay (max Re λ(U) = {np.max(eig_u.real):.3g}); "
             "choose U with eigenvalues in the open left half-plane", parameter="adaptation.U")
+    m2 = 2 * (2 * environment.n + adaptation.p)  # the Hamiltonian's order
+    # complex eigenvectors and a few copies; LAPACK's dense eig costs about 25 (2m)³ flops
+    check_work(nbytes=6 * 16.0 * m2 ** 2, seconds=25.0 * m2 ** 3 / 1e9 * (1 + crosscheck),
+               what=f"the stage-1 ARE of a {environment.n}-DOF configuration",
+               parameter="environment.inertia")
     model = stage1_model(environment, adaptation)
     are = solve_are(model.A, model.B, model.Q, model.R, crosscheck=crosscheck, name="stage1")
     target = target_from_gain(are.K, virtual_inertia=adaptation.virtual_inertia,
-                              V=adaptation.V)
+                              V=adaptation.required("V"))
     return LqrResult(model, are, target)

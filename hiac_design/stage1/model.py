@@ -83,11 +83,15 @@ def stage1_model(environment: Environment, adaptation: Adaptation) -> Stage1Mode
     A[2 * n:, 2 * n:] = adaptation.U
     B = np.zeros((m, n))
     B[:n, :] = -Ht_inv
-    Q2, V = adaptation.Q2, adaptation.V
+    Q2, V = adaptation.Q2, adaptation.required("V")
     Q = np.zeros((m, m))
     Q[:n, :n] = adaptation.Q1
     Q[n:2 * n, n:2 * n] = Q2
     Q[n:2 * n, 2 * n:] = -Q2 @ V
     Q[2 * n:, n:2 * n] = -V.T @ Q2
-    Q[2 * n:, 2 * n:] = V.T @ Q2 @ V
+    with np.errstate(over="ignore", invalid="ignore"):
+        Q[2 * n:, 2 * n:] = V.T @ Q2 @ V
+    if not np.isfinite(Q).all():
+        raise ParameterError("with adaptation.Q2 makes VᵀQ2V of (24) overflow; give the "
+                             "reference generator in SI units", parameter="adaptation.V")
     return Stage1Model(freeze(A), freeze(B), freeze(Q), adaptation.R, n, p)

@@ -60,12 +60,12 @@ def lqr_axes(environment: Environment, adaptation: Adaptation, axis: AxisModel,
     rep = (len(ke), 1, 1)
     _, K, _ = solve_are_batch(A, np.tile(m0.B, rep), np.tile(m0.Q, rep), np.tile(m0.R, rep))
     Hd = float(adaptation.virtual_inertia[0, 0])
-    Vinv = float(1.0 / adaptation.V[0, 0]) if adaptation.p == 1 else None
+    Vinv = float(1.0 / adaptation.required("V")[0, 0]) if adaptation.p == 1 else None
     out = []
     for k, Kk in zip(ke, K, strict=True):
         if Vinv is None:
             Kd_ref = float(target_from_gain(Kk, virtual_inertia=Hd,
-                                            V=adaptation.V).reference_stiffness[0, 0])
+                                            V=adaptation.required("V")).reference_stiffness[0, 0])
         else:
             Kd_ref = Kk[0, 2] * Vinv
         out.append(axis.with_(Gm=float(k), Hd=Hd, Cd=-Kk[0, 0], Kd=-Kk[0, 1], Kd_ref=Kd_ref))

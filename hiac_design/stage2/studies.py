@@ -99,7 +99,7 @@ def target_table(environment: Environment, adaptation: Adaptation, axis: AxisMod
     """α* for three readings of the target: (27) as written (K'_d = K3/V), the tables'
     K'_d = K3, and the ADP targets of Table II (their x0 coefficient read as K3)."""
     lqr = _lqr(environment, adaptation, axis)
-    V = float(adaptation.V[0, 0])
+    V = float(adaptation.required("V")[0, 0])
     rows = [_row("LQR target (27), K'_d = K3 (VᵀV)⁻¹Vᵀ", lqr, horizon),
             _row("LQR target, K'_d = K3 (the tables' x0 coefficient)",
                  [a.with_(Kd_ref=a.Kd_ref * V) for a in lqr], horizon)]
