@@ -53,6 +53,29 @@ def parse_interval(text: str, *, name: str) -> tuple[float, float]:
                          parameter=name)
 
 
+def parse_approach(text: str) -> tuple[float, float]:
+    """``D,V`` → (distance m, speed m/s), both finite and >= 0 (an argparse type)."""
+    try:
+        d, v = (float(x) for x in text.split(","))
+        if np.isfinite(d) and np.isfinite(v) and d >= 0 and v >= 0:
+            return d, v
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected DISTANCE,SPEED (m, m/s, >= 0), e.g. 0.01,0.05;"
+                                     f" got {text!r}")
+
+
+def _robot_run_flags(p: argparse.ArgumentParser) -> None:
+    """--engine, --contact and --approach of the commands that run a robot."""
+    p.add_argument("--engine", choices=("native", "mujoco"), default=None,
+                   help="the plant (default: [robot] engine, else native)")
+    p.add_argument("--contact", choices=("attached", "unilateral"), default=None,
+                   help="how the robot meets the environment (default: [environment] "
+                        "contact, else attached)")
+    p.add_argument("--approach", type=parse_approach, default=None, metavar="D,V",
+                   help="unilateral contact: start D m before the surface at V m/s")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hiac-design",
                      description="Design and verify hybrid impedance and admittance control.")
@@ -109,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--netcdf", default=None, help="with --robot: save the run as netCDF")
     p.add_argument("--csv", default=None,
                    help="with --robot: save t, x_X, x_Y, x_ref, F_e, τ1, τ2 as CSV")
+    _robot_run_flags(p)
     p = add("certify", "LMI stability certificate (nominal or implementation model)")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--environment-stiffness", default=None,
@@ -133,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="environments to compare on (default: the paper's 20,150,1000 N/m "
                         "for the arm, the configured environment for a URDF robot)")
     p.add_argument("--plot", default=None, help="also save J2 over α of both as a PNG")
+    _robot_run_flags(p)
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

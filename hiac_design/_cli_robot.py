@@ -24,7 +24,21 @@ def robot_setup(args: argparse.Namespace, cfg: Config):
     settings = cfg.robot or RobotSettings()
     if getattr(args, "robot", None) and args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
-    return RobotSetup.from_settings(settings)
+    setup = RobotSetup.from_settings(settings, contact=cfg.environment.contact)
+    changes = {}
+    if getattr(args, "engine", None):
+        changes["engine"] = args.engine
+    if getattr(args, "contact", None):
+        changes["contact"] = args.contact
+    if getattr(args, "approach", None):
+        changes["approach"] = args.approach
+    setup = setup.with_(**changes) if changes else setup
+    if setup.approach is not None and setup.contact != "unilateral":
+        raise ParameterError("needs a unilateral contact (an attached environment has no "
+                             "surface to approach): add --contact unilateral or set "
+                             "[environment] contact", parameter="--approach"
+                             if getattr(args, "approach", None) else "robot.approach")
+    return setup
 
 
 def _one_axis(design, what: str):
@@ -60,14 +74,25 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         header = (["t"] + [f"x_{a}" for a in runs.task_axes] + ["x_ref", "F_e"]
                   + [f"tau{j + 1}" for j in range(runs.torque.shape[2])])
         np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
-    payload = {"J2": float(runs.J2[0]), "stable": stable, "alpha": float(runs.alpha[0]),
+    limits, contact = runs.limits[0], runs.contact[0]
+    usable = bool(runs.usable[0])
+    payload = {"J2": float(runs.J2[0]), "stable": stable, "usable": usable,
+               "alpha": float(runs.alpha[0]),
                "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
+               "force": runs.force[0], "contact_report": contact, "limits": limits,
                **setup.describe(), "environment_stiffness": ax.Gm,
                "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions}
     J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
-    _emit(args, payload, f"{setup.name}, {setup.frame} along {setup.task_axis}, stage 2 at "
-                         f"α = {runs.alpha[0]:g}, k_e = {ax.Gm:g} N/m: J2 = {J2}")
-    return EXIT_OK if stable else EXIT_FAILED
+    onset = ("" if contact["contact"] == "attached" else
+             "; no contact" if contact["onset"] is None else
+             f"; contact at {contact['onset']:g} s, {contact['losses']} loss(es) after it")
+    beyond = ("; NOT USABLE, beyond the robot's limits: " + "; ".join(limits["exceeded"])
+              if limits["exceeded"] else "")
+    _emit(args, payload, f"{setup.name} ({setup.engine}), {setup.frame} along "
+                         f"{setup.task_axis}, stage 2 at α = {runs.alpha[0]:g}, k_e = "
+                         f"{ax.Gm:g} N/m: J2 = {J2}, peak force "
+                         f"{contact['peak_force'] or 0:.4g} N{onset}{beyond}")
+    return EXIT_OK if usable else EXIT_FAILED
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:

@@ -222,9 +222,10 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
         from ._cli_robot import cmd_simulate_robot
 
         return cmd_simulate_robot(args, cfg)
-    for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf)):
-        if path:  # the one-axis loop writes no file: say so rather than ignore the flag
-            raise ParameterError("saves a robot run: add --robot two-link or --robot urdf",
+    for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf), ("--engine", args.engine),
+                       ("--contact", args.contact), ("--approach", args.approach)):
+        if path:  # the one-axis loop has none of these: say so rather than ignore the flag
+            raise ParameterError("is for a robot run: add --robot two-link or --robot urdf",
                                  parameter=flag)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")

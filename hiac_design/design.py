@@ -210,7 +210,8 @@ class Design:
             return None
         from .robots.setup import RobotSetup
 
-        return RobotSetup.from_settings(self.config.robot)
+        return RobotSetup.from_settings(self.config.robot,
+                                        contact=self.config.environment.contact)
 
     @cached_property
     def robot_poses(self):

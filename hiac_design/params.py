@@ -21,6 +21,9 @@ __all__ = ["Adaptation", "Cost", "DutyMapSettings", "Environment", "Exploration"
            "Implementation", "InnerLoop", "LogSettings", "Reference", "Switching", "Target"]
 
 
+CONTACTS = ("attached", "unilateral")  # how a robot meets the environment (robot runs)
+
+
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)
 
@@ -67,12 +70,16 @@ class Environment(_Section):
     inertia : H_m, symmetric positive semidefinite (an axis may be massless, as in (64)).
     damping : C_m, n x n.
     stiffness : G_m, n x n (a configuration asks both to be passive: see ``Config``).
+    contact : how a robot in the loop meets it: "attached" (bilateral, from the start: the
+        linear models' case; the default, ``None``) or "unilateral" (it pushes, never pulls;
+        robot runs only).
     """
 
     section: ClassVar[str] = "environment"
     inertia: np.ndarray
     damping: np.ndarray
     stiffness: np.ndarray
+    contact: str | None = None
 
     def __post_init__(self) -> None:
         H = as_matrix(self.inertia, name=self.key("inertia"), definite="psd")
@@ -80,6 +87,14 @@ class Environment(_Section):
         _set(self, "inertia", H)
         for name in ("damping", "stiffness"):  # any matrix: the algebra holds for every one
             _set(self, name, as_matrix(getattr(self, name), name=self.key(name), shape=(n, n)))
+        if self.contact is not None and self.contact not in CONTACTS:
+            raise ParameterError(f"must be one of {', '.join(CONTACTS)}, got {self.contact!r}",
+                                 parameter=self.key("contact"))
+
+    @property
+    def contact_kind(self) -> str:
+        """"attached" or "unilateral"."""
+        return self.contact or "attached"
 
     @property
     def n(self) -> int:
@@ -88,7 +103,7 @@ class Environment(_Section):
 
     def with_stiffness(self, stiffness: object) -> Environment:
         """The same environment with another stiffness G_m."""
-        return Environment(self.inertia, self.damping, stiffness)
+        return Environment(self.inertia, self.damping, stiffness, self.contact)
 
 
 @dataclass(frozen=True, eq=False)

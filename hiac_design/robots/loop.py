@@ -75,6 +75,40 @@ JIT_WORK = 100_000
 URDF_JIT_WORK = 5_000
 
 
+# The environment of every run, one column each: H_m, C_m, G_m, a_c (its rest position along
+# the axis), then the contact: 0 attached (bilateral, the mass riding on the end effector) or
+# 1 unilateral, and the side the environment lies on (+1: toward +axis of a_c).
+ENV_ROWS = 6
+
+
+def env_rows(env) -> np.ndarray:
+    """``env`` with the contact rows (attached, side +1) added where only the first four are
+    given."""
+    env = np.asarray(env, dtype=float)
+    if env.shape[0] == ENV_ROWS:
+        return env
+    pad = np.zeros((ENV_ROWS - env.shape[0], *env.shape[1:]))
+    if ENV_ROWS - env.shape[0] >= 1:
+        pad[-1] = 1.0
+    return np.concatenate([env, pad])
+
+
+def in_contact(env, a, ad, lib=np):
+    """(H_m, C_m, G_m, a_c) acting at the axis position ``a`` and velocity ``ȧ``: the
+    environment's own for an attached contact; for a unilateral one the same while the end
+    effector presses into it — penetration p = s (a − a_c) > 0 and the spring–damper force
+    G_m p + C_m ṗ pushing (> 0) — and zero otherwise (the complementarity of the contact: it
+    pushes, never pulls). ``lib``: numpy, or casadi for symbolic a."""
+    Hm, Cm, Gm, ac, uni, side = (env[i] for i in range(ENV_ROWS))
+    p = side * (a - ac)
+    push = Gm * p + Cm * side * ad
+    if lib is np:
+        on = np.where(uni > 0, (p > 0) & (push > 0), True).astype(float)
+    else:
+        on = 1 - uni + uni * (p > 0) * (push > 0)
+    return on * Hm, on * Cm, on * Gm, ac
+
+
 @functools.lru_cache(maxsize=32)
 def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int, jit: bool):
     """The plant's RK4 steps over one hold interval and the force sensor, mapped over the
@@ -127,8 +161,8 @@ def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
     m1, m2 = arm.link_masses
     l1, l2 = arm.link_lengths
     g, cv, tc = arm.g, arm.joint_viscous_friction, arm.joint_coulomb_friction
-    q, qd, tau, env = (ca.SX.sym(n, k) for n, k in (("q", 2), ("qd", 2), ("tau", 2), ("env", 4)))
-    Hm, Cm, Gm, Xc = env[0], env[1], env[2], env[3]
+    q, qd, tau, env = (ca.SX.sym(n, k) for n, k in (("q", 2), ("qd", 2), ("tau", 2),
+                                                    ("env", ENV_ROWS)))
 
     def parts(q, qd):
         c1, s1, c2, s2 = ca.cos(q[0]), ca.sin(q[0]), ca.cos(q[1]), ca.sin(q[1])
@@ -140,6 +174,7 @@ def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
 
     def acc(q, qd):
         c1, c2, s2, c12, JX, jdqX, X, Xd = parts(q, qd)
+        Hm, Cm, Gm, Xc = in_contact(env, X, Xd, ca)
         h11 = m2 * l2**2 + 2 * m2 * l1 * l2 * c2 + (m1 + m2) * l1**2
         h12 = m2 * l2**2 + m2 * l1 * l2 * c2
         h22 = m2 * l2**2
@@ -155,6 +190,7 @@ def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
 
     qa, va = rk4_held(acc, q, qd, hr, n_rk)
     _, _, _, _, JX, jdqX, X, Xd = parts(q, qd)
+    Hm, Cm, Gm, Xc = in_contact(env, X, Xd, ca)
     Fe = -(Hm * (ca.dot(JX, acc(q, qd)) + jdqX) + Cm * Xd + Gm * (X - Xc))
     return (_jit("hold", [q, qd, tau, env], [qa, va], jit),
             _jit("sensor", [q, qd, tau, env], [Fe], jit))
@@ -169,10 +205,11 @@ def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
         step, sensor = _casadi_plant(robot, n_rk, hr, runs, work >= JIT_WORK)
 
         def hold(q, qd, tau, env):
-            qT, vT = step(q.T, qd.T, tau.T, env)
+            qT, vT = step(q.T, qd.T, tau.T, env_rows(env))
             return np.asarray(qT).T, np.asarray(vT).T
 
-        return hold, lambda q, qd, tau, env: np.asarray(sensor(q.T, qd.T, tau.T, env)).ravel()
+        return hold, lambda q, qd, tau, env: np.asarray(
+            sensor(q.T, qd.T, tau.T, env_rows(env))).ravel()
     return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= URDF_JIT_WORK)
 
 
@@ -238,13 +275,41 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
             + nle + null)
 
 
+def approach_state(robot, q0, p0, *, axis: int, side: float, approach, contact: str):
+    """(q, q̇) a run starts from: at rest at q0, or for an ``approach`` = (distance, speed)
+    ``distance`` before the surface (inverse kinematics from q0) moving toward it."""
+    q0 = np.asarray(q0, dtype=float)
+    if approach is None:
+        return q0, np.zeros_like(q0)
+    if contact != "unilateral":
+        raise ParameterError("needs environment.contact = \"unilateral\" (an attached "
+                             "environment has no surface to approach)",
+                             parameter="robot.approach")
+    dist, speed = (float(v) for v in approach)
+    if not (np.isfinite(dist) and dist >= 0 and np.isfinite(speed) and speed >= 0):
+        raise ParameterError(f"distance and speed must be finite and >= 0, got {approach!r}",
+                             parameter="robot.approach")
+    e = np.eye(p0.size)[axis]
+    start = np.asarray(p0, dtype=float) - side * dist * e
+    if dist == 0:
+        q = q0
+    elif isinstance(robot, TwoLinkArm):
+        q = robot.inverse_kinematics(start, q_start=q0)
+    else:
+        q = robot.inverse_kinematics(start[:3], q_start=q0)
+    J = np.asarray(robot.jacobian(q), dtype=float)
+    return np.asarray(q, dtype=float), np.linalg.pinv(J) @ (side * speed * e)
+
+
 def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               environment_inertia: float, environment_damping: float, sample_time: float,
               samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
               axis: int = 0, noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
               controller_substeps: int = 1,
               force_sampling: str = "before-command", gravity: str = "estimated",
-              force_filter: float = 1.0, progress: str | None = None) -> ArmTrace:
+              force_filter: float = 1.0, progress: str | None = None,
+              engine: str = "native", contact: str = "attached",
+              approach: tuple[float, float] | None = None, side: float = 1.0) -> ArmTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
@@ -254,6 +319,12 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     ``force_filter``: the coefficient a of the first-order filter y_k = a F̂_k + (1 − a) y_k−1
     on the delayed, noisy force (1: none); its past output starts at the force at rest.
     ``progress``: a label for a progress bar on stderr (tqdm), or None for none.
+    ``engine``: "native" (the robot's own plant) or "mujoco" (:mod:`.mujoco_engine`).
+    ``contact``: "attached" (bilateral, from the start) or "unilateral" (it pushes only, see
+    :func:`in_contact`); the environment lies toward ``side`` (+1 / −1 along the axis) of its
+    rest position, the end effector's at q0. ``approach`` = (distance, speed), unilateral
+    only: the run starts ``distance`` m before that surface, moving toward it at ``speed``
+    m/s (q̇ = J⁺ ẋ), the controller's coordinates still from the contact pose q0.
     """
     k_e = np.asarray(stiffness, dtype=float)
     R, K, ts = k_e.size, int(samples), float(sample_time)
@@ -289,8 +360,13 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     nt = p0.size
     Hm = np.full(R, float(environment_inertia))
     Cm = np.full(R, float(environment_damping))
-    q = np.tile(q_start, (R, 1))
-    qd = np.zeros((R, n))
+    if contact not in ("attached", "unilateral"):
+        raise ParameterError(f"must be attached or unilateral, got {contact!r}",
+                             parameter="environment.contact")
+    q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,
+                                     approach=approach, contact=contact)
+    q = np.tile(q_init, (R, 1))
+    qd = np.tile(qd_init, (R, 1))
 
     def draw(*shape):  # seeded noise, one draw per run
         return rng.standard_normal((R, *shape))
@@ -306,9 +382,20 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     history = filtered = None
     alive = np.ones(R, dtype=bool)
 
-    hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
     jit = R * K * M >= URDF_JIT_WORK
-    env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis])])
+    env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis]),
+                     np.full(R, float(contact == "unilateral")), np.full(R, float(side))])
+    if engine == "mujoco":
+        from .mujoco_engine import MujocoPlant
+
+        plant = MujocoPlant(robot, steps=n_rk, h=hr, axis=axis, env=env, q0=q_start,
+                            contact=contact, side=side)
+        hold, sensor = plant.hold, plant.sensor
+    elif engine == "native":
+        hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
+    else:
+        raise ParameterError(f"must be native or mujoco, got {engine!r}",
+                             parameter="robot.engine")
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
         return sensor(q, qd, tau, env)

@@ -13,7 +13,13 @@ Any robot: ``gravity`` — what the torque interface compensates gravity with: "
 controller's model, as the paper's simulation; the arm's default) or "exact" (the robot's own
 model, as Franka's torque interface; the URDF default); ``poses`` — where the per-axis model is
 taken along the task: a list of positions of the frame, or ``{ from, to, points }`` (default:
-the start pose and the poses the ideal trajectory of the configured reference visits).
+the start pose and the poses the ideal trajectory of the configured reference visits);
+``engine`` — the plant: "native" (the default), "mujoco" (:mod:`.mujoco_engine`) or "both"
+(the sign-off's approach runs on each and compares them; every other run is native);
+``approach = { distance, speed }`` — with ``[environment] contact = "unilateral"``, every run
+starts ``distance`` m before the surface moving toward it at ``speed`` m/s.
+The arm's limits (a URDF gives its own): ``torque_limits`` (N·m) and ``velocity_limits``
+(rad/s), one per joint.
 """
 
 from __future__ import annotations
@@ -30,7 +36,9 @@ from ..params import _Section
 __all__ = ["KINDS", "RobotSettings"]
 
 KINDS = ("two-link", "urdf")
-_TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start")
+ENGINES = ("native", "mujoco", "both")  # both: the sign-off compares the two
+_TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start", "torque_limits",
+             "velocity_limits")
 _URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path")
 GRAVITY = ("estimated", "exact")
 
@@ -82,6 +90,10 @@ class RobotSettings(_Section):
     estimated_path: str | None = None
     gravity: str | None = None
     poses: object = None   # a tuple of positions, or {"from", "to", "points"}
+    engine: str | None = None        # None: "native"
+    approach: object = None          # {"distance", "speed"}: see the module notes
+    torque_limits: tuple[float, float] | None = None
+    velocity_limits: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         k = self.key
@@ -138,6 +150,30 @@ class RobotSettings(_Section):
                                  parameter=k("gravity"))
         if self.poses is not None:
             object.__setattr__(self, "poses", self._parse_poses(self.poses))
+        if self.engine is not None and self.engine not in ENGINES:
+            raise ParameterError(f"must be one of {', '.join(ENGINES)}, got {self.engine!r}",
+                                 parameter=k("engine"))
+        if self.approach is not None:
+            ap = self.approach
+            if not isinstance(ap, dict) or set(ap) != {"distance", "speed"}:
+                raise ParameterError("must be { distance = D, speed = V } (m, m/s)",
+                                     parameter=k("approach"))
+            object.__setattr__(self, "approach", {
+                name: as_scalar(ap[name], name=f"{k('approach')}.{name}", low=0.0)
+                for name in ("distance", "speed")})
+        for name in ("torque_limits", "velocity_limits"):
+            v = getattr(self, name)
+            if v is not None:
+                lim = as_vector(v, name=k(name), size=2)
+                if not np.all(lim > 0):
+                    raise ParameterError("must be > 0 for each joint", parameter=k(name))
+                object.__setattr__(self, name, tuple(float(x) for x in lim))
+
+    @property
+    def approach_pair(self) -> tuple[float, float] | None:
+        """(distance, speed) of the approach, or None."""
+        return None if self.approach is None else (self.approach["distance"],
+                                                   self.approach["speed"])
 
     @property
     def position_size(self) -> int:
@@ -193,7 +229,8 @@ class RobotSettings(_Section):
 
         kw = {n: getattr(self, n) for n in ("link_masses", "estimated_link_masses",
                                            "link_lengths", "joint_viscous_friction",
-                                           "joint_coulomb_friction")
+                                           "joint_coulomb_friction", "torque_limits",
+                                           "velocity_limits")
               if getattr(self, n) is not None}
         return TwoLinkArm(**kw)
 

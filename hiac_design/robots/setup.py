@@ -80,6 +80,15 @@ class RobotSetup:
     seed: int = 0
     branch: str = ""              # how q0 was chosen (the inverse-kinematics branch)
     settings: RobotSettings | None = None
+    engine: str = "native"        # the plant: "native" or "mujoco" (.mujoco_engine)
+    contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
+    approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
+
+    def with_(self, **changes) -> RobotSetup:
+        """A copy with some fields changed (a command's --engine, --contact, --approach)."""
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)
 
     @classmethod
     def of(cls, robot, *, q0=None, start=(-0.9, 0.5), task_axis: str | None = None,
@@ -96,7 +105,10 @@ class RobotSetup:
                    "q0 as given" if q0 is not None else f"inverse kinematics of {list(start)}")
 
     @classmethod
-    def from_settings(cls, settings: RobotSettings | None = None) -> RobotSetup:
+    def from_settings(cls, settings: RobotSettings | None = None, *,
+                      contact: str | None = None) -> RobotSetup:
+        """The robot of ``[robot]`` (default: the arm of Table I); ``contact``: the
+        environment's (``[environment] contact``, default attached)."""
         settings = settings or RobotSettings()
         robot = settings.build()
         axis = settings.axis_index(robot)
@@ -110,7 +122,8 @@ class RobotSetup:
         else:
             branch = "q0 as configured" if settings.q0 is not None else "the ready pose"
         return cls(robot, np.asarray(q0, dtype=float), axis, settings.gravity,
-                   float(settings.noise_std), int(settings.seed), branch, settings)
+                   float(settings.noise_std), int(settings.seed), branch, settings,
+                   settings.engine or "native", contact or "attached", settings.approach_pair)
 
     # --- what the robot is ---------------------------------------------------------------
 
@@ -150,7 +163,10 @@ class RobotSetup:
         """What every output says about the robot."""
         return {"robot": self.kind, "name": self.name, "frame": self.frame,
                 "axis": self.task_axis, "gravity": self.gravity, "q0": self.q0.tolist(),
-                "position": self.start_position.tolist(), "branch": self.branch}
+                "position": self.start_position.tolist(), "branch": self.branch,
+                "engine": self.engine, "contact": self.contact,
+                "approach": None if self.approach is None else
+                {"distance": self.approach[0], "speed": self.approach[1]}}
 
     # --- the per-axis model ----------------------------------------------------------------
 
@@ -236,7 +252,9 @@ class RobotSetup:
             substeps=default_substeps(self.robot, M), controller_substeps=M,
             force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
             executor=executor,
-            chunk_size=chunk_size, progress=progress if executor is None else None)
+            chunk_size=chunk_size, progress=progress if executor is None else None,
+            engine="native" if self.engine == "both" else self.engine, contact=self.contact,
+            approach=self.approach)
 
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
               seed: int | None = None, progress: str | None = None):

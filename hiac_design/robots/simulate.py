@@ -51,6 +51,15 @@ class RobotRuns:
     details: dict = field(default_factory=dict)
     axis: int = 0                     # the task axis the environment acts along
     task_axes: tuple = ("X", "Y")
+    contact: tuple = ()               # per run: reports.contact_report
+    limits: tuple = ()                # per run: reports.limits_report
+
+    @property
+    def usable(self) -> np.ndarray:
+        """Per run: stable and within the robot's limits."""
+        within = np.array([not lim["exceeded"] for lim in self.limits], dtype=bool) \
+            if self.limits else np.ones(len(self.J2), dtype=bool)
+        return self.stable & within
 
     def to_dataset(self):
         """The runs as a labelled :class:`xarray.Dataset` (netCDF- and CSV-ready)."""
@@ -121,6 +130,13 @@ class _Switching:
         return np.where(imp, v_i, v_a)
 
 
+def contact_side(x0) -> float:
+    """The side of its rest position a unilateral environment lies on: the side the
+    reference x0(t) (samples over the horizon) presses furthest toward (+1 when it is 0)."""
+    x0 = np.asarray(x0, dtype=float).ravel()
+    return -1.0 if x0.size and x0[int(np.argmax(np.abs(x0)))] < 0 else 1.0
+
+
 def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       Lp: float, Lv: float, environment_inertia: float,
                       environment_damping: float, sample_time: float, period: float,
@@ -129,7 +145,9 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
                       executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
-                      force_filter: float = 1.0, progress: str | None = None) -> RobotRuns:
+                      force_filter: float = 1.0, progress: str | None = None,
+                      engine: str = "native", contact: str = "attached",
+                      approach: tuple[float, float] | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
 
     ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
@@ -147,6 +165,9 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
         The exosystem of x0 on X (x0 on Y is 0).
     controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
     force_filter : the coefficient a of the controller's force filter (1: none).
+    engine, contact, approach : the plant (native or MuJoCo), the contact (attached or
+        unilateral, on the side :func:`contact_side` of the rest position) and the approach
+        (distance, speed) of :func:`~.loop.run_robot`.
     gravity : "estimated" or "exact", what the computed torque compensates gravity with.
     progress : a label for a progress bar on stderr, or None.
     chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
@@ -166,7 +187,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                         noise_std=noise_std, seed=seed, substeps=substeps,
                         controller_substeps=controller_substeps,
                         force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity,
-                        force_filter=force_filter)
+                        force_filter=force_filter, engine=engine, contact=contact,
+                        approach=approach)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -209,7 +231,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                    force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                    noise_std=noise_std, seed=seed, substeps=substeps, controller_substeps=M,
                    force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
-                   progress=progress)
+                   progress=progress, engine=engine, contact=contact, approach=approach,
+                   side=contact_side(Z @ Vr))
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, axis] - xr
@@ -221,13 +244,20 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
         growing = ~(last <= GROWTH * before + 1e-9)
     stable = alive & ~growing & np.all(np.isfinite(err), axis=1)
     J2 = np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
+    from .reports import contact_report, limits_report
+
     return RobotRuns(k, alpha, J2, stable, tr.t, xs, xr, tr.force, tr.torque, tr.q, tr.qd,
                      {"sample_time": ts, "period": period,
                       "force_delay_samples": int(force_delay_samples), "substeps": substeps,
                       "controller_substeps": M, "force_sampling": force_sampling,
                       "noise_std": noise_std, "seed": seed, "start": tuple(start),
-                      "gravity": gravity, "force_filter": float(force_filter)},
-                     axis, tuple(arm.task_axes))
+                      "gravity": gravity, "force_filter": float(force_filter),
+                      "engine": engine, "contact": contact,
+                      "approach": None if approach is None else tuple(approach)},
+                     axis, tuple(arm.task_axes),
+                     tuple(contact_report(tr.t, tr.force[i], contact=contact) for i in range(R)),
+                     tuple(limits_report(arm, tr.q[i], tr.qd[i], tr.torque[i])
+                           for i in range(R)))
 
 
 def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw) -> RobotRuns:
@@ -251,7 +281,8 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
     details = dict(parts[0].details, seed=seed, chunk_size=size)
     return RobotRuns(cat["stiffness"], cat["alpha"], cat["J2"], cat["stable"], parts[0].t,
                      cat["x"], cat["x_ref"], cat["force"], cat["torque"], cat["q"], cat["qd"],
-                     details, parts[0].axis, parts[0].task_axes)
+                     details, parts[0].axis, parts[0].task_axes,
+                     sum((p.contact for p in parts), ()), sum((p.limits for p in parts), ()))
 
 
 simulate_two_link = simulate_robot  # the arm's name for it (the arm is the default robot)

@@ -34,6 +34,8 @@ class TwoLinkArm:
     joint_viscous_friction: float = 0.4
     joint_coulomb_friction: float = 0.1
     g: float = GRAVITY
+    torque_limits: tuple[float, float] | None = None    # N·m per joint (None: not given)
+    velocity_limits: tuple[float, float] | None = None  # rad/s per joint
 
     def __post_init__(self) -> None:
         for name in ("link_masses", "estimated_link_masses", "link_lengths"):

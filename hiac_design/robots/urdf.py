@@ -249,6 +249,16 @@ class UrdfRobot:
         return (np.asarray(model.lowerPositionLimit, dtype=float).copy(),
                 np.asarray(model.upperPositionLimit, dtype=float).copy())
 
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """|τ| per joint the URDF allows (its ``effort``)."""
+        return np.asarray(self._m["model"].effortLimit, dtype=float).copy()
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """|q̇| per joint the URDF allows (its ``velocity``)."""
+        return np.asarray(self._m["model"].velocityLimit, dtype=float).copy()
+
     # --- for the simulator -----------------------------------------------------------------
 
     def nonlinear(self, q, qd) -> np.ndarray:
@@ -260,8 +270,9 @@ class UrdfRobot:
         """(q̈, J_a, J̇_a q̇, a) of one state with the environment along the translational task
         ``axis`` riding on the frame, env = (H_m, C_m, G_m, a_c):
         (H + H_m J_aᵀ J_a) q̈ = τ + τ_f − C q̇ − G − J_aᵀ (H_m J̇_a q̇ + C_m ȧ + G_m (a − a_c))."""
+        from .loop import env_rows, in_contact
+
         pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
-        Hm, Cm, Gm, ac = env
         pin.computeAllTerms(model, data, q, qd)
         M = np.triu(data.M) + np.triu(data.M, 1).T
         Ja = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[axis]
@@ -269,6 +280,8 @@ class UrdfRobot:
         a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         jdq = a.linear[axis]
         pos = pin.updateFramePlacement(model, data, fid).translation[axis]
+        Hm, Cm, Gm, ac = (float(v) for v in in_contact(env_rows(np.asarray(env)[:, None])[:, 0],
+                                                       pos, float(Ja @ qd)))
         rhs = (tau + self.friction(qd) - data.nle
                - Ja * (Hm * jdq + Cm * (Ja @ qd) + Gm * (pos - ac)))
         return np.linalg.solve(M + Hm * np.outer(Ja, Ja), rhs), Ja, jdq, pos
@@ -314,6 +327,8 @@ class UrdfRobot:
         if axis not in (0, 1, 2):
             raise ParameterError("the environment acts along a translation (x, y or z)",
                                  parameter="robot.axis")
+        from .loop import env_rows
+
         c = self.compiled(jit=jit) if runs is not None else None
         if c is not None:
             step, acc = c.hold(steps, h, runs)
@@ -321,11 +336,11 @@ class UrdfRobot:
             sel[axis] = 1.0
 
             def hold_c(Q, V, T, env):
-                Qn, Vn = step(Q.T, V.T, T.T, env, sel)
+                Qn, Vn = step(Q.T, V.T, T.T, env_rows(env), sel)
                 return np.asarray(Qn).T, np.asarray(Vn).T
 
             def sensor_c(Q, V, T, env):
-                return np.asarray(acc(Q.T, V.T, T.T, env, sel)[1]).ravel()
+                return np.asarray(acc(Q.T, V.T, T.T, env_rows(env), sel)[1]).ravel()
 
             return hold_c, sensor_c
 

@@ -165,11 +165,13 @@ class UrdfCasadi:
         # the controller's terms of one state: the frame's kinematics and the estimated model
         self.terms = fn("terms", [q, qd], [pos, J, jdq, Hh, Cqdh + Gh, Cqdh + G])
         # the plant's acceleration with the environment along world axis a riding on the frame
-        tau, env = ca.SX.sym("tau", n), ca.SX.sym("env", 4)  # (H_m, C_m, G_m, a_c)
-        Hm, Cm, Gm, ac = env[0], env[1], env[2], env[3]
+        from .loop import ENV_ROWS, in_contact
+
+        tau, env = ca.SX.sym("tau", n), ca.SX.sym("env", ENV_ROWS)  # loop.ENV_ROWS' rows
         sel = ca.SX.sym("sel", 3)  # one-hot world axis of the environment
         Ja = (sel.T @ J).T
         a_pos, a_jdq = ca.dot(sel, pos), ca.dot(sel, jdq)
+        Hm, Cm, Gm, ac = in_contact(env, a_pos, ca.dot(Ja, qd), ca)
         fric = -(ca.DM(cv) * qd + tc * ca.sign(qd))
         rhs = tau + fric - Cqd - G - Ja * (Hm * a_jdq + Cm * ca.dot(Ja, qd) + Gm * (a_pos - ac))
         qdd = ca.solve(H + Hm * (Ja @ Ja.T), rhs)
@@ -185,7 +187,9 @@ class UrdfCasadi:
 
             n = self.n
             q, qd, tau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", n)
-            env, sel = ca.MX.sym("env", 4), ca.MX.sym("sel", 3)
+            from .loop import ENV_ROWS
+
+            env, sel = ca.MX.sym("env", ENV_ROWS), ca.MX.sym("sel", 3)
 
             def f(q, v):
                 return self.acc(q, v, tau, env, sel)[0]

@@ -7,6 +7,12 @@ the linear per-axis model with the robot's m, m̂, b and f: the check passes whe
 are within one grid step and their stability verdicts are equal at every α a run of the
 horizon can decide (see :mod:`hiac_design.robots.validate`). The robot's time response at
 the chosen α is a figure; the per-axis model over the task's poses is a table.
+
+The third check runs an approach (``[robot] approach``, else 5 mm at 2 cm/s) onto the stiffest
+environment of the range with a unilateral contact, and fails on a bounce (a loss of contact
+after onset), no contact, a torque, speed or position limit exceeded, or — with ``[robot]
+engine = "both"`` — the native and MuJoCo runs disagreeing; its force and position are a
+figure.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import numpy as np
 from ..design import Design
 from .checks import Check, not_applicable
 
-__all__ = ["robot_checks", "robot_response"]
+__all__ = ["approach_runs", "contact_check", "robot_checks", "robot_response"]
 
 NAME = "robot: the linear model's stability verdicts hold on it"
 NAME_ALPHA = "robot: the linear model's α* holds on it"
@@ -26,9 +32,90 @@ WHY_ALPHA = ("α* is chosen on the linear model; on the robot it must be within 
              "of the robot's own.")
 
 
+NAME_CONTACT = "robot: an approach onto the stiffest environment keeps contact and limits"
+WHY_CONTACT = ("The linear model starts in contact and never leaves it; a robot reaches the "
+               "surface and may bounce, chatter or leave it, or exceed a joint's torque or "
+               "speed on the way: does it, on the stiffest environment it is signed for?")
+# the approach run when [robot] approach is not given: 5 mm before the surface at 2 cm/s
+DEFAULT_APPROACH = (0.005, 0.02)
+# engines agree when onset and losses are equal and peak forces within this (relative)
+ENGINE_FORCE_RTOL = 0.05
+
+
 def _na(reason: str) -> list[Check]:
     return [not_applicable(NAME, WHY, reason),
-            not_applicable(NAME_ALPHA, WHY_ALPHA, reason, kind="performance")]
+            not_applicable(NAME_ALPHA, WHY_ALPHA, reason, kind="performance"),
+            not_applicable(NAME_CONTACT, WHY_CONTACT, reason)]
+
+
+def approach_runs(design: Design) -> dict:
+    """The approach onto the stiffest environment of the range, unilateral contact, at the
+    design's α, noise off: one run per engine asked for (``[robot] engine = "both"``: the
+    native and MuJoCo's)."""
+    setup = design.robot
+    approach = setup.approach or DEFAULT_APPROACH
+    engines = ("native", "mujoco") if setup.engine == "both" else (setup.engine,)
+    k = float(design.stiffness_range[1])
+    return {e: setup.with_(engine=e, contact="unilateral", approach=approach).simulate(
+        design.axes[0], stiffness=[k], alphas=[design.alpha_snapped], horizon=design.horizon)
+        for e in engines}
+
+
+def contact_check(design: Design, figures: list) -> Check:
+    """The approach check (see :data:`WHY_CONTACT`): it fails on a loss of contact after
+    onset, no contact at all, a limit exceeded, an unstable run, or engines that disagree."""
+    runs = approach_runs(design)
+    setup = design.robot
+    k = float(design.stiffness_range[1])
+    problems, parts = [], []
+    for e, r in runs.items():
+        c, lim = r.contact[0], r.limits[0]
+        if not r.stable[0]:
+            problems.append(f"{e}: the run is unstable")
+        if c["onset"] is None:
+            problems.append(f"{e}: no contact within {design.horizon:g} s")
+        elif c["losses"]:
+            problems.append(f"{e}: {c['losses']} loss(es) of contact after onset (first at "
+                            f"{c['first_loss']:g} s): it bounces")
+        problems += [f"{e}: {x}" for x in lim["exceeded"]]
+        ratios = (lim["torque_ratio"] or []) + (lim["velocity_ratio"] or [])
+        onset = "no contact" if c["onset"] is None else f"onset {c['onset']:g} s"
+        parts.append(f"{e}: {onset}, {c['losses']} loss(es), peak force "
+                     f"{c['peak_force'] or 0:.4g} N, "
+                     + (f"largest torque/speed ratio to its limit {max(ratios):.3g}" if ratios
+                        else "the robot states no torque or speed limits"))
+    if len(runs) == 2:
+        a, b = (r.contact[0] for r in runs.values())
+        fa, fb = a["peak_force"] or 0.0, b["peak_force"] or 0.0
+        if (a["onset"] != b["onset"] or a["losses"] != b["losses"]
+                or abs(fa - fb) > ENGINE_FORCE_RTOL * max(fa, fb, 1e-12)):
+            problems.append("the engines disagree (onset, losses or peak force beyond "
+                            f"{ENGINE_FORCE_RTOL:.0%})")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 4.6),
+                                      layout="constrained")
+    for e, r in runs.items():
+        top.plot(r.t, r.force[0], label=e)
+        bottom.plot(r.t, r.x[0, :, r.axis] * 1e3, label=e)
+    top.set_ylabel("F_e [N]")
+    bottom.set_ylabel(f"{setup.task_axis} from the contact pose [mm]")
+    bottom.set_xlabel("t [s]")
+    top.legend(fontsize=7)
+    d, v = setup.approach or DEFAULT_APPROACH
+    top.set_title(f"approach onto k_e = {k:g} N/m from {d * 1e3:g} mm at {v * 1e3:g} mm/s, "
+                  f"α = {design.alpha_snapped:g}", fontsize=9)
+    figures.append(("robot_approach.png", "the approach: force and position against time",
+                    fig))
+    where = ("[robot] approach" if setup.approach else
+             f"the default approach ({d * 1e3:g} mm at {v * 1e3:g} mm/s)")
+    return Check(NAME_CONTACT, not problems, float(len(problems)),
+                 "contact kept after onset, within every limit, engines agree", WHY_CONTACT,
+                 detail=f"unilateral contact, {where}, k_e = {k:g} N/m: " + "; ".join(parts)
+                        + ("; " + "; ".join(problems) if problems else ""),
+                 remedy="" if not problems else
+                 "slow the approach ([robot] approach), add target damping, or lower the "
+                 "stiffness range it is signed for; a limit exceeded needs a smaller reference")
 
 
 def robot_response(design: Design):
@@ -96,4 +183,5 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
             Check(NAME_ALPHA, close, abs(a_lin - a_rob) if close else None,
                   "|α*_linear − α*_robot| <= one grid step", WHY_ALPHA, kind="performance",
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g})",
-                  remedy=rob)]
+                  remedy=rob),
+            contact_check(design, figures)]

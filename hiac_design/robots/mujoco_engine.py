@@ -1,0 +1,297 @@
+"""MuJoCo as a second engine for the robot in the loop: the same controller, another plant.
+
+Everything the toolbox simulates on a robot is written here twice: by the native plants (the
+arm's casadi equations, a URDF robot through Pinocchio or its compiled casadi form) and by
+MuJoCo, an engine none of it was written with. Only the plant changes: the controller, its
+conventions, the noise and the sensor timing stay those of :func:`~.loop.run_robot`.
+
+The model (built with MuJoCo's ``MjSpec``):
+
+- the robot: a URDF robot's file with its ``<visual>`` and ``<collision>`` elements dropped
+  (the dynamics need no mesh) and its locked joints made fixed (at 0, where Pinocchio locks
+  them); the two-link arm as generated MJCF — point masses m1, m2 at the links' ends, hinges
+  about z, gravity along −Y. Joint damping is the robot's viscous friction c_v, Coulomb
+  friction MuJoCo's ``frictionloss`` (a dry-friction constraint, not c_v's smooth sign: the
+  one place the engines model a term differently). Joint limits are not enforced by either
+  engine (they are reported: :func:`limits_report`). One motor per joint, unbounded.
+- the environment of (6): a body of mass H_m on a slide joint along the task axis, with the
+  joint's spring G_m (at rest where the end effector is at q0) and damper C_m — exactly the
+  mass–spring–damper, in the engine's own units — compensated for gravity (the linear
+  environment has none).
+
+  A massless environment is given the mass G_m h² (h the step; 1e-6 kg at least), so that
+  its own mode, ω h <= 1, stays within RK4's stability (its momentum on impact, G_m h v/2,
+  is the residue a hard contact adds).
+
+  *attached*: the environment rides on the end effector along the axis only: the slide
+  carries, through two perpendicular slides of negligible mass (1e-6 kg), a point held to the
+  end effector by an equality constraint made nearly hard (``solimp`` 0.9999, ``solref`` two
+  time steps). *unilateral*: a plate on the slide body and a 5 mm sphere at the end effector
+  meet through MuJoCo's contact solver (frictionless, one condition per contact, the same
+  near-hard ``solref``/``solimp``): the plate can be pushed, never pulled, and may leave
+  the end effector and ring on its own spring.
+- integration: MuJoCo's RK4 at half the native plant's step (:data:`REFINE`); the force the
+  sensor reads is the force the end effector transmits to the environment's slide body
+  (MuJoCo's ``force`` sensor on it), at the state and torque the loop asks for.
+
+Runs advance together through ``mujoco.rollout`` (one model per run: the runs differ in k_e;
+threads as the machine has cores).
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ..exceptions import NotApplicableError, ParameterError
+
+__all__ = ["CONTACTS", "MujocoPlant", "mujoco_spec"]
+
+CONTACTS = ("attached", "unilateral")
+LIGHT = 1e-6           # kg: the perpendicular slides' bodies of the attached environment
+HARD_IMP = [0.9999, 0.9999, 0.001, 0.5, 2.0]  # solimp of the contact and the attachment
+SPHERE = 0.005         # m: the end effector's contact sphere
+ANCHOR = 100.0         # m: the attached environment's string length
+# MuJoCo steps per native RK4 step: its constraints (the attachment, the contact) are soft
+# with a time constant of two steps, a compliance ∝ step² in series with the environment
+# (J2 3e-3 off at 1500 N/m with the native step, 7e-4 at half of it)
+REFINE = 2
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # the robots extra is not installed
+        raise NotApplicableError("the MuJoCo engine needs mujoco: pip install "
+                                 "'hiac-design[robots]'", parameter="robot.engine") from exc
+    return mujoco
+
+
+def _coef(value: float):
+    """A joint's damping or stiffness: MuJoCo 4 takes a polynomial (linear term first)."""
+    return [float(value), 0.0, 0.0]
+
+
+def _urdf_text(robot) -> str:
+    """The robot's URDF with no meshes and its locked joints fixed, kept body by body."""
+    root = ET.parse(robot.path).getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for e in link.findall(tag):
+                link.remove(e)
+    for j in root.iter("joint"):
+        if j.get("name") in robot.locked:
+            j.set("type", "fixed")
+    for e in root.findall("mujoco"):
+        root.remove(e)
+    c = ET.SubElement(ET.SubElement(root, "mujoco"), "compiler")
+    c.set("fusestatic", "false")   # keep every link a body: the frame stays one
+    c.set("discardvisual", "true")
+    return ET.tostring(root, encoding="unicode")
+
+
+def _arm_text(arm) -> str:
+    """The two-link arm of (63) as MJCF: point masses at the links' ends."""
+    (m1, m2), (l1, l2) = arm.link_masses, arm.link_lengths
+    tiny = "1e-9 1e-9 1e-9"  # a point mass (MuJoCo needs a positive inertia)
+    return f"""<mujoco model="two_link">
+  <worldbody>
+    <body name="link1">
+      <joint name="joint1" type="hinge" axis="0 0 1"/>
+      <inertial pos="{l1!r} 0 0" mass="{m1!r}" diaginertia="{tiny}"/>
+      <body name="link2" pos="{l1!r} 0 0">
+        <joint name="joint2" type="hinge" axis="0 0 1"/>
+        <inertial pos="{l2!r} 0 0" mass="{m2!r}" diaginertia="{tiny}"/>
+        <body name="end_effector" pos="{l2!r} 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+
+def mujoco_spec(robot, *, q0, axis: int, contact: str = "attached", surface: float,
+                side: float = 1.0, timestep: float, stiffness: float = 0.0,
+                environment_inertia: float = 0.0, environment_damping: float = 0.0):
+    """The MjSpec of ``robot`` with the environment of (6) along task ``axis`` (see the
+    module notes). ``surface``: the environment's rest position along the axis (world, m);
+    ``side``: +1 if the environment lies toward +axis of the surface (the end effector pushes
+    it along +axis), −1 toward −axis."""
+    from .two_link import TwoLinkArm
+
+    mj = _mujoco()
+    if contact not in CONTACTS:
+        raise ParameterError(f"must be one of {', '.join(CONTACTS)}, got {contact!r}",
+                             parameter="environment.contact")
+    arm = isinstance(robot, TwoLinkArm)
+    spec = mj.MjSpec.from_string(_arm_text(robot) if arm else _urdf_text(robot))
+    spec.option.timestep = float(timestep)
+    spec.option.integrator = mj.mjtIntegrator.mjINT_RK4
+    spec.option.gravity = [0.0, -robot.g, 0.0] if arm else [0.0, 0.0, -9.81]
+    frame = "end_effector" if arm else robot.frame
+    ee = spec.body(frame)
+    if ee is None:
+        raise ParameterError(f"{frame!r} is not a link of the URDF, so MuJoCo has no body for "
+                             "it; give a link as the frame", parameter="robot.frame")
+    cv = np.diag(robot.viscous_friction())
+    tc = float(robot.joint_coulomb_friction)
+    joints = list(spec.joints)
+    if len(joints) != robot.dof:
+        raise ParameterError(f"MuJoCo reads {len(joints)} moving joints, Pinocchio {robot.dof};"
+                             " give a serial chain of revolute or prismatic joints",
+                             parameter="robot.path")
+    for j, c in zip(joints, cv, strict=True):
+        j.damping = _coef(c)
+        j.frictionloss = tc
+        j.limited = mj.mjtLimited.mjLIMITED_FALSE  # reported, not enforced (as natively)
+        j.armature = 0.0
+        spec.add_actuator(name=f"tau_{j.name}", target=j.name,
+                          trntype=mj.mjtTrn.mjTRN_JOINT,
+                          ctrllimited=mj.mjtLimited.mjLIMITED_FALSE)
+    # where the end effector is at q0 (world coordinates), and the environment's axis
+    probe = spec.compile()
+    d = mj.MjData(probe)
+    d.qpos[:] = np.asarray(q0, dtype=float)
+    mj.mj_kinematics(probe, d)
+    p_ee = d.xpos[probe.body(frame).id].copy()
+    e = np.eye(3)[axis]
+    rest = p_ee.copy()
+    rest[axis] = float(surface)
+    step2 = 2.0 * float(timestep)
+    env = spec.worldbody.add_body(name="environment", pos=rest.tolist())
+    env.mass, env.inertia, env.explicitinertial = max(environment_inertia, LIGHT), [LIGHT] * 3, True
+    env.gravcomp = 1.0
+    env.add_joint(name="environment_slide", type=mj.mjtJoint.mjJNT_SLIDE, axis=e.tolist(),
+                  stiffness=_coef(stiffness), damping=_coef(environment_damping),
+                  springref=0.0, limited=mj.mjtLimited.mjLIMITED_FALSE)
+    face = env.add_body(name="environment_face")
+    # the face is welded to the slide body and massless: the force sensor on it reads the
+    # end effector's force on the environment and nothing else
+    face.add_site(name="environment_sensor")
+    spec.add_sensor(name="environment_force", type=mj.mjtSensor.mjSENS_FORCE,
+                    objtype=mj.mjtObj.mjOBJ_SITE, objname="environment_sensor")
+    ee.add_site(name="ee_site")
+    if contact == "attached":
+        # a taut string along the axis from the end effector to a point ANCHOR m away on the
+        # environment, held at its length: it transmits the force along the axis only (a
+        # sideways motion δ changes its length by δ²/(2·ANCHOR), its direction by δ/ANCHOR)
+        face.add_site(name="environment_anchor", pos=(e * ANCHOR).tolist())
+        t = spec.add_tendon(name="environment_string")
+        t.wrap_site("ee_site")
+        t.wrap_site("environment_anchor")
+        eq = spec.add_equality(type=mj.mjtEq.mjEQ_TENDON, objtype=mj.mjtObj.mjOBJ_TENDON,
+                               name1="environment_string", solref=[step2, 1.0],
+                               solimp=HARD_IMP)
+        # MuJoCo holds l − l(qpos0) = data[0]; the string's length at q0 is ANCHOR
+        m0 = spec.compile()
+        d0 = mj.MjData(m0)
+        mj.mj_forward(m0, d0)
+        data = np.zeros(len(eq.data))
+        data[0] = ANCHOR - float(d0.ten_length[0])
+        eq.data = data
+        spec.option.disableflags |= int(mj.mjtDisableBit.mjDSBL_CONTACT)
+    else:
+        # the plate's face at the surface, toward the end effector (−side); the sphere's
+        # surface touches it when the end effector's point is at the surface
+        half = 0.05
+        face.add_geom(name="environment_plate", type=mj.mjtGeom.mjGEOM_BOX,
+                      size=[half if i != axis else 0.005 for i in range(3)],
+                      pos=(e * side * (0.005 + SPHERE)).tolist(),
+                      contype=1, conaffinity=2, condim=1, solref=[step2, 1.0],
+                      solimp=HARD_IMP, density=0.0, margin=0.0)
+        ee.add_geom(name="ee_sphere", type=mj.mjtGeom.mjGEOM_SPHERE, size=[SPHERE, 0, 0],
+                    contype=2, conaffinity=1, condim=1, solref=[step2, 1.0], solimp=HARD_IMP,
+                    density=0.0, margin=0.0)
+    return spec
+
+
+class MujocoPlant:
+    """(hold, sensor) of :func:`~.loop.run_robot` by MuJoCo (see the module notes).
+
+    The environment's slide (and, attached, its free slides) are state the loop does not see:
+    they are kept here between calls. ``env`` rows: H_m, C_m, G_m, a_c (the surface), and for
+    the unilateral contact the side (+1 / −1).
+    """
+
+    def __init__(self, robot, *, steps: int, h: float, axis: int, env: np.ndarray, q0,
+                 qd0=None, contact: str = "attached", side: float = 1.0,
+                 threads: int | None = None, refine: int = REFINE):
+        mj = _mujoco()
+        from mujoco import rollout
+
+        self._mj, self._rollout = mj, rollout
+        env = np.asarray(env, dtype=float)
+        R = env.shape[1]
+        Hm, Cm, ac = float(env[0, 0]), float(env[1, 0]), float(env[3, 0])
+        h, steps = h / int(refine), int(steps) * int(refine)
+        spec = mujoco_spec(robot, q0=q0, axis=axis, contact=contact, surface=ac, side=side,
+                           timestep=h, stiffness=0.0, environment_inertia=Hm,
+                           environment_damping=Cm)
+        base = spec.compile()
+        self.models = []
+        slide = base.joint("environment_slide").id
+        for r in range(R):  # the runs differ in k_e (and may in H_m, C_m)
+            m = spec.compile()
+            m.jnt_stiffness[slide] = env[2, r]
+            m.dof_damping[m.jnt_dofadr[slide]] = env[1, r]
+            # a free plate (a unilateral contact lost) rings on its own spring at
+            # ω = √(G_m/H_m): a mass below G_m h² (ω h > 1) would make RK4 unstable
+            m.body_mass[m.body("environment").id] = max(env[0, r], env[2, r] * h * h, LIGHT)
+            self.models.append(m)
+        n = robot.dof
+        self.n, self.steps, self.R = n, int(steps), R
+        nth = threads or max(1, min(R, os.cpu_count() or 1))
+        self.datas = [mj.MjData(base) for _ in range(nth)]
+        # one pool for the whole run (a pool per call costs more than a short rollout);
+        # a single thread rolls out on the calling thread
+        self._pool = rollout.Rollout(nthread=nth if nth > 1 else 0)
+        self.spec_state = mj.mjtState.mjSTATE_FULLPHYSICS
+        self.nstate = mj.mj_stateSize(base, self.spec_state)
+        d = mj.MjData(base)
+        d.qpos[:n] = np.asarray(q0, dtype=float)
+        if qd0 is not None:
+            d.qvel[:n] = np.asarray(qd0, dtype=float)
+        mj.mj_forward(base, d)
+        s = np.empty(self.nstate)
+        mj.mj_getState(base, d, s, self.spec_state)
+        self.state = np.tile(s, (R, 1))
+        self.qadr = np.array([base.jnt_qposadr[j] for j in range(base.njnt)][:n])
+        self.vadr = np.array([base.jnt_dofadr[j] for j in range(base.njnt)][:n])
+        self._qpos0 = 1  # the state's layout: time, qpos, qvel, act, ...
+        self._vel0 = 1 + base.nq
+        self.axis = axis
+        self._cache = None   # (tau, force) of the state the last hold ended in
+
+    def _put(self, Q, V):
+        s = self.state
+        s[:, self._qpos0 + self.qadr] = Q
+        s[:, self._vel0 + self.vadr] = V
+
+    def _roll(self, T, nstep):
+        ctrl = np.repeat(np.asarray(T, dtype=float)[:, None, :], nstep, axis=1)
+        state, sens = self._pool.rollout(self.models, self.datas, self.state, ctrl,
+                                         nstep=nstep)
+        return state, sens
+
+    def _force(self, sens):
+        # the force sensor reads, in the (world-aligned) site's frame, the force the body
+        # below receives from its parent; the end effector's force on the environment is the
+        # opposite of what the environment exerts on it: F_e = −(that) along the axis
+        return sens[..., self.axis]
+
+    def hold(self, Q, V, T, env):
+        self._put(Q, V)
+        state, sens = self._roll(T, self.steps + 1)  # one more step: its sensor is t_k⁻'s
+        self.state = state[:, self.steps - 1].copy()
+        self._cache = (np.array(T, dtype=float), self._force(sens[:, self.steps]))
+        Qn = self.state[:, self._qpos0 + self.qadr]
+        Vn = self.state[:, self._vel0 + self.vadr]
+        return Qn.copy(), Vn.copy()
+
+    def sensor(self, Q, V, T, env):
+        if self._cache is not None and np.array_equal(self._cache[0], T):
+            return self._cache[1].copy()
+        self._put(Q, V)
+        _, sens = self._roll(T, 1)  # the sensor at the state, with this torque
+        return self._force(sens[:, 0])

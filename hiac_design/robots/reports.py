@@ -1,0 +1,83 @@
+"""What every robot run reports beside its cost: how the contact went and how near the robot
+came to its limits.
+
+Contact (from the sensor's samples of F_e, one per t_s): the onset is the first sample with a
+force, a loss a sample without one after the onset (counted once per loss of contact: a
+bounce); a contact lost and regained within one sample is not seen. An attached environment
+is in contact from the start by construction, and its force may cross zero (it pulls): it
+reports no losses. Limits: the peak |τ|/τ_max and |q̇|/q̇_max per joint over the run (the
+URDF's ``effort`` and ``velocity``; the arm's from its configuration; not assessed where a
+robot states none) and the nearest approach to a joint's position limit (negative: beyond
+it). A run with a ratio above 1 or a joint beyond its range is not usable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["CONTACT_FORCE", "contact_report", "limits_report", "robot_limits"]
+
+CONTACT_FORCE = 1e-6  # N: a sampled force below this is no contact (exact zero natively)
+
+
+def contact_report(t: np.ndarray, force: np.ndarray, *, contact: str) -> dict[str, object]:
+    """Onset time, losses after it, the first loss and the peak |F_e| of one run."""
+    f = np.abs(np.asarray(force, dtype=float))
+    finite = np.isfinite(f)
+    peak = float(np.max(f[finite])) if finite.any() else None
+    if contact == "attached":
+        return {"contact": contact, "onset": float(t[0]), "losses": 0, "first_loss": None,
+                "peak_force": peak}
+    on = finite & (f > CONTACT_FORCE)
+    if not on.any():
+        return {"contact": contact, "onset": None, "losses": 0, "first_loss": None,
+                "peak_force": peak}
+    k0 = int(np.argmax(on))
+    after = on[k0:]
+    lost = np.flatnonzero(after[:-1] & ~after[1:]) + 1  # a contact sample followed by none
+    return {"contact": contact, "onset": float(t[k0]), "losses": int(lost.size),
+            "first_loss": float(t[k0 + lost[0]]) if lost.size else None, "peak_force": peak}
+
+
+def robot_limits(robot) -> dict[str, np.ndarray | None]:
+    """The robot's torque, velocity and position limits (None where it states none)."""
+    tau = getattr(robot, "torque_limits", None)
+    vel = getattr(robot, "velocity_limits", None)
+    pos = getattr(robot, "joint_limits", None)
+
+    def clean(v):
+        if v is None:
+            return None
+        v = np.asarray(v, dtype=float)
+        return v if np.all(np.isfinite(v)) and np.all(v > 0) else None
+
+    return {"torque": clean(tau), "velocity": clean(vel), "position": pos}
+
+
+def limits_report(robot, q: np.ndarray, qd: np.ndarray, torque: np.ndarray) -> dict:
+    """Peak ratios to the limits and the nearest joint-limit distance of one run (K, n)."""
+    lim = robot_limits(robot)
+    out: dict[str, object] = {"torque_ratio": None, "velocity_ratio": None,
+                              "joint_limit_distance": None, "exceeded": []}
+    names = tuple(getattr(robot, "joint_names", ())) or tuple(
+        f"joint{i + 1}" for i in range(q.shape[1]))
+    with np.errstate(invalid="ignore"):
+        for key, series, what in (("torque_ratio", torque, "torque"),
+                                  ("velocity_ratio", qd, "velocity")):
+            if lim[what] is not None:
+                r = np.nanmax(np.abs(series), axis=0) / lim[what]
+                out[key] = r.tolist()
+                for j in np.flatnonzero(r > 1.0):
+                    out["exceeded"].append(f"{names[j]} {what} {r[j]:.3g} x its limit")
+        if lim["position"] is not None:
+            lo, hi = (np.asarray(v, dtype=float) for v in lim["position"])
+            ok = np.isfinite(lo) & np.isfinite(hi)
+            if ok.any():
+                dist = np.minimum(q - lo, hi - q)[:, ok]
+                near = float(np.nanmin(dist))
+                out["joint_limit_distance"] = near
+                if near < 0:
+                    j = np.flatnonzero(ok)[int(np.nanargmin(np.nanmin(dist, axis=0)))]
+                    out["exceeded"].append(f"{names[j]} beyond its position limit by "
+                                           f"{-near:.3g} rad")
+    return out
