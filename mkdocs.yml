@@ -18,6 +18,7 @@ nav:
   - Your controller: controllers.md
   - Robot logs and trust: logs.md
   - Passivity: passivity.md
+  - Contact and MuJoCo: contact.md
   - Code organisation: architecture.md
   - Reference:
       - Configuration: reference/configuration.md

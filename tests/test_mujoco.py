@@ -171,3 +171,19 @@ def test_a_bounce_fails_the_sign_off_with_its_reason():
     check = contact_check(design, figures)
     assert not check.passed and "bounces" in check.detail
     assert figures and figures[0][0] == "robot_approach.png"
+
+
+def test_the_contact_page_table_panda_native_row():
+    """docs/contact.md's table: the Panda row of the native engine, recomputed."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("contact_onset",
+                                                  Path("examples/contact_onset.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    att = mod.alpha_curve("panda.toml", "native", "attached")
+    uni = mod.alpha_curve("panda.toml", "native", "unilateral")
+    row = (f"| Panda (examples/panda.toml) | native | {att[2]:g} | {uni[2]:g} | "
+           f"{int(np.sum(uni[3] > 0))} of {len(uni[0])} |")
+    assert row in Path("docs/contact.md").read_text()

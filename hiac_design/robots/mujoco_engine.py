@@ -58,6 +58,8 @@ ANCHOR = 100.0         # m: the attached environment's string length
 # with a time constant of two steps, a compliance ∝ step² in series with the environment
 # (J2 3e-3 off at 1500 N/m with the native step, 7e-4 at half of it)
 REFINE = 2
+HUGE = 1e9  # N·m: a torque beyond this is a diverged run's (MuJoCo refuses 1e10)
+CONTACT_DAMPRATIO = 1.0  # critically damped, as MuJoCo's default
 
 
 def _mujoco():
@@ -198,10 +200,11 @@ def mujoco_spec(robot, *, q0, axis: int, contact: str = "attached", surface: flo
         face.add_geom(name="environment_plate", type=mj.mjtGeom.mjGEOM_BOX,
                       size=[half if i != axis else 0.005 for i in range(3)],
                       pos=(e * side * (0.005 + SPHERE)).tolist(),
-                      contype=1, conaffinity=2, condim=1, solref=[step2, 1.0],
+                      contype=1, conaffinity=2, condim=1, solref=[step2, CONTACT_DAMPRATIO],
                       solimp=HARD_IMP, density=0.0, margin=0.0)
         ee.add_geom(name="ee_sphere", type=mj.mjtGeom.mjGEOM_SPHERE, size=[SPHERE, 0, 0],
-                    contype=2, conaffinity=1, condim=1, solref=[step2, 1.0], solimp=HARD_IMP,
+                    contype=2, conaffinity=1, condim=1, solref=[step2, CONTACT_DAMPRATIO],
+                    solimp=HARD_IMP,
                     density=0.0, margin=0.0)
     return spec
 
@@ -262,6 +265,9 @@ class MujocoPlant:
         self._vel0 = 1 + base.nq
         self.axis = axis
         self._cache = None   # (tau, force) of the state the last hold ended in
+        self.h = float(h)
+        self.dead = np.zeros(R, dtype=bool)
+        self.warnings: list[str] = []  # MuJoCo's messages about runs it had to reset
 
     def _put(self, Q, V):
         s = self.state
@@ -269,9 +275,24 @@ class MujocoPlant:
         s[:, self._vel0 + self.vadr] = V
 
     def _roll(self, T, nstep):
-        ctrl = np.repeat(np.asarray(T, dtype=float)[:, None, :], nstep, axis=1)
-        state, sens = self._pool.rollout(self.models, self.datas, self.state, ctrl,
-                                         nstep=nstep)
+        # A run that diverged is dead: its torque is held at zero (MuJoCo would warn about a
+        # non-finite or huge control and reset the run to its model's q = 0, which the loop
+        # must not mistake for a state), and its state is reported non-finite to the loop.
+        T = np.array(T, dtype=float)
+        self.dead |= ~np.all(np.isfinite(T) & (np.abs(T) < HUGE), axis=1)
+        T[self.dead] = 0.0
+        ctrl = np.repeat(T[:, None, :], nstep, axis=1)
+        t_end = self.state[:, 0] + nstep * self.h
+        # MuJoCo's warning of a run it resets goes to the run's record, not to the terminal
+        previous = self._mj.get_mju_user_warning()
+        self._mj.set_mju_user_warning(self.warnings.append)
+        try:
+            state, sens = self._pool.rollout(self.models, self.datas, self.state, ctrl,
+                                             nstep=nstep)
+        finally:
+            self._mj.set_mju_user_warning(previous)
+        # MuJoCo resets a run whose accelerations blew up: its clock starts again
+        self.dead |= np.abs(state[:, -1, 0] - t_end) > 0.5 * self.h
         return state, sens
 
     def _force(self, sens):
@@ -285,9 +306,10 @@ class MujocoPlant:
         state, sens = self._roll(T, self.steps + 1)  # one more step: its sensor is t_k⁻'s
         self.state = state[:, self.steps - 1].copy()
         self._cache = (np.array(T, dtype=float), self._force(sens[:, self.steps]))
-        Qn = self.state[:, self._qpos0 + self.qadr]
-        Vn = self.state[:, self._vel0 + self.vadr]
-        return Qn.copy(), Vn.copy()
+        Qn = self.state[:, self._qpos0 + self.qadr].copy()
+        Vn = self.state[:, self._vel0 + self.vadr].copy()
+        Qn[self.dead], Vn[self.dead] = np.nan, np.nan
+        return Qn, Vn
 
     def sensor(self, Q, V, T, env):
         if self._cache is not None and np.array_equal(self._cache[0], T):
