@@ -106,6 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "Table I), beside the LQR gain on the same robot")
     p.add_argument("--horizon", type=float, default=None,
                    help="seconds of the robot run (default: exploration + transition + 2 s)")
+    p.add_argument("--engine", choices=("native", "mujoco"), default=None,
+                   help="with --robot: the plant (default: [robot] engine, else native)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--desired", type=float, help="desired stiffness k_d* (gives k_e)")

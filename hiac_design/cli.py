@@ -275,6 +275,9 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
         from ._cli_robot import adapt_robot
 
         return adapt_robot(args, cfg)
+    if args.engine:  # the learning from a log or the linear model has no plant
+        raise ParameterError("chooses the plant of a robot run: add --robot",
+                             parameter="--engine")
     if args.samples:
         lg, src = _learned(args, cfg)
         payload = {**_log_payload(lg), "log": str(args.samples), "log_source": src}

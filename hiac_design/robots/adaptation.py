@@ -331,7 +331,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
                       axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
-                      progress: str | None = None) -> ArmAdaptation:
+                      progress: str | None = None, engine: str = "native") -> ArmAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
@@ -372,7 +372,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  noise_std=noise_std,
                  seed=seed, substeps=substeps, controller_substeps=controller_substeps,
                  force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
-                 progress=progress)
+                 progress=progress, engine=engine)
     reasons = list(ctrl.reasons[:R])
     for i in range(R):
         if reasons[i]:

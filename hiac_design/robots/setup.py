@@ -272,7 +272,8 @@ class RobotSetup:
             noise_std=self.noise_std, seed=self.seed if seed is None else int(seed),
             controller_substeps=M, force_sampling=a.force_sampling,
             substeps=default_substeps(self.robot, M), gravity=self.gravity,
-            force_filter=a.force_filter, progress=progress)
+            force_filter=a.force_filter, progress=progress,
+            engine="native" if self.engine == "both" else self.engine)
 
 
 def _near(robot, seed, position, tol: float = 0.05) -> bool:
