@@ -744,3 +744,17 @@ def test_no_report_says_inf(tmp_path, capsys):
 def test_a_bad_flag_of_the_formula_is_blamed_on_the_flag(argv, flag, capsys):
     code, out, err, _ = _run(argv, capsys)
     assert code == 2 and not out and _one_line(err).split(": error: ")[1].startswith(flag)
+
+
+def test_a_log_too_large_for_memory_is_refused_before_it_is_read(tmp_path, capsys,
+                                                                monkeypatch):
+    """The log's size is estimated before loading (3 bytes of memory per byte of text,
+    measured 0.85 for numpy's reader): with the limit below the example log's need, exit 2
+    naming --samples and the GiB, and nothing learned."""
+    from hiac_design import _validate
+
+    src = Path(__file__).resolve().parents[1] / "examples" / "medium_1khz.csv"
+    monkeypatch.setattr(_validate, "MEMORY_LIMIT", src.stat().st_size)
+    code, out, err, _ = _run(["adp", "--samples", str(src)], capsys)
+    line = _one_line(err)
+    assert code == 2 and not out and "--samples" in line and "GiB" in line
