@@ -35,6 +35,7 @@ from typing import Protocol
 import numpy as np
 
 from ..exceptions import ParameterError
+from ..params import CONTACTS
 from .two_link import TwoLinkArm
 
 __all__ = ["ArmTrace", "TaskController", "run_robot"]
@@ -360,7 +361,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     nt = p0.size
     Hm = np.full(R, float(environment_inertia))
     Cm = np.full(R, float(environment_damping))
-    if contact not in ("attached", "unilateral"):
+    if contact not in CONTACTS:
         raise ParameterError(f"must be attached or unilateral, got {contact!r}",
                              parameter="environment.contact")
     q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,

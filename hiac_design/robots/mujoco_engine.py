@@ -11,9 +11,10 @@ The model (built with MuJoCo's ``MjSpec``):
   (the dynamics need no mesh) and its locked joints made fixed (at 0, where Pinocchio locks
   them); the two-link arm as generated MJCF — point masses m1, m2 at the links' ends, hinges
   about z, gravity along −Y. Joint damping is the robot's viscous friction c_v, Coulomb
-  friction MuJoCo's ``frictionloss`` (a dry-friction constraint, not c_v's smooth sign: the
-  one place the engines model a term differently). Joint limits are not enforced by either
-  engine (they are reported: :func:`limits_report`). One motor per joint, unbounded.
+  friction MuJoCo's ``frictionloss`` (a dry-friction constraint with stiction, where the
+  native plants have τ_c sign(q̇): the one term the engines model differently). Joint limits
+  are enforced by neither engine (they are reported: :func:`~.reports.limits_report`). One
+  motor per joint, unbounded.
 - the environment of (6): a body of mass H_m on a slide joint along the task axis, with the
   joint's spring G_m (at rest where the end effector is at q0) and damper C_m — exactly the
   mass–spring–damper, in the engine's own units — compensated for gravity (the linear
@@ -23,16 +24,19 @@ The model (built with MuJoCo's ``MjSpec``):
   its own mode, ω h <= 1, stays within RK4's stability (its momentum on impact, G_m h v/2,
   is the residue a hard contact adds).
 
-  *attached*: the environment rides on the end effector along the axis only: the slide
-  carries, through two perpendicular slides of negligible mass (1e-6 kg), a point held to the
-  end effector by an equality constraint made nearly hard (``solimp`` 0.9999, ``solref`` two
-  time steps). *unilateral*: a plate on the slide body and a 5 mm sphere at the end effector
-  meet through MuJoCo's contact solver (frictionless, one condition per contact, the same
-  near-hard ``solref``/``solimp``): the plate can be pushed, never pulled, and may leave
-  the end effector and ring on its own spring.
+  *attached*: the environment rides on the end effector along the axis only: a taut string
+  (a tendon) 100 m long along the axis, from the end effector to a point on the slide body,
+  held at its length by an equality constraint made nearly hard (``solimp`` 0.9999,
+  ``solref`` two time steps): it transmits the axis' force and, to δ/100 m, nothing across.
+  (A point-to-point weld would also hold the hand sideways, and light sideways slides make
+  MuJoCo's regulariser soften the constraint: both were measured to move J2 by percents.)
+  *unilateral*: a plate on the slide body and a 5 mm sphere at the end effector meet through
+  MuJoCo's contact solver (frictionless, one condition per contact, the same
+  near-hard ``solimp``, critically damped): the plate can be pushed, never pulled, and may
+  leave the end effector and ring on its own spring.
 - integration: MuJoCo's RK4 at half the native plant's step (:data:`REFINE`); the force the
-  sensor reads is the force the end effector transmits to the environment's slide body
-  (MuJoCo's ``force`` sensor on it), at the state and torque the loop asks for.
+  sensor reads is the force between the end effector and the environment (MuJoCo's ``force``
+  sensor on a massless face of the slide body), at the state and torque the loop asks for.
 
 Runs advance together through ``mujoco.rollout`` (one model per run: the runs differ in k_e;
 threads as the machine has cores).
@@ -46,11 +50,11 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from ..exceptions import NotApplicableError, ParameterError
+from ..params import CONTACTS
 
-__all__ = ["CONTACTS", "MujocoPlant", "mujoco_spec"]
+__all__ = ["MujocoPlant", "mujoco_spec"]
 
-CONTACTS = ("attached", "unilateral")
-LIGHT = 1e-6           # kg: the perpendicular slides' bodies of the attached environment
+LIGHT = 1e-6           # kg: the least mass of the environment's body (MuJoCo needs one)
 HARD_IMP = [0.9999, 0.9999, 0.001, 0.5, 2.0]  # solimp of the contact and the attachment
 SPHERE = 0.005         # m: the end effector's contact sphere
 ANCHOR = 100.0         # m: the attached environment's string length
@@ -212,9 +216,8 @@ def mujoco_spec(robot, *, q0, axis: int, contact: str = "attached", surface: flo
 class MujocoPlant:
     """(hold, sensor) of :func:`~.loop.run_robot` by MuJoCo (see the module notes).
 
-    The environment's slide (and, attached, its free slides) are state the loop does not see:
-    they are kept here between calls. ``env`` rows: H_m, C_m, G_m, a_c (the surface), and for
-    the unilateral contact the side (+1 / −1).
+    The environment's slide is state the loop does not see: it is kept here between calls.
+    ``env``: the rows of :data:`~.loop.ENV_ROWS` (H_m, C_m, G_m, a_c, contact, side).
     """
 
     def __init__(self, robot, *, steps: int, h: float, axis: int, env: np.ndarray, q0,
@@ -223,7 +226,7 @@ class MujocoPlant:
         mj = _mujoco()
         from mujoco import rollout
 
-        self._mj, self._rollout = mj, rollout
+        self._mj = mj
         env = np.asarray(env, dtype=float)
         R = env.shape[1]
         Hm, Cm, ac = float(env[0, 0]), float(env[1, 0]), float(env[3, 0])
@@ -296,9 +299,10 @@ class MujocoPlant:
         return state, sens
 
     def _force(self, sens):
-        # the force sensor reads, in the (world-aligned) site's frame, the force the body
-        # below receives from its parent; the end effector's force on the environment is the
-        # opposite of what the environment exerts on it: F_e = −(that) along the axis
+        # the force sensor reads, in the world-aligned frame of the massless face, the force
+        # the face receives from its parent, the environment's body; the face being massless,
+        # that is the opposite of the end effector's push on it, i.e. F_e, the environment's
+        # force on the end effector, along the axis
         return sens[..., self.axis]
 
     def hold(self, Q, V, T, env):
