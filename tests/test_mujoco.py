@@ -187,3 +187,14 @@ def test_the_contact_page_table_panda_native_row():
     row = (f"| Panda (examples/panda.toml) | native | {att[2]:g} | {uni[2]:g} | "
            f"{int(np.sum(uni[3] > 0))} of {len(uni[0])} |")
     assert row in Path("docs/contact.md").read_text()
+
+
+def test_validate_reports_the_contact_of_its_robot_runs(capsys):
+    """validate with an approach: per α the losses, the onset and the peak force of the
+    robot's runs (the arm's reference pulls it off the surface: it loses contact)."""
+    code = main(["validate", "--robot", "two-link", "--environment-stiffness", "150",
+                 "--contact", "unilateral", "--approach", "0.005,0.02", "--json", "--quiet"])
+    env = json.loads(capsys.readouterr().out)["environments"][0]
+    assert code in (0, 1) and len(env["contact_losses"]) == len(env["alpha"])
+    assert all(o is not None and o > 0 for o in env["contact_onset"])
+    assert max(env["contact_losses"]) >= 1 and env["limits_exceeded"] == []

@@ -42,6 +42,8 @@ class Validation:
     axis: object                   # AxisParameters of the robot
     spectral_radius_linear: np.ndarray
     period: float                  # δ, s
+    contact: tuple = ()            # per environment, per α: reports.contact_report
+    limits: tuple = ()             # per environment, per α: reports.limits_report
 
     @property
     def decidable(self) -> np.ndarray:
@@ -110,6 +112,13 @@ class Validation:
                             == np.isfinite(self.alpha_opt_robot[i])
                             and not abs(self.alpha_opt_linear[i] - self.alpha_opt_robot[i])
                             > self.alpha_step + 1e-12)})
+            if self.contact:  # the robot runs' contact and limits, per α
+                out[-1].update({
+                    "contact_losses": [c["losses"] for c in self.contact[i]],
+                    "contact_onset": [c["onset"] for c in self.contact[i]],
+                    "peak_force": [c["peak_force"] for c in self.contact[i]],
+                    "limits_exceeded": sorted({x for lim in self.limits[i]
+                                               for x in lim["exceeded"]})})
         return out
 
     def plot(self, *, axes=None):
@@ -175,5 +184,8 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
         targets=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
         horizon=horizon, executor=executor, chunk_size=chunk_size, progress=progress)
     J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
+    per_env = [slice(i * A, (i + 1) * A) for i in range(len(ks))]
     return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
-                      ev.spectral_radius, N * base.ts)
+                      ev.spectral_radius, N * base.ts,
+                      tuple(tuple(runs.contact[sl]) for sl in per_env),
+                      tuple(tuple(runs.limits[sl]) for sl in per_env))
