@@ -152,6 +152,41 @@ def _amend_crosscheck(out: dict, ref: dict) -> dict:
     return ref
 
 
+# The implementation certificate's P per grid point now solves the discrete Lyapunov
+# equation ΨᵀPΨ − P = −I (an LMI only where that P fails its check) instead of an LMI at
+# every point: the same verdicts, another valid P, so another margin (3x faster sign-off).
+CERTIFICATE_CHECKS = ("discrete Lyapunov certificate, implementation model",
+                      "discrete Lyapunov certificate over the box's corners")
+
+
+def _amend_certificate(out: dict, ref: dict) -> dict:
+    """Check the new certificate independently and return ``ref`` with its P and margin."""
+    from hiac_design import default_config, resolve
+    from hiac_design.stage2.implementation import period_map_homogeneous
+
+    ref = json.loads(json.dumps(ref))
+    if "P" in ref and out.get("model") == "implementation":
+        assert out["certified"] == ref["certified"] is True
+        assert ref["method"].endswith("(LMI)") and "Lyapunov equation" in out["method"]
+        axis = resolve(default_config()).axes[0]
+        for P, k in zip(out["P"], out["grid"], strict=True):  # a Lyapunov function each
+            P = np.asarray(P)
+            Psi = period_map_homogeneous(axis.with_(Gm=float(k)), out["alpha"])
+            assert np.linalg.eigvalsh(P).min() > 0
+            assert np.linalg.eigvalsh(Psi.T @ P @ Psi - P).max() < 0
+        assert 0 < out["margin"] < 1 and out["contraction"] == pytest.approx(
+            1 - out["margin"], abs=1e-15)
+        for key in ("P", "method", "margin", "contraction"):
+            ref[key] = out[key]
+    for c in ref.get("checks", []):
+        if c["name"] in CERTIFICATE_CHECKS:
+            new = next(x for x in out["checks"] if x["name"] == c["name"])
+            assert new["status"] == c["status"] and new["passed"] == c["passed"]
+            assert (new["value"] > 0) == (c["value"] > 0)
+            c["value"] = new["value"]
+    return ref
+
+
 def _numbers(obj) -> list[float]:
     if isinstance(obj, bool) or obj is None or isinstance(obj, str):
         return []
@@ -203,6 +238,7 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
         assert out["all_stable"]
         ref = {k: v for k, v in ref.items() if k not in TUNED}
     ref = _amend_crosscheck(out, ref)
+    ref = _amend_certificate(out, ref)
     if argv[0] == "signoff":
         from hiac_design import load_config
 

@@ -358,27 +358,27 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
 
     P = solve(sc, fallback=False)  # a common P is a bonus: no slow fallback solver for it
     method = "common discrete Lyapunov function on a stiffness grid (LMI)"
-    Ps = [P] * len(sc) if P is not None else [solve([M]) for M in sc]
-    if P is None:
-        method = "one discrete Lyapunov function per grid point (LMI)"
-    # (P, map, D⁻¹) in the coordinates each P lives in: x̂ = D⁻¹ x
-    items = [(p, M, Dinv) for p, M in zip(Ps, sc, strict=True)]
-    # Every map here is Schur (checked above), so a Lyapunov function exists at each point:
-    # an LMI that fails, or whose solution fails the a posteriori check, is the SDP solver
-    # failing, not infeasibility. There the discrete Lyapunov equation ΨᵀPΨ − P = −I (scipy)
-    # is solved in that map's own balanced coordinates, and verified like the rest.
-    failed = [i for i, (p, M, _) in enumerate(items)
-              if p is None or not verify(p, [M]) < 1 - VERIFY_RTOL]
-    for i in failed:
-        _, (s_i, _) = sla.matrix_balance(np.abs(Psis[i]), permute=False, separate=True)
-        Mi = np.diag(1 / s_i) @ Psis[i] @ np.diag(s_i)
-        Pi = sla.solve_discrete_lyapunov(Mi.T, np.eye(m))
-        items[i] = (0.5 * (Pi + Pi.T), Mi, np.diag(1 / s_i))
-    if failed:
-        if P is not None:  # the common P no longer serves every point
-            P, method = None, "one discrete Lyapunov function per grid point (LMI)"
-        method += (f"; the SDP solution failed (or failed its check) at {len(failed)} grid "
-                   "point(s), where the discrete Lyapunov equation (scipy) was used instead")
+    items = [(P, M, Dinv) for M in sc]  # (P, map, D⁻¹): x̂ = D⁻¹ x, P's coordinates
+    if P is None or not verify(P, sc) < 1 - VERIFY_RTOL:
+        # No common P: one per grid point. Every map is Schur (checked above), so the
+        # discrete Lyapunov equation ΨᵀPΨ − P = −I has a solution P ≻ 0 at each point, a
+        # Lyapunov function by construction (scipy, in that map's own balanced coordinates;
+        # verified like the rest). An LMI is solved only where that check fails (a map so
+        # nearly marginal that P's conditioning eats the margin).
+        P, method = None, "one discrete Lyapunov function per grid point (Lyapunov equation)"
+        items, lmi = [], 0
+        for Psi in Psis:
+            _, (s_i, _) = sla.matrix_balance(np.abs(Psi), permute=False, separate=True)
+            Mi = np.diag(1 / s_i) @ Psi @ np.diag(s_i)
+            Pi = sla.solve_discrete_lyapunov(Mi.T, np.eye(m))
+            Pi = 0.5 * (Pi + Pi.T)
+            if not (np.all(np.isfinite(Pi)) and verify(Pi, [Mi]) < 1 - VERIFY_RTOL):
+                Pl = solve([Dinv @ Psi @ D])
+                if Pl is not None:
+                    Pi, Mi, s_i, lmi = Pl, Dinv @ Psi @ D, scale, lmi + 1
+            items.append((Pi, Mi, np.diag(1 / s_i)))
+        if lmi:
+            method += f"; an LMI at {lmi} grid point(s) where the equation's P did not verify"
     contraction = max(verify(p, [M]) for p, M, _ in items)
     if not contraction < 1 - VERIFY_RTOL:
         return Certificate(False, method, [], None, "the a posteriori contraction check "
