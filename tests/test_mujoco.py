@@ -198,3 +198,21 @@ def test_validate_reports_the_contact_of_its_robot_runs(capsys):
     assert code in (0, 1) and len(env["contact_losses"]) == len(env["alpha"])
     assert all(o is not None and o > 0 for o in env["contact_onset"])
     assert max(env["contact_losses"]) >= 1 and env["limits_exceeded"] == []
+
+
+def test_both_engines_in_the_sign_off_are_compared():
+    """[robot] engine = "both": the approach check runs the native plant and MuJoCo and
+    reports each; on the arm they agree on the onset (the same sample)."""
+    from pathlib import Path
+
+    from hiac_design import parse_config
+    from hiac_design.signoff.robot import approach_runs, contact_check
+
+    text = Path("examples/two_link.toml").read_text().replace(
+        'kind = "two-link"', 'kind = "two-link"\nengine = "both"', 1)
+    design = resolve(parse_config(text))
+    runs = approach_runs(design)
+    assert set(runs) == {"native", "mujoco"}
+    assert runs["native"].contact[0]["onset"] == runs["mujoco"].contact[0]["onset"]
+    check = contact_check(design, [])
+    assert "native:" in check.detail and "mujoco:" in check.detail
