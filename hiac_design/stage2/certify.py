@@ -280,8 +280,9 @@ def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: floa
     The stiffness interval is gridded by :func:`~hiac_design.stage2.sweeps.stiffness_grid`
     with ``points`` points. A common P with Ψ_kᵀ P Ψ_k − P ≺ 0 is sought (an LMI); if none
     exists, one P per grid point, the discrete Lyapunov equation's Ψ_kᵀ P Ψ_k − P = −I (an
-    LMI only where that P fails its check). Verified a posteriori by ‖P^{1/2} Ψ P^{−1/2}‖₂ < 1 at every grid point;
-    a 4x denser grid is then evaluated the same way (evidence between grid points, not proof).
+    LMI only where that P fails its check). Verified a posteriori by ‖P^{1/2} Ψ P^{−1/2}‖₂ < 1
+    at every grid point; a 4x denser grid is then evaluated the same way (evidence between
+    grid points, not proof).
 
     n-DOF (independent axes): every axis is certified over the same stiffness range and the
     certificate holds only if every axis' does; ``P`` lists each axis' matrices in turn and
