@@ -4,7 +4,7 @@
 
 The map of the paper's three environments x 21 duty cycles (63 runs of 2 s, the Section 4.2
 target, noise off) is simulated as one batch (every run advances together) and, as the
-baseline in the same run, run by run (one ``simulate_two_link`` call per run, timed on a
+baseline in the same run, run by run (one ``simulate_robot`` call per run, timed on a
 seeded subset and scaled; single runs are below the size where the plant is compiled), and
 once more in two chunks on a 2-process pool. The one-time compile of the batch's plant is
 timed apart and reported; ``speedup_with_compile`` includes it. ``--full``
@@ -22,11 +22,11 @@ import numpy as np
 
 from hiac_design import default_config, desired_stiffness, environment_stiffness
 from hiac_design.robots import TwoLinkArm
-from hiac_design.robots.simulate import simulate_two_link
+from hiac_design.robots.simulate import simulate_robot
 
 
 def _runs(arm, ks, alphas, horizon, ref):
-    return simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+    return simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
                              Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
                              sample_time=1e-3, period=0.02, force_delay_samples=6,
                              horizon=horizon, reference=(ref.U, ref.V[0], ref.z0))
@@ -71,7 +71,7 @@ def main() -> None:
 
     with ProcessPoolExecutor(2) as ex:
         t0 = time.perf_counter()
-        par = simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+        par = simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
                                 Lp=1e6, Lv=500.0, environment_inertia=0.1,
                                 environment_damping=1.0, sample_time=1e-3, period=0.02,
                                 force_delay_samples=6, horizon=horizon,

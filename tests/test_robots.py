@@ -145,10 +145,10 @@ def test_bad_robots_are_refused(tmp_path, capsys, text, key):
 
 def _stage2(arm, *, ks, alphas, horizon, noise=0.0):
     from hiac_design import default_config
-    from hiac_design.robots.simulate import simulate_two_link
+    from hiac_design.robots.simulate import simulate_robot
 
     ref = default_config().reference
-    return simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+    return simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
                              Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
                              sample_time=1e-3, period=0.02, force_delay_samples=6,
                              horizon=horizon, reference=(ref.U, ref.V[0], ref.z0),
@@ -360,11 +360,11 @@ def test_algorithm_1_online_on_the_arm_learns_the_lqr_gain():
     import dataclasses
 
     from hiac_design import default_config
-    from hiac_design.robots.adaptation import adapt_on_two_link
+    from hiac_design.robots.adaptation import adapt_on_robot
     from hiac_design.stage1.adp import transition_gain, transition_noise
 
     ad = dataclasses.replace(default_config().adaptation, z0=0.1)
-    r = adapt_on_two_link(_ideal_arm(), ad, stiffness=[150.0, 1000.0],
+    r = adapt_on_robot(_ideal_arm(), ad, stiffness=[150.0, 1000.0],
                           environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
                           force_delay_samples=0, horizon=5.0)
     assert r.learned.all() and np.all(r.t_l == 2.0)
@@ -428,14 +428,30 @@ def test_runs_chunked_on_an_executor_equal_one_batch():
     ks, alphas = [20.0, 150.0, 1000.0], [0.5, 0.5, 0.2]
     one = _stage2(arm, ks=ks, alphas=alphas, horizon=1.0)
     from hiac_design import default_config
-    from hiac_design.robots.simulate import simulate_two_link
+    from hiac_design.robots.simulate import simulate_robot
 
     ref = default_config().reference
     with ThreadPoolExecutor(2) as ex:
-        two = simulate_two_link(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
+        two = simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
                                 Lp=1e6, Lv=500.0, environment_inertia=0.1,
                                 environment_damping=1.0, sample_time=1e-3, period=0.02,
                                 force_delay_samples=6, horizon=1.0,
                                 reference=(ref.U, ref.V[0], ref.z0), chunk_size=2, executor=ex)
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
+
+
+@pytest.mark.parametrize(("module", "old", "new"), [
+    ("hiac_design.robots.simulate", "simulate_two_link", "simulate_robot"),
+    ("hiac_design.robots.adaptation", "adapt_on_two_link", "adapt_on_robot"),
+    ("hiac_design.robots.adaptation", "ArmAdaptation", "RobotAdaptation"),
+    ("hiac_design.robots.loop", "ArmTrace", "RobotTrace"),
+])
+def test_the_arm_only_names_are_deprecated_aliases(module, old, new):
+    """The names that said "arm" for what serves every robot still work, and warn."""
+    import importlib
+
+    mod = importlib.import_module(module)
+    with pytest.warns(DeprecationWarning, match=new):
+        assert getattr(mod, old) is getattr(mod, new)
+    assert old not in mod.__all__

@@ -36,7 +36,7 @@ from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
 
-__all__ = ["ArmAdaptation", "adapt_on_robot", "adapt_on_two_link", "exploration_time",
+__all__ = ["RobotAdaptation", "adapt_on_robot", "exploration_time",
            "held_input_data"]
 
 
@@ -54,7 +54,7 @@ def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class ArmAdaptation:
+class RobotAdaptation:
     """Algorithm 1 on the arm, per environment, beside the LQR gain run on the arm."""
 
     stiffness: np.ndarray          # (R,)
@@ -331,7 +331,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       substeps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
                       axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
-                      progress: str | None = None, engine: str = "native") -> ArmAdaptation:
+                      progress: str | None = None, engine: str = "native") -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
@@ -387,7 +387,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                           "exploration frequencies or amplitude")
     results = tuple(r if tr.alive[i] else None for i, r in enumerate(ctrl.results[:R]))
     x0 = ctrl.Z @ ad.V[0]
-    return ArmAdaptation(ks, tr.t, x0, tr.x[:R, :, axis], tr.x[R:, :, axis], tr.force[:R],
+    return RobotAdaptation(ks, tr.t, x0, tr.x[:R, :, axis], tr.x[R:, :, axis], tr.force[:R],
                          tr.torque[:R], ctrl.gain[:R], ctrl.t_l[:R], float(ad.transition_time),
                          results, tuple(reasons), K_lqr, float(ad.virtual_inertia[0, 0]),
                          np.asarray(ad.V[0], dtype=float),
@@ -396,4 +396,16 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                          tr.q[:R], tr.qd[:R], ctrl.u[:R])
 
 
-adapt_on_two_link = adapt_on_robot  # the arm's name for it (the arm is the default robot)
+_DEPRECATED = {"adapt_on_two_link": "adapt_on_robot", "ArmAdaptation": "RobotAdaptation"}
+
+
+def __getattr__(name: str):
+    """The old names, kept for a release: they warn and give the new one."""
+    if name in _DEPRECATED:
+        import warnings
+
+        warnings.warn(f"hiac_design.robots.adaptation.{name} is deprecated; use "
+                      f"{_DEPRECATED[name]} (it serves every robot)", DeprecationWarning,
+                      stacklevel=2)
+        return globals()[_DEPRECATED[name]]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

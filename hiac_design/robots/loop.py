@@ -38,7 +38,7 @@ from ..exceptions import ParameterError
 from ..params import CONTACTS
 from .two_link import TwoLinkArm
 
-__all__ = ["ArmTrace", "TaskController", "run_robot"]
+__all__ = ["RobotTrace", "TaskController", "run_robot"]
 
 BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
 FORCE_SAMPLING = ("before-command", "after-command")
@@ -56,7 +56,7 @@ class TaskController(Protocol):
 
 
 @dataclass(frozen=True, eq=False)
-class ArmTrace:
+class RobotTrace:
     """What the arm did, per run and sample: positions, forces, torques, joint states."""
 
     t: np.ndarray
@@ -310,7 +310,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               force_sampling: str = "before-command", gravity: str = "estimated",
               force_filter: float = 1.0, progress: str | None = None,
               engine: str = "native", contact: str = "attached",
-              approach: tuple[float, float] | None = None, side: float = 1.0) -> ArmTrace:
+              approach: tuple[float, float] | None = None, side: float = 1.0) -> RobotTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
@@ -440,4 +440,15 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                 break
             q = np.where(alive[:, None], q, qs[:, k])
             qd = np.where(alive[:, None], qd, 0.0)
-    return ArmTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive)
+    return RobotTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive)
+
+
+def __getattr__(name: str):
+    """The old name, kept for a release: it warns and gives :class:`RobotTrace`."""
+    if name == "ArmTrace":
+        import warnings
+
+        warnings.warn("hiac_design.robots.loop.ArmTrace is deprecated; use RobotTrace (it "
+                      "serves every robot)", DeprecationWarning, stacklevel=2)
+        return RobotTrace
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

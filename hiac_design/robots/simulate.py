@@ -26,7 +26,7 @@ from ..exceptions import ParameterError
 from .loop import run_robot
 from .two_link import TwoLinkArm
 
-__all__ = ["RobotRuns", "default_substeps", "simulate_robot", "simulate_two_link"]
+__all__ = ["RobotRuns", "default_substeps", "simulate_robot"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -285,4 +285,13 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
                      sum((p.contact for p in parts), ()), sum((p.limits for p in parts), ()))
 
 
-simulate_two_link = simulate_robot  # the arm's name for it (the arm is the default robot)
+def __getattr__(name: str):
+    """The old name, kept for a release: it warns and gives :func:`simulate_robot`."""
+    if name == "simulate_two_link":
+        import warnings
+
+        warnings.warn("hiac_design.robots.simulate.simulate_two_link is deprecated; use "
+                      "simulate_robot (it serves every robot)", DeprecationWarning,
+                      stacklevel=2)
+        return simulate_robot
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
