@@ -10,6 +10,9 @@ import numpy as np
 
 from ._cli_common import EXIT_INVALID
 from .exceptions import ParameterError
+from .params import CONTACTS
+
+ENGINES = ("native", "mujoco")  # a command's plant ("both" is the sign-off's, in [robot])
 
 __all__ = ["build_parser", "parse_interval", "parse_range"]
 
@@ -67,9 +70,9 @@ def parse_approach(text: str) -> tuple[float, float]:
 
 def _robot_run_flags(p: argparse.ArgumentParser) -> None:
     """--engine, --contact and --approach of the commands that run a robot."""
-    p.add_argument("--engine", choices=("native", "mujoco"), default=None,
+    p.add_argument("--engine", choices=ENGINES, default=None,
                    help="the plant (default: [robot] engine, else native)")
-    p.add_argument("--contact", choices=("attached", "unilateral"), default=None,
+    p.add_argument("--contact", choices=CONTACTS, default=None,
                    help="how the robot meets the environment (default: [environment] "
                         "contact, else attached)")
     p.add_argument("--approach", type=parse_approach, default=None, metavar="D,V",
@@ -106,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "Table I), beside the LQR gain on the same robot")
     p.add_argument("--horizon", type=float, default=None,
                    help="seconds of the robot run (default: exploration + transition + 2 s)")
-    p.add_argument("--engine", choices=("native", "mujoco"), default=None,
+    p.add_argument("--engine", choices=ENGINES, default=None,
                    help="with --robot: the plant (default: [robot] engine, else native)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)

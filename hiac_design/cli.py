@@ -76,8 +76,7 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
     except HiacError as exc:
         if exc.parameter not in flags:
             raise
-        raise type(exc)(str(exc).removeprefix(f"{exc.parameter}: "),
-                        parameter=flags[exc.parameter]) from None
+        raise exc.renamed(flags[exc.parameter]) from None
     payload = {"environment_stiffness": ke, "desired_stiffness": kd, "Q2": Q2, "R": R}
     text = f"k_d* = {kd:.10g}  <->  k_e = {ke:.10g}   (61), Q2 = {Q2:g}, R = {R:g}"
     _emit(args, payload, text)

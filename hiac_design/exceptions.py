@@ -35,9 +35,15 @@ class HiacError(Exception):
 
     def __init__(self, message: str, *, parameter: str | None = None) -> None:
         self.parameter = parameter
+        self.message = message  # without the parameter's prefix
         if parameter is not None and not message.startswith(parameter):
             message = f"{parameter}: {message}"
         super().__init__(message)
+
+    def renamed(self, parameter: str, *, prefix: str = "") -> HiacError:
+        """The same error blamed on another name (a flag for an argument it filled), its
+        message preceded by ``prefix``."""
+        return type(self)(prefix + self.message, parameter=parameter)
 
 
 class ParameterError(HiacError, ValueError):

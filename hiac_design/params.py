@@ -92,11 +92,6 @@ class Environment(_Section):
                                  parameter=self.key("contact"))
 
     @property
-    def contact_kind(self) -> str:
-        """"attached" or "unilateral"."""
-        return self.contact or "attached"
-
-    @property
     def n(self) -> int:
         """Degrees of freedom."""
         return self.inertia.shape[0]

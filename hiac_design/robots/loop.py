@@ -89,8 +89,7 @@ def env_rows(env) -> np.ndarray:
     if env.shape[0] == ENV_ROWS:
         return env
     pad = np.zeros((ENV_ROWS - env.shape[0], *env.shape[1:]))
-    if ENV_ROWS - env.shape[0] >= 1:
-        pad[-1] = 1.0
+    pad[-1] = 1.0  # the side
     return np.concatenate([env, pad])
 
 
@@ -292,12 +291,8 @@ def approach_state(robot, q0, p0, *, axis: int, side: float, approach, contact: 
                              parameter="robot.approach")
     e = np.eye(p0.size)[axis]
     start = np.asarray(p0, dtype=float) - side * dist * e
-    if dist == 0:
-        q = q0
-    elif isinstance(robot, TwoLinkArm):
-        q = robot.inverse_kinematics(start, q_start=q0)
-    else:
-        q = robot.inverse_kinematics(start[:3], q_start=q0)
+    # the position part of the task (a pose task's rotations stay those of q0)
+    q = q0 if dist == 0 else robot.inverse_kinematics(start[:3], q_start=q0)
     J = np.asarray(robot.jacobian(q), dtype=float)
     return np.asarray(q, dtype=float), np.linalg.pinv(J) @ (side * speed * e)
 

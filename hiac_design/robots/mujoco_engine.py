@@ -44,6 +44,7 @@ threads as the machine has cores).
 
 from __future__ import annotations
 
+import copy
 import os
 import xml.etree.ElementTree as ET
 
@@ -60,7 +61,7 @@ SPHERE = 0.005         # m: the end effector's contact sphere
 ANCHOR = 100.0         # m: the attached environment's string length
 # MuJoCo steps per native RK4 step: its constraints (the attachment, the contact) are soft
 # with a time constant of two steps, a compliance ∝ step² in series with the environment
-# (J2 3e-3 off at 1500 N/m with the native step, 7e-4 at half of it)
+# (J2 3e-3 off at 1500 N/m with the native step, 8e-4 at half of it)
 REFINE = 2
 HUGE = 1e9  # N·m: a torque beyond this is a diverged run's (MuJoCo refuses 1e10)
 CONTACT_DAMPRATIO = 1.0  # critically damped, as MuJoCo's default
@@ -221,7 +222,7 @@ class MujocoPlant:
     """
 
     def __init__(self, robot, *, steps: int, h: float, axis: int, env: np.ndarray, q0,
-                 qd0=None, contact: str = "attached", side: float = 1.0,
+                 contact: str = "attached", side: float = 1.0,
                  threads: int | None = None, refine: int = REFINE):
         mj = _mujoco()
         from mujoco import rollout
@@ -238,7 +239,7 @@ class MujocoPlant:
         self.models = []
         slide = base.joint("environment_slide").id
         for r in range(R):  # the runs differ in k_e (and may in H_m, C_m)
-            m = spec.compile()
+            m = copy.copy(base)
             m.jnt_stiffness[slide] = env[2, r]
             m.dof_damping[m.jnt_dofadr[slide]] = env[1, r]
             # a free plate (a unilateral contact lost) rings on its own spring at
@@ -246,21 +247,20 @@ class MujocoPlant:
             m.body_mass[m.body("environment").id] = max(env[0, r], env[2, r] * h * h, LIGHT)
             self.models.append(m)
         n = robot.dof
-        self.n, self.steps, self.R = n, int(steps), R
+        self.steps = int(steps)
         nth = threads or max(1, min(R, os.cpu_count() or 1))
         self.datas = [mj.MjData(base) for _ in range(nth)]
         # one pool for the whole run (a pool per call costs more than a short rollout);
         # a single thread rolls out on the calling thread
         self._pool = rollout.Rollout(nthread=nth if nth > 1 else 0)
-        self.spec_state = mj.mjtState.mjSTATE_FULLPHYSICS
-        self.nstate = mj.mj_stateSize(base, self.spec_state)
+        # every run's state (the robot's part is the loop's at each hold; the environment's
+        # slide starts at rest)
         d = mj.MjData(base)
         d.qpos[:n] = np.asarray(q0, dtype=float)
-        if qd0 is not None:
-            d.qvel[:n] = np.asarray(qd0, dtype=float)
         mj.mj_forward(base, d)
-        s = np.empty(self.nstate)
-        mj.mj_getState(base, d, s, self.spec_state)
+        spec_state = mj.mjtState.mjSTATE_FULLPHYSICS
+        s = np.empty(mj.mj_stateSize(base, spec_state))
+        mj.mj_getState(base, d, s, spec_state)
         self.state = np.tile(s, (R, 1))
         self.qadr = np.array([base.jnt_qposadr[j] for j in range(base.njnt)][:n])
         self.vadr = np.array([base.jnt_dofadr[j] for j in range(base.njnt)][:n])

@@ -84,6 +84,12 @@ class RobotSetup:
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
 
+    @property
+    def plant(self) -> str:
+        """The engine a run uses: ``engine``, native for "both" (only the sign-off's approach
+        check runs both)."""
+        return "native" if self.engine == "both" else self.engine
+
     def with_(self, **changes) -> RobotSetup:
         """A copy with some fields changed (a command's --engine, --contact, --approach)."""
         import dataclasses
@@ -253,8 +259,7 @@ class RobotSetup:
             force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
             executor=executor,
             chunk_size=chunk_size, progress=progress if executor is None else None,
-            engine="native" if self.engine == "both" else self.engine, contact=self.contact,
-            approach=self.approach)
+            engine=self.plant, contact=self.contact, approach=self.approach)
 
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
               seed: int | None = None, progress: str | None = None):
@@ -273,7 +278,7 @@ class RobotSetup:
             controller_substeps=M, force_sampling=a.force_sampling,
             substeps=default_substeps(self.robot, M), gravity=self.gravity,
             force_filter=a.force_filter, progress=progress,
-            engine="native" if self.engine == "both" else self.engine)
+            engine=self.plant)
 
 
 def _near(robot, seed, position, tol: float = 0.05) -> bool:

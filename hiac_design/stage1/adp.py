@@ -253,10 +253,9 @@ def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> 
         else:
             quad = si.simpson if method == "simpson" else si.trapezoid
             xu = np.einsum("ki,kj->kij", xi, u).reshape(t.size, -1)
-            Ixx = np.array([quad(xx[j * step:(j + 1) * step + 1],
-                                 x=t[j * step:(j + 1) * step + 1], axis=0) for j in range(ell)])
-            Ixu = np.array([quad(xu[j * step:(j + 1) * step + 1],
-                                 x=t[j * step:(j + 1) * step + 1], axis=0) for j in range(ell)])
+            spans = [slice(j * step, (j + 1) * step + 1) for j in range(ell)]
+            Ixx = np.array([quad(xx[sl], x=t[sl], axis=0) for sl in spans])
+            Ixu = np.array([quad(xu[sl], x=t[sl], axis=0) for sl in spans])
     if not (np.isfinite(dxbar).all() and np.isfinite(Ixx).all() and np.isfinite(Ixu).all()):
         big = float(max(np.abs(xi).max(), np.abs(u).max()))
         raise ParameterError(f"reaches {big:.3g}: the products of (13) overflow; give the "

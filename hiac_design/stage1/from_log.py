@@ -117,10 +117,9 @@ def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, 
     try:
         data = data_from_samples(t, xi, u, interval=ad.interval, method=method)
     except ParameterError as exc:  # the samples are the log's: name the log, not t or xi
-        msg = str(exc).split(": ", 1)[-1] if exc.parameter in ("t", "xi") else None
-        if msg is None:
+        if exc.parameter not in ("t", "xi"):
             raise
-        raise ParameterError(f"the log {msg}", parameter="--samples") from None
+        raise exc.renamed("--samples", prefix="the log ") from None
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="--samples")
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.required("V"))
