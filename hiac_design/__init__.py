@@ -25,21 +25,20 @@ __version__ = "0.1.0"
 # name -> module that defines it (relative to this package)
 _EXPORTS: dict[str, str] = {}
 for _module, _names in {
-    ".config": "Config default_config load_config parse_config",
+    ".config": "Config Cost DutyMapSettings Implementation RobotSettings Signoff Switching "
+               "config_from_dict default_config load_config parse_config",
     ".design": "Design axis_models resolve",
     ".exceptions": "ConfigError ConvergenceError HiacError NotApplicableError "
                    "NotStabilizingError ParameterError RankConditionError ShapeError "
                    "SolverError",
-    ".params": "Adaptation Cost DutyMapSettings Environment Exploration Implementation "
-               "InnerLoop Reference Switching Target",
-    ".params_signoff": "Signoff",
+    ".params": "Adaptation Environment Exploration InnerLoop Reference Target",
     ".stage1.model": "Stage1Model stage1_model",
     ".stage1.lqr": "AreSolution LqrResult TargetImpedance lqr_target solve_are "
                    "target_from_gain",
     ".stage1.stiffness": "desired_stiffness environment_stiffness environment_stiffness_matrix",
     ".stage1.adp_study": "adp_error_study",
-    ".stage1.adp": "AdpData AdpResult ImpedanceAdaptation adapt_impedance "
-                   "data_from_samples learn load_samples_csv sample_experiment simulate_data "
+    ".stage1.data": "AdpData data_from_samples sample_experiment simulate_data",
+    ".stage1.adp": "AdpResult ImpedanceAdaptation adapt_impedance learn load_samples_csv "
                    "transition_is_hurwitz",
     ".stage2.switched": "DiscreteEquivalent SwitchedSystem Verdict classify "
                         "discrete_equivalent period_map switched_system",

@@ -10,6 +10,7 @@ import numpy as np
 
 from ._cli_common import EXIT_INVALID
 from .exceptions import ParameterError
+from .grids import Grids
 from .params import CONTACTS
 
 ENGINES = ("native", "mujoco")  # a command's plant ("both" is the sign-off's, in [robot])
@@ -145,10 +146,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
     p.add_argument("--environment-stiffness", default=None,
                    help="K0:K1 (default: [signoff] environment_stiffness)")
-    p.add_argument("--design-points", type=int, default=5, help="environments IPOPT sees")
-    p.add_argument("--check-points", type=int, default=25,
+    p.add_argument("--design-points", type=int, default=Grids.tune_design,
+                   help="environments IPOPT sees")
+    p.add_argument("--check-points", type=int, default=Grids.tune_check,
                    help="environments the result is judged on")
-    p.add_argument("--coarse", type=int, default=7, help="coarse start grid per gain")
+    p.add_argument("--coarse", type=int, default=Grids.tune_coarse,
+                   help="coarse start grid per gain")
     p.add_argument("--periods", default=None,
                    help="also choose δ among these comma-separated periods (multiples of t_s)")
     p = add("axis", "the per-axis model of a robot: m, m̂, b along the task axis at q0")

@@ -18,7 +18,7 @@ __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "rob
 def robot_setup(args: argparse.Namespace, cfg: Config):
     """The robot of [robot] (the arm of Table I without one; ``--robot`` of another kind
     takes that kind's defaults), built once."""
-    from .robots.settings import RobotSettings
+    from .config import RobotSettings
     from .robots.setup import RobotSetup
 
     settings = cfg.robot or RobotSettings()
@@ -177,7 +177,7 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
             raise ParameterError("must be finite and >= 0 (N/m)",
                                  parameter="--environment-stiffness")
     else:
-        ks = [20.0, 150.0, 1000.0] if setup.kind == "two-link" else [axis.Gm]
+        ks = design.validation_stiffness(setup.kind)
     v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
                               horizon=design.horizon, target=cfg.target,
                               progress=f"validate on the {setup.name}")

@@ -6,7 +6,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable"]
+__all__ = ["fields_dict", "to_jsonable"]
+
+
+def fields_dict(obj: Any, *, include: tuple[str, ...] = (),
+                exclude: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A result dataclass as a dict: its fields (less ``exclude``) and the properties named in
+    ``include``, values as they are (:func:`to_jsonable` makes them JSON)."""
+    from dataclasses import fields
+
+    out = {f.name: getattr(obj, f.name) for f in fields(obj) if f.name not in exclude}
+    out.update({name: getattr(obj, name) for name in include})
+    return out
 
 
 def to_jsonable(obj: Any) -> Any:

@@ -19,6 +19,7 @@ from ._cli_args import build_parser, parse_interval, parse_range
 from ._cli_common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, _design, _emit, _fmt
 from ._cli_stack import cmd_export, cmd_passivity
 from .config import Config, load_config
+from .design import blame
 from .exceptions import HiacError, ParameterError, SolverError
 
 __all__ = ["main"]
@@ -61,8 +62,8 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
     R = args.R if args.R is not None else float(cfg.adaptation.R[0, 0])
     # the formula names its arguments; a value given by a flag is blamed on the flag
     flags = {"desired_stiffness": "--desired", "environment_stiffness": "--environment",
-             **({"adaptation.Q2": "--Q2"} if args.Q2 is not None else {}),
-             **({"adaptation.R": "--R"} if args.R is not None else {})}
+             **({"Q2": "--Q2"} if args.Q2 is not None else {}),
+             **({"R": "--R"} if args.R is not None else {})}
     try:
         if args.desired is not None:
             kd = args.desired
@@ -116,20 +117,16 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
         if path:
             check_file(path, flag=flag)
     alpha = parse_range(args.alpha, name="--alpha")
-    # Default δ grid: for the implementation model δ must be a multiple of t_s, so the default
-    # there is 2 t_s … 40 t_s in steps of 2 t_s.
-    ts = cfg.implementation.sample_time
-    default_delta = ("0.002:0.2:21" if args.model == "nominal"
-                     else f"{2 * ts!r}:{40 * ts!r}:20")
-    delta = parse_range(args.delta or default_delta, name="--delta")
-    if args.model == "implementation":  # snap float noise of START:STOP:N onto k·t_s
-        k = np.round(delta / ts)
-        delta = np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
+    design = _design(cfg)
+    # the default δ grid is the design's; the implementation model's δ are multiples of t_s
+    delta = (design.delta_grid(f"region_{args.model}") if not args.delta
+             else parse_range(args.delta, name="--delta"))
+    if args.model == "implementation":
+        delta = design.snap_delta(delta)
     from ._validate import check_work
 
     check_work(nbytes=24.0 * alpha.size * delta.size, seconds=3e-6 * alpha.size * delta.size,
                what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
-    design = _design(cfg)
     if args.model == "implementation":
         from .stage2.implementation import sweep_implementation
 
@@ -228,10 +225,9 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
                                  parameter=flag)
     design = _design(cfg, alpha=args.alpha)
     axis = design.one_axis("simulate")
-    im = cfg.implementation
     args.seed = 0 if args.seed is None else args.seed
-    res = simulate_loop(axis, design.alpha, design.horizon, coulomb=im.coulomb_friction,
-                        noise_std=im.force_noise_std, seed=args.seed)
+    dist = design.loop_disturbances
+    res = simulate_loop(axis, design.alpha, design.horizon, **dist, seed=args.seed)
     # the loop's linear part decides stability; a run that diverges has no cost
     lin = evaluate(axis, design.alpha, horizon=design.horizon)
     stable = lin.stable and bool(np.all(np.isfinite(res.x)))
@@ -239,11 +235,11 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
                "J2_raw": res.J2, "stable": stable, "verdict": lin.verdict.name.lower(),
                "spectral_radius": lin.spectral_radius,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
-               "coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std,
+               "coulomb_friction": dist["coulomb"], "force_noise_std": dist["noise_std"],
                "conventions": design.conventions}
     J2 = format(res.J2, ".6g") if stable else "diverges (the loop is not stable)"
-    text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {im.coulomb_friction:g}"
-            f" N, σ_F = {im.force_noise_std:g} N, seed {args.seed}: J2 = {J2}")
+    text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {dist['coulomb']:g}"
+            f" N, σ_F = {dist['noise_std']:g} N, seed {args.seed}: J2 = {J2}")
     _emit(args, payload, text)
     return EXIT_OK if stable else EXIT_FAILED
 
@@ -365,21 +361,13 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
         r = tune_with_period(cfg.environment, cfg.adaptation, axis, periods=periods, **kw)
     else:
         r = tune_inner_loop(cfg.environment, cfg.adaptation, axis, **kw)
-    payload = {"Lp": r.Lp, "Lv": r.Lv, "environment_stiffness": r.environment_stiffness,
-               "alpha": r.alpha, "worst_J2": r.worst_J2, "baseline_worst_J2": r.baseline_worst_J2,
-               "baseline_alpha": r.baseline_alpha, "J2": r.J2, "baseline_J2": r.baseline_J2,
-               "spectral_radius": r.spectral_radius, "all_stable": r.all_stable,
-               "improvement": r.improvement, "ipopt_status": r.ipopt_status,
-               "period": r.period, "conventions": design.conventions}
+    payload = {**r.to_dict(), "conventions": design.conventions}
     text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (IPOPT: "
             f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
     _emit(args, payload, text)
-    # gains from a solver run that did not succeed are not signed as tuned
-    ok = r.all_stable and (r.ipopt_status.startswith("coarse grid")
-                           or r.ipopt_status in ("Solve_Succeeded",
-                                                 "Solved_To_Acceptable_Level"))
+    ok = r.usable  # gains from a solver run that did not succeed are not tuned gains
     if not ok:
         sys.stderr.write(f"hiac-design tune: result not usable: IPOPT {r.ipopt_status}"
                          f"{'' if r.all_stable else '; not every environment is stable'}\n")
@@ -427,10 +415,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         cfg = load_config(args.config)
         return _COMMANDS[args.command](args, cfg)
     except SolverError as exc:  # a result that does not exist: not usable, not bad input
-        sys.stderr.write(f"hiac-design {args.command}: result not usable: {_one_line(exc)}\n")
+        sys.stderr.write(f"hiac-design {args.command}: result not usable: "
+                         f"{_one_line(blame(exc))}\n")
         return EXIT_FAILED
-    except HiacError as exc:
-        sys.stderr.write(f"hiac-design {args.command}: error: {_one_line(exc)}\n")
+    except HiacError as exc:  # blamed on the configuration key an engine's argument came from
+        sys.stderr.write(f"hiac-design {args.command}: error: {_one_line(blame(exc))}\n")
         return EXIT_INVALID
     except Exception as exc:  # a bug: one line, the traceback only when asked for
         if getattr(args, "debug", False):

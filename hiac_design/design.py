@@ -25,18 +25,77 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import ClassVar
 
 import numpy as np
 
 from .config import Config
-from .exceptions import ParameterError, SolverError
+from .exceptions import HiacError, ParameterError, SolverError
+from .grids import Grids
 from .params import Target
 from .stage1.lqr import LqrResult, lqr_target
 from .stage2 import duty_map as _duty_map
 from .stage2.implementation import AxisModel, snap_alpha
 from .stage2.sweeps import stiffness_grid
 
-__all__ = ["Design", "NoStableDutyCycleError", "axis_models", "resolve"]
+__all__ = ["ARGUMENT_KEYS", "Design", "NoStableDutyCycleError", "axis_models", "blame",
+           "resolve"]
+
+# An engine's error names its own argument (``horizon``, an AxisModel's ``d``); the
+# configuration key each argument is filled from, when a design filled it.
+ARGUMENT_KEYS = {
+    "d": "implementation.force_delay_samples",
+    "force_delay_samples": "implementation.force_delay_samples",
+    "substeps": "implementation.controller_substeps",
+    "controller_substeps": "implementation.controller_substeps",
+    "force_filter": "implementation.force_filter",
+    "force_sampling": "implementation.force_sampling",
+    "plant": "implementation.plant",
+    "integrator": "implementation.desired_integrator",
+    "Wz": "implementation.disturbance_force",
+    "m": "implementation.robot_inertia",
+    "mhat": "implementation.inertia_estimate",
+    "Hd": "target.inertia",
+    "horizon": "cost.horizon",
+    "period": "switching.period",
+    "delta": "switching.period",
+    "approach": "robot.approach",
+    "contact": "environment.contact",
+    "engine": "robot.engine",
+    "q0": "robot.q0",
+    "alpha": "switching.duty_cycle",
+    "Q2": "adaptation.Q2",
+    "R": "adaptation.R",
+    "virtual_inertia": "adaptation.virtual_inertia",
+    "link_masses": "robot.link_masses",
+    "estimated_link_masses": "robot.estimated_link_masses",
+    "link_lengths": "robot.link_lengths",
+    "joint_viscous_friction": "robot.joint_viscous_friction",
+    "joint_coulomb_friction": "robot.joint_coulomb_friction",
+}
+
+
+def blame(exc: HiacError) -> HiacError:
+    """The error blamed on the configuration key its engine argument was filled from
+    (:data:`ARGUMENT_KEYS`); any other error unchanged.
+
+    Parameters
+    ----------
+    exc : an error raised by an engine that a design called.
+
+    Returns
+    -------
+    HiacError
+        The same error, its parameter the configuration key where there is one.
+
+    Examples
+    --------
+    >>> from hiac_design.exceptions import ParameterError
+    >>> str(blame(ParameterError("must be >= 0", parameter="d")))
+    'implementation.force_delay_samples: must be >= 0'
+    """
+    key = ARGUMENT_KEYS.get(exc.parameter or "")
+    return exc if key is None else exc.renamed(key)
 
 
 class NoStableDutyCycleError(SolverError):
@@ -52,10 +111,28 @@ def _diag_axis(a: np.ndarray, i: int, name: str) -> float:
 
 
 def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
-    """The implementation model of every axis of a configuration, for a target (27)."""
+    """The implementation model of every axis of a configuration, for a target (27).
+
+    Parameters
+    ----------
+    config : the configuration.
+    target : the target impedance (27) stage 2 implements.
+
+    Returns
+    -------
+    tuple of AxisModel
+        One per axis; an axis model's error is blamed on its configuration key.
+    """
+    N = config.samples_per_period
+    try:
+        return _axis_models(config, target, N)
+    except HiacError as exc:
+        raise blame(exc) from None
+
+
+def _axis_models(config: Config, target: Target, N: int) -> tuple[AxisModel, ...]:
     im, env, il, ref = config.implementation, config.environment, config.inner_loop, \
         config.reference
-    N = config.samples_per_period
     axes = tuple(AxisModel(
         m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
         Hm=_diag_axis(env.inertia, i, "environment.inertia"),
@@ -81,11 +158,19 @@ class Design:
     """A configuration resolved into what the engines take (see the module notes).
 
     Construct with :func:`resolve`. Properties are computed on first use and kept.
+
+    Parameters
+    ----------
+    config : the configuration it resolves.
+    alpha_requested : a duty cycle, or "optimal" (α* of the duty-cycle choice).
+    stiffness_range : the environment-stiffness range ([signoff] environment_stiffness unless
+        overridden).
     """
 
     config: Config
     alpha_requested: float | str          # a number or "optimal"
     stiffness_range: tuple[float, float]  # [signoff] environment_stiffness unless overridden
+    grids: ClassVar[Grids] = Grids()
 
     # --- the configuration's sections, typed ------------------------------------------------
     @property
@@ -117,6 +202,21 @@ class Design:
     def horizon(self) -> float:
         """Cost horizon of (60)."""
         return self.config.cost.horizon
+
+    @property
+    def loop_disturbances(self) -> dict[str, float]:
+        """What the nonlinear loop adds to the linear model: Coulomb friction f_c (N) and the
+        force noise σ_F (N), from ``[implementation]`` (``simulate``'s one-axis loop)."""
+        im = self.implementation
+        return {"coulomb": im.coulomb_friction, "noise_std": im.force_noise_std}
+
+    def validation_stiffness(self, robot_kind: str) -> list[float]:
+        """The environments ``validate`` compares the linear model with a robot on, when none
+        are given: the arm's soft, medium and stiff environments of Section 4 (20, 150,
+        1000 N/m), a URDF robot's configured one (its G_m)."""
+        if robot_kind == "two-link":
+            return [20.0, 150.0, 1000.0]
+        return [self.one_axis("validate").Gm]
 
     @property
     def period(self) -> float:
@@ -260,9 +360,41 @@ class Design:
 
         return UncertaintyBox(**{k: v for k, (v, _) in self._box_ranges.items()})
 
-    def stiffness_grid(self, points: int) -> np.ndarray:
-        """The environment-stiffness range gridded with ``points`` points."""
+    def stiffness_grid(self, points: int | str) -> np.ndarray:
+        """The environment-stiffness range gridded with ``points`` points, or with the size
+        :attr:`grids` names (``"stiffness_sweep"``, ``"certificate"``, …)."""
+        if isinstance(points, str):
+            points = getattr(self.grids, points)
         return stiffness_grid(*self.stiffness_range, points)
+
+    def alpha_grid(self) -> np.ndarray:
+        """α = 0, 1/(P − 1), …, 1 with P = ``grids.alpha`` points."""
+        return np.linspace(0.0, 1.0, self.grids.alpha)
+
+    def delta_grid(self, name: str) -> np.ndarray:
+        """The δ grid :attr:`grids` names (``"nominal_figure"``, ``"region_nominal"``,
+        ``"implementation"``, ``"region_implementation"``), in seconds; those of the
+        implementation model are multiples of t_s (:meth:`snap_delta`)."""
+        ts = self.implementation.sample_time
+        if name in ("nominal_figure", "region_nominal"):
+            return np.linspace(*getattr(self.grids, f"{name}_delta"))
+        if name == "implementation":
+            first, last = self.grids.implementation_delta_samples
+            return np.arange(first, last + 1) * ts
+        if name == "region_implementation":
+            first, last, points = self.grids.region_implementation_delta_samples
+            return self.snap_delta(np.linspace(first * ts, last * ts, points))
+        raise ParameterError(f"is not a δ grid; use nominal_figure, region_nominal, "
+                             f"implementation or region_implementation, got {name!r}",
+                             parameter="name")
+
+    def snap_delta(self, delta) -> np.ndarray:
+        """δ values within float noise of a multiple k t_s set to exactly k t_s (a
+        ``START:STOP:N`` range in seconds, say); the others unchanged (refused later)."""
+        ts = self.implementation.sample_time
+        delta = np.asarray(delta, dtype=float)
+        k = np.round(delta / ts)
+        return np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
 
 
 def resolve(config: Config, *, alpha: float | str | None = None,
@@ -277,6 +409,12 @@ def resolve(config: Config, *, alpha: float | str | None = None,
         Overrides ``[switching] duty_cycle`` (a command's ``--alpha``).
     stiffness : (float, float), optional
         Overrides ``[signoff] environment_stiffness`` (a command's ``--environment-stiffness``).
+
+    Returns
+    -------
+    Design
+        The configuration resolved: the target, α, the axis models and the grids, each computed on
+        first use.
     """
     a = config.switching.duty_cycle if alpha is None else alpha
     if a != "optimal":

@@ -101,12 +101,47 @@ def test_the_import_graph_is_read_and_cycles_are_found():
     assert _find_cycle({"a": {"a.x"}, "a.x": set()}) is None
 
 
-@pytest.mark.parametrize("stage", ["stage1", "stage2"])
-def test_engines_do_not_read_the_configuration(stage):
+ENGINES = ("hiac_design.stage1", "hiac_design.stage2", "hiac_design.robots")
+CONFIG = "hiac_design.config"
+
+
+def _in(module: str, packages) -> bool:
+    return any(module == p or module.startswith(p + ".") for p in packages)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engines_do_not_read_the_configuration(engine):
+    """No engine module imports the configuration (its TOML schema included) or the design:
+    engines take parameter objects and axis models."""
     for m, p in MODULES.items():
-        if m.startswith(f"hiac_design.{stage}"):
-            bad = {"hiac_design.config", "hiac_design.design"} & _imports(p)
+        if _in(m, [engine]):
+            bad = {t for t in _imports(p) if _in(t, [CONFIG, "hiac_design.design"])}
             assert not bad, f"{m} imports {bad}"
+
+
+def test_the_configuration_imports_no_engine():
+    """The configuration layer reads TOML into parameter objects; it imports no engine
+    package, the design, the sign-off or the command line (data flows one way)."""
+    config = [m for m in MODULES if _in(m, [CONFIG])]
+    assert len(config) >= 5  # the package, its schema, sections, signoff, robot, loader
+    for m in config:
+        bad = {t for t in _imports(MODULES[m])
+               if _in(t, [*ENGINES, "hiac_design.design", "hiac_design.signoff",
+                          "hiac_design.cli"]) or t.startswith("hiac_design._cli")}
+        assert not bad, f"{m} imports {bad}"
+
+
+def test_the_parameter_objects_know_no_toml():
+    """``params`` (what the engines take) has no section names, dotted keys or TOML writing:
+    that is the configuration's schema (``config.schema``)."""
+    tree = ast.parse(MODULES["hiac_design.params"].read_text())
+    names = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+    assert not names & {"key", "to_dict", "to_toml"}, names & {"key", "to_dict", "to_toml"}
+    assigned = {t.id for n in ast.walk(tree) if isinstance(n, ast.AnnAssign | ast.Assign)
+                for t in (n.targets if isinstance(n, ast.Assign) else [n.target])
+                if isinstance(t, ast.Name)}
+    assert "section" not in assigned
+    assert not {t for t in _imports(MODULES["hiac_design.params"]) if _in(t, [CONFIG])}
 
 
 def test_no_module_over_500_lines():
@@ -141,3 +176,121 @@ def test_public_api():
     from hiac_design.stage2.regions import RegionResult
 
     assert RegionResult is hiac_design.SweepResult
+
+
+# --- one place for each decision (read from the source with ast) ---------------------------
+
+def _calls(tree: ast.AST):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            yield (f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")), node
+
+
+def _definitions(name: str) -> list[str]:
+    return [m for m, p in MODULES.items()
+            for n in ast.walk(ast.parse(p.read_text()))
+            if isinstance(n, ast.FunctionDef | ast.ClassDef) and n.name == name]
+
+
+_ALPHA = ("alpha", "a_snap", "a_opt", "a_nom", "a_corner")
+
+
+def _snaps_alpha(node: ast.Call) -> bool:
+    """``round(α N)``-like: rounding a product in which a duty cycle takes part."""
+    if not node.args or not isinstance(node.args[0], ast.BinOp):
+        return False
+    text = ast.unparse(node.args[0])
+    return isinstance(node.args[0].op, ast.Mult) and any(a in text for a in _ALPHA)
+
+
+def _snapping_sites(source: str) -> list[str]:
+    return [ast.unparse(n) for name, n in _calls(ast.parse(source))
+            if name in ("round", "floor", "rint", "int") and _snaps_alpha(n)]
+
+
+def test_alpha_is_snapped_in_one_place():
+    """The schedule's rounding of α onto j/N is :func:`snap_alpha`'s (and ``alpha_index``
+    built on it): no other module rounds a product of α."""
+    assert _definitions("snap_alpha") == ["hiac_design.stage2.implementation.model"]
+    found = {m: sites for m, p in MODULES.items()
+             if m != "hiac_design.stage2.implementation.model"
+             and (sites := _snapping_sites(p.read_text()))}
+    assert not found, found
+    assert _snapping_sites("j = round(a_snap * N)") == ["round(a_snap * N)"]  # not vacuous
+
+
+def _literal_grid_sites(source: str) -> list[str]:
+    """Grid sizes written as numbers: ``points=21``, ``stiffness_grid(lo, hi, 60)``,
+    ``np.linspace(0, 1, 21)``, ``np.arange(2, 41) * ts``."""
+    out = []
+    for name, n in _calls(ast.parse(source)):
+        kw = [k for k in n.keywords if k.arg and k.arg.endswith("points")
+              and isinstance(k.value, ast.Constant) and isinstance(k.value.value, int)]
+        third = (name in ("linspace", "stiffness_grid") and len(n.args) >= 3
+                 and isinstance(n.args[2], ast.Constant))
+        whole = (name == "arange" and len(n.args) >= 2
+                 and all(isinstance(a, ast.Constant) for a in n.args[:2]))
+        if kw or third or whole:
+            out.append(ast.unparse(n))
+    return out
+
+
+def test_the_grid_sizes_are_named_in_one_place():
+    """Every grid the commands and the sign-off use takes its size from ``Design.grids``
+    (``hiac_design/grids.py``); the engines size their own inner grids from arguments."""
+    outside = [m for m in MODULES if not _in(m, [*ENGINES, "hiac_design.grids",
+                                                 "hiac_design.symbolic"])]
+    found = {m: sites for m in outside if (sites := _literal_grid_sites(MODULES[m].read_text()))}
+    assert not found, found
+    assert _literal_grid_sites("f(points=21); np.linspace(0, 1, 21)") == [
+        "f(points=21)", "np.linspace(0, 1, 21)"]
+
+
+def _convention_tuples(source: str) -> list[str]:
+    return [ast.unparse(n) for n in ast.walk(ast.parse(source))
+            if isinstance(n, ast.Tuple | ast.List | ast.Set)
+            and any(isinstance(e, ast.Constant) and e.value in ("after-command", "rk4",
+                                                                 "explicit-euler")
+                    for e in n.elts)]
+
+
+def test_the_conventions_and_their_rule_are_stated_once():
+    """The conventions' values are listed in ``params.CONVENTIONS`` only, and the rule
+    "after-command needs a delay" is ``params.check_conventions``'s only."""
+    found = {m: t for m, p in MODULES.items() if m != "hiac_design.params"
+             and (t := _convention_tuples(p.read_text()))}
+    assert not found, found
+    rule = {m for m, p in MODULES.items() if "algebraic" in p.read_text()
+            and "after-command" in p.read_text() and "force_delay_samples >= 1" in p.read_text()}
+    assert rule == {"hiac_design.params"}, rule
+    assert _definitions("check_conventions") == ["hiac_design.params"]
+    assert _convention_tuples('X = ("before-command", "after-command")')  # not vacuous
+
+
+def _law_sites(source: str) -> list[str]:
+    """Expressions of the HIAC law: K'_d times the reference x0 (in (30) and (31))."""
+    def names(e):
+        if isinstance(e, ast.Subscript) and isinstance(e.slice, ast.Constant):
+            return str(e.slice.value)
+        return getattr(e, "attr", None) or getattr(e, "id", None) or ""
+
+    return [ast.unparse(n) for n in ast.walk(ast.parse(source))
+            if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Mult)
+            and {names(n.left), names(n.right)} & {"Kd_ref", "kdr", "kd_ref"}
+            and {names(n.left), names(n.right)} & {"x0"}]
+
+
+def test_the_control_law_is_written_once():
+    """The law (28)–(33) is :func:`control_law`'s; the exact evaluator's per-sample maps,
+    the reference loop and the robots call it (the sympy derivations of (49)–(50) in
+    ``symbolic`` are the law's independent statement, not a copy)."""
+    found = {m: t for m, p in MODULES.items()
+             if m not in ("hiac_design.stage2.implementation.law", "hiac_design.symbolic")
+             and (t := _law_sites(p.read_text()))}
+    assert not found, found
+    assert _law_sites(MODULES["hiac_design.stage2.implementation.law"].read_text())
+    for m in ("stage2.implementation.model", "stage2.implementation.loop", "robots.simulate"):
+        assert "control_law" in MODULES[f"hiac_design.{m}"].read_text(), m
+    assert _law_sites('v = (F - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]')  # not vacuous
+

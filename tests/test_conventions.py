@@ -304,7 +304,8 @@ def test_a_constant_disturbance_force_equals_its_loop(force_sampling, plant, M):
 
 def test_a_disturbance_on_a_varying_reference_state_is_refused():
     base = resolve(default_config()).axes[0]
-    with pytest.raises(ParameterError, match="disturbance_force"):
+    # built directly, the axis model names its own argument; from a configuration, the key
+    with pytest.raises(ParameterError, match=r"^Wz: may only weight constant states"):
         base.with_(Wz=np.array([0.0, 1.0, 0.0]))  # z2 oscillates: not held over a sample
     with pytest.raises(ParameterError, match=r"implementation\.disturbance_force"):
         parse_config("[implementation]\ndisturbance_force = nan\n")

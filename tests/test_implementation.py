@@ -258,8 +258,11 @@ def test_implementation_sweep_over_gains_delay_inertia(cfg):
 def test_alpha_snapping():
     assert snap_alpha(0.33, 20) == (0.35, 13)
     assert snap_alpha(1.0, 20) == (1.0, 0)
-    with pytest.raises(ParameterError, match="duty_cycle"):
+    with pytest.raises(ParameterError, match=r"^alpha: ") as info:  # its own argument
         snap_alpha(1.2, 20)
+    from hiac_design.design import blame
+
+    assert blame(info.value).parameter == "switching.duty_cycle"  # from a configuration
 
 
 def test_cli_cost_reports_snapped_alpha(capsys):

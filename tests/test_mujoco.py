@@ -73,7 +73,7 @@ def test_the_arms_j2_is_the_same_in_mujoco():
     """The arm as generated MJCF, Coulomb friction off (MuJoCo's frictionloss is a
     dry-friction constraint with stiction, the native plant's c sign(q̇) is not: with it on
     the engines differ by 0.7 % at α = 0): J2 to 1e-3 relative, the same verdicts."""
-    from hiac_design.robots.settings import RobotSettings
+    from hiac_design.config import RobotSettings
 
     cfg = load_config("examples/two_link.toml")
     axis = resolve(cfg).axes[0]

@@ -247,14 +247,14 @@ def test_sweep_bad_input(cfg, kwargs, exc, key):
 
 def test_single_point_bad_input(cfg):
     s = switched_system(*section_42(cfg, 150.0))
-    with pytest.raises(ParameterError, match="duty_cycle"):
+    with pytest.raises(ParameterError, match=r"^alpha: "):
         period_map(s, 1.5, 0.02)
-    with pytest.raises(ParameterError, match="period"):
+    with pytest.raises(ParameterError, match=r"^delta: "):
         period_map(s, 0.5, -0.02)
     with pytest.raises(ShapeError):
         switched_system(Target(np.eye(2), np.eye(2), np.eye(2), np.eye(2)),
                         Environment(0.1, 1.0, 20.0), InnerLoop(1.0, 1.0))
-    with pytest.raises(ParameterError, match=r"inner_loop\.Lp"):
+    with pytest.raises(ParameterError, match=r"^Lp: "):
         InnerLoop(float("inf"), 1.0)
 
 

@@ -212,9 +212,8 @@ def test_the_apparent_mass_makes_the_model_agree_with_the_panda(gravity):
     on the hand) has J2 within 10 % of the Panda's at every stable α, and the same α* to one
     grid step; without that force the estimated-gravity model's J2 is orders of magnitude too
     small."""
-    from hiac_design.config import load_config
+    from hiac_design.config import RobotSettings, load_config
     from hiac_design.design import resolve
-    from hiac_design.robots.settings import RobotSettings
     from hiac_design.robots.setup import RobotSetup
     from hiac_design.robots.validate import validate_linear_model
 

@@ -1,8 +1,9 @@
 """Bad input gets a clear error, never a wrong number.
 
 Each case asserts the exception type (and its built-in base) and that the message names the
-parameter by its configuration key; the same input through the CLI exits 2 with one stderr
-line and no traceback.
+parameter: a parameter object built directly names its constructor's argument
+(``damping``), the configuration names the key (``environment.damping``); the same input
+through the CLI exits 2 with one stderr line and no traceback.
 """
 
 from __future__ import annotations
@@ -36,26 +37,26 @@ GOOD_AD = {"virtual_inertia": 1.0, "Q1": 1.0, "Q2": 3e4, "R": 1.0, "U": -0.5, "V
 # (constructor, kwargs, exception type, key named in the message)
 CASES = [
     ("non-finite", lambda: Environment(0.1, float("nan"), 150.0), ParameterError,
-     "environment.damping"),
+     "damping"),
     ("inf", lambda: Environment(0.1, 1.0, float("inf")), ParameterError,
-     "environment.stiffness"),
+     "stiffness"),
     ("shape", lambda: Environment(np.eye(2) * 0.1, 1.0, np.eye(2)), ShapeError,
-     "environment.damping"),
+     "damping"),
     ("inertia not psd", lambda: Environment(-0.1, 1.0, 1.0), ParameterError,
-     "environment.inertia"),
+     "inertia"),
     ("Q1 asymmetric", lambda: Adaptation(**{**GOOD_AD, "virtual_inertia": np.eye(2),
                                             "Q1": [[1, 2], [0, 1]], "Q2": np.eye(2),
                                             "R": np.eye(2), "V": [[1.0], [0.0]]}),
-     ParameterError, "adaptation.Q1"),
-    ("R not pd", lambda: Adaptation(**{**GOOD_AD, "R": 0.0}), ParameterError, "adaptation.R"),
+     ParameterError, "Q1"),
+    ("R not pd", lambda: Adaptation(**{**GOOD_AD, "R": 0.0}), ParameterError, "R"),
     ("Q2 not psd", lambda: Adaptation(**{**GOOD_AD, "Q2": -1.0}), ParameterError,
-     "adaptation.Q2"),
+     "Q2"),
     ("H_d not pd", lambda: Adaptation(**{**GOOD_AD, "virtual_inertia": -1.0}), ParameterError,
-     "adaptation.virtual_inertia"),
+     "virtual_inertia"),
     ("VtV singular", lambda: Adaptation(**{**GOOD_AD, "U": -np.eye(2), "V": [[1.0, 2.0]]}),
-     ParameterError, "adaptation.V"),
-    ("K0 shape", lambda: Adaptation(**GOOD_AD, K0=[[1.0, 2.0]]), ShapeError, "adaptation.K0"),
-    ("Lv not pd", lambda: InnerLoop(1e6, -500.0), ParameterError, "inner_loop.Lv"),
+     ParameterError, "V"),
+    ("K0 shape", lambda: Adaptation(**GOOD_AD, K0=[[1.0, 2.0]]), ShapeError, "K0"),
+    ("Lv not pd", lambda: InnerLoop(1e6, -500.0), ParameterError, "Lv"),
     ("alpha > 1", lambda: Switching(0.02, 1.5), ParameterError, "switching.duty_cycle"),
     ("alpha < 0", lambda: Switching(0.02, -0.1), ParameterError, "switching.duty_cycle"),
     ("alpha word", lambda: Switching(0.02, "best"), ParameterError, "switching.duty_cycle"),
@@ -64,9 +65,9 @@ CASES = [
      "implementation.force_delay_samples"),
     ("m_hat <= 0", lambda: Implementation(inertia_estimate=0.0), ParameterError,
      "implementation.inertia_estimate"),
-    ("target H_d", lambda: Target(0.0, 4.0, 10.0, 5.0), ParameterError, "target.inertia"),
-    ("bool", lambda: Environment(True, 1.0, 1.0), ParameterError, "environment.inertia"),
-    ("text", lambda: Environment("heavy", 1.0, 1.0), ParameterError, "environment.inertia"),
+    ("target H_d", lambda: Target(0.0, 4.0, 10.0, 5.0), ParameterError, "inertia"),
+    ("bool", lambda: Environment(True, 1.0, 1.0), ParameterError, "inertia"),
+    ("text", lambda: Environment("heavy", 1.0, 1.0), ParameterError, "inertia"),
 ]
 
 
@@ -77,6 +78,28 @@ def test_invalid_parameters_raise_named_errors(label, make, exc, key):
     assert key in str(info.value)
     assert info.value.parameter == key
     assert isinstance(info.value, ValueError)
+
+
+# the same bad values through the configuration: the error names the dotted key
+TOML_CASES = [
+    ("[environment]\ndamping = nan\n", "environment.damping"),
+    ("[environment]\ninertia = -0.1\n", "environment.inertia"),
+    ("[adaptation]\nR = 0.0\n", "adaptation.R"),
+    ("[adaptation]\nQ2 = -1.0\n", "adaptation.Q2"),
+    ("[inner_loop]\nLv = -500.0\n", "inner_loop.Lv"),
+    ("[target]\ninertia = 0.0\ndamping = 4.0\nstiffness = 10.0\n"
+     "reference_stiffness = 5.0\n", "target.inertia"),
+    ("[adaptation.exploration]\namplitudes = [1.0]\nfrequencies = [-1.0]\n",
+     "adaptation.exploration.frequencies"),
+]
+
+
+@pytest.mark.parametrize(("text", "key"), TOML_CASES, ids=[c[1] for c in TOML_CASES])
+def test_the_configuration_names_the_key(text, key):
+    with pytest.raises(ParameterError) as info:
+        parse_config(text)
+    assert info.value.parameter == key
+    assert str(info.value).startswith(f"{key}: ")
 
 
 def test_lqr_refuses_unstable_reference_generator():
@@ -95,11 +118,11 @@ def test_solve_are_refuses_unstabilisable_system():
 
 # TOML snippets: (text, key that must be named)
 BAD_TOML = [
-    ("[environment]\nstifness = 150.0\n", "environment.stifness"),
+    ("[environment]\nstifness = 150.0\n", "stifness"),
     ("[enviroment]\nstiffness = 150.0\n", "enviroment"),
-    ("[environment]\nstiffness = nan\n", "environment.stiffness"),
-    ("[adaptation]\nR = 0.0\n", "adaptation.R"),
-    ("[adaptation]\nQ2 = -5.0\n", "adaptation.Q2"),
+    ("[environment]\nstiffness = nan\n", "stiffness"),
+    ("[adaptation]\nR = 0.0\n", "R"),
+    ("[adaptation]\nQ2 = -5.0\n", "Q2"),
     ("[adaptation]\nexploration = { amplitudes = [1.0], frequencies = [1.0], phase = [0] }\n",
      "adaptation.exploration.phase"),
     ("[switching]\nduty_cycle = 1.2\n", "switching.duty_cycle"),
@@ -112,16 +135,16 @@ BAD_TOML = [
      "duty_map.desired_stiffness.step"),
     ("[environment\n", "config"),
     ("[adaptation]\nvirtual_inertia = 0.05\n[environment]\ninertia = -0.06\n",
-     "environment.inertia"),
-    ("[adaptation]\nvirtual_inertia = -1.0\n", "adaptation.virtual_inertia"),
-    ("[adaptation]\nU = [[-0.5, 0.0], [0.0, -0.5]]\nV = [[0.3, 0.3]]\n", "adaptation.V"),
-    ("[adaptation]\nK0 = [[1.0, 2.0]]\n", "adaptation.K0"),
-    ("[inner_loop]\nLv = -500.0\n", "inner_loop.Lv"),
+     "inertia"),
+    ("[adaptation]\nvirtual_inertia = -1.0\n", "virtual_inertia"),
+    ("[adaptation]\nU = [[-0.5, 0.0], [0.0, -0.5]]\nV = [[0.3, 0.3]]\n", "V"),
+    ("[adaptation]\nK0 = [[1.0, 2.0]]\n", "K0"),
+    ("[inner_loop]\nLv = -500.0\n", "Lv"),
     ("[target]\ninertia = 0.0\ndamping = 4.0\nstiffness = 10.0\nreference_stiffness = 5.0\n",
-     "target.inertia"),
-    ("[environment]\ninertia = true\n", "environment.inertia"),
+     "inertia"),
+    ("[environment]\ninertia = true\n", "inertia"),
     (TWO_DOF_TOML.replace("Q1 = [[1.0, 0.0], [0.0, 1.0]]", "Q1 = [[1.0, 2.0], [0.0, 1.0]]"),
-     "adaptation.Q1"),
+     "Q1"),
 ]
 
 

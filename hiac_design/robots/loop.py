@@ -35,13 +35,12 @@ from typing import Protocol
 import numpy as np
 
 from ..exceptions import ParameterError
-from ..params import CONTACTS
+from ..params import CONTACTS, check_conventions
 from .two_link import TwoLinkArm
 
 __all__ = ["RobotTrace", "TaskController", "run_robot"]
 
 BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
-FORCE_SAMPLING = ("before-command", "after-command")
 
 
 class TaskController(Protocol):
@@ -284,11 +283,11 @@ def approach_state(robot, q0, p0, *, axis: int, side: float, approach, contact: 
     if contact != "unilateral":
         raise ParameterError("needs environment.contact = \"unilateral\" (an attached "
                              "environment has no surface to approach)",
-                             parameter="robot.approach")
+                             parameter="approach")
     dist, speed = (float(v) for v in approach)
     if not (np.isfinite(dist) and dist >= 0 and np.isfinite(speed) and speed >= 0):
         raise ParameterError(f"distance and speed must be finite and >= 0, got {approach!r}",
-                             parameter="robot.approach")
+                             parameter="approach")
     e = np.eye(p0.size)[axis]
     start = np.asarray(p0, dtype=float) - side * dist * e
     # the position part of the task (a pose task's rotations stay those of q0)
@@ -326,39 +325,32 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     R, K, ts = k_e.size, int(samples), float(sample_time)
     d, M = int(force_delay_samples), int(controller_substeps)
     if d < 0:
-        raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+        raise ParameterError("must be >= 0", parameter="force_delay_samples")
     if gravity not in ("estimated", "exact"):
         raise ParameterError(f"must be estimated or exact, got {gravity!r}",
-                             parameter="robot.gravity")
-    if force_sampling not in FORCE_SAMPLING:
-        raise ParameterError(f"must be one of {', '.join(FORCE_SAMPLING)}, got "
-                             f"{force_sampling!r}", parameter="implementation.force_sampling")
+                             parameter="gravity")
+    check_conventions({"force_sampling": force_sampling}, force_delay_samples=d)
     after = force_sampling == "after-command"
-    if after and d == 0:
-        raise ParameterError("= 0 with force_sampling = \"after-command\" is an algebraic loop "
-                             "(the force would be an input of the command it results from); "
-                             "give a delay of at least 1 sample",
-                             parameter="implementation.force_delay_samples")
     a_f = float(force_filter)
     if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
         raise ParameterError(f"must be in (0, 1] (1: no filter), got {force_filter!r}",
-                             parameter="implementation.force_filter")
+                             parameter="force_filter")
     if M < 1 or substeps < 1 or substeps % M:
         raise ParameterError(f"the plant's {substeps} RK4 steps per t_s must be a multiple of "
                              f"controller_substeps = {M}",
-                             parameter="implementation.controller_substeps")
+                             parameter="controller_substeps")
     rng = np.random.default_rng(seed)
     q_start = np.asarray(robot.inverse_kinematics(start) if q0 is None else q0, dtype=float)
     n = robot.dof
     if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
-        raise ParameterError(f"must be {n} finite joint angles", parameter="robot.q0")
+        raise ParameterError(f"must be {n} finite joint angles", parameter="q0")
     p0 = np.asarray(robot.position(q_start), dtype=float)
     nt = p0.size
     Hm = np.full(R, float(environment_inertia))
     Cm = np.full(R, float(environment_damping))
     if contact not in CONTACTS:
         raise ParameterError(f"must be attached or unilateral, got {contact!r}",
-                             parameter="environment.contact")
+                             parameter="contact")
     q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,
                                      approach=approach, contact=contact)
     q = np.tile(q_init, (R, 1))
@@ -391,7 +383,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
         hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
     else:
         raise ParameterError(f"must be native or mujoco, got {engine!r}",
-                             parameter="robot.engine")
+                             parameter="engine")
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
         return sensor(q, qd, tau, env)

@@ -72,7 +72,7 @@ def _mujoco():
         import mujoco
     except ImportError as exc:  # the robots extra is not installed
         raise NotApplicableError("the MuJoCo engine needs mujoco: pip install "
-                                 "'hiac-design[robots]'", parameter="robot.engine") from exc
+                                 "'hiac-design[robots]'", parameter="engine") from exc
     return mujoco
 
 
@@ -130,7 +130,7 @@ def mujoco_spec(robot, *, q0, axis: int, contact: str = "attached", surface: flo
     mj = _mujoco()
     if contact not in CONTACTS:
         raise ParameterError(f"must be one of {', '.join(CONTACTS)}, got {contact!r}",
-                             parameter="environment.contact")
+                             parameter="contact")
     arm = isinstance(robot, TwoLinkArm)
     spec = mj.MjSpec.from_string(_arm_text(robot) if arm else _urdf_text(robot))
     spec.option.timestep = float(timestep)

@@ -23,6 +23,7 @@ import scipy.linalg as sla
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
+from ..stage2.implementation.law import control_law
 from .loop import run_robot
 from .two_link import TwoLinkArm
 
@@ -119,15 +120,11 @@ class _Switching:
     def command(self, k, s, pos, xdot, F_hat):
         x0 = self.x0(k, s)
         imp = (k % self.N < self.Ni)[:, None]
-        p, pv, Lp, Lv = self.p, self.pv, self.Lp, self.Lv
-        v_i = (F_hat - self.cd * xdot - self.kd * pos + self.kdr * x0) / self.hd
-        a_i = v_i + Lv * (xdot - pv) + Lp * (pos - p)
-        a_a = (F_hat - self.cd * pv - self.kd * p + self.kdr * x0) / self.hd
-        v_a = a_a - Lv * (xdot - pv) - Lp * (pos - p)
-        acc = np.where(imp, a_i, a_a)
-        self.pv = pv + self.h * acc
-        self.p = p + self.h * self.pv
-        return np.where(imp, v_i, v_a)
+        v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, x0, impedance=imp, Hd=self.hd,
+                             Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=self.Lp, Lv=self.Lv)
+        self.pv = self.pv + self.h * acc
+        self.p = self.p + self.h * self.pv
+        return v
 
 
 def contact_side(x0) -> float:
@@ -195,13 +192,13 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     k, a = k.ravel(), a.ravel()
     R = k.size
     ts = float(sample_time)
-    N = samples_per(period, ts, name="switching.period")
-    K = samples_per(horizon, ts, name="cost.horizon")
+    N = samples_per(period, ts, name="period")
+    K = samples_per(horizon, ts, name="horizon")
     if horizon < 2 * WINDOW - 1e-12:
         raise ParameterError(f"= {horizon:g} s is too short to tell a growing oscillation from "
                              f"a transient (the test compares the last {WINDOW:g} s with the "
                              f"{WINDOW:g} s before); give at least {2 * WINDOW:g} s",
-                             parameter="cost.horizon")
+                             parameter="horizon")
     M = int(controller_substeps)
     # the target of each run (one for all, or one per run)
     Hd, Cd, Kd, Kdr = (np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy()

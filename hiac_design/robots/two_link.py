@@ -39,13 +39,13 @@ class TwoLinkArm:
 
     def __post_init__(self) -> None:
         for name in ("link_masses", "estimated_link_masses", "link_lengths"):
-            v = as_vector(getattr(self, name), name=f"robot.{name}", size=2)
+            v = as_vector(getattr(self, name), name=name, size=2)
             if np.any(v <= 0):
-                raise ParameterError("must be > 0", parameter=f"robot.{name}")
+                raise ParameterError("must be > 0", parameter=name)
             object.__setattr__(self, name, (float(v[0]), float(v[1])))
         for name in ("joint_viscous_friction", "joint_coulomb_friction", "g"):
             object.__setattr__(self, name, as_scalar(getattr(self, name),
-                                                     name=f"robot.{name}", low=0.0))
+                                                     name=name, low=0.0))
 
     dof = 2
     task_axes = ("X", "Y")

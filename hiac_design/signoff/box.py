@@ -66,7 +66,8 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         models = [apply_point(a, c) for a in design.axes for c in corners]
         labels = [(f"axis {i}, " if design.n > 1 else "") + f"corner {j + 1} ({where(c)})"
                   for i in range(design.n) for j, c in enumerate(corners)]
-        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi), points=5,
+        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi),
+                                      points=design.grids.box_certificate,
                                       labels=labels)
         out.append(Check(
             "discrete Lyapunov certificate over the box's corners", cert.certified,

@@ -21,6 +21,7 @@ import scipy.linalg as sla
 
 from ..design import Design
 from ..stage1.stiffness import environment_stiffness
+from ..stage2.implementation import alpha_index
 
 __all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "CHECK_PROVIDERS", "GRID_POINTS",
            "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "not_applicable"]
@@ -33,7 +34,21 @@ KINDS = ("stability", "performance")
 
 @dataclass(frozen=True)
 class Check:
-    """One sign-off check: ``passed`` means the value meets the limit (marginal is not)."""
+    """One sign-off check: ``passed`` means the value meets the limit (marginal is not).
+
+    Attributes
+    ----------
+    name : what is checked.
+    passed : whether the value meets the limit (marginal is not).
+    value : the measured value (None: it does not exist).
+    limit : the limit, in words.
+    why : why the check matters.
+    status : "pass", "fail", "marginal" or "not applicable".
+    detail : the numbers behind the verdict.
+    applicable : whether the check applies to this configuration.
+    kind : the verdict it counts for: "stability" or "performance".
+    remedy : what to change when it does not pass (computed where it can be).
+    """
 
     name: str
     passed: bool
@@ -76,8 +91,8 @@ ADP_LIMIT = 1e-6
 # J2 at the chosen α may exceed the duty-cycle map's optimum by at most this (relative).
 ALPHA_J2_LIMIT = 0.10
 # Stiffness grid over the [signoff] range: grid verdicts hold at these points; the LMI
-# certificate of the nominal model covers the whole interval.
-GRID_POINTS = 60
+# certificate of the nominal model covers the whole interval. (Its size is the design's.)
+GRID_POINTS = Design.grids.stiffness_sweep
 
 
 
@@ -259,7 +274,7 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     from .remedies import decay_rate, duty_cycle_remedy
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
-    ks = design.stiffness_grid(GRID_POINTS)
+    ks = design.stiffness_grid("stiffness_sweep")
     lo, hi = design.stiffness_range
     target, env, il = design.target, design.environment, design.inner_loop
     alpha = design.alpha
@@ -284,8 +299,8 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     # the figure at the environment that decides the check: the worst of the range
     k_nom = float(nom.dataset["Gm"][int(nom.spectral_radius.argmax("Gm"))])
     nd = sweep_nominal(target, env.with_stiffness(k_nom * np.eye(design.n)), il,
-                       grids={"alpha": np.linspace(0, 1, 21),
-                              "delta": np.linspace(0.002, 0.1, 25)})
+                       grids={"alpha": design.alpha_grid(),
+                              "delta": design.delta_grid("nominal_figure")})
     ax = nd.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
                  mark_label="chosen (δ, α)")
     figures.append(("region_nominal.png", f"nominal model: ρ(Φ) over (α, δ) at the worst "
@@ -308,17 +323,17 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
                + (" (worst axis)" if design.n > 1 else "") + f": {slow}",
         remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks)))
     out.append(_decay_check(design, ks, sigma, worst))
-    icert = certify_implementation(design.axes, alpha=alpha, stiffness=(lo, hi), points=21)
+    icert = certify_implementation(design.axes, alpha=alpha, stiffness=(lo, hi),
+                                   points=design.grids.certificate)
     out.append(Check(
         "discrete Lyapunov certificate, implementation model", icert.certified,
         icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
         "An independent certificate of the sampled loop at the chosen α; it holds at "
         "the grid points (a denser grid is evaluated too).", detail=icert.reason,
         remedy=CERT_REMEDY))
-    ts = design.implementation.sample_time
     reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
-                               grids={"alpha": np.linspace(0, 1, 21),
-                                      "delta": np.arange(2, 41) * ts})
+                               grids={"alpha": design.alpha_grid(),
+                                      "delta": design.delta_grid("implementation")})
     ax = reg.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
                   mark_label="chosen (δ, α)")
     figures.append(("region_implementation.png",
@@ -386,7 +401,7 @@ def _alpha_check(design: Design, figures: list) -> Check:
     stable = choice.stable
     N = len(grid) - 1
     a_snap = design.alpha_snapped
-    j = round(a_snap * N)
+    j = alpha_index(a_snap, N)
     if not np.isfinite(a_opt):
         return Check("chosen α against the duty-cycle map's α*", False, None,
                      f"J2(α)/J2(α*) − 1 <= {ALPHA_J2_LIMIT:g}",
@@ -394,7 +409,7 @@ def _alpha_check(design: Design, figures: list) -> Check:
                      detail="no duty cycle is stable for this target and environment: "
                             "there is no α* (and no cost: every J2 diverges)",
                      kind="performance", remedy=no_alpha_remedy(design))
-    j_opt = round(a_opt * N)
+    j_opt = alpha_index(a_opt, N)
     gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else None
 
     def cost(i: int) -> str:

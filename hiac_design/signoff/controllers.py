@@ -64,7 +64,7 @@ def controller_context(design) -> dict:
         names = ["z"] if n == 1 else list(CARTESIAN[:n])
         source = "no [robot]: axis z (1-DOF) or x, y, z… in order"
     names = [a.lower() for a in names]
-    ks = design.stiffness_grid(41)
+    ks = design.stiffness_grid("controller")
     imp = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": [1.0]})
     rho = float(imp.spectral_radius.max())
     verdict = Verdict(int(imp.verdict.min()))

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config
+from ..config import Config, RobotSettings, Switching
 from ..exceptions import ParameterError
-from ..params import Switching, Target
+from ..params import Target
 from ..stage1.trust import SPREAD_LIMIT  # the one limit of stage 1's trust
 from .checks import Check
 
@@ -51,7 +51,7 @@ def learn_log(cfg: Config, path: str | Path):
                              "kinematics: give a [robot] section", parameter="robot")
     from ..robots.setup import RobotSetup
 
-    rl = read_robot_log(path, setup=RobotSetup.from_settings(cfg.robot),
+    rl = read_robot_log(path, setup=RobotSetup.from_settings(cfg.robot or RobotSettings()),
                         adaptation=cfg.adaptation, log=cfg.log,
                         sample_time=cfg.implementation.sample_time)
     lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held")

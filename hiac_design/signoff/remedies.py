@@ -100,10 +100,9 @@ def no_alpha_remedy(design: Design) -> str:
     the configured environment."""
     from ..stage2.implementation import sweep_implementation
 
-    ts = design.implementation.sample_time
-    deltas = np.arange(2, 41) * ts
+    deltas = design.delta_grid("implementation")
     res = sweep_implementation(design.axes, grids={"delta": deltas,
-                                                   "alpha": np.linspace(0, 1, 21)})
+                                                   "alpha": design.alpha_grid()})
     ok = np.asarray(res.dataset["stable"].any("alpha").values, dtype=bool)
     d = nearest(deltas, ok, design.period)
     if d is None:

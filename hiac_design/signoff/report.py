@@ -32,7 +32,25 @@ __all__ = ["Check", "SignoffReport", "not_applicable", "run_signoff"]
 
 @dataclass(frozen=True, eq=False)
 class SignoffReport:
-    """All checks, their figures and what is needed to reproduce them."""
+    """All checks, their figures and what is needed to reproduce them.
+
+    Attributes
+    ----------
+    checks : every check.
+    inputs : the configuration as a dict.
+    versions : the versions of the libraries that computed it.
+    config_sha256 : SHA-256 of the canonical TOML.
+    figures : (file, caption, PNG bytes) per figure.
+    conventions : the implementation model's conventions.
+    tables : {"title", "columns", "rows"} per table.
+    gains : what is signed (see export.gains).
+    config_toml : the complete configuration, which reproduces the report.
+    robot : the robot in the loop and its per-axis model over the poses (None: none).
+    uncertainty_box : key → {range, source} of the uncertainty box.
+    coverage : {item, assessed, detail}: what the sign-off covers and what it does not.
+    log : the log the target was learned from (path, SHA-256, span, …), or None.
+    controller : what the controller exports need.
+    """
 
     checks: list[Check]
     inputs: dict
@@ -192,6 +210,18 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     ``log``: a robot log (:mod:`.log`): the target is learned from it, the environment read
     off it by (61), α chosen optimal, and the ADP checks run on its data. ``progress``: a
     bar on stderr over the stages (the robot's runs have their own).
+
+    Parameters
+    ----------
+    cfg : the configuration to sign off.
+    log : a robot log the target is learned from (None: the configured target).
+    progress : a bar on stderr over the stages.
+
+    Returns
+    -------
+    SignoffReport
+        Every check with its figures, the verdicts and what reproduces them; SignoffReport.write
+        writes the report.
     """
     import matplotlib
 

@@ -8,10 +8,8 @@ A general engine for any LTI system ξ̇ = Aξ + Bu with unknown A, B:
 2. check the rank condition (14);
 3. iterate (15)–(16) until ‖Y_k − Y_{k−1}‖ <= ε (:func:`learn`).
 
-Exact integrals. The exploration v_j(t) = Σ_i a_ji sin(ω_ji t) is itself the output of a
-harmonic exosystem, so the whole experiment is an autonomous linear system Ẋ = F X. Over an
-interval of length h from X_s, ∫ X Xᵀ dt = e^{Fh} G₁₂ with G = expm([[−F, X_s X_sᵀ],
-[0, Fᵀ]] h) (Van Loan, 1978): matrix exponentials only, no ODE solver.
+The data (13) live in :mod:`.data` (exact integrals by Van Loan's method); this module
+learns from them.
 
 Conventions: ⊗ is ``numpy.kron`` (ξ⊗u has entry i·r + j equal to ξ_i u_j), vec stacks
 columns (Fortran order), ξ̄ = [ξ₁², ξ₁ξ₂, …, ξ_m²] and Ŷ = [Y₁₁, 2Y₁₂, …, Y_mm] (13).
@@ -30,12 +28,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.integrate as si
 import scipy.linalg as sla
 
-from .._validate import as_count, as_matrix, as_scalar, as_vector, check_work
+from .._validate import as_matrix, as_scalar
 from ..exceptions import ConvergenceError, NotStabilizingError, ParameterError, RankConditionError
 from ..params import Adaptation, Environment
+from .data import (
+    AdpData,
+    _yhat_to_matrix,
+    data_from_samples,
+    required_rank,
+    sample_experiment,
+    simulate_data,
+)
 from .logs import load_samples_csv
 
 __all__ = [
@@ -55,218 +60,22 @@ __all__ = [
 ]
 
 
-def required_rank(m: int, r: int) -> int:
-    """The rank (14) needs: m(m+1)/2 + m r."""
-    return m * (m + 1) // 2 + m * r
-
-
-def _xbar(xi: np.ndarray) -> np.ndarray:
-    """ξ̄ = [ξ₁², ξ₁ξ₂, …, ξ_m²] for each row of xi (l, m)."""
-    m = xi.shape[-1]
-    iu = np.triu_indices(m)
-    return xi[..., iu[0]] * xi[..., iu[1]]
-
-
-def _yhat_to_matrix(yhat: np.ndarray, m: int) -> np.ndarray:
-    iu = np.triu_indices(m)
-    Y = np.zeros((m, m))
-    Y[iu] = yhat
-    off = iu[0] != iu[1]
-    Y[iu[0][off], iu[1][off]] /= 2.0
-    return Y + np.triu(Y, 1).T
-
-
-@dataclass(frozen=True, eq=False)
-class AdpData:
-    """The data of (13) over l intervals."""
-
-    delta_xx: np.ndarray   # (l, m(m+1)/2)
-    I_xx: np.ndarray       # (l, m²)
-    I_xu: np.ndarray       # (l, m r)
-    t: np.ndarray          # interval boundaries t_0 … t_l
-    m: int
-    r: int
-
-    @property
-    def rank(self) -> int:
-        """Numerical rank of [I_ξξ, I_ξu] (14)."""
-        M = np.hstack([self.I_xx, self.I_xu])
-        s = np.linalg.svd(M, compute_uv=False)
-        # numpy's default rank tolerance (σ_max · max(shape) · eps) times 1e3: the data are
-        # integrals of a simulation or of quadrature, accurate to ~1e-13 relative, not eps.
-        return int(np.sum(s > s[0] * max(M.shape) * np.finfo(float).eps * 1e3)) if s.size else 0
-
-
-def _exploration_matrices(amplitudes, frequencies, r: int):
-    a = np.atleast_2d(np.asarray(amplitudes, dtype=float))
-    w = np.atleast_2d(np.asarray(frequencies, dtype=float))
-    if a.shape[0] != r:
-        raise ParameterError(f"needs one row per input ({r}), got {a.shape[0]}",
-                             parameter="amplitudes")
-    as_matrix(a, name="amplitudes")
-    as_matrix(w, name="frequencies", shape=a.shape)
-    if np.any(w <= 0):
-        raise ParameterError("must be > 0 (rad/s)", parameter="frequencies")
-    q = a.size
-    # oscillator states [s, c] per term: ṡ = ω c, ċ = −ω s; v_j = Σ a_ji s_ji
-    Fo = np.zeros((2 * q, 2 * q))
-    Cv = np.zeros((r, 2 * q))
-    for k, (j, i) in enumerate(np.ndindex(a.shape)):
-        Fo[2 * k, 2 * k + 1] = w[j, i]
-        Fo[2 * k + 1, 2 * k] = -w[j, i]
-        Cv[j, 2 * k] = a[j, i]
-    o0 = np.tile([0.0, 1.0], q)
-    return Fo, Cv, o0
-
-
-def _experiment(A, B, K0, x0, amplitudes, frequencies):
-    A = as_matrix(A, name="A", square=True)
-    m = A.shape[0]
-    B = as_matrix(B, name="B", shape=(m, None))
-    r = B.shape[1]
-    K0 = as_matrix(K0, name="K0", shape=(r, m))
-    x0 = as_vector(x0, name="x0", size=m)
-    if np.max(np.linalg.eigvals(A - B @ K0).real) >= 0:
-        raise NotStabilizingError(
-            "A − B K0 is not Hurwitz (max Re λ = "
-            f"{np.max(np.linalg.eigvals(A - B @ K0).real):.4g}); Algorithm 1 needs an initial "
-            "gain that stabilises the system", parameter="K0")
-    Fo, Cv, o0 = _exploration_matrices(amplitudes, frequencies, r)
-    D = m + Fo.shape[0]
-    F = np.zeros((D, D))
-    F[:m, :m] = A - B @ K0
-    F[:m, m:] = B @ Cv
-    F[m:, m:] = Fo
-    L = np.hstack([-K0, Cv])  # u = −K0 ξ + v = L X
-    X0 = np.concatenate([x0, o0])
-    return F, L, X0, m, r
-
-
-def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
-                  intervals: int) -> AdpData:
-    """Run u = −K0 ξ + v from ξ(0) = x0 and return the data (13), integrals exact.
-
-    Parameters
-    ----------
-    A, B : the (simulated) system; only used to generate data.
-    K0 : r x m initial gain; A − B K0 must be Hurwitz.
-    amplitudes, frequencies : v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i] t); 1-D
-        arrays mean one input channel.
-    interval : t_j − t_(j−1); intervals : l.
-    """
-    h = as_scalar(interval, name="interval", low=0.0, low_open=True)
-    ell = as_count(intervals, name="intervals", low=1)
-    m0 = np.shape(A)[0]
-    # the data rows (ξ⊗ξ, ξ⊗u, ξ̄) and the experiment's states, ~30 µs an interval
-    check_work(nbytes=ell * 8 * 4 * (2 * m0 * m0 + 2 * m0), seconds=ell * 3e-5,
-               what=f"Algorithm 1's data of {ell} intervals", parameter="adaptation.intervals")
-    F, L, X, m, r = _experiment(A, B, K0, x0, amplitudes, frequencies)
-    D = F.shape[0]
-    eFh = sla.expm(F * h)
-    xi_b = [X[:m]]
-    Ixx, Ixu = [], []
-    Pm = np.eye(D)[:m]
-    big = np.zeros((2 * D, 2 * D))
-    big[:D, :D] = -F * h
-    big[D:, D:] = F.T * h
-    for _ in range(ell):
-        big[:D, D:] = np.outer(X, X) * h
-        G = sla.expm(big)
-        W = eFh @ G[:D, D:]  # ∫_interval X Xᵀ dt (Van Loan)
-        Ixx.append((Pm @ W @ Pm.T).reshape(-1))
-        Ixu.append((Pm @ W @ L.T).reshape(-1))
-        X = eFh @ X
-        xi_b.append(X[:m])
-    xi_b = np.array(xi_b)
-    xb = _xbar(xi_b)
-    return AdpData(np.diff(xb, axis=0), np.array(Ixx), np.array(Ixu),
-                   np.arange(ell + 1) * h, m, r)
-
-
-def sample_experiment(A, B, K0, x0, *, amplitudes, frequencies, duration: float,
-                      sample_time: float, xi_noise: float = 0.0, u_noise: float = 0.0,
-                      seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Exact samples (t, ξ, u) of the experiment, with optional seeded Gaussian noise on the
-    measured ξ and u — what a robot's 1 kHz log of the same experiment would hold."""
-    F, L, X0, _m, _r = _experiment(A, B, K0, x0, amplitudes, frequencies)
-    ts = as_scalar(sample_time, name="sample_time", low=0.0, low_open=True)
-    n = round(as_scalar(duration, name="duration", low=0.0, low_open=True) / ts)
-    Phi = sla.expm(F * ts)
-    X = np.empty((n + 1, F.shape[0]))
-    X[0] = X0
-    for k in range(n):
-        X[k + 1] = Phi @ X[k]
-    xi, u = X[:, :_m].copy(), X @ L.T
-    rng = np.random.default_rng(seed)
-    if xi_noise:
-        xi += xi_noise * rng.standard_normal(xi.shape)
-    if u_noise:
-        u += u_noise * rng.standard_normal(u.shape)
-    return np.arange(n + 1) * ts, xi, u
-
-
-def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> AdpData:
-    """The data (13) from logged samples by quadrature (``"trapezoid"``, ``"simpson"``, or
-    ``"held"``: u_k held over [t_k, t_k+1), as a controller commands it — then
-    ∫ ξ ⊗ u dt = Σ_k u_k ∫ ξ dt over each hold, ∫ ξ dt by the trapezoid; Simpson on the
-    samples of u would smear each held value over two intervals).
-
-    The interval boundaries must fall on samples (interval a multiple of the sample step).
-    """
-    t = as_vector(t, name="t")
-    xi = np.asarray(xi, dtype=float)
-    u = np.asarray(u, dtype=float)
-    if xi.ndim == 1:
-        xi = xi[:, None]
-    if u.ndim == 1:
-        u = u[:, None]
-    if xi.shape[0] != t.size or u.shape[0] != t.size:
-        raise ParameterError("t, xi and u need the same number of samples", parameter="xi")
-    if not (np.all(np.isfinite(xi)) and np.all(np.isfinite(u))):
-        raise ParameterError("contains non-finite samples", parameter="xi")
-    if method not in ("trapezoid", "simpson", "held"):
-        raise ParameterError("must be 'trapezoid', 'simpson' or 'held'", parameter="method")
-    dt = np.diff(t)
-    if np.any(dt <= 0) or np.ptp(dt) > 1e-9 * dt.mean():
-        raise ParameterError("samples must be uniformly spaced in time", parameter="t")
-    step = round(as_scalar(interval, name="interval", low=0.0, low_open=True) / dt[0])
-    if step < 2 or abs(step * dt[0] - interval) > 1e-9 * interval:
-        raise ParameterError(f"= {interval:g} s must be a multiple (>= 2) of the sample step "
-                             f"{dt[0]:g} s", parameter="interval")
-    m, r = xi.shape[1], u.shape[1]
-    ell = (t.size - 1) // step
-    if ell < 1:
-        raise ParameterError(f"spans {t[-1] - t[0]:g} s, less than one interval of {interval:g} s "
-                             "of (13); give a longer log", parameter="t")
-    idx = np.arange(ell + 1) * step
-    # Values so large that their products overflow are refused below, not warned about.
-    with np.errstate(over="ignore", invalid="ignore"):
-        xx = np.einsum("ki,kj->kij", xi, xi).reshape(t.size, -1)
-        dxbar = np.diff(_xbar(xi[idx]), axis=0)
-        if method == "held":
-            n, h = ell * step, dt[:, None]
-            hold_xx = 0.5 * (xx[:-1] + xx[1:]) * h                       # ∫ ξ⊗ξ over each hold
-            hold_xu = np.einsum("ki,kj->kij", 0.5 * (xi[:-1] + xi[1:]) * h,
-                                u[:-1]).reshape(t.size - 1, -1)         # u_k ∫ ξ over each hold
-            Ixx = hold_xx[:n].reshape(ell, step, -1).sum(axis=1)
-            Ixu = hold_xu[:n].reshape(ell, step, -1).sum(axis=1)
-        else:
-            quad = si.simpson if method == "simpson" else si.trapezoid
-            xu = np.einsum("ki,kj->kij", xi, u).reshape(t.size, -1)
-            spans = [slice(j * step, (j + 1) * step + 1) for j in range(ell)]
-            Ixx = np.array([quad(xx[sl], x=t[sl], axis=0) for sl in spans])
-            Ixu = np.array([quad(xu[sl], x=t[sl], axis=0) for sl in spans])
-    if not (np.isfinite(dxbar).all() and np.isfinite(Ixx).all() and np.isfinite(Ixu).all()):
-        big = float(max(np.abs(xi).max(), np.abs(u).max()))
-        raise ParameterError(f"reaches {big:.3g}: the products of (13) overflow; give the "
-                             "samples in SI units (a real log is many orders smaller)",
-                             parameter="xi")
-    return AdpData(dxbar, Ixx, Ixu, t[idx], m, r)
-
-
 @dataclass(frozen=True, eq=False)
 class AdpResult:
-    """Outcome of the iteration (15)–(16)."""
+    """Outcome of the iteration (15)–(16).
+
+    Attributes
+    ----------
+    K : the last gain K_k of the iteration.
+    Y : the last Y_k (the value matrix of (16)).
+    iterations : K_0, K_1, …, K_k.
+    Ys : Y_0, …, Y_(k−1).
+    theta_condition : cond(Θ_k) of the least-squares problem of (15) per iteration.
+    rank : the rank of [I_xx, I_xu] (the condition (14)).
+    converged : whether ‖Y_k − Y_(k−1)‖ fell below the threshold ε.
+    residual_norm : ‖Θ x − Ξ‖ of (15) per iteration.
+    relative_residual : ‖Θ x − Ξ‖/‖Ξ‖ per iteration.
+    """
 
     K: np.ndarray
     Y: np.ndarray
@@ -290,6 +99,23 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
           Y0=None, name: str = "exploration") -> AdpResult:
     """Iterate (15)–(16) from K0 on the data of (13) until ‖Y_k − Y_{k−1}‖ <= threshold.
 
+    Parameters
+    ----------
+    data : the data (13).
+    Q : the state weight Q of (24), m x m.
+    R : the input weight R of (23), r x r.
+    K0 : the initial stabilising gain, r x m.
+    threshold : ε: stop when ‖Y_k − Y_(k−1)‖ <= ε.
+    max_iterations : the iterations allowed.
+    Y0 : the Y the first step's change is measured from (a scalar: that multiple of I; None: the
+        first step never stops the iteration).
+    name : the parameter an error blames (the exploration that excites the data).
+
+    Returns
+    -------
+    AdpResult
+        The gain K and Y of the last iteration, every iterate, the rank and the residuals.
+
     Raises
     ------
     RankConditionError
@@ -297,6 +123,19 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
     ConvergenceError
         No convergence within ``max_iterations``, or a Y_k that is not positive definite
         (K0 not stabilising, or data too poor).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import learn, simulate_data, stage1_model
+    >>> ad = cfg.adaptation; model = stage1_model(cfg.environment, ad)
+    >>> data = simulate_data(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
+    ...     amplitudes=ad.exploration.amplitudes, frequencies=ad.exploration.frequencies,
+    ...     interval=ad.interval, intervals=ad.intervals)
+    >>> res = learn(data, model.Q, model.R, ad.K0)
+    >>> res.converged, res.rank
+    (True, 9)
     """
     m, r = data.m, data.r
     Q = as_matrix(Q, name="Q", shape=(m, m), definite="psd")
@@ -375,6 +214,25 @@ def transition_is_hurwitz(A, B, K0, Kk) -> tuple[bool, np.ndarray]:
     eigenvalue crosses the imaginary axis only where the Kronecker sum M(θ) ⊕ M(θ) is
     singular (λ_i + λ_j = 0), i.e. at a real generalised eigenvalue θ of the pencil
     (M0 ⊕ M0, −(M1 ⊕ M1)). Returns (Hurwitz all along, the crossing candidates in [0, 1]).
+
+    Parameters
+    ----------
+    A, B : the system of (22).
+    K0 : the gain the transition starts from.
+    Kk : the gain it ends at.
+
+    Returns
+    -------
+    tuple
+        (whether A − B K'(t) is Hurwitz all along, the crossing candidates θ in [0, 1]).
+
+    Examples
+    --------
+    >>> from hiac_design import transition_is_hurwitz
+    >>> A = np.array([[0.0, 1.0], [-1.0, -1.0]]); B = np.array([[0.0], [1.0]])
+    >>> ok, _ = transition_is_hurwitz(A, B, np.zeros((1, 2)), np.array([[1.0, 1.0]]))
+    >>> ok
+    True
     """
     A, B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
     M0 = A - B @ np.asarray(K0, dtype=float)
@@ -402,7 +260,19 @@ def transition_is_hurwitz(A, B, K0, Kk) -> tuple[bool, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class ImpedanceAdaptation:
-    """Algorithm 1 on the virtual-inertia system (18)–(22), verified against the ARE."""
+    """Algorithm 1 on the virtual-inertia system (18)–(22), verified against the ARE.
+
+    Attributes
+    ----------
+    result : the iteration's outcome (15)–(16).
+    K_lqr : the ARE's gain K* (12), the reference.
+    relative_error : ‖K − K*‖/‖K*‖.
+    kleinman_error : max over k of ‖K_k(ADP) − K_k(Kleinman)‖/‖K_k‖: Algorithm 1 against Kleinman's
+        model-based iteration from the same K_0.
+    target : the target impedance (27) of the learned K.
+    transition_hurwitz : whether A − B K'(t) is Hurwitz along the whole transition (17).
+    data : the data of (13) it learned from.
+    """
 
     result: AdpResult
     K_lqr: np.ndarray
@@ -433,6 +303,28 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
 
     With ``data`` None, the experiment of (13) is simulated exactly from ξ(0) = [0, 0, z0]
     with the configured K0, exploration, interval and number of intervals.
+
+    Parameters
+    ----------
+    environment : the environment (6) the experiment runs on.
+    adaptation : the stage-1 weights, reference generator, K0, exploration and Algorithm 1's
+        settings.
+    data : the data (13) to learn from (None: the experiment simulated exactly).
+
+    Returns
+    -------
+    ImpedanceAdaptation
+        The learned gain and target, beside the ARE's gain K*, with their relative error and
+        Kleinman's iteration from the same K_0.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import adapt_impedance
+    >>> res = adapt_impedance(cfg.environment, cfg.adaptation)
+    >>> print(f"{res.relative_error:.1e}", res.result.converged)
+    1.4e-14 True
     """
     from .lqr import kleinman_step, lqr_target, target_from_gain
     from .model import stage1_model

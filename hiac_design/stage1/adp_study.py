@@ -25,6 +25,33 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
     and velocity ẋ (``velocity_noise``, m/s); the data (13) are formed by quadrature.
     Returns an :class:`xarray.DataArray` (sample_time, force_noise, velocity_noise,
     intervals, seed); NaN where Algorithm 1 refused or failed (rank, convergence, Y ⊁ 0).
+
+    Parameters
+    ----------
+    environment : the environment (6).
+    adaptation : the stage-1 settings (K0, exploration, weights).
+    sample_times : the log's sample times (s).
+    force_noise : standard deviations of the noise on F_ev (N).
+    velocity_noise : standard deviations of the noise on ẋ (m/s).
+    intervals : numbers of intervals l of (13).
+    seeds : seeds of the noise.
+    method : the quadrature of (13): "simpson", "trapezoid" or "held".
+
+    Returns
+    -------
+    xarray.DataArray
+        ‖K − K*‖/‖K*‖ over (sample_time, force_noise, velocity_noise, intervals, seed); NaN where
+        Algorithm 1 refused or failed.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import adp_error_study
+    >>> err = adp_error_study(cfg.environment, cfg.adaptation, force_noise=(0.0,),
+    ...     velocity_noise=(0.0,), intervals=(200,), seeds=(0,))
+    >>> print(f"{float(err.max()):.0e}")
+    8e-07
     """
     import xarray as xr
 

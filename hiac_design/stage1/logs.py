@@ -21,13 +21,36 @@ _HEADER_MAX = 4096  # characters: a header names a few columns
 
 def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
                      name: str = "--samples"):
-    """Read logged samples from CSV with columns t, ξ_1…ξ_m, u_1…u_r (one header line).
+    r"""Read logged samples from CSV with columns t, ξ_1…ξ_m, u_1…u_r (one header line).
 
     With ``names`` (the expected header, e.g. :func:`~hiac_design.stage1.from_log.log_header`)
     the columns are taken by name, in any order; an unknown or missing name is refused with
     the expected header. Refused with a :class:`ParameterError` naming ``name``: a missing
     file, one too large for memory, a separator other than ",", text that is not numbers,
     non-finite values, fewer than 3 samples.
+
+    Parameters
+    ----------
+    path : the CSV file.
+    m : the number of state columns ξ.
+    r : the number of input columns u.
+    names : the expected header, to take the columns by name (None: by position).
+    name : the parameter an error blames (the command-line flag).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (t, ξ, u): the times (samples,), the states (samples, m), the inputs (samples, r).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from hiac_design import load_samples_csv
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / 'log.csv'
+    >>> _ = p.write_text('t,xi_1,u_1\n0,1,0\n0.001,2,1\n0.002,3,0\n')
+    >>> t, xi, u = load_samples_csv(p, m=1, r=1)
+    >>> xi.ravel().tolist()
+    [1.0, 2.0, 3.0]
     """
     import warnings
 

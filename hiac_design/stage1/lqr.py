@@ -83,6 +83,14 @@ class TargetImpedance:
 
     C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ. ``K3`` is kept because the paper's tables
     print it as the x0 coefficient (FINDINGS F1).
+
+    Attributes
+    ----------
+    inertia : H_d of (27).
+    damping : C_d = −K1.
+    stiffness : K_d = −K2.
+    reference_stiffness : K'_d = K3 (VᵀV)⁻¹Vᵀ.
+    K3 : the x0 coefficient block K3 of K, as the paper's tables print it.
     """
 
     inertia: np.ndarray
@@ -105,7 +113,14 @@ class TargetImpedance:
 
 @dataclass(frozen=True, eq=False)
 class LqrResult:
-    """The LQR solution of the stage-1 model and the optimal target impedance (27)."""
+    """The LQR solution of the stage-1 model and the optimal target impedance (27).
+
+    Attributes
+    ----------
+    model : the stage-1 model A, B, Q, R of (22)–(24).
+    are : the ARE's solution (11)–(12), with its residual and cross-check.
+    target : the optimal target impedance (27) of its gain.
+    """
 
     model: Stage1Model
     are: AreSolution
@@ -156,10 +171,24 @@ def solve_are(A, B, Q, R, *, crosscheck: bool = True, name: str = "model") -> Ar
     name : str
         Used in error messages.
 
+    Returns
+    -------
+    AreSolution
+        The stabilising Y and K = R⁻¹BᵀY (12), the residual, the closed-loop poles and the cross-
+        check's difference.
+
     Raises
     ------
     SolverError
         No stabilising solution, or one whose residual does not verify.
+
+    Examples
+    --------
+    >>> from hiac_design import solve_are
+    >>> sol = solve_are(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.eye(2),
+    ...     np.eye(1))
+    >>> print(np.round(sol.K, 6))
+    [[1.       1.732051]]
     """
     A = as_matrix(A, name=f"{name}.A", square=True)
     m = A.shape[0]
@@ -273,10 +302,28 @@ def target_from_gain(K, *, virtual_inertia, V) -> TargetImpedance:
     """The target impedance (27) of a stage-1 gain K = [K1, K2, K3] (any K, LQR or ADP).
 
     C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ.
+
+    Parameters
+    ----------
+    K : the stage-1 gain [K1, K2, K3], n x (2n + p).
+    virtual_inertia : H_d of (18).
+    V : V of the reference generator (21), n x p.
+
+    Returns
+    -------
+    TargetImpedance
+        H_d, C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ and K3.
+
+    Examples
+    --------
+    >>> from hiac_design import target_from_gain
+    >>> t = target_from_gain([[-4.0, -150.0, 30.0]], virtual_inertia=1.0, V=[[0.5]])
+    >>> float(t.damping[0, 0]), float(t.stiffness[0, 0]), float(t.reference_stiffness[0, 0])
+    (4.0, 150.0, 60.0)
     """
-    Hd = as_matrix(virtual_inertia, name="adaptation.virtual_inertia", definite="pd")
+    Hd = as_matrix(virtual_inertia, name="virtual_inertia", definite="pd")
     n = Hd.shape[0]
-    V = as_matrix(V, name="adaptation.V", shape=(n, None))
+    V = as_matrix(V, name="V", shape=(n, None))
     p = V.shape[1]
     K = as_matrix(K, name="K", shape=(n, 2 * n + p))
     K1, K2, K3 = K[:, :n], K[:, n:2 * n], K[:, 2 * n:]
@@ -290,6 +337,17 @@ def lqr_target(environment: Environment, adaptation: Adaptation, *,
 
     Solves (11)–(12) on the stage-1 model (22), (24) and maps K to (27).
 
+    Parameters
+    ----------
+    environment : the known environment (6).
+    adaptation : the weights Q1, Q2, R (23), H_d (18) and the reference generator U, V (21).
+    crosscheck : compare the ARE's gain with a second, independent algorithm.
+
+    Returns
+    -------
+    LqrResult
+        The stage-1 model, the verified ARE solution and the target impedance (27).
+
     Raises
     ------
     ParameterError
@@ -297,6 +355,15 @@ def lqr_target(environment: Environment, adaptation: Adaptation, *,
         stabilisable only if ż = Uz is stable.
     SolverError
         The ARE has no verified stabilising solution.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import lqr_target
+    >>> res = lqr_target(cfg.environment, cfg.adaptation)
+    >>> print(np.round(res.target.stiffness, 2), f"{res.are.relative_residual:.0e}" )
+    [[79.13]] 3e-18
     """
     eig_u = np.linalg.eigvals(adaptation.U)
     if np.max(eig_u.real) >= 0:

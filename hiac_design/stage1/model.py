@@ -28,7 +28,17 @@ __all__ = ["Stage1Model", "stage1_model"]
 
 @dataclass(frozen=True, eq=False)
 class Stage1Model:
-    """A, B, Q, R of (22)–(24) with the dimensions n (DOF) and p (reference state)."""
+    """A, B, Q, R of (22)–(24) with the dimensions n (DOF) and p (reference state).
+
+    Attributes
+    ----------
+    A : A of (22), m x m with m = 2n + p.
+    B : B of (22), m x n.
+    Q : Q of (24), m x m.
+    R : R of (23), n x n.
+    n : degrees of freedom.
+    p : dimension of the reference state z (21).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -58,12 +68,26 @@ def stage1_model(environment: Environment, adaptation: Adaptation) -> Stage1Mode
     adaptation : Adaptation
         H_d (18), Q1, Q2, R (23), U, V (21).
 
+    Returns
+    -------
+    Stage1Model
+        A (m x m), B (m x n), Q (m x m) and R with m = 2n + p.
+
     Raises
     ------
     ShapeError
         The two disagree on n.
     ParameterError
         H_t = H_m + H_d is singular.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import stage1_model
+    >>> model = stage1_model(cfg.environment, cfg.adaptation)
+    >>> model.A.shape, model.B.shape
+    ((3, 3), (3, 1))
     """
     n, p = environment.n, adaptation.p
     if adaptation.n != n:

@@ -57,7 +57,19 @@ VERIFY_RTOL = 1e-6
 
 @dataclass(frozen=True, eq=False)
 class Certificate:
-    """Outcome of a certificate. ``P`` is in the model's own coordinates."""
+    """Outcome of a certificate. ``P`` is in the model's own coordinates.
+
+    Attributes
+    ----------
+    certified : whether a Lyapunov function was found and verified.
+    method : how it was sought (the LMI or the Lyapunov equation).
+    P : the Lyapunov matrices, in the model's own coordinates.
+    margin : the verified margin (None: not certified).
+    reason : what was found, in words.
+    proves : what the certificate proves.
+    does_not_prove : what it does not.
+    details : solver statuses and per-point numbers.
+    """
 
     certified: bool
     method: str
@@ -127,6 +139,31 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
     """Certify the nominal switched system over G_m (and optionally C_m, H_m) intervals.
 
     Intervals are of scalars s meaning s·I (n-DOF). ``None`` keeps the environment's value.
+
+    Parameters
+    ----------
+    target : the target impedance (27).
+    environment : the environment (6); the intervals replace its values.
+    inner_loop : the inner loop's gains (33).
+    stiffness : [min, max] of G_m = s·I (None: the environment's).
+    damping : [min, max] of C_m = s·I (None: the environment's).
+    inertia : [min, max] of H_m = s·I (None: the environment's).
+    inertia_points : grid points over the inertia interval (the LMI is not affine in H_m).
+
+    Returns
+    -------
+    Certificate
+        A parameter-dependent Lyapunov function over the whole intervals, verified, or the reason
+        there is none.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import certify_nominal, lqr_target
+    >>> target = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    >>> certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=(20.0, 1000.0)).certified
+    True
     """
     import cvxpy as cp
 
@@ -288,6 +325,28 @@ def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: floa
     certificate holds only if every axis' does; ``P`` lists each axis' matrices in turn and
     ``axes`` in the details says which axis each result belongs to; ``labels`` name the
     models in the reason (default "axis i"; e.g. the corners of an uncertainty box).
+
+    Parameters
+    ----------
+    axes : the implementation model of each axis (its G_m is replaced over the range).
+    alpha : the duty cycle (snapped to j/N).
+    stiffness : the environment-stiffness interval [k_min, k_max] (N/m).
+    points : the grid's points over the interval.
+    labels : names of the models in the reason (default "axis i").
+
+    Returns
+    -------
+    Certificate
+        Certified or not, the verified margin, the Lyapunov matrices and what it proves.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import certify_implementation
+    >>> cert = certify_implementation(axis, alpha=0.5, stiffness=(20.0, 1000.0), points=3)
+    >>> cert.certified
+    True
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     if not axes:

@@ -52,6 +52,27 @@ def lqr_axes(environment: Environment, adaptation: Adaptation, axis: AxisModel,
     One batched, verified ARE solve for all of them (1-DOF). (22) is affine in G_m,
     A(k) = A(0) + k (A(1) − A(0)), and that is exact in floating point here: the difference
     has the single entry −H_t⁻¹.
+
+    Parameters
+    ----------
+    environment : the environment (6); its stiffness is replaced.
+    adaptation : the stage-1 weights (the LQR target of each environment).
+    axis : the implementation model; its G_m and target are replaced.
+    stiffness : the environment stiffnesses G_m (N/m).
+
+    Returns
+    -------
+    list of AxisModel
+        One per stiffness, each with its environment's LQR target (27).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import lqr_axes, resolve
+    >>> axes = lqr_axes(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], [20.0, 1000.0])
+    >>> [round(a.Kd, 2) for a in axes]
+    [np.float64(154.36), np.float64(14.89)]
     """
     _one_dof(environment, adaptation, "the LQR target per environment")
     ke = np.atleast_1d(np.asarray(stiffness, dtype=float))
@@ -79,6 +100,15 @@ class DutyCycleChoice:
     ``J2[i, j]`` is NaN where axis i is unstable at α_j (the cost does not exist);
     ``alpha_opt_per_axis[i]`` is NaN where no α is stable on axis i. ``alpha_opt`` is the
     common choice: the α stable on every axis with the least total J2.
+
+    Attributes
+    ----------
+    alpha : the grid j/N.
+    J2 : J2 (60), (axes, alphas), NaN where unstable.
+    J2_raw : the finite-horizon sums, also where unstable.
+    verdict : the verdicts, (axes, alphas), int8.
+    alpha_opt : the common α*: stable on every axis with the least total J2 (NaN: none).
+    alpha_opt_per_axis : α* of each axis on its own (NaN where none is stable).
     """
 
     alpha: np.ndarray                      # the grid j/N
@@ -105,6 +135,26 @@ def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
 
     When no α is stable on every axis, ``alpha_opt`` is NaN (there is no α*; the verdicts
     say why).
+
+    Parameters
+    ----------
+    axes : the implementation model of each axis (one target).
+    horizon : the cost horizon of (60) (s).
+    tol : the marginal band |ρ − 1| <= tol.
+
+    Returns
+    -------
+    DutyCycleChoice
+        J2 over every α = j/N and α* (NaN when none is stable on every axis).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import optimal_alpha
+    >>> choice = optimal_alpha(axis, horizon=0.2)
+    >>> 0.0 <= choice.alpha_opt <= 1.0
+    True
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     N = axes[0].N
@@ -125,6 +175,16 @@ class DutyMap:
     ``spectral_radius`` is exact (eigenvalues of the period maps) and computed on first access;
     the verdicts are already decided (see
     :func:`~hiac_design.stage2.implementation.evaluate_batch`).
+
+    Attributes
+    ----------
+    desired_stiffness : the grid of k_d*.
+    environment_stiffness : k_e of each k_d* by (61).
+    alpha : the grid j/N.
+    J2 : J2 (60) over (k_d*, α), NaN where unstable.
+    verdict : the verdicts over (k_d*, α).
+    alpha_opt : α* per k_d* (NaN where no α is stable).
+    evaluation : the evaluation it was computed from (its period maps).
     """
 
     desired_stiffness: np.ndarray
@@ -193,6 +253,23 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
         Cost horizon of (60), a multiple of t_s.
     alphas : array_like, optional
         Duty cycles (default: every j/N); others are snapped to j/N.
+    tol : float
+        The marginal band |ρ − 1| <= tol.
+
+    Returns
+    -------
+    DutyMap
+        J2 over (k_d*, α), the verdicts and α* per k_d*.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import duty_map, resolve
+    >>> m = duty_map(cfg.environment, cfg.adaptation, resolve(cfg).axes[0],
+    ...     desired_stiffness=[100.0, 154.36], horizon=0.2)
+    >>> m.J2.shape == (2, m.alpha.size)
+    True
     """
     _one_dof(environment, adaptation, "the duty-cycle map")
     kd = np.atleast_1d(np.asarray(desired_stiffness, dtype=float))
@@ -200,7 +277,7 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     alphas = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
     cells = float(kd.size) * len(alphas)
     # ~12 µs a cell (benchmarks/duty_map.py); the cost sums' and the maps' memory per cell
-    samples = samples_per(horizon, axis.ts, name="cost.horizon")
+    samples = samples_per(horizon, axis.ts, name="horizon")
     check_work(nbytes=cells * 8 * (4 + (axis.state_dim + 5) ** 2 / 8),
                seconds=cells * 1.2e-5 * max(1.0, samples / 2000),
                what=f"the duty-cycle map of {kd.size} x {len(alphas)} cells",
@@ -215,7 +292,19 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
 
 @dataclass(frozen=True, eq=False)
 class NonlinearDutyCycles:
-    """α* from the nonlinear loop (the cross-check of docs/models.md) beside the linear α*."""
+    """α* from the nonlinear loop (the cross-check of docs/models.md) beside the linear α*.
+
+    Attributes
+    ----------
+    desired_stiffness : the grid of k_d*.
+    environment_stiffness : k_e of each k_d* by (61).
+    alpha : the grid j/N.
+    J2_mean : J2 of the nonlinear loop, mean over the seeds; NaN where the linear model is not
+        stable.
+    alpha_opt_nonlinear : α* of the nonlinear loop per k_d*.
+    alpha_opt_linear : α* of the linear model per k_d*.
+    seeds : the seeds of the force noise.
+    """
 
     desired_stiffness: np.ndarray
     environment_stiffness: np.ndarray
@@ -234,6 +323,34 @@ def nonlinear_duty_cycles(environment: Environment, adaptation: Adaptation, axis
 
     Only duty cycles the linear model finds stable are candidates (the nonlinear loop adds
     disturbances, not stability).
+
+    Parameters
+    ----------
+    environment : the environment (6).
+    adaptation : the stage-1 weights: (61) and the LQR target of each environment.
+    axis : the implementation model; G_m and the target are replaced per k_d*.
+    desired_stiffness : the grid of k_d*.
+    horizon : the cost horizon of (60) (s).
+    coulomb_friction : f_c (N).
+    force_noise_std : σ_F of the measured force (N).
+    seeds : the noise's seeds (J2 is averaged over them).
+    alphas : the duty cycles (default every j/N).
+
+    Returns
+    -------
+    NonlinearDutyCycles
+        α* of the nonlinear loop beside the linear α*, per k_d*.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import nonlinear_duty_cycles, resolve
+    >>> res = nonlinear_duty_cycles(cfg.environment, cfg.adaptation, resolve(cfg).axes[0],
+    ...     desired_stiffness=[154.36], horizon=0.2, coulomb_friction=0.1, force_noise_std=0.1,
+    ...     seeds=(0,), alphas=[0.0, 0.5, 1.0])
+    >>> res.alpha_opt_linear.shape
+    (1,)
     """
     lin = duty_map(environment, adaptation, axis, desired_stiffness=desired_stiffness,
                    horizon=horizon, alphas=alphas)

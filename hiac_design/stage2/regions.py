@@ -230,6 +230,21 @@ def sweep_nominal(
         Maps the chunks (threads, processes or a Dask cluster).
     progress : bool, optional
         Show a progress bar (default: for sweeps above 10⁶ points).
+
+    Returns
+    -------
+    SweepResult
+        ρ(Φ), the margin, the verdict and stable over the swept dimensions (an xarray Dataset).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import lqr_target, sweep_nominal
+    >>> target = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    >>> res = sweep_nominal(target, cfg.environment, cfg.inner_loop, grids={'Gm': [20.0, 1000.0]})
+    >>> res.dataset['stable'].values.tolist()
+    [True, True]
     """
     from tqdm import tqdm
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from .duty_map import stable_argmin
-from .implementation import AxisModel, evaluate_batch, spectral_radius_batch
+from .implementation import AxisModel, alpha_index, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
 
 __all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "UncertaintyBox", "box_sensitivity",
@@ -226,14 +226,14 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
     grid, a_corner, J, stable = _alpha_star([axis] + [apply_point(axis, c) for c in corners],
                                             horizon, tol)
     a_nom = float(a_corner[0])
-    j_nom = round(a_nom * (len(grid) - 1)) if np.isfinite(a_nom) else None
+    j_nom = alpha_index(a_nom, len(grid) - 1) if np.isfinite(a_nom) else None
     penalty = np.empty(len(corners))
     for i in range(len(corners)):
         r = i + 1
         if j_nom is None or not np.isfinite(a_corner[r]) or not stable[r, j_nom]:
             penalty[i] = np.inf
         else:
-            j = round(a_corner[r] * (len(grid) - 1))
+            j = alpha_index(a_corner[r], len(grid) - 1)
             penalty[i] = J[r, j_nom] / J[r, j] - 1
     # worst penalty over the nominal point and the corners of every α of the grid (inf where
     # one is unstable): α* can move inside the box too, so the nominal point counts

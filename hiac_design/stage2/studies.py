@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Adaptation, Environment
+from ..params import CONVENTIONS, Adaptation, Environment
 from .duty_map import lqr_axes, stable_argmin
 from .implementation import AxisModel, evaluate_batch
 
@@ -63,8 +63,8 @@ def convention_table(environment: Environment, adaptation: Adaptation, axis: Axi
     """Every combination of force sampling, controller substeps M ∈ {1, 10} and plant, then
     the explicit-Euler desired trajectory under the default conventions."""
     rows = []
-    for fs, M, plant in itertools.product(("before-command", "after-command"), (1, 10),
-                                          ("zoh", "semi-implicit-euler", "rk4")):
+    for fs, M, plant in itertools.product(CONVENTIONS["force_sampling"], (1, 10),
+                                          CONVENTIONS["plant"]):
         ax = axis.with_(force_sampling=fs, substeps=M, plant=plant)
         rows.append(_row(f"{fs}, M = {M}, plant = {plant}",
                          _lqr(environment, adaptation, ax), horizon))

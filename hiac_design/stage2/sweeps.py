@@ -59,6 +59,22 @@ def stiffness_grid(low: float, high: float, points: int) -> np.ndarray:
     """The environment-stiffness grid of a range: geometric (linear if it starts at 0).
 
     Every engine that grids a stiffness range (sign-off, certificates, tuning) uses this one.
+
+    Parameters
+    ----------
+    low, high : the range (N/m), 0 <= low <= high.
+    points : the number of points.
+
+    Returns
+    -------
+    numpy.ndarray
+        The grid, from low to high.
+
+    Examples
+    --------
+    >>> from hiac_design import stiffness_grid
+    >>> stiffness_grid(10.0, 1000.0, 3)
+    array([  10.,  100., 1000.])
     """
     lo, hi = float(low), float(high)
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
@@ -87,7 +103,13 @@ def sweep_dataset(dims: tuple[str, ...], coords, rho: np.ndarray, *, tol: float,
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """A stability sweep: ``dataset`` has ``spectral_radius``, ``margin``, ``verdict``
-    (int8: 1 stable, 0 marginal, −1 unstable) and ``stable`` over the swept dimensions."""
+    (int8: 1 stable, 0 marginal, −1 unstable) and ``stable`` over the swept dimensions.
+
+    Attributes
+    ----------
+    dataset : the labelled result (xarray): spectral_radius, margin, verdict, stable over the swept
+        dimensions.
+    """
 
     dataset: xr.Dataset
 

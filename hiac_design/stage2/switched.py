@@ -69,6 +69,25 @@ def classify(rho, *, tol: float = DEFAULT_TOL):
     """Verdict of spectral radii: stable if ρ < 1 − tol, unstable if ρ > 1 + tol, else marginal.
 
     Works elementwise on arrays (returns int8 codes of :class:`Verdict`); NaN is unstable.
+
+    Parameters
+    ----------
+    rho : spectral radii (a number or an array).
+    tol : the marginal band |ρ − 1| <= tol (>= √eps).
+
+    Returns
+    -------
+    Verdict or numpy.ndarray
+        The verdict of a number; int8 codes of Verdict (1 stable, 0 marginal, −1 unstable) of an
+        array.
+
+    Examples
+    --------
+    >>> from hiac_design import classify
+    >>> classify(0.5).name
+    'STABLE'
+    >>> print(classify(np.array([0.5, 1.0, 2.0, np.nan])))
+    [ 1  0 -1 -1]
     """
     if tol < DEFAULT_TOL:
         raise ParameterError(f"must be >= sqrt(eps) = {DEFAULT_TOL:.3g}: closer to the boundary "
@@ -82,7 +101,16 @@ def classify(rho, *, tol: float = DEFAULT_TOL):
 
 @dataclass(frozen=True, eq=False)
 class SwitchedSystem:
-    """A_i (49), A_a (50) and their blocks for an n-DOF target, environment and inner loop."""
+    """A_i (49), A_a (50) and their blocks for an n-DOF target, environment and inner loop.
+
+    Attributes
+    ----------
+    A_i : the impedance mode's error matrix A_i (49).
+    A_a : the admittance mode's error matrix A_a (50).
+    A_i1 : the upper block of A_i (the target's error dynamics).
+    A_i2 : the lower block of A_i (the inner loop's).
+    n : degrees of freedom.
+    """
 
     A_i: np.ndarray
     A_a: np.ndarray
@@ -109,6 +137,26 @@ def switched_system(target: Target, environment: Environment,
     A_i1 = [[0, I], [−H_t⁻¹(K_d + G_m), −H_t⁻¹(C_d + C_m)]], A_i2 = [[0, I], [−L_p, −L_v]],
     A_i = [[A_i1, 0], [A_i1 − A_i2, A_i2]];
     A_a = [[A_a1, A_a2], [A_a3, A_a1 + A_a2 − A_a3]] with the blocks of (50), H_t = H_d + H_m.
+
+    Parameters
+    ----------
+    target : the target impedance (27).
+    environment : the environment (6).
+    inner_loop : the inner loop's gains (33).
+
+    Returns
+    -------
+    SwitchedSystem
+        A_i (49), A_a (50) and their blocks.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import lqr_target, switched_system
+    >>> target = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    >>> switched_system(target, cfg.environment, cfg.inner_loop).A_i.shape
+    (4, 4)
     """
     n = environment.n
     for name, sec in (("target", target), ("inner_loop", inner_loop)):
@@ -141,13 +189,35 @@ def switched_system(target: Target, environment: Environment,
 
 
 def _check_alpha_delta(alpha: float, delta: float) -> tuple[float, float]:
-    a = as_scalar(alpha, name="switching.duty_cycle", low=0.0, high=1.0)
-    d = as_scalar(delta, name="switching.period", low=0.0, low_open=True)
+    a = as_scalar(alpha, name="alpha", low=0.0, high=1.0)
+    d = as_scalar(delta, name="delta", low=0.0, low_open=True)
     return a, d
 
 
 def period_map(system: SwitchedSystem, alpha: float, delta: float) -> np.ndarray:
-    """Φ(α, δ) = e^{A_a αδ} e^{A_i (1−α)δ} (52): the obvious per-point evaluation."""
+    """Φ(α, δ) = e^{A_a αδ} e^{A_i (1−α)δ} (52): the obvious per-point evaluation.
+
+    Parameters
+    ----------
+    system : A_i (49) and A_a (50).
+    alpha : the duty cycle α ∈ [0, 1].
+    delta : the switching period δ (s), > 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        Φ, 4n x 4n.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import lqr_target, period_map, switched_system
+    >>> target = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    >>> Phi = period_map(switched_system(target, cfg.environment, cfg.inner_loop), 0.5, 0.02)
+    >>> Phi.shape, bool(np.abs(np.linalg.eigvals(Phi)).max() < 1)
+    ((4, 4), True)
+    """
     a, d = _check_alpha_delta(alpha, delta)
     return sla.expm(system.A_a * (a * d)) @ sla.expm(system.A_i * ((1 - a) * d))
 
@@ -180,7 +250,15 @@ def stability(system: SwitchedSystem, alpha: float, delta: float, *,
 
 @dataclass(frozen=True, eq=False)
 class DiscreteEquivalent:
-    """A_eq = log(Φ)/δ (53), or the reason it is not reported (then ``A_eq`` is None)."""
+    """A_eq = log(Φ)/δ (53), or the reason it is not reported (then ``A_eq`` is None).
+
+    Attributes
+    ----------
+    A_eq : log(Φ)/δ (53), the principal logarithm; None when it is not reported.
+    reason : why A_eq is not reported (empty when it is).
+    hurwitz : whether A_eq is Hurwitz; None when there is no A_eq.
+    spectral_radius : ρ(Φ) of the period map (52).
+    """
 
     A_eq: np.ndarray | None
     reason: str
@@ -195,6 +273,28 @@ def discrete_equivalent(system: SwitchedSystem, alpha: float, delta: float) -> D
     principal logarithm is then real) and (ii) every mode frequency of A_i and A_a is below
     π/δ (so the principal logarithm does not fold a fast mode onto a slower alias). Otherwise
     ``A_eq`` is None, ``reason`` says why, and the verdict rests on ρ(Φ).
+
+    Parameters
+    ----------
+    system : A_i (49) and A_a (50).
+    alpha : the duty cycle α ∈ [0, 1].
+    delta : the switching period δ (s), > 0.
+
+    Returns
+    -------
+    DiscreteEquivalent
+        A_eq (53) with its Hurwitz verdict, or the reason it is not reported; ρ(Φ) either way.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import discrete_equivalent, lqr_target, switched_system
+    >>> target = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    >>> s = switched_system(target, cfg.environment, cfg.inner_loop)
+    >>> eq = discrete_equivalent(s, 0.5, 0.02)
+    >>> eq.hurwitz, eq.spectral_radius < 1
+    (None, True)
     """
     a, d = _check_alpha_delta(alpha, delta)
     Phi = period_map(system, a, d)

@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._json import fields_dict
 from .._validate import as_count, check_work, samples_per
 from ..exceptions import ParameterError, SolverError
+from ..grids import Grids
 from ..params import Adaptation, Environment
 from .duty_map import lqr_axes
 from .implementation import AxisModel, evaluate_batch, initial_state, sample_maps, snap_alpha
@@ -39,6 +41,24 @@ _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
 
 @dataclass(frozen=True, eq=False)
 class TuneResult:
+    """Inner-loop gains tuned for the worst-case J2 (60) over a stiffness range.
+
+    Attributes
+    ----------
+    Lp, Lv : the tuned inner-loop gains.
+    environment_stiffness : the dense evaluation grid of k_e.
+    alpha : α* per environment at the tuned gains.
+    J2 : J2 at α* per environment (tuned).
+    worst_J2 : the worst J2 over the grid (tuned).
+    baseline_alpha : α* per environment at the baseline gains.
+    baseline_J2 : J2 at α* per environment (baseline).
+    baseline_worst_J2 : the worst J2 over the grid (baseline).
+    spectral_radius : ρ at α* per environment (tuned).
+    all_stable : whether every environment is stable at the tuned gains.
+    ipopt_status : IPOPT's return status (or "coarse grid …").
+    rounds : the design-grid rounds run.
+    period : the switching period δ the gains are tuned for.
+    """
     Lp: float
     Lv: float
     environment_stiffness: np.ndarray     # the dense evaluation grid
@@ -59,12 +79,49 @@ class TuneResult:
         """baseline_worst_J2 / worst_J2 (> 1: the tuned gains are better)."""
         return self.baseline_worst_J2 / self.worst_J2
 
+    @property
+    def usable(self) -> bool:
+        """Every environment stable and the gains from a solve that succeeded (IPOPT's
+        success or acceptable level, or the coarse grid's own optimum): gains from a solver
+        run that did not succeed are not tuned gains."""
+        return self.all_stable and (self.ipopt_status.startswith("coarse grid")
+                                    or self.ipopt_status in ("Solve_Succeeded",
+                                                             "Solved_To_Acceptable_Level"))
+
+    def to_dict(self) -> dict:
+        """Every field, the improvement and whether the result is usable."""
+        return fields_dict(self, include=("improvement", "usable"))
+
 
 def worst_case(environment: Environment, adaptation: Adaptation, axis: AxisModel, stiffness,
                *, Lp: float, Lv: float, horizon: float):
     """(α*, J2 at α*, ρ at α*) per environment by the exact evaluator, for gains (L_p, L_v).
 
     Each environment has its LQR target (27); α* and J2 are NaN where no α is stable.
+
+    Parameters
+    ----------
+    environment : the environment (6); its stiffness is replaced.
+    adaptation : the stage-1 weights.
+    axis : the rest of the implementation model.
+    stiffness : the environment stiffnesses (N/m).
+    Lp, Lv : the inner-loop gains evaluated.
+    horizon : the cost horizon of (60) (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (α*, J2 at α*, ρ at α*) per environment; NaN where no α is stable.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import resolve, worst_case
+    >>> a, J2, rho = worst_case(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], [20.0,
+    ...     1000.0], Lp=1e6, Lv=500.0, horizon=0.2)
+    >>> bool(np.all(rho < 1))
+    True
     """
     axes = [a.with_(Lp=Lp, Lv=Lv) for a in lqr_axes(environment, adaptation, axis, stiffness)]
     N = axes[0].N
@@ -100,7 +157,7 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
     """Symbolic log J2 and the stability surrogate for one environment."""
     maps, S = _affine(axis)
     N = axis.N
-    K = samples_per(horizon, axis.ts, name="cost.horizon")
+    K = samples_per(horizon, axis.ts, name="horizon")
     _, Ni = snap_alpha(alpha, N)
     D = maps["imp"][0].shape[0]
     q = axis.Ur.shape[0]
@@ -175,9 +232,10 @@ def _ipopt_round(ca, horizon, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
 
 def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
                     horizon: float, stiffness: tuple[float, float] = (20.0, 1000.0),
-                    design_points: int = 5, check_points: int = 25, margin: float = 2e-3,
+                    design_points: int = Grids.tune_design,
+                    check_points: int = Grids.tune_check, margin: float = 2e-3,
                     rounds: int = 3, Lp_bounds=(1e2, 1e7), Lv_bounds=(1.0, 2000.0),
-                    baseline=(1e6, 500.0), coarse: int = 7,
+                    baseline=(1e6, 500.0), coarse: int = Grids.tune_coarse,
                     progress: bool = False) -> TuneResult:
     """Tune (L_p, L_v) for the worst-case J2 over the stiffness range (1-DOF).
 
@@ -187,6 +245,40 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     ``coarse`` x ``coarse`` grid of (L_p, L_v) (evaluated exactly), or from ``baseline``
     (the paper's gains) if that is better. ``progress``: bars on stderr (tqdm) over the
     coarse grid and the IPOPT rounds.
+
+    Parameters
+    ----------
+    environment : the environment (6); its stiffness is replaced over the range.
+    adaptation : the stage-1 weights (the LQR target of each environment).
+    axis : the rest of the implementation model (its L_p, L_v are replaced).
+    horizon : the cost horizon of (60) (s).
+    stiffness : the stiffness range [k_min, k_max] (N/m).
+    design_points : the environments IPOPT sees.
+    check_points : the environments the result is judged on.
+    margin : IPOPT's stability constraint at the design environments: the smooth bound of
+        ρ(Ψ) (see the module notes) at most 1 − margin.
+    rounds : IPOPT rounds at most; after each, the worst environment of the check grid joins
+        the design ones unless they already bound it.
+    Lp_bounds, Lv_bounds : the gains' bounds.
+    baseline : the gains compared with (the paper's).
+    coarse : the coarse start grid's points per gain (0: start from the baseline).
+    progress : bars on stderr.
+
+    Returns
+    -------
+    TuneResult
+        The tuned gains with their worst-case J2 beside the baseline's; usable says whether they may
+        be used.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import resolve, tune_inner_loop
+    >>> r = tune_inner_loop(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], horizon=0.1,
+    ...     stiffness=(100.0, 200.0), design_points=1, check_points=2, rounds=1, coarse=0)
+    >>> r.all_stable, r.worst_J2 <= r.baseline_worst_J2 * (1 + 1e-9)
+    (True, True)
     """
     import casadi as ca
     from tqdm.auto import tqdm
@@ -214,7 +306,7 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     for name, v in (("check_points (--check-points)", check_points),
                     ("design_points (--design-points)", design_points)):
         as_count(v, name=name, low=1)
-    samples = samples_per(horizon, axis.ts, name="cost.horizon")
+    samples = samples_per(horizon, axis.ts, name="horizon")
     per_env = 4e-4 * max(1.0, samples / 2000)  # s to evaluate one environment, ~0.4 ms at 2 s
     check_work(nbytes=8.0 * check_points * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4,
                seconds=60 * check_points * per_env,
@@ -273,6 +365,31 @@ def tune_with_period(environment: Environment, adaptation: Adaptation, axis: Axi
     δ changes the model's dimension (N = δ/t_s), so it is searched over the given candidates
     (each a multiple of t_s) rather than by IPOPT. The baseline is the paper's gains at the
     period of ``axis``, each environment at its own best α.
+
+    Parameters
+    ----------
+    environment : the environment (6).
+    adaptation : the stage-1 weights.
+    axis : the rest of the implementation model.
+    periods : the candidate switching periods δ (s), multiples of t_s.
+    horizon : the cost horizon of (60) (s).
+    kwargs : passed on to tune_inner_loop.
+
+    Returns
+    -------
+    TuneResult
+        The best period's tuned gains (its period field says which).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config
+    >>> cfg = default_config()
+    >>> from hiac_design import resolve, tune_with_period
+    >>> r = tune_with_period(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], periods=[0.01,
+    ...     0.02], horizon=0.1, stiffness=(100.0, 200.0), design_points=1, check_points=2, rounds=1,
+    ...     coarse=0)
+    >>> r.period in (0.01, 0.02)
+    True
     """
     from dataclasses import replace as dc_replace
 

@@ -23,6 +23,7 @@ from .evaluator import (
 from .loop import LoopResult, loop_period_map, simulate_loop
 from .model import (
     AxisModel,
+    alpha_index,
     initial_state,
     reference_generator,
     reference_map,
@@ -33,9 +34,25 @@ from .model import (
 from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
 
 __all__ = [
-    "IMPLEMENTATION_SWEEPABLE", "AxisModel", "CostResult", "Evaluation", "LoopResult",
-    "evaluate", "evaluate_batch", "initial_state", "loop_period_map", "period_map_homogeneous",
-    "period_maps", "reference_generator", "reference_map", "sample_maps", "simulate_loop",
-    "snap_alpha", "spectral_radii", "spectral_radius_batch", "sweep_implementation",
+    "IMPLEMENTATION_SWEEPABLE",
+    "AxisModel",
+    "CostResult",
+    "Evaluation",
+    "LoopResult",
+    "alpha_index",
+    "evaluate",
+    "evaluate_batch",
+    "initial_state",
+    "loop_period_map",
+    "period_map_homogeneous",
+    "period_maps",
+    "reference_generator",
+    "reference_map",
+    "sample_maps",
+    "simulate_loop",
+    "snap_alpha",
+    "spectral_radii",
+    "spectral_radius_batch",
+    "sweep_implementation",
     "tracking_transform",
 ]

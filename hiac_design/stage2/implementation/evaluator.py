@@ -143,7 +143,23 @@ def _period_sums(PsiT: np.ndarray, RowsT: np.ndarray, y0: np.ndarray, periods: i
 
 
 def spectral_radii(M: np.ndarray) -> np.ndarray:
-    """ρ = max |eig| of each matrix of a stack (…, S, S), on threads (LAPACK releases the GIL)."""
+    """ρ = max |eig| of each matrix of a stack (…, S, S), on threads (LAPACK releases the GIL).
+
+    Parameters
+    ----------
+    M : a stack of square matrices (…, S, S).
+
+    Returns
+    -------
+    numpy.ndarray
+        ρ of each matrix, shape (…).
+
+    Examples
+    --------
+    >>> from hiac_design import spectral_radii
+    >>> spectral_radii(np.array([np.diag([0.5, -2.0]), np.eye(2)]))
+    array([2., 1.])
+    """
     M = np.asarray(M)
     if M.ndim > 3:
         return spectral_radii(M.reshape(-1, *M.shape[-2:])).reshape(M.shape[:-2])
@@ -164,6 +180,14 @@ class Evaluation:
     for diagnostics); ``alpha`` is snapped. ``spectral_radius`` (exact, by eigenvalues of
     ``period_maps``) is computed on first access: the verdicts do not need it (see
     :func:`evaluate_batch`).
+
+    Attributes
+    ----------
+    alpha : the duty cycles, snapped to j/N.
+    J2 : J2 (60) per axis and α, NaN where the loop is unstable.
+    verdict : the verdict per axis and α (int8: 1 stable, 0 marginal, −1 unstable).
+    J2_raw : the finite-horizon sums, also where unstable.
+    period_maps : the period maps, (axes, alphas, S, S), in tracking coordinates.
     """
 
     alpha: np.ndarray
@@ -212,11 +236,25 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
         Axes handled together (times every α).
     cells_per_kernel : int
         Cells summed together by :func:`_period_sums`.
+
+    Returns
+    -------
+    Evaluation
+        J2 (60) and the verdict per axis and α, with the period maps.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import evaluate_batch
+    >>> ev = evaluate_batch([axis, axis.with_(Gm=1000.0)], [0.0, 1.0], 0.2)
+    >>> ev.J2.shape
+    (2, 2)
     """
     axes = list(axes)
     a0 = axes[0]
     N = a0.N
-    K = samples_per(horizon, a0.ts, name="cost.horizon")
+    K = samples_per(horizon, a0.ts, name="horizon")
     classify(0.0, tol=tol)  # validates tol before any work
     envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
     cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
@@ -224,9 +262,9 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     D_est, nb_est = 2 + a0.state_dim + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
     check_memory(8 * (2 * (N + 1) * nb_est * D_est ** 2
                       + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
-                 what="the period maps", parameter="implementation.force_delay_samples")
+                 what="the period maps", parameter="d")
     check_memory(8 * cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est,
-                 what="the cost sums", parameter="cost.horizon")
+                 what="the cost sums", parameter="horizon")
     G_imp, G_adm, S = sample_maps(axes)
     B, D, _ = G_imp.shape
     A = len(snapped)
@@ -280,6 +318,17 @@ class CostResult:
 
     ``J2`` is the sum over axes, NaN when the loop is unstable (the cost does not exist);
     ``J2_raw`` the finite-horizon sum either way. ``spectral_radius`` is the worst axis'.
+
+    Attributes
+    ----------
+    alpha : α snapped to j/N.
+    alpha_requested : α as asked.
+    J2 : J2 (60) summed over the axes; NaN when the loop is unstable.
+    J2_raw : the finite-horizon sum either way.
+    spectral_radius : the worst axis' ρ of its period map.
+    verdict : the three-valued verdict.
+    J2_per_axis : J2 of each axis.
+    spectral_radius_per_axis : ρ of each axis.
     """
 
     alpha: float              # snapped to j/N
@@ -298,7 +347,29 @@ class CostResult:
 
 def evaluate(axes: AxisModel | Sequence[AxisModel], alpha: float, *, horizon: float,
              tol: float = DEFAULT_TOL) -> CostResult:
-    """J2 and ρ of the implementation model of ``axes`` (independent axes) at one α."""
+    """J2 and ρ of the implementation model of ``axes`` (independent axes) at one α.
+
+    Parameters
+    ----------
+    axes : the implementation model of each axis (independent).
+    alpha : the duty cycle (snapped to j/N).
+    horizon : the cost horizon of (60) (s), a multiple of t_s.
+    tol : the marginal band |ρ − 1| <= tol.
+
+    Returns
+    -------
+    CostResult
+        J2 summed over the axes (NaN when unstable), the worst ρ and the verdict.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import evaluate
+    >>> res = evaluate(axis, 0.5, horizon=0.2)
+    >>> res.alpha, res.verdict.name
+    (0.5, 'STABLE')
+    """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     ev = evaluate_batch(axes, [alpha], horizon, tol=tol)
     rho_axes = ev.spectral_radius[:, 0]
@@ -315,6 +386,24 @@ def period_maps(axes: AxisModel | Sequence[AxisModel], alphas) -> np.ndarray:
 
     The one period-map primitive: shape (axes, alphas, S, S) in the loop's own coordinates
     [x, ẋ, xd, ẋd, F_c,k−1, F_e history] (x0 = 0; the exosystem and x_ref do not feed back).
+
+    Parameters
+    ----------
+    axes : the implementation model of each axis.
+    alphas : the duty cycles (snapped to j/N).
+
+    Returns
+    -------
+    numpy.ndarray
+        The period maps, (axes, alphas, S, S).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import period_maps
+    >>> period_maps(axis, [0.0, 1.0]).shape
+    (1, 2, 11, 11)
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     alphas = np.atleast_1d(np.asarray(alphas, dtype=float))

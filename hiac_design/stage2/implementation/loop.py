@@ -14,6 +14,7 @@ import scipy.linalg as sla
 
 from ..._validate import check_memory, samples_per
 from ...exceptions import ParameterError
+from .law import control_law
 from .model import AxisModel, reference_map, snap_alpha
 
 __all__ = ["LoopResult", "loop_period_map", "simulate_loop"]
@@ -21,6 +22,16 @@ __all__ = ["LoopResult", "loop_period_map", "simulate_loop"]
 
 @dataclass(frozen=True, eq=False)
 class LoopResult:
+    """One run of the sample-by-sample loop (:func:`simulate_loop`).
+
+    Attributes
+    ----------
+    t : the sample times t_k (s).
+    x : the position at t_k.
+    x_ref : the ideal trajectory (38) at t_k.
+    J2 : J2 (60) of the run.
+    alpha : α snapped to j/N.
+    """
     t: np.ndarray
     x: np.ndarray
     x_ref: np.ndarray
@@ -90,12 +101,8 @@ class _Loop:
     def law(self, x, xdot, xd, xd_dot, F_hat, x0, impedance: bool) -> tuple[float, float]:
         """(F_c, desired acceleration) of the active control law."""
         a = self.axis
-        if impedance:  # impedance control (28)-(30); desired trajectory follows by (37)
-            v = (F_hat - a.Cd * xdot - a.Kd * x + a.Kd_ref * x0) / a.Hd
-            acc_d = v + a.Lv * (xdot - xd_dot) + a.Lp * (x - xd)
-        else:  # admittance control: outer loop (31), inner loop (33)
-            acc_d = (F_hat - a.Cd * xd_dot - a.Kd * xd + a.Kd_ref * x0) / a.Hd
-            v = acc_d - a.Lv * (xdot - xd_dot) - a.Lp * (x - xd)
+        v, acc_d = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=impedance, Hd=a.Hd,
+                               Cd=a.Cd, Kd=a.Kd, Kd_ref=a.Kd_ref, Lp=a.Lp, Lv=a.Lv)
         return a.mhat * v - F_hat, acc_d  # computed torque; gravity, Coriolis cancelled
 
     def step(self, st: _LoopState, Fe: float | None, z: np.ndarray,
@@ -165,14 +172,38 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
     ``substeps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
     to the measured force. Force samples before k = 0 equal the force at rest before the
     first command, F_e(0⁻) with F_c = 0, and so does the force filter's past output.
+
+    Parameters
+    ----------
+    axis : the implementation model of one axis.
+    alpha : the duty cycle (snapped to j/N).
+    horizon : the run's length (s), a multiple of t_s.
+    coulomb : Coulomb friction f_c (N).
+    noise_std : the standard deviation of the measured force's noise (N).
+    seed : the noise's seed.
+    substeps : RK4 steps per controller interval (with Coulomb friction).
+
+    Returns
+    -------
+    LoopResult
+        The trajectory, the ideal one and J2 (60).
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import evaluate, simulate_loop
+    >>> run = simulate_loop(axis, 0.5, 0.2)
+    >>> bool(abs(run.J2 / evaluate(axis, 0.5, horizon=0.2).J2 - 1) < 1e-9)
+    True
     """
     alpha, Ni = snap_alpha(alpha, axis.N)
-    K = samples_per(horizon, axis.ts, name="cost.horizon")
-    check_memory(2 * 8 * K, what="the recorded trajectory", parameter="cost.horizon")
+    K = samples_per(horizon, axis.ts, name="horizon")
+    check_memory(2 * 8 * K, what="the recorded trajectory", parameter="horizon")
     if K * max(1, axis.substeps) > 20_000_000:  # about an hour of a plain Python loop
         raise ParameterError(f"= {horizon:g} s is {K} samples; the sample-by-sample loop "
                              "runs about 10⁴ samples a second: shorten it",
-                             parameter="cost.horizon")
+                             parameter="horizon")
     loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, substeps=substeps)
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"
@@ -199,6 +230,24 @@ def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
 
     Column j is the state after one period started from the j-th unit state with x0 = 0;
     the map is linear, so this is exact (a brute-force reference for the fast evaluator).
+
+    Parameters
+    ----------
+    axis : the implementation model of one axis.
+    alpha : the duty cycle (snapped to j/N).
+
+    Returns
+    -------
+    numpy.ndarray
+        The period map (S, S) in the loop's coordinates, as period_maps gives it.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import loop_period_map, period_maps
+    >>> np.allclose(loop_period_map(axis, 0.5), period_maps(axis, [0.5])[0, 0], atol=1e-9)
+    True
     """
     _, Ni = snap_alpha(alpha, axis.N)
     loop = _Loop(axis)

@@ -30,16 +30,21 @@ import scipy.linalg as sla
 from ..._linalg import expm_batch
 from ..._validate import as_scalar, check_memory
 from ...exceptions import ParameterError
+from ...params import CONVENTIONS, check_conventions
+from .law import control_law
 
-__all__ = ["CONVENTIONS", "AxisModel", "initial_state", "reference_generator", "reference_map",
-           "sample_maps", "snap_alpha", "tracking_transform"]
+__all__ = [
+    "CONVENTIONS",
+    "AxisModel",
+    "alpha_index",
+    "initial_state",
+    "reference_generator",
+    "reference_map",
+    "sample_maps",
+    "snap_alpha",
+    "tracking_transform",
+]
 
-# The implementation conventions (docs/models.md), first value the default.
-CONVENTIONS = {
-    "force_sampling": ("before-command", "after-command"),
-    "plant": ("zoh", "semi-implicit-euler", "rk4"),
-    "desired_integrator": ("semi-implicit-euler", "explicit-euler"),
-}
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,31 @@ class AxisModel:
 
     Built from a configuration by :func:`hiac_design.design.resolve` (or directly, in a
     notebook); every engine of stage 2 takes these, never a configuration.
+
+    Parameters
+    ----------
+    m : the robot's inertia along the axis (kg).
+    mhat : the controller's estimate m̂ of it.
+    b : the viscous friction (N s/m).
+    Hm, Cm, Gm : the environment (6): H_m, C_m, G_m.
+    Hd, Cd, Kd : the target impedance (27): H_d, C_d, K_d.
+    Kd_ref : K'_d of (27).
+    Lp, Lv : the inner loop's gains (33).
+    ts : the sample time t_s (s).
+    d : the force's delay in samples.
+    N : samples per switching period, δ / t_s.
+    Ur : U_r of the stage-2 reference ż = U_r z.
+    Vr : this axis' row of V_r (x0 = V_r z).
+    z0 : z(0) of the reference.
+    x_init : the axis' initial position (m).
+    integrator : the desired trajectory's integrator (zoh and Euler plants): "semi-implicit-euler"
+        or "explicit-euler".
+    force_sampling : "before-command" or "after-command" (params.CONVENTIONS).
+    substeps : M: the controller runs every t_s / M.
+    plant : "zoh", "semi-implicit-euler" or "rk4".
+    Wz : weights of a force the controller does not compensate, F = F_c + W_z z, on constant states
+        of z (None: none).
+    force_filter : the coefficient a of the force filter y_k = a F̂_k + (1 − a) y_(k−1) (1: none).
     """
 
     m: float          # robot inertia
@@ -81,42 +111,34 @@ class AxisModel:
     force_filter: float = 1.0
 
     def __post_init__(self) -> None:
+        # errors name this object's fields; design.resolve blames them on the configuration
+        # key each comes from (AXIS_KEYS there)
         if self.Wz is not None:
             Wz = np.asarray(self.Wz, dtype=float)
             if Wz.shape != (self.Ur.shape[0],) or not np.all(np.isfinite(Wz)):
                 raise ParameterError(f"needs one finite weight per reference state "
-                                     f"({self.Ur.shape[0]})",
-                                     parameter="implementation.disturbance_force")
+                                     f"({self.Ur.shape[0]})", parameter="Wz")
             if np.any(self.Ur[Wz != 0] != 0):
                 raise ParameterError("may only weight constant states of the reference (the "
-                                     "plant's input is held over each sample)",
-                                     parameter="implementation.disturbance_force")
-        for key, value in (("force_sampling", self.force_sampling), ("plant", self.plant),
-                           ("desired_integrator", self.integrator)):
-            if value not in CONVENTIONS[key]:
-                raise ParameterError(f"must be one of {', '.join(CONVENTIONS[key])}, got "
-                                     f"{value!r}", parameter=f"implementation.{key}")
+                                     "plant's input is held over each sample)", parameter="Wz")
         if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps \
                 or self.substeps < 1:
-            raise ParameterError("must be a whole number >= 1",
-                                 parameter="implementation.controller_substeps")
-        if self.force_sampling == "after-command" and self.d == 0:
-            raise ParameterError(
-                '= "after-command" needs force_delay_samples >= 1: with no delay the force '
-                "sampled after the command is an input of that same command (an algebraic "
-                'loop); use "before-command" or a delay', parameter="implementation.force_sampling")
-        if self.m + self.Hm <= 0:
-            raise ParameterError("m + H_m must be > 0", parameter="implementation.robot_inertia")
-        if self.Hd <= 0:
-            raise ParameterError("must be > 0", parameter="target.inertia")
+            raise ParameterError("must be a whole number >= 1", parameter="substeps")
         if self.d < 0:
-            raise ParameterError("must be >= 0", parameter="implementation.force_delay_samples")
+            raise ParameterError("must be >= 0", parameter="d")
+        check_conventions({"force_sampling": self.force_sampling, "plant": self.plant,
+                           "desired_integrator": self.integrator}, force_delay_samples=self.d,
+                          names={"desired_integrator": "integrator"})
+        if self.m + self.Hm <= 0:
+            raise ParameterError("m + H_m must be > 0", parameter="m")
+        if self.Hd <= 0:
+            raise ParameterError("must be > 0", parameter="Hd")
         if self.mhat <= 0:
-            raise ParameterError("must be > 0", parameter="implementation.inertia_estimate")
+            raise ParameterError("must be > 0", parameter="mhat")
         a = self.force_filter
         if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
             raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
-                                 parameter="implementation.force_filter")
+                                 parameter="force_filter")
 
     @property
     def filter_states(self) -> int:
@@ -183,12 +205,51 @@ def snap_alpha(alpha: float, N: int) -> tuple[float, int]:
     impedance phase gets the odd sample): N = 7, α = 0.5 gives N_i = 4 and α = 3/7. Python's
     ``round`` (halves to even) is not that rule. Values within a few ulps of a half count as
     the half.
+
+    Parameters
+    ----------
+    alpha : the duty cycle α ∈ [0, 1].
+    N : samples per switching period.
+
+    Returns
+    -------
+    tuple
+        (the snapped α = (N − N_i)/N, N_i).
+
+    Examples
+    --------
+    >>> from hiac_design import snap_alpha
+    >>> snap_alpha(0.5, 7)
+    (0.42857142857142855, 4)
+    >>> snap_alpha(0.33, 20)
+    (0.35, 13)
     """
-    a = as_scalar(alpha, name="switching.duty_cycle", low=0.0, high=1.0)
+    a = as_scalar(alpha, name="alpha", low=0.0, high=1.0)
     n_imp = (1.0 - a) * N
     Ni = int(np.floor(n_imp + 0.5 + _HALF_RTOL * max(1.0, n_imp)))
     Ni = min(max(Ni, 0), N)
     return (N - Ni) / N, Ni
+
+
+def alpha_index(alpha: float, N: int) -> int:
+    """j of the snapped α = j/N on the grid 0, 1/N, …, 1: N − N_i of :func:`snap_alpha`.
+
+    Parameters
+    ----------
+    alpha : the duty cycle α ∈ [0, 1].
+    N : samples per switching period.
+
+    Returns
+    -------
+    int
+        The index j of α on the grid j/N.
+
+    Examples
+    --------
+    >>> alpha_index(0.35, 20)
+    7
+    """
+    return N - snap_alpha(alpha, N)[1]
 
 
 def reference_generator(*, Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm, Ur, Vr) -> np.ndarray:
@@ -244,7 +305,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     S = 5 + d + nf
     D = S + q + 2
     check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
-                 parameter="implementation.force_delay_samples")
+                 parameter="d")
     iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
     h = ts / M
     g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",
@@ -295,12 +356,9 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
 
     def law(x, xv, p, pv, x0, impedance: bool):
         """The controller at one evaluation: (F_c, desired acceleration a)."""
-        if impedance:  # (28)-(30), desired trajectory by (36)-(37)
-            v = (fhat - g["Cd"] * xv - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]
-            acc = v + g["Lv"] * (xv - pv) + g["Lp"] * (x - p)
-        else:  # admittance: outer loop (31), inner loop (33)
-            acc = (fhat - g["Cd"] * pv - g["Kd"] * p + g["Kd_ref"] * x0) / g["Hd"]
-            v = acc - g["Lv"] * (xv - pv) - g["Lp"] * (x - p)
+        v, acc = control_law(x, xv, p, pv, fhat, x0, impedance=impedance, Hd=g["Hd"],
+                             Cd=g["Cd"], Kd=g["Kd"], Kd_ref=g["Kd_ref"], Lp=g["Lp"],
+                             Lv=g["Lv"])
         return g["mhat"] * v - fhat, acc
 
     if a0.plant == "zoh":  # exact ZOH of the plant over h, batched

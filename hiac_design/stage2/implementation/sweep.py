@@ -64,10 +64,24 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
         Show a progress bar and the up-front estimate of time and memory (default: for
         sweeps above 10⁵ points per axis).
 
+    Returns
+    -------
+    SweepResult
+        ρ, the margin, the verdict and stable over the swept dimensions (an xarray Dataset).
+
     Notes
     -----
     The estimate (``estimate_seconds``, ``estimate_bytes`` in the attributes) is made before
     any work; a sweep whose tables would exceed :data:`MEMORY_LIMIT` is refused with it.
+
+    Examples
+    --------
+    >>> from hiac_design import default_config, resolve
+    >>> axis = resolve(default_config()).axes[0]
+    >>> from hiac_design import sweep_implementation
+    >>> res = sweep_implementation(axis, grids={'alpha': [0.0, 0.5, 1.0]})
+    >>> res.dataset['stable'].values.tolist()
+    [True, True, False]
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     if not axes:

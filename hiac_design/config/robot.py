@@ -1,20 +1,21 @@
 """The ``[robot]`` section of a configuration: which robot is in the loop, and its parameters.
 
 ``kind = "two-link"``: the arm of Section 4 (Table I defaults for every key left out).
-``kind = "urdf"``: a robot from a URDF description through Pinocchio (:mod:`.urdf`):
-``model`` (a packaged robot: "panda") or ``path``, ``frame`` (default: the packaged robot's
-end-effector point, for the Panda the tool-centre point between the fingertips,
-``panda_hand_tcp``), ``q0`` or ``position`` (the frame's position, by inverse kinematics from
-the ready pose; default: the ready pose), ``axis`` (default "z"), ``task``, ``mass_scale`` of
-the estimated model (0.95) or ``estimated_path`` (a second URDF), and the joint friction
-(default: the URDF's damping, no Coulomb friction).
+``kind = "urdf"``: a robot from a URDF description through Pinocchio
+(:mod:`hiac_design.robots.urdf`): ``model`` (a packaged robot: "panda") or ``path``,
+``frame`` (default: the packaged robot's end-effector point, for the Panda the tool-centre
+point between the fingertips, ``panda_hand_tcp``), ``q0`` or ``position`` (the frame's
+position, by inverse kinematics from the ready pose; default: the ready pose), ``axis``
+(default "z"), ``task``, ``mass_scale`` of the estimated model (0.95) or ``estimated_path``
+(a second URDF), and the joint friction (default: the URDF's damping, no Coulomb friction).
 
 Any robot: ``gravity`` — what the torque interface compensates gravity with: "estimated" (the
 controller's model, as the paper's simulation; the arm's default) or "exact" (the robot's own
 model, as Franka's torque interface; the URDF default); ``poses`` — where the per-axis model is
 taken along the task: a list of positions of the frame, or ``{ from, to, points }`` (default:
 the start pose and the poses the ideal trajectory of the configured reference visits);
-``engine`` — the plant: "native" (the default), "mujoco" (:mod:`.mujoco_engine`) or "both"
+``engine`` — the plant: "native" (the default), "mujoco"
+(:mod:`hiac_design.robots.mujoco_engine`) or "both"
 (the sign-off's approach runs on each and compares them; every other run is native);
 ``approach = { distance, speed }`` — with ``[environment] contact = "unilateral"``, every run
 starts ``distance`` m before the surface moving toward it at ``speed`` m/s.
@@ -31,7 +32,7 @@ import numpy as np
 
 from .._validate import as_count, as_scalar, as_vector
 from ..exceptions import ParameterError
-from ..params import _Section
+from .schema import Section
 
 __all__ = ["KINDS", "RobotSettings"]
 
@@ -66,8 +67,36 @@ def _check_urdf(path: str, key: str) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class RobotSettings(_Section):
-    """``[robot]``: see the module notes. ``None`` means "the robot's default"."""
+class RobotSettings(Section):
+    """``[robot]``: see the module notes. ``None`` means "the robot's default".
+
+    Parameters
+    ----------
+    kind : "two-link" (the arm of Section 4) or "urdf".
+    link_masses : the arm's link masses (kg; Table I when None).
+    estimated_link_masses : the controller's estimates of them.
+    link_lengths : the arm's link lengths (m).
+    joint_viscous_friction : N·m·s/rad per joint (a URDF: its damping when None).
+    joint_coulomb_friction : N·m per joint (None: none).
+    start : the arm's start point (m; (−0.9, 0.5) when None).
+    noise_std : the force sensor's noise σ (N).
+    seed : the noise's seed.
+    axis : the task axis the environment acts along ("X" for the arm, "z" for a URDF by default).
+    model : a packaged robot ("panda").
+    path : or a URDF file.
+    frame : the end-effector frame (default: the packaged robot's).
+    q0 : the start configuration (rad).
+    task : "position" or "pose".
+    position : or the frame's start position (m), by inverse kinematics.
+    mass_scale : the estimated model's mass scale (0.95 when None).
+    estimated_path : or a second URDF as the estimated model.
+    gravity : what the torque interface compensates gravity with: "estimated" or "exact".
+    poses : where the per-axis model is taken: a tuple of positions, or {"from", "to", "points"}.
+    engine : the plant: "native", "mujoco" or "both" (None: native).
+    approach : {"distance", "speed"} of an approach onto a unilateral contact (m, m/s).
+    torque_limits : the arm's torque limits (N·m per joint).
+    velocity_limits : the arm's velocity limits (rad/s per joint).
+    """
 
     section: ClassVar[str] = "robot"
     kind: str = "two-link"
@@ -206,73 +235,6 @@ class RobotSettings(_Section):
             a, b = np.asarray(self.poses["from"]), np.asarray(self.poses["to"])
             return a + t * (b - a)
         return np.asarray(self.poses, dtype=float)
-
-    def build(self):
-        """The robot object: a :class:`~.two_link.TwoLinkArm` or a :class:`~.urdf.UrdfRobot`."""
-        if self.kind == "urdf":
-            from .urdf import UrdfRobot
-
-            kw = {"task": self.task, "joint_coulomb_friction": self.joint_coulomb_friction or 0.0,
-                  "joint_viscous_friction": self.joint_viscous_friction,
-                  "estimated_path": self.estimated_path}
-            if self.mass_scale is not None:
-                kw["mass_scale"] = self.mass_scale
-            if self.frame is not None:
-                kw["frame"] = self.frame
-            if self.model is not None:
-                return UrdfRobot.packaged(self.model, **kw)
-            if self.frame is None:
-                raise ParameterError("names the end-effector frame of the URDF; give it",
-                                     parameter=self.key("frame"))
-            return UrdfRobot(path=self.path, **kw)
-        from .two_link import TwoLinkArm
-
-        kw = {n: getattr(self, n) for n in ("link_masses", "estimated_link_masses",
-                                           "link_lengths", "joint_viscous_friction",
-                                           "joint_coulomb_friction", "torque_limits",
-                                           "velocity_limits")
-              if getattr(self, n) is not None}
-        return TwoLinkArm(**kw)
-
-    def configuration(self, robot) -> np.ndarray:
-        """q0: the start point (the frame's ``position``) by inverse kinematics on the branch
-        of ``q0`` when both are given, else the configured joint angles, else (URDF) the
-        packaged robot's ready pose."""
-        if self.kind == "urdf" and self.position is not None:
-            seed = None if self.q0 is None else self._q0(robot)
-            return robot.inverse_kinematics(self.position, q_start=seed)
-        if self.q0 is not None:
-            return self._q0(robot)
-        if self.kind == "urdf":
-            if robot.q_ready is None:
-                raise ParameterError("give q0 or position for this URDF",
-                                     parameter=self.key("q0"))
-            return np.asarray(robot.q_ready, dtype=float)
-        return robot.inverse_kinematics(self.start)
-
-    def _q0(self, robot) -> np.ndarray:
-        q = np.asarray(self.q0, dtype=float)
-        if q.shape != (robot.dof,):
-            raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
-                                 parameter=self.key("q0"))
-        limits = getattr(robot, "joint_limits", None)  # a URDF's (the arm has none)
-        if callable(limits):
-            limits = limits()
-        if limits is not None:
-            lo, hi = (np.asarray(v, dtype=float) for v in limits)
-            out = np.flatnonzero((q < lo) | (q > hi))
-            if out.size:
-                i = int(out[0])
-                raise ParameterError(f"q0[{i}] = {q[i]:g} rad is beyond the joint's limits "
-                                     f"[{lo[i]:g}, {hi[i]:g}]", parameter=self.key("q0"))
-        return q
-
-    def axis_index(self, robot) -> int:
-        """The index of the task axis among the robot's task axes."""
-        if self.task_axis not in robot.task_axes:
-            raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got "
-                                 f"{self.task_axis!r}", parameter=self.key("axis"))
-        return robot.task_axes.index(self.task_axis)
 
     @property
     def task_axis(self) -> str:

@@ -1,6 +1,7 @@
 """TOML configuration (docs/reference/configuration.md): load, validate, write, hash.
 
-Sections map one-to-one to the parameter objects of :mod:`hiac_design.params`. Unknown
+Sections map one-to-one to the method's parameter objects (:mod:`hiac_design.params`) and the
+configuration's own settings (:mod:`.sections`, :mod:`.signoff`, :mod:`.robot`). Unknown
 sections and keys are errors that give the key's dotted name. A section that is left out is
 taken from the embedded default (the paper's Section 4 simulation), and so is a key left out
 of a section, with one exception: ``[target]`` is optional, and without it the target is the
@@ -19,30 +20,20 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from ._validate import as_matrix, samples_per
-from .exceptions import ConfigError, ParameterError, ShapeError
-from .params import (
-    Adaptation,
-    Cost,
-    DutyMapSettings,
-    Environment,
-    Exploration,
-    Implementation,
-    InnerLoop,
-    LogSettings,
-    Reference,
-    Switching,
-    Target,
-)
-from .params_signoff import Signoff
-from .robots.settings import RobotSettings
+from .._validate import as_matrix, samples_per
+from ..exceptions import ConfigError, ParameterError, ShapeError
+from ..params import Adaptation, Environment, Exploration, InnerLoop, Reference, Target
+from . import schema
+from .robot import RobotSettings
+from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
+from .signoff import Signoff
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Config", "default_config", "load_config", "parse_config"]
+__all__ = ["Config", "config_from_dict", "default_config", "load_config", "parse_config"]
 
 _SECTIONS: dict[str, type] = {
     "environment": Environment,
@@ -65,6 +56,21 @@ class Config:
     """A complete, validated HIAC configuration.
 
     ``target`` is ``None`` when the LQR-optimal target (27) is to be used.
+
+    Parameters
+    ----------
+    environment : [environment].
+    adaptation : [adaptation].
+    target : [target], or None for the LQR-optimal target (27).
+    inner_loop : [inner_loop].
+    switching : [switching].
+    implementation : [implementation].
+    reference : [reference].
+    cost : [cost].
+    duty_map : [duty_map].
+    signoff : [signoff].
+    robot : [robot], or None: no robot in the loop.
+    log : [log]: the topics of a ROS 2 bag, or None.
     """
 
     environment: Environment
@@ -77,7 +83,7 @@ class Config:
     cost: Cost
     duty_map: DutyMapSettings
     signoff: Signoff
-    robot: Any = None  # RobotSettings or None (no robot in the loop)
+    robot: RobotSettings | None = None  # None: no robot in the loop
     log: LogSettings | None = None  # the topics of a ROS 2 bag (None: no [log] section)
 
     def __post_init__(self) -> None:
@@ -115,7 +121,7 @@ class Config:
         for f in fields(self):
             sec = getattr(self, f.name)
             if sec is not None:
-                out[f.name] = sec.to_dict()
+                out[f.name] = schema.to_dict(sec)
         return out
 
     def to_toml(self) -> str:
@@ -152,7 +158,7 @@ def _build_section(name: str, data: Any) -> Any:
             if key not in allowed:
                 raise ConfigError("is not a known key; use start, stop, points",
                                   parameter=f"duty_map.desired_stiffness.{key}")
-        return cls(**ds)
+        return schema.build(cls, ds, key=name)
     allowed = {("box" if f.name == "box_source" else f.name) for f in fields(cls)}
     for key in data:
         if key not in allowed:
@@ -169,14 +175,14 @@ def _build_section(name: str, data: Any) -> Any:
                 raise ConfigError("is not a known key; use amplitudes, frequencies",
                                   parameter=f"adaptation.exploration.{key}")
         try:
-            data["exploration"] = Exploration(**ex)
+            data["exploration"] = schema.build(Exploration, ex, key="adaptation.exploration")
         except TypeError as exc:
             raise ConfigError("needs both amplitudes and frequencies",
                               parameter="adaptation.exploration") from exc
     if name == "signoff" and "box" in data:  # the TOML key of Signoff.box_source
         data["box_source"] = data.pop("box")
     try:
-        return cls(**data)
+        return schema.build(cls, data, key=name)
     except TypeError as exc:
         missing = [f.name for f in fields(cls) if f.name not in data]
         raise ConfigError(f"is missing key(s): {', '.join(missing)}", parameter=name) from exc
@@ -191,7 +197,7 @@ def _default_dict() -> dict[str, Any]:
 # a multiple of the identity extends to s·I_n, the 1-DOF adaptation experiment (K0, the
 # exploration signal) is left out (Algorithm 1 is then not run), and a default that has no
 # n-DOF meaning (the n x p reference maps) is left unset (None): it must be given, but only
-# for the commands that use it (params._Section.required names it then).
+# for the commands that use it (the engine that needs it names it then).
 _SQUARE_KEYS = {"environment": ("inertia", "damping", "stiffness"),
                 "adaptation": ("virtual_inertia", "Q1", "Q2", "R"),
                 "inner_loop": ("Lp", "Lv")}
@@ -243,6 +249,17 @@ def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Con
     for an n-DOF configuration the default is made n-DOF first (multiples of the identity
     extend, the 1-DOF adaptation experiment is left out, the n x p reference maps must be
     given), so no 1-DOF value leaks into it.
+
+    Parameters
+    ----------
+    data : a parsed TOML mapping (section → table).
+    fill_defaults : fill what is left out from the embedded default (False: everything must be
+        given).
+
+    Returns
+    -------
+    Config
+        The validated configuration.
     """
     for name in data:
         if name not in _SECTIONS:
@@ -266,7 +283,17 @@ def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Con
 
 
 def parse_config(text: str) -> Config:
-    """Parse and validate TOML text."""
+    """Parse and validate TOML text.
+
+    Parameters
+    ----------
+    text : TOML text.
+
+    Returns
+    -------
+    Config
+        The validated configuration (sections left out: the embedded default).
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -275,7 +302,17 @@ def parse_config(text: str) -> Config:
 
 
 def load_config(path: str | Path | None = None) -> Config:
-    """Load a TOML file; ``None`` gives the embedded default."""
+    """Load a TOML file; ``None`` gives the embedded default.
+
+    Parameters
+    ----------
+    path : a TOML file (None: the embedded default).
+
+    Returns
+    -------
+    Config
+        The validated configuration; every error names the dotted key.
+    """
     if path is None:
         return default_config()
     p = Path(path)
@@ -291,5 +328,11 @@ def load_config(path: str | Path | None = None) -> Config:
 
 
 def default_config() -> Config:
-    """The embedded default: the paper's Section 4 simulation (medium environment)."""
+    """The embedded default: the paper's Section 4 simulation (medium environment).
+
+    Returns
+    -------
+    Config
+        The paper's Section 4 simulation, medium environment (examples/default.toml).
+    """
     return config_from_dict(_default_dict(), fill_defaults=False)

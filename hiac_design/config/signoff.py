@@ -1,7 +1,7 @@
 """The ``[signoff]`` section: the stiffness range and the uncertainty box a sign-off covers.
 
-A parameter object like those of :mod:`hiac_design.params` (frozen, validated on
-construction, errors naming the dotted key).
+A settings object of the configuration (frozen, validated on construction, errors naming
+the dotted key).
 """
 
 from __future__ import annotations
@@ -11,9 +11,17 @@ from typing import ClassVar
 
 import numpy as np
 
-from ._validate import as_scalar, as_vector
-from .exceptions import ParameterError
-from .params import FORCE_SAMPLING, _Section, _set
+from .._validate import as_scalar, as_vector
+from ..exceptions import ParameterError
+from ..params import CONVENTIONS
+from .schema import Section
+
+_SAMPLING = CONVENTIONS["force_sampling"]
+
+
+def _set(obj: object, name: str, value: object) -> None:
+    object.__setattr__(obj, name, value)  # a frozen dataclass normalising its own fields
+
 
 __all__ = ["BOX_SOURCES", "Signoff"]
 
@@ -28,10 +36,27 @@ BOX_SOURCES = ("given", "default", "robot", "none")
 
 
 @dataclass(frozen=True, eq=False)
-class Signoff(_Section):
+class Signoff(Section):
     """What the gains must be certified for: the environment stiffness range [k_min, k_max]
     and, optionally, an uncertainty box of the implementation model (each [min, max]; the
-    force-sampling conventions as a list). ``None``: that quantity is not uncertain."""
+    force-sampling conventions as a list). ``None``: that quantity is not uncertain.
+
+    Parameters
+    ----------
+    environment_stiffness : [k_min, k_max] (N/m).
+    force_delay_samples : [min, max] of the delay in samples.
+    inertia_estimate_ratio : [min, max] of m̂/m.
+    robot_inertia : [min, max] of m (kg).
+    viscous_friction : [min, max] of b (N s/m).
+    environment_inertia : [min, max] of H_m (kg).
+    environment_damping : [min, max] of C_m (N s/m).
+    force_sampling : the force-sampling conventions to cover.
+    disturbance_force : [min, max] of an uncompensated force (N).
+    box_source : where the box comes from besides the keys given: "given", "default", "robot" or
+        "none" (the TOML key is box).
+    min_decay_rate : the slowest decay −ln ρ/δ accepted (s⁻¹), or None.
+    passivity : also ask the port to be passive (stable with every passive environment).
+    """
 
     section: ClassVar[str] = "signoff"
     environment_stiffness: tuple[float, float] = (20.0, 1000.0)
@@ -82,8 +107,8 @@ class Signoff(_Section):
         if self.force_sampling is not None:
             key = self.key("force_sampling")
             fs = self.force_sampling
-            if isinstance(fs, str) or not len(fs) or any(f not in FORCE_SAMPLING for f in fs):
-                raise ParameterError(f"must be a non-empty list of {', '.join(FORCE_SAMPLING)}",
+            if isinstance(fs, str) or not len(fs) or any(f not in _SAMPLING for f in fs):
+                raise ParameterError(f"must be a non-empty list of {', '.join(_SAMPLING)}",
                                      parameter=key)
             _set(self, "force_sampling", tuple(dict.fromkeys(fs)))
 

@@ -1,0 +1,222 @@
+"""The configuration's own sections: the switching, the implementation model's settings per
+axis, the cost's horizon, the duty-cycle map's grid, a bag's topics.
+
+No engine takes these: :func:`hiac_design.design.resolve` translates them into what the
+engines take (the per-axis models, the grids). Errors name the dotted key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .._validate import as_count, as_scalar
+from ..exceptions import ParameterError
+from ..params import CONVENTIONS, check_conventions
+from .schema import Section
+
+__all__ = ["Cost", "DutyMapSettings", "Implementation", "LogSettings", "Switching"]
+
+
+def _set(obj: object, name: str, value: object) -> None:
+    object.__setattr__(obj, name, value)  # a frozen dataclass normalising its own fields
+
+
+@dataclass(frozen=True, eq=False)
+class Switching(Section):
+    """Switching period δ and duty cycle α of (35); α may be ``"optimal"`` (from the map).
+
+    Parameters
+    ----------
+    period : the switching period δ (s).
+    duty_cycle : α ∈ [0, 1], or "optimal" (α* of the duty-cycle map).
+    """
+
+    section: ClassVar[str] = "switching"
+    period: float = 0.02
+    duty_cycle: float | str = 0.5
+
+    def __post_init__(self) -> None:
+        _set(self, "period",
+             as_scalar(self.period, name=self.key("period"), low=0.0, low_open=True))
+        if isinstance(self.duty_cycle, str):
+            if self.duty_cycle != "optimal":
+                raise ParameterError(
+                    f"must be a number in [0, 1] or \"optimal\", got {self.duty_cycle!r}",
+                    parameter=self.key("duty_cycle"))
+        else:
+            _set(self, "duty_cycle",
+                 as_scalar(self.duty_cycle, name=self.key("duty_cycle"), low=0.0, high=1.0))
+
+
+@dataclass(frozen=True, eq=False)
+class Implementation(Section):
+    """The sampled-data implementation model (docs/models.md), per axis.
+
+    Parameters
+    ----------
+    sample_time : t_s (s).
+    force_delay_samples : d, the force's delay in samples.
+    robot_inertia : m along the axis (kg).
+    inertia_estimate : m̂, the controller's estimate of it.
+    viscous_friction : b (N s/m), any sign (a redundant robot's friction projected on one axis).
+    coulomb_friction : f_c (N), the nonlinear loop's only.
+    force_noise_std : σ_F (N), the nonlinear loop's only.
+    desired_integrator : "semi-implicit-euler" or "explicit-euler".
+    x_init : the initial position (m).
+    plant : "zoh", "semi-implicit-euler" or "rk4".
+    force_sampling : "before-command" or "after-command".
+    controller_substeps : M: the controller runs every t_s / M.
+    disturbance_force : a force on the axis the controller does not compensate (N; a robot's gravity
+        error).
+    force_filter : the force filter's coefficient a ∈ (0, 1] (None: no filter).
+    force_filter_cutoff : or its cutoff (Hz), as libfranka's first-order low-pass.
+    """
+
+    section: ClassVar[str] = "implementation"
+    sample_time: float = 1e-3
+    force_delay_samples: int = 6
+    robot_inertia: float = 1.0
+    inertia_estimate: float = 0.95
+    viscous_friction: float = 0.4
+    coulomb_friction: float = 0.1
+    force_noise_std: float = 0.1
+    desired_integrator: str = "semi-implicit-euler"
+    x_init: float = 0.0
+    plant: str = "zoh"
+    force_sampling: str = "before-command"
+    controller_substeps: int = 1
+    disturbance_force: float = 0.0   # N on the axis, not compensated (a robot's gravity error)
+    # the force filter y_k = a F_k + (1 − a) y_k−1: its coefficient a, or its cutoff in Hz
+    force_filter: float | None = None
+    force_filter_cutoff: float | None = None
+
+    def __post_init__(self) -> None:
+        k = self.key
+        if self.force_filter is not None and self.force_filter_cutoff is not None:
+            raise ParameterError("give force_filter (the coefficient a) or force_filter_cutoff "
+                                 "(Hz), not both", parameter=k("force_filter_cutoff"))
+        if self.force_filter is not None:
+            _set(self, "force_filter", as_scalar(self.force_filter, name=k("force_filter"),
+                                                 low=0.0, low_open=True, high=1.0))
+        if self.force_filter_cutoff is not None:
+            _set(self, "force_filter_cutoff", as_scalar(
+                self.force_filter_cutoff, name=k("force_filter_cutoff"), low=0.0, low_open=True))
+        _set(self, "disturbance_force", as_scalar(self.disturbance_force,
+                                                  name=k("disturbance_force")))
+        _set(self, "sample_time",
+             as_scalar(self.sample_time, name=k("sample_time"), low=0.0, low_open=True))
+        _set(self, "force_delay_samples",
+             as_count(self.force_delay_samples, name=k("force_delay_samples"), low=0))
+        _set(self, "robot_inertia",
+             as_scalar(self.robot_inertia, name=k("robot_inertia"), low=0.0, low_open=True))
+        _set(self, "inertia_estimate",
+             as_scalar(self.inertia_estimate, name=k("inertia_estimate"), low=0.0,
+                       low_open=True))
+        # b: any sign (a redundant robot's friction projected on one axis; docs/models.md 4)
+        _set(self, "viscous_friction", as_scalar(self.viscous_friction, name=k("viscous_friction")))
+        for name in ("coulomb_friction", "force_noise_std"):
+            _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0))
+        _set(self, "x_init", as_scalar(self.x_init, name=k("x_init")))
+        _set(self, "controller_substeps",
+             as_count(self.controller_substeps, name=k("controller_substeps"), low=1))
+        check_conventions(
+            {"force_sampling": self.force_sampling, "plant": self.plant,
+             "desired_integrator": self.desired_integrator},
+            force_delay_samples=self.force_delay_samples,
+            names={c: k(c) for c in CONVENTIONS})
+
+    @property
+    def filter_coefficient(self) -> float:
+        """The force filter's a: ``force_filter``, or t_s / (t_s + 1/(2π f_c)) from
+        ``force_filter_cutoff`` (libfranka's first-order low-pass); 1 (no filter) by default."""
+        if self.force_filter_cutoff is not None:
+            ts = self.sample_time
+            return ts / (ts + 1.0 / (2.0 * np.pi * self.force_filter_cutoff))
+        return 1.0 if self.force_filter is None else float(self.force_filter)
+
+    @property
+    def conventions(self) -> dict[str, object]:
+        """The conventions every implementation-model number depends on (echoed in outputs)."""
+        return {"force_sampling": self.force_sampling,
+                "controller_substeps": self.controller_substeps, "plant": self.plant,
+                "desired_integrator": self.desired_integrator,
+                "force_filter": self.filter_coefficient}
+
+
+@dataclass(frozen=True, eq=False)
+class Cost(Section):
+    """Horizon t_f − t_u of the implementation cost (60).
+
+    Parameters
+    ----------
+    horizon : t_f − t_u of (60), s.
+    """
+
+    section: ClassVar[str] = "cost"
+    horizon: float = 2.0
+
+    def __post_init__(self) -> None:
+        _set(self, "horizon",
+             as_scalar(self.horizon, name=self.key("horizon"), low=0.0, low_open=True))
+
+
+@dataclass(frozen=True, eq=False)
+class DutyMapSettings(Section):
+    """Grid of desired stiffness k_d* for the duty-cycle map (Section 3.5).
+
+    Parameters
+    ----------
+    start, stop : the range of k_d* (N/m).
+    points : the number of grid points.
+    """
+
+    section: ClassVar[str] = "duty_map"
+    start: float = 10.0
+    stop: float = 170.0
+    points: int = 161
+
+    def __post_init__(self) -> None:
+        k = "duty_map.desired_stiffness"
+        _set(self, "start", as_scalar(self.start, name=f"{k}.start", low=0.0, low_open=True))
+        _set(self, "stop", as_scalar(self.stop, name=f"{k}.stop", low=self.start))
+        _set(self, "points", as_count(self.points, name=f"{k}.points", low=1))
+
+    @property
+    def desired_stiffness(self) -> np.ndarray:
+        return np.linspace(self.start, self.stop, self.points)
+
+    def to_dict(self) -> dict[str, object]:
+        return {"desired_stiffness": {"start": self.start, "stop": self.stop,
+                                      "points": self.points}}
+
+
+@dataclass(frozen=True, eq=False)
+class LogSettings(Section):
+    """``[log]``: the topics of a ROS 2 bag that ``--samples`` reads (docs/logs.md).
+
+    ``joint_states`` (sensor_msgs/JointState: x, ẋ on the task axis by the robot's forward
+    kinematics and Jacobian), ``wrench`` (geometry_msgs/WrenchStamped: the force on the task
+    axis) and ``command`` (stage 1's input u: a geometry_msgs/WrenchStamped task wrench, or
+    joint efforts as std_msgs/Float64MultiArray or a JointState's effort, mapped through
+    J⁻ᵀ); without ``command``, u comes from the wrench by (18), u = F_e − H_d ẍ.
+    """
+
+    section: ClassVar[str] = "log"
+    joint_states: str = "/joint_states"
+    wrench: str | None = None
+    command: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("joint_states", "wrench", "command"):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            if not isinstance(v, str) or not v.startswith("/") or any(c.isspace() for c in v):
+                raise ParameterError(f"must be a ROS 2 topic name such as \"/joint_states\", "
+                                     f"got {v!r}", parameter=self.key(name))
+        if self.wrench is None and self.command is None:
+            raise ParameterError("give the command topic (stage 1's u) or the wrench topic "
+                                 "(u by (18))", parameter=self.key("command"))
