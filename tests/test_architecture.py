@@ -127,7 +127,7 @@ def test_the_configuration_imports_no_engine():
     for m in config:
         bad = {t for t in _imports(MODULES[m])
                if _in(t, [*ENGINES, "hiac_design.design", "hiac_design.signoff",
-                          "hiac_design.cli"]) or t.startswith("hiac_design._cli")}
+                          "hiac_design.cli"])}
         assert not bad, f"{m} imports {bad}"
 
 

@@ -282,6 +282,15 @@ class ImpedanceAdaptation:
     transition_hurwitz: bool     # A − B K'(t) Hurwitz along the whole transition (17)
     data: AdpData
 
+    def to_dict(self) -> dict[str, object]:
+        """The learned K beside K*, the iterates, the rank, the target and the checks."""
+        r = self.result
+        return {"K": r.K, "K_lqr": self.K_lqr, "relative_error": self.relative_error,
+                "iterations": list(r.iterations), "rank": r.rank,
+                "target": self.target.to_dict(), "kleinman_error": self.kleinman_error,
+                "transition_hurwitz": self.transition_hurwitz,
+                "theta_condition": r.theta_condition}
+
     def plot_convergence(self, ax=None):
         """‖K_k − K*‖ per iteration (like Fig. 16 of the paper), log scale."""
         import matplotlib.pyplot as plt

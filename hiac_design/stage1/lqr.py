@@ -134,6 +134,15 @@ class LqrResult:
     def Y(self) -> np.ndarray:
         return self.are.Y
 
+    def to_dict(self) -> dict[str, object]:
+        """K, Y, the target (27) and the ARE's residuals, steps, cross-check and poles."""
+        are = self.are
+        return {"K": self.K, "Y": self.Y, "target": self.target.to_dict(),
+                "are_residual": are.residual, "are_relative_residual": are.relative_residual,
+                "newton_steps": are.newton_steps, "crosscheck_error": are.crosscheck_error,
+                "crosscheck_method": are.crosscheck_method,
+                "closed_loop_poles": are.closed_loop_poles}
+
 
 def are_residual(A, B, Q, R, Y) -> tuple[float, float]:
     """Absolute and relative Frobenius residual of the ARE (11) at Y."""

@@ -199,6 +199,13 @@ class DutyMap:
     def spectral_radius(self) -> np.ndarray:
         return self.evaluation.spectral_radius  # cached there
 
+    def to_dict(self) -> dict[str, object]:
+        """The grids, J2 (NaN where unstable), α* per k_d* and ρ."""
+        return {"desired_stiffness": self.desired_stiffness,
+                "environment_stiffness": self.environment_stiffness, "alpha": self.alpha,
+                "J2": self.J2, "alpha_opt": self.alpha_opt,
+                "spectral_radius": self.spectral_radius}
+
     def alpha_for(self, desired_stiffness: float) -> float:
         """α* at the grid point nearest to a desired stiffness."""
         i = int(np.argmin(np.abs(self.desired_stiffness - desired_stiffness)))

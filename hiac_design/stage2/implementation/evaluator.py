@@ -344,6 +344,13 @@ class CostResult:
     def stable(self) -> bool:
         return self.verdict is Verdict.STABLE
 
+    def to_dict(self) -> dict[str, object]:
+        """α (snapped and as asked), J2, ρ, the verdict's name, stable, and per axis."""
+        return {"alpha": self.alpha, "alpha_requested": self.alpha_requested, "J2": self.J2,
+                "spectral_radius": self.spectral_radius, "verdict": self.verdict.name.lower(),
+                "stable": self.stable, "J2_per_axis": self.J2_per_axis,
+                "spectral_radius_per_axis": self.spectral_radius_per_axis}
+
 
 def evaluate(axes: AxisModel | Sequence[AxisModel], alpha: float, *, horizon: float,
              tol: float = DEFAULT_TOL) -> CostResult:

@@ -1,28 +1,24 @@
-"""Command line: ``hiac-design <command> [CONFIG] [--json]`` (docs/reference/cli.md).
-
-Exit codes: 0 success; 1 a sign-off check failed or a result is not usable (unstable,
-diverged, not converged); 2 invalid input (one line on stderr that names the key or flag and
-the fix, no traceback); 3 an internal error (one line; the traceback with ``--debug``).
-"""
+"""The commands of the command line that are not the robots' or the control stack's: ``lqr``,
+``stiffness``, ``signoff``, ``region``, ``cost``, ``duty-map``, ``simulate``, ``adp``,
+``certify``, ``tune``. Each takes the parsed arguments and the configuration and returns its
+exit code (docs/reference/cli.md)."""
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from ._cli_args import build_parser, parse_interval, parse_range
-from ._cli_common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, EXIT_OK, _design, _emit, _fmt
-from ._cli_stack import cmd_export, cmd_passivity
-from .config import Config, load_config
-from .design import blame
-from .exceptions import HiacError, ParameterError, SolverError
+from ..config import Config
+from ..exceptions import HiacError, ParameterError
+from .arguments import parse_interval, parse_range
+from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
+from .robot import adapt_robot, cmd_simulate_robot
 
-__all__ = ["main"]
+__all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
+           "cmd_signoff", "cmd_simulate", "cmd_stiffness", "cmd_tune"]
 
 # Files a sign-off report writes besides its figures (checked before any work).
 REPORT_FILES = ("report.json", "report.html", "gains.json", "gains.yaml", "config.toml",
@@ -32,17 +28,11 @@ REPORT_FILES = ("report.json", "report.html", "gains.json", "gains.yaml", "confi
 # --- commands -------------------------------------------------------------------------------
 
 def cmd_lqr(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage1.lqr import lqr_target
+    from ..stage1.lqr import lqr_target
 
     res = lqr_target(cfg.environment, cfg.adaptation)  # no design needed: stage 1 only
     t = res.target
-    payload = {
-        "K": res.K, "Y": res.Y, "target": t.to_dict(),
-        "are_residual": res.are.residual, "are_relative_residual": res.are.relative_residual,
-        "newton_steps": res.are.newton_steps, "crosscheck_error": res.are.crosscheck_error,
-        "crosscheck_method": res.are.crosscheck_method,
-        "closed_loop_poles": res.are.closed_loop_poles,
-    }
+    payload = res.to_dict()
     text = (f"LQR-optimal target impedance (27)\n  K = {_fmt(res.K)}\n"
             f"  H_d = {_fmt(t.inertia)}\n  C_d = {_fmt(t.damping)}\n  K_d = {_fmt(t.stiffness)}\n"
             f"  K'_d = K3 (VᵀV)⁻¹Vᵀ = {_fmt(t.reference_stiffness)}   "
@@ -53,7 +43,7 @@ def cmd_lqr(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage1.stiffness import desired_stiffness, environment_stiffness
+    from ..stage1.stiffness import desired_stiffness, environment_stiffness
 
     if cfg.n != 1 and (args.Q2 is None or args.R is None):
         raise ParameterError("the scalar formula (61) is 1-DOF; give --Q2 and --R",
@@ -85,9 +75,9 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
-    from ._outputs import check_folder, report_lock
-    from .signoff import run_signoff
-    from .signoff.export import check_node_name
+    from .._outputs import check_folder, report_lock
+    from ..signoff import run_signoff
+    from ..signoff.export import check_node_name
 
     check_folder(args.output, flag="--output", files=REPORT_FILES)
     check_node_name(args.ros_node)  # before the work, not after it
@@ -111,7 +101,7 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
-    from ._outputs import check_file
+    from .._outputs import check_file
 
     for flag, path in (("--netcdf", args.netcdf), ("--plot", args.plot)):
         if path:
@@ -123,16 +113,16 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
              else parse_range(args.delta, name="--delta"))
     if args.model == "implementation":
         delta = design.snap_delta(delta)
-    from ._validate import check_work
+    from .._validate import check_work
 
     check_work(nbytes=24.0 * alpha.size * delta.size, seconds=3e-6 * alpha.size * delta.size,
                what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
     if args.model == "implementation":
-        from .stage2.implementation import sweep_implementation
+        from ..stage2.implementation import sweep_implementation
 
         res = sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
     else:
-        from .stage2.regions import sweep_nominal
+        from ..stage2.regions import sweep_nominal
 
         res = sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
                             grids={"alpha": alpha, "delta": delta})
@@ -166,18 +156,12 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.implementation import evaluate
+    from ..stage2.implementation import evaluate
 
     _check_alpha(args.alpha)
     design = _design(cfg, alpha=args.alpha)
     r = evaluate(design.axes, design.alpha, horizon=design.horizon)
-    payload = {"alpha": r.alpha, "alpha_requested": r.alpha_requested, "J2": r.J2,
-               "spectral_radius": r.spectral_radius, "verdict": r.verdict.name.lower(),
-               "stable": r.stable, **_alpha_choice_keys(design),
-               "conventions": design.conventions}
-    if design.n > 1:
-        payload |= {"J2_per_axis": r.J2_per_axis,
-                    "spectral_radius_per_axis": r.spectral_radius_per_axis}
+    payload = {**r.to_dict(), **_alpha_choice_keys(design), "conventions": design.conventions}
     snapped = "" if abs(r.alpha - r.alpha_requested) < 1e-12 else \
         f" (snapped from {r.alpha_requested:g})"
     J2 = "diverges (null)" if np.isnan(r.J2) else format(r.J2, ".6g")
@@ -198,10 +182,7 @@ def _alpha_choice_keys(design) -> dict[str, Any]:
 def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg)
     dm = design.duty_map()
-    payload = {"desired_stiffness": dm.desired_stiffness,  # NaN J2 (unstable) become null
-               "environment_stiffness": dm.environment_stiffness, "alpha": dm.alpha,
-               "J2": dm.J2, "alpha_opt": dm.alpha_opt, "spectral_radius": dm.spectral_radius,
-               "conventions": design.conventions}
+    payload = {**dm.to_dict(), "conventions": design.conventions}  # NaN J2 become null
     lines = [f"k_d* = {kd:8.3f}  k_e = {ke:9.3f}  α* = {a:.3g}" for kd, ke, a in
              zip(dm.desired_stiffness, dm.environment_stiffness, dm.alpha_opt, strict=True)]
     _emit(args, payload, "\n".join(lines))
@@ -209,14 +190,12 @@ def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.implementation import evaluate, simulate_loop
+    from ..stage2.implementation import evaluate, simulate_loop
 
     _check_alpha(args.alpha)
     if args.seed is not None and args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     if args.robot:
-        from ._cli_robot import cmd_simulate_robot
-
         return cmd_simulate_robot(args, cfg)
     for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf), ("--engine", args.engine),
                        ("--contact", args.contact), ("--approach", args.approach)):
@@ -245,7 +224,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def _learned(args: argparse.Namespace, cfg: Config):
-    from .signoff.log import learn_log
+    from ..signoff.log import learn_log
 
     return learn_log(cfg, args.samples)
 
@@ -264,11 +243,9 @@ def _log_payload(lg) -> dict[str, Any]:
 
 
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage1.adp import adapt_impedance
+    from ..stage1.adp import adapt_impedance
 
     if args.robot:
-        from ._cli_robot import adapt_robot
-
         return adapt_robot(args, cfg)
     if args.engine:  # the learning from a log or the linear model has no plant
         raise ParameterError("chooses the plant of a robot run: add --robot",
@@ -290,18 +267,13 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
         _emit(args, payload, text)
         return EXIT_OK if lg.trust.trustworthy else EXIT_FAILED
 
-    from .stage1.model import stage1_model
-    from .stage1.trust import assess
+    from ..stage1.model import stage1_model
+    from ..stage1.trust import assess
 
     res = adapt_impedance(cfg.environment, cfg.adaptation)
     trust = assess(res.data, res.result, cfg.adaptation,
                    stage1_model(cfg.environment, cfg.adaptation).Q, n=cfg.n)
-    payload = {"K": res.result.K, "K_lqr": res.K_lqr, "relative_error": res.relative_error,
-               "trust": trust.to_dict(),
-               "iterations": list(res.result.iterations), "rank": res.result.rank,
-               "target": res.target.to_dict(), "kleinman_error": res.kleinman_error,
-               "transition_hurwitz": res.transition_hurwitz,
-               "theta_condition": res.result.theta_condition}
+    payload = {**res.to_dict(), "trust": trust.to_dict()}
     text = (f"ADP (Algorithm 1): {len(res.result.iterations) - 1} iterations, rank "
             f"{res.result.rank}\n  K     = {_fmt(res.result.K)}\n  K_lqr = {_fmt(res.K_lqr)}\n"
             f"  ‖K − K*‖/‖K*‖ = {res.relative_error:.3e}; transition Hurwitz: "
@@ -311,7 +283,7 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.certify import certify_implementation, certify_nominal
+    from ..stage2.certify import certify_implementation, certify_nominal
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else None)
@@ -336,7 +308,7 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
-    from .stage2.tune import tune_inner_loop
+    from ..stage2.tune import tune_inner_loop
 
     k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
          if args.environment_stiffness else None)
@@ -351,7 +323,7 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
           "check_points": args.check_points, "coarse": args.coarse,
           "horizon": design.horizon, "progress": sys.stderr.isatty()}
     if args.periods:
-        from .stage2.tune import tune_with_period
+        from ..stage2.tune import tune_with_period
 
         try:
             periods = [float(v) for v in args.periods.split(",")]
@@ -377,70 +349,3 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
 def _check_alpha(alpha: float | None) -> None:
     if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
         raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
-
-
-Command = Callable[[argparse.Namespace, Config], int]
-_COMMANDS: dict[str, Command] = {"lqr": cmd_lqr, "stiffness": cmd_stiffness,
-                                 "signoff": cmd_signoff, "export": cmd_export,
-                                 "passivity": cmd_passivity,
-                                 "region": cmd_region,
-                                 "cost": cmd_cost, "duty-map": cmd_duty_map,
-                                 "simulate": cmd_simulate, "adp": cmd_adp,
-                                 "certify": cmd_certify, "tune": cmd_tune}
-
-
-def _robot_command(name: str) -> Command:
-    def run(args: argparse.Namespace, cfg: Config) -> int:
-        from . import _cli_robot
-
-        return getattr(_cli_robot, name)(args, cfg)
-
-    return run
-
-
-_COMMANDS |= {"axis": _robot_command("cmd_axis"), "validate": _robot_command("cmd_validate")}
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # usage errors (2) and --help (0) return instead of exiting
-        return int(exc.code or 0)
-    quiet = getattr(args, "quiet", False)
-    saved = os.environ.get("TQDM_DISABLE")
-    if quiet:  # every progress bar is tqdm's: one switch silences them all
-        os.environ["TQDM_DISABLE"] = "1"
-    try:
-        cfg = load_config(args.config)
-        return _COMMANDS[args.command](args, cfg)
-    except SolverError as exc:  # a result that does not exist: not usable, not bad input
-        sys.stderr.write(f"hiac-design {args.command}: result not usable: "
-                         f"{_one_line(blame(exc))}\n")
-        return EXIT_FAILED
-    except HiacError as exc:  # blamed on the configuration key an engine's argument came from
-        sys.stderr.write(f"hiac-design {args.command}: error: {_one_line(blame(exc))}\n")
-        return EXIT_INVALID
-    except Exception as exc:  # a bug: one line, the traceback only when asked for
-        if getattr(args, "debug", False):
-            import traceback
-
-            traceback.print_exc()
-        sys.stderr.write(f"hiac-design {args.command}: internal error: "
-                         f"{type(exc).__name__}: {_one_line(exc)} (rerun with --debug for the "
-                         "traceback, and please report it)\n")
-        return EXIT_INTERNAL
-    finally:
-        if quiet:
-            if saved is None:
-                os.environ.pop("TQDM_DISABLE", None)
-            else:
-                os.environ["TQDM_DISABLE"] = saved
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -8,10 +8,10 @@ from typing import NoReturn
 
 import numpy as np
 
-from ._cli_common import EXIT_INVALID
-from .exceptions import ParameterError
-from .grids import Grids
-from .params import CONTACTS
+from ..exceptions import ParameterError
+from ..grids import Grids
+from ..params import CONTACTS
+from .common import EXIT_INVALID
 
 ENGINES = ("native", "mujoco")  # a command's plant ("both" is the sign-off's, in [robot])
 
@@ -83,7 +83,7 @@ def _robot_run_flags(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hiac-design",
                      description="Design and verify hybrid impedance and admittance control.")
-    from . import __version__
+    from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"hiac-design {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

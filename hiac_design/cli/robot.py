@@ -8,9 +8,9 @@ import argparse
 
 import numpy as np
 
-from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
-from .config import Config
-from .exceptions import ParameterError
+from ..config import Config
+from ..exceptions import ParameterError
+from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 
 __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
 
@@ -18,8 +18,8 @@ __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "rob
 def robot_setup(args: argparse.Namespace, cfg: Config):
     """The robot of [robot] (the arm of Table I without one; ``--robot`` of another kind
     takes that kind's defaults), built once."""
-    from .config import RobotSettings
-    from .robots.setup import RobotSetup
+    from ..config import RobotSettings
+    from ..robots.setup import RobotSetup
 
     settings = cfg.robot or RobotSettings()
     if getattr(args, "robot", None) and args.robot != settings.kind:
@@ -50,7 +50,7 @@ def _one_axis(design, what: str):
 
 def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Stage 2 on the robot of [robot] (or the arm of Table I) at the configured target."""
-    from ._outputs import check_file
+    from .._outputs import check_file
 
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
@@ -97,7 +97,7 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
-    from .robots.adaptation import exploration_time
+    from ..robots.adaptation import exploration_time
 
     setup = robot_setup(args, cfg)
     env, ad = cfg.environment, cfg.adaptation
@@ -137,7 +137,7 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     learning_failed = res is None and "diverged" not in r.reasons[0] and "rank" not in \
         r.reasons[0]
     if learning_failed or (res is not None and not trust.trustworthy):
-        from .robots.stage1_effects import effects_one_at_a_time, largest
+        from ..robots.stage1_effects import effects_one_at_a_time, largest
 
         effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon)
         worst = largest(effects)
@@ -159,8 +159,8 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     """The linear per-axis model against the robot; exit 1 where they disagree."""
     import numpy as np
 
-    from ._outputs import check_file
-    from .robots.validate import validate_linear_model
+    from .._outputs import check_file
+    from ..robots.validate import validate_linear_model
 
     if args.plot:
         check_file(args.plot, flag="--plot")
@@ -207,7 +207,7 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
-    from .robots.setup import RobotSetup
+    from ..robots.setup import RobotSetup
 
     setup = robot_setup(args, cfg)
     if args.axis:

@@ -7,8 +7,8 @@ import argparse
 import os
 import sys
 
-from ._cli_common import EXIT_FAILED, EXIT_OK, _design, _emit
-from .config import Config
+from ..config import Config
+from .common import EXIT_FAILED, EXIT_OK, _design, _emit
 
 __all__ = ["cmd_export", "cmd_passivity"]
 
@@ -18,17 +18,17 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     the gains are not signed off for that controller's loop)."""
     import tempfile
 
-    from ._outputs import check_file
-    from .signoff import run_signoff
-    from .signoff.controllers import KINDS, export_file, signed_off
-    from .signoff.export import check_node_name
+    from .._outputs import check_file
+    from ..signoff import run_signoff
+    from ..signoff.controllers import KINDS, export_file, signed_off
+    from ..signoff.export import check_node_name
 
     out = check_file(args.output, flag="--output")
     if args.ros_node is not None:
         check_node_name(args.ros_node)
     if args.samples is None:  # what the controller cannot carry is known before the work
-        from .signoff.controllers import controller_context
-        from .signoff.export import gains
+        from ..signoff.controllers import controller_context
+        from ..signoff.export import gains
 
         design = _design(cfg)
         export_file(args.to, {**gains(design), "verdict": None, "signed_off": False},
@@ -55,7 +55,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
     """Passivity of the implementation model's port at one duty cycle (exit 1: not passive)."""
-    from .stage2.passivity import implementation_port
+    from ..stage2.passivity import implementation_port
 
     design = _design(cfg)
     alpha = design.alpha if args.alpha is None else args.alpha

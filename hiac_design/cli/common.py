@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ._json import to_jsonable
-from .config import Config
+from .._json import to_jsonable
+from ..config import Config
 
 __all__ = ["EXIT_FAILED", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_OK"]
 
@@ -30,7 +30,7 @@ def _fmt(a: np.ndarray) -> str:
 
 def _design(cfg: Config, **overrides):
     """The one resolved design of a command (:func:`hiac_design.design.resolve`)."""
-    from .design import resolve
+    from ..design import resolve
 
     return resolve(cfg, **overrides)
 
