@@ -63,7 +63,7 @@ def main() -> None:
         target = lqr_target(env, cfg.adaptation, crosscheck=False).target.as_target()
         cell = axis.with_(Gm=ke, Hd=target.inertia[0, 0], Cd=target.damping[0, 0],
                           Kd=target.stiffness[0, 0], Kd_ref=target.reference_stiffness[0, 0])
-        ref = simulate_loop(cell, dm.alpha[j], cfg.cost.horizon)
+        ref = simulate_loop(cell, dm.alpha[j], horizon=cfg.cost.horizon)
         if np.isfinite(dm.J2[i, j]):
             errs.append(abs(dm.J2[i, j] - ref.J2) / abs(ref.J2))
     loop_per_cell = (time.perf_counter() - t0) / n_sub

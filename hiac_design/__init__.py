@@ -42,7 +42,7 @@ for _module, _names in {
                    "transition_is_hurwitz",
     ".stage2.switched": "DiscreteEquivalent SwitchedSystem Verdict classify "
                         "discrete_equivalent period_map switched_system",
-    ".stage2.sweeps": "RegionResult SweepResult stiffness_grid",
+    ".stage2.sweeps": "SweepResult stiffness_grid",
     ".stage2.regions": "sweep_nominal",
     ".stage2.implementation": "AxisModel CostResult Evaluation LoopResult evaluate "
                               "evaluate_batch loop_period_map period_maps simulate_loop "
@@ -61,6 +61,12 @@ __all__ = ["__version__", *sorted(_EXPORTS)]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "RegionResult":  # the first release's name of SweepResult, kept for a release
+        import warnings
+
+        warnings.warn("hiac_design.RegionResult is deprecated; use SweepResult",
+                      DeprecationWarning, stacklevel=2)
+        name = "SweepResult"
     try:
         module = _EXPORTS[name]
     except KeyError:

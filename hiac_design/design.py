@@ -356,7 +356,7 @@ class Design:
         ``[signoff]`` keys, over those of ``[signoff] box`` ("default": delay ±1 sample,
         m̂/m in [0.9, 1.1], b x [0.5, 2]; "robot": m, m̂/m, b and f over the robot's poses;
         "none": no box). Empty when there is none."""
-        from .stage2.robust import UncertaintyBox
+        from .params import UncertaintyBox
 
         return UncertaintyBox(**{k: v for k, (v, _) in self._box_ranges.items()})
 

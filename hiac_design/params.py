@@ -15,6 +15,7 @@ The implementation conventions (:data:`CONVENTIONS`) and their one rule
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -23,8 +24,8 @@ import numpy as np
 from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["CONTACTS", "CONVENTIONS", "Adaptation", "Environment", "Exploration", "InnerLoop",
-           "Reference", "Target", "check_conventions"]
+__all__ = ["BOX_FIELDS", "CONTACTS", "CONVENTIONS", "Adaptation", "Environment", "Exploration",
+           "InnerLoop", "Reference", "Target", "UncertaintyBox", "check_conventions"]
 
 
 CONTACTS = ("attached", "unilateral")  # how a robot meets the environment (robot runs)
@@ -363,3 +364,104 @@ class Reference(_Parameters):
     def n(self) -> int | None:
         """The number of axes V maps to (None when V is not given)."""
         return None if self.V is None else self.V.shape[0]
+
+
+# The uncertainty box: each quantity of the per-axis model that may be uncertain, by the key
+# that names it, with the AxisModel field it sets, its unit, the lowest value a configured
+# range may take (None: > 0; -inf: any) and whether it counts samples. The one list: the
+# box, the [signoff] keys, the sign-off's tables and the robot's per-pose box read it.
+BOX_FIELDS: dict[str, tuple[str, str, float | None, bool]] = {
+    "force_delay_samples": ("d", "samples", 0.0, True),
+    "inertia_estimate_ratio": ("mhat", "1", None, False),
+    "robot_inertia": ("m", "kg", None, False),
+    "viscous_friction": ("b", "N·s/m", 0.0, False),
+    "environment_inertia": ("Hm", "kg", 0.0, False),
+    "environment_damping": ("Cm", "N·s/m", 0.0, False),
+    "force_sampling": ("force_sampling", "", None, False),   # a list of conventions
+    "disturbance_force": ("Wz", "N", -np.inf, False),
+}
+
+
+@dataclass(frozen=True)
+class UncertaintyBox(_Parameters):
+    """Intervals (low, high) of the per-axis model's uncertain quantities
+    (:data:`BOX_FIELDS`); ``force_sampling`` a tuple of conventions. ``None`` keeps the
+    nominal value.
+
+    Parameters
+    ----------
+    force_delay_samples : [min, max] of the delay d, whole samples.
+    inertia_estimate_ratio : [min, max] of m̂/m.
+    robot_inertia : [min, max] of m (kg).
+    viscous_friction : [min, max] of b (N·s/m).
+    environment_inertia : [min, max] of H_m (kg).
+    environment_damping : [min, max] of C_m (N·s/m).
+    force_sampling : the force-sampling conventions to cover.
+    disturbance_force : [min, max] of an uncompensated force (N).
+    """
+
+    argument: ClassVar[str] = "box"
+    force_delay_samples: tuple[int, int] | None = None
+    inertia_estimate_ratio: tuple[float, float] | None = None
+    robot_inertia: tuple[float, float] | None = None
+    viscous_friction: tuple[float, float] | None = None
+    environment_inertia: tuple[float, float] | None = None
+    environment_damping: tuple[float, float] | None = None
+    force_sampling: tuple[str, ...] | None = None
+    disturbance_force: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        for name, (_, _, _, whole) in BOX_FIELDS.items():
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if name == "force_sampling":
+                allowed = CONVENTIONS["force_sampling"]
+                if isinstance(value, str) or not len(value) or any(
+                        f not in allowed for f in value):
+                    raise ParameterError(f"must be a non-empty list of {', '.join(allowed)}",
+                                         parameter=name)
+                _set(self, name, tuple(dict.fromkeys(value)))
+                continue
+            r = as_vector(value, name=name, size=2)
+            a = as_scalar(float(r[0]), name=name)
+            b = as_scalar(float(r[1]), name=name, low=a)
+            if whole:
+                if a != int(a) or b != int(b):
+                    raise ParameterError("must be whole numbers of samples [min, max]",
+                                         parameter=name)
+                a, b = int(a), int(b)
+            _set(self, name, (a, b))
+
+    @property
+    def ranges(self) -> dict[str, tuple]:
+        """The quantities that are uncertain, by key."""
+        return {k: getattr(self, k) for k in BOX_FIELDS if getattr(self, k) is not None}
+
+    @property
+    def empty(self) -> bool:
+        return not self.ranges
+
+    def levels(self, key: str, interior: int) -> list:
+        """The values of one quantity on the grid: both ends, ``interior`` points between."""
+        r = self.ranges[key]
+        if key == "force_sampling":
+            return list(r)
+        if key == "force_delay_samples":
+            lo, hi = int(r[0]), int(r[1])
+            return list(range(lo, hi + 1)) if hi - lo <= interior + 1 else \
+                sorted({round(v) for v in np.linspace(lo, hi, interior + 2)})
+        return list(np.linspace(r[0], r[1], interior + 2)) if r[1] > r[0] else [r[0]]
+
+    def corners(self) -> list[dict]:
+        """Every corner of the box: each quantity at one of its ends."""
+        keys = list(self.ranges)
+        ends = [list(self.ranges[k]) if k == "force_sampling" else sorted(set(self.ranges[k]))
+                for k in keys]
+        return [dict(zip(keys, c, strict=True)) for c in itertools.product(*ends)]
+
+    def grid(self, interior: int) -> list[dict]:
+        """Every point of the grid of :meth:`levels`."""
+        keys = list(self.ranges)
+        return [dict(zip(keys, c, strict=True))
+                for c in itertools.product(*[self.levels(k, interior) for k in keys])]

@@ -173,9 +173,14 @@ def test_public_api():
         _ = hiac_design.no_such_name
     # the first release's names stay importable
     from hiac_design.adp import learn, simulate_data  # noqa: F401
-    from hiac_design.stage2.regions import RegionResult
 
-    assert RegionResult is hiac_design.SweepResult
+    # the first release's RegionResult is SweepResult, and says so
+    from hiac_design.stage2 import regions, sweeps
+
+    for where in (regions, sweeps, hiac_design):
+        with pytest.warns(DeprecationWarning, match="RegionResult is deprecated; use SweepResult"):
+            assert where.RegionResult is hiac_design.SweepResult
+    assert "RegionResult" not in hiac_design.__all__
 
 
 # --- one place for each decision (read from the source with ast) ---------------------------
@@ -294,3 +299,46 @@ def test_the_control_law_is_written_once():
         assert "control_law" in MODULES[f"hiac_design.{m}"].read_text(), m
     assert _law_sites('v = (F - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]')  # not vacuous
 
+
+
+def test_options_are_keyword_only():
+    """Every option of a public function (a parameter with a default) is keyword-only; what
+    stays positional is the objects the function is about (the model's matrices, the axes,
+    the environment and weights), never a number a reader has to look up the place of."""
+    import inspect
+
+    loose = {}
+    for name in hiac_design.__all__:
+        obj = getattr(hiac_design, name)
+        if not inspect.isfunction(obj):
+            continue
+        params = list(inspect.signature(obj).parameters.values())
+        # the first may be optional (load_config's path: None is the embedded default)
+        bad = [p.name for p in params[1:] if p.kind is p.POSITIONAL_OR_KEYWORD
+               and (p.default is not p.empty or p.name in ("horizon", "tol"))]
+        if bad:
+            loose[name] = bad
+    assert not loose, loose
+
+
+def _box_declarations(source: str) -> list[str]:
+    """Classes that declare the box's quantities as their fields."""
+    return [n.name for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ClassDef)
+            and {s.target.id for s in n.body if isinstance(s, ast.AnnAssign)
+                 and isinstance(s.target, ast.Name)} >= {"force_delay_samples",
+                                                         "inertia_estimate_ratio"}]
+
+
+def test_the_box_fields_are_declared_once():
+    """The uncertainty box's quantities are ``params.UncertaintyBox``'s fields and
+    ``params.BOX_FIELDS``'s keys; ``[signoff]`` holds one UncertaintyBox, the sign-off's
+    box engine reads the same."""
+    found = {m: c for m, p in MODULES.items() if (c := _box_declarations(p.read_text()))}
+    assert found == {"hiac_design.params": ["UncertaintyBox"]}, found
+    from dataclasses import fields
+
+    from hiac_design.params import BOX_FIELDS, UncertaintyBox
+
+    assert list(BOX_FIELDS) == [f.name for f in fields(UncertaintyBox)]
+    assert _box_declarations("class B:\n    force_delay_samples: int\n"
+                             "    inertia_estimate_ratio: float\n") == ["B"]

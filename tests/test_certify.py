@@ -88,6 +88,27 @@ def test_cli_certify_json(capsys):
     assert np.asarray(out["P"]).shape == (2, 4, 4)
 
 
+def test_one_syntax_for_a_stiffness_list_on_every_command(capsys):
+    """``--environment-stiffness`` reads the same everywhere: a list, a range or its ends;
+    certify takes the interval the values span (the same certificate as K0:K1)."""
+    from hiac_design.cli.arguments import parse_stiffness
+    from hiac_design.exceptions import ParameterError
+
+    np.testing.assert_array_equal(parse_stiffness("20:1000:3"), np.linspace(20, 1000, 3))
+    assert parse_stiffness("20,150,1000").tolist() == [20.0, 150.0, 1000.0]
+    assert parse_stiffness("150").tolist() == [150.0]
+    assert parse_stiffness("20:1000").tolist() == [20.0, 1000.0]
+    for bad in ("1000:20", "a:b", "-5:10", "1,nan", "", "1:2:0", "1:2:3:4", "1,,2"):
+        with pytest.raises(ParameterError, match=r"^--environment-stiffness: "):
+            parse_stiffness(bad)
+    outs = []
+    for k in ("20:1000", "20,150,1000", "20:1000:5"):
+        assert main(["certify", "--environment-stiffness", k, "--json"]) == 0
+        outs.append(json.loads(capsys.readouterr().out))
+    assert outs[0]["environment_stiffness"] == [20.0, 1000.0]
+    assert outs[1] == outs[0] and outs[2] == outs[0]
+
+
 @pytest.mark.parametrize("argv", [["certify", "--environment-stiffness", "1000:20"],
                                   ["certify", "--environment-stiffness", "a:b"]])
 def test_cli_certify_bad_input(capsys, argv):

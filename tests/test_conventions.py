@@ -62,12 +62,12 @@ def test_each_convention_equals_its_loop(force_sampling, plant, M, d):
                                       substeps=M, d=d)
     axes = lqr_axes(cfg.environment, cfg.adaptation, base, sorted(PAPER_STIFFNESS.values()))
     alphas = np.arange(21) / 20
-    ev = evaluate_batch(axes, alphas, 0.1)
+    ev = evaluate_batch(axes, alphas, horizon=0.1)
     for i, axis in enumerate(axes):
         np.testing.assert_allclose(ev.spectral_radius[i], _loop_rhos(axis, alphas), rtol=0,
                                    atol=1e-9)
         for j, a in enumerate(alphas):
-            ref = simulate_loop(axis, a, 0.1).J2
+            ref = simulate_loop(axis, a, horizon=0.1).J2
             assert abs(ev.J2_raw[i, j] - ref) <= 1e-9 * ref
             if j in (0, 10, 20):
                 assert abs(ev.spectral_radius[i, j] - _loop_rho(axis, a)) <= 1e-9
@@ -83,7 +83,7 @@ def test_the_conventions_decide_admittance(cfg):
 
     def rho_admittance(**conv):
         axes = lqr_axes(cfg.environment, cfg.adaptation, base.with_(**conv), ks)
-        return evaluate_batch(axes, [1.0], 0.02).spectral_radius[:, 0]
+        return evaluate_batch(axes, [1.0], horizon=0.02).spectral_radius[:, 0]
 
     assert np.all(rho_admittance() > 1.5)
     for conv in ({"force_sampling": "after-command"}, {"substeps": 10},
@@ -234,7 +234,7 @@ def test_after_command_differs_only_through_the_force_history(axis):
 @given(axes_with_conventions(), st.integers(0, 10))
 def test_every_stable_verdict_has_rho_below_one_minus_tol(axis, j):
     alpha = min(j, axis.N) / axis.N
-    ev = evaluate_batch([axis], [alpha], 0.02)
+    ev = evaluate_batch([axis], [alpha], horizon=0.02)
     rho = _loop_rho(axis, alpha)
     if ev.verdict[0, 0] == Verdict.STABLE:
         assert rho < 1 - DEFAULT_TOL
@@ -273,7 +273,7 @@ def test_every_command_echoes_the_conventions(tmp_path, capsys):
         assert out["conventions"] == want, argv
         if argv[0] == "cost":
             axis = resolve(parse_config(NONDEFAULT)).axes[0]
-            assert out["J2"] == pytest.approx(simulate_loop(axis, 0.5, 2.0).J2, rel=1e-9)
+            assert out["J2"] == pytest.approx(simulate_loop(axis, 0.5, horizon=2.0).J2, rel=1e-9)
     # tuning needs maps affine in the gains: refused under RK4 or M > 1, with the reason
     assert main(["tune", str(p)]) == 2
     err = capsys.readouterr().err
@@ -294,10 +294,10 @@ def test_a_constant_disturbance_force_equals_its_loop(force_sampling, plant, M):
     for k in (20.0, 1000.0):
         plain = base.with_(Gm=k)
         pushed = plain.with_constant_force(-0.7)
-        ev, ev0 = (evaluate_batch([a], alphas, 0.3) for a in (pushed, plain))
+        ev, ev0 = (evaluate_batch([a], alphas, horizon=0.3) for a in (pushed, plain))
         np.testing.assert_array_equal(ev.spectral_radius, ev0.spectral_radius)
         for j, a in enumerate(alphas):
-            ref = simulate_loop(pushed, a, 0.3).J2
+            ref = simulate_loop(pushed, a, horizon=0.3).J2
             assert abs(ev.J2_raw[0, j] - ref) <= 1e-9 * ref
         assert ev.J2_raw[0, 0] > 1.5 * ev0.J2_raw[0, 0]
 

@@ -66,7 +66,7 @@ def _loop_alpha_star(axis, horizon):
         rho = np.max(np.abs(np.linalg.eigvals(loop_period_map(axis, a))))
         if rho >= 1 - DEFAULT_TOL:
             continue
-        J = simulate_loop(axis, a, horizon).J2
+        J = simulate_loop(axis, a, horizon=horizon).J2
         if best_J > J:
             best, best_J = a, J
     return best
@@ -80,7 +80,7 @@ def _total_loop_alpha_star(axes, horizon):
         if any(np.max(np.abs(np.linalg.eigvals(loop_period_map(ax, a)))) >= 1 - DEFAULT_TOL
                for ax in axes):
             continue
-        J = sum(simulate_loop(ax, a, horizon).J2 for ax in axes)
+        J = sum(simulate_loop(ax, a, horizon=horizon).J2 for ax in axes)
         if best_J > J:
             best, best_J = a, J
     return best

@@ -38,11 +38,11 @@ def test_a_filtered_loop_equals_its_loop(force_sampling, plant, d):
                                       force_filter=0.2)
     axes = lqr_axes(cfg.environment, cfg.adaptation, base, sorted(PAPER_STIFFNESS.values()))
     alphas = [0.0, 0.35, 0.5, 1.0]
-    ev = evaluate_batch(axes, alphas, 0.1)
+    ev = evaluate_batch(axes, alphas, horizon=0.1)
     for i, axis in enumerate(axes):
         assert axis.state_dim == 6 + d  # the filter's output is a state of the loop
         for j, a in enumerate(alphas):
-            ref = simulate_loop(axis, a, 0.1).J2
+            ref = simulate_loop(axis, a, horizon=0.1).J2
             assert abs(ev.J2_raw[i, j] - ref) <= 1e-9 * ref
             assert abs(ev.spectral_radius[i, j] - _loop_rho(axis, a)) <= 1e-9
 
@@ -56,10 +56,10 @@ def test_no_filter_reproduces_the_unfiltered_numbers_exactly():
         **cfg.to_dict()["implementation"], "force_filter": 1.0}})).axes[0]
     assert one.force_filter == 1.0 and one.state_dim == plain.state_dim
     alphas = np.arange(21) / 20
-    e0, e1 = evaluate_batch([plain], alphas, 1.0), evaluate_batch([one], alphas, 1.0)
+    e0, e1 = (evaluate_batch([a], alphas, horizon=1.0) for a in (plain, one))
     assert np.array_equal(e0.J2_raw, e1.J2_raw)
     assert np.array_equal(e0.spectral_radius, e1.spectral_radius)
-    near = evaluate_batch([plain.with_(force_filter=1 - 1e-10)], alphas, 1.0)
+    near = evaluate_batch([plain.with_(force_filter=1 - 1e-10)], alphas, horizon=1.0)
     np.testing.assert_allclose(near.J2_raw, e0.J2_raw, rtol=1e-6)
     np.testing.assert_allclose(near.spectral_radius, e0.spectral_radius, atol=1e-8)
 
@@ -150,7 +150,7 @@ def test_the_docs_filter_table_matches_the_computation():
         a, (s1, r1, s2, r2, s3, top) = float(row[0]), map(float, row[1:])
         axes = lqr_axes(cfg.environment, cfg.adaptation, base.with_(force_filter=a),
                         [20.0, 150.0, 1000.0])
-        ev = evaluate_batch(axes, alphas, 2.0)
+        ev = evaluate_batch(axes, alphas, horizon=2.0)
         best = [alphas[int(np.nanargmin(ev.J2[i]))] for i in range(3)]
         assert best == [s1, s2, s3], a
         assert ev.spectral_radius[0, -1] == pytest.approx(r1, abs=5e-4)

@@ -43,9 +43,9 @@ def test_fast_equals_loop_paper_environments(cfg, ke, d, target_kind):
               else lqr_target(env, cfg.adaptation).target.as_target())
     axis = axis_models(cfg, target)[0].with_(Gm=ke).with_(d=d)
     alphas = [0.0, 0.3, 0.55, 0.85, 1.0]
-    ev = evaluate_batch([axis], alphas, 2.0)
+    ev = evaluate_batch([axis], alphas, horizon=2.0)
     for j, a in enumerate(alphas):
-        ref = simulate_loop(axis, a, 2.0)
+        ref = simulate_loop(axis, a, horizon=2.0)
         assert ev.J2_raw[0, j] == pytest.approx(ref.J2, rel=1e-9)
         assert ev.spectral_radius[0, j] == pytest.approx(_loop_rho(axis, a), rel=1e-9)
 
@@ -69,8 +69,8 @@ def random_axes(draw):
 def test_fast_equals_loop_random(axis, j, horizon):
     """Horizons with no whole period, whole groups of four periods, and leftovers of both."""
     alpha = min(j, axis.N) / axis.N  # on the grid, 0 and 1 included
-    ev = evaluate_batch([axis], [alpha], horizon)
-    ref = simulate_loop(axis, alpha, horizon)
+    ev = evaluate_batch([axis], [alpha], horizon=horizon)
+    ref = simulate_loop(axis, alpha, horizon=horizon)
     assert ev.J2_raw[0, 0] == pytest.approx(ref.J2, rel=1e-9)
     assert ev.spectral_radius[0, 0] == pytest.approx(_loop_rho(axis, alpha), rel=1e-9)
     # the certified verdict is the one the exact ρ gives
@@ -106,7 +106,7 @@ def test_fast_evaluator_against_extended_precision(cfg, ke, alpha):
     _, Ni = snap_alpha(alpha, axis.N)
     ref = _mp_cost(G_imp[0], G_adm[0], initial_state([axis])[0], Ni, axis.N, 2000,
                    axis.ts, S + 3)
-    got = evaluate_batch([axis], [alpha], 2.0).J2_raw[0, 0]
+    got = evaluate_batch([axis], [alpha], horizon=2.0).J2_raw[0, 0]
     assert got == pytest.approx(ref, rel=1e-11)
 
 
@@ -165,8 +165,8 @@ def test_tracking_coordinates_remove_the_cancellation(cfg):
 
 def test_horizon_not_a_multiple_of_the_period(cfg):
     axis = axis_models(cfg, cfg.target)[0]
-    ev = evaluate_batch([axis], [0.35], 0.257)
-    assert ev.J2_raw[0, 0] == pytest.approx(simulate_loop(axis, 0.35, 0.257).J2, rel=1e-9)
+    ev = evaluate_batch([axis], [0.35], horizon=0.257)
+    assert ev.J2_raw[0, 0] == pytest.approx(simulate_loop(axis, 0.35, horizon=0.257).J2, rel=1e-9)
 
 
 def test_F4_zoh_pd_determinant():
@@ -189,7 +189,7 @@ def test_F4_zoh_pd_determinant():
 def test_admittance_is_not_stable_with_paper_gains(cfg):
     """F4/F5: at 1 kHz with the paper's L_p, L_v, admittance-heavy duty cycles fail."""
     axis = axis_models(cfg, cfg.target)[0]
-    ev = evaluate_batch([axis], [0.0, 1.0], 2.0)
+    ev = evaluate_batch([axis], [0.0, 1.0], horizon=2.0)
     assert ev.verdict[0, 0] == 1
     assert ev.verdict[0, 1] != 1
     assert np.isnan(ev.J2[0, 1])  # divergent J2 is not a number passed off as a cost
@@ -199,7 +199,7 @@ def test_overflowing_loops_are_classified_by_eigenvalues(cfg):
     """L_p = 10⁸ at 1 kHz: ρ ~ 10³⁰ per period, so Ψ^256 overflows and proves nothing; the
     verdict then comes from the eigenvalues (no warning, no number passed off as a cost)."""
     axis = axis_models(cfg, cfg.target)[0].with_(Lp=1e8)
-    ev = evaluate_batch([axis], [0.0, 0.5, 1.0], 2.0)
+    ev = evaluate_batch([axis], [0.0, 0.5, 1.0], horizon=2.0)
     assert np.all(ev.verdict == -1)
     assert np.array_equal(ev.verdict, classify(ev.spectral_radius))
     assert ev.spectral_radius.min() > 1e20
@@ -232,7 +232,8 @@ def test_duty_map_entries_equal_the_loop(cfg):
     target = lqr_target(env, cfg.adaptation).target.as_target()
     axis = axis_models(cfg, target)[0].with_(Gm=ke)
     for j in (0, 7, 15):
-        assert dm.J2[0, j] == pytest.approx(simulate_loop(axis, dm.alpha[j], 2.0).J2, rel=1e-9)
+        ref = simulate_loop(axis, dm.alpha[j], horizon=2.0).J2
+        assert dm.J2[0, j] == pytest.approx(ref, rel=1e-9)
 
 
 def test_implementation_sweep_matches_loop(cfg):
@@ -314,11 +315,11 @@ def test_nonlinear_loop_reduces_to_linear(cfg):
     """The nonlinear cross-check: with f_c = 0 and no noise the loop is the linear model;
     with them it differs, and the seeded noise is reproducible."""
     axis = axis_models(cfg, cfg.target)[0]
-    lin = simulate_loop(axis, 0.5, 0.4)
-    ev = evaluate_batch([axis], [0.5], 0.4)
+    lin = simulate_loop(axis, 0.5, horizon=0.4)
+    ev = evaluate_batch([axis], [0.5], horizon=0.4)
     assert pytest.approx(ev.J2_raw[0, 0], rel=1e-9) == lin.J2
-    nl1 = simulate_loop(axis, 0.5, 0.4, coulomb=0.1, noise_std=0.1, seed=7)
-    nl2 = simulate_loop(axis, 0.5, 0.4, coulomb=0.1, noise_std=0.1, seed=7)
+    nl1 = simulate_loop(axis, 0.5, horizon=0.4, coulomb=0.1, noise_std=0.1, seed=7)
+    nl2 = simulate_loop(axis, 0.5, horizon=0.4, coulomb=0.1, noise_std=0.1, seed=7)
     assert nl1.J2 == nl2.J2
     assert pytest.approx(lin.J2, rel=1e-3) != nl1.J2
 
@@ -326,8 +327,8 @@ def test_nonlinear_loop_reduces_to_linear(cfg):
 def test_rk4_plant_matches_zoh_without_friction(cfg):
     """The RK4 path of the nonlinear loop against the exact ZOH map (f_c → 0 limit)."""
     axis = axis_models(cfg, cfg.target)[0]
-    tiny = simulate_loop(axis, 0.5, 0.2, coulomb=1e-300, substeps=40)
-    exact = simulate_loop(axis, 0.5, 0.2)
+    tiny = simulate_loop(axis, 0.5, horizon=0.2, coulomb=1e-300, substeps=40)
+    exact = simulate_loop(axis, 0.5, horizon=0.2)
     np.testing.assert_allclose(tiny.x, exact.x, rtol=1e-6, atol=1e-10)
 
 
@@ -346,7 +347,7 @@ def test_two_dof_implementation_is_the_worst_axis(tmp_path):
         assert float(res.spectral_radius[j]) == pytest.approx(ref, rel=1e-9)
     r = evaluate(axes, 0.5, horizon=2.0)
     j2_fast, rho = r.J2, r.spectral_radius
-    j2_loop = sum(simulate_loop(ax, 0.5, 2.0).J2 for ax in axes)
+    j2_loop = sum(simulate_loop(ax, 0.5, horizon=2.0).J2 for ax in axes)
     assert j2_fast == pytest.approx(j2_loop, rel=1e-9)
     assert rho == pytest.approx(max(_loop_rho(ax, 0.5) for ax in axes), rel=1e-9)
 
@@ -358,9 +359,9 @@ def test_chunking_does_not_change_the_numbers(cfg, envs, cells):
                                         crosscheck=False).target.as_target())[0].with_(Gm=k)
             for k in np.linspace(20.0, 1000.0, 7)]
     alphas = np.arange(21) / 20
-    ref = evaluate_batch(axes, alphas, 2.0)
-    ev = evaluate_batch(axes, alphas, 2.0, envs_per_chunk=envs, cells_per_kernel=cells)
+    ref = evaluate_batch(axes, alphas, horizon=2.0)
+    ev = evaluate_batch(axes, alphas, horizon=2.0, envs_per_chunk=envs, cells_per_kernel=cells)
     np.testing.assert_allclose(ev.J2_raw, ref.J2_raw, rtol=1e-13)
     assert np.array_equal(ev.verdict, ref.verdict)
     with pytest.raises(ParameterError, match="cells_per_kernel"):
-        evaluate_batch(axes, alphas, 2.0, cells_per_kernel=0)
+        evaluate_batch(axes, alphas, horizon=2.0, cells_per_kernel=0)

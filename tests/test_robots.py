@@ -267,7 +267,7 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
     ax = d.axes[0].with_(m=v.axis.robot_inertia, mhat=v.axis.inertia_estimate,
                          b=v.axis.viscous_friction, Gm=20.0).with_constant_force(
                              v.axis.disturbance_force)
-    assert v.J2_linear[0, 0] == pytest.approx(simulate_loop(ax, 0.0, 1.0).J2, rel=1e-9)
+    assert v.J2_linear[0, 0] == pytest.approx(simulate_loop(ax, 0.0, horizon=1.0).J2, rel=1e-9)
     env = v.environments()[0]
     assert {"environment_stiffness", "alpha", "J2_linear", "J2_robot", "alpha_opt_linear",
             "alpha_opt_robot", "stable_linear", "stable_robot"} <= set(env)

@@ -100,7 +100,7 @@ def test_sensitivity_against_the_loop():
     for j in range(N + 1):
         a = j / N
         if _rho_loop(heavy, a) < 1 - DEFAULT_TOL:
-            J[a] = simulate_loop(heavy, a, d.horizon).J2
+            J[a] = simulate_loop(heavy, a, horizon=d.horizon).J2
     a_star = min(J, key=J.get)
     i = [c["robot_inertia"] for c in s.corners].index(1.8)
     assert s.alpha_opt[i] == pytest.approx(a_star)

@@ -260,7 +260,7 @@ def test_the_time_response_shows_every_stable_trace():
     ax = fig.axes[0]
     lo, hi = ax.get_ylim()
     axis = d.axes[0].with_(Gm=1000.0)
-    peaks = [np.max(np.abs(r.x - r.x_ref)) for r in (simulate_loop(axis, a, d.horizon)
+    peaks = [np.max(np.abs(r.x - r.x_ref)) for r in (simulate_loop(axis, a, horizon=d.horizon)
                                                        for a in (0.0, d.alpha))]
     assert max(peaks) <= hi <= 1.3 * max(peaks) and lo == -hi
     labels = [ln.get_label() for ln in ax.get_lines()]

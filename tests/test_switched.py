@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from hiac_design import Environment, InnerLoop, ParameterError, ShapeError, Target
 from hiac_design.cli import main
-from hiac_design.stage2.regions import RegionResult, sweep_nominal
+from hiac_design.stage2.regions import SweepResult, sweep_nominal
 from hiac_design.stage2.switched import (
     DEFAULT_TOL,
     Verdict,
@@ -189,7 +189,7 @@ def test_netcdf_round_trip(cfg, tmp_path):
     res = sweep_nominal(*section_42(cfg, 20.0), grids={"alpha": ALPHAS, "delta": DELTAS})
     path = tmp_path / "region.nc"
     res.to_netcdf(path)
-    back = RegionResult.from_netcdf(path)
+    back = SweepResult.from_netcdf(path)
     np.testing.assert_array_equal(back.spectral_radius.values, res.spectral_radius.values)
     np.testing.assert_array_equal(back.stable.values, res.stable.values)
     assert back.stable.dtype == bool
@@ -283,7 +283,7 @@ def test_cli_region_saves_netcdf_and_plot(tmp_path, capsys):
     assert main(["region", "--model", "implementation", "--alpha", "0:1:5", "--delta",
                  "0.01:0.02:2", "--netcdf", str(nc), "--plot", str(png)]) == 0
     capsys.readouterr()
-    back = RegionResult.from_netcdf(nc)
+    back = SweepResult.from_netcdf(nc)
     assert back.dataset.attrs["model"] == "implementation"
     assert back.spectral_radius.shape == (5, 2)
     assert png.read_bytes()[:4] == b"\x89PNG"

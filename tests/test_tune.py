@@ -40,9 +40,9 @@ def test_tuned_gains_beat_the_paper_and_stay_stable(tuned):
     # the worst environments' J2, tuned and baseline, by the sample-by-sample loop
     i, ib = int(np.argmax(r.J2)), int(np.argmax(r.baseline_J2))
     J_t = simulate_loop(_axis(cfg, r.environment_stiffness[i], r.Lp, r.Lv), r.alpha[i],
-                        cfg.cost.horizon).J2
+                        horizon=cfg.cost.horizon).J2
     J_b = simulate_loop(_axis(cfg, r.environment_stiffness[ib], 1e6, 500.0),
-                        r.baseline_alpha[ib], cfg.cost.horizon).J2
+                        r.baseline_alpha[ib], horizon=cfg.cost.horizon).J2
     assert J_t == pytest.approx(r.worst_J2, rel=1e-8)
     assert J_b == pytest.approx(r.baseline_worst_J2, rel=1e-8)
     assert J_t < J_b

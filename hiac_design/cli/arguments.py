@@ -15,7 +15,7 @@ from .common import EXIT_INVALID
 
 ENGINES = ("native", "mujoco")  # a command's plant ("both" is the sign-off's, in [robot])
 
-__all__ = ["build_parser", "parse_interval", "parse_range"]
+__all__ = ["build_parser", "parse_range", "parse_stiffness"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,18 +43,40 @@ def parse_range(text: str, *, name: str) -> np.ndarray:
                          f"{text!r}", parameter=name)
 
 
-def parse_interval(text: str, *, name: str) -> tuple[float, float]:
-    """``K0:K1`` → (K0, K1) with K0 <= K1."""
-    parts = text.split(":")
+STIFFNESS_SYNTAX = "K, K1,K2,... or K0:K1[:N] (N/m)"
+
+
+def parse_stiffness(text: str, *, name: str = "--environment-stiffness") -> np.ndarray:
+    """The one syntax of a stiffness list on the command line, for every command.
+
+    ``K`` (one), ``K1,K2,…`` (those), ``K0:K1`` (the two ends, K0 <= K1) or ``K0:K1:N``
+    (N evenly spaced from K0 to K1); every value finite and >= 0 N/m (a passive
+    environment). A command that takes an interval takes the one the values span.
+    """
     try:
-        if len(parts) == 2:
-            lo, hi = float(parts[0]), float(parts[1])
-            if np.isfinite(lo) and np.isfinite(hi) and lo <= hi:
-                return lo, hi
+        if "," in text:
+            values = np.array([float(v) for v in text.split(",")])
+        else:
+            parts = text.split(":")
+            if len(parts) not in (1, 2, 3):
+                raise ValueError
+            ends = [float(p) for p in parts[:2]]
+            if len(ends) == 2 and not ends[0] <= ends[1]:
+                raise ParameterError(f"needs K0 <= K1, got {text!r}", parameter=name)
+            if len(parts) == 3:
+                num = int(parts[2])
+                if num < 1:
+                    raise ValueError
+                values = np.linspace(ends[0], ends[1], num)
+            else:
+                values = np.array(ends)
     except ValueError:
-        pass
-    raise ParameterError(f"expected LOW:HIGH with LOW <= HIGH (e.g. 20:1000), got {text!r}",
-                         parameter=name)
+        raise ParameterError(f"expected {STIFFNESS_SYNTAX}, e.g. 20:1000 or 20,150,1000; got "
+                             f"{text!r}", parameter=name) from None
+    if not (values.size and np.all(np.isfinite(values)) and np.all(values >= 0)):
+        raise ParameterError(f"must be finite and >= 0 N/m (a passive environment), got "
+                             f"{text!r}", parameter=name)
+    return values
 
 
 def parse_approach(text: str) -> tuple[float, float]:
@@ -141,11 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_run_flags(p)
     p = add("certify", "LMI stability certificate (nominal or implementation model)")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
-    p.add_argument("--environment-stiffness", default=None,
-                   help="K0:K1 (default: [signoff] environment_stiffness)")
+    p.add_argument("--environment-stiffness", default=None, metavar="K0:K1",
+                   help=f"the interval {STIFFNESS_SYNTAX} spans (default: [signoff] "
+                        "environment_stiffness)")
     p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
-    p.add_argument("--environment-stiffness", default=None,
-                   help="K0:K1 (default: [signoff] environment_stiffness)")
+    p.add_argument("--environment-stiffness", default=None, metavar="K0:K1",
+                   help=f"the interval {STIFFNESS_SYNTAX} spans (default: [signoff] "
+                        "environment_stiffness)")
     p.add_argument("--design-points", type=int, default=Grids.tune_design,
                    help="environments IPOPT sees")
     p.add_argument("--check-points", type=int, default=Grids.tune_check,
@@ -162,8 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="the robot (default: [robot] kind, else the two-link arm of Table I)")
     p.add_argument("--environment-stiffness", default=None, metavar="K1,K2,...",
-                   help="environments to compare on (default: the paper's 20,150,1000 N/m "
-                        "for the arm, the configured environment for a URDF robot)")
+                   help=f"environments to compare on, {STIFFNESS_SYNTAX} (default: the "
+                        "paper's 20,150,1000 N/m for the arm, the configured environment for "
+                        "a URDF robot)")
     p.add_argument("--plot", default=None, help="also save J2 over α of both as a PNG")
     _robot_run_flags(p)
     p = add("signoff", "gain sign-off report (report.html, report.json)")

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..config import Config
 from ..exceptions import HiacError, ParameterError
-from .arguments import parse_interval, parse_range
+from .arguments import parse_range, parse_stiffness
 from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 from .robot import adapt_robot, cmd_simulate_robot
 
@@ -206,7 +206,7 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     axis = design.one_axis("simulate")
     args.seed = 0 if args.seed is None else args.seed
     dist = design.loop_disturbances
-    res = simulate_loop(axis, design.alpha, design.horizon, **dist, seed=args.seed)
+    res = simulate_loop(axis, design.alpha, horizon=design.horizon, **dist, seed=args.seed)
     # the loop's linear part decides stability; a run that diverges has no cost
     lin = evaluate(axis, design.alpha, horizon=design.horizon)
     stable = lin.stable and bool(np.all(np.isfinite(res.x)))
@@ -285,11 +285,7 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
     from ..stage2.certify import certify_implementation, certify_nominal
 
-    k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
-         if args.environment_stiffness else None)
-    if k is not None and k[0] < 0:
-        raise ParameterError(f"needs 0 <= LOW <= HIGH (a physical environment), got {k[0]:g}",
-                             parameter="--environment-stiffness")
+    k = _stiffness_interval(args)
     design = _design(cfg, stiffness=k)
     k = design.stiffness_range
     if args.model == "nominal":
@@ -310,8 +306,7 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
 def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     from ..stage2.tune import tune_inner_loop
 
-    k = (parse_interval(args.environment_stiffness, name="--environment-stiffness")
-         if args.environment_stiffness else None)
+    k = _stiffness_interval(args)
     for flag, v, low in (("--design-points", args.design_points, 1),
                          ("--check-points", args.check_points, 1), ("--coarse", args.coarse, 0)):
         if v < low:
@@ -344,6 +339,14 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
         sys.stderr.write(f"hiac-design tune: result not usable: IPOPT {r.ipopt_status}"
                          f"{'' if r.all_stable else '; not every environment is stable'}\n")
     return EXIT_OK if ok else EXIT_FAILED
+
+
+def _stiffness_interval(args: argparse.Namespace) -> tuple[float, float] | None:
+    """The interval ``--environment-stiffness`` spans (None: the configured one)."""
+    if not args.environment_stiffness:
+        return None
+    k = parse_stiffness(args.environment_stiffness)
+    return float(k.min()), float(k.max())
 
 
 def _check_alpha(alpha: float | None) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..config import Config
 from ..exceptions import ParameterError
+from .arguments import parse_stiffness
 from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
 
 __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
@@ -157,7 +158,6 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     """The linear per-axis model against the robot; exit 1 where they disagree."""
-    import numpy as np
 
     from .._outputs import check_file
     from ..robots.validate import validate_linear_model
@@ -168,14 +168,7 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg)
     axis = design.one_axis("validate")
     if args.environment_stiffness:
-        try:
-            ks = [float(v) for v in args.environment_stiffness.split(",")]
-        except ValueError:
-            raise ParameterError("must be comma-separated numbers (N/m), e.g. 500,1500",
-                                 parameter="--environment-stiffness") from None
-        if not all(np.isfinite(k) and k >= 0 for k in ks):
-            raise ParameterError("must be finite and >= 0 (N/m)",
-                                 parameter="--environment-stiffness")
+        ks = parse_stiffness(args.environment_stiffness).tolist()
     else:
         ks = design.validation_stiffness(setup.kind)
     v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,

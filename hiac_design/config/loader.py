@@ -22,7 +22,16 @@ import tomli_w
 
 from .._validate import as_matrix, samples_per
 from ..exceptions import ConfigError, ParameterError, ShapeError
-from ..params import Adaptation, Environment, Exploration, InnerLoop, Reference, Target
+from ..params import (
+    BOX_FIELDS,
+    Adaptation,
+    Environment,
+    Exploration,
+    InnerLoop,
+    Reference,
+    Target,
+    UncertaintyBox,
+)
 from . import schema
 from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
@@ -160,6 +169,8 @@ def _build_section(name: str, data: Any) -> Any:
                                   parameter=f"duty_map.desired_stiffness.{key}")
         return schema.build(cls, ds, key=name)
     allowed = {("box" if f.name == "box_source" else f.name) for f in fields(cls)}
+    if name == "signoff":  # the box's quantities are flat keys of [signoff]
+        allowed = (allowed - {"uncertainty"}) | set(BOX_FIELDS)
     for key in data:
         if key not in allowed:
             raise ConfigError(
@@ -179,8 +190,11 @@ def _build_section(name: str, data: Any) -> Any:
         except TypeError as exc:
             raise ConfigError("needs both amplitudes and frequencies",
                               parameter="adaptation.exploration") from exc
-    if name == "signoff" and "box" in data:  # the TOML key of Signoff.box_source
-        data["box_source"] = data.pop("box")
+    if name == "signoff":
+        if "box" in data:  # the TOML key of Signoff.box_source
+            data["box_source"] = data.pop("box")
+        data["uncertainty"] = schema.build(
+            UncertaintyBox, {k: data.pop(k) for k in BOX_FIELDS if k in data}, key=name)
     try:
         return schema.build(cls, data, key=name)
     except TypeError as exc:

@@ -1,57 +1,45 @@
 """The ``[signoff]`` section: the stiffness range and the uncertainty box a sign-off covers.
 
 A settings object of the configuration (frozen, validated on construction, errors naming
-the dotted key).
+the dotted key). The box's quantities are written flat in ``[signoff]``
+(``robot_inertia = [0.9, 1.1]``) and held as one
+:class:`~hiac_design.params.UncertaintyBox` (:attr:`Signoff.uncertainty`), whose fields are
+the one list :data:`~hiac_design.params.BOX_FIELDS`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
 from .._validate import as_scalar, as_vector
 from ..exceptions import ParameterError
-from ..params import CONVENTIONS
+from ..params import BOX_FIELDS, UncertaintyBox
 from .schema import Section
 
-_SAMPLING = CONVENTIONS["force_sampling"]
+__all__ = ["BOX_SOURCES", "Signoff"]
+
+# [signoff] box: where the box comes from besides the keys given ("given": the keys given,
+# and the default box when none is)
+BOX_SOURCES = ("given", "default", "robot", "none")
 
 
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)  # a frozen dataclass normalising its own fields
 
 
-__all__ = ["BOX_SOURCES", "Signoff"]
-
-# [signoff] box keys -> (low bound: None means > 0, -inf any; whole numbers?)
-_BOX_RANGES = {"force_delay_samples": (0.0, True), "inertia_estimate_ratio": (None, False),
-               "robot_inertia": (None, False), "viscous_friction": (0.0, False),
-               "environment_inertia": (0.0, False), "environment_damping": (0.0, False),
-               "disturbance_force": (-np.inf, False)}
-# [signoff] box: where the box comes from besides the keys given ("given": the keys given,
-# and the default box when none is)
-BOX_SOURCES = ("given", "default", "robot", "none")
-
-
 @dataclass(frozen=True, eq=False)
 class Signoff(Section):
     """What the gains must be certified for: the environment stiffness range [k_min, k_max]
-    and, optionally, an uncertainty box of the implementation model (each [min, max]; the
-    force-sampling conventions as a list). ``None``: that quantity is not uncertain.
+    and, optionally, an uncertainty box of the implementation model.
 
     Parameters
     ----------
     environment_stiffness : [k_min, k_max] (N/m).
-    force_delay_samples : [min, max] of the delay in samples.
-    inertia_estimate_ratio : [min, max] of m̂/m.
-    robot_inertia : [min, max] of m (kg).
-    viscous_friction : [min, max] of b (N s/m).
-    environment_inertia : [min, max] of H_m (kg).
-    environment_damping : [min, max] of C_m (N s/m).
-    force_sampling : the force-sampling conventions to cover.
-    disturbance_force : [min, max] of an uncompensated force (N).
+    uncertainty : the box of the keys given (each [min, max]; the force-sampling
+        conventions as a list); a quantity left out is not uncertain.
     box_source : where the box comes from besides the keys given: "given", "default", "robot" or
         "none" (the TOML key is box).
     min_decay_rate : the slowest decay −ln ρ/δ accepted (s⁻¹), or None.
@@ -60,14 +48,7 @@ class Signoff(Section):
 
     section: ClassVar[str] = "signoff"
     environment_stiffness: tuple[float, float] = (20.0, 1000.0)
-    force_delay_samples: tuple[int, int] | None = None
-    inertia_estimate_ratio: tuple[float, float] | None = None
-    robot_inertia: tuple[float, float] | None = None
-    viscous_friction: tuple[float, float] | None = None
-    environment_inertia: tuple[float, float] | None = None
-    environment_damping: tuple[float, float] | None = None
-    force_sampling: tuple[str, ...] | None = None
-    disturbance_force: tuple[float, float] | None = None
+    uncertainty: UncertaintyBox = field(default_factory=UncertaintyBox)
     box_source: str = "given"
     min_decay_rate: float | None = None  # s⁻¹: the slowest decay −ln ρ/δ the user accepts
     passivity: bool = False  # also ask the port to be passive (stable with every passive env.)
@@ -87,36 +68,23 @@ class Signoff(Section):
         lo = as_scalar(float(v[0]), name=k, low=0.0)
         hi = as_scalar(float(v[1]), name=k, low=lo)
         _set(self, "environment_stiffness", (lo, hi))
-        for name, (low, whole) in _BOX_RANGES.items():
-            value = getattr(self, name)
-            if value is None:
-                continue
-            key = self.key(name)
-            r = as_vector(value, name=key, size=2)
-            a = as_scalar(float(r[0]), name=key, low=None if low is None or np.isinf(low)
-                          else low, low_open=low is None)
-            b = as_scalar(float(r[1]), name=key, low=a)
+        if not isinstance(self.uncertainty, UncertaintyBox):
+            raise ParameterError("must be an UncertaintyBox", parameter=self.key("uncertainty"))
+        # a configured range is a physical one: the lowest value each quantity may take
+        for name, (a, _) in ((n, r) for n, r in self.uncertainty.ranges.items()
+                             if n != "force_sampling"):
+            low = BOX_FIELDS[name][2]
             if low is None and a <= 0:
-                raise ParameterError("must be > 0 (an interval [min, max])", parameter=key)
-            if whole:
-                if a != int(a) or b != int(b):
-                    raise ParameterError("must be whole numbers of samples [min, max]",
-                                         parameter=key)
-                a, b = int(a), int(b)
-            _set(self, name, (a, b))
-        if self.force_sampling is not None:
-            key = self.key("force_sampling")
-            fs = self.force_sampling
-            if isinstance(fs, str) or not len(fs) or any(f not in _SAMPLING for f in fs):
-                raise ParameterError(f"must be a non-empty list of {', '.join(_SAMPLING)}",
-                                     parameter=key)
-            _set(self, "force_sampling", tuple(dict.fromkeys(fs)))
+                raise ParameterError("must be > 0 (an interval [min, max])",
+                                     parameter=self.key(name))
+            if low is not None and np.isfinite(low) and a < low:
+                raise ParameterError(f"must be >= {low:g} (an interval [min, max])",
+                                     parameter=self.key(name))
 
     @property
     def box(self) -> dict[str, tuple]:
         """The uncertainty box: the quantities that were given."""
-        return {n: getattr(self, n) for n in (*_BOX_RANGES, "force_sampling")
-                if getattr(self, n) is not None}
+        return self.uncertainty.ranges
 
     def to_dict(self) -> dict[str, object]:
         return {"environment_stiffness": list(self.environment_stiffness),

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .._deprecation import renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError
@@ -399,13 +400,4 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
 _DEPRECATED = {"adapt_on_two_link": "adapt_on_robot", "ArmAdaptation": "RobotAdaptation"}
 
 
-def __getattr__(name: str):
-    """The old names, kept for a release: they warn and give the new one."""
-    if name in _DEPRECATED:
-        import warnings
-
-        warnings.warn(f"hiac_design.robots.adaptation.{name} is deprecated; use "
-                      f"{_DEPRECATED[name]} (it serves every robot)", DeprecationWarning,
-                      stacklevel=2)
-        return globals()[_DEPRECATED[name]]
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = renamed(__name__, _DEPRECATED, globals(), why=" (it serves every robot)")

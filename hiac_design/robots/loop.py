@@ -34,6 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .._deprecation import renamed
 from ..exceptions import ParameterError
 from ..params import CONTACTS, check_conventions
 from .two_link import TwoLinkArm
@@ -430,12 +431,6 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     return RobotTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive)
 
 
-def __getattr__(name: str):
-    """The old name, kept for a release: it warns and gives :class:`RobotTrace`."""
-    if name == "ArmTrace":
-        import warnings
-
-        warnings.warn("hiac_design.robots.loop.ArmTrace is deprecated; use RobotTrace (it "
-                      "serves every robot)", DeprecationWarning, stacklevel=2)
-        return RobotTrace
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# the old name, kept for a release
+__getattr__ = renamed(__name__, {"ArmTrace": "RobotTrace"}, globals(),
+                      why=" (it serves every robot)")

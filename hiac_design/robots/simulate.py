@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .._deprecation import renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
@@ -282,13 +283,6 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
                      sum((p.contact for p in parts), ()), sum((p.limits for p in parts), ()))
 
 
-def __getattr__(name: str):
-    """The old name, kept for a release: it warns and gives :func:`simulate_robot`."""
-    if name == "simulate_two_link":
-        import warnings
-
-        warnings.warn("hiac_design.robots.simulate.simulate_two_link is deprecated; use "
-                      "simulate_robot (it serves every robot)", DeprecationWarning,
-                      stacklevel=2)
-        return simulate_robot
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# the old name, kept for a release
+__getattr__ = renamed(__name__, {"simulate_two_link": "simulate_robot"}, globals(),
+                      why=" (it serves every robot)")

@@ -175,7 +175,7 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                            Kd_ref=float(target.reference_stiffness[0, 0])) for k in ks]
     N = base.N
     grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
-    ev = evaluate_batch(axes, grid, horizon)
+    ev = evaluate_batch(axes, grid, horizon=horizon)
     A = len(ev.alpha)
     per_run = {name: np.repeat([getattr(a, name) for a in axes], A)
                for name in ("Gm", "Hd", "Cd", "Kd", "Kd_ref")}

@@ -159,7 +159,7 @@ def optimal_alpha(axes: AxisModel | Sequence[AxisModel], *, horizon: float,
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
     N = axes[0].N
     grid = np.arange(N + 1) / N
-    ev = evaluate_batch(axes, grid, horizon, tol=tol)
+    ev = evaluate_batch(axes, grid, horizon=horizon, tol=tol)
     stable = ev.verdict == Verdict.STABLE
     per_axis = tuple(float(a) for a in stable_argmin(grid, ev.J2, ev.verdict))
     common = stable.all(axis=0)
@@ -292,7 +292,7 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     Q2, R = float(adaptation.Q2[0, 0]), float(adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
     axes = lqr_axes(environment, adaptation, axis, ke)
-    ev = evaluate_batch(axes, alphas, horizon, tol=tol)
+    ev = evaluate_batch(axes, alphas, horizon=horizon, tol=tol)
     return DutyMap(kd, ke, ev.alpha, ev.J2, ev.verdict,
                    stable_argmin(ev.alpha, ev.J2, ev.verdict), ev)
 
@@ -366,7 +366,7 @@ def nonlinear_duty_cycles(environment: Environment, adaptation: Adaptation, axis
         for j, a in enumerate(lin.alpha):
             if lin.verdict[i, j] != Verdict.STABLE:
                 continue
-            J[i, j] = np.mean([simulate_loop(ax, a, horizon, coulomb=coulomb_friction,
+            J[i, j] = np.mean([simulate_loop(ax, a, horizon=horizon, coulomb=coulomb_friction,
                                              noise_std=force_noise_std, seed=s).J2
                                for s in seeds])
     best = np.nanargmin(np.where(np.isnan(J), np.inf, J), axis=1)

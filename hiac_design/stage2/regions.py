@@ -40,13 +40,14 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
+from .._deprecation import renamed
 from .._validate import check_work
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
-from .sweeps import LABELS, UNITS, RegionResult, SweepResult, grid_values, sweep_dataset
+from .sweeps import LABELS, UNITS, SweepResult, grid_values, sweep_dataset
 from .switched import DEFAULT_TOL, switched_system, w_transform
 
-__all__ = ["LABELS", "SWEEPABLE", "UNITS", "RegionResult", "SweepResult", "sweep_nominal"]
+__all__ = ["LABELS", "SWEEPABLE", "UNITS", "SweepResult", "sweep_nominal"]
 
 SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
 _MATRIX_PARAMS = ("Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
@@ -298,3 +299,7 @@ def sweep_nominal(
                **({"fixed_alpha": a0} if "alpha" not in dims else {}),
                **({"fixed_delta": d0} if "delta" not in dims else {})})
     return SweepResult(ds)
+
+
+# the first release's name, kept for a release
+__getattr__ = renamed(__name__, {"RegionResult": "SweepResult"}, globals())

@@ -21,13 +21,13 @@ nominal value.
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..exceptions import ParameterError
+from ..params import BOX_FIELDS, UncertaintyBox
 from .duty_map import stable_argmin
 from .implementation import AxisModel, alpha_index, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
@@ -35,56 +35,8 @@ from .switched import DEFAULT_TOL, Verdict, classify
 __all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "UncertaintyBox", "box_sensitivity",
            "box_stability"]
 
-# box key -> (AxisModel field it sets, unit)
-BOX_KEYS = {"force_delay_samples": ("d", "samples"), "inertia_estimate_ratio": ("mhat", "1"),
-            "robot_inertia": ("m", "kg"), "viscous_friction": ("b", "N·s/m"),
-            "environment_inertia": ("Hm", "kg"), "environment_damping": ("Cm", "N·s/m"),
-            "force_sampling": ("force_sampling", ""), "disturbance_force": ("Wz", "N")}
-
-
-@dataclass(frozen=True)
-class UncertaintyBox:
-    """Intervals (low, high) of the per-axis model's uncertain quantities; ``force_sampling``
-    a tuple of conventions. ``None`` keeps the nominal value."""
-
-    force_delay_samples: tuple[int, int] | None = None
-    inertia_estimate_ratio: tuple[float, float] | None = None
-    robot_inertia: tuple[float, float] | None = None
-    viscous_friction: tuple[float, float] | None = None
-    environment_inertia: tuple[float, float] | None = None
-    environment_damping: tuple[float, float] | None = None
-    force_sampling: tuple[str, ...] | None = None
-    disturbance_force: tuple[float, float] | None = None
-
-    @property
-    def ranges(self) -> dict[str, tuple]:
-        return {k: getattr(self, k) for k in BOX_KEYS if getattr(self, k) is not None}
-
-    @property
-    def empty(self) -> bool:
-        return not self.ranges
-
-    def levels(self, key: str, interior: int) -> list:
-        """The values of one quantity on the grid: both ends, ``interior`` points between."""
-        r = self.ranges[key]
-        if key == "force_sampling":
-            return list(r)
-        if key == "force_delay_samples":
-            lo, hi = int(r[0]), int(r[1])
-            return list(range(lo, hi + 1)) if hi - lo <= interior + 1 else \
-                sorted({round(v) for v in np.linspace(lo, hi, interior + 2)})
-        return list(np.linspace(r[0], r[1], interior + 2)) if r[1] > r[0] else [r[0]]
-
-    def corners(self) -> list[dict]:
-        keys = list(self.ranges)
-        ends = [list(self.ranges[k]) if k == "force_sampling" else sorted(set(self.ranges[k]))
-                for k in keys]
-        return [dict(zip(keys, c, strict=True)) for c in itertools.product(*ends)]
-
-    def grid(self, interior: int) -> list[dict]:
-        keys = list(self.ranges)
-        return [dict(zip(keys, c, strict=True))
-                for c in itertools.product(*[self.levels(k, interior) for k in keys])]
+# box key -> (AxisModel field it sets, unit), from the one list
+BOX_KEYS = {k: (f, unit) for k, (f, unit, _, _) in BOX_FIELDS.items()}
 
 
 def apply_point(axis: AxisModel, point: dict) -> AxisModel:
@@ -213,7 +165,7 @@ def _alpha_star(models: list[AxisModel], horizon: float, tol: float):
     for i, a in enumerate(models):
         groups.setdefault(a.batch_key, []).append(i)
     for idx in groups.values():
-        ev = evaluate_batch([models[i] for i in idx], grid, horizon, tol=tol)
+        ev = evaluate_batch([models[i] for i in idx], grid, horizon=horizon, tol=tol)
         J[idx], V[idx] = ev.J2, ev.verdict
     return grid, stable_argmin(grid, J, V), J, V == Verdict.STABLE
 

@@ -48,7 +48,7 @@ class StudyRow:
 def _row(label: str, axes: list[AxisModel], horizon: float) -> StudyRow:
     N = axes[0].N
     grid = np.arange(N + 1) / N
-    ev = evaluate_batch(axes, grid, horizon)
+    ev = evaluate_batch(axes, grid, horizon=horizon)
     a = stable_argmin(grid, ev.J2, ev.verdict)
     return StudyRow(label, tuple(float(v) for v in a),
                     tuple(float(v) for v in ev.spectral_radius[:, -1]))

@@ -21,11 +21,12 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .._deprecation import renamed
 from .._validate import as_vector
 from ..exceptions import ParameterError
 from .switched import Verdict, classify
 
-__all__ = ["LABELS", "UNITS", "RegionResult", "SweepResult", "grid_values", "stiffness_grid",
+__all__ = ["LABELS", "UNITS", "SweepResult", "grid_values", "stiffness_grid",
            "sweep_dataset"]
 
 UNITS = {"alpha": "1", "delta": "s", "Lp": "1/s²", "Lv": "1/s", "Cd": "N·s/m", "Kd": "N/m",
@@ -192,4 +193,5 @@ class SweepResult:
         return ax
 
 
-RegionResult = SweepResult  # the name of the first release
+# the first release's name, kept for a release
+__getattr__ = renamed(__name__, {"RegionResult": "SweepResult"}, globals())

@@ -125,7 +125,7 @@ def worst_case(environment: Environment, adaptation: Adaptation, axis: AxisModel
     """
     axes = [a.with_(Lp=Lp, Lv=Lv) for a in lqr_axes(environment, adaptation, axis, stiffness)]
     N = axes[0].N
-    ev = evaluate_batch(axes, np.arange(N + 1) / N, horizon)
+    ev = evaluate_batch(axes, np.arange(N + 1) / N, horizon=horizon)
     stable = ev.verdict == Verdict.STABLE
     J = np.where(stable, ev.J2, np.inf)
     j = np.argmin(J, axis=1)
@@ -209,7 +209,10 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
 
 def _ipopt_round(ca, horizon, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
     """One IPOPT solve with the duty cycles fixed; returns (log10 gains, status)."""
-    p, v, t = ca.SX.sym("p"), ca.SX.sym("v"), ca.SX.sym("t")
+    # MX (matrix-valued nodes): the per-sample products stay one node each; as SX (scalar
+    # nodes) the same J2 is ~10⁵ nodes per environment and IPOPT's exact Hessian took 7 s to
+    # build per round (the same optimum: L_p agrees to 4e-13)
+    p, v, t = ca.MX.sym("p"), ca.MX.sym("v"), ca.MX.sym("t")
     g, ubg, logJs = [], [], []
     for a, al in zip(axes, alphas, strict=True):
         logJ, logrho = _casadi_env(ca, a, float(al), horizon, p, v)

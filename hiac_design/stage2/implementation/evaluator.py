@@ -201,7 +201,7 @@ class Evaluation:
         return spectral_radii(self.period_maps)
 
 
-def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
+def evaluate_batch(axes: Sequence[AxisModel], alphas, *, horizon: float,
                    tol: float = DEFAULT_TOL, envs_per_chunk: int = 12,
                    cells_per_kernel: int = 64) -> Evaluation:
     """Exact J2 and verdicts for every axis in ``axes`` and every α in ``alphas`` (fast).
@@ -247,7 +247,7 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, horizon: float, *,
     >>> from hiac_design import default_config, resolve
     >>> axis = resolve(default_config()).axes[0]
     >>> from hiac_design import evaluate_batch
-    >>> ev = evaluate_batch([axis, axis.with_(Gm=1000.0)], [0.0, 1.0], 0.2)
+    >>> ev = evaluate_batch([axis, axis.with_(Gm=1000.0)], [0.0, 1.0], horizon=0.2)
     >>> ev.J2.shape
     (2, 2)
     """
@@ -378,7 +378,7 @@ def evaluate(axes: AxisModel | Sequence[AxisModel], alpha: float, *, horizon: fl
     (0.5, 'STABLE')
     """
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
-    ev = evaluate_batch(axes, [alpha], horizon, tol=tol)
+    ev = evaluate_batch(axes, [alpha], horizon=horizon, tol=tol)
     rho_axes = ev.spectral_radius[:, 0]
     rho = float(rho_axes.max())
     verdict = classify(rho, tol=tol)

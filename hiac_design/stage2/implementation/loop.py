@@ -162,7 +162,7 @@ class _Loop:
         return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history, float(F_hat))
 
 
-def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
+def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
                   coulomb: float = 0.0, noise_std: float = 0.0, seed: int = 0,
                   substeps: int = 20) -> LoopResult:
     """Run the controller sample by sample, the way it runs on the robot (the reference).
@@ -193,7 +193,7 @@ def simulate_loop(axis: AxisModel, alpha: float, horizon: float, *,
     >>> from hiac_design import default_config, resolve
     >>> axis = resolve(default_config()).axes[0]
     >>> from hiac_design import evaluate, simulate_loop
-    >>> run = simulate_loop(axis, 0.5, 0.2)
+    >>> run = simulate_loop(axis, 0.5, horizon=0.2)
     >>> bool(abs(run.J2 / evaluate(axis, 0.5, horizon=0.2).J2 - 1) < 1e-9)
     True
     """
