@@ -10,6 +10,13 @@ from __future__ import annotations
 
 import os
 
+# Under pytest-xdist every worker is a process of its own: one BLAS thread each, set before
+# numpy loads, or the workers' BLAS threads oversubscribe the cores (measured on 2 cores:
+# the suite takes 6:00 with them, 4:43 without). A run without xdist keeps numpy's default.
+if "PYTEST_XDIST_WORKER" in os.environ:
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(_var, "1")
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings

@@ -106,10 +106,12 @@ class RobotAdaptation:
 
     def impedance(self, gain: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """C_d, K_d, K'_d of (27) for a gain (…, m) (default: the gain in force over time)."""
+        from ..stage1.lqr import impedance_of_gain
+
         G = self.gain if gain is None else np.asarray(gain, dtype=float)
-        V = self.V
-        return {"damping": -G[..., 0], "stiffness": -G[..., 1],
-                "reference_stiffness": G[..., 2:] @ np.linalg.pinv(V.reshape(1, -1))[:, 0]}
+        Cd, Kd, Kd_ref = impedance_of_gain(G[..., None, :], V=self.V.reshape(1, -1))
+        return {"damping": Cd[..., 0, 0], "stiffness": Kd[..., 0, 0],
+                "reference_stiffness": Kd_ref[..., 0, 0]}
 
     def target(self, i: int) -> dict | None:
         """The learned target (27) of run i (None where learning failed)."""

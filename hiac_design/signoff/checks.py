@@ -20,6 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..design import Design
+from ..stage1.lqr import gain_of_target
 from ..stage1.stiffness import environment_stiffness
 from ..stage2.implementation import alpha_index
 
@@ -143,7 +144,7 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
         m, t, ad = lqr.model, cfg.target, cfg.adaptation
         # (27) inverted: K = [−C_d, −K_d, K'_d V]; J1 from ξ(0) = [0, 0, z0] by a Lyapunov
         # solve, against ξ(0)ᵀ Y ξ(0) of the LQR.
-        K = np.hstack([-t.damping, -t.stiffness, t.reference_stiffness @ ad.required("V")])
+        K = gain_of_target(t, V=ad.required("V"))
         Ac = m.A - m.B @ K
         x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
         if np.max(np.linalg.eigvals(Ac).real) >= 0:

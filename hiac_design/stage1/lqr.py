@@ -37,6 +37,8 @@ __all__ = [
     "LqrResult",
     "TargetImpedance",
     "are_residual",
+    "gain_of_target",
+    "impedance_of_gain",
     "kleinman_step",
     "lqr_target",
     "solve_are",
@@ -335,9 +337,27 @@ def target_from_gain(K, *, virtual_inertia, V) -> TargetImpedance:
     V = as_matrix(V, name="V", shape=(n, None))
     p = V.shape[1]
     K = as_matrix(K, name="K", shape=(n, 2 * n + p))
-    K1, K2, K3 = K[:, :n], K[:, n:2 * n], K[:, 2 * n:]
-    Kd_ref = K3 @ np.linalg.solve(V.T @ V, V.T)
-    return TargetImpedance(Hd, freeze(-K1), freeze(-K2), freeze(Kd_ref), freeze(K3))
+    Cd, Kd, Kd_ref = impedance_of_gain(K, V=V)
+    return TargetImpedance(Hd, freeze(Cd), freeze(Kd), freeze(Kd_ref), freeze(K[:, 2 * n:]))
+
+
+def impedance_of_gain(K, *, V) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C_d, K_d, K'_d) of (27) for a gain K = [K1, K2, K3]: the one map from a gain to its
+    target, for one gain (n x (2n + p)) or a stack of them (…, n, 2n + p), unchecked.
+
+    C_d = −K1, K_d = −K2, K'_d = K3 (VᵀV)⁻¹Vᵀ (V n x p, VᵀV invertible).
+    """
+    V = np.asarray(V, dtype=float)
+    K = np.asarray(K, dtype=float)
+    n = V.shape[0]
+    return -K[..., :n], -K[..., n:2 * n], K[..., 2 * n:] @ np.linalg.solve(V.T @ V, V.T)
+
+
+def gain_of_target(target, *, V) -> np.ndarray:
+    """K = [−C_d, −K_d, K'_d V] of a target (27): the inverse of :func:`impedance_of_gain`
+    (K'_d V = K3 (VᵀV)⁻¹VᵀV = K3)."""
+    return np.hstack([-np.asarray(target.damping), -np.asarray(target.stiffness),
+                      np.asarray(target.reference_stiffness) @ np.asarray(V, dtype=float)])
 
 
 def lqr_target(environment: Environment, adaptation: Adaptation, *,
