@@ -356,9 +356,11 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     Lp, Lv = float(10 ** x[0]), float(10 ** x[1])
     a_t, J_t, r_t = worst(check, Lp, Lv)
     a_b, J_b, _ = worst(check, float(baseline[0]), float(baseline[1]))
-    return TuneResult(Lp, Lv, check, a_t, J_t, float(np.max(J_t)), a_b, J_b,
-                      float(np.max(J_b)), r_t, bool(np.all(np.isfinite(J_t))), best_status, done,
-                      axis.N * axis.ts)
+    return TuneResult(Lp=Lp, Lv=Lv, environment_stiffness=check, alpha=a_t, J2=J_t,
+                      worst_J2=float(np.max(J_t)), baseline_alpha=a_b, baseline_J2=J_b,
+                      baseline_worst_J2=float(np.max(J_b)), spectral_radius=r_t,
+                      all_stable=bool(np.all(np.isfinite(J_t))), ipopt_status=best_status,
+                      rounds=done, period=axis.N * axis.ts)
 
 
 def tune_with_period(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
