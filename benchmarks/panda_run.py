@@ -28,7 +28,7 @@ def main() -> None:
     kw = {"target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
           "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
           "period": 0.02, "force_delay_samples": 1, "horizon": horizon,
-          "reference": (U, V, z0), "q0": q0, "axis": 2, "substeps": 2}
+          "reference": (U, V, z0), "q0": q0, "axis": 2, "rk4_steps": 2}
     alphas = np.arange(21) / 20
     t0 = time.perf_counter()
     panda.compiled(jit=True)  # the one-time compile (per process)

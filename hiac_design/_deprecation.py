@@ -5,7 +5,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 
-__all__ = ["renamed"]
+__all__ = ["keyword", "renamed"]
 
 
 def renamed(module: str, names: dict[str, str], namespace: dict, *,
@@ -33,3 +33,26 @@ def renamed(module: str, names: dict[str, str], namespace: dict, *,
         raise AttributeError(f"module {module!r} has no attribute {name!r}")
 
     return getattr_
+
+
+def keyword(new_value, old_value, *, old: str, new: str, where: str):
+    """The value of a renamed keyword argument: the new one, or, when a caller still gives the
+    old one, that value with a DeprecationWarning naming the new keyword.
+
+    Parameters
+    ----------
+    new_value : the value given under the new name (or its default).
+    old_value : the value given under the old name (None: not given).
+    old, new : the two names.
+    where : the function, for the warning.
+
+    Returns
+    -------
+    object
+        The value to use.
+    """
+    if old_value is None:
+        return new_value
+    warnings.warn(f"{where}({old}=...) is deprecated; use {new}= (the same value)",
+                  DeprecationWarning, stacklevel=3)
+    return old_value

@@ -327,7 +327,7 @@ def test_nonlinear_loop_reduces_to_linear(cfg):
 def test_rk4_plant_matches_zoh_without_friction(cfg):
     """The RK4 path of the nonlinear loop against the exact ZOH map (f_c → 0 limit)."""
     axis = axis_models(cfg, cfg.target)[0]
-    tiny = simulate_loop(axis, 0.5, horizon=0.2, coulomb=1e-300, substeps=40)
+    tiny = simulate_loop(axis, 0.5, horizon=0.2, coulomb=1e-300, rk4_steps=40)
     exact = simulate_loop(axis, 0.5, horizon=0.2)
     np.testing.assert_allclose(tiny.x, exact.x, rtol=1e-6, atol=1e-10)
 

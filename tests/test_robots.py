@@ -446,6 +446,7 @@ def test_runs_chunked_on_an_executor_equal_one_batch():
     ("hiac_design.robots.adaptation", "adapt_on_two_link", "adapt_on_robot"),
     ("hiac_design.robots.adaptation", "ArmAdaptation", "RobotAdaptation"),
     ("hiac_design.robots.loop", "ArmTrace", "RobotTrace"),
+    ("hiac_design.robots.simulate", "default_substeps", "default_rk4_steps"),
 ])
 def test_the_arm_only_names_are_deprecated_aliases(module, old, new):
     """The names that said "arm" for what serves every robot still work, and warn."""
@@ -455,3 +456,20 @@ def test_the_arm_only_names_are_deprecated_aliases(module, old, new):
     with pytest.warns(DeprecationWarning, match=new):
         assert getattr(mod, old) is getattr(mod, new)
     assert old not in mod.__all__
+
+
+def test_substeps_meant_three_things_and_now_the_rk4_steps_say_so():
+    """``substeps`` is the controller's M (the axis model's, ``controller_substeps`` in the
+    configuration); the plants' RK4 steps are ``rk4_steps``, and the old keyword warns and
+    gives the same run."""
+    from hiac_design import default_config, resolve
+    from hiac_design.stage2.implementation import simulate_loop
+
+    axis = resolve(default_config()).axes[0]
+    new = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=5)
+    with pytest.warns(DeprecationWarning, match="use rk4_steps="):
+        old = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, substeps=5)
+    np.testing.assert_array_equal(old.x, new.x)
+    other = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=20)
+    assert not np.array_equal(other.x, new.x)  # the keyword reaches the plant
+

@@ -128,7 +128,7 @@ def test_panda_run_against_an_independent_integration(panda, library):
                        target=(1.0, 46.62, 618.03, 529.70), Lp=2000.0, Lv=62.61,
                        environment_inertia=0.1, environment_damping=2.0, sample_time=1e-3,
                        period=0.02, force_delay_samples=1, horizon=1.0,
-                       reference=(U, V, z0), q0=q0, axis=2, substeps=2)
+                       reference=(U, V, z0), q0=q0, axis=2, rk4_steps=2)
     assert r.stable[0]
     zc = panda.position(q0)[2]
     cv = np.asarray(model.damping)
@@ -285,7 +285,7 @@ def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
           "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
           "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
           "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
-          "q0": q0, "axis": 2, "substeps": 2}
+          "q0": q0, "axis": 2, "rk4_steps": 2}
     one = simulate_robot(panda, **kw)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
@@ -365,7 +365,7 @@ def test_a_batched_panda_run_is_the_run_by_run_one(panda):
           "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
           "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
           "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
-          "q0": q0, "axis": 2, "substeps": 2, "noise_std": 0.1, "seed": 3}
+          "q0": q0, "axis": 2, "rk4_steps": 2, "noise_std": 0.1, "seed": 3}
     fast = simulate_robot(panda, **kw)
     slow_robot = UrdfRobot.packaged("panda")
     slow_robot._m["casadi"] = slow_robot._m["casadi_jit"] = None  # the library, run by run

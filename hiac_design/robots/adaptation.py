@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import renamed
+from .._deprecation import keyword, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError
@@ -331,15 +331,19 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       environment_inertia: float, environment_damping: float,
                       sample_time: float, force_delay_samples: int, horizon: float,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      substeps: int = 10, controller_substeps: int = 1,
+                      rk4_steps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
                       axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
-                      progress: str | None = None, engine: str = "native") -> RobotAdaptation:
+                      progress: str | None = None, engine: str = "native",
+                      substeps: int | None = None) -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
-    default: ``start`` by inverse kinematics), ``axis`` the task axis of the environment.
+    default: ``start`` by inverse kinematics), ``axis`` the task axis of the environment;
+    ``rk4_steps`` the plant's RK4 steps per t_s (``substeps``, its old name, warns).
     """
+    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
+                        where="adapt_on_robot")
     from ..params import Environment
     from ..stage1.lqr import lqr_target
     from ..stage1.model import stage1_model
@@ -373,7 +377,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  environment_damping=environment_damping, sample_time=ts, samples=Kn,
                  force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
                  noise_std=noise_std,
-                 seed=seed, substeps=substeps, controller_substeps=controller_substeps,
+                 seed=seed, rk4_steps=rk4_steps, controller_substeps=controller_substeps,
                  force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
                  progress=progress, engine=engine)
     reasons = list(ctrl.reasons[:R])

@@ -18,7 +18,7 @@ and the computed torque of the estimated model with the noisy Jacobian Ĵ = J + 
 
     τ = Ĥ Ĵ⁻¹ (v − J̇ q̇) + Ĉ q̇ + Ĝ − Ĵᵀ F̂,
 
-held over h while the plant is integrated by classical RK4 (``substeps`` steps per t_s). The
+held over h while the plant is integrated by classical RK4 (``rk4_steps`` steps per t_s). The
 noise (σ per entry, drawn anew every t_s) is seeded.
 
 Many runs advance together: every state is an array over runs. A run whose state stops being
@@ -300,7 +300,7 @@ def approach_state(robot, q0, p0, *, axis: int, side: float, approach, contact: 
 def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               environment_inertia: float, environment_damping: float, sample_time: float,
               samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
-              axis: int = 0, noise_std: float = 0.0, seed: int = 0, substeps: int = 10,
+              axis: int = 0, noise_std: float = 0.0, seed: int = 0, rk4_steps: int = 10,
               controller_substeps: int = 1,
               force_sampling: str = "before-command", gravity: str = "estimated",
               force_filter: float = 1.0, progress: str | None = None,
@@ -336,8 +336,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
         raise ParameterError(f"must be in (0, 1] (1: no filter), got {force_filter!r}",
                              parameter="force_filter")
-    if M < 1 or substeps < 1 or substeps % M:
-        raise ParameterError(f"the plant's {substeps} RK4 steps per t_s must be a multiple of "
+    if M < 1 or rk4_steps < 1 or rk4_steps % M:
+        raise ParameterError(f"the plant's {rk4_steps} RK4 steps per t_s must be a multiple of "
                              f"controller_substeps = {M}",
                              parameter="controller_substeps")
     rng = np.random.default_rng(seed)
@@ -364,7 +364,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     # would let the robot fall, and the environment's force at t_0⁻ would kick the first
     # samples' measurement, which the linear model starts at rest with)
     tau = np.asarray(robot.gravity(q, estimated=False), dtype=float).reshape(R, n)
-    h, n_rk = ts / M, substeps // M
+    h, n_rk = ts / M, rk4_steps // M
     hr = h / n_rk
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
     taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))

@@ -23,7 +23,7 @@ import scipy.linalg as sla
 
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
-from .simulate import RobotRuns, default_substeps, simulate_robot
+from .simulate import RobotRuns, default_rk4_steps, simulate_robot
 
 __all__ = ["DEFAULT_POSE_POINTS", "RobotPoses", "RobotSetup"]
 
@@ -267,7 +267,7 @@ class RobotSetup:
             reference=(a.Ur, a.Vr, a.z0), q0=self.q0, axis=self.axis,
             noise_std=self.noise_std if noise else 0.0,
             seed=self.seed if seed is None else int(seed),
-            substeps=default_substeps(self.robot, M), controller_substeps=M,
+            rk4_steps=default_rk4_steps(self.robot, M), controller_substeps=M,
             force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
             executor=executor,
             chunk_size=chunk_size, progress=progress if executor is None else None,
@@ -288,7 +288,7 @@ class RobotSetup:
             force_delay_samples=a.d, horizon=horizon, q0=self.q0, axis=self.axis,
             noise_std=self.noise_std, seed=self.seed if seed is None else int(seed),
             controller_substeps=M, force_sampling=a.force_sampling,
-            substeps=default_substeps(self.robot, M), gravity=self.gravity,
+            rk4_steps=default_rk4_steps(self.robot, M), gravity=self.gravity,
             force_filter=a.force_filter, progress=progress,
             engine=self.plant)
 

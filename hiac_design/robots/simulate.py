@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import renamed
+from .._deprecation import keyword, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
@@ -28,7 +28,7 @@ from ..stage2.implementation.law import control_law
 from .loop import run_robot
 from .two_link import TwoLinkArm
 
-__all__ = ["RobotRuns", "default_substeps", "simulate_robot"]
+__all__ = ["RobotRuns", "default_rk4_steps", "simulate_robot"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -94,7 +94,7 @@ class RobotRuns:
         return ax
 
 
-def default_substeps(robot, controller_substeps: int = 1) -> int:
+def default_rk4_steps(robot, controller_substeps: int = 1) -> int:
     """RK4 steps per t_s, a multiple of the controller's M steps: at least 10 for the arm;
     2 per controller step for a URDF robot (a test holds both against DOP853)."""
     M = int(controller_substeps)
@@ -140,12 +140,13 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       environment_damping: float, sample_time: float, period: float,
                       force_delay_samples: int, horizon: float, reference,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      substeps: int = 10, controller_substeps: int = 1,
+                      rk4_steps: int = 10, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
                       executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
                       force_filter: float = 1.0, progress: str | None = None,
                       engine: str = "native", contact: str = "attached",
-                      approach: tuple[float, float] | None = None) -> RobotRuns:
+                      approach: tuple[float, float] | None = None,
+                      substeps: int | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
 
     ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
@@ -162,6 +163,9 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
     controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
+    rk4_steps : the plant's RK4 steps per t_s, a multiple of controller_substeps
+        (:func:`default_rk4_steps`).
+    substeps : the old name of ``rk4_steps`` (deprecated; it warns).
     force_filter : the coefficient a of the controller's force filter (1: none).
     engine, contact, approach : the plant (native or MuJoCo), the contact (attached or
         unilateral, on the side :func:`contact_side` of the rest position) and the approach
@@ -176,13 +180,16 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     """
     from ..stage2.implementation import reference_generator, snap_alpha
 
+    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
+                        where="simulate_robot")
+
     if executor is not None:
         return _chunked(executor, chunk_size, arm, stiffness=stiffness, alphas=alphas,
                         target=target, Lp=Lp, Lv=Lv, environment_inertia=environment_inertia,
                         environment_damping=environment_damping, sample_time=sample_time,
                         period=period, force_delay_samples=force_delay_samples,
                         horizon=horizon, reference=reference, start=start,
-                        noise_std=noise_std, seed=seed, substeps=substeps,
+                        noise_std=noise_std, seed=seed, rk4_steps=rk4_steps,
                         controller_substeps=controller_substeps,
                         force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity,
                         force_filter=force_filter, engine=engine, contact=contact,
@@ -227,7 +234,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     tr = run_robot(arm, ctrl, stiffness=k, environment_inertia=environment_inertia,
                    environment_damping=environment_damping, sample_time=ts, samples=K,
                    force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
-                   noise_std=noise_std, seed=seed, substeps=substeps, controller_substeps=M,
+                   noise_std=noise_std, seed=seed, rk4_steps=rk4_steps, controller_substeps=M,
                    force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
                    progress=progress, engine=engine, contact=contact, approach=approach,
                    side=contact_side(Z @ Vr))
@@ -246,7 +253,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
 
     return RobotRuns(k, alpha, J2, stable, tr.t, xs, xr, tr.force, tr.torque, tr.q, tr.qd,
                      {"sample_time": ts, "period": period,
-                      "force_delay_samples": int(force_delay_samples), "substeps": substeps,
+                      "force_delay_samples": int(force_delay_samples), "rk4_steps": rk4_steps,
                       "controller_substeps": M, "force_sampling": force_sampling,
                       "noise_std": noise_std, "seed": seed, "start": tuple(start),
                       "gravity": gravity, "force_filter": float(force_filter),
@@ -284,5 +291,6 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
 
 
 # the old name, kept for a release
-__getattr__ = renamed(__name__, {"simulate_two_link": "simulate_robot"}, globals(),
-                      why=" (it serves every robot)")
+__getattr__ = renamed(__name__, {"simulate_two_link": "simulate_robot",
+                                 "default_substeps": "default_rk4_steps"}, globals(),
+                      why=" (the old name did not say what it is for every robot)")

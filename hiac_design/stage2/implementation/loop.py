@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..._deprecation import keyword
 from ..._validate import check_memory, samples_per
 from ...exceptions import ParameterError
 from .law import control_law
@@ -62,9 +63,9 @@ class _Loop:
     """
 
     def __init__(self, axis: AxisModel, *, coulomb: float = 0.0, noise_std: float = 0.0,
-                 seed: int = 0, substeps: int = 20) -> None:
+                 seed: int = 0, rk4_steps: int = 20) -> None:
         self.axis, self.coulomb, self.noise_std = axis, coulomb, noise_std
-        self.substeps = substeps  # RK4 steps of the plant per h (with Coulomb friction only)
+        self.rk4_steps = rk4_steps  # RK4 steps of the plant per h (with Coulomb friction only)
         self.rng = np.random.default_rng(seed)
         self.M = int(axis.substeps)
         self.h = axis.ts / self.M
@@ -148,7 +149,7 @@ class _Loop:
                                    - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
                 x = x + h * xdot
             elif self.coulomb:
-                x, xdot = _rk4_plant(x, xdot, Fc + w, a, self.coulomb, self.substeps, h)
+                x, xdot = _rk4_plant(x, xdot, Fc + w, a, self.coulomb, self.rk4_steps, h)
             else:
                 x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * (Fc + w)
             if a.integrator == "semi-implicit-euler":
@@ -164,12 +165,12 @@ class _Loop:
 
 def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
                   coulomb: float = 0.0, noise_std: float = 0.0, seed: int = 0,
-                  substeps: int = 20) -> LoopResult:
+                  rk4_steps: int = 20, substeps: int | None = None) -> LoopResult:
     """Run the controller sample by sample, the way it runs on the robot (the reference).
 
     The conventions are the axis'. With ``coulomb == 0`` an exact-hold plant is advanced by
     its exact map; with Coulomb friction f_c·sign(ẋ) (the nonlinear cross-check) by
-    ``substeps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
+    ``rk4_steps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
     to the measured force. Force samples before k = 0 equal the force at rest before the
     first command, F_e(0⁻) with F_c = 0, and so does the force filter's past output.
 
@@ -181,7 +182,8 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     coulomb : Coulomb friction f_c (N).
     noise_std : the standard deviation of the measured force's noise (N).
     seed : the noise's seed.
-    substeps : RK4 steps per controller interval (with Coulomb friction).
+    rk4_steps : RK4 steps per controller interval (with Coulomb friction).
+    substeps : the old name of ``rk4_steps`` (deprecated; it warns).
 
     Returns
     -------
@@ -204,7 +206,9 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
         raise ParameterError(f"= {horizon:g} s is {K} samples; the sample-by-sample loop "
                              "runs about 10⁴ samples a second: shorten it",
                              parameter="horizon")
-    loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, substeps=substeps)
+    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
+                        where="simulate_loop")
+    loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, rk4_steps=rk4_steps)
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"
     st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [])
@@ -268,14 +272,14 @@ def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
     return np.array(cols).T
 
 
-def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, substeps: int, interval: float):
+def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, rk4_steps: int, interval: float):
     M = axis.m + axis.Hm
-    h = interval / substeps
+    h = interval / rk4_steps
 
     def f(p, v):
         return v, (Fc - (axis.Cm + axis.b) * v - axis.Gm * p - coulomb * np.sign(v)) / M
 
-    for _ in range(substeps):
+    for _ in range(rk4_steps):
         k1 = f(x, xdot)
         k2 = f(x + 0.5 * h * k1[0], xdot + 0.5 * h * k1[1])
         k3 = f(x + 0.5 * h * k2[0], xdot + 0.5 * h * k2[1])
