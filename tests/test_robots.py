@@ -473,3 +473,24 @@ def test_substeps_meant_three_things_and_now_the_rk4_steps_say_so():
     other = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=20)
     assert not np.array_equal(other.x, new.x)  # the keyword reaches the plant
 
+
+
+def test_a_run_with_no_finite_sample_has_no_limit_ratios():
+    """A run dead from its start (every sample NaN) reports no peak ratio and no joint-limit
+    distance (None, not NaN, and no numpy warning); a finite run's ratios are its peaks."""
+    import warnings
+
+    from hiac_design.robots.reports import limits_report
+    from hiac_design.robots.two_link import TwoLinkArm
+
+    arm = TwoLinkArm(torque_limits=(10.0, 5.0), velocity_limits=(2.0, 2.0))
+    dead = np.full((50, 2), np.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rep = limits_report(arm, dead, dead, dead)
+    assert rep["torque_ratio"] == [None, None] and rep["velocity_ratio"] == [None, None]
+    assert rep["exceeded"] == []
+    tau = np.array([[1.0, -6.0], [-3.0, 2.0]])
+    rep = limits_report(arm, np.zeros((2, 2)), np.zeros((2, 2)), tau)
+    assert rep["torque_ratio"] == [0.3, 1.2]
+    assert rep["exceeded"] == ["joint2 torque 1.2 x its limit"]

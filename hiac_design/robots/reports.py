@@ -65,19 +65,24 @@ def limits_report(robot, q: np.ndarray, qd: np.ndarray, torque: np.ndarray) -> d
         for key, series, what in (("torque_ratio", torque, "torque"),
                                   ("velocity_ratio", qd, "velocity")):
             if lim[what] is not None:
-                r = np.nanmax(np.abs(series), axis=0) / lim[what]
-                out[key] = r.tolist()
-                for j in np.flatnonzero(r > 1.0):
+                # a joint with no finite sample (a run dead from its start) has no peak: None
+                a = np.abs(np.asarray(series, dtype=float))
+                seen = np.isfinite(a).any(axis=0)
+                r = np.full(a.shape[1], np.nan)
+                r[seen] = np.nanmax(a[:, seen], axis=0) / np.asarray(lim[what])[seen]
+                out[key] = [float(v) if np.isfinite(v) else None for v in r]
+                for j in np.flatnonzero(np.nan_to_num(r) > 1.0):
                     out["exceeded"].append(f"{names[j]} {what} {r[j]:.3g} x its limit")
         if lim["position"] is not None:
             lo, hi = (np.asarray(v, dtype=float) for v in lim["position"])
             ok = np.isfinite(lo) & np.isfinite(hi)
-            if ok.any():
-                dist = np.minimum(q - lo, hi - q)[:, ok]
-                near = float(np.nanmin(dist))
+            dist = np.minimum(q - lo, hi - q)[:, ok]
+            dist = np.where(np.isfinite(dist), dist, np.inf)  # a dead run's samples: none
+            if ok.any() and np.isfinite(dist).any():
+                near = float(dist.min())
                 out["joint_limit_distance"] = near
                 if near < 0:
-                    j = np.flatnonzero(ok)[int(np.nanargmin(np.nanmin(dist, axis=0)))]
+                    j = np.flatnonzero(ok)[int(np.argmin(dist.min(axis=0)))]
                     out["exceeded"].append(f"{names[j]} beyond its position limit by "
                                            f"{-near:.3g} rad")
     return out

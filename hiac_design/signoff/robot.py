@@ -78,7 +78,8 @@ def contact_check(design: Design, figures: list) -> Check:
             problems.append(f"{e}: {c['losses']} loss(es) of contact after onset (first at "
                             f"{c['first_loss']:g} s): it bounces")
         problems += [f"{e}: {x}" for x in lim["exceeded"]]
-        ratios = (lim["torque_ratio"] or []) + (lim["velocity_ratio"] or [])
+        ratios = [v for v in (lim["torque_ratio"] or []) + (lim["velocity_ratio"] or [])
+                  if v is not None]  # a joint with no finite sample has no ratio
         onset = "no contact" if c["onset"] is None else f"onset {c['onset']:g} s"
         parts.append(f"{e}: {onset}, {c['losses']} loss(es), peak force "
                      f"{c['peak_force'] or 0:.4g} N, "
