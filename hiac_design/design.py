@@ -123,16 +123,16 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
     tuple of AxisModel
         One per axis; an axis model's error is blamed on its configuration key.
     """
-    N = config.samples_per_period
     try:
-        return _axis_models(config, target, N)
+        return _axis_models(config, target)
     except HiacError as exc:
         raise blame(exc) from None
 
 
-def _axis_models(config: Config, target: Target, N: int) -> tuple[AxisModel, ...]:
+def _axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
     im, env, il, ref = config.implementation, config.environment, config.inner_loop, \
         config.reference
+    N = config.samples_per_period
     axes = tuple(AxisModel(
         m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
         Hm=_diag_axis(env.inertia, i, "environment.inertia"),

@@ -491,6 +491,7 @@ def test_a_run_with_no_finite_sample_has_no_limit_ratios():
     assert rep["torque_ratio"] == [None, None] and rep["velocity_ratio"] == [None, None]
     assert rep["exceeded"] == []
     tau = np.array([[1.0, -6.0], [-3.0, 2.0]])
+    # by hand: peak |τ| per joint (3, 6) over the limits (10, 5)
     rep = limits_report(arm, np.zeros((2, 2)), np.zeros((2, 2)), tau)
     assert rep["torque_ratio"] == [0.3, 1.2]
     assert rep["exceeded"] == ["joint2 torque 1.2 x its limit"]

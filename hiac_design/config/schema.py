@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..exceptions import HiacError
+from ..params import Adaptation, Exploration
 
 __all__ = ["Section", "build", "to_dict"]
 
@@ -29,8 +30,9 @@ class Section:
         return f"{self.section}.{name}" if self.section else name
 
     def to_dict(self) -> dict[str, object]:
-        """The section as plain Python values (matrices as nested lists), TOML-ready."""
-        return to_dict(self)
+        """The section as plain Python values (matrices as nested lists), TOML-ready; a
+        section written in a shape of its own ([duty_map], [signoff]) overrides this."""
+        return _fields(self)
 
 
 def _value(v: Any) -> Any:
@@ -42,6 +44,10 @@ def _value(v: Any) -> Any:
     return v
 
 
+def _fields(obj: Any) -> dict[str, object]:
+    return {f.name: _value(v) for f in fields(obj) if (v := getattr(obj, f.name)) is not None}
+
+
 def to_dict(obj: Any) -> dict[str, object]:
     """A section (a parameter object or a settings object) as TOML-ready plain values.
 
@@ -49,18 +55,13 @@ def to_dict(obj: Any) -> dict[str, object]:
     read: an exploration signal of one channel as 1-D lists, and a Y0 that is a multiple of
     the identity as that multiple.
     """
-    if isinstance(obj, Section) and type(obj).to_dict is not Section.to_dict:
-        return obj.to_dict()  # a section written in its own shape ([duty_map])
-    out: dict[str, object] = {}
-    for f in fields(obj):
-        v = getattr(obj, f.name)
-        if v is not None:
-            out[f.name] = _value(v)
-    kind = type(obj).__name__
-    if kind == "Exploration" and obj.amplitudes.shape[0] == 1:
-        out = {"amplitudes": obj.amplitudes[0].tolist(),
-               "frequencies": obj.frequencies[0].tolist()}
-    if kind == "Adaptation":
+    if isinstance(obj, Section):
+        return obj.to_dict()
+    if isinstance(obj, Exploration) and obj.amplitudes.shape[0] == 1:
+        return {"amplitudes": obj.amplitudes[0].tolist(),
+                "frequencies": obj.frequencies[0].tolist()}
+    out = _fields(obj)
+    if isinstance(obj, Adaptation):
         Y0 = np.asarray(obj.Y0)
         if np.allclose(Y0, Y0[0, 0] * np.eye(Y0.shape[0])):
             out["Y0"] = float(Y0[0, 0])
@@ -73,9 +74,9 @@ def build(cls: type, data: dict[str, Any], *, key: str) -> Any:
     A parameter object's error names its constructor's argument (``inertia``); here it is
     blamed on ``key.inertia``. A settings object already names its dotted keys.
     """
-    if issubclass(cls, Section):
-        return cls(**data)
     try:
         return cls(**data)
     except HiacError as exc:
+        if issubclass(cls, Section):
+            raise
         raise exc.renamed(f"{key}.{exc.parameter}" if exc.parameter else key) from None

@@ -12,8 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-import numpy as np
-
 from .._validate import as_scalar, as_vector
 from ..exceptions import ParameterError
 from ..params import BOX_FIELDS, UncertaintyBox
@@ -71,13 +69,14 @@ class Signoff(Section):
         if not isinstance(self.uncertainty, UncertaintyBox):
             raise ParameterError("must be an UncertaintyBox", parameter=self.key("uncertainty"))
         # a configured range is a physical one: the lowest value each quantity may take
-        for name, (a, _) in ((n, r) for n, r in self.uncertainty.ranges.items()
-                             if n != "force_sampling"):
+        for name, r in self.uncertainty.ranges.items():
             low = BOX_FIELDS[name][2]
-            if low is None and a <= 0:
+            if name == "force_sampling":  # conventions, not a range
+                continue
+            if low is None and r[0] <= 0:
                 raise ParameterError("must be > 0 (an interval [min, max])",
                                      parameter=self.key(name))
-            if low is not None and np.isfinite(low) and a < low:
+            if low is not None and r[0] < low:
                 raise ParameterError(f"must be >= {low:g} (an interval [min, max])",
                                      parameter=self.key(name))
 
