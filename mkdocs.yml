@@ -20,6 +20,7 @@ nav:
   - Passivity: passivity.md
   - Contact and MuJoCo: contact.md
   - Code organisation: architecture.md
+  - What the tests compare: testing.md
   - Reference:
       - Configuration: reference/configuration.md
       - Command line: reference/cli.md

@@ -446,6 +446,41 @@ def test_the_examples_run(name):
     assert runner.failures == 0, f"{name}: {runner.failures} example(s) failed"
 
 
+_NUMBER = __import__("re").compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)[eE][-+]?\d+|[-+]?\d*\.\d+")
+
+
+def _roundoff_examples(examples) -> list[str]:
+    """Examples whose expected output holds a float below 1e-10 in magnitude (round-off,
+    whose digits are the BLAS kernel's) or that print a certificate's P (not unique)."""
+    out = []
+    for ex in examples:
+        small = [x for x in _NUMBER.findall(ex.want) if abs(float(x)) < 1e-10]
+        if small or ("certif" in ex.source and ".P" in ex.source):
+            out.append(f"{ex.source.strip()} -> {ex.want.strip()}")
+    return out
+
+
+def test_no_example_prints_roundoff_or_a_certificate():
+    """Every docstring example of the package prints round-off as a bound (``< 1e-12:
+    True``), never its digits, and no certificate's P (count printed: zero)."""
+    import pkgutil
+
+    finder, listed, scanned = doctest.DocTestFinder(), [], 0
+    for m in pkgutil.walk_packages(hiac_design.__path__, "hiac_design."):
+        if m.name.endswith("__main__"):  # runs the command line on import
+            continue
+        module = __import__(m.name, fromlist=["_"])
+        for t in finder.find(module, m.name):
+            scanned += len(t.examples)
+            listed += [f"{t.name}: {x}" for x in _roundoff_examples(t.examples)]
+    print(f"examples printing round-off or a certificate's P: {len(listed)} of {scanned}")
+    assert scanned >= 3 * len(ENGINE_FUNCTIONS)  # every engine's example was read
+    assert listed == []
+    parsed = doctest.DocTestParser().get_examples(
+        ">>> print(f'{err:.1e}')\n1.4e-14\n>>> print(err < 1e-12)\nTrue\n")
+    assert len(_roundoff_examples(parsed)) == 1  # the check catches the old form
+
+
 def test_the_check_reads_what_it_checks():
     """Not vacuous: a mismatched name, a missing Returns and a failing example are caught."""
     def f(a, *, b):

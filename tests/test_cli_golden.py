@@ -7,11 +7,22 @@ must agree to 1e-9 relative to the size of their key's values; booleans, verdict
 the set of keys must be equal. Prose (``why``, ``detail``, ``reason``, …) may be reworded, and
 keys may be added. (One recorded "why" cited a design note outside the repository; that
 prose, which is not compared, now reads "the implementation model".)
+
+What is compared, and how (docs/testing.md):
+
+- a number is held to 1e-9 relative to the size of its key's values;
+- a number recorded below ``ROUNDOFF`` = 1e-10 in magnitude is round-off (a residual, the
+  relative error of an exact method, a cross-check difference) or an exact zero, and is held
+  to a bound (below ``ROUNDOFF_BOUND`` = 1e-9, or 1e-9 of its key's size if that is larger),
+  never to its recorded value: its digits are those of the BLAS kernel it ran on;
+- a solution that is not unique (the certificate's P and the margin read off it, the tuned
+  gains) is verified by its defining property, never matched.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import sys
 from numbers import Number
 from pathlib import Path
@@ -26,6 +37,8 @@ ROOT = Path(__file__).parent.parent
 PROSE = {"why", "detail", "reason", "proves", "does_not_prove", "limit", "report_json",
          "report_html", "versions", "figures"}
 RTOL = 1e-9
+ROUNDOFF = 1e-10        # a recorded number below this is round-off (or an exact zero)
+ROUNDOFF_BOUND = 1e-9   # ... and is held below this: a decade of room for another kernel
 
 COMMANDS = {
     "lqr": ["lqr"],
@@ -50,11 +63,11 @@ COMMANDS = {
 # is compared without that key.
 EXIT = {"signoff": 1}  # the default sign-off fails two checks on purpose (README)
 # The recorded tune ran IPOPT to its iteration limit (ipopt_status
-# "Maximum_Iterations_Exceeded"): its gains were wherever IPOPT stopped. Since the LQR target
-# of each environment comes from the one batched ARE solve (targets change by ~1e-15), IPOPT
-# converges ("Solve_Succeeded") to gains with a lower worst-case J2. The numbers that do not
-# depend on where IPOPT stopped (the stiffness grid, the baseline at the paper's gains, α*
-# per environment) must still be unchanged; the tuned result must be no worse.
+# "Maximum_Iterations_Exceeded"): its gains were wherever IPOPT stopped. The tuner now
+# starts IPOPT from a direct search's optimum (the status says which stage gave the gains)
+# and its result is usable, with a lower worst-case J2. The numbers that do not depend on
+# where the solver stopped (the stiffness grid, the baseline at the paper's gains, α* per
+# environment) must still be unchanged; the tuned result must be no worse.
 TUNED = {"Lp", "Lv", "worst_J2", "J2", "spectral_radius", "improvement", "ipopt_status"}
 # The recorded ARE cross-check compared scipy's solver with python-control's lqr, which without
 # slycot *is* scipy's solver: the difference was exactly 0.0 (FINDINGS F10). The second
@@ -155,8 +168,10 @@ def _amend_crosscheck(out: dict, ref: dict) -> dict:
 # The implementation certificate's P per grid point now solves the discrete Lyapunov
 # equation ΨᵀPΨ − P = −I (an LMI only where that P fails its check) instead of an LMI at
 # every point: the same verdicts, another valid P, so another margin (3x faster sign-off).
+# The nominal LMI certificate's value is the margin read off its P: not unique either.
 CERTIFICATE_CHECKS = ("discrete Lyapunov certificate, implementation model",
-                      "discrete Lyapunov certificate over the box's corners")
+                      "discrete Lyapunov certificate over the box's corners",
+                      "LMI certificate, nominal model")
 
 
 def _amend_certificate(out: dict, ref: dict) -> dict:
@@ -176,15 +191,47 @@ def _amend_certificate(out: dict, ref: dict) -> dict:
             assert np.linalg.eigvalsh(Psi.T @ P @ Psi - P).max() < 0
         assert 0 < out["margin"] < 1 and out["contraction"] == pytest.approx(
             1 - out["margin"], abs=1e-15)
-        for key in ("P", "method", "margin", "contraction"):
-            ref[key] = out[key]
+        for key in ("P", "method", "margin", "contraction"):  # verified above, not matched
+            del ref[key]
+    if "P" in ref and out.get("model") == "nominal":
+        _verify_nominal_certificate(out)
+        for key in ("P", "margin"):  # verified, not matched
+            del ref[key]
     for c in ref.get("checks", []):
         if c["name"] in CERTIFICATE_CHECKS:
             new = next(x for x in out["checks"] if x["name"] == c["name"])
             assert new["status"] == c["status"] and new["passed"] == c["passed"]
             assert (new["value"] > 0) == (c["value"] > 0)
-            c["value"] = new["value"]
+            del c["value"]  # the margin of a P that is not unique: its sign, not its digits
     return ref
+
+
+def _verify_nominal_certificate(out: dict) -> None:
+    """The nominal certificate's P (an LMI's solution: not unique, its digits follow the
+    solver's path) by its defining property: at each vertex of the box, P ≻ 0 and
+    AᵀP + PA ≺ 0 for both modes of the switched system (48), rebuilt here."""
+    from hiac_design import default_config, resolve
+    from hiac_design.stage2.switched import switched_system
+
+    cfg = default_config()
+    design = resolve(cfg)
+    assert out["certified"] is True and out["margin"] > 0
+    vertices = out["box"]["Gm"]
+    assert len(out["P"]) == len(vertices)
+    for P, k in zip(out["P"], vertices, strict=True):
+        P = np.asarray(P)
+        assert np.allclose(P, P.T, rtol=0, atol=1e-12 * np.abs(P).max())
+        # P spans ten decades in the model's coordinates: decide the signs on D·D with
+        # D = diag(P)^-½ (a congruence keeps them, Sylvester) so round-off cannot decide them
+        D = np.diag(1 / np.sqrt(np.diag(P)))
+        assert np.linalg.eigvalsh(D @ P @ D).min() > 1e-9
+        s = switched_system(design.target, cfg.environment.with_stiffness(k), cfg.inner_loop)
+        for A in (s.A_i, s.A_a):
+            L = D @ (A.T @ P + P @ A) @ D
+            # what round-off can do to L: a bound on the error of the products (Higham 3.5)
+            err = 2 * len(P) * np.finfo(float).eps * np.linalg.norm(
+                np.abs(D @ A.T) @ np.abs(P @ D), 2) * 2
+            assert np.linalg.eigvalsh(L).max() < -err
 
 
 def _numbers(obj) -> list[float]:
@@ -199,7 +246,9 @@ def _numbers(obj) -> list[float]:
     return []
 
 
-def _compare(new, ref, path: str, scale: float) -> None:
+def _compare(new, ref, path: str, scale: float, record: list | None = None) -> None:
+    """Compare ``new`` with the recorded ``ref`` (rules in the module docstring); each
+    number compared by value is appended to ``record`` as (path, recorded value, tolerance)."""
     if isinstance(ref, dict):
         assert isinstance(new, dict), path
         missing = set(ref) - set(new)
@@ -208,17 +257,23 @@ def _compare(new, ref, path: str, scale: float) -> None:
             if k in PROSE:
                 continue
             sub = max((abs(x) for x in _numbers(v)), default=0.0)
-            _compare(new[k], v, f"{path}.{k}", sub)
+            _compare(new[k], v, f"{path}.{k}", sub, record)
     elif isinstance(ref, list):
         assert isinstance(new, list) and len(new) == len(ref), f"{path}: length changed"
         for i, (a, b) in enumerate(zip(new, ref, strict=True)):
-            _compare(a, b, f"{path}[{i}]", scale)
+            _compare(a, b, f"{path}[{i}]", scale, record)
     elif isinstance(ref, bool) or ref is None or isinstance(ref, str):
         assert new == ref, f"{path}: {new!r} != {ref!r}"
     else:
         assert isinstance(new, Number) and not isinstance(new, bool), f"{path}: {new!r}"
-        assert abs(new - ref) <= RTOL * max(abs(ref), scale, 1e-300), \
-            f"{path}: {new!r} != {ref!r}"
+        if abs(ref) < ROUNDOFF:  # round-off (or an exact zero): a bound, not a value
+            bound = max(ROUNDOFF_BOUND, RTOL * scale)
+            assert abs(new) < bound, f"{path}: {new!r} is not below {bound:g}"
+        else:
+            tol = RTOL * max(abs(ref), scale, 1e-300)
+            assert abs(new - ref) <= tol, f"{path}: {new!r} != {ref!r}"
+            if record is not None:
+                record.append((path, float(ref), tol))
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -233,7 +288,7 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
     ref = json.loads((GOLDEN / f"{name}.json").read_text())
     if name == "tune":
         assert ref["ipopt_status"] == "Maximum_Iterations_Exceeded"
-        assert out["ipopt_status"] == "Solve_Succeeded"
+        assert out["usable"] is True
         assert out["worst_J2"] <= ref["worst_J2"] <= out["baseline_worst_J2"]
         assert out["all_stable"]
         ref = {k: v for k, v in ref.items() if k not in TUNED}
@@ -258,11 +313,37 @@ def test_cli_numbers_unchanged(name, capsys, tmp_path):
         assert all(c["status"] == "not applicable" for c in out["checks"]
                    if c["name"] not in known)
         out = {**out, "checks": listed}
-    _compare(out, ref, "", 0.0)
+    record: list = []
+    _compare(out, ref, "", 0.0, record)
+    assert _on_roundoff_or_certificates(record) == []
     if argv[0] == "signoff":  # the written report carries the same checks
         written = json.loads((tmp_path / "out" / "report.json").read_text())
         _compare({"checks": out["checks"]}, {"checks": ref["checks"]}, "", 0.0)
         assert [c for c in written["checks"] if c["name"] in known] == out["checks"]
+
+
+def _on_roundoff_or_certificates(record: list) -> list[str]:
+    """The by-value comparisons of a value below ROUNDOFF or of a certificate's P: there
+    must be none."""
+    return [f"{p} = {v!r}" for p, v, _ in record
+            if abs(v) < ROUNDOFF or re.search(r"\.P(\[|$)", p)]
+
+
+def test_no_comparison_on_roundoff_or_certificates():
+    """Statically over every recorded file: with the certificates' P removed as the
+    amendments remove them, no number below ROUNDOFF is compared by value (count: zero)."""
+    listed = []
+    for path in sorted(GOLDEN.glob("*.json")):
+        ref = json.loads(path.read_text())
+        ref.pop("P", None)  # verified by its defining property (_amend_certificate)
+        record: list = []
+        _compare(ref, ref, "", 0.0, record)
+        listed += [f"{path.stem}{x}" for x in _on_roundoff_or_certificates(record)]
+    print(f"golden comparisons on round-off or a certificate's P: {len(listed)}")
+    assert listed == []
+    # the listing itself is not vacuous
+    assert _on_roundoff_or_certificates([(".are_residual", 2e-11, 2e-20),
+                                         (".P[0][0][0]", 5.8e9, 5.8)]) != []
 
 
 def test_golden_comparison_can_fail():
@@ -275,3 +356,8 @@ def test_golden_comparison_can_fail():
         with pytest.raises(AssertionError):
             _compare(bad, ref, "", 0.0)
     assert np.isfinite(ref["J2"])
+    # round-off is held to a bound: its own digits pass, a residual grown past it does not
+    lqr = json.loads((GOLDEN / "lqr.json").read_text())
+    _compare({**lqr, "are_residual": lqr["are_residual"] * 3}, lqr, "", 0.0)
+    with pytest.raises(AssertionError):
+        _compare({**lqr, "are_residual": 1e-6}, lqr, "", 0.0)

@@ -1,7 +1,12 @@
 """Every notebook in notebooks/ executes top to bottom (their cells assert against the paper's
 tables and the sample-by-sample loop), and is stored executed: its printed output, readable
 without running it, is what a fresh run prints (numbers to 1e-6 relative; refresh them with
-``python tools/execute_notebooks.py``)."""
+``python tools/execute_notebooks.py``), with an absolute allowance of ``ROUNDOFF`` = 1e-11:
+the round-off a BLAS kernel leaves in a quantity of order one that came through an
+ill-conditioned solve (ADP's relative error on exact sampled data, 2.2e-7, moves by 3e-13
+between kernels). A printed number below ``FLOOR`` = 1e-10 in magnitude is round-off entirely
+(a residual, the error of an exact method): stored and fresh must both be below the floor,
+and their digits, which are the kernel's, are not compared."""
 
 from __future__ import annotations
 
@@ -12,6 +17,8 @@ import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 NUMBER = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+FLOOR = 1e-10
+ROUNDOFF = 1e-11
 
 
 def _printed(nb) -> list[str]:
@@ -24,8 +31,24 @@ def _printed(nb) -> list[str]:
 def _same(a: str, b: str) -> bool:
     if NUMBER.sub("#", a) != NUMBER.sub("#", b):
         return False
-    return all(abs(float(x) - float(y)) <= 1e-6 * max(abs(float(x)), abs(float(y)), 1e-300)
+    return all(_same_number(float(x), float(y))
                for x, y in zip(NUMBER.findall(a), NUMBER.findall(b), strict=True))
+
+
+def _same_number(x: float, y: float) -> bool:
+    if max(abs(x), abs(y)) < FLOOR:  # both round-off
+        return True
+    return abs(x - y) <= 1e-6 * max(abs(x), abs(y)) + ROUNDOFF
+
+
+def test_the_comparison_can_fail():
+    """Not vacuous: a changed digit, a changed word and round-off grown past the floor are
+    each stale; round-off's own digits are not."""
+    assert _same("error 1.86e-13, K = 79.13", "error 6.07e-14, K = 79.13")
+    assert not _same("error 1.86e-13, K = 79.13", "error 1.86e-13, K = 79.14")
+    assert not _same("error 1.86e-13", "residual 1.86e-13")
+    assert not _same("error 1.86e-13", "error 3e-9")
+    assert _same("2.204377e-07", "2.204380e-07") and not _same("2.2044e-07", "2.2046e-07")
 
 
 def test_there_are_notebooks():

@@ -329,14 +329,14 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     else:
         r = tune_inner_loop(cfg.environment, cfg.adaptation, axis, **kw)
     payload = {**r.to_dict(), "conventions": design.conventions}
-    text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (IPOPT: "
+    text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (solver: "
             f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
     _emit(args, payload, text)
     ok = r.usable  # gains from a solver run that did not succeed are not tuned gains
     if not ok:
-        sys.stderr.write(f"hiac-design tune: result not usable: IPOPT {r.ipopt_status}"
+        sys.stderr.write(f"hiac-design tune: result not usable: {r.ipopt_status}"
                          f"{'' if r.all_stable else '; not every environment is stable'}\n")
     return EXIT_OK if ok else EXIT_FAILED
 

@@ -332,8 +332,8 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
     >>> cfg = default_config()
     >>> from hiac_design import adapt_impedance
     >>> res = adapt_impedance(cfg.environment, cfg.adaptation)
-    >>> print(f"{res.relative_error:.1e}", res.result.converged)
-    1.4e-14 True
+    >>> bool(res.relative_error < 1e-12), res.result.converged  # exact data: round-off
+    (True, True)
     """
     from .lqr import kleinman_step, lqr_target, target_from_gain
     from .model import stage1_model

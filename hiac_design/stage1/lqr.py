@@ -391,8 +391,8 @@ def lqr_target(environment: Environment, adaptation: Adaptation, *,
     >>> cfg = default_config()
     >>> from hiac_design import lqr_target
     >>> res = lqr_target(cfg.environment, cfg.adaptation)
-    >>> print(np.round(res.target.stiffness, 2), f"{res.are.relative_residual:.0e}" )
-    [[79.13]] 3e-18
+    >>> print(np.round(res.target.stiffness, 2), res.are.relative_residual < 1e-12)
+    [[79.13]] True
     """
     eig_u = np.linalg.eigvals(adaptation.U)
     if np.max(eig_u.real) >= 0:

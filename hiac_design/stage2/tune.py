@@ -1,21 +1,38 @@
-"""Gain tuning with casadi/IPOPT: inner-loop gains (L_p, L_v) that minimise the worst-case
-implementation cost J2 (60) over an environment-stiffness range.
+"""Gain tuning: inner-loop gains (L_p, L_v) that minimise the worst-case implementation cost
+J2 (60) over an environment-stiffness range, by a direct search on the exact evaluator and
+casadi/IPOPT with exact derivatives.
 
-For every environment stiffness G_m of a design grid the target is the LQR-optimal one (27) and α is
-that environment's α* from its duty-cycle map (recomputed at the current gains between IPOPT
-rounds, since α* is a discrete choice). Within a round, α_e is fixed and IPOPT solves
+For every environment stiffness G_m the target is the LQR-optimal one (27) and α is that
+environment's α* from its duty-cycle map (a discrete choice, so the worst case over the range
+is piecewise smooth in the gains). Three stages:
 
-    min t  over (log10 L_p, log10 L_v, t)
-    s.t.   log J2_e(L_p, L_v) <= t                              for every environment e,
-           2^-K log ‖Ψ_e^(2^K)‖_F <= log(1 − margin)            (a smooth sufficient
-                                                                 condition for ρ(Ψ_e) < 1)
+1. a coarse log-spaced grid of (L_p, L_v), each point judged by the exact evaluator on the
+   check grid of environments;
+2. a Nelder–Mead direct search on log10 (L_p, L_v) of that exact worst case (inf where an
+   environment has no stable α), from the best grid point. It compares exact costs only, and
+   those agree between machines to round-off, so its optimum does not depend on the BLAS
+   kernel the run happens to use;
+3. IPOPT rounds inside a trust box of ±0.25 decades around it. Within a round α_e is fixed
+   and IPOPT solves
 
-with exact first and second derivatives: the per-sample maps are affine in (L_p, L_v)
-(G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), J2 is built from them
-symbolically in casadi from the same period map and error rows as the exact evaluator
-(period by period, with ε = x − x_ref as a state), and casadi differentiates it. The result
-is re-evaluated by the exact evaluator (eigenvalues for ρ, not the surrogate) on a denser
-stiffness grid, against the paper's L_p = 1e6, L_v = 500 at their own best α.
+       min t  over (log10 L_p, log10 L_v, t)
+       s.t.   log J2_e(L_p, L_v) <= t                           for every environment e,
+              2^-K log ‖Ψ_e^(2^K)‖_F <= log(1 − margin)         (a smooth sufficient
+                                                                  condition for ρ(Ψ_e) < 1)
+
+   with exact first and second derivatives: the per-sample maps are affine in (L_p, L_v)
+   (G = G0 + L_p G_p + L_v G_v, the three read off the exact evaluator), and J2 is built
+   from them in casadi from the same period map and error rows as the exact evaluator, in
+   log space (the state normalised every period), so it is finite at every point, unstable
+   ones included. An exchange method handles the worst case: after a round, the worst
+   environment of the check grid joins the design ones. A round's gains are kept only where
+   the exact evaluator finds them better on the check grid.
+
+The problem has several local minima along the stability boundary a few tenths of a percent
+apart: IPOPT started far from them, or through a J2 that overflowed to inf, picked one by the
+round-off of its path. The result is re-evaluated by the exact evaluator (eigenvalues for ρ,
+not the surrogate) on the check grid, against the paper's L_p = 1e6, L_v = 500 at their own
+best α.
 """
 
 from __future__ import annotations
@@ -37,6 +54,7 @@ from .switched import Verdict
 __all__ = ["TuneResult", "tune_inner_loop", "tune_with_period", "worst_case"]
 
 _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
+_TRUST = 0.25    # IPOPT's box around the direct search's optimum, in decades of each gain
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,9 +100,10 @@ class TuneResult:
     @property
     def usable(self) -> bool:
         """Every environment stable and the gains from a solve that succeeded (IPOPT's
-        success or acceptable level, or the coarse grid's own optimum): gains from a solver
-        run that did not succeed are not tuned gains."""
-        return self.all_stable and (self.ipopt_status.startswith("coarse grid")
+        success or acceptable level, the direct search's convergence, or the coarse grid's
+        own optimum): gains from a solver run that did not succeed are not tuned gains."""
+        return self.all_stable and (self.ipopt_status.startswith(("coarse grid",
+                                                                  "direct search (Nelder-Mead;"))
                                     or self.ipopt_status in ("Solve_Succeeded",
                                                              "Solved_To_Acceptable_Level"))
 
@@ -184,17 +203,23 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
         row = row @ G["adm"]
         P = G["adm"] @ P
     Psi, R = P, ca.vertcat(*rows)
-    y = ca.DM(initial_state([axis])[0] @ T.T)
+    y0 = initial_state([axis])[0] @ T.T
     periods, rem = divmod(K, N)
-    J = 0
-    for _ in range(periods):
-        e = R @ y
-        J += ca.dot(e, e)
-        y = Psi @ y
-    if rem:
-        e = R[:rem, :] @ y
-        J += ca.dot(e, e)
-    logJ = ca.log(0.5 * axis.ts * J)
+    # log J in log space: the state is normalised every period and its log-norm s carried,
+    # J = Σ_k exp(2 s_k) ‖R ŷ_k‖². Summed directly, J overflows to inf where the loop is
+    # unstable (ρ ~ 1e13 per period at L_p = 1e7 over 25 periods), IPOPT's g is then Inf and
+    # its path (so its result) depends on the round-off of the BLAS kernel it ran on.
+    n0 = float(np.linalg.norm(y0))
+    y, s = ca.DM(y0 / n0), float(np.log(n0))
+    terms = []
+    for k in range(periods + (1 if rem else 0)):
+        e = R @ y if k < periods else R[:rem, :] @ y
+        terms.append(2 * s + ca.log(ca.dot(e, e)))
+        if k < periods - 1 or (rem and k == periods - 1):
+            y = Psi @ y
+            n = ca.norm_2(y)
+            s, y = s + ca.log(n), y / n
+    logJ = float(np.log(0.5 * axis.ts)) + ca.logsumexp(ca.vertcat(*terms))
     M = Psi[:S, :S]
     nrm = ca.norm_fro(M)
     logn = ca.log(nrm)
@@ -207,8 +232,42 @@ def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
     return logJ, logn / 2**_SQUARINGS
 
 
-def _ipopt_round(ca, horizon, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
-    """One IPOPT solve with the duty cycles fixed; returns (log10 gains, status)."""
+def _direct_search(cost, x0, f0: float, bounds, *, progress: bool):
+    """Nelder–Mead on log10 (L_p, L_v) of the exact worst-case J2 (inf where unstable).
+
+    Returns (log10 gains, their worst J2, status). It compares exact costs only, which agree
+    between machines to round-off, so its optimum does not depend on the BLAS kernel (IPOPT's
+    path does: it reads derivatives through a surrogate that ripples near the boundary).
+    """
+    from scipy.optimize import minimize
+    from tqdm.auto import tqdm
+
+    if not np.isfinite(f0):
+        return np.asarray(x0, dtype=float), f0, "coarse grid (no stable start to search from)"
+    bar = tqdm(desc="tune: direct search", disable=not progress, leave=False)
+
+    def f(z):
+        bar.update()
+        w = cost(np.asarray(z, dtype=float))
+        return float(np.log(w)) if np.isfinite(w) else np.inf
+
+    # the simplex's first step: 0.1 decade per gain (a tenth of the coarse grid's scale)
+    x0 = np.asarray(x0, dtype=float)
+    simplex = np.vstack([x0, x0 + 0.1 * np.eye(2)])
+    simplex = np.clip(simplex, [b[0] for b in bounds], [b[1] for b in bounds])
+    res = minimize(f, x0, method="Nelder-Mead", bounds=bounds, options={
+        "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-6, "maxfev": 400})
+    bar.close()
+    if not np.isfinite(res.fun) or float(np.exp(res.fun)) >= f0:
+        return x0, f0, "coarse grid (the direct search did not improve on it)"
+    return np.asarray(res.x, dtype=float), float(np.exp(res.fun)), (
+        "direct search (Nelder-Mead; IPOPT did not improve on it)" if res.success
+        else f"direct search (Nelder-Mead stopped: {res.message})")
+
+
+def _ipopt_round(ca, horizon, axes, alphas, x, margin, box):
+    """One IPOPT solve with the duty cycles fixed, within ``box`` (log10 bounds of the two
+    gains); returns (log10 gains, status)."""
     # MX (matrix-valued nodes): the per-sample products stay one node each; as SX (scalar
     # nodes) the same J2 is ~10⁵ nodes per environment and IPOPT's exact Hessian took 7 s to
     # build per round (the same optimum: L_p agrees to 4e-13)
@@ -226,9 +285,8 @@ def _ipopt_round(ca, horizon, axes, alphas, x, margin, Lp_bounds, Lv_bounds):
         "ipopt.tol": 1e-8})
     f0 = ca.Function("f0", [p, v], [ca.vertcat(*logJs)])
     t0 = float(np.max(np.array(f0(x[0], x[1])))) + 1e-3
-    sol = solver(x0=[x[0], x[1], t0],
-                 lbx=[np.log10(Lp_bounds[0]), np.log10(Lv_bounds[0]), -ca.inf],
-                 ubx=[np.log10(Lp_bounds[1]), np.log10(Lv_bounds[1]), ca.inf],
+    sol = solver(x0=[x[0], x[1], t0], lbx=[box[0][0], box[1][0], -ca.inf],
+                 ubx=[box[0][1], box[1][1], ca.inf],
                  lbg=[-ca.inf] * len(g), ubg=ubg)
     return np.array(sol["x"]).ravel()[:2], solver.stats()["return_status"]
 
@@ -332,10 +390,17 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
         w = _worst(worst(check, Lp0, Lv0)[1])
         if w < best:
             best, x = w, np.log10([Lp0, Lv0])
+    log_bounds = [tuple(np.log10(b)) for b in (Lp_bounds, Lv_bounds)]
+    x, best, best_status = _direct_search(lambda z: _worst(worst(check, *(10 ** z))[1]), x,
+                                          best, log_bounds, progress=progress)
     status, done = "not run", 0
-    best_status = "coarse grid (IPOPT did not improve on it)"
     # Exchange method for the semi-infinite minimax: optimise on the design environments,
     # then add the worst environment of the check grid if it is worse than the design set.
+    # IPOPT refines the direct search's optimum inside a trust box around it: the problem
+    # has several local minima along the stability boundary a few tenths of a percent apart,
+    # and an unbounded first step would pick one of them by the round-off of its path.
+    box = [(max(lo_, x0 - _TRUST), min(hi_, x0 + _TRUST))
+           for (lo_, hi_), x0 in zip(log_bounds, x, strict=True)]
     for done in tqdm(range(1, rounds + 1), desc="tune: IPOPT rounds",  # noqa: B007
                      disable=not progress, leave=False):
         alphas, _, _ = worst(design, 10 ** x[0], 10 ** x[1])
@@ -343,7 +408,7 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
             raise SolverError("no stable duty cycle for some design environment at the "
                               "starting gains; start from stabilising gains", parameter="tune")
         x_new, status = _ipopt_round(ca, horizon, lqr_axes(environment, adaptation, axis, design),
-                                     alphas, x, margin, Lp_bounds, Lv_bounds)
+                                     alphas, x, margin, box)
         _, J_check, _ = worst(check, 10 ** x_new[0], 10 ** x_new[1])
         worst_check = _worst(J_check)
         if worst_check < best:  # keep the best gains seen, judged on the check grid
