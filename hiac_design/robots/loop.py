@@ -39,7 +39,7 @@ from ..exceptions import ParameterError
 from ..params import CONTACTS, check_conventions
 from .two_link import TwoLinkArm
 
-__all__ = ["RobotTrace", "TaskController", "run_robot"]
+__all__ = ["LoopState", "RobotTrace", "TaskController", "run_robot"]
 
 BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
 
@@ -67,6 +67,26 @@ class RobotTrace:
     q: np.ndarray
     qd: np.ndarray
     alive: np.ndarray      # (runs,) False: diverged (non-finite or beyond BOUND)
+    final: LoopState | None = None  # the loop's whole state after the last sample
+
+
+@dataclass(frozen=True, eq=False)
+class LoopState:
+    """The loop's whole state between two samples, per run: what one sample maps to the next.
+
+    ``q``, ``qd`` (runs, n): the robot; ``tau`` (runs, n): the torque held over the interval
+    that just ended (the sensor's force at t_k⁻ depends on it); ``history`` (runs, max(d, 1)):
+    the delay line of force samples, newest first; ``filtered`` (runs, task axes): the force
+    filter's last output; the controller's own state (the desired trajectory) is the
+    controller's (:meth:`TaskController.state`). The environment has none of its own: attached,
+    its mass rides on the end effector.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    history: np.ndarray
+    filtered: np.ndarray
 
 
 # run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
@@ -305,7 +325,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               force_sampling: str = "before-command", gravity: str = "estimated",
               force_filter: float = 1.0, progress: str | None = None,
               engine: str = "native", contact: str = "attached",
-              approach: tuple[float, float] | None = None, side: float = 1.0) -> RobotTrace:
+              approach: tuple[float, float] | None = None, side: float = 1.0,
+              initial: LoopState | None = None, plant=None) -> RobotTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
@@ -321,6 +342,11 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     rest position, the end effector's at q0. ``approach`` = (distance, speed), unilateral
     only: the run starts ``distance`` m before that surface, moving toward it at ``speed``
     m/s (q̇ = J⁺ ẋ), the controller's coordinates still from the contact pose q0.
+    ``initial``: the loop's whole state to start from (:class:`LoopState`; default: at rest
+    at q0, the torque balancing gravity, the delay line and filter at the force at rest) —
+    the robot's period map (:mod:`.floquet`) starts every run from its own. ``plant``: a
+    (hold, sensor) pair to use instead of the engine's (a robot without Coulomb friction).
+    The trace's ``final`` is the state after the last sample.
     """
     k_e = np.asarray(stiffness, dtype=float)
     R, K, ts = k_e.size, int(samples), float(sample_time)
@@ -356,6 +382,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                                      approach=approach, contact=contact)
     q = np.tile(q_init, (R, 1))
     qd = np.tile(qd_init, (R, 1))
+    if initial is not None:
+        q, qd = (np.array(v, dtype=float).reshape(R, n) for v in (initial.q, initial.qd))
 
     def draw(*shape):  # seeded noise, one draw per run
         return rng.standard_normal((R, *shape))
@@ -364,17 +392,24 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     # would let the robot fall, and the environment's force at t_0⁻ would kick the first
     # samples' measurement, which the linear model starts at rest with)
     tau = np.asarray(robot.gravity(q, estimated=False), dtype=float).reshape(R, n)
+    if initial is not None:
+        tau = np.array(initial.tau, dtype=float).reshape(R, n)
     h, n_rk = ts / M, rk4_steps // M
     hr = h / n_rk
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
     taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))
     history = filtered = None
+    if initial is not None:
+        history = np.array(initial.history, dtype=float).reshape(R, max(d, 1))
+        filtered = np.array(initial.filtered, dtype=float).reshape(R, nt)
     alive = np.ones(R, dtype=bool)
 
     jit = R * K * M >= URDF_JIT_WORK
     env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis]),
                      np.full(R, float(contact == "unilateral")), np.full(R, float(side))])
-    if engine == "mujoco":
+    if plant is not None:
+        hold, sensor = plant
+    elif engine == "mujoco":
         from .mujoco_engine import MujocoPlant
 
         plant = MujocoPlant(robot, steps=n_rk, h=hr, axis=axis, env=env, q0=q_start,
@@ -428,7 +463,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                 break
             q = np.where(alive[:, None], q, qs[:, k])
             qd = np.where(alive[:, None], qd, 0.0)
-    return RobotTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive)
+    final = LoopState(q, qd, tau, history, filtered) if history is not None else None
+    return RobotTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive, final)
 
 
 # the old name, kept for a release

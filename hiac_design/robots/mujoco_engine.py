@@ -264,6 +264,10 @@ class MujocoPlant:
         self.state = np.tile(s, (R, 1))
         self.qadr = np.array([base.jnt_qposadr[j] for j in range(base.njnt)][:n])
         self.vadr = np.array([base.jnt_dofadr[j] for j in range(base.njnt)][:n])
+        self._slide = (int(base.jnt_qposadr[slide]), int(base.jnt_dofadr[slide]))
+        self._robot, self._p0 = robot, np.asarray(robot.position(np.asarray(q0, dtype=float)),
+                                                  dtype=float)
+        self._contact = contact
         self._qpos0 = 1  # the state's layout: time, qpos, qvel, act, ...
         self._vel0 = 1 + base.nq
         self.axis = axis
@@ -271,6 +275,21 @@ class MujocoPlant:
         self.h = float(h)
         self.dead = np.zeros(R, dtype=bool)
         self.warnings: list[str] = []  # MuJoCo's messages about runs it had to reset
+
+    def place_environment(self, Q, V) -> None:
+        """Put every run's environment where an attached one is with the robot at (Q, V): its
+        slide displaced and moving with the end effector along the axis. A run that starts
+        anywhere but at q0 at rest (the robot's period map, :mod:`.floquet`) would otherwise
+        start with the near-hard attachment stretched."""
+        if self._contact != "attached":
+            raise ParameterError("an environment is placed with the robot only when it is "
+                                 "attached", parameter="contact")
+        Q, V = np.atleast_2d(Q), np.atleast_2d(V)
+        pos = np.asarray(self._robot.position(Q), dtype=float)[:, self.axis]
+        J = np.asarray(self._robot.jacobian(Q), dtype=float)
+        vel = np.einsum("rij,rj->ri", J, V)[:, self.axis]
+        self.state[:, self._qpos0 + self._slide[0]] = pos - self._p0[self.axis]
+        self.state[:, self._vel0 + self._slide[1]] = vel
 
     def _put(self, Q, V):
         s = self.state

@@ -1,0 +1,443 @@
+"""The robot's own period map: its stability decided exactly, by the robot's monodromy matrix.
+
+The robot in the loop (:mod:`.loop`) — its rigid-body dynamics, the computed torque with the
+estimated model, the attached environment, the controller's desired trajectory, the delay
+line of force samples, the force filter and the held torque — is a smooth, periodically
+switched, sampled system. At its operating point (a zero reference, noise off) one switching
+period δ = N t_s, from the start of the impedance phase, is a smooth map Π of the loop's whole
+state X (:class:`StateLayout`):
+
+    X = [q, q̇, τ_held, F_(k−1) … F_(k−d), y_filter, x_d, ẋ_d].
+
+With the estimated model's gravity error the robot does not rest at q0: the error tends to an
+offset, and the loop to a periodic orbit whose state at the phase start is the fixed point
+X* = Π(X*) (found by Newton's method; with exact gravity it is the rest state at q0). The
+Jacobian ∂Π/∂X at X* is the robot's monodromy matrix; its spectral radius ρ_robot decides
+local exponential stability of that orbit exactly, as ρ of the period map (53) does for the
+linear model. Two routes compute it:
+
+- **central differences on the batched runner**: every perturbed state X* ± ε e_j is one run of
+  one batch of :func:`~.loop.run_robot` (the same loop the time runs use), for the native
+  plants and MuJoCo alike (MuJoCo's own slide is placed where the attached environment is);
+- **algorithmic differentiation** for the two-link arm: one sample of the loop written in
+  casadi from the arm's equations, its Jacobian along the orbit, and the monodromy matrix as
+  the product of the N per-sample Jacobians (a periodic sampled-data system is a product of
+  per-sample maps).
+
+What the linearisation leaves to the time run: Coulomb friction (τ_c sign q̇ is not smooth at
+q̇ = 0; the period map is the robot's without it, and says so), a unilateral contact (it is
+linearised as attached: in contact and pressing), joint limits and amplitude.
+
+References
+----------
+.. [1] G. Floquet, "Sur les équations différentielles linéaires à coefficients périodiques",
+   Ann. ENS 12, 1883 (the monodromy matrix of a periodic system).
+.. [2] A. Cervin, B. Lincoln, "JitterTime", Lund University, 2019: a periodic sampled-data
+   system as a product of per-sample maps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..stage2.switched import DEFAULT_TOL, Verdict, classify
+from .loop import LoopState, run_robot
+
+__all__ = ["FD_TOL", "RobotFloquet", "RobotLoop", "StateLayout"]
+
+# the verdict's marginal band for the finite-difference route: the accuracy of its ρ (the two
+# routes agree to ~1e-9 on the arm; the band is a thousand times that)
+FD_TOL = 1e-6
+NEWTON_TOL = 1e-9    # ‖Π(X) − X‖ (scaled) at the fixed point
+NEWTON_ITERATIONS = 12
+# central-difference steps, relative to each coordinate's size (at least its unit): the
+# extrapolated Jacobian's (:meth:`RobotLoop.jacobian_fd`) and Newton's iterations'
+FD_STEP = 1e-3
+NEWTON_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Where each part of the loop's state X sits (``n`` joints, ``nt`` task axes, delay ``d``,
+    a force filter or none)."""
+
+    n: int
+    nt: int
+    d: int
+    filtered: bool
+
+    @property
+    def parts(self) -> tuple[tuple[str, int], ...]:
+        return (("q", self.n), ("qd", self.n), ("tau", self.n), ("history", self.d),
+                ("filtered", self.nt if self.filtered else 0), ("xd", self.nt),
+                ("xd_dot", self.nt))
+
+    @property
+    def size(self) -> int:
+        return sum(k for _, k in self.parts)
+
+    def slices(self) -> dict[str, slice]:
+        out, i = {}, 0
+        for name, k in self.parts:
+            out[name] = slice(i, i + k)
+            i += k
+        return out
+
+    def labels(self) -> list[str]:
+        """A name per coordinate (q[0], …, F[k-1], …)."""
+        out = []
+        for name, k in self.parts:
+            out += ([f"F[k-{j + 1}]" for j in range(k)] if name == "history"
+                    else [f"{name}[{j}]" for j in range(k)])
+        return out
+
+    def pack(self, state: LoopState, xd, xd_dot) -> np.ndarray:
+        s = self.slices()
+        R = np.asarray(state.q).shape[0]
+        X = np.empty((R, self.size))
+        X[:, s["q"]], X[:, s["qd"]], X[:, s["tau"]] = state.q, state.qd, state.tau
+        X[:, s["history"]] = np.asarray(state.history)[:, :self.d]
+        X[:, s["filtered"]] = np.asarray(state.filtered)[:, :self.nt] if self.filtered else \
+            np.empty((R, 0))
+        X[:, s["xd"]], X[:, s["xd_dot"]] = xd, xd_dot
+        return X
+
+    def unpack(self, X: np.ndarray, *, filtered_default: np.ndarray | None = None):
+        """(LoopState, x_d, ẋ_d) of a batch X (runs, size)."""
+        s = self.slices()
+        R = X.shape[0]
+        hist = X[:, s["history"]] if self.d else np.zeros((R, 1))  # d = 0: unused
+        filt = (X[:, s["filtered"]] if self.filtered else
+                (np.zeros((R, self.nt)) if filtered_default is None else filtered_default))
+        return (LoopState(X[:, s["q"]].copy(), X[:, s["qd"]].copy(), X[:, s["tau"]].copy(),
+                          np.array(hist), np.array(filt)),
+                X[:, s["xd"]].copy(), X[:, s["xd_dot"]].copy())
+
+
+class _ZeroReference:
+    """The switching controller of :mod:`.simulate` at the operating point: x0 ≡ 0, its
+    desired trajectory (x_d, ẋ_d) given per run, the phase of each run from its N_i."""
+
+    def __init__(self, *, N, Ni, target, Lp, Lv, h, nt, xd, xd_dot):
+        from .simulate import _Switching
+
+        R = xd.shape[0]
+        self.ctrl = _Switching(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp, Lv=Lv,
+                               x0=lambda k, s: np.zeros((1, nt)),
+                               Eref=np.ones((R, 1, 1)), ref0=np.zeros((R, 1)), h=h, nt=nt)
+        self.ctrl.p, self.ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
+
+    def expected(self, k):
+        return self.ctrl.expected(k)
+
+    def command(self, k, s, pos, xdot, F_hat):
+        return self.ctrl.command(k, s, pos, xdot, F_hat)
+
+
+def _without_coulomb(robot):
+    """The robot with τ_c = 0 (the period map is smooth only without it)."""
+    if float(getattr(robot, "joint_coulomb_friction", 0.0)) == 0.0:
+        return robot
+    return dataclasses.replace(robot, joint_coulomb_friction=0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotLoop:
+    """The robot's loop at its operating point, as a map of its whole state (module notes).
+
+    Build it with :meth:`of` from a :class:`~.setup.RobotSetup` and the per-axis
+    implementation model whose settings the loop runs (t_s, δ, d, gains, the conventions);
+    the target of each run is given where it is mapped (one per run).
+    """
+
+    robot: object                 # without Coulomb friction
+    q0: np.ndarray
+    axis: int
+    gravity: str
+    engine: str
+    ts: float
+    N: int
+    d: int
+    M: int
+    rk4_steps: int
+    force_sampling: str
+    force_filter: float
+    Lp: float
+    Lv: float
+    Hm: float
+    Cm: float
+    coulomb_left_out: float = 0.0  # the τ_c the linearisation leaves to the time run
+    contact: str = "attached"
+
+    @classmethod
+    def of(cls, setup, axis_model, *, engine: str | None = None) -> RobotLoop:
+        """The loop of ``setup`` (a RobotSetup) with the settings of ``axis_model``."""
+        from .simulate import default_rk4_steps
+
+        a = axis_model
+        M = int(a.substeps)
+        tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
+        return cls(_without_coulomb(setup.robot), np.asarray(setup.q0, dtype=float),
+                   int(setup.axis), setup.gravity, engine or setup.plant, float(a.ts),
+                   int(a.N), int(a.d), M, default_rk4_steps(setup.robot, M),
+                   a.force_sampling, float(a.force_filter), float(a.Lp), float(a.Lv),
+                   float(a.Hm), float(a.Cm), tc, setup.contact)
+
+    @property
+    def layout(self) -> StateLayout:
+        return StateLayout(self.robot.dof, len(self.robot.task_axes), self.d,
+                           self.force_filter < 1.0)
+
+    # --- the map ---------------------------------------------------------------------------
+
+    def rest(self, runs: int) -> np.ndarray:
+        """X at rest at q0 (the torque balancing gravity, the delay line and the filter at
+        the force at rest, x_d = ẋ_d = 0): where a run starts."""
+        n, nt = self.robot.dof, len(self.robot.task_axes)
+        q = np.tile(self.q0, (runs, 1))
+        tau = np.asarray(self.robot.gravity(q, estimated=False), dtype=float).reshape(runs, n)
+        F0 = np.zeros(runs)  # attached at rest at q0: the spring is at its rest length
+        state = LoopState(q, np.zeros((runs, n)), tau, np.tile(F0[:, None], (1, max(self.d, 1))),
+                          np.zeros((runs, nt)))
+        return self.layout.pack(state, np.zeros((runs, nt)), np.zeros((runs, nt)))
+
+    def run(self, X: np.ndarray, *, Ni, stiffness, targets, samples: int):
+        """Every row of X run for ``samples`` samples from the start of the impedance phase
+        by :func:`~.loop.run_robot` (zero reference, noise off). ``Ni``: the impedance samples
+        of each run; ``targets`` = (H_d, C_d, K_d, K'_d), one per run. Returns (the trace,
+        X after the last sample, NaN where a run diverged)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        R = X.shape[0]
+        lay = self.layout
+        state, xd, xdd = lay.unpack(X)
+        tg = tuple(np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy() for v in targets)
+        ctrl = _ZeroReference(N=self.N, Ni=np.broadcast_to(np.asarray(Ni), (R,)), target=tg,
+                              Lp=self.Lp, Lv=self.Lv, h=self.ts / self.M, nt=lay.nt, xd=xd,
+                              xd_dot=xdd)
+        k_e = np.broadcast_to(np.asarray(stiffness, dtype=float), (R,))
+        plant = self._mujoco_plant(k_e, state) if self.engine == "mujoco" else None
+        tr = run_robot(self.robot, ctrl, stiffness=k_e, environment_inertia=self.Hm,
+                       environment_damping=self.Cm, sample_time=self.ts, samples=int(samples),
+                       force_delay_samples=self.d, q0=self.q0, axis=self.axis,
+                       rk4_steps=self.rk4_steps, controller_substeps=self.M,
+                       force_sampling=self.force_sampling, gravity=self.gravity,
+                       force_filter=self.force_filter, initial=state, plant=plant)
+        out = np.full_like(X, np.nan)
+        if tr.final is not None:
+            out = lay.pack(tr.final, ctrl.ctrl.p, ctrl.ctrl.pv)
+        out[~tr.alive] = np.nan
+        return tr, out
+
+    def period(self, X: np.ndarray, *, Ni, stiffness, targets) -> np.ndarray:
+        """Π(X): every row of X advanced over one period (:meth:`run` of N samples)."""
+        return self.run(X, Ni=Ni, stiffness=stiffness, targets=targets, samples=self.N)[1]
+
+    def _mujoco_plant(self, k_e, state):
+        from .loop import env_rows
+        from .mujoco_engine import MujocoPlant
+
+        p0 = np.asarray(self.robot.position(self.q0), dtype=float)
+        env = env_rows(np.vstack([np.full(k_e.size, self.Hm), np.full(k_e.size, self.Cm), k_e,
+                                  np.full(k_e.size, p0[self.axis])]))
+        n_rk = self.rk4_steps // self.M
+        plant = MujocoPlant(self.robot, steps=n_rk, h=self.ts / self.M / n_rk, axis=self.axis,
+                            env=env, q0=self.q0, contact="attached")
+        plant.place_environment(state.q, state.qd)
+        return plant.hold, plant.sensor
+
+    def jacobian_fd(self, X: np.ndarray, *, Ni, stiffness, targets,
+                    extrapolate: bool = True) -> np.ndarray:
+        """∂Π/∂X at each row of X by central differences, every perturbed state of every row
+        one run of one batch of the runner. Returns (rows, D, D).
+
+        ``extrapolate``: Richardson's extrapolation of three central differences of steps
+        h, h/2, h/4 (h = FD_STEP = 1e-3 of each coordinate's size, at least its unit), exact to
+        O(h⁶): the dominant multipliers of the loop are ill-conditioned (the inner loop makes
+        the monodromy matrix far from normal: κ(λ) ~ 1e5 on the arm), so ρ needs the matrix to
+        ~1e-10, below the O(h²) error of one central difference at any step that round-off
+        allows. Otherwise one central difference of NEWTON_STEP (Newton's iterations).
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        R, D = X.shape
+        size = np.maximum(1.0, np.abs(X))
+        steps = [FD_STEP * size / f for f in (1, 2, 4)] if extrapolate else [NEWTON_STEP * size]
+        E = np.eye(D)
+        # per row: for each step, its D plus-states then its D minus-states
+        batch = np.concatenate([X[:, None, :] + sgn * h[:, None, :] * E[None]
+                                for h in steps for sgn in (1.0, -1.0)], axis=1)
+        L = len(steps)
+        rep = [np.repeat(np.broadcast_to(np.asarray(v, dtype=float), (R,)), 2 * L * D)
+               for v in (Ni, stiffness, *targets)]
+        out = self.period(batch.reshape(R * 2 * L * D, D), Ni=rep[0], stiffness=rep[1],
+                          targets=tuple(rep[2:])).reshape(R, L, 2, D, D)
+        # column j of each level: (Π(X + h_j e_j) − Π(X − h_j e_j)) / (2 h_j)
+        Js = [np.swapaxes((out[:, i, 0] - out[:, i, 1]) / (2 * h[:, :, None]), 1, 2)
+              for i, h in enumerate(steps)]
+        return (64 * Js[2] - 20 * Js[1] + Js[0]) / 45 if extrapolate else Js[0]
+
+    def fixed_point(self, *, Ni, stiffness, targets, X0=None):
+        """X* = Π(X*) of every run by Newton's method (each iteration's Jacobian one plain
+        central difference), then the extrapolated ∂Π/∂X at X*. Returns (X*, ∂Π/∂X at X*,
+        residual)."""
+        R = np.broadcast(np.asarray(Ni), np.asarray(stiffness)).size
+        X = self.rest(R) if X0 is None else np.array(X0, dtype=float)
+        kw = {"Ni": Ni, "stiffness": stiffness, "targets": targets}
+        scale = np.maximum(1.0, np.abs(X))
+        res = np.full(R, np.inf)
+        for _ in range(NEWTON_ITERATIONS):
+            F = self.period(X, **kw) - X
+            res = np.max(np.abs(F) / scale, axis=1)
+            if np.all((res < NEWTON_TOL) | ~np.isfinite(res)):
+                break
+            J = self.jacobian_fd(X, extrapolate=False, **kw)
+            step = np.linalg.solve(J - np.eye(X.shape[1])[None], -F[..., None])[..., 0]
+            X = np.where(np.isfinite(step) & (res >= NEWTON_TOL)[:, None], X + step, X)
+        return X, self.jacobian_fd(X, **kw), res
+
+
+def _dominant(J: np.ndarray):
+    lam, V = np.linalg.eig(J)
+    i = int(np.argmax(np.abs(lam)))
+    return lam, V[:, i]
+
+
+@dataclass(frozen=True, eq=False)
+class RobotFloquet:
+    """ρ_robot of every cell (runs: one per (environment, α) pair), with its verdict.
+
+    Attributes
+    ----------
+    stiffness, alpha : the cells.
+    spectral_radius : ρ_robot, the largest |multiplier| of the monodromy matrix.
+    multipliers : the three largest multipliers of each cell (by modulus).
+    margin : 1 − ρ_robot.
+    verdict : stable / marginal / unstable codes (Verdict) with ``tolerance``.
+    tolerance : the marginal band (√eps for AD, FD_TOL for central differences).
+    route : "ad" or "fd" (and the engine).
+    residual : the fixed point's residual ‖Π(X*) − X*‖ (scaled), per cell.
+    split : per cell, the dominant eigenvector's share along the task axis, the other task
+        axes (of its task-space motion) and in the null space (of its joint motion).
+    offset : per cell, the orbit's task-axis offset from q0 at the phase start (m).
+    left_out : what the linearisation does not see (Coulomb friction, contact).
+    """
+
+    stiffness: np.ndarray
+    alpha: np.ndarray
+    spectral_radius: np.ndarray
+    multipliers: np.ndarray
+    tolerance: float
+    route: str
+    residual: np.ndarray
+    split: tuple = ()
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    left_out: tuple = ()
+
+    @property
+    def margin(self) -> np.ndarray:
+        return 1.0 - self.spectral_radius
+
+    @property
+    def verdict(self) -> np.ndarray:
+        return np.atleast_1d(classify(self.spectral_radius, tol=self.tolerance))
+
+    @property
+    def stable(self) -> np.ndarray:
+        return self.verdict == Verdict.STABLE
+
+    def to_dict(self) -> dict:
+        names = {int(v): v.name.lower() for v in Verdict}
+        return {"environment_stiffness": self.stiffness, "alpha": self.alpha,
+                "spectral_radius_robot": self.spectral_radius, "margin": self.margin,
+                "verdict": [names[int(v)] for v in self.verdict],
+                "multipliers": [[{"re": float(z.real), "im": float(z.imag)} for z in row]
+                                for row in self.multipliers],
+                "tolerance": self.tolerance, "route": self.route,
+                "fixed_point_residual": self.residual, "split": list(self.split),
+                "offset": self.offset, "left_out": list(self.left_out)}
+
+
+def _split(loop: RobotLoop, v: np.ndarray, q: np.ndarray) -> dict:
+    """The dominant eigenvector's q part: its task-space motion J δq along the axis and the
+    other axes (shares of ‖J δq‖²), and the share of ‖δq‖² in J's null space."""
+    s = loop.layout.slices()
+    dq = v[s["q"]]  # complex for a complex pair: the shares are of |·|²
+    J = np.asarray(loop.robot.jacobian(q[None, :]), dtype=float)[0]
+    dx = J @ dq
+    tot = float(np.sum(np.abs(dx) ** 2)) or 1.0
+    ax = float(np.abs(dx[loop.axis]) ** 2) / tot
+    Jp = np.linalg.pinv(J)
+    null = dq - Jp @ (J @ dq)
+    nq = float(np.sum(np.abs(dq) ** 2)) or 1.0
+    return {"task_axis": ax, "other_task_axes": 1.0 - ax,
+            "null_space": float(np.sum(np.abs(null) ** 2)) / nq}
+
+
+def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "fd",
+                  progress: str | None = None) -> RobotFloquet:
+    """ρ_robot of every (environment, α) cell (see the module notes).
+
+    Parameters
+    ----------
+    loop : the robot's loop (:meth:`RobotLoop.of`).
+    stiffness, alphas : one environment stiffness and one duty cycle per cell (broadcast).
+    targets : (H_d, C_d, K_d, K'_d), numbers or one per cell.
+    route : "fd" (central differences on the batched runner, any engine) or "ad"
+        (algorithmic differentiation, the two-link arm's native plant).
+    progress : unused (the map is one batch); kept for the commands' signature.
+
+    Returns
+    -------
+    RobotFloquet
+        ρ_robot, the multipliers and the verdict of every cell.
+    """
+    from ..stage2.implementation import snap_alpha
+
+    k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
+                               np.asarray(alphas, dtype=float))
+    k, a = k.ravel().copy(), a.ravel().copy()
+    R = k.size
+    tg = tuple(np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy() for v in targets)
+    Ni = np.array([snap_alpha(float(v), loop.N)[1] for v in a])
+    alpha = np.array([snap_alpha(float(v), loop.N)[0] for v in a])
+    if route == "ad":
+        from .floquet_ad import ArmSampleMap
+
+        X, J, res = ArmSampleMap(loop, cells=R).fixed_point(Ni=Ni, stiffness=k, targets=tg)
+        tol = DEFAULT_TOL
+    elif route == "fd":
+        X, J, res = loop.fixed_point(Ni=Ni, stiffness=k, targets=tg)
+        tol = FD_TOL
+    else:
+        raise ParameterError(f"must be fd or ad, got {route!r}", parameter="route")
+    rho, mult, split = np.empty(R), [], []
+    s = loop.layout.slices()
+    p0 = np.asarray(loop.robot.position(loop.q0), dtype=float)
+    offset = np.empty(R)
+    for i in range(R):
+        if not (np.all(np.isfinite(J[i])) and np.isfinite(res[i])):
+            rho[i] = np.nan
+            mult.append(np.full(3, np.nan + 0j))
+            split.append({})
+            offset[i] = np.nan
+            continue
+        lam, v = _dominant(J[i])
+        order = np.argsort(-np.abs(lam))
+        rho[i] = float(np.abs(lam[order[0]]))
+        mult.append(lam[order[:3]])
+        q = X[i, s["q"]]
+        split.append(_split(loop, v, q))
+        offset[i] = float(np.asarray(loop.robot.position(q[None, :]))[0, loop.axis]
+                          - p0[loop.axis])
+    left = []
+    if loop.coulomb_left_out:
+        left.append(f"Coulomb friction τ_c = {loop.coulomb_left_out:g} N·m (not smooth at "
+                    "q̇ = 0: the period map is the robot's without it; the time run keeps it)")
+    if loop.contact == "unilateral":
+        left.append("the unilateral contact (linearised as attached: in contact, pressing)")
+    return RobotFloquet(k, alpha, rho, np.array(mult), tol,
+                        f"{route} ({loop.engine})" if route == "fd" else "ad (casadi)",
+                        res, tuple(split), offset, tuple(left))
