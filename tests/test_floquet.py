@@ -178,3 +178,38 @@ def test_panda_native_and_mujoco_agree():
     # the Panda's slowest mode lies in the null space the toolbox's controller holds (the
     # one-axis model has no such mode)
     assert all(s["null_space"] > 0.9 for s in rho["native"].split)
+
+
+@pytest.mark.slow
+def test_simulate_robot_never_calls_an_unstable_cell_stable(tmp_path, capsys):
+    """50 random cells of the arm (α on the grid, k_e in [20, 1000] N/m, the start point
+    within 10 cm of (−0.9, 0.5) m, Table I without Coulomb friction, noise off):
+    `simulate --robot` never calls a cell stable whose ρ_robot — computed here by the other
+    route, central differences on the runner — exceeds 1 + its tolerance; it reports the
+    run's verdict beside its own."""
+    import json
+
+    from hiac_design import load_config
+    from hiac_design.cli import main
+
+    rng = np.random.default_rng(7)
+    seen = {"stable": 0, "unstable": 0}
+    for i in range(50):
+        a = float(rng.integers(0, 21)) / 20
+        k = float(np.exp(rng.uniform(np.log(20.0), np.log(1000.0))))
+        start = (-0.9 + rng.uniform(-0.1, 0.1), 0.5 + rng.uniform(-0.1, 0.1))
+        p = tmp_path / f"cell{i}.toml"
+        p.write_text(f"[environment]\nstiffness = {k!r}\n[cost]\nhorizon = 1.0\n"
+                     f"[robot]\nkind = \"two-link\"\nstart = [{start[0]!r}, {start[1]!r}]\n"
+                     "joint_coulomb_friction = 0.0\nnoise_std = 0.0\n")
+        code = main(["simulate", str(p), "--robot", "two-link", "--alpha", str(a), "--json"])
+        out = json.loads(capsys.readouterr().out)
+        setup = RobotSetup.of(TwoLinkArm(joint_coulomb_friction=0.0), start=start)
+        fd = setup.floquet(resolve(load_config(p)).axes[0], alphas=[a], route="fd")
+        if fd.spectral_radius[0] > 1 + fd.tolerance:
+            assert out["stable"] is False and code == 1, (a, k, start)
+        assert out["spectral_radius_robot"] == pytest.approx(fd.spectral_radius[0], rel=1e-6)
+        assert out["verdict_robot"] in ("stable", "marginal", "unstable")
+        assert isinstance(out["stable_run"], bool) and out["run_note"]
+        seen["stable" if out["stable"] else "unstable"] += 1
+    assert min(seen.values()) >= 5, seen  # both kinds of cell were drawn

@@ -272,11 +272,14 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
     assert {"environment_stiffness", "alpha", "J2_linear", "J2_robot", "alpha_opt_linear",
             "alpha_opt_robot", "stable_linear", "stable_robot"} <= set(env)
     p = tmp_path / "short.toml"
-    p.write_text("[cost]\nhorizon = 1.0\n[switching]\nperiod = 0.004\nduty_cycle = 0.5\n")
+    p.write_text("[cost]\nhorizon = 1.0\n[switching]\nperiod = 0.008\nduty_cycle = 0.5\n")
     assert main(["validate", str(p), "--json", "--plot", str(tmp_path / "v.png")]) == 0
     out = json.loads(capsys.readouterr().out)
     assert [e["environment_stiffness"] for e in out["environments"]] == [20.0, 150.0, 1000.0]
-    assert len(out["environments"][0]["alpha"]) == 5  # N = δ/t_s = 4
+    assert len(out["environments"][0]["alpha"]) == 9  # N = δ/t_s = 8
+    # every cell decided on both sides, ρ_robot beside ρ
+    for e in out["environments"]:
+        assert all(e["decidable"]) and len(e["spectral_radius_robot"]) == 9
     assert (tmp_path / "v.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -331,11 +334,12 @@ def test_linear_model_agrees_with_the_arm_under_its_plant_convention():
     smooth = TwoLinkArm(joint_coulomb_friction=0.0)
     v = run(smooth, base)
     assert np.all(np.abs(v.alpha_opt_linear - v.alpha_opt_robot) <= step + 1e-12)
-    assert np.all(v.verdicts_agree)
-    # the undecided cells are exactly the slowly growing ones: 1 <= ρ < 10^(δ/0.5 s)
-    und = ~v.decidable
-    assert und.any() and np.all(v.spectral_radius_linear[und] >= 1.0)
-    assert np.all(v.spectral_radius_linear[und] < 10 ** (0.02 / 0.5))
+    # every cell decided by ρ_robot (the cells a 2 s run cannot decide, 1 <= ρ < 10^(δ/0.5 s),
+    # included), and the verdicts agree on all of them
+    assert np.all(v.decidable) and np.all(v.verdicts_agree)
+    slow = (v.spectral_radius_linear >= 1.0) & (v.spectral_radius_linear < 10 ** (0.02 / 0.5))
+    assert slow.any() and not np.any(v.stable_robot[slow])
+    assert not np.all(v.run_visible)  # the runs alone could not have decided those
     sie = run(smooth, base.with_(plant="semi-implicit-euler"))
     assert not np.all(sie.verdicts_agree)
     after = run(smooth, base.with_(force_sampling="after-command"))

@@ -62,14 +62,37 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     seed = setup.seed if args.seed is None else args.seed
     runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
                           seed=seed, progress=f"{setup.name} run")
-    stable = bool(runs.stable[0])
+    # the verdict is the robot's own period map's; the run checks what it cannot see
+    fl = setup.floquet(ax, alphas=[design.alpha])
+    stable_run = bool(runs.stable[0])
+    verdict = fl.verdict_names()[0]
+    stable = verdict == "stable" and stable_run
+    rho = float(fl.spectral_radius[0])
+    period = ax.N * ax.ts
+    from ..robots.simulate import GROWTH, WINDOW
+
+    with np.errstate(over="ignore"):
+        growth = float(np.power(rho, WINDOW / period))  # over the run's test window
+    visible = rho < 1 or growth >= GROWTH
+    if verdict == "undecided":
+        run_note = "the robot's period map gives no verdict: " + fl.reasons()[0]
+    elif verdict == "stable" and not stable_run:
+        run_note = ("the time run grows or diverges where ρ_robot says stable: what the "
+                    "linearisation leaves out decides it (" + ("; ".join(fl.left_out) or
+                                                             "amplitude, limits") + ")")
+    elif verdict != "stable" and stable_run:
+        run_note = (f"the time run's test passed, but it cannot see a growth of "
+                    f"{growth:.3g}x per {WINDOW:g} s (it needs "
+                    f"{GROWTH:g}x): ρ_robot decides" if not visible else
+                    "the time run stayed bounded where ρ_robot says unstable (its amplitude "
+                    "or friction limits it): ρ_robot decides")
+    else:
+        run_note = "the time run agrees"
     if args.netcdf:
         ds = runs.to_dataset()
         ds.attrs.update({k: str(v) for k, v in setup.describe().items()})
         ds.to_netcdf(args.netcdf, engine="netcdf4")
     if args.csv:
-        import numpy as np
-
         cols = np.column_stack([runs.t, runs.x[0], runs.x_ref[0], runs.force[0],
                                 runs.torque[0]])
         header = (["t"] + [f"x_{a}" for a in runs.task_axes] + ["x_ref", "F_e"]
@@ -77,13 +100,21 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
         np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
     limits, contact = runs.limits[0], runs.contact[0]
     usable = bool(runs.usable[0])
-    payload = {"J2": float(runs.J2[0]), "stable": stable, "usable": usable,
+    usable = usable and stable
+    payload = {"J2": float(runs.J2[0]) if stable else float("nan"), "stable": stable,
+               "usable": usable, "spectral_radius_robot": rho, "verdict_robot": verdict,
+               "margin_robot": 1.0 - rho, "stable_run": stable_run,
+               "run_can_decide": bool(visible), "run_note": run_note,
+               "robot_period_map": {"route": fl.route, "tolerance": fl.tolerance,
+                                    "left_out": list(fl.left_out),
+                                    "multipliers": fl.to_dict()["multipliers"][0],
+                                    "split": fl.split[0]},
                "alpha": float(runs.alpha[0]),
                "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
                "force": runs.force[0], "contact_report": contact, "limits": limits,
                **setup.describe(), "environment_stiffness": ax.Gm,
                "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions}
-    J2 = format(float(runs.J2[0]), ".6g") if stable else "diverges (unstable)"
+    J2 = format(float(runs.J2[0]), ".6g") if stable else "none (not stable)"
     onset = ("" if contact["contact"] == "attached" else
              "; no contact" if contact["onset"] is None else
              f"; contact at {contact['onset']:g} s, {contact['losses']} loss(es) after it")
@@ -91,8 +122,10 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
               if limits["exceeded"] else "")
     _emit(args, payload, f"{setup.name} ({setup.engine}), {setup.frame} along "
                          f"{setup.task_axis}, stage 2 at α = {runs.alpha[0]:g}, k_e = "
-                         f"{ax.Gm:g} N/m: J2 = {J2}, peak force "
-                         f"{contact['peak_force'] or 0:.4g} N{onset}{beyond}")
+                         f"{ax.Gm:g} N/m: {verdict.upper()} by the robot's period map "
+                         f"(ρ_robot = {rho:.6g} per period, {fl.route}); J2 = {J2}, peak "
+                         f"force {contact['peak_force'] or 0:.4g} N{onset}{beyond}\n"
+                         f"  {run_note}")
     return EXIT_OK if usable else EXIT_FAILED
 
 
@@ -188,10 +221,20 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
                "robot_inertia": v.axis.robot_inertia, "inertia_estimate":
                v.axis.inertia_estimate, "viscous_friction": v.axis.viscous_friction,
                "disturbance_force": v.axis.disturbance_force, "agree": not bad,
-               "disagreements": bad, "conventions": design.conventions}
+               "disagreements": bad, "run_notes": v.notes(),
+               "robot_period_map": {"route": v.floquet.route,
+                                    "tolerance": v.floquet.tolerance,
+                                    "left_out": list(v.floquet.left_out)},
+               "conventions": design.conventions}
     lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
-             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']}"
+             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']} "
+             f"(ρ_robot/ρ − 1 within ±"
+             f"{np.nanmax(np.abs(e['spectral_radius_relative_difference'])):.2g})"
              for e in payload["environments"]]
+    lines.append(f"the robot's verdicts: ρ_robot of its own period map ({v.floquet.route}); "
+                 + ("; ".join(v.floquet.left_out) if v.floquet.left_out else
+                    "nothing left out"))
+    lines += [f"note: {n}" for n in v.notes()]
     lines.append("the linear model agrees with the robot" if not bad else
                  "DISAGREE: " + "; ".join(bad))
     _emit(args, payload, "\n".join(lines))

@@ -46,76 +46,19 @@ import numpy as np
 from ..exceptions import ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
 from .loop import LoopState, run_robot
+from .period_map import StateLayout, fixed_point
 
-__all__ = ["FD_TOL", "RobotFloquet", "RobotLoop", "StateLayout"]
+__all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
 
 # the verdict's marginal band for the finite-difference route: the accuracy of its ρ (the two
 # routes agree to ~1e-9 on the arm; the band is a thousand times that)
 FD_TOL = 1e-6
-NEWTON_TOL = 1e-9    # ‖Π(X) − X‖ (scaled) at the fixed point
-NEWTON_ITERATIONS = 12
+CONVERGED = 1e-6  # Newton's scaled residual below which the orbit is found (MuJoCo's
+#                   map is smooth to ~1e-7 only: its soft constraints)
 # central-difference steps, relative to each coordinate's size (at least its unit): the
 # extrapolated Jacobian's (:meth:`RobotLoop.jacobian_fd`) and Newton's iterations'
 FD_STEP = 1e-3
 NEWTON_STEP = 1e-6
-
-
-@dataclass(frozen=True)
-class StateLayout:
-    """Where each part of the loop's state X sits (``n`` joints, ``nt`` task axes, delay ``d``,
-    a force filter or none)."""
-
-    n: int
-    nt: int
-    d: int
-    filtered: bool
-
-    @property
-    def parts(self) -> tuple[tuple[str, int], ...]:
-        return (("q", self.n), ("qd", self.n), ("tau", self.n), ("history", self.d),
-                ("filtered", self.nt if self.filtered else 0), ("xd", self.nt),
-                ("xd_dot", self.nt))
-
-    @property
-    def size(self) -> int:
-        return sum(k for _, k in self.parts)
-
-    def slices(self) -> dict[str, slice]:
-        out, i = {}, 0
-        for name, k in self.parts:
-            out[name] = slice(i, i + k)
-            i += k
-        return out
-
-    def labels(self) -> list[str]:
-        """A name per coordinate (q[0], …, F[k-1], …)."""
-        out = []
-        for name, k in self.parts:
-            out += ([f"F[k-{j + 1}]" for j in range(k)] if name == "history"
-                    else [f"{name}[{j}]" for j in range(k)])
-        return out
-
-    def pack(self, state: LoopState, xd, xd_dot) -> np.ndarray:
-        s = self.slices()
-        R = np.asarray(state.q).shape[0]
-        X = np.empty((R, self.size))
-        X[:, s["q"]], X[:, s["qd"]], X[:, s["tau"]] = state.q, state.qd, state.tau
-        X[:, s["history"]] = np.asarray(state.history)[:, :self.d]
-        X[:, s["filtered"]] = np.asarray(state.filtered)[:, :self.nt] if self.filtered else \
-            np.empty((R, 0))
-        X[:, s["xd"]], X[:, s["xd_dot"]] = xd, xd_dot
-        return X
-
-    def unpack(self, X: np.ndarray, *, filtered_default: np.ndarray | None = None):
-        """(LoopState, x_d, ẋ_d) of a batch X (runs, size)."""
-        s = self.slices()
-        R = X.shape[0]
-        hist = X[:, s["history"]] if self.d else np.zeros((R, 1))  # d = 0: unused
-        filt = (X[:, s["filtered"]] if self.filtered else
-                (np.zeros((R, self.nt)) if filtered_default is None else filtered_default))
-        return (LoopState(X[:, s["q"]].copy(), X[:, s["qd"]].copy(), X[:, s["tau"]].copy(),
-                          np.array(hist), np.array(filt)),
-                X[:, s["xd"]].copy(), X[:, s["xd_dot"]].copy())
 
 
 class _ZeroReference:
@@ -280,23 +223,22 @@ class RobotLoop:
         return (64 * Js[2] - 20 * Js[1] + Js[0]) / 45 if extrapolate else Js[0]
 
     def fixed_point(self, *, Ni, stiffness, targets, X0=None):
-        """X* = Π(X*) of every run by Newton's method (each iteration's Jacobian one plain
-        central difference), then the extrapolated ∂Π/∂X at X*. Returns (X*, ∂Π/∂X at X*,
-        residual)."""
+        """X* = Π(X*) of every run by Newton's method (:func:`.period_map.fixed_point`, each
+        Jacobian one plain central difference), then the extrapolated ∂Π/∂X at X*. Returns
+        (X*, ∂Π/∂X at X*, residual)."""
         R = np.broadcast(np.asarray(Ni), np.asarray(stiffness)).size
-        X = self.rest(R) if X0 is None else np.array(X0, dtype=float)
-        kw = {"Ni": Ni, "stiffness": stiffness, "targets": targets}
-        scale = np.maximum(1.0, np.abs(X))
-        res = np.full(R, np.inf)
-        for _ in range(NEWTON_ITERATIONS):
-            F = self.period(X, **kw) - X
-            res = np.max(np.abs(F) / scale, axis=1)
-            if np.all((res < NEWTON_TOL) | ~np.isfinite(res)):
-                break
-            J = self.jacobian_fd(X, extrapolate=False, **kw)
-            step = np.linalg.solve(J - np.eye(X.shape[1])[None], -F[..., None])[..., 0]
-            X = np.where(np.isfinite(step) & (res >= NEWTON_TOL)[:, None], X + step, X)
-        return X, self.jacobian_fd(X, **kw), res
+        X0 = self.rest(R) if X0 is None else np.array(X0, dtype=float)
+        cell = [np.broadcast_to(np.asarray(v, dtype=float), (R,)) for v in
+                (Ni, stiffness, *targets)]
+
+        def of(rows):
+            return {"Ni": cell[0][rows], "stiffness": cell[1][rows],
+                    "targets": tuple(c[rows] for c in cell[2:])}
+
+        X, res = fixed_point(lambda X, rows: self.period(X, **of(rows)),
+                             lambda X, rows: self.jacobian_fd(X, extrapolate=False, **of(rows)),
+                             X0)
+        return X, self.jacobian_fd(X, **of(np.arange(R))), res
 
 
 def _dominant(J: np.ndarray):
@@ -341,18 +283,39 @@ class RobotFloquet:
         return 1.0 - self.spectral_radius
 
     @property
+    def decided(self) -> np.ndarray:
+        """Cells whose orbit was found (Newton's residual below CONVERGED) and whose ρ_robot
+        is therefore the monodromy matrix's: elsewhere there is no verdict."""
+        return np.isfinite(self.spectral_radius) & (self.residual < CONVERGED)
+
+    @property
     def verdict(self) -> np.ndarray:
-        return np.atleast_1d(classify(self.spectral_radius, tol=self.tolerance))
+        """Verdict codes; an undecided cell is marginal (never stable): see :attr:`decided`."""
+        v = np.atleast_1d(classify(self.spectral_radius, tol=self.tolerance))
+        return np.where(self.decided, v, Verdict.MARGINAL).astype(np.int8)
+
+    def verdict_names(self) -> list[str]:
+        names = {int(v): v.name.lower() for v in Verdict}
+        return [names[int(v)] if ok else "undecided"
+                for v, ok in zip(self.verdict, self.decided, strict=True)]
+
+    def reasons(self) -> list[str]:
+        """Per cell: why there is no verdict ("" where there is one)."""
+        return ["" if ok else f"the orbit was not found: Newton's method stopped at a "
+                f"residual of {r:.3g} (from the rest state; a multiplier near 1 and the "
+                "computed torque's curvature put the orbit beyond its reach)"
+                for ok, r in zip(self.decided, self.residual, strict=True)]
 
     @property
     def stable(self) -> np.ndarray:
         return self.verdict == Verdict.STABLE
 
     def to_dict(self) -> dict:
-        names = {int(v): v.name.lower() for v in Verdict}
         return {"environment_stiffness": self.stiffness, "alpha": self.alpha,
-                "spectral_radius_robot": self.spectral_radius, "margin": self.margin,
-                "verdict": [names[int(v)] for v in self.verdict],
+                "spectral_radius_robot": np.where(self.decided, self.spectral_radius, np.nan),
+                "margin": np.where(self.decided, self.margin, np.nan),
+                "verdict": self.verdict_names(), "decided": self.decided,
+                "reason": self.reasons(),
                 "multipliers": [[{"re": float(z.real), "im": float(z.imag)} for z in row]
                                 for row in self.multipliers],
                 "tolerance": self.tolerance, "route": self.route,

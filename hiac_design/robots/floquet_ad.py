@@ -18,8 +18,8 @@ import numpy as np
 
 from ..exceptions import NotApplicableError
 from ..stage2.implementation.law import control_law
-from .floquet import NEWTON_ITERATIONS, NEWTON_TOL, RobotLoop
 from .loop import ENV_ROWS, _casadi_hold
+from .period_map import StateLayout, fixed_point
 from .two_link import TwoLinkArm
 
 __all__ = ["ArmSampleMap"]
@@ -54,7 +54,7 @@ def _arm_terms(ca, arm: TwoLinkArm, q, qd, gravity: str):
     return pos, J, jdq, Hh, Cqd + G
 
 
-def _sample_functions(loop: RobotLoop, *, jit: bool = False):
+def _sample_functions(loop, *, jit: bool = False):
     """casadi Functions (sample, jacobian) of one sample, for the impedance and the
     admittance phase: (X, k_e, H_d, C_d, K_d, K'_d, p0) -> X⁺ and ∂X⁺/∂X, with p0 the task
     position of the pose (the controller's origin and the environment's rest position), so
@@ -72,8 +72,6 @@ def _sample_functions(loop: RobotLoop, *, jit: bool = False):
 @functools.lru_cache(maxsize=8)
 def _build_sample_functions(key, jit: bool):
     import casadi as ca
-
-    from .floquet import StateLayout
 
     (arm, axis, gravity, ts, d, M, rk4_steps, force_sampling, force_filter, Lp, Lv, Hm,
      Cm) = key
@@ -153,7 +151,7 @@ class ArmSampleMap:
     """The arm's loop, one sample at a time, with its Jacobians by AD (module notes); every
     cell of a batch at once (casadi's map over the cells)."""
 
-    def __init__(self, loop: RobotLoop, *, cells: int = 1):
+    def __init__(self, loop, *, cells: int = 1):
         self.loop = loop
         self.fns = _sample_functions(loop, jit=cells * loop.N * 10 >= JIT_WORK)
         self._maps: dict = {}
@@ -193,25 +191,19 @@ class ArmSampleMap:
         return XT.T, Psi
 
     def fixed_point(self, *, Ni, stiffness, targets):
-        """X* = Π(X*) per cell by Newton's method on the AD monodromy matrix (chord
-        iterations: the Jacobian evaluated anew every CHORD iterations); returns (X*,
-        ∂Π/∂X at X*, residual) with one row per cell."""
+        """X* = Π(X*) per cell by Newton's method on the AD monodromy matrix
+        (:func:`.period_map.fixed_point`, the Jacobian renewed every CHORD iterations);
+        returns (X*, ∂Π/∂X at X*, residual) with one row per cell."""
         Ni = np.atleast_1d(np.asarray(Ni))
         R = Ni.size
-        kw = {"Ni": Ni, "stiffness": stiffness, "targets": targets}
-        X = self.loop.rest(R)
-        D = X.shape[1]
-        scale = np.maximum(1.0, np.abs(X))
-        res = np.full(R, np.inf)
-        Psi = None
-        for it in range(NEWTON_ITERATIONS * CHORD):
-            fresh = it % CHORD == 0
-            Xn, P = self.orbit(X, jacobian=fresh, **kw)
-            Psi = P if fresh else Psi
-            F = Xn - X
-            res = np.max(np.abs(F) / scale, axis=1)
-            if np.all((res < NEWTON_TOL) | ~np.isfinite(res)):
-                break
-            step = np.linalg.solve(Psi - np.eye(D)[None], -F[..., None])[..., 0]
-            X = np.where(np.isfinite(step) & (res >= NEWTON_TOL)[:, None], X + step, X)
-        return X, self.orbit(X, **kw)[1], res
+        cell = [np.broadcast_to(np.asarray(v, dtype=float), (R,)) for v in
+                (stiffness, *targets)]
+
+        def of(rows):
+            return {"Ni": Ni[rows], "stiffness": cell[0][rows],
+                    "targets": tuple(c[rows] for c in cell[1:])}
+
+        X, res = fixed_point(lambda X, rows: self.orbit(X, jacobian=False, **of(rows))[0],
+                             lambda X, rows: self.orbit(X, **of(rows))[1],
+                             self.loop.rest(R), chord=CHORD)
+        return X, self.orbit(X, **of(np.arange(R)))[1], res

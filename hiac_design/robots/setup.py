@@ -273,6 +273,25 @@ class RobotSetup:
             chunk_size=chunk_size, progress=progress if executor is None else None,
             engine=self.plant, contact=self.contact, approach=self.approach)
 
+    def floquet(self, axis_model, *, stiffness=None, alphas, targets=None,
+                route: str | None = None, q0=None):
+        """ρ_robot of every (stiffness, α) cell (broadcast) from the robot's own period map
+        (:mod:`.floquet`), with the settings of ``axis_model`` and its target unless
+        ``targets`` = (H_d, C_d, K_d, K'_d) gives one per cell; at q0 (default: the setup's)
+        — another pose of the task. ``route``: "ad" (the two-link arm's native plant, the
+        default there) or "fd" (central differences on the runner; every other robot and
+        MuJoCo)."""
+        from .floquet import RobotLoop, robot_floquet
+
+        a = axis_model
+        setup = self if q0 is None else self.with_(q0=np.asarray(q0, dtype=float))
+        loop = RobotLoop.of(setup, a)
+        if route is None:
+            route = "ad" if self.kind == "two-link" and loop.engine == "native" else "fd"
+        k = [a.Gm] if stiffness is None else stiffness
+        target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
+        return robot_floquet(loop, stiffness=k, alphas=alphas, targets=target, route=route)
+
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
               seed: int | None = None, progress: str | None = None):
         """Algorithm 1 online on the robot (:func:`~.adaptation.adapt_on_robot`) with the

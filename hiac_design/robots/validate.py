@@ -4,18 +4,20 @@ On the same environments (the paper's three unless given), the same duty-cycle g
 targets (the LQR-optimal target of each environment, unless a fixed target is given) and the
 same force delay: the duty-cycle choice of the linear implementation model — with m, m̂ and b
 taken from the robot at its start configuration — beside the same choice on the robot (the
-two-link arm or a URDF robot) in the time domain. Reported per environment: J2 of both over α
-(NaN where unstable), α* of both, and whether their stability verdicts agree.
+two-link arm or a URDF robot). Reported per environment: ρ of both over α, J2 of both (NaN
+where unstable), α* of both, and whether their stability verdicts agree.
 
-A run of finite length sees a growing mode only when it grows enough: the arm's test (see
-:mod:`.simulate`) needs the envelope to grow tenfold over 0.5 s, i.e. ρ >= 10^(δ/0.5 s) per
-period (1.096 at δ = 20 ms). Where the linear model's ρ lies in [1, that), the run is too short
-to decide; those cells are reported (``decidable`` False) and left out of the agreement.
+Every cell is decided on both sides: the linear model's by ρ of its period map (53), the
+robot's by ρ_robot of its own period map (:mod:`.floquet`). The time runs give the robot's
+J2 (so its α*) and check what the linearisation cannot see (Coulomb friction, amplitude): a
+run that disagrees with ρ_robot is reported with the reason (``notes``), never taken as the
+verdict. An α* that differs while every verdict agrees is a J2 difference, and is named so
+(with Coulomb friction as its cause where the robot without it agrees).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -23,6 +25,7 @@ from ..params import Adaptation, Environment, Target
 from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
+from .floquet import RobotFloquet
 from .simulate import GROWTH as GROWTH_VISIBLE
 from .simulate import WINDOW
 
@@ -44,12 +47,50 @@ class Validation:
     period: float                  # δ, s
     contact: tuple = ()            # per environment, per α: reports.contact_report
     limits: tuple = ()             # per environment, per α: reports.limits_report
+    spectral_radius_robot: np.ndarray | None = None   # ρ_robot (environments, alphas)
+    stable_run: np.ndarray | None = None  # the time runs' own verdict (growth test)
+    floquet: RobotFloquet | None = None   # ρ_robot's details, cell by cell (row-major)
+    coulomb: dict = field(default_factory=dict)  # per environment: α* of the robot without τ_c
 
     @property
     def decidable(self) -> np.ndarray:
-        """Cells whose linear verdict a run can confirm: ρ < 1, or growth it can see."""
+        """Cells decided on both sides: by ρ of the linear model, and by ρ_robot where the
+        robot's orbit was found (elsewhere the robot has no verdict, and says why)."""
+        if self.floquet is None:
+            return np.ones_like(self.stable_linear, dtype=bool)
+        return self.floquet.decided.reshape(self.stable_linear.shape)
+
+    @property
+    def run_visible(self) -> np.ndarray:
+        """Cells where a run of the horizon can see the growth ρ_robot predicts (tenfold over
+        the last 0.5 s): where ρ_robot > 1 but below that, the run cannot decide."""
         visible = GROWTH_VISIBLE ** (self.period / WINDOW)
-        return self.stable_linear | (self.spectral_radius_linear >= visible)
+        rho = self.spectral_radius_robot
+        return (rho < 1) | (rho >= visible)
+
+    def notes(self) -> list[str]:
+        """Cells where the time run's verdict differs from ρ_robot's, with the reason."""
+        out = []
+        if self.stable_run is None:
+            return out
+        for i, k in enumerate(self.environment_stiffness):
+            for j in np.flatnonzero((self.stable_run[i] != self.stable_robot[i])
+                                    & self.decidable[i]):
+                rho = float(self.spectral_radius_robot[i, j])
+                where = f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: "
+                if self.stable_run[i, j]:
+                    with np.errstate(over="ignore"):
+                        grow = float(np.power(rho, WINDOW / self.period))
+                    out.append(where + f"ρ_robot = {rho:.6g} (unstable) but the run's test "
+                               f"passed: it grows {grow:.3g}x per {WINDOW:g} s, "
+                               + ("below the tenfold the test sees (too short a run)"
+                                  if not self.run_visible[i, j] else "yet stayed bounded "
+                                  "(amplitude or friction limits it)"))
+                else:
+                    out.append(where + f"ρ_robot = {rho:.6g} (stable) but the time run grows "
+                               "or diverges: what the linearisation leaves out (Coulomb "
+                               "friction, amplitude, limits)")
+        return out
 
     @property
     def alpha_opt_linear(self) -> np.ndarray:
@@ -58,33 +99,52 @@ class Validation:
 
     @property
     def alpha_opt_robot(self) -> np.ndarray:
+        """The robot's α*: the least J2 of its runs over the α its period map calls stable
+        (and whose run has a cost: a run that diverges there has none)."""
+        ok = self.stable_robot & np.isfinite(self.J2_robot)
         return stable_argmin(self.alpha, self.J2_robot,
-                             np.where(self.stable_robot, Verdict.STABLE, Verdict.UNSTABLE))
+                             np.where(ok, Verdict.STABLE, Verdict.UNSTABLE))
 
     @property
     def verdicts_agree(self) -> np.ndarray:
-        """Equal verdicts on every decidable cell (True on the others)."""
-        return (self.stable_linear == self.stable_robot) | ~self.decidable
+        """Equal verdicts, ρ against ρ_robot (False where the robot has no verdict)."""
+        return (self.stable_linear == self.stable_robot) & self.decidable
 
     @property
     def alpha_step(self) -> float:
         return float(np.min(np.diff(self.alpha))) if len(self.alpha) > 1 else 1.0
 
     def disagreements(self) -> list[str]:
-        """Where the two disagree: a different verdict on a decidable cell, or α* more than
-        one grid step apart (or one has a stable α and the other none). Empty: they agree."""
+        """Where the two disagree: a different verdict on a cell (ρ against ρ_robot), or α*
+        more than one grid step apart (or one has a stable α and the other none), with the
+        reason. Empty: they agree."""
         out = []
         for i, k in enumerate(self.environment_stiffness):
             bad = ~self.verdicts_agree[i]
-            for j in np.flatnonzero(bad):
-                out.append(f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: linear "
+            for j in np.flatnonzero(~self.decidable[i]):
+                why = self.floquet.reasons()[i * len(self.alpha) + j]
+                out.append(f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: the robot has no verdict: "
+                           f"{why}")
+            for j in np.flatnonzero(bad & self.decidable[i]):
+                rho = ("" if self.spectral_radius_robot is None else
+                       f" (ρ {self.spectral_radius_linear[i, j]:.4g} against ρ_robot "
+                       f"{self.spectral_radius_robot[i, j]:.4g})")
+                out.append(f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: stability: linear "
                            f"{'stable' if self.stable_linear[i, j] else 'unstable'}, robot "
-                           f"{'stable' if self.stable_robot[i, j] else 'unstable'}")
+                           f"{'stable' if self.stable_robot[i, j] else 'unstable'}{rho}")
             a, b = float(self.alpha_opt_linear[i]), float(self.alpha_opt_robot[i])
             if np.isfinite(a) != np.isfinite(b) or (
                     np.isfinite(a) and abs(a - b) > self.alpha_step + 1e-12):
+                why = ""
+                if not bad.any():
+                    why = "; a J2 difference, not a stability one (every verdict agrees)"
+                    c = (self.coulomb or {}).get(i)
+                    if c is not None and np.isfinite(c) and abs(c - a) <= self.alpha_step \
+                            + 1e-12:
+                        why += (f": Coulomb friction, which the linear model has no term "
+                                f"for (the robot without it has α* = {c:g})")
                 out.append(f"k_e = {k:g} N/m: α* linear {a:g}, robot {b:g} (more than one "
-                           f"grid step, {self.alpha_step:g}, apart)")
+                           f"grid step, {self.alpha_step:g}, apart){why}")
         return out
 
     @property
@@ -106,6 +166,13 @@ class Validation:
                         "stable_robot": self.stable_robot[i],
                         "decidable": self.decidable[i],
                         "spectral_radius_linear": self.spectral_radius_linear[i],
+                        **({} if self.spectral_radius_robot is None else {
+                            "spectral_radius_robot": self.spectral_radius_robot[i],
+                            "spectral_radius_relative_difference":
+                                self.spectral_radius_robot[i] / self.spectral_radius_linear[i]
+                                - 1,
+                            "stable_run": self.stable_run[i],
+                            "run_can_decide": self.run_visible[i]}),
                         "verdicts_agree": bool(self.verdicts_agree[i].all()),
                         "alpha_opt_agree": bool(
                             np.isfinite(self.alpha_opt_linear[i])
@@ -183,9 +250,42 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
         base, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
         targets=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
         horizon=horizon, executor=executor, chunk_size=chunk_size, progress=progress)
-    J_rob, s_rob = runs.J2.reshape(len(ks), A), runs.stable.reshape(len(ks), A)
+    targets = (per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"])
+    fl = setup.floquet(base, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
+                       targets=targets)
+    shape = (len(ks), A)
+    rho_rob = np.where(fl.decided, fl.spectral_radius, np.nan).reshape(shape)
+    s_rob = (fl.verdict == Verdict.STABLE).reshape(shape)
+    s_run = runs.stable.reshape(shape)
+    # the robot's J2 where both its period map and its run say stable
+    J_rob = np.where(s_rob & s_run, runs.J2.reshape(shape), np.nan)
     per_env = [slice(i * A, (i + 1) * A) for i in range(len(ks))]
-    return Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
-                      ev.spectral_radius, N * base.ts,
-                      tuple(tuple(runs.contact[sl]) for sl in per_env),
-                      tuple(tuple(runs.limits[sl]) for sl in per_env))
+    v = Validation(ks, ev.alpha, ev.J2, J_rob, ev.verdict == Verdict.STABLE, s_rob, ap,
+                   ev.spectral_radius, N * base.ts,
+                   tuple(tuple(runs.contact[sl]) for sl in per_env),
+                   tuple(tuple(runs.limits[sl]) for sl in per_env), rho_rob, s_run, fl, {})
+    return _coulomb_cause(v, setup, base, per_run, targets, horizon)
+
+
+def _coulomb_cause(v: Validation, setup, base, per_run, targets, horizon) -> Validation:
+    """Where α* differ with every verdict equal and the robot has Coulomb friction, its α*
+    without it (one more row of runs per such environment)."""
+    import dataclasses
+
+    tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
+    if not tc:
+        return v
+    A = len(v.alpha)
+    for i in range(len(v.environment_stiffness)):
+        a, b = float(v.alpha_opt_linear[i]), float(v.alpha_opt_robot[i])
+        if not (np.isfinite(a) and np.isfinite(b) and abs(a - b) > v.alpha_step + 1e-12
+                and v.verdicts_agree[i].all()):
+            continue
+        smooth = setup.with_(robot=dataclasses.replace(setup.robot, joint_coulomb_friction=0.0))
+        sl = slice(i * A, (i + 1) * A)
+        runs = smooth.simulate(base, stiffness=per_run["Gm"][sl], alphas=v.alpha,
+                               targets=tuple(t[sl] for t in targets), horizon=horizon)
+        J = np.where(v.stable_robot[i] & runs.stable, runs.J2, np.nan)
+        v.coulomb[i] = float(stable_argmin(v.alpha, J[None, :], np.where(
+            np.isfinite(J), Verdict.STABLE, Verdict.UNSTABLE)[None, :])[0])
+    return v

@@ -1,12 +1,15 @@
-"""The sign-off's robot check: does the linear model the verdicts rest on agree with the robot?
+"""The sign-off's robot checks: does the linear model the verdicts rest on agree with the robot?
 
-With a ``[robot]`` section the sign-off runs the configured environment on the robot in the
-time domain over every duty cycle j/N (the target, conventions and α of the design, through
-the one robot entry point :class:`~hiac_design.robots.setup.RobotSetup`) and puts it beside
-the linear per-axis model with the robot's m, m̂, b and f: the check passes when α* of both
-are within one grid step and their stability verdicts are equal at every α a run of the
-horizon can decide (see :mod:`hiac_design.robots.validate`). The robot's time response at
-the chosen α is a figure; the per-axis model over the task's poses is a table.
+With a ``[robot]`` section, the stability check decides every cell — every pose of the task x
+every environment of the signed range (its ends and the configured one) x every duty cycle
+j/N — on the robot by ρ_robot of the robot's own period map (:mod:`hiac_design.robots.floquet`)
+and puts it beside the linear per-axis model's ρ with the robot's m, m̂, b and f at that pose:
+it passes when their verdicts are equal on every cell and the design's α is stable on the
+robot everywhere, and names the worst cell. The α* check runs the configured environment on
+the robot in the time domain over every α (the target, conventions and α of the design,
+through the one robot entry point :class:`~hiac_design.robots.setup.RobotSetup`): α* of the
+robot's runs within one grid step of the linear model's. The robot's time response at the
+chosen α is a figure; the per-axis model over the task's poses is a table.
 
 The third check runs an approach (``[robot] approach``, else 5 mm at 2 cm/s) onto the stiffest
 environment of the range with a unilateral contact, and fails on a bounce (a loss of contact
@@ -151,12 +154,12 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
         return _na("no stable duty cycle to run the robot at")
     alpha = design.alpha_snapped
     axis = design.axes[0]
+    stability = stability_check(design)
     v = validate_linear_model(setup, axis, design.environment, design.adaptation,
                               stiffness=[axis.Gm], horizon=design.horizon,
                               target=design.target, progress="sign-off: the robot check")
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
-    agree = bool(np.all(v.verdicts_agree))
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
     runs = robot_response(design)
     ax = runs.plot()
@@ -164,25 +167,102 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
                  f"{setup.noise_std:g}, seed {setup.seed})", fontsize=9)
     figures.append(("robot_response.png", f"{setup.task_axis} − x_ref of the {setup.name} "
                     f"({setup.frame}) in the time domain at the chosen α", ax.figure))
-    bad = [f"{a:g}" for a, ok in zip(v.alpha, v.verdicts_agree[0], strict=True) if not ok]
-    slow = [f"{a:g}" for a, ok in zip(v.alpha, v.decidable[0], strict=True) if not ok]
-    model = (f"the robot's axis ({setup.frame} along {setup.task_axis}, {setup.branch}): m "
-             f"= {v.axis.robot_inertia:.4g} kg (apparent), m̂ = {v.axis.inertia_estimate:.4g} "
-             f"kg, b = {v.axis.viscous_friction:.4g} N·s/m, f = "
-             f"{v.axis.disturbance_force:.4g} N (gravity: {setup.gravity})")
-    undecided = (f"; undecided by a {design.horizon:g} s run (linear ρ in [1, 10^(δ/0.5 s)), "
-                 f"growth too slow to see): α = {', '.join(slow)}" if slow else "")
     refine = ("the per-axis model does not stand for this robot here: take [implementation] "
               "from hiac-design axis, sign over the robot's poses (box = \"robot\"), and "
               "compare with hiac-design validate")
     rob = (f"set [switching] duty_cycle = {a_rob:g}, the robot's α*, if the robot's run is "
            "trusted over the model" if np.isfinite(a_rob) else refine)
-    return [Check(NAME, agree, float(len(bad)), "equal verdicts at every decidable α", WHY,
-                  detail=(f"verdicts differ at α = {', '.join(bad)}" if bad
-                          else "verdicts agree at every decidable α") + undecided
-                         + f"; {model}", remedy=refine),
+    why_alpha = ""
+    bad = v.disagreements()
+    if bad and not close:
+        why_alpha = "; " + bad[-1]
+    return [stability,
             Check(NAME_ALPHA, close, abs(a_lin - a_rob) if close else None,
                   "|α*_linear − α*_robot| <= one grid step", WHY_ALPHA, kind="performance",
-                  detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g})",
+                  detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}; the "
+                         f"robot's from its runs' J2 at k_e = {axis.Gm:g} N/m){why_alpha}",
                   remedy=rob),
             contact_check(design, figures)]
+
+
+def robot_stability_map(design: Design) -> dict:
+    """ρ of the linear model and ρ_robot of the robot's own period map on every cell: every
+    pose of the task x every environment of the signed range (its ends and the configured
+    one) x every duty cycle j/N, at the design's target and settings."""
+    from ..stage2.implementation import evaluate_batch
+    from ..stage2.switched import Verdict, classify
+
+    setup, axis = design.robot, design.axes[0]
+    lo, hi = (float(v) for v in design.stiffness_range)
+    ks = np.unique([lo, float(axis.Gm), hi])
+    alphas = np.arange(axis.N + 1) / axis.N
+    rows = []
+    for pose in design.robot_poses.poses:
+        base = axis.with_(m=pose.robot_inertia, mhat=pose.inertia_estimate,
+                          b=pose.viscous_friction)
+        if pose.disturbance_force or base.Wz is not None:
+            base = base.with_disturbance(pose.disturbance_force)
+        lin = evaluate_batch([base.with_(Gm=float(k)) for k in ks], alphas,
+                             horizon=design.horizon)
+        fl = setup.floquet(axis, stiffness=np.repeat(ks, alphas.size),
+                           alphas=np.tile(alphas, ks.size), q0=pose.q0)
+        rows.append({"pose": pose, "linear": lin.spectral_radius,
+                     "stable_linear": lin.verdict == Verdict.STABLE,
+                     "robot": fl.spectral_radius.reshape(ks.size, alphas.size),
+                     "stable_robot": (np.atleast_1d(classify(fl.spectral_radius,
+                                                             tol=fl.tolerance))
+                                      == Verdict.STABLE).reshape(ks.size, alphas.size),
+                     "floquet": fl})
+    return {"stiffness": ks, "alpha": alphas, "rows": rows}
+
+
+def stability_check(design: Design) -> Check:
+    """The robot's stability verdicts against the linear model's on every cell of
+    :func:`robot_stability_map`; it fails where they differ, or where the design's α is not
+    stable on the robot at some pose or environment. The worst cell is named."""
+    setup = design.robot
+    m = robot_stability_map(design)
+    ks, alphas, rows = m["stiffness"], m["alpha"], m["rows"]
+    j = int(np.argmin(np.abs(alphas - design.alpha_snapped)))
+    bad, worst, rel = [], None, 0.0
+    for r in rows:
+        pos = ", ".join(f"{v:.4g}" for v in r["pose"].position)
+        for i, k in enumerate(ks):
+            for jj in np.flatnonzero(r["stable_linear"][i] != r["stable_robot"][i]):
+                bad.append(f"pose ({pos}) m, k_e = {k:g} N/m, α = {alphas[jj]:g}: linear "
+                           f"ρ {r['linear'][i, jj]:.5g}, robot ρ {r['robot'][i, jj]:.5g}")
+            rho = float(r["robot"][i, j])
+            if worst is None or not rho <= worst[0]:
+                worst = (rho, pos, float(k))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = max(rel, float(np.nanmax(np.abs(r["robot"] / r["linear"] - 1))))
+    fl = rows[0]["floquet"]
+    tol = fl.tolerance
+    design_ok = worst is not None and worst[0] < 1 - tol
+    cells = len(rows) * ks.size * alphas.size
+    left = ("; left to the time runs: " + "; ".join(fl.left_out)) if fl.left_out else ""
+    ap = setup.axis_parameters()  # at the start pose
+    model = (f"the robot's axis at the start pose ({setup.frame} along {setup.task_axis}, "
+             f"{setup.branch}): m "
+             f"= {ap.robot_inertia:.4g} kg (apparent), m̂ = {ap.inertia_estimate:.4g} "
+             f"kg, b = {ap.viscous_friction:.4g} N·s/m, f = "
+             f"{ap.disturbance_force:.4g} N (gravity: {setup.gravity})")
+    detail = (f"{cells} cells ({len(rows)} poses x {ks.size} environments "
+              f"[{', '.join(f'{k:g}' for k in ks)}] N/m x {alphas.size} α), each decided by "
+              f"ρ_robot of the robot's own period map ({fl.route}) beside the linear model's ρ "
+              f"at that pose: " + (f"verdicts differ at {len(bad)}: " + "; ".join(bad[:5])
+                                   + ("; …" if len(bad) > 5 else "") if bad else
+                                   "verdicts agree on every cell")
+              + f"; at the design's α = {alphas[j]:g} the worst cell is pose ({worst[1]}) m, "
+                f"k_e = {worst[2]:g} N/m: ρ_robot = {worst[0]:.6g} (margin "
+                f"{1 - worst[0]:.3g}); largest |ρ_robot/ρ − 1| {rel:.2g}{left}; {model}")
+    refine = ("the per-axis model does not stand for this robot here: take [implementation] "
+              "from hiac-design axis, sign over the robot's poses (box = \"robot\"), and "
+              "compare with hiac-design validate")
+    if not design_ok:
+        refine = (f"the design's α is not stable on the robot at pose ({worst[1]}) m, k_e = "
+                  f"{worst[2]:g} N/m: choose an α stable on every cell, or narrow the range "
+                  "it is signed for; " + refine)
+    return Check(NAME, not bad and design_ok, float(len(bad)),
+                 "equal verdicts on every cell, and the design's α stable on the robot "
+                 "everywhere", WHY, detail=detail, remedy=refine)
