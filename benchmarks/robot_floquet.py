@@ -10,8 +10,9 @@ X, 5 cm apart) = 441 cells. Each cell decided two ways, in this run:
 - the baseline: today's verdict, a 2 s run of the robot per cell judged by its growth test
   (:meth:`hiac_design.robots.setup.RobotSetup.simulate`, every cell of a pose in one batch);
 - ρ_robot by algorithmic differentiation (:mod:`hiac_design.robots.floquet_ad`: Newton's
-  fixed point and the monodromy matrix, every cell of a pose in one batch), its one-time
-  build and compile included.
+  fixed point and the monodromy matrix, every cell of a pose in one batch), compiled -O1;
+  its one-time compile (once per process and settings) is timed apart and reported, with the
+  speedup with it included.
 
 The finite-difference route (central differences on the runner) is computed on the same cells
 as the check of the AD route: their largest relative difference in ρ_robot is printed.
@@ -50,9 +51,15 @@ def arm_map(*, poses: int = 7):
     runs = [setup.with_(q0=q).simulate(axis, stiffness=ks, alphas=al, targets=tg,
                                        horizon=2.0) for q in qs]
     runs_s = time.perf_counter() - t0
+    # the AD route's compile (-O1, once per process and settings), timed apart as the
+    # runs' plant compile is by benchmarks/robot_map.py: one cell, at the first pose
     t0 = time.perf_counter()
-    ad = [setup.floquet(axis, stiffness=ks, alphas=al, targets=tg, route="ad", q0=q)
-          for q in qs]
+    setup.floquet(axis, stiffness=ks[:1], alphas=al[:1], targets=tuple(t[:1] for t in tg),
+                  route="ad", q0=qs[0], jit="-O1")
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ad = [setup.floquet(axis, stiffness=ks, alphas=al, targets=tg, route="ad", q0=q,
+                        jit="-O1") for q in qs]
     ad_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     fd = [setup.floquet(axis, stiffness=ks, alphas=al, targets=tg, route="fd", q0=q)
@@ -63,8 +70,10 @@ def arm_map(*, poses: int = 7):
     stable_ad = np.concatenate([r.stable for r in ad])
     stable_run = np.concatenate([r.stable for r in runs])
     return {"cells": int(rho_ad.size), "runs_2s_s": round(runs_s, 3),
-            "ad_s": round(ad_s, 3), "fd_s": round(fd_s, 3),
-            "speedup_ad": round(runs_s / ad_s, 2), "speedup_fd": round(runs_s / fd_s, 2),
+            "ad_s": round(ad_s, 3), "ad_compile_s": round(compile_s, 3), "fd_s": round(fd_s, 3),
+            "speedup_ad": round(runs_s / ad_s, 2),
+            "speedup_ad_with_compile": round(runs_s / (ad_s + compile_s), 2),
+            "speedup_fd": round(runs_s / fd_s, 2),
             "routes_max_relative_difference": float(np.max(np.abs(rho_fd / rho_ad - 1))),
             "cells_the_2s_run_calls_stable_but_rho_robot_does_not":
                 int(np.sum(stable_run & ~stable_ad))}

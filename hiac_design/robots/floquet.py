@@ -340,7 +340,7 @@ def _split(loop: RobotLoop, v: np.ndarray, q: np.ndarray) -> dict:
 
 
 def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "fd",
-                  progress: str | None = None) -> RobotFloquet:
+                  progress: str | None = None, jit: str | None = None) -> RobotFloquet:
     """ρ_robot of every (environment, α) cell (see the module notes).
 
     Parameters
@@ -351,6 +351,7 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     route : "fd" (central differences on the batched runner, any engine) or "ad"
         (algorithmic differentiation, the two-link arm's native plant).
     progress : unused (the map is one batch); kept for the commands' signature.
+    jit : the AD route's compilation ("" none, "-O0", "-O1"; None: by the batch's size).
 
     Returns
     -------
@@ -369,7 +370,8 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     if route == "ad":
         from .floquet_ad import ArmSampleMap
 
-        X, J, res = ArmSampleMap(loop, cells=R).fixed_point(Ni=Ni, stiffness=k, targets=tg)
+        X, J, res = ArmSampleMap(loop, cells=R, jit=jit).fixed_point(Ni=Ni, stiffness=k,
+                                                                     targets=tg)
         tol = DEFAULT_TOL
     elif route == "fd":
         X, J, res = loop.fixed_point(Ni=Ni, stiffness=k, targets=tg)

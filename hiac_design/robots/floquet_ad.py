@@ -54,11 +54,12 @@ def _arm_terms(ca, arm: TwoLinkArm, q, qd, gravity: str):
     return pos, J, jdq, Hh, Cqd + G
 
 
-def _sample_functions(loop, *, jit: bool = False):
+def _sample_functions(loop, *, jit: str = ""):
     """casadi Functions (sample, jacobian) of one sample, for the impedance and the
     admittance phase: (X, k_e, H_d, C_d, K_d, K'_d, p0) -> X⁺ and ∂X⁺/∂X, with p0 the task
     position of the pose (the controller's origin and the environment's rest position), so
-    that every pose shares them. ``jit``: compiled by the system's C compiler."""
+    that every pose shares them. ``jit``: "" (casadi's virtual machine), or the optimisation
+    flag ("-O0", "-O1") to compile them with the system's C compiler."""
     arm = loop.robot
     if not isinstance(arm, TwoLinkArm) or loop.engine != "native":
         raise NotApplicableError("the algorithmic-differentiation route is written for the "
@@ -70,7 +71,7 @@ def _sample_functions(loop, *, jit: bool = False):
 
 
 @functools.lru_cache(maxsize=8)
-def _build_sample_functions(key, jit: bool):
+def _build_sample_functions(key, jit: str):
     import casadi as ca
 
     (arm, axis, gravity, ts, d, M, rk4_steps, force_sampling, force_filter, Lp, Lv, Hm,
@@ -123,18 +124,21 @@ def _build_sample_functions(key, jit: bool):
     return out
 
 
-def _function(name, inputs, outputs, jit: bool):
-    """A casadi Function, compiled without optimisation when asked (-O0 compiles the
-    Jacobian's ~3e4 instructions in about 1 s and runs it 3.5x faster than casadi's virtual
-    machine; -O1 runs 16x faster but takes 5 s to compile), else interpreted; interpreted
-    too where the machine has no C compiler."""
+def _function(name, inputs, outputs, jit: str):
+    """A casadi Function, compiled with the flag ``jit`` when one is given (the Jacobian's
+    ~3e4 instructions: -O0 compiles in about 1 s and runs 3.5x faster than casadi's virtual
+    machine, -O1 runs 16x faster and takes 5 s), else interpreted; interpreted too where the
+    machine has no C compiler."""
+    import tempfile
+
     import casadi as ca
 
     if jit:
-        try:
+        try:  # its temporary C file in the system's temporary folder, never the user's
             return ca.Function(name, inputs, outputs,
                                {"jit": True, "compiler": "shell",
-                                "jit_options": {"flags": ["-O0"], "verbose": False}})
+                                "jit_options": {"flags": [jit], "verbose": False,
+                                                "directory": tempfile.gettempdir()}})
         except RuntimeError:
             pass
     return ca.Function(name, inputs, outputs)
@@ -143,7 +147,8 @@ def _function(name, inputs, outputs, jit: bool):
 # cell-samples (cells x N x Newton's passes) from which compiling the sample map and its
 # Jacobian (about 2.5 s, once per process and settings) pays off against casadi's
 # interpreter (about 4x slower per evaluation)
-JIT_WORK = 20_000
+JIT_WORK = 10_000
+JIT_OPTIMISED = 100_000  # ... and from which -O1's longer compile pays off
 CHORD = 6  # Newton's iterations on one Jacobian before it is evaluated anew
 
 
@@ -151,9 +156,12 @@ class ArmSampleMap:
     """The arm's loop, one sample at a time, with its Jacobians by AD (module notes); every
     cell of a batch at once (casadi's map over the cells)."""
 
-    def __init__(self, loop, *, cells: int = 1):
+    def __init__(self, loop, *, cells: int = 1, jit: str | None = None):
         self.loop = loop
-        self.fns = _sample_functions(loop, jit=cells * loop.N * 10 >= JIT_WORK)
+        work = cells * loop.N * 10
+        if jit is None:  # by the work: compiling pays off only for large batches
+            jit = "" if work < JIT_WORK else "-O1" if work >= JIT_OPTIMISED else "-O0"
+        self.fns = _sample_functions(loop, jit=jit)
         self._maps: dict = {}
         self.p0 = np.asarray(loop.robot.position(loop.q0), dtype=float)
 

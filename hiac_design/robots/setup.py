@@ -274,13 +274,13 @@ class RobotSetup:
             engine=self.plant, contact=self.contact, approach=self.approach)
 
     def floquet(self, axis_model, *, stiffness=None, alphas, targets=None,
-                route: str | None = None, q0=None):
+                route: str | None = None, q0=None, jit: str | None = None):
         """ρ_robot of every (stiffness, α) cell (broadcast) from the robot's own period map
         (:mod:`.floquet`), with the settings of ``axis_model`` and its target unless
         ``targets`` = (H_d, C_d, K_d, K'_d) gives one per cell; at q0 (default: the setup's)
         — another pose of the task. ``route``: "ad" (the two-link arm's native plant, the
         default there) or "fd" (central differences on the runner; every other robot and
-        MuJoCo)."""
+        MuJoCo); ``jit``: the AD route's compilation (None: by the batch's size)."""
         from .floquet import RobotLoop, robot_floquet
 
         a = axis_model
@@ -290,7 +290,8 @@ class RobotSetup:
             route = "ad" if self.kind == "two-link" and loop.engine == "native" else "fd"
         k = [a.Gm] if stiffness is None else stiffness
         target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
-        return robot_floquet(loop, stiffness=k, alphas=alphas, targets=target, route=route)
+        return robot_floquet(loop, stiffness=k, alphas=alphas, targets=target, route=route,
+                             jit=jit)
 
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
               seed: int | None = None, progress: str | None = None):
