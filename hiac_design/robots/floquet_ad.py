@@ -145,11 +145,52 @@ def _function(name, inputs, outputs, jit: str):
 
 
 # cell-samples (cells x N x Newton's passes) from which compiling the sample map and its
-# Jacobian (about 2.5 s, once per process and settings) pays off against casadi's
-# interpreter (about 4x slower per evaluation)
-JIT_WORK = 10_000
-JIT_OPTIMISED = 100_000  # ... and from which -O1's longer compile pays off
+# Jacobian (about 4 s at -O0, 13 s at -O1, once per process and settings) pays off against
+# casadi's interpreter (63 cells: 1.2 s interpreted, 0.5 s compiled)
+JIT_WORK = 50_000
+JIT_OPTIMISED = 200_000  # ... and from which -O1's longer compile pays off
 CHORD = 6  # Newton's iterations on one Jacobian before it is evaluated anew
+
+
+@functools.lru_cache(maxsize=512)
+def _mapped(fn, R: int):
+    """``fn`` mapped over R cells, built once per process (every pose and every batch of R
+    cells share it: building a map costs more than evaluating a pose's cells)."""
+    return fn.map(R)
+
+
+_PERIODS: dict = {}  # (id of the sample functions, N) -> (them, the period functions)
+
+
+def _period_functions(fns: dict, N: int):
+    """One period of N samples as one casadi call per cell batch: (X, k_e, H_d, C_d, K_d,
+    K'_d, p0, mask) -> Π(X), with mask_j = 1 in the impedance phase; and the same with the
+    monodromy matrix, the product of the per-sample Jacobians. Both phases' samples are
+    evaluated and the mask picks one: twice the arithmetic, N times fewer calls (a call's
+    overhead is most of the cost of one compiled sample). MX over the compiled sample
+    functions: nothing new to compile."""
+    import casadi as ca
+
+    key = (id(fns), N)
+    if key in _PERIODS:
+        return _PERIODS[key][1]
+    f_imp, j_imp = fns["impedance"]
+    f_adm, j_adm = fns["admittance"]
+    ins = f_imp.mx_in()
+    X0, par = ins[0], ins[1:]
+    mask = ca.MX.sym("mask", N)
+    X, P = X0, ca.MX.eye(X0.numel())
+    Xonly = X0
+    for j in range(N):
+        m = mask[j]
+        Xn = m * f_imp(X, *par) + (1 - m) * f_adm(X, *par)
+        P = (m * j_imp(X, *par) + (1 - m) * j_adm(X, *par)) @ P
+        X = Xn
+        Xonly = m * f_imp(Xonly, *par) + (1 - m) * f_adm(Xonly, *par)
+    args = [X0, *par, mask]
+    out = (ca.Function("period", args, [Xonly]), ca.Function("monodromy", args, [X, P]))
+    _PERIODS[key] = (fns, out)  # holding fns keeps its id unique
+    return out
 
 
 class ArmSampleMap:
@@ -162,24 +203,34 @@ class ArmSampleMap:
         if jit is None:  # by the work: compiling pays off only for large batches
             jit = "" if work < JIT_WORK else "-O1" if work >= JIT_OPTIMISED else "-O0"
         self.fns = _sample_functions(loop, jit=jit)
-        self._maps: dict = {}
+        self.jit = jit
         self.p0 = np.asarray(loop.robot.position(loop.q0), dtype=float)
-
-    def _mapped(self, phase: str, which: int, R: int):
-        key = (phase, which, R)
-        if key not in self._maps:
-            self._maps[key] = self.fns[phase][which].map(R)
-        return self._maps[key]
 
     def orbit(self, X0: np.ndarray, *, Ni, stiffness, targets, jacobian: bool = True):
         """Every cell (rows of X0) over one period: (X after it, the monodromy matrices
-        (cells, D, D) or None)."""
+        (cells, D, D) or None). Compiled, the whole period is one casadi call for the batch
+        (a call's overhead is then most of the cost); interpreted, sample by sample with
+        each phase's cells only (the arithmetic is)."""
         X = np.atleast_2d(np.asarray(X0, dtype=float))
         R, D = X.shape
+        N = self.loop.N
         Ni = np.broadcast_to(np.asarray(Ni), (R,))
         par = [np.broadcast_to(np.asarray(v, dtype=float), (R,))[None, :]
                for v in (stiffness, *targets)]
         P0 = np.repeat(self.p0[:, None], R, axis=1)
+        if not self.jit:
+            return self._by_samples(X, Ni, par, P0, jacobian)
+        mask = (np.arange(N)[:, None] < Ni[None, :]).astype(float)
+        period, monodromy = _period_functions(self.fns, N)
+        args = [X.T, *par, P0, mask]
+        if not jacobian:
+            return np.asarray(_mapped(period, R)(*args)).T, None
+        XT, P = _mapped(monodromy, R)(*args)
+        Psi = np.asarray(P).reshape(D, R, D).transpose(1, 0, 2)
+        return np.asarray(XT).T, Psi
+
+    def _by_samples(self, X, Ni, par, P0, jacobian: bool):
+        R, D = X.shape
         Psi = np.broadcast_to(np.eye(D), (R, D, D)).copy() if jacobian else None
         XT = X.T.copy()
         for j in range(self.loop.N):
@@ -190,11 +241,11 @@ class ArmSampleMap:
                     continue
                 cols = np.flatnonzero(sel)
                 args = [XT[:, cols], *(p[:, cols] for p in par), P0[:, cols]]
-                nxt[:, cols] = np.asarray(self._mapped(phase, 0, cols.size)(*args))
+                f, jac = self.fns[phase]
+                nxt[:, cols] = np.asarray(_mapped(f, cols.size)(*args))
                 if jacobian:
-                    Jc = np.asarray(self._mapped(phase, 1, cols.size)(*args))
-                    Jc = Jc.reshape(D, cols.size, D).transpose(1, 0, 2)
-                    Psi[cols] = Jc @ Psi[cols]
+                    Jc = np.asarray(_mapped(jac, cols.size)(*args))
+                    Psi[cols] = Jc.reshape(D, cols.size, D).transpose(1, 0, 2) @ Psi[cols]
             XT = nxt
         return XT.T, Psi
 

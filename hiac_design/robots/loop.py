@@ -29,6 +29,7 @@ it is frozen (so it cannot overflow the batch) and marked.
 from __future__ import annotations
 
 import functools
+import tempfile
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -147,7 +148,9 @@ def _jit(name, inputs, outputs, jit: bool):
     try:
         return ca.Function(name, inputs, outputs,
                            {"jit": True, "compiler": "shell",
-                            "jit_options": {"flags": ["-O1"], "verbose": False}})
+                            "jit_options": {"flags": ["-O1"], "verbose": False,
+                                            # its temporary files: never the user's folder
+                                            "directory": tempfile.gettempdir()}})
     except RuntimeError:  # no compiler on this machine: same numbers, slower
         return ca.Function(name, inputs, outputs)
 

@@ -16,6 +16,8 @@ to Pinocchio run by run when it is not.
 
 from __future__ import annotations
 
+import tempfile
+
 import numpy as np
 
 __all__ = ["UrdfCasadi", "supported"]
@@ -154,7 +156,8 @@ class UrdfCasadi:
         J, _ = point_jacobian(model, axes, ps, pj, pos)
         jdq = ca.jacobian(J @ qd, q) @ qd
         opts = {"jit": jit, "compiler": "shell",
-                "jit_options": {"flags": ["-O1"], "verbose": False}} if jit else {}
+                "jit_options": {"flags": ["-O1"], "verbose": False,
+                                "directory": tempfile.gettempdir()}} if jit else {}
 
         def fn(name, ins, outs):
             try:
