@@ -213,3 +213,22 @@ def test_simulate_robot_never_calls_an_unstable_cell_stable(tmp_path, capsys):
         assert isinstance(out["stable_run"], bool) and out["run_note"]
         seen["stable" if out["stable"] else "unstable"] += 1
     assert min(seen.values()) >= 5, seen  # both kinds of cell were drawn
+
+
+@pytest.mark.slow
+def test_validate_decides_every_cell(capsys):
+    """`validate` on the embedded default (the arm of Table I): every cell decided, ρ_robot on
+    every cell beside ρ, and the one disagreement — α* at 150 N/m — named as a J2 difference
+    that Coulomb friction causes (the arm without it agrees), not as a stability one."""
+    import json
+
+    from hiac_design.cli import main
+
+    code = main(["validate", "--json", "--quiet"])
+    out = json.loads(capsys.readouterr().out)
+    for e in out["environments"]:
+        assert all(e["decidable"]) and all(np.isfinite(e["spectral_radius_robot"]))
+        assert e["verdicts_agree"] and len(e["dominant_mode_split"]) == len(e["alpha"])
+    assert (code == 0) == out["agree"]
+    for d in out["disagreements"]:
+        assert "J2 difference, not a stability one" in d and "Coulomb friction" in d

@@ -172,7 +172,11 @@ class Validation:
                                 self.spectral_radius_robot[i] / self.spectral_radius_linear[i]
                                 - 1,
                             "stable_run": self.stable_run[i],
-                            "run_can_decide": self.run_visible[i]}),
+                            "run_can_decide": self.run_visible[i],
+                            # where the robot differs from its one-axis model, and why: the
+                            # dominant mode's shares (task axis, other axes, null space)
+                            "dominant_mode_split": list(self.floquet.split[
+                                i * len(self.alpha):(i + 1) * len(self.alpha)])}),
                         "verdicts_agree": bool(self.verdicts_agree[i].all()),
                         "alpha_opt_agree": bool(
                             np.isfinite(self.alpha_opt_linear[i])
