@@ -90,12 +90,9 @@ def test_rho_robot_is_the_growth_of_long_runs(arm_loop, arm_cells):
     dominates the run (the two largest moduli of the fitted map 1 % apart or more: closer,
     their ratio changes by less than 1.01^80 ≈ 2 over the run, and no finite run tells
     which one grows); to 3 % on every other cell."""
-    from hiac_design.robots.floquet_ad import ArmSampleMap
-
     ks, al, tg, fl = arm_cells
     Ni = np.array([snap_alpha(a, arm_loop.N)[1] for a in al])
-    Xs, _, _ = ArmSampleMap(arm_loop, cells=ks.size).fixed_point(Ni=Ni, stiffness=ks,
-                                                                 targets=tg)
+    Xs = fl.state  # the orbits ρ_robot was computed at
     rng = np.random.default_rng(0)
     # small enough to stay linear over the run (it grows ρ^80 where unstable)
     size = np.where(fl.spectral_radius > 1, 1e-12, 1e-7)[:, None]

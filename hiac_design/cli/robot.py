@@ -69,11 +69,10 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     stable = verdict == "stable" and stable_run
     rho = float(fl.spectral_radius[0])
     period = ax.N * ax.ts
-    from ..robots.simulate import GROWTH, WINDOW
+    from ..robots.simulate import GROWTH, WINDOW, run_can_see, window_growth
 
-    with np.errstate(over="ignore"):
-        growth = float(np.power(rho, WINDOW / period))  # over the run's test window
-    visible = rho < 1 or growth >= GROWTH
+    growth = float(window_growth(rho, period))
+    visible = bool(run_can_see(rho, period))
     if verdict == "undecided":
         run_note = "the robot's period map gives no verdict: " + fl.reasons()[0]
     elif verdict == "stable" and not stable_run:

@@ -241,12 +241,6 @@ class RobotLoop:
         return X, self.jacobian_fd(X, **of(np.arange(R))), res
 
 
-def _dominant(J: np.ndarray):
-    lam, V = np.linalg.eig(J)
-    i = int(np.argmax(np.abs(lam)))
-    return lam, V[:, i]
-
-
 @dataclass(frozen=True, eq=False)
 class RobotFloquet:
     """ρ_robot of every cell (runs: one per (environment, α) pair), with its verdict.
@@ -265,6 +259,7 @@ class RobotFloquet:
         axes (of its task-space motion) and in the null space (of its joint motion).
     offset : per cell, the orbit's task-axis offset from q0 at the phase start (m).
     left_out : what the linearisation does not see (Coulomb friction, contact).
+    state : per cell, the orbit's state X* at the phase start (the fixed point).
     """
 
     stiffness: np.ndarray
@@ -277,6 +272,7 @@ class RobotFloquet:
     split: tuple = ()
     offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
     left_out: tuple = ()
+    state: np.ndarray | None = None
 
     @property
     def margin(self) -> np.ndarray:
@@ -340,7 +336,7 @@ def _split(loop: RobotLoop, v: np.ndarray, q: np.ndarray) -> dict:
 
 
 def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "fd",
-                  progress: str | None = None, jit: str | None = None) -> RobotFloquet:
+                  jit: str | None = None) -> RobotFloquet:
     """ρ_robot of every (environment, α) cell (see the module notes).
 
     Parameters
@@ -350,7 +346,6 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     targets : (H_d, C_d, K_d, K'_d), numbers or one per cell.
     route : "fd" (central differences on the batched runner, any engine) or "ad"
         (algorithmic differentiation, the two-link arm's native plant).
-    progress : unused (the map is one batch); kept for the commands' signature.
     jit : the AD route's compilation ("" none, "-O0", "-O1"; None: by the batch's size).
 
     Returns
@@ -365,8 +360,8 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     k, a = k.ravel().copy(), a.ravel().copy()
     R = k.size
     tg = tuple(np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy() for v in targets)
-    Ni = np.array([snap_alpha(float(v), loop.N)[1] for v in a])
-    alpha = np.array([snap_alpha(float(v), loop.N)[0] for v in a])
+    alpha, Ni = (np.array(v) for v in zip(*(snap_alpha(float(v), loop.N) for v in a),
+                                            strict=True))
     if route == "ad":
         from .floquet_ad import ArmSampleMap
 
@@ -389,12 +384,12 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
             split.append({})
             offset[i] = np.nan
             continue
-        lam, v = _dominant(J[i])
+        lam, V = np.linalg.eig(J[i])
         order = np.argsort(-np.abs(lam))
         rho[i] = float(np.abs(lam[order[0]]))
         mult.append(lam[order[:3]])
         q = X[i, s["q"]]
-        split.append(_split(loop, v, q))
+        split.append(_split(loop, V[:, order[0]], q))
         offset[i] = float(np.asarray(loop.robot.position(q[None, :]))[0, loop.axis]
                           - p0[loop.axis])
     left = []
@@ -405,4 +400,4 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
         left.append("the unilateral contact (linearised as attached: in contact, pressing)")
     return RobotFloquet(k, alpha, rho, np.array(mult), tol,
                         f"{route} ({loop.engine})" if route == "fd" else "ad (casadi)",
-                        res, tuple(split), offset, tuple(left))
+                        res, tuple(split), offset, tuple(left), X)

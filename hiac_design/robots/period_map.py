@@ -50,14 +50,6 @@ class StateLayout:
             i += k
         return out
 
-    def labels(self) -> list[str]:
-        """A name per coordinate (q[0], …, F[k-1], …)."""
-        out = []
-        for name, k in self.parts:
-            out += ([f"F[k-{j + 1}]" for j in range(k)] if name == "history"
-                    else [f"{name}[{j}]" for j in range(k)])
-        return out
-
     def pack(self, state: LoopState, xd, xd_dot) -> np.ndarray:
         s = self.slices()
         R = np.asarray(state.q).shape[0]
@@ -69,13 +61,12 @@ class StateLayout:
         X[:, s["xd"]], X[:, s["xd_dot"]] = xd, xd_dot
         return X
 
-    def unpack(self, X: np.ndarray, *, filtered_default: np.ndarray | None = None):
+    def unpack(self, X: np.ndarray):
         """(LoopState, x_d, ẋ_d) of a batch X (runs, size)."""
         s = self.slices()
         R = X.shape[0]
         hist = X[:, s["history"]] if self.d else np.zeros((R, 1))  # d = 0: unused
-        filt = (X[:, s["filtered"]] if self.filtered else
-                (np.zeros((R, self.nt)) if filtered_default is None else filtered_default))
+        filt = X[:, s["filtered"]] if self.filtered else np.zeros((R, self.nt))  # unused
         return (LoopState(X[:, s["q"]].copy(), X[:, s["qd"]].copy(), X[:, s["tau"]].copy(),
                           np.array(hist), np.array(filt)),
                 X[:, s["xd"]].copy(), X[:, s["xd_dot"]].copy())

@@ -34,6 +34,20 @@ WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
 
 
+def window_growth(rho, period: float):
+    """ρ^(WINDOW/δ): how much a mode of ρ per period grows over the run test's window (inf
+    where that leaves the floating-point range)."""
+    with np.errstate(over="ignore"):
+        return np.power(np.asarray(rho, dtype=float), WINDOW / period)
+
+
+def run_can_see(rho, period: float):
+    """Whether the run's growth test can see a mode of ρ per period: it decays, or grows at
+    least GROWTH over WINDOW."""
+    rho = np.asarray(rho, dtype=float)
+    return (rho < 1) | (window_growth(rho, period) >= GROWTH)
+
+
 
 @dataclass(frozen=True, eq=False)
 class RobotRuns:

@@ -26,8 +26,7 @@ from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .floquet import RobotFloquet
-from .simulate import GROWTH as GROWTH_VISIBLE
-from .simulate import WINDOW
+from .simulate import WINDOW, run_can_see, window_growth
 
 __all__ = ["Validation", "validate_linear_model"]
 
@@ -64,9 +63,7 @@ class Validation:
     def run_visible(self) -> np.ndarray:
         """Cells where a run of the horizon can see the growth ρ_robot predicts (tenfold over
         the last 0.5 s): where ρ_robot > 1 but below that, the run cannot decide."""
-        visible = GROWTH_VISIBLE ** (self.period / WINDOW)
-        rho = self.spectral_radius_robot
-        return (rho < 1) | (rho >= visible)
+        return run_can_see(self.spectral_radius_robot, self.period)
 
     def notes(self) -> list[str]:
         """Cells where the time run's verdict differs from ρ_robot's, with the reason."""
@@ -79,8 +76,7 @@ class Validation:
                 rho = float(self.spectral_radius_robot[i, j])
                 where = f"k_e = {k:g} N/m, α = {self.alpha[j]:g}: "
                 if self.stable_run[i, j]:
-                    with np.errstate(over="ignore"):
-                        grow = float(np.power(rho, WINDOW / self.period))
+                    grow = float(window_growth(rho, self.period))
                     out.append(where + f"ρ_robot = {rho:.6g} (unstable) but the run's test "
                                f"passed: it grows {grow:.3g}x per {WINDOW:g} s, "
                                + ("below the tenfold the test sees (too short a run)"
@@ -274,7 +270,7 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
 def _coulomb_cause(v: Validation, setup, base, per_run, targets, horizon) -> Validation:
     """Where α* differ with every verdict equal and the robot has Coulomb friction, its α*
     without it (one more row of runs per such environment)."""
-    import dataclasses
+    from .floquet import _without_coulomb
 
     tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
     if not tc:
@@ -285,7 +281,7 @@ def _coulomb_cause(v: Validation, setup, base, per_run, targets, horizon) -> Val
         if not (np.isfinite(a) and np.isfinite(b) and abs(a - b) > v.alpha_step + 1e-12
                 and v.verdicts_agree[i].all()):
             continue
-        smooth = setup.with_(robot=dataclasses.replace(setup.robot, joint_coulomb_friction=0.0))
+        smooth = setup.with_(robot=_without_coulomb(setup.robot))
         sl = slice(i * A, (i + 1) * A)
         runs = smooth.simulate(base, stiffness=per_run["Gm"][sl], alphas=v.alpha,
                                targets=tuple(t[sl] for t in targets), horizon=horizon)
