@@ -32,6 +32,7 @@ import numpy as np
 from .config import Config
 from .exceptions import HiacError, ParameterError, SolverError
 from .grids import Grids
+from .measurements import MEASUREMENT_KEYS
 from .params import Target
 from .stage1.lqr import LqrResult, lqr_target
 from .stage2 import duty_map as _duty_map
@@ -49,6 +50,7 @@ ARGUMENT_KEYS = {
     "substeps": "implementation.controller_substeps",
     "controller_substeps": "implementation.controller_substeps",
     "force_filter": "implementation.force_filter",
+    **{m: f"implementation.{m}" for m in MEASUREMENT_KEYS},
     "force_sampling": "implementation.force_sampling",
     "plant": "implementation.plant",
     "integrator": "implementation.desired_integrator",
@@ -146,7 +148,7 @@ def _axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.required("V")[i],
         z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
         force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant,
-        force_filter=im.filter_coefficient)
+        force_filter=im.filter_coefficient, **im.measurement_arguments)
         for i in range(config.n))
     if im.disturbance_force:  # a constant force the controller does not compensate
         axes = tuple(a.with_constant_force(im.disturbance_force) for a in axes)

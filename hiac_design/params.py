@@ -24,8 +24,9 @@ import numpy as np
 from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["BOX_FIELDS", "CONTACTS", "CONVENTIONS", "Adaptation", "Environment", "Exploration",
-           "InnerLoop", "Reference", "Target", "UncertaintyBox", "check_conventions"]
+__all__ = ["BOX_FIELDS", "CONTACTS", "CONVENTIONS", "Adaptation", "Environment",
+           "Exploration", "InnerLoop", "Reference", "Target", "UncertaintyBox",
+           "check_conventions"]
 
 
 CONTACTS = ("attached", "unilateral")  # how a robot meets the environment (robot runs)
@@ -36,7 +37,6 @@ CONVENTIONS: dict[str, tuple[str, ...]] = {
     "plant": ("zoh", "semi-implicit-euler", "rk4"),
     "desired_integrator": ("semi-implicit-euler", "explicit-euler"),
 }
-
 
 def check_conventions(conventions: dict[str, str], *, force_delay_samples: int,
                       names: dict[str, str] | None = None) -> None:
@@ -75,6 +75,7 @@ def check_conventions(conventions: dict[str, str], *, force_delay_samples: int,
             "sampled after the command is an input of that same command (an algebraic "
             'loop); use "before-command" or a delay',
             parameter=names.get("force_sampling", "force_sampling"))
+
 
 
 def _set(obj: object, name: str, value: object) -> None:

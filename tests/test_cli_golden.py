@@ -78,10 +78,14 @@ NEW_CROSSCHECK = "ARE cross-check (independent second algorithm)"
 
 
 # The configuration now states the implementation conventions (three keys of
-# [implementation], at their defaults) and the uncompensated disturbance force (0 by default),
+# [implementation], at their defaults), the uncompensated disturbance force (0 by default) and
+# the measurement model (samples, the sensor's second-order defaults),
 # and the digest covers them: the recorded digest must be the digest of today's configuration
 # without those keys.
-CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps", "disturbance_force")
+CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps", "disturbance_force",
+                   # and the measurement model (docs/models.md), at its defaults
+                   "velocity_measurement", "force_measurement", "force_antialias_order",
+                   "force_antialias_damping")
 
 
 def _nominal_only(path: Path, tmp_path: Path) -> Path:

@@ -261,7 +261,8 @@ def test_every_command_echoes_the_conventions(tmp_path, capsys):
     p.write_text(NONDEFAULT)
     want = {"force_sampling": "after-command", "controller_substeps": 2,
             "plant": "semi-implicit-euler", "desired_integrator": "semi-implicit-euler",
-            "force_filter": 0.5}
+            "force_filter": 0.5, "velocity_measurement": "sample", "force_measurement": "sample",
+            "idealised": ["velocity_measurement", "force_measurement"]}
     for argv in (["cost", "--alpha", "0.5"], ["duty-map"],
                  ["region", "--model", "implementation", "--alpha", "0:1:3",
                   "--delta", "0.01:0.02:2"],

@@ -142,19 +142,22 @@ def test_a_passive_wall_is_stable_with_higher_order_passive_chains(m1, k1, c1, m
 
 
 def test_the_hiac_port_is_not_passive_and_a_spring_shows_it():
-    """The default loop feeds back force and velocity samples: not passive, no margin; the
-    spring it names destabilises the loop (the loop-built period map says ρ >= 1)."""
+    """The default loop reads velocity and force samples: not passive, no margin, the channels
+    named; the spring it names is a boundary (the loop-built period map: ρ < 1 just below,
+    >= 1 at it)."""
     d = resolve(default_config())
     ax = d.axes[0]
     res = implementation_port(ax, alpha=0.5)
     assert not res.passive and res.margin is None and res.verdict == "not passive"
-    assert set(res.extra["channels"]) == {"force", "velocity"}
     k = res.extra["destabilising_stiffness"]
     rho = np.max(np.abs(np.linalg.eigvals(loop_period_map(ax.with_(Gm=k), 0.5))))
-    assert rho >= 1 - 1e-8
+    below = np.max(np.abs(np.linalg.eigvals(loop_period_map(ax.with_(Gm=0.999 * k), 0.5))))
+    assert rho >= 1 - 1e-8 and below < 1
+    imp = implementation_port(ax, alpha=0.0)
+    assert "velocity sample" in imp.reason and "force sample" in imp.reason
     # pure admittance with m̂ = H_d still reads the force, through the desired trajectory
     adm = implementation_port(ax.with_(mhat=ax.Hd), alpha=1.0)
-    assert "desired trajectory" in adm.extra["channels"]["force"]
+    assert adm.margin is None and "force sample" in adm.reason
 
 
 def test_the_zwidth_map_equals_the_point_test():
@@ -191,20 +194,28 @@ def test_the_cli_and_the_signoff_say_not_passive(tmp_path, capsys):
     assert cov["passivity"]["assessed"] and rep.verdict["stability"] == "fail"
 
 
-def test_the_docs_table_of_destabilising_springs():
-    """docs/passivity.md: the softest spring on the grid that destabilises each loop."""
+def test_the_docs_table_of_the_certified_family():
+    """docs/passivity.md: k_crit(C_m) per α under the realistic measurements, recomputed."""
     import re
     from pathlib import Path
 
-    from hiac_design import load_config
+    from hiac_design.stage2.passivity import certified_family
 
     root = Path(__file__).resolve().parents[1]
     text = (root / "docs" / "passivity.md").read_text()
-    rows = re.findall(r"^\| `(examples/[a-z_0-9]+\.toml)` \| ([\d.e]+) N/m \| ([\d.e]+) N/m "
-                      r"\| ([\d.e]+) N/m", text, flags=re.M)
-    assert len(rows) == 3
-    for name, *want in rows:
-        ax = resolve(load_config(root / name)).axes[0]
-        for a, w in zip((0.0, 0.5, 1.0), want, strict=True):
-            got = implementation_port(ax, alpha=a).extra["destabilising_stiffness"]
-            assert float(f"{got:.3g}") == pytest.approx(float(w), rel=2e-3), (name, a)
+    head = re.search(r"^\| C_m \[N·s/m\] \| (.+) \|$", text, flags=re.M)
+    damping = [float(v) for v in head.group(1).split(" | ")]
+    rows = re.findall(r"^\| α = ([\d.]+) \| (.+) \|$", text, flags=re.M)
+    assert len(rows) == 2
+    ax = resolve(default_config()).axes[0].with_(
+        velocity_measurement="backward-difference", force_measurement="antialias",
+        force_antialias_cutoff=500.0)
+    fam = certified_family(ax, alphas=[float(a) for a, _ in rows], damping=damping, mass=[0.1])
+    for j, (_, cells) in enumerate(rows):
+        for c, want in enumerate(cells.split(" | ")):
+            got = float(fam["k_crit"].values[j, c, 0])
+            if want.startswith("none"):
+                assert np.isnan(got)
+            else:
+                w = float(want.replace(" ", ""))
+                assert float(f"{got:.3g}") == pytest.approx(float(f"{w:.3g}"), rel=2e-3)

@@ -21,7 +21,20 @@ def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
     if args.json:
         sys.stdout.write(json.dumps(to_jsonable(payload)) + "\n")
     else:
-        sys.stdout.write(text.rstrip() + "\n")
+        sys.stdout.write(text.rstrip() + "\n" + _idealised(payload))
+
+
+def _idealised(payload: dict[str, Any]) -> str:
+    """A line naming the measurements read as exact samples, where the implementation model's
+    numbers were printed (an idealisation the user must know of)."""
+    conv = payload.get("conventions")
+    ideal = conv.get("idealised") if isinstance(conv, dict) else None
+    if not ideal:
+        return ""
+    what = " and ".join(k.split("_")[0] for k in ideal)
+    keys = ", ".join(f"[implementation] {k}" for k in ideal)
+    return (f"measurements: the {what} read as exact samples, an idealisation ({keys}: "
+            f"docs/models.md)\n")
 
 
 def _fmt(a: np.ndarray) -> str:

@@ -14,6 +14,7 @@ import numpy as np
 
 from .._validate import as_count, as_scalar
 from ..exceptions import ParameterError
+from ..measurements import MEASUREMENT_KEYS, check_measurements, describe
 from ..params import CONVENTIONS, check_conventions
 from .schema import Section
 
@@ -73,6 +74,15 @@ class Implementation(Section):
         error).
     force_filter : the force filter's coefficient a ∈ (0, 1] (None: no filter).
     force_filter_cutoff : or its cutoff (Hz), as libfranka's first-order low-pass.
+    velocity_measurement : what the controller reads as the velocity: "sample" (ẋ_k exact, an
+        idealisation), "backward-difference" ((x_k − x_k−1)/t_s, Franka's dq) or
+        "filtered-difference" (that through a first-order low-pass).
+    velocity_filter_cutoff : the low-pass's cutoff (Hz), "filtered-difference" only.
+    force_measurement : "sample" (F_e(t_k) exact, an idealisation) or "antialias" (the sensor's
+        own low-pass before the sampler).
+    force_antialias_order : 1 or 2.
+    force_antialias_cutoff : the sensor's cutoff (Hz).
+    force_antialias_damping : ζ of a second-order sensor.
     """
 
     section: ClassVar[str] = "implementation"
@@ -92,9 +102,26 @@ class Implementation(Section):
     # the force filter y_k = a F_k + (1 − a) y_k−1: its coefficient a, or its cutoff in Hz
     force_filter: float | None = None
     force_filter_cutoff: float | None = None
+    # what the controller reads (docs/models.md, measurements): "sample" is an idealisation
+    velocity_measurement: str = "sample"
+    velocity_filter_cutoff: float | None = None
+    force_measurement: str = "sample"
+    force_antialias_order: int = 2
+    force_antialias_cutoff: float | None = None
+    force_antialias_damping: float = 0.7071067811865476
 
     def __post_init__(self) -> None:
         k = self.key
+        for name in ("velocity_filter_cutoff", "force_antialias_cutoff"):
+            if getattr(self, name) is not None:
+                _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0,
+                                           low_open=True))
+        _set(self, "force_antialias_damping", as_scalar(
+            self.force_antialias_damping, name=k("force_antialias_damping"), low=0.0,
+            low_open=True))
+        check_measurements(**{m: getattr(self, m) for m in MEASUREMENT_KEYS},
+                           plant=self.plant, force_sampling=self.force_sampling,
+                           names={m: k(m) for m in (*MEASUREMENT_KEYS, "force_sampling")})
         if self.force_filter is not None and self.force_filter_cutoff is not None:
             raise ParameterError("give force_filter (the coefficient a) or force_filter_cutoff "
                                  "(Hz), not both", parameter=k("force_filter_cutoff"))
@@ -143,7 +170,17 @@ class Implementation(Section):
         return {"force_sampling": self.force_sampling,
                 "controller_substeps": self.controller_substeps, "plant": self.plant,
                 "desired_integrator": self.desired_integrator,
-                "force_filter": self.filter_coefficient}
+                "force_filter": self.filter_coefficient, **self.measurement}
+
+    @property
+    def measurement(self) -> dict[str, object]:
+        """The measurement model (:func:`hiac_design.measurements.describe`)."""
+        return describe(self)
+
+    @property
+    def measurement_arguments(self) -> dict[str, object]:
+        """The measurement keys as the engines take them (the same names)."""
+        return {m: getattr(self, m) for m in MEASUREMENT_KEYS}
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,23 +20,15 @@ checks it against Colgate's closed form b > K T/2 + |B| for the virtual wall
 K + B(1 − z⁻¹)/T, and against an independent computation: the harmonic operator written
 out, diagonal plus rank two, summed over thousands of harmonics.)
 
-**Why the implementation model's port is never passive.** The HIAC controller reads the
-velocity ẋ_k and the force F_e,k *as samples*. A sample is an instant: a force pulse just
-before t_k that gives the mass a velocity V and takes it back right after costs the
-environment no net energy as its width goes to zero, yet the controller answers V with a
-force held over the whole sample. That force does work the environment can take, without
-bound as V grows. In the harmonic operator this is a sampled channel whose weight does not
-decay fast enough. Relative to the plant's own dissipation Re G(jω) ~ b/(m²ω²), the sum
-Σ |M(j(ω + k ω_s))|² / Re G(j(ω + k ω_s)) diverges: for the velocity M = G, and for the
-force M = 1. Position (M = G/s) converges. So any loop that feeds back an instantaneous
-velocity or force sample is not passive, and its margin does not exist. HIAC feeds back
-both (C_d ẋ and F̂ in the impedance phase, L_v ẋ and F̂ in the admittance phase).
-:func:`implementation_port` says so, names the channels and their gains, and shows a
-passive environment that destabilises the loop: the softest spring on a log grid up to
-10⁸ N/m for which ρ >= 1. Real sensors have bandwidth: a finite margin needs the
-measurement modelled (velocity by position differences, the force through an
-anti-aliasing filter of second order or more). That is a change to the implementation model
-this module does not make.
+**The implementation model's port** (:func:`implementation_port`) is decided under the
+measurements the controller has (:mod:`.port`): a velocity or force read as an instantaneous
+sample makes a sampled channel whose harmonic sum diverges (relative to the plant's own
+dissipation Re G ~ b/(m²ω²), Σ|M|²/Re G diverges for the velocity M = G and the force M = 1),
+so no damping makes that port passive; the backward difference of positions converges to
+Colgate's bound, and a force read through a sensor filter of order >= 2 converges. HIAC's
+impedance phase then needs a finite b*; its admittance phase amplifies the measured force and
+has none. Where passivity fails, the certified environments are a family:
+:func:`certified_family` gives the boundary stiffness k_crit(C_m, H_m) per α, bisected.
 
 References
 ----------
@@ -57,8 +49,8 @@ from .._validate import as_count, as_scalar
 from ..exceptions import ParameterError
 from .switched import DEFAULT_TOL
 
-__all__ = ["PassivityResult", "implementation_port", "position_port", "virtual_wall",
-           "zwidth_map"]
+__all__ = ["PassivityResult", "certified_family", "implementation_port", "position_port",
+           "softest_destabilising", "virtual_wall", "zwidth_map"]
 
 THETA_MIN = 1e-7  # rad: b_req is continuous at ω → 0 (0/0 in the raw form); start just above
 
@@ -231,65 +223,146 @@ class ZWidthMap:
         return ax
 
 
-def _channels(axis, Ni: int) -> dict[str, str]:
-    """Which sampled signals of the HIAC controller reach the held force F_c, and how
-    (instantaneously, or through the desired trajectory x_d it integrates), for a schedule
-    with Ni impedance samples of N."""
-    a = axis
-    imp, adm = Ni > 0, Ni < a.N
-    out = {}
-    g_force = a.force_filter * (a.mhat / a.Hd - 1.0)  # F_c = m̂ v − F̂, v ∋ F̂/H_d, both phases
-    if g_force != 0:
-        out["force"] = f"∂F_c/∂F̂ = {g_force:.4g}"
-    elif adm:  # a_k ∋ F̂/H_d integrates into x_d, which the admittance phase's F_c reads
-        out["force"] = "through the desired trajectory (a ∋ F̂/H_d)"
-    if imp and a.Cd != 0:
-        out["velocity"] = f"∂F_c/∂ẋ = {-a.mhat * a.Cd / a.Hd:.4g} (impedance)"
-    elif adm and a.Lv != 0:
-        out["velocity"] = f"∂F_c/∂ẋ = {-a.mhat * a.Lv:.4g} (admittance)"
-    elif imp and adm and a.Lv != 0:
-        out["velocity"] = "through the desired trajectory (a ∋ L_v ẋ)"
+def softest_destabilising(axes, *, alpha: float, up_to: float = 1e8, tol: float = DEFAULT_TOL,
+                          rtol: float = 1e-5) -> list[float | None]:
+    """For each axis, the softest spring G_m (its environment's mass and damper kept) for which
+    the loop's ρ >= 1 − tol at ``alpha``: the first failing point of a log grid from the
+    axis' G_m (at least 1 N/m) up to ``up_to``, then bisected to ``rtol`` (a boundary, not a grid
+    point); 0 where the loop is unstable with no spring at all. None where no spring on the
+    grid destabilises it."""
+    from .implementation import spectral_radius_batch
+
+    axes = list(axes)
+    grid = np.geomspace(1.0, up_to, 49)
+    rho = spectral_radius_batch([a.with_(Gm=float(k)) for a in axes for k in grid],
+                                [alpha])[:, 0].reshape(len(axes), grid.size)
+    out: list[float | None] = [None] * len(axes)
+    lo, hi, live = [], [], []
+    for i in range(len(axes)):
+        bad = np.flatnonzero(rho[i] >= 1 - tol)
+        if bad.size == 0:
+            continue
+        if bad[0] == 0:  # unstable with 1 N/m: with no spring at all (0), or softer
+            r0 = spectral_radius_batch([axes[i].with_(Gm=0.0)], [alpha])[0, 0]
+            out[i] = 0.0 if r0 >= 1 - tol else float(grid[0])
+            continue
+        live.append(i)
+        lo.append(grid[bad[0] - 1])
+        hi.append(grid[bad[0]])
+    lo, hi = np.array(lo), np.array(hi)
+    while live and np.max(hi / lo) > 1 + rtol:
+        mid = np.sqrt(lo * hi)
+        r = spectral_radius_batch([axes[i].with_(Gm=float(k)) for i, k in zip(live, mid,
+                                                                                strict=True)],
+                                  [alpha])[:, 0]
+        bad = r >= 1 - tol
+        hi = np.where(bad, mid, hi)
+        lo = np.where(bad, lo, mid)
+    for i, h in zip(live, hi, strict=True):
+        out[i] = float(h)
     return out
+
+
+def certified_family(axis, *, alphas, damping, mass, up_to: float = 1e8):
+    """The environments the loop is certified with when passivity fails: for each α, the
+    boundary stiffness k_crit(C_m, H_m) (:func:`softest_destabilising`) over a grid of the
+    environment's damping and mass. An :class:`xarray.Dataset` ``k_crit`` (NaN: no spring up
+    to ``up_to`` destabilises it); every spring below k_crit is stable."""
+    import xarray as xr
+
+    alphas = np.atleast_1d(np.asarray(alphas, dtype=float))
+    C = np.atleast_1d(np.asarray(damping, dtype=float))
+    H = np.atleast_1d(np.asarray(mass, dtype=float))
+    if np.any(C < 0) or np.any(H < 0):
+        raise ParameterError("a passive environment has damping and mass >= 0",
+                             parameter="damping" if np.any(C < 0) else "mass")
+    k = np.full((alphas.size, C.size, H.size), np.nan)
+    cells = [axis.with_(Cm=float(c), Hm=float(h), Gm=0.0) for c in C for h in H]
+    for j, al in enumerate(alphas):
+        v = softest_destabilising(cells, alpha=float(al), up_to=up_to)
+        k[j] = np.array([np.nan if x is None else x for x in v]).reshape(C.size, H.size)
+    return xr.Dataset({"k_crit": (("alpha", "damping", "mass"), k)},
+                      coords={"alpha": alphas, "damping": C, "mass": H},
+                      attrs={"measurement": str(axis.measurement), "up_to": up_to,
+                             "method": "log grid, then bisection of ρ = 1"})
 
 
 def implementation_port(axis, *, alpha: float, tol: float = DEFAULT_TOL,
                         stiffness_up_to: float = 1e8) -> PassivityResult:
-    """The port of the implementation model (one axis, duty cycle ``alpha``).
+    """Passivity of the implementation model's port (one axis, duty cycle ``alpha``) under
+    the axis' measurement model (:mod:`.port`).
 
-    Not passive whenever the controller feeds back an instantaneous velocity or force sample
-    (see the module notes); the result names the channels and their gains, and the softest
-    spring of the axis' environment family (its mass and damper, the stiffness on a log grid
-    from the axis' G_m up to ``stiffness_up_to``) for which the loop's ρ >= 1: a passive
-    environment that destabilises it. Where no such channel has a nonzero gain the port is
-    not of this module's classes and the result says so.
+    α = 0 or 1 (one linear controller): the least damping b* by the exact harmonic test,
+    the margin b − b* and the output-feedback index ν = b − b*, with b* without the measured
+    force's path beside it; none where a fed-back channel diverges (a velocity or force read
+    as a sample, a force through less than a second-order filter) or where no damping absorbs
+    the force's gain. 0 < α < 1: not passive for any damping when an input takes energy out
+    as b → ∞ (the limit form), else not decided here (marginal). Where it is not passive, an
+    input that takes energy out at the robot's own b (when the energy form finds one) and the
+    softest spring of the axis' environment family that destabilises the loop.
     """
-    from .implementation import snap_alpha, spectral_radius_batch
+    from . import port as _port
+    from .implementation import snap_alpha
 
     snapped, Ni = snap_alpha(alpha, axis.N)
-    used = _channels(axis, Ni)
-    ks = np.geomspace(max(axis.Gm, 1.0), stiffness_up_to, 61)
-    rho = spectral_radius_batch([axis.with_(Gm=float(k)) for k in ks], [snapped])[:, 0]
-    bad = np.flatnonzero(rho >= 1 - tol)
-    destab = None if bad.size == 0 else float(ks[bad[0]])
-    stable_below = None if bad.size == 0 or bad[0] == 0 else float(ks[bad[0] - 1])
-    extra = {"alpha": snapped, "channels": used,
-             "destabilising_stiffness": destab, "stable_at_the_grid_point_below": stable_below,
-             "stiffness_grid": [float(ks[0]), float(ks[-1]), len(ks)],
-             "method": "harmonic operator of the sampled port (module notes)"}
-    if not used:  # α = 0, m̂ = H_d, C_d = 0: F_c = −K_d x_k + K'_d x0: Colgate's class
-        Kd = axis.Kd
-        res = position_port(lambda z: Kd + 0 * z, damping=axis.b, sample_time=axis.ts,
-                            tol=tol)
-        return PassivityResult(res.passive, res.verdict, res.margin, res.frequency, axis.b,
-                               res.required_damping, "the controller reads the position "
-                               "only (F_c = −K_d x_k): " + res.reason, res.omega,
-                               res.b_required, extra)
-    names = " and ".join(f"the {c} sample ({how})" for c, how in used.items())
-    why = (f"not passive: the controller feeds back {names}"
-           + ". A sample-synchronous force pulse of vanishing energy sets the sample, and the "
-             "held answer does work the environment can take without bound: the margin does "
-             "not exist")
-    why += (f". A passive environment that destabilises the loop: a spring of "
-            f"{destab:.4g} N/m (with the axis' environment mass and damper)" if destab
-            else f". No spring up to {stiffness_up_to:g} N/m destabilises it on the grid")
-    return PassivityResult(False, "not passive", None, None, axis.b, None, why, extra=extra)
+    b = float(axis.b)
+    extra: dict = {"alpha": snapped, **axis.measurement, "idealised": axis.idealised}
+    lti = Ni in (0, axis.N)
+    if lti:
+        ss = _port.controller_maps(axis, impedance=Ni == axis.N)
+        cut = _port.controller_maps(axis, impedance=Ni == axis.N, force_feedback=False)
+        if _port.position_only(ss):  # Colgate's class: the closed form, exact
+            col = position_port(_port.position_law(ss), damping=b, sample_time=axis.ts, tol=tol)
+            b_star = col.required_damping
+            why = "Colgate–Schenkel: the controller reads positions only"
+            extra["required_damping_without_force_feedback"] = b_star
+            extra["method"] = "Colgate–Schenkel's condition (positions only), exact"
+        else:
+            b_star, why = _port.required_damping(ss, m=axis.m, T=axis.ts)
+            extra["required_damping_without_force_feedback"] = _port.required_damping(
+                cut, m=axis.m, T=axis.ts)[0]
+            extra["method"] = ("harmonic operator of the sampled port, exact (diag plus rank "
+                               "one)")
+    else:
+        extra["method"] = ("switched port: the energy form as b → ∞ (an exact harmonic test "
+                           "of the periodic port, diag plus rank N, is not made here)")
+        lim = _port.witness(axis, alpha=snapped, damping=np.inf)
+        b_star = None
+        if lim is not None:
+            why = ("the admittance samples amplify the measured force: as b → ∞ an input "
+                   f"still takes energy out (b ∫F v → {lim['energy']:.3g} J), so no physical "
+                   "damping makes the switched port passive")
+        else:
+            why = "not decided: the switched port has no finite-damping test here"
+    found = None if (b_star is not None and b > b_star) else _port.witness(axis, alpha=snapped,
+                                                                        damping=b)
+    if found is not None:
+        extra["witness"] = {"energy": found["energy"], "step": found["step"],
+                            "samples": len(found["force"])}
+    if b_star is not None:
+        margin = b - b_star
+        verdict = _verdict(margin, max(b, b_star), tol)
+        reason = (f"b = {b:g} against b* = {b_star:.6g} N·s/m ({why}); output-feedback "
+                  f"passivity index ν = b − b* = {margin:.6g}")
+    else:
+        margin = None
+        verdict = ("marginal" if why.startswith("not decided") and found is None
+                   else "not passive")
+        reason = (("not passive, no finite margin: " + why) if not why.startswith("not decided")
+                  else why)
+        if found is not None and why.startswith("not decided"):
+            verdict = "not passive"
+            reason = "not passive: an input takes energy out at the robot's own damping"
+    extra["output_feedback_index"] = margin
+    if verdict != "passive":
+        destab = softest_destabilising([axis], alpha=snapped, up_to=stiffness_up_to, tol=tol)[0]
+        extra["destabilising_stiffness"] = destab
+        reason += (". The loop is unstable with no environment spring at all" if destab == 0
+                   else f". A passive environment that destabilises the loop: a spring of "
+                   f"{destab:.5g} N/m (the axis' environment mass and damper)" if destab
+                   else f". No spring up to {stiffness_up_to:g} N/m destabilises it")
+    if axis.idealised:
+        reason += (". Measurements read as exact samples (an idealisation): "
+                   + ", ".join(axis.idealised))
+    return PassivityResult(verdict == "passive", verdict, margin, None, b, b_star, reason,
+                           extra=extra)

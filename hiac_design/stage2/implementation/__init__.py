@@ -20,16 +20,13 @@ from .evaluator import (
     spectral_radii,
     spectral_radius_batch,
 )
+from .layout import initial_state, reference_generator, reference_map, tracking_transform
 from .loop import LoopResult, loop_period_map, simulate_loop
 from .model import (
     AxisModel,
     alpha_index,
-    initial_state,
-    reference_generator,
-    reference_map,
     sample_maps,
     snap_alpha,
-    tracking_transform,
 )
 from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
 

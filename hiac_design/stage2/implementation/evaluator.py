@@ -38,7 +38,8 @@ import numpy as np
 from ..._linalg import similarity_unimodular
 from ..._validate import as_count, check_memory, samples_per
 from ..switched import DEFAULT_TOL, Verdict, classify
-from .model import AxisModel, initial_state, sample_maps, snap_alpha, tracking_transform
+from .layout import axis_tracking_transform, initial_state
+from .model import AxisModel, sample_maps, snap_alpha
 
 __all__ = ["CostResult", "Evaluation", "evaluate", "evaluate_batch", "period_map_homogeneous",
            "period_maps", "spectral_radii", "spectral_radius_batch"]
@@ -269,7 +270,7 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, *, horizon: float,
     B, D, _ = G_imp.shape
     A = len(snapped)
     q = a0.Ur.shape[0]
-    T = tracking_transform(a0.d, q, filter_states=a0.filter_states)
+    T = axis_tracking_transform(a0)
     ie = S + q  # ε = x − x_ref
     # (BLAS is several times faster on contiguous operands; the copies keep every product so.)
     GT_imp = np.swapaxes(similarity_unimodular(G_imp, T), 1, 2).copy()

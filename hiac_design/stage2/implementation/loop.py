@@ -16,7 +16,8 @@ from ..._deprecation import keyword
 from ..._validate import check_memory, samples_per
 from ...exceptions import ParameterError
 from .law import control_law
-from .model import AxisModel, reference_map, snap_alpha
+from .layout import reference_map
+from .model import AxisModel, snap_alpha
 
 __all__ = ["LoopResult", "loop_period_map", "simulate_loop"]
 
@@ -51,6 +52,9 @@ class _LoopState:
     Fc_prev: float
     history: list[float]  # F_e,k−1 … F_e,k−d (newest first)
     filtered: float = 0.0  # the force filter's last output y_k−1 (used only with a filter)
+    x_prev: float = 0.0    # the position at the controller's last instant (differences)
+    v_filtered: float = 0.0  # the velocity filter's last output (filtered differences)
+    sensor: tuple[float, ...] = ()  # the force sensor's filter states (antialias)
 
 
 class _Loop:
@@ -76,6 +80,31 @@ class _Loop:
         E = sla.expm(aug * self.h)  # exact zero-order-hold map of the plant over h
         self.Ad, self.Bd = E[:2, :2], E[:2, 2]
         self._Ez: dict[float, np.ndarray] = {}
+        self.ns = axis.sensor_states
+        if self.ns:  # the sensor's filter, driven by F_e (written out here, not shared)
+            w = 2.0 * np.pi * axis.force_antialias_cutoff
+            cx = -axis.Gm + axis.Hm * axis.Gm / Mt
+            cv = -axis.Cm + axis.Hm * (axis.Cm + axis.b) / Mt
+            cu = -axis.Hm / Mt
+            n = 3 + self.ns
+            A = np.zeros((n, n))
+            A[:2, :2], A[:2, -1] = aug[:2, :2], aug[:2, 2]
+            fe = np.zeros(n)
+            fe[[0, 1, n - 1]] = cx, cv, cu
+            if self.ns == 1:
+                A[2] = w * fe
+                A[2, 2] -= w
+            else:
+                zeta = axis.force_antialias_damping
+                A[2, 3] = w  # s1' = ω s2, s2 = s1'/ω in newtons
+                A[3] = w * fe
+                A[3, 2] -= w
+                A[3, 3] -= 2 * zeta * w
+            self.sensor_A = A
+            Es = sla.expm(A * self.h)
+            self.As, self.Bs = Es[:-1, :-1], Es[:-1, -1]
+        if axis.velocity_measurement == "filtered-difference":
+            self.beta = float(np.exp(-2.0 * np.pi * axis.velocity_filter_cutoff * self.h))
 
     def x0(self, z: np.ndarray, tau: float) -> float:
         """x0(t_k + τ) = V_r e^{U_r τ} z_k."""
@@ -99,6 +128,27 @@ class _Loop:
             Fe += self.noise_std * self.rng.standard_normal()
         return Fe
 
+    def sample_force(self, st: _LoopState, Fc_prev: float) -> float:
+        """F_e,k as the controller reads it before the command of t_k: the sensor filter's
+        output (antialias), or F_e with the state at t_k and the last input."""
+        if not self.ns:
+            return self.measure_force(st.x, st.xdot, Fc_prev)
+        Fe = st.sensor[0]
+        if self.noise_std:
+            Fe += self.noise_std * self.rng.standard_normal()
+        return Fe
+
+    def velocity(self, x: float, xdot: float, x_prev: float, v_filtered: float):
+        """(the velocity the controller reads, the velocity filter's new output)."""
+        kind = self.axis.velocity_measurement
+        if kind == "sample":
+            return xdot, v_filtered
+        diff = (x - x_prev) / self.h
+        if kind == "backward-difference":
+            return diff, v_filtered
+        v = self.beta * v_filtered + (1.0 - self.beta) * diff
+        return v, v
+
     def law(self, x, xdot, xd, xd_dot, F_hat, x0, impedance: bool) -> tuple[float, float]:
         """(F_c, desired acceleration) of the active control law."""
         a = self.axis
@@ -119,6 +169,7 @@ class _Loop:
         if a.force_filter < 1.0:  # the first-order filter on the delayed force
             F_hat = a.force_filter * F_hat + (1.0 - a.force_filter) * st.filtered
         x, xdot, xd, xd_dot = st.x, st.xdot, st.xd, st.xd_dot
+        x_prev, v_f, sensor = st.x_prev, st.v_filtered, np.array(st.sensor, dtype=float)
         Fc_first = Fc = 0.0
         for s in range(self.M):
             t = s * h
@@ -141,10 +192,19 @@ class _Loop:
                                                                     strict=True))
                 Fc = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t + h), impedance)[0]
                 continue
-            Fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)
+            xm, v_f = self.velocity(x, xdot, x_prev, v_f)
+            Fc, acc_d = self.law(x, xm, xd, xd_dot, F_hat, self.x0(z, t), impedance)
+            x_prev = x
             if s == 0:
                 Fc_first = Fc
-            if a.plant == "semi-implicit-euler":
+            if self.ns:  # plant and sensor together
+                if self.coulomb:
+                    x, xdot, sensor = _rk4_sensor(x, xdot, sensor, Fc + w, self,
+                                                  self.rk4_steps, h)
+                else:
+                    y = self.As @ np.r_[x, xdot, sensor] + self.Bs * (Fc + w)
+                    x, xdot, sensor = float(y[0]), float(y[1]), y[2:]
+            elif a.plant == "semi-implicit-euler":
                 xdot = xdot + h * (Fc + w - (a.Cm + a.b) * xdot - a.Gm * x
                                    - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
                 x = x + h * xdot
@@ -160,7 +220,8 @@ class _Loop:
         if a.force_sampling == "after-command":
             Fe = self.measure_force(st.x, st.xdot, Fc_first + w)  # state at t_k, command of t_k
         history = ([Fe, *st.history[:-1]]) if a.d else []
-        return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history, float(F_hat))
+        return _LoopState(float(x), float(xdot), xd, xd_dot, Fc, history, float(F_hat),
+                          float(x_prev), float(v_f), tuple(float(v) for v in sensor))
 
 
 def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
@@ -211,12 +272,15 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, rk4_steps=rk4_steps)
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"
-    st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [])
+    # at rest: the previous position is x_init, the sensor has settled on the force at rest
+    rest = loop.measure_force(axis.x_init, 0.0, loop.dist(axis.z0)) if loop.ns else 0.0
+    st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [], x_prev=axis.x_init,
+                    sensor=(rest, 0.0)[:loop.ns])
     refstate = np.concatenate([[axis.x_init, 0.0], axis.z0])
     xs, xrefs = np.empty(K), np.empty(K)
     J2 = 0.0
     for k in range(K):
-        Fe = (loop.measure_force(st.x, st.xdot, st.Fc_prev + loop.dist(refstate[2:]))
+        Fe = (loop.sample_force(st, st.Fc_prev + loop.dist(refstate[2:]))
               if before or k == 0 else None)
         if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
@@ -259,17 +323,48 @@ def loop_period_map(axis: AxisModel, alpha: float) -> np.ndarray:
     z = np.zeros(axis.Ur.shape[0])
     before = axis.force_sampling == "before-command"
     cols = []
+    o = axis.offsets
+    nv = axis.velocity_states
     for j in range(S):
         u = np.eye(S)[j]
         d = axis.d
         st = _LoopState(u[0], u[1], u[2], u[3], u[4], list(u[5:5 + d]),
-                        float(u[5 + d]) if axis.filter_states else 0.0)
+                        float(u[o["filter"]]) if axis.filter_states else 0.0,
+                        float(u[o["velocity"]]) if nv else 0.0,
+                        float(u[o["velocity"] + 1]) if nv == 2 else 0.0,
+                        tuple(u[o["sensor"]:o["end"]]))
         for k in range(axis.N):
-            Fe = loop.measure_force(st.x, st.xdot, st.Fc_prev) if before else None
+            Fe = loop.sample_force(st, st.Fc_prev) if before else None
             st = loop.step(st, Fe, z, impedance=k < Ni)
         cols.append([st.x, st.xdot, st.xd, st.xd_dot, st.Fc_prev, *st.history,
-                     *([st.filtered] if axis.filter_states else [])])
+                     *([st.filtered] if axis.filter_states else []),
+                     *[st.x_prev, st.v_filtered][:nv], *st.sensor])
     return np.array(cols).T
+
+
+def _rk4_sensor(x, xdot, sensor, Fc, loop: _Loop, rk4_steps: int, interval: float):
+    """Plant and force sensor by RK4 with Coulomb friction (the nonlinear cross-check)."""
+    A, ns = loop.sensor_A, loop.ns
+    M = loop.axis.m + loop.axis.Hm
+    # the sensor's driven row and its gain on F_e (ω for either order: s2 = s1'/ω)
+    row, gain = (2, -A[2, 2]) if ns == 1 else (3, -A[3, 2])
+    h = interval / rk4_steps
+
+    def f(y):
+        dy = A[:-1, :-1] @ y + A[:-1, -1] * Fc
+        fric = loop.coulomb * np.sign(y[1]) / M
+        dy[1] -= fric
+        dy[row] += gain * loop.axis.Hm * fric  # F_e = −H_m ẍ − …: friction's part of ẍ
+        return dy
+
+    y = np.r_[x, xdot, sensor]
+    for _ in range(rk4_steps):
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return float(y[0]), float(y[1]), y[2:]
 
 
 def _rk4_plant(x, xdot, Fc, axis: AxisModel, coulomb: float, rk4_steps: int, interval: float):

@@ -25,24 +25,21 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..._linalg import expm_batch
 from ..._validate import as_scalar, check_memory
 from ...exceptions import ParameterError
+from ...measurements import check_measurements, describe, idealised
 from ...params import CONVENTIONS, check_conventions
 from .law import control_law
+from .layout import plant_generator, reference_generator
 
 __all__ = [
     "CONVENTIONS",
     "AxisModel",
     "alpha_index",
-    "initial_state",
-    "reference_generator",
-    "reference_map",
     "sample_maps",
     "snap_alpha",
-    "tracking_transform",
 ]
 
 
@@ -78,6 +75,11 @@ class AxisModel:
     Wz : weights of a force the controller does not compensate, F = F_c + W_z z, on constant states
         of z (None: none).
     force_filter : the coefficient a of the force filter y_k = a F̂_k + (1 − a) y_(k−1) (1: none).
+    velocity_measurement, velocity_filter_cutoff : the velocity the controller reads
+        (:mod:`hiac_design.measurements`): the sample, the backward difference, or that
+        through a first-order low-pass of this cutoff (Hz).
+    force_measurement, force_antialias_order, force_antialias_cutoff, force_antialias_damping :
+        the force as its sample, or through the sensor's low-pass (order 1 or 2, Hz, ζ).
     """
 
     m: float          # robot inertia
@@ -109,6 +111,15 @@ class AxisModel:
     # first-order force filter y_k = a F̂_k + (1 − a) y_k−1 on the delayed force (a = 1: none;
     # ros2_controllers' ft_sensor.filter_coefficient, libfranka's low-pass by its cutoff)
     force_filter: float = 1.0
+    # what the controller reads (params.MEASUREMENTS; docs/models.md): the velocity as the
+    # sample ẋ_k (an idealisation), the backward difference of positions, or that difference
+    # low-passed; the force as the sample F_e(t_k) or through the sensor's anti-aliasing filter
+    velocity_measurement: str = "sample"
+    velocity_filter_cutoff: float | None = None
+    force_measurement: str = "sample"
+    force_antialias_order: int = 2
+    force_antialias_cutoff: float | None = None
+    force_antialias_damping: float = 0.7071067811865476
 
     def __post_init__(self) -> None:
         # errors name this object's fields; design.resolve blames them on the configuration
@@ -139,6 +150,47 @@ class AxisModel:
         if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
             raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
                                  parameter="force_filter")
+        check_measurements(
+            velocity_measurement=self.velocity_measurement,
+            velocity_filter_cutoff=self.velocity_filter_cutoff,
+            force_measurement=self.force_measurement,
+            force_antialias_order=self.force_antialias_order,
+            force_antialias_cutoff=self.force_antialias_cutoff,
+            force_antialias_damping=self.force_antialias_damping, plant=self.plant,
+            force_sampling=self.force_sampling)
+
+    @property
+    def velocity_states(self) -> int:
+        """States the velocity measurement adds: the position at the controller's previous
+        instant (differences), and the low-pass's last output (filtered differences)."""
+        return {"sample": 0, "backward-difference": 1,
+                "filtered-difference": 2}[self.velocity_measurement]
+
+    @property
+    def sensor_states(self) -> int:
+        """States the force sensor's anti-aliasing filter adds (its order), 0 for a sample."""
+        return int(self.force_antialias_order) if self.force_measurement == "antialias" else 0
+
+    @property
+    def measurement(self) -> dict[str, object]:
+        """The measurement model, as every output names it (``idealised`` among its keys)."""
+        return describe(self)
+
+    @property
+    def idealised(self) -> list[str]:
+        """The measurements read as exact samples (an idealisation every output names)."""
+        return idealised(self)
+
+    @property
+    def offsets(self) -> dict[str, int]:
+        """Where each part of the homogeneous loop state starts: the force history, the force
+        filter's output, the previous position and velocity filter, the sensor's states."""
+        hist = 5
+        filt = hist + self.d
+        vel = filt + self.filter_states
+        sens = vel + self.velocity_states
+        return {"history": hist, "filter": filt, "velocity": vel, "sensor": sens,
+                "end": sens + self.sensor_states}
 
     @property
     def filter_states(self) -> int:
@@ -150,13 +202,15 @@ class AxisModel:
         """What axes batched into one :func:`sample_maps` call must share: d, N, t_s, the
         reference's dimension, the conventions and whether there is a force filter."""
         return (self.d, self.N, self.ts, self.Ur.shape[0], self.integrator, self.force_sampling,
-                self.substeps, self.plant, self.filter_states)
+                self.substeps, self.plant, self.filter_states, self.velocity_measurement,
+                self.sensor_states)
 
     @property
     def state_dim(self) -> int:
         """Dimension of the homogeneous loop state [x, ẋ, xd, ẋd, F_c,k−1, d force samples,
-        the filter's output y_k−1 where there is a filter]."""
-        return 5 + self.d + self.filter_states
+        the filter's output y_k−1 where there is a filter, the measurements' states
+        (:attr:`offsets`)]."""
+        return self.offsets["end"]
 
     def with_(self, **changes) -> AxisModel:
         return replace(self, **changes)
@@ -252,33 +306,6 @@ def alpha_index(alpha: float, N: int) -> int:
     return N - snap_alpha(alpha, N)[1]
 
 
-def reference_generator(*, Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm, Ur, Vr) -> np.ndarray:
-    """The continuous generator of [x_ref, ẋ_ref, z]: (38) with G_m, driven by the exosystem.
-
-    Batched: every target/environment argument is an array of B values (or a number), Ur is
-    (q, q) or (B, q, q), Vr (q,) or (B, q); returns (B, 2 + q, 2 + q).
-    """
-    Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm = np.broadcast_arrays(
-        *(np.atleast_1d(np.asarray(v, dtype=float)) for v in (Hd, Cd, Kd, Kd_ref, Gm, Cm, Hm)))
-    B, q = Hd.size, np.shape(Ur)[-1]
-    Ht = Hd + Hm
-    A = np.zeros((B, 2 + q, 2 + q))
-    A[:, 0, 1] = 1.0
-    A[:, 1, 0] = -(Kd + Gm) / Ht
-    A[:, 1, 1] = -(Cd + Cm) / Ht
-    A[:, 1, 2:] = (Kd_ref / Ht)[:, None] * Vr
-    A[:, 2:, 2:] = Ur
-    return A
-
-
-def reference_map(axis: AxisModel) -> np.ndarray:
-    """Exact one-sample map of [x_ref, ẋ_ref, z]: (38) driven by the exosystem."""
-    a = axis
-    A = reference_generator(Hd=a.Hd, Cd=a.Cd, Kd=a.Kd, Kd_ref=a.Kd_ref, Gm=a.Gm, Cm=a.Cm,
-                            Hm=a.Hm, Ur=a.Ur, Vr=a.Vr)[0]
-    return sla.expm(A * a.ts)
-
-
 def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
     return np.array([getattr(a, name) for a in axes], dtype=float)
 
@@ -301,8 +328,9 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             raise ParameterError("a batch must share d, N, t_s, the reference and the "
                                  "conventions (a force filter or none)", parameter="batch")
     B = len(axes)
-    nf = a0.filter_states
-    S = 5 + d + nf
+    nf, nv, ns = a0.filter_states, a0.velocity_states, a0.sensor_states
+    off = a0.offsets
+    S = off["end"]
     D = S + q + 2
     check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
                  parameter="d")
@@ -348,11 +376,13 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
         return ((-g["Gm"] + g["Hm"] * g["Gm"] / Mt) * x
                 + (-g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / Mt) * xv - g["Hm"] / Mt * fc)
 
-    f_before = force(x_rows[0], x_rows[1], unit(FC))  # state at t_k, input of t_{k−1}
+    # the force sampled at t_k: the sensor filter's output, or F_e with the state at t_k and
+    # the input of t_{k−1}
+    f_before = unit(off["sensor"]) if ns else force(x_rows[0], x_rows[1], unit(FC))
     # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
     fhat = f_before if d == 0 else unit(5 + d - 1)
     if nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
-        fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(5 + d)
+        fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(off["filter"])
 
     def law(x, xv, p, pv, x0, impedance: bool):
         """The controller at one evaluation: (F_c, desired acceleration a)."""
@@ -361,17 +391,27 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
                              Lv=g["Lv"])
         return g["mhat"] * v - fhat, acc
 
-    if a0.plant == "zoh":  # exact ZOH of the plant over h, batched
-        aug = np.zeros((B, 3, 3))
-        aug[:, 0, 1] = 1.0
-        aug[:, 1, 0] = -g["Gm"][:, 0] / Mt[:, 0]
-        aug[:, 1, 1] = -(g["Cm"] + g["b"])[:, 0] / Mt[:, 0]
-        aug[:, 1, 2] = 1.0 / Mt[:, 0]
-        E = expm_batch(aug * h)
-        Ad, Bd = E[:, :2, :2, None], E[:, :2, 2, None]
+    if a0.plant == "zoh":  # exact ZOH of the plant (and the force sensor's filter) over h
+        E = expm_batch(plant_generator(axes) * h)
+        Ad, Bd = E[:, :-1, :-1, None], E[:, :-1, -1, None]
+    if nv == 2:  # the velocity filter w = β w⁻ + (1 − β)(x − x⁻)/h, β = e^{−2π f_c h}
+        beta = np.exp(-2.0 * np.pi * _stack(axes, "velocity_filter_cutoff") * h)[:, None]
+
+    def measured(x, xv, xprev, w):
+        """The velocity the controller reads (and the velocity filter's new output)."""
+        if nv == 0:
+            return xv, w
+        diff = (x - xprev) / h
+        if nv == 1:
+            return diff, w
+        w = beta * w + (1.0 - beta) * diff
+        return w, w
 
     def build(impedance: bool) -> np.ndarray:
         x, xv, p, pv = x_rows
+        xprev = unit(off["velocity"]) if nv else None
+        w = unit(off["velocity"] + 1) if nv == 2 else None
+        sens = [unit(off["sensor"] + j) for j in range(ns)]
         fc_first = fc_last = None
         for s in range(M):
             t = s * h
@@ -394,13 +434,17 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
                 # the input held for the next force sample: the law at the end of the step
                 fc_last = law(x, xv, p, pv, x0_at(t + h), impedance)[0]
                 continue
-            fc, acc = law(x, xv, p, pv, x0_at(t), impedance)
+            xm, w = measured(x, xv, xprev, w)
+            fc, acc = law(x, xm, p, pv, x0_at(t), impedance)
+            xprev = x
             if s == 0:
                 fc_first = fc
             fc_last = fc
             if a0.plant == "zoh":
-                x, xv = (Ad[:, 0, 0] * x + Ad[:, 0, 1] * xv + Bd[:, 0] * (fc + wz),
-                         Ad[:, 1, 0] * x + Ad[:, 1, 1] * xv + Bd[:, 1] * (fc + wz))
+                y = [x, xv, *sens]
+                y = [sum(Ad[:, i, j] * y[j] for j in range(len(y))) + Bd[:, i] * (fc + wz)
+                     for i in range(len(y))]
+                x, xv, sens = y[0], y[1], y[2:]
             else:  # semi-implicit Euler of the plant
                 xv = xv + h * (fc + wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
                 x = x + h * xv
@@ -417,49 +461,19 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             for j in range(1, d):
                 G[:, 5 + j, 5 + j - 1] = 1.0
         if nf:
-            G[:, 5 + d] = fhat
+            G[:, off["filter"]] = fhat
+        if nv:
+            G[:, off["velocity"]] = xprev
+        if nv == 2:
+            G[:, off["velocity"] + 1] = w
+        for j, r in enumerate(sens):
+            G[:, off["sensor"] + j] = r
         G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
         G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
         G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
         return G
 
     return build(True), build(False), S
-
-
-def initial_state(axes: list[AxisModel]) -> np.ndarray:
-    """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, the filter's
-    y_−1 = F_e,0 (it has seen the force at rest), z0, x_ref = x."""
-    a0 = axes[0]
-    g = {k: _stack(axes, k) for k in ("m", "Hm", "Gm", "x_init")}
-    x = g["x_init"]
-    dist = np.array([a.disturbance for a in axes])  # the plant's input at rest, W_z z0
-    fe0 = (-(g["Gm"] - g["Hm"] * g["Gm"] / (g["m"] + g["Hm"])) * x
-           - g["Hm"] / (g["m"] + g["Hm"]) * dist)
-    z0 = np.stack([a.z0 for a in axes])
-    zero = np.zeros_like(x)
-    return np.column_stack([x, zero, x, zero, zero, *([fe0] * (a0.d + a0.filter_states)), z0,
-                            x, zero])
-
-
-def tracking_transform(d: int, q: int, *, filter_states: int = 0) -> np.ndarray:
-    """T from the augmented state of :func:`sample_maps` to the *tracking coordinates*.
-
-    [x, ẋ, xd, ẋd, F_c,k−1, F_e history, z, x_ref, ẋ_ref] becomes
-    [x, ẋ, x − xd, ẋ − ẋd, F_c,k−1, F_e history, z, x − x_ref, ẋ − ẋ_ref]. The inner-loop gain
-    L_p (10⁶ by default) multiplies x − xd, and J2 sums (x − x_ref)²; in the original
-    coordinates both are differences of O(1) numbers, and products of the period map
-    (Ψ², Ψ⁴, …) commit those cancellations again (~1e-9 relative on J2). In these coordinates
-    the small quantities are states of their own. T is integer and an involution (T² = I).
-    """
-    S = 5 + d + filter_states
-    D = S + q + 2
-    T = np.eye(D)
-    T[2, 0] = T[3, 1] = 1.0
-    T[2, 2] = T[3, 3] = -1.0
-    ie = S + q
-    T[ie, 0] = T[ie + 1, 1] = 1.0
-    T[ie, ie] = T[ie + 1, ie + 1] = -1.0
-    return T
 
 
 # Cheap certificates on Ψ_S^m (m = 2^s >= 256) that decide most verdicts without eigenvalues:
