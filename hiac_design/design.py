@@ -58,6 +58,10 @@ ARGUMENT_KEYS = {
     "m": "implementation.robot_inertia",
     "mhat": "implementation.inertia_estimate",
     "Hd": "target.inertia",
+    "controller": "controller.kind",
+    "downstream": "controller.downstream",
+    "joint_damping": "controller.joint_damping",
+    "pinv_factor": "controller.kinematics_alpha",
     "horizon": "cost.horizon",
     "period": "switching.period",
     "delta": "switching.period",
@@ -197,8 +201,12 @@ class Design:
 
     @property
     def conventions(self) -> dict[str, object]:
-        """The implementation conventions (docs/models.md), echoed by every output."""
-        return self.implementation.conventions
+        """The implementation conventions (docs/models.md), echoed by every output; with
+        another controller than HIAC, which one runs and how (``controller``)."""
+        out = dict(self.implementation.conventions)
+        if self.controller.kind != "hiac":
+            out["controller"] = self.controller.describe(self.axes[0])
+        return out
 
     @property
     def horizon(self) -> float:
@@ -241,9 +249,45 @@ class Design:
         """The LQR solution (11)–(12) and target (27) of the configured environment."""
         return lqr_target(self.environment, self.adaptation)
 
+    @property
+    def controller(self):
+        """``[controller]`` (the controller that is signed; "hiac" when not given)."""
+        from .config.controller import ControllerSettings
+
+        return self.config.controller or ControllerSettings()
+
+    @property
+    def switches(self) -> bool:
+        """Whether the controller that runs switches (HIAC); the others have a fixed α."""
+        return self.controller.kind == "hiac"
+
+    @property
+    def no_switching(self) -> str:
+        """Why a check of the duty cycle does not apply (the controller does not switch)."""
+        return (f"[controller] kind = {self.controller.kind!r} does not switch (α = "
+                f"{self.alpha_requested:g} always): its loop is judged by the sampled "
+                "implementation model")
+
+    @cached_property
+    def controller_rule(self) -> dict | None:
+        """ros2_controllers' admittance rule's numbers (its file's gains, joint damping,
+        pseudo-inverse damping, filter coefficient), or None for another controller."""
+        if self.controller.kind != "ros2-admittance":
+            return None
+        if self.n != 1:
+            raise ParameterError("the admittance controller is signed per axis here; give a "
+                                 "1-DOF configuration (its [robot] axis)", parameter="controller")
+        axis = "z" if self.robot is None else str(self.robot.task_axis).lower()
+        return self.controller.rule(axis)
+
     @cached_property
     def target(self) -> Target:
-        """The target stage 2 implements: ``[target]`` if given, else the LQR-optimal one."""
+        """The target stage 2 implements: the controller file's gains where
+        ``[controller] parameters`` names one, else ``[target]`` if given, else the
+        LQR-optimal one."""
+        rule = self.controller_rule
+        if rule is not None and rule["gains"] is not None:
+            return self.controller.signed_target(rule["gains"], self.config.target)
         if self.config.target is not None:
             return self.config.target
         return self.lqr.target.as_target()
@@ -254,8 +298,30 @@ class Design:
 
     @cached_property
     def axes(self) -> tuple[AxisModel, ...]:
-        """The implementation model of every axis, for :attr:`target`."""
-        return axis_models(self.config, self.target)
+        """The implementation model of every axis, for :attr:`target`, with the controller
+        that runs (``[controller]``)."""
+        axes = axis_models(self.config, self.target)
+        c = self.controller
+        if c.kind == "hiac":
+            return axes
+        rule = self.controller_rule
+        ch = c.axis_changes(self.implementation, rule,
+                            None if rule is None else self._pinv_factor(rule["alpha"]))
+        try:
+            return tuple(a.with_(Kd_ref=a.Kd, **ch) for a in axes)
+        except HiacError as exc:
+            raise blame(exc) from None
+
+    def _pinv_factor(self, alpha: float) -> float:
+        """The damped pseudo-inverse's gain along the task axis: with a robot from its
+        Jacobian at the start pose, else for J = 1."""
+        from .ros2_params import pinv_factor
+
+        r = self.robot
+        if r is None:
+            return pinv_factor(np.ones((1, 1)), 0, alpha)
+        return pinv_factor(r.robot.jacobian(r.q0), list(r.robot.task_axes).index(r.task_axis),
+                           alpha)
 
     def one_axis(self, what: str) -> AxisModel:
         """The single axis of a 1-DOF design; for n > 1 a clear refusal naming ``what``."""
@@ -343,6 +409,8 @@ class Design:
             if a.b != 0 and all(x.b == a.b for x in self.axes):  # one range for every axis
                 out["viscous_friction"] = ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
                                            else (2.0 * a.b, 0.5 * a.b), "default")
+            if a.idealised:  # what a robot reads, beside the configured samples
+                out["measurement"] = (("configured", "realistic"), "default")
         elif so.box_source == "robot":
             if self.robot is None:
                 raise ParameterError('= "robot" needs a [robot] section to take the box from',
@@ -356,7 +424,8 @@ class Design:
     def box(self):
         """The uncertainty box (:class:`~hiac_design.stage2.robust.UncertaintyBox`): the
         ``[signoff]`` keys, over those of ``[signoff] box`` ("default": delay ±1 sample,
-        m̂/m in [0.9, 1.1], b x [0.5, 2]; "robot": m, m̂/m, b and f over the robot's poses;
+        m̂/m in [0.9, 1.1], b x [0.5, 2], and the realistic measurement beside a configured
+        one that reads samples; "robot": m, m̂/m, b and f over the robot's poses;
         "none": no box). Empty when there is none."""
         from .params import UncertaintyBox
 
@@ -421,5 +490,7 @@ def resolve(config: Config, *, alpha: float | str | None = None,
     a = config.switching.duty_cycle if alpha is None else alpha
     if a != "optimal":
         a = float(a)
+    if config.controller is not None:
+        config.controller.check_alpha(a, "switching.duty_cycle" if alpha is None else "--alpha")
     k = config.signoff.environment_stiffness if stiffness is None else stiffness
     return Design(config, a, (float(k[0]), float(k[1])))

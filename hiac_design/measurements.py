@@ -87,17 +87,20 @@ def check_measurements(*, velocity_measurement: str, velocity_filter_cutoff: flo
         raise ParameterError('"rk4" evaluates the controller between samples, where no '
                              'position sample exists to difference: use plant = "zoh"',
                              parameter=n("velocity_measurement"))
+    # a bad value is refused even where its measurement is not selected
+    if isinstance(force_antialias_order, bool) or force_antialias_order not in (1, 2):
+        raise ParameterError(f"must be 1 or 2, got {force_antialias_order!r}",
+                             parameter=n("force_antialias_order"))
+    as_scalar(force_antialias_damping, name=n("force_antialias_damping"), low=0.0,
+              low_open=True)
+    for key, value in (("force_antialias_cutoff", force_antialias_cutoff),
+                       ("velocity_filter_cutoff", velocity_filter_cutoff)):
+        if value is not None:
+            as_scalar(value, name=n(key), low=0.0, low_open=True)
     if force_measurement == "antialias":
-        if force_antialias_order not in (1, 2) or isinstance(force_antialias_order, bool):
-            raise ParameterError(f"must be 1 or 2, got {force_antialias_order!r}",
-                                 parameter=n("force_antialias_order"))
         if force_antialias_cutoff is None:
             raise ParameterError('"antialias" needs the sensor\'s cutoff in Hz: set it',
                                  parameter=n("force_antialias_cutoff"))
-        as_scalar(force_antialias_cutoff, name=n("force_antialias_cutoff"), low=0.0,
-                  low_open=True)
-        as_scalar(force_antialias_damping, name=n("force_antialias_damping"), low=0.0,
-                  low_open=True)
         if plant != "zoh":
             raise ParameterError('"antialias" is the sensor\'s continuous dynamics, exact with '
                                  'the exact plant only: use plant = "zoh"',

@@ -24,7 +24,8 @@ import numpy as np
 from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["BOX_FIELDS", "CONTACTS", "CONVENTIONS", "Adaptation", "Environment",
+__all__ = ["BOX_FIELDS", "CONTACTS", "CONTROLLERS", "CONVENTIONS", "DISCRETE_BOX", "DOWNSTREAM",
+           "REALISTIC_MEASUREMENT", "REALISTIC_SENSOR_CUTOFF", "Adaptation", "Environment",
            "Exploration", "InnerLoop", "Reference", "Target", "UncertaintyBox",
            "check_conventions"]
 
@@ -380,7 +381,24 @@ BOX_FIELDS: dict[str, tuple[str, str, float | None, bool]] = {
     "environment_damping": ("Cm", "N·s/m", 0.0, False),
     "force_sampling": ("force_sampling", "", None, False),   # a list of conventions
     "disturbance_force": ("Wz", "N", -np.inf, False),
+    "measurement": ("measurement", "", None, False),          # a list of measurement models
 }
+# The controllers whose loop can be signed (docs/controllers.md), and the joint loop
+# downstream of ros2_controllers' admittance rule.
+CONTROLLERS = ("hiac", "ros2-admittance", "cartesian-impedance")
+DOWNSTREAM = ("pd", "inverse-dynamics")
+# The box's discrete quantities (lists of named cases, not intervals) and their values.
+# "realistic" is what a robot reads: the backward difference of positions and the force
+# through a second-order anti-aliasing filter at the sensor's cutoff (REALISTIC_MEASUREMENT).
+DISCRETE_BOX: dict[str, tuple[str, ...]] = {
+    "force_sampling": CONVENTIONS["force_sampling"],
+    "measurement": ("configured", "realistic"),
+}
+# the realistic measurement; the sensor's cutoff is [implementation] force_antialias_cutoff
+# where it is set, else this (Hz)
+REALISTIC_MEASUREMENT = {"velocity_measurement": "backward-difference",
+                         "force_measurement": "antialias", "force_antialias_order": 2}
+REALISTIC_SENSOR_CUTOFF = 500.0
 
 
 @dataclass(frozen=True)
@@ -399,6 +417,8 @@ class UncertaintyBox(_Parameters):
     environment_damping : [min, max] of C_m (N·s/m).
     force_sampling : the force-sampling conventions to cover.
     disturbance_force : [min, max] of an uncompensated force (N).
+    measurement : the measurement models to cover: "configured" (``[implementation]``'s) and
+        "realistic" (:data:`REALISTIC_MEASUREMENT`).
     """
 
     argument: ClassVar[str] = "box"
@@ -410,14 +430,15 @@ class UncertaintyBox(_Parameters):
     environment_damping: tuple[float, float] | None = None
     force_sampling: tuple[str, ...] | None = None
     disturbance_force: tuple[float, float] | None = None
+    measurement: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         for name, (_, _, _, whole) in BOX_FIELDS.items():
             value = getattr(self, name)
             if value is None:
                 continue
-            if name == "force_sampling":
-                allowed = CONVENTIONS["force_sampling"]
+            if name in DISCRETE_BOX:
+                allowed = DISCRETE_BOX[name]
                 if isinstance(value, str) or not len(value) or any(
                         f not in allowed for f in value):
                     raise ParameterError(f"must be a non-empty list of {', '.join(allowed)}",
@@ -446,7 +467,7 @@ class UncertaintyBox(_Parameters):
     def levels(self, key: str, interior: int) -> list:
         """The values of one quantity on the grid: both ends, ``interior`` points between."""
         r = self.ranges[key]
-        if key == "force_sampling":
+        if key in DISCRETE_BOX:
             return list(r)
         if key == "force_delay_samples":
             lo, hi = int(r[0]), int(r[1])
@@ -457,7 +478,7 @@ class UncertaintyBox(_Parameters):
     def corners(self) -> list[dict]:
         """Every corner of the box: each quantity at one of its ends."""
         keys = list(self.ranges)
-        ends = [list(self.ranges[k]) if k == "force_sampling" else sorted(set(self.ranges[k]))
+        ends = [list(self.ranges[k]) if k in DISCRETE_BOX else sorted(set(self.ranges[k]))
                 for k in keys]
         return [dict(zip(keys, c, strict=True)) for c in itertools.product(*ends)]
 

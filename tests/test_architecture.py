@@ -306,7 +306,7 @@ def test_the_control_law_is_written_once():
              and (t := _law_sites(p.read_text()))}
     assert not found, found
     assert _law_sites(MODULES["hiac_design.stage2.implementation.law"].read_text())
-    for m in ("stage2.implementation.model", "stage2.implementation.loop", "robots.simulate"):
+    for m in ("stage2.implementation.maps", "stage2.implementation.loop", "robots.simulate"):
         assert "control_law" in MODULES[f"hiac_design.{m}"].read_text(), m
     assert _law_sites('v = (F - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]')  # not vacuous
 

@@ -1,9 +1,11 @@
 """Exports for the controllers people run (docs/controllers.md).
 
 Independent references: ros2_controllers' admittance_controller as its source computes its
-damping (``admittance_rule_impl.hpp``: D = ζ · 2 · √(M K)) and as its parameter schema bounds
-its values (``admittance_controller_parameters.yaml``, both written out below), the LQR target
-(27) computed separately, the Cartesian impedance rule D = 2√K on an inertia m, and the
+damping (``admittance_rule_impl.hpp``: D = ζ · 2 · √(M K)) and as its parameter definitions
+declare its parameters (``admittance_controller_parameters.yaml``, parsed here by a checker
+written in this file, not the toolbox's), ros2_controllers' own ``test/test_params.yaml`` as a
+user's base file, the LQR target (27) computed separately, the Cartesian impedance rule
+D = 2√K on an inertia m, franka_ros's ``compliance_param.cfg`` bounds, and the
 sample-by-sample loop's period map for the α = 1 loop.
 """
 
@@ -24,6 +26,9 @@ from hiac_design.signoff.export import gains
 from hiac_design.stage2.implementation import loop_period_map
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+ROOT = Path(__file__).resolve().parent.parent
+BASE = ROOT / "tests" / "data" / "ros2_test_params.yaml"  # ros2_controllers' own test file
+BASE_NODE = "test_admittance_controller"
 
 # admittance_controller_parameters.yaml (ros2_controllers): the admittance vectors' validation
 SCHEMA = {"mass": {"size": 6, "bounds": (0.0001, 1000000.0)},
@@ -76,28 +81,33 @@ def _check_ros2_file(text: str) -> dict:
 def test_the_admittance_file_carries_the_target_as_the_controller_reads_it(optimal):
     """mass = H_d, stiffness = K_d, and the damping the controller computes from the ratio,
     D = ζ · 2 · √(M K), is C_d, to 1e-12 on the selected axis (z: no [robot]); every vector
-    is within the controller's own bounds; joint damping 0; no filter where none is set."""
+    is within the controller's own bounds; joint damping 0 (the HIAC loop has none); no
+    filter where none is set. Without a robot the file is the user's (--base)."""
     cfg, design, ctx = optimal
     t = lqr_target(cfg.environment, cfg.adaptation).target  # the LQR target (27), again
     H, C, K = (float(np.asarray(v).reshape(-1)[0])
                for v in (t.inertia, t.damping, t.stiffness))
-    doc = _check_ros2_file(export_file("ros2-admittance", _unsigned(design), ctx))
-    p = doc["admittance_controller"]["ros__parameters"]
+    text = export_file("ros2-admittance", _unsigned(design), ctx, base=str(BASE),
+                       node_name=BASE_NODE)
+    doc = _check_ros2_file(text)
+    p = doc[BASE_NODE]["ros__parameters"]
     adm = p["admittance"]
     for key, rule in SCHEMA.items():
         assert len(adm[key]) == rule["size"]
         if rule["bounds"]:
             lo, hi = rule["bounds"]
             assert all(lo <= v <= hi for v in adm[key])
-    assert adm["selected_axes"] == [False, False, True, False, False, False]
     M, S, zeta = adm["mass"][2], adm["stiffness"][2], adm["damping_ratio"][2]
+    assert adm["selected_axes"][2] is True
     assert abs(M - H) <= 1e-12 * H and abs(S - K) <= 1e-12 * K
     assert abs(zeta - C / (2 * math.sqrt(H * K))) <= 1e-12
     assert abs(zeta * 2 * math.sqrt(M * S) - C) <= 1e-12 * C  # as the controller computes D
     assert adm["joint_damping"] == 0.0
     assert p["ft_sensor"]["filter_coefficient"] == 1.0
-    meta = doc["hiac_design_signoff"]["ros__parameters"]
-    assert meta["signed_off"] is False and "alpha = 1" in meta["loop"]
+    assert "NOT signed off" in text.splitlines()[1] and "HIAC loop" in text.splitlines()[1]
+    # without a robot and a base, no complete file: refused naming what it lacks
+    with pytest.raises(ParameterError, match="sensor_frame"):
+        export_file("ros2-admittance", _unsigned(design), ctx)
 
 
 def test_a_zero_stiffness_is_refused_with_the_reason():
@@ -142,19 +152,136 @@ def test_the_alpha_one_loop_is_judged_by_its_own_period_map():
     assert a1["verdict"] == "pass" and ctx["force_filter"] == 0.05
 
 
-def test_the_admittance_file_is_signed_only_for_alpha_one():
+def test_the_admittance_file_is_signed_only_for_the_controllers_own_rule():
+    """Signed off when the sign-off passed judging [controller] kind = "ros2-admittance";
+    the HIAC α = 1 loop (K on x_d, −F̂ in the joint loop) is another loop: not signed."""
     design = resolve(load_config(EXAMPLES / "ros2_admittance.toml"))
     ctx = controller_context(design)
     passed = {**gains(design), "verdict": {"stability": "pass", "performance": "pass"},
               "signed_off": True}
-    doc = yaml.safe_load(export_file("ros2-admittance", passed, ctx))
-    assert doc["hiac_design_signoff"]["ros__parameters"]["signed_off"] is True
-    other = {**passed, "duty_cycle": 0.4}
-    text = export_file("ros2-admittance", other, ctx)
-    assert yaml.safe_load(text)["hiac_design_signoff"]["ros__parameters"]["signed_off"] is False
-    assert "NOT signed off: the sign-off assessed alpha = 0.4" in text
-    assert doc["admittance_controller"]["ros__parameters"]["ft_sensor"][
-        "filter_coefficient"] == 0.05
+    text = export_file("ros2-admittance", passed, ctx, base=str(BASE), node_name=BASE_NODE)
+    assert "signed off: the sign-off judged this controller's rule" in text
+    doc = yaml.safe_load(text)[BASE_NODE]["ros__parameters"]
+    # the controller's default joint damping (5) is what was signed: not added to the file
+    assert "joint_damping" not in doc["admittance"] and doc["kinematics"]["alpha"] == 0.01
+    assert doc["ft_sensor"]["filter_coefficient"] == 0.05
+    hiac = {**passed, "conventions": {k: v for k, v in passed["conventions"].items()
+                                      if k != "controller"}}
+    text = export_file("ros2-admittance", hiac, ctx, base=str(BASE), node_name=BASE_NODE)
+    assert "NOT signed off: the sign-off judged the HIAC loop" in text
+
+
+def _definitions_checker(release: str):
+    """The controller's parameter definitions, parsed here (generate_parameter_library's
+    rules as its documentation states them: a parameter without default_value is required;
+    the YAML value's type must be the declared one; fixed_size<>, element_bounds<>,
+    gt_eq)."""
+    defs = yaml.safe_load((ROOT / "hiac_design" / "data" / "ros2_controllers" / release /
+                           "admittance_controller_parameters.yaml").read_text())
+
+    def leaves(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict) and "type" in v:
+                yield prefix + k, v
+            elif isinstance(v, dict):
+                yield from leaves(v, prefix + k + ".")
+
+    spec = dict(leaves(defs["admittance_controller"]))
+    types = {"double": float, "bool": bool, "string": str}
+
+    def failures(params: dict) -> list[str]:
+        flat = dict(leaves_of(params))
+        out = []
+        for name, d in spec.items():
+            if name not in flat:
+                if "default_value" not in d:
+                    out.append(f"{name} missing")
+                continue
+            v, t = flat[name], d["type"]
+            base_t = types[t.replace("_array", "")]
+            vals = v if t.endswith("_array") else [v]
+            if (t.endswith("_array") and not isinstance(v, list)) or not all(
+                    type(x) is base_t for x in vals):
+                out.append(f"{name} type")
+                continue
+            val = d.get("validation") or {}
+            if "fixed_size<>" in val and len(vals) != val["fixed_size<>"]:
+                out.append(f"{name} size")
+            if "element_bounds<>" in val:
+                lo, hi = val["element_bounds<>"]
+                if not all(lo <= x <= hi for x in vals):
+                    out.append(f"{name} bounds")
+            if "gt_eq" in val and not all(x >= val["gt_eq"][0] for x in vals):
+                out.append(f"{name} gt_eq")
+        return out
+
+    def leaves_of(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                yield from leaves_of(v, prefix + k + ".")
+            else:
+                yield prefix + k, v
+
+    return failures
+
+
+def test_the_complete_panda_file_loads():
+    """examples/panda.toml, no base file: every parameter the controller requires is set
+    (0 failures against the shipped definitions, parsed here); the joints are the URDF's,
+    the sensor frame [robot] sensor_frame; the unselected axes are named."""
+    design = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(design)
+    text = export_file("ros2-admittance", _unsigned(design), ctx)
+    doc = yaml.safe_load(text)
+    p = doc["admittance_controller"]["ros__parameters"]
+    assert _definitions_checker("rolling")(p) == []
+    assert _definitions_checker("humble")(p) == ["robot_description missing"]
+    assert p["joints"] == [f"panda_joint{i}" for i in range(1, 8)]
+    assert p["ft_sensor"]["frame"]["id"] == "panda_link8" and p["kinematics"]["tip"] == \
+        "panda_hand_tcp"
+    assert p["admittance"]["selected_axes"] == [False, False, True, False, False, False]
+    meta = doc["hiac_design_signoff"]["ros__parameters"]
+    assert "no force enters them" in meta["unselected_axes"]
+    with pytest.raises(ParameterError, match="robot_description"):  # humble needs it
+        export_file("ros2-admittance", _unsigned(design), ctx, release="humble")
+
+
+def test_a_base_file_changes_only_the_signed_keys():
+    """ros2_controllers' test/test_params.yaml as the base: every parameter but the signed
+    ones (the task axis' entries of the admittance vectors, kinematics.alpha, the filter
+    coefficient) is unchanged, its comments are kept, and it still loads."""
+    design = resolve(load_config(EXAMPLES / "ros2_admittance.toml"))
+    ctx = controller_context(design)
+    diff: list = []
+    text = export_file("ros2-admittance", _unsigned(design), ctx, base=str(BASE),
+                       node_name=BASE_NODE, diff=diff)
+    before = yaml.safe_load(BASE.read_text())
+    after = yaml.safe_load(text)
+    assert before["load_admittance_controller"] == after["load_admittance_controller"]
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            if isinstance(v, dict):
+                out.update(flat(v, prefix + k + "."))
+            elif isinstance(v, list):
+                out.update({f"{prefix}{k}[{i}]": x for i, x in enumerate(v)})
+            else:
+                out[prefix + k] = v
+        return out
+
+    b = flat(before[BASE_NODE]["ros__parameters"])
+    a = flat(after[BASE_NODE]["ros__parameters"])
+    changed = {k for k in a.keys() | b.keys() if a.get(k) != b.get(k)}
+    # joint_damping: the signed 5 is the controller's default, which the file leaves to it
+    assert changed == {"admittance.mass[2]", "admittance.damping_ratio[2]",
+                       "admittance.stiffness[2]", "kinematics.alpha",
+                       "ft_sensor.filter_coefficient"}
+    assert a["admittance.mass[2]"] == 5.0 and a["admittance.stiffness[2]"] == 200.0
+    assert "# tool0 Wrench measurements are in this frame" in text  # its comments kept
+    assert _definitions_checker("rolling")(after[BASE_NODE]["ros__parameters"]) == []
+    assert diff[0].startswith("--- ") and sum(ln.startswith("+") for ln in
+                                              diff[0].splitlines()[2:]) == len(changed) + 3
 
 
 def test_the_cartesian_file_states_the_damping_ratio_its_rule_gives():
@@ -165,7 +292,7 @@ def test_the_cartesian_file_states_the_damping_ratio_its_rule_gives():
     doc = _check_ros2_file(text)
     t = design.target
     H, C, K = (float(np.asarray(v).reshape(-1)[0]) for v in (t.inertia, t.damping, t.stiffness))
-    assert doc["cartesian_impedance_controller"]["ros__parameters"][
+    assert doc["cartesian_impedance_example_controller"]["ros__parameters"][
         "translational_stiffness"] == pytest.approx(K, rel=1e-12)
     meta = doc["hiac_design_signoff"]["ros__parameters"]
     m = 4.0
@@ -178,18 +305,40 @@ def test_the_cartesian_file_states_the_damping_ratio_its_rule_gives():
     assert meta["signed_off"] is False
 
 
-@pytest.mark.parametrize(("kind", "target", "says"), [
-    ("cartesian-impedance", {"stiffness": 5000.0}, "10, 3000"),
-    ("cartesian-impedance", {"stiffness": 5.0}, "10, 3000"),
-    ("ros2-admittance", {"inertia": 2e6}, "admittance.mass"),
-    ("ros2-admittance", {"stiffness": 2e8}, "admittance.stiffness"),
+@pytest.mark.parametrize(("kind", "target", "how", "says"), [
+    ("cartesian-impedance", {"stiffness": 500.0}, {"target": "franka_ros"}, r"\[0, 400\]"),
+    ("ros2-admittance", {"inertia": 2e6}, {"base": str(BASE), "node_name": BASE_NODE},
+     "admittance.mass"),
+    ("ros2-admittance", {"stiffness": 2e8}, {"base": str(BASE), "node_name": BASE_NODE},
+     "admittance.stiffness"),
 ])
-def test_values_beyond_the_controllers_bounds_are_refused(kind, target, says):
+def test_values_beyond_the_controllers_bounds_are_refused(kind, target, how, says):
     full = {"inertia": 1.0, "damping": 4.0, "stiffness": 100.0, "reference_stiffness": 100.0,
             **target}
     design = resolve(_config(target=full))
     with pytest.raises(ParameterError, match=says):
-        export_file(kind, _unsigned(design), controller_context(design))
+        export_file(kind, _unsigned(design), controller_context(design), **how)
+
+
+def test_the_franka_ros_file_is_its_example_controllers():
+    """franka_ros: the node cartesian_impedance_example_controller, the stiffness where its
+    dynamic_reconfigure server reads it, within compliance_param.cfg's [0, 400] N/m; the
+    Panda example's K_d = 618 N/m is refused naming that bound."""
+    design = resolve(_config(target={"inertia": 1.0, "damping": 20.0, "stiffness": 300.0,
+                                     "reference_stiffness": 300.0}))
+    text = export_file("cartesian-impedance", _unsigned(design), controller_context(design),
+                       target="franka_ros")
+    doc = yaml.safe_load(text)
+    node = doc["cartesian_impedance_example_controller"]
+    assert node["dynamic_reconfigure_compliance_param_node"]["translational_stiffness"] == 300.0
+    assert set(doc) == {"cartesian_impedance_example_controller"}
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    with pytest.raises(ParameterError, match=r"\[0, 400\] N/m.*618"):
+        export_file("cartesian-impedance", _unsigned(panda), controller_context(panda),
+                    target="franka_ros")
+    with pytest.raises(ParameterError, match="--target"):
+        export_file("ros2-admittance", _unsigned(design), controller_context(design),
+                    target="franka_ros")
 
 
 def test_the_hiac_file_says_what_every_gain_is(optimal):
@@ -207,34 +356,37 @@ def test_export_writes_the_file_and_says_whether_it_is_signed(tmp_path, capsys):
 
     out = tmp_path / "adm.yaml"
     code = main(["export", str(EXAMPLES / "optimal.toml"), "--to", "ros2-admittance",
-                 "-o", str(out), "--json"])
+                 "-o", str(out), "--base", str(BASE), "--ros-node", BASE_NODE, "--json"])
     payload = json.loads(capsys.readouterr().out)
-    assert code == 1 and payload["signed_off"] is False  # α = 0.4 is not this loop's α = 1
+    assert code == 1 and payload["signed_off"] is False  # the HIAC loop is not this rule
     assert payload["verdict"]["stability"] == "pass" and payload["file"] == str(out)
-    doc = yaml.safe_load(out.read_text())
-    assert doc["hiac_design_signoff"]["ros__parameters"]["config_sha256"] == \
-        load_config(EXAMPLES / "optimal.toml").digest()
+    assert payload["base"] == str(BASE) and "admittance" in payload["diff"]
+    assert load_config(EXAMPLES / "optimal.toml").digest() in out.read_text().splitlines()[2]
+    # the flags' names; a base that is not there is refused before the work
+    assert main(["export", str(EXAMPLES / "optimal.toml"), "--to", "ros2-admittance",
+                 "-o", str(out), "--base", str(tmp_path / "none.yaml")]) == 2
+    assert "--base" in capsys.readouterr().err
     assert not list(tmp_path.glob(".adm.yaml.tmp-*"))  # no temporary file left
 
 
 def test_a_report_has_the_three_files_beside_it(tmp_path):
-    """Every sign-off report writes gains.yaml (hiac), ros2_admittance.yaml and
-    cartesian_impedance.yaml, each a ROS 2 parameter file, and lists them in report.json."""
+    """Every sign-off report writes gains.yaml (hiac) and cartesian_impedance.yaml, and
+    ros2_admittance.yaml where a complete file can be made (a URDF robot with its sensor
+    frame), else the reason; report.json lists them."""
     from hiac_design.signoff import run_signoff
 
     rep = run_signoff(load_config(EXAMPLES / "ros2_admittance.toml"))
     files = rep.files()
-    for name in ("gains.yaml", "ros2_admittance.yaml", "cartesian_impedance.yaml"):
+    for name in ("gains.yaml", "cartesian_impedance.yaml"):
         _check_ros2_file(files[name].decode())
     ex = {e["kind"]: e for e in rep.to_json()["exports"]}
-    assert all(e["written"] for e in ex.values())
-    assert ex["ros2-admittance"]["file"] == "ros2_admittance.yaml"
-    # what docs/controllers.md states about this sign-off
-    assert rep.verdict == {"stability": "pass", "performance": "fail"}
+    assert ex["hiac"]["written"] and ex["cartesian-impedance"]["written"]
+    assert not ex["ros2-admittance"]["written"] and "sensor_frame" in ex["ros2-admittance"][
+        "reason"]
+    # what docs/controllers.md states about this sign-off: the rule as written
+    assert rep.verdict["stability"] == "pass"
     by = {c.name: c for c in rep.checks}
-    assert 1 - by["sampled implementation stability margin"].value == pytest.approx(0.931,
-                                                                                  abs=5e-4)
-    alpha = by["chosen α against the duty-cycle map's α*"]
-    assert not alpha.passed and "duty_cycle = 0.85" in alpha.remedy
-    assert round(alpha.value + 1) == 17  # J2(α = 1) / J2(α*)
+    assert 1 - by["sampled implementation stability margin"].value == pytest.approx(0.9432,
+                                                                                   abs=5e-5)
+    assert not by["chosen α against the duty-cycle map's α*"].applicable
     assert rep.controller["alpha_one"]["verdict"] == "pass"

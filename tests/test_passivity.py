@@ -180,6 +180,13 @@ def test_the_cli_and_the_signoff_say_not_passive(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["passive"] is False and out["margin"] is None and out["alpha"] == 0.5
     assert out["destabilising_stiffness"] > 0
+    # where it fails: the certified family (at C_m = 1 the softest destabilising spring at
+    # α = 0.5 with instantaneous samples, 1 673 N/m) and a remedy naming the idealisation
+    import re
+
+    got = re.search(r"C_m = 1: ([0-9.e+]+) N/m", out["certified_family"])
+    assert got and abs(float(got.group(1)) / 1673 - 1) < 5e-3, out["certified_family"]
+    assert "velocity_measurement" in out["remedy"] and "force_measurement" in out["remedy"]
     from hiac_design.signoff.passivity import NAME, passivity_checks
 
     cfg = default_config()

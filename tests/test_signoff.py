@@ -53,7 +53,10 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
     assert report["uncertainty_box"] == {
         "force_delay_samples": {"range": [5, 7], "source": "default"},
         "inertia_estimate_ratio": {"range": [0.9, 1.1], "source": "default"},
+        # the default reads instantaneous samples: the realistic pair is a discrete corner
+        "measurement": {"range": ["configured", "realistic"], "source": "default"},
         "viscous_friction": {"range": [0.2, 0.8], "source": "default"}}
+    assert cov["measurements"]["assessed"] and "realistic" in cov["measurements"]["detail"]
     assert report["headline"].startswith("assessed: nominal model")
     # the gains are assessed, not signed: in every file
     exported = json.loads((tmp_path / "gains.json").read_text())

@@ -150,6 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
     p.add_argument("--alpha", type=float, default=None,
                    help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")
+    p.add_argument("--environment-stiffness", default=None, metavar="K1,K2,...",
+                   help=f"also ρ and J2 at each of these environments, {STIFFNESS_SYNTAX} "
+                        "(the configured one's stiffness replaced)")
     add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
     p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
     p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
@@ -215,6 +218,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", default=None, metavar="LOG",
                    help="sign off the target learned from this log (CSV, ROS 2 bag or "
                         "libfranka; k_e by (61), α = α*)")
+    p.add_argument("--base", default=None, metavar="FILE",
+                   help="ros2-admittance: your controller's parameter file; only the signed "
+                        "keys are changed (the diff is printed)")
+    p.add_argument("--release", choices=("rolling", "humble"), default="rolling",
+                   help="ros2-admittance: the ros2_controllers release whose parameter "
+                        "definitions the file is checked against")
+    p.add_argument("--target", choices=("franka_ros", "franka_ros2"), default=None,
+                   help="cartesian-impedance: Franka's software the file is for (default "
+                        "franka_ros2)")
     return parser
 
 

@@ -167,8 +167,29 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     J2 = "diverges (null)" if np.isnan(r.J2) else format(r.J2, ".6g")
     text = (f"α = {r.alpha:g}{snapped}: J2 = {J2}, ρ = {r.spectral_radius:.6g} "
             f"({r.verdict.name.lower()})")
+    stable = r.stable
+    if args.environment_stiffness is not None:
+        from ..stage2.implementation import evaluate_batch
+        from .arguments import parse_stiffness
+
+        ks = parse_stiffness(args.environment_stiffness)
+        cells = [a.with_(Gm=float(k)) for k in ks for a in design.axes]
+        b = evaluate_batch(cells, np.array([design.alpha]), horizon=design.horizon)
+        n = design.n
+        rho = b.spectral_radius[:, 0].reshape(ks.size, n).max(axis=1)
+        J = b.J2[:, 0].reshape(ks.size, n).sum(axis=1)
+        ok = b.verdict[:, 0].reshape(ks.size, n).min(axis=1)
+        payload["environments"] = [
+            {"stiffness": float(k), "spectral_radius": float(p),
+             "J2": None if not np.isfinite(j) else float(j),
+             "verdict": {1: "stable", 0: "marginal", -1: "unstable"}[int(v)]}
+            for k, p, j, v in zip(ks, rho, J, ok, strict=True)]
+        worst = int(np.argmax(rho))
+        text += (f"\nover {ks.size} environments {ks.min():g}–{ks.max():g} N/m: largest ρ = "
+                 f"{rho[worst]:.6g} at k_e = {ks[worst]:g} N/m")
+        stable = stable and bool(np.all(ok == 1))
     _emit(args, payload, text)
-    return EXIT_OK if r.stable else EXIT_FAILED  # an unstable loop's cost is not usable
+    return EXIT_OK if stable else EXIT_FAILED  # an unstable loop's cost is not usable
 
 
 def _alpha_choice_keys(design) -> dict[str, Any]:

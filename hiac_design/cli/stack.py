@@ -26,16 +26,19 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     out = check_file(args.output, flag="--output")
     if args.ros_node is not None:
         check_node_name(args.ros_node)
+    how = {"node_name": args.ros_node, "base": args.base, "target": args.target,
+           "release": args.release}
     if args.samples is None:  # what the controller cannot carry is known before the work
         from ..signoff.controllers import controller_context
         from ..signoff.export import gains
 
         design = _design(cfg)
         export_file(args.to, {**gains(design), "verdict": None, "signed_off": False},
-                    controller_context(design), node_name=args.ros_node)
+                    controller_context(design), **how)
     report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
     signed = report.signed_gains
-    text = export_file(args.to, signed, report.controller, node_name=args.ros_node)
+    diff: list[str] = []
+    text = export_file(args.to, signed, report.controller, **how, diff=diff)
     is_signed = signed_off(args.to, signed)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
     try:  # written beside the target, then renamed over it: never half a file
@@ -47,22 +50,31 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
         raise
     payload = {"to": args.to, "file": str(out), "signed_off": is_signed,
                "verdict": report.verdict, "headline": report.headline,
-               "controller": report.controller, "kinds": list(KINDS)}
-    _emit(args, payload, f"{report.headline}\nwrote {out} ({args.to}): "
-                         f"{'signed off' if is_signed else 'NOT signed off'}")
+               "controller": report.controller, "kinds": list(KINDS),
+               "base": args.base, "diff": diff[0] if diff else None}
+    _emit(args, payload, f"{report.headline}\n" + (diff[0] if diff else "")
+          + f"wrote {out} ({args.to}): {'signed off' if is_signed else 'NOT signed off'}")
     return EXIT_OK if is_signed else EXIT_FAILED
 
 
 def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
-    """Passivity of the implementation model's port at one duty cycle (exit 1: not passive)."""
+    """Passivity of the implementation model's port at one duty cycle (exit 1: not passive),
+    under the configured measurements; where it fails, the certified environment family."""
+    from ..signoff.passivity import family_text, passivity_remedy
     from ..stage2.passivity import implementation_port
 
     design = _design(cfg)
     alpha = design.alpha if args.alpha is None else args.alpha
     results = [implementation_port(a, alpha=alpha) for a in design.axes]
-    worst = next((r for r in results if not r.passive), results[0])
+    i = next((j for j, r in enumerate(results) if not r.passive), 0)
+    worst = results[i]
+    lines = [f"{worst.verdict.upper()} at α = {worst.extra['alpha']:g}: {worst.reason}"]
     payload = {**worst.to_dict(), "axes": [r.to_dict() for r in results],
                "conventions": design.conventions}
-    _emit(args, payload, f"{worst.verdict.upper()} at α = {worst.extra['alpha']:g}: "
-                         f"{worst.reason}")
+    if not worst.passive:
+        fam = family_text(design.axes[i], worst.extra["alpha"])
+        payload["certified_family"] = fam
+        payload["remedy"] = passivity_remedy(worst)
+        lines += [fam, "what to change: " + payload["remedy"]]
+    _emit(args, payload, "\n".join(lines))
     return EXIT_OK if all(r.passive for r in results) else EXIT_FAILED

@@ -33,6 +33,7 @@ from ..params import (
     UncertaintyBox,
 )
 from . import schema
+from .controller import ControllerSettings
 from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
 from .signoff import Signoff
@@ -57,8 +58,9 @@ _SECTIONS: dict[str, type] = {
     "signoff": Signoff,
     "robot": RobotSettings,
     "log": LogSettings,
+    "controller": ControllerSettings,
 }
-_OPTIONAL = ("target", "robot", "log")  # sections that are absent unless given
+_OPTIONAL = ("target", "robot", "log", "controller")  # sections that are absent unless given
 
 @dataclass(frozen=True, eq=False)
 class Config:
@@ -80,6 +82,7 @@ class Config:
     signoff : [signoff].
     robot : [robot], or None: no robot in the loop.
     log : [log]: the topics of a ROS 2 bag, or None.
+    controller : [controller]: the controller that is signed, or None (the paper's HIAC).
     """
 
     environment: Environment
@@ -94,6 +97,7 @@ class Config:
     signoff: Signoff
     robot: RobotSettings | None = None  # None: no robot in the loop
     log: LogSettings | None = None  # the topics of a ROS 2 bag (None: no [log] section)
+    controller: ControllerSettings | None = None  # None: the paper's HIAC
 
     def __post_init__(self) -> None:
         n = self.environment.n

@@ -40,7 +40,8 @@ KINDS = ("two-link", "urdf")
 ENGINES = ("native", "mujoco", "both")  # both: the sign-off compares the two
 _TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start", "torque_limits",
              "velocity_limits")
-_URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path")
+_URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path",
+         "sensor_frame")
 GRAVITY = ("estimated", "exact")
 
 
@@ -96,6 +97,8 @@ class RobotSettings(Section):
     approach : {"distance", "speed"} of an approach onto a unilateral contact (m, m/s).
     torque_limits : the arm's torque limits (N·m per joint).
     velocity_limits : the arm's velocity limits (rad/s per joint).
+    sensor_frame : a URDF robot's force/torque sensor link (the admittance controller's
+        ``ft_sensor.frame.id``).
     """
 
     section: ClassVar[str] = "robot"
@@ -123,6 +126,7 @@ class RobotSettings(Section):
     approach: object = None          # {"distance", "speed"}: see the module notes
     torque_limits: tuple[float, float] | None = None
     velocity_limits: tuple[float, float] | None = None
+    sensor_frame: str | None = None  # the F/T sensor's link (the controllers' exports)
 
     def __post_init__(self) -> None:
         k = self.key
@@ -139,7 +143,7 @@ class RobotSettings(Section):
             object.__setattr__(self, "start", (-0.9, 0.5))
         if self.kind == "urdf" and self.model is None and self.path is None:
             object.__setattr__(self, "model", "panda")
-        for name in ("model", "path", "frame", "axis", "estimated_path", "task"):
+        for name in ("model", "path", "frame", "axis", "estimated_path", "task", "sensor_frame"):
             v = getattr(self, name)
             if v is not None and not isinstance(v, str):
                 raise ParameterError(f"must be a string, got {v!r}", parameter=k(name))

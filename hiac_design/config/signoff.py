@@ -14,7 +14,7 @@ from typing import ClassVar
 
 from .._validate import as_scalar, as_vector
 from ..exceptions import ParameterError
-from ..params import BOX_FIELDS, UncertaintyBox
+from ..params import BOX_FIELDS, DISCRETE_BOX, UncertaintyBox
 from .schema import Section
 
 __all__ = ["BOX_SOURCES", "Signoff"]
@@ -71,7 +71,7 @@ class Signoff(Section):
         # a configured range is a physical one: the lowest value each quantity may take
         for name, r in self.uncertainty.ranges.items():
             low = BOX_FIELDS[name][2]
-            if name == "force_sampling":  # conventions, not a range
+            if name in DISCRETE_BOX:  # named cases, not a range
                 continue
             if low is None and r[0] <= 0:
                 raise ParameterError("must be > 0 (an interval [min, max])",

@@ -335,12 +335,15 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       force_sampling: str = "before-command", q0=None,
                       axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
                       progress: str | None = None, engine: str = "native",
-                      substeps: int | None = None) -> RobotAdaptation:
+                      substeps: int | None = None,
+                      measurement: dict | None = None) -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
     default: ``start`` by inverse kinematics), ``axis`` the task axis of the environment;
-    ``rk4_steps`` the plant's RK4 steps per t_s (``substeps``, its old name, warns).
+    ``rk4_steps`` the plant's RK4 steps per t_s (``substeps``, its old name, warns);
+    ``measurement`` what the controller (and the learning's data) read as the velocity
+    (:func:`~.loop.robot_measurement`).
     """
     rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
                         where="adapt_on_robot")
@@ -379,7 +382,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  noise_std=noise_std,
                  seed=seed, rk4_steps=rk4_steps, controller_substeps=controller_substeps,
                  force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
-                 progress=progress, engine=engine)
+                 progress=progress, engine=engine, measurement=measurement)
     reasons = list(ctrl.reasons[:R])
     for i in range(R):
         if reasons[i]:

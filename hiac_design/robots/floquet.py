@@ -46,6 +46,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
 from .loop import LoopState, run_robot
+from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
 
 __all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
@@ -115,6 +116,7 @@ class RobotLoop:
     Cm: float
     coulomb_left_out: float = 0.0  # the τ_c the linearisation leaves to the time run
     contact: str = "attached"
+    measurement: dict | None = None  # the axis model's measurement keys (velocity only)
 
     @classmethod
     def of(cls, setup, axis_model, *, engine: str | None = None) -> RobotLoop:
@@ -128,12 +130,17 @@ class RobotLoop:
                    int(setup.axis), setup.gravity, engine or setup.plant, float(a.ts),
                    int(a.N), int(a.d), M, default_rk4_steps(setup.robot, M),
                    a.force_sampling, float(a.force_filter), float(a.Lp), float(a.Lv),
-                   float(a.Hm), float(a.Cm), tc, setup.contact)
+                   float(a.Hm), float(a.Cm), tc, setup.contact, robot_measurement(a))
+
+    @property
+    def velocity_states(self) -> int:
+        kind = (self.measurement or {}).get("velocity_measurement", "sample")
+        return {"sample": 0, "backward-difference": 1, "filtered-difference": 2}[kind]
 
     @property
     def layout(self) -> StateLayout:
         return StateLayout(self.robot.dof, len(self.robot.task_axes), self.d,
-                           self.force_filter < 1.0)
+                           self.force_filter < 1.0, self.velocity_states)
 
     # --- the map ---------------------------------------------------------------------------
 
@@ -145,7 +152,8 @@ class RobotLoop:
         tau = np.asarray(self.robot.gravity(q, estimated=False), dtype=float).reshape(runs, n)
         F0 = np.zeros(runs)  # attached at rest at q0: the spring is at its rest length
         state = LoopState(q, np.zeros((runs, n)), tau, np.tile(F0[:, None], (1, max(self.d, 1))),
-                          np.zeros((runs, nt)))
+                          np.zeros((runs, nt)), q.copy() if self.velocity_states else None,
+                          np.zeros((runs, n)) if self.velocity_states == 2 else None)
         return self.layout.pack(state, np.zeros((runs, nt)), np.zeros((runs, nt)))
 
     def run(self, X: np.ndarray, *, Ni, stiffness, targets, samples: int):
@@ -168,7 +176,8 @@ class RobotLoop:
                        force_delay_samples=self.d, q0=self.q0, axis=self.axis,
                        rk4_steps=self.rk4_steps, controller_substeps=self.M,
                        force_sampling=self.force_sampling, gravity=self.gravity,
-                       force_filter=self.force_filter, initial=state, plant=plant)
+                       force_filter=self.force_filter, initial=state, plant=plant,
+                       measurement=self.measurement)
         out = np.full_like(X, np.nan)
         if tr.final is not None:
             out = lay.pack(tr.final, ctrl.ctrl.p, ctrl.ctrl.pv)

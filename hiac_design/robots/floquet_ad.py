@@ -61,6 +61,10 @@ def _sample_functions(loop, *, jit: str = ""):
     that every pose shares them. ``jit``: "" (casadi's virtual machine), or the optimisation
     flag ("-O0", "-O1") to compile them with the system's C compiler."""
     arm = loop.robot
+    if loop.velocity_states:
+        raise NotApplicableError("the algorithmic-differentiation route reads the velocity "
+                                 "as the sample q̇; with a measured velocity use route = "
+                                 '"fd"', parameter="route")
     if not isinstance(arm, TwoLinkArm) or loop.engine != "native":
         raise NotApplicableError("the algorithmic-differentiation route is written for the "
                                  "two-link arm's native plant; use route = \"fd\"",

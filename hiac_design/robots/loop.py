@@ -38,6 +38,7 @@ import numpy as np
 from .._deprecation import renamed
 from ..exceptions import ParameterError
 from ..params import CONTACTS, check_conventions
+from .measure import VelocityReader
 from .two_link import TwoLinkArm
 
 __all__ = ["LoopState", "RobotTrace", "TaskController", "run_robot"]
@@ -88,6 +89,10 @@ class LoopState:
     tau: np.ndarray
     history: np.ndarray
     filtered: np.ndarray
+    # with a measured velocity: the joint angles at the controller's last instant, and the
+    # velocity filter's last output (None: the velocity is read as the sample q̇)
+    q_prev: np.ndarray | None = None
+    qd_filtered: np.ndarray | None = None
 
 
 # run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
@@ -329,7 +334,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               force_filter: float = 1.0, progress: str | None = None,
               engine: str = "native", contact: str = "attached",
               approach: tuple[float, float] | None = None, side: float = 1.0,
-              initial: LoopState | None = None, plant=None) -> RobotTrace:
+              initial: LoopState | None = None, plant=None,
+              measurement: dict | None = None) -> RobotTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
     ``q0`` is the start configuration (default for the arm: ``start`` by inverse
@@ -349,7 +355,11 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     at q0, the torque balancing gravity, the delay line and filter at the force at rest) —
     the robot's period map (:mod:`.floquet`) starts every run from its own. ``plant``: a
     (hold, sensor) pair to use instead of the engine's (a robot without Coulomb friction).
-    The trace's ``final`` is the state after the last sample.
+    The trace's ``final`` is the state after the last sample. ``measurement``: the
+    implementation model's measurement keys (:mod:`hiac_design.measurements`); the controller
+    then reads q̇ as the backward difference of its sampled q, (q_k − q_k−1)/h, or that
+    through the first-order low-pass, and the task velocity as J that; the plant moves with
+    the true q̇. The force sensor's anti-aliasing filter is not modelled on the robots (refused).
     """
     k_e = np.asarray(stiffness, dtype=float)
     R, K, ts = k_e.size, int(samples), float(sample_time)
@@ -399,6 +409,7 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
         tau = np.array(initial.tau, dtype=float).reshape(R, n)
     h, n_rk = ts / M, rk4_steps // M
     hr = h / n_rk
+    vel = VelocityReader(measurement, h=h, q=q, qd=qd, initial=initial)
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
     taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))
     history = filtered = None
@@ -443,13 +454,14 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
             exp[:, k] = controller.expected(k)
             Jn_noise = noise_std * draw(nt, n)
             for s in range(M):
-                pos, J, jdq, Hh, nle = _terms(robot, q, qd, gravity, jit)
+                qm = vel.read(q, qd)  # the joint velocity the controller reads
+                pos, J, jdq, Hh, nle = _terms(robot, q, qm, gravity, jit)
                 pos = pos - p0
-                xdot = np.einsum("rij,rj->ri", J, qd)
+                xdot = np.einsum("rij,rj->ri", J, qm)
                 if s == 0:
                     xs[:, k] = pos
                 v = controller.command(k, s, pos, xdot, F_hat)
-                tau = _torque(Hh, nle, q, qd, J + Jn_noise, jdq, v, F_hat, q_start)
+                tau = _torque(Hh, nle, q, qm, J + Jn_noise, jdq, v, F_hat, q_start)
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded
@@ -466,7 +478,9 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                 break
             q = np.where(alive[:, None], q, qs[:, k])
             qd = np.where(alive[:, None], qd, 0.0)
-    final = LoopState(q, qd, tau, history, filtered) if history is not None else None
+            vel.rest(alive, q)
+    final = (LoopState(q, qd, tau, history, filtered, vel.q_prev, vel.filtered)
+             if history is not None else None)
     return RobotTrace(np.arange(K) * ts, xs, exp, fs, taus, qs, qds, alive, final)
 
 

@@ -32,12 +32,14 @@ class StateLayout:
     nt: int
     d: int
     filtered: bool
+    velocity_states: int = 0  # 1: the previous q (differences); 2: and the velocity filter
 
     @property
     def parts(self) -> tuple[tuple[str, int], ...]:
         return (("q", self.n), ("qd", self.n), ("tau", self.n), ("history", self.d),
                 ("filtered", self.nt if self.filtered else 0), ("xd", self.nt),
-                ("xd_dot", self.nt))
+                ("xd_dot", self.nt), ("q_prev", self.n if self.velocity_states else 0),
+                ("qd_filtered", self.n if self.velocity_states == 2 else 0))
 
     @property
     def size(self) -> int:
@@ -59,6 +61,10 @@ class StateLayout:
         X[:, s["filtered"]] = np.asarray(state.filtered)[:, :self.nt] if self.filtered else \
             np.empty((R, 0))
         X[:, s["xd"]], X[:, s["xd_dot"]] = xd, xd_dot
+        if self.velocity_states:
+            X[:, s["q_prev"]] = state.q_prev
+        if self.velocity_states == 2:
+            X[:, s["qd_filtered"]] = state.qd_filtered
         return X
 
     def unpack(self, X: np.ndarray):
@@ -67,8 +73,10 @@ class StateLayout:
         R = X.shape[0]
         hist = X[:, s["history"]] if self.d else np.zeros((R, 1))  # d = 0: unused
         filt = X[:, s["filtered"]] if self.filtered else np.zeros((R, self.nt))  # unused
+        qp = X[:, s["q_prev"]].copy() if self.velocity_states else None
+        qf = X[:, s["qd_filtered"]].copy() if self.velocity_states == 2 else None
         return (LoopState(X[:, s["q"]].copy(), X[:, s["qd"]].copy(), X[:, s["tau"]].copy(),
-                          np.array(hist), np.array(filt)),
+                          np.array(hist), np.array(filt), qp, qf),
                 X[:, s["xd"]].copy(), X[:, s["xd_dot"]].copy())
 
 

@@ -23,6 +23,7 @@ import scipy.linalg as sla
 
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
+from .measure import robot_measurement
 from .simulate import RobotRuns, default_rk4_steps, simulate_robot
 
 __all__ = ["DEFAULT_POSE_POINTS", "RobotPoses", "RobotSetup"]
@@ -269,7 +270,7 @@ class RobotSetup:
             seed=self.seed if seed is None else int(seed),
             rk4_steps=default_rk4_steps(self.robot, M), controller_substeps=M,
             force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
-            executor=executor,
+            measurement=robot_measurement(a), executor=executor,
             chunk_size=chunk_size, progress=progress if executor is None else None,
             engine=self.plant, contact=self.contact, approach=self.approach)
 
@@ -287,7 +288,8 @@ class RobotSetup:
         setup = self if q0 is None else self.with_(q0=np.asarray(q0, dtype=float))
         loop = RobotLoop.of(setup, a)
         if route is None:
-            route = "ad" if self.kind == "two-link" and loop.engine == "native" else "fd"
+            route = ("ad" if self.kind == "two-link" and loop.engine == "native"
+                     and not loop.velocity_states else "fd")
         k = [a.Gm] if stiffness is None else stiffness
         target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
         return robot_floquet(loop, stiffness=k, alphas=alphas, targets=target, route=route,
@@ -310,7 +312,7 @@ class RobotSetup:
             controller_substeps=M, force_sampling=a.force_sampling,
             rk4_steps=default_rk4_steps(self.robot, M), gravity=self.gravity,
             force_filter=a.force_filter, progress=progress,
-            engine=self.plant)
+            engine=self.plant, measurement=robot_measurement(a))
 
 
 def _near(robot, seed, position, tol: float = 0.05) -> bool:

@@ -160,7 +160,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       force_filter: float = 1.0, progress: str | None = None,
                       engine: str = "native", contact: str = "attached",
                       approach: tuple[float, float] | None = None,
-                      substeps: int | None = None) -> RobotRuns:
+                      substeps: int | None = None,
+                      measurement: dict | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
 
     ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
@@ -185,6 +186,8 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
         unilateral, on the side :func:`contact_side` of the rest position) and the approach
         (distance, speed) of :func:`~.loop.run_robot`.
     gravity : "estimated" or "exact", what the computed torque compensates gravity with.
+    measurement : the axis model's measurement keys (:func:`~.loop.robot_measurement`): the
+        controller's q̇ from its sampled q (backward or filtered differences), or the sample.
     progress : a label for a progress bar on stderr, or None.
     chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
         Dask cluster's ``client.get_executor()``) the runs are split into chunks of
@@ -207,7 +210,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                         controller_substeps=controller_substeps,
                         force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity,
                         force_filter=force_filter, engine=engine, contact=contact,
-                        approach=approach)
+                        approach=approach, measurement=measurement)
 
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
@@ -251,7 +254,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                    noise_std=noise_std, seed=seed, rk4_steps=rk4_steps, controller_substeps=M,
                    force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
                    progress=progress, engine=engine, contact=contact, approach=approach,
-                   side=contact_side(Z @ Vr))
+                   side=contact_side(Z @ Vr), measurement=measurement)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, axis] - xr
@@ -272,7 +275,9 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       "noise_std": noise_std, "seed": seed, "start": tuple(start),
                       "gravity": gravity, "force_filter": float(force_filter),
                       "engine": engine, "contact": contact,
-                      "approach": None if approach is None else tuple(approach)},
+                      "approach": None if approach is None else tuple(approach),
+                      "measurement": dict(measurement or {"velocity_measurement": "sample",
+                                                          "force_measurement": "sample"})},
                      axis, tuple(arm.task_axes),
                      tuple(contact_report(tr.t, tr.force[i], contact=contact) for i in range(R)),
                      tuple(limits_report(arm, tr.q[i], tr.qd[i], tr.torque[i])

@@ -161,6 +161,10 @@ class UrdfRobot:
     def dof(self) -> int:
         return int(self._m["model"].nv)
 
+    def has_frame(self, name: str) -> bool:
+        """Whether ``name`` is a frame (a link, a joint, a fixed frame) of the model."""
+        return bool(self._m["model"].existFrame(str(name)))
+
     @property
     def joint_names(self) -> tuple[str, ...]:
         """The moving joints in the model's order (as a ROS JointState names them)."""

@@ -76,6 +76,10 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
             "is evidence only.", detail=cert.reason,
             remedy="a certificate is sufficient, not necessary: the corner and grid check "
                    "decides stability; a narrower box or range may admit one"))
+    if not design.switches:
+        out.append(not_applicable("α* robust over the uncertainty box", "The duty cycle is "
+                                  "HIAC's knob.", design.no_switching, kind="performance"))
+        return out
     sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
     a_run = design.alpha_snapped  # what runs is judged: the chosen α at every corner
     worst_pen = max(s.penalty_at(a_run) for s in sens)
@@ -131,6 +135,15 @@ def _box_remedy(design: Design, box, st, where) -> str:
             return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen "
                     f"one stable over the whole box (worst ρ = "
                     f"{max(s.worst_rho, s.interior_worst_rho):.6g})")
+    if (st.worst_corner or {}).get("measurement") == "realistic":
+        from ..stage2.robust import apply_point
+        from .remedies import inner_loop_remedy
+
+        axes = [apply_point(a, st.worst_corner) for a in design.axes]
+        return ("no duty cycle is stable over the whole box; its worst corner reads the "
+                "realistic measurement (a position difference for the velocity, a filtered "
+                "force): " + inner_loop_remedy(design, axes, alpha=design.alpha_snapped,
+                                               what="under that measurement"))
     return (f"no duty cycle is stable over the whole box; its worst corner is "
             f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the quantity) "
             f"or retune the inner loop (hiac-design tune)")

@@ -268,14 +268,78 @@ def _decay_check(design: Design, ks, sigma: float, worst: float) -> Check:
 
 
 def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
-    from ..stage2.certify import certify_implementation, certify_nominal
     from ..stage2.implementation import sweep_implementation
-    from ..stage2.regions import sweep_nominal
     from ..stage2.switched import Verdict
     from .remedies import decay_rate, duty_cycle_remedy
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     ks = design.stiffness_grid("stiffness_sweep")
+    alpha = design.alpha
+    out = _nominal_checks(design, figures, ks) if design.switches else [
+        not_applicable(n, "The nominal model (52) is the paper's switched HIAC loop.",
+                       design.no_switching)
+        for n in ("nominal stability: both modes and the switched system (52)",
+                  "LMI certificate, nominal model")]
+    # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
+    imp = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": [alpha]})
+    rho = float(imp.spectral_radius.max())
+    v = Verdict(int(imp.verdict.min()))
+    worst = float(imp.dataset["Gm"][int(imp.spectral_radius.argmax("Gm").values[0])])
+    sigma = decay_rate(rho, design.period)
+    slow = (f"decay rate −ln ρ/δ = {sigma:.3g} s⁻¹, a time constant of {1 / sigma:.3g} s"
+            if sigma > 0 else "no decay: ρ >= 1")
+    out.append(Check(
+        "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
+        "margin 1 − max ρ > √eps (marginal is not pass)",
+        "The controller runs at 1 kHz with a delayed force and an inertia estimate "
+        "(the implementation model); this is where α decides stability.",
+        status=status[v],
+        detail=f"α = {alpha:g}, max ρ = {rho:.6g} per period at G_m = {worst:.4g} N/m"
+               + (" (worst axis)" if design.n > 1 else "") + f": {slow}",
+        remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks)))
+    out.append(_decay_check(design, ks, sigma, worst))
+    out.append(_implementation_certificate(design))
+    if not design.switches:
+        return [*out, not_applicable("chosen α against the duty-cycle map's α*",
+                                     "The duty cycle is HIAC's knob.", design.no_switching,
+                                     kind="performance")]
+    reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
+                               grids={"alpha": design.alpha_grid(),
+                                      "delta": design.delta_grid("implementation")})
+    ax = reg.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
+                  mark_label="chosen (δ, α)")
+    figures.append(("region_implementation.png",
+                    f"implementation model: ρ over (α, δ) at the worst environment of the "
+                    f"range, G_m = {worst:.4g} N/m" + (" (worst axis)" if design.n > 1 else ""),
+                    ax.figure))
+    figures.append(("time_response.png", "x − x_ref of the implementation model over the "
+                    f"horizon at G_m = {worst:.4g} N/m: impedance (α = 0), admittance (α = 1) "
+                    "and the chosen α", _time_figure(design, worst)))
+    out.append(_alpha_check(design, figures))
+    return out
+
+
+def _implementation_certificate(design: Design) -> Check:
+    from ..stage2.certify import certify_implementation
+
+    lo, hi = design.stiffness_range
+    icert = certify_implementation(design.axes, alpha=design.alpha, stiffness=(lo, hi),
+                                   points=design.grids.certificate)
+    return Check(
+        "discrete Lyapunov certificate, implementation model", icert.certified,
+        icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
+        "An independent certificate of the sampled loop at the chosen α; it holds at "
+        "the grid points (a denser grid is evaluated too).", detail=icert.reason,
+        remedy=CERT_REMEDY)
+
+
+def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
+    """The continuous-time switched model (52): its stability and its LMI certificate."""
+    from ..stage2.certify import certify_nominal
+    from ..stage2.regions import sweep_nominal
+    from ..stage2.switched import Verdict
+
+    status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
     lo, hi = design.stiffness_range
     target, env, il = design.target, design.environment, design.inner_loop
     alpha = design.alpha
@@ -286,8 +350,8 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     out.append(Check(
         "nominal stability: both modes and the switched system (52)", v is Verdict.STABLE,
         1.0 - rho, "margin 1 − max ρ(Φ) > √eps over the stiffness range",
-        "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; by F3 this does not depend on "
-        "α.", status=status[v],
+        "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; in the continuous-time model "
+        "this does not depend on α.", status=status[v],
         detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)",
         remedy="" if v is Verdict.STABLE else _nominal_remedy(nom, ks)))
     cert = certify_nominal(target, env, il, stiffness=(lo, hi))
@@ -306,45 +370,6 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
                  mark_label="chosen (δ, α)")
     figures.append(("region_nominal.png", f"nominal model: ρ(Φ) over (α, δ) at the worst "
                     f"environment of the range, G_m = {k_nom:.4g} N/m", ax.figure))
-    # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
-    imp = sweep_implementation(design.axes, grids={"Gm": ks, "alpha": [alpha]})
-    rho = float(imp.spectral_radius.max())
-    v = Verdict(int(imp.verdict.min()))
-    worst = float(imp.dataset["Gm"][int(imp.spectral_radius.argmax("Gm").values[0])])
-    sigma = decay_rate(rho, design.period)
-    slow = (f"decay rate −ln ρ/δ = {sigma:.3g} s⁻¹, a time constant of {1 / sigma:.3g} s"
-            if sigma > 0 else "no decay: ρ >= 1")
-    out.append(Check(
-        "sampled implementation stability margin", v is Verdict.STABLE, 1.0 - rho,
-        "margin 1 − max ρ > √eps (marginal is not pass)",
-        "The controller runs at 1 kHz with a delayed force and an inertia estimate "
-        "(the implementation model); this is where α decides stability (F4, F5).",
-        status=status[v],
-        detail=f"α = {alpha:g}, max ρ = {rho:.6g} per period at G_m = {worst:.4g} N/m"
-               + (" (worst axis)" if design.n > 1 else "") + f": {slow}",
-        remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks)))
-    out.append(_decay_check(design, ks, sigma, worst))
-    icert = certify_implementation(design.axes, alpha=alpha, stiffness=(lo, hi),
-                                   points=design.grids.certificate)
-    out.append(Check(
-        "discrete Lyapunov certificate, implementation model", icert.certified,
-        icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
-        "An independent certificate of the sampled loop at the chosen α; it holds at "
-        "the grid points (a denser grid is evaluated too).", detail=icert.reason,
-        remedy=CERT_REMEDY))
-    reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
-                               grids={"alpha": design.alpha_grid(),
-                                      "delta": design.delta_grid("implementation")})
-    ax = reg.plot(x="delta", y="alpha", mark=(design.period, design.alpha_snapped),
-                  mark_label="chosen (δ, α)")
-    figures.append(("region_implementation.png",
-                    f"implementation model: ρ over (α, δ) at the worst environment of the "
-                    f"range, G_m = {worst:.4g} N/m" + (" (worst axis)" if design.n > 1 else ""),
-                    ax.figure))
-    figures.append(("time_response.png", "x − x_ref of the implementation model over the "
-                    f"horizon at G_m = {worst:.4g} N/m: impedance (α = 0), admittance (α = 1) "
-                    "and the chosen α", _time_figure(design, worst)))
-    out.append(_alpha_check(design, figures))
     return out
 
 

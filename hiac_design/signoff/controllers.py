@@ -6,23 +6,21 @@ that name does not exist, so a robot loading the file applies nothing from it):
 
 - ``hiac`` (``gains.yaml``) — the toolbox's own HIAC controller: every gain with its unit, the
   axis, the frames, the conventions, the verdicts, the version and the digest.
-- ``ros2-admittance`` (``ros2_admittance.yaml``) — ros2_controllers' ``admittance_controller``.
-  It is pure admittance (α = 1): F = M ẍ + D ẋ + K x on the offset from the reference,
-  D = 2 ζ √(M K) (so ζ = C_d / (2√(H_d K_d)), and K_d = 0 carries no damping: refused),
-  integrated by semi-implicit Euler, the force smoothed by y = a F + (1 − a) y_prev
-  (``ft_sensor.filter_coefficient``). The file carries the α = 1 loop's stability over the
-  stiffness range; it is signed off only when the sign-off itself ran at α = 1.
-  ``admittance.joint_damping`` (default 5 there) is written as 0: it adds a joint-space
-  damping the signed loop does not have.
-- ``cartesian-impedance`` (``cartesian_impedance.yaml``) — a Franka-style Cartesian
-  impedance controller: ``translational_stiffness`` = K_d; such controllers set the damping
-  to 2√K, which is right for a unit mass only — on this robot's axis (inertia m) it gives
-  the damping ratio 1/√m, stated beside the signed C_d / (2√(H_d K_d)). Its loop has no
-  force feedback and no HIAC switching, so the file is never signed off.
+- ``ros2-admittance`` (``ros2_admittance.yaml``) — ros2_controllers' ``admittance_controller``
+  (:mod:`.ros2_export`): a complete file whose every required parameter is set from the
+  robot, or the user's own file (``--base``) with the signed keys changed and nothing else;
+  checked against the controller's parameter definitions. Its damping is D = 2 ζ √(M K), so
+  ζ = C_d / (2√(H_d K_d)) and K_d = 0 carries no damping (refused). Signed off only when the
+  sign-off judged the controller's own rule (``[controller] kind = "ros2-admittance"``).
+- ``cartesian-impedance`` (``cartesian_impedance.yaml``) — Franka's
+  ``cartesian_impedance_example_controller`` for franka_ros or franka_ros2 (``--target``):
+  ``translational_stiffness`` = K_d within the target's bounds (franka_ros clamps to
+  [0, 400] N/m); its damping 2√K is right for a unit mass only — on this robot's axis
+  (inertia m) it gives the damping ratio 1/√m, stated beside the signed C_d / (2√(H_d K_d)).
+  Its loop has no force feedback and no HIAC switching, so the file is never signed off.
 
-Bounds are those the controllers document (admittance_controller_parameters.yaml:
-``admittance.mass`` in [1e-4, 1e6], ``admittance.stiffness`` in [0, 1e8]; a translational
-stiffness of 10–3000 N/m for the Franka-style controller); a value outside them is refused.
+Bounds are those the controllers declare (admittance_controller_parameters.yaml,
+compliance_param.cfg); a value outside them is refused.
 """
 
 from __future__ import annotations
@@ -30,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ParameterError
-from .export import GAIN_KEYS, check_node_name, signed_line
+from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
 __all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
            "export_file", "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
@@ -39,7 +37,7 @@ KINDS = ("hiac", "ros2-admittance", "cartesian-impedance")
 FILES = {"hiac": "gains.yaml", "ros2-admittance": "ros2_admittance.yaml",
          "cartesian-impedance": "cartesian_impedance.yaml"}
 NODES = {"hiac": "hiac_controller", "ros2-admittance": "admittance_controller",
-         "cartesian-impedance": "cartesian_impedance_controller"}
+         "cartesian-impedance": "cartesian_impedance_example_controller"}
 CARTESIAN = ("x", "y", "z", "rx", "ry", "rz")
 ADMITTANCE_MASS = (1e-4, 1e6)         # admittance_controller: admittance.mass element_bounds
 ADMITTANCE_STIFFNESS = (0.0, 1e8)     # admittance.stiffness element_bounds
@@ -73,6 +71,11 @@ def controller_context(design) -> dict:
         "axes": names, "axes_source": source,
         "base_frame": None if robot is None else robot.base_frame,
         "tip_frame": None if robot is None or robot.base_frame is None else robot.frame,
+        **_robot_frames(design),
+        "kind": design.controller.kind,
+        "rule": ({"joint_damping": design.axes[0].joint_damping,
+                  "alpha": design.controller_rule["alpha"]}
+                 if design.controller.kind == "ros2-admittance" else {}),
         "robot_inertia": [a.m for a in design.axes],
         "force_filter": design.axes[0].force_filter,
         "alpha_one": {"verdict": {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal",
@@ -82,23 +85,28 @@ def controller_context(design) -> dict:
     }
 
 
+def _robot_frames(design) -> dict:
+    """The joints and the F/T sensor's link of a URDF robot (``[robot] sensor_frame``,
+    checked against the model), for a complete admittance_controller file."""
+    robot = design.robot
+    urdf = robot is not None and hasattr(robot.robot, "joint_names")
+    sensor = design.config.robot.sensor_frame if design.config.robot is not None else None
+    if sensor is not None and urdf and not robot.robot.has_frame(sensor):
+        raise ParameterError(f"{sensor!r} is not a frame of the robot's model",
+                             parameter="robot.sensor_frame")
+    return {"joints": list(robot.robot.joint_names) if urdf else None,
+            "sensor_frame": sensor if urdf else None}
+
+
 def signed_off(kind: str, signed: dict) -> bool:
     """Whether the file of ``kind`` is signed off for its controller's loop: the HIAC node's
     when the sign-off passed, the admittance controller's only when it passed at α = 1, the
     Cartesian impedance controller's never (its loop is not the HIAC loop)."""
     passed = bool(signed.get("signed_off"))
-    if kind == "ros2-admittance":
-        return passed and signed.get("duty_cycle") == 1.0
-    return passed if kind == "hiac" else False
-
-
-def _diag(v, n: int, name: str) -> np.ndarray:
-    """The per-axis values of a signed gain (1-DOF number or n x n diagonal matrix)."""
-    a = np.atleast_2d(np.asarray(v, dtype=float))
-    if a.shape != (n, n) or np.any(a != np.diag(np.diag(a))):
-        raise ParameterError("a controller file carries independent axes: the gain must be "
-                             "diagonal", parameter=f"target.{name}")
-    return np.diag(a)
+    ran = ((signed.get("conventions") or {}).get("controller") or {}).get("kind", "hiac")
+    if kind == "ros2-admittance":  # the sign-off must have judged the controller's own rule
+        return passed and ran == "ros2-admittance"
+    return passed and ran == "hiac" if kind == "hiac" else False
 
 
 def _meta(signed: dict, ctx: dict, **extra) -> dict:
@@ -146,77 +154,68 @@ def hiac_file(signed: dict, ctx: dict, *, node_name: str = NODES["hiac"]) -> str
     return _dump(header, {node_name: {"ros__parameters": params}})
 
 
-def ros2_admittance_file(signed: dict, ctx: dict, *,
-                         node_name: str = NODES["ros2-admittance"]) -> str:
-    """ros2_controllers' admittance_controller parameters (see the module notes)."""
+def ros2_admittance_file(signed: dict, ctx: dict, *, node_name: str = NODES["ros2-admittance"],
+                         base: str | None = None, release: str = "rolling",
+                         diff: list | None = None) -> str:
+    """ros2_controllers' admittance_controller parameters (:mod:`.ros2_export`): a complete
+    file, or ``base`` with the signed keys changed (its diff appended to ``diff``)."""
+    from .ros2_export import admittance_file
+
     check_node_name(node_name)
-    n = len(ctx["axes"])
     if any(a not in CARTESIAN[:3] for a in ctx["axes"]):
         raise ParameterError(f"the admittance controller's translational axes are x, y, z; "
                              f"the task axes are {ctx['axes']}", parameter="robot.axis")
-    H = _diag(signed["inertia"], n, "inertia")
-    C = _diag(signed["damping"], n, "damping")
-    K = _diag(signed["stiffness"], n, "stiffness")
-    if np.any(K <= 0):
-        raise ParameterError(
-            "ros2-admittance cannot carry K_d = 0: the admittance_controller computes its "
-            "damping as D = 2 ζ √(M K), so a zero stiffness gets no damping whatever ζ is; "
-            "give a target stiffness > 0, or export --to hiac", parameter="target.stiffness")
-    zeta = C / (2.0 * np.sqrt(H * K))
-    for name, vals, (lo, hi) in (("admittance.mass", H, ADMITTANCE_MASS),
-                                 ("admittance.stiffness", K, ADMITTANCE_STIFFNESS)):
-        if np.any(vals < lo) or np.any(vals > hi):
-            raise ParameterError(f"{name} must be in [{lo:g}, {hi:g}] (the admittance_"
-                                 f"controller's bounds), the signed value is {vals.tolist()}",
-                                 parameter="target.inertia" if "mass" in name
-                                 else "target.stiffness")
-    if np.any(C < 0):
-        raise ParameterError("a negative damping has no damping ratio", parameter="target.damping")
-    sel = [False] * 6
-    mass, ratio, stiff = [float(H[0])] * 6, [float(zeta[0])] * 6, [float(K[0])] * 6
-    for i, a in enumerate(ctx["axes"]):
-        j = CARTESIAN.index(a)
-        sel[j], mass[j], ratio[j], stiff[j] = True, float(H[i]), float(zeta[i]), float(K[i])
-    p: dict = {"admittance": {"selected_axes": sel, "mass": mass, "damping_ratio": ratio,
-                              "stiffness": stiff, "joint_damping": 0.0},
-               "ft_sensor": {"filter_coefficient": float(ctx["force_filter"])}}
-    if ctx["base_frame"] is not None:
-        p["ft_sensor"]["frame"] = {"id": ctx["tip_frame"]}
-        p["kinematics"] = {"base": ctx["base_frame"], "tip": ctx["tip_frame"]}
-        p["control"] = {"frame": {"id": ctx["base_frame"]}}
-        p["fixed_world_frame"] = {"frame": {"id": ctx["base_frame"]}}
     a1 = ctx["alpha_one"]
-    at_one = signed.get("duty_cycle") == 1.0
+    rule = ((signed.get("conventions") or {}).get("controller") or {}).get(
+        "kind") == "ros2-admittance"  # the loop the sign-off judged
     signed_here = signed_off("ros2-admittance", signed)
     meta = _meta(signed, ctx, signed_off=signed_here,
-                 loop="alpha = 1 (pure admittance); the HIAC switching is not carried",
-                 alpha_one_stability=a1["verdict"],
-                 alpha_one_max_spectral_radius=a1["max_spectral_radius"],
-                 alpha_one_worst_stiffness=a1["worst_stiffness"],
-                 reference_stiffness_signed=signed["reference_stiffness"],
-                 not_carried=["reference_stiffness (the controller uses K'_d = K_d)",
-                              "Lp, Lv (the downstream joint controller's)",
-                              "the HIAC duty cycle and period"])
-    what = ("signed off: the sign-off ran at alpha = 1" if signed_here else
-            "NOT signed off: " + ("the sign-off did not pass" if at_one else
-                                  f"the sign-off assessed alpha = {signed.get('duty_cycle')}, "
-                                  "not this controller's alpha = 1"))
-    header = [f"admittance_controller parameters from hiac-design {signed['tool_version']}: "
-              "the alpha = 1 loop (pure admittance) only", what,
-              f"alpha = 1 loop over k_e in {a1['stiffness_range']} N/m: stability "
-              f"{a1['verdict']} (max rho {a1['max_spectral_radius']:.6g})",
-              f"damping_ratio = C_d / (2 sqrt(H_d K_d)); joint_damping 0 (the signed loop "
-              f"has none); configuration SHA-256 {signed['config_sha256']}"]
-    if ctx["base_frame"] is None:
-        header.append("kinematics, ft_sensor.frame, control.frame: no URDF robot is "
-                      "configured; set them for your robot")
-    return _dump(header, {node_name: {"ros__parameters": p}, META: {"ros__parameters": meta}})
+                 loop=("the admittance rule as written (stiffness on the measured offset, "
+                       "damping on the admittance velocity, joint damping, damped "
+                       "pseudo-inverse, joint loop downstream)" if rule else
+                       "the HIAC alpha = 1 loop, not this controller's rule"),
+                 loop_stability=a1["verdict"], loop_max_spectral_radius=a1["max_spectral_radius"],
+                 loop_worst_stiffness=a1["worst_stiffness"],
+                 unselected_axes="selected_axes false: no force enters them; they hold their "
+                                 "reference with the task axis' M, D, K, which the sign-off "
+                                 "assumed nothing of",
+                 not_carried=["Lp, Lv (the downstream joint controller's)",
+                              "gravity_compensation (no tool weight: set your tool's)"])
+    what = ("signed off: the sign-off judged this controller's rule" if signed_here else
+            "NOT signed off: " + ("the sign-off did not pass" if rule else
+                                  'the sign-off judged the HIAC loop, not this rule: set '
+                                  '[controller] kind = "ros2-admittance"'))
+    header = [f"admittance_controller parameters from hiac-design {signed['tool_version']}",
+              what,
+              f"its loop over k_e in {a1['stiffness_range']} N/m: stability {a1['verdict']} "
+              f"(max rho {a1['max_spectral_radius']:.6g}); configuration SHA-256 "
+              f"{signed['config_sha256']}"]
+    text, d = admittance_file(signed, ctx, node_name=node_name, header=header, meta=meta,
+                              base=base, release=release)
+    if diff is not None and d is not None:
+        diff.append(d)
+    return text
 
 
-def cartesian_impedance_file(signed: dict, ctx: dict, *,
-                             node_name: str = NODES["cartesian-impedance"]) -> str:
-    """A Franka-style Cartesian impedance controller's keys (see the module notes)."""
+# Franka's Cartesian impedance example, per target: its node, where its stiffness lives and
+# its bounds (franka_ros: dynamic_reconfigure's compliance_param.cfg, which clamps them)
+FRANKA = {
+    "franka_ros": {"translational": (0.0, 400.0), "rotational": (0.0, 30.0)},
+    "franka_ros2": {"translational": (0.0, np.inf), "rotational": (0.0, np.inf)},
+}
+FRANKA_NODE = "cartesian_impedance_example_controller"
+
+
+def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA_NODE,
+                             target: str = "franka_ros2") -> str:
+    """Franka's ``cartesian_impedance_example_controller`` (see the module notes): for
+    franka_ros the controller's section with its dynamic_reconfigure node's
+    ``translational_stiffness`` (what its server reads at start), for franka_ros2 its
+    ``ros__parameters``; a stiffness outside the target's bounds is refused by name."""
     check_node_name(node_name)
+    if target not in FRANKA:
+        raise ParameterError(f"must be one of {', '.join(FRANKA)}, got {target!r}",
+                             parameter="--target")
     n = len(ctx["axes"])
     H = _diag(signed["inertia"], n, "inertia")
     C = _diag(signed["damping"], n, "damping")
@@ -225,44 +224,72 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *,
         raise ParameterError("a Cartesian impedance controller has one translational "
                              "stiffness: the axes' K_d must be equal", parameter="target.stiffness")
     k = float(K[0])
-    lo, hi = TRANSLATIONAL_STIFFNESS
+    if k <= 0:
+        raise ParameterError("a Cartesian impedance with K_d = 0 has no damping either (D = "
+                             "2√K): give a target stiffness > 0", parameter="target.stiffness")
+    lo, hi = FRANKA[target]["translational"]
     if not lo <= k <= hi:
-        raise ParameterError(f"translational_stiffness must be in [{lo:g}, {hi:g}] N/m for a "
-                             f"Franka-style Cartesian impedance controller; K_d = {k:g}",
+        raise ParameterError(f"{target}'s {node_name} takes translational_stiffness in "
+                             f"[{lo:g}, {hi:g}] N/m (it clamps anything else); K_d = {k:g}",
                              parameter="target.stiffness")
     m = np.asarray(ctx["robot_inertia"], dtype=float)
     zeta_signed = C / (2.0 * np.sqrt(H * K))
     zeta_here = 1.0 / np.sqrt(m)  # D = 2√K on inertia m: ζ = 2√K / (2√(m K))
-    meta = _meta(signed, ctx, signed_off=signed_off("cartesian-impedance", signed),
+    ran = ctx.get("kind") == "cartesian-impedance"
+    meta = _meta(signed, ctx, signed_off=signed_off("cartesian-impedance", signed) and ran,
                  loop="Cartesian impedance: no force feedback, inertia m, D = 2 sqrt(K)",
-                 damping_ratio_signed=zeta_signed.tolist(),
+                 target=target, damping_ratio_signed=zeta_signed.tolist(),
                  damping_ratio_controller=zeta_here.tolist(), robot_inertia=m.tolist(),
                  translational_damping_for_signed_ratio=(2 * zeta_signed * np.sqrt(m * K)
                                                          ).tolist())
-    header = [f"Cartesian impedance parameters from hiac-design {signed['tool_version']}: "
-              "translational_stiffness = K_d; NOT signed off (this controller's loop is not "
-              "the HIAC loop)",
+    header = [f"{node_name} ({target}) parameters from hiac-design "
+              f"{signed['tool_version']}: translational_stiffness = K_d in [{lo:g}, {hi:g}] "
+              "N/m; NOT signed off (this controller's loop is not the HIAC loop)",
               f"its damping 2 sqrt(K) gives the damping ratio 1/sqrt(m) = "
               f"{', '.join(f'{z:.4g}' for z in zeta_here)} on this robot's axis (m = "
               f"{', '.join(f'{v:.4g}' for v in m)} kg); the signed ratio is "
               f"{', '.join(f'{z:.4g}' for z in zeta_signed)}",
               "rotational_stiffness, nullspace_stiffness: not assessed, left to the controller",
               f"configuration SHA-256 {signed['config_sha256']}"]
+    if target == "franka_ros":
+        header.insert(1, "ROS 1: load with rosparam before the controller starts; its "
+                         "dynamic_reconfigure server reads the stiffness from its namespace")
+        doc = {node_name: {"dynamic_reconfigure_compliance_param_node":
+                           {"translational_stiffness": k}}}
+        # a ROS 1 parameter file has no second node to carry the assessment: comments
+        return (_dump(header, doc)
+                + "".join(f"# hiac_design_signoff.{key}: {val}\n" for key, val in meta.items()))
+    header.insert(1, "franka_ros2: the parameter names of franka_ros's example (the "
+                     "franka_ros2 sources this was checked against carry no Cartesian "
+                     "impedance example)")
     return _dump(header, {node_name: {"ros__parameters": {"translational_stiffness": k}},
                           META: {"ros__parameters": meta}})
 
 
-_WRITERS = {"hiac": hiac_file, "ros2-admittance": ros2_admittance_file,
-            "cartesian-impedance": cartesian_impedance_file}
 
-
-def export_file(kind: str, signed: dict, ctx: dict, *, node_name: str | None = None) -> str:
+def export_file(kind: str, signed: dict, ctx: dict, *, node_name: str | None = None,
+                base: str | None = None, target: str | None = None,
+                release: str = "rolling", diff: list | None = None) -> str:
     """The file of one export kind (raises :class:`ParameterError` with the reason where the
-    controller cannot carry the gains)."""
+    controller cannot carry the gains). ``base``: the user's admittance_controller file to
+    change (ros2-admittance); ``target``: franka_ros or franka_ros2 (cartesian-impedance)."""
     if kind not in KINDS:
         raise ParameterError(f"must be one of {', '.join(KINDS)}, got {kind!r}",
                              parameter="--to")
-    return _WRITERS[kind](signed, ctx, node_name=node_name or NODES[kind])
+    if base is not None and kind != "ros2-admittance":
+        raise ParameterError("changes an admittance_controller file: --to ros2-admittance only",
+                             parameter="--base")
+    if target is not None and kind != "cartesian-impedance":
+        raise ParameterError("names Franka's software: --to cartesian-impedance only",
+                             parameter="--target")
+    node = node_name or NODES[kind]
+    if kind == "ros2-admittance":
+        return ros2_admittance_file(signed, ctx, node_name=node, base=base, release=release,
+                                    diff=diff)
+    if kind == "cartesian-impedance":
+        return cartesian_impedance_file(signed, ctx, node_name=node,
+                                        target=target or "franka_ros2")
+    return hiac_file(signed, ctx, node_name=node)
 
 
 def export_files(signed: dict, ctx: dict, *, node_name: str | None = None

@@ -14,6 +14,7 @@ import re
 import numpy as np
 
 from ..design import Design
+from ..exceptions import ParameterError
 
 __all__ = ["check_node_name", "gains", "signed_line"]
 
@@ -58,8 +59,6 @@ _NODE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 def check_node_name(node_name: str) -> None:
     """Refuse a name ROS 2 would not accept as a node name (before any work is done)."""
     if not isinstance(node_name, str) or not _NODE_NAME.fullmatch(node_name):
-        from ..exceptions import ParameterError
-
         raise ParameterError(f"must be a ROS 2 node name (letters, digits and '_', not starting "
                              f"with a digit), got {node_name!r}", parameter="--ros-node")
 
@@ -74,3 +73,12 @@ def signed_line(signed: dict) -> str:
     if signed.get("signed_off"):
         return f"HIAC gains signed off by {tool} ({verdicts})"
     return f"HIAC gains assessed by {tool}, NOT signed off ({verdicts}; see report.json)"
+
+
+def _diag(v, n: int, name: str) -> np.ndarray:
+    """The per-axis values of a signed gain (1-DOF number or n x n diagonal matrix)."""
+    a = np.atleast_2d(np.asarray(v, dtype=float))
+    if a.shape != (n, n) or np.any(a != np.diag(np.diag(a))):
+        raise ParameterError("a controller file carries independent axes: the gain must be "
+                             "diagonal", parameter=f"target.{name}")
+    return np.diag(a)

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..design import Design
 
-__all__ = ["decay_rate", "duty_cycle_remedy", "nearest", "no_alpha_remedy", "widest_range"]
+__all__ = ["decay_rate", "duty_cycle_remedy", "inner_loop_remedy", "nearest", "no_alpha_remedy",
+           "restoring_gains", "widest_range"]
 
 
 def decay_rate(rho: float, period: float) -> float:
@@ -110,3 +111,42 @@ def no_alpha_remedy(design: Design) -> str:
                 f"retune the inner loop (hiac-design tune) or change the target")
     return (f"set [switching] period = {d:g}: the period nearest {design.period:g} s at which "
             f"a duty cycle is stable at the configured environment")
+
+
+def restoring_gains(axes, *, alpha: float, stiffness: tuple[float, float],
+                    points: int = 25) -> tuple[float, float, float] | None:
+    """(L_p, L_v, worst ρ): the stiffest inner loop (33) stable at ``alpha`` over the
+    stiffness range for every axis, under the axes' own measurement model; None if none is.
+
+    Candidates: L_p on a log grid from the configured value down to 1e2, each with L_v
+    critically damped (2√L_p), at ζ = 0.7 (1.4√L_p), and at the configured L_v/√L_p. Where a
+    measured velocity breaks the configured inner loop (L_v = L_p t_s/2 is the boundary with
+    an exact sample, past it with a backward difference), this is what restores it.
+    """
+    from ..stage2.implementation import spectral_radius_batch
+    from ..stage2.switched import Verdict, classify
+
+    a0 = axes[0]
+    ks = np.geomspace(max(stiffness[0], 1e-9), max(stiffness[1], 1e-9), 5)
+    ratio = a0.Lv / np.sqrt(a0.Lp) if a0.Lp > 0 else 2.0
+    for Lp in np.geomspace(a0.Lp, 1e2, points):
+        for Lv in sorted({2.0 * np.sqrt(Lp), 1.4 * np.sqrt(Lp), ratio * np.sqrt(Lp)},
+                         reverse=True):
+            cells = [a.with_(Lp=float(Lp), Lv=float(Lv), Gm=float(k)) for a in axes
+                     for k in ks]
+            rho = float(np.max(spectral_radius_batch(cells, [alpha])))
+            if classify(rho) is Verdict.STABLE:
+                return float(Lp), float(Lv), rho
+    return None
+
+
+def inner_loop_remedy(design: Design, axes, *, alpha: float, what: str) -> str:
+    """One sentence: the inner-loop gains that restore stability at ``alpha`` for ``axes``
+    (e.g. the box's realistic-measurement corner), or that none on the grid does."""
+    got = restoring_gains(axes, alpha=alpha, stiffness=design.stiffness_range)
+    if got is None:
+        return (f"no inner loop from L_p = {axes[0].Lp:g} down to 100 is stable at α = "
+                f"{alpha:g} {what}: lower α")
+    Lp, Lv, rho = got
+    return (f"set [inner_loop] Lp = {Lp:.4g}, Lv = {Lv:.4g}: the stiffest inner loop stable at "
+            f"α = {alpha:g} {what} (worst ρ = {rho:.6g} over the stiffness range)")

@@ -298,6 +298,9 @@ def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
         ("minimum decay rate", so.min_decay_rate is not None,
          f"{so.min_decay_rate:g} s⁻¹" if so.min_decay_rate is not None
          else "[signoff] gives no min_decay_rate"),
+        ("measurements", (box_ran and "measurement" in design.box.ranges)
+         or not a.idealised,
+         _measurement_coverage(design, box_ran)),
         ("passivity", any(n.startswith("passivity of the port") for n in ran),
          "assessed ([signoff] passivity = true): see its check" if so.passivity else
          "not checked ([signoff] passivity = false): stability holds for the environment "
@@ -305,6 +308,23 @@ def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
          "contact"),
     ]
     return [{"item": i, "assessed": bool(ok), "detail": d} for i, ok, d in items]
+
+
+def _measurement_coverage(design, box_ran: bool) -> str:
+    """What the verdicts assume the controller reads (coverage's "measurements" item)."""
+    from ..params import REALISTIC_SENSOR_CUTOFF
+
+    a = design.axes[0]
+    said = ", ".join(f"{k} = {v}" for k, v in a.measurement.items() if k != "idealised")
+    if not a.idealised:
+        return f"as configured: {said}"
+    text = (f"configured: {said}, read as exact samples (an idealisation: "
+            f"{', '.join(a.idealised)})")
+    if box_ran and "measurement" in design.box.ranges:
+        cutoff = a.force_antialias_cutoff or REALISTIC_SENSOR_CUTOFF
+        return (text + "; the box adds the realistic measurement: backward-difference "
+                f"velocity and a second-order {cutoff:g} Hz anti-aliasing filter on the force")
+    return text + "; nothing checks the measurement a robot has"
 
 
 def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:

@@ -135,6 +135,9 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
     if design.n != 1:
         return _na("the robot's environment acts along one task axis: a 1-DOF configuration "
                    "is needed")
+    if not design.switches:
+        return _na(f"the robots run the HIAC controller; [controller] kind = "
+                   f"{design.controller.kind!r} is assessed on the linear axis model only")
     from ..robots.validate import validate_linear_model
 
     if tables is not None:

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import as_count, as_scalar
-from ..exceptions import ParameterError
+from ..exceptions import NotApplicableError, ParameterError
 from .switched import DEFAULT_TOL
 
 __all__ = ["PassivityResult", "certified_family", "implementation_port", "position_port",
@@ -304,6 +304,9 @@ def implementation_port(axis, *, alpha: float, tol: float = DEFAULT_TOL,
     from . import port as _port
     from .implementation import snap_alpha
 
+    if axis.controller != "hiac":
+        raise NotApplicableError(f"the port is modelled for the HIAC controller; this axis "
+                                 f"runs {axis.controller!r}", parameter="controller")
     snapped, Ni = snap_alpha(alpha, axis.N)
     b = float(axis.b)
     extra: dict = {"alpha": snapped, **axis.measurement, "idealised": axis.idealised}

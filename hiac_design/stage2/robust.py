@@ -14,7 +14,9 @@ interior grid is evidence, and the reports say so.
 Semantics of a box point: the robot inertia m takes the ``robot_inertia`` value and the
 controller's estimate is m̂ = ``inertia_estimate_ratio`` x m; ``viscous_friction`` is b,
 ``environment_inertia`` H_m, ``environment_damping`` C_m, ``force_delay_samples`` d (whole
-numbers), ``force_sampling`` the convention, ``disturbance_force`` the constant force the
+numbers), ``force_sampling`` the convention, ``measurement`` the measurement model
+("configured", or "realistic": backward-difference velocity and a second-order anti-aliasing
+filter on the force at the sensor's cutoff), ``disturbance_force`` the constant force the
 controller leaves uncompensated (it moves J2 and α*, never ρ). A quantity left out keeps its
 nominal value.
 """
@@ -27,7 +29,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import ParameterError
-from ..params import BOX_FIELDS, UncertaintyBox
+from ..params import (
+    BOX_FIELDS,
+    DISCRETE_BOX,
+    REALISTIC_MEASUREMENT,
+    REALISTIC_SENSOR_CUTOFF,
+    UncertaintyBox,
+)
 from .duty_map import stable_argmin
 from .implementation import AxisModel, alpha_index, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
@@ -55,6 +63,11 @@ def apply_point(axis: AxisModel, point: dict) -> AxisModel:
         ch["d"] = int(point["force_delay_samples"])
     if "force_sampling" in point:
         ch["force_sampling"] = point["force_sampling"]
+    if point.get("measurement") == "realistic":
+        ch.update(REALISTIC_MEASUREMENT, force_antialias_cutoff=axis.force_antialias_cutoff
+                  or REALISTIC_SENSOR_CUTOFF)
+        if axis.force_sampling == "after-command" and "force_sampling" not in point:
+            ch["force_sampling"] = "before-command"  # a filtered force is continuous
     try:
         out = axis.with_(**ch)
         if "disturbance_force" in point:
@@ -195,7 +208,7 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
         worst = np.where(stable.all(axis=0), np.max(J / best[:, None], axis=0) - 1, np.inf)
     deriv, ends = {}, {}
     for key, r in box.ranges.items():
-        if key == "force_sampling":
+        if key in DISCRETE_BOX:
             continue
         lo, hi = float(r[0]), float(r[1])
         _, a_ends, _, _ = _alpha_star([apply_point(axis, {key: lo}),

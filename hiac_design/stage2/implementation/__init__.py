@@ -22,12 +22,8 @@ from .evaluator import (
 )
 from .layout import initial_state, reference_generator, reference_map, tracking_transform
 from .loop import LoopResult, loop_period_map, simulate_loop
-from .model import (
-    AxisModel,
-    alpha_index,
-    sample_maps,
-    snap_alpha,
-)
+from .maps import sample_maps
+from .model import AxisModel, alpha_index, snap_alpha
 from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
 
 __all__ = [

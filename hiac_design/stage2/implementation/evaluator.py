@@ -39,7 +39,8 @@ from ..._linalg import similarity_unimodular
 from ..._validate import as_count, check_memory, samples_per
 from ..switched import DEFAULT_TOL, Verdict, classify
 from .layout import axis_tracking_transform, initial_state
-from .model import AxisModel, sample_maps, snap_alpha
+from .maps import sample_maps
+from .model import AxisModel, snap_alpha
 
 __all__ = ["CostResult", "Evaluation", "evaluate", "evaluate_batch", "period_map_homogeneous",
            "period_maps", "spectral_radii", "spectral_radius_batch"]

@@ -2,7 +2,7 @@
 
 Impedance control (28)–(30), its desired trajectory following by (36)–(37); admittance
 control, the outer loop (31) and the inner loop (33). The per-sample maps of the exact
-evaluator (:func:`.model.sample_maps`), the sample-by-sample reference loop
+evaluator (:func:`.maps.sample_maps`), the sample-by-sample reference loop
 (:mod:`.loop`) and the robots in the loop (:mod:`hiac_design.robots.simulate`) all call
 :func:`control_law`; what stays independent between them is everything around it (the
 schedule, the delay line, the hold, the plant, the batching).
@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["control_law"]
+from ...params import CONTROLLERS, DOWNSTREAM
+
+__all__ = ["CONTROLLERS", "DOWNSTREAM", "cartesian_impedance_law", "control_law",
+           "ros2_admittance_law"]
 
 
 def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref, Lp, Lv):
@@ -56,3 +59,53 @@ def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref
     v_a, a_a = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=False, Hd=Hd, Cd=Cd,
                            Kd=Kd, Kd_ref=Kd_ref, Lp=Lp, Lv=Lv)
     return np.where(impedance, v_i, v_a), np.where(impedance, a_i, a_a)
+
+
+# --- the controllers people run, as their code runs (docs/controllers.md) -------------------
+
+
+
+def ros2_admittance_law(x, xdot, p, p_dot, F_hat, x0, x0_dot, x0_ddot, *, h, Hd, Cd, Kd,
+                        pinv_factor, joint_damping, Lp, Lv, mhat, downstream):
+    """One update of ros2_controllers' admittance rule on the axis, and its joint loop.
+
+    ``admittance_rule_impl.hpp`` (``calculate_admittance_rule``), per axis: the stiffness
+    acts on the *measured* offset of the sensor frame from its reference, X = x − x0; the
+    damping on the admittance velocity ṗ (the integrated one, not the measured); the
+    Cartesian acceleration goes to the joints through the damped pseudo-inverse
+    (JᵀJ + α I)⁻¹Jᵀ, whose gain along the axis is ``pinv_factor`` = eᵀJ(JᵀJ + αI)⁻¹Jᵀe
+    (1/(1 + α) for J = 1); ``joint_damping`` subtracts from the joint acceleration:
+
+        p̈ = g H_d⁻¹(F̂ − C_d ṗ − K_d (x − x0)) − c_j ṗ,
+        ṗ⁺ = ṗ + h p̈,  p⁺ = p + h ṗ⁺   (semi-implicit Euler, as the controller integrates)
+
+    The joint controller downstream tracks x0 + p⁺, ẋ0 + ṗ⁺ with no −F̂ term: a PD,
+    F_c = m̂(L_p(x0 + p⁺ − x) + L_v(ẋ0 + ṗ⁺ − ẋ)), or with the acceleration fed forward
+    (``downstream = "inverse-dynamics"``: + m̂(ẍ0 + p̈)).
+
+    Parameters
+    ----------
+    x, xdot : the measured position and velocity.
+    p, p_dot : the admittance offset and its velocity before this update.
+    F_hat : the force the rule reads (delayed, filtered).
+    x0, x0_dot, x0_ddot : the reference and its derivatives at this update.
+    h : the update period.
+
+    Returns
+    -------
+    (F_c, p⁺, ṗ⁺, p̈) : the plant's input and the rule's new state and acceleration.
+    """
+    acc = pinv_factor * (F_hat - Cd * p_dot - Kd * (x - x0)) / Hd - joint_damping * p_dot
+    p_dot = p_dot + h * acc
+    p = p + h * p_dot
+    Fc = mhat * (Lp * (x0 + p - x) + Lv * (x0_dot + p_dot - xdot))
+    if downstream == "inverse-dynamics":
+        Fc = Fc + mhat * (x0_ddot + acc)
+    return Fc, p, p_dot, acc
+
+
+def cartesian_impedance_law(x, xdot, x0, *, Kd):
+    """Franka's Cartesian impedance example on the axis: τ = Jᵀ(−K e − D J q̇) with
+    D = 2√K (its rule, whatever the signed C_d), gravity and Coriolis compensated, no force
+    feedback and no inertia shaping: F_c = −K_d (x − x0) − 2√K_d ẋ."""
+    return -Kd * (x - x0) - 2.0 * np.sqrt(Kd) * xdot

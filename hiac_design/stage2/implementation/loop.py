@@ -15,7 +15,7 @@ import scipy.linalg as sla
 from ..._deprecation import keyword
 from ..._validate import check_memory, samples_per
 from ...exceptions import ParameterError
-from .law import control_law
+from .law import cartesian_impedance_law, control_law, ros2_admittance_law
 from .layout import reference_map
 from .model import AxisModel, snap_alpha
 
@@ -114,6 +114,12 @@ class _Loop:
             self._Ez[tau] = self.axis.Vr @ sla.expm(self.axis.Ur * tau)
         return float(self._Ez[tau] @ z)
 
+    def x0_rate(self, z: np.ndarray, tau: float, power: int) -> float:
+        """d^power x0 / dt^power at t_k + τ: V_r U_r^power e^{U_r τ} z_k."""
+        Ur = self.axis.Ur
+        return float(self.axis.Vr @ np.linalg.matrix_power(Ur, power) @ sla.expm(Ur * tau)
+                     @ z)
+
     def dist(self, z: np.ndarray) -> float:
         """The plant's input from the exosystem, W_z z (a force not compensated)."""
         return 0.0 if self.axis.Wz is None else float(np.asarray(self.axis.Wz) @ z)
@@ -193,7 +199,16 @@ class _Loop:
                 Fc = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t + h), impedance)[0]
                 continue
             xm, v_f = self.velocity(x, xdot, x_prev, v_f)
-            Fc, acc_d = self.law(x, xm, xd, xd_dot, F_hat, self.x0(z, t), impedance)
+            if a.controller == "ros2-admittance":  # its state: the offset from x0
+                r0, r1, r2 = self.x0(z, t), self.x0_rate(z, t, 1), self.x0_rate(z, t, 2)
+                Fc, p, p_dot, _ = ros2_admittance_law(
+                    x, xm, xd - r0, xd_dot - r1, F_hat, r0, r1, r2, h=h, Hd=a.Hd, Cd=a.Cd,
+                    Kd=a.Kd, pinv_factor=a.pinv_factor, joint_damping=a.joint_damping,
+                    Lp=a.Lp, Lv=a.Lv, mhat=a.mhat, downstream=a.downstream)
+            elif a.controller == "cartesian-impedance":
+                Fc = cartesian_impedance_law(x, xm, self.x0(z, t), Kd=a.Kd)
+            else:
+                Fc, acc_d = self.law(x, xm, xd, xd_dot, F_hat, self.x0(z, t), impedance)
             x_prev = x
             if s == 0:
                 Fc_first = Fc
@@ -212,7 +227,11 @@ class _Loop:
                 x, xdot = _rk4_plant(x, xdot, Fc + w, a, self.coulomb, self.rk4_steps, h)
             else:
                 x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * (Fc + w)
-            if a.integrator == "semi-implicit-euler":
+            if a.controller == "ros2-admittance":
+                xd, xd_dot = self.x0(z, t + h) + p, self.x0_rate(z, t + h, 1) + p_dot
+            elif a.controller == "cartesian-impedance":
+                xd = xd_dot = 0.0
+            elif a.integrator == "semi-implicit-euler":
                 xd_dot = xd_dot + h * acc_d
                 xd = xd + h * xd_dot
             else:
@@ -274,7 +293,12 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     before = axis.force_sampling == "before-command"
     # at rest: the previous position is x_init, the sensor has settled on the force at rest
     rest = loop.measure_force(axis.x_init, 0.0, loop.dist(axis.z0)) if loop.ns else 0.0
-    st = _LoopState(axis.x_init, 0.0, axis.x_init, 0.0, 0.0, [], x_prev=axis.x_init,
+    xd0, xd_dot0 = axis.x_init, 0.0
+    if axis.controller == "ros2-admittance":  # at its reference, offset 0
+        xd0, xd_dot0 = loop.x0(axis.z0, 0.0), loop.x0_rate(axis.z0, 0.0, 1)
+    elif axis.controller == "cartesian-impedance":
+        xd0 = 0.0
+    st = _LoopState(axis.x_init, 0.0, xd0, xd_dot0, 0.0, [], x_prev=axis.x_init,
                     sensor=(rest, 0.0)[:loop.ns])
     refstate = np.concatenate([[axis.x_init, 0.0], axis.z0])
     xs, xrefs = np.empty(K), np.empty(K)
@@ -284,7 +308,8 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
               if before or k == 0 else None)
         if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
-            st.filtered = Fe
+            # the force filter has seen the force at rest; the admittance rule's starts at 0
+            st.filtered = 0.0 if axis.controller == "ros2-admittance" else Fe
             Fe = Fe if before else None
         xs[k], xrefs[k] = st.x, refstate[0]
         J2 += 0.5 * axis.ts * (st.x - refstate[0]) ** 2  # cost (60) on samples

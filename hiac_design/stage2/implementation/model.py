@@ -26,19 +26,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..._linalg import expm_batch
-from ..._validate import as_scalar, check_memory
+from ..._validate import as_scalar
 from ...exceptions import ParameterError
 from ...measurements import check_measurements, describe, idealised
 from ...params import CONVENTIONS, check_conventions
-from .law import control_law
-from .layout import plant_generator, reference_generator
+from .law import CONTROLLERS, DOWNSTREAM
 
 __all__ = [
     "CONVENTIONS",
     "AxisModel",
     "alpha_index",
-    "sample_maps",
     "snap_alpha",
 ]
 
@@ -80,6 +77,12 @@ class AxisModel:
         through a first-order low-pass of this cutoff (Hz).
     force_measurement, force_antialias_order, force_antialias_cutoff, force_antialias_damping :
         the force as its sample, or through the sensor's low-pass (order 1 or 2, Hz, ζ).
+    controller : the controller that runs: "hiac", "ros2-admittance" (ros2_controllers'
+        admittance rule as written, :func:`.law.ros2_admittance_law`) or
+        "cartesian-impedance" (:func:`.law.cartesian_impedance_law`).
+    downstream : the joint loop after the admittance rule: "pd" or "inverse-dynamics".
+    joint_damping : the rule's ``admittance.joint_damping`` (1/s).
+    pinv_factor : the gain along the axis of the rule's damped pseudo-inverse, in (0, 1].
     """
 
     m: float          # robot inertia
@@ -120,6 +123,14 @@ class AxisModel:
     force_antialias_order: int = 2
     force_antialias_cutoff: float | None = None
     force_antialias_damping: float = 0.7071067811865476
+    # the controller that runs (law.CONTROLLERS; docs/controllers.md): the paper's HIAC, or
+    # ros2_controllers' admittance rule as written (its joint loop downstream, the joints'
+    # damping, the damped pseudo-inverse's gain along the axis), or Franka's Cartesian
+    # impedance example
+    controller: str = "hiac"
+    downstream: str = "pd"
+    joint_damping: float = 0.0
+    pinv_factor: float = 1.0
 
     def __post_init__(self) -> None:
         # errors name this object's fields; design.resolve blames them on the configuration
@@ -158,6 +169,39 @@ class AxisModel:
             force_antialias_cutoff=self.force_antialias_cutoff,
             force_antialias_damping=self.force_antialias_damping, plant=self.plant,
             force_sampling=self.force_sampling)
+        self._check_controller()
+
+    def _check_controller(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ParameterError(f"must be one of {', '.join(CONTROLLERS)}, got "
+                                 f"{self.controller!r}", parameter="controller")
+        if self.downstream not in DOWNSTREAM:
+            raise ParameterError(f"must be one of {', '.join(DOWNSTREAM)}, got "
+                                 f"{self.downstream!r}", parameter="downstream")
+        if self.controller == "hiac":
+            return
+        if self.plant == "rk4":
+            raise ParameterError(f'the {self.controller} loop is modelled with the "zoh" or '
+                                 '"semi-implicit-euler" plant', parameter="plant")
+        if self.substeps != 1:
+            raise ParameterError(f"the {self.controller} controller runs once per update of "
+                                 "the controller manager: set sample_time to its period and "
+                                 "controller_substeps = 1", parameter="substeps")
+        if self.controller == "cartesian-impedance" and self.Kd < 0:
+            raise ParameterError("a Cartesian impedance's stiffness must be >= 0 (its damping "
+                                 "is 2√K)", parameter="Kd")
+        if self.controller == "ros2-admittance":
+            if self.integrator != "semi-implicit-euler":
+                raise ParameterError('the admittance rule integrates by semi-implicit Euler '
+                                     '(joint_vel += acc dt; joint_pos += joint_vel dt): set '
+                                     'desired_integrator = "semi-implicit-euler"',
+                                     parameter="integrator")
+            if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0):
+                raise ParameterError("must be finite and >= 0 (admittance.joint_damping)",
+                                     parameter="joint_damping")
+            if not (np.isfinite(self.pinv_factor) and 0 < self.pinv_factor <= 1):
+                raise ParameterError("the damped pseudo-inverse's gain along the axis is in "
+                                     "(0, 1]", parameter="pinv_factor")
 
     @property
     def velocity_states(self) -> int:
@@ -203,7 +247,7 @@ class AxisModel:
         reference's dimension, the conventions and whether there is a force filter."""
         return (self.d, self.N, self.ts, self.Ur.shape[0], self.integrator, self.force_sampling,
                 self.substeps, self.plant, self.filter_states, self.velocity_measurement,
-                self.sensor_states)
+                self.sensor_states, self.controller, self.downstream)
 
     @property
     def state_dim(self) -> int:
@@ -304,178 +348,3 @@ def alpha_index(alpha: float, N: int) -> int:
     7
     """
     return N - snap_alpha(alpha, N)[1]
-
-
-def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
-    return np.array([getattr(a, name) for a in axes], dtype=float)
-
-
-def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
-    """Per-sample maps G_imp, G_adm (B, D, D) of the augmented state, and the loop size S.
-
-    One sample t_k → t_{k+1} of the controller under the axes' conventions (docs/models.md):
-    the force measured before or after the command of t_k, the controller run M times per
-    sample (every h = t_s/M, with x0 at the substep times and F̂ held), and the plant
-    advanced exactly (``"zoh"``), by semi-implicit Euler, or — the whole loop — by RK4 with
-    step h. Each quantity is a row over X_k (the state at t_k), so a sample is built by
-    row operations on batched (B, D) arrays; the result is exact for every convention (all
-    are linear). All axes must share d, N, t_s, the reference dimension and the conventions.
-    """
-    a0 = axes[0]
-    d, q, ts, M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
-    for a in axes:
-        if a.batch_key != a0.batch_key:
-            raise ParameterError("a batch must share d, N, t_s, the reference and the "
-                                 "conventions (a force filter or none)", parameter="batch")
-    B = len(axes)
-    nf, nv, ns = a0.filter_states, a0.velocity_states, a0.sensor_states
-    off = a0.offsets
-    S = off["end"]
-    D = S + q + 2
-    check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
-                 parameter="d")
-    iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
-    h = ts / M
-    g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",
-                                               "Kd", "Kd_ref", "Lp", "Lv", "force_filter")}
-    Mt = g["m"] + g["Hm"]
-    Ur = np.stack([a.Ur for a in axes])
-    Vr = np.stack([a.Vr for a in axes])
-    # Exact map of [x_ref, ẋ_ref, z] (38) over t_s.
-    R = reference_generator(**{k: g[k][:, 0] for k in ("Hd", "Cd", "Kd", "Kd_ref", "Gm", "Cm",
-                                                      "Hm")}, Ur=Ur, Vr=Vr)
-    Eref = expm_batch(R * ts)
-
-    def unit(j: int) -> np.ndarray:
-        r = np.zeros((B, D))
-        r[:, j] = 1.0
-        return r
-
-    X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
-    x_rows = [unit(X), unit(XD), unit(XDD), unit(XDDOT)]  # x, ẋ, xd, ẋd as rows over X_k
-    x0_cache: dict[float, np.ndarray] = {}
-
-    def x0_at(tau: float) -> np.ndarray:
-        """x0(t_k + τ) = V_r e^{U_r τ} z_k as a row over X_k (exact)."""
-        if tau not in x0_cache:
-            r = np.zeros((B, D))
-            Ez = Eref[:, 2:, 2:] if tau == ts else expm_batch(Ur * tau)
-            r[:, iz:iz + q] = np.einsum("bq,bqr->br", Vr, Ez)
-            x0_cache[tau] = r
-        return x0_cache[tau]
-
-    # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
-    wz = np.zeros((B, D))
-    for i, a in enumerate(axes):
-        if a.Wz is not None:
-            wz[i, iz:iz + q] = a.Wz
-
-    def force(x: np.ndarray, xv: np.ndarray, fc: np.ndarray) -> np.ndarray:
-        """F_e = −(H_m ẍ + C_m ẋ + G_m x) with ẍ from the plant under input fc (+ W_z z)."""
-        fc = fc + wz
-        return ((-g["Gm"] + g["Hm"] * g["Gm"] / Mt) * x
-                + (-g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / Mt) * xv - g["Hm"] / Mt * fc)
-
-    # the force sampled at t_k: the sensor filter's output, or F_e with the state at t_k and
-    # the input of t_{k−1}
-    f_before = unit(off["sensor"]) if ns else force(x_rows[0], x_rows[1], unit(FC))
-    # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
-    fhat = f_before if d == 0 else unit(5 + d - 1)
-    if nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
-        fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(off["filter"])
-
-    def law(x, xv, p, pv, x0, impedance: bool):
-        """The controller at one evaluation: (F_c, desired acceleration a)."""
-        v, acc = control_law(x, xv, p, pv, fhat, x0, impedance=impedance, Hd=g["Hd"],
-                             Cd=g["Cd"], Kd=g["Kd"], Kd_ref=g["Kd_ref"], Lp=g["Lp"],
-                             Lv=g["Lv"])
-        return g["mhat"] * v - fhat, acc
-
-    if a0.plant == "zoh":  # exact ZOH of the plant (and the force sensor's filter) over h
-        E = expm_batch(plant_generator(axes) * h)
-        Ad, Bd = E[:, :-1, :-1, None], E[:, :-1, -1, None]
-    if nv == 2:  # the velocity filter w = β w⁻ + (1 − β)(x − x⁻)/h, β = e^{−2π f_c h}
-        beta = np.exp(-2.0 * np.pi * _stack(axes, "velocity_filter_cutoff") * h)[:, None]
-
-    def measured(x, xv, xprev, w):
-        """The velocity the controller reads (and the velocity filter's new output)."""
-        if nv == 0:
-            return xv, w
-        diff = (x - xprev) / h
-        if nv == 1:
-            return diff, w
-        w = beta * w + (1.0 - beta) * diff
-        return w, w
-
-    def build(impedance: bool) -> np.ndarray:
-        x, xv, p, pv = x_rows
-        xprev = unit(off["velocity"]) if nv else None
-        w = unit(off["velocity"] + 1) if nv == 2 else None
-        sens = [unit(off["sensor"] + j) for j in range(ns)]
-        fc_first = fc_last = None
-        for s in range(M):
-            t = s * h
-            if a0.plant == "rk4":  # the whole loop, state [x, ẋ, xd, ẋd], classical RK4
-
-                def f(y, tau):
-                    fc, acc = law(*y, x0_at(tau), impedance)
-                    return (y[1], (fc + wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
-                            y[3], acc)
-
-                y = (x, xv, p, pv)
-                k1 = f(y, t)
-                k2 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True)), t + h / 2)
-                k3 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True)), t + h / 2)
-                k4 = f(tuple(a + h * k for a, k in zip(y, k3, strict=True)), t + h)
-                if s == 0:
-                    fc_first = law(x, xv, p, pv, x0_at(t), impedance)[0]
-                x, xv, p, pv = (a + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4) for a, c1, c2, c3, c4
-                                in zip(y, k1, k2, k3, k4, strict=True))
-                # the input held for the next force sample: the law at the end of the step
-                fc_last = law(x, xv, p, pv, x0_at(t + h), impedance)[0]
-                continue
-            xm, w = measured(x, xv, xprev, w)
-            fc, acc = law(x, xm, p, pv, x0_at(t), impedance)
-            xprev = x
-            if s == 0:
-                fc_first = fc
-            fc_last = fc
-            if a0.plant == "zoh":
-                y = [x, xv, *sens]
-                y = [sum(Ad[:, i, j] * y[j] for j in range(len(y))) + Bd[:, i] * (fc + wz)
-                     for i in range(len(y))]
-                x, xv, sens = y[0], y[1], y[2:]
-            else:  # semi-implicit Euler of the plant
-                xv = xv + h * (fc + wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
-                x = x + h * xv
-            if a0.integrator == "semi-implicit-euler":
-                pv = pv + h * acc
-                p = p + h * pv
-            else:
-                p, pv = p + h * pv, pv + h * acc
-        G = np.zeros((B, D, D))
-        G[:, X], G[:, XD], G[:, XDD], G[:, XDDOT], G[:, FC] = x, xv, p, pv, fc_last
-        if d:  # history shifts: newest F_e,k first
-            G[:, 5] = (f_before if a0.force_sampling == "before-command"
-                       else force(x_rows[0], x_rows[1], fc_first))  # after the command of t_k
-            for j in range(1, d):
-                G[:, 5 + j, 5 + j - 1] = 1.0
-        if nf:
-            G[:, off["filter"]] = fhat
-        if nv:
-            G[:, off["velocity"]] = xprev
-        if nv == 2:
-            G[:, off["velocity"] + 1] = w
-        for j, r in enumerate(sens):
-            G[:, off["sensor"] + j] = r
-        G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
-        G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
-        G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
-        return G
-
-    return build(True), build(False), S
-
-
-# Cheap certificates on Ψ_S^m (m = 2^s >= 256) that decide most verdicts without eigenvalues:
-# ρ^m <= ‖Ψ_S^m‖_F, and |tr Ψ_S^m| = |Σ λ^m| <= S ρ^m. A factor of 2 either way keeps the
-# certified cells far from the boundary, where rounding in Ψ^m cannot matter.

@@ -26,7 +26,8 @@ from ...exceptions import ParameterError
 from ..sweeps import SweepResult, grid_values, sweep_dataset
 from ..switched import DEFAULT_TOL
 from .evaluator import _powers, spectral_radii
-from .model import AxisModel, sample_maps, snap_alpha
+from .maps import sample_maps
+from .model import AxisModel, snap_alpha
 
 __all__ = ["IMPLEMENTATION_SWEEPABLE", "sweep_implementation"]
 

@@ -1,0 +1,176 @@
+"""``[controller]``: the controller that is signed (docs/controllers.md).
+
+``kind = "hiac"`` is the paper's switched scheme; ``"ros2-admittance"`` is ros2_controllers'
+``admittance_controller`` as its rule runs (the stiffness on the measured offset, the damping
+on the admittance velocity, the damped pseudo-inverse, ``joint_damping``, its filter from
+zero, a joint loop downstream without −F̂); ``"cartesian-impedance"`` is Franka's Cartesian
+impedance example (D = 2√K, no force feedback). ``parameters`` (and ``node``) name the
+user's own controller file: its gains are then what is signed, read from it, so that what is
+signed is what runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .._validate import as_scalar
+from ..exceptions import ParameterError
+from ..params import CONTROLLERS, DOWNSTREAM
+from .schema import Section
+
+__all__ = ["ControllerSettings"]
+
+# admittance_controller_parameters.yaml's defaults for the keys the rule reads
+ROS2_DEFAULTS = {"admittance.joint_damping": 5.0, "kinematics.alpha": 0.01,
+                 "ft_sensor.filter_coefficient": 0.05}
+ROS2_NODE = "admittance_controller"
+
+
+def _set(obj: object, name: str, value: object) -> None:
+    object.__setattr__(obj, name, value)
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerSettings(Section):
+    """The controller that is signed.
+
+    Parameters
+    ----------
+    kind : "hiac", "ros2-admittance" or "cartesian-impedance".
+    downstream : the joint loop after ros2_controllers' admittance rule: "pd"
+        (F_c = m̂(L_p e + L_v ė), [inner_loop]'s gains) or "inverse-dynamics" (with the rule's
+        acceleration fed forward). Neither has a −F̂ term.
+    joint_damping : ``admittance.joint_damping`` (1/s; None: the parameter file's, else the
+        controller's default 5).
+    kinematics_alpha : ``kinematics.alpha``, the pseudo-inverse's damping (None: the file's,
+        else 0.01).
+    parameters : the user's controller parameter file (YAML) whose gains are signed.
+    node : its node (None: ``admittance_controller``).
+    """
+
+    section: ClassVar[str] = "controller"
+    kind: str = "hiac"
+    downstream: str = "pd"
+    joint_damping: float | None = None
+    kinematics_alpha: float | None = None
+    parameters: str | None = None
+    node: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in CONTROLLERS:
+            raise ParameterError(f"must be one of {', '.join(CONTROLLERS)}, got {self.kind!r}",
+                                 parameter=self.key("kind"))
+        if self.downstream not in DOWNSTREAM:
+            raise ParameterError(f"must be one of {', '.join(DOWNSTREAM)}, got "
+                                 f"{self.downstream!r}", parameter=self.key("downstream"))
+        for name in ("joint_damping", "kinematics_alpha"):
+            v = getattr(self, name)
+            if v is not None:
+                _set(self, name, as_scalar(v, name=self.key(name), low=0.0))
+        if self.kind != "ros2-admittance":
+            for name in ("parameters", "node", "joint_damping", "kinematics_alpha"):
+                if getattr(self, name) is not None:
+                    raise ParameterError(f"is read for kind = \"ros2-admittance\" only (this "
+                                         f"is {self.kind!r})", parameter=self.key(name))
+        if self.parameters is not None:
+            from ..ros2_params import read_node
+
+            read_node(self.parameters, self.node or ROS2_NODE,
+                      parameter=self.key("parameters"))  # refuse a file that is not one now
+
+    def rule(self, axis: str) -> dict[str, float]:
+        """The admittance rule's numbers for one Cartesian axis ("x" … "rz"): M, D, K from the
+        parameter file where one is given (else None), ``joint_damping``, ``alpha``,
+        ``filter_coefficient``. The settings here win over the file's."""
+        from ..ros2_params import CARTESIAN, read_node
+
+        got: dict = {}
+        if self.parameters is not None:
+            got = read_node(self.parameters, self.node or ROS2_NODE,
+                            parameter=self.key("parameters"))
+        out: dict = {k: got.get(k, v) for k, v in ROS2_DEFAULTS.items()}
+        if self.joint_damping is not None:
+            out["admittance.joint_damping"] = self.joint_damping
+        if self.kinematics_alpha is not None:
+            out["kinematics.alpha"] = self.kinematics_alpha
+        gains = None
+        if got:
+            j = CARTESIAN.index(axis)
+            try:
+                M, zeta, K = (float(got[f"admittance.{k}"][j])
+                              for k in ("mass", "damping_ratio", "stiffness"))
+            except (KeyError, IndexError, TypeError, ValueError):
+                raise ParameterError(
+                    f"{self.parameters!r} needs admittance.mass, damping_ratio and stiffness "
+                    f"(6 numbers each) for the node {self.node or ROS2_NODE!r}",
+                    parameter=self.key("parameters")) from None
+            if not got.get("admittance.selected_axes", [True] * 6)[j]:
+                raise ParameterError(f"the file's admittance.selected_axes leaves out the task "
+                                     f"axis {axis!r}: no force enters it",
+                                     parameter=self.key("parameters"))
+            gains = {"inertia": M, "damping": 2.0 * zeta * float(np.sqrt(M * K)),
+                     "stiffness": K}
+        return {"gains": gains,
+                "joint_damping": float(out["admittance.joint_damping"]),
+                "alpha": float(out["kinematics.alpha"]),
+                "filter_coefficient": float(out["ft_sensor.filter_coefficient"])}
+
+    def signed_target(self, gains: dict, configured):
+        """The target the controller file carries (H_d = M, C_d = D = 2ζ√(MK), K_d = K'_d =
+        K); a configured ``[target]`` that differs is refused (the file is what runs)."""
+        from ..params import Target
+
+        t = Target(inertia=gains["inertia"], damping=gains["damping"],
+                   stiffness=gains["stiffness"], reference_stiffness=gains["stiffness"])
+        if configured is not None and not all(
+                np.allclose(getattr(configured, k), getattr(t, k), rtol=1e-9)
+                for k in ("inertia", "damping", "stiffness")):
+            raise ParameterError(
+                f"the controller file's gains (M = {gains['inertia']:g}, D = "
+                f"{gains['damping']:.6g}, K = {gains['stiffness']:g}) differ from [target]'s; "
+                "the file is what runs: remove [target] or change the file",
+                parameter=self.key("parameters"))
+        return t
+
+    def axis_changes(self, implementation, rule: dict | None, pinv: float | None) -> dict:
+        """What the controller changes in every axis model: its kind and joint loop; for
+        the admittance rule the joint damping, the pseudo-inverse's gain ``pinv`` and the
+        filter coefficient (the file's where ``[implementation]`` gives none; one that
+        differs from the file's is refused)."""
+        ch: dict = {"controller": self.kind, "downstream": self.downstream}
+        if self.kind != "ros2-admittance":
+            return ch
+        ch.update(joint_damping=rule["joint_damping"], pinv_factor=pinv)
+        im = implementation
+        if im.force_filter is None and im.force_filter_cutoff is None:
+            ch["force_filter"] = rule["filter_coefficient"]
+        elif self.parameters is not None and abs(im.filter_coefficient
+                                                 - rule["filter_coefficient"]) > 1e-12:
+            raise ParameterError(
+                f"[implementation] force_filter ({im.filter_coefficient:g}) differs from the "
+                f"controller file's ft_sensor.filter_coefficient "
+                f"({rule['filter_coefficient']:g}); the file is what runs",
+                parameter="implementation.force_filter")
+        return ch
+
+    def describe(self, axis) -> dict:
+        """Which controller runs and how (every output's ``conventions.controller``)."""
+        out: dict = {"kind": self.kind, "downstream": self.downstream}
+        if self.kind == "ros2-admittance":
+            out.update(joint_damping=axis.joint_damping, pinv_factor=axis.pinv_factor)
+            out.update({k: v for k, v in (("parameters", self.parameters),
+                                          ("node", self.node)) if v is not None})
+        return out
+
+    def check_alpha(self, alpha, where: str) -> None:
+        """The controllers that do not switch have one duty cycle: 1 (pure admittance) for
+        the admittance rule, 0 (pure impedance) for the Cartesian impedance."""
+        fixed = {"ros2-admittance": 1.0, "cartesian-impedance": 0.0}.get(self.kind)
+        if fixed is not None and alpha != fixed:
+            raise ParameterError(
+                f"the {self.kind} controller does not switch: its duty cycle is {fixed:g} "
+                f"({'pure admittance' if fixed else 'pure impedance'}); set it to {fixed:g} "
+                f"(got {alpha!r})", parameter=where)

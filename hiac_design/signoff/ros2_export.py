@@ -1,0 +1,213 @@
+"""ros2_controllers' ``admittance_controller``: the signed gains as a parameter file it loads.
+
+Two ways (docs/controllers.md):
+
+- **complete** (no base file): every parameter the controller requires is set — the signed
+  ones, and from the robot the joints (the URDF's), the interfaces (position command,
+  position and velocity state), the KDL kinematics plugin with the URDF's base link and the
+  signed frame as tip, ``ft_sensor.name`` and ``ft_sensor.frame.id`` from ``[robot]
+  sensor_frame`` (refused when it is not set: the sensor is rarely at the controlled frame),
+  the control and world frames at the base, gravity compensation at the sensor frame with no
+  tool weight (stated). The five axes that are not the task axis are written deliberately:
+  unselected (no force enters them), with the task axis' M, D, K, which the sign-off assumed
+  nothing of (named in the file).
+- **changed** (``--base FILE``): the user's own controller file with the signed keys changed
+  and nothing else — the task axis' entries of ``admittance.mass``, ``damping_ratio``,
+  ``stiffness`` and ``selected_axes``, ``admittance.joint_damping``, ``kinematics.alpha`` and
+  ``ft_sensor.filter_coefficient`` — its comments, order, frames, joints, interfaces and
+  plugins kept (ruamel.yaml's round trip); the diff is returned beside it.
+
+Either file is checked against the controller's own parameter definitions
+(:mod:`hiac_design.ros2_params`) before it is written: a file that would not load is refused
+with every failure named.
+"""
+
+from __future__ import annotations
+
+import difflib
+import io
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..ros2_params import CARTESIAN, check, flatten, node_parameters
+from .export import _diag
+
+__all__ = ["KDL", "admittance_file", "signed_keys"]
+
+KDL = ("kinematics_interface_kdl/KinematicsInterfaceKDL", "kinematics_interface")
+
+
+def signed_keys(signed: dict, ctx: dict) -> dict[str, object]:
+    """The keys the sign-off signs, flat: the task axes' (index → value) entries of the
+    6-vectors, and the scalars of the rule."""
+    n = len(ctx["axes"])
+    H = _diag(signed["inertia"], n, "inertia")
+    C = _diag(signed["damping"], n, "damping")
+    K = _diag(signed["stiffness"], n, "stiffness")
+    if np.any(K <= 0):
+        raise ParameterError(
+            "ros2-admittance cannot carry K_d = 0: the admittance_controller computes its "
+            "damping as D = 2 ζ √(M K), so a zero stiffness gets no damping whatever ζ is; "
+            "give a target stiffness > 0, or export --to hiac", parameter="target.stiffness")
+    if np.any(C < 0):
+        raise ParameterError("a negative damping has no damping ratio", parameter="target.damping")
+    zeta = C / (2.0 * np.sqrt(H * K))
+    idx = [CARTESIAN.index(a) for a in ctx["axes"]]
+    rule = ctx.get("rule") or {}
+    out: dict[str, object] = {
+        "admittance.selected_axes": dict.fromkeys(idx, True),
+        "admittance.mass": {j: float(v) for j, v in zip(idx, H, strict=True)},
+        "admittance.damping_ratio": {j: float(v) for j, v in zip(idx, zeta, strict=True)},
+        "admittance.stiffness": {j: float(v) for j, v in zip(idx, K, strict=True)},
+        "admittance.joint_damping": float(rule.get("joint_damping", 0.0)),
+        "ft_sensor.filter_coefficient": float(ctx["force_filter"]),
+    }
+    if "alpha" in rule:
+        out["kinematics.alpha"] = float(rule["alpha"])
+    return out
+
+
+def _complete(keys: dict, ctx: dict) -> dict[str, object]:
+    """Every required parameter, from the robot (see the module notes)."""
+    need = []
+    if ctx.get("joints") is None or ctx.get("base_frame") is None:
+        need.append("a URDF robot ([robot] kind = \"urdf\": joints, base and tip links)")
+    if ctx.get("sensor_frame") is None:
+        need.append("[robot] sensor_frame (the F/T sensor's link; the wrench is measured "
+                    "there, rarely at the controlled frame)")
+    if need:
+        raise ParameterError("a complete admittance_controller file needs " + " and ".join(need)
+                             + "; or give --base FILE (your controller file: only the signed "
+                               "keys are changed)", parameter="--base")
+    j = next(iter(keys["admittance.mass"]))
+    full: dict[str, object] = {
+        "joints": list(ctx["joints"]), "command_interfaces": ["position"],
+        "state_interfaces": ["position", "velocity"],
+        "kinematics.plugin_name": KDL[0], "kinematics.plugin_package": KDL[1],
+        "kinematics.base": ctx["base_frame"], "kinematics.tip": ctx["tip_frame"],
+        "ft_sensor.name": ctx["sensor_frame"], "ft_sensor.frame.id": ctx["sensor_frame"],
+        "control.frame.id": ctx["base_frame"], "fixed_world_frame.frame.id": ctx["base_frame"],
+        "gravity_compensation.frame.id": ctx["sensor_frame"],
+        "gravity_compensation.CoG.pos": [0.0, 0.0, 0.0],
+        "gravity_compensation.CoG.force": 0.0,
+    }
+    for key, value in keys.items():
+        if isinstance(value, dict):
+            fill = False if key.endswith("selected_axes") else value[j]
+            full[key] = [value.get(i, fill) for i in range(6)]
+        else:
+            full[key] = value
+    return full
+
+
+def _nested(flat: dict) -> dict:
+    out: dict = {}
+    for key, v in flat.items():
+        *path, last = key.split(".")
+        node = out
+        for p in path:
+            node = node.setdefault(p, {})
+        node[last] = v
+    return out
+
+
+def _refuse(fails: list[str], what: str, release: str) -> None:
+    if fails:
+        raise ParameterError(f"{what} would not load in admittance_controller ({release}): "
+                             + "; ".join(fails), parameter="--to")
+
+
+def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str],
+                    meta: dict, base: str | None = None, release: str = "rolling"
+                    ) -> tuple[str, str | None]:
+    """(the file's text, the diff against ``base`` or None). ``header``: comment lines;
+    ``meta``: the second section of a complete file (the assessment)."""
+    keys = signed_keys(signed, ctx)
+    if base is None:
+        import yaml
+
+        full = _complete(keys, ctx)
+        _refuse(check(full, release=release), "the complete file", release)
+        doc = {node_name: {"ros__parameters": _nested(full)},
+               "hiac_design_signoff": {"ros__parameters": meta}}
+        text = "".join(f"# {h}\n" for h in header) + yaml.safe_dump(
+            doc, sort_keys=False, default_flow_style=None, width=100)
+        return text, None
+    return _change(base, keys, node_name=node_name, header=header, release=release)
+
+
+def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str
+            ) -> tuple[str, str]:
+    from pathlib import Path
+
+    from ruamel.yaml import YAML
+    from ruamel.yaml.util import load_yaml_guess_indent
+
+    try:
+        original = Path(base).read_text()
+    except OSError as exc:
+        raise ParameterError(f"{base!r} cannot be read ({exc.strerror or exc})",
+                             parameter="--base") from None
+    try:  # the file's own indentation, so that only the changed values differ
+        _, indent, offset = load_yaml_guess_indent(original)
+        rt = YAML()  # round trip: comments, order and flow style kept
+        rt.preserve_quotes = True
+        rt.width = 4096
+        rt.indent(mapping=max(indent - offset, 2) if offset else indent,
+                  sequence=indent, offset=offset)
+        tree = rt.load(original)
+    except Exception as exc:  # ruamel's parser errors share no public base class
+        raise ParameterError(f"{base!r} is not YAML ({exc.__class__.__name__})",
+                             parameter="--base") from None
+    params = node_parameters(tree if isinstance(tree, dict) else {}, node_name)
+    if params is None:
+        raise ParameterError(f"{base!r} has no node {node_name!r} with ros__parameters; name "
+                             "it with --ros-node", parameter="--base")
+    from ..ros2_params import definitions
+
+    defaults = {k: d.default for k, d in definitions(release).items() if not d.required}
+    for key, value in keys.items():
+        *path, last = key.split(".")
+        if not isinstance(value, dict) and key not in flatten(_plain(params)) and \
+                defaults.get(key) == value:
+            continue  # not in the file and what the controller takes without it
+        node = params
+        for p in path:
+            if p not in node:
+                node[p] = {}
+            node = node[p]
+        if isinstance(value, dict):
+            if last not in node or not isinstance(node[last], list) or len(node[last]) != 6:
+                raise ParameterError(f"{base!r}: {key} must be a list of 6 (x, y, z, rx, ry, "
+                                     "rz) to change its task-axis entries", parameter="--base")
+            for i, v in value.items():
+                node[last][i] = v
+        else:
+            node[last] = value
+    merged = flatten(_plain(params))
+    _refuse(check(merged, release=release), f"{base} with the signed keys", release)
+    buf = io.StringIO()
+    rt.dump(tree, buf)
+    text = "".join(f"# {h}\n" for h in header) + buf.getvalue()
+    diff = "".join(difflib.unified_diff(original.splitlines(keepends=True),
+                                        text.splitlines(keepends=True),
+                                        fromfile=str(base), tofile="exported"))
+    return text, diff
+
+
+def _plain(node):
+    """ruamel's mappings and sequences as plain dicts and lists (floats as floats)."""
+    if isinstance(node, dict):
+        return {str(k): _plain(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_plain(v) for v in node]
+    if isinstance(node, bool):
+        return bool(node)
+    if isinstance(node, float):
+        return float(node)
+    if isinstance(node, int):
+        return int(node)
+    if isinstance(node, str):
+        return str(node)
+    return node
