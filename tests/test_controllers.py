@@ -242,6 +242,9 @@ def test_the_complete_panda_file_loads():
     assert p["admittance"]["selected_axes"] == [False, False, True, False, False, False]
     meta = doc["hiac_design_signoff"]["ros__parameters"]
     assert "no force enters them" in meta["unselected_axes"]
+    # the measurement model the gains were signed under, an idealisation named as one
+    assert meta["measurement_velocity_measurement"] == "sample"
+    assert meta["measurement_idealised"] == ["velocity_measurement", "force_measurement"]
     with pytest.raises(ParameterError, match="robot_description"):  # humble needs it
         export_file("ros2-admittance", _unsigned(design), ctx, release="humble")
 

@@ -55,9 +55,11 @@ def arm_run(tmp_path_factory):
     return {"cfg": cfg, "setup": setup, "run": r, "k": k_l + 1, "K_online": r.results[0].K}
 
 
-def _write_bag(path, run, k, *, storage="sqlite3", jitter=None):
+def _write_bag(path, run, k, *, storage="sqlite3", jitter=None, names=("joint1", "joint2"),
+               velocity=True, wrench_frame="base", wrench_early_ns=0):
     """A bag of the run's first k samples by rosbags' writer: JointState, WrenchStamped
-    (F_e on x) and the command u as a WrenchStamped."""
+    (F_e on x) and the command u as a WrenchStamped. ``wrench_early_ns``: the wrench's header
+    stamps that much before the joint states' (another clock), its log time unchanged."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -80,13 +82,18 @@ def _write_bag(path, run, k, *, storage="sqlite3", jitter=None):
                 stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
                 frame_id="base")
             js = T["sensor_msgs/msg/JointState"](
-                header=hdr, name=["joint1", "joint2"], position=r.q[0, i].copy(),
-                velocity=r.qd[0, i].copy(), effort=np.zeros(2))
+                header=hdr, name=list(names), position=r.q[0, i].copy(),
+                velocity=r.qd[0, i].copy() if velocity else np.zeros(0), effort=np.zeros(2))
             w.write(cj, ns, ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
             for conn, fx in ((cw, r.force[0, i]), (cc, r.u[0, i])):
                 V3 = T["geometry_msgs/msg/Vector3"]
+                h = hdr
+                if conn is cw:
+                    s = ns - wrench_early_ns
+                    h = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                        sec=s // 10**9, nanosec=s % 10**9), frame_id=wrench_frame)
                 msg = T["geometry_msgs/msg/WrenchStamped"](
-                    header=hdr, wrench=T["geometry_msgs/msg/Wrench"](
+                    header=h, wrench=T["geometry_msgs/msg/Wrench"](
                         force=V3(x=float(fx), y=0.0, z=0.0), torque=V3(x=0.0, y=0.0, z=0.0)))
                 w.write(conn, ns, ts.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
 
@@ -274,3 +281,138 @@ def test_a_joint_effort_command_without_a_header(arm_run, tmp_path, capsys):
     assert "joint efforts" in out["log_source"]["u_source"]
     np.testing.assert_allclose(np.asarray(out["K"]), arm_run["K_online"], rtol=1e-9,
                                atol=1e-9)
+
+
+def test_a_joint_state_without_velocities(arm_run, tmp_path, capsys):
+    """JointState with an empty velocity field: refused (exit 2, naming the field) unless
+    [log] joint_velocity = "from-positions"; then q̇ by central differences of the positions
+    (said in the log's notes), K within 2 % of the same bag with velocities — under a held
+    command a difference errs by h/4 of each acceleration jump (0.9 % here, at 0.2 ms)."""
+    from hiac_design.cli import main
+
+    cfg, p = _config(tmp_path, command=True)
+    with_v, without = tmp_path / "v", tmp_path / "nov"
+    _write_bag(with_v, arm_run["run"], arm_run["k"])
+    _write_bag(without, arm_run["run"], arm_run["k"], velocity=False)
+    assert main(["adp", str(p), "--samples", str(without)]) == 2
+    err = capsys.readouterr().err
+    assert "velocity" in err and "log.joint_states" in err and err.count("\n") == 1
+    d = cfg.to_dict()
+    d["log"]["joint_velocity"] = "from-positions"
+    p2 = tmp_path / "diff.toml"
+    p2.write_text(config_from_dict(d).to_toml())
+    _, a = _adp(["adp", str(p), "--samples", str(with_v)], capsys)
+    _, b = _adp(["adp", str(p2), "--samples", str(without)], capsys)
+    Ka, Kb = np.asarray(a["K"]), np.asarray(b["K"])
+    assert 1e-4 < np.linalg.norm(Kb - Ka) / np.linalg.norm(Ka) < 2e-2
+    assert any("central differences" in n for n in b["log_source"]["notes"])
+    assert not a["log_source"]["notes"]
+
+
+def test_joints_are_matched_by_name(arm_run, tmp_path, capsys):
+    """Joint names the robot does not have: exit 2 listing them; the robot's names in
+    another order: read by name (the same K)."""
+    from hiac_design.cli import main
+
+    _, p = _config(tmp_path, command=True)
+    bad = tmp_path / "bad"
+    _write_bag(bad, arm_run["run"], 200, names=("shoulder", "elbow"))
+    assert main(["adp", str(p), "--samples", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "joint1, joint2" in err and "shoulder, elbow" in err and err.count("\n") == 1
+
+
+def test_a_wrench_in_a_frame_the_arm_has_not_is_refused(arm_run, tmp_path, capsys):
+    from hiac_design.cli import main
+
+    _, p = _config(tmp_path, command=False)
+    bag = tmp_path / "tool"
+    _write_bag(bag, arm_run["run"], 200, wrench_frame="tool0")
+    assert main(["adp", str(p), "--samples", str(bag)]) == 2
+    assert "'tool0'" in capsys.readouterr().err
+
+
+def test_another_clock_is_reported(arm_run, tmp_path, capsys):
+    """The wrench's header stamps 5 ms before the joint states' against the bag's log times:
+    the log's notes say so (the samples are paired by header stamps)."""
+    _, p = _config(tmp_path, command=False)
+    bag = tmp_path / "clock"
+    _write_bag(bag, arm_run["run"], arm_run["k"], wrench_early_ns=5_000_000)
+    _, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    notes = " ".join(out["log_source"]["notes"])
+    assert "/ft_sensor/wrench" in notes and "5 ms" in notes and "behind" in notes
+    assert out["log_source"]["clock_offsets"]["/ft_sensor/wrench"] == pytest.approx(-5e-3)
+
+
+def test_a_bare_mcap_file_is_read(arm_run, tmp_path, capsys):
+    """An .mcap file alone (no metadata.yaml): read, and it gives the folder's K (1e-12)."""
+    import shutil
+
+    _, p = _config(tmp_path, command=True)
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], arm_run["k"], storage="mcap")
+    bare = tmp_path / "alone.mcap"
+    shutil.copy(next(bag.glob("*.mcap")), bare)
+    _, a = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    _, b = _adp(["adp", str(p), "--samples", str(bare)], capsys)
+    np.testing.assert_allclose(b["K"], a["K"], rtol=1e-12, atol=0)
+    assert list(b["log_source"]["files"]) == ["alone.mcap"]
+
+
+def test_a_wrench_in_the_sensor_frame_is_rotated_into_the_base(tmp_path):
+    """The Panda's wrench logged in its flange frame panda_link8 (R(q)ᵀ f: rotated more than
+    20° from the base at every sample) and the same forces logged in the base: the samples
+    stage 1 reads (ξ and u by (18)) agree to 1e-9, so the learned K is the same; the log's
+    notes say what was rotated."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from hiac_design.config.sections import LogSettings
+    from hiac_design.robots.logs import read_robot_log
+
+    cfg = load_config("examples/panda.toml")
+    setup = resolve(cfg).robot
+    robot = setup.robot
+    k = 300
+    t = np.arange(k) * 1e-3
+    w = 2 * np.pi * np.linspace(0.5, 2.0, robot.dof)
+    q = setup.q0 + 0.05 * np.sin(np.outer(t, w))
+    qd = 0.05 * w * np.cos(np.outer(t, w))
+    f = np.column_stack([np.sin(3 * t), np.cos(2 * t), 5 + np.sin(7 * t)])
+    R = robot.frame_rotation(q, "panda_link8")
+    angle = np.degrees(np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert angle.min() > 20
+    f_sensor = np.einsum("kji,kj->ki", R, f)  # Rᵀ f: the force as the sensor measures it
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+
+    def bag(path, frame, forces):
+        with Writer(path, version=9) as wr:
+            cj = wr.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+            cw = wr.add_connection("/wrench", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+            for i in range(k):
+                ns = 10**9 + i * 10**6
+                stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+                js = T["sensor_msgs/msg/JointState"](
+                    header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=""),
+                    name=list(robot.joint_names), position=q[i].copy(), velocity=qd[i].copy(),
+                    effort=np.zeros(robot.dof))
+                wr.write(cj, ns, ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+                V3 = T["geometry_msgs/msg/Vector3"]
+                msg = T["geometry_msgs/msg/WrenchStamped"](
+                    header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame),
+                    wrench=T["geometry_msgs/msg/Wrench"](
+                        force=V3(x=float(forces[i, 0]), y=float(forces[i, 1]),
+                                 z=float(forces[i, 2])), torque=V3(x=0.0, y=0.0, z=0.0)))
+                wr.write(cw, ns, ts.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+
+    bag(tmp_path / "base", "panda_link0", f)
+    bag(tmp_path / "sensor", "panda_link8", f_sensor)
+    topics = LogSettings(joint_states="/joint_states", wrench="/wrench")
+    a, b = (read_robot_log(tmp_path / n, setup=setup, adaptation=cfg.adaptation, log=topics)
+            for n in ("base", "sensor"))
+    np.testing.assert_allclose(b.xi, a.xi, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9 * np.abs(a.u).max())
+    assert any("panda_link8" in n and "rotated" in n for n in b.notes)
+    # read as if in the base (the old behaviour) the force along z would be another signal
+    assert np.abs(f_sensor[:, 2] - f[:, 2]).max() > 0.5

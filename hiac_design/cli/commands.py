@@ -285,6 +285,8 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
                    else _fmt(ke))
                 + f"\n  against the configured environment's LQR: ‖K − K*‖/‖K*‖ = "
                   f"{lg.relative_error:.3e}\n  {lg.trust.verdict}")
+        for note in (src or {}).get("notes", []):  # what the reader did the log did not say
+            text += f"\n  log: {note}"
         _emit(args, payload, text)
         return EXIT_OK if lg.trust.trustworthy else EXIT_FAILED
 

@@ -239,14 +239,22 @@ class LogSettings(Section):
     axis) and ``command`` (stage 1's input u: a geometry_msgs/WrenchStamped task wrench, or
     joint efforts as std_msgs/Float64MultiArray or a JointState's effort, mapped through
     J⁻ᵀ); without ``command``, u comes from the wrench by (18), u = F_e − H_d ẍ.
+    ``joint_velocity``: "logged" (the JointState's velocity field; a log without it is
+    refused) or "from-positions" (central differences of the positions on their stamps: under
+    a held command they err by h/4 of each jump of the acceleration, about 1 % of K on the
+    arm at 0.2 ms, and the report says so).
     """
 
     section: ClassVar[str] = "log"
     joint_states: str = "/joint_states"
     wrench: str | None = None
     command: str | None = None
+    joint_velocity: str = "logged"
 
     def __post_init__(self) -> None:
+        if self.joint_velocity not in ("logged", "from-positions"):
+            raise ParameterError(f'must be "logged" or "from-positions", got '
+                                 f"{self.joint_velocity!r}", parameter=self.key("joint_velocity"))
         for name in ("joint_states", "wrench", "command"):
             v = getattr(self, name)
             if v is None:

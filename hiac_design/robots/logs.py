@@ -54,6 +54,9 @@ __all__ = ["RobotLog", "log_kind", "read_robot_log"]
 UNIFORM, STEP_MATCH = 1e-6, 0.01
 _FRANKA_HEAD = "time,success_rate,state.q[0]"
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+# the frame names a robot without named frames (the two-link arm) takes as its base
+_BASE_NAMES = ("", "base", "base_link", "world")
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +74,8 @@ class RobotLog:
     resampled: bool = False
     span: tuple[float, float] = (0.0, 0.0)       # first and last stamp [s]
     frames: dict = field(default_factory=dict)   # topic → frame_id
+    notes: tuple = ()  # what the reader did that the data did not say (frames, velocities)
+    clock_offsets: dict = field(default_factory=dict)  # topic → median header − log time [s]
 
     @property
     def digest(self) -> str:
@@ -85,7 +90,8 @@ class RobotLog:
                 "files": dict(self.sha256), "topics": dict(self.topics),
                 "u_source": self.u_source, "resampled": self.resampled,
                 "span": list(self.span), "samples": int(self.t.size),
-                "sample_time": float(self.t[1] - self.t[0]), "frames": dict(self.frames)}
+                "sample_time": float(self.t[1] - self.t[0]), "frames": dict(self.frames),
+                "notes": list(self.notes), "clock_offsets": dict(self.clock_offsets)}
 
 
 def log_kind(path: str | Path) -> str | None:
@@ -101,6 +107,8 @@ def log_kind(path: str | Path) -> str | None:
             head = fh.read(len(_FRANKA_HEAD))
         if head == _FRANKA_HEAD.encode():
             return "libfranka"
+        if head.startswith(_MCAP_MAGIC):  # a bare MCAP file: rosbags reads it alone
+            return "ros2-bag"
     return None
 
 
@@ -184,14 +192,18 @@ def _read_bag(path: Path, topics: dict[str, str]):
 
     from .._validate import check_memory
 
+    bare = path.is_file() and not (path.parent / "metadata.yaml").is_file()
     folder = path if path.is_dir() else path.parent
+    files = [path] if bare else [f for f in folder.iterdir() if f.is_file()]
     # each message becomes a few Python objects: about 10 times its serialized bytes
-    check_memory(10 * sum(f.stat().st_size for f in folder.iterdir() if f.is_file()),
-                 what=f"the bag {folder}", parameter="--samples")
+    check_memory(10 * sum(f.stat().st_size for f in files), what=f"the bag {path}",
+                 parameter="--samples")
     out: dict[str, tuple] = {}
-    frames: dict[str, str] = {}
+    frames: dict[str, set] = {}
+    offsets: dict[str, float] = {}
     try:
-        with AnyReader([folder], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as rd:
+        with AnyReader([path if bare else folder],
+                       default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as rd:
             have = {c.topic: c for c in rd.connections}
             for role, topic in topics.items():
                 if topic not in have:
@@ -200,25 +212,37 @@ def _read_bag(path: Path, topics: dict[str, str]):
                                          parameter=f"log.{role}")
             for role, topic in topics.items():
                 conn = have[topic]
-                stamps, rows, names = [], [], None
+                stamps, rows, names, logs = [], [], None, []
                 for c, logged, raw in rd.messages(connections=[conn]):
                     msg = rd.deserialize(raw, c.msgtype)
                     hdr = getattr(msg, "header", None)
                     # a message without a header (Float64MultiArray) has the bag's log time
                     stamps.append(int(hdr.stamp.sec) * 10**9 + int(hdr.stamp.nanosec)
                                   if hdr is not None else int(logged))
+                    logs.append(int(logged))
                     rows.append(_fields(msg, conn.msgtype, role, topic))
                     if hdr is not None:
-                        frames[topic] = str(hdr.frame_id)
+                        frames.setdefault(topic, set()).add(str(hdr.frame_id))
                     if conn.msgtype == "sensor_msgs/msg/JointState":
+                        if names is not None and list(msg.name) != names:
+                            raise ParameterError(f"{topic} changes its joint names between "
+                                                 "messages", parameter=f"log.{role}")
                         names = list(msg.name)
                 out[role] = (np.asarray(stamps, dtype=np.int64), rows, names, conn.msgtype)
+                if logs:
+                    offsets[topic] = float(np.median(np.asarray(stamps, dtype=np.int64)
+                                                     - np.asarray(logs, dtype=np.int64))) * 1e-9
     except ParameterError:
         raise
     except Exception as exc:  # rosbags' errors: a damaged or foreign folder
         raise ParameterError(f"{path} cannot be read as a ROS 2 bag: {exc}",
                              parameter="--samples") from exc
-    return out, frames
+    for topic, names in frames.items():
+        if len(names) > 1:
+            raise ParameterError(f"{topic} changes its frame_id between messages "
+                                 f"({', '.join(sorted(names))}); log it in one frame",
+                                 parameter="--samples")
+    return out, {t: next(iter(f)) for t, f in frames.items()}, offsets
 
 
 def _fields(msg, msgtype: str, role: str, topic: str):
@@ -237,13 +261,42 @@ def _fields(msg, msgtype: str, role: str, topic: str):
                             "sensor_msgs/JointState"), parameter=f"log.{role}")
 
 
-def _order(names, robot_names, n: int) -> np.ndarray:
-    if names and set(names) >= set(robot_names):
-        return np.array([names.index(j) for j in robot_names])
-    if names is not None and len(names) == n:
-        return np.arange(n)  # names not the robot's: the logged order is the joint order
-    raise ParameterError(f"the joint states carry {len(names or [])} joints; the robot has {n}"
-                         f" ({', '.join(robot_names)})", parameter="log.joint_states")
+def _order(names, robot_names, n: int, *, topic: str) -> np.ndarray:
+    """Where each of the robot's joints is in the logged names; refused by name when the
+    names are not the robot's (a log of another robot, or of another naming)."""
+    names = list(names or [])
+    if not names:
+        raise ParameterError(f"{topic} names no joints; the robot's are "
+                             f"{', '.join(robot_names)}", parameter="log.joint_states")
+    missing = [j for j in robot_names if j not in names]
+    if missing:
+        extra = [j for j in names if j not in robot_names]
+        raise ParameterError(f"{topic} lacks the robot's joints {', '.join(missing)}"
+                             + (f" (it has {', '.join(extra)})" if extra else "")
+                             + "; log the robot's own joint names", parameter="log.joint_states")
+    return np.array([names.index(j) for j in robot_names])
+
+
+def _rotate_into_base(setup, frame: str | None, q, values, *, topic: str):
+    """A logged force in ``frame`` in the world frame the robot's positions are in (R(q) f,
+    at the joint angles of each sample), and the note saying so; the two-link arm takes its
+    base names only."""
+    robot = setup.robot
+    if frame is None:  # no header: the base frame, as the topic has no other
+        return values, None
+    if not hasattr(robot, "frame_rotation"):
+        if frame in _BASE_NAMES:
+            return values, None
+        base = ", ".join(map(repr, _BASE_NAMES))
+        raise ParameterError(f"{topic} is in the frame {frame!r}; the {setup.name} has no "
+                             f"such frame: log it in its base ({base})", parameter="--samples")
+    name = frame or robot.base_frame
+    R = np.asarray(robot.frame_rotation(q, name), dtype=float).reshape(len(q), 3, 3)
+    if np.allclose(R, np.eye(3), atol=1e-12):
+        return values, (None if frame else f"{topic}: frame_id empty, read as {name}")
+    out = np.einsum("kij,kj->ki", R, values)
+    return out, (f"{topic}: frame {name!r} rotated into the world frame at the logged joint "
+                 "angles" + ("" if frame else " (frame_id empty, read as the base)"))
 
 
 def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
@@ -271,28 +324,54 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
     ax = _axis_index(setup)
     topics = {k: v for k, v in (("joint_states", log.joint_states), ("wrench", log.wrench),
                                 ("command", log.command)) if v is not None}
-    data, frames = _read_bag(p, topics)
+    data, frames, offsets = _read_bag(p, topics)
     st_ns, rows, jnames, _ = data["joint_states"]
     if st_ns.size < 3:
         raise ParameterError(f"{topics['joint_states']} holds {st_ns.size} messages; a log "
                              "needs many intervals", parameter="--samples")
     origin = int(st_ns[0])  # seconds from the first joint state (exact in int nanoseconds)
     st = (st_ns - origin) * 1e-9
-    order = _order(jnames, list(names), n)
+    order = _order(jnames, list(names), n, topic=topics["joint_states"])
     q = np.array([r[0][order] for r in rows])
-    qd = np.array([r[1][order] for r in rows])
-    if qd.shape != q.shape:
-        raise ParameterError("the joint states need a velocity for every joint",
+    notes = []
+    if all(r[1].size == 0 for r in rows):  # no velocities logged: from the positions
+        if log.joint_velocity != "from-positions":
+            raise ParameterError(f"{topics['joint_states']} logs no velocity (its field is "
+                                 "empty); log it, or set [log] joint_velocity = "
+                                 '"from-positions" to difference the positions',
+                                 parameter="log.joint_states")
+        qd = np.gradient(q, st, axis=0)
+        notes.append(f"{topics['joint_states']}: no velocity logged; q̇ by central "
+                     "differences of the positions on their stamps")
+    elif any(r[1].size != len(r[0]) for r in rows):
+        raise ParameterError(f"{topics['joint_states']}: the velocity field must have one "
+                             "value per joint in every message (or be empty in all of them)",
                              parameter="log.joint_states")
+    else:
+        qd = np.array([r[1][order] for r in rows])
     held = {}
     for role in ("wrench", "command"):
         if role in data:
             ts_, rows_r, jn, mtype = data[role]
             if mtype == "sensor_msgs/msg/JointState":
-                vals = np.array([r[2][_order(jn, list(names), n)] for r in rows_r])
+                vals = np.array([r[2][_order(jn, list(names), n, topic=topics[role])]
+                                 for r in rows_r])
             else:
                 vals = np.array(rows_r)
-            held[role] = (_held_at((ts_ - origin) * 1e-9, vals, st, topic=topics[role]), mtype)
+            vals = _held_at((ts_ - origin) * 1e-9, vals, st, topic=topics[role])
+            if mtype == "geometry_msgs/msg/WrenchStamped":
+                vals, note = _rotate_into_base(setup, frames.get(topics[role]), q, vals,
+                                               topic=topics[role])
+                notes += [note] if note else []
+            held[role] = (vals, mtype)
+    step = float(np.median(np.diff(st)))
+    for topic, off in offsets.items():
+        if topic != topics["joint_states"] and abs(off - offsets[topics["joint_states"]]) > step:
+            notes.append(f"{topic}: its header stamps are "
+                         f"{abs(off - offsets[topics['joint_states']]) * 1e3:.3g} ms "
+                         f"{'ahead of' if off > offsets[topics['joint_states']] else 'behind'} "
+                         f"the joint states' against the bag's log times (another clock?); "
+                         "the samples are paired by header stamps")
     keys = list(held)
     t, (q, qd), held_vals, resampled = _uniform(st, q, qd, step=sample_time,
                                                 series_held=[held[k][0] for k in keys])
@@ -309,8 +388,10 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
         force = held["wrench"][0][:, ax]
         t0, xi, u = _samples(adaptation, t, x, xdot, force=force)
         src = f"{topics['wrench']} by (18): F_e − H_d ẍ"
-    return RobotLog(t0, xi, u, "ros2-bag", str(p), _hashes(p if p.is_dir() else p.parent),
-                    topics, src, resampled, (origin * 1e-9, int(st_ns[-1]) * 1e-9), frames)
+    files = p if p.is_dir() else (p.parent if (p.parent / "metadata.yaml").is_file() else p)
+    return RobotLog(t0, xi, u, "ros2-bag", str(p), _hashes(files), topics, src, resampled,
+                    (origin * 1e-9, int(st_ns[-1]) * 1e-9), frames, tuple(notes),
+                    dict(offsets))
 
 
 def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:

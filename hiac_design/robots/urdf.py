@@ -219,6 +219,20 @@ class UrdfRobot:
         pin.framesForwardKinematics(model, data, q)
         return data.oMf[fid]
 
+    def frame_rotation(self, q, frame: str) -> np.ndarray:
+        """R of ``frame`` in the world frame the positions are in, at every q ((K,) 3 x 3):
+        a vector measured in that frame is R v in the world frame."""
+        pin, model, data = (self._m[k] for k in ("pin", "model", "data"))
+        if not model.existFrame(str(frame)):
+            raise ParameterError(f"{frame!r} is not a frame of the robot's model",
+                                 parameter="--samples")
+        fid = model.getFrameId(str(frame))
+
+        def one(q):
+            pin.framesForwardKinematics(model, data, q)
+            return data.oMf[fid].rotation.copy()
+        return self._each(one, q)
+
     def position(self, q) -> np.ndarray:
         def one(q):
             M = self._placement(q)

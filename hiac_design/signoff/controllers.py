@@ -110,12 +110,21 @@ def signed_off(kind: str, signed: dict) -> bool:
 
 
 def _meta(signed: dict, ctx: dict, **extra) -> dict:
+    """The assessment every controller file carries: the verdicts, the version, the digest,
+    and the measurement model the gains were signed under (an idealisation where it is one:
+    ``measurement_idealised`` lists what was read as an exact sample)."""
+    from ..measurements import MEASUREMENT_KEYS
+
     v = signed.get("verdict") or {}
+    conv = signed.get("conventions") or {}
+    measured = {f"measurement_{k}": conv[k] for k in MEASUREMENT_KEYS if k in conv}
+    if conv.get("idealised"):
+        measured["measurement_idealised"] = list(conv["idealised"])
     return {"status": signed_line(signed), "signed_off": bool(signed.get("signed_off")),
             "signoff_duty_cycle": signed.get("duty_cycle"),
             **{f"signoff_verdict_{k}": s for k, s in v.items()},
             "tool_version": signed["tool_version"], "config_sha256": signed["config_sha256"],
-            "axes": ctx["axes"], **extra}
+            "axes": ctx["axes"], **measured, **extra}
 
 
 def _dump(header: list[str], doc: dict) -> str:
