@@ -8,8 +8,10 @@ A command that will write a file or a folder checks the path first (:func:`check
 1. **Where.** A folder that is a symlink is written through: the folder it points to is the
    one replaced, and the link stays.
 2. **Lock.** An exclusive lock (``flock`` on ``.NAME.lock`` beside the folder) is held for the
-   whole run (:func:`report_lock`, taken before the work). A second run into the same folder
-   refuses at once, exit 2, instead of one report silently replacing the other.
+   whole run (:func:`report_lock`, taken before the work) and the file removed when it is
+   released (nothing is left beside the folder; a run that finds the file replaced takes the
+   new one). A second run into the same folder refuses at once, exit 2, instead of one
+   report silently replacing the other.
 3. **Recovery.** A previous run killed half-way is repaired first: temporary folders it left
    are removed, and a folder it had moved aside (``.NAME.old-PID``, only on systems without
    an atomic exchange) is put back when the folder itself is missing.
@@ -119,18 +121,31 @@ def report_lock(path: str | os.PathLike, *, flag: str = "--output") -> Iterator[
     real = _real(Path(path))
     real.parent.mkdir(parents=True, exist_ok=True)
     lock = real.parent / f".{real.name}.lock"
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise ParameterError(f"another run is writing {path} right now; wait for it or "
+                                 "give another folder", parameter=flag) from None
+        # the holder before us removes the file when it is done: the lock is ours only if
+        # the path still names the file we locked (else take the new one)
+        mine = os.fstat(fd)
+        try:
+            now = os.stat(lock)
+        except FileNotFoundError:
+            now = None
+        if now is not None and (now.st_ino, now.st_dev) == (mine.st_ino, mine.st_dev):
+            break
         os.close(fd)
-        raise ParameterError(f"another run is writing {path} right now; wait for it or give "
-                             "another folder", parameter=flag) from None
     _held[real] = fd
     try:
         yield
     finally:
         _held.pop(real, None)
+        with contextlib.suppress(OSError):  # no lock file is left beside the folder
+            os.unlink(lock)
         os.close(fd)  # closing releases the lock
 
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -35,9 +35,11 @@ from .grids import Grids
 from .measurements import MEASUREMENT_KEYS
 from .params import Target
 from .stage1.lqr import LqrResult, lqr_target
-from .stage2 import duty_map as _duty_map
 from .stage2.implementation import AxisModel, snap_alpha
 from .stage2.sweeps import stiffness_grid
+
+if TYPE_CHECKING:
+    from .stage2.duty_map import DutyCycleChoice
 
 __all__ = ["ARGUMENT_KEYS", "Design", "NoStableDutyCycleError", "axis_models", "blame",
            "resolve"]
@@ -318,10 +320,9 @@ class Design:
         from .ros2_params import pinv_factor
 
         r = self.robot
-        if r is None:
-            return pinv_factor(np.ones((1, 1)), 0, alpha)
-        return pinv_factor(r.robot.jacobian(r.q0), list(r.robot.task_axes).index(r.task_axis),
-                           alpha)
+        J, row = ((np.ones((1, 1)), 0) if r is None else
+                  (r.robot.jacobian(r.q0), list(r.robot.task_axes).index(r.task_axis)))
+        return pinv_factor(J, row, alpha)
 
     def one_axis(self, what: str) -> AxisModel:
         """The single axis of a 1-DOF design; for n > 1 a clear refusal naming ``what``."""
@@ -331,8 +332,9 @@ class Design:
         return self.axes[0]
 
     @cached_property
-    def alpha_choice(self) -> _duty_map.DutyCycleChoice:
+    def alpha_choice(self) -> DutyCycleChoice:
         """α* over j/N for the configured environment and target (every axis), once."""
+        from .stage2 import duty_map as _duty_map  # imported when used (start-up)
         return _duty_map.optimal_alpha(self.axes, horizon=self.horizon)
 
     @cached_property
@@ -366,6 +368,8 @@ class Design:
     def duty_map(self, *, desired_stiffness=None, alphas=None):
         """The duty-cycle map of this design (1-DOF): ``[duty_map]`` grid unless given."""
         kd = self.desired_stiffness if desired_stiffness is None else desired_stiffness
+        from .stage2 import duty_map as _duty_map
+
         return _duty_map.duty_map(self.environment, self.adaptation,
                                   self.one_axis("the duty-cycle map"), desired_stiffness=kd,
                                   horizon=self.horizon, alphas=alphas)

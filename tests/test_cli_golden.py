@@ -365,3 +365,29 @@ def test_golden_comparison_can_fail():
     _compare({**lqr, "are_residual": lqr["are_residual"] * 3}, lqr, "", 0.0)
     with pytest.raises(AssertionError):
         _compare({**lqr, "are_residual": 1e-6}, lqr, "", 0.0)
+
+
+def test_cost_names_the_target_that_ran(tmp_path, capsys):
+    """cost --alpha 0.5 names its target and where it came from: without [target] the LQR
+    target (27) of the configured environment, with its values (the LQR computed again
+    here); with [target], the file that holds it."""
+    import json
+
+    from hiac_design import load_config, lqr_target
+    from hiac_design.cli import main
+
+    lqr = tmp_path / "lqr.toml"
+    lqr.write_text("[switching]\nduty_cycle = 0.5\n")
+    assert main(["cost", str(lqr), "--alpha", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["target"]
+    cfg = load_config(lqr)
+    t = lqr_target(cfg.environment, cfg.adaptation).target.as_target()
+    assert out["source"].startswith("LQR-optimal (27) for k_e = 150 N/m")
+    assert abs(out["damping"] - float(t.damping[0, 0])) <= 1e-12 * out["damping"]
+    assert abs(out["stiffness"] - float(t.stiffness[0, 0])) <= 1e-12 * out["stiffness"]
+    fixed = tmp_path / "fixed.toml"
+    fixed.write_text("[target]\ninertia = 1.0\ndamping = 4.0\nstiffness = 10.0\n"
+                     "reference_stiffness = 5.0\n")
+    assert main(["cost", str(fixed), "--alpha", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert f"target: [target] of {fixed}: H_d = 1, C_d = 4, K_d = 10, K'_d = 5" in text

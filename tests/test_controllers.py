@@ -344,6 +344,19 @@ def test_the_franka_ros_file_is_its_example_controllers():
                     target="franka_ros")
 
 
+def test_the_cli_refuses_the_panda_stiffness_for_franka_ros(tmp_path, capsys):
+    """export examples/panda.toml --to cartesian-impedance --target franka_ros: exit 2 before
+    the sign-off, naming the [0, 400] N/m bound; nothing written."""
+    from hiac_design.cli import main
+
+    out = tmp_path / "cart.yaml"
+    assert main(["export", str(EXAMPLES / "panda.toml"), "--to", "cartesian-impedance",
+                 "--target", "franka_ros", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "[0, 400] N/m" in err and "cartesian_impedance_example_controller" in err
+    assert not out.exists()
+
+
 def test_the_hiac_file_says_what_every_gain_is(optimal):
     cfg, design, ctx = optimal
     doc = _check_ros2_file(export_file("hiac", _unsigned(design), ctx, node_name="arm_hiac"))
@@ -370,6 +383,12 @@ def test_export_writes_the_file_and_says_whether_it_is_signed(tmp_path, capsys):
                  "-o", str(out), "--base", str(tmp_path / "none.yaml")]) == 2
     assert "--base" in capsys.readouterr().err
     assert not list(tmp_path.glob(".adm.yaml.tmp-*"))  # no temporary file left
+    import os
+    import stat
+
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask  # the user's umask, not 0600
 
 
 def test_a_report_has_the_three_files_beside_it(tmp_path):

@@ -763,3 +763,33 @@ def test_a_log_too_large_for_memory_is_refused_before_it_is_read(tmp_path, capsy
     code, out, err, _ = _run(["adp", "--samples", str(src)], capsys)
     line = _one_line(err)
     assert code == 2 and not out and "--samples" in line and "GiB" in line
+
+
+def test_a_report_leaves_nothing_beside_it_and_keeps_the_umask(tmp_path):
+    """After a report is written under its lock, the parent holds the folder and nothing
+    else (no lock file); its files are 0644 and the folder 0755 under umask 022; a second
+    holder of the lock is still refused while the first holds it."""
+    import os
+    import stat
+
+    from hiac_design import ParameterError
+    from hiac_design._outputs import report_lock, write_folder
+
+    parent = tmp_path / "p"
+    parent.mkdir()
+    out = parent / "OUT"
+    old = os.umask(0o022)
+    try:
+        with report_lock(out):
+            with pytest.raises(ParameterError, match="another run"), report_lock(out):
+                pass
+            write_folder(out, {"report.json": b"{}", "report.html": b"<html></html>"})
+        assert sorted(p.name for p in parent.iterdir()) == ["OUT"]
+        modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in out.iterdir()}
+        assert modes["report.json"] == modes["report.html"] == 0o644
+        assert stat.S_IMODE(out.stat().st_mode) == 0o755
+        with report_lock(out):  # taken again after its file was removed
+            pass
+        assert sorted(p.name for p in parent.iterdir()) == ["OUT"]
+    finally:
+        os.umask(old)

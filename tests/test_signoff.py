@@ -26,6 +26,14 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
     assert report["verdict"] == {"stability": "pass", "performance": "fail"}
     assert report["passed"] is False and code == 1
     assert out["passed"] == report["passed"] and out["verdict"] == report["verdict"]
+    # every file written is named, and is there
+    assert {"report.json", "report.html", "gains.json", "gains.yaml", "config.toml"} <= set(
+        out["files"]) and all((tmp_path / f).is_file() for f in out["files"])
+    # --require stability: safe but not optimal exits 0 (the same report)
+    assert main(["signoff", "-o", str(tmp_path / "s"), "--require", "stability",
+                 "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["required_passed"] is True and again["passed"] is False
     names = [c["name"] for c in report["checks"]]
     assert "sampled implementation stability margin" in names
     for f in report["figures"]:

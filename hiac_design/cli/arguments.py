@@ -202,6 +202,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", default=None, metavar="LOG",
                    help="sign off the target learned from this log (CSV, ROS 2 bag or "
                         "libfranka; k_e by (61), α = α*)")
+    p.add_argument("--require", choices=("both", "stability"), default="both",
+                   help="the verdicts the exit status requires: both (exit 1 unless both "
+                        "pass) or stability (exit 1 only when stability does not pass: "
+                        "'unsafe' told from 'safe but not optimal')")
     p = add("passivity", "passivity of the port the environment sees (stable with every "
                          "passive environment)")
     p.add_argument("--alpha", type=float, default=None,

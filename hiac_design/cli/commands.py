@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from ..config import Config
 from ..exceptions import HiacError, ParameterError
 from .arguments import parse_range, parse_stiffness
-from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
+from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt, target_keys
 from .robot import adapt_robot, cmd_simulate_robot
 
 __all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
@@ -92,12 +93,17 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
                      f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})")
         if c.applicable and not c.passed and c.remedy:
             lines.append(f"         what to change: {c.remedy}")
+    from .._outputs import MANIFEST
+
     v = report.verdict
+    written = (Path(args.output) / MANIFEST).read_text().split()
+    required = report.passed if args.require == "both" else v["stability"] == "pass"
+    payload.update(files=written, require=args.require, required_passed=required)
     text = "\n".join([*lines, f"sign-off {'PASSED' if report.passed else 'NOT PASSED'} "
                        f"(stability {v['stability']}, performance {v['performance']}); "
-                       f"wrote {pj} and {ph}"])
+                       f"wrote {args.output}/: {', '.join(written)}"])
     _emit(args, payload, text)
-    return EXIT_OK if report.passed else EXIT_FAILED
+    return EXIT_OK if required else EXIT_FAILED
 
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
@@ -161,12 +167,14 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     _check_alpha(args.alpha)
     design = _design(cfg, alpha=args.alpha)
     r = evaluate(design.axes, design.alpha, horizon=design.horizon)
-    payload = {**r.to_dict(), **_alpha_choice_keys(design), "conventions": design.conventions}
+    tkeys, tline = target_keys(args, design)
+    payload = {**r.to_dict(), **_alpha_choice_keys(design), "conventions": design.conventions,
+               **tkeys}
     snapped = "" if abs(r.alpha - r.alpha_requested) < 1e-12 else \
         f" (snapped from {r.alpha_requested:g})"
     J2 = "diverges (null)" if np.isnan(r.J2) else format(r.J2, ".6g")
     text = (f"α = {r.alpha:g}{snapped}: J2 = {J2}, ρ = {r.spectral_radius:.6g} "
-            f"({r.verdict.name.lower()})")
+            f"({r.verdict.name.lower()})\n{tline}")
     stable = r.stable
     if args.environment_stiffness is not None:
         from ..stage2.implementation import evaluate_batch
@@ -237,9 +245,11 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
                "coulomb_friction": dist["coulomb"], "force_noise_std": dist["noise_std"],
                "conventions": design.conventions}
+    tkeys, tline = target_keys(args, design)
+    payload.update(tkeys)
     J2 = format(res.J2, ".6g") if stable else "diverges (the loop is not stable)"
     text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {dist['coulomb']:g}"
-            f" N, σ_F = {dist['noise_std']:g} N, seed {args.seed}: J2 = {J2}")
+            f" N, σ_F = {dist['noise_std']:g} N, seed {args.seed}: J2 = {J2}\n{tline}")
     _emit(args, payload, text)
     return EXIT_OK if stable else EXIT_FAILED
 

@@ -38,7 +38,33 @@ def _idealised(payload: dict[str, Any]) -> str:
 
 
 def _fmt(a: np.ndarray) -> str:
-    return np.array2string(np.asarray(a), precision=6, suppress_small=False)
+    """A number as a number (a 1-DOF gain is a 1 x 1 matrix), a matrix as a matrix."""
+    a = np.asarray(a)
+    if a.size == 1:
+        return f"{float(a.reshape(-1)[0]):.6g}"
+    return np.array2string(a, precision=6, suppress_small=False)
+
+
+def target_keys(args: argparse.Namespace, design) -> tuple[dict[str, Any], str]:
+    """Which target ran and where it came from (every command that runs one says so): the
+    JSON block ``target`` and one line of text."""
+    cfg = design.config
+    c = design.controller
+    if c.parameters is not None and design.controller_rule["gains"] is not None:
+        source = f"the controller file {c.parameters} (node {c.node or 'admittance_controller'})"
+    elif cfg.target is not None:
+        where = getattr(args, "config", None)
+        source = f"[target] of {where}" if where else "[target] of the embedded default"
+    else:
+        ke = ", ".join(f"{k:g}" for k in np.diag(cfg.environment.stiffness))
+        source = f"LQR-optimal (27) for k_e = {ke} N/m (no [target] given)"
+    t = design.target
+    values = {k: (float(np.asarray(getattr(t, k)).reshape(-1)[0]) if design.n == 1
+                  else np.asarray(getattr(t, k)).tolist())
+              for k in ("inertia", "damping", "stiffness", "reference_stiffness")}
+    line = (f"target: {source}: H_d = {_fmt(t.inertia)}, C_d = {_fmt(t.damping)}, "
+            f"K_d = {_fmt(t.stiffness)}, K'_d = {_fmt(t.reference_stiffness)}")
+    return {"target": {"source": source, **values}}, line
 
 
 def _design(cfg: Config, **overrides):

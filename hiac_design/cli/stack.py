@@ -18,7 +18,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     the gains are not signed off for that controller's loop)."""
     import tempfile
 
-    from .._outputs import check_file
+    from .._outputs import _umask, check_file
     from ..signoff import run_signoff
     from ..signoff.controllers import KINDS, export_file, signed_off
     from ..signoff.export import check_node_name
@@ -44,6 +44,10 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     try:  # written beside the target, then renamed over it: never half a file
         with os.fdopen(fd, "w") as fh:
             fh.write(text)
+        # mkstemp's 0600 is not the user's: the mode the file has, or the umask's
+        mode = (os.stat(out).st_mode & 0o7777 if out.exists()
+                else 0o666 & ~_umask())
+        os.chmod(tmp, mode)
         os.replace(tmp, out)
     except BaseException:
         os.unlink(tmp)
@@ -52,7 +56,14 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
                "verdict": report.verdict, "headline": report.headline,
                "controller": report.controller, "kinds": list(KINDS),
                "base": args.base, "diff": diff[0] if diff else None}
-    _emit(args, payload, f"{report.headline}\n" + (diff[0] if diff else "")
+    failing = [c for c in report.checks if c.applicable and not c.passed]
+    payload["failed_checks"] = [{"name": c.name, "kind": c.kind, "remedy": c.remedy}
+                                for c in failing]
+    lines = [report.headline]
+    for c in failing:  # why the file is not signed off, and what to change
+        lines.append(f"  {c.status.upper()} [{c.kind}] {c.name}"
+                     + (f"\n    what to change: {c.remedy}" if c.remedy else ""))
+    _emit(args, payload, "\n".join(lines) + "\n" + (diff[0] if diff else "")
           + f"wrote {out} ({args.to}): {'signed off' if is_signed else 'NOT signed off'}")
     return EXIT_OK if is_signed else EXIT_FAILED
 

@@ -16,15 +16,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import xarray as xr
 
 from .._deprecation import renamed
 from .._validate import as_vector
 from ..exceptions import ParameterError
 from .switched import Verdict, classify
+
+if TYPE_CHECKING:  # xarray is imported where a result is built (start-up)
+    import xarray as xr
 
 __all__ = ["LABELS", "UNITS", "SweepResult", "grid_values", "stiffness_grid",
            "sweep_dataset"]
@@ -88,6 +90,8 @@ def stiffness_grid(low: float, high: float, points: int) -> np.ndarray:
 def sweep_dataset(dims: tuple[str, ...], coords, rho: np.ndarray, *, tol: float,
                   long_name: str, attrs: dict) -> xr.Dataset:
     """The labelled result of a sweep: ρ, the margin 1 − ρ, the verdict and ``stable``."""
+    import xarray as xr
+
     verdict = np.asarray(classify(rho, tol=tol), dtype=np.int8)
     return xr.Dataset(
         {"spectral_radius": (dims, rho, {"long_name": long_name}),
@@ -135,6 +139,8 @@ class SweepResult:
 
     @classmethod
     def from_netcdf(cls, path: str | Path) -> SweepResult:
+        import xarray as xr
+
         with xr.open_dataset(path, engine="netcdf4") as ds:
             return cls(ds.load())
 
