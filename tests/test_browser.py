@@ -105,3 +105,13 @@ def test_verdicts_coverage_and_gains_with_units_on_the_first_screen(report, tmp_
     failing = int(re.search(r'data-failing-rows="(\d+)"', dom).group(1))
     told = int(re.search(r'data-failing-with-remedy="(\d+)"', dom).group(1))
     assert failing >= 3 and told == failing
+    # every FAIL row shows its value and its limit (never "—")
+    table = text[text.index('id="checks-table"'):]
+    table = table[:table.index("</table>")]
+    rows = re.findall(r'<tr class="fail">(.*?)</tr>', table, flags=re.S)
+    assert len(rows) == failing
+    for row in rows:
+        cells = [re.sub(r"<[^>]+>", "", c).strip()
+                 for c in re.findall(r"<td[^>]*>(.*?)</td>", row, flags=re.S)]
+        value, limit = cells[3], cells[4]
+        assert value and not value.startswith("—") and limit and limit != "—", cells[:5]

@@ -277,3 +277,23 @@ def test_the_time_response_shows_every_stable_trace():
     labels = [ln.get_label() for ln in ax.get_lines()]
     assert any("diverges" in s for s in labels) and any("leaves the scale" in s for s in labels)
     plt.close(fig)
+
+
+def test_a_certificate_not_found_is_evidence_not_a_failed_verdict():
+    """A sufficient-only check (a certificate) that does not hold is "not verified": it
+    does not fail the stability verdict the grid check decides, and a failed grid check
+    still does."""
+    from hiac_design.signoff import Check, SignoffReport
+
+    def report(*checks):
+        return SignoffReport(checks=list(checks), inputs={}, versions={}, config_sha256="",
+                             gains={}, coverage=[])
+
+    grid = Check("grid", True, 0.1, "ρ < 1", "decides")
+    cert = Check("certificate", False, None, "a Lyapunov function", "sufficient",
+                 evidence=True)
+    assert cert.status == "not verified" and not cert.passed
+    assert report(grid, cert).verdict["stability"] == "pass"
+    bad = Check("grid", False, -0.2, "ρ < 1", "decides")
+    assert report(bad, cert).verdict["stability"] == "fail"
+    assert Check("certificate", True, 0.01, "", "", evidence=True).status == "pass"

@@ -56,7 +56,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
                "verdict": report.verdict, "headline": report.headline,
                "controller": report.controller, "kinds": list(KINDS),
                "base": args.base, "diff": diff[0] if diff else None}
-    failing = [c for c in report.checks if c.applicable and not c.passed]
+    failing = [c for c in report.checks if c.status in ("fail", "marginal")]
     payload["failed_checks"] = [{"name": c.name, "kind": c.kind, "remedy": c.remedy}
                                 for c in failing]
     lines = [report.headline]

@@ -75,7 +75,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
             "A certificate at each corner of the box (5 stiffnesses each); between corners it "
             "is evidence only.", detail=cert.reason,
             remedy="a certificate is sufficient, not necessary: the corner and grid check "
-                   "decides stability; a narrower box or range may admit one"))
+                   "decides stability; a narrower box or range may admit one", evidence=True))
     if not design.switches:
         out.append(not_applicable("α* robust over the uncertainty box", "The duty cycle is "
                                   "HIAC's knob.", design.no_switching, kind="performance"))

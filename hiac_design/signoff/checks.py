@@ -49,6 +49,9 @@ class Check:
     applicable : whether the check applies to this configuration.
     kind : the verdict it counts for: "stability" or "performance".
     remedy : what to change when it does not pass (computed where it can be).
+    evidence : a sufficient condition only (a certificate): where it is not found the
+        status is "not verified", which is evidence missing, never a failed verdict (the
+        check that decides — the grid evaluation — stands beside it).
     """
 
     name: str
@@ -61,6 +64,7 @@ class Check:
     applicable: bool = True
     kind: str = "stability"  # the verdict it counts for: "stability" or "performance"
     remedy: str = ""  # what to change when it does not pass (computed where it can be)
+    evidence: bool = False  # sufficient only: not found is "not verified", not "fail"
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -73,7 +77,8 @@ class Check:
         if not self.applicable:
             object.__setattr__(self, "status", "not applicable")
         elif not self.status:
-            object.__setattr__(self, "status", "pass" if self.passed else "fail")
+            object.__setattr__(self, "status", "pass" if self.passed else
+                               "not verified" if self.evidence else "fail")
 
 
 def not_applicable(name: str, why: str, reason: str, *, kind: str = "stability") -> Check:
@@ -330,7 +335,7 @@ def _implementation_certificate(design: Design) -> Check:
         icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
         "An independent certificate of the sampled loop at the chosen α; it holds at "
         "the grid points (a denser grid is evaluated too).", detail=icert.reason,
-        remedy=CERT_REMEDY)
+        remedy=CERT_REMEDY, evidence=True)
 
 
 def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
@@ -360,7 +365,7 @@ def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
         "a verified parameter-dependent Lyapunov function over the whole range",
         "Covers every stiffness in the interval (not only grid points) and arbitrary "
         "switching; it does not cover sampling or delay.", detail=cert.reason,
-        remedy=CERT_REMEDY))
+        remedy=CERT_REMEDY, evidence=True))
     # the figure at the environment that decides the check: the worst of the range
     k_nom = float(nom.dataset["Gm"][int(nom.spectral_radius.argmax("Gm"))])
     nd = sweep_nominal(target, env.with_stiffness(k_nom * np.eye(design.n)), il,

@@ -74,6 +74,9 @@ class SignoffReport:
         out = {}
         for kind in KINDS:
             st = [c.status for c in self.checks if c.applicable and c.kind == kind]
+            # "not verified" (a sufficient certificate not found) is evidence missing: the
+            # check that decides stands beside it
+            st = [x for x in st if x != "not verified"]
             out[kind] = ("not assessed" if not st else "fail" if "fail" in st
                          else "marginal" if "marginal" in st else "pass")
         return out
