@@ -53,7 +53,11 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
                for n in failed)
     assert 0.9 < checks["target optimality (cost gap to the LQR target)"]["value"] < 1.1
     assert round(100 * checks["chosen α against the duty-cycle map's α*"]["value"]) == 71
-    assert "duty_cycle = 0.4" in checks["chosen α against the duty-cycle map's α*"]["remedy"]
+    # the map's α* (0.4) and the α robust over the box (0.5, the chosen one) reconciled into
+    # one recommendation: keep 0.5; the map's check points to it, its own α beside it
+    rec = report["recommendation"]
+    assert rec["duty_cycle"] == 0.5 and rec["text"].startswith("keep [switching] duty_cycle")
+    assert "choose α = 0.4" in checks["chosen α against the duty-cycle map's α*"]["remedy"]
     # the default box (force delay ±1 sample, m̂/m in [0.9, 1.1], b x [0.5, 2]) was assessed
     cov = {c["item"]: c for c in report["coverage"]}
     assert cov["uncertainty box"]["assessed"] and "default" in cov["uncertainty box"]["detail"]
@@ -250,6 +254,7 @@ def test_optimal_over_the_default_box(tmp_path, capsys):
     assert report["verdict"] == {"stability": "pass", "performance": "fail"}
     robust = {c["name"]: c for c in report["checks"]}["α* robust over the uncertainty box"]
     assert robust["passed"] is False and "the most robust α is" in robust["remedy"]
+    assert report["recommendation"]["from"] == "α* robust over the uncertainty box"
     assert "NOT signed off" in (tmp_path / "r" / "gains.yaml").read_text().splitlines()[0]
 
 
@@ -297,3 +302,28 @@ def test_a_certificate_not_found_is_evidence_not_a_failed_verdict():
     bad = Check("grid", False, -0.2, "ρ < 1", "decides")
     assert report(bad, cert).verdict["stability"] == "fail"
     assert Check("certificate", True, 0.01, "", "", evidence=True).status == "pass"
+
+
+def test_one_recommended_duty_cycle_on_the_two_link_example(tmp_path, capsys):
+    """examples/two_link.toml: three checks name a duty cycle (the map's α*, the α robust
+    over the box, the robot's α*); the "what to change" block recommends exactly one, names
+    the checks it reconciles, and each of those checks' remedies points to it."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    main(["signoff", str(root / "examples" / "two_link.toml"), "-o", str(tmp_path / "r")])
+    text = capsys.readouterr().out
+    block = "\n".join(ln for ln in text.splitlines()
+                      if ln.startswith("recommended:") or "what to change:" in ln)
+    assert len(re.findall(r"duty_cycle = ", block)) == 1, block
+    rec = json.loads((tmp_path / "r" / "report.json").read_text())["recommendation"]
+    named = {r["check"] for r in rec["reconciles"]}
+    assert {"chosen α against the duty-cycle map's α*", "α* robust over the uncertainty box",
+            "robot: the linear model's α* holds on it"} <= named
+    assert len({r["alpha"] for r in rec["reconciles"]}) > 1  # they disagree: one is chosen
+    checks = {c["name"]: c for c in json.loads((tmp_path / "r" / "report.json").read_text())
+              ["checks"]}
+    for name in named:
+        assert f"duty cycle {rec['duty_cycle']:g}" in checks[name]["remedy"]
+    assert rec["from"] == "α* robust over the uncertainty box"

@@ -88,6 +88,8 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
         pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     lines = [report.headline]
+    if report.recommendation:  # one duty cycle, reconciling the checks that name one
+        lines.append(f"recommended: {report.recommendation['text']}")
     for c in report.checks:
         lines.append(f"{c.status.upper():8s} [{c.kind}] {c.name}: "
                      f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})")

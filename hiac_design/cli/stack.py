@@ -60,6 +60,8 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     payload["failed_checks"] = [{"name": c.name, "kind": c.kind, "remedy": c.remedy}
                                 for c in failing]
     lines = [report.headline]
+    if report.recommendation:
+        lines.append(f"  recommended: {report.recommendation['text']}")
     for c in failing:  # why the file is not signed off, and what to change
         lines.append(f"  {c.status.upper()} [{c.kind}] {c.name}"
                      + (f"\n    what to change: {c.remedy}" if c.remedy else ""))

@@ -46,6 +46,8 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
                          for k, val in p.items())
 
+    remedy, stable_alpha = ("", None) if v is Verdict.STABLE else _box_remedy(design, box,
+                                                                              st, where)
     out = [Check(
         "sampled stability over the uncertainty box", v is Verdict.STABLE, 1.0 - worst,
         "margin 1 − max ρ > √eps at every corner and grid point",
@@ -55,7 +57,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                f"{where(st.worst_corner)} ({len(st.corners)} corners x stiffness ends); inside "
                f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
                f" ({st.interior_points} grid points: evidence between the corners, not proof)",
-        remedy="" if v is Verdict.STABLE else _box_remedy(design, box, st, where))]
+        remedy="" if v is Verdict.STABLE else remedy, alpha=stable_alpha)]
     corners = box.corners()
     if len(corners) > BOX_LMI_CORNERS:
         out.append(not_applicable(
@@ -107,7 +109,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
         "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
         "(or stability) on the real robot: is α* robust or fragile here?",
-        kind="performance", remedy=_robust_remedy(sens),
+        kind="performance", remedy=_robust_remedy(sens), alpha=_most_robust(sens),
         detail=f"chosen α = {a_run:g}; nominal α* = "
                + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
                + "; corner α* from " + ", ".join(
@@ -119,9 +121,9 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     return out
 
 
-def _box_remedy(design: Design, box, st, where) -> str:
+def _box_remedy(design: Design, box, st, where) -> tuple[str, float | None]:
     """The duty cycle nearest the chosen one that is stable at every corner and grid point of
-    the box; failing that, the worst corner, whose quantities to narrow."""
+    the box (and it); failing that, the worst corner, whose quantities to narrow (no α)."""
     from ..stage2.robust import box_stability
     from ..stage2.switched import Verdict, classify
 
@@ -134,7 +136,7 @@ def _box_remedy(design: Design, box, st, where) -> str:
         if classify(max(s.worst_rho, s.interior_worst_rho)) is Verdict.STABLE:
             return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen "
                     f"one stable over the whole box (worst ρ = "
-                    f"{max(s.worst_rho, s.interior_worst_rho):.6g})")
+                    f"{max(s.worst_rho, s.interior_worst_rho):.6g})"), float(a)
     if (st.worst_corner or {}).get("measurement") == "realistic":
         from ..stage2.robust import apply_point
         from .remedies import inner_loop_remedy
@@ -143,10 +145,18 @@ def _box_remedy(design: Design, box, st, where) -> str:
         return ("no duty cycle is stable over the whole box; its worst corner reads the "
                 "realistic measurement (a position difference for the velocity, a filtered "
                 "force): " + inner_loop_remedy(design, axes, alpha=design.alpha_snapped,
-                                               what="under that measurement"))
+                                               what="under that measurement")), None
     return (f"no duty cycle is stable over the whole box; its worst corner is "
             f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the quantity) "
-            f"or retune the inner loop (hiac-design tune)")
+            f"or retune the inner loop (hiac-design tune)"), None
+
+
+def _most_robust(sens) -> float | None:
+    """The duty cycle whose worst corner penalty is least (None: none is stable at every
+    corner)."""
+    worst = np.max([s.worst_by_alpha for s in sens], axis=0)
+    j = int(np.argmin(worst))
+    return float(sens[0].alpha_grid[j]) if np.isfinite(worst[j]) else None
 
 
 def _robust_remedy(sens) -> str:
@@ -161,8 +171,10 @@ def _robust_remedy(sens) -> str:
     if worst[j] <= ALPHA_J2_LIMIT:
         return (f"set [switching] duty_cycle = {grid[j]:g}: the most robust α, within "
                 f"{worst[j]:.3g} of every corner's α* cost")
-    k = max(((q, abs(v)) for s in sens for q, v in s.derivative.items()),
-            key=lambda t: t[1], default=(None, 0))[0]
+    # the quantity that moves α* the most across its range (in α, not per unit: the
+    # derivatives have each quantity's own unit)
+    k = max(((q, abs(hi - lo)) for s in sens for q, (lo, hi) in s.ends.items()
+             if np.isfinite(lo) and np.isfinite(hi)), key=lambda t: t[1], default=(None, 0))[0]
     return (f"the most robust α is {grid[j]:g} (worst corner penalty {worst[j]:.3g}), and no "
             f"α is within {ALPHA_J2_LIMIT:g} of every corner: "
             + (f"narrow {k}, the quantity α* is most sensitive to (measure it)" if k

@@ -52,6 +52,8 @@ class Check:
     evidence : a sufficient condition only (a certificate): where it is not found the
         status is "not verified", which is evidence missing, never a failed verdict (the
         check that decides — the grid evaluation — stands beside it).
+    alpha : the duty cycle this check alone would choose (None: it names none); the report
+        reconciles these into one recommendation (:func:`.remedies.reconcile_alpha`).
     """
 
     name: str
@@ -65,6 +67,7 @@ class Check:
     kind: str = "stability"  # the verdict it counts for: "stability" or "performance"
     remedy: str = ""  # what to change when it does not pass (computed where it can be)
     evidence: bool = False  # sufficient only: not found is "not verified", not "fail"
+    alpha: float | None = None  # the duty cycle this check alone would choose
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -470,7 +473,7 @@ def _alpha_check(design: Design, figures: list) -> Check:
         detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {cost(j)}, "
                f"J2(α*) = {cost(j_opt)}{per_axis}", kind="performance",
         remedy=f"set [switching] duty_cycle = {a_opt:g} (or \"optimal\"): J2 = {cost(j_opt)} "
-               f"against {cost(j)} m²·s")
+               f"against {cost(j)} m²·s", alpha=float(a_opt))
 
 
 CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]

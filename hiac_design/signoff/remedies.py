@@ -18,7 +18,7 @@ import numpy as np
 from ..design import Design
 
 __all__ = ["decay_rate", "duty_cycle_remedy", "inner_loop_remedy", "nearest", "no_alpha_remedy",
-           "restoring_gains", "widest_range"]
+           "reconcile_alpha", "restoring_gains", "widest_range"]
 
 
 def decay_rate(rho: float, period: float) -> float:
@@ -150,3 +150,47 @@ def inner_loop_remedy(design: Design, axes, *, alpha: float, what: str) -> str:
     Lp, Lv, rho = got
     return (f"set [inner_loop] Lp = {Lp:.4g}, Lv = {Lv:.4g}: the stiffest inner loop stable at "
             f"α = {alpha:g} {what} (worst ρ = {rho:.6g} over the stiffness range)")
+
+
+# the checks that name a duty cycle, in the order their α is preferred: stability over the
+# box first (a recommendation must be stable), then the α robust over the box (it hedges what
+# the model does not know), then the robot's own α*, then the nominal map's α*
+ALPHA_ORDER = ("sampled stability over the uncertainty box",
+               "α* robust over the uncertainty box",
+               "robot: the linear model's α* holds on it",
+               "chosen α against the duty-cycle map's α*")
+
+
+def reconcile_alpha(checks: list, chosen: float | None) -> tuple[list, dict | None]:
+    """One recommended duty cycle from the checks that fail naming one (``Check.alpha``),
+    by :data:`ALPHA_ORDER`; those checks' remedies then point to it, their own α kept as
+    evidence. Returns (the checks, the recommendation or None)."""
+    from dataclasses import replace
+
+    naming = {c.name: c for c in checks
+              if c.alpha is not None and c.applicable and c.status in ("fail", "marginal")}
+    if not naming:
+        return checks, None
+    first = next(n for n in ALPHA_ORDER if n in naming) if any(
+        n in naming for n in ALPHA_ORDER) else next(iter(naming))
+    a = naming[first].alpha
+    why = {ALPHA_ORDER[0]: "the duty cycle nearest the chosen one stable over the whole box",
+           ALPHA_ORDER[1]: "the α whose worst cost penalty over the uncertainty box is least",
+           ALPHA_ORDER[2]: "the robot's own α*",
+           ALPHA_ORDER[3]: "α* of the duty-cycle map"}.get(first, first)
+    rec = {"duty_cycle": a, "from": first, "reason": why,
+           "chosen": chosen,
+           "reconciles": [{"check": n, "alpha": c.alpha} for n, c in naming.items()]}
+    keep = chosen is not None and abs(a - chosen) < 1e-9
+    rec["text"] = ((f"keep [switching] duty_cycle = {a:g} (the chosen one)" if keep else
+                    f"set [switching] duty_cycle = {a:g}") + f": {why}; it reconciles "
+                   + "; ".join(f"{n} (α = {c.alpha:g})" for n, c in naming.items()))
+
+    def pointer(c) -> str:
+        # a check's own advice that is not a duty cycle (narrow a quantity) is kept
+        own = "" if "duty_cycle =" in c.remedy else f"; {c.remedy}"
+        return (f"see the recommendation (duty cycle {a:g}, {why}); this check alone would "
+                f"choose α = {c.alpha:g}{own}")
+
+    out = [replace(c, remedy=pointer(c)) if c.name in naming else c for c in checks]
+    return out, rec

@@ -50,6 +50,8 @@ class SignoffReport:
     coverage : {item, assessed, detail}: what the sign-off covers and what it does not.
     log : the log the target was learned from (path, SHA-256, span, …), or None.
     controller : what the controller exports need.
+    recommendation : the one recommended duty cycle where checks name one, with the checks it
+        reconciles (None: no check names one).
     """
 
     checks: list[Check]
@@ -66,6 +68,7 @@ class SignoffReport:
     coverage: list[dict] = field(default_factory=list)  # {item, assessed, detail}
     log: dict | None = None  # the log the target was learned from (path, SHA-256, span, …)
     controller: dict = field(default_factory=dict)  # what the exports need (controllers.py)
+    recommendation: dict | None = None  # the one duty cycle to set (remedies.reconcile_alpha)
 
     @property
     def verdict(self) -> dict[str, str]:
@@ -122,6 +125,7 @@ class SignoffReport:
                         "detail": c.detail, "kind": c.kind,
                         "remedy": c.remedy if c.applicable and not c.passed else None}
                        for c in self.checks],
+            "recommendation": self.recommendation,
             "figures": [f for f, _, _ in self.figures],
             "config_sha256": self.config_sha256,
             "versions": self.versions,
@@ -254,6 +258,10 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     for name, provider in bar:
         bar.set_postfix_str(name)
         checks.extend(provider(design, figures))
+    from .remedies import reconcile_alpha
+
+    checks, rec = reconcile_alpha(checks, design.alpha_snapped if design.has_stable_alpha
+                                  else None)
     robot = None
     if design.robot is not None:  # what the robot is, and its axis over the task's poses
         robot = {**design.robot.describe(), "poses": design.robot_poses.to_dict()}
@@ -265,7 +273,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
                          gains=gains(design), config_toml=cfg.to_toml(),
-                         controller=controller_context(design))
+                         controller=controller_context(design), recommendation=rec)
 
 
 def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:

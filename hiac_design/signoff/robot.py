@@ -180,11 +180,11 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
     if bad and not close:
         why_alpha = "; " + bad[-1]
     return [stability,
-            Check(NAME_ALPHA, close, abs(a_lin - a_rob) if close else None,
+            Check(NAME_ALPHA, close, abs(a_lin - a_rob) if np.isfinite(a_lin - a_rob) else None,
                   "|α*_linear − α*_robot| <= one grid step", WHY_ALPHA, kind="performance",
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}; the "
                          f"robot's from its runs' J2 at k_e = {axis.Gm:g} N/m){why_alpha}",
-                  remedy=rob),
+                  remedy=rob, alpha=float(a_rob) if np.isfinite(a_rob) else None),
             contact_check(design, figures)]
 
 
