@@ -128,7 +128,7 @@ def report_lock(path: str | os.PathLike, *, flag: str = "--output") -> Iterator[
         except BlockingIOError:
             os.close(fd)
             raise ParameterError(f"another run is writing {path} right now; wait for it or "
-                                 "give another folder", parameter=flag) from None
+                                 "give another path", parameter=flag) from None
         # the holder before us removes the file when it is done: the lock is ours only if
         # the path still names the file we locked (else take the new one)
         mine = os.fstat(fd)

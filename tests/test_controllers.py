@@ -412,3 +412,27 @@ def test_a_report_has_the_three_files_beside_it(tmp_path):
                                                                                    abs=5e-5)
     assert not by["chosen α against the duty-cycle map's α*"].applicable
     assert rep.controller["alpha_one"]["verdict"] == "pass"
+
+
+def test_the_assessment_section_name_is_not_a_node(tmp_path, capsys):
+    """--ros-node hiac_design_signoff would overwrite the controller's section with the
+    assessment's (the file would carry the metadata only): refused before any work."""
+    from hiac_design.cli import main
+
+    out = tmp_path / "g.yaml"
+    assert main(["export", "--to", "hiac", "--ros-node", "hiac_design_signoff",
+                 "-o", str(out)]) == 2
+    assert "--ros-node" in capsys.readouterr().err and not out.exists()
+
+
+def test_two_exports_to_one_file_do_not_both_say_wrote(tmp_path, capsys):
+    """While one export holds its file, a second one into the same file refuses at once
+    (exit 2, --output), and leaves no lock file behind when the first is done."""
+    from hiac_design._outputs import report_lock
+    from hiac_design.cli import main
+
+    out = tmp_path / "g.yaml"
+    with report_lock(out):
+        assert main(["export", "--to", "hiac", "-o", str(out)]) == 2
+        assert "another run is writing" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []

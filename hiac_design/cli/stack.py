@@ -16,16 +16,23 @@ __all__ = ["cmd_export", "cmd_passivity"]
 def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
     """Sign the configuration off and write the file of one controller (exit 1: written, but
     the gains are not signed off for that controller's loop)."""
-    import tempfile
-
-    from .._outputs import _umask, check_file
-    from ..signoff import run_signoff
-    from ..signoff.controllers import KINDS, export_file, signed_off
+    from .._outputs import check_file, report_lock
     from ..signoff.export import check_node_name
 
     out = check_file(args.output, flag="--output")
     if args.ros_node is not None:
         check_node_name(args.ros_node)
+    with report_lock(out):  # a second export into the same file refuses now
+        return _export(args, cfg, out)
+
+
+def _export(args: argparse.Namespace, cfg: Config, out) -> int:
+    import tempfile
+
+    from .._outputs import _umask
+    from ..signoff import run_signoff
+    from ..signoff.controllers import KINDS, export_file, signed_off
+
     how = {"node_name": args.ros_node, "base": args.base, "target": args.target,
            "release": args.release}
     if args.samples is None:  # what the controller cannot carry is known before the work

@@ -246,10 +246,10 @@ def _read_bag(path: Path, topics: dict[str, str]):
 
 
 def _fields(msg, msgtype: str, role: str, topic: str):
-    if msgtype == "sensor_msgs/msg/JointState":
+    if msgtype == "sensor_msgs/msg/JointState" and role in ("joint_states", "command"):
         return (np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float),
                 np.asarray(msg.effort, dtype=float))
-    if msgtype == "geometry_msgs/msg/WrenchStamped":
+    if msgtype == "geometry_msgs/msg/WrenchStamped" and role in ("wrench", "command"):
         f = msg.wrench.force
         return np.array([f.x, f.y, f.z])
     if msgtype == "std_msgs/msg/Float64MultiArray" and role == "command":
@@ -413,10 +413,20 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
         if missing:
             raise ParameterError(f"lacks the columns {', '.join(missing[:3])}… for a "
                                  f"{n}-joint robot", parameter="--samples")
+        logged = sum(c.startswith("state.q[") for c in head)
+        if logged > n:  # its first n columns would be read as this robot's joints
+            raise ParameterError(f"logs {logged} joints; the robot has {n}: a log of another "
+                                 "robot", parameter="--samples")
         A = np.array([[float(r[cols[c]]) for c in need] for r in body if r])
     except ValueError as exc:
         raise ParameterError(f"{p} has a value that is not a number: {exc}",
                              parameter="--samples") from exc
+    bad = ~np.isfinite(A)
+    if bad.any():
+        i, j = map(int, np.argwhere(bad)[0])
+        raise ParameterError(f"{p} has a non-finite value ({A[i, j]}) in {need[j]} at data row "
+                             f"{i + 1} (and {int(bad.sum()) - 1} more): a corrupt log is not "
+                             "learned from", parameter="--samples")
     if A.shape[0] < 3:
         raise ParameterError(f"{p} holds {A.shape[0]} rows; a log needs many intervals",
                              parameter="--samples")

@@ -61,6 +61,10 @@ def check_node_name(node_name: str) -> None:
     if not isinstance(node_name, str) or not _NODE_NAME.fullmatch(node_name):
         raise ParameterError(f"must be a ROS 2 node name (letters, digits and '_', not starting "
                              f"with a digit), got {node_name!r}", parameter="--ros-node")
+    if node_name == "hiac_design_signoff":  # the files' own section of the assessment
+        raise ParameterError("hiac_design_signoff is the section the files keep the "
+                             "assessment in: name the controller's node another way",
+                             parameter="--ros-node")
 
 
 def signed_line(signed: dict) -> str:
