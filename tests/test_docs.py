@@ -113,3 +113,24 @@ def test_duty_map_page_tables_are_generated():
         assert rho[0] < 0.9 and rho[1] < 0.9 and abs(rho[2] - 1) < 0.01
     targets = [r.split("|")[2:5] for r in tables["targets"].splitlines()[2:]]
     assert targets[0] == targets[1] == targets[2]  # K'_d and the ADP targets do not move α*
+
+
+def test_the_cli_reference_lists_every_flag_of_the_parser():
+    """docs/reference/cli.md names every flag of every sub-command (read from the argument
+    parser itself), so the reference cannot fall behind the command line."""
+    import argparse
+    from pathlib import Path
+
+    from hiac_design.cli.arguments import build_parser
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "reference" / "cli.md").read_text()
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    common = {"-h", "--help", "--json", "--debug", "--quiet", "--version"}
+    missing = {}
+    for name, p in sub.choices.items():
+        flags = {o for a in p._actions for o in a.option_strings if o.startswith("--")}
+        lost = sorted(f for f in flags - common if f not in text)
+        if lost:
+            missing[name] = lost
+    assert not missing, missing
