@@ -128,3 +128,17 @@ def test_two_dof_config_needs_only_what_has_no_n_dof_default(tmp_path, capsys):
 
     with pytest.raises(ParameterError, match=r"reference\.V"):
         axis_models(bare, resolve(cfg).target)
+
+
+def test_the_reference_listing_is_the_embedded_default():
+    """docs/reference/configuration.md's listing, read as TOML (its optional sections are
+    commented out), is the embedded default: the same sections, keys and values."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "reference" / "configuration.md").read_text()
+    listing = max(re.findall(r"```toml\n(.*?)```", text, flags=re.S), key=len)
+    default = tomllib.loads((root / "hiac_design" / "data" / "default.toml").read_text())
+    assert tomllib.loads(listing) == default
