@@ -134,8 +134,9 @@ def test_the_reference_listing_is_the_embedded_default():
     """docs/reference/configuration.md's listing, read as TOML (its optional sections are
     commented out), is the embedded default: the same sections, keys and values."""
     import re
-    import tomllib
     from pathlib import Path
+
+    from hiac_design.config.loader import tomllib  # tomli before Python 3.11
 
     root = Path(__file__).resolve().parents[1]
     text = (root / "docs" / "reference" / "configuration.md").read_text()
