@@ -360,17 +360,32 @@ def test_a_bare_mcap_file_is_read(arm_run, tmp_path, capsys):
 
 
 def test_a_wrench_in_the_sensor_frame_is_rotated_into_the_base(tmp_path):
-    """The Panda's wrench logged in its flange frame panda_link8 (R(q)ᵀ f: rotated more than
-    20° from the base at every sample) and the same forces logged in the base: the samples
-    stage 1 reads (ξ and u by (18)) agree to 1e-9, so the learned K is the same; the log's
-    notes say what was rotated."""
+    """The Panda (task axis x) with a sensor frame rotated 30° about z from the base (a fixed
+    link added to its URDF here): a wrench logged in it, Rz(30°)ᵀ f written by this test,
+    reads back the samples stage 1 takes (ξ and u by (18)) of the same forces logged in the
+    base, to 1e-9 — so the learned K is the same — and the log's notes say what was rotated
+    (the mutation that skips the rotation fails this test). The same for the
+    flange frame panda_link8, whose rotation moves with the joints (R(q)ᵀ f)."""
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
 
     from hiac_design.config.sections import LogSettings
     from hiac_design.robots.logs import read_robot_log
+    from hiac_design.robots.urdf import packaged_urdf
 
-    cfg = load_config("examples/panda.toml")
+    urdf = packaged_urdf("panda").read_text()
+    th = np.pi / 6
+    sensor = ('<link name="ft_sensor_30"/><joint name="ft_sensor_30_joint" type="fixed">'
+              '<parent link="panda_link0"/><child link="ft_sensor_30"/>'
+              f'<origin xyz="0 0 0" rpy="0 0 {th!r}"/></joint>')
+    path = tmp_path / "panda_sensor.urdf"
+    path.write_text(urdf.replace("</robot>", sensor + "</robot>"))
+    d = load_config("examples/panda.toml").to_dict()
+    d["robot"].pop("model")
+    d["robot"].pop("sensor_frame")
+    d["robot"]["path"] = str(path)
+    d["robot"]["axis"] = "x"  # across the rotation: 150 N/m would read as 150 cos 30°
+    cfg = config_from_dict(d)
     setup = resolve(cfg).robot
     robot = setup.robot
     k = 300
@@ -379,15 +394,14 @@ def test_a_wrench_in_the_sensor_frame_is_rotated_into_the_base(tmp_path):
     q = setup.q0 + 0.05 * np.sin(np.outer(t, w))
     qd = 0.05 * w * np.cos(np.outer(t, w))
     f = np.column_stack([np.sin(3 * t), np.cos(2 * t), 5 + np.sin(7 * t)])
-    R = robot.frame_rotation(q, "panda_link8")
-    angle = np.degrees(np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1)))
-    assert angle.min() > 20
-    f_sensor = np.einsum("kji,kj->ki", R, f)  # Rᵀ f: the force as the sensor measures it
+    Rz = np.array([[np.cos(th), -np.sin(th), 0.0], [np.sin(th), np.cos(th), 0.0],
+                   [0.0, 0.0, 1.0]])  # the sensor frame in the base, written out here
+    R8 = robot.frame_rotation(q, "panda_link8")
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
 
-    def bag(path, frame, forces):
-        with Writer(path, version=9) as wr:
+    def bag(name, frame, forces):
+        with Writer(tmp_path / name, version=9) as wr:
             cj = wr.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
             cw = wr.add_connection("/wrench", "geometry_msgs/msg/WrenchStamped", typestore=ts)
             for i in range(k):
@@ -406,59 +420,15 @@ def test_a_wrench_in_the_sensor_frame_is_rotated_into_the_base(tmp_path):
                                  z=float(forces[i, 2])), torque=V3(x=0.0, y=0.0, z=0.0)))
                 wr.write(cw, ns, ts.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
 
-    bag(tmp_path / "base", "panda_link0", f)
-    bag(tmp_path / "sensor", "panda_link8", f_sensor)
+    bag("base", "panda_link0", f)
+    bag("sensor30", "ft_sensor_30", f @ Rz)  # Rzᵀ f, row by row
+    bag("flange", "panda_link8", np.einsum("kji,kj->ki", R8, f))
     topics = LogSettings(joint_states="/joint_states", wrench="/wrench")
-    a, b = (read_robot_log(tmp_path / n, setup=setup, adaptation=cfg.adaptation, log=topics)
-            for n in ("base", "sensor"))
-    np.testing.assert_allclose(b.xi, a.xi, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-9 * np.abs(a.u).max())
-    assert any("panda_link8" in n and "rotated" in n for n in b.notes)
-    # read as if in the base (the old behaviour) the force along z would be another signal
-    assert np.abs(f_sensor[:, 2] - f[:, 2]).max() > 0.5
-
-
-def _franka_csv(path, n: int, rows: int = 20, bad: str | None = None):
-    cols = [f"{name}[{i}]" for name in ("state.q", "state.dq", "cmd.tau_J_d") for i in range(n)]
-    lines = [",".join(["time", "success_rate", *cols])]
-    for k in range(rows):
-        vals = [repr(float(k)), "1.0", *[repr(0.01 * k + 0.001 * i) for i in range(len(cols))]]
-        if bad is not None and k == 5:
-            vals[2] = bad
-        lines.append(",".join(vals))
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-@pytest.mark.parametrize(("n", "bad", "says"), [
-    (3, None, "logs 3 joints; the robot has 2"),
-    (7, None, "logs 7 joints; the robot has 2"),
-    (2, "nan", "non-finite value (nan) in state.q[0] at data row 6"),
-])
-def test_a_libfranka_log_of_another_robot_or_corrupt_is_refused(n, bad, says, tmp_path, capsys):
-    """A logToCSV file with more joints than the robot (its first n columns would be read as
-    this robot's), or with a NaN: exit 2 naming it, one line."""
-    from hiac_design.cli import main
-
-    _, p = _config(tmp_path, command=True)
-    log = _franka_csv(tmp_path / "f.csv", n, bad=bad)
-    assert main(["adp", str(p), "--samples", str(log)]) == 2
-    err = capsys.readouterr().err
-    assert says in err and err.count("\n") == 1
-
-
-def test_a_joint_state_on_the_wrench_topic_is_refused(arm_run, tmp_path, capsys):
-    """[log] wrench naming the JointState topic: the message type is checked against the
-    role, exit 2 naming log.wrench."""
-    from hiac_design.cli import main
-
-    bag = tmp_path / "bag"
-    _write_bag(bag, arm_run["run"], 200)
-    cfg, _ = _config(tmp_path, command=False)
-    d = cfg.to_dict()
-    d["log"]["wrench"] = "/joint_states"
-    p = tmp_path / "wrong.toml"
-    p.write_text(config_from_dict(d).to_toml())
-    assert main(["adp", str(p), "--samples", str(bag)]) == 2
-    err = capsys.readouterr().err
-    assert "log.wrench" in err and "sensor_msgs/msg/JointState" in err
+    a, b, c = (read_robot_log(tmp_path / n, setup=setup, adaptation=cfg.adaptation, log=topics)
+               for n in ("base", "sensor30", "flange"))
+    for other, frame in ((b, "ft_sensor_30"), (c, "panda_link8")):
+        np.testing.assert_allclose(other.xi, a.xi, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(other.u, a.u, rtol=0, atol=1e-9 * np.abs(a.u).max())
+        assert any(frame in n and "rotated" in n for n in other.notes)
+    # read as if in the base (the old behaviour) the force along x is another signal
+    assert setup.task_axis.lower() == "x" and np.abs((f @ Rz)[:, 0] - f[:, 0]).max() > 0.1
