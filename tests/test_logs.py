@@ -432,3 +432,49 @@ def test_a_wrench_in_the_sensor_frame_is_rotated_into_the_base(tmp_path):
         assert any(frame in n and "rotated" in n for n in other.notes)
     # read as if in the base (the old behaviour) the force along x is another signal
     assert setup.task_axis.lower() == "x" and np.abs((f @ Rz)[:, 0] - f[:, 0]).max() > 0.1
+
+
+def _franka_csv(path, n: int, rows: int = 20, bad: str | None = None):
+    cols = [f"{name}[{i}]" for name in ("state.q", "state.dq", "cmd.tau_J_d") for i in range(n)]
+    lines = [",".join(["time", "success_rate", *cols])]
+    for k in range(rows):
+        vals = [repr(float(k)), "1.0", *[repr(0.01 * k + 0.001 * i) for i in range(len(cols))]]
+        if bad is not None and k == 5:
+            vals[2] = bad
+        lines.append(",".join(vals))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize(("n", "bad", "says"), [
+    (3, None, "logs 3 joints; the robot has 2"),
+    (7, None, "logs 7 joints; the robot has 2"),
+    (2, "nan", "non-finite value (nan) in state.q[0] at data row 6"),
+])
+def test_a_libfranka_log_of_another_robot_or_corrupt_is_refused(n, bad, says, tmp_path, capsys):
+    """A logToCSV file with more joints than the robot (its first n columns would be read as
+    this robot's), or with a NaN: exit 2 naming it, one line."""
+    from hiac_design.cli import main
+
+    _, p = _config(tmp_path, command=True)
+    log = _franka_csv(tmp_path / "f.csv", n, bad=bad)
+    assert main(["adp", str(p), "--samples", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1
+
+
+def test_a_joint_state_on_the_wrench_topic_is_refused(arm_run, tmp_path, capsys):
+    """[log] wrench naming the JointState topic: the message type is checked against the
+    role, exit 2 naming log.wrench."""
+    from hiac_design.cli import main
+
+    bag = tmp_path / "bag"
+    _write_bag(bag, arm_run["run"], 200)
+    cfg, _ = _config(tmp_path, command=False)
+    d = cfg.to_dict()
+    d["log"]["wrench"] = "/joint_states"
+    p = tmp_path / "wrong.toml"
+    p.write_text(config_from_dict(d).to_toml())
+    assert main(["adp", str(p), "--samples", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert "log.wrench" in err and "sensor_msgs/msg/JointState" in err
