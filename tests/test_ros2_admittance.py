@@ -179,7 +179,9 @@ def test_the_example_differs_from_the_hiac_loop(tmp_path, capsys):
     mine = [float(np.max(np.abs(np.linalg.eigvals(Rule(a.with_(Gm=float(k))).period_map()))))
             for k in ks[::10]]
     assert np.allclose(rule[::10], mine, rtol=1e-9, atol=0)
-    assert round(max(rule), 4) == 0.9432 and abs(max(rule) - max(rho_hiac)) > 5e-3
+    # 0.9432 (docs/controllers.md) is at 20 N/m, ks[0]: a point the rule written here checks
+    assert np.argmax(rule) == 0 and round(max(rule), 4) == 0.9432
+    assert abs(max(rule) - max(rho_hiac)) > 5e-3
 
 
 def test_the_rule_refuses_what_it_does_not_run():

@@ -23,9 +23,8 @@ from .schema import Section
 
 __all__ = ["ControllerSettings"]
 
-# admittance_controller_parameters.yaml's defaults for the keys the rule reads
-ROS2_DEFAULTS = {"admittance.joint_damping": 5.0, "kinematics.alpha": 0.01,
-                 "ft_sensor.filter_coefficient": 0.05}
+# the keys of the rule whose defaults the controller's own definitions give (ros2_params)
+ROS2_RULE_KEYS = ("admittance.joint_damping", "kinematics.alpha", "ft_sensor.filter_coefficient")
 ROS2_NODE = "admittance_controller"
 
 
@@ -85,13 +84,14 @@ class ControllerSettings(Section):
         """The admittance rule's numbers for one Cartesian axis ("x" … "rz"): M, D, K from the
         parameter file where one is given (else None), ``joint_damping``, ``alpha``,
         ``filter_coefficient``. The settings here win over the file's."""
-        from ..ros2_params import CARTESIAN, read_node
+        from ..ros2_params import CARTESIAN, definitions, read_node
 
         got: dict = {}
         if self.parameters is not None:
             got = read_node(self.parameters, self.node or ROS2_NODE,
                             parameter=self.key("parameters"))
-        out: dict = {k: got.get(k, v) for k, v in ROS2_DEFAULTS.items()}
+        defs = definitions()
+        out: dict = {k: got.get(k, defs[k].default) for k in ROS2_RULE_KEYS}
         if self.joint_damping is not None:
             out["admittance.joint_damping"] = self.joint_damping
         if self.kinematics_alpha is not None:

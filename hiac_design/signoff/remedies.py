@@ -171,8 +171,7 @@ def reconcile_alpha(checks: list, chosen: float | None) -> tuple[list, dict | No
               if c.alpha is not None and c.applicable and c.status in ("fail", "marginal")}
     if not naming:
         return checks, None
-    first = next(n for n in ALPHA_ORDER if n in naming) if any(
-        n in naming for n in ALPHA_ORDER) else next(iter(naming))
+    first = next((n for n in ALPHA_ORDER if n in naming), next(iter(naming)))
     a = naming[first].alpha
     why = {ALPHA_ORDER[0]: "the duty cycle nearest the chosen one stable over the whole box",
            ALPHA_ORDER[1]: "the α whose worst cost penalty over the uncertainty box is least",

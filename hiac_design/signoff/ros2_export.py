@@ -167,10 +167,10 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
     from ..ros2_params import definitions
 
     defaults = {k: d.default for k, d in definitions(release).items() if not d.required}
+    present = flatten(_plain(params))  # what the base file sets, before any change
     for key, value in keys.items():
         *path, last = key.split(".")
-        if not isinstance(value, dict) and key not in flatten(_plain(params)) and \
-                defaults.get(key) == value:
+        if not isinstance(value, dict) and key not in present and defaults.get(key) == value:
             continue  # not in the file and what the controller takes without it
         node = params
         for p in path:

@@ -116,9 +116,11 @@ class _Loop:
 
     def x0_rate(self, z: np.ndarray, tau: float, power: int) -> float:
         """d^power x0 / dt^power at t_k + τ: V_r U_r^power e^{U_r τ} z_k."""
-        Ur = self.axis.Ur
-        return float(self.axis.Vr @ np.linalg.matrix_power(Ur, power) @ sla.expm(Ur * tau)
-                     @ z)
+        key = (tau, power)
+        if key not in self._Ez:  # the row, once per offset and order (as x0's)
+            Ur = self.axis.Ur
+            self._Ez[key] = self.axis.Vr @ np.linalg.matrix_power(Ur, power) @ sla.expm(Ur * tau)
+        return float(self._Ez[key] @ z)
 
     def dist(self, z: np.ndarray) -> float:
         """The plant's input from the exosystem, W_z z (a force not compensated)."""
