@@ -1,11 +1,14 @@
-"""Old names kept for a release: they warn, naming the new one, and give it."""
+"""Old names kept for a release: they warn, naming the new one and the release that removes
+them, and give it; an old keyword given beside its new name is an error, never a choice."""
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
 
-__all__ = ["keyword", "renamed"]
+__all__ = ["REMOVED_IN", "keyword", "renamed"]
+
+REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
 
 def renamed(module: str, names: dict[str, str], namespace: dict, *,
@@ -27,32 +30,46 @@ def renamed(module: str, names: dict[str, str], namespace: dict, *,
     """
     def getattr_(name: str) -> object:
         if name in names:
-            warnings.warn(f"{module}.{name} is deprecated; use {names[name]}{why}",
-                          DeprecationWarning, stacklevel=2)
+            warnings.warn(f"{module}.{name} is deprecated and is removed in {REMOVED_IN}; use "
+                          f"{names[name]}{why}", DeprecationWarning, stacklevel=2)
             return namespace[names[name]]
         raise AttributeError(f"module {module!r} has no attribute {name!r}")
 
     return getattr_
 
 
-def keyword(new_value, old_value, *, old: str, new: str, where: str):
-    """The value of a renamed keyword argument: the new one, or, when a caller still gives the
-    old one, that value with a DeprecationWarning naming the new keyword.
+def keyword(new_value, old_value, *, old: str, new: str, where: str, default):
+    """The value of a renamed keyword argument: the new one (``default`` when neither is
+    given), or, when a caller still gives the old one, that value with a DeprecationWarning
+    naming the new keyword. Both given is a TypeError (the old name is not quietly preferred).
 
     Parameters
     ----------
-    new_value : the value given under the new name (or its default).
+    new_value : the value given under the new name (None: not given).
     old_value : the value given under the old name (None: not given).
     old, new : the two names.
     where : the function, for the warning.
+    default : the new keyword's default.
 
     Returns
     -------
     object
         The value to use.
+
+    Examples
+    --------
+    >>> keyword(None, None, old="substeps", new="rk4_steps", where="f", default=10)
+    10
+    >>> keyword(4, 8, old="substeps", new="rk4_steps", where="f", default=10)
+    Traceback (most recent call last):
+    ...
+    TypeError: f() got rk4_steps=4 and its old name substeps=8: give rk4_steps only
     """
     if old_value is None:
-        return new_value
-    warnings.warn(f"{where}({old}=...) is deprecated; use {new}= (the same value)",
-                  DeprecationWarning, stacklevel=3)
+        return default if new_value is None else new_value
+    if new_value is not None:
+        raise TypeError(f"{where}() got {new}={new_value!r} and its old name {old}="
+                        f"{old_value!r}: give {new} only")
+    warnings.warn(f"{where}({old}=...) is deprecated and is removed in {REMOVED_IN}; use "
+                  f"{new}= (the same value)", DeprecationWarning, stacklevel=3)
     return old_value

@@ -30,8 +30,13 @@ def exosystem_samples(U, z0, step: float, samples: int) -> np.ndarray:
     E = sla.expm(U * step)
     Z = np.empty((int(samples), U.shape[0]))
     Z[0] = z0
-    for k in range(1, Z.shape[0]):
-        Z[k] = E @ Z[k - 1]
+    # by doubling: rows [k, 2k) are rows [0, k) through E^k (log2(samples) vector products
+    # instead of one Python step per sample; E^k by repeated squaring, as the powers were)
+    k, Ek = 1, E
+    while k < Z.shape[0]:
+        m = min(k, Z.shape[0] - k)
+        Z[k:k + m] = Z[:m] @ Ek.T
+        k, Ek = 2 * k, Ek @ Ek
     return Z
 
 

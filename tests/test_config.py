@@ -143,3 +143,39 @@ def test_the_reference_listing_is_the_embedded_default():
     listing = max(re.findall(r"```toml\n(.*?)```", text, flags=re.S), key=len)
     default = tomllib.loads((root / "hiac_design" / "data" / "default.toml").read_text())
     assert tomllib.loads(listing) == default
+
+
+def test_explain_says_where_each_section_comes_from(tmp_path, capsys):
+    """``--explain``: a file overlays the embedded default key by key, its optional sections
+    are its own. The sources are read off the file and the embedded default here, not off the
+    command: a file restating one key of [switching] has that section from both, [target]
+    absent (the LQR target runs), the rest the default's; nothing is computed."""
+    import json
+
+    import tomli_w
+
+    from hiac_design.cli import main
+    from hiac_design.config.loader import _default_dict
+
+    p = tmp_path / "one.toml"
+    p.write_bytes(tomli_w.dumps({"switching": {"duty_cycle": 0.5}}).encode())
+    assert main(["cost", str(p), "--alpha", "0.5", "--explain", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    default = _default_dict()
+    sw = out["sections"]["switching"]
+    assert sw["source"] == "file and embedded default"
+    assert sw["from_file"] == ["duty_cycle"]
+    assert sw["from_default"] == sorted(k for k in default["switching"] if k != "duty_cycle")
+    assert out["sections"]["target"]["source"] == "absent"
+    assert out["target"]["source"].startswith("LQR-optimal (27)")
+    for name in set(default) - {"switching", "target"}:
+        assert out["sections"][name]["source"] == "embedded default", name
+    # no file: every section is the embedded default's, its fixed [target] included
+    assert main(["cost", "--explain", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["sections"]["target"]["source"] == "embedded default"
+    assert out["target"]["source"] == "[target] of the embedded default"
+    assert main(["cost", str(p), "--explain"]) == 0
+    text = capsys.readouterr().out
+    assert "[switching]: the file (duty_cycle); the embedded default (" in text
+    assert "[target]: absent: the LQR-optimal target (27)" in text

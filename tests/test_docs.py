@@ -126,7 +126,7 @@ def test_the_cli_reference_lists_every_flag_of_the_parser():
     text = (Path(__file__).resolve().parents[1] / "docs" / "reference" / "cli.md").read_text()
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    common = {"-h", "--help", "--json", "--debug", "--quiet", "--version"}
+    common = {"-h", "--help", "--json", "--debug", "--quiet", "--explain", "--version"}
     missing = {}
     for name, p in sub.choices.items():
         flags = {o for a in p._actions for o in a.option_strings if o.startswith("--")}

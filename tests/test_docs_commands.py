@@ -1,9 +1,11 @@
-"""Every command the README and the user guide show runs as they say.
+"""Every command the README and the docs show runs as they say.
 
-Each ``hiac-design …`` line of their bash blocks is run (its ``-o`` folder moved into a
-temporary directory): none is refused as invalid input or fails internally, each prints
-something, and the claims the README makes about the default sign-off hold (it exits 1:
-stability passes, performance fails).
+Each ``hiac-design …`` line of a fenced block of README.md, docs/*.md and docs/reference/*.md
+is run (its ``-o`` folder moved into a temporary directory): none is refused as invalid input
+or fails internally, each prints something, each exits as its comment states ("exit N"), and
+every output a comment quotes in backticks (```J2 = 1.499e-06```) is in what it prints — the
+numbers the docs quote beside a command are that command's. The claims the README makes about
+the default sign-off hold (it exits 1: stability passes, performance fails).
 """
 
 from __future__ import annotations
@@ -19,24 +21,28 @@ from hiac_design.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 # the README and every page of docs/
-SOURCES = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
+SOURCES = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+           *sorted((ROOT / "docs" / "reference").glob("*.md")))
 
 
-def _commands() -> list[tuple[str, list[str], int | None]]:
-    """Each ``hiac-design`` line of a bash block once: (page, argv, the exit status its
-    comment states as "exit N", or None)."""
+def _commands() -> list[tuple[str, list[str], int | None, tuple[str, ...]]]:
+    """Each ``hiac-design`` line of a fenced block once: (page, argv, the exit status its
+    comment states as "exit N" or None, the outputs its comment quotes in backticks)."""
     out = []
     for src in SOURCES:
-        for block in re.findall(r"```bash\n(.*?)```", src.read_text(), flags=re.S):
+        for block in re.findall(r"```[a-z]*\n(.*?)```", src.read_text(), flags=re.S):
             for line in block.splitlines():
+                if not re.match(r"\s*(\S*/)?(python3 .*&& )?\S*hiac-design ", line):
+                    continue  # a TOML, YAML or Python line, or prose
                 comment = line.split("  #", 1)[1] if "  #" in line else ""
                 stated = re.search(r"\bexit (\d)\b", comment)
+                quoted = tuple(re.findall(r"`([^`]+)`", comment))
                 for part in line.split("  #")[0].split("&&"):
                     words = shlex.split(part.strip()) if part.strip() else []
                     if words and words[0].endswith("hiac-design") and \
-                            words[1:] not in [c for _, c, _ in out]:
+                            words[1:] not in [c for _, c, _, _ in out]:
                         out.append((src.name, words[1:],
-                                    int(stated.group(1)) if stated else None))
+                                    int(stated.group(1)) if stated else None, quoted))
     return out
 
 
@@ -44,15 +50,20 @@ COMMANDS = _commands()
 
 
 def test_the_docs_show_commands():
+    """Every documented command states its exit status; the count is printed."""
     print(f"{len(COMMANDS)} documented commands on {len(SOURCES)} pages, "
-          f"{sum(e is not None for *_, e in COMMANDS)} with a stated exit status")
-    assert len({tuple(c) for _, c, _ in COMMANDS}) >= 15
-    assert {"signoff", "axis", "validate", "adp"} <= {c[0] for _, c, _ in COMMANDS}
+          f"{sum(e is not None for _, _, e, _ in COMMANDS)} with a stated exit status, "
+          f"{sum(len(q) for *_, q in COMMANDS)} quoted outputs")
+    assert len({tuple(c) for _, c, _, _ in COMMANDS}) >= 15
+    assert {"signoff", "axis", "validate", "adp"} <= {c[1][0] for c in COMMANDS}
+    unstated = [f"{s}: {' '.join(a)}" for s, a, e, _ in COMMANDS if e is None]
+    assert not unstated, unstated
 
 
-@pytest.mark.parametrize(("source", "argv", "stated"), COMMANDS,
-                         ids=[f"{s}:{' '.join(a)}" for s, a, _ in COMMANDS])
-def test_a_documented_command_runs(source, argv, stated, tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize(("source", "argv", "stated", "quoted"), COMMANDS,
+                         ids=[f"{s}:{' '.join(a)}" for s, a, _, _ in COMMANDS])
+def test_a_documented_command_runs(source, argv, stated, quoted, tmp_path, capsys,
+                                   monkeypatch):
     monkeypatch.chdir(ROOT)  # the docs' paths are relative to the repository
     argv = list(argv)
     if "-o" in argv:
@@ -64,8 +75,13 @@ def test_a_documented_command_runs(source, argv, stated, tmp_path, capsys, monke
     if stated is not None:  # the page says what it exits with
         assert code == stated, f"{source}: {' '.join(argv)} exits {code}, the page says {stated}"
     assert out.strip(), argv
+    for q in quoted:  # a number quoted beside the command is the command's
+        assert q in out, f"{source}: {' '.join(argv)} does not print {q!r}:\n{out[:2000]}"
     if argv[0] == "signoff" and "-o" in argv:
         report = json.loads((Path(argv[argv.index("-o") + 1]) / "report.json").read_text())
         assert code == (0 if report["passed"] else 1)
         if len(argv) == 3:  # the embedded default: the README's account
             assert report["verdict"] == {"stability": "pass", "performance": "fail"}
+            # where each section came from: with no file, the embedded default or absent
+            assert {s["source"] for s in report["sources"].values()} == {
+                "embedded default", "absent"}

@@ -83,15 +83,22 @@ def test_the_filter_is_exponential_smoothing():
 
 def test_the_cutoff_gives_libfrankas_gain():
     """``force_filter_cutoff = f_c`` is libfranka's first-order low-pass:
-    gain = t_s / (t_s + 1 / (2π f_c)) (franka/lowpass_filter.h), at any sample time."""
+    gain = t_s / (t_s + 1 / (2π f_c)) (franka/lowpass_filter.h), at any sample time, for a
+    cutoff below libfranka's kMaxCutoffFrequency (1000 Hz at 1 kHz: 1/t_s), from which
+    libfranka applies no filter (refused: leave the key out)."""
     cfg = default_config().to_dict()
-    for ts, fc in ((1e-3, 100.0), (1e-3, 10.0), (2e-3, 1000.0)):
+    for ts, fc in ((1e-3, 100.0), (1e-3, 10.0), (1e-3, 999.0), (2e-3, 400.0)):
         im = {**cfg["implementation"], "sample_time": ts, "force_filter_cutoff": fc}
         c = config_from_dict({**cfg, "implementation": im,
                           "switching": {**cfg["switching"], "period": 20 * ts}})
         gain = ts / (ts + (1.0 / (2.0 * np.pi * fc)))
         assert resolve(c).axes[0].force_filter == pytest.approx(gain, rel=1e-15)
         assert c.implementation.conventions["force_filter"] == pytest.approx(gain, rel=1e-15)
+    for ts, fc in ((1e-3, 1000.0), (1e-3, 5000.0), (2e-3, 500.0)):
+        im = {**cfg["implementation"], "sample_time": ts, "force_filter_cutoff": fc}
+        with pytest.raises(ParameterError, match="kMaxCutoffFrequency"):
+            config_from_dict({**cfg, "implementation": im,
+                              "switching": {**cfg["switching"], "period": 20 * ts}})
 
 
 @pytest.mark.parametrize(("key", "value", "says"), [

@@ -16,9 +16,10 @@ import pytest
 from hiac_design import load_config, resolve
 from hiac_design.cli import main
 from hiac_design.robots.base import axis_parameters
-from hiac_design.robots.loop import _plant, approach_state
+from hiac_design.robots.loop import _plant
 from hiac_design.robots.reports import contact_report
 from hiac_design.robots.setup import RobotSetup
+from hiac_design.robots.start import approach_state
 from hiac_design.robots.two_link import TwoLinkArm
 
 mujoco = pytest.importorskip("mujoco")
@@ -93,7 +94,7 @@ def _free_impact(robot, q0, axis, k, v, engine, *, side, steps, dist, ts=1e-3, T
 
     p0 = np.asarray(robot.position(q0))
     q, qd = approach_state(robot, q0, p0, axis=axis, side=side, approach=(dist, v),
-                           contact="unilateral")
+                           contact="unilateral", sample_time=ts)
     env = np.array([[0.0], [0.0], [k], [p0[axis]], [1.0], [side]])
     if engine == "native":
         hold, sensor = _plant(robot, steps, ts / steps, 1, axis)

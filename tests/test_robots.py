@@ -476,6 +476,13 @@ def test_substeps_meant_three_things_and_now_the_rk4_steps_say_so():
     np.testing.assert_array_equal(old.x, new.x)
     other = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=20)
     assert not np.array_equal(other.x, new.x)  # the keyword reaches the plant
+    default = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1)
+    np.testing.assert_array_equal(default.x, other.x)  # its default is 20
+    # both names: an error naming them, not the old one quietly preferred
+    with pytest.raises(TypeError, match="give rk4_steps only"):
+        simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=5, substeps=20)
+    with pytest.warns(DeprecationWarning, match="removed in 0.3.0"):
+        simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, substeps=5)
 
 
 

@@ -13,25 +13,54 @@ import sys
 from collections.abc import Callable, Sequence
 
 from ..config import Config, load_config
-from ..design import blame
 from ..exceptions import HiacError, SolverError
-from . import commands as c
 from .arguments import build_parser
-from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID
-from .robot import cmd_axis, cmd_validate
-from .stack import cmd_export, cmd_passivity
+from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, explain
 
 __all__ = ["main"]
 
 Command = Callable[[argparse.Namespace, Config], int]
-# every sub-command, by name: the parser's choices and this table are the same list
-_COMMANDS: dict[str, Command] = {
-    "lqr": c.cmd_lqr, "stiffness": c.cmd_stiffness, "signoff": c.cmd_signoff,
-    "export": cmd_export, "passivity": cmd_passivity, "region": c.cmd_region,
-    "cost": c.cmd_cost, "duty-map": c.cmd_duty_map, "simulate": c.cmd_simulate,
-    "adp": c.cmd_adp, "certify": c.cmd_certify, "tune": c.cmd_tune, "axis": cmd_axis,
-    "validate": cmd_validate,
+# every sub-command, by name: the parser's choices and this table are the same list. Each is
+# "module:function" of this package, imported when it runs (a command imports only what it
+# runs: ``lqr`` does not pay for the robots or the sign-off); a callable is used as it is.
+_COMMANDS: dict[str, Command | str] = {
+    "lqr": "commands:cmd_lqr", "stiffness": "commands:cmd_stiffness",
+    "signoff": "commands:cmd_signoff", "export": "stack:cmd_export",
+    "passivity": "stack:cmd_passivity", "region": "commands:cmd_region",
+    "cost": "commands:cmd_cost", "duty-map": "commands:cmd_duty_map",
+    "simulate": "commands:cmd_simulate", "adp": "commands:cmd_adp",
+    "certify": "commands:cmd_certify", "tune": "commands:cmd_tune", "axis": "robot:cmd_axis",
+    "validate": "robot:cmd_validate",
 }
+
+
+def _command(name: str) -> Command:
+    entry = _COMMANDS[name]
+    if callable(entry):
+        return entry
+    import importlib
+
+    module, function = entry.split(":")
+    return getattr(importlib.import_module(f".{module}", __package__), function)
+
+
+# A flag replaces the configuration key it overrides: an error about the key's value is then
+# about the flag's (``--approach 1e9,0.05`` is not ``robot.start``'s fault, nor the file's).
+FLAG_KEYS = {"robot.approach": "approach", "robot.engine": "engine",
+             "environment.contact": "contact", "switching.duty_cycle": "alpha",
+             "signoff.environment_stiffness": "environment_stiffness",
+             "cost.horizon": "horizon"}
+
+
+def _blame_flag(exc: HiacError, args: argparse.Namespace) -> HiacError:
+    """The error blamed on the configuration key, or on the flag that set that key's value."""
+    from ..design import blame  # only when there is an error to blame
+
+    exc = blame(exc)
+    attr = FLAG_KEYS.get(exc.parameter or "")
+    if attr is not None and getattr(args, attr, None) is not None:
+        return exc.renamed("--" + attr.replace("_", "-"))
+    return exc
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -46,13 +75,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.environ["TQDM_DISABLE"] = "1"
     try:
         cfg = load_config(args.config)
-        return _COMMANDS[args.command](args, cfg)
+        if args.explain:
+            return explain(args, cfg)
+        return _command(args.command)(args, cfg)
     except SolverError as exc:  # a result that does not exist: not usable, not bad input
         sys.stderr.write(f"hiac-design {args.command}: result not usable: "
-                         f"{_one_line(blame(exc))}\n")
+                         f"{_one_line(_blame_flag(exc, args))}\n")
         return EXIT_FAILED
     except HiacError as exc:  # blamed on the configuration key an engine's argument came from
-        sys.stderr.write(f"hiac-design {args.command}: error: {_one_line(blame(exc))}\n")
+        sys.stderr.write(f"hiac-design {args.command}: error: "
+                         f"{_one_line(_blame_flag(exc, args))}\n")
         return EXIT_INVALID
     except Exception as exc:  # a bug: one line, the traceback only when asked for
         if getattr(args, "debug", False):

@@ -26,21 +26,33 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_INVALID)
 
 
-def parse_range(text: str, *, name: str) -> np.ndarray:
-    """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point)."""
+def parse_range(text: str, *, name: str, low: float | None = None, high: float | None = None,
+                positive: bool = False) -> np.ndarray:
+    """``A0:A1:N`` → N evenly spaced points from A0 to A1 (``A`` alone is one point), each
+    finite and within ``[low, high]`` (``> 0`` with ``positive``), blamed on the flag."""
     parts = text.split(":")
+    values = None
     try:
         if len(parts) == 1:
-            return np.array([float(parts[0])])
-        if len(parts) == 3:
+            values = np.array([float(parts[0])])
+        elif len(parts) == 3:
             lo, hi, num = float(parts[0]), float(parts[1]), int(parts[2])
-            if num < 1:
-                raise ValueError
-            return np.linspace(lo, hi, num)
+            if num >= 1:
+                values = np.linspace(lo, hi, num)
     except ValueError:
         pass
-    raise ParameterError(f"expected START:STOP:POINTS (e.g. 0:1:21) or one number, got "
-                         f"{text!r}", parameter=name)
+    if values is None:
+        raise ParameterError(f"expected START:STOP:POINTS (e.g. 0:1:21) or one number, got "
+                             f"{text!r}", parameter=name)
+    if not np.all(np.isfinite(values)):
+        raise ParameterError(f"must be finite numbers, got {text!r}", parameter=name)
+    bad = ((low is not None and values.min() < low) or (high is not None and values.max() > high)
+           or (positive and values.min() <= 0))
+    if bad:
+        want = ("> 0" if positive else f"in [{low:g}, {high:g}]" if low is not None
+                and high is not None else f">= {low:g}" if low is not None else f"<= {high:g}")
+        raise ParameterError(f"every value must be {want}, got {text!r}", parameter=name)
+    return values
 
 
 STIFFNESS_SYNTAX = "K, K1,K2,... or K0:K1[:N] (N/m)"
@@ -118,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--debug", action="store_true",
                        help="print the traceback of an internal error")
         p.add_argument("--quiet", action="store_true", help="no progress bars on stderr")
+        p.add_argument("--explain", action="store_true",
+                       help="say where each section of the configuration comes from and "
+                            "which target would run, and stop (nothing is computed)")
         return p
 
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
@@ -142,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
     p = add("region", "stability region over (α, δ): spectral radius of the period map")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
-    p.add_argument("--alpha", default="0:1:21", help="A0:A1:NA (default 0:1:21)")
+    p.add_argument("--alpha", default=None, help="A0:A1:NA (default 0:1:21)")
     p.add_argument("--delta", default=None,
                    help="D0:D1:ND (default 0.002:0.2:21; implementation: 2 t_s … 40 t_s)")
     p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")

@@ -15,7 +15,7 @@ import numpy as np
 from ..config import Config
 from ..exceptions import HiacError, ParameterError
 from .arguments import parse_range, parse_stiffness
-from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt, target_keys
+from .common import EXIT_FAILED, EXIT_OK, _check_alpha, _design, _emit, _fmt, target_keys
 from .robot import adapt_robot, cmd_simulate_robot
 
 __all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
@@ -85,9 +85,20 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     with report_lock(args.output):  # a second run into the same folder refuses now
         # with a log: the paper's pipeline (learn the target, k_e by (61), α*), in run_signoff
         report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+        import dataclasses
+
+        from ..config import section_sources
+
+        report = dataclasses.replace(report, sources=section_sources(args.config))
         pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
-    lines = [report.headline]
+    g = report.gains  # the target that was signed: its values and where it came from
+    where = (f"learned from {args.samples}" if args.samples else
+             "LQR-optimal (27)" if g["target"] != "configured [target]" else
+             f"[target] of {args.config or 'the embedded default'}")
+    lines = [report.headline,
+             f"target: {where}: H_d = {_fmt(g['inertia'])}, C_d = {_fmt(g['damping'])}, "
+             f"K_d = {_fmt(g['stiffness'])}, K'_d = {_fmt(g['reference_stiffness'])}"]
     if report.recommendation:  # one duty cycle, reconciling the checks that name one
         lines.append(f"recommended: {report.recommendation['text']}")
     for c in report.checks:
@@ -114,11 +125,11 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     for flag, path in (("--netcdf", args.netcdf), ("--plot", args.plot)):
         if path:
             check_file(path, flag=flag)
-    alpha = parse_range(args.alpha, name="--alpha")
+    alpha = parse_range(args.alpha or "0:1:21", name="--alpha", low=0.0, high=1.0)
     design = _design(cfg)
     # the default δ grid is the design's; the implementation model's δ are multiples of t_s
     delta = (design.delta_grid(f"region_{args.model}") if not args.delta
-             else parse_range(args.delta, name="--delta"))
+             else parse_range(args.delta, name="--delta", positive=True))
     if args.model == "implementation":
         delta = design.snap_delta(delta)
     from .._validate import check_work
@@ -159,7 +170,8 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     text = (f"{args.model} model: {n_st} of {ds['stable'].size} (α, δ) points stable; "
             f"ρ in [{float(ds['spectral_radius'].min()):.6g}, "
             f"{float(ds['spectral_radius'].max()):.6g}]")
-    _emit(args, payload, text)
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, text + "\n" + tline)
     return EXIT_OK
 
 
@@ -334,7 +346,8 @@ def cmd_certify(args: argparse.Namespace, cfg: Config) -> int:
     text = (f"{'CERTIFIED' if cert.certified else 'NOT CERTIFIED'} ({cert.method}) for "
             f"G_m ∈ [{k[0]:g}, {k[1]:g}] N/m: {cert.reason}\n  proves: {cert.proves}\n"
             f"  does not prove: {cert.does_not_prove}")
-    _emit(args, payload, text)
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, text + "\n" + tline)
     return EXIT_OK if cert.certified else EXIT_FAILED
 
 
@@ -368,7 +381,8 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
             f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
-    _emit(args, payload, text)
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, text + "\n" + tline)
     ok = r.usable  # gains from a solver run that did not succeed are not tuned gains
     if not ok:
         sys.stderr.write(f"hiac-design tune: result not usable: {r.ipopt_status}"
@@ -382,8 +396,3 @@ def _stiffness_interval(args: argparse.Namespace) -> tuple[float, float] | None:
         return None
     k = parse_stiffness(args.environment_stiffness)
     return float(k.min()), float(k.max())
-
-
-def _check_alpha(alpha: float | None) -> None:
-    if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
-        raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")

@@ -11,6 +11,7 @@ import numpy as np
 
 from .._json import to_jsonable
 from ..config import Config
+from ..exceptions import ParameterError
 
 __all__ = ["EXIT_FAILED", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_OK"]
 
@@ -74,3 +75,33 @@ def _design(cfg: Config, **overrides):
     return resolve(cfg, **overrides)
 
 
+def _check_alpha(alpha: float | None) -> None:
+    """``--alpha`` in [0, 1], blamed on the flag (not on the file's duty cycle)."""
+    if alpha is not None and not (np.isfinite(alpha) and 0.0 <= alpha <= 1.0):
+        raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
+
+
+def explain(args: argparse.Namespace, cfg: Config) -> int:
+    """``--explain``: each section's source (the file, the file and the embedded default key
+    by key, the embedded default, or absent and what that means) and the target the command
+    would run; nothing else is computed."""
+    from ..config import section_sources
+
+    sources = section_sources(args.config)
+    _, line = target_keys(args, _design(cfg))
+    where = args.config or "the embedded default (no file given)"
+    rows = []
+    for name, s in sources.items():
+        if s["source"] == "absent":
+            rows.append(f"  [{name}]: absent: {s['meaning']}")
+        elif s["source"] == "file and embedded default":
+            rows.append(f"  [{name}]: the file ({', '.join(s['from_file'])}); the embedded "
+                        f"default ({', '.join(s['from_default'])})")
+        else:
+            rows.append(f"  [{name}]: {s['source']}")
+    text = "\n".join([f"configuration: {where}; a file overlays the embedded default key by "
+                      "key, its optional sections are its own", *rows, line])
+    payload = {"config": args.config, "command": args.command, "sections": sources,
+               **target_keys(args, _design(cfg))[0]}
+    _emit(args, payload, text)
+    return EXIT_OK

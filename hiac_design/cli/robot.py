@@ -11,7 +11,7 @@ import numpy as np
 from ..config import Config
 from ..exceptions import ParameterError
 from .arguments import parse_stiffness
-from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt
+from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt, target_keys
 
 __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
 
@@ -100,6 +100,10 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     limits, contact = runs.limits[0], runs.contact[0]
     usable = bool(runs.usable[0])
     usable = usable and stable
+    engines = _both_engines(setup, ax, design, runs, seed) if setup.engine == "both" else None
+    tkeys, tline = target_keys(args, design)
+    if engines is not None:
+        usable = usable and engines["agree"]
     payload = {"J2": float(runs.J2[0]) if stable else float("nan"), "stable": stable,
                "usable": usable, "spectral_radius_robot": rho, "verdict_robot": verdict,
                "margin_robot": 1.0 - rho, "stable_run": stable_run,
@@ -112,20 +116,59 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
                "force": runs.force[0], "contact_report": contact, "limits": limits,
                **setup.describe(), "environment_stiffness": ax.Gm,
-               "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions}
+               "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions,
+               "engines": engines, **tkeys}
     J2 = format(float(runs.J2[0]), ".6g") if stable else "none (not stable)"
     onset = ("" if contact["contact"] == "attached" else
              "; no contact" if contact["onset"] is None else
              f"; contact at {contact['onset']:g} s, {contact['losses']} loss(es) after it")
     beyond = ("; NOT USABLE, beyond the robot's limits: " + "; ".join(limits["exceeded"])
               if limits["exceeded"] else "")
-    _emit(args, payload, f"{setup.name} ({setup.engine}), {setup.frame} along "
+    engine = "native, then mujoco" if setup.engine == "both" else setup.engine
+    _emit(args, payload, f"{setup.name} ({engine}), {setup.frame} along "
                          f"{setup.task_axis}, stage 2 at α = {runs.alpha[0]:g}, k_e = "
                          f"{ax.Gm:g} N/m: {verdict.upper()} by the robot's period map "
                          f"(ρ_robot = {rho:.6g} per period, {fl.route}); J2 = {J2}, peak "
                          f"force {contact['peak_force'] or 0:.4g} N{onset}{beyond}\n"
-                         f"  {run_note}")
+                         f"  {run_note}" + ("" if engines is None else
+                                            "\n  " + engines["text"]) + "\n" + tline)
     return EXIT_OK if usable else EXIT_FAILED
+
+
+def _both_engines(setup, ax, design, native, seed) -> dict:
+    """``[robot] engine = "both"``: the same run on MuJoCo beside the native one, compared as
+    the sign-off's approach check compares them (onset, losses, peak force within
+    ENGINE_FORCE_RTOL) and by J2 (within the same tolerance): each engine's numbers, and
+    whether they agree. The period map and the first line are the native plant's."""
+    from ..signoff.robot import ENGINE_FORCE_RTOL
+
+    mj = setup.with_(engine="mujoco").simulate(ax, alphas=[design.alpha],
+                                               horizon=design.horizon, noise=True, seed=seed,
+                                               progress=f"{setup.name} run (mujoco)")
+    rows, problems = {}, []
+    for e, r in (("native", native), ("mujoco", mj)):
+        c = r.contact[0]
+        rows[e] = {"J2": float(r.J2[0]) if r.stable[0] else None,
+                   "stable_run": bool(r.stable[0]), "usable": bool(r.usable[0]),
+                   "peak_force": c["peak_force"], "onset": c["onset"], "losses": c["losses"]}
+    a, b = rows["native"], rows["mujoco"]
+    if a["stable_run"] != b["stable_run"]:
+        problems.append("one run is stable, the other not")
+    for key in ("J2", "peak_force"):
+        x, y = a[key] or 0.0, b[key] or 0.0
+        if abs(x - y) > ENGINE_FORCE_RTOL * max(abs(x), abs(y), 1e-300):
+            problems.append(f"{key} differs by more than {ENGINE_FORCE_RTOL:.0%}")
+    if (a["onset"], a["losses"]) != (b["onset"], b["losses"]):
+        problems.append("the contact's onset or losses differ")
+
+    def fmt(v):
+        return "none" if v is None else f"{v:.6g}"
+
+    text = (f"engines: native J2 = {fmt(a['J2'])}, peak force {fmt(a['peak_force'])} N; "
+            f"mujoco J2 = {fmt(b['J2'])}, peak force {fmt(b['peak_force'])} N: "
+            + ("they agree" if not problems else "they DISAGREE (" + "; ".join(problems) + ")"))
+    return {**rows, "agree": not problems, "problems": problems,
+            "tolerance": ENGINE_FORCE_RTOL, "text": text}
 
 
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
@@ -172,7 +215,8 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     if learning_failed or (res is not None and not trust.trustworthy):
         from ..robots.stage1_effects import effects_one_at_a_time, largest
 
-        effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon)
+        effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon,
+                                        progress=True)
         worst = largest(effects)
         payload["effects"] = effects
         payload["largest_contributor"] = worst["effect"]
@@ -236,7 +280,8 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     lines += [f"note: {n}" for n in v.notes()]
     lines.append("the linear model agrees with the robot" if not bad else
                  "DISAGREE: " + "; ".join(bad))
-    _emit(args, payload, "\n".join(lines))
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]))
     return EXIT_OK if not bad else EXIT_FAILED
 
 

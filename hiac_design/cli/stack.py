@@ -8,7 +8,7 @@ import os
 import sys
 
 from ..config import Config
-from .common import EXIT_FAILED, EXIT_OK, _design, _emit
+from .common import EXIT_FAILED, EXIT_OK, _check_alpha, _design, _emit, target_keys
 
 __all__ = ["cmd_export", "cmd_passivity"]
 
@@ -83,6 +83,7 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
     from ..signoff.passivity import family_text, passivity_remedy
     from ..stage2.passivity import implementation_port
 
+    _check_alpha(args.alpha)
     design = _design(cfg)
     alpha = design.alpha if args.alpha is None else args.alpha
     results = [implementation_port(a, alpha=alpha) for a in design.axes]
@@ -96,5 +97,6 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
         payload["certified_family"] = fam
         payload["remedy"] = passivity_remedy(worst)
         lines += [fam, "what to change: " + payload["remedy"]]
-    _emit(args, payload, "\n".join(lines))
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]))
     return EXIT_OK if all(r.passive for r in results) else EXIT_FAILED

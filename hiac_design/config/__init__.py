@@ -12,11 +12,18 @@ resolve` is the one translator from a :class:`Config` to what the engines take.
 - :mod:`.loader`: :class:`Config`, the embedded default, :func:`load_config`.
 """
 
-from .loader import Config, config_from_dict, default_config, load_config, parse_config
+from .loader import (
+    Config,
+    config_from_dict,
+    default_config,
+    load_config,
+    parse_config,
+    section_sources,
+)
 from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
 from .signoff import BOX_SOURCES, Signoff
 
 __all__ = ["BOX_SOURCES", "Config", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
            "RobotSettings", "Signoff", "Switching", "config_from_dict", "default_config",
-           "load_config", "parse_config"]
+           "load_config", "parse_config", "section_sources"]

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from .._validate import as_matrix, samples_per
+from .._validate import as_matrix, check_memory, samples_per
 from ..exceptions import ConfigError, ParameterError, ShapeError
 from ..params import (
     BOX_FIELDS,
@@ -118,6 +118,12 @@ class Config:
         ts = self.implementation.sample_time
         samples_per(self.switching.period, ts, name="switching.period")
         samples_per(self.cost.horizon, ts, name="cost.horizon")
+        # the delay line is part of every period map's state: a delay of thousands of samples
+        # makes each of the N + 1 sample maps a matrix of that size, refused before any work
+        d = self.implementation.force_delay_samples
+        check_memory(16.0 * (self.samples_per_period + 1) * (d + 10) ** 2,
+                     what=f"the period maps of a {d}-sample delay line",
+                     parameter="implementation.force_delay_samples")
 
     @property
     def n(self) -> int:
@@ -343,6 +349,52 @@ def load_config(path: str | Path | None = None) -> Config:
         raise ConfigError(f"cannot read {p}: {exc.strerror}; give an existing TOML file",
                           parameter="config") from exc
     return parse_config(text)
+
+
+# what an optional section's absence means (said by --explain and the report's inputs)
+_ABSENT = {"target": "the LQR-optimal target (27) of the environment",
+           "robot": "no robot in the loop", "log": "no ROS 2 bag topics",
+           "controller": "the paper's HIAC controller"}
+
+
+def section_sources(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """Where every section of a configuration comes from (``--explain``).
+
+    A file overlays the embedded default key by key: a section it leaves out, or a key it
+    leaves out of a section, is the embedded default's. The optional sections (``[target]``,
+    ``[robot]``, ``[log]``, ``[controller]``) are the file's or absent: a file without
+    ``[target]`` runs the LQR-optimal target (27), not the embedded default's fixed one.
+
+    Parameters
+    ----------
+    path : the TOML file (None: the embedded default itself).
+
+    Returns
+    -------
+    dict
+        section → {``source``: "file", "file and embedded default", "embedded default",
+        "absent"; ``from_file``, ``from_default``: the keys of each; ``meaning``: what an
+        absent section means}.
+    """
+    default = _default_dict()
+    data = default if path is None else tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    out: dict[str, dict[str, Any]] = {}
+    for name in _SECTIONS:
+        given = data.get(name) if isinstance(data.get(name), dict) else None
+        if name in _OPTIONAL:
+            out[name] = ({"source": "file" if path else "embedded default",
+                          "from_file": sorted(given), "from_default": []} if given is not None
+                         else {"source": "absent", "from_file": [], "from_default": [],
+                               "meaning": _ABSENT[name]})
+            continue
+        keys = sorted(default.get(name, {}))
+        mine = sorted(given or {})
+        rest = [k for k in keys if k not in mine]
+        source = ("embedded default" if path is None or not mine else
+                  "file" if not rest else "file and embedded default")
+        out[name] = {"source": source, "from_file": mine if path else [],
+                     "from_default": rest if path else keys}
+    return out
 
 
 def default_config() -> Config:

@@ -30,7 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._validate import as_count, as_scalar, as_vector
+from .._validate import as_count, as_scalar, as_vector, check_work
 from ..exceptions import ParameterError
 from .schema import Section
 
@@ -65,6 +65,11 @@ def _check_urdf(path: str, key: str) -> None:
     if root.tag != "robot" or root.find("link") is None:
         raise ParameterError(f"{path!r} is not a URDF (its root is <{root.tag}>, not a "
                              "<robot> with links)", parameter=key)
+
+
+# A lower bound of what one pose costs the sign-off (its per-axis model, the robot's period
+# maps and its time runs there; measured 1.1 s a pose over 200 poses on the two-link arm).
+POSE_SECONDS = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -213,8 +218,14 @@ class RobotSettings(Section):
         return 2 if self.kind == "two-link" else 3
 
     def _parse_poses(self, poses) -> object:
-        """A tuple of positions, or a dict {from, to, points} with float tuples."""
+        """A tuple of positions, or a dict {from, to, points} with float tuples; as many as
+        the sign-off can check in the work limit (:data:`POSE_SECONDS` each)."""
         k, n = self.key("poses"), self.position_size
+        count = poses.get("points") if isinstance(poses, dict) else (
+            len(poses) if hasattr(poses, "__len__") else 0)
+        if isinstance(count, int | float) and np.isfinite(count):
+            check_work(seconds=float(count) * POSE_SECONDS, what=f"{count:g} poses (each a "
+                       "cell of every robot check of the sign-off)", parameter=k)
         if isinstance(poses, dict):
             if set(poses) != {"from", "to", "points"}:
                 raise ParameterError("must be a list of positions or { from = [...], to = "

@@ -112,6 +112,8 @@ class Implementation(Section):
 
     def __post_init__(self) -> None:
         k = self.key
+        _set(self, "sample_time",
+             as_scalar(self.sample_time, name=k("sample_time"), low=0.0, low_open=True))
         for name in ("velocity_filter_cutoff", "force_antialias_cutoff"):
             if getattr(self, name) is not None:
                 _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0,
@@ -128,13 +130,25 @@ class Implementation(Section):
         if self.force_filter is not None:
             _set(self, "force_filter", as_scalar(self.force_filter, name=k("force_filter"),
                                                  low=0.0, low_open=True, high=1.0))
-        if self.force_filter_cutoff is not None:
-            _set(self, "force_filter_cutoff", as_scalar(
-                self.force_filter_cutoff, name=k("force_filter_cutoff"), low=0.0, low_open=True))
+        # the digital filters run at the sample rate (the analogue anti-alias filter may lie
+        # anywhere): the velocity low-pass below Nyquist; the force filter as libfranka's,
+        # which filters below kMaxCutoffFrequency = 1000 Hz at its 1 kHz rate and not at all
+        # from there on (franka/lowpass_filter.h): below 1/t_s
+        ts = self.sample_time
+        for name, limit, what in (
+                ("velocity_filter_cutoff", 0.5 / ts, "the Nyquist frequency"),
+                ("force_filter_cutoff", 1.0 / ts, "libfranka's kMaxCutoffFrequency (1000 Hz "
+                 "at its 1 kHz rate; 1/t_s here), from which it applies no filter")):
+            if getattr(self, name) is not None:
+                _set(self, name, as_scalar(getattr(self, name), name=k(name), low=0.0,
+                                           low_open=True))
+                if getattr(self, name) >= limit:
+                    raise ParameterError(
+                        f"{getattr(self, name):g} Hz is at or above {what}: {limit:g} Hz at "
+                        f"sample_time = {ts:g} s; give a cutoff below it (or leave the key out "
+                        "for no filter)", parameter=k(name))
         _set(self, "disturbance_force", as_scalar(self.disturbance_force,
                                                   name=k("disturbance_force")))
-        _set(self, "sample_time",
-             as_scalar(self.sample_time, name=k("sample_time"), low=0.0, low_open=True))
         _set(self, "force_delay_samples",
              as_count(self.force_delay_samples, name=k("force_delay_samples"), low=0))
         _set(self, "robot_inertia",

@@ -36,6 +36,7 @@ from ..exceptions import HiacError, ParameterError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
+from .start import check_run_work
 
 __all__ = ["RobotAdaptation", "adapt_on_robot", "exploration_time",
            "held_input_data"]
@@ -331,7 +332,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                       environment_inertia: float, environment_damping: float,
                       sample_time: float, force_delay_samples: int, horizon: float,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      rk4_steps: int = 10, controller_substeps: int = 1,
+                      rk4_steps: int | None = None, controller_substeps: int = 1,
                       force_sampling: str = "before-command", q0=None,
                       axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
                       progress: str | None = None, engine: str = "native",
@@ -346,7 +347,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     (:func:`~.loop.robot_measurement`).
     """
     rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="adapt_on_robot")
+                        where="adapt_on_robot", default=10)
     from ..params import Environment
     from ..stage1.lqr import lqr_target
     from ..stage1.model import stage1_model
@@ -361,6 +362,8 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     ts = float(sample_time)
     Kn = samples_per(horizon, ts, name="horizon")
+    check_run_work(runs=2 * ks.size, samples=Kn, rk4_steps=rk4_steps, joints=arm.dof,
+                   task=len(getattr(arm, "task_axes", "xyz")))
     need = _exploration_samples(ad, ts)[1]
     if Kn * ts < need * ts + ad.transition_time:
         raise ParameterError(f"= {horizon:g} s ends before the exploration ({need * ts:g} s) "

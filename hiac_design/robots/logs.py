@@ -52,7 +52,7 @@ __all__ = ["RobotLog", "log_kind", "read_robot_log"]
 # stamps whose steps differ from their median by more than this (relative, or 2 ns of
 # rounding) are irregular and resampled; the median must be within 1 % of the control step
 UNIFORM, STEP_MATCH = 1e-6, 0.01
-_FRANKA_HEAD = "time,success_rate,state.q[0]"
+_FRANKA_HEAD = "time,success_rate,"  # logToCSV's first columns (the rest are read by name)
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 # the frame names a robot without named frames (the two-link arm) takes as its base
@@ -104,8 +104,9 @@ def log_kind(path: str | Path) -> str | None:
         return "ros2-bag"
     if p.is_file():
         with open(p, "rb") as fh:
-            head = fh.read(len(_FRANKA_HEAD))
-        if head == _FRANKA_HEAD.encode():
+            head = fh.read(len(_FRANKA_HEAD) + 3)
+        head = head.removeprefix(b"\xef\xbb\xbf")  # a BOM (a file saved by a spreadsheet)
+        if head.startswith(_FRANKA_HEAD.encode()):
             return "libfranka"
         if head.startswith(_MCAP_MAGIC):  # a bare MCAP file: rosbags reads it alone
             return "ros2-bag"
@@ -261,6 +262,15 @@ def _fields(msg, msgtype: str, role: str, topic: str):
                             "sensor_msgs/JointState"), parameter=f"log.{role}")
 
 
+def _check_fields(rows, field: int, joints: int, *, topic: str, what: str) -> None:
+    """Every JointState message's ``what`` array has one value per named joint."""
+    for k, r in enumerate(rows):
+        if np.asarray(r[field]).size != joints:
+            raise ParameterError(f"{topic}: message {k + 1} has {np.asarray(r[field]).size} "
+                                 f"{what} value(s) for {joints} named joints; log one per "
+                                 "joint in every message", parameter="--samples")
+
+
 def _order(names, robot_names, n: int, *, topic: str) -> np.ndarray:
     """Where each of the robot's joints is in the logged names; refused by name when the
     names are not the robot's (a log of another robot, or of another naming)."""
@@ -332,6 +342,7 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
     origin = int(st_ns[0])  # seconds from the first joint state (exact in int nanoseconds)
     st = (st_ns - origin) * 1e-9
     order = _order(jnames, list(names), n, topic=topics["joint_states"])
+    _check_fields(rows, 0, len(jnames), topic=topics["joint_states"], what="position")
     q = np.array([r[0][order] for r in rows])
     notes = []
     if all(r[1].size == 0 for r in rows):  # no velocities logged: from the positions
@@ -354,6 +365,7 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
         if role in data:
             ts_, rows_r, jn, mtype = data[role]
             if mtype == "sensor_msgs/msg/JointState":
+                _check_fields(rows_r, 2, len(jn), topic=topics[role], what="effort")
                 vals = np.array([r[2][_order(jn, list(names), n, topic=topics[role])]
                                  for r in rows_r])
             else:
@@ -372,6 +384,13 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
                          f"{'ahead of' if off > offsets[topics['joint_states']] else 'behind'} "
                          f"the joint states' against the bag's log times (another clock?); "
                          "the samples are paired by header stamps")
+    for what, v in (("positions", q), ("velocities", qd),
+                    *((f"{topics[k]}'s values", held[k][0]) for k in held)):
+        bad = ~np.isfinite(np.asarray(v, dtype=float))
+        if bad.any():
+            raise ParameterError(f"{p}: the {what} hold {int(bad.sum())} non-finite value(s) "
+                                 f"(first at sample {int(np.argwhere(bad)[0][0]) + 1}); a corrupt "
+                                 "log is not learned from", parameter="--samples")
     keys = list(held)
     t, (q, qd), held_vals, resampled = _uniform(st, q, qd, step=sample_time,
                                                 series_held=[held[k][0] for k in keys])
@@ -394,6 +413,16 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
                     dict(offsets))
 
 
+def _number(text: str, *, row: int, column: str, path: Path) -> float:
+    """One field of a libfranka log, refused naming its row and column when not a number."""
+    try:
+        return float(text)
+    except ValueError:
+        what = "is empty (a missing value)" if not text.strip() else f"is {text[:20]!r}"
+        raise ParameterError(f"{path}: {column} at data row {row} {what}, not a number; a "
+                             "corrupt log is not learned from", parameter="--samples") from None
+
+
 def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
     import csv
 
@@ -402,7 +431,7 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
     # csv's rows of Python strings take about 6 times the text (measured), the floats
     # made from them as much again: 20 times leaves room
     check_memory(20 * p.stat().st_size, what=f"the log {p}", parameter="--samples")
-    with open(p, newline="") as fh:
+    with open(p, newline="", encoding="utf-8-sig") as fh:  # -sig: a BOM is not a column
         rows = list(csv.reader(fh))
     head, body = rows[0], rows[1:]
     try:
@@ -417,7 +446,14 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
         if logged > n:  # its first n columns would be read as this robot's joints
             raise ParameterError(f"logs {logged} joints; the robot has {n}: a log of another "
                                  "robot", parameter="--samples")
-        A = np.array([[float(r[cols[c]]) for c in need] for r in body if r])
+        idx = [cols[c] for c in need]
+        for k, r in enumerate(body):
+            if r and len(r) != len(head):  # a row cut short (a log whose writer was killed)
+                raise ParameterError(f"{p}: data row {k + 1} has {len(r)} fields, the header "
+                                     f"{len(head)}: missing columns; a corrupt log is not "
+                                     "learned from", parameter="--samples")
+        A = np.array([[_number(r[i], row=k + 1, column=head[i], path=p) for i in idx]
+                      for k, r in enumerate(body) if r])
     except ValueError as exc:
         raise ParameterError(f"{p} has a value that is not a number: {exc}",
                              parameter="--samples") from exc
@@ -429,6 +465,11 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
                              "learned from", parameter="--samples")
     if A.shape[0] < 3:
         raise ParameterError(f"{p} holds {A.shape[0]} rows; a log needs many intervals",
+                             parameter="--samples")
+    if np.any(np.diff(A[:, 0]) <= 0):  # a repeated or reordered row (checked before pairing)
+        i = int(np.flatnonzero(np.diff(A[:, 0]) <= 0)[0]) + 2
+        raise ParameterError(f"{p}: time does not increase at data row {i} (a repeated or "
+                             "reordered row); a corrupt log is not learned from",
                              parameter="--samples")
     t = A[:, 0] * 1e-3  # libfranka's time is in ms
     q, qd, tau = A[:, 1:1 + n], A[:, 1 + n:1 + 2 * n], A[:, 1 + 2 * n:1 + 3 * n]

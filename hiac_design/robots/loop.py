@@ -39,6 +39,7 @@ from .._deprecation import renamed
 from ..exceptions import ParameterError
 from ..params import CONTACTS, check_conventions
 from .measure import VelocityReader
+from .start import approach_state, check_run_work
 from .two_link import TwoLinkArm
 
 __all__ = ["LoopState", "RobotTrace", "TaskController", "run_robot"]
@@ -303,28 +304,6 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
             + nle + null)
 
 
-def approach_state(robot, q0, p0, *, axis: int, side: float, approach, contact: str):
-    """(q, q̇) a run starts from: at rest at q0, or for an ``approach`` = (distance, speed)
-    ``distance`` before the surface (inverse kinematics from q0) moving toward it."""
-    q0 = np.asarray(q0, dtype=float)
-    if approach is None:
-        return q0, np.zeros_like(q0)
-    if contact != "unilateral":
-        raise ParameterError("needs environment.contact = \"unilateral\" (an attached "
-                             "environment has no surface to approach)",
-                             parameter="approach")
-    dist, speed = (float(v) for v in approach)
-    if not (np.isfinite(dist) and dist >= 0 and np.isfinite(speed) and speed >= 0):
-        raise ParameterError(f"distance and speed must be finite and >= 0, got {approach!r}",
-                             parameter="approach")
-    e = np.eye(p0.size)[axis]
-    start = np.asarray(p0, dtype=float) - side * dist * e
-    # the position part of the task (a pose task's rotations stay those of q0)
-    q = q0 if dist == 0 else robot.inverse_kinematics(start[:3], q_start=q0)
-    J = np.asarray(robot.jacobian(q), dtype=float)
-    return np.asarray(q, dtype=float), np.linalg.pinv(J) @ (side * speed * e)
-
-
 def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
               environment_inertia: float, environment_damping: float, sample_time: float,
               samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
@@ -379,9 +358,11 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
         raise ParameterError(f"the plant's {rk4_steps} RK4 steps per t_s must be a multiple of "
                              f"controller_substeps = {M}",
                              parameter="controller_substeps")
+    n = robot.dof
+    check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=n,
+                   task=len(getattr(robot, "task_axes", "xyz")))
     rng = np.random.default_rng(seed)
     q_start = np.asarray(robot.inverse_kinematics(start) if q0 is None else q0, dtype=float)
-    n = robot.dof
     if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
         raise ParameterError(f"must be {n} finite joint angles", parameter="q0")
     p0 = np.asarray(robot.position(q_start), dtype=float)
@@ -392,7 +373,8 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
         raise ParameterError(f"must be attached or unilateral, got {contact!r}",
                              parameter="contact")
     q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,
-                                     approach=approach, contact=contact)
+                                     approach=approach, contact=contact,
+                                     sample_time=sample_time)
     q = np.tile(q_init, (R, 1))
     qd = np.tile(qd_init, (R, 1))
     if initial is not None:

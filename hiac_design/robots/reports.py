@@ -83,6 +83,8 @@ def limits_report(robot, q: np.ndarray, qd: np.ndarray, torque: np.ndarray) -> d
                 out["joint_limit_distance"] = near
                 if near < 0:
                     j = np.flatnonzero(ok)[int(np.argmin(dist.min(axis=0)))]
+                    unit = "m" if j < len(prism := getattr(robot, "prismatic", ())) and \
+                        prism[j] else "rad"
                     out["exceeded"].append(f"{names[j]} beyond its position limit by "
-                                           f"{-near:.3g} rad")
+                                           f"{-near:.3g} {unit}")
     return out

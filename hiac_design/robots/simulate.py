@@ -26,6 +26,7 @@ from .._validate import samples_per
 from ..exceptions import ParameterError
 from ..stage2.implementation.law import control_law
 from .loop import run_robot
+from .start import check_run_work
 from .two_link import TwoLinkArm
 
 __all__ = ["RobotRuns", "default_rk4_steps", "simulate_robot"]
@@ -154,7 +155,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                       environment_damping: float, sample_time: float, period: float,
                       force_delay_samples: int, horizon: float, reference,
                       start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      rk4_steps: int = 10, controller_substeps: int = 1,
+                      rk4_steps: int | None = None, controller_substeps: int = 1,
                       force_sampling: str = "before-command", chunk_size: int | None = None,
                       executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
                       force_filter: float = 1.0, progress: str | None = None,
@@ -178,7 +179,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     reference : (U_r, V_r row, z0)
         The exosystem of x0 on X (x0 on Y is 0).
     controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
-    rk4_steps : the plant's RK4 steps per t_s, a multiple of controller_substeps
+    rk4_steps : the plant's RK4 steps per t_s (default 10), a multiple of controller_substeps
         (:func:`default_rk4_steps`).
     substeps : the old name of ``rk4_steps`` (deprecated; it warns).
     force_filter : the coefficient a of the controller's force filter (1: none).
@@ -198,7 +199,7 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     from ..stage2.implementation import reference_generator, snap_alpha
 
     rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="simulate_robot")
+                        where="simulate_robot", default=10)
 
     if executor is not None:
         return _chunked(executor, chunk_size, arm, stiffness=stiffness, alphas=alphas,
@@ -224,6 +225,9 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
                              f"a transient (the test compares the last {WINDOW:g} s with the "
                              f"{WINDOW:g} s before); give at least {2 * WINDOW:g} s",
                              parameter="horizon")
+    # refused before the reference is sampled (arm.dof: the batched runner has it too)
+    check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=arm.dof,
+                   task=len(getattr(arm, "task_axes", "xyz")))
     M = int(controller_substeps)
     # the target of each run (one for all, or one per run)
     Hd, Cd, Kd, Kdr = (np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy()

@@ -32,14 +32,17 @@ def _has_friction(robot) -> bool:
 
 
 def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon: float,
-                          seed: int | None = None) -> list[dict]:
+                          seed: int | None = None, progress: bool = False) -> list[dict]:
     """Algorithm 1 on ``setup``'s robot, ideal and with each present effect alone.
 
     Returns one dict per run: ``effect`` ("none (excitation and the estimated model)",
     "force noise", "joint friction", "force delay", "force filter"), ``relative_error``
     (‖K − K*‖/‖K*‖, None if nothing was learned), ``spread`` (the widest trust spread),
-    ``reason`` (why nothing was learned). Only effects the configuration has are run.
+    ``reason`` (why nothing was learned). Only effects the configuration has are run;
+    ``progress``: a bar on stderr over the runs (each is a whole Algorithm-1 run).
     """
+    from tqdm import tqdm
+
     a = axis_model
     min_d = 1 if a.force_sampling == "after-command" else 0
     ideal_axis = a.with_(d=min_d, force_filter=1.0)
@@ -56,7 +59,10 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     if a.force_filter < 1.0:
         runs.append(("force filter", ideal, ideal_axis.with_(force_filter=a.force_filter)))
     out = []
-    for name, s, ax in runs:
+    bar = tqdm(runs, desc="Algorithm 1 with each effect alone", unit="run", leave=False,
+               disable=not progress)
+    for name, s, ax in bar:
+        bar.set_postfix_str(name)
         r = s.adapt(adaptation, environment, ax, horizon=horizon, seed=seed)
         tr = r.trust(0)
         out.append({"effect": name,

@@ -115,9 +115,19 @@ class UrdfRobot:
         model = build(self.path)
         if self.estimated_path is not None:
             est = build(self.estimated_path)
-            if est.nv != model.nv:
-                raise ParameterError("the estimated model has another number of joints",
-                                     parameter="robot.estimated_path")
+            # the estimate must describe the same robot: the same joints, in the same order,
+            # with the same configuration size (a continuous joint has nq = 2, nv = 1)
+            names, est_names = list(model.names)[1:], list(est.names)[1:]
+            if (est.nq, est.nv) != (model.nq, model.nv) or est_names != names:
+                diff = [n for n in est_names if n not in names][:3] or \
+                    [n for n in names if n not in est_names][:3]
+                raise ParameterError(
+                    f"{self.estimated_path} describes another robot: nq = {est.nq}, nv = "
+                    f"{est.nv}, {len(est_names)} joints, where {self.path} has nq = "
+                    f"{model.nq}, nv = {model.nv}, {len(names)} joints"
+                    + (f" (unlike: {', '.join(diff)})" if diff else " (in another order)")
+                    + "; give the estimated model of the same robot",
+                    parameter="robot.estimated_path")
         else:
             est = model.copy()
             for i in range(1, est.njoints):
@@ -169,6 +179,12 @@ class UrdfRobot:
     def joint_names(self) -> tuple[str, ...]:
         """The moving joints in the model's order (as a ROS JointState names them)."""
         return tuple(str(n) for n in list(self._m["model"].names)[1:])
+
+    @property
+    def prismatic(self) -> tuple[bool, ...]:
+        """Per moving joint: a prismatic joint (its position in m, not rad)."""
+        return tuple("Prismatic" in j.shortname() or j.shortname().startswith("JointModelP")
+                     for j in list(self._m["model"].joints)[1:])
 
     @property
     def task_axes(self) -> tuple[str, ...]:

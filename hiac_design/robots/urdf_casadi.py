@@ -26,6 +26,11 @@ _REVOLUTE = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ
 _PRISMATIC = {"JointModelPX": (1, 0, 0), "JointModelPY": (0, 1, 0), "JointModelPZ": (0, 0, 1)}
 
 
+def _concrete(j):
+    """The joint model behind Pinocchio's variant (its ``axis`` is the concrete type's)."""
+    return j.extract() if hasattr(j, "extract") else j
+
+
 def _joint(j) -> tuple[str, np.ndarray] | None:
     name = j.shortname()
     if name in _REVOLUTE:
@@ -33,9 +38,9 @@ def _joint(j) -> tuple[str, np.ndarray] | None:
     if name in _PRISMATIC:
         return "P", np.array(_PRISMATIC[name], dtype=float)
     if name == "JointModelRevoluteUnaligned":
-        return "R", np.asarray(j.axis, dtype=float)
+        return "R", np.asarray(_concrete(j).axis, dtype=float)
     if name == "JointModelPrismaticUnaligned":
-        return "P", np.asarray(j.axis, dtype=float)
+        return "P", np.asarray(_concrete(j).axis, dtype=float)
     return None
 
 

@@ -52,6 +52,8 @@ class SignoffReport:
     controller : what the controller exports need.
     recommendation : the one recommended duty cycle where checks name one, with the checks it
         reconciles (None: no check names one).
+    sources : where each section of the configuration came from
+        (:func:`hiac_design.config.section_sources`; None: not said).
     """
 
     checks: list[Check]
@@ -69,6 +71,7 @@ class SignoffReport:
     log: dict | None = None  # the log the target was learned from (path, SHA-256, span, …)
     controller: dict = field(default_factory=dict)  # what the exports need (controllers.py)
     recommendation: dict | None = None  # the one duty cycle to set (remedies.reconcile_alpha)
+    sources: dict | None = None  # where each section came from (config.section_sources)
 
     @property
     def verdict(self) -> dict[str, str]:
@@ -130,6 +133,7 @@ class SignoffReport:
             "config_sha256": self.config_sha256,
             "versions": self.versions,
             "inputs": self.inputs,
+            "sources": self.sources,
             "conventions": self.conventions,
             "tables": self.tables,
             "robot": self.robot,
@@ -159,15 +163,17 @@ class SignoffReport:
             if text is not None:  # a controller that cannot carry the gains: see "exports"
                 out[fname] = text.encode()
         out["config.toml"] = self.config_toml.encode()
-        out["report.json"] = (json.dumps(to_jsonable(self.to_json()), indent=2,
-                                         sort_keys=True) + "\n").encode()
+        data = self.to_json()  # the HTML shows the JSON's values: null, never nan
+        out["report.json"] = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
         env = JinjaEnvironment(loader=PackageLoader("hiac_design", "templates"),
                                autoescape=True)  # every value is escaped (the
         # template's name ends in .j2, which select_autoescape would leave unescaped)
+        env.filters["num"] = _num
         out["report.html"] = env.get_template("report.html.j2").render(
-            report=self, checks=[_finite(asdict(c)) for c in self.checks], tables=self.tables,
-            gains=signed, units=GAIN_UNITS, exports=self.exports(node_name=node_name),
-            controller=self.controller,
+            report=data, checks=[_finite(asdict(c)) for c in self.checks],
+            tables=data["tables"], gains=data["gains"], units=GAIN_UNITS,
+            exports=to_jsonable(self.exports(node_name=node_name)),
+            controller=data["controller"],
             figures=[(f, cap) for f, cap, _ in self.figures]).encode()
         return out
 
@@ -349,3 +355,13 @@ def _png(item: tuple[str, str, object]) -> tuple[str, str, bytes]:
     fig.savefig(buf, format="png", dpi=100, metadata={"Software": None})
     plt.close(fig)
     return name, caption, buf.getvalue()
+
+
+def _num(value, spec: str = ".6g") -> str:
+    """A number as the page shows it: ``spec``-formatted, "—" where it does not exist (null
+    in report.json), anything else as text (a matrix of an n-DOF log)."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return str(value)
+    return format(value, spec) if math.isfinite(value) else "—"

@@ -200,7 +200,13 @@ def robot_stability_map(design: Design) -> dict:
     ks = np.unique([lo, float(axis.Gm), hi])
     alphas = np.arange(axis.N + 1) / axis.N
     rows = []
-    for pose in design.robot_poses.poses:
+    import sys
+
+    from tqdm import tqdm
+
+    # each pose is a batch of period maps (seconds on a URDF robot): a bar on a terminal
+    for pose in tqdm(design.robot_poses.poses, desc="sign-off: the robot's period maps",
+                     unit="pose", leave=False, disable=not sys.stderr.isatty()):
         base = axis.with_(m=pose.robot_inertia, mhat=pose.inertia_estimate,
                           b=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:

@@ -57,10 +57,18 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
     from .._validate import check_memory
 
     p = Path(path)
+    if p.is_dir():
+        raise ParameterError(f"{path} is a folder without metadata.yaml, not a ROS 2 bag; give "
+                             "a bag folder (with the metadata.yaml ros2 bag record writes), a "
+                             "libfranka log or a CSV file", parameter=name)
+    if p.suffix == ".db3" and p.is_file():
+        raise ParameterError(f"{path} is a SQLite bag file without the metadata.yaml of its "
+                             "folder; give the bag folder ros2 bag record wrote",
+                             parameter=name)
     if not p.is_file():
         raise ParameterError(f"{path}: no such file", parameter=name)
     check_memory(3 * p.stat().st_size, what=f"the log {path}", parameter=name)
-    with p.open(encoding="utf-8", errors="replace") as f:
+    with p.open(encoding="utf-8-sig", errors="replace") as f:  # -sig: Excel's BOM
         header = f.readline(_HEADER_MAX + 1)
     if "\x00" in header or "\ufffd" in header:
         raise ParameterError(f"{path} is not text (its first line holds NUL or non-UTF-8 "

@@ -247,7 +247,7 @@ class _Loop:
 
 def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
                   coulomb: float = 0.0, noise_std: float = 0.0, seed: int = 0,
-                  rk4_steps: int = 20, substeps: int | None = None) -> LoopResult:
+                  rk4_steps: int | None = None, substeps: int | None = None) -> LoopResult:
     """Run the controller sample by sample, the way it runs on the robot (the reference).
 
     The conventions are the axis'. With ``coulomb == 0`` an exact-hold plant is advanced by
@@ -264,7 +264,7 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     coulomb : Coulomb friction f_c (N).
     noise_std : the standard deviation of the measured force's noise (N).
     seed : the noise's seed.
-    rk4_steps : RK4 steps per controller interval (with Coulomb friction).
+    rk4_steps : RK4 steps per controller interval (with Coulomb friction; default 20).
     substeps : the old name of ``rk4_steps`` (deprecated; it warns).
 
     Returns
@@ -289,7 +289,7 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
                              "runs about 10⁴ samples a second: shorten it",
                              parameter="horizon")
     rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="simulate_loop")
+                        where="simulate_loop", default=20)
     loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, rk4_steps=rk4_steps)
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"

@@ -104,10 +104,15 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
     seconds, nbytes = _estimate(axes[0], dims, coords, Ns, alphas)
     seconds *= len(axes)
     if nbytes > MEMORY_LIMIT:
+        swept = [k for k in _inner(dims) if len(coords[k]) > 1] + (["d"] if "d" in dims else [])
+        if not swept:  # nothing swept but α and δ: the state itself (its delay line) is too big
+            raise ParameterError(f"makes the sweep's tables need about {nbytes / 2**30:.1f} GiB "
+                                 f"(limit {MEMORY_LIMIT / 2**30:.0f} GiB); reduce it",
+                                 parameter="d")
         raise ParameterError(
             f"needs about {nbytes / 2**30:.1f} GiB for its tables (limit "
-            f"{MEMORY_LIMIT / 2**30:.0f} GiB); sweep fewer values of the quantities other than "
-            "α and δ at a time", parameter="grids")
+            f"{MEMORY_LIMIT / 2**30:.0f} GiB); sweep fewer values of {', '.join(swept)} at a "
+            "time", parameter="grids")
     points = int(np.prod([len(c) for c in coords.values()]))
     show = progress if progress is not None else points > 100_000
     if show:
