@@ -19,6 +19,7 @@ nav:
   - Robot logs and trust: logs.md
   - Passivity: passivity.md
   - Contact and MuJoCo: contact.md
+  - Running on a cluster: cluster.md
   - Code organisation: architecture.md
   - What the tests compare: testing.md
   - Reference:

@@ -64,8 +64,10 @@ def __getattr__(name: str) -> Any:
     if name == "RegionResult":  # the first release's name of SweepResult, kept for a release
         import warnings
 
-        warnings.warn("hiac_design.RegionResult is deprecated; use SweepResult",
-                      DeprecationWarning, stacklevel=2)
+        from ._deprecation import REMOVED_IN
+
+        warnings.warn(f"hiac_design.RegionResult is deprecated and is removed in {REMOVED_IN}; "
+                      "use SweepResult", DeprecationWarning, stacklevel=2)
         name = "SweepResult"
     try:
         module = _EXPORTS[name]

@@ -189,7 +189,9 @@ def test_public_api():
     from hiac_design.stage2 import regions, sweeps
 
     for where in (regions, sweeps, hiac_design):
-        with pytest.warns(DeprecationWarning, match="RegionResult is deprecated; use SweepResult"):
+        with pytest.warns(DeprecationWarning,
+                          match="RegionResult is deprecated and is removed in 0.3.0; use "
+                                "SweepResult"):
             assert where.RegionResult is hiac_design.SweepResult
     assert "RegionResult" not in hiac_design.__all__
 

@@ -114,6 +114,18 @@ def _robot_run_flags(p: argparse.ArgumentParser) -> None:
                    help="unilateral contact: start D m before the surface at V m/s")
 
 
+def _cluster_flags(p: argparse.ArgumentParser) -> None:
+    """--scheduler, --workers, --chunk-size of the commands whose cells a cluster can run."""
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the robot runs on a Dask cluster: a scheduler's address "
+                        "(tcp://host:8786) or local (a LocalCluster on this machine); "
+                        "needs the cluster extra")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes of a --scheduler local cluster (default 2)")
+    p.add_argument("--chunk-size", type=int, default=None,
+                   help="robot runs per task on the cluster (default 64)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hiac-design",
                      description="Design and verify hybrid impedance and admittance control.")
@@ -179,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", default=None,
                    help="with --robot: save t, x_X, x_Y, x_ref, F_e, τ1, τ2 as CSV")
     _robot_run_flags(p)
+    _cluster_flags(p)
     p = add("certify", "LMI stability certificate (nominal or implementation model)")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--environment-stiffness", default=None, metavar="K0:K1",
@@ -209,6 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "a URDF robot)")
     p.add_argument("--plot", default=None, help="also save J2 over α of both as a PNG")
     _robot_run_flags(p)
+    _cluster_flags(p)
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")

@@ -241,7 +241,9 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     if args.robot:
         return cmd_simulate_robot(args, cfg)
     for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf), ("--engine", args.engine),
-                       ("--contact", args.contact), ("--approach", args.approach)):
+                       ("--contact", args.contact), ("--approach", args.approach),
+                       ("--scheduler", args.scheduler), ("--workers", args.workers),
+                       ("--chunk-size", args.chunk_size)):
         if path:  # the one-axis loop has none of these: say so rather than ignore the flag
             raise ParameterError("is for a robot run: add --robot two-link or --robot urdf",
                                  parameter=flag)

@@ -8,6 +8,7 @@ import argparse
 
 import numpy as np
 
+from ..compute import cluster
 from ..config import Config
 from ..exceptions import ParameterError
 from .arguments import parse_stiffness
@@ -42,6 +43,13 @@ def robot_setup(args: argparse.Namespace, cfg: Config):
     return setup
 
 
+def _compute(args: argparse.Namespace):
+    """Where the command's robot runs go (``--scheduler``, ``--workers``, ``--chunk-size``)."""
+    from ..compute import Compute
+
+    return Compute(scheduler=args.scheduler, workers=args.workers, chunk_size=args.chunk_size)
+
+
 def _one_axis(design, what: str):
     if design.n != 1:
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
@@ -60,8 +68,10 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg, alpha=args.alpha)
     ax = _one_axis(design, "simulate --robot")
     seed = setup.seed if args.seed is None else args.seed
-    runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
-                          seed=seed, progress=f"{setup.name} run")
+    with cluster(_compute(args)) as (executor, where):  # one run: one task on a cluster
+        runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
+                              seed=seed, executor=executor, chunk_size=args.chunk_size,
+                              progress=f"{setup.name} run")
     # the verdict is the robot's own period map's; the run checks what it cannot see
     fl = setup.floquet(ax, alphas=[design.alpha])
     stable_run = bool(runs.stable[0])
@@ -117,7 +127,7 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                "force": runs.force[0], "contact_report": contact, "limits": limits,
                **setup.describe(), "environment_stiffness": ax.Gm,
                "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions,
-               "engines": engines, **tkeys}
+               "engines": engines, "compute": where.to_dict(), **tkeys}
     J2 = format(float(runs.J2[0]), ".6g") if stable else "none (not stable)"
     onset = ("" if contact["contact"] == "attached" else
              "; no contact" if contact["onset"] is None else
@@ -247,9 +257,11 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
         ks = parse_stiffness(args.environment_stiffness).tolist()
     else:
         ks = design.validation_stiffness(setup.kind)
-    v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
-                              horizon=design.horizon, target=cfg.target,
-                              progress=f"validate on the {setup.name}")
+    with cluster(_compute(args)) as (executor, where):
+        v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
+                                  horizon=design.horizon, target=cfg.target,
+                                  executor=executor, chunk_size=args.chunk_size,
+                                  progress=f"validate on the {setup.name}")
     if args.plot:
         import matplotlib
 
@@ -268,7 +280,7 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
                "robot_period_map": {"route": v.floquet.route,
                                     "tolerance": v.floquet.tolerance,
                                     "left_out": list(v.floquet.left_out)},
-               "conventions": design.conventions}
+               "conventions": design.conventions, "compute": where.to_dict()}
     lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
              f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']} "
              f"(ρ_robot/ρ − 1 within ±"
