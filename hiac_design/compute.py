@@ -17,15 +17,25 @@ name. Dask (``distributed``) is the ``cluster`` extra: ``pip install 'hiac-desig
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from .exceptions import ParameterError
 
-__all__ = ["CONNECT_TIMEOUT", "Compute", "cluster"]
+__all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor"]
 
 CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be unreachable
+
+# the executor of the enclosing :func:`cluster` block, for the checks deep in a sign-off that
+# run cells (None: this process); a context variable, so a thread or task sees its own
+_EXECUTOR: contextvars.ContextVar = contextvars.ContextVar("hiac_executor", default=None)
+
+
+def current_executor():
+    """The executor of the enclosing :func:`cluster` block, or None (this process)."""
+    return _EXECUTOR.get()
 
 
 @dataclass(frozen=True)
@@ -149,4 +159,9 @@ def cluster(compute: Compute, *, robot: bool = True) -> Iterator[tuple[object, C
                                  "(dask-scheduler) or give its address",
                                  parameter="--scheduler") from None
         workers = _check_workers(client, robot=robot)
-        yield client.get_executor(), ClusterRun(compute.scheduler, workers, compute.chunk_size)
+        executor = client.get_executor()
+        token = _EXECUTOR.set(executor)
+        try:
+            yield executor, ClusterRun(compute.scheduler, workers, compute.chunk_size)
+        finally:
+            _EXECUTOR.reset(token)

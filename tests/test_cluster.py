@@ -100,3 +100,33 @@ def test_the_worker_check_reads_the_real_workers(scheduler):
 
     with distributed.Client(scheduler, set_as_default=False) as client:
         assert _check_workers(client, robot=True) == 2
+
+
+def test_a_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
+    """The sign-off of the two-link arm over two poses: its robot checks (the period maps of
+    every pose, one task each; the validation and approach runs in chunks) on the cluster.
+    Every file of the report is byte-identical to the in-process one, report.json's
+    ``compute`` block aside (where it ran)."""
+    cfg = tmp_path / "arm.toml"
+    cfg.write_text('[adaptation]\nz0 = 0.1\n\n[cost]\nhorizon = 1.0\n\n[robot]\n'
+                   'kind = "two-link"\nstart = [-0.9, 0.5]\n'
+                   'poses = [[-0.9, 0.5], [-0.85, 0.5]]\n')
+    outs = []
+    for extra in ([], ["--scheduler", scheduler]):
+        out = tmp_path / ("here" if not extra else "there")
+        code = main(["signoff", str(cfg), "-o", str(out), "--quiet", *extra])
+        capsys.readouterr()
+        assert code in (0, 1)
+        outs.append(out)
+    here, there = outs
+    names = sorted(p.name for p in here.iterdir())
+    assert names == sorted(p.name for p in there.iterdir()) and "robot_response.png" in names
+    for name in names:
+        a, b = (here / name).read_bytes(), (there / name).read_bytes()
+        if name == "report.json":
+            ja, jb = json.loads(a), json.loads(b)
+            assert ja.pop("compute")["scheduler"] is None
+            assert jb.pop("compute")["scheduler"] == scheduler
+            assert ja == jb
+        else:
+            assert a == b, name

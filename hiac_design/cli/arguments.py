@@ -235,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the verdicts the exit status requires: both (exit 1 unless both "
                         "pass) or stability (exit 1 only when stability does not pass: "
                         "'unsafe' told from 'safe but not optimal')")
+    _cluster_flags(p)
     p = add("passivity", "passivity of the port the environment sees (stable with every "
                          "passive environment)")
     p.add_argument("--alpha", type=float, default=None,

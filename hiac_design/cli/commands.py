@@ -84,12 +84,17 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     check_node_name(args.ros_node)  # before the work, not after it
     with report_lock(args.output):  # a second run into the same folder refuses now
         # with a log: the paper's pipeline (learn the target, k_e by (61), α*), in run_signoff
-        report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
         import dataclasses
 
+        from ..compute import Compute, cluster
         from ..config import section_sources
 
-        report = dataclasses.replace(report, sources=section_sources(args.config))
+        where_to = Compute(scheduler=args.scheduler, workers=args.workers,
+                           chunk_size=args.chunk_size)
+        with cluster(where_to, robot=cfg.robot is not None) as (_, where):
+            report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+        report = dataclasses.replace(report, sources=section_sources(args.config),
+                                     compute=where.to_dict())
         pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     g = report.gains  # the target that was signed: its values and where it came from

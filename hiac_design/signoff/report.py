@@ -54,6 +54,8 @@ class SignoffReport:
         reconciles (None: no check names one).
     sources : where each section of the configuration came from
         (:func:`hiac_design.config.section_sources`; None: not said).
+    compute : where the robot checks' cells ran (``--scheduler``: scheduler, workers,
+        chunk size, wall time; None: not said).
     """
 
     checks: list[Check]
@@ -72,6 +74,7 @@ class SignoffReport:
     controller: dict = field(default_factory=dict)  # what the exports need (controllers.py)
     recommendation: dict | None = None  # the one duty cycle to set (remedies.reconcile_alpha)
     sources: dict | None = None  # where each section came from (config.section_sources)
+    compute: dict | None = None  # where its cells ran (compute.ClusterRun.to_dict)
 
     @property
     def verdict(self) -> dict[str, str]:
@@ -134,6 +137,7 @@ class SignoffReport:
             "versions": self.versions,
             "inputs": self.inputs,
             "sources": self.sources,
+            "compute": self.compute,
             "conventions": self.conventions,
             "tables": self.tables,
             "robot": self.robot,

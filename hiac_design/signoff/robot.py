@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..compute import current_executor
 from ..design import Design
 from .checks import Check, not_applicable
 
@@ -60,8 +61,8 @@ def approach_runs(design: Design) -> dict:
     engines = ("native", "mujoco") if setup.engine == "both" else (setup.engine,)
     k = float(design.stiffness_range[1])
     return {e: setup.with_(engine=e, contact="unilateral", approach=approach).simulate(
-        design.axes[0], stiffness=[k], alphas=[design.alpha_snapped], horizon=design.horizon)
-        for e in engines}
+        design.axes[0], stiffness=[k], alphas=[design.alpha_snapped], horizon=design.horizon,
+        executor=current_executor()) for e in engines}
 
 
 def contact_check(design: Design, figures: list) -> Check:
@@ -125,7 +126,8 @@ def contact_check(design: Design, figures: list) -> Check:
 def robot_response(design: Design):
     """The robot's run at the design's α (with the configured noise and seed)."""
     return design.robot.simulate(design.axes[0], alphas=[design.alpha_snapped],
-                                 horizon=design.horizon, noise=True)
+                                 horizon=design.horizon, noise=True,
+                                 executor=current_executor())
 
 
 def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
@@ -160,7 +162,8 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
     stability = stability_check(design)
     v = validate_linear_model(setup, axis, design.environment, design.adaptation,
                               stiffness=[axis.Gm], horizon=design.horizon,
-                              target=design.target, progress="sign-off: the robot check")
+                              target=design.target, progress="sign-off: the robot check",
+                              executor=current_executor())
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
@@ -204,17 +207,23 @@ def robot_stability_map(design: Design) -> dict:
 
     from tqdm import tqdm
 
-    # each pose is a batch of period maps (seconds on a URDF robot): a bar on a terminal
-    for pose in tqdm(design.robot_poses.poses, desc="sign-off: the robot's period maps",
-                     unit="pose", leave=False, disable=not sys.stderr.isatty()):
+    poses = design.robot_poses.poses
+    cells = {"stiffness": np.repeat(ks, alphas.size), "alphas": np.tile(alphas, ks.size)}
+    executor = current_executor()
+    # each pose is a batch of period maps (seconds on a URDF robot): one task per pose on a
+    # cluster, joined in the poses' order; a bar on a terminal
+    maps = ([executor.submit(setup.floquet, axis, q0=p.q0, **cells) for p in poses]
+            if executor is not None else None)
+    for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
+                                  unit="pose", leave=False, disable=not sys.stderr.isatty())):
         base = axis.with_(m=pose.robot_inertia, mhat=pose.inertia_estimate,
                           b=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:
             base = base.with_disturbance(pose.disturbance_force)
         lin = evaluate_batch([base.with_(Gm=float(k)) for k in ks], alphas,
                              horizon=design.horizon)
-        fl = setup.floquet(axis, stiffness=np.repeat(ks, alphas.size),
-                           alphas=np.tile(alphas, ks.size), q0=pose.q0)
+        fl = (maps[i].result() if maps is not None
+              else setup.floquet(axis, q0=pose.q0, **cells))
         rows.append({"pose": pose, "linear": lin.spectral_radius,
                      "stable_linear": lin.verdict == Verdict.STABLE,
                      "robot": fl.spectral_radius.reshape(ks.size, alphas.size),
