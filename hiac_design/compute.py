@@ -75,6 +75,13 @@ class ClusterRun:
     chunk_size: int | None = None
     started: float = field(default_factory=time.perf_counter)
 
+    def line(self) -> str:
+        """One line of text where the cells ran on a cluster ("" in this process)."""
+        if self.scheduler is None:
+            return ""
+        return (f"cluster: {self.scheduler}, {self.workers} workers, "
+                f"{time.perf_counter() - self.started:.1f} s\n")
+
     def to_dict(self) -> dict[str, object]:
         return {"scheduler": self.scheduler, "workers": self.workers,
                 "chunk_size": self.chunk_size,

@@ -125,7 +125,7 @@ def test_a_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, ca
         a, b = (here / name).read_bytes(), (there / name).read_bytes()
         if name == "report.json":
             ja, jb = json.loads(a), json.loads(b)
-            assert ja.pop("compute")["scheduler"] is None
+            assert ja.pop("compute") is None  # run here: no wall time, deterministic
             assert jb.pop("compute")["scheduler"] == scheduler
             assert ja == jb
         else:

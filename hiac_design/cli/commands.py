@@ -93,8 +93,10 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
                            chunk_size=args.chunk_size)
         with cluster(where_to, robot=cfg.robot is not None) as (_, where):
             report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+        # where it ran, when not in this process (a report run here stays deterministic:
+        # no wall time in it)
         report = dataclasses.replace(report, sources=section_sources(args.config),
-                                     compute=where.to_dict())
+                                     compute=where.to_dict() if args.scheduler else None)
         pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     g = report.gains  # the target that was signed: its values and where it came from

@@ -141,7 +141,8 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                          f"(ρ_robot = {rho:.6g} per period, {fl.route}); J2 = {J2}, peak "
                          f"force {contact['peak_force'] or 0:.4g} N{onset}{beyond}\n"
                          f"  {run_note}" + ("" if engines is None else
-                                            "\n  " + engines["text"]) + "\n" + tline)
+                                            "\n  " + engines["text"]) + "\n" + tline
+                         + "\n" + where.line())
     return EXIT_OK if usable else EXIT_FAILED
 
 
@@ -293,7 +294,7 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     lines.append("the linear model agrees with the robot" if not bad else
                  "DISAGREE: " + "; ".join(bad))
     tkeys, tline = target_keys(args, design)
-    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]))
+    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]) + "\n" + where.line())
     return EXIT_OK if not bad else EXIT_FAILED
 
 
