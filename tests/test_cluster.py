@@ -1,8 +1,9 @@
-"""The robot commands on a Dask cluster (``--scheduler``): the same answer as in this process.
+"""The commands on a Dask cluster (``--scheduler``): the same answer as in this process.
 
 A real ``LocalCluster`` of worker processes runs the robot runs of ``validate`` and
-``simulate --robot``; their JSON equals the in-process run's (the ``compute`` block, which
-says where they ran, aside). Refusals come before any work: nothing at the address, no
+``simulate --robot``, the δ chunks of ``region`` and the sign-off's robot checks; their JSON
+(and every report file) equals the in-process run's (the ``compute`` block, which says where
+they ran, aside). Refusals come before any work: nothing at the address, no
 ``distributed`` installed, a worker of another toolbox version.
 """
 
@@ -38,10 +39,12 @@ def scheduler():
 @pytest.mark.parametrize("argv", [
     ["validate", str(ROOT / "examples" / "two_link.toml"), "--robot", "two-link"],
     ["simulate", "--robot", "two-link", "--alpha", "0.5"],
+    ["region", "--model", "implementation", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
+    ["region", "--model", "nominal", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
 ])
 def test_a_cluster_gives_the_in_process_answer(argv, scheduler, capsys):
     here_code, here = _json(argv, capsys)
-    there_code, there = _json([*argv, "--scheduler", scheduler, "--chunk-size", "8"], capsys)
+    there_code, there = _json([*argv, "--scheduler", scheduler, "--chunk-size", "3"], capsys)
     assert there["compute"]["scheduler"] == scheduler and there["compute"]["workers"] == 2
     assert here["compute"]["scheduler"] is None
     here.pop("compute")

@@ -174,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="D0:D1:ND (default 0.002:0.2:21; implementation: 2 t_s … 40 t_s)")
     p.add_argument("--netcdf", default=None, help="also save the labelled result as netCDF")
     p.add_argument("--plot", default=None, help="also save ρ over (α, δ) as a PNG")
+    _cluster_flags(p)
     p = add("cost", "J2 (60) and ρ of the implementation model at one duty cycle")
     p.add_argument("--alpha", type=float, default=None,
                    help="duty cycle (snapped to j/N; default: [switching] duty_cycle)")

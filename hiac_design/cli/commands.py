@@ -143,15 +143,11 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 
     check_work(nbytes=24.0 * alpha.size * delta.size, seconds=3e-6 * alpha.size * delta.size,
                what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
-    if args.model == "implementation":
-        from ..stage2.implementation import sweep_implementation
+    from ..compute import Compute, cluster
 
-        res = sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
-    else:
-        from ..stage2.regions import sweep_nominal
-
-        res = sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
-                            grids={"alpha": alpha, "delta": delta})
+    compute = Compute(scheduler=args.scheduler, workers=args.workers, chunk_size=args.chunk_size)
+    with cluster(compute, robot=False) as (executor, where):
+        res = _region(args.model, design, cfg, alpha, delta, executor, args.chunk_size)
     ds = res.dataset
     if args.netcdf:
         res.to_netcdf(args.netcdf)
@@ -172,14 +168,39 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
                "verdict": ds["verdict"].values, "margin": ds["margin"].values,
                "method": ds.attrs.get("method"),
                **({"conventions": design.conventions} if args.model == "implementation"
-                  else {})}
+                  else {}), "compute": where.to_dict()}
     n_st = int(ds["stable"].sum())
     text = (f"{args.model} model: {n_st} of {ds['stable'].size} (α, δ) points stable; "
             f"ρ in [{float(ds['spectral_radius'].min()):.6g}, "
             f"{float(ds['spectral_radius'].max()):.6g}]")
     tkeys, tline = target_keys(args, design)
-    _emit(args, {**payload, **tkeys}, text + "\n" + tline)
+    _emit(args, {**payload, **tkeys}, text + "\n" + tline + "\n" + where.line())
     return EXIT_OK
+
+
+def _region(model: str, design, cfg: Config, alpha, delta, executor, chunk_size):
+    """The (α, δ) region of one model; on a cluster the δ values in chunks (each δ's period
+    maps are its own), joined along δ in their order."""
+    if model == "implementation":
+        from ..stage2.implementation import sweep_implementation
+
+        if executor is None:
+            return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
+        import xarray as xr
+
+        from ..stage2.sweeps import SweepResult
+
+        size = chunk_size or max(1, -(-delta.size // 8))
+        futures = [executor.submit(sweep_implementation, design.axes,
+                                   grids={"alpha": alpha, "delta": delta[i:i + size]})
+                   for i in range(0, delta.size, size)]
+        parts = [f.result().dataset for f in futures]
+        return SweepResult(xr.concat(parts, dim="delta", combine_attrs="override"))
+    from ..stage2.regions import sweep_nominal
+
+    return sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
+                         grids={"alpha": alpha, "delta": delta}, executor=executor,
+                         **({"chunk_size": chunk_size} if chunk_size else {}))
 
 
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
