@@ -12,29 +12,14 @@ from __future__ import annotations
 
 import json
 import re
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hiac_design.cli import main
+from .test_failure import _one_line, _run
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _run(argv, capsys):
-    t0 = time.perf_counter()
-    code = main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err, time.perf_counter() - t0
-
-
-def _one_line(err: str) -> str:
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 def _toml(tmp_path, text: str, name: str = "c.toml") -> str:
@@ -284,7 +269,7 @@ def test_a_csv_with_a_byte_order_mark_reads_as_without(tmp_path, capsys):
 def test_a_libfranka_row_cut_short_names_its_row(tmp_path, capsys):
     """A row with fewer fields than the header (a logger killed mid-line) said "not a
     number"; an empty field likewise: each now names the row."""
-    cfg = load_two_link_bag_config(tmp_path)
+    cfg = str(ROOT / "examples" / "two_link_bag.toml")  # the two-link arm of the log
     head = ["time", "success_rate", *[f"{n}[{i}]" for n in ("state.q", "state.dq",
                                                             "cmd.tau_J_d") for i in range(2)]]
     rows = [[repr(float(k)), "1.0", "2.1", "-2.3", "0", "0", "0.1", "0.1"] for k in range(20)]
@@ -297,10 +282,6 @@ def test_a_libfranka_row_cut_short_names_its_row(tmp_path, capsys):
         assert code == 2
         line = _one_line(err)
         assert "--samples" in line and says in line
-
-
-def load_two_link_bag_config(tmp_path) -> str:
-    return str(ROOT / "examples" / "two_link_bag.toml")
 
 
 def test_the_page_says_none_where_the_json_says_null():

@@ -86,11 +86,14 @@ def csv_base():
     return lines[:601]  # the header and 600 samples (enough for Algorithm 1's intervals)
 
 
-def _csv_variant(lines, kind: str, row: int, col: int) -> str:
-    head = lines[0].split(", ")
-    rows = [r.split(",") for r in lines[1:]]
+def _corrupt(head, rows, kind: str, row: int, col: int, *, fixed: int, sep: str,
+             other_column: str | None = None, rename=lambda h: h + "_old") -> str:
+    """The log text with one ``kind`` of corruption at (``row``, ``col``), the first ``fixed``
+    columns (time and the like) left alone; a duplicated column is ``other_column`` (default:
+    the same name again), an unknown one ``rename``'s."""
+    head, rows = list(head), [list(r) for r in rows]
     row %= len(rows)
-    col %= len(head)
+    col = fixed + col % (len(head) - fixed)
     if kind == "nan":
         rows[row][col] = "nan"
     elif kind == "text":
@@ -100,21 +103,26 @@ def _csv_variant(lines, kind: str, row: int, col: int) -> str:
     elif kind == "short_row":
         rows[row] = rows[row][:-1]
     elif kind == "duplicated_column":
-        head = [*head, head[col]]
+        head = [*head, other_column or head[col]]
         rows = [[*r, r[col]] for r in rows]
     elif kind == "unknown_column":
-        head[col] = head[col] + "_old"
+        head[col] = rename(head[col])
     elif kind == "duplicated_row":
         rows.insert(row, list(rows[row]))
     elif kind == "swapped_rows":
         j = row + 1 if row + 1 < len(rows) else row - 1
         rows[row], rows[j] = rows[j], rows[row]
     elif kind == "reordered_columns":
-        perm = list(np.roll(np.arange(len(head)), col + 1))
+        perm = [*range(fixed), *list(np.roll(np.arange(fixed, len(head)), col + 1))]
         head = [head[i] for i in perm]
         rows = [[r[i] for i in perm] for r in rows]
-    text = ", ".join(head) + "\n" + "\n".join(",".join(r) for r in rows) + "\n"
+    text = sep.join(head) + "\n" + "\n".join(",".join(r) for r in rows) + "\n"
     return ("\ufeff" + text) if kind == "bom" else text
+
+
+def _csv_variant(lines, kind: str, row: int, col: int) -> str:
+    return _corrupt(lines[0].split(", "), [r.split(",") for r in lines[1:]], kind, row, col,
+                    fixed=0, sep=", ")
 
 
 def _csv_outcome(path: Path):
@@ -147,34 +155,9 @@ def _franka_lines(rows: int = 400) -> list[list[str]]:
 
 
 def _franka_variant(kind: str, row: int, col: int) -> str:
-    lines = _franka_lines()
-    head, rows = lines[0], lines[1:]
-    row %= len(rows)
-    col = 2 + col % (len(head) - 2)  # a joint column
-    if kind == "nan":
-        rows[row][col] = "nan"
-    elif kind == "text":
-        rows[row][col] = "0.1.2"
-    elif kind == "empty":
-        rows[row][col] = ""
-    elif kind == "short_row":
-        rows[row] = rows[row][:-1]
-    elif kind == "duplicated_column":  # a third joint: a log of another robot
-        head = [*head, "state.q[2]"]
-        rows = [[*r, r[col]] for r in rows]
-    elif kind == "unknown_column":
-        head[col] = head[col].replace("[", "_[")
-    elif kind == "duplicated_row":
-        rows.insert(row, list(rows[row]))
-    elif kind == "swapped_rows":
-        j = row + 1 if row + 1 < len(rows) else row - 1
-        rows[row], rows[j] = rows[j], rows[row]
-    elif kind == "reordered_columns":
-        perm = [0, 1, *list(np.roll(np.arange(2, len(head)), col + 1))]
-        head = [head[i] for i in perm]
-        rows = [[r[i] for i in perm] for r in rows]
-    text = ",".join(head) + "\n" + "\n".join(",".join(r) for r in rows) + "\n"
-    return ("\ufeff" + text) if kind == "bom" else text
+    lines = _franka_lines()  # a duplicated joint column is a third joint: another robot's log
+    return _corrupt(lines[0], lines[1:], kind, row, col, fixed=2, sep=",",
+                    other_column="state.q[2]", rename=lambda h: h.replace("[", "_["))
 
 
 @functools.cache

@@ -88,7 +88,7 @@ def explain(args: argparse.Namespace, cfg: Config) -> int:
     from ..config import section_sources
 
     sources = section_sources(args.config)
-    _, line = target_keys(args, _design(cfg))
+    tkeys, line = target_keys(args, _design(cfg))
     where = args.config or "the embedded default (no file given)"
     rows = []
     for name, s in sources.items():
@@ -101,7 +101,6 @@ def explain(args: argparse.Namespace, cfg: Config) -> int:
             rows.append(f"  [{name}]: {s['source']}")
     text = "\n".join([f"configuration: {where}; a file overlays the embedded default key by "
                       "key, its optional sections are its own", *rows, line])
-    payload = {"config": args.config, "command": args.command, "sections": sources,
-               **target_keys(args, _design(cfg))[0]}
+    payload = {"config": args.config, "command": args.command, "sections": sources, **tkeys}
     _emit(args, payload, text)
     return EXIT_OK
