@@ -12,8 +12,6 @@ cancellations the change is made for (see the fast evaluator of the implementati
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = ["exosystem_samples", "expm_batch", "similarity_unimodular"]
@@ -41,17 +39,27 @@ def exosystem_samples(U, z0, step: float, samples: int) -> np.ndarray:
 
 
 def expm_batch(M: np.ndarray) -> np.ndarray:
-    """e^M for a stack of square matrices (..., n, n)."""
+    """e^M for a stack of square matrices (..., n, n).
+
+    Each matrix is scaled by its own power of two (its 1-norm to <= 0.5) and squared back as
+    often: a matrix's e^M does not depend on the others in the stack, so a stack cut into
+    parts (chunks on a cluster) gives the same bits.
+    """
     M = np.asarray(M, dtype=float)
-    norm = float(np.max(np.abs(M).sum(axis=-2))) if M.size else 0.0
-    s = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    X = M / 2.0**s
+    if not M.size:
+        return np.broadcast_to(np.eye(M.shape[-1]), M.shape).copy()
+    norm = np.abs(M).sum(axis=-2).max(axis=-1)
+    with np.errstate(divide="ignore"):
+        s = np.where(norm > 0.5, np.ceil(np.log2(np.maximum(norm, 0.5) / 0.5)), 0.0)
+    s = s.astype(int)
+    X = M / np.ldexp(1.0, s)[..., None, None]
     eye = np.broadcast_to(np.eye(M.shape[-1]), M.shape)
     T = eye.copy()
     for k in range(_TAYLOR_DEGREE, 0, -1):
         T = eye + (X @ T) / k
-    for _ in range(s):
-        T = T @ T
+    for i in range(int(s.max(initial=0))):
+        more = s > i
+        T = np.where(more[..., None, None], T @ T, T) if not more.all() else T @ T
     return T
 
 

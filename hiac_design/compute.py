@@ -12,6 +12,11 @@ processes on this machine) or the address of a running scheduler (``tcp://host:8
 Before any work the cluster is reached within :data:`CONNECT_TIMEOUT` seconds and every worker
 is asked for its toolbox version and its robot libraries: a worker that differs is refused by
 name. Dask (``distributed``) is the ``cluster`` extra: ``pip install 'hiac-design[cluster]'``.
+
+A worker lost mid-run is Dask's to retry: its tasks go to another worker (the chunks count
+as ``retried``, from the scheduler's record of tasks that were running on a worker that
+died). One progress bar counts the cells done across the cluster. Leaving the block by an
+exception (Ctrl-C included) cancels every future still pending.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ from dataclasses import dataclass, field
 
 from .exceptions import ParameterError
 
-__all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor"]
+__all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor", "each", "submit"]
 
 CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be unreachable
 
@@ -38,13 +43,43 @@ def current_executor():
     return _EXECUTOR.get()
 
 
+def each(fn, items, /, *, cells: int = 1, desc: str | None = None, **kwargs) -> list:
+    """``[fn(item, **kwargs) for item in items]``, in the items' order: on the enclosing
+    :func:`cluster` block's workers (one task per item, ``cells`` cells each on its bar), or
+    in this process with a bar named ``desc`` (None: none)."""
+    executor = current_executor()
+    if executor is None:
+        from tqdm import tqdm
+
+        return [fn(x, **kwargs) for x in tqdm(items, desc=desc, leave=False,
+                                              disable=desc is None)]
+    futures = [submit(executor, fn, x, cells=cells, **kwargs) for x in items]
+    return [f.result() for f in futures]
+
+
+def chunk_size(default: int, *, multiple: int = 1) -> int:
+    """The enclosing cluster's ``chunk_size`` (``--chunk-size``, ``[compute] chunk_size``),
+    else ``default``, rounded up to a multiple of ``multiple`` (an engine whose results
+    depend on how it groups its cells internally gets the same groups in every chunk)."""
+    size = getattr(current_executor(), "chunk_size", None) or default
+    return -(-int(size) // multiple) * multiple
+
+
+def submit(executor, fn, /, *args, cells: int = 1, **kwargs):
+    """``executor.submit(fn, *args, **kwargs)``, counted as ``cells`` cells on the cluster's
+    progress bar (any other executor: its plain ``submit``)."""
+    if hasattr(executor, "submit_cells"):
+        return executor.submit_cells(cells, fn, *args, **kwargs)
+    return executor.submit(fn, *args, **kwargs)
+
+
 @dataclass(frozen=True)
 class Compute:
     """Where a command's cells run.
 
     Parameters
     ----------
-    scheduler : None (this process), "local" or a scheduler's address.
+    scheduler : None or "none" (this process), "local" or a scheduler's address.
     workers : the processes of a "local" cluster (None: Dask's choice).
     chunk_size : cells per task (None: the engine's default).
     """
@@ -54,9 +89,11 @@ class Compute:
     chunk_size: int | None = None
 
     def __post_init__(self) -> None:
+        if self.scheduler == "none":  # --scheduler none: this process, whatever [compute] says
+            object.__setattr__(self, "scheduler", None)
         if self.scheduler is not None and not (
                 self.scheduler == "local" or "://" in self.scheduler):
-            raise ParameterError(f"expected local or a scheduler address such as "
+            raise ParameterError(f"expected local, none or a scheduler address such as "
                                  f"tcp://host:8786, got {self.scheduler!r}",
                                  parameter="--scheduler")
         for name in ("workers", "chunk_size"):
@@ -73,19 +110,27 @@ class ClusterRun:
     scheduler: str | None
     workers: int = 1
     chunk_size: int | None = None
+    chunks: int = 0     # tasks sent to the cluster
+    retried: int = 0    # of them, run again after their worker was lost
     started: float = field(default_factory=time.perf_counter)
+    finished: float | None = None  # set when the cluster block is left
+
+    @property
+    def wall_time(self) -> float:
+        return (self.finished or time.perf_counter()) - self.started
 
     def line(self) -> str:
         """One line of text where the cells ran on a cluster ("" in this process)."""
         if self.scheduler is None:
             return ""
-        return (f"cluster: {self.scheduler}, {self.workers} workers, "
-                f"{time.perf_counter() - self.started:.1f} s\n")
+        again = f", {self.retried} retried" if self.retried else ""
+        return (f"cluster: {self.scheduler}, {self.workers} workers, {self.chunks} chunks"
+                f"{again}, {self.wall_time:.1f} s\n")
 
     def to_dict(self) -> dict[str, object]:
         return {"scheduler": self.scheduler, "workers": self.workers,
-                "chunk_size": self.chunk_size,
-                "wall_time": time.perf_counter() - self.started}
+                "chunk_size": self.chunk_size, "chunks": self.chunks,
+                "retried": self.retried, "wall_time": self.wall_time}
 
 
 def _distributed():
@@ -133,10 +178,64 @@ def _check_workers(client, *, robot: bool) -> int:
     return len(seen)
 
 
+def _suspicious(keys, dask_scheduler=None) -> int:
+    """Run on the scheduler: how many of ``keys`` were running on a worker that died."""
+    return sum(1 for k in keys if (ts := dask_scheduler.tasks.get(k)) is not None
+               and ts.suspicious > 0)
+
+
+def _executor_class():
+    """The cluster's executor: Dask's ``ClientExecutor``, which keeps every future it sent
+    (so the scheduler remembers the tasks until they are counted) and counts cells on one bar.
+    Defined on first use: ``distributed`` is an extra."""
+    from distributed.cfexecutor import ClientExecutor
+
+    class Executor(ClientExecutor):
+        def __init__(self, client, *, progress: bool, chunk_size: int | None):
+            super().__init__(client, pure=False)  # a chunk with a seed is not a pure function
+            self.chunk_size = chunk_size
+            self.sent: list = []
+            self.bar = None
+            if progress:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=0, desc="cluster", unit="cell", leave=False)
+
+        def submit(self, fn, /, *args, **kwargs):
+            return self.submit_cells(1, fn, *args, **kwargs)
+
+        def submit_cells(self, cells: int, fn, /, *args, **kwargs):
+            future = self._client.submit(fn, *args, **{**self._kwargs, **kwargs})
+            self.sent.append(future)
+            self._futures.add(future)
+            out = self._wrap_future(future)
+            if self.bar is not None:
+                self.bar.total += cells
+                self.bar.refresh()
+                out.add_done_callback(lambda _: self.bar.update(cells))
+            return out
+
+        def retried(self) -> int:
+            keys = [f.key for f in self.sent]
+            return int(self._client.run_on_scheduler(_suspicious, keys)) if keys else 0
+
+        def cancel(self) -> None:
+            self._client.cancel([f for f in self.sent if not f.done()])
+
+        def close(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+            self.sent.clear()
+
+    return Executor
+
+
 @contextlib.contextmanager
-def cluster(compute: Compute, *, robot: bool = True) -> Iterator[tuple[object, ClusterRun]]:
+def cluster(compute: Compute, *, robot: bool = True,
+            progress: bool = False) -> Iterator[tuple[object, ClusterRun]]:
     """``(executor, run)``: an executor for the engines (None: this process) and what is
-    reported of it; the cluster is closed on exit, a ``local`` one shut down.
+    reported of it; the cluster is closed on exit, a ``local`` one shut down. ``progress``:
+    one bar over the cells sent (on stderr).
 
     Raises
     ------
@@ -166,9 +265,18 @@ def cluster(compute: Compute, *, robot: bool = True) -> Iterator[tuple[object, C
                                  "(dask-scheduler) or give its address",
                                  parameter="--scheduler") from None
         workers = _check_workers(client, robot=robot)
-        executor = client.get_executor()
+        executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size)
+        executor.workers = workers  # the engines' default chunks: two or more per worker
+        run = ClusterRun(compute.scheduler, workers, compute.chunk_size)
         token = _EXECUTOR.set(executor)
         try:
-            yield executor, ClusterRun(compute.scheduler, workers, compute.chunk_size)
+            yield executor, run
+        except BaseException:  # Ctrl-C or a failure: nothing left running on the cluster
+            executor.cancel()
+            raise
+        else:
+            run.chunks, run.retried = len(executor.sent), executor.retried()
         finally:
+            run.finished = time.perf_counter()
+            executor.close()
             _EXECUTOR.reset(token)

@@ -1,15 +1,21 @@
 """The commands on a Dask cluster (``--scheduler``): the same answer as in this process.
 
 A real ``LocalCluster`` of worker processes runs the robot runs of ``validate`` and
-``simulate --robot``, the δ chunks of ``region`` and the sign-off's robot checks; their JSON
-(and every report file) equals the in-process run's (the ``compute`` block, which says where
-they ran, aside). Refusals come before any work: nothing at the address, no
-``distributed`` installed, a worker of another toolbox version.
+``simulate --robot``, the δ chunks of ``region``, the environments of ``duty-map``, the coarse
+start of ``tune`` and the sign-off's checks; their JSON (and every report file) equals the
+in-process run's (the ``compute`` block, which says where they ran, aside). A worker killed
+mid-run is retried and counted; Ctrl-C cancels and keeps the old report. Refusals come
+before any work: nothing at the address, no ``distributed`` installed, a worker of another
+toolbox version.
 """
 
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -41,12 +47,15 @@ def scheduler():
     ["simulate", "--robot", "two-link", "--alpha", "0.5"],
     ["region", "--model", "implementation", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
     ["region", "--model", "nominal", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
+    ["duty-map"],  # 161 environments: chunks of whole evaluator groups (12 each)
+    ["tune", "--coarse", "3", "--design-points", "2", "--check-points", "4"],
 ])
 def test_a_cluster_gives_the_in_process_answer(argv, scheduler, capsys):
     here_code, here = _json(argv, capsys)
     there_code, there = _json([*argv, "--scheduler", scheduler, "--chunk-size", "3"], capsys)
     assert there["compute"]["scheduler"] == scheduler and there["compute"]["workers"] == 2
-    assert here["compute"]["scheduler"] is None
+    assert there["compute"]["chunks"] >= 1 and there["compute"]["retried"] == 0
+    assert here["compute"] is None or here["compute"]["scheduler"] is None
     here.pop("compute")
     there.pop("compute")
     assert there_code == here_code
@@ -105,15 +114,13 @@ def test_the_worker_check_reads_the_real_workers(scheduler):
         assert _check_workers(client, robot=True) == 2
 
 
-def test_a_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
-    """The sign-off of the two-link arm over two poses: its robot checks (the period maps of
-    every pose, one task each; the validation and approach runs in chunks) on the cluster.
-    Every file of the report is byte-identical to the in-process one, report.json's
+def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
+    """``signoff examples/panda.toml``: its linear checks (the box's certificates, one task per
+    corner), the robot's period maps of every pose (one task each), its validation runs in
+    chunks and its response and approach runs (started first, beside the maps) on the
+    cluster. Every file of the report is byte-identical to the in-process one, report.json's
     ``compute`` block aside (where it ran)."""
-    cfg = tmp_path / "arm.toml"
-    cfg.write_text('[adaptation]\nz0 = 0.1\n\n[cost]\nhorizon = 1.0\n\n[robot]\n'
-                   'kind = "two-link"\nstart = [-0.9, 0.5]\n'
-                   'poses = [[-0.9, 0.5], [-0.85, 0.5]]\n')
+    cfg = ROOT / "examples" / "panda.toml"
     outs = []
     for extra in ([], ["--scheduler", scheduler]):
         out = tmp_path / ("here" if not extra else "there")
@@ -129,7 +136,98 @@ def test_a_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, ca
         if name == "report.json":
             ja, jb = json.loads(a), json.loads(b)
             assert ja.pop("compute") is None  # run here: no wall time, deterministic
-            assert jb.pop("compute")["scheduler"] == scheduler
+            c = jb.pop("compute")
+            assert c["scheduler"] == scheduler and c["chunks"] >= 10 and c["retried"] == 0
             assert ja == jb
         else:
             assert a == b, name
+
+
+def test_the_compute_section_runs_there_and_the_flag_wins(scheduler, tmp_path, capsys):
+    """``[compute] scheduler`` sends the cells to the cluster; ``--scheduler none`` runs them
+    here all the same; a bad key is refused naming it."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[compute]\nscheduler = "{scheduler}"\nchunk_size = 24\n')
+    _, there = _json(["duty-map", str(cfg)], capsys)
+    assert there["compute"]["scheduler"] == scheduler and there["compute"]["chunk_size"] == 24
+    assert there["compute"]["chunks"] == 7  # 161 environments in chunks of 24
+    _, here = _json(["duty-map", str(cfg), "--scheduler", "none"], capsys)
+    assert here.pop("compute") is None
+    there.pop("compute")
+    assert here == there
+    from hiac_design import load_config
+
+    plain = tmp_path / "plain.toml"
+    plain.write_text("")
+    # where the cells run is not part of what is signed: the same configuration digest
+    assert load_config(cfg).digest() == load_config(plain).digest()
+    assert load_config(cfg).compute.chunk_size == 24
+    cfg.write_text("[compute]\nworkers = 0\n")
+    assert main(["duty-map", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert "error: compute.workers: must be a whole number >= 1" in err and err.count("\n") == 1
+    cfg.write_text('[compute]\nscheduler = "somewhere"\n')
+    assert main(["duty-map", str(cfg)]) == 2
+    assert "compute.scheduler: expected local, none or a scheduler address" in \
+        capsys.readouterr().err
+
+
+def _busy_worker(client, proc, timeout=60.0):
+    """The address of a worker with a task of ``proc`` (the scheduler's view), waited for."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        assert proc.poll() is None, proc.communicate()
+        busy = [w for w, keys in client.processing().items() if keys]
+        if busy:
+            return busy[0]
+        time.sleep(0.05)
+    raise AssertionError("no task reached the cluster")
+
+
+def _cli(*argv):
+    return subprocess.Popen([sys.executable, "-m", "hiac_design.cli", *argv],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT)
+
+
+def test_a_worker_killed_mid_run_is_retried(scheduler, tmp_path, capsys):
+    """A worker's process killed while it runs a chunk: Dask sends the chunk to another
+    worker (its nanny starts a new one), the JSON equals the in-process run's and the
+    compute block counts the chunks that ran again."""
+    argv = ["validate", "--robot", "two-link", "--environment-stiffness", "150",
+            "--chunk-size", "1"]
+    _, here = _json(argv, capsys)
+    with distributed.Client(scheduler, set_as_default=False) as client:
+        pids = client.run(os.getpid)
+        proc = _cli(*argv, "--scheduler", scheduler, "--json", "--quiet")
+        os.kill(pids[_busy_worker(client, proc)], signal.SIGKILL)
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode in (0, 1), err
+        client.wait_for_workers(2, timeout=60)  # the nanny's new worker, for the next test
+    there = json.loads(out)
+    assert there["compute"]["retried"] >= 1 and there["compute"]["chunks"] == 21
+    here.pop("compute")
+    there.pop("compute")
+    assert there == here
+
+
+def test_ctrl_c_cancels_the_cluster_and_keeps_the_old_report(scheduler, tmp_path):
+    """SIGINT mid-run: exit 130 with one line, the folder's old report untouched, and
+    nothing of the run left on the cluster."""
+    out = tmp_path / "report"
+    out.mkdir()
+    (out / "report.json").write_text('{"old": true}\n')
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with distributed.Client(scheduler, set_as_default=False) as client:
+        proc = _cli("signoff", str(ROOT / "examples" / "two_link.toml"), "-o", str(out),
+                    "--scheduler", scheduler, "--quiet")
+        _busy_worker(client, proc)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err
+        assert err.count("\n") == 1 and "interrupted: nothing written" in err
+        t0 = time.perf_counter()
+        while any(client.processing().values()) and time.perf_counter() - t0 < 30:
+            time.sleep(0.1)
+        assert not any(client.processing().values())
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

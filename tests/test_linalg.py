@@ -23,6 +23,22 @@ def test_expm_batch_matches_scipy(seed, n, scale):
         assert np.max(np.abs(g - r)) <= 1e-12 * np.max(np.abs(r))
 
 
+@given(st.integers(0, 2**32 - 1), st.integers(1, 5), st.lists(st.floats(1e-3, 50.0),
+                                                                 min_size=2, max_size=6))
+def test_expm_batch_of_a_stack_is_each_matrix_alone(seed, n, scales):
+    """Each matrix is scaled by its own norm: e^M of a matrix is the same bits in any stack
+    (a map cut into chunks on a cluster joins to the whole map), and within rounding of
+    scipy's at norms far apart in one stack."""
+    rng = np.random.default_rng(seed)
+    M = np.stack([rng.standard_normal((n, n)) * s / np.sqrt(n) for s in scales])
+    whole = expm_batch(M)
+    for i in range(len(scales)):
+        assert np.array_equal(expm_batch(M[i:i + 1])[0], whole[i])
+        ref = sla.expm(M[i])
+        assert np.max(np.abs(whole[i] - ref)) <= 1e-11 * max(1.0, np.max(np.abs(ref))) \
+            * (1 + np.linalg.norm(M[i], 1))
+
+
 @given(st.lists(coupled_systems(n_max=2), min_size=1, max_size=4))
 def test_solve_are_batch_matches_solve_are(systems):
     from hiac_design import stage1_model

@@ -212,7 +212,7 @@ def test_both_engines_in_the_sign_off_are_compared():
     text = Path("examples/two_link.toml").read_text().replace(
         'kind = "two-link"', 'kind = "two-link"\nengine = "both"', 1)
     design = resolve(parse_config(text))
-    runs = approach_runs(design)
+    runs = {e: r.result() for e, r in approach_runs(design).items()}
     assert set(runs) == {"native", "mujoco"}
     assert runs["native"].contact[0]["onset"] == runs["mujoco"].contact[0]["onset"]
     check = contact_check(design, [])

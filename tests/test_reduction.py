@@ -205,7 +205,7 @@ def test_the_signoff_robot_check_runs_what_simulate_runs(tmp_path, capsys):
             '[cost]\nhorizon = 1.0\n')
     p = tmp_path / "c.toml"
     p.write_text(text)
-    runs = robot_response(resolve(parse_config(text)))
+    runs = robot_response(resolve(parse_config(text))).result()
     assert runs.details["force_sampling"] == "after-command"
     assert runs.details["controller_substeps"] == 10 and runs.details["seed"] == 7
     assert main(["simulate", str(p), "--robot", "two-link", "--json"]) in (0, 1)

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from ..config import Config, load_config
 from ..exceptions import HiacError, SolverError
 from .arguments import build_parser
-from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INVALID, explain
+from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_INVALID, explain
 
 __all__ = ["main"]
 
@@ -78,6 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.explain:
             return explain(args, cfg)
         return _command(args.command)(args, cfg)
+    except KeyboardInterrupt:  # Ctrl-C: a cluster's futures are cancelled, no file replaced
+        sys.stderr.write(f"hiac-design {args.command}: interrupted: nothing written (a report "
+                         "folder is replaced only when its run is complete)\n")
+        return EXIT_INTERRUPTED
     except SolverError as exc:  # a result that does not exist: not usable, not bad input
         sys.stderr.write(f"hiac-design {args.command}: result not usable: "
                          f"{_one_line(_blame_flag(exc, args))}\n")

@@ -117,13 +117,16 @@ def _robot_run_flags(p: argparse.ArgumentParser) -> None:
 def _cluster_flags(p: argparse.ArgumentParser) -> None:
     """--scheduler, --workers, --chunk-size of the commands whose cells a cluster can run."""
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the robot runs on a Dask cluster: a scheduler's address "
-                        "(tcp://host:8786) or local (a LocalCluster on this machine); "
+                   help="run the command's cells on a Dask cluster: a scheduler's address "
+                        "(tcp://host:8786), local (a LocalCluster on this machine) or none "
+                        "(this process); default: [compute] scheduler, else this process; "
                         "needs the cluster extra")
     p.add_argument("--workers", type=int, default=None,
-                   help="processes of a --scheduler local cluster (default 2)")
+                   help="processes of a --scheduler local cluster (default: [compute] "
+                        "workers, else 2)")
     p.add_argument("--chunk-size", type=int, default=None,
-                   help="robot runs per task on the cluster (default 64)")
+                   help="cells per task on the cluster (default: [compute] chunk_size, "
+                        "else the command's own: 64 robot runs, 48 environments of a map)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,7 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--environment-stiffness", default=None, metavar="K1,K2,...",
                    help=f"also ρ and J2 at each of these environments, {STIFFNESS_SYNTAX} "
                         "(the configured one's stiffness replaced)")
-    add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
+    p = add("duty-map", "optimal duty cycle α* over desired stiffness (Section 3.5)")
+    _cluster_flags(p)
     p = add("simulate", "nonlinear time-domain loop: Coulomb friction, seeded force noise")
     p.add_argument("--alpha", type=float, default=None, help="duty cycle (snapped to j/N)")
     p.add_argument("--seed", type=int, default=None,
@@ -210,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="coarse start grid per gain")
     p.add_argument("--periods", default=None,
                    help="also choose δ among these comma-separated periods (multiples of t_s)")
+    _cluster_flags(p)
     p = add("axis", "the per-axis model of a robot: m, m̂, b along the task axis at q0")
     p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="the robot (default: [robot] kind, else the two-link arm of Table I)")

@@ -15,7 +15,17 @@ import numpy as np
 from ..config import Config
 from ..exceptions import HiacError, ParameterError
 from .arguments import parse_range, parse_stiffness
-from .common import EXIT_FAILED, EXIT_OK, _check_alpha, _design, _emit, _fmt, target_keys
+from .common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    _bars,
+    _check_alpha,
+    _design,
+    _emit,
+    _fmt,
+    compute_of,
+    target_keys,
+)
 from .robot import adapt_robot, cmd_simulate_robot
 
 __all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
@@ -86,17 +96,16 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
         # with a log: the paper's pipeline (learn the target, k_e by (61), α*), in run_signoff
         import dataclasses
 
-        from ..compute import Compute, cluster
+        from ..compute import cluster
         from ..config import section_sources
 
-        where_to = Compute(scheduler=args.scheduler, workers=args.workers,
-                           chunk_size=args.chunk_size)
-        with cluster(where_to, robot=cfg.robot is not None) as (_, where):
-            report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+        with cluster(compute_of(args, cfg), robot=cfg.robot is not None,
+                     progress=_bars()) as (_, where):
+            report = run_signoff(cfg, log=args.samples, progress=_bars())
         # where it ran, when not in this process (a report run here stays deterministic:
         # no wall time in it)
         report = dataclasses.replace(report, sources=section_sources(args.config),
-                                     compute=where.to_dict() if args.scheduler else None)
+                                     compute=where.to_dict() if where.scheduler else None)
         pj, ph = report.write(args.output, node_name=args.ros_node)
     payload = {**report.to_json(), "report_json": str(pj), "report_html": str(ph)}
     g = report.gains  # the target that was signed: its values and where it came from
@@ -143,11 +152,10 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 
     check_work(nbytes=24.0 * alpha.size * delta.size, seconds=3e-6 * alpha.size * delta.size,
                what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
-    from ..compute import Compute, cluster
+    from ..compute import cluster
 
-    compute = Compute(scheduler=args.scheduler, workers=args.workers, chunk_size=args.chunk_size)
-    with cluster(compute, robot=False) as (executor, where):
-        res = _region(args.model, design, cfg, alpha, delta, executor, args.chunk_size)
+    with cluster(compute_of(args, cfg), robot=False, progress=_bars()) as (executor, where):
+        res = _region(args.model, design, cfg, alpha, delta, executor, where.chunk_size)
     ds = res.dataset
     if args.netcdf:
         res.to_netcdf(args.netcdf)
@@ -188,11 +196,13 @@ def _region(model: str, design, cfg: Config, alpha, delta, executor, chunk_size)
             return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
         import xarray as xr
 
+        from ..compute import submit
         from ..stage2.sweeps import SweepResult
 
         size = chunk_size or max(1, -(-delta.size // 8))
-        futures = [executor.submit(sweep_implementation, design.axes,
-                                   grids={"alpha": alpha, "delta": delta[i:i + size]})
+        futures = [submit(executor, sweep_implementation, design.axes,
+                          grids={"alpha": alpha, "delta": delta[i:i + size]},
+                          cells=alpha.size * delta[i:i + size].size)
                    for i in range(0, delta.size, size)]
         parts = [f.result().dataset for f in futures]
         return SweepResult(xr.concat(parts, dim="delta", combine_attrs="override"))
@@ -251,12 +261,16 @@ def _alpha_choice_keys(design) -> dict[str, Any]:
 
 
 def cmd_duty_map(args: argparse.Namespace, cfg: Config) -> int:
+    from ..compute import cluster
+
     design = _design(cfg)
-    dm = design.duty_map()
-    payload = {**dm.to_dict(), "conventions": design.conventions}  # NaN J2 become null
+    with cluster(compute_of(args, cfg), robot=False, progress=_bars()) as (_, where):
+        dm = design.duty_map()  # chunks of environments on a cluster
+    payload = {**dm.to_dict(), "conventions": design.conventions,  # NaN J2 become null
+               "compute": where.to_dict() if where.scheduler else None}
     lines = [f"k_d* = {kd:8.3f}  k_e = {ke:9.3f}  α* = {a:.3g}" for kd, ke, a in
              zip(dm.desired_stiffness, dm.environment_stiffness, dm.alpha_opt, strict=True)]
-    _emit(args, payload, "\n".join(lines))
+    _emit(args, payload, "\n".join(lines) + "\n" + where.line())
     return EXIT_OK
 
 
@@ -394,25 +408,32 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     axis = design.one_axis("tuning")
     kw = {"stiffness": k, "design_points": args.design_points,
           "check_points": args.check_points, "coarse": args.coarse,
-          "horizon": design.horizon, "progress": sys.stderr.isatty()}
+          "horizon": design.horizon, "progress": _bars()}
+    periods = None
     if args.periods:
-        from ..stage2.tune import tune_with_period
-
         try:
             periods = [float(v) for v in args.periods.split(",")]
         except ValueError as exc:
             raise ParameterError("expected comma-separated periods, e.g. 0.01,0.02,0.04",
                                  parameter="--periods") from exc
-        r = tune_with_period(cfg.environment, cfg.adaptation, axis, periods=periods, **kw)
-    else:
-        r = tune_inner_loop(cfg.environment, cfg.adaptation, axis, **kw)
-    payload = {**r.to_dict(), "conventions": design.conventions}
+    from ..compute import cluster
+
+    # on a cluster: the coarse start's candidates (and each period's tuning) one task each
+    with cluster(compute_of(args, cfg), robot=False, progress=_bars()) as (_, where):
+        if periods:
+            from ..stage2.tune import tune_with_period
+
+            r = tune_with_period(cfg.environment, cfg.adaptation, axis, periods=periods, **kw)
+        else:
+            r = tune_inner_loop(cfg.environment, cfg.adaptation, axis, **kw)
+    payload = {**r.to_dict(), "conventions": design.conventions,
+               "compute": where.to_dict() if where.scheduler else None}
     text = (f"tuned L_p = {r.Lp:.6g}, L_v = {r.Lv:.6g} at δ = {r.period:g} s (solver: "
             f"{r.ipopt_status}); worst-case J2 "
             f"over k_e ∈ [{k[0]:g}, {k[1]:g}] = {r.worst_J2:.4g} vs {r.baseline_worst_J2:.4g} "
             f"for L_p = 1e6, L_v = 500 ({r.improvement:.3g}x); all stable: {r.all_stable}")
     tkeys, tline = target_keys(args, design)
-    _emit(args, {**payload, **tkeys}, text + "\n" + tline)
+    _emit(args, {**payload, **tkeys}, text + "\n" + tline + "\n" + where.line())
     ok = r.usable  # gains from a solver run that did not succeed are not tuned gains
     if not ok:
         sys.stderr.write(f"hiac-design tune: result not usable: {r.ipopt_status}"

@@ -13,9 +13,10 @@ from .._json import to_jsonable
 from ..config import Config
 from ..exceptions import ParameterError
 
-__all__ = ["EXIT_FAILED", "EXIT_INTERNAL", "EXIT_INVALID", "EXIT_OK"]
+__all__ = ["EXIT_FAILED", "EXIT_INTERNAL", "EXIT_INTERRUPTED", "EXIT_INVALID", "EXIT_OK"]
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  # Ctrl-C: the shells' 128 + SIGINT
 
 
 def _emit(args: argparse.Namespace, payload: dict[str, Any], text: str) -> None:
@@ -73,6 +74,22 @@ def _design(cfg: Config, **overrides):
     from ..design import resolve
 
     return resolve(cfg, **overrides)
+
+
+def _bars() -> bool:
+    """Progress bars on stderr: on a terminal only (``--quiet`` silences tqdm itself)."""
+    return sys.stderr.isatty()
+
+
+def compute_of(args: argparse.Namespace, cfg: Config):
+    """Where the command's cells run: ``--scheduler``, ``--workers``, ``--chunk-size``, each
+    over its ``[compute]`` key (the flag wins)."""
+    from ..compute import Compute
+
+    sec = cfg.compute
+    return Compute(**{name: (getattr(args, name, None) if getattr(args, name, None) is not None
+                             else getattr(sec, name) if sec is not None else None)
+                      for name in ("scheduler", "workers", "chunk_size")})
 
 
 def _check_alpha(alpha: float | None) -> None:

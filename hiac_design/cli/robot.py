@@ -12,7 +12,7 @@ from ..compute import cluster
 from ..config import Config
 from ..exceptions import ParameterError
 from .arguments import parse_stiffness
-from .common import EXIT_FAILED, EXIT_OK, _design, _emit, _fmt, target_keys
+from .common import EXIT_FAILED, EXIT_OK, _bars, _design, _emit, _fmt, compute_of, target_keys
 
 __all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
 
@@ -43,13 +43,6 @@ def robot_setup(args: argparse.Namespace, cfg: Config):
     return setup
 
 
-def _compute(args: argparse.Namespace):
-    """Where the command's robot runs go (``--scheduler``, ``--workers``, ``--chunk-size``)."""
-    from ..compute import Compute
-
-    return Compute(scheduler=args.scheduler, workers=args.workers, chunk_size=args.chunk_size)
-
-
 def _one_axis(design, what: str):
     if design.n != 1:
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
@@ -68,9 +61,9 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg, alpha=args.alpha)
     ax = _one_axis(design, "simulate --robot")
     seed = setup.seed if args.seed is None else args.seed
-    with cluster(_compute(args)) as (executor, where):  # one run: one task on a cluster
+    with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):  # one task
         runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
-                              seed=seed, executor=executor, chunk_size=args.chunk_size,
+                              seed=seed, executor=executor, chunk_size=where.chunk_size,
                               progress=f"{setup.name} run")
     # the verdict is the robot's own period map's; the run checks what it cannot see
     fl = setup.floquet(ax, alphas=[design.alpha])
@@ -258,10 +251,10 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
         ks = parse_stiffness(args.environment_stiffness).tolist()
     else:
         ks = design.validation_stiffness(setup.kind)
-    with cluster(_compute(args)) as (executor, where):
+    with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):
         v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
                                   horizon=design.horizon, target=cfg.target,
-                                  executor=executor, chunk_size=args.chunk_size,
+                                  executor=executor, chunk_size=where.chunk_size,
                                   progress=f"validate on the {setup.name}")
     if args.plot:
         import matplotlib

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
 from ..config import Config
-from .common import EXIT_FAILED, EXIT_OK, _check_alpha, _design, _emit, target_keys
+from .common import EXIT_FAILED, EXIT_OK, _bars, _check_alpha, _design, _emit, target_keys
 
 __all__ = ["cmd_export", "cmd_passivity"]
 
@@ -42,7 +41,7 @@ def _export(args: argparse.Namespace, cfg: Config, out) -> int:
         design = _design(cfg)
         export_file(args.to, {**gains(design), "verdict": None, "signed_off": False},
                     controller_context(design), **how)
-    report = run_signoff(cfg, log=args.samples, progress=sys.stderr.isatty())
+    report = run_signoff(cfg, log=args.samples, progress=_bars())
     signed = report.signed_gains
     diff: list[str] = []
     text = export_file(args.to, signed, report.controller, **how, diff=diff)

@@ -35,7 +35,14 @@ from ..params import (
 from . import schema
 from .controller import ControllerSettings
 from .robot import RobotSettings
-from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
+from .sections import (
+    ComputeSettings,
+    Cost,
+    DutyMapSettings,
+    Implementation,
+    LogSettings,
+    Switching,
+)
 from .signoff import Signoff
 
 if sys.version_info >= (3, 11):
@@ -59,8 +66,10 @@ _SECTIONS: dict[str, type] = {
     "robot": RobotSettings,
     "log": LogSettings,
     "controller": ControllerSettings,
+    "compute": ComputeSettings,
 }
-_OPTIONAL = ("target", "robot", "log", "controller")  # sections that are absent unless given
+# sections that are absent unless given
+_OPTIONAL = ("target", "robot", "log", "controller", "compute")
 
 @dataclass(frozen=True, eq=False)
 class Config:
@@ -83,6 +92,7 @@ class Config:
     robot : [robot], or None: no robot in the loop.
     log : [log]: the topics of a ROS 2 bag, or None.
     controller : [controller]: the controller that is signed, or None (the paper's HIAC).
+    compute : [compute]: where the cells run, or None (this process).
     """
 
     environment: Environment
@@ -98,6 +108,7 @@ class Config:
     robot: RobotSettings | None = None  # None: no robot in the loop
     log: LogSettings | None = None  # the topics of a ROS 2 bag (None: no [log] section)
     controller: ControllerSettings | None = None  # None: the paper's HIAC
+    compute: ComputeSettings | None = None  # None: this process
 
     def __post_init__(self) -> None:
         n = self.environment.n
@@ -148,8 +159,10 @@ class Config:
         return tomli_w.dumps(self.to_dict())
 
     def digest(self) -> str:
-        """SHA-256 of the canonical TOML, for reports that must be reproducible."""
-        return hashlib.sha256(self.to_toml().encode()).hexdigest()
+        """SHA-256 of the canonical TOML, for reports that must be reproducible; without
+        ``[compute]``: where the cells ran does not change what is signed."""
+        what = {k: v for k, v in self.to_dict().items() if k != "compute"}
+        return hashlib.sha256(tomli_w.dumps(what).encode()).hexdigest()
 
     def replace(self, **sections: Any) -> Config:
         """A copy with some sections replaced (validated again)."""
@@ -354,7 +367,8 @@ def load_config(path: str | Path | None = None) -> Config:
 # what an optional section's absence means (said by --explain and the report's inputs)
 _ABSENT = {"target": "the LQR-optimal target (27) of the environment",
            "robot": "no robot in the loop", "log": "no ROS 2 bag topics",
-           "controller": "the paper's HIAC controller"}
+           "controller": "the paper's HIAC controller",
+           "compute": "the cells run in this process"}
 
 
 def section_sources(path: str | Path | None = None) -> dict[str, dict[str, Any]]:

@@ -18,7 +18,8 @@ from ..measurements import MEASUREMENT_KEYS, check_measurements, describe
 from ..params import CONVENTIONS, check_conventions
 from .schema import Section
 
-__all__ = ["Cost", "DutyMapSettings", "Implementation", "LogSettings", "Switching"]
+__all__ = ["ComputeSettings", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
+           "Switching"]
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -279,3 +280,44 @@ class LogSettings(Section):
         if self.wrench is None and self.command is None:
             raise ParameterError("give the command topic (stage 1's u) or the wrench topic "
                                  "(u by (18))", parameter=self.key("command"))
+
+
+@dataclass(frozen=True, eq=False)
+class ComputeSettings(Section):
+    """``[compute]``: where the cells of a command run (:mod:`hiac_design.compute`); the flags
+    ``--scheduler``, ``--workers``, ``--chunk-size`` win over these.
+
+    Parameters
+    ----------
+    scheduler : "local" (a LocalCluster on this machine), a scheduler's address
+        (``tcp://host:8786``), or absent / "none": this process.
+    workers : the processes of a "local" cluster.
+    chunk_size : cells per task.
+    """
+
+    section: ClassVar[str] = "compute"
+    scheduler: str | None = None
+    workers: int | None = None
+    chunk_size: int | None = None
+
+    def __post_init__(self) -> None:
+        from ..compute import Compute
+        from ..exceptions import HiacError
+
+        keys = {"--scheduler": "scheduler", "--workers": "workers", "--chunk-size": "chunk_size"}
+        if self.scheduler is not None and not isinstance(self.scheduler, str):
+            raise ParameterError(f"must be a string (local, none or tcp://host:port), got "
+                                 f"{self.scheduler!r}", parameter=self.key("scheduler"))
+        try:
+            c = Compute(scheduler=self.scheduler, workers=self.workers,
+                        chunk_size=self.chunk_size)
+        except HiacError as exc:  # Compute names the flags; here the keys are at fault
+            raise exc.renamed(self.key(keys.get(exc.parameter, "scheduler"))) from None
+        _set(self, "scheduler", c.scheduler)
+
+    def compute(self):
+        """The :class:`~hiac_design.compute.Compute` of this section."""
+        from ..compute import Compute
+
+        return Compute(scheduler=self.scheduler, workers=self.workers,
+                       chunk_size=self.chunk_size)

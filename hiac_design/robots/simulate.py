@@ -192,9 +192,11 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     progress : a label for a progress bar on stderr, or None.
     chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
         Dask cluster's ``client.get_executor()``) the runs are split into chunks of
-        ``chunk_size`` (default 64) simulated in parallel, each
-        chunk batched; the result is the same as one batch (the noise is drawn per chunk, so
-        runs with noise differ from the unchunked ones but stay seeded).
+        ``chunk_size`` (default: two or more chunks per worker, at most 64 runs each)
+        simulated in parallel, each chunk batched; the result is the same as one batch (the
+        noise is drawn per chunk, seeded ``seed + j`` for chunk j: several runs with noise
+        differ from the unchunked ones, and with the default chunks from one worker count to
+        another, but stay seeded — give ``chunk_size`` to repeat them).
     """
     from ..stage2.implementation import reference_generator, snap_alpha
 
@@ -295,12 +297,16 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
     k, a = k.ravel(), a.ravel()
     R = k.size
     tg = [np.broadcast_to(np.asarray(v, dtype=float), (R,)) for v in target]
-    size = int(chunk_size) if chunk_size else 64
+    # by default every worker gets at least two chunks (of at most 64 runs)
+    workers = getattr(executor, "workers", None) or getattr(executor, "_max_workers", 2)
+    size = int(chunk_size) if chunk_size else max(1, min(64, -(-R // (2 * workers))))
     if size < 1:
         raise ParameterError("must be >= 1", parameter="chunk_size")
-    futures = [executor.submit(simulate_robot, arm, stiffness=k[i:i + size],
-                               alphas=a[i:i + size], target=tuple(v[i:i + size] for v in tg),
-                               seed=seed + j, **kw)
+    from ..compute import submit
+
+    futures = [submit(executor, simulate_robot, arm, stiffness=k[i:i + size],
+                      alphas=a[i:i + size], target=tuple(v[i:i + size] for v in tg),
+                      seed=seed + j, cells=min(size, R - i), **kw)
                for j, i in enumerate(range(0, R, size))]
     parts = [f.result() for f in futures]
     cat = {name: np.concatenate([getattr(p, name) for p in parts])

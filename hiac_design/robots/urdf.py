@@ -22,6 +22,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +52,19 @@ def _pin():
             "URDF robots need Pinocchio: pip install 'hiac-design[robots]'",
             parameter="robot.kind") from exc
     return pinocchio
+
+
+def _rebuilt(fields: tuple) -> UrdfRobot:
+    """The robot of ``fields`` (its constructor's arguments) unpickled in this process: one
+    per thread (its Pinocchio data and compiled calls are not shared across threads)."""
+    import threading
+
+    return _rebuilt_in(fields, threading.get_ident())
+
+
+@functools.lru_cache(maxsize=16)
+def _rebuilt_in(fields: tuple, thread: int) -> UrdfRobot:
+    return UrdfRobot(*fields)
 
 
 def packaged_urdf(name: str) -> Path:
@@ -151,10 +165,11 @@ class UrdfRobot:
 
     def __reduce__(self):
         # the library's model is rebuilt from the URDF in the receiving process (pickling for
-        # process pools and Dask workers)
-        return (UrdfRobot, (self.path, self.frame, self.locked, self.mass_scale,
+        # process pools and Dask workers), once per process and thread: the tasks a worker
+        # runs share one robot and so its compiled model (a compile costs seconds)
+        return (_rebuilt, ((self.path, self.frame, self.locked, self.mass_scale,
                             self.estimated_path, self.joint_viscous_friction,
-                            self.joint_coulomb_friction, self.task, self.q_ready))
+                            self.joint_coulomb_friction, self.task, self.q_ready),))
 
     # --- the robot interface ---------------------------------------------------------------
 

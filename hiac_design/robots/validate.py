@@ -183,7 +183,11 @@ class Validation:
                 out[-1].update({
                     "contact_losses": [c["losses"] for c in self.contact[i]],
                     "contact_onset": [c["onset"] for c in self.contact[i]],
-                    "peak_force": [c["peak_force"] for c in self.contact[i]],
+                    # a run that grows has no peak force of its own (the horizon's end
+                    # decides it, at any size): reported where the robot is stable only
+                    "peak_force": [c["peak_force"] if self.stable_robot[i, j]
+                                   and (self.stable_run is None or self.stable_run[i, j])
+                                   else None for j, c in enumerate(self.contact[i])],
                     "limits_exceeded": sorted({x for lim in self.limits[i]
                                                for x in lim["exceeded"]})})
         return out

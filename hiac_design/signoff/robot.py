@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compute import current_executor
+from ..compute import current_executor, submit
 from ..design import Design
 from .checks import Check, not_applicable
 
@@ -52,23 +52,40 @@ def _na(reason: str) -> list[Check]:
             not_applicable(NAME_CONTACT, WHY_CONTACT, reason)]
 
 
+class _Run:
+    """One robot run (``setup.simulate(axis, **kw)``): on the enclosing cluster it starts at
+    once, as one task, and runs beside the other checks; in this process when asked for."""
+
+    def __init__(self, setup, axis, **kw):
+        ex = current_executor()
+        self._call = (setup.simulate, axis, kw)
+        self._future = None if ex is None else submit(ex, setup.simulate, axis, **kw)
+
+    def result(self):
+        if self._future is not None:
+            return self._future.result()
+        fn, axis, kw = self._call
+        return fn(axis, **kw)
+
+
 def approach_runs(design: Design) -> dict:
     """The approach onto the stiffest environment of the range, unilateral contact, at the
     design's α, noise off: one run per engine asked for (``[robot] engine = "both"``: the
-    native and MuJoCo's)."""
+    native and MuJoCo's), each a :class:`_Run` (``.result()``: its RobotRuns)."""
     setup = design.robot
     approach = setup.approach or DEFAULT_APPROACH
     engines = ("native", "mujoco") if setup.engine == "both" else (setup.engine,)
     k = float(design.stiffness_range[1])
-    return {e: setup.with_(engine=e, contact="unilateral", approach=approach).simulate(
-        design.axes[0], stiffness=[k], alphas=[design.alpha_snapped], horizon=design.horizon,
-        executor=current_executor()) for e in engines}
+    return {e: _Run(setup.with_(engine=e, contact="unilateral", approach=approach),
+                    design.axes[0], stiffness=[k], alphas=[design.alpha_snapped],
+                    horizon=design.horizon) for e in engines}
 
 
-def contact_check(design: Design, figures: list) -> Check:
+def contact_check(design: Design, figures: list, started: dict | None = None) -> Check:
     """The approach check (see :data:`WHY_CONTACT`): it fails on a loss of contact after
-    onset, no contact at all, a limit exceeded, an unstable run, or engines that disagree."""
-    runs = approach_runs(design)
+    onset, no contact at all, a limit exceeded, an unstable run, or engines that disagree.
+    ``started``: the :func:`approach_runs` already under way."""
+    runs = {e: r.result() for e, r in (started or approach_runs(design)).items()}
     setup = design.robot
     k = float(design.stiffness_range[1])
     problems, parts = [], []
@@ -123,11 +140,11 @@ def contact_check(design: Design, figures: list) -> Check:
                  "stiffness range it is signed for; a limit exceeded needs a smaller reference")
 
 
-def robot_response(design: Design):
-    """The robot's run at the design's α (with the configured noise and seed)."""
-    return design.robot.simulate(design.axes[0], alphas=[design.alpha_snapped],
-                                 horizon=design.horizon, noise=True,
-                                 executor=current_executor())
+def robot_response(design: Design) -> _Run:
+    """The robot's run at the design's α (with the configured noise and seed); ``.result()``:
+    its RobotRuns."""
+    return _Run(design.robot, design.axes[0], alphas=[design.alpha_snapped],
+                horizon=design.horizon, noise=True)
 
 
 def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
@@ -159,6 +176,8 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
         return _na("no stable duty cycle to run the robot at")
     alpha = design.alpha_snapped
     axis = design.axes[0]
+    # the two single runs first: on a cluster they run beside the period maps
+    response, approach = robot_response(design), approach_runs(design)
     stability = stability_check(design)
     v = validate_linear_model(setup, axis, design.environment, design.adaptation,
                               stiffness=[axis.Gm], horizon=design.horizon,
@@ -167,8 +186,7 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
-    runs = robot_response(design)
-    ax = runs.plot()
+    ax = response.result().plot()
     ax.set_title(f"the {setup.name} at α = {alpha:g}, k_e = {axis.Gm:g} N/m (noise σ = "
                  f"{setup.noise_std:g}, seed {setup.seed})", fontsize=9)
     figures.append(("robot_response.png", f"{setup.task_axis} − x_ref of the {setup.name} "
@@ -188,7 +206,7 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}; the "
                          f"robot's from its runs' J2 at k_e = {axis.Gm:g} N/m){why_alpha}",
                   remedy=rob, alpha=float(a_rob) if np.isfinite(a_rob) else None),
-            contact_check(design, figures)]
+            contact_check(design, figures, approach)]
 
 
 def robot_stability_map(design: Design) -> dict:
@@ -212,10 +230,12 @@ def robot_stability_map(design: Design) -> dict:
     executor = current_executor()
     # each pose is a batch of period maps (seconds on a URDF robot): one task per pose on a
     # cluster, joined in the poses' order; a bar on a terminal
-    maps = ([executor.submit(setup.floquet, axis, q0=p.q0, **cells) for p in poses]
-            if executor is not None else None)
+    maps = ([submit(executor, setup.floquet, axis, q0=p.q0, cells=ks.size * alphas.size,
+                    **cells) for p in poses] if executor is not None else None)
+    # on a cluster its own bar counts the cells
     for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
-                                  unit="pose", leave=False, disable=not sys.stderr.isatty())):
+                                  unit="pose", leave=False,
+                                  disable=maps is not None or not sys.stderr.isatty())):
         base = axis.with_(m=pose.robot_inertia, mhat=pose.inertia_estimate,
                           b=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:

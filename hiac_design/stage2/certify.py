@@ -354,7 +354,10 @@ def certify_implementation(axes: AxisModel | Sequence[AxisModel], *, alpha: floa
     names = [f"axis {i}" for i in range(len(axes))] if labels is None else list(labels)
     if len(names) != len(axes):
         raise ParameterError(f"give one label per model ({len(axes)})", parameter="labels")
-    certs = [_certify_axis(a, alpha=alpha, stiffness=stiffness, points=points) for a in axes]
+    from ..compute import each  # one task per axis (box corner) on a cluster
+
+    certs = each(_certify_axis, axes, alpha=alpha, stiffness=stiffness, points=points,
+                 cells=points)
     if len(certs) == 1:
         return certs[0]
     failed = [i for i, c in enumerate(certs) if not c.certified]

@@ -25,6 +25,7 @@ from ..stage1.lqr import solve_are_batch, target_from_gain
 from ..stage1.model import stage1_model
 from ..stage1.stiffness import environment_stiffness
 from .implementation import AxisModel, Evaluation, evaluate_batch, simulate_loop
+from .implementation.evaluator import ENVS_PER_CHUNK, join_evaluations
 from .switched import DEFAULT_TOL, Verdict
 
 __all__ = ["DutyCycleChoice", "DutyMap", "NonlinearDutyCycles", "duty_map", "lqr_axes",
@@ -37,6 +38,10 @@ def stable_argmin(alpha: np.ndarray, J2: np.ndarray, verdict: np.ndarray) -> np.
     stable = np.asarray(verdict) == Verdict.STABLE
     best = np.argmin(np.where(stable, J2, np.inf), axis=-1)
     return np.where(stable.any(axis=-1), np.asarray(alpha)[best], np.nan)
+
+
+def _evaluate(axes, *, alphas, horizon, tol):
+    return evaluate_batch(axes, alphas, horizon=horizon, tol=tol)
 
 
 def _one_dof(environment: Environment, adaptation: Adaptation, what: str) -> None:
@@ -292,7 +297,16 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     Q2, R = float(adaptation.Q2[0, 0]), float(adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
     axes = lqr_axes(environment, adaptation, axis, ke)
-    ev = evaluate_batch(axes, alphas, horizon=horizon, tol=tol)
+    from ..compute import chunk_size, current_executor, each
+
+    if current_executor() is None:
+        ev = evaluate_batch(axes, alphas, horizon=horizon, tol=tol)
+    else:  # chunks of environments on the cluster, in whole groups of the evaluator's own
+        size = chunk_size(48, multiple=ENVS_PER_CHUNK)
+        ev = join_evaluations(each(_evaluate, [axes[i:i + size] for i in
+                                               range(0, len(axes), size)],
+                                   alphas=alphas, horizon=horizon, tol=tol,
+                                   cells=size * len(alphas)))
     return DutyMap(kd, ke, ev.alpha, ev.J2, ev.verdict,
                    stable_argmin(ev.alpha, ev.J2, ev.verdict), ev)
 

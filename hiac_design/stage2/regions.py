@@ -285,7 +285,10 @@ def sweep_nominal(
             rho[s:e] = _eval_chunk(grid, used, s, e)
             bar.update(e - s)
     else:
-        futures = [(s, e, executor.submit(_eval_chunk, grid, used, s, e)) for s, e in bounds]
+        from ..compute import submit
+
+        futures = [(s, e, submit(executor, _eval_chunk, grid, used, s, e, cells=e - s))
+                   for s, e in bounds]
         for s, e, fut in futures:
             rho[s:e] = fut.result()
             bar.update(e - s)

@@ -159,6 +159,12 @@ def _worst(J: np.ndarray) -> float:
     return float(np.max(J)) if np.all(np.isfinite(J)) else float("inf")
 
 
+def _coarse_worst(gains, *, environment, adaptation, axis, stiffness, horizon) -> float:
+    """The worst J2 over ``stiffness`` of one coarse candidate (L_p, L_v)."""
+    return _worst(worst_case(environment, adaptation, axis, stiffness, Lp=gains[0],
+                             Lv=gains[1], horizon=horizon)[1])
+
+
 def _affine(axis):
     """G0, G_p, G_v of the per-sample maps (exactly affine in L_p, L_v), both phases."""
     g00 = sample_maps([axis.with_(Lp=0.0, Lv=0.0)])
@@ -385,9 +391,14 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     best, x = np.inf, np.log10(np.array(baseline, dtype=float))
     candidates = [tuple(baseline)] + [
         (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
-    for Lp0, Lv0 in tqdm(candidates, desc="tune: coarse grid", disable=not progress,
-                         leave=False):  # coarse start, judged on the check grid
-        w = _worst(worst(check, Lp0, Lv0)[1])
+    from ..compute import each
+
+    # the coarse start, judged on the check grid: every candidate one task on a cluster, the
+    # first of the least taken in the candidates' order as a loop here would
+    ws = each(_coarse_worst, candidates, environment=environment, adaptation=adaptation,
+              axis=axis, stiffness=check, horizon=horizon, cells=len(check),
+              desc="tune: coarse grid" if progress else None)
+    for (Lp0, Lv0), w in zip(candidates, ws, strict=True):
         if w < best:
             best, x = w, np.log10([Lp0, Lv0])
     log_bounds = [tuple(np.log10(b)) for b in (Lp_bounds, Lv_bounds)]
@@ -428,6 +439,10 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
                       rounds=done, period=axis.N * axis.ts)
 
 
+def _tune_at(axis, *, environment, adaptation, **kwargs):
+    return tune_inner_loop(environment, adaptation, axis, **kwargs)
+
+
 def tune_with_period(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
                      periods, horizon: float, **kwargs) -> TuneResult:
     """Tune (L_p, L_v) for each switching period δ in ``periods`` and keep the best.
@@ -465,9 +480,12 @@ def tune_with_period(environment: Environment, adaptation: Adaptation, axis: Axi
 
     if not len(periods):
         raise ParameterError("give at least one switching period", parameter="periods")
-    results = [tune_inner_loop(environment, adaptation,
-                               axis.with_(N=samples_per(float(dl), axis.ts, name="--periods")),
-                               horizon=horizon, **kwargs) for dl in periods]
+    from ..compute import each
+
+    # one tuning per period: one task each on a cluster (each runs in its worker's process)
+    results = each(_tune_at, [axis.with_(N=samples_per(float(dl), axis.ts, name="--periods"))
+                              for dl in periods], environment=environment,
+                   adaptation=adaptation, horizon=horizon, **kwargs)
     best = min(results, key=lambda r: _worst(np.atleast_1d(r.worst_J2)))
     base = kwargs.get("baseline", (1e6, 500.0))
     a_b, J_b, _ = worst_case(environment, adaptation, axis, best.environment_stiffness,

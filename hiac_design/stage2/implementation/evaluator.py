@@ -203,8 +203,17 @@ class Evaluation:
         return spectral_radii(self.period_maps)
 
 
+ENVS_PER_CHUNK = 12  # axes evaluated together by default (evaluate_batch's envs_per_chunk)
+
+
+def join_evaluations(parts: Sequence[Evaluation]) -> Evaluation:
+    """One :class:`Evaluation` of the axes of ``parts`` in turn (the same duty cycles)."""
+    return Evaluation(parts[0].alpha, *(np.concatenate([getattr(p, n) for p in parts])
+                                        for n in ("J2", "verdict", "J2_raw", "period_maps")))
+
+
 def evaluate_batch(axes: Sequence[AxisModel], alphas, *, horizon: float,
-                   tol: float = DEFAULT_TOL, envs_per_chunk: int = 12,
+                   tol: float = DEFAULT_TOL, envs_per_chunk: int = ENVS_PER_CHUNK,
                    cells_per_kernel: int = 64) -> Evaluation:
     """Exact J2 and verdicts for every axis in ``axes`` and every α in ``alphas`` (fast).
 
