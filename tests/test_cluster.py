@@ -44,6 +44,7 @@ def scheduler():
 
 @pytest.mark.parametrize("argv", [
     ["validate", str(ROOT / "examples" / "two_link.toml"), "--robot", "two-link"],
+    ["validate", str(ROOT / "examples" / "panda.toml")],  # the URDF robot, rebuilt there
     ["simulate", "--robot", "two-link", "--alpha", "0.5"],
     ["region", "--model", "implementation", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
     ["region", "--model", "nominal", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
@@ -116,9 +117,8 @@ def test_the_worker_check_reads_the_real_workers(scheduler):
 
 def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
     """``signoff examples/panda.toml``: its linear checks (the box's certificates, one task per
-    corner), the robot's period maps of every pose (one task each), its validation runs in
-    chunks and its response and approach runs (started first, beside the maps) on the
-    cluster. Every file of the report is byte-identical to the in-process one, report.json's
+    corner) and, all at once, the robot's validation (one task), its response and approach
+    runs and its period maps of every pose (one task each) on the cluster. Every file of the report is byte-identical to the in-process one, report.json's
     ``compute`` block aside (where it ran)."""
     cfg = ROOT / "examples" / "panda.toml"
     outs = []
@@ -137,7 +137,7 @@ def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp
             ja, jb = json.loads(a), json.loads(b)
             assert ja.pop("compute") is None  # run here: no wall time, deterministic
             c = jb.pop("compute")
-            assert c["scheduler"] == scheduler and c["chunks"] >= 10 and c["retried"] == 0
+            assert c["scheduler"] == scheduler and c["chunks"] >= 8 and c["retried"] == 0
             assert ja == jb
         else:
             assert a == b, name

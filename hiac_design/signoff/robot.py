@@ -52,33 +52,33 @@ def _na(reason: str) -> list[Check]:
             not_applicable(NAME_CONTACT, WHY_CONTACT, reason)]
 
 
-class _Run:
-    """One robot run (``setup.simulate(axis, **kw)``): on the enclosing cluster it starts at
-    once, as one task, and runs beside the other checks; in this process when asked for."""
+class _Later:
+    """``fn(*args, **kw)``: on the enclosing cluster it starts at once, as one task, and runs
+    beside the other checks; in this process when its result is asked for."""
 
-    def __init__(self, setup, axis, **kw):
+    def __init__(self, fn, *args, **kw):
         ex = current_executor()
-        self._call = (setup.simulate, axis, kw)
-        self._future = None if ex is None else submit(ex, setup.simulate, axis, **kw)
+        self._call = (fn, args, kw)
+        self._future = None if ex is None else submit(ex, fn, *args, **kw)
 
     def result(self):
         if self._future is not None:
             return self._future.result()
-        fn, axis, kw = self._call
-        return fn(axis, **kw)
+        fn, args, kw = self._call
+        return fn(*args, **kw)
 
 
 def approach_runs(design: Design) -> dict:
     """The approach onto the stiffest environment of the range, unilateral contact, at the
     design's α, noise off: one run per engine asked for (``[robot] engine = "both"``: the
-    native and MuJoCo's), each a :class:`_Run` (``.result()``: its RobotRuns)."""
+    native and MuJoCo's), each a :class:`_Later` (``.result()``: its RobotRuns)."""
     setup = design.robot
     approach = setup.approach or DEFAULT_APPROACH
     engines = ("native", "mujoco") if setup.engine == "both" else (setup.engine,)
     k = float(design.stiffness_range[1])
-    return {e: _Run(setup.with_(engine=e, contact="unilateral", approach=approach),
-                    design.axes[0], stiffness=[k], alphas=[design.alpha_snapped],
-                    horizon=design.horizon) for e in engines}
+    return {e: _Later(setup.with_(engine=e, contact="unilateral", approach=approach).simulate,
+                      design.axes[0], stiffness=[k], alphas=[design.alpha_snapped],
+                      horizon=design.horizon) for e in engines}
 
 
 def contact_check(design: Design, figures: list, started: dict | None = None) -> Check:
@@ -140,11 +140,11 @@ def contact_check(design: Design, figures: list, started: dict | None = None) ->
                  "stiffness range it is signed for; a limit exceeded needs a smaller reference")
 
 
-def robot_response(design: Design) -> _Run:
+def robot_response(design: Design) -> _Later:
     """The robot's run at the design's α (with the configured noise and seed); ``.result()``:
     its RobotRuns."""
-    return _Run(design.robot, design.axes[0], alphas=[design.alpha_snapped],
-                horizon=design.horizon, noise=True)
+    return _Later(design.robot.simulate, design.axes[0], alphas=[design.alpha_snapped],
+                  horizon=design.horizon, noise=True)
 
 
 def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
@@ -176,13 +176,17 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
         return _na("no stable duty cycle to run the robot at")
     alpha = design.alpha_snapped
     axis = design.axes[0]
-    # the two single runs first: on a cluster they run beside the period maps
+    # on a cluster everything starts at once, the longest first (the validation: its runs
+    # and its period maps, one task), then the single runs, then the period maps of every
+    # pose (in stability_check); each is collected when its check needs it
+    cluster = current_executor() is not None
+    validation = _Later(validate_linear_model, setup, axis, design.environment,
+                        design.adaptation, stiffness=[axis.Gm], horizon=design.horizon,
+                        target=design.target,
+                        progress=None if cluster else "sign-off: the robot check")
     response, approach = robot_response(design), approach_runs(design)
     stability = stability_check(design)
-    v = validate_linear_model(setup, axis, design.environment, design.adaptation,
-                              stiffness=[axis.Gm], horizon=design.horizon,
-                              target=design.target, progress="sign-off: the robot check",
-                              executor=current_executor())
+    v = validation.result()
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
