@@ -22,6 +22,7 @@ import ast
 import doctest
 import enum
 import inspect
+import re
 from pathlib import Path
 
 import pytest
@@ -516,3 +517,53 @@ def test_the_gain_target_map_is_written_once():
     assert not found, found
     assert _gain_target_maps(MODULES["hiac_design.stage1.lqr"].read_text())
     assert _gain_target_maps("K3 @ np.linalg.pinv(V.reshape(1, -1))")  # not vacuous
+
+
+_UNIT_ENTRY = re.compile(r"""["'](?:damping|Cd|Cm)["']\s*:\s*["']N[·*]s/m["']""")
+
+
+def test_the_units_are_stated_once():
+    """The unit of a signed quantity is ``_units.GAIN_UNITS``: no other module writes a
+    damping's unit into a table; the parameter files carry its ASCII form (what they
+    carried before: N*s/m, 1/s^2, 1/s)."""
+    from hiac_design._units import GAIN_UNITS, ascii_unit
+    from hiac_design.signoff.controllers import UNITS
+    from hiac_design.stage2.sweeps import UNITS as SWEEP_UNITS
+
+    found = [m for m, p in MODULES.items() if m != "hiac_design._units"
+             and _UNIT_ENTRY.search(p.read_text())]
+    assert not found, found
+    assert _UNIT_ENTRY.search('X = {"damping": "N·s/m"}')  # not vacuous
+    assert UNITS["damping"] == "N*s/m" and UNITS["Lp"] == "1/s^2" and UNITS["Lv"] == "1/s"
+    assert {k: ascii_unit(v) for k, v in GAIN_UNITS.items()} == UNITS
+    assert SWEEP_UNITS["Cd"] == GAIN_UNITS["damping"] and SWEEP_UNITS["Lp"] == "s⁻²"
+
+
+def test_a_file_is_replaced_atomically_in_one_place():
+    """Every output is written through ``_outputs`` (a folder's swap, a file's rename): no
+    other module makes its own temporary file to rename over a target."""
+    found = [m for m, p in MODULES.items() if m != "hiac_design._outputs"
+             and re.search(r"\bmkstemp\(|\bos\.replace\(", p.read_text())]
+    assert not found, found
+
+
+def test_no_reason_is_read_by_its_text():
+    """What a failure is, code reads from a structured value (``LearningFailure``), never by
+    matching words in the reason written for people."""
+    pattern = re.compile(r"""["'](?:diverged|rank|not positive definite)["']\s+(?:not\s+)?in\b""")
+    found = [m for m, p in MODULES.items() if pattern.search(p.read_text())]
+    assert not found, found
+    assert pattern.search('ok = "diverged" not in reason')  # not vacuous
+
+
+def test_the_coverage_reads_the_providers_declarations():
+    """One list of sign-off checks: the report runs ``PROVIDERS`` and its coverage reads
+    each provider's ``covers``, not the checks' names (no ``startswith`` on a name)."""
+    from hiac_design.signoff.providers import PROVIDERS
+
+    src = MODULES["hiac_design.signoff.report"].read_text()
+    assert "startswith(" not in src and "PROVIDERS" in src
+    covers = {p.covers for p in PROVIDERS} - {None}
+    assert covers == {"uncertainty box", "robot", "passivity"}
+    stages = [p.stage for p in PROVIDERS]
+    assert len(stages) == len(set(stages))

@@ -118,8 +118,9 @@ def test_the_worker_check_reads_the_real_workers(scheduler):
 def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
     """``signoff examples/panda.toml``: its linear checks (the box's certificates, one task per
     corner) and, all at once, the robot's validation (one task), its response and approach
-    runs and its period maps of every pose (one task each) on the cluster. Every file of the report is byte-identical to the in-process one, report.json's
-    ``compute`` block aside (where it ran)."""
+    runs and its period maps of every pose (one task each) on the cluster. Every file of the
+    report is byte-identical to the in-process one, report.json's ``compute`` block aside
+    (where it ran)."""
     cfg = ROOT / "examples" / "panda.toml"
     outs = []
     for extra in ([], ["--scheduler", scheduler]):

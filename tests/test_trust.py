@@ -121,6 +121,9 @@ def test_adp_on_the_arm_is_not_trusted_and_names_what_breaks_it(capsys):
     assert eff["force noise"]["spread"] is None  # unbounded (null in JSON)
     assert eff["joint friction"]["relative_error"] is None
     assert "not positive definite" in eff["joint friction"]["reason"]
+    # the kind of failure is structured (the effects run on it, not on the reason's text)
+    assert eff["joint friction"]["failure"] == "learning" and out["failure"] is None
+    assert eff["force noise"]["failure"] is None
     assert round(eff["force delay"]["relative_error"], 4) == 0.0146
     assert out["largest_contributor"] == "joint friction"
 

@@ -203,7 +203,8 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                "transition_time": r.transition_time, "horizon": horizon,
                "max_excursion": float(abs(r.x[0]).max()),
                "target": r.target(0), "noise_std": setup.noise_std, "seed": setup.seed,
-               "trust": None if trust is None else trust.to_dict(), "effects": None}
+               "trust": None if trust is None else trust.to_dict(), "effects": None,
+               "failure": r.failures[0].value if r.failures[0] is not None else None}
     if res is None:
         text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
@@ -214,8 +215,10 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                 f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}\n  "
                 f"{trust.verdict}")
     # what breaks it, measured one effect at a time (not where the robot left its reach)
-    learning_failed = res is None and "diverged" not in r.reasons[0] and "rank" not in \
-        r.reasons[0]
+    from ..robots.adaptation import LearningFailure
+
+    learning_failed = res is None and r.failures[0] in (LearningFailure.LEARNING,
+                                                        LearningFailure.DATA)
     if learning_failed or (res is not None and not trust.trustworthy):
         from ..robots.stage1_effects import effects_one_at_a_time, largest
 

@@ -4,7 +4,6 @@ files) and ``passivity`` (the port the environment sees)."""
 from __future__ import annotations
 
 import argparse
-import os
 
 from ..config import Config
 from .common import EXIT_FAILED, EXIT_OK, _bars, _check_alpha, _design, _emit, target_keys
@@ -26,9 +25,7 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
 
 
 def _export(args: argparse.Namespace, cfg: Config, out) -> int:
-    import tempfile
-
-    from .._outputs import _umask
+    from .._outputs import write_file
     from ..signoff import run_signoff
     from ..signoff.controllers import KINDS, export_file, signed_off
 
@@ -46,18 +43,7 @@ def _export(args: argparse.Namespace, cfg: Config, out) -> int:
     diff: list[str] = []
     text = export_file(args.to, signed, report.controller, **how, diff=diff)
     is_signed = signed_off(args.to, signed)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
-    try:  # written beside the target, then renamed over it: never half a file
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        # mkstemp's 0600 is not the user's: the mode the file has, or the umask's
-        mode = (os.stat(out).st_mode & 0o7777 if out.exists()
-                else 0o666 & ~_umask())
-        os.chmod(tmp, mode)
-        os.replace(tmp, out)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    write_file(out, text)
     payload = {"to": args.to, "file": str(out), "signed_off": is_signed,
                "verdict": report.verdict, "headline": report.headline,
                "controller": report.controller, "kinds": list(KINDS),

@@ -24,6 +24,7 @@ and says why.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,14 +33,24 @@ import scipy.linalg as sla
 from .._deprecation import keyword, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
-from ..exceptions import HiacError, ParameterError
+from ..exceptions import HiacError, ParameterError, RankConditionError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
 from .start import check_run_work
 
-__all__ = ["RobotAdaptation", "adapt_on_robot", "exploration_time",
+__all__ = ["LearningFailure", "RobotAdaptation", "adapt_on_robot", "exploration_time",
            "held_input_data"]
+
+
+class LearningFailure(enum.Enum):
+    """Why a run learned nothing (the reason's text says it to a person; this, to code)."""
+
+    DIVERGED = "diverged"   # the robot left its reach: no data to learn from
+    RANK = "rank"           # the rank condition (14) never met, or met through noise only
+    LEARNING = "learning"   # the iteration (15)–(16) failed: a Y_k not positive definite,
+    #                         no convergence (the data mislead it: the effects say why)
+    DATA = "data"           # the samples could not make the data (13) (not finite)
 
 
 def _exploration_samples(adaptation: Adaptation, sample_time: float) -> tuple[int, int]:
@@ -80,6 +91,7 @@ class RobotAdaptation:
     q: np.ndarray | None = None    # (R, K, n) joint positions of the adaptive runs
     qd: np.ndarray | None = None   # (R, K, n) joint velocities
     u: np.ndarray | None = None    # (R, K) stage 1's input u_k, held over [t_k, t_k+1)
+    failures: tuple = ()           # per run: a LearningFailure, or None where it learned
 
     def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
         """How far run i's learned K can be trusted from its data alone
@@ -247,6 +259,7 @@ class _Adaptive:
         self.results = [None] * self.R
         self.data = [None] * self.R
         self.reasons = [""] * self.R
+        self.failures: list = [None] * self.R
         self.stop = np.zeros(self.R, dtype=bool)  # exploration ended (learned or failed)
 
     def _v(self, t):
@@ -259,7 +272,7 @@ class _Adaptive:
             data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
                                    step=self.step)
         except HiacError as exc:  # e.g. a run whose samples stopped being finite
-            self.reasons[i] = str(exc)
+            self.reasons[i], self.failures[i] = str(exc), LearningFailure.DATA
             self.stop[i] = True
             return True
         if data.rank < required_rank(self.m, 1):
@@ -268,8 +281,12 @@ class _Adaptive:
             res: AdpResult = learn(data, self.Q, ad.R, self.gain0[i:i + 1],
                                    threshold=ad.threshold, Y0=ad.Y0,
                                    name="adaptation.exploration")
+        except RankConditionError as exc:  # met only through noise
+            self.reasons[i], self.failures[i] = str(exc), LearningFailure.RANK
+            self.stop[i] = True
+            return True
         except HiacError as exc:
-            self.reasons[i] = str(exc)
+            self.reasons[i], self.failures[i] = str(exc), LearningFailure.LEARNING
             self.stop[i] = True
             return True
         self.results[i], self.data[i] = res, data
@@ -386,7 +403,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                  seed=seed, rk4_steps=rk4_steps, controller_substeps=controller_substeps,
                  force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
                  progress=progress, engine=engine, measurement=measurement)
-    reasons = list(ctrl.reasons[:R])
+    reasons, failures = list(ctrl.reasons[:R]), list(ctrl.failures[:R])
     for i in range(R):
         if reasons[i]:
             reasons[i] += (f" (on the robot the task axis moved up to "
@@ -394,10 +411,12 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                            f" from the start point; x0(0) = V z0 = "
                            f"{float(ad.V[0] @ ad.z0):.3g} m)")
         if not tr.alive[i]:
-            reasons[i] = "the arm diverged during the adaptation"
+            reasons[i], failures[i] = ("the arm diverged during the adaptation",
+                                       LearningFailure.DIVERGED)
         elif ctrl.results[i] is None and not reasons[i]:
             reasons[i] = (f"the rank condition (14) was not met within {horizon:g} s; add "
                           "exploration frequencies or amplitude")
+            failures[i] = LearningFailure.RANK
     results = tuple(r if tr.alive[i] else None for i, r in enumerate(ctrl.results[:R]))
     x0 = ctrl.Z @ ad.V[0]
     return RobotAdaptation(ks, tr.t, x0, tr.x[:R, :, axis], tr.x[R:, :, axis], tr.force[:R],
@@ -406,7 +425,9 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                          np.asarray(ad.V[0], dtype=float),
                          tuple(d if results[i] is not None else None
                                for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q,
-                         tr.q[:R], tr.qd[:R], ctrl.u[:R])
+                         tr.q[:R], tr.qd[:R], ctrl.u[:R],
+                         tuple(f if results[i] is None else None
+                               for i, f in enumerate(failures)))
 
 
 _DEPRECATED = {"adapt_on_two_link": "adapt_on_robot", "ArmAdaptation": "RobotAdaptation"}

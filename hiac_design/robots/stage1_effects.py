@@ -38,8 +38,10 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     Returns one dict per run: ``effect`` ("none (excitation and the estimated model)",
     "force noise", "joint friction", "force delay", "force filter"), ``relative_error``
     (‖K − K*‖/‖K*‖, None if nothing was learned), ``spread`` (the widest trust spread),
-    ``reason`` (why nothing was learned). Only effects the configuration has are run;
-    ``progress``: a bar on stderr over the runs (each is a whole Algorithm-1 run).
+    ``reason`` (why nothing was learned), ``failure`` (its kind: a
+    :class:`~.adaptation.LearningFailure` value, None where it learned). Only effects the
+    configuration has are run; ``progress``: a bar on stderr over the runs (each is a whole
+    Algorithm-1 run).
     """
     from tqdm import tqdm
 
@@ -69,7 +71,8 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
                     "relative_error": None if r.results[0] is None
                     else float(r.relative_error[0]),
                     "spread": None if tr is None else tr.worst,
-                    "reason": r.reasons[0] or None})
+                    "reason": r.reasons[0] or None,
+                    "failure": r.failures[0].value if r.failures[0] is not None else None})
     return out
 
 

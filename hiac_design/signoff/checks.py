@@ -13,7 +13,6 @@ not apply to a configuration is listed as *not applicable*, with the reason.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +23,7 @@ from ..stage1.lqr import gain_of_target
 from ..stage1.stiffness import environment_stiffness
 from ..stage2.implementation import alpha_index
 
-__all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "CHECK_PROVIDERS", "GRID_POINTS",
+__all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "GRID_POINTS",
            "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "not_applicable"]
 
 
@@ -105,8 +104,6 @@ GRID_POINTS = Design.grids.stiffness_sweep
 
 
 
-
-_Provider = Callable[[Design, list], list[Check]]
 
 
 def _stage1_checks(design: Design, figures: list) -> list[Check]:
@@ -475,5 +472,3 @@ def _alpha_check(design: Design, figures: list) -> Check:
         remedy=f"set [switching] duty_cycle = {a_opt:g} (or \"optimal\"): J2 = {cost(j_opt)} "
                f"against {cost(j)} m²·s", alpha=float(a_opt))
 
-
-CHECK_PROVIDERS: list[_Provider] = [_stage1_checks, _adp_checks, _stage2_checks]

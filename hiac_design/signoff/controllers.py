@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._units import GAIN_UNITS, ascii_unit
 from ..exceptions import ParameterError
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
@@ -42,8 +43,7 @@ CARTESIAN = ("x", "y", "z", "rx", "ry", "rz")
 ADMITTANCE_MASS = (1e-4, 1e6)         # admittance_controller: admittance.mass element_bounds
 ADMITTANCE_STIFFNESS = (0.0, 1e8)     # admittance.stiffness element_bounds
 TRANSLATIONAL_STIFFNESS = (10.0, 3000.0)  # N/m, Franka-style Cartesian impedance
-UNITS = {"inertia": "kg", "damping": "N*s/m", "stiffness": "N/m", "reference_stiffness": "N/m",
-         "Lp": "1/s^2", "Lv": "1/s", "duty_cycle": "1", "period": "s", "sample_time": "s"}
+UNITS = {k: ascii_unit(v) for k, v in GAIN_UNITS.items()}  # a parameter file's: ASCII
 META = "hiac_design_signoff"
 
 

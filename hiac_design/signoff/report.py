@@ -22,10 +22,9 @@ from jinja2 import Environment as JinjaEnvironment
 from jinja2 import PackageLoader
 
 from .._json import to_jsonable
+from .._units import GAIN_UNITS
 from ..config import Config
-from .box import box_checks
-from .checks import CHECK_PROVIDERS, KINDS, Check, not_applicable
-from .robot import robot_checks
+from .checks import KINDS, Check, not_applicable
 
 __all__ = ["Check", "SignoffReport", "not_applicable", "run_signoff"]
 
@@ -197,10 +196,6 @@ class SignoffReport:
         return d / "report.json", d / "report.html"
 
 
-# the unit of every signed gain (1-DOF; n-DOF matrices carry the same units entry-wise)
-GAIN_UNITS = {"inertia": "kg", "damping": "N·s/m", "stiffness": "N/m",
-              "reference_stiffness": "N/m", "Lp": "s⁻²", "Lv": "s⁻¹", "duty_cycle": "1",
-              "period": "s", "sample_time": "s"}
 
 
 def _finite(check: dict) -> dict:
@@ -248,26 +243,30 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     from ..design import resolve
     from .controllers import controller_context
     from .export import gains
-    from .passivity import passivity_checks
+    from .providers import PROVIDERS, log_provider
 
     checks: list[Check] = []
     figures: list = []
     tables: list[dict] = []
-    providers = list(zip(("stage 1", "adaptation", "stage 2"), CHECK_PROVIDERS, strict=True))
+    providers = list(PROVIDERS)
     info = None
     if log is not None:
-        from .log import log_checks, signoff_config_from_log
+        from .log import signoff_config_from_log
 
         cfg, info, lg = signoff_config_from_log(cfg, log)
-        providers[1] = ("adaptation (the log)", lambda d, f: log_checks(cfg, lg))
+        providers = [log_provider(cfg, lg) if p.stage == "adaptation" else p
+                     for p in providers]
     design = resolve(cfg)  # every decision of the report is taken here, once
-    providers += [("uncertainty box", lambda d, f: box_checks(d, f, tables)),
-                  ("robot", lambda d, f: robot_checks(d, f, tables)),
-                  ("passivity", passivity_checks)]
+    assessed: set[str] = set()  # the coverage items whose provider had a check that applies
     bar = tqdm(providers, desc="sign-off", disable=not progress, leave=False)
-    for name, provider in bar:
-        bar.set_postfix_str(name)
-        checks.extend(provider(design, figures))
+    for provider in bar:
+        bar.set_postfix_str(provider.stage)
+        out = provider.run(design)
+        checks.extend(out.checks)
+        figures.extend(out.figures)
+        tables.extend(out.tables)
+        if provider.covers and any(c.applicable for c in out.checks):
+            assessed.add(provider.covers)
     from .remedies import reconcile_alpha
 
     checks, rec = reconcile_alpha(checks, design.alpha_snapped if design.has_stable_alpha
@@ -279,20 +278,21 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
            for k, src in design.box_sources.items()}
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          robot=robot, uncertainty_box=box, log=info,
-                         coverage=coverage(design, checks, info),
+                         coverage=coverage(design, assessed, info),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
                          gains=gains(design), config_toml=cfg.to_toml(),
                          controller=controller_context(design), recommendation=rec)
 
 
-def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
-    """What the verdicts cover, and what they do not: {item, assessed, detail} per item."""
+def coverage(design, assessed: set[str], log: dict | None) -> list[dict]:
+    """What the verdicts cover, and what they do not: {item, assessed, detail} per item.
+    ``assessed``: the items whose provider ran a check that applies (their declarations in
+    :data:`~.providers.PROVIDERS`)."""
     lo, hi = design.stiffness_range
-    ran = {c.name for c in checks if c.applicable}
     conv = ", ".join(f"{k} = {v}" for k, v in design.conventions.items())
     a = design.axes[0]
-    box_ran = any(n.startswith("sampled stability over the uncertainty box") for n in ran)
+    box_ran = "uncertainty box" in assessed
     so = design.config.signoff
     box_why = ('[signoff] box = "none"' if so.box_source == "none"
                else "no stable duty cycle to assess it at")
@@ -307,7 +307,7 @@ def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
          (", ".join(f"{k} in {list(design.box.ranges[k])} ({s})"
                     for k, s in design.box_sources.items()) + f"; source: {', '.join(srcs)}")
          if box_ran else box_why),
-        ("robot", design.robot is not None and any(n.startswith("robot:") for n in ran),
+        ("robot", "robot" in assessed,
          (f"the {design.robot.name}, {design.robot.frame} along {design.robot.task_axis} "
           f"(gravity: {design.robot.gravity}) at {len(design.robot_poses.poses)} poses: "
           f"{design.robot_poses.source}") if design.robot is not None
@@ -322,7 +322,7 @@ def coverage(design, checks: list[Check], log: dict | None) -> list[dict]:
         ("measurements", (box_ran and "measurement" in design.box.ranges)
          or not a.idealised,
          _measurement_coverage(design, box_ran)),
-        ("passivity", any(n.startswith("passivity of the port") for n in ran),
+        ("passivity", "passivity" in assessed,
          "assessed ([signoff] passivity = true): see its check" if so.passivity else
          "not checked ([signoff] passivity = false): stability holds for the environment "
          "family (mass, damper, spring of the stiffness range), not for every passive "

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._deprecation import renamed
+from .._units import GAIN_UNITS
 from .._validate import as_vector
 from ..exceptions import ParameterError
 from .switched import Verdict, classify
@@ -31,9 +32,11 @@ if TYPE_CHECKING:  # xarray is imported where a result is built (start-up)
 __all__ = ["LABELS", "UNITS", "SweepResult", "grid_values", "stiffness_grid",
            "sweep_dataset"]
 
-UNITS = {"alpha": "1", "delta": "s", "Lp": "1/s²", "Lv": "1/s", "Cd": "N·s/m", "Kd": "N/m",
-         "Hd": "kg", "Hm": "kg", "Cm": "N·s/m", "Gm": "N/m", "Kd_ref": "N/m",
-         "d": "samples", "mhat_ratio": "1"}
+_U = GAIN_UNITS  # the per-axis model's names for the signed quantities' units
+UNITS = {"alpha": _U["duty_cycle"], "delta": _U["period"], "Lp": _U["Lp"], "Lv": _U["Lv"],
+         "Cd": _U["damping"], "Kd": _U["stiffness"], "Hd": _U["inertia"],
+         "Hm": _U["inertia"], "Cm": _U["damping"], "Gm": _U["stiffness"],
+         "Kd_ref": _U["reference_stiffness"], "d": "samples", "mhat_ratio": "1"}
 LABELS = {"alpha": "duty cycle α", "delta": "switching period δ", "Lp": "inner-loop L_p",
           "Lv": "inner-loop L_v", "Cd": "target damping C_d", "Kd": "target stiffness K_d",
           "Hd": "target inertia H_d", "Hm": "environment inertia H_m",
