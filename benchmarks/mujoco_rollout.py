@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from hiac_design import load_config, resolve
+from hiac_design.robot_build import build_robot
 from hiac_design.robots import mujoco_engine
-from hiac_design.robots.setup import RobotSetup
 
 
 def _keep_plants(kept: list) -> None:
@@ -64,7 +64,7 @@ def main() -> None:
     horizon = 2.0 if args.quick else 10.0
     cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "panda.toml")
     design = resolve(cfg)
-    setup = RobotSetup.from_settings(cfg.robot)
+    setup = build_robot(cfg.robot)
     axis = design.axes[0]
     ks = np.linspace(20.0, 1500.0, 21)
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from hiac_design import load_config, resolve
+from hiac_design.robot_build import build_robot
 from hiac_design.robots.adaptation import exploration_time
-from hiac_design.robots.setup import RobotSetup
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "two_link_bag"
@@ -30,7 +30,7 @@ def main() -> None:
 
     cfg = load_config(HERE / "two_link_bag.toml")
     ad, ax = cfg.adaptation, resolve(cfg).axes[0]
-    setup = RobotSetup.from_settings(cfg.robot)
+    setup = build_robot(cfg.robot)
     r = setup.adapt(ad, cfg.environment, ax,
                     horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
     k = round(r.t_l[0] / ax.ts) + 1  # the exploration, up to and including t_l

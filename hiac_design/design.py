@@ -380,10 +380,9 @@ class Design:
         (:class:`~hiac_design.robots.setup.RobotSetup`), or None."""
         if self.config.robot is None:
             return None
-        from .robots.setup import RobotSetup
+        from .robot_build import build_robot
 
-        return RobotSetup.from_settings(self.config.robot,
-                                        contact=self.config.environment.contact)
+        return build_robot(self.config.robot, contact=self.config.environment.contact)
 
     @cached_property
     def robot_poses(self):

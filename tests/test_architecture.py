@@ -567,3 +567,46 @@ def test_the_coverage_reads_the_providers_declarations():
     assert covers == {"uncertainty box", "robot", "passivity"}
     stages = [p.stage for p in PROVIDERS]
     assert len(stages) == len(set(stages))
+
+
+_SETTINGS_NAMES = {"settings", "config", "cfg"}
+
+
+def _reads_settings(tree: ast.AST) -> list[str]:
+    """Functions taking a settings/configuration object, or reading ``.settings``/``.config``
+    (a deprecated shim that warns and delegates is named by the caller)."""
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            names = {a.arg for a in [*node.args.args, *node.args.kwonlyargs]}
+            if names & _SETTINGS_NAMES:
+                out.append(node.name)
+        elif isinstance(node, ast.Attribute) and node.attr in ("settings", "config") \
+                and isinstance(node.ctx, ast.Load):
+            out.append(ast.unparse(node))
+    return out
+
+
+def test_the_robot_wing_and_the_stages_read_no_settings():
+    """No function under ``robots/`` or ``stage*/`` takes a settings or configuration object
+    or reads one by attribute: the design layer (``robot_build.build_robot``) reads
+    ``[robot]`` and hands the robot wing a built robot. The one exception is the deprecated
+    ``RobotSetup.from_settings``, which warns and calls the builder."""
+    found = {}
+    for m, p in MODULES.items():
+        if _in(m, ["hiac_design.robots", "hiac_design.stage1", "hiac_design.stage2"]):
+            hits = [h for h in _reads_settings(ast.parse(p.read_text())) if h != "from_settings"]
+            if hits:
+                found[m] = hits
+    assert not found, found
+    assert _reads_settings(ast.parse("def f(settings): return settings.kind"))  # not vacuous
+    import warnings
+
+    from hiac_design.config import RobotSettings
+    from hiac_design.robots.setup import RobotSetup
+
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        setup = RobotSetup.from_settings(RobotSettings())
+    assert setup.kind == "two-link" and any(
+        issubclass(x.category, FutureWarning) and "build_robot" in str(x.message) for x in w)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hiac_design import default_config, resolve
+from hiac_design.robot_build import build_robot
 from hiac_design.robots import TwoLinkArm
 from hiac_design.robots.floquet import FD_TOL, RobotLoop, robot_floquet
 from hiac_design.robots.setup import RobotSetup
@@ -162,7 +163,7 @@ def test_panda_native_and_mujoco_agree():
 
     cfg = load_config(Path(__file__).parents[1] / "examples" / "panda.toml")
     design = resolve(cfg)
-    setup = RobotSetup.from_settings(cfg.robot, contact=cfg.environment.contact)
+    setup = build_robot(cfg.robot, contact=cfg.environment.contact)
     ax = design.axes[0]
     tg = (ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref)
     rho = {}

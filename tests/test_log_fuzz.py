@@ -28,8 +28,8 @@ from hypothesis import strategies as st
 
 from hiac_design import default_config, load_config
 from hiac_design.exceptions import HiacError, SolverError
+from hiac_design.robot_build import build_robot
 from hiac_design.robots.logs import read_robot_log
-from hiac_design.robots.setup import RobotSetup
 from hiac_design.stage1.from_log import learn_from_log, learn_from_samples
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,7 +163,7 @@ def _franka_variant(kind: str, row: int, col: int) -> str:
 @functools.cache
 def bag_config():
     cfg = load_config(ROOT / "examples" / "two_link_bag.toml")
-    return cfg, RobotSetup.from_settings(cfg.robot)
+    return cfg, build_robot(cfg.robot)
 
 
 def _robot_outcome(path: Path, cfg, setup):

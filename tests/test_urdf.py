@@ -214,12 +214,12 @@ def test_the_apparent_mass_makes_the_model_agree_with_the_panda(gravity):
     small."""
     from hiac_design.config import RobotSettings, load_config
     from hiac_design.design import resolve
-    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robot_build import build_robot
     from hiac_design.robots.validate import validate_linear_model
 
     cfg = load_config(ROOT / "examples" / "panda.toml")
     base = resolve(cfg).one_axis("validate")
-    setup = RobotSetup.from_settings(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
+    setup = build_robot(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
         "kind", "model", "frame", "position", "axis", "noise_std")}, "gravity": gravity}))
     v = validate_linear_model(setup, base, cfg.environment, cfg.adaptation, stiffness=[500.0],
                               horizon=10.0, target=cfg.target)

@@ -8,12 +8,11 @@ from typing import NoReturn
 
 import numpy as np
 
+from ..engines import engine_names
 from ..exceptions import ParameterError
 from ..grids import Grids
 from ..params import CONTACTS
 from .common import EXIT_INVALID
-
-ENGINES = ("native", "mujoco")  # a command's plant ("both" is the sign-off's, in [robot])
 
 __all__ = ["build_parser", "parse_range", "parse_stiffness"]
 
@@ -105,7 +104,7 @@ def parse_approach(text: str) -> tuple[float, float]:
 
 def _robot_run_flags(p: argparse.ArgumentParser) -> None:
     """--engine, --contact and --approach of the commands that run a robot."""
-    p.add_argument("--engine", choices=ENGINES, default=None,
+    p.add_argument("--engine", choices=engine_names(), default=None,
                    help="the plant (default: [robot] engine, else native)")
     p.add_argument("--contact", choices=CONTACTS, default=None,
                    help="how the robot meets the environment (default: [environment] "
@@ -162,7 +161,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "Table I), beside the LQR gain on the same robot")
     p.add_argument("--horizon", type=float, default=None,
                    help="seconds of the robot run (default: exploration + transition + 2 s)")
-    p.add_argument("--engine", choices=ENGINES, default=None,
+    p.add_argument("--engine", choices=engine_names(), default=None,
                    help="with --robot: the plant (default: [robot] engine, else native)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")
     g = p.add_mutually_exclusive_group(required=True)

@@ -21,12 +21,12 @@ def robot_setup(args: argparse.Namespace, cfg: Config):
     """The robot of [robot] (the arm of Table I without one; ``--robot`` of another kind
     takes that kind's defaults), built once."""
     from ..config import RobotSettings
-    from ..robots.setup import RobotSetup
+    from ..robot_build import build_robot
 
     settings = cfg.robot or RobotSettings()
     if getattr(args, "robot", None) and args.robot != settings.kind:
         settings = RobotSettings(kind=args.robot)
-    setup = RobotSetup.from_settings(settings, contact=cfg.environment.contact)
+    setup = build_robot(settings, contact=cfg.environment.contact)
     changes = {}
     if getattr(args, "engine", None):
         changes["engine"] = args.engine
@@ -296,16 +296,13 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
-    from ..robots.setup import RobotSetup
-
     setup = robot_setup(args, cfg)
     if args.axis:
         if args.axis not in setup.robot.task_axes:
             raise ParameterError(f"must be one of {', '.join(setup.robot.task_axes)}, got "
                                  f"{args.axis!r}", parameter="--axis")
-        setup = RobotSetup(setup.robot, setup.q0, setup.robot.task_axes.index(args.axis),
-                           setup.gravity, setup.noise_std, setup.seed, setup.branch,
-                           setup.settings)
+        # the same setup along another axis (its engine, contact and approach kept)
+        setup = setup.with_(axis=setup.robot.task_axes.index(args.axis))
     ax = setup.axis_parameters()
     design = _design(cfg) if cfg.environment.stiffness.shape == (1, 1) else None
     poses = setup.poses(design.axes[0] if design is not None else None,

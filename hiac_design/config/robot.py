@@ -31,13 +31,13 @@ from typing import ClassVar
 import numpy as np
 
 from .._validate import as_count, as_scalar, as_vector, check_work
+from ..engines import engine_names
 from ..exceptions import ParameterError
 from .schema import Section
 
 __all__ = ["KINDS", "RobotSettings"]
 
 KINDS = ("two-link", "urdf")
-ENGINES = ("native", "mujoco", "both")  # both: the sign-off compares the two
 _TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start", "torque_limits",
              "velocity_limits")
 _URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path",
@@ -188,8 +188,9 @@ class RobotSettings(Section):
                                  parameter=k("gravity"))
         if self.poses is not None:
             object.__setattr__(self, "poses", self._parse_poses(self.poses))
-        if self.engine is not None and self.engine not in ENGINES:
-            raise ParameterError(f"must be one of {', '.join(ENGINES)}, got {self.engine!r}",
+        engines = engine_names(both=True)  # the registry's, read now: a new engine counts
+        if self.engine is not None and self.engine not in engines:
+            raise ParameterError(f"must be one of {', '.join(engines)}, got {self.engine!r}",
                                  parameter=k("engine"))
         if self.approach is not None:
             ap = self.approach

@@ -242,6 +242,13 @@ def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
     return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= URDF_JIT_WORK)
 
 
+def native_plant(robot, *, steps: int, h: float, runs: int, axis: int, env, q0, contact: str,
+                 side: float, work: int = 0):
+    """The engine "native" (:mod:`hiac_design.engines`): the robot's own dynamics
+    (:func:`_plant`); the environment is the sensor's, from ``env`` at each call."""
+    return _plant(robot, steps, h, runs, axis, work=work)
+
+
 # the null space of a redundant robot's task holds q0 with this joint stiffness and damping
 # (per unit of estimated inertia: 5 rad/s, critically damped)
 NULL_STIFFNESS, NULL_DAMPING = 25.0, 10.0
@@ -405,17 +412,12 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                      np.full(R, float(contact == "unilateral")), np.full(R, float(side))])
     if plant is not None:
         hold, sensor = plant
-    elif engine == "mujoco":
-        from .mujoco_engine import MujocoPlant
+    else:  # the engine's plant, from the one registry of engines
+        from ..engines import plant_of
 
-        plant = MujocoPlant(robot, steps=n_rk, h=hr, axis=axis, env=env, q0=q_start,
-                            contact=contact, side=side)
-        hold, sensor = plant.hold, plant.sensor
-    elif engine == "native":
-        hold, sensor = _plant(robot, n_rk, hr, R, axis, work=R * K * M)
-    else:
-        raise ParameterError(f"must be native or mujoco, got {engine!r}",
-                             parameter="engine")
+        hold, sensor = plant_of(engine)(robot, steps=n_rk, h=hr, runs=R, axis=axis, env=env,
+                                        q0=q_start, contact=contact, side=side,
+                                        work=R * K * M)
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
         return sensor(q, qd, tau, env)

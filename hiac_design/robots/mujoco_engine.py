@@ -340,3 +340,12 @@ class MujocoPlant:
         self._put(Q, V)
         _, sens = self._roll(T, 1)  # the sensor at the state, with this torque
         return self._force(sens[:, 0])
+
+
+def plant(robot, *, steps: int, h: float, runs: int, axis: int, env, q0, contact: str,
+          side: float, work: int = 0):
+    """The engine "mujoco" (:mod:`hiac_design.engines`): (hold, sensor) of a
+    :class:`MujocoPlant` with the environment's slide and contact in MuJoCo."""
+    p = MujocoPlant(robot, steps=steps, h=h, axis=axis, env=env, q0=q0, contact=contact,
+                    side=side)
+    return p.hold, p.sensor

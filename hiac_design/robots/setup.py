@@ -1,4 +1,4 @@
-"""One entry point for a robot in the loop: the ``[robot]`` settings, built once, run from a design.
+"""One entry point for a robot in the loop: a robot built once, run from a design.
 
 :class:`RobotSetup` holds what every robot command needs — the robot, its start configuration
 q0, the task axis the environment acts along, the frame and what gravity is compensated with —
@@ -70,7 +70,8 @@ class RobotPoses:
 
 @dataclass(frozen=True, eq=False)
 class RobotSetup:
-    """A configured robot: see the module notes. Build it with :meth:`from_settings`."""
+    """A configured robot: see the module notes. The design builds it from ``[robot]``
+    (:func:`hiac_design.robot_build.build_robot`); :meth:`of` from a robot object."""
 
     robot: object
     q0: np.ndarray
@@ -79,7 +80,8 @@ class RobotSetup:
     noise_std: float = 0.0        # force and Jacobian noise of runs with noise=True
     seed: int = 0
     branch: str = ""              # how q0 was chosen (the inverse-kinematics branch)
-    settings: object = None  # the [robot] settings it was built from
+    model: str | None = None      # the packaged description's name (e.g. "panda"), if any
+    pose_positions: tuple | None = None  # [robot] poses, resolved: ((x, y, z), ...) or None
     engine: str = "native"        # the plant: "native" or "mujoco" (.mujoco_engine)
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
@@ -112,37 +114,20 @@ class RobotSetup:
 
     @classmethod
     def from_settings(cls, settings, *, contact: str | None = None) -> RobotSetup:
-        """The robot of ``[robot]`` settings; ``contact``: the environment's
-        (``[environment] contact``, default attached).
+        """Deprecated: :func:`hiac_design.robot_build.build_robot` (the robot wing reads no
+        settings); it warns and is removed in the release :data:`REMOVED_IN` names."""
+        import importlib
+        import warnings
 
-        Parameters
-        ----------
-        settings : a :class:`hiac_design.config.RobotSettings` (``RobotSettings()``: the arm
-            of Table I).
-        contact : "attached" or "unilateral" (None: attached).
+        from .._deprecation import REMOVED_IN
 
-        Returns
-        -------
-        RobotSetup
-            The robot built once, its start configuration q0 and its task axis.
-        """
-        if settings is None:
-            raise ParameterError("give the [robot] settings (RobotSettings(): the arm of "
-                                 "Table I)", parameter="robot")
-        robot = _build(settings)
-        axis = _axis_index(settings, robot)
-        q0 = _configuration(settings, robot)
-        if settings.kind == "two-link":
-            branch = ("elbow q2 < 0" if q0[1] < 0 else "elbow q2 >= 0") + (
-                " (q0 as configured)" if settings.q0 is not None else
-                f" (inverse kinematics of the start point {list(settings.start)})")
-        elif settings.position is not None:
-            branch = f"inverse kinematics of {list(settings.position)} m: {robot.last_ik}"
-        else:
-            branch = "q0 as configured" if settings.q0 is not None else "the ready pose"
-        return cls(robot, np.asarray(q0, dtype=float), axis, settings.gravity,
-                   float(settings.noise_std), int(settings.seed), branch, settings,
-                   settings.engine or "native", contact or "attached", settings.approach_pair)
+        warnings.warn("RobotSetup.from_settings is deprecated and is removed in "
+                      f"{REMOVED_IN}; use hiac_design.robot_build.build_robot",
+                      FutureWarning, stacklevel=2)
+        # the old name reaches up to the design layer's builder at call time only (the
+        # robot wing imports nothing above it); it goes with the name
+        build = importlib.import_module("hiac_design.robot_build").build_robot
+        return build(settings, contact=contact)
 
     # --- what the robot is ---------------------------------------------------------------
 
@@ -157,8 +142,7 @@ class RobotSetup:
         """A name for reports: "two-link arm", or the URDF's model name (e.g. "panda")."""
         if self.kind == "two-link":
             return "two-link arm"
-        model = self.settings.model if self.settings is not None else None
-        return model or "URDF robot"
+        return self.model or "URDF robot"
 
     @property
     def task_axis(self) -> str:
@@ -207,9 +191,8 @@ class RobotSetup:
         the ideal trajectory of ``axis_model`` (its environment, target and reference) over
         ``horizon`` gives the range of positions along the axis."""
         p0 = self.start_position
-        configured = self.settings.pose_positions() if self.settings is not None else None
-        if configured is not None:
-            positions = configured
+        if self.pose_positions is not None:
+            positions = np.asarray(self.pose_positions, dtype=float)
             source = "[robot] poses"
         elif axis_model is not None and horizon is not None:
             lo, hi = ideal_range(axis_model, horizon)
@@ -335,78 +318,3 @@ def ideal_range(axis_model, horizon: float, *, samples: int = 400) -> tuple[floa
         s = E @ s
         xs.append(float(s[0]))
     return float(min(xs)), float(max(xs))
-
-
-# --- the [robot] settings, read (the configuration is not imported: data flows one way) ---
-
-def _build(settings):
-    """The robot of ``[robot]`` settings: a :class:`~.two_link.TwoLinkArm` or a
-    :class:`~.urdf.UrdfRobot`."""
-    if settings.kind == "urdf":
-        from .urdf import UrdfRobot
-
-        kw = {"task": settings.task,
-              "joint_coulomb_friction": settings.joint_coulomb_friction or 0.0,
-              "joint_viscous_friction": settings.joint_viscous_friction,
-              "estimated_path": settings.estimated_path}
-        if settings.mass_scale is not None:
-            kw["mass_scale"] = settings.mass_scale
-        if settings.frame is not None:
-            kw["frame"] = settings.frame
-        if settings.model is not None:
-            return UrdfRobot.packaged(settings.model, **kw)
-        if settings.frame is None:
-            raise ParameterError("names the end-effector frame of the URDF; give it",
-                                 parameter="robot.frame")
-        return UrdfRobot(path=settings.path, **kw)
-    from .two_link import TwoLinkArm
-
-    kw = {n: getattr(settings, n) for n in ("link_masses", "estimated_link_masses",
-                                       "link_lengths", "joint_viscous_friction",
-                                       "joint_coulomb_friction", "torque_limits",
-                                       "velocity_limits")
-          if getattr(settings, n) is not None}
-    return TwoLinkArm(**kw)
-
-
-def _configuration(settings, robot) -> np.ndarray:
-    """q0: the start point (the frame's ``position``) by inverse kinematics on the branch
-    of ``q0`` when both are given, else the configured joint angles, else (URDF) the
-    packaged robot's ready pose."""
-    if settings.kind == "urdf" and settings.position is not None:
-        seed = None if settings.q0 is None else _q0(settings, robot)
-        return robot.inverse_kinematics(settings.position, q_start=seed)
-    if settings.q0 is not None:
-        return _q0(settings, robot)
-    if settings.kind == "urdf":
-        if robot.q_ready is None:
-            raise ParameterError("give q0 or position for this URDF",
-                                 parameter="robot.q0")
-        return np.asarray(robot.q_ready, dtype=float)
-    return robot.inverse_kinematics(settings.start)
-
-
-def _q0(settings, robot) -> np.ndarray:
-    q = np.asarray(settings.q0, dtype=float)
-    if q.shape != (robot.dof,):
-        raise ParameterError(f"needs {robot.dof} joint angles, got {q.size}",
-                             parameter="robot.q0")
-    limits = getattr(robot, "joint_limits", None)  # a URDF's (the arm has none)
-    if callable(limits):
-        limits = limits()
-    if limits is not None:
-        lo, hi = (np.asarray(v, dtype=float) for v in limits)
-        out = np.flatnonzero((q < lo) | (q > hi))
-        if out.size:
-            i = int(out[0])
-            raise ParameterError(f"q0[{i}] = {q[i]:g} rad is beyond the joint's limits "
-                                 f"[{lo[i]:g}, {hi[i]:g}]", parameter="robot.q0")
-    return q
-
-
-def _axis_index(settings, robot) -> int:
-    """The index of the task axis among the robot's task axes."""
-    if settings.task_axis not in robot.task_axes:
-        raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got "
-                             f"{settings.task_axis!r}", parameter="robot.axis")
-    return robot.task_axes.index(settings.task_axis)

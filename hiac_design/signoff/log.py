@@ -49,9 +49,9 @@ def learn_log(cfg: Config, path: str | Path):
     if cfg.robot is None:
         raise ParameterError(f"a {kind} log is mapped to the task axis by the robot's "
                              "kinematics: give a [robot] section", parameter="robot")
-    from ..robots.setup import RobotSetup
+    from ..robot_build import build_robot
 
-    rl = read_robot_log(path, setup=RobotSetup.from_settings(cfg.robot or RobotSettings()),
+    rl = read_robot_log(path, setup=build_robot(cfg.robot or RobotSettings()),
                         adaptation=cfg.adaptation, log=cfg.log,
                         sample_time=cfg.implementation.sample_time)
     lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held")

@@ -480,9 +480,12 @@ def tune_with_period(environment: Environment, adaptation: Adaptation, axis: Axi
 
     if not len(periods):
         raise ParameterError("give at least one switching period", parameter="periods")
-    from ..compute import each
+    from ..compute import current_executor, each
 
-    # one tuning per period: one task each on a cluster (each runs in its worker's process)
+    # one tuning per period: one task each on a cluster (each runs in its worker's process,
+    # its bars off: a worker has no terminal; the cluster's own bar counts the periods)
+    if current_executor() is not None:
+        kwargs = {**kwargs, "progress": False}
     results = each(_tune_at, [axis.with_(N=samples_per(float(dl), axis.ts, name="--periods"))
                               for dl in periods], environment=environment,
                    adaptation=adaptation, horizon=horizon, **kwargs)

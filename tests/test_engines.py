@@ -1,0 +1,63 @@
+"""The engines' registry: one module and one line make a new plant, and the configuration,
+the command line and the robot loop all take it."""
+
+from __future__ import annotations
+
+import sys
+import types
+
+import numpy as np
+
+from hiac_design import engines
+from hiac_design.robots.loop import native_plant
+
+
+def _toy(robot, **kw):
+    """A toy engine: the native plant, counting its calls (an engine of its own module)."""
+    hold, sensor = native_plant(robot, **kw)
+    calls = _toy.module.calls
+
+    def counted(q, qd, tau, env):
+        calls.append(q.shape)
+        return hold(q, qd, tau, env)
+
+    return counted, sensor
+
+
+def test_a_toy_plant_is_one_module_and_one_registry_line(monkeypatch):
+    mod = types.ModuleType("toy_engine")
+    mod.plant, mod.calls = _toy, []
+    _toy.module = mod
+    monkeypatch.setitem(sys.modules, "toy_engine", mod)
+    monkeypatch.setitem(engines.PLANTS, "toy", "toy_engine:plant")  # the one line
+
+    from hiac_design.cli.arguments import build_parser
+    from hiac_design.config import RobotSettings
+    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.two_link import TwoLinkArm
+
+    assert "toy" in engines.engine_names() and "toy" in engines.engine_names(both=True)
+    assert RobotSettings(kind="two-link", engine="toy").engine == "toy"
+    args = build_parser().parse_args(["simulate", "--robot", "two-link", "--engine", "toy"])
+    assert args.engine == "toy"
+    arm = TwoLinkArm()
+    kw = {"stiffness": [150.0], "alphas": [0.5], "target": (1.0, 30.0, 150.0, 150.0),
+          "Lp": 1e6, "Lv": 500.0, "environment_inertia": 0.1, "environment_damping": 1.0,
+          "sample_time": 1e-3, "period": 0.02, "force_delay_samples": 1, "horizon": 1.0,
+          "reference": (np.array([[0.0]]), np.array([0.01]), np.ones(1))}
+    toy = simulate_robot(arm, engine="toy", **kw)
+    native = simulate_robot(arm, engine="native", **kw)
+    assert mod.calls and np.array_equal(toy.x, native.x) and np.array_equal(toy.J2, native.J2)
+
+
+def test_an_unknown_engine_is_refused_by_name():
+    import pytest
+
+    from hiac_design.config import RobotSettings
+    from hiac_design.exceptions import ParameterError
+
+    with pytest.raises(ParameterError, match=r"robot\.engine: must be one of native, mujoco, "
+                                              r"both"):
+        RobotSettings(kind="two-link", engine="bullet")
+    with pytest.raises(ParameterError, match="engine: must be one of native, mujoco"):
+        engines.plant_of("bullet")
