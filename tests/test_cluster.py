@@ -43,7 +43,7 @@ def scheduler():
 
 
 @pytest.mark.parametrize("argv", [
-    ["validate", str(ROOT / "examples" / "two_link.toml"), "--robot", "two-link"],
+    # validate on the arm is the worker-kill test's (its JSON against the in-process one)
     ["validate", str(ROOT / "examples" / "panda.toml")],  # the URDF robot, rebuilt there
     ["simulate", "--robot", "two-link", "--alpha", "0.5"],
     ["region", "--model", "implementation", "--alpha", "0:1:11", "--delta", "0.002:0.02:10"],
