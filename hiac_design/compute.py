@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import functools
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -191,9 +192,10 @@ def _executor_class():
     from distributed.cfexecutor import ClientExecutor
 
     class Executor(ClientExecutor):
-        def __init__(self, client, *, progress: bool, chunk_size: int | None):
+        def __init__(self, client, *, progress: bool, chunk_size: int | None, workers: int):
             super().__init__(client, pure=False)  # a chunk with a seed is not a pure function
             self.chunk_size = chunk_size
+            self.workers = workers  # the engines' default chunks: two or more per worker
             self.sent: list = []
             self.bar = None
             if progress:
@@ -205,7 +207,10 @@ def _executor_class():
             return self.submit_cells(1, fn, *args, **kwargs)
 
         def submit_cells(self, cells: int, fn, /, *args, **kwargs):
-            future = self._client.submit(fn, *args, **{**self._kwargs, **kwargs})
+            # the task's own keywords bound first: none can be taken for one of Dask's
+            # (key, workers, priority, retries, ...)
+            future = self._client.submit(functools.partial(fn, *args, **kwargs),
+                                         **self._kwargs)
             self.sent.append(future)
             self._futures.add(future)
             out = self._wrap_future(future)
@@ -265,8 +270,8 @@ def cluster(compute: Compute, *, robot: bool = True,
                                  "(dask-scheduler) or give its address",
                                  parameter="--scheduler") from None
         workers = _check_workers(client, robot=robot)
-        executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size)
-        executor.workers = workers  # the engines' default chunks: two or more per worker
+        executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size,
+                                     workers=workers)
         run = ClusterRun(compute.scheduler, workers, compute.chunk_size)
         token = _EXECUTOR.set(executor)
         try:

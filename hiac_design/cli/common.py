@@ -86,10 +86,10 @@ def compute_of(args: argparse.Namespace, cfg: Config):
     over its ``[compute]`` key (the flag wins)."""
     from ..compute import Compute
 
-    sec = cfg.compute
-    return Compute(**{name: (getattr(args, name, None) if getattr(args, name, None) is not None
-                             else getattr(sec, name) if sec is not None else None)
-                      for name in ("scheduler", "workers", "chunk_size")})
+    names = ("scheduler", "workers", "chunk_size")
+    flags = {n: getattr(args, n, None) for n in names}
+    keys = {n: getattr(cfg.compute, n, None) for n in names}  # no [compute]: all None
+    return Compute(**{n: keys[n] if flags[n] is None else flags[n] for n in names})
 
 
 def _check_alpha(alpha: float | None) -> None:
