@@ -225,6 +225,17 @@ def as_count(value: object, *, name: str, low: int = 0) -> int:
     return k
 
 
+def as_choice(value: object, allowed: tuple, *, name: str) -> object:
+    """Validate one of a vocabulary (strings), or true/false for ``allowed = (True, False)``."""
+    if allowed == (True, False):
+        if not isinstance(value, bool):
+            raise ParameterError(f"must be true or false, got {value!r}", parameter=name)
+    elif not isinstance(value, str) or value not in allowed:
+        raise ParameterError(f"must be one of {', '.join(allowed)}, got {value!r}",
+                             parameter=name)
+    return value
+
+
 # Relative tolerance for "a duration is a multiple of the sample time": the ratio of two
 # decimal literals such as 0.02 / 1e-3 is an integer only to a few ulps.
 _MULTIPLE_RTOL = 1e-9

@@ -21,10 +21,11 @@ from typing import ClassVar
 
 import numpy as np
 
-from ._validate import as_count, as_matrix, as_scalar, as_vector, freeze
+from ._validate import as_choice, as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
 __all__ = ["BOX_FIELDS", "CONTACTS", "CONTROLLERS", "CONVENTIONS", "DISCRETE_BOX", "DOWNSTREAM",
+           "ESTIMATORS", "INPUT_SOURCES",
            "REALISTIC_MEASUREMENT", "REALISTIC_SENSOR_CUTOFF", "Adaptation", "Environment",
            "Exploration", "InnerLoop", "Reference", "Target", "UncertaintyBox",
            "check_conventions"]
@@ -169,6 +170,11 @@ class Exploration(_Parameters):
         _set(self, "frequencies", w)
 
 
+# Algorithm 1's Θ-solve (15) and, on a robot, where the data's input comes from.
+ESTIMATORS = ("least-squares", "instrumental")
+INPUT_SOURCES = ("measured", "commanded")
+
+
 @dataclass(frozen=True, eq=False)
 class Adaptation(_Parameters):
     """Stage-1 weights and reference generator, (13)–(24), and Algorithm 1's settings.
@@ -189,6 +195,10 @@ class Adaptation(_Parameters):
     intervals : l, the number of intervals of (13).
     exploration : the exploration signal v.
     z0 : z(0) of (21) during the adaptation experiment (default 1 in every component).
+    estimator : the Θ-solve of (15), one of :data:`ESTIMATORS` (see :func:`~.stage1.adp.learn`).
+    input_source : on a robot, the input of the data (13), one of :data:`INPUT_SOURCES`: F_ev
+        measured by (18), or the command (see :mod:`~.robots.adaptation`).
+    align_delay : whether the measured input reads the force the known delay later.
     """
 
     argument: ClassVar[str] = "adaptation"
@@ -206,8 +216,14 @@ class Adaptation(_Parameters):
     intervals: int = 200
     exploration: Exploration | None = None
     z0: np.ndarray | float | None = None
+    estimator: str = "least-squares"
+    input_source: str = "measured"
+    align_delay: bool = True
 
     def __post_init__(self) -> None:
+        for key, allowed in (("estimator", ESTIMATORS), ("input_source", INPUT_SOURCES),
+                             ("align_delay", (True, False))):
+            as_choice(getattr(self, key), allowed, name=key)
         Hd = as_matrix(self.virtual_inertia, name="virtual_inertia", definite="pd")
         n = Hd.shape[0]
         _set(self, "virtual_inertia", Hd)
@@ -240,13 +256,8 @@ class Adaptation(_Parameters):
             _set(self, "Y0", freeze(self.Y0))
         else:
             _set(self, "Y0", as_matrix(self.Y0, name="Y0", shape=(m, m), symmetric=True))
-        _set(self, "threshold",
-             as_scalar(self.threshold, name="threshold", low=0.0, low_open=True))
-        _set(self, "transition_time",
-             as_scalar(self.transition_time, name="transition_time", low=0.0,
-                       low_open=True))
-        _set(self, "interval",
-             as_scalar(self.interval, name="interval", low=0.0, low_open=True))
+        for key in ("threshold", "transition_time", "interval"):  # each > 0
+            _set(self, key, as_scalar(getattr(self, key), name=key, low=0.0, low_open=True))
         _set(self, "intervals", as_count(self.intervals, name="intervals", low=1))
         # z(0) of (21) during the adaptation experiment: z ≡ 0 would leave the z-directions
         # unexcited and the rank condition (14) unmet, so the default is z(0) = 1.

@@ -88,6 +88,11 @@ CONVENTION_KEYS = ("plant", "force_sampling", "controller_substeps", "disturbanc
                    "force_antialias_damping")
 
 
+# [adaptation] now states stage 1's estimator and, on a robot, the data's input (at their
+# defaults here): the recorded digest is today's without them.
+STAGE1_KEYS = {"estimator": "least-squares", "input_source": "measured", "align_delay": True}
+
+
 def _nominal_only(path: Path, tmp_path: Path) -> Path:
     """``path`` with ``[signoff] box = "none"`` (the recorded reports assessed no box)."""
     import tomli_w
@@ -119,6 +124,8 @@ def _amend_digest(out: dict, ref: dict, config) -> dict:
     assert all(k in data["implementation"] for k in CONVENTION_KEYS)
     for k in CONVENTION_KEYS:
         del data["implementation"][k]
+    for k, default in STAGE1_KEYS.items():
+        assert data["adaptation"].pop(k) == default
     assert data["signoff"].pop("box") == "none"
     assert hashlib.sha256(tomli_w.dumps(data).encode()).hexdigest() == ref["config_sha256"]
     assert out["config_sha256"] == config.digest()

@@ -42,9 +42,12 @@ def _config(tmp_path, *, command: bool):
 def arm_run(tmp_path_factory):
     """Algorithm 1 online on the ideally compensated arm (the exact model, no friction,
     noise or delay), its exploration cut at t_l as an experiment's log would be."""
+    import dataclasses
+
     tmp = tmp_path_factory.mktemp("run")
     cfg, _ = _config(tmp, command=True)
-    ad = cfg.adaptation
+    # learned online from the command: the data a bag with its command topic gives back
+    ad = dataclasses.replace(cfg.adaptation, input_source="commanded")
     arm = TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
                      joint_coulomb_friction=0.0)
     setup = RobotSetup.of(arm, start=(-0.9, 0.5))
@@ -235,18 +238,26 @@ def test_the_example_bag_gives_what_the_docs_say(capsys):
     assert (round(lo, 1), round(hi, 1)) == (148.8, 150.0)
 
 
-def test_the_exact_arm_at_1_ms_errs_by_about_1_percent():
+def test_the_exact_arm_at_1_ms_errs_by_about_1_percent_on_its_command():
     """docs/logs.md: the exact-model arm without friction, noise or delay, with the
-    environment's 0.1 kg, learns K about 1 % from the ARE's at 1 ms (the O(t_s) error of the
-    held force compensation), against below 1e-3 massless at 0.2 ms (the bag tests)."""
+    environment's 0.1 kg, learns K about 1 % from the ARE's at 1 ms from its command (the
+    O(t_s) error of the held force compensation: the environment meets F_ev = F_e − H_d ä,
+    not u), against below 1e-3 massless at 0.2 ms (the bag tests); from the measured input
+    (18), what the environment met, below 0.2 %."""
+    import dataclasses
+
     cfg = load_config("examples/two_link.toml")
     ad = cfg.adaptation
     arm = TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
                      joint_coulomb_friction=0.0)
     ax = resolve(cfg).axes[0].with_(d=0)
-    r = RobotSetup.of(arm, start=(-0.9, 0.5)).adapt(
-        ad, cfg.environment, ax, horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
+    setup = RobotSetup.of(arm, start=(-0.9, 0.5))
+    horizon = exploration_time(ad, ax.ts) + ad.transition_time + 0.1
+    r = setup.adapt(dataclasses.replace(ad, input_source="commanded"), cfg.environment, ax,
+                    horizon=horizon)
     assert 0.005 < r.relative_error[0] < 0.015
+    r = setup.adapt(ad, cfg.environment, ax, horizon=horizon)
+    assert r.relative_error[0] < 0.002
 
 
 def test_a_joint_effort_command_without_a_header(arm_run, tmp_path, capsys):

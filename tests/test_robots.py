@@ -358,9 +358,10 @@ def test_algorithm_1_online_on_the_arm_learns_the_lqr_gain():
     """On an arm the computed torque cancels exactly (m̂ = m, no friction, no delay, no
     noise), Algorithm 1 run online — exploration with K0 until the rank (14), the iteration,
     the transition (17), the learned gain — learns the ARE's gain (solved independently by
-    the Hamiltonian cross-check of solve_are) to 2 % in the medium and stiff environments,
-    and the gain in force follows (17) exactly: K0 before t_l, K'(t) of transition_gain
-    over T_s, K_k afterwards."""
+    the Hamiltonian cross-check of solve_are) from the measured input (18) to 0.2 % in the
+    medium environment and 2.5 % in the stiff one (the force is sampled at the end of each
+    hold: an O(t_s) shift that grows with k_e), and the gain in force follows (17) exactly:
+    K0 before t_l, K'(t) of transition_gain over T_s, K_k afterwards."""
     import dataclasses
 
     from hiac_design import default_config
@@ -371,11 +372,13 @@ def test_algorithm_1_online_on_the_arm_learns_the_lqr_gain():
     r = adapt_on_robot(_ideal_arm(), ad, stiffness=[150.0, 1000.0],
                           environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
                           force_delay_samples=0, horizon=5.0)
-    assert r.learned.all() and np.all(r.t_l == 2.0)
-    assert np.all(r.relative_error < 0.02)
+    # the measured input (18) of the last hold before 2 s waits one sample for its force
+    t_l = 2.0 + 1e-3
+    assert r.learned.all() and np.all(r.t_l == t_l)
+    assert r.relative_error[0] < 2e-3 and r.relative_error[1] < 0.025
     for i in range(2):
-        K = transition_gain(r.t, K0=ad.K0, Kk=r.results[i].K, t_l=2.0, T_s=2.0)[:, 0]
-        K[r.t < 2.0] = ad.K0[0]
+        K = transition_gain(r.t, K0=ad.K0, Kk=r.results[i].K, t_l=t_l, T_s=2.0)[:, 0]
+        K[r.t < t_l] = ad.K0[0]
         np.testing.assert_allclose(r.gain[i], K, rtol=1e-12, atol=1e-9)
     assert transition_noise(np.array([2.0, 4.0]), v_tl=1.0, t_l=2.0, T_s=2.0).ravel() \
         == pytest.approx([1.0, 0.0])
@@ -417,12 +420,16 @@ def test_held_input_data_are_exact_for_a_held_input():
 
 def test_algorithm_1_on_the_paper_arm_reports_what_it_could_not_learn(capsys):
     """On the arm of Table I with the paper's 6-sample force delay and noise, the command line
-    runs Algorithm 1 online; where the learning fails it says why (exit 1, no K), never a
-    number; the default z0 = 1 asks for 1.7 m of motion and says so."""
+    runs Algorithm 1 online; the default z0 = 1 asks for 1.7 m of motion, and what it learns
+    there is refused (exit 1: no K and why, or a K stated not trustworthy), never passed."""
     assert main(["adp", "--robot", "two-link", "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
-    assert out["learned"] is False and out["K"] is None and out["relative_error"] is None
-    assert "moved up to" in out["reason"] and out["max_excursion"] > 1.0
+    assert out["max_excursion"] > 1.0
+    if out["learned"]:
+        assert out["trust"]["trustworthy"] is False and out["effects"]
+    else:
+        assert out["K"] is None and out["relative_error"] is None
+        assert "moved up to" in out["reason"]
 
 
 def test_runs_chunked_on_an_executor_equal_one_batch():

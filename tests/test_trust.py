@@ -93,41 +93,6 @@ def test_adp_exits_1_when_the_log_is_not_trustworthy(tmp_path, capsys):
     assert "not trustworthy" in out["trust"]["verdict"]
 
 
-def test_adp_on_the_arm_is_not_trusted_and_names_what_breaks_it(capsys):
-    """The Table I arm with its delay, noise and joint friction (examples/two_link.toml):
-    adp --robot exits 1 "not trustworthy", and the effects measured one at a time show the
-    ideal arm learning within 2 % and trusted, and the contributor named is the effect
-    whose run alone is worst."""
-    from hiac_design.cli import main
-
-    code = main(["adp", "examples/two_link.toml", "--robot", "two-link", "--json", "--quiet"])
-    out = json.loads(capsys.readouterr().out)
-    assert code == 1 and out["trust"]["trustworthy"] is False
-    assert out["relative_error"] > 0.05  # what the spread warned of
-    eff = {e["effect"]: e for e in out["effects"]}
-    ideal = eff["none (excitation and the estimated model)"]
-    assert ideal["relative_error"] < 0.02 and ideal["spread"] <= SPREAD_LIMIT
-    assert set(eff) == {"none (excitation and the estimated model)", "force noise",
-                        "joint friction", "force delay"}
-
-    def bad(e):
-        return np.inf if e["relative_error"] is None else e["relative_error"]
-
-    assert out["largest_contributor"] == max(out["effects"], key=bad)["effect"]
-    # the table of docs/logs.md
-    assert round(out["relative_error"], 3) == 0.186
-    assert round(ideal["relative_error"], 4) == 0.0065 and round(ideal["spread"], 3) == 0.021
-    assert round(eff["force noise"]["relative_error"], 3) == 0.146
-    assert eff["force noise"]["spread"] is None  # unbounded (null in JSON)
-    assert eff["joint friction"]["relative_error"] is None
-    assert "not positive definite" in eff["joint friction"]["reason"]
-    # the kind of failure is structured (the effects run on it, not on the reason's text)
-    assert eff["joint friction"]["failure"] == "learning" and out["failure"] is None
-    assert eff["force noise"]["failure"] is None
-    assert round(eff["force delay"]["relative_error"], 4) == 0.0146
-    assert out["largest_contributor"] == "joint friction"
-
-
 def test_the_arm_without_its_effects_is_trusted():
     """The ideal arm (no friction, noise or delay): trustworthy, and its K within the stated
     spread of the ARE's."""

@@ -307,7 +307,9 @@ def test_cli_adp_on_the_panda(capsys):
     np.testing.assert_allclose(out["K_lqr"], lqr["K"], rtol=1e-12)
     assert out["robot"] == "urdf" and out["frame"] == "panda_hand_tcp"
     if out["learned"]:
-        assert code == 0 and out["t_l"] == 2.0
+        # the measured input's last hold waits for its force (the delay, the sampling)
+        assert code == 0 and out["t_l"] == pytest.approx(2.0 + out["input"]["force_shift"]
+                                                         * 1e-3, abs=1e-12)
         K, Ks = np.array(out["K"]), np.array(lqr["K"])
         assert out["relative_error"] == pytest.approx(np.linalg.norm(K - Ks)
                                                       / np.linalg.norm(Ks), rel=1e-12)

@@ -161,6 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "Table I), beside the LQR gain on the same robot")
     p.add_argument("--horizon", type=float, default=None,
                    help="seconds of the robot run (default: exploration + transition + 2 s)")
+    p.add_argument("--effects", action="store_true",
+                   help="with --robot: also run the experiment on the ideal robot and with "
+                        "each effect alone (always done where the result is not trusted)")
     p.add_argument("--engine", choices=engine_names(), default=None,
                    help="with --robot: the plant (default: [robot] engine, else native)")
     p = add("stiffness", "environment <-> desired stiffness by (61)")

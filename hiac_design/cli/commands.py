@@ -328,7 +328,8 @@ def _log_payload(lg) -> dict[str, Any]:
             "environment_stiffness_spread": (lg.environment_stiffness_spread[:, 0, 0] if one
                                              else lg.environment_stiffness_spread),
             "bootstrap_failures": lg.bootstrap_failures, "samples": lg.samples,
-            "sample_time": lg.sample_time, "trust": lg.trust.to_dict()}
+            "sample_time": lg.sample_time, "trust": lg.trust.to_dict(),
+            "estimator": lg.result.estimator_info()}
 
 
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
@@ -336,6 +337,9 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
 
     if args.robot:
         return adapt_robot(args, cfg)
+    if args.effects:
+        raise ParameterError("measures the effects of a robot run: add --robot",
+                             parameter="--effects")
     if args.engine:  # the learning from a log or the linear model has no plant
         raise ParameterError("chooses the plant of a robot run: add --robot",
                              parameter="--engine")

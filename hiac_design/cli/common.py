@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from typing import Any
 
@@ -77,8 +78,9 @@ def _design(cfg: Config, **overrides):
 
 
 def _bars() -> bool:
-    """Progress bars on stderr: on a terminal only (``--quiet`` silences tqdm itself)."""
-    return sys.stderr.isatty()
+    """Progress bars on stderr: on a terminal only, and not under ``--quiet`` (it sets
+    TQDM_DISABLE, which a bar given ``disable=False`` would not see)."""
+    return sys.stderr.isatty() and not os.environ.get("TQDM_DISABLE")
 
 
 def compute_of(args: argparse.Namespace, cfg: Config):

@@ -175,6 +175,22 @@ def _both_engines(setup, ax, design, native, seed) -> dict:
             "tolerance": ENGINE_FORCE_RTOL, "text": text}
 
 
+def _input_info(adaptation, axis_model) -> dict[str, object]:
+    """Where the data's input came from (the report states it)."""
+    from ..robots.adaptation import input_shift
+
+    ad = adaptation
+    if ad.input_source == "commanded":
+        return {"source": "commanded", "align_delay": ad.align_delay, "force_shift": None,
+                "text": "u of (13): the command u = −K ξ + v"}
+    shift = input_shift(ad, force_delay_samples=axis_model.d,
+                        force_sampling=axis_model.force_sampling)
+    return {"source": "measured", "align_delay": ad.align_delay, "force_shift": shift,
+            "force_filter_inverted": axis_model.force_filter < 1.0,
+            "text": f"u of (13) by (18): the measured force {shift} sample(s) later, less "
+                    "H_d times the acceleration over each hold"}
+
+
 def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
     from ..robots.adaptation import exploration_time
@@ -204,7 +220,10 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                "max_excursion": float(abs(r.x[0]).max()),
                "target": r.target(0), "noise_std": setup.noise_std, "seed": setup.seed,
                "trust": None if trust is None else trust.to_dict(), "effects": None,
-               "failure": r.failures[0].value if r.failures[0] is not None else None}
+               "failure": r.failures[0].value if r.failures[0] is not None else None,
+               "estimator": res.estimator_info() if res is not None else
+               {"name": ad.estimator},
+               "input": _input_info(ad, design.axes[0])}
     if res is None:
         text = (f"Algorithm 1 on the {setup.name}, k_e = {r.stiffness[0]:g} N/m: no "
                 f"result — {r.reasons[0]}")
@@ -213,17 +232,17 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
                 f"exploration until t_l = {r.t_l[0]:g} s, {len(res.iterations) - 1} "
                 f"iterations, rank {res.rank}\n  K     = {_fmt(res.K)}\n  K_lqr = "
                 f"{_fmt(r.K_lqr)}\n  ‖K − K*‖/‖K*‖ = {r.relative_error[0]:.3e}\n  "
-                f"{trust.verdict}")
+                f"{trust.verdict}\n  {payload['input']['text']}; {ad.estimator} estimator")
     # what breaks it, measured one effect at a time (not where the robot left its reach)
     from ..robots.adaptation import LearningFailure
 
     learning_failed = res is None and r.failures[0] in (LearningFailure.LEARNING,
                                                         LearningFailure.DATA)
-    if learning_failed or (res is not None and not trust.trustworthy):
+    if args.effects or learning_failed or (res is not None and not trust.trustworthy):
         from ..robots.stage1_effects import effects_one_at_a_time, largest
 
         effects = effects_one_at_a_time(setup, ad, env, design.axes[0], horizon=horizon,
-                                        progress=True)
+                                        progress=_bars())
         worst = largest(effects)
         payload["effects"] = effects
         payload["largest_contributor"] = worst["effect"]
@@ -232,9 +251,10 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
             + ("—" if e["relative_error"] is None else f"{e['relative_error']:.3g}")
             + ", spread " + ("—" if e["spread"] is None else f"{e['spread']:.3g}")
             for e in effects)
-        text += (f"\n  {'NO RESULT' if res is None else 'NOT TRUSTWORTHY'}; measured one "
-                 f"effect at a time (error to K*, spread):\n{rows}\n  largest contributor: "
-                 f"{worst['effect']}")
+        head = ("NO RESULT" if res is None else "trustworthy" if trust.trustworthy
+                else "NOT TRUSTWORTHY")
+        text += (f"\n  {head}; measured one effect at a time (error to K*, spread):\n{rows}"
+                 f"\n  largest contributor: {worst['effect']}")
     _emit(args, payload, text)
     return EXIT_OK if res is not None and trust.trustworthy else EXIT_FAILED
 

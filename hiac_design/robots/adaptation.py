@@ -7,12 +7,25 @@ v_a = H_d⁻¹ (F̂_a − u), so that F_ev = F_e − H_d ä (18) is u whenever t
 cancels the robot. The input follows Algorithm 1 in time:
 
 1. exploration, 0 <= t <= t_l: u = −K0 ξ + v(t), v the configured sum of sines; the data (13)
-   come from the samples of ξ and the held u (:func:`held_input_data`). At
+   come from the samples of ξ and of the input (:func:`held_input_data`). At
    t_l = l · interval (l = ``intervals``) the rank condition (14) is checked; if it is not met
    the exploration goes on, checking at every further interval;
 2. at t_l the iteration (15)–(16) runs on the data from K0 (:func:`~hiac_design.stage1.adp.learn`);
 3. transition (17) over T_s = ``transition_time``: u = −K'(t) ξ + v'(t);
 4. afterwards u = −K_k ξ.
+
+Which input the data hold is ``adaptation.input_source``. The command u reaches the
+environment only as far as the robot obeys it: the computed torque of an estimated model,
+joint friction, a noisy Jacobian and the delayed, noisy force it compensates all make the
+realised F_ev = F_e − H_d ä of (18) differ from it, and Algorithm 1 then learns from data that
+do not satisfy (20) (on the Table I arm, 18.6 % off the ARE's K, or nothing at all). The
+"measured" input is (18) itself, from what the controller reads: over hold j,
+u_j = F̂_(j+s) − H_d (ȧ_(j+1) − ȧ_j)/t_s, the force read s samples later (s =
+:func:`input_shift`: the sensor's delay d, plus one where the force is sampled before the
+command, so that it is the force of hold j; the controller's force filter inverted) less the
+virtual inertia times the acceleration over the hold. It is what the environment met, so the
+data satisfy (20) whatever the robot made of the command. At t_l the last s samples' holds
+wait for their force and are left out.
 
 The other task axes keep the start point by the impedance of the gain in force (C_d = −K₁,
 K_d = −K₂, no reference, no exploration). Beside each adaptive run the robot runs the LQR gain
@@ -40,7 +53,7 @@ from .loop import run_robot
 from .start import check_run_work
 
 __all__ = ["LearningFailure", "RobotAdaptation", "adapt_on_robot", "exploration_time",
-           "held_input_data"]
+           "held_input_data", "input_shift", "measured_input"]
 
 
 class LearningFailure(enum.Enum):
@@ -59,6 +72,34 @@ def _exploration_samples(adaptation: Adaptation, sample_time: float) -> tuple[in
     step = samples_per(adaptation.interval, sample_time, name="adaptation.interval")
     m = adaptation.K0.shape[1] if adaptation.K0 is not None else 0
     return step, max(adaptation.intervals, required_rank(m, 1)) * step
+
+
+def input_shift(adaptation: Adaptation, *, force_delay_samples: int,
+                force_sampling: str) -> int:
+    """How many samples later the force of hold j is read for the measured input (18): the
+    sensor's delay d, and one more where the force is sampled before the command (F̂_k is then
+    the force at the end of hold k − 1); 0 with ``align_delay`` false."""
+    if not adaptation.align_delay:
+        return 0
+    return int(force_delay_samples) + (force_sampling == "before-command")
+
+
+def measured_input(force_read, velocity, *, shift: int, force_filter: float,
+                   virtual_inertia: float, sample_time: float) -> np.ndarray:
+    """F_ev of (18) over each hold j from a run's samples (see the module notes).
+
+    u_j = F_(j+shift) − H_d (ẋ_(j+1) − ẋ_j)/t_s for every hold whose force has been read:
+    j < n = K − max(shift, 1) for K samples. ``force_read`` is the force along the axis as
+    the controller read it (after its first-order filter of coefficient ``force_filter``,
+    inverted here: F_k = (y_k − (1 − a) y_(k−1))/a), ``velocity`` ẋ along the axis.
+    """
+    y = np.asarray(force_read, dtype=float)
+    a_f = float(force_filter)
+    if a_f < 1.0:  # y_k = a F_k + (1 − a) y_k−1; y_−1 ≈ y_0 (at rest), never used for shift > 0
+        y = np.concatenate([y[:1], (y[1:] - (1.0 - a_f) * y[:-1]) / a_f])
+    xd = np.asarray(velocity, dtype=float)
+    n = xd.size - max(int(shift), 1)
+    return y[shift:shift + n] - float(virtual_inertia) * np.diff(xd[:n + 1]) / sample_time
 
 
 def exploration_time(adaptation: Adaptation, sample_time: float) -> float:
@@ -92,6 +133,8 @@ class RobotAdaptation:
     qd: np.ndarray | None = None   # (R, K, n) joint velocities
     u: np.ndarray | None = None    # (R, K) stage 1's input u_k, held over [t_k, t_k+1)
     failures: tuple = ()           # per run: a LearningFailure, or None where it learned
+    xi: np.ndarray | None = None   # (R, K, m) ξ = [ȧ, a, z] as the controller read it
+    force_read: np.ndarray | None = None  # (R, K) the force along a the controller read
 
     def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
         """How far run i's learned K can be trusted from its data alone
@@ -234,8 +277,9 @@ class _Adaptive:
     """The batched task controller of Algorithm 1 (see the module notes)."""
 
     def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, ts, M, K,
-                 nt=2, axis=0):
+                 nt=2, axis=0, measured=None):
         ad = adaptation
+        self.measured = measured  # None: learn from the commanded u; else (shift, a_f)
         self.nt, self.axis = nt, axis
         self.ad, self.ts, self.h = ad, ts, ts / M
         self.R, self.m = K_start.shape
@@ -252,6 +296,7 @@ class _Adaptive:
         self.xi = np.full((self.R, K, self.m), np.nan)
         self.u = np.full((self.R, K), np.nan)
         self.gain = np.full((self.R, K, self.m), np.nan)
+        self.F = np.full((self.R, K), np.nan)
         self.step, self.first = _exploration_samples(ad, ts)
         self.t_l = np.full(self.R, np.nan)
         self.v_tl = np.zeros(self.R)
@@ -269,8 +314,12 @@ class _Adaptive:
         """At sample k (an interval boundary): check the rank (14), learn if it holds."""
         ad = self.ad
         try:
-            data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
-                                   step=self.step)
+            if self.measured is None:
+                data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
+                                       step=self.step)
+            else:
+                xi, u = self._measured_input(i, k)
+                data = held_input_data(xi, u, ts=self.ts, step=self.step)
         except HiacError as exc:  # e.g. a run whose samples stopped being finite
             self.reasons[i], self.failures[i] = str(exc), LearningFailure.DATA
             self.stop[i] = True
@@ -280,7 +329,7 @@ class _Adaptive:
         try:
             res: AdpResult = learn(data, self.Q, ad.R, self.gain0[i:i + 1],
                                    threshold=ad.threshold, Y0=ad.Y0,
-                                   name="adaptation.exploration")
+                                   name="adaptation.exploration", estimator=ad.estimator)
         except RankConditionError as exc:  # met only through noise
             self.reasons[i], self.failures[i] = str(exc), LearningFailure.RANK
             self.stop[i] = True
@@ -294,6 +343,13 @@ class _Adaptive:
         self.t_l[i] = k * self.ts
         self.stop[i] = True
         return True
+
+    def _measured_input(self, i, k):
+        """ξ_0 … ξ_n and the measured input of the holds j < n from the samples up to t_k."""
+        shift, a_f = self.measured
+        u = measured_input(self.F[i, :k + 1], self.xi[i, :k + 1, 0], shift=shift,
+                           force_filter=a_f, virtual_inertia=self.Hd, sample_time=self.ts)
+        return self.xi[i, :u.size + 1], np.r_[u, 0.0]  # the last sample's input: never used
 
     def expected(self, k):
         # quasi-static equilibrium of the impedance in force on the true environment:
@@ -332,7 +388,11 @@ class _Adaptive:
         u = -np.einsum("rj,rj->r", K, xi) + self._v_now(t)
         if s == 0:
             self.xi[:, k], self.u[:, k], self.gain[:, k] = xi, u, K
-            if k % self.step == 0 and k >= self.first:
+            self.F[:, k] = F_hat[:, a]
+            # the measured input of a hold waits ``shift`` samples for its force: learn when
+            # the data end on an interval boundary (l whole intervals at the first check)
+            wait = self.measured[0] if self.measured is not None else 0
+            if (k - wait) % self.step == 0 and k - wait >= self.first:
                 # data up to and including t_k; u is continuous at t_l (K'(t_l) = K0,
                 # v'(t_l) = v(t_l)), so the input just logged is the one applied
                 for i in np.flatnonzero(self.adaptive & ~self.stop):
@@ -381,7 +441,11 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     Kn = samples_per(horizon, ts, name="horizon")
     check_run_work(runs=2 * ks.size, samples=Kn, rk4_steps=rk4_steps, joints=arm.dof,
                    task=len(getattr(arm, "task_axes", "xyz")))
-    need = _exploration_samples(ad, ts)[1]
+    measured = None
+    if ad.input_source == "measured":
+        measured = (input_shift(ad, force_delay_samples=force_delay_samples,
+                                force_sampling=force_sampling), float(force_filter))
+    need = _exploration_samples(ad, ts)[1] + (measured[0] if measured else 0)
     if Kn * ts < need * ts + ad.transition_time:
         raise ParameterError(f"= {horizon:g} s ends before the exploration ({need * ts:g} s) "
                              f"and the transition ({ad.transition_time:g} s) are over",
@@ -395,7 +459,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     kk = np.concatenate([ks, ks])
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
                      adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn,
-                     nt=len(arm.task_axes), axis=axis)
+                     nt=len(arm.task_axes), axis=axis, measured=measured)
     tr = run_robot(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
                  environment_damping=environment_damping, sample_time=ts, samples=Kn,
                  force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
@@ -427,7 +491,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                                for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q,
                          tr.q[:R], tr.qd[:R], ctrl.u[:R],
                          tuple(f if results[i] is None else None
-                               for i, f in enumerate(failures)))
+                               for i, f in enumerate(failures)), ctrl.xi[:R], ctrl.F[:R])
 
 
 _DEPRECATED = {"adapt_on_two_link": "adapt_on_robot", "ArmAdaptation": "RobotAdaptation"}

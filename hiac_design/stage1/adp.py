@@ -32,7 +32,7 @@ import scipy.linalg as sla
 
 from .._validate import as_matrix, as_scalar
 from ..exceptions import ConvergenceError, NotStabilizingError, ParameterError, RankConditionError
-from ..params import Adaptation, Environment
+from ..params import ESTIMATORS, Adaptation, Environment
 from .data import (
     AdpData,
     _yhat_to_matrix,
@@ -75,6 +75,9 @@ class AdpResult:
     converged : whether ‖Y_k − Y_(k−1)‖ fell below the threshold ε.
     residual_norm : ‖Θ x − Ξ‖ of (15) per iteration.
     relative_residual : ‖Θ x − Ξ‖/‖Ξ‖ per iteration.
+    estimator : the Θ-solve used ("least-squares" or "instrumental", see :func:`learn`).
+    intervals_used : the intervals the solve used (the instrumental one leaves the first three
+        out).
     """
 
     K: np.ndarray
@@ -86,6 +89,15 @@ class AdpResult:
     converged: bool
     residual_norm: list[float] = field(default_factory=list)
     relative_residual: list[float] = field(default_factory=list)  # ‖Θ x − Ξ‖/‖Ξ‖ per iteration
+    estimator: str = "least-squares"
+    intervals_used: int = 0
+
+    def estimator_info(self) -> dict[str, object]:
+        """What the Θ-solve was: the estimator, its instruments (None for least squares) and
+        the intervals it used."""
+        return {"name": self.estimator, "intervals_used": self.intervals_used,
+                "instruments": None if self.estimator == "least-squares" else
+                "the data (13) of intervals j − 2 and j − 3 (δ_ξξ, I_ξξ, I_ξu)"}
 
 
 # The share of the input's correlation with ξ that the exploration v = u + K0 ξ must carry.
@@ -94,10 +106,24 @@ class AdpResult:
 # exploration 1e-5–1e-4.
 EXCITATION_MIN = 1e-3
 
+# Directions of the (column-equilibrated) instruments below this share of the largest are
+# round-off, not instruments: the lagged data hold near-copies (δ_ξξ against I_ξξ).
+INSTRUMENT_RCOND = 1e-10
+
 
 def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: int = 50,
-          Y0=None, name: str = "exploration") -> AdpResult:
+          Y0=None, name: str = "exploration",
+          estimator: str = "least-squares") -> AdpResult:
     """Iterate (15)–(16) from K0 on the data of (13) until ‖Y_k − Y_{k−1}‖ <= threshold.
+
+    Each iteration solves Θ_k [Ŷ; vec(K_k+1)] = Ξ_k over the intervals. ``estimator``
+    "least-squares" solves it in the least-squares sense (Algorithm 1). "instrumental" is
+    two-stage least squares with the data of intervals j − 2 and j − 3 as the instruments of
+    interval j (:attr:`AdpData.instruments`; the first three intervals are left out): Θ_k
+    projected on the instruments, Θ̂_k, then Θ̂_k x = Ξ_k in the least-squares sense. White
+    noise on the samples of ξ makes Θ_k noisy and least squares biased (errors in variables);
+    the lagged data are free of that interval's noise but correlated with its signal, so the
+    instrumental estimate is consistent. On exact data both give the same K.
 
     Parameters
     ----------
@@ -110,6 +136,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
     Y0 : the Y the first step's change is measured from (a scalar: that multiple of I; None: the
         first step never stops the iteration).
     name : the parameter an error blames (the exploration that excites the data).
+    estimator : "least-squares" or "instrumental" (above).
 
     Returns
     -------
@@ -142,6 +169,9 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
     R = as_matrix(R, name="R", shape=(r, r), definite="pd")
     K = as_matrix(K0, name="K0", shape=(r, m))
     eps = as_scalar(threshold, name="threshold", low=0.0, low_open=True)
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"must be one of {', '.join(ESTIMATORS)}, got {estimator!r}",
+                             parameter="estimator")
     need = required_rank(m, r)
     rank = data.rank
     if rank < need:
@@ -163,15 +193,20 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
               if Y0 is not None else None)
     Ks, Ys, conds, res, rel = [K.copy()], [], [], [], []
     Im = np.eye(m)
+    rows, Z = _instruments(data, estimator, m=m, r=r, name=name)
     for _ in range(max_iterations):
         Theta = np.hstack([data.delta_xx,
                            -2 * data.I_xx @ np.kron(Im, K.T @ R) - 2 * data.I_xu @ np.kron(Im, R)])
         Xi = -data.I_xx @ (Q + K.T @ R @ K).reshape(-1, order="F")
+        Theta, Xi = Theta[rows], Xi[rows]
         # Column equilibration: Θ mixes ξ̄ differences with integrals whose scales differ by
         # orders of magnitude; scaling its columns to unit norm improves the least squares.
         scale = np.linalg.norm(Theta, axis=0)
         scale[scale == 0] = 1.0
-        sol, _, _, sv = np.linalg.lstsq(Theta / scale, Xi, rcond=None)
+        fit, target = Theta / scale, Xi
+        if Z is not None:  # two-stage least squares: min ‖P_Z (Θ x − Ξ)‖, P_Z = Z Z⁺
+            fit, target = Z.T @ fit, Z.T @ Xi
+        sol, _, _, sv = np.linalg.lstsq(fit, target, rcond=None)
         sol = sol / scale
         conds.append(float(sv[0] / sv[-1]))
         res.append(float(np.linalg.norm(Theta @ sol - Xi)))
@@ -186,10 +221,30 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         Ys.append(Y)
         Ks.append(K.copy())
         if Y_prev is not None and np.linalg.norm(Y - Y_prev) <= eps:
-            return AdpResult(K, Y, Ks, Ys, conds, rank, True, res, rel)
+            return AdpResult(K, Y, Ks, Ys, conds, rank, True, res, rel, estimator, rows.size)
         Y_prev = Y
     raise ConvergenceError(f"no convergence to ‖Y_k − Y_k−1‖ <= {eps:g} in {max_iterations} "
                            "iterations", parameter="threshold")
+
+
+def _instruments(data: AdpData, estimator: str, *, m: int, r: int, name: str):
+    """(the intervals used, the equilibrated instruments or None) of an estimator."""
+    ell = data.I_xx.shape[0]
+    if estimator == "least-squares":
+        return np.arange(ell), None
+    rows = np.flatnonzero(np.all(np.isfinite(data.instruments), axis=1))
+    Z = data.instruments[rows]
+    need = required_rank(m, r)
+    if rows.size < 2 * need or np.linalg.matrix_rank(Z) < need:  # numpy's rank tolerance
+        raise RankConditionError(
+            f"the instrumental estimator has {rows.size} intervals with instruments (the data "
+            f"of intervals j − 2 and j − 3) of rank {np.linalg.matrix_rank(Z)}; it needs at "
+            f"least {2 * need} of rank {need}: give more intervals", parameter=name)
+    # an orthonormal basis of the instruments' span (P_Z = U Uᵀ): exact data then give the
+    # exact solution whatever the instruments' own conditioning
+    U, s, _ = np.linalg.svd(Z / np.maximum(np.linalg.norm(Z, axis=0), 1e-300),
+                            full_matrices=False)
+    return rows, U[:, s > s[0] * INSTRUMENT_RCOND]
 
 
 def transition_gain(t, *, K0, Kk, t_l: float, T_s: float) -> np.ndarray:
@@ -289,7 +344,7 @@ class ImpedanceAdaptation:
                 "iterations": list(r.iterations), "rank": r.rank,
                 "target": self.target.to_dict(), "kleinman_error": self.kleinman_error,
                 "transition_hurwitz": self.transition_hurwitz,
-                "theta_condition": r.theta_condition}
+                "theta_condition": r.theta_condition, "estimator": r.estimator_info()}
 
     def plot_convergence(self, ax=None):
         """‖K_k − K*‖ per iteration (like Fig. 16 of the paper), log scale."""
@@ -354,7 +409,7 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
                              frequencies=ad.exploration.frequencies,
                              interval=ad.interval, intervals=ad.intervals)
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
-                name="adaptation.exploration")
+                name="adaptation.exploration", estimator=ad.estimator)
     lqr = lqr_target(environment, ad)
     rel = float(np.linalg.norm(res.K - lqr.K) / np.linalg.norm(lqr.K))
     K, kerr = ad.K0, 0.0

@@ -85,7 +85,8 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
                             d = data_from_samples(t, xi_n, u + sf * e_f, interval=ad.interval,
                                                   method=method)
                             K = learn(d, model.Q, model.R, ad.K0, threshold=ad.threshold,
-                                      Y0=ad.Y0, max_iterations=100).K
+                                      Y0=ad.Y0, max_iterations=100,
+                                      estimator=ad.estimator).K
                             out[i, jf, jv, k, s_i] = (np.linalg.norm(K - K_star)
                                                       / np.linalg.norm(K_star))
                         except HiacError:

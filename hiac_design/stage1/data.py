@@ -64,6 +64,10 @@ class AdpData:
     t : the interval boundaries t_0 … t_l (s).
     m : the dimension of the state ξ = [ẋ, x, z].
     r : the dimension of the input u.
+    instruments : for each interval j, the data of intervals j − 2 and j − 3 (δ_ξξ, the
+        distinct entries of I_ξξ, I_ξu; NaN for j < 3): the instruments of the instrumental
+        estimator (:func:`~.adp.learn`). Formed from the rows as given (consecutive intervals)
+        when not passed; a subset of the intervals keeps its rows' own.
     """
 
     delta_xx: np.ndarray   # (l, m(m+1)/2)
@@ -72,6 +76,18 @@ class AdpData:
     t: np.ndarray          # interval boundaries t_0 … t_l
     m: int
     r: int
+    instruments: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.instruments is None:
+            object.__setattr__(self, "instruments", _lagged(self))
+
+    def subset(self, idx) -> AdpData:
+        """The data of the intervals ``idx`` (any order, repeats allowed), each with its own
+        instruments."""
+        idx = np.asarray(idx, dtype=int)
+        return AdpData(self.delta_xx[idx], self.I_xx[idx], self.I_xu[idx], self.t, self.m,
+                       self.r, self.instruments[idx])
 
     @property
     def rank(self) -> int:
@@ -81,6 +97,22 @@ class AdpData:
         # numpy's default rank tolerance (σ_max · max(shape) · eps) times 1e3: the data are
         # integrals of a simulation or of quadrature, accurate to ~1e-13 relative, not eps.
         return int(np.sum(s > s[0] * max(M.shape) * np.finfo(float).eps * 1e3)) if s.size else 0
+
+
+# The instruments of interval j: the data of intervals j − 2 and j − 3. White noise on the
+# samples of ξ enters interval j's data through the samples of [t_j, t_j+1] only; interval
+# j − 1 shares the sample at t_j, so the nearest independent one is j − 2.
+INSTRUMENT_LAGS = (2, 3)
+
+
+def _lagged(data: AdpData) -> np.ndarray:
+    ell, m = data.I_xx.shape[0], data.m
+    iu = np.triu_indices(m)
+    raw = np.hstack([data.delta_xx, data.I_xx.reshape(ell, m, m)[:, iu[0], iu[1]], data.I_xu])
+    out = np.full((ell, len(INSTRUMENT_LAGS) * raw.shape[1]), np.nan)
+    for k, lag in enumerate(INSTRUMENT_LAGS):
+        out[lag:, k * raw.shape[1]:(k + 1) * raw.shape[1]] = raw[:ell - lag]
+    return out
 
 
 def _exploration_matrices(amplitudes, frequencies, r: int):

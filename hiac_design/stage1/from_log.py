@@ -121,7 +121,7 @@ def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, 
             raise
         raise exc.renamed("--samples", prefix="the log ") from None
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
-                name="--samples")
+                name="--samples", estimator=ad.estimator)
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.required("V"))
     trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed)
     K_lqr = lqr_target(environment, ad).K

@@ -46,10 +46,6 @@ def stiffness_of_gain(K: np.ndarray, adaptation: Adaptation, n: int) -> np.ndarr
     return environment_stiffness_matrix(Kd, Q2=adaptation.Q2, R=adaptation.R)
 
 
-def _subset(data: AdpData, idx: np.ndarray) -> AdpData:
-    return AdpData(data.delta_xx[idx], data.I_xx[idx], data.I_xu[idx], data.t, data.m, data.r)
-
-
 @dataclass(frozen=True, eq=False)
 class Trust:
     """What the data say about a learned K (see the module notes)."""
@@ -120,8 +116,8 @@ def assess(data: AdpData, result: AdpResult, adaptation: Adaptation, Q, *, n: in
 
     def fit(idx):
         try:
-            return learn(_subset(data, idx), Q, ad.R, ad.K0, threshold=ad.threshold,
-                         Y0=ad.Y0).K
+            return learn(data.subset(idx), Q, ad.R, ad.K0, threshold=ad.threshold,
+                         Y0=ad.Y0, estimator=ad.estimator).K
         except HiacError:
             return None
 
