@@ -35,6 +35,7 @@ markdown_extensions:
       generic: true
 hooks:
   - docs/hooks/mathml.py   # LaTeX to MathML at build time: the maths renders offline
+  - docs/hooks/registries.py   # the engines', exports' and checks' tables from the code
 plugins:
   - search
   - mkdocstrings:

@@ -17,7 +17,7 @@ import importlib
 
 from .exceptions import ParameterError
 
-__all__ = ["BOTH", "PLANTS", "engine_names", "plant_of"]
+__all__ = ["BOTH", "PLANTS", "engine_names", "markdown", "plant_of"]
 
 PLANTS: dict[str, str] = {
     "native": "hiac_design.robots.loop:native_plant",       # the robot's own dynamics
@@ -38,3 +38,12 @@ def plant_of(name: str):
                              parameter="engine")
     module, func = PLANTS[name].split(":")
     return getattr(importlib.import_module(module), func)
+
+
+def markdown() -> str:
+    """The registry as the docs' table (generated into docs/contact.md)."""
+    rows = ["| `engine` | its plant |", "|---|---|"]
+    rows += [f"| `{name}` | `{where}` |" for name, where in PLANTS.items()]
+    rows.append(f"| `{BOTH}` | the sign-off's approach check runs every engine above and "
+                "compares them |")
+    return "\n".join(rows)

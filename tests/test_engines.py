@@ -61,3 +61,13 @@ def test_an_unknown_engine_is_refused_by_name():
         RobotSettings(kind="two-link", engine="bullet")
     with pytest.raises(ParameterError, match="engine: must be one of native, mujoco"):
         engines.plant_of("bullet")
+
+
+def test_the_docs_table_of_engines_lists_a_toy_plant(monkeypatch):
+    """The engines' table of the docs is generated from the registry: a toy plant's line is
+    in it (docs/architecture.md; tests/test_registries.py keeps the committed page current)."""
+    from hiac_design._registry_docs import render
+
+    monkeypatch.setitem(engines.PLANTS, "toy", "toy_engine:plant")
+    page = render("<!-- registry: engines -->\n<!-- /registry -->\n")
+    assert "| `toy` | `toy_engine:plant` |" in page and "| `native` |" in page

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..engines import engine_names
 from ..exceptions import ParameterError
+from ..exports import EXPORTS, export_names
 from ..grids import Grids
 from ..params import CONTACTS
 from .common import EXIT_INVALID
@@ -249,11 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha", type=float, default=None,
                    help="duty cycle (default: [switching] duty_cycle, snapped to j/N)")
     p = add("export", "sign off and write one controller's parameter file")
-    p.add_argument("--to", required=True,
-                   choices=("hiac", "ros2-admittance", "cartesian-impedance"),
-                   help="hiac (the toolbox's HIAC node), ros2-admittance (ros2_controllers' "
-                        "admittance_controller, the alpha = 1 loop) or cartesian-impedance "
-                        "(a Franka-style Cartesian impedance controller)")
+    p.add_argument("--to", required=True, choices=export_names(),
+                   help="; ".join(f"{k}: {e.summary}" for k, e in EXPORTS.items()))
     p.add_argument("-o", "--output", required=True, help="the YAML file to write")
     p.add_argument("--ros-node", default=None,
                    help="node name in the file (default: the controller's own)")

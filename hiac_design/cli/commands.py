@@ -31,9 +31,8 @@ from .robot import adapt_robot, cmd_simulate_robot
 __all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
            "cmd_signoff", "cmd_simulate", "cmd_stiffness", "cmd_tune"]
 
-# Files a sign-off report writes besides its figures (checked before any work).
-REPORT_FILES = ("report.json", "report.html", "gains.json", "gains.yaml", "config.toml",
-                "ros2_admittance.yaml", "cartesian_impedance.yaml")
+# Files a sign-off report writes besides its figures and the exports (checked before any work).
+REPORT_FILES = ("report.json", "report.html", "gains.json", "config.toml")
 
 
 # --- commands -------------------------------------------------------------------------------
@@ -87,10 +86,12 @@ def cmd_stiffness(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     from .._outputs import check_folder, report_lock
+    from ..exports import EXPORTS
     from ..signoff import run_signoff
     from ..signoff.export import check_node_name
 
-    check_folder(args.output, flag="--output", files=REPORT_FILES)
+    check_folder(args.output, flag="--output",
+                 files=(*REPORT_FILES, *(e.file for e in EXPORTS.values())))
     check_node_name(args.ros_node)  # before the work, not after it
     with report_lock(args.output):  # a second run into the same folder refuses now
         # with a log: the paper's pipeline (learn the target, k_e by (61), α*), in run_signoff

@@ -26,8 +26,9 @@ def cmd_export(args: argparse.Namespace, cfg: Config) -> int:
 
 def _export(args: argparse.Namespace, cfg: Config, out) -> int:
     from .._outputs import write_file
+    from ..exports import EXPORTS
     from ..signoff import run_signoff
-    from ..signoff.controllers import KINDS, export_file, signed_off
+    from ..signoff.controllers import export_file, signed_off
 
     how = {"node_name": args.ros_node, "base": args.base, "target": args.target,
            "release": args.release}
@@ -46,7 +47,7 @@ def _export(args: argparse.Namespace, cfg: Config, out) -> int:
     write_file(out, text)
     payload = {"to": args.to, "file": str(out), "signed_off": is_signed,
                "verdict": report.verdict, "headline": report.headline,
-               "controller": report.controller, "kinds": list(KINDS),
+               "controller": report.controller, "kinds": list(EXPORTS),
                "base": args.base, "diff": diff[0] if diff else None}
     failing = [c for c in report.checks if c.status in ("fail", "marginal")]
     payload["failed_checks"] = [{"name": c.name, "kind": c.kind, "remedy": c.remedy}

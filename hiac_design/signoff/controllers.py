@@ -29,16 +29,17 @@ import numpy as np
 
 from .._units import GAIN_UNITS, ascii_unit
 from ..exceptions import ParameterError
+from ..exports import EXPORTS, OPTIONS, writer_of
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
 __all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
            "export_file", "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
 
-KINDS = ("hiac", "ros2-admittance", "cartesian-impedance")
-FILES = {"hiac": "gains.yaml", "ros2-admittance": "ros2_admittance.yaml",
-         "cartesian-impedance": "cartesian_impedance.yaml"}
-NODES = {"hiac": "hiac_controller", "ros2-admittance": "admittance_controller",
-         "cartesian-impedance": "cartesian_impedance_example_controller"}
+# the built-in exports' names, files and nodes, as the registry (hiac_design.exports) had them
+# at import: code that must see every export reads EXPORTS itself
+KINDS = tuple(EXPORTS)
+FILES = {k: e.file for k, e in EXPORTS.items()}
+NODES = {k: e.node for k, e in EXPORTS.items()}
 CARTESIAN = ("x", "y", "z", "rx", "ry", "rz")
 ADMITTANCE_MASS = (1e-4, 1e6)         # admittance_controller: admittance.mass element_bounds
 ADMITTANCE_STIFFNESS = (0.0, 1e8)     # admittance.stiffness element_bounds
@@ -99,14 +100,14 @@ def _robot_frames(design) -> dict:
 
 
 def signed_off(kind: str, signed: dict) -> bool:
-    """Whether the file of ``kind`` is signed off for its controller's loop: the HIAC node's
-    when the sign-off passed, the admittance controller's only when it passed at α = 1, the
-    Cartesian impedance controller's never (its loop is not the HIAC loop)."""
+    """Whether the file of ``kind`` is signed off for its controller's loop: when the
+    sign-off passed and judged the loop the export declares it signs (the HIAC node's by
+    the HIAC loop, the admittance controller's only by its own rule); never for an export
+    that signs none (the Cartesian impedance controller's loop is not the HIAC loop)."""
     passed = bool(signed.get("signed_off"))
     ran = ((signed.get("conventions") or {}).get("controller") or {}).get("kind", "hiac")
-    if kind == "ros2-admittance":  # the sign-off must have judged the controller's own rule
-        return passed and ran == "ros2-admittance"
-    return passed and ran == "hiac" if kind == "hiac" else False
+    signs = EXPORTS[kind].signs
+    return passed and signs is not None and ran == signs
 
 
 def _meta(signed: dict, ctx: dict, **extra) -> dict:
@@ -279,26 +280,23 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
 def export_file(kind: str, signed: dict, ctx: dict, *, node_name: str | None = None,
                 base: str | None = None, target: str | None = None,
                 release: str = "rolling", diff: list | None = None) -> str:
-    """The file of one export kind (raises :class:`ParameterError` with the reason where the
-    controller cannot carry the gains). ``base``: the user's admittance_controller file to
-    change (ros2-admittance); ``target``: franka_ros or franka_ros2 (cartesian-impedance)."""
-    if kind not in KINDS:
-        raise ParameterError(f"must be one of {', '.join(KINDS)}, got {kind!r}",
-                             parameter="--to")
-    if base is not None and kind != "ros2-admittance":
-        raise ParameterError("changes an admittance_controller file: --to ros2-admittance only",
-                             parameter="--base")
-    if target is not None and kind != "cartesian-impedance":
-        raise ParameterError("names Franka's software: --to cartesian-impedance only",
-                             parameter="--target")
-    node = node_name or NODES[kind]
-    if kind == "ros2-admittance":
-        return ros2_admittance_file(signed, ctx, node_name=node, base=base, release=release,
-                                    diff=diff)
-    if kind == "cartesian-impedance":
-        return cartesian_impedance_file(signed, ctx, node_name=node,
-                                        target=target or "franka_ros2")
-    return hiac_file(signed, ctx, node_name=node)
+    """The file of one export (:data:`~hiac_design.exports.EXPORTS`; raises
+    :class:`ParameterError` with the reason where the controller cannot carry the gains).
+    ``base``: the user's admittance_controller file to change (ros2-admittance); ``target``:
+    franka_ros or franka_ros2 (cartesian-impedance); an option the export does not take is
+    refused by name."""
+    writer = writer_of(kind)
+    export = EXPORTS[kind]
+    given = {"base": base, "target": target}
+    for option, value in given.items():
+        if value is not None and option not in export.options:
+            takers = [k for k, e in EXPORTS.items() if option in e.options]
+            raise ParameterError(f"is not an option of --to {kind}: --to "
+                                 f"{' or '.join(takers)} only", parameter=f"--{option}")
+    options = {"base": base, "target": target, "release": release, "diff": diff}
+    return writer(signed, ctx, node_name=node_name or export.node,
+                  **{k: v for k, v in options.items()
+                     if k in export.options and k in OPTIONS and v is not None})
 
 
 def export_files(signed: dict, ctx: dict, *, node_name: str | None = None
@@ -307,15 +305,15 @@ def export_files(signed: dict, ctx: dict, *, node_name: str | None = None
     ``node_name`` names the HIAC node only (the controllers keep their own)."""
     out = {}
     if not ctx:  # a report built by hand, without run_signoff's controller context
-        return {k: (FILES[k], None, "no controller context (the report was not made by "
-                    "run_signoff)") for k in KINDS}
-    for kind in KINDS:
+        return {k: (e.file, None, "no controller context (the report was not made by "
+                    "run_signoff)") for k, e in EXPORTS.items()}
+    for kind, export in EXPORTS.items():
         try:
             text = export_file(kind, signed, ctx,
                                node_name=node_name if kind == "hiac" else None)
-            out[kind] = (FILES[kind], text, "")
+            out[kind] = (export.file, text, "")
         except ParameterError as exc:
-            if kind == "hiac":
+            if export.required:
                 raise
-            out[kind] = (FILES[kind], None, str(exc))
+            out[kind] = (export.file, None, str(exc))
     return out

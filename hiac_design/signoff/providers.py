@@ -17,7 +17,7 @@ from .checks import Check, _adp_checks, _stage1_checks, _stage2_checks
 from .passivity import passivity_checks
 from .robot import robot_checks
 
-__all__ = ["PROVIDERS", "Provided", "Provider", "log_provider"]
+__all__ = ["PROVIDERS", "Provided", "Provider", "log_provider", "markdown"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,7 @@ class Provider:
     stage: str
     run: Callable[..., Provided]
     covers: str | None = None
+    summary: str = ""  # what its checks judge, for the docs' table
 
 
 def _drawn(fn, *, tables: bool = False):
@@ -51,13 +52,27 @@ def _drawn(fn, *, tables: bool = False):
 
 
 PROVIDERS: tuple[Provider, ...] = (
-    Provider("stage 1", _drawn(_stage1_checks)),
-    Provider("adaptation", _drawn(_adp_checks)),
-    Provider("stage 2", _drawn(_stage2_checks)),
-    Provider("uncertainty box", _drawn(box_checks, tables=True), covers="uncertainty box"),
-    Provider("robot", _drawn(robot_checks, tables=True), covers="robot"),
-    Provider("passivity", _drawn(passivity_checks), covers="passivity"),
+    Provider("stage 1", _drawn(_stage1_checks),
+             summary="the ARE and its cross-check, the target's cost, (61)"),
+    Provider("adaptation", _drawn(_adp_checks),
+             summary="Algorithm 1 against the ARE, the transition (17)"),
+    Provider("stage 2", _drawn(_stage2_checks),
+             summary="the nominal and sampled models' stability, certificates, α against α*"),
+    Provider("uncertainty box", _drawn(box_checks, tables=True), covers="uncertainty box",
+             summary="stability over the box's corners and its worst point"),
+    Provider("robot", _drawn(robot_checks, tables=True), covers="robot",
+             summary="the per-axis model against the robot's own period map, its runs"),
+    Provider("passivity", _drawn(passivity_checks), covers="passivity",
+             summary="the port the environment sees ([signoff] passivity)"),
 )
+
+
+def markdown() -> str:
+    """The providers as the docs' table (generated into docs/architecture.md)."""
+    rows = ["| stage | its checks judge | coverage item |", "|---|---|---|"]
+    rows += [f"| {p.stage} | {p.summary} | {p.covers or '(every sign-off)'} |"
+             for p in PROVIDERS]
+    return "\n".join(rows)
 
 
 def log_provider(cfg, log) -> Provider:

@@ -278,17 +278,19 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
            for k, src in design.box_sources.items()}
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          robot=robot, uncertainty_box=box, log=info,
-                         coverage=coverage(design, assessed, info),
+                         coverage=coverage(design, assessed, info, providers=providers),
                          config_sha256=cfg.digest(), figures=[_png(f) for f in figures],
                          conventions=design.conventions, tables=tables,
                          gains=gains(design), config_toml=cfg.to_toml(),
                          controller=controller_context(design), recommendation=rec)
 
 
-def coverage(design, assessed: set[str], log: dict | None) -> list[dict]:
+def coverage(design, assessed: set[str], log: dict | None, *,
+             providers=()) -> list[dict]:
     """What the verdicts cover, and what they do not: {item, assessed, detail} per item.
     ``assessed``: the items whose provider ran a check that applies (their declarations in
-    :data:`~.providers.PROVIDERS`)."""
+    :data:`~.providers.PROVIDERS`); a provider's item this list does not describe is listed
+    with its stage."""
     lo, hi = design.stiffness_range
     conv = ", ".join(f"{k} = {v}" for k, v in design.conventions.items())
     a = design.axes[0]
@@ -328,6 +330,11 @@ def coverage(design, assessed: set[str], log: dict | None) -> list[dict]:
          "family (mass, damper, spring of the stiffness range), not for every passive "
          "contact"),
     ]
+    known = {i for i, _, _ in items}
+    items += [(p.covers, p.covers in assessed,
+               f"{p.stage}: " + ("its checks apply" if p.covers in assessed
+                                 else "none of its checks applies"))
+              for p in providers if p.covers and p.covers not in known]
     return [{"item": i, "assessed": bool(ok), "detail": d} for i, ok, d in items]
 
 
