@@ -63,13 +63,21 @@ def test_a_cluster_gives_the_in_process_answer(argv, scheduler, capsys):
     assert there == here
 
 
-def test_nothing_at_the_address_is_refused_in_seconds(capsys):
-    t0 = time.perf_counter()
+def test_nothing_at_the_address_is_refused_before_the_work(monkeypatch, capsys):
+    """No scheduler at the address: exit 2 naming --scheduler after CONNECT_TIMEOUT, before
+    any robot sample (checked by what ran, not by a clock)."""
+    from hiac_design.compute import CONNECT_TIMEOUT
+    from hiac_design.robots import loop
+
+    def trip(*_a, **_k):
+        raise AssertionError("a robot run started before the scheduler was reached")
+
+    monkeypatch.setattr(loop, "_terms", trip)
     code = main(["validate", "--robot", "two-link", "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err
     assert code == 2
     assert "error: --scheduler: no Dask scheduler reached at tcp://127.0.0.1:1" in err
-    assert err.count("\n") == 1 and time.perf_counter() - t0 < 10
+    assert f"{CONNECT_TIMEOUT:g} s" in err and err.count("\n") == 1
 
 
 def test_without_distributed_the_extra_is_named(monkeypatch, capsys):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +19,46 @@ from hypothesis import strategies as st
 
 from hiac_design.cli import main
 
+# A refusal "up front" is checked by what the command did, never by a clock: the peak of
+# the memory Python allocated while it ran (the refused work would need gigabytes), and, for
+# work that is long rather than large, the functions it must not reach (they raise if called).
+SMALL = 256 * 2**20  # bytes: a refusal after loading and resolving needs well under this
+SIGNOFF = ("hiac_design.signoff:run_signoff",)      # the sign-off's 30-50 s of checks
+DESIGN = ("hiac_design.design:resolve",)            # anything past loading the configuration
+ROBOT_RUN = ("hiac_design.robots.loop:_terms",)     # any sample of a robot run
 
-def _run(argv, capsys):
-    t0 = time.perf_counter()
-    code = main(argv)
+
+class WorkStartedError(AssertionError):
+    """A function the refusal should have come before was called."""
+
+
+def _run(argv, capsys, *, forbid=()):
+    """(exit code, stdout, stderr, the peak of the memory allocated while it ran, in bytes);
+    each "module:function" of ``forbid`` raises :class:`WorkStartedError` if the command calls it
+    (the command line reports that as an internal error, exit 3)."""
+    import importlib
+    import tracemalloc
+
+    saved = []
+    for target in forbid:
+        module, name = target.split(":")
+        mod = importlib.import_module(module)
+        saved.append((mod, name, getattr(mod, name)))
+
+        def trip(*_a, _what=target, **_k):
+            raise WorkStartedError(f"{_what} was called before the refusal")
+
+        setattr(mod, name, trip)
+    tracemalloc.start()
+    try:
+        code = main(argv)
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        for mod, name, fn in saved:
+            setattr(mod, name, fn)
     out, err = capsys.readouterr()
-    return code, out, err, time.perf_counter() - t0
+    return code, out, err, peak
 
 
 def _one_line(err: str) -> str:
@@ -49,17 +82,18 @@ def test_invalid_signoff_output_is_refused_before_the_work(case, tmp_path, capsy
               "report_html_dir": report_dir_is_a_folder}[case]
     if case == "file":
         target.write_text("mine")
-    code, _, err, seconds = _run(["signoff", "-o", str(target)], capsys)
+    code, _, err, peak = _run(["signoff", "-o", str(target)], capsys, forbid=SIGNOFF)
     assert code == 2
     assert "--output" in _one_line(err)
-    assert seconds < 5  # found before the 30-50 s of checks, not after
+    assert peak < SMALL  # found before the 30-50 s of checks, not after
 
 
 @pytest.mark.parametrize("flag", ["--plot", "--netcdf"])
 def test_region_output_into_a_missing_folder(flag, tmp_path, capsys):
-    code, _, err, seconds = _run(["region", flag, str(tmp_path / "missing" / "x.out")], capsys)
+    code, _, err, peak = _run(["region", flag, str(tmp_path / "missing" / "x.out")], capsys,
+                              forbid=DESIGN)
     assert code == 2 and flag in _one_line(err) and "does not exist" in err
-    assert seconds < 5
+    assert peak < SMALL
 
 
 @pytest.mark.parametrize(("argv", "flag"), [
@@ -84,9 +118,9 @@ def test_bad_flags_name_the_flag(argv, flag, capsys):
 def test_bad_configs_are_refused_with_the_key(text, key, command, tmp_path, capsys):
     p = tmp_path / "c.toml"
     p.write_text(text)
-    code, _, err, seconds = _run([command, str(p)], capsys)
+    code, _, err, peak = _run([command, str(p)], capsys)
     assert code == 2 and key in _one_line(err)
-    assert seconds < 5  # the memory estimate comes before the allocation
+    assert peak < SMALL  # the memory estimate comes before the allocation
 
 
 def test_a_huge_problem_names_the_memory_it_would_need(tmp_path, capsys):
@@ -277,8 +311,8 @@ def test_a_second_run_into_the_same_folder_refuses_at_once(tmp_path, capsys):
 
     out = tmp_path / "r"
     with report_lock(out):  # a run that is writing there
-        code, _, err, seconds = _run(["signoff", "-o", str(out)], capsys)
-    assert code == 2 and "another run is writing" in err and seconds < 5
+        code, _, err, _ = _run(["signoff", "-o", str(out)], capsys, forbid=SIGNOFF)
+    assert code == 2 and "another run is writing" in err
     assert not out.exists()
 
 
@@ -590,8 +624,8 @@ def test_work_too_large_is_refused_up_front_naming_its_key(argv, toml, key, tmp_
         p = tmp_path / "c.toml"
         p.write_text(toml)
         cmd.insert(1, str(p))
-    code, _, err, seconds = _run([*cmd, "--quiet"], capsys)
-    assert code == 2 and key in _one_line(err) and seconds < 10, err
+    code, _, err, peak = _run([*cmd, "--quiet"], capsys)
+    assert code == 2 and key in _one_line(err) and peak < SMALL, err
 
 
 def test_a_scalar_gain_in_an_n_dof_configuration_is_blamed_itself(tmp_path, capsys):
@@ -610,8 +644,8 @@ def test_a_full_disk_is_refused_before_the_work(tmp_path, capsys, monkeypatch):
 
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(_outputs.shutil, "disk_usage", lambda p: usage(10**9, 10**9, 4096))
-    code, _, err, seconds = _run(["signoff", "-o", str(tmp_path / "r")], capsys)
-    assert code == 2 and "MiB free" in _one_line(err) and seconds < 5
+    code, _, err, _ = _run(["signoff", "-o", str(tmp_path / "r")], capsys, forbid=SIGNOFF)
+    assert code == 2 and "MiB free" in _one_line(err)
     assert not (tmp_path / "r").exists()
 
 
@@ -677,9 +711,9 @@ def test_a_binary_or_sparse_log_is_refused_from_its_first_line(tmp_path, capsys)
     log = tmp_path / "sparse.csv"
     with open(log, "wb") as fh:
         fh.truncate(2**30)
-    code, _, err, seconds = _run(["adp", "--samples", str(log)], capsys)
+    code, _, err, peak = _run(["adp", "--samples", str(log)], capsys)
     line = _one_line(err)
-    assert code == 2 and "not text" in line and len(line) < 300 and seconds < 5
+    assert code == 2 and "not text" in line and len(line) < 300 and peak < SMALL
     long = tmp_path / "long.csv"
     long.write_text("t," + "x" * 10_000 + "\n1,2\n")
     code, _, err, _ = _run(["adp", "--samples", str(long)], capsys)
@@ -714,9 +748,9 @@ def test_a_read_only_parent_is_refused_before_the_work(tmp_path, capsys, monkeyp
         raise OSError(errno.EROFS, "Read-only file system")
 
     monkeypatch.setattr(_outputs.tempfile, "mkdtemp", read_only)
-    code, _, err, seconds = _run(["signoff", "-o", str(tmp_path / "r")], capsys)
+    code, _, err, _ = _run(["signoff", "-o", str(tmp_path / "r")], capsys, forbid=SIGNOFF)
     line = _one_line(err)
-    assert code == 2 and "--output" in line and "Read-only" in line and seconds < 5
+    assert code == 2 and "--output" in line and "Read-only" in line
     assert not (tmp_path / "r").exists()
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from .test_failure import _one_line, _run
+from .test_failure import DESIGN, ROBOT_RUN, SMALL, _one_line, _run
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,15 +63,15 @@ def test_an_implementation_value_is_blamed_on_its_key_before_any_work(toml, key,
                                                                       tmp_path, capsys):
     """A 10⁵-sample delay (3 TB of period maps) named its own key, not "grids"; a force
     filter cutoff of 5 kHz at 1 kHz (where libfranka filters nothing) was accepted. Both
-    refused at load, in well under a second."""
+    refused at load, before the design is resolved."""
     argv = [command[0], _toml(tmp_path, toml), *command[1:]]
     if command[0] == "signoff":
         argv += ["-o", str(tmp_path / "out")]
-    code, _, err, seconds = _run(argv, capsys)
+    code, _, err, peak = _run(argv, capsys, forbid=DESIGN)
     assert code == 2
     line = _one_line(err)
     assert f"error: {key}:" in line and says in line
-    assert seconds < 5
+    assert peak < SMALL
     assert not (tmp_path / "out").exists()
 
 
@@ -96,12 +96,11 @@ def test_a_swept_delay_too_large_names_the_sweep(capsys):
 ])
 def test_an_impossible_approach_is_blamed_on_the_flag(approach, says, capsys):
     """--approach 1e9,… blamed robot.start; --approach 0.01,1e9 "diverged" with no limit."""
-    code, _, err, seconds = _run(["simulate", "--robot", "two-link", "--contact", "unilateral",
-                                  "--approach", approach, "--quiet"], capsys)
+    code, _, err, _ = _run(["simulate", "--robot", "two-link", "--contact", "unilateral",
+                            "--approach", approach, "--quiet"], capsys, forbid=ROBOT_RUN)
     assert code == 2
     line = _one_line(err)
     assert "error: --approach:" in line and says in line
-    assert seconds < 10
 
 
 def test_the_approach_step_limit_is_what_a_run_resolves():
@@ -136,18 +135,19 @@ def test_the_approach_step_limit_is_what_a_run_resolves():
     (["signoff", "--quiet"], "[robot]\nkind = \"two-link\"\n"
      "poses = { from = [-0.9, 0.5], to = [-0.8, 0.5], points = 1000000 }\n", "robot.poses"),
 ])
-def test_oversized_robot_work_is_refused_in_seconds_naming_its_key(argv, toml, key, tmp_path,
-                                                                   capsys):
+def test_oversized_robot_work_is_refused_up_front_naming_its_key(argv, toml, key, tmp_path,
+                                                                  capsys):
     """Robot runs of 10⁹ or 2·10⁷ samples and a task of 10⁶ poses: each ran for minutes (or
-    died of MemoryError, exit 3); now exit 2 within 10 s naming what asked for it."""
+    died of MemoryError, exit 3); now exit 2 naming what asked for it, before a robot's
+    sample is computed or its memory allocated."""
     cmd = [argv[0]] + ([_toml(tmp_path, toml)] if toml else []) + argv[1:]
     if argv[0] == "signoff":
         cmd += ["-o", str(tmp_path / "out")]
-    code, _, err, seconds = _run(cmd, capsys)
+    code, _, err, peak = _run(cmd, capsys, forbid=ROBOT_RUN)
     assert code == 2, err
     line = _one_line(err)
     assert f"error: {key}:" in line and ("GiB" in line or " h (limit" in line)
-    assert seconds < 10
+    assert peak < SMALL
 
 
 def test_the_run_estimate_counts_what_a_run_records():

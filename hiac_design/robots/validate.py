@@ -21,12 +21,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validate import samples_per
 from ..params import Adaptation, Environment, Target
 from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .floquet import RobotFloquet
-from .simulate import WINDOW, run_can_see, window_growth
+from .simulate import WINDOW, default_rk4_steps, run_can_see, window_growth
+from .start import check_run_work
 
 __all__ = ["Validation", "validate_linear_model"]
 
@@ -246,6 +248,11 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                            Kd_ref=float(target.reference_stiffness[0, 0])) for k in ks]
     N = base.N
     grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
+    # the robot runs are the largest work: refused before the linear model's, not after it
+    check_run_work(runs=len(axes) * grid.size,
+                   samples=samples_per(horizon, base.ts, name="horizon"),
+                   rk4_steps=default_rk4_steps(setup.robot, int(base.substeps)),
+                   joints=setup.robot.dof, task=len(getattr(setup.robot, "task_axes", "xyz")))
     ev = evaluate_batch(axes, grid, horizon=horizon)
     A = len(ev.alpha)
     per_run = {name: np.repeat([getattr(a, name) for a in axes], A)
