@@ -131,7 +131,7 @@ class RobotAdaptation:
     Q: np.ndarray | None = None    # the weight (24) the runs learned with
     q: np.ndarray | None = None    # (R, K, n) joint positions of the adaptive runs
     qd: np.ndarray | None = None   # (R, K, n) joint velocities
-    u: np.ndarray | None = None    # (R, K) stage 1's input u_k, held over [t_k, t_k+1)
+    u: np.ndarray | None = None    # (R, K) the command u_k, held over [t_k, t_k+1)
     failures: tuple = ()           # per run: a LearningFailure, or None where it learned
     xi: np.ndarray | None = None   # (R, K, m) ξ = [ȧ, a, z] as the controller read it
     force_read: np.ndarray | None = None  # (R, K) the force along a the controller read
