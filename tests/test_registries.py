@@ -73,10 +73,8 @@ def test_a_toy_export_and_a_toy_check_are_one_module_and_one_entry_each(toys, tm
     from hiac_design.cli import main
     from hiac_design.cli.arguments import build_parser
 
-    action = next(a for a in build_parser()._subparsers._group_actions[0].choices["export"]
-                  ._actions if a.dest == "to")
-    assert "toy" in action.choices
     out = tmp_path / "toy.yaml"
+    assert build_parser().parse_args(["export", "--to", "toy", "-o", str(out)]).to == "toy"
     assert main(["export", "--to", "toy", "-o", str(out), "--json", "--quiet"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["signed_off"] is True and "toy" in payload["kinds"]

@@ -230,7 +230,9 @@ def test_a_subset_of_intervals_keeps_its_own_instruments():
     q = d.instruments.shape[1] // 2
     np.testing.assert_array_equal(s.instruments[0, :d.delta_xx.shape[1]], d.delta_xx[8])
     np.testing.assert_array_equal(s.instruments[0, q:q + d.delta_xx.shape[1]], d.delta_xx[7])
-    assert np.isnan(d.instruments[:3, :q]).all() or np.isnan(d.instruments[:2]).all()
+    # the first intervals have no lagged data: j < 2 none, j = 2 only that of interval 0
+    assert np.isnan(d.instruments[:2]).all() and np.isnan(d.instruments[2, q:]).all()
+    np.testing.assert_array_equal(d.instruments[2, :d.delta_xx.shape[1]], d.delta_xx[0])
 
 
 def _random_system(draw):

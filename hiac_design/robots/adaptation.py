@@ -280,6 +280,9 @@ class _Adaptive:
                  nt=2, axis=0, measured=None):
         ad = adaptation
         self.measured = measured  # None: learn from the commanded u; else (shift, a_f)
+        # the measured input of a hold waits ``shift`` samples for its force: learn when the
+        # data end on an interval boundary (l whole intervals at the first check)
+        self.wait = measured[0] if measured is not None else 0
         self.nt, self.axis = nt, axis
         self.ad, self.ts, self.h = ad, ts, ts / M
         self.R, self.m = K_start.shape
@@ -314,12 +317,9 @@ class _Adaptive:
         """At sample k (an interval boundary): check the rank (14), learn if it holds."""
         ad = self.ad
         try:
-            if self.measured is None:
-                data = held_input_data(self.xi[i, :k + 1], self.u[i, :k + 1], ts=self.ts,
-                                       step=self.step)
-            else:
-                xi, u = self._measured_input(i, k)
-                data = held_input_data(xi, u, ts=self.ts, step=self.step)
+            xi, u = ((self.xi[i, :k + 1], self.u[i, :k + 1]) if self.measured is None
+                     else self._measured_input(i, k))
+            data = held_input_data(xi, u, ts=self.ts, step=self.step)
         except HiacError as exc:  # e.g. a run whose samples stopped being finite
             self.reasons[i], self.failures[i] = str(exc), LearningFailure.DATA
             self.stop[i] = True
@@ -389,10 +389,7 @@ class _Adaptive:
         if s == 0:
             self.xi[:, k], self.u[:, k], self.gain[:, k] = xi, u, K
             self.F[:, k] = F_hat[:, a]
-            # the measured input of a hold waits ``shift`` samples for its force: learn when
-            # the data end on an interval boundary (l whole intervals at the first check)
-            wait = self.measured[0] if self.measured is not None else 0
-            if (k - wait) % self.step == 0 and k - wait >= self.first:
+            if (k - self.wait) % self.step == 0 and k - self.wait >= self.first:
                 # data up to and including t_k; u is continuous at t_l (K'(t_l) = K0,
                 # v'(t_l) = v(t_l)), so the input just logged is the one applied
                 for i in np.flatnonzero(self.adaptive & ~self.stop):

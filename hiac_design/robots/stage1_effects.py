@@ -61,9 +61,8 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     if a.force_filter < 1.0:
         runs.append(("force filter", ideal, ideal_axis.with_(force_filter=a.force_filter)))
     out = []
-    # no ``disable=False``: an explicit value would override tqdm's TQDM_DISABLE (--quiet)
     bar = tqdm(runs, desc="Algorithm 1 with each effect alone", unit="run", leave=False,
-               **({} if progress else {"disable": True}))
+               disable=not progress)
     for name, s, ax in bar:
         bar.set_postfix_str(name)
         r = s.adapt(adaptation, environment, ax, horizon=horizon, seed=seed)

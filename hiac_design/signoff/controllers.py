@@ -29,7 +29,7 @@ import numpy as np
 
 from .._units import GAIN_UNITS, ascii_unit
 from ..exceptions import ParameterError
-from ..exports import EXPORTS, OPTIONS, writer_of
+from ..exports import EXPORTS, writer_of
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
 __all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
@@ -295,8 +295,7 @@ def export_file(kind: str, signed: dict, ctx: dict, *, node_name: str | None = N
                                  f"{' or '.join(takers)} only", parameter=f"--{option}")
     options = {"base": base, "target": target, "release": release, "diff": diff}
     return writer(signed, ctx, node_name=node_name or export.node,
-                  **{k: v for k, v in options.items()
-                     if k in export.options and k in OPTIONS and v is not None})
+                  **{k: v for k, v in options.items() if k in export.options and v is not None})
 
 
 def export_files(signed: dict, ctx: dict, *, node_name: str | None = None

@@ -234,17 +234,18 @@ def _instruments(data: AdpData, estimator: str, *, m: int, r: int, name: str):
         return np.arange(ell), None
     rows = np.flatnonzero(np.all(np.isfinite(data.instruments), axis=1))
     Z = data.instruments[rows]
-    need = required_rank(m, r)
-    if rows.size < 2 * need or np.linalg.matrix_rank(Z) < need:  # numpy's rank tolerance
-        raise RankConditionError(
-            f"the instrumental estimator has {rows.size} intervals with instruments (the data "
-            f"of intervals j − 2 and j − 3) of rank {np.linalg.matrix_rank(Z)}; it needs at "
-            f"least {2 * need} of rank {need}: give more intervals", parameter=name)
     # an orthonormal basis of the instruments' span (P_Z = U Uᵀ): exact data then give the
     # exact solution whatever the instruments' own conditioning
     U, s, _ = np.linalg.svd(Z / np.maximum(np.linalg.norm(Z, axis=0), 1e-300),
                             full_matrices=False)
-    return rows, U[:, s > s[0] * INSTRUMENT_RCOND]
+    keep = s > s[0] * INSTRUMENT_RCOND if s.size else s.astype(bool)
+    need = required_rank(m, r)
+    if rows.size < 2 * need or keep.sum() < need:
+        raise RankConditionError(
+            f"the instrumental estimator has {rows.size} intervals with instruments (the data "
+            f"of intervals j − 2 and j − 3) of rank {int(keep.sum())}; it needs at least "
+            f"{2 * need} of rank {need}: give more intervals", parameter=name)
+    return rows, U[:, keep]
 
 
 def transition_gain(t, *, K0, Kk, t_l: float, T_s: float) -> np.ndarray:
