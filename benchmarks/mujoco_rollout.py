@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from hiac_design import load_config, resolve
-from hiac_design.robot_build import build_robot
+from hiac_design.design import robot_of
 from hiac_design.robots import mujoco_engine
 
 
@@ -64,7 +64,7 @@ def main() -> None:
     horizon = 2.0 if args.quick else 10.0
     cfg = load_config(Path(__file__).resolve().parents[1] / "examples" / "panda.toml")
     design = resolve(cfg)
-    setup = build_robot(cfg.robot)
+    setup = robot_of(cfg.robot)
     axis = design.axes[0]
     ks = np.linspace(20.0, 1500.0, 21)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hiac_design import load_config, resolve
-from hiac_design.robot_build import build_robot
+from hiac_design.design import robot_of
 
 ROOT = Path(__file__).resolve().parents[1]
 APPROACH = (0.005, 0.02)
@@ -28,7 +28,7 @@ def alpha_curve(example: str, engine: str, contact: str):
     cfg = load_config(ROOT / "examples" / example)
     design = resolve(cfg)
     axis = design.axes[0]
-    setup = build_robot(cfg.robot).with_(
+    setup = robot_of(cfg.robot).with_(
         engine=engine, contact=contact,
         approach=APPROACH if contact == "unilateral" else None)
     alphas = np.arange(axis.N + 1) / axis.N

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hiac_design import load_config, resolve
-from hiac_design.robot_build import build_robot
+from hiac_design.design import robot_of
 from hiac_design.robots.adaptation import exploration_time
 
 HERE = Path(__file__).resolve().parent
@@ -30,7 +30,7 @@ def main() -> None:
 
     cfg = load_config(HERE / "two_link_bag.toml")
     ad, ax = cfg.adaptation, resolve(cfg).axes[0]
-    setup = build_robot(cfg.robot)
+    setup = robot_of(cfg.robot)
     r = setup.adapt(ad, cfg.environment, ax,
                     horizon=exploration_time(ad, ax.ts) + ad.transition_time + 0.1)
     k = round(r.t_l[0] / ax.ts) + 1  # the exploration, up to and including t_l

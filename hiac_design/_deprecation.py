@@ -6,7 +6,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 
-__all__ = ["REMOVED_IN", "keyword", "renamed"]
+__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "renamed"]
 
 REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
@@ -73,3 +73,35 @@ def keyword(new_value, old_value, *, old: str, new: str, where: str, default):
     warnings.warn(f"{where}({old}=...) is deprecated and is removed in {REMOVED_IN}; use "
                   f"{new}= (the same value)", DeprecationWarning, stacklevel=3)
     return old_value
+
+
+def legacy_keywords(legacy: dict, renames: dict[str, str], given: dict, *,
+                    where: str) -> dict:
+    """The new keywords' values from old names a caller still gives (``**legacy``).
+
+    Parameters
+    ----------
+    legacy : the old keywords given (a function's ``**kwargs``).
+    renames : old name → new name.
+    given : the new keywords' values as given (None: not given).
+    where : the function, for the warning.
+
+    Returns
+    -------
+    dict
+        New name → value, each old one with a DeprecationWarning; an unknown keyword, or an
+        old one beside its new name, is a TypeError.
+
+    Examples
+    --------
+    >>> legacy_keywords({}, {"coulomb": "coulomb_friction"}, {"coulomb_friction": 0.1},
+    ...                 where="f")
+    {}
+    """
+    out = {}
+    for old, value in legacy.items():
+        if old not in renames:
+            raise TypeError(f"{where}() got an unexpected keyword argument {old!r}")
+        out[renames[old]] = keyword(given.get(renames[old]), value, old=old,
+                                    new=renames[old], where=where, default=None)
+    return out

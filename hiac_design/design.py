@@ -29,10 +29,9 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from .config import Config
+from .config import Config, config_key
 from .exceptions import HiacError, ParameterError, SolverError
 from .grids import Grids
-from .measurements import MEASUREMENT_KEYS
 from .params import Target
 from .stage1.lqr import LqrResult, lqr_target
 from .stage2.implementation import AxisModel, snap_alpha
@@ -41,68 +40,22 @@ from .stage2.sweeps import stiffness_grid
 if TYPE_CHECKING:
     from .stage2.duty_map import DutyCycleChoice
 
-__all__ = ["ARGUMENT_KEYS", "Design", "NoStableDutyCycleError", "axis_models", "blame",
-           "resolve"]
+__all__ = ["Design", "NoStableDutyCycleError", "axis_models", "named", "resolve",
+           "robot_of"]
 
-# An engine's error names its own argument (``horizon``, an AxisModel's ``d``); the
-# configuration key each argument is filled from, when a design filled it.
-ARGUMENT_KEYS = {
-    "d": "implementation.force_delay_samples",
-    "force_delay_samples": "implementation.force_delay_samples",
-    "substeps": "implementation.controller_substeps",
-    "controller_substeps": "implementation.controller_substeps",
-    "force_filter": "implementation.force_filter",
-    **{m: f"implementation.{m}" for m in MEASUREMENT_KEYS},
-    "force_sampling": "implementation.force_sampling",
-    "plant": "implementation.plant",
-    "integrator": "implementation.desired_integrator",
-    "Wz": "implementation.disturbance_force",
-    "m": "implementation.robot_inertia",
-    "mhat": "implementation.inertia_estimate",
-    "Hd": "target.inertia",
-    "controller": "controller.kind",
-    "downstream": "controller.downstream",
-    "joint_damping": "controller.joint_damping",
-    "pinv_factor": "controller.kinematics_alpha",
-    "horizon": "cost.horizon",
-    "period": "switching.period",
-    "delta": "switching.period",
-    "approach": "robot.approach",
-    "contact": "environment.contact",
-    "engine": "robot.engine",
-    "q0": "robot.q0",
-    "alpha": "switching.duty_cycle",
-    "Q2": "adaptation.Q2",
-    "R": "adaptation.R",
-    "virtual_inertia": "adaptation.virtual_inertia",
-    "link_masses": "robot.link_masses",
-    "estimated_link_masses": "robot.estimated_link_masses",
-    "link_lengths": "robot.link_lengths",
-    "joint_viscous_friction": "robot.joint_viscous_friction",
-    "joint_coulomb_friction": "robot.joint_coulomb_friction",
-}
-
-
-def blame(exc: HiacError) -> HiacError:
-    """The error blamed on the configuration key its engine argument was filled from
-    (:data:`ARGUMENT_KEYS`); any other error unchanged.
-
-    Parameters
-    ----------
-    exc : an error raised by an engine that a design called.
-
-    Returns
-    -------
-    HiacError
-        The same error, its parameter the configuration key where there is one.
+def named(exc: HiacError) -> HiacError:
+    """An engine's error named by the configuration key its argument was filled from: the
+    engines' arguments have the keys' names (``force_delay_samples``, ``horizon``), so the
+    key is the one section's of that name (:func:`~hiac_design.config.config_key`); any
+    other error unchanged.
 
     Examples
     --------
     >>> from hiac_design.exceptions import ParameterError
-    >>> str(blame(ParameterError("must be >= 0", parameter="d")))
+    >>> str(named(ParameterError("must be >= 0", parameter="force_delay_samples")))
     'implementation.force_delay_samples: must be >= 0'
     """
-    key = ARGUMENT_KEYS.get(exc.parameter or "")
+    key = config_key(exc.parameter)
     return exc if key is None else exc.renamed(key)
 
 
@@ -129,12 +82,12 @@ def axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
     Returns
     -------
     tuple of AxisModel
-        One per axis; an axis model's error is blamed on its configuration key.
+        One per axis; an axis model's error names its configuration key.
     """
     try:
         return _axis_models(config, target)
     except HiacError as exc:
-        raise blame(exc) from None
+        raise named(exc) from None
 
 
 def _axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
@@ -142,7 +95,6 @@ def _axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         config.reference
     N = config.samples_per_period
     axes = tuple(AxisModel(
-        m=im.robot_inertia, mhat=im.inertia_estimate, b=im.viscous_friction,
         Hm=_diag_axis(env.inertia, i, "environment.inertia"),
         Cm=_diag_axis(env.damping, i, "environment.damping"),
         Gm=_diag_axis(env.stiffness, i, "environment.stiffness"),
@@ -151,10 +103,7 @@ def _axis_models(config: Config, target: Target) -> tuple[AxisModel, ...]:
         Kd=_diag_axis(target.stiffness, i, "target.stiffness"),
         Kd_ref=_diag_axis(target.reference_stiffness, i, "target.reference_stiffness"),
         Lp=_diag_axis(il.Lp, i, "inner_loop.Lp"), Lv=_diag_axis(il.Lv, i, "inner_loop.Lv"),
-        ts=im.sample_time, d=im.force_delay_samples, N=N, Ur=ref.U, Vr=ref.required("V")[i],
-        z0=ref.z0, x_init=im.x_init, integrator=im.desired_integrator,
-        force_sampling=im.force_sampling, substeps=im.controller_substeps, plant=im.plant,
-        force_filter=im.filter_coefficient, **im.measurement_arguments)
+        N=N, Ur=ref.U, Vr=ref.required("V")[i], z0=ref.z0, **im.axis_arguments)
         for i in range(config.n))
     if im.disturbance_force:  # a constant force the controller does not compensate
         axes = tuple(a.with_constant_force(im.disturbance_force) for a in axes)
@@ -220,7 +169,7 @@ class Design:
         """What the nonlinear loop adds to the linear model: Coulomb friction f_c (N) and the
         force noise σ_F (N), from ``[implementation]`` (``simulate``'s one-axis loop)."""
         im = self.implementation
-        return {"coulomb": im.coulomb_friction, "noise_std": im.force_noise_std}
+        return {"coulomb_friction": im.coulomb_friction, "force_noise_std": im.force_noise_std}
 
     def validation_stiffness(self, robot_kind: str) -> list[float]:
         """The environments ``validate`` compares the linear model with a robot on, when none
@@ -312,7 +261,7 @@ class Design:
         try:
             return tuple(a.with_(Kd_ref=a.Kd, **ch) for a in axes)
         except HiacError as exc:
-            raise blame(exc) from None
+            raise named(exc) from None
 
     def _pinv_factor(self, alpha: float) -> float:
         """The damped pseudo-inverse's gain along the task axis: with a robot from its
@@ -377,12 +326,18 @@ class Design:
     @cached_property
     def robot(self):
         """The ``[robot]`` of the configuration, built once
-        (:class:`~hiac_design.robots.setup.RobotSetup`), or None."""
+        (:class:`~hiac_design.robots.setup.RobotSetup`), or None: the only place a robot is
+        built (the robot wing reads no setting)."""
         if self.config.robot is None:
             return None
-        from .robot_build import build_robot
+        from ._robot_build import build_robot
 
-        return build_robot(self.config.robot, contact=self.config.environment.contact)
+        setup = build_robot(self.config.robot, contact=self.config.environment.contact)
+        if setup.approach is not None and setup.contact != "unilateral":
+            raise ParameterError("needs a unilateral contact (an attached environment has no "
+                                 "surface to approach): add --contact unilateral or set "
+                                 "[environment] contact", parameter="robot.approach")
+        return setup
 
     @cached_property
     def robot_poses(self):
@@ -471,8 +426,33 @@ class Design:
         return np.where(np.abs(delta / ts - k) <= 1e-9 * np.maximum(k, 1), k * ts, delta)
 
 
+def robot_of(settings, *, contact: str | None = None):
+    """The robot a ``[robot]`` table gives, built by a design of the default configuration
+    with it (notebooks, tests; a command's robot is its design's :attr:`Design.robot`).
+
+    Parameters
+    ----------
+    settings : a :class:`~hiac_design.config.RobotSettings` (``RobotSettings()``: the arm of
+        Table I).
+    contact : the environment's contact, "attached" or "unilateral" (None: attached).
+
+    Returns
+    -------
+    RobotSetup
+        The robot, its start configuration q0 and its task axis.
+    """
+    from .config import default_config
+
+    if settings is None:
+        raise ParameterError("give the [robot] settings (RobotSettings(): the arm of "
+                             "Table I)", parameter="robot")
+    cfg = default_config().replace(robot=settings)
+    return resolve(cfg, overrides={"environment.contact": contact} if contact else None).robot
+
+
 def resolve(config: Config, *, alpha: float | str | None = None,
-            stiffness: tuple[float, float] | None = None) -> Design:
+            stiffness: tuple[float, float] | None = None,
+            overrides: dict[str, object] | None = None) -> Design:
     """Resolve a configuration into a :class:`Design`.
 
     Parameters
@@ -483,6 +463,10 @@ def resolve(config: Config, *, alpha: float | str | None = None,
         Overrides ``[switching] duty_cycle`` (a command's ``--alpha``).
     stiffness : (float, float), optional
         Overrides ``[signoff] environment_stiffness`` (a command's ``--environment-stiffness``).
+    overrides : dict, optional
+        Configuration keys by their dotted names (a command's ``--robot``, ``--engine``,
+        ``--contact``, ``--approach``), applied by :meth:`Config.with_keys
+        <hiac_design.config.Config.with_keys>`: the one override path.
 
     Returns
     -------
@@ -490,6 +474,8 @@ def resolve(config: Config, *, alpha: float | str | None = None,
         The configuration resolved: the target, α, the axis models and the grids, each computed on
         first use.
     """
+    if overrides:
+        config = config.with_keys(overrides)
     a = config.switching.duty_cycle if alpha is None else alpha
     if a != "optimal":
         a = float(a)

@@ -384,10 +384,10 @@ class Reference(_Parameters):
 # range may take (None: > 0; -inf: any) and whether it counts samples. The one list: the
 # box, the [signoff] keys, the sign-off's tables and the robot's per-pose box read it.
 BOX_FIELDS: dict[str, tuple[str, str, float | None, bool]] = {
-    "force_delay_samples": ("d", "samples", 0.0, True),
-    "inertia_estimate_ratio": ("mhat", "1", None, False),
-    "robot_inertia": ("m", "kg", None, False),
-    "viscous_friction": ("b", "N·s/m", 0.0, False),
+    "force_delay_samples": ("force_delay_samples", "samples", 0.0, True),
+    "inertia_estimate_ratio": ("inertia_estimate", "1", None, False),
+    "robot_inertia": ("robot_inertia", "kg", None, False),
+    "viscous_friction": ("viscous_friction", "N·s/m", 0.0, False),
     "environment_inertia": ("Hm", "kg", 0.0, False),
     "environment_damping": ("Cm", "N·s/m", 0.0, False),
     "force_sampling": ("force_sampling", "", None, False),   # a list of conventions

@@ -589,8 +589,9 @@ def _reads_settings(tree: ast.AST) -> list[str]:
 
 def test_the_robot_wing_and_the_stages_read_no_settings():
     """No function under ``robots/`` or ``stage*/`` takes a settings or configuration object
-    or reads one by attribute: the design layer (``robot_build.build_robot``) reads
-    ``[robot]`` and hands the robot wing a built robot. The one exception is the deprecated
+    or reads one by attribute: the design (``Design.robot``, through the private
+    ``_robot_build``) reads ``[robot]`` and hands the robot wing a built robot. The one
+    exception is the deprecated
     ``RobotSetup.from_settings``, which warns and calls the builder."""
     found = {}
     for m, p in MODULES.items():
@@ -609,4 +610,53 @@ def test_the_robot_wing_and_the_stages_read_no_settings():
         warnings.simplefilter("always")
         setup = RobotSetup.from_settings(RobotSettings())
     assert setup.kind == "two-link" and any(
-        issubclass(x.category, FutureWarning) and "build_robot" in str(x.message) for x in w)
+        issubclass(x.category, FutureWarning) and "robot_of" in str(x.message) for x in w)
+
+
+def _calls_of(tree: ast.AST, name: str) -> int:
+    return sum(isinstance(n, ast.Call) and (getattr(n.func, "id", None) == name
+                                            or getattr(n.func, "attr", None) == name)
+               for n in ast.walk(tree))
+
+
+def test_the_design_is_the_only_place_a_robot_is_built():
+    """``build_robot`` is called by ``Design.robot`` only, and a ``RobotSetup`` is made by
+    the builder and by the setup itself (``of``, ``with_``) only: every command's robot is its
+    design's, with the flags through ``resolve(..., overrides=...)``."""
+    builders = {m for m, p in MODULES.items() if _calls_of(ast.parse(p.read_text()), "build_robot")}
+    assert builders == {"hiac_design.design"}, builders
+    setups = {m for m, p in MODULES.items() if _calls_of(ast.parse(p.read_text()), "RobotSetup")}
+    assert setups == {"hiac_design._robot_build"}, setups
+    assert _calls_of(ast.parse("x = RobotSetup(1); build_robot(s)"), "RobotSetup") == 1
+
+
+def test_the_configuration_keys_are_the_engines_argument_names():
+    """An ``[implementation]`` key reaches the engines under its own name: the axis model's
+    fields are the keys (``force_delay_samples``, not ``d``), the design passes them by name
+    and an engine's error names the key by its section (no table of engine names)."""
+    import dataclasses
+
+    from hiac_design import default_config, resolve
+    from hiac_design.config import Implementation, config_key
+    from hiac_design.stage2.implementation import AxisModel, simulate_loop
+
+    cfg = default_config()
+    keys = cfg.implementation.axis_arguments
+    axis_fields = {f.name for f in dataclasses.fields(AxisModel)}
+    section = {f.name for f in dataclasses.fields(Implementation)}
+    assert set(keys) <= axis_fields & section
+    axis = resolve(cfg).axes[0]
+    for k, v in keys.items():
+        assert getattr(axis, k) == v, k
+    # the rest reach the nonlinear loop by name, or are folded into a key above (the
+    # filter's cutoff into force_filter) or into the reference (a constant force state)
+    loop = set(inspect.signature(simulate_loop).parameters)
+    assert section - set(keys) == {"coulomb_friction", "force_noise_std", "force_filter_cutoff",
+                                   "disturbance_force"}
+    assert set(resolve(cfg).loop_disturbances) == {"coulomb_friction", "force_noise_std"} \
+        <= loop
+    src = MODULES["hiac_design.design"].read_text()
+    assert "ARGUMENT_KEYS" not in src and "blame" not in src
+    for k in keys:
+        assert config_key(k) == f"implementation.{k}"
+    assert config_key("d") is None  # the symbol is a property, not a key

@@ -59,7 +59,7 @@ def test_each_convention_equals_its_loop(force_sampling, plant, M, d):
     the schedule, and from the whole loop-built period map at α = 0, 0.5, 1."""
     cfg = default_config()
     base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant,
-                                      substeps=M, d=d)
+                                      controller_substeps=M, force_delay_samples=d)
     axes = lqr_axes(cfg.environment, cfg.adaptation, base, sorted(PAPER_STIFFNESS.values()))
     alphas = np.arange(21) / 20
     ev = evaluate_batch(axes, alphas, horizon=0.1)
@@ -86,7 +86,7 @@ def test_the_conventions_decide_admittance(cfg):
         return evaluate_batch(axes, [1.0], horizon=0.02).spectral_radius[:, 0]
 
     assert np.all(rho_admittance() > 1.5)
-    for conv in ({"force_sampling": "after-command"}, {"substeps": 10},
+    for conv in ({"force_sampling": "after-command"}, {"controller_substeps": 10},
                  {"plant": "semi-implicit-euler"}, {"plant": "rk4"}):
         rho = rho_admittance(**conv)
         assert np.all(rho[:2] < 0.95), conv
@@ -99,7 +99,7 @@ def test_after_command_without_delay_is_refused():
                      'force_sampling = "after-command"\n')
     axis = resolve(default_config()).axes[0]
     with pytest.raises(ParameterError, match="force_sampling"):
-        axis.with_(d=0, force_sampling="after-command")
+        axis.with_(force_delay_samples=0, force_sampling="after-command")
     with pytest.raises(ParameterError, match="controller_substeps"):
         parse_config("[implementation]\ncontroller_substeps = 0\n")
     with pytest.raises(ParameterError, match="plant"):
@@ -128,16 +128,17 @@ def axes_with_conventions(draw, *, min_delay: int = 0):
     d = draw(st.integers(max(min_delay, 0), 6))
     fs = draw(st.sampled_from(["before-command", "after-command"])) if d else "before-command"
     return AxisModel(
-        m=rng.uniform(0.5, 2.0), mhat=rng.uniform(0.5, 2.0), b=rng.uniform(0.0, 1.0),
+        robot_inertia=rng.uniform(0.5, 2.0), inertia_estimate=rng.uniform(0.5, 2.0),
+        viscous_friction=rng.uniform(0.0, 1.0),
         Hm=rng.uniform(0.0, 0.5), Cm=rng.uniform(0.0, 5.0), Gm=rng.uniform(0.0, 1500.0),
         Hd=rng.uniform(0.5, 2.0), Cd=rng.uniform(1.0, 40.0), Kd=rng.uniform(5.0, 600.0),
         Kd_ref=rng.uniform(0.0, 500.0), Lp=10 ** rng.uniform(2, 6), Lv=rng.uniform(10.0, 600.0),
-        ts=1e-3, d=d, N=draw(st.sampled_from([4, 10])),
+        sample_time=1e-3, force_delay_samples=d, N=draw(st.sampled_from([4, 10])),
         Ur=np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, -8.0, 0.0]]),
         Vr=np.array([1.0, 1.0, 0.0]), z0=np.array([1.0, 0.0, 1.0]),
         x_init=rng.uniform(-0.1, 0.1),
-        integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])),
-        force_sampling=fs, substeps=draw(st.sampled_from([1, 2, 5])),
+        desired_integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])),
+        force_sampling=fs, controller_substeps=draw(st.sampled_from([1, 2, 5])),
         plant=draw(st.sampled_from(["zoh", "semi-implicit-euler", "rk4"])))
 
 
@@ -201,7 +202,7 @@ def _first_release_maps(axis: AxisModel) -> tuple[np.ndarray, np.ndarray]:
 def test_M1_zoh_before_command_reduces_to_the_default(axis):
     """With one controller evaluation per sample, the exact hold and the force read before
     the command, the general maps are the first release's (entry by entry, to rounding)."""
-    axis = axis.with_(substeps=1, plant="zoh", force_sampling="before-command")
+    axis = axis.with_(controller_substeps=1, plant="zoh", force_sampling="before-command")
     Gi, Ga, _ = sample_maps([axis])
     ref_i, ref_a = _first_release_maps(axis)
     for G, R in ((Gi[0], ref_i), (Ga[0], ref_a)):
@@ -289,8 +290,9 @@ def test_a_constant_disturbance_force_equals_its_loop(force_sampling, plant, M):
     the sample-by-sample loop's to 1e-9 under every convention, it leaves ρ unchanged (it
     does not feed back), and it changes J2 (impedance control leaves it as an offset)."""
     cfg = default_config()
-    base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant, substeps=M,
-                                      d=2)
+    base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant,
+                                      controller_substeps=M,
+                                      force_delay_samples=2)
     alphas = np.array([0.0, 0.3, 0.7])
     for k in (20.0, 1000.0):
         plain = base.with_(Gm=k)

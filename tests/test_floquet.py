@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hiac_design import default_config, resolve
-from hiac_design.robot_build import build_robot
+from hiac_design.design import robot_of
 from hiac_design.robots import TwoLinkArm
 from hiac_design.robots.floquet import FD_TOL, RobotLoop, robot_floquet
 from hiac_design.robots.setup import RobotSetup
@@ -131,8 +131,9 @@ def test_the_soft_environment_at_alpha_095_is_unstable(arm_loop, arm_cells):
     axis = resolve(default_config()).axes[0]
     ap = RobotSetup.of(TwoLinkArm(joint_coulomb_friction=0.0),
                        start=(-0.9, 0.5)).axis_parameters()
-    lin = evaluate_batch([axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate,
-                                     b=ap.viscous_friction, Gm=20.0, Hd=1.0,
+    lin = evaluate_batch([axis.with_(robot_inertia=ap.robot_inertia,
+                                     inertia_estimate=ap.inertia_estimate,
+                                     viscous_friction=ap.viscous_friction, Gm=20.0, Hd=1.0,
                                      Cd=TABLE_II_LQR[20.0][0], Kd=TABLE_II_LQR[20.0][1],
                                      Kd_ref=TABLE_II_LQR[20.0][2])],
                          np.array([0.95]), horizon=0.5)
@@ -163,7 +164,7 @@ def test_panda_native_and_mujoco_agree():
 
     cfg = load_config(Path(__file__).parents[1] / "examples" / "panda.toml")
     design = resolve(cfg)
-    setup = build_robot(cfg.robot, contact=cfg.environment.contact)
+    setup = robot_of(cfg.robot, contact=cfg.environment.contact)
     ax = design.axes[0]
     tg = (ax.Hd, ax.Cd, ax.Kd, ax.Kd_ref)
     rho = {}

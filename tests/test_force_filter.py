@@ -34,7 +34,8 @@ def test_a_filtered_loop_equals_its_loop(force_sampling, plant, d):
     filter, for the paper's three environments at α = 0, 0.35, 0.5, 1 (J2 on 0.1 s: five
     periods, both phases)."""
     cfg = default_config()
-    base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant, d=d,
+    base = resolve(cfg).axes[0].with_(force_sampling=force_sampling, plant=plant,
+                                      force_delay_samples=d,
                                       force_filter=0.2)
     axes = lqr_axes(cfg.environment, cfg.adaptation, base, sorted(PAPER_STIFFNESS.values()))
     alphas = [0.0, 0.35, 0.5, 1.0]
@@ -68,7 +69,7 @@ def test_the_filter_is_exponential_smoothing():
     """A measured force held at 1 N from rest reaches the controller as 1 − (1 − a)^(k+1),
     ros2_controllers' exponential smoothing (checked on the loop's own filter state, d = 0)."""
     cfg = default_config()
-    ax = resolve(cfg).axes[0].with_(d=0, force_filter=0.25)
+    ax = resolve(cfg).axes[0].with_(force_delay_samples=0, force_filter=0.25)
     from hiac_design.stage2.implementation.loop import _Loop, _LoopState
 
     loop = _Loop(ax)

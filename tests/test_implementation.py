@@ -41,7 +41,7 @@ def test_fast_equals_loop_paper_environments(cfg, ke, d, target_kind):
     env = cfg.environment.with_stiffness(ke)
     target = (cfg.target if target_kind == "section 4.2"
               else lqr_target(env, cfg.adaptation).target.as_target())
-    axis = axis_models(cfg, target)[0].with_(Gm=ke).with_(d=d)
+    axis = axis_models(cfg, target)[0].with_(Gm=ke).with_(force_delay_samples=d)
     alphas = [0.0, 0.3, 0.55, 0.85, 1.0]
     ev = evaluate_batch([axis], alphas, horizon=2.0)
     for j, a in enumerate(alphas):
@@ -56,13 +56,15 @@ def random_axes(draw):
     N = draw(st.sampled_from([4, 10, 20]))
     Ur = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 8.0], [0.0, -8.0, 0.0]])
     return AxisModel(
-        m=rng.uniform(0.5, 2.0), mhat=rng.uniform(0.5, 2.0), b=rng.uniform(0.0, 1.0),
+        robot_inertia=rng.uniform(0.5, 2.0), inertia_estimate=rng.uniform(0.5, 2.0),
+        viscous_friction=rng.uniform(0.0, 1.0),
         Hm=rng.uniform(0.0, 0.5), Cm=rng.uniform(0.0, 5.0), Gm=rng.uniform(0.0, 1500.0),
         Hd=rng.uniform(0.5, 2.0), Cd=rng.uniform(1.0, 40.0), Kd=rng.uniform(5.0, 600.0),
         Kd_ref=rng.uniform(0.0, 500.0), Lp=10 ** rng.uniform(2, 6), Lv=rng.uniform(10.0, 600.0),
-        ts=1e-3, d=draw(st.integers(0, 6)), N=N, Ur=Ur, Vr=np.array([1.0, 1.0, 0.0]),
+        sample_time=1e-3, force_delay_samples=draw(st.integers(0, 6)), N=N, Ur=Ur,
+        Vr=np.array([1.0, 1.0, 0.0]),
         z0=np.array([1.0, 0.0, 1.0]), x_init=rng.uniform(-0.1, 0.1),
-        integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])))
+        desired_integrator=draw(st.sampled_from(["semi-implicit-euler", "explicit-euler"])))
 
 
 @given(random_axes(), st.integers(0, 20), st.sampled_from([0.003, 0.2, 0.257, 0.29]))
@@ -252,18 +254,21 @@ def test_implementation_sweep_over_gains_delay_inertia(cfg):
     res = sweep_implementation(axis_models(cfg, cfg.target), grids=grids)
     axis = axis_models(cfg, cfg.target)[0]
     pick = {"Lp": 0, "Lv": 1, "Gm": 1, "d": 0, "mhat_ratio": 1, "alpha": 0}
-    ref = _loop_rho(axis.with_(Lp=1e4, Lv=500.0, Gm=1000.0, d=0, mhat=1.1), 0.5)
+    ref = _loop_rho(axis.with_(Lp=1e4, Lv=500.0, Gm=1000.0, force_delay_samples=0,
+                               inertia_estimate=1.1), 0.5)
     assert float(res.spectral_radius.isel(pick)) == pytest.approx(ref, rel=1e-9)
 
 
 def test_alpha_snapping():
     assert snap_alpha(0.33, 20) == (0.35, 13)
     assert snap_alpha(1.0, 20) == (1.0, 0)
-    with pytest.raises(ParameterError, match=r"^alpha: ") as info:  # its own argument
+    with pytest.raises(ParameterError, match=r"^alpha: "):  # its own argument
         snap_alpha(1.2, 20)
-    from hiac_design.design import blame
+    # a configured duty cycle is refused at load, under its key: no engine sees it
+    from hiac_design.config import parse_config
 
-    assert blame(info.value).parameter == "switching.duty_cycle"  # from a configuration
+    with pytest.raises(ParameterError, match=r"^switching\.duty_cycle: "):
+        parse_config("[switching]\nduty_cycle = 1.2\n")
 
 
 def test_cli_cost_reports_snapped_alpha(capsys):
@@ -318,8 +323,8 @@ def test_nonlinear_loop_reduces_to_linear(cfg):
     lin = simulate_loop(axis, 0.5, horizon=0.4)
     ev = evaluate_batch([axis], [0.5], horizon=0.4)
     assert pytest.approx(ev.J2_raw[0, 0], rel=1e-9) == lin.J2
-    nl1 = simulate_loop(axis, 0.5, horizon=0.4, coulomb=0.1, noise_std=0.1, seed=7)
-    nl2 = simulate_loop(axis, 0.5, horizon=0.4, coulomb=0.1, noise_std=0.1, seed=7)
+    nl1 = simulate_loop(axis, 0.5, horizon=0.4, coulomb_friction=0.1, force_noise_std=0.1, seed=7)
+    nl2 = simulate_loop(axis, 0.5, horizon=0.4, coulomb_friction=0.1, force_noise_std=0.1, seed=7)
     assert nl1.J2 == nl2.J2
     assert pytest.approx(lin.J2, rel=1e-3) != nl1.J2
 
@@ -327,7 +332,7 @@ def test_nonlinear_loop_reduces_to_linear(cfg):
 def test_rk4_plant_matches_zoh_without_friction(cfg):
     """The RK4 path of the nonlinear loop against the exact ZOH map (f_c → 0 limit)."""
     axis = axis_models(cfg, cfg.target)[0]
-    tiny = simulate_loop(axis, 0.5, horizon=0.2, coulomb=1e-300, rk4_steps=40)
+    tiny = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=1e-300, rk4_steps=40)
     exact = simulate_loop(axis, 0.5, horizon=0.2)
     np.testing.assert_allclose(tiny.x, exact.x, rtol=1e-6, atol=1e-10)
 

@@ -27,8 +27,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hiac_design import default_config, load_config
+from hiac_design.design import robot_of
 from hiac_design.exceptions import HiacError, SolverError
-from hiac_design.robot_build import build_robot
 from hiac_design.robots.logs import read_robot_log
 from hiac_design.stage1.from_log import learn_from_log, learn_from_samples
 
@@ -163,7 +163,7 @@ def _franka_variant(kind: str, row: int, col: int) -> str:
 @functools.cache
 def bag_config():
     cfg = load_config(ROOT / "examples" / "two_link_bag.toml")
-    return cfg, build_robot(cfg.robot)
+    return cfg, robot_of(cfg.robot)
 
 
 def _robot_outcome(path: Path, cfg, setup):

@@ -250,7 +250,7 @@ def test_the_exact_arm_at_1_ms_errs_by_about_1_percent_on_its_command():
     ad = cfg.adaptation
     arm = TwoLinkArm(estimated_link_masses=(1.0, 1.0), joint_viscous_friction=0.0,
                      joint_coulomb_friction=0.0)
-    ax = resolve(cfg).axes[0].with_(d=0)
+    ax = resolve(cfg).axes[0].with_(force_delay_samples=0)
     setup = RobotSetup.of(arm, start=(-0.9, 0.5))
     horizon = exploration_time(ad, ax.ts) + ad.transition_time + 0.1
     r = setup.adapt(dataclasses.replace(ad, input_source="commanded"), cfg.environment, ax,

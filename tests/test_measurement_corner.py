@@ -112,9 +112,11 @@ def test_the_robot_reads_its_velocity_from_its_positions(arm):
         for k, (C, K, Kr) in TABLE_II_LQR.items():
             fl = robot_floquet(loop, stiffness=[k] * al.size, alphas=al,
                                targets=(1.0, C, K, Kr), route="fd")
-            lin = evaluate_batch([a.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate,
-                                          b=ap.viscous_friction, Gm=k, Hd=1.0, Cd=C, Kd=K,
-                                          Kd_ref=Kr)], al, horizon=0.5).spectral_radius[0]
+            lin = evaluate_batch([a.with_(robot_inertia=ap.robot_inertia,
+                                          inertia_estimate=ap.inertia_estimate,
+                                          viscous_friction=ap.viscous_friction, Gm=k,
+                                          Hd=1.0, Cd=C, Kd=K, Kd_ref=Kr)], al,
+                                 horizon=0.5).spectral_radius[0]
             assert np.abs(fl.spectral_radius / lin - 1).max() < 1e-2, (vm, k)
             if vm == "sample":
                 assert fl.spectral_radius[-1] < 1.5

@@ -44,10 +44,10 @@ MEASUREMENTS = [
     {"velocity_measurement": "filtered-difference", "velocity_filter_cutoff": 200.0},
     AA,
     {**AA, "force_antialias_order": 1, **BD},
-    {**BD, "substeps": 3, "plant": "semi-implicit-euler"},
+    {**BD, "controller_substeps": 3, "plant": "semi-implicit-euler"},
     {"velocity_measurement": "filtered-difference", "velocity_filter_cutoff": 300.0,
-     "substeps": 2, **AA, "force_filter": 0.5, "d": 2},
-    {**BD, **AA, "d": 0, "Gm": 1000.0},
+     "controller_substeps": 2, **AA, "force_filter": 0.5, "force_delay_samples": 2},
+    {**BD, **AA, "force_delay_samples": 0, "Gm": 1000.0},
 ]
 
 
@@ -75,7 +75,7 @@ def test_measured_loops_equal_the_sample_by_sample_loop(change):
 def test_every_measurement_model_is_exact(kind, sensor, fc, d, alpha):
     """Random measurement models: the period map equals the loop's (the state layout, the
     tracking transform and the batching agree for every combination)."""
-    ch = {"velocity_measurement": kind, "d": d}
+    ch = {"velocity_measurement": kind, "force_delay_samples": d}
     if kind == "filtered-difference":
         ch["velocity_filter_cutoff"] = fc
     if sensor:
@@ -117,7 +117,7 @@ def test_the_default_inner_loop_needs_the_exact_velocity():
         ref = _rho(_inner_loop(b, backward))
         if expect is not None:
             assert abs(ref - expect) < tol
-        a = AXIS.with_(b=b, **free, **(BD if backward else {}))
+        a = AXIS.with_(viscous_friction=b, **free, **(BD if backward else {}))
         rho = spectral_radius_batch([a], [1.0])[0, 0] ** (1 / a.N)
         assert abs(rho - ref) < 1e-9
     r = implementation_port(REALISTIC.with_(**free), alpha=1.0)
@@ -150,7 +150,7 @@ def test_the_certified_family_over_the_environment_damping():
 def _wall(K, B):
     """A virtual wall K + B (x_k − x_k−1)/T on the robot: the impedance phase with no force
     path (m̂ = H_d), its velocity the backward difference."""
-    return AXIS.with_(**BD, mhat=1.0, Hd=1.0, Kd=K, Cd=B)
+    return AXIS.with_(**BD, inertia_estimate=1.0, Hd=1.0, Kd=K, Cd=B)
 
 
 @pytest.mark.parametrize(("K", "B"), [(9.5, 3.8), (1000.0, 2.0), (9.5e5, 475.0), (200.0, -1.0)])
@@ -199,7 +199,7 @@ def test_a_loop_called_passive_is_stable_with_passive_environments():
     """With b 10 % above b*, the port is called passive, and the loop is stable with 64
     random passive environments (mass, damper, spring >= 0) under the same measurements."""
     b_star = implementation_port(REALISTIC, alpha=0.0).required_damping
-    a = REALISTIC.with_(b=1.1 * b_star)
+    a = REALISTIC.with_(viscous_friction=1.1 * b_star)
     r = implementation_port(a, alpha=0.0)
     assert r.passive and r.margin > 0
     rng = np.random.default_rng(7)
@@ -208,7 +208,8 @@ def test_a_loop_called_passive_is_stable_with_passive_environments():
     rho = spectral_radius_batch(envs, [0.0])[:, 0]
     assert np.all(rho < 1)
     # and the port is not passive just below b*: the witness exists there or the test fails
-    assert not implementation_port(REALISTIC.with_(b=0.9 * b_star), alpha=0.0).passive
+    assert not implementation_port(REALISTIC.with_(viscous_friction=0.9 * b_star),
+                                   alpha=0.0).passive
 
 
 def _energy_by_rk4(axis, alpha, force, step, substeps=8):

@@ -15,7 +15,7 @@ import pytest
 
 from hiac_design import load_config, resolve
 from hiac_design.cli import main
-from hiac_design.robot_build import build_robot
+from hiac_design.design import robot_of
 from hiac_design.robots.base import axis_parameters
 from hiac_design.robots.loop import _plant
 from hiac_design.robots.reports import contact_report
@@ -28,7 +28,7 @@ mujoco = pytest.importorskip("mujoco")
 @pytest.fixture(scope="module")
 def panda():
     cfg = load_config("examples/panda.toml")
-    return cfg, resolve(cfg), build_robot(cfg.robot)
+    return cfg, resolve(cfg), robot_of(cfg.robot)
 
 
 def test_mujoco_reads_the_urdf_as_pinocchio_does(panda):
@@ -78,7 +78,7 @@ def test_the_arms_j2_is_the_same_in_mujoco():
 
     cfg = load_config("examples/two_link.toml")
     axis = resolve(cfg).axes[0]
-    setup = build_robot(RobotSettings(kind="two-link",
+    setup = robot_of(RobotSettings(kind="two-link",
                                                    joint_coulomb_friction=0.0))
     runs = _j2_both(setup, axis, [0.0, 0.5, 1.0], 2.0)
     n, m = runs["native"], runs["mujoco"]

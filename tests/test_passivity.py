@@ -91,7 +91,8 @@ def _wall_axis(K, b):
     """The implementation model's impedance phase reading the position only: α = 0,
     m̂ = H_d, C_d = 0, so F_c = −K_d x_k + K'_d x0 — a virtual wall of stiffness K."""
     base = resolve(default_config()).axes[0]
-    return base.with_(mhat=1.0, m=1.0, Hd=1.0, Cd=0.0, Kd=K, Kd_ref=0.0, b=b, Hm=0.0, Cm=0.0,
+    return base.with_(inertia_estimate=1.0, robot_inertia=1.0, Hd=1.0, Cd=0.0, Kd=K, Kd_ref=0.0,
+                      viscous_friction=b, Hm=0.0, Cm=0.0,
                       Gm=0.0)
 
 
@@ -156,7 +157,7 @@ def test_the_hiac_port_is_not_passive_and_a_spring_shows_it():
     imp = implementation_port(ax, alpha=0.0)
     assert "velocity sample" in imp.reason and "force sample" in imp.reason
     # pure admittance with m̂ = H_d still reads the force, through the desired trajectory
-    adm = implementation_port(ax.with_(mhat=ax.Hd), alpha=1.0)
+    adm = implementation_port(ax.with_(inertia_estimate=ax.Hd), alpha=1.0)
     assert adm.margin is None and "force sample" in adm.reason
 
 

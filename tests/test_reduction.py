@@ -146,11 +146,11 @@ def test_validate_exits_1_on_disagreement_and_0_on_agreement(tmp_path, capsys):
     assert e["alpha_opt_linear"] == e["alpha_opt_robot"]
     # a disagreement built from the same robot: validate against a swapped verdict row
     from hiac_design import parse_config, resolve
-    from hiac_design.robot_build import build_robot
+    from hiac_design.design import robot_of
     from hiac_design.robots.validate import Validation, validate_linear_model
 
     cfg = parse_config(base)
-    v = validate_linear_model(build_robot(cfg.robot), resolve(cfg).axes[0],
+    v = validate_linear_model(robot_of(cfg.robot), resolve(cfg).axes[0],
                               cfg.environment, cfg.adaptation, stiffness=[1000.0],
                               alphas=[0.0, 0.5, 1.0], horizon=2.0, target=cfg.target)
     assert v.agree

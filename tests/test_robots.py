@@ -264,8 +264,9 @@ def test_validate_puts_the_linear_model_beside_the_arm(tmp_path, capsys):
     assert np.isnan(v.J2_robot[0, 2]) and np.isnan(v.J2_linear[0, 2])
     # the linear side is the implementation model of the arm's axis, with the gravity its
     # estimated model leaves on the axis (its loop agrees)
-    ax = d.axes[0].with_(m=v.axis.robot_inertia, mhat=v.axis.inertia_estimate,
-                         b=v.axis.viscous_friction, Gm=20.0).with_constant_force(
+    ax = d.axes[0].with_(robot_inertia=v.axis.robot_inertia,
+                         inertia_estimate=v.axis.inertia_estimate,
+                         viscous_friction=v.axis.viscous_friction, Gm=20.0).with_constant_force(
                              v.axis.disturbance_force)
     assert v.J2_linear[0, 0] == pytest.approx(simulate_loop(ax, 0.0, horizon=1.0).J2, rel=1e-9)
     env = v.environments()[0]
@@ -477,19 +478,29 @@ def test_substeps_meant_three_things_and_now_the_rk4_steps_say_so():
     from hiac_design.stage2.implementation import simulate_loop
 
     axis = resolve(default_config()).axes[0]
-    new = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=5)
+    new = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, rk4_steps=5)
     with pytest.warns(DeprecationWarning, match="use rk4_steps="):
-        old = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, substeps=5)
+        old = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, substeps=5)
     np.testing.assert_array_equal(old.x, new.x)
-    other = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=20)
+    other = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, rk4_steps=20)
     assert not np.array_equal(other.x, new.x)  # the keyword reaches the plant
-    default = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1)
+    default = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1)
     np.testing.assert_array_equal(default.x, other.x)  # its default is 20
     # both names: an error naming them, not the old one quietly preferred
     with pytest.raises(TypeError, match="give rk4_steps only"):
-        simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, rk4_steps=5, substeps=20)
+        simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, rk4_steps=5, substeps=20)
     with pytest.warns(DeprecationWarning, match="removed in 0.3.0"):
-        simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, substeps=5)
+        simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, substeps=5)
+    # the loop's old keywords coulomb and noise_std: the same run, a warning; both names or
+    # an unknown keyword an error
+    with pytest.warns(DeprecationWarning, match="use coulomb_friction="):
+        was = simulate_loop(axis, 0.5, horizon=0.2, coulomb=0.1, noise_std=0.1, rk4_steps=20)
+    now = simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, force_noise_std=0.1)
+    np.testing.assert_array_equal(was.x, now.x)
+    with pytest.raises(TypeError, match="give coulomb_friction only"):
+        simulate_loop(axis, 0.5, horizon=0.2, coulomb_friction=0.1, coulomb=0.2)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'colomb'"):
+        simulate_loop(axis, 0.5, horizon=0.2, colomb=0.1)
 
 
 

@@ -38,13 +38,14 @@ def _axis(**changes):
 CASES = {
     "example, PD downstream": {},
     "inverse dynamics, no delay, no filter, stiff": {
-        "downstream": "inverse-dynamics", "d": 0, "force_filter": 1.0, "joint_damping": 0.0,
+        "downstream": "inverse-dynamics", "force_delay_samples": 0, "force_filter": 1.0,
+        "joint_damping": 0.0,
         "pinv_factor": 1.0, "Gm": 1000.0},
     "soft joint loop, delay 3, filter 0.2": {
-        "Lp": 100.0, "Lv": 20.0, "d": 3, "force_filter": 0.2, "Gm": 20.0,
+        "Lp": 100.0, "Lv": 20.0, "force_delay_samples": 3, "force_filter": 0.2, "Gm": 20.0,
         "pinv_factor": 1.0 / 1.1, "joint_damping": 2.0},
     "backward-difference velocity": {
-        "velocity_measurement": "backward-difference", "d": 1, "Gm": 400.0},
+        "velocity_measurement": "backward-difference", "force_delay_samples": 1, "Gm": 400.0},
 }
 
 
@@ -196,7 +197,7 @@ def test_the_rule_refuses_what_it_does_not_run():
         resolve(cfg, alpha=0.5)
     a = _axis()
     with pytest.raises(ParameterError, match="integrator"):
-        a.with_(integrator="explicit-euler")
+        a.with_(desired_integrator="explicit-euler")
     with pytest.raises(ParameterError, match="plant"):
         a.with_(plant="rk4")
     with pytest.raises(ParameterError, match="joint_damping"):

@@ -161,7 +161,7 @@ def test_the_panda_with_noise_learns_within_10_percent(tmp_path, capsys):
     10 % of the ARE's K* of the Panda's axis, within its stated spread, trusted; with the
     commanded input it learns nothing, and says so."""
     from hiac_design import resolve
-    from hiac_design.robot_build import build_robot
+    from hiac_design.design import robot_of
 
     p = _with(tmp_path, "examples/panda.toml", "\nnoise_std = 0.0\n", "\nnoise_std = 0.1\n")
     code, out = _adp(["adp", p, "--robot", "urdf"], capsys)
@@ -171,7 +171,7 @@ def test_the_panda_with_noise_learns_within_10_percent(tmp_path, capsys):
     assert code == 0 and out["trust"]["trustworthy"] is True and out["noise_std"] == 0.1
     assert err < 0.10 and err <= max(out["trust"]["spread"].values())
     assert out["input"]["force_shift"] == 2  # 1 sample of delay, sampled before the command
-    setup = build_robot(cfg.robot, contact=cfg.environment.contact)
+    setup = robot_of(cfg.robot, contact=cfg.environment.contact)
     import dataclasses
 
     r = setup.adapt(dataclasses.replace(cfg.adaptation, input_source="commanded"),

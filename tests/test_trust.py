@@ -104,7 +104,7 @@ def test_the_arm_without_its_effects_is_trusted():
     cfg = load_config("examples/two_link.toml")
     setup = RobotSetup.of(TwoLinkArm(joint_viscous_friction=0.0, joint_coulomb_friction=0.0),
                           start=(-0.9, 0.5))
-    ax = resolve(cfg).axes[0].with_(d=0)
+    ax = resolve(cfg).axes[0].with_(force_delay_samples=0)
     ad = cfg.adaptation
     r = setup.adapt(ad, cfg.environment, ax, horizon=exploration_time(ad, ax.ts)
                     + ad.transition_time + 0.1)

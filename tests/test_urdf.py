@@ -213,13 +213,12 @@ def test_the_apparent_mass_makes_the_model_agree_with_the_panda(gravity):
     grid step; without that force the estimated-gravity model's J2 is orders of magnitude too
     small."""
     from hiac_design.config import RobotSettings, load_config
-    from hiac_design.design import resolve
-    from hiac_design.robot_build import build_robot
+    from hiac_design.design import resolve, robot_of
     from hiac_design.robots.validate import validate_linear_model
 
     cfg = load_config(ROOT / "examples" / "panda.toml")
     base = resolve(cfg).one_axis("validate")
-    setup = build_robot(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
+    setup = robot_of(RobotSettings(**{**{k: getattr(cfg.robot, k) for k in (
         "kind", "model", "frame", "position", "axis", "noise_std")}, "gravity": gravity}))
     v = validate_linear_model(setup, base, cfg.environment, cfg.adaptation, stiffness=[500.0],
                               horizon=10.0, target=cfg.target)

@@ -53,10 +53,10 @@ FLAG_KEYS = {"robot.approach": "approach", "robot.engine": "engine",
 
 
 def _blame_flag(exc: HiacError, args: argparse.Namespace) -> HiacError:
-    """The error blamed on the configuration key, or on the flag that set that key's value."""
-    from ..design import blame  # only when there is an error to blame
+    """The error named by its configuration key, or by the flag that set that key's value."""
+    from ..design import named  # only when there is an error to name
 
-    exc = blame(exc)
+    exc = named(exc)
     attr = FLAG_KEYS.get(exc.parameter or "")
     if attr is not None and getattr(args, attr, None) is not None:
         return exc.renamed("--" + attr.replace("_", "-"))
@@ -86,7 +86,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"hiac-design {args.command}: result not usable: "
                          f"{_one_line(_blame_flag(exc, args))}\n")
         return EXIT_FAILED
-    except HiacError as exc:  # blamed on the configuration key an engine's argument came from
+    except HiacError as exc:  # named by the configuration key an engine's argument came from
         sys.stderr.write(f"hiac-design {args.command}: error: "
                          f"{_one_line(_blame_flag(exc, args))}\n")
         return EXIT_INVALID

@@ -302,13 +302,13 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
                "J2_raw": res.J2, "stable": stable, "verdict": lin.verdict.name.lower(),
                "spectral_radius": lin.spectral_radius,
                "t": res.t, "x": res.x, "x_ref": res.x_ref, "seed": args.seed,
-               "coulomb_friction": dist["coulomb"], "force_noise_std": dist["noise_std"],
+               **dist,
                "conventions": design.conventions}
     tkeys, tline = target_keys(args, design)
     payload.update(tkeys)
     J2 = format(res.J2, ".6g") if stable else "diverges (the loop is not stable)"
-    text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {dist['coulomb']:g}"
-            f" N, σ_F = {dist['noise_std']:g} N, seed {args.seed}: J2 = {J2}\n{tline}")
+    text = (f"nonlinear loop, α = {res.alpha:g}, f_c = {dist['coulomb_friction']:g}"
+            f" N, σ_F = {dist['force_noise_std']:g} N, seed {args.seed}: J2 = {J2}\n{tline}")
     _emit(args, payload, text)
     return EXIT_OK if stable else EXIT_FAILED
 

@@ -14,33 +14,23 @@ from ..exceptions import ParameterError
 from .arguments import parse_stiffness
 from .common import EXIT_FAILED, EXIT_OK, _bars, _design, _emit, _fmt, compute_of, target_keys
 
-__all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_setup"]
+__all__ = ["adapt_robot", "cmd_axis", "cmd_simulate_robot", "cmd_validate", "robot_design"]
 
 
-def robot_setup(args: argparse.Namespace, cfg: Config):
-    """The robot of [robot] (the arm of Table I without one; ``--robot`` of another kind
-    takes that kind's defaults), built once."""
-    from ..config import RobotSettings
-    from ..robot_build import build_robot
-
-    settings = cfg.robot or RobotSettings()
-    if getattr(args, "robot", None) and args.robot != settings.kind:
-        settings = RobotSettings(kind=args.robot)
-    setup = build_robot(settings, contact=cfg.environment.contact)
-    changes = {}
+def robot_design(args: argparse.Namespace, cfg: Config, **kw):
+    """The command's design with its robot (:attr:`Design.robot
+    <hiac_design.design.Design.robot>`): ``[robot]``, the arm of Table I without one, or
+    ``--robot`` of another kind with that kind's defaults; ``--engine``, ``--contact`` and
+    ``--approach`` over their keys, through the design's one override path."""
+    keys: dict[str, object] = {"robot.kind": getattr(args, "robot", None) or (
+        cfg.robot.kind if cfg.robot is not None else "two-link")}
     if getattr(args, "engine", None):
-        changes["engine"] = args.engine
+        keys["robot.engine"] = args.engine
     if getattr(args, "contact", None):
-        changes["contact"] = args.contact
+        keys["environment.contact"] = args.contact
     if getattr(args, "approach", None):
-        changes["approach"] = args.approach
-    setup = setup.with_(**changes) if changes else setup
-    if setup.approach is not None and setup.contact != "unilateral":
-        raise ParameterError("needs a unilateral contact (an attached environment has no "
-                             "surface to approach): add --contact unilateral or set "
-                             "[environment] contact", parameter="--approach"
-                             if getattr(args, "approach", None) else "robot.approach")
-    return setup
+        keys["robot.approach"] = dict(zip(("distance", "speed"), args.approach, strict=True))
+    return _design(cfg, overrides=keys, **kw)
 
 
 def _one_axis(design, what: str):
@@ -57,8 +47,8 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     for flag, path in (("--netcdf", args.netcdf), ("--csv", args.csv)):
         if path:
             check_file(path, flag=flag)
-    setup = robot_setup(args, cfg)
-    design = _design(cfg, alpha=args.alpha)
+    design = robot_design(args, cfg, alpha=args.alpha)
+    setup = design.robot
     ax = _one_axis(design, "simulate --robot")
     seed = setup.seed if args.seed is None else args.seed
     with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):  # one task
@@ -195,7 +185,8 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     """Algorithm 1 online on the robot in the configured environment (``adp --robot``)."""
     from ..robots.adaptation import exploration_time
 
-    setup = robot_setup(args, cfg)
+    design = robot_design(args, cfg)
+    setup = design.robot
     env, ad = cfg.environment, cfg.adaptation
     if env.stiffness.shape != (1, 1):
         raise ParameterError("the robot's environment acts along one task axis: give a 1-DOF "
@@ -203,7 +194,6 @@ def adapt_robot(args: argparse.Namespace, cfg: Config) -> int:
     if args.horizon is not None and not (np.isfinite(args.horizon) and args.horizon > 0):
         raise ParameterError(f"must be a finite number of seconds > 0, got {args.horizon!r}",
                              parameter="--horizon")
-    design = _design(cfg)
     horizon = (args.horizon if args.horizon is not None
                else exploration_time(ad, design.axes[0].ts) + ad.transition_time + 2.0)
     r = setup.adapt(ad, env, design.axes[0], horizon=horizon,
@@ -267,8 +257,8 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
     if args.plot:
         check_file(args.plot, flag="--plot")
-    setup = robot_setup(args, cfg)
-    design = _design(cfg)
+    design = robot_design(args, cfg)
+    setup = design.robot
     axis = design.one_axis("validate")
     if args.environment_stiffness:
         ks = parse_stiffness(args.environment_stiffness).tolist()
@@ -316,7 +306,8 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
-    setup = robot_setup(args, cfg)
+    design = robot_design(args, cfg)
+    setup = design.robot
     if args.axis:
         if args.axis not in setup.robot.task_axes:
             raise ParameterError(f"must be one of {', '.join(setup.robot.task_axes)}, got "
@@ -324,7 +315,7 @@ def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
         # the same setup along another axis (its engine, contact and approach kept)
         setup = setup.with_(axis=setup.robot.task_axes.index(args.axis))
     ax = setup.axis_parameters()
-    design = _design(cfg) if cfg.environment.stiffness.shape == (1, 1) else None
+    design = design if cfg.environment.stiffness.shape == (1, 1) else None
     poses = setup.poses(design.axes[0] if design is not None else None,
                         horizon=design.horizon if design is not None else None)
     payload = {**ax.to_dict(), **setup.describe(), "q0": list(ax.q0),

@@ -15,6 +15,7 @@ resolve` is the one translator from a :class:`Config` to what the engines take.
 from .loader import (
     Config,
     config_from_dict,
+    config_key,
     default_config,
     load_config,
     parse_config,
@@ -25,5 +26,6 @@ from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switch
 from .signoff import BOX_SOURCES, Signoff
 
 __all__ = ["BOX_SOURCES", "Config", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
-           "RobotSettings", "Signoff", "Switching", "config_from_dict", "default_config",
+           "RobotSettings", "Signoff", "Switching", "config_from_dict", "config_key",
+           "default_config",
            "load_config", "parse_config", "section_sources"]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import sys
 from dataclasses import dataclass, fields
+from dataclasses import replace as dataclasses_replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -50,7 +51,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Config", "config_from_dict", "default_config", "load_config", "parse_config"]
+__all__ = ["Config", "config_from_dict", "config_key", "default_config", "load_config",
+           "parse_config"]
 
 _SECTIONS: dict[str, type] = {
     "environment": Environment,
@@ -70,6 +72,20 @@ _SECTIONS: dict[str, type] = {
 }
 # sections that are absent unless given
 _OPTIONAL = ("target", "robot", "log", "controller", "compute")
+
+def config_key(name: str | None) -> str | None:
+    """The dotted configuration key an engine argument ``name`` is filled from: the one
+    section with a key of that name (an engine's argument *is* the key), else None.
+
+    Examples
+    --------
+    >>> config_key("force_delay_samples"), config_key("horizon"), config_key("inertia")
+    ('implementation.force_delay_samples', 'cost.horizon', None)
+    """
+    owners = [sec for sec, cls in _SECTIONS.items()
+              if name in {f.name for f in fields(cls)}]
+    return f"{owners[0]}.{name}" if len(owners) == 1 else None
+
 
 @dataclass(frozen=True, eq=False)
 class Config:
@@ -169,6 +185,33 @@ class Config:
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
         kw.update(sections)
         return Config(**kw)
+
+    def with_keys(self, keys: dict[str, Any]) -> Config:
+        """A copy with some keys replaced, by their dotted names (a command's flags): the one
+        override path. A section the configuration leaves out starts from its defaults;
+        ``robot.kind`` naming another kind of robot starts from that kind's defaults.
+
+        Examples
+        --------
+        >>> default_config().with_keys({"robot.kind": "two-link", "robot.engine": "native"}
+        ...                            ).robot.engine
+        'native'
+        """
+        changes: dict[str, dict[str, Any]] = {}
+        for dotted, value in keys.items():
+            section, _, key = dotted.partition(".")
+            if section not in _SECTIONS or not key or key not in {
+                    f.name for f in fields(_SECTIONS[section])}:
+                raise ConfigError("is not a configuration key", parameter=dotted)
+            changes.setdefault(section, {})[key] = value
+        new = {}
+        for section, ch in changes.items():
+            base = getattr(self, section)
+            if section == "robot" and (base is None or ch.get("kind", base.kind) != base.kind):
+                base = RobotSettings(kind=ch.get("kind", "two-link"))
+            new[section] = (_SECTIONS[section](**ch) if base is None
+                            else dataclasses_replace(base, **ch))
+        return self.replace(**new)
 
 
 def _build_section(name: str, data: Any) -> Any:

@@ -21,6 +21,10 @@ from .schema import Section
 __all__ = ["ComputeSettings", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
            "Switching"]
 
+# the [implementation] keys a per-axis implementation model takes, under the same names
+AXIS_KEYS = ("sample_time", "force_delay_samples", "robot_inertia", "inertia_estimate",
+             "viscous_friction", "desired_integrator", "x_init", "plant", "force_sampling",
+             "controller_substeps", *MEASUREMENT_KEYS)
 
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)  # a frozen dataclass normalising its own fields
@@ -193,9 +197,15 @@ class Implementation(Section):
         return describe(self)
 
     @property
-    def measurement_arguments(self) -> dict[str, object]:
-        """The measurement keys as the engines take them (the same names)."""
-        return {m: getattr(self, m) for m in MEASUREMENT_KEYS}
+    def axis_arguments(self) -> dict[str, object]:
+        """The keys a per-axis implementation model takes, by their own names (the model's
+        fields are these keys); ``force_filter`` is the coefficient a, from
+        ``force_filter_cutoff`` where that is given. The nonlinear loop's ``coulomb_friction``
+        and ``force_noise_std`` and the ``disturbance_force`` (a state of the reference)
+        reach their engines under their own names too."""
+        out = {k: getattr(self, k) for k in AXIS_KEYS}
+        out["force_filter"] = self.filter_coefficient
+        return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -71,7 +71,7 @@ class RobotPoses:
 @dataclass(frozen=True, eq=False)
 class RobotSetup:
     """A configured robot: see the module notes. The design builds it from ``[robot]``
-    (:func:`hiac_design.robot_build.build_robot`); :meth:`of` from a robot object."""
+    (:attr:`hiac_design.design.Design.robot`); :meth:`of` from a robot object."""
 
     robot: object
     q0: np.ndarray
@@ -114,7 +114,7 @@ class RobotSetup:
 
     @classmethod
     def from_settings(cls, settings, *, contact: str | None = None) -> RobotSetup:
-        """Deprecated: :func:`hiac_design.robot_build.build_robot` (the robot wing reads no
+        """Deprecated: :func:`hiac_design.design.robot_of` (the robot wing reads no
         settings); it warns and is removed in the release :data:`REMOVED_IN` names."""
         import importlib
         import warnings
@@ -122,12 +122,12 @@ class RobotSetup:
         from .._deprecation import REMOVED_IN
 
         warnings.warn("RobotSetup.from_settings is deprecated and is removed in "
-                      f"{REMOVED_IN}; use hiac_design.robot_build.build_robot",
+                      f"{REMOVED_IN}; use hiac_design.design.robot_of",
                       FutureWarning, stacklevel=2)
         # the old name reaches up to the design layer's builder at call time only (the
         # robot wing imports nothing above it); it goes with the name
-        build = importlib.import_module("hiac_design.robot_build").build_robot
-        return build(settings, contact=contact)
+        robot_of = importlib.import_module("hiac_design.design").robot_of
+        return robot_of(settings, contact=contact)
 
     # --- what the robot is ---------------------------------------------------------------
 

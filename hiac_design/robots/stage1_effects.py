@@ -47,7 +47,7 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
 
     a = axis_model
     min_d = 1 if a.force_sampling == "after-command" else 0
-    ideal_axis = a.with_(d=min_d, force_filter=1.0)
+    ideal_axis = a.with_(force_delay_samples=min_d, force_filter=1.0)
     ideal = dataclasses.replace(setup, robot=_ideal_robot(setup.robot), noise_std=0.0)
     runs = [("none (excitation and the estimated model)", ideal, ideal_axis)]
     if setup.noise_std > 0:
@@ -57,7 +57,7 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
         runs.append(("joint friction", dataclasses.replace(ideal, robot=setup.robot),
                      ideal_axis))
     if a.d > min_d:
-        runs.append(("force delay", ideal, ideal_axis.with_(d=a.d)))
+        runs.append(("force delay", ideal, ideal_axis.with_(force_delay_samples=a.d)))
     if a.force_filter < 1.0:
         runs.append(("force filter", ideal, ideal_axis.with_(force_filter=a.force_filter)))
     out = []

@@ -235,7 +235,8 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
     setup = robot if isinstance(robot, RobotSetup) else RobotSetup.of(
         robot, q0=q0, start=start, task_axis=task_axis, gravity=gravity)
     ap = setup.axis_parameters()
-    base = axis.with_(m=ap.robot_inertia, mhat=ap.inertia_estimate, b=ap.viscous_friction)
+    base = axis.with_(robot_inertia=ap.robot_inertia, inertia_estimate=ap.inertia_estimate,
+                      viscous_friction=ap.viscous_friction)
     f = ap.disturbance_force if disturbance else 0.0
     if f or base.Wz is not None:  # the robot's force replaces any configured one
         base = base.with_disturbance(f)

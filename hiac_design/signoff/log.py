@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Config, RobotSettings, Switching
+from ..config import Config, Switching
 from ..exceptions import ParameterError
 from ..params import Target
 from ..stage1.trust import SPREAD_LIMIT  # the one limit of stage 1's trust
@@ -49,9 +49,9 @@ def learn_log(cfg: Config, path: str | Path):
     if cfg.robot is None:
         raise ParameterError(f"a {kind} log is mapped to the task axis by the robot's "
                              "kinematics: give a [robot] section", parameter="robot")
-    from ..robot_build import build_robot
+    from ..design import resolve
 
-    rl = read_robot_log(path, setup=build_robot(cfg.robot or RobotSettings()),
+    rl = read_robot_log(path, setup=resolve(cfg).robot,
                         adaptation=cfg.adaptation, log=cfg.log,
                         sample_time=cfg.implementation.sample_time)
     lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held")

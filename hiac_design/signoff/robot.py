@@ -240,8 +240,8 @@ def robot_stability_map(design: Design) -> dict:
     for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
                                   unit="pose", leave=False,
                                   disable=maps is not None or not sys.stderr.isatty())):
-        base = axis.with_(m=pose.robot_inertia, mhat=pose.inertia_estimate,
-                          b=pose.viscous_friction)
+        base = axis.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
+                          viscous_friction=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:
             base = base.with_disturbance(pose.disturbance_force)
         lin = evaluate_batch([base.with_(Gm=float(k)) for k in ks], alphas,

@@ -380,8 +380,9 @@ def nonlinear_duty_cycles(environment: Environment, adaptation: Adaptation, axis
         for j, a in enumerate(lin.alpha):
             if lin.verdict[i, j] != Verdict.STABLE:
                 continue
-            J[i, j] = np.mean([simulate_loop(ax, a, horizon=horizon, coulomb=coulomb_friction,
-                                             noise_std=force_noise_std, seed=s).J2
+            J[i, j] = np.mean([simulate_loop(ax, a, horizon=horizon,
+                                             coulomb_friction=coulomb_friction,
+                                             force_noise_std=force_noise_std, seed=s).J2
                                for s in seeds])
     best = np.nanargmin(np.where(np.isnan(J), np.inf, J), axis=1)
     return NonlinearDutyCycles(lin.desired_stiffness, lin.environment_stiffness, lin.alpha, J,

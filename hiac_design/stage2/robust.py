@@ -52,15 +52,15 @@ def apply_point(axis: AxisModel, point: dict) -> AxisModel:
     ch: dict = {}
     m = float(point.get("robot_inertia", axis.m))
     if "robot_inertia" in point:
-        ch["m"] = m
+        ch["robot_inertia"] = m
     ratio = point.get("inertia_estimate_ratio", axis.mhat / axis.m)
     if "inertia_estimate_ratio" in point or "robot_inertia" in point:
-        ch["mhat"] = float(ratio) * m
+        ch["inertia_estimate"] = float(ratio) * m
     for key in ("viscous_friction", "environment_inertia", "environment_damping"):
         if key in point:
             ch[BOX_KEYS[key][0]] = float(point[key])
     if "force_delay_samples" in point:
-        ch["d"] = int(point["force_delay_samples"])
+        ch["force_delay_samples"] = int(point["force_delay_samples"])
     if "force_sampling" in point:
         ch["force_sampling"] = point["force_sampling"]
     if point.get("measurement") == "realistic":

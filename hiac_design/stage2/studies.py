@@ -65,10 +65,10 @@ def convention_table(environment: Environment, adaptation: Adaptation, axis: Axi
     rows = []
     for fs, M, plant in itertools.product(CONVENTIONS["force_sampling"], (1, 10),
                                           CONVENTIONS["plant"]):
-        ax = axis.with_(force_sampling=fs, substeps=M, plant=plant)
+        ax = axis.with_(force_sampling=fs, controller_substeps=M, plant=plant)
         rows.append(_row(f"{fs}, M = {M}, plant = {plant}",
                          _lqr(environment, adaptation, ax), horizon))
-    ax = axis.with_(integrator="explicit-euler")
+    ax = axis.with_(desired_integrator="explicit-euler")
     rows.append(_row("before-command, M = 1, plant = zoh, desired: explicit Euler",
                      _lqr(environment, adaptation, ax), horizon))
     return rows
@@ -79,17 +79,19 @@ def parameter_table(environment: Environment, adaptation: Adaptation, axis: Axis
     """The default conventions with one parameter changed at a time."""
     rows = []
     for d in (0, 3, 6, 9):
-        rows.append(_row(f"d = {d}", _lqr(environment, adaptation, axis.with_(d=d)), horizon))
+        rows.append(_row(f"d = {d}", _lqr(environment, adaptation,
+                                          axis.with_(force_delay_samples=d)), horizon))
     ratio = axis.mhat / axis.m
     for m in (0.5, 1.0, 1.9, 3.0):
-        ax = axis.with_(m=m, mhat=ratio * m)
+        ax = axis.with_(robot_inertia=m, inertia_estimate=ratio * m)
         rows.append(_row(f"m = {m:g} kg (m̂/m = {ratio:g})", _lqr(environment, adaptation, ax),
                          horizon))
     for b in (0.0, 0.4, 1.4):
-        rows.append(_row(f"b = {b:g} N·s/m", _lqr(environment, adaptation, axis.with_(b=b)),
+        rows.append(_row(f"b = {b:g} N·s/m", _lqr(environment, adaptation,
+                                                  axis.with_(viscous_friction=b)),
                          horizon))
     for r in (0.8, 0.95, 1.1):
-        ax = axis.with_(mhat=r * axis.m)
+        ax = axis.with_(inertia_estimate=r * axis.m)
         rows.append(_row(f"m̂/m = {r:g}", _lqr(environment, adaptation, ax), horizon))
     return rows
 

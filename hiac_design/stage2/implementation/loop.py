@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from ..._deprecation import keyword
+from ..._deprecation import legacy_keywords
 from ..._validate import check_memory, samples_per
 from ...exceptions import ParameterError
 from .law import cartesian_impedance_law, control_law, ros2_admittance_law
@@ -246,13 +246,13 @@ class _Loop:
 
 
 def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
-                  coulomb: float = 0.0, noise_std: float = 0.0, seed: int = 0,
-                  rk4_steps: int | None = None, substeps: int | None = None) -> LoopResult:
+                  coulomb_friction: float | None = None, force_noise_std: float | None = None,
+                  seed: int = 0, rk4_steps: int | None = None, **legacy) -> LoopResult:
     """Run the controller sample by sample, the way it runs on the robot (the reference).
 
-    The conventions are the axis'. With ``coulomb == 0`` an exact-hold plant is advanced by
+    The conventions are the axis'. With ``coulomb_friction == 0`` an exact-hold plant is advanced by
     its exact map; with Coulomb friction f_c·sign(ẋ) (the nonlinear cross-check) by
-    ``rk4_steps`` RK4 steps per controller interval. ``noise_std`` adds seeded Gaussian noise
+    ``rk4_steps`` RK4 steps per controller interval. ``force_noise_std`` adds seeded Gaussian noise
     to the measured force. Force samples before k = 0 equal the force at rest before the
     first command, F_e(0⁻) with F_c = 0, and so does the force filter's past output.
 
@@ -261,11 +261,12 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     axis : the implementation model of one axis.
     alpha : the duty cycle (snapped to j/N).
     horizon : the run's length (s), a multiple of t_s.
-    coulomb : Coulomb friction f_c (N).
-    noise_std : the standard deviation of the measured force's noise (N).
+    coulomb_friction : Coulomb friction f_c (N; ``[implementation]``'s key, default 0).
+    force_noise_std : the standard deviation σ_F of the measured force's noise (N, default 0).
     seed : the noise's seed.
     rk4_steps : RK4 steps per controller interval (with Coulomb friction; default 20).
-    substeps : the old name of ``rk4_steps`` (deprecated; it warns).
+    **legacy : the old names ``coulomb``, ``noise_std`` and ``substeps`` (of ``rk4_steps``),
+        deprecated: they warn and are removed in 0.3.0.
 
     Returns
     -------
@@ -288,9 +289,16 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
         raise ParameterError(f"= {horizon:g} s is {K} samples; the sample-by-sample loop "
                              "runs about 10⁴ samples a second: shorten it",
                              parameter="horizon")
-    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="simulate_loop", default=20)
-    loop = _Loop(axis, coulomb=coulomb, noise_std=noise_std, seed=seed, rk4_steps=rk4_steps)
+    given = {"coulomb_friction": coulomb_friction, "force_noise_std": force_noise_std,
+             "rk4_steps": rk4_steps}
+    given.update(legacy_keywords(legacy, {"coulomb": "coulomb_friction",
+                                          "noise_std": "force_noise_std",
+                                          "substeps": "rk4_steps"}, given,
+                                 where="simulate_loop"))
+    value = {k: v for k, v in given.items() if v is not None}
+    loop = _Loop(axis, coulomb=value.get("coulomb_friction", 0.0),
+                 noise_std=value.get("force_noise_std", 0.0), seed=seed,
+                 rk4_steps=value.get("rk4_steps", 20))
     Eref = reference_map(axis)
     before = axis.force_sampling == "before-command"
     # at rest: the previous position is x_init, the sensor has settled on the force at rest

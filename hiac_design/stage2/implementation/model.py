@@ -50,24 +50,24 @@ class AxisModel:
 
     Parameters
     ----------
-    m : the robot's inertia along the axis (kg).
-    mhat : the controller's estimate m̂ of it.
-    b : the viscous friction (N s/m).
+    robot_inertia : m, the robot's inertia along the axis (kg).
+    inertia_estimate : m̂, the controller's estimate of it.
+    viscous_friction : b, the viscous friction (N s/m).
     Hm, Cm, Gm : the environment (6): H_m, C_m, G_m.
     Hd, Cd, Kd : the target impedance (27): H_d, C_d, K_d.
     Kd_ref : K'_d of (27).
     Lp, Lv : the inner loop's gains (33).
-    ts : the sample time t_s (s).
-    d : the force's delay in samples.
+    sample_time : t_s (s).
+    force_delay_samples : d, the force's delay in samples.
     N : samples per switching period, δ / t_s.
     Ur : U_r of the stage-2 reference ż = U_r z.
     Vr : this axis' row of V_r (x0 = V_r z).
     z0 : z(0) of the reference.
     x_init : the axis' initial position (m).
-    integrator : the desired trajectory's integrator (zoh and Euler plants): "semi-implicit-euler"
-        or "explicit-euler".
+    desired_integrator : the desired trajectory's integrator (zoh and Euler plants):
+        "semi-implicit-euler" or "explicit-euler".
     force_sampling : "before-command" or "after-command" (params.CONVENTIONS).
-    substeps : M: the controller runs every t_s / M.
+    controller_substeps : M: the controller runs every t_s / M.
     plant : "zoh", "semi-implicit-euler" or "rk4".
     Wz : weights of a force the controller does not compensate, F = F_c + W_z z, on constant states
         of z (None: none).
@@ -85,9 +85,9 @@ class AxisModel:
     pinv_factor : the gain along the axis of the rule's damped pseudo-inverse, in (0, 1].
     """
 
-    m: float          # robot inertia
-    mhat: float       # inertia estimate m̂
-    b: float          # viscous friction
+    robot_inertia: float       # m
+    inertia_estimate: float    # m̂
+    viscous_friction: float    # b
     Hm: float
     Cm: float
     Gm: float
@@ -97,16 +97,16 @@ class AxisModel:
     Kd_ref: float     # K'_d
     Lp: float
     Lv: float
-    ts: float
-    d: int            # force delay in samples
+    sample_time: float         # t_s
+    force_delay_samples: int   # d
     N: int            # samples per switching period
     Ur: np.ndarray
     Vr: np.ndarray    # this axis' row of V_r
     z0: np.ndarray
     x_init: float = 0.0
-    integrator: str = "semi-implicit-euler"   # the desired trajectory's (zoh/Euler plants)
+    desired_integrator: str = "semi-implicit-euler"   # the desired trajectory's (zoh/Euler)
     force_sampling: str = "before-command"    # conventions: see CONVENTIONS
-    substeps: int = 1                          # M: controller runs every t_s / M
+    controller_substeps: int = 1               # M: controller runs every t_s / M
     plant: str = "zoh"
     # plant input from the exosystem, F = F_c + W_z z: a force the controller does not
     # compensate (a constant one is a constant state of z; see with_constant_force)
@@ -133,8 +133,8 @@ class AxisModel:
     pinv_factor: float = 1.0
 
     def __post_init__(self) -> None:
-        # errors name this object's fields; design.resolve blames them on the configuration
-        # key each comes from (AXIS_KEYS there)
+        # errors name this object's fields: those of [implementation] are its keys, so a
+        # design names the key by its section (Design.axes)
         if self.Wz is not None:
             Wz = np.asarray(self.Wz, dtype=float)
             if Wz.shape != (self.Ur.shape[0],) or not np.all(np.isfinite(Wz)):
@@ -143,20 +143,19 @@ class AxisModel:
             if np.any(self.Ur[Wz != 0] != 0):
                 raise ParameterError("may only weight constant states of the reference (the "
                                      "plant's input is held over each sample)", parameter="Wz")
-        if isinstance(self.substeps, bool) or int(self.substeps) != self.substeps \
-                or self.substeps < 1:
-            raise ParameterError("must be a whole number >= 1", parameter="substeps")
+        M = self.controller_substeps
+        if isinstance(M, bool) or int(M) != M or M < 1:
+            raise ParameterError("must be a whole number >= 1", parameter="controller_substeps")
         if self.d < 0:
-            raise ParameterError("must be >= 0", parameter="d")
+            raise ParameterError("must be >= 0", parameter="force_delay_samples")
         check_conventions({"force_sampling": self.force_sampling, "plant": self.plant,
-                           "desired_integrator": self.integrator}, force_delay_samples=self.d,
-                          names={"desired_integrator": "integrator"})
+                           "desired_integrator": self.integrator}, force_delay_samples=self.d)
         if self.m + self.Hm <= 0:
-            raise ParameterError("m + H_m must be > 0", parameter="m")
+            raise ParameterError("m + H_m must be > 0", parameter="robot_inertia")
         if self.Hd <= 0:
             raise ParameterError("must be > 0", parameter="Hd")
         if self.mhat <= 0:
-            raise ParameterError("must be > 0", parameter="mhat")
+            raise ParameterError("must be > 0", parameter="inertia_estimate")
         a = self.force_filter
         if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
             raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
@@ -186,7 +185,7 @@ class AxisModel:
         if self.substeps != 1:
             raise ParameterError(f"the {self.controller} controller runs once per update of "
                                  "the controller manager: set sample_time to its period and "
-                                 "controller_substeps = 1", parameter="substeps")
+                                 "controller_substeps = 1", parameter="controller_substeps")
         if self.controller == "cartesian-impedance" and self.Kd < 0:
             raise ParameterError("a Cartesian impedance's stiffness must be >= 0 (its damping "
                                  "is 2√K)", parameter="Kd")
@@ -195,13 +194,49 @@ class AxisModel:
                 raise ParameterError('the admittance rule integrates by semi-implicit Euler '
                                      '(joint_vel += acc dt; joint_pos += joint_vel dt): set '
                                      'desired_integrator = "semi-implicit-euler"',
-                                     parameter="integrator")
+                                     parameter="desired_integrator")
             if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0):
                 raise ParameterError("must be finite and >= 0 (admittance.joint_damping)",
                                      parameter="joint_damping")
             if not (np.isfinite(self.pinv_factor) and 0 < self.pinv_factor <= 1):
                 raise ParameterError("the damped pseudo-inverse's gain along the axis is in "
                                      "(0, 1]", parameter="pinv_factor")
+
+    # --- the equations' symbols for the fields named as [implementation]'s keys ---------
+    @property
+    def m(self) -> float:
+        """m: :attr:`robot_inertia`."""
+        return self.robot_inertia
+
+    @property
+    def mhat(self) -> float:
+        """m̂: :attr:`inertia_estimate`."""
+        return self.inertia_estimate
+
+    @property
+    def b(self) -> float:
+        """b: :attr:`viscous_friction`."""
+        return self.viscous_friction
+
+    @property
+    def ts(self) -> float:
+        """t_s: :attr:`sample_time`."""
+        return self.sample_time
+
+    @property
+    def d(self) -> int:
+        """d: :attr:`force_delay_samples`."""
+        return self.force_delay_samples
+
+    @property
+    def substeps(self) -> int:
+        """M: :attr:`controller_substeps`."""
+        return self.controller_substeps
+
+    @property
+    def integrator(self) -> str:
+        """The desired trajectory's integrator: :attr:`desired_integrator`."""
+        return self.desired_integrator
 
     @property
     def velocity_states(self) -> int:

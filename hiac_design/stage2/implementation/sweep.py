@@ -178,11 +178,11 @@ def _sweep_axis(base: AxisModel, dims, coords, Ns, alphas, progress: bool) -> np
     for n_d, di in enumerate(delays):
         batch = []
         for ikey in ikeys:
-            ch: dict[str, Any] = {} if di is None else {"d": int(coords["d"][di])}
+            ch: dict[str, Any] = {} if di is None else {"force_delay_samples": int(coords["d"][di])}
             for k, i in zip(inner, ikey, strict=True):
                 val = float(coords[k][i])
                 if k == "mhat_ratio":
-                    ch["mhat"] = val * base.m
+                    ch["inertia_estimate"] = val * base.m
                 else:
                     ch[k] = val
             batch.append(base.with_(**ch))
