@@ -16,7 +16,9 @@ import time
 
 import numpy as np
 
-from hiac_design.robots.simulate import simulate_robot
+from hiac_design import default_config, resolve
+from hiac_design.robots.setup import RobotSetup
+from hiac_design.robots.simulate import Runs, simulate_robot
 from hiac_design.robots.urdf import UrdfRobot
 
 
@@ -25,21 +27,24 @@ def main() -> None:
     q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
     U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
     horizon = 2.0
-    kw = {"target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
-          "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
-          "period": 0.02, "force_delay_samples": 1, "horizon": horizon,
-          "reference": (U, V, z0), "q0": q0, "axis": 2, "rk4_steps": 2}
+    axis = resolve(default_config()).axes[0].with_(
+        Hd=1.0, Cd=46.62, Kd=618.03, Kd_ref=529.70, Lp=2000.0, Lv=62.61, Hm=0.1, Cm=2.0,
+        force_delay_samples=1, Ur=U, Vr=V, z0=z0)
+
+    def setup(robot):
+        return RobotSetup.of(robot, q0=q0, task_axis="z").with_(rk4_steps=2)
+
     alphas = np.arange(21) / 20
     t0 = time.perf_counter()
     panda.compiled(jit=True)  # the one-time compile (per process)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    fast = simulate_robot(panda, stiffness=[500.0] * 21, alphas=alphas, **kw)
+    fast = simulate_robot(setup(panda), axis, Runs([500.0] * 21, alphas, horizon))
     batch_s = time.perf_counter() - t0
     slow_robot = UrdfRobot.packaged("panda")
     slow_robot._m["casadi"] = slow_robot._m["casadi_jit"] = None  # the library, run by run
     t0 = time.perf_counter()
-    slow = simulate_robot(slow_robot, stiffness=[500.0] * 3, alphas=alphas[:3], **kw)
+    slow = simulate_robot(setup(slow_robot), axis, Runs([500.0] * 3, alphas[:3], horizon))
     base_s = time.perf_counter() - t0
     assert np.allclose(fast.J2[:3], slow.J2, rtol=1e-9, equal_nan=True)
     per_fast, per_slow = batch_s / (21 * horizon), base_s / (3 * horizon)

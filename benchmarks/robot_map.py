@@ -20,16 +20,21 @@ import time
 
 import numpy as np
 
-from hiac_design import default_config, desired_stiffness, environment_stiffness
+from hiac_design import default_config, desired_stiffness, environment_stiffness, resolve
 from hiac_design.robots import TwoLinkArm
-from hiac_design.robots.simulate import simulate_robot
+from hiac_design.robots.setup import RobotSetup
+from hiac_design.robots.simulate import Runs, simulate_robot
 
 
-def _runs(arm, ks, alphas, horizon, ref):
-    return simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
-                             Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
-                             sample_time=1e-3, period=0.02, force_delay_samples=6,
-                             horizon=horizon, reference=(ref.U, ref.V[0], ref.z0))
+def _axis():
+    """The default axis model with the arm's target (1, 4, 10, 5), L_p = 10⁶, L_v = 500 and
+    the environment's H_m = 0.1, C_m = 1."""
+    return resolve(default_config()).axes[0].with_(Hd=1.0, Cd=4.0, Kd=10.0, Kd_ref=5.0,
+                                                   Lp=1e6, Lv=500.0, Hm=0.1, Cm=1.0)
+
+
+def _runs(arm, ks, alphas, horizon):
+    return simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, horizon))
 
 
 def main() -> None:
@@ -38,7 +43,6 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="also the 161 x 21 map")
     args = ap.parse_args()
     horizon = 1.0 if args.quick else 2.0
-    ref = default_config().reference
     arm = TwoLinkArm()
     ks = np.repeat([20.0, 150.0, 1000.0], 21)
     alphas = np.tile(np.arange(21) / 20, 3)
@@ -49,14 +53,14 @@ def main() -> None:
     _casadi_hold(arm, 10, 1e-4, True)
     compile_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    batch = _runs(arm, ks, alphas, horizon, ref)
+    batch = _runs(arm, ks, alphas, horizon)
     batch_s = time.perf_counter() - t0
     rng = np.random.default_rng(20261215)
     pick = rng.choice(len(ks), 4, replace=False)
     t0 = time.perf_counter()
     err = 0.0
     for i in pick:
-        one = _runs(arm, [ks[i]], [alphas[i]], horizon, ref)
+        one = _runs(arm, [ks[i]], [alphas[i]], horizon)
         if batch.stable[i]:
             err = max(err, abs(one.J2[0] - batch.J2[i]) / batch.J2[i])
         assert bool(one.stable[0]) == bool(batch.stable[i])
@@ -71,12 +75,8 @@ def main() -> None:
 
     with ProcessPoolExecutor(2) as ex:
         t0 = time.perf_counter()
-        par = simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
-                                Lp=1e6, Lv=500.0, environment_inertia=0.1,
-                                environment_damping=1.0, sample_time=1e-3, period=0.02,
-                                force_delay_samples=6, horizon=horizon,
-                                reference=(ref.U, ref.V[0], ref.z0), chunk_size=32,
-                                executor=ex)
+        par = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, horizon),
+                             chunk_size=32, executor=ex)
         out["seconds_63_two_processes"] = time.perf_counter() - t0
     assert np.array_equal(par.stable, batch.stable)
     print(f"63-run map on 2 processes (chunks of 32): {out['seconds_63_two_processes']:.1f} s "
@@ -87,7 +87,7 @@ def main() -> None:
         ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
         assert np.allclose([desired_stiffness(k, Q2=Q2, R=R) for k in ke], kd)
         t0 = time.perf_counter()
-        _runs(arm, np.repeat(ke, 21), np.tile(np.arange(21) / 20, 161), horizon, ref)
+        _runs(arm, np.repeat(ke, 21), np.tile(np.arange(21) / 20, 161), horizon)
         out["seconds_161x21"] = time.perf_counter() - t0
         print(f"161 x 21 map: {out['seconds_161x21']:.1f} s batched")
     print(json.dumps(out))

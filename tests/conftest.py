@@ -107,3 +107,15 @@ def coupled_systems(draw, *, n_max: int = 3, p_max: int = 2):
         Q2=spd(rng, n, low=10.0, high=3e4), R=spd(rng, n, low=0.01, high=10.0), U=U, V=V,
     )
     return env, ad
+
+
+def robot_axis(*, reference=None, **fields):
+    """An axis model for a robot run: the default configuration's, with ``fields`` changed
+    (its m, m̂ and b are the linear model's; a robot's own dynamics stand in their place) and
+    ``reference`` = (U_r, V_r row, z0) replacing the stage-2 reference."""
+    from hiac_design import default_config, resolve
+
+    if reference is not None:
+        U, V, z0 = (np.asarray(v, dtype=float) for v in reference)
+        fields.update(Ur=U, Vr=V, z0=z0)
+    return resolve(default_config()).axes[0].with_(**fields)

@@ -660,3 +660,22 @@ def test_the_configuration_keys_are_the_engines_argument_names():
     for k in keys:
         assert config_key(k) == f"implementation.{k}"
     assert config_key("d") is None  # the symbol is a property, not a key
+
+
+def test_the_robot_runs_take_a_handful_of_objects():
+    """A robot run takes the robot (its setup), the axis model, the runs and a few options,
+    not thirty keywords: every run, linearisation and adaptation goes through the one loop
+    carrier (``RobotLoop``) that ``run_robot`` reads."""
+    from hiac_design.robots.adaptation import adapt_on_robot
+    from hiac_design.robots.floquet import RobotLoop
+    from hiac_design.robots.loop import run_robot
+    from hiac_design.robots.simulate import simulate_robot
+
+    counts = {f.__name__: len(inspect.signature(f).parameters)
+              for f in (simulate_robot, run_robot, adapt_on_robot)}
+    assert max(counts.values()) <= 8, counts
+    src = {m: MODULES[m].read_text() for m in ("hiac_design.robots.simulate",
+                                               "hiac_design.robots.adaptation",
+                                               "hiac_design.robots.floquet")}
+    assert all("RobotLoop" in s for s in src.values())
+    assert {"approach", "side", "noise_std", "seed"} <= set(RobotLoop.__dataclass_fields__)

@@ -11,6 +11,8 @@ import numpy as np
 from hiac_design import engines
 from hiac_design.robots.loop import native_plant
 
+from .conftest import robot_axis
+
 
 def _toy(robot, **kw):
     """A toy engine: the native plant, counting its calls (an engine of its own module)."""
@@ -33,20 +35,21 @@ def test_a_toy_plant_is_one_module_and_one_registry_line(monkeypatch):
 
     from hiac_design.cli.arguments import build_parser
     from hiac_design.config import RobotSettings
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
     from hiac_design.robots.two_link import TwoLinkArm
 
     assert "toy" in engines.engine_names() and "toy" in engines.engine_names(both=True)
     assert RobotSettings(kind="two-link", engine="toy").engine == "toy"
     args = build_parser().parse_args(["simulate", "--robot", "two-link", "--engine", "toy"])
     assert args.engine == "toy"
-    arm = TwoLinkArm()
-    kw = {"stiffness": [150.0], "alphas": [0.5], "target": (1.0, 30.0, 150.0, 150.0),
-          "Lp": 1e6, "Lv": 500.0, "environment_inertia": 0.1, "environment_damping": 1.0,
-          "sample_time": 1e-3, "period": 0.02, "force_delay_samples": 1, "horizon": 1.0,
-          "reference": (np.array([[0.0]]), np.array([0.01]), np.ones(1))}
-    toy = simulate_robot(arm, engine="toy", **kw)
-    native = simulate_robot(arm, engine="native", **kw)
+    setup = RobotSetup.of(TwoLinkArm())
+    axis = robot_axis(Hd=1.0, Cd=30.0, Kd=150.0, Kd_ref=150.0, Lp=1e6, Lv=500.0, Hm=0.1,
+                      Cm=1.0, force_delay_samples=1,
+                      reference=(np.array([[0.0]]), np.array([0.01]), np.ones(1)))
+    runs = Runs([150.0], [0.5], 1.0)
+    toy = simulate_robot(setup.with_(engine="toy"), axis, runs)
+    native = simulate_robot(setup.with_(engine="native"), axis, runs)
     assert mod.calls and np.array_equal(toy.x, native.x) and np.array_equal(toy.J2, native.J2)
 
 

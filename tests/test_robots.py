@@ -143,16 +143,21 @@ def test_bad_robots_are_refused(tmp_path, capsys, text, key):
     assert key in err and "Traceback" not in err
 
 
-def _stage2(arm, *, ks, alphas, horizon, noise=0.0):
-    from hiac_design import default_config
-    from hiac_design.robots.simulate import simulate_robot
+def _axis(**changes):
+    """The default axis model with the arm's target (1, 4, 10, 5), L_p = 10⁶, L_v = 500 and
+    the environment's H_m = 0.1, C_m = 1 (t_s = 1 ms, δ = 20 ms, d = 6)."""
+    from hiac_design import default_config, resolve
 
-    ref = default_config().reference
-    return simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
-                             Lp=1e6, Lv=500.0, environment_inertia=0.1, environment_damping=1.0,
-                             sample_time=1e-3, period=0.02, force_delay_samples=6,
-                             horizon=horizon, reference=(ref.U, ref.V[0], ref.z0),
-                             noise_std=noise)
+    return resolve(default_config()).axes[0].with_(
+        Hd=1.0, Cd=4.0, Kd=10.0, Kd_ref=5.0, Lp=1e6, Lv=500.0, Hm=0.1, Cm=1.0, **changes)
+
+
+def _stage2(arm, *, ks, alphas, horizon, noise=0.0):
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
+
+    return simulate_robot(RobotSetup.of(arm, noise_std=noise), _axis(),
+                          Runs(ks, alphas, horizon, noise=bool(noise)))
 
 
 def _acceleration(arm, q, qd, tau, Hm, Cm, Gm, Xc):
@@ -198,14 +203,12 @@ def test_the_arm_at_rest_stays_at_rest():
     compensated exactly leave the arm where it starts (τ = G(q0) is the only torque the law
     can give there), so x, the force and J2 stay zero from the first sample on. A run that
     started from a zero torque would measure the force of a falling arm at t_0⁻ and kick."""
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
 
     ref = default_config().reference
-    r = simulate_robot(TwoLinkArm(), stiffness=[150.0, 1500.0], alphas=[0.0, 1.0],
-                       target=(1.0, 4.0, 10.0, 5.0), Lp=1e6, Lv=500.0,
-                       environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
-                       period=0.02, force_delay_samples=6, horizon=1.0,
-                       reference=(ref.U, 0.0 * ref.V[0], ref.z0), gravity="exact")
+    r = simulate_robot(RobotSetup.of(TwoLinkArm(), gravity="exact"), _axis(Vr=0.0 * ref.V[0]),
+                       Runs([150.0, 1500.0], [0.0, 1.0], 1.0))
     assert np.all(r.stable)
     assert np.abs(r.x).max() < 1e-12 and np.abs(r.force).max() < 1e-9
     assert np.all(r.J2 < 1e-24)
@@ -370,9 +373,10 @@ def test_algorithm_1_online_on_the_arm_learns_the_lqr_gain():
     from hiac_design.stage1.adp import transition_gain, transition_noise
 
     ad = dataclasses.replace(default_config().adaptation, z0=0.1)
-    r = adapt_on_robot(_ideal_arm(), ad, stiffness=[150.0, 1000.0],
-                          environment_inertia=0.1, environment_damping=1.0, sample_time=1e-3,
-                          force_delay_samples=0, horizon=5.0)
+    from hiac_design.robots.setup import RobotSetup
+
+    r = adapt_on_robot(RobotSetup.of(_ideal_arm()), _axis(force_delay_samples=0), ad,
+                       stiffness=[150.0, 1000.0], horizon=5.0)
     # the measured input (18) of the last hold before 2 s waits one sample for its force
     t_l = 2.0 + 1e-3
     assert r.learned.all() and np.all(r.t_l == t_l)
@@ -439,16 +443,12 @@ def test_runs_chunked_on_an_executor_equal_one_batch():
     arm = TwoLinkArm()
     ks, alphas = [20.0, 150.0, 1000.0], [0.5, 0.5, 0.2]
     one = _stage2(arm, ks=ks, alphas=alphas, horizon=1.0)
-    from hiac_design import default_config
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
 
-    ref = default_config().reference
     with ThreadPoolExecutor(2) as ex:
-        two = simulate_robot(arm, stiffness=ks, alphas=alphas, target=(1.0, 4.0, 10.0, 5.0),
-                                Lp=1e6, Lv=500.0, environment_inertia=0.1,
-                                environment_damping=1.0, sample_time=1e-3, period=0.02,
-                                force_delay_samples=6, horizon=1.0,
-                                reference=(ref.U, ref.V[0], ref.z0), chunk_size=2, executor=ex)
+        two = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, 1.0), chunk_size=2,
+                             executor=ex)
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
 

@@ -62,17 +62,16 @@ def test_the_measured_input_is_the_force_the_environment_met(sampling, delay, a_
     and the Jacobian's noise made of it)."""
     import dataclasses
 
+    from hiac_design import resolve
     from hiac_design.robots.adaptation import adapt_on_robot, input_shift, measured_input
+    from hiac_design.robots.setup import RobotSetup
     from hiac_design.robots.two_link import TwoLinkArm
 
     cfg = load_config(str(ROOT / "examples" / "two_link.toml"))
     ad = dataclasses.replace(cfg.adaptation, intervals=20, transition_time=0.05)
-    env = cfg.environment
-    r = adapt_on_robot(TwoLinkArm(), ad, stiffness=[float(env.stiffness[0, 0])],
-                       environment_inertia=float(env.inertia[0, 0]),
-                       environment_damping=float(env.damping[0, 0]), sample_time=1e-3,
-                       force_delay_samples=delay, horizon=0.3, force_sampling=sampling,
-                       force_filter=a_f, noise_std=0.0)
+    axis = resolve(cfg).axes[0].with_(force_delay_samples=delay, force_sampling=sampling,
+                                      force_filter=a_f)
+    r = adapt_on_robot(RobotSetup.of(TwoLinkArm()), axis, ad, horizon=0.3)
     shift = input_shift(ad, force_delay_samples=delay, force_sampling=sampling)
     assert shift == delay + (sampling == "before-command")
     Hd, ts = float(ad.virtual_inertia[0, 0]), 1e-3

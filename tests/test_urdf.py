@@ -16,6 +16,8 @@ from hiac_design.cli import main  # noqa: E402
 from hiac_design.robots.base import axis_parameters  # noqa: E402
 from hiac_design.robots.urdf import UrdfRobot, packaged_urdf  # noqa: E402
 
+from .conftest import robot_axis  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -119,16 +121,16 @@ def test_panda_run_against_an_independent_integration(panda, library):
     computeAllTerms path) reproduces J2 to 1e-6."""
     from scipy.integrate import solve_ivp
 
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
 
     model, data, fid = library
     q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
     U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
-    r = simulate_robot(panda, stiffness=[500.0], alphas=[0.5],
-                       target=(1.0, 46.62, 618.03, 529.70), Lp=2000.0, Lv=62.61,
-                       environment_inertia=0.1, environment_damping=2.0, sample_time=1e-3,
-                       period=0.02, force_delay_samples=1, horizon=1.0,
-                       reference=(U, V, z0), q0=q0, axis=2, rk4_steps=2)
+    axis = robot_axis(Hd=1.0, Cd=46.62, Kd=618.03, Kd_ref=529.70, Lp=2000.0, Lv=62.61, Hm=0.1,
+                      Cm=2.0, force_delay_samples=1, reference=(U, V, z0))
+    r = simulate_robot(RobotSetup.of(panda, q0=q0, task_axis="z").with_(rk4_steps=2), axis,
+                       Runs([500.0], [0.5], 1.0))
     assert r.stable[0]
     zc = panda.position(q0)[2]
     cv = np.asarray(model.damping)
@@ -276,20 +278,20 @@ def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
     """A Dask cluster's executor runs chunks of Panda runs (the robot pickles by its URDF
     path and is rebuilt in the worker); the result equals one batch."""
     distributed = pytest.importorskip("distributed")
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
 
     q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
     U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
-    kw = {"stiffness": [500.0, 1500.0, 500.0], "alphas": [0.0, 0.5, 1.0],
-          "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
-          "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
-          "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
-          "q0": q0, "axis": 2, "rk4_steps": 2}
-    one = simulate_robot(panda, **kw)
+    axis = robot_axis(Hd=1.0, Cd=46.62, Kd=618.03, Kd_ref=529.70, Lp=2000.0, Lv=62.61, Hm=0.1,
+                      Cm=2.0, force_delay_samples=1, reference=(U, V, z0))
+    args = (RobotSetup.of(panda, q0=q0, task_axis="z").with_(rk4_steps=2), axis,
+            Runs([500.0, 1500.0, 500.0], [0.0, 0.5, 1.0], 1.0))
+    one = simulate_robot(*args)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        two = simulate_robot(panda, chunk_size=2, executor=client.get_executor(), **kw)
+        two = simulate_robot(*args, chunk_size=2, executor=client.get_executor())
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
 
@@ -358,19 +360,22 @@ def test_the_compiled_panda_is_the_library(panda, library, u, w):
 def test_a_batched_panda_run_is_the_run_by_run_one(panda):
     """The compiled batch equals the library's run-by-run loop (the same seeded runs), and
     the Panda's datasets carry its 7 joints."""
-    from hiac_design.robots.simulate import simulate_robot
+    from hiac_design.robots.setup import RobotSetup
+    from hiac_design.robots.simulate import Runs, simulate_robot
 
     q0 = panda.inverse_kinematics([0.36, 0.0, 0.08])
     U, V, z0 = np.array([[0.0, 0.0], [0.0, -1.0]]), np.array([-0.05, 0.05]), np.ones(2)
-    kw = {"stiffness": [500.0, 1500.0], "alphas": [0.0, 1.0],
-          "target": (1.0, 46.62, 618.03, 529.70), "Lp": 2000.0, "Lv": 62.61,
-          "environment_inertia": 0.1, "environment_damping": 2.0, "sample_time": 1e-3,
-          "period": 0.02, "force_delay_samples": 1, "horizon": 1.0, "reference": (U, V, z0),
-          "q0": q0, "axis": 2, "rk4_steps": 2, "noise_std": 0.1, "seed": 3}
-    fast = simulate_robot(panda, **kw)
+    axis = robot_axis(Hd=1.0, Cd=46.62, Kd=618.03, Kd_ref=529.70, Lp=2000.0, Lv=62.61, Hm=0.1,
+                      Cm=2.0, force_delay_samples=1, reference=(U, V, z0))
+    runs = Runs([500.0, 1500.0], [0.0, 1.0], 1.0, noise=True, seed=3)
+
+    def setup(robot):
+        return RobotSetup.of(robot, q0=q0, task_axis="z", noise_std=0.1).with_(rk4_steps=2)
+
+    fast = simulate_robot(setup(panda), axis, runs)
     slow_robot = UrdfRobot.packaged("panda")
     slow_robot._m["casadi"] = slow_robot._m["casadi_jit"] = None  # the library, run by run
-    slow = simulate_robot(slow_robot, **kw)
+    slow = simulate_robot(setup(slow_robot), axis, runs)
     np.testing.assert_allclose(fast.x, slow.x, atol=1e-12)
     np.testing.assert_allclose(fast.J2, slow.J2, rtol=1e-9)
     assert fast.to_dataset().sizes["joint"] == 7

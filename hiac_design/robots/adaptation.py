@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import keyword, renamed
+from .._deprecation import renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError, RankConditionError
@@ -402,30 +402,45 @@ class _Adaptive:
         return v
 
 
-def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
-                      environment_inertia: float, environment_damping: float,
-                      sample_time: float, force_delay_samples: int, horizon: float,
-                      start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      rk4_steps: int | None = None, controller_substeps: int = 1,
-                      force_sampling: str = "before-command", q0=None,
-                      axis: int = 0, gravity: str = "estimated", force_filter: float = 1.0,
-                      progress: str | None = None, engine: str = "native",
-                      substeps: int | None = None,
-                      measurement: dict | None = None) -> RobotAdaptation:
+def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
+                   horizon: float, progress: str | None = None) -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
-    ``arm`` is the two-link arm or a URDF robot, ``q0`` its start configuration (the arm's
-    default: ``start`` by inverse kinematics), ``axis`` the task axis of the environment;
-    ``rk4_steps`` the plant's RK4 steps per t_s (``substeps``, its old name, warns);
-    ``measurement`` what the controller (and the learning's data) read as the velocity
-    (:func:`~.loop.robot_measurement`).
+    Parameters
+    ----------
+    setup : RobotSetup
+        The robot, its start configuration, the task axis, gravity, the engine, the noise and
+        its seed (:class:`~.setup.RobotSetup`; ``RobotSetup.of(robot)`` for a robot object).
+    axis_model : AxisModel
+        What the controller runs with: t_s, d, M, the conventions, the force filter, the
+        measurements (what the controller and the learning's data read as the velocity,
+        :func:`~.loop.robot_measurement`) and the environment's H_m and C_m.
+    adaptation : Adaptation
+        Algorithm 1's settings (1-DOF): Q2, R, the virtual inertia, K0, the exploration, the
+        input source and the estimator.
+    stiffness : array_like, optional
+        The environments' k_e, one run each (default: the axis model's G_m).
+    horizon : the runs' length (s).
+    progress : a label for a progress bar on stderr, or None.
+
+    Returns
+    -------
+    RobotAdaptation
+        The learned gains, the trajectories and the LQR runs beside them.
     """
-    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="adapt_on_robot", default=10)
     from ..params import Environment
     from ..stage1.lqr import lqr_target
     from ..stage1.model import stage1_model
+    from .floquet import RobotLoop
+    from .simulate import default_rk4_steps
 
+    a_m = axis_model
+    arm, axis = setup.robot, int(setup.axis)
+    controller_substeps = int(a_m.substeps)
+    rk4_steps = int(setup.rk4_steps or default_rk4_steps(arm, controller_substeps))
+    force_delay_samples, force_sampling = int(a_m.d), a_m.force_sampling
+    force_filter = float(a_m.force_filter)
+    stiffness = [a_m.Gm] if stiffness is None else stiffness
     ad = adaptation
     if ad.virtual_inertia.shape != (1, 1):
         raise ParameterError("the arm's environment (64) is along X: give a 1-DOF "
@@ -434,7 +449,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
         raise ParameterError("Algorithm 1 on the arm needs K0 and an exploration signal",
                              parameter="adaptation.K0")
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
-    ts = float(sample_time)
+    ts = float(a_m.ts)
     Kn = samples_per(horizon, ts, name="horizon")
     check_run_work(runs=2 * ks.size, samples=Kn, rk4_steps=rk4_steps, joints=arm.dof,
                    task=len(getattr(arm, "task_axes", "xyz")))
@@ -448,8 +463,7 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
                              f"and the transition ({ad.transition_time:g} s) are over",
                              parameter="horizon")
     R = ks.size
-    envs = [Environment(inertia=environment_inertia, damping=environment_damping,
-                        stiffness=float(k)) for k in ks]
+    envs = [Environment(inertia=a_m.Hm, damping=a_m.Cm, stiffness=float(k)) for k in ks]
     K_lqr = np.array([lqr_target(env, ad).K[0] for env in envs])
     K_start = np.concatenate([np.tile(ad.K0[0], (R, 1)), K_lqr])
     adaptive = np.r_[np.ones(R, bool), np.zeros(R, bool)]
@@ -457,13 +471,8 @@ def adapt_on_robot(arm, adaptation: Adaptation, *, stiffness,
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
                      adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn,
                      nt=len(arm.task_axes), axis=axis, measured=measured)
-    tr = run_robot(arm, ctrl, stiffness=kk, environment_inertia=environment_inertia,
-                 environment_damping=environment_damping, sample_time=ts, samples=Kn,
-                 force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
-                 noise_std=noise_std,
-                 seed=seed, rk4_steps=rk4_steps, controller_substeps=controller_substeps,
-                 force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
-                 progress=progress, engine=engine, measurement=measurement)
+    loop = RobotLoop.of(setup, a_m, coulomb=True, noise=True)
+    tr = run_robot(loop, ctrl, stiffness=kk, samples=Kn, progress=progress)
     reasons, failures = list(ctrl.reasons[:R]), list(ctrl.failures[:R])
     for i in range(R):
         if reasons[i]:

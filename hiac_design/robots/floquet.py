@@ -117,20 +117,34 @@ class RobotLoop:
     coulomb_left_out: float = 0.0  # the τ_c the linearisation leaves to the time run
     contact: str = "attached"
     measurement: dict | None = None  # the axis model's measurement keys (velocity only)
+    # what only a time run has: the approach onto a unilateral contact, the side of the
+    # environment's rest position it lies on, and the seeded force and Jacobian noise
+    approach: tuple[float, float] | None = None
+    side: float = 1.0
+    noise_std: float = 0.0
+    seed: int = 0
 
     @classmethod
-    def of(cls, setup, axis_model, *, engine: str | None = None) -> RobotLoop:
-        """The loop of ``setup`` (a RobotSetup) with the settings of ``axis_model``."""
+    def of(cls, setup, axis_model, *, engine: str | None = None, coulomb: bool = False,
+           noise: bool = False, seed: int | None = None, side: float = 1.0) -> RobotLoop:
+        """The loop of ``setup`` (a RobotSetup) with the settings of ``axis_model``: the
+        period map's (smooth: without Coulomb friction, noise off) unless ``coulomb`` keeps
+        the robot's friction and ``noise`` the setup's noise, as a time run has them
+        (``seed``: the setup's by default; ``side``: where the environment lies)."""
         from .simulate import default_rk4_steps
 
         a = axis_model
         M = int(a.substeps)
         tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
-        return cls(_without_coulomb(setup.robot), np.asarray(setup.q0, dtype=float),
-                   int(setup.axis), setup.gravity, engine or setup.plant, float(a.ts),
-                   int(a.N), int(a.d), M, default_rk4_steps(setup.robot, M),
+        steps = setup.rk4_steps or default_rk4_steps(setup.robot, M)
+        return cls(setup.robot if coulomb else _without_coulomb(setup.robot),
+                   np.asarray(setup.q0, dtype=float), int(setup.axis), setup.gravity,
+                   engine or setup.plant, float(a.ts), int(a.N), int(a.d), M, int(steps),
                    a.force_sampling, float(a.force_filter), float(a.Lp), float(a.Lv),
-                   float(a.Hm), float(a.Cm), tc, setup.contact, robot_measurement(a))
+                   float(a.Hm), float(a.Cm), 0.0 if coulomb else tc, setup.contact,
+                   robot_measurement(a), setup.approach, float(side),
+                   float(setup.noise_std) if noise else 0.0,
+                   int(setup.seed if seed is None else seed))
 
     @property
     def velocity_states(self) -> int:
@@ -171,13 +185,10 @@ class RobotLoop:
                               xd_dot=xdd)
         k_e = np.broadcast_to(np.asarray(stiffness, dtype=float), (R,))
         plant = self._mujoco_plant(k_e, state) if self.engine == "mujoco" else None
-        tr = run_robot(self.robot, ctrl, stiffness=k_e, environment_inertia=self.Hm,
-                       environment_damping=self.Cm, sample_time=self.ts, samples=int(samples),
-                       force_delay_samples=self.d, q0=self.q0, axis=self.axis,
-                       rk4_steps=self.rk4_steps, controller_substeps=self.M,
-                       force_sampling=self.force_sampling, gravity=self.gravity,
-                       force_filter=self.force_filter, initial=state, plant=plant,
-                       measurement=self.measurement)
+        # the map is the attached loop's (a unilateral contact linearised in contact)
+        tr = run_robot(dataclasses.replace(self, contact="attached", approach=None, side=1.0,
+                                           noise_std=0.0), ctrl, stiffness=k_e,
+                       samples=int(samples), initial=state, plant=plant)
         out = np.full_like(X, np.nan)
         if tr.final is not None:
             out = lay.pack(tr.final, ctrl.ctrl.p, ctrl.ctrl.pv)

@@ -311,45 +311,44 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
             + nle + null)
 
 
-def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
-              environment_inertia: float, environment_damping: float, sample_time: float,
-              samples: int, force_delay_samples: int, start=(-0.9, 0.5), q0=None,
-              axis: int = 0, noise_std: float = 0.0, seed: int = 0, rk4_steps: int = 10,
-              controller_substeps: int = 1,
-              force_sampling: str = "before-command", gravity: str = "estimated",
-              force_filter: float = 1.0, progress: str | None = None,
-              engine: str = "native", contact: str = "attached",
-              approach: tuple[float, float] | None = None, side: float = 1.0,
+def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, samples: int,
               initial: LoopState | None = None, plant=None,
-              measurement: dict | None = None) -> RobotTrace:
+              progress: str | None = None) -> RobotTrace:
     """Advance every run of ``controller`` on the robot for ``samples`` samples of t_s.
 
-    ``q0`` is the start configuration (default for the arm: ``start`` by inverse
-    kinematics); the environment acts along task axis ``axis`` and is at rest at q0.
-    The torque is :func:`computed_torque` (``gravity``: what it compensates gravity with; a
-    redundant robot gets the operational-space form, its null space held at q0).
-    ``force_filter``: the coefficient a of the first-order filter y_k = a F̂_k + (1 − a) y_k−1
-    on the delayed, noisy force (1: none); its past output starts at the force at rest.
-    ``progress``: a label for a progress bar on stderr (tqdm), or None for none.
-    ``engine``: "native" (the robot's own plant) or "mujoco" (:mod:`.mujoco_engine`).
-    ``contact``: "attached" (bilateral, from the start) or "unilateral" (it pushes only, see
-    :func:`in_contact`); the environment lies toward ``side`` (+1 / −1 along the axis) of its
-    rest position, the end effector's at q0. ``approach`` = (distance, speed), unilateral
-    only: the run starts ``distance`` m before that surface, moving toward it at ``speed``
-    m/s (q̇ = J⁺ ẋ), the controller's coordinates still from the contact pose q0.
+    ``loop`` is the robot's loop (:class:`~.floquet.RobotLoop`: the robot, its start
+    configuration q0, the task axis, t_s, d, M, the plant's RK4 steps, the conventions, the
+    force filter, the measurements, the environment's H_m and C_m, the engine, the contact,
+    the approach, the side and the noise); ``stiffness`` the environment's k_e of each run.
+    The environment acts along the task axis and is at rest at q0. The torque is
+    :func:`computed_torque` (``loop.gravity``: what it compensates gravity with; a redundant
+    robot gets the operational-space form, its null space held at q0). The force filter is
+    the first-order y_k = a F̂_k + (1 − a) y_k−1 on the delayed, noisy force (a = 1: none);
+    its past output starts at the force at rest. ``loop.engine``: "native" (the robot's own
+    plant) or "mujoco" (:mod:`.mujoco_engine`). ``loop.contact``: "attached" (bilateral, from
+    the start) or "unilateral" (it pushes only, see :func:`in_contact`); the environment lies
+    toward ``loop.side`` (+1 / −1 along the axis) of its rest position, the end effector's at
+    q0. ``loop.approach`` = (distance, speed), unilateral only: the run starts ``distance`` m
+    before that surface, moving toward it at ``speed`` m/s (q̇ = J⁺ ẋ), the controller's
+    coordinates still from the contact pose q0. ``loop.measurement``: the implementation
+    model's measurement keys (:mod:`hiac_design.measurements`); the controller then reads q̇
+    as the backward difference of its sampled q, (q_k − q_k−1)/h, or that through the
+    first-order low-pass, and the task velocity as J that; the plant moves with the true q̇.
+    The force sensor's anti-aliasing filter is not modelled on the robots (refused).
+
     ``initial``: the loop's whole state to start from (:class:`LoopState`; default: at rest
     at q0, the torque balancing gravity, the delay line and filter at the force at rest) —
     the robot's period map (:mod:`.floquet`) starts every run from its own. ``plant``: a
     (hold, sensor) pair to use instead of the engine's (a robot without Coulomb friction).
-    The trace's ``final`` is the state after the last sample. ``measurement``: the
-    implementation model's measurement keys (:mod:`hiac_design.measurements`); the controller
-    then reads q̇ as the backward difference of its sampled q, (q_k − q_k−1)/h, or that
-    through the first-order low-pass, and the task velocity as J that; the plant moves with
-    the true q̇. The force sensor's anti-aliasing filter is not modelled on the robots (refused).
+    ``progress``: a label for a progress bar on stderr (tqdm), or None for none. The trace's
+    ``final`` is the state after the last sample.
     """
+    robot, axis, contact, side = loop.robot, int(loop.axis), loop.contact, float(loop.side)
+    gravity, force_sampling, rk4_steps = loop.gravity, loop.force_sampling, int(loop.rk4_steps)
+    noise_std, measurement = float(loop.noise_std), loop.measurement
     k_e = np.asarray(stiffness, dtype=float)
-    R, K, ts = k_e.size, int(samples), float(sample_time)
-    d, M = int(force_delay_samples), int(controller_substeps)
+    R, K, ts = k_e.size, int(samples), float(loop.ts)
+    d, M = int(loop.d), int(loop.M)
     if d < 0:
         raise ParameterError("must be >= 0", parameter="force_delay_samples")
     if gravity not in ("estimated", "exact"):
@@ -357,9 +356,9 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
                              parameter="gravity")
     check_conventions({"force_sampling": force_sampling}, force_delay_samples=d)
     after = force_sampling == "after-command"
-    a_f = float(force_filter)
+    a_f = float(loop.force_filter)
     if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
-        raise ParameterError(f"must be in (0, 1] (1: no filter), got {force_filter!r}",
+        raise ParameterError(f"must be in (0, 1] (1: no filter), got {loop.force_filter!r}",
                              parameter="force_filter")
     if M < 1 or rk4_steps < 1 or rk4_steps % M:
         raise ParameterError(f"the plant's {rk4_steps} RK4 steps per t_s must be a multiple of "
@@ -368,20 +367,20 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     n = robot.dof
     check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=n,
                    task=len(getattr(robot, "task_axes", "xyz")))
-    rng = np.random.default_rng(seed)
-    q_start = np.asarray(robot.inverse_kinematics(start) if q0 is None else q0, dtype=float)
+    rng = np.random.default_rng(loop.seed)
+    q_start = np.asarray(loop.q0, dtype=float)
     if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
         raise ParameterError(f"must be {n} finite joint angles", parameter="q0")
     p0 = np.asarray(robot.position(q_start), dtype=float)
     nt = p0.size
-    Hm = np.full(R, float(environment_inertia))
-    Cm = np.full(R, float(environment_damping))
+    Hm = np.full(R, float(loop.Hm))
+    Cm = np.full(R, float(loop.Cm))
     if contact not in CONTACTS:
         raise ParameterError(f"must be attached or unilateral, got {contact!r}",
                              parameter="contact")
     q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,
-                                     approach=approach, contact=contact,
-                                     sample_time=sample_time)
+                                     approach=loop.approach, contact=contact,
+                                     sample_time=ts)
     q = np.tile(q_init, (R, 1))
     qd = np.tile(qd_init, (R, 1))
     if initial is not None:
@@ -415,9 +414,9 @@ def run_robot(robot, controller: TaskController, *, stiffness: np.ndarray,
     else:  # the engine's plant, from the one registry of engines
         from ..engines import plant_of
 
-        hold, sensor = plant_of(engine)(robot, steps=n_rk, h=hr, runs=R, axis=axis, env=env,
-                                        q0=q_start, contact=contact, side=side,
-                                        work=R * K * M)
+        hold, sensor = plant_of(loop.engine)(robot, steps=n_rk, h=hr, runs=R, axis=axis,
+                                             env=env, q0=q_start, contact=contact, side=side,
+                                             work=R * K * M)
 
     def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
         return sensor(q, qd, tau, env)

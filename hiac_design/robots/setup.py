@@ -23,8 +23,7 @@ import scipy.linalg as sla
 
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
-from .measure import robot_measurement
-from .simulate import RobotRuns, default_rk4_steps, simulate_robot
+from .simulate import RobotRuns, Runs, simulate_robot
 
 __all__ = ["DEFAULT_POSE_POINTS", "RobotPoses", "RobotSetup"]
 
@@ -85,6 +84,7 @@ class RobotSetup:
     engine: str = "native"        # the plant: "native" or "mujoco" (.mujoco_engine)
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
+    rk4_steps: int | None = None  # the plant's RK4 steps per t_s (None: default_rk4_steps)
 
     @property
     def plant(self) -> str:
@@ -238,24 +238,13 @@ class RobotSetup:
         ``progress``: a label for a progress bar on stderr when the run is long."""
         a = axis_model
         k = [a.Gm] if stiffness is None else stiffness
-        target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
-        M = int(a.substeps)
-        runs = np.broadcast(np.asarray(k, dtype=float), np.asarray(alphas, dtype=float)).size
+        runs = Runs(k, alphas, horizon, targets, noise, seed)
+        count = runs.cells()[0].size
         if progress is not None and executor is None and self.kind != "two-link" \
-                and runs * horizon < PROGRESS_WORK:
+                and count * horizon < PROGRESS_WORK:
             progress = None
-        return simulate_robot(
-            self.robot, stiffness=k, alphas=alphas, target=target, Lp=a.Lp, Lv=a.Lv,
-            environment_inertia=a.Hm, environment_damping=a.Cm, sample_time=a.ts,
-            period=a.N * a.ts, force_delay_samples=a.d, horizon=horizon,
-            reference=(a.Ur, a.Vr, a.z0), q0=self.q0, axis=self.axis,
-            noise_std=self.noise_std if noise else 0.0,
-            seed=self.seed if seed is None else int(seed),
-            rk4_steps=default_rk4_steps(self.robot, M), controller_substeps=M,
-            force_sampling=a.force_sampling, gravity=self.gravity, force_filter=a.force_filter,
-            measurement=robot_measurement(a), executor=executor,
-            chunk_size=chunk_size, progress=progress if executor is None else None,
-            engine=self.plant, contact=self.contact, approach=self.approach)
+        return simulate_robot(self, a, runs, executor=executor, chunk_size=chunk_size,
+                              progress=progress if executor is None else None)
 
     def floquet(self, axis_model, *, stiffness=None, alphas, targets=None,
                 route: str | None = None, q0=None, jit: str | None = None):
@@ -281,21 +270,14 @@ class RobotSetup:
     def adapt(self, adaptation, environment, axis_model, *, horizon: float,
               seed: int | None = None, progress: str | None = None):
         """Algorithm 1 online on the robot (:func:`~.adaptation.adapt_on_robot`) with the
-        sample time, delay and conventions of ``axis_model``."""
+        sample time, delay and conventions of ``axis_model`` in ``environment`` (1-DOF)."""
         from .adaptation import adapt_on_robot
 
-        a = axis_model
-        M = int(a.substeps)
-        return adapt_on_robot(
-            self.robot, adaptation, stiffness=[float(environment.stiffness[0, 0])],
-            environment_inertia=float(environment.inertia[0, 0]),
-            environment_damping=float(environment.damping[0, 0]), sample_time=a.ts,
-            force_delay_samples=a.d, horizon=horizon, q0=self.q0, axis=self.axis,
-            noise_std=self.noise_std, seed=self.seed if seed is None else int(seed),
-            controller_substeps=M, force_sampling=a.force_sampling,
-            rk4_steps=default_rk4_steps(self.robot, M), gravity=self.gravity,
-            force_filter=a.force_filter, progress=progress,
-            engine=self.plant, measurement=robot_measurement(a))
+        env = environment
+        a = axis_model.with_(Hm=float(env.inertia[0, 0]), Cm=float(env.damping[0, 0]))
+        setup = self if seed is None else self.with_(seed=int(seed))
+        return adapt_on_robot(setup, a, adaptation, stiffness=[float(env.stiffness[0, 0])],
+                              horizon=horizon, progress=progress)
 
 
 def _near(robot, seed, position, tol: float = 0.05) -> bool:

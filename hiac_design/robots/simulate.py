@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import keyword, renamed
+from .._deprecation import renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
@@ -29,7 +29,7 @@ from .loop import run_robot
 from .start import check_run_work
 from .two_link import TwoLinkArm
 
-__all__ = ["RobotRuns", "default_rk4_steps", "simulate_robot"]
+__all__ = ["RobotRuns", "Runs", "default_rk4_steps", "simulate_robot"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -150,117 +150,124 @@ def contact_side(x0) -> float:
     return -1.0 if x0.size and x0[int(np.argmax(np.abs(x0)))] < 0 else 1.0
 
 
-def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
-                      Lp: float, Lv: float, environment_inertia: float,
-                      environment_damping: float, sample_time: float, period: float,
-                      force_delay_samples: int, horizon: float, reference,
-                      start=(-0.9, 0.5), noise_std: float = 0.0, seed: int = 0,
-                      rk4_steps: int | None = None, controller_substeps: int = 1,
-                      force_sampling: str = "before-command", chunk_size: int | None = None,
-                      executor=None, q0=None, axis: int = 0, gravity: str = "estimated",
-                      force_filter: float = 1.0, progress: str | None = None,
-                      engine: str = "native", contact: str = "attached",
-                      approach: tuple[float, float] | None = None,
-                      substeps: int | None = None,
-                      measurement: dict | None = None) -> RobotRuns:
-    """Stage 2 on a robot for every (stiffness, α) pair (see the module notes).
-
-    ``arm`` is the two-link arm or a :class:`~hiac_design.robots.urdf.UrdfRobot`; ``q0`` its
-    start configuration (the arm's default: ``start`` by inverse kinematics) and ``axis`` the
-    index of the task axis the environment acts along (the arm: 0, X; the Panda's z: 2).
+@dataclass(frozen=True, eq=False)
+class Runs:
+    """The runs of one batch on a robot: one environment stiffness k_e and one duty cycle α
+    per run (broadcast together) over ``horizon`` seconds.
 
     Parameters
     ----------
     stiffness, alphas : array_like
-        One environment stiffness k_e and one duty cycle per run (broadcast together).
-    target : (H_d, C_d, K_d, K'_d)
-        The target impedance (27) of each task axis: numbers (every run), or arrays with
-        one value per run.
-    reference : (U_r, V_r row, z0)
-        The exosystem of x0 on X (x0 on Y is 0).
-    controller_substeps, force_sampling : the conventions of docs/models.md, section 2.
-    rk4_steps : the plant's RK4 steps per t_s (default 10), a multiple of controller_substeps
-        (:func:`default_rk4_steps`).
-    substeps : the old name of ``rk4_steps`` (deprecated; it warns).
-    force_filter : the coefficient a of the controller's force filter (1: none).
-    engine, contact, approach : the plant (native or MuJoCo), the contact (attached or
-        unilateral, on the side :func:`contact_side` of the rest position) and the approach
-        (distance, speed) of :func:`~.loop.run_robot`.
-    gravity : "estimated" or "exact", what the computed torque compensates gravity with.
-    measurement : the axis model's measurement keys (:func:`~.loop.robot_measurement`): the
-        controller's q̇ from its sampled q (backward or filtered differences), or the sample.
-    progress : a label for a progress bar on stderr, or None.
-    chunk_size, executor : with a :class:`concurrent.futures.Executor` (a process pool, or a
+        k_e and α of each run (broadcast together).
+    horizon : the runs' length (s), a multiple of t_s and at least 1 s (the growth test).
+    targets : (H_d, C_d, K_d, K'_d), numbers or one value per run (None: the axis model's).
+    noise : whether the setup's force and Jacobian noise is on (else none).
+    seed : the noise's seed (None: the setup's).
+    """
+
+    stiffness: object
+    alphas: object
+    horizon: float
+    targets: tuple | None = None
+    noise: bool = False
+    seed: int | None = None
+
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k_e, α) of every run, broadcast and flat."""
+        k, a = np.broadcast_arrays(np.asarray(self.stiffness, dtype=float),
+                                   np.asarray(self.alphas, dtype=float))
+        return k.ravel(), a.ravel()
+
+    def part(self, rows: slice, *, seed: int) -> Runs:
+        """The runs ``rows`` (a chunk), their targets cut alike, seeded ``seed``."""
+        k, a = self.cells()
+        tg = None if self.targets is None else tuple(
+            np.broadcast_to(np.asarray(v, dtype=float), k.shape)[rows] for v in self.targets)
+        return Runs(k[rows], a[rows], self.horizon, tg, self.noise, seed)
+
+
+def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
+                   chunk_size: int | None = None, progress: str | None = None) -> RobotRuns:
+    """Stage 2 on a robot for every (stiffness, α) pair of ``runs`` (see the module notes).
+
+    Parameters
+    ----------
+    setup : RobotSetup
+        The robot, its start configuration q0, the task axis the environment acts along,
+        gravity, the engine, the contact and approach, the noise and the plant's RK4 steps
+        (:class:`~.setup.RobotSetup`; ``RobotSetup.of(robot)`` for a robot object).
+    axis_model : AxisModel
+        What the controller runs with (docs/models.md, section 2): t_s, δ = N t_s, d, the
+        inner loop L_p, L_v, the target (27), the environment's H_m and C_m, the reference
+        (U_r, V_r, z0), the conventions, the force filter and the measurements. Its m, m̂ and
+        b are the linear model's: on a robot the robot's own dynamics stand in their place.
+    runs : Runs
+        The runs: k_e and α each, the horizon, targets per run, noise and seed.
+    executor, chunk_size : with a :class:`concurrent.futures.Executor` (a process pool, or a
         Dask cluster's ``client.get_executor()``) the runs are split into chunks of
         ``chunk_size`` (default: two or more chunks per worker, at most 64 runs each)
         simulated in parallel, each chunk batched; the result is the same as one batch (the
         noise is drawn per chunk, seeded ``seed + j`` for chunk j: several runs with noise
         differ from the unchunked ones, and with the default chunks from one worker count to
         another, but stay seeded — give ``chunk_size`` to repeat them).
+    progress : a label for a progress bar on stderr, or None.
+
+    Returns
+    -------
+    RobotRuns
+        J2 (NaN where unstable), the verdicts and the samples of every run.
     """
     from ..stage2.implementation import reference_generator, snap_alpha
+    from .floquet import RobotLoop
 
-    rk4_steps = keyword(rk4_steps, substeps, old="substeps", new="rk4_steps",
-                        where="simulate_robot", default=10)
-
+    a_m = axis_model
+    seed = int(setup.seed if runs.seed is None else runs.seed)
     if executor is not None:
-        return _chunked(executor, chunk_size, arm, stiffness=stiffness, alphas=alphas,
-                        target=target, Lp=Lp, Lv=Lv, environment_inertia=environment_inertia,
-                        environment_damping=environment_damping, sample_time=sample_time,
-                        period=period, force_delay_samples=force_delay_samples,
-                        horizon=horizon, reference=reference, start=start,
-                        noise_std=noise_std, seed=seed, rk4_steps=rk4_steps,
-                        controller_substeps=controller_substeps,
-                        force_sampling=force_sampling, q0=q0, axis=axis, gravity=gravity,
-                        force_filter=force_filter, engine=engine, contact=contact,
-                        approach=approach, measurement=measurement)
+        return _chunked(executor, chunk_size, setup, a_m, runs, seed)
 
-    k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
-                               np.asarray(alphas, dtype=float))
-    k, a = k.ravel(), a.ravel()
+    k, a = runs.cells()
     R = k.size
-    ts = float(sample_time)
-    N = samples_per(period, ts, name="period")
+    ts, horizon = float(a_m.ts), float(runs.horizon)
+    N = int(a_m.N)
     K = samples_per(horizon, ts, name="horizon")
     if horizon < 2 * WINDOW - 1e-12:
         raise ParameterError(f"= {horizon:g} s is too short to tell a growing oscillation from "
                              f"a transient (the test compares the last {WINDOW:g} s with the "
                              f"{WINDOW:g} s before); give at least {2 * WINDOW:g} s",
                              parameter="horizon")
-    # refused before the reference is sampled (arm.dof: the batched runner has it too)
-    check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=arm.dof,
-                   task=len(getattr(arm, "task_axes", "xyz")))
-    M = int(controller_substeps)
+    M = int(a_m.substeps)
+    rk4_steps = int(setup.rk4_steps or default_rk4_steps(setup.robot, M))
+    # refused before the reference is sampled
+    check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=setup.robot.dof,
+                   task=len(getattr(setup.robot, "task_axes", "xyz")))
     # the target of each run (one for all, or one per run)
+    target = runs.targets if runs.targets is not None else (a_m.Hd, a_m.Cd, a_m.Kd,
+                                                             a_m.Kd_ref)
     Hd, Cd, Kd, Kdr = (np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy()
                        for v in target)
     Ni = np.array([snap_alpha(v, N)[1] for v in a])
     alpha = np.array([snap_alpha(v, N)[0] for v in a])
-    Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in reference)
-    # ideal trajectory (38) on X with G_m = k_e, exact per sample, and the exosystem
-    A = reference_generator(Hd=Hd, Cd=Cd, Kd=Kd, Kd_ref=Kdr, Gm=k, Cm=environment_damping,
-                            Hm=environment_inertia, Ur=Ur, Vr=Vr)
+    Ur, Vr, z0 = (np.asarray(v, dtype=float) for v in (a_m.Ur, a_m.Vr, a_m.z0))
+    # ideal trajectory (38) on the axis with G_m = k_e, exact per sample, and the exosystem
+    A = reference_generator(Hd=Hd, Cd=Cd, Kd=Kd, Kd_ref=Kdr, Gm=k, Cm=a_m.Cm, Hm=a_m.Hm,
+                            Ur=Ur, Vr=Vr)
     Eref = sla.expm(A * ts)  # one batched call for every run
     ref0 = np.tile(np.concatenate([[0.0, 0.0], z0]), (R, 1))
     h = ts / M
     Ez = [sla.expm(Ur * (s * h)) for s in range(M)]
     Z = exosystem_samples(Ur, z0, ts, K)  # z(t_k), exact samples of the exosystem
 
-    nt = len(arm.task_axes)
+    loop = RobotLoop.of(setup, a_m, coulomb=True, noise=runs.noise, seed=seed,
+                        side=contact_side(Z @ Vr))
+    nt, axis = len(setup.robot.task_axes), int(setup.axis)
     e_axis = np.eye(nt)[axis]
 
     def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
         return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
 
-    ctrl = _Switching(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=Lp, Lv=Lv, x0=x0,
+    ctrl = _Switching(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0,
                       Eref=Eref, ref0=ref0, h=h, nt=nt, axis=axis)
-    tr = run_robot(arm, ctrl, stiffness=k, environment_inertia=environment_inertia,
-                   environment_damping=environment_damping, sample_time=ts, samples=K,
-                   force_delay_samples=force_delay_samples, start=start, q0=q0, axis=axis,
-                   noise_std=noise_std, seed=seed, rk4_steps=rk4_steps, controller_substeps=M,
-                   force_sampling=force_sampling, gravity=gravity, force_filter=force_filter,
-                   progress=progress, engine=engine, contact=contact, approach=approach,
-                   side=contact_side(Z @ Vr), measurement=measurement)
+    tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
     err = xs[:, :, axis] - xr
@@ -274,29 +281,28 @@ def simulate_robot(arm, *, stiffness, alphas, target: tuple[float, ...],
     J2 = np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
     from .reports import contact_report, limits_report
 
+    robot = setup.robot
     return RobotRuns(k, alpha, J2, stable, tr.t, xs, xr, tr.force, tr.torque, tr.q, tr.qd,
-                     {"sample_time": ts, "period": period,
-                      "force_delay_samples": int(force_delay_samples), "rk4_steps": rk4_steps,
-                      "controller_substeps": M, "force_sampling": force_sampling,
-                      "noise_std": noise_std, "seed": seed, "start": tuple(start),
-                      "gravity": gravity, "force_filter": float(force_filter),
-                      "engine": engine, "contact": contact,
-                      "approach": None if approach is None else tuple(approach),
-                      "measurement": dict(measurement or {"velocity_measurement": "sample",
-                                                          "force_measurement": "sample"})},
-                     axis, tuple(arm.task_axes),
-                     tuple(contact_report(tr.t, tr.force[i], contact=contact) for i in range(R)),
-                     tuple(limits_report(arm, tr.q[i], tr.qd[i], tr.torque[i])
+                     {"sample_time": ts, "period": N * ts,
+                      "force_delay_samples": int(a_m.d), "rk4_steps": rk4_steps,
+                      "controller_substeps": M, "force_sampling": a_m.force_sampling,
+                      "noise_std": loop.noise_std, "seed": seed,
+                      "start": tuple(setup.start_position.tolist()),
+                      "gravity": setup.gravity, "force_filter": float(a_m.force_filter),
+                      "engine": loop.engine, "contact": setup.contact,
+                      "approach": None if setup.approach is None else tuple(setup.approach),
+                      "measurement": dict(loop.measurement or {
+                          "velocity_measurement": "sample", "force_measurement": "sample"})},
+                     axis, tuple(robot.task_axes),
+                     tuple(contact_report(tr.t, tr.force[i], contact=setup.contact)
+                           for i in range(R)),
+                     tuple(limits_report(robot, tr.q[i], tr.qd[i], tr.torque[i])
                            for i in range(R)))
 
 
-def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw) -> RobotRuns:
+def _chunked(executor, chunk_size, setup, axis_model, runs: Runs, seed: int) -> RobotRuns:
     """Split the runs into chunks, simulate each on ``executor``, and join them in order."""
-    k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
-                               np.asarray(alphas, dtype=float))
-    k, a = k.ravel(), a.ravel()
-    R = k.size
-    tg = [np.broadcast_to(np.asarray(v, dtype=float), (R,)) for v in target]
+    R = runs.cells()[0].size
     # by default every worker gets at least two chunks (of at most 64 runs)
     workers = getattr(executor, "workers", None) or getattr(executor, "_max_workers", 2)
     size = int(chunk_size) if chunk_size else max(1, min(64, -(-R // (2 * workers))))
@@ -304,9 +310,8 @@ def _chunked(executor, chunk_size, arm, *, stiffness, alphas, target, seed, **kw
         raise ParameterError("must be >= 1", parameter="chunk_size")
     from ..compute import submit
 
-    futures = [submit(executor, simulate_robot, arm, stiffness=k[i:i + size],
-                      alphas=a[i:i + size], target=tuple(v[i:i + size] for v in tg),
-                      seed=seed + j, cells=min(size, R - i), **kw)
+    futures = [submit(executor, simulate_robot, setup, axis_model,
+                      runs.part(slice(i, i + size), seed=seed + j), cells=min(size, R - i))
                for j, i in enumerate(range(0, R, size))]
     parts = [f.result() for f in futures]
     cat = {name: np.concatenate([getattr(p, name) for p in parts])
