@@ -38,8 +38,8 @@ for _module, _names in {
     ".stage1.stiffness": "desired_stiffness environment_stiffness environment_stiffness_matrix",
     ".stage1.adp_study": "adp_error_study",
     ".stage1.data": "AdpData data_from_samples sample_experiment simulate_data",
-    ".stage1.adp": "AdpResult ImpedanceAdaptation adapt_impedance learn load_samples_csv "
-                   "transition_is_hurwitz",
+    ".stage1.adp": "AdpResult ImpedanceAdaptation adapt_impedance learn transition_is_hurwitz",
+    ".stage1.logs": "load_samples_csv",
     ".stage2.switched": "DiscreteEquivalent SwitchedSystem Verdict classify "
                         "discrete_equivalent period_map switched_system",
     ".stage2.sweeps": "SweepResult stiffness_grid",

@@ -4,26 +4,19 @@ The implementation lives in :mod:`hiac_design.stage1.adp`; this module re-export
 ``hiac_design.adp.simulate_data`` and ``hiac_design.adp.learn`` read as the method does.
 """
 
+# the first release's names, which hiac_design lists (hiac_design.learn, ...); the three below
+# are listed here
 from .stage1.adp import (
-    AdpData,
     AdpResult,
     ImpedanceAdaptation,
     adapt_impedance,
-    data_from_samples,
     learn,
-    load_samples_csv,
-    required_rank,
-    sample_experiment,
-    simulate_data,
     transition_gain,
     transition_is_hurwitz,
     transition_noise,
 )
 from .stage1.adp_study import adp_error_study
+from .stage1.data import AdpData, data_from_samples, required_rank, sample_experiment, simulate_data
+from .stage1.logs import load_samples_csv
 
-__all__ = [
-    "AdpData", "AdpResult", "ImpedanceAdaptation", "adapt_impedance", "adp_error_study",
-    "data_from_samples",
-    "learn", "load_samples_csv", "required_rank", "sample_experiment", "simulate_data",
-    "transition_gain", "transition_is_hurwitz", "transition_noise",
-]
+__all__ = ["required_rank", "transition_gain", "transition_noise"]

@@ -7,18 +7,7 @@ the offending parameter by its configuration key and says how to fix it.
 
 from __future__ import annotations
 
-__all__ = [
-    "ConfigError",
-    "ConvergenceError",
-    "HiacError",
-    "NotApplicableError",
-    "NotStabilizingError",
-    "OutputError",
-    "ParameterError",
-    "RankConditionError",
-    "ShapeError",
-    "SolverError",
-]
+__all__ = ["OutputError"]
 
 
 class HiacError(Exception):

@@ -25,10 +25,8 @@ from ._validate import as_choice, as_count, as_matrix, as_scalar, as_vector, fre
 from .exceptions import ParameterError, ShapeError
 
 __all__ = ["BOX_FIELDS", "CONTACTS", "CONTROLLERS", "CONVENTIONS", "DISCRETE_BOX", "DOWNSTREAM",
-           "ESTIMATORS", "INPUT_SOURCES",
-           "REALISTIC_MEASUREMENT", "REALISTIC_SENSOR_CUTOFF", "Adaptation", "Environment",
-           "Exploration", "InnerLoop", "Reference", "Target", "UncertaintyBox",
-           "check_conventions"]
+           "ESTIMATORS", "INPUT_SOURCES", "REALISTIC_MEASUREMENT", "REALISTIC_SENSOR_CUTOFF",
+           "UncertaintyBox", "check_conventions"]
 
 
 CONTACTS = ("attached", "unilateral")  # how a robot meets the environment (robot runs)

@@ -309,7 +309,7 @@ def test_the_control_law_is_written_once():
              and (t := _law_sites(p.read_text()))}
     assert not found, found
     assert _law_sites(MODULES["hiac_design.stage2.implementation.law"].read_text())
-    for m in ("stage2.implementation.maps", "stage2.implementation.loop", "robots.simulate"):
+    for m in ("stage2.implementation.maps", "stage2.implementation.loop", "robots.switching"):
         assert "control_law" in MODULES[f"hiac_design.{m}"].read_text(), m
     assert _law_sites('v = (F - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]')  # not vacuous
 
@@ -679,3 +679,59 @@ def test_the_robot_runs_take_a_handful_of_objects():
                                                "hiac_design.robots.floquet")}
     assert all("RobotLoop" in s for s in src.values())
     assert {"approach", "side", "noise_std", "seed"} <= set(RobotLoop.__dataclass_fields__)
+
+
+def _public_modules() -> list[str]:
+    import pkgutil
+
+    return ["hiac_design", *(m.name for m in pkgutil.walk_packages(hiac_design.__path__,
+                                                                   "hiac_design.")
+                             if not any(p.startswith("_") for p in m.name.split(".")[1:]))]
+
+
+def test_every_public_name_is_listed_in_one_public_module():
+    """One import path per public name: no object is in the ``__all__`` of two public modules
+    (the flat API ``hiac_design`` lists its names; a package namespace its own; an
+    implementation module what neither lists), and every listed name resolves."""
+    import importlib
+    from collections import defaultdict
+
+    homes = defaultdict(list)
+    for name in _public_modules():
+        mod = importlib.import_module(name)
+        for n in getattr(mod, "__all__", ()):
+            homes[(n, id(getattr(mod, n)))].append(name)
+    twice = {n: ms for (n, _), ms in homes.items() if len(ms) > 1}
+    assert not twice, twice
+    assert len(homes) > 250  # the walk saw the whole surface
+
+
+def test_every_deprecated_name_says_when_it_goes():
+    """A deprecated alias warns with the release that removes it (REMOVED_IN), in one
+    helper or naming it; an old keyword beside its new one is an error (``keyword``)."""
+    from hiac_design._deprecation import REMOVED_IN, keyword
+
+    for m, p in MODULES.items():
+        if m == "hiac_design._deprecation":
+            continue
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Call) and ast.unparse(node.func) == "warnings.warn":
+                text = ast.unparse(node)
+                if "DeprecationWarning" in text or "FutureWarning" in text:
+                    assert "REMOVED_IN" in text, (m, text)
+    with pytest.raises(TypeError, match="give new only"):
+        keyword(1, 2, old="old", new="new", where="f", default=0)
+    assert REMOVED_IN == "0.3.0"
+
+
+def test_the_architecture_page_lists_every_module():
+    """docs/architecture.md is drawn from the code: every module of the package appears in
+    its table (by its path), and no path it names is gone."""
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    listed = set(re.findall(r"`([\w/]+\.(?:py|j2))`", doc))
+    modules = {str(p.relative_to(PKG)) for p in PKG.rglob("*.py")
+               if p.name != "__init__.py" or p.parent == PKG}
+    assert modules <= listed, sorted(modules - listed)
+    gone = {m for m in listed if m.endswith(".py") and not m.startswith(("tests/", "figures/"))
+            and not (PKG / m).exists()}
+    assert not gone, gone

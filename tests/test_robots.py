@@ -402,8 +402,8 @@ def test_held_input_data_are_exact_for_a_held_input():
     trapezoid's accuracy, and Simpson's rule on the samples of u is visibly worse."""
     import scipy.linalg as sla
 
+    from hiac_design import data_from_samples
     from hiac_design.robots.adaptation import held_input_data
-    from hiac_design.stage1.adp import data_from_samples
 
     A = np.array([[-1.0, -40.0], [1.0, 0.0]])
     B = np.array([[1.0], [0.0]])

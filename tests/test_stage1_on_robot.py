@@ -16,9 +16,16 @@ import scipy.linalg as sla
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from hiac_design import default_config, load_config, sample_experiment, stage1_model
+from hiac_design import (
+    adapt_impedance,
+    data_from_samples,
+    default_config,
+    learn,
+    load_config,
+    sample_experiment,
+    stage1_model,
+)
 from hiac_design.exceptions import HiacError, ParameterError, RankConditionError
-from hiac_design.stage1.adp import adapt_impedance, data_from_samples, learn
 from hiac_design.stage1.trust import SPREAD_LIMIT
 
 ROOT = __import__("pathlib").Path(__file__).parent.parent

@@ -13,8 +13,15 @@ import json
 import numpy as np
 import pytest
 
-from hiac_design import default_config, load_config, sample_experiment, stage1_model
-from hiac_design.stage1.adp import adapt_impedance, data_from_samples, learn
+from hiac_design import (
+    adapt_impedance,
+    data_from_samples,
+    default_config,
+    learn,
+    load_config,
+    sample_experiment,
+    stage1_model,
+)
 from hiac_design.stage1.lqr import lqr_target
 from hiac_design.stage1.trust import SPREAD_LIMIT, assess
 

@@ -88,4 +88,4 @@ def test_cli_tune_over_periods(capsys, tmp_path):
 
 def test_cli_tune_bad_range(capsys):
     assert main(["tune", "--environment-stiffness", "0:1000"]) == 2
-    assert "environment_stiffness" in capsys.readouterr().err
+    assert "--environment-stiffness:" in capsys.readouterr().err  # the flag that set it

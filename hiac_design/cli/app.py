@@ -17,7 +17,7 @@ from ..exceptions import HiacError, SolverError
 from .arguments import build_parser
 from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_INVALID, explain
 
-__all__ = ["main"]
+__all__ = []
 
 Command = Callable[[argparse.Namespace, Config], int]
 # every sub-command, by name: the parser's choices and this table are the same list. Each is

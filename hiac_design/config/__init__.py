@@ -25,7 +25,4 @@ from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
 from .signoff import BOX_SOURCES, Signoff
 
-__all__ = ["BOX_SOURCES", "Config", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
-           "RobotSettings", "Signoff", "Switching", "config_from_dict", "config_key",
-           "default_config",
-           "load_config", "parse_config", "section_sources"]
+__all__ = ["BOX_SOURCES", "LogSettings", "config_key", "section_sources"]

@@ -51,8 +51,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Config", "config_from_dict", "config_key", "default_config", "load_config",
-           "parse_config"]
+__all__ = []
 
 _SECTIONS: dict[str, type] = {
     "environment": Environment,

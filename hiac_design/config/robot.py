@@ -35,7 +35,7 @@ from ..engines import engine_names
 from ..exceptions import ParameterError
 from .schema import Section
 
-__all__ = ["KINDS", "RobotSettings"]
+__all__ = ["KINDS"]
 
 KINDS = ("two-link", "urdf")
 _TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start", "torque_limits",

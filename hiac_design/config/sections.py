@@ -18,8 +18,7 @@ from ..measurements import MEASUREMENT_KEYS, check_measurements, describe
 from ..params import CONVENTIONS, check_conventions
 from .schema import Section
 
-__all__ = ["ComputeSettings", "Cost", "DutyMapSettings", "Implementation", "LogSettings",
-           "Switching"]
+__all__ = ["ComputeSettings"]
 
 # the [implementation] keys a per-axis implementation model takes, under the same names
 AXIS_KEYS = ("sample_time", "force_delay_samples", "robot_inertia", "inertia_estimate",

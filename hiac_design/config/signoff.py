@@ -17,7 +17,7 @@ from ..exceptions import ParameterError
 from ..params import BOX_FIELDS, DISCRETE_BOX, UncertaintyBox
 from .schema import Section
 
-__all__ = ["BOX_SOURCES", "Signoff"]
+__all__ = []
 
 # [signoff] box: where the box comes from besides the keys given ("given": the keys given,
 # and the default box when none is)

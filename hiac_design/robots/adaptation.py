@@ -50,7 +50,7 @@ from ..exceptions import HiacError, ParameterError, RankConditionError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
-from .start import check_run_work
+from .start import check_run_work, default_rk4_steps
 
 __all__ = ["LearningFailure", "RobotAdaptation", "adapt_on_robot", "exploration_time",
            "held_input_data", "input_shift", "measured_input"]
@@ -265,7 +265,7 @@ class RobotAdaptation:
 def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> AdpData:
     """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1)
     (:func:`~hiac_design.stage1.adp.data_from_samples` with ``method="held"``)."""
-    from ..stage1.adp import data_from_samples
+    from ..stage1.data import data_from_samples
 
     ell = (xi.shape[0] - 1) // step
     n = ell * step + 1  # whole intervals only
@@ -413,8 +413,7 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
         its seed (:class:`~.setup.RobotSetup`; ``RobotSetup.of(robot)`` for a robot object).
     axis_model : AxisModel
         What the controller runs with: t_s, d, M, the conventions, the force filter, the
-        measurements (what the controller and the learning's data read as the velocity,
-        :func:`~.loop.robot_measurement`) and the environment's H_m and C_m.
+        measurements (the velocity the controller and the data read) and H_m, C_m.
     adaptation : Adaptation
         Algorithm 1's settings (1-DOF): Q2, R, the virtual inertia, K0, the exploration, the
         input source and the estimator.
@@ -432,14 +431,9 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
     from ..stage1.lqr import lqr_target
     from ..stage1.model import stage1_model
     from .floquet import RobotLoop
-    from .simulate import default_rk4_steps
 
-    a_m = axis_model
-    arm, axis = setup.robot, int(setup.axis)
-    controller_substeps = int(a_m.substeps)
-    rk4_steps = int(setup.rk4_steps or default_rk4_steps(arm, controller_substeps))
-    force_delay_samples, force_sampling = int(a_m.d), a_m.force_sampling
-    force_filter = float(a_m.force_filter)
+    a_m, arm, axis = axis_model, setup.robot, int(setup.axis)
+    rk4_steps = int(setup.rk4_steps or default_rk4_steps(arm, int(a_m.substeps)))
     stiffness = [a_m.Gm] if stiffness is None else stiffness
     ad = adaptation
     if ad.virtual_inertia.shape != (1, 1):
@@ -455,8 +449,8 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
                    task=len(getattr(arm, "task_axes", "xyz")))
     measured = None
     if ad.input_source == "measured":
-        measured = (input_shift(ad, force_delay_samples=force_delay_samples,
-                                force_sampling=force_sampling), float(force_filter))
+        measured = (input_shift(ad, force_delay_samples=int(a_m.d),
+                                force_sampling=a_m.force_sampling), float(a_m.force_filter))
     need = _exploration_samples(ad, ts)[1] + (measured[0] if measured else 0)
     if Kn * ts < need * ts + ad.transition_time:
         raise ParameterError(f"= {horizon:g} s ends before the exploration ({need * ts:g} s) "
@@ -469,7 +463,7 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
     adaptive = np.r_[np.ones(R, bool), np.zeros(R, bool)]
     kk = np.concatenate([ks, ks])
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
-                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(controller_substeps), K=Kn,
+                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(a_m.substeps), K=Kn,
                      nt=len(arm.task_axes), axis=axis, measured=measured)
     loop = RobotLoop.of(setup, a_m, coulomb=True, noise=True)
     tr = run_robot(loop, ctrl, stiffness=kk, samples=Kn, progress=progress)

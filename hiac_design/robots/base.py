@@ -36,7 +36,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["GRAVITY_MODELS", "AxisParameters", "Robot", "axis_parameters", "joint_limit_distance"]
+__all__ = ["GRAVITY_MODELS", "joint_limit_distance"]
 
 # what the torque interface compensates gravity with: the controller's estimated model (the
 # paper's simulation) or the robot's exact one (a torque interface such as Franka's)

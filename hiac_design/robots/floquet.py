@@ -48,6 +48,8 @@ from ..stage2.switched import DEFAULT_TOL, Verdict, classify
 from .loop import LoopState, run_robot
 from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
+from .start import default_rk4_steps
+from .switching import SwitchingController
 
 __all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
 
@@ -67,10 +69,8 @@ class _ZeroReference:
     desired trajectory (x_d, ẋ_d) given per run, the phase of each run from its N_i."""
 
     def __init__(self, *, N, Ni, target, Lp, Lv, h, nt, xd, xd_dot):
-        from .simulate import _Switching
-
         R = xd.shape[0]
-        self.ctrl = _Switching(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp, Lv=Lv,
+        self.ctrl = SwitchingController(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp, Lv=Lv,
                                x0=lambda k, s: np.zeros((1, nt)),
                                Eref=np.ones((R, 1, 1)), ref0=np.zeros((R, 1)), h=h, nt=nt)
         self.ctrl.p, self.ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
@@ -131,8 +131,6 @@ class RobotLoop:
         period map's (smooth: without Coulomb friction, noise off) unless ``coulomb`` keeps
         the robot's friction and ``noise`` the setup's noise, as a time run has them
         (``seed``: the setup's by default; ``side``: where the environment lies)."""
-        from .simulate import default_rk4_steps
-
         a = axis_model
         M = int(a.substeps)
         tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))

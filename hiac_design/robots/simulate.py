@@ -24,12 +24,11 @@ from .._deprecation import renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
-from ..stage2.implementation.law import control_law
 from .loop import run_robot
-from .start import check_run_work
-from .two_link import TwoLinkArm
+from .start import check_run_work, default_rk4_steps
+from .switching import SwitchingController
 
-__all__ = ["RobotRuns", "Runs", "default_rk4_steps", "simulate_robot"]
+__all__ = ["RobotRuns", "Runs", "simulate_robot"]
 
 WINDOW = 0.5  # s: the window of the growing-oscillation test
 GROWTH = 10.0  # an envelope this much larger than the window before it is growing
@@ -107,40 +106,6 @@ class RobotRuns:
         ax.set_ylabel(f"{self.task_axes[self.axis]} − x_ref [m]")
         ax.legend(fontsize=7)
         return ax
-
-
-def default_rk4_steps(robot, controller_substeps: int = 1) -> int:
-    """RK4 steps per t_s, a multiple of the controller's M steps: at least 10 for the arm;
-    2 per controller step for a URDF robot (a test holds both against DOP853)."""
-    M = int(controller_substeps)
-    return M * -(-10 // M) if isinstance(robot, TwoLinkArm) else 2 * M
-
-
-class _Switching:
-    """Stage 2 per task axis (docs/models.md, section 2): impedance in the first N_i samples of
-    each period, admittance after; the desired trajectory by semi-implicit Euler every h."""
-
-    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h, nt=2, axis=0):
-        self.N, self.Ni, self.Lp, self.Lv, self.x0, self.h = N, Ni, Lp, Lv, x0, h
-        self.hd, self.cd, self.kd, self.kdr = (v[:, None] for v in target)
-        self.Eref, self.ref, self.nt, self.axis = Eref, ref0, nt, axis
-        self.p, self.pv = np.zeros((R, nt)), np.zeros((R, nt))  # x_d from the start point
-
-    def expected(self, k):
-        xr = self.ref[:, 0].copy()  # the ideal trajectory (38) at t_k, then advance it
-        self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
-        out = np.zeros((len(xr), self.nt))
-        out[:, self.axis] = xr
-        return out
-
-    def command(self, k, s, pos, xdot, F_hat):
-        x0 = self.x0(k, s)
-        imp = (k % self.N < self.Ni)[:, None]
-        v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, x0, impedance=imp, Hd=self.hd,
-                             Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=self.Lp, Lv=self.Lv)
-        self.pv = self.pv + self.h * acc
-        self.p = self.p + self.h * self.pv
-        return v
 
 
 def contact_side(x0) -> float:
@@ -265,8 +230,8 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
     def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
         return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
 
-    ctrl = _Switching(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0,
-                      Eref=Eref, ref0=ref0, h=h, nt=nt, axis=axis)
+    ctrl = SwitchingController(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp,
+                               Lv=a_m.Lv, x0=x0, Eref=Eref, ref0=ref0, h=h, nt=nt, axis=axis)
     tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before

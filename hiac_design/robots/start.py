@@ -13,7 +13,8 @@ import numpy as np
 from .._validate import check_work
 from ..exceptions import ParameterError
 
-__all__ = ["APPROACH_STEP_LIMIT", "STEP_SECONDS", "approach_state", "check_run_work"]
+__all__ = ["APPROACH_STEP_LIMIT", "STEP_SECONDS", "approach_state", "check_run_work",
+           "default_rk4_steps"]
 
 # An approach faster than this many metres per sample crosses the contact's transient
 # between two samples (1 m/s at 1 kHz): the run could not resolve the impact it is asked for.
@@ -75,3 +76,12 @@ def check_run_work(*, runs: int, samples: int, rk4_steps: int, joints: int, task
                seconds=runs * samples * max(1, rk4_steps) * STEP_SECONDS,
                what=f"{runs} robot run(s) of {samples} samples ({rk4_steps} RK4 steps each)",
                parameter=parameter)
+
+
+def default_rk4_steps(robot, controller_substeps: int = 1) -> int:
+    """RK4 steps per t_s, a multiple of the controller's M steps: at least 10 for the arm;
+    2 per controller step for a URDF robot (a test holds both against DOP853)."""
+    from .two_link import TwoLinkArm
+
+    M = int(controller_substeps)
+    return M * -(-10 // M) if isinstance(robot, TwoLinkArm) else 2 * M

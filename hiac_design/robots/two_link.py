@@ -19,7 +19,7 @@ import numpy as np
 from .._validate import as_scalar, as_vector
 from ..exceptions import ParameterError
 
-__all__ = ["TwoLinkArm", "derive_axis_reduction", "derive_two_link", "printed_63"]
+__all__ = ["derive_axis_reduction"]
 
 GRAVITY = 9.81
 

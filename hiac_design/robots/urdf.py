@@ -31,7 +31,7 @@ import numpy as np
 
 from ..exceptions import NotApplicableError, ParameterError
 
-__all__ = ["PACKAGED", "UrdfRobot", "packaged_urdf"]
+__all__ = ["PACKAGED", "packaged_urdf"]
 
 # packaged robots: (distribution, path inside it, end-effector point, joints to lock, q0); the
 # Panda's point is the tool-centre point between the fingertips (FCI's end effector), 0.1034 m

@@ -27,8 +27,8 @@ from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .floquet import RobotFloquet
-from .simulate import WINDOW, default_rk4_steps, run_can_see, window_growth
-from .start import check_run_work
+from .simulate import WINDOW, run_can_see, window_growth
+from .start import check_run_work, default_rk4_steps
 
 __all__ = ["Validation", "validate_linear_model"]
 

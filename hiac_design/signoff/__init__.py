@@ -21,5 +21,4 @@ from .export import gains
 from .report import SignoffReport, run_signoff
 
 __all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "GRID_POINTS", "TARGET_GAP_LIMIT",
-           "Check", "SignoffReport", "export_file", "gains", "not_applicable",
-           "run_signoff"]
+           "export_file", "gains", "not_applicable"]

@@ -23,8 +23,7 @@ from ..stage1.lqr import gain_of_target
 from ..stage1.stiffness import environment_stiffness
 from ..stage2.implementation import alpha_index
 
-__all__ = ["ADP_LIMIT", "ALPHA_J2_LIMIT", "ARE_LIMIT", "GRID_POINTS",
-           "STIFFNESS_LIMIT", "TARGET_GAP_LIMIT", "Check", "not_applicable"]
+__all__ = ["STIFFNESS_LIMIT"]
 
 
 # What each verdict covers: stability (the loop is safe to run: nominal, implementation, box,

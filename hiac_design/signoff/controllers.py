@@ -33,7 +33,7 @@ from ..exports import EXPORTS, writer_of
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
 __all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
-           "export_file", "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
+           "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
 
 # the built-in exports' names, files and nodes, as the registry (hiac_design.exports) had them
 # at import: code that must see every export reads EXPORTS itself

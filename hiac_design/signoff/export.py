@@ -16,7 +16,7 @@ import numpy as np
 from ..design import Design
 from ..exceptions import ParameterError
 
-__all__ = ["check_node_name", "gains", "signed_line"]
+__all__ = ["check_node_name", "signed_line"]
 
 GAIN_KEYS = ("inertia", "damping", "stiffness", "reference_stiffness", "Lp", "Lv",
              "duty_cycle", "period", "sample_time")

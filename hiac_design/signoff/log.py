@@ -26,7 +26,7 @@ from ..params import Target
 from ..stage1.trust import SPREAD_LIMIT  # the one limit of stage 1's trust
 from .checks import Check
 
-__all__ = ["SPREAD_LIMIT", "learn_log", "log_checks", "signoff_config_from_log"]
+__all__ = ["learn_log", "log_checks", "signoff_config_from_log"]
 
 # the learned K against the LQR gain of the environment it implies (relative)
 LOG_ADP_LIMIT = 0.05

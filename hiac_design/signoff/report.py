@@ -24,9 +24,9 @@ from jinja2 import PackageLoader
 from .._json import to_jsonable
 from .._units import GAIN_UNITS
 from ..config import Config
-from .checks import KINDS, Check, not_applicable
+from .checks import KINDS, Check
 
-__all__ = ["Check", "SignoffReport", "not_applicable", "run_signoff"]
+__all__ = []
 
 
 @dataclass(frozen=True, eq=False)

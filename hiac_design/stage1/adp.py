@@ -33,31 +33,9 @@ import scipy.linalg as sla
 from .._validate import as_matrix, as_scalar
 from ..exceptions import ConvergenceError, NotStabilizingError, ParameterError, RankConditionError
 from ..params import ESTIMATORS, Adaptation, Environment
-from .data import (
-    AdpData,
-    _yhat_to_matrix,
-    data_from_samples,
-    required_rank,
-    sample_experiment,
-    simulate_data,
-)
-from .logs import load_samples_csv
+from .data import AdpData, _yhat_to_matrix, required_rank, simulate_data
 
-__all__ = [
-    "AdpData",
-    "AdpResult",
-    "ImpedanceAdaptation",
-    "adapt_impedance",
-    "data_from_samples",
-    "learn",
-    "load_samples_csv",
-    "required_rank",
-    "sample_experiment",
-    "simulate_data",
-    "transition_gain",
-    "transition_is_hurwitz",
-    "transition_noise",
-]
+__all__ = []
 
 
 @dataclass(frozen=True, eq=False)

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import Adaptation, Environment
-from .adp import data_from_samples, learn, sample_experiment
+from .adp import learn
+from .data import data_from_samples, sample_experiment
 
-__all__ = ["adp_error_study"]
+__all__ = []
 
 
 def adp_error_study(environment: Environment, adaptation: Adaptation, *,

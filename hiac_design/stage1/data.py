@@ -26,8 +26,7 @@ import scipy.linalg as sla
 from .._validate import as_count, as_matrix, as_scalar, as_vector, check_work
 from ..exceptions import NotStabilizingError, ParameterError
 
-__all__ = ["AdpData", "data_from_samples", "required_rank", "sample_experiment",
-           "simulate_data"]
+__all__ = []
 
 
 def required_rank(m: int, r: int) -> int:

@@ -21,7 +21,9 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..params import Adaptation, Environment
-from .adp import AdpResult, data_from_samples, learn, load_samples_csv
+from .adp import AdpResult, learn
+from .data import data_from_samples
+from .logs import load_samples_csv
 from .lqr import TargetImpedance, lqr_target, target_from_gain
 from .model import stage1_model
 from .trust import Trust, assess

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["load_samples_csv"]
+__all__ = []
 
 
 _HEADER_MAX = 4096  # characters: a header names a few columns

@@ -32,19 +32,8 @@ from ..exceptions import ParameterError, SolverError
 from ..params import Adaptation, Environment, Target
 from .model import Stage1Model, stage1_model
 
-__all__ = [
-    "AreSolution",
-    "LqrResult",
-    "TargetImpedance",
-    "are_residual",
-    "gain_of_target",
-    "impedance_of_gain",
-    "kleinman_step",
-    "lqr_target",
-    "solve_are",
-    "solve_are_batch",
-    "target_from_gain",
-]
+__all__ = ["are_residual", "gain_of_target", "impedance_of_gain", "kleinman_step",
+           "solve_are_batch"]
 
 # Relative ARE residual above which Newton–Kleinman refinement is tried. scipy's Schur
 # solver typically reaches 1e-15..1e-13 on well-scaled problems; Q2 = 3e4 against R = 1

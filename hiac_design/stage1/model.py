@@ -23,7 +23,7 @@ from .._validate import freeze
 from ..exceptions import ParameterError, ShapeError
 from ..params import Adaptation, Environment
 
-__all__ = ["Stage1Model", "stage1_model"]
+__all__ = []
 
 
 @dataclass(frozen=True, eq=False)

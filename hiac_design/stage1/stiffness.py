@@ -19,7 +19,7 @@ import scipy.linalg as sla
 from .._validate import as_matrix, as_scalar
 from ..exceptions import NotApplicableError
 
-__all__ = ["desired_stiffness", "environment_stiffness", "environment_stiffness_matrix"]
+__all__ = []
 
 
 def environment_stiffness(desired: float, *, Q2: float, R: float) -> float:

@@ -48,7 +48,7 @@ from .implementation import AxisModel, period_map_homogeneous
 from .sweeps import stiffness_grid
 from .switched import switched_system, w_transform
 
-__all__ = ["Certificate", "certify_implementation", "certify_nominal"]
+__all__ = []
 
 # A posteriori acceptance: λ_min(−L) >= VERIFY_RTOL · ‖L‖ for every Lyapunov expression L
 # and λ_min(P) >= VERIFY_RTOL · ‖P‖ (Clarabel's tolerances are ~1e-8).

@@ -28,8 +28,7 @@ from .implementation import AxisModel, Evaluation, evaluate_batch, simulate_loop
 from .implementation.evaluator import ENVS_PER_CHUNK, join_evaluations
 from .switched import DEFAULT_TOL, Verdict
 
-__all__ = ["DutyCycleChoice", "DutyMap", "NonlinearDutyCycles", "duty_map", "lqr_axes",
-           "nonlinear_duty_cycles", "optimal_alpha", "stable_argmin"]
+__all__ = ["stable_argmin"]
 
 
 def stable_argmin(alpha: np.ndarray, J2: np.ndarray, verdict: np.ndarray) -> np.ndarray:

@@ -44,10 +44,10 @@ from .._deprecation import renamed
 from .._validate import check_work
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
-from .sweeps import LABELS, UNITS, SweepResult, grid_values, sweep_dataset
+from .sweeps import SweepResult, grid_values, sweep_dataset
 from .switched import DEFAULT_TOL, switched_system, w_transform
 
-__all__ = ["LABELS", "SWEEPABLE", "UNITS", "SweepResult", "sweep_nominal"]
+__all__ = ["SWEEPABLE"]
 
 SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
 _MATRIX_PARAMS = ("Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")

@@ -40,8 +40,7 @@ from .duty_map import stable_argmin
 from .implementation import AxisModel, alpha_index, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
 
-__all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "UncertaintyBox", "box_sensitivity",
-           "box_stability"]
+__all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "box_sensitivity", "box_stability"]
 
 # box key -> (AxisModel field it sets, unit), from the one list
 BOX_KEYS = {k: (f, unit) for k, (f, unit, _, _) in BOX_FIELDS.items()}

@@ -29,8 +29,7 @@ from .switched import Verdict, classify
 if TYPE_CHECKING:  # xarray is imported where a result is built (start-up)
     import xarray as xr
 
-__all__ = ["LABELS", "UNITS", "SweepResult", "grid_values", "stiffness_grid",
-           "sweep_dataset"]
+__all__ = ["LABELS", "UNITS", "grid_values", "sweep_dataset"]
 
 _U = GAIN_UNITS  # the per-axis model's names for the signed quantities' units
 UNITS = {"alpha": _U["duty_cycle"], "delta": _U["period"], "Lp": _U["Lp"], "Lv": _U["Lv"],

@@ -40,19 +40,7 @@ from .._validate import as_scalar, freeze
 from ..exceptions import ParameterError, ShapeError
 from ..params import Environment, InnerLoop, Target
 
-__all__ = [
-    "DEFAULT_TOL",
-    "DiscreteEquivalent",
-    "StabilityVerdict",
-    "SwitchedSystem",
-    "Verdict",
-    "classify",
-    "discrete_equivalent",
-    "period_map",
-    "spectral_radius",
-    "switched_system",
-    "w_transform",
-]
+__all__ = ["DEFAULT_TOL", "StabilityVerdict", "spectral_radius", "w_transform"]
 
 DEFAULT_TOL = math.sqrt(np.finfo(float).eps)
 

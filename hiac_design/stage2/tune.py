@@ -51,7 +51,7 @@ from .implementation import AxisModel, evaluate_batch, initial_state, sample_map
 from .sweeps import stiffness_grid
 from .switched import Verdict
 
-__all__ = ["TuneResult", "tune_inner_loop", "tune_with_period", "worst_case"]
+__all__ = []
 
 _SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
 _TRUST = 0.25    # IPOPT's box around the direct search's optimum, in decades of each gain

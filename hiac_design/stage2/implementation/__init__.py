@@ -26,26 +26,6 @@ from .maps import sample_maps
 from .model import AxisModel, alpha_index, snap_alpha
 from .sweep import IMPLEMENTATION_SWEEPABLE, sweep_implementation
 
-__all__ = [
-    "IMPLEMENTATION_SWEEPABLE",
-    "AxisModel",
-    "CostResult",
-    "Evaluation",
-    "LoopResult",
-    "alpha_index",
-    "evaluate",
-    "evaluate_batch",
-    "initial_state",
-    "loop_period_map",
-    "period_map_homogeneous",
-    "period_maps",
-    "reference_generator",
-    "reference_map",
-    "sample_maps",
-    "simulate_loop",
-    "snap_alpha",
-    "spectral_radii",
-    "spectral_radius_batch",
-    "sweep_implementation",
-    "tracking_transform",
-]
+__all__ = ["IMPLEMENTATION_SWEEPABLE", "alpha_index", "initial_state", "period_map_homogeneous",
+           "reference_generator", "reference_map", "sample_maps", "spectral_radius_batch",
+           "tracking_transform"]

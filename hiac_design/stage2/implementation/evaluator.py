@@ -42,8 +42,7 @@ from .layout import axis_tracking_transform, initial_state
 from .maps import sample_maps
 from .model import AxisModel, snap_alpha
 
-__all__ = ["CostResult", "Evaluation", "evaluate", "evaluate_batch", "period_map_homogeneous",
-           "period_maps", "spectral_radii", "spectral_radius_batch"]
+__all__ = []
 
 
 def _map_chunks(work, size: int, *, min_chunk: int = 256) -> None:

@@ -12,10 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...params import CONTROLLERS, DOWNSTREAM
-
-__all__ = ["CONTROLLERS", "DOWNSTREAM", "cartesian_impedance_law", "control_law",
-           "ros2_admittance_law"]
+__all__ = ["cartesian_impedance_law", "control_law", "ros2_admittance_law"]
 
 
 def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref, Lp, Lv):

@@ -12,8 +12,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["axis_tracking_transform", "initial_state", "plant_generator",
-           "reference_generator", "reference_map", "tracking_transform"]
+__all__ = ["axis_tracking_transform", "plant_generator"]
 
 
 def _stack(axes, name: str) -> np.ndarray:

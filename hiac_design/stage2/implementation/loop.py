@@ -19,7 +19,7 @@ from .law import cartesian_impedance_law, control_law, ros2_admittance_law
 from .layout import reference_map
 from .model import AxisModel, snap_alpha
 
-__all__ = ["LoopResult", "loop_period_map", "simulate_loop"]
+__all__ = []
 
 
 @dataclass(frozen=True, eq=False)

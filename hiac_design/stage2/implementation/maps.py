@@ -17,7 +17,7 @@ from .law import cartesian_impedance_law, control_law, ros2_admittance_law
 from .layout import plant_generator, reference_generator
 from .model import AxisModel
 
-__all__ = ["sample_maps"]
+__all__ = []
 
 
 def _stack(axes: list[AxisModel], name: str) -> np.ndarray:

@@ -29,15 +29,9 @@ import numpy as np
 from ..._validate import as_scalar
 from ...exceptions import ParameterError
 from ...measurements import check_measurements, describe, idealised
-from ...params import CONVENTIONS, check_conventions
-from .law import CONTROLLERS, DOWNSTREAM
+from ...params import CONTROLLERS, DOWNSTREAM, check_conventions
 
-__all__ = [
-    "CONVENTIONS",
-    "AxisModel",
-    "alpha_index",
-    "snap_alpha",
-]
+__all__ = []
 
 
 

@@ -29,7 +29,7 @@ from .evaluator import _powers, spectral_radii
 from .maps import sample_maps
 from .model import AxisModel, snap_alpha
 
-__all__ = ["IMPLEMENTATION_SWEEPABLE", "sweep_implementation"]
+__all__ = []
 
 IMPLEMENTATION_SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Gm", "d", "mhat_ratio")
 # Names of the first release, still accepted.
