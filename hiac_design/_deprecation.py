@@ -6,7 +6,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 
-__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "renamed"]
+__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "old_robot_call", "renamed"]
 
 REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
@@ -105,3 +105,22 @@ def legacy_keywords(legacy: dict, renames: dict[str, str], given: dict, *,
         out[renames[old]] = keyword(given.get(renames[old]), value, old=old,
                                     new=renames[old], where=where, default=None)
     return out
+
+
+def old_robot_call(where: str, legacy: dict) -> TypeError:
+    """The error for a robot run called the first release's way (thirty keywords): which
+    object each group of them now belongs to.
+
+    Examples
+    --------
+    >>> str(old_robot_call("simulate_robot", {"sample_time": 1e-3})).split(":")[0]
+    "simulate_robot() got the first release's keywords sample_time"
+    """
+    return TypeError(
+        f"{where}() got the first release's keywords {', '.join(sorted(legacy)) or '(none)'}:"
+        f" it takes (setup, axis_model, ...) — the robot, q0, task axis, gravity, engine, "
+        "contact, noise and seed as a RobotSetup (RobotSetup.of(robot, q0=..., task_axis=...,"
+        " noise_std=..., seed=...)); t_s, δ, d, the inner loop, the target, H_m, C_m, the "
+        "reference, the conventions, the force filter and the measurements as an AxisModel "
+        "(resolve(config).axes[0].with_(...)); for simulate_robot the runs' k_e, α, horizon, "
+        "targets, noise and seed as Runs(...)")

@@ -524,3 +524,22 @@ def test_a_run_with_no_finite_sample_has_no_limit_ratios():
     rep = limits_report(arm, np.zeros((2, 2)), np.zeros((2, 2)), tau)
     assert rep["torque_ratio"] == [0.3, 1.2]
     assert rep["exceeded"] == ["joint2 torque 1.2 x its limit"]
+
+
+def test_a_robot_run_called_the_old_way_says_where_its_keywords_went():
+    """simulate_robot and adapt_on_robot took thirty keywords; called that way they refuse
+    with a TypeError that names the keywords and the objects that now hold them, rather
+    than Python's bare "unexpected keyword"."""
+    from hiac_design import default_config
+    from hiac_design.robots.adaptation import adapt_on_robot
+    from hiac_design.robots.simulate import simulate_robot
+
+    arm = TwoLinkArm()
+    with pytest.raises(TypeError, match=r"simulate_robot\(\) got the first release's keywords "
+                                        r"alphas, sample_time, stiffness: .*RobotSetup.*"
+                                        r"AxisModel.*Runs"):
+        simulate_robot(arm, stiffness=[150.0], alphas=[0.5], sample_time=1e-3)
+    with pytest.raises(TypeError, match=r"adapt_on_robot\(\) got the first release's keywords "
+                                        r"environment_inertia: .*RobotSetup"):
+        adapt_on_robot(arm, default_config().adaptation, stiffness=[150.0],
+                       environment_inertia=0.1, horizon=1.0)

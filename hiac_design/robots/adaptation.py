@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import renamed
+from .._deprecation import old_robot_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError, RankConditionError
@@ -402,8 +402,8 @@ class _Adaptive:
         return v
 
 
-def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
-                   horizon: float, progress: str | None = None) -> RobotAdaptation:
+def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, stiffness=None,
+                   horizon: float, progress: str | None = None, **legacy) -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     Parameters
@@ -415,12 +415,12 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
         What the controller runs with: t_s, d, M, the conventions, the force filter, the
         measurements (the velocity the controller and the data read) and H_m, C_m.
     adaptation : Adaptation
-        Algorithm 1's settings (1-DOF): Q2, R, the virtual inertia, K0, the exploration, the
-        input source and the estimator.
+        Algorithm 1's settings (1-DOF): Q2, R, H_d, K0, the exploration, input and estimator.
     stiffness : array_like, optional
         The environments' k_e, one run each (default: the axis model's G_m).
     horizon : the runs' length (s).
     progress : a label for a progress bar on stderr, or None.
+    **legacy : the first release's keywords: a TypeError that says where each went.
 
     Returns
     -------
@@ -432,6 +432,8 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
     from ..stage1.model import stage1_model
     from .floquet import RobotLoop
 
+    if legacy or adaptation is None:
+        raise old_robot_call("adapt_on_robot", legacy)
     a_m, arm, axis = axis_model, setup.robot, int(setup.axis)
     rk4_steps = int(setup.rk4_steps or default_rk4_steps(arm, int(a_m.substeps)))
     stiffness = [a_m.Gm] if stiffness is None else stiffness
@@ -439,9 +441,8 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
     if ad.virtual_inertia.shape != (1, 1):
         raise ParameterError("the arm's environment (64) is along X: give a 1-DOF "
                              "[adaptation]", parameter="adaptation.virtual_inertia")
-    if ad.K0 is None or ad.exploration is None:
-        raise ParameterError("Algorithm 1 on the arm needs K0 and an exploration signal",
-                             parameter="adaptation.K0")
+    if ad.K0 is None or ad.exploration is None:  # a robot's runs learn from K0's data
+        raise ParameterError("needs K0 and an exploration signal", parameter="adaptation.K0")
     ks = np.atleast_1d(np.asarray(stiffness, dtype=float))
     ts = float(a_m.ts)
     Kn = samples_per(horizon, ts, name="horizon")
@@ -494,7 +495,6 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
                                for i, f in enumerate(failures)), ctrl.xi[:R], ctrl.F[:R])
 
 
-_DEPRECATED = {"adapt_on_two_link": "adapt_on_robot", "ArmAdaptation": "RobotAdaptation"}
-
-
-__getattr__ = renamed(__name__, _DEPRECATED, globals(), why=" (it serves every robot)")
+__getattr__ = renamed(__name__, {"adapt_on_two_link": "adapt_on_robot",
+                                 "ArmAdaptation": "RobotAdaptation"}, globals(),
+                      why=" (it serves every robot)")
