@@ -703,7 +703,9 @@ def test_every_public_name_is_listed_in_one_public_module():
             homes[(n, id(getattr(mod, n)))].append(name)
     twice = {n: ms for (n, _), ms in homes.items() if len(ms) > 1}
     assert not twice, twice
-    assert len(homes) > 250  # the walk saw the whole surface
+    # the walk saw the flat API, a package namespace and an implementation module
+    listed = {n for n, _ in homes}
+    assert {"lqr_target", "TwoLinkArm", "simulate_robot", "RobotLoop"} <= listed
 
 
 def test_every_deprecated_name_says_when_it_goes():
@@ -711,6 +713,7 @@ def test_every_deprecated_name_says_when_it_goes():
     helper or naming it; an old keyword beside its new one is an error (``keyword``)."""
     from hiac_design._deprecation import REMOVED_IN, keyword
 
+    warned = set()
     for m, p in MODULES.items():
         if m == "hiac_design._deprecation":
             continue
@@ -719,6 +722,9 @@ def test_every_deprecated_name_says_when_it_goes():
                 text = ast.unparse(node)
                 if "DeprecationWarning" in text or "FutureWarning" in text:
                     assert "REMOVED_IN" in text, (m, text)
+                    warned.add(m)
+    # not vacuous: the two hand-written warnings (RegionResult, RobotSetup.from_settings)
+    assert warned == {"hiac_design", "hiac_design.robots.setup"}, warned
     with pytest.raises(TypeError, match="give new only"):
         keyword(1, 2, old="old", new="new", where="f", default=0)
     assert REMOVED_IN == "0.3.0"

@@ -72,6 +72,12 @@ _SECTIONS: dict[str, type] = {
 # sections that are absent unless given
 _OPTIONAL = ("target", "robot", "log", "controller", "compute")
 
+
+def _keys(section: str) -> set[str]:
+    """The keys of a section (its fields)."""
+    return {f.name for f in fields(_SECTIONS[section])}
+
+
 def config_key(name: str | None) -> str | None:
     """The dotted configuration key an engine argument ``name`` is filled from: the one
     section with a key of that name (an engine's argument *is* the key), else None.
@@ -81,8 +87,7 @@ def config_key(name: str | None) -> str | None:
     >>> config_key("force_delay_samples"), config_key("horizon"), config_key("inertia")
     ('implementation.force_delay_samples', 'cost.horizon', None)
     """
-    owners = [sec for sec, cls in _SECTIONS.items()
-              if name in {f.name for f in fields(cls)}]
+    owners = [sec for sec in _SECTIONS if name in _keys(sec)]
     return f"{owners[0]}.{name}" if len(owners) == 1 else None
 
 
@@ -199,8 +204,7 @@ class Config:
         changes: dict[str, dict[str, Any]] = {}
         for dotted, value in keys.items():
             section, _, key = dotted.partition(".")
-            if section not in _SECTIONS or not key or key not in {
-                    f.name for f in fields(_SECTIONS[section])}:
+            if section not in _SECTIONS or key not in _keys(section):
                 raise ConfigError("is not a configuration key", parameter=dotted)
             changes.setdefault(section, {})[key] = value
         new = {}

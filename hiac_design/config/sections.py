@@ -25,6 +25,7 @@ AXIS_KEYS = ("sample_time", "force_delay_samples", "robot_inertia", "inertia_est
              "viscous_friction", "desired_integrator", "x_init", "plant", "force_sampling",
              "controller_substeps", *MEASUREMENT_KEYS)
 
+
 def _set(obj: object, name: str, value: object) -> None:
     object.__setattr__(obj, name, value)  # a frozen dataclass normalising its own fields
 

@@ -50,7 +50,7 @@ from ..exceptions import HiacError, ParameterError, RankConditionError
 from ..params import Adaptation
 from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
 from .loop import run_robot
-from .start import check_run_work, default_rk4_steps
+from .start import check_run_work
 
 __all__ = ["LearningFailure", "RobotAdaptation", "adapt_on_robot", "exploration_time",
            "held_input_data", "input_shift", "measured_input"]
@@ -435,7 +435,7 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, s
     if legacy or adaptation is None:
         raise old_robot_call("adapt_on_robot", legacy)
     a_m, arm, axis = axis_model, setup.robot, int(setup.axis)
-    rk4_steps = int(setup.rk4_steps or default_rk4_steps(arm, int(a_m.substeps)))
+    rk4_steps = setup.plant_steps(a_m.substeps)
     stiffness = [a_m.Gm] if stiffness is None else stiffness
     ad = adaptation
     if ad.virtual_inertia.shape != (1, 1):

@@ -48,7 +48,6 @@ from ..stage2.switched import DEFAULT_TOL, Verdict, classify
 from .loop import LoopState, run_robot
 from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
-from .start import default_rk4_steps
 from .switching import SwitchingController
 
 __all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
@@ -70,9 +69,10 @@ class _ZeroReference:
 
     def __init__(self, *, N, Ni, target, Lp, Lv, h, nt, xd, xd_dot):
         R = xd.shape[0]
-        self.ctrl = SwitchingController(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp, Lv=Lv,
-                               x0=lambda k, s: np.zeros((1, nt)),
-                               Eref=np.ones((R, 1, 1)), ref0=np.zeros((R, 1)), h=h, nt=nt)
+        self.ctrl = SwitchingController(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp,
+                                        Lv=Lv, x0=lambda k, s: np.zeros((1, nt)),
+                                        Eref=np.ones((R, 1, 1)), ref0=np.zeros((R, 1)), h=h,
+                                        nt=nt)
         self.ctrl.p, self.ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
 
     def expected(self, k):
@@ -134,10 +134,9 @@ class RobotLoop:
         a = axis_model
         M = int(a.substeps)
         tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
-        steps = setup.rk4_steps or default_rk4_steps(setup.robot, M)
         return cls(setup.robot if coulomb else _without_coulomb(setup.robot),
                    np.asarray(setup.q0, dtype=float), int(setup.axis), setup.gravity,
-                   engine or setup.plant, float(a.ts), int(a.N), int(a.d), M, int(steps),
+                   engine or setup.plant, float(a.ts), int(a.N), int(a.d), M, setup.plant_steps(M),
                    a.force_sampling, float(a.force_filter), float(a.Lp), float(a.Lv),
                    float(a.Hm), float(a.Cm), 0.0 if coulomb else tc, setup.contact,
                    robot_measurement(a), setup.approach, float(side),

@@ -24,6 +24,7 @@ import scipy.linalg as sla
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
 from .simulate import RobotRuns, Runs, simulate_robot
+from .start import default_rk4_steps
 
 __all__ = ["DEFAULT_POSE_POINTS", "RobotPoses", "RobotSetup"]
 
@@ -85,6 +86,11 @@ class RobotSetup:
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
     rk4_steps: int | None = None  # the plant's RK4 steps per t_s (None: default_rk4_steps)
+
+    def plant_steps(self, controller_substeps: int) -> int:
+        """The plant's RK4 steps per t_s: ``rk4_steps`` where given, else
+        :func:`~.start.default_rk4_steps` for this robot and the controller's M steps."""
+        return int(self.rk4_steps or default_rk4_steps(self.robot, int(controller_substeps)))
 
     @property
     def plant(self) -> str:

@@ -25,7 +25,10 @@ from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import ParameterError
 from .loop import run_robot
-from .start import check_run_work, default_rk4_steps
+from .start import (
+    check_run_work,
+    default_rk4_steps,  # noqa: F401 (the old default_substeps' target)
+)
 from .switching import SwitchingController
 
 __all__ = ["RobotRuns", "Runs", "simulate_robot"]
@@ -205,7 +208,7 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
                              f"{WINDOW:g} s before); give at least {2 * WINDOW:g} s",
                              parameter="horizon")
     M = int(a_m.substeps)
-    rk4_steps = int(setup.rk4_steps or default_rk4_steps(setup.robot, M))
+    rk4_steps = setup.plant_steps(M)
     # refused before the reference is sampled
     check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=setup.robot.dof,
                    task=len(getattr(setup.robot, "task_axes", "xyz")))

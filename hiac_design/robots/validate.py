@@ -28,7 +28,7 @@ from ..stage2.implementation import AxisModel, evaluate_batch
 from ..stage2.switched import Verdict
 from .floquet import RobotFloquet
 from .simulate import WINDOW, run_can_see, window_growth
-from .start import check_run_work, default_rk4_steps
+from .start import check_run_work
 
 __all__ = ["Validation", "validate_linear_model"]
 
@@ -252,7 +252,7 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
     # the robot runs are the largest work: refused before the linear model's, not after it
     check_run_work(runs=len(axes) * grid.size,
                    samples=samples_per(horizon, base.ts, name="horizon"),
-                   rk4_steps=default_rk4_steps(setup.robot, int(base.substeps)),
+                   rk4_steps=setup.plant_steps(base.substeps),
                    joints=setup.robot.dof, task=len(getattr(setup.robot, "task_axes", "xyz")))
     ev = evaluate_batch(axes, grid, horizon=horizon)
     A = len(ev.alpha)
