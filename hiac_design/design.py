@@ -352,38 +352,54 @@ class Design:
         return {k: s for k, (_, s) in self._box_ranges.items()}
 
     @cached_property
+    def box_table(self) -> dict[str, dict]:
+        """Every quantity a box can hold (:data:`~hiac_design.params.BOX_FIELDS`), each with
+        its range (None where it is not in the box) and its source: "default", "[signoff]"
+        (the file), the robot's poses, or "not assessed"."""
+        from .params import BOX_FIELDS
+
+        ranges = self._box_ranges
+        return {k: ({"range": list(ranges[k][0]), "source": ranges[k][1]} if k in ranges
+                    else {"range": None, "source": "not assessed"}) for k in BOX_FIELDS}
+
+    def default_box(self) -> dict[str, tuple]:
+        """The default box of this design's axes: the force delay ±1 sample, m̂/m in
+        [0.9, 1.1], the friction b x [0.5, 2] (where every axis has one b ≠ 0) and, beside a
+        configured measurement that reads exact samples, the realistic one."""
+        a = self.axes[0]
+        out: dict[str, tuple] = {"force_delay_samples": (max(a.d - 1, 0), a.d + 1),
+                                 "inertia_estimate_ratio": (0.9, 1.1)}
+        if a.b != 0 and all(x.b == a.b for x in self.axes):  # one range for every axis
+            out["viscous_friction"] = ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
+                                       else (2.0 * a.b, 0.5 * a.b))
+        if a.idealised:  # what a robot reads, beside the configured samples
+            out["measurement"] = ("configured", "realistic")
+        return out
+
+    @cached_property
     def _box_ranges(self) -> dict[str, tuple[tuple, str]]:
+        # A box is a box (DESIGN 2.17): a [signoff] key narrows its own quantity of the
+        # default box and nothing else; the quantities it does not name keep their default
+        # ranges. Only box = "none" starts from nothing (then the keys are the whole box).
         so = self.config.signoff
         out: dict[str, tuple[tuple, str]] = {}
-        if so.box_source == "none":
-            return out
-        # without a box (no key, no source) the default one is assessed: a PASS on the
-        # nominal model alone reads stronger than it is
-        if so.box_source == "default" or (so.box_source == "given" and not so.box):
-            a = self.axes[0]
-            out = {"force_delay_samples": ((max(a.d - 1, 0), a.d + 1), "default"),
-                   "inertia_estimate_ratio": ((0.9, 1.1), "default")}
-            if a.b != 0 and all(x.b == a.b for x in self.axes):  # one range for every axis
-                out["viscous_friction"] = ((0.5 * a.b, 2.0 * a.b) if a.b >= 0
-                                           else (2.0 * a.b, 0.5 * a.b), "default")
-            if a.idealised:  # what a robot reads, beside the configured samples
-                out["measurement"] = (("configured", "realistic"), "default")
-        elif so.box_source == "robot":
+        if so.box_source != "none":
+            out = {k: (r, "default") for k, r in self.default_box().items()}
+        if so.box_source == "robot":
             if self.robot is None:
                 raise ParameterError('= "robot" needs a [robot] section to take the box from',
                                      parameter="signoff.box")
             src = f"robot poses ({self.robot_poses.source})"
-            out = {k: (r, src) for k, r in self.robot_poses.box().items()}
+            out.update({k: (r, src) for k, r in self.robot_poses.box().items()})
         out.update({k: (v, "[signoff]") for k, v in so.box.items()})
         return out
 
     @property
     def box(self):
         """The uncertainty box (:class:`~hiac_design.stage2.robust.UncertaintyBox`): the
-        ``[signoff]`` keys, over those of ``[signoff] box`` ("default": delay ±1 sample,
-        m̂/m in [0.9, 1.1], b x [0.5, 2], and the realistic measurement beside a configured
-        one that reads samples; "robot": m, m̂/m, b and f over the robot's poses;
-        "none": no box). Empty when there is none."""
+        default box (:meth:`default_box`), each ``[signoff]`` key replacing its own quantity;
+        with ``[signoff] box = "robot"`` m, m̂/m, b and f over the robot's poses; with
+        ``box = "none"`` the keys alone. Empty when there is none."""
         from .params import UncertaintyBox
 
         return UncertaintyBox(**{k: v for k, (v, _) in self._box_ranges.items()})

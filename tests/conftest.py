@@ -119,3 +119,51 @@ def robot_axis(*, reference=None, **fields):
         U, V, z0 = (np.asarray(v, dtype=float) for v in reference)
         fields.update(Ur=U, Vr=V, z0=z0)
     return resolve(default_config()).axes[0].with_(**fields)
+
+
+def assert_headlines_match(report: dict) -> None:
+    """Every headline of a sign-off's report.json read against its checks' statuses (DESIGN
+    2.17): "assessed" lists exactly the coverage items one applicable check assessed (the
+    box, robot and log items, and the models, by the checks' own ``covers``); each verdict is
+    the worst status of its applicable checks and its row names only what they cover; the
+    box table lists every quantity with a range and a source, or "not assessed"."""
+    from hiac_design.params import BOX_FIELDS
+
+    checks = report["checks"]
+    applicable = [c for c in checks if c["status"] != "not applicable"]
+    cov = {c["item"]: c["assessed"] for c in report["coverage"]}
+    # a model item is assessed iff one of its checks applies (the names say which model)
+    nominal = [c for c in applicable if "nominal model" in c["name"] or "(52)" in c["name"]]
+    implementation = [c for c in applicable if "implementation" in c["name"]
+                      or c["name"].startswith("chosen α")]
+    assert cov["nominal model"] == bool(nominal), report["headline"]
+    assert cov["sampled implementation model"] == bool(implementation), report["headline"]
+    box = [c for c in applicable if "uncertainty box" in c["name"] or "box's" in c["name"]]
+    assert cov["uncertainty box"] == bool(box)
+    robot = [c for c in applicable if c["name"].startswith("robot:")]
+    assert cov["robot"] == bool(robot)
+    head = report["headline"]
+    said = head.split(" — ")[0]
+    for item, ok in cov.items():
+        if said.startswith("assessed: "):
+            listed = said[len("assessed: "):].split(", ")
+            assert (item in listed) == ok, (item, head)
+    missing = head.split("not assessed: ")[1].split(", ")
+    assert {i for i, ok in cov.items() if not ok} == set(missing) - {"nothing"}, head
+    for kind in ("stability", "performance"):
+        st = [c["status"] for c in applicable if c["kind"] == kind
+              and c["status"] != "not verified"]
+        want = ("not assessed" if not st else "fail" if "fail" in st else
+                "marginal" if "marginal" in st else "pass")
+        assert report["verdict"][kind] == want, kind
+        assert f"{kind} {want.upper()}" in head
+        covers = report["verdict_covers"][kind]
+        # the verdict's row names nothing no applicable check of that kind covers
+        assert ("nominal model" in covers) == any(c in nominal for c in applicable
+                                                  if c["kind"] == kind)
+        assert ("robot" in covers) == any(c in robot for c in applicable if c["kind"] == kind)
+        assert ("uncertainty box" in covers) == any(c in box for c in applicable
+                                                    if c["kind"] == kind)
+    assert set(report["uncertainty_box"]) == set(BOX_FIELDS)
+    for k, e in report["uncertainty_box"].items():
+        assert (e["range"] is None) == (e["source"] == "not assessed"), (k, e)

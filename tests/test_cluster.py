@@ -148,6 +148,9 @@ def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp
             c = jb.pop("compute")
             assert c["scheduler"] == scheduler and c["chunks"] >= 8 and c["retried"] == 0
             assert ja == jb
+            from .conftest import assert_headlines_match
+
+            assert_headlines_match(ja)  # the Panda's headlines against its checks
         else:
             assert a == b, name
 

@@ -401,6 +401,12 @@ def test_a_report_has_the_three_files_beside_it(tmp_path):
     files = rep.files()
     for name in ("gains.yaml", "cartesian_impedance.yaml"):
         _check_ros2_file(files[name].decode())
+    from .conftest import assert_headlines_match
+
+    # the controller does not switch: both checks of the nominal model (52) do not apply,
+    # so "assessed" does not say it (nor does the stability row)
+    assert_headlines_match(rep.to_json())
+    assert "nominal model" not in rep.headline.split(" — ")[0]
     ex = {e["kind"]: e for e in rep.to_json()["exports"]}
     assert ex["hiac"]["written"] and ex["cartesian-impedance"]["written"]
     assert not ex["ros2-admittance"]["written"] and "sensor_frame" in ex["ros2-admittance"][

@@ -77,8 +77,10 @@ def test_the_inner_loop_remedy_restores_alpha_one_under_the_realistic_measuremen
     assert Lp < AXIS.Lp and rho < 1
     ref = [_rho(loop_period_map(real.with_(Lp=Lp, Lv=Lv, Gm=float(k)), 1.0)) for k in ks]
     assert max(ref) == pytest.approx(rho, rel=1e-8) and max(ref) < 1
-    text = inner_loop_remedy(design, [real], alpha=1.0, what="under that measurement")
-    assert f"Lp = {Lp:.4g}" in text and f"Lv = {Lv:.4g}" in text
+    remedy = inner_loop_remedy(design, [real], alpha=1.0, what="under that measurement")
+    assert f"Lp = {Lp:.4g}" in remedy.text and f"Lv = {Lv:.4g}" in remedy.text
+    # the change it names is the gains restoring_gains found, to the last digit
+    assert dict(remedy.change) == {"inner_loop.Lp": Lp, "inner_loop.Lv": Lv}
 
 
 # --- the robots read the same measurement -----------------------------------------------------

@@ -9,11 +9,12 @@ of an impact (½ m v² = ½ k x², so F = v √(k m)) computed here from the app
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hiac_design import load_config, resolve
+from hiac_design import load_config, parse_config, resolve
 from hiac_design.cli import main
 from hiac_design.design import robot_of
 from hiac_design.robots.base import axis_parameters
@@ -161,17 +162,46 @@ def test_the_robot_run_flags(capsys):
     assert "--engine" in capsys.readouterr().err
 
 
-def test_a_bounce_fails_the_sign_off_with_its_reason():
-    """The arm's reference (x0 oscillating at 8 rad/s about its start) pulls it off a
-    unilateral surface: the approach check fails and says it bounces."""
-    from hiac_design.signoff.robot import contact_check
+def test_a_retraction_is_not_a_bounce():
+    """The arm's shipped reference (x0 = 1 + sin 8t scaled, oscillating about its start)
+    leaves the unilateral surface where it retracts: each loss of contact falls where the
+    reference moves away from the surface (read here from the run's own x0 samples), the
+    approach check names them retractions and passes. A constant reference that presses
+    into the surface and still loses contact bounces: that fails, and says so."""
+    from hiac_design.config import apply_change
+    from hiac_design.robots.simulate import contact_side
+    from hiac_design.signoff.robot import approach_runs, contact_check
 
-    cfg = load_config("examples/two_link.toml")
-    design = resolve(cfg)
+    design = resolve(load_config("examples/two_link.toml"))
+    run = approach_runs(design)["native"].result()
+    c = run.contact[0]
+    assert c["losses"] >= 1 and c["retractions"] == c["losses"] and c["bounces"] == 0
+    # every loss where x0 moves away from the surface (the reference as the run sampled it)
+    a = design.axes[0]
+    t = run.t
+    from hiac_design._linalg import exosystem_samples
+
+    x0 = exosystem_samples(a.Ur, a.z0, a.ts, t.size) @ a.Vr
+    side = contact_side(x0)
+    on = np.abs(run.force[0]) > 1e-6
+    k0 = int(np.argmax(on))
+    lost = k0 + np.flatnonzero(on[k0:-1] & ~on[k0 + 1:]) + 1
+    assert lost.size == c["losses"]
+    assert all(side * (x0[k] - x0[k - 1]) < 0 for k in lost)
     figures = []
     check = contact_check(design, figures)
-    assert not check.passed and "bounces" in check.detail
+    assert check.passed and "a retraction the reference commands" in check.detail
+    assert "bounces" not in check.detail
     assert figures and figures[0][0] == "robot_approach.png"
+    # a reference that presses (x0 = 1 cm into the surface, held): a loss is a bounce
+    text = apply_change(Path("examples/two_link.toml").read_text(),
+                        {"reference.U": [[0.0]], "reference.V": [[1.0]],
+                         "reference.z0": [0.01]})
+    pressing = resolve(parse_config(text))
+    c = approach_runs(pressing)["native"].result().contact[0]
+    assert c["bounces"] >= 1 and c["retractions"] == 0
+    check = contact_check(pressing, [])
+    assert not check.passed and "it bounces" in check.detail
 
 
 def test_the_contact_page_table_panda_native_row():

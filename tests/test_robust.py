@@ -20,10 +20,12 @@ from hiac_design.stage2.switched import DEFAULT_TOL
 
 # α = 0.8 is stable for the nominal robot (m = 1 kg) over G_m in [20, 150] N/m, and unstable
 # where the robot is lighter: the box [0.5, 1.0] kg has one unstable corner (m = 0.5).
+# box = "none": these keys are the whole box (a key alone narrows the default box).
 ONE_BAD_CORNER = """[switching]
 period = 0.02
 duty_cycle = 0.8
 [signoff]
+box = "none"
 environment_stiffness = [20.0, 150.0]
 robot_inertia = [0.5, 1.0]
 """
@@ -79,7 +81,7 @@ def test_a_box_with_one_unstable_corner_fails_and_names_it(tmp_path, capsys):
 
 
 def test_a_stable_box_passes():
-    cfg = parse_config("[signoff]\nenvironment_stiffness = [20.0, 1000.0]\n"
+    cfg = parse_config("[signoff]\nbox = \"none\"\nenvironment_stiffness = [20.0, 1000.0]\n"
                        "force_delay_samples = [5, 7]\n"
                        'force_sampling = ["before-command", "after-command"]\n')
     d = resolve(cfg)
@@ -91,7 +93,7 @@ def test_a_stable_box_passes():
 
 def test_sensitivity_against_the_loop():
     """α* at a corner and the penalty of the nominal α* there, from the loop alone."""
-    cfg = parse_config("[signoff]\nrobot_inertia = [0.8, 1.8]\n")
+    cfg = parse_config("[signoff]\nbox = \"none\"\nrobot_inertia = [0.8, 1.8]\n")
     d = resolve(cfg)
     s = box_sensitivity(d.axes[0], d.box, horizon=d.horizon)
     heavy = apply_point(d.axes[0], {"robot_inertia": 1.8})

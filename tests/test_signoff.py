@@ -11,6 +11,8 @@ import json
 
 from hiac_design.cli import main
 
+from .conftest import assert_headlines_match
+
 
 def test_default_signoff_writes_both_files(tmp_path, capsys):
     """The default: stability passes, performance fails (the README's account: the fixed
@@ -21,6 +23,7 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
     code = main(["signoff", "-o", str(tmp_path), "--json"])
     out = json.loads(capsys.readouterr().out)
     report = json.loads((tmp_path / "report.json").read_text())
+    assert_headlines_match(report)
     html = (tmp_path / "report.html").read_text()
     assert html.startswith("<!DOCTYPE html>")
     assert report["verdict"] == {"stability": "pass", "performance": "fail"}
@@ -67,7 +70,11 @@ def test_default_signoff_writes_both_files(tmp_path, capsys):
         "inertia_estimate_ratio": {"range": [0.9, 1.1], "source": "default"},
         # the default reads instantaneous samples: the realistic pair is a discrete corner
         "measurement": {"range": ["configured", "realistic"], "source": "default"},
-        "viscous_friction": {"range": [0.2, 0.8], "source": "default"}}
+        "viscous_friction": {"range": [0.2, 0.8], "source": "default"},
+        # every quantity a box can hold is listed: those not in it say so
+        **{k: {"range": None, "source": "not assessed"}
+           for k in ("robot_inertia", "environment_inertia", "environment_damping",
+                     "force_sampling", "disturbance_force")}}
     assert cov["measurements"]["assessed"] and "realistic" in cov["measurements"]["detail"]
     assert report["headline"].startswith("assessed: nominal model")
     # the gains are assessed, not signed: in every file
@@ -268,7 +275,7 @@ def test_the_time_response_shows_every_stable_trace():
     import numpy as np
 
     from hiac_design import default_config, resolve
-    from hiac_design.signoff.checks import _time_figure
+    from hiac_design.signoff.figures import time_figure as _time_figure
     from hiac_design.stage2.implementation import simulate_loop
 
     d = resolve(default_config())
@@ -327,3 +334,4 @@ def test_one_recommended_duty_cycle_on_the_two_link_example(tmp_path, capsys):
     for name in named:
         assert f"duty cycle {rec['duty_cycle']:g}" in checks[name]["remedy"]
     assert rec["from"] == "α* robust over the uncertainty box"
+    assert_headlines_match(json.loads((tmp_path / "r" / "report.json").read_text()))

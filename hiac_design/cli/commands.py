@@ -116,13 +116,24 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     lines = [report.headline,
              f"target: {where}: H_d = {_fmt(g['inertia'])}, C_d = {_fmt(g['damping'])}, "
              f"K_d = {_fmt(g['stiffness'])}, K'_d = {_fmt(g['reference_stiffness'])}"]
+    from ..config import toml_lines
+
+    def as_toml(text: str | None) -> list[str]:  # a change's TOML lines, indented
+        return [f"           {t}" for t in (text or "").splitlines()]
+
     if report.recommendation:  # one duty cycle, reconciling the checks that name one
         lines.append(f"recommended: {report.recommendation['text']}")
+        if report.recommendation.get("toml"):
+            lines += ["         in TOML:", *as_toml(report.recommendation["toml"])]
     for c in report.checks:
         lines.append(f"{c.status.upper():8s} [{c.kind}] {c.name}: "
                      f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})")
         if c.applicable and not c.passed and c.remedy:
             lines.append(f"         what to change: {c.remedy}")
+            if c.change:  # the exact lines that make this check's own change
+                lines += ["         in TOML" + (" (this check alone)" if "see the "
+                                                 "recommendation" in c.remedy else "") + ":",
+                          *as_toml(toml_lines(c.change))]
     from .._outputs import MANIFEST
 
     v = report.verdict

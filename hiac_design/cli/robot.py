@@ -288,17 +288,36 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
                                     "tolerance": v.floquet.tolerance,
                                     "left_out": list(v.floquet.left_out)},
                "conventions": design.conventions, "compute": where.to_dict()}
+    from ..robots.validate import RHO_RTOL
+
+    far = v.rho_outliers()
+    payload.update({"rho_tolerance": RHO_RTOL, "rho_agree": not far, "rho_outliers": far})
+
+    def rho_line(e) -> str:
+        worst = float(np.nanmax(np.abs(e["spectral_radius_relative_difference"])))
+        return (f"ρ_robot/ρ − 1 within ±{RHO_RTOL:g}: largest {worst:.2g}" if worst <= RHO_RTOL
+                else
+                f"ρ_robot/ρ − 1 up to ±{worst:.2g}, beyond the tolerance ±{RHO_RTOL:g}")
     lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
-             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: {e['verdicts_agree']} "
-             f"(ρ_robot/ρ − 1 within ±"
-             f"{np.nanmax(np.abs(e['spectral_radius_relative_difference'])):.2g})"
+             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: "
+             f"{'yes' if e['verdicts_agree'] else 'no'} ({rho_line(e)})"
              for e in payload["environments"]]
     lines.append(f"the robot's verdicts: ρ_robot of its own period map ({v.floquet.route}); "
                  + ("; ".join(v.floquet.left_out) if v.floquet.left_out else
                     "nothing left out"))
     lines += [f"note: {n}" for n in v.notes()]
-    lines.append("the linear model agrees with the robot" if not bad else
-                 "DISAGREE: " + "; ".join(bad))
+    step = f"{v.alpha_step:g}"
+    if bad:
+        lines.append("DISAGREE: " + "; ".join(bad)
+                     + (f"; ρ beyond ±{RHO_RTOL:g}: " + "; ".join(far) if far else ""))
+    elif not far:
+        lines.append(f"the linear model agrees with the robot: every stability verdict equal, "
+                     f"α* within one grid step ({step}), ρ_robot/ρ − 1 within ±{RHO_RTOL:g} "
+                     "on every cell")
+    else:  # the verdicts agree; ρ does not, and the cells are named
+        lines.append(f"the verdicts agree (every stability verdict equal, α* within one grid "
+                     f"step, {step}); ρ does NOT agree within ±{RHO_RTOL:g}: "
+                     + "; ".join(far))
     tkeys, tline = target_keys(args, design)
     _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]) + "\n" + where.line())
     return EXIT_OK if not bad else EXIT_FAILED

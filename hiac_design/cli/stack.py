@@ -81,8 +81,14 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
     if not worst.passive:
         fam = family_text(design.axes[i], worst.extra["alpha"])
         payload["certified_family"] = fam
-        payload["remedy"] = passivity_remedy(worst)
+        remedy = passivity_remedy(worst)
+        payload["remedy"] = remedy.text
         lines += [fam, "what to change: " + payload["remedy"]]
+        if remedy.change:  # the exact lines that make the change
+            from ..config import toml_lines
+
+            payload["change"] = dict(remedy.change)
+            lines += ["in TOML:", toml_lines(remedy.change)]
     tkeys, tline = target_keys(args, design)
     _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]))
     return EXIT_OK if all(r.passive for r in results) else EXIT_FAILED

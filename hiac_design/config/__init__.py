@@ -9,9 +9,11 @@ resolve` is the one translator from a :class:`Config` to what the engines take.
   is written back;
 - :mod:`.sections`: ``[switching]``, ``[implementation]``, ``[cost]``, ``[duty_map]``,
   ``[log]``; :mod:`.signoff`: ``[signoff]``; :mod:`.robot`: ``[robot]``;
-- :mod:`.loader`: :class:`Config`, the embedded default, :func:`load_config`.
+- :mod:`.loader`: :class:`Config`, the embedded default, :func:`load_config`;
+- :mod:`.edit`: a change as TOML lines, and made in a file's own text (comments kept).
 """
 
+from .edit import apply_change, toml_lines
 from .loader import (
     Config,
     config_from_dict,
@@ -25,4 +27,5 @@ from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
 from .signoff import BOX_SOURCES, Signoff
 
-__all__ = ["BOX_SOURCES", "LogSettings", "config_key", "section_sources"]
+__all__ = ["BOX_SOURCES", "LogSettings", "apply_change", "config_key", "section_sources",
+           "toml_lines"]

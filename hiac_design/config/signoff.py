@@ -19,8 +19,9 @@ from .schema import Section
 
 __all__ = []
 
-# [signoff] box: where the box comes from besides the keys given ("given": the keys given,
-# and the default box when none is)
+# [signoff] box: what the keys given narrow ("given", the key left out, is "default": the
+# default box, each key replacing its own quantity; "robot": that box with m, m̂/m, b and f
+# over the robot's poses; "none": the keys alone, and without keys the nominal model)
 BOX_SOURCES = ("given", "default", "robot", "none")
 
 
@@ -38,8 +39,9 @@ class Signoff(Section):
     environment_stiffness : [k_min, k_max] (N/m).
     uncertainty : the box of the keys given (each [min, max]; the force-sampling
         conventions as a list); a quantity left out is not uncertain.
-    box_source : where the box comes from besides the keys given: "given", "default", "robot" or
-        "none" (the TOML key is box).
+    box_source : what the keys given narrow: "given" (the key left out) or "default" (the
+        default box), "robot" (the default box with the robot's poses) or "none" (nothing:
+        the keys are the box); the TOML key is box.
     min_decay_rate : the slowest decay −ln ρ/δ accepted (s⁻¹), or None.
     passivity : also ask the port to be passive (stable with every passive environment).
     """

@@ -2,8 +2,10 @@
 came to its limits.
 
 Contact (from the sensor's samples of F_e, one per t_s): the onset is the first sample with a
-force, a loss a sample without one after the onset (counted once per loss of contact: a
-bounce); a contact lost and regained within one sample is not seen. An attached environment
+force, a loss a sample without one after the onset (counted once per loss of contact); a
+contact lost and regained within one sample is not seen. A loss while the reference x0 moves
+away from the surface is a *retraction* (the reference leaves contact, as commanded); a loss
+while it presses or holds is a *bounce*. An attached environment
 is in contact from the start by construction, and its force may cross zero (it pulls): it
 reports no losses. Limits: the peak |τ|/τ_max and |q̇|/q̇_max per joint over the run (the
 URDF's ``effort`` and ``velocity``; the arm's from its configuration; not assessed where a
@@ -20,23 +22,46 @@ __all__ = ["CONTACT_FORCE", "contact_report", "limits_report", "robot_limits"]
 CONTACT_FORCE = 1e-6  # N: a sampled force below this is no contact (exact zero natively)
 
 
-def contact_report(t: np.ndarray, force: np.ndarray, *, contact: str) -> dict[str, object]:
-    """Onset time, losses after it, the first loss and the peak |F_e| of one run."""
+def contact_report(t: np.ndarray, force: np.ndarray, *, contact: str,
+                   reference: np.ndarray | None = None, side: float = 1.0
+                   ) -> dict[str, object]:
+    """Onset time, losses after it (each a bounce or a retraction), the first of each and the
+    peak |F_e| of one run.
+
+    ``reference``: the reference x0 at the samples along the axis, and ``side`` (±1) the side
+    the surface lies on; a loss while ``side`` · dx0/dt < 0 (the last :data:`RETRACT_WINDOW`
+    samples before it) is a retraction. Without a reference every loss is a bounce.
+    """
     f = np.abs(np.asarray(force, dtype=float))
     finite = np.isfinite(f)
     peak = float(np.max(f[finite])) if finite.any() else None
+    none = {"losses": 0, "bounces": 0, "retractions": 0, "first_loss": None,
+            "first_bounce": None, "first_retraction": None}
     if contact == "attached":
-        return {"contact": contact, "onset": float(t[0]), "losses": 0, "first_loss": None,
-                "peak_force": peak}
+        return {"contact": contact, "onset": float(t[0]), **none, "peak_force": peak}
     on = finite & (f > CONTACT_FORCE)
     if not on.any():
-        return {"contact": contact, "onset": None, "losses": 0, "first_loss": None,
-                "peak_force": peak}
+        return {"contact": contact, "onset": None, **none, "peak_force": peak}
     k0 = int(np.argmax(on))
     after = on[k0:]
-    lost = np.flatnonzero(after[:-1] & ~after[1:]) + 1  # a contact sample followed by none
+    lost = k0 + np.flatnonzero(after[:-1] & ~after[1:]) + 1  # a contact sample, then none
+    retract = np.zeros(lost.size, dtype=bool)
+    if reference is not None:
+        r = side * np.asarray(reference, dtype=float).ravel()
+        before = np.maximum(lost - RETRACT_WINDOW, 0)
+        retract = r[lost] < r[before]  # the reference moved away from the surface
+    bounce = lost[~retract]
+    gone = lost[retract]
     return {"contact": contact, "onset": float(t[k0]), "losses": int(lost.size),
-            "first_loss": float(t[k0 + lost[0]]) if lost.size else None, "peak_force": peak}
+            "bounces": int(bounce.size), "retractions": int(gone.size),
+            "first_loss": float(t[lost[0]]) if lost.size else None,
+            "first_bounce": float(t[bounce[0]]) if bounce.size else None,
+            "first_retraction": float(t[gone[0]]) if gone.size else None,
+            "peak_force": peak}
+
+
+# samples before a loss over which the reference's motion decides retraction or bounce
+RETRACT_WINDOW = 5
 
 
 def robot_limits(robot) -> dict[str, np.ndarray | None]:

@@ -266,7 +266,8 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
                       "measurement": dict(loop.measurement or {
                           "velocity_measurement": "sample", "force_measurement": "sample"})},
                      axis, tuple(robot.task_axes),
-                     tuple(contact_report(tr.t, tr.force[i], contact=setup.contact)
+                     tuple(contact_report(tr.t, tr.force[i], contact=setup.contact,
+                                          reference=Z @ Vr, side=loop.side)
                            for i in range(R)),
                      tuple(limits_report(robot, tr.q[i], tr.qd[i], tr.torque[i])
                            for i in range(R)))

@@ -30,7 +30,12 @@ from .floquet import RobotFloquet
 from .simulate import WINDOW, run_can_see, window_growth
 from .start import check_run_work
 
-__all__ = ["Validation", "validate_linear_model"]
+__all__ = ["RHO_RTOL", "Validation", "validate_linear_model"]
+
+# ρ_robot and the linear model's ρ "agree" within this, relative, on a decidable cell (the
+# two-link arm without Coulomb friction reaches ±0.002; beyond 1 % the one-axis model's ρ
+# does not stand for the robot's, whatever the verdicts say).
+RHO_RTOL = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,7 +152,37 @@ class Validation:
 
     @property
     def agree(self) -> bool:
+        """The verdicts agree (:meth:`disagreements` is empty); ρ itself may still differ
+        beyond :data:`RHO_RTOL` (:meth:`rho_outliers`)."""
         return not self.disagreements()
+
+    def rho_outliers(self, rtol: float | None = None) -> list[str]:
+        """Per environment, the α where |ρ_robot/ρ − 1| exceeds ``rtol``
+        (:data:`RHO_RTOL`), with the largest difference and the robot's dominant mode there
+        (its shares along the task axis, the other task axes and the null space): where the
+        one-axis model's ρ does not stand for the robot's, even when the verdicts agree.
+        Empty: ρ agrees within ``rtol`` on every decidable cell."""
+        rtol = RHO_RTOL if rtol is None else rtol
+        if self.spectral_radius_robot is None:
+            return []
+        out = []
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = self.spectral_radius_robot / self.spectral_radius_linear - 1
+        for i, k in enumerate(self.environment_stiffness):
+            far = np.flatnonzero(self.decidable[i] & ~(np.abs(rel[i]) <= rtol))
+            if not far.size:
+                continue
+            j = int(far[np.argmax(np.abs(rel[i, far]))])
+            split = self.floquet.split[i * len(self.alpha) + j] or {}
+            mode = (" (the robot's dominant mode there: "
+                    + ", ".join(f"{name.replace('_', ' ')} {share:.2f}"
+                                for name, share in split.items()) + ")") if split else ""
+            out.append(f"k_e = {k:g} N/m: ρ_robot/ρ − 1 beyond ±{rtol:g} at {far.size} of "
+                       f"{len(self.alpha)} α (α = {self.alpha[far[0]]:g}…"
+                       f"{self.alpha[far[-1]]:g}; up to {rel[i, j]:+.3g} at α = "
+                       f"{self.alpha[j]:g}: ρ {self.spectral_radius_linear[i, j]:.4g}, "
+                       f"ρ_robot {self.spectral_radius_robot[i, j]:.4g}){mode}")
+        return out
 
     def environments(self) -> list[dict]:
         """Per environment, the keys of the ``validate`` command's JSON."""

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..design import Design
 from .checks import ALPHA_J2_LIMIT, Check, not_applicable
+from .remedies import Remedy
 
 __all__ = ["BOX_LMI_CORNERS", "box_checks"]
 
@@ -46,8 +47,8 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
                          for k, val in p.items())
 
-    remedy, stable_alpha = ("", None) if v is Verdict.STABLE else _box_remedy(design, box,
-                                                                              st, where)
+    remedy, stable_alpha = ((Remedy(""), None) if v is Verdict.STABLE else
+                            _box_remedy(design, box, st, where))
     out = [Check(
         "sampled stability over the uncertainty box", v is Verdict.STABLE, 1.0 - worst,
         "margin 1 − max ρ > √eps at every corner and grid point",
@@ -57,7 +58,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                f"{where(st.worst_corner)} ({len(st.corners)} corners x stiffness ends); inside "
                f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
                f" ({st.interior_points} grid points: evidence between the corners, not proof)",
-        remedy="" if v is Verdict.STABLE else remedy, alpha=stable_alpha)]
+        remedy=remedy, alpha=stable_alpha)]
     corners = box.corners()
     if len(corners) > BOX_LMI_CORNERS:
         out.append(not_applicable(
@@ -109,7 +110,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
         "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
         "(or stability) on the real robot: is α* robust or fragile here?",
-        kind="performance", remedy=_robust_remedy(sens), alpha=_most_robust(sens),
+        kind="performance", remedy=_robust_remedy(sens, a_run), alpha=_most_robust(sens),
         detail=f"chosen α = {a_run:g}; nominal α* = "
                + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
                + "; corner α* from " + ", ".join(
@@ -121,7 +122,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     return out
 
 
-def _box_remedy(design: Design, box, st, where) -> tuple[str, float | None]:
+def _box_remedy(design: Design, box, st, where) -> tuple[Remedy, float | None]:
     """The duty cycle nearest the chosen one that is stable at every corner and grid point of
     the box (and it); failing that, the worst corner, whose quantities to narrow (no α)."""
     from ..stage2.robust import box_stability
@@ -133,22 +134,24 @@ def _box_remedy(design: Design, box, st, where) -> tuple[str, float | None]:
         if abs(a - design.alpha_snapped) < 0.5 / N:
             continue  # the chosen α: it failed
         s = box_stability(design.axes, box, alpha=float(a), stiffness=design.stiffness_range)
-        if classify(max(s.worst_rho, s.interior_worst_rho)) is Verdict.STABLE:
-            return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen "
-                    f"one stable over the whole box (worst ρ = "
-                    f"{max(s.worst_rho, s.interior_worst_rho):.6g})"), float(a)
+        worst = max(s.worst_rho, s.interior_worst_rho)
+        if classify(worst) is Verdict.STABLE:
+            return Remedy(f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the "
+                          f"chosen one stable over the whole box (worst ρ = {worst:.6g})",
+                          (("switching.duty_cycle", float(a)),), expect=1.0 - worst), float(a)
     if (st.worst_corner or {}).get("measurement") == "realistic":
         from ..stage2.robust import apply_point
         from .remedies import inner_loop_remedy
 
         axes = [apply_point(a, st.worst_corner) for a in design.axes]
-        return ("no duty cycle is stable over the whole box; its worst corner reads the "
-                "realistic measurement (a position difference for the velocity, a filtered "
-                "force): " + inner_loop_remedy(design, axes, alpha=design.alpha_snapped,
-                                               what="under that measurement")), None
-    return (f"no duty cycle is stable over the whole box; its worst corner is "
-            f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the quantity) "
-            f"or retune the inner loop (hiac-design tune)"), None
+        inner = inner_loop_remedy(design, axes, alpha=design.alpha_snapped,
+                                  what="under that measurement")
+        return Remedy("no duty cycle is stable over the whole box; its worst corner reads the "
+                      "realistic measurement (a position difference for the velocity, a "
+                      "filtered force): " + inner.text, inner.change), None
+    return Remedy(f"no duty cycle is stable over the whole box; its worst corner is "
+                  f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the "
+                  f"quantity) or retune the inner loop (hiac-design tune)"), None
 
 
 def _most_robust(sens) -> float | None:
@@ -159,26 +162,31 @@ def _most_robust(sens) -> float | None:
     return float(sens[0].alpha_grid[j]) if np.isfinite(worst[j]) else None
 
 
-def _robust_remedy(sens) -> str:
+def _robust_remedy(sens, chosen: float) -> Remedy:
     """The duty cycle whose worst corner penalty (over every axis: they share one schedule)
-    is least, and whether it is within the limit."""
+    is least, and whether it is within the limit; its expectation: that worst penalty."""
     worst = np.max([s.worst_by_alpha for s in sens], axis=0)
     grid = sens[0].alpha_grid
     j = int(np.argmin(worst))
     if not np.isfinite(worst[j]):
-        return ("no duty cycle is stable at every corner of the box: narrow the box (measure "
-                "its quantities) or retune the inner loop")
+        return Remedy("no duty cycle is stable at every corner of the box: narrow the box "
+                      "(measure its quantities) or retune the inner loop")
+    a = float(grid[j])
+    change = () if abs(a - chosen) < 1e-9 else (("switching.duty_cycle", a),)
     if worst[j] <= ALPHA_J2_LIMIT:
-        return (f"set [switching] duty_cycle = {grid[j]:g}: the most robust α, within "
-                f"{worst[j]:.3g} of every corner's α* cost")
+        return Remedy(f"set [switching] duty_cycle = {a:g}: the most robust α, within "
+                      f"{worst[j]:.3g} of every corner's α* cost", change,
+                      expect=float(worst[j]))
     # the quantity that moves α* the most across its range (in α, not per unit: the
     # derivatives have each quantity's own unit)
     k = max(((q, abs(hi - lo)) for s in sens for q, (lo, hi) in s.ends.items()
              if np.isfinite(lo) and np.isfinite(hi)), key=lambda t: t[1], default=(None, 0))[0]
-    return (f"the most robust α is {grid[j]:g} (worst corner penalty {worst[j]:.3g}), and no "
-            f"α is within {ALPHA_J2_LIMIT:g} of every corner: "
+    text = (f"the most robust α is {a:g}" + ("" if change else " (the chosen one)")
+            + f" (worst corner penalty {worst[j]:.3g}), and no α is within "
+            f"{ALPHA_J2_LIMIT:g} of every corner: "
             + (f"narrow {k}, the quantity α* is most sensitive to (measure it)" if k
                else "narrow the box"))
+    return Remedy(text, change, expect=float(worst[j]))
 
 
 def _sensitivity_figure(sens):

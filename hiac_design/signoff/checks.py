@@ -22,6 +22,8 @@ from ..design import Design
 from ..stage1.lqr import gain_of_target
 from ..stage1.stiffness import environment_stiffness
 from ..stage2.implementation import alpha_index
+from .figures import time_figure
+from .remedies import Remedy
 
 __all__ = ["STIFFNESS_LIMIT"]
 
@@ -46,12 +48,17 @@ class Check:
     detail : the numbers behind the verdict.
     applicable : whether the check applies to this configuration.
     kind : the verdict it counts for: "stability" or "performance".
-    remedy : what to change when it does not pass (computed where it can be).
+    remedy : what to change when it does not pass (computed where it can be); a
+        :class:`Remedy` gives its text here and its change and expectation below.
     evidence : a sufficient condition only (a certificate): where it is not found the
         status is "not verified", which is evidence missing, never a failed verdict (the
         check that decides — the grid evaluation — stands beside it).
     alpha : the duty cycle this check alone would choose (None: it names none); the report
         reconciles these into one recommendation (:func:`.remedies.reconcile_alpha`).
+    covers : the coverage item it assesses ("nominal model", "sampled implementation
+        model", ...); left empty, its provider's (the report fills it in).
+    change : the configuration change the remedy names, ``(dotted key, value)`` pairs.
+    expect : the check's value after that change, where the remedy computes it.
     """
 
     name: str
@@ -66,8 +73,15 @@ class Check:
     remedy: str = ""  # what to change when it does not pass (computed where it can be)
     evidence: bool = False  # sufficient only: not found is "not verified", not "fail"
     alpha: float | None = None  # the duty cycle this check alone would choose
+    covers: str = ""  # the coverage item it assesses (empty: its provider's)
+    change: tuple = ()  # the remedy's change: (dotted key, value) pairs
+    expect: float | None = None  # the check's value after that change
 
     def __post_init__(self) -> None:
+        if isinstance(self.remedy, Remedy):  # its text here, its change and expectation
+            object.__setattr__(self, "change", tuple(self.remedy.change))
+            object.__setattr__(self, "expect", self.remedy.expect)
+            object.__setattr__(self, "remedy", self.remedy.text)
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
         if self.value is not None and not math.isfinite(self.value):
@@ -82,9 +96,16 @@ class Check:
                                "not verified" if self.evidence else "fail")
 
 
-def not_applicable(name: str, why: str, reason: str, *, kind: str = "stability") -> Check:
+def not_applicable(name: str, why: str, reason: str, *, kind: str = "stability",
+                   covers: str = "") -> Check:
     """A check listed, with the reason it does not apply to this configuration."""
-    return Check(name, False, None, "—", why, detail=reason, applicable=False, kind=kind)
+    return Check(name, False, None, "—", why, detail=reason, applicable=False, kind=kind,
+                 covers=covers)
+
+
+# The coverage items of the stage-2 checks (the report's "assessed" reads them).
+NOMINAL = "nominal model"
+IMPLEMENTATION = "sampled implementation model"
 
 # ARE relative residual accepted (the solver accepts up to 1e-8; a sign-off asks for what a
 # well-posed problem reaches: near machine precision).
@@ -166,9 +187,11 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
             "A fixed target that costs much more than the optimum (24) gives away the "
             "trade-off between tracking and force that stage 1 exists to find.",
             detail=detail, kind="performance",
-            remedy=f"remove [target] to run the LQR-optimal target (27): C_d = "
-                   f"{_fmt(lqr.target.damping)} N·s/m, K_d = {_fmt(lqr.target.stiffness)} "
-                   f"N/m, K'_d = {_fmt(lqr.target.reference_stiffness)} N/m"))
+            remedy=Remedy(f"remove [target] to run the LQR-optimal target (27): C_d = "
+                          f"{_fmt(lqr.target.damping)} N·s/m, K_d = "
+                          f"{_fmt(lqr.target.stiffness)} N/m, K'_d = "
+                          f"{_fmt(lqr.target.reference_stiffness)} N/m",
+                          (("target", None),), expect=0.0)))
     return checks
 
 
@@ -220,12 +243,14 @@ def _stage2_checks(design: Design, figures: list) -> list[Check]:
         from .remedies import no_alpha_remedy
 
         return [Check("a stable duty cycle exists", False, None, "some α = j/N stable", why,
-                      detail=str(exc), remedy=no_alpha_remedy(design)),
-                *[not_applicable(n, why, "no duty cycle to check: none is stable")
-                  for n in ("nominal stability: both modes and the switched system (52)",
-                            "sampled implementation stability margin")],
+                      detail=str(exc), remedy=no_alpha_remedy(design), covers=IMPLEMENTATION),
+                *[not_applicable(n, why, "no duty cycle to check: none is stable", covers=c)
+                  for n, c in (("nominal stability: both modes and the switched system (52)",
+                                NOMINAL),
+                               ("sampled implementation stability margin", IMPLEMENTATION))],
                 not_applicable("chosen α against the duty-cycle map's α*", why,
-                               "no duty cycle to check: none is stable", kind="performance")]
+                               "no duty cycle to check: none is stable", kind="performance",
+                               covers=IMPLEMENTATION)]
     return _stage2_at_alpha(design, figures)
 
 
@@ -242,16 +267,17 @@ CERT_REMEDY = ("a certificate is sufficient, not necessary: the grid check decid
                "a narrower [signoff] environment_stiffness may admit one")
 
 
-def _nominal_remedy(nom, ks) -> str:
+def _nominal_remedy(nom, ks) -> Remedy:
     from .remedies import widest_range
 
     ok = np.asarray(nom.dataset["stable"].values, dtype=bool).reshape(-1)
     w = widest_range(ks, ok)
     if w is None:
-        return ("both modes or the switched system are unstable over the whole range: change "
-                "the target or the inner-loop gains (hiac-design tune)")
-    return (f"the nominal model is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: sign [signoff] "
-            f"environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}] or change the gains")
+        return Remedy("both modes or the switched system are unstable over the whole range: "
+                      "change the target or the inner-loop gains (hiac-design tune)")
+    return Remedy(f"the nominal model is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: sign "
+                  f"[signoff] environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}] or change the "
+                  f"gains", (("signoff.environment_stiffness", [w[0], w[1]]),))
 
 
 def _decay_check(design: Design, ks, sigma: float, worst: float) -> Check:
@@ -261,14 +287,16 @@ def _decay_check(design: Design, ks, sigma: float, worst: float) -> Check:
            "disturbance linger for seconds.")
     need = design.config.signoff.min_decay_rate
     if need is None:
-        return not_applicable(name, why, "[signoff] gives no min_decay_rate (s⁻¹)")
+        return not_applicable(name, why, "[signoff] gives no min_decay_rate (s⁻¹)",
+                              covers="minimum decay rate")
     from .remedies import duty_cycle_remedy
 
     ok = sigma >= need
     return Check(name, ok, sigma, f"−ln(max ρ)/δ >= {need:g} s⁻¹", why,
                  detail=f"slowest at G_m = {worst:.4g} N/m: time constant "
                         + (f"{1 / sigma:.3g} s" if sigma > 0 else "infinite"),
-                 remedy="" if ok else duty_cycle_remedy(design, ks, min_decay=need))
+                 remedy="" if ok else duty_cycle_remedy(design, ks, min_decay=need),
+                 covers="minimum decay rate")
 
 
 def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
@@ -281,7 +309,7 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
     alpha = design.alpha
     out = _nominal_checks(design, figures, ks) if design.switches else [
         not_applicable(n, "The nominal model (52) is the paper's switched HIAC loop.",
-                       design.no_switching)
+                       design.no_switching, covers=NOMINAL)
         for n in ("nominal stability: both modes and the switched system (52)",
                   "LMI certificate, nominal model")]
     # n-DOF: independent axes, the stiffness swept on every axis, ρ the worst axis.
@@ -300,13 +328,14 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
         status=status[v],
         detail=f"α = {alpha:g}, max ρ = {rho:.6g} per period at G_m = {worst:.4g} N/m"
                + (" (worst axis)" if design.n > 1 else "") + f": {slow}",
-        remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks)))
+        remedy="" if v is Verdict.STABLE else duty_cycle_remedy(design, ks),
+        covers=IMPLEMENTATION))
     out.append(_decay_check(design, ks, sigma, worst))
     out.append(_implementation_certificate(design))
     if not design.switches:
         return [*out, not_applicable("chosen α against the duty-cycle map's α*",
                                      "The duty cycle is HIAC's knob.", design.no_switching,
-                                     kind="performance")]
+                                     kind="performance", covers=IMPLEMENTATION)]
     reg = sweep_implementation([a.with_(Gm=worst) for a in design.axes],
                                grids={"alpha": design.alpha_grid(),
                                       "delta": design.delta_grid("implementation")})
@@ -318,7 +347,7 @@ def _stage2_at_alpha(design: Design, figures: list) -> list[Check]:
                     ax.figure))
     figures.append(("time_response.png", "x − x_ref of the implementation model over the "
                     f"horizon at G_m = {worst:.4g} N/m: impedance (α = 0), admittance (α = 1) "
-                    "and the chosen α", _time_figure(design, worst)))
+                    "and the chosen α", time_figure(design, worst)))
     out.append(_alpha_check(design, figures))
     return out
 
@@ -334,7 +363,7 @@ def _implementation_certificate(design: Design) -> Check:
         icert.margin, "‖P^½ Ψ P^-½‖ < 1 at every grid stiffness, verified",
         "An independent certificate of the sampled loop at the chosen α; it holds at "
         "the grid points (a denser grid is evaluated too).", detail=icert.reason,
-        remedy=CERT_REMEDY, evidence=True)
+        remedy=CERT_REMEDY, evidence=True, covers=IMPLEMENTATION)
 
 
 def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
@@ -357,14 +386,14 @@ def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
         "A_i (49) and A_a (50) must be Hurwitz and ρ(Φ) < 1; in the continuous-time model "
         "this does not depend on α.", status=status[v],
         detail=f"max ρ = {rho:.6g} over G_m ∈ [{lo:g}, {hi:g}] ({len(ks)} points)",
-        remedy="" if v is Verdict.STABLE else _nominal_remedy(nom, ks)))
+        remedy="" if v is Verdict.STABLE else _nominal_remedy(nom, ks), covers=NOMINAL))
     cert = certify_nominal(target, env, il, stiffness=(lo, hi))
     out.append(Check(
         "LMI certificate, nominal model", cert.certified, cert.margin,
         "a verified parameter-dependent Lyapunov function over the whole range",
         "Covers every stiffness in the interval (not only grid points) and arbitrary "
         "switching; it does not cover sampling or delay.", detail=cert.reason,
-        remedy=CERT_REMEDY, evidence=True))
+        remedy=CERT_REMEDY, evidence=True, covers=NOMINAL))
     # the figure at the environment that decides the check: the worst of the range
     k_nom = float(nom.dataset["Gm"][int(nom.spectral_radius.argmax("Gm"))])
     nd = sweep_nominal(target, env.with_stiffness(k_nom * np.eye(design.n)), il,
@@ -375,49 +404,6 @@ def _nominal_checks(design: Design, figures: list, ks) -> list[Check]:
     figures.append(("region_nominal.png", f"nominal model: ρ(Φ) over (α, δ) at the worst "
                     f"environment of the range, G_m = {k_nom:.4g} N/m", ax.figure))
     return out
-
-
-def _time_figure(design: Design, stiffness: float):
-    """x − x_ref over the horizon for impedance, admittance and the chosen α (linear loop,
-    the worst axis' ρ decides which axis is drawn)."""
-    import matplotlib.pyplot as plt
-
-    from ..stage2.implementation import evaluate, simulate_loop
-
-    axis = max(design.axes, key=lambda a: evaluate(a.with_(Gm=stiffness), design.alpha,
-                                                   horizon=design.horizon).spectral_radius)
-    axis = axis.with_(Gm=stiffness)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
-    runs = []
-    for a, label in ((0.0, "impedance (α = 0)"), (1.0, "admittance (α = 1)"),
-                     (design.alpha, f"chosen α = {design.alpha_snapped:g}")):
-        r = simulate_loop(axis, a, horizon=design.horizon)
-        runs.append((r.t, r.x - r.x_ref, label, evaluate(axis, a, horizon=design.horizon).stable))
-    # the scale of the stable traces: a diverging one would fill the axes and hide them
-    finite = [np.max(np.abs(e[np.isfinite(e)])) for _, e, _, ok in runs if ok and
-              np.isfinite(e).any()]
-    scale = 1.15 * max(finite) if finite else 1.0
-    for t, e, label, ok in runs:
-        if ok:
-            ax.plot(t, e, label=label)
-            continue
-        out = np.flatnonzero(~(np.abs(e) <= scale))
-        shown = e.astype(float).copy()
-        if out.size:  # drawn until it first leaves the scale of the stable ones
-            shown[int(out[0]):] = np.nan
-        line, = ax.plot(t, shown, ls="--", label=label + " — diverges")
-        if out.size:  # where it leaves the scale, marked
-            k = int(out[0])
-            y = np.clip(e[k], -scale, scale) if np.isfinite(e[k]) else scale
-            ax.plot([t[k]], [y], "x", color=line.get_color(), ms=9,
-                    label=f"leaves the scale at t = {t[k]:.3g} s")
-    ax.set_ylim(-1.05 * scale, 1.05 * scale)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("x − x_ref [m]")
-    ax.set_title(f"tracking error at G_m = {stiffness:.4g} N/m, on the scale of the stable "
-                 "traces", fontsize=8)
-    ax.legend(fontsize=8)
-    return fig
 
 
 def _alpha_check(design: Design, figures: list) -> Check:
@@ -438,7 +424,8 @@ def _alpha_check(design: Design, figures: list) -> Check:
                      "The duty cycle is the knob stage 2 optimises.",
                      detail="no duty cycle is stable for this target and environment: "
                             "there is no α* (and no cost: every J2 diverges)",
-                     kind="performance", remedy=no_alpha_remedy(design))
+                     kind="performance", remedy=no_alpha_remedy(design),
+                     covers=IMPLEMENTATION)
     j_opt = alpha_index(a_opt, N)
     gap = float(J2[j] / J2[j_opt] - 1) if stable[j] else None
 
@@ -468,6 +455,8 @@ def _alpha_check(design: Design, figures: list) -> Check:
         "The duty cycle is the knob stage 2 optimises; a far-from-optimal α wastes it.",
         detail=f"α = {a_snap:g}, α* = {a_opt:g} (stable α only), J2(α) = {cost(j)}, "
                f"J2(α*) = {cost(j_opt)}{per_axis}", kind="performance",
-        remedy=f"set [switching] duty_cycle = {a_opt:g} (or \"optimal\"): J2 = {cost(j_opt)} "
-               f"against {cost(j)} m²·s", alpha=float(a_opt))
+        remedy=Remedy(f"set [switching] duty_cycle = {a_opt:g} (or \"optimal\"): J2 = "
+                      f"{cost(j_opt)} against {cost(j)} m²·s",
+                      (("switching.duty_cycle", float(a_opt)),), expect=0.0),
+        alpha=float(a_opt), covers=IMPLEMENTATION)
 

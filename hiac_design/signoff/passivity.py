@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from ..design import Design
 from .checks import Check, not_applicable
+from .remedies import Remedy
 
 __all__ = ["NAME", "family_text", "passivity_checks", "passivity_remedy"]
 
@@ -37,21 +38,25 @@ def family_text(axis, alpha: float) -> str:
             f"{axis.Hm:g} kg): {cells}")
 
 
-def passivity_remedy(result) -> str:
+def passivity_remedy(result) -> Remedy:
     """What to change when the port is not passive, from why it is not."""
     ideal = result.extra.get("idealised") or []
     if ideal:
-        return ("set [implementation] " + " and ".join(ideal) + " to what the robot reads "
-                '(Franka\'s dq is "backward-difference"; an F/T sensor is "antialias" with its '
-                "cutoff): with instantaneous samples no margin exists")
+        reads = {"velocity_measurement": "backward-difference",
+                 "force_measurement": "antialias"}
+        return Remedy("set [implementation] " + " and ".join(ideal) + " to what the robot "
+                      'reads (Franka\'s dq is "backward-difference"; an F/T sensor is '
+                      '"antialias" with its cutoff): with instantaneous samples no margin '
+                      "exists", tuple((f"implementation.{k}", reads[k]) for k in ideal
+                                      if k in reads))
     if result.required_damping is not None:
-        return (f"the port needs b* = {result.required_damping:.4g} N·s/m of physical "
-                f"damping (b = {result.damping:g}); without the force's path "
-                f"{result.extra.get('required_damping_without_force_feedback', float('nan')):.4g}"
-                ": lower the force's gain m̂/H_d − 1 or its filter's cutoff, or rely on the "
-                "certified family")
-    return ("no damping makes this duty cycle's port passive; the certified family bounds the "
-            "environments (measure the stiffest contact the task meets)")
+        without = result.extra.get("required_damping_without_force_feedback", float("nan"))
+        return Remedy(f"the port needs b* = {result.required_damping:.4g} N·s/m of physical "
+                      f"damping (b = {result.damping:g}); without the force's path "
+                      f"{without:.4g}: lower the force's gain m̂/H_d − 1 or its filter's "
+                      "cutoff, or rely on the certified family")
+    return Remedy("no damping makes this duty cycle's port passive; the certified family "
+                  "bounds the environments (measure the stiffest contact the task meets)")
 
 
 def passivity_checks(design: Design, figures: list) -> list[Check]:

@@ -13,12 +13,32 @@ The stability margin of the sampled loop is ρ per switching period δ; as a dec
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..design import Design
 
-__all__ = ["decay_rate", "duty_cycle_remedy", "inner_loop_remedy", "nearest", "no_alpha_remedy",
-           "reconcile_alpha", "restoring_gains", "widest_range"]
+__all__ = ["Remedy", "decay_rate", "duty_cycle_remedy", "inner_loop_remedy", "nearest",
+           "no_alpha_remedy", "reconcile_alpha", "restoring_gains", "widest_range"]
+
+
+@dataclass(frozen=True)
+class Remedy:
+    """What to change when a check fails: the sentence, the configuration change that makes
+    it and, where the remedy computes it, the check's value after the change.
+
+    Attributes
+    ----------
+    text : the sentence, naming the TOML key.
+    change : ``(dotted key, value)`` pairs (value None: remove the key or section); empty
+        where the remedy names no single change (measure a quantity, retune).
+    expect : the check's value once the change is made (None: not computed).
+    """
+
+    text: str
+    change: tuple = ()
+    expect: float | None = None
 
 
 def decay_rate(rho: float, period: float) -> float:
@@ -63,10 +83,11 @@ def _alpha_sweep(design: Design, ks: np.ndarray):
 
 
 def duty_cycle_remedy(design: Design, ks: np.ndarray, *, min_decay: float | None = None
-                      ) -> str:
+                      ) -> Remedy:
     """The duty cycle nearest the chosen one that is stable over the range (and, with
     ``min_decay``, decays at least that fast); failing that, the widest stiffness range the
-    chosen α is stable over."""
+    chosen α is stable over. Its expectation: the margin 1 − ρ at that α (the decay rate
+    with ``min_decay``)."""
     grid, rho, stable_k = _alpha_sweep(design, ks)
     stable = stable_k.all(axis=0)
     delta = design.period
@@ -75,28 +96,30 @@ def duty_cycle_remedy(design: Design, ks: np.ndarray, *, min_decay: float | None
     a = nearest(grid, ok, design.alpha_snapped)
     if a is not None:
         j = int(np.argmin(np.abs(grid - a)))
-        return (f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen one "
-                f"that passes over the whole range (max ρ = {rho[j]:.6g}, decay rate "
-                f"{sigma[j]:.3g} s⁻¹)")
+        return Remedy(f"set [switching] duty_cycle = {a:g}, the duty cycle nearest the chosen "
+                      f"one that passes over the whole range (max ρ = {rho[j]:.6g}, decay "
+                      f"rate {sigma[j]:.3g} s⁻¹)", (("switching.duty_cycle", a),),
+                      expect=float(sigma[j] if min_decay is not None else 1.0 - rho[j]))
     if min_decay is not None and stable.any():
         j = int(np.argmax(np.where(stable, sigma, -np.inf)))
-        return (f"no duty cycle at δ = {delta:g} s decays at {min_decay:g} s⁻¹ over the whole "
-                f"range; the fastest is α = {grid[j]:g} ({sigma[j]:.3g} s⁻¹): lower "
-                f"[signoff] min_decay_rate, shorten [switching] period or retune the inner "
-                f"loop (hiac-design tune)")
+        return Remedy(f"no duty cycle at δ = {delta:g} s decays at {min_decay:g} s⁻¹ over the "
+                      f"whole range; the fastest is α = {grid[j]:g} ({sigma[j]:.3g} s⁻¹): lower "
+                      f"[signoff] min_decay_rate, shorten [switching] period or retune the "
+                      f"inner loop (hiac-design tune)")
     # the chosen α's own column of the same sweep: where in the range it is stable
     w = widest_range(ks, stable_k[:, int(np.argmin(np.abs(grid - design.alpha_snapped)))])
     if w is None:
-        return (f"no duty cycle is stable over the range and α = {design.alpha_snapped:g} is "
-                f"stable nowhere in it: shorten [switching] period or retune the inner loop "
-                f"(hiac-design tune)")
-    return (f"no duty cycle at δ = {design.period:g} s is stable over the whole range; α = "
-            f"{design.alpha_snapped:g} is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: sign "
-            f"[signoff] environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}], or shorten "
-            f"[switching] period")
+        return Remedy(f"no duty cycle is stable over the range and α = "
+                      f"{design.alpha_snapped:g} is stable nowhere in it: shorten [switching] "
+                      f"period or retune the inner loop (hiac-design tune)")
+    return Remedy(f"no duty cycle at δ = {design.period:g} s is stable over the whole range; "
+                  f"α = {design.alpha_snapped:g} is stable over [{w[0]:.4g}, {w[1]:.4g}] N/m: "
+                  f"sign [signoff] environment_stiffness = [{w[0]:.4g}, {w[1]:.4g}], or "
+                  f"shorten [switching] period",
+                  (("signoff.environment_stiffness", [w[0], w[1]]),))
 
 
-def no_alpha_remedy(design: Design) -> str:
+def no_alpha_remedy(design: Design) -> Remedy:
     """The switching period nearest the configured one at which some duty cycle is stable at
     the configured environment."""
     from ..stage2.implementation import sweep_implementation
@@ -107,10 +130,11 @@ def no_alpha_remedy(design: Design) -> str:
     ok = np.asarray(res.dataset["stable"].any("alpha").values, dtype=bool)
     d = nearest(deltas, ok, design.period)
     if d is None:
-        return (f"no duty cycle is stable at any δ from {deltas[0]:g} to {deltas[-1]:g} s: "
-                f"retune the inner loop (hiac-design tune) or change the target")
-    return (f"set [switching] period = {d:g}: the period nearest {design.period:g} s at which "
-            f"a duty cycle is stable at the configured environment")
+        return Remedy(f"no duty cycle is stable at any δ from {deltas[0]:g} to {deltas[-1]:g} "
+                      f"s: retune the inner loop (hiac-design tune) or change the target")
+    return Remedy(f"set [switching] period = {d:g}: the period nearest {design.period:g} s at "
+                  f"which a duty cycle is stable at the configured environment",
+                  (("switching.period", float(d)),))
 
 
 def restoring_gains(axes, *, alpha: float, stiffness: tuple[float, float],
@@ -140,16 +164,17 @@ def restoring_gains(axes, *, alpha: float, stiffness: tuple[float, float],
     return None
 
 
-def inner_loop_remedy(design: Design, axes, *, alpha: float, what: str) -> str:
+def inner_loop_remedy(design: Design, axes, *, alpha: float, what: str) -> Remedy:
     """One sentence: the inner-loop gains that restore stability at ``alpha`` for ``axes``
     (e.g. the box's realistic-measurement corner), or that none on the grid does."""
     got = restoring_gains(axes, alpha=alpha, stiffness=design.stiffness_range)
     if got is None:
-        return (f"no inner loop from L_p = {axes[0].Lp:g} down to 100 is stable at α = "
-                f"{alpha:g} {what}: lower α")
+        return Remedy(f"no inner loop from L_p = {axes[0].Lp:g} down to 100 is stable at α = "
+                      f"{alpha:g} {what}: lower α")
     Lp, Lv, rho = got
-    return (f"set [inner_loop] Lp = {Lp:.4g}, Lv = {Lv:.4g}: the stiffest inner loop stable at "
-            f"α = {alpha:g} {what} (worst ρ = {rho:.6g} over the stiffness range)")
+    return Remedy(f"set [inner_loop] Lp = {Lp:.4g}, Lv = {Lv:.4g}: the stiffest inner loop "
+                  f"stable at α = {alpha:g} {what} (worst ρ = {rho:.6g} over the stiffness "
+                  f"range)", (("inner_loop.Lp", Lp), ("inner_loop.Lv", Lv)))
 
 
 # the checks that name a duty cycle, in the order their α is preferred: stability over the
@@ -177,10 +202,14 @@ def reconcile_alpha(checks: list, chosen: float | None) -> tuple[list, dict | No
            ALPHA_ORDER[1]: "the α whose worst cost penalty over the uncertainty box is least",
            ALPHA_ORDER[2]: "the robot's own α*",
            ALPHA_ORDER[3]: "α* of the duty-cycle map"}.get(first, first)
-    rec = {"duty_cycle": a, "from": first, "reason": why,
-           "chosen": chosen,
-           "reconciles": [{"check": n, "alpha": c.alpha} for n, c in naming.items()]}
     keep = chosen is not None and abs(a - chosen) < 1e-9
+    change = () if keep else (("switching.duty_cycle", a),)
+    from ..config import toml_lines
+
+    rec = {"duty_cycle": a, "from": first, "reason": why,
+           "chosen": chosen, "change": dict(change) or None,
+           "toml": toml_lines(change) or None,
+           "reconciles": [{"check": n, "alpha": c.alpha} for n, c in naming.items()]}
     rec["text"] = ((f"keep [switching] duty_cycle = {a:g} (the chosen one)" if keep else
                     f"set [switching] duty_cycle = {a:g}") + f": {why}; it reconciles "
                    + "; ".join(f"{n} (α = {c.alpha:g})" for n, c in naming.items()))

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 import platform
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 
@@ -23,10 +23,16 @@ from jinja2 import PackageLoader
 
 from .._json import to_jsonable
 from .._units import GAIN_UNITS
-from ..config import Config
+from ..config import Config, toml_lines
+from ..params import BOX_FIELDS
 from .checks import KINDS, Check
 
 __all__ = []
+
+
+# How a verdict row names the stages that are not coverage items (the checks' covers).
+COVER_LABELS = {"stage 1": "the target and its Riccati solution (stage 1)",
+                "adaptation": "Algorithm 1 (stage 1)"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +96,18 @@ class SignoffReport:
         return out
 
     @property
+    def verdict_covers(self) -> dict[str, list[str]]:
+        """{"stability", "performance"}: what each verdict covers — the coverage items (and
+        stage-1 parts) of its applicable checks, in the report's order; empty where none
+        applies."""
+        out = {}
+        for kind in KINDS:
+            items = dict.fromkeys(c.covers for c in self.checks
+                                  if c.applicable and c.kind == kind and c.covers)
+            out[kind] = [COVER_LABELS.get(i, i) for i in items]
+        return out
+
+    @property
     def passed(self) -> bool:
         """Both verdicts pass: the gains are signed off."""
         return all(v == "pass" for v in self.verdict.values())
@@ -100,10 +118,12 @@ class SignoffReport:
         v = self.verdict
         assessed = [c["item"] for c in self.coverage if c["assessed"]]
         missing = [c["item"] for c in self.coverage if not c["assessed"]]
-        scope = ("nominal model only (no uncertainty box, robot or log)"
-                 if not any(c["assessed"] for c in self.coverage
-                            if c["item"] in ("uncertainty box", "robot", "log"))
-                 else "assessed: " + ", ".join(assessed))
+        scope = "assessed: " + ", ".join(assessed)
+        if not set(assessed) & {"uncertainty box", "robot", "log"}:
+            # "nominal model only" where (52) was assessed; otherwise what was, by name
+            scope = ("nominal model" if "nominal model" in assessed else
+                     " and ".join(assessed) or "nothing") + \
+                " only (no uncertainty box, robot or log)"
         return (f"{scope} — stability {v['stability'].upper()}, performance "
                 f"{v['performance'].upper()}; not assessed: {', '.join(missing) or 'nothing'}")
 
@@ -121,6 +141,7 @@ class SignoffReport:
         return to_jsonable({
             "passed": self.passed,
             "verdict": self.verdict,
+            "verdict_covers": self.verdict_covers,
             "coverage": self.coverage,
             "headline": self.headline,
             "log": self.log,
@@ -128,7 +149,13 @@ class SignoffReport:
             "checks": [{"name": c.name, "passed": c.passed if c.applicable else None,
                         "value": c.value, "limit": c.limit, "status": c.status, "why": c.why,
                         "detail": c.detail, "kind": c.kind,
-                        "remedy": c.remedy if c.applicable and not c.passed else None}
+                        "remedy": c.remedy if c.applicable and not c.passed else None,
+                        # the remedy's change (dotted key → value, null: remove), its TOML
+                        # lines and the check's value it expects after the change
+                        **({"change": dict(c.change), "toml": toml_lines(c.change),
+                            "expect": c.expect}
+                           if c.applicable and not c.passed and c.change else
+                           {"change": None, "toml": None, "expect": None})}
                        for c in self.checks],
             "recommendation": self.recommendation,
             "figures": [f for f, _, _ in self.figures],
@@ -172,9 +199,11 @@ class SignoffReport:
                                autoescape=True)  # every value is escaped (the
         # template's name ends in .j2, which select_autoescape would leave unescaped)
         env.filters["num"] = _num
+        env.filters["toml"] = toml_lines
         out["report.html"] = env.get_template("report.html.j2").render(
             report=data, checks=[_finite(asdict(c)) for c in self.checks],
             tables=data["tables"], gains=data["gains"], units=GAIN_UNITS,
+            box_units={k: f[1] for k, f in BOX_FIELDS.items()},
             exports=to_jsonable(self.exports(node_name=node_name)),
             controller=data["controller"],
             figures=[(f, cap) for f, cap, _ in self.figures]).encode()
@@ -262,11 +291,13 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     for provider in bar:
         bar.set_postfix_str(provider.stage)
         out = provider.run(design)
-        checks.extend(out.checks)
+        # each check's coverage item: its own, else its provider's, else the stage's
+        checks.extend(c if c.covers else replace(c, covers=provider.covers or provider.stage)
+                      for c in out.checks)
         figures.extend(out.figures)
         tables.extend(out.tables)
-        if provider.covers and any(c.applicable for c in out.checks):
-            assessed.add(provider.covers)
+    # an item is assessed when a check of it applies (never by the provider having run)
+    assessed.update(c.covers for c in checks if c.applicable)
     from .remedies import reconcile_alpha
 
     checks, rec = reconcile_alpha(checks, design.alpha_snapped if design.has_stable_alpha
@@ -274,8 +305,12 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     robot = None
     if design.robot is not None:  # what the robot is, and its axis over the task's poses
         robot = {**design.robot.describe(), "poses": design.robot_poses.to_dict()}
-    box = {k: {"range": list(design.box.ranges[k]), "source": src}
-           for k, src in design.box_sources.items()}
+    # every quantity a box can hold, with its range and source ("not assessed" where it is
+    # not in the box; every one of them when the box's checks did not run)
+    box_ran = "uncertainty box" in assessed
+    box = {k: (e if box_ran or e["range"] is None
+               else {**e, "source": f"not assessed ({e['source']}: the box was not run)"})
+           for k, e in design.box_table.items()}
     return SignoffReport(checks=checks, inputs=cfg.to_dict(), versions=_versions(),
                          robot=robot, uncertainty_box=box, log=info,
                          coverage=coverage(design, assessed, info, providers=providers),
@@ -300,14 +335,19 @@ def coverage(design, assessed: set[str], log: dict | None, *,
                else "no stable duty cycle to assess it at")
     srcs = sorted(set(design.box_sources.values()))
     items = [
-        ("nominal model", True, f"the switched model (52) over k_e in [{lo:g}, {hi:g}] N/m"),
-        ("sampled implementation model", design.has_stable_alpha,
+        ("nominal model", "nominal model" in assessed,
+         f"the switched model (52) over k_e in [{lo:g}, {hi:g}] N/m"
+         if "nominal model" in assessed else
+         design.no_switching if not design.switches else "no stable duty cycle"),
+        ("sampled implementation model", "sampled implementation model" in assessed,
          f"t_s = {a.ts:g} s, force delay {a.d} samples, m = {a.m:g} kg, m̂ = {a.mhat:g} kg, "
-         f"b = {a.b:g} N·s/m ({conv})" if design.has_stable_alpha
+         f"b = {a.b:g} N·s/m ({conv})" if "sampled implementation model" in assessed
          else "no stable duty cycle"),
         ("uncertainty box", box_ran,
          (", ".join(f"{k} in {list(design.box.ranges[k])} ({s})"
-                    for k, s in design.box_sources.items()) + f"; source: {', '.join(srcs)}")
+                    for k, s in design.box_sources.items()) + f"; source: {', '.join(srcs)}"
+          + "".join(f"; not assessed: {', '.join(out)}" for out in
+                    [[k for k, e in design.box_table.items() if e["range"] is None]] if out))
          if box_ran else box_why),
         ("robot", "robot" in assessed,
          (f"the {design.robot.name}, {design.robot.frame} along {design.robot.task_axis} "
@@ -318,11 +358,11 @@ def coverage(design, assessed: set[str], log: dict | None, *,
          f"{log['path']} (SHA-256 {log['sha256']}, {log['samples']} samples, "
          f"{log['span'][0]:g}–{log['span'][1]:g} s)" if log is not None
          else "the target is the configured one, not learned from a robot's log"),
-        ("minimum decay rate", so.min_decay_rate is not None,
+        ("minimum decay rate", "minimum decay rate" in assessed,
          f"{so.min_decay_rate:g} s⁻¹" if so.min_decay_rate is not None
          else "[signoff] gives no min_decay_rate"),
         ("measurements", (box_ran and "measurement" in design.box.ranges)
-         or not a.idealised,
+         or (not a.idealised and "sampled implementation model" in assessed),
          _measurement_coverage(design, box_ran)),
         ("passivity", "passivity" in assessed,
          "assessed ([signoff] passivity = true): see its check" if so.passivity else

@@ -13,8 +13,10 @@ chosen α is a figure; the per-axis model over the task's poses is a table.
 
 The third check runs an approach (``[robot] approach``, else 5 mm at 2 cm/s) onto the stiffest
 environment of the range with a unilateral contact, and fails on a bounce (a loss of contact
-after onset), no contact, a torque, speed or position limit exceeded, or — with ``[robot]
-engine = "both"`` — the native and MuJoCo runs disagreeing; its force and position are a
+after onset while the reference presses: one while it moves away from the surface is a
+retraction it commands, reported, not failed), no contact, a torque, speed or position limit
+exceeded, or — with ``[robot] engine = "both"`` — the native and MuJoCo runs disagreeing; its
+force and position are a
 figure.
 """
 
@@ -95,14 +97,19 @@ def contact_check(design: Design, figures: list, started: dict | None = None) ->
             problems.append(f"{e}: the run is unstable")
         if c["onset"] is None:
             problems.append(f"{e}: no contact within {design.horizon:g} s")
-        elif c["losses"]:
-            problems.append(f"{e}: {c['losses']} loss(es) of contact after onset (first at "
-                            f"{c['first_loss']:g} s): it bounces")
+        elif c["bounces"]:
+            problems.append(f"{e}: {c['bounces']} loss(es) of contact while "
+                            "the reference presses (first at "
+                            f"{c['first_bounce']:g} s): it bounces")
         problems += [f"{e}: {x}" for x in lim["exceeded"]]
         ratios = [v for v in (lim["torque_ratio"] or []) + (lim["velocity_ratio"] or [])
                   if v is not None]  # a joint with no finite sample has no ratio
         onset = "no contact" if c["onset"] is None else f"onset {c['onset']:g} s"
-        parts.append(f"{e}: {onset}, {c['losses']} loss(es), peak force "
+        if c["retractions"]:  # commanded: the reference leaves the surface
+            onset += (f", the reference leaves contact {c['retractions']} time(s) (first at "
+                      f"{c['first_retraction']:g} s: a retraction the reference commands, "
+                      "not a bounce)")
+        parts.append(f"{e}: {onset}, {c['bounces']} bounce(s), peak force "
                      f"{c['peak_force'] or 0:.4g} N, "
                      + (f"largest torque/speed ratio to its limit {max(ratios):.3g}" if ratios
                         else "the robot states no torque or speed limits"))
@@ -198,8 +205,13 @@ def robot_checks(design: Design, figures: list, tables: list | None = None) -> l
     refine = ("the per-axis model does not stand for this robot here: take [implementation] "
               "from hiac-design axis, sign over the robot's poses (box = \"robot\"), and "
               "compare with hiac-design validate")
-    rob = (f"set [switching] duty_cycle = {a_rob:g}, the robot's α*, if the robot's run is "
-           "trusted over the model" if np.isfinite(a_rob) else refine)
+    from .remedies import Remedy
+
+    rob = (Remedy(f"set [switching] duty_cycle = {a_rob:g}, the robot's α*, if the robot's "
+                  "run is trusted over the model (this check compares the two α*, which the "
+                  "chosen α does not move: it stays until the model is refined)",
+                  (("switching.duty_cycle", float(a_rob)),)) if np.isfinite(a_rob)
+           else refine)
     why_alpha = ""
     bad = v.disagreements()
     if bad and not close:
