@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hiac_design.cli import main
@@ -61,6 +62,13 @@ def test_a_cluster_gives_the_in_process_answer(argv, scheduler, capsys):
     there.pop("compute")
     assert there_code == here_code
     assert there == here
+    if argv[0] == "validate":  # the Panda: its verdicts agree, its ρ does not (0.48 off)
+        from hiac_design.robots.validate import RHO_RTOL
+
+        assert here["agree"] and not here["rho_agree"]
+        e = here["environments"][0]
+        worst = float(np.nanmax(np.abs(e["spectral_radius_relative_difference"])))
+        assert worst > RHO_RTOL and f"+{worst:.3g}" in here["rho_outliers"][0]
 
 
 def test_nothing_at_the_address_is_refused_before_the_work(monkeypatch, capsys):

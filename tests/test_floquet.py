@@ -229,5 +229,14 @@ def test_validate_decides_every_cell(capsys):
         assert all(e["decidable"]) and all(np.isfinite(e["spectral_radius_robot"]))
         assert e["verdicts_agree"] and len(e["dominant_mode_split"]) == len(e["alpha"])
     assert (code == 0) == out["agree"]
+    # "agrees" comes with the ρ tolerance it was judged by; the cells beyond it are named
+    from hiac_design.robots.validate import RHO_RTOL
+
+    assert out["rho_tolerance"] == RHO_RTOL
+    beyond = [e["environment_stiffness"] for e in out["environments"]
+              if np.nanmax(np.abs(np.asarray(e["spectral_radius_robot"])
+                                  / np.asarray(e["spectral_radius_linear"]) - 1)) > RHO_RTOL]
+    assert out["rho_agree"] == (not beyond)
+    assert [float(s.split(" N/m")[0].split("= ")[1]) for s in out["rho_outliers"]] == beyond
     for d in out["disagreements"]:
         assert "J2 difference, not a stability one" in d and "Coulomb friction" in d

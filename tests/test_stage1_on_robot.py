@@ -142,6 +142,55 @@ def test_the_table_i_arm_learns_within_5_percent_with_everything_on(capsys):
         assert e["relative_error"] <= e["spread"] <= SPREAD_LIMIT, e
 
 
+@pytest.mark.slow
+def test_a_trusted_result_lies_within_its_spread_on_the_table_i_arm():
+    """The Table I arm (examples/two_link.toml: noise, friction, the delay, the 95 % model) at
+    20, 150 and 1000 N/m over 5 noise seeds: every trustworthy K is within its stated bound of
+    the ARE's K* (solved here by scipy), and each component's interval contains K*'s. The
+    bootstrap alone does not see the force's sampling: its interval misses K*'s C_d at
+    1000 N/m (the spring read half a sample late is a damping k_e t_s/2), so the bound must
+    hold the bias, and the bias must be what the sampling predicts: the learned C_d sits
+    between K*'s and K*'s of the environment with that extra damping (scipy, here)."""
+    import dataclasses
+
+    from hiac_design import resolve
+    from hiac_design.robots.adaptation import adapt_on_robot, exploration_time
+
+    cfg = load_config(str(ROOT / "examples" / "two_link.toml"))
+    design, ad = resolve(cfg), cfg.adaptation
+    axis = design.axes[0]
+    ks = [20.0, 150.0, 1000.0]
+    horizon = exploration_time(ad, axis.ts) + ad.transition_time + 0.5
+    trusted, missed_by_bootstrap = 0, 0
+    for seed in range(5):
+        r = adapt_on_robot(design.robot.with_(seed=seed), axis, ad, stiffness=ks,
+                           horizon=horizon)
+        for i, k in enumerate(ks):
+            env = dataclasses.replace(cfg.environment, stiffness=k)
+            K_star = _are_gain(cfg.replace(environment=env))[0]
+            tr = r.trust(i)
+            if tr is None or not tr.trustworthy:
+                continue
+            trusted += 1
+            err = np.linalg.norm(r.K[i] - K_star) / np.linalg.norm(K_star)
+            assert err <= tr.bound <= SPREAD_LIMIT, (seed, k, err, tr.bound)
+            lo, hi = tr.K_interval[:, 0]
+            assert np.all((lo <= K_star) & (K_star <= hi)), (seed, k, lo, K_star, hi)
+            blo, bhi = tr.K_spread[:, 0]
+            missed_by_bootstrap += not (blo[0] <= K_star[0] <= bhi[0])
+            if k == 1000.0:  # the bias is the sampling's: C_m + k_e t_s / 2
+                shifted = dataclasses.replace(env, damping=1.0 + 0.5 * k * axis.ts)
+                K_seen = _are_gain(cfg.replace(environment=shifted))[0]
+                shift = K_seen[0] - K_star[0]  # what the sampling alone moves C_d by
+                assert abs(r.K[i, 0] - K_seen[0]) < 0.15 * abs(shift), (r.K[i, 0], K_seen,
+                                                                        K_star)
+                assert tr.spread["force_sampling"] > 0.01
+    # 1000 N/m is trusted on every seed, 150 N/m on 3 of 5 (a half or too many resamples
+    # not learnable), 20 N/m on none (docs/adp.md): what is trusted is tested above
+    assert trusted >= 8
+    assert missed_by_bootstrap >= 5  # the bias is real: the bootstrap's interval misses it
+
+
 def test_the_commanded_input_keeps_the_table_it_had(tmp_path, capsys):
     """``input_source = "commanded"`` learns from u = −K ξ + v, as the toolbox did before:
     the arm's table of docs/adp.md ("before"), exit 1, the contributor named."""

@@ -135,16 +135,30 @@ class RobotAdaptation:
     failures: tuple = ()           # per run: a LearningFailure, or None where it learned
     xi: np.ndarray | None = None   # (R, K, m) ξ = [ȧ, a, z] as the controller read it
     force_read: np.ndarray | None = None  # (R, K) the force along a the controller read
+    # the measured input's force sampling: {"offset" (samples from each hold's middle),
+    # "sample_time", "inertia", "damping" (the configured environment's H_m, C_m)}; None for
+    # the commanded input
+    sampling: dict | None = None
 
     def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
         """How far run i's learned K can be trusted from its data alone
-        (:func:`~hiac_design.stage1.trust.assess`); None where it learned nothing."""
-        from ..stage1.trust import assess
+        (:func:`~hiac_design.stage1.trust.assess`), the measured input's force-sampling
+        bias counted (:func:`~hiac_design.stage1.trust.sampling_bias`); None where it
+        learned nothing."""
+        from ..stage1.trust import assess, sampling_bias
 
         if self.results[i] is None or not self.data or self.data[i] is None:
             return None
+        bias, why = None, ""
+        if self.sampling is not None:
+            s = self.sampling
+            bias = sampling_bias(self.results[i].K, self.adaptation, offset=s["offset"],
+                                 sample_time=s["sample_time"], inertia=s["inertia"],
+                                 damping=s["damping"])
+            why = (f"the force read {s['offset']:+g} sample from each hold's middle: a "
+                   "spring read late acts as damping")
         return assess(self.data[i], self.results[i], self.adaptation, self.Q, n=1,
-                      bootstrap=bootstrap, seed=seed)
+                      bootstrap=bootstrap, seed=seed, bias=bias, bias_source=why)
 
     @property
     def learned(self) -> np.ndarray:
@@ -492,7 +506,12 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, s
                                for i, d in enumerate(ctrl.data[:R])), ad, ctrl.Q,
                          tr.q[:R], tr.qd[:R], ctrl.u[:R],
                          tuple(f if results[i] is None else None
-                               for i, f in enumerate(failures)), ctrl.xi[:R], ctrl.F[:R])
+                               for i, f in enumerate(failures)), ctrl.xi[:R], ctrl.F[:R],
+                         None if measured is None else {
+                             # read index k holds the force of t_(k−d): hold j's force is
+                             # read at j + shift, shift − d − ½ samples from its middle
+                             "offset": measured[0] - int(a_m.d) - 0.5, "sample_time": ts,
+                             "inertia": float(a_m.Hm), "damping": float(a_m.Cm)})
 
 
 __getattr__ = renamed(__name__, {"adapt_on_two_link": "adapt_on_robot",
