@@ -32,6 +32,8 @@ def _config(tmp_path, *, command: bool):
     base["robot"]["noise_std"] = 0.0
     base["log"] = {"joint_states": "/joint_states", "wrench": "/ft_sensor/wrench",
                    **({"command": "/hiac/command"} if command else {})}
+    if command:  # learn from the command topic (by default a log with a wrench learns (18))
+        base["adaptation"]["input_source"] = "commanded"
     cfg = config_from_dict(base)
     path = tmp_path / ("cmd.toml" if command else "wrench.toml")
     path.write_text(cfg.to_toml())
@@ -227,15 +229,30 @@ def test_bad_bags_are_refused_naming_the_key(arm_run, tmp_path, capsys):
 
 
 def test_the_example_bag_gives_what_the_docs_say(capsys):
-    """docs/logs.md: from examples/two_link_bag, K 0.65 % from the ARE's, k_e = 149.3 N/m
-    with a bootstrap range 148.8–150.0 N/m, trustworthy."""
+    """docs/logs.md: examples/two_link_bag has a wrench and a command topic; it learns from
+    (18), what the environment met: K 0.07 % from the ARE's (scipy, here), k_e = 150.0 N/m
+    with a bootstrap range 149.9–150.1 N/m, trustworthy; its command, learned beside it, is
+    0.65 % from the ARE's (the arm's 95 % model does not realise it), and the trust's bound
+    holds K*."""
     code, out = _adp(["adp", "examples/two_link_bag.toml", "--samples",
                       "examples/two_link_bag"], capsys)
     assert code == 0 and out["trust"]["trustworthy"] is True
-    assert round(out["relative_error"], 4) == 0.0065
-    assert round(out["environment_stiffness"], 1) == 149.3
+    cfg = load_config("examples/two_link_bag.toml")
+    K_star = lqr_target(cfg.environment, cfg.adaptation).K
+    K = np.asarray(out["K"])
+    err = np.linalg.norm(K - K_star) / np.linalg.norm(K_star)
+    assert out["relative_error"] == pytest.approx(err, rel=1e-9) and err < 1e-3
+    assert err <= out["trust"]["bound"]
+    lo, hi = np.asarray(out["trust"]["K_interval"])
+    assert np.all((lo <= K_star) & (K_star <= hi))
+    assert round(out["environment_stiffness"], 1) == 150.0
     lo, hi = out["environment_stiffness_spread"]
-    assert (round(lo, 1), round(hi, 1)) == (148.8, 150.0)
+    assert (round(lo, 1), round(hi, 1)) == (149.9, 150.1)
+    assert "(18)" in out["log_source"]["u_source"]
+    other = out["other_input"]
+    assert "/hiac/command" in other["source"]
+    K_cmd = np.asarray(other["K"])
+    assert round(float(np.linalg.norm(K_cmd - K_star) / np.linalg.norm(K_star)), 4) == 0.0065
 
 
 def test_the_exact_arm_at_1_ms_errs_by_about_1_percent_on_its_command():
@@ -489,3 +506,70 @@ def test_a_joint_state_on_the_wrench_topic_is_refused(arm_run, tmp_path, capsys)
     assert main(["adp", str(p), "--samples", str(bag)]) == 2
     err = capsys.readouterr().err
     assert "log.wrench" in err and "sensor_msgs/msg/JointState" in err
+
+
+@pytest.mark.slow
+def test_a_pandas_command_is_not_what_the_environment_met(tmp_path, capsys):
+    """A massless Panda bag (examples/panda.toml at 500 N/m, noise off) written from an
+    online run that learned from its command, with the wrench and the command topics. The
+    Panda's computed torque uses its 95 % model, so the command is not the force the
+    environment met: learned from the command, K is 2 % off the ARE's (scipy, here) and k_e
+    above 500 N/m. By default the log learns from (18), what the environment met: within 1 %
+    of K*, or not trustworthy. Told to learn from the command, its disagreement with (18) is
+    part of the trust's spread: the error then lies within the bound the trust states."""
+    import dataclasses
+
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    d = load_config("examples/panda.toml").to_dict()
+    d["environment"]["inertia"] = 0.0
+    d["log"] = {"joint_states": "/joint_states", "wrench": "/wrench", "command": "/command"}
+    cfg = config_from_dict(d)
+    design = resolve(cfg)
+    setup, ax, ad = design.robot, design.axes[0], cfg.adaptation
+    online = dataclasses.replace(ad, input_source="commanded")
+    r = setup.adapt(online, cfg.environment, ax,
+                    horizon=exploration_time(online, ax.ts) + online.transition_time + 0.1)
+    k = round(r.t_l[0] / ax.ts) + 1
+    robot = setup.robot
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    V3 = T["geometry_msgs/msg/Vector3"]
+    bag = tmp_path / "panda_bag"
+    with Writer(bag, version=9) as w:
+        cj = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=ts)
+        cw = w.add_connection("/wrench", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+        cc = w.add_connection("/command", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+        for i in range(k):
+            ns = 10**9 + round(r.t[i] * 1e9)
+            hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+                sec=ns // 10**9, nanosec=ns % 10**9), frame_id="panda_link0")
+            js = T["sensor_msgs/msg/JointState"](
+                header=hdr, name=list(robot.joint_names), position=r.q[0, i].copy(),
+                velocity=r.qd[0, i].copy(), effort=np.zeros(robot.dof))
+            w.write(cj, ns, ts.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+            for conn, fz in ((cw, r.force[0, i]), (cc, r.u[0, i])):
+                msg = T["geometry_msgs/msg/WrenchStamped"](
+                    header=hdr, wrench=T["geometry_msgs/msg/Wrench"](
+                        force=V3(x=0.0, y=0.0, z=float(fz)), torque=V3(x=0.0, y=0.0, z=0.0)))
+                w.write(conn, ns, ts.serialize_cdr(msg, "geometry_msgs/msg/WrenchStamped"))
+    K_star = lqr_target(cfg.environment, ad).K
+    p = tmp_path / "p.toml"
+    p.write_text(cfg.to_toml())
+    code, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    err = np.linalg.norm(np.asarray(out["K"]) - K_star) / np.linalg.norm(K_star)
+    assert "(18)" in out["log_source"]["u_source"]
+    assert err < 0.01 or (code == 1 and not out["trust"]["trustworthy"]), err
+    cmd = np.asarray(out["other_input"]["K"])
+    assert np.linalg.norm(cmd - K_star) / np.linalg.norm(K_star) > 0.015  # the bias is real
+    d["adaptation"]["input_source"] = "commanded"
+    p.write_text(config_from_dict(d).to_toml())
+    code, out = _adp(["adp", str(p), "--samples", str(bag)], capsys)
+    err = np.linalg.norm(np.asarray(out["K"]) - K_star) / np.linalg.norm(K_star)
+    assert err > 0.015 and "/command" in out["log_source"]["u_source"]
+    # the command's disagreement with (18) is in the spread: trusted or not, the error of
+    # K lies within the bound the trust states (the bootstrap alone would not hold it)
+    assert out["trust"]["spread"]["input"] > 0.015
+    assert err <= out["trust"]["bound"] and err > out["trust"]["spread"]["K"]
+    assert code == (0 if out["trust"]["trustworthy"] else 1)

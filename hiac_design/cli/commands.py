@@ -341,7 +341,10 @@ def _log_payload(lg) -> dict[str, Any]:
                                              else lg.environment_stiffness_spread),
             "bootstrap_failures": lg.bootstrap_failures, "samples": lg.samples,
             "sample_time": lg.sample_time, "trust": lg.trust.to_dict(),
-            "estimator": lg.result.estimator_info()}
+            "estimator": lg.result.estimator_info(),
+            "other_input": ({"source": lg.other_source, "K": lg.K_other,
+                             "relative_difference": lg.input_disagreement}
+                            if lg.other_source else None)}
 
 
 def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
@@ -369,6 +372,11 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
                    else _fmt(ke))
                 + f"\n  against the configured environment's LQR: ‖K − K*‖/‖K*‖ = "
                   f"{lg.relative_error:.3e}\n  {lg.trust.verdict}")
+        text += f"\n  input: {(src or {}).get('u_source', 'the log')}"
+        if lg.other_source:  # the log's other input, learned too: how far they agree
+            dis = lg.input_disagreement
+            text += (f"\n  beside it, {lg.other_source}: ‖K_other − K‖/‖K‖ = "
+                     + (f"{dis:.3g}" if np.isfinite(dis) else "nothing learned"))
         for note in (src or {}).get("notes", []):  # what the reader did the log did not say
             text += f"\n  log: {note}"
         _emit(args, payload, text)

@@ -48,7 +48,8 @@ from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError, RankConditionError
 from ..params import Adaptation
-from ..stage1.adp import AdpData, AdpResult, learn, required_rank, transition_gain, transition_noise
+from ..stage1.adp import AdpResult, learn, required_rank, transition_gain, transition_noise
+from ..stage1.data import held_input_data
 from .loop import run_robot
 from .start import check_run_work
 
@@ -135,30 +136,20 @@ class RobotAdaptation:
     failures: tuple = ()           # per run: a LearningFailure, or None where it learned
     xi: np.ndarray | None = None   # (R, K, m) ξ = [ȧ, a, z] as the controller read it
     force_read: np.ndarray | None = None  # (R, K) the force along a the controller read
-    # the measured input's force sampling: {"offset" (samples from each hold's middle),
-    # "sample_time", "inertia", "damping" (the configured environment's H_m, C_m)}; None for
-    # the commanded input
-    sampling: dict | None = None
+    sampling: dict | None = None  # the measured input's force sampling (trust.known_bias)
 
     def trust(self, i: int, *, bootstrap: int = 100, seed: int = 0):
         """How far run i's learned K can be trusted from its data alone
         (:func:`~hiac_design.stage1.trust.assess`), the measured input's force-sampling
         bias counted (:func:`~hiac_design.stage1.trust.sampling_bias`); None where it
         learned nothing."""
-        from ..stage1.trust import assess, sampling_bias
+        from ..stage1.trust import assess, known_bias
 
         if self.results[i] is None or not self.data or self.data[i] is None:
             return None
-        bias, why = None, ""
-        if self.sampling is not None:
-            s = self.sampling
-            bias = sampling_bias(self.results[i].K, self.adaptation, offset=s["offset"],
-                                 sample_time=s["sample_time"], inertia=s["inertia"],
-                                 damping=s["damping"])
-            why = (f"the force read {s['offset']:+g} sample from each hold's middle: a "
-                   "spring read late acts as damping")
         return assess(self.data[i], self.results[i], self.adaptation, self.Q, n=1,
-                      bootstrap=bootstrap, seed=seed, bias=bias, bias_source=why)
+                      bootstrap=bootstrap, seed=seed,
+                      **known_bias(self.results[i].K, self.adaptation, self.sampling))
 
     @property
     def learned(self) -> np.ndarray:
@@ -274,17 +265,6 @@ class RobotAdaptation:
         ax.set_ylabel("‖K_k − K*‖")
         ax.legend(fontsize=7)
         return ax
-
-
-def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> AdpData:
-    """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1)
-    (:func:`~hiac_design.stage1.adp.data_from_samples` with ``method="held"``)."""
-    from ..stage1.data import data_from_samples
-
-    ell = (xi.shape[0] - 1) // step
-    n = ell * step + 1  # whole intervals only
-    return data_from_samples(np.arange(n) * ts, xi[:n], np.asarray(u, dtype=float)[:n],
-                             interval=step * ts, method="held")
 
 
 class _Adaptive:

@@ -8,10 +8,12 @@ configured robot (``[robot]``):
   Jacobian (a the task axis, q_0 the first sample: the experiment starts at rest at the
   environment's rest point, the origin of ξ);
 - z(t_k) = e^{U (t_k − t_0)} z0 from the configured exosystem, on the stamps;
-- u, stage 1's input F_ev: the command — a task wrench (its component along a), or joint
-  efforts τ mapped through J⁻ᵀ (the pseudo-inverse for a redundant robot) — held from one
-  command to the next; without a command, by (18) from the wrench, u_k = F_e,k − H_d ẍ_k
-  with ẍ_k = (ẋ_k+1 − ẋ_k)/t_s, the acceleration over the hold.
+- u, stage 1's input F_ev, as on the robot by ``[adaptation] input_source``: "measured"
+  (the default) with a wrench topic, (18): u_k = F_e,k+1 − H_d ẍ_k, ẍ_k = (ẋ_k+1 − ẋ_k)/t_s,
+  the wrench at the hold's end (what its acceleration met); otherwise the command — a task
+  wrench (its component along a), or joint efforts τ through J⁻ᵀ (the pseudo-inverse for a
+  redundant robot) — held to the next. A log with both keeps the other (``u_other``): the
+  command is not what the environment met where the robot did not obey it.
 
 **ROS 2 bags** (a bag folder with ``metadata.yaml``, sqlite3 or MCAP storage) are read by the
 ``rosbags`` library, no ROS install: ``[log] joint_states`` (sensor_msgs/JointState: position
@@ -76,6 +78,9 @@ class RobotLog:
     frames: dict = field(default_factory=dict)   # topic → frame_id
     notes: tuple = ()  # what the reader did that the data did not say (frames, velocities)
     clock_offsets: dict = field(default_factory=dict)  # topic → median header − log time [s]
+    u_other: np.ndarray | None = None  # the other input where the log has both (same t)
+    u_other_source: str = ""
+    force_offset: float | None = None  # the input's force, samples from each hold's middle
 
     @property
     def digest(self) -> str:
@@ -91,7 +96,8 @@ class RobotLog:
                 "u_source": self.u_source, "resampled": self.resampled,
                 "span": list(self.span), "samples": int(self.t.size),
                 "sample_time": float(self.t[1] - self.t[0]), "frames": dict(self.frames),
-                "notes": list(self.notes), "clock_offsets": dict(self.clock_offsets)}
+                "notes": list(self.notes), "clock_offsets": dict(self.clock_offsets),
+                "u_other_source": self.u_other_source or None}
 
 
 def log_kind(path: str | Path) -> str | None:
@@ -147,7 +153,9 @@ def _samples(adaptation, t, x, xdot, *, u=None, force=None):
     ts = float(np.median(np.diff(t)))
     if u is None:
         Hd = float(adaptation.virtual_inertia[0, 0])
-        u = force[:-1] - Hd * np.diff(xdot) / ts  # (18) with the acceleration over the hold
+        # (18) over hold k: the wrench at its end (what its acceleration met, the environment's
+        # inertia included), the spring half a sample late (a bias the trust counts)
+        u = force[1:] - Hd * np.diff(xdot) / ts
         t, x, xdot = t[:-1], x[:-1], xdot[:-1]
     Z = exosystem_samples(adaptation.U, adaptation.z0, ts, t.size)
     return t, np.column_stack([xdot, x, Z]), np.asarray(u, dtype=float)
@@ -396,21 +404,29 @@ def read_robot_log(path: str | Path, *, setup, adaptation, log=None,
                                                 series_held=[held[k][0] for k in keys])
     held = {k: (v, held[k][1]) for k, v in zip(keys, held_vals, strict=True)}
     x, xdot, J = _task(setup, q, qd)
+    inputs = {}  # role → (source, t, ξ, u, force offset)
     if "command" in held:
         vals, mtype = held["command"]
         if mtype == "geometry_msgs/msg/WrenchStamped":
-            u, src = vals[:, ax], f"{topics['command']} (task wrench, {'xyz'[ax]})"
+            u, csrc = vals[:, ax], f"{topics['command']} (task wrench, {'xyz'[ax]})"
         else:
-            u, src = _efforts_to_u(setup, J, vals), f"{topics['command']} (joint efforts, J⁻ᵀ)"
-        t0, xi, u = _samples(adaptation, t, x, xdot, u=u)
-    else:
+            u, csrc = (_efforts_to_u(setup, J, vals),
+                       f"{topics['command']} (joint efforts, J⁻ᵀ)")
+        inputs["commanded"] = (csrc, *_samples(adaptation, t, x, xdot, u=u), None)
+    if "wrench" in held:
         force = held["wrench"][0][:, ax]
-        t0, xi, u = _samples(adaptation, t, x, xdot, force=force)
-        src = f"{topics['wrench']} by (18): F_e − H_d ẍ"
+        inputs["measured"] = (f"{topics['wrench']} by (18): F_e − H_d ẍ (the wrench at each "
+                              "hold's end)", *_samples(adaptation, t, x, xdot, force=force),
+                              0.5)
+    use = ("measured" if adaptation.input_source == "measured" and "measured" in inputs
+           else "commanded" if "commanded" in inputs else "measured")
+    src, t0, xi, u, offset = inputs.pop(use)
+    other = next(iter(inputs.values()), None)  # on the first of the same stamps
+    u_other = None if other is None else other[3][:u.size]
     files = p if p.is_dir() else (p.parent if (p.parent / "metadata.yaml").is_file() else p)
     return RobotLog(t0, xi, u, "ros2-bag", str(p), _hashes(files), topics, src, resampled,
                     (origin * 1e-9, int(st_ns[-1]) * 1e-9), frames, tuple(notes),
-                    dict(offsets))
+                    dict(offsets), u_other, "" if other is None else other[0], offset)
 
 
 def _number(text: str, *, row: int, column: str, path: Path) -> float:

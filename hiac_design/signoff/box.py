@@ -151,7 +151,8 @@ def _box_remedy(design: Design, box, st, where) -> tuple[Remedy, float | None]:
                       "filtered force): " + inner.text, inner.change), None
     return Remedy(f"no duty cycle is stable over the whole box; its worst corner is "
                   f"{where(st.worst_corner)}: narrow those [signoff] ranges (measure the "
-                  f"quantity) or retune the inner loop (hiac-design tune)"), None
+                  f"quantity; a key narrows its own quantity only, the rest of the box "
+                  f"stays) or retune the inner loop (hiac-design tune)"), None
 
 
 def _most_robust(sens) -> float | None:
@@ -184,7 +185,8 @@ def _robust_remedy(sens, chosen: float) -> Remedy:
     text = (f"the most robust α is {a:g}" + ("" if change else " (the chosen one)")
             + f" (worst corner penalty {worst[j]:.3g}), and no α is within "
             f"{ALPHA_J2_LIMIT:g} of every corner: "
-            + (f"narrow {k}, the quantity α* is most sensitive to (measure it)" if k
+            + (f"narrow {k}, the quantity α* is most sensitive to (measure it: [signoff] "
+               f"{k} = [min, max] narrows it alone, the rest of the box stays)" if k
                else "narrow the box"))
     return Remedy(text, change, expect=float(worst[j]))
 

@@ -54,7 +54,9 @@ def learn_log(cfg: Config, path: str | Path):
     rl = read_robot_log(path, setup=resolve(cfg).robot,
                         adaptation=cfg.adaptation, log=cfg.log,
                         sample_time=cfg.implementation.sample_time)
-    lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held")
+    lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held",
+                            force_offset=rl.force_offset, other_input=rl.u_other,
+                            other_source=rl.u_other_source)
     return lg, rl.info()
 
 

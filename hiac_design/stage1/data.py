@@ -351,3 +351,13 @@ def data_from_samples(t, xi, u, *, interval: float, method: str = "simpson") -> 
                              "samples in SI units (a real log is many orders smaller)",
                              parameter="xi")
     return AdpData(dxbar, Ixx, Ixu, t[idx], m, r)
+
+
+def held_input_data(xi: np.ndarray, u: np.ndarray, *, ts: float, step: int) -> AdpData:
+    """The data (13) from samples of a run whose input u_k is held over [t_k, t_k+1)
+    (:func:`data_from_samples` with ``method="held"``), whole intervals of ``step`` samples
+    only (a robot run's data, :mod:`hiac_design.robots.adaptation`)."""
+    ell = (xi.shape[0] - 1) // step
+    n = ell * step + 1  # whole intervals only
+    return data_from_samples(np.arange(n) * ts, xi[:n], np.asarray(u, dtype=float)[:n],
+                             interval=step * ts, method="held")

@@ -26,7 +26,7 @@ from .data import data_from_samples
 from .logs import load_samples_csv
 from .lqr import TargetImpedance, lqr_target, target_from_gain
 from .model import stage1_model
-from .trust import Trust, assess
+from .trust import Trust, assess, sampling_bias
 
 __all__ = ["LogLearning", "learn_from_log", "learn_from_samples", "log_header"]
 
@@ -54,6 +54,18 @@ class LogLearning:
     samples: int
     sample_time: float
     span: tuple[float, float] = (0.0, 0.0)     # first and last time stamp [s]
+    K_other: np.ndarray | None = None          # K from the log's other input, where it has one
+    other_source: str = ""                     # what that input is
+
+    @property
+    def input_disagreement(self) -> float | None:
+        """‖K_other − K‖/‖K‖ (None: no other input; inf: it could not be learned)."""
+        if not self.other_source:
+            return None
+        if self.K_other is None:
+            return float("inf")
+        return float(np.linalg.norm(self.K_other - self.result.K)
+                     / np.linalg.norm(self.result.K))
 
     @property
     def environment_stiffness(self) -> np.ndarray:
@@ -103,10 +115,20 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
 
 
 def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, u, *,
-                       method: str = "simpson", bootstrap: int = 100,
-                       seed: int = 0) -> LogLearning:
+                       method: str = "simpson", bootstrap: int = 100, seed: int = 0,
+                       force_offset: float | None = None, other_input=None,
+                       other_source: str = "") -> LogLearning:
     """:func:`learn_from_log` on samples already read (a robot log's, by
-    :func:`~hiac_design.robots.logs.read_robot_log`; ``method="held"`` for a held command)."""
+    :func:`~hiac_design.robots.logs.read_robot_log`; ``method="held"`` for a held command).
+
+    The known biases enter the trust (:mod:`.trust`): ``force_offset``, where the input's
+    force is read in samples from each hold's middle (+½ for (18) from the wrench at each
+    hold's end), gives the force-sampling bias with ``environment``'s H_m and C_m; and
+    ``other_input`` (the log's other input: its command beside (18), or (18) beside the
+    command learned from) is learned too, and ‖K_other − K‖/‖K‖ is reported — counted in
+    the spread where the input learned from is the command (it is trusted only as far as the
+    environment met it), stated beside it where it is (18).
+    """
     ad = adaptation
     if ad.K0 is None:
         raise ParameterError("learning from a log needs the K0 the log was recorded with",
@@ -125,8 +147,38 @@ def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, 
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="--samples", estimator=ad.estimator)
     target = target_from_gain(res.K, virtual_inertia=ad.virtual_inertia, V=ad.required("V"))
-    trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed)
+    bias, extra, why = None, {}, []
+    if force_offset is not None and model.n == 1:
+        bias = sampling_bias(res.K, ad, offset=force_offset, sample_time=float(t[1] - t[0]),
+                             inertia=float(environment.inertia[0, 0]),
+                             damping=float(environment.damping[0, 0]))
+        why.append(f"the force read {force_offset:+g} sample from each hold's middle")
+    other = None
+    if other_input is not None:
+        other = _other_gain(t, xi, other_input, ad, model, method=method)
+        diff = (float(np.linalg.norm(other - res.K) / np.linalg.norm(res.K))
+                if other is not None else float("inf"))
+        if force_offset is None:  # learned from the command: as good as (18) agrees
+            extra["input"] = diff
+            why.append(f"K from the command against K from {other_source}")
+    trust = assess(data, res, ad, model.Q, n=model.n, bootstrap=bootstrap, seed=seed,
+                   bias=bias, extra=extra, bias_source="; ".join(why))
     K_lqr = lqr_target(environment, ad).K
     rel = float(np.linalg.norm(res.K - K_lqr) / np.linalg.norm(K_lqr))
     return LogLearning(res, target, trust, K_lqr, rel,
-                       int(t.size), float(t[1] - t[0]), (float(t[0]), float(t[-1])))
+                       int(t.size), float(t[1] - t[0]), (float(t[0]), float(t[-1])),
+                       other, other_source)
+
+
+def _other_gain(t, xi, u, adaptation, model, *, method: str):
+    """K learned from the log's other input, on the first ``len(u)`` samples (None where it
+    cannot be learned)."""
+    from ..exceptions import HiacError
+
+    k = len(u)
+    try:
+        d = data_from_samples(t[:k], xi[:k], u, interval=adaptation.interval, method=method)
+        return learn(d, model.Q, model.R, adaptation.K0, threshold=adaptation.threshold,
+                     Y0=adaptation.Y0, estimator=adaptation.estimator).K
+    except HiacError:
+        return None

@@ -39,7 +39,8 @@ from .adp import AdpData, AdpResult, learn
 from .lqr import lqr_target
 from .stiffness import environment_stiffness, environment_stiffness_matrix
 
-__all__ = ["SPREAD_LIMIT", "Trust", "assess", "sampling_bias", "stiffness_of_gain"]
+__all__ = ["SPREAD_LIMIT", "Trust", "assess", "known_bias", "sampling_bias",
+           "stiffness_of_gain"]
 
 SPREAD_LIMIT = 0.05
 
@@ -74,6 +75,21 @@ def sampling_bias(K: np.ndarray, adaptation: Adaptation, *, offset: float,
                       adaptation).K
     seen = lqr_target(Environment(inertia=inertia, damping=c, stiffness=ke), adaptation).K
     return seen - true
+
+
+def known_bias(K: np.ndarray, adaptation: Adaptation, sampling: dict | None) -> dict:
+    """:func:`assess`'s ``bias`` and ``bias_source`` for a robot run's measured input:
+    ``sampling`` = {"offset" (samples from each hold's middle), "sample_time", "inertia",
+    "damping" (the configured environment's H_m, C_m)}; nothing for the commanded input
+    (None)."""
+    if sampling is None:
+        return {}
+    s = sampling
+    return {"bias": sampling_bias(K, adaptation, offset=s["offset"],
+                                  sample_time=s["sample_time"], inertia=s["inertia"],
+                                  damping=s["damping"]),
+            "bias_source": f"the force read {s['offset']:+g} sample from each hold's "
+                           "middle: a spring read late acts as damping"}
 
 
 @dataclass(frozen=True, eq=False)
