@@ -12,6 +12,7 @@ nav:
   - Findings about the paper: findings.md
   - Duty-cycle map: duty-map.md
   - Tuning: tuning.md
+  - Design: design.md
   - ADP: adp.md
   - Benchmarks: benchmarks.md
   - Models: models.md

@@ -827,3 +827,13 @@ def test_a_report_leaves_nothing_beside_it_and_keeps_the_umask(tmp_path):
         assert sorted(p.name for p in parent.iterdir()) == ["OUT"]
     finally:
         os.umask(old)
+
+
+def test_a_huge_period_is_blamed_on_the_period(tmp_path, capsys):
+    """[switching] period = 1e300 s: its period maps would need ~1e297 GiB, refused naming
+    switching.period (the hypothesis test above found it blamed on the force delay)."""
+    p = tmp_path / "c.toml"
+    p.write_text("[switching]\nperiod = 1e300\n")
+    assert main(["lqr", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "switching.period" in err and "force_delay" not in err and err.count("\n") == 1

@@ -30,7 +30,7 @@ _COMMANDS: dict[str, Command | str] = {
     "cost": "commands:cmd_cost", "duty-map": "commands:cmd_duty_map",
     "simulate": "commands:cmd_simulate", "adp": "commands:cmd_adp",
     "certify": "commands:cmd_certify", "tune": "commands:cmd_tune", "axis": "robot:cmd_axis",
-    "validate": "robot:cmd_validate",
+    "validate": "robot:cmd_validate", "design": "design:cmd_design",
 }
 
 

@@ -245,6 +245,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "pass) or stability (exit 1 only when stability does not pass: "
                         "'unsafe' told from 'safe but not optimal')")
     _cluster_flags(p)
+    p = add("design", "gains that pass the sign-off over the box (systune for HIAC), or what "
+                      "must be measured better")
+    p.add_argument("-o", "--output", default="design",
+                   help="output directory (default: ./design): config.toml (your file with "
+                        "the designed keys), its sign-off, design.json, design_tradeoff.png")
+    p.add_argument("--candidates", type=int, default=None,
+                   help="the Sobol sample's size (default: [design] candidates, 64)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="the sample's scrambling seed (default: [design] seed, 0)")
     p = add("passivity", "passivity of the port the environment sees (stable with every "
                          "passive environment)")
     p.add_argument("--alpha", type=float, default=None,

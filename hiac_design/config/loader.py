@@ -39,6 +39,7 @@ from .robot import RobotSettings
 from .sections import (
     ComputeSettings,
     Cost,
+    DesignSettings,
     DutyMapSettings,
     Implementation,
     LogSettings,
@@ -68,9 +69,10 @@ _SECTIONS: dict[str, type] = {
     "log": LogSettings,
     "controller": ControllerSettings,
     "compute": ComputeSettings,
+    "design": DesignSettings,
 }
 # sections that are absent unless given
-_OPTIONAL = ("target", "robot", "log", "controller", "compute")
+_OPTIONAL = ("target", "robot", "log", "controller", "compute", "design")
 
 
 def _keys(section: str) -> set[str]:
@@ -113,6 +115,7 @@ class Config:
     log : [log]: the topics of a ROS 2 bag, or None.
     controller : [controller]: the controller that is signed, or None (the paper's HIAC).
     compute : [compute]: where the cells run, or None (this process).
+    design : [design]: what ``hiac-design design`` searches, or None (every tunable).
     """
 
     environment: Environment
@@ -129,6 +132,7 @@ class Config:
     log: LogSettings | None = None  # the topics of a ROS 2 bag (None: no [log] section)
     controller: ControllerSettings | None = None  # None: the paper's HIAC
     compute: ComputeSettings | None = None  # None: this process
+    design: DesignSettings | None = None  # None: design searches every tunable parameter
 
     def __post_init__(self) -> None:
         n = self.environment.n
@@ -152,6 +156,10 @@ class Config:
         # the delay line is part of every period map's state: a delay of thousands of samples
         # makes each of the N + 1 sample maps a matrix of that size, refused before any work
         d = self.implementation.force_delay_samples
+        # the period's samples first: a period of 1e300 s is that key's fault, not the delay's
+        check_memory(16.0 * (self.samples_per_period + 1) * 10 ** 2,
+                     what=f"the period maps of {self.samples_per_period:.3g} samples per period",
+                     parameter="switching.period")
         check_memory(16.0 * (self.samples_per_period + 1) * (d + 10) ** 2,
                      what=f"the period maps of a {d}-sample delay line",
                      parameter="implementation.force_delay_samples")
@@ -180,8 +188,9 @@ class Config:
 
     def digest(self) -> str:
         """SHA-256 of the canonical TOML, for reports that must be reproducible; without
-        ``[compute]``: where the cells ran does not change what is signed."""
-        what = {k: v for k, v in self.to_dict().items() if k != "compute"}
+        ``[compute]`` and ``[design]``: where the cells ran and how gains were searched do
+        not change what is signed."""
+        what = {k: v for k, v in self.to_dict().items() if k not in ("compute", "design")}
         return hashlib.sha256(tomli_w.dumps(what).encode()).hexdigest()
 
     def replace(self, **sections: Any) -> Config:
@@ -414,7 +423,8 @@ def load_config(path: str | Path | None = None) -> Config:
 _ABSENT = {"target": "the LQR-optimal target (27) of the environment",
            "robot": "no robot in the loop", "log": "no ROS 2 bag topics",
            "controller": "the paper's HIAC controller",
-           "compute": "the cells run in this process"}
+           "compute": "the cells run in this process",
+           "design": "design searches every tunable parameter in its default bounds"}
 
 
 def section_sources(path: str | Path | None = None) -> dict[str, dict[str, Any]]:

@@ -7,12 +7,12 @@ engines take (the per-axis models, the grids). Errors name the dotted key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
-from .._validate import as_count, as_scalar
+from .._validate import as_count, as_scalar, as_vector
 from ..exceptions import ParameterError
 from ..measurements import MEASUREMENT_KEYS, check_measurements, describe
 from ..params import CONVENTIONS, check_conventions
@@ -256,6 +256,59 @@ class DutyMapSettings(Section):
 
 
 @dataclass(frozen=True, eq=False)
+class DesignSettings(Section):
+    """``[design]``: what ``hiac-design design`` searches (:mod:`hiac_design.gain_design`).
+
+    Parameters
+    ----------
+    fixed : the dotted keys of tunable parameters kept at their configured values
+        (``["switching.period", "target.stiffness"]``).
+    bounds : dotted key → [low, high], the range searched (``{"inner_loop.Lp" = [1e3, 1e6]}``;
+        ``switching.duty_cycle`` limits the duty cycles chosen).
+    candidates : the Sobol sample's size (a power of two at least this).
+    seed : the sample's scrambling seed.
+    """
+
+    section: ClassVar[str] = "design"
+    fixed: tuple = ()
+    bounds: dict = field(default_factory=dict)
+    candidates: int = 64
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.fixed, str) or not all(isinstance(k, str) for k in self.fixed):
+            raise ParameterError("must be a list of dotted keys such as "
+                                 '["switching.period"]', parameter=self.key("fixed"))
+        _set(self, "fixed", tuple(dict.fromkeys(self.fixed)))
+        if not isinstance(self.bounds, dict):
+            raise ParameterError('must be a table of dotted key = [low, high], such as '
+                                 '{ "inner_loop.Lp" = [1e3, 1e6] }', parameter=self.key("bounds"))
+        out = {}
+        for k, v in self.bounds.items():
+            r = as_vector(v, name=self.key(f"bounds.{k}"), size=2)
+            out[str(k)] = (float(r[0]), float(r[1]))
+            if k in self.fixed:
+                raise ParameterError(f"{k} is both fixed and bounded: give one",
+                                     parameter=self.key(f"bounds.{k}"))
+        _set(self, "bounds", out)
+        for name, low in (("candidates", 1), ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ParameterError(f"must be a whole number >= {low}, got {v!r}",
+                                     parameter=self.key(name))
+        if self.candidates > 1 << 14:
+            raise ParameterError(f"= {self.candidates} candidates is more than the search "
+                                 f"needs; give at most {1 << 14}",
+                                 parameter=self.key("candidates"))
+
+    def to_dict(self) -> dict[str, object]:
+        return {**({"fixed": list(self.fixed)} if self.fixed else {}),
+                **({"bounds": {k: list(v) for k, v in self.bounds.items()}}
+                   if self.bounds else {}),
+                "candidates": self.candidates, "seed": self.seed}
+
+
+@dataclass(frozen=True, eq=False)
 class LogSettings(Section):
     """``[log]``: the topics of a ROS 2 bag that ``--samples`` reads (docs/logs.md).
 
@@ -264,6 +317,7 @@ class LogSettings(Section):
     axis) and ``command`` (stage 1's input u: a geometry_msgs/WrenchStamped task wrench, or
     joint efforts as std_msgs/Float64MultiArray or a JointState's effort, mapped through
     J⁻ᵀ); without ``command``, u comes from the wrench by (18), u = F_e − H_d ẍ.
+    Which input stage 1 learns from is ``[adaptation] input_source``'s (docs/logs.md).
     ``joint_velocity``: "logged" (the JointState's velocity field; a log without it is
     refused) or "from-positions" (central differences of the positions on their stamps: under
     a held command they err by h/4 of each jump of the acceleration, about 1 % of K on the

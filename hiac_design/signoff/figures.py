@@ -23,7 +23,8 @@ def time_figure(design, stiffness: float):
     runs = []
     for a, label in ((0.0, "impedance (α = 0)"), (1.0, "admittance (α = 1)"),
                      (design.alpha, f"chosen α = {design.alpha_snapped:g}")):
-        r = simulate_loop(axis, a, horizon=design.horizon)
+        with np.errstate(over="ignore", invalid="ignore"):  # an unstable trace diverges
+            r = simulate_loop(axis, a, horizon=design.horizon)
         runs.append((r.t, r.x - r.x_ref, label, evaluate(axis, a, horizon=design.horizon).stable))
     # the scale of the stable traces: a diverging one would fill the axes and hide them
     finite = [np.max(np.abs(e[np.isfinite(e)])) for _, e, _, ok in runs if ok and

@@ -40,7 +40,8 @@ from .duty_map import stable_argmin
 from .implementation import AxisModel, alpha_index, evaluate_batch, spectral_radius_batch
 from .switched import DEFAULT_TOL, Verdict, classify
 
-__all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "box_sensitivity", "box_stability"]
+__all__ = ["BOX_KEYS", "BoxSensitivity", "BoxStability", "box_points", "box_sensitivity",
+           "box_stability"]
 
 # box key -> (AxisModel field it sets, unit), from the one list
 BOX_KEYS = {k: (f, unit) for k, (f, unit, _, _) in BOX_FIELDS.items()}
@@ -109,12 +110,13 @@ class BoxStability:
         return classify(self.interior_worst_rho, tol=self.tol)
 
 
-def box_stability(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
-                  alpha: float, stiffness: tuple[float, float], interior: int = 1,
-                  stiffness_points: int = 5, tol: float = DEFAULT_TOL) -> BoxStability:
-    """ρ at every corner of ``box`` x the ends of ``stiffness`` (every axis), and on a grid
-    with ``interior`` points between the ends of each quantity and ``stiffness_points``
-    stiffnesses (geometric) in the range."""
+def box_points(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
+               stiffness: tuple[float, float], interior: int = 1,
+               stiffness_points: int = 5) -> tuple[list, list, list, list]:
+    """The points :func:`box_stability` evaluates, and their axis models: (corners, their
+    models, the grid inside, its models). Corners: every corner of ``box`` x the ends of
+    ``stiffness`` (every axis); inside: ``interior`` points between the ends of each quantity
+    x ``stiffness_points`` stiffnesses (geometric) in the range."""
     from .sweeps import stiffness_grid
 
     axes = [axes] if isinstance(axes, AxisModel) else list(axes)
@@ -125,8 +127,6 @@ def box_stability(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
             for k in sorted({lo, hi}):
                 corners.append({**c, "environment_stiffness": k, "axis": i})
                 models.append(apply_point(ax, c).with_(Gm=float(k)))
-    rho = _rho(models, alpha)
-    w = int(np.argmax(rho))
     pts, inner = [], []
     ks = stiffness_grid(lo, hi, stiffness_points)
     for i, ax in enumerate(axes):
@@ -134,6 +134,20 @@ def box_stability(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
             for k in ks:
                 pts.append({**p, "environment_stiffness": float(k), "axis": i})
                 inner.append(apply_point(ax, p).with_(Gm=float(k)))
+    return corners, models, pts, inner
+
+
+def box_stability(axes: AxisModel | Sequence[AxisModel], box: UncertaintyBox, *,
+                  alpha: float, stiffness: tuple[float, float], interior: int = 1,
+                  stiffness_points: int = 5, tol: float = DEFAULT_TOL) -> BoxStability:
+    """ρ at every corner of ``box`` x the ends of ``stiffness`` (every axis), and on a grid
+    with ``interior`` points between the ends of each quantity and ``stiffness_points``
+    stiffnesses (geometric) in the range (:func:`box_points`)."""
+    corners, models, pts, inner = box_points(axes, box, stiffness=stiffness,
+                                             interior=interior,
+                                             stiffness_points=stiffness_points)
+    rho = _rho(models, alpha)
+    w = int(np.argmax(rho))
     rho_in = _rho(inner, alpha)
     wi = int(np.argmax(rho_in))
     return BoxStability(alpha, corners, rho, float(rho[w]), corners[w],

@@ -1,0 +1,134 @@
+"""``hiac-design design``: gains that pass the sign-off over the box, or what to measure.
+
+The search is :mod:`hiac_design.gain_design`'s; this command writes what it found and signs
+it off with the sign-off itself, so that "designed" means "signed off":
+
+- ``OUT/config.toml``: the user's file (or the embedded default's text) with only the
+  designed keys changed, its comments kept;
+- the sign-off of that file in OUT (report.html, report.json, the gains and the controller
+  files; the report's own complete configuration is replaced by the user's file, which
+  reproduces the same report);
+- ``OUT/design.json`` (the search: every candidate's goals, the best, the spread) and
+  ``OUT/design_tradeoff.png`` (the soft goal against the stability margin).
+
+Exit 0 when the design passes and its sign-off passes; 1 when none passes (the best found,
+the goal that binds, and per box quantity the widest range for which a design passes) or the
+sign-off does not confirm it; 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ..config import Config, apply_change, toml_lines
+from .common import EXIT_FAILED, EXIT_OK, _bars, _emit
+
+__all__ = ["cmd_design"]
+
+
+def _source_text(args: argparse.Namespace) -> str:
+    """The text the design changes: the user's file, or the embedded default's."""
+    if args.config:
+        return Path(args.config).read_text(encoding="utf-8")
+    from importlib import resources
+
+    return resources.files("hiac_design").joinpath("data/default.toml").read_text("utf-8")
+
+
+def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
+    """Search the tunable parameters, write the designed file and sign it off."""
+    from .._json import to_jsonable
+    from .._outputs import check_folder
+    from ..config import parse_config
+    from ..gain_design import design_gains, narrowing
+    from ..signoff import run_signoff
+    from ..tunables import search_space
+
+    out = Path(args.output)
+    check_folder(out, flag="--output")
+    settings = cfg.design
+    from ..design import resolve
+
+    search_space(cfg)  # bad bounds, fixed keys and an empty space refused before any work
+    resolve(cfg).box  # noqa: B018 (a box that cannot be assessed is refused here, by its key)
+    candidates = args.candidates or (settings.candidates if settings else 64)
+    seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
+    found = design_gains(cfg, candidates=candidates, seed=seed, progress=_bars())
+    best = found.best
+    change = {k: v for k, v in found.change.items() if v != _configured(cfg).get(k, object())}
+    text = apply_change(_source_text(args), change)
+    designed = parse_config(text)
+    report = run_signoff(designed, progress=_bars())
+    signed = report.passed
+    narrowed = None
+    if not best.passes:
+        narrowed = narrowing(cfg, found)
+    payload = {
+        "passed": bool(best.passes and signed), "designed": best.passes,
+        "signed_off": signed, "change": change, "toml": toml_lines(change),
+        "alpha": best.alpha, "margin": best.margin, "soft": best.soft,
+        "goals": best.goals, "binding": best.binding, "search": found.summary(),
+        "signoff": {"verdict": report.verdict, "headline": report.headline},
+        "narrowing": narrowed, "output": str(out),
+        "candidates": [{"values": c.values, "alpha": c.alpha, "feasible": c.feasible,
+                        "margin": c.margin, "soft": c.soft, "binding": c.binding}
+                       for c in found.candidates]}
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from .._outputs import write_folder
+
+    fig = found.plot().figure
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=100, metadata={"Software": None})
+    plt.close(fig)
+    files = report.files(node_name="hiac_controller")
+    # the user's file with the designed keys: it reproduces the report (it is what was signed)
+    files["config.toml"] = text.encode()
+    files["design.json"] = (json.dumps(to_jsonable(payload), indent=2, sort_keys=True)
+                            + "\n").encode()
+    files["design_tradeoff.png"] = png.getvalue()
+    write_folder(out, files)  # atomic: a failed run leaves the previous folder
+    s = found.summary()
+    lines = [f"design (HIAC): {s['candidates']} candidates (seed {seed}), {s['feasible']} meet "
+             f"every hard goal, {s['passing']} pass every goal"]
+    lines.append("designed: " + (", ".join(f"{k} = {v:g}" for k, v in change.items())
+                                 or "the configured values (nothing to change)"))
+    if best.feasible:
+        lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "
+                     f"worst performance check {best.soft:.3g} of its limit ({best.binding})")
+        if best.alpha in (0.0, 1.0):  # say what that means for the switching scheme
+            lines.append("note: α = " + ("0 is pure impedance control (the admittance phase "
+                                         "never runs)" if best.alpha == 0.0 else
+                                         "1 is pure admittance control (the impedance phase "
+                                         "never runs)")
+                         + ": over this box the switching buys nothing the goals measure")
+    else:
+        lines.append(f"no candidate meets every hard goal; the nearest misses "
+                     f"{best.binding} (margin {best.margin:.3g})")
+    if best.passes:
+        lines.append(f"sign-off of {out}/config.toml: "
+                     + ("PASSED" if signed else "NOT PASSED: " + report.headline))
+    else:
+        lines.append("no design within the bounds passes; what must be measured better "
+                     "(each quantity alone, the others kept):")
+        for n in narrowed or []:
+            lines.append(
+                f"  measure {n['key']} to [{n['range'][0]:g}, {n['range'][1]:g}] (today "
+                f"[{n['today'][0]:g}, {n['today'][1]:g}]) and a design signs off"
+                if n["range"] else f"  {n['key']}: no narrowing alone lets a design pass")
+        if not narrowed:
+            lines.append("  the box has no interval to narrow")
+    lines.append(f"wrote {out}/: config.toml, design.json, design_tradeoff.png and the "
+                 "sign-off of config.toml")
+    _emit(args, payload, "\n".join(lines))
+    return EXIT_OK if best.passes and signed else EXIT_FAILED
+
+
+def _configured(cfg: Config) -> dict:
+    from ..tunables import configured_values, search_space
+
+    return configured_values(cfg, search_space(cfg))

@@ -1,0 +1,385 @@
+"""Design, not only verify: HIAC gains that pass the sign-off over its box (DESIGN 2.18).
+
+systune for this problem. The free parameters are the controller's tunable ones
+(:mod:`hiac_design.tunables`: the duty cycle α, the switching period δ in whole samples, the
+inner loop L_p, L_v and, where the file fixes a ``[target]``, its C_d, K_d, K'_d at the
+user's H_d), narrowed by ``[design] fixed`` and ``bounds``. The goals are the sign-off's
+own checks, over the same box with the same semantics (:func:`judge`):
+
+- **hard** (never traded): the sampled implementation model stable over the stiffness range
+  at the chosen α, the box stable at every corner x the range's ends and on its interior grid
+  (the sign-off's :func:`~hiac_design.stage2.robust.box_stability` grid), the nominal model
+  (52) stable where the controller switches, and the decay rate where ``[signoff]
+  min_decay_rate`` asks for one; each "stable" is ρ < 1 − tol, so marginal never passes;
+- **soft**: the worst of the performance checks, each normalised by its limit (the target's
+  cost gap, J2(α) against α*, α* over the box): a value ≤ 1 passes them all.
+
+The duty cycle is not a search dimension: every candidate is evaluated at every α = j/N at
+once (the period maps are batched over α), and takes the α with the least soft goal among
+those that meet every hard one. The search is a scrambled Sobol sample of the other
+parameters (scipy.stats.qmc, seeded; the configured point included) and a Nelder–Mead
+refinement from the best. The certificates and the robot are not searched: the result is
+signed off by the sign-off itself (``hiac-design design`` runs it on the file it writes), and
+a design is called passing only when that sign-off passes.
+
+When none passes, :func:`narrowing` finds, for each interval of the box alone, the widest
+range (bisection on its half-width about the middle, the others kept) for which a design
+passes: what must be measured better.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Config
+from .params import DISCRETE_BOX
+from .stage2.switched import DEFAULT_TOL, Verdict, classify
+from .tunables import DUTY_CYCLE, configured_values, search_space
+
+__all__ = ["GainDesign", "Judgement", "design_gains", "judge", "narrowing"]
+
+# the sign-off's limits (signoff/checks.py), the normalisers of the soft goal
+TARGET_GAP_LIMIT = 0.10
+ALPHA_J2_LIMIT = 0.10
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """One candidate judged by the sign-off's goals (see the module notes).
+
+    Attributes
+    ----------
+    values : the candidate's keys (dotted) and values, the chosen duty cycle included.
+    alpha : the duty cycle chosen (None: no α meets every hard goal).
+    feasible : every hard goal met at ``alpha``.
+    margin : 1 − the largest ρ of the hard goals at ``alpha`` (at the best α if none is
+        feasible: how far the candidate is from it).
+    soft : the worst performance check over its limit at ``alpha`` (inf: none applies there).
+    goals : each performance check's value over its limit at ``alpha``.
+    binding : the goal that decides: the worst performance check, or the hard goal missed.
+    reason : why a candidate could not be evaluated (an invalid configuration), else "".
+    """
+
+    values: dict
+    alpha: float | None
+    feasible: bool
+    margin: float
+    soft: float
+    goals: dict = field(default_factory=dict)
+    binding: str = ""
+    reason: str = ""
+
+    @property
+    def passes(self) -> bool:
+        return self.feasible and self.soft <= 1.0
+
+    @property
+    def objective(self) -> float:
+        """What the search minimises: among designs that pass every goal the least ρ (−margin,
+        in [−1, 0): once every check passes, the most stable one); else the soft goal where
+        the hard ones hold (> 1), else 10 plus how far the hard ones are missed (hard goals
+        are never traded for soft ones)."""
+        if self.passes:
+            return -self.margin
+        if self.feasible:
+            return self.soft
+        return 10.0 + (max(0.0, -self.margin) if np.isfinite(self.margin) else 1e6)
+
+
+def _rho_grid(models, alphas) -> np.ndarray:
+    """ρ of many axes at every α, batched by what a batch must share."""
+    from .stage2.implementation import spectral_radius_batch
+
+    out = np.empty((len(models), len(alphas)))
+    groups: dict[tuple, list[int]] = {}
+    for i, a in enumerate(models):
+        groups.setdefault(a.batch_key, []).append(i)
+    for idx in groups.values():
+        out[idx] = spectral_radius_batch([models[i] for i in idx], alphas)
+    return out
+
+
+def judge(cfg: Config, values: Mapping[str, float] | None = None, *,
+          tol: float = DEFAULT_TOL) -> Judgement:
+    """``cfg`` with ``values`` (dotted keys) judged by the sign-off's goals at every duty
+    cycle j/N, and the duty cycle chosen (see the module notes)."""
+    from .design import resolve
+    from .exceptions import HiacError
+    from .stage2.robust import box_points, box_sensitivity
+
+    values = dict(values or {})
+    fixed_alpha = cfg.design is not None and DUTY_CYCLE in cfg.design.fixed
+    try:
+        c = cfg.with_keys({k: v for k, v in values.items() if k != DUTY_CYCLE})
+        d = resolve(c)
+        axes = list(d.axes)
+    except HiacError as exc:
+        return Judgement(values, None, False, -math.inf, math.inf, reason=str(exc))
+    N = axes[0].N
+    grid = np.arange(N + 1) / N
+    lo, hi = d.stiffness_range
+    ks = d.stiffness_grid("stiffness_sweep")
+    hard = {"sampled implementation stability": _rho_grid(
+        [a.with_(Gm=float(k)) for a in axes for k in ks], grid).max(axis=0)}
+    box = d.box
+    if not box.empty:  # the corners, then the grid inside, each at the α still stable only
+        _, corners, _, inside = box_points(axes, box, stiffness=(lo, hi))  # the sign-off's
+        worst = hard["sampled implementation stability"].copy()
+        for models in (corners, inside):
+            live = np.flatnonzero([classify(float(r), tol=tol) is Verdict.STABLE
+                                   for r in worst])
+            if live.size:
+                worst[live] = np.maximum(worst[live],
+                                         _rho_grid(models, grid[live]).max(axis=0))
+        hard["sampled stability over the uncertainty box"] = worst
+    if d.switches:
+        from .stage2.regions import sweep_nominal
+
+        nom = sweep_nominal(d.target, d.environment, d.inner_loop, grids={"Gm": ks},
+                            alpha=0.5, delta=d.period)  # (52) does not depend on α
+        hard["nominal stability (52)"] = np.full(N + 1, float(nom.spectral_radius.max()))
+    need = cfg.signoff.min_decay_rate
+    rho = np.max(np.vstack(list(hard.values())), axis=0)
+    ok = np.array([classify(float(r), tol=tol) is Verdict.STABLE for r in rho])
+    if need is not None:  # −ln ρ/δ of the implementation model at least the rate asked
+        with np.errstate(divide="ignore"):
+            sigma = -np.log(hard["sampled implementation stability"]) / d.period
+        ok &= sigma >= need
+    if fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
+        a_lo, a_hi = ((d.alpha_snapped, d.alpha_snapped) if fixed_alpha
+                      else cfg.design.bounds[DUTY_CYCLE])
+        ok &= (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)
+    goals = {}
+    if not ok.any():  # no α meets the hard goals: the soft ones do not decide anything
+        j = int(np.argmin(rho))
+        return Judgement({**values, DUTY_CYCLE: float(grid[j])}, None, False,
+                         float(1.0 - rho[j]), math.inf, {},
+                         max(hard, key=lambda g: hard[g][j]))
+    if cfg.target is not None:
+        goals["target optimality"] = np.full(N + 1, _target_gap(c, d) / TARGET_GAP_LIMIT)
+    if d.switches:
+        J = np.asarray(d.alpha_choice.J2_raw, dtype=float).sum(axis=0)
+        st = np.asarray(d.alpha_choice.stable, dtype=bool)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            best = np.min(J[st]) if st.any() else np.nan
+            goals["chosen α against α*"] = np.where(st, J / best - 1, np.inf) / ALPHA_J2_LIMIT
+        if not box.empty:
+            sens = [box_sensitivity(a, box, horizon=d.horizon) for a in axes]
+            goals["α* robust over the uncertainty box"] = np.max(
+                [s.worst_by_alpha for s in sens], axis=0) / ALPHA_J2_LIMIT
+    soft = (np.max(np.vstack(list(goals.values())), axis=0) if goals
+            else np.zeros(N + 1))
+    soft = np.where(np.isfinite(soft), soft, np.inf)
+    # the least soft goal, then the least sum of the goals, then the least ρ
+    total = np.sum(np.vstack(list(goals.values())), axis=0) if goals else np.zeros(N + 1)
+    j = int(np.flatnonzero(ok)[np.lexsort((rho[ok], total[ok], soft[ok]))[0]])
+    a = float(grid[j])
+    return Judgement({**values, DUTY_CYCLE: a}, a, True, float(1.0 - rho[j]), float(soft[j]),
+                     {g: float(v[j]) for g, v in goals.items()},
+                     max(goals, key=lambda g: goals[g][j]) if goals else "")
+
+
+def _target_gap(cfg: Config, d) -> float:
+    """J1(fixed target)/J1(LQR) − 1, as the sign-off's target-optimality check."""
+    import scipy.linalg as sla
+
+    from .stage1.lqr import gain_of_target
+
+    lqr, ad = d.lqr, cfg.adaptation
+    m = lqr.model
+    K = gain_of_target(cfg.target, V=ad.required("V"))
+    Ac = m.A - m.B @ K
+    if np.max(np.linalg.eigvals(Ac).real) >= 0:
+        return math.inf
+    P = sla.solve_continuous_lyapunov(Ac.T, -(m.Q + K.T @ m.R @ K))
+    x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
+    return float(x0 @ P @ x0) / float(x0 @ lqr.Y @ x0) - 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class GainDesign:
+    """The design's result: the best candidate, every candidate evaluated, the search's
+    honesty (how many, how many met the hard goals, the spread of the soft goal).
+
+    ``.plot()`` draws the trade-off: the soft goal against the stability margin of every
+    candidate that met the hard goals, the result marked.
+    """
+
+    best: Judgement
+    candidates: tuple          # every Judgement, in the order evaluated
+    space: tuple               # the Tunables searched
+    fixed: dict                # the configured values of what was not searched
+    seed: int
+
+    @property
+    def passed(self) -> bool:
+        return self.best.passes
+
+    @property
+    def change(self) -> dict:
+        """The designed keys and values (what ``OUT/config.toml`` changes)."""
+        return dict(self.best.values)
+
+    @property
+    def feasible(self) -> int:
+        return sum(c.feasible for c in self.candidates)
+
+    def summary(self) -> dict:
+        soft = np.array([c.soft for c in self.candidates if c.feasible])
+        return {"candidates": len(self.candidates), "feasible": self.feasible,
+                "passing": sum(c.passes for c in self.candidates),
+                "best_soft": self.best.soft if self.best.feasible else None,
+                "soft_quartiles": (np.quantile(soft[np.isfinite(soft)], [0.25, 0.5, 0.75])
+                                   .tolist() if np.isfinite(soft).any() else None),
+                "binding": self.best.binding, "seed": self.seed,
+                "space": [{"key": t.key, "low": t.low, "high": t.high,
+                           "scale": "log" if t.log else "linear"} for t in self.space]}
+
+    def plot(self, *, ax=None):
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+        ok = [c for c in self.candidates if c.feasible and np.isfinite(c.soft)]
+        if ok:
+            ax.scatter([c.margin for c in ok], [c.soft for c in ok], s=12, alpha=0.6,
+                       label=f"{len(ok)} candidates meeting every hard goal")
+        if self.best.feasible and np.isfinite(self.best.soft):
+            ax.scatter([self.best.margin], [self.best.soft], marker="*", s=160, color="C3",
+                       label="the design", zorder=3)
+        ax.axhline(1.0, color="r", ls=":", label="soft goal met (≤ 1)")
+        ax.set_xscale("log")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_xlabel("stability margin 1 − max ρ (the hard goals)")
+        ax.set_ylabel("worst performance check / its limit")
+        ax.set_title(f"{len(self.candidates)} candidates, seed {self.seed}", fontsize=9)
+        ax.legend(fontsize=7)
+        return ax
+
+
+def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: int = 0,
+                 progress: bool = False, start: Mapping[str, float] | None = None,
+                 evaluate: Callable[[Config, dict], Judgement] | None = None) -> GainDesign:
+    """Search ``cfg``'s free parameters for gains that pass its sign-off (module notes).
+
+    Parameters
+    ----------
+    cfg : the configuration (its ``[design]`` narrows the search).
+    candidates : the Sobol sample's size (rounded up to a power of two), beside the
+        configured point.
+    refine : the Nelder–Mead evaluations from the best candidate.
+    seed : the Sobol sample's scrambling seed.
+    progress : a progress bar on stderr.
+    start : a point to start from beside the configured one (a previous design's values).
+    evaluate : the judge (default :func:`judge`).
+
+    Returns
+    -------
+    GainDesign
+    """
+    from scipy.optimize import minimize
+    from scipy.stats import qmc
+    from tqdm.auto import tqdm
+
+    evaluate = evaluate or judge
+    space = search_space(cfg)
+    configured = configured_values(cfg, space)
+    seen: list[Judgement] = []
+    bar = tqdm(total=0, desc="design", unit="candidate", disable=not progress, leave=False)
+
+    def run(u) -> Judgement:
+        values = {t.key: t.value(x) for t, x in zip(space, u, strict=True)}
+        j = evaluate(cfg, values)
+        seen.append(j)
+        bar.update(1)
+        return j
+
+    run([t.unit(configured[t.key]) for t in space])
+    if start is not None:
+        run([t.unit(min(max(float(start.get(t.key, configured[t.key])), t.low), t.high))
+             for t in space])
+    if space:
+        m = max(1, math.ceil(math.log2(max(candidates, 1))))
+        for u in qmc.Sobol(d=len(space), scramble=True, seed=seed).random_base2(m):
+            run(u)
+        best = min(seen, key=lambda j: j.objective)
+        x0 = np.array([space[i].unit(best.values[t.key]) for i, t in enumerate(space)])
+        if refine > 0:
+            minimize(lambda u: run(np.clip(u, 0.0, 1.0)).objective, x0, method="Nelder-Mead",
+                     options={"maxfev": int(refine), "xatol": 1e-3, "fatol": 1e-4,
+                              "initial_simplex": _simplex(x0)})
+    bar.close()
+    best = min(seen, key=lambda j: (j.objective, j.soft))
+    return GainDesign(best, tuple(seen), tuple(space),
+                      {k: v for k, v in configured.items()
+                       if k not in {t.key for t in space}},
+                      int(seed))
+
+
+def _simplex(x0: np.ndarray, step: float = 0.15) -> np.ndarray:
+    """A Nelder–Mead start simplex about ``x0`` inside the unit cube."""
+    pts = [x0]
+    for i in range(x0.size):
+        p = x0.copy()
+        p[i] = p[i] + step if p[i] + step <= 1.0 else p[i] - step
+        pts.append(p)
+    return np.array(pts)
+
+
+def _with_box_range(cfg: Config, key: str, rng: list) -> Config:
+    """``cfg`` with ``[signoff] key = rng`` (a box quantity's range: the others kept)."""
+    from .config import config_from_dict
+
+    data = cfg.to_dict()
+    data["signoff"][key] = list(rng)
+    return config_from_dict(data)
+
+
+def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 30,
+              evaluate: Callable[[Config, dict], Judgement] | None = None
+              ) -> list[dict]:
+    """For each interval of the box alone, the widest range about its middle (bisection on
+    its half-width, ``steps`` halvings, the others kept) for which a design passes — a
+    refinement from ``design``'s best at each width. Returns one dict per quantity:
+    {key, today, range (None: no width passes), design (the values that pass there)}."""
+    from .design import resolve
+
+    evaluate = evaluate or judge
+    d = resolve(cfg)
+    out = []
+    for key, (lo, hi) in d.box.ranges.items():
+        if key in DISCRETE_BOX or hi <= lo:
+            continue
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        whole = key == "force_delay_samples"
+
+        def at(f: float, key=key, mid=mid, half=half, whole=whole):
+            a, b = mid - f * half, mid + f * half
+            if whole:
+                a, b = math.ceil(a - 1e-9), math.floor(b + 1e-9)
+            narrowed = _with_box_range(cfg, key, [a, b])
+            got = design_gains(narrowed, candidates=1, refine=refine, seed=design.seed,
+                               start=design.best.values,
+                               evaluate=evaluate) if design.space else None
+            best = got.best if got is not None else evaluate(narrowed, design.best.values)
+            return (a, b), best
+
+        good, f_lo, f_hi = None, 0.0, 1.0
+        for _ in range(steps):
+            f = 0.5 * (f_lo + f_hi)
+            rng, best = at(f)
+            if best.passes:
+                good, f_lo = (rng, best), f
+            else:
+                f_hi = f
+        if good is None:  # the nominal value itself
+            rng, best = at(0.0)
+            good = (rng, best) if best.passes else None
+        out.append({"key": key, "today": [lo, hi],
+                    "range": None if good is None else list(good[0]),
+                    "design": None if good is None else good[1].values})
+    return out

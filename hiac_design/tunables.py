@@ -1,0 +1,153 @@
+"""The tunable parameters of a controller kind and the bounds a design searches them in.
+
+A design (:mod:`hiac_design.gain_design`) searches the parameters a controller kind declares
+tunable, each a dotted configuration key with its bounds: where the real controller has
+validators of its own, theirs; the toolbox's own HIAC controller has none, so its bounds keep
+the loop physical around the configured point. ``[design] fixed`` keeps keys at their
+configured values and ``[design] bounds`` narrows or moves the rest; what a controller does
+not accept is refused by the key, before any work.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .exceptions import ParameterError
+
+__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "Tunable", "configured_values", "search_space"]
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """One free parameter: its dotted configuration key, its bounds, log or linear, and the
+    step its values are whole multiples of (0: none)."""
+
+    key: str
+    low: float
+    high: float
+    log: bool = True
+    step: float = 0.0  # > 0: a whole multiple of it (the period, of the sample time)
+
+    def value(self, u: float) -> float:
+        """The value at ``u`` in [0, 1]."""
+        u = min(max(float(u), 0.0), 1.0)
+        v = (math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+             if self.log else self.low + u * (self.high - self.low))
+        return float(round(v / self.step) * self.step) if self.step else float(v)
+
+    def unit(self, value: float) -> float:
+        """The inverse of :meth:`value` (clipped to [0, 1])."""
+        if self.high == self.low:
+            return 0.0
+        u = ((math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+             if self.log else (value - self.low) / (self.high - self.low))
+        return min(max(float(u), 0.0), 1.0)
+
+
+def _hiac_tunables(cfg: Config) -> dict[str, Tunable]:
+    """HIAC's tunable parameters and their default bounds (the toolbox's own controller has
+    no validators of its own: bounds that keep the loop physical around the configured
+    point; ``[design] bounds`` narrows or moves them)."""
+    ts = cfg.implementation.sample_time
+    N = cfg.samples_per_period
+    il = cfg.inner_loop
+    out = {
+        "switching.period": Tunable("switching.period", max(2, N // 2) * ts, 2 * N * ts,
+                                    log=False, step=ts),
+        "inner_loop.Lp": Tunable("inner_loop.Lp", 1e2, max(1e7, float(il.Lp[0, 0])), log=True),
+        "inner_loop.Lv": Tunable("inner_loop.Lv", 1.0, max(1e4, float(il.Lv[0, 0])), log=True),
+    }
+    if cfg.target is not None:  # the LQR target (no [target]) is stage 1's optimum: kept
+        from .stage1.lqr import lqr_target
+
+        lqr = lqr_target(cfg.environment, cfg.adaptation).target
+        for key, name in (("damping", "target.damping"), ("stiffness", "target.stiffness"),
+                          ("reference_stiffness", "target.reference_stiffness")):
+            v = float(np.asarray(getattr(cfg.target, key)).reshape(-1)[0])
+            w = float(np.asarray(getattr(lqr, key)).reshape(-1)[0])
+            if v > 0 and w > 0:  # from a quarter of the lesser to 4x the greater of the
+                # configured and the LQR-optimal (27) value
+                out[name] = Tunable(name, min(v, w) / 4.0, 4.0 * max(v, w), log=True)
+    return out
+
+
+# the duty cycle is chosen on the grid j/N for every candidate (not a search dimension)
+DUTY_CYCLE = "switching.duty_cycle"
+HIAC_TUNABLES = (DUTY_CYCLE, "switching.period", "inner_loop.Lp", "inner_loop.Lv",
+                 "target.damping", "target.stiffness", "target.reference_stiffness")
+
+
+def search_space(cfg: Config) -> list[Tunable]:
+    """The free parameters of ``cfg``'s design: HIAC's tunables less ``[design] fixed``,
+    their bounds from ``[design] bounds`` where given (refused outside what the controller
+    accepts: a positive gain, a period of at least two samples)."""
+    kind = cfg.controller.kind if cfg.controller is not None else "hiac"
+    if kind != "hiac":
+        raise ParameterError(f"= {kind!r}: design searches the HIAC controller in this "
+                             "release (ros2-admittance and cartesian-impedance follow); sign "
+                             "that file as it is with hiac-design signoff",
+                             parameter="controller.kind")
+    if cfg.n != 1:
+        raise ParameterError(f"is {cfg.n}-DOF: design searches 1-DOF gains in this release",
+                             parameter="environment")
+    settings = cfg.design
+    fixed = set(settings.fixed) if settings is not None else set()
+    bounds = dict(settings.bounds) if settings is not None else {}
+    known = _hiac_tunables(cfg)
+    for key in [*fixed, *bounds]:
+        if key not in HIAC_TUNABLES:
+            raise ParameterError(f"names {key!r}, which is not a tunable parameter of the HIAC "
+                                 f"controller ({', '.join(HIAC_TUNABLES)})",
+                                 parameter="design.fixed" if key in fixed else "design.bounds")
+        if key.startswith("target.") and key not in known:
+            raise ParameterError(f"names {key!r}, but the file has no [target] (the "
+                                 "LQR-optimal target (27) is kept): add a [target] to design it",
+                                 parameter="design.bounds" if key in bounds else "design.fixed")
+    space = []
+    ts = cfg.implementation.sample_time
+    for key, t in known.items():
+        if key in fixed:
+            continue
+        if key in bounds:
+            lo, hi = bounds[key]
+            if not (lo > 0 and hi >= lo):
+                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the controller "
+                                     "accepts: give 0 < low <= high",
+                                     parameter=f"design.bounds.{key}")
+            if key == "switching.period" and (
+                    lo < 2 * ts - 1e-12 or abs(lo / ts - round(lo / ts)) > 1e-9
+                    or abs(hi / ts - round(hi / ts)) > 1e-9):
+                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] must be whole multiples of "
+                                     f"the sample time {ts:g} s, at least two samples",
+                                     parameter=f"design.bounds.{key}")
+            t = Tunable(key, float(lo), float(hi), log=t.log, step=t.step)
+        space.append(t)
+    if DUTY_CYCLE in bounds:
+        lo, hi = bounds[DUTY_CYCLE]
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ParameterError(f"{DUTY_CYCLE} = [{lo:g}, {hi:g}] is outside [0, 1]",
+                                 parameter=f"design.bounds.{DUTY_CYCLE}")
+    if not space and DUTY_CYCLE in fixed:
+        raise ParameterError("fixes every tunable parameter: there is nothing to search "
+                             "(sign the file as it is with hiac-design signoff)",
+                             parameter="design.fixed")
+    return space
+
+
+
+
+def configured_values(cfg: Config, space) -> dict[str, float]:
+    """The configured value of every tunable key (clipped into the bounds of ``space``)."""
+    out = {"switching.period": float(cfg.switching.period),
+           "inner_loop.Lp": float(cfg.inner_loop.Lp[0, 0]),
+           "inner_loop.Lv": float(cfg.inner_loop.Lv[0, 0])}
+    if cfg.target is not None:
+        for key in ("damping", "stiffness", "reference_stiffness"):
+            out[f"target.{key}"] = float(np.asarray(getattr(cfg.target, key)).reshape(-1)[0])
+    for t in space:  # a configured value outside the bounds starts at the nearest bound
+        out[t.key] = min(max(out[t.key], t.low), t.high)
+    return out

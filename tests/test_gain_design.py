@@ -1,0 +1,188 @@
+"""``hiac-design design`` (DESIGN 2.18): gains that pass the sign-off over the box, or what to
+measure.
+
+Independent references: the sign-off itself (the judge's goals are its checks' values, and
+every design the tests produce is signed off by ``signoff OUT/config.toml``), a seeded random
+sample of the same search space judged one by one (none better than the design beyond a
+stated tolerance), and the user's file read back (only the designed keys changed).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hiac_design import default_config, load_config, parse_config
+from hiac_design.cli import main
+from hiac_design.gain_design import design_gains, judge
+from hiac_design.tunables import search_space
+
+ROOT = Path(__file__).parents[1]
+
+
+def test_the_judge_reads_the_signoffs_own_checks():
+    """The embedded default at its own α = 0.5 ([design] fixes the duty cycle): each soft goal
+    times its limit is the sign-off's check value, and the hard goals' margin is the least of
+    the sign-off's three stability margins (the nominal model, the sampled model, the box)."""
+    from hiac_design.signoff import run_signoff
+
+    text = (ROOT / "examples" / "default.toml").read_text()
+    cfg = parse_config(text + '\n[design]\nfixed = ["switching.duty_cycle"]\n')
+    j = judge(cfg)
+    assert j.alpha == 0.5 and j.feasible
+    report = run_signoff(default_config())
+    by = {c.name: c for c in report.checks}
+    assert 0.1 * j.goals["target optimality"] == pytest.approx(
+        by["target optimality (cost gap to the LQR target)"].value, rel=1e-9)
+    assert 0.1 * j.goals["chosen α against α*"] == pytest.approx(
+        by["chosen α against the duty-cycle map's α*"].value, rel=1e-9)
+    assert 0.1 * j.goals["α* robust over the uncertainty box"] == pytest.approx(
+        by["α* robust over the uncertainty box"].value, rel=1e-9)
+    margins = [by[n].value for n in ("nominal stability: both modes and the switched system "
+                                     "(52)", "sampled implementation stability margin",
+                                     "sampled stability over the uncertainty box")]
+    assert j.margin == pytest.approx(min(margins), abs=1e-9)
+    assert j.binding == "target optimality" and not j.passes
+
+
+@pytest.mark.parametrize(("extra", "key"), [
+    ('[design]\nfixed = ["inner_loop.Kp"]\n', "design.fixed"),
+    ('[design]\nbounds = { "inner_loop.Lp" = [-1.0, 10.0] }\n', "design.bounds.inner_loop.Lp"),
+    ('[design]\nbounds = { "switching.period" = [0.0105, 0.02] }\n',
+     "design.bounds.switching.period"),
+    ('[design]\nbounds = { "switching.duty_cycle" = [0.2, 1.5] }\n',
+     "design.bounds.switching.duty_cycle"),
+    ('[design]\nfixed = ["switching.duty_cycle", "switching.period", "inner_loop.Lp", '
+     '"inner_loop.Lv"]\n', "design.fixed"),
+    ('[design]\nbounds = { "target.stiffness" = [1.0, 10.0] }\n', "design.bounds"),
+    ('[signoff]\nbox = "robot"\n', "signoff.box"),
+    ('[controller]\nkind = "ros2-admittance"\n[switching]\nduty_cycle = 1.0\n',
+     "controller.kind"),
+])
+def test_bad_design_input_is_refused_by_its_key_before_any_work(extra, key, tmp_path, capsys,
+                                                                monkeypatch):
+    """Bounds outside what the controller accepts, a fixed key that is not tunable, an empty
+    search space, a target bound without a [target], a box that cannot be assessed, a
+    controller design does not search yet: exit 2, one line naming the key, nothing written
+    and no candidate judged."""
+    import hiac_design.gain_design as gd
+
+    def never(*a, **k):
+        raise AssertionError("a candidate was judged")
+
+    monkeypatch.setattr(gd, "judge", never)
+    p = tmp_path / "c.toml"
+    p.write_text(extra)
+    out = tmp_path / "out"
+    assert main(["design", str(p), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert key in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_default_design_signs_off_and_no_random_candidate_beats_it(tmp_path, capsys):
+    """The embedded default with its default box: ``design`` finds gains that pass both
+    verdicts; ``signoff OUT/config.toml`` passes (exit 0); the file is the embedded default's
+    text with only the designed keys changed, comments kept; and a seeded random sample of
+    256 candidates of the same space, each judged alone, has none that passes with a larger
+    stability margin than the design's beyond 0.02 (the design's tie-break once every goal
+    passes), nor a lower soft goal where the design fails."""
+    import tomllib
+
+    out = tmp_path / "out"
+    assert main(["design", "-o", str(out), "--json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["passed"] and payload["signed_off"] and payload["designed"]
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    text = (out / "config.toml").read_text()
+    base = (ROOT / "hiac_design" / "data" / "default.toml").read_text()
+    a, b = tomllib.loads(base), tomllib.loads(text)
+    changed = {f"{s}.{k}" for s in b for k in b[s] if a.get(s, {}).get(k) != b[s][k]}
+    assert changed == set(payload["change"])
+    assert "# alpha" in text and "# C_d" in text  # the user's comments kept
+    s = payload["search"]
+    assert s["candidates"] == len(payload["candidates"]) and s["passing"] >= 1
+    # the independent check: random candidates, each judged by the sign-off's goals
+    cfg = default_config()
+    space = search_space(cfg)
+    rng = np.random.default_rng(20261224)
+    best = payload["margin"]
+    for u in rng.random((256, len(space))):
+        j = judge(cfg, {t.key: t.value(x) for t, x in zip(space, u, strict=True)})
+        if j.passes:
+            assert j.margin <= best + 0.02, (j.values, j.margin, best)
+    assert (out / "design_tradeoff.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_when_none_passes_it_says_what_to_measure(tmp_path, capsys):
+    """examples/optimal.toml held at α = 0.5 over a friction box b in [0.1, 1.6] alone
+    (box = "none": exactly that key): α* moves with the friction, so no inner loop or period
+    passes (exit 1, the binding goal named); narrowing the friction (bisection on its
+    half-width) lets a design pass, and that design, applied to the file with the narrowed
+    range, signs off (exit 0)."""
+    from hiac_design.config import apply_change
+
+    text = (ROOT / "examples" / "optimal.toml").read_text().replace(
+        'duty_cycle = "optimal"', "duty_cycle = 0.5")
+    text += ('\n[signoff]\nbox = "none"\nviscous_friction = [0.1, 1.6]\n'
+             '[design]\nfixed = ["switching.duty_cycle"]\n')
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    out = tmp_path / "out"
+    assert main(["design", str(p), "-o", str(out), "--json", "--quiet"]) == 1
+    payload = json.loads(capsys.readouterr().out)
+    assert not payload["passed"] and payload["binding"] == "α* robust over the uncertainty box"
+    by = {n["key"]: n for n in payload["narrowing"]}
+    assert set(by) == {"viscous_friction"}
+    fr = by["viscous_friction"]
+    assert fr["range"] is not None and fr["today"] == [0.1, 1.6]
+    assert 0.1 < fr["range"][0] < fr["range"][1] < 1.6
+    # the narrowest narrowing that works, applied: a design passes and signs off
+    fixed = apply_change(text, {"signoff.viscous_friction": fr["range"], **fr["design"]})
+    q = tmp_path / "narrowed.toml"
+    q.write_text(fixed)
+    assert main(["signoff", str(q), "-o", str(tmp_path / "s"), "--quiet"]) == 0
+    cfg = load_config(q)
+    assert judge(cfg).passes
+    capsys.readouterr()
+
+
+def test_the_search_is_seeded_and_honest():
+    """Two runs with one seed judge the same candidates and find the same design; the
+    summary counts what was judged."""
+    cfg = load_config(ROOT / "examples" / "optimal.toml")
+    a = design_gains(cfg, candidates=8, refine=5, seed=3)
+    b = design_gains(cfg, candidates=8, refine=5, seed=3)
+    assert [c.values for c in a.candidates] == [c.values for c in b.candidates]
+    assert a.best.values == b.best.values
+    s = a.summary()
+    assert s["candidates"] == len(a.candidates) and s["feasible"] == a.feasible
+    assert s["passing"] == sum(c.passes for c in a.candidates)
+
+
+@pytest.mark.slow
+def test_the_optimal_example_is_designed_and_signed_off(tmp_path, capsys):
+    """examples/optimal.toml (the LQR target, kept: the file has no [target]): the design
+    changes only the duty cycle, the period and the inner loop, and ``signoff`` of the file it
+    writes passes; the search's best passes with the largest stability margin of every passing
+    candidate it judged."""
+    out = tmp_path / "out"
+    assert main(["design", str(ROOT / "examples" / "optimal.toml"), "-o", str(out), "--json",
+                 "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert set(payload["change"]) <= {"switching.duty_cycle", "switching.period",
+                                      "inner_loop.Lp", "inner_loop.Lv"}
+    import tomllib
+
+    assert "target" not in tomllib.loads((out / "config.toml").read_text())
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--quiet"]) == 0
+    passing = [c["margin"] for c in payload["candidates"] if c["feasible"] and c["soft"] <= 1]
+    assert payload["margin"] == pytest.approx(max(passing))
