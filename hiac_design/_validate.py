@@ -243,7 +243,14 @@ _MULTIPLE_RTOL = 1e-9
 
 def samples_per(duration: float, sample_time: float, *, name: str) -> int:
     """Return duration / sample_time as a whole number of samples, or raise naming ``name``."""
-    ratio = duration / sample_time
+    try:
+        d = float(duration)
+    except (TypeError, ValueError):
+        d = float("nan")
+    if isinstance(duration, bool) or not (np.isfinite(d) and d > 0):
+        raise ParameterError(f"must be a positive, finite number of seconds, got {duration!r}",
+                             parameter=name)
+    ratio = d / sample_time
     k = round(ratio)
     if k < 1 or abs(ratio - k) > _MULTIPLE_RTOL * max(1.0, ratio):
         raise ParameterError(

@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import functools
+import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -74,6 +75,35 @@ def submit(executor, fn, /, *args, cells: int = 1, **kwargs):
     return executor.submit(fn, *args, **kwargs)
 
 
+# a local cluster of more processes than this per core only queues them (and each one starts
+# an interpreter): refused before any is started
+MAX_WORKERS_PER_CORE = 4
+# the schemes distributed's client connects over
+SCHEMES = ("tcp", "tls", "inproc", "ws", "wss", "ucx")
+
+
+def _check_address(address: str) -> None:
+    """A scheduler address is scheme://host:port with a scheme distributed speaks and a port
+    number (refused naming --scheduler, before anything connects)."""
+    from urllib.parse import urlsplit
+
+    how = "expected local, none or a scheduler address such as tcp://host:8786"
+    if "://" not in address:
+        raise ParameterError(f"{how}, got {address!r}", parameter="--scheduler")
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError:
+        raise ParameterError(f"{address!r} has no port number: {how}",
+                             parameter="--scheduler") from None
+    if parts.scheme not in SCHEMES:
+        raise ParameterError(f"{address!r}: the scheme {parts.scheme!r} is not one of "
+                             f"{', '.join(SCHEMES)}; {how}", parameter="--scheduler")
+    if parts.scheme != "inproc" and (not parts.hostname or port is None):
+        raise ParameterError(f"{address!r} needs a host and a port: {how}",
+                             parameter="--scheduler")
+
+
 @dataclass(frozen=True)
 class Compute:
     """Where a command's cells run.
@@ -92,16 +122,20 @@ class Compute:
     def __post_init__(self) -> None:
         if self.scheduler == "none":  # --scheduler none: this process, whatever [compute] says
             object.__setattr__(self, "scheduler", None)
-        if self.scheduler is not None and not (
-                self.scheduler == "local" or "://" in self.scheduler):
-            raise ParameterError(f"expected local, none or a scheduler address such as "
-                                 f"tcp://host:8786, got {self.scheduler!r}",
-                                 parameter="--scheduler")
+        if self.scheduler is not None and self.scheduler != "local":
+            _check_address(self.scheduler)
         for name in ("workers", "chunk_size"):
             v = getattr(self, name)
-            if v is not None and (not isinstance(v, int) or v < 1):
+            # a bool is an int to Python; "workers = true" is not a count
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
                 raise ParameterError(f"must be a whole number >= 1, got {v!r}",
                                      parameter=f"--{name.replace('_', '-')}")
+        cores = os.cpu_count() or 1
+        if self.workers is not None and self.workers > MAX_WORKERS_PER_CORE * cores:
+            raise ParameterError(f"= {self.workers} is more processes than this machine "
+                                 f"runs ({cores} cores: at most "
+                                 f"{MAX_WORKERS_PER_CORE * cores} workers)",
+                                 parameter="--workers")
 
 
 @dataclass

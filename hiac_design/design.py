@@ -32,7 +32,7 @@ import numpy as np
 from .config import Config, config_key
 from .exceptions import HiacError, ParameterError, SolverError
 from .grids import Grids
-from .params import Target
+from .params import BOX_FIELDS, Target, UncertaintyBox
 from .stage1.lqr import LqrResult, lqr_target
 from .stage2.implementation import AxisModel, snap_alpha
 from .stage2.sweeps import stiffness_grid
@@ -228,7 +228,10 @@ class Design:
             raise ParameterError("the admittance controller is signed per axis here; give a "
                                  "1-DOF configuration (its [robot] axis)", parameter="controller")
         axis = "z" if self.robot is None else str(self.robot.task_axis).lower()
-        return self.controller.rule(axis)
+        rule = self.controller.rule(axis)
+        if self.robot is not None:  # the file's joints must be this robot's
+            self.controller.check_joints(rule, getattr(self.robot.robot, "joint_names", ()))
+        return rule
 
     @cached_property
     def target(self) -> Target:
@@ -356,8 +359,6 @@ class Design:
         """Every quantity a box can hold (:data:`~hiac_design.params.BOX_FIELDS`), each with
         its range (None where it is not in the box) and its source: "default", "[signoff]"
         (the file), the robot's poses, or "not assessed"."""
-        from .params import BOX_FIELDS
-
         ranges = self._box_ranges
         return {k: ({"range": list(ranges[k][0]), "source": ranges[k][1]} if k in ranges
                     else {"range": None, "source": "not assessed"}) for k in BOX_FIELDS}
@@ -400,8 +401,6 @@ class Design:
         default box (:meth:`default_box`), each ``[signoff]`` key replacing its own quantity;
         with ``[signoff] box = "robot"`` m, m̂/m, b and f over the robot's poses; with
         ``box = "none"`` the keys alone. Empty when there is none."""
-        from .params import UncertaintyBox
-
         return UncertaintyBox(**{k: v for k, (v, _) in self._box_ranges.items()})
 
     def stiffness_grid(self, points: int | str) -> np.ndarray:

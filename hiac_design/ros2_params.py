@@ -135,12 +135,12 @@ def read_node(path: str | Path, node: str, *, parameter: str) -> dict[str, objec
     """The parameters of ``node`` in the ROS 2 parameter file ``path``, as dotted keys."""
     import yaml
 
-    p = Path(path)
+    from ._files import check_yaml, read_text
+
+    text = read_text(path, parameter=parameter, what="controller's parameter file")
+    check_yaml(text, parameter=parameter, name=str(path))
     try:
-        tree = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ParameterError(f"{str(path)!r} cannot be read ({exc.strerror or exc}); give "
-                             "the controller's parameter file", parameter=parameter) from None
+        tree = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ParameterError(f"{str(path)!r} is not YAML ({exc.__class__.__name__}); give "
                              "the controller's parameter file", parameter=parameter) from None

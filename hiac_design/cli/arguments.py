@@ -58,6 +58,10 @@ def parse_range(text: str, *, name: str, low: float | None = None, high: float |
 STIFFNESS_SYNTAX = "K, K1,K2,... or K0:K1[:N] (N/m)"
 
 
+# the most environments one command line asks for (each is a period map or a run)
+MAX_STIFFNESSES = 10_000
+
+
 def parse_stiffness(text: str, *, name: str = "--environment-stiffness") -> np.ndarray:
     """The one syntax of a stiffness list on the command line, for every command.
 
@@ -79,12 +83,21 @@ def parse_stiffness(text: str, *, name: str = "--environment-stiffness") -> np.n
                 num = int(parts[2])
                 if num < 1:
                     raise ValueError
+                if num > MAX_STIFFNESSES:  # refused before an array of that size exists
+                    raise ParameterError(f"asks for {num} environments; at most "
+                                         f"{MAX_STIFFNESSES} (a finer grid than that says "
+                                         "nothing more)", parameter=name)
                 values = np.linspace(ends[0], ends[1], num)
             else:
                 values = np.array(ends)
+    except ParameterError:
+        raise  # the order of the ends or the count: said as it is, not as a syntax error
     except ValueError:
         raise ParameterError(f"expected {STIFFNESS_SYNTAX}, e.g. 20:1000 or 20,150,1000; got "
                              f"{text!r}", parameter=name) from None
+    if values.size > MAX_STIFFNESSES:
+        raise ParameterError(f"lists {values.size} environments; at most {MAX_STIFFNESSES}",
+                             parameter=name)
     if not (values.size and np.all(np.isfinite(values)) and np.all(values >= 0)):
         raise ParameterError(f"must be finite and >= 0 N/m (a passive environment), got "
                              f"{text!r}", parameter=name)
@@ -270,9 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--base", default=None, metavar="FILE",
                    help="ros2-admittance: your controller's parameter file; only the signed "
                         "keys are changed (the diff is printed)")
-    p.add_argument("--release", choices=("rolling", "humble"), default="rolling",
+    p.add_argument("--release", choices=("rolling", "humble"), default=None,
                    help="ros2-admittance: the ros2_controllers release whose parameter "
-                        "definitions the file is checked against")
+                        "definitions the file is checked against (default rolling)")
     p.add_argument("--target", choices=("franka_ros", "franka_ros2"), default=None,
                    help="cartesian-impedance: Franka's software the file is for (default "
                         "franka_ros2)")

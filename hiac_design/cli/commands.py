@@ -201,11 +201,13 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
 def _region(model: str, design, cfg: Config, alpha, delta, executor, chunk_size):
     """The (α, δ) region of one model; on a cluster the δ values in chunks (each δ's period
     maps are its own), joined along δ in their order."""
+    quiet = None if _bars() else False  # --quiet: no bar, whatever the sweep's size
     if model == "implementation":
         from ..stage2.implementation import sweep_implementation
 
         if executor is None:
-            return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta})
+            return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta},
+                                        progress=quiet)
         import xarray as xr
 
         from ..compute import submit
@@ -222,13 +224,17 @@ def _region(model: str, design, cfg: Config, alpha, delta, executor, chunk_size)
 
     return sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
                          grids={"alpha": alpha, "delta": delta}, executor=executor,
-                         **({"chunk_size": chunk_size} if chunk_size else {}))
+                         progress=quiet, **({"chunk_size": chunk_size} if chunk_size else {}))
 
 
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     from ..stage2.implementation import evaluate
+    from .arguments import parse_stiffness
 
     _check_alpha(args.alpha)
+    # every flag checked before any work
+    ks = (parse_stiffness(args.environment_stiffness)
+          if args.environment_stiffness is not None else None)
     design = _design(cfg, alpha=args.alpha)
     r = evaluate(design.axes, design.alpha, horizon=design.horizon)
     tkeys, tline = target_keys(args, design)
@@ -240,11 +246,9 @@ def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
     text = (f"α = {r.alpha:g}{snapped}: J2 = {J2}, ρ = {r.spectral_radius:.6g} "
             f"({r.verdict.name.lower()})\n{tline}")
     stable = r.stable
-    if args.environment_stiffness is not None:
+    if ks is not None:
         from ..stage2.implementation import evaluate_batch
-        from .arguments import parse_stiffness
 
-        ks = parse_stiffness(args.environment_stiffness)
         cells = [a.with_(Gm=float(k)) for k in ks for a in design.axes]
         b = evaluate_batch(cells, np.array([design.alpha]), horizon=design.horizon)
         n = design.n
@@ -358,6 +362,9 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     if args.engine:  # the learning from a log or the linear model has no plant
         raise ParameterError("chooses the plant of a robot run: add --robot",
                              parameter="--engine")
+    if args.horizon is not None:  # the log's and the linear model's spans are their own
+        raise ParameterError("is the length of a robot run: add --robot",
+                             parameter="--horizon")
     if args.samples:
         lg, src = _learned(args, cfg)
         payload = {**_log_payload(lg), "log": str(args.samples), "log_source": src}

@@ -91,7 +91,12 @@ def compute_of(args: argparse.Namespace, cfg: Config):
     names = ("scheduler", "workers", "chunk_size")
     flags = {n: getattr(args, n, None) for n in names}
     keys = {n: getattr(cfg.compute, n, None) for n in names}  # no [compute]: all None
-    return Compute(**{n: keys[n] if flags[n] is None else flags[n] for n in names})
+    c = Compute(**{n: keys[n] if flags[n] is None else flags[n] for n in names})
+    if flags["workers"] is not None and c.scheduler != "local":  # it would be ignored
+        raise ParameterError("sets the processes of a local cluster, and this run has none: "
+                             "add --scheduler local (a remote scheduler has its own workers)",
+                             parameter="--workers")
+    return c
 
 
 def _check_alpha(alpha: float | None) -> None:

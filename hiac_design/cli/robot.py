@@ -265,10 +265,15 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
     else:
         ks = design.validation_stiffness(setup.kind)
     with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):
-        v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation, stiffness=ks,
-                                  horizon=design.horizon, target=cfg.target,
-                                  executor=executor, chunk_size=where.chunk_size,
-                                  progress=f"validate on the {setup.name}")
+        try:
+            v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation,
+                                      stiffness=ks, horizon=design.horizon, target=cfg.target,
+                                      executor=executor, chunk_size=where.chunk_size,
+                                      progress=f"validate on the {setup.name}")
+        except ParameterError as exc:  # too many environments: the flag's, where it set them
+            if exc.parameter == "stiffness" and args.environment_stiffness:
+                raise exc.renamed("--environment-stiffness") from None
+            raise
     if args.plot:
         import matplotlib
 

@@ -26,6 +26,9 @@ __all__ = ["ControllerSettings"]
 # the keys of the rule whose defaults the controller's own definitions give (ros2_params)
 ROS2_RULE_KEYS = ("admittance.joint_damping", "kinematics.alpha", "ft_sensor.filter_coefficient")
 ROS2_NODE = "admittance_controller"
+# the largest admittance gain read from a file (a mass of 1e300 kg is a typo, and its period
+# maps would not be finite)
+MAX_GAIN = 1e9
 
 
 def _set(obj: object, name: str, value: object) -> None:
@@ -75,10 +78,17 @@ class ControllerSettings(Section):
                     raise ParameterError(f"is read for kind = \"ros2-admittance\" only (this "
                                          f"is {self.kind!r})", parameter=self.key(name))
         if self.parameters is not None:
-            from ..ros2_params import read_node
+            from ..ros2_params import check, read_node
 
-            read_node(self.parameters, self.node or ROS2_NODE,
-                      parameter=self.key("parameters"))  # refuse a file that is not one now
+            got = read_node(self.parameters, self.node or ROS2_NODE,
+                            parameter=self.key("parameters"))  # refuse a file that is not one
+            # typed as the controller types it (its shipped definitions): what it would
+            # refuse to load is refused here, by the file's own key
+            bad = [f for f in check(got) if "required" not in f]
+            if bad:
+                raise ParameterError(f"{self.parameters!r}: {bad[0]}"
+                                     + (f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""),
+                                     parameter=self.key("parameters"))
 
     def rule(self, axis: str) -> dict[str, float]:
         """The admittance rule's numbers for one Cartesian axis ("x" … "rz"): M, D, K from the
@@ -107,16 +117,33 @@ class ControllerSettings(Section):
                     f"{self.parameters!r} needs admittance.mass, damping_ratio and stiffness "
                     f"(6 numbers each) for the node {self.node or ROS2_NODE!r}",
                     parameter=self.key("parameters")) from None
+            for name, v in (("mass", M), ("damping_ratio", zeta), ("stiffness", K)):
+                if not (np.isfinite(v) and v >= 0 and (v > 0 or name == "stiffness")
+                        and v <= MAX_GAIN):
+                    raise ParameterError(
+                        f"{self.parameters!r}: admittance.{name}[{j}] = {v!r} must be finite, "
+                        + ("> 0" if name != "stiffness" else ">= 0")
+                        + f" and at most {MAX_GAIN:g}", parameter=self.key("parameters"))
             if not got.get("admittance.selected_axes", [True] * 6)[j]:
                 raise ParameterError(f"the file's admittance.selected_axes leaves out the task "
                                      f"axis {axis!r}: no force enters it",
                                      parameter=self.key("parameters"))
             gains = {"inertia": M, "damping": 2.0 * zeta * float(np.sqrt(M * K)),
                      "stiffness": K}
-        return {"gains": gains,
+        return {"gains": gains, "joints": list(got.get("joints") or []),
                 "joint_damping": float(out["admittance.joint_damping"]),
                 "alpha": float(out["kinematics.alpha"]),
                 "filter_coefficient": float(out["ft_sensor.filter_coefficient"])}
+
+    def check_joints(self, rule: dict, names) -> None:
+        """Refuse a controller file whose ``joints`` are not the robot's (``names``, in
+        order): it is another robot's file."""
+        names = tuple(names or ())
+        if names and rule.get("joints") and tuple(rule["joints"]) != names:
+            raise ParameterError(
+                f"{self.parameters!r} drives the joints {', '.join(map(str, rule['joints']))}, "
+                f"and the [robot] has {', '.join(names)}: the file is another robot's",
+                parameter=self.key("parameters"))
 
     def signed_target(self, gains: dict, configured):
         """The target the controller file carries (H_d = M, C_d = D = 2ζ√(MK), K_d = K'_d =

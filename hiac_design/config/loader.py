@@ -374,12 +374,19 @@ def config_from_dict(data: dict[str, Any], *, fill_defaults: bool = True) -> Con
     return Config(**sections)
 
 
-def parse_config(text: str) -> Config:
+# the keys that name a file: a relative path is the configuration file's folder's (as Cargo
+# and pyproject read theirs), not the working folder's
+PATH_KEYS = (("controller", "parameters"), ("robot", "path"))
+
+
+def parse_config(text: str, *, folder: str | Path | None = None) -> Config:
     """Parse and validate TOML text.
 
     Parameters
     ----------
     text : TOML text.
+    folder : the folder a relative path in it (:data:`PATH_KEYS`) is relative to (None: the
+        working folder).
 
     Returns
     -------
@@ -390,6 +397,11 @@ def parse_config(text: str) -> Config:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"is not valid TOML: {exc}", parameter="config") from exc
+    if folder is not None:
+        for section, key in PATH_KEYS:
+            v = data.get(section, {}).get(key) if isinstance(data.get(section), dict) else None
+            if isinstance(v, str) and v and not Path(v).is_absolute():
+                data[section][key] = str(Path(folder) / v)
     return config_from_dict(data)
 
 
@@ -416,7 +428,7 @@ def load_config(path: str | Path | None = None) -> Config:
     except OSError as exc:
         raise ConfigError(f"cannot read {p}: {exc.strerror}; give an existing TOML file",
                           parameter="config") from exc
-    return parse_config(text)
+    return parse_config(text, folder=p.parent)
 
 
 # what an optional section's absence means (said by --explain and the report's inputs)

@@ -278,7 +278,8 @@ def _chunked(executor, chunk_size, setup, axis_model, runs: Runs, seed: int) -> 
     R = runs.cells()[0].size
     # by default every worker gets at least two chunks (of at most 64 runs)
     workers = getattr(executor, "workers", None) or getattr(executor, "_max_workers", 2)
-    size = int(chunk_size) if chunk_size else max(1, min(64, -(-R // (2 * workers))))
+    size = (int(chunk_size) if chunk_size is not None
+            else max(1, min(64, -(-R // (2 * workers)))))
     if size < 1:
         raise ParameterError("must be >= 1", parameter="chunk_size")
     from ..compute import submit

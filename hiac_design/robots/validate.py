@@ -284,7 +284,13 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                            Kd_ref=float(target.reference_stiffness[0, 0])) for k in ks]
     N = base.N
     grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
-    # the robot runs are the largest work: refused before the linear model's, not after it
+    # the robot runs are the largest work: refused before the linear model's, not after it;
+    # too many at the shortest horizon a run takes (2 windows) is the environments' fault
+    check_run_work(runs=len(axes) * grid.size,
+                   samples=samples_per(2 * WINDOW, base.ts, name="horizon"),
+                   rk4_steps=setup.plant_steps(base.substeps),
+                   joints=setup.robot.dof, task=len(getattr(setup.robot, "task_axes", "xyz")),
+                   parameter="stiffness")
     check_run_work(runs=len(axes) * grid.size,
                    samples=samples_per(horizon, base.ts, name="horizon"),
                    rk4_steps=setup.plant_steps(base.substeps),

@@ -279,15 +279,16 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
 
 def export_file(kind: str, signed: dict, ctx: dict, *, node_name: str | None = None,
                 base: str | None = None, target: str | None = None,
-                release: str = "rolling", diff: list | None = None) -> str:
+                release: str | None = None, diff: list | None = None) -> str:
     """The file of one export (:data:`~hiac_design.exports.EXPORTS`; raises
     :class:`ParameterError` with the reason where the controller cannot carry the gains).
     ``base``: the user's admittance_controller file to change (ros2-admittance); ``target``:
-    franka_ros or franka_ros2 (cartesian-impedance); an option the export does not take is
-    refused by name."""
+    franka_ros or franka_ros2 (cartesian-impedance); ``release``: the ros2_controllers
+    release (ros2-admittance; None: its writer's default, rolling); an option the export does
+    not take is refused by name."""
     writer = writer_of(kind)
     export = EXPORTS[kind]
-    given = {"base": base, "target": target}
+    given = {"base": base, "target": target, "release": release}
     for option, value in given.items():
         if value is not None and option not in export.options:
             takers = [k for k, e in EXPORTS.items() if option in e.options]

@@ -139,16 +139,19 @@ def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str
 
 def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str
             ) -> tuple[str, str]:
-    from pathlib import Path
 
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
 
-    try:
-        original = Path(base).read_text()
-    except OSError as exc:
-        raise ParameterError(f"{base!r} cannot be read ({exc.strerror or exc})",
-                             parameter="--base") from None
+    from .._files import check_yaml, read_text, shared_with_others
+
+    original = read_text(base, parameter="--base", what="controller's parameter file")
+    check_yaml(original, parameter="--base", name=str(base))
+    if shared_with_others(original, node_name):  # one change would change another node
+        raise ParameterError(f"{base!r}: the parameters of {node_name!r} share a YAML anchor "
+                             "with another node, so changing them would change that node "
+                             "too; write its values out (no anchor) and export again",
+                             parameter="--base")
     try:  # the file's own indentation, so that only the changed values differ
         _, indent, offset = load_yaml_guess_indent(original)
         rt = YAML()  # round trip: comments, order and flow style kept

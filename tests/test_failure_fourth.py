@@ -1,0 +1,227 @@
+"""Failure you can trust, fourth pass (in part): cases of the adversarial suite that crashed,
+hung, ran unbounded or were accepted and ignored. Each is refused with exit 2 and one line
+naming the flag, key or file; the work it would have done is not started (checked by what
+ran, never by a clock).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from hiac_design.cli import main
+
+ROOT = Path(__file__).parents[1]
+
+
+def _refused(argv, capsys, name: str) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert name in err and err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize("address", ["foo://127.0.0.1:8786", "tcp://127.0.0.1:notaport",
+                                     "tcp://:8786", "127.0.0.1:8786"])
+def test_a_scheduler_address_is_parsed_before_anything_connects(address, capsys,
+                                                                monkeypatch):
+    """An address with a scheme distributed does not speak, no port or no host: refused
+    naming --scheduler, and no client is made (it would have crashed or waited)."""
+    import distributed
+
+    def never(*a, **k):
+        raise AssertionError("a client was made")
+
+    monkeypatch.setattr(distributed, "Client", never)
+    _refused(["duty-map", "--scheduler", address], capsys, "--scheduler")
+
+
+def test_workers_are_bounded_by_the_machine_and_never_a_bool(tmp_path, capsys, monkeypatch):
+    """--workers beyond 4 per core: refused before a LocalCluster starts; [compute] workers =
+    true (Python's 1) refused naming the key; --workers without a local cluster (it would
+    be ignored) refused naming the flag."""
+    import distributed
+
+    def never(*a, **k):
+        raise AssertionError("a cluster was started")
+
+    monkeypatch.setattr(distributed, "LocalCluster", never)
+    cores = os.cpu_count() or 1
+    _refused(["duty-map", "--scheduler", "local", "--workers", str(4 * cores + 1)], capsys,
+             "--workers")
+    p = tmp_path / "c.toml"
+    p.write_text('[compute]\nscheduler = "local"\nworkers = true\n')
+    _refused(["duty-map", str(p)], capsys, "compute.workers")
+    _refused(["simulate", "--robot", "two-link", "--workers", "4"], capsys, "--workers")
+
+
+def test_options_a_command_would_ignore_are_refused_by_name(capsys, tmp_path):
+    """export --to hiac --release (a ros2-admittance option), adp --horizon without --robot,
+    and the API's chunk_size = 0 (it was taken as the default)."""
+    _refused(["export", "--to", "hiac", "--release", "humble", "-o", str(tmp_path / "g.yaml")],
+             capsys, "--release")
+    assert not (tmp_path / "g.yaml").exists()
+    _refused(["adp", "--horizon", "5"], capsys, "--horizon")
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hiac_design import default_config, resolve
+    from hiac_design.config import config_from_dict
+    from hiac_design.exceptions import ParameterError
+    from hiac_design.robots.simulate import Runs, simulate_robot
+
+    d = default_config().to_dict()
+    d["robot"] = {"kind": "two-link"}
+    design = resolve(config_from_dict(d))
+    with ThreadPoolExecutor(1) as ex, pytest.raises(ParameterError, match="chunk_size"):
+        simulate_robot(design.robot, design.axes[0], Runs(stiffness=[150.0], alphas=[0.5],
+                                                          horizon=1.0),
+                       executor=ex, chunk_size=0)
+
+
+def test_a_stiffness_list_is_bounded_and_its_order_said(capsys, monkeypatch):
+    """cost --environment-stiffness 0:1000:50000000 (a MemoryError after 50 s): refused
+    before any array of that size exists and before any environment is evaluated;
+    1000:20 is an order, not a syntax; validate with thousands of environments blames the
+    flag that asked for them, not cost.horizon."""
+    import tracemalloc
+
+    import hiac_design.stage2.implementation.evaluator as ev
+
+    def never(*a, **k):
+        raise AssertionError("an environment was evaluated")
+
+    monkeypatch.setattr(ev, "evaluate_batch", never)
+    tracemalloc.start()
+    _refused(["cost", "--environment-stiffness", "0:1000:50000000"], capsys,
+             "--environment-stiffness")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 50e6  # the refused grid alone would be 400 MB
+    err = _refused(["cost", "--environment-stiffness", "1000:20"], capsys,
+                   "--environment-stiffness")
+    assert "K0 <= K1" in err
+    monkeypatch.undo()
+    err = _refused(["validate", "--robot", "two-link", "--environment-stiffness",
+                    "0:1000:5000"], capsys, "--environment-stiffness")
+    assert "cost.horizon" not in err
+
+
+def _files(tmp_path: Path) -> dict[str, str]:
+    """The bad files the suite tried: a Latin-1 byte, a device, a FIFO, an alias bomb."""
+    latin = tmp_path / "latin.yaml"
+    latin.write_bytes(b"# caf\xe9\nadmittance_controller:\n  ros__parameters: {}\n")
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    lines, prev = ["a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]"], "a"
+    for i in range(8):  # 9^8 leaves once expanded
+        name = chr(ord("b") + i)
+        lines.append(f"{name}: &{name} [" + ", ".join(["*" + prev] * 9) + "]")
+        prev = name
+    lines.append(f"admittance_controller:\n  ros__parameters:\n    bomb: *{prev}")
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(lines) + "\n")
+    return {"not UTF-8 text (byte 5": str(latin), "not a regular file": "/dev/zero",
+            "not a regular file ": str(fifo), "alias bomb": str(bomb)}
+
+
+def test_a_controller_file_is_read_bounded_and_decoded(tmp_path, capsys):
+    """As [controller] parameters and as export --base: a Latin-1 byte (a
+    UnicodeDecodeError, exit 3), /dev/zero (5 GB, a MemoryError), a FIFO (blocked forever)
+    and a YAML alias bomb (5.7 GB): each refused naming the key or flag and the file."""
+    example = (ROOT / "examples" / "ros2_admittance.toml").read_text()
+    for why, path in _files(tmp_path).items():
+        cfg = tmp_path / "c.toml"
+        cfg.write_text(example.replace("[controller]\n",
+                                       f'[controller]\nparameters = "{path}"\n'))
+        err = _refused(["signoff", str(cfg), "-o", str(tmp_path / "r")], capsys,
+                       "controller.parameters")
+        assert why.strip() in err, err
+        err = _refused(["export", str(ROOT / "examples" / "ros2_admittance.toml"), "--to",
+                        "ros2-admittance", "--base", path, "-o", str(tmp_path / "a.yaml")],
+                       capsys, "--base")
+        assert why.strip() in err, err
+    assert not (tmp_path / "a.yaml").exists() and not (tmp_path / "r").exists()
+
+
+def test_a_base_whose_node_shares_an_anchor_is_refused(tmp_path, capsys):
+    """Two nodes sharing one YAML anchor: exporting one would change the other (the suite's
+    mass[2] 7.7 → 5.0 of the node not named); refused, the file untouched."""
+    base = tmp_path / "shared.yaml"
+    text = ("admittance_controller:\n  ros__parameters: &shared\n    admittance:\n"
+            "      mass: [7.7, 7.7, 7.7, 7.7, 7.7, 7.7]\n"
+            "other_controller:\n  ros__parameters: *shared\n")
+    base.write_text(text)
+    err = _refused(["export", str(ROOT / "examples" / "ros2_admittance.toml"), "--to",
+                    "ros2-admittance", "--base", str(base), "--ros-node",
+                    "admittance_controller", "-o", str(tmp_path / "a.yaml")], capsys, "--base")
+    assert "anchor" in err and base.read_text() == text
+
+
+@pytest.mark.parametrize(("value", "why"), [
+    ("7", "double array"), ("true", "double array"), (".nan", "must be in"),
+    ("0.0", "must be in"), ("-7.7", "must be in")])
+def test_a_controller_files_values_are_typed_as_the_controller_types_them(value, why,
+                                                                          tmp_path, capsys):
+    """mass: 7 (an int), true, NaN, 0 or −7.7 in [controller] parameters: the shipped
+    definitions (double_array, its bounds) refuse each by the file's key, not by a key the
+    user never wrote (inertia, damping)."""
+    f = tmp_path / "m.yaml"
+    f.write_text("admittance_controller:\n  ros__parameters:\n    admittance:\n"
+                 f"      mass: [{', '.join([value] * 6)}]\n"
+                 "      damping_ratio: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n"
+                 "      stiffness: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]\n")
+    text = (ROOT / "examples" / "ros2_admittance.toml").read_text()
+    text = re.sub(r"\[target\].*?\n\n", "", text, flags=re.S)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text.replace("[controller]\n", '[controller]\nparameters = "m.yaml"\n'))
+    err = _refused(["signoff", str(cfg), "-o", str(tmp_path / "r")], capsys,
+                   "controller.parameters")
+    assert "admittance.mass" in err and why in err and "inertia" not in err
+
+
+def test_a_relative_path_is_the_configuration_files_folders(tmp_path, capsys, monkeypatch):
+    """[controller] parameters = "m.yaml" beside the configuration: read from that folder
+    whatever the working folder, as Cargo and pyproject resolve theirs."""
+    from hiac_design import load_config
+
+    sub = tmp_path / "project"
+    sub.mkdir()
+    (sub / "m.yaml").write_text(
+        "admittance_controller:\n  ros__parameters:\n    admittance:\n"
+        "      mass: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]\n"
+        "      damping_ratio: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n"
+        "      stiffness: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]\n")
+    text = (ROOT / "examples" / "ros2_admittance.toml").read_text()
+    text = re.sub(r"\[target\].*?\n\n", "", text, flags=re.S)
+    (sub / "c.toml").write_text(text.replace("[controller]\n",
+                                             '[controller]\nparameters = "m.yaml"\n'))
+    monkeypatch.chdir(tmp_path)  # not the configuration's folder
+    cfg = load_config("project/c.toml")
+    assert Path(cfg.controller.parameters) == Path("project") / "m.yaml"
+    from hiac_design import resolve
+
+    assert float(resolve(cfg).target.inertia[0, 0]) == 5.0
+
+
+def test_a_negative_horizon_is_said_to_be_negative():
+    """simulate_loop(horizon=-1.0) said "a whole multiple of the sample time"; it is not
+    positive, and says so."""
+    from hiac_design import default_config, resolve
+    from hiac_design.exceptions import ParameterError
+    from hiac_design.stage2.implementation import simulate_loop
+
+    axis = resolve(default_config()).axes[0]
+    for bad in (-1.0, 0.0, float("nan"), float("inf"), True):
+        with pytest.raises(ParameterError, match="positive, finite"):
+            simulate_loop(axis, 0.5, horizon=bad)
+
+
+def test_region_quiet_prints_no_bar(capsys):
+    """region --quiet over a grid large enough for the sweep's own bar (10⁵ points of the
+    implementation model) writes nothing to stderr."""
+    assert main(["region", "--model", "implementation", "--alpha", "0:1:2600",
+                 "--delta", "0.002:0.04:39", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
