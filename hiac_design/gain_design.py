@@ -38,7 +38,7 @@ import numpy as np
 from .config import Config
 from .params import DISCRETE_BOX
 from .stage2.switched import DEFAULT_TOL, Verdict, classify
-from .tunables import DUTY_CYCLE, configured_values, search_space
+from .tunables import DUTY_CYCLE, config_change, configured_values, search_space
 
 __all__ = ["GainDesign", "Judgement", "design_gains", "judge", "narrowing"]
 
@@ -114,7 +114,8 @@ def judge(cfg: Config, values: Mapping[str, float] | None = None, *,
     values = dict(values or {})
     fixed_alpha = cfg.design is not None and DUTY_CYCLE in cfg.design.fixed
     try:
-        c = cfg.with_keys({k: v for k, v in values.items() if k != DUTY_CYCLE})
+        c = cfg.with_keys(config_change(cfg, {k: v for k, v in values.items()
+                                              if k != DUTY_CYCLE}))
         d = resolve(c)
         axes = list(d.axes)
     except HiacError as exc:
@@ -149,7 +150,9 @@ def judge(cfg: Config, values: Mapping[str, float] | None = None, *,
         with np.errstate(divide="ignore"):
             sigma = -np.log(hard["sampled implementation stability"]) / d.period
         ok &= sigma >= need
-    if fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
+    if not d.switches:  # a controller that does not switch runs its one duty cycle
+        ok &= np.abs(grid - d.alpha_snapped) < 1e-12
+    elif fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
         a_lo, a_hi = ((d.alpha_snapped, d.alpha_snapped) if fixed_alpha
                       else cfg.design.bounds[DUTY_CYCLE])
         ok &= (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)

@@ -18,7 +18,8 @@ import numpy as np
 from .config import Config
 from .exceptions import ParameterError
 
-__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "Tunable", "configured_values", "search_space"]
+__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "Tunable", "config_change",
+           "configured_values", "kind_of", "search_space"]
 
 
 @dataclass(frozen=True)
@@ -81,28 +82,107 @@ HIAC_TUNABLES = (DUTY_CYCLE, "switching.period", "inner_loop.Lp", "inner_loop.Lv
                  "target.damping", "target.stiffness", "target.reference_stiffness")
 
 
+# ros2_controllers' admittance rule: the keys of its file, the bounds its shipped parameter
+# definitions accept (admittance_controller_parameters.yaml: mass in [1e-4, 1e6], stiffness in
+# [0, 1e8], joint_damping >= 0; damping_ratio and filter_coefficient are unbounded there: a
+# damping ratio in (0, 10] and the filter's (0, 1] here), and what each sets in the model
+ROS2_TUNABLES = ("admittance.mass", "admittance.damping_ratio", "admittance.stiffness",
+                 "ft_sensor.filter_coefficient", "admittance.joint_damping")
+ROS2_ACCEPTS = {"admittance.mass": (1e-4, 1e6), "admittance.damping_ratio": (1e-6, 10.0),
+                "admittance.stiffness": (0.0, 1e8), "ft_sensor.filter_coefficient": (1e-6, 1.0),
+                "admittance.joint_damping": (0.0, 1e6)}
+
+
+def _ros2_gains(cfg: Config) -> tuple[float, float, float]:
+    """(M, ζ, K) of the admittance rule from the [target] it carries (C_d = 2 ζ √(M K))."""
+    t = cfg.target
+    M, C, K = (float(np.asarray(getattr(t, k)).reshape(-1)[0])
+               for k in ("inertia", "damping", "stiffness"))
+    return M, (C / (2.0 * math.sqrt(M * K)) if M * K > 0 else 1.0), K
+
+
+def _ros2_tunables(cfg: Config) -> dict[str, Tunable]:
+    if cfg.controller.parameters is not None:
+        raise ParameterError("names the file whose gains run: design the rule's gains from "
+                             "[target] without it (mass = H_d, C_d = 2 ζ √(M K), stiffness = "
+                             "K_d = K'_d), then export --base your file",
+                             parameter="controller.parameters")
+    if cfg.target is None:
+        raise ParameterError("is missing: the admittance rule's gains are designed from it "
+                             "(mass = H_d, C_d = 2 ζ √(M K), stiffness = K_d = K'_d); give "
+                             "the user's [target]", parameter="target")
+    M, _, K = _ros2_gains(cfg)
+    a = float(cfg.implementation.filter_coefficient)
+    jd = cfg.controller.joint_damping
+    jd = 5.0 if jd is None else float(jd)
+    return {"admittance.mass": Tunable("admittance.mass", max(1e-4, M / 100), min(1e6, 100 * M)),
+            "admittance.damping_ratio": Tunable("admittance.damping_ratio", 0.05, 5.0),
+            "admittance.stiffness": Tunable("admittance.stiffness", K, K, log=False),
+            "ft_sensor.filter_coefficient": Tunable("ft_sensor.filter_coefficient",
+                                                    min(a, 1e-3), 1.0),
+            "admittance.joint_damping": Tunable("admittance.joint_damping", 0.0,
+                                                max(50.0, 10 * jd), log=False)}
+
+
+def kind_of(cfg: Config) -> str:
+    return cfg.controller.kind if cfg.controller is not None else "hiac"
+
+
+def config_change(cfg: Config, values: dict) -> dict:
+    """The configuration keys a design's values set (the HIAC keys are configuration keys;
+    the admittance rule's file keys become its [target], [implementation] force_filter and
+    [controller] joint_damping)."""
+    if kind_of(cfg) != "ros2-admittance":
+        return dict(values)
+    M, zeta, K = _ros2_gains(cfg)
+    v = dict(values)
+    M = float(v.pop("admittance.mass", M))
+    zeta = float(v.pop("admittance.damping_ratio", zeta))
+    K = float(v.pop("admittance.stiffness", K))
+    out = {"target.inertia": M, "target.damping": 2.0 * zeta * math.sqrt(M * K),
+           "target.stiffness": K, "target.reference_stiffness": K}
+    if "ft_sensor.filter_coefficient" in v:
+        out["implementation.force_filter"] = float(v.pop("ft_sensor.filter_coefficient"))
+    if "admittance.joint_damping" in v:
+        out["controller.joint_damping"] = float(v.pop("admittance.joint_damping"))
+    out.update(v)  # the duty cycle (fixed at 1)
+    return out
+
+
 def search_space(cfg: Config) -> list[Tunable]:
-    """The free parameters of ``cfg``'s design: HIAC's tunables less ``[design] fixed``,
-    their bounds from ``[design] bounds`` where given (refused outside what the controller
-    accepts: a positive gain, a period of at least two samples)."""
-    kind = cfg.controller.kind if cfg.controller is not None else "hiac"
-    if kind != "hiac":
-        raise ParameterError(f"= {kind!r}: design searches the HIAC controller in this "
-                             "release (ros2-admittance and cartesian-impedance follow); sign "
-                             "that file as it is with hiac-design signoff",
-                             parameter="controller.kind")
+    """The free parameters of ``cfg``'s design: the controller kind's tunables less
+    ``[design] fixed``, their bounds from ``[design] bounds`` where given (refused outside
+    what the controller accepts: a positive gain, a period of at least two samples, the
+    admittance controller's own bounds)."""
+    kind = kind_of(cfg)
+    if kind not in ("hiac", "ros2-admittance"):
+        raise ParameterError(f"= {kind!r}: design searches the HIAC controller and "
+                             "ros2_controllers' admittance rule in this release (the "
+                             "Cartesian impedance follows); sign that file as it is with "
+                             "hiac-design signoff", parameter="controller.kind")
     if cfg.n != 1:
         raise ParameterError(f"is {cfg.n}-DOF: design searches 1-DOF gains in this release",
                              parameter="environment")
     settings = cfg.design
     fixed = set(settings.fixed) if settings is not None else set()
     bounds = dict(settings.bounds) if settings is not None else {}
-    known = _hiac_tunables(cfg)
+    ros2 = kind == "ros2-admittance"
+    names = ROS2_TUNABLES if ros2 else HIAC_TUNABLES
+    known = _ros2_tunables(cfg) if ros2 else _hiac_tunables(cfg)
+    if ros2:  # the stiffness is the user's unless asked for; the rule does not switch
+        fixed |= {DUTY_CYCLE} | ({"admittance.stiffness"} - set(bounds))
     for key in [*fixed, *bounds]:
-        if key not in HIAC_TUNABLES:
-            raise ParameterError(f"names {key!r}, which is not a tunable parameter of the HIAC "
-                                 f"controller ({', '.join(HIAC_TUNABLES)})",
+        if key not in names and not (ros2 and key == DUTY_CYCLE and key not in bounds):
+            raise ParameterError(f"names {key!r}, which is not a tunable parameter of the "
+                                 f"{kind} controller ({', '.join(names)})",
                                  parameter="design.fixed" if key in fixed else "design.bounds")
+        if ros2 and key in bounds:
+            lo, hi = bounds[key]
+            a, b = ROS2_ACCEPTS[key]
+            if not (a <= lo <= hi <= b):
+                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the "
+                                     f"admittance controller accepts ([{a:g}, {b:g}])",
+                                     parameter=f"design.bounds.{key}")
         if key.startswith("target.") and key not in known:
             raise ParameterError(f"names {key!r}, but the file has no [target] (the "
                                  "LQR-optimal target (27) is kept): add a [target] to design it",
@@ -112,7 +192,10 @@ def search_space(cfg: Config) -> list[Tunable]:
     for key, t in known.items():
         if key in fixed:
             continue
-        if key in bounds:
+        if key in bounds and ros2:
+            lo, hi = bounds[key]
+            t = Tunable(key, float(lo), float(hi), log=t.log and lo > 0)
+        elif key in bounds:
             lo, hi = bounds[key]
             if not (lo > 0 and hi >= lo):
                 raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the controller "
@@ -131,6 +214,7 @@ def search_space(cfg: Config) -> list[Tunable]:
         if not 0.0 <= lo <= hi <= 1.0:
             raise ParameterError(f"{DUTY_CYCLE} = [{lo:g}, {hi:g}] is outside [0, 1]",
                                  parameter=f"design.bounds.{DUTY_CYCLE}")
+    space = [t for t in space if t.high > t.low]  # a point is not searched
     if not space and DUTY_CYCLE in fixed:
         raise ParameterError("fixes every tunable parameter: there is nothing to search "
                              "(sign the file as it is with hiac-design signoff)",
@@ -142,6 +226,16 @@ def search_space(cfg: Config) -> list[Tunable]:
 
 def configured_values(cfg: Config, space) -> dict[str, float]:
     """The configured value of every tunable key (clipped into the bounds of ``space``)."""
+    if kind_of(cfg) == "ros2-admittance":
+        M, zeta, K = _ros2_gains(cfg)
+        jd = cfg.controller.joint_damping
+        out = {"admittance.mass": M, "admittance.damping_ratio": zeta,
+               "admittance.stiffness": K,
+               "ft_sensor.filter_coefficient": float(cfg.implementation.filter_coefficient),
+               "admittance.joint_damping": 5.0 if jd is None else float(jd)}
+        for t in space:
+            out[t.key] = min(max(out[t.key], t.low), t.high)
+        return out
     out = {"switching.period": float(cfg.switching.period),
            "inner_loop.Lp": float(cfg.inner_loop.Lp[0, 0]),
            "inner_loop.Lv": float(cfg.inner_loop.Lv[0, 0])}

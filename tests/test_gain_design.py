@@ -21,6 +21,7 @@ from hiac_design.gain_design import design_gains, judge
 from hiac_design.tunables import search_space
 
 ROOT = Path(__file__).parents[1]
+ROS2 = (ROOT / "examples" / "ros2_admittance.toml").read_text() + "\n"
 
 
 def test_the_judge_reads_the_signoffs_own_checks():
@@ -59,14 +60,19 @@ def test_the_judge_reads_the_signoffs_own_checks():
      '"inner_loop.Lv"]\n', "design.fixed"),
     ('[design]\nbounds = { "target.stiffness" = [1.0, 10.0] }\n', "design.bounds"),
     ('[signoff]\nbox = "robot"\n', "signoff.box"),
-    ('[controller]\nkind = "ros2-admittance"\n[switching]\nduty_cycle = 1.0\n',
+    ('[controller]\nkind = "cartesian-impedance"\n[switching]\nduty_cycle = 0.0\n',
      "controller.kind"),
+    (ROS2 + '[design]\nbounds = { "admittance.mass" = [0.0, 10.0] }\n',
+     "design.bounds.admittance.mass"),
+    (ROS2 + '[design]\nfixed = ["inner_loop.Lp"]\n', "design.fixed"),
+    ('[controller]\nkind = "ros2-admittance"\n[switching]\nduty_cycle = 1.0\n', "target"),
 ])
 def test_bad_design_input_is_refused_by_its_key_before_any_work(extra, key, tmp_path, capsys,
                                                                 monkeypatch):
     """Bounds outside what the controller accepts, a fixed key that is not tunable, an empty
     search space, a target bound without a [target], a box that cannot be assessed, a
-    controller design does not search yet: exit 2, one line naming the key, nothing written
+    controller design does not search yet, bounds the admittance controller's own
+    definitions refuse (a mass of 0), a key that is not that controller's: exit 2, one line naming the key, nothing written
     and no candidate judged."""
     import hiac_design.gain_design as gd
 
@@ -186,3 +192,40 @@ def test_the_optimal_example_is_designed_and_signed_off(tmp_path, capsys):
                  "--quiet"]) == 0
     passing = [c["margin"] for c in payload["candidates"] if c["feasible"] and c["soft"] <= 1]
     assert payload["margin"] == pytest.approx(max(passing))
+
+
+@pytest.mark.slow
+def test_the_admittance_controllers_gains_are_designed_and_load(tmp_path, capsys):
+    """examples/ros2_admittance.toml, the stiffness kept at the user's 200 N/m: a mass,
+    damping ratio, filter coefficient and joint damping that sign off (exit 0, and
+    ``signoff OUT/config.toml`` exits 0); written into [target] as the rule reads it
+    (C_d = 2 ζ √(M K), K_d = K'_d = K), and the file exported with --base from it has 0
+    failures against the controller's shipped parameter definitions."""
+    import tomllib
+
+    from hiac_design.ros2_params import check, read_node
+
+    out = tmp_path / "out"
+    assert main(["design", str(ROOT / "examples" / "ros2_admittance.toml"), "-o", str(out),
+                 "--json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["passed"] and payload["alpha"] == 1.0
+    assert set(payload["change"]) <= {"target.inertia", "target.damping",
+                                      "implementation.force_filter",
+                                      "controller.joint_damping"}
+    t = tomllib.loads((out / "config.toml").read_text())["target"]
+    assert t["stiffness"] == t["reference_stiffness"] == 200.0
+    zeta = t["damping"] / (2 * np.sqrt(t["inertia"] * t["stiffness"]))
+    assert 0.05 - 1e-9 <= zeta <= 5.0 + 1e-9
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    adm = tmp_path / "adm.yaml"
+    assert main(["export", str(out / "config.toml"), "--to", "ros2-admittance", "--base",
+                 str(ROOT / "examples" / "my_controllers.yaml"), "--ros-node",
+                 "test_admittance_controller", "-o", str(adm), "--quiet"]) == 0
+    capsys.readouterr()
+    params = read_node(adm, "test_admittance_controller", parameter="test")
+    assert check(params) == []
+    assert params["admittance.mass"][2] == pytest.approx(t["inertia"])
+    assert params["admittance.stiffness"][2] == pytest.approx(200.0)

@@ -57,7 +57,11 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
     found = design_gains(cfg, candidates=candidates, seed=seed, progress=_bars())
     best = found.best
-    change = {k: v for k, v in found.change.items() if v != _configured(cfg).get(k, object())}
+    from ..tunables import config_change
+
+    current = cfg.to_dict()
+    change = {k: v for k, v in config_change(cfg, found.change).items()
+              if current.get(k.split(".")[0], {}).get(k.split(".", 1)[1]) != v}
     text = apply_change(_source_text(args), change)
     designed = parse_config(text)
     report = run_signoff(designed, progress=_bars())
@@ -92,15 +96,22 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
                             + "\n").encode()
     files["design_tradeoff.png"] = png.getvalue()
     write_folder(out, files)  # atomic: a failed run leaves the previous folder
+    from ..tunables import kind_of
+
     s = found.summary()
-    lines = [f"design (HIAC): {s['candidates']} candidates (seed {seed}), {s['feasible']} meet "
-             f"every hard goal, {s['passing']} pass every goal"]
+    kind = kind_of(cfg)
+    lines = [f"design ({kind}): {s['candidates']} candidates (seed {seed}), {s['feasible']} "
+             f"meet every hard goal, {s['passing']} pass every goal"]
+    if kind != "hiac":  # the controller's own keys, as its file writes them
+        lines.append("the controller's keys: " + ", ".join(
+            f"{k} = {v:.6g}" + ("" if k in {t.key for t in found.space} else " (kept)")
+            for k, v in found.change.items() if k != "switching.duty_cycle"))
     lines.append("designed: " + (", ".join(f"{k} = {v:g}" for k, v in change.items())
                                  or "the configured values (nothing to change)"))
     if best.feasible:
         lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "
                      f"worst performance check {best.soft:.3g} of its limit ({best.binding})")
-        if best.alpha in (0.0, 1.0):  # say what that means for the switching scheme
+        if kind == "hiac" and best.alpha in (0.0, 1.0):  # what that means for the switching
             lines.append("note: α = " + ("0 is pure impedance control (the admittance phase "
                                          "never runs)" if best.alpha == 0.0 else
                                          "1 is pure admittance control (the impedance phase "
@@ -128,7 +139,3 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if best.passes and signed else EXIT_FAILED
 
 
-def _configured(cfg: Config) -> dict:
-    from ..tunables import configured_values, search_space
-
-    return configured_values(cfg, search_space(cfg))
