@@ -72,8 +72,8 @@ def test_bad_design_input_is_refused_by_its_key_before_any_work(extra, key, tmp_
     """Bounds outside what the controller accepts, a fixed key that is not tunable, an empty
     search space, a target bound without a [target], a box that cannot be assessed, a
     controller design does not search yet, bounds the admittance controller's own
-    definitions refuse (a mass of 0), a key that is not that controller's: exit 2, one line naming the key, nothing written
-    and no candidate judged."""
+    definitions refuse (a mass of 0), a key that is not that controller's: exit 2, one line
+    naming the key, nothing written and no candidate judged."""
     import hiac_design.gain_design as gd
 
     def never(*a, **k):
