@@ -18,8 +18,9 @@ import numpy as np
 from .config import Config
 from .exceptions import ParameterError
 
-__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "Tunable", "config_change",
-           "configured_values", "kind_of", "search_space"]
+__all__ = ["DESIGNABLE", "DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "AdmittanceDesign",
+           "HiacDesign", "Tunable", "config_change", "configured_values", "designable",
+           "search_space"]
 
 
 @dataclass(frozen=True)
@@ -49,39 +50,10 @@ class Tunable:
         return min(max(float(u), 0.0), 1.0)
 
 
-def _hiac_tunables(cfg: Config) -> dict[str, Tunable]:
-    """HIAC's tunable parameters and their default bounds (the toolbox's own controller has
-    no validators of its own: bounds that keep the loop physical around the configured
-    point; ``[design] bounds`` narrows or moves them)."""
-    ts = cfg.implementation.sample_time
-    N = cfg.samples_per_period
-    il = cfg.inner_loop
-    out = {
-        "switching.period": Tunable("switching.period", max(2, N // 2) * ts, 2 * N * ts,
-                                    log=False, step=ts),
-        "inner_loop.Lp": Tunable("inner_loop.Lp", 1e2, max(1e7, float(il.Lp[0, 0])), log=True),
-        "inner_loop.Lv": Tunable("inner_loop.Lv", 1.0, max(1e4, float(il.Lv[0, 0])), log=True),
-    }
-    if cfg.target is not None:  # the LQR target (no [target]) is stage 1's optimum: kept
-        from .stage1.lqr import lqr_target
-
-        lqr = lqr_target(cfg.environment, cfg.adaptation).target
-        for key, name in (("damping", "target.damping"), ("stiffness", "target.stiffness"),
-                          ("reference_stiffness", "target.reference_stiffness")):
-            v = float(np.asarray(getattr(cfg.target, key)).reshape(-1)[0])
-            w = float(np.asarray(getattr(lqr, key)).reshape(-1)[0])
-            if v > 0 and w > 0:  # from a quarter of the lesser to 4x the greater of the
-                # configured and the LQR-optimal (27) value
-                out[name] = Tunable(name, min(v, w) / 4.0, 4.0 * max(v, w), log=True)
-    return out
-
-
 # the duty cycle is chosen on the grid j/N for every candidate (not a search dimension)
 DUTY_CYCLE = "switching.duty_cycle"
 HIAC_TUNABLES = (DUTY_CYCLE, "switching.period", "inner_loop.Lp", "inner_loop.Lv",
                  "target.damping", "target.stiffness", "target.reference_stiffness")
-
-
 # ros2_controllers' admittance rule: the keys of its file, the bounds its shipped parameter
 # definitions accept (admittance_controller_parameters.yaml: mass in [1e-4, 1e6], stiffness in
 # [0, 1e8], joint_damping >= 0; damping_ratio and filter_coefficient are unbounded there: a
@@ -93,122 +65,192 @@ ROS2_ACCEPTS = {"admittance.mass": (1e-4, 1e6), "admittance.damping_ratio": (1e-
                 "admittance.joint_damping": (0.0, 1e6)}
 
 
-def _ros2_gains(cfg: Config) -> tuple[float, float, float]:
-    """(M, ζ, K) of the admittance rule from the [target] it carries (C_d = 2 ζ √(M K))."""
-    t = cfg.target
-    M, C, K = (float(np.asarray(getattr(t, k)).reshape(-1)[0])
-               for k in ("inertia", "damping", "stiffness"))
-    return M, (C / (2.0 * math.sqrt(M * K)) if M * K > 0 else 1.0), K
+class HiacDesign:
+    """What a design of the paper's HIAC controller searches: configuration keys, its duty
+    cycle chosen on the grid, the target only where the file fixes a ``[target]``."""
+
+    keys = HIAC_TUNABLES
+    own_keys = False    # its tunables are configuration keys
+    switches = True
+
+    def always_fixed(self, bounds: dict) -> set[str]:
+        return set()
+
+    def tunables(self, cfg: Config) -> dict[str, Tunable]:
+        """The default bounds (the toolbox's own controller has no validators of its own:
+        bounds that keep the loop physical around the configured point)."""
+        ts = cfg.implementation.sample_time
+        N = cfg.samples_per_period
+        il = cfg.inner_loop
+        out = {
+            "switching.period": Tunable("switching.period", max(2, N // 2) * ts, 2 * N * ts,
+                                        log=False, step=ts),
+            "inner_loop.Lp": Tunable("inner_loop.Lp", 1e2, max(1e7, float(il.Lp[0, 0]))),
+            "inner_loop.Lv": Tunable("inner_loop.Lv", 1.0, max(1e4, float(il.Lv[0, 0]))),
+        }
+        if cfg.target is not None:  # the LQR target (no [target]) is stage 1's optimum: kept
+            from .stage1.lqr import lqr_target
+
+            lqr = lqr_target(cfg.environment, cfg.adaptation).target
+            for key in ("damping", "stiffness", "reference_stiffness"):
+                v = float(np.asarray(getattr(cfg.target, key)).reshape(-1)[0])
+                w = float(np.asarray(getattr(lqr, key)).reshape(-1)[0])
+                if v > 0 and w > 0:  # from a quarter of the lesser to 4x the greater of the
+                    # configured and the LQR-optimal (27) value
+                    out[f"target.{key}"] = Tunable(f"target.{key}", min(v, w) / 4.0,
+                                                   4.0 * max(v, w))
+        return out
+
+    def bounded(self, cfg: Config, t: Tunable, lo: float, hi: float) -> Tunable:
+        """``t`` with the bounds [lo, hi] of ``[design] bounds``, refused where HIAC does
+        not accept them: a gain <= 0, a period not a whole number (>= 2) of samples."""
+        key, ts = t.key, cfg.implementation.sample_time
+        if not (lo > 0 and hi >= lo):
+            raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the controller "
+                                 "accepts: give 0 < low <= high", parameter=f"design.bounds.{key}")
+        if key == "switching.period" and (
+                lo < 2 * ts - 1e-12 or abs(lo / ts - round(lo / ts)) > 1e-9
+                or abs(hi / ts - round(hi / ts)) > 1e-9):
+            raise ParameterError(f"{key} = [{lo:g}, {hi:g}] must be whole multiples of "
+                                 f"the sample time {ts:g} s, at least two samples",
+                                 parameter=f"design.bounds.{key}")
+        return Tunable(key, float(lo), float(hi), log=t.log, step=t.step)
+
+    def configured(self, cfg: Config) -> dict[str, float]:
+        out = {"switching.period": float(cfg.switching.period),
+               "inner_loop.Lp": float(cfg.inner_loop.Lp[0, 0]),
+               "inner_loop.Lv": float(cfg.inner_loop.Lv[0, 0])}
+        if cfg.target is not None:
+            for key in ("damping", "stiffness", "reference_stiffness"):
+                out[f"target.{key}"] = float(np.asarray(getattr(cfg.target, key)
+                                                        ).reshape(-1)[0])
+        return out
+
+    def to_config(self, cfg: Config, values: dict) -> dict:
+        return dict(values)
 
 
-def _ros2_tunables(cfg: Config) -> dict[str, Tunable]:
-    if cfg.controller.parameters is not None:
-        raise ParameterError("names the file whose gains run: design the rule's gains from "
-                             "[target] without it (mass = H_d, C_d = 2 ζ √(M K), stiffness = "
-                             "K_d = K'_d), then export --base your file",
-                             parameter="controller.parameters")
-    if cfg.target is None:
-        raise ParameterError("is missing: the admittance rule's gains are designed from it "
-                             "(mass = H_d, C_d = 2 ζ √(M K), stiffness = K_d = K'_d); give "
-                             "the user's [target]", parameter="target")
-    M, _, K = _ros2_gains(cfg)
-    a = float(cfg.implementation.filter_coefficient)
-    jd = cfg.controller.joint_damping
-    jd = 5.0 if jd is None else float(jd)
-    return {"admittance.mass": Tunable("admittance.mass", max(1e-4, M / 100), min(1e6, 100 * M)),
-            "admittance.damping_ratio": Tunable("admittance.damping_ratio", 0.05, 5.0),
-            "admittance.stiffness": Tunable("admittance.stiffness", K, K, log=False),
-            "ft_sensor.filter_coefficient": Tunable("ft_sensor.filter_coefficient",
-                                                    min(a, 1e-3), 1.0),
-            "admittance.joint_damping": Tunable("admittance.joint_damping", 0.0,
-                                                max(50.0, 10 * jd), log=False)}
+class AdmittanceDesign:
+    """What a design of ros2_controllers' admittance rule searches: the keys of its own
+    file, bounded by its shipped definitions, written as the rule reads them ([target] with
+    C_d = 2 ζ √(M K), [implementation] force_filter, [controller] joint_damping); the
+    stiffness is the user's unless ``[design] bounds`` names it; it does not switch."""
+
+    keys = ROS2_TUNABLES
+    own_keys = True
+    switches = False
+
+    def always_fixed(self, bounds: dict) -> set[str]:
+        return {DUTY_CYCLE} | ({"admittance.stiffness"} - set(bounds))
+
+    @staticmethod
+    def gains(cfg: Config) -> tuple[float, float, float]:
+        """(M, ζ, K) from the [target] the rule carries (C_d = 2 ζ √(M K))."""
+        t = cfg.target
+        M, C, K = (float(np.asarray(getattr(t, k)).reshape(-1)[0])
+                   for k in ("inertia", "damping", "stiffness"))
+        return M, (C / (2.0 * math.sqrt(M * K)) if M * K > 0 else 1.0), K
+
+    def tunables(self, cfg: Config) -> dict[str, Tunable]:
+        if cfg.controller.parameters is not None:
+            raise ParameterError("names the file whose gains run: design the rule's gains "
+                                 "from [target] without it (mass = H_d, C_d = 2 ζ √(M K), "
+                                 "stiffness = K_d = K'_d), then export --base your file",
+                                 parameter="controller.parameters")
+        if cfg.target is None:
+            raise ParameterError("is missing: the admittance rule's gains are designed from "
+                                 "it (mass = H_d, C_d = 2 ζ √(M K), stiffness = K_d = K'_d); "
+                                 "give the user's [target]", parameter="target")
+        c = self.configured(cfg)
+        M, K, a, jd = (c[k] for k in ("admittance.mass", "admittance.stiffness",
+                                      "ft_sensor.filter_coefficient",
+                                      "admittance.joint_damping"))
+        return {"admittance.mass": Tunable("admittance.mass", max(1e-4, M / 100),
+                                           min(1e6, 100 * M)),
+                "admittance.damping_ratio": Tunable("admittance.damping_ratio", 0.05, 5.0),
+                "admittance.stiffness": Tunable("admittance.stiffness", K, K, log=False),
+                "ft_sensor.filter_coefficient": Tunable("ft_sensor.filter_coefficient",
+                                                        min(a, 1e-3), 1.0),
+                "admittance.joint_damping": Tunable("admittance.joint_damping", 0.0,
+                                                    max(50.0, 10 * jd), log=False)}
+
+    def bounded(self, cfg: Config, t: Tunable, lo: float, hi: float) -> Tunable:
+        """``t`` with [lo, hi], refused outside what the controller's definitions accept."""
+        a, b = ROS2_ACCEPTS[t.key]
+        if not (a <= lo <= hi <= b):
+            raise ParameterError(f"{t.key} = [{lo:g}, {hi:g}] is outside what the admittance "
+                                 f"controller accepts ([{a:g}, {b:g}])",
+                                 parameter=f"design.bounds.{t.key}")
+        return Tunable(t.key, float(lo), float(hi), log=t.log and lo > 0)
+
+    def configured(self, cfg: Config) -> dict[str, float]:
+        M, zeta, K = self.gains(cfg)
+        jd = cfg.controller.joint_damping
+        return {"admittance.mass": M, "admittance.damping_ratio": zeta,
+                "admittance.stiffness": K,
+                "ft_sensor.filter_coefficient": float(cfg.implementation.filter_coefficient),
+                "admittance.joint_damping": 5.0 if jd is None else float(jd)}
+
+    def to_config(self, cfg: Config, values: dict) -> dict:
+        M, zeta, K = self.gains(cfg)
+        v = dict(values)
+        M = float(v.pop("admittance.mass", M))
+        zeta = float(v.pop("admittance.damping_ratio", zeta))
+        K = float(v.pop("admittance.stiffness", K))
+        out = {"target.inertia": M, "target.damping": 2.0 * zeta * math.sqrt(M * K),
+               "target.stiffness": K, "target.reference_stiffness": K}
+        if "ft_sensor.filter_coefficient" in v:
+            out["implementation.force_filter"] = float(v.pop("ft_sensor.filter_coefficient"))
+        if "admittance.joint_damping" in v:
+            out["controller.joint_damping"] = float(v.pop("admittance.joint_damping"))
+        out.update(v)  # the duty cycle (fixed at 1)
+        return out
 
 
-def kind_of(cfg: Config) -> str:
-    return cfg.controller.kind if cfg.controller is not None else "hiac"
+# the controller kinds a design searches, each its own object (a kind not here is refused)
+DESIGNABLE = {"hiac": HiacDesign(), "ros2-admittance": AdmittanceDesign()}
+
+
+def designable(cfg: Config):
+    """The design object of ``cfg``'s controller kind, or a refusal naming the kind."""
+    kind = cfg.controller.kind if cfg.controller is not None else "hiac"
+    if kind not in DESIGNABLE:
+        raise ParameterError(f"= {kind!r}: design searches the HIAC controller and "
+                             "ros2_controllers' admittance rule in this release (the "
+                             "Cartesian impedance follows); sign that file as it is with "
+                             "hiac-design signoff", parameter="controller.kind")
+    return DESIGNABLE[kind]
 
 
 def config_change(cfg: Config, values: dict) -> dict:
-    """The configuration keys a design's values set (the HIAC keys are configuration keys;
-    the admittance rule's file keys become its [target], [implementation] force_filter and
-    [controller] joint_damping)."""
-    if kind_of(cfg) != "ros2-admittance":
-        return dict(values)
-    M, zeta, K = _ros2_gains(cfg)
-    v = dict(values)
-    M = float(v.pop("admittance.mass", M))
-    zeta = float(v.pop("admittance.damping_ratio", zeta))
-    K = float(v.pop("admittance.stiffness", K))
-    out = {"target.inertia": M, "target.damping": 2.0 * zeta * math.sqrt(M * K),
-           "target.stiffness": K, "target.reference_stiffness": K}
-    if "ft_sensor.filter_coefficient" in v:
-        out["implementation.force_filter"] = float(v.pop("ft_sensor.filter_coefficient"))
-    if "admittance.joint_damping" in v:
-        out["controller.joint_damping"] = float(v.pop("admittance.joint_damping"))
-    out.update(v)  # the duty cycle (fixed at 1)
-    return out
+    """The configuration keys a design's values set."""
+    return designable(cfg).to_config(cfg, values)
 
 
 def search_space(cfg: Config) -> list[Tunable]:
     """The free parameters of ``cfg``'s design: the controller kind's tunables less
     ``[design] fixed``, their bounds from ``[design] bounds`` where given (refused outside
-    what the controller accepts: a positive gain, a period of at least two samples, the
-    admittance controller's own bounds)."""
-    kind = kind_of(cfg)
-    if kind not in ("hiac", "ros2-admittance"):
-        raise ParameterError(f"= {kind!r}: design searches the HIAC controller and "
-                             "ros2_controllers' admittance rule in this release (the "
-                             "Cartesian impedance follows); sign that file as it is with "
-                             "hiac-design signoff", parameter="controller.kind")
+    what the controller accepts)."""
+    kind = designable(cfg)
     if cfg.n != 1:
         raise ParameterError(f"is {cfg.n}-DOF: design searches 1-DOF gains in this release",
                              parameter="environment")
     settings = cfg.design
-    fixed = set(settings.fixed) if settings is not None else set()
+    given = set(settings.fixed) if settings is not None else set()
     bounds = dict(settings.bounds) if settings is not None else {}
-    ros2 = kind == "ros2-admittance"
-    names = ROS2_TUNABLES if ros2 else HIAC_TUNABLES
-    known = _ros2_tunables(cfg) if ros2 else _hiac_tunables(cfg)
-    if ros2:  # the stiffness is the user's unless asked for; the rule does not switch
-        fixed |= {DUTY_CYCLE} | ({"admittance.stiffness"} - set(bounds))
-    for key in [*fixed, *bounds]:
-        if key not in names and not (ros2 and key == DUTY_CYCLE and key not in bounds):
-            raise ParameterError(f"names {key!r}, which is not a tunable parameter of the "
-                                 f"{kind} controller ({', '.join(names)})",
-                                 parameter="design.fixed" if key in fixed else "design.bounds")
-        if ros2 and key in bounds:
-            lo, hi = bounds[key]
-            a, b = ROS2_ACCEPTS[key]
-            if not (a <= lo <= hi <= b):
-                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the "
-                                     f"admittance controller accepts ([{a:g}, {b:g}])",
-                                     parameter=f"design.bounds.{key}")
+    known = kind.tunables(cfg)
+    for key in [*given, *bounds]:
+        if key not in kind.keys:
+            raise ParameterError(f"names {key!r}, which is not a tunable parameter of this "
+                                 f"controller ({', '.join(kind.keys)})",
+                                 parameter="design.fixed" if key in given else "design.bounds")
         if key.startswith("target.") and key not in known:
             raise ParameterError(f"names {key!r}, but the file has no [target] (the "
                                  "LQR-optimal target (27) is kept): add a [target] to design it",
                                  parameter="design.bounds" if key in bounds else "design.fixed")
-    space = []
-    ts = cfg.implementation.sample_time
-    for key, t in known.items():
-        if key in fixed:
-            continue
-        if key in bounds and ros2:
-            lo, hi = bounds[key]
-            t = Tunable(key, float(lo), float(hi), log=t.log and lo > 0)
-        elif key in bounds:
-            lo, hi = bounds[key]
-            if not (lo > 0 and hi >= lo):
-                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the controller "
-                                     "accepts: give 0 < low <= high",
-                                     parameter=f"design.bounds.{key}")
-            if key == "switching.period" and (
-                    lo < 2 * ts - 1e-12 or abs(lo / ts - round(lo / ts)) > 1e-9
-                    or abs(hi / ts - round(hi / ts)) > 1e-9):
-                raise ParameterError(f"{key} = [{lo:g}, {hi:g}] must be whole multiples of "
-                                     f"the sample time {ts:g} s, at least two samples",
-                                     parameter=f"design.bounds.{key}")
-            t = Tunable(key, float(lo), float(hi), log=t.log, step=t.step)
-        space.append(t)
+    fixed = given | kind.always_fixed(bounds)
+    space = [kind.bounded(cfg, t, *bounds[key]) if key in bounds else t
+             for key, t in known.items() if key not in fixed]
     if DUTY_CYCLE in bounds:
         lo, hi = bounds[DUTY_CYCLE]
         if not 0.0 <= lo <= hi <= 1.0:
@@ -222,26 +264,9 @@ def search_space(cfg: Config) -> list[Tunable]:
     return space
 
 
-
-
 def configured_values(cfg: Config, space) -> dict[str, float]:
     """The configured value of every tunable key (clipped into the bounds of ``space``)."""
-    if kind_of(cfg) == "ros2-admittance":
-        M, zeta, K = _ros2_gains(cfg)
-        jd = cfg.controller.joint_damping
-        out = {"admittance.mass": M, "admittance.damping_ratio": zeta,
-               "admittance.stiffness": K,
-               "ft_sensor.filter_coefficient": float(cfg.implementation.filter_coefficient),
-               "admittance.joint_damping": 5.0 if jd is None else float(jd)}
-        for t in space:
-            out[t.key] = min(max(out[t.key], t.low), t.high)
-        return out
-    out = {"switching.period": float(cfg.switching.period),
-           "inner_loop.Lp": float(cfg.inner_loop.Lp[0, 0]),
-           "inner_loop.Lv": float(cfg.inner_loop.Lv[0, 0])}
-    if cfg.target is not None:
-        for key in ("damping", "stiffness", "reference_stiffness"):
-            out[f"target.{key}"] = float(np.asarray(getattr(cfg.target, key)).reshape(-1)[0])
+    out = designable(cfg).configured(cfg)
     for t in space:  # a configured value outside the bounds starts at the nearest bound
         out[t.key] = min(max(out[t.key], t.low), t.high)
     return out

@@ -32,9 +32,9 @@ def _source_text(args: argparse.Namespace) -> str:
     """The text the design changes: the user's file, or the embedded default's."""
     if args.config:
         return Path(args.config).read_text(encoding="utf-8")
-    from importlib import resources
+    from ..config.loader import default_text
 
-    return resources.files("hiac_design").joinpath("data/default.toml").read_text("utf-8")
+    return default_text()
 
 
 def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
@@ -96,13 +96,14 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
                             + "\n").encode()
     files["design_tradeoff.png"] = png.getvalue()
     write_folder(out, files)  # atomic: a failed run leaves the previous folder
-    from ..tunables import kind_of
+    from ..tunables import designable
 
     s = found.summary()
-    kind = kind_of(cfg)
-    lines = [f"design ({kind}): {s['candidates']} candidates (seed {seed}), {s['feasible']} "
+    kind = designable(cfg)
+    name = cfg.controller.kind if cfg.controller is not None else "hiac"
+    lines = [f"design ({name}): {s['candidates']} candidates (seed {seed}), {s['feasible']} "
              f"meet every hard goal, {s['passing']} pass every goal"]
-    if kind != "hiac":  # the controller's own keys, as its file writes them
+    if kind.own_keys:  # the controller's own keys, as its file writes them
         lines.append("the controller's keys: " + ", ".join(
             f"{k} = {v:.6g}" + ("" if k in {t.key for t in found.space} else " (kept)")
             for k, v in found.change.items() if k != "switching.duty_cycle"))
@@ -111,7 +112,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     if best.feasible:
         lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "
                      f"worst performance check {best.soft:.3g} of its limit ({best.binding})")
-        if kind == "hiac" and best.alpha in (0.0, 1.0):  # what that means for the switching
+        if kind.switches and best.alpha in (0.0, 1.0):  # what that means for the switching
             lines.append("note: α = " + ("0 is pure impedance control (the admittance phase "
                                          "never runs)" if best.alpha == 0.0 else
                                          "1 is pure admittance control (the impedance phase "

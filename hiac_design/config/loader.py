@@ -280,9 +280,13 @@ def _build_section(name: str, data: Any) -> Any:
         raise ConfigError(f"is missing key(s): {', '.join(missing)}", parameter=name) from exc
 
 
+def default_text() -> str:
+    """The embedded default's TOML text (examples/default.toml), comments included."""
+    return resources.files("hiac_design").joinpath("data/default.toml").read_text()
+
+
 def _default_dict() -> dict[str, Any]:
-    text = resources.files("hiac_design").joinpath("data/default.toml").read_text()
-    return tomllib.loads(text)
+    return tomllib.loads(default_text())
 
 
 # n-DOF defaults. The embedded default is 1-DOF; for an n-DOF configuration a default that is
