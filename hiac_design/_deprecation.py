@@ -6,7 +6,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 
-__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "old_robot_call", "renamed"]
+__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "moved", "old_robot_call", "renamed"]
 
 REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
@@ -33,6 +33,33 @@ def renamed(module: str, names: dict[str, str], namespace: dict, *,
             warnings.warn(f"{module}.{name} is deprecated and is removed in {REMOVED_IN}; use "
                           f"{names[name]}{why}", DeprecationWarning, stacklevel=2)
             return namespace[names[name]]
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+
+    return getattr_
+
+
+def moved(module: str, names: tuple[str, ...], home: str) -> Callable[[str], object]:
+    """A module ``__getattr__`` (PEP 562) for objects that moved to another module.
+
+    Parameters
+    ----------
+    module : the old module's name (``__name__``).
+    names : the names that moved.
+    home : the module they live in now (imported on first use).
+
+    Returns
+    -------
+    callable
+        The ``__getattr__``: an old name warns (DeprecationWarning, at the caller) and gives
+        the object from its new home; any other name is an AttributeError.
+    """
+    def getattr_(name: str) -> object:
+        if name in names:
+            import importlib
+
+            warnings.warn(f"{module}.{name} is deprecated and is removed in {REMOVED_IN}; use "
+                          f"{home}.{name}", DeprecationWarning, stacklevel=2)
+            return getattr(importlib.import_module(home), name)
         raise AttributeError(f"module {module!r} has no attribute {name!r}")
 
     return getattr_

@@ -4,10 +4,10 @@
     ...
     <!-- /registry -->
 
-of a page is replaced by the table of the registry NAME (engines, exports, checks) when the
-site is built (docs/hooks/registries.py), and a test keeps the committed text equal to what
-is generated — so an engine, an export or a check added to its registry is in the docs by
-the next build, and in the committed pages by the next test run.
+of a page is replaced by the table of the registry NAME (controllers, engines, exports,
+checks) when the site is built (docs/hooks/registries.py), and a test keeps the committed
+text equal to what is generated — so a controller, an engine, an export or a check added to
+its registry is in the docs by the next build, and in the committed pages by the next test run.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import re
 
 __all__ = ["TABLES", "render"]
 
-TABLES = {"engines": "hiac_design.engines:markdown",
+TABLES = {"controllers": "hiac_design.controllers:markdown",
+          "engines": "hiac_design.engines:markdown",
           "exports": "hiac_design.exports:markdown",
           "checks": "hiac_design.signoff.providers:markdown"}
 _BLOCK = re.compile(r"(<!-- registry: (?P<name>[a-z]+) -->\n)(?P<body>.*?)(<!-- /registry -->)",

@@ -154,8 +154,9 @@ class Design:
         """The implementation conventions (docs/models.md), echoed by every output; with
         another controller than HIAC, which one runs and how (``controller``)."""
         out = dict(self.implementation.conventions)
-        if self.controller.kind != "hiac":
-            out["controller"] = self.controller.describe(self.axes[0])
+        described = self.controller.describe(self.axes[0])
+        if described is not None:
+            out["controller"] = described
         return out
 
     @property
@@ -209,7 +210,7 @@ class Design:
     @property
     def switches(self) -> bool:
         """Whether the controller that runs switches (HIAC); the others have a fixed α."""
-        return self.controller.kind == "hiac"
+        return self.controller.spec.fixed_alpha is None
 
     @property
     def no_switching(self) -> str:
@@ -220,18 +221,10 @@ class Design:
 
     @cached_property
     def controller_rule(self) -> dict | None:
-        """ros2_controllers' admittance rule's numbers (its file's gains, joint damping,
-        pseudo-inverse damping, filter coefficient), or None for another controller."""
-        if self.controller.kind != "ros2-admittance":
-            return None
-        if self.n != 1:
-            raise ParameterError("the admittance controller is signed per axis here; give a "
-                                 "1-DOF configuration (its [robot] axis)", parameter="controller")
-        axis = "z" if self.robot is None else str(self.robot.task_axis).lower()
-        rule = self.controller.rule(axis)
-        if self.robot is not None:  # the file's joints must be this robot's
-            self.controller.check_joints(rule, getattr(self.robot.robot, "joint_names", ()))
-        return rule
+        """The numbers the controller reads from its own file (ros2_controllers' admittance
+        rule: its file's gains, joint damping, pseudo-inverse damping and gain, filter
+        coefficient), or None for a controller that reads none."""
+        return self.controller.spec.rule(self)
 
     @cached_property
     def target(self) -> Target:
@@ -255,25 +248,14 @@ class Design:
         that runs (``[controller]``)."""
         axes = axis_models(self.config, self.target)
         c = self.controller
-        if c.kind == "hiac":
-            return axes
-        rule = self.controller_rule
-        ch = c.axis_changes(self.implementation, rule,
-                            None if rule is None else self._pinv_factor(rule["alpha"]))
+        ch = c.axis_changes(self.implementation, self.controller_rule)
+        same_k = c.spec.no_reference_stiffness  # K'_d = K_d: it has no reference stiffness
+        if not same_k and all(getattr(a, k) == v for a in axes for k, v in ch.items()):
+            return axes  # the axis models as built (the paper's scheme): nothing to change
         try:
-            return tuple(a.with_(Kd_ref=a.Kd, **ch) for a in axes)
+            return tuple(a.with_(**({"Kd_ref": a.Kd} if same_k else {}), **ch) for a in axes)
         except HiacError as exc:
             raise named(exc) from None
-
-    def _pinv_factor(self, alpha: float) -> float:
-        """The damped pseudo-inverse's gain along the task axis: with a robot from its
-        Jacobian at the start pose, else for J = 1."""
-        from .ros2_params import pinv_factor
-
-        r = self.robot
-        J, row = ((np.ones((1, 1)), 0) if r is None else
-                  (r.robot.jacobian(r.q0), list(r.robot.task_axes).index(r.task_axis)))
-        return pinv_factor(J, row, alpha)
 
     def one_axis(self, what: str) -> AxisModel:
         """The single axis of a 1-DOF design; for n > 1 a clear refusal naming ``what``."""

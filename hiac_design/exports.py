@@ -6,15 +6,19 @@ is a function ``writer(signed, ctx, *, node_name, **options) -> str`` in a modul
 (or beside its kin, :mod:`hiac_design.signoff.controllers`): ``signed`` the signed gains of a
 report, ``ctx`` its controller context, ``options`` the ones it declares of the command's
 ``--base``, ``--target``, ``--release`` (and ``diff``, a list the changed keys' diff is
-appended to). The registry names each by "module:function" so that the command line does
-not import a writer to know its name; adding an export is its function and one line here.
+appended to). Each controller kind carries its export (an :class:`Export`, the class
+attribute ``export`` of :class:`hiac_design.controllers.Controller`), so this registry is the
+controllers' (:data:`EXPORTS` reads it when asked); the writer is named by
+"module:function" so that the command line does not import a writer to know its name.
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from collections.abc import MutableMapping
 
+from .controllers import CONTROLLERS
+from .controllers._base import Export
 from .exceptions import ParameterError
 
 __all__ = ["EXPORTS", "OPTIONS", "Export", "export_names", "markdown", "writer_of"]
@@ -22,45 +26,36 @@ __all__ = ["EXPORTS", "OPTIONS", "Export", "export_names", "markdown", "writer_o
 OPTIONS = ("base", "target", "release", "diff")  # what a writer may take besides node_name
 
 
-@dataclass(frozen=True)
-class Export:
-    """One controller's parameter file.
+class _Exports(MutableMapping):
+    """Every registered controller's export by its kind, read from the controllers'
+    registry when asked (a controller registered later has its export here too), then the
+    exports registered here by a line of their own (``EXPORTS["name"] = Export(...)``: a
+    second file for a controller, written beside the report)."""
 
-    Attributes
-    ----------
-    writer : "module:function" of the function that writes the file's text.
-    file : its name beside a sign-off report.
-    node : the node name it writes by default (``--ros-node`` overrides it).
-    signs : the ``[controller] kind`` whose passed sign-off signs this file off (None:
-        never signed off: its controller's loop is not one the sign-off judges).
-    options : which of :data:`OPTIONS` it takes.
-    required : whether a sign-off fails when it cannot be written (the HIAC node's file);
-        another export the gains cannot be carried into is reported, not raised.
-    summary : one line for ``--to``'s help and the docs.
-    """
+    def __init__(self) -> None:
+        self._own: dict[str, Export] = {}
 
-    writer: str
-    file: str
-    node: str
-    signs: str | None = None
-    options: tuple[str, ...] = ()
-    required: bool = False
-    summary: str = ""
+    def __getitem__(self, name: str) -> Export:
+        if name in self._own:
+            return self._own[name]
+        return CONTROLLERS[name].export
+
+    def __setitem__(self, name: str, export: Export) -> None:
+        if name in CONTROLLERS:
+            raise ValueError(f"{name!r} is a controller kind: its export is its controller's")
+        self._own[name] = export
+
+    def __delitem__(self, name: str) -> None:
+        del self._own[name]
+
+    def __iter__(self):
+        return iter([*CONTROLLERS, *(k for k in self._own if k not in CONTROLLERS)])
+
+    def __len__(self) -> int:
+        return len(list(iter(self)))
 
 
-EXPORTS: dict[str, Export] = {
-    "hiac": Export("hiac_design.signoff.controllers:hiac_file", "gains.yaml",
-                   "hiac_controller", signs="hiac", required=True,
-                   summary="the toolbox's HIAC node: every gain, the verdicts, the digest"),
-    "ros2-admittance": Export(
-        "hiac_design.signoff.controllers:ros2_admittance_file", "ros2_admittance.yaml",
-        "admittance_controller", signs="ros2-admittance", options=("base", "release", "diff"),
-        summary="ros2_controllers' admittance_controller (the alpha = 1 loop)"),
-    "cartesian-impedance": Export(
-        "hiac_design.signoff.controllers:cartesian_impedance_file", "cartesian_impedance.yaml",
-        "cartesian_impedance_example_controller", options=("target",),
-        summary="Franka's cartesian_impedance_example_controller (never signed off)"),
-}
+EXPORTS: MutableMapping[str, Export] = _Exports()
 
 
 def export_names() -> tuple[str, ...]:

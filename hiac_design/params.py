@@ -24,7 +24,7 @@ import numpy as np
 from ._validate import as_choice, as_count, as_matrix, as_scalar, as_vector, freeze
 from .exceptions import ParameterError, ShapeError
 
-__all__ = ["BOX_FIELDS", "CONTACTS", "CONTROLLERS", "CONVENTIONS", "DISCRETE_BOX", "DOWNSTREAM",
+__all__ = ["BOX_FIELDS", "CONTACTS", "CONVENTIONS", "DISCRETE_BOX", "DOWNSTREAM",
            "ESTIMATORS", "INPUT_SOURCES", "REALISTIC_MEASUREMENT", "REALISTIC_SENSOR_CUTOFF",
            "UncertaintyBox", "check_conventions"]
 
@@ -394,7 +394,6 @@ BOX_FIELDS: dict[str, tuple[str, str, float | None, bool]] = {
 }
 # The controllers whose loop can be signed (docs/controllers.md), and the joint loop
 # downstream of ros2_controllers' admittance rule.
-CONTROLLERS = ("hiac", "ros2-admittance", "cartesian-impedance")
 DOWNSTREAM = ("pd", "inverse-dynamics")
 # The box's discrete quantities (lists of named cases, not intervals) and their values.
 # "realistic" is what a robot reads: the backward difference of positions and the force

@@ -10,15 +10,18 @@ not accept is refused by the key, before any work.
 
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import Config
+from .config.controller import ControllerSettings
+from .controllers import CONTROLLERS
 from .exceptions import ParameterError
 
-__all__ = ["DESIGNABLE", "DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "AdmittanceDesign",
+__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "AdmittanceDesign",
            "HiacDesign", "Tunable", "config_change", "configured_values", "designable",
            "search_space"]
 
@@ -207,19 +210,19 @@ class AdmittanceDesign:
         return out
 
 
-# the controller kinds a design searches, each its own object (a kind not here is refused)
-DESIGNABLE = {"hiac": HiacDesign(), "ros2-admittance": AdmittanceDesign()}
-
-
 def designable(cfg: Config):
-    """The design object of ``cfg``'s controller kind, or a refusal naming the kind."""
-    kind = cfg.controller.kind if cfg.controller is not None else "hiac"
-    if kind not in DESIGNABLE:
-        raise ParameterError(f"= {kind!r}: design searches the HIAC controller and "
-                             "ros2_controllers' admittance rule in this release (the "
-                             "Cartesian impedance follows); sign that file as it is with "
-                             "hiac-design signoff", parameter="controller.kind")
-    return DESIGNABLE[kind]
+    """The design object of ``cfg``'s controller kind (its controller's ``design``, a
+    "module:Class" of an object like :class:`HiacDesign`), or a refusal naming the kind."""
+    settings = cfg.controller or ControllerSettings()
+    where = settings.spec.design
+    if where is None:
+        searched = " and ".join(k for k, c in CONTROLLERS.items() if c.design is not None)
+        raise ParameterError(f"= {settings.kind!r}: design searches the {searched} "
+                             "controllers in this release (the Cartesian impedance "
+                             "follows); sign that file as it is with hiac-design signoff",
+                             parameter="controller.kind")
+    module, name = where.split(":")
+    return getattr(importlib.import_module(module), name)()
 
 
 def config_change(cfg: Config, values: dict) -> dict:

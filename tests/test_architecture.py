@@ -301,16 +301,18 @@ def _law_sites(source: str) -> list[str]:
 
 
 def test_the_control_law_is_written_once():
-    """The law (28)–(33) is :func:`control_law`'s; the exact evaluator's per-sample maps,
-    the reference loop and the robots call it (the sympy derivations of (49)–(50) in
+    """The law (28)–(33) is :func:`control_law`'s, in the HIAC controller's module; the exact
+    evaluator's per-sample maps and the reference loop call the controller's update
+    (``command``), the robots its task controller (the sympy derivations of (49)–(50) in
     ``symbolic`` are the law's independent statement, not a copy)."""
+    home = "hiac_design.controllers._hiac"
     found = {m: t for m, p in MODULES.items()
-             if m not in ("hiac_design.stage2.implementation.law", "hiac_design.symbolic")
-             and (t := _law_sites(p.read_text()))}
+             if m not in (home, "hiac_design.symbolic") and (t := _law_sites(p.read_text()))}
     assert not found, found
-    assert _law_sites(MODULES["hiac_design.stage2.implementation.law"].read_text())
-    for m in ("stage2.implementation.maps", "stage2.implementation.loop", "robots.switching"):
-        assert "control_law" in MODULES[f"hiac_design.{m}"].read_text(), m
+    assert _law_sites(MODULES[home].read_text())
+    for m in ("stage2.implementation.maps", "stage2.implementation.loop"):
+        assert ".command(" in MODULES[f"hiac_design.{m}"].read_text(), m
+    assert "task_controller(" in MODULES["hiac_design.robots.simulate"].read_text()
     assert _law_sites('v = (F - g["Kd"] * x + g["Kd_ref"] * x0) / g["Hd"]')  # not vacuous
 
 

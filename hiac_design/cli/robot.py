@@ -56,8 +56,10 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                               seed=seed, executor=executor, chunk_size=where.chunk_size,
                               progress=f"{setup.name} run")
     # the verdict is the robot's own period map's; the run checks what it cannot see
-    fl = setup.floquet(ax, alphas=[design.alpha])
     stable_run = bool(runs.stable[0])
+    if not design.controller.spec.robot_period_map:  # the time run's verdict alone
+        return _emit_run_only(args, design, setup, ax, runs, seed, where, stable_run)
+    fl = setup.floquet(ax, alphas=[design.alpha])
     verdict = fl.verdict_names()[0]
     stable = verdict == "stable" and stable_run
     rho = float(fl.spectral_radius[0])
@@ -126,6 +128,32 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                          f"  {run_note}" + ("" if engines is None else
                                             "\n  " + engines["text"]) + "\n" + tline
                          + "\n" + where.line())
+    return EXIT_OK if usable else EXIT_FAILED
+
+
+def _emit_run_only(args, design, setup, ax, runs, seed, where, stable_run: bool) -> int:
+    """``simulate --robot`` of a controller the robot's period map does not run: the time
+    run's verdict, the period map's said not applicable (never a number it did not give)."""
+    usable = bool(runs.usable[0]) and stable_run
+    tkeys, tline = target_keys(args, design)
+    why = (f"not applicable: the robot's period map runs the HIAC controller, not "
+           f"{design.controller.kind!r}; the time run's test decides")
+    contact = runs.contact[0]
+    payload = {"J2": float(runs.J2[0]) if stable_run else float("nan"), "stable": stable_run,
+               "usable": usable, "spectral_radius_robot": None,
+               "verdict_robot": "not applicable", "stable_run": stable_run,
+               "run_note": why, "robot_period_map": None, "alpha": float(runs.alpha[0]),
+               "t": runs.t, "x": runs.x[0, :, runs.axis], "x_ref": runs.x_ref[0],
+               "force": runs.force[0], "contact_report": contact, "limits": runs.limits[0],
+               **setup.describe(), "environment_stiffness": ax.Gm,
+               "noise_std": setup.noise_std, "seed": seed, "conventions": design.conventions,
+               "compute": where.to_dict(), **tkeys}
+    J2 = format(float(runs.J2[0]), ".6g") if stable_run else "none (not stable)"
+    _emit(args, payload, f"{setup.name} ({setup.engine}), {setup.frame} along "
+                         f"{setup.task_axis}, {design.controller.kind} at α = "
+                         f"{runs.alpha[0]:g}, k_e = {ax.Gm:g} N/m: "
+                         f"{'STABLE' if stable_run else 'NOT STABLE'} by the time run; J2 = "
+                         f"{J2}\n  {why}\n{tline}\n{where.line()}")
     return EXIT_OK if usable else EXIT_FAILED
 
 

@@ -17,8 +17,9 @@ from typing import ClassVar
 import numpy as np
 
 from .._validate import as_scalar
+from ..controllers import CONTROLLERS, controller_of
 from ..exceptions import ParameterError
-from ..params import CONTROLLERS, DOWNSTREAM
+from ..params import DOWNSTREAM
 from .schema import Section
 
 __all__ = ["ControllerSettings"]
@@ -62,9 +63,7 @@ class ControllerSettings(Section):
     node: str | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in CONTROLLERS:
-            raise ParameterError(f"must be one of {', '.join(CONTROLLERS)}, got {self.kind!r}",
-                                 parameter=self.key("kind"))
+        spec = controller_of(self.kind, parameter=self.key("kind"))
         if self.downstream not in DOWNSTREAM:
             raise ParameterError(f"must be one of {', '.join(DOWNSTREAM)}, got "
                                  f"{self.downstream!r}", parameter=self.key("downstream"))
@@ -72,11 +71,12 @@ class ControllerSettings(Section):
             v = getattr(self, name)
             if v is not None:
                 _set(self, name, as_scalar(v, name=self.key(name), low=0.0))
-        if self.kind != "ros2-admittance":
-            for name in ("parameters", "node", "joint_damping", "kinematics_alpha"):
-                if getattr(self, name) is not None:
-                    raise ParameterError(f"is read for kind = \"ros2-admittance\" only (this "
-                                         f"is {self.kind!r})", parameter=self.key(name))
+        for name in ("parameters", "node", "joint_damping", "kinematics_alpha"):
+            if getattr(self, name) is not None and name not in spec.settings_keys:
+                readers = " or ".join(f'"{k}"' for k, c in CONTROLLERS.items()
+                                      if name in c.settings_keys)
+                raise ParameterError(f"is read for kind = {readers} only (this is "
+                                     f"{self.kind!r})", parameter=self.key(name))
         if self.parameters is not None:
             from ..ros2_params import check, read_node
 
@@ -162,40 +162,28 @@ class ControllerSettings(Section):
                 parameter=self.key("parameters"))
         return t
 
-    def axis_changes(self, implementation, rule: dict | None, pinv: float | None) -> dict:
-        """What the controller changes in every axis model: its kind and joint loop; for
-        the admittance rule the joint damping, the pseudo-inverse's gain ``pinv`` and the
-        filter coefficient (the file's where ``[implementation]`` gives none; one that
-        differs from the file's is refused)."""
-        ch: dict = {"controller": self.kind, "downstream": self.downstream}
-        if self.kind != "ros2-admittance":
-            return ch
-        ch.update(joint_damping=rule["joint_damping"], pinv_factor=pinv)
-        im = implementation
-        if im.force_filter is None and im.force_filter_cutoff is None:
-            ch["force_filter"] = rule["filter_coefficient"]
-        elif self.parameters is not None and abs(im.filter_coefficient
-                                                 - rule["filter_coefficient"]) > 1e-12:
-            raise ParameterError(
-                f"[implementation] force_filter ({im.filter_coefficient:g}) differs from the "
-                f"controller file's ft_sensor.filter_coefficient "
-                f"({rule['filter_coefficient']:g}); the file is what runs",
-                parameter="implementation.force_filter")
-        return ch
+    @property
+    def spec(self):
+        """The registered controller of :attr:`kind` (:mod:`hiac_design.controllers`)."""
+        return controller_of(self.kind, parameter=self.key("kind"))
 
-    def describe(self, axis) -> dict:
-        """Which controller runs and how (every output's ``conventions.controller``)."""
-        out: dict = {"kind": self.kind, "downstream": self.downstream}
-        if self.kind == "ros2-admittance":
-            out.update(joint_damping=axis.joint_damping, pinv_factor=axis.pinv_factor)
-            out.update({k: v for k, v in (("parameters", self.parameters),
-                                          ("node", self.node)) if v is not None})
-        return out
+    def axis_changes(self, implementation, rule: dict | None) -> dict:
+        """What the controller changes in every axis model: its kind and joint loop, and
+        what its kind changes (:meth:`~hiac_design.controllers.Controller.axis_changes`;
+        for the admittance rule the joint damping, the pseudo-inverse's gain and the filter
+        coefficient)."""
+        return {"controller": self.kind, "downstream": self.downstream,
+                **self.spec.axis_changes(self, implementation, rule)}
+
+    def describe(self, axis) -> dict | None:
+        """Which controller runs and how (every output's ``conventions.controller``; None
+        for the paper's scheme, whose conventions say it all)."""
+        return self.spec.describe(self, axis)
 
     def check_alpha(self, alpha, where: str) -> None:
         """The controllers that do not switch have one duty cycle: 1 (pure admittance) for
         the admittance rule, 0 (pure impedance) for the Cartesian impedance."""
-        fixed = {"ros2-admittance": 1.0, "cartesian-impedance": 0.0}.get(self.kind)
+        fixed = self.spec.fixed_alpha
         if fixed is not None and alpha != fixed:
             raise ParameterError(
                 f"the {self.kind} controller does not switch: its duty cycle is {fixed:g} "

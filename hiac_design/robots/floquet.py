@@ -43,12 +43,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..controllers import SwitchingController, controller_of
+from ..exceptions import NotApplicableError, ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
 from .loop import LoopState, run_robot
 from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
-from .switching import SwitchingController
 
 __all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
 
@@ -123,6 +123,7 @@ class RobotLoop:
     side: float = 1.0
     noise_std: float = 0.0
     seed: int = 0
+    controller: str = "hiac"  # the axis model's controller kind (hiac_design.controllers)
 
     @classmethod
     def of(cls, setup, axis_model, *, engine: str | None = None, coulomb: bool = False,
@@ -141,7 +142,7 @@ class RobotLoop:
                    float(a.Hm), float(a.Cm), 0.0 if coulomb else tc, setup.contact,
                    robot_measurement(a), setup.approach, float(side),
                    float(setup.noise_std) if noise else 0.0,
-                   int(setup.seed if seed is None else seed))
+                   int(setup.seed if seed is None else seed), str(a.controller))
 
     @property
     def velocity_states(self) -> int:
@@ -372,6 +373,10 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     """
     from ..stage2.implementation import snap_alpha
 
+    if not controller_of(loop.controller).robot_period_map:  # its state is not x_d, ẋ_d
+        raise NotApplicableError(f"the robot's period map runs the HIAC controller; "
+                                 f"{loop.controller!r} is not modelled by it (simulate "
+                                 "--robot runs it)", parameter="controller")
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
     k, a = k.ravel().copy(), a.ravel().copy()

@@ -16,8 +16,8 @@ import functools
 
 import numpy as np
 
+from ..controllers import control_law
 from ..exceptions import NotApplicableError
-from ..stage2.implementation.law import control_law
 from .loop import ENV_ROWS, _casadi_hold
 from .period_map import StateLayout, fixed_point
 from .two_link import TwoLinkArm

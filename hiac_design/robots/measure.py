@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..controllers import controller_of
 from ..exceptions import NotApplicableError, ParameterError
 
 __all__ = ["VelocityReader", "check_force_measurement", "robot_measurement"]
@@ -27,10 +28,11 @@ def check_force_measurement(measurement: dict) -> None:
 def robot_measurement(axis_model) -> dict:
     """The measurement keys of an axis model that the robot runs read (the same names):
     the velocity's, and the force's (a sample only)."""
-    if getattr(axis_model, "controller", "hiac") != "hiac":
-        raise NotApplicableError(f"the robots run the HIAC controller; {axis_model.controller!r} "
-                                 "is modelled on the linear axis model only (cost, region, "
-                                 "signoff)", parameter="controller")
+    kind = getattr(axis_model, "controller", "hiac")
+    if not controller_of(kind).runs_on_robots:
+        raise NotApplicableError(f"the robots run the HIAC controller; {kind!r} is modelled "
+                                 "on the linear axis model only (cost, region, signoff)",
+                                 parameter="controller")
     out = {k: getattr(axis_model, k) for k in ("velocity_measurement", "force_measurement")}
     check_force_measurement(out)
     if axis_model.velocity_measurement == "filtered-difference":

@@ -23,13 +23,13 @@ import scipy.linalg as sla
 from .._deprecation import old_robot_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
+from ..controllers import controller_of
 from ..exceptions import ParameterError
 from .loop import run_robot
 from .start import (
     check_run_work,
     default_rk4_steps,  # noqa: F401 (the old default_substeps' target)
 )
-from .switching import SwitchingController
 
 __all__ = ["RobotRuns", "Runs", "simulate_robot"]
 
@@ -237,8 +237,9 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
     def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
         return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
 
-    ctrl = SwitchingController(R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp,
-                               Lv=a_m.Lv, x0=x0, Eref=Eref, ref0=ref0, h=h, nt=nt, axis=axis)
+    ctrl = controller_of(a_m.controller).task_controller(
+        R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
+        ref0=ref0, h=h, nt=nt, axis=axis)
     tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
     xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
     W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before

@@ -28,18 +28,14 @@ from __future__ import annotations
 import numpy as np
 
 from .._units import GAIN_UNITS, ascii_unit
+from ..controllers import CartesianImpedance, Hiac, Ros2Admittance
 from ..exceptions import ParameterError
 from ..exports import EXPORTS, writer_of
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
-__all__ = ["FILES", "KINDS", "NODES", "cartesian_impedance_file", "controller_context",
-           "export_files", "hiac_file", "ros2_admittance_file", "signed_off"]
+__all__ = ["cartesian_impedance_file", "controller_context",
+           "export_files", "hiac_file", "judged", "ros2_admittance_file", "signed_off"]
 
-# the built-in exports' names, files and nodes, as the registry (hiac_design.exports) had them
-# at import: code that must see every export reads EXPORTS itself
-KINDS = tuple(EXPORTS)
-FILES = {k: e.file for k, e in EXPORTS.items()}
-NODES = {k: e.node for k, e in EXPORTS.items()}
 CARTESIAN = ("x", "y", "z", "rx", "ry", "rz")
 ADMITTANCE_MASS = (1e-4, 1e6)         # admittance_controller: admittance.mass element_bounds
 ADMITTANCE_STIFFNESS = (0.0, 1e8)     # admittance.stiffness element_bounds
@@ -74,9 +70,7 @@ def controller_context(design) -> dict:
         "tip_frame": None if robot is None or robot.base_frame is None else robot.frame,
         **_robot_frames(design),
         "kind": design.controller.kind,
-        "rule": ({"joint_damping": design.axes[0].joint_damping,
-                  "alpha": design.controller_rule["alpha"]}
-                 if design.controller.kind == "ros2-admittance" else {}),
+        "rule": design.controller.spec.export_context(design),
         "robot_inertia": [a.m for a in design.axes],
         "force_filter": design.axes[0].force_filter,
         "alpha_one": {"verdict": {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal",
@@ -105,9 +99,14 @@ def signed_off(kind: str, signed: dict) -> bool:
     the HIAC loop, the admittance controller's only by its own rule); never for an export
     that signs none (the Cartesian impedance controller's loop is not the HIAC loop)."""
     passed = bool(signed.get("signed_off"))
-    ran = ((signed.get("conventions") or {}).get("controller") or {}).get("kind", "hiac")
     signs = EXPORTS[kind].signs
-    return passed and signs is not None and ran == signs
+    return passed and signs is not None and judged(signed) == signs
+
+
+def judged(signed: dict) -> str:
+    """The controller kind whose loop the sign-off judged (its ``conventions.controller``;
+    the paper's scheme when it names none)."""
+    return ((signed.get("conventions") or {}).get("controller") or {}).get("kind", Hiac.kind)
 
 
 def _meta(signed: dict, ctx: dict, **extra) -> dict:
@@ -135,7 +134,7 @@ def _dump(header: list[str], doc: dict) -> str:
         doc, sort_keys=False, default_flow_style=None, width=100)
 
 
-def hiac_file(signed: dict, ctx: dict, *, node_name: str = NODES["hiac"]) -> str:
+def hiac_file(signed: dict, ctx: dict, *, node_name: str = Hiac.export.node) -> str:
     """The toolbox's own HIAC parameter file: the signed gains, their units, the axis and
     frames, the conventions and the verdicts. Matrices are flattened row-major with their
     dimension (``<name>_rows``) beside them (ROS 2 parameters are scalars or flat arrays)."""
@@ -157,14 +156,15 @@ def hiac_file(signed: dict, ctx: dict, *, node_name: str = NODES["hiac"]) -> str
     params["conventions"] = dict(signed["conventions"])
     params["config_sha256"] = signed["config_sha256"]
     params["tool_version"] = signed["tool_version"]
-    params["signed_off"] = signed_off("hiac", signed)
+    params["signed_off"] = signed_off(Hiac.kind, signed)
     for k, v in (signed.get("verdict") or {}).items():
         params[f"verdict_{k}"] = v
     header = [signed_line(signed), f"configuration SHA-256 {signed['config_sha256']}"]
     return _dump(header, {node_name: {"ros__parameters": params}})
 
 
-def ros2_admittance_file(signed: dict, ctx: dict, *, node_name: str = NODES["ros2-admittance"],
+def ros2_admittance_file(signed: dict, ctx: dict, *,
+                         node_name: str = Ros2Admittance.export.node,
                          base: str | None = None, release: str = "rolling",
                          diff: list | None = None) -> str:
     """ros2_controllers' admittance_controller parameters (:mod:`.ros2_export`): a complete
@@ -176,9 +176,8 @@ def ros2_admittance_file(signed: dict, ctx: dict, *, node_name: str = NODES["ros
         raise ParameterError(f"the admittance controller's translational axes are x, y, z; "
                              f"the task axes are {ctx['axes']}", parameter="robot.axis")
     a1 = ctx["alpha_one"]
-    rule = ((signed.get("conventions") or {}).get("controller") or {}).get(
-        "kind") == "ros2-admittance"  # the loop the sign-off judged
-    signed_here = signed_off("ros2-admittance", signed)
+    rule = judged(signed) == Ros2Admittance.kind  # the loop the sign-off judged
+    signed_here = signed_off(Ros2Admittance.kind, signed)
     meta = _meta(signed, ctx, signed_off=signed_here,
                  loop=("the admittance rule as written (stiffness on the measured offset, "
                        "damping on the admittance velocity, joint damping, damped "
@@ -245,8 +244,8 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
     m = np.asarray(ctx["robot_inertia"], dtype=float)
     zeta_signed = C / (2.0 * np.sqrt(H * K))
     zeta_here = 1.0 / np.sqrt(m)  # D = 2√K on inertia m: ζ = 2√K / (2√(m K))
-    ran = ctx.get("kind") == "cartesian-impedance"
-    meta = _meta(signed, ctx, signed_off=signed_off("cartesian-impedance", signed) and ran,
+    ran = ctx.get("kind") == CartesianImpedance.kind
+    meta = _meta(signed, ctx, signed_off=signed_off(CartesianImpedance.kind, signed) and ran,
                  loop="Cartesian impedance: no force feedback, inertia m, D = 2 sqrt(K)",
                  target=target, damping_ratio_signed=zeta_signed.tolist(),
                  damping_ratio_controller=zeta_here.tolist(), robot_inertia=m.tolist(),
@@ -310,7 +309,7 @@ def export_files(signed: dict, ctx: dict, *, node_name: str | None = None
     for kind, export in EXPORTS.items():
         try:
             text = export_file(kind, signed, ctx,
-                               node_name=node_name if kind == "hiac" else None)
+                               node_name=node_name if export.renamed else None)
             out[kind] = (export.file, text, "")
         except ParameterError as exc:
             if export.required:

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import as_count, as_scalar
+from ..controllers import controller_of
 from ..exceptions import NotApplicableError, ParameterError
 from .switched import DEFAULT_TOL
 
@@ -304,7 +305,7 @@ def implementation_port(axis, *, alpha: float, tol: float = DEFAULT_TOL,
     from . import port as _port
     from .implementation import snap_alpha
 
-    if axis.controller != "hiac":
+    if not controller_of(axis.controller).has_port:
         raise NotApplicableError(f"the port is modelled for the HIAC controller; this axis "
                                  f"runs {axis.controller!r}", parameter="controller")
     snapped, Ni = snap_alpha(alpha, axis.N)

@@ -53,8 +53,8 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.special import polygamma
 
+from ..controllers import control_law
 from ..exceptions import ParameterError
-from .implementation.law import control_law
 
 __all__ = ["ControllerMaps", "controller_maps", "divergent_channels", "energy_form",
            "limit_condition", "passivity_condition", "position_law", "position_only",

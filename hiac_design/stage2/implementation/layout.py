@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from ...controllers import controller_of
+
 __all__ = ["axis_tracking_transform", "plant_generator"]
 
 
@@ -61,9 +63,10 @@ def plant_generator(axes: list) -> np.ndarray:
 def initial_state(axes: list) -> np.ndarray:
     """X_0: x = x_init, ẋ = 0, xd = x, ẋd = 0, F_c,−1 = 0, history = F_e,0, the filter's
     y_−1 = F_e,0 (it has seen the force at rest), the previous position x and the velocity
-    filter 0, the sensor at rest (F_e,0 and 0), z0, x_ref = x. ros2_controllers' admittance
-    rule starts at its reference (xd = x0(0), ẋd = ẋ0(0)) with its filter at zero; the
-    Cartesian impedance has no desired trajectory (0)."""
+    filter 0, the sensor at rest (F_e,0 and 0), z0, x_ref = x. The desired trajectory starts
+    where the axis' controller starts it (:meth:`~hiac_design.controllers.Controller.start`:
+    ros2_controllers' admittance rule at its reference xd = x0(0), ẋd = ẋ0(0), with its filter
+    at zero; the Cartesian impedance at 0, it has none)."""
     a0 = axes[0]
     g = {k: _stack(axes, k) for k in ("m", "Hm", "Gm", "x_init")}
     x = g["x_init"]
@@ -74,14 +77,11 @@ def initial_state(axes: list) -> np.ndarray:
     zero = np.zeros_like(x)
     vel = [x, zero][:a0.velocity_states]
     sens = [fe0, zero][:a0.sensor_states]
-    xd, xd_dot, filt = x, zero, [fe0] * a0.filter_states
-    if a0.controller == "ros2-admittance":
-        # the rule starts at its reference (offset 0) and its filter from zero
-        xd = np.einsum("bq,bq->b", np.stack([a.Vr for a in axes]), z0)
-        xd_dot = np.array([a.Vr @ a.Ur @ a.z0 for a in axes])
-        filt = [zero] * a0.filter_states
-    elif a0.controller == "cartesian-impedance":
-        xd = zero
+    ctrl = controller_of(a0.controller)
+    x0 = np.einsum("bq,bq->b", np.stack([a.Vr for a in axes]), z0)
+    x0_dot = np.array([a.Vr @ a.Ur @ a.z0 for a in axes])
+    xd, xd_dot = ctrl.start(x, x0, x0_dot, zero)
+    filt = [zero if ctrl.filter_from_zero else fe0] * a0.filter_states
     return np.column_stack([x, zero, xd, xd_dot, zero, *([fe0] * a0.d), *filt,
                             *vel, *sens, z0, x, zero])
 

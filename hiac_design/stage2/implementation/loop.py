@@ -14,8 +14,8 @@ import scipy.linalg as sla
 
 from ..._deprecation import legacy_keywords
 from ..._validate import check_memory, samples_per
+from ...controllers import controller_of
 from ...exceptions import ParameterError
-from .law import cartesian_impedance_law, control_law, ros2_admittance_law
 from .layout import reference_map
 from .model import AxisModel, snap_alpha
 
@@ -55,6 +55,23 @@ class _LoopState:
     x_prev: float = 0.0    # the position at the controller's last instant (differences)
     v_filtered: float = 0.0  # the velocity filter's last output (filtered differences)
     sensor: tuple[float, ...] = ()  # the force sensor's filter states (antialias)
+
+
+class _Ref:
+    """The reference at the sample of z_k, as numbers (:class:`hiac_design.controllers.
+    Reference`)."""
+
+    def __init__(self, loop: _Loop, z: np.ndarray) -> None:
+        self.loop, self.z = loop, z
+
+    def x0(self, t: float) -> float:
+        return self.loop.x0(self.z, t)
+
+    def rate(self, t: float, power: int) -> float:
+        return self.loop.x0_rate(self.z, t, power)
+
+    def zero(self) -> float:
+        return 0.0
 
 
 class _Loop:
@@ -105,6 +122,11 @@ class _Loop:
             self.As, self.Bs = Es[:-1, :-1], Es[:-1, -1]
         if axis.velocity_measurement == "filtered-difference":
             self.beta = float(np.exp(-2.0 * np.pi * axis.velocity_filter_cutoff * self.h))
+        self.ctrl = controller_of(axis.controller)
+        self.gains = {"Hd": axis.Hd, "Cd": axis.Cd, "Kd": axis.Kd, "Kd_ref": axis.Kd_ref,
+                      "Lp": axis.Lp, "Lv": axis.Lv, "mhat": axis.mhat,
+                      "pinv_factor": axis.pinv_factor, "joint_damping": axis.joint_damping,
+                      "downstream": axis.downstream, "integrator": axis.integrator}
 
     def x0(self, z: np.ndarray, tau: float) -> float:
         """x0(t_k + τ) = V_r e^{U_r τ} z_k."""
@@ -157,12 +179,10 @@ class _Loop:
         v = self.beta * v_filtered + (1.0 - self.beta) * diff
         return v, v
 
-    def law(self, x, xdot, xd, xd_dot, F_hat, x0, impedance: bool) -> tuple[float, float]:
-        """(F_c, desired acceleration) of the active control law."""
-        a = self.axis
-        v, acc_d = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=impedance, Hd=a.Hd,
-                               Cd=a.Cd, Kd=a.Kd, Kd_ref=a.Kd_ref, Lp=a.Lp, Lv=a.Lv)
-        return a.mhat * v - F_hat, acc_d  # computed torque; gravity, Coriolis cancelled
+    def law(self, ref, x, xdot, xd, xd_dot, F_hat, tau: float, impedance: bool):
+        """(F_c, memo) of the axis' controller at t_k + τ (:meth:`Controller.command`)."""
+        return self.ctrl.command(self.gains, ref, tau, self.h, x, xdot, xd, xd_dot, F_hat,
+                                 impedance)
 
     def step(self, st: _LoopState, Fe: float | None, z: np.ndarray,
              impedance: bool) -> _LoopState:
@@ -179,11 +199,12 @@ class _Loop:
         x, xdot, xd, xd_dot = st.x, st.xdot, st.xd, st.xd_dot
         x_prev, v_f, sensor = st.x_prev, st.v_filtered, np.array(st.sensor, dtype=float)
         Fc_first = Fc = 0.0
+        ref = _Ref(self, z)
         for s in range(self.M):
             t = s * h
             if a.plant == "rk4":
                 def f(x, xdot, xd, xd_dot, tau, F_hat=F_hat):
-                    fc, acc_d = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, tau), impedance)
+                    fc, acc_d = self.law(ref, x, xdot, xd, xd_dot, F_hat, tau, impedance)
                     acc = (fc + w - (a.Cm + a.b) * xdot - a.Gm * x
                            - self.coulomb * np.sign(xdot)) / (a.m + a.Hm)
                     return xdot, acc, xd_dot, acc_d
@@ -194,23 +215,14 @@ class _Loop:
                 k3 = f(*(u + 0.5 * h * k for u, k in zip(y, k2, strict=True)), t + h / 2)
                 k4 = f(*(u + h * k for u, k in zip(y, k3, strict=True)), t + h)
                 if s == 0:
-                    Fc_first = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t), impedance)[0]
+                    Fc_first = self.law(ref, x, xdot, xd, xd_dot, F_hat, t, impedance)[0]
                 x, xdot, xd, xd_dot = (float(u + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4))
                                        for u, c1, c2, c3, c4 in zip(y, k1, k2, k3, k4,
                                                                     strict=True))
-                Fc = self.law(x, xdot, xd, xd_dot, F_hat, self.x0(z, t + h), impedance)[0]
+                Fc = self.law(ref, x, xdot, xd, xd_dot, F_hat, t + h, impedance)[0]
                 continue
             xm, v_f = self.velocity(x, xdot, x_prev, v_f)
-            if a.controller == "ros2-admittance":  # its state: the offset from x0
-                r0, r1, r2 = self.x0(z, t), self.x0_rate(z, t, 1), self.x0_rate(z, t, 2)
-                Fc, p, p_dot, _ = ros2_admittance_law(
-                    x, xm, xd - r0, xd_dot - r1, F_hat, r0, r1, r2, h=h, Hd=a.Hd, Cd=a.Cd,
-                    Kd=a.Kd, pinv_factor=a.pinv_factor, joint_damping=a.joint_damping,
-                    Lp=a.Lp, Lv=a.Lv, mhat=a.mhat, downstream=a.downstream)
-            elif a.controller == "cartesian-impedance":
-                Fc = cartesian_impedance_law(x, xm, self.x0(z, t), Kd=a.Kd)
-            else:
-                Fc, acc_d = self.law(x, xm, xd, xd_dot, F_hat, self.x0(z, t), impedance)
+            Fc, memo = self.law(ref, x, xm, xd, xd_dot, F_hat, t, impedance)
             x_prev = x
             if s == 0:
                 Fc_first = Fc
@@ -229,15 +241,7 @@ class _Loop:
                 x, xdot = _rk4_plant(x, xdot, Fc + w, a, self.coulomb, self.rk4_steps, h)
             else:
                 x, xdot = self.Ad @ np.array([x, xdot]) + self.Bd * (Fc + w)
-            if a.controller == "ros2-admittance":
-                xd, xd_dot = self.x0(z, t + h) + p, self.x0_rate(z, t + h, 1) + p_dot
-            elif a.controller == "cartesian-impedance":
-                xd = xd_dot = 0.0
-            elif a.integrator == "semi-implicit-euler":
-                xd_dot = xd_dot + h * acc_d
-                xd = xd + h * xd_dot
-            else:
-                xd, xd_dot = xd + h * xd_dot, xd_dot + h * acc_d
+            xd, xd_dot = self.ctrl.advance(self.gains, ref, t, h, xd, xd_dot, memo)
         if a.force_sampling == "after-command":
             Fe = self.measure_force(st.x, st.xdot, Fc_first + w)  # state at t_k, command of t_k
         history = ([Fe, *st.history[:-1]]) if a.d else []
@@ -303,11 +307,8 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
     before = axis.force_sampling == "before-command"
     # at rest: the previous position is x_init, the sensor has settled on the force at rest
     rest = loop.measure_force(axis.x_init, 0.0, loop.dist(axis.z0)) if loop.ns else 0.0
-    xd0, xd_dot0 = axis.x_init, 0.0
-    if axis.controller == "ros2-admittance":  # at its reference, offset 0
-        xd0, xd_dot0 = loop.x0(axis.z0, 0.0), loop.x0_rate(axis.z0, 0.0, 1)
-    elif axis.controller == "cartesian-impedance":
-        xd0 = 0.0
+    xd0, xd_dot0 = loop.ctrl.start(axis.x_init, loop.x0(axis.z0, 0.0),
+                                   loop.x0_rate(axis.z0, 0.0, 1), 0.0)
     st = _LoopState(axis.x_init, 0.0, xd0, xd_dot0, 0.0, [], x_prev=axis.x_init,
                     sensor=(rest, 0.0)[:loop.ns])
     refstate = np.concatenate([[axis.x_init, 0.0], axis.z0])
@@ -319,7 +320,7 @@ def simulate_loop(axis: AxisModel, alpha: float, *, horizon: float,
         if k == 0:  # force samples before k = 0: the force at rest, no command yet
             st.history = [Fe] * axis.d
             # the force filter has seen the force at rest; the admittance rule's starts at 0
-            st.filtered = 0.0 if axis.controller == "ros2-admittance" else Fe
+            st.filtered = 0.0 if loop.ctrl.filter_from_zero else Fe
             Fe = Fe if before else None
         xs[k], xrefs[k] = st.x, refstate[0]
         J2 += 0.5 * axis.ts * (st.x - refstate[0]) ** 2  # cost (60) on samples

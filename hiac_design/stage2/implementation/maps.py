@@ -12,12 +12,25 @@ import numpy as np
 
 from ..._linalg import expm_batch
 from ..._validate import check_memory
+from ...controllers import controller_of
 from ...exceptions import ParameterError
-from .law import cartesian_impedance_law, control_law, ros2_admittance_law
 from .layout import plant_generator, reference_generator
 from .model import AxisModel
 
 __all__ = []
+
+
+class _Rows:
+    """The reference as rows over X_k (:class:`hiac_design.controllers.Reference`)."""
+
+    def __init__(self, x0_at, x0_rate, shape):
+        self.x0, self._rate, self._shape = x0_at, x0_rate, shape
+
+    def rate(self, t: float, power: int) -> np.ndarray:
+        return self._rate(t, power)
+
+    def zero(self) -> np.ndarray:
+        return np.zeros(self._shape)
 
 
 def _stack(axes: list[AxisModel], name: str) -> np.ndarray:
@@ -89,12 +102,11 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             x0_cache[key] = r
         return x0_cache[key]
 
-    kind = a0.controller
-    if kind == "ros2-admittance":
-        rule = {k: g[k] for k in ("Hd", "Cd", "Kd", "Lp", "Lv", "mhat")}
-        rule.update(pinv_factor=_stack(axes, "pinv_factor")[:, None],
-                    joint_damping=_stack(axes, "joint_damping")[:, None],
-                    downstream=a0.downstream, h=h)
+    ctrl = controller_of(a0.controller)
+    gains = {**g, "pinv_factor": _stack(axes, "pinv_factor")[:, None],
+             "joint_damping": _stack(axes, "joint_damping")[:, None],
+             "downstream": a0.downstream, "integrator": a0.integrator}
+    ref = _Rows(x0_at, x0_rate, (B, D))
 
     # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
     wz = np.zeros((B, D))
@@ -116,12 +128,9 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     if nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
         fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(off["filter"])
 
-    def law(x, xv, p, pv, x0, impedance: bool):
-        """The controller at one evaluation: (F_c, desired acceleration a)."""
-        v, acc = control_law(x, xv, p, pv, fhat, x0, impedance=impedance, Hd=g["Hd"],
-                             Cd=g["Cd"], Kd=g["Kd"], Kd_ref=g["Kd_ref"], Lp=g["Lp"],
-                             Lv=g["Lv"])
-        return g["mhat"] * v - fhat, acc
+    def law(x, xv, p, pv, tau, impedance: bool):
+        """The controller at one evaluation: (F_c, its desired acceleration: "rk4" only)."""
+        return ctrl.command(gains, ref, tau, h, x, xv, p, pv, fhat, impedance)
 
     if a0.plant == "zoh":  # exact ZOH of the plant (and the force sensor's filter) over h
         E = expm_batch(plant_generator(axes) * h)
@@ -150,7 +159,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             if a0.plant == "rk4":  # the whole loop, state [x, ẋ, xd, ẋd], classical RK4
 
                 def f(y, tau):
-                    fc, acc = law(*y, x0_at(tau), impedance)
+                    fc, acc = law(*y, tau, impedance)
                     return (y[1], (fc + wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
                             y[3], acc)
 
@@ -160,21 +169,14 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
                 k3 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True)), t + h / 2)
                 k4 = f(tuple(a + h * k for a, k in zip(y, k3, strict=True)), t + h)
                 if s == 0:
-                    fc_first = law(x, xv, p, pv, x0_at(t), impedance)[0]
+                    fc_first = law(x, xv, p, pv, t, impedance)[0]
                 x, xv, p, pv = (a + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4) for a, c1, c2, c3, c4
                                 in zip(y, k1, k2, k3, k4, strict=True))
                 # the input held for the next force sample: the law at the end of the step
-                fc_last = law(x, xv, p, pv, x0_at(t + h), impedance)[0]
+                fc_last = law(x, xv, p, pv, t + h, impedance)[0]
                 continue
             xm, w = measured(x, xv, xprev, w)
-            if kind == "ros2-admittance":  # its state is the offset from the reference
-                fc, p_new, pv_new, acc = ros2_admittance_law(
-                    x, xm, p - x0_at(t), pv - x0_rate(t, 1), fhat, x0_at(t), x0_rate(t, 1),
-                    x0_rate(t, 2), **rule)
-            elif kind == "cartesian-impedance":
-                fc = cartesian_impedance_law(x, xm, x0_at(t), Kd=g["Kd"])
-            else:
-                fc, acc = law(x, xm, p, pv, x0_at(t), impedance)
+            fc, memo = law(x, xm, p, pv, t, impedance)
             xprev = x
             if s == 0:
                 fc_first = fc
@@ -187,15 +189,7 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
             else:  # semi-implicit Euler of the plant
                 xv = xv + h * (fc + wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
                 x = x + h * xv
-            if kind == "ros2-admittance":  # x_d = x0 + p, ẋ_d = ẋ0 + ṗ at the next update
-                p, pv = x0_at(t + h) + p_new, x0_rate(t + h, 1) + pv_new
-            elif kind == "cartesian-impedance":  # no desired trajectory: x_d, ẋ_d stay 0
-                p = pv = np.zeros((B, D))
-            elif a0.integrator == "semi-implicit-euler":
-                pv = pv + h * acc
-                p = p + h * pv
-            else:
-                p, pv = p + h * pv, pv + h * acc
+            p, pv = ctrl.advance(gains, ref, t, h, p, pv, memo)
         G = np.zeros((B, D, D))
         G[:, X], G[:, XD], G[:, XDD], G[:, XDDOT], G[:, FC] = x, xv, p, pv, fc_last
         if d:  # history shifts: newest F_e,k first

@@ -27,9 +27,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..._validate import as_scalar
+from ...controllers import controller_of
 from ...exceptions import ParameterError
 from ...measurements import check_measurements, describe, idealised
-from ...params import CONTROLLERS, DOWNSTREAM, check_conventions
+from ...params import DOWNSTREAM, check_conventions
 
 __all__ = []
 
@@ -72,8 +73,9 @@ class AxisModel:
     force_measurement, force_antialias_order, force_antialias_cutoff, force_antialias_damping :
         the force as its sample, or through the sensor's low-pass (order 1 or 2, Hz, ζ).
     controller : the controller that runs: "hiac", "ros2-admittance" (ros2_controllers'
-        admittance rule as written, :func:`.law.ros2_admittance_law`) or
-        "cartesian-impedance" (:func:`.law.cartesian_impedance_law`).
+        admittance rule as written, :func:`hiac_design.controllers.ros2_admittance_law`) or
+        "cartesian-impedance" (:func:`hiac_design.controllers.cartesian_impedance_law`): a
+        kind of the registry :data:`hiac_design.controllers.CONTROLLERS`.
     downstream : the joint loop after the admittance rule: "pd" or "inverse-dynamics".
     joint_damping : the rule's ``admittance.joint_damping`` (1/s).
     pinv_factor : the gain along the axis of the rule's damped pseudo-inverse, in (0, 1].
@@ -117,7 +119,7 @@ class AxisModel:
     force_antialias_order: int = 2
     force_antialias_cutoff: float | None = None
     force_antialias_damping: float = 0.7071067811865476
-    # the controller that runs (law.CONTROLLERS; docs/controllers.md): the paper's HIAC, or
+    # the controller that runs (hiac_design.controllers): the paper's HIAC, or
     # ros2_controllers' admittance rule as written (its joint loop downstream, the joints'
     # damping, the damped pseudo-inverse's gain along the axis), or Franka's Cartesian
     # impedance example
@@ -165,36 +167,11 @@ class AxisModel:
         self._check_controller()
 
     def _check_controller(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise ParameterError(f"must be one of {', '.join(CONTROLLERS)}, got "
-                                 f"{self.controller!r}", parameter="controller")
+        ctrl = controller_of(self.controller)
         if self.downstream not in DOWNSTREAM:
             raise ParameterError(f"must be one of {', '.join(DOWNSTREAM)}, got "
                                  f"{self.downstream!r}", parameter="downstream")
-        if self.controller == "hiac":
-            return
-        if self.plant == "rk4":
-            raise ParameterError(f'the {self.controller} loop is modelled with the "zoh" or '
-                                 '"semi-implicit-euler" plant', parameter="plant")
-        if self.substeps != 1:
-            raise ParameterError(f"the {self.controller} controller runs once per update of "
-                                 "the controller manager: set sample_time to its period and "
-                                 "controller_substeps = 1", parameter="controller_substeps")
-        if self.controller == "cartesian-impedance" and self.Kd < 0:
-            raise ParameterError("a Cartesian impedance's stiffness must be >= 0 (its damping "
-                                 "is 2√K)", parameter="Kd")
-        if self.controller == "ros2-admittance":
-            if self.integrator != "semi-implicit-euler":
-                raise ParameterError('the admittance rule integrates by semi-implicit Euler '
-                                     '(joint_vel += acc dt; joint_pos += joint_vel dt): set '
-                                     'desired_integrator = "semi-implicit-euler"',
-                                     parameter="desired_integrator")
-            if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0):
-                raise ParameterError("must be finite and >= 0 (admittance.joint_damping)",
-                                     parameter="joint_damping")
-            if not (np.isfinite(self.pinv_factor) and 0 < self.pinv_factor <= 1):
-                raise ParameterError("the damped pseudo-inverse's gain along the axis is in "
-                                     "(0, 1]", parameter="pinv_factor")
+        ctrl.check_axis(self)  # the conventions its loop is modelled with
 
     # --- the equations' symbols for the fields named as [implementation]'s keys ---------
     @property

@@ -1,0 +1,169 @@
+"""The one protocol every controller kind implements (docs/architecture.md, "A new
+controller").
+
+A controller is what runs on the axis once per update: from the measured position and
+velocity, its own state (the desired trajectory x_d, ẋ_d of the loop's state layout) and the
+force it reads, the plant's input F_c; then its state one update on. The exact evaluator's
+per-sample maps (:func:`~hiac_design.stage2.implementation.maps.sample_maps`) call it with
+*rows* (every quantity a linear form over the loop's state, batched), the sample-by-sample
+reference loop (:mod:`~hiac_design.stage2.implementation.loop`) with numbers: the same
+arithmetic, so the two stay independent only in what surrounds the controller (the schedule,
+the delay line, the hold, the plant). Everything else a kind differs in — the duty cycle it
+runs at, the conventions it accepts, what it changes on the axis model, how it starts, the
+robots' task controller, its parameter file, its tunable parameters — is a class attribute
+or a method here, so that nothing outside the registry branches on a kind's name.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, Protocol
+
+from ..exceptions import NotApplicableError, ParameterError
+
+__all__ = []
+
+
+@dataclass(frozen=True)
+class Export:
+    """One controller's parameter file.
+
+    Attributes
+    ----------
+    writer : "module:function" of the function that writes the file's text.
+    file : its name beside a sign-off report.
+    node : the node name it writes by default (``--ros-node`` overrides it).
+    signs : the ``[controller] kind`` whose passed sign-off signs this file off (None:
+        never signed off: its controller's loop is not one the sign-off judges).
+    options : which of :data:`hiac_design.exports.OPTIONS` it takes.
+    required : whether a sign-off fails when it cannot be written (the HIAC node's file);
+        another export the gains cannot be carried into is reported, not raised.
+    summary : one line for ``--to``'s help and the docs.
+    renamed : whether the sign-off's ``--ros-node`` renames its node (the HIAC node's only:
+        the controllers people run keep their own names).
+    """
+
+    writer: str
+    file: str
+    node: str
+    signs: str | None = None
+    options: tuple[str, ...] = ()
+    required: bool = False
+    summary: str = ""
+    renamed: bool = False
+
+
+class Reference(Protocol):
+    """The reference x0 as the caller evaluates it: a number (the reference loop) or a row
+    over the loop's state (the per-sample maps)."""
+
+    def x0(self, t: float) -> Any:
+        """x0 at t_k + t."""
+
+    def rate(self, t: float, power: int) -> Any:
+        """d^power x0 / dt^power at t_k + t."""
+
+    def zero(self) -> Any:
+        """A zero of the caller's kind (0.0, or a zero row)."""
+
+
+class Controller(ABC):
+    """One controller kind (registered once: :func:`hiac_design.controllers.register`).
+
+    Attributes
+    ----------
+    kind : its ``[controller] kind`` (and ``AxisModel.controller``) value.
+    summary : one line for the docs.
+    fixed_alpha : None when it switches (HIAC: the duty cycle is a design variable), else
+        the one duty cycle its loop is (1: pure admittance, 0: pure impedance).
+    plants : the ``[implementation] plant`` values its loop is modelled with (None: every
+        one of :data:`hiac_design.params.CONVENTIONS`).
+    substeps : whether it may run M > 1 times per sample (``controller_substeps``).
+    settings_keys : the ``[controller]`` keys it reads besides ``kind`` and ``downstream``.
+    no_reference_stiffness : True when it has no K'_d of its own (K'_d = K_d on its axes).
+    filter_from_zero : True when its force filter starts at 0 (not at the force at rest).
+    has_port : whether the passivity port (:mod:`hiac_design.stage2.port`) models it.
+    robot_period_map : whether the robot's period map (:mod:`hiac_design.robots.floquet`)
+        runs it (its state is the desired trajectory, as the HIAC controller's).
+    export : its parameter file (:class:`hiac_design.exports.Export`).
+    design : "module:Class" of its design object (:mod:`hiac_design.tunables`), or None when
+        ``hiac-design design`` does not search it.
+    """
+
+    kind: ClassVar[str]
+    summary: ClassVar[str] = ""
+    fixed_alpha: ClassVar[float | None] = None
+    plants: ClassVar[tuple[str, ...] | None] = None
+    substeps: ClassVar[bool] = True
+    settings_keys: ClassVar[tuple[str, ...]] = ()
+    no_reference_stiffness: ClassVar[bool] = False
+    filter_from_zero: ClassVar[bool] = False
+    has_port: ClassVar[bool] = False
+    robot_period_map: ClassVar[bool] = False
+    export: ClassVar[Any]
+    design: ClassVar[str | None] = None
+
+    # --- one update ------------------------------------------------------------------------
+    @abstractmethod
+    def command(self, g, ref: Reference, t: float, h: float, x, xm, xd, xd_dot, F_hat,
+                impedance):
+        """(F_c, memo): the plant's input at t_k + t, and what :meth:`advance` needs.
+
+        ``g`` maps the axis' gains by symbol (H_d, C_d, K_d, K'_d, L_p, L_v, m̂, the
+        admittance rule's ``pinv_factor``, ``joint_damping``, ``downstream``, the desired
+        integrator); ``x``, ``xm`` the position and the velocity it reads; ``xd``, ``xd_dot``
+        its state; ``F_hat`` the force it reads; ``impedance`` the phase (HIAC's schedule).
+        A kind that accepts the "rk4" plant returns its desired acceleration as ``memo``
+        (the whole loop is then integrated as one ODE).
+        """
+
+    @abstractmethod
+    def advance(self, g, ref: Reference, t: float, h: float, xd, xd_dot, memo):
+        """(x_d, ẋ_d) one update of h on, from :meth:`command`'s ``memo``."""
+
+    def start(self, x_init, x0, x0_dot, zero):
+        """(x_d, ẋ_d) at t = 0: by default at the start position, at rest."""
+        return x_init, zero
+
+    # --- what it accepts and changes ----------------------------------------------------------
+    def check_axis(self, axis) -> None:
+        """Refuse an axis model whose conventions this loop is not modelled with."""
+        if self.plants is not None and axis.plant not in self.plants:
+            raise ParameterError(f"the {self.kind} loop is modelled with the "
+                                 + " or ".join(f'"{p}"' for p in self.plants) + " plant",
+                                 parameter="plant")
+        if not self.substeps and axis.substeps != 1:
+            raise ParameterError(f"the {self.kind} controller runs once per update of the "
+                                 "controller manager: set sample_time to its period and "
+                                 "controller_substeps = 1", parameter="controller_substeps")
+
+    def rule(self, design) -> dict | None:
+        """Numbers the controller reads from its own file (None: it reads none)."""
+        return None
+
+    def axis_changes(self, settings, implementation, rule) -> dict:
+        """What it changes in every axis model (``AxisModel`` fields) besides its kind."""
+        return {}
+
+    def describe(self, settings, axis) -> dict:
+        """Which controller runs and how (``conventions.controller`` of every output)."""
+        return {"kind": self.kind, "downstream": settings.downstream}
+
+    def export_context(self, design) -> dict:
+        """What its parameter file needs besides the gains (the sign-off's ``ctx["rule"]``)."""
+        return {}
+
+    def task_controller(self, **kw):
+        """The robots' batched task controller (:class:`hiac_design.robots.loop.TaskController`)
+        of this kind, built from ``kw`` (``R``, ``N``, ``Ni``, ``target``, ``Lp``, ``Lv``,
+        ``x0``, ``Eref``, ``ref0``, ``h``, ``nt``, ``axis``); a kind the robots do not run
+        refuses."""
+        raise NotApplicableError(f"the robots do not run the {self.kind} controller; it is "
+                                 "modelled on the linear axis model only (cost, region, "
+                                 "signoff)", parameter="controller")
+
+    @property
+    def runs_on_robots(self) -> bool:
+        """Whether :meth:`task_controller` is this kind's own."""
+        return type(self).task_controller is not Controller.task_controller

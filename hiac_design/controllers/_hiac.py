@@ -1,0 +1,125 @@
+"""The paper's HIAC controller on one axis: impedance control (28)–(30) with its desired
+trajectory by (36)–(37), admittance control by the outer loop (31) and the inner loop (33),
+switched on the schedule of the duty cycle α.
+
+:func:`control_law` is the law of one sample, written once for every loop that runs it: the
+exact evaluator's per-sample maps, the sample-by-sample reference loop, the passivity port and
+the robots (:mod:`hiac_design.robots.switching`) all call it; what stays independent between
+them is everything around it (the schedule, the delay line, the hold, the plant, the
+batching).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import Controller, Export
+
+__all__ = ["Hiac", "SwitchingController", "control_law"]
+
+
+def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref, Lp, Lv):
+    """The commanded acceleration v and the desired trajectory's acceleration a_d.
+
+    Parameters
+    ----------
+    x, xdot : the measured position and velocity on the axis.
+    xd, xd_dot : the desired trajectory's position and velocity (x_d of (36)–(37)).
+    F_hat : the measured (delayed, filtered) environment force F̂_e.
+    x0 : the reference x0 at this evaluation.
+    impedance : True in the impedance phase, False in the admittance phase, or a boolean
+        array (one mode per run, broadcast against the other arguments).
+    Hd, Cd, Kd, Kd_ref : the target impedance (27): H_d, C_d, K_d, K'_d.
+    Lp, Lv : the inner loop's gains (33).
+
+    Returns
+    -------
+    v : the commanded acceleration: impedance (30)
+        v = H_d⁻¹(F̂_e − C_d ẋ − K_d x + K'_d x0); admittance (33)
+        v = a_d − L_v (ẋ − ẋ_d) − L_p (x − x_d).
+    a_d : the desired trajectory's acceleration: impedance (37)
+        a_d = v + L_v (ẋ − ẋ_d) + L_p (x − x_d); admittance (31)
+        a_d = H_d⁻¹(F̂_e − C_d ẋ_d − K_d x_d + K'_d x0).
+
+    Examples
+    --------
+    >>> control_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, impedance=True, Hd=2.0, Cd=1.0, Kd=1.0,
+    ...             Kd_ref=1.0, Lp=1.0, Lv=1.0)
+    (0.5, 0.5)
+    """
+    if isinstance(impedance, bool | np.bool_):
+        if impedance:  # impedance control (28)–(30); the desired trajectory by (37)
+            v = (F_hat - Cd * xdot - Kd * x + Kd_ref * x0) / Hd
+            return v, v + Lv * (xdot - xd_dot) + Lp * (x - xd)
+        # admittance control: the outer loop (31), the inner loop (33)
+        acc = (F_hat - Cd * xd_dot - Kd * xd + Kd_ref * x0) / Hd
+        return acc - Lv * (xdot - xd_dot) - Lp * (x - xd), acc
+    v_i, a_i = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=True, Hd=Hd, Cd=Cd,
+                           Kd=Kd, Kd_ref=Kd_ref, Lp=Lp, Lv=Lv)
+    v_a, a_a = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=False, Hd=Hd, Cd=Cd,
+                           Kd=Kd, Kd_ref=Kd_ref, Lp=Lp, Lv=Lv)
+    return np.where(impedance, v_i, v_a), np.where(impedance, a_i, a_a)
+
+
+class Hiac(Controller):
+    """The paper's switched scheme (docs/models.md): impedance in the first N_i samples of
+    each switching period, admittance after; computed torque F_c = m̂ v − F̂ (gravity and
+    Coriolis cancelled); the desired trajectory integrated every h by ``desired_integrator``.
+    """
+
+    kind = "hiac"
+    summary = "the paper's hybrid impedance and admittance control, switched at the duty cycle"
+    has_port = True
+    robot_period_map = True
+    export = Export("hiac_design.signoff.controllers:hiac_file", "gains.yaml",
+                    "hiac_controller", signs="hiac", required=True, renamed=True,
+                    summary="the toolbox's HIAC node: every gain, the verdicts, the digest")
+    design = "hiac_design.tunables:HiacDesign"
+
+    def command(self, g, ref, t, h, x, xm, xd, xd_dot, F_hat, impedance):
+        v, acc = control_law(x, xm, xd, xd_dot, F_hat, ref.x0(t), impedance=impedance,
+                             Hd=g["Hd"], Cd=g["Cd"], Kd=g["Kd"], Kd_ref=g["Kd_ref"],
+                             Lp=g["Lp"], Lv=g["Lv"])
+        return g["mhat"] * v - F_hat, acc  # computed torque; gravity, Coriolis cancelled
+
+    def advance(self, g, ref, t, h, xd, xd_dot, memo):
+        if g["integrator"] == "semi-implicit-euler":
+            xd_dot = xd_dot + h * memo
+            return xd + h * xd_dot, xd_dot
+        return xd + h * xd_dot, xd_dot + h * memo
+
+    def describe(self, settings, axis):
+        return None  # the conventions alone say how the paper's scheme runs
+
+    def task_controller(self, **kw):
+        return SwitchingController(**kw)
+
+
+class SwitchingController:
+    """Stage 2 per task axis on a robot (docs/models.md, section 2): impedance in the first
+    N_i samples of each period, admittance after; the desired trajectory by semi-implicit
+    Euler every h (a :class:`hiac_design.robots.loop.TaskController`). The time runs
+    (:mod:`hiac_design.robots.simulate`) and the robot's period map
+    (:mod:`hiac_design.robots.floquet`) both run it."""
+
+    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h, nt=2, axis=0):
+        self.N, self.Ni, self.Lp, self.Lv, self.x0, self.h = N, Ni, Lp, Lv, x0, h
+        self.hd, self.cd, self.kd, self.kdr = (v[:, None] for v in target)
+        self.Eref, self.ref, self.nt, self.axis = Eref, ref0, nt, axis
+        self.p, self.pv = np.zeros((R, nt)), np.zeros((R, nt))  # x_d from the start point
+
+    def expected(self, k):
+        xr = self.ref[:, 0].copy()  # the ideal trajectory (38) at t_k, then advance it
+        self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
+        out = np.zeros((len(xr), self.nt))
+        out[:, self.axis] = xr
+        return out
+
+    def command(self, k, s, pos, xdot, F_hat):
+        x0 = self.x0(k, s)
+        imp = (k % self.N < self.Ni)[:, None]
+        v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, x0, impedance=imp, Hd=self.hd,
+                             Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=self.Lp, Lv=self.Lv)
+        self.pv = self.pv + self.h * acc
+        self.p = self.p + self.h * self.pv
+        return v

@@ -1,0 +1,156 @@
+"""ros2_controllers' ``admittance_controller`` on one axis, as its rule runs
+(``admittance_rule_impl.hpp``, ``calculate_admittance_rule``): the stiffness on the measured
+offset of the sensor frame from its reference, the damping on the admittance velocity, the
+damped pseudo-inverse, ``joint_damping``, its force filter from zero, and a joint loop
+downstream with no −F̂ term (docs/controllers.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from ..ros2_params import pinv_factor
+from ._base import Controller, Export
+
+__all__ = ["Ros2Admittance", "ros2_admittance_law"]
+
+
+def ros2_admittance_law(x, xdot, p, p_dot, F_hat, reference, *, h, gains):
+    """One update of ros2_controllers' admittance rule on the axis, and its joint loop.
+
+    Per axis: the stiffness acts on the *measured* offset of the sensor frame from its
+    reference, X = x − x0; the damping on the admittance velocity ṗ (the integrated one, not
+    the measured); the Cartesian acceleration goes to the joints through the damped
+    pseudo-inverse (JᵀJ + α I)⁻¹Jᵀ, whose gain along the axis is ``pinv_factor`` =
+    eᵀJ(JᵀJ + αI)⁻¹Jᵀe (1/(1 + α) for J = 1); ``joint_damping`` subtracts from the joint
+    acceleration:
+
+        p̈ = g H_d⁻¹(F̂ − C_d ṗ − K_d (x − x0)) − c_j ṗ,
+        ṗ⁺ = ṗ + h p̈,  p⁺ = p + h ṗ⁺   (semi-implicit Euler, as the controller integrates)
+
+    The joint controller downstream tracks x0 + p⁺, ẋ0 + ṗ⁺ with no −F̂ term: a PD,
+    F_c = m̂(L_p(x0 + p⁺ − x) + L_v(ẋ0 + ṗ⁺ − ẋ)), or with the acceleration fed forward
+    (``downstream = "inverse-dynamics"``: + m̂(ẍ0 + p̈)).
+
+    Parameters
+    ----------
+    x, xdot : the measured position and velocity.
+    p, p_dot : the admittance offset and its velocity before this update.
+    F_hat : the force the rule reads (delayed, filtered).
+    reference : (x0, ẋ0, ẍ0), the reference and its derivatives at this update.
+    h : the update period.
+    gains : a mapping with the admittance's mass, damping and stiffness ``Hd``, ``Cd``,
+        ``Kd``; the pseudo-inverse's gain along the axis ``pinv_factor`` and
+        ``joint_damping`` (``admittance.joint_damping``); the joint loop's gains ``Lp``,
+        ``Lv``, the inertia it assumes ``mhat`` and ``downstream`` ("pd" or
+        "inverse-dynamics").
+
+    Returns
+    -------
+    (F_c, p⁺, ṗ⁺, p̈) : the plant's input and the rule's new state and acceleration.
+    """
+    g = gains
+    x0, x0_dot, x0_ddot = reference
+    acc = (g["pinv_factor"] * (F_hat - g["Cd"] * p_dot - g["Kd"] * (x - x0)) / g["Hd"]
+           - g["joint_damping"] * p_dot)
+    p_dot = p_dot + h * acc
+    p = p + h * p_dot
+    Fc = g["mhat"] * (g["Lp"] * (x0 + p - x) + g["Lv"] * (x0_dot + p_dot - xdot))
+    if g["downstream"] == "inverse-dynamics":
+        Fc = Fc + g["mhat"] * (x0_ddot + acc)
+    return Fc, p, p_dot, acc
+
+
+class Ros2Admittance(Controller):
+    """ros2_controllers' admittance rule and the joint loop after it (α = 1 always); its
+    state on the axis is x_d = x0 + p, ẋ_d = ẋ0 + ṗ."""
+
+    kind = "ros2-admittance"
+    summary = "ros2_controllers' admittance_controller, its rule as written"
+    fixed_alpha = 1.0
+    plants = ("zoh", "semi-implicit-euler")
+    substeps = False
+    settings_keys = ("parameters", "node", "joint_damping", "kinematics_alpha")
+    no_reference_stiffness = True
+    filter_from_zero = True
+    export = Export(
+        "hiac_design.signoff.controllers:ros2_admittance_file", "ros2_admittance.yaml",
+        "admittance_controller", signs="ros2-admittance", options=("base", "release", "diff"),
+        summary="ros2_controllers' admittance_controller (the alpha = 1 loop)")
+    design = "hiac_design.tunables:AdmittanceDesign"
+
+    def command(self, g, ref, t, h, x, xm, xd, xd_dot, F_hat, impedance):
+        # its state is the offset from the reference
+        r0, r1, r2 = ref.x0(t), ref.rate(t, 1), ref.rate(t, 2)
+        fc, p, p_dot, _ = ros2_admittance_law(x, xm, xd - r0, xd_dot - r1, F_hat,
+                                              (r0, r1, r2), h=h, gains=g)
+        return fc, (p, p_dot)
+
+    def advance(self, g, ref, t, h, xd, xd_dot, memo):
+        p, p_dot = memo  # x_d = x0 + p, ẋ_d = ẋ0 + ṗ at the next update
+        return ref.x0(t + h) + p, ref.rate(t + h, 1) + p_dot
+
+    def start(self, x_init, x0, x0_dot, zero):
+        return x0, x0_dot  # at its reference, offset 0
+
+    def check_axis(self, axis) -> None:
+        super().check_axis(axis)
+        if axis.integrator != "semi-implicit-euler":
+            raise ParameterError('the admittance rule integrates by semi-implicit Euler '
+                                 '(joint_vel += acc dt; joint_pos += joint_vel dt): set '
+                                 'desired_integrator = "semi-implicit-euler"',
+                                 parameter="desired_integrator")
+        if not (np.isfinite(axis.joint_damping) and axis.joint_damping >= 0):
+            raise ParameterError("must be finite and >= 0 (admittance.joint_damping)",
+                                 parameter="joint_damping")
+        if not (np.isfinite(axis.pinv_factor) and 0 < axis.pinv_factor <= 1):
+            raise ParameterError("the damped pseudo-inverse's gain along the axis is in "
+                                 "(0, 1]", parameter="pinv_factor")
+
+    def rule(self, design) -> dict:
+        """The rule's numbers (its file's gains, joint damping, pseudo-inverse damping,
+        filter coefficient, the pseudo-inverse's gain along the axis ``pinv_factor``) for the
+        design's task axis; the file's joints the robot's."""
+        if design.n != 1:
+            raise ParameterError("the admittance controller is signed per axis here; give a "
+                                 "1-DOF configuration (its [robot] axis)", parameter="controller")
+        settings, robot = design.controller, design.robot
+        axis = "z" if robot is None else str(robot.task_axis).lower()
+        rule = settings.rule(axis)
+        if robot is not None:  # the file's joints must be this robot's
+            settings.check_joints(rule, getattr(robot.robot, "joint_names", ()))
+        # the damped pseudo-inverse's gain along the task axis: with a robot from its
+        # Jacobian at the start pose, else for J = 1
+        J, row = ((np.ones((1, 1)), 0) if robot is None else
+                  (robot.robot.jacobian(robot.q0),
+                   list(robot.robot.task_axes).index(robot.task_axis)))
+        return {**rule, "pinv_factor": pinv_factor(J, row, rule["alpha"])}
+
+    def axis_changes(self, settings, implementation, rule) -> dict:
+        """The joint damping, the pseudo-inverse's gain ``rule["pinv_factor"]`` and the filter
+        coefficient (the file's where ``[implementation]`` gives none; one that differs from
+        the file's is refused)."""
+        ch: dict = {"joint_damping": rule["joint_damping"], "pinv_factor": rule["pinv_factor"]}
+        im = implementation
+        if im.force_filter is None and im.force_filter_cutoff is None:
+            ch["force_filter"] = rule["filter_coefficient"]
+        elif settings.parameters is not None and abs(im.filter_coefficient
+                                                     - rule["filter_coefficient"]) > 1e-12:
+            raise ParameterError(
+                f"[implementation] force_filter ({im.filter_coefficient:g}) differs from the "
+                f"controller file's ft_sensor.filter_coefficient "
+                f"({rule['filter_coefficient']:g}); the file is what runs",
+                parameter="implementation.force_filter")
+        return ch
+
+    def describe(self, settings, axis) -> dict:
+        out = super().describe(settings, axis)
+        out.update(joint_damping=axis.joint_damping, pinv_factor=axis.pinv_factor)
+        out.update({k: v for k, v in (("parameters", settings.parameters),
+                                      ("node", settings.node)) if v is not None})
+        return out
+
+    def export_context(self, design) -> dict:
+        return {"joint_damping": design.axes[0].joint_damping,
+                "alpha": design.controller_rule["alpha"]}
