@@ -178,13 +178,15 @@ def _distributed():
 
 
 def _worker_libraries() -> dict[str, str | None]:
-    """Run on every worker: the toolbox's version and the robot libraries it can import."""
+    """Run on every worker: the toolbox's version and the robot libraries it can import
+    (Pinocchio, for URDF robots, and every engine's: :func:`hiac_design.engines.libraries`)."""
     import importlib
 
     from . import __version__
+    from .engines import libraries
 
     out: dict[str, str | None] = {"hiac_design": __version__}
-    for name in ("pinocchio", "mujoco"):
+    for name in ("pinocchio", *libraries()):
         try:
             out[name] = str(getattr(importlib.import_module(name), "__version__", "present"))
         except ImportError:

@@ -21,9 +21,21 @@ from .config.controller import ControllerSettings
 from .controllers import CONTROLLERS
 from .exceptions import ParameterError
 
-__all__ = ["DUTY_CYCLE", "HIAC_TUNABLES", "ROS2_TUNABLES", "AdmittanceDesign",
-           "HiacDesign", "Tunable", "config_change", "configured_values", "designable",
-           "search_space"]
+__all__ = [
+    "CARTESIAN_TUNABLES",
+    "DUTY_CYCLE",
+    "FRANKA_ROS_STIFFNESS",
+    "HIAC_TUNABLES",
+    "ROS2_TUNABLES",
+    "AdmittanceDesign",
+    "CartesianDesign",
+    "HiacDesign",
+    "Tunable",
+    "config_change",
+    "configured_values",
+    "designable",
+    "search_space",
+]
 
 
 @dataclass(frozen=True)
@@ -210,6 +222,52 @@ class AdmittanceDesign:
         return out
 
 
+# Franka's Cartesian impedance example: franka_ros's dynamic_reconfigure (compliance_param.cfg)
+# clamps translational_stiffness to [0, 400] N/m; its damping is 2√K, not a parameter
+CARTESIAN_TUNABLES = ("translational_stiffness",)
+FRANKA_ROS_STIFFNESS = (0.0, 400.0)
+
+
+class CartesianDesign:
+    """What a design of Franka's Cartesian impedance example searches: its one translational
+    stiffness, within franka_ros's [0, 400] N/m, written as the target it signs (K_d = K'_d;
+    its damping is the controller's 2√K whatever the target's C_d); it does not switch."""
+
+    keys = CARTESIAN_TUNABLES
+    own_keys = True
+    switches = False
+
+    def always_fixed(self, bounds: dict) -> set[str]:
+        return {DUTY_CYCLE}
+
+    def tunables(self, cfg: Config) -> dict[str, Tunable]:
+        if cfg.target is None:
+            raise ParameterError("is missing: the Cartesian impedance's stiffness is designed "
+                                 "as the target's K_d = K'_d (its H_d and C_d set the ideal "
+                                 "trajectory it is judged against); give the user's [target]",
+                                 parameter="target")
+        return {"translational_stiffness": Tunable("translational_stiffness", 1.0,
+                                                   FRANKA_ROS_STIFFNESS[1])}
+
+    def bounded(self, cfg: Config, t: Tunable, lo: float, hi: float) -> Tunable:
+        a, b = FRANKA_ROS_STIFFNESS
+        if not (a <= lo <= hi <= b):
+            raise ParameterError(f"{t.key} = [{lo:g}, {hi:g}] is outside what franka_ros "
+                                 f"accepts ([{a:g}, {b:g}] N/m)",
+                                 parameter=f"design.bounds.{t.key}")
+        return Tunable(t.key, float(lo), float(hi), log=lo > 0)
+
+    def configured(self, cfg: Config) -> dict[str, float]:
+        return {"translational_stiffness":
+                float(np.asarray(cfg.target.stiffness).reshape(-1)[0])}
+
+    def to_config(self, cfg: Config, values: dict) -> dict:
+        v = dict(values)
+        k = float(v.pop("translational_stiffness", self.configured(cfg)[
+            "translational_stiffness"]))
+        return {"target.stiffness": k, "target.reference_stiffness": k, **v}
+
+
 def designable(cfg: Config):
     """The design object of ``cfg``'s controller kind (its controller's ``design``, a
     "module:Class" of an object like :class:`HiacDesign`), or a refusal naming the kind."""
@@ -218,8 +276,8 @@ def designable(cfg: Config):
     if where is None:
         searched = " and ".join(k for k, c in CONTROLLERS.items() if c.design is not None)
         raise ParameterError(f"= {settings.kind!r}: design searches the {searched} "
-                             "controllers in this release (the Cartesian impedance "
-                             "follows); sign that file as it is with hiac-design signoff",
+                             "controllers in this release; sign that file as it is with "
+                             "hiac-design signoff",
                              parameter="controller.kind")
     module, name = where.split(":")
     return getattr(importlib.import_module(module), name)()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -239,6 +240,10 @@ def test_the_complete_panda_file_loads():
     assert p["joints"] == [f"panda_joint{i}" for i in range(1, 8)]
     assert p["ft_sensor"]["frame"]["id"] == "panda_link8" and p["kinematics"]["tip"] == \
         "panda_hand_tcp"
+    assert p["ft_sensor"]["name"] == "flange_ft_sensor"  # [robot] sensor_name, not the link
+    no_name = {**ctx, "sensor_name": None}
+    with pytest.raises(ParameterError, match=r"\[robot\] sensor_name"):
+        export_file("ros2-admittance", _unsigned(design), no_name)
     assert p["admittance"]["selected_axes"] == [False, False, True, False, False, False]
     meta = doc["hiac_design_signoff"]["ros__parameters"]
     assert "no force enters them" in meta["unselected_axes"]
@@ -442,3 +447,56 @@ def test_two_exports_to_one_file_do_not_both_say_wrote(tmp_path, capsys):
         assert main(["export", "--to", "hiac", "-o", str(out)]) == 2
         assert "another run is writing" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_the_franka_ros2_file_is_the_fr3_examples():
+    """franka_ros2 (jazzy): fr3/cartesian_impedance_example_controller's parameters — its
+    translational_stiffness, and arm_id from the robot's joints <arm_id>_joint1..7 (the Panda's:
+    "panda"); without a URDF robot arm_id is left to the controller's default and the file
+    says so; what the example does that is not modelled is stated."""
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(panda)
+    assert ctx["joints"] == [f"panda_joint{i}" for i in range(1, 8)]
+    text = export_file("cartesian-impedance", _unsigned(panda), ctx, target="franka_ros2")
+    params = yaml.safe_load(text)["cartesian_impedance_example_controller"]["ros__parameters"]
+    assert params["arm_id"] == "panda"
+    assert params["translational_stiffness"] == pytest.approx(
+        float(np.asarray(panda.target.stiffness).reshape(-1)[0]), rel=1e-12)
+    assert "fr3/cartesian_impedance_example_controller (jazzy)" in text
+    assert "filter_params_" in text and "carry no Cartesian" not in text
+    design = resolve(_config())
+    text = export_file("cartesian-impedance", _unsigned(design), controller_context(design))
+    params = yaml.safe_load(text)["cartesian_impedance_example_controller"]["ros__parameters"]
+    assert "arm_id" not in params and "arm_id: not set" in text
+    other = {**ctx, "joints": [f"joint{i}" for i in range(1, 7)]}
+    text = export_file("cartesian-impedance", _unsigned(panda), other, target="franka_ros2")
+    assert "arm_id: not set" in text and "the 7 joints the example drives" in text
+
+
+def test_a_base_file_naming_a_frame_the_robot_lacks_is_refused(tmp_path):
+    """--base on a URDF robot: a frame key the controller looks up at every update
+    (ft_sensor.frame.id, kinematics.tip, control.frame.id, …) that the robot's model does not
+    have is refused naming the key and the frame; the Panda's own complete file, given back as
+    the base, is accepted (every frame it names is the model's)."""
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(panda)
+    assert "panda_link8" in ctx["frames"] and "ati_sensor_link" not in ctx["frames"]
+    node = "admittance_controller"
+    full = export_file("ros2-admittance", _unsigned(panda), ctx)
+    good = tmp_path / "good.yaml"
+    good.write_text(full.split("hiac_design_signoff:")[0])
+    assert export_file("ros2-admittance", _unsigned(panda), ctx, base=str(good),
+                       node_name=node).count("panda_link8") >= 1
+    for key in ("ft_sensor.frame.id", "kinematics.tip", "control.frame.id"):
+        doc = yaml.safe_load(good.read_text())
+        where = doc[node]["ros__parameters"]
+        *path, last = key.split(".")
+        for p in path:
+            where = where[p]
+        where[last] = "ati_sensor_link"
+        bad = tmp_path / f"bad_{key}.yaml"
+        bad.write_text(yaml.safe_dump(doc, sort_keys=False))
+        with pytest.raises(ParameterError, match=rf"{re.escape(key)} = 'ati_sensor_link' is "
+                                                  r"not a frame of the robot's model"):
+            export_file("ros2-admittance", _unsigned(panda), ctx, base=str(bad),
+                        node_name=node)

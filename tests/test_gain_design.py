@@ -49,6 +49,11 @@ def test_the_judge_reads_the_signoffs_own_checks():
     assert j.binding == "target optimality" and not j.passes
 
 
+CARTESIAN = ('[controller]\nkind = "cartesian-impedance"\n[switching]\nduty_cycle = 0.0\n'
+             '[target]\ninertia = 1.0\ndamping = 20.0\nstiffness = 100.0\n'
+             'reference_stiffness = 100.0\n')
+
+
 @pytest.mark.parametrize(("extra", "key"), [
     ('[design]\nfixed = ["inner_loop.Kp"]\n', "design.fixed"),
     ('[design]\nbounds = { "inner_loop.Lp" = [-1.0, 10.0] }\n', "design.bounds.inner_loop.Lp"),
@@ -61,7 +66,10 @@ def test_the_judge_reads_the_signoffs_own_checks():
     ('[design]\nbounds = { "target.stiffness" = [1.0, 10.0] }\n', "design.bounds"),
     ('[signoff]\nbox = "robot"\n', "signoff.box"),
     ('[controller]\nkind = "cartesian-impedance"\n[switching]\nduty_cycle = 0.0\n',
-     "controller.kind"),
+     "target"),
+    (CARTESIAN + '[design]\nbounds = { "translational_stiffness" = [10.0, 500.0] }\n',
+     "design.bounds.translational_stiffness"),
+    (CARTESIAN + '[design]\nfixed = ["admittance.mass"]\n', "design.fixed"),
     (ROS2 + '[design]\nbounds = { "admittance.mass" = [0.0, 10.0] }\n',
      "design.bounds.admittance.mass"),
     (ROS2 + '[design]\nfixed = ["inner_loop.Lp"]\n', "design.fixed"),
@@ -229,3 +237,40 @@ def test_the_admittance_controllers_gains_are_designed_and_load(tmp_path, capsys
     assert check(params) == []
     assert params["admittance.mass"][2] == pytest.approx(t["inertia"])
     assert params["admittance.stiffness"][2] == pytest.approx(200.0)
+
+
+def test_the_cartesian_impedance_stiffness_is_designed_within_franka_ros(tmp_path, capsys):
+    """Franka's Cartesian impedance example on the axis model: a translational stiffness
+    inside franka_ros's [0, 400] N/m that signs off (exit 0, and ``signoff OUT/config.toml``
+    exits 0), written as K_d = K'_d; its franka_ros file is signed off (the sign-off judged
+    that controller's own loop). Independently, a log grid of 64 stiffnesses over the same
+    bounds, each judged by the sign-off's goals, has none that passes with a larger
+    stability margin than the design's beyond 0.02."""
+    import tomllib
+    import yaml
+
+    cfg_path = tmp_path / "cart.toml"
+    cfg_path.write_text(CARTESIAN)
+    out = tmp_path / "out"
+    assert main(["design", str(cfg_path), "-o", str(out), "--json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["passed"] and payload["alpha"] == 0.0
+    t = tomllib.loads((out / "config.toml").read_text())["target"]
+    k = t["stiffness"]
+    assert 0.0 <= k <= 400.0 and t["reference_stiffness"] == k
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    f = tmp_path / "cart.yaml"
+    assert main(["export", str(out / "config.toml"), "--to", "cartesian-impedance", "--target",
+                 "franka_ros", "-o", str(f), "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["signed_off"] is True
+    doc = yaml.safe_load(f.read_text())
+    node = doc["cartesian_impedance_example_controller"]
+    assert node["dynamic_reconfigure_compliance_param_node"]["translational_stiffness"] == k
+    assert "hiac_design_signoff.signed_off: True" in f.read_text()
+    cfg = parse_config(CARTESIAN)
+    for kk in np.geomspace(1.0, 400.0, 64):
+        j = judge(cfg, {"translational_stiffness": float(kk)})
+        if j.passes:
+            assert j.margin <= payload["margin"] + 0.02, (kk, j.margin, payload["margin"])

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..compute import cluster
 from ..config import Config
+from ..engines import BOTH, engine_names
 from ..exceptions import ParameterError
 from .arguments import parse_stiffness
 from .common import EXIT_FAILED, EXIT_OK, _bars, _design, _emit, _fmt, compute_of, target_keys
@@ -95,7 +96,7 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     limits, contact = runs.limits[0], runs.contact[0]
     usable = bool(runs.usable[0])
     usable = usable and stable
-    engines = _both_engines(setup, ax, design, runs, seed) if setup.engine == "both" else None
+    engines = _both_engines(setup, ax, design, runs, seed) if setup.engine == BOTH else None
     tkeys, tline = target_keys(args, design)
     if engines is not None:
         usable = usable and engines["agree"]
@@ -119,7 +120,7 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
              f"; contact at {contact['onset']:g} s, {contact['losses']} loss(es) after it")
     beyond = ("; NOT USABLE, beyond the robot's limits: " + "; ".join(limits["exceeded"])
               if limits["exceeded"] else "")
-    engine = "native, then mujoco" if setup.engine == "both" else setup.engine
+    engine = (", then ".join(engine_names()) if setup.engine == BOTH else setup.engine)
     _emit(args, payload, f"{setup.name} ({engine}), {setup.frame} along "
                          f"{setup.task_axis}, stage 2 at α = {runs.alpha[0]:g}, k_e = "
                          f"{ax.Gm:g} N/m: {verdict.upper()} by the robot's period map "
@@ -157,38 +158,44 @@ def _emit_run_only(args, design, setup, ax, runs, seed, where, stable_run: bool)
     return EXIT_OK if usable else EXIT_FAILED
 
 
-def _both_engines(setup, ax, design, native, seed) -> dict:
-    """``[robot] engine = "both"``: the same run on MuJoCo beside the native one, compared as
-    the sign-off's approach check compares them (onset, losses, peak force within
-    ENGINE_FORCE_RTOL) and by J2 (within the same tolerance): each engine's numbers, and
-    whether they agree. The period map and the first line are the native plant's."""
+def _both_engines(setup, ax, design, first, seed) -> dict:
+    """``[robot] engine = "both"``: the same run on every other registered engine beside the
+    first's (``first``, already run), each compared with it as the sign-off's approach check
+    compares them (onset, losses, peak force within ENGINE_FORCE_RTOL) and by J2 (within the
+    same tolerance): each engine's numbers, and whether they agree. The period map and the
+    first line are the first engine's."""
+    from ..engines import engine_names
     from ..signoff.robot import ENGINE_FORCE_RTOL
 
-    mj = setup.with_(engine="mujoco").simulate(ax, alphas=[design.alpha],
-                                               horizon=design.horizon, noise=True, seed=seed,
-                                               progress=f"{setup.name} run (mujoco)")
+    name, *others = engine_names()
+    runs = {name: first, **{e: setup.with_(engine=e).simulate(
+        ax, alphas=[design.alpha], horizon=design.horizon, noise=True, seed=seed,
+        progress=f"{setup.name} run ({e})") for e in others}}
     rows, problems = {}, []
-    for e, r in (("native", native), ("mujoco", mj)):
+    for e, r in runs.items():
         c = r.contact[0]
         rows[e] = {"J2": float(r.J2[0]) if r.stable[0] else None,
                    "stable_run": bool(r.stable[0]), "usable": bool(r.usable[0]),
                    "peak_force": c["peak_force"], "onset": c["onset"], "losses": c["losses"]}
-    a, b = rows["native"], rows["mujoco"]
-    if a["stable_run"] != b["stable_run"]:
-        problems.append("one run is stable, the other not")
-    for key in ("J2", "peak_force"):
-        x, y = a[key] or 0.0, b[key] or 0.0
-        if abs(x - y) > ENGINE_FORCE_RTOL * max(abs(x), abs(y), 1e-300):
-            problems.append(f"{key} differs by more than {ENGINE_FORCE_RTOL:.0%}")
-    if (a["onset"], a["losses"]) != (b["onset"], b["losses"]):
-        problems.append("the contact's onset or losses differ")
+    a = rows[name]
+    for e in others:
+        b, which = rows[e], "" if len(others) == 1 else f" ({name} and {e})"
+        if a["stable_run"] != b["stable_run"]:
+            problems.append("one run is stable, the other not" + which)
+        for key in ("J2", "peak_force"):
+            x, y = a[key] or 0.0, b[key] or 0.0
+            if abs(x - y) > ENGINE_FORCE_RTOL * max(abs(x), abs(y), 1e-300):
+                problems.append(f"{key} differs by more than {ENGINE_FORCE_RTOL:.0%}" + which)
+        if (a["onset"], a["losses"]) != (b["onset"], b["losses"]):
+            problems.append("the contact's onset or losses differ" + which)
 
     def fmt(v):
         return "none" if v is None else f"{v:.6g}"
 
-    text = (f"engines: native J2 = {fmt(a['J2'])}, peak force {fmt(a['peak_force'])} N; "
-            f"mujoco J2 = {fmt(b['J2'])}, peak force {fmt(b['peak_force'])} N: "
-            + ("they agree" if not problems else "they DISAGREE (" + "; ".join(problems) + ")"))
+    text = ("engines: " + "; ".join(f"{e} J2 = {fmt(r['J2'])}, peak force "
+                                    f"{fmt(r['peak_force'])} N" for e, r in rows.items())
+            + ": " + ("they agree" if not problems else
+                      "they DISAGREE (" + "; ".join(problems) + ")"))
     return {**rows, "agree": not problems, "problems": problems,
             "tolerance": ENGINE_FORCE_RTOL, "text": text}
 

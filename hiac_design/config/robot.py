@@ -41,7 +41,7 @@ KINDS = ("two-link", "urdf")
 _TWO_LINK = ("link_masses", "estimated_link_masses", "link_lengths", "start", "torque_limits",
              "velocity_limits")
 _URDF = ("model", "path", "frame", "q0", "task", "position", "mass_scale", "estimated_path",
-         "sensor_frame")
+         "sensor_frame", "sensor_name")
 GRAVITY = ("estimated", "exact")
 
 
@@ -104,6 +104,9 @@ class RobotSettings(Section):
     velocity_limits : the arm's velocity limits (rad/s per joint).
     sensor_frame : a URDF robot's force/torque sensor link (the admittance controller's
         ``ft_sensor.frame.id``).
+    sensor_name : the F/T sensor's name in the robot's ros2_control description (the
+        admittance controller's ``ft_sensor.name``: it reads ``<name>/force.x`` …); never
+        guessed from the link.
     """
 
     section: ClassVar[str] = "robot"
@@ -132,6 +135,7 @@ class RobotSettings(Section):
     torque_limits: tuple[float, float] | None = None
     velocity_limits: tuple[float, float] | None = None
     sensor_frame: str | None = None  # the F/T sensor's link (the controllers' exports)
+    sensor_name: str | None = None   # its name in ros2_control (ft_sensor.name)
 
     def __post_init__(self) -> None:
         k = self.key
@@ -148,7 +152,8 @@ class RobotSettings(Section):
             object.__setattr__(self, "start", (-0.9, 0.5))
         if self.kind == "urdf" and self.model is None and self.path is None:
             object.__setattr__(self, "model", "panda")
-        for name in ("model", "path", "frame", "axis", "estimated_path", "task", "sensor_frame"):
+        for name in ("model", "path", "frame", "axis", "estimated_path", "task", "sensor_frame",
+                     "sensor_name"):
             v = getattr(self, name)
             if v is not None and not isinstance(v, str):
                 raise ParameterError(f"must be a string, got {v!r}", parameter=k(name))

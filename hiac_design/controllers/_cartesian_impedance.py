@@ -41,8 +41,9 @@ class CartesianImpedance(Controller):
     no_reference_stiffness = True
     export = Export(
         "hiac_design.signoff.controllers:cartesian_impedance_file", "cartesian_impedance.yaml",
-        "cartesian_impedance_example_controller", options=("target",),
-        summary="Franka's cartesian_impedance_example_controller (never signed off)")
+        "cartesian_impedance_example_controller", signs="cartesian-impedance",
+        options=("target",), summary="Franka's cartesian_impedance_example_controller")
+    design = "hiac_design.tunables:CartesianDesign"
 
     def command(self, g, ref, t, h, x, xm, xd, xd_dot, F_hat, impedance):
         return cartesian_impedance_law(x, xm, ref.x0(t), Kd=g["Kd"]), None

@@ -44,9 +44,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers import SwitchingController, controller_of
+from ..engines import placed_plant_of
 from ..exceptions import NotApplicableError, ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
-from .loop import LoopState, run_robot
+from .loop import LoopState, env_rows, run_robot
 from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
 
@@ -182,7 +183,7 @@ class RobotLoop:
                               Lp=self.Lp, Lv=self.Lv, h=self.ts / self.M, nt=lay.nt, xd=xd,
                               xd_dot=xdd)
         k_e = np.broadcast_to(np.asarray(stiffness, dtype=float), (R,))
-        plant = self._mujoco_plant(k_e, state) if self.engine == "mujoco" else None
+        plant = self._placed_plant(k_e, state)
         # the map is the attached loop's (a unilateral contact linearised in contact)
         tr = run_robot(dataclasses.replace(self, contact="attached", approach=None, side=1.0,
                                            noise_std=0.0), ctrl, stiffness=k_e,
@@ -197,18 +198,19 @@ class RobotLoop:
         """Π(X): every row of X advanced over one period (:meth:`run` of N samples)."""
         return self.run(X, Ni=Ni, stiffness=stiffness, targets=targets, samples=self.N)[1]
 
-    def _mujoco_plant(self, k_e, state):
-        from .loop import env_rows
-        from .mujoco_engine import MujocoPlant
-
+    def _placed_plant(self, k_e, state):
+        """The engine's plant placed at ``state`` where it has a body of its own for the
+        environment (:func:`hiac_design.engines.placed_plant_of`), else None (the loop
+        builds the engine's plant itself)."""
+        placed = placed_plant_of(self.engine)
+        if placed is None:
+            return None
         p0 = np.asarray(self.robot.position(self.q0), dtype=float)
         env = env_rows(np.vstack([np.full(k_e.size, self.Hm), np.full(k_e.size, self.Cm), k_e,
                                   np.full(k_e.size, p0[self.axis])]))
         n_rk = self.rk4_steps // self.M
-        plant = MujocoPlant(self.robot, steps=n_rk, h=self.ts / self.M / n_rk, axis=self.axis,
-                            env=env, q0=self.q0, contact="attached")
-        plant.place_environment(state.q, state.qd)
-        return plant.hold, plant.sensor
+        return placed(self.robot, steps=n_rk, h=self.ts / self.M / n_rk, axis=self.axis,
+                      env=env, q0=self.q0, state=state)
 
     def jacobian_fd(self, X: np.ndarray, *, Ni, stiffness, targets,
                     extrapolate: bool = True) -> np.ndarray:

@@ -349,3 +349,12 @@ def plant(robot, *, steps: int, h: float, runs: int, axis: int, env, q0, contact
     p = MujocoPlant(robot, steps=steps, h=h, axis=axis, env=env, q0=q0, contact=contact,
                     side=side)
     return p.hold, p.sensor
+
+
+def placed_plant(robot, *, steps: int, h: float, axis: int, env, q0, state):
+    """The engine "mujoco" placed at a loop state (:attr:`hiac_design.engines.Engine.placed`):
+    its environment's slide put where the attached environment is at ``state`` (the robot's
+    period map starts every run there)."""
+    p = MujocoPlant(robot, steps=steps, h=h, axis=axis, env=env, q0=q0, contact="attached")
+    p.place_environment(state.q, state.qd)
+    return p.hold, p.sensor

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..engines import BOTH, engine_names
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
 from .simulate import RobotRuns, Runs, simulate_robot
@@ -94,9 +95,9 @@ class RobotSetup:
 
     @property
     def plant(self) -> str:
-        """The engine a run uses: ``engine``, native for "both" (only the sign-off's approach
-        check runs both)."""
-        return "native" if self.engine == "both" else self.engine
+        """The engine a run uses: ``engine``, the first registered (native) for "both" (only
+        the sign-off's approach check and ``simulate --robot`` run every engine)."""
+        return engine_names()[0] if self.engine == BOTH else self.engine
 
     def with_(self, **changes) -> RobotSetup:
         """A copy with some fields changed (a command's --engine, --contact, --approach)."""

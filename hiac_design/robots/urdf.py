@@ -186,6 +186,11 @@ class UrdfRobot:
     def dof(self) -> int:
         return int(self._m["model"].nv)
 
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Every frame of the model (links, joints, fixed frames), in the model's order."""
+        return tuple(dict.fromkeys(str(f.name) for f in self._m["model"].frames))
+
     def has_frame(self, name: str) -> bool:
         """Whether ``name`` is a frame (a link, a joint, a fixed frame) of the model."""
         return bool(self._m["model"].existFrame(str(name)))

@@ -17,7 +17,8 @@ that name does not exist, so a robot loading the file applies nothing from it):
   ``translational_stiffness`` = K_d within the target's bounds (franka_ros clamps to
   [0, 400] N/m); its damping 2√K is right for a unit mass only — on this robot's axis
   (inertia m) it gives the damping ratio 1/√m, stated beside the signed C_d / (2√(H_d K_d)).
-  Its loop has no force feedback and no HIAC switching, so the file is never signed off.
+  Its loop has no force feedback and no HIAC switching: the file is signed off only when the
+  sign-off judged that loop (``[controller] kind = "cartesian-impedance"``) and passed.
 
 Bounds are those the controllers declare (admittance_controller_parameters.yaml,
 compliance_param.cfg); a value outside them is refused.
@@ -89,8 +90,12 @@ def _robot_frames(design) -> dict:
     if sensor is not None and urdf and not robot.robot.has_frame(sensor):
         raise ParameterError(f"{sensor!r} is not a frame of the robot's model",
                              parameter="robot.sensor_frame")
+    name = design.config.robot.sensor_name if design.config.robot is not None else None
     return {"joints": list(robot.robot.joint_names) if urdf else None,
-            "sensor_frame": sensor if urdf else None}
+            "sensor_frame": sensor if urdf else None,
+            "sensor_name": name if urdf else None,
+            # the frames a controller file may name (a --base file's are checked against them)
+            "frames": list(robot.robot.frame_names) if urdf else None}
 
 
 def signed_off(kind: str, signed: dict) -> bool:
@@ -245,7 +250,8 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
     zeta_signed = C / (2.0 * np.sqrt(H * K))
     zeta_here = 1.0 / np.sqrt(m)  # D = 2√K on inertia m: ζ = 2√K / (2√(m K))
     ran = ctx.get("kind") == CartesianImpedance.kind
-    meta = _meta(signed, ctx, signed_off=signed_off(CartesianImpedance.kind, signed) and ran,
+    signed_here = signed_off(CartesianImpedance.kind, signed) and ran
+    meta = _meta(signed, ctx, signed_off=signed_here,
                  loop="Cartesian impedance: no force feedback, inertia m, D = 2 sqrt(K)",
                  target=target, damping_ratio_signed=zeta_signed.tolist(),
                  damping_ratio_controller=zeta_here.tolist(), robot_inertia=m.tolist(),
@@ -253,7 +259,9 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
                                                          ).tolist())
     header = [f"{node_name} ({target}) parameters from hiac-design "
               f"{signed['tool_version']}: translational_stiffness = K_d in [{lo:g}, {hi:g}] "
-              "N/m; NOT signed off (this controller's loop is not the HIAC loop)",
+              "N/m; " + ("signed off: the sign-off judged this controller's loop" if signed_here
+                         else "NOT signed off: the sign-off did not pass" if ran else
+                         "NOT signed off (this controller's loop is not the HIAC loop)"),
               f"its damping 2 sqrt(K) gives the damping ratio 1/sqrt(m) = "
               f"{', '.join(f'{z:.4g}' for z in zeta_here)} on this robot's axis (m = "
               f"{', '.join(f'{v:.4g}' for v in m)} kg); the signed ratio is "
@@ -268,11 +276,39 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
         # a ROS 1 parameter file has no second node to carry the assessment: comments
         return (_dump(header, doc)
                 + "".join(f"# hiac_design_signoff.{key}: {val}\n" for key, val in meta.items()))
-    header.insert(1, "franka_ros2: the parameter names of franka_ros's example (the "
-                     "franka_ros2 sources this was checked against carry no Cartesian "
-                     "impedance example)")
-    return _dump(header, {node_name: {"ros__parameters": {"translational_stiffness": k}},
+    params, says = _franka_ros2_params(k, ctx.get("joints"))
+    header[1:1] = says
+    return _dump(header, {node_name: {"ros__parameters": params},
                           META: {"ros__parameters": meta}})
+
+
+def _franka_ros2_params(k: float, joints) -> tuple[dict, list[str]]:
+    """franka_ros2's ``fr3/cartesian_impedance_example_controller`` (jazzy): its parameters
+    ``arm_id`` (default "fr3", the prefix of its joints ``<arm_id>_joint1..7``) and
+    ``translational_stiffness`` (>= 0; D = 2 sqrt(K)), and what the file says of them:
+    arm_id from the robot's joints where they are ``<prefix>_joint1..7``, else left to the
+    controller's default (said)."""
+    import re
+
+    params: dict = {"translational_stiffness": k}
+    says = ["franka_ros2: fr3/cartesian_impedance_example_controller (jazzy): "
+            "translational_stiffness >= 0 (it clamps below 0), damping 2 sqrt(K); its first-"
+            "order smoothing of the gains and the target (filter_params_ 0.005 per update) and "
+            "the example's own target motion (updateMotionTarget) are not modelled: the loop "
+            "is judged about a fixed target"]
+    found = [re.fullmatch(r"(.+)_joint(\d+)", str(j)) for j in (joints or [])]
+    ids = {m.group(1) for m in found if m}
+    if joints and len(joints) == 7 and all(found) and len(ids) == 1 and [
+            int(m.group(2)) for m in found] == list(range(1, 8)):
+        params = {"arm_id": ids.pop(), **params}
+        says.append(f"arm_id = {params['arm_id']!r}: the prefix of this robot's joints")
+    elif joints:
+        says.append(f"arm_id: not set (the controller's default 'fr3'); this robot's joints "
+                    f"({', '.join(map(str, joints))}) are not <arm_id>_joint1..7, the 7 joints "
+                    "the example drives")
+    else:
+        says.append("arm_id: not set (the controller's default 'fr3'): no URDF robot")
+    return params, says
 
 
 

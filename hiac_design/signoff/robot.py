@@ -15,7 +15,8 @@ The third check runs an approach (``[robot] approach``, else 5 mm at 2 cm/s) ont
 environment of the range with a unilateral contact, and fails on a bounce (a loss of contact
 after onset while the reference presses: one while it moves away from the surface is a
 retraction it commands, reported, not failed), no contact, a torque, speed or position limit
-exceeded, or — with ``[robot] engine = "both"`` — the native and MuJoCo runs disagreeing; its
+exceeded, or — with ``[robot] engine = "both"`` — another engine's run disagreeing with the
+first's (native, then MuJoCo: the registry's order); its
 force and position are a
 figure.
 """
@@ -26,6 +27,7 @@ import numpy as np
 
 from ..compute import current_executor, submit
 from ..design import Design
+from ..engines import BOTH, engine_names
 from .checks import Check, not_applicable
 
 __all__ = ["approach_runs", "contact_check", "robot_checks", "robot_response"]
@@ -72,11 +74,11 @@ class _Later:
 
 def approach_runs(design: Design) -> dict:
     """The approach onto the stiffest environment of the range, unilateral contact, at the
-    design's α, noise off: one run per engine asked for (``[robot] engine = "both"``: the
-    native and MuJoCo's), each a :class:`_Later` (``.result()``: its RobotRuns)."""
+    design's α, noise off: one run per engine asked for (``[robot] engine = "both"``: every
+    registered engine), each a :class:`_Later` (``.result()``: its RobotRuns)."""
     setup = design.robot
     approach = setup.approach or DEFAULT_APPROACH
-    engines = ("native", "mujoco") if setup.engine == "both" else (setup.engine,)
+    engines = engine_names() if setup.engine == BOTH else (setup.engine,)
     k = float(design.stiffness_range[1])
     return {e: _Later(setup.with_(engine=e, contact="unilateral", approach=approach).simulate,
                       design.axes[0], stiffness=[k], alphas=[design.alpha_snapped],
@@ -113,13 +115,16 @@ def contact_check(design: Design, figures: list, started: dict | None = None) ->
                      f"{c['peak_force'] or 0:.4g} N, "
                      + (f"largest torque/speed ratio to its limit {max(ratios):.3g}" if ratios
                         else "the robot states no torque or speed limits"))
-    if len(runs) == 2:
-        a, b = (r.contact[0] for r in runs.values())
+    first, *others = runs  # every other engine against the first (the registry's order)
+    a = runs[first].contact[0]
+    for e in others:
+        b = runs[e].contact[0]
         fa, fb = a["peak_force"] or 0.0, b["peak_force"] or 0.0
         if (a["onset"] != b["onset"] or a["losses"] != b["losses"]
                 or abs(fa - fb) > ENGINE_FORCE_RTOL * max(fa, fb, 1e-12)):
             problems.append("the engines disagree (onset, losses or peak force beyond "
-                            f"{ENGINE_FORCE_RTOL:.0%})")
+                            f"{ENGINE_FORCE_RTOL:.0%}"
+                            + ("" if len(others) == 1 else f": {first} and {e}") + ")")
     import matplotlib.pyplot as plt
 
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(6.4, 4.6),

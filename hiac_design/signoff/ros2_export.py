@@ -5,8 +5,9 @@ Two ways (docs/controllers.md):
 - **complete** (no base file): every parameter the controller requires is set — the signed
   ones, and from the robot the joints (the URDF's), the interfaces (position command,
   position and velocity state), the KDL kinematics plugin with the URDF's base link and the
-  signed frame as tip, ``ft_sensor.name`` and ``ft_sensor.frame.id`` from ``[robot]
-  sensor_frame`` (refused when it is not set: the sensor is rarely at the controlled frame),
+  signed frame as tip, ``ft_sensor.frame.id`` from ``[robot] sensor_frame`` and
+  ``ft_sensor.name`` from ``[robot] sensor_name`` (refused when either is not set: the sensor
+  is rarely at the controlled frame, and its name is never guessed from its link),
   the control and world frames at the base, gravity compensation at the sensor frame with no
   tool weight (stated). The five axes that are not the task axis are written deliberately:
   unselected (no force enters them), with the task axis' M, D, K, which the sign-off assumed
@@ -76,6 +77,9 @@ def _complete(keys: dict, ctx: dict) -> dict[str, object]:
     if ctx.get("sensor_frame") is None:
         need.append("[robot] sensor_frame (the F/T sensor's link; the wrench is measured "
                     "there, rarely at the controlled frame)")
+    if ctx.get("sensor_name") is None:
+        need.append("[robot] sensor_name (the F/T sensor's name in your ros2_control "
+                    "description: the controller reads <name>/force.x …; it is not guessed)")
     if need:
         raise ParameterError("a complete admittance_controller file needs " + " and ".join(need)
                              + "; or give --base FILE (your controller file: only the signed "
@@ -86,7 +90,7 @@ def _complete(keys: dict, ctx: dict) -> dict[str, object]:
         "state_interfaces": ["position", "velocity"],
         "kinematics.plugin_name": KDL[0], "kinematics.plugin_package": KDL[1],
         "kinematics.base": ctx["base_frame"], "kinematics.tip": ctx["tip_frame"],
-        "ft_sensor.name": ctx["sensor_frame"], "ft_sensor.frame.id": ctx["sensor_frame"],
+        "ft_sensor.name": ctx["sensor_name"], "ft_sensor.frame.id": ctx["sensor_frame"],
         "control.frame.id": ctx["base_frame"], "fixed_world_frame.frame.id": ctx["base_frame"],
         "gravity_compensation.frame.id": ctx["sensor_frame"],
         "gravity_compensation.CoG.pos": [0.0, 0.0, 0.0],
@@ -134,11 +138,32 @@ def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str
         text = "".join(f"# {h}\n" for h in header) + yaml.safe_dump(
             doc, sort_keys=False, default_flow_style=None, width=100)
         return text, None
-    return _change(base, keys, node_name=node_name, header=header, release=release)
+    return _change(base, keys, node_name=node_name, header=header, release=release,
+                   frames=ctx.get("frames"))
 
 
-def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str
-            ) -> tuple[str, str]:
+# the keys of an admittance_controller file that name a frame of the robot's model (the
+# controller looks each up at every update: one the model lacks fails them all)
+FRAME_KEYS = ("kinematics.base", "kinematics.tip", "ft_sensor.frame.id", "control.frame.id",
+              "fixed_world_frame.frame.id", "gravity_compensation.frame.id")
+
+
+def _check_frames(base: str, present: dict, frames) -> None:
+    """Refuse a base file naming a frame the robot's model does not have (``frames``: the
+    model's, None without a URDF robot: nothing to check against)."""
+    if frames is None:
+        return
+    known = set(frames)
+    for key in FRAME_KEYS:
+        if key in present and str(present[key]) not in known:
+            raise ParameterError(f"{base!r}: {key} = {present[key]!r} is not a frame of the "
+                                 "robot's model: the controller would fail to look it up at "
+                                 "every update; name one of the URDF's links",
+                                 parameter="--base")
+
+
+def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str,
+            frames=None) -> tuple[str, str]:
 
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
@@ -171,6 +196,7 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
 
     defaults = {k: d.default for k, d in definitions(release).items() if not d.required}
     present = flatten(_plain(params))  # what the base file sets, before any change
+    _check_frames(base, present, frames)
     for key, value in keys.items():
         *path, last = key.split(".")
         if not isinstance(value, dict) and key not in present and defaults.get(key) == value:
