@@ -500,3 +500,56 @@ def test_a_base_file_naming_a_frame_the_robot_lacks_is_refused(tmp_path):
                                                   r"not a frame of the robot's model"):
             export_file("ros2-admittance", _unsigned(panda), ctx, base=str(bad),
                         node_name=node)
+
+
+def test_a_base_files_control_frame_takes_the_gains_on_its_own_axis(tmp_path):
+    """admittance_controller's M, D, K and selected_axes are diagonal in the control frame
+    (it rotates them by rot_base_control). A base file whose control.frame.id is panda_link6
+    gets the task axis' gains on link6's axis along base z at the start pose — found here with
+    Pinocchio directly from the URDF — not on index 2; the diagonal gains stay on the task
+    axis for the base frame; a control frame with no axis along the task axis is refused."""
+    import pinocchio as pin
+
+    from hiac_design.robots.urdf import packaged_urdf
+
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(panda)
+    node = "admittance_controller"
+    good = tmp_path / "good.yaml"
+    good.write_text(export_file("ros2-admittance", _unsigned(panda), ctx).split(
+        "hiac_design_signoff:")[0])
+    model = pin.buildModelFromUrdf(str(packaged_urdf("panda")))
+    data = model.createData()
+    q = np.zeros(model.nq)
+    q[:7] = panda.robot.q0
+    pin.framesForwardKinematics(model, data, q)
+    R = data.oMf[model.getFrameId("panda_link0")].rotation.T @ data.oMf[
+        model.getFrameId("panda_link6")].rotation
+    j = int(np.argmax(np.abs(R[2])))  # link6's axis along base z
+    assert abs(R[2, j]) > 1 - 1e-9 and j != 2
+
+    doc = yaml.safe_load(good.read_text())
+    p = doc[node]["ros__parameters"]
+    p["control"]["frame"]["id"] = "panda_link6"
+    p["admittance"]["stiffness"] = [11.0, 12.0, 13.0, 14.0, 15.0, 16.0]  # the user's own
+    p["admittance"]["selected_axes"] = [False] * 6
+    base = tmp_path / "link6.yaml"
+    base.write_text(yaml.safe_dump(doc, sort_keys=False))
+    text = export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
+    out = yaml.safe_load(text)[node]["ros__parameters"]["admittance"]
+    K = float(np.asarray(panda.target.stiffness).reshape(-1)[0])
+    assert out["stiffness"][j] == pytest.approx(K, rel=1e-12)
+    assert [out["stiffness"][i] for i in range(6) if i != j] == [
+        11.0 + i for i in range(6) if i != j]  # the other axes as the user's base has them
+    assert out["selected_axes"] == [i == j for i in range(6)]
+    assert out["mass"][j] == pytest.approx(float(np.asarray(panda.target.inertia
+                                                            ).reshape(-1)[0]), rel=1e-12)
+    assert f"z (base) is {'xyz'[j]} of panda_link6" in text
+    # a control frame with no axis along base z at the start pose: refused
+    tilted = next(f for f, Rf in ctx["frame_rotations"].items()
+                  if np.max(np.abs((np.asarray(ctx["frame_rotations"]["panda_link0"]).T
+                                    @ np.asarray(Rf))[2])) < 1 - 1e-6)
+    doc[node]["ros__parameters"]["control"]["frame"]["id"] = tilted
+    base.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.raises(ParameterError, match="has no axis along the task axis z"):
+        export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)

@@ -95,7 +95,12 @@ def _robot_frames(design) -> dict:
             "sensor_frame": sensor if urdf else None,
             "sensor_name": name if urdf else None,
             # the frames a controller file may name (a --base file's are checked against them)
-            "frames": list(robot.robot.frame_names) if urdf else None}
+            "frames": list(robot.robot.frame_names) if urdf else None,
+            # each frame's orientation in the world at the start pose q0 (a --base file's
+            # control frame: the gains go on its axis along the task axis)
+            "frame_rotations": ({f: np.asarray(robot.robot.frame_rotation(robot.q0, f)
+                                               ).tolist() for f in robot.robot.frame_names}
+                                if urdf else None)}
 
 
 def signed_off(kind: str, signed: dict) -> bool:

@@ -139,7 +139,7 @@ def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str
             doc, sort_keys=False, default_flow_style=None, width=100)
         return text, None
     return _change(base, keys, node_name=node_name, header=header, release=release,
-                   frames=ctx.get("frames"))
+                   frames=ctx.get("frames"), rotations=ctx.get("frame_rotations"))
 
 
 # the keys of an admittance_controller file that name a frame of the robot's model (the
@@ -162,8 +162,46 @@ def _check_frames(base: str, present: dict, frames) -> None:
                                  parameter="--base")
 
 
+# |a component| of a task axis in the control frame at least this: the axes are aligned
+ALIGNED = 1.0 - 1e-9
+
+
+def _in_control_frame(base: str, keys: dict, present: dict, rotations) -> tuple[dict, str]:
+    """The signed keys with their task-axis indices in the control frame the base file
+    names (``control.frame.id``): admittance_controller's stiffness and damping act in that
+    frame (it rotates them by rot_base_control), so the gains of the task axis go on the
+    control-frame axis along it at the start pose. Refused where no control-frame axis is
+    along a task axis (the diagonal gains would couple axes). Returns (keys, what was done)."""
+    control, kbase = present.get("control.frame.id"), present.get("kinematics.base")
+    if rotations is None or control is None or control == kbase:
+        return keys, ""
+    R = np.asarray(rotations[str(control)], dtype=float)
+    if kbase is not None:
+        R = np.asarray(rotations[str(kbase)], dtype=float).T @ R  # base → control
+    move: dict[int, int] = {}
+    for i in {i for v in keys.values() if isinstance(v, dict) for i in v}:
+        if i >= 3:
+            raise ParameterError(f"{base!r}: control.frame.id = {control!r} differs from the "
+                                 "base; a rotational task axis is not mapped into it",
+                                 parameter="--base")
+        v = R[i]  # the base axis i in the control frame's coordinates
+        j = int(np.argmax(np.abs(v)))
+        if abs(v[j]) < ALIGNED:
+            raise ParameterError(
+                f"{base!r}: the control frame {control!r} has no axis along the task axis "
+                f"{CARTESIAN[i]} at the start pose (it is {np.round(v, 4).tolist()} there): "
+                "its diagonal stiffness and damping would couple the axes; name a control "
+                "frame aligned with the task axis (the base frame is)", parameter="--base")
+        move[i] = j
+    out = {k: ({move[i]: x for i, x in v.items()} if isinstance(v, dict) else v)
+           for k, v in keys.items()}
+    said = ", ".join(f"{CARTESIAN[i]} (base) is {CARTESIAN[j]} of {control}" for i, j
+                     in sorted(move.items()))
+    return out, f"the gains in the control frame at the start pose: {said}"
+
+
 def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str,
-            frames=None) -> tuple[str, str]:
+            frames=None, rotations=None) -> tuple[str, str]:
 
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
@@ -197,6 +235,9 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
     defaults = {k: d.default for k, d in definitions(release).items() if not d.required}
     present = flatten(_plain(params))  # what the base file sets, before any change
     _check_frames(base, present, frames)
+    keys, moved = _in_control_frame(base, keys, present, rotations)
+    if moved:
+        header = [*header, moved]
     for key, value in keys.items():
         *path, last = key.split(".")
         if not isinstance(value, dict) and key not in present and defaults.get(key) == value:
