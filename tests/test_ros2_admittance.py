@@ -15,6 +15,7 @@ Its plant is the exact zero-order hold of (m + H_m) ẍ = u − (C_m + b) ẋ �
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -252,3 +253,32 @@ def test_the_controllers_own_file_is_what_is_signed(tmp_path, capsys):
     bad.write_text('[controller]\nkind = "ros2-admittance"\nparameters = "nowhere.yaml"\n')
     assert main(["cost", str(bad), "--alpha", "1"]) == 2
     assert "controller.parameters" in capsys.readouterr().err
+
+
+def test_the_pseudo_inverse_gain_is_kinematics_interface_kdls_at_the_sensor_frame():
+    """On the Panda the rule's Cartesian acceleration goes to the joints through
+    kinematics_interface_kdl's damped inverse (JᵀJ + αI)⁻¹Jᵀ of the full 6 x 7 Jacobian at the
+    sensor frame (panda_link8), not the 3-row one at the tool: the gain along z computed here
+    with Pinocchio from the URDF, as KDL does it (the Jacobian at the link's origin in the
+    base's axes, the inverse of the damped normal matrix), equals the axis model's to 1e-9."""
+    import pinocchio as pin
+
+    from hiac_design import load_config, resolve
+    from hiac_design.robots.urdf import packaged_urdf
+
+    root = Path(__file__).resolve().parents[1]
+    design = resolve(load_config(root / "examples" / "panda.toml"),
+                     overrides={"controller.kind": "ros2-admittance",
+                                "switching.duty_cycle": 1.0})
+    alpha = design.controller_rule["alpha"]
+    model = pin.buildModelFromUrdf(str(packaged_urdf("panda")))
+    data = model.createData()
+    q = np.zeros(model.nq)
+    q[:7] = design.robot.q0
+    J = pin.computeFrameJacobian(model, data, q, model.getFrameId("panda_link8"),
+                                 pin.LOCAL_WORLD_ALIGNED)[:, :7]  # the 7 joints it drives
+    Jinv = np.linalg.inv(J.T @ J + alpha * np.eye(7)) @ J.T
+    kdl = float((J @ Jinv)[2, 2])
+    assert design.axes[0].pinv_factor == pytest.approx(kdl, abs=1e-9)
+    assert 0.6 < kdl < 0.7  # the 3-row tool Jacobian's gain (0.84) is not the controller's
+    assert "panda_link8" in design.controller_rule["pinv_from"]

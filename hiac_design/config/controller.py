@@ -131,6 +131,7 @@ class ControllerSettings(Section):
             gains = {"inertia": M, "damping": 2.0 * zeta * float(np.sqrt(M * K)),
                      "stiffness": K}
         return {"gains": gains, "joints": list(got.get("joints") or []),
+                "sensor_frame": got.get("ft_sensor.frame.id"),
                 "joint_damping": float(out["admittance.joint_damping"]),
                 "alpha": float(out["kinematics.alpha"]),
                 "filter_coefficient": float(out["ft_sensor.filter_coefficient"])}

@@ -120,12 +120,23 @@ class Ros2Admittance(Controller):
         rule = settings.rule(axis)
         if robot is not None:  # the file's joints must be this robot's
             settings.check_joints(rule, getattr(robot.robot, "joint_names", ()))
-        # the damped pseudo-inverse's gain along the task axis: with a robot from its
-        # Jacobian at the start pose, else for J = 1
-        J, row = ((np.ones((1, 1)), 0) if robot is None else
-                  (robot.robot.jacobian(robot.q0),
-                   list(robot.robot.task_axes).index(robot.task_axis)))
-        return {**rule, "pinv_factor": pinv_factor(J, row, rule["alpha"])}
+        # the damped pseudo-inverse's gain along the task axis, as kinematics_interface_kdl
+        # computes it: the full 6-row Jacobian at the sensor frame (its file's ft_sensor.frame
+        # .id, else [robot] sensor_frame) at the start pose; a robot without a sensor frame
+        # (the two-link arm) its task Jacobian; no robot: J = 1
+        sensor = rule.get("sensor_frame") or (design.config.robot.sensor_frame
+                                              if design.config.robot is not None else None)
+        if robot is None:
+            J, row, where = np.ones((1, 1)), 0, "J = 1 (no robot)"
+        elif sensor is not None and hasattr(robot.robot, "frame_jacobian"):
+            J = robot.robot.frame_jacobian(robot.q0, sensor)
+            row = ("x", "y", "z").index(str(robot.task_axis).lower())
+            where = f"the 6-row Jacobian at {sensor} (kinematics_interface_kdl's)"
+        else:
+            J = robot.robot.jacobian(robot.q0)
+            row = list(robot.robot.task_axes).index(robot.task_axis)
+            where = "the task Jacobian (no sensor frame)"
+        return {**rule, "pinv_factor": pinv_factor(J, row, rule["alpha"]), "pinv_from": where}
 
     def axis_changes(self, settings, implementation, rule) -> dict:
         """The joint damping, the pseudo-inverse's gain ``rule["pinv_factor"]`` and the filter

@@ -286,6 +286,17 @@ class UrdfRobot:
             return J[:rows].copy()
         return self._each(one, q)
 
+    def frame_jacobian(self, q, frame: str) -> np.ndarray:
+        """The full 6 x n Jacobian of ``frame`` at q, [linear; angular], at the frame's origin
+        and in the world's axes (KDL's ChainJntToJacSolver at that link, from the root)."""
+        pin, model, data = (self._m[k] for k in ("pin", "model", "data"))
+        if not model.existFrame(str(frame)):
+            raise ParameterError(f"{frame!r} is not a frame of the robot's model",
+                                 parameter="robot.sensor_frame")
+        fid = model.getFrameId(str(frame))
+        return self._each(lambda q: pin.computeFrameJacobian(
+            model, data, q, fid, pin.LOCAL_WORLD_ALIGNED).copy(), q)
+
     def jdot_qdot(self, q, qd) -> np.ndarray:
         """J̇ q̇: the frame's classical acceleration at q̈ = 0 (world-aligned)."""
         pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
