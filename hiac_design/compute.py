@@ -82,6 +82,32 @@ MAX_WORKERS_PER_CORE = 4
 SCHEMES = ("tcp", "tls", "inproc", "ws", "wss", "ucx")
 
 
+def _speaks(address: str, timeout: float) -> None:
+    """Refuse a tcp:// address where nothing answers as a Dask scheduler does within
+    ``timeout`` s: a scheduler writes its handshake as soon as a connection opens, while a
+    listener that never speaks (or an HTTP server, which waits for a request) would hold
+    distributed's own handshake forever. Other schemes are left to distributed."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address)
+    if parts.scheme != "tcp":
+        return
+    why = None
+    try:
+        with socket.create_connection((parts.hostname, parts.port), timeout=timeout) as s:
+            s.settimeout(timeout)
+            if not s.recv(1):
+                why = "it closed the connection"
+    except TimeoutError:
+        why = f"it did not answer within {timeout:g} s"
+    except OSError as exc:
+        why = f"{type(exc).__name__}: {exc.strerror or exc}"
+    if why is not None:
+        raise ParameterError(f"no Dask scheduler at {address}: {why}; start one "
+                             "(dask-scheduler) or give its address", parameter="--scheduler")
+
+
 def _check_address(address: str) -> None:
     """A scheduler address is scheme://host:port with a scheme distributed speaks and a port
     number (refused naming --scheduler, before anything connects)."""
@@ -199,7 +225,12 @@ def _check_workers(client, *, robot: bool) -> int:
     refused naming the worker otherwise. Returns the number of workers."""
     from . import __version__
 
-    seen = client.run(_worker_libraries)
+    try:
+        seen = client.run(_worker_libraries)
+    except Exception as exc:  # the worker's own error (it cannot import the toolbox, ...)
+        raise ParameterError(f"a worker could not import the toolbox ({type(exc).__name__}: "
+                             f"{exc}); install hiac-design, this version, on every worker "
+                             "(and check its preload)", parameter="--scheduler") from None
     if not seen:
         raise ParameterError("the scheduler has no workers; start dask-worker on a machine "
                              "with hiac-design installed", parameter="--scheduler")
@@ -297,6 +328,7 @@ def cluster(compute: Compute, *, robot: bool = True,
             address = lc.scheduler_address
         else:
             address = compute.scheduler
+            _speaks(address, CONNECT_TIMEOUT)  # before distributed's unbounded handshake
         try:
             client = stack.enter_context(distributed.Client(
                 address, timeout=f"{CONNECT_TIMEOUT}s", set_as_default=False))

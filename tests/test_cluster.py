@@ -84,7 +84,7 @@ def test_nothing_at_the_address_is_refused_before_the_work(monkeypatch, capsys):
     code = main(["validate", "--robot", "two-link", "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "error: --scheduler: no Dask scheduler reached at tcp://127.0.0.1:1" in err
+    assert "error: --scheduler: no Dask scheduler at tcp://127.0.0.1:1" in err
     assert f"{CONNECT_TIMEOUT:g} s" in err and err.count("\n") == 1
 
 
@@ -121,6 +121,14 @@ def test_a_worker_of_another_version_is_refused_by_name():
         _check_workers(Client({"tcp://a:1": bare}), robot=True)
     with pytest.raises(ParameterError, match="no workers"):
         _check_workers(Client({}), robot=True)
+
+    class Broken(Client):  # a worker whose preload keeps the toolbox out: its error, remote
+        def run(self, fn):
+            raise ModuleNotFoundError("No module named 'hiac_design'")
+
+    with pytest.raises(ParameterError, match=r"a worker could not import the toolbox "
+                                              r"\(ModuleNotFoundError: No module named"):
+        _check_workers(Broken({}), robot=True)
 
 
 def test_the_worker_check_reads_the_real_workers(scheduler):
@@ -251,3 +259,35 @@ def test_ctrl_c_cancels_the_cluster_and_keeps_the_old_report(scheduler, tmp_path
             time.sleep(0.1)
         assert not any(client.processing().values())
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+@pytest.mark.parametrize("server", ["silent", "http"])
+def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout(server, monkeypatch,
+                                                                           capsys):
+    """A listener that never speaks, or an HTTP server (it waits for a request), at the
+    --scheduler address: exit 2 naming --scheduler within the connect timeout (here 0.5 s),
+    before distributed's handshake, which would wait for ever."""
+    import http.server
+    import socket
+    import threading
+
+    from hiac_design import compute
+    from hiac_design.cli import main
+
+    monkeypatch.setattr(compute, "CONNECT_TIMEOUT", 0.5)
+    if server == "http":
+        srv = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+        port = srv.server_address[1]
+        threading.Thread(target=srv.serve_forever, daemon=True).start()
+    else:
+        srv = socket.socket()
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(4)
+        port = srv.getsockname()[1]
+    try:
+        code = main(["region", "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet"])
+    finally:
+        (srv.shutdown if server == "http" else srv.close)()
+    err = capsys.readouterr().err
+    assert code == 2 and "--scheduler: no Dask scheduler at" in err, err
+    assert "did not answer within 0.5 s" in err and err.count("\n") == 1

@@ -225,3 +225,29 @@ def test_region_quiet_prints_no_bar(capsys):
     assert main(["region", "--model", "implementation", "--alpha", "0:1:2600",
                  "--delta", "0.002:0.04:39", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_work_nobody_bounded_is_refused_before_it_starts(tmp_path, capsys, monkeypatch):
+    """controller_substeps = 10⁸ (the per-sample maps are built run by run) and tune
+    --design-points 100000 (IPOPT's problem over every design environment, 16 GiB): each
+    refused naming its key or flag, before any map is built or any solve starts; the largest
+    accepted substeps still builds its maps (the bound is not a cap on what works)."""
+    import hiac_design.stage2.implementation.maps as maps
+    import hiac_design.stage2.tune as tune
+    from hiac_design import default_config, resolve
+
+    def never(*a, **k):
+        raise AssertionError("the work started")
+
+    cfg = tmp_path / "fast.toml"
+    cfg.write_text("[implementation]\ncontroller_substeps = 100000000\n")
+    with monkeypatch.context() as m:
+        m.setattr(maps, "sample_maps", never)
+        _refused(["cost", str(cfg)], capsys, "implementation.controller_substeps")
+    with monkeypatch.context() as m:
+        m.setattr(tune, "_ipopt_round", never)
+        m.setattr(tune, "_direct_search", never)
+        _refused(["tune", "--design-points", "100000"], capsys, "--design-points")
+    axis = resolve(default_config()).axes[0].with_(controller_substeps=2)
+    G_imp, _, _ = maps.sample_maps([axis])
+    assert G_imp.shape[0] == 1  # a substep count within the bound builds (M = 2 here)

@@ -218,7 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--environment-stiffness", default=None, metavar="K0:K1",
                    help=f"the interval {STIFFNESS_SYNTAX} spans (default: [signoff] "
                         "environment_stiffness)")
-    p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (IPOPT)")
+    p = add("tune", "tune L_p, L_v for the worst-case J2 over a stiffness range (a coarse "
+            "grid, a Nelder–Mead direct search, then IPOPT rounds)")
     p.add_argument("--environment-stiffness", default=None, metavar="K0:K1",
                    help=f"the interval {STIFFNESS_SYNTAX} spans (default: [signoff] "
                         "environment_stiffness)")

@@ -320,7 +320,7 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     axis : the rest of the implementation model (its L_p, L_v are replaced).
     horizon : the cost horizon of (60) (s).
     stiffness : the stiffness range [k_min, k_max] (N/m).
-    design_points : the environments IPOPT sees.
+    design_points : the environments IPOPT sees (after the Nelder–Mead direct search).
     check_points : the environments the result is judged on.
     margin : IPOPT's stability constraint at the design environments: the smooth bound of
         ρ(Ψ) (see the module notes) at most 1 − margin.
@@ -379,6 +379,11 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
                seconds=60 * check_points * per_env,
                what=f"tuning judged on {check_points} environments",
                parameter="check_points (--check-points)")
+    # IPOPT's problem holds every design environment's period maps and their derivatives
+    check_work(nbytes=8.0 * design_points * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4,
+               seconds=rounds * design_points * 60 * per_env,
+               what=f"IPOPT's problem over {design_points} design environments",
+               parameter="design_points (--design-points)")
     check_work(seconds=coarse ** 2 * check_points * per_env,
                what=f"the coarse start grid of {coarse} x {coarse} gains",
                parameter="coarse (--coarse)")

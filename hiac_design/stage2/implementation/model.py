@@ -142,6 +142,10 @@ class AxisModel:
         M = self.controller_substeps
         if isinstance(M, bool) or int(M) != M or M < 1:
             raise ParameterError("must be a whole number >= 1", parameter="controller_substeps")
+        if M > MAX_SUBSTEPS:  # the maps are built substep by substep, in Python
+            raise ParameterError(f"= {M} controller runs per sample is more than "
+                                 f"{MAX_SUBSTEPS}: a controller that fast is a shorter "
+                                 "sample_time", parameter="controller_substeps")
         if self.d < 0:
             raise ParameterError("must be >= 0", parameter="force_delay_samples")
         check_conventions({"force_sampling": self.force_sampling, "plant": self.plant,
@@ -296,6 +300,10 @@ class AxisModel:
         """The constant force on the plant at t = 0 (W_z z0), N."""
         return 0.0 if self.Wz is None else float(np.asarray(self.Wz) @ self.z0)
 
+
+# controller runs per sample above which the per-sample maps (built one run at a time) would
+# take minutes: a controller that fast is a shorter sample time
+MAX_SUBSTEPS = 10_000
 
 # Relative slack for "(1 − α)N is a half-integer": α typed as a decimal (0.35) times N is a
 # whole or half number only to a few ulps.
