@@ -11,7 +11,7 @@ the configuration file.
 processes on this machine) or the address of a running scheduler (``tcp://host:8786``).
 Before any work the cluster is reached within :data:`CONNECT_TIMEOUT` seconds and every worker
 is asked for its toolbox version and its robot libraries: a worker that differs is refused by
-name. Dask (``distributed``) is the ``cluster`` extra: ``pip install 'hiac-design[cluster]'``.
+name. Dask (``distributed``) is the ``cluster`` extra (``pip install -e '.[cluster]'``).
 
 A worker lost mid-run is Dask's to retry: its tasks go to another worker (the chunks count
 as ``retried``, from the scheduler's record of tasks that were running on a worker that
@@ -29,6 +29,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from ._install import install_hint
 from .exceptions import ParameterError
 
 __all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor", "each", "submit"]
@@ -198,8 +199,8 @@ def _distributed():
     try:
         import distributed
     except ImportError:  # the extra is not installed
-        raise ParameterError("needs Dask's distributed, the cluster extra: pip install "
-                             "'hiac-design[cluster]'", parameter="--scheduler") from None
+        raise ParameterError(f"needs Dask's distributed: {install_hint('cluster')}",
+                             parameter="--scheduler") from None
     return distributed
 
 
@@ -240,8 +241,8 @@ def _check_workers(client, *, robot: bool) -> int:
                                  f"this is {__version__}: install the same version on every "
                                  "worker", parameter="--scheduler")
         if robot and libs["pinocchio"] is None:
-            raise ParameterError(f"worker {worker} has no Pinocchio: install "
-                                 "'hiac-design[robots]' on every worker",
+            raise ParameterError(f"worker {worker} has no Pinocchio; install it "
+                                 f"on every worker: {install_hint('robots')}",
                                  parameter="--scheduler")
     return len(seen)
 

@@ -94,7 +94,13 @@ def test_without_distributed_the_extra_is_named(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
     code = main(["simulate", "--robot", "two-link", "--scheduler", "local"])
     err = capsys.readouterr().err
-    assert code == 2 and "pip install 'hiac-design[cluster]'" in err and "--scheduler" in err
+    # the packages the installed metadata declares for the extra (any index serves them), and
+    # the checkout's form — never 'hiac-design[cluster]', which no index has
+    import importlib.metadata
+    req = next(r.split(";")[0].strip() for r in importlib.metadata.requires("hiac-design")
+               if 'extra == "cluster"' in r)
+    assert code == 2 and f"pip install '{req}'" in err and "--scheduler" in err
+    assert "pip install -e '.[cluster]'" in err and "hiac-design[" not in err
 
 
 def test_a_worker_of_another_version_is_refused_by_name():

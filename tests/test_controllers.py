@@ -553,3 +553,20 @@ def test_a_base_files_control_frame_takes_the_gains_on_its_own_axis(tmp_path):
     base.write_text(yaml.safe_dump(doc, sort_keys=False))
     with pytest.raises(ParameterError, match="has no axis along the task axis z"):
         export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
+
+
+def test_the_cartesian_file_states_the_robots_own_inertia():
+    """On a robot the Cartesian file's damping ratio 1/√m uses the robot's apparent mass along
+    the task axis at the start pose — 1/(eᵀ J H⁻¹ Jᵀ e), computed here from the arm's mass
+    matrix and Jacobian — not the [implementation] default of 1 kg, and says so."""
+    design = resolve(load_config(EXAMPLES / "two_link_bag.toml"))
+    robot = design.robot
+    H = np.asarray(robot.robot.inertia(robot.q0))
+    J = np.asarray(robot.robot.jacobian(robot.q0))
+    m = 1.0 / float((J @ np.linalg.solve(H, J.T))[0, 0])  # along X (the arm's task axis 0)
+    ctx = controller_context(design)
+    assert ctx["robot_inertia"][0] == pytest.approx(m, rel=1e-12) and abs(m - 1.0) > 0.1
+    text = export_file("cartesian-impedance", _unsigned(design), ctx)
+    assert f"m = {m:.4g} kg, the two-link arm's apparent mass along X at the start pose" in text
+    meta = yaml.safe_load(text)["hiac_design_signoff"]["ros__parameters"]
+    assert meta["damping_ratio_controller"][0] == pytest.approx(1 / math.sqrt(m), rel=1e-12)

@@ -127,7 +127,7 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
             lines += ["         in TOML:", *as_toml(report.recommendation["toml"])]
     for c in report.checks:
         lines.append(f"{c.status.upper():8s} [{c.kind}] {c.name}: "
-                     f"{'-' if c.value is None else format(c.value, '.4g')} (limit {c.limit})")
+                     f"{_value_text(c.value)} (limit {c.limit})")
         if c.applicable and not c.passed and c.remedy:
             lines.append(f"         what to change: {c.remedy}")
             if c.change:  # the exact lines that make this check's own change
@@ -142,9 +142,19 @@ def cmd_signoff(args: argparse.Namespace, cfg: Config) -> int:
     payload.update(files=written, require=args.require, required_passed=required)
     text = "\n".join([*lines, f"sign-off {'PASSED' if report.passed else 'NOT PASSED'} "
                        f"(stability {v['stability']}, performance {v['performance']}); "
-                       f"wrote {args.output}/: {', '.join(written)}"])
+                       f"wrote {str(args.output).rstrip('/')}/: {', '.join(written)}"])
     _emit(args, payload, text)
     return EXIT_OK if required else EXIT_FAILED
+
+
+def _value_text(value) -> str:
+    """A check's value as a line shows it: "-" where it does not exist, yes or no for a
+    yes-or-no check, else four significant digits."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return format(value, ".4g")
 
 
 def cmd_region(args: argparse.Namespace, cfg: Config) -> int:

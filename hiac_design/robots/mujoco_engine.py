@@ -50,6 +50,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from .._install import install_hint
 from ..exceptions import NotApplicableError, ParameterError
 from ..params import CONTACTS
 
@@ -71,8 +72,8 @@ def _mujoco():
     try:
         import mujoco
     except ImportError as exc:  # the robots extra is not installed
-        raise NotApplicableError("the MuJoCo engine needs mujoco: pip install "
-                                 "'hiac-design[robots]'", parameter="engine") from exc
+        raise NotApplicableError(f"the MuJoCo engine needs mujoco: {install_hint('robots')}",
+                                 parameter="engine") from exc
     return mujoco
 
 

@@ -205,8 +205,10 @@ class RobotSetup:
             lo, hi = ideal_range(axis_model, horizon)
             offsets = np.unique(np.r_[0.0, np.linspace(lo, hi, points)])
             positions = p0 + offsets[:, None] * np.eye(p0.size)[self.axis]
-            source = (f"the start pose and {points} poses over the range [{lo:.4g}, {hi:.4g}] m "
-                      f"the ideal trajectory (38) visits along {self.task_axis}")
+            others = len(offsets) - 1  # the start pose may be one of the range's points
+            source = (f"the start pose and {others} other pose{'s' * (others != 1)} over the "
+                      f"range [{lo:.4g}, {hi:.4g}] m the ideal trajectory (38) visits along "
+                      f"{self.task_axis}")
         else:
             positions = p0[None, :]
             source = "the start pose"

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._install import install_hint
 from ..exceptions import NotApplicableError, ParameterError
 
 __all__ = ["PACKAGED", "packaged_urdf"]
@@ -49,7 +50,7 @@ def _pin():
         import pinocchio
     except ImportError as exc:  # the robots extra is not installed
         raise NotApplicableError(
-            "URDF robots need Pinocchio: pip install 'hiac-design[robots]'",
+            f"URDF robots need Pinocchio: {install_hint('robots')}",
             parameter="robot.kind") from exc
     return pinocchio
 
@@ -77,7 +78,7 @@ def packaged_urdf(name: str) -> Path:
         files = importlib.metadata.files(dist) or []
     except importlib.metadata.PackageNotFoundError as exc:
         raise NotApplicableError(f"the {name} description comes with the {dist} package: "
-                                 "pip install 'hiac-design[robots]'",
+                                 f"{install_hint('robots')}",
                                  parameter="robot.model") from exc
     for f in files:
         if str(f).endswith(rel):

@@ -41,7 +41,8 @@ class Check:
     ----------
     name : what is checked.
     passed : whether the value meets the limit (marginal is not).
-    value : the measured value (None: it does not exist).
+    value : the measured value (None: it does not exist; a bool for a yes-or-no check, shown
+        as yes or no).
     limit : the limit, in words.
     why : why the check matters.
     status : "pass", "fail", "marginal" or "not applicable".
@@ -63,7 +64,7 @@ class Check:
 
     name: str
     passed: bool
-    value: float | None
+    value: float | bool | None
     limit: str
     why: str
     status: str = ""  # "pass", "fail", "marginal" or "not applicable"
@@ -226,7 +227,7 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
                      f"Kleinman agreement {res.kleinman_error:.2e}", kind="performance",
               remedy=ADP_REMEDY),
         Check("transition (17) stays Hurwitz", res.transition_hurwitz,
-              1.0 if res.transition_hurwitz else 0.0, "A − B K'(t) Hurwitz for all t",
+              bool(res.transition_hurwitz), "A − B K'(t) Hurwitz for all t",
               "The gain moves from K0 to K_k online; the loop must stay stable all the way.",
               detail="exact test: Kronecker-sum pencil crossings on the gain segment",
               remedy="start from a K0 nearer the learned gain, or a longer transition_time"),

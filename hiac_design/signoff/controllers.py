@@ -72,13 +72,26 @@ def controller_context(design) -> dict:
         **_robot_frames(design),
         "kind": design.controller.kind,
         "rule": design.controller.spec.export_context(design),
-        "robot_inertia": [a.m for a in design.axes],
+        **_inertia(design),
         "force_filter": design.axes[0].force_filter,
         "alpha_one": {"verdict": {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal",
                                   Verdict.UNSTABLE: "fail"}[verdict],
                       "max_spectral_radius": rho, "worst_stiffness": worst,
                       "stiffness_range": list(design.stiffness_range), "points": len(ks)},
     }
+
+
+def _inertia(design) -> dict:
+    """The inertia along each task axis a controller file states (the Cartesian impedance's
+    damping ratio 1/√m): a robot's own apparent mass at the start pose (1-DOF), else the
+    axis models' ``[implementation] robot_inertia``; and where it comes from."""
+    robot = design.robot
+    if robot is not None and design.n == 1:
+        return {"robot_inertia": [float(robot.axis_parameters().robot_inertia)],
+                "robot_inertia_source": f"the {robot.name}'s apparent mass along "
+                                        f"{robot.task_axis} at the start pose"}
+    return {"robot_inertia": [a.m for a in design.axes],
+            "robot_inertia_source": "[implementation] robot_inertia"}
 
 
 def _robot_frames(design) -> dict:
@@ -91,16 +104,17 @@ def _robot_frames(design) -> dict:
         raise ParameterError(f"{sensor!r} is not a frame of the robot's model",
                              parameter="robot.sensor_frame")
     name = design.config.robot.sensor_name if design.config.robot is not None else None
+    frames = urdf and hasattr(robot.robot, "frame_names")  # a URDF model's (not the arm's)
     return {"joints": list(robot.robot.joint_names) if urdf else None,
             "sensor_frame": sensor if urdf else None,
             "sensor_name": name if urdf else None,
             # the frames a controller file may name (a --base file's are checked against them)
-            "frames": list(robot.robot.frame_names) if urdf else None,
+            "frames": list(robot.robot.frame_names) if frames else None,
             # each frame's orientation in the world at the start pose q0 (a --base file's
             # control frame: the gains go on its axis along the task axis)
             "frame_rotations": ({f: np.asarray(robot.robot.frame_rotation(robot.q0, f)
                                                ).tolist() for f in robot.robot.frame_names}
-                                if urdf else None)}
+                                if frames else None)}
 
 
 def signed_off(kind: str, signed: dict) -> bool:
@@ -269,7 +283,9 @@ def cartesian_impedance_file(signed: dict, ctx: dict, *, node_name: str = FRANKA
                          "NOT signed off (this controller's loop is not the HIAC loop)"),
               f"its damping 2 sqrt(K) gives the damping ratio 1/sqrt(m) = "
               f"{', '.join(f'{z:.4g}' for z in zeta_here)} on this robot's axis (m = "
-              f"{', '.join(f'{v:.4g}' for v in m)} kg); the signed ratio is "
+              f"{', '.join(f'{v:.4g}' for v in m)} kg, "
+              f"{ctx.get('robot_inertia_source', '[implementation] robot_inertia')}); the "
+              "signed ratio is "
               f"{', '.join(f'{z:.4g}' for z in zeta_signed)}",
               "rotational_stiffness, nullspace_stiffness: not assessed, left to the controller",
               f"configuration SHA-256 {signed['config_sha256']}"]

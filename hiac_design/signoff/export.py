@@ -76,7 +76,8 @@ def signed_line(signed: dict) -> str:
     verdicts = f"stability {v['stability']}, performance {v['performance']}"
     if signed.get("signed_off"):
         return f"HIAC gains signed off by {tool} ({verdicts})"
-    return f"HIAC gains assessed by {tool}, NOT signed off ({verdicts}; see report.json)"
+    return (f"HIAC gains assessed by {tool}, NOT signed off ({verdicts}; the sign-off's "
+            "report.json says why: hiac-design signoff)")
 
 
 def _diag(v, n: int, name: str) -> np.ndarray:

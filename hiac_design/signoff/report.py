@@ -413,6 +413,8 @@ def _num(value, spec: str = ".6g") -> str:
     in report.json), anything else as text (a matrix of an n-DOF log)."""
     if value is None:
         return "—"
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if isinstance(value, bool):  # a yes-or-no check
+        return "yes" if value else "no"
+    if not isinstance(value, int | float):
         return str(value)
     return format(value, spec) if math.isfinite(value) else "—"
