@@ -65,7 +65,8 @@ def moved(module: str, names: tuple[str, ...], home: str) -> Callable[[str], obj
     return getattr_
 
 
-def keyword(new_value, old_value, *, old: str, new: str, where: str, default):
+def keyword(new_value, old_value, *, old: str, new: str, where: str, default,
+            stacklevel: int = 3):
     """The value of a renamed keyword argument: the new one (``default`` when neither is
     given), or, when a caller still gives the old one, that value with a DeprecationWarning
     naming the new keyword. Both given is a TypeError (the old name is not quietly preferred).
@@ -77,6 +78,8 @@ def keyword(new_value, old_value, *, old: str, new: str, where: str, default):
     old, new : the two names.
     where : the function, for the warning.
     default : the new keyword's default.
+    stacklevel : the warning's, from this function: 3 is the line that called the function
+        calling this one (the user's call of ``where``).
 
     Returns
     -------
@@ -98,7 +101,7 @@ def keyword(new_value, old_value, *, old: str, new: str, where: str, default):
         raise TypeError(f"{where}() got {new}={new_value!r} and its old name {old}="
                         f"{old_value!r}: give {new} only")
     warnings.warn(f"{where}({old}=...) is deprecated and is removed in {REMOVED_IN}; use "
-                  f"{new}= (the same value)", DeprecationWarning, stacklevel=3)
+                  f"{new}= (the same value)", DeprecationWarning, stacklevel=stacklevel)
     return old_value
 
 
@@ -129,8 +132,9 @@ def legacy_keywords(legacy: dict, renames: dict[str, str], given: dict, *,
     for old, value in legacy.items():
         if old not in renames:
             raise TypeError(f"{where}() got an unexpected keyword argument {old!r}")
+        # the warning points at the line that called ``where`` (one frame further up)
         out[renames[old]] = keyword(given.get(renames[old]), value, old=old,
-                                    new=renames[old], where=where, default=None)
+                                    new=renames[old], where=where, default=None, stacklevel=4)
     return out
 
 

@@ -323,9 +323,17 @@ def cluster(compute: Compute, *, robot: bool = True,
     distributed = _distributed()
     with contextlib.ExitStack() as stack:
         if compute.scheduler == "local":
+            import tempfile
+
+            # the workers' scratch space in a folder of this run's (removed when it ends),
+            # and the scheduler's HTTP server on a free port (":8787" taken is not a warning)
+            import dask
+
+            scratch = stack.enter_context(tempfile.TemporaryDirectory(prefix="hiac-dask-"))
+            stack.enter_context(dask.config.set({"temporary-directory": scratch}))
             lc = stack.enter_context(distributed.LocalCluster(
                 n_workers=compute.workers or 2, threads_per_worker=1, processes=True,
-                dashboard_address=None))
+                dashboard_address=":0", local_directory=scratch))
             address = lc.scheduler_address
         else:
             address = compute.scheduler

@@ -297,3 +297,31 @@ def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout(server
     err = capsys.readouterr().err
     assert code == 2 and "--scheduler: no Dask scheduler at" in err, err
     assert "did not answer within 0.5 s" in err and err.count("\n") == 1
+
+
+def test_a_local_cluster_leaves_nothing_and_says_nothing_of_dask(tmp_path, monkeypatch,
+                                                                 capsys):
+    """--scheduler local with the dashboard's port 8787 taken: no 'Port 8787 is already in
+    use' warning from distributed, and its scratch space (dask-scratch-space) lives in a
+    folder of the run's own, removed when it ends — nothing is left in the temporary folder."""
+    import socket
+    import tempfile
+
+    from hiac_design.cli import main
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    taken = socket.socket()
+    try:
+        taken.bind(("0.0.0.0", 8787))
+        taken.listen(1)
+    except OSError:
+        pass  # something else holds it: the condition this test needs
+    try:
+        code = main(["region", "--model", "implementation", "--alpha", "0:1:3", "--delta",
+                     "0.002:0.004:2", "--scheduler", "local", "--workers", "1", "--quiet"])
+    finally:
+        taken.close()
+    err = capsys.readouterr().err
+    assert code == 0 and "8787" not in err and "UserWarning" not in err, err
+    assert list(tmp_path.iterdir()) == []

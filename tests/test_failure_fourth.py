@@ -251,3 +251,20 @@ def test_work_nobody_bounded_is_refused_before_it_starts(tmp_path, capsys, monke
     axis = resolve(default_config()).axes[0].with_(controller_substeps=2)
     G_imp, _, _ = maps.sample_maps([axis])
     assert G_imp.shape[0] == 1  # a substep count within the bound builds (M = 2 here)
+
+
+def test_a_deprecation_warning_points_at_the_callers_line():
+    """simulate_loop(coulomb=...) warns at the line that called it (so the default filters,
+    which show a DeprecationWarning attributed to __main__ or a test, show it), not inside the
+    library."""
+    import warnings
+
+    from hiac_design import default_config, resolve, simulate_loop
+
+    axis = resolve(default_config()).axes[0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        simulate_loop(axis, 0.5, horizon=0.01, coulomb=0.0)
+    dep = [w for w in caught if issubclass(w.category, DeprecationWarning)]
+    assert dep and dep[0].filename == __file__, [(w.filename, str(w.message)) for w in dep]
+    assert "coulomb_friction" in str(dep[0].message)
