@@ -52,7 +52,7 @@ def each(fn, items, /, *, cells: int = 1, desc: str | None = None, **kwargs) -> 
     in this process with a bar named ``desc`` (None: none)."""
     executor = current_executor()
     if executor is None:
-        from tqdm import tqdm
+        from ._progress import bar as tqdm
 
         return [fn(x, **kwargs) for x in tqdm(items, desc=desc, leave=False,
                                               disable=desc is None)]
@@ -101,12 +101,13 @@ def _speaks(address: str, timeout: float) -> None:
             if not s.recv(1):
                 why = "it closed the connection"
     except TimeoutError:
-        why = f"it did not answer within {timeout:g} s"
+        why = "it did not answer (it listens, but not as a scheduler)"
     except OSError as exc:
-        why = f"{type(exc).__name__}: {exc.strerror or exc}"
+        why = f"nothing to connect to ({type(exc).__name__}: {exc.strerror or exc})"
     if why is not None:
-        raise ParameterError(f"no Dask scheduler at {address}: {why}; start one "
-                             "(dask-scheduler) or give its address", parameter="--scheduler")
+        raise ParameterError(f"no Dask scheduler at {address} within {timeout:g} s: {why}; "
+                             "start one (dask-scheduler) or give its address",
+                             parameter="--scheduler")
 
 
 def _check_address(address: str) -> None:
@@ -267,7 +268,7 @@ def _executor_class():
             self.sent: list = []
             self.bar = None
             if progress:
-                from tqdm import tqdm
+                from ._progress import bar as tqdm
 
                 self.bar = tqdm(total=0, desc="cluster", unit="cell", leave=False)
 
@@ -283,8 +284,7 @@ def _executor_class():
             self._futures.add(future)
             out = self._wrap_future(future)
             if self.bar is not None:
-                self.bar.total += cells
-                self.bar.refresh()
+                self.bar.total += cells  # drawn at its next update (a log: every 15 s)
                 out.add_done_callback(lambda _: self.bar.update(cells))
             return out
 

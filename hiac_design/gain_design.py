@@ -286,7 +286,8 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     """
     from scipy.optimize import minimize
     from scipy.stats import qmc
-    from tqdm.auto import tqdm
+
+    from ._progress import bar as tqdm
 
     evaluate = evaluate or judge
     space = search_space(cfg)

@@ -296,7 +296,7 @@ def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout(server
         (srv.shutdown if server == "http" else srv.close)()
     err = capsys.readouterr().err
     assert code == 2 and "--scheduler: no Dask scheduler at" in err, err
-    assert "did not answer within 0.5 s" in err and err.count("\n") == 1
+    assert "within 0.5 s: it did not answer" in err and err.count("\n") == 1
 
 
 def test_a_local_cluster_leaves_nothing_and_says_nothing_of_dask(tmp_path, monkeypatch,

@@ -485,7 +485,7 @@ def test_the_report_escapes_every_value():
                         config_toml=default_config().to_toml(),
                         controller={"axes": ["z"], "axes_source": bad, "base_frame": bad,
                                     "tip_frame": bad, "joints": [bad], "sensor_frame": bad,
-                                    "robot_inertia": [1.0],
+                                    "sensor_name": bad, "robot_inertia": [1.0],
                                     "force_filter": 1.0,
                                     "alpha_one": {"verdict": bad, "max_spectral_radius": 0.5,
                                                   "worst_stiffness": 1.0,
@@ -496,6 +496,7 @@ def test_the_report_escapes_every_value():
 
     adm = yaml.safe_load(files["ros2_admittance.yaml"])["admittance_controller"]["ros__parameters"]
     assert adm["joints"] == [bad] and adm["kinematics"]["tip"] == bad
+    assert adm["ft_sensor"]["name"] == bad
     html = files["report.html"].decode()
     assert bad not in html and "&lt;script&gt;" in html
 

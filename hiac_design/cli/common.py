@@ -78,9 +78,9 @@ def _design(cfg: Config, **overrides):
 
 
 def _bars() -> bool:
-    """Progress bars on stderr: on a terminal only, and not under ``--quiet`` (it sets
-    TQDM_DISABLE, which a bar given ``disable=False`` would not see)."""
-    return sys.stderr.isatty() and not os.environ.get("TQDM_DISABLE")
+    """Progress on stderr, not under ``--quiet`` (it sets TQDM_DISABLE): a bar on a
+    terminal, a line every so often in a log (:mod:`hiac_design._progress`)."""
+    return not os.environ.get("TQDM_DISABLE")
 
 
 def compute_of(args: argparse.Namespace, cfg: Config):

@@ -72,16 +72,30 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
     _check_alpha(args.alpha)
     design = _design(cfg)
     alpha = design.alpha if args.alpha is None else args.alpha
-    results = [implementation_port(a, alpha=alpha) for a in design.axes]
+    from .._progress import bar
+
+    # the port of each axis, then (where one is not passive) its environment family and the
+    # remedy: seconds each, so the wait is shown
+    steps = bar(total=len(design.axes), desc="passivity", unit="step", leave=False,
+                disable=not _bars())
+    results = []
+    for a in design.axes:
+        results.append(implementation_port(a, alpha=alpha))
+        steps.update()
     i = next((j for j, r in enumerate(results) if not r.passive), 0)
     worst = results[i]
     lines = [f"{worst.verdict.upper()} at α = {worst.extra['alpha']:g}: {worst.reason}"]
     payload = {**worst.to_dict(), "axes": [r.to_dict() for r in results],
                "conventions": design.conventions}
     if not worst.passive:
+        steps.total += 2
+        steps.set_description("passivity: the environment family", refresh=False)
         fam = family_text(design.axes[i], worst.extra["alpha"])
+        steps.update()
         payload["certified_family"] = fam
+        steps.set_description("passivity: the remedy", refresh=False)
         remedy = passivity_remedy(worst)
+        steps.update()
         payload["remedy"] = remedy.text
         lines += [fam, "what to change: " + payload["remedy"]]
         if remedy.change:  # the exact lines that make the change
@@ -89,6 +103,7 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
 
             payload["change"] = dict(remedy.change)
             lines += ["in TOML:", toml_lines(remedy.change)]
+    steps.close()
     tkeys, tline = target_keys(args, design)
     _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]))
     return EXIT_OK if all(r.passive for r in results) else EXIT_FAILED

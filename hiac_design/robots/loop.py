@@ -258,7 +258,7 @@ def _progress(steps, label: str | None):
     """``steps``, with a progress bar on stderr when a label is given (tqdm)."""
     if label is None:
         return steps
-    from tqdm.auto import tqdm
+    from .._progress import bar as tqdm
 
     return tqdm(steps, desc=label, unit="sample", leave=False, mininterval=1.0)
 

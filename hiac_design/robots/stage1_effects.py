@@ -43,7 +43,7 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     configuration has are run; ``progress``: a bar on stderr over the runs (each is a whole
     Algorithm-1 run).
     """
-    from tqdm import tqdm
+    from .._progress import bar as tqdm
 
     a = axis_model
     min_d = 1 if a.force_sampling == "after-command" else 0

@@ -267,8 +267,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     import matplotlib
 
     matplotlib.use("Agg")
-    from tqdm import tqdm
-
+    from .._progress import bar as tqdm
     from ..design import resolve
     from .controllers import controller_context
     from .export import gains

@@ -242,21 +242,20 @@ def robot_stability_map(design: Design) -> dict:
     ks = np.unique([lo, float(axis.Gm), hi])
     alphas = np.arange(axis.N + 1) / axis.N
     rows = []
-    import sys
 
-    from tqdm import tqdm
+    from .._progress import bar as tqdm
 
     poses = design.robot_poses.poses
     cells = {"stiffness": np.repeat(ks, alphas.size), "alphas": np.tile(alphas, ks.size)}
     executor = current_executor()
     # each pose is a batch of period maps (seconds on a URDF robot): one task per pose on a
-    # cluster, joined in the poses' order; a bar on a terminal
+    # cluster, joined in the poses' order; a bar on a terminal, lines in a log
     maps = ([submit(executor, setup.floquet, axis, q0=p.q0, cells=ks.size * alphas.size,
                     **cells) for p in poses] if executor is not None else None)
     # on a cluster its own bar counts the cells
     for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
                                   unit="pose", leave=False,
-                                  disable=maps is not None or not sys.stderr.isatty())):
+                                  disable=maps is not None)):
         base = axis.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
                           viscous_friction=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:

@@ -247,7 +247,7 @@ def sweep_nominal(
     >>> res.dataset['stable'].values.tolist()
     [True, True]
     """
-    from tqdm import tqdm
+    from .._progress import bar as tqdm
 
     if method not in _EVALUATORS:
         raise ParameterError(f"must be one of {', '.join(_EVALUATORS)}, got {method!r}",

@@ -246,7 +246,8 @@ def _direct_search(cost, x0, f0: float, bounds, *, progress: bool):
     path does: it reads derivatives through a surrogate that ripples near the boundary).
     """
     from scipy.optimize import minimize
-    from tqdm.auto import tqdm
+
+    from .._progress import bar as tqdm
 
     if not np.isfinite(f0):
         return np.asarray(x0, dtype=float), f0, "coarse grid (no stable start to search from)"
@@ -348,7 +349,8 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     (True, True)
     """
     import casadi as ca
-    from tqdm.auto import tqdm
+
+    from .._progress import bar as tqdm
 
     if environment.n != 1:
         raise ParameterError("tuning is per axis; give a 1-DOF configuration",
@@ -375,13 +377,11 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
         as_count(v, name=name, low=1)
     samples = samples_per(horizon, axis.ts, name="horizon")
     per_env = 4e-4 * max(1.0, samples / 2000)  # s to evaluate one environment, ~0.4 ms at 2 s
-    check_work(nbytes=8.0 * check_points * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4,
-               seconds=60 * check_points * per_env,
+    per_point = 8.0 * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4  # B: one environment's maps
+    check_work(nbytes=check_points * per_point, seconds=60 * check_points * per_env,
                what=f"tuning judged on {check_points} environments",
                parameter="check_points (--check-points)")
-    # IPOPT's problem holds every design environment's period maps and their derivatives
-    check_work(nbytes=8.0 * design_points * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4,
-               seconds=rounds * design_points * 60 * per_env,
+    check_work(nbytes=design_points * per_point, seconds=rounds * design_points * 60 * per_env,
                what=f"IPOPT's problem over {design_points} design environments",
                parameter="design_points (--design-points)")
     check_work(seconds=coarse ** 2 * check_points * per_env,
@@ -398,8 +398,7 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
         (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
     from ..compute import each
 
-    # the coarse start, judged on the check grid: every candidate one task on a cluster, the
-    # first of the least taken in the candidates' order as a loop here would
+    # the coarse start on the check grid: one task per candidate on a cluster, the first least
     ws = each(_coarse_worst, candidates, environment=environment, adaptation=adaptation,
               axis=axis, stiffness=check, horizon=horizon, cells=len(check),
               desc="tune: coarse grid" if progress else None)
@@ -410,11 +409,10 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     x, best, best_status = _direct_search(lambda z: _worst(worst(check, *(10 ** z))[1]), x,
                                           best, log_bounds, progress=progress)
     status, done = "not run", 0
-    # Exchange method for the semi-infinite minimax: optimise on the design environments,
-    # then add the worst environment of the check grid if it is worse than the design set.
-    # IPOPT refines the direct search's optimum inside a trust box around it: the problem
-    # has several local minima along the stability boundary a few tenths of a percent apart,
-    # and an unbounded first step would pick one of them by the round-off of its path.
+    # Exchange method for the semi-infinite minimax: optimise on the design environments, add
+    # the check grid's worst if it is worse. IPOPT refines inside a trust box: local minima
+    # along the stability boundary lie tenths of a percent apart, and an unbounded first step
+    # would pick one by the round-off of its path.
     box = [(max(lo_, x0 - _TRUST), min(hi_, x0 + _TRUST))
            for (lo_, hi_), x0 in zip(log_bounds, x, strict=True)]
     for done in tqdm(range(1, rounds + 1), desc="tune: IPOPT rounds",  # noqa: B007

@@ -165,7 +165,7 @@ def _estimate(base: AxisModel, dims, coords, Ns, alphas) -> tuple[float, int]:
 
 def _sweep_axis(base: AxisModel, dims, coords, Ns, alphas, progress: bool) -> np.ndarray:
     """ρ of one axis over the grid (see the module notes)."""
-    from tqdm import tqdm
+    from ..._progress import bar as tqdm
 
     inner = _inner(dims)
     delays = list(range(len(coords["d"]))) if "d" in coords else [None]
