@@ -37,8 +37,9 @@ def bar(iterable=None, **kw):
     """A tqdm bar on stderr (its keywords), drawn for where stderr goes (see the notes)."""
     from tqdm import tqdm
 
-    if os.environ.get("TQDM_DISABLE"):
-        kw["disable"] = True
+    # always given: tqdm reads TQDM_DISABLE into its defaults once, when it is first imported
+    # (a --quiet earlier in the process would silence every later bar)
+    kw["disable"] = bool(kw.get("disable", False)) or bool(os.environ.get("TQDM_DISABLE"))
     if not sys.stderr.isatty():
         kw.update(file=_Lines(sys.stderr), ascii=True, ncols=100, dynamic_ncols=False)
         kw["mininterval"] = max(LOG_EVERY, float(kw.get("mininterval", 0.0)))

@@ -88,21 +88,27 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     worst_pen = max(s.penalty_at(a_run) for s in sens)
     rows = []
     for i, s in enumerate(sens):
-        for c, a, pen in zip(s.corners, s.alpha_opt, s.penalty, strict=True):
-            rows.append({"axis": i, **c, "alpha_opt": a,
+        for j, (c, a, pen) in enumerate(zip(s.corners, s.alpha_opt, s.penalty, strict=True)):
+            rows.append({"axis": i, "corner": j + 1, **c, "alpha_opt": a,  # corners from 1
                          "J2_penalty_of_nominal_alpha": pen if np.isfinite(pen) else None,
                          "nominal_alpha_stable": bool(np.isfinite(pen))})
     tables.append({"title": "Sensitivity of α* over the uncertainty box: α* at each corner "
                             "and the J2 penalty of keeping the nominal α* there "
                             "(none: the nominal α* is not stable at that corner)",
-                   "columns": list(rows[0]), "rows": rows})
+                   "columns": list(rows[0]), "rows": rows, "labels": {
+                       "alpha_opt": "α* at the corner",
+                       "J2_penalty_of_nominal_alpha": "J2 penalty of the nominal α*",
+                       "nominal_alpha_stable": "nominal α* stable there"}})
     tables.append({"title": "dα*/d(quantity) across the box (others nominal)",
                    "columns": ["axis", "quantity", "alpha_opt_low", "alpha_opt_high",
                                "d_alpha_opt_per_unit"],
                    "rows": [{"axis": i, "quantity": k, "alpha_opt_low": s.ends[k][0],
                              "alpha_opt_high": s.ends[k][1],
                              "d_alpha_opt_per_unit": s.derivative[k]}
-                            for i, s in enumerate(sens) for k in s.derivative]})
+                            for i, s in enumerate(sens) for k in s.derivative],
+                   "labels": {"alpha_opt_low": "α* at its low end",
+                              "alpha_opt_high": "α* at its high end",
+                              "d_alpha_opt_per_unit": "dα*/d(quantity) per unit"}})
     figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
                     "the J2 penalty of keeping the nominal α*", _sensitivity_figure(sens)))
     out.append(Check(
@@ -196,7 +202,7 @@ def _sensitivity_figure(sens):
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
     for i, s in enumerate(sens):
-        idx = np.arange(len(s.corners))
+        idx = np.arange(1, len(s.corners) + 1)  # corners numbered from 1, as the tables
         ax1.plot(idx, s.alpha_opt, "o", label=f"axis {i}: α* at each corner")
         ax1.axhline(s.alpha_nominal, ls="--", color=f"C{i}", label=f"axis {i}: nominal α*")
         pen = np.where(np.isfinite(s.penalty), s.penalty, np.nan)
