@@ -268,3 +268,14 @@ def test_a_deprecation_warning_points_at_the_callers_line():
     dep = [w for w in caught if issubclass(w.category, DeprecationWarning)]
     assert dep and dep[0].filename == __file__, [(w.filename, str(w.message)) for w in dep]
     assert "coulomb_friction" in str(dep[0].message)
+
+
+def test_an_n_dof_target_prints_no_negative_zero():
+    """An off-diagonal entry computed as −0.0 prints as 0 (the target line of an n-DOF
+    design read "-0."), and the entries that are not zero keep their sign and digits."""
+    import numpy as np
+
+    from hiac_design.cli.common import _fmt
+
+    text = _fmt(np.array([[1.5, -0.0], [-0.0, -2.25]]))
+    assert "-0." not in text and "-2.25" in text and "1.5" in text

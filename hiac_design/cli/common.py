@@ -45,7 +45,8 @@ def _fmt(a: np.ndarray) -> str:
     a = np.asarray(a)
     if a.size == 1:
         return f"{float(a.reshape(-1)[0]):.6g}"
-    return np.array2string(a, precision=6, suppress_small=False)
+    # + 0.0: a zero entry computed as −0.0 (an off-diagonal of an n-DOF target) prints as 0
+    return np.array2string(np.asarray(a, dtype=float) + 0.0, precision=6, suppress_small=False)
 
 
 def target_keys(args: argparse.Namespace, design) -> tuple[dict[str, Any], str]:
