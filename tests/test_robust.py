@@ -107,6 +107,13 @@ def test_sensitivity_against_the_loop():
     i = [c["robot_inertia"] for c in s.corners].index(1.8)
     assert s.alpha_opt[i] == pytest.approx(a_star)
     assert s.penalty[i] == pytest.approx(J[s.alpha_nominal] / J[a_star] - 1, rel=1e-8)
+    # the chosen α's penalty at that corner (what the check judges and the table and figure
+    # show), for every stable α of the grid: the loop's own ratio
+    for a, J_a in J.items():
+        assert s.corner_penalty_at(a)[i] == pytest.approx(J_a / J[a_star] - 1, rel=1e-8, abs=1e-12)
+    unstable = [j / N for j in range(N + 1) if j / N not in J]
+    for a in unstable:
+        assert s.corner_penalty_at(a)[i] == np.inf
     assert s.derivative["robot_inertia"] == pytest.approx(
         (s.ends["robot_inertia"][1] - s.ends["robot_inertia"][0]) / 1.0)
 

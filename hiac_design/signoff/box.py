@@ -88,15 +88,20 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     worst_pen = max(s.penalty_at(a_run) for s in sens)
     rows = []
     for i, s in enumerate(sens):
+        chosen = s.corner_penalty_at(a_run)
         for j, (c, a, pen) in enumerate(zip(s.corners, s.alpha_opt, s.penalty, strict=True)):
             rows.append({"axis": i, "corner": j + 1, **c, "alpha_opt": a,  # corners from 1
+                         "J2_penalty_of_chosen_alpha": (float(chosen[j]) if np.isfinite(chosen[j])
+                                                        else None),
                          "J2_penalty_of_nominal_alpha": pen if np.isfinite(pen) else None,
                          "nominal_alpha_stable": bool(np.isfinite(pen))})
-    tables.append({"title": "Sensitivity of α* over the uncertainty box: α* at each corner "
-                            "and the J2 penalty of keeping the nominal α* there "
-                            "(none: the nominal α* is not stable at that corner)",
+    tables.append({"title": f"Sensitivity of α* over the uncertainty box: α* at each corner, "
+                            f"the J2 penalty of running the chosen α = {a_run:g} there (what "
+                            "the check judges) and of keeping the nominal α* (none: that α is "
+                            "not stable at that corner)",
                    "columns": list(rows[0]), "rows": rows, "labels": {
                        "alpha_opt": "α* at the corner",
+                       "J2_penalty_of_chosen_alpha": "J2 penalty of the chosen α",
                        "J2_penalty_of_nominal_alpha": "J2 penalty of the nominal α*",
                        "nominal_alpha_stable": "nominal α* stable there"}})
     tables.append({"title": "dα*/d(quantity) across the box (others nominal)",
@@ -110,7 +115,9 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                               "alpha_opt_high": "α* at its high end",
                               "d_alpha_opt_per_unit": "dα*/d(quantity) per unit"}})
     figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
-                    "the J2 penalty of keeping the nominal α*", _sensitivity_figure(sens)))
+                    f"the J2 penalty of running the chosen α = {a_run:g} there (bars: what the "
+                    "check judges) and of keeping the nominal α* (dots)",
+                    _sensitivity_figure(sens, a_run)))
     out.append(Check(
         "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
         f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
@@ -197,7 +204,7 @@ def _robust_remedy(sens, chosen: float) -> Remedy:
     return Remedy(text, change, expect=float(worst[j]))
 
 
-def _sensitivity_figure(sens):
+def _sensitivity_figure(sens, alpha: float):
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
@@ -205,18 +212,21 @@ def _sensitivity_figure(sens):
         idx = np.arange(1, len(s.corners) + 1)  # corners numbered from 1, as the tables
         ax1.plot(idx, s.alpha_opt, "o", label=f"axis {i}: α* at each corner")
         ax1.axhline(s.alpha_nominal, ls="--", color=f"C{i}", label=f"axis {i}: nominal α*")
+        chosen = s.corner_penalty_at(alpha)
+        ax2.bar(idx + 0.4 * i, np.where(np.isfinite(chosen), chosen, np.nan), width=0.4,
+                label=f"axis {i}: the chosen α = {alpha:g}")
         pen = np.where(np.isfinite(s.penalty), s.penalty, np.nan)
-        ax2.bar(idx + 0.4 * i, pen, width=0.4, label=f"axis {i}")
-        bad = ~np.isfinite(s.penalty)
+        ax2.plot(idx + 0.4 * i, pen, "o", color="k", ms=4, label=f"axis {i}: the nominal α*")
+        bad = ~np.isfinite(chosen)
         if bad.any():
             ax2.plot(idx[bad] + 0.4 * i, np.zeros(bad.sum()), "rx", ms=9,
-                     label="nominal α* not stable")
+                     label="the chosen α not stable")
     ax2.axhline(ALPHA_J2_LIMIT, color="r", ls=":", label=f"limit {ALPHA_J2_LIMIT:g}")
     ax1.set_xlabel("corner of the box")
     ax1.set_ylabel("α* [1]")
     ax1.set_ylim(-0.05, 1.05)
     ax2.set_xlabel("corner of the box")
-    ax2.set_ylabel("J2(nominal α*)/J2(α*) − 1")
+    ax2.set_ylabel("J2(α)/J2(α* there) − 1")
     for ax in (ax1, ax2):
         ax.legend(fontsize=7)
     return fig

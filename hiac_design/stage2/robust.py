@@ -168,6 +168,14 @@ class BoxSensitivity:
     ends: dict[str, tuple[float, float]] = field(default_factory=dict)  # α* at low, high
     alpha_grid: np.ndarray = field(default_factory=lambda: np.zeros(0))
     worst_by_alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per α of grid
+    # J2(α)/J2(α* there) − 1 per corner (rows) and α of the grid (inf: α unstable there)
+    corner_by_alpha: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def corner_penalty_at(self, alpha: float) -> np.ndarray:
+        """J2(α)/J2(α* there) − 1 at each corner for duty cycle ``alpha`` (inf where α is
+        unstable there): what keeping ``alpha`` costs at each corner (the check's worst)."""
+        j = int(np.argmin(np.abs(self.alpha_grid - alpha)))
+        return self.corner_by_alpha[:, j].copy()
 
     def penalty_at(self, alpha: float) -> float:
         """The worst of J2(α)/J2(α* there) − 1 over the nominal point and the corners for duty
@@ -219,6 +227,7 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
         best = np.array([np.min(J[r, stable[r]]) if stable[r].any() else np.nan
                          for r in range(J.shape[0])])
         worst = np.where(stable.all(axis=0), np.max(J / best[:, None], axis=0) - 1, np.inf)
+        by_corner = np.where(stable[1:], J[1:] / best[1:, None] - 1, np.inf)
     deriv, ends = {}, {}
     for key, r in box.ranges.items():
         if key in DISCRETE_BOX:
@@ -229,4 +238,4 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
         ends[key] = (float(a_ends[0]), float(a_ends[1]))
         deriv[key] = float((a_ends[1] - a_ends[0]) / (hi - lo)) if hi > lo else 0.0
     return BoxSensitivity(a_nom, corners, a_corner[1:], penalty, deriv, ends,
-                          alpha_grid=grid, worst_by_alpha=worst)
+                          alpha_grid=grid, worst_by_alpha=worst, corner_by_alpha=by_corner)
