@@ -489,6 +489,7 @@ def test_a_libfranka_log_of_another_robot_or_corrupt_is_refused(n, bad, says, tm
     assert main(["adp", str(p), "--samples", str(log)]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1
+    assert "not a number" not in err or bad is not None  # one message, not two run together
 
 
 def test_a_joint_state_on_the_wrench_topic_is_refused(arm_run, tmp_path, capsys):

@@ -470,6 +470,8 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
                                      "learned from", parameter="--samples")
         A = np.array([[_number(r[i], row=k + 1, column=head[i], path=p) for i in idx]
                       for k, r in enumerate(body) if r])
+    except ParameterError:  # a ValueError too, but already the one line to say
+        raise
     except ValueError as exc:
         raise ParameterError(f"{p} has a value that is not a number: {exc}",
                              parameter="--samples") from exc
