@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import sys
 
-__all__ = ["LOG_EVERY", "bar"]
+__all__ = ["LOG_EVERY", "bar", "stage"]
 
 LOG_EVERY = 15.0  # s: the first line of a bar in a log, and the time between its lines
 
@@ -45,3 +45,9 @@ def bar(iterable=None, **kw):
         kw["mininterval"] = max(LOG_EVERY, float(kw.get("mininterval", 0.0)))
         kw.setdefault("delay", LOG_EVERY)
     return tqdm(iterable, **kw)
+
+
+def stage(progress, text: str) -> None:
+    """Name the stage a bar is in: redrawn at once on a terminal; in a log it rides on the
+    bar's next line (a redraw there would be a line of its own for every stage)."""
+    progress.set_postfix_str(text, refresh=sys.stderr.isatty())

@@ -304,6 +304,46 @@ def _executor_class():
 
 
 @contextlib.contextmanager
+def _workers_ignore_ctrl_c():
+    """Spawn a local cluster's worker processes with Ctrl-C ignored (they inherit it): the
+    terminal sends SIGINT to every process of the run, and each worker would print its own
+    KeyboardInterrupt; the toolbox says one line and closes the cluster, which ends them.
+    From the main thread only (signal handlers live there)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _quiet_cluster():
+    """distributed's warnings while a local cluster runs and closes (a task cancelled on
+    Ctrl-C, a worker killed at shutdown) are its own housekeeping, not the run's: errors only,
+    here and in the workers it spawns (they read DASK_LOGGING__DISTRIBUTED at start)."""
+    import logging
+
+    log = logging.getLogger("distributed")
+    level, env = log.level, os.environ.get("DASK_LOGGING__DISTRIBUTED")
+    log.setLevel(logging.ERROR)
+    os.environ["DASK_LOGGING__DISTRIBUTED"] = "error"
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+        if env is None:
+            os.environ.pop("DASK_LOGGING__DISTRIBUTED", None)
+        else:
+            os.environ["DASK_LOGGING__DISTRIBUTED"] = env
+
+
+@contextlib.contextmanager
 def cluster(compute: Compute, *, robot: bool = True,
             progress: bool = False) -> Iterator[tuple[object, ClusterRun]]:
     """``(executor, run)``: an executor for the engines (None: this process) and what is
@@ -331,9 +371,11 @@ def cluster(compute: Compute, *, robot: bool = True,
 
             scratch = stack.enter_context(tempfile.TemporaryDirectory(prefix="hiac-dask-"))
             stack.enter_context(dask.config.set({"temporary-directory": scratch}))
-            lc = stack.enter_context(distributed.LocalCluster(
-                n_workers=compute.workers or 2, threads_per_worker=1, processes=True,
-                dashboard_address=":0", local_directory=scratch))
+            stack.enter_context(_quiet_cluster())
+            with _workers_ignore_ctrl_c():
+                lc = stack.enter_context(distributed.LocalCluster(
+                    n_workers=compute.workers or 2, threads_per_worker=1, processes=True,
+                    dashboard_address=":0", local_directory=scratch))
             address = lc.scheduler_address
         else:
             address = compute.scheduler

@@ -325,3 +325,43 @@ def test_a_local_cluster_leaves_nothing_and_says_nothing_of_dask(tmp_path, monke
     err = capsys.readouterr().err
     assert code == 0 and "8787" not in err and "UserWarning" not in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+def _sigint_disposition(queue):  # run in a spawned process: what it inherited
+    import signal
+
+    queue.put(signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+
+
+def test_a_local_clusters_workers_ignore_ctrl_c_and_its_housekeeping_is_quiet():
+    """A local cluster's workers are spawned with SIGINT ignored — a process spawned inside
+    the context inherits it (Ctrl-C reaches every process of the run; each worker printed its
+    own KeyboardInterrupt: 45 stderr lines on a sign-off, now the toolbox's one) — and the
+    handler is restored after; distributed's warnings are errors only meanwhile, here and, by
+    DASK_LOGGING__DISTRIBUTED, in the workers; both restored after."""
+    import logging
+    import multiprocessing as mp
+    import os
+    import signal
+
+    from hiac_design.compute import _quiet_cluster, _workers_ignore_ctrl_c
+
+    before = signal.getsignal(signal.SIGINT)
+    ctx = mp.get_context("spawn")  # as distributed's nannies start their workers
+    q = ctx.Queue()
+    with _workers_ignore_ctrl_c():
+        p = ctx.Process(target=_sigint_disposition, args=(q,))
+        p.start()
+        p.join(60)
+    assert q.get(timeout=10) is True
+    assert signal.getsignal(signal.SIGINT) is before
+    p = ctx.Process(target=_sigint_disposition, args=(q,))  # outside: Ctrl-C as usual
+    p.start()
+    p.join(60)
+    assert q.get(timeout=10) is False
+
+    log = logging.getLogger("distributed")
+    level, env = log.level, os.environ.get("DASK_LOGGING__DISTRIBUTED")
+    with _quiet_cluster():
+        assert log.level == logging.ERROR and os.environ["DASK_LOGGING__DISTRIBUTED"] == "error"
+    assert log.level == level and os.environ.get("DASK_LOGGING__DISTRIBUTED") == env

@@ -44,6 +44,7 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     Algorithm-1 run).
     """
     from .._progress import bar as tqdm
+    from .._progress import stage
 
     a = axis_model
     min_d = 1 if a.force_sampling == "after-command" else 0
@@ -64,7 +65,7 @@ def effects_one_at_a_time(setup, adaptation, environment, axis_model, *, horizon
     bar = tqdm(runs, desc="Algorithm 1 with each effect alone", unit="run", leave=False,
                disable=not progress)
     for name, s, ax in bar:
-        bar.set_postfix_str(name)
+        stage(bar, name)
         r = s.adapt(adaptation, environment, ax, horizon=horizon, seed=seed)
         tr = r.trust(0)
         out.append({"effect": name,

@@ -268,6 +268,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
 
     matplotlib.use("Agg")
     from .._progress import bar as tqdm
+    from .._progress import stage
     from ..design import resolve
     from .controllers import controller_context
     from .export import gains
@@ -288,7 +289,7 @@ def run_signoff(cfg: Config, *, log: str | Path | None = None,
     assessed: set[str] = set()  # the coverage items whose provider had a check that applies
     bar = tqdm(providers, desc="sign-off", disable=not progress, leave=False)
     for provider in bar:
-        bar.set_postfix_str(provider.stage)
+        stage(bar, provider.stage)
         out = provider.run(design)
         # each check's coverage item: its own, else its provider's, else the stage's
         checks.extend(c if c.covers else replace(c, covers=provider.covers or provider.stage)
