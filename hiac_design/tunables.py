@@ -68,7 +68,8 @@ class Tunable:
 # the duty cycle is chosen on the grid j/N for every candidate (not a search dimension)
 DUTY_CYCLE = "switching.duty_cycle"
 HIAC_TUNABLES = (DUTY_CYCLE, "switching.period", "inner_loop.Lp", "inner_loop.Lv",
-                 "target.damping", "target.stiffness", "target.reference_stiffness")
+                 "target.damping", "target.stiffness", "target.reference_stiffness",
+                 "implementation.force_filter_cutoff", "implementation.force_filter")
 # ros2_controllers' admittance rule: the keys of its file, the bounds its shipped parameter
 # definitions accept (admittance_controller_parameters.yaml: mass in [1e-4, 1e6], stiffness in
 # [0, 1e8], joint_damping >= 0; damping_ratio and filter_coefficient are unbounded there: a
@@ -103,6 +104,15 @@ class HiacDesign:
             "inner_loop.Lp": Tunable("inner_loop.Lp", 1e2, max(1e7, float(il.Lp[0, 0]))),
             "inner_loop.Lv": Tunable("inner_loop.Lv", 1.0, max(1e4, float(il.Lv[0, 0]))),
         }
+        im = cfg.implementation
+        if im.force_filter_cutoff is not None:  # the filter the user runs: its cutoff, up to
+            fc = float(im.force_filter_cutoff)  # libfranka's 1/t_s (no filter from there)
+            out["implementation.force_filter_cutoff"] = Tunable(
+                "implementation.force_filter_cutoff", max(0.1, min(fc, 1.0 / ts) / 10), 1.0 / ts)
+        elif im.force_filter is not None:  # or its coefficient a, in (0, 1]
+            a = float(im.force_filter)
+            out["implementation.force_filter"] = Tunable("implementation.force_filter",
+                                                         max(1e-4, a / 10), 1.0)
         if cfg.target is not None:  # the LQR target (no [target]) is stage 1's optimum: kept
             from .stage1.lqr import lqr_target
 
@@ -123,6 +133,13 @@ class HiacDesign:
         if not (lo > 0 and hi >= lo):
             raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the controller "
                                  "accepts: give 0 < low <= high", parameter=f"design.bounds.{key}")
+        top = {"implementation.force_filter": 1.0,
+               "implementation.force_filter_cutoff": 1.0 / ts}.get(key)
+        if top is not None and hi > top * (1 + 1e-12):
+            raise ParameterError(f"{key} = [{lo:g}, {hi:g}] is outside what the filter accepts "
+                                 f"(at most {top:g}: " + ("a = 1 is no filter" if top == 1.0 else
+                                                         "libfranka's kMaxCutoffFrequency, 1/t_s")
+                                 + ")", parameter=f"design.bounds.{key}")
         if key == "switching.period" and (
                 lo < 2 * ts - 1e-12 or abs(lo / ts - round(lo / ts)) > 1e-9
                 or abs(hi / ts - round(hi / ts)) > 1e-9):
@@ -139,6 +156,10 @@ class HiacDesign:
             for key in ("damping", "stiffness", "reference_stiffness"):
                 out[f"target.{key}"] = float(np.asarray(getattr(cfg.target, key)
                                                         ).reshape(-1)[0])
+        im = cfg.implementation
+        for key in ("force_filter_cutoff", "force_filter"):
+            if getattr(im, key) is not None:
+                out[f"implementation.{key}"] = float(getattr(im, key))
         return out
 
     def to_config(self, cfg: Config, values: dict) -> dict:
@@ -308,6 +329,11 @@ def search_space(cfg: Config) -> list[Tunable]:
         if key.startswith("target.") and key not in known:
             raise ParameterError(f"names {key!r}, but the file has no [target] (the "
                                  "LQR-optimal target (27) is kept): add a [target] to design it",
+                                 parameter="design.bounds" if key in bounds else "design.fixed")
+        if key.startswith("implementation.force_filter") and key not in known:
+            raise ParameterError(f"names {key!r}, but the file's [implementation] sets no such "
+                                 "filter (force_filter, the coefficient, or force_filter_cutoff, "
+                                 "in Hz): configure the filter you run to design it",
                                  parameter="design.bounds" if key in bounds else "design.fixed")
     fixed = given | kind.always_fixed(bounds)
     space = [kind.bounded(cfg, t, *bounds[key]) if key in bounds else t

@@ -70,6 +70,10 @@ CARTESIAN = ('[controller]\nkind = "cartesian-impedance"\n[switching]\nduty_cycl
     (CARTESIAN + '[design]\nbounds = { "translational_stiffness" = [10.0, 500.0] }\n',
      "design.bounds.translational_stiffness"),
     (CARTESIAN + '[design]\nfixed = ["admittance.mass"]\n', "design.fixed"),
+    ('[implementation]\nforce_filter_cutoff = 100.0\n[design]\nbounds = '
+     '{ "implementation.force_filter_cutoff" = [10.0, 2000.0] }\n',
+     "design.bounds.implementation.force_filter_cutoff"),
+    ('[design]\nbounds = { "implementation.force_filter" = [0.01, 0.5] }\n', "design.bounds"),
     (ROS2 + '[design]\nbounds = { "admittance.mass" = [0.0, 10.0] }\n',
      "design.bounds.admittance.mass"),
     (ROS2 + '[design]\nfixed = ["inner_loop.Lp"]\n', "design.fixed"),
@@ -274,3 +278,31 @@ def test_the_cartesian_impedance_stiffness_is_designed_within_franka_ros(tmp_pat
         j = judge(cfg, {"translational_stiffness": float(kk)})
         if j.passes:
             assert j.margin <= payload["margin"] + 0.02, (kk, j.margin, payload["margin"])
+
+
+def test_the_force_filters_cutoff_is_designed_where_the_file_runs_one():
+    """[implementation] force_filter_cutoff (libfranka's low-pass) is a tunable parameter of
+    the HIAC design where the file runs that filter: searched from a tenth of the configured
+    cutoff to libfranka's kMaxCutoffFrequency (1/t_s); the design's value lies in it and the
+    sign-off's own evaluator, run alone on the designed values, gives the design's verdict and
+    margin (the filter reaches the judged model). A file without a filter has none to design."""
+    cfg = parse_config("[implementation]\nforce_filter_cutoff = 100.0\n")
+    space = {t.key: t for t in search_space(cfg)}
+    t = space["implementation.force_filter_cutoff"]
+    assert (t.low, t.high) == (10.0, 1000.0) and t.log
+    assert "implementation.force_filter_cutoff" not in {x.key for x in
+                                                        search_space(default_config())}
+    found = design_gains(cfg, candidates=8, refine=8, seed=1)
+    v = found.change["implementation.force_filter_cutoff"]
+    assert 10.0 <= v <= 1000.0
+    again = judge(cfg, dict(found.change))
+    assert again.passes == found.passed
+    assert again.margin == pytest.approx(found.best.margin, abs=1e-12)
+    # the filter reaches the judged model: the designed file's axis runs libfranka's
+    # first-order filter of that cutoff, a = 2π t_s f_c / (2π t_s f_c + 1) (franka's lowpass)
+    from hiac_design import resolve
+    from hiac_design.tunables import config_change
+
+    designed = cfg.with_keys(config_change(cfg, found.change))
+    w = 2 * np.pi * 1e-3 * v
+    assert resolve(designed).axes[0].force_filter == pytest.approx(w / (w + 1), rel=1e-12)
