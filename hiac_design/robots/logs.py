@@ -153,8 +153,7 @@ def _samples(adaptation, t, x, xdot, *, u=None, force=None):
     ts = float(np.median(np.diff(t)))
     if u is None:
         Hd = float(adaptation.virtual_inertia[0, 0])
-        # (18) over hold k: the wrench at its end (what its acceleration met, the environment's
-        # inertia included), the spring half a sample late (a bias the trust counts)
+        # (18) over hold k: the wrench at its end, the spring half a sample late (trust counts it)
         u = force[1:] - Hd * np.diff(xdot) / ts
         t, x, xdot = t[:-1], x[:-1], xdot[:-1]
     Z = exosystem_samples(adaptation.U, adaptation.z0, ts, t.size)
@@ -444,8 +443,7 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
 
     from .._validate import check_memory
 
-    # csv's rows of Python strings take about 6 times the text (measured), the floats
-    # made from them as much again: 20 times leaves room
+    # csv's rows of strings take ~6x the text (measured), their floats as much: 20x is room
     check_memory(20 * p.stat().st_size, what=f"the log {p}", parameter="--samples")
     with open(p, newline="", encoding="utf-8-sig") as fh:  # -sig: a BOM is not a column
         rows = list(csv.reader(fh))
@@ -470,7 +468,7 @@ def _read_franka(p: Path, setup, adaptation, n: int, sample_time) -> RobotLog:
                                      "learned from", parameter="--samples")
         A = np.array([[_number(r[i], row=k + 1, column=head[i], path=p) for i in idx]
                       for k, r in enumerate(body) if r])
-    except ParameterError:  # a ValueError too, but already the one line to say
+    except ParameterError:  # a ValueError too, already the one line to say
         raise
     except ValueError as exc:
         raise ParameterError(f"{p} has a value that is not a number: {exc}",
