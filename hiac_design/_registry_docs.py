@@ -12,8 +12,9 @@ its registry is in the docs by the next build, and in the committed pages by the
 
 from __future__ import annotations
 
-import importlib
 import re
+
+from ._lazy import load
 
 __all__ = ["TABLES", "render"]
 
@@ -28,8 +29,7 @@ _BLOCK = re.compile(r"(<!-- registry: (?P<name>[a-z]+) -->\n)(?P<body>.*?)(<!-- 
 def _table(name: str) -> str:
     if name not in TABLES:
         raise ValueError(f"no registry {name!r}; the registries are {', '.join(TABLES)}")
-    module, func = TABLES[name].split(":")
-    return getattr(importlib.import_module(module), func)()
+    return load(TABLES[name])()
 
 
 def render(text: str) -> str:

@@ -18,9 +18,9 @@ line here.
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 
+from ._lazy import load
 from .exceptions import ParameterError
 
 __all__ = ["BOTH", "PLANTS", "Engine", "engine_names", "engine_of", "libraries", "markdown",
@@ -71,20 +71,15 @@ def engine_of(name: str) -> Engine:
     return Engine(entry) if isinstance(entry, str) else entry
 
 
-def _load(where: str):
-    module, func = where.split(":")
-    return getattr(importlib.import_module(module), func)
-
-
 def plant_of(name: str):
     """The plant builder of the engine ``name`` (imported on first use)."""
-    return _load(engine_of(name).plant)
+    return load(engine_of(name).plant)
 
 
 def placed_plant_of(name: str):
     """The engine's plant placed at a loop state (:attr:`Engine.placed`), or None."""
     placed = engine_of(name).placed
-    return None if placed is None else _load(placed)
+    return None if placed is None else load(placed)
 
 
 def libraries() -> tuple[str, ...]:

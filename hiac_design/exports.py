@@ -14,9 +14,9 @@ controllers' (:data:`EXPORTS` reads it when asked); the writer is named by
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import MutableMapping
 
+from ._lazy import load
 from .controllers import CONTROLLERS
 from .controllers._base import Export
 from .exceptions import ParameterError
@@ -68,8 +68,7 @@ def writer_of(name: str):
     if name not in EXPORTS:
         raise ParameterError(f"must be one of {', '.join(EXPORTS)}, got {name!r}",
                              parameter="--to")
-    module, func = EXPORTS[name].writer.split(":")
-    return getattr(importlib.import_module(module), func)
+    return load(EXPORTS[name].writer)
 
 
 def markdown() -> str:

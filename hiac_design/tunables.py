@@ -10,12 +10,12 @@ not accept is refused by the key, before any work.
 
 from __future__ import annotations
 
-import importlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._lazy import load
 from .config import Config
 from .config.controller import ControllerSettings
 from .controllers import CONTROLLERS
@@ -300,8 +300,7 @@ def designable(cfg: Config):
                              "controllers in this release; sign that file as it is with "
                              "hiac-design signoff",
                              parameter="controller.kind")
-    module, name = where.split(":")
-    return getattr(importlib.import_module(module), name)()
+    return load(where)()
 
 
 def config_change(cfg: Config, values: dict) -> dict:

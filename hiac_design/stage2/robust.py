@@ -226,8 +226,8 @@ def box_sensitivity(axis: AxisModel, box: UncertaintyBox, *, horizon: float,
     with np.errstate(invalid="ignore", divide="ignore"):
         best = np.array([np.min(J[r, stable[r]]) if stable[r].any() else np.nan
                          for r in range(J.shape[0])])
-        worst = np.where(stable.all(axis=0), np.max(J / best[:, None], axis=0) - 1, np.inf)
-        by_corner = np.where(stable[1:], J[1:] / best[1:, None] - 1, np.inf)
+        ratio = np.where(stable, J / best[:, None] - 1, np.inf)  # rows: nominal, corners
+    worst, by_corner = ratio.max(axis=0), ratio[1:]
     deriv, ends = {}, {}
     for key, r in box.ranges.items():
         if key in DISCRETE_BOX:
