@@ -164,7 +164,6 @@ def _both_engines(setup, ax, design, first, seed) -> dict:
     compares them (onset, losses, peak force within ENGINE_FORCE_RTOL) and by J2 (within the
     same tolerance): each engine's numbers, and whether they agree. The period map and the
     first line are the first engine's."""
-    from ..engines import engine_names
     from ..signoff.robot import ENGINE_FORCE_RTOL
 
     name, *others = engine_names()
