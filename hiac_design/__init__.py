@@ -27,7 +27,7 @@ _EXPORTS: dict[str, str] = {}
 for _module, _names in {
     ".config": "Config Cost DutyMapSettings Implementation RobotSettings Signoff Switching "
                "config_from_dict default_config load_config parse_config",
-    ".design": "Design axis_models resolve",
+    ".design": "Design axis_models resolve robot_of",
     ".exceptions": "ConfigError ConvergenceError HiacError NotApplicableError "
                    "NotStabilizingError ParameterError RankConditionError ShapeError "
                    "SolverError",

@@ -1,5 +1,6 @@
-"""Old names kept for a release: they warn, naming the new one and the release that removes
-them, and give it; an old keyword given beside its new name is an error, never a choice."""
+"""Old names kept for a release: they warn, naming the new one and the release that removes them.
+
+An old keyword given beside its new name is an error, never a choice."""
 
 from __future__ import annotations
 

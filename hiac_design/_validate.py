@@ -1,4 +1,6 @@
-"""Validation at the boundary: one matrix validator, in the manner of python-control's
+"""Validation at the boundary: one matrix validator every parameter object calls with `name=`.
+
+One matrix validator, in the manner of python-control's
 ``mateqn._check_shape``, that every parameter object and public function calls with ``name=``.
 
 A scalar is accepted where a matrix is expected and means the 1-DOF (1 x 1) case.

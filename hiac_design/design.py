@@ -40,7 +40,7 @@ from .stage2.sweeps import stiffness_grid
 if TYPE_CHECKING:
     from .stage2.duty_map import DutyCycleChoice
 
-__all__ = ["NoStableDutyCycleError", "named", "robot_of"]
+__all__ = ["NoStableDutyCycleError", "named"]  # and the flat API's Design, resolve, robot_of
 
 def named(exc: HiacError) -> HiacError:
     """An engine's error named by the configuration key its argument was filled from: the

@@ -48,7 +48,7 @@ class Engine:
 
 
 PLANTS: dict[str, Engine | str] = {
-    "native": Engine("hiac_design.robots.loop:native_plant",
+    "native": Engine("hiac_design.robots.native_engine:native_plant",
                      summary="the robot's own dynamics"),
     "mujoco": Engine("hiac_design.robots.mujoco_engine:plant",
                      placed="hiac_design.robots.mujoco_engine:placed_plant",

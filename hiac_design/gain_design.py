@@ -17,10 +17,16 @@ own checks, over the same box with the same semantics (:func:`judge`):
 The duty cycle is not a search dimension: every candidate is evaluated at every α = j/N at
 once (the period maps are batched over α), and takes the α with the least soft goal among
 those that meet every hard one. The search is a scrambled Sobol sample of the other
-parameters (scipy.stats.qmc, seeded; the configured point included) and a Nelder–Mead
-refinement from the best. The certificates and the robot are not searched: the result is
-signed off by the sign-off itself (``hiac-design design`` runs it on the file it writes), and
-a design is called passing only when that sign-off passes.
+parameters (scipy.stats.qmc, seeded; the configured point included; on a cluster one task
+per candidate) and a Nelder–Mead refinement from the best.
+
+Two hard goals cost too much for every candidate: the robot's checks (its own period map at
+every pose, where ``[robot]`` is configured) and passivity (where ``[signoff] passivity =
+true``). They are the sign-off's own providers (:data:`COSTLY`), run on a shortlist — the
+best candidates in the search's order, each distinct — until one passes them
+(:func:`costly_goals`); a candidate that fails one is not the design. The certificates are
+not searched: the result is signed off by the sign-off itself (``hiac-design design`` runs
+it on the file it writes), and a design is called passing only when that sign-off passes.
 
 When none passes, :func:`narrowing` finds, for each interval of the box alone, the widest
 range (bisection on its half-width about the middle, the others kept) for which a design
@@ -32,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from dataclasses import replace as _replace
 
 import numpy as np
 
@@ -40,11 +47,15 @@ from .params import DISCRETE_BOX
 from .stage2.switched import DEFAULT_TOL, Verdict, classify
 from .tunables import DUTY_CYCLE, config_change, configured_values, search_space
 
-__all__ = ["GainDesign", "Judgement", "design_gains", "judge", "narrowing"]
+__all__ = ["COSTLY", "GainDesign", "Judgement", "costly_goals", "costly_providers",
+           "design_gains", "judge", "narrowing"]
 
 # the sign-off's limits (signoff/checks.py), the normalisers of the soft goal
 TARGET_GAP_LIMIT = 0.10
 ALPHA_J2_LIMIT = 0.10
+# the sign-off's providers too costly for every candidate, run on a shortlist (module notes)
+COSTLY = ("robot", "passivity")
+SHORTLIST = 4  # distinct candidates that pass the other goals, tried in the search's order
 
 
 @dataclass(frozen=True)
@@ -62,6 +73,8 @@ class Judgement:
     goals : each performance check's value over its limit at ``alpha``.
     binding : the goal that decides: the worst performance check, or the hard goal missed.
     reason : why a candidate could not be evaluated (an invalid configuration), else "".
+    costly : the costly goal it missed (:func:`costly_goals`: "robot: …"), where it was
+        shortlisted and missed one, else "".
     """
 
     values: dict
@@ -72,10 +85,11 @@ class Judgement:
     goals: dict = field(default_factory=dict)
     binding: str = ""
     reason: str = ""
+    costly: str = ""
 
     @property
     def passes(self) -> bool:
-        return self.feasible and self.soft <= 1.0
+        return self.feasible and self.soft <= 1.0 and not self.costly
 
     @property
     def objective(self) -> float:
@@ -217,6 +231,7 @@ class GainDesign:
     space: tuple               # the Tunables searched
     fixed: dict                # the configured values of what was not searched
     seed: int
+    shortlist: tuple = ()      # the Judgements the costly goals ran on, in order
 
     @property
     def passed(self) -> bool:
@@ -239,6 +254,8 @@ class GainDesign:
                 "soft_quartiles": (np.quantile(soft[np.isfinite(soft)], [0.25, 0.5, 0.75])
                                    .tolist() if np.isfinite(soft).any() else None),
                 "binding": self.best.binding, "seed": self.seed,
+                "costly_goals": [{"values": j.values, "passed": not j.costly,
+                                  "missed": j.costly or None} for j in self.shortlist],
                 "space": [{"key": t.key, "low": t.low, "high": t.high,
                            "scale": "log" if t.log else "linear"} for t in self.space]}
 
@@ -264,9 +281,32 @@ class GainDesign:
         return ax
 
 
+def _judged(u, *, cfg: Config, space, evaluate) -> Judgement:
+    """One candidate of the unit cube judged (a cluster's task)."""
+    return evaluate(cfg, {t.key: t.value(x) for t, x in zip(space, u, strict=True)})
+
+
+def _shortlisted(cfg: Config, ranked: list, costly) -> tuple[Judgement, tuple]:
+    """The best of ``ranked`` that also meets the costly goals (module notes), and the
+    shortlist they ran on; the first of it where none of :data:`SHORTLIST` does."""
+    tried: list[Judgement] = []
+    for j in ranked:
+        if not j.passes or len(tried) >= SHORTLIST:
+            break
+        if any(j.values == t.values for t in tried):
+            continue
+        ok, why = costly(cfg, j.values)
+        tried.append(j if ok else _replace(j, costly=why))
+        if ok:
+            return j, tuple(tried)
+    return (tried[0] if tried else ranked[0]), tuple(tried)
+
+
 def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: int = 0,
                  progress: bool = False, start: Mapping[str, float] | None = None,
-                 evaluate: Callable[[Config, dict], Judgement] | None = None) -> GainDesign:
+                 evaluate: Callable[[Config, dict], Judgement] | None = None,
+                 costly: Callable[[Config, dict], tuple[bool, str]] | None = None
+                 ) -> GainDesign:
     """Search ``cfg``'s free parameters for gains that pass its sign-off (module notes).
 
     Parameters
@@ -279,6 +319,7 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     progress : a progress bar on stderr.
     start : a point to start from beside the configured one (a previous design's values).
     evaluate : the judge (default :func:`judge`).
+    costly : the costly goals (default :func:`costly_goals`), run on the shortlist.
 
     Returns
     -------
@@ -288,6 +329,7 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     from scipy.stats import qmc
 
     from ._progress import bar as tqdm
+    from .compute import current_executor, each
 
     evaluate = evaluate or judge
     space = search_space(cfg)
@@ -308,8 +350,14 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
              for t in space])
     if space:
         m = max(1, math.ceil(math.log2(max(candidates, 1))))
-        for u in qmc.Sobol(d=len(space), scramble=True, seed=seed).random_base2(m):
-            run(u)
+        points = qmc.Sobol(d=len(space), scramble=True, seed=seed).random_base2(m)
+        if current_executor() is None:
+            for u in points:
+                run(u)
+        else:  # a cluster: one task per candidate, in the sample's order
+            for j in each(_judged, list(points), cfg=cfg, space=space, evaluate=evaluate):
+                seen.append(j)
+                bar.update(1)
         best = min(seen, key=lambda j: j.objective)
         x0 = np.array([space[i].unit(best.values[t.key]) for i, t in enumerate(space)])
         if refine > 0:
@@ -317,11 +365,15 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
                      options={"maxfev": int(refine), "xatol": 1e-3, "fatol": 1e-4,
                               "initial_simplex": _simplex(x0)})
     bar.close()
-    best = min(seen, key=lambda j: (j.objective, j.soft))
+    ranked = sorted(seen, key=lambda j: (j.objective, j.soft))  # stable: the first evaluated
+    if costly is None and not costly_providers(cfg):
+        best, shortlist = ranked[0], ()
+    else:
+        best, shortlist = _shortlisted(cfg, ranked, costly or costly_goals)
     return GainDesign(best, tuple(seen), tuple(space),
                       {k: v for k, v in configured.items()
                        if k not in {t.key for t in space}},
-                      int(seed))
+                      int(seed), shortlist)
 
 
 def _simplex(x0: np.ndarray, step: float = 0.15) -> np.ndarray:
@@ -387,3 +439,29 @@ def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 
                     "range": None if good is None else list(good[0]),
                     "design": None if good is None else good[1].values})
     return out
+
+
+def costly_providers(cfg: Config) -> list:
+    """The sign-off's providers of :data:`COSTLY` that apply to ``cfg``."""
+    from .signoff.providers import PROVIDERS
+
+    wanted = {"robot": cfg.robot is not None, "passivity": bool(cfg.signoff.passivity)}
+    return [p for p in PROVIDERS if p.stage in COSTLY and wanted[p.stage]]
+
+
+def costly_goals(cfg: Config, values: Mapping[str, float]) -> tuple[bool, str]:
+    """The sign-off's providers of :data:`COSTLY` that apply to ``cfg`` (a ``[robot]``
+    section; ``[signoff] passivity = true``), run on ``cfg`` with ``values``: (every check of
+    theirs passes, the first that does not: its provider and name). A check counts as the
+    report counts it: where it applies, "not verified" (a certificate not found) aside."""
+    from .design import resolve
+
+    stages = costly_providers(cfg)
+    if not stages:
+        return True, ""
+    d = resolve(cfg.with_keys(config_change(cfg, dict(values))))
+    for provider in stages:
+        for c in provider.run(d).checks:
+            if c.applicable and c.status not in ("pass", "not verified"):
+                return False, f"{provider.stage}: {c.name} ({c.status})"
+    return True, ""

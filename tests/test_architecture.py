@@ -43,11 +43,16 @@ def _module_name(path: Path) -> str:
 
 
 def _imports(path: Path) -> set[str]:
-    """Modules of ``hiac_design`` that ``path`` imports (at any level, also inside functions)."""
+    """Modules of ``hiac_design`` that ``path`` imports (at any level, also inside functions,
+    also through importlib)."""
     mod = _module_name(path)
     package = mod if path.name == "__init__.py" else mod.rsplit(".", 1)[0]
+    return _imports_of_source(path.read_text(), package=package)
+
+
+def _imports_of_source(text: str, *, package: str = "hiac_design") -> set[str]:
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(ast.parse(text)):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.startswith("hiac_design")}
         elif isinstance(node, ast.ImportFrom):
@@ -62,7 +67,34 @@ def _imports(path: Path) -> set[str]:
             out.add(target)
             for a in node.names:  # ``from . import x`` may import a submodule
                 out.add(f"{target}.{a.name}")
+        elif isinstance(node, ast.Call) and _dynamic_target(node, package):
+            out.add(_dynamic_target(node, package))
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and _REFERENCE.fullmatch(node.value)):
+            out.add(node.value.split(":")[0])  # a registry's "module:attribute", loaded lazily
     return out
+
+
+_REFERENCE = re.compile(r"hiac_design(\.\w+)*:\w+")
+
+
+def _dynamic_target(call: ast.Call, package: str) -> str | None:
+    """The module of ``importlib.import_module("…"[, package])`` or ``__import__("…")``
+    with a literal name (a relative one resolved against ``package``), else None."""
+    func = call.func
+    name = getattr(func, "attr", None) if isinstance(func, ast.Attribute) else getattr(
+        func, "id", None)
+    if name not in ("import_module", "__import__") or not call.args:
+        return None
+    first = call.args[0]
+    if not (isinstance(first, ast.Constant) and isinstance(first.value, str)):
+        return None
+    target = first.value
+    if target.startswith("."):
+        dots = len(target) - len(target.lstrip("."))
+        base = package.split(".")
+        target = ".".join([*base[:len(base) - dots + 1], target.lstrip(".")])
+    return target if target.startswith("hiac_design") else None
 
 
 MODULES = {_module_name(p): p for p in PKG.rglob("*.py")}
@@ -96,10 +128,19 @@ def _find_cycle(g: dict[str, set[str]]) -> list[str] | None:
 
 def test_no_import_cycle():
     """The lazy public API in ``__init__`` imports nothing at import time (PEP 562), and a
-    package's ``__init__`` re-exporting its submodules is not a cycle."""
+    package's ``__init__`` re-exporting its submodules is not a cycle. Imports through
+    importlib and a registry's "module:attribute" strings are edges too.
+
+    The root's lazy table is the one door that is not an edge: the public API. One module
+    goes through it, the deprecated ``RobotSetup.from_settings`` (it asks the public API for
+    the design layer's builder, and goes with the name)."""
     g = _graph()
     g["hiac_design"] = set()
     assert _find_cycle(g) is None, " -> ".join(_find_cycle(g))
+    through_the_door = {m for m, p in MODULES.items() for node in ast.walk(ast.parse(
+        p.read_text())) if isinstance(node, ast.Import)
+        and any(a.name == "hiac_design" for a in node.names)}
+    assert through_the_door == {"hiac_design.robots.setup"}
 
 
 def test_the_import_graph_is_read_and_cycles_are_found():
@@ -109,6 +150,14 @@ def test_the_import_graph_is_read_and_cycles_are_found():
     assert "hiac_design.design" in g["hiac_design.signoff.checks"]
     assert "hiac_design.stage2.implementation" in g["hiac_design.stage2.duty_map"]
     assert "hiac_design.stage2.certify" in g["hiac_design.signoff.checks"]  # in a function
+    # dynamic imports are read too: a literal importlib.import_module / __import__, and a
+    # registry's "module:attribute" string
+    assert "hiac_design.signoff.controllers" in g["hiac_design.controllers._hiac"]
+    assert _imports_of_source('importlib.import_module("hiac_design.design")') == {
+        "hiac_design.design"}
+    assert _imports_of_source('__import__("hiac_design.stage1")') == {"hiac_design.stage1"}
+    assert _imports_of_source('importlib.import_module(".x", __package__)',
+                              package="hiac_design.cli") == {"hiac_design.cli.x"}
     assert _find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert _find_cycle({"a": {"a.x"}, "a.x": set()}) is None
 

@@ -365,3 +365,21 @@ def test_a_local_clusters_workers_ignore_ctrl_c_and_its_housekeeping_is_quiet():
     with _quiet_cluster():
         assert log.level == logging.ERROR and os.environ["DASK_LOGGING__DISTRIBUTED"] == "error"
     assert log.level == level and os.environ.get("DASK_LOGGING__DISTRIBUTED") == env
+
+
+def test_design_on_a_cluster_judges_the_same_candidates(scheduler, tmp_path, capsys):
+    """``design --scheduler``: the Sobol sample's candidates, one task each, judged on the
+    workers: the same candidates, the same design and the same files as in this process
+    (the ``compute`` block aside)."""
+    argv = ["design", str(ROOT / "examples" / "optimal.toml"), "--candidates", "8"]
+    _, here = _json([*argv, "-o", str(tmp_path / "here")], capsys)
+    _, there = _json([*argv, "-o", str(tmp_path / "there"), "--scheduler", scheduler],
+                     capsys)
+    assert there["compute"]["scheduler"] == scheduler and here["compute"] is None
+    assert there["compute"]["chunks"] >= 8
+    strip = ("compute", "output")
+    assert {k: v for k, v in here.items() if k not in strip} == {
+        k: v for k, v in there.items() if k not in strip}
+    for name in ("config.toml", "report.json", "gains.yaml"):
+        assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name
+                                                            ).read_bytes(), name

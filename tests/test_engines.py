@@ -9,7 +9,7 @@ import types
 import numpy as np
 
 from hiac_design import engines
-from hiac_design.robots.loop import native_plant
+from hiac_design.robots.native_engine import native_plant
 
 from .conftest import robot_axis
 

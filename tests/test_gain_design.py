@@ -306,3 +306,67 @@ def test_the_force_filters_cutoff_is_designed_where_the_file_runs_one():
     designed = cfg.with_keys(config_change(cfg, found.change))
     w = 2 * np.pi * 1e-3 * v
     assert resolve(designed).axes[0].force_filter == pytest.approx(w / (w + 1), rel=1e-12)
+
+
+def test_the_costly_goals_choose_the_first_shortlisted_candidate_that_meets_them():
+    """The robot's checks and passivity run on the best candidates only, in the search's
+    order, each distinct: with a costly goal that refuses the first two it is tried on, the
+    design is the third distinct passing candidate of the ranking, found here by sorting
+    every candidate judged; the two refused carry the goal they missed."""
+    cfg = load_config(ROOT / "examples" / "optimal.toml")
+    tried = []
+
+    def costly(c, values):
+        tried.append(dict(values))
+        return (len(tried) > 2, "robot: a toy check (fail)" if len(tried) <= 2 else "")
+
+    got = design_gains(cfg, candidates=32, refine=5, seed=1, costly=costly)
+    ranked = sorted(got.candidates, key=lambda j: (j.objective, j.soft))
+    distinct = []
+    for j in ranked:
+        if j.passes and all(j.values != d.values for d in distinct):
+            distinct.append(j)
+    assert len(distinct) >= 3  # not vacuous: the default has passing candidates to spare
+    assert got.best.values == distinct[2].values and got.best.passes
+    assert [s.values for s in got.shortlist] == [d.values for d in distinct[:3]] == tried
+    assert [bool(s.costly) for s in got.shortlist] == [True, True, False]
+    assert got.summary()["costly_goals"][0]["missed"] == "robot: a toy check (fail)"
+    # none meets them: the best is kept, marked, and does not pass
+    none = design_gains(cfg, candidates=32, refine=5, seed=1,
+                        costly=lambda c, v: (False, "passivity: a toy check (fail)"))
+    assert len(none.shortlist) == min(4, len(distinct)) and not none.passed
+    assert none.best.values == distinct[0].values and none.best.costly.startswith("passivity")
+
+
+def test_without_a_robot_or_passivity_no_costly_goal_runs(monkeypatch):
+    """The embedded default has no [robot] and no passivity: the shortlist is empty and the
+    design is the ranking's first (the costly goals are never called)."""
+    import hiac_design.gain_design as gd
+
+    monkeypatch.setattr(gd, "costly_goals", lambda *a: pytest.fail("a costly goal ran"))
+    got = design_gains(default_config(), candidates=4, refine=3, seed=2)
+    assert got.shortlist == () and got.best == min(got.candidates,
+                                                   key=lambda j: (j.objective, j.soft))
+
+
+@pytest.mark.slow
+def test_a_robot_design_passes_the_robots_own_checks(tmp_path, capsys):
+    """examples/two_link.toml has a [robot]: the design's shortlist runs the sign-off's robot
+    checks (the arm's own period map at its poses) and the design is one that passes them;
+    ``signoff OUT/config.toml`` then passes, its robot checks among its passes."""
+    out = tmp_path / "d"
+    assert main(["design", str(ROOT / "examples" / "two_link.toml"), "-o", str(out),
+                 "--candidates", "4", "--json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    shortlist = payload["search"]["costly_goals"]
+    assert shortlist and shortlist[-1]["passed"] and payload["passed"]
+    written = load_config(out / "config.toml").to_dict()  # the file holds the shortlisted one
+    for key, value in shortlist[-1]["values"].items():
+        section, name = key.split(".", 1)
+        assert written[section][name] == pytest.approx(value, rel=1e-12), key
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--json", "--quiet"]) == 0
+    report = json.loads((tmp_path / "s" / "report.json").read_text())
+    robot = [c for c in report["checks"] if c["name"].startswith("robot:")
+             and c["status"] != "not applicable"]
+    assert robot and all(c["status"] in ("pass", "not verified") for c in robot)

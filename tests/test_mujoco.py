@@ -18,7 +18,7 @@ from hiac_design import load_config, parse_config, resolve
 from hiac_design.cli import main
 from hiac_design.design import robot_of
 from hiac_design.robots.base import axis_parameters
-from hiac_design.robots.loop import _plant
+from hiac_design.robots.native_engine import _plant
 from hiac_design.robots.reports import contact_report
 from hiac_design.robots.start import approach_state
 from hiac_design.robots.two_link import TwoLinkArm

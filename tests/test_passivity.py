@@ -191,7 +191,7 @@ def test_the_cli_and_the_signoff_say_not_passive(tmp_path, capsys):
     from hiac_design.signoff.passivity import NAME, passivity_checks
 
     cfg = default_config()
-    (default,) = passivity_checks(resolve(cfg), [])
+    (default,) = passivity_checks(resolve(cfg), [], [])
     name = NAME
     assert not default.applicable and "not asked" in default.detail
     on = cfg.replace(signoff=type(cfg.signoff)(**{**vars(cfg.signoff), "passivity": True}))

@@ -40,15 +40,14 @@ def _toy_check_module():
 
     mod = types.ModuleType("toy_check")
 
-    def run(design):
+    def toy_checks(design, figures, tables):
         k = float(design.environment.stiffness[0, 0])
         h = float(design.config.adaptation.virtual_inertia[0, 0])
-        return providers.Provided([
-            Check("toy: H_d positive", h > 0, h, "H_d > 0", "a toy"),
-            Check("toy: k_e above 100 N/m", k > 100.0, k, "k_e > 100 N/m", "a toy",
-                  kind="performance")])
+        return [Check("toy: H_d positive", h > 0, h, "H_d > 0", "a toy"),
+                Check("toy: k_e above 100 N/m", k > 100.0, k, "k_e > 100 N/m", "a toy",
+                      kind="performance")]
 
-    mod.run = run
+    mod.toy_checks = toy_checks
     return mod
 
 
@@ -62,7 +61,8 @@ def toys(monkeypatch):
     check = _toy_check_module()
     monkeypatch.setitem(sys.modules, "toy_check", check)
     monkeypatch.setattr(providers, "PROVIDERS", (  # the one entry, alone
-        providers.Provider("toy", check.run, covers="toy item", summary="a toy's check"),))
+        providers.Provider("toy", "toy_check:toy_checks", covers="toy item",
+                           summary="a toy's check"),))
 
 
 def test_a_toy_export_and_a_toy_check_are_one_module_and_one_entry_each(toys, tmp_path,

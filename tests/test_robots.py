@@ -310,7 +310,7 @@ def test_signoff_with_a_robot_checks_the_linear_model_against_it(tmp_path, capsy
     # in test_cli_golden lists it so)
     from hiac_design.signoff.robot import robot_checks
 
-    assert {c.status for c in robot_checks(resolve(parse_config("")), [])} == {
+    assert {c.status for c in robot_checks(resolve(parse_config("")), [], [])} == {
         "not applicable"}
 
 

@@ -96,7 +96,7 @@ def test_the_remedies_pass(capsys):
     import numpy as np
 
     from hiac_design import default_config, lqr_target, resolve
-    from hiac_design.signoff.checks import _alpha_check, _stage1_checks, _stage2_at_alpha
+    from hiac_design.signoff.checks import _alpha_check, _stage2_at_alpha, stage1_checks
     from hiac_design.stage2.implementation import loop_period_map
 
     cfg = default_config()
@@ -112,7 +112,7 @@ def test_the_remedies_pass(capsys):
         ax = adm.axes[0].with_(Gm=float(k))
         assert np.max(np.abs(np.linalg.eigvals(loop_period_map(ax, a)))) < 1 - 1e-8
     t = lqr_target(cfg.environment, cfg.adaptation).target
-    target = {c.name: c for c in _stage1_checks(resolve(cfg), [])}[
+    target = {c.name: c for c in stage1_checks(resolve(cfg), [], [])}[
         "target optimality (cost gap to the LQR target)"]
     assert f"K_d = {float(t.stiffness[0, 0]):.6g} N/m" in target.remedy
 

@@ -268,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the Sobol sample's size (default: [design] candidates, 64)")
     p.add_argument("--seed", type=int, default=None,
                    help="the sample's scrambling seed (default: [design] seed, 0)")
+    _cluster_flags(p)  # the sample's candidates, one task each
     p = add("passivity", "passivity of the port the environment sees (stable with every "
                          "passive environment)")
     p.add_argument("--alpha", type=float, default=None,

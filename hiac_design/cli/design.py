@@ -23,7 +23,7 @@ import json
 from pathlib import Path
 
 from ..config import Config, apply_change, toml_lines
-from .common import EXIT_FAILED, EXIT_OK, _bars, _emit
+from .common import EXIT_FAILED, EXIT_OK, _bars, _emit, compute_of
 
 __all__ = ["cmd_design"]
 
@@ -42,7 +42,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     from .._json import to_jsonable
     from .._outputs import check_folder
     from ..config import parse_config
-    from ..gain_design import design_gains, narrowing
+    from ..gain_design import costly_providers, design_gains, narrowing
     from ..signoff import run_signoff
     from ..tunables import search_space
 
@@ -55,7 +55,11 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     resolve(cfg).box  # noqa: B018 (a box that cannot be assessed is refused here, by its key)
     candidates = args.candidates or (settings.candidates if settings else 64)
     seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
-    found = design_gains(cfg, candidates=candidates, seed=seed, progress=_bars())
+    from ..compute import cluster
+
+    with cluster(compute_of(args, cfg), robot=cfg.robot is not None,
+                 progress=_bars()) as (_, where):
+        found = design_gains(cfg, candidates=candidates, seed=seed, progress=_bars())
     best = found.best
     from ..tunables import config_change
 
@@ -67,7 +71,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     report = run_signoff(designed, progress=_bars())
     signed = report.passed
     narrowed = None
-    if not best.passes:
+    if not best.passes and not best.costly:  # the box is what a narrowing can change
         narrowed = narrowing(cfg, found)
     payload = {
         "passed": bool(best.passes and signed), "designed": best.passes,
@@ -76,6 +80,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
         "goals": best.goals, "binding": best.binding, "search": found.summary(),
         "signoff": {"verdict": report.verdict, "headline": report.headline},
         "narrowing": narrowed, "output": str(out),
+        "compute": where.to_dict() if where.scheduler else None,
         "candidates": [{"values": c.values, "alpha": c.alpha, "feasible": c.feasible,
                         "margin": c.margin, "soft": c.soft, "binding": c.binding}
                        for c in found.candidates]}
@@ -109,6 +114,11 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
             for k, v in found.change.items() if k != "switching.duty_cycle"))
     lines.append("designed: " + (", ".join(f"{k} = {v:g}" for k, v in change.items())
                                  or "the configured values (nothing to change)"))
+    if found.shortlist:  # the robot's checks and passivity, on the best candidates only
+        ran = " and ".join(f"the {p.stage} checks" for p in costly_providers(cfg))
+        lines.append(f"{ran} ran on {len(found.shortlist)} of the best candidates: "
+                     + ("the design is the first that passes" if not best.costly else
+                        f"none passes; the best misses {best.costly}"))
     if best.feasible:
         lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "
                      f"worst performance check {best.soft:.3g} of its limit ({best.binding})")
@@ -124,6 +134,10 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     if best.passes:
         lines.append(f"sign-off of {out}/config.toml: "
                      + ("PASSED" if signed else "NOT PASSED: " + report.headline))
+    elif best.costly:  # the box's narrowing does not move the robot's checks or passivity
+        lines.append(f"no design within the bounds passes {best.costly.split(':')[0]}'s "
+                     "checks on the shortlist; the box's narrowing would not change them "
+                     "(they are judged at the nominal values)")
     else:
         lines.append("no design within the bounds passes; what must be measured better "
                      "(each quantity alone, the others kept):")

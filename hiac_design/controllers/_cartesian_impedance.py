@@ -1,5 +1,6 @@
-"""Franka's Cartesian impedance example controller on one axis (franka_ros
-``cartesian_impedance_example_controller``): τ = Jᵀ(−K e − D J q̇) with D = 2√K (its rule,
+"""Franka's Cartesian impedance example controller on one axis.
+
+franka_ros ``cartesian_impedance_example_controller``: τ = Jᵀ(−K e − D J q̇) with D = 2√K (its rule,
 whatever the signed C_d), gravity and Coriolis compensated, no force feedback and no inertia
 shaping (α = 0 always, no desired trajectory).
 """

@@ -1,4 +1,6 @@
-"""The paper's HIAC controller on one axis: impedance control (28)–(30) with its desired
+"""The paper's HIAC controller on one axis, and its task controller on a robot.
+
+Impedance control (28)–(30) with its desired
 trajectory by (36)–(37), admittance control by the outer loop (31) and the inner loop (33),
 switched on the schedule of the duty cycle α.
 

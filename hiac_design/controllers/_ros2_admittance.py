@@ -1,9 +1,9 @@
-"""ros2_controllers' ``admittance_controller`` on one axis, as its rule runs
-(``admittance_rule_impl.hpp``, ``calculate_admittance_rule``): the stiffness on the measured
-offset of the sensor frame from its reference, the damping on the admittance velocity, the
-damped pseudo-inverse, ``joint_damping``, its force filter from zero, and a joint loop
-downstream with no −F̂ term (docs/controllers.md).
-"""
+"""ros2_controllers' ``admittance_controller`` on one axis, as its rule runs.
+
+Its rule (``admittance_rule_impl.hpp``, ``calculate_admittance_rule``): the stiffness on the
+measured offset of the sensor frame from its reference, the damping on the admittance velocity,
+the damped pseudo-inverse, ``joint_damping``, its force filter from zero, and a joint loop
+downstream with no −F̂ term (docs/controllers.md). """
 
 from __future__ import annotations
 

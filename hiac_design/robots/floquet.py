@@ -39,6 +39,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,11 +48,12 @@ from ..controllers import SwitchingController, controller_of
 from ..engines import placed_plant_of
 from ..exceptions import NotApplicableError, ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
-from .loop import LoopState, env_rows, run_robot
+from .environment import env_rows
+from .loop import LoopState, run_robot
 from .measure import robot_measurement
 from .period_map import StateLayout, fixed_point
 
-__all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "robot_floquet"]
+__all__ = ["CONVERGED", "FD_TOL", "RobotFloquet", "RobotLoop", "RunOptions", "robot_floquet"]
 
 # the verdict's marginal band for the finite-difference route: the accuracy of its ρ (the two
 # routes agree to ~1e-9 on the arm; the band is a thousand times that)
@@ -90,41 +92,50 @@ def _without_coulomb(robot):
     return dataclasses.replace(robot, joint_coulomb_friction=0.0)
 
 
+def _read(holder: str, name: str, kind):
+    """A property of the loop read where it is kept: ``kind(self.<holder>.<name>)``."""
+    return property(lambda self: kind(getattr(getattr(self, holder), name)),
+                    doc=f"``{holder}.{name}``")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How a loop runs its setup: the period map's (smooth) unless told otherwise.
+
+    Attributes
+    ----------
+    engine : the plant (None: the setup's, :attr:`~.setup.RobotSetup.plant`).
+    coulomb : keep the robot's Coulomb friction (a time run); else it is left out (the
+        period map is smooth only without it).
+    noise : the setup's force and Jacobian noise (a time run); else none.
+    seed : the noise's seed (None: the setup's).
+    side : the side of the environment's rest position it lies on (+1 / −1 along the axis).
+    attached : the loop linearised in contact (the period map's): an attached contact, no
+        approach, the + side, no noise, whatever the setup's.
+    """
+
+    engine: str | None = None
+    coulomb: bool = False
+    noise: bool = False
+    seed: int | None = None
+    side: float = 1.0
+    attached: bool = False
+
+
 @dataclass(frozen=True, eq=False)
 class RobotLoop:
     """The robot's loop at its operating point, as a map of its whole state (module notes).
 
-    Build it with :meth:`of` from a :class:`~.setup.RobotSetup` and the per-axis
-    implementation model whose settings the loop runs (t_s, δ, d, gains, the conventions);
-    the target of each run is given where it is mapped (one per run).
+    It holds, by reference, the :class:`~.setup.RobotSetup` it runs, the per-axis
+    implementation model whose settings the loop runs (t_s, δ, d, gains, the conventions)
+    and its :class:`RunOptions`; every quantity the loop reads is a property of those three,
+    read where it is kept. Build it with :meth:`of`; the target of each run is given where
+    it is mapped (one per run).
     """
 
-    robot: object                 # without Coulomb friction
-    q0: np.ndarray
-    axis: int
-    gravity: str
-    engine: str
-    ts: float
-    N: int
-    d: int
-    M: int
-    rk4_steps: int
-    force_sampling: str
-    force_filter: float
-    Lp: float
-    Lv: float
-    Hm: float
-    Cm: float
-    coulomb_left_out: float = 0.0  # the τ_c the linearisation leaves to the time run
-    contact: str = "attached"
-    measurement: dict | None = None  # the axis model's measurement keys (velocity only)
-    # what only a time run has: the approach onto a unilateral contact, the side of the
-    # environment's rest position it lies on, and the seeded force and Jacobian noise
-    approach: tuple[float, float] | None = None
-    side: float = 1.0
-    noise_std: float = 0.0
-    seed: int = 0
-    controller: str = "hiac"  # the axis model's controller kind (hiac_design.controllers)
+    setup: object        # RobotSetup
+    axis_model: object   # AxisModel
+    options: RunOptions = field(default_factory=RunOptions)
 
     @classmethod
     def of(cls, setup, axis_model, *, engine: str | None = None, coulomb: bool = False,
@@ -133,17 +144,79 @@ class RobotLoop:
         period map's (smooth: without Coulomb friction, noise off) unless ``coulomb`` keeps
         the robot's friction and ``noise`` the setup's noise, as a time run has them
         (``seed``: the setup's by default; ``side``: where the environment lies)."""
-        a = axis_model
-        M = int(a.substeps)
-        tc = float(getattr(setup.robot, "joint_coulomb_friction", 0.0))
-        return cls(setup.robot if coulomb else _without_coulomb(setup.robot),
-                   np.asarray(setup.q0, dtype=float), int(setup.axis), setup.gravity,
-                   engine or setup.plant, float(a.ts), int(a.N), int(a.d), M, setup.plant_steps(M),
-                   a.force_sampling, float(a.force_filter), float(a.Lp), float(a.Lv),
-                   float(a.Hm), float(a.Cm), 0.0 if coulomb else tc, setup.contact,
-                   robot_measurement(a), setup.approach, float(side),
-                   float(setup.noise_std) if noise else 0.0,
-                   int(setup.seed if seed is None else seed), str(a.controller))
+        return cls(setup, axis_model, RunOptions(engine, coulomb, noise, seed, float(side)))
+
+    def attached(self) -> RobotLoop:
+        """This loop linearised in contact (:attr:`RunOptions.attached`)."""
+        return dataclasses.replace(self, options=dataclasses.replace(self.options,
+                                                                     attached=True))
+
+    # --- the robot, from the setup ---------------------------------------------------------
+
+    @functools.cached_property
+    def robot(self):
+        """The setup's robot, without Coulomb friction unless the options keep it."""
+        robot = self.setup.robot
+        return robot if self.options.coulomb else _without_coulomb(robot)
+
+    @property
+    def coulomb_left_out(self) -> float:
+        """The τ_c the linearisation leaves to the time run."""
+        return 0.0 if self.options.coulomb else float(
+            getattr(self.setup.robot, "joint_coulomb_friction", 0.0))
+
+    q0 = _read("setup", "q0", lambda q: np.asarray(q, dtype=float))
+    axis = _read("setup", "axis", int)
+    gravity = _read("setup", "gravity", str)
+
+    @property
+    def engine(self) -> str:
+        return self.options.engine or self.setup.plant
+
+    @property
+    def contact(self) -> str:
+        return "attached" if self.options.attached else self.setup.contact
+
+    @property
+    def approach(self) -> tuple[float, float] | None:
+        return None if self.options.attached else self.setup.approach
+
+    @property
+    def side(self) -> float:
+        return 1.0 if self.options.attached else float(self.options.side)
+
+    @property
+    def noise_std(self) -> float:
+        on = self.options.noise and not self.options.attached
+        return float(self.setup.noise_std) if on else 0.0
+
+    @property
+    def seed(self) -> int:
+        return int(self.setup.seed if self.options.seed is None else self.options.seed)
+
+    @property
+    def rk4_steps(self) -> int:
+        """The plant's RK4 steps per t_s."""
+        return self.setup.plant_steps(self.M)
+
+    # --- the loop's settings, from the axis model ------------------------------------------
+
+    ts = _read("axis_model", "ts", float)
+    N = _read("axis_model", "N", int)
+    d = _read("axis_model", "d", int)
+    M = _read("axis_model", "substeps", int)
+    force_sampling = _read("axis_model", "force_sampling", str)
+    force_filter = _read("axis_model", "force_filter", float)
+    Lp = _read("axis_model", "Lp", float)
+    Lv = _read("axis_model", "Lv", float)
+    Hm = _read("axis_model", "Hm", float)
+    Cm = _read("axis_model", "Cm", float)
+    controller = _read("axis_model", "controller", str)  # its kind (hiac_design.controllers)
+
+    @property
+    def measurement(self) -> dict | None:
+        """The axis model's measurement keys (velocity only)."""
+        return robot_measurement(self.axis_model)
 
     @property
     def velocity_states(self) -> int:
@@ -185,9 +258,8 @@ class RobotLoop:
         k_e = np.broadcast_to(np.asarray(stiffness, dtype=float), (R,))
         plant = self._placed_plant(k_e, state)
         # the map is the attached loop's (a unilateral contact linearised in contact)
-        tr = run_robot(dataclasses.replace(self, contact="attached", approach=None, side=1.0,
-                                           noise_std=0.0), ctrl, stiffness=k_e,
-                       samples=int(samples), initial=state, plant=plant)
+        tr = run_robot(self.attached(), ctrl, stiffness=k_e, samples=int(samples),
+                       initial=state, plant=plant)
         out = np.full_like(X, np.nan)
         if tr.final is not None:
             out = lay.pack(tr.final, ctrl.ctrl.p, ctrl.ctrl.pv)

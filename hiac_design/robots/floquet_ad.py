@@ -18,7 +18,8 @@ import numpy as np
 
 from ..controllers import control_law
 from ..exceptions import NotApplicableError
-from .loop import ENV_ROWS, _casadi_hold
+from .environment import ENV_ROWS
+from .native_engine import _casadi_hold
 from .period_map import StateLayout, fixed_point
 from .two_link import TwoLinkArm
 
@@ -89,7 +90,7 @@ def _build_sample_functions(key, jit: str):
     X = ca.SX.sym("X", lay.size)
     ke, Hd, Cd, Kd, Kr = (ca.SX.sym(v) for v in ("ke", "Hd", "Cd", "Kd", "Kr"))
     p0 = ca.SX.sym("p0", nt)
-    # attached (contact 0), on the + side: the rows of loop.ENV_ROWS
+    # attached (contact 0), on the + side: the rows of environment.ENV_ROWS
     env = ca.vertcat(Hm, Cm, ke, p0[axis], *([0.0, 1.0][:ENV_ROWS - 4]))
     after = force_sampling == "after-command"
     a_f = force_filter

@@ -1,7 +1,9 @@
-"""The two-link arm in the loop: the plant, the force sensor and the computed-torque law that
-both stages of HIAC share on the robot (docs/models.md, section 4; the paper's (62)–(64)).
+"""A robot in the loop: the force sensor, the computed torque, many runs batched.
 
-The environment is along X only, in permanent contact, its mass riding on the end effector:
+The loop both stages of HIAC share on the robot (docs/models.md, section 4; the paper's
+(62)–(64)); the plant is the engine's (:mod:`.native_engine`, :mod:`.mujoco_engine`). On the
+two-link arm the environment is along X only, in permanent contact, its mass riding on the end
+effector:
 
     (H + H_m J_Xᵀ J_X) q̈ = τ + τ_f − C q̇ − G − J_Xᵀ (H_m J̇_X q̇ + C_m Ẋ + G_m (X − X_c)),
 
@@ -28,8 +30,6 @@ it is frozen (so it cannot overflow the batch) and marked.
 
 from __future__ import annotations
 
-import functools
-import tempfile
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -39,8 +39,8 @@ from .._deprecation import renamed
 from ..exceptions import ParameterError
 from ..params import CONTACTS, check_conventions
 from .measure import VelocityReader
+from .native_engine import URDF_JIT_WORK
 from .start import approach_state, check_run_work
-from .two_link import TwoLinkArm
 
 __all__ = ["LoopState", "RobotTrace", "TaskController", "run_robot"]
 
@@ -94,159 +94,6 @@ class LoopState:
     # velocity filter's last output (None: the velocity is read as the sample q̇)
     q_prev: np.ndarray | None = None
     qd_filtered: np.ndarray | None = None
-
-
-# run-steps (runs x controller steps) from which compiling the plant (about 1 s, once per
-# process) pays off against casadi's interpreter (about 2.5x slower per run-step)
-JIT_WORK = 100_000
-# a URDF robot's compile (about 1 s) pays off far sooner: its interpreter is ~10x slower
-URDF_JIT_WORK = 5_000
-
-
-# The environment of every run, one column each: H_m, C_m, G_m, a_c (its rest position along
-# the axis), then the contact: 0 attached (bilateral, the mass riding on the end effector) or
-# 1 unilateral, and the side the environment lies on (+1: toward +axis of a_c).
-ENV_ROWS = 6
-
-
-def env_rows(env) -> np.ndarray:
-    """``env`` with the contact rows (attached, side +1) added where only the first four are
-    given."""
-    env = np.asarray(env, dtype=float)
-    if env.shape[0] == ENV_ROWS:
-        return env
-    pad = np.zeros((ENV_ROWS - env.shape[0], *env.shape[1:]))
-    pad[-1] = 1.0  # the side
-    return np.concatenate([env, pad])
-
-
-def in_contact(env, a, ad, lib=np):
-    """(H_m, C_m, G_m, a_c) acting at the axis position ``a`` and velocity ``ȧ``: the
-    environment's own for an attached contact; for a unilateral one the same while the end
-    effector presses into it — penetration p = s (a − a_c) > 0 and the spring–damper force
-    G_m p + C_m ṗ pushing (> 0) — and zero otherwise (the complementarity of the contact: it
-    pushes, never pulls). ``lib``: numpy, or casadi for symbolic a."""
-    Hm, Cm, Gm, ac, uni, side = (env[i] for i in range(ENV_ROWS))
-    p = side * (a - ac)
-    push = Gm * p + Cm * side * ad
-    if lib is np:
-        on = np.where(uni > 0, (p > 0) & (push > 0), True).astype(float)
-    else:
-        on = 1 - uni + uni * (p > 0) * (push > 0)
-    return on * Hm, on * Cm, on * Gm, ac
-
-
-@functools.lru_cache(maxsize=32)
-def _casadi_plant(arm: TwoLinkArm, n_rk: int, hr: float, runs: int, jit: bool):
-    """The plant's RK4 steps over one hold interval and the force sensor, mapped over the
-    runs: one call per interval instead of 4·n_rk numpy passes."""
-    step, sensor = _casadi_hold(arm, n_rk, hr, jit)
-    return step.map(runs), sensor.map(runs)
-
-
-def _jit(name, inputs, outputs, jit: bool):
-    """A casadi Function, compiled to machine code by the system's C compiler when asked and
-    there is one (several times faster than casadi's virtual machine), else interpreted."""
-    import casadi as ca
-
-    if not jit:
-        return ca.Function(name, inputs, outputs)
-    try:
-        return ca.Function(name, inputs, outputs,
-                           {"jit": True, "compiler": "shell",
-                            "jit_options": {"flags": ["-O1"], "verbose": False,
-                                            # its temporary files: never the user's folder
-                                            "directory": tempfile.gettempdir()}})
-    except RuntimeError:  # no compiler on this machine: same numbers, slower
-        return ca.Function(name, inputs, outputs)
-
-
-def rk4_held(acc, q, v, h: float, steps: int):
-    """``steps`` classical RK4 steps of h on q̈ = acc(q, q̇), the input held (numbers, numpy or
-    casadi expressions alike)."""
-    for _ in range(steps):
-        k1q, k1v = v, acc(q, v)
-        k2q = v + 0.5 * h * k1v
-        k2v = acc(q + 0.5 * h * k1q, k2q)
-        k3q = v + 0.5 * h * k2v
-        k3v = acc(q + 0.5 * h * k2q, k3q)
-        k4q = v + h * k3v
-        k4v = acc(q + h * k3q, k4q)
-        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
-        v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-    return q, v
-
-
-@functools.lru_cache(maxsize=16)
-def _casadi_hold(arm: TwoLinkArm, n_rk: int, hr: float, jit: bool):
-    """The plant's n_rk RK4 steps of hr with the torque held, and the force sensor (casadi).
-
-    The equations of the module notes, written from (63) in casadi's algebra; a test holds a
-    run against DOP853 on the same equations formed from the arm's numpy methods (themselves
-    proved equal to the sympy derivation).
-    """
-    import casadi as ca
-
-    m1, m2 = arm.link_masses
-    l1, l2 = arm.link_lengths
-    g, cv, tc = arm.g, arm.joint_viscous_friction, arm.joint_coulomb_friction
-    q, qd, tau, env = (ca.SX.sym(n, k) for n, k in (("q", 2), ("qd", 2), ("tau", 2),
-                                                    ("env", ENV_ROWS)))
-
-    def parts(q, qd):
-        c1, s1, c2, s2 = ca.cos(q[0]), ca.sin(q[0]), ca.cos(q[1]), ca.sin(q[1])
-        c12, s12 = ca.cos(q[0] + q[1]), ca.sin(q[0] + q[1])
-        JX = ca.vertcat(-(l1 * s1 + l2 * s12), -l2 * s12)
-        jdqX = -l1 * c1 * qd[0] ** 2 - l2 * c12 * (qd[0] + qd[1]) ** 2
-        X, Xd = l1 * c1 + l2 * c12, ca.dot(JX, qd)
-        return c1, c2, s2, c12, JX, jdqX, X, Xd
-
-    def acc(q, qd):
-        c1, c2, s2, c12, JX, jdqX, X, Xd = parts(q, qd)
-        Hm, Cm, Gm, Xc = in_contact(env, X, Xd, ca)
-        h11 = m2 * l2**2 + 2 * m2 * l1 * l2 * c2 + (m1 + m2) * l1**2
-        h12 = m2 * l2**2 + m2 * l1 * l2 * c2
-        h22 = m2 * l2**2
-        hc = m2 * l1 * l2 * s2
-        Cqd = ca.vertcat(-hc * qd[1] * qd[0] - hc * (qd[0] + qd[1]) * qd[1], hc * qd[0] ** 2)
-        G = ca.vertcat(m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12)
-        Mq = ca.vertcat(ca.horzcat(h11, h12), ca.horzcat(h12, h22)) + Hm * (JX @ JX.T)
-        rhs = (tau - (cv * qd + tc * ca.sign(qd)) - Cqd - G
-               - JX * (Hm * jdqX + Cm * Xd + Gm * (X - Xc)))
-        det = Mq[0, 0] * Mq[1, 1] - Mq[0, 1] * Mq[1, 0]
-        return ca.vertcat(Mq[1, 1] * rhs[0] - Mq[0, 1] * rhs[1],
-                          Mq[0, 0] * rhs[1] - Mq[1, 0] * rhs[0]) / det
-
-    qa, va = rk4_held(acc, q, qd, hr, n_rk)
-    _, _, _, _, JX, jdqX, X, Xd = parts(q, qd)
-    Hm, Cm, Gm, Xc = in_contact(env, X, Xd, ca)
-    Fe = -(Hm * (ca.dot(JX, acc(q, qd)) + jdqX) + Cm * Xd + Gm * (X - Xc))
-    return (_jit("hold", [q, qd, tau, env], [qa, va], jit),
-            _jit("sensor", [q, qd, tau, env], [Fe], jit))
-
-
-def _plant(robot, n_rk: int, hr: float, runs: int, axis: int, work: int = 0):
-    """(step, sensor) of the robot's plant, both on row-major batches (runs, n)."""
-    if isinstance(robot, TwoLinkArm):
-        if axis != 0:
-            raise ParameterError("the arm's environment (64) is along X",
-                                 parameter="robot.axis")
-        step, sensor = _casadi_plant(robot, n_rk, hr, runs, work >= JIT_WORK)
-
-        def hold(q, qd, tau, env):
-            qT, vT = step(q.T, qd.T, tau.T, env_rows(env))
-            return np.asarray(qT).T, np.asarray(vT).T
-
-        return hold, lambda q, qd, tau, env: np.asarray(
-            sensor(q.T, qd.T, tau.T, env_rows(env))).ravel()
-    return robot.plant(steps=n_rk, h=hr, axis=axis, runs=runs, jit=work >= URDF_JIT_WORK)
-
-
-def native_plant(robot, *, steps: int, h: float, runs: int, axis: int, env, q0, contact: str,
-                 side: float, work: int = 0):
-    """The engine "native" (:mod:`hiac_design.engines`): the robot's own dynamics
-    (:func:`_plant`); the environment is the sensor's, from ``env`` at each call."""
-    return _plant(robot, steps, h, runs, axis, work=work)
 
 
 # the null space of a redundant robot's task holds q0 with this joint stiffness and damping
@@ -326,7 +173,7 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
     the first-order y_k = a F̂_k + (1 − a) y_k−1 on the delayed, noisy force (a = 1: none);
     its past output starts at the force at rest. ``loop.engine``: "native" (the robot's own
     plant) or "mujoco" (:mod:`.mujoco_engine`). ``loop.contact``: "attached" (bilateral, from
-    the start) or "unilateral" (it pushes only, see :func:`in_contact`); the environment lies
+    the start) or "unilateral" (it pushes only: :func:`~.environment.in_contact`); it lies
     toward ``loop.side`` (+1 / −1 along the axis) of its rest position, the end effector's at
     q0. ``loop.approach`` = (distance, speed), unilateral only: the run starts ``distance`` m
     before that surface, moving toward it at ``speed`` m/s (q̇ = J⁺ ẋ), the controller's

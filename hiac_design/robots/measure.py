@@ -1,9 +1,10 @@
-"""What the robot runs read (docs/models.md, measurements): the joint velocity as the sample
-q̇, or the backward difference of the sampled joint angles, (q_k − q_k−1)/h, or that through
-a first-order low-pass (β = e^{−2π f_c h}). The force sensor's anti-aliasing filter is
-modelled in the linear axis model and the port, not on the robots: refused here, before any
-run or linearisation starts. The robots run the HIAC controller only.
-"""
+"""What the robot runs read: the joint velocity as the sample or by differences.
+
+The measurements of docs/models.md: the joint velocity as the sample q̇, or the backward
+difference of the sampled joint angles, (q_k − q_k−1)/h, or that through a first-order low-pass
+(β = e^{−2π f_c h}). The force sensor's anti-aliasing filter is modelled in the linear axis
+model and the port, not on the robots: refused here, before any run or linearisation starts.
+The robots run the HIAC controller only. """
 
 from __future__ import annotations
 

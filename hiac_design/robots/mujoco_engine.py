@@ -219,7 +219,7 @@ class MujocoPlant:
     """(hold, sensor) of :func:`~.loop.run_robot` by MuJoCo (see the module notes).
 
     The environment's slide is state the loop does not see: it is kept here between calls.
-    ``env``: the rows of :data:`~.loop.ENV_ROWS` (H_m, C_m, G_m, a_c, contact, side).
+    ``env``: the rows of :data:`~.environment.ENV_ROWS` (H_m, C_m, G_m, a_c, contact, side).
     """
 
     def __init__(self, robot, *, steps: int, h: float, axis: int, env: np.ndarray, q0,

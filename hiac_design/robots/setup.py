@@ -123,18 +123,18 @@ class RobotSetup:
     def from_settings(cls, settings, *, contact: str | None = None) -> RobotSetup:
         """Deprecated: :func:`hiac_design.design.robot_of` (the robot wing reads no
         settings); it warns and is removed in the release :data:`REMOVED_IN` names."""
-        import importlib
         import warnings
+
+        import hiac_design  # the public API's lazy door (PEP 562), never a layer above
 
         from .._deprecation import REMOVED_IN
 
         warnings.warn("RobotSetup.from_settings is deprecated and is removed in "
                       f"{REMOVED_IN}; use hiac_design.design.robot_of",
                       FutureWarning, stacklevel=2)
-        # the old name reaches up to the design layer's builder at call time only (the
-        # robot wing imports nothing above it); it goes with the name
-        robot_of = importlib.import_module("hiac_design.design").robot_of
-        return robot_of(settings, contact=contact)
+        # the old name asks the public API for the design layer's builder at call time only
+        # (the robot wing imports no module above it); it goes with the name
+        return hiac_design.robot_of(settings, contact=contact)
 
     # --- what the robot is ---------------------------------------------------------------
 

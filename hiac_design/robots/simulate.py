@@ -1,5 +1,7 @@
-"""Stage 2 of HIAC on the two-link arm, in the time domain: switching impedance and admittance
-control at a duty cycle, with the robot, its friction and the environment in the loop.
+"""Stage 2 of HIAC on a robot, in the time domain (`simulate_robot`).
+
+Switching impedance and admittance control at a duty cycle, with the robot, its friction and
+the environment in the loop.
 
 The arm, the sensor and the computed torque are :mod:`.loop`'s. The task controller applies the
 laws of the implementation model per task axis (docs/models.md, section 2): impedance in the

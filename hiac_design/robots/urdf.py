@@ -336,7 +336,7 @@ class UrdfRobot:
         """(q̈, J_a, J̇_a q̇, a) of one state with the environment along the translational task
         ``axis`` riding on the frame, env = (H_m, C_m, G_m, a_c):
         (H + H_m J_aᵀ J_a) q̈ = τ + τ_f − C q̇ − G − J_aᵀ (H_m J̇_a q̇ + C_m ȧ + G_m (a − a_c))."""
-        from .loop import env_rows, in_contact
+        from .environment import env_rows, in_contact
 
         pin, model, data, fid = (self._m[k] for k in ("pin", "model", "data", "fid"))
         pin.computeAllTerms(model, data, q, qd)
@@ -393,7 +393,7 @@ class UrdfRobot:
         if axis not in (0, 1, 2):
             raise ParameterError("the environment acts along a translation (x, y or z)",
                                  parameter="robot.axis")
-        from .loop import env_rows
+        from .environment import env_rows
 
         c = self.compiled(jit=jit) if runs is not None else None
         if c is not None:
@@ -413,7 +413,7 @@ class UrdfRobot:
         def f(q, v, tau, env):
             return self.acceleration(q, v, tau, env, axis)[0]
 
-        from .loop import rk4_held
+        from .environment import rk4_held
 
         def hold(Q, V, T, env):
             Q, V = Q.copy(), V.copy()

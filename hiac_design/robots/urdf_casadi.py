@@ -173,9 +173,9 @@ class UrdfCasadi:
         # the controller's terms of one state: the frame's kinematics and the estimated model
         self.terms = fn("terms", [q, qd], [pos, J, jdq, Hh, Cqdh + Gh, Cqdh + G])
         # the plant's acceleration with the environment along world axis a riding on the frame
-        from .loop import ENV_ROWS, in_contact
+        from .environment import ENV_ROWS, in_contact
 
-        tau, env = ca.SX.sym("tau", n), ca.SX.sym("env", ENV_ROWS)  # loop.ENV_ROWS' rows
+        tau, env = ca.SX.sym("tau", n), ca.SX.sym("env", ENV_ROWS)  # environment.ENV_ROWS' rows
         sel = ca.SX.sym("sel", 3)  # one-hot world axis of the environment
         Ja = (sel.T @ J).T
         a_pos, a_jdq = ca.dot(sel, pos), ca.dot(sel, jdq)
@@ -195,14 +195,14 @@ class UrdfCasadi:
 
             n = self.n
             q, qd, tau = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("tau", n)
-            from .loop import ENV_ROWS
+            from .environment import ENV_ROWS
 
             env, sel = ca.MX.sym("env", ENV_ROWS), ca.MX.sym("sel", 3)
 
             def f(q, v):
                 return self.acc(q, v, tau, env, sel)[0]
 
-            from .loop import rk4_held
+            from .environment import rk4_held
 
             qa, va = rk4_held(f, q, qd, h, steps)
             step = ca.Function("hold", [q, qd, tau, env, sel], [qa, va])

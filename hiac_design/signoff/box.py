@@ -1,6 +1,8 @@
-"""The sign-off's checks over the uncertainty box: sampled stability at its corners and
-inside, the discrete Lyapunov certificate at its corners, and the sensitivity of α* (is the
-duty cycle chosen on the nominal model still near-optimal at every corner?).
+"""The sign-off's checks over the uncertainty box: stability, certificates, α*'s sensitivity.
+
+Sampled stability at its corners and inside, the discrete Lyapunov certificate at its
+corners, and the sensitivity of α* (is the duty cycle chosen on the nominal model still
+near-optimal at every corner?).
 """
 
 from __future__ import annotations

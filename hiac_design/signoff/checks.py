@@ -127,7 +127,8 @@ GRID_POINTS = Design.grids.stiffness_sweep
 
 
 
-def _stage1_checks(design: Design, figures: list) -> list[Check]:
+def stage1_checks(design: Design, figures: list, tables: list) -> list[Check]:
+    """Stage 1: the ARE and its cross-check, the target's cost, (61)."""
     cfg = design.config
     lqr = design.lqr
     checks = [
@@ -196,7 +197,8 @@ def _stage1_checks(design: Design, figures: list) -> list[Check]:
     return checks
 
 
-def _adp_checks(design: Design, figures: list) -> list[Check]:
+def adp_checks(design: Design, figures: list, tables: list) -> list[Check]:
+    """The adaptation: Algorithm 1 against the ARE, the transition (17)."""
     ad = design.adaptation
     if ad.K0 is None or ad.exploration is None:
         why = "The adaptation must find the optimal target without the model."
@@ -234,7 +236,8 @@ def _adp_checks(design: Design, figures: list) -> list[Check]:
     ]
 
 
-def _stage2_checks(design: Design, figures: list) -> list[Check]:
+def stage2_checks(design: Design, figures: list, tables: list) -> list[Check]:
+    """Stage 2: the nominal and sampled models' stability, certificates, α against α*."""
     from ..design import NoStableDutyCycleError
 
     try:

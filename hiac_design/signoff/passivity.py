@@ -59,7 +59,7 @@ def passivity_remedy(result) -> Remedy:
                   "bounds the environments (measure the stiffest contact the task meets)")
 
 
-def passivity_checks(design: Design, figures: list) -> list[Check]:
+def passivity_checks(design: Design, figures: list, tables: list) -> list[Check]:
     from ..stage2.passivity import implementation_port
 
     if not design.config.signoff.passivity:

@@ -12,10 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from .box import box_checks
-from .checks import Check, _adp_checks, _stage1_checks, _stage2_checks
-from .passivity import passivity_checks
-from .robot import robot_checks
+from .._lazy import load
+from .checks import Check
 
 __all__ = ["PROVIDERS", "Provided", "Provider", "log_provider", "markdown"]
 
@@ -31,39 +29,46 @@ class Provided:
 
 @dataclass(frozen=True)
 class Provider:
-    """One stage of the sign-off: ``run(design)`` → :class:`Provided`; ``covers``: the
-    coverage item it assesses (None: the stages every sign-off runs, stated apart)."""
+    """One stage of the sign-off, an entry of the registry's one shape (the engines' and the
+    exports' too): what it runs named by ``"module:function"``, imported when it runs.
+
+    Attributes
+    ----------
+    stage : its name in the report and its progress.
+    check : ``"module:function"`` of ``check(design, figures, tables) -> list[Check]``, which
+        appends the figures (file name, caption, matplotlib figure) and tables it draws to
+        the lists it is given (a provider built at run time may give the function itself).
+    covers : the coverage item it assesses (None: the stages every sign-off runs, stated
+        apart).
+    summary : what its checks judge, for the docs' table.
+    """
 
     stage: str
-    run: Callable[..., Provided]
+    check: str | Callable[..., list[Check]]
     covers: str | None = None
-    summary: str = ""  # what its checks judge, for the docs' table
+    summary: str = ""
 
-
-def _drawn(fn, *, tables: bool = False):
-    """The provider of a check function that draws into the lists it is given."""
-    def run(design) -> Provided:
+    def run(self, design) -> Provided:
+        """Its checks on ``design``, with the figures and tables they draw."""
+        fn = load(self.check) if isinstance(self.check, str) else self.check
         figures: list = []
-        tabs: list[dict] = []
-        checks = fn(design, figures, tabs) if tables else fn(design, figures)
-        return Provided(checks, figures, tabs)
-
-    return run
+        tables: list[dict] = []
+        return Provided(fn(design, figures, tables), figures, tables)
 
 
 PROVIDERS: tuple[Provider, ...] = (
-    Provider("stage 1", _drawn(_stage1_checks),
+    Provider("stage 1", "hiac_design.signoff.checks:stage1_checks",
              summary="the ARE and its cross-check, the target's cost, (61)"),
-    Provider("adaptation", _drawn(_adp_checks),
+    Provider("adaptation", "hiac_design.signoff.checks:adp_checks",
              summary="Algorithm 1 against the ARE, the transition (17)"),
-    Provider("stage 2", _drawn(_stage2_checks),
+    Provider("stage 2", "hiac_design.signoff.checks:stage2_checks",
              summary="the nominal and sampled models' stability, certificates, α against α*"),
-    Provider("uncertainty box", _drawn(box_checks, tables=True), covers="uncertainty box",
+    Provider("uncertainty box", "hiac_design.signoff.box:box_checks", covers="uncertainty box",
              summary="stability over the box's corners and its worst point"),
-    Provider("robot", _drawn(robot_checks, tables=True), covers="robot",
+    Provider("robot", "hiac_design.signoff.robot:robot_checks", covers="robot",
              summary="the per-axis model against the robot's own period map, its runs"),
-    Provider("passivity", _drawn(passivity_checks), covers="passivity",
-             summary="the port the environment sees ([signoff] passivity)"),
+    Provider("passivity", "hiac_design.signoff.passivity:passivity_checks",
+             covers="passivity", summary="the port the environment sees ([signoff] passivity)"),
 )
 
 
@@ -79,5 +84,5 @@ def log_provider(cfg, log) -> Provider:
     """The adaptation's provider for a sign-off from a log: the checks on its data."""
     from .log import log_checks
 
-    return Provider("adaptation (the log)", lambda design: Provided(log_checks(cfg, log)),
+    return Provider("adaptation (the log)", lambda design, figures, tables: log_checks(cfg, log),
                     covers="log")

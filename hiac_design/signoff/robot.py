@@ -159,7 +159,7 @@ def robot_response(design: Design) -> _Later:
                   horizon=design.horizon, noise=True)
 
 
-def robot_checks(design: Design, figures: list, tables: list | None = None) -> list[Check]:
+def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
     setup = design.robot
     if setup is None:
         return _na("the configuration has no [robot] section")

@@ -1,6 +1,6 @@
-"""Gain tuning: inner-loop gains (L_p, L_v) that minimise the worst-case implementation cost
-J2 (60) over an environment-stiffness range, by a direct search on the exact evaluator and
-casadi/IPOPT with exact derivatives.
+"""Gain tuning: inner-loop gains (L_p, L_v) for the worst-case cost J2 (60) over a stiffness range.
+
+By a direct search on the exact evaluator and casadi/IPOPT with exact derivatives.
 
 For every environment stiffness G_m the target is the LQR-optimal one (27) and α is that
 environment's α* from its duty-cycle map (a discrete choice, so the worst case over the range
