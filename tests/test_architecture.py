@@ -729,7 +729,24 @@ def test_the_robot_runs_take_a_handful_of_objects():
                                                "hiac_design.robots.adaptation",
                                                "hiac_design.robots.floquet")}
     assert all("RobotLoop" in s for s in src.values())
-    assert {"approach", "side", "noise_std", "seed"} <= set(RobotLoop.__dataclass_fields__)
+    # it holds its setup, its axis model and its run options by reference (no field copied):
+    # what it reads is read where it is kept
+    assert set(RobotLoop.__dataclass_fields__) == {"setup", "axis_model", "options"}
+    from hiac_design import default_config
+    from hiac_design.design import resolve
+    from hiac_design.robots import TwoLinkArm
+    from hiac_design.robots.setup import RobotSetup
+
+    setup = RobotSetup.of(TwoLinkArm())
+    axis = resolve(default_config()).axes[0]
+    loop = RobotLoop.of(setup, axis, coulomb=True, noise=True, seed=7, side=-1.0)
+    assert loop.setup is setup and loop.axis_model is axis
+    assert (loop.ts, loop.N, loop.d, loop.M, loop.Lp) == (axis.ts, axis.N, axis.d,
+                                                          axis.substeps, axis.Lp)
+    assert (loop.seed, loop.side, loop.robot) == (7, -1.0, setup.robot)
+    linear = loop.attached()  # the period map's: attached, no approach, + side, no noise
+    assert (linear.contact, linear.approach, linear.side, linear.noise_std) == (
+        "attached", None, 1.0, 0.0)
 
 
 def _public_modules() -> list[str]:

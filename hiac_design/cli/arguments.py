@@ -163,6 +163,13 @@ def build_parser() -> argparse.ArgumentParser:
                             "which target would run, and stop (nothing is computed)")
         return p
 
+    for group in (_stage1_commands, _stage2_commands, _robot_commands, _report_commands):
+        group(add)  # in this order: the help lists them so
+    return parser
+
+
+def _stage1_commands(add) -> None:
+    """Stage 1: ``lqr``, ``adp``, ``stiffness``."""
     add("lqr", "LQR-optimal target impedance (11), (12), (27)")
     p = add("adp", "impedance adaptation by ADP (Algorithm 1), checked against the ARE")
     g = p.add_mutually_exclusive_group()
@@ -186,6 +193,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--environment", type=float, help="environment stiffness k_e (gives k_d*)")
     p.add_argument("--Q2", type=float, default=None, help="weight Q2 (default: config)")
     p.add_argument("--R", type=float, default=None, help="weight R (default: config)")
+
+
+def _stage2_commands(add) -> None:
+    """Stage 2: ``region``, ``cost``, ``duty-map``, ``simulate``, ``certify``, ``tune``."""
     p = add("region", "stability region over (α, δ): spectral radius of the period map")
     p.add_argument("--model", choices=("nominal", "implementation"), default="nominal")
     p.add_argument("--alpha", default=None, help="A0:A1:NA (default 0:1:21)")
@@ -232,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--periods", default=None,
                    help="also choose δ among these comma-separated periods (multiples of t_s)")
     _cluster_flags(p)
+
+
+def _robot_commands(add) -> None:
+    """The robot's: ``axis``, ``validate``."""
     p = add("axis", "the per-axis model of a robot: m, m̂, b along the task axis at q0")
     p.add_argument("--robot", choices=("two-link", "urdf"), default=None,
                    help="the robot (default: [robot] kind, else the two-link arm of Table I)")
@@ -246,6 +261,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", default=None, help="also save J2 over α of both as a PNG")
     _robot_run_flags(p)
     _cluster_flags(p)
+
+
+def _report_commands(add) -> None:
+    """What is signed and shipped: ``signoff``, ``design``, ``passivity``, ``export``."""
     p = add("signoff", "gain sign-off report (report.html, report.json)")
     p.add_argument("-o", "--output", default="signoff-report",
                    help="output directory (default: ./signoff-report)")
@@ -291,6 +310,5 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--target", choices=("franka_ros", "franka_ros2"), default=None,
                    help="cartesian-impedance: Franka's software the file is for (default "
                         "franka_ros2)")
-    return parser
 
 

@@ -42,7 +42,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     from .._json import to_jsonable
     from .._outputs import check_folder
     from ..config import parse_config
-    from ..gain_design import costly_providers, design_gains, narrowing
+    from ..gain_design import design_gains, narrowing
     from ..signoff import run_signoff
     from ..tunables import search_space
 
@@ -101,8 +101,17 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
                             + "\n").encode()
     files["design_tradeoff.png"] = png.getvalue()
     write_folder(out, files)  # atomic: a failed run leaves the previous folder
+    lines = _lines(cfg, found, change, out, report, narrowed)
+    _emit(args, payload, "\n".join(lines))
+    return EXIT_OK if best.passes and signed else EXIT_FAILED
+
+
+def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> list[str]:
+    """What ``design`` prints: the search, the design, its sign-off or what to measure."""
+    from ..gain_design import costly_providers
     from ..tunables import designable
 
+    best, signed, seed = found.best, report.passed, found.seed
     s = found.summary()
     kind = designable(cfg)
     name = cfg.controller.kind if cfg.controller is not None else "hiac"
@@ -150,7 +159,4 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
             lines.append("  the box has no interval to narrow")
     lines.append(f"wrote {out}/: config.toml, design.json, design_tradeoff.png and the "
                  "sign-off of config.toml")
-    _emit(args, payload, "\n".join(lines))
-    return EXIT_OK if best.passes and signed else EXIT_FAILED
-
-
+    return lines

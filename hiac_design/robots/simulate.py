@@ -243,37 +243,48 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
         R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
         ref0=ref0, h=h, nt=nt, axis=axis)
     tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
-    xs, xr, alive = tr.x, tr.expected[:, :, axis], tr.alive
-    W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
-    err = xs[:, :, axis] - xr
-    growing = np.zeros(R, dtype=bool)
-    if K >= 2 * W:
-        with np.errstate(invalid="ignore"):  # a diverged run's windows are NaN: unstable
-            last = np.max(np.abs(err[:, -W:]), axis=1)
-            before = np.max(np.abs(err[:, -2 * W:-W]), axis=1)
-        growing = ~(last <= GROWTH * before + 1e-9)
-    stable = alive & ~growing & np.all(np.isfinite(err), axis=1)
-    J2 = np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
+    xs, xr = tr.x, tr.expected[:, :, axis]
+    stable, J2 = _judged(xs[:, :, axis] - xr, tr.alive, ts)
     from .reports import contact_report, limits_report
 
     robot = setup.robot
     return RobotRuns(k, alpha, J2, stable, tr.t, xs, xr, tr.force, tr.torque, tr.q, tr.qd,
-                     {"sample_time": ts, "period": N * ts,
-                      "force_delay_samples": int(a_m.d), "rk4_steps": rk4_steps,
-                      "controller_substeps": M, "force_sampling": a_m.force_sampling,
-                      "noise_std": loop.noise_std, "seed": seed,
-                      "start": tuple(setup.start_position.tolist()),
-                      "gravity": setup.gravity, "force_filter": float(a_m.force_filter),
-                      "engine": loop.engine, "contact": setup.contact,
-                      "approach": None if setup.approach is None else tuple(setup.approach),
-                      "measurement": dict(loop.measurement or {
-                          "velocity_measurement": "sample", "force_measurement": "sample"})},
-                     axis, tuple(robot.task_axes),
+                     _settings(loop), axis, tuple(robot.task_axes),
                      tuple(contact_report(tr.t, tr.force[i], contact=setup.contact,
                                           reference=Z @ Vr, side=loop.side)
                            for i in range(R)),
                      tuple(limits_report(robot, tr.q[i], tr.qd[i], tr.torque[i])
                            for i in range(R)))
+
+
+def _settings(loop) -> dict:
+    """What a robot run ran with, as its result states it."""
+    setup, a_m = loop.setup, loop.axis_model
+    return {"sample_time": loop.ts, "period": loop.N * loop.ts,
+            "force_delay_samples": int(a_m.d), "rk4_steps": loop.rk4_steps,
+            "controller_substeps": loop.M, "force_sampling": a_m.force_sampling,
+            "noise_std": loop.noise_std, "seed": loop.seed,
+            "start": tuple(setup.start_position.tolist()),
+            "gravity": setup.gravity, "force_filter": float(a_m.force_filter),
+            "engine": loop.engine, "contact": setup.contact,
+            "approach": None if setup.approach is None else tuple(setup.approach),
+            "measurement": dict(loop.measurement or {
+                "velocity_measurement": "sample", "force_measurement": "sample"})}
+
+
+def _judged(err: np.ndarray, alive: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(stable, J2) of runs from their tracking errors (runs, K): stable where the run is
+    alive, finite and its last WINDOW s do not grow on the WINDOW s before; J2 NaN where
+    not."""
+    W = round(WINDOW / ts)  # the last 0.5 s against the 0.5 s before
+    growing = np.zeros(err.shape[0], dtype=bool)
+    if err.shape[1] >= 2 * W:
+        with np.errstate(invalid="ignore"):  # a diverged run's windows are NaN: unstable
+            last = np.max(np.abs(err[:, -W:]), axis=1)
+            before = np.max(np.abs(err[:, -2 * W:-W]), axis=1)
+        growing = ~(last <= GROWTH * before + 1e-9)
+    stable = alive & ~growing & np.all(np.isfinite(err), axis=1)
+    return stable, np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
 
 
 def _chunked(executor, chunk_size, setup, axis_model, runs: Runs, seed: int) -> RobotRuns:

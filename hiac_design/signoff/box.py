@@ -88,6 +88,31 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
     a_run = design.alpha_snapped  # what runs is judged: the chosen α at every corner
     worst_pen = max(s.penalty_at(a_run) for s in sens)
+    tables.extend(_sensitivity_tables(sens, a_run))
+    figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
+                    f"the J2 penalty of running the chosen α = {a_run:g} there (bars: what the "
+                    "check judges) and of keeping the nominal α* (dots)",
+                    _sensitivity_figure(sens, a_run)))
+    out.append(Check(
+        "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
+        f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
+        "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
+        "(or stability) on the real robot: is α* robust or fragile here?",
+        kind="performance", remedy=_robust_remedy(sens, a_run), alpha=_most_robust(sens),
+        detail=f"chosen α = {a_run:g}; nominal α* = "
+               + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
+               + "; corner α* from " + ", ".join(
+                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}"
+                   if np.isfinite(s.alpha_opt).any() else "none (no corner has a stable α)"
+                   for s in sens)
+               + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
+                                  for k, val in s.derivative.items())))
+    return out
+
+
+def _sensitivity_tables(sens, a_run: float) -> list[dict]:
+    """The report's two tables of α*'s sensitivity: per corner, and per quantity."""
+    tables: list[dict] = []
     rows = []
     for i, s in enumerate(sens):
         chosen = s.corner_penalty_at(a_run)
@@ -116,25 +141,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                    "labels": {"alpha_opt_low": "α* at its low end",
                               "alpha_opt_high": "α* at its high end",
                               "d_alpha_opt_per_unit": "dα*/d(quantity) per unit"}})
-    figures.append(("box_sensitivity.png", "α* over the uncertainty box: α* per corner, and "
-                    f"the J2 penalty of running the chosen α = {a_run:g} there (bars: what the "
-                    "check judges) and of keeping the nominal α* (dots)",
-                    _sensitivity_figure(sens, a_run)))
-    out.append(Check(
-        "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
-        f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
-        "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
-        "(or stability) on the real robot: is α* robust or fragile here?",
-        kind="performance", remedy=_robust_remedy(sens, a_run), alpha=_most_robust(sens),
-        detail=f"chosen α = {a_run:g}; nominal α* = "
-               + ", ".join(f"{s.alpha_nominal:g}" for s in sens)
-               + "; corner α* from " + ", ".join(
-                   f"{np.nanmin(s.alpha_opt):g} to {np.nanmax(s.alpha_opt):g}"
-                   if np.isfinite(s.alpha_opt).any() else "none (no corner has a stable α)"
-                   for s in sens)
-               + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
-                                  for k, val in s.derivative.items())))
-    return out
+    return tables
 
 
 def _box_remedy(design: Design, box, st, where) -> tuple[Remedy, float | None]:

@@ -82,24 +82,8 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
         if sep in header and "," not in header:
             raise ParameterError(f"{path} is separated by {sep!r}; write it comma-separated "
                                  f"(CSV)", parameter=name)
-    fields = [h.strip() for h in header.split(",")]
     want = 1 + m + r
-    order = list(range(want))
-    if names is not None:
-        names = list(names)
-        # one column of its kind may drop or add the index ("z" for "z1", "x1" for "x")
-        fields = [f + "1" if f not in names and f + "1" in names else
-                  f[:-1] if f not in names and f.endswith("1") and f[:-1] in names else f
-                  for f in fields]
-        if sorted(fields) != sorted(names):
-            missing = [n for n in names if n not in fields]
-            unknown = [f if len(f) <= 40 else f[:37] + "..." for f in fields if f not in names]
-            raise ParameterError(
-                f"{path}: the header must name the columns {', '.join(names)} (any order); "
-                + (f"missing {', '.join(missing)}" if missing else "")
-                + ("; " if missing and unknown else "")
-                + (f"unknown {', '.join(unknown)}" if unknown else ""), parameter=name)
-        order = [fields.index(n) for n in names]
+    order = _column_order(header, names, want=want, path=path, name=name)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an empty or header-only file warns: refuse it
         try:
@@ -120,3 +104,25 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
                              parameter=name)
     arr = arr[:, order]
     return arr[:, 0], arr[:, 1:1 + m], arr[:, 1 + m:]
+
+
+def _column_order(header: str, names, *, want: int, path, name: str) -> list[int]:
+    """The columns' order: by position, or by the expected header ``names`` (any order)."""
+    fields = [h.strip() for h in header.split(",")]
+    order = list(range(want))
+    if names is not None:
+        names = list(names)
+        # one column of its kind may drop or add the index ("z" for "z1", "x1" for "x")
+        fields = [f + "1" if f not in names and f + "1" in names else
+                  f[:-1] if f not in names and f.endswith("1") and f[:-1] in names else f
+                  for f in fields]
+        if sorted(fields) != sorted(names):
+            missing = [n for n in names if n not in fields]
+            unknown = [f if len(f) <= 40 else f[:37] + "..." for f in fields if f not in names]
+            raise ParameterError(
+                f"{path}: the header must name the columns {', '.join(names)} (any order); "
+                + (f"missing {', '.join(missing)}" if missing else "")
+                + ("; " if missing and unknown else "")
+                + (f"unknown {', '.join(unknown)}" if unknown else ""), parameter=name)
+        order = [fields.index(n) for n in names]
+    return order
