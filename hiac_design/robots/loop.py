@@ -158,6 +158,71 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
             + nle + null)
 
 
+def _check_loop(loop, *, runs: int, samples: int) -> None:
+    """The loop's settings refused before any work, each by its key."""
+    d, M, rk4_steps, robot = int(loop.d), int(loop.M), int(loop.rk4_steps), loop.robot
+    if d < 0:
+        raise ParameterError("must be >= 0", parameter="force_delay_samples")
+    if loop.gravity not in ("estimated", "exact"):
+        raise ParameterError(f"must be estimated or exact, got {loop.gravity!r}",
+                             parameter="gravity")
+    check_conventions({"force_sampling": loop.force_sampling}, force_delay_samples=d)
+    a_f = float(loop.force_filter)
+    if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
+        raise ParameterError(f"must be in (0, 1] (1: no filter), got {loop.force_filter!r}",
+                             parameter="force_filter")
+    if M < 1 or rk4_steps < 1 or rk4_steps % M:
+        raise ParameterError(f"the plant's {rk4_steps} RK4 steps per t_s must be a multiple of "
+                             f"controller_substeps = {M}",
+                             parameter="controller_substeps")
+    n = robot.dof
+    check_run_work(runs=runs, samples=samples, rk4_steps=rk4_steps, joints=n,
+                   task=len(getattr(robot, "task_axes", "xyz")))
+    q_start = np.asarray(loop.q0, dtype=float)
+    if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
+        raise ParameterError(f"must be {n} finite joint angles", parameter="q0")
+    if loop.contact not in CONTACTS:
+        raise ParameterError(f"must be attached or unilateral, got {loop.contact!r}",
+                             parameter="contact")
+
+
+def _at_rest(Fe: np.ndarray, *, d: int, nt: int, axis: int):
+    """The delay line and the force filter before the first sample: the force at rest."""
+    filtered = np.zeros((Fe.size, nt))
+    filtered[:, axis] = Fe
+    return np.tile(Fe[:, None], (1, max(d, 1))), filtered
+
+
+def _engine_plant(loop, env, *, runs: int, steps: int, h: float, work: int):
+    """The engine's (hold, sensor), from the one registry of engines."""
+    from ..engines import plant_of
+
+    return plant_of(loop.engine)(loop.robot, steps=steps, h=h, runs=runs, axis=int(loop.axis),
+                                 env=env, q0=np.asarray(loop.q0, dtype=float),
+                                 contact=loop.contact, side=float(loop.side), work=work)
+
+
+def _start(loop, p0: np.ndarray, R: int, initial: LoopState | None):
+    """(q, q̇, τ, the delay line, the filter) of every run at the first sample: ``initial``'s,
+    else the approach's start with the torque that balances gravity (a zero torque would let
+    the robot fall, and the environment's force at t_0⁻ would kick the first samples'
+    measurement, which the linear model starts at rest with); the delay line and the filter
+    None: the force at rest, set at the first sample."""
+    robot, n = loop.robot, loop.robot.dof
+    q_init, qd_init = approach_state(robot, loop.q0, p0, axis=int(loop.axis),
+                                     side=float(loop.side), approach=loop.approach,
+                                     contact=loop.contact, sample_time=float(loop.ts))
+    if initial is None:
+        q, qd = np.tile(q_init, (R, 1)), np.tile(qd_init, (R, 1))
+        tau = np.asarray(robot.gravity(q, estimated=False), dtype=float).reshape(R, n)
+        return q, qd, tau, None, None
+    q, qd = (np.array(v, dtype=float).reshape(R, n) for v in (initial.q, initial.qd))
+    tau = np.array(initial.tau, dtype=float).reshape(R, n)
+    history = np.array(initial.history, dtype=float).reshape(R, max(int(loop.d), 1))
+    filtered = np.array(initial.filtered, dtype=float).reshape(R, p0.size)
+    return q, qd, tau, history, filtered
+
+
 def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, samples: int,
               initial: LoopState | None = None, plant=None,
               progress: str | None = None) -> RobotTrace:
@@ -190,99 +255,47 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
     ``progress``: a label for a progress bar on stderr (tqdm), or None for none. The trace's
     ``final`` is the state after the last sample.
     """
-    robot, axis, contact, side = loop.robot, int(loop.axis), loop.contact, float(loop.side)
-    gravity, force_sampling, rk4_steps = loop.gravity, loop.force_sampling, int(loop.rk4_steps)
-    noise_std, measurement = float(loop.noise_std), loop.measurement
+    robot, axis, gravity, rk4_steps = loop.robot, int(loop.axis), loop.gravity, int(loop.rk4_steps)
+    noise_std = float(loop.noise_std)
     k_e = np.asarray(stiffness, dtype=float)
-    R, K, ts = k_e.size, int(samples), float(loop.ts)
-    d, M = int(loop.d), int(loop.M)
-    if d < 0:
-        raise ParameterError("must be >= 0", parameter="force_delay_samples")
-    if gravity not in ("estimated", "exact"):
-        raise ParameterError(f"must be estimated or exact, got {gravity!r}",
-                             parameter="gravity")
-    check_conventions({"force_sampling": force_sampling}, force_delay_samples=d)
-    after = force_sampling == "after-command"
+    R, K, ts, d, M = k_e.size, int(samples), float(loop.ts), int(loop.d), int(loop.M)
+    _check_loop(loop, runs=R, samples=K)
+    after = loop.force_sampling == "after-command"
     a_f = float(loop.force_filter)
-    if not (np.isfinite(a_f) and 0.0 < a_f <= 1.0):
-        raise ParameterError(f"must be in (0, 1] (1: no filter), got {loop.force_filter!r}",
-                             parameter="force_filter")
-    if M < 1 or rk4_steps < 1 or rk4_steps % M:
-        raise ParameterError(f"the plant's {rk4_steps} RK4 steps per t_s must be a multiple of "
-                             f"controller_substeps = {M}",
-                             parameter="controller_substeps")
     n = robot.dof
-    check_run_work(runs=R, samples=K, rk4_steps=rk4_steps, joints=n,
-                   task=len(getattr(robot, "task_axes", "xyz")))
     rng = np.random.default_rng(loop.seed)
     q_start = np.asarray(loop.q0, dtype=float)
-    if q_start.shape != (n,) or not np.all(np.isfinite(q_start)):
-        raise ParameterError(f"must be {n} finite joint angles", parameter="q0")
     p0 = np.asarray(robot.position(q_start), dtype=float)
     nt = p0.size
-    Hm = np.full(R, float(loop.Hm))
-    Cm = np.full(R, float(loop.Cm))
-    if contact not in CONTACTS:
-        raise ParameterError(f"must be attached or unilateral, got {contact!r}",
-                             parameter="contact")
-    q_init, qd_init = approach_state(robot, q_start, p0, axis=axis, side=side,
-                                     approach=loop.approach, contact=contact,
-                                     sample_time=ts)
-    q = np.tile(q_init, (R, 1))
-    qd = np.tile(qd_init, (R, 1))
-    if initial is not None:
-        q, qd = (np.array(v, dtype=float).reshape(R, n) for v in (initial.q, initial.qd))
-
-    def draw(*shape):  # seeded noise, one draw per run
-        return rng.standard_normal((R, *shape))
-
-    # held at rest before the first sample: the torque that balances gravity (a zero torque
-    # would let the robot fall, and the environment's force at t_0⁻ would kick the first
-    # samples' measurement, which the linear model starts at rest with)
-    tau = np.asarray(robot.gravity(q, estimated=False), dtype=float).reshape(R, n)
-    if initial is not None:
-        tau = np.array(initial.tau, dtype=float).reshape(R, n)
+    q, qd, tau, history, filtered = _start(loop, p0, R, initial)
     h, n_rk = ts / M, rk4_steps // M
-    hr = h / n_rk
-    vel = VelocityReader(measurement, h=h, q=q, qd=qd, initial=initial)
+    vel = VelocityReader(loop.measurement, h=h, q=q, qd=qd, initial=initial)
     xs, exp, fs = np.empty((R, K, nt)), np.empty((R, K, nt)), np.empty((R, K))
     taus, qs, qds = np.empty((R, K, n)), np.empty((R, K, n)), np.empty((R, K, n))
-    history = filtered = None
-    if initial is not None:
-        history = np.array(initial.history, dtype=float).reshape(R, max(d, 1))
-        filtered = np.array(initial.filtered, dtype=float).reshape(R, nt)
     alive = np.ones(R, dtype=bool)
 
     jit = R * K * M >= URDF_JIT_WORK
-    env = np.vstack([Hm, Cm, k_e, np.full(R, p0[axis]),
-                     np.full(R, float(contact == "unilateral")), np.full(R, float(side))])
-    if plant is not None:
-        hold, sensor = plant
-    else:  # the engine's plant, from the one registry of engines
-        from ..engines import plant_of
-
-        hold, sensor = plant_of(loop.engine)(robot, steps=n_rk, h=hr, runs=R, axis=axis,
-                                             env=env, q0=q_start, contact=contact, side=side,
-                                             work=R * K * M)
-
-    def force(q, qd, tau):  # F_e along the axis with the state (q, q̇) and the torque τ held
-        return sensor(q, qd, tau, env)
+    env = np.vstack([np.full(R, float(loop.Hm)), np.full(R, float(loop.Cm)), k_e,
+                     np.full(R, p0[axis]), np.full(R, float(loop.contact == "unilateral")),
+                     np.full(R, float(loop.side))])
+    # (hold, sensor): F_e along the axis with the state (q, q̇) and the torque τ held
+    hold, sensor = plant or _engine_plant(loop, env, runs=R, steps=n_rk, h=h / n_rk,
+                                          work=R * K * M)
 
     with np.errstate(all="ignore"):
         for k in _progress(range(K), progress):
             qs[:, k], qds[:, k] = q, qd
-            Fe = force(q, qd, tau)  # before-command: at t_k⁻, the torque of the last interval
+            Fe = sensor(q, qd, tau, env)  # before-command: at t_k⁻, the torque of the last interval
             if history is None:  # samples before k = 0: the force at rest, no command yet
-                history = np.tile(Fe[:, None], (1, max(d, 1)))
-                filtered = np.zeros((R, nt))
-                filtered[:, axis] = Fe
+                history, filtered = _at_rest(Fe, d=d, nt=nt, axis=axis)
             F_meas = history[:, d - 1] if d else Fe
-            F_hat = np.column_stack([noise_std * draw() for _ in range(nt)])  # axis by axis
+            # seeded noise, one draw per run, axis by axis
+            F_hat = np.column_stack([noise_std * rng.standard_normal((R,)) for _ in range(nt)])
             F_hat[:, axis] += F_meas
             if a_f < 1.0:  # the controller's force filter, every axis
                 F_hat = filtered = a_f * F_hat + (1.0 - a_f) * filtered
             exp[:, k] = controller.expected(k)
-            Jn_noise = noise_std * draw(nt, n)
+            Jn_noise = noise_std * rng.standard_normal((R, nt, n))
             for s in range(M):
                 qm = vel.read(q, qd)  # the joint velocity the controller reads
                 pos, J, jdq, Hh, nle = _terms(robot, q, qm, gravity, jit)
@@ -295,19 +308,17 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded
-                        Fe = force(q, qd, tau)
+                        Fe = sensor(q, qd, tau, env)
                 q, qd = hold(q, qd, tau, env)  # n_rk RK4 steps, torque held
             fs[:, k] = Fe
             if d:
                 history = np.column_stack([Fe, history[:, :-1]])
-            bad = ~np.all(np.isfinite(q), axis=1) | (
-                np.abs(xs[:, k] - exp[:, k]).max(axis=1) > BOUND)
-            alive &= ~bad
+            alive &= ~(~np.all(np.isfinite(q), axis=1)  # diverged: frozen from here
+                       | (np.abs(xs[:, k] - exp[:, k]).max(axis=1) > BOUND))
             if not alive.any():
                 xs[:, k + 1:], exp[:, k + 1:] = np.nan, np.nan
                 break
-            q = np.where(alive[:, None], q, qs[:, k])
-            qd = np.where(alive[:, None], qd, 0.0)
+            q, qd = np.where(alive[:, None], q, qs[:, k]), np.where(alive[:, None], qd, 0.0)
             vel.rest(alive, q)
     final = (LoopState(q, qd, tau, history, filtered, vel.q_prev, vel.filtered)
              if history is not None else None)

@@ -131,6 +131,127 @@ def _min_eig(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
 
 
+class _NoCertificateError(Exception):
+    """No certificate: the reason, said in the :class:`Certificate`."""
+
+
+@dataclass(frozen=True, eq=False)
+class _Scaling:
+    """x̂ = S E in unit time: a mode's matrix as the LMI sees it, S A S⁻¹ / tnorm; with the
+    slopes ΔA_k of A(θ) (the decay rate is read back in the model's time by tnorm)."""
+
+    S: np.ndarray
+    Sinv: np.ndarray
+    tnorm: float
+    slopes: dict
+
+    def __call__(self, M: np.ndarray) -> np.ndarray:
+        return self.S @ M @ self.Sinv / self.tnorm
+
+
+def _theta01(v, boxes: dict, names: list) -> list[float]:
+    """A vertex's θ ∈ {0, 1} per parameter (its low end 0, its high end 1)."""
+    return [0.0 if v[j] == boxes[k][0] else 1.0 for j, k in enumerate(names)]
+
+
+def _vertex_systems(model, boxes: dict, names: list) -> dict:
+    """The switched system (48) at every vertex of the box; each impedance mode must be
+    Hurwitz there, else no Lyapunov function exists."""
+    systems = {}
+    for v in list(itertools.product(*[boxes[k] for k in names])) or [()]:
+        th = dict(zip(names, v, strict=True))
+        s = model(th)
+        for mode, A in (("A_i1", s.A_i1), ("A_i2", s.A_i2)):
+            lam = np.linalg.eigvals(A)
+            if lam.real.max() >= 0:
+                raise _NoCertificateError(
+                    f"{mode} is not Hurwitz at {th or 'the environment'} (max Re λ = "
+                    f"{lam.real.max():.4g}): check C_d + C_m > 0, K_d + G_m > 0, L_p, L_v ≻ 0;"
+                    " no Lyapunov function exists")
+        systems[v] = s
+    return systems
+
+
+def _lmi(systems: dict, boxes: dict, names: list, n: int, Lp):
+    """P(θ) = P0 + Σ θ_k P_k by the LMI (cvxpy), posed in the scaled coordinates x̂ = S E and
+    unit time: (P0, {P_k}, the scaling of a mode's matrix, S)."""
+    import cvxpy as cp
+
+    # Slopes: A(θ) = A(θ_lo) + Σ θ_k ΔA_k, θ_k ∈ [0, 1] (A is affine in G_m and C_m).
+    lo_v = tuple(boxes[k][0] for k in names)
+    base = systems[lo_v]
+    slopes = {}
+    for j, k in enumerate(names):
+        hv = list(lo_v)
+        hv[j] = boxes[k][1]
+        sh = systems[tuple(hv)]
+        slopes[k] = (sh.A_i - base.A_i, sh.A_a - base.A_a)
+    mats = [M for s in systems.values() for M in (s.A_i, s.A_a)]
+    e_freq = float(np.sqrt(np.mean([np.abs(s.A_i1[n:, :n]).max() for s in systems.values()])))
+    S = _w_scaling(mats, n, Lp, max(e_freq, 1e-6))
+    Sinv = np.linalg.inv(S)
+    # A positive time scaling leaves AᵀP + PA ≺ 0 unchanged; unit norm helps the solver.
+    tnorm = max(np.linalg.norm(S @ M @ Sinv, 2) for M in mats)
+
+    sc = _Scaling(S, Sinv, tnorm, slopes)
+    m4 = 4 * n
+    P0 = cp.Variable((m4, m4), symmetric=True)
+    Pk = {k: cp.Variable((m4, m4), symmetric=True) for k in names}
+    t = cp.Variable()
+    cons = []
+    for v, s in systems.items():
+        Pv = P0 + sum((th * Pk[k] for th, k in zip(_theta01(v, boxes, names), names,
+                                                   strict=True)), start=0 * P0)
+        cons += [Pv >> np.eye(m4), Pv << P_BOUND * np.eye(m4)]
+        for A in (s.A_i, s.A_a):
+            As = sc(A)
+            cons.append(-_sym(As.T @ Pv + Pv @ As) >> t * np.eye(m4))
+    for k in names:
+        for dA in slopes[k]:
+            dAs = sc(dA)
+            cons.append(_sym(dAs.T @ Pk[k] + Pk[k] @ dAs) >> 0)  # multi-convexity
+    prob = cp.Problem(cp.Maximize(t), cons)
+    _solve_quietly(prob)
+    if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
+            or t.value <= 0:
+        raise _NoCertificateError(f"the LMI is infeasible (status {prob.status}, t = {t.value}): "
+                             "no affine P(θ) found for this box")
+    return (0.5 * (P0.value + P0.value.T),
+            {k: 0.5 * (Pk[k].value + Pk[k].value.T) for k in names}, sc, S)
+
+
+def _verified(model, systems: dict, boxes: dict, names: list, P0v, Pkv, sc):
+    """The LMI's solution verified a posteriori with numpy, on matrices rebuilt from the
+    model: (the worst margin, the decay rates, P at each vertex in x̂)."""
+    worst, rates, Ps = np.inf, [], []
+    for v in systems:
+        Pv = P0v + sum((th * Pkv[k] for th, k in zip(_theta01(v, boxes, names), names,
+                                                     strict=True)), start=np.zeros_like(P0v))
+        if _min_eig(Pv) < VERIFY_RTOL * np.linalg.norm(Pv, 2):
+            raise _NoCertificateError("P(θ) fails the a posteriori positivity check")
+        s = model(dict(zip(names, v, strict=True)))  # rebuilt
+        for A in (s.A_i, s.A_a):
+            As = sc(A)
+            L = As.T @ Pv + Pv @ As
+            rel = _min_eig(-L) / np.linalg.norm(L, 2)
+            worst = min(worst, _min_eig(-L) / np.linalg.norm(Pv, 2))
+            # V = x̂ᵀPx̂ with x̂ = S E decays as e^{−2γt}, γ = λ_min(−(ÂᵀP + PÂ))/(2λ_max(P))
+            # for Â = S A S⁻¹ = tnorm · As (the LMI was posed in time scaled by tnorm)
+            rates.append(sc.tnorm * _min_eig(-L) / (2 * np.linalg.norm(Pv, 2)))
+            if rel < VERIFY_RTOL:
+                raise _NoCertificateError("a Lyapunov inequality fails the a posteriori check "
+                                     f"(relative margin {rel:.3g})")
+        Ps.append(Pv)
+    for k in names:
+        for dA in sc.slopes[k]:
+            dAs = sc(dA)
+            Lk = dAs.T @ Pkv[k] + Pkv[k] @ dAs
+            if _min_eig(Lk) < -VERIFY_RTOL * max(np.linalg.norm(Lk, 2), 1.0):
+                raise _NoCertificateError("the multi-convexity condition fails the a posteriori "
+                                     "check")
+    return worst, rates, Ps
+
+
 def certify_nominal(target: Target, environment: Environment, inner_loop: InnerLoop, *,
                     stiffness: tuple[float, float] | None = None,
                     damping: tuple[float, float] | None = None,
@@ -165,8 +286,6 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
     >>> certify_nominal(target, cfg.environment, cfg.inner_loop, stiffness=(20.0, 1000.0)).certified
     True
     """
-    import cvxpy as cp
-
     n = environment.n
     proves = ("stability of the nominal switched system (48) under arbitrary switching "
               "between A_i and A_a, for every constant environment in the box")
@@ -194,106 +313,22 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
                            theta.get("Gm", 1.0) * I_n if "Gm" in theta else environment.stiffness)
 
     P_all, margins, P_scaled, transforms, decay = [], [], [], [], []
+    lmi = "affine parameter-dependent Lyapunov function (LMI)"
     for Hm in Hm_values:
-        Hm_arg = None if inertia is None else Hm
-        vertices = list(itertools.product(*[boxes[k] for k in names])) or [()]
-        systems = {}
-        for v in vertices:
-            th = dict(zip(names, v, strict=True))
-            s = switched_system(target, env_at(th, Hm_arg), inner_loop)
-            for mode, A in (("A_i1", s.A_i1), ("A_i2", s.A_i2)):
-                lam = np.linalg.eigvals(A)
-                if lam.real.max() >= 0:
-                    return Certificate(
-                        False, "affine parameter-dependent Lyapunov function (LMI)", [], None,
-                        f"{mode} is not Hurwitz at {th or 'the environment'} "
-                        f"(max Re λ = {lam.real.max():.4g}): check C_d + C_m > 0, "
-                        "K_d + G_m > 0, L_p, L_v ≻ 0; no Lyapunov function exists",
-                        proves, not_proves)
-            systems[v] = s
-        # Slopes: A(θ) = A(θ_lo) + Σ θ_k ΔA_k, θ_k ∈ [0, 1] (A is affine in G_m and C_m).
-        lo_v = tuple(boxes[k][0] for k in names)
-        base = systems[lo_v] if names else systems[()]
-        slopes = {}
-        for j, k in enumerate(names):
-            hv = list(lo_v)
-            hv[j] = boxes[k][1]
-            sh = systems[tuple(hv)]
-            slopes[k] = (sh.A_i - base.A_i, sh.A_a - base.A_a)
-        mats = [M for s in systems.values() for M in (s.A_i, s.A_a)]
-        e_freq = float(np.sqrt(np.mean([np.abs(s.A_i1[n:, :n]).max() for s in systems.values()])))
-        S = _w_scaling(mats, n, inner_loop.Lp, max(e_freq, 1e-6))
-        Sinv = np.linalg.inv(S)
-        # A positive time scaling leaves AᵀP + PA ≺ 0 unchanged; unit norm helps the solver.
-        tnorm = max(np.linalg.norm(S @ M @ Sinv, 2) for M in mats)
+        def model(th: dict, Hm=None if inertia is None else Hm):
+            return switched_system(target, env_at(th, Hm), inner_loop)
 
-        def sc(M, S=S, Sinv=Sinv, tnorm=tnorm):
-            return S @ M @ Sinv / tnorm
-
-        m4 = 4 * n
-        P0 = cp.Variable((m4, m4), symmetric=True)
-        Pk = {k: cp.Variable((m4, m4), symmetric=True) for k in names}
-        t = cp.Variable()
-        cons = []
-        for v in vertices:
-            theta01 = [0.0 if v[j] == boxes[k][0] else 1.0 for j, k in enumerate(names)]
-            Pv = P0 + sum((th * Pk[k] for th, k in zip(theta01, names, strict=True)),
-                          start=0 * P0)
-            cons += [Pv >> np.eye(m4), Pv << P_BOUND * np.eye(m4)]
-            for A in (systems[v].A_i, systems[v].A_a):
-                As = sc(A)
-                cons.append(-_sym(As.T @ Pv + Pv @ As) >> t * np.eye(m4))
-        for k in names:
-            for dA in slopes[k]:
-                dAs = sc(dA)
-                cons.append(_sym(dAs.T @ Pk[k] + Pk[k] @ dAs) >> 0)  # multi-convexity
-        prob = cp.Problem(cp.Maximize(t), cons)
-        _solve_quietly(prob)
-        if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
-                or t.value <= 0:
-            return Certificate(False, "affine parameter-dependent Lyapunov function (LMI)", [],
-                               None, f"the LMI is infeasible (status {prob.status}, "
-                               f"t = {t.value}): no affine P(θ) found for this box",
-                               proves, not_proves)
-        # --- a posteriori verification with numpy, on matrices rebuilt from the model ------
-        P0v = 0.5 * (P0.value + P0.value.T)
-        Pkv = {k: 0.5 * (Pk[k].value + Pk[k].value.T) for k in names}
-        worst = np.inf
-        for v in vertices:
-            theta01 = [0.0 if v[j] == boxes[k][0] else 1.0 for j, k in enumerate(names)]
-            Pv = P0v + sum((th * Pkv[k] for th, k in zip(theta01, names, strict=True)),
-                           start=np.zeros_like(P0v))
-            if _min_eig(Pv) < VERIFY_RTOL * np.linalg.norm(Pv, 2):
-                return Certificate(False, "affine parameter-dependent Lyapunov function (LMI)",
-                                   [], None, "P(θ) fails the a posteriori positivity check",
-                                   proves, not_proves)
-            th = dict(zip(names, v, strict=True))
-            s = switched_system(target, env_at(th, Hm_arg), inner_loop)  # rebuilt
-            for A in (s.A_i, s.A_a):
-                As = sc(A)
-                L = As.T @ Pv + Pv @ As
-                rel = _min_eig(-L) / np.linalg.norm(L, 2)
-                worst = min(worst, _min_eig(-L) / np.linalg.norm(Pv, 2))
-                # V = x̂ᵀPx̂ with x̂ = S E decays as e^{−2γt}, γ = λ_min(−(ÂᵀP + PÂ))/(2λ_max(P))
-                # for Â = S A S⁻¹ = tnorm · As (the LMI was posed in time scaled by tnorm)
-                decay.append(tnorm * _min_eig(-L) / (2 * np.linalg.norm(Pv, 2)))
-                if rel < VERIFY_RTOL:
-                    return Certificate(False, "affine parameter-dependent Lyapunov function "
-                                       "(LMI)", [], None, "a Lyapunov inequality fails the a "
-                                       f"posteriori check (relative margin {rel:.3g})",
-                                       proves, not_proves)
-            P_all.append(S.T @ Pv @ S)  # back to the model's coordinates E
-            P_scaled.append(Pv)         # well conditioned (≤ P_BOUND), in x̂ = S E
-            transforms.append(S)
-        for k in names:
-            for dA in slopes[k]:
-                dAs = sc(dA)
-                Lk = dAs.T @ Pkv[k] + Pkv[k] @ dAs
-                if _min_eig(Lk) < -VERIFY_RTOL * max(np.linalg.norm(Lk, 2), 1.0):
-                    return Certificate(False, "affine parameter-dependent Lyapunov function "
-                                       "(LMI)", [], None, "the multi-convexity condition fails "
-                                       "the a posteriori check", proves, not_proves)
+        try:
+            systems = _vertex_systems(model, boxes, names)
+            P0v, Pkv, sc, S = _lmi(systems, boxes, names, n, inner_loop.Lp)
+            worst, rates, Ps = _verified(model, systems, boxes, names, P0v, Pkv, sc)
+        except _NoCertificateError as exc:
+            return Certificate(False, lmi, [], None, str(exc), proves, not_proves)
         margins.append(worst)
+        decay.extend(rates)
+        P_all.extend(S.T @ Pv @ S for Pv in Ps)  # back to the model's coordinates E
+        P_scaled.extend(Ps)                      # well conditioned (≤ P_BOUND), in x̂ = S E
+        transforms.extend(S for _ in Ps)
     method = ("common quadratic Lyapunov function (LMI)" if not names else
               "affine parameter-dependent Lyapunov function with multi-convexity (LMI)")
     reason = "all LMIs verified a posteriori"

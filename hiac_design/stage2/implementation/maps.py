@@ -49,156 +49,183 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
     are linear). All axes must share d, N, t_s, the reference dimension and the conventions.
     """
     a0 = axes[0]
-    d, q, ts, M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
     for a in axes:
         if a.batch_key != a0.batch_key:
             raise ParameterError("a batch must share d, N, t_s, the reference and the "
                                  "conventions (a force filter or none)", parameter="batch")
-    B = len(axes)
-    nf, nv, ns = a0.filter_states, a0.velocity_states, a0.sensor_states
-    off = a0.offsets
-    S = off["end"]
-    D = S + q + 2
-    check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps",
-                 parameter="d")
-    iz, ir = S, S + q  # offsets of z and of [x_ref, ẋ_ref]
-    h = ts / M
-    g = {k: _stack(axes, k)[:, None] for k in ("m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd",
-                                               "Kd", "Kd_ref", "Lp", "Lv", "force_filter")}
-    Mt = g["m"] + g["Hm"]
-    Ur = np.stack([a.Ur for a in axes])
-    Vr = np.stack([a.Vr for a in axes])
-    # Exact map of [x_ref, ẋ_ref, z] (38) over t_s.
-    R = reference_generator(**{k: g[k][:, 0] for k in ("Hd", "Cd", "Kd", "Kd_ref", "Gm", "Cm",
-                                                      "Hm")}, Ur=Ur, Vr=Vr)
-    Eref = expm_batch(R * ts)
+    sample = _Sample(axes)
+    return sample.build(True), sample.build(False), sample.S
 
-    def unit(j: int) -> np.ndarray:
-        r = np.zeros((B, D))
+
+# the first rows of the augmented state: x, ẋ, x_d, ẋ_d and the held input F_c
+X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
+
+
+class _Sample:
+    """One sample of a batch of axes, as rows over X_k (the closures of :func:`sample_maps`
+    as one object: its reference rows, its force, its controller and its plant)."""
+
+    def __init__(self, axes: list[AxisModel]):
+        a0 = self.a0 = axes[0]
+        self.d, self.q, self.ts, self.M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
+        B = self.B = len(axes)
+        self.nf, self.nv, self.ns = a0.filter_states, a0.velocity_states, a0.sensor_states
+        self.off = a0.offsets
+        self.S = self.off["end"]
+        D = self.D = self.S + self.q + 2
+        check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps", parameter="d")
+        self.iz, self.ir = self.S, self.S + self.q  # offsets of z and of [x_ref, ẋ_ref]
+        self.h = self.ts / self.M
+        g = self.g = {k: _stack(axes, k)[:, None] for k in (
+            "m", "mhat", "b", "Hm", "Cm", "Gm", "Hd", "Cd", "Kd", "Kd_ref", "Lp", "Lv",
+            "force_filter")}
+        self.Mt = g["m"] + g["Hm"]
+        self.Ur = np.stack([a.Ur for a in axes])
+        self.Vr = np.stack([a.Vr for a in axes])
+        # Exact map of [x_ref, ẋ_ref, z] (38) over t_s.
+        R = reference_generator(**{k: g[k][:, 0] for k in ("Hd", "Cd", "Kd", "Kd_ref", "Gm",
+                                                          "Cm", "Hm")}, Ur=self.Ur, Vr=self.Vr)
+        self.Eref = expm_batch(R * self.ts)
+        self.x_rows = [self.unit(X), self.unit(XD), self.unit(XDD), self.unit(XDDOT)]
+        self._x0: dict = {}
+        self.ctrl = controller_of(a0.controller)
+        self.gains = {**g, "pinv_factor": _stack(axes, "pinv_factor")[:, None],
+                      "joint_damping": _stack(axes, "joint_damping")[:, None],
+                      "downstream": a0.downstream, "integrator": a0.integrator}
+        self.ref = _Rows(self.x0_at, self.x0_rate, (B, D))
+        # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
+        self.wz = np.zeros((B, D))
+        for i, a in enumerate(axes):
+            if a.Wz is not None:
+                self.wz[i, self.iz:self.iz + self.q] = a.Wz
+        # the force sampled at t_k: the sensor filter's output, or F_e with the state at t_k
+        # and the input of t_{k−1}
+        self.f_before = (self.unit(self.off["sensor"]) if self.ns else
+                         self.force(self.x_rows[0], self.x_rows[1], self.unit(FC)))
+        # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
+        fhat = self.f_before if self.d == 0 else self.unit(5 + self.d - 1)
+        if self.nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
+            fhat = (g["force_filter"] * fhat
+                    + (1.0 - g["force_filter"]) * self.unit(self.off["filter"]))
+        self.fhat = fhat
+        if a0.plant == "zoh":  # exact ZOH of the plant (and the force sensor's filter) over h
+            E = expm_batch(plant_generator(axes) * self.h)
+            self.Ad, self.Bd = E[:, :-1, :-1, None], E[:, :-1, -1, None]
+        if self.nv == 2:  # the velocity filter w = β w⁻ + (1 − β)(x − x⁻)/h, β = e^{−2π f_c h}
+            self.beta = np.exp(-2.0 * np.pi * _stack(axes, "velocity_filter_cutoff")
+                               * self.h)[:, None]
+
+    def unit(self, j: int) -> np.ndarray:
+        r = np.zeros((self.B, self.D))
         r[:, j] = 1.0
         return r
 
-    X, XD, XDD, XDDOT, FC = 0, 1, 2, 3, 4
-    x_rows = [unit(X), unit(XD), unit(XDD), unit(XDDOT)]  # x, ẋ, xd, ẋd as rows over X_k
-    x0_cache: dict[float, np.ndarray] = {}
-
-    def x0_at(tau: float) -> np.ndarray:
+    def x0_at(self, tau: float) -> np.ndarray:
         """x0(t_k + τ) = V_r e^{U_r τ} z_k as a row over X_k (exact)."""
-        if tau not in x0_cache:
-            r = np.zeros((B, D))
-            Ez = Eref[:, 2:, 2:] if tau == ts else expm_batch(Ur * tau)
-            r[:, iz:iz + q] = np.einsum("bq,bqr->br", Vr, Ez)
-            x0_cache[tau] = r
-        return x0_cache[tau]
+        if tau not in self._x0:
+            r = np.zeros((self.B, self.D))
+            Ez = self.Eref[:, 2:, 2:] if tau == self.ts else expm_batch(self.Ur * tau)
+            r[:, self.iz:self.iz + self.q] = np.einsum("bq,bqr->br", self.Vr, Ez)
+            self._x0[tau] = r
+        return self._x0[tau]
 
-    def x0_rate(tau: float, power: int) -> np.ndarray:
+    def x0_rate(self, tau: float, power: int) -> np.ndarray:
         """d^power x0 / dt^power at t_k + τ, V_r U_r^power e^{U_r τ} z_k, as a row."""
         key = (tau, power)
-        if key not in x0_cache:
-            r = np.zeros((B, D))
-            Ez = expm_batch(Ur * tau) if tau else np.broadcast_to(np.eye(q), Ur.shape)
-            UE = np.linalg.matrix_power(Ur, power) @ Ez
-            r[:, iz:iz + q] = np.einsum("bq,bqr->br", Vr, UE)
-            x0_cache[key] = r
-        return x0_cache[key]
+        if key not in self._x0:
+            r = np.zeros((self.B, self.D))
+            Ez = (expm_batch(self.Ur * tau) if tau
+                  else np.broadcast_to(np.eye(self.q), self.Ur.shape))
+            UE = np.linalg.matrix_power(self.Ur, power) @ Ez
+            r[:, self.iz:self.iz + self.q] = np.einsum("bq,bqr->br", self.Vr, UE)
+            self._x0[key] = r
+        return self._x0[key]
 
-    ctrl = controller_of(a0.controller)
-    gains = {**g, "pinv_factor": _stack(axes, "pinv_factor")[:, None],
-             "joint_damping": _stack(axes, "joint_damping")[:, None],
-             "downstream": a0.downstream, "integrator": a0.integrator}
-    ref = _Rows(x0_at, x0_rate, (B, D))
-
-    # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
-    wz = np.zeros((B, D))
-    for i, a in enumerate(axes):
-        if a.Wz is not None:
-            wz[i, iz:iz + q] = a.Wz
-
-    def force(x: np.ndarray, xv: np.ndarray, fc: np.ndarray) -> np.ndarray:
+    def force(self, x: np.ndarray, xv: np.ndarray, fc: np.ndarray) -> np.ndarray:
         """F_e = −(H_m ẍ + C_m ẋ + G_m x) with ẍ from the plant under input fc (+ W_z z)."""
-        fc = fc + wz
+        g, Mt = self.g, self.Mt
+        fc = fc + self.wz
         return ((-g["Gm"] + g["Hm"] * g["Gm"] / Mt) * x
                 + (-g["Cm"] + g["Hm"] * (g["Cm"] + g["b"]) / Mt) * xv - g["Hm"] / Mt * fc)
 
-    # the force sampled at t_k: the sensor filter's output, or F_e with the state at t_k and
-    # the input of t_{k−1}
-    f_before = unit(off["sensor"]) if ns else force(x_rows[0], x_rows[1], unit(FC))
-    # F̂_k = F_e,k−d: the oldest history entry; with no delay the force just measured.
-    fhat = f_before if d == 0 else unit(5 + d - 1)
-    if nf:  # the controller sees the filter's output y_k = a F̂_k + (1 − a) y_k−1
-        fhat = g["force_filter"] * fhat + (1.0 - g["force_filter"]) * unit(off["filter"])
-
-    def law(x, xv, p, pv, tau, impedance: bool):
+    def law(self, x, xv, p, pv, tau, impedance: bool):
         """The controller at one evaluation: (F_c, its desired acceleration: "rk4" only)."""
-        return ctrl.command(gains, ref, tau, h, x, xv, p, pv, fhat, impedance)
+        return self.ctrl.command(self.gains, self.ref, tau, self.h, x, xv, p, pv, self.fhat,
+                                 impedance)
 
-    if a0.plant == "zoh":  # exact ZOH of the plant (and the force sensor's filter) over h
-        E = expm_batch(plant_generator(axes) * h)
-        Ad, Bd = E[:, :-1, :-1, None], E[:, :-1, -1, None]
-    if nv == 2:  # the velocity filter w = β w⁻ + (1 − β)(x − x⁻)/h, β = e^{−2π f_c h}
-        beta = np.exp(-2.0 * np.pi * _stack(axes, "velocity_filter_cutoff") * h)[:, None]
-
-    def measured(x, xv, xprev, w):
+    def measured(self, x, xv, xprev, w):
         """The velocity the controller reads (and the velocity filter's new output)."""
-        if nv == 0:
+        if self.nv == 0:
             return xv, w
-        diff = (x - xprev) / h
-        if nv == 1:
+        diff = (x - xprev) / self.h
+        if self.nv == 1:
             return diff, w
-        w = beta * w + (1.0 - beta) * diff
+        w = self.beta * w + (1.0 - self.beta) * diff
         return w, w
 
-    def build(impedance: bool) -> np.ndarray:
-        x, xv, p, pv = x_rows
-        xprev = unit(off["velocity"]) if nv else None
-        w = unit(off["velocity"] + 1) if nv == 2 else None
-        sens = [unit(off["sensor"] + j) for j in range(ns)]
+    def rk4(self, y, t: float, impedance: bool):
+        """One classical RK4 step of h of the whole loop, state [x, ẋ, xd, ẋd]."""
+        g, h = self.g, self.h
+
+        def f(y, tau):
+            fc, acc = self.law(*y, tau, impedance)
+            return (y[1], (fc + self.wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0])
+                    / self.Mt, y[3], acc)
+
+        k1 = f(y, t)
+        k2 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True)), t + h / 2)
+        k3 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True)), t + h / 2)
+        k4 = f(tuple(a + h * k for a, k in zip(y, k3, strict=True)), t + h)
+        return tuple(a + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4) for a, c1, c2, c3, c4
+                     in zip(y, k1, k2, k3, k4, strict=True))
+
+    def build(self, impedance: bool) -> np.ndarray:
+        """The sample's map G (B, D, D) in the impedance (True) or admittance phase."""
+        g, h, off, nv, a0 = self.g, self.h, self.off, self.nv, self.a0
+        x, xv, p, pv = self.x_rows
+        xprev = self.unit(off["velocity"]) if nv else None
+        w = self.unit(off["velocity"] + 1) if nv == 2 else None
+        sens = [self.unit(off["sensor"] + j) for j in range(self.ns)]
         fc_first = fc_last = None
-        for s in range(M):
+        for s in range(self.M):
             t = s * h
-            if a0.plant == "rk4":  # the whole loop, state [x, ẋ, xd, ẋd], classical RK4
-
-                def f(y, tau):
-                    fc, acc = law(*y, tau, impedance)
-                    return (y[1], (fc + wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0]) / Mt,
-                            y[3], acc)
-
-                y = (x, xv, p, pv)
-                k1 = f(y, t)
-                k2 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True)), t + h / 2)
-                k3 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True)), t + h / 2)
-                k4 = f(tuple(a + h * k for a, k in zip(y, k3, strict=True)), t + h)
+            if a0.plant == "rk4":
                 if s == 0:
-                    fc_first = law(x, xv, p, pv, t, impedance)[0]
-                x, xv, p, pv = (a + h / 6 * (c1 + 2 * c2 + 2 * c3 + c4) for a, c1, c2, c3, c4
-                                in zip(y, k1, k2, k3, k4, strict=True))
+                    fc_first = self.law(x, xv, p, pv, t, impedance)[0]
+                x, xv, p, pv = self.rk4((x, xv, p, pv), t, impedance)
                 # the input held for the next force sample: the law at the end of the step
-                fc_last = law(x, xv, p, pv, t + h, impedance)[0]
+                fc_last = self.law(x, xv, p, pv, t + h, impedance)[0]
                 continue
-            xm, w = measured(x, xv, xprev, w)
-            fc, memo = law(x, xm, p, pv, t, impedance)
+            xm, w = self.measured(x, xv, xprev, w)
+            fc, memo = self.law(x, xm, p, pv, t, impedance)
             xprev = x
             if s == 0:
                 fc_first = fc
             fc_last = fc
             if a0.plant == "zoh":
                 y = [x, xv, *sens]
-                y = [sum(Ad[:, i, j] * y[j] for j in range(len(y))) + Bd[:, i] * (fc + wz)
-                     for i in range(len(y))]
+                y = [sum(self.Ad[:, i, j] * y[j] for j in range(len(y)))
+                     + self.Bd[:, i] * (fc + self.wz) for i in range(len(y))]
                 x, xv, sens = y[0], y[1], y[2:]
             else:  # semi-implicit Euler of the plant
-                xv = xv + h * (fc + wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / Mt
+                xv = xv + h * (fc + self.wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / self.Mt
                 x = x + h * xv
-            p, pv = ctrl.advance(gains, ref, t, h, p, pv, memo)
-        G = np.zeros((B, D, D))
+            p, pv = self.ctrl.advance(self.gains, self.ref, t, h, p, pv, memo)
+        return self._assembled(x, xv, p, pv, fc_first, fc_last, xprev, w, sens)
+
+    def _assembled(self, x, xv, p, pv, fc_first, fc_last, xprev, w, sens) -> np.ndarray:
+        """G from the rows of the state at t_{k+1}, the history, filters and reference."""
+        d, off, nv, iz, ir, q, Eref = (self.d, self.off, self.nv, self.iz, self.ir, self.q,
+                                       self.Eref)
+        G = np.zeros((self.B, self.D, self.D))
         G[:, X], G[:, XD], G[:, XDD], G[:, XDDOT], G[:, FC] = x, xv, p, pv, fc_last
         if d:  # history shifts: newest F_e,k first
-            G[:, 5] = (f_before if a0.force_sampling == "before-command"
-                       else force(x_rows[0], x_rows[1], fc_first))  # after the command of t_k
+            G[:, 5] = (self.f_before if self.a0.force_sampling == "before-command"
+                       else self.force(self.x_rows[0], self.x_rows[1], fc_first))
             for j in range(1, d):
                 G[:, 5 + j, 5 + j - 1] = 1.0
-        if nf:
-            G[:, off["filter"]] = fhat
+        if self.nf:
+            G[:, off["filter"]] = self.fhat
         if nv:
             G[:, off["velocity"]] = xprev
         if nv == 2:
@@ -209,5 +236,3 @@ def sample_maps(axes: list[AxisModel]) -> tuple[np.ndarray, np.ndarray, int]:
         G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
         G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
         return G
-
-    return build(True), build(False), S
