@@ -245,7 +245,7 @@ def test_work_nobody_bounded_is_refused_before_it_starts(tmp_path, capsys, monke
         m.setattr(maps, "sample_maps", never)
         _refused(["cost", str(cfg)], capsys, "implementation.controller_substeps")
     with monkeypatch.context() as m:
-        m.setattr(tune, "_ipopt_round", never)
+        m.setattr(tune, "ipopt_round", never)
         m.setattr(tune, "_direct_search", never)
         _refused(["tune", "--design-points", "100000"], capsys, "--design-points")
     axis = resolve(default_config()).axes[0].with_(controller_substeps=2)

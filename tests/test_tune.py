@@ -9,8 +9,9 @@ import pytest
 
 from hiac_design import axis_models, lqr_target
 from hiac_design.cli import main
+from hiac_design.stage2._tune_ipopt import _affine
 from hiac_design.stage2.implementation import loop_period_map, simulate_loop
-from hiac_design.stage2.tune import _affine, tune_inner_loop
+from hiac_design.stage2.tune import tune_inner_loop
 
 
 @pytest.fixture(scope="module")

@@ -42,18 +42,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._json import fields_dict
+from .._progress import bar as tqdm
 from .._validate import as_count, check_work, samples_per
 from ..exceptions import ParameterError, SolverError
 from ..grids import Grids
 from ..params import Adaptation, Environment
+from ._tune_ipopt import ipopt_round
 from .duty_map import lqr_axes
-from .implementation import AxisModel, evaluate_batch, initial_state, sample_maps, snap_alpha
+from .implementation import AxisModel, evaluate_batch
 from .sweeps import stiffness_grid
 from .switched import Verdict
 
 __all__ = []
 
-_SQUARINGS = 10  # ρ(Ψ) <= ‖Ψ^1024‖^(1/1024)
 _TRUST = 0.25    # IPOPT's box around the direct search's optimum, in decades of each gain
 
 
@@ -165,79 +166,6 @@ def _coarse_worst(gains, *, environment, adaptation, axis, stiffness, horizon) -
                              Lv=gains[1], horizon=horizon)[1])
 
 
-def _affine(axis):
-    """G0, G_p, G_v of the per-sample maps (exactly affine in L_p, L_v), both phases."""
-    g00 = sample_maps([axis.with_(Lp=0.0, Lv=0.0)])
-    g10 = sample_maps([axis.with_(Lp=1.0, Lv=0.0)])
-    g01 = sample_maps([axis.with_(Lp=0.0, Lv=1.0)])
-    S = g00[2]
-    out = {}
-    for ph, idx in (("imp", 0), ("adm", 1)):
-        G0 = g00[idx][0]
-        out[ph] = (G0, g10[idx][0] - G0, g01[idx][0] - G0)
-    return out, S
-
-
-def _casadi_env(ca, axis, alpha: float, horizon: float, p, v):
-    """Symbolic log J2 and the stability surrogate for one environment."""
-    maps, S = _affine(axis)
-    N = axis.N
-    K = samples_per(horizon, axis.ts, name="horizon")
-    _, Ni = snap_alpha(alpha, N)
-    D = maps["imp"][0].shape[0]
-    q = axis.Ur.shape[0]
-    ir = S + q
-    T = np.eye(D)
-    T[ir, 0], T[ir + 1, 1] = 1.0, 1.0
-    T[ir, ir], T[ir + 1, ir + 1] = -1.0, -1.0  # ε = x − x_ref
-    Tinv = np.linalg.inv(T)
-    Lp, Lv = 10 ** p, 10 ** v
-    G = {ph: ca.DM(T @ m[0] @ Tinv) + Lp * ca.DM(T @ m[1] @ Tinv) + Lv * ca.DM(T @ m[2] @ Tinv)
-         for ph, m in maps.items()}
-    c = np.zeros(D)
-    c[ir] = 1.0
-    rows, P = [], ca.DM.eye(D)
-    row = ca.DM(c).T
-    for _ in range(Ni):
-        rows.append(row)
-        row = row @ G["imp"]
-        P = G["imp"] @ P
-    Pi = P
-    row = ca.DM(c).T
-    for _ in range(N - Ni):
-        rows.append(row @ Pi)
-        row = row @ G["adm"]
-        P = G["adm"] @ P
-    Psi, R = P, ca.vertcat(*rows)
-    y0 = initial_state([axis])[0] @ T.T
-    periods, rem = divmod(K, N)
-    # log J in log space: the state is normalised every period and its log-norm s carried,
-    # J = Σ_k exp(2 s_k) ‖R ŷ_k‖². Summed directly, J overflows to inf where the loop is
-    # unstable (ρ ~ 1e13 per period at L_p = 1e7 over 25 periods), IPOPT's g is then Inf and
-    # its path (so its result) depends on the round-off of the BLAS kernel it ran on.
-    n0 = float(np.linalg.norm(y0))
-    y, s = ca.DM(y0 / n0), float(np.log(n0))
-    terms = []
-    for k in range(periods + (1 if rem else 0)):
-        e = R @ y if k < periods else R[:rem, :] @ y
-        terms.append(2 * s + ca.log(ca.dot(e, e)))
-        if k < periods - 1 or (rem and k == periods - 1):
-            y = Psi @ y
-            n = ca.norm_2(y)
-            s, y = s + ca.log(n), y / n
-    logJ = float(np.log(0.5 * axis.ts)) + ca.logsumexp(ca.vertcat(*terms))
-    M = Psi[:S, :S]
-    nrm = ca.norm_fro(M)
-    logn = ca.log(nrm)
-    M = M / nrm
-    for _ in range(_SQUARINGS):
-        M = M @ M
-        nrm = ca.norm_fro(M)
-        logn = 2 * logn + ca.log(nrm)
-        M = M / nrm
-    return logJ, logn / 2**_SQUARINGS
-
-
 def _direct_search(cost, x0, f0: float, bounds, *, progress: bool):
     """Nelder–Mead on log10 (L_p, L_v) of the exact worst-case J2 (inf where unstable).
 
@@ -246,8 +174,6 @@ def _direct_search(cost, x0, f0: float, bounds, *, progress: bool):
     path does: it reads derivatives through a surrogate that ripples near the boundary).
     """
     from scipy.optimize import minimize
-
-    from .._progress import bar as tqdm
 
     if not np.isfinite(f0):
         return np.asarray(x0, dtype=float), f0, "coarse grid (no stable start to search from)"
@@ -272,30 +198,61 @@ def _direct_search(cost, x0, f0: float, bounds, *, progress: bool):
         else f"direct search (Nelder-Mead stopped: {res.message})")
 
 
-def _ipopt_round(ca, horizon, axes, alphas, x, margin, box):
-    """One IPOPT solve with the duty cycles fixed, within ``box`` (log10 bounds of the two
-    gains); returns (log10 gains, status)."""
-    # MX (matrix-valued nodes): the per-sample products stay one node each; as SX (scalar
-    # nodes) the same J2 is ~10⁵ nodes per environment and IPOPT's exact Hessian took 7 s to
-    # build per round (the same optimum: L_p agrees to 4e-13)
-    p, v, t = ca.MX.sym("p"), ca.MX.sym("v"), ca.MX.sym("t")
-    g, ubg, logJs = [], [], []
-    for a, al in zip(axes, alphas, strict=True):
-        logJ, logrho = _casadi_env(ca, a, float(al), horizon, p, v)
-        logJs.append(logJ)
-        g += [logJ - t, logrho]
-        ubg += [0.0, float(np.log(1 - margin))]
-    nlp = {"x": ca.vertcat(p, v, t), "f": t, "g": ca.vertcat(*g)}
-    solver = ca.nlpsol("tune", "ipopt", nlp, {
-        "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-        "ipopt.hessian_approximation": "exact", "ipopt.max_iter": 200,
-        "ipopt.tol": 1e-8})
-    f0 = ca.Function("f0", [p, v], [ca.vertcat(*logJs)])
-    t0 = float(np.max(np.array(f0(x[0], x[1])))) + 1e-3
-    sol = solver(x0=[x[0], x[1], t0], lbx=[box[0][0], box[1][0], -ca.inf],
-                 ubx=[box[0][1], box[1][1], ca.inf],
-                 lbg=[-ca.inf] * len(g), ubg=ubg)
-    return np.array(sol["x"]).ravel()[:2], solver.stats()["return_status"]
+def _coarse_start(candidates, *, environment, adaptation, axis, check, horizon, progress):
+    """The coarse start on the check grid: (its worst J2, log10 gains) of the first least
+    (the baseline first); one task per candidate on a cluster."""
+    from ..compute import each
+
+    ws = each(_coarse_worst, candidates, environment=environment, adaptation=adaptation,
+              axis=axis, stiffness=check, horizon=horizon, cells=len(check),
+              desc="tune: coarse grid" if progress else None)
+    best, x = np.inf, np.log10(np.array(candidates[0], dtype=float))
+    for (Lp0, Lv0), w in zip(candidates, ws, strict=True):
+        if w < best:
+            best, x = w, np.log10([Lp0, Lv0])
+    return best, x
+
+
+def _checked(environment, axis, *, stiffness, horizon, coarse, check_points, design_points,
+             rounds) -> tuple[float, float, int]:
+    """The tuning's input refused before any work, each by its key; the range's ends and the
+    coarse grid's size."""
+    if environment.n != 1:
+        raise ParameterError("tuning is per axis; give a 1-DOF configuration",
+                             parameter="environment")
+    if axis.substeps != 1 or axis.plant == "rk4":
+        # The casadi model rests on per-sample maps affine in (L_p, L_v); M controller
+        # evaluations per sample, or RK4's nested ones, make them polynomial.
+        raise ParameterError(
+            "tuning needs per-sample maps affine in L_p, L_v, which holds for "
+            "controller_substeps = 1 and plant = zoh or semi-implicit-euler only; tune under "
+            "one of those and check the result with cost or signoff under yours",
+            parameter="implementation.plant" if axis.plant == "rk4"
+            else "implementation.controller_substeps")
+    if axis.Wz is not None and np.any(np.asarray(axis.Wz) != 0):
+        raise ParameterError("the tuner's model has no disturbance force; tune with "
+                             "disturbance_force = 0 and check the gains with cost or signoff "
+                             "under yours", parameter="implementation.disturbance_force")
+    lo, hi = (float(v) for v in stiffness)
+    if not (0 < lo <= hi and np.isfinite(hi)):
+        raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")
+    coarse = as_count(coarse, name="coarse (--coarse)", low=0)
+    for name, v in (("check_points (--check-points)", check_points),
+                    ("design_points (--design-points)", design_points)):
+        as_count(v, name=name, low=1)
+    samples = samples_per(horizon, axis.ts, name="horizon")
+    per_env = 4e-4 * max(1.0, samples / 2000)  # s to evaluate one environment, ~0.4 ms at 2 s
+    per_point = 8.0 * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4  # B: one environment's maps
+    check_work(nbytes=check_points * per_point, seconds=60 * check_points * per_env,
+               what=f"tuning judged on {check_points} environments",
+               parameter="check_points (--check-points)")
+    check_work(nbytes=design_points * per_point, seconds=rounds * design_points * 60 * per_env,
+               what=f"IPOPT's problem over {design_points} design environments",
+               parameter="design_points (--design-points)")
+    check_work(seconds=coarse ** 2 * check_points * per_env,
+               what=f"the coarse start grid of {coarse} x {coarse} gains",
+               parameter="coarse (--coarse)")
+    return lo, hi, coarse
 
 
 def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
@@ -350,69 +307,26 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     """
     import casadi as ca
 
-    from .._progress import bar as tqdm
-
-    if environment.n != 1:
-        raise ParameterError("tuning is per axis; give a 1-DOF configuration",
-                             parameter="environment")
-    if axis.substeps != 1 or axis.plant == "rk4":
-        # The casadi model rests on per-sample maps affine in (L_p, L_v); M controller
-        # evaluations per sample, or RK4's nested ones, make them polynomial.
-        raise ParameterError(
-            "tuning needs per-sample maps affine in L_p, L_v, which holds for "
-            "controller_substeps = 1 and plant = zoh or semi-implicit-euler only; tune under "
-            "one of those and check the result with cost or signoff under yours",
-            parameter="implementation.plant" if axis.plant == "rk4"
-            else "implementation.controller_substeps")
-    if axis.Wz is not None and np.any(np.asarray(axis.Wz) != 0):
-        raise ParameterError("the tuner's model has no disturbance force; tune with "
-                             "disturbance_force = 0 and check the gains with cost or signoff "
-                             "under yours", parameter="implementation.disturbance_force")
-    lo, hi = (float(v) for v in stiffness)
-    if not (0 < lo <= hi and np.isfinite(hi)):
-        raise ParameterError("needs 0 < LOW <= HIGH", parameter="environment_stiffness")
-    coarse = as_count(coarse, name="coarse (--coarse)", low=0)
-    for name, v in (("check_points (--check-points)", check_points),
-                    ("design_points (--design-points)", design_points)):
-        as_count(v, name=name, low=1)
-    samples = samples_per(horizon, axis.ts, name="horizon")
-    per_env = 4e-4 * max(1.0, samples / 2000)  # s to evaluate one environment, ~0.4 ms at 2 s
-    per_point = 8.0 * (axis.state_dim + 5) ** 2 * (axis.N + 1) * 4  # B: one environment's maps
-    check_work(nbytes=check_points * per_point, seconds=60 * check_points * per_env,
-               what=f"tuning judged on {check_points} environments",
-               parameter="check_points (--check-points)")
-    check_work(nbytes=design_points * per_point, seconds=rounds * design_points * 60 * per_env,
-               what=f"IPOPT's problem over {design_points} design environments",
-               parameter="design_points (--design-points)")
-    check_work(seconds=coarse ** 2 * check_points * per_env,
-               what=f"the coarse start grid of {coarse} x {coarse} gains",
-               parameter="coarse (--coarse)")
+    lo, hi, coarse = _checked(environment, axis, stiffness=stiffness, horizon=horizon,
+                              coarse=coarse, check_points=check_points,
+                              design_points=design_points, rounds=rounds)
     design = list(stiffness_grid(lo, hi, design_points))
     check = stiffness_grid(lo, hi, check_points)
 
     def worst(ks, Lp, Lv):
         return worst_case(environment, adaptation, axis, ks, Lp=Lp, Lv=Lv, horizon=horizon)
 
-    best, x = np.inf, np.log10(np.array(baseline, dtype=float))
     candidates = [tuple(baseline)] + [
         (a, b) for a in np.geomspace(*Lp_bounds, coarse) for b in np.geomspace(*Lv_bounds, coarse)]
-    from ..compute import each
-
-    # the coarse start on the check grid: one task per candidate on a cluster, the first least
-    ws = each(_coarse_worst, candidates, environment=environment, adaptation=adaptation,
-              axis=axis, stiffness=check, horizon=horizon, cells=len(check),
-              desc="tune: coarse grid" if progress else None)
-    for (Lp0, Lv0), w in zip(candidates, ws, strict=True):
-        if w < best:
-            best, x = w, np.log10([Lp0, Lv0])
+    best, x = _coarse_start(candidates, environment=environment, adaptation=adaptation,
+                            axis=axis, check=check, horizon=horizon, progress=progress)
     log_bounds = [tuple(np.log10(b)) for b in (Lp_bounds, Lv_bounds)]
     x, best, best_status = _direct_search(lambda z: _worst(worst(check, *(10 ** z))[1]), x,
                                           best, log_bounds, progress=progress)
-    status, done = "not run", 0
+    done = 0
     # Exchange method for the semi-infinite minimax: optimise on the design environments, add
-    # the check grid's worst if it is worse. IPOPT refines inside a trust box: local minima
-    # along the stability boundary lie tenths of a percent apart, and an unbounded first step
-    # would pick one by the round-off of its path.
+    # the check grid's worst if it is worse. IPOPT refines inside a trust box: local minima along
+    # the stability boundary lie tenths of a percent apart (a free step picks one by round-off).
     box = [(max(lo_, x0 - _TRUST), min(hi_, x0 + _TRUST))
            for (lo_, hi_), x0 in zip(log_bounds, x, strict=True)]
     for done in tqdm(range(1, rounds + 1), desc="tune: IPOPT rounds",  # noqa: B007
@@ -421,7 +335,7 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
         if np.any(~np.isfinite(alphas)):
             raise SolverError("no stable duty cycle for some design environment at the "
                               "starting gains; start from stabilising gains", parameter="tune")
-        x_new, status = _ipopt_round(ca, horizon, lqr_axes(environment, adaptation, axis, design),
+        x_new, status = ipopt_round(ca, horizon, lqr_axes(environment, adaptation, axis, design),
                                      alphas, x, margin, box)
         _, J_check, _ = worst(check, 10 ** x_new[0], 10 ** x_new[1])
         worst_check = _worst(J_check)
