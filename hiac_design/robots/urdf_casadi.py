@@ -59,6 +59,95 @@ def _rot(axis: np.ndarray, angle):
     return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
 
 
+def _chain(ca, mdl, q):
+    """World placements (R, p) of every joint, and every joint's world axis/origin."""
+    Rs, ps, axes = [None] * mdl.njoints, [None] * mdl.njoints, [None] * mdl.njoints
+    Rs[0], ps[0] = ca.DM.eye(3), ca.DM.zeros(3)
+    for i in range(1, mdl.njoints):
+        kind, ax = _joint(mdl.joints[i])
+        par = mdl.parents[i]
+        M = mdl.jointPlacements[i]
+        R = Rs[par] @ ca.DM(M.rotation)
+        p = ps[par] + Rs[par] @ ca.DM(M.translation)
+        qi = q[mdl.idx_qs[i]]
+        if kind == "R":
+            Rs[i], ps[i] = R @ _rot(ax, qi), p
+        else:
+            Rs[i], ps[i] = R, p + R @ ca.DM(ax) * qi
+        axes[i] = (kind, R @ ca.DM(ax))  # the axis does not turn with its own joint
+    return Rs, ps, axes
+
+
+def _point_jacobian(ca, mdl, axes, ps, joint, point, n: int):
+    """(J_v, J_ω) of a point rigidly attached to ``joint`` (world-aligned)."""
+    Jv, Jw = ca.SX.zeros(3, n), ca.SX.zeros(3, n)
+    j = joint
+    while j > 0:
+        kind, z = axes[j]
+        c = mdl.idx_vs[j]
+        if kind == "R":
+            Jv[:, c] = ca.cross(z, point - ps[j])
+            Jw[:, c] = z
+        else:
+            Jv[:, c] = z
+        j = mdl.parents[j]
+    return Jv, Jw
+
+
+def _rnea(ca, mdl, Rs, ps, axes, qdot, grav, n: int):
+    """C(q, q̇) q̇ − (gravity term) by recursive Newton–Euler at q̈ = 0, world-aligned
+    vectors at the joint origins; the base accelerates by −``grav``."""
+    nj = mdl.njoints
+    w, al = [ca.SX.zeros(3)] * nj, [ca.SX.zeros(3)] * nj
+    a = [ca.SX.zeros(3)] * nj
+    a[0] = -ca.DM(grav)
+    F, Nm = [None] * nj, [None] * nj
+    for i in range(1, nj):
+        par = mdl.parents[i]
+        kind, z = axes[i]
+        dq = qdot[mdl.idx_vs[i]]
+        r = ps[i] - ps[par]
+        a[i] = a[par] + ca.cross(al[par], r) + ca.cross(w[par], ca.cross(w[par], r))
+        if kind == "R":
+            w[i] = w[par] + z * dq
+            al[i] = al[par] + ca.cross(w[par], z * dq)
+        else:
+            w[i], al[i] = w[par], al[par]
+            a[i] = a[i] + 2 * ca.cross(w[par], z * dq)
+        I = mdl.inertias[i]
+        rc = Rs[i] @ ca.DM(I.lever)
+        ac = a[i] + ca.cross(al[i], rc) + ca.cross(w[i], ca.cross(w[i], rc))
+        Iw = Rs[i] @ ca.DM(I.inertia) @ Rs[i].T
+        F[i] = I.mass * ac
+        Nm[i] = Iw @ al[i] + ca.cross(w[i], Iw @ w[i]) + ca.cross(rc, F[i])
+    f, nmo = list(F), list(Nm)
+    out = ca.SX.zeros(n)
+    for i in range(nj - 1, 0, -1):
+        kind, z = axes[i]
+        out[mdl.idx_vs[i]] = ca.dot(z, nmo[i]) if kind == "R" else ca.dot(z, f[i])
+        par = mdl.parents[i]
+        if par > 0:
+            f[par] = f[par] + f[i]
+            nmo[par] = nmo[par] + nmo[i] + ca.cross(ps[i] - ps[par], f[i])
+    return out
+
+
+def _dynamics(ca, mdl, q, qd, g, n: int):
+    """H, C q̇, G and the chain (R, p, axes) of a model, symbolic in (q, q̇)."""
+    Rs, ps, axes = _chain(ca, mdl, q)
+    H = ca.SX.zeros(n, n)
+    for i in range(1, mdl.njoints):
+        I = mdl.inertias[i]
+        c = ps[i] + Rs[i] @ ca.DM(I.lever)
+        Jv, Jw = _point_jacobian(ca, mdl, axes, ps, i, c, n)
+        Iw = Rs[i] @ ca.DM(I.inertia) @ Rs[i].T
+        H += I.mass * (Jv.T @ Jv) + Jw.T @ Iw @ Jw
+    H = 0.5 * (H + H.T)
+    Cqd = _rnea(ca, mdl, Rs, ps, axes, qd, np.zeros(3), n)
+    G = _rnea(ca, mdl, Rs, ps, axes, ca.SX.zeros(n), g, n)
+    return H, Cqd, G, Rs, ps, axes
+
+
 class UrdfCasadi:
     """Compiled batched dynamics of a Pinocchio model (true and estimated) and one frame."""
 
@@ -69,96 +158,12 @@ class UrdfCasadi:
         q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
         g = np.asarray(model.gravity.linear, dtype=float)
 
-        def chain(mdl):
-            """World placements (R, p) of every joint, and every joint's world axis/origin."""
-            Rs, ps, axes = [None] * mdl.njoints, [None] * mdl.njoints, [None] * mdl.njoints
-            Rs[0], ps[0] = ca.DM.eye(3), ca.DM.zeros(3)
-            for i in range(1, mdl.njoints):
-                kind, ax = _joint(mdl.joints[i])
-                par = mdl.parents[i]
-                M = mdl.jointPlacements[i]
-                R = Rs[par] @ ca.DM(M.rotation)
-                p = ps[par] + Rs[par] @ ca.DM(M.translation)
-                qi = q[mdl.idx_qs[i]]
-                if kind == "R":
-                    Rs[i], ps[i] = R @ _rot(ax, qi), p
-                else:
-                    Rs[i], ps[i] = R, p + R @ ca.DM(ax) * qi
-                axes[i] = (kind, R @ ca.DM(ax))  # the axis does not turn with its own joint
-            return Rs, ps, axes
-
-        def point_jacobian(mdl, axes, ps, joint, point):
-            """(J_v, J_ω) of a point rigidly attached to ``joint`` (world-aligned)."""
-            Jv, Jw = ca.SX.zeros(3, n), ca.SX.zeros(3, n)
-            j = joint
-            while j > 0:
-                kind, z = axes[j]
-                c = mdl.idx_vs[j]
-                if kind == "R":
-                    Jv[:, c] = ca.cross(z, point - ps[j])
-                    Jw[:, c] = z
-                else:
-                    Jv[:, c] = z
-                j = mdl.parents[j]
-            return Jv, Jw
-
-        def rnea(mdl, Rs, ps, axes, qdot, grav):
-            """C(q, q̇) q̇ − (gravity term) by recursive Newton–Euler at q̈ = 0, world-aligned
-            vectors at the joint origins; the base accelerates by −``grav``."""
-            nj = mdl.njoints
-            w, al = [ca.SX.zeros(3)] * nj, [ca.SX.zeros(3)] * nj
-            a = [ca.SX.zeros(3)] * nj
-            a[0] = -ca.DM(grav)
-            F, Nm = [None] * nj, [None] * nj
-            for i in range(1, nj):
-                par = mdl.parents[i]
-                kind, z = axes[i]
-                dq = qdot[mdl.idx_vs[i]]
-                r = ps[i] - ps[par]
-                a[i] = a[par] + ca.cross(al[par], r) + ca.cross(w[par], ca.cross(w[par], r))
-                if kind == "R":
-                    w[i] = w[par] + z * dq
-                    al[i] = al[par] + ca.cross(w[par], z * dq)
-                else:
-                    w[i], al[i] = w[par], al[par]
-                    a[i] = a[i] + 2 * ca.cross(w[par], z * dq)
-                I = mdl.inertias[i]
-                rc = Rs[i] @ ca.DM(I.lever)
-                ac = a[i] + ca.cross(al[i], rc) + ca.cross(w[i], ca.cross(w[i], rc))
-                Iw = Rs[i] @ ca.DM(I.inertia) @ Rs[i].T
-                F[i] = I.mass * ac
-                Nm[i] = Iw @ al[i] + ca.cross(w[i], Iw @ w[i]) + ca.cross(rc, F[i])
-            f, nmo = list(F), list(Nm)
-            out = ca.SX.zeros(n)
-            for i in range(nj - 1, 0, -1):
-                kind, z = axes[i]
-                out[mdl.idx_vs[i]] = ca.dot(z, nmo[i]) if kind == "R" else ca.dot(z, f[i])
-                par = mdl.parents[i]
-                if par > 0:
-                    f[par] = f[par] + f[i]
-                    nmo[par] = nmo[par] + nmo[i] + ca.cross(ps[i] - ps[par], f[i])
-            return out
-
-        def dynamics(mdl):
-            Rs, ps, axes = chain(mdl)
-            H = ca.SX.zeros(n, n)
-            for i in range(1, mdl.njoints):
-                I = mdl.inertias[i]
-                c = ps[i] + Rs[i] @ ca.DM(I.lever)
-                Jv, Jw = point_jacobian(mdl, axes, ps, i, c)
-                Iw = Rs[i] @ ca.DM(I.inertia) @ Rs[i].T
-                H += I.mass * (Jv.T @ Jv) + Jw.T @ Iw @ Jw
-            H = 0.5 * (H + H.T)
-            Cqd = rnea(mdl, Rs, ps, axes, qd, np.zeros(3))
-            G = rnea(mdl, Rs, ps, axes, ca.SX.zeros(n), g)
-            return H, Cqd, G, Rs, ps, axes
-
-        H, Cqd, G, Rs, ps, axes = dynamics(model)
-        Hh, Cqdh, Gh, _, _, _ = dynamics(est)
+        H, Cqd, G, Rs, ps, axes = _dynamics(ca, model, q, qd, g, n)
+        Hh, Cqdh, Gh, _, _, _ = _dynamics(ca, est, q, qd, g, n)
         f = model.frames[fid]
         pj = f.parentJoint
         pos = ps[pj] + Rs[pj] @ ca.DM(f.placement.translation)
-        J, _ = point_jacobian(model, axes, ps, pj, pos)
+        J, _ = _point_jacobian(ca, model, axes, ps, pj, pos, n)
         jdq = ca.jacobian(J @ qd, q) @ qd
         opts = {"jit": jit, "compiler": "shell",
                 "jit_options": {"flags": ["-O1"], "verbose": False,

@@ -150,23 +150,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
     if estimator not in ESTIMATORS:
         raise ParameterError(f"must be one of {', '.join(ESTIMATORS)}, got {estimator!r}",
                              parameter="estimator")
-    need = required_rank(m, r)
-    rank = data.rank
-    if rank < need:
-        raise RankConditionError(
-            f"rank([I_ξξ, I_ξu]) = {rank} < {need} = m(m+1)/2 + m r (14): the data miss "
-            f"{need - rank} independent direction(s); add exploration frequencies, more "
-            f"intervals (have {data.I_xx.shape[0]}) or a richer initial state",
-            parameter=name)
-    ell = data.I_xx.shape[0]
-    I_xv = data.I_xu + (data.I_xx.reshape(ell, m, m) @ K.T).reshape(ell, m * r)
-    share = float(np.linalg.norm(I_xv) / max(np.linalg.norm(data.I_xu), 1e-300))
-    if share < EXCITATION_MIN:
-        raise RankConditionError(
-            f"the data meet the rank (14) only through noise: the exploration v = u + K0 ξ "
-            f"carries {share:.2g} of the input's correlation with ξ (need >= "
-            f"{EXCITATION_MIN:g}); raise the exploration amplitude at least "
-            f"{EXCITATION_MIN / share:.0f}x", parameter=name)
+    rank = _excited(data, K, name=name)
     Y_prev = (np.asarray(Y0, dtype=float) * (np.eye(m) if np.ndim(Y0) == 0 else 1.0)
               if Y0 is not None else None)
     Ks, Ys, conds, res, rel = [K.copy()], [], [], [], []
@@ -203,6 +187,30 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
         Y_prev = Y
     raise ConvergenceError(f"no convergence to ‖Y_k − Y_k−1‖ <= {eps:g} in {max_iterations} "
                            "iterations", parameter="threshold")
+
+
+def _excited(data: AdpData, K0: np.ndarray, *, name: str) -> int:
+    """The data's rank, refused (naming ``name``) below the rank condition (14) or where it
+    is met only through noise (the exploration's share of the input's correlation)."""
+    m, r = data.m, data.r
+    need = required_rank(m, r)
+    rank = data.rank
+    if rank < need:
+        raise RankConditionError(
+            f"rank([I_ξξ, I_ξu]) = {rank} < {need} = m(m+1)/2 + m r (14): the data miss "
+            f"{need - rank} independent direction(s); add exploration frequencies, more "
+            f"intervals (have {data.I_xx.shape[0]}) or a richer initial state",
+            parameter=name)
+    ell = data.I_xx.shape[0]
+    I_xv = data.I_xu + (data.I_xx.reshape(ell, m, m) @ K0.T).reshape(ell, m * r)
+    share = float(np.linalg.norm(I_xv) / max(np.linalg.norm(data.I_xu), 1e-300))
+    if share < EXCITATION_MIN:
+        raise RankConditionError(
+            f"the data meet the rank (14) only through noise: the exploration v = u + K0 ξ "
+            f"carries {share:.2g} of the input's correlation with ξ (need >= "
+            f"{EXCITATION_MIN:g}); raise the exploration amplitude at least "
+            f"{EXCITATION_MIN / share:.0f}x", parameter=name)
+    return rank
 
 
 def _instruments(data: AdpData, estimator: str, *, m: int, r: int, name: str):

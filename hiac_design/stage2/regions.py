@@ -197,6 +197,25 @@ def _eval_chunk(grid: _Grid, method: str, start: int, stop: int) -> np.ndarray:
     return _EVALUATORS[method](grid, np.arange(start, stop))
 
 
+def _evaluated(grid, used: str, bounds, executor, bar) -> np.ndarray:
+    """ρ at every point of ``grid``, chunk by chunk: here, or one task per chunk on
+    ``executor``."""
+    rho = np.empty(grid.size)
+    if executor is None:
+        for s, e in bounds:
+            rho[s:e] = _eval_chunk(grid, used, s, e)
+            bar.update(e - s)
+        return rho
+    from ..compute import submit
+
+    futures = [(s, e, submit(executor, _eval_chunk, grid, used, s, e, cells=e - s))
+               for s, e in bounds]
+    for s, e, fut in futures:
+        rho[s:e] = fut.result()
+        bar.update(e - s)
+    return rho
+
+
 def sweep_nominal(
     target: Target,
     environment: Environment,
@@ -278,22 +297,8 @@ def sweep_nominal(
     chunk_size = max(1, int(chunk_size))
     bounds = [(s, min(s + chunk_size, size)) for s in range(0, size, chunk_size)]
     show = progress if progress is not None else size > 1_000_000
-    rho = np.empty(size)
-    bar = tqdm(total=size, disable=not show, unit="pt", desc=f"sweep ({used})")
-    if executor is None:
-        for s, e in bounds:
-            rho[s:e] = _eval_chunk(grid, used, s, e)
-            bar.update(e - s)
-    else:
-        from ..compute import submit
-
-        futures = [(s, e, submit(executor, _eval_chunk, grid, used, s, e, cells=e - s))
-                   for s, e in bounds]
-        for s, e, fut in futures:
-            rho[s:e] = fut.result()
-            bar.update(e - s)
-    bar.close()
-    rho = rho.reshape(grid.shape)
+    with tqdm(total=size, disable=not show, unit="pt", desc=f"sweep ({used})") as bar:
+        rho = _evaluated(grid, used, bounds, executor, bar).reshape(grid.shape)
     ds = sweep_dataset(
         dims, coords, rho, tol=tol, long_name="spectral radius of Φ(α, δ) (52)",
         attrs={"model": "nominal", "method": used,

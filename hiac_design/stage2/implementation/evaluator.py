@@ -211,6 +211,25 @@ def join_evaluations(parts: Sequence[Evaluation]) -> Evaluation:
                                         for n in ("J2", "verdict", "J2_raw", "period_maps")))
 
 
+def _checked_batch(axes, alphas, *, horizon, tol, envs_per_chunk, cells_per_kernel):
+    """The batch's input refused before any work, each by its name, its memory bounded:
+    (K samples, the snapped duty cycles, the two chunk sizes)."""
+    a0 = axes[0]
+    N = a0.N
+    K = samples_per(horizon, a0.ts, name="horizon")
+    classify(0.0, tol=tol)  # validates tol before any work
+    envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
+    cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
+    snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
+    D_est, nb_est = 2 + a0.state_dim + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
+    check_memory(8 * (2 * (N + 1) * nb_est * D_est ** 2
+                      + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
+                 what="the period maps", parameter="d")
+    check_memory(8 * cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est,
+                 what="the cost sums", parameter="horizon")
+    return K, snapped, envs_per_chunk, cells_per_kernel
+
+
 def evaluate_batch(axes: Sequence[AxisModel], alphas, *, horizon: float,
                    tol: float = DEFAULT_TOL, envs_per_chunk: int = ENVS_PER_CHUNK,
                    cells_per_kernel: int = 64) -> Evaluation:
@@ -264,23 +283,13 @@ def evaluate_batch(axes: Sequence[AxisModel], alphas, *, horizon: float,
     axes = list(axes)
     a0 = axes[0]
     N = a0.N
-    K = samples_per(horizon, a0.ts, name="horizon")
-    classify(0.0, tol=tol)  # validates tol before any work
-    envs_per_chunk = as_count(envs_per_chunk, name="envs_per_chunk", low=1)
-    cells_per_kernel = as_count(cells_per_kernel, name="cells_per_kernel", low=1)
-    snapped = [snap_alpha(a, N) for a in np.atleast_1d(alphas)]
-    D_est, nb_est = 2 + a0.state_dim + a0.Ur.shape[0], min(envs_per_chunk, len(axes))
-    check_memory(8 * (2 * (N + 1) * nb_est * D_est ** 2
-                      + 2 * len(snapped) * nb_est * D_est * (D_est + N)),
-                 what="the period maps", parameter="d")
-    check_memory(8 * cells_per_kernel * (K // N // _super_period(K // N) + 2) * D_est,
-                 what="the cost sums", parameter="horizon")
+    K, snapped, envs_per_chunk, cells_per_kernel = _checked_batch(
+        axes, alphas, horizon=horizon, tol=tol, envs_per_chunk=envs_per_chunk,
+        cells_per_kernel=cells_per_kernel)
     G_imp, G_adm, S = sample_maps(axes)
-    B, D, _ = G_imp.shape
-    A = len(snapped)
-    q = a0.Ur.shape[0]
+    (B, D, _), A = G_imp.shape, len(snapped)
     T = axis_tracking_transform(a0)
-    ie = S + q  # ε = x − x_ref
+    ie = S + a0.Ur.shape[0]  # ε = x − x_ref
     # (BLAS is several times faster on contiguous operands; the copies keep every product so.)
     GT_imp = np.swapaxes(similarity_unimodular(G_imp, T), 1, 2).copy()
     GT_adm = np.swapaxes(similarity_unimodular(G_adm, T), 1, 2).copy()
