@@ -53,16 +53,50 @@ def read_text(path: str | os.PathLike, *, parameter: str, what: str = "file",
                              parameter=parameter) from None
 
 
+def _safe_loader():
+    """PyYAML's safe loader, its C one (libyaml) where built: the same documents, ~10x faster."""
+    import yaml
+
+    return getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def load_yaml(text: str, *, parameter: str, name: str):
+    """The YAML document ``text`` as Python values, composed once: refused (naming
+    ``parameter``) where it is not YAML or its aliases expand past :data:`MAX_YAML_NODES`
+    nodes, before anything expands it (``name``: the file, for the message)."""
+    import yaml
+
+    loader = _safe_loader()(text)
+    try:
+        root = loader.get_single_node()
+        if root is not None:
+            _check_size(root, parameter=parameter, name=name)
+        return loader.construct_document(root) if root is not None else None
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"{name!r} is not YAML ({exc.__class__.__name__}); give the "
+                             "controller's parameter file", parameter=parameter) from None
+    finally:
+        loader.dispose()
+
+
 def check_yaml(text: str, *, parameter: str, name: str) -> None:
     """Refuse a YAML document whose aliases expand past :data:`MAX_YAML_NODES` nodes, or
     that is not YAML, before anything expands it (``name``: the file, for the message)."""
     import yaml
 
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=_safe_loader())
     except yaml.YAMLError as exc:
         raise ParameterError(f"{name!r} is not YAML ({exc.__class__.__name__}); give the "
                              "controller's parameter file", parameter=parameter) from None
+    if root is not None:
+        _check_size(root, parameter=parameter, name=name)
+
+
+def _check_size(root, *, parameter: str, name: str) -> None:
+    """Refuse a composed document past :data:`MAX_YAML_NODES` nodes, aliases expanded."""
+    import yaml
+
     sizes: dict[int, int] = {}
 
     def size(node) -> int:
@@ -82,8 +116,7 @@ def check_yaml(text: str, *, parameter: str, name: str) -> None:
                                  parameter=parameter)
         return n
 
-    if root is not None:
-        size(root)
+    size(root)
 
 
 def shared_with_others(text: str, node: str) -> bool:
@@ -91,7 +124,7 @@ def shared_with_others(text: str, node: str) -> bool:
     aliases) with anything outside them: changing one would change the other."""
     import yaml
 
-    root = yaml.compose(text, Loader=yaml.SafeLoader)
+    root = yaml.compose(text, Loader=_safe_loader())
     if not isinstance(root, yaml.MappingNode):
         return False
     mine = [i for i, (k, _) in enumerate(root.value)

@@ -30,7 +30,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from ._install import install_hint
-from .exceptions import ParameterError
+from .exceptions import ClusterLostError, ParameterError
 
 __all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor", "each", "submit"]
 
@@ -303,6 +303,36 @@ def _executor_class():
     return Executor
 
 
+def _lost(client, exc: BaseException) -> bool:
+    """Whether ``exc`` is the scheduler's loss: a cancelled future or a closed connection
+    while the client is no longer running (a task's own error is not)."""
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm.core import CommClosedError
+
+    if isinstance(exc, KeyboardInterrupt):
+        return False
+    gone = getattr(client, "status", "running") != "running"  # reconnecting, or closed
+    return gone and isinstance(exc, (asyncio.CancelledError, concurrent.futures.CancelledError,
+                                     CommClosedError, OSError))
+
+
+@contextlib.contextmanager
+def _quiet_reconnects():
+    """distributed's client logs each reconnection attempt to a lost scheduler as an ERROR
+    with its traceback; the toolbox says the loss in one line instead."""
+    import logging
+
+    logger = logging.getLogger("distributed.client")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 @contextlib.contextmanager
 def _workers_ignore_ctrl_c():
     """Spawn a local cluster's worker processes with Ctrl-C ignored (they inherit it): the
@@ -380,6 +410,7 @@ def cluster(compute: Compute, *, robot: bool = True,
         else:
             address = compute.scheduler
             _speaks(address, CONNECT_TIMEOUT)  # before distributed's unbounded handshake
+        stack.enter_context(_quiet_reconnects())  # until the client is closed
         try:
             client = stack.enter_context(distributed.Client(
                 address, timeout=f"{CONNECT_TIMEOUT}s", set_as_default=False))
@@ -395,7 +426,12 @@ def cluster(compute: Compute, *, robot: bool = True,
         token = _EXECUTOR.set(executor)
         try:
             yield executor, run
-        except BaseException:  # Ctrl-C or a failure: nothing left running on the cluster
+        except BaseException as exc:  # Ctrl-C or a failure: nothing left running on it
+            if _lost(client, exc):  # the scheduler went away: the futures were cancelled
+                raise ClusterLostError(
+                    f"the Dask scheduler at {address} was lost mid-run ({type(exc).__name__}"
+                    "); the result does not exist and nothing was written: rerun when it is "
+                    "back, or without --scheduler", parameter="--scheduler") from None
             executor.cancel()
             raise
         else:

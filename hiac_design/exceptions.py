@@ -7,7 +7,7 @@ the offending parameter by its configuration key and says how to fix it.
 
 from __future__ import annotations
 
-__all__ = ["OutputError"]
+__all__ = ["ClusterLostError", "OutputError"]
 
 
 class HiacError(Exception):
@@ -65,6 +65,11 @@ class SolverError(HiacError, ArithmeticError):
 
 class ConvergenceError(SolverError):
     """An iteration did not converge within its budget."""
+
+
+class ClusterLostError(HiacError, ConnectionError):
+    """The Dask scheduler (or every worker) was lost mid-run: the result does not exist, and
+    nothing was written."""
 
 
 class OutputError(HiacError, OSError):

@@ -12,8 +12,9 @@ parameter file (``<node>: ros__parameters: …``) as flat dotted keys.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -131,19 +132,21 @@ def node_parameters(tree: dict, node: str) -> dict | None:
     return None
 
 
+@lru_cache(maxsize=16)
+def _parsed(text: str, parameter: str, name: str):
+    """A parameter file's text parsed once (a configuration reads its file where it is
+    validated and again where its gains are taken)."""
+    from ._files import load_yaml
+
+    return load_yaml(text, parameter=parameter, name=name)
+
+
 def read_node(path: str | Path, node: str, *, parameter: str) -> dict[str, object]:
     """The parameters of ``node`` in the ROS 2 parameter file ``path``, as dotted keys."""
-    import yaml
-
-    from ._files import check_yaml, read_text
+    from ._files import read_text
 
     text = read_text(path, parameter=parameter, what="controller's parameter file")
-    check_yaml(text, parameter=parameter, name=str(path))
-    try:
-        tree = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ParameterError(f"{str(path)!r} is not YAML ({exc.__class__.__name__}); give "
-                             "the controller's parameter file", parameter=parameter) from None
+    tree = copy.deepcopy(_parsed(text, parameter, str(path)))  # a caller may change its copy
     got = node_parameters(tree if isinstance(tree, dict) else {}, node)
     if got is None:
         nodes = [str(k) for k in (tree or {})] if isinstance(tree, dict) else []

@@ -383,3 +383,59 @@ def test_design_on_a_cluster_judges_the_same_candidates(scheduler, tmp_path, cap
     for name in ("config.toml", "report.json", "gains.yaml"):
         assert (tmp_path / "here" / name).read_bytes() == (tmp_path / "there" / name
                                                             ).read_bytes(), name
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for(path: Path, text: str, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"{text!r} not in {path} after {seconds} s")
+
+
+def test_a_scheduler_lost_mid_run_is_one_line_and_nothing_written(tmp_path):
+    """The scheduler killed (SIGKILL) while a sign-off's cells run on its worker: the command
+    exits 1 ("result not usable") within a minute, with one line on stderr naming
+    --scheduler and the loss, and no report folder; before, a CancelledError and 32 lines of
+    distributed's tracebacks (exit 3), or a hang."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = {n: tmp_path / f"{n}.log" for n in ("scheduler", "worker")}
+    sched = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--port", str(port),
+                              "--no-dashboard"], stdout=subprocess.DEVNULL,
+                             stderr=logs["scheduler"].open("w"))
+    worker = None
+    try:
+        _wait_for(logs["scheduler"], "Scheduler at", 60)
+        worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address,
+                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                                  stdout=subprocess.DEVNULL, stderr=logs["worker"].open("w"))
+        _wait_for(logs["scheduler"], "Register worker", 60)
+        out = tmp_path / "report"
+        run = subprocess.Popen([sys.executable, "-m", "hiac_design.cli", "signoff",
+                                str(ROOT / "examples" / "two_link.toml"), "-o", str(out),
+                                "--scheduler", address, "--quiet"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        _wait_for(logs["worker"], "Starting established connection", 60)
+        time.sleep(8)  # its cells are running (the arm's sign-off takes ~40 s there)
+        assert run.poll() is None, "the sign-off ended before the scheduler was killed"
+        sched.kill()
+        _, err = run.communicate(timeout=60)
+        assert run.returncode == 1, err
+        lines = err.strip().splitlines()
+        assert len(lines) == 1 and "--scheduler" in lines[0] and "lost mid-run" in lines[0], err
+        assert not out.exists()
+    finally:
+        for p in (sched, worker):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(timeout=30)

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from ..config import Config, load_config
-from ..exceptions import HiacError, SolverError
+from ..exceptions import ClusterLostError, HiacError, SolverError
 from .arguments import build_parser
 from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_INVALID, explain
 
@@ -82,6 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"hiac-design {args.command}: interrupted: nothing written (a report "
                          "folder is replaced only when its run is complete)\n")
         return EXIT_INTERRUPTED
+    except ClusterLostError as exc:  # the result does not exist: not usable, not bad input
+        sys.stderr.write(f"hiac-design {args.command}: result not usable: {_one_line(exc)}\n")
+        return EXIT_FAILED
     except SolverError as exc:  # a result that does not exist: not usable, not bad input
         sys.stderr.write(f"hiac-design {args.command}: result not usable: "
                          f"{_one_line(_blame_flag(exc, args))}\n")

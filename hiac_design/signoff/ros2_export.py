@@ -256,7 +256,14 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
         else:
             node[last] = value
     merged = flatten(_plain(params))
-    _refuse(check(merged, release=release), f"{base} with the signed keys", release)
+    fails = check(merged, release=release)
+    if fails:  # the base file's own values, or the signed ones, are what it would refuse
+        own = {f.split(":")[0] for f in check(present, release=release)}
+        theirs = any(f.split(":")[0] in own for f in fails)
+        raise ParameterError(
+            f"{base} with the signed keys would not load in admittance_controller ({release}): "
+            + "; ".join(fails) + ("; the file's own values: fix them in it" if theirs else ""),
+            parameter="--base" if theirs else "--to")
     buf = io.StringIO()
     rt.dump(tree, buf)
     text = "".join(f"# {h}\n" for h in header) + buf.getvalue()
