@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -179,3 +180,40 @@ def test_explain_says_where_each_section_comes_from(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "[switching]: the file (duty_cycle); the embedded default (" in text
     assert "[target]: absent: the LQR-optimal target (27)" in text
+
+
+def test_explain_says_where_each_key_comes_from(tmp_path, capsys):
+    """``--explain`` key by key: every key of the configuration, with its value and its
+    source, read off the two files here (tomllib): the file's keys "file", the embedded
+    default's that the file leaves out "embedded default", the rest "built-in"; a flag over
+    its key names the flag and the value it replaces."""
+    import json
+
+    import tomllib
+
+    from hiac_design import load_config
+    from hiac_design.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    path = root / "examples" / "optimal.toml"
+    assert main(["cost", str(path), "--alpha", "0.3", "--explain", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    mine = tomllib.loads(path.read_text())
+    default = tomllib.loads((root / "hiac_design" / "data" / "default.toml").read_text())
+    cfg = load_config(path).to_dict()
+    got = {k["key"]: k for k in out["keys"]}
+    assert set(got) == {f"{s}.{k}" for s, sec in cfg.items() for k in sec}
+    for key, k in got.items():
+        s, name = key.split(".", 1)
+        if key == "switching.duty_cycle":
+            assert k["value"] == 0.3 and k["source"] == "--alpha (over the file's 'optimal')"
+        elif name in mine.get(s, {}):
+            assert k["source"] == "file", key
+        elif name in default.get(s, {}) and s not in ("target", "robot", "log", "controller"):
+            assert k["source"] == "embedded default", key
+        else:
+            assert k["source"] == "built-in", key
+    assert {k["source"] for k in got.values()} >= {"file", "embedded default", "built-in"}
+    assert main(["cost", str(path), "--explain"]) == 0
+    text = capsys.readouterr().out
+    assert "    Lp = 1000000.0  (embedded default)" in text

@@ -15,7 +15,14 @@ from collections.abc import Callable, Sequence
 from ..config import Config, load_config
 from ..exceptions import ClusterLostError, HiacError, SolverError
 from .arguments import build_parser
-from .common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_INVALID, explain
+from .common import (
+    EXIT_FAILED,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_INVALID,
+    FLAG_KEYS,
+    explain,
+)
 
 __all__ = []
 
@@ -42,14 +49,6 @@ def _command(name: str) -> Command:
 
     module, function = entry.split(":")
     return getattr(importlib.import_module(f".{module}", __package__), function)
-
-
-# A flag replaces the configuration key it overrides: an error about the key's value is then
-# about the flag's (``--approach 1e9,0.05`` is not ``robot.start``'s fault, nor the file's).
-FLAG_KEYS = {"robot.approach": "approach", "robot.engine": "engine",
-             "environment.contact": "contact", "switching.duty_cycle": "alpha",
-             "signoff.environment_stiffness": "environment_stiffness",
-             "cost.horizon": "horizon"}
 
 
 def _blame_flag(exc: HiacError, args: argparse.Namespace) -> HiacError:

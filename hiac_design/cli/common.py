@@ -106,26 +106,50 @@ def _check_alpha(alpha: float | None) -> None:
         raise ParameterError(f"must lie in [0, 1], got {alpha:g}", parameter="--alpha")
 
 
+# A flag replaces the configuration key it overrides: an error about the key's value is then
+# about the flag's (``--approach 1e9,0.05`` is not ``robot.start``'s fault, nor the file's).
+FLAG_KEYS = {"robot.approach": "approach", "robot.engine": "engine",
+             "environment.contact": "contact", "switching.duty_cycle": "alpha",
+             "signoff.environment_stiffness": "environment_stiffness",
+             "cost.horizon": "horizon"}
+
+
 def explain(args: argparse.Namespace, cfg: Config) -> int:
     """``--explain``: each section's source (the file, the file and the embedded default key
     by key, the embedded default, or absent and what that means) and the target the command
     would run; nothing else is computed."""
-    from ..config import section_sources
+    from ..config import key_sources, section_sources
 
     sources = section_sources(args.config)
     tkeys, line = target_keys(args, _design(cfg))
     where = args.config or "the embedded default (no file given)"
+    values = {f"{s}.{k}": v for s, sec in cfg.to_dict().items() for k, v in sec.items()}
+    keys = []
+    for key, source in key_sources(cfg, args.config).items():
+        flag, value = FLAG_KEYS.get(key), values[key]
+        if flag is not None and getattr(args, flag, None) is not None:  # the flag wins
+            source = f"--{flag.replace('_', '-')} (over the {source}'s {value!r})"
+            value = getattr(args, flag)
+        keys.append({"key": key, "value": value, "source": source})
     rows = []
     for name, s in sources.items():
         if s["source"] == "absent":
             rows.append(f"  [{name}]: absent: {s['meaning']}")
-        elif s["source"] == "file and embedded default":
-            rows.append(f"  [{name}]: the file ({', '.join(s['from_file'])}); the embedded "
-                        f"default ({', '.join(s['from_default'])})")
-        else:
-            rows.append(f"  [{name}]: {s['source']}")
+            continue
+        rows.append(f"  [{name}]: the file ({', '.join(s['from_file'])}); the embedded default "
+                    f"({', '.join(s['from_default'])})"
+                    if s["source"] == "file and embedded default" else
+                    f"  [{name}]: {s['source']}")
+        for k in keys:  # key by key: its value and where it comes from
+            if k["key"].split(".", 1)[0] == name:
+                shown = repr(k["value"]) if not isinstance(k["value"], str) else k["value"]
+                shown = shown if len(shown) <= 60 else shown[:57] + "..."
+                rows.append(f"    {k['key'].split('.', 1)[1]} = {shown}  ({k['source']})")
     text = "\n".join([f"configuration: {where}; a file overlays the embedded default key by "
-                      "key, its optional sections are its own", *rows, line])
-    payload = {"config": args.config, "command": args.command, "sections": sources, **tkeys}
+                      "key, its optional sections are its own; each key: its value and "
+                      "where it comes from (the file, the embedded default, the section's "
+                      "built-in default, or a flag)", *rows, line])
+    payload = {"config": args.config, "command": args.command, "sections": sources,
+               "keys": keys, **tkeys}
     _emit(args, payload, text)
     return EXIT_OK

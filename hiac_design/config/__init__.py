@@ -21,11 +21,11 @@ from .loader import (
     default_config,
     load_config,
     parse_config,
-    section_sources,
 )
 from .robot import RobotSettings
 from .sections import Cost, DutyMapSettings, Implementation, LogSettings, Switching
 from .signoff import BOX_SOURCES, Signoff
+from .sources import key_sources, section_sources
 
-__all__ = ["BOX_SOURCES", "LogSettings", "apply_change", "config_key", "section_sources",
-           "toml_lines"]
+__all__ = ["BOX_SOURCES", "LogSettings", "apply_change", "config_key", "key_sources",
+           "section_sources", "toml_lines"]

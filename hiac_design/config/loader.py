@@ -443,46 +443,6 @@ _ABSENT = {"target": "the LQR-optimal target (27) of the environment",
            "design": "design searches every tunable parameter in its default bounds"}
 
 
-def section_sources(path: str | Path | None = None) -> dict[str, dict[str, Any]]:
-    """Where every section of a configuration comes from (``--explain``).
-
-    A file overlays the embedded default key by key: a section it leaves out, or a key it
-    leaves out of a section, is the embedded default's. The optional sections (``[target]``,
-    ``[robot]``, ``[log]``, ``[controller]``) are the file's or absent: a file without
-    ``[target]`` runs the LQR-optimal target (27), not the embedded default's fixed one.
-
-    Parameters
-    ----------
-    path : the TOML file (None: the embedded default itself).
-
-    Returns
-    -------
-    dict
-        section → {``source``: "file", "file and embedded default", "embedded default",
-        "absent"; ``from_file``, ``from_default``: the keys of each; ``meaning``: what an
-        absent section means}.
-    """
-    default = _default_dict()
-    data = default if path is None else tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    out: dict[str, dict[str, Any]] = {}
-    for name in _SECTIONS:
-        given = data.get(name) if isinstance(data.get(name), dict) else None
-        if name in _OPTIONAL:
-            out[name] = ({"source": "file" if path else "embedded default",
-                          "from_file": sorted(given), "from_default": []} if given is not None
-                         else {"source": "absent", "from_file": [], "from_default": [],
-                               "meaning": _ABSENT[name]})
-            continue
-        keys = sorted(default.get(name, {}))
-        mine = sorted(given or {})
-        rest = [k for k in keys if k not in mine]
-        source = ("embedded default" if path is None or not mine else
-                  "file" if not rest else "file and embedded default")
-        out[name] = {"source": source, "from_file": mine if path else [],
-                     "from_default": rest if path else keys}
-    return out
-
-
 def default_config() -> Config:
     """The embedded default: the paper's Section 4 simulation (medium environment).
 
