@@ -121,6 +121,13 @@ def judge(cfg: Config, values: Mapping[str, float] | None = None, *,
           tol: float = DEFAULT_TOL) -> Judgement:
     """``cfg`` with ``values`` (dotted keys) judged by the sign-off's goals at every duty
     cycle j/N, and the duty cycle chosen (see the module notes)."""
+    # a candidate far from stable overflows in its period maps: that is its verdict (ρ = inf,
+    # not stable), never a warning on the user's terminal
+    with np.errstate(all="ignore"):
+        return _judge(cfg, values, tol=tol)
+
+
+def _judge(cfg: Config, values, *, tol: float) -> Judgement:
     from .design import resolve
     from .exceptions import HiacError
     from .stage2.robust import box_points, box_sensitivity
@@ -403,6 +410,7 @@ def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 
     refinement from ``design``'s best at each width. Returns one dict per quantity:
     {key, today, range (None: no width passes), design (the values that pass there)}."""
     from .design import resolve
+    from .exceptions import HiacError
 
     evaluate = evaluate or judge
     d = resolve(cfg)
@@ -417,7 +425,11 @@ def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 
             a, b = mid - f * half, mid + f * half
             if whole:
                 a, b = math.ceil(a - 1e-9), math.floor(b + 1e-9)
-            narrowed = _with_box_range(cfg, key, [a, b])
+            try:
+                narrowed = _with_box_range(cfg, key, [a, b])
+            except HiacError as exc:  # a range [signoff] does not take (a negative friction)
+                return (a, b), Judgement(dict(design.best.values), None, False, -math.inf,
+                                         math.inf, reason=str(exc))
             got = design_gains(narrowed, candidates=1, refine=refine, seed=design.seed,
                                start=design.best.values,
                                evaluate=evaluate) if design.space else None
@@ -437,7 +449,8 @@ def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 
             good = (rng, best) if best.passes else None
         out.append({"key": key, "today": [lo, hi],
                     "range": None if good is None else list(good[0]),
-                    "design": None if good is None else good[1].values})
+                    "design": None if good is None else good[1].values,
+                    "why": None if good is not None else (best.reason or None)})
     return out
 
 

@@ -370,3 +370,21 @@ def test_a_robot_design_passes_the_robots_own_checks(tmp_path, capsys):
     robot = [c for c in report["checks"] if c["name"].startswith("robot:")
              and c["status"] != "not applicable"]
     assert robot and all(c["status"] in ("pass", "not verified") for c in robot)
+
+
+def test_a_box_range_the_signoff_refuses_is_said_not_narrowable():
+    """A negative nominal viscous friction (the Panda's projected joint damping) derives a
+    box interval below 0, which ``[signoff] viscous_friction`` refuses as a range: the
+    narrowing says that quantity cannot be narrowed and why, and goes on with the others
+    (before: exit 2 blaming a key the user never wrote)."""
+    from hiac_design.gain_design import Judgement, narrowing
+
+    cfg = parse_config("[implementation]\nviscous_friction = -0.05\n")
+    none = design_gains(cfg, candidates=1, refine=0,
+                        evaluate=lambda c, v: Judgement(dict(v), None, False, -1.0, np.inf))
+    got = {n["key"]: n for n in narrowing(
+        cfg, none, steps=1, refine=0,
+        evaluate=lambda c, v: Judgement(dict(v), None, False, -1.0, np.inf))}
+    assert got["viscous_friction"]["range"] is None
+    assert "must be >= 0" in got["viscous_friction"]["why"]
+    assert len(got) > 1 and all(n["range"] is None for n in got.values())

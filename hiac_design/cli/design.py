@@ -154,7 +154,8 @@ def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> lis
             lines.append(
                 f"  measure {n['key']} to [{n['range'][0]:g}, {n['range'][1]:g}] (today "
                 f"[{n['today'][0]:g}, {n['today'][1]:g}]) and a design signs off"
-                if n["range"] else f"  {n['key']}: no narrowing alone lets a design pass")
+                if n["range"] else f"  {n['key']}: cannot be narrowed ({n['why']})"
+                if n.get("why") else f"  {n['key']}: no narrowing alone lets a design pass")
         if not narrowed:
             lines.append("  the box has no interval to narrow")
     lines.append(f"wrote {out}/: config.toml, design.json, design_tradeoff.png and the "
