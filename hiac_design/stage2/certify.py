@@ -127,6 +127,12 @@ def _solve_quietly(prob, *, fallback: bool = True) -> None:
                     prob.solve(solver=cp.SCS, eps=1e-9, max_iters=20_000)
 
 
+def _balancing(M: np.ndarray) -> np.ndarray:
+    """The diagonal scaling that balances ``M`` (LAPACK's gebal, no permutation)."""
+    with np.errstate(invalid="ignore"):  # scipy casts the permutation it does not compute
+        return sla.matrix_balance(M, permute=False, separate=True)[1][0]
+
+
 def _min_eig(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
 
@@ -432,8 +438,7 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
                            f"the period map is not Schur at k_e = {k_bad:.4g} N/m "
                            f"(ρ = {max(rhos):.6g}); no Lyapunov function exists",
                            proves, not_proves)
-    _, (scale, _) = sla.matrix_balance(sum(np.abs(P) for P in Psis), permute=False,
-                                       separate=True)
+    scale = _balancing(sum(np.abs(P) for P in Psis))
     D, Dinv = np.diag(scale), np.diag(1 / scale)
     sc = [Dinv @ P @ D for P in Psis]
     m = sc[0].shape[0]
@@ -467,7 +472,7 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
         P, method = None, "one discrete Lyapunov function per grid point (Lyapunov equation)"
         items, lmi = [], 0
         for Psi in Psis:
-            _, (s_i, _) = sla.matrix_balance(np.abs(Psi), permute=False, separate=True)
+            s_i = _balancing(np.abs(Psi))
             Mi = np.diag(1 / s_i) @ Psi @ np.diag(s_i)
             Pi = sla.solve_discrete_lyapunov(Mi.T, np.eye(m))
             Pi = 0.5 * (Pi + Pi.T)
