@@ -345,8 +345,7 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     bar = tqdm(total=0, desc="design", unit="candidate", disable=not progress, leave=False)
 
     def run(u) -> Judgement:
-        values = {t.key: t.value(x) for t, x in zip(space, u, strict=True)}
-        j = evaluate(cfg, values)
+        j = _judged(u, cfg=cfg, space=space, evaluate=evaluate)
         seen.append(j)
         bar.update(1)
         return j
