@@ -7,7 +7,8 @@ commits). :func:`check` applies what the library does when the controller is ini
 a parameter without a default that the file does not set is an error, a value of another
 type is an error (a double written without its ".0" is an integer), and the validations
 ``fixed_size``, ``element_bounds`` and ``gt_eq`` hold. :func:`read_node` reads a user's
-parameter file (``<node>: ros__parameters: …``) as flat dotted keys.
+parameter file (``<node>: ros__parameters: …``) as flat dotted keys, typed as ROS 2's own
+parameter parser types them.
 """
 
 from __future__ import annotations
@@ -133,20 +134,23 @@ def node_parameters(tree: dict, node: str) -> dict | None:
 
 
 @lru_cache(maxsize=16)
-def _parsed(text: str, parameter: str, name: str):
-    """A parameter file's text parsed once (a configuration reads its file where it is
-    validated and again where its gains are taken)."""
+def _parsed(text: str, parameter: str, name: str, release: str = "rolling"):
+    """A parameter file's text parsed once, as ROS 2 types it (a configuration reads its
+    file where it is validated and again where its gains are taken)."""
     from ._files import load_yaml
 
-    return load_yaml(text, parameter=parameter, name=name)
+    return load_yaml(text, parameter=parameter, name=name, release=release)
 
 
-def read_node(path: str | Path, node: str, *, parameter: str) -> dict[str, object]:
-    """The parameters of ``node`` in the ROS 2 parameter file ``path``, as dotted keys."""
+def read_node(path: str | Path, node: str, *, parameter: str,
+              release: str = "rolling") -> dict[str, object]:
+    """The parameters of ``node`` in the ROS 2 parameter file ``path``, as dotted keys, each
+    value typed as ROS 2's parameter parser types it (``hiac_design._files``: ``mass: 7`` is
+    an integer, ``1.0e300`` a double, an alias refused)."""
     from ._files import read_text
 
     text = read_text(path, parameter=parameter, what="controller's parameter file")
-    tree = copy.deepcopy(_parsed(text, parameter, str(path)))  # a caller may change its copy
+    tree = copy.deepcopy(_parsed(text, parameter, str(path), release))  # the caller's copy
     got = node_parameters(tree if isinstance(tree, dict) else {}, node)
     if got is None:
         nodes = [str(k) for k in (tree or {})] if isinstance(tree, dict) else []

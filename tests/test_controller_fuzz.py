@@ -9,10 +9,12 @@ anchor and alias, a truncation. What must hold for every one:
 
 - the reader raises nothing but the toolbox's own error, naming ``controller.parameters``
   (exit 2 on the command line): never another exception (exit 3);
-- where it reads the file, the gains it signs are the file's: the tree libyaml parses (the
-  parser ROS 2's rcl_yaml_param_parser is built on) read directly here, without the
-  toolbox's reader, its flattening, its type rules or its rule (M, ζ and K of the task axis,
-  and D = 2 ζ √(M K)): no wrong number is signed.
+- where it reads the file, the gains it signs are the file's as ROS 2 reads it: libyaml's
+  events (the parser ROS 2's rcl_yaml_param_parser is built on) typed here by parse.c's
+  rules through the C library's own strtoll and strtod (tests/test_ros_yaml.py), an alias
+  refused as parse.c refuses it, without the toolbox's reader, its flattening, its type
+  rules or its rule (M, ζ and K of the task axis, and D = 2 ζ √(M K)): no wrong number is
+  signed.
 
 400 of them also go through ``export --base`` (its writer, with one real sign-off's gains):
 each is changed, its signed keys the signed gains, or refused naming ``--base``.
@@ -31,12 +33,15 @@ import yaml
 from hiac_design import load_config, parse_config
 from hiac_design.exceptions import HiacError
 
+from .test_ros_yaml import ros_get_value
+
 ROOT = Path(__file__).resolve().parents[1]
 BASE = (ROOT / "examples" / "my_controllers.yaml").read_text()
 NODE = "load_admittance_controller"
 MUTATIONS = 10_000
 TOKENS = ("nan", ".nan", ".inf", "-.inf", "1.0e300", "-1.0", "0.0", "7", "true", "abc", "[]",
-          "[1.0, 2.0]", "{}", "~", "'5.5'", "0x10", "1_000.0", "&a 5.5", "*a", "!!str 5.5")
+          "[1.0, 2.0]", "{}", "~", "'5.5'", "0x10", "1_000.0", "&a 5.5", "*a", "!!str 5.5",
+          "1e2", "5.", ".5", "0x1.8p3", "08", "1e400", "y", "!!float 5", "\"5.5\"")
 
 
 def _mutate(text: str, rng: random.Random) -> str:
@@ -73,11 +78,44 @@ def _mutate(text: str, rng: random.Random) -> str:
     return "\n".join(lines)
 
 
+def _ros_tree(text: str):
+    """The file as ROS 2 reads it, from libyaml's events: scalars typed by parse.c's rules
+    (the C library's strtoll and strtod), quoted ones and ``!!str`` strings, an alias an
+    error (None)."""
+    events = iter(yaml.parse(text, Loader=yaml.CSafeLoader))
+
+    def value(ev):
+        if isinstance(ev, yaml.AliasEvent):
+            raise ValueError("alias")
+        if isinstance(ev, yaml.ScalarEvent):
+            if ev.style in ("'", '"') or ev.tag == "tag:yaml.org,2002:str":
+                return ev.value
+            return ros_get_value(ev.value)
+        if isinstance(ev, yaml.SequenceStartEvent):
+            out = []
+            while not isinstance(ev := next(events), yaml.SequenceEndEvent):
+                out.append(value(ev))
+            return out
+        if isinstance(ev, yaml.MappingStartEvent):
+            out = {}
+            while not isinstance(ev := next(events), yaml.MappingEndEvent):
+                if not isinstance(ev, yaml.ScalarEvent):
+                    raise ValueError("a key that is not a name")
+                out[ev.value] = value(next(events))
+            return out
+        raise ValueError(type(ev).__name__)
+
+    for ev in events:
+        if isinstance(ev, yaml.DocumentStartEvent):
+            return value(next(events))
+    return None
+
+
 def _expected(text: str):
-    """The task axis' (M, D, K) as PyYAML reads the file, or None where it is no valid
+    """The task axis' (M, D, K) as ROS 2 reads the file, or None where it is no valid
     double array of six positive (K: non-negative) finite numbers."""
     try:
-        tree = yaml.load(text, Loader=yaml.CSafeLoader)  # libyaml: ROS 2's own parser
+        tree = _ros_tree(text)
         adm = tree[NODE]["ros__parameters"]["admittance"]
         vals = [adm[k] for k in ("mass", "damping_ratio", "stiffness")]
     except Exception:
@@ -132,7 +170,7 @@ def test_ten_thousand_mutated_controller_files_are_read_or_refused_by_their_key(
             want = _expected(raw.decode("utf-8"))
         except UnicodeDecodeError:
             want = None
-        assert want is not None, (n, "read a file PyYAML does not read as six doubles", text)
+        assert want is not None, (n, "read a file ROS 2 does not read as six doubles", text)
         got = (gains["inertia"], gains["damping"], gains["stiffness"])
         assert got == pytest.approx(want, rel=1e-12, abs=0.0), (n, got, want)
     # not vacuous: both outcomes occur many times

@@ -124,13 +124,14 @@ def _files(tmp_path: Path) -> dict[str, str]:
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text("\n".join(lines) + "\n")
     return {"not UTF-8 text (byte 5": str(latin), "not a regular file": "/dev/zero",
-            "not a regular file ": str(fifo), "alias bomb": str(bomb)}
+            "not a regular file ": str(fifo), "uses a YAML alias": str(bomb)}
 
 
 def test_a_controller_file_is_read_bounded_and_decoded(tmp_path, capsys):
     """As [controller] parameters and as export --base: a Latin-1 byte (a
     UnicodeDecodeError, exit 3), /dev/zero (5 GB, a MemoryError), a FIFO (blocked forever)
-    and a YAML alias bomb (5.7 GB): each refused naming the key or flag and the file."""
+    and a YAML alias bomb (5.7 GB): each refused naming the key or flag and the file (the
+    bomb by its first alias, which ROS 2's own parser refuses, before anything expands)."""
     example = (ROOT / "examples" / "ros2_admittance.toml").read_text()
     for why, path in _files(tmp_path).items():
         cfg = tmp_path / "c.toml"
@@ -148,7 +149,8 @@ def test_a_controller_file_is_read_bounded_and_decoded(tmp_path, capsys):
 
 def test_a_base_whose_node_shares_an_anchor_is_refused(tmp_path, capsys):
     """Two nodes sharing one YAML anchor: exporting one would change the other (the suite's
-    mass[2] 7.7 → 5.0 of the node not named); refused, the file untouched."""
+    mass[2] 7.7 → 5.0 of the node not named); refused, the file untouched, by its alias,
+    which ROS 2's parameter parser refuses too ("Will not support aliasing")."""
     base = tmp_path / "shared.yaml"
     text = ("admittance_controller:\n  ros__parameters: &shared\n    admittance:\n"
             "      mass: [7.7, 7.7, 7.7, 7.7, 7.7, 7.7]\n"
@@ -180,6 +182,23 @@ def test_a_controller_files_values_are_typed_as_the_controller_types_them(value,
     err = _refused(["signoff", str(cfg), "-o", str(tmp_path / "r")], capsys,
                    "controller.parameters")
     assert "admittance.mass" in err and why in err and "inertia" not in err
+
+
+def test_another_robots_controller_file_is_refused_on_the_panda(tmp_path, capsys):
+    """examples/panda.toml with [controller] parameters of ros2_controllers' test file
+    (joints joint1, joint2): it was signed, exit 0; refused, naming the file's joints and
+    the robot's, before any work."""
+    text = (ROOT / "examples" / "panda.toml").read_text()
+    text = re.sub(r"(\[switching\][^\[]*?)duty_cycle = [^\n]*", r"\1duty_cycle = 1.0", text,
+                  flags=re.S)
+    cfg = tmp_path / "p.toml"
+    cfg.write_text('[controller]\nkind = "ros2-admittance"\nparameters = '
+                   f'"{ROOT / "examples" / "my_controllers.yaml"}"\n'
+                   'node = "load_admittance_controller"\n' + text)
+    err = _refused(["signoff", str(cfg), "-o", str(tmp_path / "r")], capsys,
+                   "controller.parameters")
+    assert "joint1, joint2" in err and "panda_joint7" in err and "another robot" in err
+    assert not (tmp_path / "r").exists()
 
 
 def test_a_relative_path_is_the_configuration_files_folders(tmp_path, capsys, monkeypatch):
@@ -251,6 +270,27 @@ def test_work_nobody_bounded_is_refused_before_it_starts(tmp_path, capsys, monke
     axis = resolve(default_config()).axes[0].with_(controller_substeps=2)
     G_imp, _, _ = maps.sample_maps([axis])
     assert G_imp.shape[0] == 1  # a substep count within the bound builds (M = 2 here)
+
+
+def test_a_long_horizon_is_blamed_for_a_long_duty_map(tmp_path, capsys, monkeypatch):
+    """duty-map with [cost] horizon = 10⁶ s (10⁹ samples over the default's 161 × 21
+    cells, hours): it blamed duty_map.desired_stiffness.points; now cost.horizon, before any
+    stage-1 solve. A grid too large in itself still blames the points."""
+    import hiac_design.stage2.duty_map as dm
+
+    def never(*a, **k):
+        raise AssertionError("the work started")
+
+    long = tmp_path / "long.toml"
+    long.write_text("[cost]\nhorizon = 1.0e6\n")
+    wide = tmp_path / "wide.toml"
+    wide.write_text("[duty_map]\ndesired_stiffness = { start = 10.0, stop = 170.0, "
+                    "points = 100000000 }\n")
+    with monkeypatch.context() as m:
+        m.setattr(dm, "lqr_axes", never)
+        err = _refused(["duty-map", str(long)], capsys, "cost.horizon")
+        assert "points" not in err
+        _refused(["duty-map", str(wide)], capsys, "duty_map.desired_stiffness.points")
 
 
 def test_a_deprecation_warning_points_at_the_callers_line():

@@ -206,15 +206,12 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
 
-    from .._files import check_yaml, read_text, shared_with_others
+    from .._files import load_yaml, read_text
 
     original = read_text(base, parameter="--base", what="controller's parameter file")
-    check_yaml(original, parameter="--base", name=str(base))
-    if shared_with_others(original, node_name):  # one change would change another node
-        raise ParameterError(f"{base!r}: the parameters of {node_name!r} share a YAML anchor "
-                             "with another node, so changing them would change that node "
-                             "too; write its values out (no anchor) and export again",
-                             parameter="--base")
+    # as ROS 2 reads it: an alias refused (so no two nodes share what is changed), each
+    # value typed by ROS's rules; ruamel's tree below only writes
+    ros_tree = load_yaml(original, parameter="--base", name=str(base), release=release)
     try:  # the file's own indentation, so that only the changed values differ
         _, indent, offset = load_yaml_guess_indent(original)
         rt = YAML()  # round trip: comments, order and flow style kept
@@ -233,7 +230,8 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
     from ..ros2_params import definitions
 
     defaults = {k: d.default for k, d in definitions(release).items() if not d.required}
-    present = flatten(_plain(params))  # what the base file sets, before any change
+    present = flatten(node_parameters(ros_tree if isinstance(ros_tree, dict) else {},
+                                      node_name) or {})  # what the base sets, ROS-typed
     _check_frames(base, present, frames)
     keys, moved = _in_control_frame(base, keys, present, rotations)
     if moved:
@@ -255,7 +253,12 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
                 node[last][i] = v
         else:
             node[last] = value
-    merged = flatten(_plain(params))
+    merged = dict(present)  # what the controller would read: the base's, the signed keys set
+    for key, value in keys.items():
+        if isinstance(value, dict):
+            merged[key] = [value.get(i, x) for i, x in enumerate(merged[key])]
+        else:
+            merged[key] = value
     fails = check(merged, release=release)
     if fails:  # the base file's own values, or the signed ones, are what it would refuse
         own = {f.split(":")[0] for f in check(present, release=release)}
@@ -271,20 +274,3 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
                                         text.splitlines(keepends=True),
                                         fromfile=str(base), tofile="exported"))
     return text, diff
-
-
-def _plain(node):
-    """ruamel's mappings and sequences as plain dicts and lists (floats as floats)."""
-    if isinstance(node, dict):
-        return {str(k): _plain(v) for k, v in node.items()}
-    if isinstance(node, list):
-        return [_plain(v) for v in node]
-    if isinstance(node, bool):
-        return bool(node)
-    if isinstance(node, float):
-        return float(node)
-    if isinstance(node, int):
-        return int(node)
-    if isinstance(node, str):
-        return str(node)
-    return node

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validate import check_work, samples_per
+from .._validate import TIME_LIMIT, check_work, samples_per
 from ..exceptions import ParameterError
 from ..params import Adaptation, Environment
 from ..stage1.lqr import solve_are_batch, target_from_gain
@@ -289,10 +289,13 @@ def duty_map(environment: Environment, adaptation: Adaptation, axis: AxisModel, 
     cells = float(kd.size) * len(alphas)
     # ~12 µs a cell (benchmarks/duty_map.py); the cost sums' and the maps' memory per cell
     samples = samples_per(horizon, axis.ts, name="horizon")
-    check_work(nbytes=cells * 8 * (4 + (axis.state_dim + 5) ** 2 / 8),
-               seconds=cells * 1.2e-5 * max(1.0, samples / 2000),
-               what=f"the duty-cycle map of {kd.size} x {len(alphas)} cells",
-               parameter="duty_map.desired_stiffness.points")
+    seconds = cells * 1.2e-5 * max(1.0, samples / 2000)
+    check_work(nbytes=cells * 8 * (4 + (axis.state_dim + 5) ** 2 / 8), seconds=seconds,
+               what=f"the duty-cycle map of {kd.size} x {len(alphas)} cells over {samples} "
+                    "samples",
+               # the horizon is to blame where the cells alone would be quick
+               parameter="cost.horizon" if seconds > TIME_LIMIT and
+               cells * 1.2e-5 < TIME_LIMIT / 10 else "duty_map.desired_stiffness.points")
     Q2, R = float(adaptation.Q2[0, 0]), float(adaptation.R[0, 0])
     ke = np.array([environment_stiffness(k, Q2=Q2, R=R) for k in kd])
     axes = lqr_axes(environment, adaptation, axis, ke)
