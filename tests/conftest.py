@@ -41,6 +41,49 @@ def pytest_report_header(config):
     return (f"hypothesis: profile 'ci', >= 200 examples per property, seed {HYPOTHESIS_SEED} "
             "(set HIAC_HYPOTHESIS_SEED to draw others)")
 
+# The slow set: the long acceptance runs (about 25 s or more each on 2 cores: the designs,
+# the Panda, the cluster, the fuzzers, the robot notebooks). The README's test command runs
+# the quick set (pyproject's addopts: -m "not slow"); CI runs this set in its second step
+# (pytest -m slow), so the whole suite runs on every change. A test marked here or by
+# @pytest.mark.slow is in it. An entry that names no collected test is an error (a rename
+# must not move a long run into the quick set unnoticed, or silently drop it).
+SLOW = (
+    "tests/test_cluster.py::test_a_cluster_gives_the_in_process_answer",
+    "tests/test_cluster.py::test_a_worker_killed_mid_run_is_retried",
+    "tests/test_cluster.py::test_design_on_a_cluster_judges_the_same_candidates",
+    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report",
+    "tests/test_controller_fuzz.py::test_mutated_base_files_are_changed_or_refused_by_the_flag",
+    "tests/test_controller_fuzz.py::test_ten_thousand_mutated_controller_files_are_read_or_",
+    "tests/test_docs_commands.py::test_a_documented_command_runs[README.md:design ",
+    "tests/test_docs_commands.py::test_a_documented_command_runs[design.md:design ",
+    "tests/test_failure_surfaces.py::test_engine_both_in_simulate_runs_both_engines",
+    "tests/test_gain_design.py::test_the_cartesian_impedance_stiffness_is_designed_within_",
+    "tests/test_gain_design.py::test_the_costly_goals_choose_the_first_shortlisted_candidate",
+    "tests/test_kernels.py::test_tune_is_the_same_under_every_kernel",
+    "tests/test_logs.py::test_the_signoff_report_names_the_bag",
+    "tests/test_mujoco.py::test_the_contact_page_table_panda_native_row",
+    "tests/test_notebooks.py::test_notebook_executes[07_arm_in_the_loop]",
+    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]",
+    "tests/test_robots.py::test_algorithm_1_on_the_paper_arm_reports_what_it_could_not_learn",
+    "tests/test_urdf.py::test_signoff_with_the_panda_checks_the_model_against_it",
+    "tests/test_urdf.py::test_the_apparent_mass_makes_the_model_agree_with_the_panda",
+)
+
+
+@pytest.hookimpl(tryfirst=True)  # marked before -m deselects
+def pytest_collection_modifyitems(config, items):
+    found = set()
+    for item in items:
+        for prefix in SLOW:
+            if item.nodeid.startswith(prefix):
+                item.add_marker(pytest.mark.slow)
+                found.add(prefix)
+    folders = all(os.path.isdir(a) for a in config.args)  # every file collected whole
+    lost = [p for p in SLOW if p not in found]
+    if lost and folders and not config.option.keyword:
+        raise pytest.UsageError(f"tests/conftest.py SLOW names no collected test: {lost}")
+
+
 # Section 4.1 of the paper: the three environments of (64), X-direction.
 PAPER_STIFFNESS = {"soft": 20.0, "medium": 150.0, "stiff": 1000.0}
 
