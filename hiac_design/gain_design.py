@@ -58,6 +58,10 @@ COSTLY = ("robot", "passivity")
 SHORTLIST = 4  # distinct candidates that pass the other goals, tried in the search's order
 
 
+_SOFT_CAP = 1e6      # a soft goal past this (or inf) ranks as this
+_HARD_MISSED = 1e7   # the least objective of a candidate that misses a hard goal
+
+
 @dataclass(frozen=True)
 class Judgement:
     """One candidate judged by the sign-off's goals (see the module notes).
@@ -95,13 +99,16 @@ class Judgement:
     def objective(self) -> float:
         """What the search minimises: among designs that pass every goal the least ρ (−margin,
         in [−1, 0): once every check passes, the most stable one); else the soft goal where
-        the hard ones hold (> 1), else 10 plus how far the hard ones are missed (hard goals
-        are never traded for soft ones)."""
+        the hard ones hold (> 1, at most :data:`_SOFT_CAP`), else :data:`_HARD_MISSED` plus
+        how far the hard ones are missed: above every soft goal, however bad (hard goals
+        are never traded for soft ones; a feasible candidate 14× over a performance limit
+        still ranks before one that misses stability by 10⁻⁴)."""
         if self.passes:
             return -self.margin
         if self.feasible:
-            return self.soft
-        return 10.0 + (max(0.0, -self.margin) if np.isfinite(self.margin) else 1e6)
+            return min(self.soft, _SOFT_CAP)
+        return _HARD_MISSED + (min(max(0.0, -self.margin), _SOFT_CAP)
+                               if np.isfinite(self.margin) else _SOFT_CAP)
 
 
 def _rho_grid(models, alphas) -> np.ndarray:
@@ -171,15 +178,19 @@ def _judge(cfg: Config, values, *, tol: float) -> Judgement:
         with np.errstate(divide="ignore"):
             sigma = -np.log(hard["sampled implementation stability"]) / d.period
         ok &= sigma >= need
+    allowed = np.ones(N + 1, dtype=bool)  # the duty cycles this design may run
     if not d.switches:  # a controller that does not switch runs its one duty cycle
-        ok &= np.abs(grid - d.alpha_snapped) < 1e-12
+        allowed = np.abs(grid - d.alpha_snapped) < 1e-12
     elif fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
         a_lo, a_hi = ((d.alpha_snapped, d.alpha_snapped) if fixed_alpha
                       else cfg.design.bounds[DUTY_CYCLE])
-        ok &= (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)
+        allowed = (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)
+    ok &= allowed
     goals = {}
     if not ok.any():  # no α meets the hard goals: the soft ones do not decide anything
-        j = int(np.argmin(rho))
+        # the least ρ among the duty cycles it may run (a non-switching controller's own α:
+        # never one it cannot run, which its file would refuse)
+        j = int(np.flatnonzero(allowed)[np.argmin(rho[allowed])])
         return Judgement({**values, DUTY_CYCLE: float(grid[j])}, None, False,
                          float(1.0 - rho[j]), math.inf, {},
                          max(hard, key=lambda g: hard[g][j]))

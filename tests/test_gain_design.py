@@ -388,3 +388,54 @@ def test_a_box_range_the_signoff_refuses_is_said_not_narrowable():
     assert got["viscous_friction"]["range"] is None
     assert "must be >= 0" in got["viscous_friction"]["why"]
     assert len(got) > 1 and all(n["range"] is None for n in got.values())
+
+
+def _panda_admittance_text() -> str:
+    """examples/panda.toml with ros2_controllers' admittance controller (as
+    examples/ros2_admittance.toml sets it: M = 5 kg, ζ = 1, K = 200 N/m, the joint PD
+    downstream, the semi-implicit Euler of its update, its force filter)."""
+    import re
+
+    text = (ROOT / "examples" / "panda.toml").read_text()
+    text = re.sub(r'duty_cycle = "optimal"', "duty_cycle = 1.0", text)
+    text = text.replace("[implementation]", '[implementation]\ndesired_integrator = '
+                        '"semi-implicit-euler"\nforce_filter = 0.05', 1)
+    return ('[controller]\nkind = "ros2-admittance"\ndownstream = "pd"\n\n[target]\n'
+            "inertia = 5.0\ndamping = 63.245553203367585\nstiffness = 200.0\n"
+            "reference_stiffness = 200.0\n\n" + text)
+
+
+def test_a_controller_that_does_not_switch_is_judged_at_its_own_duty_cycle():
+    """A ros2-admittance candidate on the Panda that misses stability over the box by 10⁻⁴
+    at its one duty cycle: it was given the α of least ρ (0.15), which the design then wrote
+    into switching.duty_cycle and the sign-off refused (exit 2 after a 3-minute design).
+    Judged at α = 1 only, and the file written from it is one the controller accepts."""
+    from hiac_design.config import apply_change
+    from hiac_design.tunables import DUTY_CYCLE, config_change
+
+    text = _panda_admittance_text()
+    cfg = parse_config(text)
+    values = {"admittance.mass": 0.0919, "admittance.damping_ratio": 0.678,
+              "ft_sensor.filter_coefficient": 0.00367, "admittance.joint_damping": 8.09}
+    j = judge(cfg, values)
+    assert not j.feasible and j.alpha is None
+    assert j.values[DUTY_CYCLE] == 1.0
+    parse_config(apply_change(text, config_change(cfg, j.values)))  # accepted, not refused
+
+
+@pytest.mark.parametrize("soft", [0.0, 0.5, 1.0, 1.5, 14.4, 1e3, 1e9, float("inf")])
+@pytest.mark.parametrize("missed", [1e-9, 1e-4, 0.5, 1.0, 50.0, float("-inf")])
+def test_no_soft_goal_is_traded_for_a_hard_one(soft, missed):
+    """The search's objective ranks every candidate that meets the hard goals before every
+    one that misses them, however far over its performance limit (the Panda's admittance
+    design ranked a candidate missing stability by 10⁻⁴ before feasible ones 14.4× over the
+    limit, and reported it as the best), and every passing one before both."""
+    from hiac_design.gain_design import Judgement
+
+    feasible = Judgement({}, 1.0, True, 0.05, soft)
+    infeasible = Judgement({}, None, False, -missed, float("inf"))
+    passing = Judgement({}, 1.0, True, 0.05, 0.5)
+    assert passing.objective < infeasible.objective
+    assert feasible.objective < infeasible.objective
+    if not feasible.passes:
+        assert passing.objective < feasible.objective
