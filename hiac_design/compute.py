@@ -35,6 +35,10 @@ from .exceptions import ClusterLostError, ParameterError
 __all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor", "each", "submit"]
 
 CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be unreachable
+# seconds for a scheduler to open its handshake: what listens but does not answer (an HTTP
+# server, a silent port) is refused within it, so the command exits 2 within CONNECT_TIMEOUT
+# of its start, its own start-up (about 1.5 s) included
+PROBE_TIMEOUT = 3.0
 
 # the executor of the enclosing :func:`cluster` block, for the checks deep in a sign-off that
 # run cells (None: this process); a context variable, so a thread or task sees its own
@@ -95,9 +99,10 @@ def _speaks(address: str, timeout: float) -> None:
     if parts.scheme != "tcp":
         return
     why = None
+    deadline = time.monotonic() + timeout  # one budget for the connect and the handshake
     try:
         with socket.create_connection((parts.hostname, parts.port), timeout=timeout) as s:
-            s.settimeout(timeout)
+            s.settimeout(max(deadline - time.monotonic(), 0.05))
             if not s.recv(1):
                 why = "it closed the connection"
     except TimeoutError:
@@ -409,7 +414,7 @@ def cluster(compute: Compute, *, robot: bool = True,
             address = lc.scheduler_address
         else:
             address = compute.scheduler
-            _speaks(address, CONNECT_TIMEOUT)  # before distributed's unbounded handshake
+            _speaks(address, PROBE_TIMEOUT)  # before distributed's unbounded handshake
         stack.enter_context(_quiet_reconnects())  # until the client is closed
         try:
             client = stack.enter_context(distributed.Client(

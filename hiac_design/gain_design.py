@@ -348,7 +348,9 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
 
     from ._progress import bar as tqdm
     from .compute import current_executor, each
+    from .config.sections import check_candidates
 
+    check_candidates(candidates, parameter="candidates")  # bounded before any judge runs
     evaluate = evaluate or judge
     space = search_space(cfg)
     configured = configured_values(cfg, space)

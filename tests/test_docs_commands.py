@@ -50,7 +50,8 @@ COMMANDS = _commands()
 
 
 def test_the_docs_show_commands():
-    """Every documented command states its exit status; the count is printed."""
+    """Every documented command states its exit status and quotes what it prints (a number
+    beside it, checked by the next test); the counts are printed."""
     print(f"{len(COMMANDS)} documented commands on {len(SOURCES)} pages, "
           f"{sum(e is not None for _, _, e, _ in COMMANDS)} with a stated exit status, "
           f"{sum(len(q) for *_, q in COMMANDS)} quoted outputs")
@@ -58,6 +59,8 @@ def test_the_docs_show_commands():
     assert {"signoff", "axis", "validate", "adp"} <= {c[1][0] for c in COMMANDS}
     unstated = [f"{s}: {' '.join(a)}" for s, a, e, _ in COMMANDS if e is None]
     assert not unstated, unstated
+    unquoted = [f"{s}: {' '.join(a)}" for s, a, _, q in COMMANDS if not q]
+    assert not unquoted, unquoted
 
 
 @pytest.mark.parametrize(("source", "argv", "stated", "quoted"), COMMANDS,

@@ -164,12 +164,13 @@ def test_a_base_whose_node_shares_an_anchor_is_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize(("value", "why"), [
     ("7", "double array"), ("true", "double array"), (".nan", "must be in"),
-    ("0.0", "must be in"), ("-7.7", "must be in")])
+    ("0.0", "must be in"), ("-7.7", "must be in"), ("1.0e300", "must be in")])
 def test_a_controller_files_values_are_typed_as_the_controller_types_them(value, why,
                                                                           tmp_path, capsys):
-    """mass: 7 (an int), true, NaN, 0 or −7.7 in [controller] parameters: the shipped
-    definitions (double_array, its bounds) refuse each by the file's key, not by a key the
-    user never wrote (inertia, damping)."""
+    """mass: 7 (an int), true, NaN, 0, −7.7 or 1.0e300 (a double to ROS 2's parser, a
+    string to YAML 1.1's; it crashed the sign-off with a LinAlgError) in [controller]
+    parameters: the shipped definitions (double_array, its bounds) refuse each by the file's
+    key, not by a key the user never wrote (inertia, damping)."""
     f = tmp_path / "m.yaml"
     f.write_text("admittance_controller:\n  ros__parameters:\n    admittance:\n"
                  f"      mass: [{', '.join([value] * 6)}]\n"
@@ -291,6 +292,25 @@ def test_a_long_horizon_is_blamed_for_a_long_duty_map(tmp_path, capsys, monkeypa
         err = _refused(["duty-map", str(long)], capsys, "cost.horizon")
         assert "points" not in err
         _refused(["duty-map", str(wide)], capsys, "duty_map.desired_stiffness.points")
+
+
+@pytest.mark.parametrize(("argv", "name", "why"), [
+    (["--candidates", "100000000"], "--candidates", "at most 16384"),
+    (["--candidates", "0"], "--candidates", ">= 1"),
+    (["--seed", "-1"], "--seed", ">= 0")])
+def test_a_design_of_unbounded_size_is_refused_before_it_starts(argv, name, why, tmp_path,
+                                                                capsys, monkeypatch):
+    """design --candidates 10⁸ ran on past 60 s (the key was bounded, the flag was not);
+    --candidates 0 was taken as the default 64. Each refused by its flag before any
+    candidate is judged."""
+    import hiac_design.gain_design as gd
+
+    def never(*a, **k):
+        raise AssertionError("the work started")
+
+    monkeypatch.setattr(gd, "judge", never)
+    err = _refused(["design", *argv, "-o", str(tmp_path / "d")], capsys, name)
+    assert why in err and not (tmp_path / "d").exists()
 
 
 def test_a_deprecation_warning_points_at_the_callers_line():

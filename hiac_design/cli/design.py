@@ -53,7 +53,16 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
 
     search_space(cfg)  # bad bounds, fixed keys and an empty space refused before any work
     resolve(cfg).box  # noqa: B018 (a box that cannot be assessed is refused here, by its key)
-    candidates = args.candidates or (settings.candidates if settings else 64)
+    from ..config.sections import check_candidates
+    from ..exceptions import ParameterError
+
+    if args.candidates is not None:  # the flag as the key: never 0 taken as the default
+        check_candidates(args.candidates, parameter="--candidates")
+    if args.seed is not None and args.seed < 0:
+        raise ParameterError(f"must be a whole number >= 0, got {args.seed}",
+                             parameter="--seed")
+    candidates = args.candidates if args.candidates is not None else (
+        settings.candidates if settings else 64)
     seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
     from ..compute import cluster
 

@@ -255,6 +255,20 @@ class DutyMapSettings(Section):
                                       "points": self.points}}
 
 
+MAX_CANDIDATES = 1 << 14  # Sobol points of one design: about 80 min of the default's judge
+
+
+def check_candidates(n: int, *, parameter: str) -> int:
+    """A design's sample size: a whole number in [1, :data:`MAX_CANDIDATES`], refused by
+    ``parameter`` (the key or the flag) before any candidate is judged."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ParameterError(f"must be a whole number >= 1, got {n!r}", parameter=parameter)
+    if n > MAX_CANDIDATES:
+        raise ParameterError(f"= {n} candidates is more than the search needs; give at most "
+                             f"{MAX_CANDIDATES}", parameter=parameter)
+    return n
+
+
 @dataclass(frozen=True, eq=False)
 class DesignSettings(Section):
     """``[design]``: what ``hiac-design design`` searches (:mod:`hiac_design.gain_design`).
@@ -296,10 +310,7 @@ class DesignSettings(Section):
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ParameterError(f"must be a whole number >= {low}, got {v!r}",
                                      parameter=self.key(name))
-        if self.candidates > 1 << 14:
-            raise ParameterError(f"= {self.candidates} candidates is more than the search "
-                                 f"needs; give at most {1 << 14}",
-                                 parameter=self.key("candidates"))
+        check_candidates(self.candidates, parameter=self.key("candidates"))
 
     def to_dict(self) -> dict[str, object]:
         return {**({"fixed": list(self.fixed)} if self.fixed else {}),
