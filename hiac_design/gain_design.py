@@ -58,6 +58,9 @@ COSTLY = ("robot", "passivity")
 SHORTLIST = 4  # distinct candidates that pass the other goals, tried in the search's order
 
 
+# the goals the uncertainty box enters (a narrowing can only help where one of them binds)
+BOX_GOALS = frozenset(("sampled stability over the uncertainty box",
+                       "α* robust over the uncertainty box"))
 _SOFT_CAP = 1e6      # a soft goal past this (or inf) ranks as this
 _HARD_MISSED = 1e7   # the least objective of a candidate that misses a hard goal
 
@@ -427,8 +430,15 @@ def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 
     evaluate = evaluate or judge
     d = resolve(cfg)
     out = []
+    binding = design.best.binding
+    blind = binding not in BOX_GOALS  # a goal the box does not enter: nothing to bisect
     for key, (lo, hi) in d.box.ranges.items():
         if key in DISCRETE_BOX or hi <= lo:
+            continue
+        if blind:
+            out.append({"key": key, "today": [lo, hi], "range": None, "design": None,
+                        "why": f"the goal that binds ({binding}) does not depend on the box: "
+                               "no narrowing of it helps"})
             continue
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         whole = key == "force_delay_samples"

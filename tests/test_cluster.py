@@ -402,11 +402,11 @@ def _wait_for(path: Path, text: str, seconds: float) -> None:
     raise AssertionError(f"{text!r} not in {path} after {seconds} s")
 
 
-def test_a_scheduler_lost_mid_run_is_one_line_and_nothing_written(tmp_path):
+def test_a_scheduler_lost_mid_run_is_one_line_and_the_old_report_kept(tmp_path):
     """The scheduler killed (SIGKILL) while a sign-off's cells run on its worker: the command
     exits 1 ("result not usable") within a minute, with one line on stderr naming
-    --scheduler and the loss, and no report folder; before, a CancelledError and 32 lines of
-    distributed's tracebacks (exit 3), or a hang."""
+    --scheduler and the loss, and the earlier report in the folder kept as it was; before, a
+    CancelledError and 32 lines of distributed's tracebacks (exit 3), or a hang."""
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     logs = {n: tmp_path / f"{n}.log" for n in ("scheduler", "worker")}
@@ -421,6 +421,8 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_nothing_written(tmp_path):
                                   stdout=subprocess.DEVNULL, stderr=logs["worker"].open("w"))
         _wait_for(logs["scheduler"], "Register worker", 60)
         out = tmp_path / "report"
+        out.mkdir()  # the report of an earlier run, which a failed one must leave as it is
+        (out / "report.json").write_text('{"earlier": true}')
         run = subprocess.Popen([sys.executable, "-m", "hiac_design.cli", "signoff",
                                 str(ROOT / "examples" / "two_link.toml"), "-o", str(out),
                                 "--scheduler", address, "--quiet"],
@@ -433,7 +435,9 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_nothing_written(tmp_path):
         assert run.returncode == 1, err
         lines = err.strip().splitlines()
         assert len(lines) == 1 and "--scheduler" in lines[0] and "lost mid-run" in lines[0], err
-        assert not out.exists()
+        assert [p.name for p in out.iterdir()] == ["report.json"]  # the old report kept
+        assert (out / "report.json").read_text() == '{"earlier": true}'
+
     finally:
         for p in (sched, worker):
             if p is not None and p.poll() is None:

@@ -439,3 +439,31 @@ def test_no_soft_goal_is_traded_for_a_hard_one(soft, missed):
     assert feasible.objective < infeasible.objective
     if not feasible.passes:
         assert passing.objective < feasible.objective
+
+
+def test_a_goal_the_box_does_not_enter_is_not_bisected():
+    """Where the goal that binds does not depend on the uncertainty box (target optimality:
+    the Panda's admittance rule ties K'_d to K_d, 3.2x the limit at the LQR's own K_d), no
+    narrowing of the box can help: each quantity says so, and nothing is judged (the
+    bisection would have run 5 refinements per quantity, minutes, to find nothing); where a
+    box goal binds, the bisection runs."""
+    from hiac_design.gain_design import BOX_GOALS, GainDesign, Judgement, narrowing
+
+    cfg = load_config(ROOT / "examples" / "optimal.toml")
+    calls = []
+
+    def counting(c, values):
+        calls.append(values)
+        return Judgement(dict(values), None, False, -1.0, float("inf"),
+                         binding="sampled stability over the uncertainty box")
+
+    for binding, judged in (("target optimality", False),
+                            ("α* robust over the uncertainty box", True)):
+        best = Judgement({}, 0.5, True, 0.1, 3.2, {binding: 3.2}, binding)
+        calls.clear()
+        got = narrowing(cfg, GainDesign(best, (best,), (), {}, 0), evaluate=counting)
+        assert got and all(n["range"] is None for n in got)
+        assert bool(calls) is judged, binding
+        if not judged:
+            assert all("does not depend on the box" in n["why"] for n in got)
+    assert "target optimality" not in BOX_GOALS

@@ -117,7 +117,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
 
 def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> list[str]:
     """What ``design`` prints: the search, the design, its sign-off or what to measure."""
-    from ..gain_design import costly_providers
+    from ..gain_design import BOX_GOALS, costly_providers
     from ..tunables import designable
 
     best, signed, seed = found.best, report.passed, found.seed
@@ -156,6 +156,10 @@ def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> lis
         lines.append(f"no design within the bounds passes {best.costly.split(':')[0]}'s "
                      "checks on the shortlist; the box's narrowing would not change them "
                      "(they are judged at the nominal values)")
+    elif best.binding not in BOX_GOALS:  # measuring the box better cannot move it
+        lines.append(f"no design within the bounds passes, and the goal that binds "
+                     f"({best.binding}) does not depend on the uncertainty box: measuring it "
+                     "better does not help; widen [design] bounds or free a fixed key")
     else:
         lines.append("no design within the bounds passes; what must be measured better "
                      "(each quantity alone, the others kept):")
