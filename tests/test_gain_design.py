@@ -390,7 +390,7 @@ def test_a_box_range_the_signoff_refuses_is_said_not_narrowable():
     assert len(got) > 1 and all(n["range"] is None for n in got.values())
 
 
-def _panda_admittance_text() -> str:
+def _panda_admittance_text(*, mass: float = 5.0, stiffness: float = 200.0) -> str:
     """examples/panda.toml with ros2_controllers' admittance controller (as
     examples/ros2_admittance.toml sets it: M = 5 kg, ζ = 1, K = 200 N/m, the joint PD
     downstream, the semi-implicit Euler of its update, its force filter)."""
@@ -400,9 +400,50 @@ def _panda_admittance_text() -> str:
     text = re.sub(r'duty_cycle = "optimal"', "duty_cycle = 1.0", text)
     text = text.replace("[implementation]", '[implementation]\ndesired_integrator = '
                         '"semi-implicit-euler"\nforce_filter = 0.05', 1)
+    damping = 2.0 * float(np.sqrt(mass * stiffness))  # ζ = 1
     return ('[controller]\nkind = "ros2-admittance"\ndownstream = "pd"\n\n[target]\n'
-            "inertia = 5.0\ndamping = 63.245553203367585\nstiffness = 200.0\n"
-            "reference_stiffness = 200.0\n\n" + text)
+            f"inertia = {mass!r}\ndamping = {damping!r}\nstiffness = {stiffness!r}\n"
+            f"reference_stiffness = {stiffness!r}\n\n" + text)
+
+
+@pytest.mark.slow
+def test_the_pandas_admittance_gains_are_designed_and_load(tmp_path, capsys):
+    """examples/panda.toml with [controller] kind = "ros2-admittance" (environments
+    20–1500 N/m, the Panda's box), the stiffness fixed at the user's 1500 N/m: a mass,
+    damping ratio, filter coefficient and joint damping that sign off (exit 0; ``signoff
+    OUT/config.toml`` exits 0); the complete controller file the sign-off writes for the
+    Panda has 0 failures against the shipped definitions and carries the designed gains on
+    the task axis (z) alone; the robot's period map does not run this rule, and the design
+    says the robot was not assessed."""
+    import tomllib
+
+    from hiac_design.ros2_params import check, read_node
+
+    p = tmp_path / "panda.toml"
+    p.write_text(_panda_admittance_text(mass=2.5, stiffness=1500.0)
+                 + '\n[design]\nfixed = ["admittance.stiffness"]\ncandidates = 16\n')
+    out = tmp_path / "out"
+    assert main(["design", str(p), "-o", str(out), "--json", "--quiet"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["passed"] and payload["signed_off"] and payload["alpha"] == 1.0
+    assert "ros2-admittance" in payload["not_assessed"]["robot"]
+    assert set(payload["change"]) <= {"target.inertia", "target.damping",
+                                      "implementation.force_filter",
+                                      "controller.joint_damping"}
+    t = tomllib.loads((out / "config.toml").read_text())["target"]
+    assert t["stiffness"] == t["reference_stiffness"] == 1500.0
+    assert main(["signoff", str(out / "config.toml"), "-o", str(tmp_path / "s"),
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    params = read_node(tmp_path / "s" / "ros2_admittance.yaml", "admittance_controller",
+                       parameter="test")
+    assert check(params) == []
+    assert params["admittance.selected_axes"] == [False, False, True, False, False, False]
+    mass, zeta, k = (params[f"admittance.{n}"][2] for n in ("mass", "damping_ratio",
+                                                             "stiffness"))
+    assert mass == pytest.approx(t["inertia"]) and k == 1500.0
+    assert 2.0 * zeta * np.sqrt(mass * k) == pytest.approx(t["damping"], rel=1e-9)
+    assert params["joints"] == [f"panda_joint{i}" for i in range(1, 8)]
 
 
 def test_a_controller_that_does_not_switch_is_judged_at_its_own_duty_cycle():

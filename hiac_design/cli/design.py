@@ -88,7 +88,8 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
         "alpha": best.alpha, "margin": best.margin, "soft": best.soft,
         "goals": best.goals, "binding": best.binding, "search": found.summary(),
         "signoff": {"verdict": report.verdict, "headline": report.headline},
-        "narrowing": narrowed, "output": str(out),
+        "narrowing": narrowed, "not_assessed": _not_assessed(cfg, report),
+        "output": str(out),
         "compute": where.to_dict() if where.scheduler else None,
         "candidates": [{"values": c.values, "alpha": c.alpha, "feasible": c.feasible,
                         "margin": c.margin, "soft": c.soft, "binding": c.binding}
@@ -115,6 +116,19 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK if best.passes and signed else EXIT_FAILED
 
 
+def _not_assessed(cfg: Config, report) -> dict[str, str]:
+    """The costly goals (the robot, passivity) whose every check could not judge this
+    controller (not applicable), with why: a goal that ran but assessed nothing."""
+    from ..gain_design import costly_providers
+
+    out = {}
+    for p in costly_providers(cfg):
+        mine = [c for c in report.checks if c.covers == p.covers]
+        if mine and not any(c.applicable for c in mine):
+            out[p.stage] = mine[0].detail
+    return out
+
+
 def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> list[str]:
     """What ``design`` prints: the search, the design, its sign-off or what to measure."""
     from ..gain_design import BOX_GOALS, costly_providers
@@ -133,10 +147,13 @@ def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> lis
     lines.append("designed: " + (", ".join(f"{k} = {v:g}" for k, v in change.items())
                                  or "the configured values (nothing to change)"))
     if found.shortlist:  # the robot's checks and passivity, on the best candidates only
-        ran = " and ".join(f"the {p.stage} checks" for p in costly_providers(cfg))
+        providers = costly_providers(cfg)
+        ran = " and ".join(f"the {p.stage} checks" for p in providers)
         lines.append(f"{ran} ran on {len(found.shortlist)} of the best candidates: "
                      + ("the design is the first that passes" if not best.costly else
                         f"none passes; the best misses {best.costly}"))
+        for stage, why in _not_assessed(cfg, report).items():
+            lines.append(f"the {stage} was not assessed: {why}")
     if best.feasible:
         lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "
                      f"worst performance check {best.soft:.3g} of its limit ({best.binding})")
