@@ -64,6 +64,7 @@ SLOW = (
     "tests/test_mujoco.py::test_the_contact_page_table_panda_native_row",
     "tests/test_notebooks.py::test_notebook_executes[07_arm_in_the_loop]",
     "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]",
+    "tests/test_notebooks.py::test_notebook_executes[11_panda_admittance_design]",
     "tests/test_robots.py::test_algorithm_1_on_the_paper_arm_reports_what_it_could_not_learn",
     "tests/test_urdf.py::test_signoff_with_the_panda_checks_the_model_against_it",
     "tests/test_urdf.py::test_the_apparent_mass_makes_the_model_agree_with_the_panda",
