@@ -11,8 +11,10 @@ X, 5 cm apart) = 441 cells. Each cell decided two ways, in this run:
   (:meth:`hiac_design.robots.setup.RobotSetup.simulate`, every cell of a pose in one batch);
 - ρ_robot by algorithmic differentiation (:mod:`hiac_design.robots.floquet_ad`: Newton's
   fixed point and the monodromy matrix, every cell of a pose in one batch), compiled -O1;
-  its one-time compile (once per process and settings) is timed apart and reported, with the
-  speedup with it included.
+  its compile is timed apart and reported, with the speedup with it included, in two fresh
+  processes sharing one empty compile cache: the first compiles (``cold_…``), the second
+  loads the machine code the first cached (the unprefixed keys; ``speedup`` is the second's,
+  its load included).
 
 The finite-difference route (central differences on the runner) is computed on the same cells
 as the check of the AD route: their largest relative difference in ρ_robot is printed.
@@ -25,6 +27,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -99,15 +105,34 @@ def panda_map():
             "panda_fd_s": round(fd_s, 3), "panda_speedup_fd": round(runs_s / fd_s, 2)}
 
 
+def _in_a_process(cache: str, poses: int) -> dict:
+    """:func:`arm_map` in a fresh Python process whose compile cache is ``cache``."""
+    env = {**os.environ, "HIAC_DESIGN_CACHE": cache}
+    got = subprocess.run([sys.executable, __file__, "--one-process", "--poses", str(poses)],
+                         env=env, capture_output=True, text=True, check=True)
+    return json.loads(got.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--panda", action="store_true", help="the Panda too (slow)")
     ap.add_argument("--poses", type=int, default=7)
+    ap.add_argument("--one-process", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    out = {"benchmark": "robot_floquet", **arm_map(poses=args.poses)}
+    if args.one_process:
+        print(json.dumps(arm_map(poses=args.poses)))
+        return
+    # the first process compiles into an empty cache (cold), the second loads it (warm)
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _in_a_process(cache, args.poses)
+        warm = _in_a_process(cache, args.poses)
+    out = {"benchmark": "robot_floquet", **warm,
+           **{f"cold_{k}": v for k, v in cold.items() if k != "cells"}}
     if args.panda:
         out.update(panda_map())
-    out["speedup"] = out["speedup_ad"]
+    # the claim: in a second process, the period map, its compile (a cache load) included,
+    # against the 2 s runs of the same cells
+    out["speedup"] = out["speedup_ad_with_compile"]
     print(json.dumps(out))
 
 

@@ -4,16 +4,21 @@ The environment of every run is one column of :data:`ENV_ROWS` rows (its mass, d
 spring, rest position, then the contact); :func:`in_contact` is what acts at an axis position
 (docs/models.md, section 4), for numpy or casadi alike; :func:`rk4_held` is the classical RK4
 with the input held over the interval; :func:`compiled` makes a casadi Function, compiled when
-the machine has a C compiler.
+the machine has a C compiler, the machine code cached on disk (:func:`cache_dir`) so that a
+second process loads what the first compiled.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
 import tempfile
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ENV_ROWS", "compiled", "env_rows", "in_contact", "rk4_held"]
+__all__ = ["ENV_ROWS", "cache_dir", "compiled", "env_rows", "in_contact", "rk4_held"]
 
 # The environment of every run, one column each: H_m, C_m, G_m, a_c (its rest position along
 # the axis), then the contact: 0 attached (bilateral, the mass riding on the end effector) or
@@ -48,21 +53,83 @@ def in_contact(env, a, ad, lib=np):
     return on * Hm, on * Cm, on * Gm, ac
 
 
-def compiled(name, inputs, outputs, jit: bool):
-    """A casadi Function, compiled to machine code by the system's C compiler when asked and
-    there is one (several times faster than casadi's virtual machine), else interpreted."""
+def compiled(name, inputs, outputs, jit: bool | str):
+    """A casadi Function, compiled to machine code by the system's C compiler when asked
+    (``jit``: True for -O1, or the flag) and there is one (several times faster than casadi's
+    virtual machine), else interpreted. The machine code is cached on disk
+    (:func:`cache_dir`), keyed by the function's own serialised expression graph, the flag,
+    the compiler and casadi's version, so a second process loads it instead of compiling
+    again; an entry whose bytes are not the ones written (a stale or corrupt file) is
+    rebuilt, never loaded."""
     import casadi as ca
 
+    f = ca.Function(name, inputs, outputs)
     if not jit:
-        return ca.Function(name, inputs, outputs)
+        return f
     try:
-        return ca.Function(name, inputs, outputs,
-                           {"jit": True, "compiler": "shell",
-                            "jit_options": {"flags": ["-O1"], "verbose": False,
-                                            # its temporary files: never the user's folder
-                                            "directory": tempfile.gettempdir()}})
-    except RuntimeError:  # no compiler on this machine: same numbers, slower
-        return ca.Function(name, inputs, outputs)
+        return _cached(f, jit if isinstance(jit, str) else "-O1")
+    except (OSError, RuntimeError, subprocess.SubprocessError):
+        return f  # no compiler (or no cache folder to write): same numbers, slower
+
+
+def cache_dir() -> Path:
+    """Where compiled casadi code is kept: ``$HIAC_DESIGN_CACHE``, else
+    ``$XDG_CACHE_HOME/hiac-design/casadi`` (``~/.cache`` by default)."""
+    root = os.environ.get("HIAC_DESIGN_CACHE")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / \
+        "hiac-design" / "casadi"
+
+
+def _compiler() -> str:
+    return os.environ.get("CC") or "cc"
+
+
+def _cached(f, flag: str):
+    """``f`` as a shared library from the cache, built into it first where absent or not
+    the bytes recorded beside it."""
+    import casadi as ca
+
+    key = hashlib.sha256("\0".join((f.serialize(), flag, _compiler(), ca.__version__))
+                         .encode()).hexdigest()[:32]
+    folder = cache_dir()
+    so = folder / f"{f.name()}-{key}.so"
+    digest = so.with_suffix(".sha256")
+    if so.is_file() and digest.is_file() and \
+            hashlib.sha256(so.read_bytes()).hexdigest() == digest.read_text().strip():
+        try:
+            return _loaded(f, so)
+        except RuntimeError:
+            pass  # it loads no such function: rebuilt below
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:  # beside it: the rename is atomic
+        stem = f"{f.name()}_{key}"
+        gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
+        gen.add(f)
+        gen.generate(tmp + os.sep)
+        built = Path(tmp) / f"{stem}.so"
+        subprocess.run([_compiler(), flag, "-shared", "-fPIC", "-o", str(built),
+                        str(Path(tmp) / f"{stem}.c"), "-lm"], check=True,
+                       capture_output=True, timeout=1800)
+        (Path(tmp) / "digest").write_text(hashlib.sha256(built.read_bytes()).hexdigest())
+        os.replace(built, so)  # the library first: a digest never names bytes not there
+        os.replace(Path(tmp) / "digest", digest)
+    return _loaded(f, so)
+
+
+def _loaded(f, so: Path):
+    """The library's function, refused (RuntimeError) unless its inputs and outputs are
+    ``f``'s."""
+    import casadi as ca
+
+    g = ca.external(f.name(), str(so))
+    same = g.n_in() == f.n_in() and g.n_out() == f.n_out() and all(
+        g.sparsity_in(i) == f.sparsity_in(i) for i in range(f.n_in())) and all(
+        g.sparsity_out(i) == f.sparsity_out(i) for i in range(f.n_out()))
+    if not same:
+        raise RuntimeError(f"{so} is not {f.name()}")
+    return g
 
 
 def rk4_held(acc, q, v, h: float, steps: int):

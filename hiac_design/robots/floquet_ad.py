@@ -132,21 +132,12 @@ def _build_sample_functions(key, jit: str):
 def _function(name, inputs, outputs, jit: str):
     """A casadi Function, compiled with the flag ``jit`` when one is given (the Jacobian's
     ~3e4 instructions: -O0 compiles in about 1 s and runs 3.5x faster than casadi's virtual
-    machine, -O1 runs 16x faster and takes 5 s), else interpreted; interpreted too where the
-    machine has no C compiler."""
-    import tempfile
+    machine, -O1 runs 16x faster and takes 5 s; a second process loads it from the disk
+    cache, :func:`~hiac_design.robots.environment.compiled`), else interpreted; interpreted
+    too where the machine has no C compiler."""
+    from .environment import compiled
 
-    import casadi as ca
-
-    if jit:
-        try:  # its temporary C file in the system's temporary folder, never the user's
-            return ca.Function(name, inputs, outputs,
-                               {"jit": True, "compiler": "shell",
-                                "jit_options": {"flags": [jit], "verbose": False,
-                                                "directory": tempfile.gettempdir()}})
-        except RuntimeError:
-            pass
-    return ca.Function(name, inputs, outputs)
+    return compiled(name, inputs, outputs, jit or False)
 
 
 # cell-samples (cells x N x Newton's passes) from which compiling the sample map and its

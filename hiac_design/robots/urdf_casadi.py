@@ -16,8 +16,6 @@ to Pinocchio run by run when it is not.
 
 from __future__ import annotations
 
-import tempfile
-
 import numpy as np
 
 __all__ = ["UrdfCasadi", "supported"]
@@ -165,15 +163,10 @@ class UrdfCasadi:
         pos = ps[pj] + Rs[pj] @ ca.DM(f.placement.translation)
         J, _ = _point_jacobian(ca, model, axes, ps, pj, pos, n)
         jdq = ca.jacobian(J @ qd, q) @ qd
-        opts = {"jit": jit, "compiler": "shell",
-                "jit_options": {"flags": ["-O1"], "verbose": False,
-                                "directory": tempfile.gettempdir()}} if jit else {}
+        from .environment import compiled
 
-        def fn(name, ins, outs):
-            try:
-                return ca.Function(name, ins, outs, opts)
-            except RuntimeError:  # no C compiler: the same numbers, interpreted
-                return ca.Function(name, ins, outs)
+        def fn(name, ins, outs):  # compiled once per machine: the disk cache after that
+            return compiled(name, ins, outs, jit)
 
         # the controller's terms of one state: the frame's kinematics and the estimated model
         self.terms = fn("terms", [q, qd], [pos, J, jdq, Hh, Cqdh + Gh, Cqdh + G])
