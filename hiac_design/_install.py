@@ -8,7 +8,6 @@ hint is the same list ``pyproject.toml`` declares and cannot fall behind it.
 
 from __future__ import annotations
 
-import importlib.metadata
 import re
 
 __all__ = ["install_hint"]
@@ -24,6 +23,8 @@ def install_hint(extra: str) -> str:
     >>> install_hint("cluster").split(" (")[0]
     "pip install 'dask[distributed]>=2023.1'"
     """
+    import importlib.metadata  # 25 ms of email parsing: only when a hint is given
+
     try:
         reqs = importlib.metadata.requires(DIST) or []
     except importlib.metadata.PackageNotFoundError:

@@ -271,8 +271,9 @@ def test_ctrl_c_cancels_the_cluster_and_keeps_the_old_report(scheduler, tmp_path
 def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout(server, monkeypatch,
                                                                            capsys):
     """A listener that never speaks, or an HTTP server (it waits for a request), at the
-    --scheduler address: exit 2 naming --scheduler within the connect timeout (here 0.5 s),
-    before distributed's handshake, which would wait for ever."""
+    --scheduler address: exit 2 naming --scheduler within the probe's one budget for the
+    connect and the handshake (here 0.5 s; 3 s by default, so the command ends within the 5 s
+    the docs promise), before distributed's handshake, which would wait for ever."""
     import http.server
     import socket
     import threading
@@ -280,7 +281,9 @@ def test_a_listener_that_is_not_a_scheduler_is_refused_within_the_timeout(server
     from hiac_design import compute
     from hiac_design.cli import main
 
-    monkeypatch.setattr(compute, "CONNECT_TIMEOUT", 0.5)
+    # the default leaves the command's start-up (about 1.5 s) inside the documented 5 s
+    assert compute.PROBE_TIMEOUT + 1.5 <= compute.CONNECT_TIMEOUT == 5.0
+    monkeypatch.setattr(compute, "PROBE_TIMEOUT", 0.5)
     if server == "http":
         srv = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
         port = srv.server_address[1]

@@ -26,7 +26,6 @@ from .common import (
     compute_of,
     target_keys,
 )
-from .robot import adapt_robot, cmd_simulate_robot
 
 __all__ = ["cmd_adp", "cmd_certify", "cmd_cost", "cmd_duty_map", "cmd_lqr", "cmd_region",
            "cmd_signoff", "cmd_simulate", "cmd_stiffness", "cmd_tune"]
@@ -307,6 +306,8 @@ def cmd_simulate(args: argparse.Namespace, cfg: Config) -> int:
     if args.seed is not None and args.seed < 0:
         raise ParameterError(f"must be >= 0, got {args.seed}", parameter="--seed")
     if args.robot:
+        from .robot import cmd_simulate_robot  # the robots' commands: only when run
+
         return cmd_simulate_robot(args, cfg)
     for flag, path in (("--csv", args.csv), ("--netcdf", args.netcdf), ("--engine", args.engine),
                        ("--contact", args.contact), ("--approach", args.approach),
@@ -365,6 +366,8 @@ def cmd_adp(args: argparse.Namespace, cfg: Config) -> int:
     from ..stage1.adp import adapt_impedance
 
     if args.robot:
+        from .robot import adapt_robot  # the robots' commands: only when run
+
         return adapt_robot(args, cfg)
     if args.effects:
         raise ParameterError("measures the effects of a robot run: add --robot",
