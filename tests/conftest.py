@@ -69,6 +69,18 @@ SLOW = (
     "tests/test_urdf.py::test_signoff_with_the_panda_checks_the_model_against_it",
     "tests/test_urdf.py::test_the_apparent_mass_makes_the_model_agree_with_the_panda",
 )
+# The longest of the slow set, in seconds on 2 cores (a full run's --durations): run first,
+# so that xdist's workers, stealing from the end of each other's queues, finish together.
+LONGEST = {
+    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 218,
+    "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 212,
+    "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 90,
+    "tests/test_logs.py::test_the_signoff_report_names_the_bag": 82,
+    "tests/test_cluster.py::test_a_cluster_gives_the_in_process_answer": 80,
+    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]": 75,
+    "tests/test_gain_design.py::test_the_pandas_admittance_gains_are_designed_and_load": 66,
+    "tests/test_cluster.py::test_design_on_a_cluster_judges_the_same_candidates": 60,
+}
 
 
 @pytest.hookimpl(tryfirst=True)  # marked before -m deselects
@@ -83,6 +95,11 @@ def pytest_collection_modifyitems(config, items):
     lost = [p for p in SLOW if p not in found]
     if lost and folders and not config.option.keyword:
         raise pytest.UsageError(f"tests/conftest.py SLOW names no collected test: {lost}")
+
+    def seconds(item) -> float:
+        return next((s for p, s in LONGEST.items() if item.nodeid.startswith(p)), 0.0)
+
+    items.sort(key=seconds, reverse=True)  # stable: the rest keep their order
 
 
 # Section 4.1 of the paper: the three environments of (64), X-direction.
