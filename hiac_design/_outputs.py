@@ -259,15 +259,18 @@ def _umask() -> int:
     return mask
 
 
-def write_file(target: str | os.PathLike, text: str) -> Path:
-    """``text`` into the file ``target`` atomically: written beside it, then renamed over it
-    (never half a file); the mode the file had, else the umask's (not mkstemp's 0600)."""
+def write_file(target: str | os.PathLike, text: str | bytes, *, mode: int | None = None
+               ) -> Path:
+    """``text`` (or bytes) into the file ``target`` atomically: written beside it, then
+    renamed over it (never half a file); ``mode``, else the mode the file had, else the
+    umask's (not mkstemp's 0600)."""
     out = Path(target)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.tmp-", dir=out.parent or ".")
     try:
-        with os.fdopen(fd, "w") as fh:
+        with os.fdopen(fd, "wb" if isinstance(text, bytes) else "w") as fh:
             fh.write(text)
-        mode = os.stat(out).st_mode & 0o7777 if out.exists() else 0o666 & ~_umask()
+        if mode is None:
+            mode = os.stat(out).st_mode & 0o7777 if out.exists() else 0o666 & ~_umask()
         os.chmod(tmp, mode)
         os.replace(tmp, out)
     except BaseException:

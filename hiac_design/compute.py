@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 from ._install import install_hint
 from .exceptions import ClusterLostError, ParameterError
 
-__all__ = ["CONNECT_TIMEOUT", "Compute", "cluster", "current_executor", "each", "submit"]
+__all__ = ["CONNECT_TIMEOUT", "PROBE_TIMEOUT", "Compute", "cluster", "current_executor", "each",
+           "submit"]
 
 CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be unreachable
 # seconds for a scheduler to open its handshake: what listens but does not answer (an HTTP

@@ -28,9 +28,8 @@ best candidates in the search's order, each distinct — until one passes them
 not searched: the result is signed off by the sign-off itself (``hiac-design design`` runs
 it on the file it writes), and a design is called passing only when that sign-off passes.
 
-When none passes, :func:`narrowing` finds, for each interval of the box alone, the widest
-range (bisection on its half-width about the middle, the others kept) for which a design
-passes: what must be measured better.
+When none passes, :func:`hiac_design.narrowing.narrowing` finds, for each interval of the box
+alone, the widest range for which a design passes: what must be measured better.
 """
 
 from __future__ import annotations
@@ -43,12 +42,11 @@ from dataclasses import replace as _replace
 import numpy as np
 
 from .config import Config
-from .params import DISCRETE_BOX
 from .stage2.switched import DEFAULT_TOL, Verdict, classify
 from .tunables import DUTY_CYCLE, config_change, configured_values, search_space
 
 __all__ = ["COSTLY", "GainDesign", "Judgement", "costly_goals", "costly_providers",
-           "design_gains", "judge", "narrowing"]
+           "design_gains", "judge"]
 
 # the sign-off's limits (signoff/checks.py), the normalisers of the soft goal
 TARGET_GAP_LIMIT = 0.10
@@ -58,9 +56,6 @@ COSTLY = ("robot", "passivity")
 SHORTLIST = 4  # distinct candidates that pass the other goals, tried in the search's order
 
 
-# the goals the uncertainty box enters (a narrowing can only help where one of them binds)
-BOX_GOALS = frozenset(("sampled stability over the uncertainty box",
-                       "α* robust over the uncertainty box"))
 _SOFT_CAP = 1e6      # a soft goal past this (or inf) ranks as this
 _HARD_MISSED = 1e7   # the least objective of a candidate that misses a hard goal
 
@@ -406,74 +401,6 @@ def _simplex(x0: np.ndarray, step: float = 0.15) -> np.ndarray:
         p[i] = p[i] + step if p[i] + step <= 1.0 else p[i] - step
         pts.append(p)
     return np.array(pts)
-
-
-def _with_box_range(cfg: Config, key: str, rng: list) -> Config:
-    """``cfg`` with ``[signoff] key = rng`` (a box quantity's range: the others kept)."""
-    from .config import config_from_dict
-
-    data = cfg.to_dict()
-    data["signoff"][key] = list(rng)
-    return config_from_dict(data)
-
-
-def narrowing(cfg: Config, design: GainDesign, *, steps: int = 5, refine: int = 30,
-              evaluate: Callable[[Config, dict], Judgement] | None = None
-              ) -> list[dict]:
-    """For each interval of the box alone, the widest range about its middle (bisection on
-    its half-width, ``steps`` halvings, the others kept) for which a design passes — a
-    refinement from ``design``'s best at each width. Returns one dict per quantity:
-    {key, today, range (None: no width passes), design (the values that pass there)}."""
-    from .design import resolve
-    from .exceptions import HiacError
-
-    evaluate = evaluate or judge
-    d = resolve(cfg)
-    out = []
-    binding = design.best.binding
-    blind = binding not in BOX_GOALS  # a goal the box does not enter: nothing to bisect
-    for key, (lo, hi) in d.box.ranges.items():
-        if key in DISCRETE_BOX or hi <= lo:
-            continue
-        if blind:
-            out.append({"key": key, "today": [lo, hi], "range": None, "design": None,
-                        "why": f"the goal that binds ({binding}) does not depend on the box: "
-                               "no narrowing of it helps"})
-            continue
-        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-        whole = key == "force_delay_samples"
-
-        def at(f: float, key=key, mid=mid, half=half, whole=whole):
-            a, b = mid - f * half, mid + f * half
-            if whole:
-                a, b = math.ceil(a - 1e-9), math.floor(b + 1e-9)
-            try:
-                narrowed = _with_box_range(cfg, key, [a, b])
-            except HiacError as exc:  # a range [signoff] does not take (a negative friction)
-                return (a, b), Judgement(dict(design.best.values), None, False, -math.inf,
-                                         math.inf, reason=str(exc))
-            got = design_gains(narrowed, candidates=1, refine=refine, seed=design.seed,
-                               start=design.best.values,
-                               evaluate=evaluate) if design.space else None
-            best = got.best if got is not None else evaluate(narrowed, design.best.values)
-            return (a, b), best
-
-        good, f_lo, f_hi = None, 0.0, 1.0
-        for _ in range(steps):
-            f = 0.5 * (f_lo + f_hi)
-            rng, best = at(f)
-            if best.passes:
-                good, f_lo = (rng, best), f
-            else:
-                f_hi = f
-        if good is None:  # the nominal value itself
-            rng, best = at(0.0)
-            good = (rng, best) if best.passes else None
-        out.append({"key": key, "today": [lo, hi],
-                    "range": None if good is None else list(good[0]),
-                    "design": None if good is None else good[1].values,
-                    "why": None if good is not None else (best.reason or None)})
-    return out
 
 
 def costly_providers(cfg: Config) -> list:

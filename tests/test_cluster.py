@@ -72,9 +72,9 @@ def test_a_cluster_gives_the_in_process_answer(argv, scheduler, capsys):
 
 
 def test_nothing_at_the_address_is_refused_before_the_work(monkeypatch, capsys):
-    """No scheduler at the address: exit 2 naming --scheduler after CONNECT_TIMEOUT, before
-    any robot sample (checked by what ran, not by a clock)."""
-    from hiac_design.compute import CONNECT_TIMEOUT
+    """No scheduler at the address: exit 2 naming --scheduler within the probe's budget,
+    before any robot sample (checked by what ran, not by a clock)."""
+    from hiac_design.compute import PROBE_TIMEOUT
     from hiac_design.robots import loop
 
     def trip(*_a, **_k):
@@ -85,7 +85,7 @@ def test_nothing_at_the_address_is_refused_before_the_work(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert code == 2
     assert "error: --scheduler: no Dask scheduler at tcp://127.0.0.1:1" in err
-    assert f"{CONNECT_TIMEOUT:g} s" in err and err.count("\n") == 1
+    assert f"within {PROBE_TIMEOUT:g} s" in err and err.count("\n") == 1
 
 
 def test_without_distributed_the_extra_is_named(monkeypatch, capsys):

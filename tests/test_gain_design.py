@@ -377,7 +377,8 @@ def test_a_box_range_the_signoff_refuses_is_said_not_narrowable():
     box interval below 0, which ``[signoff] viscous_friction`` refuses as a range: the
     narrowing says that quantity cannot be narrowed and why, and goes on with the others
     (before: exit 2 blaming a key the user never wrote)."""
-    from hiac_design.gain_design import Judgement, narrowing
+    from hiac_design.gain_design import Judgement
+    from hiac_design.narrowing import narrowing
 
     cfg = parse_config("[implementation]\nviscous_friction = -0.05\n")
     none = design_gains(cfg, candidates=1, refine=0,
@@ -488,7 +489,8 @@ def test_a_goal_the_box_does_not_enter_is_not_bisected():
     narrowing of the box can help: each quantity says so, and nothing is judged (the
     bisection would have run 5 refinements per quantity, minutes, to find nothing); where a
     box goal binds, the bisection runs."""
-    from hiac_design.gain_design import BOX_GOALS, GainDesign, Judgement, narrowing
+    from hiac_design.gain_design import GainDesign, Judgement
+    from hiac_design.narrowing import BOX_GOALS, NOT_THE_BOX, narrowing
 
     cfg = load_config(ROOT / "examples" / "optimal.toml")
     calls = []
@@ -507,4 +509,5 @@ def test_a_goal_the_box_does_not_enter_is_not_bisected():
         assert bool(calls) is judged, binding
         if not judged:
             assert all("does not depend on the box" in n["why"] for n in got)
-    assert "target optimality" not in BOX_GOALS
+    assert "target optimality" not in BOX_GOALS and "target optimality" in NOT_THE_BOX
+    assert not BOX_GOALS & NOT_THE_BOX

@@ -42,7 +42,8 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
     from .._json import to_jsonable
     from .._outputs import check_folder
     from ..config import parse_config
-    from ..gain_design import design_gains, narrowing
+    from ..gain_design import design_gains
+    from ..narrowing import narrowing
     from ..signoff import run_signoff
     from ..tunables import search_space
 
@@ -131,7 +132,8 @@ def _not_assessed(cfg: Config, report) -> dict[str, str]:
 
 def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> list[str]:
     """What ``design`` prints: the search, the design, its sign-off or what to measure."""
-    from ..gain_design import BOX_GOALS, costly_providers
+    from ..gain_design import costly_providers
+    from ..narrowing import NOT_THE_BOX
     from ..tunables import designable
 
     best, signed, seed = found.best, report.passed, found.seed
@@ -173,7 +175,7 @@ def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> lis
         lines.append(f"no design within the bounds passes {best.costly.split(':')[0]}'s "
                      "checks on the shortlist; the box's narrowing would not change them "
                      "(they are judged at the nominal values)")
-    elif best.binding not in BOX_GOALS:  # measuring the box better cannot move it
+    elif best.binding in NOT_THE_BOX:  # measuring the box better cannot move it
         lines.append(f"no design within the bounds passes, and the goal that binds "
                      f"({best.binding}) does not depend on the uncertainty box: measuring it "
                      "better does not help; widen [design] bounds or free a fixed key")

@@ -102,8 +102,10 @@ def _cached(f, flag: str):
             return _loaded(f, so)
         except RuntimeError:
             pass  # it loads no such function: rebuilt below
+    from .._outputs import write_file
+
     folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:  # beside it: the rename is atomic
+    with tempfile.TemporaryDirectory() as tmp:
         stem = f"{f.name()}_{key}"
         gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
         gen.add(f)
@@ -112,9 +114,10 @@ def _cached(f, flag: str):
         subprocess.run([_compiler(), flag, "-shared", "-fPIC", "-o", str(built),
                         str(Path(tmp) / f"{stem}.c"), "-lm"], check=True,
                        capture_output=True, timeout=1800)
-        (Path(tmp) / "digest").write_text(hashlib.sha256(built.read_bytes()).hexdigest())
-        os.replace(built, so)  # the library first: a digest never names bytes not there
-        os.replace(Path(tmp) / "digest", digest)
+        data = built.read_bytes()
+    # each written atomically, the library first: a digest never names bytes not there
+    write_file(so, data, mode=0o755)
+    write_file(digest, hashlib.sha256(data).hexdigest())
     return _loaded(f, so)
 
 
