@@ -379,6 +379,16 @@ def _quiet_cluster():
             os.environ["DASK_LOGGING__DISTRIBUTED"] = env
 
 
+def local_cluster_note(cores: int | None) -> str:
+    """What ``--scheduler local`` says on a machine of ``cores`` cores (empty: nothing)."""
+    if cores is None or cores > 2:
+        return ""
+    return (f"note: --scheduler local on {cores} core(s): its workers share this machine's "
+            "cores with this process, so it will not be faster here (measured 3.3x slower "
+            "for validate examples/two_link.toml on 2 cores); it tries the cluster path. "
+            "Give a remote scheduler's address for speed")
+
+
 @contextlib.contextmanager
 def cluster(compute: Compute, *, robot: bool = True,
             progress: bool = False) -> Iterator[tuple[object, ClusterRun]]:
@@ -399,8 +409,12 @@ def cluster(compute: Compute, *, robot: bool = True,
     distributed = _distributed()
     with contextlib.ExitStack() as stack:
         if compute.scheduler == "local":
+            import sys
             import tempfile
 
+            if (note := local_cluster_note(os.cpu_count())) and not os.environ.get(
+                    "TQDM_DISABLE"):  # --quiet silences it with the bars
+                sys.stderr.write(note + "\n")
             # the workers' scratch space in a folder of this run's (removed when it ends),
             # and the scheduler's HTTP server on a free port (":8787" taken is not a warning)
             import dask

@@ -306,12 +306,18 @@ def test_a_local_cluster_leaves_nothing_and_says_nothing_of_dask(tmp_path, monke
                                                                  capsys):
     """--scheduler local with the dashboard's port 8787 taken: no 'Port 8787 is already in
     use' warning from distributed, and its scratch space (dask-scratch-space) lives in a
-    folder of the run's own, removed when it ends — nothing is left in the temporary folder."""
+    folder of the run's own, removed when it ends — nothing is left in the temporary folder.
+    On a machine of 2 cores it says, once, that the local cluster will not be faster here;
+    on more it says nothing."""
     import socket
     import tempfile
 
     from hiac_design.cli import main
+    from hiac_design.compute import local_cluster_note
 
+    assert local_cluster_note(8) == local_cluster_note(None) == ""
+    assert "1 core(s)" in local_cluster_note(1)
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     taken = socket.socket()
@@ -322,11 +328,12 @@ def test_a_local_cluster_leaves_nothing_and_says_nothing_of_dask(tmp_path, monke
         pass  # something else holds it: the condition this test needs
     try:
         code = main(["region", "--model", "implementation", "--alpha", "0:1:3", "--delta",
-                     "0.002:0.004:2", "--scheduler", "local", "--workers", "1", "--quiet"])
+                     "0.002:0.004:2", "--scheduler", "local", "--workers", "1"])
     finally:
         taken.close()
     err = capsys.readouterr().err
     assert code == 0 and "8787" not in err and "UserWarning" not in err, err
+    assert err.count("will not be faster here") == 1, err
     assert list(tmp_path.iterdir()) == []
 
 
