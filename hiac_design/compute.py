@@ -290,7 +290,7 @@ def _executor_class():
             self._futures.add(future)
             out = self._wrap_future(future)
             if self.bar is not None:
-                self.bar.total += cells  # drawn at its next update (a log: every 15 s)
+                self.bar.total += cells  # drawn at its next update (a log: every 10 s at most)
                 out.add_done_callback(lambda _: self.bar.update(cells))
             return out
 

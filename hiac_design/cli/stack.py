@@ -72,13 +72,14 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
     _check_alpha(args.alpha)
     design = _design(cfg)
     alpha = design.alpha if args.alpha is None else args.alpha
-    from .._progress import bar
+    from .._progress import bar, stage
 
     # the port of each axis, then (where one is not passive) its environment family and the
     # remedy: seconds each, so the wait is shown
     steps = bar(total=len(design.axes), desc="passivity", unit="step", leave=False,
                 disable=not _bars())
     results = []
+    stage(steps, "the port of each axis")
     for a in design.axes:
         results.append(implementation_port(a, alpha=alpha))
         steps.update()
@@ -89,11 +90,11 @@ def cmd_passivity(args: argparse.Namespace, cfg: Config) -> int:
                "conventions": design.conventions}
     if not worst.passive:
         steps.total += 2
-        steps.set_description("passivity: the environment family", refresh=False)
+        stage(steps, "the environment family")
         fam = family_text(design.axes[i], worst.extra["alpha"])
         steps.update()
         payload["certified_family"] = fam
-        steps.set_description("passivity: the remedy", refresh=False)
+        stage(steps, "the remedy")
         remedy = passivity_remedy(worst)
         steps.update()
         payload["remedy"] = remedy.text
