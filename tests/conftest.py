@@ -73,6 +73,7 @@ SLOW = (
 # so that xdist's workers, stealing from the end of each other's queues, finish together.
 LONGEST = {
     "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 218,
+    "tests/test_progress.py::test_a_long_command_in_a_log_says_each_stage_without_": 150,
     "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 212,
     "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 90,
     "tests/test_logs.py::test_the_signoff_report_names_the_bag": 82,
