@@ -92,7 +92,8 @@ def fixed_point(period, jacobian, X0: np.ndarray, *, chord: int = 1):
     the map nonlinear beyond ~1e-4 rad, and the slow modes' coordinates move most), but
     enough to stop a step that leaves the region where the map is nearly linear; a watchdog
     keeps the best state seen and stops a row whose best has not improved for PATIENCE
-    iterations. The Jacobian is renewed every ``chord`` iterations, or when no halving helps.
+    iterations. The Jacobian is computed where a row first steps (a row at its fixed point
+    needs none), renewed every ``chord`` iterations, or when no halving helps.
     Returns (X*, residual per row): a row that did not converge keeps its residual
     (> NEWTON_TOL), which the caller reports.
     """
@@ -102,8 +103,10 @@ def fixed_point(period, jacobian, X0: np.ndarray, *, chord: int = 1):
     every = np.arange(R)
     F = period(X, every) - X
     res = np.max(np.abs(F) / scale, axis=1)
-    J = jacobian(X, every)
-    age = np.zeros(R, dtype=int)          # iterations since each row's Jacobian
+    # the Jacobian only where a row takes a Newton step: a row at its fixed point already
+    # (the loop at rest, most cells) needs none, and each costs 2D period runs
+    J = np.full((R, D, D), np.nan)
+    age = np.full(R, chord, dtype=int)    # iterations since each row's Jacobian
     stuck = np.zeros(R, dtype=bool)       # a fresh Jacobian gave no descent
     best_X, best_res, since = X.copy(), res.copy(), np.zeros(R, dtype=int)
     eye = np.eye(D)[None]
