@@ -33,7 +33,7 @@ def main() -> None:
     from hiac_design import default_config, resolve
     from hiac_design.gain_design import design_gains, judge, search_space
     from hiac_design.signoff.box import box_checks
-    from hiac_design.signoff.checks import _stage2_checks
+    from hiac_design.signoff.checks import stage2_checks
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--candidates", type=int, default=16)
@@ -51,7 +51,7 @@ def main() -> None:
         d = resolve(cfg.with_keys({**v, "switching.duty_cycle": j.values[
             "switching.duty_cycle"]}))
         figures, tables = [], []
-        _stage2_checks(d, figures)
+        stage2_checks(d, figures, tables)
         box_checks(d, figures, tables)
         for _, _, fig in figures:
             plt.close(fig)

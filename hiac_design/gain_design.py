@@ -16,9 +16,18 @@ own checks, over the same box with the same semantics (:func:`judge`):
 
 The duty cycle is not a search dimension: every candidate is evaluated at every α = j/N at
 once (the period maps are batched over α), and takes the α with the least soft goal among
-those that meet every hard one. The search is a scrambled Sobol sample of the other
-parameters (scipy.stats.qmc, seeded; the configured point included; on a cluster one task
-per candidate) and a Nelder–Mead refinement from the best.
+those that meet every hard one. The search has two stages:
+
+- **global**: a scrambled Sobol sample of the other parameters (scipy.stats.qmc, seeded;
+  the configured point included; on a cluster one task per candidate). Where the target is
+  searched, the target-optimality goal is computed first from the target alone
+  (:func:`~hiac_design._search.target_screen`, microseconds: no period map), on a pool
+  2**SCREEN_BITS times the sample, and the sample is the pool's points that goal lets pass,
+  in the pool's order: a candidate it fails cannot pass, and on the embedded default 94 % of
+  the cube fails it;
+- **local**: Hooke–Jeeves pattern searches (:mod:`hiac_design._search`) from the
+  best distinct candidates in turn, then from the best found at a finer step; a point the
+  target goal alone shows cannot improve on the current one is not judged.
 
 Two hard goals cost too much for every candidate: the robot's checks (its own period map at
 every pose, where ``[robot]`` is configured) and passivity (where ``[signoff] passivity =
@@ -54,6 +63,14 @@ ALPHA_J2_LIMIT = 0.10
 # the sign-off's providers too costly for every candidate, run on a shortlist (module notes)
 COSTLY = ("robot", "passivity")
 SHORTLIST = 4  # distinct candidates that pass the other goals, tried in the search's order
+# the search (design_gains): the target goal screens a Sobol pool 2**SCREEN_BITS times the
+# sample; the local stage spends PER_START evaluations per start, on START_SHARE of its
+# budget, down to COARSE_STEP of the unit cube, the rest from the best down to FINE_STEP
+SCREEN_BITS = 4
+PER_START = 40
+START_SHARE = 0.7
+COARSE_STEP = 0.025
+FINE_STEP = 0.01
 
 
 _SOFT_CAP = 1e6      # a soft goal past this (or inf) ranks as this
@@ -248,6 +265,7 @@ class GainDesign:
     fixed: dict                # the configured values of what was not searched
     seed: int
     shortlist: tuple = ()      # the Judgements the costly goals ran on, in order
+    screened: int = 0          # Sobol points the target goal alone left out (not judged)
 
     @property
     def passed(self) -> bool:
@@ -264,7 +282,8 @@ class GainDesign:
 
     def summary(self) -> dict:
         soft = np.array([c.soft for c in self.candidates if c.feasible])
-        return {"candidates": len(self.candidates), "feasible": self.feasible,
+        return {"candidates": len(self.candidates), "screened_out": self.screened,
+                "feasible": self.feasible,
                 "passing": sum(c.passes for c in self.candidates),
                 "best_soft": self.best.soft if self.best.feasible else None,
                 "soft_quartiles": (np.quantile(soft[np.isfinite(soft)], [0.25, 0.5, 0.75])
@@ -318,7 +337,7 @@ def _shortlisted(cfg: Config, ranked: list, costly) -> tuple[Judgement, tuple]:
     return (tried[0] if tried else ranked[0]), tuple(tried)
 
 
-def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: int = 0,
+def design_gains(cfg: Config, *, candidates: int = 128, refine: int = 160, seed: int = 0,
                  progress: bool = False, start: Mapping[str, float] | None = None,
                  evaluate: Callable[[Config, dict], Judgement] | None = None,
                  costly: Callable[[Config, dict], tuple[bool, str]] | None = None
@@ -328,9 +347,11 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     Parameters
     ----------
     cfg : the configuration (its ``[design]`` narrows the search).
-    candidates : the Sobol sample's size (rounded up to a power of two), beside the
+    candidates : the global stage's Sobol sample (rounded up to a power of two), beside the
         configured point.
-    refine : the Nelder–Mead evaluations from the best candidate.
+    refine : the local stage's evaluations at most: Hooke–Jeeves pattern searches
+        (:func:`~hiac_design._search.pattern_search`) from the best distinct
+        candidates in turn, PER_START each, then from the best found at a fine step.
     seed : the Sobol sample's scrambling seed.
     progress : a progress bar on stderr.
     start : a point to start from beside the configured one (a previous design's values).
@@ -341,10 +362,8 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     -------
     GainDesign
     """
-    from scipy.optimize import minimize
-    from scipy.stats import qmc
-
     from ._progress import bar as tqdm
+    from ._search import pattern_search, screened_sample, target_screen
     from .compute import current_executor, each
     from .config.sections import check_candidates
 
@@ -352,8 +371,12 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     evaluate = evaluate or judge
     space = search_space(cfg)
     configured = configured_values(cfg, space)
+    screen = target_screen(cfg, space, limit=TARGET_GAP_LIMIT) if space else None
     seen: list[Judgement] = []
     bar = tqdm(total=0, desc="design", unit="candidate", disable=not progress, leave=False)
+
+    def values_of(u) -> dict:
+        return {t.key: t.value(x) for t, x in zip(space, u, strict=True)}
 
     def run(u) -> Judgement:
         j = _judged(u, cfg=cfg, space=space, evaluate=evaluate)
@@ -361,13 +384,18 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
         bar.update(1)
         return j
 
-    run([t.unit(configured[t.key]) for t in space])
+    def unit(values) -> np.ndarray:
+        return np.array([t.unit(min(max(float(values.get(t.key, configured[t.key])), t.low),
+                                    t.high)) for t in space])
+
+    run(unit(configured))
     if start is not None:
-        run([t.unit(min(max(float(start.get(t.key, configured[t.key])), t.low), t.high))
-             for t in space])
+        run(unit(start))
+    screened = 0
     if space:
-        m = max(1, math.ceil(math.log2(max(candidates, 1))))
-        points = qmc.Sobol(d=len(space), scramble=True, seed=seed).random_base2(m)
+        bits = max(1, math.ceil(math.log2(max(candidates, 1))))
+        points, screened = screened_sample(space, bits=bits, seed=seed, screen=screen,
+                                           extra_bits=SCREEN_BITS)
         if current_executor() is None:
             for u in points:
                 run(u)
@@ -375,12 +403,27 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
             for j in each(_judged, list(points), cfg=cfg, space=space, evaluate=evaluate):
                 seen.append(j)
                 bar.update(1)
-        best = min(seen, key=lambda j: j.objective)
-        x0 = np.array([space[i].unit(best.values[t.key]) for i, t in enumerate(space)])
-        if refine > 0:
-            minimize(lambda u: run(np.clip(u, 0.0, 1.0)).objective, x0, method="Nelder-Mead",
-                     options={"maxfev": int(refine), "xatol": 1e-3, "fatol": 1e-4,
-                              "initial_simplex": _simplex(x0)})
+
+        def skip(u, current: float) -> bool:  # cannot improve: the target goal alone says so
+            return current < _HARD_MISSED and screen(values_of(u)) > max(current, 1.0)
+
+        left, tried = int(refine), []
+        for j in sorted(seen, key=lambda j: j.objective):  # the best distinct starts in turn
+            if left <= refine * (1 - START_SHARE) or left <= 0:
+                break
+            if any(j.values == t for t in tried):
+                continue
+            tried.append(j.values)
+            _, _, spent = pattern_search(lambda u: run(u).objective, unit(j.values),
+                                         budget=min(PER_START, left),
+                                         min_step=COARSE_STEP,
+                                         skip=skip if screen is not None else None)
+            left -= spent
+        if left > 0:  # then from the best found, at a fine step
+            best = min(seen, key=lambda j: j.objective)
+            _, _, spent = pattern_search(lambda u: run(u).objective, unit(best.values),
+                                         budget=left, step=COARSE_STEP, min_step=FINE_STEP,
+                                         skip=skip if screen is not None else None)
     bar.close()
     ranked = sorted(seen, key=lambda j: (j.objective, j.soft))  # stable: the first evaluated
     if costly is None and not costly_providers(cfg):
@@ -390,17 +433,7 @@ def design_gains(cfg: Config, *, candidates: int = 64, refine: int = 60, seed: i
     return GainDesign(best, tuple(seen), tuple(space),
                       {k: v for k, v in configured.items()
                        if k not in {t.key for t in space}},
-                      int(seed), shortlist)
-
-
-def _simplex(x0: np.ndarray, step: float = 0.15) -> np.ndarray:
-    """A Nelder–Mead start simplex about ``x0`` inside the unit cube."""
-    pts = [x0]
-    for i in range(x0.size):
-        p = x0.copy()
-        p[i] = p[i] + step if p[i] + step <= 1.0 else p[i] - step
-        pts.append(p)
-    return np.array(pts)
+                      int(seed), shortlist, screened)
 
 
 def costly_providers(cfg: Config) -> list:

@@ -1,11 +1,11 @@
-"""Every command the README and the docs show runs as they say.
+"""Every command the docs show runs as they say (the README's run in a fresh virtual
+environment made by its own first command: tests/test_readme.py).
 
-Each ``hiac-design …`` line of a fenced block of README.md, docs/*.md and docs/reference/*.md
-is run (its ``-o`` folder moved into a temporary directory): none is refused as invalid input
-or fails internally, each prints something, each exits as its comment states ("exit N"), and
+Each ``hiac-design …`` line of a fenced block of docs/*.md and docs/reference/*.md is run
+(its ``-o`` folder moved into a temporary directory): none is refused as invalid input or
+fails internally, each prints something, each exits as its comment states ("exit N"), and
 every output a comment quotes in backticks (```J2 = 1.499e-06```) is in what it prints — the
-numbers the docs quote beside a command are that command's. The claims the README makes about
-the default sign-off hold (it exits 1: stability passes, performance fails).
+numbers the docs quote beside a command are that command's.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import pytest
 from hiac_design.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-# the README and every page of docs/
-SOURCES = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")),
+# every page of docs/
+SOURCES = (*sorted((ROOT / "docs").glob("*.md")),
            *sorted((ROOT / "docs" / "reference").glob("*.md")))
 
 
@@ -49,6 +49,23 @@ def _commands() -> list[tuple[str, list[str], int | None, tuple[str, ...]]]:
 COMMANDS = _commands()
 
 
+def _readme() -> dict[tuple[str, ...], tuple[int | None, tuple[str, ...]]]:
+    """The README's commands (argv → stated exit, quoted outputs): they run in a fresh
+    virtual environment (tests/test_readme.py), not again here."""
+    from .test_readme import readme_commands
+
+    out = {}
+    for line, stated, quoted in readme_commands():
+        for part in line.split("&&"):
+            words = shlex.split(part.strip())
+            if words and words[0].endswith("hiac-design"):
+                out[tuple(words[1:])] = (stated, quoted)
+    return out
+
+
+README = _readme()
+
+
 def test_the_docs_show_commands():
     """Every documented command states its exit status and quotes what it prints (a number
     beside it, checked by the next test); the counts are printed."""
@@ -63,8 +80,20 @@ def test_the_docs_show_commands():
     assert not unquoted, unquoted
 
 
-@pytest.mark.parametrize(("source", "argv", "stated", "quoted"), COMMANDS,
-                         ids=[f"{s}:{' '.join(a)}" for s, a, _, _ in COMMANDS])
+def test_a_page_showing_a_readme_command_says_what_the_readme_says():
+    """A page's command that the README also shows states the README's exit and quotes
+    only what the README quotes (which tests/test_readme.py checks)."""
+    for source, argv, stated, quoted in COMMANDS:
+        if tuple(argv) in README:
+            r_stated, r_quoted = README[tuple(argv)]
+            assert stated == r_stated and set(quoted) <= set(r_quoted), (source, argv)
+
+
+RUN = [c for c in COMMANDS if tuple(c[1]) not in README]
+
+
+@pytest.mark.parametrize(("source", "argv", "stated", "quoted"), RUN,
+                         ids=[f"{s}:{' '.join(a)}" for s, a, _, _ in RUN])
 def test_a_documented_command_runs(source, argv, stated, quoted, tmp_path, capsys,
                                    monkeypatch):
     monkeypatch.chdir(ROOT)  # the docs' paths are relative to the repository
@@ -83,7 +112,7 @@ def test_a_documented_command_runs(source, argv, stated, quoted, tmp_path, capsy
     if argv[0] == "signoff" and "-o" in argv:
         report = json.loads((Path(argv[argv.index("-o") + 1]) / "report.json").read_text())
         assert code == (0 if report["passed"] else 1)
-        if len(argv) == 3:  # the embedded default: the README's account
+        if len(argv) == 3:  # the embedded default: as the README says
             assert report["verdict"] == {"stability": "pass", "performance": "fail"}
             # where each section came from: with no file, the embedded default or absent
             assert {s["source"] for s in report["sources"].values()} == {

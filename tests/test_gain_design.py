@@ -17,7 +17,7 @@ import pytest
 
 from hiac_design import default_config, load_config, parse_config
 from hiac_design.cli import main
-from hiac_design.gain_design import design_gains, judge
+from hiac_design.gain_design import TARGET_GAP_LIMIT, design_gains, judge
 from hiac_design.tunables import search_space
 
 ROOT = Path(__file__).parents[1]
@@ -105,11 +105,18 @@ def test_bad_design_input_is_refused_by_its_key_before_any_work(extra, key, tmp_
 def test_the_default_design_signs_off_and_no_random_candidate_beats_it(tmp_path, capsys):
     """The embedded default with its default box: ``design`` finds gains that pass both
     verdicts; ``signoff OUT/config.toml`` passes (exit 0); the file is the embedded default's
-    text with only the designed keys changed, comments kept; and a seeded random sample of
-    256 candidates of the same space, each judged alone, has none that passes with a larger
-    stability margin than the design's beyond 0.02 (the design's tie-break once every goal
-    passes), nor a lower soft goal where the design fails."""
+    text with only the designed keys changed, comments kept. The independent check: a seeded
+    random sample of 2 000 candidates of the same space, judged by the sign-off's goals
+    (:func:`judge`), has none with a better objective than the design's beyond 0.02 of
+    margin (the design's tie-break once every goal passes: the most stable; 0.02 is a
+    tolerance on the search, not on round-off). A candidate whose target-optimality goal
+    alone is over its limit cannot pass, so its objective is a soft goal > 1 or a missed hard
+    goal, worse than any passing design's: those are judged on a seeded 100 of them, each
+    found not passing (the screen is the judge's own goal: the next tests), the rest
+    (about 1 700) by that goal; every other candidate is judged."""
     import tomllib
+
+    from hiac_design._search import target_screen
 
     out = tmp_path / "out"
     assert main(["design", "-o", str(out), "--json", "--quiet"]) == 0
@@ -126,16 +133,34 @@ def test_the_default_design_signs_off_and_no_random_candidate_beats_it(tmp_path,
     assert "# alpha" in text and "# C_d" in text  # the user's comments kept
     s = payload["search"]
     assert s["candidates"] == len(payload["candidates"]) and s["passing"] >= 1
+    assert (out / "design_tradeoff.png").stat().st_size > 1000
     # the independent check: random candidates, each judged by the sign-off's goals
     cfg = default_config()
     space = search_space(cfg)
+    screen = target_screen(cfg, space, limit=TARGET_GAP_LIMIT)
     rng = np.random.default_rng(20261224)
-    best = payload["margin"]
-    for u in rng.random((256, len(space))):
-        j = judge(cfg, {t.key: t.value(x) for t, x in zip(space, u, strict=True)})
+    best, passing, beaten, judged = payload["margin"], [], [], 0
+    sample = [{t.key: t.value(x) for t, x in zip(space, u, strict=True)}
+              for u in rng.random((2000, len(space)))]
+    over = [screen(v) > 1.0 for v in sample]
+    spot = set(rng.choice(np.flatnonzero(over), size=100, replace=False).tolist())
+    for i, values in enumerate(sample):
+        if over[i] and i not in spot:
+            continue  # cannot pass: its objective is > 1, the design's −margin < 0
+        j = judge(cfg, values)
+        judged += 1
+        if over[i]:
+            assert not j.passes and j.objective > 1.0, values
         if j.passes:
-            assert j.margin <= best + 0.02, (j.values, j.margin, best)
-    assert (out / "design_tradeoff.png").stat().st_size > 1000
+            passing.append(j.margin)
+            if j.margin > best + 0.02:
+                beaten.append((j.values, j.margin))
+    print(f"the design's margin {best:.4f}; {len(passing)} of 2000 random candidates pass "
+          f"({judged} judged, {sum(over)} over the target goal alone), the best at "
+          f"{max(passing, default=float('nan')):.4f}")
+    assert sum(over) >= 1500  # the screen leaves most of the cube out: the spot check is real
+    assert passing, "no random candidate passes: the check has nothing to compare"
+    assert not beaten, (best, beaten)
 
 
 @pytest.mark.slow
@@ -511,3 +536,63 @@ def test_a_goal_the_box_does_not_enter_is_not_bisected():
             assert all("does not depend on the box" in n["why"] for n in got)
     assert "target optimality" not in BOX_GOALS and "target optimality" in NOT_THE_BOX
     assert not BOX_GOALS & NOT_THE_BOX
+
+
+def test_the_pattern_search_finds_a_known_minimum_and_skips_what_cannot_improve():
+    """Hooke–Jeeves on a shifted quadratic with a hole (a ball around a point on the way
+    where the function jumps up, as the design's objective does where α* moves) reaches the
+    analytic minimiser to within its last step; a point ``skip`` names is not evaluated; the
+    budget bounds the evaluations; a start outside the cube is clipped into it."""
+    from hiac_design._search import pattern_search
+
+    target = np.array([0.83, 0.21, 0.64])
+    hole = np.array([0.5, 0.35, 0.5])
+    calls = []
+
+    def f(u):
+        calls.append(u.copy())
+        q = float(np.sum((u - target) ** 2))
+        return q + (10.0 if np.linalg.norm(u - hole) < 0.08 else 0.0)
+
+    u, fu, spent = pattern_search(f, [0.1, 0.9, 0.1], budget=400, min_step=1e-3)
+    assert spent == len(calls) <= 400
+    assert np.max(np.abs(u - target)) <= 2e-3, u
+    assert fu == pytest.approx(float(np.sum((u - target) ** 2)))
+    # skip: the half x0 < 0.5 cannot improve; none of it is evaluated after the start
+    calls.clear()
+    u, _, _ = pattern_search(f, [0.6, 0.5, 0.5], budget=400, min_step=1e-3,
+                             skip=lambda v, current: v[0] < 0.5)
+    assert all(c[0] >= 0.5 for c in calls[1:]) and np.max(np.abs(u - target)) <= 2e-3
+    calls.clear()
+    _, _, spent = pattern_search(f, [2.0, -1.0, 0.5], budget=7)
+    assert spent == len(calls) == 7 and np.all((calls[0] >= 0) & (calls[0] <= 1))
+    with pytest.raises(ValueError, match="budget"):
+        pattern_search(f, [0.5, 0.5, 0.5], budget=0)
+
+
+def test_the_target_screen_is_the_judges_target_goal():
+    """The screen computes the target-optimality goal from the target keys alone; the judge
+    computes it from the resolved candidate (:func:`judge`'s goals, the sign-off's check):
+    equal to 1e-9 where the judge reaches the soft goals; a candidate the screen puts over 1
+    never passes. None where the target is not searched."""
+    from hiac_design._search import target_screen
+
+    cfg = default_config()
+    space = search_space(cfg)
+    screen = target_screen(cfg, space, limit=TARGET_GAP_LIMIT)
+    rng = np.random.default_rng(7)
+    compared = 0
+    for u in rng.random((24, len(space))):
+        values = {t.key: t.value(x) for t, x in zip(space, u, strict=True)}
+        j = judge(cfg, values)
+        g = screen(values)
+        if "target optimality" in j.goals:
+            assert g == pytest.approx(j.goals["target optimality"], rel=1e-9)
+            compared += 1
+        if g > 1.0:
+            assert not j.passes
+    assert compared >= 5
+    fixed = parse_config((ROOT / "hiac_design" / "data" / "default.toml").read_text()
+                         + '[design]\nfixed = ["target.damping", "target.stiffness", '
+                         '"target.reference_stiffness"]\n')
+    assert target_screen(fixed, search_space(fixed), limit=TARGET_GAP_LIMIT) is None

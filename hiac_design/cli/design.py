@@ -23,6 +23,7 @@ import json
 from pathlib import Path
 
 from ..config import Config, apply_change, toml_lines
+from ..config.sections import DesignSettings
 from .common import EXIT_FAILED, EXIT_OK, _bars, _emit, compute_of
 
 __all__ = ["cmd_design"]
@@ -63,7 +64,7 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
         raise ParameterError(f"must be a whole number >= 0, got {args.seed}",
                              parameter="--seed")
     candidates = args.candidates if args.candidates is not None else (
-        settings.candidates if settings else 64)
+        settings.candidates if settings else DesignSettings.candidates)
     seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
     from ..compute import cluster
 

@@ -286,7 +286,7 @@ class DesignSettings(Section):
     section: ClassVar[str] = "design"
     fixed: tuple = ()
     bounds: dict = field(default_factory=dict)
-    candidates: int = 64
+    candidates: int = 128
     seed: int = 0
 
     def __post_init__(self) -> None:
