@@ -11,6 +11,7 @@ what took the time. ``--quiet`` (the ``TQDM_DISABLE`` it sets) silences both.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 
@@ -40,6 +41,7 @@ class _Lines:
         self.stream.flush()
 
 
+@functools.cache  # one class: stage() tells a log's bar by it
 def _log_bar_class():
     """tqdm as a log reads it: its lines every :data:`LOG_EVERY` s, and a line of its own
     for each stage and for its end where they lasted :data:`LOG_STAGE` s or more."""
@@ -101,7 +103,7 @@ def bar(iterable=None, **kw):
 def stage(progress, text: str) -> None:
     """Name the stage a bar is in: redrawn at once on a terminal; in a log, the stage that
     ends gets a line of its own where it lasted :data:`LOG_STAGE` s or more."""
-    if hasattr(progress, "_said"):
+    if isinstance(progress, _log_bar_class()):
         progress.stage(text)
     else:
         progress.set_postfix_str(text, refresh=sys.stderr.isatty())

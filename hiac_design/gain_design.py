@@ -363,7 +363,7 @@ def design_gains(cfg: Config, *, candidates: int = 128, refine: int = 160, seed:
     GainDesign
     """
     from ._progress import bar as tqdm
-    from ._search import pattern_search, screened_sample, target_screen
+    from ._search import screened_sample, target_screen
     from .compute import current_executor, each
     from .config.sections import check_candidates
 
@@ -374,9 +374,6 @@ def design_gains(cfg: Config, *, candidates: int = 128, refine: int = 160, seed:
     screen = target_screen(cfg, space, limit=TARGET_GAP_LIMIT) if space else None
     seen: list[Judgement] = []
     bar = tqdm(total=0, desc="design", unit="candidate", disable=not progress, leave=False)
-
-    def values_of(u) -> dict:
-        return {t.key: t.value(x) for t, x in zip(space, u, strict=True)}
 
     def run(u) -> Judgement:
         j = _judged(u, cfg=cfg, space=space, evaluate=evaluate)
@@ -405,25 +402,11 @@ def design_gains(cfg: Config, *, candidates: int = 128, refine: int = 160, seed:
                 bar.update(1)
 
         def skip(u, current: float) -> bool:  # cannot improve: the target goal alone says so
-            return current < _HARD_MISSED and screen(values_of(u)) > max(current, 1.0)
+            return current < _HARD_MISSED and screen(
+                {t.key: t.value(x) for t, x in zip(space, u, strict=True)}) > max(current, 1.0)
 
-        left, tried = int(refine), []
-        for j in sorted(seen, key=lambda j: j.objective):  # the best distinct starts in turn
-            if left <= refine * (1 - START_SHARE) or left <= 0:
-                break
-            if any(j.values == t for t in tried):
-                continue
-            tried.append(j.values)
-            _, _, spent = pattern_search(lambda u: run(u).objective, unit(j.values),
-                                         budget=min(PER_START, left),
-                                         min_step=COARSE_STEP,
-                                         skip=skip if screen is not None else None)
-            left -= spent
-        if left > 0:  # then from the best found, at a fine step
-            best = min(seen, key=lambda j: j.objective)
-            _, _, spent = pattern_search(lambda u: run(u).objective, unit(best.values),
-                                         budget=left, step=COARSE_STEP, min_step=FINE_STEP,
-                                         skip=skip if screen is not None else None)
+        _local_stage(lambda u: run(u).objective, unit, seen, refine=int(refine),
+                     skip=skip if screen is not None else None)
     bar.close()
     ranked = sorted(seen, key=lambda j: (j.objective, j.soft))  # stable: the first evaluated
     if costly is None and not costly_providers(cfg):
@@ -434,6 +417,28 @@ def design_gains(cfg: Config, *, candidates: int = 128, refine: int = 160, seed:
                       {k: v for k, v in configured.items()
                        if k not in {t.key for t in space}},
                       int(seed), shortlist, screened)
+
+
+def _local_stage(objective, unit, seen: list, *, refine: int, skip) -> None:
+    """The local stage (module notes): Hooke–Jeeves pattern searches from the best distinct
+    candidates of ``seen`` in turn, PER_START evaluations each down to COARSE_STEP, on
+    START_SHARE of ``refine``; then from the best found down to FINE_STEP with the rest.
+    Every evaluation goes through ``objective``, which appends to ``seen``."""
+    from ._search import pattern_search
+
+    left, tried = refine, []
+    for j in sorted(seen, key=lambda j: j.objective):  # the best distinct starts in turn
+        if left <= refine * (1 - START_SHARE) or left <= 0:
+            break
+        if any(j.values == t for t in tried):
+            continue
+        tried.append(j.values)
+        left -= pattern_search(objective, unit(j.values), budget=min(PER_START, left),
+                               min_step=COARSE_STEP, skip=skip)[2]
+    if left > 0:  # then from the best found, at a fine step
+        best = min(seen, key=lambda j: j.objective)
+        pattern_search(objective, unit(best.values), budget=left, step=COARSE_STEP,
+                       min_step=FINE_STEP, skip=skip)
 
 
 def costly_providers(cfg: Config) -> list:

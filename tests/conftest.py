@@ -71,16 +71,16 @@ SLOW = (
 # The longest of the slow set, in seconds on 2 cores (a full run's --durations): run first,
 # so that xdist's workers, stealing from the end of each other's queues, finish together.
 LONGEST = {
-    "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 120,
-    "tests/test_readme.py::test_every_readme_command_runs_in_a_fresh_venv_made_by_": 270,
-    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 218,
-    "tests/test_progress.py::test_a_long_command_in_a_log_says_each_stage_without_": 150,
-    "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 173,
-    "tests/test_logs.py::test_the_signoff_report_names_the_bag": 82,
-    "tests/test_cluster.py::test_a_cluster_gives_the_in_process_answer": 80,
-    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]": 75,
-    "tests/test_gain_design.py::test_the_pandas_admittance_gains_are_designed_and_load": 66,
-    "tests/test_cluster.py::test_design_on_a_cluster_judges_the_same_candidates": 97,
+    "tests/test_readme.py::test_every_readme_command_runs_in_a_fresh_venv_made_by_": 203,
+    "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 201,
+    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 174,
+    "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 122,
+    "tests/test_cluster.py::test_design_on_a_cluster_judges_the_same_candidates": 108,
+    "tests/test_gain_design.py::test_the_admittance_controllers_gains_are_designed_and_": 95,
+    "tests/test_progress.py::test_a_long_command_in_a_log_says_each_stage_without_": 80,
+    "tests/test_gain_design.py::test_the_optimal_example_is_designed_and_signed_off": 75,
+    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]": 68,
+    "tests/test_gain_design.py::test_the_pandas_admittance_gains_are_designed_and_load": 65,
 }
 
 
