@@ -35,7 +35,7 @@ from dataclasses import replace
 
 import numpy as np
 
-__all__ = ["pattern_search", "screened_sample", "target_screen"]
+__all__ = ["cost_gap", "pattern_search", "screened_sample", "target_screen"]
 
 
 def pattern_search(f: Callable[[np.ndarray], float], u0, *, budget: int, step: float = 0.2,
@@ -100,35 +100,40 @@ def pattern_search(f: Callable[[np.ndarray], float], u0, *, budget: int, step: f
     return base, fb, len(seen)
 
 
-def target_screen(cfg, space, *, limit: float) -> Callable[[dict], float] | None:
-    """The target-optimality goal over ``limit`` from a candidate's target keys alone (no
-    resolve, no period map: microseconds), where the target is searched; else None. A
-    candidate over 1 cannot pass (the soft goal is the worst check, this one included), and
-    one over a feasible candidate's soft goal cannot beat it: the search screens by it."""
+def cost_gap(lqr, adaptation, target) -> float:
+    """J1(target)/J1(LQR) − 1 from x0 = (0, 0, z0): the target's cost (a Lyapunov equation of
+    the stage-1 closed loop) over the LQR's, inf where the target does not stabilise it."""
     import scipy.linalg as sla
 
-    from .design import resolve
     from .stage1.lqr import gain_of_target
+
+    m = lqr.model
+    K = gain_of_target(target, V=adaptation.required("V"))
+    Ac = m.A - m.B @ K
+    if np.max(np.linalg.eigvals(Ac).real) >= 0:
+        return math.inf
+    P = sla.solve_continuous_lyapunov(Ac.T, -(m.Q + K.T @ m.R @ K))
+    x0 = np.concatenate([np.zeros(2 * m.n), adaptation.z0])
+    return float(x0 @ P @ x0) / float(x0 @ lqr.Y @ x0) - 1.0
+
+
+def target_screen(cfg, space, *, limit: float) -> Callable[[dict], float] | None:
+    """The target-optimality goal over ``limit`` (:func:`cost_gap`, the judge's) from a
+    candidate's target keys alone (no resolve, no period map: microseconds), where the
+    target is searched; else None. A candidate over 1 cannot pass (the soft goal is the
+    worst check, this one included), and one over a feasible candidate's soft goal cannot
+    beat it: the search screens by it."""
+    from .design import resolve
 
     keys = {"target.damping", "target.stiffness", "target.reference_stiffness"}
     if cfg.target is None or not keys & {t.key for t in space} or cfg.n != 1:
         return None
-    lqr, ad = resolve(cfg).lqr, cfg.adaptation  # stage 1: the candidate's keys do not move it
-    m, V = lqr.model, np.asarray(ad.required("V"), dtype=float)
-    x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
-    y = float(x0 @ lqr.Y @ x0)
-    given = {k.split(".")[1]: float(np.asarray(getattr(cfg.target, k.split(".")[1]))[0, 0])
-             for k in keys}
+    lqr = resolve(cfg).lqr  # stage 1: the candidate's keys do not move it
 
     def gap(values: dict) -> float:
-        t = {**given, **{k.split(".")[1]: float(v) for k, v in values.items() if k in keys}}
-        target = replace(cfg.target, **{k: np.array([[v]]) for k, v in t.items()})
-        K = gain_of_target(target, V=V)
-        Ac = m.A - m.B @ K
-        if np.max(np.linalg.eigvals(Ac).real) >= 0:
-            return math.inf
-        P = sla.solve_continuous_lyapunov(Ac.T, -(m.Q + K.T @ m.R @ K))
-        return (float(x0 @ P @ x0) / y - 1.0) / limit
+        change = {k.split(".")[1]: np.array([[float(v)]]) for k, v in values.items()
+                  if k in keys}
+        return cost_gap(lqr, cfg.adaptation, replace(cfg.target, **change)) / limit
 
     return gap
 
@@ -147,7 +152,7 @@ def screened_sample(space, *, bits: int, seed: int, screen, extra_bits: int
         bits + extra_bits)
     gaps = np.array([screen({t.key: t.value(x) for t, x in zip(space, u, strict=True)})
                      for u in pool])
-    order = np.concatenate([np.flatnonzero(gaps <= 1.0),
-                            np.flatnonzero(~(gaps <= 1.0))[np.argsort(gaps[~(gaps <= 1.0)],
-                                                                      kind="stable")]])
+    ok = gaps <= 1.0
+    rest = np.flatnonzero(~ok)
+    order = np.concatenate([np.flatnonzero(ok), rest[np.argsort(gaps[rest], kind="stable")]])
     return pool[order[:2 ** bits]], pool.shape[0] - 2 ** bits

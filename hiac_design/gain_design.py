@@ -235,19 +235,9 @@ def _judge(cfg: Config, values, *, tol: float) -> Judgement:
 
 def _target_gap(cfg: Config, d) -> float:
     """J1(fixed target)/J1(LQR) − 1, as the sign-off's target-optimality check."""
-    import scipy.linalg as sla
+    from ._search import cost_gap
 
-    from .stage1.lqr import gain_of_target
-
-    lqr, ad = d.lqr, cfg.adaptation
-    m = lqr.model
-    K = gain_of_target(cfg.target, V=ad.required("V"))
-    Ac = m.A - m.B @ K
-    if np.max(np.linalg.eigvals(Ac).real) >= 0:
-        return math.inf
-    P = sla.solve_continuous_lyapunov(Ac.T, -(m.Q + K.T @ m.R @ K))
-    x0 = np.concatenate([np.zeros(2 * m.n), ad.z0])
-    return float(x0 @ P @ x0) / float(x0 @ lqr.Y @ x0) - 1.0
+    return cost_gap(d.lqr, cfg.adaptation, cfg.target)
 
 
 @dataclass(frozen=True, eq=False)
