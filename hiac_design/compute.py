@@ -15,20 +15,30 @@ name. Dask (``distributed``) is the ``cluster`` extra (``pip install -e '.[clust
 
 A worker lost mid-run is Dask's to retry: its tasks go to another worker (the chunks count
 as ``retried``, from the scheduler's record of tasks that were running on a worker that
-died). One progress bar counts the cells done across the cluster. Leaving the block by an
-exception (Ctrl-C included) cancels every future still pending.
+died). A scheduler lost mid-run ends the run with :class:`ClusterLostError`, whether the
+client notices (its futures are cancelled) or not (a heartbeat misses its answers). One
+progress bar counts the cells done across the cluster. Leaving the block by an exception
+(Ctrl-C included) cancels every future still pending, within a bounded wait.
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
-import functools
 import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 
+from ._dask import (
+    _close,
+    _executor_class,
+    _Heartbeat,
+    _lost,
+    _quiet_cluster,
+    _quiet_reconnects,
+    _workers_ignore_ctrl_c,
+)
 from ._install import install_hint
 from .exceptions import ClusterLostError, ParameterError
 
@@ -254,131 +264,6 @@ def _check_workers(client, *, robot: bool) -> int:
     return len(seen)
 
 
-def _suspicious(keys, dask_scheduler=None) -> int:
-    """Run on the scheduler: how many of ``keys`` were running on a worker that died."""
-    return sum(1 for k in keys if (ts := dask_scheduler.tasks.get(k)) is not None
-               and ts.suspicious > 0)
-
-
-def _executor_class():
-    """The cluster's executor: Dask's ``ClientExecutor``, which keeps every future it sent
-    (so the scheduler remembers the tasks until they are counted) and counts cells on one bar.
-    Defined on first use: ``distributed`` is an extra."""
-    from distributed.cfexecutor import ClientExecutor
-
-    class Executor(ClientExecutor):
-        def __init__(self, client, *, progress: bool, chunk_size: int | None, workers: int):
-            super().__init__(client, pure=False)  # a chunk with a seed is not a pure function
-            self.chunk_size = chunk_size
-            self.workers = workers  # the engines' default chunks: two or more per worker
-            self.sent: list = []
-            self.bar = None
-            if progress:
-                from ._progress import bar as tqdm
-
-                self.bar = tqdm(total=0, desc="cluster", unit="cell", leave=False)
-
-        def submit(self, fn, /, *args, **kwargs):
-            return self.submit_cells(1, fn, *args, **kwargs)
-
-        def submit_cells(self, cells: int, fn, /, *args, **kwargs):
-            # the task's own keywords bound first: none can be taken for one of Dask's
-            # (key, workers, priority, retries, ...)
-            future = self._client.submit(functools.partial(fn, *args, **kwargs),
-                                         **self._kwargs)
-            self.sent.append(future)
-            self._futures.add(future)
-            out = self._wrap_future(future)
-            if self.bar is not None:
-                self.bar.total += cells  # drawn at its next update (a log: every 10 s at most)
-                out.add_done_callback(lambda _: self.bar.update(cells))
-            return out
-
-        def retried(self) -> int:
-            keys = [f.key for f in self.sent]
-            return int(self._client.run_on_scheduler(_suspicious, keys)) if keys else 0
-
-        def cancel(self) -> None:
-            self._client.cancel([f for f in self.sent if not f.done()])
-
-        def close(self) -> None:
-            if self.bar is not None:
-                self.bar.close()
-            self.sent.clear()
-
-    return Executor
-
-
-def _lost(client, exc: BaseException) -> bool:
-    """Whether ``exc`` is the scheduler's loss: a cancelled future or a closed connection
-    while the client is no longer running (a task's own error is not)."""
-    import asyncio
-    import concurrent.futures
-
-    from distributed.comm.core import CommClosedError
-
-    if isinstance(exc, KeyboardInterrupt):
-        return False
-    gone = getattr(client, "status", "running") != "running"  # reconnecting, or closed
-    return gone and isinstance(exc, (asyncio.CancelledError, concurrent.futures.CancelledError,
-                                     CommClosedError, OSError))
-
-
-@contextlib.contextmanager
-def _quiet_reconnects():
-    """distributed's client logs each reconnection attempt to a lost scheduler as an ERROR
-    with its traceback; the toolbox says the loss in one line instead."""
-    import logging
-
-    logger = logging.getLogger("distributed.client")
-    level = logger.level
-    logger.setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        logger.setLevel(level)
-
-
-@contextlib.contextmanager
-def _workers_ignore_ctrl_c():
-    """Spawn a local cluster's worker processes with Ctrl-C ignored (they inherit it): the
-    terminal sends SIGINT to every process of the run, and each worker would print its own
-    KeyboardInterrupt; the toolbox says one line and closes the cluster, which ends them.
-    From the main thread only (signal handlers live there)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-@contextlib.contextmanager
-def _quiet_cluster():
-    """distributed's warnings while a local cluster runs and closes (a task cancelled on
-    Ctrl-C, a worker killed at shutdown) are its own housekeeping, not the run's: errors only,
-    here and in the workers it spawns (they read DASK_LOGGING__DISTRIBUTED at start)."""
-    import logging
-
-    log = logging.getLogger("distributed")
-    level, env = log.level, os.environ.get("DASK_LOGGING__DISTRIBUTED")
-    log.setLevel(logging.ERROR)
-    os.environ["DASK_LOGGING__DISTRIBUTED"] = "error"
-    try:
-        yield
-    finally:
-        log.setLevel(level)
-        if env is None:
-            os.environ.pop("DASK_LOGGING__DISTRIBUTED", None)
-        else:
-            os.environ["DASK_LOGGING__DISTRIBUTED"] = env
-
-
 def local_cluster_note(cores: int | None) -> str:
     """What ``--scheduler local`` says on a machine of ``cores`` cores (empty: nothing)."""
     if cores is None or cores > 2:
@@ -432,21 +317,25 @@ def cluster(compute: Compute, *, robot: bool = True,
             _speaks(address, PROBE_TIMEOUT)  # before distributed's unbounded handshake
         stack.enter_context(_quiet_reconnects())  # until the client is closed
         try:
-            client = stack.enter_context(distributed.Client(
-                address, timeout=f"{CONNECT_TIMEOUT}s", set_as_default=False))
+            client = distributed.Client(address, timeout=f"{CONNECT_TIMEOUT}s",
+                                        set_as_default=False)
         except OSError as exc:  # nothing listening, or not a Dask scheduler
             raise ParameterError(f"no Dask scheduler reached at {address} within "
                                  f"{CONNECT_TIMEOUT:g} s ({type(exc).__name__}); start one "
                                  "(dask-scheduler) or give its address",
                                  parameter="--scheduler") from None
+        stack.callback(_close, client)
         workers = _check_workers(client, robot=robot)
         executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size,
                                      workers=workers)
         run = ClusterRun(compute.scheduler, workers, compute.chunk_size)
         token = _EXECUTOR.set(executor)
         try:
-            yield executor, run
+            with _Heartbeat(client, executor, address):
+                yield executor, run
         except BaseException as exc:  # Ctrl-C or a failure: nothing left running on it
+            if executor.lost is not None:  # the heartbeat's, whatever the wait raised
+                raise executor.lost from None
             if _lost(client, exc):  # the scheduler went away: the futures were cancelled
                 raise ClusterLostError(
                     f"the Dask scheduler at {address} was lost mid-run ({type(exc).__name__}"
@@ -455,6 +344,8 @@ def cluster(compute: Compute, *, robot: bool = True,
             executor.cancel()
             raise
         else:
+            if executor.lost is not None:  # a wait that did not raise it (caught below)
+                raise executor.lost from None
             run.chunks, run.retried = len(executor.sent), executor.retried()
         finally:
             run.finished = time.perf_counter()

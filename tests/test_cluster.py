@@ -354,7 +354,7 @@ def test_a_local_clusters_workers_ignore_ctrl_c_and_its_housekeeping_is_quiet():
     import os
     import signal
 
-    from hiac_design.compute import _quiet_cluster, _workers_ignore_ctrl_c
+    from hiac_design._dask import _quiet_cluster, _workers_ignore_ctrl_c
 
     before = signal.getsignal(signal.SIGINT)
     ctx = mp.get_context("spawn")  # as distributed's nannies start their workers
@@ -448,6 +448,59 @@ def test_a_scheduler_lost_mid_run_is_one_line_and_the_old_report_kept(tmp_path):
         assert [p.name for p in out.iterdir()] == ["report.json"]  # the old report kept
         assert (out / "report.json").read_text() == '{"earlier": true}'
 
+    finally:
+        for p in (sched, worker):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(timeout=30)
+
+
+def test_a_loss_the_client_does_not_notice_ends_the_wait(tmp_path, monkeypatch):
+    """The scheduler killed while the client keeps its status "running" (what a reset
+    connection did in CI: distributed never reconnected nor cancelled, and the sign-off waited
+    for ever): the heartbeat misses its answers, every wait ends with ClusterLostError within
+    MISSES * (HEARTBEAT + HEARTBEAT_TIMEOUT) s of the loss, and the cluster block says so."""
+    import distributed
+
+    from hiac_design import _dask, compute
+    from hiac_design.exceptions import ClusterLostError
+
+    async def unnoticed(self):  # the loss unseen: no reconnect, no cancelled future
+        self.status = "running"
+
+    monkeypatch.setattr(distributed.Client, "_reconnect", unnoticed)
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    log = tmp_path / "scheduler.log"
+    sched = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--port", str(port),
+                              "--no-dashboard"], stdout=subprocess.DEVNULL,
+                             stderr=log.open("w"))
+    worker = None
+    try:
+        _wait_for(log, "Scheduler at", 60)
+        worker = subprocess.Popen([sys.executable, "-m", "dask", "worker", address,
+                                   "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _wait_for(log, "Register worker", 60)
+        waited = []
+
+        def lose_the_scheduler():
+            with compute.cluster(compute.Compute(scheduler=address), robot=False) as (ex, _):
+                f = compute.submit(ex, time.sleep, 300)
+                sched.kill()
+                killed = time.monotonic()
+                with pytest.raises(ClusterLostError):
+                    f.result(timeout=120)
+                waited.append(time.monotonic() - killed)
+                with pytest.raises(ClusterLostError):  # nothing more is sent to it
+                    compute.submit(ex, time.sleep, 0)
+
+        with pytest.raises(ClusterLostError, match="no answer to 2 heartbeats") as lost:
+            lose_the_scheduler()
+        assert lost.value.parameter == "--scheduler"
+        [waited] = waited
+        bound = _dask.MISSES * (_dask.HEARTBEAT + _dask.HEARTBEAT_TIMEOUT) + 5.0
+        assert waited < bound, (waited, bound)
     finally:
         for p in (sched, worker):
             if p is not None and p.poll() is None:
