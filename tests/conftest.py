@@ -70,17 +70,18 @@ SLOW = (
 )
 # The longest of the slow set, in seconds on 2 cores (a full run's --durations): run first,
 # so that xdist's workers, stealing from the end of each other's queues, finish together.
+# The Panda's sign-off (conftest panda_signoff) is paid by the cluster test, which leads; the
+# progress test that reads it is left to run late, when it is there (not to wait on its lock).
 LONGEST = {
-    "tests/test_readme.py::test_every_readme_command_runs_in_a_fresh_venv_made_by_": 203,
-    "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 201,
-    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 174,
-    "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 122,
-    "tests/test_cluster.py::test_design_on_a_cluster_judges_the_same_candidates": 108,
-    "tests/test_gain_design.py::test_the_admittance_controllers_gains_are_designed_and_": 95,
-    "tests/test_progress.py::test_a_long_command_in_a_log_says_each_stage_without_": 80,
-    "tests/test_gain_design.py::test_the_optimal_example_is_designed_and_signed_off": 75,
-    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]": 68,
-    "tests/test_gain_design.py::test_the_pandas_admittance_gains_are_designed_and_load": 65,
+    "tests/test_readme.py::test_every_readme_command_runs_in_a_fresh_venv_made_by_": 183,
+    "tests/test_cluster.py::test_the_pandas_signoff_on_the_cluster_writes_the_same_report": 157,
+    "tests/test_gain_design.py::test_the_default_design_signs_off_and_no_random_": 111,
+    "tests/test_gain_design.py::test_a_robot_design_passes_the_robots_own_checks": 99,
+    "tests/test_gain_design.py::test_the_optimal_example_is_designed_and_signed_off": 65,
+    "tests/test_logs.py::test_the_signoff_report_names_the_bag": 61,
+    "tests/test_gain_design.py::test_when_none_passes_it_says_what_to_measure": 61,
+    "tests/test_gain_design.py::test_the_admittance_controllers_gains_are_designed_and_": 60,
+    "tests/test_notebooks.py::test_notebook_executes[11_panda_admittance_design]": 53,
 }
 
 
@@ -134,6 +135,39 @@ Lv = [[500.0, 0.0], [0.0, 500.0]]
 [reference]
 V = [[1.0, 1.0, 0.0], [0.5, 0.0, 0.5]]
 """
+
+
+@pytest.fixture(scope="session")
+def panda_signoff(tmp_path_factory):
+    """``signoff examples/panda.toml`` run once for the whole run, as a user runs it in a log:
+    a subprocess, stderr to a file, every stage's line asked for (HIAC_DESIGN_LOG_STAGE=0).
+    ``(code, report folder, stderr bytes)``. The progress test reads its log and the cluster
+    test compares its report; about 80 s on 2 cores, paid once: under xdist the first worker
+    that asks runs it and the others wait for it and read it (a file lock in the run's shared
+    temporary folder, pytest-xdist's documented pattern)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from filelock import FileLock
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if "PYTEST_XDIST_WORKER" in os.environ else base  # this run's
+    where = shared / "panda-signoff"
+    root = Path(__file__).resolve().parents[1]
+    with FileLock(str(where) + ".lock"):
+        if not (where / "code").exists():
+            where.mkdir(exist_ok=True)
+            env = {**os.environ, "HIAC_DESIGN_LOG_STAGE": "0"}
+            env.pop("TQDM_DISABLE", None)
+            with (where / "stderr.log").open("wb") as fh:
+                code = subprocess.run(
+                    [sys.executable, "-m", "hiac_design.cli", "signoff",
+                     "examples/panda.toml", "-o", str(where / "report")],
+                    cwd=root, env=env, stdout=subprocess.DEVNULL, stderr=fh).returncode
+            (where / "code").write_text(str(code))
+    return (int((where / "code").read_text()), where / "report",
+            (where / "stderr.log").read_bytes())
 
 
 @pytest.fixture

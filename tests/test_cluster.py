@@ -145,21 +145,19 @@ def test_the_worker_check_reads_the_real_workers(scheduler):
         assert _check_workers(client, robot=True) == 2
 
 
-def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys):
+def test_the_pandas_signoff_on_the_cluster_writes_the_same_report(scheduler, tmp_path, capsys,
+                                                                  panda_signoff):
     """``signoff examples/panda.toml``: its linear checks (the box's certificates, one task per
     corner) and, all at once, the robot's validation (one task), its response and approach
     runs and its period maps of every pose (one task each) on the cluster. Every file of the
-    report is byte-identical to the in-process one, report.json's ``compute`` block aside
-    (where it ran)."""
-    cfg = ROOT / "examples" / "panda.toml"
-    outs = []
-    for extra in ([], ["--scheduler", scheduler]):
-        out = tmp_path / ("here" if not extra else "there")
-        code = main(["signoff", str(cfg), "-o", str(out), "--quiet", *extra])
-        capsys.readouterr()
-        assert code in (0, 1)
-        outs.append(out)
-    here, there = outs
+    report is byte-identical to the in-process one (the run's, conftest ``panda_signoff``),
+    report.json's ``compute`` block aside (where it ran)."""
+    code_here, here, _ = panda_signoff
+    there = tmp_path / "there"
+    code = main(["signoff", str(ROOT / "examples" / "panda.toml"), "-o", str(there),
+                 "--quiet", "--scheduler", scheduler])
+    capsys.readouterr()
+    assert code == code_here and code in (0, 1)
     names = sorted(p.name for p in here.iterdir())
     assert names == sorted(p.name for p in there.iterdir()) and "robot_response.png" in names
     for name in names:
@@ -381,7 +379,8 @@ def test_design_on_a_cluster_judges_the_same_candidates(scheduler, tmp_path, cap
     """``design --scheduler``: the Sobol sample's candidates, one task each, judged on the
     workers: the same candidates, the same design and the same files as in this process
     (the ``compute`` block aside)."""
-    argv = ["design", str(ROOT / "examples" / "optimal.toml"), "--candidates", "8"]
+    argv = ["design", str(ROOT / "examples" / "optimal.toml"), "--candidates", "8",
+            "--refine", "8"]  # the same candidates judged, not the default's 160 more
     _, here = _json([*argv, "-o", str(tmp_path / "here")], capsys)
     _, there = _json([*argv, "-o", str(tmp_path / "there"), "--scheduler", scheduler],
                      capsys)

@@ -381,7 +381,7 @@ def test_a_robot_design_passes_the_robots_own_checks(tmp_path, capsys):
     ``signoff OUT/config.toml`` then passes, its robot checks among its passes."""
     out = tmp_path / "d"
     assert main(["design", str(ROOT / "examples" / "two_link.toml"), "-o", str(out),
-                 "--candidates", "4", "--json", "--quiet"]) == 0
+                 "--candidates", "4", "--refine", "16", "--json", "--quiet"]) == 0
     payload = json.loads(capsys.readouterr().out)
     shortlist = payload["search"]["costly_goals"]
     assert shortlist and shortlist[-1]["passed"] and payload["passed"]

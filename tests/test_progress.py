@@ -60,26 +60,30 @@ def test_a_stage_of_two_seconds_gets_its_line_and_the_bar_its_end(monkeypatch, c
 @pytest.mark.parametrize("argv", [
     ["passivity"],
     ["validate", "--robot", "two-link"],
-    ["signoff", "examples/panda.toml", "-o", "{tmp}/report"]], ids=lambda a: a[0])
-def test_a_long_command_in_a_log_says_each_stage_without_carriage_returns(argv, tmp_path):
+    ["signoff", "examples/panda.toml"]], ids=lambda a: a[0])
+def test_a_long_command_in_a_log_says_each_stage_without_carriage_returns(argv, tmp_path,
+                                                                          request):
     """stderr to a file, as a log or CI keeps it: not one carriage return; and, with every
     stage's line asked for (HIAC_DESIGN_LOG_STAGE=0, instead of only those of 2 s or more),
     each stage of the command has its line — the sign-off's every provider that applies to
-    the Panda, passivity's port, validate's robot runs — and every bar its end."""
+    the Panda, passivity's port, validate's robot runs — and every bar its end. The Panda's
+    sign-off is the run's one (conftest ``panda_signoff``, run just so)."""
     import os
     import subprocess
     import sys
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
-    log = tmp_path / "stderr.log"
-    env = {**os.environ, "HIAC_DESIGN_LOG_STAGE": "0"}
-    env.pop("TQDM_DISABLE", None)
-    with log.open("wb") as fh:
-        code = subprocess.run([sys.executable, "-m", "hiac_design.cli", *argv], cwd=root,
-                              env=env, stdout=subprocess.DEVNULL, stderr=fh).returncode
-    data = log.read_bytes()
+    if argv[0] == "signoff":
+        code, _, data = request.getfixturevalue("panda_signoff")
+    else:
+        log = tmp_path / "stderr.log"
+        env = {**os.environ, "HIAC_DESIGN_LOG_STAGE": "0"}
+        env.pop("TQDM_DISABLE", None)
+        with log.open("wb") as fh:
+            code = subprocess.run([sys.executable, "-m", "hiac_design.cli", *argv], cwd=root,
+                                  env=env, stdout=subprocess.DEVNULL, stderr=fh).returncode
+        data = log.read_bytes()
     text = data.decode()
     assert code in (0, 1), text
     assert b"\r" not in data and "Traceback" not in text, text

@@ -285,6 +285,9 @@ def _report_commands(add) -> None:
                         "the designed keys), its sign-off, design.json, design_tradeoff.png")
     p.add_argument("--candidates", type=int, default=None,
                    help="the Sobol sample's size (default: [design] candidates, 128)")
+    p.add_argument("--refine", type=int, default=None,
+                   help="the local stage's evaluations at most, 0 for none (default: "
+                        "[design] refine, 160)")
     p.add_argument("--seed", type=int, default=None,
                    help="the sample's scrambling seed (default: [design] seed, 0)")
     _cluster_flags(p)  # the sample's candidates, one task each

@@ -50,27 +50,17 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
 
     out = Path(args.output)
     check_folder(out, flag="--output")
-    settings = cfg.design
     from ..design import resolve
 
     search_space(cfg)  # bad bounds, fixed keys and an empty space refused before any work
     resolve(cfg).box  # noqa: B018 (a box that cannot be assessed is refused here, by its key)
-    from ..config.sections import check_candidates
-    from ..exceptions import ParameterError
-
-    if args.candidates is not None:  # the flag as the key: never 0 taken as the default
-        check_candidates(args.candidates, parameter="--candidates")
-    if args.seed is not None and args.seed < 0:
-        raise ParameterError(f"must be a whole number >= 0, got {args.seed}",
-                             parameter="--seed")
-    candidates = args.candidates if args.candidates is not None else (
-        settings.candidates if settings else DesignSettings.candidates)
-    seed = args.seed if args.seed is not None else (settings.seed if settings else 0)
+    candidates, refine, seed = _budget(args, cfg.design or DesignSettings())
     from ..compute import cluster
 
     with cluster(compute_of(args, cfg), robot=cfg.robot is not None,
                  progress=_bars()) as (_, where):
-        found = design_gains(cfg, candidates=candidates, seed=seed, progress=_bars())
+        found = design_gains(cfg, candidates=candidates, refine=refine, seed=seed,
+                             progress=_bars())
     best = found.best
     from ..tunables import config_change
 
@@ -113,9 +103,25 @@ def cmd_design(args: argparse.Namespace, cfg: Config) -> int:
                             + "\n").encode()
     files["design_tradeoff.png"] = png.getvalue()
     write_folder(out, files)  # atomic: a failed run leaves the previous folder
-    lines = _lines(cfg, found, change, out, report, narrowed)
+    lines = _lines(cfg, found, change, out, report, narrowed, payload["not_assessed"])
     _emit(args, payload, "\n".join(lines))
     return EXIT_OK if best.passes and signed else EXIT_FAILED
+
+
+def _budget(args: argparse.Namespace, settings: DesignSettings) -> tuple[int, int, int]:
+    """``(candidates, refine, seed)``: each flag where given (checked as its key is), else
+    ``[design]``'s value."""
+    from ..config.sections import check_candidates
+    from ..exceptions import ParameterError
+
+    if args.candidates is not None:  # the flag as the key: never 0 taken as the default
+        check_candidates(args.candidates, parameter="--candidates")
+    for flag in ("seed", "refine"):
+        if (v := getattr(args, flag)) is not None and v < 0:
+            raise ParameterError(f"must be a whole number >= 0, got {v}",
+                                 parameter=f"--{flag}")
+    return tuple(getattr(settings, n) if getattr(args, n) is None else getattr(args, n)
+                 for n in ("candidates", "refine", "seed"))
 
 
 def _not_assessed(cfg: Config, report) -> dict[str, str]:
@@ -131,7 +137,8 @@ def _not_assessed(cfg: Config, report) -> dict[str, str]:
     return out
 
 
-def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> list[str]:
+def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed,
+           not_assessed: dict[str, str]) -> list[str]:
     """What ``design`` prints: the search, the design, its sign-off or what to measure."""
     from ..gain_design import costly_providers
     from ..narrowing import NOT_THE_BOX
@@ -155,7 +162,7 @@ def _lines(cfg: Config, found, change: dict, out: Path, report, narrowed) -> lis
         lines.append(f"{ran} ran on {len(found.shortlist)} of the best candidates: "
                      + ("the design is the first that passes" if not best.costly else
                         f"none passes; the best misses {best.costly}"))
-        for stage, why in _not_assessed(cfg, report).items():
+        for stage, why in not_assessed.items():
             lines.append(f"the {stage} was not assessed: {why}")
     if best.feasible:
         lines.append(f"hard goals met at α = {best.alpha:g} (margin {best.margin:.3g}); "

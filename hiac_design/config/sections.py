@@ -280,6 +280,7 @@ class DesignSettings(Section):
     bounds : dotted key → [low, high], the range searched (``{"inner_loop.Lp" = [1e3, 1e6]}``;
         ``switching.duty_cycle`` limits the duty cycles chosen).
     candidates : the Sobol sample's size (a power of two at least this).
+    refine : the local stage's evaluations at most (0: the global stage alone).
     seed : the sample's scrambling seed.
     """
 
@@ -287,6 +288,7 @@ class DesignSettings(Section):
     fixed: tuple = ()
     bounds: dict = field(default_factory=dict)
     candidates: int = 128
+    refine: int = 160
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -305,7 +307,7 @@ class DesignSettings(Section):
                 raise ParameterError(f"{k} is both fixed and bounded: give one",
                                      parameter=self.key(f"bounds.{k}"))
         _set(self, "bounds", out)
-        for name, low in (("candidates", 1), ("seed", 0)):
+        for name, low in (("candidates", 1), ("refine", 0), ("seed", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ParameterError(f"must be a whole number >= {low}, got {v!r}",
