@@ -149,13 +149,25 @@ def judge(cfg: Config, values: Mapping[str, float] | None = None, *,
         return _judge(cfg, values, tol=tol)
 
 
+def _allowed_alphas(cfg: Config, d, grid: np.ndarray) -> np.ndarray:
+    """The duty cycles of ``grid`` this design may run: a controller that does not switch
+    its one; a fixed duty cycle its own; ``[design] bounds`` theirs; else every one."""
+    fixed_alpha = cfg.design is not None and DUTY_CYCLE in cfg.design.fixed
+    if not d.switches:
+        return np.abs(grid - d.alpha_snapped) < 1e-12
+    if fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
+        a_lo, a_hi = ((d.alpha_snapped, d.alpha_snapped) if fixed_alpha
+                      else cfg.design.bounds[DUTY_CYCLE])
+        return (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)
+    return np.ones(grid.size, dtype=bool)
+
+
 def _judge(cfg: Config, values, *, tol: float) -> Judgement:
     from .design import resolve
     from .exceptions import HiacError
     from .stage2.robust import box_points, box_sensitivity
 
     values = dict(values or {})
-    fixed_alpha = cfg.design is not None and DUTY_CYCLE in cfg.design.fixed
     try:
         c = cfg.with_keys(config_change(cfg, {k: v for k, v in values.items()
                                               if k != DUTY_CYCLE}))
@@ -193,13 +205,7 @@ def _judge(cfg: Config, values, *, tol: float) -> Judgement:
         with np.errstate(divide="ignore"):
             sigma = -np.log(hard["sampled implementation stability"]) / d.period
         ok &= sigma >= need
-    allowed = np.ones(N + 1, dtype=bool)  # the duty cycles this design may run
-    if not d.switches:  # a controller that does not switch runs its one duty cycle
-        allowed = np.abs(grid - d.alpha_snapped) < 1e-12
-    elif fixed_alpha or (cfg.design is not None and DUTY_CYCLE in cfg.design.bounds):
-        a_lo, a_hi = ((d.alpha_snapped, d.alpha_snapped) if fixed_alpha
-                      else cfg.design.bounds[DUTY_CYCLE])
-        allowed = (grid >= a_lo - 1e-12) & (grid <= a_hi + 1e-12)
+    allowed = _allowed_alphas(cfg, d, grid)
     ok &= allowed
     goals = {}
     if not ok.any():  # no α meets the hard goals: the soft ones do not decide anything

@@ -87,6 +87,19 @@ def check_measurements(*, velocity_measurement: str, velocity_filter_cutoff: flo
         raise ParameterError('"rk4" evaluates the controller between samples, where no '
                              'position sample exists to difference: use plant = "zoh"',
                              parameter=n("velocity_measurement"))
+    _check_force(force_measurement=force_measurement,
+                 force_antialias_order=force_antialias_order,
+                 force_antialias_cutoff=force_antialias_cutoff,
+                 force_antialias_damping=force_antialias_damping, plant=plant,
+                 force_sampling=force_sampling, velocity_filter_cutoff=velocity_filter_cutoff,
+                 n=n)
+
+
+def _check_force(*, force_measurement: str, force_antialias_order, force_antialias_cutoff,
+                 force_antialias_damping, plant: str, force_sampling: str,
+                 velocity_filter_cutoff, n) -> None:
+    """The force sensor's half of :func:`check_measurements` (and every cutoff's sign);
+    ``n`` names a key as the caller's error should."""
     # a bad value is refused even where its measurement is not selected
     if isinstance(force_antialias_order, bool) or force_antialias_order not in (1, 2):
         raise ParameterError(f"must be 1 or 2, got {force_antialias_order!r}",

@@ -3,7 +3,8 @@
 - no import cycle inside ``hiac_design`` (the import graph, read from the source with
   :mod:`ast`, is acyclic);
 - nothing under ``stage1/``, ``stage2/`` or ``robots/`` imports the configuration or the design;
-- no module is over 500 lines (the symbolic derivations aside);
+- no module is over 500 lines (the symbolic derivations aside), no function over 100 and at
+  most 8 over 80;
 - no file of the product mentions the design notes it was built from (the product states its
   models in docs/models.md);
 - the public API offers the engines by name, and every name in ``__all__`` resolves;
@@ -209,6 +210,34 @@ def test_no_module_over_500_lines():
     long = {m: n for m, p in MODULES.items()
             if (n := len(p.read_text().splitlines())) > 500 and m != "hiac_design.symbolic"}
     assert not long
+
+
+def _functions():
+    """(lines, module, qualified name) of every function of the package, docstring included."""
+    for m, p in MODULES.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                yield node.end_lineno - node.lineno + 1, m, node
+
+
+def test_no_function_over_100_lines_and_at_most_8_over_80():
+    """A function a newcomer reads top to bottom: none over 100 lines, at most 8 over 80."""
+    sizes = [(n, f"{m}.{f.name}") for n, m, f in _functions()]
+    assert not [s for s in sizes if s[0] > 100]
+    over = sorted(s for s in sizes if s[0] > 80)
+    assert len(over) <= 8, over
+
+
+def test_the_function_reader_sees_every_function():
+    """Not vacuous: the reader finds the functions, private ones too, and counts their lines
+    as inspect does (a second reader)."""
+    from hiac_design.robots import loop
+    from hiac_design.stage2 import passivity
+
+    found = {f"{m}.{f.name}": n for n, m, f in _functions()}
+    for fn in (loop.run_robot, passivity._lti_required_damping):
+        assert found[f"{fn.__module__}.{fn.__name__}"] == len(inspect.getsourcelines(fn)[0])
+    assert found["hiac_design.robots.loop.run_robot"] > 80  # one of the long ones
 
 
 def test_the_product_does_not_cite_the_design_notes():

@@ -65,34 +65,12 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     stable = verdict == "stable" and stable_run
     rho = float(fl.spectral_radius[0])
     period = ax.N * ax.ts
-    from ..robots.simulate import GROWTH, WINDOW, run_can_see, window_growth
+    from ..robots.simulate import run_can_see, window_growth
 
     growth = float(window_growth(rho, period))
     visible = bool(run_can_see(rho, period))
-    if verdict == "undecided":
-        run_note = "the robot's period map gives no verdict: " + fl.reasons()[0]
-    elif verdict == "stable" and not stable_run:
-        run_note = ("the time run grows or diverges where ρ_robot says stable: what the "
-                    "linearisation leaves out decides it (" + ("; ".join(fl.left_out) or
-                                                             "amplitude, limits") + ")")
-    elif verdict != "stable" and stable_run:
-        run_note = (f"the time run's test passed, but it cannot see a growth of "
-                    f"{growth:.3g}x per {WINDOW:g} s (it needs "
-                    f"{GROWTH:g}x): ρ_robot decides" if not visible else
-                    "the time run stayed bounded where ρ_robot says unstable (its amplitude "
-                    "or friction limits it): ρ_robot decides")
-    else:
-        run_note = "the time run agrees"
-    if args.netcdf:
-        ds = runs.to_dataset()
-        ds.attrs.update({k: str(v) for k, v in setup.describe().items()})
-        ds.to_netcdf(args.netcdf, engine="netcdf4")
-    if args.csv:
-        cols = np.column_stack([runs.t, runs.x[0], runs.x_ref[0], runs.force[0],
-                                runs.torque[0]])
-        header = (["t"] + [f"x_{a}" for a in runs.task_axes] + ["x_ref", "F_e"]
-                  + [f"tau{j + 1}" for j in range(runs.torque.shape[2])])
-        np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
+    run_note = _run_note(fl, stable_run=stable_run, growth=growth, visible=visible)
+    _write_run_files(args, runs, setup)
     limits, contact = runs.limits[0], runs.contact[0]
     usable = bool(runs.usable[0])
     usable = usable and stable
@@ -130,6 +108,40 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
                                             "\n  " + engines["text"]) + "\n" + tline
                          + "\n" + where.line())
     return EXIT_OK if usable else EXIT_FAILED
+
+def _run_note(fl, *, stable_run: bool, growth: float, visible: bool) -> str:
+    """What the time run adds to the robot's period map's verdict (``fl``, one cell)."""
+    from ..robots.simulate import GROWTH, WINDOW
+
+    verdict = fl.verdict_names()[0]
+    if verdict == "undecided":
+        return "the robot's period map gives no verdict: " + fl.reasons()[0]
+    if verdict == "stable" and not stable_run:
+        return ("the time run grows or diverges where ρ_robot says stable: what the "
+                "linearisation leaves out decides it (" + ("; ".join(fl.left_out) or
+                                                         "amplitude, limits") + ")")
+    if verdict != "stable" and stable_run:
+        return (f"the time run's test passed, but it cannot see a growth of "
+                f"{growth:.3g}x per {WINDOW:g} s (it needs "
+                f"{GROWTH:g}x): ρ_robot decides" if not visible else
+                "the time run stayed bounded where ρ_robot says unstable (its amplitude "
+                "or friction limits it): ρ_robot decides")
+    return "the time run agrees"
+
+
+def _write_run_files(args: argparse.Namespace, runs, setup) -> None:
+    """The run's --netcdf (with the robot's description) and --csv files, where asked."""
+    if args.netcdf:
+        ds = runs.to_dataset()
+        ds.attrs.update({k: str(v) for k, v in setup.describe().items()})
+        ds.to_netcdf(args.netcdf, engine="netcdf4")
+    if args.csv:
+        cols = np.column_stack([runs.t, runs.x[0], runs.x_ref[0], runs.force[0],
+                                runs.torque[0]])
+        header = (["t"] + [f"x_{a}" for a in runs.task_axes] + ["x_ref", "F_e"]
+                  + [f"tau{j + 1}" for j in range(runs.torque.shape[2])])
+        np.savetxt(args.csv, cols, delimiter=",", comments="", header=", ".join(header))
+
 
 
 def _emit_run_only(args, design, setup, ax, runs, seed, where, stable_run: bool) -> int:

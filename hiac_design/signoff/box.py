@@ -35,8 +35,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
         return [not_applicable("sampled stability over the uncertainty box", why, reason),
                 not_applicable("α* robust over the uncertainty box", why, reason,
                                kind="performance")]
-    from ..stage2.certify import certify_implementation
-    from ..stage2.robust import apply_point, box_sensitivity, box_stability
+    from ..stage2.robust import box_stability
     from ..stage2.switched import Verdict, classify
 
     status = {Verdict.STABLE: "pass", Verdict.MARGINAL: "marginal", Verdict.UNSTABLE: "fail"}
@@ -44,11 +43,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
     st = box_stability(design.axes, box, alpha=design.alpha, stiffness=(lo, hi))
     worst = max(st.worst_rho, st.interior_worst_rho)
     v = classify(worst)
-
-    def where(p: dict) -> str:
-        return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
-                         for k, val in p.items())
-
+    where = _where
     remedy, stable_alpha = ((Remedy(""), None) if v is Verdict.STABLE else
                             _box_remedy(design, box, st, where))
     out = [Check(
@@ -61,30 +56,52 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                f"the box max ρ = {st.interior_worst_rho:.6g} at {where(st.interior_worst_point)}"
                f" ({st.interior_points} grid points: evidence between the corners, not proof)",
         remedy=remedy, alpha=stable_alpha)]
-    corners = box.corners()
-    if len(corners) > BOX_LMI_CORNERS:
-        out.append(not_applicable(
-            "discrete Lyapunov certificate over the box's corners", "A certificate at each "
-            "corner of the box.", f"{len(corners)} corners > {BOX_LMI_CORNERS}: not attempted "
-            "(one SDP per corner and stiffness); the stability check evaluates every corner"))
-    else:
-        models = [apply_point(a, c) for a in design.axes for c in corners]
-        labels = [(f"axis {i}, " if design.n > 1 else "") + f"corner {j + 1} ({where(c)})"
-                  for i in range(design.n) for j, c in enumerate(corners)]
-        cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi),
-                                      points=design.grids.box_certificate,
-                                      labels=labels)
-        out.append(Check(
-            "discrete Lyapunov certificate over the box's corners", cert.certified,
-            cert.margin, "‖P^½ Ψ P^-½‖ < 1 at every corner x stiffness grid point, verified",
-            "A certificate at each corner of the box (5 stiffnesses each); between corners it "
-            "is evidence only.", detail=cert.reason,
-            remedy="a certificate is sufficient, not necessary: the corner and grid check "
-                   "decides stability; a narrower box or range may admit one", evidence=True))
+    out.append(_box_certificate(design, box))
     if not design.switches:
         out.append(not_applicable("α* robust over the uncertainty box", "The duty cycle is "
                                   "HIAC's knob.", design.no_switching, kind="performance"))
         return out
+    out.append(_box_alpha_robust(design, box, figures, tables))
+    return out
+
+
+def _where(p: dict) -> str:
+    """A box point as ``key = value, ...``."""
+    return ", ".join(f"{k} = {val:g}" if isinstance(val, float | int) else f"{k} = {val}"
+                     for k, val in p.items())
+
+
+def _box_certificate(design: Design, box) -> Check:
+    """The discrete Lyapunov certificate at each corner of the box (evidence)."""
+    from ..stage2.certify import certify_implementation
+    from ..stage2.robust import apply_point
+
+    lo, hi = design.stiffness_range
+    corners = box.corners()
+    if len(corners) > BOX_LMI_CORNERS:
+        return not_applicable(
+            "discrete Lyapunov certificate over the box's corners", "A certificate at each "
+            "corner of the box.", f"{len(corners)} corners > {BOX_LMI_CORNERS}: not attempted "
+            "(one SDP per corner and stiffness); the stability check evaluates every corner")
+    models = [apply_point(a, c) for a in design.axes for c in corners]
+    labels = [(f"axis {i}, " if design.n > 1 else "") + f"corner {j + 1} ({_where(c)})"
+              for i in range(design.n) for j, c in enumerate(corners)]
+    cert = certify_implementation(models, alpha=design.alpha, stiffness=(lo, hi),
+                                  points=design.grids.box_certificate,
+                                  labels=labels)
+    return Check(
+        "discrete Lyapunov certificate over the box's corners", cert.certified,
+        cert.margin, "‖P^½ Ψ P^-½‖ < 1 at every corner x stiffness grid point, verified",
+        "A certificate at each corner of the box (5 stiffnesses each); between corners it "
+        "is evidence only.", detail=cert.reason,
+        remedy="a certificate is sufficient, not necessary: the corner and grid check "
+               "decides stability; a narrower box or range may admit one", evidence=True)
+
+
+def _box_alpha_robust(design: Design, box, figures: list, tables: list) -> Check:
+    """α* over the box: the J2 penalty of running the chosen α at every corner."""
+    from ..stage2.robust import box_sensitivity
+
     sens = [box_sensitivity(a, box, horizon=design.horizon) for a in design.axes]
     a_run = design.alpha_snapped  # what runs is judged: the chosen α at every corner
     worst_pen = max(s.penalty_at(a_run) for s in sens)
@@ -93,7 +110,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                     f"the J2 penalty of running the chosen α = {a_run:g} there (bars: what the "
                     "check judges) and of keeping the nominal α* (dots)",
                     _sensitivity_figure(sens, a_run)))
-    out.append(Check(
+    return Check(
         "α* robust over the uncertainty box", worst_pen <= ALPHA_J2_LIMIT, worst_pen,
         f"J2(chosen α)/J2(corner α*) − 1 <= {ALPHA_J2_LIMIT:g} at every corner",
         "If α* moves across the box, the duty cycle chosen for the nominal model wastes cost "
@@ -106,8 +123,7 @@ def box_checks(design: Design, figures: list, tables: list) -> list[Check]:
                    if np.isfinite(s.alpha_opt).any() else "none (no corner has a stable α)"
                    for s in sens)
                + "; " + ", ".join(f"dα*/d{k} = {val:.3g}" for s in sens
-                                  for k, val in s.derivative.items())))
-    return out
+                                  for k, val in s.derivative.items()))
 
 
 def _sensitivity_tables(sens, a_run: float) -> list[dict]:

@@ -56,7 +56,6 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
     """
     import xarray as xr
 
-    from ..exceptions import HiacError
     from .lqr import lqr_target
     from .model import stage1_model
 
@@ -82,16 +81,8 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
                     for jv, sv in enumerate(velocity_noise):
                         xi_n = xi.copy()
                         xi_n[:, :n] += sv * e_v
-                        try:
-                            d = data_from_samples(t, xi_n, u + sf * e_f, interval=ad.interval,
-                                                  method=method)
-                            K = learn(d, model.Q, model.R, ad.K0, threshold=ad.threshold,
-                                      Y0=ad.Y0, max_iterations=100,
-                                      estimator=ad.estimator).K
-                            out[i, jf, jv, k, s_i] = (np.linalg.norm(K - K_star)
-                                                      / np.linalg.norm(K_star))
-                        except HiacError:
-                            pass
+                        out[i, jf, jv, k, s_i] = _relative_error(
+                            t, xi_n, u + sf * e_f, model, ad, K_star, method=method)
     return xr.DataArray(out, dims=("sample_time", "force_noise", "velocity_noise", "intervals",
                                    "seed"),
                         coords={"sample_time": list(sample_times),
@@ -103,3 +94,16 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
                                "failed_seeds": int(np.isnan(out).sum()),
                                "note": "NaN: Algorithm 1 refused or failed for that seed; "
                                        "take medians with skipna=False or count them"})
+
+
+def _relative_error(t, xi, u, model, ad: Adaptation, K_star, *, method: str) -> float:
+    """‖K − K*‖/‖K*‖ of Algorithm 1 on one noisy log; NaN where it refused or failed."""
+    from ..exceptions import HiacError
+
+    try:
+        d = data_from_samples(t, xi, u, interval=ad.interval, method=method)
+        K = learn(d, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
+                  max_iterations=100, estimator=ad.estimator).K
+    except HiacError:
+        return np.nan
+    return float(np.linalg.norm(K - K_star) / np.linalg.norm(K_star))

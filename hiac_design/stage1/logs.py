@@ -54,9 +54,37 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
     """
     import warnings
 
+    p = Path(path)
+    header = _csv_header(p, path=path, name=name)
+    want = 1 + m + r
+    order = _column_order(header, names, want=want, path=path, name=name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an empty or header-only file warns: refuse it
+        try:
+            arr = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
+        except (ValueError, UserWarning) as exc:
+            raise ParameterError(f"{path} is not a table of numbers below its header "
+                                 f"({' '.join(str(exc).split())[:120]})",
+                                 parameter=name) from None
+    if arr.shape[1] != want:
+        raise ParameterError(f"expected {want} columns (t, ξ_1..ξ_{m}, u_1..u_{r}), got "
+                             f"{arr.shape[1]}", parameter="csv" if names is None else name)
+    if arr.shape[0] < 3:
+        raise ParameterError(f"{path} holds {arr.shape[0]} samples; a log needs many "
+                             f"intervals", parameter=name)
+    if not np.all(np.isfinite(arr)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0]) + 2
+        raise ParameterError(f"{path}: line {row} holds a value that is not finite",
+                             parameter=name)
+    arr = arr[:, order]
+    return arr[:, 0], arr[:, 1:1 + m], arr[:, 1 + m:]
+
+def _csv_header(p: Path, *, path, name: str) -> str:
+    """The header line of the CSV file ``p``, after the checks that need only the file and its
+    first line: a folder or a bag's database without its metadata, a missing file, one too
+    large for memory, binary text, a line too long to be a header, another separator."""
     from .._validate import check_memory
 
-    p = Path(path)
     if p.is_dir():
         raise ParameterError(f"{path} is a folder without metadata.yaml, not a ROS 2 bag; give "
                              "a bag folder (with the metadata.yaml ros2 bag record writes), a "
@@ -82,28 +110,7 @@ def load_samples_csv(path: str | Path, *, m: int, r: int, names=None,
         if sep in header and "," not in header:
             raise ParameterError(f"{path} is separated by {sep!r}; write it comma-separated "
                                  f"(CSV)", parameter=name)
-    want = 1 + m + r
-    order = _column_order(header, names, want=want, path=path, name=name)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # an empty or header-only file warns: refuse it
-        try:
-            arr = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
-        except (ValueError, UserWarning) as exc:
-            raise ParameterError(f"{path} is not a table of numbers below its header "
-                                 f"({' '.join(str(exc).split())[:120]})",
-                                 parameter=name) from None
-    if arr.shape[1] != want:
-        raise ParameterError(f"expected {want} columns (t, ξ_1..ξ_{m}, u_1..u_{r}), got "
-                             f"{arr.shape[1]}", parameter="csv" if names is None else name)
-    if arr.shape[0] < 3:
-        raise ParameterError(f"{path} holds {arr.shape[0]} samples; a log needs many "
-                             f"intervals", parameter=name)
-    if not np.all(np.isfinite(arr)):
-        row = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0]) + 2
-        raise ParameterError(f"{path}: line {row} holds a value that is not finite",
-                             parameter=name)
-    arr = arr[:, order]
-    return arr[:, 0], arr[:, 1:1 + m], arr[:, 1 + m:]
+    return header
 
 
 def _column_order(header: str, names, *, want: int, path, name: str) -> list[int]:

@@ -34,7 +34,7 @@ References
 
 from __future__ import annotations
 
-import contextlib
+import functools
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -44,6 +44,7 @@ import scipy.linalg as sla
 
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
+from ._sdp import balancing, min_eig, solve_quietly, sym
 from .implementation import AxisModel, period_map_homogeneous
 from .sweeps import stiffness_grid
 from .switched import switched_system, w_transform
@@ -103,38 +104,6 @@ def _w_scaling(mats: list[np.ndarray], n: int, Lp: np.ndarray, e_freq: float) ->
 
 # Condition-number bound on P (P ⪰ I, P ⪯ P_BOUND·I) in the scaled coordinates.
 P_BOUND = 1e4
-
-
-def _sym(expr):
-    """Symmetrise an affine matrix expression (cvxpy wants PSD constraints symmetric)."""
-    return 0.5 * (expr + expr.T)
-
-
-def _solve_quietly(prob, *, fallback: bool = True) -> None:
-    """Clarabel, then (if ``fallback``) SCS; the solvers' accuracy warnings are irrelevant
-    because every certificate is verified a posteriori."""
-    import warnings
-
-    import cvxpy as cp
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            prob.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError:
-            if fallback:
-                with contextlib.suppress(cp.error.SolverError):
-                    prob.solve(solver=cp.SCS, eps=1e-9, max_iters=20_000)
-
-
-def _balancing(M: np.ndarray) -> np.ndarray:
-    """The diagonal scaling that balances ``M`` (LAPACK's gebal, no permutation)."""
-    with np.errstate(invalid="ignore"):  # scipy casts the permutation it does not compute
-        return sla.matrix_balance(M, permute=False, separate=True)[1][0]
-
-
-def _min_eig(M: np.ndarray) -> float:
-    return float(np.linalg.eigvalsh(0.5 * (M + M.T)).min())
 
 
 class _NoCertificateError(Exception):
@@ -211,13 +180,13 @@ def _lmi(systems: dict, boxes: dict, names: list, n: int, Lp):
         cons += [Pv >> np.eye(m4), Pv << P_BOUND * np.eye(m4)]
         for A in (s.A_i, s.A_a):
             As = sc(A)
-            cons.append(-_sym(As.T @ Pv + Pv @ As) >> t * np.eye(m4))
+            cons.append(-sym(As.T @ Pv + Pv @ As) >> t * np.eye(m4))
     for k in names:
         for dA in slopes[k]:
             dAs = sc(dA)
-            cons.append(_sym(dAs.T @ Pk[k] + Pk[k] @ dAs) >> 0)  # multi-convexity
+            cons.append(sym(dAs.T @ Pk[k] + Pk[k] @ dAs) >> 0)  # multi-convexity
     prob = cp.Problem(cp.Maximize(t), cons)
-    _solve_quietly(prob)
+    solve_quietly(prob)
     if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
             or t.value <= 0:
         raise _NoCertificateError(f"the LMI is infeasible (status {prob.status}, t = {t.value}): "
@@ -233,17 +202,17 @@ def _verified(model, systems: dict, boxes: dict, names: list, P0v, Pkv, sc):
     for v in systems:
         Pv = P0v + sum((th * Pkv[k] for th, k in zip(_theta01(v, boxes, names), names,
                                                      strict=True)), start=np.zeros_like(P0v))
-        if _min_eig(Pv) < VERIFY_RTOL * np.linalg.norm(Pv, 2):
+        if min_eig(Pv) < VERIFY_RTOL * np.linalg.norm(Pv, 2):
             raise _NoCertificateError("P(θ) fails the a posteriori positivity check")
         s = model(dict(zip(names, v, strict=True)))  # rebuilt
         for A in (s.A_i, s.A_a):
             As = sc(A)
             L = As.T @ Pv + Pv @ As
-            rel = _min_eig(-L) / np.linalg.norm(L, 2)
-            worst = min(worst, _min_eig(-L) / np.linalg.norm(Pv, 2))
+            rel = min_eig(-L) / np.linalg.norm(L, 2)
+            worst = min(worst, min_eig(-L) / np.linalg.norm(Pv, 2))
             # V = x̂ᵀPx̂ with x̂ = S E decays as e^{−2γt}, γ = λ_min(−(ÂᵀP + PÂ))/(2λ_max(P))
             # for Â = S A S⁻¹ = tnorm · As (the LMI was posed in time scaled by tnorm)
-            rates.append(sc.tnorm * _min_eig(-L) / (2 * np.linalg.norm(Pv, 2)))
+            rates.append(sc.tnorm * min_eig(-L) / (2 * np.linalg.norm(Pv, 2)))
             if rel < VERIFY_RTOL:
                 raise _NoCertificateError("a Lyapunov inequality fails the a posteriori check "
                                      f"(relative margin {rel:.3g})")
@@ -252,10 +221,32 @@ def _verified(model, systems: dict, boxes: dict, names: list, P0v, Pkv, sc):
         for dA in sc.slopes[k]:
             dAs = sc(dA)
             Lk = dAs.T @ Pkv[k] + Pkv[k] @ dAs
-            if _min_eig(Lk) < -VERIFY_RTOL * max(np.linalg.norm(Lk, 2), 1.0):
+            if min_eig(Lk) < -VERIFY_RTOL * max(np.linalg.norm(Lk, 2), 1.0):
                 raise _NoCertificateError("the multi-convexity condition fails the a posteriori "
                                      "check")
     return worst, rates, Ps
+
+
+def _intervals(*, stiffness, damping) -> dict[str, tuple[float, float]]:
+    """The certified intervals by symbol (G_m, C_m), each 0 <= LOW <= HIGH, finite."""
+    boxes = {}
+    if stiffness is not None:
+        boxes["Gm"] = tuple(float(v) for v in stiffness)
+    if damping is not None:
+        boxes["Cm"] = tuple(float(v) for v in damping)
+    for k, (lo, hi) in boxes.items():
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
+            raise ParameterError("needs 0 <= LOW <= HIGH, finite (a physical environment)",
+                                 parameter=k)
+    return boxes
+
+
+def _environment_at(environment: Environment, theta: dict, Hm: float | None) -> Environment:
+    """``environment`` with the box point ``theta`` (G_m, C_m as s·I) and H_m = Hm·I."""
+    I_n = np.eye(environment.n)
+    return Environment(environment.inertia if Hm is None else Hm * I_n,
+                       theta.get("Cm", 1.0) * I_n if "Cm" in theta else environment.damping,
+                       theta.get("Gm", 1.0) * I_n if "Gm" in theta else environment.stiffness)
 
 
 def certify_nominal(target: Target, environment: Environment, inner_loop: InnerLoop, *,
@@ -297,26 +288,13 @@ def certify_nominal(target: Target, environment: Environment, inner_loop: InnerL
               "between A_i and A_a, for every constant environment in the box")
     not_proves = ("anything about sampling, force delay, inertia error or friction (the "
                   "implementation model); time-varying environments")
-    boxes = {}
-    if stiffness is not None:
-        boxes["Gm"] = tuple(float(v) for v in stiffness)
-    if damping is not None:
-        boxes["Cm"] = tuple(float(v) for v in damping)
-    for k, (lo, hi) in boxes.items():
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo <= hi):
-            raise ParameterError("needs 0 <= LOW <= HIGH, finite (a physical environment)",
-                                 parameter=k)
+    boxes = _intervals(stiffness=stiffness, damping=damping)
     Hm_values = ([float(environment.inertia[0, 0])] if inertia is None
                  else list(np.linspace(inertia[0], inertia[1], inertia_points)))
     if inertia is not None and n != 1:
         raise ParameterError("an H_m interval is supported for 1-DOF", parameter="inertia")
     names = list(boxes)
-    I_n = np.eye(n)
-
-    def env_at(theta: dict, Hm: float | None) -> Environment:
-        return Environment(environment.inertia if Hm is None else Hm * I_n,
-                           theta.get("Cm", 1.0) * I_n if "Cm" in theta else environment.damping,
-                           theta.get("Gm", 1.0) * I_n if "Gm" in theta else environment.stiffness)
+    env_at = functools.partial(_environment_at, environment)
 
     P_all, margins, P_scaled, transforms, decay = [], [], [], [], []
     lmi = "affine parameter-dependent Lyapunov function (LMI)"
@@ -438,7 +416,7 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
                            f"the period map is not Schur at k_e = {k_bad:.4g} N/m "
                            f"(ρ = {max(rhos):.6g}); no Lyapunov function exists",
                            proves, not_proves)
-    scale = _balancing(sum(np.abs(P) for P in Psis))
+    scale = balancing(sum(np.abs(P) for P in Psis))
     D, Dinv = np.diag(scale), np.diag(1 / scale)
     sc = [Dinv @ P @ D for P in Psis]
     m = sc[0].shape[0]
@@ -452,9 +430,9 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
         P = cp.Variable((m, m), symmetric=True)
         t = cp.Variable()
         cons = [P >> np.eye(m), P << 1e8 * np.eye(m)]
-        cons += [-_sym(M.T @ P @ M - P) >> t * np.eye(m) for M in Ms]
+        cons += [-sym(M.T @ P @ M - P) >> t * np.eye(m) for M in Ms]
         prob = cp.Problem(cp.Maximize(t), cons)
-        _solve_quietly(prob, fallback=fallback)
+        solve_quietly(prob, fallback=fallback)
         if prob.status not in ("optimal", "optimal_inaccurate") or t.value is None \
                 or t.value <= 0:
             return None
@@ -472,7 +450,7 @@ def _certify_axis(base: AxisModel, *, alpha: float, stiffness: tuple[float, floa
         P, method = None, "one discrete Lyapunov function per grid point (Lyapunov equation)"
         items, lmi = [], 0
         for Psi in Psis:
-            s_i = _balancing(np.abs(Psi))
+            s_i = balancing(np.abs(Psi))
             Mi = np.diag(1 / s_i) @ Psi @ np.diag(s_i)
             Pi = sla.solve_discrete_lyapunov(Mi.T, np.eye(m))
             Pi = 0.5 * (Pi + Pi.T)

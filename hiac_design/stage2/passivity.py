@@ -288,6 +288,42 @@ def certified_family(axis, *, alphas, damping, mass, up_to: float = 1e8):
                              "method": "log grid, then bisection of ρ = 1"})
 
 
+def _lti_required_damping(axis, Ni: int, *, tol: float, extra: dict):
+    """α = 0 or 1: ``(b*, why)`` by Colgate–Schenkel where the controller reads positions
+    only, else by the sampled port's exact harmonic test; b* without the measured force's
+    path and the method go into ``extra``."""
+    from . import port as _port
+
+    ss = _port.controller_maps(axis, impedance=Ni == axis.N)
+    if _port.position_only(ss):  # Colgate's class: the closed form, exact
+        col = position_port(_port.position_law(ss), damping=float(axis.b), sample_time=axis.ts,
+                            tol=tol)
+        extra["required_damping_without_force_feedback"] = col.required_damping
+        extra["method"] = "Colgate–Schenkel's condition (positions only), exact"
+        return col.required_damping, "Colgate–Schenkel: the controller reads positions only"
+    cut = _port.controller_maps(axis, impedance=Ni == axis.N, force_feedback=False)
+    b_star, why = _port.required_damping(ss, m=axis.m, T=axis.ts)
+    extra["required_damping_without_force_feedback"] = _port.required_damping(
+        cut, m=axis.m, T=axis.ts)[0]
+    extra["method"] = "harmonic operator of the sampled port, exact (diag plus rank one)"
+    return b_star, why
+
+
+def _switched_required_damping(axis, alpha: float, extra: dict):
+    """0 < α < 1: ``(None, why)``: not passive for any damping when an input takes energy
+    out as b → ∞ (the limit form), else not decided here."""
+    from . import port as _port
+
+    extra["method"] = ("switched port: the energy form as b → ∞ (an exact harmonic test "
+                       "of the periodic port, diag plus rank N, is not made here)")
+    lim = _port.witness(axis, alpha=alpha, damping=np.inf)
+    if lim is not None:
+        return None, ("the admittance samples amplify the measured force: as b → ∞ an input "
+                      f"still takes energy out (b ∫F v → {lim['energy']:.3g} J), so no "
+                      "physical damping makes the switched port passive")
+    return None, "not decided: the switched port has no finite-damping test here"
+
+
 def implementation_port(axis, *, alpha: float, tol: float = DEFAULT_TOL,
                         stiffness_up_to: float = 1e8) -> PassivityResult:
     """Passivity of the implementation model's port (one axis, duty cycle ``alpha``) under
@@ -311,33 +347,8 @@ def implementation_port(axis, *, alpha: float, tol: float = DEFAULT_TOL,
     snapped, Ni = snap_alpha(alpha, axis.N)
     b = float(axis.b)
     extra: dict = {"alpha": snapped, **axis.measurement, "idealised": axis.idealised}
-    lti = Ni in (0, axis.N)
-    if lti:
-        ss = _port.controller_maps(axis, impedance=Ni == axis.N)
-        cut = _port.controller_maps(axis, impedance=Ni == axis.N, force_feedback=False)
-        if _port.position_only(ss):  # Colgate's class: the closed form, exact
-            col = position_port(_port.position_law(ss), damping=b, sample_time=axis.ts, tol=tol)
-            b_star = col.required_damping
-            why = "Colgate–Schenkel: the controller reads positions only"
-            extra["required_damping_without_force_feedback"] = b_star
-            extra["method"] = "Colgate–Schenkel's condition (positions only), exact"
-        else:
-            b_star, why = _port.required_damping(ss, m=axis.m, T=axis.ts)
-            extra["required_damping_without_force_feedback"] = _port.required_damping(
-                cut, m=axis.m, T=axis.ts)[0]
-            extra["method"] = ("harmonic operator of the sampled port, exact (diag plus rank "
-                               "one)")
-    else:
-        extra["method"] = ("switched port: the energy form as b → ∞ (an exact harmonic test "
-                           "of the periodic port, diag plus rank N, is not made here)")
-        lim = _port.witness(axis, alpha=snapped, damping=np.inf)
-        b_star = None
-        if lim is not None:
-            why = ("the admittance samples amplify the measured force: as b → ∞ an input "
-                   f"still takes energy out (b ∫F v → {lim['energy']:.3g} J), so no physical "
-                   "damping makes the switched port passive")
-        else:
-            why = "not decided: the switched port has no finite-damping test here"
+    b_star, why = (_lti_required_damping(axis, Ni, tol=tol, extra=extra)
+                   if Ni in (0, axis.N) else _switched_required_damping(axis, snapped, extra))
     found = None if (b_star is not None and b > b_star) else _port.witness(axis, alpha=snapped,
                                                                         damping=b)
     if found is not None:

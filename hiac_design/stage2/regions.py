@@ -216,6 +216,39 @@ def _evaluated(grid, used: str, bounds, executor, bar) -> np.ndarray:
     return rho
 
 
+def _nominal_grid(target: Target, environment: Environment, inner_loop: InnerLoop, *,
+                  grids: Mapping[str, Any], alpha: float, delta: float, method: str,
+                  chunk_size: int):
+    """:func:`sweep_nominal`'s grid, its arguments checked (the sweep's size against the
+    machine's memory and time included), and the evaluator that runs it."""
+    if method not in _EVALUATORS:
+        raise ParameterError(f"must be one of {', '.join(_EVALUATORS)}, got {method!r}",
+                             parameter="method")
+    for name in grids:
+        if name not in SWEEPABLE:
+            raise ParameterError(f"cannot be swept; sweepable: {', '.join(SWEEPABLE)}",
+                                 parameter=name)
+    dims = tuple(grids)
+    coords = tuple(grid_values(k, grids[k]) for k in dims)
+    a0 = float(grid_values("alpha", alpha)[0])
+    d0 = float(grid_values("delta", delta)[0])
+    switched_system(target, environment, inner_loop)  # validates dimensions
+    base = {"Lp": inner_loop.Lp, "Lv": inner_loop.Lv, "Cd": target.damping,
+            "Kd": target.stiffness, "Hd": target.inertia, "Hm": environment.inertia,
+            "Cm": environment.damping, "Gm": environment.stiffness}
+    points = float(np.prod([len(c) for c in coords]))
+    n = environment.n
+    # ρ, the verdict and the chunk's matrices; ~3 µs a point (benchmarks/regions.py)
+    check_work(nbytes=points * (8 * 3 + 16 * (4 * n) ** 2 / max(1, points // chunk_size + 1)),
+               seconds=points * 3e-6 * n ** 3, what=f"the sweep of {points:.3g} points",
+               parameter="grids")
+    grid = _Grid(dims, coords, base, a0, d0, environment.n)
+    used = method
+    if method == "structure" and not _structure_holds(grid):
+        used = "eig"
+    return grid, used
+
+
 def sweep_nominal(
     target: Target,
     environment: Environment,
@@ -268,31 +301,10 @@ def sweep_nominal(
     """
     from .._progress import bar as tqdm
 
-    if method not in _EVALUATORS:
-        raise ParameterError(f"must be one of {', '.join(_EVALUATORS)}, got {method!r}",
-                             parameter="method")
-    for name in grids:
-        if name not in SWEEPABLE:
-            raise ParameterError(f"cannot be swept; sweepable: {', '.join(SWEEPABLE)}",
-                                 parameter=name)
-    dims = tuple(grids)
-    coords = tuple(grid_values(k, grids[k]) for k in dims)
-    a0 = float(grid_values("alpha", alpha)[0])
-    d0 = float(grid_values("delta", delta)[0])
-    switched_system(target, environment, inner_loop)  # validates dimensions
-    base = {"Lp": inner_loop.Lp, "Lv": inner_loop.Lv, "Cd": target.damping,
-            "Kd": target.stiffness, "Hd": target.inertia, "Hm": environment.inertia,
-            "Cm": environment.damping, "Gm": environment.stiffness}
-    points = float(np.prod([len(c) for c in coords]))
-    n = environment.n
-    # ρ, the verdict and the chunk's matrices; ~3 µs a point (benchmarks/regions.py)
-    check_work(nbytes=points * (8 * 3 + 16 * (4 * n) ** 2 / max(1, points // chunk_size + 1)),
-               seconds=points * 3e-6 * n ** 3, what=f"the sweep of {points:.3g} points",
-               parameter="grids")
-    grid = _Grid(dims, coords, base, a0, d0, environment.n)
-    used = method
-    if method == "structure" and not _structure_holds(grid):
-        used = "eig"
+    grid, used = _nominal_grid(target, environment, inner_loop, grids=grids, alpha=alpha,
+                               delta=delta, method=method, chunk_size=chunk_size)
+    dims, coords, base = grid.dims, grid.coords, grid.base
+    a0, d0 = grid.fixed_alpha, grid.fixed_delta
     size = grid.size
     chunk_size = max(1, int(chunk_size))
     bounds = [(s, min(s + chunk_size, size)) for s in range(0, size, chunk_size)]

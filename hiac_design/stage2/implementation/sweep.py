@@ -44,6 +44,43 @@ MEMORY_LIMIT = 4 * 2**30
 _SECONDS_PER_POINT = 1.4e-5
 
 
+def _attributes(axes: list, dims: tuple, *, alpha, alphas, Ns: dict, estimate) -> dict:
+    """The sweep's attributes: what was fixed, the estimate made before the work, the
+    conventions, the axes maximised over and whether α was snapped."""
+    base = axes[0]
+    seconds, nbytes = estimate
+    attrs = {"model": "implementation", "method": "period map",
+             "fixed_ts": base.ts, "fixed_d": base.d, "fixed_Gm": base.Gm,
+             "fixed_Lp": base.Lp, "fixed_Lv": base.Lv, "fixed_mhat": base.mhat,
+             **({"fixed_delta": base.N * base.ts} if "delta" not in dims else {}),
+             **({"fixed_alpha": float(alpha)} if "alpha" not in dims else {}),
+             "estimate_seconds": seconds, "estimate_bytes": nbytes,
+             **{k: str(v) for k, v in _conventions(base).items()}}
+    if len(axes) > 1:
+        attrs["axes"] = f"maximum over axes {list(range(len(axes)))}"
+    if "alpha" in dims:
+        periods = sorted(set(Ns.values())) or [base.N]
+        if any(abs(snap_alpha(a, N)[0] - a) > 1e-12 for a in alphas for N in periods):
+            attrs["alpha_snapped"] = "alpha values were snapped to the grid j/N"
+    return attrs
+
+
+def _check_memory(nbytes: float, dims: tuple, coords: dict) -> None:
+    """Refuse a sweep whose tables would need more than :data:`MEMORY_LIMIT`, naming what to
+    sweep fewer values of (or ``d``, when the delay line alone is too big)."""
+    if nbytes <= MEMORY_LIMIT:
+        return
+    swept = [k for k in _inner(dims) if len(coords[k]) > 1] + (["d"] if "d" in dims else [])
+    if not swept:  # nothing swept but α and δ: the state itself (its delay line) is too big
+        raise ParameterError(f"makes the sweep's tables need about {nbytes / 2**30:.1f} GiB "
+                             f"(limit {MEMORY_LIMIT / 2**30:.0f} GiB); reduce it",
+                             parameter="d")
+    raise ParameterError(
+        f"needs about {nbytes / 2**30:.1f} GiB for its tables (limit "
+        f"{MEMORY_LIMIT / 2**30:.0f} GiB); sweep fewer values of {', '.join(swept)} at a "
+        "time", parameter="grids")
+
+
 def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mapping[str, Any],
                          alpha: float | None = None, tol: float = DEFAULT_TOL,
                          progress: bool | None = None) -> SweepResult:
@@ -103,16 +140,7 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
     alphas = coords.get("alpha", np.array([alpha], dtype=float))
     seconds, nbytes = _estimate(axes[0], dims, coords, Ns, alphas)
     seconds *= len(axes)
-    if nbytes > MEMORY_LIMIT:
-        swept = [k for k in _inner(dims) if len(coords[k]) > 1] + (["d"] if "d" in dims else [])
-        if not swept:  # nothing swept but α and δ: the state itself (its delay line) is too big
-            raise ParameterError(f"makes the sweep's tables need about {nbytes / 2**30:.1f} GiB "
-                                 f"(limit {MEMORY_LIMIT / 2**30:.0f} GiB); reduce it",
-                                 parameter="d")
-        raise ParameterError(
-            f"needs about {nbytes / 2**30:.1f} GiB for its tables (limit "
-            f"{MEMORY_LIMIT / 2**30:.0f} GiB); sweep fewer values of {', '.join(swept)} at a "
-            "time", parameter="grids")
+    _check_memory(nbytes, dims, coords)
     points = int(np.prod([len(c) for c in coords.values()]))
     show = progress if progress is not None else points > 100_000
     if show:
@@ -121,20 +149,8 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
         sys.stderr.write(f"sweep: {points} points x {len(axes)} axes, about {seconds:.1f} s "
                          f"and {nbytes / 2**20:.0f} MiB\n")
     rho = np.max([_sweep_axis(a, dims, coords, Ns, alphas, show) for a in axes], axis=0)
-    base = axes[0]
-    attrs = {"model": "implementation", "method": "period map",
-             "fixed_ts": base.ts, "fixed_d": base.d, "fixed_Gm": base.Gm,
-             "fixed_Lp": base.Lp, "fixed_Lv": base.Lv, "fixed_mhat": base.mhat,
-             **({"fixed_delta": base.N * base.ts} if "delta" not in dims else {}),
-             **({"fixed_alpha": float(alpha)} if "alpha" not in dims else {}),
-             "estimate_seconds": seconds, "estimate_bytes": nbytes,
-             **{k: str(v) for k, v in _conventions(base).items()}}
-    if len(axes) > 1:
-        attrs["axes"] = f"maximum over axes {list(range(len(axes)))}"
-    if "alpha" in dims:
-        periods = sorted(set(Ns.values())) or [base.N]
-        if any(abs(snap_alpha(a, N)[0] - a) > 1e-12 for a in alphas for N in periods):
-            attrs["alpha_snapped"] = "alpha values were snapped to the grid j/N"
+    attrs = _attributes(axes, dims, alpha=alpha, alphas=alphas, Ns=Ns,
+                        estimate=(seconds, nbytes))
     ds = sweep_dataset(dims, [coords[k] for k in dims], rho, tol=tol,
                        long_name="spectral radius of the N-step period map "
                                  "(implementation model)", attrs=attrs)
