@@ -4,10 +4,13 @@ An old keyword given beside its new name is an error, never a choice."""
 
 from __future__ import annotations
 
+import functools
+import inspect
 import warnings
 from collections.abc import Callable
 
-__all__ = ["REMOVED_IN", "keyword", "legacy_keywords", "moved", "old_robot_call", "renamed"]
+__all__ = ["REMOVED_IN", "first_release_call", "keyword", "legacy_keywords", "moved",
+           "old_robot_call", "renamed"]
 
 REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
@@ -137,6 +140,35 @@ def legacy_keywords(legacy: dict, renames: dict[str, str], given: dict, *,
         out[renames[old]] = keyword(given.get(renames[old]), value, old=old,
                                     new=renames[old], where=where, default=None, stacklevel=4)
     return out
+
+
+def first_release_call(function: Callable) -> Callable:
+    """``function`` that, called with the first release's keywords (those it does not take),
+    says where each went (:func:`old_robot_call`) rather than Python's bare "unexpected
+    keyword"; its own signature keeps its required arguments required.
+
+    Examples
+    --------
+    >>> @first_release_call
+    ... def simulate_robot(setup, axis_model, runs):
+    ...     return runs
+    >>> simulate_robot(1, 2, runs=3)
+    3
+    >>> simulate_robot(1, sample_time=1e-3)
+    Traceback (most recent call last):
+    ...
+    TypeError: simulate_robot() got the first release's keywords sample_time: it takes ...
+    """
+    takes = set(inspect.signature(function).parameters)
+
+    @functools.wraps(function)
+    def call(*args, **kwargs):
+        old = sorted(set(kwargs) - takes)
+        if old:
+            raise old_robot_call(function.__name__, dict.fromkeys(old))
+        return function(*args, **kwargs)
+
+    return call
 
 
 def old_robot_call(where: str, legacy: dict) -> TypeError:

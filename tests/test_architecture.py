@@ -228,6 +228,27 @@ def test_no_function_over_100_lines_and_at_most_8_over_80():
     assert len(over) <= 8, over
 
 
+def test_a_legacy_catcher_only_renames():
+    """A ``**legacy`` catcher maps old keywords to new ones (``legacy_keywords``) and gives no
+    required argument a default to tell an old call by: the first release's robot calls are
+    told by ``first_release_call``, their required arguments required."""
+    catchers = [(m, f) for _, m, f in _functions() if f.args.kwarg is not None
+                and f.args.kwarg.arg == "legacy"]
+    assert catchers  # simulate_loop's renames
+    for m, f in catchers:
+        called = {n.func.id for n in ast.walk(f) if isinstance(n, ast.Call)
+                  and isinstance(n.func, ast.Name)}
+        assert "legacy_keywords" in called and "old_robot_call" not in called, f"{m}.{f.name}"
+    from hiac_design.robots.adaptation import adapt_on_robot
+    from hiac_design.robots.simulate import simulate_robot
+
+    for fn, required in ((simulate_robot, ["setup", "axis_model", "runs"]),
+                         (adapt_on_robot, ["setup", "axis_model", "adaptation"])):
+        params = inspect.signature(fn).parameters.values()
+        assert [p.name for p in params if p.default is inspect.Parameter.empty
+                and p.kind is p.POSITIONAL_OR_KEYWORD] == required
+
+
 def test_the_function_reader_sees_every_function():
     """Not vacuous: the reader finds the functions, private ones too, and counts their lines
     as inspect does (a second reader)."""

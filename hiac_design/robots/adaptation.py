@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import old_robot_call, renamed
+from .._deprecation import first_release_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..exceptions import HiacError, ParameterError, RankConditionError
@@ -396,8 +396,9 @@ class _Adaptive:
         return v
 
 
-def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, stiffness=None,
-                   horizon: float, progress: str | None = None, **legacy) -> RobotAdaptation:
+@first_release_call
+def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
+                   horizon: float, progress: str | None = None) -> RobotAdaptation:
     """Algorithm 1 online on a robot in every environment, with the LQR run beside it.
 
     Parameters
@@ -414,7 +415,8 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, s
         The environments' k_e, one run each (default: the axis model's G_m).
     horizon : the runs' length (s).
     progress : a label for a progress bar on stderr, or None.
-    **legacy : the first release's keywords: a TypeError that says where each went.
+
+    Called with the first release's keywords, it is a TypeError that says where each went.
 
     Returns
     -------
@@ -426,8 +428,6 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation | None = None, *, s
     from ..stage1.model import stage1_model
     from .floquet import RobotLoop
 
-    if legacy or adaptation is None:
-        raise old_robot_call("adapt_on_robot", legacy)
     a_m, arm, axis = axis_model, setup.robot, int(setup.axis)
     rk4_steps = setup.plant_steps(a_m.substeps)
     stiffness = [a_m.Gm] if stiffness is None else stiffness

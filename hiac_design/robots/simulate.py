@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .._deprecation import old_robot_call, renamed
+from .._deprecation import first_release_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
 from ..controllers import controller_of
@@ -156,9 +156,9 @@ class Runs:
         return Runs(k[rows], a[rows], self.horizon, tg, self.noise, seed)
 
 
-def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor=None,
-                   chunk_size: int | None = None, progress: str | None = None,
-                   **legacy) -> RobotRuns:
+@first_release_call
+def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
+                   chunk_size: int | None = None, progress: str | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair of ``runs`` (see the module notes).
 
     Parameters
@@ -182,7 +182,8 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
         differ from the unchunked ones, and with the default chunks from one worker count to
         another, but stay seeded — give ``chunk_size`` to repeat them).
     progress : a label for a progress bar on stderr, or None.
-    **legacy : the first release's keywords: a TypeError that says where each went.
+
+    Called with the first release's keywords, it is a TypeError that says where each went.
 
     Returns
     -------
@@ -192,8 +193,6 @@ def simulate_robot(setup, axis_model=None, runs: Runs | None = None, *, executor
     from ..stage2.implementation import reference_generator, snap_alpha
     from .floquet import RobotLoop
 
-    if legacy or axis_model is None or runs is None:
-        raise old_robot_call("simulate_robot", legacy)
     a_m = axis_model
     seed = int(setup.seed if runs.seed is None else runs.seed)
     if executor is not None:
