@@ -20,29 +20,20 @@ import pytest
 
 from hiac_design import controllers
 from hiac_design.controllers import Controller, register, unregister
-from hiac_design.controllers._base import Export
+from hiac_design.controllers._base import Export, ReferenceTask
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "hiac_design"
 
 
 # --- the toy: one module (this one's classes), one line (register) ----------------------------
-class _ToyTask:
-    """The toy's task controller on a robot: v = H_d⁻¹(F̂ − C_d ẋ − K_d x + K'_d x0)."""
-
-    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h, nt=2, axis=0):
-        self.hd, self.cd, self.kd, self.kdr = (np.asarray(v)[:, None] for v in target)
-        self.x0, self.Eref, self.ref, self.nt, self.axis = x0, Eref, ref0, nt, axis
-
-    def expected(self, k):
-        xr = self.ref[:, 0].copy()
-        self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
-        out = np.zeros((len(xr), self.nt))
-        out[:, self.axis] = xr
-        return out
+class _ToyTask(ReferenceTask):
+    """The toy's task controller on a robot: v = H_d⁻¹(F̂ − C_d ẋ − K_d x + K'_d x0); the
+    ideal trajectory it is judged against and its state are the base class's."""
 
     def command(self, k, s, pos, xdot, F_hat):
-        return (F_hat - self.cd * xdot - self.kd * pos + self.kdr * self.x0(k, s)) / self.hd
+        x0 = self.spec.x0(k, s)
+        return (F_hat - self.cd * xdot - self.kd * pos + self.kdr * x0) / self.hd
 
 
 class ToyImpedance(Controller):
@@ -63,8 +54,8 @@ class ToyImpedance(Controller):
         zero = ref.zero()
         return zero, zero
 
-    def task_controller(self, **kw):
-        return _ToyTask(**kw)
+    def task_controller(self, spec):
+        return _ToyTask(spec)
 
 
 def _toy_file(signed, ctx, *, node_name):

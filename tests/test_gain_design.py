@@ -439,8 +439,8 @@ def test_the_pandas_admittance_gains_are_designed_and_load(tmp_path, capsys):
     damping ratio, filter coefficient and joint damping that sign off (exit 0; ``signoff
     OUT/config.toml`` exits 0); the complete controller file the sign-off writes for the
     Panda has 0 failures against the shipped definitions and carries the designed gains on
-    the task axis (z) alone; the robot's period map does not run this rule, and the design
-    says the robot was not assessed."""
+    the task axis (z) alone; the Panda runs the rule itself, so the robot's checks (its own
+    period map at every pose, the run, the approach) are goals of the design and pass."""
     import tomllib
 
     from hiac_design.ros2_params import check, read_node
@@ -452,7 +452,7 @@ def test_the_pandas_admittance_gains_are_designed_and_load(tmp_path, capsys):
     assert main(["design", str(p), "-o", str(out), "--json", "--quiet"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["passed"] and payload["signed_off"] and payload["alpha"] == 1.0
-    assert "ros2-admittance" in payload["not_assessed"]["robot"]
+    assert "robot" not in payload["not_assessed"]  # the robot runs the rule: assessed
     assert set(payload["change"]) <= {"target.inertia", "target.damping",
                                       "implementation.force_filter",
                                       "controller.joint_damping"}

@@ -149,8 +149,8 @@ def _emit_run_only(args, design, setup, ax, runs, seed, where, stable_run: bool)
     run's verdict, the period map's said not applicable (never a number it did not give)."""
     usable = bool(runs.usable[0]) and stable_run
     tkeys, tline = target_keys(args, design)
-    why = (f"not applicable: the robot's period map runs the HIAC controller, not "
-           f"{design.controller.kind!r}; the time run's test decides")
+    why = (f"not applicable: the robot's period map does not run the "
+           f"{design.controller.kind} controller; the time run's test decides")
     contact = runs.contact[0]
     payload = {"J2": float(runs.J2[0]) if stable_run else float("nan"), "stable": stable_run,
                "usable": usable, "spectral_radius_robot": None,

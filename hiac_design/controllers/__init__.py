@@ -12,13 +12,14 @@ it branches on a kind's name (docs/architecture.md, "A new controller").
 from __future__ import annotations
 
 from ..exceptions import ParameterError
-from ._base import Controller, Export, Reference
-from ._cartesian_impedance import CartesianImpedance, cartesian_impedance_law
+from ._base import Controller, Export, Reference, ReferenceTask, TaskSpec
+from ._cartesian_impedance import CartesianImpedance, ImpedanceTask, cartesian_impedance_law
 from ._hiac import Hiac, SwitchingController, control_law
-from ._ros2_admittance import Ros2Admittance, ros2_admittance_law
+from ._ros2_admittance import AdmittanceTask, Ros2Admittance, ros2_admittance_law
 
-__all__ = ["CONTROLLERS", "CartesianImpedance", "Controller", "Hiac", "Reference",
-           "Ros2Admittance", "SwitchingController", "cartesian_impedance_law", "control_law",
+__all__ = ["CONTROLLERS", "AdmittanceTask", "CartesianImpedance", "Controller", "Hiac",
+           "ImpedanceTask", "Reference", "ReferenceTask", "Ros2Admittance",
+           "SwitchingController", "TaskSpec", "cartesian_impedance_law", "control_law",
            "controller_of", "markdown", "register", "ros2_admittance_law", "unregister"]
 
 CONTROLLERS: dict[str, Controller] = {}  # kind -> its controller, in registration order
@@ -55,7 +56,9 @@ def markdown() -> str:
     rows = ["| `kind` | what it is | duty cycle | robots | `--to` file |", "|---|---|---|---|---|"]
     for kind, c in CONTROLLERS.items():
         alpha = "switched (α designed)" if c.fixed_alpha is None else f"{c.fixed_alpha:g}"
-        robots = ("runs, with the period map" if c.robot_period_map else
+        robots = ("runs, with the period map" + (" (and its AD route on the arm)"
+                                                 if c.robot_period_map_ad else "")
+                  if c.robot_period_map else
                   "runs (time runs)" if c.runs_on_robots else "not run")
         rows.append(f"| `{kind}` | {c.summary} | {alpha} | {robots} | `{c.export.file}` |")
     return "\n".join(rows)

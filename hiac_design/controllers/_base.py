@@ -17,8 +17,11 @@ or a method here, so that nothing outside the registry branches on a kind's name
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
+
+import numpy as np
 
 from ..exceptions import NotApplicableError, ParameterError
 
@@ -68,6 +71,80 @@ class Reference(Protocol):
         """A zero of the caller's kind (0.0, or a zero row)."""
 
 
+@dataclass(frozen=True, eq=False)
+class TaskSpec:
+    """What a robots' task controller is built from (:meth:`Controller.task_controller`):
+    one batch of runs on a robot.
+
+    Attributes
+    ----------
+    runs : the runs R of the batch.
+    N, Ni : samples per switching period; the impedance samples of each run (R,).
+    target : (H_d, C_d, K_d, K'_d), each (R,).
+    Lp, Lv : the inner loop's (or the joint loop's) gains.
+    x0 : ``x0(k, s)``, the reference at t_k + s h on every task axis, (1 or R, task axes).
+    x0_rate : ``x0_rate(k, s, power)``, its derivative of that power (None: a constant x0).
+    Eref, ref0 : the ideal trajectory (38) per sample (R, m, m) and its state at t_0 (R, m);
+        its first state is x_ref, the trajectory the runs are judged against.
+    h : the controller's update period t_s / M.
+    nt, axis : the robot's task axes and the one the environment acts along.
+    axis_model : the :class:`~hiac_design.stage2.implementation.AxisModel` of the runs (a
+        kind's own gains: the admittance rule's ``pinv_factor``, ``joint_damping``,
+        ``downstream``).
+    """
+
+    runs: int
+    N: int
+    Ni: Any
+    target: tuple
+    Lp: float
+    Lv: float
+    x0: Callable
+    Eref: Any
+    ref0: Any
+    h: float
+    nt: int = 2
+    axis: int = 0
+    x0_rate: Callable | None = None
+    axis_model: Any = None
+
+    def rate(self, k: int, s: int, power: int):
+        """d^power x0/dt^power at t_k + s h (0 for a constant reference)."""
+        return 0.0 if self.x0_rate is None else self.x0_rate(k, s, power)
+
+
+class ReferenceTask:
+    """What the robots' task controllers share: the ideal trajectory x_ref of (38) they are
+    judged against (:meth:`expected`), their state (``p``, ``pv``: the loop's x_d, ẋ_d, which
+    the robot's period map reads and sets) and the target per run (``hd``, ``cd``, ``kd``,
+    ``kdr``, each (R, 1)).
+
+    ``output`` says how the robot's loop (:func:`hiac_design.robots.loop.run_robot`) turns a
+    command into torque: "acceleration", a task acceleration v through the computed torque of
+    the estimated model (with its −ĴᵀF̂ term when ``cancels_force``), or "force", a task force
+    F applied as ĴᵀF with Coriolis and gravity compensated.
+    """
+
+    output: ClassVar[str] = "acceleration"
+    cancels_force: ClassVar[bool] = True
+
+    def __init__(self, spec: TaskSpec):
+        self.spec = spec
+        self.ref = spec.ref0
+        self.hd, self.cd, self.kd, self.kdr = (np.asarray(v, dtype=float)[:, None]
+                                               for v in spec.target)
+        self.p = np.zeros((spec.runs, spec.nt))   # x_d (or the offset) from the start point
+        self.pv = np.zeros((spec.runs, spec.nt))
+
+    def expected(self, k: int) -> np.ndarray:
+        """x_ref of (38) at t_k on the environment's axis (0 on the others); then advance it."""
+        xr = self.ref[:, 0].copy()
+        self.ref = np.einsum("rij,rj->ri", self.spec.Eref, self.ref)
+        out = np.zeros((len(xr), self.spec.nt))
+        out[:, self.spec.axis] = xr
+        return out
+
+
 class Controller(ABC):
     """One controller kind (registered once: :func:`hiac_design.controllers.register`).
 
@@ -85,7 +162,10 @@ class Controller(ABC):
     filter_from_zero : True when its force filter starts at 0 (not at the force at rest).
     has_port : whether the passivity port (:mod:`hiac_design.stage2.port`) models it.
     robot_period_map : whether the robot's period map (:mod:`hiac_design.robots.floquet`)
-        runs it (its state is the desired trajectory, as the HIAC controller's).
+        runs it (by central differences: its state is at most two values per task axis,
+        the loop's x_d and ẋ_d slots).
+    robot_period_map_ad : whether the two-link arm's algorithmically differentiated period
+        map (:mod:`hiac_design.robots.floquet_ad`, which writes the HIAC law) runs it.
     export : its parameter file (:class:`hiac_design.exports.Export`).
     design : "module:Class" of its design object (:mod:`hiac_design.tunables`), or None when
         ``hiac-design design`` does not search it.
@@ -101,6 +181,7 @@ class Controller(ABC):
     filter_from_zero: ClassVar[bool] = False
     has_port: ClassVar[bool] = False
     robot_period_map: ClassVar[bool] = False
+    robot_period_map_ad: ClassVar[bool] = False
     export: ClassVar[Any]
     design: ClassVar[str | None] = None
 
@@ -154,11 +235,10 @@ class Controller(ABC):
         """What its parameter file needs besides the gains (the sign-off's ``ctx["rule"]``)."""
         return {}
 
-    def task_controller(self, **kw):
-        """The robots' batched task controller (:class:`hiac_design.robots.loop.TaskController`)
-        of this kind, built from ``kw`` (``R``, ``N``, ``Ni``, ``target``, ``Lp``, ``Lv``,
-        ``x0``, ``Eref``, ``ref0``, ``h``, ``nt``, ``axis``); a kind the robots do not run
-        refuses."""
+    def task_controller(self, spec: TaskSpec):
+        """The robots' batched task controller (:class:`hiac_design.robots.loop.TaskController`,
+        usually a :class:`ReferenceTask`) of this kind for the runs of ``spec``; a kind the
+        robots do not run refuses."""
         raise NotApplicableError(f"the robots do not run the {self.kind} controller; it is "
                                  "modelled on the linear axis model only (cost, region, "
                                  "signoff)", parameter="controller")

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ParameterError
-from ._base import Controller, Export
+from ._base import Controller, Export, ReferenceTask, TaskSpec
 
-__all__ = ["CartesianImpedance", "cartesian_impedance_law"]
+__all__ = ["CartesianImpedance", "ImpedanceTask", "cartesian_impedance_law"]
 
 
 def cartesian_impedance_law(x, xdot, x0, *, Kd):
@@ -40,6 +40,7 @@ class CartesianImpedance(Controller):
     plants = ("zoh", "semi-implicit-euler")
     substeps = False
     no_reference_stiffness = True
+    robot_period_map = True
     export = Export(
         "hiac_design.signoff.controllers:cartesian_impedance_file", "cartesian_impedance.yaml",
         "cartesian_impedance_example_controller", signs="cartesian-impedance",
@@ -61,3 +62,27 @@ class CartesianImpedance(Controller):
         if axis.Kd < 0:
             raise ParameterError("a Cartesian impedance's stiffness must be >= 0 (its damping "
                                  "is 2√K)", parameter="Kd")
+
+    def task_controller(self, spec: TaskSpec):
+        return ImpedanceTask(spec)
+
+
+class ImpedanceTask(ReferenceTask):
+    """Franka's Cartesian impedance example on a robot (a
+    :class:`hiac_design.robots.loop.TaskController`): the task force
+    F = −K (x − x0) − 2√K ẋ on every translational task axis (its one translational
+    stiffness), applied as τ = ĴᵀF with Coriolis and gravity compensated (gravity by the
+    robot's own model where ``[robot] gravity = "exact"``, as libfranka's torque interface
+    does); no force feedback, no desired trajectory (``p``, ``pv`` are 0: the loop's x_d,
+    ẋ_d slots map to 0).
+
+    Not modelled (docs/controllers.md): the example's rotational stiffness and its null-space
+    stiffness; the robots hold the null space (orientation included) at q0 as every task
+    controller here does.
+    """
+
+    output = "force"
+
+    def command(self, k, s, pos, xdot, F_hat):
+        self.p, self.pv = np.zeros_like(pos), np.zeros_like(pos)  # it has no state of its own
+        return cartesian_impedance_law(pos, xdot, self.spec.x0(k, s), Kd=self.kd)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import Controller, Export
+from ._base import Controller, Export, ReferenceTask, TaskSpec
 
 __all__ = ["Hiac", "SwitchingController", "control_law"]
 
@@ -73,6 +73,7 @@ class Hiac(Controller):
     summary = "the paper's hybrid impedance and admittance control, switched at the duty cycle"
     has_port = True
     robot_period_map = True
+    robot_period_map_ad = True
     export = Export("hiac_design.signoff.controllers:hiac_file", "gains.yaml",
                     "hiac_controller", signs="hiac", required=True, renamed=True,
                     summary="the toolbox's HIAC node: every gain, the verdicts, the digest")
@@ -93,35 +94,23 @@ class Hiac(Controller):
     def describe(self, settings, axis):
         return None  # the conventions alone say how the paper's scheme runs
 
-    def task_controller(self, **kw):
-        return SwitchingController(**kw)
+    def task_controller(self, spec: TaskSpec):
+        return SwitchingController(spec)
 
 
-class SwitchingController:
+class SwitchingController(ReferenceTask):
     """Stage 2 per task axis on a robot (docs/models.md, section 2): impedance in the first
     N_i samples of each period, admittance after; the desired trajectory by semi-implicit
     Euler every h (a :class:`hiac_design.robots.loop.TaskController`). The time runs
     (:mod:`hiac_design.robots.simulate`) and the robot's period map
     (:mod:`hiac_design.robots.floquet`) both run it."""
 
-    def __init__(self, *, R, N, Ni, target, Lp, Lv, x0, Eref, ref0, h, nt=2, axis=0):
-        self.N, self.Ni, self.Lp, self.Lv, self.x0, self.h = N, Ni, Lp, Lv, x0, h
-        self.hd, self.cd, self.kd, self.kdr = (v[:, None] for v in target)
-        self.Eref, self.ref, self.nt, self.axis = Eref, ref0, nt, axis
-        self.p, self.pv = np.zeros((R, nt)), np.zeros((R, nt))  # x_d from the start point
-
-    def expected(self, k):
-        xr = self.ref[:, 0].copy()  # the ideal trajectory (38) at t_k, then advance it
-        self.ref = np.einsum("rij,rj->ri", self.Eref, self.ref)
-        out = np.zeros((len(xr), self.nt))
-        out[:, self.axis] = xr
-        return out
-
     def command(self, k, s, pos, xdot, F_hat):
-        x0 = self.x0(k, s)
-        imp = (k % self.N < self.Ni)[:, None]
-        v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, x0, impedance=imp, Hd=self.hd,
-                             Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=self.Lp, Lv=self.Lv)
-        self.pv = self.pv + self.h * acc
-        self.p = self.p + self.h * self.pv
+        sp = self.spec
+        imp = (k % sp.N < np.asarray(sp.Ni))[:, None]
+        v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, sp.x0(k, s), impedance=imp,
+                             Hd=self.hd, Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=sp.Lp,
+                             Lv=sp.Lv)
+        self.pv = self.pv + sp.h * acc
+        self.p = self.p + sp.h * self.pv
         return v

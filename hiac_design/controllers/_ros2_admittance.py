@@ -11,9 +11,9 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..ros2_params import pinv_factor
-from ._base import Controller, Export
+from ._base import Controller, Export, ReferenceTask, TaskSpec
 
-__all__ = ["Ros2Admittance", "ros2_admittance_law"]
+__all__ = ["AdmittanceTask", "Ros2Admittance", "ros2_admittance_law"]
 
 
 def ros2_admittance_law(x, xdot, p, p_dot, F_hat, reference, *, h, gains):
@@ -74,6 +74,7 @@ class Ros2Admittance(Controller):
     settings_keys = ("parameters", "node", "joint_damping", "kinematics_alpha")
     no_reference_stiffness = True
     filter_from_zero = True
+    robot_period_map = True
     export = Export(
         "hiac_design.signoff.controllers:ros2_admittance_file", "ros2_admittance.yaml",
         "admittance_controller", signs="ros2-admittance", options=("base", "release", "diff"),
@@ -162,6 +163,41 @@ class Ros2Admittance(Controller):
                                       ("node", settings.node)) if v is not None})
         return out
 
+    def task_controller(self, spec: TaskSpec):
+        return AdmittanceTask(spec)
+
     def export_context(self, design) -> dict:
         return {"joint_damping": design.axes[0].joint_damping,
                 "alpha": design.controller_rule["alpha"]}
+
+
+class AdmittanceTask(ReferenceTask):
+    """The admittance rule and its joint loop on a robot (a
+    :class:`hiac_design.robots.loop.TaskController`): :func:`ros2_admittance_law` per run on
+    the environment's axis, the one the file selects (``selected_axes``); the other task axes
+    keep a zero offset, held at the reference by the joint loop. The joint loop is the
+    computed torque of the estimated model on v = L_p(x0 + p − x) + L_v(ẋ0 + ṗ − ẋ) (+ ẍ0 + p̈
+    with ``downstream = "inverse-dynamics"``), with no −ĴᵀF̂ term: m̂ v along the axis, the
+    linear model's F_c.
+
+    Not modelled here (said where the robots run it, docs/controllers.md): the rule's
+    integration in joint space — its damped pseudo-inverse enters by its gain along the axis
+    at the start pose (``pinv_factor``, as in the linear model), not as the plugin's Jacobian
+    at every pose — and a joint loop in joint coordinates.
+    """
+
+    cancels_force = False
+
+    def command(self, k, s, pos, xdot, F_hat):
+        sp, a = self.spec, self.spec.axis_model
+        on = np.eye(sp.nt)[sp.axis][None, :]  # the selected axis
+        shape = pos.shape
+        ref = tuple(np.broadcast_to(v, shape) for v in
+                    (sp.x0(k, s), sp.rate(k, s, 1), sp.rate(k, s, 2)))
+        gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd, "pinv_factor": a.pinv_factor * on,
+                 "joint_damping": a.joint_damping, "Lp": sp.Lp, "Lv": sp.Lv, "mhat": 1.0,
+                 "downstream": a.downstream}
+        # the unselected axes have no state of the rule: their offset is 0
+        v, self.p, self.pv, _ = ros2_admittance_law(pos, xdot, self.p * on, self.pv * on, F_hat,
+                                                    ref, h=sp.h, gains=gains)
+        return v

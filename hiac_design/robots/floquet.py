@@ -7,7 +7,10 @@ switched, sampled system. At its operating point (a zero reference, noise off) o
 period δ = N t_s, from the start of the impedance phase, is a smooth map Π of the loop's whole
 state X (:class:`StateLayout`):
 
-    X = [q, q̇, τ_held, F_(k−1) … F_(k−d), y_filter, x_d, ẋ_d].
+    X = [q, q̇, τ_held, F_(k−1) … F_(k−d), y_filter, x_d, ẋ_d]
+
+(x_d, ẋ_d: the task controller's state — HIAC's desired trajectory, the admittance rule's
+offset; a controller without one, the Cartesian impedance, maps them to 0).
 
 With the estimated model's gravity error the robot does not rest at q0: the error tends to an
 offset, and the loop to a periodic orbit whose state at the phase start is the fixed point
@@ -19,10 +22,10 @@ linear model. Two routes compute it:
 - **central differences on the batched runner**: every perturbed state X* ± ε e_j is one run of
   one batch of :func:`~.loop.run_robot` (the same loop the time runs use), for the native
   plants and MuJoCo alike (MuJoCo's own slide is placed where the attached environment is);
-- **algorithmic differentiation** for the two-link arm: one sample of the loop written in
-  casadi from the arm's equations, its Jacobian along the orbit, and the monodromy matrix as
-  the product of the N per-sample Jacobians (a periodic sampled-data system is a product of
-  per-sample maps).
+- **algorithmic differentiation** for the two-link arm running HIAC: one sample of the loop
+  written in casadi from the arm's equations, its Jacobian along the orbit, and the monodromy
+  matrix as the product of the N per-sample Jacobians (a periodic sampled-data system is a
+  product of per-sample maps).
 
 What the linearisation leaves to the time run: Coulomb friction (τ_c sign q̇ is not smooth at
 q̇ = 0; the period map is the robot's without it, and says so), a unilateral contact (it is
@@ -44,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import SwitchingController, controller_of
+from ..controllers import TaskSpec, controller_of
 from ..engines import placed_plant_of
 from ..exceptions import NotApplicableError, ParameterError
 from ..stage2.switched import DEFAULT_TOL, Verdict, classify
@@ -66,23 +69,17 @@ FD_STEP = 1e-3
 NEWTON_STEP = 1e-6
 
 
-class _ZeroReference:
-    """The switching controller of :mod:`.simulate` at the operating point: x0 ≡ 0, its
-    desired trajectory (x_d, ẋ_d) given per run, the phase of each run from its N_i."""
-
-    def __init__(self, *, N, Ni, target, Lp, Lv, h, nt, xd, xd_dot):
-        R = xd.shape[0]
-        self.ctrl = SwitchingController(R=R, N=N, Ni=np.asarray(Ni), target=target, Lp=Lp,
-                                        Lv=Lv, x0=lambda k, s: np.zeros((1, nt)),
-                                        Eref=np.ones((R, 1, 1)), ref0=np.zeros((R, 1)), h=h,
-                                        nt=nt)
-        self.ctrl.p, self.ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
-
-    def expected(self, k):
-        return self.ctrl.expected(k)
-
-    def command(self, k, s, pos, xdot, F_hat):
-        return self.ctrl.command(k, s, pos, xdot, F_hat)
+def _zero_reference(loop, *, Ni, target, xd, xd_dot):
+    """The loop's task controller at the operating point: x0 ≡ 0, its state (the loop's x_d,
+    ẋ_d slots) given per run, the phase of each run from its N_i."""
+    R, nt = xd.shape
+    spec = TaskSpec(runs=R, N=loop.N, Ni=np.asarray(Ni), target=target, Lp=loop.Lp,
+                    Lv=loop.Lv, x0=lambda k, s: np.zeros((1, nt)), Eref=np.ones((R, 1, 1)),
+                    ref0=np.zeros((R, 1)), h=loop.ts / loop.M, nt=nt, axis=loop.axis,
+                    axis_model=loop.axis_model)
+    ctrl = controller_of(loop.controller).task_controller(spec)
+    ctrl.p, ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
+    return ctrl
 
 
 def _without_coulomb(robot):
@@ -252,9 +249,8 @@ class RobotLoop:
         lay = self.layout
         state, xd, xdd = lay.unpack(X)
         tg = tuple(np.broadcast_to(np.asarray(v, dtype=float), (R,)).copy() for v in targets)
-        ctrl = _ZeroReference(N=self.N, Ni=np.broadcast_to(np.asarray(Ni), (R,)), target=tg,
-                              Lp=self.Lp, Lv=self.Lv, h=self.ts / self.M, nt=lay.nt, xd=xd,
-                              xd_dot=xdd)
+        ctrl = _zero_reference(self, Ni=np.broadcast_to(np.asarray(Ni), (R,)), target=tg,
+                               xd=xd, xd_dot=xdd)
         k_e = np.broadcast_to(np.asarray(stiffness, dtype=float), (R,))
         plant = self._placed_plant(k_e, state)
         # the map is the attached loop's (a unilateral contact linearised in contact)
@@ -262,7 +258,7 @@ class RobotLoop:
                        initial=state, plant=plant)
         out = np.full_like(X, np.nan)
         if tr.final is not None:
-            out = lay.pack(tr.final, ctrl.ctrl.p, ctrl.ctrl.pv)
+            out = lay.pack(tr.final, ctrl.p, ctrl.pv)
         out[~tr.alive] = np.nan
         return tr, out
 
@@ -447,10 +443,14 @@ def robot_floquet(loop: RobotLoop, *, stiffness, alphas, targets, route: str = "
     """
     from ..stage2.implementation import snap_alpha
 
-    if not controller_of(loop.controller).robot_period_map:  # its state is not x_d, ẋ_d
-        raise NotApplicableError(f"the robot's period map runs the HIAC controller; "
-                                 f"{loop.controller!r} is not modelled by it (simulate "
-                                 "--robot runs it)", parameter="controller")
+    kind = controller_of(loop.controller)
+    if not kind.robot_period_map:  # its state is not within the loop's x_d, ẋ_d slots
+        raise NotApplicableError(f"the robot's period map does not run the {loop.controller} "
+                                 "controller (simulate --robot runs it)",
+                                 parameter="controller")
+    if route == "ad" and not kind.robot_period_map_ad:
+        raise NotApplicableError(f"the AD route writes the HIAC law; the {loop.controller} "
+                                 'controller takes route = "fd"', parameter="route")
     k, a = np.broadcast_arrays(np.asarray(stiffness, dtype=float),
                                np.asarray(alphas, dtype=float))
     k, a = k.ravel().copy(), a.ravel().copy()

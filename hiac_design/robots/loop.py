@@ -48,14 +48,17 @@ BOUND = 1.0  # m: a position error this large is a divergence on a 1.6 m arm
 
 
 class TaskController(Protocol):
-    """A batched task-space controller: the commanded acceleration of every run."""
+    """A batched task-space controller: the command of every run, a task acceleration
+    through the computed torque or a task force (its ``output``:
+    :class:`hiac_design.controllers.ReferenceTask`)."""
 
     def expected(self, k: int) -> np.ndarray:
         """(runs, 2) position the task asks for at sample k (the divergence test's centre)."""
 
     def command(self, k: int, s: int, pos: np.ndarray, xdot: np.ndarray,
                 F_hat: np.ndarray) -> np.ndarray:
-        """(runs, 2) commanded acceleration at t_k + s h; advances the controller's state."""
+        """(runs, 2) command at t_k + s h (an acceleration, or a force); advances the
+        controller's state."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,6 +150,14 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
     if J.shape[1] == J.shape[2]:
         return (np.einsum("rij,rj->ri", Hh, np.linalg.solve(J, (v - jdq)[..., None])[..., 0])
                 + nle - np.einsum("rji,rj->ri", J, F_hat))
+    Lam, null = _operational(Hh, q, qd, J, q_null)
+    return (np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri", Lam, v - jdq) - F_hat)
+            + nle + null)
+
+
+def _operational(Hh, q, qd, J, q_null):
+    """(Λ̂, the null-space torque) of a redundant robot's batch: Λ̂ = (Ĵ Ĥ⁻¹ Ĵᵀ)⁻¹ and
+    (I − Ĵᵀ J̄ᵀ) Ĥ τ₀ with J̄ = Ĥ⁻¹ Ĵᵀ Λ̂, holding q_null (see :func:`computed_torque`)."""
     HiJt = np.linalg.solve(Hh, np.swapaxes(J, 1, 2))          # Ĥ⁻¹ Ĵᵀ
     Lam = np.linalg.inv(J @ HiJt)                              # Λ̂
     Jbar = HiJt @ Lam                                          # J̄
@@ -154,8 +165,20 @@ def _torque(Hh, nle, q, qd, J, jdq, v, F_hat, q_null) -> np.ndarray:
     tau0 = np.einsum("rij,rj->ri", Hh, -NULL_STIFFNESS * (q - q_null) - NULL_DAMPING * qd)
     null = tau0 - np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri",
                                                       np.swapaxes(Jbar, 1, 2), tau0))
-    return (np.einsum("rji,rj->ri", J, np.einsum("rij,rj->ri", Lam, v - jdq) - F_hat)
-            + nle + null)
+    return Lam, null
+
+
+def _command_torque(controller, Hh, nle, q, qd, J, jdq, u, F_hat, q_null) -> np.ndarray:
+    """The torque of a task controller's command ``u`` (its ``output``): a task acceleration
+    through the computed torque (with its −ĴᵀF̂ term where the controller ``cancels_force``),
+    or a task force F as ĴᵀF + Ĉ q̇ + Ĝ (+ the null space held, on a redundant robot)."""
+    if getattr(controller, "output", "acceleration") == "force":
+        tau = np.einsum("rji,rj->ri", J, u) + nle
+        return tau if J.shape[1] == J.shape[2] else tau + _operational(Hh, q, qd, J,
+                                                                       q_null)[1]
+    if not getattr(controller, "cancels_force", True):
+        F_hat = np.zeros_like(F_hat)
+    return _torque(Hh, nle, q, qd, J, jdq, u, F_hat, q_null)
 
 
 def _check_loop(loop, *, runs: int, samples: int) -> None:
@@ -232,9 +255,9 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
     configuration q0, the task axis, t_s, d, M, the plant's RK4 steps, the conventions, the
     force filter, the measurements, the environment's H_m and C_m, the engine, the contact,
     the approach, the side and the noise); ``stiffness`` the environment's k_e of each run.
-    The environment acts along the task axis and is at rest at q0. The torque is
-    :func:`computed_torque` (``loop.gravity``: what it compensates gravity with; a redundant
-    robot gets the operational-space form, its null space held at q0). The force filter is
+    The environment acts along the task axis and is at rest at q0. The torque is the task
+    controller's command by its ``output`` (:func:`computed_torque`, or ĴᵀF; ``loop.gravity``:
+    what gravity is compensated with; a redundant robot's null space held at q0). The filter is
     the first-order y_k = a F̂_k + (1 − a) y_k−1 on the delayed, noisy force (a = 1: none);
     its past output starts at the force at rest. ``loop.engine``: "native" (the robot's own
     plant) or "mujoco" (:mod:`.mujoco_engine`). ``loop.contact``: "attached" (bilateral, from
@@ -249,15 +272,14 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
     The force sensor's anti-aliasing filter is not modelled on the robots (refused).
 
     ``initial``: the loop's whole state to start from (:class:`LoopState`; default: at rest
-    at q0, the torque balancing gravity, the delay line and filter at the force at rest) —
-    the robot's period map (:mod:`.floquet`) starts every run from its own. ``plant``: a
+    at q0, the torque balancing gravity, the delay line and filter at the force at rest; the
+    robot's period map, :mod:`.floquet`, starts every run from its own). ``plant``: a
     (hold, sensor) pair to use instead of the engine's (a robot without Coulomb friction).
     ``progress``: a label for a progress bar on stderr (tqdm), or None for none. The trace's
     ``final`` is the state after the last sample.
     """
     robot, axis, gravity, rk4_steps = loop.robot, int(loop.axis), loop.gravity, int(loop.rk4_steps)
-    noise_std = float(loop.noise_std)
-    k_e = np.asarray(stiffness, dtype=float)
+    noise_std, k_e = float(loop.noise_std), np.asarray(stiffness, dtype=float)
     R, K, ts, d, M = k_e.size, int(samples), float(loop.ts), int(loop.d), int(loop.M)
     _check_loop(loop, runs=R, samples=K)
     after = loop.force_sampling == "after-command"
@@ -303,8 +325,9 @@ def run_robot(loop, controller: TaskController, *, stiffness: np.ndarray, sample
                 xdot = np.einsum("rij,rj->ri", J, qm)
                 if s == 0:
                     xs[:, k] = pos
-                v = controller.command(k, s, pos, xdot, F_hat)
-                tau = _torque(Hh, nle, q, qm, J + Jn_noise, jdq, v, F_hat, q_start)
+                u = controller.command(k, s, pos, xdot, F_hat)
+                tau = _command_torque(controller, Hh, nle, q, qm, J + Jn_noise, jdq, u, F_hat,
+                                      q_start)
                 if s == 0:
                     taus[:, k] = tau
                     if after:  # at t_k with the torque just commanded

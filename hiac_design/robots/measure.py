@@ -4,7 +4,7 @@ The measurements of docs/models.md: the joint velocity as the sample q̇, or the
 difference of the sampled joint angles, (q_k − q_k−1)/h, or that through a first-order low-pass
 (β = e^{−2π f_c h}). The force sensor's anti-aliasing filter is modelled in the linear axis
 model and the port, not on the robots: refused here, before any run or linearisation starts.
-The robots run the HIAC controller only. """
+The robots run the controllers that have a task controller (the registry's). """
 
 from __future__ import annotations
 
@@ -31,9 +31,9 @@ def robot_measurement(axis_model) -> dict:
     the velocity's, and the force's (a sample only)."""
     kind = getattr(axis_model, "controller", "hiac")
     if not controller_of(kind).runs_on_robots:
-        raise NotApplicableError(f"the robots run the HIAC controller; {kind!r} is modelled "
-                                 "on the linear axis model only (cost, region, signoff)",
-                                 parameter="controller")
+        raise NotApplicableError(f"the robots do not run the {kind} controller; it is "
+                                 "modelled on the linear axis model only (cost, region, "
+                                 "signoff)", parameter="controller")
     out = {k: getattr(axis_model, k) for k in ("velocity_measurement", "force_measurement")}
     check_force_measurement(out)
     if axis_model.velocity_measurement == "filtered-difference":

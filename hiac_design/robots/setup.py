@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..controllers import controller_of
 from ..engines import BOTH, engine_names
 from ..exceptions import ParameterError
 from .base import AxisParameters, axis_parameters
@@ -270,7 +271,8 @@ class RobotSetup:
         loop = RobotLoop.of(setup, a)
         if route is None:
             route = ("ad" if self.kind == "two-link" and loop.engine == "native"
-                     and not loop.velocity_states else "fd")
+                     and not loop.velocity_states
+                     and controller_of(a.controller).robot_period_map_ad else "fd")
         k = [a.Gm] if stiffness is None else stiffness
         target = targets if targets is not None else (a.Hd, a.Cd, a.Kd, a.Kd_ref)
         return robot_floquet(loop, stiffness=k, alphas=alphas, targets=target, route=route,

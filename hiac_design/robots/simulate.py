@@ -1,13 +1,15 @@
 """Stage 2 of HIAC on a robot, in the time domain (`simulate_robot`).
 
-Switching impedance and admittance control at a duty cycle, with the robot, its friction and
-the environment in the loop.
+Switching impedance and admittance control at a duty cycle — or the controller the axis model
+names: ros2_controllers' admittance rule, Franka's Cartesian impedance — with the robot, its
+friction and the environment in the loop.
 
-The arm, the sensor and the computed torque are :mod:`.loop`'s. The task controller applies the
-laws of the implementation model per task axis (docs/models.md, section 2): impedance in the
-first N_i samples of each period, admittance after (the phase changes on the t_s grid), the same
-target on X and Y, x0 = [V_r z, 0] sampled at the controller's times, and the desired
-trajectory integrated by semi-implicit Euler every h = t_s/M.
+The arm, the sensor and the computed torque are :mod:`.loop`'s. The task controller is the
+kind's (:meth:`hiac_design.controllers.Controller.task_controller`). HIAC's applies the laws of
+the implementation model per task axis (docs/models.md, section 2): impedance in the first N_i
+samples of each period, admittance after (the phase changes on the t_s grid), the same target
+on X and Y, x0 = [V_r z, 0] sampled at the controller's times, and the desired trajectory
+integrated by semi-implicit Euler every h = t_s/M.
 
 J2 is (60) on X against the ideal trajectory x_ref of (38) with G_m = k_e. A run that diverged
 (see :mod:`.loop`) or whose tracking error grows over the last 0.5 s (ten times the 0.5 s
@@ -25,7 +27,7 @@ import scipy.linalg as sla
 from .._deprecation import first_release_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
-from ..controllers import controller_of
+from ..controllers import TaskSpec, controller_of
 from ..exceptions import ParameterError
 from .loop import run_robot
 from .start import (
@@ -238,9 +240,12 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
     def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
         return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
 
-    ctrl = controller_of(a_m.controller).task_controller(
-        R=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
-        ref0=ref0, h=h, nt=nt, axis=axis)
+    def x0_rate(kk, s, power):  # d^p x0/dt^p = V_r U_r^p z
+        return (Vr @ np.linalg.matrix_power(Ur, power) @ (Ez[s] @ Z[kk])) * e_axis[None, :]
+
+    ctrl = controller_of(a_m.controller).task_controller(TaskSpec(
+        runs=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
+        ref0=ref0, h=h, nt=nt, axis=axis, x0_rate=x0_rate, axis_model=a_m))
     tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
     xs, xr = tr.x, tr.expected[:, :, axis]
     stable, J2 = _judged(xs[:, :, axis] - xr, tr.alive, ts)

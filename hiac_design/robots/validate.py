@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._validate import samples_per
+from ..controllers import controller_of
 from ..params import Adaptation, Environment, Target
 from ..stage2.duty_map import lqr_axes, stable_argmin
 from ..stage2.implementation import AxisModel, evaluate_batch
@@ -283,7 +284,9 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
                            Cd=float(target.damping[0, 0]), Kd=float(target.stiffness[0, 0]),
                            Kd_ref=float(target.reference_stiffness[0, 0])) for k in ks]
     N = base.N
-    grid = np.arange(N + 1) / N if alphas is None else np.atleast_1d(alphas)
+    fixed = controller_of(base.controller).fixed_alpha  # a controller that does not switch
+    grid = (np.atleast_1d(alphas) if alphas is not None else
+            np.arange(N + 1) / N if fixed is None else np.array([float(fixed)]))
     # the robot runs are the largest work: refused before the linear model's, not after it;
     # too many at the shortest horizon a run takes (2 windows) is the environments' fault
     check_run_work(runs=len(axes) * grid.size,

@@ -159,6 +159,16 @@ def robot_response(design: Design) -> _Later:
                   horizon=design.horizon, noise=True)
 
 
+def _response_figure(design: Design, response: _Later, figures: list) -> None:
+    """The robot's run at the design's α, a figure."""
+    setup, axis = design.robot, design.axes[0]
+    ax = response.result().plot()
+    ax.set_title(f"the {setup.name} at α = {design.alpha_snapped:g}, k_e = {axis.Gm:g} N/m "
+                 f"(noise σ = {setup.noise_std:g}, seed {setup.seed})", fontsize=9)
+    figures.append(("robot_response.png", f"{setup.task_axis} − x_ref of the {setup.name} "
+                    f"({setup.frame}) in the time domain at the chosen α", ax.figure))
+
+
 def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
     setup = design.robot
     if setup is None:
@@ -166,9 +176,9 @@ def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
     if design.n != 1:
         return _na("the robot's environment acts along one task axis: a 1-DOF configuration "
                    "is needed")
-    if not design.switches:
-        return _na(f"the robots run the HIAC controller; [controller] kind = "
-                   f"{design.controller.kind!r} is assessed on the linear axis model only")
+    if not design.controller.spec.robot_period_map:
+        return _na(f"the robot's period map does not run the {design.controller.kind} "
+                   "controller: it is assessed on the linear axis model only")
     from ..robots.validate import validate_linear_model
 
     if tables is not None:
@@ -186,27 +196,30 @@ def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
                      for p in poses.poses]})
     if not design.has_stable_alpha:
         return _na("no stable duty cycle to run the robot at")
-    alpha = design.alpha_snapped
     axis = design.axes[0]
     # on a cluster everything starts at once, the longest first (the validation: its runs
     # and its period maps, one task), then the single runs, then the period maps of every
     # pose (in stability_check); each is collected when its check needs it
     cluster = current_executor() is not None
-    validation = _Later(validate_linear_model, setup, axis, design.environment,
-                        design.adaptation, stiffness=[axis.Gm], horizon=design.horizon,
-                        target=design.target,
-                        progress=None if cluster else "sign-off: the robot check")
+    validation = (_Later(validate_linear_model, setup, axis, design.environment,
+                         design.adaptation, stiffness=[axis.Gm], horizon=design.horizon,
+                         target=design.target,
+                         progress=None if cluster else "sign-off: the robot check")
+                  if design.switches else None)
     response, approach = robot_response(design), approach_runs(design)
     stability = stability_check(design)
+    if validation is None:  # its α is fixed: no α* to compare, the rest as for HIAC
+        _response_figure(design, response, figures)
+        return [stability, not_applicable(
+                    NAME_ALPHA, WHY_ALPHA, f"the {design.controller.kind} controller does not "
+                    f"switch: its duty cycle is fixed at {design.alpha_snapped:g}",
+                    kind="performance"),
+                contact_check(design, figures, approach)]
     v = validation.result()
     a_lin, a_rob = float(v.alpha_opt_linear[0]), float(v.alpha_opt_robot[0])
     step = 1.0 / axis.N
     close = bool(np.isfinite(a_lin) and np.isfinite(a_rob) and abs(a_lin - a_rob) <= step + 1e-12)
-    ax = response.result().plot()
-    ax.set_title(f"the {setup.name} at α = {alpha:g}, k_e = {axis.Gm:g} N/m (noise σ = "
-                 f"{setup.noise_std:g}, seed {setup.seed})", fontsize=9)
-    figures.append(("robot_response.png", f"{setup.task_axis} − x_ref of the {setup.name} "
-                    f"({setup.frame}) in the time domain at the chosen α", ax.figure))
+    _response_figure(design, response, figures)
     refine = ("the per-axis model does not stand for this robot here: take [implementation] "
               "from hiac-design axis, sign over the robot's poses (box = \"robot\"), and "
               "compare with hiac-design validate")
@@ -240,7 +253,9 @@ def robot_stability_map(design: Design) -> dict:
     setup, axis = design.robot, design.axes[0]
     lo, hi = (float(v) for v in design.stiffness_range)
     ks = np.unique([lo, float(axis.Gm), hi])
-    alphas = np.arange(axis.N + 1) / axis.N
+    # every duty cycle j/N where the controller switches; its own where it does not
+    alphas = (np.arange(axis.N + 1) / axis.N if design.switches
+              else np.array([design.alpha_snapped]))
     rows = []
 
     from .._progress import bar as tqdm

@@ -1,0 +1,164 @@
+"""The robots run the controllers people run: ros2_controllers' admittance rule and Franka's
+Cartesian impedance, in the time runs, the robot's own period map and the sign-off's robot
+check, as they run HIAC.
+
+Independent references: the linear per-axis model (the exact evaluator's ρ and J2, with the
+arm's m, m̂, b and f at the pose) where the per-axis reduction holds; and the long run's own
+growth, period after period, against the period map's ρ_robot (Newton's orbit, central
+differences, eigenvalues).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from hiac_design import load_config, resolve
+from hiac_design.cli import main
+from hiac_design.robots import TwoLinkArm
+from hiac_design.stage2.implementation import evaluate_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+KS = np.array([20.0, 150.0, 1000.0])
+# a reference the arm can follow: x0 = 1 cm (1 + sin 8t) (the paper's 1 m is the linear
+# model's scale, beyond a 1.6 m arm)
+SMALL_REFERENCE = "[reference]\nV = [[0.01, 0.01, 0.0]]\n"
+CARTESIAN = ('[controller]\nkind = "cartesian-impedance"\n[switching]\nduty_cycle = 0.0\n'
+             "[target]\ninertia = 1.0\ndamping = 20.0\nstiffness = 100.0\n"
+             "reference_stiffness = 100.0\n")
+
+
+def _design(tmp_path, text: str):
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    return resolve(load_config(p)), p
+
+
+def _admittance(robot: str = '[robot]\nkind = "two-link"\n') -> str:
+    return (ROOT / "examples" / "ros2_admittance.toml").read_text() + "\n" + robot \
+        + SMALL_REFERENCE
+
+
+def _linear_at_start(design, alpha: float, horizon: float):
+    """The linear per-axis model with the robot's m, m̂, b and f at the start pose (as the
+    sign-off's robot check builds it), on the environments KS."""
+    axis, pose = design.axes[0], design.robot_poses.poses[0]
+    base = axis.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
+                      viscous_friction=pose.viscous_friction)
+    if pose.disturbance_force or base.Wz is not None:
+        base = base.with_disturbance(pose.disturbance_force)
+    return evaluate_batch([base.with_(Gm=float(k)) for k in KS], np.array([alpha]),
+                          horizon=horizon)
+
+
+def _decoupled_start() -> list[float]:
+    """A start point of the arm where its task inverse mass J H⁻¹ Jᵀ is diagonal: there a
+    task force on X moves X alone, and the per-axis model of a controller that applies a
+    force (no inertia shaping) is the robot's to first order."""
+    arm = TwoLinkArm()
+    a, b = np.array([-0.9, 0.5]), np.array([-0.6, 0.9])
+
+    def coupling(t):
+        q = arm.inverse_kinematics(a + t * (b - a))
+        H, J = arm.inertia(q[None])[0], arm.jacobian(q[None])[0]
+        return float((J @ np.linalg.solve(H, J.T))[0, 1])
+
+    assert coupling(0.0) * coupling(1.0) < 0  # not vacuous: the coupling changes sign
+    t = brentq(coupling, 0.0, 1.0, xtol=1e-13)
+    return [float(v) for v in a + t * (b - a)]
+
+
+def _growth(loop, fl, i: int, *, periods: int = 40) -> float:
+    """ρ of cell ``i`` read off the long run: from the orbit X* nudged along every state, the
+    deviation's growth per period over the last of ``periods`` periods, where one mode has
+    come to dominate the rest."""
+    X = fl.state[i][None, :]
+    rng = np.random.default_rng(7)
+    scale = np.maximum(1.0, np.abs(X))
+    Y = X + 1e-7 * scale * rng.standard_normal(X.shape)
+    a = loop.axis_model
+    tg = tuple(np.array([v]) for v in (a.Hd, a.Cd, a.Kd, a.Kd_ref))
+    Ni = [round(fl.alpha[i] * loop.N)]
+    norms = []
+    for _ in range(periods):
+        Y = loop.period(Y, Ni=Ni, stiffness=[fl.stiffness[i]], targets=tg)
+        norms.append(float(np.linalg.norm((Y - X) / scale)))
+    return norms[-1] / norms[-2]
+
+
+def test_the_admittance_rule_runs_on_the_arm_as_the_linear_model_says(tmp_path):
+    """ros2_controllers' admittance rule on the two-link arm (examples/ros2_admittance.toml,
+    a 1 cm reference): ρ_robot of the robot's own period map equals the linear per-axis
+    model's ρ to 1e-2 on every environment (the joint loop's computed torque makes the
+    reduction exact to first order), the time runs are stable and their J2 within 2 % of the
+    linear model's, and the long run's growth per period is ρ_robot to 1e-3."""
+    from hiac_design.robots.floquet import RobotLoop
+
+    design, _ = _design(tmp_path, _admittance())
+    setup, axis = design.robot, design.axes[0]
+    assert design.alpha_snapped == 1.0
+    lin = _linear_at_start(design, 1.0, 2.0)
+    fl = setup.floquet(axis, stiffness=KS, alphas=[1.0] * KS.size)
+    assert fl.route.startswith("fd") and np.all(fl.decided)
+    np.testing.assert_allclose(fl.spectral_radius, lin.spectral_radius.ravel(), rtol=1e-2)
+    runs = setup.simulate(axis, stiffness=KS, alphas=[1.0] * KS.size, horizon=2.0)
+    assert np.all(runs.stable)
+    np.testing.assert_allclose(runs.J2, lin.J2.ravel(), rtol=2e-2)
+    loop = RobotLoop.of(setup, axis)
+    i = 0  # k_e = 20: one real multiplier dominates (0.94 against 0.74)
+    assert abs(fl.multipliers[i][0].imag) < 1e-9
+    assert _growth(loop, fl, i) == pytest.approx(fl.spectral_radius[i], rel=1e-3)
+
+
+def test_the_cartesian_impedance_runs_on_the_arm_as_the_linear_model_says(tmp_path):
+    """Franka's Cartesian impedance on the two-link arm, τ = JᵀF with Coriolis and gravity
+    compensated: at a start pose where J H⁻¹ Jᵀ is diagonal, ρ_robot equals the linear
+    per-axis model's to 1e-2 on every environment; at the paper's start point, where that
+    matrix couples X and Y (0.23 of its diagonal), the force-applying law does not decouple
+    the axes and the reduction is measurably off. The time runs are stable."""
+    start = _decoupled_start()
+    design, _ = _design(tmp_path, CARTESIAN + f'[robot]\nkind = "two-link"\nstart = {start}\n'
+                        + SMALL_REFERENCE)
+    setup, axis = design.robot, design.axes[0]
+    lin = _linear_at_start(design, 0.0, 2.0)
+    fl = setup.floquet(axis, stiffness=KS, alphas=[0.0] * KS.size)
+    assert np.all(fl.decided)
+    np.testing.assert_allclose(fl.spectral_radius, lin.spectral_radius.ravel(), rtol=1e-2)
+    runs = setup.simulate(axis, stiffness=KS, alphas=[0.0] * KS.size, horizon=2.0)
+    assert np.all(runs.stable)
+    # the coupled start pose: the same law, the per-axis reduction no longer exact
+    coupled, _ = _design(tmp_path, CARTESIAN + '[robot]\nkind = "two-link"\n'
+                         + SMALL_REFERENCE)
+    lin_c = _linear_at_start(coupled, 0.0, 2.0)
+    fl_c = coupled.robot.floquet(coupled.axes[0], stiffness=KS[:1], alphas=[0.0])
+    assert abs(fl_c.spectral_radius[0] / lin_c.spectral_radius.ravel()[0] - 1) > 5e-3
+
+
+def test_the_signoff_runs_the_admittance_rule_on_the_robot(tmp_path, capsys):
+    """The sign-off of a ros2-admittance file with a [robot] runs the robot's check: its
+    period map on every pose and environment at the controller's own α = 1 beside the
+    linear model's verdicts, and the approach onto the stiffest environment; the α* check
+    is not applicable (the controller does not switch). ``simulate --robot`` gives the
+    robot's period map's verdict."""
+    _, p = _design(tmp_path, _admittance())
+    out = tmp_path / "out"
+    main(["signoff", str(p), "-o", str(out), "--quiet"])
+    report = json.loads((out / "report.json").read_text())
+    checks = {c["name"]: c for c in report["checks"]}
+    stab = checks["robot: the linear model's stability verdicts hold on it"]
+    assert stab["status"] == "pass", stab
+    assert "x 1 α" in stab["detail"] and "verdicts agree on every cell" in stab["detail"]
+    alpha = checks["robot: the linear model's α* holds on it"]
+    assert alpha["status"] == "not applicable" and "does not switch" in alpha["detail"]
+    approach = checks["robot: an approach onto the stiffest environment keeps contact and "
+                      "limits"]
+    assert approach["status"] == "pass" and "onset" in approach["detail"]
+    capsys.readouterr()
+    assert main(["simulate", str(p), "--robot", "two-link", "--json", "--quiet"]) == 0
+    run = json.loads(capsys.readouterr().out)
+    assert run["verdict_robot"] == "stable" and 0 < run["spectral_radius_robot"] < 1
+    assert run["robot_period_map"]["route"].startswith("fd")
