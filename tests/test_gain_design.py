@@ -305,6 +305,44 @@ def test_the_cartesian_impedance_stiffness_is_designed_within_franka_ros(tmp_pat
             assert j.margin <= payload["margin"] + 0.02, (kk, j.margin, payload["margin"])
 
 
+@pytest.mark.slow
+def test_the_pandas_cartesian_impedance_says_why_no_franka_ros_stiffness_passes(tmp_path,
+                                                                              capsys):
+    """Franka's Cartesian impedance on the Panda (examples/panda.toml, 20–1 500 N/m, the
+    Panda's box and poses): no translational stiffness inside franka_ros's [0, 400] N/m
+    signs off, and the design says why — the goal that binds is target optimality (the
+    Panda's LQR target wants K'_d ≠ K_d, the example pulls to its reference with K itself),
+    which measuring the box better does not help (exit 1). Its best stiffness meets every
+    hard goal, the robot's own checks included: the Panda runs the impedance law and its
+    period map at every pose passes. Independently, 16 stiffnesses over the bounds, each
+    judged by the sign-off's goals, all miss target optimality."""
+    text = (ROOT / "examples" / "panda.toml").read_text().replace(
+        'duty_cycle = "optimal"', "duty_cycle = 0.0")
+    k = 200.0
+    text = (f'[controller]\nkind = "cartesian-impedance"\n\n[target]\ninertia = 1.0\n'
+            f"damping = {float(2.0 * np.sqrt(k))!r}\nstiffness = {k!r}\n"
+            f"reference_stiffness = {k!r}\n\n"
+            + text + "\n[design]\ncandidates = 8\nrefine = 8\n")
+    p = tmp_path / "panda_cartesian.toml"
+    p.write_text(text)
+    out = tmp_path / "out"
+    assert main(["design", str(p), "-o", str(out), "--json", "--quiet"]) == 1
+    payload = json.loads(capsys.readouterr().out)
+    assert not payload["passed"] and payload["binding"] == "target optimality"
+    assert "robot" not in payload["not_assessed"]
+    assert all(n["range"] is None and "does not depend on the box" in n["why"]
+               for n in payload["narrowing"])
+    best = payload["change"]["target.stiffness"]
+    assert 0.0 <= best <= 400.0
+    report = json.loads((out / "report.json").read_text())
+    robot = {c["name"]: c["status"] for c in report["checks"] if c["name"].startswith("robot")}
+    assert robot["robot: the linear model's stability verdicts hold on it"] == "pass"
+    cfg = parse_config(text)
+    for kk in np.geomspace(1.0, 400.0, 16):
+        j = judge(cfg, {"translational_stiffness": float(kk)})
+        assert not j.passes and j.goals["target optimality"] > 1.0, (kk, j.goals)
+
+
 def test_the_force_filters_cutoff_is_designed_where_the_file_runs_one():
     """[implementation] force_filter_cutoff (libfranka's low-pass) is a tunable parameter of
     the HIAC design where the file runs that filter: searched from a tenth of the configured
