@@ -90,6 +90,34 @@ def _growth(loop, fl, i: int, *, periods: int = 40) -> float:
     return norms[-1] / norms[-2]
 
 
+def _growth_of_a_pair(loop, fl, i: int, *, settle: int = 150, fit: int = 60) -> float:
+    """|λ| of cell ``i``'s dominant complex pair read off the long run: from a nudged orbit,
+    after ``settle`` periods (the next mode, 0.86 against 0.90 here, has faded to ~1e-3 of
+    it) one scalar y_k of the change over period k (free of the error of the orbit X*
+    itself) obeys y_k+2 = 2 Re λ y_k+1 − |λ|² y_k; the least-squares fit of that recurrence
+    over ``fit`` more periods gives |λ| (Prony's method, one pair). The nudge is large
+    (1e-2) so that the deviation stays far above round-off that long; it starts nonlinear and
+    its quadratic part decays twice as fast."""
+    X = fl.state[i][None, :]
+    rng = np.random.default_rng(11)
+    scale = np.maximum(1.0, np.abs(X))
+    Y = X + 1e-2 * scale * rng.standard_normal(X.shape)
+    a = loop.axis_model
+    tg = tuple(np.array([v]) for v in (a.Hd, a.Cd, a.Kd, a.Kd_ref))
+    c = rng.standard_normal(X.shape[1])
+    y = []
+    for p in range(settle + fit):
+        Z = loop.period(Y, Ni=[round(fl.alpha[i] * loop.N)], stiffness=[fl.stiffness[i]],
+                        targets=tg)
+        if p >= settle:
+            y.append(float(c @ ((Z - Y) / scale)[0]))
+        Y = Z
+    y = np.array(y)
+    (a1, a2), *_ = np.linalg.lstsq(np.column_stack([y[1:-1], y[:-2]]), y[2:], rcond=None)
+    assert a1 ** 2 + 4 * a2 < 0  # a complex pair, as the period map says
+    return float(np.sqrt(-a2))
+
+
 def test_the_admittance_rule_runs_on_the_arm_as_the_linear_model_says(tmp_path):
     """ros2_controllers' admittance rule on the two-link arm (examples/ros2_admittance.toml,
     a 1 cm reference): ρ_robot of the robot's own period map equals the linear per-axis
@@ -119,7 +147,8 @@ def test_the_cartesian_impedance_runs_on_the_arm_as_the_linear_model_says(tmp_pa
     compensated: at a start pose where J H⁻¹ Jᵀ is diagonal, ρ_robot equals the linear
     per-axis model's to 1e-2 on every environment; at the paper's start point, where that
     matrix couples X and Y (0.23 of its diagonal), the force-applying law does not decouple
-    the axes and the reduction is measurably off. The time runs are stable."""
+    the axes and the reduction is measurably off. The time runs are stable, and the long
+    run's growth per period is ρ_robot to 1e-3."""
     start = _decoupled_start()
     design, _ = _design(tmp_path, CARTESIAN + f'[robot]\nkind = "two-link"\nstart = {start}\n'
                         + SMALL_REFERENCE)
@@ -130,6 +159,11 @@ def test_the_cartesian_impedance_runs_on_the_arm_as_the_linear_model_says(tmp_pa
     np.testing.assert_allclose(fl.spectral_radius, lin.spectral_radius.ravel(), rtol=1e-2)
     runs = setup.simulate(axis, stiffness=KS, alphas=[0.0] * KS.size, horizon=2.0)
     assert np.all(runs.stable)
+    from hiac_design.robots.floquet import RobotLoop
+
+    assert abs(fl.multipliers[0][0].imag) > 1e-3  # k_e = 20: a complex pair dominates
+    assert _growth_of_a_pair(RobotLoop.of(setup, axis), fl, 0) == pytest.approx(
+        fl.spectral_radius[0], rel=1e-3)
     # the coupled start pose: the same law, the per-axis reduction no longer exact
     coupled, _ = _design(tmp_path, CARTESIAN + '[robot]\nkind = "two-link"\n'
                          + SMALL_REFERENCE)
