@@ -20,7 +20,7 @@ from ._base import Controller, Export, ReferenceTask, TaskSpec
 __all__ = ["Hiac", "SwitchingController", "control_law"]
 
 
-def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref, Lp, Lv):
+def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, gains):
     """The commanded acceleration v and the desired trajectory's acceleration a_d.
 
     Parameters
@@ -31,8 +31,9 @@ def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref
     x0 : the reference x0 at this evaluation.
     impedance : True in the impedance phase, False in the admittance phase, or a boolean
         array (one mode per run, broadcast against the other arguments).
-    Hd, Cd, Kd, Kd_ref : the target impedance (27): H_d, C_d, K_d, K'_d.
-    Lp, Lv : the inner loop's gains (33).
+    gains : a mapping with the target impedance (27) ``Hd``, ``Cd``, ``Kd``, ``Kd_ref``
+        (H_d, C_d, K_d, K'_d) and the inner loop's gains (33) ``Lp``, ``Lv`` (numbers,
+        arrays or symbols; other keys are not read).
 
     Returns
     -------
@@ -45,21 +46,20 @@ def control_law(x, xdot, xd, xd_dot, F_hat, x0, *, impedance, Hd, Cd, Kd, Kd_ref
 
     Examples
     --------
-    >>> control_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, impedance=True, Hd=2.0, Cd=1.0, Kd=1.0,
-    ...             Kd_ref=1.0, Lp=1.0, Lv=1.0)
+    >>> g = {"Hd": 2.0, "Cd": 1.0, "Kd": 1.0, "Kd_ref": 1.0, "Lp": 1.0, "Lv": 1.0}
+    >>> control_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, impedance=True, gains=g)
     (0.5, 0.5)
     """
     if isinstance(impedance, bool | np.bool_):
+        Hd, Cd, Kd, Kd_ref, Lp, Lv = (gains[k] for k in ("Hd", "Cd", "Kd", "Kd_ref", "Lp", "Lv"))
         if impedance:  # impedance control (28)–(30); the desired trajectory by (37)
             v = (F_hat - Cd * xdot - Kd * x + Kd_ref * x0) / Hd
             return v, v + Lv * (xdot - xd_dot) + Lp * (x - xd)
         # admittance control: the outer loop (31), the inner loop (33)
         acc = (F_hat - Cd * xd_dot - Kd * xd + Kd_ref * x0) / Hd
         return acc - Lv * (xdot - xd_dot) - Lp * (x - xd), acc
-    v_i, a_i = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=True, Hd=Hd, Cd=Cd,
-                           Kd=Kd, Kd_ref=Kd_ref, Lp=Lp, Lv=Lv)
-    v_a, a_a = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=False, Hd=Hd, Cd=Cd,
-                           Kd=Kd, Kd_ref=Kd_ref, Lp=Lp, Lv=Lv)
+    v_i, a_i = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=True, gains=gains)
+    v_a, a_a = control_law(x, xdot, xd, xd_dot, F_hat, x0, impedance=False, gains=gains)
     return np.where(impedance, v_i, v_a), np.where(impedance, a_i, a_a)
 
 
@@ -81,8 +81,7 @@ class Hiac(Controller):
 
     def command(self, g, ref, t, h, x, xm, xd, xd_dot, F_hat, impedance):
         v, acc = control_law(x, xm, xd, xd_dot, F_hat, ref.x0(t), impedance=impedance,
-                             Hd=g["Hd"], Cd=g["Cd"], Kd=g["Kd"], Kd_ref=g["Kd_ref"],
-                             Lp=g["Lp"], Lv=g["Lv"])
+                             gains=g)
         return g["mhat"] * v - F_hat, acc  # computed torque; gravity, Coriolis cancelled
 
     def advance(self, g, ref, t, h, xd, xd_dot, memo):
@@ -108,9 +107,10 @@ class SwitchingController(ReferenceTask):
     def command(self, k, s, pos, xdot, F_hat):
         sp = self.spec
         imp = (k % sp.N < np.asarray(sp.Ni))[:, None]
+        gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd, "Kd_ref": self.kdr,
+                 "Lp": sp.Lp, "Lv": sp.Lv}
         v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, sp.x0(k, s), impedance=imp,
-                             Hd=self.hd, Cd=self.cd, Kd=self.kd, Kd_ref=self.kdr, Lp=sp.Lp,
-                             Lv=sp.Lv)
+                             gains=gains)
         self.pv = self.pv + sp.h * acc
         self.p = self.p + sp.h * self.pv
         return v

@@ -110,8 +110,8 @@ def _build_sample_functions(key, jit: str):
             pos, J, jdq, Hh, nle = _arm_terms(ca, arm, q, qd, gravity)
             pos = pos - p0
             xdot = J @ qd
-            v, acc = control_law(pos, xdot, xd, xdd, F_hat, 0.0, impedance=imp, Hd=Hd, Cd=Cd,
-                                 Kd=Kd, Kd_ref=Kr, Lp=Lp, Lv=Lv)
+            v, acc = control_law(pos, xdot, xd, xdd, F_hat, 0.0, impedance=imp, gains={
+                "Hd": Hd, "Cd": Cd, "Kd": Kd, "Kd_ref": Kr, "Lp": Lp, "Lv": Lv})
             xdd = xdd + h * acc                     # the desired trajectory: semi-implicit
             xd = xd + h * xdd                       # Euler, as the time runs' controller
             tau = Hh @ ca.solve(J, v - jdq) + nle - J.T @ F_hat

@@ -126,8 +126,8 @@ def controller_maps(axis, *, impedance: bool, force_feedback: bool = True) -> Co
             beta = np.exp(-2 * np.pi * a.velocity_filter_cutoff * T)
             w_new = beta * unit(ip + 1) + (1 - beta) * diff
             xm = w_new
-    vc, acc = control_law(x, xm, xd, xdd, fhat, 0.0, impedance=impedance, Hd=a.Hd, Cd=a.Cd,
-                          Kd=a.Kd, Kd_ref=a.Kd_ref, Lp=a.Lp, Lv=a.Lv)
+    gains = {k: getattr(a, k) for k in ("Hd", "Cd", "Kd", "Kd_ref", "Lp", "Lv")}
+    vc, acc = control_law(x, xm, xd, xdd, fhat, 0.0, impedance=impedance, gains=gains)
     u = a.mhat * vc - fhat
     nxt = np.zeros((n, width))
     if a.integrator == "semi-implicit-euler":
