@@ -25,9 +25,11 @@ from hypothesis import strategies as st
 from hiac_design import Adaptation, Environment, default_config
 
 HYPOTHESIS_SEED = int(os.environ.get("HIAC_HYPOTHESIS_SEED", "2023"))
+# derandomize=False: under CI=true hypothesis's own "ci" profile (the parent of this one)
+# derandomizes, and the run's one seed below would have no effect there
 settings.register_profile(
     "ci", deadline=None, max_examples=200, print_blob=True, database=None,
-    suppress_health_check=[HealthCheck.too_slow],
+    suppress_health_check=[HealthCheck.too_slow], derandomize=False,
 )
 settings.load_profile("ci")
 

@@ -566,7 +566,7 @@ _BAD = [float("nan"), float("inf"), -float("inf"), "abc", {"x": 1}, ["a", "b"], 
         [[1.0] * 4] * 4, 1e300]
 
 
-@settings(max_examples=220, deadline=None, derandomize=True)
+@settings(max_examples=220, deadline=None)
 @given(field=st.integers(0, 10_000), bad=st.sampled_from(_BAD))
 def test_a_random_field_with_a_random_bad_value_is_refused(field, bad):
     """Every field of the default configuration, replaced by a value no field takes (NaN,

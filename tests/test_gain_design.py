@@ -485,7 +485,7 @@ def test_the_pandas_admittance_gains_are_designed_and_load(tmp_path, capsys):
 
     p = tmp_path / "panda.toml"
     p.write_text(_panda_admittance_text(mass=2.5, stiffness=1500.0)
-                 + '\n[design]\nfixed = ["admittance.stiffness"]\ncandidates = 16\n')
+                 + '\n[design]\nfixed = ["admittance.stiffness"]\ncandidates = 16\nrefine = 16\n')
     out = tmp_path / "out"
     assert main(["design", str(p), "-o", str(out), "--json", "--quiet"]) == 0
     payload = json.loads(capsys.readouterr().out)

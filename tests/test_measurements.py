@@ -68,7 +68,7 @@ def test_measured_loops_equal_the_sample_by_sample_loop(change):
     assert abs(J / simulate_loop(a, 0.5, horizon=0.3).J2 - 1) < 1e-9
 
 
-@settings(max_examples=12, deadline=None, derandomize=True)
+@settings(max_examples=12, deadline=None)
 @given(kind=st.sampled_from(["sample", "backward-difference", "filtered-difference"]),
        sensor=st.sampled_from([0, 1, 2]), fc=st.floats(50.0, 2000.0),
        d=st.integers(0, 3), alpha=st.sampled_from([0.0, 0.3, 0.5, 1.0]))

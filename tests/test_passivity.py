@@ -53,7 +53,7 @@ def _harmonic_margin(H, *, T, m, b, harmonics=3000, points=300):
     return worst
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
+@settings(max_examples=200, deadline=None)
 @given(K=st.floats(10.0, 5000.0), B=st.floats(-5.0, 5.0), T=st.floats(1e-4, 5e-3),
        m=st.floats(0.1, 10.0))
 def test_colgates_virtual_wall_boundary(K, B, T, m):
@@ -96,7 +96,7 @@ def _wall_axis(K, b):
                       Gm=0.0)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True)
+@settings(max_examples=60, deadline=None)
 @given(Hm=st.floats(0.0, 10.0), Cm=st.floats(0.0, 1000.0), Gm=st.floats(0.0, 1e6))
 def test_a_passive_port_is_stable_with_every_passive_environment(Hm, Cm, Gm):
     """A wall the toolbox calls passive (K = 200 N/m, b = 0.2 > K T/2 = 0.1) is stable with
@@ -126,7 +126,7 @@ def _chain_rho(K_wall, b, T, m1, k1, c1, m2, k2, c2):
     return float(np.max(np.abs(np.linalg.eigvals(Ad + Bd @ Kfb))))
 
 
-@settings(max_examples=40, deadline=None, derandomize=True)
+@settings(max_examples=40, deadline=None)
 @given(m1=st.floats(0.01, 5.0), k1=st.floats(1.0, 1e5), c1=st.floats(0.0, 50.0),
        m2=st.floats(0.01, 5.0), k2=st.floats(1.0, 1e5), c2=st.floats(0.0, 50.0))
 def test_a_passive_wall_is_stable_with_higher_order_passive_chains(m1, k1, c1, m2, k2, c2):

@@ -270,9 +270,10 @@ class RobotAdaptation:
 class _Adaptive:
     """The batched task controller of Algorithm 1 (see the module notes)."""
 
-    def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, ts, M, K,
-                 nt=2, axis=0, measured=None):
+    def __init__(self, *, adaptation: Adaptation, Q, K_start, adaptive, stiffness, axis_model,
+                 K, nt=2, axis=0, measured=None):
         ad = adaptation
+        ts, M = float(axis_model.ts), int(axis_model.substeps)  # t_s and the controller's M
         self.measured = measured  # None: learn from the commanded u; else (shift, a_f)
         # the measured input of a hold waits ``shift`` samples for its force: learn when the
         # data end on an interval boundary (l whole intervals at the first check)
@@ -458,7 +459,7 @@ def adapt_on_robot(setup, axis_model, adaptation: Adaptation, *, stiffness=None,
     adaptive = np.r_[np.ones(R, bool), np.zeros(R, bool)]
     kk = np.concatenate([ks, ks])
     ctrl = _Adaptive(adaptation=ad, Q=stage1_model(envs[0], ad).Q, K_start=K_start,
-                     adaptive=adaptive, stiffness=kk, ts=ts, M=int(a_m.substeps), K=Kn,
+                     adaptive=adaptive, stiffness=kk, axis_model=a_m, K=Kn,
                      nt=len(arm.task_axes), axis=axis, measured=measured)
     loop = RobotLoop.of(setup, a_m, coulomb=True, noise=True)
     tr = run_robot(loop, ctrl, stiffness=kk, samples=Kn, progress=progress)
