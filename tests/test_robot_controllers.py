@@ -177,7 +177,7 @@ def test_the_signoff_runs_the_admittance_rule_on_the_robot(tmp_path, capsys):
     period map on every pose and environment at the controller's own α = 1 beside the
     linear model's verdicts, and the approach onto the stiffest environment; the α* check
     is not applicable (the controller does not switch). ``simulate --robot`` gives the
-    robot's period map's verdict."""
+    robot's period map's verdict, and ``validate`` compares the verdicts at the one α."""
     _, p = _design(tmp_path, _admittance())
     out = tmp_path / "out"
     main(["signoff", str(p), "-o", str(out), "--quiet"])
@@ -196,3 +196,7 @@ def test_the_signoff_runs_the_admittance_rule_on_the_robot(tmp_path, capsys):
     run = json.loads(capsys.readouterr().out)
     assert run["verdict_robot"] == "stable" and 0 < run["spectral_radius_robot"] < 1
     assert run["robot_period_map"]["route"].startswith("fd")
+    # validate: the one α of a controller that does not switch, no α* to compare
+    assert main(["validate", str(p)]) == 0
+    said = capsys.readouterr().out
+    assert "(the ros2-admittance controller does not switch)" in said and "α*" not in said

@@ -343,14 +343,31 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
 
     far = v.rho_outliers()
     payload.update({"rho_tolerance": RHO_RTOL, "rho_agree": not far, "rho_outliers": far})
+    lines = _validate_lines(design, v, payload, bad, far)
+    tkeys, tline = target_keys(args, design)
+    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]) + "\n" + where.line())
+    return EXIT_OK if not bad else EXIT_FAILED
 
+
+def _validate_lines(design, v, payload: dict, bad: list, far: list) -> list[str]:
+    """What ``validate`` says: per environment, α* (or the one α of a controller that does
+    not switch), the verdicts and ρ; then what the robot's verdicts leave out, and the
+    agreement."""
+    from ..robots.validate import RHO_RTOL
+
+    setup = design.robot
     def rho_line(e) -> str:
         worst = float(np.nanmax(np.abs(e["spectral_radius_relative_difference"])))
         return (f"ρ_robot/ρ − 1 within ±{RHO_RTOL:g}: largest {worst:.2g}" if worst <= RHO_RTOL
                 else
                 f"ρ_robot/ρ − 1 up to ±{worst:.2g}, beyond the tolerance ±{RHO_RTOL:g}")
-    lines = [f"k_e = {e['environment_stiffness']:g} N/m: α* linear {e['alpha_opt_linear']:g}, "
-             f"{setup.name} {e['alpha_opt_robot']:g}; verdicts agree: "
+    def alpha_part(e) -> str:  # a controller that does not switch has no α* to compare
+        if not design.switches:
+            return (f"α = {design.alpha_snapped:g} (the {design.controller.kind} controller "
+                    "does not switch)")
+        return f"α* linear {e['alpha_opt_linear']:g}, {setup.name} {e['alpha_opt_robot']:g}"
+
+    lines = [f"k_e = {e['environment_stiffness']:g} N/m: {alpha_part(e)}; verdicts agree: "
              f"{'yes' if e['verdicts_agree'] else 'no'} ({rho_line(e)})"
              for e in payload["environments"]]
     lines.append(f"the robot's verdicts: ρ_robot of its own period map ({v.floquet.route}); "
@@ -362,17 +379,14 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
         lines.append("DISAGREE: " + "; ".join(bad)
                      + (f"; ρ beyond ±{RHO_RTOL:g}: " + "; ".join(far) if far else ""))
     elif not far:
+        alpha_star = f"α* within one grid step ({step}), " if design.switches else ""
         lines.append(f"the linear model agrees with the robot: every stability verdict equal, "
-                     f"α* within one grid step ({step}), ρ_robot/ρ − 1 within ±{RHO_RTOL:g} "
-                     "on every cell")
+                     f"{alpha_star}ρ_robot/ρ − 1 within ±{RHO_RTOL:g} on every cell")
     else:  # the verdicts agree; ρ does not, and the cells are named
         lines.append(f"the verdicts agree (every stability verdict equal, α* within one grid "
                      f"step, {step}); ρ does NOT agree within ±{RHO_RTOL:g}: "
                      + "; ".join(far))
-    tkeys, tline = target_keys(args, design)
-    _emit(args, {**payload, **tkeys}, "\n".join([*lines, tline]) + "\n" + where.line())
-    return EXIT_OK if not bad else EXIT_FAILED
-
+    return lines
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
