@@ -10,6 +10,7 @@ differences, eigenvalues).
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -72,47 +73,43 @@ def _decoupled_start() -> list[float]:
     return [float(v) for v in a + t * (b - a)]
 
 
-def _growth(loop, fl, i: int, *, periods: int = 40) -> float:
-    """ρ of cell ``i`` read off the long run: from the orbit X* nudged along every state, the
-    deviation's growth per period over the last of ``periods`` periods, where one mode has
-    come to dominate the rest."""
+def _long_run(loop, fl, i: int, *, nudge: float, seed: int):
+    """The loop's state period after period from cell ``i``'s orbit X* nudged along every
+    state (relative to each coordinate's size): yields (X*, the scale, the state)."""
     X = fl.state[i][None, :]
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(seed)
     scale = np.maximum(1.0, np.abs(X))
-    Y = X + 1e-7 * scale * rng.standard_normal(X.shape)
+    Y = X + nudge * scale * rng.standard_normal(X.shape)
     a = loop.axis_model
     tg = tuple(np.array([v]) for v in (a.Hd, a.Cd, a.Kd, a.Kd_ref))
-    Ni = [round(fl.alpha[i] * loop.N)]
-    norms = []
-    for _ in range(periods):
-        Y = loop.period(Y, Ni=Ni, stiffness=[fl.stiffness[i]], targets=tg)
-        norms.append(float(np.linalg.norm((Y - X) / scale)))
+    while True:
+        Y = loop.period(Y, Ni=[round(fl.alpha[i] * loop.N)], stiffness=[fl.stiffness[i]],
+                        targets=tg)
+        yield X, scale, Y
+
+
+def _growth(loop, fl, i: int, *, periods: int = 40) -> float:
+    """ρ of cell ``i`` read off the long run: the deviation from the orbit's growth per
+    period over the last of ``periods`` periods, where one mode has come to dominate."""
+    run = _long_run(loop, fl, i, nudge=1e-7, seed=7)
+    norms = [float(np.linalg.norm((Y - X) / scale))
+             for X, scale, Y in itertools.islice(run, periods)]
     return norms[-1] / norms[-2]
 
 
 def _growth_of_a_pair(loop, fl, i: int, *, settle: int = 150, fit: int = 60) -> float:
-    """|λ| of cell ``i``'s dominant complex pair read off the long run: from a nudged orbit,
-    after ``settle`` periods (the next mode, 0.86 against 0.90 here, has faded to ~1e-3 of
-    it) one scalar y_k of the change over period k (free of the error of the orbit X*
-    itself) obeys y_k+2 = 2 Re λ y_k+1 − |λ|² y_k; the least-squares fit of that recurrence
-    over ``fit`` more periods gives |λ| (Prony's method, one pair). The nudge is large
-    (1e-2) so that the deviation stays far above round-off that long; it starts nonlinear and
-    its quadratic part decays twice as fast."""
-    X = fl.state[i][None, :]
-    rng = np.random.default_rng(11)
-    scale = np.maximum(1.0, np.abs(X))
-    Y = X + 1e-2 * scale * rng.standard_normal(X.shape)
-    a = loop.axis_model
-    tg = tuple(np.array([v]) for v in (a.Hd, a.Cd, a.Kd, a.Kd_ref))
-    c = rng.standard_normal(X.shape[1])
-    y = []
-    for p in range(settle + fit):
-        Z = loop.period(Y, Ni=[round(fl.alpha[i] * loop.N)], stiffness=[fl.stiffness[i]],
-                        targets=tg)
-        if p >= settle:
-            y.append(float(c @ ((Z - Y) / scale)[0]))
-        Y = Z
-    y = np.array(y)
+    """|λ| of cell ``i``'s dominant complex pair read off the long run: after ``settle``
+    periods (the next mode, 0.86 against 0.90 here, has faded to ~1e-3 of it) one scalar
+    y_k of the change over period k (free of the error of the orbit X* itself) obeys
+    y_k+2 = 2 Re λ y_k+1 − |λ|² y_k; the least-squares fit of that recurrence over ``fit``
+    more periods gives |λ| (Prony's method, one pair). The nudge is large (1e-2) so that the
+    deviation stays far above round-off that long; it starts nonlinear, and its quadratic
+    part decays twice as fast."""
+    run = _long_run(loop, fl, i, nudge=1e-2, seed=11)
+    c = np.random.default_rng(12).standard_normal(fl.state.shape[1])
+    states = [(scale, Y) for _, scale, Y in itertools.islice(run, settle, settle + fit + 1)]
+    y = np.array([float(c @ ((b - a) / scale)[0])
+                  for (scale, a), (_, b) in itertools.pairwise(states)])
     (a1, a2), *_ = np.linalg.lstsq(np.column_stack([y[1:-1], y[:-2]]), y[2:], rcond=None)
     assert a1 ** 2 + 4 * a2 < 0  # a complex pair, as the period map says
     return float(np.sqrt(-a2))
