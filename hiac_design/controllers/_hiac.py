@@ -104,13 +104,17 @@ class SwitchingController(ReferenceTask):
     (:mod:`hiac_design.robots.simulate`) and the robot's period map
     (:mod:`hiac_design.robots.floquet`) both run it."""
 
+    def __init__(self, spec: TaskSpec):
+        super().__init__(spec)
+        self.Ni = np.asarray(spec.Ni)
+        self.gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd, "Kd_ref": self.kdr,
+                      "Lp": spec.Lp, "Lv": spec.Lv}
+
     def command(self, k, s, pos, xdot, F_hat):
         sp = self.spec
-        imp = (k % sp.N < np.asarray(sp.Ni))[:, None]
-        gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd, "Kd_ref": self.kdr,
-                 "Lp": sp.Lp, "Lv": sp.Lv}
+        imp = (k % sp.N < self.Ni)[:, None]
         v, acc = control_law(pos, xdot, self.p, self.pv, F_hat, sp.x0(k, s), impedance=imp,
-                             gains=gains)
+                             gains=self.gains)
         self.pv = self.pv + sp.h * acc
         self.p = self.p + sp.h * self.pv
         return v

@@ -188,16 +188,19 @@ class AdmittanceTask(ReferenceTask):
 
     cancels_force = False
 
+    def __init__(self, spec: TaskSpec):
+        super().__init__(spec)
+        a = spec.axis_model
+        self.on = np.eye(spec.nt)[spec.axis][None, :]  # the selected axis
+        self.gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd,
+                      "pinv_factor": a.pinv_factor * self.on, "joint_damping": a.joint_damping,
+                      "Lp": spec.Lp, "Lv": spec.Lv, "mhat": 1.0, "downstream": a.downstream}
+
     def command(self, k, s, pos, xdot, F_hat):
-        sp, a = self.spec, self.spec.axis_model
-        on = np.eye(sp.nt)[sp.axis][None, :]  # the selected axis
-        shape = pos.shape
-        ref = tuple(np.broadcast_to(v, shape) for v in
+        sp, on = self.spec, self.on
+        ref = tuple(np.broadcast_to(v, pos.shape) for v in
                     (sp.x0(k, s), sp.rate(k, s, 1), sp.rate(k, s, 2)))
-        gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd, "pinv_factor": a.pinv_factor * on,
-                 "joint_damping": a.joint_damping, "Lp": sp.Lp, "Lv": sp.Lv, "mhat": 1.0,
-                 "downstream": a.downstream}
         # the unselected axes have no state of the rule: their offset is 0
         v, self.p, self.pv, _ = ros2_admittance_law(pos, xdot, self.p * on, self.pv * on, F_hat,
-                                                    ref, h=sp.h, gains=gains)
+                                                    ref, h=sp.h, gains=self.gains)
         return v

@@ -235,14 +235,7 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
     loop = RobotLoop.of(setup, a_m, coulomb=True, noise=runs.noise, seed=seed,
                         side=contact_side(Z @ Vr))
     nt, axis = len(setup.robot.task_axes), int(setup.axis)
-    e_axis = np.eye(nt)[axis]
-
-    def x0(kk, s):  # x0 = V_r z(t_k + s h) on the environment's axis, 0 on the others
-        return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
-
-    def x0_rate(kk, s, power):  # d^p x0/dt^p = V_r U_r^p z
-        return (Vr @ np.linalg.matrix_power(Ur, power) @ (Ez[s] @ Z[kk])) * e_axis[None, :]
-
+    x0, x0_rate = _reference_on_axis(Vr, Ur, Ez, Z, np.eye(nt)[axis])
     ctrl = controller_of(a_m.controller).task_controller(TaskSpec(
         runs=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
         ref0=ref0, h=h, nt=nt, axis=axis, x0_rate=x0_rate, axis_model=a_m))
@@ -259,6 +252,20 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
                            for i in range(R)),
                      tuple(limits_report(robot, tr.q[i], tr.qd[i], tr.torque[i])
                            for i in range(R)))
+
+
+def _reference_on_axis(Vr, Ur, Ez, Z, e_axis):
+    """(x0(k, s), x0_rate(k, s, power)): x0 = V_r z(t_k + s h) and its derivatives
+    V_r U_r^p z on the environment's axis ``e_axis``, 0 on the others."""
+    VU = {p: Vr @ np.linalg.matrix_power(Ur, p) for p in (1, 2)}  # V_r U_r^p, once
+
+    def x0(kk, s):
+        return (Vr @ (Ez[s] @ Z[kk])) * e_axis[None, :]
+
+    def x0_rate(kk, s, power):
+        return (VU[power] @ (Ez[s] @ Z[kk])) * e_axis[None, :]
+
+    return x0, x0_rate
 
 
 def _settings(loop) -> dict:
