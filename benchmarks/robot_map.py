@@ -73,10 +73,11 @@ def main() -> None:
           f"equals single runs to {err:.1e}")
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(2) as ex:
+    from hiac_design.compute import executing
+
+    with ProcessPoolExecutor(2) as ex, executing(ex, chunk_size=32):
         t0 = time.perf_counter()
-        par = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, horizon),
-                             chunk_size=32, executor=ex)
+        par = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, horizon))
         out["seconds_63_two_processes"] = time.perf_counter() - t0
     assert np.array_equal(par.stable, batch.stable)
     print(f"63-run map on 2 processes (chunks of 32): {out['seconds_63_two_processes']:.1f} s "

@@ -24,8 +24,7 @@ def main() -> None:
     model = stage1_model(cfg.environment, ad)
     x0 = np.concatenate([np.zeros(2 * model.n), ad.z0])
     t, xi, u = sample_experiment(model.A, model.B, ad.K0, x0,
-                                 amplitudes=ad.exploration.amplitudes,
-                                 frequencies=ad.exploration.frequencies,
+                                 exploration=ad.exploration,
                                  duration=ad.intervals * ad.interval, sample_time=1e-3,
                                  u_noise=0.01, seed=0)
     rng = np.random.default_rng(1)

@@ -50,7 +50,7 @@ for _module, _names in {
     ".stage2.duty_map": "DutyCycleChoice DutyMap NonlinearDutyCycles duty_map lqr_axes "
                         "nonlinear_duty_cycles optimal_alpha",
     ".stage2.certify": "Certificate certify_implementation certify_nominal",
-    ".stage2.tune": "TuneResult tune_inner_loop tune_with_period worst_case",
+    ".stage2.tune": "TuneResult TuneSearch tune_inner_loop tune_with_period worst_case",
     ".signoff": "Check SignoffReport run_signoff",
 }.items():
     for _name in _names.split():

@@ -10,7 +10,7 @@ import warnings
 from collections.abc import Callable
 
 __all__ = ["REMOVED_IN", "first_release_call", "keyword", "legacy_keywords", "moved",
-           "old_robot_call", "renamed"]
+           "old_robot_call", "regrouped", "renamed"]
 
 REMOVED_IN = "0.3.0"  # the release every old name below is removed in
 
@@ -188,3 +188,66 @@ def old_robot_call(where: str, legacy: dict) -> TypeError:
         "reference, the conventions, the force filter and the measurements as an AxisModel "
         "(resolve(config).axes[0].with_(...)); for simulate_robot the runs' k_e, α, horizon, "
         "targets, noise and seed as Runs(...)")
+
+
+def regrouped(new: str | None, old: tuple[str, ...], build: Callable, *, hint: str,
+              merge: bool = False) -> Callable[[Callable], Callable]:
+    """A decorator for keywords that became one object (a keyword object, or the context a
+    call runs in): a caller still giving any of ``old`` gets a DeprecationWarning naming
+    ``hint``, and the call goes on as the new one would.
+
+    Parameters
+    ----------
+    new : the argument the old keywords became, or None (they became a context).
+    old : the old keywords.
+    build : with ``new``, ``build(value, **old_given)`` is the new argument's value from its
+        value as given (None: not given) and the old keywords given; with None,
+        ``build(**old_given)`` is a context manager the call runs in.
+    hint : what to give instead, said in the warning.
+    merge : the old keywords refine the argument as given (a robot and its pose): else the
+        argument given beside its old keywords is a TypeError.
+
+    Returns
+    -------
+    callable
+        The decorator: the function keeps its own signature (``inspect.signature``), and an
+        old keyword beside the argument it became is a TypeError.
+
+    Examples
+    --------
+    >>> @regrouped("span", ("lo", "hi"), lambda span, lo=0, hi=1: (lo, hi), hint="span=(lo, hi)")
+    ... def width(*, span=(0, 1)):
+    ...     return span[1] - span[0]
+    >>> width(span=(2, 5))
+    3
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as seen:
+    ...     warnings.simplefilter("always")
+    ...     width(lo=1, hi=4), str(seen[0].message).startswith("width(lo=, hi=) is deprecated")
+    (3, True)
+    """
+    def decorate(function: Callable) -> Callable:
+        signature = inspect.signature(function)
+
+        @functools.wraps(function)
+        def call(*args, **kwargs):
+            given = {k: kwargs.pop(k) for k in old if k in kwargs}
+            if not given:
+                return function(*args, **kwargs)
+            where = function.__name__
+            bound = signature.bind_partial(*args, **kwargs)
+            if new is not None and bound.arguments.get(new) is not None and not merge:
+                raise TypeError(f"{where}() got {new}= and its old keywords "
+                                f"{', '.join(given)}: give {new} only")
+            warnings.warn(f"{where}({', '.join(f'{k}=' for k in given)}) is deprecated and "
+                          f"is removed in {REMOVED_IN}; give {hint}", DeprecationWarning,
+                          stacklevel=2)
+            if new is None:
+                with build(**given):
+                    return function(*args, **kwargs)
+            bound.arguments[new] = build(bound.arguments.get(new), **given)
+            return function(*bound.args, **bound.kwargs)
+
+        return call
+
+    return decorate

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import numbers
 import os
 import time
 from collections.abc import Iterator
@@ -39,11 +40,12 @@ from ._dask import (
     _quiet_reconnects,
     _workers_ignore_ctrl_c,
 )
+from ._deprecation import regrouped
 from ._install import install_hint
 from .exceptions import ClusterLostError, ParameterError
 
-__all__ = ["CONNECT_TIMEOUT", "PROBE_TIMEOUT", "Compute", "cluster", "current_executor", "each",
-           "submit"]
+__all__ = ["CONNECT_TIMEOUT", "PROBE_TIMEOUT", "Compute", "chunk_size", "cluster",
+           "current_executor", "each", "executing", "submit"]
 
 CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be unreachable
 # seconds for a scheduler to open its handshake: what listens but does not answer (an HTTP
@@ -51,13 +53,54 @@ CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before it is said to be un
 # of its start, its own start-up (about 1.5 s) included
 PROBE_TIMEOUT = 3.0
 
-# the executor of the enclosing :func:`cluster` block, for the checks deep in a sign-off that
-# run cells (None: this process); a context variable, so a thread or task sees its own
+# the executor of the enclosing :func:`executing` block (a :func:`cluster` block opens one)
+# and its cells per task: the one way an executor reaches the engines, however deep (None:
+# this process); context variables, so a thread or task sees its own
 _EXECUTOR: contextvars.ContextVar = contextvars.ContextVar("hiac_executor", default=None)
+_CHUNK_SIZE: contextvars.ContextVar = contextvars.ContextVar("hiac_chunk_size", default=None)
+
+
+@contextlib.contextmanager
+def executing(executor, *, chunk_size: int | None = None) -> Iterator[object]:
+    """Inside the block, the engines' independent cells run on ``executor`` (any
+    :class:`concurrent.futures.Executor`: a process pool, a Dask client's
+    ``get_executor()``), ``chunk_size`` cells per task (None: each engine's default). The one
+    way an executor reaches an engine: no engine takes one as an argument.
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> with ThreadPoolExecutor(2) as pool, executing(pool, chunk_size=4):
+    ...     current_executor() is pool, chunk_size(64)
+    (True, 4)
+    >>> current_executor() is None
+    True
+    """
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(
+            chunk_size, numbers.Integral) or chunk_size < 1):
+        raise ParameterError(f"must be a whole number >= 1, got {chunk_size!r}",
+                             parameter="chunk_size")
+    tokens = (_EXECUTOR.set(executor), _CHUNK_SIZE.set(chunk_size))
+    try:
+        yield executor
+    finally:
+        _CHUNK_SIZE.reset(tokens[1])
+        _EXECUTOR.reset(tokens[0])
+
+
+def _old_executor(executor=None, chunk_size=None):
+    return executing(executor, chunk_size=chunk_size)
+
+
+# for an engine that took ``executor=`` / ``chunk_size=`` (0.1): they warn and run the call
+# inside the block they stand for
+old_executor_keywords = regrouped(
+    None, ("executor", "chunk_size"), _old_executor,
+    hint="the call inside `with hiac_design.compute.executing(executor, chunk_size=...)`")
 
 
 def current_executor():
-    """The executor of the enclosing :func:`cluster` block, or None (this process)."""
+    """The executor of the enclosing :func:`executing` block, or None (this process)."""
     return _EXECUTOR.get()
 
 
@@ -76,10 +119,10 @@ def each(fn, items, /, *, cells: int = 1, desc: str | None = None, **kwargs) -> 
 
 
 def chunk_size(default: int, *, multiple: int = 1) -> int:
-    """The enclosing cluster's ``chunk_size`` (``--chunk-size``, ``[compute] chunk_size``),
+    """The enclosing block's ``chunk_size`` (``--chunk-size``, ``[compute] chunk_size``),
     else ``default``, rounded up to a multiple of ``multiple`` (an engine whose results
     depend on how it groups its cells internally gets the same groups in every chunk)."""
-    size = getattr(current_executor(), "chunk_size", None) or default
+    size = _CHUNK_SIZE.get() or default
     return -(-int(size) // multiple) * multiple
 
 
@@ -329,9 +372,9 @@ def cluster(compute: Compute, *, robot: bool = True,
         executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size,
                                      workers=workers)
         run = ClusterRun(compute.scheduler, workers, compute.chunk_size)
-        token = _EXECUTOR.set(executor)
         try:
-            with _Heartbeat(client, executor, address):
+            with executing(executor, chunk_size=compute.chunk_size), \
+                    _Heartbeat(client, executor, address):
                 yield executor, run
         except BaseException as exc:  # Ctrl-C or a failure: nothing left running on it
             if executor.lost is not None:  # the heartbeat's, whatever the wait raised
@@ -350,4 +393,3 @@ def cluster(compute: Compute, *, robot: bool = True,
         finally:
             run.finished = time.perf_counter()
             executor.close()
-            _EXECUTOR.reset(token)

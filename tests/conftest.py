@@ -174,6 +174,39 @@ def panda_signoff(tmp_path_factory):
             (where / "stderr.log").read_bytes())
 
 
+@pytest.fixture(scope="session")
+def shared_command(tmp_path_factory):
+    """``run(argv)`` → (exit code, stdout, output folder) of ``hiac-design ARGV -o DIR
+    --quiet``, run once for the whole run whichever tests ask (a long design that a docs
+    page shows and a test reads): a subprocess in the repository, under xdist run by the
+    first worker that asks while the others wait for it (a file lock, as panda_signoff)."""
+    import hashlib
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from filelock import FileLock
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if "PYTEST_XDIST_WORKER" in os.environ else base  # this run's
+    root = Path(__file__).resolve().parents[1]
+
+    def run(argv: list[str]) -> tuple[int, str, Path]:
+        where = shared / f"command-{hashlib.sha256(chr(0).join(argv).encode()).hexdigest()[:16]}"
+        with FileLock(str(where) + ".lock"):
+            if not (where / "code").exists():
+                where.mkdir(exist_ok=True)
+                r = subprocess.run([sys.executable, "-m", "hiac_design.cli", *argv, "-o",
+                                    str(where / "out"), "--quiet"], cwd=root,
+                                   capture_output=True, text=True, check=False)
+                (where / "stdout").write_text(r.stdout)
+                (where / "code").write_text(str(r.returncode))
+        return (int((where / "code").read_text()), (where / "stdout").read_text(),
+                where / "out")
+
+    return run
+
+
 @pytest.fixture
 def cfg():
     return default_config()

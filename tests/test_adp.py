@@ -15,6 +15,7 @@ import scipy.integrate as si
 
 from hiac_design import NotStabilizingError, RankConditionError, adp, lqr_target, stage1_model
 from hiac_design.cli import main
+from hiac_design.params import Exploration
 from hiac_design.stage1.lqr import kleinman_step, solve_are
 
 from .conftest import PAPER_STIFFNESS
@@ -57,8 +58,8 @@ def test_jiang_jiang_2012_example():
     """Their A, B, Q, R, K0 = 0: converges to the LQR gain within 1e-6 relative."""
     rng = np.random.default_rng(2012)
     data = adp.simulate_data(JJ_A, JJ_B, np.zeros((2, 6)), JJ_X0,
-                             amplitudes=np.full((2, 10), 10.0),
-                             frequencies=rng.uniform(1.0, 500.0, (2, 10)),
+                             exploration=Exploration(np.full((2, 10), 10.0),
+                                                     rng.uniform(1.0, 500.0, (2, 10))),
                              interval=0.01, intervals=200)
     res = adp.learn(data, JJ_Q, np.eye(2), np.zeros((2, 6)), threshold=1e-6)
     K_star = solve_are(JJ_A, JJ_B, JJ_Q, np.eye(2)).K
@@ -71,7 +72,7 @@ def test_exact_integrals_against_ode(cfg):
     K0 = cfg.adaptation.K0
     amps, freqs = np.array([-180.0, -90.0]), np.array([1.0, 2.0])
     x0 = np.array([0.0, 0.0, 1.0])
-    data = adp.simulate_data(model.A, model.B, K0, x0, amplitudes=amps, frequencies=freqs,
+    data = adp.simulate_data(model.A, model.B, K0, x0, exploration=Exploration(amps, freqs),
                              interval=0.05, intervals=4)
 
     def rhs(t, y):
@@ -92,7 +93,7 @@ def test_exact_integrals_against_ode(cfg):
 def test_non_stabilising_K0_is_refused(cfg, capsys, tmp_path):
     with pytest.raises(NotStabilizingError) as info:
         adp.simulate_data(np.eye(2), np.eye(2), np.zeros((2, 2)), [1.0, 1.0],
-                          amplitudes=np.ones((2, 1)), frequencies=np.ones((2, 1)),
+                          exploration=Exploration(np.ones((2, 1)), np.ones((2, 1))),
                           interval=0.1, intervals=10)
     assert isinstance(info.value, ValueError)
     p = tmp_path / "k0.toml"
@@ -150,7 +151,7 @@ def test_csv_loader_round_trip(cfg, tmp_path):
     model = stage1_model(cfg.environment, cfg.adaptation)
     ex = cfg.adaptation.exploration
     t, xi, u = adp.sample_experiment(model.A, model.B, cfg.adaptation.K0, [0, 0, 1.0],
-                                     amplitudes=ex.amplitudes, frequencies=ex.frequencies,
+                                     exploration=ex,
                                      duration=0.05, sample_time=1e-3)
     path = tmp_path / "log.csv"
     np.savetxt(path, np.column_stack([t, xi, u]), delimiter=",", header="t,xd,x,z,u",

@@ -228,6 +228,34 @@ def test_no_function_over_100_lines_and_at_most_8_over_80():
     assert len(over) <= 8, over
 
 
+def _parameters(f: ast.FunctionDef) -> int:
+    """A function's parameters: every named one but self and cls, and ``*args`` and
+    ``**kwargs`` one each (a keyword object is one)."""
+    a = f.args
+    named = [x.arg for x in a.posonlyargs + a.args + a.kwonlyargs if x.arg not in ("self", "cls")]
+    return len(named) + (a.vararg is not None) + (a.kwarg is not None)
+
+
+def test_no_function_over_10_parameters():
+    """What a caller gives fits in one look: no function takes over 10 parameters; what
+    belongs together is one keyword object (TuneSearch, LogBiases, Exploration, a
+    RobotSetup), and the executor is the enclosing block's, never an argument. 0.1's
+    keywords are folded by ``regrouped`` outside the signature, which stays the new one."""
+    over = sorted(f"{m}.{f.name}: {_parameters(f)}" for _, m, f in _functions()
+                  if _parameters(f) > 10)
+    assert not over, over
+    from hiac_design.robots.validate import validate_linear_model
+    from hiac_design.stage2.tune import tune_inner_loop
+
+    for fn in (validate_linear_model, tune_inner_loop):  # the reader counts as inspect does
+        found = [f for _, m, f in _functions() if m == fn.__module__ and f.name == fn.__name__]
+        assert _parameters(found[0]) == len(inspect.signature(fn).parameters) <= 10
+    for _, m, f in _functions():  # no engine takes the executor: it travels one way
+        names = {x.arg for x in f.args.args + f.args.kwonlyargs}
+        assert "executor" not in names or m in ("hiac_design.compute", "hiac_design._dask") \
+            or f.name.startswith("_"), f"{m}.{f.name}"
+
+
 def test_a_legacy_catcher_only_renames():
     """A ``**legacy`` catcher maps old keywords to new ones (``legacy_keywords``) and gives no
     required argument a default to tell an old call by: the first release's robot calls are

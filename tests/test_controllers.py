@@ -555,6 +555,86 @@ def test_a_base_files_control_frame_takes_the_gains_on_its_own_axis(tmp_path):
         export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
 
 
+def _pinocchio_load_below_link8():
+    """The mass and CoG (in panda_link8) below the Panda's flange from Pinocchio: its URDF
+    with the hand's fixed joint made a revolute one (at zero), so the hand and the fingers
+    are a subtree of their own, composed by the library (an independent reference for
+    :func:`hiac_design.robots.payload.load_below`)."""
+    import pinocchio as pin
+
+    from hiac_design.robots.urdf import packaged_urdf
+
+    text = packaged_urdf("panda").read_text()
+    joint = text.index('<joint name="panda_hand_joint" type="fixed">')
+    text = (text[:joint] + '<joint name="panda_hand_joint" type="revolute"><axis xyz="0 0 1"/>'
+            '<limit effort="1" lower="-1" upper="1" velocity="1"/>'
+            + text[joint + len('<joint name="panda_hand_joint" type="fixed">'):])
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.centerOfMass(model, data, q, True)  # every subtree's CoM, in its joint's frame
+    pin.computeSubtreeMasses(model, data)
+    j = model.getJointId("panda_hand_joint")
+    pin.framesForwardKinematics(model, data, q)
+    flange = data.oMf[model.getFrameId("panda_link8")]
+    return (float(data.mass[j]), flange.actInv(data.oMi[j].act(data.com[j])),
+            -model.gravity.linear[2])
+
+
+def test_the_gravity_compensation_is_the_controllers_with_the_urdfs_load(tmp_path):
+    """ros2_controllers' process_wrench_measurements takes the weight below the sensor off
+    as configured (gravity_compensation.CoG.force along fixed_world_frame's z). The complete
+    Panda file carries the weight and CoG of the URDF's links below panda_link8 (the hand and
+    fingers: checked against Pinocchio's own subtree mass and CoM, 1e-12); a base file with
+    them set is accepted, and the wrench the controller processes from the sensor's reading
+    of that load is zero (its code applied here); one with CoG.force = 0 (its default) is
+    refused, naming the weight and the offset out of contact it would hold."""
+    from hiac_design.robots.payload import load_below
+    from hiac_design.robots.urdf import packaged_urdf
+    from hiac_design.signoff.ros2_export import weight_left
+
+    mass, cog, g = _pinocchio_load_below_link8()
+    load = load_below(packaged_urdf("panda"), "panda_link8")
+    assert load.mass == pytest.approx(mass, abs=1e-12)
+    np.testing.assert_allclose(load.cog, cog, atol=1e-12)
+    assert abs(g - 9.81) < 1e-12 and load.weight == pytest.approx(mass * g, abs=1e-12)
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(panda)
+    node = "admittance_controller"
+    full = export_file("ros2-admittance", _unsigned(panda), ctx)
+    gc = yaml.safe_load(full)[node]["ros__parameters"]["gravity_compensation"]
+    assert gc["frame"]["id"] == "panda_link8"
+    assert gc["CoG"]["force"] == pytest.approx(mass * g, abs=1e-12)
+    np.testing.assert_allclose(gc["CoG"]["pos"], cog, atol=1e-12)
+    assert "weigh 7.4556 N" in full
+    # the controller's processing of the sensor's reading of the load, as written in C++:
+    # the reading rotated into the world frame, then end_effector_weight_ = (0, 0, -CoG.force)
+    # subtracted, leaves nothing
+    R_ws = np.asarray(ctx["frame_rotations"]["panda_link8"])
+    reading = R_ws.T @ np.array([0.0, 0.0, -mass * g])  # the load's weight, sensor axes
+    world = R_ws @ reading - np.array([0.0, 0.0, -gc["CoG"]["force"]])
+    np.testing.assert_allclose(world, 0.0, atol=1e-12)
+    present = {"gravity_compensation.CoG.force": gc["CoG"]["force"],
+               "fixed_world_frame.frame.id": "panda_link0", "kinematics.base": "panda_link0"}
+    np.testing.assert_allclose(weight_left(present, load.to_dict(), ctx["frame_rotations"]),
+                               world, atol=1e-12)
+    good = tmp_path / "good.yaml"
+    good.write_text(full.split("hiac_design_signoff:")[0])
+    text = export_file("ros2-admittance", _unsigned(panda), ctx, base=str(good), node_name=node)
+    assert "your file's compensation checked against it" in text
+    doc = yaml.safe_load(good.read_text())
+    del doc[node]["ros__parameters"]["gravity_compensation"]["CoG"]["force"]  # its default 0
+    bad = tmp_path / "no_weight.yaml"
+    bad.write_text(yaml.safe_dump(doc, sort_keys=False))
+    K = float(np.asarray(panda.target.stiffness).reshape(-1)[0])
+    with pytest.raises(ParameterError, match=r"CoG.force = 0 N leaves -7.456 N of the load "
+                                             r"below panda_link8 in the measured force along z"
+                       ) as info:
+        export_file("ros2-admittance", _unsigned(panda), ctx, base=str(bad), node_name=node)
+    assert f"{mass * g / K * 1e3:.3g} mm off its reference" in str(info.value)
+    assert info.value.parameter == "--base"
+
+
 def test_the_cartesian_file_states_the_robots_own_inertia():
     """On a robot the Cartesian file's damping ratio 1/√m uses the robot's apparent mass along
     the task axis at the start pose — 1/(eᵀ J H⁻¹ Jᵀ e), computed here from the arm's mass

@@ -95,14 +95,19 @@ RUN = [c for c in COMMANDS if tuple(c[1]) not in README]
 @pytest.mark.parametrize(("source", "argv", "stated", "quoted"), RUN,
                          ids=[f"{s}:{' '.join(a)}" for s, a, _, _ in RUN])
 def test_a_documented_command_runs(source, argv, stated, quoted, tmp_path, capsys,
-                                   monkeypatch):
+                                   monkeypatch, shared_command):
     monkeypatch.chdir(ROOT)  # the docs' paths are relative to the repository
     argv = list(argv)
-    if "-o" in argv:
-        i = argv.index("-o") + 1
-        argv[i] = str(tmp_path / Path(argv[i]).name)
-    code = main([*argv, "--quiet"])
-    out, err = capsys.readouterr()
+    if argv[0] == "design" and "-o" in argv:  # a long design, which a test reads too: once
+        i = argv.index("-o")
+        code, out, folder = shared_command(argv[:i] + argv[i + 2:])
+        argv[i + 1], err = str(folder), ""
+    else:
+        if "-o" in argv:
+            i = argv.index("-o") + 1
+            argv[i] = str(tmp_path / Path(argv[i]).name)
+        code = main([*argv, "--quiet"])
+        out, err = capsys.readouterr()
     assert code in (0, 1), f"{' '.join(argv)}: exit {code}: {err}"
     if stated is not None:  # the page says what it exits with
         assert code == stated, f"{source}: {' '.join(argv)} exits {code}, the page says {stated}"

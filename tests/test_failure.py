@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hiac_design.cli import main
+from hiac_design.params import Exploration
 
 # A refusal "up front" is checked by what the command did, never by a clock: the peak of
 # the memory Python allocated while it ran (the refused work would need gigabytes), and, for
@@ -224,8 +225,9 @@ def test_adp_refuses_noise_as_excitation(tmp_path, capsys):
     ad = cfg.adaptation
     model = stage1_model(cfg.environment, ad)
     x0 = np.concatenate([np.zeros(2), ad.z0])
-    t, xi, u = sample_experiment(model.A, model.B, ad.K0, x0, amplitudes=[0.0],
-                                 frequencies=[1.0], duration=2.0, sample_time=1e-3,
+    t, xi, u = sample_experiment(model.A, model.B, ad.K0, x0,
+                                 exploration=Exploration([0.0], [1.0]), duration=2.0,
+                                 sample_time=1e-3,
                                  u_noise=0.01, seed=0)
     log = tmp_path / "noise.csv"
     np.savetxt(log, np.column_stack([t, xi, u]), delimiter=",", header=log_header(1, 1),

@@ -75,10 +75,12 @@ def test_options_a_command_would_ignore_are_refused_by_name(capsys, tmp_path):
     d = default_config().to_dict()
     d["robot"] = {"kind": "two-link"}
     design = resolve(config_from_dict(d))
-    with ThreadPoolExecutor(1) as ex, pytest.raises(ParameterError, match="chunk_size"):
+    from hiac_design.compute import executing
+
+    with ThreadPoolExecutor(1) as ex, pytest.raises(ParameterError, match="chunk_size"), \
+            executing(ex, chunk_size=0):
         simulate_robot(design.robot, design.axes[0], Runs(stiffness=[150.0], alphas=[0.5],
-                                                          horizon=1.0),
-                       executor=ex, chunk_size=0)
+                                                          horizon=1.0))
 
 
 def test_a_stiffness_list_is_bounded_and_its_order_said(capsys, monkeypatch):

@@ -232,7 +232,8 @@ def test_the_optimal_example_is_designed_and_signed_off(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_the_admittance_controllers_gains_are_designed_and_load(tmp_path, capsys):
+def test_the_admittance_controllers_gains_are_designed_and_load(tmp_path, capsys,
+                                                                shared_command):
     """examples/ros2_admittance.toml, the stiffness kept at the user's 200 N/m: a mass,
     damping ratio, filter coefficient and joint damping that sign off (exit 0, and
     ``signoff OUT/config.toml`` exits 0); written into [target] as the rule reads it
@@ -242,10 +243,11 @@ def test_the_admittance_controllers_gains_are_designed_and_load(tmp_path, capsys
 
     from hiac_design.ros2_params import check, read_node
 
-    out = tmp_path / "out"
-    assert main(["design", str(ROOT / "examples" / "ros2_admittance.toml"), "-o", str(out),
-                 "--json", "--quiet"]) == 0
-    payload = json.loads(capsys.readouterr().out)
+    # docs/design.md's command, run once for this test and that page's (its design.json is
+    # the --json payload)
+    code, _, out = shared_command(["design", "examples/ros2_admittance.toml"])
+    assert code == 0
+    payload = json.loads((out / "design.json").read_text())
     assert payload["passed"] and payload["alpha"] == 1.0
     assert set(payload["change"]) <= {"target.inertia", "target.damping",
                                       "implementation.force_filter",

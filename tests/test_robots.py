@@ -443,14 +443,21 @@ def test_runs_chunked_on_an_executor_equal_one_batch():
     arm = TwoLinkArm()
     ks, alphas = [20.0, 150.0, 1000.0], [0.5, 0.5, 0.2]
     one = _stage2(arm, ks=ks, alphas=alphas, horizon=1.0)
+    from hiac_design.compute import executing
     from hiac_design.robots.setup import RobotSetup
     from hiac_design.robots.simulate import Runs, simulate_robot
 
-    with ThreadPoolExecutor(2) as ex:
-        two = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, 1.0), chunk_size=2,
-                             executor=ex)
+    with ThreadPoolExecutor(2) as ex, executing(ex, chunk_size=2):
+        two = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, 1.0))
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
+    assert two.details["chunk_size"] == 2
+    # 0.1's keywords warn, naming the block, and still run as in it
+    with ThreadPoolExecutor(2) as ex, pytest.warns(DeprecationWarning, match="executing"):
+        old = simulate_robot(RobotSetup.of(arm), _axis(), Runs(ks, alphas, 1.0),
+                             chunk_size=2, executor=ex)
+    np.testing.assert_array_equal(old.J2, two.J2)
+    assert old.details["chunk_size"] == 2
 
 
 @pytest.mark.parametrize(("module", "old", "new"), [

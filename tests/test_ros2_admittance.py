@@ -282,3 +282,16 @@ def test_the_pseudo_inverse_gain_is_kinematics_interface_kdls_at_the_sensor_fram
     assert design.axes[0].pinv_factor == pytest.approx(kdl, abs=1e-9)
     assert 0.6 < kdl < 0.7  # the 3-row tool Jacobian's gain (0.84) is not the controller's
     assert "panda_link8" in design.controller_rule["pinv_from"]
+    # the plugin computes its Jacobian at every update: every pose of the task has its own
+    # gain, the one the sign-off's per-pose models and the robot's period map there run
+    poses = design.robot_poses.poses
+    gains = []
+    for pose in poses:
+        q[:7] = pose.q0
+        J = pin.computeFrameJacobian(model, data, q, model.getFrameId("panda_link8"),
+                                     pin.LOCAL_WORLD_ALIGNED)[:, :7]
+        kdl = float((J @ np.linalg.inv(J.T @ J + alpha * np.eye(7)) @ J.T)[2, 2])
+        got = design.controller.spec.pose_changes(design, pose.q0)["pinv_factor"]
+        assert got == pytest.approx(kdl, abs=1e-9)
+        gains.append(got)
+    assert len(poses) >= 2 and max(gains) - min(gains) > 1e-3, gains  # not the start's alone

@@ -26,6 +26,7 @@ from hiac_design import (
     stage1_model,
 )
 from hiac_design.exceptions import HiacError, ParameterError, RankConditionError
+from hiac_design.params import Exploration
 from hiac_design.stage1.trust import SPREAD_LIMIT
 
 ROOT = __import__("pathlib").Path(__file__).parent.parent
@@ -262,8 +263,7 @@ def test_the_instrumental_estimator_needs_intervals_with_instruments():
     cfg = default_config()
     ad, m = cfg.adaptation, stage1_model(cfg.environment, cfg.adaptation)
     t, xi, u = sample_experiment(m.A, m.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-                                 amplitudes=ad.exploration.amplitudes,
-                                 frequencies=ad.exploration.frequencies, duration=0.2,
+                                 exploration=ad.exploration, duration=0.2,
                                  sample_time=1e-3)
     data = data_from_samples(t, xi, u, interval=0.01)
     with pytest.raises(RankConditionError, match="instrumental") as exc:
@@ -322,8 +322,8 @@ def test_instrumental_error_shrinks_with_the_horizon_and_least_squares_does_not(
         K0 = B.T @ sla.solve_continuous_are(A, B, 10 * Q, R)  # stabilising, not optimal
         K_star = B.T @ sla.solve_continuous_are(A, B, Q, R)
         ts, T = 0.01, 10.0
-        t, xi, u = sample_experiment(A, B, K0, np.zeros(2), amplitudes=amps,
-                                     frequencies=freqs, duration=8 * T, sample_time=ts)
+        t, xi, u = sample_experiment(A, B, K0, np.zeros(2), exploration=Exploration(amps, freqs),
+                                     duration=8 * T, sample_time=ts)
         rms = np.sqrt((xi ** 2).mean(axis=0))
         seed = int(1e6 * abs(A[0, 0])) % 2**31
         err = {}

@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from hiac_design import Environment, InnerLoop, ParameterError, ShapeError, Target
 from hiac_design.cli import main
+from hiac_design.compute import executing
 from hiac_design.stage2.regions import SweepResult, sweep_nominal
 from hiac_design.stage2.switched import (
     DEFAULT_TOL,
@@ -200,9 +201,13 @@ def test_executor_thread_pool_and_chunks(cfg):
     args = section_42(cfg, 1000.0)
     g = {"alpha": ALPHAS, "delta": DELTAS}
     ref = sweep_nominal(*args, grids=g, method="eig")
-    with ThreadPoolExecutor(2) as ex:
-        res = sweep_nominal(*args, grids=g, method="eig", chunk_size=7, executor=ex)
+    with ThreadPoolExecutor(2) as ex, executing(ex, chunk_size=7):
+        res = sweep_nominal(*args, grids=g, method="eig")
     np.testing.assert_array_equal(res.spectral_radius.values, ref.spectral_radius.values)
+    # 0.1's keywords: a DeprecationWarning naming the block, and the same answer
+    with ThreadPoolExecutor(2) as ex, pytest.warns(DeprecationWarning, match="executing"):
+        old = sweep_nominal(*args, grids=g, method="eig", chunk_size=7, executor=ex)
+    np.testing.assert_array_equal(old.spectral_radius.values, ref.spectral_radius.values)
 
 
 def test_executor_dask_local_cluster(cfg):
@@ -212,9 +217,8 @@ def test_executor_dask_local_cluster(cfg):
     ref = sweep_nominal(*args, grids=g, method="loop")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        res = sweep_nominal(*args, grids=g, method="eig", chunk_size=20,
-                            executor=client.get_executor())
+            distributed.Client(cluster) as client, executing(client.get_executor(), chunk_size=20):
+        res = sweep_nominal(*args, grids=g, method="eig")
     np.testing.assert_allclose(res.spectral_radius.values, ref.spectral_radius.values,
                                atol=1e-9)
 

@@ -64,8 +64,7 @@ def test_a_trusted_K_is_within_its_spread_of_the_ARE():
     worst = []
     for noise in (0.003, 0.03, 0.3, 1.0):
         t, xi, u = sample_experiment(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-                                     amplitudes=ad.exploration.amplitudes,
-                                     frequencies=ad.exploration.frequencies,
+                                     exploration=ad.exploration,
                                      duration=ad.intervals * ad.interval, sample_time=1e-3,
                                      u_noise=noise, seed=0)
         data = data_from_samples(t, xi, u, interval=ad.interval)
@@ -87,8 +86,7 @@ def test_adp_exits_1_when_the_log_is_not_trustworthy(tmp_path, capsys):
     ad = cfg.adaptation
     model = stage1_model(cfg.environment, ad)
     t, xi, u = sample_experiment(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-                                 amplitudes=ad.exploration.amplitudes,
-                                 frequencies=ad.exploration.frequencies,
+                                 exploration=ad.exploration,
                                  duration=ad.intervals * ad.interval, sample_time=1e-3,
                                  u_noise=1.0, seed=0)
     log = tmp_path / "noisy.csv"

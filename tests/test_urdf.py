@@ -278,6 +278,7 @@ def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
     """A Dask cluster's executor runs chunks of Panda runs (the robot pickles by its URDF
     path and is rebuilt in the worker); the result equals one batch."""
     distributed = pytest.importorskip("distributed")
+    from hiac_design.compute import executing
     from hiac_design.robots.setup import RobotSetup
     from hiac_design.robots.simulate import Runs, simulate_robot
 
@@ -290,8 +291,8 @@ def test_panda_runs_on_a_dask_cluster_equal_one_batch(panda):
     one = simulate_robot(*args)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        two = simulate_robot(*args, chunk_size=2, executor=client.get_executor())
+            distributed.Client(cluster) as client, executing(client.get_executor(), chunk_size=2):
+        two = simulate_robot(*args)
     np.testing.assert_allclose(two.J2, one.J2, rtol=1e-12)
     np.testing.assert_array_equal(two.stable, one.stable)
 

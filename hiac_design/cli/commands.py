@@ -175,8 +175,8 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
                what=f"a region of {alpha.size} x {delta.size} points", parameter="--alpha/--delta")
     from ..compute import cluster
 
-    with cluster(compute_of(args, cfg), robot=False, progress=_bars()) as (executor, where):
-        res = _region(args.model, design, cfg, alpha, delta, executor, where.chunk_size)
+    with cluster(compute_of(args, cfg), robot=False, progress=_bars()) as (_, where):
+        res = _region(args.model, design, cfg, alpha, delta)
     ds = res.dataset
     if args.netcdf:
         res.to_netcdf(args.netcdf)
@@ -207,33 +207,18 @@ def cmd_region(args: argparse.Namespace, cfg: Config) -> int:
     return EXIT_OK
 
 
-def _region(model: str, design, cfg: Config, alpha, delta, executor, chunk_size):
-    """The (α, δ) region of one model; on a cluster the δ values in chunks (each δ's period
-    maps are its own), joined along δ in their order."""
+def _region(model: str, design, cfg: Config, alpha, delta):
+    """The (α, δ) region of one model (on the enclosing cluster block's workers, if any)."""
     quiet = None if _bars() else False  # --quiet: no bar, whatever the sweep's size
     if model == "implementation":
         from ..stage2.implementation import sweep_implementation
 
-        if executor is None:
-            return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta},
-                                        progress=quiet)
-        import xarray as xr
-
-        from ..compute import submit
-        from ..stage2.sweeps import SweepResult
-
-        size = chunk_size or max(1, -(-delta.size // 8))
-        futures = [submit(executor, sweep_implementation, design.axes,
-                          grids={"alpha": alpha, "delta": delta[i:i + size]},
-                          cells=alpha.size * delta[i:i + size].size)
-                   for i in range(0, delta.size, size)]
-        parts = [f.result().dataset for f in futures]
-        return SweepResult(xr.concat(parts, dim="delta", combine_attrs="override"))
+        return sweep_implementation(design.axes, grids={"alpha": alpha, "delta": delta},
+                                    progress=quiet)
     from ..stage2.regions import sweep_nominal
 
     return sweep_nominal(design.target, cfg.environment, cfg.inner_loop,
-                         grids={"alpha": alpha, "delta": delta}, executor=executor,
-                         progress=quiet, **({"chunk_size": chunk_size} if chunk_size else {}))
+                         grids={"alpha": alpha, "delta": delta}, progress=quiet)
 
 
 def cmd_cost(args: argparse.Namespace, cfg: Config) -> int:
@@ -450,9 +435,11 @@ def cmd_tune(args: argparse.Namespace, cfg: Config) -> int:
     design = _design(cfg, stiffness=k)
     k = design.stiffness_range
     axis = design.one_axis("tuning")
-    kw = {"stiffness": k, "design_points": args.design_points,
-          "check_points": args.check_points, "coarse": args.coarse,
-          "horizon": design.horizon, "progress": _bars()}
+    from ..stage2.tune import TuneSearch
+
+    search = TuneSearch(design_points=args.design_points, check_points=args.check_points,
+                        coarse=args.coarse)
+    kw = {"stiffness": k, "search": search, "horizon": design.horizon, "progress": _bars()}
     periods = None
     if args.periods:
         try:

@@ -52,10 +52,9 @@ def cmd_simulate_robot(args: argparse.Namespace, cfg: Config) -> int:
     setup = design.robot
     ax = _one_axis(design, "simulate --robot")
     seed = setup.seed if args.seed is None else args.seed
-    with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):  # one task
+    with cluster(compute_of(args, cfg), progress=_bars()) as (_, where):  # one task
         runs = setup.simulate(ax, alphas=[design.alpha], horizon=design.horizon, noise=True,
-                              seed=seed, executor=executor, chunk_size=where.chunk_size,
-                              progress=f"{setup.name} run")
+                              seed=seed, progress=f"{setup.name} run")
     # the verdict is the robot's own period map's; the run checks what it cannot see
     stable_run = bool(runs.stable[0])
     if not design.controller.spec.robot_period_map:  # the time run's verdict alone
@@ -310,11 +309,10 @@ def cmd_validate(args: argparse.Namespace, cfg: Config) -> int:
         ks = parse_stiffness(args.environment_stiffness).tolist()
     else:
         ks = design.validation_stiffness(setup.kind)
-    with cluster(compute_of(args, cfg), progress=_bars()) as (executor, where):
+    with cluster(compute_of(args, cfg), progress=_bars()) as (_, where):
         try:
             v = validate_linear_model(setup, axis, cfg.environment, cfg.adaptation,
                                       stiffness=ks, horizon=design.horizon, target=cfg.target,
-                                      executor=executor, chunk_size=where.chunk_size,
                                       progress=f"validate on the {setup.name}")
         except ParameterError as exc:  # too many environments: the flag's, where it set them
             if exc.parameter == "stiffness" and args.environment_stiffness:

@@ -227,6 +227,12 @@ class Controller(ABC):
         """What it changes in every axis model (``AxisModel`` fields) besides its kind."""
         return {}
 
+    def pose_changes(self, design, q) -> dict:
+        """What it changes in the axis model at another configuration ``q`` of the task's
+        poses (``AxisModel`` fields; the robot's m, m̂, b aside), e.g. a gain it computes from
+        the robot's Jacobian at every update."""
+        return {}
+
     def describe(self, settings, axis) -> dict:
         """Which controller runs and how (``conventions.controller`` of every output)."""
         return {"kind": self.kind, "downstream": settings.downstream}

@@ -125,19 +125,13 @@ class Ros2Admittance(Controller):
         # computes it: the full 6-row Jacobian at the sensor frame (its file's ft_sensor.frame
         # .id, else [robot] sensor_frame) at the start pose; a robot without a sensor frame
         # (the two-link arm) its task Jacobian; no robot: J = 1
-        sensor = rule.get("sensor_frame") or (design.config.robot.sensor_frame
-                                              if design.config.robot is not None else None)
-        if robot is None:
-            J, row, where = np.ones((1, 1)), 0, "J = 1 (no robot)"
-        elif sensor is not None and hasattr(robot.robot, "frame_jacobian"):
-            J = robot.robot.frame_jacobian(robot.q0, sensor)
-            row = ("x", "y", "z").index(str(robot.task_axis).lower())
-            where = f"the 6-row Jacobian at {sensor} (kinematics_interface_kdl's)"
-        else:
-            J = robot.robot.jacobian(robot.q0)
-            row = list(robot.robot.task_axes).index(robot.task_axis)
-            where = "the task Jacobian (no sensor frame)"
-        return {**rule, "pinv_factor": pinv_factor(J, row, rule["alpha"]), "pinv_from": where}
+        gain, where = _pinv_gain(design, rule, None if robot is None else robot.q0)
+        return {**rule, "pinv_factor": gain, "pinv_from": where}
+
+    def pose_changes(self, design, q) -> dict:
+        """The damped pseudo-inverse's gain along the axis at the configuration ``q``: the
+        plugin computes its Jacobian at every update, so a pose of the task has its own."""
+        return {"pinv_factor": _pinv_gain(design, design.controller_rule, q)[0]}
 
     def axis_changes(self, settings, implementation, rule) -> dict:
         """The joint damping, the pseudo-inverse's gain ``rule["pinv_factor"]`` and the filter
@@ -169,6 +163,28 @@ class Ros2Admittance(Controller):
     def export_context(self, design) -> dict:
         return {"joint_damping": design.axes[0].joint_damping,
                 "alpha": design.controller_rule["alpha"]}
+
+
+def _pinv_gain(design, rule, q) -> tuple[float, str]:
+    """The gain along the task axis of the Cartesian step through the rule's damped
+    pseudo-inverse at the configuration ``q``, as kinematics_interface_kdl computes it: the
+    full 6-row Jacobian at the sensor frame (the file's ft_sensor.frame.id, else [robot]
+    sensor_frame); a robot without a sensor frame (the two-link arm) its task Jacobian; no
+    robot (``q`` None): J = 1. And where it came from."""
+    robot = design.robot
+    sensor = rule.get("sensor_frame") or (design.config.robot.sensor_frame
+                                          if design.config.robot is not None else None)
+    if q is None or robot is None:
+        J, row, where = np.ones((1, 1)), 0, "J = 1 (no robot)"
+    elif sensor is not None and hasattr(robot.robot, "frame_jacobian"):
+        J = robot.robot.frame_jacobian(q, sensor)
+        row = ("x", "y", "z").index(str(robot.task_axis).lower())
+        where = f"the 6-row Jacobian at {sensor} (kinematics_interface_kdl's)"
+    else:
+        J = robot.robot.jacobian(q)
+        row = list(robot.robot.task_axes).index(robot.task_axis)
+        where = "the task Jacobian (no sensor frame)"
+    return pinv_factor(J, row, rule["alpha"]), where
 
 
 class AdmittanceTask(ReferenceTask):

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._linalg import exosystem_samples
 from ..exceptions import ParameterError
+from ..stage1.from_log import LogBiases
 
 __all__ = []
 
@@ -44,6 +45,11 @@ class RobotLog:
     u_other: np.ndarray | None = None  # the other input where the log has both (same t)
     u_other_source: str = ""
     force_offset: float | None = None  # the input's force, samples from each hold's middle
+
+    @property
+    def biases(self):
+        """What the log says of its own biases (:class:`~hiac_design.stage1.from_log.LogBiases`)."""
+        return LogBiases(self.force_offset, self.u_other, self.u_other_source)
 
     @property
     def digest(self) -> str:

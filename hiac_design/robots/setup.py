@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..compute import current_executor, old_executor_keywords
 from ..controllers import controller_of
 from ..engines import BOTH, engine_names
 from ..exceptions import ParameterError
@@ -238,23 +239,25 @@ class RobotSetup:
 
     # --- running it ------------------------------------------------------------------------
 
+    @old_executor_keywords
     def simulate(self, axis_model, *, stiffness=None, alphas, targets=None, horizon: float,
-                 noise: bool = False, seed: int | None = None, executor=None,
-                 chunk_size: int | None = None, progress: str | None = None) -> RobotRuns:
+                 noise: bool = False, seed: int | None = None,
+                 progress: str | None = None) -> RobotRuns:
         """Stage 2 on the robot with every setting of ``axis_model`` (docs/models.md, 2):
         one run per (stiffness, α) pair (broadcast), at the axis' own target unless
         ``targets`` = (H_d, C_d, K_d, K'_d) gives one per run. ``noise``: the configured
         force and Jacobian noise (else none); ``seed`` (default: the configured one);
-        ``progress``: a label for a progress bar on stderr when the run is long."""
+        ``progress``: a label for a progress bar on stderr when the run is long. On the
+        executor of an enclosing :func:`hiac_design.compute.executing` block, if any."""
         a = axis_model
         k = [a.Gm] if stiffness is None else stiffness
         runs = Runs(k, alphas, horizon, targets, noise, seed)
         count = runs.cells()[0].size
-        if progress is not None and executor is None and self.kind != "two-link" \
+        here = current_executor() is None
+        if progress is not None and here and self.kind != "two-link" \
                 and count * horizon < PROGRESS_WORK:
             progress = None
-        return simulate_robot(self, a, runs, executor=executor, chunk_size=chunk_size,
-                              progress=progress if executor is None else None)
+        return simulate_robot(self, a, runs, progress=progress if here else None)
 
     def floquet(self, axis_model, *, stiffness=None, alphas, targets=None,
                 route: str | None = None, q0=None, jit: str | None = None):

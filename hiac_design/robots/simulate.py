@@ -27,6 +27,7 @@ import scipy.linalg as sla
 from .._deprecation import first_release_call, renamed
 from .._linalg import exosystem_samples
 from .._validate import samples_per
+from ..compute import chunk_size, current_executor, executing, old_executor_keywords, submit
 from ..controllers import TaskSpec, controller_of
 from ..exceptions import ParameterError
 from .loop import run_robot
@@ -158,9 +159,9 @@ class Runs:
         return Runs(k[rows], a[rows], self.horizon, tg, self.noise, seed)
 
 
+@old_executor_keywords
 @first_release_call
-def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
-                   chunk_size: int | None = None, progress: str | None = None) -> RobotRuns:
+def simulate_robot(setup, axis_model, runs: Runs, *, progress: str | None = None) -> RobotRuns:
     """Stage 2 on a robot for every (stiffness, α) pair of ``runs`` (see the module notes).
 
     Parameters
@@ -176,16 +177,17 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
         b are the linear model's: on a robot the robot's own dynamics stand in their place.
     runs : Runs
         The runs: k_e and α each, the horizon, targets per run, noise and seed.
-    executor, chunk_size : with a :class:`concurrent.futures.Executor` (a process pool, or a
-        Dask cluster's ``client.get_executor()``) the runs are split into chunks of
-        ``chunk_size`` (default: two or more chunks per worker, at most 64 runs each)
-        simulated in parallel, each chunk batched; the result is the same as one batch (the
-        noise is drawn per chunk, seeded ``seed + j`` for chunk j: several runs with noise
-        differ from the unchunked ones, and with the default chunks from one worker count to
-        another, but stay seeded — give ``chunk_size`` to repeat them).
     progress : a label for a progress bar on stderr, or None.
 
-    Called with the first release's keywords, it is a TypeError that says where each went.
+    Inside a :func:`hiac_design.compute.executing` block (a process pool, or a Dask cluster's
+    ``client.get_executor()``; ``--scheduler`` opens one) the runs are split into chunks of
+    its ``chunk_size`` (default: two or more chunks per worker, at most 64 runs each)
+    simulated in parallel, each chunk batched; the result is the same as one batch (the
+    noise is drawn per chunk, seeded ``seed + j`` for chunk j: several runs with noise differ
+    from the unchunked ones, and with the default chunks from one worker count to another,
+    but stay seeded — give ``chunk_size`` to repeat them). Called with the first release's
+    keywords, it is a TypeError that says where each went; with ``executor=`` /
+    ``chunk_size=`` (0.1's), a DeprecationWarning, and it runs as in that block.
 
     Returns
     -------
@@ -197,8 +199,8 @@ def simulate_robot(setup, axis_model, runs: Runs, *, executor=None,
 
     a_m = axis_model
     seed = int(setup.seed if runs.seed is None else runs.seed)
-    if executor is not None:
-        return _chunked(executor, chunk_size, setup, a_m, runs, seed)
+    if (executor := current_executor()) is not None:
+        return _chunked(executor, setup, a_m, runs, seed)
 
     k, a = runs.cells()
     R = k.size
@@ -298,18 +300,19 @@ def _judged(err: np.ndarray, alive: np.ndarray, ts: float) -> tuple[np.ndarray, 
     return stable, np.where(stable, 0.5 * ts * np.nansum(err**2, axis=1), np.nan)
 
 
-def _chunked(executor, chunk_size, setup, axis_model, runs: Runs, seed: int) -> RobotRuns:
+def _chunk(setup, axis_model, runs: Runs) -> RobotRuns:
+    """One chunk, where it is sent: in this process whatever context it was sent from."""
+    with executing(None):
+        return simulate_robot(setup, axis_model, runs)
+
+
+def _chunked(executor, setup, axis_model, runs: Runs, seed: int) -> RobotRuns:
     """Split the runs into chunks, simulate each on ``executor``, and join them in order."""
     R = runs.cells()[0].size
     # by default every worker gets at least two chunks (of at most 64 runs)
     workers = getattr(executor, "workers", None) or getattr(executor, "_max_workers", 2)
-    size = (int(chunk_size) if chunk_size is not None
-            else max(1, min(64, -(-R // (2 * workers)))))
-    if size < 1:
-        raise ParameterError("must be >= 1", parameter="chunk_size")
-    from ..compute import submit
-
-    futures = [submit(executor, simulate_robot, setup, axis_model,
+    size = chunk_size(max(1, min(64, -(-R // (2 * workers)))))
+    futures = [submit(executor, _chunk, setup, axis_model,
                       runs.part(slice(i, i + size), seed=seed + j), cells=min(size, R - i))
                for j, i in enumerate(range(0, R, size))]
     parts = [f.result() for f in futures]

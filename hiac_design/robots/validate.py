@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._deprecation import regrouped
 from .._validate import samples_per
+from ..compute import old_executor_keywords
 from ..controllers import controller_of
 from ..params import Adaptation, Environment, Target
 from ..stage2.duty_map import lqr_axes, stable_argmin
@@ -248,28 +250,41 @@ class Validation:
         return ax
 
 
+def _setup_of(robot, **pose):
+    """0.1's robot and pose keywords (q0, start, task_axis, gravity) as one RobotSetup."""
+    from .setup import RobotSetup
+
+    if isinstance(robot, RobotSetup):
+        raise TypeError("validate_linear_model() got a RobotSetup and pose keywords "
+                        f"{', '.join(pose)}: give them to RobotSetup.of, or give the robot")
+    return RobotSetup.of(robot, **pose)
+
+
+@old_executor_keywords
+@regrouped("robot", ("start", "q0", "task_axis", "gravity"), _setup_of, merge=True,
+           hint="robot=RobotSetup.of(robot, q0=..., start=..., task_axis=..., gravity=...)")
 def validate_linear_model(robot, axis: AxisModel, environment: Environment,
-                          adaptation: Adaptation, *, start=(-0.9, 0.5), q0=None,
-                          task_axis: str | None = None,
-                          stiffness=(20.0, 150.0, 1000.0), alphas=None,
-                          horizon: float = 2.0, target: Target | None = None,
-                          executor=None, chunk_size: int | None = None,
-                          disturbance: bool = True, gravity: str = "estimated",
+                          adaptation: Adaptation, *, stiffness=(20.0, 150.0, 1000.0),
+                          alphas=None, horizon: float = 2.0, target: Target | None = None,
+                          disturbance: bool = True,
                           progress: str | None = None) -> Validation:
     """The duty-cycle choice of the linear model beside the robot's (see the module notes).
 
-    ``robot`` is a :class:`~.setup.RobotSetup` (its q0, task axis and gravity), or a robot
-    object with ``q0`` (default: ``start`` by inverse kinematics), ``task_axis`` (default:
-    its first) and ``gravity``. ``axis`` gives the implementation settings (t_s, δ, d, gains,
-    the reference, the environment's inertia and damping, the conventions); its m, m̂ and b
-    are replaced by the robot's at q0 and (``disturbance``) the gravity the controller leaves
-    on the axis enters the linear model as a constant force. The robot runs through
-    :meth:`~.setup.RobotSetup.simulate`, noise off.
+    ``robot`` is a :class:`~.setup.RobotSetup` (its q0, task axis and gravity;
+    ``RobotSetup.of(robot, q0=..., task_axis=..., gravity=...)``), or a robot object at its
+    setup's defaults (q0 by inverse kinematics of (−0.9, 0.5), its first task axis, the
+    estimated gravity). ``axis`` gives the implementation settings (t_s, δ, d, gains, the
+    reference, the environment's inertia and damping, the conventions); its m, m̂ and b are
+    replaced by the robot's at q0 and (``disturbance``) the gravity the controller leaves on
+    the axis enters the linear model as a constant force. The robot runs through
+    :meth:`~.setup.RobotSetup.simulate`, noise off, on the executor of an enclosing
+    :func:`hiac_design.compute.executing` block if any. 0.1's keywords ``start``, ``q0``,
+    ``task_axis``, ``gravity``, ``executor`` and ``chunk_size`` warn (DeprecationWarning)
+    and still work.
     """
     from .setup import RobotSetup
 
-    setup = robot if isinstance(robot, RobotSetup) else RobotSetup.of(
-        robot, q0=q0, start=start, task_axis=task_axis, gravity=gravity)
+    setup = robot if isinstance(robot, RobotSetup) else RobotSetup.of(robot)
     ap = setup.axis_parameters()
     base = axis.with_(robot_inertia=ap.robot_inertia, inertia_estimate=ap.inertia_estimate,
                       viscous_friction=ap.viscous_friction)
@@ -305,7 +320,7 @@ def validate_linear_model(robot, axis: AxisModel, environment: Environment,
     runs = setup.simulate(  # every environment x every α in one batch
         base, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
         targets=(per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"]),
-        horizon=horizon, executor=executor, chunk_size=chunk_size, progress=progress)
+        horizon=horizon, progress=progress)
     targets = (per_run["Hd"], per_run["Cd"], per_run["Kd"], per_run["Kd_ref"])
     fl = setup.floquet(base, stiffness=per_run["Gm"], alphas=np.tile(ev.alpha, len(axes)),
                        targets=targets)

@@ -32,6 +32,7 @@ from .._units import GAIN_UNITS, ascii_unit
 from ..controllers import CartesianImpedance, Hiac, Ros2Admittance
 from ..exceptions import ParameterError
 from ..exports import EXPORTS, writer_of
+from ..robots.payload import load_below
 from .export import GAIN_KEYS, _diag, check_node_name, signed_line
 
 __all__ = ["cartesian_impedance_file", "controller_context",
@@ -108,6 +109,10 @@ def _robot_frames(design) -> dict:
     return {"joints": list(robot.robot.joint_names) if urdf else None,
             "sensor_frame": sensor if urdf else None,
             "sensor_name": name if urdf else None,
+            # what the sensor carries below it (the URDF's links there): the weight the
+            # controller's gravity compensation must take off
+            "sensor_load": (load_below(robot.robot.path, sensor).to_dict() if urdf and sensor
+                            else None),
             # the frames a controller file may name (a --base file's are checked against them)
             "frames": list(robot.robot.frame_names) if frames else None,
             # each frame's orientation in the world at the start pose q0 (a --base file's
@@ -212,8 +217,7 @@ def ros2_admittance_file(signed: dict, ctx: dict, *,
                  unselected_axes="selected_axes false: no force enters them; they hold their "
                                  "reference with the task axis' M, D, K, which the sign-off "
                                  "assumed nothing of",
-                 not_carried=["Lp, Lv (the downstream joint controller's)",
-                              "gravity_compensation (no tool weight: set your tool's)"])
+                 not_carried=["Lp, Lv (the downstream joint controller's)"])
     what = ("signed off: the sign-off judged this controller's rule" if signed_here else
             "NOT signed off: " + ("the sign-off did not pass" if rule else
                                   'the sign-off judged the HIAC loop, not this rule: set '
@@ -223,6 +227,12 @@ def ros2_admittance_file(signed: dict, ctx: dict, *,
               f"its loop over k_e in {a1['stiffness_range']} N/m: stability {a1['verdict']} "
               f"(max rho {a1['max_spectral_radius']:.6g}); configuration SHA-256 "
               f"{signed['config_sha256']}"]
+    if (load := ctx.get("sensor_load")) is not None:
+        header.append(f"gravity compensation: the URDF's links below {load['link']} "
+                      f"({', '.join(load['links']) or 'none'}) weigh {load['weight']:.6g} N at "
+                      f"{np.round(load['cog'], 6).tolist()} m in {load['link']}"
+                      + (" (written: set your tool's if it differs)" if base is None else
+                         " (your file's compensation checked against it)"))
     text, d = admittance_file(signed, ctx, node_name=node_name, header=header, meta=meta,
                               base=base, release=release)
     if diff is not None and d is not None:

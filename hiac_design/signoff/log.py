@@ -55,8 +55,7 @@ def learn_log(cfg: Config, path: str | Path):
                         adaptation=cfg.adaptation, log=cfg.log,
                         sample_time=cfg.implementation.sample_time)
     lg = learn_from_samples(cfg.environment, cfg.adaptation, rl.t, rl.xi, rl.u, method="held",
-                            force_offset=rl.force_offset, other_input=rl.u_other,
-                            other_source=rl.u_other_source)
+                            biases=rl.biases)
     return lg, rl.info()
 
 

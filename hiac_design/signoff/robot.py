@@ -265,21 +265,25 @@ def robot_stability_map(design: Design) -> dict:
     executor = current_executor()
     # each pose is a batch of period maps (seconds on a URDF robot): one task per pose on a
     # cluster, joined in the poses' order; a bar on a terminal, lines in a log
-    maps = ([submit(executor, setup.floquet, axis, q0=p.q0, cells=ks.size * alphas.size,
-                    **cells) for p in poses] if executor is not None else None)
+    # what the controller computes at each pose (the admittance rule's pseudo-inverse gain)
+    at = [axis.with_(**design.controller.spec.pose_changes(design, p.q0)) for p in poses]
+    maps = ([submit(executor, setup.floquet, at[i], q0=p.q0, cells=ks.size * alphas.size,
+                    **cells) for i, p in enumerate(poses)] if executor is not None else None)
     # on a cluster its own bar counts the cells
     for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
                                   unit="pose", leave=False,
                                   disable=maps is not None)):
-        base = axis.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
-                          viscous_friction=pose.viscous_friction)
+        base = at[i].with_(robot_inertia=pose.robot_inertia,
+                           inertia_estimate=pose.inertia_estimate,
+                           viscous_friction=pose.viscous_friction)
         if pose.disturbance_force or base.Wz is not None:
             base = base.with_disturbance(pose.disturbance_force)
         lin = evaluate_batch([base.with_(Gm=float(k)) for k in ks], alphas,
                              horizon=design.horizon)
         fl = (maps[i].result() if maps is not None
-              else setup.floquet(axis, q0=pose.q0, **cells))
-        rows.append({"pose": pose, "linear": lin.spectral_radius,
+              else setup.floquet(at[i], q0=pose.q0, **cells))
+        rows.append({"pose": pose, "pinv_factor": at[i].pinv_factor,
+                     "linear": lin.spectral_radius,
                      "stable_linear": lin.verdict == Verdict.STABLE,
                      "robot": fl.spectral_radius.reshape(ks.size, alphas.size),
                      "stable_robot": (np.atleast_1d(classify(fl.spectral_radius,

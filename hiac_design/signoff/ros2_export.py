@@ -8,15 +8,21 @@ Two ways (docs/controllers.md):
   signed frame as tip, ``ft_sensor.frame.id`` from ``[robot] sensor_frame`` and
   ``ft_sensor.name`` from ``[robot] sensor_name`` (refused when either is not set: the sensor
   is rarely at the controlled frame, and its name is never guessed from its link),
-  the control and world frames at the base, gravity compensation at the sensor frame with no
-  tool weight (stated). The five axes that are not the task axis are written deliberately:
+  the control and world frames at the base, gravity compensation at the sensor frame with the
+  weight and CoG of the URDF's links below it (:func:`hiac_design.robots.payload.load_below`:
+  the hand, the fingers, a tool). The five axes that are not the task axis are written deliberately:
   unselected (no force enters them), with the task axis' M, D, K, which the sign-off assumed
   nothing of (named in the file).
 - **changed** (``--base FILE``): the user's own controller file with the signed keys changed
   and nothing else — the task axis' entries of ``admittance.mass``, ``damping_ratio``,
   ``stiffness`` and ``selected_axes``, ``admittance.joint_damping``, ``kinematics.alpha`` and
   ``ft_sensor.filter_coefficient`` — its comments, order, frames, joints, interfaces and
-  plugins kept (ruamel.yaml's round trip); the diff is returned beside it.
+  plugins kept (ruamel.yaml's round trip); the diff is returned beside it. Its gravity
+  compensation is checked as the controller applies it (``process_wrench_measurements``:
+  ``CoG.force`` added along ``fixed_world_frame``'s z): a file whose compensation leaves so
+  much of the weight below the sensor in the measured force along the task axis that the
+  admittance would hold the robot more than :data:`DRIFT_LIMIT` off its reference out of
+  contact (weight / K) is refused, naming the weight the URDF gives.
 
 Either file is checked against the controller's own parameter definitions
 (:mod:`hiac_design.ros2_params`) before it is written: a file that would not load is refused
@@ -37,6 +43,9 @@ from .export import _diag
 __all__ = ["KDL", "admittance_file", "signed_keys"]
 
 KDL = ("kinematics_interface_kdl/KinematicsInterfaceKDL", "kinematics_interface")
+# the offset out of contact (m) that a weight left in the measured force may cause (F / K)
+# before the sign-off, which assumed it compensated, refuses the file that leaves it
+DRIFT_LIMIT = 1e-3
 
 
 def signed_keys(signed: dict, ctx: dict) -> dict[str, object]:
@@ -85,6 +94,7 @@ def _complete(keys: dict, ctx: dict) -> dict[str, object]:
                              + "; or give --base FILE (your controller file: only the signed "
                                "keys are changed)", parameter="--base")
     j = next(iter(keys["admittance.mass"]))
+    load = ctx.get("sensor_load")
     full: dict[str, object] = {
         "joints": list(ctx["joints"]), "command_interfaces": ["position"],
         "state_interfaces": ["position", "velocity"],
@@ -92,9 +102,10 @@ def _complete(keys: dict, ctx: dict) -> dict[str, object]:
         "kinematics.base": ctx["base_frame"], "kinematics.tip": ctx["tip_frame"],
         "ft_sensor.name": ctx["sensor_name"], "ft_sensor.frame.id": ctx["sensor_frame"],
         "control.frame.id": ctx["base_frame"], "fixed_world_frame.frame.id": ctx["base_frame"],
+        # the URDF's links below the sensor, as the controller compensates them (module notes)
         "gravity_compensation.frame.id": ctx["sensor_frame"],
-        "gravity_compensation.CoG.pos": [0.0, 0.0, 0.0],
-        "gravity_compensation.CoG.force": 0.0,
+        "gravity_compensation.CoG.pos": list(load["cog"]) if load else [0.0] * 3,
+        "gravity_compensation.CoG.force": float(load["weight"]) if load else 0.0,
     }
     for key, value in keys.items():
         if isinstance(value, dict):
@@ -139,7 +150,8 @@ def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str
             doc, sort_keys=False, default_flow_style=None, width=100)
         return text, None
     return _change(base, keys, node_name=node_name, header=header, release=release,
-                   frames=ctx.get("frames"), rotations=ctx.get("frame_rotations"))
+                   frames=ctx.get("frames"), rotations=ctx.get("frame_rotations"),
+                   load=ctx.get("sensor_load"))
 
 
 # the keys of an admittance_controller file that name a frame of the robot's model (the
@@ -200,8 +212,48 @@ def _in_control_frame(base: str, keys: dict, present: dict, rotations) -> tuple[
     return out, f"the gains in the control frame at the start pose: {said}"
 
 
+def weight_left(present: dict, load, rotations) -> np.ndarray:
+    """The weight below the sensor that the file's gravity compensation leaves in the
+    measured force, in the kinematics base's axes (N), as ``process_wrench_measurements``
+    applies it: the sensor reads the load's weight, −m g along the model's z (its gravity);
+    the controller adds ``gravity_compensation.CoG.force`` along the z axis of
+    ``fixed_world_frame`` (the base where the file names none, its default 0 N)."""
+    force = float(present.get("gravity_compensation.CoG.force", 0.0))
+    world = present.get("fixed_world_frame.frame.id")
+    kbase = present.get("kinematics.base")
+    z_world = (np.asarray(rotations[str(world)], dtype=float)[:, 2]
+               if rotations is not None and world is not None else np.array([0.0, 0.0, 1.0]))
+    left = force * z_world - load["weight"] * np.array([0.0, 0.0, 1.0])
+    if rotations is not None and kbase is not None:
+        left = np.asarray(rotations[str(kbase)], dtype=float).T @ left
+    return left
+
+
+def _check_gravity(base: str, keys: dict, present: dict, load, rotations) -> None:
+    """Refuse a base file whose gravity compensation leaves the weight below the sensor in
+    the measured force along a task axis: the admittance would hold the robot weight / K off
+    its reference out of contact, which the sign-off (its force the environment's) did not
+    assess (module notes)."""
+    if load is None:
+        return
+    left = weight_left(present, load, rotations)
+    for i, k in keys["admittance.stiffness"].items():
+        if abs(left[i]) / k > DRIFT_LIMIT:
+            force = float(present.get("gravity_compensation.CoG.force", 0.0))
+            raise ParameterError(
+                f"{base!r}: gravity_compensation.CoG.force = {force:g} N leaves "
+                f"{left[i]:+.4g} N of the load below {load['link']} in the measured force along "
+                f"{CARTESIAN[i]}: out of contact the admittance would hold the robot "
+                f"{abs(left[i]) / k * 1e3:.3g} mm off its reference (K = {k:g} N/m), which "
+                f"the sign-off did not assess; the URDF's links below it "
+                f"({', '.join(load['links']) or 'none'}) weigh {load['weight']:.6g} N at "
+                f"{np.round(load['cog'], 6).tolist()} m in {load['link']}: set CoG.force and "
+                "CoG.pos to them (and give your tool to the URDF if it differs)",
+                parameter="--base")
+
+
 def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str,
-            frames=None, rotations=None) -> tuple[str, str]:
+            frames=None, rotations=None, load=None) -> tuple[str, str]:
 
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
@@ -233,6 +285,7 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
     present = flatten(node_parameters(ros_tree if isinstance(ros_tree, dict) else {},
                                       node_name) or {})  # what the base sets, ROS-typed
     _check_frames(base, present, frames)
+    _check_gravity(base, keys, present, load, rotations)
     keys, moved = _in_control_frame(base, keys, present, rotations)
     if moved:
         header = [*header, moved]

@@ -136,8 +136,7 @@ def learn(data: AdpData, Q, R, K0, *, threshold: float = 1e-3, max_iterations: i
     >>> from hiac_design import learn, simulate_data, stage1_model
     >>> ad = cfg.adaptation; model = stage1_model(cfg.environment, ad)
     >>> data = simulate_data(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-    ...     amplitudes=ad.exploration.amplitudes, frequencies=ad.exploration.frequencies,
-    ...     interval=ad.interval, intervals=ad.intervals)
+    ...     exploration=ad.exploration, interval=ad.interval, intervals=ad.intervals)
     >>> res = learn(data, model.Q, model.R, ad.K0)
     >>> res.converged, res.rank
     (True, 9)
@@ -391,9 +390,7 @@ def adapt_impedance(environment: Environment, adaptation: Adaptation, *,
                                   "stabilising initial gain", parameter="adaptation.K0")
     if data is None:
         x0 = np.concatenate([np.zeros(2 * model.n), ad.z0])
-        data = simulate_data(model.A, model.B, ad.K0, x0,
-                             amplitudes=ad.exploration.amplitudes,
-                             frequencies=ad.exploration.frequencies,
+        data = simulate_data(model.A, model.B, ad.K0, x0, exploration=ad.exploration,
                              interval=ad.interval, intervals=ad.intervals)
     res = learn(data, model.Q, model.R, ad.K0, threshold=ad.threshold, Y0=ad.Y0,
                 name="adaptation.exploration", estimator=ad.estimator)

@@ -70,9 +70,8 @@ def adp_error_study(environment: Environment, adaptation: Adaptation, *,
     for i, ts in enumerate(sample_times):
         for k, ell in enumerate(intervals):
             t, xi, u = sample_experiment(
-                model.A, model.B, ad.K0, x0, amplitudes=ad.exploration.amplitudes,
-                frequencies=ad.exploration.frequencies, duration=ell * ad.interval,
-                sample_time=ts)
+                model.A, model.B, ad.K0, x0, exploration=ad.exploration,
+                duration=ell * ad.interval, sample_time=ts)
             for s_i, seed in enumerate(seeds):
                 rng = np.random.default_rng(seed)
                 e_v = rng.standard_normal(xi[:, :n].shape)

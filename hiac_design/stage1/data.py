@@ -23,8 +23,10 @@ import numpy as np
 import scipy.integrate as si
 import scipy.linalg as sla
 
+from .._deprecation import regrouped
 from .._validate import as_count, as_matrix, as_scalar, as_vector, check_work
 from ..exceptions import NotStabilizingError, ParameterError
+from ..params import Exploration
 
 __all__ = []
 
@@ -136,7 +138,10 @@ def _exploration_matrices(amplitudes, frequencies, r: int):
     return Fo, Cv, o0
 
 
-def _experiment(A, B, K0, x0, amplitudes, frequencies):
+def _experiment(A, B, K0, x0, exploration):
+    if not isinstance(exploration, Exploration):
+        raise ParameterError(f"must be an Exploration(amplitudes, frequencies), got "
+                             f"{type(exploration).__name__}", parameter="exploration")
     A = as_matrix(A, name="A", square=True)
     m = A.shape[0]
     B = as_matrix(B, name="B", shape=(m, None))
@@ -148,7 +153,7 @@ def _experiment(A, B, K0, x0, amplitudes, frequencies):
             "A − B K0 is not Hurwitz (max Re λ = "
             f"{np.max(np.linalg.eigvals(A - B @ K0).real):.4g}); Algorithm 1 needs an initial "
             "gain that stabilises the system", parameter="K0")
-    Fo, Cv, o0 = _exploration_matrices(amplitudes, frequencies, r)
+    Fo, Cv, o0 = _exploration_matrices(exploration.amplitudes, exploration.frequencies, r)
     D = m + Fo.shape[0]
     F = np.zeros((D, D))
     F[:m, :m] = A - B @ K0
@@ -159,7 +164,13 @@ def _experiment(A, B, K0, x0, amplitudes, frequencies):
     return F, L, X0, m, r
 
 
-def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
+def _exploration(exploration, *, amplitudes, frequencies) -> Exploration:
+    return Exploration(amplitudes, frequencies)
+
+
+@regrouped("exploration", ("amplitudes", "frequencies"), _exploration,
+           hint="exploration=Exploration(amplitudes, frequencies)")
+def simulate_data(A, B, K0, x0, *, exploration: Exploration, interval: float,
                   intervals: int) -> AdpData:
     """Run u = −K0 ξ + v from ξ(0) = x0 and return the data (13), integrals exact.
 
@@ -168,8 +179,9 @@ def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
     A, B : the (simulated) system; only used to generate data.
     K0 : r x m initial gain; A − B K0 must be Hurwitz.
     x0 : ξ(0).
-    amplitudes, frequencies : v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i] t); 1-D
-        arrays mean one input channel.
+    exploration : v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i] t)
+        (:class:`~hiac_design.params.Exploration`; 0.1's ``amplitudes=``, ``frequencies=``
+        warn and still work).
     interval : t_j − t_(j−1).
     intervals : l, the number of intervals of (13).
 
@@ -185,8 +197,7 @@ def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
     >>> from hiac_design import simulate_data, stage1_model
     >>> ad = cfg.adaptation; model = stage1_model(cfg.environment, ad)
     >>> data = simulate_data(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-    ...     amplitudes=ad.exploration.amplitudes, frequencies=ad.exploration.frequencies,
-    ...     interval=0.01, intervals=20)
+    ...     exploration=ad.exploration, interval=0.01, intervals=20)
     >>> data.delta_xx.shape
     (20, 6)
     """
@@ -196,7 +207,7 @@ def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
     # the data rows (ξ⊗ξ, ξ⊗u, ξ̄) and the experiment's states, ~30 µs an interval
     check_work(nbytes=ell * 8 * 4 * (2 * m0 * m0 + 2 * m0), seconds=ell * 3e-5,
                what=f"Algorithm 1's data of {ell} intervals", parameter="adaptation.intervals")
-    F, L, X, m, r = _experiment(A, B, K0, x0, amplitudes, frequencies)
+    F, L, X, m, r = _experiment(A, B, K0, x0, exploration)
     D = F.shape[0]
     eFh = sla.expm(F * h)
     xi_b = [X[:m]]
@@ -219,7 +230,9 @@ def simulate_data(A, B, K0, x0, *, amplitudes, frequencies, interval: float,
                    np.arange(ell + 1) * h, m, r)
 
 
-def sample_experiment(A, B, K0, x0, *, amplitudes, frequencies, duration: float,
+@regrouped("exploration", ("amplitudes", "frequencies"), _exploration,
+           hint="exploration=Exploration(amplitudes, frequencies)")
+def sample_experiment(A, B, K0, x0, *, exploration: Exploration, duration: float,
                       sample_time: float, xi_noise: float = 0.0, u_noise: float = 0.0,
                       seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact samples (t, ξ, u) of the experiment, with optional seeded Gaussian noise on the
@@ -230,8 +243,9 @@ def sample_experiment(A, B, K0, x0, *, amplitudes, frequencies, duration: float,
     A, B : the (simulated) system of (22).
     K0 : the initial stabilising gain, r x m.
     x0 : ξ(0).
-    amplitudes, frequencies : the exploration v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i]
-        t).
+    exploration : the exploration v_j(t) = Σ_i amplitudes[j, i] sin(frequencies[j, i] t)
+        (:class:`~hiac_design.params.Exploration`; 0.1's ``amplitudes=``, ``frequencies=``
+        warn and still work).
     duration : the experiment's length (s).
     sample_time : the log's sample time (s).
     xi_noise : the standard deviation of the noise on ξ.
@@ -250,12 +264,11 @@ def sample_experiment(A, B, K0, x0, *, amplitudes, frequencies, duration: float,
     >>> from hiac_design import sample_experiment, stage1_model
     >>> ad = cfg.adaptation; model = stage1_model(cfg.environment, ad)
     >>> t, xi, u = sample_experiment(model.A, model.B, ad.K0, np.r_[0.0, 0.0, ad.z0],
-    ...     amplitudes=ad.exploration.amplitudes, frequencies=ad.exploration.frequencies,
-    ...     duration=0.1, sample_time=0.001)
+    ...     exploration=ad.exploration, duration=0.1, sample_time=0.001)
     >>> t.shape, xi.shape, u.shape
     ((101,), (101, 3), (101, 1))
     """
-    F, L, X0, _m, _r = _experiment(A, B, K0, x0, amplitudes, frequencies)
+    F, L, X0, _m, _r = _experiment(A, B, K0, x0, exploration)
     ts = as_scalar(sample_time, name="sample_time", low=0.0, low_open=True)
     n = round(as_scalar(duration, name="duration", low=0.0, low_open=True) / ts)
     Phi = sla.expm(F * ts)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._deprecation import regrouped
 from ..exceptions import ParameterError
 from ..params import Adaptation, Environment
 from .adp import AdpResult, learn
@@ -28,7 +29,7 @@ from .lqr import TargetImpedance, lqr_target, target_from_gain
 from .model import stage1_model
 from .trust import Trust, assess, sampling_bias
 
-__all__ = ["LogLearning", "learn_from_log", "learn_from_samples", "log_header"]
+__all__ = ["LogBiases", "LogLearning", "learn_from_log", "learn_from_samples", "log_header"]
 
 
 def log_header(n: int, p: int) -> str:
@@ -114,21 +115,47 @@ def learn_from_log(environment: Environment, adaptation: Adaptation, path: str |
                               seed=seed)
 
 
+@dataclass(frozen=True, eq=False)
+class LogBiases:
+    """What a log's recording says of its own biases, for :func:`learn_from_samples`.
+
+    Attributes
+    ----------
+    force_offset : where the input's force is read, in samples from each hold's middle (+½
+        for (18) from the wrench at each hold's end); None: not known.
+    other_input : the log's other input on the same samples (its command beside (18), or
+        (18) beside the command learned from); None: it has one.
+    other_source : what the other input is, for the report.
+    """
+
+    force_offset: float | None = None
+    other_input: np.ndarray | None = None
+    other_source: str = ""
+
+
+def _biases(biases, **old) -> LogBiases:
+    return LogBiases(**old)
+
+
+@regrouped("biases", ("force_offset", "other_input", "other_source"), _biases,
+           hint="biases=LogBiases(force_offset=..., other_input=..., other_source=...)")
 def learn_from_samples(environment: Environment, adaptation: Adaptation, t, xi, u, *,
                        method: str = "simpson", bootstrap: int = 100, seed: int = 0,
-                       force_offset: float | None = None, other_input=None,
-                       other_source: str = "") -> LogLearning:
+                       biases: LogBiases | None = None) -> LogLearning:
     """:func:`learn_from_log` on samples already read (a robot log's, by
     :func:`~hiac_design.robots.logs.read_robot_log`; ``method="held"`` for a held command).
 
-    The known biases enter the trust (:mod:`.trust`): ``force_offset``, where the input's
-    force is read in samples from each hold's middle (+½ for (18) from the wrench at each
-    hold's end), gives the force-sampling bias with ``environment``'s H_m and C_m; and
-    ``other_input`` (the log's other input: its command beside (18), or (18) beside the
-    command learned from) is learned too, and ‖K_other − K‖/‖K‖ is reported — counted in
-    the spread where the input learned from is the command (it is trusted only as far as the
-    environment met it), stated beside it where it is (18).
+    The known biases (:class:`LogBiases`, a robot log's ``biases``) enter the trust
+    (:mod:`.trust`): ``force_offset`` gives the force-sampling bias with ``environment``'s
+    H_m and C_m; ``other_input`` is learned too, and ‖K_other − K‖/‖K‖ is reported —
+    counted in the spread where the input learned from is the command (it is trusted only as
+    far as the environment met it), stated beside it where it is (18). 0.1's keywords
+    ``force_offset``, ``other_input`` and ``other_source`` warn (DeprecationWarning) and
+    still work.
     """
+    known = biases or LogBiases()
+    force_offset, other_input, other_source = (known.force_offset, known.other_input,
+                                               known.other_source)
     ad = adaptation
     if ad.K0 is None:
         raise ParameterError("learning from a log needs the K0 the log was recorded with",

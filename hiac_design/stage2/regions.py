@@ -21,11 +21,12 @@ Three evaluators compute the same ρ:
 ``"loop"``
     The obvious per-point loop: two ``scipy.linalg.expm`` and one ``eigvals`` per point.
 
-Evaluation is chunked (``chunk_size`` points at a time) so memory stays bounded: the result
-itself holds ρ (float64), the verdict (int8) and ``stable`` (bool), 10 bytes a point, plus one
-chunk of temporaries; a 10⁷-point sweep peaks near 0.1 GB above the result (measured by
-``benchmarks/regions.py``). Chunks may be mapped by any :class:`concurrent.futures.Executor`
-(a Dask cluster's ``client.get_executor()`` included).
+Evaluation is chunked (:data:`CHUNK_POINTS` points at a time) so memory stays bounded: the
+result itself holds ρ (float64), the verdict (int8) and ``stable`` (bool), 10 bytes a point,
+plus one chunk of temporaries; a 10⁷-point sweep peaks near 0.1 GB above the result
+(measured by ``benchmarks/regions.py``). Inside a :func:`hiac_design.compute.executing`
+block the chunks (of its ``chunk_size``) are mapped by its executor (any
+:class:`concurrent.futures.Executor`, a Dask cluster's ``client.get_executor()`` included).
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping
-from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,6 +42,7 @@ import scipy.linalg as sla
 
 from .._deprecation import renamed
 from .._validate import check_work
+from ..compute import chunk_size, current_executor, old_executor_keywords, submit
 from ..exceptions import ParameterError
 from ..params import Environment, InnerLoop, Target
 from .sweeps import SweepResult, grid_values, sweep_dataset
@@ -50,6 +51,8 @@ from .switched import DEFAULT_TOL, switched_system, w_transform
 __all__ = ["SWEEPABLE"]
 
 SWEEPABLE = ("alpha", "delta", "Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
+# points per chunk: in this process, and per task on an executor without a chunk size
+CHUNK_POINTS = 1 << 18
 _MATRIX_PARAMS = ("Lp", "Lv", "Cd", "Kd", "Hd", "Hm", "Cm", "Gm")
 # Block-triangularity residual accepted by the "structure" evaluator (relative to ‖A‖).
 _STRUCTURE_RTOL = 1e-12
@@ -206,8 +209,6 @@ def _evaluated(grid, used: str, bounds, executor, bar) -> np.ndarray:
             rho[s:e] = _eval_chunk(grid, used, s, e)
             bar.update(e - s)
         return rho
-    from ..compute import submit
-
     futures = [(s, e, submit(executor, _eval_chunk, grid, used, s, e, cells=e - s))
                for s, e in bounds]
     for s, e, fut in futures:
@@ -249,6 +250,7 @@ def _nominal_grid(target: Target, environment: Environment, inner_loop: InnerLoo
     return grid, used
 
 
+@old_executor_keywords
 def sweep_nominal(
     target: Target,
     environment: Environment,
@@ -259,8 +261,6 @@ def sweep_nominal(
     delta: float = 0.02,
     method: str = "structure",
     tol: float = DEFAULT_TOL,
-    chunk_size: int = 1 << 18,
-    executor: Executor | None = None,
     progress: bool | None = None,
 ) -> SweepResult:
     """ρ(Φ(α, δ)) of the nominal switched system on the product of ``grids``.
@@ -277,10 +277,6 @@ def sweep_nominal(
         Evaluator (see the module docstring); all agree to 1e-9.
     tol : float
         Marginal band |ρ − 1| <= tol (>= √eps).
-    chunk_size : int
-        Points per chunk.
-    executor : concurrent.futures.Executor, optional
-        Maps the chunks (threads, processes or a Dask cluster).
     progress : bool, optional
         Show a progress bar (default: for sweeps above 10⁶ points).
 
@@ -288,6 +284,12 @@ def sweep_nominal(
     -------
     SweepResult
         ρ(Φ), the margin, the verdict and stable over the swept dimensions (an xarray Dataset).
+
+    Notes
+    -----
+    The points are evaluated in chunks of :data:`CHUNK_POINTS`, one task each on the
+    executor of an enclosing :func:`hiac_design.compute.executing` block (threads,
+    processes or a Dask cluster; its ``chunk_size`` points each), else here.
 
     Examples
     --------
@@ -301,16 +303,16 @@ def sweep_nominal(
     """
     from .._progress import bar as tqdm
 
+    chunk = chunk_size(CHUNK_POINTS)
     grid, used = _nominal_grid(target, environment, inner_loop, grids=grids, alpha=alpha,
-                               delta=delta, method=method, chunk_size=chunk_size)
+                               delta=delta, method=method, chunk_size=chunk)
     dims, coords, base = grid.dims, grid.coords, grid.base
     a0, d0 = grid.fixed_alpha, grid.fixed_delta
     size = grid.size
-    chunk_size = max(1, int(chunk_size))
-    bounds = [(s, min(s + chunk_size, size)) for s in range(0, size, chunk_size)]
+    bounds = [(s, min(s + chunk, size)) for s in range(0, size, chunk)]
     show = progress if progress is not None else size > 1_000_000
     with tqdm(total=size, disable=not show, unit="pt", desc=f"sweep ({used})") as bar:
-        rho = _evaluated(grid, used, bounds, executor, bar).reshape(grid.shape)
+        rho = _evaluated(grid, used, bounds, current_executor(), bar).reshape(grid.shape)
     ds = sweep_dataset(
         dims, coords, rho, tol=tol, long_name="spectral radius of Φ(α, δ) (52)",
         attrs={"model": "nominal", "method": used,

@@ -37,10 +37,11 @@ best α.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._deprecation import regrouped
 from .._json import fields_dict
 from .._progress import bar as tqdm
 from .._validate import as_count, check_work, samples_per
@@ -55,7 +56,39 @@ from .switched import Verdict
 
 __all__ = []
 
+# TuneSearch's fields, 0.1's keywords of tune_inner_loop
+_SEARCH_KEYWORDS = ("design_points", "check_points", "coarse", "rounds", "margin", "Lp_bounds",
+                    "Lv_bounds")
 _TRUST = 0.25    # IPOPT's box around the direct search's optimum, in decades of each gain
+
+
+@dataclass(frozen=True)
+class TuneSearch:
+    """How :func:`tune_inner_loop` searches: its grids, rounds and bounds.
+
+    Attributes
+    ----------
+    design_points : the environments IPOPT sees (after the Nelder–Mead direct search).
+    check_points : the environments the result is judged on.
+    coarse : the coarse start grid's points per gain (0: start from the baseline).
+    rounds : IPOPT rounds at most; after each, the worst environment of the check grid joins
+        the design ones unless they already bound it.
+    margin : IPOPT's stability constraint at the design environments: the smooth bound of
+        ρ(Ψ) (see the module notes) at most 1 − margin.
+    Lp_bounds, Lv_bounds : the gains' bounds.
+    """
+
+    design_points: int = Grids.tune_design
+    check_points: int = Grids.tune_check
+    coarse: int = Grids.tune_coarse
+    rounds: int = 3
+    margin: float = 2e-3
+    Lp_bounds: tuple[float, float] = (1e2, 1e7)
+    Lv_bounds: tuple[float, float] = (1.0, 2000.0)
+
+
+def _search(search, **old) -> TuneSearch:
+    return replace(search or TuneSearch(), **old)
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,12 +288,11 @@ def _checked(environment, axis, *, stiffness, horizon, coarse, check_points, des
     return lo, hi, coarse
 
 
+@regrouped("search", _SEARCH_KEYWORDS, _search,
+           hint="search=TuneSearch(design_points=..., check_points=..., ...)")
 def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: AxisModel, *,
                     horizon: float, stiffness: tuple[float, float] = (20.0, 1000.0),
-                    design_points: int = Grids.tune_design,
-                    check_points: int = Grids.tune_check, margin: float = 2e-3,
-                    rounds: int = 3, Lp_bounds=(1e2, 1e7), Lv_bounds=(1.0, 2000.0),
-                    baseline=(1e6, 500.0), coarse: int = Grids.tune_coarse,
+                    search: TuneSearch | None = None, baseline=(1e6, 500.0),
                     progress: bool = False) -> TuneResult:
     """Tune (L_p, L_v) for the worst-case J2 over the stiffness range (1-DOF).
 
@@ -278,15 +310,9 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     axis : the rest of the implementation model (its L_p, L_v are replaced).
     horizon : the cost horizon of (60) (s).
     stiffness : the stiffness range [k_min, k_max] (N/m).
-    design_points : the environments IPOPT sees (after the Nelder–Mead direct search).
-    check_points : the environments the result is judged on.
-    margin : IPOPT's stability constraint at the design environments: the smooth bound of
-        ρ(Ψ) (see the module notes) at most 1 − margin.
-    rounds : IPOPT rounds at most; after each, the worst environment of the check grid joins
-        the design ones unless they already bound it.
-    Lp_bounds, Lv_bounds : the gains' bounds.
+    search : the grids, rounds and bounds (:class:`TuneSearch`; default: its defaults).
+        0.1's keywords of its fields (``design_points=``, ...) warn and still work.
     baseline : the gains compared with (the paper's).
-    coarse : the coarse start grid's points per gain (0: start from the baseline).
     progress : bars on stderr.
 
     Returns
@@ -300,13 +326,19 @@ def tune_inner_loop(environment: Environment, adaptation: Adaptation, axis: Axis
     >>> from hiac_design import default_config
     >>> cfg = default_config()
     >>> from hiac_design import resolve, tune_inner_loop
+    >>> from hiac_design import TuneSearch
     >>> r = tune_inner_loop(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], horizon=0.1,
-    ...     stiffness=(100.0, 200.0), design_points=1, check_points=2, rounds=1, coarse=0)
+    ...     stiffness=(100.0, 200.0),
+    ...     search=TuneSearch(design_points=1, check_points=2, rounds=1, coarse=0))
     >>> r.all_stable, r.worst_J2 <= r.baseline_worst_J2 * (1 + 1e-9)
     (True, True)
     """
     import casadi as ca
 
+    sr = search or TuneSearch()
+    design_points, check_points, coarse, rounds = (sr.design_points, sr.check_points,
+                                                   sr.coarse, sr.rounds)
+    margin, Lp_bounds, Lv_bounds = sr.margin, sr.Lp_bounds, sr.Lv_bounds
     lo, hi, coarse = _checked(environment, axis, stiffness=stiffness, horizon=horizon,
                               coarse=coarse, check_points=check_points,
                               design_points=design_points, rounds=rounds)
@@ -387,9 +419,10 @@ def tune_with_period(environment: Environment, adaptation: Adaptation, axis: Axi
     >>> from hiac_design import default_config
     >>> cfg = default_config()
     >>> from hiac_design import resolve, tune_with_period
+    >>> from hiac_design import TuneSearch
     >>> r = tune_with_period(cfg.environment, cfg.adaptation, resolve(cfg).axes[0], periods=[0.01,
-    ...     0.02], horizon=0.1, stiffness=(100.0, 200.0), design_points=1, check_points=2, rounds=1,
-    ...     coarse=0)
+    ...     0.02], horizon=0.1, stiffness=(100.0, 200.0),
+    ...     search=TuneSearch(design_points=1, check_points=2, rounds=1, coarse=0))
     >>> r.period in (0.01, 0.02)
     True
     """

@@ -150,12 +150,7 @@ class AxisModel:
             raise ParameterError("must be >= 0", parameter="force_delay_samples")
         check_conventions({"force_sampling": self.force_sampling, "plant": self.plant,
                            "desired_integrator": self.integrator}, force_delay_samples=self.d)
-        if self.m + self.Hm <= 0:
-            raise ParameterError("m + H_m must be > 0", parameter="robot_inertia")
-        if self.Hd <= 0:
-            raise ParameterError("must be > 0", parameter="Hd")
-        if self.mhat <= 0:
-            raise ParameterError("must be > 0", parameter="inertia_estimate")
+        self._check_scalars()
         a = self.force_filter
         if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
             raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
@@ -169,6 +164,15 @@ class AxisModel:
             force_antialias_damping=self.force_antialias_damping, plant=self.plant,
             force_sampling=self.force_sampling)
         self._check_controller()
+
+    def _check_scalars(self) -> None:
+        """The checks of the plain numbers (:data:`_SCALARS`): the inertias and the target's."""
+        if self.m + self.Hm <= 0:
+            raise ParameterError("m + H_m must be > 0", parameter="robot_inertia")
+        if self.Hd <= 0:
+            raise ParameterError("must be > 0", parameter="Hd")
+        if self.mhat <= 0:
+            raise ParameterError("must be > 0", parameter="inertia_estimate")
 
     def _check_controller(self) -> None:
         ctrl = controller_of(self.controller)
@@ -267,7 +271,16 @@ class AxisModel:
         return self.offsets["end"]
 
     def with_(self, **changes) -> AxisModel:
-        return replace(self, **changes)
+        """This axis with ``changes`` (fields), checked as a new one is. A change of the plain
+        numbers alone (:data:`_SCALARS`: the box's and the design's inner loops make ~10^5 of
+        them) re-runs only the checks that read them."""
+        if not changes.keys() <= _SCALARS:
+            return replace(self, **changes)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__, **changes)
+        new._check_scalars()
+        new._check_controller()
+        return new
 
     def with_constant_force(self, force: float) -> AxisModel:
         """This axis with a constant force on the plant that the controller does not
@@ -304,6 +317,11 @@ class AxisModel:
 # controller runs per sample above which the per-sample maps (built one run at a time) would
 # take minutes: a controller that fast is a shorter sample time
 MAX_SUBSTEPS = 10_000
+# the fields whose only checks are _check_scalars' and the controller's: a change of these
+# alone (AxisModel.with_) leaves every other check's answer as it was
+_SCALARS = frozenset({"robot_inertia", "inertia_estimate", "viscous_friction", "Hm", "Cm",
+                      "Gm", "Hd", "Cd", "Kd", "Kd_ref", "Lp", "Lv", "joint_damping",
+                      "pinv_factor"})
 
 # Relative slack for "(1 − α)N is a half-integer": α typed as a decimal (0.35) times N is a
 # whole or half number only to a few ulps.

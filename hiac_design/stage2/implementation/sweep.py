@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..._validate import samples_per
+from ...compute import chunk_size, current_executor, executing, submit
 from ...exceptions import ParameterError
 from ..sweeps import SweepResult, grid_values, sweep_dataset
 from ..switched import DEFAULT_TOL
@@ -109,6 +110,9 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
 
     Notes
     -----
+    Inside a :func:`hiac_design.compute.executing` block (``--scheduler``) the δ values go
+    to its executor in chunks of its ``chunk_size`` (default: 8 chunks), joined in order.
+
     The estimate (``estimate_seconds``, ``estimate_bytes`` in the attributes) is made before
     any work; a sweep whose tables would exceed :data:`MEMORY_LIMIT` is refused with it.
 
@@ -133,6 +137,8 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
         if alpha is None:
             raise ParameterError("give the duty cycle when α is not swept", parameter="alpha")
         grid_values("alpha", [alpha])
+    if (executor := current_executor()) is not None and len(grids.get("delta", ())) > 1:
+        return _on_executor(executor, axes, grids, alpha=alpha, tol=tol)
     dims = tuple(grids)
     coords = {k: grid_values(k, grids[k]) for k in dims}
     Ns = ({float(dl): samples_per(float(dl), axes[0].ts, name="delta")
@@ -155,6 +161,28 @@ def sweep_implementation(axes: AxisModel | Sequence[AxisModel], *, grids: Mappin
                        long_name="spectral radius of the N-step period map "
                                  "(implementation model)", attrs=attrs)
     return SweepResult(ds)
+
+
+def _chunk(axes, grids, alpha, tol):
+    """One chunk's dataset, where it is sent: in that process, whatever context sent it."""
+    with executing(None):
+        return sweep_implementation(axes, grids=grids, alpha=alpha, tol=tol,
+                                    progress=False).dataset
+
+
+def _on_executor(executor, axes, grids, *, alpha, tol) -> SweepResult:
+    """The sweep on ``executor``: the δ values in chunks (each δ's period maps are its own),
+    one task each, joined along δ in their order."""
+    import xarray as xr
+
+    delta = np.atleast_1d(np.asarray(grids["delta"], dtype=float))
+    size = chunk_size(max(1, -(-delta.size // 8)))
+    others = int(np.prod([np.size(v) for k, v in grids.items() if k != "delta"]))
+    futures = [submit(executor, _chunk, axes, {**grids, "delta": delta[i:i + size]}, alpha,
+                      tol, cells=others * delta[i:i + size].size)
+               for i in range(0, delta.size, size)]
+    parts = [f.result() for f in futures]
+    return SweepResult(xr.concat(parts, dim="delta", combine_attrs="override"))
 
 
 def _conventions(axis: AxisModel) -> dict[str, object]:
