@@ -86,6 +86,7 @@ LONGEST = {
     "tests/test_gain_design.py::test_the_pandas_admittance_gains_are_designed_and_load": 100,
     "tests/test_gain_design.py::test_the_pandas_cartesian_impedance_says_why_no_franka_": 40,
     "tests/test_notebooks.py::test_notebook_executes[11_panda_admittance_design]": 53,
+    "tests/test_notebooks.py::test_notebook_executes[08_panda_section_5]": 46,
 }
 
 

@@ -256,6 +256,37 @@ def test_no_function_over_10_parameters():
             or f.name.startswith("_"), f"{m}.{f.name}"
 
 
+def test_a_quantity_has_one_name_and_its_symbols_one_table():
+    """No class of the package has a property that only returns one of its own fields under
+    another name (a second name per quantity); the equations' symbols of the axis model are
+    one table (``SYMBOLS``), each the field it names."""
+    import dataclasses
+
+    from hiac_design.stage2.implementation import model
+
+    aliases = []
+    for m, p in MODULES.items():
+        for cls in (n for n in ast.walk(ast.parse(p.read_text())) if isinstance(n, ast.ClassDef)):
+            fields = {n.target.id for n in cls.body if isinstance(n, ast.AnnAssign)
+                      and isinstance(n.target, ast.Name)}
+            for f in cls.body:
+                if isinstance(f, ast.FunctionDef) and any(
+                        ast.unparse(d) == "property" for d in f.decorator_list):
+                    body = [n for n in f.body if not (isinstance(n, ast.Expr)
+                                                      and isinstance(n.value, ast.Constant))]
+                    if (len(body) == 1 and isinstance(body[0], ast.Return)
+                            and ast.unparse(body[0].value) in {f"self.{x}" for x in fields}):
+                        aliases.append(f"{m}.{cls.name}.{f.name}")
+    assert not aliases, aliases
+    axis = model.AxisModel
+    names = {f.name for f in dataclasses.fields(axis)}
+    assert set(model.SYMBOLS.values()) <= names and not set(model.SYMBOLS) & names
+    from hiac_design import default_config, resolve
+
+    a = resolve(default_config()).axes[0]
+    assert all(getattr(a, s) == getattr(a, f) for s, f in model.SYMBOLS.items())
+
+
 def test_a_legacy_catcher_only_renames():
     """A ``**legacy`` catcher maps old keywords to new ones (``legacy_keywords``) and gives no
     required argument a default to tell an old call by: the first release's robot calls are

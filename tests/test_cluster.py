@@ -225,7 +225,9 @@ def _cli(*argv):
 def test_a_worker_killed_mid_run_is_retried(scheduler, tmp_path, capsys):
     """A worker's process killed while it runs a chunk: Dask sends the chunk to another
     worker (its nanny starts a new one), the JSON equals the in-process run's and the
-    compute block counts the chunks that ran again."""
+    compute block counts the chunks that ran again. Every robot run goes to the cluster (the
+    executor reaches every engine, however deep): the 21 duty cycles of the validation and
+    the 21 of the robot without Coulomb friction, which says why the two α* differ."""
     argv = ["validate", "--robot", "two-link", "--environment-stiffness", "150",
             "--chunk-size", "1"]
     _, here = _json(argv, capsys)
@@ -237,10 +239,10 @@ def test_a_worker_killed_mid_run_is_retried(scheduler, tmp_path, capsys):
         assert proc.returncode in (0, 1), err
         client.wait_for_workers(2, timeout=60)  # the nanny's new worker, for the next test
     there = json.loads(out)
-    assert there["compute"]["retried"] >= 1 and there["compute"]["chunks"] == 21
+    assert there["compute"]["retried"] >= 1 and there["compute"]["chunks"] == 2 * 21
     here.pop("compute")
     there.pop("compute")
-    assert there == here
+    assert there == here and "coulomb" in json.dumps(here).lower()
 
 
 def test_ctrl_c_cancels_the_cluster_and_keeps_the_old_report(scheduler, tmp_path):

@@ -370,3 +370,48 @@ def test_chunking_does_not_change_the_numbers(cfg, envs, cells):
     assert np.array_equal(ev.verdict, ref.verdict)
     with pytest.raises(ParameterError, match="cells_per_kernel"):
         evaluate_batch(axes, alphas, horizon=2.0, cells_per_kernel=0)
+
+
+# values each field may be given, valid and not (AxisModel.with_ against dataclasses.replace)
+_CHANGES = {
+    "Gm": st.floats(-10.0, 1e4), "Hd": st.floats(-1.0, 10.0), "Hm": st.floats(-5.0, 5.0),
+    "robot_inertia": st.floats(-5.0, 5.0), "inertia_estimate": st.floats(-1.0, 5.0),
+    "Kd": st.floats(-5.0, 100.0), "N": st.integers(1, 60),
+    "force_delay_samples": st.integers(-1, 8), "controller_substeps": st.integers(0, 3),
+    "force_sampling": st.sampled_from(["before-command", "after-command", "never"]),
+    "plant": st.sampled_from(["zoh", "rk4", "semi-implicit-euler", "euler"]),
+    "force_filter": st.floats(-0.5, 1.5),
+    "velocity_measurement": st.sampled_from(["sample", "backward-difference",
+                                             "filtered-difference"]),
+    "velocity_filter_cutoff": st.one_of(st.none(), st.floats(-10.0, 400.0)),
+    "force_measurement": st.sampled_from(["sample", "antialias"]),
+    "force_antialias_order": st.integers(0, 3),
+    "force_antialias_cutoff": st.one_of(st.none(), st.floats(1.0, 400.0)),
+    "controller": st.sampled_from(["hiac", "ros2-admittance", "cartesian-impedance"]),
+    "downstream": st.sampled_from(["pd", "inverse-dynamics", "other"]),
+}
+
+
+@given(st.dictionaries(st.sampled_from(sorted(_CHANGES)), st.none(), min_size=1,
+                       max_size=4).flatmap(
+    lambda keys: st.fixed_dictionaries({k: _CHANGES[k] for k in keys})))
+def test_with_is_replace_whatever_it_changes(changes):
+    """``AxisModel.with_`` re-runs only the checks that read what it changes: on any change
+    of up to four fields, valid or not, it gives what ``dataclasses.replace`` gives (which
+    runs every check), the same fields or the same error."""
+    import dataclasses
+
+    from hiac_design import default_config
+
+    axis = resolve(default_config()).axes[0]
+
+    def outcome(make):
+        try:
+            new = make()
+        except ParameterError as exc:
+            return ("error", str(exc))
+        return ("ok", {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                       for k, v in vars(new).items()})
+
+    assert outcome(lambda: axis.with_(**changes)) == outcome(
+        lambda: dataclasses.replace(axis, **changes))

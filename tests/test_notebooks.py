@@ -10,6 +10,7 @@ and their digits, which are the kernel's, are not compared."""
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -65,11 +66,20 @@ def test_notebook_is_stored_executed(path):
         f"{path.name} is not stored executed: run python tools/execute_notebooks.py"
 
 
+# The BLAS kernel the notebooks' own kernel runs on: the machine's unless
+# HIAC_NOTEBOOK_CORETYPE names one of OpenBLAS's (CI runs them under Sandybridge: their stored
+# outputs are the kernel's they were executed on, so a fresh run under another one is what
+# tells a printed digit that depends on the machine; docs/testing.md).
+CORETYPE = "HIAC_NOTEBOOK_CORETYPE"
+
+
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_executes(path):
+def test_notebook_executes(path, monkeypatch):
     import nbclient
     import nbformat
 
+    if os.environ.get(CORETYPE):  # the notebook's kernel is a process of its own: set there
+        monkeypatch.setenv("OPENBLAS_CORETYPE", os.environ[CORETYPE])
     stored = nbformat.read(path, as_version=4)
     nb = nbformat.read(path, as_version=4)
     nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",

@@ -13,6 +13,7 @@ from typing import ClassVar
 import numpy as np
 
 from .._validate import as_count, as_scalar, as_vector
+from ..compute import Compute
 from ..exceptions import ParameterError
 from ..measurements import MEASUREMENT_KEYS, check_measurements, describe
 from ..params import CONVENTIONS, check_conventions
@@ -360,9 +361,10 @@ class LogSettings(Section):
 
 
 @dataclass(frozen=True, eq=False)
-class ComputeSettings(Section):
-    """``[compute]``: where the cells of a command run (:mod:`hiac_design.compute`); the flags
-    ``--scheduler``, ``--workers``, ``--chunk-size`` win over these.
+class ComputeSettings(Section, Compute):
+    """``[compute]``: where the cells of a command run, the engines' own
+    :class:`~hiac_design.compute.Compute` (its fields are the keys: declared there, once); the
+    flags ``--scheduler``, ``--workers``, ``--chunk-size`` win over these.
 
     Parameters
     ----------
@@ -373,12 +375,8 @@ class ComputeSettings(Section):
     """
 
     section: ClassVar[str] = "compute"
-    scheduler: str | None = None
-    workers: int | None = None
-    chunk_size: int | None = None
 
     def __post_init__(self) -> None:
-        from ..compute import Compute
         from ..exceptions import HiacError
 
         keys = {"--scheduler": "scheduler", "--workers": "workers", "--chunk-size": "chunk_size"}
@@ -386,15 +384,11 @@ class ComputeSettings(Section):
             raise ParameterError(f"must be a string (local, none or tcp://host:port), got "
                                  f"{self.scheduler!r}", parameter=self.key("scheduler"))
         try:
-            c = Compute(scheduler=self.scheduler, workers=self.workers,
-                        chunk_size=self.chunk_size)
+            super().__post_init__()  # Compute's checks, once
         except HiacError as exc:  # Compute names the flags; here the keys are at fault
             raise exc.renamed(self.key(keys.get(exc.parameter, "scheduler"))) from None
-        _set(self, "scheduler", c.scheduler)
 
-    def compute(self):
+    def compute(self) -> Compute:
         """The :class:`~hiac_design.compute.Compute` of this section."""
-        from ..compute import Compute
-
         return Compute(scheduler=self.scheduler, workers=self.workers,
                        chunk_size=self.chunk_size)

@@ -22,7 +22,8 @@ sample (the reference), :mod:`.evaluator` computes J2 and ρ from these maps (fa
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import operator
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -131,6 +132,11 @@ class AxisModel:
     def __post_init__(self) -> None:
         # errors name this object's fields: those of [implementation] are its keys, so a
         # design names the key by its section (Design.axes)
+        for check in _CHECKS:
+            getattr(self, check)()
+        self._check_controller()
+
+    def _check_reference(self) -> None:
         if self.Wz is not None:
             Wz = np.asarray(self.Wz, dtype=float)
             if Wz.shape != (self.Ur.shape[0],) or not np.all(np.isfinite(Wz)):
@@ -139,6 +145,8 @@ class AxisModel:
             if np.any(self.Ur[Wz != 0] != 0):
                 raise ParameterError("may only weight constant states of the reference (the "
                                      "plant's input is held over each sample)", parameter="Wz")
+
+    def _check_substeps(self) -> None:
         M = self.controller_substeps
         if isinstance(M, bool) or int(M) != M or M < 1:
             raise ParameterError("must be a whole number >= 1", parameter="controller_substeps")
@@ -146,15 +154,20 @@ class AxisModel:
             raise ParameterError(f"= {M} controller runs per sample is more than "
                                  f"{MAX_SUBSTEPS}: a controller that fast is a shorter "
                                  "sample_time", parameter="controller_substeps")
+
+    def _check_conventions(self) -> None:
         if self.d < 0:
             raise ParameterError("must be >= 0", parameter="force_delay_samples")
         check_conventions({"force_sampling": self.force_sampling, "plant": self.plant,
                            "desired_integrator": self.integrator}, force_delay_samples=self.d)
-        self._check_scalars()
+
+    def _check_filter(self) -> None:
         a = self.force_filter
         if isinstance(a, bool) or not np.isfinite(a) or not 0.0 < a <= 1.0:
             raise ParameterError(f"must be in (0, 1] (1: no filter), got {a!r}",
                                  parameter="force_filter")
+
+    def _check_measurement(self) -> None:
         check_measurements(
             velocity_measurement=self.velocity_measurement,
             velocity_filter_cutoff=self.velocity_filter_cutoff,
@@ -163,10 +176,9 @@ class AxisModel:
             force_antialias_cutoff=self.force_antialias_cutoff,
             force_antialias_damping=self.force_antialias_damping, plant=self.plant,
             force_sampling=self.force_sampling)
-        self._check_controller()
 
     def _check_scalars(self) -> None:
-        """The checks of the plain numbers (:data:`_SCALARS`): the inertias and the target's."""
+        """The inertias' and the target inertia's signs."""
         if self.m + self.Hm <= 0:
             raise ParameterError("m + H_m must be > 0", parameter="robot_inertia")
         if self.Hd <= 0:
@@ -180,42 +192,6 @@ class AxisModel:
             raise ParameterError(f"must be one of {', '.join(DOWNSTREAM)}, got "
                                  f"{self.downstream!r}", parameter="downstream")
         ctrl.check_axis(self)  # the conventions its loop is modelled with
-
-    # --- the equations' symbols for the fields named as [implementation]'s keys ---------
-    @property
-    def m(self) -> float:
-        """m: :attr:`robot_inertia`."""
-        return self.robot_inertia
-
-    @property
-    def mhat(self) -> float:
-        """m̂: :attr:`inertia_estimate`."""
-        return self.inertia_estimate
-
-    @property
-    def b(self) -> float:
-        """b: :attr:`viscous_friction`."""
-        return self.viscous_friction
-
-    @property
-    def ts(self) -> float:
-        """t_s: :attr:`sample_time`."""
-        return self.sample_time
-
-    @property
-    def d(self) -> int:
-        """d: :attr:`force_delay_samples`."""
-        return self.force_delay_samples
-
-    @property
-    def substeps(self) -> int:
-        """M: :attr:`controller_substeps`."""
-        return self.controller_substeps
-
-    @property
-    def integrator(self) -> str:
-        """The desired trajectory's integrator: :attr:`desired_integrator`."""
-        return self.desired_integrator
 
     @property
     def velocity_states(self) -> int:
@@ -271,14 +247,16 @@ class AxisModel:
         return self.offsets["end"]
 
     def with_(self, **changes) -> AxisModel:
-        """This axis with ``changes`` (fields), checked as a new one is. A change of the plain
-        numbers alone (:data:`_SCALARS`: the box's and the design's inner loops make ~10^5 of
-        them) re-runs only the checks that read them."""
-        if not changes.keys() <= _SCALARS:
-            return replace(self, **changes)
+        """This axis with ``changes`` (fields), checked as a new one is: every check that
+        reads a changed field (:data:`_CHECKS`) and the controller's, not the others, whose
+        answers stay (the box's and the design's inner loops make ~10^5 of these)."""
+        if not changes.keys() <= _FIELDS:
+            return replace(self, **changes)  # its TypeError names the unknown field
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__, **changes)
-        new._check_scalars()
+        for check, reads in _CHECKS.items():
+            if not reads.isdisjoint(changes):
+                getattr(new, check)()
         new._check_controller()
         return new
 
@@ -314,14 +292,37 @@ class AxisModel:
         return 0.0 if self.Wz is None else float(np.asarray(self.Wz) @ self.z0)
 
 
+# The equations' symbols of the fields named as [implementation]'s keys, in one table: each
+# is a read-only property of AxisModel (``axis.m`` is ``axis.robot_inertia``), never a field of
+# its own, so a quantity has one value and one key (docs/models.md names both).
+SYMBOLS = {"m": "robot_inertia", "mhat": "inertia_estimate", "b": "viscous_friction",
+           "ts": "sample_time", "d": "force_delay_samples", "substeps": "controller_substeps",
+           "integrator": "desired_integrator"}
+for _symbol, _field in SYMBOLS.items():
+    setattr(AxisModel, _symbol, property(operator.attrgetter(_field),
+                                         doc=f"{_symbol}: :attr:`{_field}` (:data:`SYMBOLS`)."))
+del _symbol, _field
+
 # controller runs per sample above which the per-sample maps (built one run at a time) would
 # take minutes: a controller that fast is a shorter sample time
 MAX_SUBSTEPS = 10_000
-# the fields whose only checks are _check_scalars' and the controller's: a change of these
-# alone (AxisModel.with_) leaves every other check's answer as it was
-_SCALARS = frozenset({"robot_inertia", "inertia_estimate", "viscous_friction", "Hm", "Cm",
-                      "Gm", "Hd", "Cd", "Kd", "Kd_ref", "Lp", "Lv", "joint_damping",
-                      "pinv_factor"})
+# AxisModel's checks, in the order a new one runs them (then the controller's, which reads
+# what its kind needs), each with the fields it reads: AxisModel.with_ re-runs those that read
+# a changed field; a field no check reads (the gains, G_m, N, the reference's V_r, z0) needs
+# only the controller's
+_CHECKS = {
+    "_check_reference": frozenset({"Wz", "Ur"}),
+    "_check_substeps": frozenset({"controller_substeps"}),
+    "_check_conventions": frozenset({"force_delay_samples", "force_sampling", "plant",
+                                     "desired_integrator"}),
+    "_check_scalars": frozenset({"robot_inertia", "Hm", "Hd", "inertia_estimate"}),
+    "_check_filter": frozenset({"force_filter"}),
+    "_check_measurement": frozenset({"velocity_measurement", "velocity_filter_cutoff",
+                                     "force_measurement", "force_antialias_order",
+                                     "force_antialias_cutoff", "force_antialias_damping",
+                                     "plant", "force_sampling"}),
+}
+_FIELDS = frozenset(f.name for f in fields(AxisModel))
 
 # Relative slack for "(1 − α)N is a half-integer": α typed as a decimal (0.35) times N is a
 # whole or half number only to a few ulps.
