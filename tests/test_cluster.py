@@ -227,9 +227,10 @@ def test_a_worker_killed_mid_run_is_retried(scheduler, tmp_path, capsys):
     worker (its nanny starts a new one), the JSON equals the in-process run's and the
     compute block counts the chunks that ran again. Every robot run goes to the cluster (the
     executor reaches every engine, however deep): the 21 duty cycles of the validation and
-    the 21 of the robot without Coulomb friction, which says why the two α* differ."""
+    the 21 of the robot without Coulomb friction, which says why the two α* differ, two runs
+    a chunk (11 chunks each)."""
     argv = ["validate", "--robot", "two-link", "--environment-stiffness", "150",
-            "--chunk-size", "1"]
+            "--chunk-size", "2"]
     _, here = _json(argv, capsys)
     with distributed.Client(scheduler, set_as_default=False) as client:
         pids = client.run(os.getpid)
@@ -239,7 +240,7 @@ def test_a_worker_killed_mid_run_is_retried(scheduler, tmp_path, capsys):
         assert proc.returncode in (0, 1), err
         client.wait_for_workers(2, timeout=60)  # the nanny's new worker, for the next test
     there = json.loads(out)
-    assert there["compute"]["retried"] >= 1 and there["compute"]["chunks"] == 2 * 21
+    assert there["compute"]["retried"] >= 1 and there["compute"]["chunks"] == 2 * 11
     here.pop("compute")
     there.pop("compute")
     assert there == here and "coulomb" in json.dumps(here).lower()

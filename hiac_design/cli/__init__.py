@@ -10,7 +10,19 @@ A command copies nothing a result already says: the JSON of a result is its ``to
 where it has one.
 """
 
-from .app import _COMMANDS as _COMMANDS  # the table (a test patches one entry)
-from .app import main
+import os
+
+# The toolbox's linear algebra is many small matrices (a loop's state has tens of entries):
+# a BLAS library's own threads only spin there, on the cores the engines' chunks and a
+# cluster's workers run on (benchmarks/blas_threads.py, 2 cores idle: a default design in
+# the same wall time with 30 % less CPU, 47 s against 68 s, its output the same). The command
+# line runs BLAS on one thread unless the environment says otherwise; read when numpy loads,
+# which is after this (the package imports it lazily).
+for _variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+del _variable
+
+from .app import _COMMANDS as _COMMANDS  # noqa: E402  (the table: a test patches one entry)
+from .app import main  # noqa: E402
 
 __all__ = ["main"]
