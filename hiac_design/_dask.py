@@ -34,9 +34,8 @@ def _executor_class():
     from distributed.cfexecutor import ClientExecutor
 
     class Executor(ClientExecutor):
-        def __init__(self, client, *, progress: bool, chunk_size: int | None, workers: int):
+        def __init__(self, client, *, progress: bool, workers: int):
             super().__init__(client, pure=False)  # a chunk with a seed is not a pure function
-            self.chunk_size = chunk_size
             self.workers = workers  # the engines' default chunks: two or more per worker
             self.sent: list = []
             self.waiting: list = []  # what the engines wait on (concurrent futures)

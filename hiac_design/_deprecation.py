@@ -235,14 +235,14 @@ def regrouped(new: str | None, old: tuple[str, ...], build: Callable, *, hint: s
             if not given:
                 return function(*args, **kwargs)
             where = function.__name__
-            bound = signature.bind_partial(*args, **kwargs)
-            if new is not None and bound.arguments.get(new) is not None and not merge:
+            bound = signature.bind_partial(*args, **kwargs) if new is not None else None
+            if bound is not None and bound.arguments.get(new) is not None and not merge:
                 raise TypeError(f"{where}() got {new}= and its old keywords "
                                 f"{', '.join(given)}: give {new} only")
             warnings.warn(f"{where}({', '.join(f'{k}=' for k in given)}) is deprecated and "
                           f"is removed in {REMOVED_IN}; give {hint}", DeprecationWarning,
                           stacklevel=2)
-            if new is None:
+            if bound is None:
                 with build(**given):
                     return function(*args, **kwargs)
             bound.arguments[new] = build(bound.arguments.get(new), **given)

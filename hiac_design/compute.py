@@ -369,8 +369,8 @@ def cluster(compute: Compute, *, robot: bool = True,
                                  parameter="--scheduler") from None
         stack.callback(_close, client)
         workers = _check_workers(client, robot=robot)
-        executor = _executor_class()(client, progress=progress, chunk_size=compute.chunk_size,
-                                     workers=workers)
+        # its chunk size travels with it in the executing block below, not on the executor
+        executor = _executor_class()(client, progress=progress, workers=workers)
         run = ClusterRun(compute.scheduler, workers, compute.chunk_size)
         try:
             with executing(executor, chunk_size=compute.chunk_size), \

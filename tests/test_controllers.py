@@ -606,7 +606,7 @@ def test_the_gravity_compensation_is_the_controllers_with_the_urdfs_load(tmp_pat
     assert gc["frame"]["id"] == "panda_link8"
     assert gc["CoG"]["force"] == pytest.approx(mass * g, abs=1e-12)
     np.testing.assert_allclose(gc["CoG"]["pos"], cog, atol=1e-12)
-    assert "weigh 7.4556 N" in full
+    assert f"weigh {mass * g:.6g} N" in full  # Pinocchio's mass, the sensor's reading of it
     # the controller's processing of the sensor's reading of the load, as written in C++:
     # the reading rotated into the world frame, then end_effector_weight_ = (0, 0, -CoG.force)
     # subtracted, leaves nothing
@@ -627,9 +627,9 @@ def test_the_gravity_compensation_is_the_controllers_with_the_urdfs_load(tmp_pat
     bad = tmp_path / "no_weight.yaml"
     bad.write_text(yaml.safe_dump(doc, sort_keys=False))
     K = float(np.asarray(panda.target.stiffness).reshape(-1)[0])
-    with pytest.raises(ParameterError, match=r"CoG.force = 0 N leaves -7.456 N of the load "
-                                             r"below panda_link8 in the measured force along z"
-                       ) as info:
+    with pytest.raises(ParameterError, match=re.escape(
+            f"CoG.force = 0 N leaves {-mass * g:+.4g} N of the load below panda_link8 in the "
+            "measured force along z")) as info:
         export_file("ros2-admittance", _unsigned(panda), ctx, base=str(bad), node_name=node)
     assert f"{mass * g / K * 1e3:.3g} mm off its reference" in str(info.value)
     assert info.value.parameter == "--base"

@@ -386,6 +386,7 @@ def _validate_lines(design, v, payload: dict, bad: list, far: list) -> list[str]
                      + "; ".join(far))
     return lines
 
+
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
     design = robot_design(args, cfg)
