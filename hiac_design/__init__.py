@@ -47,6 +47,9 @@ for _module, _names in {
     ".stage2.implementation": "AxisModel CostResult Evaluation LoopResult evaluate "
                               "evaluate_batch loop_period_map period_maps simulate_loop "
                               "snap_alpha spectral_radii sweep_implementation",
+    ".stage2.implementation.coupled": "CoupledAxes CoupledResult coupled_period_map "
+                                      "coupled_sample_maps coupled_stability",
+    ".robots.coupling": "TaskCoupling coupled_axes task_coupling",
     ".stage2.duty_map": "DutyCycleChoice DutyMap NonlinearDutyCycles duty_map lqr_axes "
                         "nonlinear_duty_cycles optimal_alpha",
     ".stage2.certify": "Certificate certify_implementation certify_nominal",

@@ -317,6 +317,11 @@ class Design:
         from ._robot_build import build_robot
 
         setup = build_robot(self.config.robot, contact=self.config.environment.contact)
+        # the other task axes the controller runs with gains of its own (its file's)
+        others = self.controller.spec.other_axes(self.controller, setup.robot.task_axes,
+                                                 setup.axis)
+        if others is not None:
+            setup = setup.with_(other_axes=others)
         if setup.approach is not None and setup.contact != "unilateral":
             raise ParameterError("needs a unilateral contact (an attached environment has no "
                                  "surface to approach): add --contact unilateral or set "

@@ -129,6 +129,11 @@ def test_axis_json_of_the_arm_is_the_apparent_mass_of_63(capsys):
     assert out["locked_inertia"] == pytest.approx(float(Lam_inv.inv()[0, 0]), abs=1e-6)
     assert out["disturbance_force"] == pytest.approx(0.0704, abs=1e-3)  # sign changed
     assert out["frame"] and out["gravity"] == "estimated" and out["poses"]["poses"]
+    # both task axes coupled (docs/models.md, 4.5): M = Λ exactly, and the 95 % model's
+    # estimate M̂ = M Λ⁻¹ Λ̂ = 0.95 M
+    M = np.array(Lam_inv.inv().evalf(), dtype=float)
+    np.testing.assert_allclose(out["coupling"]["mass"], M, rtol=1e-9)
+    np.testing.assert_allclose(out["coupling"]["mass_estimate"], 0.95 * M, rtol=1e-9)
 
 
 def test_validate_exits_1_on_disagreement_and_0_on_agreement(tmp_path, capsys):

@@ -389,6 +389,8 @@ def _validate_lines(design, v, payload: dict, bad: list, far: list) -> list[str]
 
 def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     """The per-axis model at every pose of the task, and its ranges."""
+    from ..robots.coupling import task_coupling
+
     design = robot_design(args, cfg)
     setup = design.robot
     if args.axis:
@@ -401,8 +403,10 @@ def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
     design = design if cfg.environment.stiffness.shape == (1, 1) else None
     poses = setup.poses(design.axes[0] if design is not None else None,
                         horizon=design.horizon if design is not None else None)
+    coupling = task_coupling(setup.robot, setup.q0)
     payload = {**ax.to_dict(), **setup.describe(), "q0": list(ax.q0),
-               "poses": poses.to_dict(), "implementation_toml": ax.implementation_toml()}
+               "poses": poses.to_dict(), "implementation_toml": ax.implementation_toml(),
+               "coupling": coupling.to_dict()}
     r = poses.ranges
     text = (f"{setup.name}, {setup.frame} along {ax.axis} at q0 = "
             f"{[round(v, 4) for v in ax.q0]} (at {setup.start_position.round(4).tolist()} m; "
@@ -411,6 +415,18 @@ def cmd_axis(args: argparse.Namespace, cfg: Config) -> int:
             + f"over {len(poses.poses)} poses ({poses.source}):\n"
             + "\n".join(f"  {k} in [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in r.items())
             + (f"\n  nearest joint limit {poses.nearest_joint_limit:.3g} rad"
-               if poses.nearest_joint_limit is not None else ""))
+               if poses.nearest_joint_limit is not None else "")
+            + _coupling_text(coupling))
     _emit(args, payload, text)
     return EXIT_OK
+
+
+def _coupling_text(c) -> str:
+    """The task axes' apparent-mass matrix and its estimate at q0 (docs/models.md, 4.5)."""
+    if len(c.names) < 2:
+        return ""
+    rows = "\n".join(f"    {n:>3} " + " ".join(f"{v:10.4g}" for v in row) + "   "
+                     + " ".join(f"{v:10.4g}" for v in est)
+                     for n, row, est in zip(c.names, c.mass, c.mass_estimate, strict=True))
+    return (f"\nthe task axes coupled at q0 ({', '.join(c.names)}): M = ((Λ⁻¹)_SS)⁻¹ [kg], "
+            f"then M̂ = M (Λ⁻¹ Λ̂)_SS\n{rows}")

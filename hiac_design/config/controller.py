@@ -108,33 +108,53 @@ class ControllerSettings(Section):
             out["kinematics.alpha"] = self.kinematics_alpha
         gains = None
         if got:
-            j = CARTESIAN.index(axis)
-            try:
-                M, zeta, K = (float(got[f"admittance.{k}"][j])
-                              for k in ("mass", "damping_ratio", "stiffness"))
-            except (KeyError, IndexError, TypeError, ValueError):
-                raise ParameterError(
-                    f"{self.parameters!r} needs admittance.mass, damping_ratio and stiffness "
-                    f"(6 numbers each) for the node {self.node or ROS2_NODE!r}",
-                    parameter=self.key("parameters")) from None
-            for name, v in (("mass", M), ("damping_ratio", zeta), ("stiffness", K)):
-                if not (np.isfinite(v) and v >= 0 and (v > 0 or name == "stiffness")
-                        and v <= MAX_GAIN):
-                    raise ParameterError(
-                        f"{self.parameters!r}: admittance.{name}[{j}] = {v!r} must be finite, "
-                        + ("> 0" if name != "stiffness" else ">= 0")
-                        + f" and at most {MAX_GAIN:g}", parameter=self.key("parameters"))
-            if not got.get("admittance.selected_axes", [True] * 6)[j]:
+            if not self._selected(got)[CARTESIAN.index(axis)]:
                 raise ParameterError(f"the file's admittance.selected_axes leaves out the task "
                                      f"axis {axis!r}: no force enters it",
                                      parameter=self.key("parameters"))
-            gains = {"inertia": M, "damping": 2.0 * zeta * float(np.sqrt(M * K)),
-                     "stiffness": K}
+            gains = self._gains(got, CARTESIAN.index(axis))
         return {"gains": gains, "joints": list(got.get("joints") or []),
                 "sensor_frame": got.get("ft_sensor.frame.id"),
                 "joint_damping": float(out["admittance.joint_damping"]),
                 "alpha": float(out["kinematics.alpha"]),
                 "filter_coefficient": float(out["ft_sensor.filter_coefficient"])}
+
+    def _gains(self, got: dict, j: int) -> dict[str, float]:
+        """The file's M, D = 2ζ√(MK), K of the Cartesian axis j, each checked."""
+        try:
+            M, zeta, K = (float(got[f"admittance.{k}"][j])
+                          for k in ("mass", "damping_ratio", "stiffness"))
+        except (KeyError, IndexError, TypeError, ValueError):
+            raise ParameterError(
+                f"{self.parameters!r} needs admittance.mass, damping_ratio and stiffness "
+                f"(6 numbers each) for the node {self.node or ROS2_NODE!r}",
+                parameter=self.key("parameters")) from None
+        for name, v in (("mass", M), ("damping_ratio", zeta), ("stiffness", K)):
+            if not (np.isfinite(v) and v >= 0 and (v > 0 or name == "stiffness")
+                    and v <= MAX_GAIN):
+                raise ParameterError(
+                    f"{self.parameters!r}: admittance.{name}[{j}] = {v!r} must be finite, "
+                    + ("> 0" if name != "stiffness" else ">= 0")
+                    + f" and at most {MAX_GAIN:g}", parameter=self.key("parameters"))
+        return {"inertia": M, "damping": 2.0 * zeta * float(np.sqrt(M * K)), "stiffness": K}
+
+    @staticmethod
+    def _selected(got: dict) -> list:
+        return list(got.get("admittance.selected_axes", [True] * 6))
+
+    def selected_gains(self, axes) -> dict[str, dict | None] | None:
+        """The parameter file's gains on each of the Cartesian ``axes`` ("x" … "rz") it
+        selects (None on one it does not); None without a file (the complete file the
+        export writes selects the task axis only)."""
+        from ..ros2_params import CARTESIAN, read_node
+
+        if self.parameters is None:
+            return None
+        got = read_node(self.parameters, self.node or ROS2_NODE,
+                        parameter=self.key("parameters"))
+        sel = self._selected(got)
+        return {a: (self._gains(got, CARTESIAN.index(a)) if sel[CARTESIAN.index(a)] else None)
+                for a in axes}
 
     def check_joints(self, rule: dict, names) -> None:
         """Refuse a controller file whose ``joints`` are not the robot's (``names``, in

@@ -91,6 +91,8 @@ class TaskSpec:
     axis_model : the :class:`~hiac_design.stage2.implementation.AxisModel` of the runs (a
         kind's own gains: the admittance rule's ``pinv_factor``, ``joint_damping``,
         ``downstream``).
+    other_axes : the controller's own target on other task axes
+        (:meth:`Controller.other_axes`, the setup's), or None.
     """
 
     runs: int
@@ -107,6 +109,7 @@ class TaskSpec:
     axis: int = 0
     x0_rate: Callable | None = None
     axis_model: Any = None
+    other_axes: tuple | None = None
 
     def rate(self, k: int, s: int, power: int):
         """d^power x0/dt^power at t_k + s h (0 for a constant reference)."""
@@ -166,6 +169,9 @@ class Controller(ABC):
         the loop's x_d and ẋ_d slots).
     robot_period_map_ad : whether the two-link arm's algorithmically differentiated period
         map (:mod:`hiac_design.robots.floquet_ad`, which writes the HIAC law) runs it.
+    runs_every_axis : whether the robots run it on every task axis with the design's gains
+        (False: on the environment's axis only, the others held at their reference; the
+        coupled model, :mod:`hiac_design.robots.coupling`, holds them too).
     export : its parameter file (:class:`hiac_design.exports.Export`).
     design : "module:Class" of its design object (:mod:`hiac_design.tunables`), or None when
         ``hiac-design design`` does not search it.
@@ -182,6 +188,7 @@ class Controller(ABC):
     has_port: ClassVar[bool] = False
     robot_period_map: ClassVar[bool] = False
     robot_period_map_ad: ClassVar[bool] = False
+    runs_every_axis: ClassVar[bool] = True
     export: ClassVar[Any]
     design: ClassVar[str | None] = None
 
@@ -232,6 +239,18 @@ class Controller(ABC):
         poses (``AxisModel`` fields; the robot's m, m̂, b aside), e.g. a gain it computes from
         the robot's Jacobian at every update."""
         return {}
+
+    def other_axes(self, settings, names, axis: int) -> tuple | None:
+        """Its own target on each task axis but the environment's (``axis``) that it runs
+        with gains of its own: per axis of ``names``, (H_d, C_d, K_d, K'_d), or None where it
+        holds the axis; None when it runs the design's gains on every axis (or holds them
+        all)."""
+        return None
+
+    def hold(self, gains: dict, on) -> dict:
+        """Its gains with the axes where ``on`` is 0 held at their reference (a kind that does
+        not run on every axis, :attr:`runs_every_axis`: its state there is not its own)."""
+        return gains
 
     def describe(self, settings, axis) -> dict:
         """Which controller runs and how (``conventions.controller`` of every output)."""

@@ -75,6 +75,7 @@ class Ros2Admittance(Controller):
     no_reference_stiffness = True
     filter_from_zero = True
     robot_period_map = True
+    runs_every_axis = False  # the axis its file selects; the others hold a zero offset
     export = Export(
         "hiac_design.signoff.controllers:ros2_admittance_file", "ros2_admittance.yaml",
         "admittance_controller", signs="ros2-admittance", options=("base", "release", "diff"),
@@ -157,6 +158,24 @@ class Ros2Admittance(Controller):
                                       ("node", settings.node)) if v is not None})
         return out
 
+    def other_axes(self, settings, names, axis: int) -> tuple | None:
+        """The axes its file selects besides the environment's, with the file's M, D, K (the
+        complete file the export writes selects the task axis only: None)."""
+        cart = [str(n).lower() for n in names]
+        if not all(c in ("x", "y", "z") for c in cart):
+            return None  # a robot whose task axes are not Cartesian (none here)
+        got = settings.selected_gains(cart)
+        if got is None:
+            return None
+        out = tuple(None if i == axis or got[c] is None else
+                    (got[c]["inertia"], got[c]["damping"], got[c]["stiffness"],
+                     got[c]["stiffness"]) for i, c in enumerate(cart))
+        return out if any(o is not None for o in out) else None
+
+    def hold(self, gains: dict, on) -> dict:
+        # no Cartesian step on a held axis: its offset stays 0 (as the robots run it)
+        return {**gains, "pinv_factor": gains["pinv_factor"] * on}
+
     def task_controller(self, spec: TaskSpec):
         return AdmittanceTask(spec)
 
@@ -190,8 +209,9 @@ def _pinv_gain(design, rule, q) -> tuple[float, str]:
 class AdmittanceTask(ReferenceTask):
     """The admittance rule and its joint loop on a robot (a
     :class:`hiac_design.robots.loop.TaskController`): :func:`ros2_admittance_law` per run on
-    the environment's axis, the one the file selects (``selected_axes``); the other task axes
-    keep a zero offset, held at the reference by the joint loop. The joint loop is the
+    the environment's axis, and on every other task axis its file selects with that axis' own
+    M, D, K (``TaskSpec.other_axes``); the other task axes keep a zero offset, held at the
+    reference by the joint loop. The joint loop is the
     computed torque of the estimated model on v = L_p(x0 + p − x) + L_v(ẋ0 + ṗ − ẋ) (+ ẍ0 + p̈
     with ``downstream = "inverse-dynamics"``), with no −ĴᵀF̂ term: m̂ v along the axis, the
     linear model's F_c.
@@ -207,8 +227,16 @@ class AdmittanceTask(ReferenceTask):
     def __init__(self, spec: TaskSpec):
         super().__init__(spec)
         a = spec.axis_model
-        self.on = np.eye(spec.nt)[spec.axis][None, :]  # the selected axis
-        self.gains = {"Hd": self.hd, "Cd": self.cd, "Kd": self.kd,
+        on = np.eye(spec.nt)[spec.axis]  # the selected axes: the environment's, and the
+        hd, cd, kd = self.hd, self.cd, self.kd  # others its file selects with their gains
+        if spec.other_axes is not None:
+            hd, cd, kd = (np.repeat(v, spec.nt, axis=1) for v in (hd, cd, kd))
+            for i, g in enumerate(spec.other_axes):
+                if g is not None and i != spec.axis:
+                    on[i] = 1.0
+                    hd[:, i], cd[:, i], kd[:, i] = g[:3]
+        self.on = on[None, :]
+        self.gains = {"Hd": hd, "Cd": cd, "Kd": kd,
                       "pinv_factor": a.pinv_factor * self.on, "joint_damping": a.joint_damping,
                       "Lp": spec.Lp, "Lv": spec.Lv, "mhat": 1.0, "downstream": a.downstream}
 

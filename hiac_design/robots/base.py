@@ -24,7 +24,7 @@ one-axis plant of the implementation model, m ẍ_e = m̂ v_e + (F_e − F̂_e) 
 eᵀ Λ e is the mass with the other task axes locked; this law does not lock them, so it is not
 the mass the environment sees. What the one-axis model leaves out: the terms quadratic in q̇,
 Coulomb friction, the other axes' commands through the off-diagonal of Λ⁻¹ Λ̂ (zero when
-Ĥ = r H), and the change of all of these with the pose.
+Ĥ = r H; :mod:`.coupling` keeps them), and the change of all of these with the pose.
 """
 
 from __future__ import annotations

@@ -76,7 +76,7 @@ def _zero_reference(loop, *, Ni, target, xd, xd_dot):
     spec = TaskSpec(runs=R, N=loop.N, Ni=np.asarray(Ni), target=target, Lp=loop.Lp,
                     Lv=loop.Lv, x0=lambda k, s: np.zeros((1, nt)), Eref=np.ones((R, 1, 1)),
                     ref0=np.zeros((R, 1)), h=loop.ts / loop.M, nt=nt, axis=loop.axis,
-                    axis_model=loop.axis_model)
+                    axis_model=loop.axis_model, other_axes=loop.setup.other_axes)
     ctrl = controller_of(loop.controller).task_controller(spec)
     ctrl.p, ctrl.pv = np.array(xd, dtype=float), np.array(xd_dot, dtype=float)
     return ctrl

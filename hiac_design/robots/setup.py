@@ -89,6 +89,9 @@ class RobotSetup:
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
     rk4_steps: int | None = None  # the plant's RK4 steps per t_s (None: default_rk4_steps)
+    # the controller's own target on the other task axes it runs (Controller.other_axes: per
+    # task axis (H_d, C_d, K_d, K'_d) or None where it holds the axis), or None
+    other_axes: tuple | None = None
 
     def plant_steps(self, controller_substeps: int) -> int:
         """The plant's RK4 steps per t_s: ``rk4_steps`` where given, else

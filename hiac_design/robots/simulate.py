@@ -240,7 +240,8 @@ def simulate_robot(setup, axis_model, runs: Runs, *, progress: str | None = None
     x0, x0_rate = _reference_on_axis(Vr, Ur, Ez, Z, np.eye(nt)[axis])
     ctrl = controller_of(a_m.controller).task_controller(TaskSpec(
         runs=R, N=N, Ni=Ni, target=(Hd, Cd, Kd, Kdr), Lp=a_m.Lp, Lv=a_m.Lv, x0=x0, Eref=Eref,
-        ref0=ref0, h=h, nt=nt, axis=axis, x0_rate=x0_rate, axis_model=a_m))
+        ref0=ref0, h=h, nt=nt, axis=axis, x0_rate=x0_rate, axis_model=a_m,
+        other_axes=setup.other_axes))
     tr = run_robot(loop, ctrl, stiffness=k, samples=K, progress=progress)
     xs, xr = tr.x, tr.expected[:, :, axis]
     stable, J2 = _judged(xs[:, :, axis] - xr, tr.alive, ts)

@@ -29,6 +29,7 @@ from ..compute import current_executor, submit
 from ..design import Design
 from ..engines import BOTH, engine_names
 from .checks import Check, not_applicable
+from .coupled import coupled_check, not_assessed
 
 __all__ = ["approach_runs", "contact_check", "robot_checks", "robot_response"]
 
@@ -51,7 +52,7 @@ ENGINE_FORCE_RTOL = 0.05
 
 
 def _na(reason: str) -> list[Check]:
-    return [not_applicable(NAME, WHY, reason),
+    return [not_applicable(NAME, WHY, reason), not_assessed(reason),
             not_applicable(NAME_ALPHA, WHY_ALPHA, reason, kind="performance"),
             not_applicable(NAME_CONTACT, WHY_CONTACT, reason)]
 
@@ -208,9 +209,10 @@ def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
                   if design.switches else None)
     response, approach = robot_response(design), approach_runs(design)
     stability = stability_check(design)
+    coupled = coupled_check(design)
     if validation is None:  # its α is fixed: no α* to compare, the rest as for HIAC
         _response_figure(design, response, figures)
-        return [stability, not_applicable(
+        return [stability, coupled, not_applicable(
                     NAME_ALPHA, WHY_ALPHA, f"the {design.controller.kind} controller does not "
                     f"switch: its duty cycle is fixed at {design.alpha_snapped:g}",
                     kind="performance"),
@@ -234,7 +236,7 @@ def robot_checks(design: Design, figures: list, tables: list) -> list[Check]:
     bad = v.disagreements()
     if bad and not close:
         why_alpha = "; " + bad[-1]
-    return [stability,
+    return [stability, coupled,
             Check(NAME_ALPHA, close, abs(a_lin - a_rob) if np.isfinite(a_lin - a_rob) else None,
                   "|α*_linear − α*_robot| <= one grid step", WHY_ALPHA, kind="performance",
                   detail=f"α* linear {a_lin:g}, robot {a_rob:g} (grid step {step:g}; the "

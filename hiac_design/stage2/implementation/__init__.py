@@ -4,12 +4,20 @@
   per-sample maps;
 - :mod:`.loop` — the reference: the controller run sample by sample;
 - :mod:`.evaluator` — the fast exact evaluator: period maps, J2 (60) and ρ;
-- :mod:`.sweep` — stability sweeps over α, δ, gains, stiffness, delay and inertia estimate.
+- :mod:`.sweep` — stability sweeps over α, δ, gains, stiffness, delay and inertia estimate;
+- :mod:`.coupled` — several task axes of one robot as one loop (the apparent-mass matrix).
 
 Every function here takes axis models, never a configuration: a configuration becomes axis
 models in :func:`hiac_design.design.resolve`.
 """
 
+from .coupled import (
+    CoupledAxes,
+    CoupledResult,
+    coupled_period_map,
+    coupled_sample_maps,
+    coupled_stability,
+)
 from .evaluator import (
     CostResult,
     Evaluation,

@@ -65,6 +65,9 @@ class _Sample:
     """One sample of a batch of axes, as rows over X_k (the closures of :func:`sample_maps`
     as one object: its reference rows, its force, its controller and its plant)."""
 
+    # the axes' states side by side (:mod:`.coupled`): axis i's columns start at i D
+    joint = False
+
     def __init__(self, axes: list[AxisModel]):
         a0 = self.a0 = axes[0]
         self.d, self.q, self.ts, self.M = a0.d, a0.Ur.shape[0], a0.ts, int(a0.substeps)
@@ -73,7 +76,12 @@ class _Sample:
         self.off = a0.offsets
         self.S = self.off["end"]
         D = self.D = self.S + self.q + 2
-        check_memory(2 * B * D * D * 8 * 4, what="the per-sample maps", parameter="d")
+        # a row is over this axis' state, or (joint) over all axes' states side by side
+        self.width = B * D if self.joint else D
+        self.rows = np.arange(B)
+        self.col0 = self.rows * D if self.joint else np.zeros(B, dtype=int)
+        check_memory(2 * B * D * self.width * 8 * 4, what="the per-sample maps",
+                     parameter="d")
         self.iz, self.ir = self.S, self.S + self.q  # offsets of z and of [x_ref, ẋ_ref]
         self.h = self.ts / self.M
         g = self.g = {k: _stack(axes, k)[:, None] for k in (
@@ -92,12 +100,12 @@ class _Sample:
         self.gains = {**g, "pinv_factor": _stack(axes, "pinv_factor")[:, None],
                       "joint_damping": _stack(axes, "joint_damping")[:, None],
                       "downstream": a0.downstream, "integrator": a0.integrator}
-        self.ref = _Rows(self.x0_at, self.x0_rate, (B, D))
+        self.ref = _Rows(self.x0_at, self.x0_rate, (B, self.width))
         # the plant's input from the exosystem, W_z z (constant over a sample: see AxisModel)
-        self.wz = np.zeros((B, D))
+        self.wz = np.zeros((B, self.width))
         for i, a in enumerate(axes):
             if a.Wz is not None:
-                self.wz[i, self.iz:self.iz + self.q] = a.Wz
+                self.wz[i, self.col0[i] + self.iz:self.col0[i] + self.iz + self.q] = a.Wz
         # the force sampled at t_k: the sensor filter's output, or F_e with the state at t_k
         # and the input of t_{k−1}
         self.f_before = (self.unit(self.off["sensor"]) if self.ns else
@@ -116,16 +124,21 @@ class _Sample:
                                * self.h)[:, None]
 
     def unit(self, j: int) -> np.ndarray:
-        r = np.zeros((self.B, self.D))
-        r[:, j] = 1.0
+        r = np.zeros((self.B, self.width))
+        r[self.rows, self.col0 + j] = 1.0
         return r
+
+    def _cols(self, start: int, count: int) -> np.ndarray:
+        """(B, count) column indices of each axis' entries ``start`` … ``start + count − 1``."""
+        return self.col0[:, None] + start + np.arange(count)[None, :]
 
     def x0_at(self, tau: float) -> np.ndarray:
         """x0(t_k + τ) = V_r e^{U_r τ} z_k as a row over X_k (exact)."""
         if tau not in self._x0:
-            r = np.zeros((self.B, self.D))
+            r = np.zeros((self.B, self.width))
             Ez = self.Eref[:, 2:, 2:] if tau == self.ts else expm_batch(self.Ur * tau)
-            r[:, self.iz:self.iz + self.q] = np.einsum("bq,bqr->br", self.Vr, Ez)
+            r[self.rows[:, None], self._cols(self.iz, self.q)] = np.einsum("bq,bqr->br", self.Vr,
+                                                                      Ez)
             self._x0[tau] = r
         return self._x0[tau]
 
@@ -133,11 +146,12 @@ class _Sample:
         """d^power x0 / dt^power at t_k + τ, V_r U_r^power e^{U_r τ} z_k, as a row."""
         key = (tau, power)
         if key not in self._x0:
-            r = np.zeros((self.B, self.D))
+            r = np.zeros((self.B, self.width))
             Ez = (expm_batch(self.Ur * tau) if tau
                   else np.broadcast_to(np.eye(self.q), self.Ur.shape))
             UE = np.linalg.matrix_power(self.Ur, power) @ Ez
-            r[:, self.iz:self.iz + self.q] = np.einsum("bq,bqr->br", self.Vr, UE)
+            r[self.rows[:, None], self._cols(self.iz, self.q)] = np.einsum("bq,bqr->br", self.Vr,
+                                                                      UE)
             self._x0[key] = r
         return self._x0[key]
 
@@ -163,14 +177,30 @@ class _Sample:
         w = self.beta * w + (1.0 - self.beta) * diff
         return w, w
 
+    def accel(self, x, xv, fc):
+        """ẍ of the plant under the input fc (+ W_z z)."""
+        g = self.g
+        return (fc + self.wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / self.Mt
+
+    def plant_step(self, x, xv, sens, fc):
+        """The plant (and the force sensor's filter) over h under the held input fc."""
+        if self.a0.plant == "zoh":
+            y = [x, xv, *sens]
+            y = [sum(self.Ad[:, i, j] * y[j] for j in range(len(y)))
+                 + self.Bd[:, i] * (fc + self.wz) for i in range(len(y))]
+            return y[0], y[1], y[2:]
+        # semi-implicit Euler of the plant
+        g, h = self.g, self.h
+        xv = xv + h * (fc + self.wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / self.Mt
+        return x + h * xv, xv, sens
+
     def rk4(self, y, t: float, impedance: bool):
         """One classical RK4 step of h of the whole loop, state [x, ẋ, xd, ẋd]."""
-        g, h = self.g, self.h
+        h = self.h
 
         def f(y, tau):
             fc, acc = self.law(*y, tau, impedance)
-            return (y[1], (fc + self.wz - (g["Cm"] + g["b"]) * y[1] - g["Gm"] * y[0])
-                    / self.Mt, y[3], acc)
+            return (y[1], self.accel(y[0], y[1], fc), y[3], acc)
 
         k1 = f(y, t)
         k2 = f(tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True)), t + h / 2)
@@ -181,7 +211,7 @@ class _Sample:
 
     def build(self, impedance: bool) -> np.ndarray:
         """The sample's map G (B, D, D) in the impedance (True) or admittance phase."""
-        g, h, off, nv, a0 = self.g, self.h, self.off, self.nv, self.a0
+        h, off, nv, a0 = self.h, self.off, self.nv, self.a0
         x, xv, p, pv = self.x_rows
         xprev = self.unit(off["velocity"]) if nv else None
         w = self.unit(off["velocity"] + 1) if nv == 2 else None
@@ -202,28 +232,25 @@ class _Sample:
             if s == 0:
                 fc_first = fc
             fc_last = fc
-            if a0.plant == "zoh":
-                y = [x, xv, *sens]
-                y = [sum(self.Ad[:, i, j] * y[j] for j in range(len(y)))
-                     + self.Bd[:, i] * (fc + self.wz) for i in range(len(y))]
-                x, xv, sens = y[0], y[1], y[2:]
-            else:  # semi-implicit Euler of the plant
-                xv = xv + h * (fc + self.wz - (g["Cm"] + g["b"]) * xv - g["Gm"] * x) / self.Mt
-                x = x + h * xv
-            p, pv = self.ctrl.advance(self.gains, self.ref, t, h, p, pv, memo)
+            x, xv, sens = self.plant_step(x, xv, sens, fc)
+            p, pv = self.advance(t, p, pv, memo)
         return self._assembled(x, xv, p, pv, fc_first, fc_last, xprev, w, sens)
+
+    def advance(self, t, p, pv, memo):
+        """The controller's state at the next update."""
+        return self.ctrl.advance(self.gains, self.ref, t, self.h, p, pv, memo)
 
     def _assembled(self, x, xv, p, pv, fc_first, fc_last, xprev, w, sens) -> np.ndarray:
         """G from the rows of the state at t_{k+1}, the history, filters and reference."""
         d, off, nv, iz, ir, q, Eref = (self.d, self.off, self.nv, self.iz, self.ir, self.q,
                                        self.Eref)
-        G = np.zeros((self.B, self.D, self.D))
+        G = np.zeros((self.B, self.D, self.width))
         G[:, X], G[:, XD], G[:, XDD], G[:, XDDOT], G[:, FC] = x, xv, p, pv, fc_last
         if d:  # history shifts: newest F_e,k first
             G[:, 5] = (self.f_before if self.a0.force_sampling == "before-command"
                        else self.force(self.x_rows[0], self.x_rows[1], fc_first))
             for j in range(1, d):
-                G[:, 5 + j, 5 + j - 1] = 1.0
+                G[self.rows, 5 + j, self.col0 + 5 + j - 1] = 1.0
         if self.nf:
             G[:, off["filter"]] = self.fhat
         if nv:
@@ -232,7 +259,8 @@ class _Sample:
             G[:, off["velocity"] + 1] = w
         for j, r in enumerate(sens):
             G[:, off["sensor"] + j] = r
-        G[:, ir:ir + 2, ir:ir + 2] = Eref[:, :2, :2]
-        G[:, ir:ir + 2, iz:iz + q] = Eref[:, :2, 2:]
-        G[:, iz:iz + q, iz:iz + q] = Eref[:, 2:, 2:]
+        rows, cz, cr = self.rows[:, None, None], self._cols(iz, q), self._cols(ir, 2)
+        G[rows, np.arange(ir, ir + 2)[None, :, None], cr[:, None, :]] = Eref[:, :2, :2]
+        G[rows, np.arange(ir, ir + 2)[None, :, None], cz[:, None, :]] = Eref[:, :2, 2:]
+        G[rows, np.arange(iz, iz + q)[None, :, None], cz[:, None, :]] = Eref[:, 2:, 2:]
         return G
