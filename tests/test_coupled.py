@@ -303,3 +303,25 @@ def test_the_files_other_selected_axes_run_with_their_own_gains(tmp_path, x, k, 
     else:
         assert one < 1 < float(np.abs(robot).max())
         assert check.status == "fail" and "own gains on x" in check.remedy
+
+
+def test_the_file_writes_the_other_axes_it_signed(tmp_path):
+    """The complete admittance_controller file of a design whose controller file selects x
+    and y writes them selected with the gains the coupled check signed (M, ζ = D/(2√(MK)),
+    K: the file's own, read back), and the task axis z with the design's; the rotational
+    axes unselected."""
+    import yaml
+
+    from hiac_design.signoff.controllers import controller_context, export_file
+    from hiac_design.signoff.export import gains
+
+    design = _panda_file(tmp_path, m_x=2.0, zeta_x=1.0, k_x=300.0)
+    text = export_file("ros2-admittance", {**gains(design), "verdict": None,
+                                            "signed_off": False}, controller_context(design))
+    p = yaml.safe_load(text.split("hiac_design_signoff:")[0])["admittance_controller"][
+        "ros__parameters"]["admittance"]
+    assert p["selected_axes"] == [True, True, True, False, False, False]
+    np.testing.assert_allclose(p["mass"][:3], [2.0, 1.5, design.axes[0].Hd], rtol=1e-12)
+    np.testing.assert_allclose(p["damping_ratio"][:2], [1.0, 0.8], rtol=1e-12)
+    np.testing.assert_allclose(p["stiffness"][:3], [300.0, 100.0, design.axes[0].Kd],
+                               rtol=1e-12)

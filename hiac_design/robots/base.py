@@ -36,7 +36,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["GRAVITY_MODELS", "joint_limit_distance"]
+__all__ = ["GRAVITY_MODELS", "joint_limit_distance", "task_terms"]
 
 # what the torque interface compensates gravity with: the controller's estimated model (the
 # paper's simulation) or the robot's exact one (a torque interface such as Franka's)
@@ -131,6 +131,21 @@ def joint_limit_distance(robot, q) -> float | None:
     return float(np.min(np.minimum(q - lo, hi - q)[finite]))
 
 
+def task_terms(robot: Robot, q, *, parameter: str = "q"):
+    """(H⁻¹ Jᵀ, Λ⁻¹, Λ̂, J̄) at q: what the per-axis model and the coupled one are made of
+    (J̄ = H⁻¹ Jᵀ Λ, the dynamically consistent inverse; J⁻¹ for a square J)."""
+    J = np.asarray(robot.jacobian(q), dtype=float)
+    if np.linalg.matrix_rank(J) < J.shape[0]:
+        raise ParameterError(f"is a singular configuration (rank J < {J.shape[0]}): the task "
+                             "inertia does not exist there; choose another",
+                             parameter=parameter)
+    H, Hh = robot.inertia(q), robot.inertia(q, estimated=True)
+    HiJt = np.linalg.solve(H, J.T)                       # H⁻¹ Jᵀ
+    Lam_inv = J @ HiJt                                   # Λ⁻¹
+    Lam_h = np.linalg.inv(J @ np.linalg.solve(Hh, J.T))  # Λ̂
+    return HiJt, Lam_inv, Lam_h, HiJt @ np.linalg.inv(Lam_inv)
+
+
 def axis_parameters(robot: Robot, q0, *, axis: str, gravity: str = "estimated") -> AxisParameters:
     """m, m̂, b and f of ``robot`` along the task ``axis`` at ``q0`` (see the module notes).
 
@@ -155,17 +170,9 @@ def axis_parameters(robot: Robot, q0, *, axis: str, gravity: str = "estimated") 
         raise ParameterError(f"must be one of {', '.join(GRAVITY_MODELS)}, got {gravity!r}",
                              parameter="robot.gravity")
     e = np.eye(len(robot.task_axes))[robot.task_axes.index(axis)]
-    J = robot.jacobian(q0)
-    if np.linalg.matrix_rank(J) < J.shape[0]:
-        raise ParameterError(f"is a singular configuration (rank J < {J.shape[0]}): the task "
-                             "inertia does not exist there; choose another", parameter="q0")
-    H, Hh = robot.inertia(q0), robot.inertia(q0, estimated=True)
-    HiJt = np.linalg.solve(H, J.T)                       # H⁻¹ Jᵀ
-    Lam_inv = J @ HiJt                                   # Λ⁻¹
-    Lam_h = np.linalg.inv(J @ np.linalg.solve(Hh, J.T))  # Λ̂
+    HiJt, Lam_inv, Lam_h, Jbar = task_terms(robot, q0, parameter="q0")
     m = 1.0 / float(e @ Lam_inv @ e)                     # the apparent mass
     mhat = m * float(e @ Lam_inv @ Lam_h @ e)
-    Jbar = HiJt @ np.linalg.inv(Lam_inv)                 # H⁻¹ Jᵀ Λ (J⁻¹ for a square J)
     b = m * float(e @ HiJt.T @ robot.viscous_friction() @ Jbar @ e)
     f = 0.0
     if gravity == "estimated":

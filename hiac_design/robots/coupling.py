@@ -23,6 +23,7 @@ import numpy as np
 
 from ..controllers import controller_of
 from ..exceptions import ParameterError
+from .base import task_terms
 
 __all__ = []  # the flat API (hiac_design) lists its public names
 
@@ -77,15 +78,7 @@ def task_coupling(robot, q, *, axes=None) -> TaskCoupling:
         raise ParameterError(f"must be distinct task axes among {', '.join(robot.task_axes)}, "
                              f"got {list(names)}", parameter="axes")
     idx = [robot.task_axes.index(a) for a in names]
-    J = np.asarray(robot.jacobian(q), dtype=float)
-    if np.linalg.matrix_rank(J) < J.shape[0]:
-        raise ParameterError(f"is a singular configuration (rank J < {J.shape[0]}): the task "
-                             "inertia does not exist there; choose another", parameter="q")
-    H, Hh = robot.inertia(q), robot.inertia(q, estimated=True)
-    HiJt = np.linalg.solve(H, J.T)                       # H⁻¹ Jᵀ
-    Lam_inv = J @ HiJt                                   # Λ⁻¹
-    Lam_h = np.linalg.inv(J @ np.linalg.solve(Hh, J.T))  # Λ̂
-    Jbar = HiJt @ np.linalg.inv(Lam_inv)                 # J̄ = H⁻¹ Jᵀ Λ
+    HiJt, Lam_inv, Lam_h, Jbar = task_terms(robot, q)
     sel = np.ix_(idx, idx)
     M = np.linalg.inv(Lam_inv[sel])
     M = 0.5 * (M + M.T)  # symmetric to round-off: make it exactly so

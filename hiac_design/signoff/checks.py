@@ -127,6 +127,18 @@ GRID_POINTS = Design.grids.stiffness_sweep
 
 
 
+def robot_cells(design: Design) -> tuple[np.ndarray, np.ndarray]:
+    """The environments and duty cycles the robot checks decide at every pose: the signed
+    range's ends and the configured stiffness; every α = j/N where the controller switches,
+    its own where it does not."""
+    axis = design.axes[0]
+    lo, hi = (float(v) for v in design.stiffness_range)
+    ks = np.unique([lo, float(axis.Gm), hi])
+    alphas = (np.arange(axis.N + 1) / axis.N if design.switches
+              else np.array([design.alpha_snapped]))
+    return ks, alphas
+
+
 def stage1_checks(design: Design, figures: list, tables: list) -> list[Check]:
     """Stage 1: the ARE and its cross-check, the target's cost, (61)."""
     cfg = design.config

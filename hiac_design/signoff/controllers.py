@@ -71,6 +71,7 @@ def controller_context(design) -> dict:
         "base_frame": None if robot is None else robot.base_frame,
         "tip_frame": None if robot is None or robot.base_frame is None else robot.frame,
         **_robot_frames(design),
+        "other_axes": _other_axes(design),
         "kind": design.controller.kind,
         "rule": design.controller.spec.export_context(design),
         **_inertia(design),
@@ -80,6 +81,17 @@ def controller_context(design) -> dict:
                       "max_spectral_radius": rho, "worst_stiffness": worst,
                       "stiffness_range": list(design.stiffness_range), "points": len(ks)},
     }
+
+
+def _other_axes(design) -> dict | None:
+    """The other task axes the controller runs with its own gains (its file's: the coupled
+    check signed them), {axis: {inertia, damping, stiffness}}, or None."""
+    robot = design.robot
+    if robot is None or robot.other_axes is None:
+        return None
+    return {str(n).lower(): {"inertia": g[0], "damping": g[1], "stiffness": g[2]}
+            for n, g in zip(robot.robot.task_axes, robot.other_axes, strict=True)
+            if g is not None}
 
 
 def _inertia(design) -> dict:

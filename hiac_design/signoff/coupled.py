@@ -25,7 +25,7 @@ from ..robots.coupling import coupled_axes
 from ..stage2.implementation import spectral_radius_batch
 from ..stage2.implementation.coupled import coupled_stability
 from ..stage2.switched import Verdict, classify
-from .checks import Check, not_applicable
+from .checks import Check, not_applicable, robot_cells
 
 __all__ = ["NAME", "coupled_check"]
 
@@ -52,11 +52,8 @@ def _pose_axis(design: Design, pose):
 def coupled_map(design: Design) -> dict:
     """ρ of the coupled loop and of the one-axis model on every cell (see the module notes):
     per pose, arrays (environments, duty cycles)."""
-    setup, axis = design.robot, design.axes[0]
-    lo, hi = (float(v) for v in design.stiffness_range)
-    ks = np.unique([lo, float(axis.Gm), hi])
-    alphas = (np.arange(axis.N + 1) / axis.N if design.switches
-              else np.array([design.alpha_snapped]))
+    setup = design.robot
+    ks, alphas = robot_cells(design)
     rows = []
     for pose in design.robot_poses.poses:
         base = _pose_axis(design, pose)

@@ -28,7 +28,7 @@ import numpy as np
 from ..compute import current_executor, submit
 from ..design import Design
 from ..engines import BOTH, engine_names
-from .checks import Check, not_applicable
+from .checks import Check, not_applicable, robot_cells
 from .coupled import coupled_check, not_assessed
 
 __all__ = ["approach_runs", "contact_check", "robot_checks", "robot_response"]
@@ -253,11 +253,7 @@ def robot_stability_map(design: Design) -> dict:
     from ..stage2.switched import Verdict, classify
 
     setup, axis = design.robot, design.axes[0]
-    lo, hi = (float(v) for v in design.stiffness_range)
-    ks = np.unique([lo, float(axis.Gm), hi])
-    # every duty cycle j/N where the controller switches; its own where it does not
-    alphas = (np.arange(axis.N + 1) / axis.N if design.switches
-              else np.array([design.alpha_snapped]))
+    ks, alphas = robot_cells(design)
     rows = []
 
     from .._progress import bar as tqdm

@@ -12,7 +12,9 @@ Two ways (docs/controllers.md):
   weight and CoG of the URDF's links below it (:func:`hiac_design.robots.payload.load_below`:
   the hand, the fingers, a tool). The five axes that are not the task axis are written deliberately:
   unselected (no force enters them), with the task axis' M, D, K, which the sign-off assumed
-  nothing of (named in the file).
+  nothing of (named in the file) — except the translational axes the design's own controller
+  file (``[controller] parameters``) selects: the robots and the coupled check ran those with
+  their own M, D, K, and they are written selected with those signed gains.
 - **changed** (``--base FILE``): the user's own controller file with the signed keys changed
   and nothing else — the task axis' entries of ``admittance.mass``, ``damping_ratio``,
   ``stiffness`` and ``selected_axes``, ``admittance.joint_damping``, ``kinematics.alpha`` and
@@ -73,6 +75,15 @@ def signed_keys(signed: dict, ctx: dict) -> dict[str, object]:
         "admittance.joint_damping": float(rule.get("joint_damping", 0.0)),
         "ft_sensor.filter_coefficient": float(ctx["force_filter"]),
     }
+    # the other task axes the design's controller file selects, with the gains the coupled
+    # check signed (docs/models.md, 4.5): written as signed, selected
+    for name, g in (ctx.get("other_axes") or {}).items():
+        j = CARTESIAN.index(name)
+        out["admittance.selected_axes"][j] = True
+        out["admittance.mass"][j] = float(g["inertia"])
+        out["admittance.damping_ratio"][j] = float(g["damping"]
+                                                   / (2.0 * np.sqrt(g["inertia"] * g["stiffness"])))
+        out["admittance.stiffness"][j] = float(g["stiffness"])
     if "alpha" in rule:
         out["kinematics.alpha"] = float(rule["alpha"])
     return out
