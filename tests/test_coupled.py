@@ -285,8 +285,11 @@ def test_the_files_other_selected_axes_run_with_their_own_gains(tmp_path, x, k, 
     design = _panda_file(tmp_path, **x)
     setup = design.robot
     M, z, K = x["m_x"], x["zeta_x"], x["k_x"]
-    assert setup.other_axes[0] == pytest.approx((M, 2 * z * np.sqrt(M * K), K, K), rel=1e-12)
-    assert setup.other_axes[1] == pytest.approx((1.5, 2 * 0.8 * np.sqrt(150.0), 100.0, 100.0))
+    keys = ("Hd", "Cd", "Kd", "Kd_ref")
+    assert [setup.other_axes[0][k] for k in keys] == pytest.approx(
+        (M, 2 * z * np.sqrt(M * K), K, K), rel=1e-12)
+    assert [setup.other_axes[1][k] for k in keys] == pytest.approx(
+        (1.5, 2 * 0.8 * np.sqrt(150.0), 100.0, 100.0))
     assert setup.other_axes[2] is None  # the environment's axis: the design's target
     axis = design.axes[0].with_(Gm=k, **design.controller.spec.pose_changes(
         design, setup.q0))

@@ -242,9 +242,9 @@ class Controller(ABC):
 
     def other_axes(self, settings, names, axis: int) -> tuple | None:
         """Its own target on each task axis but the environment's (``axis``) that it runs
-        with gains of its own: per axis of ``names``, (H_d, C_d, K_d, K'_d), or None where it
-        holds the axis; None when it runs the design's gains on every axis (or holds them
-        all)."""
+        with gains of its own: per axis of ``names``, its ``AxisModel`` changes ``Hd``,
+        ``Cd``, ``Kd``, ``Kd_ref``, or None where it holds the axis; None when it runs the
+        design's gains on every axis (or holds them all)."""
         return None
 
     def hold(self, gains: dict, on) -> dict:

@@ -168,8 +168,9 @@ class Ros2Admittance(Controller):
         if got is None:
             return None
         out = tuple(None if i == axis or got[c] is None else
-                    (got[c]["inertia"], got[c]["damping"], got[c]["stiffness"],
-                     got[c]["stiffness"]) for i, c in enumerate(cart))
+                    {"Hd": got[c]["inertia"], "Cd": got[c]["damping"],
+                     "Kd": got[c]["stiffness"], "Kd_ref": got[c]["stiffness"]}
+                    for i, c in enumerate(cart))
         return out if any(o is not None for o in out) else None
 
     def hold(self, gains: dict, on) -> dict:
@@ -234,7 +235,7 @@ class AdmittanceTask(ReferenceTask):
             for i, g in enumerate(spec.other_axes):
                 if g is not None and i != spec.axis:
                     on[i] = 1.0
-                    hd[:, i], cd[:, i], kd[:, i] = g[:3]
+                    hd[:, i], cd[:, i], kd[:, i] = g["Hd"], g["Cd"], g["Kd"]
         self.on = on[None, :]
         self.gains = {"Hd": hd, "Cd": cd, "Kd": kd,
                       "pinv_factor": a.pinv_factor * self.on, "joint_damping": a.joint_damping,

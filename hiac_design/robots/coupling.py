@@ -118,8 +118,7 @@ def coupled_axes(setup, axis_model, *, q=None):
         if i == on:
             axes.append(axis_model)
         elif own[i] is not None:  # its own gains (the admittance rule's file selects it)
-            axes.append(free.with_(**dict(zip(("Hd", "Cd", "Kd", "Kd_ref"), own[i],
-                                              strict=True))))
+            axes.append(free.with_(**own[i]))
         else:
             axes.append(free)
         held.append(i != on and not every and own[i] is None)

@@ -90,7 +90,7 @@ class RobotSetup:
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
     rk4_steps: int | None = None  # the plant's RK4 steps per t_s (None: default_rk4_steps)
     # the controller's own target on the other task axes it runs (Controller.other_axes: per
-    # task axis (H_d, C_d, K_d, K'_d) or None where it holds the axis), or None
+    # task axis its Hd, Cd, Kd, Kd_ref, or None where it holds the axis), or None
     other_axes: tuple | None = None
 
     def plant_steps(self, controller_substeps: int) -> int:

@@ -139,6 +139,12 @@ def robot_cells(design: Design) -> tuple[np.ndarray, np.ndarray]:
     return ks, alphas
 
 
+def with_pose(axis, pose):
+    """``axis`` with the one-axis m, m̂, b of the robot at ``pose`` (an AxisParameters)."""
+    return axis.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
+                      viscous_friction=pose.viscous_friction)
+
+
 def stage1_checks(design: Design, figures: list, tables: list) -> list[Check]:
     """Stage 1: the ARE and its cross-check, the target's cost, (61)."""
     cfg = design.config

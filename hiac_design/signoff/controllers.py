@@ -89,7 +89,7 @@ def _other_axes(design) -> dict | None:
     robot = design.robot
     if robot is None or robot.other_axes is None:
         return None
-    return {str(n).lower(): {"inertia": g[0], "damping": g[1], "stiffness": g[2]}
+    return {str(n).lower(): {"inertia": g["Hd"], "damping": g["Cd"], "stiffness": g["Kd"]}
             for n, g in zip(robot.robot.task_axes, robot.other_axes, strict=True)
             if g is not None}
 

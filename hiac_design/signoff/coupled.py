@@ -25,7 +25,7 @@ from ..robots.coupling import coupled_axes
 from ..stage2.implementation import spectral_radius_batch
 from ..stage2.implementation.coupled import coupled_stability
 from ..stage2.switched import Verdict, classify
-from .checks import Check, not_applicable, robot_cells
+from .checks import Check, not_applicable, robot_cells, with_pose
 
 __all__ = ["NAME", "coupled_check"]
 
@@ -44,9 +44,8 @@ def _pose_axis(design: Design, pose):
     """The design's axis at one pose: what the controller computes there, and the pose's
     one-axis m, m̂, b (the coupled model reads the matrices instead)."""
     axis = design.axes[0]
-    at = axis.with_(**design.controller.spec.pose_changes(design, pose.q0))
-    return at.with_(robot_inertia=pose.robot_inertia, inertia_estimate=pose.inertia_estimate,
-                    viscous_friction=pose.viscous_friction)
+    return with_pose(axis.with_(**design.controller.spec.pose_changes(design, pose.q0)),
+                     pose)
 
 
 def coupled_map(design: Design) -> dict:
@@ -78,8 +77,9 @@ def _roles(design: Design, names) -> str:
         if i == setup.axis:
             parts.append(f"{n} the design's target, in contact")
         elif own[i] is not None:
-            H, C, K, _ = own[i]
-            parts.append(f"{n} the file's own M = {H:g}, D = {C:.4g}, K = {K:g}")
+            g = own[i]
+            parts.append(f"{n} the file's own M = {g['Hd']:g}, D = {g['Cd']:.4g}, K = "
+                         f"{g['Kd']:g}")
         else:
             parts.append(f"{n} the design's target, free" if every else f"{n} held")
     return "; ".join(parts)

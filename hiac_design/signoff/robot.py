@@ -28,7 +28,7 @@ import numpy as np
 from ..compute import current_executor, submit
 from ..design import Design
 from ..engines import BOTH, engine_names
-from .checks import Check, not_applicable, robot_cells
+from .checks import Check, not_applicable, robot_cells, with_pose
 from .coupled import coupled_check, not_assessed
 
 __all__ = ["approach_runs", "contact_check", "robot_checks", "robot_response"]
@@ -271,9 +271,7 @@ def robot_stability_map(design: Design) -> dict:
     for i, pose in enumerate(tqdm(poses, desc="sign-off: the robot's period maps",
                                   unit="pose", leave=False,
                                   disable=maps is not None)):
-        base = at[i].with_(robot_inertia=pose.robot_inertia,
-                           inertia_estimate=pose.inertia_estimate,
-                           viscous_friction=pose.viscous_friction)
+        base = with_pose(at[i], pose)
         if pose.disturbance_force or base.Wz is not None:
             base = base.with_disturbance(pose.disturbance_force)
         lin = evaluate_batch([base.with_(Gm=float(k)) for k in ks], alphas,

@@ -182,14 +182,12 @@ class _CoupledSample(_Sample):
                 A[S2, S2] -= 2.0 * zeta @ w
         return A
 
-    def _mix(self, K: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        return np.einsum("ij,jd->id", K, rows)
-
+    # rows are (axes, states): a coupling matrix mixes them by a matrix product
     def force(self, x, xv, fc):
-        return self._mix(self.Fx, x) + self._mix(self.Fv, xv) + self._mix(self.Fu, fc + self.wz)
+        return self.Fx @ x + self.Fv @ xv + self.Fu @ (fc + self.wz)
 
     def accel(self, x, xv, fc):
-        return self._mix(self.Mti, fc + self.wz - self._mix(self.C, xv) - self._mix(self.G, x))
+        return self.Mti @ (fc + self.wz - self.C @ xv - self.G @ x)
 
     def plant_step(self, x, xv, sens, fc):
         if self.a0.plant == "zoh":
@@ -204,7 +202,7 @@ class _CoupledSample(_Sample):
         args = (self.ref, tau, self.h, x, xv, p, pv, self.fhat, impedance)
         f0, _ = self.ctrl.command(self.g0, *args)
         f1, memo = self.ctrl.command(self.g1, *args)
-        return f0 + self._mix(self.Mhat, f1 - f0), memo
+        return f0 + self.Mhat @ (f1 - f0), memo
 
     def advance(self, t, p, pv, memo):
         p, pv = super().advance(t, p, pv, memo)
