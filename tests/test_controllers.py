@@ -551,8 +551,64 @@ def test_a_base_files_control_frame_takes_the_gains_on_its_own_axis(tmp_path):
                                     @ np.asarray(Rf))[2])) < 1 - 1e-6)
     doc[node]["ros__parameters"]["control"]["frame"]["id"] = tilted
     base.write_text(yaml.safe_dump(doc, sort_keys=False))
-    with pytest.raises(ParameterError, match="has no axis along the task axis z"):
+    with pytest.raises(ParameterError, match=r"has no axis along the task axis z at the start "
+                       r"pose: its nearest, ., is [0-9.]+° off it"):
         export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
+
+
+def test_a_control_frame_is_read_at_every_pose_of_the_task(tmp_path):
+    """The controller rotates its gains by the control frame's rotation at every update, so
+    the frame must stay along the task axis over the task's poses, not only at the start. The
+    Panda's sign-off poses (the start and 4 along z): the context's rotations of the frames
+    that turn there are Pinocchio's at each pose's q, and panda_link6 (which turns there, about
+    base z) is accepted at all of them. At a pose with joint 6 turned by 5° — the flange's z tilts
+    about joint 6's axis, which is perpendicular to it — a base whose control frame is
+    panda_link8 (along z at the start) is refused, naming the frame, the pose and 5°."""
+    import pinocchio as pin
+
+    from hiac_design.robots.urdf import packaged_urdf
+
+    panda = resolve(load_config(EXAMPLES / "panda.toml"))
+    ctx = controller_context(panda)
+    model = pin.buildModelFromUrdf(str(packaged_urdf("panda")))
+    data = model.createData()
+
+    def rotation(q7, frame):
+        q = np.zeros(model.nq)
+        q[:7] = q7
+        pin.framesForwardKinematics(model, data, q)
+        return data.oMf[model.getFrameId(frame)].rotation
+
+    poses = ctx["pose_rotations"]
+    assert len(poses) == len(panda.robot_poses.poses) - 1 == 4
+    for p in poses:
+        assert {"panda_link2", "panda_link6"} <= set(p["rotations"])
+        for f, R in p["rotations"].items():
+            np.testing.assert_allclose(R, rotation(p["q"], f), rtol=0, atol=1e-12)
+    node = "admittance_controller"
+    doc = yaml.safe_load(export_file("ros2-admittance", _unsigned(panda), ctx).split(
+        "hiac_design_signoff:")[0])
+    doc[node]["ros__parameters"]["control"]["frame"]["id"] = "panda_link6"
+    base = tmp_path / "link6.yaml"
+    base.write_text(yaml.safe_dump(doc, sort_keys=False))
+    text = export_file("ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
+    assert "at the 4 other poses of the task too" in text
+
+    q = np.array(panda.robot.q0, dtype=float)
+    q[5] += np.radians(5.0)
+    R8 = rotation(q, "panda_link8")
+    assert abs(R8[2, 2]) < 1 - 1e-6  # the flange's z tilted off base z
+    tilted = {**ctx, "pose_rotations": [{"position": [0.4, 0.0, 0.1], "q": q.tolist(),
+                                         "rotations": {"panda_link8": R8.tolist()}}]}
+    doc[node]["ros__parameters"]["control"]["frame"]["id"] = "panda_link8"
+    base.write_text(yaml.safe_dump(doc, sort_keys=False))
+    assert "z (base) is z of panda_link8" in export_file(
+        "ros2-admittance", _unsigned(panda), ctx, base=str(base), node_name=node)
+    with pytest.raises(ParameterError, match=r"'panda_link8' turns away from the task axis z "
+                       r"over the task's poses: at the pose \[0.4, 0.0, 0.1\] m its z axis .* "
+                       r"is 5° off it"):
+        export_file("ros2-admittance", _unsigned(panda), tilted, base=str(base),
+                    node_name=node)
 
 
 def _pinocchio_load_below_link8():

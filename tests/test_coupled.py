@@ -328,3 +328,27 @@ def test_the_file_writes_the_other_axes_it_signed(tmp_path):
     np.testing.assert_allclose(p["damping_ratio"][:2], [1.0, 0.8], rtol=1e-12)
     np.testing.assert_allclose(p["stiffness"][:3], [300.0, 100.0, design.axes[0].Kd],
                                rtol=1e-12)
+
+
+def test_a_file_selecting_an_axis_the_robot_lacks_is_not_signed(tmp_path):
+    """The Panda's task is its translation (x, y, z). A controller file that also selects rx
+    and rz runs the admittance on them with its own gains, which no model here has: the
+    coupled check (a stability check: the sign-off cannot pass) fails naming the two axes and
+    the file, and its remedy unselects them. The same file with them unselected is judged
+    (and passes)."""
+    from hiac_design.signoff.coupled import coupled_check
+
+    design = _panda_file(tmp_path, m_x=2.0, zeta_x=1.0, k_x=300.0)
+    path = Path(design.controller.parameters)
+    path.write_text(path.read_text().replace("[true, true, true, false, false, false]",
+                                             "[true, true, true, true, false, true]"))
+    rot = resolve(design.config)
+    assert rot.controller.spec.unmodelled_axes(rot.controller, rot.robot.robot.task_axes) == (
+        "rx", "rz")
+    check = coupled_check(rot)
+    assert check.status == "fail"
+    assert f"{str(path)!r} selects rx, rz" in check.detail
+    assert "selected_axes false on rx, rz" in check.remedy
+    path.write_text(path.read_text().replace("[true, true, true, true, false, true]",
+                                             "[true, true, true, false, false, false]"))
+    assert coupled_check(resolve(design.config)).status == "pass"

@@ -247,6 +247,12 @@ class Controller(ABC):
         design's gains on every axis (or holds them all)."""
         return None
 
+    def unmodelled_axes(self, settings, names) -> tuple[str, ...]:
+        """The Cartesian axes ("x" … "rz") its own file selects that are not among the robot's
+        task axes ``names``: it runs on them on the robot, and no model here has them (a
+        position task's robot has no rotational axes)."""
+        return ()
+
     def hold(self, gains: dict, on) -> dict:
         """Its gains with the axes where ``on`` is 0 held at their reference (a kind that does
         not run on every axis, :attr:`runs_every_axis`: its state there is not its own)."""

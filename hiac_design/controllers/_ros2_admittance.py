@@ -173,6 +173,14 @@ class Ros2Admittance(Controller):
                     for i, c in enumerate(cart))
         return out if any(o is not None for o in out) else None
 
+    def unmodelled_axes(self, settings, names) -> tuple[str, ...]:
+        from ..ros2_params import CARTESIAN
+
+        got = settings.selected_gains(CARTESIAN)
+        have = {str(n).lower() for n in names}
+        return tuple(c for c in CARTESIAN if got is not None and got[c] is not None
+                     and c not in have)
+
     def hold(self, gains: dict, on) -> dict:
         # no Cartesian step on a held axis: its offset stays 0 (as the robots run it)
         return {**gains, "pinv_factor": gains["pinv_factor"] * on}

@@ -131,7 +131,29 @@ def _robot_frames(design) -> dict:
             # control frame: the gains go on its axis along the task axis)
             "frame_rotations": ({f: np.asarray(robot.robot.frame_rotation(robot.q0, f)
                                                ).tolist() for f in robot.robot.frame_names}
-                                if frames else None)}
+                                if frames else None),
+            # and at the task's other poses, the frames that turn there (the controller
+            # rotates its gains by the control frame's rotation at every update)
+            "pose_rotations": _pose_rotations(design) if frames else None}
+
+
+def _pose_rotations(design) -> list[dict]:
+    """Per pose of the task other than the start pose: its position and the rotations of
+    the frames whose orientation there differs from the start pose's (to round-off)."""
+    robot = design.robot
+    start = {f: np.asarray(robot.robot.frame_rotation(robot.q0, f))
+             for f in robot.robot.frame_names}
+    out = []
+    for pose in design.robot_poses.poses:
+        q = np.asarray(pose.q0, dtype=float)
+        if np.array_equal(q, np.asarray(robot.q0, dtype=float)):
+            continue
+        turned = {f: R.tolist() for f in start
+                  if not np.allclose(R := np.asarray(robot.robot.frame_rotation(q, f)),
+                                     start[f], rtol=0.0, atol=1e-12)}
+        out.append({"position": list(pose.position), "q": list(pose.q0),
+                    "rotations": turned})
+    return out
 
 
 def signed_off(kind: str, signed: dict) -> bool:

@@ -85,9 +85,28 @@ def _roles(design: Design, names) -> str:
     return "; ".join(parts)
 
 
+def _unmodelled(design: Design, lacking) -> Check:
+    """Fail: the controller's file selects axes the robot's task does not have (they run on
+    the robot, and nothing here judges them)."""
+    setup, said = design.robot, ", ".join(lacking)
+    task = ", ".join(setup.robot.task_axes)
+    return Check(NAME, False, float(len(lacking)), "every axis the controller runs is a "
+                 "task axis of the robot's model", WHY,
+                 detail=(f"the controller file {design.controller.parameters!r} selects "
+                         f"{said}, which the {setup.name}'s task ({task}) does not have: the "
+                         "controller runs its admittance there with the file's gains, and no "
+                         "model here judges those loops"),
+                 remedy=(f"set admittance.selected_axes false on {said} in the controller "
+                         "file (the sign-off signs the axes the robot's task has; the "
+                         "complete file the export writes selects those only)"))
+
+
 def coupled_check(design: Design) -> Check:
     """The coupled loop of the robot's task axes on every cell (see the module notes)."""
     setup = design.robot
+    lacking = design.controller.spec.unmodelled_axes(design.controller, setup.robot.task_axes)
+    if lacking:
+        return _unmodelled(design, lacking)
     if len(setup.robot.task_axes) < 2:
         return not_assessed(f"the {setup.name} has one task axis: the one-axis model is the "
                             "coupled one")

@@ -162,7 +162,7 @@ def admittance_file(signed: dict, ctx: dict, *, node_name: str, header: list[str
         return text, None
     return _change(base, keys, node_name=node_name, header=header, release=release,
                    frames=ctx.get("frames"), rotations=ctx.get("frame_rotations"),
-                   load=ctx.get("sensor_load"))
+                   pose_rotations=ctx.get("pose_rotations"), load=ctx.get("sensor_load"))
 
 
 # the keys of an admittance_controller file that name a frame of the robot's model (the
@@ -189,38 +189,63 @@ def _check_frames(base: str, present: dict, frames) -> None:
 ALIGNED = 1.0 - 1e-9
 
 
-def _in_control_frame(base: str, keys: dict, present: dict, rotations) -> tuple[dict, str]:
+def _in_control_frame(base: str, keys: dict, present: dict, rotations,
+                      pose_rotations=None) -> tuple[dict, str]:
     """The signed keys with their task-axis indices in the control frame the base file
     names (``control.frame.id``): admittance_controller's stiffness and damping act in that
-    frame (it rotates them by rot_base_control), so the gains of the task axis go on the
-    control-frame axis along it at the start pose. Refused where no control-frame axis is
-    along a task axis (the diagonal gains would couple axes). Returns (keys, what was done)."""
+    frame (it rotates them by rot_base_control at every update), so the gains of the task axis
+    go on the control-frame axis along it. Refused, naming the frame, the pose and the angle,
+    where no control-frame axis is along a task axis at the start pose, or where that axis
+    turns away from it at another pose of the task (``pose_rotations``: the frames that turn
+    there; the diagonal gains would couple the axes). Returns (keys, what was done)."""
     control, kbase = present.get("control.frame.id"), present.get("kinematics.base")
     if rotations is None or control is None or control == kbase:
         return keys, ""
-    R = np.asarray(rotations[str(control)], dtype=float)
-    if kbase is not None:
-        R = np.asarray(rotations[str(kbase)], dtype=float).T @ R  # base → control
+    axes = {i for v in keys.values() if isinstance(v, dict) for i in v}
+    if any(i >= 3 for i in axes):
+        raise ParameterError(f"{base!r}: control.frame.id = {control!r} differs from the "
+                             "base; a rotational task axis is not mapped into it",
+                             parameter="--base")
     move: dict[int, int] = {}
-    for i in {i for v in keys.values() if isinstance(v, dict) for i in v}:
-        if i >= 3:
-            raise ParameterError(f"{base!r}: control.frame.id = {control!r} differs from the "
-                                 "base; a rotational task axis is not mapped into it",
-                                 parameter="--base")
-        v = R[i]  # the base axis i in the control frame's coordinates
-        j = int(np.argmax(np.abs(v)))
-        if abs(v[j]) < ALIGNED:
-            raise ParameterError(
-                f"{base!r}: the control frame {control!r} has no axis along the task axis "
-                f"{CARTESIAN[i]} at the start pose (it is {np.round(v, 4).tolist()} there): "
-                "its diagonal stiffness and damping would couple the axes; name a control "
-                "frame aligned with the task axis (the base frame is)", parameter="--base")
-        move[i] = j
+    for where, rots in _poses_of(rotations, pose_rotations):
+        R = np.asarray(rots[str(control)], dtype=float)
+        if kbase is not None:
+            R = np.asarray(rots[str(kbase)], dtype=float).T @ R  # base → control
+        for i in sorted(axes):
+            v = R[i]  # the base axis i in the control frame's coordinates
+            j = move.setdefault(i, int(np.argmax(np.abs(v))))
+            if abs(v[j]) < ALIGNED:
+                angle = float(np.degrees(np.arccos(min(1.0, abs(v[j])))))
+                said = (f"has no axis along the task axis {CARTESIAN[i]} at {where}: its "
+                        f"nearest, {CARTESIAN[j]}, is {angle:.4g}° off it"
+                        if where == START else
+                        f"turns away from the task axis {CARTESIAN[i]} over the task's poses:"
+                        f" at {where} its {CARTESIAN[j]} axis (along {CARTESIAN[i]} at the "
+                        f"start pose) is {angle:.4g}° off it")
+                raise ParameterError(
+                    f"{base!r}: the control frame {control!r} {said}: its diagonal stiffness "
+                    "and damping would couple the axes; name a control frame aligned with the "
+                    "task axis at every pose (the base frame is)", parameter="--base")
     out = {k: ({move[i]: x for i, x in v.items()} if isinstance(v, dict) else v)
            for k, v in keys.items()}
     said = ", ".join(f"{CARTESIAN[i]} (base) is {CARTESIAN[j]} of {control}" for i, j
                      in sorted(move.items()))
-    return out, f"the gains in the control frame at the start pose: {said}"
+    turns = (f", at the {len(pose_rotations)} other poses of the task too"
+             if pose_rotations else "")
+    return out, f"the gains in the control frame at the start pose{turns}: {said}"
+
+
+START = "the start pose"
+
+
+def _poses_of(rotations: dict, pose_rotations) -> list[tuple[str, dict]]:
+    """(where, every frame's rotation there): the start pose, then the task's other poses
+    (a frame that does not turn there keeps its start-pose rotation)."""
+    out = [(START, rotations)]
+    for p in pose_rotations or ():
+        out.append((f"the pose {np.round(p['position'], 4).tolist()} m",
+                    {**rotations, **p["rotations"]}))
+    return out
 
 
 def weight_left(present: dict, load, rotations) -> np.ndarray:
@@ -264,7 +289,8 @@ def _check_gravity(base: str, keys: dict, present: dict, load, rotations) -> Non
 
 
 def _change(base: str, keys: dict, *, node_name: str, header: list[str], release: str,
-            frames=None, rotations=None, load=None) -> tuple[str, str]:
+            frames=None, rotations=None, pose_rotations=None,
+            load=None) -> tuple[str, str]:
 
     from ruamel.yaml import YAML
     from ruamel.yaml.util import load_yaml_guess_indent
@@ -297,7 +323,7 @@ def _change(base: str, keys: dict, *, node_name: str, header: list[str], release
                                       node_name) or {})  # what the base sets, ROS-typed
     _check_frames(base, present, frames)
     _check_gravity(base, keys, present, load, rotations)
-    keys, moved = _in_control_frame(base, keys, present, rotations)
+    keys, moved = _in_control_frame(base, keys, present, rotations, pose_rotations)
     if moved:
         header = [*header, moved]
     for key, value in keys.items():
