@@ -126,4 +126,8 @@ def _axis_index(settings, robot) -> int:
     if settings.task_axis not in robot.task_axes:
         raise ParameterError(f"must be one of {', '.join(robot.task_axes)}, got "
                              f"{settings.task_axis!r}", parameter="robot.axis")
+    if settings.task_axis in ("rx", "ry", "rz"):
+        raise ParameterError(f"= {settings.task_axis!r} is a rotation: the environment's force "
+                             "acts along a translational axis (x, y or z)",
+                             parameter="robot.axis")
     return robot.task_axes.index(settings.task_axis)

@@ -317,9 +317,10 @@ class Design:
         from ._robot_build import build_robot
 
         setup = build_robot(self.config.robot, contact=self.config.environment.contact)
+        self.controller.spec.check_task(setup.robot.task_axes)
         # the other task axes the controller runs with gains of its own (its file's)
-        others = self.controller.spec.other_axes(self.controller, setup.robot.task_axes,
-                                                 setup.axis)
+        others = self.controller.spec.other_axes(self.controller, setup,
+                                                 sensor_frame=self.config.robot.sensor_frame)
         if others is not None:
             setup = setup.with_(other_axes=others)
         if setup.approach is not None and setup.contact != "unilateral":

@@ -258,10 +258,12 @@ _FILE = """panda_admittance:
 """
 
 
-def _panda_file(tmp_path, **x):
+def _panda_file(tmp_path, select_x=True, **x):
     """The Panda's admittance rule from a controller file that selects x and y (their own
-    M, D, K) besides the task axis z (selected by the design: the file's z is read)."""
-    text = _FILE.format(**x).replace("[true, true, false", "[true, true, true")
+    M, D, K) besides the task axis z (selected by the design: the file's z is read); with
+    ``select_x`` False, x unselected (the rule runs there all the same, without force)."""
+    text = _FILE.format(**x).replace("[true, true, false",
+                                     f"[{'true' if select_x else 'false'}, true, true")
     path = tmp_path / "panda_admittance.yaml"
     path.write_text(text)
     return _panda({"controller.kind": "ros2-admittance", "switching.duty_cycle": 1.0,
@@ -272,14 +274,16 @@ def _panda_file(tmp_path, **x):
 @pytest.mark.parametrize(("x", "k", "stable"), [
     ({"m_x": 2.0, "zeta_x": 1.0, "k_x": 300.0}, 5000.0, True),
     ({"m_x": 0.05, "zeta_x": 0.05, "k_x": 20000.0}, 500.0, False),
-], ids=["own-gains", "unstable-x"])
-def test_the_files_other_selected_axes_run_with_their_own_gains(tmp_path, x, k, stable):
+    ({"m_x": 0.05, "zeta_x": 0.05, "k_x": 20000.0, "select_x": False}, 500.0, False),
+], ids=["own-gains", "unstable-x", "unstable-x-unselected"])
+def test_the_files_other_axes_run_with_their_own_gains(tmp_path, x, k, stable):
     """A controller file selecting x, y and z: the robots run the rule on all three, x and y
     with the file's M, D = 2ζ√(MK), K; the coupled model does too, and its ρ and every
     multiplier above 0.3 are the robot's own period map's to 1e-3 (where a task mode
     dominates: k_e = 5000 N/m). With a light, barely damped, stiff x the robot is unstable
     at 500 N/m, the one-axis model of z is not, and the sign-off's coupled check fails naming
-    x and the file's gains."""
+    x and the file's gains — with x unselected too: selected_axes masks only the force
+    (admittance_rule_impl.hpp), so the rule's M, D, K run on x all the same."""
     from hiac_design.signoff.coupled import coupled_check
 
     design = _panda_file(tmp_path, **x)
@@ -301,18 +305,21 @@ def test_the_files_other_selected_axes_run_with_their_own_gains(tmp_path, x, k, 
     one = float(np.abs(np.linalg.eigvals(period_maps(axis, [1.0])[0, 0])).max())
     check = coupled_check(design)
     assert "x the file's own M" in check.detail
+    assert setup.other_axes[0]["selected"] is x.get("select_x", True)
     if stable:
         assert check.status == "pass"
     else:
         assert one < 1 < float(np.abs(robot).max())
         assert check.status == "fail" and "own gains on x" in check.remedy
+        assert "masks only the force" in check.remedy
 
 
 def test_the_file_writes_the_other_axes_it_signed(tmp_path):
     """The complete admittance_controller file of a design whose controller file selects x
     and y writes them selected with the gains the coupled check signed (M, ζ = D/(2√(MK)),
     K: the file's own, read back), and the task axis z with the design's; the rotational
-    axes unselected."""
+    axes unselected. An axis the file leaves unselected is written unselected, with its
+    file's gains (the rule runs there all the same, and the check ran it so)."""
     import yaml
 
     from hiac_design.signoff.controllers import controller_context, export_file
@@ -328,14 +335,23 @@ def test_the_file_writes_the_other_axes_it_signed(tmp_path):
     np.testing.assert_allclose(p["damping_ratio"][:2], [1.0, 0.8], rtol=1e-12)
     np.testing.assert_allclose(p["stiffness"][:3], [300.0, 100.0, design.axes[0].Kd],
                                rtol=1e-12)
+    # x unselected in the file: written unselected, with the gains the coupled check ran there
+    design = _panda_file(tmp_path, select_x=False, m_x=2.0, zeta_x=1.0, k_x=300.0)
+    text = export_file("ros2-admittance", {**gains(design), "verdict": None,
+                                            "signed_off": False}, controller_context(design))
+    p = yaml.safe_load(text.split("hiac_design_signoff:")[0])["admittance_controller"][
+        "ros__parameters"]["admittance"]
+    assert p["selected_axes"] == [False, True, True, False, False, False]
+    np.testing.assert_allclose([p["mass"][0], p["stiffness"][0]], [2.0, 300.0], rtol=1e-12)
 
 
 def test_a_file_selecting_an_axis_the_robot_lacks_is_not_signed(tmp_path):
     """The Panda's task is its translation (x, y, z). A controller file that also selects rx
     and rz runs the admittance on them with its own gains, which no model here has: the
     coupled check (a stability check: the sign-off cannot pass) fails naming the two axes and
-    the file, and its remedy unselects them. The same file with them unselected is judged
-    (and passes)."""
+    the file, and its remedy unselects them or models them (a pose task). The same file with
+    them unselected is judged on x, y, z (and passes), and says that the rule runs on the
+    rotations too, unmodelled on a position task."""
     from hiac_design.signoff.coupled import coupled_check
 
     design = _panda_file(tmp_path, m_x=2.0, zeta_x=1.0, k_x=300.0)
@@ -343,12 +359,91 @@ def test_a_file_selecting_an_axis_the_robot_lacks_is_not_signed(tmp_path):
     path.write_text(path.read_text().replace("[true, true, true, false, false, false]",
                                              "[true, true, true, true, false, true]"))
     rot = resolve(design.config)
-    assert rot.controller.spec.unmodelled_axes(rot.controller, rot.robot.robot.task_axes) == (
-        "rx", "rz")
+    assert rot.controller.spec.unmodelled_axes(rot.controller, rot.robot.robot.task_axes) == {
+        "rx": True, "ry": False, "rz": True}
     check = coupled_check(rot)
     assert check.status == "fail"
     assert f"{str(path)!r} selects rx, rz" in check.detail
     assert "selected_axes false on rx, rz" in check.remedy
     path.write_text(path.read_text().replace("[true, true, true, true, false, true]",
                                              "[true, true, true, false, false, false]"))
-    assert coupled_check(resolve(design.config)).status == "pass"
+    check = coupled_check(resolve(design.config))
+    assert check.status == "pass"  # the rotations run there too, said, not judged
+    assert "not modelled: rx, ry, rz, where the controller runs too" in check.detail
+    assert 'task = "pose" models the rotations' in check.detail
+
+
+def _pose_panda(tmp_path, keys):
+    """The Panda with task = "pose" (x, y, z, rx, ry, rz); the admittance rule from a file
+    selecting all six axes (x, y and the rotations with gains of their own)."""
+    text = _FILE.format(m_x=2.0, zeta_x=1.0, k_x=300.0).replace(
+        "[true, true, false, false, false, false]", "[true, true, true, true, true, true]")
+    path = tmp_path / "panda_admittance.yaml"
+    path.write_text(text)
+    files = ({"controller.parameters": str(path), "controller.node": "panda_admittance"}
+             if keys.get("controller.kind") == "ros2-admittance" else {})
+    return _panda({"robot.task": "pose", **files, **keys})
+
+
+@pytest.mark.parametrize(("keys", "k", "alpha"), [
+    ({"controller.kind": "ros2-admittance", "switching.duty_cycle": 1.0,
+      "implementation.desired_integrator": "semi-implicit-euler"}, 5000.0, 1.0),
+    ({}, 45000.0, 0.5),
+], ids=["ros2-admittance", "hiac"])
+def test_a_pose_task_couples_all_six_axes(tmp_path, keys, k, alpha):
+    """task = "pose" on the Panda: the apparent-mass matrix of all six axes (the rotations'
+    rows are the frame's angular velocity) couples them. The admittance rule runs on each axis
+    its file selects with that axis' own M, D, K — rx, ry, rz too; HIAC runs the design's
+    target on every axis. The coupled model's ρ and every multiplier above 0.3 are the
+    robot's own period map's (central differences) to 1e-3; the coupled check names the six
+    axes and nothing is left unmodelled; the complete file writes the rotations selected with
+    the file's gains."""
+    import yaml
+
+    from hiac_design.signoff.controllers import controller_context, export_file
+    from hiac_design.signoff.coupled import coupled_check
+    from hiac_design.signoff.export import gains
+
+    design = _pose_panda(tmp_path, keys)
+    setup = design.robot
+    assert setup.robot.task_axes == ("x", "y", "z", "rx", "ry", "rz")
+    c = task_coupling(setup.robot, setup.q0)
+    assert c.mass.shape == (6, 6) and np.all(np.linalg.eigvalsh(c.mass) > 0)
+    # the environment's axis alone is the position task's apparent mass
+    one = task_coupling(setup.robot, setup.q0, axes=["z"])
+    assert one.mass[0, 0] == pytest.approx(design.robot.axis_parameters().robot_inertia,
+                                           rel=1e-12)
+    assert design.controller.spec.unmodelled_axes(design.controller,
+                                                  setup.robot.task_axes) == {}
+    axis = design.axes[0].with_(Gm=k, **design.controller.spec.pose_changes(design, setup.q0))
+    robot = _robot_multipliers(design, axis, k, alpha)
+    lam = np.linalg.eigvals(coupled_period_map(coupled_axes(setup, axis), alpha))
+    rho_robot = float(np.abs(robot).max())
+    assert rho_robot > 0.95
+    assert abs(float(np.abs(lam).max()) / rho_robot - 1) < 1e-3
+    for z in lam[np.abs(lam) > 0.3]:
+        assert np.abs(robot - z).min() < 1e-3 * abs(z)
+    check = coupled_check(design)
+    assert "of the 6 task axes (x, y, z, rx, ry, rz" in check.detail
+    if design.controller.kind == "ros2-admittance":
+        assert "rx the file's own M = 1, D = 6.325, K = 10" in check.detail
+        text = export_file("ros2-admittance", {**gains(design), "verdict": None,
+                                                "signed_off": False},
+                           controller_context(design))
+        p = yaml.safe_load(text.split("hiac_design_signoff:")[0])["admittance_controller"][
+            "ros__parameters"]["admittance"]
+        assert p["selected_axes"] == [True] * 6
+        np.testing.assert_allclose(p["stiffness"][3:], [10.0] * 3, rtol=1e-12)
+
+
+def test_a_pose_task_refuses_what_it_does_not_model(tmp_path):
+    """The Cartesian impedance example runs its own rotational stiffness on a pose task's
+    rotations (not modelled: refused, naming robot.task); the environment's axis is a
+    translation (rx refused, naming robot.axis)."""
+    with pytest.raises(ParameterError, match="rotational_stiffness") as e:
+        _ = _panda({"robot.task": "pose", "controller.kind": "cartesian-impedance",
+                    "switching.duty_cycle": 0.0}).robot
+    assert e.value.parameter == "robot.task"
+    with pytest.raises(ParameterError, match="is a rotation") as e:
+        _ = _panda({"robot.task": "pose", "robot.axis": "rx"}).robot
+    assert e.value.parameter == "robot.axis"

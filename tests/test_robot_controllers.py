@@ -117,11 +117,16 @@ def _growth_of_a_pair(loop, fl, i: int, *, settle: int = 150, fit: int = 60) -> 
 
 def test_the_admittance_rule_runs_on_the_arm_as_the_linear_model_says(tmp_path):
     """ros2_controllers' admittance rule on the two-link arm (examples/ros2_admittance.toml,
-    a 1 cm reference): ρ_robot of the robot's own period map equals the linear per-axis
-    model's ρ to 1e-2 on every environment (the joint loop's computed torque makes the
-    reduction exact to first order), the time runs are stable and their J2 within 2 % of the
+    a 1 cm reference), on both task axes as the controller runs it (Y with the design's
+    M, D, K and no force: selected_axes masks only the force). ρ_robot of the robot's own
+    period map equals the coupled linear model's to 1e-2 on every environment, and the
+    per-axis model's ρ of X is one of the robot's three largest multipliers to 1e-2 (the
+    joint loop's computed torque makes the reduction exact to first order; Y's free mode,
+    0.949, dominates from 150 N/m on). The time runs are stable and their J2 within 2 % of the
     linear model's, and the long run's growth per period is ρ_robot to 1e-3."""
+    from hiac_design.robots.coupling import coupled_axes
     from hiac_design.robots.floquet import RobotLoop
+    from hiac_design.stage2.implementation.coupled import coupled_stability
 
     design, _ = _design(tmp_path, _admittance())
     setup, axis = design.robot, design.axes[0]
@@ -129,14 +134,21 @@ def test_the_admittance_rule_runs_on_the_arm_as_the_linear_model_says(tmp_path):
     lin = _linear_at_start(design, 1.0, 2.0)
     fl = setup.floquet(axis, stiffness=KS, alphas=[1.0] * KS.size)
     assert fl.route.startswith("fd") and np.all(fl.decided)
-    np.testing.assert_allclose(fl.spectral_radius, lin.spectral_radius.ravel(), rtol=1e-2)
+    at = axis.with_(**design.controller.spec.pose_changes(design, setup.q0))
+    coupled = [coupled_stability(coupled_axes(setup, at.with_(Gm=float(k))),
+                                 [1.0]).spectral_radius[0] for k in KS]
+    np.testing.assert_allclose(fl.spectral_radius, coupled, rtol=1e-2)
+    for i, r in enumerate(lin.spectral_radius.ravel()):
+        assert np.min(np.abs(np.abs(fl.multipliers[i]) / r - 1)) < 1e-2
     runs = setup.simulate(axis, stiffness=KS, alphas=[1.0] * KS.size, horizon=2.0)
     assert np.all(runs.stable)
     np.testing.assert_allclose(runs.J2, lin.J2.ravel(), rtol=2e-2)
     loop = RobotLoop.of(setup, axis)
-    i = 0  # k_e = 20: one real multiplier dominates (0.94 against 0.74)
+    i = 2  # k_e = 1000: one real multiplier dominates (Y's 0.949 against X's pair, 0.85)
     assert abs(fl.multipliers[i][0].imag) < 1e-9
-    assert _growth(loop, fl, i) == pytest.approx(fl.spectral_radius[i], rel=1e-3)
+    assert abs(fl.multipliers[i][1]) < 0.9 * fl.spectral_radius[i]
+    # 120 periods: the pair has faded to (0.85/0.949)^120 ~ 2e-6 of the dominant mode
+    assert _growth(loop, fl, i, periods=120) == pytest.approx(fl.spectral_radius[i], rel=1e-3)
 
 
 def test_the_cartesian_impedance_runs_on_the_arm_as_the_linear_model_says(tmp_path):

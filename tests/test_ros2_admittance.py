@@ -295,3 +295,20 @@ def test_the_pseudo_inverse_gain_is_kinematics_interface_kdls_at_the_sensor_fram
         assert got == pytest.approx(kdl, abs=1e-9)
         gains.append(got)
     assert len(poses) >= 2 and max(gains) - min(gains) > 1e-3, gains  # not the start's alone
+    # the rule runs on every task axis: each has its own gain, the diagonal entry of its row
+    # (x, y besides z here; rx, ry, rz too with task = "pose"), at every pose
+    for keys, rows in (({}, (0, 1, 2)), ({"robot.task": "pose"}, range(6))):
+        d = resolve(design.config.with_keys(keys)) if keys else design
+        for pose in poses[::2]:
+            q[:7] = pose.q0
+            J = pin.computeFrameJacobian(model, data, q, model.getFrameId("panda_link8"),
+                                         pin.LOCAL_WORLD_ALIGNED)[:, :7]
+            P = J @ np.linalg.inv(J.T @ J + alpha * np.eye(7)) @ J.T
+            others = d.controller.spec.other_axes(d.controller, d.robot, q=pose.q0,
+                                                  sensor_frame="panda_link8")
+            for i in rows:
+                if i != 2:
+                    assert others[i]["pinv_factor"] == pytest.approx(P[i, i], abs=1e-9)
+                    assert others[i]["selected"] is False and "Hd" not in others[i]
+        assert d.robot.other_axes == d.controller.spec.other_axes(
+            d.controller, d.robot, sensor_frame="panda_link8")  # the start pose's

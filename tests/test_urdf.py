@@ -115,6 +115,36 @@ def test_inverse_kinematics_reaches_the_contact_pose(panda):
     assert np.allclose(panda._placement(q).rotation, R0, atol=1e-8)
 
 
+def test_a_pose_tasks_rotation_is_measured_from_the_ready_pose(panda, library):
+    """task = "pose": the rotation coordinates are the rotation vector of R R_refᵀ (the ready
+    pose's orientation, which the inverse kinematics keeps), as admittance_controller measures
+    its offset. At the contact pose — the hand pointing down, an absolute rotation of angle π
+    whose log is discontinuous — they are 0, and their rate along any q̇ is the frame's
+    angular velocity as Pinocchio gives it (central differences against J q̇, 1e-7), on
+    both sides of the pose (no 2π jump)."""
+    import pinocchio as pin
+
+    from hiac_design.robots.urdf import UrdfRobot
+
+    model, data, fid = library
+    pose = UrdfRobot.packaged("panda", task="pose")
+    q0 = pose.inverse_kinematics([0.36, 0.0, 0.08])
+    q = np.zeros(model.nq)
+    q[:7] = q0
+    pin.framesForwardKinematics(model, data, q)
+    assert np.linalg.norm(pin.log3(data.oMf[fid].rotation)) == pytest.approx(np.pi, abs=1e-6)
+    assert pose.task_axes == ("x", "y", "z", "rx", "ry", "rz")
+    np.testing.assert_allclose(pose.position(q0), [0.36, 0.0, 0.08, 0.0, 0.0, 0.0],
+                               atol=1e-8)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        qd = rng.standard_normal(7)
+        h = 1e-6
+        rate = (pose.position(q0 + h * qd) - pose.position(q0 - h * qd)) / (2 * h)
+        v = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:, :7] @ qd
+        np.testing.assert_allclose(rate, v, rtol=0, atol=1e-7 * np.abs(v).max())
+
+
 def test_panda_run_against_an_independent_integration(panda, library):
     """Noise off: replaying the held torques of a Panda run through scipy's DOP853 on q̈
     formed here from the library's CRBA, RNEA and frame Jacobian (not the simulator's

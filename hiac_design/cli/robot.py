@@ -376,14 +376,13 @@ def _validate_lines(design, v, payload: dict, bad: list, far: list) -> list[str]
     if bad:
         lines.append("DISAGREE: " + "; ".join(bad)
                      + (f"; ρ beyond ±{RHO_RTOL:g}: " + "; ".join(far) if far else ""))
-    elif not far:
-        alpha_star = f"α* within one grid step ({step}), " if design.switches else ""
-        lines.append(f"the linear model agrees with the robot: every stability verdict equal, "
-                     f"{alpha_star}ρ_robot/ρ − 1 within ±{RHO_RTOL:g} on every cell")
-    else:  # the verdicts agree; ρ does not, and the cells are named
-        lines.append(f"the verdicts agree (every stability verdict equal, α* within one grid "
-                     f"step, {step}); ρ does NOT agree within ±{RHO_RTOL:g}: "
-                     + "; ".join(far))
+    alpha_star = f", α* within one grid step ({step})" if design.switches else ""
+    if not bad and not far:
+        lines.append(f"the linear model agrees with the robot: every stability verdict "
+                     f"equal{alpha_star}, ρ_robot/ρ − 1 within ±{RHO_RTOL:g} on every cell")
+    elif not bad:  # the verdicts agree; ρ does not, and the cells are named
+        lines.append(f"the verdicts agree (every stability verdict equal{alpha_star}); ρ does "
+                     f"NOT agree within ±{RHO_RTOL:g}: " + "; ".join(far))
     return lines
 
 
@@ -428,5 +427,7 @@ def _coupling_text(c) -> str:
     rows = "\n".join(f"    {n:>3} " + " ".join(f"{v:10.4g}" for v in row) + "   "
                      + " ".join(f"{v:10.4g}" for v in est)
                      for n, row, est in zip(c.names, c.mass, c.mass_estimate, strict=True))
-    return (f"\nthe task axes coupled at q0 ({', '.join(c.names)}): M = ((Λ⁻¹)_SS)⁻¹ [kg], "
+    units = ("kg; kg·m between a translation and a rotation, kg·m² between rotations"
+             if any(n in ("rx", "ry", "rz") for n in c.names) else "kg")
+    return (f"\nthe task axes coupled at q0 ({', '.join(c.names)}): M = ((Λ⁻¹)_SS)⁻¹ [{units}], "
             f"then M̂ = M (Λ⁻¹ Λ̂)_SS\n{rows}")

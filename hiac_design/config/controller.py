@@ -142,10 +142,11 @@ class ControllerSettings(Section):
     def _selected(got: dict) -> list:
         return list(got.get("admittance.selected_axes", [True] * 6))
 
-    def selected_gains(self, axes) -> dict[str, dict | None] | None:
-        """The parameter file's gains on each of the Cartesian ``axes`` ("x" … "rz") it
-        selects (None on one it does not); None without a file (the complete file the
-        export writes selects the task axis only)."""
+    def axis_gains(self, axes) -> dict[str, dict] | None:
+        """The parameter file's gains on each of the Cartesian ``axes`` ("x" … "rz") and
+        whether it selects the axis (``selected``: its force enters; the rule runs on every
+        axis); None without a file (the complete file the export writes selects the task
+        axis only)."""
         from ..ros2_params import CARTESIAN, read_node
 
         if self.parameters is None:
@@ -153,8 +154,8 @@ class ControllerSettings(Section):
         got = read_node(self.parameters, self.node or ROS2_NODE,
                         parameter=self.key("parameters"))
         sel = self._selected(got)
-        return {a: (self._gains(got, CARTESIAN.index(a)) if sel[CARTESIAN.index(a)] else None)
-                for a in axes}
+        return {a: {**self._gains(got, CARTESIAN.index(a)),
+                    "selected": bool(sel[CARTESIAN.index(a)])} for a in axes}
 
     def check_joints(self, rule: dict, names) -> None:
         """Refuse a controller file whose ``joints`` are not the robot's (``names``, in

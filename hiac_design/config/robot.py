@@ -92,7 +92,8 @@ class RobotSettings(Section):
     path : or a URDF file.
     frame : the end-effector frame (default: the packaged robot's).
     q0 : the start configuration (rad).
-    task : "position" or "pose".
+    task : "position" (the frame's translation: x, y, z) or "pose" (its rotation too: rx, ry,
+        rz, from the ready pose's orientation).
     position : or the frame's start position (m), by inverse kinematics.
     mass_scale : the estimated model's mass scale (0.95 when None).
     estimated_path : or a second URDF as the estimated model.

@@ -169,9 +169,6 @@ class Controller(ABC):
         the loop's x_d and ẋ_d slots).
     robot_period_map_ad : whether the two-link arm's algorithmically differentiated period
         map (:mod:`hiac_design.robots.floquet_ad`, which writes the HIAC law) runs it.
-    runs_every_axis : whether the robots run it on every task axis with the design's gains
-        (False: on the environment's axis only, the others held at their reference; the
-        coupled model, :mod:`hiac_design.robots.coupling`, holds them too).
     export : its parameter file (:class:`hiac_design.exports.Export`).
     design : "module:Class" of its design object (:mod:`hiac_design.tunables`), or None when
         ``hiac-design design`` does not search it.
@@ -188,7 +185,6 @@ class Controller(ABC):
     has_port: ClassVar[bool] = False
     robot_period_map: ClassVar[bool] = False
     robot_period_map_ad: ClassVar[bool] = False
-    runs_every_axis: ClassVar[bool] = True
     export: ClassVar[Any]
     design: ClassVar[str | None] = None
 
@@ -240,23 +236,27 @@ class Controller(ABC):
         the robot's Jacobian at every update."""
         return {}
 
-    def other_axes(self, settings, names, axis: int) -> tuple | None:
-        """Its own target on each task axis but the environment's (``axis``) that it runs
-        with gains of its own: per axis of ``names``, its ``AxisModel`` changes ``Hd``,
-        ``Cd``, ``Kd``, ``Kd_ref``, or None where it holds the axis; None when it runs the
-        design's gains on every axis (or holds them all)."""
+    def other_axes(self, settings, setup, *, sensor_frame=None, q=None) -> tuple | None:
+        """What it runs on each task axis of the robot (``setup``) but the environment's, at
+        the configuration ``q`` (default q0): per axis its ``AxisModel`` changes (gains of
+        its own ``Hd``, ``Cd``, ``Kd``, ``Kd_ref``; its kinematics' ``pinv_factor`` there)
+        and whether the force enters there (``selected``), or None (the design's axis); None
+        when it runs the design's axis on every task axis. Every kind runs on every task axis
+        (the robots and the coupled model alike). ``sensor_frame``: ``[robot]
+        sensor_frame``."""
         return None
 
-    def unmodelled_axes(self, settings, names) -> tuple[str, ...]:
-        """The Cartesian axes ("x" … "rz") its own file selects that are not among the robot's
-        task axes ``names``: it runs on them on the robot, and no model here has them (a
-        position task's robot has no rotational axes)."""
-        return ()
+    def check_task(self, names) -> None:
+        """Refuse a robot's task axes ``names`` it is not modelled on (every kind runs on
+        translational and rotational axes unless it says otherwise)."""
+        return None
 
-    def hold(self, gains: dict, on) -> dict:
-        """Its gains with the axes where ``on`` is 0 held at their reference (a kind that does
-        not run on every axis, :attr:`runs_every_axis`: its state there is not its own)."""
-        return gains
+    def unmodelled_axes(self, settings, names) -> dict[str, bool]:
+        """The Cartesian axes ("x" … "rz") it runs on that are not among the robot's task axes
+        ``names`` (no model here has them: a position task has no rotational axes), each
+        with whether its file selects it (the force enters there); none for a kind that runs
+        on the task axes only."""
+        return {}
 
     def describe(self, settings, axis) -> dict:
         """Which controller runs and how (``conventions.controller`` of every output)."""

@@ -63,6 +63,14 @@ class CartesianImpedance(Controller):
             raise ParameterError("a Cartesian impedance's stiffness must be >= 0 (its damping "
                                  "is 2√K)", parameter="Kd")
 
+    def check_task(self, names) -> None:
+        rot = [str(n) for n in names if str(n).lower() in ("rx", "ry", "rz")]
+        if rot:
+            raise ParameterError(
+                f"the Cartesian impedance example runs its own rotational_stiffness (and "
+                f"D = 2√K) on {', '.join(rot)}, which is not modelled here (its translational "
+                'K would stand for it): give task = "position"', parameter="robot.task")
+
     def task_controller(self, spec: TaskSpec):
         return ImpedanceTask(spec)
 

@@ -75,7 +75,6 @@ class Ros2Admittance(Controller):
     no_reference_stiffness = True
     filter_from_zero = True
     robot_period_map = True
-    runs_every_axis = False  # the axis its file selects; the others hold a zero offset
     export = Export(
         "hiac_design.signoff.controllers:ros2_admittance_file", "ros2_admittance.yaml",
         "admittance_controller", signs="ros2-admittance", options=("base", "release", "diff"),
@@ -158,32 +157,36 @@ class Ros2Admittance(Controller):
                                       ("node", settings.node)) if v is not None})
         return out
 
-    def other_axes(self, settings, names, axis: int) -> tuple | None:
-        """The axes its file selects besides the environment's, with the file's M, D, K (the
-        complete file the export writes selects the task axis only: None)."""
-        cart = [str(n).lower() for n in names]
-        if not all(c in ("x", "y", "z") for c in cart):
-            return None  # a robot whose task axes are not Cartesian (none here)
-        got = settings.selected_gains(cart)
-        if got is None:
-            return None
-        out = tuple(None if i == axis or got[c] is None else
-                    {"Hd": got[c]["inertia"], "Cd": got[c]["damping"],
-                     "Kd": got[c]["stiffness"], "Kd_ref": got[c]["stiffness"]}
-                    for i, c in enumerate(cart))
-        return out if any(o is not None for o in out) else None
-
-    def unmodelled_axes(self, settings, names) -> tuple[str, ...]:
+    def other_axes(self, settings, setup, *, sensor_frame=None, q=None) -> tuple:
+        """Every other task axis as the rule runs it there: with its file's M, D, K (the rule
+        runs on all six axes; ``selected_axes`` masks only the force: admittance_rule
+        _impl.hpp, F_control.cwiseProduct(selected_axes), while −D Ẋ − K X act on every
+        axis), whether the file selects it, and the damped pseudo-inverse's gain along it at
+        ``q`` (default q0). Without a file the design's gains, unselected, as the complete
+        file the export writes gives the other axes the task axis' values."""
         from ..ros2_params import CARTESIAN
 
-        got = settings.selected_gains(CARTESIAN)
-        have = {str(n).lower() for n in names}
-        return tuple(c for c in CARTESIAN if got is not None and got[c] is not None
-                     and c not in have)
+        names = [str(n).lower() for n in setup.robot.task_axes]
+        rule = settings.rule(names[setup.axis])
+        settings.check_joints(rule, getattr(setup.robot, "joint_names", ()))  # its frames next
+        gains, _ = _pinv_gains(setup, rule.get("sensor_frame") or sensor_frame, rule["alpha"],
+                               setup.q0 if q is None else q)
+        got = settings.axis_gains(names) if all(c in CARTESIAN for c in names) else None
+        out = []
+        for i, c in enumerate(names):
+            own = None if got is None else got[c]
+            out.append(None if i == setup.axis else {
+                "pinv_factor": gains[i], "selected": bool(own and own["selected"]),
+                **({} if own is None else {"Hd": own["inertia"], "Cd": own["damping"],
+                                           "Kd": own["stiffness"], "Kd_ref": own["stiffness"]})})
+        return tuple(out)
 
-    def hold(self, gains: dict, on) -> dict:
-        # no Cartesian step on a held axis: its offset stays 0 (as the robots run it)
-        return {**gains, "pinv_factor": gains["pinv_factor"] * on}
+    def unmodelled_axes(self, settings, names) -> dict[str, bool]:
+        from ..ros2_params import CARTESIAN
+
+        got = settings.axis_gains(CARTESIAN)
+        have = {str(n).lower() for n in names}
+        return {c: got is not None and got[c]["selected"] for c in CARTESIAN if c not in have}
 
     def task_controller(self, spec: TaskSpec):
         return AdmittanceTask(spec)
@@ -195,32 +198,43 @@ class Ros2Admittance(Controller):
 
 def _pinv_gain(design, rule, q) -> tuple[float, str]:
     """The gain along the task axis of the Cartesian step through the rule's damped
-    pseudo-inverse at the configuration ``q``, as kinematics_interface_kdl computes it: the
-    full 6-row Jacobian at the sensor frame (the file's ft_sensor.frame.id, else [robot]
-    sensor_frame); a robot without a sensor frame (the two-link arm) its task Jacobian; no
-    robot (``q`` None): J = 1. And where it came from."""
+    pseudo-inverse at the configuration ``q`` (:func:`_pinv_gains`; no robot, ``q`` None:
+    J = 1), and where it came from."""
     robot = design.robot
+    if q is None or robot is None:
+        return pinv_factor(np.ones((1, 1)), 0, rule["alpha"]), "J = 1 (no robot)"
     sensor = rule.get("sensor_frame") or (design.config.robot.sensor_frame
                                           if design.config.robot is not None else None)
-    if q is None or robot is None:
-        J, row, where = np.ones((1, 1)), 0, "J = 1 (no robot)"
-    elif sensor is not None and hasattr(robot.robot, "frame_jacobian"):
-        J = robot.robot.frame_jacobian(q, sensor)
-        row = ("x", "y", "z").index(str(robot.task_axis).lower())
+    gains, where = _pinv_gains(robot, sensor, rule["alpha"], q)
+    return gains[robot.axis], where
+
+
+def _pinv_gains(setup, sensor, alpha: float, q) -> tuple[list[float], str]:
+    """The gain along each task axis of the robot (``setup``) of the Cartesian step through
+    the rule's damped pseudo-inverse at ``q``, as kinematics_interface_kdl computes it: the
+    full 6-row Jacobian at the sensor frame (the file's ft_sensor.frame.id, else [robot]
+    sensor_frame), row by task axis; a robot without a sensor frame (the two-link arm) its
+    task Jacobian. And where it came from."""
+    from ..ros2_params import CARTESIAN
+
+    robot = setup.robot
+    if sensor is not None and hasattr(robot, "frame_jacobian"):
+        J = robot.frame_jacobian(q, sensor)
+        rows = [CARTESIAN.index(str(n).lower()) for n in robot.task_axes]
         where = f"the 6-row Jacobian at {sensor} (kinematics_interface_kdl's)"
     else:
-        J = robot.robot.jacobian(q)
-        row = list(robot.robot.task_axes).index(robot.task_axis)
+        J, rows = robot.jacobian(q), list(range(len(robot.task_axes)))
         where = "the task Jacobian (no sensor frame)"
-    return pinv_factor(J, row, rule["alpha"]), where
+    return [pinv_factor(J, r, alpha) for r in rows], where
 
 
 class AdmittanceTask(ReferenceTask):
     """The admittance rule and its joint loop on a robot (a
     :class:`hiac_design.robots.loop.TaskController`): :func:`ros2_admittance_law` per run on
-    the environment's axis, and on every other task axis its file selects with that axis' own
-    M, D, K (``TaskSpec.other_axes``); the other task axes keep a zero offset, held at the
-    reference by the joint loop. The joint loop is the
+    every task axis, as the controller runs it — the environment's axis with the design's
+    target, the others with their file's M, D, K (``TaskSpec.other_axes``; without a file the
+    design's, as the complete file writes them) — and the force only on the axes selected
+    (``selected_axes`` masks the force alone). The joint loop is the
     computed torque of the estimated model on v = L_p(x0 + p − x) + L_v(ẋ0 + ṗ − ẋ) (+ ẍ0 + p̈
     with ``downstream = "inverse-dynamics"``), with no −ĴᵀF̂ term: m̂ v along the axis, the
     linear model's F_c.
@@ -236,24 +250,27 @@ class AdmittanceTask(ReferenceTask):
     def __init__(self, spec: TaskSpec):
         super().__init__(spec)
         a = spec.axis_model
-        on = np.eye(spec.nt)[spec.axis]  # the selected axes: the environment's, and the
-        hd, cd, kd = self.hd, self.cd, self.kd  # others its file selects with their gains
+        selected = np.eye(spec.nt)[spec.axis]  # the environment's axis, and those its file
+        hd, cd, kd = self.hd, self.cd, self.kd  # selects; every axis with its own gains
+        pinv = np.full((1, spec.nt), float(a.pinv_factor))
         if spec.other_axes is not None:
             hd, cd, kd = (np.repeat(v, spec.nt, axis=1) for v in (hd, cd, kd))
             for i, g in enumerate(spec.other_axes):
                 if g is not None and i != spec.axis:
-                    on[i] = 1.0
-                    hd[:, i], cd[:, i], kd[:, i] = g["Hd"], g["Cd"], g["Kd"]
-        self.on = on[None, :]
+                    selected[i] = float(g["selected"])
+                    pinv[0, i] = g.get("pinv_factor", a.pinv_factor)
+                    if "Hd" in g:
+                        hd[:, i], cd[:, i], kd[:, i] = g["Hd"], g["Cd"], g["Kd"]
+        self.selected = selected[None, :]
         self.gains = {"Hd": hd, "Cd": cd, "Kd": kd,
-                      "pinv_factor": a.pinv_factor * self.on, "joint_damping": a.joint_damping,
+                      "pinv_factor": pinv, "joint_damping": a.joint_damping,
                       "Lp": spec.Lp, "Lv": spec.Lv, "mhat": 1.0, "downstream": a.downstream}
 
     def command(self, k, s, pos, xdot, F_hat):
-        sp, on = self.spec, self.on
+        sp = self.spec
         ref = tuple(np.broadcast_to(v, pos.shape) for v in
                     (sp.x0(k, s), sp.rate(k, s, 1), sp.rate(k, s, 2)))
-        # the unselected axes have no state of the rule: their offset is 0
-        v, self.p, self.pv, _ = ros2_admittance_law(pos, xdot, self.p * on, self.pv * on, F_hat,
-                                                    ref, h=sp.h, gains=self.gains)
+        v, self.p, self.pv, _ = ros2_admittance_law(pos, xdot, self.p, self.pv,
+                                                    F_hat * self.selected, ref, h=sp.h,
+                                                    gains=self.gains)
         return v

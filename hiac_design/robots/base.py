@@ -180,6 +180,7 @@ def axis_parameters(robot: Robot, q0, *, axis: str, gravity: str = "estimated") 
     return AxisParameters(m, mhat, b, tuple(float(v) for v in q0), axis, f,
                           locked_inertia=float(e @ np.linalg.inv(Lam_inv) @ e),
                           gravity=gravity,
-                          position=tuple(float(v) for v in np.ravel(robot.position(q0))),
+                          # where the frame is (a pose task's rotation is not a position)
+                          position=tuple(float(v) for v in np.ravel(robot.position(q0))[:3]),
                           frame=str(getattr(robot, "frame", "end effector")),
                           joint_limit_distance=joint_limit_distance(robot, q0))

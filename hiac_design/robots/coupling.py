@@ -11,8 +11,8 @@ the matrices of the coupled implementation model
 axes outside S are taken free of command and force (as the one-axis reduction takes them).
 
 :func:`coupled_axes` puts a design's axis on every task axis of the robot as its loop runs
-there (:mod:`.loop`): the controller and its gains on each axis, the environment on the task
-axis only, the admittance rule's other axes held at their reference.
+there (:mod:`.loop`): the controller and its gains on each axis (the admittance rule's file's
+own on the other axes, selected or not), the environment on the task axis only.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers import controller_of
 from ..exceptions import ParameterError
 from .base import task_terms
 
@@ -87,13 +86,14 @@ def task_coupling(robot, q, *, axes=None) -> TaskCoupling:
                         tuple(float(v) for v in q))
 
 
-def coupled_axes(setup, axis_model, *, q=None):
+def coupled_axes(setup, axis_model, *, q=None, others=None):
     """The design's axis on every task axis of the robot, as the robot's loop runs it.
 
-    The environment (H_m, C_m, G_m) acts on the setup's task axis only; the controller and its
-    gains run on every axis (HIAC and the Cartesian impedance), or — the admittance rule — on
-    the environment's axis and on every other axis its file selects with that axis' own M, D,
-    K (``setup.other_axes``), the rest holding a zero offset.
+    The environment (H_m, C_m, G_m) acts on the setup's task axis only; the controller runs
+    on every axis, with the design's gains or — the admittance rule — with its file's own M,
+    D, K on each other axis (``setup.other_axes``; the rule runs there whether the file
+    selects the axis or not: selection masks only the force, and the force is the
+    environment's, on its own axis).
 
     Parameters
     ----------
@@ -101,6 +101,8 @@ def coupled_axes(setup, axis_model, *, q=None):
     axis_model : the design's :class:`~hiac_design.stage2.implementation.AxisModel` (its
         controller, gains, environment and measurements; its m, m̂, b are not read).
     q : the pose (default: the setup's q0).
+    others : what the controller runs on the other axes at ``q``
+        (:meth:`~hiac_design.controllers.Controller.other_axes`; default the setup's, at q0).
 
     Returns
     -------
@@ -111,16 +113,14 @@ def coupled_axes(setup, axis_model, *, q=None):
     q = setup.q0 if q is None else q
     c = task_coupling(setup.robot, q)
     free = axis_model.with_(Hm=0.0, Cm=0.0, Gm=0.0)
-    on, every = setup.axis, controller_of(axis_model.controller).runs_every_axis
-    own = setup.other_axes or (None,) * len(c.names)
-    axes, held = [], []
-    for i in range(len(c.names)):
-        if i == on:
-            axes.append(axis_model)
-        elif own[i] is not None:  # its own gains (the admittance rule's file selects it)
-            axes.append(free.with_(**own[i]))
-        else:
-            axes.append(free)
-        held.append(i != on and not every and own[i] is None)
-    return CoupledAxes(tuple(axes), c.mass, c.mass_estimate, c.friction, held=tuple(held),
-                       names=c.names)
+    own = (setup.other_axes if others is None else others) or (None,) * len(c.names)
+    axes = [axis_model if i == setup.axis else
+            free if own[i] is None else free.with_(**gain_changes(own[i]))
+            for i in range(len(c.names))]
+    return CoupledAxes(tuple(axes), c.mass, c.mass_estimate, c.friction, names=c.names)
+
+
+def gain_changes(own: dict) -> dict:
+    """The ``AxisModel`` changes of what a controller runs on an axis (its H_d, C_d, K_d,
+    K'_d, its kinematics' gain there; not whether the force enters there)."""
+    return {k: own[k] for k in ("Hd", "Cd", "Kd", "Kd_ref", "pinv_factor") if k in own}

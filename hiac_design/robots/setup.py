@@ -172,7 +172,8 @@ class RobotSetup:
 
     @property
     def start_position(self) -> np.ndarray:
-        return np.asarray(self.robot.position(self.q0), dtype=float)
+        """Where the frame is at q0 (m; a pose task's rotation is not part of it)."""
+        return np.asarray(self.robot.position(self.q0), dtype=float)[:3]
 
     def describe(self) -> dict[str, object]:
         """What every output says about the robot."""
@@ -202,7 +203,7 @@ class RobotSetup:
         """The per-axis model at every pose (see the module notes). Without ``[robot] poses``
         the ideal trajectory of ``axis_model`` (its environment, target and reference) over
         ``horizon`` gives the range of positions along the axis."""
-        p0 = self.start_position
+        p0 = self.start_position  # a pose task's orientation stays the start's (IK)
         if self.pose_positions is not None:
             positions = np.asarray(self.pose_positions, dtype=float)
             source = "[robot] poses"

@@ -49,9 +49,8 @@ def _pin():
     try:
         import pinocchio
     except ImportError as exc:  # the robots extra is not installed
-        raise NotApplicableError(
-            f"URDF robots need Pinocchio: {install_hint('robots')}",
-            parameter="robot.kind") from exc
+        raise NotApplicableError(f"URDF robots need Pinocchio: {install_hint('robots')}",
+                                 parameter="robot.kind") from exc
     return pinocchio
 
 
@@ -162,7 +161,11 @@ class UrdfRobot:
               else np.full(model.nv, float(self.joint_viscous_friction)))
         object.__setattr__(self, "_m", {
             "pin": pin, "model": model, "data": model.createData(), "est": est,
-            "est_data": est.createData(), "fid": model.getFrameId(self.frame), "cv": cv})
+            "est_data": est.createData(), "fid": model.getFrameId(self.frame), "cv": cv,
+            "ready": np.asarray(pin.neutral(model) if self.q_ready is None else self.q_ready,
+                                dtype=float)})
+        # a pose task's rotation is log R R_refᵀ (R_ref: the ready pose's; log R jumps at π)
+        self._m["R_ref"] = self._placement(self._m["ready"]).rotation.copy()
 
     def __reduce__(self):
         # the library's model is rebuilt from the URDF in the receiving process (pickling for
@@ -257,8 +260,7 @@ class UrdfRobot:
         return data.oMf[fid]
 
     def frame_rotation(self, q, frame: str) -> np.ndarray:
-        """R of ``frame`` in the world frame the positions are in, at every q ((K,) 3 x 3):
-        a vector measured in that frame is R v in the world frame."""
+        """R of ``frame`` at every q ((K,) 3 x 3): a vector v in that frame is R v in the world."""
         pin, model, data = (self._m[k] for k in ("pin", "model", "data"))
         if not model.existFrame(str(frame)):
             raise ParameterError(f"{frame!r} is not a frame of the robot's model",
@@ -275,7 +277,7 @@ class UrdfRobot:
             M = self._placement(q)
             if self.task == "position":
                 return M.translation.copy()
-            return np.r_[M.translation, self._m["pin"].log3(M.rotation)]
+            return np.r_[M.translation, self._m["pin"].log3(M.rotation @ self._m["R_ref"].T)]
         return self._each(one, q)
 
     def jacobian(self, q) -> np.ndarray:
@@ -460,15 +462,14 @@ class UrdfRobot:
         keeping the solution nearest ``q_start`` (a redundant robot has many branches: the
         Panda about 30 for one hand pose). :attr:`last_ik` says which was taken.
         """
-        pin, model = self._m["pin"], self._m["model"]
+        pin = self._m["pin"]
         target = np.asarray(position, dtype=float)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
             raise ParameterError("must be 3 finite coordinates (x, y, z) in metres",
                                  parameter="robot.position")
-        ready = np.asarray(self.q_ready if self.q_ready is not None else pin.neutral(model),
-                           dtype=float)
+        ready = self._m["ready"]
         seed = ready if q_start is None else np.asarray(q_start, dtype=float)
-        goal = pin.SE3(self._placement(ready).rotation.copy(), target)
+        goal = pin.SE3(self._m["R_ref"], target)
         lo, hi = self.joint_limits
 
         def inside(q):

@@ -85,13 +85,14 @@ def controller_context(design) -> dict:
 
 def _other_axes(design) -> dict | None:
     """The other task axes the controller runs with its own gains (its file's: the coupled
-    check signed them), {axis: {inertia, damping, stiffness}}, or None."""
+    check signed them), {axis: {inertia, damping, stiffness, selected}}, or None."""
     robot = design.robot
     if robot is None or robot.other_axes is None:
         return None
-    return {str(n).lower(): {"inertia": g["Hd"], "damping": g["Cd"], "stiffness": g["Kd"]}
+    return {str(n).lower(): {"inertia": g["Hd"], "damping": g["Cd"], "stiffness": g["Kd"],
+                             "selected": g["selected"]}
             for n, g in zip(robot.robot.task_axes, robot.other_axes, strict=True)
-            if g is not None}
+            if g is not None and "Hd" in g} or None
 
 
 def _inertia(design) -> dict:
@@ -248,9 +249,11 @@ def ros2_admittance_file(signed: dict, ctx: dict, *,
                        "the HIAC alpha = 1 loop, not this controller's rule"),
                  loop_stability=a1["verdict"], loop_max_spectral_radius=a1["max_spectral_radius"],
                  loop_worst_stiffness=a1["worst_stiffness"],
-                 unselected_axes="selected_axes false: no force enters them; they hold their "
-                                 "reference with the task axis' M, D, K, which the sign-off "
-                                 "assumed nothing of",
+                 unselected_axes=("selected_axes false: no force enters them; the rule still "
+                                  "runs there, its M, D, K on the measured offset"
+                                  + ("; the sign-off's coupled check ran them so on the "
+                                     "robot's task axes" if rule and ctx.get("frames")
+                                     is not None else "; the sign-off assumed nothing of them")),
                  not_carried=["Lp, Lv (the downstream joint controller's)"])
     what = ("signed off: the sign-off judged this controller's rule" if signed_here else
             "NOT signed off: " + ("the sign-off did not pass" if rule else

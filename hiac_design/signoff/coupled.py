@@ -57,8 +57,12 @@ def coupled_map(design: Design) -> dict:
     for pose in design.robot_poses.poses:
         base = _pose_axis(design, pose)
         one = spectral_radius_batch([base.with_(Gm=float(k)) for k in ks], alphas)
-        res = [coupled_stability(coupled_axes(setup, base.with_(Gm=float(k)), q=pose.q0),
-                                 alphas) for k in ks]
+        # the controller's own kinematics on every axis at this pose
+        others = design.controller.spec.other_axes(
+            design.controller, setup, sensor_frame=design.config.robot.sensor_frame,
+            q=pose.q0)
+        res = [coupled_stability(coupled_axes(setup, base.with_(Gm=float(k)), q=pose.q0,
+                                              others=others), alphas) for k in ks]
         rows.append({"pose": pose, "one_axis": one,
                      "coupled": np.array([r.spectral_radius for r in res]),
                      "share": np.array([r.dominant_share for r in res]),
@@ -67,22 +71,36 @@ def coupled_map(design: Design) -> dict:
 
 
 def _roles(design: Design, names) -> str:
-    """What runs on each task axis: the design's target, the controller file's own, or the
-    axis held at its reference."""
+    """What runs on each task axis: the design's target or the controller file's own gains
+    (and whether the file selects the axis: its force enters there)."""
     setup = design.robot
-    every = design.controller.spec.runs_every_axis
     own = setup.other_axes or (None,) * len(names)
     parts = []
     for i, n in enumerate(names):
         if i == setup.axis:
             parts.append(f"{n} the design's target, in contact")
-        elif own[i] is not None:
+        elif own[i] is not None and "Hd" in own[i]:
             g = own[i]
             parts.append(f"{n} the file's own M = {g['Hd']:g}, D = {g['Cd']:.4g}, K = "
-                         f"{g['Kd']:g}")
+                         f"{g['Kd']:g}" + ("" if g["selected"] else " (unselected: no force)"))
         else:
-            parts.append(f"{n} the design's target, free" if every else f"{n} held")
+            parts.append(f"{n} the design's target, free")
     return "; ".join(parts)
+
+
+def _beyond(design: Design) -> str:
+    """The axes the controller runs on that the robot's task lacks (none selected: a
+    statement, not a verdict)."""
+    setup = design.robot
+    beyond = design.controller.spec.unmodelled_axes(design.controller, setup.robot.task_axes)
+    if not beyond:
+        return ""
+    said = ", ".join(beyond)
+    return (f"; not modelled: {said}, where the controller runs too (unselected: no force, "
+            f"its M, D, K act on the measured offset), which the {setup.name}'s task "
+            f"({', '.join(setup.robot.task_axes)}) does not have"
+            + ('; [robot] task = "pose" models the rotations'
+               if hasattr(setup.robot, "frame_jacobian") else ""))
 
 
 def _unmodelled(design: Design, lacking) -> Check:
@@ -98,15 +116,16 @@ def _unmodelled(design: Design, lacking) -> Check:
                          "model here judges those loops"),
                  remedy=(f"set admittance.selected_axes false on {said} in the controller "
                          "file (the sign-off signs the axes the robot's task has; the "
-                         "complete file the export writes selects those only)"))
+                         "complete file the export writes selects those only), or give "
+                         '[robot] task = "pose" (a URDF robot: its rotation too)'))
 
 
 def coupled_check(design: Design) -> Check:
     """The coupled loop of the robot's task axes on every cell (see the module notes)."""
     setup = design.robot
-    lacking = design.controller.spec.unmodelled_axes(design.controller, setup.robot.task_axes)
-    if lacking:
-        return _unmodelled(design, lacking)
+    beyond = design.controller.spec.unmodelled_axes(design.controller, setup.robot.task_axes)
+    if any(beyond.values()):
+        return _unmodelled(design, [a for a, sel in beyond.items() if sel])
     if len(setup.robot.task_axes) < 2:
         return not_assessed(f"the {setup.name} has one task axis: the one-axis model is the "
                             "coupled one")
@@ -152,14 +171,16 @@ def coupled_check(design: Design) -> Check:
                  "every cell")
               + f"; at the design's α = {alphas[j]:g} the worst cell is pose ({worst[1]}) m, "
                 f"k_e = {worst[2]:g} N/m: coupled ρ = {worst[0]:.6g} (margin "
-                f"{1 - worst[0]:.3g}), its dominant mode {worst[4]:.0%} on {worst[3]}")
+                f"{1 - worst[0]:.3g}), its dominant mode {worst[4]:.0%} on {worst[3]}"
+              + _beyond(design))
     remedy = ""
     own = setup.other_axes or (None,) * len(names)
-    if not design_ok and own[names.index(worst[3])] is not None:
+    if not design_ok and "Hd" in (own[names.index(worst[3])] or {}):
         remedy = (f"the controller file's own gains on {worst[3]} are not stable on the "
                   f"{setup.name} at pose ({worst[1]}) m (coupled ρ = {worst[0]:.4g}, its mode "
                   f"mostly on {worst[3]}): change its admittance mass, damping_ratio or "
-                  f"stiffness on {worst[3]}, or leave the axis unselected")
+                  f"stiffness on {worst[3]} (the rule runs there whether the axis is selected "
+                  "or not: selected_axes masks only the force)")
     elif not design_ok:
         remedy = (f"the design's α is not stable with the task axes coupled at pose "
                   f"({worst[1]}) m, k_e = {worst[2]:g} N/m (its mode mostly on {worst[3]}): "

@@ -75,11 +75,11 @@ def signed_keys(signed: dict, ctx: dict) -> dict[str, object]:
         "admittance.joint_damping": float(rule.get("joint_damping", 0.0)),
         "ft_sensor.filter_coefficient": float(ctx["force_filter"]),
     }
-    # the other task axes the design's controller file selects, with the gains the coupled
-    # check signed (docs/models.md, 4.5): written as signed, selected
+    # the other task axes with the design's controller file's gains, which the coupled check
+    # ran (docs/models.md, 4.5): written as signed, selected as the file selects them
     for name, g in (ctx.get("other_axes") or {}).items():
         j = CARTESIAN.index(name)
-        out["admittance.selected_axes"][j] = True
+        out["admittance.selected_axes"][j] = bool(g["selected"])
         out["admittance.mass"][j] = float(g["inertia"])
         out["admittance.damping_ratio"][j] = float(g["damping"]
                                                    / (2.0 * np.sqrt(g["inertia"] * g["stiffness"])))

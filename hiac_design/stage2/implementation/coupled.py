@@ -19,9 +19,7 @@ Each axis keeps its own controller, gains, force sensor, delay line and filters 
 :class:`.model.AxisModel`); its command is the law's, with the estimated inertia the
 coupling's: the law is affine in m̂ (F_c = m̂ v − F̂ for HIAC, m̂ v for the admittance rule's
 joint loop, a force free of m̂ for the Cartesian impedance), so the plant's input is
-F_c(0) + M̂ (F_c(1) − F_c(0)) with F_c(m̂) the law at that m̂. An axis marked *held* keeps no
-state of its controller's own: the admittance rule's unselected axis, whose offset stays 0
-(the joint loop holds it at the reference).
+F_c(0) + M̂ (F_c(1) − F_c(0)) with F_c(m̂) the law at that m̂.
 
 The homogeneous loop of n axes has n S states (each axis' S of :func:`.period_maps`, axis by
 axis); its period map is the product of the N per-sample maps, and ρ decides it as for one
@@ -69,8 +67,6 @@ class CoupledAxes:
     mass_estimate : M̂ = M (Λ⁻¹ Λ̂)_SS (n, n): what the computed torque applies per unit of v.
     friction : B (n, n), the viscous friction on these axes (the one-axis b on its diagonal
         for n = 1).
-    held : per axis, True where the controller holds a zero offset (no state of its own);
-        empty: none.
     names : the axes' names (for reports), e.g. ("x", "y", "z").
     """
 
@@ -78,7 +74,6 @@ class CoupledAxes:
     mass: np.ndarray
     mass_estimate: np.ndarray
     friction: np.ndarray
-    held: tuple[bool, ...] = ()
     names: tuple[str, ...] = ()
 
     def __post_init__(self):
@@ -103,11 +98,6 @@ class CoupledAxes:
         object.__setattr__(self, "mass_estimate", _square(self.mass_estimate, n,
                                                           "mass_estimate"))
         object.__setattr__(self, "friction", _square(self.friction, n, "friction"))
-        held = tuple(bool(h) for h in self.held) or (False,) * n
-        if len(held) != n:
-            raise ParameterError(f"must give one flag per axis ({n}), got {len(held)}",
-                                 parameter="held")
-        object.__setattr__(self, "held", held)
         names = tuple(str(s) for s in self.names) or tuple(f"axis {i}" for i in range(n))
         if len(names) != n:
             raise ParameterError(f"must give one name per axis ({n})", parameter="names")
@@ -147,10 +137,7 @@ class _CoupledSample(_Sample):
         # F_e = Fx x + Fv ẋ + Fu (u + W_z z), ẍ from the coupled plant
         self.Fx, self.Fv, self.Fu = -Gm + Hm @ Mti @ Gm, -Cm + Hm @ Mti @ self.C, -Hm @ Mti
         self.Mhat = coupled.mass_estimate
-        self.held = np.array(coupled.held)
         super().__init__(list(axes))
-        if self.held.any():
-            self.gains = self.ctrl.hold(self.gains, (~self.held).astype(float)[:, None])
         self.g0, self.g1 = {**self.gains, "mhat": 0.0}, {**self.gains, "mhat": 1.0}
         if self.a0.plant == "zoh":
             E = sla.expm(self._generator() * self.h)
@@ -203,14 +190,6 @@ class _CoupledSample(_Sample):
         f0, _ = self.ctrl.command(self.g0, *args)
         f1, memo = self.ctrl.command(self.g1, *args)
         return f0 + self.Mhat @ (f1 - f0), memo
-
-    def advance(self, t, p, pv, memo):
-        p, pv = super().advance(t, p, pv, memo)
-        if self.held.any():  # no offset of its own: the controller's state is the reference
-            h = self.held[:, None]
-            p = np.where(h, self.ref.x0(t + self.h), p)
-            pv = np.where(h, self.ref.rate(t + self.h, 1), pv)
-        return p, pv
 
 
 def coupled_sample_maps(coupled: CoupledAxes) -> tuple[np.ndarray, np.ndarray, int]:
