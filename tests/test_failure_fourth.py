@@ -204,6 +204,31 @@ def test_another_robots_controller_file_is_refused_on_the_panda(tmp_path, capsys
     assert not (tmp_path / "r").exists()
 
 
+def test_a_controller_files_sensor_frame_the_robot_lacks_is_refused_by_its_key(tmp_path,
+                                                                             capsys):
+    """examples/panda.toml with [controller] parameters whose ft_sensor.frame.id is not a
+    link of the Panda's URDF: refused (exit 2, one line) naming controller.parameters and the
+    frame — not [robot] sensor_frame, a key the user did not write."""
+    text = (ROOT / "examples" / "panda.toml").read_text()
+    text = re.sub(r"(\[switching\][^\[]*?)duty_cycle = [^\n]*", r"\1duty_cycle = 1.0", text,
+                  flags=re.S)
+    joints = ", ".join(f"panda_joint{i}" for i in range(1, 8))
+    f = tmp_path / "m.yaml"
+    f.write_text("admittance_controller:\n  ros__parameters:\n"
+                 f"    joints: [{joints}]\n"
+                 "    ft_sensor:\n      frame:\n        id: ati_sensor_link\n"
+                 "    admittance:\n"
+                 "      mass: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]\n"
+                 "      damping_ratio: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]\n"
+                 "      stiffness: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]\n")
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(f'[controller]\nkind = "ros2-admittance"\nparameters = "{f}"\n' + text)
+    err = _refused(["signoff", str(cfg), "-o", str(tmp_path / "r")], capsys,
+                   "controller.parameters")
+    assert "ft_sensor.frame.id 'ati_sensor_link' is not a frame" in err
+    assert "robot.sensor_frame" not in err
+
+
 def test_a_relative_path_is_the_configuration_files_folders(tmp_path, capsys, monkeypatch):
     """[controller] parameters = "m.yaml" beside the configuration: read from that folder
     whatever the working folder, as Cargo and pyproject resolve theirs."""

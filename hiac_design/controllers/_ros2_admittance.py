@@ -169,7 +169,7 @@ class Ros2Admittance(Controller):
         names = [str(n).lower() for n in setup.robot.task_axes]
         rule = settings.rule(names[setup.axis])
         settings.check_joints(rule, getattr(setup.robot, "joint_names", ()))  # its frames next
-        gains, _ = _pinv_gains(setup, rule.get("sensor_frame") or sensor_frame, rule["alpha"],
+        gains, _ = _pinv_gains(setup, *_sensor(settings, rule, sensor_frame), rule["alpha"],
                                setup.q0 if q is None else q)
         got = settings.axis_gains(names) if all(c in CARTESIAN for c in names) else None
         out = []
@@ -203,22 +203,36 @@ def _pinv_gain(design, rule, q) -> tuple[float, str]:
     robot = design.robot
     if q is None or robot is None:
         return pinv_factor(np.ones((1, 1)), 0, rule["alpha"]), "J = 1 (no robot)"
-    sensor = rule.get("sensor_frame") or (design.config.robot.sensor_frame
-                                          if design.config.robot is not None else None)
-    gains, where = _pinv_gains(robot, sensor, rule["alpha"], q)
+    fallback = design.config.robot.sensor_frame if design.config.robot is not None else None
+    gains, where = _pinv_gains(robot, *_sensor(design.controller, rule, fallback),
+                               rule["alpha"], q)
     return gains[robot.axis], where
 
 
-def _pinv_gains(setup, sensor, alpha: float, q) -> tuple[list[float], str]:
+def _sensor(settings, rule, fallback) -> tuple[str | None, str]:
+    """The sensor frame the rule's kinematics use (its file's ft_sensor.frame.id, else
+    ``[robot] sensor_frame``) and the key that names it."""
+    if rule.get("sensor_frame"):
+        return str(rule["sensor_frame"]), settings.key("parameters")
+    return fallback, "robot.sensor_frame"
+
+
+def _pinv_gains(setup, sensor, key: str, alpha: float, q) -> tuple[list[float], str]:
     """The gain along each task axis of the robot (``setup``) of the Cartesian step through
     the rule's damped pseudo-inverse at ``q``, as kinematics_interface_kdl computes it: the
     full 6-row Jacobian at the sensor frame (the file's ft_sensor.frame.id, else [robot]
-    sensor_frame), row by task axis; a robot without a sensor frame (the two-link arm) its
-    task Jacobian. And where it came from."""
+    sensor_frame: ``key`` names it), row by task axis; a robot without a sensor frame (the
+    two-link arm) its task Jacobian. And where it came from."""
     from ..ros2_params import CARTESIAN
 
     robot = setup.robot
     if sensor is not None and hasattr(robot, "frame_jacobian"):
+        if not robot.has_frame(sensor):  # named by the key that gave it (``key``)
+            said = ("the file's ft_sensor.frame.id" if key != "robot.sensor_frame" else
+                    "the F/T sensor's frame")
+            raise ParameterError(f"{said} {sensor!r} is not a frame of the robot's model: the "
+                                 "controller's kinematics would fail at every update; name "
+                                 "one of its links", parameter=key)
         J = robot.frame_jacobian(q, sensor)
         rows = [CARTESIAN.index(str(n).lower()) for n in robot.task_axes]
         where = f"the 6-row Jacobian at {sensor} (kinematics_interface_kdl's)"
