@@ -91,8 +91,8 @@ class TaskSpec:
     axis_model : the :class:`~hiac_design.stage2.implementation.AxisModel` of the runs (a
         kind's own gains: the admittance rule's ``pinv_factor``, ``joint_damping``,
         ``downstream``).
-    other_axes : the controller's own target on other task axes
-        (:meth:`Controller.other_axes`, the setup's), or None.
+    other_axes : what the controller runs on the other task axes
+        (:meth:`Controller.other_axes`, the setup's), or None (the design's axis).
     """
 
     runs: int

@@ -272,7 +272,7 @@ class AdmittanceTask(ReferenceTask):
             for i, g in enumerate(spec.other_axes):
                 if g is not None and i != spec.axis:
                     selected[i] = float(g["selected"])
-                    pinv[0, i] = g.get("pinv_factor", a.pinv_factor)
+                    pinv[0, i] = g["pinv_factor"]
                     if "Hd" in g:
                         hd[:, i], cd[:, i], kd[:, i] = g["Hd"], g["Cd"], g["Kd"]
         self.selected = selected[None, :]

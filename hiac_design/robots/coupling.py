@@ -34,7 +34,8 @@ class TaskCoupling:
     Parameters
     ----------
     names : the task axes, in the matrices' order.
-    mass : M = ((Λ⁻¹)_SS)⁻¹, the apparent-mass matrix (kg).
+    mass : M = ((Λ⁻¹)_SS)⁻¹, the apparent-mass matrix (kg; kg·m between a translation and a
+        rotation, kg·m² between rotations).
     mass_estimate : M̂ = M (Λ⁻¹ Λ̂)_SS.
     friction : B = M (J H⁻¹ c_v J̄)_SS (N·s/m).
     q : the pose (joint angles).

@@ -89,8 +89,9 @@ class RobotSetup:
     contact: str = "attached"     # "attached" or "unilateral" ([environment] contact)
     approach: tuple[float, float] | None = None  # (distance, speed): see loop.run_robot
     rk4_steps: int | None = None  # the plant's RK4 steps per t_s (None: default_rk4_steps)
-    # the controller's own target on the other task axes it runs (Controller.other_axes: per
-    # task axis its Hd, Cd, Kd, Kd_ref, or None where it holds the axis), or None
+    # what the controller runs on the other task axes (Controller.other_axes: per task axis
+    # its own gains, its pseudo-inverse's gain, whether the force enters; None: the design's
+    # axis), at q0; None: the design's axis on every one
     other_axes: tuple | None = None
 
     def plant_steps(self, controller_substeps: int) -> int:

@@ -119,6 +119,8 @@ def _robot_frames(design) -> dict:
                              parameter="robot.sensor_frame")
     name = design.config.robot.sensor_name if design.config.robot is not None else None
     frames = urdf and hasattr(robot.robot, "frame_names")  # a URDF model's (not the arm's)
+    start = ({f: np.asarray(robot.robot.frame_rotation(robot.q0, f))
+              for f in robot.robot.frame_names} if frames else {})
     return {"joints": list(robot.robot.joint_names) if urdf else None,
             "sensor_frame": sensor if urdf else None,
             "sensor_name": name if urdf else None,
@@ -130,20 +132,18 @@ def _robot_frames(design) -> dict:
             "frames": list(robot.robot.frame_names) if frames else None,
             # each frame's orientation in the world at the start pose q0 (a --base file's
             # control frame: the gains go on its axis along the task axis)
-            "frame_rotations": ({f: np.asarray(robot.robot.frame_rotation(robot.q0, f)
-                                               ).tolist() for f in robot.robot.frame_names}
+            "frame_rotations": ({f: R.tolist() for f, R in start.items()}
                                 if frames else None),
             # and at the task's other poses, the frames that turn there (the controller
             # rotates its gains by the control frame's rotation at every update)
-            "pose_rotations": _pose_rotations(design) if frames else None}
+            "pose_rotations": _pose_rotations(design, start) if frames else None}
 
 
-def _pose_rotations(design) -> list[dict]:
+def _pose_rotations(design, start: dict) -> list[dict]:
     """Per pose of the task other than the start pose: its position and the rotations of
-    the frames whose orientation there differs from the start pose's (to round-off)."""
+    the frames whose orientation there differs from the start pose's (``start``, frame →
+    R at q0; to round-off)."""
     robot = design.robot
-    start = {f: np.asarray(robot.robot.frame_rotation(robot.q0, f))
-             for f in robot.robot.frame_names}
     out = []
     for pose in design.robot_poses.poses:
         q = np.asarray(pose.q0, dtype=float)

@@ -88,11 +88,10 @@ def _roles(design: Design, names) -> str:
     return "; ".join(parts)
 
 
-def _beyond(design: Design) -> str:
-    """The axes the controller runs on that the robot's task lacks (none selected: a
-    statement, not a verdict)."""
+def _beyond(design: Design, beyond: dict) -> str:
+    """The axes the controller runs on that the robot's task lacks (``beyond``, none
+    selected: a statement, not a verdict)."""
     setup = design.robot
-    beyond = design.controller.spec.unmodelled_axes(design.controller, setup.robot.task_axes)
     if not beyond:
         return ""
     said = ", ".join(beyond)
@@ -172,7 +171,7 @@ def coupled_check(design: Design) -> Check:
               + f"; at the design's α = {alphas[j]:g} the worst cell is pose ({worst[1]}) m, "
                 f"k_e = {worst[2]:g} N/m: coupled ρ = {worst[0]:.6g} (margin "
                 f"{1 - worst[0]:.3g}), its dominant mode {worst[4]:.0%} on {worst[3]}"
-              + _beyond(design))
+              + _beyond(design, beyond))
     remedy = ""
     own = setup.other_axes or (None,) * len(names)
     if not design_ok and "Hd" in (own[names.index(worst[3])] or {}):

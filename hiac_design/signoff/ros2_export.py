@@ -11,10 +11,11 @@ Two ways (docs/controllers.md):
   the control and world frames at the base, gravity compensation at the sensor frame with the
   weight and CoG of the URDF's links below it (:func:`hiac_design.robots.payload.load_below`:
   the hand, the fingers, a tool). The five axes that are not the task axis are written deliberately:
-  unselected (no force enters them), with the task axis' M, D, K, which the sign-off assumed
-  nothing of (named in the file) — except the translational axes the design's own controller
-  file (``[controller] parameters``) selects: the robots and the coupled check ran those with
-  their own M, D, K, and they are written selected with those signed gains.
+  unselected (no force enters them), with the task axis' M, D, K — the rule still runs there
+  (``selected_axes`` masks only the force), and the robots and the coupled check ran the
+  robot's task axes so — except where the design's own controller file (``[controller]
+  parameters``) gives the robot's task axes gains of their own: those are written with
+  them, selected as the file selects them.
 - **changed** (``--base FILE``): the user's own controller file with the signed keys changed
   and nothing else — the task axis' entries of ``admittance.mass``, ``damping_ratio``,
   ``stiffness`` and ``selected_axes``, ``admittance.joint_damping``, ``kinematics.alpha`` and
